@@ -1,0 +1,124 @@
+"""Joint-space dynamics by Euler-Lagrange: K, U, Mbar(q), Cbar(q, q_dot), gbar(q) (eqs. 10-33).
+
+``tau = Mbar(q) q_ddot + Cbar(q, q_dot) q_dot + gbar(q)`` (eq. 31) with
+
+* ``K = 1/2 q_dot^T Mbar q_dot``, ``Mbar = sum_i m_i Jv_i^T Jv_i + sum_i I_i Jw_i^T Jw_i`` over the
+  point masses and the links' rotations about their own joint axes (the paper's simplified
+  rotational energy ``1/2 I_i (omega_i . a_i)^2``, eqs. 11-24);
+* ``U = g0 * sum_i m_i z_i`` (eq. 25) and ``gbar = dU/dq`` (the sign that makes eq. 31 hold;
+  eq. 33 prints ``-dU/dq``);
+* ``Cbar`` from the Christoffel symbols of Mbar, so that ``Mbar_dot - 2 Cbar`` is skew-symmetric.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from amgen.description import RobotDescription
+
+from .kinematics import Kinematics
+from .simplify import cheapest
+from .symbols import ModelSymbols
+
+
+@dataclass(frozen=True)
+class JointSpaceDynamics:
+    kinetic_energy: sp.Expr
+    potential_energy: sp.Expr
+    Mbar: sp.Matrix
+    Cbar: sp.Matrix
+    gbar: sp.Matrix
+
+
+def mass_matrix(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> sp.Matrix:
+    """Mbar(q) (eq. 24), block by block in the frames where each block is simplest.
+
+    Translation-translation: ``(m_u + sum m_i) I``. Translation-rotation: the world-frame velocity
+    columns ``dp_i/dq_j``. Rotation-rotation: dot products of the velocity columns of rotations j
+    and k, both expressed in the frame at the end of j's group of parallel axes, where only
+    relative angles appear, plus the link inertia terms.
+    """
+    n = len(syms.q)
+    p_u = sp.Matrix(syms.q[:3])
+    state = frozenset(syms.state())
+    Mbar = sp.zeros(n, n)
+    mass = {m.name: syms.parameter(m.name) for m in kin.masses}
+    total = sum(mass.values(), sp.Integer(0))
+    for t in range(3):
+        Mbar[t, t] = total
+    positions = {m.name: kin.position(m, p_u) for m in kin.masses}
+    rotations = range(len(kin.chains))  # 0 = psi, i = joint i; coordinate index 3 + r
+    for r in rotations:
+        for t in range(3):
+            entry = sum((mass[m.name] * positions[m.name][t].diff(syms.q[3 + r])
+                         for m in kin.masses if m.link >= r), sp.Integer(0))
+            Mbar[t, 3 + r] = Mbar[3 + r, t] = cheapest(entry, state)
+    inertia_rows = _inertia_rows(desc, syms, kin)
+    for j in rotations:
+        frame = kin.group_frame(j)
+        for k in rotations[j:]:
+            entry = sum((mass[m.name] * kin.column(j, m, frame).dot(kin.column(k, m, frame))
+                         for m in kin.masses if m.link >= k and m.link > 0), sp.Integer(0))
+            entry += sum((inertia * row[j] * row[k] for inertia, row in inertia_rows), sp.Integer(0))
+            Mbar[3 + j, 3 + k] = Mbar[3 + k, 3 + j] = cheapest(entry, state)
+    return Mbar
+
+
+def _inertia_rows(desc, syms, kin):
+    """``(I_i, [a_j . a_i for each rotation j])``: omega_i . a_i = sum_j (a_j . a_i) theta_j_dot."""
+    rows = [(syms.parameter(desc.base_yaw_inertia), [sp.Integer(1)] + [sp.Integer(0)] * len(desc.joints))]
+    for i, joint in enumerate(desc.joints, start=1):
+        frame = kin.parent_chain(i)
+        axis_i = sp.Matrix(kin.axes[i])
+        row = [kin.axis_in(j, frame).dot(axis_i) if j <= i else sp.Integer(0) for j in range(len(kin.chains))]
+        rows.append((syms.parameter(joint.inertia), row))
+    return rows
+
+
+def kinetic_energy(Mbar: sp.Matrix, qdot) -> sp.Expr:
+    v = sp.Matrix(qdot)
+    return (v.T * Mbar * v)[0, 0] / 2
+
+
+def potential_energy(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> sp.Expr:
+    """U = g0 * sum m_i z_i over the platform and the link masses (eq. 25)."""
+    p_u = sp.Matrix(syms.q[:3])
+    g0 = syms.parameter(desc.gravity)
+    return g0 * sum((syms.parameter(m.name) * kin.position(m, p_u)[2] for m in kin.masses), sp.Integer(0))
+
+
+def gravity_vector(U: sp.Expr, syms: ModelSymbols) -> sp.Matrix:
+    """gbar(q) = dU/dq (eq. 33 up to its sign typo)."""
+    state = frozenset(syms.state())
+    return sp.Matrix([cheapest(U.diff(qi), state) for qi in syms.q])
+
+
+def coriolis_matrix(Mbar: sp.Matrix, syms: ModelSymbols, qdot) -> sp.Matrix:
+    """Cbar(q, q_dot) from Christoffel symbols of the first kind:
+
+    ``Cbar_kj = sum_i 1/2 (dMbar_kj/dq_i + dMbar_ki/dq_j - dMbar_ij/dq_k) q_dot_i``.
+    """
+    n = len(syms.q)
+    q = syms.q
+    dM = [Mbar.diff(qi) for qi in q]
+    state = frozenset(syms.state())
+    C = sp.zeros(n, n)
+    for k in range(n):
+        for j in range(n):
+            entry = sum(((dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * qdot[i] for i in range(n)), sp.Integer(0)) / 2
+            C[k, j] = cheapest(entry, state)
+    return C
+
+
+def joint_space_dynamics(desc, syms, kin) -> JointSpaceDynamics:
+    Mbar = mass_matrix(desc, syms, kin)
+    U = potential_energy(desc, syms, kin)
+    return JointSpaceDynamics(
+        kinetic_energy=kinetic_energy(Mbar, syms.qdot),
+        potential_energy=U,
+        Mbar=Mbar,
+        Cbar=coriolis_matrix(Mbar, syms, syms.qdot),
+        gbar=gravity_vector(U, syms))
+

@@ -1,0 +1,50 @@
+"""Everything derived for one robot, bundled: the input of code generation and verification."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from amgen.description import RobotDescription, load_description
+
+from .dynamics import JointSpaceDynamics, joint_space_dynamics
+from .kinematics import Kinematics, kinematics, task_jacobian, task_pose, time_derivative, velocity_transform
+from .reference_model import ReferenceVelocityModel, reference_velocity_model
+from .symbols import ModelSymbols, model_symbols
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    description: RobotDescription
+    symbols: ModelSymbols
+    kinematics: Kinematics
+    positions: dict[str, sp.Matrix]  # world position of every point mass and the end-effector
+    xi: sp.Matrix  # task pose (m x 1)
+    T: sp.Matrix  # q_dot = T(q) mu (eq. 4)
+    T_dot: sp.Matrix  # dT/dt along q_dot = T mu (eq. 34)
+    J: sp.Matrix  # xi_dot = J(q) mu (eqs. 3-5)
+    dynamics: JointSpaceDynamics  # Mbar, Cbar, gbar (eqs. 24-33)
+    reference: ReferenceVelocityModel  # M, C, g (eqs. 46-50)
+
+    @property
+    def name(self) -> str:
+        return self.description.name
+
+
+def derive_model(desc: RobotDescription | str | None = None) -> RobotModel:
+    """Derive every quantity of a robot (a description, a bundled name or a path)."""
+    if not isinstance(desc, RobotDescription):
+        desc = load_description(desc)
+    syms = model_symbols(desc)
+    kin = kinematics(desc, syms)
+    p_u = sp.Matrix(syms.q[:3])
+    positions = {m.name: kin.position(m, p_u) for m in kin.masses + (kin.end_effector,)}
+    xi = task_pose(desc, syms, kin)
+    T = velocity_transform(syms)
+    T_dot = time_derivative(T, syms, T * sp.Matrix(syms.mu))
+    dyn = joint_space_dynamics(desc, syms, kin)
+    return RobotModel(
+        description=desc, symbols=syms, kinematics=kin, positions=positions, xi=xi, T=T, T_dot=T_dot,
+        J=task_jacobian(xi, T, syms), dynamics=dyn,
+        reference=reference_velocity_model(syms, dyn, T, T_dot))

@@ -1,0 +1,50 @@
+"""The reference-velocity model ``mu_ref = M(q) mu_dot + C(q, mu) mu + g(q)`` (eqs. 35-50).
+
+With ``q_dot = T mu`` (eq. 4), ``q_ddot = T mu_dot + T_dot mu`` (eq. 34) and generalized forces
+``f_tau = T^T tau`` (power balance ``f_tau . mu = tau . q_dot``; the paper's ``T^-1`` is the same
+matrix because T is orthogonal), the actuator loops ``f_tau = Gp mu_ref - Gb mu - Gd mu_dot``
+(eq. 46, Gb the whole coefficient of mu) give
+
+    M = Gp^-1 (T^T Mbar T + Gd),  C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb),  g = Gp^-1 T^T gbar.
+
+Reduction used here: the Lagrangian is invariant under a rotation of the whole robot about the
+world z axis through the platform (a change of psi) and under translations, and mu is measured in
+the platform's yaw frame, so T^T Mbar T, T^T (Cbar T + Mbar T_dot) and T^T gbar do not depend on
+x, y, z, psi. They are therefore evaluated at psi = 0, where T = I: exactly, and without the
+trigonometric identities that the products would otherwise need. The tests check the unreduced
+products at random psi against this form and against an independent CasADi derivation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+from .dynamics import JointSpaceDynamics
+from .simplify import cheapest_matrix
+from .symbols import ModelSymbols
+
+
+@dataclass(frozen=True)
+class ReferenceVelocityModel:
+    M: sp.Matrix
+    C: sp.Matrix
+    g: sp.Matrix
+
+
+def reference_velocity_model(syms: ModelSymbols, dyn: JointSpaceDynamics, T: sp.Matrix,
+                             T_dot: sp.Matrix) -> ReferenceVelocityModel:
+    psi = syms.q[3]
+    at_zero_yaw = {psi: 0}
+    velocity = dict(zip(syms.qdot, syms.mu))  # q_dot = T(0) mu = mu at psi = 0
+    Mbar = dyn.Mbar.subs(at_zero_yaw)
+    Cbar = dyn.Cbar.subs(at_zero_yaw).subs(velocity)
+    T_dot0 = T_dot.subs(at_zero_yaw)
+    assert T.subs(at_zero_yaw) == sp.eye(len(syms.q))
+    inv_gp = sp.diag(*[1 / g for g in syms.gains["Gp"]])
+    state = frozenset(syms.state())
+    return ReferenceVelocityModel(
+        M=cheapest_matrix(inv_gp * (Mbar + sp.diag(*syms.gains["Gd"])), state),
+        C=cheapest_matrix(inv_gp * (Cbar + Mbar * T_dot0 + sp.diag(*syms.gains["Gb"])), state),
+        g=cheapest_matrix(inv_gp * dyn.gbar.subs(at_zero_yaw), state))

@@ -1,0 +1,87 @@
+"""Rotations as chains of axis-angle factors, kept in a form that stays small symbolically.
+
+A link orientation is a product of elementary rotations ``R(a_1, theta_1) R(a_2, theta_2) ...``.
+Consecutive factors about parallel axes merge into one factor with the summed angle
+(``Rz(psi) Rz(q1) = Rz(psi + q1)``), and a factor whose angle cancels disappears. Relative
+orientations (``inverse(F) * G``) therefore contain only the angles between the two frames, which is
+what keeps the mass matrix free of ``sin^2 + cos^2`` patterns without calling ``simplify``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import sympy as sp
+
+
+@dataclass(frozen=True)
+class Factor:
+    axis: tuple  # unit vector, exact SymPy numbers
+    angle: sp.Expr
+
+
+Chain = tuple[Factor, ...]
+
+
+def unit_axis(direction) -> tuple:
+    """Exact unit vector along ``direction`` (a sequence of numbers)."""
+    v = sp.Matrix([sp.nsimplify(c) for c in direction])
+    return tuple(sp.nsimplify(c / v.norm()) for c in v)
+
+
+def _merge(chain: list[Factor], factor: Factor) -> None:
+    """Append ``factor`` to ``chain``, merging it with the last factor about a parallel axis."""
+    if chain:
+        last = chain[-1]
+        sign = 1 if factor.axis == last.axis else -1 if factor.axis == tuple(-c for c in last.axis) else 0
+        if sign:
+            chain.pop()
+            angle = last.angle + sign * factor.angle
+            if angle != 0:
+                chain.append(Factor(last.axis, angle))
+            return
+    if factor.angle != 0:
+        chain.append(factor)
+
+
+def compose(*chains: Chain) -> Chain:
+    """The product of several chains, merged."""
+    out: list[Factor] = []
+    for chain in chains:
+        for factor in chain:
+            _merge(out, factor)
+    return tuple(out)
+
+
+def inverse(chain: Chain) -> Chain:
+    return tuple(Factor(f.axis, -f.angle) for f in reversed(chain))
+
+
+def relative(frame: Chain, chain: Chain) -> Chain:
+    """``frame^T * chain``: the orientation of ``chain`` seen from ``frame``."""
+    return compose(inverse(frame), chain)
+
+
+def factor_matrix(f: Factor) -> sp.Matrix:
+    """Rodrigues' formula ``R = cI + s[a]x + (1 - c) a a^T``; exact zeros for coordinate axes."""
+    a = sp.Matrix(f.axis)
+    c, s = sp.cos(f.angle), sp.sin(f.angle)
+    skew = sp.Matrix([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return (c * sp.eye(3) + s * skew + (1 - c) * a * a.T).applyfunc(sp.expand)
+
+
+def rotate(chain: Chain, v: sp.Matrix) -> sp.Matrix:
+    """``R(chain) * v``, applying factors right to left and skipping those that leave v unchanged."""
+    v = sp.Matrix(v)
+    for f in reversed(chain):
+        if v.is_zero_matrix or sp.Matrix(f.axis).cross(v).applyfunc(sp.expand).is_zero_matrix:
+            continue
+        v = factor_matrix(f) * v
+    return v
+
+
+def to_matrix(chain: Chain) -> sp.Matrix:
+    out = sp.eye(3)
+    for f in chain:
+        out = out * factor_matrix(f)
+    return out
