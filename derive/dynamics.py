@@ -19,7 +19,7 @@ import sympy as sp
 from amgen.description import RobotDescription
 
 from .kinematics import Kinematics
-from .simplify import cheapest
+from .simplify import cheapest, cheapest_matrix
 from .symbols import ModelSymbols
 
 
@@ -29,6 +29,7 @@ class JointSpaceDynamics:
     potential_energy: sp.Expr
     Mbar: sp.Matrix
     Cbar: sp.Matrix
+    Cbar_qdot: sp.Matrix  # Cbar(q, q_dot) q_dot, simplified as a vector
     gbar: sp.Matrix
 
 
@@ -115,10 +116,12 @@ def coriolis_matrix(Mbar: sp.Matrix, syms: ModelSymbols, qdot) -> sp.Matrix:
 def joint_space_dynamics(desc, syms, kin) -> JointSpaceDynamics:
     Mbar = mass_matrix(desc, syms, kin)
     U = potential_energy(desc, syms, kin)
+    Cbar = coriolis_matrix(Mbar, syms, syms.qdot)
     return JointSpaceDynamics(
         kinetic_energy=kinetic_energy(Mbar, syms.qdot),
         potential_energy=U,
         Mbar=Mbar,
-        Cbar=coriolis_matrix(Mbar, syms, syms.qdot),
+        Cbar=Cbar,
+        Cbar_qdot=cheapest_matrix(Cbar * sp.Matrix(syms.qdot), frozenset(syms.state())),
         gbar=gravity_vector(U, syms))
 

@@ -30,6 +30,7 @@ from .symbols import ModelSymbols
 class ReferenceVelocityModel:
     M: sp.Matrix
     C: sp.Matrix
+    C_mu: sp.Matrix  # C(q, mu) mu, simplified as a vector
     g: sp.Matrix
 
 
@@ -44,7 +45,9 @@ def reference_velocity_model(syms: ModelSymbols, dyn: JointSpaceDynamics, T: sp.
     assert T.subs(at_zero_yaw) == sp.eye(len(syms.q))
     inv_gp = sp.diag(*[1 / g for g in syms.gains["Gp"]])
     state = frozenset(syms.state())
+    C = cheapest_matrix(inv_gp * (Cbar + Mbar * T_dot0 + sp.diag(*syms.gains["Gb"])), state)
     return ReferenceVelocityModel(
         M=cheapest_matrix(inv_gp * (Mbar + sp.diag(*syms.gains["Gd"])), state),
-        C=cheapest_matrix(inv_gp * (Cbar + Mbar * T_dot0 + sp.diag(*syms.gains["Gb"])), state),
+        C=C,
+        C_mu=cheapest_matrix(C * sp.Matrix(syms.mu), state),
         g=cheapest_matrix(inv_gp * dyn.gbar.subs(at_zero_yaw), state))

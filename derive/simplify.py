@@ -61,10 +61,13 @@ def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
 
 
 def cheapest(expr: sp.Expr, state: frozenset) -> sp.Expr:
-    """The cheapest of: the expression as built, its collected expansion, its Pythagorean reduction."""
+    """The cheapest of: the expression as built, its collected expansion (each also with common
+    factors pulled out) and its Pythagorean reduction."""
     if not depends_on(expr, state):
         return sp.factor_terms(expr)
-    candidates = [expr, collect_monomials(expr, state), collect_monomials(reduce_pythagorean(expr), state)]
+    collected = collect_monomials(expr, state)
+    candidates = [expr, sp.factor_terms(expr), collected, sp.factor_terms(collected),
+                  collect_monomials(reduce_pythagorean(expr), state)]
     return min(candidates, key=lambda e: (state_cost(e, state), sp.count_ops(e)))
 
 

@@ -1,0 +1,214 @@
+"""Rendering of the IR through the jinja2 templates, and atomic writing of ``generated/``.
+
+``render_robot`` returns ``{relative path: text}`` for one robot; ``render_tree`` adds the files
+shared by all robots. Nothing touches the disk until every file has rendered, and
+``write_tree`` then replaces the output directory in one rename.
+"""
+
+from __future__ import annotations
+
+import difflib
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import jinja2
+import sympy as sp
+
+from amgen.description import GAIN_NAMES
+from amgen.parameters import parameter_rules
+
+from .ir import FunctionIR, ModelIR, model_ir
+from .printers import printer
+
+REPO = Path(__file__).resolve().parents[2]
+TEMPLATES = REPO / "templates"
+GENERATED = REPO / "generated"
+LINE_WIDTH = 100
+
+
+def environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
+        trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True, autoescape=False)
+    env.filters["wrap"] = wrap_expression
+    return env
+
+
+def wrap_expression(text: str, indent: int) -> str:
+    """Break a long expression at `` + `` / `` - `` so that no line exceeds ``LINE_WIDTH``."""
+    lines, current = [], ""
+    for piece in _split_terms(text):
+        if current and len(current) + len(piece) + indent > LINE_WIDTH:
+            lines.append(current.rstrip())
+            current = piece.lstrip()
+        else:
+            current += piece
+    lines.append(current)
+    return ("\n" + " " * indent).join(lines)
+
+
+def _split_terms(text: str):
+    """Pieces of ``text`` that each start at a top-level `` + `` or `` - ``."""
+    depth, start = 0, 0
+    for i, ch in enumerate(text):
+        depth += ch in "([" and 1 or ch in ")]" and -1 or 0
+        if depth == 0 and text.startswith((" + ", " - "), i) and i > start:
+            yield text[start:i]
+            start = i
+    yield text[start:]
+
+
+# --------------------------------------------------------------------------------------------
+# Template context
+
+
+def _ops_text(ops) -> str:
+    order = ["add", "mul", "div", "sin", "cos", "sqrt"]
+    parts = [f"{ops[k]} {k}" for k in order if ops.get(k)]
+    parts += [f"{v} {k}" for k, v in sorted(ops.items()) if k not in order and v]
+    return f"{sum(ops.values())} operations ({', '.join(parts) or 'none'})"
+
+
+def _parameter_names(backend: str, ir: ModelIR) -> dict:
+    """How each parameter symbol is spelled inside ``prepare``."""
+    spell = {"c": "p->{}", "cpp": "p.{}", "python": "{}"}[backend]
+    out = {}
+    for sym in ir.model.symbols.scalars:
+        out[sym] = sp.Symbol(spell.format(sym.name), real=True)
+    for gain in GAIN_NAMES:
+        for i, sym in enumerate(ir.model.symbols.gains[gain]):
+            out[sym] = sp.Symbol(spell.format(f"{gain}[{i}]"), real=True)
+    return out
+
+
+def _uses_constants(fn: FunctionIR) -> bool:
+    exprs = [a.expr for a in fn.temporaries] + [e for o in fn.outputs for e in o.entries]
+    return any(s.name.startswith("k[") for e in exprs for s in e.free_symbols)
+
+
+def _uses(fn: FunctionIR, array: str) -> bool:
+    exprs = [a.expr for a in fn.temporaries] + [e for o in fn.outputs for e in o.entries]
+    return any(s.name.startswith(array + "[") for e in exprs for s in e.free_symbols)
+
+
+def _function_context(fn: FunctionIR, backend: str) -> dict:
+    pr = printer(backend)
+    outputs = []
+    for out in fn.outputs:
+        entries = [(i, divmod(i, out.cols), pr.doprint(e)) for i, e in enumerate(out.entries)]
+        sparse = out.zero_count * 2 > len(out.entries)
+        outputs.append(dict(
+            name=out.name, rows=out.rows, cols=out.cols, size=out.rows * out.cols, is_vector=out.cols == 1,
+            sparse=sparse, entries=[(i, rc, text) for i, rc, text in entries if not (sparse and text in ZERO[backend])],
+            doc=next(o.doc for o in fn.spec.outputs if o.name == out.name)))
+    return dict(
+        name=fn.spec.name, summary=fn.spec.summary, equations=fn.spec.equations, inputs=fn.spec.inputs,
+        ops=_ops_text(fn.ops), temporaries=[(a.target, pr.doprint(a.expr)) for a in fn.temporaries],
+        n_temporaries=len(fn.temporaries), outputs=outputs, uses_k=_uses_constants(fn),
+        unused_inputs=[name for name in fn.spec.inputs if not _uses(fn, name)])
+
+
+ZERO = {"c": ("AM_REAL(0.0)",), "cpp": ("Scalar(0)",), "python": ("0.0",)}
+
+
+def _prepared_context(ir: ModelIR, backend: str) -> dict:
+    pr = printer(backend)
+    rename = _parameter_names(backend, ir)
+    source_printer = printer("python")
+    return dict(
+        temporaries=[(a.target, pr.doprint(a.expr.xreplace(rename))) for a in ir.prepared.temporaries],
+        constants=[(pr.doprint(c.xreplace(rename)), source_printer.doprint(s))
+                   for c, s in zip(ir.prepared.constants, ir.prepared.sources)],
+        ops=_ops_text(ir.prepared.ops))
+
+
+def robot_context(ir: ModelIR, backend: str) -> dict:
+    desc = ir.model.description
+    rules = parameter_rules(desc)
+    params = [dict(name=p.name, unit=p.unit, doc=p.doc, rule=rules[p.name], is_vector=p.is_vector,
+                   default=list(p.default) if p.is_vector else p.default) for p in desc.parameters]
+    return dict(
+        RULE_CODES={"finite": 0, ">= 0": 1, "> 0": 2},
+        robot=desc.name, prefix=f"am_{desc.name}", PREFIX=f"AM_{desc.name.upper()}",
+        summary=desc.summary, source=desc.path.relative_to(REPO).as_posix() if desc.path.is_relative_to(REPO) else desc.path.name,
+        n=desc.n, m=len(ir.model.xi), nk=len(ir.prepared.constants),
+        coordinates=desc.coordinates, velocities=desc.velocities, params=params,
+        scalar_params=[p for p in params if not p["is_vector"]], gains=[p for p in params if p["is_vector"]],
+        prepared=_prepared_context(ir, backend),
+        functions=[_function_context(fn, backend) for fn in ir.functions],
+        total_ops=sum(fn.op_total for fn in ir.functions))
+
+
+# --------------------------------------------------------------------------------------------
+# Files
+
+ROBOT_FILES = (
+    ("c/robot.h.j2", "c", "c/am_{robot}.h"),
+    ("c/robot.c.j2", "c", "c/am_{robot}.c"),
+    ("cpp/robot.hpp.j2", "cpp", "cpp/am_{robot}.hpp"),
+    ("python/robot.py.j2", "python", "python/am_{robot}.py"),
+)
+
+
+def render_robot(ir: ModelIR, env: jinja2.Environment | None = None) -> dict[str, str]:
+    env = env or environment()
+    files = {}
+    for template, backend, target in ROBOT_FILES:
+        context = robot_context(ir, backend)
+        files[target.format(robot=ir.model.name)] = env.get_template(template).render(template=template, **context)
+    return files
+
+
+def render_tree(models) -> dict[str, str]:
+    """Every generated file for these models (RobotModel objects), keyed by relative path."""
+    env = environment()
+    irs = [model_ir(m) for m in models]
+    files = {}
+    for ir in irs:
+        files.update(render_robot(ir, env))
+    robots = sorted(ir.model.name for ir in irs)
+    files["c/am_common.h"] = env.get_template("c/am_common.h.j2").render(template="c/am_common.h.j2")
+    files["CMakeLists.txt"] = env.get_template("cmake/CMakeLists.txt.j2").render(
+        template="cmake/CMakeLists.txt.j2", robots=robots)
+    return dict(sorted(files.items()))
+
+
+def write_tree(files: dict[str, str], out: Path) -> None:
+    """Replace ``out`` by exactly ``files``, atomically (a rename of a fully written sibling)."""
+    out = Path(out).resolve()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    staging.chmod(0o755)
+    try:
+        for rel, text in files.items():
+            path = staging / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text, encoding="utf-8")
+        old = None
+        if out.exists():
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            os.replace(out, old)
+        os.replace(staging, out)
+        if old is not None:
+            shutil.rmtree(old)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+
+
+def diff_tree(files: dict[str, str], out: Path) -> str:
+    """A unified diff from the tree on disk to ``files`` ('' when identical)."""
+    out = Path(out)
+    on_disk = {p.relative_to(out).as_posix(): p for p in out.rglob("*")
+               if p.is_file() and "__pycache__" not in p.parts} if out.exists() else {}
+    chunks = []
+    for rel in sorted(set(files) | set(on_disk)):
+        old = on_disk[rel].read_text(encoding="utf-8") if rel in on_disk else ""
+        new = files.get(rel, "")
+        if old != new:
+            chunks.extend(difflib.unified_diff(old.splitlines(True), new.splitlines(True),
+                                               f"a/{rel}" if rel in on_disk else "/dev/null",
+                                               f"b/{rel}" if rel in files else "/dev/null"))
+    return "".join(chunks)

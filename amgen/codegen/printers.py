@@ -1,0 +1,116 @@
+"""Expression printers for the three backends (subclasses of SymPy's code printers).
+
+Shared rules: small integer powers are expanded (``x*x``, never ``pow(x, 2)``), rationals and
+floats print as round-trip decimal literals, and symbols print by their name (the IR already
+names them ``q[3]``, ``k[5]``, ``t0``).
+
+* C99: functions and literals through the macros ``AM_SIN``, ``AM_COS``, ``AM_SQRT`` and
+  ``AM_LIT`` that the generated source defines, so that ``-DAM_USE_FLOAT`` turns every call into
+  ``sinf``/``cosf``/``sqrtf`` and every literal into a ``f`` literal.
+* C++: templated on ``Scalar``; literals are ``Scalar(0.5)``, functions are found by ADL.
+* Python: ``math`` functions on scalars.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+from sympy.printing.c import C99CodePrinter
+from sympy.printing.cxx import CXX11CodePrinter
+from sympy.printing.pycode import PythonCodePrinter
+
+MAX_EXPANDED_POWER = 4
+
+
+def _literal(value) -> str:
+    text = repr(float(value))
+    return text if ("." in text or "e" in text or "inf" in text or "nan" in text) else text + ".0"
+
+
+class _ExpandedPowers:
+    """Mixin: integer powers as repeated products, 1/x for negative powers."""
+
+    function_names = {"sin": "sin", "cos": "cos", "sqrt": "sqrt"}
+
+    def _print_Pow(self, expr):
+        base, exponent = expr.base, expr.exp
+        if exponent.is_Integer and 1 <= abs(int(exponent)) <= MAX_EXPANDED_POWER:
+            product = "*".join([self.parenthesize(base, sp.printing.precedence.PRECEDENCE["Mul"] + 1)] * abs(int(exponent)))
+            if int(exponent) < 0:
+                return f"{self._one()}/({product})" if abs(int(exponent)) > 1 else f"{self._one()}/{product}"
+            return product if abs(int(exponent)) == 1 else f"({product})"
+        if exponent == sp.S.Half:
+            return f"{self.function_names['sqrt']}({self._print(base)})"
+        if exponent == -sp.S.Half:
+            return f"{self._one()}/{self.function_names['sqrt']}({self._print(base)})"
+        raise ValueError(f"unsupported power in generated code: {expr}")
+
+    def _print_Function(self, expr):
+        name = type(expr).__name__
+        if name not in self.function_names:
+            raise ValueError(f"unsupported function in generated code: {name}")
+        return f"{self.function_names[name]}({', '.join(self._print(a) for a in expr.args)})"
+
+    _print_sin = _print_cos = _print_Function
+
+    def _print_Symbol(self, expr):
+        return expr.name
+
+
+class CPrinter(_ExpandedPowers, C99CodePrinter):
+    function_names = {"sin": "AM_SIN", "cos": "AM_COS", "sqrt": "AM_SQRT"}
+
+    def _one(self):
+        return "AM_REAL(1.0)"
+
+    def _print_Integer(self, expr):
+        return f"AM_REAL({int(expr)}.0)"
+
+    def _print_Rational(self, expr):
+        return f"AM_REAL({_literal(expr)})"
+
+    def _print_Float(self, expr):
+        return f"AM_REAL({_literal(expr)})"
+
+    def _print_Pi(self, expr):
+        return "AM_REAL(3.141592653589793)"
+
+
+class CppPrinter(_ExpandedPowers, CXX11CodePrinter):
+    def _one(self):
+        return "Scalar(1)"
+
+    def _print_Integer(self, expr):
+        return f"Scalar({int(expr)})"
+
+    def _print_Rational(self, expr):
+        return f"Scalar({_literal(expr)})"
+
+    def _print_Float(self, expr):
+        return f"Scalar({_literal(expr)})"
+
+    def _print_Pi(self, expr):
+        return "Scalar(3.141592653589793)"
+
+
+class PyPrinter(_ExpandedPowers, PythonCodePrinter):
+    def _one(self):
+        return "1.0"
+
+    def _print_Integer(self, expr):
+        return f"{int(expr)}.0"
+
+    def _print_Rational(self, expr):
+        return _literal(expr)
+
+    def _print_Float(self, expr):
+        return _literal(expr)
+
+    def _print_Pi(self, expr):
+        return "3.141592653589793"
+
+
+PRINTERS = {"c": CPrinter, "cpp": CppPrinter, "python": PyPrinter}
+
+
+def printer(backend: str):
+    return PRINTERS[backend]({"strict": False} if backend != "python" else {})
