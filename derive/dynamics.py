@@ -8,6 +8,9 @@
 * ``U = g0 * sum_i m_i z_i`` (eq. 25) and ``gbar = dU/dq`` (the sign that makes eq. 31 hold;
   eq. 33 prints ``-dU/dq``);
 * ``Cbar`` from the Christoffel symbols of Mbar, so that ``Mbar_dot - 2 Cbar`` is skew-symmetric.
+
+Each Christoffel symbol (a function of q and the parameters) is simplified on its own; Cbar and
+Cbar q_dot are then sums of those times the velocities, a form that is already cheap.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import sympy as sp
 from amgen.description import RobotDescription
 
 from .kinematics import Kinematics
-from .simplify import cheapest, cheapest_matrix
+from .simplify import cheapest
 from .symbols import ModelSymbols
 
 
@@ -63,7 +66,7 @@ def mass_matrix(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> 
             entry = sum((mass[m.name] * kin.column(j, m, frame).dot(kin.column(k, m, frame))
                          for m in kin.masses if m.link >= k and m.link > 0), sp.Integer(0))
             entry += sum((inertia * row[j] * row[k] for inertia, row in inertia_rows), sp.Integer(0))
-            Mbar[3 + j, 3 + k] = Mbar[3 + k, 3 + j] = cheapest(entry, state)
+            Mbar[3 + j, 3 + k] = Mbar[3 + k, 3 + j] = cheapest(entry, state, pythagorean=True)
     return Mbar
 
 
@@ -96,32 +99,52 @@ def gravity_vector(U: sp.Expr, syms: ModelSymbols) -> sp.Matrix:
     return sp.Matrix([cheapest(U.diff(qi), state) for qi in syms.q])
 
 
-def coriolis_matrix(Mbar: sp.Matrix, syms: ModelSymbols, qdot) -> sp.Matrix:
-    """Cbar(q, q_dot) from Christoffel symbols of the first kind:
+def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols) -> dict:
+    """Christoffel symbols of the first kind, ``c[k, i, j] = c[k, j, i]`` for ``i <= j``:
 
-    ``Cbar_kj = sum_i 1/2 (dMbar_kj/dq_i + dMbar_ki/dq_j - dMbar_ij/dq_k) q_dot_i``.
+    ``c_kij = 1/2 (dMbar_kj/dq_i + dMbar_ki/dq_j - dMbar_ij/dq_k)``. Only the nonzero ones.
     """
     n = len(syms.q)
-    q = syms.q
-    dM = [Mbar.diff(qi) for qi in q]
+    dM = [Mbar.diff(qi) for qi in syms.q]
     state = frozenset(syms.state())
-    C = sp.zeros(n, n)
+    symbols = {}
     for k in range(n):
-        for j in range(n):
-            entry = sum(((dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) * qdot[i] for i in range(n)), sp.Integer(0)) / 2
-            C[k, j] = cheapest(entry, state)
-    return C
+        for i in range(n):
+            for j in range(i, n):
+                c = (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) / 2
+                if c != 0:
+                    symbols[k, i, j] = cheapest(c, state)
+    return symbols
+
+
+def _christoffel(c: dict, k: int, i: int, j: int):
+    return c.get((k, min(i, j), max(i, j)), sp.Integer(0))
+
+
+def coriolis_matrix(c: dict, n: int, qdot) -> sp.Matrix:
+    """Cbar(q, q_dot) with ``Cbar_kj = sum_i c_kij q_dot_i`` (eq. 32, Christoffel form), so that
+    ``Mbar_dot - 2 Cbar`` is skew-symmetric."""
+    return sp.Matrix(n, n, lambda k, j: sp.Add(*[_christoffel(c, k, i, j) * qdot[i] for i in range(n)]))
+
+
+def coriolis_forces(c: dict, n: int, qdot) -> sp.Matrix:
+    """Cbar(q, q_dot) q_dot as the quadratic form ``sum_i c_kii q_dot_i^2 + 2 sum_{i<j} c_kij q_dot_i q_dot_j``."""
+    def entry(k):
+        return sp.Add(*[(1 if i == j else 2) * value * qdot[i] * qdot[j]
+                        for (kk, i, j), value in c.items() if kk == k])
+    return sp.Matrix([entry(k) for k in range(n)])
 
 
 def joint_space_dynamics(desc, syms, kin) -> JointSpaceDynamics:
     Mbar = mass_matrix(desc, syms, kin)
     U = potential_energy(desc, syms, kin)
-    Cbar = coriolis_matrix(Mbar, syms, syms.qdot)
+    c = christoffel_symbols(Mbar, syms)
+    n = len(syms.q)
     return JointSpaceDynamics(
         kinetic_energy=kinetic_energy(Mbar, syms.qdot),
         potential_energy=U,
         Mbar=Mbar,
-        Cbar=Cbar,
-        Cbar_qdot=cheapest_matrix(Cbar * sp.Matrix(syms.qdot), frozenset(syms.state())),
+        Cbar=coriolis_matrix(c, n, syms.qdot),
+        Cbar_qdot=coriolis_forces(c, n, syms.qdot),
         gbar=gravity_vector(U, syms))
 

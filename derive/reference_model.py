@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import sympy as sp
 
 from .dynamics import JointSpaceDynamics
-from .simplify import cheapest_matrix
 from .symbols import ModelSymbols
 
 
@@ -41,13 +40,14 @@ def reference_velocity_model(syms: ModelSymbols, dyn: JointSpaceDynamics, T: sp.
     velocity = dict(zip(syms.qdot, syms.mu))  # q_dot = T(0) mu = mu at psi = 0
     Mbar = dyn.Mbar.subs(at_zero_yaw)
     Cbar = dyn.Cbar.subs(at_zero_yaw).subs(velocity)
+    Cbar_mu = dyn.Cbar_qdot.subs(at_zero_yaw).subs(velocity)
     T_dot0 = T_dot.subs(at_zero_yaw)
     assert T.subs(at_zero_yaw) == sp.eye(len(syms.q))
     inv_gp = sp.diag(*[1 / g for g in syms.gains["Gp"]])
-    state = frozenset(syms.state())
-    C = cheapest_matrix(inv_gp * (Cbar + Mbar * T_dot0 + sp.diag(*syms.gains["Gb"])), state)
+    Gb, Gd = sp.diag(*syms.gains["Gb"]), sp.diag(*syms.gains["Gd"])
+    mu = sp.Matrix(syms.mu)
     return ReferenceVelocityModel(
-        M=cheapest_matrix(inv_gp * (Mbar + sp.diag(*syms.gains["Gd"])), state),
-        C=C,
-        C_mu=cheapest_matrix(C * sp.Matrix(syms.mu), state),
-        g=cheapest_matrix(inv_gp * dyn.gbar.subs(at_zero_yaw), state))
+        M=inv_gp * (Mbar + Gd),
+        C=inv_gp * (Cbar + Mbar * T_dot0 + Gb),
+        C_mu=inv_gp * (Cbar_mu + Mbar * (T_dot0 * mu) + Gb * mu),
+        g=inv_gp * dyn.gbar.subs(at_zero_yaw))

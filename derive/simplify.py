@@ -8,6 +8,8 @@ state cost. No blanket ``simplify``: it is slow and its result depends on heuris
 
 from __future__ import annotations
 
+from collections import Counter
+
 import sympy as sp
 
 
@@ -43,7 +45,28 @@ def collect_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
     for term in sp.Add.make_args(sp.expand(expr)):
         coefficient, monomial = split_coefficient(term, state)
         terms[monomial] = terms.get(monomial, 0) + coefficient
-    return sp.Add(*[sp.factor_terms(c) * m for m, c in terms.items() if c != 0])
+    return sp.Add(*[c * m for m, c in terms.items() if c != 0])
+
+
+def pull_common_factors(expr: sp.Expr) -> sp.Expr:
+    """``a*x*y + b*x*z -> x*(a*y + b*z)``: factors shared by every term of a sum, pulled out."""
+    terms = sp.Add.make_args(expr)
+    if len(terms) < 2:
+        return expr
+    common = Counter(sp.Mul.make_args(terms[0]))
+    for term in terms[1:]:
+        common &= Counter(sp.Mul.make_args(term))
+    common = {f: k for f, k in common.items() if not f.is_Number}
+    if not common:
+        return expr
+    shared = sp.Mul(*[f ** k for f, k in common.items()])
+    return shared * sp.Add(*[_divide_factors(t, common) for t in terms])
+
+
+def _divide_factors(term: sp.Expr, common: dict) -> sp.Expr:
+    remaining = Counter(sp.Mul.make_args(term))
+    remaining.subtract(common)
+    return sp.Mul(*[f ** k for f, k in remaining.items() if k])
 
 
 def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
@@ -60,16 +83,17 @@ def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
     return sp.expand(expanded.replace(is_even_sine_power, rewrite))
 
 
-def cheapest(expr: sp.Expr, state: frozenset) -> sp.Expr:
-    """The cheapest of: the expression as built, its collected expansion (each also with common
-    factors pulled out) and its Pythagorean reduction."""
+def cheapest(expr: sp.Expr, state: frozenset, pythagorean: bool = False) -> sp.Expr:
+    """The cheapest of: the expression as built, its collected expansion (also with the factors
+    common to all terms pulled out) and, if asked, its Pythagorean reduction. Ties in state
+    cost go to the form with fewer operations in all (parameters included), then to the
+    canonical collected form, which gives the CSE pass the most to share."""
     if not depends_on(expr, state):
-        return sp.factor_terms(expr)
+        return expr
     collected = collect_monomials(expr, state)
-    candidates = [expr, sp.factor_terms(expr), collected, sp.factor_terms(collected),
-                  collect_monomials(reduce_pythagorean(expr), state)]
-    return min(candidates, key=lambda e: (state_cost(e, state), sp.count_ops(e)))
+    candidates = [collected, pull_common_factors(collected), expr]
+    if pythagorean:
+        candidates.append(collect_monomials(reduce_pythagorean(expr), state))
+    costs = [(state_cost(e, state), state_cost(e, frozenset(e.free_symbols))) for e in candidates]
+    return candidates[costs.index(min(costs))]
 
-
-def cheapest_matrix(m: sp.Matrix, state: frozenset) -> sp.Matrix:
-    return m.applyfunc(lambda e: cheapest(e, state))

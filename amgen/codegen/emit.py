@@ -36,8 +36,11 @@ def environment() -> jinja2.Environment:
     return env
 
 
-def wrap_expression(text: str, indent: int) -> str:
-    """Break a long expression at `` + `` / `` - `` so that no line exceeds ``LINE_WIDTH``."""
+def wrap_expression(text: str, indent: int, parenthesize: bool = False) -> str:
+    """Break a long expression at `` + `` / `` - `` so that no line exceeds ``LINE_WIDTH``.
+
+    ``parenthesize`` wraps a broken expression in parentheses (Python's continuation lines).
+    """
     lines, current = [], ""
     for piece in _split_terms(text):
         if current and len(current) + len(piece) + indent > LINE_WIDTH:
@@ -46,6 +49,8 @@ def wrap_expression(text: str, indent: int) -> str:
         else:
             current += piece
     lines.append(current)
+    if parenthesize and len(lines) > 1:
+        return "(" + ("\n" + " " * (indent + 1)).join(lines) + ")"
     return ("\n" + " " * indent).join(lines)
 
 

@@ -1,0 +1,489 @@
+"""Side-by-side timing of the amgen-generated model code against CasADi and SymPy.
+
+Run from the project root::
+
+    python benchmarks/benchmark.py [--robot paper] [--calls N] [--repeats R] [--py-calls N]
+                                   [--workdir DIR]   # keep the generated harness and sources
+
+What is measured (one run, everything regenerated into a temporary directory):
+
+1. **C, amgen vs CasADi.** The amgen C99 tree (``render_tree``) and the CasADi C file
+   (``amgen.casadi_model.generate_c``, SX Functions with ``cse=True``) are compiled together with
+   one generated harness, ``gcc -O2 -std=c99 ... -lm`` (same compiler, same flags). For every
+   function the harness times ``--calls`` consecutive calls with ``clock_gettime(CLOCK_MONOTONIC)``
+   and keeps the best of ``--repeats`` repeats; the repeats of all functions and of both
+   implementations are interleaved so that clock-frequency drift hits both alike. The input state
+   cycles through 64 slightly different states (one table index per call) and one output entry
+   per call is added to a ``volatile`` sink, so no call can be hoisted or dropped (the model code
+   also lives in other translation units, and there is no LTO). The ns/call include the loop and
+   the sink (the empty loop is timed and printed too).
+   Calling conventions are each library's own: amgen takes a prepared parameter struct (the
+   parameter-only subexpressions are computed once, by ``am_<robot>_prepare``, outside the loop)
+   and writes dense row-major arrays; CasADi takes the raw parameter vector ``p`` through its
+   ``arg/res/iw/w`` interface and writes only the structural nonzeros (column-major).
+   Before timing, the harness evaluates both at all 64 states, scatters CasADi's sparse outputs
+   into dense row-major arrays and prints the max abs difference and the relative one
+   (``max|a - c| / max|a|`` over the function's outputs). The script exits with status 1 if a
+   relative difference reaches 1e-9 (a correctness check; timings are never asserted).
+2. **Python.** ``sympy.lambdify(..., "numpy")`` of the same SymPy expressions
+   (``derive_model``: ``dynamics.Mbar``, ``dynamics.Cbar_qdot``, ``dynamics.gbar``, ``J``,
+   ``reference.M/C/g``; fused: ``xi, J, M, C_mu, g, T mu``) with the parameter values as
+   arguments, and the generated numpy module ``python/am_<robot>.py`` (``prepare()`` once). Best
+   of ``--repeats`` loops of ``--py-calls`` calls at one state; the lambdified and the module
+   outputs are compared (max relative difference).
+3. **Generation time.** ``render_tree([derive_model(n) for n in bundled_robots()])`` in a fresh
+   interpreter: the wall time of the whole subprocess and, measured inside it, of the imports
+   and of derivation + rendering.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+NSTATES = 64  # states the C harness cycles through (a power of two: index = i & (NSTATES-1))
+REL_TOL = 1e-9
+Q0 = [0.3, -0.2, 1.0, 0.4, 0.2, -0.5, 0.7]  # base state; extended with 0.1 for longer arms
+V0 = [0.5, -0.3, 0.2, 0.1, 0.4, -0.6, 0.3]
+
+
+# --------------------------------------------------------------------------------------------
+# The compared functions
+
+
+@dataclass(frozen=True)
+class Bench:
+    """One compared function: amgen name, CasADi name, second input and outputs."""
+
+    label: str
+    amgen: str  # amgen C / Python function name without the robot prefix
+    casadi: str  # key of CasadiModel.functions()
+    velocity: str | None  # None, "qdot" or "mu": the second input besides q
+    outputs: tuple[str, ...]  # output shapes, as keys of shapes(): "n", "m", "nn", "mn"
+
+
+BENCHES = (
+    Bench("Mbar", "mass_matrix_bar", "mass_matrix_bar", None, ("nn",)),
+    Bench("Cbar*q_dot", "coriolis_bar_qdot", "coriolis_bar_times_qdot", "qdot", ("n",)),
+    Bench("gbar", "gravity_bar", "gravity_bar", None, ("n",)),
+    Bench("J", "task_jacobian", "task_jacobian", None, ("mn",)),
+    Bench("M", "mass_matrix", "mass_matrix", None, ("nn",)),
+    Bench("C", "coriolis_matrix", "coriolis_matrix", "mu", ("nn",)),
+    Bench("g", "gravity", "gravity", None, ("n",)),
+    Bench("fused", "fused_terms", "fused_terms", "mu", ("m", "mn", "nn", "n", "n", "n")),
+)
+
+
+def shapes(n: int, m: int) -> dict[str, tuple[int, int]]:
+    return {"n": (n, 1), "m": (m, 1), "nn": (n, n), "mn": (m, n)}
+
+
+def base_state(n: int) -> tuple[list[float], list[float]]:
+    pad = max(0, n - len(Q0))
+    return (Q0 + [0.1] * pad)[:n], (V0 + [0.1] * pad)[:n]
+
+
+# --------------------------------------------------------------------------------------------
+# Code generation into the temporary directory
+
+
+def generate_amgen(robot: str, out: Path):
+    """The amgen tree (C and Python) for one robot; returns the RobotModel."""
+    from amgen.codegen.emit import render_tree, write_tree
+    from amgen.derive import derive_model
+
+    model = derive_model(robot)
+    write_tree(render_tree([model]), str(out))
+    return model
+
+
+def generate_casadi(robot: str, out: Path):
+    """CasADi's C file for one robot; returns (CasadiModel, seconds to build and generate)."""
+    from amgen.casadi_model import CasadiModel, generate_c
+    from amgen.description import load_description
+
+    t0 = time.perf_counter()
+    cas = CasadiModel(load_description(robot))
+    generate_c(cas, out, f"{robot}_cas_")
+    return cas, time.perf_counter() - t0
+
+
+# --------------------------------------------------------------------------------------------
+# The C harness
+
+
+def _c_array(values) -> str:
+    return "{" + ", ".join(repr(float(v)) for v in values) + "}"
+
+
+def _harness_prelude(robot: str, n: int, p: np.ndarray, buf: int, work: dict) -> str:
+    q0, v0 = base_state(n)
+    R = robot.upper()
+    return f"""\
+#define _POSIX_C_SOURCE 199309L
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "am_{robot}.h"
+#include "{robot}_cas.h"
+
+#define NQ {n}
+#define NSTATES {NSTATES}
+#define NOUT 6
+#define BUF {buf}
+
+static const double Q0[NQ] = {_c_array(q0)};
+static const double V0[NQ] = {_c_array(v0)};
+static const casadi_real P[{len(p)}] = {_c_array(p)};
+static double Q[NSTATES][NQ], V[NSTATES][NQ];
+static am_{robot}_prepared pp;
+static double A[NOUT][BUF], B[NOUT][BUF], D[BUF]; /* amgen out, CasADi out, densified */
+static const casadi_real *arg[{work['arg']}];
+static casadi_real *res[{work['res']}];
+static casadi_int iw[{work['iw']}];
+static casadi_real w[{work['w']}];
+static volatile double sink;
+
+static double now_ns(void)
+{{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return 1e9 * (double)ts.tv_sec + (double)ts.tv_nsec;
+}}
+
+static void setup(void)
+{{
+    am_{robot}_params params = AM_{R}_DEFAULT_PARAMS;
+    int s, i;
+    if (am_{robot}_prepare(&params, &pp) != AM_OK) {{ fprintf(stderr, "prepare failed\\n"); exit(1); }}
+    for (s = 0; s < NSTATES; ++s)
+        for (i = 0; i < NQ; ++i) {{
+            Q[s][i] = Q0[i] + 0.01 * sin(0.7 * s + 1.3 * i);
+            V[s][i] = V0[i] + 0.01 * cos(0.9 * s + 0.4 * i);
+        }}
+}}
+
+/* CasADi's column-major nonzeros -> dense row-major D. Sparsity: {{nrow, ncol, colind[ncol+1],
+ * row[nnz]}}, or {{nrow, ncol, 1}} for a dense pattern (a real colind starts with 0). */
+static void densify(const casadi_int *sp, const double *nz)
+{{
+    casadi_int nrow = sp[0], ncol = sp[1], r, c, k;
+    const casadi_int *colind = sp + 2, *row = sp + 3 + ncol;
+    if (sp[2] == 1) {{
+        for (c = 0; c < ncol; ++c)
+            for (r = 0; r < nrow; ++r) D[r * ncol + c] = nz[c * nrow + r];
+        return;
+    }}
+    for (k = 0; k < nrow * ncol; ++k) D[k] = 0.0;
+    for (c = 0; c < ncol; ++c)
+        for (k = colind[c]; k < colind[c + 1]; ++k) D[row[k] * ncol + c] = nz[k];
+}}
+
+static double time_empty(long n)
+{{
+    long i;
+    double t0 = now_ns();
+    for (i = 0; i < n; ++i) sink += Q[i & (NSTATES - 1)][0];
+    return (now_ns() - t0) / (double)n;
+}}
+"""
+
+
+def _c_calls(robot: str, b: Bench, cas_fn) -> tuple[str, str]:
+    """Statement bodies calling amgen and CasADi at state index ``s`` into A and B."""
+    v = ", V[s]" if b.velocity else ""
+    outs = ", ".join(f"A[{i}]" for i in range(len(b.outputs)))
+    amgen = f"am_{robot}_{b.amgen}(Q[s]{v}, &pp, {outs});"
+    lines = ["arg[0] = Q[s];"]
+    if b.velocity:
+        lines.append("arg[1] = V[s];")
+    lines.append(f"arg[{cas_fn.n_in() - 1}] = P;")
+    lines += [f"res[{i}] = B[{i}];" for i in range(len(b.outputs))]
+    lines.append(f"{robot}_cas_{b.casadi}(arg, res, iw, w, 0);")
+    return amgen, " ".join(lines)
+
+
+def _c_bench(robot: str, b: Bench, cas_fn, n: int, m: int) -> str:
+    """call/time/check functions of one compared function."""
+    amgen, casadi = _c_calls(robot, b, cas_fn)
+    sizes = [r * c for r, c in (shapes(n, m)[o] for o in b.outputs)]
+    name = b.amgen
+    code = f"""
+static void amgen_{name}(int s) {{ {amgen} }}
+static void casadi_{name}(int s) {{ {casadi} }}
+static double time_amgen_{name}(long n)
+{{
+    long i;
+    double t0 = now_ns();
+    for (i = 0; i < n; ++i) {{ amgen_{name}((int)(i & (NSTATES - 1))); sink += A[0][0]; }}
+    return (now_ns() - t0) / (double)n;
+}}
+static double time_casadi_{name}(long n)
+{{
+    long i;
+    double t0 = now_ns();
+    for (i = 0; i < n; ++i) {{ casadi_{name}((int)(i & (NSTATES - 1))); sink += B[0][0]; }}
+    return (now_ns() - t0) / (double)n;
+}}
+static void check_{name}(void)
+{{
+    static const int size[] = {{{", ".join(map(str, sizes))}}};
+    double diff = 0.0, scale = 0.0;
+    int s, o, k;
+    for (s = 0; s < NSTATES; ++s) {{
+        amgen_{name}(s);
+        casadi_{name}(s);
+        for (o = 0; o < {len(sizes)}; ++o) {{
+            densify({robot}_cas_{b.casadi}_sparsity_out(o), B[o]);
+            for (k = 0; k < size[o]; ++k) {{
+                double d = fabs(A[o][k] - D[k]);
+                if (d > diff || d != d) diff = d;
+                if (fabs(A[o][k]) > scale) scale = fabs(A[o][k]);
+            }}
+        }}
+    }}
+    printf("CHECK %s %.3e %.3e\\n", "{b.label}", diff, scale > 0.0 ? diff / scale : diff);
+}}
+"""
+    return code
+
+
+def _harness_main(benches, calls: int, repeats: int) -> str:
+    names = [b.amgen for b in benches]
+    checks = "\n".join(f"    check_{x}();" for x in names)
+    warm = "\n".join(f"    time_amgen_{x}(warm); time_casadi_{x}(warm);" for x in names)
+    timed = "\n".join(
+        f"        t = time_amgen_{x}(calls); if (t < best[{i}][0]) best[{i}][0] = t;\n"
+        f"        t = time_casadi_{x}(calls); if (t < best[{i}][1]) best[{i}][1] = t;"
+        for i, x in enumerate(names))
+    report = "\n".join(
+        f'    printf("TIME %s %.3f %.3f\\n", "{b.label}", best[{i}][0], best[{i}][1]);'
+        for i, b in enumerate(benches))
+    return f"""
+int main(void)
+{{
+    const long calls = {calls}, warm = calls / 10 + 1;
+    double best[{len(names)}][2], empty = 1e300, t;
+    int r, i;
+    setup();
+{checks}
+    for (i = 0; i < {len(names)}; ++i) best[i][0] = best[i][1] = 1e300;
+{warm}
+    for (r = 0; r < {repeats}; ++r) {{
+        t = time_empty(calls); if (t < empty) empty = t;
+{timed}
+    }}
+{report}
+    printf("EMPTY %.3f\\n", empty);
+    return 0;
+}}
+"""
+
+
+def write_harness(robot: str, cas, calls: int, repeats: int, out: Path) -> Path:
+    fns = cas.functions()
+    n, m = cas.n, cas.m
+    p = cas.parameter_vector(None)
+    work = {"arg": max(f.sz_arg() for f in fns.values()), "res": max(f.sz_res() for f in fns.values()),
+            "iw": max(1, *(f.sz_iw() for f in fns.values())), "w": max(1, *(f.sz_w() for f in fns.values()))}
+    buf = max(n * n, m * n)
+    code = _harness_prelude(robot, n, p, buf, work)
+    code += "".join(_c_bench(robot, b, fns[b.casadi], n, m) for b in BENCHES)
+    code += _harness_main(BENCHES, calls, repeats)
+    path = out / "harness.c"
+    path.write_text(code)
+    return path
+
+
+def compile_and_run(robot: str, harness: Path, amgen_c: Path, casadi_c: Path, timeout: float):
+    """gcc -O2 -std=c99 harness + both model files; returns (command, parsed output)."""
+    exe = harness.with_suffix("")
+    cmd = ["gcc", "-O2", "-std=c99", f"-I{amgen_c}", f"-I{casadi_c}", str(harness),
+           str(amgen_c / f"am_{robot}.c"), str(casadi_c / f"{robot}_cas.c"), "-lm", "-o", str(exe)]
+    subprocess.run(cmd, check=True)
+    text = subprocess.run([str(exe)], check=True, capture_output=True, text=True, timeout=timeout).stdout
+    checks, times, empty = {}, {}, None
+    for line in text.splitlines():
+        kind, *rest = line.split()
+        if kind == "CHECK":
+            checks[rest[0]] = (float(rest[1]), float(rest[2]))
+        elif kind == "TIME":
+            times[rest[0]] = (float(rest[1]), float(rest[2]))
+        elif kind == "EMPTY":
+            empty = float(rest[0])
+    return " ".join(["gcc", "-O2", "-std=c99", "harness.c", f"am_{robot}.c", f"{robot}_cas.c", "-lm"]), \
+        checks, times, empty
+
+
+# --------------------------------------------------------------------------------------------
+# Python: lambdify and the generated module
+
+
+def sympy_expressions(model, b: Bench):
+    """The SymPy expressions of one compared function (a list for the fused one)."""
+    import sympy as sp
+
+    table = {
+        "mass_matrix_bar": model.dynamics.Mbar, "coriolis_bar_qdot": model.dynamics.Cbar_qdot,
+        "gravity_bar": model.dynamics.gbar, "task_jacobian": model.J,
+        "mass_matrix": model.reference.M, "coriolis_matrix": model.reference.C,
+        "gravity": model.reference.g,
+        "fused_terms": [model.xi, model.J, model.reference.M, model.reference.C_mu,
+                        model.reference.g, model.T * sp.Matrix(model.symbols.mu)],
+    }
+    return table[b.amgen]
+
+
+def lambdified(model, b: Bench):
+    import sympy as sp
+
+    s = model.symbols
+    args = (s.q,) + ((getattr(s, b.velocity),) if b.velocity else ()) + (s.parameters,)
+    return sp.lambdify(args, sympy_expressions(model, b), "numpy")
+
+
+def load_module(path: Path):
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def best_ns(fn, args, calls: int, repeats: int) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter_ns()
+        for _ in range(calls):
+            fn(*args)
+        best = min(best, (time.perf_counter_ns() - t0) / calls)
+    return best
+
+
+def _max_rel(a, b) -> float:
+    a = [np.asarray(x, float).reshape(-1) for x in (a if isinstance(a, (list, tuple)) else [a])]
+    b = [np.asarray(x, float).reshape(-1) for x in (b if isinstance(b, (list, tuple)) else [b])]
+    diff = max(float(np.max(np.abs(x - y))) for x, y in zip(a, b))
+    scale = max(float(np.max(np.abs(x))) for x in a)
+    return diff / scale if scale else diff
+
+
+def python_timings(model, mod, calls: int, repeats: int) -> dict[str, tuple[float, float, float]]:
+    """label -> (module ns, lambdify ns, max rel diff), at the base state."""
+    from amgen.parameters import parameter_vector
+
+    desc = model.description
+    p = parameter_vector(desc, desc.defaults())
+    q, v = (np.array(x) for x in base_state(desc.n))
+    pp = mod.prepare()
+    out = {}
+    for b in BENCHES:
+        f_mod, f_lam = getattr(mod, b.amgen), lambdified(model, b)
+        mod_args = (q, v, pp) if b.velocity else (q, pp)
+        lam_args = (q, v, p) if b.velocity else (q, p)
+        rel = _max_rel(f_mod(*mod_args), f_lam(*lam_args))
+        out[b.label] = (best_ns(f_mod, mod_args, calls, repeats),
+                        best_ns(f_lam, lam_args, calls, repeats), rel)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Generation time in a fresh interpreter
+
+_GENERATION_SCRIPT = """
+import json, time
+t0 = time.perf_counter()
+from amgen.codegen.emit import render_tree
+from amgen.derive import derive_model
+from amgen.description import bundled_robots
+t1 = time.perf_counter()
+names = bundled_robots()
+files = render_tree([derive_model(n) for n in names])
+t2 = time.perf_counter()
+print(json.dumps({"robots": names, "files": len(files), "imports": t1 - t0, "generate": t2 - t1}))
+"""
+
+
+def generation_time() -> dict:
+    t0 = time.perf_counter()
+    text = subprocess.run([sys.executable, "-c", _GENERATION_SCRIPT], check=True,
+                          capture_output=True, text=True).stdout
+    result = json.loads(text.strip().splitlines()[-1])
+    result["wall"] = time.perf_counter() - t0
+    return result
+
+
+# --------------------------------------------------------------------------------------------
+# Report
+
+
+def _fmt(ns: float) -> str:
+    return f"{ns:,.0f}" if ns >= 100 else f"{ns:.1f}"
+
+
+def markdown_table(checks, c_times, py_times) -> str:
+    head = ("| function | amgen C [ns] | CasADi C [ns] | CasADi/amgen | C max abs diff | C max rel diff "
+            "| amgen Python [ns] | lambdify [ns] | lambdify/amgen Py |")
+    rows = [head, "|" + "---|" * (head.count("|") - 1)]
+    for b in BENCHES:
+        a, c = c_times[b.label]
+        dabs, drel = checks[b.label]
+        pm, pl, _ = py_times[b.label]
+        rows.append(f"| {b.label} | {_fmt(a)} | {_fmt(c)} | {c / a:.2f} | {dabs:.1e} | {drel:.1e} "
+                    f"| {_fmt(pm)} | {_fmt(pl)} | {pl / pm:.2f} |")
+    return "\n".join(rows)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--robot", default="paper", help="bundled robot name (default: paper)")
+    ap.add_argument("--calls", type=int, default=200_000, help="C calls per timing loop")
+    ap.add_argument("--repeats", type=int, default=5, help="timing repeats; the best is kept")
+    ap.add_argument("--py-calls", type=int, default=2_000, help="Python calls per timing loop")
+    ap.add_argument("--workdir", help="keep the generated sources and harness here (default: a temp dir)")
+    args = ap.parse_args(argv)
+    t_start = time.perf_counter()
+
+    with tempfile.TemporaryDirectory(prefix="amgen-bench-") as tmp:
+        tmp = Path(args.workdir or tmp)
+        tmp.mkdir(parents=True, exist_ok=True)
+        model = generate_amgen(args.robot, tmp / "generated")
+        cas, t_casadi = generate_casadi(args.robot, tmp / "casadi")
+        harness = write_harness(args.robot, cas, args.calls, args.repeats, tmp)
+        cmd, checks, c_times, empty = compile_and_run(
+            args.robot, harness, tmp / "generated" / "c", tmp / "casadi", timeout=600)
+        mod = load_module(tmp / "generated" / "python" / f"am_{args.robot}.py")
+        py_times = python_timings(model, mod, args.py_calls, args.repeats)
+    gen = generation_time()
+
+    print(f"## amgen benchmark: robot `{args.robot}`\n")
+    print(f"C: `{cmd}` ({subprocess.run(['gcc', '--version'], capture_output=True, text=True).stdout.splitlines()[0]}); "
+          f"best of {args.repeats} x {args.calls:,} calls; empty loop {empty:.2f} ns/iter (included).")
+    print(f"Python {sys.version.split()[0]}: best of {args.repeats} x {args.py_calls:,} calls.\n")
+    print(markdown_table(checks, c_times, py_times))
+    worst_py = max(v[2] for v in py_times.values())
+    print(f"\nPython check: generated module vs lambdify, max rel diff {worst_py:.1e}.")
+    print(f"\nGeneration (fresh interpreter, robots {', '.join(gen['robots'])}; {gen['files']} files): "
+          f"derive + render {gen['generate']:.2f} s, imports {gen['imports']:.2f} s, "
+          f"subprocess wall {gen['wall']:.2f} s. (CasADi model build + generate_c for "
+          f"`{args.robot}`: {t_casadi:.2f} s.)")
+    print(f"\nTotal benchmark run time: {time.perf_counter() - t_start:.1f} s")
+
+    bad = [k for k, (_, rel) in checks.items() if not rel < REL_TOL]
+    if bad:
+        print(f"\nFAIL: amgen and CasADi differ by >= {REL_TOL} (relative) in: {', '.join(bad)}")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
