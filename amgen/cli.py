@@ -1,0 +1,108 @@
+"""The ``amgen`` command line. Bad input: one ``error:`` line on stderr and exit status 2."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .backends import BACKENDS
+from .description import bundled_robots, load_description
+from .errors import AmgenInputError
+
+UPDATE_COMMAND = "amgen generate"
+
+
+def _robots(specs):
+    return [load_description(s) for s in (specs or bundled_robots())]
+
+
+def cmd_generate(args) -> int:
+    from .codegen.emit import GENERATED, diff_tree, render_tree, write_tree
+    from .derive import derive_model
+
+    if args.robot and args.out is None:
+        raise AmgenInputError("--robot needs --out DIR: generated/ holds exactly the bundled robots "
+                              f"({', '.join(bundled_robots())})")
+    out = Path(args.out) if args.out else GENERATED
+    descriptions = _robots(args.robot)
+    files = render_tree([derive_model(d) for d in descriptions])
+    if args.check:
+        diff = diff_tree(files, out)
+        if diff:
+            sys.stdout.write(diff)
+            command = UPDATE_COMMAND + "".join(f" --robot {r}" for r in args.robot or []) + (f" --out {args.out}" if args.out else "")
+            print(f"\n{out} is stale: run `{command}` to update it.", file=sys.stderr)
+            return 1
+        print(f"{out} is up to date ({len(files)} files).")
+        return 0
+    write_tree(files, out)
+    print(f"wrote {len(files)} files to {out} ({', '.join(d.name for d in descriptions)})")
+    return 0
+
+
+def cmd_eval(args) -> int:
+    from .evaluate import evaluate_request
+
+    desc = load_description(args.robot)
+    source = "<stdin>" if args.input == "-" else args.input
+    try:
+        text = sys.stdin.read() if args.input == "-" else Path(source).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise AmgenInputError(f"{source}: cannot read: {exc}") from None
+    result = evaluate_request(text, desc, args.backend, source)
+    json.dump(result, sys.stdout)
+    sys.stdout.write("\n")
+    return 0
+
+
+def cmd_verify(args) -> int:
+    from . import verify
+
+    if args.states < 1:
+        raise AmgenInputError("--states must be at least 1")
+    failed = 0
+    for desc in _robots(args.robot):
+        results = verify.run(desc, args.states, args.seed)
+        print(verify.format_table(desc, results, args.states, args.seed))
+        print()
+        failed += sum(not r.passed for r in results)
+    return 1 if failed else 0
+
+
+def parser() -> argparse.ArgumentParser:
+    top = argparse.ArgumentParser(prog="amgen", description="Symbolic code generation for aerial manipulators.")
+    sub = top.add_subparsers(dest="command", required=True)
+
+    gen = sub.add_parser("generate", help="derive the model and (re)write the generated code")
+    gen.add_argument("--robot", action="append", metavar="FILE", help="a bundled name or a description file (repeatable; default: all bundled)")
+    gen.add_argument("--out", metavar="DIR", help="output tree (default: generated/ for the bundled robots)")
+    gen.add_argument("--check", action="store_true", help="change nothing; exit 1 with a diff if the tree is stale")
+    gen.set_defaults(run=cmd_generate)
+
+    ev = sub.add_parser("eval", help="evaluate the model at states given as JSON (prints JSON)")
+    ev.add_argument("--robot", metavar="FILE", help="a bundled name or a description file (default: paper)")
+    ev.add_argument("--backend", choices=BACKENDS, required=True)
+    ev.add_argument("--input", metavar="IN.json", required=True, help="the request, or - for stdin")
+    ev.set_defaults(run=cmd_eval)
+
+    ver = sub.add_parser("verify", help="cross-check the generated code; prints a table, exit 1 on failure")
+    ver.add_argument("--robot", action="append", metavar="FILE", help="a bundled name or a description file (repeatable; default: all bundled)")
+    ver.add_argument("--states", type=int, default=1000, help="random states per check (default 1000)")
+    ver.add_argument("--seed", type=int, default=0)
+    ver.set_defaults(run=cmd_verify)
+    return top
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except AmgenInputError as exc:
+        print(f"amgen: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

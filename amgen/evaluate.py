@@ -1,0 +1,70 @@
+"""``amgen eval``: evaluate the model at given states with any backend (a fixed JSON contract).
+
+Input  ``{"params": {...}, "states": [{"q": [...], "mu": [...]}, ...]}`` (params optional; any
+parameter left out takes its default). Output ``{"params": {...all values used...},
+"results": [{"xi", "J", "T", "T_dot", "Mbar", "Cbar", "gbar", "M", "C", "g"}, ...]}`` with
+matrices as row-major nested lists, Cbar evaluated at q_dot = T(q) mu and C at mu.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+from .backends import EVAL_KEYS, backend
+from .description import RobotDescription
+from .errors import AmgenInputError
+from .parameters import resolve_parameters
+
+
+def _reject_constant(name):
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+def parse_json(text: str, source: str):
+    """Strict JSON: no NaN/Infinity tokens; errors name the source and position."""
+    try:
+        return json.loads(text, parse_constant=_reject_constant)
+    except (json.JSONDecodeError, ValueError) as exc:
+        raise AmgenInputError(f"{source}: not valid JSON: {exc}") from None
+
+
+def _vector(value, n: int, where: str) -> list[float]:
+    if not isinstance(value, list) or len(value) != n:
+        raise AmgenInputError(f"{where}: must be a list of {n} numbers")
+    out = []
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise AmgenInputError(f"{where}[{i}]: must be a finite number, got {v!r}")
+        out.append(float(v))
+    return out
+
+
+def parse_request(data, desc: RobotDescription, source: str):
+    """Validated ``(parameter values, [(q, mu), ...])`` from a parsed request."""
+    if not isinstance(data, dict):
+        raise AmgenInputError(f"{source}: must be a JSON object with \"states\" (and optional \"params\")")
+    unknown = sorted(set(data) - {"params", "states"})
+    if unknown:
+        raise AmgenInputError(f"{source}: unknown key {unknown[0]!r} (allowed: params, states)")
+    values = resolve_parameters(desc, data.get("params", {}), f"{source}: params")
+    states = data.get("states")
+    if not isinstance(states, list) or not states:
+        raise AmgenInputError(f"{source}: \"states\" must be a non-empty list of {{\"q\": [...], \"mu\": [...]}}")
+    parsed = []
+    for i, state in enumerate(states):
+        where = f"{source}: states[{i}]"
+        if not isinstance(state, dict) or set(state) != {"q", "mu"}:
+            raise AmgenInputError(f"{where}: must be an object with exactly the keys \"q\" and \"mu\"")
+        parsed.append((_vector(state["q"], desc.n, f"{where}.q"), _vector(state["mu"], desc.n, f"{where}.mu")))
+    return values, parsed
+
+
+def evaluate_request(text: str, desc: RobotDescription, backend_name: str, source: str = "input") -> dict:
+    values, states = parse_request(parse_json(text, source), desc, source)
+    engine = backend(backend_name, desc, values)
+    results = []
+    for q, mu in states:
+        out = engine.evaluate(q, mu)
+        results.append({key: out[key].tolist() for key in EVAL_KEYS})
+    return {"params": values, "results": results}
