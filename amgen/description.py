@@ -324,10 +324,11 @@ class _Parser:
         for i, spec in enumerate(data):
             key = f"arm.joint[{i}]"
             last = i == len(data) - 1
-            self.table(spec, key, required=("name", "axis", "mass", "mass_offset", "inertia") + (() if last else ("next",)),
-                       optional=("zero_angle",))
+            self.table(spec, key, required=("name", "axis", "mass", "mass_offset", "inertia"), optional=("zero_angle", "next"))
             if last and "next" in spec:
                 self.fail(f"{key}.next", "the last joint has no next joint (use end_effector.offset)")
+            if not last and "next" not in spec:
+                self.fail(f"{key}.next", "missing required key (the offset of the next joint)")
             name = self.identifier(spec["name"], f"{key}.name")
             if name in names or name in self.params or name in BASE_COORDINATES + BASE_VELOCITIES:
                 self.fail(f"{key}.name", f"duplicate name {name!r}")

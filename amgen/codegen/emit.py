@@ -33,6 +33,7 @@ def environment() -> jinja2.Environment:
         loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
         trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True, autoescape=False)
     env.filters["wrap"] = wrap_expression
+    env.filters["short"] = short_comment
     return env
 
 
@@ -55,14 +56,22 @@ def wrap_expression(text: str, indent: int, parenthesize: bool = False) -> str:
 
 
 def _split_terms(text: str):
-    """Pieces of ``text`` that each start at a top-level `` + `` or `` - ``."""
-    depth, start = 0, 0
-    for i, ch in enumerate(text):
-        depth += ch in "([" and 1 or ch in ")]" and -1 or 0
-        if depth == 0 and text.startswith((" + ", " - "), i) and i > start:
-            yield text[start:i]
-            start = i
-    yield text[start:]
+    """Pieces of ``text`` that each start at a `` + `` or `` - `` at the shallowest bracket depth
+    that has one (top level first, then inside the outermost parentheses, and so on)."""
+    depths, depth = [], 0
+    for ch in text:
+        depth += 1 if ch in "([" else -1 if ch in ")]" else 0
+        depths.append(depth)
+    cuts = [i for i in range(1, len(text)) if text.startswith((" + ", " - "), i)]
+    if not cuts:
+        return [text]
+    level = min(depths[i] for i in cuts)
+    starts = [0] + [i for i in cuts if depths[i] == level]
+    return [text[a:b] for a, b in zip(starts, starts[1:] + [len(text)])]
+
+
+def short_comment(text: str, width: int = 70) -> str:
+    return text if len(text) <= width else text[:width - 3] + "..."
 
 
 # --------------------------------------------------------------------------------------------

@@ -161,7 +161,8 @@ int am_paper_prepare(const am_paper_params *p, am_paper_prepared *pp)
 }
 
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 20 operations (8 add, 6 mul, 3 sin, 3 cos). */
-void am_paper_task_pose(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp, am_real xi[4])
+void am_paper_task_pose(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real xi[4])
 {
     const am_real *k = pp->k;
     const am_real t0 = q[3] + q[4];
@@ -176,7 +177,8 @@ void am_paper_task_pose(const am_real q[AM_PAPER_NQ], const am_paper_prepared *p
 }
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 22 operations (4 add, 10 mul, 4 sin, 4 cos). */
-void am_paper_task_jacobian(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp, am_real J[28])
+void am_paper_task_jacobian(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real J[28])
 {
     const am_real *k = pp->k;
     const am_real t0 = AM_COS(q[3]);
@@ -224,7 +226,8 @@ void am_paper_task_jacobian(const am_real q[AM_PAPER_NQ], const am_paper_prepare
 }
 
 /* T with q_dot = T(q) mu (paper eq. 4); 2 operations (1 sin, 1 cos). */
-void am_paper_velocity_transform(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp, am_real T[49])
+void am_paper_velocity_transform(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real T[49])
 {
     (void)pp;
     const am_real t0 = AM_COS(q[3]);
@@ -247,7 +250,8 @@ void am_paper_velocity_transform(const am_real q[AM_PAPER_NQ], const am_paper_pr
 }
 
 /* time derivative of T along q_dot = T mu (paper eq. 34); 4 operations (2 mul, 1 sin, 1 cos). */
-void am_paper_velocity_transform_dot(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp, am_real T_dot[49])
+void am_paper_velocity_transform_dot(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real T_dot[49])
 {
     (void)pp;
     const am_real t0 = -mu[3]*AM_SIN(q[3]);
@@ -265,7 +269,8 @@ void am_paper_velocity_transform_dot(const am_real q[AM_PAPER_NQ], const am_real
 }
 
 /* q_dot = T(q) mu (paper eq. 4); 8 operations (2 add, 4 mul, 1 sin, 1 cos). */
-void am_paper_coordinate_rates(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp, am_real q_dot[7])
+void am_paper_coordinate_rates(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real q_dot[7])
 {
     (void)pp;
     const am_real t0 = AM_COS(q[3]);
@@ -282,7 +287,8 @@ void am_paper_coordinate_rates(const am_real q[AM_PAPER_NQ], const am_real mu[AM
 }
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31); 38 operations (11 add, 20 mul, 3 sin, 4 cos). */
-void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp, am_real Mbar[49])
+void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real Mbar[49])
 {
     const am_real *k = pp->k;
     const am_real t0 = q[3] + q[4];
@@ -359,7 +365,8 @@ void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepa
 }
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 108 operations (35 add, 66 mul, 4 sin, 3 cos). */
-void am_paper_coriolis_matrix_bar(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ], const am_paper_prepared *pp, am_real Cbar[49])
+void am_paper_coriolis_matrix_bar(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real Cbar[49])
 {
     const am_real *k = pp->k;
     const am_real t0 = q[3] + q[4];
@@ -458,7 +465,8 @@ void am_paper_coriolis_matrix_bar(const am_real q[AM_PAPER_NQ], const am_real qd
 }
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31); 131 operations (40 add, 84 mul, 4 sin, 3 cos). */
-void am_paper_coriolis_bar_qdot(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ], const am_paper_prepared *pp, am_real Cbar_qdot[7])
+void am_paper_coriolis_bar_qdot(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real Cbar_qdot[7])
 {
     const am_real *k = pp->k;
     const am_real t0 = q[3] + q[4];
@@ -519,7 +527,8 @@ void am_paper_coriolis_bar_qdot(const am_real q[AM_PAPER_NQ], const am_real qdot
 }
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 6 operations (2 add, 2 mul, 2 sin). */
-void am_paper_gravity_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp, am_real gbar[7])
+void am_paper_gravity_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real gbar[7])
 {
     const am_real *k = pp->k;
     const am_real t0 = k[32]*AM_SIN(q[5] + q[6]);
@@ -535,7 +544,8 @@ void am_paper_gravity_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepared 
 }
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 63 operations (11 add, 45 mul, 3 sin, 4 cos). */
-void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp, am_real M[49])
+void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real M[49])
 {
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[5]);
@@ -612,7 +622,8 @@ void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ], const am_paper_prepared 
 }
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 149 operations (38 add, 104 mul, 4 sin, 3 cos). */
-void am_paper_coriolis_matrix(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp, am_real C[49])
+void am_paper_coriolis_matrix(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real C[49])
 {
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[4]);
@@ -715,7 +726,8 @@ void am_paper_coriolis_matrix(const am_real q[AM_PAPER_NQ], const am_real mu[AM_
 }
 
 /* C(q, mu) mu (paper eq. 49); 175 operations (55 add, 113 mul, 4 sin, 3 cos). */
-void am_paper_coriolis_mu(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp, am_real C_mu[7])
+void am_paper_coriolis_mu(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real C_mu[7])
 {
     const am_real *k = pp->k;
     const am_real t0 = mu[1]*mu[3];
@@ -765,18 +777,23 @@ void am_paper_coriolis_mu(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPE
     const am_real t44 = k[21]*t38 + k[22]*t36;
     const am_real t45 = t24*t37;
     if (C_mu != 0) {
-        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t0 + t11*t8 + t14*t8 + t15*t18 + t18*t19 + t18*t20 + t18*t22 + t2*t26 + t2*t6 + t26*t7 + t6*t7);
-        C_mu[1] = k[37]*(k[5]*t27 + k[67]*mu[1] + mu[3]*t30 + mu[3]*t35 + mu[4]*t30 + mu[4]*t35 + t1*t11 + t1*t14 + t15*t31 + t19*t31 + t20*t31 + t22*t31);
+        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t0 + t11*t8 + t14*t8 + t15*t18 + t18*t19 + t18*t20 + t18*t22
+            + t2*t26 + t2*t6 + t26*t7 + t6*t7);
+        C_mu[1] = k[37]*(k[5]*t27 + k[67]*mu[1] + mu[3]*t30 + mu[3]*t35 + mu[4]*t30 + mu[4]*t35 + t1*t11
+            + t1*t14 + t15*t31 + t19*t31 + t20*t31 + t22*t31);
         C_mu[2] = k[40]*(k[68]*mu[2] + t10*t28 + t12*t32 + t20*t33);
         C_mu[3] = k[42]*(k[57]*mu[3] + t41);
         C_mu[4] = k[44]*(k[59]*mu[4] + t41);
-        C_mu[5] = k[46]*(k[23]*t12*t42 + k[29]*t10*t42 + k[61]*mu[5] - t0*t34 + t15*t44 + t19*t44 + t21*(k[27]*t38 + k[28]*t36) + t33*t43);
-        C_mu[6] = k[49]*(k[16]*t20*t42 + k[69]*mu[6] + t0*t24*t8 + t15*t45 + t19*t45 + t21*t37*t5 + t32*t43);
+        C_mu[5] = k[46]*(k[23]*t12*t42 + k[29]*t10*t42 + k[61]*mu[5] - t0*t34 + t15*t44 + t19*t44
+            + t21*(k[27]*t38 + k[28]*t36) + t33*t43);
+        C_mu[6] = k[49]*(k[16]*t20*t42 + k[69]*mu[6] + t0*t24*t8 + t15*t45 + t19*t45 + t21*t37*t5
+            + t32*t43);
     }
 }
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 8 operations (2 add, 4 mul, 2 sin). */
-void am_paper_gravity(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp, am_real g[7])
+void am_paper_gravity(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real g[7])
 {
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[5] + q[6]);
@@ -792,7 +809,8 @@ void am_paper_gravity(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
 }
 
 /* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 248 operations (71 add, 165 mul, 6 sin, 6 cos). */
-void am_paper_fused_terms(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp, am_real xi[4], am_real J[28], am_real M[49], am_real C_mu[7], am_real g[7], am_real q_dot[7])
+void am_paper_fused_terms(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real xi[4], am_real J[28], am_real M[49], am_real C_mu[7], am_real g[7], am_real q_dot[7])
 {
     const am_real *k = pp->k;
     const am_real t0 = q[3] + q[4];
@@ -949,13 +967,17 @@ void am_paper_fused_terms(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPE
         M[48] = k[50]; /* (6, 6) */
     }
     if (C_mu != 0) {
-        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t36 + t24*t41 + t24*t43 + t37*t38 + t38*t39 + t44*t45 + t45*t46 + t45*t47 + t45*t49 + t51*t53 + t53*t54);
-        C_mu[1] = k[37]*(k[5]*t55 + k[67]*mu[1] + t19*t41 + t19*t43 + t20*t44 + t20*t46 + t20*t47 + t20*t49 + t25*t51 + t25*t54 + t37*t56 + t39*t56);
+        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t36 + t24*t41 + t24*t43 + t37*t38 + t38*t39 + t44*t45
+            + t45*t46 + t45*t47 + t45*t49 + t51*t53 + t53*t54);
+        C_mu[1] = k[37]*(k[5]*t55 + k[67]*mu[1] + t19*t41 + t19*t43 + t20*t44 + t20*t46 + t20*t47
+            + t20*t49 + t25*t51 + t25*t54 + t37*t56 + t39*t56);
         C_mu[2] = k[40]*(k[68]*mu[2] + t22*t42 + t23*t47 + t40*t57);
         C_mu[3] = k[42]*(k[57]*mu[3] + t62);
         C_mu[4] = k[44]*(k[59]*mu[4] + t62);
-        C_mu[5] = k[46]*(k[23]*t42*t63 + k[29]*t40*t63 + k[61]*mu[5] - t25*t36 + t30*t55 + t44*t64 + t46*t64 + t48*(k[27]*t59 + k[28]*t58));
-        C_mu[6] = k[49]*(k[16]*t47*t63 + k[24]*t11*t48*t6 + k[69]*mu[6] + t19*t22*t55 + t24*t36*t52 + t44*t65 + t46*t65);
+        C_mu[5] = k[46]*(k[23]*t42*t63 + k[29]*t40*t63 + k[61]*mu[5] - t25*t36 + t30*t55 + t44*t64
+            + t46*t64 + t48*(k[27]*t59 + k[28]*t58));
+        C_mu[6] = k[49]*(k[16]*t47*t63 + k[24]*t11*t48*t6 + k[69]*mu[6] + t19*t22*t55 + t24*t36*t52
+            + t44*t65 + t46*t65);
     }
     if (g != 0) {
         int i;

@@ -47,9 +47,12 @@ template <typename Scalar> struct Params {
     Scalar a4 = Scalar(0.06);  // [m] tool length (finite)
     Scalar e4 = Scalar(0.02);  // [m] tool mass offset from the wrist axis (finite)
     Scalar g0 = Scalar(9.81);  // [m/s^2] gravity (>= 0)
-    std::array<Scalar, NQ> Gp{{Scalar(10000.0), Scalar(10000.0), Scalar(10000.0), Scalar(100.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0)}};  // reference gains (eq. 46) (> 0)
-    std::array<Scalar, NQ> Gb{{Scalar(10000.0), Scalar(10000.0), Scalar(10000.0), Scalar(100.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0)}};  // velocity gains (eq. 46) (>= 0)
-    std::array<Scalar, NQ> Gd{{Scalar(15000.0), Scalar(15000.0), Scalar(2500.0), Scalar(15.0), Scalar(100.0), Scalar(100.0), Scalar(100.0), Scalar(100.0)}};  // acceleration gains (eq. 46) (>= 0)
+    // reference gains (eq. 46) (> 0)
+    std::array<Scalar, NQ> Gp{{Scalar(10000.0), Scalar(10000.0), Scalar(10000.0), Scalar(100.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0)}};
+    // velocity gains (eq. 46) (>= 0)
+    std::array<Scalar, NQ> Gb{{Scalar(10000.0), Scalar(10000.0), Scalar(10000.0), Scalar(100.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0)}};
+    // acceleration gains (eq. 46) (>= 0)
+    std::array<Scalar, NQ> Gd{{Scalar(15000.0), Scalar(15000.0), Scalar(2500.0), Scalar(15.0), Scalar(100.0), Scalar(100.0), Scalar(100.0), Scalar(100.0)}};
 };
 
 // Parameters from NP values: the scalars in the order above, then each gain's NQ entries.
@@ -227,7 +230,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[23] = -c41;  // -2.0*d_x*e4*m4
     pp.k[24] = c42;  // 2.0*a2*e4*m4
     pp.k[25] = c41;  // 2.0*d_x*e4*m4
-    pp.k[26] = c46;  // I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 + (d_x*d_x)*m4 + (e4*e4)*m4
+    pp.k[26] = c46;  // I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 + (d_x*d...
     pp.k[27] = c48;  // (0.5)*a2*d_x*m2 + a2*d_x*m3 + a2*d_x*m4
     pp.k[28] = c50;  // (0.5)*a3*d_x*m3 + a3*d_x*m4 + a4*d_x*m4
     pp.k[29] = -c51;  // -d_x*e4*m4
@@ -250,7 +253,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[46] = c21;  // (0.25)*(a2*a2)*m2
     pp.k[47] = p.I1;  // I1
     pp.k[48] = c40;  // (e4*e4)*m4
-    pp.k[49] = c55;  // I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
+    pp.k[49] = c55;  // I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.25)*(a3*...
     pp.k[50] = c56;  // (0.5)*a2*a3*m3 + a2*a3*m4 + a2*a4*m4
     pp.k[51] = c54;  // I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
     pp.k[52] = -c48;  // -0.5*a2*d_x*m2 - a2*d_x*m3 - a2*d_x*m4
@@ -291,7 +294,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[87] = -c38;  // -2.0*a3*e4*m4 - 2.0*a4*e4*m4
     pp.k[88] = -c66;  // -0.5*(a2*a2)*m2 - 2.0*(a2*a2)*m3 - 2.0*(a2*a2)*m4
     pp.k[89] = -c31;  // -a2*a3*m3 - 2.0*a2*a3*m4 - 2.0*a2*a4*m4
-    pp.k[90] = -c67;  // 2.0*I4 - 0.5*(a3*a3)*m3 - 2.0*(a3*a3)*m4 - 4.0*a3*a4*m4 - 2.0*(a4*a4)*m4
+    pp.k[90] = -c67;  // 2.0*I4 - 0.5*(a3*a3)*m3 - 2.0*(a3*a3)*m4 - 4.0*a3*a4*m4 - 2.0*(a4*a...
     pp.k[91] = c68;  // 2.0*(e4*e4)*m4
     pp.k[92] = -c42;  // -2.0*a2*e4*m4
     pp.k[93] = Scalar(2)*p.m4;  // 2.0*m4
@@ -300,7 +303,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[96] = -c65;  // -0.5*(a2*a2)*m2
     pp.k[97] = -c62;  // -a3*m3
     pp.k[98] = c66;  // (0.5)*(a2*a2)*m2 + 2.0*(a2*a2)*m3 + 2.0*(a2*a2)*m4
-    pp.k[99] = c67;  // -2.0*I4 + (0.5)*(a3*a3)*m3 + 2.0*(a3*a3)*m4 + 4.0*a3*a4*m4 + 2.0*(a4*a4)*m4
+    pp.k[99] = c67;  // -2.0*I4 + (0.5)*(a3*a3)*m3 + 2.0*(a3*a3)*m4 + 4.0*a3*a4*m4 + 2.0*(a...
     pp.k[100] = -c68;  // -2.0*(e4*e4)*m4
     pp.k[101] = -c44;  // -I4 - (e4*e4)*m4
     pp.k[102] = c69;  // g0*(m1 + m2 + m3 + m4 + m_u)
@@ -316,11 +319,11 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[112] = c73;  // 1.0/Gp_2
     pp.k[113] = -c16*c73;  // -e4*m4/Gp_2
     pp.k[114] = c74;  // 1.0/Gp_3
-    pp.k[115] = c46 + p.Gd[3];  // Gd_3 + I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 + (d_x*d_x)*m4 + (e4*e4)*m4
+    pp.k[115] = c46 + p.Gd[3];  // Gd_3 + I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 +...
     pp.k[116] = c75;  // 1.0/Gp_4
     pp.k[117] = p.Gd[4] + p.I1;  // Gd_4 + I1
     pp.k[118] = c76;  // 1.0/Gp_5
-    pp.k[119] = c55 + p.Gd[5];  // Gd_5 + I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
+    pp.k[119] = c55 + p.Gd[5];  // Gd_5 + I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.2...
     pp.k[120] = c77;  // 1.0/Gp_6
     pp.k[121] = c54 + p.Gd[6];  // Gd_6 + I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
     pp.k[122] = c52*c77;  // (a3*e4*m4 + a4*e4*m4)/Gp_6
@@ -356,7 +359,8 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
 
 // end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 26 operations (10 add, 8 mul, 4 sin, 4 cos).
 template <typename Scalar>
-void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp, TaskVector<Scalar>& xi) {
+void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    TaskVector<Scalar>& xi) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -372,7 +376,8 @@ void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp, TaskVector<S
 
 // task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 29 operations (7 add, 14 mul, 4 sin, 4 cos).
 template <typename Scalar>
-void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp, TaskJacobian<Scalar>& J) {
+void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    TaskJacobian<Scalar>& J) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -427,7 +432,8 @@ void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp, TaskJaco
 
 // T with q_dot = T(q) mu (paper eq. 4); 2 operations (1 sin, 1 cos).
 template <typename Scalar>
-void velocity_transform(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Matrix<Scalar>& T) {
+void velocity_transform(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& T) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -449,7 +455,8 @@ void velocity_transform(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Mat
 
 // time derivative of T along q_dot = T mu (paper eq. 34); 4 operations (2 mul, 1 sin, 1 cos).
 template <typename Scalar>
-void velocity_transform_dot(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp, Matrix<Scalar>& T_dot) {
+void velocity_transform_dot(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& T_dot) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -465,7 +472,8 @@ void velocity_transform_dot(const Vector<Scalar>& q, const Vector<Scalar>& mu, c
 
 // q_dot = T(q) mu (paper eq. 4); 8 operations (2 add, 4 mul, 1 sin, 1 cos).
 template <typename Scalar>
-void coordinate_rates(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp, Vector<Scalar>& q_dot) {
+void coordinate_rates(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
+    Vector<Scalar>& q_dot) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -484,7 +492,8 @@ void coordinate_rates(const Vector<Scalar>& q, const Vector<Scalar>& mu, const P
 
 // joint-space inertia matrix Mbar (paper eq. 24, 31); 183 operations (59 add, 110 mul, 7 sin, 7 cos).
 template <typename Scalar>
-void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Matrix<Scalar>& Mbar) {
+void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& Mbar) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -623,7 +632,8 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Matrix
 
 // joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 541 operations (204 add, 323 mul, 7 sin, 7 cos).
 template <typename Scalar>
-void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp, Matrix<Scalar>& Cbar) {
+void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& Cbar) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -850,7 +860,8 @@ void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, co
 
 // Cbar(q, q_dot) q_dot (paper eq. 31); 581 operations (209 add, 358 mul, 7 sin, 7 cos).
 template <typename Scalar>
-void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp, Vector<Scalar>& Cbar_qdot) {
+void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
+    Vector<Scalar>& Cbar_qdot) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -1029,7 +1040,8 @@ void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
 
 // joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 14 operations (3 add, 6 mul, 2 sin, 3 cos).
 template <typename Scalar>
-void gravity_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Vector<Scalar>& gbar) {
+void gravity_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    Vector<Scalar>& gbar) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -1049,7 +1061,8 @@ void gravity_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Vector<Sca
 
 // reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 218 operations (58 add, 150 mul, 5 sin, 5 cos).
 template <typename Scalar>
-void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Matrix<Scalar>& M) {
+void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& M) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -1152,7 +1165,9 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Matrix<Sca
     M(4, 1) = k[116]*t26;
     M(4, 2) = Scalar(0);
     M(4, 3) = k[116]*t41;
-    M(4, 4) = k[116]*(k[117] + k[34]*(k[45]*(t1*t1) + ((k[2]*t8 + k[33]*t38 + t50)*(k[2]*t8 + k[33]*t38 + t50))) + k[42]*(t10*t10) + k[44]*((k[43]*t8 + t50)*(k[43]*t8 + t50)) + k[46]*t35);
+    M(4, 4) = k[116]*(k[117]
+        + k[34]*(k[45]*(t1*t1) + ((k[2]*t8 + k[33]*t38 + t50)*(k[2]*t8 + k[33]*t38 + t50)))
+        + k[42]*(t10*t10) + k[44]*((k[43]*t8 + t50)*(k[43]*t8 + t50)) + k[46]*t35);
     M(4, 5) = t52*t53;
     M(4, 6) = t51*t53;
     M(4, 7) = k[116]*t48;
@@ -1184,7 +1199,8 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Matrix<Sca
 
 // reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 596 operations (209 add, 377 mul, 5 sin, 5 cos).
 template <typename Scalar>
-void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp, Matrix<Scalar>& C) {
+void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& C) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -1374,13 +1390,15 @@ void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Pr
     C(3, 2) = Scalar(0);
     C(3, 3) = k[114]*(k[134] + t91);
     C(3, 4) = k[114]*(mu[3]*t66 + t91);
-    C(3, 5) = k[114]*(mu[3]*t84 + mu[4]*t84 + mu[5]*(k[36]*t0*(k[35]*t7 + t92) + k[37]*t60 + t94*(t92 + t93)) + t101);
+    C(3, 5) = k[114]*(mu[3]*t84 + mu[4]*t84
+        + mu[5]*(k[36]*t0*(k[35]*t7 + t92) + k[37]*t60 + t94*(t92 + t93)) + t101);
     C(3, 6) = k[114]*(mu[3]*t78 + mu[4]*t78 + mu[5]*t95 + t101);
     C(3, 7) = k[114]*(mu[3]*t90 + mu[4]*t90 + mu[5]*t100 + mu[6]*t100 + mu[7]*(t65 + t86 + t89));
     C(4, 0) = k[116]*mu[3]*t59;
     C(4, 1) = k[135]*t43;
     C(4, 2) = Scalar(0);
-    C(4, 3) = k[116]*(mu[3]*(k[27]*t60 + k[28]*t61 + t102 + t103*t9) + mu[5]*t105 + mu[6]*t77 + mu[7]*t104);
+    C(4, 3) = k[116]*(mu[3]*(k[27]*t60 + k[28]*t61 + t102 + t103*t9) + mu[5]*t105 + mu[6]*t77
+        + mu[7]*t104);
     C(4, 4) = k[116]*(k[136] + mu[5]*t120 + mu[6]*t116 + mu[7]*t110);
     C(4, 5) = k[116]*(mu[3]*t105 + mu[4]*t120 + t124 + t56*(t122 + t74));
     C(4, 6) = k[116]*(mu[3]*t77 + mu[4]*t116 + t122*t56 + t124);
@@ -1413,7 +1431,8 @@ void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Pr
 
 // C(q, mu) mu (paper eq. 49); 636 operations (232 add, 394 mul, 5 sin, 5 cos).
 template <typename Scalar>
-void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp, Vector<Scalar>& C_mu) {
+void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
+    Vector<Scalar>& C_mu) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -1566,19 +1585,43 @@ void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     const Scalar t145 = t104*t12;
     const Scalar t146 = k[39]*t3 + k[87]*t74 + t132*t65 + t133*t66;
     const Scalar t147 = t10*t101 + t146;
-    C_mu(0, 0) = k[107]*(k[12]*t18*(t14 - t19) + k[143]*mu[0] + k[144]*t0 + mu[3]*t17 + mu[4]*t17 + t1*t8 + t25*t5 + t26*t30 + t30*t31 + t32*t34 + t38*t5 + t39*t42 + t42*t43 + t46*(k[82]*t14 + k[83]*t19 + t44*t5 + t45*t5) + t47*t48 + t49*(k[8] + t48) + t8*t9);
-    C_mu(1, 0) = k[109]*(k[145]*mu[1] + k[7]*t50 + mu[3]*t54 + mu[4]*t54 + t1*t51 + t13*t25 + t13*t38 + t18*t56 + t26*t59 + t29*t34 + t31*t59 + t39*t61 + t43*t61 + t46*(t12*t53 + t13*t44 + t13*t45 + t7) + t47*t62 + t49*t62 + t51*t9);
-    C_mu(2, 0) = k[112]*(k[146]*mu[2] + mu[5]*t64 + mu[6]*t64 + t18*t27 + t20*t28 + t33*(k[84]*t12 + t3*t52) + t35*t41);
-    C_mu(3, 0) = k[114]*(k[134]*mu[3] + mu[3]*t103 + mu[3]*t88 + mu[3]*t97 + mu[4]*t103 + mu[4]*t88 + mu[4]*t97 + mu[5]*t70 + mu[6]*t70 + t18*(t4*t77 + t4*t78 + t76) + t20*(k[38]*t73 + t82*t83) + t33*(k[93]*t81*t82 + k[94]*t73) + t35*(k[36]*t13*(k[35]*t3 + t89) + k[37]*t72 + t83*(t82 + t89)) + t46*(k[23]*t75 + k[85]*t72 + k[86]*t73 + t71) + t47*(k[52]*t72 + k[53]*t73 + t76) + t50*(k[13] + t79) + t80);
-    C_mu(4, 0) = k[116]*(k[136]*mu[4] + k[34]*mu[4]*mu[7]*t115 + mu[3]*t4*t68*(k[48]*t87 + t12*t77 + t12*t78) + mu[5]*t108 + mu[6]*t108 + t105*t106 + t105*t107*t33 + t110*(t105 + t109) + t18*t4*(t77 + t78) + t26*t95 + t31*(k[97]*t118 + t116 + t119*t120) + t39*(t102 + t95) + t43*(k[44]*t122 + k[96]*t99 + t116 + t120*t123) + t49*(k[27]*t72 + k[28]*t73 + k[30]*t75 + t111) + t50*t79 + t80);
-    C_mu(5, 0) = k[118]*(k[138]*mu[5] + mu[3]*t135 + mu[4]*t135 + t1*t129 + t126*(k[40] + t125) + t129*t9 + t130*t60 - t131*t60 + t20*(k[56]*t127 + t10*t125) + t33*(k[89]*t127 + t124*t128) + t46*(k[18]*t100 + k[24]*t138 + k[98]*t99 + t139) + t47*(k[46]*t99 + k[74]*t122 + t123*t137 + t136) + t49*(k[16]*t99 + k[27]*t98 + k[41]*t138 + k[50]*t100 + t140));
-    C_mu(6, 0) = k[120]*(k[140]*mu[6] + k[40]*t126 + mu[3]*t142 + mu[4]*t142 + t1*t141 + t130*t58 - t131*t58 + t139*t46 + t140*t49 + t141*t9 + t35*(k[50]*t127 + k[58]*t10*t124) + t47*(k[78]*t118 + t119*t137 + t136));
-    C_mu(7, 0) = k[123]*(-k[12]*t15*t50 + k[147]*mu[7] + k[34]*t110*(k[45]*t10 + k[79]*t127) + k[48]*t10*t106 + k[75]*t115*t47 + k[91]*t112*t33 - t0*(t12*t55 + t13*t22) + t107*t46*(t143 + t144 + t145) + t146*t26 + t146*t31 + t147*t39 + t147*t43 + t49*(k[30]*t84 + t111*t12 + t143*t4 + t144*t4 + t145*t4));
+    C_mu(0, 0) = k[107]*(k[12]*t18*(t14 - t19) + k[143]*mu[0] + k[144]*t0 + mu[3]*t17 + mu[4]*t17 + t1*t8
+        + t25*t5 + t26*t30 + t30*t31 + t32*t34 + t38*t5 + t39*t42 + t42*t43
+        + t46*(k[82]*t14 + k[83]*t19 + t44*t5 + t45*t5) + t47*t48 + t49*(k[8] + t48) + t8*t9);
+    C_mu(1, 0) = k[109]*(k[145]*mu[1] + k[7]*t50 + mu[3]*t54 + mu[4]*t54 + t1*t51 + t13*t25 + t13*t38
+        + t18*t56 + t26*t59 + t29*t34 + t31*t59 + t39*t61 + t43*t61
+        + t46*(t12*t53 + t13*t44 + t13*t45 + t7) + t47*t62 + t49*t62 + t51*t9);
+    C_mu(2, 0) = k[112]*(k[146]*mu[2] + mu[5]*t64 + mu[6]*t64 + t18*t27 + t20*t28 + t33*(k[84]*t12 + t3*t52)
+        + t35*t41);
+    C_mu(3, 0) = k[114]*(k[134]*mu[3] + mu[3]*t103 + mu[3]*t88 + mu[3]*t97 + mu[4]*t103 + mu[4]*t88
+        + mu[4]*t97 + mu[5]*t70 + mu[6]*t70 + t18*(t4*t77 + t4*t78 + t76)
+        + t20*(k[38]*t73 + t82*t83) + t33*(k[93]*t81*t82 + k[94]*t73)
+        + t35*(k[36]*t13*(k[35]*t3 + t89) + k[37]*t72 + t83*(t82 + t89))
+        + t46*(k[23]*t75 + k[85]*t72 + k[86]*t73 + t71) + t47*(k[52]*t72 + k[53]*t73 + t76)
+        + t50*(k[13] + t79) + t80);
+    C_mu(4, 0) = k[116]*(k[136]*mu[4] + k[34]*mu[4]*mu[7]*t115 + mu[3]*t4*t68*(k[48]*t87 + t12*t77 + t12*t78)
+        + mu[5]*t108 + mu[6]*t108 + t105*t106 + t105*t107*t33 + t110*(t105 + t109)
+        + t18*t4*(t77 + t78) + t26*t95 + t31*(k[97]*t118 + t116 + t119*t120) + t39*(t102 + t95)
+        + t43*(k[44]*t122 + k[96]*t99 + t116 + t120*t123)
+        + t49*(k[27]*t72 + k[28]*t73 + k[30]*t75 + t111) + t50*t79 + t80);
+    C_mu(5, 0) = k[118]*(k[138]*mu[5] + mu[3]*t135 + mu[4]*t135 + t1*t129 + t126*(k[40] + t125) + t129*t9
+        + t130*t60 - t131*t60 + t20*(k[56]*t127 + t10*t125) + t33*(k[89]*t127 + t124*t128)
+        + t46*(k[18]*t100 + k[24]*t138 + k[98]*t99 + t139)
+        + t47*(k[46]*t99 + k[74]*t122 + t123*t137 + t136)
+        + t49*(k[16]*t99 + k[27]*t98 + k[41]*t138 + k[50]*t100 + t140));
+    C_mu(6, 0) = k[120]*(k[140]*mu[6] + k[40]*t126 + mu[3]*t142 + mu[4]*t142 + t1*t141 + t130*t58 - t131*t58
+        + t139*t46 + t140*t49 + t141*t9 + t35*(k[50]*t127 + k[58]*t10*t124)
+        + t47*(k[78]*t118 + t119*t137 + t136));
+    C_mu(7, 0) = k[123]*(-k[12]*t15*t50 + k[147]*mu[7] + k[34]*t110*(k[45]*t10 + k[79]*t127) + k[48]*t10*t106
+        + k[75]*t115*t47 + k[91]*t112*t33 - t0*(t12*t55 + t13*t22) + t107*t46*(t143 + t144 + t145)
+        + t146*t26 + t146*t31 + t147*t39 + t147*t43
+        + t49*(k[30]*t84 + t111*t12 + t143*t4 + t144*t4 + t145*t4));
 }
 
 // reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 16 operations (3 add, 8 mul, 2 sin, 3 cos).
 template <typename Scalar>
-void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Vector<Scalar>& g) {
+void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    Vector<Scalar>& g) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -1598,7 +1641,8 @@ void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Vector<Scalar>
 
 // everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 817 operations (285 add, 518 mul, 7 sin, 7 cos).
 template <typename Scalar>
-void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp, TaskVector<Scalar>& xi, TaskJacobian<Scalar>& J, Matrix<Scalar>& M, Vector<Scalar>& C_mu, Vector<Scalar>& g, Vector<Scalar>& q_dot) {
+void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
+    TaskVector<Scalar>& xi, TaskJacobian<Scalar>& J, Matrix<Scalar>& M, Vector<Scalar>& C_mu, Vector<Scalar>& g, Vector<Scalar>& q_dot) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -1902,14 +1946,39 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     M(7, 5) = k[123]*t26*t94;
     M(7, 6) = k[126]*t26;
     M(7, 7) = k[127];
-    C_mu(0, 0) = k[107]*(k[12]*t103*(t40 - t44) + k[143]*mu[0] + k[144]*t96 + mu[3]*t102 + mu[4]*t102 + t100*t99 + t105*t25 + t106*t110 + t110*t111 + t112*t114 + t116*t25 + t117*t119 + t119*t120 + t121*(k[80]*t41 + k[81]*t42 + k[82]*t40 + k[83]*t44) + t122*t123 + t124*(k[8] + t123) + t97*t99);
-    C_mu(1, 0) = k[109]*(k[145]*mu[1] + k[7]*t125 + mu[3]*t128 + mu[4]*t128 + t100*t126 + t103*t32 + t105*t22 + t106*t129 + t109*t114 + t111*t129 + t116*t22 + t117*t130 + t120*t130 + t121*(k[80]*t131 + k[81]*t132 + k[83]*t133 + t98) + t122*t33 + t124*t33 + t126*t97);
-    C_mu(2, 0) = k[112]*(k[146]*mu[2] + mu[5]*t135 + mu[6]*t135 + t103*t107 + t104*t108 + t113*(k[83]*t35 + k[84]*t15) + t115*t118);
-    C_mu(3, 0) = k[114]*(k[134]*mu[3] + mu[3]*t149 + mu[3]*t157 + mu[3]*t163 + mu[4]*t149 + mu[4]*t157 + mu[4]*t163 + mu[5]*t139 + mu[6]*t139 + t103*(t141 + t142*t26 + t143*t26) + t104*(t146*t69 + t6*t71) + t113*(k[93]*t146*t68 + k[94]*t132) + t115*(t3*t65 + t66*(k[35]*t6 + t19) + t69*(t145 + t21)) + t121*(k[23]*t133 + k[85]*t131 + k[86]*t132 + t140) + t122*(k[52]*t131 + k[53]*t132 + t141) + t125*t46 + t144);
-    C_mu(4, 0) = k[116]*(k[136]*mu[4] + k[34]*mu[4]*mu[7]*t171 + mu[3]*t137*t26*(k[48]*t148 + t142*t15 + t143*t15) + mu[5]*t167 + mu[6]*t167 + t103*t26*(t142 + t143) + t106*t155 + t111*(k[97]*t173 + t172 + t174*t175) + t113*t164*t166 + t117*(t155 + t162) + t120*(k[44]*t177 + k[96]*t159 + t172 + t175*t178) + t124*(k[27]*t131 + k[28]*t132 + k[30]*t133 + t169) + t125*t45 + t144 + t164*t165 + t168*(t164 + t73));
-    C_mu(5, 0) = k[118]*(k[138]*mu[5] + mu[3]*t186 + mu[4]*t186 + t100*t181 + t104*(k[56]*t90 + t29*t93) + t113*(k[89]*t90 + t180*t88) + t121*(k[18]*t160 + k[24]*t13*t59 + k[98]*t159 + t189) + t122*(k[46]*t159 + k[74]*t177 + t178*t188 + t187) + t124*(k[16]*t159 + k[27]*t158 + k[50]*t160 + t190 + t59*t81) + t179*t94 + t181*t97 + t182*t37 - t183*t37);
-    C_mu(6, 0) = k[120]*(k[140]*mu[6] + k[40]*t179 + mu[3]*t192 + mu[4]*t192 + t100*t191 + t115*(k[50]*t90 + k[58]*t29*t88) + t121*t189 + t122*(k[78]*t173 + t174*t188 + t187) + t124*t190 + t182*t36 - t183*t36 + t191*t97);
-    C_mu(7, 0) = k[123]*(k[12]*t125*t50 + k[147]*mu[7] + k[34]*t168*(k[45]*t29 + k[79]*t90) + k[48]*t165*t29 + k[75]*t122*t171 + k[91]*t113*t170 + t106*t195 + t111*t195 + t117*t196 + t120*t196 + t121*t166*(t193 + t194 + t6*t82) + t124*(k[30]*t127 + t15*t169 + t193*t26 + t194*t26 + t53*t82) - t39*t96);
+    C_mu(0, 0) = k[107]*(k[12]*t103*(t40 - t44) + k[143]*mu[0] + k[144]*t96 + mu[3]*t102 + mu[4]*t102
+        + t100*t99 + t105*t25 + t106*t110 + t110*t111 + t112*t114 + t116*t25 + t117*t119 + t119*t120
+        + t121*(k[80]*t41 + k[81]*t42 + k[82]*t40 + k[83]*t44) + t122*t123 + t124*(k[8] + t123)
+        + t97*t99);
+    C_mu(1, 0) = k[109]*(k[145]*mu[1] + k[7]*t125 + mu[3]*t128 + mu[4]*t128 + t100*t126 + t103*t32 + t105*t22
+        + t106*t129 + t109*t114 + t111*t129 + t116*t22 + t117*t130 + t120*t130
+        + t121*(k[80]*t131 + k[81]*t132 + k[83]*t133 + t98) + t122*t33 + t124*t33 + t126*t97);
+    C_mu(2, 0) = k[112]*(k[146]*mu[2] + mu[5]*t135 + mu[6]*t135 + t103*t107 + t104*t108
+        + t113*(k[83]*t35 + k[84]*t15) + t115*t118);
+    C_mu(3, 0) = k[114]*(k[134]*mu[3] + mu[3]*t149 + mu[3]*t157 + mu[3]*t163 + mu[4]*t149 + mu[4]*t157
+        + mu[4]*t163 + mu[5]*t139 + mu[6]*t139 + t103*(t141 + t142*t26 + t143*t26)
+        + t104*(t146*t69 + t6*t71) + t113*(k[93]*t146*t68 + k[94]*t132)
+        + t115*(t3*t65 + t66*(k[35]*t6 + t19) + t69*(t145 + t21))
+        + t121*(k[23]*t133 + k[85]*t131 + k[86]*t132 + t140) + t122*(k[52]*t131 + k[53]*t132 + t141)
+        + t125*t46 + t144);
+    C_mu(4, 0) = k[116]*(k[136]*mu[4] + k[34]*mu[4]*mu[7]*t171
+        + mu[3]*t137*t26*(k[48]*t148 + t142*t15 + t143*t15) + mu[5]*t167 + mu[6]*t167
+        + t103*t26*(t142 + t143) + t106*t155 + t111*(k[97]*t173 + t172 + t174*t175) + t113*t164*t166
+        + t117*(t155 + t162) + t120*(k[44]*t177 + k[96]*t159 + t172 + t175*t178)
+        + t124*(k[27]*t131 + k[28]*t132 + k[30]*t133 + t169) + t125*t45 + t144 + t164*t165
+        + t168*(t164 + t73));
+    C_mu(5, 0) = k[118]*(k[138]*mu[5] + mu[3]*t186 + mu[4]*t186 + t100*t181 + t104*(k[56]*t90 + t29*t93)
+        + t113*(k[89]*t90 + t180*t88) + t121*(k[18]*t160 + k[24]*t13*t59 + k[98]*t159 + t189)
+        + t122*(k[46]*t159 + k[74]*t177 + t178*t188 + t187)
+        + t124*(k[16]*t159 + k[27]*t158 + k[50]*t160 + t190 + t59*t81) + t179*t94 + t181*t97
+        + t182*t37 - t183*t37);
+    C_mu(6, 0) = k[120]*(k[140]*mu[6] + k[40]*t179 + mu[3]*t192 + mu[4]*t192 + t100*t191
+        + t115*(k[50]*t90 + k[58]*t29*t88) + t121*t189 + t122*(k[78]*t173 + t174*t188 + t187)
+        + t124*t190 + t182*t36 - t183*t36 + t191*t97);
+    C_mu(7, 0) = k[123]*(k[12]*t125*t50 + k[147]*mu[7] + k[34]*t168*(k[45]*t29 + k[79]*t90) + k[48]*t165*t29
+        + k[75]*t122*t171 + k[91]*t113*t170 + t106*t195 + t111*t195 + t117*t196 + t120*t196
+        + t121*t166*(t193 + t194 + t6*t82)
+        + t124*(k[30]*t127 + t15*t169 + t193*t26 + t194*t26 + t53*t82) - t39*t96);
     g(0, 0) = Scalar(0);
     g(1, 0) = Scalar(0);
     g(2, 0) = k[148];

@@ -42,9 +42,12 @@ template <typename Scalar> struct Params {
     Scalar l2 = Scalar(0.3);  // [m] length of link 2 (finite)
     Scalar l3 = Scalar(0.25);  // [m] length of link 3 (finite)
     Scalar g0 = Scalar(9.81);  // [m/s^2] gravity (>= 0)
-    std::array<Scalar, NQ> Gp{{Scalar(10000.0), Scalar(10000.0), Scalar(10000.0), Scalar(100.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0)}};  // reference gains (eq. 46) (> 0)
-    std::array<Scalar, NQ> Gb{{Scalar(10000.0), Scalar(10000.0), Scalar(10000.0), Scalar(100.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0)}};  // velocity gains, the whole coefficient of mu (eq. 46) (>= 0)
-    std::array<Scalar, NQ> Gd{{Scalar(20000.0), Scalar(20000.0), Scalar(2500.0), Scalar(12.0), Scalar(120.0), Scalar(120.0), Scalar(120.0)}};  // acceleration gains (eq. 46): tau * Gb (>= 0)
+    // reference gains (eq. 46) (> 0)
+    std::array<Scalar, NQ> Gp{{Scalar(10000.0), Scalar(10000.0), Scalar(10000.0), Scalar(100.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0)}};
+    // velocity gains, the whole coefficient of mu (eq. 46) (>= 0)
+    std::array<Scalar, NQ> Gb{{Scalar(10000.0), Scalar(10000.0), Scalar(10000.0), Scalar(100.0), Scalar(1000.0), Scalar(1000.0), Scalar(1000.0)}};
+    // acceleration gains (eq. 46): tau * Gb (>= 0)
+    std::array<Scalar, NQ> Gd{{Scalar(20000.0), Scalar(20000.0), Scalar(2500.0), Scalar(12.0), Scalar(120.0), Scalar(120.0), Scalar(120.0)}};
 };
 
 // Parameters from NP values: the scalars in the order above, then each gain's NQ entries.
@@ -209,7 +212,8 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
 
 // end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 20 operations (8 add, 6 mul, 3 sin, 3 cos).
 template <typename Scalar>
-void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp, TaskVector<Scalar>& xi) {
+void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    TaskVector<Scalar>& xi) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -225,7 +229,8 @@ void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp, TaskVector<S
 
 // task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 22 operations (4 add, 10 mul, 4 sin, 4 cos).
 template <typename Scalar>
-void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp, TaskJacobian<Scalar>& J) {
+void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    TaskJacobian<Scalar>& J) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -274,7 +279,8 @@ void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp, TaskJaco
 
 // T with q_dot = T(q) mu (paper eq. 4); 2 operations (1 sin, 1 cos).
 template <typename Scalar>
-void velocity_transform(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Matrix<Scalar>& T) {
+void velocity_transform(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& T) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -295,7 +301,8 @@ void velocity_transform(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Mat
 
 // time derivative of T along q_dot = T mu (paper eq. 34); 4 operations (2 mul, 1 sin, 1 cos).
 template <typename Scalar>
-void velocity_transform_dot(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp, Matrix<Scalar>& T_dot) {
+void velocity_transform_dot(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& T_dot) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -311,7 +318,8 @@ void velocity_transform_dot(const Vector<Scalar>& q, const Vector<Scalar>& mu, c
 
 // q_dot = T(q) mu (paper eq. 4); 8 operations (2 add, 4 mul, 1 sin, 1 cos).
 template <typename Scalar>
-void coordinate_rates(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp, Vector<Scalar>& q_dot) {
+void coordinate_rates(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
+    Vector<Scalar>& q_dot) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -329,7 +337,8 @@ void coordinate_rates(const Vector<Scalar>& q, const Vector<Scalar>& mu, const P
 
 // joint-space inertia matrix Mbar (paper eq. 24, 31); 38 operations (11 add, 20 mul, 3 sin, 4 cos).
 template <typename Scalar>
-void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Matrix<Scalar>& Mbar) {
+void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& Mbar) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -407,7 +416,8 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Matrix
 
 // joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 108 operations (35 add, 66 mul, 4 sin, 3 cos).
 template <typename Scalar>
-void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp, Matrix<Scalar>& Cbar) {
+void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& Cbar) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -507,7 +517,8 @@ void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, co
 
 // Cbar(q, q_dot) q_dot (paper eq. 31); 131 operations (40 add, 84 mul, 4 sin, 3 cos).
 template <typename Scalar>
-void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp, Vector<Scalar>& Cbar_qdot) {
+void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
+    Vector<Scalar>& Cbar_qdot) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -568,7 +579,8 @@ void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
 
 // joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 6 operations (2 add, 2 mul, 2 sin).
 template <typename Scalar>
-void gravity_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Vector<Scalar>& gbar) {
+void gravity_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    Vector<Scalar>& gbar) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -582,7 +594,8 @@ void gravity_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Vector<Sca
 
 // reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 63 operations (11 add, 45 mul, 3 sin, 4 cos).
 template <typename Scalar>
-void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Matrix<Scalar>& M) {
+void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& M) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -660,7 +673,8 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Matrix<Sca
 
 // reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 149 operations (38 add, 104 mul, 4 sin, 3 cos).
 template <typename Scalar>
-void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp, Matrix<Scalar>& C) {
+void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& C) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -764,7 +778,8 @@ void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Pr
 
 // C(q, mu) mu (paper eq. 49); 175 operations (55 add, 113 mul, 4 sin, 3 cos).
 template <typename Scalar>
-void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp, Vector<Scalar>& C_mu) {
+void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
+    Vector<Scalar>& C_mu) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -815,18 +830,22 @@ void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     const Scalar t43 = t1*t27;
     const Scalar t44 = k[21]*t38 + k[22]*t36;
     const Scalar t45 = t24*t37;
-    C_mu(0, 0) = k[34]*(k[65]*mu[0] + k[66]*t0 + t11*t8 + t14*t8 + t15*t18 + t18*t19 + t18*t20 + t18*t22 + t2*t26 + t2*t6 + t26*t7 + t6*t7);
-    C_mu(1, 0) = k[37]*(k[5]*t27 + k[67]*mu[1] + mu[3]*t30 + mu[3]*t35 + mu[4]*t30 + mu[4]*t35 + t1*t11 + t1*t14 + t15*t31 + t19*t31 + t20*t31 + t22*t31);
+    C_mu(0, 0) = k[34]*(k[65]*mu[0] + k[66]*t0 + t11*t8 + t14*t8 + t15*t18 + t18*t19 + t18*t20 + t18*t22
+        + t2*t26 + t2*t6 + t26*t7 + t6*t7);
+    C_mu(1, 0) = k[37]*(k[5]*t27 + k[67]*mu[1] + mu[3]*t30 + mu[3]*t35 + mu[4]*t30 + mu[4]*t35 + t1*t11
+        + t1*t14 + t15*t31 + t19*t31 + t20*t31 + t22*t31);
     C_mu(2, 0) = k[40]*(k[68]*mu[2] + t10*t28 + t12*t32 + t20*t33);
     C_mu(3, 0) = k[42]*(k[57]*mu[3] + t41);
     C_mu(4, 0) = k[44]*(k[59]*mu[4] + t41);
-    C_mu(5, 0) = k[46]*(k[23]*t12*t42 + k[29]*t10*t42 + k[61]*mu[5] - t0*t34 + t15*t44 + t19*t44 + t21*(k[27]*t38 + k[28]*t36) + t33*t43);
+    C_mu(5, 0) = k[46]*(k[23]*t12*t42 + k[29]*t10*t42 + k[61]*mu[5] - t0*t34 + t15*t44 + t19*t44
+        + t21*(k[27]*t38 + k[28]*t36) + t33*t43);
     C_mu(6, 0) = k[49]*(k[16]*t20*t42 + k[69]*mu[6] + t0*t24*t8 + t15*t45 + t19*t45 + t21*t37*t5 + t32*t43);
 }
 
 // reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 8 operations (2 add, 4 mul, 2 sin).
 template <typename Scalar>
-void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Vector<Scalar>& g) {
+void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
+    Vector<Scalar>& g) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -840,7 +859,8 @@ void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp, Vector<Scalar>
 
 // everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 248 operations (71 add, 165 mul, 6 sin, 6 cos).
 template <typename Scalar>
-void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp, TaskVector<Scalar>& xi, TaskJacobian<Scalar>& J, Matrix<Scalar>& M, Vector<Scalar>& C_mu, Vector<Scalar>& g, Vector<Scalar>& q_dot) {
+void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
+    TaskVector<Scalar>& xi, TaskJacobian<Scalar>& J, Matrix<Scalar>& M, Vector<Scalar>& C_mu, Vector<Scalar>& g, Vector<Scalar>& q_dot) {
     using std::cos;
     using std::sin;
     using std::sqrt;
@@ -992,13 +1012,17 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     M(6, 4) = Scalar(0);
     M(6, 5) = k[49]*t35;
     M(6, 6) = k[50];
-    C_mu(0, 0) = k[34]*(k[65]*mu[0] + k[66]*t36 + t24*t41 + t24*t43 + t37*t38 + t38*t39 + t44*t45 + t45*t46 + t45*t47 + t45*t49 + t51*t53 + t53*t54);
-    C_mu(1, 0) = k[37]*(k[5]*t55 + k[67]*mu[1] + t19*t41 + t19*t43 + t20*t44 + t20*t46 + t20*t47 + t20*t49 + t25*t51 + t25*t54 + t37*t56 + t39*t56);
+    C_mu(0, 0) = k[34]*(k[65]*mu[0] + k[66]*t36 + t24*t41 + t24*t43 + t37*t38 + t38*t39 + t44*t45 + t45*t46
+        + t45*t47 + t45*t49 + t51*t53 + t53*t54);
+    C_mu(1, 0) = k[37]*(k[5]*t55 + k[67]*mu[1] + t19*t41 + t19*t43 + t20*t44 + t20*t46 + t20*t47 + t20*t49
+        + t25*t51 + t25*t54 + t37*t56 + t39*t56);
     C_mu(2, 0) = k[40]*(k[68]*mu[2] + t22*t42 + t23*t47 + t40*t57);
     C_mu(3, 0) = k[42]*(k[57]*mu[3] + t62);
     C_mu(4, 0) = k[44]*(k[59]*mu[4] + t62);
-    C_mu(5, 0) = k[46]*(k[23]*t42*t63 + k[29]*t40*t63 + k[61]*mu[5] - t25*t36 + t30*t55 + t44*t64 + t46*t64 + t48*(k[27]*t59 + k[28]*t58));
-    C_mu(6, 0) = k[49]*(k[16]*t47*t63 + k[24]*t11*t48*t6 + k[69]*mu[6] + t19*t22*t55 + t24*t36*t52 + t44*t65 + t46*t65);
+    C_mu(5, 0) = k[46]*(k[23]*t42*t63 + k[29]*t40*t63 + k[61]*mu[5] - t25*t36 + t30*t55 + t44*t64 + t46*t64
+        + t48*(k[27]*t59 + k[28]*t58));
+    C_mu(6, 0) = k[49]*(k[16]*t47*t63 + k[24]*t11*t48*t6 + k[69]*mu[6] + t19*t22*t55 + t24*t36*t52 + t44*t65
+        + t46*t65);
     g.setZero();
     g(2, 0) = k[70];
     g(5, 0) = k[46]*(k[31]*t2 + k[32]*t4);

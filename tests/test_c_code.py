@@ -1,0 +1,91 @@
+"""The generated C: warning-free under gcc and clang in C99, float and double; safe on bad input."""
+
+import ctypes
+import math
+import shutil
+import subprocess
+
+import pytest
+
+from amgen.backends import CBackend
+from amgen.build import eigen_prefix
+from amgen.codegen.emit import GENERATED
+from amgen.description import bundled_robots
+
+FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wshadow", "-Werror"]
+COMPILERS = ["gcc", "clang"]
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+@pytest.mark.parametrize("compiler", COMPILERS)
+@pytest.mark.parametrize("name", bundled_robots())
+def test_c_compiles_without_warnings(tmp_path, compiler, precision, name):
+    if shutil.which(compiler) is None:
+        pytest.fail(f"{compiler} is not installed (.ci/run installs it)")
+    defines = ["-DAM_USE_FLOAT"] if precision == "float" else []
+    source = GENERATED / "c" / f"am_{name}.c"
+    result = subprocess.run([compiler, *FLAGS, *defines, "-c", str(source), "-o", str(tmp_path / "x.o")],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+
+
+@pytest.mark.parametrize("name", bundled_robots())
+def test_header_is_valid_cxx_and_eigen_wrapper_compiles(tmp_path, name):
+    """The C header inside C++ (extern "C"), and the Eigen header in float and double."""
+    prefix = eigen_prefix()
+    include = [f"-I{prefix / 'include' / 'eigen3'}"] if prefix else ["-I/usr/include/eigen3"]
+    main = tmp_path / "main.cpp"
+    main.write_text(f'#include "am_{name}.h"\n#include "am_{name}.hpp"\n'
+                    f"int main() {{ am::{name}::Params<float> pf; am::{name}::Params<double> pd;\n"
+                    f"  auto f = am::{name}::prepare(pf); auto d = am::{name}::prepare(pd);\n"
+                    f"  am::{name}::Matrix<float> M; am::{name}::mass_matrix(am::{name}::Vector<float>::Zero().eval(), f, M);\n"
+                    f"  am_{name}_params c = AM_{name.upper()}_DEFAULT_PARAMS; (void)c; (void)d; return M(0, 0) > 0 ? 0 : 1; }}\n")
+    result = subprocess.run(["g++", "-std=c++14", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Werror", *include,
+                             f"-I{GENERATED / 'c'}", f"-I{GENERATED / 'cpp'}", "-c", str(main), "-o", str(tmp_path / "m.o")],
+                            capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+
+
+@pytest.fixture(scope="module")
+def c_paper():
+    from amgen.description import load_description
+
+    desc = load_description("paper")
+    return CBackend(desc, desc.defaults())
+
+
+@pytest.mark.parametrize("field,value,status", [("m2", math.nan, 1), ("l3", math.inf, 1), ("m2", 0.0, 2),
+                                                 ("I1", -1e-3, 2), ("g0", -9.81, 2)])
+def test_prepare_rejects_bad_parameters_and_leaves_state(c_paper, field, value, status):
+    good = c_paper.prepared()
+    before = bytes(good)
+    params_t, _ = c_paper._structs
+    p = params_t.from_buffer_copy(bytes(good.params))
+    setattr(p, field, value)
+    prepare = getattr(c_paper.library, "am_paper_prepare")
+    assert prepare(ctypes.byref(p), ctypes.byref(good)) == status
+    assert bytes(good) == before
+
+
+def test_prepare_rejects_bad_gain_and_null(c_paper):
+    good = c_paper.prepared()
+    params_t, _ = c_paper._structs
+    p = params_t.from_buffer_copy(bytes(good.params))
+    p.Gp[3] = 0.0
+    prepare = getattr(c_paper.library, "am_paper_prepare")
+    assert prepare(ctypes.byref(p), ctypes.byref(good)) == 2
+    assert prepare(None, ctypes.byref(good)) == 4
+
+
+def test_null_outputs_are_skipped(c_paper):
+    """Outputs the caller does not want may be NULL (fused function)."""
+    import numpy as np
+
+    pp = c_paper.prepared()
+    q, mu = np.full(7, 0.3), np.full(7, 0.2)
+    M = np.zeros(49)
+    ptr = ctypes.POINTER(ctypes.c_double)
+    c_paper.library.am_paper_fused_terms(q.ctypes.data_as(ptr), mu.ctypes.data_as(ptr), ctypes.byref(pp),
+                                         None, None, M.ctypes.data_as(ptr), None, None, None)
+    expected = c_paper.evaluate(q, mu)["M"]
+    assert np.array_equal(M.reshape(7, 7), expected)

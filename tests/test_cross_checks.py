@@ -1,0 +1,45 @@
+"""Physics and cross-backend checks (amgen.verify) on every bundled robot, each one a test.
+
+The tolerances and their justification are in amgen/verify.py. 1000 random states with random
+parameter values (so that two parameters with equal defaults cannot be swapped unnoticed).
+"""
+
+import numpy as np
+import pytest
+
+from amgen import verify
+
+STATES = 1000
+
+
+@pytest.fixture(scope="module")
+def verifiers():
+    return {}
+
+
+def _verifier(verifiers, robot):
+    if robot.name not in verifiers:
+        verifiers[robot.name] = verify.Verifier(robot, STATES, seed=1)
+    return verifiers[robot.name]
+
+
+@pytest.mark.parametrize("check", list(verify.CHECKS))
+def test_check(verifiers, robot, check):
+    result = verify.CHECKS[check](_verifier(verifiers, robot))
+    assert result.passed, f"{result.name}: {result.value:.3e} > {result.limit:.1e} ({result.detail})"
+
+
+def test_checks_detect_a_wrong_coriolis_matrix(verifiers, paper, monkeypatch):
+    """The skew and energy checks are not vacuous: a Coriolis matrix 1 % too large fails both.
+    (A transposed Christoffel matrix would still pass the skew check: Cbar + Cbar^T = Mbar_dot.)"""
+    v = verify.Verifier(paper, 20, seed=2)
+    module = v.python.module
+    monkeypatch.setattr(module, "coriolis_matrix_bar", lambda q, qdot, pp, f=module.coriolis_matrix_bar: 1.01 * f(q, qdot, pp))
+    assert not v.skew_symmetry().passed
+    monkeypatch.setattr(module, "coriolis_bar_qdot", lambda q, qdot, pp, f=module.coriolis_bar_qdot: 1.01 * f(q, qdot, pp))
+    assert not v.energy_conservation("joint").passed
+
+
+def test_relative_error_sees_every_quantity():
+    ref = {"M": np.eye(2), "g": np.zeros(2)}
+    assert verify.relative_error({"M": np.eye(2), "g": np.array([0.0, 1e-3])}, ref) == (1e-3, "g")
