@@ -59,18 +59,18 @@ def mass_matrix(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> 
             entry = sum((mass[m.name] * positions[m.name][t].diff(syms.q[3 + r])
                          for m in kin.masses if m.link >= r), sp.Integer(0))
             Mbar[t, 3 + r] = Mbar[3 + r, t] = cheapest(entry, state)
-    inertia_rows = _inertia_rows(desc, syms, kin)
+    link_rotations = inertia_rows(desc, syms, kin)
     for j in rotations:
         frame = kin.group_frame(j)
         for k in rotations[j:]:
             entry = sum((mass[m.name] * kin.column(j, m, frame).dot(kin.column(k, m, frame))
                          for m in kin.masses if m.link >= k and m.link > 0), sp.Integer(0))
-            entry += sum((inertia * row[j] * row[k] for inertia, row in inertia_rows), sp.Integer(0))
+            entry += sum((inertia * row[j] * row[k] for inertia, row in link_rotations), sp.Integer(0))
             Mbar[3 + j, 3 + k] = Mbar[3 + k, 3 + j] = cheapest(entry, state, pythagorean=True)
     return Mbar
 
 
-def _inertia_rows(desc, syms, kin):
+def inertia_rows(desc, syms, kin):
     """``(I_i, [a_j . a_i for each rotation j])``: omega_i . a_i = sum_j (a_j . a_i) theta_j_dot."""
     rows = [(syms.parameter(desc.base_yaw_inertia), [sp.Integer(1)] + [sp.Integer(0)] * len(desc.joints))]
     for i, joint in enumerate(desc.joints, start=1):

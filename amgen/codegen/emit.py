@@ -182,6 +182,12 @@ def render_tree(models) -> dict[str, str]:
     files = {}
     for ir in irs:
         files.update(render_robot(ir, env))
+    for model in models:
+        if model.name == "paper":  # the printed equations are the paper robot's
+            from amgen.audit import audit_context
+
+            files["docs/audit_paper.md"] = env.get_template("docs/audit.md.j2").render(
+                template="docs/audit.md.j2", **audit_context(model))
     robots = sorted(ir.model.name for ir in irs)
     files["c/am_common.h"] = env.get_template("c/am_common.h.j2").render(template="c/am_common.h.j2")
     files["CMakeLists.txt"] = env.get_template("cmake/CMakeLists.txt.j2").render(
