@@ -236,6 +236,8 @@ class _Parser:
             self.identifier(name, key)
             if name in BASE_COORDINATES + BASE_VELOCITIES:
                 self.fail(key, f"{name!r} is a base coordinate or velocity name")
+            if re.fullmatch(r"G[pbd]_\d+", name):
+                self.fail(key, f"{name!r} is reserved for the entries of the gains Gp, Gb, Gd")
             if isinstance(spec, dict):
                 self.table(spec, key, required=("value",), optional=("unit", "doc"))
                 value, unit, doc = spec["value"], spec.get("unit", ""), spec.get("doc", "")

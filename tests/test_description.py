@@ -46,6 +46,7 @@ BROKEN = [
     ('inertia = "I3"', 'inertia = "Gp"', "arm.joint[2].inertia", "is a list"),
     ('mass = "m_u"', 'mass = "m_u"\nthrust = 3', "base.thrust", "unknown key"),
     ('next = [0, 0, "-l2"]\nmass = "m2"', 'mass = "m2"', "arm.joint[1].next", "missing required key"),
+    ('l1 = { value = 0.10,', 'Gp_0 = 1.0\nl1 = { value = 0.10,', "parameters.Gp_0", "reserved"),
     ('l3 = { value = 0.25, unit = "m", doc = "length of link 3" }',
      'l3 = { value = 0.25, unit = "m", doc = "length of link 3" }\nl4 = 0.1', "parameters.l4", "never used"),
     ('[[arm.joint]]\nname = "q3"', '[[arm.joint]]\nname = "q3"\nzero_angle = "pi/zero"', "arm.joint[2].zero_angle", "not an angle"),
@@ -90,3 +91,17 @@ def test_cli_bad_description_exit_2_and_writes_nothing(tmp_path):
     assert result.stderr.strip() == f"amgen: error: {path}: parameters.m2: is a mass (arm.joint[1].mass) and must be > 0, got 0.0"
     assert "Traceback" not in result.stderr
     assert not out.exists()
+
+
+def test_user_robot_outside_the_repository(tmp_path):
+    """A description anywhere on disk goes through generate, verify and eval (built in a cache)."""
+    text = (ROBOTS_DIR / "arm4dof.toml").read_text().replace('name = "arm4dof"', 'name = "mine"')
+    text = text.replace('mount = ["d_x", 0, "-d_z"]', 'mount = ["d_x", 0.01, "-d_z"]')
+    path = _write(tmp_path, text, "mine.toml")
+    cli = [sys.executable, "-m", "amgen.cli"]
+    out = tmp_path / "gen"
+    assert subprocess.run(cli + ["generate", "--robot", str(path), "--out", str(out)], check=True).returncode == 0
+    assert (out / "c" / "am_mine.h").is_file() and (out / "python" / "am_mine.py").is_file()
+    result = subprocess.run(cli + ["verify", "--robot", str(path), "--states", "30"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "11 passed, 0 failed" in result.stdout

@@ -25,7 +25,7 @@ extern "C" {
 
 #define AM_ARM4DOF_NQ 8  /* generalized coordinates = velocities */
 #define AM_ARM4DOF_NXI 4 /* task outputs (xi) */
-#define AM_ARM4DOF_NK 137 /* prepared parameter-only constants */
+#define AM_ARM4DOF_NK 150 /* prepared parameter-only constants */
 
 /* Model parameters (defaults and meaning from robots/arm4dof.toml). */
 typedef struct am_arm4dof_params {
@@ -81,7 +81,7 @@ typedef struct am_arm4dof_prepared {
     am_real k[AM_ARM4DOF_NK];
 } am_arm4dof_prepared;
 
-/* Validate the parameters and compute the prepared constants (148 operations (51 add, 89 mul, 8 div)).
+/* Validate the parameters and compute the prepared constants (185 operations (66 add, 111 mul, 8 div)).
  * Returns AM_OK, AM_ERR_NONFINITE, AM_ERR_DOMAIN (a value out of its range) or
  * AM_ERR_ARGUMENT (NULL pointer); on error *pp is left unchanged. */
 int am_arm4dof_prepare(const am_arm4dof_params *params, am_arm4dof_prepared *pp);
@@ -118,19 +118,19 @@ void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real m
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[64] (8 x 8): symmetric, row-major
- * 198 operations (66 add, 118 mul, 7 sin, 7 cos), 70 temporaries. */
+ * 183 operations (59 add, 110 mul, 7 sin, 7 cos), 65 temporaries. */
 void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
     am_real Mbar[64]);
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
  *   Cbar[64] (8 x 8): row-major
- * 570 operations (214 add, 342 mul, 7 sin, 7 cos), 158 temporaries. */
+ * 541 operations (204 add, 323 mul, 7 sin, 7 cos), 152 temporaries. */
 void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
     am_real Cbar[64]);
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[8]: Coriolis and centripetal forces
- * 580 operations (206 add, 360 mul, 7 sin, 7 cos), 142 temporaries. */
+ * 581 operations (209 add, 358 mul, 7 sin, 7 cos), 144 temporaries. */
 void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
     am_real Cbar_qdot[8]);
 
@@ -142,19 +142,19 @@ void am_arm4dof_gravity_bar(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_pre
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
  *   M[64] (8 x 8): row-major
- * 237 operations (65 add, 162 mul, 5 sin, 5 cos), 67 temporaries. */
+ * 218 operations (58 add, 150 mul, 5 sin, 5 cos), 62 temporaries. */
 void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
     am_real M[64]);
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
  *   C[64] (8 x 8): row-major
- * 621 operations (216 add, 395 mul, 5 sin, 5 cos), 161 temporaries. */
+ * 596 operations (209 add, 377 mul, 5 sin, 5 cos), 156 temporaries. */
 void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
     am_real C[64]);
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[8]: velocity-dependent terms
- * 629 operations (226 add, 393 mul, 5 sin, 5 cos), 148 temporaries. */
+ * 636 operations (232 add, 394 mul, 5 sin, 5 cos), 148 temporaries. */
 void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
     am_real C_mu[8]);
 
@@ -171,7 +171,7 @@ void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepare
  *   C_mu[8]: C(q, mu) mu; may be NULL
  *   g[8]: g(q); may be NULL
  *   q_dot[8]: T(q) mu; may be NULL
- * 837 operations (286 add, 537 mul, 7 sin, 7 cos), 206 temporaries. */
+ * 817 operations (285 add, 518 mul, 7 sin, 7 cos), 198 temporaries. */
 void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
     am_real xi[4], am_real J[32], am_real M[64], am_real C_mu[8], am_real g[8], am_real q_dot[8]);
 
