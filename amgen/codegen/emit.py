@@ -124,7 +124,7 @@ def _function_context(fn: FunctionIR, backend: str) -> dict:
         unused_inputs=[name for name in fn.spec.inputs if not _uses(fn, name)])
 
 
-ZERO = {"c": ("AM_REAL(0.0)",), "cpp": ("Scalar(0)",), "python": ("0.0",)}
+ZERO = {"c": ("AM_REAL(0.0)",), "cpp": ("Scalar(0.0)",), "python": ("0.0",)}
 
 
 def _prepared_context(ir: ModelIR, backend: str) -> dict:

@@ -27,21 +27,27 @@ def _literal(value) -> str:
 
 
 class _ExpandedPowers:
-    """Mixin: integer powers as repeated products, 1/x for negative powers."""
+    """Mixin: integer powers as repeated products, 1/x for negative powers, literals through
+    ``literal`` (a format string such as ``"AM_REAL({})"``)."""
 
     function_names = {"sin": "sin", "cos": "cos", "sqrt": "sqrt"}
+    literal = "{}"
+
+    def _number(self, value) -> str:
+        return self.literal.format(_literal(value))
 
     def _print_Pow(self, expr):
         base, exponent = expr.base, expr.exp
         if exponent.is_Integer and 1 <= abs(int(exponent)) <= MAX_EXPANDED_POWER:
             product = "*".join([self.parenthesize(base, sp.printing.precedence.PRECEDENCE["Mul"] + 1)] * abs(int(exponent)))
             if int(exponent) < 0:
-                return f"{self._one()}/({product})" if abs(int(exponent)) > 1 else f"{self._one()}/{product}"
+                one = self._number(1)
+                return f"{one}/({product})" if abs(int(exponent)) > 1 else f"{one}/{product}"
             return product if abs(int(exponent)) == 1 else f"({product})"
         if exponent == sp.S.Half:
             return f"{self.function_names['sqrt']}({self._print(base)})"
         if exponent == -sp.S.Half:
-            return f"{self._one()}/{self.function_names['sqrt']}({self._print(base)})"
+            return f"{self._number(1)}/{self.function_names['sqrt']}({self._print(base)})"
         raise ValueError(f"unsupported power in generated code: {expr}")
 
     def _print_Function(self, expr):
@@ -55,58 +61,26 @@ class _ExpandedPowers:
     def _print_Symbol(self, expr):
         return expr.name
 
+    def _print_Integer(self, expr):
+        return self._number(expr)
+
+    _print_Rational = _print_Float = _print_Integer
+
+    def _print_Pi(self, expr):
+        return self._number(sp.pi)
+
 
 class CPrinter(_ExpandedPowers, C99CodePrinter):
     function_names = {"sin": "AM_SIN", "cos": "AM_COS", "sqrt": "AM_SQRT"}
-
-    def _one(self):
-        return "AM_REAL(1.0)"
-
-    def _print_Integer(self, expr):
-        return f"AM_REAL({int(expr)}.0)"
-
-    def _print_Rational(self, expr):
-        return f"AM_REAL({_literal(expr)})"
-
-    def _print_Float(self, expr):
-        return f"AM_REAL({_literal(expr)})"
-
-    def _print_Pi(self, expr):
-        return "AM_REAL(3.141592653589793)"
+    literal = "AM_REAL({})"
 
 
 class CppPrinter(_ExpandedPowers, CXX11CodePrinter):
-    def _one(self):
-        return "Scalar(1)"
-
-    def _print_Integer(self, expr):
-        return f"Scalar({int(expr)})"
-
-    def _print_Rational(self, expr):
-        return f"Scalar({_literal(expr)})"
-
-    def _print_Float(self, expr):
-        return f"Scalar({_literal(expr)})"
-
-    def _print_Pi(self, expr):
-        return "Scalar(3.141592653589793)"
+    literal = "Scalar({})"
 
 
 class PyPrinter(_ExpandedPowers, PythonCodePrinter):
-    def _one(self):
-        return "1.0"
-
-    def _print_Integer(self, expr):
-        return f"{int(expr)}.0"
-
-    def _print_Rational(self, expr):
-        return _literal(expr)
-
-    def _print_Float(self, expr):
-        return _literal(expr)
-
-    def _print_Pi(self, expr):
-        return "3.141592653589793"
+    literal = "{}"
 
 
 PRINTERS = {"c": CPrinter, "cpp": CppPrinter, "python": PyPrinter}
