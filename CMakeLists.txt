@@ -18,6 +18,7 @@ if(CMAKE_C_COMPILER_ID MATCHES "GNU|Clang")
   endif()
 endif()
 
+add_subdirectory(c_runtime)
 add_subdirectory(${AMGEN_GENERATED_DIR} generated)
 
 if(AMGEN_EIGEN_BINDINGS)

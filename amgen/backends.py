@@ -13,7 +13,6 @@
 from __future__ import annotations
 
 import ctypes
-import importlib.util
 from functools import cached_property
 
 import numpy as np
@@ -94,11 +93,7 @@ class PythonBackend(Backend):
 
     @cached_property
     def module(self):
-        path = build.generated_tree(self.desc) / "python" / f"am_{self.desc.name}.py"
-        spec = importlib.util.spec_from_file_location(f"am_{self.desc.name}_generated", path)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module
+        return build.python_module(self.desc, f"am_{self.desc.name}")
 
     def _evaluate(self, q, mu, qdot):
         mod = self.module

@@ -12,6 +12,7 @@ import hashlib
 import importlib.util
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 from .codegen.emit import GENERATED, REPO, render_tree, write_tree
@@ -45,6 +46,20 @@ def generated_tree(desc: RobotDescription) -> Path:
     if not tree.is_dir():
         write_tree(files, tree)
     return tree
+
+
+def python_module(desc: RobotDescription, name: str):
+    """Import generated/python/<name>.py (or the cached tree's) under its own name, so that the
+    generated modules can import each other (am_<robot>_control imports am_<robot>)."""
+    path = generated_tree(desc) / "python" / f"{name}.py"
+    loaded = sys.modules.get(name)
+    if loaded is not None and getattr(loaded, "__file__", None) == str(path):
+        return loaded
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
 
 
 def eigen_prefix() -> Path | None:

@@ -163,6 +163,9 @@ ROBOT_FILES = (
     ("c/robot.c.j2", "c", "c/am_{robot}.c"),
     ("cpp/robot.hpp.j2", "cpp", "cpp/am_{robot}.hpp"),
     ("python/robot.py.j2", "python", "python/am_{robot}.py"),
+    ("c/control.h.j2", "c", "c/am_{robot}_control.h"),
+    ("c/control.c.j2", "c", "c/am_{robot}_control.c"),
+    ("python/control.py.j2", "python", "python/am_{robot}_control.py"),
 )
 
 
