@@ -71,6 +71,38 @@ def cmd_verify(args) -> int:
     return 1 if failed else 0
 
 
+def cmd_simulate(args) -> int:
+    from .scenario import bundled_scenarios
+    from .simulate import run_scenario, write_outputs
+
+    if args.list:
+        for name, summary in bundled_scenarios():
+            print(f"{name:20} {summary}")
+        return 0
+    if not args.scenario or not args.backend:
+        raise AmgenInputError("simulate needs SCENARIO and --backend (or --list)")
+    run = run_scenario(args.scenario, args.robot, args.backend, args.compensation, args.disturbance, args.seed)
+    out = Path(args.out) if args.out else Path("out") / "simulate" / f"{run.scenario.name}-{args.backend}"
+    write_outputs(run, out)
+    s = run.summary
+    print(f"{s['scenario']} ({s['backend']}, {s['setting']}, compensation {s['compensation']}): "
+          f"RMSE position {s['rmse_position']:.4f} m, final position error {s['final_position_error']:.2e} m, "
+          f"max final joint error {s['max_final_joint_error']:.2e} rad -> {out}/log.csv, summary.json")
+    return 0
+
+
+def cmd_experiments(args) -> int:
+    from .experiments import run_experiments
+
+    if args.workers < 1:
+        raise AmgenInputError("--workers must be at least 1")
+    out = Path(args.out)
+    results = run_experiments(out, args.scenario, args.workers)
+    print(f"{len(results['runs'])} runs; C/Python agreement {results['backend_agreement']['ideal']:.1e} (ideal) "
+          f"-> {out / 'report.md'}, {out / 'results.json'}")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="amgen", description="Symbolic code generation for aerial manipulators.")
     sub = top.add_subparsers(dest="command", required=True)
@@ -92,6 +124,23 @@ def parser() -> argparse.ArgumentParser:
     ver.add_argument("--states", type=int, default=1000, help="random states per check (default 1000)")
     ver.add_argument("--seed", type=int, default=0)
     ver.set_defaults(run=cmd_verify)
+
+    sim = sub.add_parser("simulate", help="run one closed-loop scenario; writes DIR/log.csv and DIR/summary.json")
+    sim.add_argument("scenario", nargs="?", metavar="SCENARIO", help="a bundled scenario name or a scenario file")
+    sim.add_argument("--list", action="store_true", help="print the bundled scenarios and exit")
+    sim.add_argument("--robot", metavar="FILE", help="robot (default: the scenario's)")
+    sim.add_argument("--backend", choices=("python", "c"))
+    sim.add_argument("--compensation", default="on", help="on (default), off, or switch:T (on from T seconds)")
+    sim.add_argument("--disturbance", metavar="WHAT", help="none (default), realistic, or a comma list of wind, noise, mismatch")
+    sim.add_argument("--seed", type=int, default=1, help="seed of the disturbances (default 1)")
+    sim.add_argument("--out", metavar="DIR", help="output directory (default out/simulate/<scenario>-<backend>)")
+    sim.set_defaults(run=cmd_simulate)
+
+    exp = sub.add_parser("experiments", help="the paper's section 7: every scenario, both backends, ideal and realistic")
+    exp.add_argument("--out", metavar="DIR", default="out/experiments")
+    exp.add_argument("--scenario", action="append", metavar="NAME", help="only these scenarios (repeatable)")
+    exp.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    exp.set_defaults(run=cmd_experiments)
     return top
 
 

@@ -137,7 +137,7 @@ int am_paper_dynamic_compensation(const am_paper_prepared *pp, const am_paper_co
     mu_prev = state->started ? state->mu_prev : mu;
     am_paper_fused_terms(q, mu, pp, 0, 0, M, C_mu, g, 0);
     for (i = 0; i < NQ; ++i) { /* the desired acceleration of eq. 78 */
-        const am_real e = mu_K_prev[i] - mu_prev[i];
+        const am_real e = mu_K_prev[i] - (gains->current_error ? mu[i] : mu_prev[i]);
         a[i] = (mu_K[i] + gains->Omega[i] / (gains->sigma[i] + AM_FABS(e)) * e - mu_K_prev[i]) / gains->T0;
     }
     for (i = 0; i < NQ; ++i) {

@@ -47,15 +47,18 @@ class CompensationState:
         self.mu_prev = None
 
 
-def dynamic_compensation(pp, Omega, sigma, T0, state, q, mu, mu_K):
-    """mu_D = M ((mu_K + Omega (mu_K' - mu') - mu_K') / T0) + C mu + g (eq. 78); updates state."""
+def dynamic_compensation(pp, Omega, sigma, T0, state, q, mu, mu_K, current_error=False):
+    """mu_D = M ((mu_K + Omega (mu_K' - mu') - mu_K') / T0) + C mu + g (eq. 78); updates state.
+
+    current_error: use mu(k) instead of mu(k-1) in the Omega term (eq. 80 then holds with a
+    zero-order hold; see README)."""
     q, mu, mu_K = (np.asarray(v, dtype=float) for v in (q, mu, mu_K))
     if not (np.all(np.isfinite(q)) and np.all(np.isfinite(mu)) and np.all(np.isfinite(mu_K))):
         raise ValueError("dynamic_compensation: non-finite input")
     mu_K_prev = mu_K if state.mu_K_prev is None else state.mu_K_prev
     mu_prev = mu if state.mu_prev is None else state.mu_prev
     _, _, M, C_mu, g, _ = fused_terms(q, mu, pp)
-    e = mu_K_prev - mu_prev
+    e = mu_K_prev - (mu if current_error else mu_prev)
     a = (mu_K + np.asarray(Omega) / (np.asarray(sigma) + np.abs(e)) * e - mu_K_prev) / T0
     mu_D = C_mu + g + M @ a
     state.mu_K_prev, state.mu_prev = mu_K.copy(), mu.copy()
