@@ -103,6 +103,24 @@ def cmd_experiments(args) -> int:
     return 0
 
 
+def cmd_manipulability(args) -> int:
+    import numpy as np
+
+    from .manipulability import best_configurations, manipulability
+
+    desc = load_description(args.robot)
+    if args.starts < 1:
+        raise AmgenInputError("--starts must be at least 1")
+    joints = [j.name for j in desc.joints]
+    print(f"robot {desc.name}: arm configurations of maximal manipulability w = sqrt(det(J J^T))")
+    for q, w in best_configurations(desc, starts=args.starts, seed=args.seed):
+        print(f"  w = {w:.5f}  at " + ", ".join(f"{n} = {v:+.4f}" for n, v in zip(joints, q)))
+    if desc.name == "paper":
+        q_table4 = np.array([0.0, -np.pi / 3, 3 * np.pi / 4])
+        print(f"  (the paper's q_d of Table 4: w = {manipulability(desc, q_table4):.5f})")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     top = argparse.ArgumentParser(prog="amgen", description="Symbolic code generation for aerial manipulators.")
     sub = top.add_subparsers(dest="command", required=True)
@@ -135,6 +153,12 @@ def parser() -> argparse.ArgumentParser:
     sim.add_argument("--seed", type=int, default=1, help="seed of the disturbances (default 1)")
     sim.add_argument("--out", metavar="DIR", help="output directory (default out/simulate/<scenario>-<backend>)")
     sim.set_defaults(run=cmd_simulate)
+
+    man = sub.add_parser("manipulability", help="arm configurations that maximize sqrt(det(J J^T)), for q_d")
+    man.add_argument("--robot", metavar="FILE", help="a bundled name or a description file (default: paper)")
+    man.add_argument("--starts", type=int, default=20, help="random starts of the local search (default 20)")
+    man.add_argument("--seed", type=int, default=0)
+    man.set_defaults(run=cmd_manipulability)
 
     exp = sub.add_parser("experiments", help="the paper's section 7: every scenario, both backends, ideal and realistic")
     exp.add_argument("--out", metavar="DIR", default="out/experiments")

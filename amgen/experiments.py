@@ -45,9 +45,11 @@ def run_experiments(out: Path, scenarios=None, workers: int = 2) -> dict:
         done = list(pool.map(_one, jobs))
     runs = []
     for summary, directory in done:
-        entry = {k: summary[k] for k in ("scenario", "backend", "setting", "compensation", "rmse_position",
-                                         "rmse_orientation", "final_position_error", "final_orientation_error",
-                                         "max_final_joint_error", "saturated_instants")}
+        keys = ("scenario", "backend", "setting", "compensation", "rmse_position", "rmse_position_second_half",
+                "rmse_orientation",
+                "final_position_error", "final_orientation_error", "max_final_joint_error",
+                "rmse_position_before_switch", "rmse_position_after_switch", "saturated_instants")
+        entry = {k: summary[k] for k in keys if k in summary}
         entry["log"] = os.path.relpath(directory, out)
         runs.append(entry)
     results = {"runs": runs, "backend_agreement": backend_agreement(out, runs)}

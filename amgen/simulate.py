@@ -44,7 +44,10 @@ class Disturbances:
     * wind: a velocity-equivalent disturbance delta on v_f, v_l, v_e (Remark 2: the velocity the
       vehicle would drift with if nothing compensated it), steady ``wind_steady`` (world frame,
       m/s) plus gusts, a first-order Gauss-Markov process per world axis with standard deviation
-      ``gust_sigma`` and correlation time ``gust_tau``; rotated into the yaw frame each period;
+      ``gust_sigma`` and correlation time ``gust_tau``; rotated into the yaw frame each period.
+      The realistic values (0.15 / -0.1 m/s steady, 0.1 m/s gusts horizontally, 0.04 m/s
+      vertically) are the residual drift of a position-holding autopilot in a light breeze,
+      a fraction of the 0.5 m/s that the saturated kinematic gains of Table 4 command;
     * noise: white Gaussian noise on the q and mu that the controller reads (standard deviations
       per channel: platform position 3 cm / 5 cm vertical like an RTK-less GNSS/INS fusion, yaw
       0.01 rad, joints 0.002 rad (the MX-106 encoder resolution is 0.0015 rad), platform
@@ -66,8 +69,8 @@ class Disturbances:
     def realistic(cls, n: int, components=COMPONENTS, seed: int = 1) -> "Disturbances":
         joints = n - 4
         return cls(
-            wind_steady=(0.4, -0.25, 0.0) if "wind" in components else (0.0, 0.0, 0.0),
-            gust_sigma=(0.25, 0.25, 0.08) if "wind" in components else (0.0, 0.0, 0.0),
+            wind_steady=(0.15, -0.1, 0.0) if "wind" in components else (0.0, 0.0, 0.0),
+            gust_sigma=(0.1, 0.1, 0.04) if "wind" in components else (0.0, 0.0, 0.0),
             noise_q=(0.03, 0.03, 0.05, 0.01) + (0.002,) * joints if "noise" in components else (),
             noise_mu=(0.05, 0.05, 0.05, 0.02) + (0.05,) * joints if "noise" in components else (),
             mismatch={"mass": 1.15, "inertia": 0.8, "Gd": 1.2, "Gb": 0.9} if "mismatch" in components else {},
@@ -312,12 +315,20 @@ def summarize(run: Run, desc: RobotDescription, plant: dict) -> dict:
     n = desc.n
     q_final = run.log[-1, 1:1 + n]
     s = run.scenario
+    phases = {}
+    switch = parse_compensation(run.compensation)
+    if 0 < switch < s.duration:  # the paper's trajectory experiment: RMSE before and after switching on
+        after = run.log[:, 0] >= switch
+        phases = {"rmse_position_before_switch": float(np.sqrt(np.mean(position[~after] ** 2))),
+                  "rmse_position_after_switch": float(np.sqrt(np.mean(position[after] ** 2)))}
     return {
         "scenario": s.name, "robot": desc.name, "backend": run.backend,
         "setting": "ideal" if run.disturbances.is_ideal else "realistic", "compensation": run.compensation,
         "rmse_position": float(np.sqrt(np.mean(position ** 2))),
         "rmse_orientation": float(np.sqrt(np.mean(orientation ** 2))),
+        "rmse_position_second_half": float(np.sqrt(np.mean(position[len(position) // 2:] ** 2))),
         "final_position_error": float(position[-1]),
+        **phases,
         "final_orientation_error": float(abs(orientation[-1])),
         "joint_errors": [float(v) for v in np.array(s.q_d) - q_final[4:]],
         "max_final_joint_error": float(np.max(np.abs(np.array(s.q_d) - q_final[4:]))),

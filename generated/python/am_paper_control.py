@@ -18,25 +18,85 @@ def wrap_angle(a):
     return a - 6.283185307179586 * math.ceil((a - 3.141592653589793) / 6.283185307179586)
 
 
+# The linear algebra below repeats c_runtime/ and the C template operation for operation, in the
+# same order (no BLAS): with the same libm the two backends then round identically.
+
+
+def cholesky_solve(A, b):
+    """Solve A x = b (A symmetric positive definite, a list of rows; both are overwritten)."""
+    n = len(b)
+    for j in range(n):
+        row_j = A[j]
+        d = row_j[j]
+        for k in range(j):
+            d -= row_j[k] * row_j[k]
+        if not d > 0:
+            raise ValueError("cholesky_solve: matrix not positive definite")
+        d = math.sqrt(d)
+        row_j[j] = d
+        for i in range(j + 1, n):
+            row_i = A[i]
+            s = row_i[j]
+            for k in range(j):
+                s -= row_i[k] * row_j[k]
+            row_i[j] = s / d
+    y = [0.0] * n
+    for i in range(n):
+        s = b[i]
+        for k in range(i):
+            s -= A[i][k] * y[k]
+        y[i] = s / A[i][i]
+    for i in range(n - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, n):
+            s -= A[k][i] * y[k]
+        y[i] = s / A[i][i]
+    return y
+
+
 def _project(J, damping, r, v):
     """v - J^T (J J^T + damping^2 I)^-1 (J v - r); with r = 0 the null-space projection of v."""
-    A = J @ J.T + damping * damping * np.eye(NXI)
-    y = np.linalg.solve(A, r - J @ v)
-    return v + J.T @ y
+    A = []
+    for i in range(NXI):
+        row = []
+        for j in range(NXI):
+            s = damping * damping if i == j else 0.0
+            for k in range(NQ):
+                s += J[i][k] * J[j][k]
+            row.append(s)
+        A.append(row)
+    y = []
+    for i in range(NXI):
+        s = r[i]
+        for k in range(NQ):
+            s -= J[i][k] * v[k]
+        y.append(s)
+    y = cholesky_solve(A, y)
+    out = []
+    for k in range(NQ):
+        s = v[k]
+        for i in range(NXI):
+            s += J[i][k] * y[i]
+        out.append(s)
+    return np.array(out)
+
+
+def _finite(*arrays):
+    return all(math.isfinite(v) for a in arrays for v in a)
 
 
 def kinematic_control(pp, Gamma, sigma, K2, q_d, damping, q, xi_d, v_d):
     """mu_K = J^+ (v_d + Gamma(k) (xi_d - xi)) + (I - J^+ J) mu_0 (eq. 63); returns (mu_K, mu_h)."""
-    q, xi_d, v_d = (np.asarray(v, dtype=float) for v in (q, xi_d, v_d))
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(xi_d)) and np.all(np.isfinite(v_d))):
+    q, xi_d, v_d = ([float(x) for x in v] for v in (q, xi_d, v_d))
+    if not _finite(q, xi_d, v_d):
         raise ValueError("kinematic_control: non-finite input")
-    xi, J = task_pose(q, pp), task_jacobian(q, pp)
-    e = xi_d - xi
-    e[NXI - 1] = wrap_angle(e[NXI - 1])
-    r = v_d + np.asarray(Gamma) / (np.asarray(sigma) + np.abs(e)) * e  # eqs. 57, 61
-    mu0 = np.zeros(NQ)
-    mu0[4:] = np.asarray(K2)[4:] * np.tanh(np.asarray(q_d) - q[4:])  # eq. 90
-    return _project(J, damping, r, mu0), _project(J, damping, np.zeros(NXI), mu0)
+    xi, J = task_pose(q, pp).tolist(), task_jacobian(q, pp).tolist()
+    r = []
+    for i in range(NXI):  # eqs. 57, 61
+        e = wrap_angle(xi_d[i] - xi[i]) if i == NXI - 1 else xi_d[i] - xi[i]
+        r.append(v_d[i] + Gamma[i] / (sigma[i] + abs(e)) * e)
+    mu0 = [0.0 if i < 4 else K2[i] * math.tanh(q_d[i - 4] - q[i]) for i in range(NQ)]  # eq. 90
+    return _project(J, damping, r, mu0), _project(J, damping, [0.0] * NXI, mu0)
 
 
 class CompensationState:
@@ -52,17 +112,25 @@ def dynamic_compensation(pp, Omega, sigma, T0, state, q, mu, mu_K, current_error
 
     current_error: use mu(k) instead of mu(k-1) in the Omega term (eq. 80 then holds with a
     zero-order hold; see README)."""
-    q, mu, mu_K = (np.asarray(v, dtype=float) for v in (q, mu, mu_K))
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(mu)) and np.all(np.isfinite(mu_K))):
+    q, mu, mu_K = ([float(x) for x in v] for v in (q, mu, mu_K))
+    if not _finite(q, mu, mu_K):
         raise ValueError("dynamic_compensation: non-finite input")
     mu_K_prev = mu_K if state.mu_K_prev is None else state.mu_K_prev
     mu_prev = mu if state.mu_prev is None else state.mu_prev
     _, _, M, C_mu, g, _ = fused_terms(q, mu, pp)
-    e = mu_K_prev - (mu if current_error else mu_prev)
-    a = (mu_K + np.asarray(Omega) / (np.asarray(sigma) + np.abs(e)) * e - mu_K_prev) / T0
-    mu_D = C_mu + g + M @ a
-    state.mu_K_prev, state.mu_prev = mu_K.copy(), mu.copy()
-    return mu_D
+    M = M.tolist()
+    a = []
+    for i in range(NQ):
+        e = mu_K_prev[i] - (mu[i] if current_error else mu_prev[i])
+        a.append((mu_K[i] + Omega[i] / (sigma[i] + abs(e)) * e - mu_K_prev[i]) / T0)
+    out = []
+    for i in range(NQ):
+        s = C_mu[i] + g[i]
+        for j in range(NQ):
+            s += M[i][j] * a[j]
+        out.append(s)
+    state.mu_K_prev, state.mu_prev = mu_K, mu
+    return np.array(out)
 
 
 def saturate(lower, upper, command):
@@ -73,19 +141,30 @@ def saturate(lower, upper, command):
 
 
 def _plant_derivative(pp, mu_ref, delta, x):
+    """x = [q, mu]: [T(q) mu, M^-1 (mu_ref + delta - C mu - g)], solved as (Gp M) mu_dot = Gp (...)."""
+    Gp = pp.params["Gp"]
     _, _, M, C_mu, g, q_dot = fused_terms(x[:NQ], x[NQ:], pp)
-    return np.concatenate([q_dot, np.linalg.solve(M, mu_ref + delta - C_mu - g)])
+    A = M.tolist()
+    b = []
+    for i in range(NQ):
+        b.append(Gp[i] * (mu_ref[i] + delta[i] - C_mu[i] - g[i]))
+        row = A[i]
+        for j in range(NQ):
+            row[j] *= Gp[i]
+    return np.concatenate([q_dot, cholesky_solve(A, b)])
 
 
 def plant_step(pp, mu_ref, delta, T0, substeps, q, mu):
     """Advance eq. 49 (q_dot = T mu) by T0 with mu_ref, delta held: `substeps` RK4 steps; (q, mu)."""
     x = np.concatenate([q, mu]).astype(float)
+    mu_ref, delta = [float(v) for v in mu_ref], [float(v) for v in delta]
     h = T0 / substeps
+    half, sixth = h / 2.0, h / 6.0
     f = lambda y: _plant_derivative(pp, mu_ref, delta, y)
     for _ in range(substeps):
         k1 = f(x)
-        k2 = f(x + h / 2.0 * k1)
-        k3 = f(x + h / 2.0 * k2)
+        k2 = f(x + half * k1)
+        k3 = f(x + half * k2)
         k4 = f(x + h * k3)
-        x = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        x = x + sixth * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return x[:NQ], x[NQ:]

@@ -1,0 +1,183 @@
+"""Closed-loop behaviour (issue #3): backend agreement, reproducibility, the paper's analysis."""
+
+import ctypes
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from amgen import build
+from amgen.description import load_description
+from amgen.scenario import bundled_scenarios, load_scenario
+from amgen.simulate import CLoop, log_columns, run_scenario, simulate
+
+SCENARIOS = [name for name, _ in bundled_scenarios()]
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return load_description("paper")
+
+
+@pytest.mark.parametrize("compensation", ["on", "off"])
+@pytest.mark.parametrize("name", SCENARIOS)
+def test_c_and_python_closed_loops_agree(name, compensation):
+    """Ideal setting: max |C log - Python log| <= 1e-9 over the whole run (every column)."""
+    python = run_scenario(name, None, "python", compensation, None)
+    c = run_scenario(name, None, "c", compensation, None)
+    assert python.columns == c.columns
+    assert np.max(np.abs(python.log - c.log)) <= 1e-9
+
+
+@pytest.mark.parametrize("backend", ["python", "c"])
+def test_ideal_runs_are_bit_reproducible(backend):
+    first = run_scenario("paper-path", None, backend, "switch:20", None)
+    second = run_scenario("paper-path", None, backend, "switch:20", None)
+    assert np.array_equal(first.log, second.log)
+
+
+def test_realistic_runs_are_seeded():
+    a = run_scenario("paper-position-1", None, "c", "on", "realistic", seed=3)
+    b = run_scenario("paper-position-1", None, "c", "on", "realistic", seed=3)
+    c = run_scenario("paper-position-1", None, "c", "on", "realistic", seed=4)
+    assert np.array_equal(a.log, b.log) and not np.array_equal(a.log, c.log)
+
+
+def test_log_columns_are_the_contract():
+    names = log_columns(7)
+    assert names[:2] == ["t", "q0"] and names[-1] == "xi_d3" and len(names) == 1 + 4 * 7 + 2 * 4
+    assert names[1 + 7:1 + 7 + 2] == ["mu0", "mu1"] and "mu_K6" in names and "mu_ref0" in names
+
+
+@pytest.mark.parametrize("name", [n for n in SCENARIOS if n.startswith("paper-position")])
+def test_position_control_converges_with_compensation(name):
+    """Table 4, ideal: the end-effector within 1 cm of xi_d, the arm at q_d through the null space."""
+    run = run_scenario(name, None, "c", "on", None)
+    assert run.summary["final_position_error"] < 0.01
+    assert run.summary["final_orientation_error"] < 0.01
+    assert run.summary["max_final_joint_error"] < 0.01
+
+
+def test_kinematic_only_residual_is_the_hover_offset(paper):
+    """Without compensation the plant settles at mu = mu_ref - g(q) (C = I at rest), so the vertical
+    channel keeps the error e with Gamma_z e / (sigma_z + |e|) = g_z (eq. 57): predicted exactly."""
+    run = run_scenario("paper-position-4", None, "c", "off", None)
+    s = run.scenario
+    p = paper.defaults()
+    g_z = (p["m_u"] + p["m1"] + p["m2"] + p["m3"]) * p["g0"] / p["Gp"][2]
+    ratio = g_z / s.Gamma[2]
+    predicted = s.sigma[2] * ratio / (1 - ratio)
+    z_error = run.xi_d[-1, 2] - run.true_xi[-1, 2]
+    assert z_error == pytest.approx(predicted, rel=0.02)
+
+
+def _unsaturated(run, scenario, channel):
+    """Instants whose command on this channel was not clamped (the analysis has no saturation)."""
+    mu_ref = run.log[:, 1 + 3 * len(scenario.q0) + channel]
+    return (mu_ref > scenario.lower[channel]) & (mu_ref < scenario.upper[channel])
+
+
+def _fine(name, **changes):
+    return dataclasses.replace(load_scenario(name), **changes)
+
+
+def test_velocity_error_contracts_as_eq_80(paper):
+    """With the Omega term on mu_K(k-1) - mu(k) (the reading under which the paper's eqs. 77-79
+    hold with a zero-order hold), eps(k+1) = (I - Omega(k)) eps(k), eps(k) = mu_K(k-1) - mu(k).
+    The plant is continuous, eq. 77 its Euler approximation: with T0 = 0.01 s against the 2 s
+    horizontal time constant the mismatch per step is ~T0/(2 tau) = 0.25 %, so 1 % of the error."""
+    scenario = _fine("paper-position-4", T0=0.01, duration=3.0, current_error=True)
+    run = simulate(scenario, paper, "python", "on")
+    n = paper.n
+    mu = run.log[:, 1 + n:1 + 2 * n]
+    mu_K = run.log[:, 1 + 2 * n:1 + 3 * n]
+    eps = mu_K[:-1] - mu[1:]  # eps[k] = mu_K(k) - mu(k+1), the error of the command of instant k
+    for i in (0, 1):  # v_f, v_l
+        free = _unsaturated(run, scenario, i)[1:-1]  # the analysis has no saturation
+        omega = scenario.Omega[i] / (scenario.sigma_mu[i] + np.abs(eps[:-1, i]))
+        residual = np.abs(eps[1:, i] - (1 - omega) * eps[:-1, i])[free]
+        assert free.sum() > 100 and np.max(np.abs(eps[1:, i][free])) > 0.01  # a real transient, checked
+        assert np.max(residual) <= 0.01 * np.max(np.abs(eps[:, i]))
+
+
+def test_literal_eq_78_gives_a_second_order_error_recursion(paper):
+    """As printed (Omega on mu_K(k-1) - mu(k-1)) the zero-order hold delays the correction by one
+    period: e(k+1) = e(k) - Omega e(k-1) + (second difference of mu_K), e = mu_K - mu."""
+    scenario = _fine("paper-position-4", T0=0.01, duration=3.0)
+    run = simulate(scenario, paper, "python", "on")
+    n = paper.n
+    e = run.log[:, 1 + 2 * n:1 + 3 * n] - run.log[:, 1 + n:1 + 2 * n]
+    mu_K = run.log[:, 1 + 2 * n:1 + 3 * n]
+    for i in (0, 1):
+        free = _unsaturated(run, scenario, i)[:-2] & _unsaturated(run, scenario, i)[1:-1]
+        omega = scenario.Omega[i] / (scenario.sigma_mu[i] + np.abs(e[:-2, i]))
+        predicted = e[1:-1, i] - omega * e[:-2, i] + (mu_K[2:, i] - 2 * mu_K[1:-1, i] + mu_K[:-2, i])
+        assert free.sum() > 100
+        assert np.max(np.abs(e[2:, i] - predicted)[free]) <= 0.01 * np.max(np.abs(e[:, i]))
+
+
+@pytest.fixture(scope="module")
+def control(paper):
+    model = build.python_module(paper, "am_paper")
+    return model, build.python_module(paper, "am_paper_control"), model.prepare()
+
+
+def test_task_error_contracts_as_eq_66(control):
+    """J mu_K = v_d + Gamma(k) xi~ exactly (J J^+ = I, J mu_h = 0), so the Euler kinematics (eq. 56)
+    with v_d = (xi_d(k+1) - xi_d(k)) / T0 give xi~(k+1) = (I - T0 Gamma(k)) xi~(k) (eq. 66)."""
+    model, ctl, pp = control
+    s = load_scenario("paper-trajectory")
+    reference = s.make_reference()
+    q = np.array(s.q0)
+    T0 = s.T0
+    for k in range(50):
+        xi = model.task_pose(q, pp)
+        xi_d, _ = reference.at(k * T0, xi)
+        xi_next, _ = reference.at((k + 1) * T0, xi)
+        v_d = (xi_next - xi_d) / T0
+        mu_K, _ = ctl.kinematic_control(pp, s.Gamma, s.sigma, s.K2, s.q_d, 0.0, q, xi_d, v_d)
+        e = xi_d - xi
+        e[3] = ctl.wrap_angle(e[3])
+        Gamma = np.array(s.Gamma) / (np.array(s.sigma) + np.abs(e))
+        J = model.task_jacobian(q, pp)
+        np.testing.assert_allclose(J @ mu_K, v_d + Gamma * e, rtol=0, atol=1e-11)
+        e_next = xi_next - (xi + T0 * J @ mu_K)
+        np.testing.assert_allclose(e_next, (1 - T0 * Gamma) * e, rtol=0, atol=1e-11)
+        q = q + T0 * model.coordinate_rates(q, mu_K, pp)  # move on to new states
+
+
+def test_null_space_term_does_not_move_the_end_effector(control):
+    model, ctl, pp = control
+    s = load_scenario("paper-position-1")
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        q = np.concatenate([rng.uniform(-5, 5, 3), rng.uniform(-np.pi, np.pi, 4)])
+        _, mu_h = ctl.kinematic_control(pp, s.Gamma, s.sigma, s.K2, s.q_d, 0.0, q, np.zeros(4), np.zeros(4))
+        assert np.linalg.norm(mu_h) > 1e-3  # a real secondary-task motion ...
+        assert np.max(np.abs(model.task_jacobian(q, pp) @ mu_h)) < 1e-12  # ... invisible to xi
+
+
+def test_c_controller_rejects_non_finite_and_keeps_state(paper):
+    s = load_scenario("paper-position-1")
+    loop = CLoop(paper, s, paper.defaults(), paper.defaults())
+    q, mu = np.array(s.q0), np.zeros(7)
+    mu_K, _ = loop.kinematic(q, np.array([2, 3, 2, 0.5]), np.zeros(4))
+    loop.compensation(q, mu, mu_K)
+    before = bytes(loop.state)
+    bad = q.copy()
+    bad[2] = math.nan
+    ptr = loop._ptr
+    out = np.full(7, 7.0)
+    status = loop._fn("dynamic_compensation")(ctypes.byref(loop.ctrl_pp), ctypes.byref(loop.comp_gains),
+                                             ctypes.byref(loop.state), ptr(bad), ptr(mu), ptr(mu_K), ptr(out))
+    assert status == 1 and bytes(loop.state) == before and np.all(out == 7.0)
+    xi_d = np.array([2, 3, math.inf, 0.5])
+    status = loop._fn("kinematic_control")(ctypes.byref(loop.ctrl_pp), ctypes.byref(loop.kin_gains), ptr(q),
+                                          ptr(xi_d), ptr(np.zeros(4)), ptr(out), None)
+    assert status == 1 and np.all(out == 7.0)
+    q_plant, mu_plant = q.copy(), mu.copy()
+    delta = np.zeros(7)
+    status = loop._fn("plant_step")(ctypes.byref(loop.plant_pp), ptr(np.full(7, math.nan)), ptr(delta),
+                                   ctypes.c_double(0.1), ctypes.c_int(10), ptr(q_plant), ptr(mu_plant))
+    assert status == 1 and np.array_equal(q_plant, q)
