@@ -7,6 +7,8 @@ import re
 import numpy as np
 import pytest
 
+from amgen.description import ROBOTS_DIR
+
 from amgen.errors import AmgenInputError
 from amgen.references import PathReference, PositionReference, TrajectoryReference
 from amgen.scenario import SCENARIOS_DIR, Scenario, bundled_scenarios, default_limits, load_scenario
@@ -232,7 +234,7 @@ def test_angles_numbers_and_limits(tmp_path):
 def test_robot_file_relative_to_the_scenario(tmp_path):
     (tmp_path / "robots").mkdir()
     robot = tmp_path / "robots" / "mine.toml"
-    robot.write_text("# a robot\n")
+    robot.write_text((ROBOTS_DIR / "paper.toml").read_text().replace('name = "paper"', 'name = "mine"'))
     sc = load_scenario(_write(tmp_path, BASE.replace('robot = "paper"', 'robot = "robots/mine.toml"')))
     assert sc.robot == str(robot.resolve())
 
