@@ -87,7 +87,7 @@ def _printed_equations(model: RobotModel):
     yield "32", "Cbar (matrix)", c32, dyn.Cbar
     T, Tdot = model.T, model.T_dot
     Gp, Gb, Gd = (sp.diag(*s.gains[g]) for g in ("Gp", "Gb", "Gd"))
-    Cbar_mu = dyn.Cbar.subs(dict(zip(s.qdot, T * mu)))
+    Cbar_mu = dyn.Cbar.xreplace(dict(zip(s.qdot, T * mu)))
     yield "48, 50", "M", Gp.inv() * (T.inv() * dyn.Mbar * T + Gd), ref.M
     yield "48, 50", "C", Gp.inv() * (T.inv() * Cbar_mu * T + T.inv() * dyn.Mbar * Tdot + Gd), ref.C
     yield "48, 50", "g", Gp.inv() * T.inv() * dyn.gbar, ref.g

@@ -11,6 +11,7 @@ from amgen.description import RobotDescription, load_description
 from .dynamics import JointSpaceDynamics, joint_space_dynamics
 from .kinematics import Kinematics, kinematics, task_jacobian, task_pose, time_derivative, velocity_transform
 from .reference_model import ReferenceVelocityModel, reference_velocity_model
+from .regressor import Regressor, regressor
 from .symbols import ModelSymbols, model_symbols
 
 
@@ -26,6 +27,7 @@ class RobotModel:
     J: sp.Matrix  # xi_dot = J(q) mu (eqs. 3-5)
     dynamics: JointSpaceDynamics  # Mbar, Cbar, gbar (eqs. 24-33)
     reference: ReferenceVelocityModel  # M, C, g (eqs. 46-50)
+    regressor: Regressor  # mu_ref = Y(q, mu, mu_dot) theta (eqs. 51-53)
 
     @property
     def name(self) -> str:
@@ -44,7 +46,8 @@ def derive_model(desc: RobotDescription | str | None = None) -> RobotModel:
     T = velocity_transform(syms)
     T_dot = time_derivative(T, syms, T * sp.Matrix(syms.mu))
     dyn = joint_space_dynamics(desc, syms, kin)
+    ref = reference_velocity_model(syms, dyn, T, T_dot)
     return RobotModel(
         description=desc, symbols=syms, kinematics=kin, positions=positions, xi=xi, T=T, T_dot=T_dot,
-        J=task_jacobian(xi, T, syms), dynamics=dyn,
-        reference=reference_velocity_model(syms, dyn, T, T_dot))
+        J=task_jacobian(xi, T, syms), dynamics=dyn, reference=ref,
+        regressor=regressor(syms, ref.M, ref.C_mu, ref.g))

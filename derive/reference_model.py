@@ -38,11 +38,11 @@ def reference_velocity_model(syms: ModelSymbols, dyn: JointSpaceDynamics, T: sp.
     psi = syms.q[3]
     at_zero_yaw = {psi: 0}
     velocity = dict(zip(syms.qdot, syms.mu))  # q_dot = T(0) mu = mu at psi = 0
-    Mbar = dyn.Mbar.subs(at_zero_yaw)
-    Cbar = dyn.Cbar.subs(at_zero_yaw).subs(velocity)
-    Cbar_mu = dyn.Cbar_qdot.subs(at_zero_yaw).subs(velocity)
-    T_dot0 = T_dot.subs(at_zero_yaw)
-    assert T.subs(at_zero_yaw) == sp.eye(len(syms.q))
+    Mbar = dyn.Mbar.xreplace(at_zero_yaw)
+    Cbar = dyn.Cbar.xreplace(at_zero_yaw).xreplace(velocity)
+    Cbar_mu = dyn.Cbar_qdot.xreplace(at_zero_yaw).xreplace(velocity)
+    T_dot0 = T_dot.xreplace(at_zero_yaw)
+    assert T.xreplace(at_zero_yaw) == sp.eye(len(syms.q))
     inv_gp = sp.diag(*[1 / g for g in syms.gains["Gp"]])
     Gb, Gd = sp.diag(*syms.gains["Gb"]), sp.diag(*syms.gains["Gd"])
     mu = sp.Matrix(syms.mu)
@@ -50,4 +50,4 @@ def reference_velocity_model(syms: ModelSymbols, dyn: JointSpaceDynamics, T: sp.
         M=inv_gp * (Mbar + Gd),
         C=inv_gp * (Cbar + Mbar * T_dot0 + Gb),
         C_mu=inv_gp * (Cbar_mu + Mbar * (T_dot0 * mu) + Gb * mu),
-        g=inv_gp * dyn.gbar.subs(at_zero_yaw))
+        g=inv_gp * dyn.gbar.xreplace(at_zero_yaw))

@@ -16,6 +16,7 @@ class ModelSymbols:
     q: tuple[sp.Symbol, ...]  # x, y, z, psi, joint angles
     mu: tuple[sp.Symbol, ...]  # v_f, v_l, v_e, omega, joint rates (eq. 5)
     qdot: tuple[sp.Symbol, ...]  # time derivatives of q
+    mu_dot: tuple[sp.Symbol, ...]  # time derivatives of mu (the regressor's accelerations)
     scalars: tuple[sp.Symbol, ...]  # scalar parameters, in description order
     gains: dict[str, tuple[sp.Symbol, ...]]  # Gp, Gb, Gd: one symbol per velocity
 
@@ -28,7 +29,7 @@ class ModelSymbols:
         return next(s for s in self.scalars if s.name == name)
 
     def state(self) -> tuple[sp.Symbol, ...]:
-        return self.q + self.mu + self.qdot
+        return self.q + self.mu + self.qdot + self.mu_dot
 
 
 def model_symbols(desc: RobotDescription) -> ModelSymbols:
@@ -36,10 +37,11 @@ def model_symbols(desc: RobotDescription) -> ModelSymbols:
     q = tuple(sp.Symbol(name, **real) for name in desc.coordinates)
     mu = tuple(sp.Symbol(name, **real) for name in desc.velocities)
     qdot = tuple(sp.Symbol(f"{name}'", **real) for name in desc.coordinates)  # primes: never a parameter name
+    mu_dot = tuple(sp.Symbol(f"{name}'", **real) for name in desc.velocities)
     scalars = tuple(sp.Symbol(p.name, **real) for p in desc.parameters if not p.is_vector)
     gains = {g: tuple(sp.Symbol(f"{g}_{i}", positive=True) if g == "Gp" else sp.Symbol(f"{g}_{i}", **real)
                       for i in range(desc.n)) for g in GAIN_NAMES}
-    return ModelSymbols(q, mu, qdot, scalars, gains)
+    return ModelSymbols(q, mu, qdot, mu_dot, scalars, gains)
 
 
 def term_expr(term: Term, syms: ModelSymbols) -> sp.Expr:

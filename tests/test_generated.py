@@ -60,7 +60,7 @@ def test_every_function_documents_equation_and_op_count(rendered):
     text = rendered["c/am_paper.c"]
     functions = re.findall(r"\nvoid (am_paper_\w+)\(", text)
     comments = re.findall(r"/\* [^\n]*\(paper eq\. [0-9, -]+\); \d+ operations \(", text)
-    assert len(functions) == 14 and len(comments) == len(functions)
+    assert len(functions) == 16 and len(comments) == len(functions)
 
 
 def test_c_has_no_pow_and_uses_macros_for_math(rendered):

@@ -40,6 +40,7 @@ INPUT_DOCS = {
     "q": "generalized coordinates [x, y, z, psi, joint angles]",
     "mu": "velocities [v_f, v_l, v_e, omega, joint rates] (body-frame platform commands)",
     "qdot": "time derivative of q",
+    "mu_dot": "time derivative of mu (accelerations)",
 }
 
 
@@ -73,6 +74,10 @@ def function_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
                      ("q", "mu"), (Output("C_mu", ref.C_mu, "velocity-dependent terms"),)),
         FunctionSpec("gravity", "reference-velocity gravity g = Gp^-1 T^T gbar", "48-50",
                      ("q",), (Output("g", ref.g, "hover offset"),)),
+        FunctionSpec("regressor", "identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta", "49, 51-53",
+                     ("q", "mu", "mu_dot"), (Output("Y", model.regressor.Y, "row-major, block-sparse"),)),
+        FunctionSpec("base_parameters", "the base parameters theta of the regressor (row i divided by Gp_i)",
+                     "51-53", (), (Output("theta", model.regressor.theta, "identifiable combinations"),)),
         FunctionSpec(
             "fused_terms",
             "everything the controllers and the plant need at one state, sharing all subexpressions",

@@ -136,7 +136,7 @@ def _code_symbols(model: RobotModel) -> dict:
     """Rename state symbols to their array spelling in the generated code."""
     syms = model.symbols
     rename = {}
-    for array, symbols in (("q", syms.q), ("mu", syms.mu), ("qdot", syms.qdot)):
+    for array, symbols in (("q", syms.q), ("mu", syms.mu), ("qdot", syms.qdot), ("mu_dot", syms.mu_dot)):
         rename.update({s: sp.Symbol(f"{array}[{i}]", real=True) for i, s in enumerate(symbols)})
     return rename
 

@@ -90,60 +90,86 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
         const am_real c24 = (p->a3*p->a3);
         const am_real c25 = c24*p->m4;
         const am_real c26 = (p->a4*p->a4)*p->m4;
-        const am_real c27 = AM_REAL(2.0)*p->a4;
-        const am_real c28 = c11*c27 + (AM_REAL(0.25))*c24*p->m3 + c25 + c26;
-        const am_real c29 = c23 + c28;
-        const am_real c30 = AM_REAL(2.0)*p->a3;
-        const am_real c31 = c27*c7 + c30*c7 + c6*p->a3;
-        const am_real c32 = c2*p->a2;
-        const am_real c33 = AM_REAL(2.0)*p->a2;
-        const am_real c34 = c3*c33 + c32 + c33*c4;
-        const am_real c35 = c3*p->a3;
-        const am_real c36 = c27*c4 + c30*c4 + c35;
-        const am_real c37 = AM_REAL(2.0)*p->e4;
-        const am_real c38 = c11*c37 + c12*c37;
-        const am_real c39 = (p->e4*p->e4);
-        const am_real c40 = c39*p->m4;
-        const am_real c41 = c37*c4;
-        const am_real c42 = c37*c7;
-        const am_real c43 = (p->d_x*p->d_x);
-        const am_real c44 = c40 + p->I4;
-        const am_real c45 = c44 + p->I1;
-        const am_real c46 = c43*p->m1 + c43*p->m2 + c43*p->m3 + c43*p->m4 + c45 + p->I_u;
-        const am_real c47 = (AM_REAL(0.5))*c32;
-        const am_real c48 = c3*p->a2 + c4*p->a2 + c47;
-        const am_real c49 = c13*c3;
-        const am_real c50 = c4*p->a3 + c4*p->a4 + c49;
-        const am_real c51 = c4*p->e4;
-        const am_real c52 = c11*p->e4 + c12*p->e4;
-        const am_real c53 = c7*p->e4;
-        const am_real c54 = c28 + p->I3;
-        const am_real c55 = c22 + c54 + p->I2;
-        const am_real c56 = c13*c6 + c7*p->a3 + c7*p->a4;
-        const am_real c57 = (AM_REAL(0.5))*c40;
-        const am_real c58 = c57 + (AM_REAL(0.5))*p->I4;
-        const am_real c59 = (AM_REAL(0.5))*p->m3;
-        const am_real c60 = (AM_REAL(0.5))*p->m4;
-        const am_real c61 = p->a2*p->e4;
-        const am_real c62 = p->a3*p->m3;
-        const am_real c63 = AM_REAL(2.0)*c11 + AM_REAL(2.0)*c12 + c62;
-        const am_real c64 = AM_REAL(2.0)*c16;
-        const am_real c65 = (AM_REAL(0.5))*c20;
-        const am_real c66 = AM_REAL(2.0)*c18 + AM_REAL(2.0)*c19 + c65;
-        const am_real c67 = AM_REAL(4.0)*c11*p->a4 + c24*c59 + AM_REAL(2.0)*c25 + AM_REAL(2.0)*c26
-            - AM_REAL(2.0)*p->I4;
-        const am_real c68 = AM_REAL(2.0)*c40;
-        const am_real c69 = c1*p->g0;
-        const am_real c70 = c16*p->g0;
-        const am_real c71 = AM_REAL(1.0)/p->Gp[0];
-        const am_real c72 = AM_REAL(1.0)/p->Gp[1];
-        const am_real c73 = AM_REAL(1.0)/p->Gp[2];
-        const am_real c74 = AM_REAL(1.0)/p->Gp[3];
-        const am_real c75 = AM_REAL(1.0)/p->Gp[4];
-        const am_real c76 = AM_REAL(1.0)/p->Gp[5];
-        const am_real c77 = AM_REAL(1.0)/p->Gp[6];
-        const am_real c78 = AM_REAL(1.0)/p->Gp[7];
-        const am_real c79 = c16*c78;
+        const am_real c27 = c24*p->m3;
+        const am_real c28 = AM_REAL(2.0)*p->a4;
+        const am_real c29 = c11*c28 + c25 + c26 + (AM_REAL(0.25))*c27;
+        const am_real c30 = c23 + c29;
+        const am_real c31 = AM_REAL(2.0)*p->a3;
+        const am_real c32 = c28*c7 + c31*c7 + c6*p->a3;
+        const am_real c33 = c2*p->a2;
+        const am_real c34 = AM_REAL(2.0)*p->a2;
+        const am_real c35 = c3*c34 + c33 + c34*c4;
+        const am_real c36 = c3*p->a3;
+        const am_real c37 = c28*c4 + c31*c4 + c36;
+        const am_real c38 = AM_REAL(2.0)*p->e4;
+        const am_real c39 = c11*c38 + c12*c38;
+        const am_real c40 = (p->e4*p->e4);
+        const am_real c41 = c40*p->m4;
+        const am_real c42 = c38*c4;
+        const am_real c43 = c38*c7;
+        const am_real c44 = (p->d_x*p->d_x);
+        const am_real c45 = c44*p->m1;
+        const am_real c46 = c44*p->m2;
+        const am_real c47 = c44*p->m3;
+        const am_real c48 = c44*p->m4;
+        const am_real c49 = c41 + p->I4;
+        const am_real c50 = c49 + p->I1;
+        const am_real c51 = c45 + c46 + c47 + c48 + c50 + p->I_u;
+        const am_real c52 = (AM_REAL(0.5))*c33;
+        const am_real c53 = c3*p->a2 + c4*p->a2 + c52;
+        const am_real c54 = c13*c3;
+        const am_real c55 = c4*p->a3 + c4*p->a4 + c54;
+        const am_real c56 = c4*p->e4;
+        const am_real c57 = c11*p->e4 + c12*p->e4;
+        const am_real c58 = c7*p->e4;
+        const am_real c59 = c29 + p->I3;
+        const am_real c60 = c22 + c59 + p->I2;
+        const am_real c61 = c13*c6 + c7*p->a3 + c7*p->a4;
+        const am_real c62 = (AM_REAL(0.5))*c41;
+        const am_real c63 = c62 + (AM_REAL(0.5))*p->I4;
+        const am_real c64 = (AM_REAL(0.5))*p->m3;
+        const am_real c65 = (AM_REAL(0.5))*p->m4;
+        const am_real c66 = p->a2*p->e4;
+        const am_real c67 = AM_REAL(2.0)*c6;
+        const am_real c68 = AM_REAL(2.0)*c7;
+        const am_real c69 = c67 + c68 + c8;
+        const am_real c70 = p->a3*p->m3;
+        const am_real c71 = AM_REAL(2.0)*c11;
+        const am_real c72 = AM_REAL(2.0)*c12;
+        const am_real c73 = c70 + c71 + c72;
+        const am_real c74 = AM_REAL(2.0)*c16;
+        const am_real c75 = (AM_REAL(0.5))*c20;
+        const am_real c76 = AM_REAL(2.0)*c18 + AM_REAL(2.0)*c19 + c75;
+        const am_real c77 = c11*p->a4;
+        const am_real c78 = c24*c64 + AM_REAL(2.0)*c25 + AM_REAL(2.0)*c26 + AM_REAL(4.0)*c77 - AM_REAL(2.0)*p->I4;
+        const am_real c79 = AM_REAL(2.0)*c41;
+        const am_real c80 = c1*p->g0;
+        const am_real c81 = p->g0*p->m3;
+        const am_real c82 = c16*p->g0;
+        const am_real c83 = AM_REAL(1.0)/p->Gp[0];
+        const am_real c84 = AM_REAL(1.0)/p->Gp[1];
+        const am_real c85 = AM_REAL(1.0)/p->Gp[2];
+        const am_real c86 = c16*c85;
+        const am_real c87 = AM_REAL(1.0)/p->Gp[3];
+        const am_real c88 = AM_REAL(1.0)/p->Gp[4];
+        const am_real c89 = AM_REAL(1.0)/p->Gp[5];
+        const am_real c90 = AM_REAL(1.0)/p->Gp[6];
+        const am_real c91 = AM_REAL(1.0)/p->Gp[7];
+        const am_real c92 = c16*c91;
+        const am_real c93 = c1*c83;
+        const am_real c94 = c82*c91;
+        const am_real c95 = c79 + p->I4;
+        const am_real c96 = AM_REAL(4.0)*p->I4;
+        const am_real c97 = AM_REAL(4.0)*c25;
+        const am_real c98 = AM_REAL(4.0)*c26;
+        const am_real c99 = AM_REAL(8.0)*c77;
+        const am_real c100 = c27 + c97 + c98 + c99;
+        const am_real c101 = c100 - c96;
+        const am_real c102 = c100 + AM_REAL(4.0)*c41 + AM_REAL(4.0)*p->I1;
+        const am_real c103 = AM_REAL(4.0)*c18 + AM_REAL(4.0)*c19 + c20;
+        const am_real c104 = c103 - c27 + c96 - c97 - c98 - c99;
+        const am_real c105 = c70*p->g0 + c71*p->g0 + c72*p->g0;
+        const am_real c106 = c100 + AM_REAL(4.0)*p->I3;
         pp->k[0] = p->d_x; /* d_x */
         pp->k[1] = p->a2; /* a2 */
         pp->k[2] = c0; /* a3 + a4 */
@@ -161,139 +187,226 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
         pp->k[14] = c10; /* (0.5)*a2*m2 + a2*m3 + a2*m4 */
         pp->k[15] = c15; /* (0.5)*a3*m3 + a3*m4 + a4*m4 */
         pp->k[16] = c22; /* (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 */
-        pp->k[17] = c29; /* -I4 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4 */
-        pp->k[18] = c31; /* a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4 */
-        pp->k[19] = c34; /* a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 */
-        pp->k[20] = c36; /* a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4 */
-        pp->k[21] = c38; /* 2.0*a3*e4*m4 + 2.0*a4*e4*m4 */
-        pp->k[22] = -c40; /* -(e4*e4)*m4 */
-        pp->k[23] = -c41; /* -2.0*d_x*e4*m4 */
-        pp->k[24] = c42; /* 2.0*a2*e4*m4 */
-        pp->k[25] = c41; /* 2.0*d_x*e4*m4 */
-        pp->k[26] = c46; /* I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 + (d_x*d... */
-        pp->k[27] = c48; /* (0.5)*a2*d_x*m2 + a2*d_x*m3 + a2*d_x*m4 */
-        pp->k[28] = c50; /* (0.5)*a3*d_x*m3 + a3*d_x*m4 + a4*d_x*m4 */
-        pp->k[29] = -c51; /* -d_x*e4*m4 */
-        pp->k[30] = c51; /* d_x*e4*m4 */
-        pp->k[31] = c45; /* I1 + I4 + (e4*e4)*m4 */
+        pp->k[17] = c30; /* -I4 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4 */
+        pp->k[18] = c32; /* a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4 */
+        pp->k[19] = c35; /* a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 */
+        pp->k[20] = c37; /* a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4 */
+        pp->k[21] = c39; /* 2.0*a3*e4*m4 + 2.0*a4*e4*m4 */
+        pp->k[22] = -c41; /* -(e4*e4)*m4 */
+        pp->k[23] = -c42; /* -2.0*d_x*e4*m4 */
+        pp->k[24] = c43; /* 2.0*a2*e4*m4 */
+        pp->k[25] = c42; /* 2.0*d_x*e4*m4 */
+        pp->k[26] = c51; /* I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 + (d_x*d... */
+        pp->k[27] = c53; /* (0.5)*a2*d_x*m2 + a2*d_x*m3 + a2*d_x*m4 */
+        pp->k[28] = c55; /* (0.5)*a3*d_x*m3 + a3*d_x*m4 + a4*d_x*m4 */
+        pp->k[29] = -c56; /* -d_x*e4*m4 */
+        pp->k[30] = c56; /* d_x*e4*m4 */
+        pp->k[31] = c50; /* I1 + I4 + (e4*e4)*m4 */
         pp->k[32] = -p->e4; /* -e4 */
         pp->k[33] = p->e4; /* e4 */
         pp->k[34] = p->m4; /* m4 */
         pp->k[35] = -c13; /* -0.5*a3 */
         pp->k[36] = c3; /* d_x*m3 */
-        pp->k[37] = -c47; /* -0.5*a2*d_x*m2 */
-        pp->k[38] = -c49; /* -0.5*a3*d_x*m3 */
-        pp->k[39] = c44; /* I4 + (e4*e4)*m4 */
-        pp->k[40] = c52; /* a3*e4*m4 + a4*e4*m4 */
-        pp->k[41] = c53; /* a2*e4*m4 */
+        pp->k[37] = -c52; /* -0.5*a2*d_x*m2 */
+        pp->k[38] = -c54; /* -0.5*a3*d_x*m3 */
+        pp->k[39] = c49; /* I4 + (e4*e4)*m4 */
+        pp->k[40] = c57; /* a3*e4*m4 + a4*e4*m4 */
+        pp->k[41] = c58; /* a2*e4*m4 */
         pp->k[42] = p->I4; /* I4 */
         pp->k[43] = c13; /* (0.5)*a3 */
         pp->k[44] = p->m3; /* m3 */
-        pp->k[45] = c39; /* (e4*e4) */
+        pp->k[45] = c40; /* (e4*e4) */
         pp->k[46] = c21; /* (0.25)*(a2*a2)*m2 */
         pp->k[47] = p->I1; /* I1 */
-        pp->k[48] = c40; /* (e4*e4)*m4 */
-        pp->k[49] = c55; /* I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.25)*(a3*... */
-        pp->k[50] = c56; /* (0.5)*a2*a3*m3 + a2*a3*m4 + a2*a4*m4 */
-        pp->k[51] = c54; /* I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4 */
-        pp->k[52] = -c48; /* -0.5*a2*d_x*m2 - a2*d_x*m3 - a2*d_x*m4 */
-        pp->k[53] = -c50; /* -0.5*a3*d_x*m3 - a3*d_x*m4 - a4*d_x*m4 */
-        pp->k[54] = -c52; /* -a3*e4*m4 - a4*e4*m4 */
+        pp->k[48] = c41; /* (e4*e4)*m4 */
+        pp->k[49] = c60; /* I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.25)*(a3*... */
+        pp->k[50] = c61; /* (0.5)*a2*a3*m3 + a2*a3*m4 + a2*a4*m4 */
+        pp->k[51] = c59; /* I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4 */
+        pp->k[52] = -c53; /* -0.5*a2*d_x*m2 - a2*d_x*m3 - a2*d_x*m4 */
+        pp->k[53] = -c55; /* -0.5*a3*d_x*m3 - a3*d_x*m4 - a4*d_x*m4 */
+        pp->k[54] = -c57; /* -a3*e4*m4 - a4*e4*m4 */
         pp->k[55] = -c22; /* -0.25*(a2*a2)*m2 - (a2*a2)*m3 - (a2*a2)*m4 */
-        pp->k[56] = -c56; /* -0.5*a2*a3*m3 - a2*a3*m4 - a2*a4*m4 */
-        pp->k[57] = -c29; /* I4 - 0.25*(a3*a3)*m3 - (a3*a3)*m4 - 2.0*a3*a4*m4 - (a4*a4)*m4 */
-        pp->k[58] = -c53; /* -a2*e4*m4 */
-        pp->k[59] = c57; /* (0.5)*(e4*e4)*m4 */
-        pp->k[60] = -c57; /* -0.5*(e4*e4)*m4 */
-        pp->k[61] = c58; /* (0.5)*I4 + (0.5)*(e4*e4)*m4 */
+        pp->k[56] = -c61; /* -0.5*a2*a3*m3 - a2*a3*m4 - a2*a4*m4 */
+        pp->k[57] = -c30; /* I4 - 0.25*(a3*a3)*m3 - (a3*a3)*m4 - 2.0*a3*a4*m4 - (a4*a4)*m4 */
+        pp->k[58] = -c58; /* -a2*e4*m4 */
+        pp->k[59] = c62; /* (0.5)*(e4*e4)*m4 */
+        pp->k[60] = -c62; /* -0.5*(e4*e4)*m4 */
+        pp->k[61] = c63; /* (0.5)*I4 + (0.5)*(e4*e4)*m4 */
         pp->k[62] = -p->a3; /* -a3 */
-        pp->k[63] = -c33; /* -2.0*a2 */
-        pp->k[64] = c59; /* (0.5)*m3 */
-        pp->k[65] = -c27 - c30; /* -2.0*a3 - 2.0*a4 */
-        pp->k[66] = c37; /* 2.0*e4 */
-        pp->k[67] = c60; /* (0.5)*m4 */
+        pp->k[63] = -c34; /* -2.0*a2 */
+        pp->k[64] = c64; /* (0.5)*m3 */
+        pp->k[65] = -c28 - c31; /* -2.0*a3 - 2.0*a4 */
+        pp->k[66] = c38; /* 2.0*e4 */
+        pp->k[67] = c65; /* (0.5)*m4 */
         pp->k[68] = -c21; /* -0.25*(a2*a2)*m2 */
         pp->k[69] = -c14; /* -0.5*a3*m3 */
-        pp->k[70] = AM_REAL(2.0)*c39; /* 2.0*(e4*e4) */
-        pp->k[71] = -c37; /* -2.0*e4 */
-        pp->k[72] = -c58; /* -0.5*I4 - 0.5*(e4*e4)*m4 */
+        pp->k[70] = AM_REAL(2.0)*c40; /* 2.0*(e4*e4) */
+        pp->k[71] = -c38; /* -2.0*e4 */
+        pp->k[72] = -c63; /* -0.5*I4 - 0.5*(e4*e4)*m4 */
         pp->k[73] = c23; /* -I4 */
-        pp->k[74] = -c59; /* -0.5*m3 */
-        pp->k[75] = -c60; /* -0.5*m4 */
-        pp->k[76] = -c39; /* -(e4*e4) */
-        pp->k[77] = -c61; /* -a2*e4 */
+        pp->k[74] = -c64; /* -0.5*m3 */
+        pp->k[75] = -c65; /* -0.5*m4 */
+        pp->k[76] = -c40; /* -(e4*e4) */
+        pp->k[77] = -c66; /* -a2*e4 */
         pp->k[78] = c14; /* (0.5)*a3*m3 */
-        pp->k[79] = c61; /* a2*e4 */
-        pp->k[80] = -AM_REAL(2.0)*c6 - AM_REAL(2.0)*c7 - c8; /* -a2*m2 - 2.0*a2*m3 - 2.0*a2*m4 */
-        pp->k[81] = -c63; /* -a3*m3 - 2.0*a3*m4 - 2.0*a4*m4 */
-        pp->k[82] = c64; /* 2.0*e4*m4 */
-        pp->k[83] = -c64; /* -2.0*e4*m4 */
-        pp->k[84] = c63; /* a3*m3 + 2.0*a3*m4 + 2.0*a4*m4 */
-        pp->k[85] = -c34; /* -a2*d_x*m2 - 2.0*a2*d_x*m3 - 2.0*a2*d_x*m4 */
-        pp->k[86] = -c36; /* -a3*d_x*m3 - 2.0*a3*d_x*m4 - 2.0*a4*d_x*m4 */
-        pp->k[87] = -c38; /* -2.0*a3*e4*m4 - 2.0*a4*e4*m4 */
-        pp->k[88] = -c66; /* -0.5*(a2*a2)*m2 - 2.0*(a2*a2)*m3 - 2.0*(a2*a2)*m4 */
-        pp->k[89] = -c31; /* -a2*a3*m3 - 2.0*a2*a3*m4 - 2.0*a2*a4*m4 */
-        pp->k[90] = -c67; /* 2.0*I4 - 0.5*(a3*a3)*m3 - 2.0*(a3*a3)*m4 - 4.0*a3*a4*m4 - 2.0*(a4*a... */
-        pp->k[91] = c68; /* 2.0*(e4*e4)*m4 */
-        pp->k[92] = -c42; /* -2.0*a2*e4*m4 */
+        pp->k[79] = c66; /* a2*e4 */
+        pp->k[80] = -c69; /* -a2*m2 - 2.0*a2*m3 - 2.0*a2*m4 */
+        pp->k[81] = -c73; /* -a3*m3 - 2.0*a3*m4 - 2.0*a4*m4 */
+        pp->k[82] = c74; /* 2.0*e4*m4 */
+        pp->k[83] = -c74; /* -2.0*e4*m4 */
+        pp->k[84] = c73; /* a3*m3 + 2.0*a3*m4 + 2.0*a4*m4 */
+        pp->k[85] = -c35; /* -a2*d_x*m2 - 2.0*a2*d_x*m3 - 2.0*a2*d_x*m4 */
+        pp->k[86] = -c37; /* -a3*d_x*m3 - 2.0*a3*d_x*m4 - 2.0*a4*d_x*m4 */
+        pp->k[87] = -c39; /* -2.0*a3*e4*m4 - 2.0*a4*e4*m4 */
+        pp->k[88] = -c76; /* -0.5*(a2*a2)*m2 - 2.0*(a2*a2)*m3 - 2.0*(a2*a2)*m4 */
+        pp->k[89] = -c32; /* -a2*a3*m3 - 2.0*a2*a3*m4 - 2.0*a2*a4*m4 */
+        pp->k[90] = -c78; /* 2.0*I4 - 0.5*(a3*a3)*m3 - 2.0*(a3*a3)*m4 - 4.0*a3*a4*m4 - 2.0*(a4*a... */
+        pp->k[91] = c79; /* 2.0*(e4*e4)*m4 */
+        pp->k[92] = -c43; /* -2.0*a2*e4*m4 */
         pp->k[93] = AM_REAL(2.0)*p->m4; /* 2.0*m4 */
-        pp->k[94] = -c35; /* -a3*d_x*m3 */
+        pp->k[94] = -c36; /* -a3*d_x*m3 */
         pp->k[95] = AM_REAL(2.0)*p->I4; /* 2.0*I4 */
-        pp->k[96] = -c65; /* -0.5*(a2*a2)*m2 */
-        pp->k[97] = -c62; /* -a3*m3 */
-        pp->k[98] = c66; /* (0.5)*(a2*a2)*m2 + 2.0*(a2*a2)*m3 + 2.0*(a2*a2)*m4 */
-        pp->k[99] = c67; /* -2.0*I4 + (0.5)*(a3*a3)*m3 + 2.0*(a3*a3)*m4 + 4.0*a3*a4*m4 + 2.0*(a... */
-        pp->k[100] = -c68; /* -2.0*(e4*e4)*m4 */
-        pp->k[101] = -c44; /* -I4 - (e4*e4)*m4 */
-        pp->k[102] = c69; /* g0*(m1 + m2 + m3 + m4 + m_u) */
+        pp->k[96] = -c75; /* -0.5*(a2*a2)*m2 */
+        pp->k[97] = -c70; /* -a3*m3 */
+        pp->k[98] = c76; /* (0.5)*(a2*a2)*m2 + 2.0*(a2*a2)*m3 + 2.0*(a2*a2)*m4 */
+        pp->k[99] = c78; /* -2.0*I4 + (0.5)*(a3*a3)*m3 + 2.0*(a3*a3)*m4 + 4.0*a3*a4*m4 + 2.0*(a... */
+        pp->k[100] = -c79; /* -2.0*(e4*e4)*m4 */
+        pp->k[101] = -c49; /* -I4 - (e4*e4)*m4 */
+        pp->k[102] = c80; /* g0*(m1 + m2 + m3 + m4 + m_u) */
         pp->k[103] = -c6*p->g0 - c7*p->g0 - c9*p->g0; /* -0.5*a2*g0*m2 - a2*g0*m3 - a2*g0*m4 */
-        pp->k[104] = -c11*p->g0 - c12*p->g0 - c14*p->g0; /* -0.5*a3*g0*m3 - a3*g0*m4 - a4*g0*m4 */
-        pp->k[105] = -c70; /* -e4*g0*m4 */
-        pp->k[106] = c71*(c1 + p->Gd[0]); /* (Gd_0 + m1 + m2 + m3 + m4 + m_u)/Gp_0 */
-        pp->k[107] = c71; /* 1.0/Gp_0 */
-        pp->k[108] = c72*(c1 + p->Gd[1]); /* (Gd_1 + m1 + m2 + m3 + m4 + m_u)/Gp_1 */
-        pp->k[109] = c72; /* 1.0/Gp_1 */
-        pp->k[110] = c16*c72; /* e4*m4/Gp_1 */
-        pp->k[111] = c73*(c1 + p->Gd[2]); /* (Gd_2 + m1 + m2 + m3 + m4 + m_u)/Gp_2 */
-        pp->k[112] = c73; /* 1.0/Gp_2 */
-        pp->k[113] = -c16*c73; /* -e4*m4/Gp_2 */
-        pp->k[114] = c74; /* 1.0/Gp_3 */
-        pp->k[115] = c46 + p->Gd[3]; /* Gd_3 + I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 +... */
-        pp->k[116] = c75; /* 1.0/Gp_4 */
+        pp->k[104] = -c11*p->g0 - c12*p->g0 - c13*c81; /* -0.5*a3*g0*m3 - a3*g0*m4 - a4*g0*m4 */
+        pp->k[105] = -c82; /* -e4*g0*m4 */
+        pp->k[106] = c83*(c1 + p->Gd[0]); /* (Gd_0 + m1 + m2 + m3 + m4 + m_u)/Gp_0 */
+        pp->k[107] = c83; /* 1.0/Gp_0 */
+        pp->k[108] = c84*(c1 + p->Gd[1]); /* (Gd_1 + m1 + m2 + m3 + m4 + m_u)/Gp_1 */
+        pp->k[109] = c84; /* 1.0/Gp_1 */
+        pp->k[110] = c16*c84; /* e4*m4/Gp_1 */
+        pp->k[111] = c85*(c1 + p->Gd[2]); /* (Gd_2 + m1 + m2 + m3 + m4 + m_u)/Gp_2 */
+        pp->k[112] = c85; /* 1.0/Gp_2 */
+        pp->k[113] = -c86; /* -e4*m4/Gp_2 */
+        pp->k[114] = c87; /* 1.0/Gp_3 */
+        pp->k[115] = c51 + p->Gd[3]; /* Gd_3 + I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 +... */
+        pp->k[116] = c88; /* 1.0/Gp_4 */
         pp->k[117] = p->Gd[4] + p->I1; /* Gd_4 + I1 */
-        pp->k[118] = c76; /* 1.0/Gp_5 */
-        pp->k[119] = c55 + p->Gd[5]; /* Gd_5 + I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.2... */
-        pp->k[120] = c77; /* 1.0/Gp_6 */
-        pp->k[121] = c54 + p->Gd[6]; /* Gd_6 + I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4 */
-        pp->k[122] = c52*c77; /* (a3*e4*m4 + a4*e4*m4)/Gp_6 */
-        pp->k[123] = c78; /* 1.0/Gp_7 */
-        pp->k[124] = c79; /* e4*m4/Gp_7 */
-        pp->k[125] = -c79; /* -e4*m4/Gp_7 */
-        pp->k[126] = c52*c78; /* (a3*e4*m4 + a4*e4*m4)/Gp_7 */
-        pp->k[127] = c78*(c44 + p->Gd[7]); /* (Gd_7 + I4 + (e4*e4)*m4)/Gp_7 */
-        pp->k[128] = c71*p->Gb[0]; /* Gb_0/Gp_0 */
-        pp->k[129] = -c1*c71; /* -(m1 + m2 + m3 + m4 + m_u)/Gp_0 */
-        pp->k[130] = c1*c72; /* (m1 + m2 + m3 + m4 + m_u)/Gp_1 */
-        pp->k[131] = c72*p->Gb[1]; /* Gb_1/Gp_1 */
-        pp->k[132] = c73*p->Gb[2]; /* Gb_2/Gp_2 */
-        pp->k[133] = -c74; /* -1.0/Gp_3 */
+        pp->k[118] = c89; /* 1.0/Gp_5 */
+        pp->k[119] = c60 + p->Gd[5]; /* Gd_5 + I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.2... */
+        pp->k[120] = c90; /* 1.0/Gp_6 */
+        pp->k[121] = c59 + p->Gd[6]; /* Gd_6 + I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4 */
+        pp->k[122] = c57*c90; /* (a3*e4*m4 + a4*e4*m4)/Gp_6 */
+        pp->k[123] = c91; /* 1.0/Gp_7 */
+        pp->k[124] = c92; /* e4*m4/Gp_7 */
+        pp->k[125] = -c92; /* -e4*m4/Gp_7 */
+        pp->k[126] = c57*c91; /* (a3*e4*m4 + a4*e4*m4)/Gp_7 */
+        pp->k[127] = c91*(c49 + p->Gd[7]); /* (Gd_7 + I4 + (e4*e4)*m4)/Gp_7 */
+        pp->k[128] = c83*p->Gb[0]; /* Gb_0/Gp_0 */
+        pp->k[129] = -c93; /* -(m1 + m2 + m3 + m4 + m_u)/Gp_0 */
+        pp->k[130] = c1*c84; /* (m1 + m2 + m3 + m4 + m_u)/Gp_1 */
+        pp->k[131] = c84*p->Gb[1]; /* Gb_1/Gp_1 */
+        pp->k[132] = c85*p->Gb[2]; /* Gb_2/Gp_2 */
+        pp->k[133] = -c87; /* -1.0/Gp_3 */
         pp->k[134] = p->Gb[3]; /* Gb_3 */
-        pp->k[135] = -c75; /* -1.0/Gp_4 */
+        pp->k[135] = -c88; /* -1.0/Gp_4 */
         pp->k[136] = p->Gb[4]; /* Gb_4 */
-        pp->k[137] = -c76; /* -1.0/Gp_5 */
+        pp->k[137] = -c89; /* -1.0/Gp_5 */
         pp->k[138] = p->Gb[5]; /* Gb_5 */
-        pp->k[139] = -c77; /* -1.0/Gp_6 */
+        pp->k[139] = -c90; /* -1.0/Gp_6 */
         pp->k[140] = p->Gb[6]; /* Gb_6 */
-        pp->k[141] = -c78; /* -1.0/Gp_7 */
-        pp->k[142] = c78*p->Gb[7]; /* Gb_7/Gp_7 */
+        pp->k[141] = -c91; /* -1.0/Gp_7 */
+        pp->k[142] = c91*p->Gb[7]; /* Gb_7/Gp_7 */
         pp->k[143] = p->Gb[0]; /* Gb_0 */
         pp->k[144] = -c1; /* -m1 - m2 - m3 - m4 - m_u */
         pp->k[145] = p->Gb[1]; /* Gb_1 */
         pp->k[146] = p->Gb[2]; /* Gb_2 */
         pp->k[147] = p->Gb[7]; /* Gb_7 */
-        pp->k[148] = c69*c73; /* g0*(m1 + m2 + m3 + m4 + m_u)/Gp_2 */
-        pp->k[149] = -c70*c78; /* -e4*g0*m4/Gp_7 */
+        pp->k[148] = c80*c85; /* g0*(m1 + m2 + m3 + m4 + m_u)/Gp_2 */
+        pp->k[149] = -c94; /* -e4*g0*m4/Gp_7 */
+        pp->k[150] = c16*c83; /* e4*m4/Gp_0 */
+        pp->k[151] = c69*c83; /* (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_0 */
+        pp->k[152] = c73*c83; /* (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_0 */
+        pp->k[153] = c5*c83; /* (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4)/Gp_0 */
+        pp->k[154] = c93; /* (m1 + m2 + m3 + m4 + m_u)/Gp_0 */
+        pp->k[155] = c69*c84; /* (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_1 */
+        pp->k[156] = c73*c84; /* (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_1 */
+        pp->k[157] = c5*c84; /* (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4)/Gp_1 */
+        pp->k[158] = c86; /* e4*m4/Gp_2 */
+        pp->k[159] = c69*c85; /* (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_2 */
+        pp->k[160] = c73*c85; /* (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_2 */
+        pp->k[161] = c85*(c81 + p->g0*p->m1 + p->g0*p->m2 + p->g0*p->m4 + p->g0*p->m_u); /* (g0*m1 + g0*m2 + g0*m3 + g0*m4 + g0*m_u)/Gp_2 */
+        pp->k[162] = c87*p->Gb[3]; /* Gb_3/Gp_3 */
+        pp->k[163] = c16*c87; /* e4*m4/Gp_3 */
+        pp->k[164] = c41*c87; /* (e4*e4)*m4/Gp_3 */
+        pp->k[165] = c58*c87; /* a2*e4*m4/Gp_3 */
+        pp->k[166] = c56*c87; /* d_x*e4*m4/Gp_3 */
+        pp->k[167] = c49*c87; /* (I4 + (e4*e4)*m4)/Gp_3 */
+        pp->k[168] = c87*c95; /* (I4 + 2.0*(e4*e4)*m4)/Gp_3 */
+        pp->k[169] = c57*c87; /* (a3*e4*m4 + a4*e4*m4)/Gp_3 */
+        pp->k[170] = c69*c87; /* (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_3 */
+        pp->k[171] = c73*c87; /* (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_3 */
+        pp->k[172] = c32*c87; /* (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_3 */
+        pp->k[173] = c35*c87; /* (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4)/Gp_3 */
+        pp->k[174] = c37*c87; /* (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_3 */
+        pp->k[175] = c5*c87; /* (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4)/Gp_3 */
+        pp->k[176] = c101*c87; /* (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)... */
+        pp->k[177] = c102*c87; /* (4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*... */
+        pp->k[178] = c104*c87; /* (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3... */
+        pp->k[179] = c87*(c102 + AM_REAL(4.0)*c45 + AM_REAL(4.0)*c46 + AM_REAL(4.0)*c47 + AM_REAL(4.0)*c48
+            + AM_REAL(4.0)*p->Gd[3] + AM_REAL(4.0)*p->I_u); /* (4.0*Gd_3 + 4.0*I1 + 4.0*I_u + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3... */
+        pp->k[180] = c88*p->Gb[4]; /* Gb_4/Gp_4 */
+        pp->k[181] = c16*c88; /* e4*m4/Gp_4 */
+        pp->k[182] = c41*c88; /* (e4*e4)*m4/Gp_4 */
+        pp->k[183] = c58*c88; /* a2*e4*m4/Gp_4 */
+        pp->k[184] = c56*c88; /* d_x*e4*m4/Gp_4 */
+        pp->k[185] = c49*c88; /* (I4 + (e4*e4)*m4)/Gp_4 */
+        pp->k[186] = c88*c95; /* (I4 + 2.0*(e4*e4)*m4)/Gp_4 */
+        pp->k[187] = c57*c88; /* (a3*e4*m4 + a4*e4*m4)/Gp_4 */
+        pp->k[188] = c69*c88; /* (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_4 */
+        pp->k[189] = c73*c88; /* (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_4 */
+        pp->k[190] = c32*c88; /* (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_4 */
+        pp->k[191] = c35*c88; /* (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4)/Gp_4 */
+        pp->k[192] = c37*c88; /* (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_4 */
+        pp->k[193] = c101*c88; /* (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)... */
+        pp->k[194] = c102*c88; /* (4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*... */
+        pp->k[195] = c88*(c102 + AM_REAL(4.0)*p->Gd[4]); /* (4.0*Gd_4 + 4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4... */
+        pp->k[196] = c104*c88; /* (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3... */
+        pp->k[197] = c89*p->Gb[5]; /* Gb_5/Gp_5 */
+        pp->k[198] = c89*p->I4; /* I4/Gp_5 */
+        pp->k[199] = c16*c89; /* e4*m4/Gp_5 */
+        pp->k[200] = c41*c89; /* (e4*e4)*m4/Gp_5 */
+        pp->k[201] = c58*c89; /* a2*e4*m4/Gp_5 */
+        pp->k[202] = c56*c89; /* d_x*e4*m4/Gp_5 */
+        pp->k[203] = c82*c89; /* e4*g0*m4/Gp_5 */
+        pp->k[204] = c57*c89; /* (a3*e4*m4 + a4*e4*m4)/Gp_5 */
+        pp->k[205] = c69*c89; /* (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_5 */
+        pp->k[206] = c73*c89; /* (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_5 */
+        pp->k[207] = c32*c89; /* (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_5 */
+        pp->k[208] = c35*c89; /* (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4)/Gp_5 */
+        pp->k[209] = c89*(c67*p->g0 + c68*p->g0 + c8*p->g0); /* (a2*g0*m2 + 2.0*a2*g0*m3 + 2.0*a2*g0*m4)/Gp_5 */
+        pp->k[210] = c37*c89; /* (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_5 */
+        pp->k[211] = c105*c89; /* (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_5 */
+        pp->k[212] = c106*c89; /* (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*... */
+        pp->k[213] = c101*c89; /* (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)... */
+        pp->k[214] = c104*c89; /* (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3... */
+        pp->k[215] = c89*(c103 + c106 + AM_REAL(4.0)*p->Gd[5] + AM_REAL(4.0)*p->I2); /* (4.0*Gd_5 + 4.0*I2 + 4.0*I3 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2... */
+        pp->k[216] = c90*p->Gb[6]; /* Gb_6/Gp_6 */
+        pp->k[217] = c90*p->I4; /* I4/Gp_6 */
+        pp->k[218] = c16*c90; /* e4*m4/Gp_6 */
+        pp->k[219] = c41*c90; /* (e4*e4)*m4/Gp_6 */
+        pp->k[220] = c58*c90; /* a2*e4*m4/Gp_6 */
+        pp->k[221] = c56*c90; /* d_x*e4*m4/Gp_6 */
+        pp->k[222] = c82*c90; /* e4*g0*m4/Gp_6 */
+        pp->k[223] = c73*c90; /* (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_6 */
+        pp->k[224] = c32*c90; /* (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_6 */
+        pp->k[225] = c37*c90; /* (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_6 */
+        pp->k[226] = c105*c90; /* (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_6 */
+        pp->k[227] = c106*c90; /* (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*... */
+        pp->k[228] = c101*c90; /* (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)... */
+        pp->k[229] = c90*(c106 + AM_REAL(4.0)*p->Gd[6]); /* (4.0*Gd_6 + 4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4... */
+        pp->k[230] = c91*p->I4; /* I4/Gp_7 */
+        pp->k[231] = c41*c91; /* (e4*e4)*m4/Gp_7 */
+        pp->k[232] = c58*c91; /* a2*e4*m4/Gp_7 */
+        pp->k[233] = c56*c91; /* d_x*e4*m4/Gp_7 */
+        pp->k[234] = c94; /* e4*g0*m4/Gp_7 */
+        pp->k[235] = c49*c91; /* (I4 + (e4*e4)*m4)/Gp_7 */
     }
     return AM_OK;
 }
@@ -1572,6 +1685,631 @@ void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepare
         g[5] = k[118]*(k[103]*AM_COS(q[5]) + t2);
         g[6] = k[120]*t2;
         g[7] = k[149]*t1*AM_SIN(q[7]);
+    }
+}
+
+/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 1925 operations (615 add, 1302 mul, 4 sin, 4 cos). */
+void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_dot[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+    am_real Y[792])
+{
+    (void)pp;
+    const am_real t0 = AM_SIN(q[7]);
+    const am_real t1 = AM_COS(q[4]);
+    const am_real t2 = t0*t1;
+    const am_real t3 = AM_SIN(q[4]);
+    const am_real t4 = AM_COS(q[7]);
+    const am_real t5 = mu_dot[7]*t4;
+    const am_real t6 = t1*t4;
+    const am_real t7 = AM_REAL(2.0)*mu[7];
+    const am_real t8 = t6*t7;
+    const am_real t9 = (mu[3]*mu[3]);
+    const am_real t10 = (mu[4]*mu[4]);
+    const am_real t11 = (mu[7]*mu[7]);
+    const am_real t12 = AM_COS(q[6]);
+    const am_real t13 = AM_SIN(q[5]);
+    const am_real t14 = t12*t13;
+    const am_real t15 = t14*t4;
+    const am_real t16 = mu_dot[3]*t3;
+    const am_real t17 = AM_COS(q[5]);
+    const am_real t18 = AM_SIN(q[6]);
+    const am_real t19 = t17*t18;
+    const am_real t20 = t19*t4;
+    const am_real t21 = mu_dot[4]*t3;
+    const am_real t22 = t18*t4;
+    const am_real t23 = mu_dot[5]*t22;
+    const am_real t24 = t1*t13;
+    const am_real t25 = mu_dot[6]*t22;
+    const am_real t26 = mu_dot[7]*t0;
+    const am_real t27 = t1*t26;
+    const am_real t28 = t4*t9;
+    const am_real t29 = t1*t28;
+    const am_real t30 = t10*t4;
+    const am_real t31 = t1*t30;
+    const am_real t32 = (mu[5]*mu[5]);
+    const am_real t33 = t1*t32;
+    const am_real t34 = (mu[6]*mu[6]);
+    const am_real t35 = t1*t34;
+    const am_real t36 = t11*t4;
+    const am_real t37 = t1*t36;
+    const am_real t38 = mu[3]*mu[4];
+    const am_real t39 = AM_REAL(2.0)*t38;
+    const am_real t40 = t1*t39;
+    const am_real t41 = mu[3]*t3;
+    const am_real t42 = mu[5]*t41;
+    const am_real t43 = t12*t4;
+    const am_real t44 = t17*t43;
+    const am_real t45 = AM_REAL(2.0)*t44;
+    const am_real t46 = mu[6]*t41;
+    const am_real t47 = mu[4]*mu[5];
+    const am_real t48 = t3*t47;
+    const am_real t49 = mu[4]*t3;
+    const am_real t50 = mu[5]*mu[6];
+    const am_real t51 = AM_REAL(2.0)*t50;
+    const am_real t52 = t1*t51;
+    const am_real t53 = t12*t17;
+    const am_real t54 = mu[5]*mu[7];
+    const am_real t55 = t53*t54;
+    const am_real t56 = AM_REAL(2.0)*t2;
+    const am_real t57 = mu[6]*mu[7];
+    const am_real t58 = t53*t57;
+    const am_real t59 = (AM_REAL(0.5))*t17;
+    const am_real t60 = t3*t59;
+    const am_real t61 = mu_dot[3]*t60;
+    const am_real t62 = (AM_REAL(0.5))*t13;
+    const am_real t63 = mu_dot[5]*t62;
+    const am_real t64 = t17*t38;
+    const am_real t65 = t1*t64;
+    const am_real t66 = t1*t59;
+    const am_real t67 = t66*t9;
+    const am_real t68 = t18*t62;
+    const am_real t69 = t12*t59;
+    const am_real t70 = mu_dot[5]*t12;
+    const am_real t71 = t1*t62;
+    const am_real t72 = mu_dot[5]*t59;
+    const am_real t73 = t1*t18;
+    const am_real t74 = mu_dot[6]*t12;
+    const am_real t75 = mu_dot[6]*t18;
+    const am_real t76 = t18*t38;
+    const am_real t77 = mu[6]*t14;
+    const am_real t78 = mu[6]*t19;
+    const am_real t79 = mu[5]*t18;
+    const am_real t80 = mu[6]*t79;
+    const am_real t81 = t50*t53;
+    const am_real t82 = t1*t68;
+    const am_real t83 = t1*t69;
+    const am_real t84 = t32*t62;
+    const am_real t85 = mu[1]*mu[3];
+    const am_real t86 = t0*t3;
+    const am_real t87 = mu_dot[3]*t86;
+    const am_real t88 = t2*t9;
+    const am_real t89 = t28*t3;
+    const am_real t90 = t14*t89 + t19*t89 + t88;
+    const am_real t91 = AM_REAL(2.0)*t4;
+    const am_real t92 = mu[7]*t91;
+    const am_real t93 = t13*t3;
+    const am_real t94 = t26*t3;
+    const am_real t95 = t3*t30;
+    const am_real t96 = t3*t32;
+    const am_real t97 = t3*t34;
+    const am_real t98 = t3*t36;
+    const am_real t99 = t3*t39;
+    const am_real t100 = mu[3]*t79;
+    const am_real t101 = t100*t13;
+    const am_real t102 = AM_REAL(2.0)*t6;
+    const am_real t103 = mu[3]*t1;
+    const am_real t104 = t13*t22;
+    const am_real t105 = AM_REAL(2.0)*mu[6]*t104;
+    const am_real t106 = mu[3]*t7;
+    const am_real t107 = t106*t2;
+    const am_real t108 = mu[4]*t79;
+    const am_real t109 = t108*t13;
+    const am_real t110 = mu[4]*t1;
+    const am_real t111 = mu[4]*t7;
+    const am_real t112 = t111*t2;
+    const am_real t113 = t3*t51;
+    const am_real t114 = AM_REAL(2.0)*t86;
+    const am_real t115 = -AM_REAL(2.0)*mu[3]*mu[5]*t1*t12*t17*t4 - AM_REAL(2.0)*mu[3]*mu[6]*t1*t12*t17*t4
+        - AM_REAL(2.0)*mu[4]*mu[5]*t1*t12*t17*t4 - AM_REAL(2.0)*mu[4]*mu[6]*t1*t12*t17*t4
+        - AM_REAL(2.0)*mu[5]*mu[7]*t0*t13*t18*t3 - AM_REAL(2.0)*mu[6]*mu[7]*t0*t13*t18*t3
+        - mu_dot[4]*t1*t12*t13*t4 - mu_dot[4]*t1*t17*t18*t4 + mu_dot[4]*t86
+        - mu_dot[5]*t12*t17*t3*t4 - mu_dot[6]*t12*t17*t3*t4 - mu_dot[7]*t1*t4 + t10*t2 + t101*t102
+        + t102*t109 + t103*t105 + t105*t110 + t107*t14 + t107*t19 + t11*t2 + t112*t14 + t112*t19
+        + t113*t15 + t113*t20 + t114*t55 + t114*t58 + t14*t94 + t14*t95 + t14*t98 + t15*t96
+        + t15*t97 + t15*t99 + t19*t94 + t19*t95 + t19*t98 + t2*t39 + t20*t96 + t20*t97 + t20*t99
+        + t23*t93 + t25*t93 + t41*t92 + t49*t92;
+    const am_real t116 = t60*t9;
+    const am_real t117 = t3*t64;
+    const am_real t118 = mu[5]*t13;
+    const am_real t119 = mu[4]*t118;
+    const am_real t120 = -AM_REAL(0.5)*mu_dot[4]*t1*t17 + t1*t119 + t10*t60 + t103*t118 + t117 + t3*t63 + t32*t60;
+    const am_real t121 = t3*t69;
+    const am_real t122 = t121*t9;
+    const am_real t123 = t3*t68*t9;
+    const am_real t124 = mu_dot[3]*t1;
+    const am_real t125 = -AM_REAL(0.5)*mu_dot[3]*t1*t12*t17 + t124*t68;
+    const am_real t126 = t3*t62;
+    const am_real t127 = mu[5]*t103;
+    const am_real t128 = t1*t47;
+    const am_real t129 = -mu[3]*mu[4]*t13*t18*t3 - mu[5]*mu[6]*t13*t18*t3 - AM_REAL(0.5)*mu_dot[4]*t1*t12*t17
+        + mu_dot[4]*t82 + t10*t121 - AM_REAL(0.5)*t10*t13*t18*t3 + t103*t77 + t103*t78 + t110*t77
+        + t110*t78 + t117*t12 + t126*t70 + t126*t74 + t127*t14 + t127*t19 + t128*t14 + t128*t19
+        - AM_REAL(0.5)*t13*t18*t3*t32 - AM_REAL(0.5)*t13*t18*t3*t34 + t18*t3*t72 + t3*t81 + t60*t75
+        + t69*t96 + t69*t97;
+    const am_real t130 = mu[0]*mu[3];
+    const am_real t131 = t13*t18;
+    const am_real t132 = t4*t70;
+    const am_real t133 = t12*t26;
+    const am_real t134 = t80*t91;
+    const am_real t135 = AM_REAL(2.0)*t0;
+    const am_real t136 = t0*t17;
+    const am_real t137 = mu[7]*t79;
+    const am_real t138 = t135*t57;
+    const am_real t139 = t136*t18;
+    const am_real t140 = t32*t43;
+    const am_real t141 = t34*t43;
+    const am_real t142 = t12*t36;
+    const am_real t143 = t18*t32;
+    const am_real t144 = t12*t62;
+    const am_real t145 = t18*t59;
+    const am_real t146 = mu_dot[0]*t2;
+    const am_real t147 = mu_dot[1]*t86;
+    const am_real t148 = t130*t86;
+    const am_real t149 = mu_dot[1]*t1;
+    const am_real t150 = mu_dot[0]*t3;
+    const am_real t151 = t1*t130;
+    const am_real t152 = t3*t85;
+    const am_real t153 = -t146 - t147 - t148 + t149*t15 + t149*t20 - t15*t150 + t15*t151 + t15*t152 - t150*t20
+        + t151*t20 + t152*t20 + t2*t85;
+    const am_real t154 = (t4*t4);
+    const am_real t155 = mu_dot[3]*t154;
+    const am_real t156 = mu_dot[4]*t154;
+    const am_real t157 = t0*t4;
+    const am_real t158 = t157*t7;
+    const am_real t159 = mu[3]*t158;
+    const am_real t160 = mu[4]*t158;
+    const am_real t161 = (t17*t17);
+    const am_real t162 = t155*t161;
+    const am_real t163 = (t12*t12);
+    const am_real t164 = t156*t161;
+    const am_real t165 = mu_dot[6]*t0;
+    const am_real t166 = mu[3]*t118;
+    const am_real t167 = AM_REAL(2.0)*t154;
+    const am_real t168 = t167*t17;
+    const am_real t169 = t12*t167;
+    const am_real t170 = t13*t17;
+    const am_real t171 = mu[3]*mu[6];
+    const am_real t172 = t167*t171;
+    const am_real t173 = t12*t18;
+    const am_real t174 = mu[4]*mu[6];
+    const am_real t175 = t167*t174;
+    const am_real t176 = t13*t137;
+    const am_real t177 = t0*t15;
+    const am_real t178 = t131*t57;
+    const am_real t179 = t136*t22;
+    const am_real t180 = AM_REAL(2.0)*t163;
+    const am_real t181 = t14*t19;
+    const am_real t182 = AM_REAL(2.0)*t181;
+    const am_real t183 = t163*t17;
+    const am_real t184 = t166*t183;
+    const am_real t185 = AM_REAL(4.0)*t154;
+    const am_real t186 = t12*t161;
+    const am_real t187 = t100*t186;
+    const am_real t188 = t163*t170;
+    const am_real t189 = t171*t188;
+    const am_real t190 = t18*t186;
+    const am_real t191 = t171*t190;
+    const am_real t192 = mu[3]*mu[7];
+    const am_real t193 = AM_REAL(4.0)*t163;
+    const am_real t194 = t161*t193;
+    const am_real t195 = t157*t194;
+    const am_real t196 = t119*t183;
+    const am_real t197 = t108*t186;
+    const am_real t198 = t174*t188;
+    const am_real t199 = t174*t190;
+    const am_real t200 = mu[4]*mu[7];
+    const am_real t201 = AM_REAL(4.0)*t14*t179;
+    const am_real t202 = mu_dot[5]*t0*t13*t22 - t100*t169 + t104*t165 - t108*t169 - t119*t168 - t132*t136 + t134*t136
+        + t136*t22*t32 + t155*t163 + t155*t182 - t155 + t156*t163 + t156*t182 - t156 - t159*t161
+        - t159*t163 + t159 - t160*t161 - t160*t163 + t160 - t162*t180 + t162 - t164*t180 + t164
+        - t165*t44 - t166*t168 + t167*t176 + t167*t178 - t167*t55 - t167*t58 - t170*t172 - t170*t175
+        - t172*t173 - t173*t175 + t177*t32 + t177*t34 + t177*t51 + t179*t34 + t184*t185 + t185*t187
+        + t185*t189 + t185*t191 + t185*t196 + t185*t197 + t185*t198 + t185*t199 + t192*t195
+        - t192*t201 + t195*t200 - t200*t201;
+    const am_real t203 = t11*t136;
+    const am_real t204 = mu[3]*mu[5];
+    const am_real t205 = AM_REAL(2.0)*t43;
+    const am_real t206 = t161*t18;
+    const am_real t207 = t0*t206;
+    const am_real t208 = AM_REAL(4.0)*t20;
+    const am_real t209 = AM_REAL(2.0)*t13;
+    const am_real t210 = t20*t209;
+    const am_real t211 = t136*t14;
+    const am_real t212 = AM_REAL(4.0)*mu[3]*mu[5]*t12*t161*t4 + AM_REAL(2.0)*mu[3]*mu[6]*t12*t161*t4
+        + AM_REAL(4.0)*mu[4]*mu[5]*t12*t161*t4 + AM_REAL(2.0)*mu[4]*mu[6]*t12*t161*t4
+        + AM_REAL(2.0)*mu_dot[3]*t12*t13*t17*t4 + AM_REAL(2.0)*mu_dot[3]*t161*t18*t4
+        + AM_REAL(2.0)*mu_dot[4]*t12*t13*t17*t4 + AM_REAL(2.0)*mu_dot[4]*t161*t18*t4
+        + mu_dot[5]*t0*t13 + mu_dot[7]*t17*t4 + t0*t17*t32 - t106*t207 - t106*t211 - t111*t207
+        - t111*t211 - t119*t208 - t166*t208 - t171*t210 - t174*t210 - t203 - t204*t205 - t205*t47;
+    const am_real t213 = mu_dot[7]*t14 + mu_dot[7]*t19;
+    const am_real t214 = mu[5]*mu[7]*t12*t17 + mu[6]*mu[7]*t12*t17 - t176 - t178;
+    const am_real t215 = mu_dot[3]*t17;
+    const am_real t216 = t215*t4;
+    const am_real t217 = AM_REAL(2.0)*t12*t22;
+    const am_real t218 = mu_dot[4]*t17*t4;
+    const am_real t219 = AM_REAL(4.0)*t4;
+    const am_real t220 = t204*t219;
+    const am_real t221 = t161*t219;
+    const am_real t222 = t163*t219;
+    const am_real t223 = t0*t13;
+    const am_real t224 = t18*t223;
+    const am_real t225 = t13*t136;
+    const am_real t226 = t193*t225;
+    const am_real t227 = AM_REAL(4.0)*t0*t190;
+    const am_real t228 = t14*t20;
+    const am_real t229 = AM_REAL(8.0)*t20*t77;
+    const am_real t230 = AM_REAL(8.0)*t228;
+    const am_real t231 = AM_REAL(8.0)*mu[3]*mu[5]*t161*t163*t4 + AM_REAL(2.0)*mu[3]*mu[5]*t4
+        + AM_REAL(8.0)*mu[3]*mu[6]*t161*t163*t4 + AM_REAL(2.0)*mu[3]*mu[6]*t4
+        + AM_REAL(2.0)*mu[3]*mu[7]*t0*t12*t18 + AM_REAL(2.0)*mu[3]*mu[7]*t0*t13*t17 - mu[3]*t229
+        + AM_REAL(8.0)*mu[4]*mu[5]*t161*t163*t4 + AM_REAL(2.0)*mu[4]*mu[5]*t4
+        + AM_REAL(8.0)*mu[4]*mu[6]*t161*t163*t4 + AM_REAL(2.0)*mu[4]*mu[6]*t4
+        + AM_REAL(2.0)*mu[4]*mu[7]*t0*t12*t18 + AM_REAL(2.0)*mu[4]*mu[7]*t0*t13*t17 - mu[4]*t229
+        + AM_REAL(2.0)*mu[5]*mu[6]*t0*t12*t17 + AM_REAL(4.0)*mu_dot[3]*t12*t161*t18*t4
+        + AM_REAL(4.0)*mu_dot[3]*t13*t163*t17*t4 - mu_dot[3]*t217
+        + AM_REAL(4.0)*mu_dot[4]*t12*t161*t18*t4 + AM_REAL(4.0)*mu_dot[4]*t13*t163*t17*t4
+        - mu_dot[4]*t217 + mu_dot[5]*t0*t12*t13 + mu_dot[5]*t0*t17*t18 + mu_dot[6]*t0*t12*t13
+        + mu_dot[6]*t0*t17*t18 + mu_dot[7]*t12*t17*t4 + t0*t11*t13*t18 + t0*t12*t17*t32
+        + t0*t12*t17*t34 - t12*t203 - t131*t5 - t143*t223 - t161*t220 - t163*t220 - t171*t221
+        - t171*t222 - t174*t221 - t174*t222 - t192*t226 - t192*t227 - t200*t226 - t200*t227
+        - AM_REAL(8.0)*t204*t228 - t209*t216 - t209*t218 - t221*t47 - t222*t47
+        - AM_REAL(2.0)*t223*t80 - t224*t34 - t230*t47;
+    const am_real t232 = mu_dot[1]*t66 + t130*t66 - t150*t59 + t60*t85;
+    const am_real t233 = (AM_REAL(0.5))*mu[0]*mu[3]*t1*t12*t17 + (AM_REAL(0.5))*mu[1]*mu[3]*t12*t17*t3
+        + (AM_REAL(0.5))*mu_dot[0]*t13*t18*t3 + (AM_REAL(0.5))*mu_dot[1]*t1*t12*t17 - mu_dot[1]*t82
+        - t130*t82 - t150*t69 - t152*t68;
+    const am_real t234 = mu_dot[3]*t19;
+    const am_real t235 = mu_dot[4]*t19;
+    const am_real t236 = mu[6]*t206;
+    const am_real t237 = t14*t17;
+    const am_real t238 = AM_REAL(2.0)*t161;
+    const am_real t239 = AM_REAL(2.0)*t237;
+    const am_real t240 = mu[3]*mu[5]*t18 - mu[3]*t236 + mu[4]*mu[5]*t18 - mu[4]*t236 + mu_dot[3]*t12*t161
+        + mu_dot[4]*t12*t161 - t100*t238 - t108*t238 - t13*t234 - t13*t235 - t171*t237 - t174*t237
+        - t204*t239 - t239*t47;
+    const am_real t241 = (AM_REAL(0.25))*mu_dot[3];
+    const am_real t242 = (AM_REAL(0.25))*mu_dot[4];
+    const am_real t243 = mu_dot[3]*t14;
+    const am_real t244 = mu_dot[4]*t14;
+    const am_real t245 = (AM_REAL(0.5))*mu[3]*mu[5]*t12*t18 + (AM_REAL(0.5))*mu[3]*mu[6]*t12*t18
+        + (AM_REAL(0.5))*mu[3]*mu[6]*t13*t17 + (AM_REAL(0.5))*mu[4]*mu[5]*t12*t18
+        + (AM_REAL(0.5))*mu[4]*mu[6]*t12*t18 + (AM_REAL(0.5))*mu[4]*mu[6]*t13*t17
+        + (AM_REAL(0.5))*mu_dot[3]*t161*t163 + (AM_REAL(0.5))*mu_dot[4]*t161*t163 - t145*t243
+        - t145*t244 - t163*t241 - t163*t242 - t184 - t187 - t189 - t191 - t196 - t197 - t198 - t199;
+    const am_real t246 = (AM_REAL(0.25))*mu_dot[3]*t161 + (AM_REAL(0.25))*mu_dot[4]*t161 - t119*t59 - t166*t59;
+    const am_real t247 = mu[7]*t131;
+    const am_real t248 = mu[7]*t53;
+    const am_real t249 = mu[3]*t248;
+    const am_real t250 = mu[4]*t248;
+    const am_real t251 = mu[3]*t247 + mu[4]*t247 - t249 - t250;
+    const am_real t252 = mu_dot[0]*t1;
+    const am_real t253 = mu_dot[1]*t3;
+    const am_real t254 = t130*t3;
+    const am_real t255 = mu[0]*mu[3]*t12*t17*t3*t4 + mu[1]*mu[3]*t1*t13*t18*t4 + mu_dot[0]*t1*t12*t17*t4
+        + mu_dot[1]*t12*t17*t3*t4 - mu_dot[2]*t15 - mu_dot[2]*t20 - t1*t44*t85 - t104*t252
+        - t104*t253 - t104*t254;
+    const am_real t256 = AM_REAL(2.0)*t157;
+    const am_real t257 = t136*t43;
+    const am_real t258 = t13*t64;
+    const am_real t259 = t186*t76;
+    const am_real t260 = t154*t9;
+    const am_real t261 = AM_REAL(2.0)*t190;
+    const am_real t262 = t10*t154;
+    const am_real t263 = AM_REAL(2.0)*mu[3]*mu[4]*t12*t154*t18 + AM_REAL(2.0)*mu[3]*mu[4]*t13*t154*t17
+        + AM_REAL(2.0)*mu[3]*mu[7]*t13*t154*t18 + AM_REAL(2.0)*mu[4]*mu[7]*t13*t154*t18
+        + mu_dot[3]*t0*t13*t18*t4 - mu_dot[3]*t257 + mu_dot[4]*t0*t13*t18*t4 - mu_dot[4]*t257
+        + mu_dot[5]*t154 + mu_dot[6]*t154 + t10*t12*t154*t18 + t10*t13*t154*t17 + t12*t154*t18*t9
+        + t13*t154*t17*t9 - t154*t193*t258 - t167*t249 - t167*t250 - t170*t180*t260 - t170*t180*t262
+        - t185*t259 - t256*t54 - t256*t57 - t260*t261 - t261*t262;
+    const am_real t264 = t12*t28;
+    const am_real t265 = t13*t92;
+    const am_real t266 = AM_REAL(2.0)*t28;
+    const am_real t267 = AM_REAL(2.0)*t30;
+    const am_real t268 = t13*t19;
+    const am_real t269 = mu_dot[3]*t104;
+    const am_real t270 = -t1*t17*t264 + t131*t29 + t215*t3*t43 - t269*t3;
+    const am_real t271 = -t15 - t20;
+    const am_real t272 = t38*t91;
+    const am_real t273 = AM_REAL(4.0)*t181;
+    const am_real t274 = mu_dot[3]*t139 + mu_dot[4]*t139 + t0*t243 + t0*t244 + t106*t15 + t106*t20 + t111*t15
+        + t111*t20 - AM_REAL(8.0)*t161*t163*t38*t4 + t161*t266 + t161*t267 + t163*t266 + t163*t267
+        - t194*t28 - t194*t30 + t221*t38 + t222*t38 + t230*t38 + t26 - t272 + t273*t28 + t273*t30
+        - t28 - t30 + t36;
+    const am_real t275 = mu_dot[2]*t59;
+    const am_real t276 = t18*t60;
+    const am_real t277 = (AM_REAL(0.5))*mu[1]*mu[3]*t1*t12*t13 + (AM_REAL(0.5))*mu[1]*mu[3]*t1*t17*t18
+        - mu_dot[0]*t18*t66 - mu_dot[1]*t276 + (AM_REAL(0.5))*mu_dot[2]*t13*t18 - t12*t275
+        - t130*t276 - t144*t252 - t144*t253 - t144*t254;
+    const am_real t278 = (AM_REAL(0.5))*t18;
+    const am_real t279 = t278*t9;
+    const am_real t280 = t10*t278;
+    const am_real t281 = t206*t9;
+    const am_real t282 = t10*t206;
+    const am_real t283 = t206*t38;
+    const am_real t284 = t14*t64;
+    const am_real t285 = t1*t144*t9 - t144*t16 - t18*t61 + t18*t67;
+    const am_real t286 = t68 - t69;
+    const am_real t287 = (AM_REAL(0.25))*mu_dot[6];
+    const am_real t288 = (AM_REAL(0.25))*t173;
+    const am_real t289 = t13*t59;
+    const am_real t290 = t163*t289;
+    const am_real t291 = -t10*t288 + t10*t290 - t12*t278*t38 + t163*t258 + t186*t279 + t186*t280 + t259 - t288*t9
+        + t290*t9;
+    const am_real t292 = t289*t38;
+    const am_real t293 = (AM_REAL(0.25))*t170;
+    const am_real t294 = t293*t9;
+    const am_real t295 = t10*t293;
+    const am_real t296 = (AM_REAL(0.25))*mu_dot[5];
+    const am_real t297 = t14*t59;
+    const am_real t298 = mu[6]*t131;
+    const am_real t299 = mu[3]*t298;
+    const am_real t300 = mu[4]*t298;
+    const am_real t301 = t12*t136;
+    const am_real t302 = t157*t39;
+    const am_real t303 = t0*t28;
+    const am_real t304 = t0*t30;
+    const am_real t305 = t161*t303;
+    const am_real t306 = t161*t304;
+    const am_real t307 = mu[6]*t53;
+    const am_real t308 = t139*t14;
+    const am_real t309 = t0*t173;
+    const am_real t310 = AM_REAL(2.0)*t15;
+    const am_real t311 = AM_REAL(2.0)*t20;
+    if (Y != 0) {
+        int i;
+        for (i = 0; i < 792; ++i) {
+            Y[i] = AM_REAL(0.0);
+        }
+        Y[0] = mu[0]; /* (0, 0) */
+        Y[1] = AM_REAL(2.0)*mu[3]*mu[4]*t0*t3 + AM_REAL(2.0)*mu[3]*mu[5]*t13*t18*t3*t4
+            + AM_REAL(2.0)*mu[3]*mu[6]*t13*t18*t3*t4 + AM_REAL(2.0)*mu[3]*mu[7]*t0*t12*t13*t3
+            + AM_REAL(2.0)*mu[3]*mu[7]*t0*t17*t18*t3 - mu[3]*t8
+            + AM_REAL(2.0)*mu[4]*mu[5]*t13*t18*t3*t4 + AM_REAL(2.0)*mu[4]*mu[6]*t13*t18*t3*t4
+            + AM_REAL(2.0)*mu[4]*mu[7]*t0*t12*t13*t3 + AM_REAL(2.0)*mu[4]*mu[7]*t0*t17*t18*t3
+            - mu[4]*t8 + AM_REAL(2.0)*mu[5]*mu[7]*t0*t1*t13*t18
+            + AM_REAL(2.0)*mu[6]*mu[7]*t0*t1*t13*t18 - mu[6]*t45*t49 - mu_dot[3]*t2 - mu_dot[4]*t2
+            + mu_dot[5]*t1*t12*t17*t4 + mu_dot[6]*t1*t12*t17*t4 + t0*t10*t3 + t0*t11*t3 + t0*t3*t9
+            - t14*t27 - t14*t29 - t14*t31 - t14*t37 - t15*t16 - t15*t21 - t15*t33 - t15*t35
+            - t15*t40 - t15*t52 - t16*t20 - t19*t27 - t19*t29 - t19*t31 - t19*t37 - t20*t21
+            - t20*t33 - t20*t35 - t20*t40 - t20*t52 - t23*t24 - t24*t25 - t3*t5 - t42*t45 - t45*t46
+            - t45*t48 - t55*t56 - t56*t58; /* (0, 1) */
+        Y[2] = mu[3]*mu[5]*t13*t3 + mu[4]*mu[5]*t13*t3 - mu_dot[4]*t60 - t1*t63 - t10*t66 - t32*t66
+            - t61 - t65 - t67; /* (0, 2) */
+        Y[3] = -t1*t81 + t10*t82 - t10*t83 - t12*t65 + t14*t42 + t14*t46 + t14*t48 + t16*t68 - t16*t69
+            + t19*t42 + t19*t46 + t19*t48 + t21*t68 - t21*t69 + t24*t76 + t24*t80 - t33*t69
+            + t35*t68 - t35*t69 + t49*t77 + t49*t78 - t66*t75 - t70*t71 - t71*t74 - t72*t73
+            + t73*t84 + t82*t9 - t83*t9; /* (0, 3) */
+        Y[4] = -t9; /* (0, 4) */
+        Y[5] = -t85; /* (0, 5) */
+        Y[6] = mu_dot[0]; /* (0, 6) */
+        Y[106] = mu[1]; /* (1, 7) */
+        Y[107] = mu_dot[3]*t1*t12*t13*t4 + mu_dot[3]*t1*t17*t18*t4 - t115 - t87 - t90; /* (1, 8) */
+        Y[108] = (AM_REAL(0.5))*mu_dot[3]*t1*t17 - t116 - t120; /* (1, 9) */
+        Y[109] = -t122 + t123 - t125 - t129; /* (1, 10) */
+        Y[110] = mu_dot[3]; /* (1, 11) */
+        Y[111] = t130; /* (1, 12) */
+        Y[112] = mu_dot[1]; /* (1, 13) */
+        Y[212] = mu[2]; /* (2, 14) */
+        Y[213] = -mu_dot[5]*t20 - mu_dot[6]*t15 - mu_dot[6]*t20 + t104*t32 + t104*t34 - t13*t132
+            + t13*t134 + t131*t26 + t131*t36 - t133*t17 + t135*t14*t54 + AM_REAL(2.0)*t136*t137
+            + t138*t14 + AM_REAL(2.0)*t139*t57 - t140*t17 - t141*t17 - t142*t17 - t44*t51; /* (2, 15) */
+        Y[214] = -t72 + t84; /* (2, 16) */
+        Y[215] = mu_dot[5]*t68 + mu_dot[6]*t68 + t12*t84 + t14*t50 + t143*t59 + t144*t34 + t145*t34
+            + t19*t50 - t59*t70 - t59*t74; /* (2, 17) */
+        Y[216] = AM_REAL(1.0); /* (2, 18) */
+        Y[217] = mu_dot[2]; /* (2, 19) */
+        Y[317] = mu[3]; /* (3, 20) */
+        Y[318] = t153; /* (3, 21) */
+        Y[319] = t202; /* (3, 22) */
+        Y[320] = t212; /* (3, 23) */
+        Y[321] = AM_REAL(2.0)*mu_dot[3]*t1*t12*t13*t4 + AM_REAL(2.0)*mu_dot[3]*t1*t17*t18*t4 - t115
+            - AM_REAL(2.0)*t87; /* (3, 24) */
+        Y[322] = t213; /* (3, 25) */
+        Y[323] = t214; /* (3, 26) */
+        Y[324] = t231; /* (3, 27) */
+        Y[325] = t232; /* (3, 28) */
+        Y[326] = t233; /* (3, 29) */
+        Y[327] = t240; /* (3, 30) */
+        Y[328] = mu_dot[3]*t1*t17 - t120; /* (3, 31) */
+        Y[329] = mu_dot[3]*t1*t12*t17 - t124*t131 - t129; /* (3, 32) */
+        Y[330] = mu_dot[1] + t130; /* (3, 33) */
+        Y[331] = t245; /* (3, 34) */
+        Y[332] = t242; /* (3, 35) */
+        Y[333] = t246; /* (3, 36) */
+        Y[334] = t241; /* (3, 37) */
+        Y[434] = mu[4]; /* (4, 38) */
+        Y[435] = t153; /* (4, 39) */
+        Y[436] = t202; /* (4, 40) */
+        Y[437] = t212; /* (4, 41) */
+        Y[438] = t124*t15 + t124*t20 - t87 + t90; /* (4, 42) */
+        Y[439] = t213; /* (4, 43) */
+        Y[440] = t214; /* (4, 44) */
+        Y[441] = t231; /* (4, 45) */
+        Y[442] = t232; /* (4, 46) */
+        Y[443] = t233; /* (4, 47) */
+        Y[444] = t240; /* (4, 48) */
+        Y[445] = mu_dot[3]*t66 + t116; /* (4, 49) */
+        Y[446] = t122 - t123 - t125; /* (4, 50) */
+        Y[447] = t245; /* (4, 51) */
+        Y[448] = t241; /* (4, 52) */
+        Y[449] = t242; /* (4, 53) */
+        Y[450] = t246; /* (4, 54) */
+        Y[550] = mu[5]; /* (5, 55) */
+        Y[551] = t251; /* (5, 56) */
+        Y[552] = t255; /* (5, 57) */
+        Y[553] = t263; /* (5, 58) */
+        Y[554] = mu[3]*t265 + mu[4]*t265 + mu_dot[3]*t223 + mu_dot[4]*t223 + t12*t30 + t13*t208*t38
+            + t133 - t135*t137 - t138*t18 + t141 + t142 - t186*t219*t38 - t186*t266 - t186*t267
+            + t205*t50 + AM_REAL(2.0)*t23 + t25 + t264 + t266*t268 + t267*t268 + t39*t43; /* (5, 59) */
+        Y[555] = t270; /* (5, 60) */
+        Y[556] = t271; /* (5, 61) */
+        Y[557] = t274; /* (5, 62) */
+        Y[558] = (AM_REAL(0.5))*mu[1]*mu[3]*t1*t13 - mu_dot[0]*t71 - mu_dot[1]*t126 - t126*t130 - t275; /* (5, 63) */
+        Y[559] = t277; /* (5, 64) */
+        Y[560] = t10*t237 + t237*t9 - t278*t34 - t279 - t280 + t281 + t282 + AM_REAL(2.0)*t283
+            + AM_REAL(2.0)*t284 + t70 + (AM_REAL(0.5))*t74 - t76 - t80; /* (5, 65) */
+        Y[561] = -mu_dot[3]*t126 + t71*t9; /* (5, 66) */
+        Y[562] = -t59; /* (5, 67) */
+        Y[563] = t285; /* (5, 68) */
+        Y[564] = t286; /* (5, 69) */
+        Y[565] = t287; /* (5, 70) */
+        Y[566] = t291; /* (5, 71) */
+        Y[567] = t292 + t294 + t295; /* (5, 72) */
+        Y[568] = t296; /* (5, 73) */
+        Y[668] = mu[6]; /* (6, 74) */
+        Y[669] = t251; /* (6, 75) */
+        Y[670] = t255; /* (6, 76) */
+        Y[671] = t263; /* (6, 77) */
+        Y[672] = t13*t20*t39 - t140 - t186*t272 - t186*t28 - t186*t30 + t23 + t268*t28 + t268*t30; /* (6, 78) */
+        Y[673] = t270; /* (6, 79) */
+        Y[674] = t271; /* (6, 80) */
+        Y[675] = t274; /* (6, 81) */
+        Y[676] = t277; /* (6, 82) */
+        Y[677] = t10*t297 + t161*t279 + t161*t280 + t278*t32 + t283 + t284 + t297*t9 + (AM_REAL(0.5))*t70; /* (6, 83) */
+        Y[678] = t285; /* (6, 84) */
+        Y[679] = t286; /* (6, 85) */
+        Y[680] = t296; /* (6, 86) */
+        Y[681] = t291 - t292 - t294 - t295; /* (6, 87) */
+        Y[682] = t287; /* (6, 88) */
+        Y[782] = mu[7]; /* (7, 89) */
+        Y[783] = mu[3]*mu[5]*t12*t17 + mu[3]*mu[6]*t12*t17 + mu[4]*mu[5]*t12*t17 + mu[4]*mu[6]*t12*t17
+            - t101 - t109 - t299 - t300; /* (7, 90) */
+        Y[784] = mu[0]*mu[3]*t1*t4 + mu[1]*mu[3]*t0*t1*t12*t13 + mu[1]*mu[3]*t0*t1*t17*t18
+            + mu[1]*mu[3]*t3*t4 + mu_dot[1]*t1*t4 + mu_dot[2]*t0*t13*t18 - mu_dot[2]*t301 - t14*t146
+            - t14*t147 - t14*t148 - t146*t19 - t147*t19 - t148*t19 - t150*t4; /* (7, 91) */
+        Y[785] = mu[3]*t167*t307 + mu[4]*t167*t307 - t101*t167 - t109*t167 + t157*t32 + t157*t34
+            + t161*t302 + t163*t302 + t163*t303 + t163*t304 + t167*t204*t53 - t167*t299 - t167*t300
+            + t167*t47*t53 - t180*t305 - t180*t306 - t195*t38 + t201*t38 + t256*t50 + t266*t308
+            + t267*t308 - t302 - t303 - t304 + t305 + t306; /* (7, 92) */
+        Y[786] = t0*t143 + t0*t281 + t0*t282 + t0*t70 + t10*t211 - t119*t91 + t135*t283 - t166*t91
+            + t211*t39 + t211*t9 + t216 + t218; /* (7, 93) */
+        Y[787] = mu_dot[3]*t6 - t14*t87 + t14*t88 - t19*t87 + t19*t88 + t89; /* (7, 94) */
+        Y[788] = t224 - t301; /* (7, 95) */
+        Y[789] = t234 + t235 + t243 + t244; /* (7, 96) */
+        Y[790] = AM_REAL(4.0)*mu[3]*mu[4]*t0*t12*t161*t18 + AM_REAL(4.0)*mu[3]*mu[4]*t0*t13*t163*t17
+            + mu_dot[3]*t12*t17*t4 - mu_dot[4]*t104 + mu_dot[4]*t12*t17*t4 + mu_dot[5]*t0
+            + mu_dot[6]*t0 + AM_REAL(2.0)*t0*t10*t12*t161*t18 + AM_REAL(2.0)*t0*t10*t13*t163*t17
+            + AM_REAL(2.0)*t0*t12*t161*t18*t9 + AM_REAL(2.0)*t0*t13*t163*t17*t9 - t10*t225
+            - t10*t309 - t12*t135*t76 - t171*t310 - t171*t311 - t174*t310 - t174*t311 - t204*t310
+            - t204*t311 - t225*t39 - t225*t9 - t269 - t309*t9 - t310*t47 - t311*t47; /* (7, 97) */
+        Y[791] = mu_dot[7]; /* (7, 98) */
+    }
+}
+
+/* the base parameters theta of the regressor (row i divided by Gp_i) (paper eq. 51-53); 0 operations (none). */
+void am_arm4dof_base_parameters(const am_arm4dof_prepared *pp,
+    am_real theta[99])
+{
+    const am_real *k = pp->k;
+    if (theta != 0) {
+        theta[0] = k[128];
+        theta[1] = k[150];
+        theta[2] = k[151];
+        theta[3] = k[152];
+        theta[4] = k[153];
+        theta[5] = k[154];
+        theta[6] = k[106];
+        theta[7] = k[131];
+        theta[8] = k[110];
+        theta[9] = k[155];
+        theta[10] = k[156];
+        theta[11] = k[157];
+        theta[12] = k[130];
+        theta[13] = k[108];
+        theta[14] = k[132];
+        theta[15] = k[158];
+        theta[16] = k[159];
+        theta[17] = k[160];
+        theta[18] = k[161];
+        theta[19] = k[111];
+        theta[20] = k[162];
+        theta[21] = k[163];
+        theta[22] = k[164];
+        theta[23] = k[165];
+        theta[24] = k[166];
+        theta[25] = k[167];
+        theta[26] = k[168];
+        theta[27] = k[169];
+        theta[28] = k[170];
+        theta[29] = k[171];
+        theta[30] = k[172];
+        theta[31] = k[173];
+        theta[32] = k[174];
+        theta[33] = k[175];
+        theta[34] = k[176];
+        theta[35] = k[177];
+        theta[36] = k[178];
+        theta[37] = k[179];
+        theta[38] = k[180];
+        theta[39] = k[181];
+        theta[40] = k[182];
+        theta[41] = k[183];
+        theta[42] = k[184];
+        theta[43] = k[185];
+        theta[44] = k[186];
+        theta[45] = k[187];
+        theta[46] = k[188];
+        theta[47] = k[189];
+        theta[48] = k[190];
+        theta[49] = k[191];
+        theta[50] = k[192];
+        theta[51] = k[193];
+        theta[52] = k[194];
+        theta[53] = k[195];
+        theta[54] = k[196];
+        theta[55] = k[197];
+        theta[56] = k[198];
+        theta[57] = k[199];
+        theta[58] = k[200];
+        theta[59] = k[201];
+        theta[60] = k[202];
+        theta[61] = k[203];
+        theta[62] = k[204];
+        theta[63] = k[205];
+        theta[64] = k[206];
+        theta[65] = k[207];
+        theta[66] = k[208];
+        theta[67] = k[209];
+        theta[68] = k[210];
+        theta[69] = k[211];
+        theta[70] = k[212];
+        theta[71] = k[213];
+        theta[72] = k[214];
+        theta[73] = k[215];
+        theta[74] = k[216];
+        theta[75] = k[217];
+        theta[76] = k[218];
+        theta[77] = k[219];
+        theta[78] = k[220];
+        theta[79] = k[221];
+        theta[80] = k[222];
+        theta[81] = k[122];
+        theta[82] = k[223];
+        theta[83] = k[224];
+        theta[84] = k[225];
+        theta[85] = k[226];
+        theta[86] = k[227];
+        theta[87] = k[228];
+        theta[88] = k[229];
+        theta[89] = k[142];
+        theta[90] = k[230];
+        theta[91] = k[124];
+        theta[92] = k[231];
+        theta[93] = k[232];
+        theta[94] = k[233];
+        theta[95] = k[234];
+        theta[96] = k[235];
+        theta[97] = k[126];
+        theta[98] = k[127];
     }
 }
 

@@ -25,7 +25,7 @@ extern "C" {
 
 #define AM_ARM4DOF_NQ 8  /* generalized coordinates = velocities */
 #define AM_ARM4DOF_NXI 4 /* task outputs (xi) */
-#define AM_ARM4DOF_NK 150 /* prepared parameter-only constants */
+#define AM_ARM4DOF_NK 236 /* prepared parameter-only constants */
 
 /* Model parameters (defaults and meaning from robots/arm4dof.toml). */
 typedef struct am_arm4dof_params {
@@ -81,7 +81,7 @@ typedef struct am_arm4dof_prepared {
     am_real k[AM_ARM4DOF_NK];
 } am_arm4dof_prepared;
 
-/* Validate the parameters and compute the prepared constants (185 operations (66 add, 111 mul, 8 div)).
+/* Validate the parameters and compute the prepared constants (332 operations (100 add, 224 mul, 8 div)).
  * Returns AM_OK, AM_ERR_NONFINITE, AM_ERR_DOMAIN (a value out of its range) or
  * AM_ERR_ARGUMENT (NULL pointer); on error *pp is left unchanged. */
 int am_arm4dof_prepare(const am_arm4dof_params *params, am_arm4dof_prepared *pp);
@@ -163,6 +163,18 @@ void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
  * 16 operations (3 add, 8 mul, 2 sin, 3 cos), 3 temporaries. */
 void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
     am_real g[8]);
+
+/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
+ *   Y[792] (8 x 99): row-major, block-sparse
+ * 1925 operations (615 add, 1302 mul, 4 sin, 4 cos), 312 temporaries. */
+void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_dot[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+    am_real Y[792]);
+
+/* the base parameters theta of the regressor (row i divided by Gp_i) (paper eq. 51-53).
+ *   theta[99]: identifiable combinations
+ * 0 operations (none), 0 temporaries. */
+void am_arm4dof_base_parameters(const am_arm4dof_prepared *pp,
+    am_real theta[99]);
 
 /* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78).
  *   xi[4]: task pose; may be NULL

@@ -68,22 +68,31 @@ int am_paper_prepare(const am_paper_params *p, am_paper_prepared *pp)
         const am_real c7 = p->I1 + p->I_u;
         const am_real c8 = AM_REAL(2.0)*p->l3;
         const am_real c9 = c2*c8;
-        const am_real c10 = p->I3 + (p->l3*p->l3)*p->m3;
-        const am_real c11 = c10 + c5*p->m3 + c6 + p->I2;
-        const am_real c12 = c2*p->l3;
-        const am_real c13 = (AM_REAL(0.5))*p->m3;
-        const am_real c14 = AM_REAL(2.0)*c4;
-        const am_real c15 = AM_REAL(2.0)*c6;
-        const am_real c16 = c0*p->g0;
-        const am_real c17 = c4*p->g0;
-        const am_real c18 = AM_REAL(1.0)/p->Gp[0];
-        const am_real c19 = AM_REAL(1.0)/p->Gp[1];
-        const am_real c20 = AM_REAL(1.0)/p->Gp[2];
-        const am_real c21 = AM_REAL(1.0)/p->Gp[3];
-        const am_real c22 = AM_REAL(1.0)/p->Gp[4];
-        const am_real c23 = AM_REAL(1.0)/p->Gp[5];
-        const am_real c24 = AM_REAL(1.0)/p->Gp[6];
-        const am_real c25 = c24*c4;
+        const am_real c10 = (p->l3*p->l3)*p->m3;
+        const am_real c11 = c10 + p->I3;
+        const am_real c12 = c5*p->m3 + c6;
+        const am_real c13 = c11 + c12 + p->I2;
+        const am_real c14 = c2*p->l3;
+        const am_real c15 = (AM_REAL(0.5))*p->m3;
+        const am_real c16 = AM_REAL(2.0)*c4;
+        const am_real c17 = AM_REAL(2.0)*c6;
+        const am_real c18 = c0*p->g0;
+        const am_real c19 = c1*p->g0 + c2*p->g0;
+        const am_real c20 = c4*p->g0;
+        const am_real c21 = AM_REAL(1.0)/p->Gp[0];
+        const am_real c22 = AM_REAL(1.0)/p->Gp[1];
+        const am_real c23 = AM_REAL(1.0)/p->Gp[2];
+        const am_real c24 = AM_REAL(1.0)/p->Gp[3];
+        const am_real c25 = c7 + p->Gd[3];
+        const am_real c26 = AM_REAL(1.0)/p->Gp[4];
+        const am_real c27 = p->Gd[4] + p->I1;
+        const am_real c28 = AM_REAL(1.0)/p->Gp[5];
+        const am_real c29 = c13 + p->Gd[5];
+        const am_real c30 = AM_REAL(1.0)/p->Gp[6];
+        const am_real c31 = c30*c4;
+        const am_real c32 = c0*c21;
+        const am_real c33 = c12 + p->I1;
+        const am_real c34 = -c10 + c12;
         pp->k[0] = p->l2; /* l2 */
         pp->k[1] = p->l3; /* l3 */
         pp->k[2] = -p->l2; /* -l2 */
@@ -99,63 +108,96 @@ int am_paper_prepare(const am_paper_params *p, am_paper_prepared *pp)
         pp->k[12] = c7; /* I1 + I_u */
         pp->k[13] = p->I1; /* I1 */
         pp->k[14] = c9; /* 2.0*l2*l3*m3 */
-        pp->k[15] = c11; /* I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3 */
-        pp->k[16] = c12; /* l2*l3*m3 */
-        pp->k[17] = c10; /* I3 + (l3*l3)*m3 */
+        pp->k[15] = c13; /* I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3 */
+        pp->k[16] = c14; /* l2*l3*m3 */
+        pp->k[17] = c11; /* I3 + (l3*l3)*m3 */
         pp->k[18] = AM_REAL(2.0)*p->l2; /* 2.0*l2 */
         pp->k[19] = c8; /* 2.0*l3 */
-        pp->k[20] = c13; /* (0.5)*m3 */
-        pp->k[21] = -c13; /* -0.5*m3 */
+        pp->k[20] = c15; /* (0.5)*m3 */
+        pp->k[21] = -c15; /* -0.5*m3 */
         pp->k[22] = -c6; /* -(l2*l2)*m2 */
-        pp->k[23] = -c12; /* -l2*l3*m3 */
-        pp->k[24] = -c14; /* -2.0*l3*m3 */
-        pp->k[25] = c14; /* 2.0*l3*m3 */
-        pp->k[26] = c15; /* 2.0*(l2*l2)*m2 */
+        pp->k[23] = -c14; /* -l2*l3*m3 */
+        pp->k[24] = -c16; /* -2.0*l3*m3 */
+        pp->k[25] = c16; /* 2.0*l3*m3 */
+        pp->k[26] = c17; /* 2.0*(l2*l2)*m2 */
         pp->k[27] = -p->m3; /* -m3 */
-        pp->k[28] = -c15; /* -2.0*(l2*l2)*m2 */
+        pp->k[28] = -c17; /* -2.0*(l2*l2)*m2 */
         pp->k[29] = -c9; /* -2.0*l2*l3*m3 */
-        pp->k[30] = c16; /* g0*(m1 + m2 + m3 + m_u) */
-        pp->k[31] = c1*p->g0 + c2*p->g0; /* g0*l2*m2 + g0*l2*m3 */
-        pp->k[32] = c17; /* g0*l3*m3 */
-        pp->k[33] = c18*(c0 + p->Gd[0]); /* (Gd_0 + m1 + m2 + m3 + m_u)/Gp_0 */
-        pp->k[34] = c18; /* 1.0/Gp_0 */
-        pp->k[35] = c18*c4; /* l3*m3/Gp_0 */
-        pp->k[36] = c19*(c0 + p->Gd[1]); /* (Gd_1 + m1 + m2 + m3 + m_u)/Gp_1 */
-        pp->k[37] = c19; /* 1.0/Gp_1 */
-        pp->k[38] = c19*c4; /* l3*m3/Gp_1 */
-        pp->k[39] = c20*(c0 + p->Gd[2]); /* (Gd_2 + m1 + m2 + m3 + m_u)/Gp_2 */
-        pp->k[40] = c20; /* 1.0/Gp_2 */
-        pp->k[41] = c20*c4; /* l3*m3/Gp_2 */
-        pp->k[42] = c21; /* 1.0/Gp_3 */
-        pp->k[43] = c7 + p->Gd[3]; /* Gd_3 + I1 + I_u */
-        pp->k[44] = c22; /* 1.0/Gp_4 */
-        pp->k[45] = p->Gd[4] + p->I1; /* Gd_4 + I1 */
-        pp->k[46] = c23; /* 1.0/Gp_5 */
-        pp->k[47] = c11 + p->Gd[5]; /* Gd_5 + I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3 */
-        pp->k[48] = c25; /* l3*m3/Gp_6 */
-        pp->k[49] = c24; /* 1.0/Gp_6 */
-        pp->k[50] = c24*(c10 + p->Gd[6]); /* (Gd_6 + I3 + (l3*l3)*m3)/Gp_6 */
-        pp->k[51] = c18*p->Gb[0]; /* Gb_0/Gp_0 */
-        pp->k[52] = -c0*c18; /* -(m1 + m2 + m3 + m_u)/Gp_0 */
-        pp->k[53] = c0*c19; /* (m1 + m2 + m3 + m_u)/Gp_1 */
-        pp->k[54] = c19*p->Gb[1]; /* Gb_1/Gp_1 */
-        pp->k[55] = c20*p->Gb[2]; /* Gb_2/Gp_2 */
-        pp->k[56] = -c21; /* -1.0/Gp_3 */
+        pp->k[30] = c18; /* g0*(m1 + m2 + m3 + m_u) */
+        pp->k[31] = c19; /* g0*l2*m2 + g0*l2*m3 */
+        pp->k[32] = c20; /* g0*l3*m3 */
+        pp->k[33] = c21*(c0 + p->Gd[0]); /* (Gd_0 + m1 + m2 + m3 + m_u)/Gp_0 */
+        pp->k[34] = c21; /* 1.0/Gp_0 */
+        pp->k[35] = c21*c4; /* l3*m3/Gp_0 */
+        pp->k[36] = c22*(c0 + p->Gd[1]); /* (Gd_1 + m1 + m2 + m3 + m_u)/Gp_1 */
+        pp->k[37] = c22; /* 1.0/Gp_1 */
+        pp->k[38] = c22*c4; /* l3*m3/Gp_1 */
+        pp->k[39] = c23*(c0 + p->Gd[2]); /* (Gd_2 + m1 + m2 + m3 + m_u)/Gp_2 */
+        pp->k[40] = c23; /* 1.0/Gp_2 */
+        pp->k[41] = c23*c4; /* l3*m3/Gp_2 */
+        pp->k[42] = c24; /* 1.0/Gp_3 */
+        pp->k[43] = c25; /* Gd_3 + I1 + I_u */
+        pp->k[44] = c26; /* 1.0/Gp_4 */
+        pp->k[45] = c27; /* Gd_4 + I1 */
+        pp->k[46] = c28; /* 1.0/Gp_5 */
+        pp->k[47] = c29; /* Gd_5 + I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3 */
+        pp->k[48] = c31; /* l3*m3/Gp_6 */
+        pp->k[49] = c30; /* 1.0/Gp_6 */
+        pp->k[50] = c30*(c11 + p->Gd[6]); /* (Gd_6 + I3 + (l3*l3)*m3)/Gp_6 */
+        pp->k[51] = c21*p->Gb[0]; /* Gb_0/Gp_0 */
+        pp->k[52] = -c32; /* -(m1 + m2 + m3 + m_u)/Gp_0 */
+        pp->k[53] = c0*c22; /* (m1 + m2 + m3 + m_u)/Gp_1 */
+        pp->k[54] = c22*p->Gb[1]; /* Gb_1/Gp_1 */
+        pp->k[55] = c23*p->Gb[2]; /* Gb_2/Gp_2 */
+        pp->k[56] = -c24; /* -1.0/Gp_3 */
         pp->k[57] = p->Gb[3]; /* Gb_3 */
-        pp->k[58] = -c22; /* -1.0/Gp_4 */
+        pp->k[58] = -c26; /* -1.0/Gp_4 */
         pp->k[59] = p->Gb[4]; /* Gb_4 */
-        pp->k[60] = -c23; /* -1.0/Gp_5 */
+        pp->k[60] = -c28; /* -1.0/Gp_5 */
         pp->k[61] = p->Gb[5]; /* Gb_5 */
-        pp->k[62] = -c25; /* -l3*m3/Gp_6 */
-        pp->k[63] = c12*c24; /* l2*l3*m3/Gp_6 */
-        pp->k[64] = c24*p->Gb[6]; /* Gb_6/Gp_6 */
+        pp->k[62] = -c31; /* -l3*m3/Gp_6 */
+        pp->k[63] = c14*c30; /* l2*l3*m3/Gp_6 */
+        pp->k[64] = c30*p->Gb[6]; /* Gb_6/Gp_6 */
         pp->k[65] = p->Gb[0]; /* Gb_0 */
         pp->k[66] = -c0; /* -m1 - m2 - m3 - m_u */
         pp->k[67] = p->Gb[1]; /* Gb_1 */
         pp->k[68] = p->Gb[2]; /* Gb_2 */
         pp->k[69] = p->Gb[6]; /* Gb_6 */
-        pp->k[70] = c16*c20; /* g0*(m1 + m2 + m3 + m_u)/Gp_2 */
-        pp->k[71] = c17*c24; /* g0*l3*m3/Gp_6 */
+        pp->k[70] = c18*c23; /* g0*(m1 + m2 + m3 + m_u)/Gp_2 */
+        pp->k[71] = c20*c30; /* g0*l3*m3/Gp_6 */
+        pp->k[72] = c21*c3; /* (l2*m2 + l2*m3)/Gp_0 */
+        pp->k[73] = c32; /* (m1 + m2 + m3 + m_u)/Gp_0 */
+        pp->k[74] = c22*c3; /* (l2*m2 + l2*m3)/Gp_1 */
+        pp->k[75] = c23*c3; /* (l2*m2 + l2*m3)/Gp_2 */
+        pp->k[76] = c23*(p->g0*p->m1 + p->g0*p->m2 + p->g0*p->m3 + p->g0*p->m_u); /* (g0*m1 + g0*m2 + g0*m3 + g0*m_u)/Gp_2 */
+        pp->k[77] = c24*p->Gb[3]; /* Gb_3/Gp_3 */
+        pp->k[78] = c24*c4; /* l3*m3/Gp_3 */
+        pp->k[79] = c10*c24; /* (l3*l3)*m3/Gp_3 */
+        pp->k[80] = c14*c24; /* l2*l3*m3/Gp_3 */
+        pp->k[81] = c24*c3; /* (l2*m2 + l2*m3)/Gp_3 */
+        pp->k[82] = c24*c33; /* (I1 + (l2*l2)*m2 + (l2*l2)*m3)/Gp_3 */
+        pp->k[83] = c24*c34; /* ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_3 */
+        pp->k[84] = c24*(c12 + c25); /* (Gd_3 + I1 + I_u + (l2*l2)*m2 + (l2*l2)*m3)/Gp_3 */
+        pp->k[85] = c26*p->Gb[4]; /* Gb_4/Gp_4 */
+        pp->k[86] = c26*c4; /* l3*m3/Gp_4 */
+        pp->k[87] = c10*c26; /* (l3*l3)*m3/Gp_4 */
+        pp->k[88] = c14*c26; /* l2*l3*m3/Gp_4 */
+        pp->k[89] = c26*c3; /* (l2*m2 + l2*m3)/Gp_4 */
+        pp->k[90] = c26*c33; /* (I1 + (l2*l2)*m2 + (l2*l2)*m3)/Gp_4 */
+        pp->k[91] = c26*c34; /* ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_4 */
+        pp->k[92] = c26*(c12 + c27); /* (Gd_4 + I1 + (l2*l2)*m2 + (l2*l2)*m3)/Gp_4 */
+        pp->k[93] = c28*p->Gb[5]; /* Gb_5/Gp_5 */
+        pp->k[94] = c28*c4; /* l3*m3/Gp_5 */
+        pp->k[95] = c10*c28; /* (l3*l3)*m3/Gp_5 */
+        pp->k[96] = c20*c28; /* g0*l3*m3/Gp_5 */
+        pp->k[97] = c14*c28; /* l2*l3*m3/Gp_5 */
+        pp->k[98] = c11*c28; /* (I3 + (l3*l3)*m3)/Gp_5 */
+        pp->k[99] = c28*c3; /* (l2*m2 + l2*m3)/Gp_5 */
+        pp->k[100] = c19*c28; /* (g0*l2*m2 + g0*l2*m3)/Gp_5 */
+        pp->k[101] = c28*c34; /* ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_5 */
+        pp->k[102] = c28*c29; /* (Gd_5 + I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3)/Gp_5 */
+        pp->k[103] = c10*c30; /* (l3*l3)*m3/Gp_6 */
+        pp->k[104] = c11*c30; /* (I3 + (l3*l3)*m3)/Gp_6 */
     }
     return AM_OK;
 }
@@ -805,6 +847,247 @@ void am_paper_gravity(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
         g[2] = k[70];
         g[5] = k[46]*(k[31]*AM_SIN(q[5]) + k[32]*t0);
         g[6] = k[71]*t0;
+    }
+}
+
+/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 500 operations (176 add, 318 mul, 3 sin, 3 cos). */
+void am_paper_regressor(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_real mu_dot[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real Y[336])
+{
+    (void)pp;
+    const am_real t0 = AM_SIN(q[5]);
+    const am_real t1 = AM_COS(q[6]);
+    const am_real t2 = t0*t1;
+    const am_real t3 = AM_SIN(q[4]);
+    const am_real t4 = mu_dot[3]*t3;
+    const am_real t5 = AM_SIN(q[6]);
+    const am_real t6 = AM_COS(q[5]);
+    const am_real t7 = t5*t6;
+    const am_real t8 = mu_dot[4]*t3;
+    const am_real t9 = mu_dot[5]*t0;
+    const am_real t10 = AM_COS(q[4]);
+    const am_real t11 = t10*t5;
+    const am_real t12 = t0*t10;
+    const am_real t13 = mu_dot[6]*t5;
+    const am_real t14 = (mu[3]*mu[3]);
+    const am_real t15 = t10*t14;
+    const am_real t16 = (mu[4]*mu[4]);
+    const am_real t17 = t10*t16;
+    const am_real t18 = (mu[5]*mu[5]);
+    const am_real t19 = t10*t2;
+    const am_real t20 = t18*t6;
+    const am_real t21 = (mu[6]*mu[6]);
+    const am_real t22 = t10*t7;
+    const am_real t23 = AM_REAL(2.0)*mu[4];
+    const am_real t24 = mu[3]*t23;
+    const am_real t25 = t1*t6;
+    const am_real t26 = t25*t3;
+    const am_real t27 = mu[3]*mu[5];
+    const am_real t28 = AM_REAL(2.0)*t27;
+    const am_real t29 = AM_REAL(2.0)*mu[6];
+    const am_real t30 = mu[3]*t29;
+    const am_real t31 = mu[5]*t23;
+    const am_real t32 = mu[6]*t23;
+    const am_real t33 = mu[5]*t29;
+    const am_real t34 = t0*t3;
+    const am_real t35 = t3*t6;
+    const am_real t36 = mu[1]*mu[3];
+    const am_real t37 = t3*t5;
+    const am_real t38 = t14*t3;
+    const am_real t39 = t16*t3;
+    const am_real t40 = t2*t3;
+    const am_real t41 = t3*t7;
+    const am_real t42 = AM_REAL(2.0)*t5;
+    const am_real t43 = t27*t42;
+    const am_real t44 = mu[6]*t42;
+    const am_real t45 = mu[3]*t44;
+    const am_real t46 = mu[4]*mu[5]*t42;
+    const am_real t47 = mu[4]*t44;
+    const am_real t48 = t10*t6;
+    const am_real t49 = mu[0]*mu[3];
+    const am_real t50 = mu[5]*t44;
+    const am_real t51 = t21*t5;
+    const am_real t52 = -mu_dot[0]*t40 - mu_dot[0]*t41 + mu_dot[1]*t19 + mu_dot[1]*t22 + t19*t49 + t22*t49 + t36*t40
+        + t36*t41;
+    const am_real t53 = (t1*t1);
+    const am_real t54 = mu_dot[3]*t53;
+    const am_real t55 = mu_dot[4]*t53;
+    const am_real t56 = AM_REAL(2.0)*t1;
+    const am_real t57 = t5*t56;
+    const am_real t58 = t0*t6;
+    const am_real t59 = mu[6]*t57;
+    const am_real t60 = mu[4]*mu[5];
+    const am_real t61 = (t6*t6);
+    const am_real t62 = AM_REAL(2.0)*t61;
+    const am_real t63 = AM_REAL(2.0)*t7;
+    const am_real t64 = t2*t63;
+    const am_real t65 = AM_REAL(4.0)*t27;
+    const am_real t66 = t53*t58;
+    const am_real t67 = AM_REAL(4.0)*t61;
+    const am_real t68 = t5*t67;
+    const am_real t69 = t27*t68;
+    const am_real t70 = AM_REAL(4.0)*t66;
+    const am_real t71 = mu[6]*t70;
+    const am_real t72 = mu[3]*t5;
+    const am_real t73 = mu[6]*t1*t67;
+    const am_real t74 = t60*t68;
+    const am_real t75 = mu[4]*t5;
+    const am_real t76 = -mu[3]*t59 + mu[3]*t71 - mu[4]*t59 + mu[4]*t71 + mu_dot[3]*t64 + mu_dot[4]*t64 + t1*t69
+        + t1*t74 - t27*t57 - t30*t58 - t32*t58 - t54*t62 + t54 - t55*t62 + t55 - t57*t60 + t60*t70
+        + t65*t66 + t72*t73 + t73*t75;
+    const am_real t77 = mu_dot[3]*t61;
+    const am_real t78 = mu_dot[4]*t61;
+    const am_real t79 = t0*t63;
+    const am_real t80 = mu[6]*t62;
+    const am_real t81 = t2*t6;
+    const am_real t82 = AM_REAL(4.0)*t81;
+    const am_real t83 = mu_dot[3]*t56 + mu_dot[3]*t79 + mu_dot[4]*t56 + mu_dot[4]*t79 + t30*t81 + t32*t81 - t43
+        - t45 - t46 - t47 - t56*t77 - t56*t78 + t60*t82 + t65*t81 + t69 + t72*t80 + t74 + t75*t80;
+    const am_real t84 = -mu_dot[0]*t34 + mu_dot[1]*t12 + t12*t49 + t34*t36;
+    const am_real t85 = t28*t58 + t31*t58 - t77 - t78;
+    const am_real t86 = t10*t25;
+    const am_real t87 = t12*t5;
+    const am_real t88 = t34*t5;
+    const am_real t89 = mu_dot[0]*t86 - mu_dot[0]*t87 + mu_dot[1]*t26 - mu_dot[1]*t88 + mu_dot[2]*t2 + mu_dot[2]*t7
+        + t26*t49 - t36*t86 + t36*t87 - t49*t88;
+    const am_real t90 = mu[3]*mu[4];
+    const am_real t91 = mu[4]*t72;
+    const am_real t92 = t67*t91;
+    const am_real t93 = t14*t58;
+    const am_real t94 = AM_REAL(2.0)*t53;
+    const am_real t95 = t14*t5*t61;
+    const am_real t96 = t16*t58;
+    const am_real t97 = t16*t5*t61;
+    const am_real t98 = -AM_REAL(2.0)*mu[3]*mu[4]*t1*t5 - t1*t14*t5 - t1*t16*t5 + t1*t92 + t56*t95 + t56*t97
+        + t70*t90 + t93*t94 + t94*t96;
+    const am_real t99 = t2 + t7;
+    const am_real t100 = t14*t81;
+    const am_real t101 = t16*t81;
+    const am_real t102 = -AM_REAL(2.0)*mu[3]*mu[4]*t5 - t14*t5 - t16*t5;
+    const am_real t103 = t24*t58;
+    if (Y != 0) {
+        int i;
+        for (i = 0; i < 336; ++i) {
+            Y[i] = AM_REAL(0.0);
+        }
+        Y[0] = mu[0]; /* (0, 0) */
+        Y[1] = AM_REAL(2.0)*mu[3]*mu[5]*t0*t3*t5 + AM_REAL(2.0)*mu[3]*mu[6]*t0*t3*t5
+            + AM_REAL(2.0)*mu[4]*mu[5]*t0*t3*t5 + AM_REAL(2.0)*mu[4]*mu[6]*t0*t3*t5
+            + mu_dot[5]*t1*t10*t6 + mu_dot[6]*t1*t10*t6 - t11*t20 - t11*t9 - t12*t13 - t15*t2
+            - t15*t7 - t17*t2 - t17*t7 - t18*t19 - t19*t21 - t19*t24 - t19*t33 - t2*t4 - t2*t8
+            - t21*t22 - t22*t24 - t22*t33 - t26*t28 - t26*t30 - t26*t31 - t26*t32 - t4*t7 - t7*t8; /* (0, 1) */
+        Y[2] = -mu_dot[3]*t34 - mu_dot[4]*t34 + mu_dot[5]*t10*t6 - t12*t14 - t12*t16 - t12*t18
+            - t12*t24 - t28*t35 - t31*t35; /* (0, 2) */
+        Y[3] = -t36; /* (0, 3) */
+        Y[4] = mu_dot[0]; /* (0, 4) */
+        Y[53] = mu[1]; /* (1, 5) */
+        Y[54] = AM_REAL(2.0)*mu[3]*mu[5]*t1*t10*t6 + AM_REAL(2.0)*mu[3]*mu[6]*t1*t10*t6
+            + AM_REAL(2.0)*mu[4]*mu[5]*t1*t10*t6 + AM_REAL(2.0)*mu[4]*mu[6]*t1*t10*t6
+            + mu_dot[3]*t0*t1*t10 + mu_dot[3]*t10*t5*t6 + mu_dot[4]*t0*t1*t10 + mu_dot[4]*t10*t5*t6
+            + mu_dot[5]*t1*t3*t6 + mu_dot[6]*t1*t3*t6 - t12*t43 - t12*t45 - t12*t46 - t12*t47
+            - t13*t34 - t18*t40 - t2*t38 - t2*t39 - t20*t37 - t21*t40 - t21*t41 - t24*t40 - t24*t41
+            - t33*t40 - t33*t41 - t37*t9 - t38*t7 - t39*t7; /* (1, 6) */
+        Y[55] = mu_dot[3]*t12 + mu_dot[4]*t12 + mu_dot[5]*t3*t6 - t14*t34 - t16*t34 - t18*t34 - t24*t34
+            + t28*t48 + t31*t48; /* (1, 7) */
+        Y[56] = t49; /* (1, 8) */
+        Y[57] = mu_dot[1]; /* (1, 9) */
+        Y[106] = mu[2]; /* (2, 10) */
+        Y[107] = mu_dot[5]*t7 + mu_dot[6]*t2 + mu_dot[6]*t7 - t0*t18*t5 - t0*t50 - t0*t51 + t1*t20
+            + t1*t9 + t21*t25 + t25*t33; /* (2, 11) */
+        Y[108] = t20 + t9; /* (2, 12) */
+        Y[109] = AM_REAL(1.0); /* (2, 13) */
+        Y[110] = mu_dot[2]; /* (2, 14) */
+        Y[159] = mu[3]; /* (3, 15) */
+        Y[160] = t52; /* (3, 16) */
+        Y[161] = t76; /* (3, 17) */
+        Y[162] = t83; /* (3, 18) */
+        Y[163] = t84; /* (3, 19) */
+        Y[164] = mu_dot[4]; /* (3, 20) */
+        Y[165] = t85; /* (3, 21) */
+        Y[166] = mu_dot[3]; /* (3, 22) */
+        Y[215] = mu[4]; /* (4, 23) */
+        Y[216] = t52; /* (4, 24) */
+        Y[217] = t76; /* (4, 25) */
+        Y[218] = t83; /* (4, 26) */
+        Y[219] = t84; /* (4, 27) */
+        Y[220] = mu_dot[3]; /* (4, 28) */
+        Y[221] = t85; /* (4, 29) */
+        Y[222] = mu_dot[4]; /* (4, 30) */
+        Y[271] = mu[5]; /* (5, 31) */
+        Y[272] = t89; /* (5, 32) */
+        Y[273] = -t98; /* (5, 33) */
+        Y[274] = t99; /* (5, 34) */
+        Y[275] = AM_REAL(2.0)*mu_dot[5]*t1 + mu_dot[6]*t1 - AM_REAL(2.0)*t100 - AM_REAL(2.0)*t101 - t102
+            - t50 - t51 - t82*t90 - t92 - AM_REAL(2.0)*t95 - AM_REAL(2.0)*t97; /* (5, 35) */
+        Y[276] = mu_dot[6]; /* (5, 36) */
+        Y[277] = mu_dot[0]*t48 + mu_dot[1]*t35 + mu_dot[2]*t0 + t35*t49 - t36*t48; /* (5, 37) */
+        Y[278] = t0; /* (5, 38) */
+        Y[279] = -t103 - t93 - t96; /* (5, 39) */
+        Y[280] = mu_dot[5]; /* (5, 40) */
+        Y[329] = mu[6]; /* (6, 41) */
+        Y[330] = t89; /* (6, 42) */
+        Y[331] = t103 + t93 + t96 - t98; /* (6, 43) */
+        Y[332] = t99; /* (6, 44) */
+        Y[333] = mu_dot[5]*t1 - t100 - t101 - t102 + t18*t5 - t24*t81 - t62*t91 - t95 - t97; /* (6, 45) */
+        Y[334] = mu_dot[5]; /* (6, 46) */
+        Y[335] = mu_dot[6]; /* (6, 47) */
+    }
+}
+
+/* the base parameters theta of the regressor (row i divided by Gp_i) (paper eq. 51-53); 0 operations (none). */
+void am_paper_base_parameters(const am_paper_prepared *pp,
+    am_real theta[48])
+{
+    const am_real *k = pp->k;
+    if (theta != 0) {
+        theta[0] = k[51];
+        theta[1] = k[35];
+        theta[2] = k[72];
+        theta[3] = k[73];
+        theta[4] = k[33];
+        theta[5] = k[54];
+        theta[6] = k[38];
+        theta[7] = k[74];
+        theta[8] = k[53];
+        theta[9] = k[36];
+        theta[10] = k[55];
+        theta[11] = k[41];
+        theta[12] = k[75];
+        theta[13] = k[76];
+        theta[14] = k[39];
+        theta[15] = k[77];
+        theta[16] = k[78];
+        theta[17] = k[79];
+        theta[18] = k[80];
+        theta[19] = k[81];
+        theta[20] = k[82];
+        theta[21] = k[83];
+        theta[22] = k[84];
+        theta[23] = k[85];
+        theta[24] = k[86];
+        theta[25] = k[87];
+        theta[26] = k[88];
+        theta[27] = k[89];
+        theta[28] = k[90];
+        theta[29] = k[91];
+        theta[30] = k[92];
+        theta[31] = k[93];
+        theta[32] = k[94];
+        theta[33] = k[95];
+        theta[34] = k[96];
+        theta[35] = k[97];
+        theta[36] = k[98];
+        theta[37] = k[99];
+        theta[38] = k[100];
+        theta[39] = k[101];
+        theta[40] = k[102];
+        theta[41] = k[64];
+        theta[42] = k[48];
+        theta[43] = k[103];
+        theta[44] = k[71];
+        theta[45] = k[63];
+        theta[46] = k[104];
+        theta[47] = k[50];
     }
 }
 

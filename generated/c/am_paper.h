@@ -25,7 +25,7 @@ extern "C" {
 
 #define AM_PAPER_NQ 7  /* generalized coordinates = velocities */
 #define AM_PAPER_NXI 4 /* task outputs (xi) */
-#define AM_PAPER_NK 72 /* prepared parameter-only constants */
+#define AM_PAPER_NK 105 /* prepared parameter-only constants */
 
 /* Model parameters (defaults and meaning from robots/paper.toml). */
 typedef struct am_paper_params {
@@ -71,7 +71,7 @@ typedef struct am_paper_prepared {
     am_real k[AM_PAPER_NK];
 } am_paper_prepared;
 
-/* Validate the parameters and compute the prepared constants (60 operations (17 add, 36 mul, 7 div)).
+/* Validate the parameters and compute the prepared constants (103 operations (24 add, 72 mul, 7 div)).
  * Returns AM_OK, AM_ERR_NONFINITE, AM_ERR_DOMAIN (a value out of its range) or
  * AM_ERR_ARGUMENT (NULL pointer); on error *pp is left unchanged. */
 int am_paper_prepare(const am_paper_params *params, am_paper_prepared *pp);
@@ -153,6 +153,18 @@ void am_paper_coriolis_mu(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPE
  * 8 operations (2 add, 4 mul, 2 sin), 1 temporaries. */
 void am_paper_gravity(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
     am_real g[7]);
+
+/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
+ *   Y[336] (7 x 48): row-major, block-sparse
+ * 500 operations (176 add, 318 mul, 3 sin, 3 cos), 104 temporaries. */
+void am_paper_regressor(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_real mu_dot[AM_PAPER_NQ], const am_paper_prepared *pp,
+    am_real Y[336]);
+
+/* the base parameters theta of the regressor (row i divided by Gp_i) (paper eq. 51-53).
+ *   theta[48]: identifiable combinations
+ * 0 operations (none), 0 temporaries. */
+void am_paper_base_parameters(const am_paper_prepared *pp,
+    am_real theta[48]);
 
 /* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78).
  *   xi[4]: task pose; may be NULL

@@ -20,7 +20,7 @@ namespace arm4dof {
 
 constexpr int NQ = 8;   // generalized coordinates = velocities
 constexpr int NXI = 4;  // task outputs
-constexpr int NK = 150;  // prepared parameter-only constants
+constexpr int NK = 236;  // prepared parameter-only constants
 constexpr int NP = 17 + 3 * NQ;  // parameter values, see params_from_array
 
 template <typename Scalar> using Vector = Eigen::Matrix<Scalar, NQ, 1>;
@@ -89,7 +89,7 @@ template <typename Scalar> struct Prepared {
     std::array<Scalar, NK> k;
 };
 
-// Validate the parameters and compute the prepared constants (185 operations (66 add, 111 mul, 8 div)).
+// Validate the parameters and compute the prepared constants (332 operations (100 add, 224 mul, 8 div)).
 // Throws std::invalid_argument on a non-finite or out-of-range value.
 template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     using std::isfinite;
@@ -151,59 +151,86 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     const Scalar c24 = (p.a3*p.a3);
     const Scalar c25 = c24*p.m4;
     const Scalar c26 = (p.a4*p.a4)*p.m4;
-    const Scalar c27 = Scalar(2.0)*p.a4;
-    const Scalar c28 = c11*c27 + (Scalar(0.25))*c24*p.m3 + c25 + c26;
-    const Scalar c29 = c23 + c28;
-    const Scalar c30 = Scalar(2.0)*p.a3;
-    const Scalar c31 = c27*c7 + c30*c7 + c6*p.a3;
-    const Scalar c32 = c2*p.a2;
-    const Scalar c33 = Scalar(2.0)*p.a2;
-    const Scalar c34 = c3*c33 + c32 + c33*c4;
-    const Scalar c35 = c3*p.a3;
-    const Scalar c36 = c27*c4 + c30*c4 + c35;
-    const Scalar c37 = Scalar(2.0)*p.e4;
-    const Scalar c38 = c11*c37 + c12*c37;
-    const Scalar c39 = (p.e4*p.e4);
-    const Scalar c40 = c39*p.m4;
-    const Scalar c41 = c37*c4;
-    const Scalar c42 = c37*c7;
-    const Scalar c43 = (p.d_x*p.d_x);
-    const Scalar c44 = c40 + p.I4;
-    const Scalar c45 = c44 + p.I1;
-    const Scalar c46 = c43*p.m1 + c43*p.m2 + c43*p.m3 + c43*p.m4 + c45 + p.I_u;
-    const Scalar c47 = (Scalar(0.5))*c32;
-    const Scalar c48 = c3*p.a2 + c4*p.a2 + c47;
-    const Scalar c49 = c13*c3;
-    const Scalar c50 = c4*p.a3 + c4*p.a4 + c49;
-    const Scalar c51 = c4*p.e4;
-    const Scalar c52 = c11*p.e4 + c12*p.e4;
-    const Scalar c53 = c7*p.e4;
-    const Scalar c54 = c28 + p.I3;
-    const Scalar c55 = c22 + c54 + p.I2;
-    const Scalar c56 = c13*c6 + c7*p.a3 + c7*p.a4;
-    const Scalar c57 = (Scalar(0.5))*c40;
-    const Scalar c58 = c57 + (Scalar(0.5))*p.I4;
-    const Scalar c59 = (Scalar(0.5))*p.m3;
-    const Scalar c60 = (Scalar(0.5))*p.m4;
-    const Scalar c61 = p.a2*p.e4;
-    const Scalar c62 = p.a3*p.m3;
-    const Scalar c63 = Scalar(2.0)*c11 + Scalar(2.0)*c12 + c62;
-    const Scalar c64 = Scalar(2.0)*c16;
-    const Scalar c65 = (Scalar(0.5))*c20;
-    const Scalar c66 = Scalar(2.0)*c18 + Scalar(2.0)*c19 + c65;
-    const Scalar c67 = Scalar(4.0)*c11*p.a4 + c24*c59 + Scalar(2.0)*c25 + Scalar(2.0)*c26 - Scalar(2.0)*p.I4;
-    const Scalar c68 = Scalar(2.0)*c40;
-    const Scalar c69 = c1*p.g0;
-    const Scalar c70 = c16*p.g0;
-    const Scalar c71 = Scalar(1.0)/p.Gp[0];
-    const Scalar c72 = Scalar(1.0)/p.Gp[1];
-    const Scalar c73 = Scalar(1.0)/p.Gp[2];
-    const Scalar c74 = Scalar(1.0)/p.Gp[3];
-    const Scalar c75 = Scalar(1.0)/p.Gp[4];
-    const Scalar c76 = Scalar(1.0)/p.Gp[5];
-    const Scalar c77 = Scalar(1.0)/p.Gp[6];
-    const Scalar c78 = Scalar(1.0)/p.Gp[7];
-    const Scalar c79 = c16*c78;
+    const Scalar c27 = c24*p.m3;
+    const Scalar c28 = Scalar(2.0)*p.a4;
+    const Scalar c29 = c11*c28 + c25 + c26 + (Scalar(0.25))*c27;
+    const Scalar c30 = c23 + c29;
+    const Scalar c31 = Scalar(2.0)*p.a3;
+    const Scalar c32 = c28*c7 + c31*c7 + c6*p.a3;
+    const Scalar c33 = c2*p.a2;
+    const Scalar c34 = Scalar(2.0)*p.a2;
+    const Scalar c35 = c3*c34 + c33 + c34*c4;
+    const Scalar c36 = c3*p.a3;
+    const Scalar c37 = c28*c4 + c31*c4 + c36;
+    const Scalar c38 = Scalar(2.0)*p.e4;
+    const Scalar c39 = c11*c38 + c12*c38;
+    const Scalar c40 = (p.e4*p.e4);
+    const Scalar c41 = c40*p.m4;
+    const Scalar c42 = c38*c4;
+    const Scalar c43 = c38*c7;
+    const Scalar c44 = (p.d_x*p.d_x);
+    const Scalar c45 = c44*p.m1;
+    const Scalar c46 = c44*p.m2;
+    const Scalar c47 = c44*p.m3;
+    const Scalar c48 = c44*p.m4;
+    const Scalar c49 = c41 + p.I4;
+    const Scalar c50 = c49 + p.I1;
+    const Scalar c51 = c45 + c46 + c47 + c48 + c50 + p.I_u;
+    const Scalar c52 = (Scalar(0.5))*c33;
+    const Scalar c53 = c3*p.a2 + c4*p.a2 + c52;
+    const Scalar c54 = c13*c3;
+    const Scalar c55 = c4*p.a3 + c4*p.a4 + c54;
+    const Scalar c56 = c4*p.e4;
+    const Scalar c57 = c11*p.e4 + c12*p.e4;
+    const Scalar c58 = c7*p.e4;
+    const Scalar c59 = c29 + p.I3;
+    const Scalar c60 = c22 + c59 + p.I2;
+    const Scalar c61 = c13*c6 + c7*p.a3 + c7*p.a4;
+    const Scalar c62 = (Scalar(0.5))*c41;
+    const Scalar c63 = c62 + (Scalar(0.5))*p.I4;
+    const Scalar c64 = (Scalar(0.5))*p.m3;
+    const Scalar c65 = (Scalar(0.5))*p.m4;
+    const Scalar c66 = p.a2*p.e4;
+    const Scalar c67 = Scalar(2.0)*c6;
+    const Scalar c68 = Scalar(2.0)*c7;
+    const Scalar c69 = c67 + c68 + c8;
+    const Scalar c70 = p.a3*p.m3;
+    const Scalar c71 = Scalar(2.0)*c11;
+    const Scalar c72 = Scalar(2.0)*c12;
+    const Scalar c73 = c70 + c71 + c72;
+    const Scalar c74 = Scalar(2.0)*c16;
+    const Scalar c75 = (Scalar(0.5))*c20;
+    const Scalar c76 = Scalar(2.0)*c18 + Scalar(2.0)*c19 + c75;
+    const Scalar c77 = c11*p.a4;
+    const Scalar c78 = c24*c64 + Scalar(2.0)*c25 + Scalar(2.0)*c26 + Scalar(4.0)*c77 - Scalar(2.0)*p.I4;
+    const Scalar c79 = Scalar(2.0)*c41;
+    const Scalar c80 = c1*p.g0;
+    const Scalar c81 = p.g0*p.m3;
+    const Scalar c82 = c16*p.g0;
+    const Scalar c83 = Scalar(1.0)/p.Gp[0];
+    const Scalar c84 = Scalar(1.0)/p.Gp[1];
+    const Scalar c85 = Scalar(1.0)/p.Gp[2];
+    const Scalar c86 = c16*c85;
+    const Scalar c87 = Scalar(1.0)/p.Gp[3];
+    const Scalar c88 = Scalar(1.0)/p.Gp[4];
+    const Scalar c89 = Scalar(1.0)/p.Gp[5];
+    const Scalar c90 = Scalar(1.0)/p.Gp[6];
+    const Scalar c91 = Scalar(1.0)/p.Gp[7];
+    const Scalar c92 = c16*c91;
+    const Scalar c93 = c1*c83;
+    const Scalar c94 = c82*c91;
+    const Scalar c95 = c79 + p.I4;
+    const Scalar c96 = Scalar(4.0)*p.I4;
+    const Scalar c97 = Scalar(4.0)*c25;
+    const Scalar c98 = Scalar(4.0)*c26;
+    const Scalar c99 = Scalar(8.0)*c77;
+    const Scalar c100 = c27 + c97 + c98 + c99;
+    const Scalar c101 = c100 - c96;
+    const Scalar c102 = c100 + Scalar(4.0)*c41 + Scalar(4.0)*p.I1;
+    const Scalar c103 = Scalar(4.0)*c18 + Scalar(4.0)*c19 + c20;
+    const Scalar c104 = c103 - c27 + c96 - c97 - c98 - c99;
+    const Scalar c105 = c70*p.g0 + c71*p.g0 + c72*p.g0;
+    const Scalar c106 = c100 + Scalar(4.0)*p.I3;
     pp.k[0] = p.d_x;  // d_x
     pp.k[1] = p.a2;  // a2
     pp.k[2] = c0;  // a3 + a4
@@ -221,139 +248,226 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[14] = c10;  // (0.5)*a2*m2 + a2*m3 + a2*m4
     pp.k[15] = c15;  // (0.5)*a3*m3 + a3*m4 + a4*m4
     pp.k[16] = c22;  // (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4
-    pp.k[17] = c29;  // -I4 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
-    pp.k[18] = c31;  // a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4
-    pp.k[19] = c34;  // a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4
-    pp.k[20] = c36;  // a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4
-    pp.k[21] = c38;  // 2.0*a3*e4*m4 + 2.0*a4*e4*m4
-    pp.k[22] = -c40;  // -(e4*e4)*m4
-    pp.k[23] = -c41;  // -2.0*d_x*e4*m4
-    pp.k[24] = c42;  // 2.0*a2*e4*m4
-    pp.k[25] = c41;  // 2.0*d_x*e4*m4
-    pp.k[26] = c46;  // I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 + (d_x*d...
-    pp.k[27] = c48;  // (0.5)*a2*d_x*m2 + a2*d_x*m3 + a2*d_x*m4
-    pp.k[28] = c50;  // (0.5)*a3*d_x*m3 + a3*d_x*m4 + a4*d_x*m4
-    pp.k[29] = -c51;  // -d_x*e4*m4
-    pp.k[30] = c51;  // d_x*e4*m4
-    pp.k[31] = c45;  // I1 + I4 + (e4*e4)*m4
+    pp.k[17] = c30;  // -I4 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
+    pp.k[18] = c32;  // a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4
+    pp.k[19] = c35;  // a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4
+    pp.k[20] = c37;  // a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4
+    pp.k[21] = c39;  // 2.0*a3*e4*m4 + 2.0*a4*e4*m4
+    pp.k[22] = -c41;  // -(e4*e4)*m4
+    pp.k[23] = -c42;  // -2.0*d_x*e4*m4
+    pp.k[24] = c43;  // 2.0*a2*e4*m4
+    pp.k[25] = c42;  // 2.0*d_x*e4*m4
+    pp.k[26] = c51;  // I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 + (d_x*d...
+    pp.k[27] = c53;  // (0.5)*a2*d_x*m2 + a2*d_x*m3 + a2*d_x*m4
+    pp.k[28] = c55;  // (0.5)*a3*d_x*m3 + a3*d_x*m4 + a4*d_x*m4
+    pp.k[29] = -c56;  // -d_x*e4*m4
+    pp.k[30] = c56;  // d_x*e4*m4
+    pp.k[31] = c50;  // I1 + I4 + (e4*e4)*m4
     pp.k[32] = -p.e4;  // -e4
     pp.k[33] = p.e4;  // e4
     pp.k[34] = p.m4;  // m4
     pp.k[35] = -c13;  // -0.5*a3
     pp.k[36] = c3;  // d_x*m3
-    pp.k[37] = -c47;  // -0.5*a2*d_x*m2
-    pp.k[38] = -c49;  // -0.5*a3*d_x*m3
-    pp.k[39] = c44;  // I4 + (e4*e4)*m4
-    pp.k[40] = c52;  // a3*e4*m4 + a4*e4*m4
-    pp.k[41] = c53;  // a2*e4*m4
+    pp.k[37] = -c52;  // -0.5*a2*d_x*m2
+    pp.k[38] = -c54;  // -0.5*a3*d_x*m3
+    pp.k[39] = c49;  // I4 + (e4*e4)*m4
+    pp.k[40] = c57;  // a3*e4*m4 + a4*e4*m4
+    pp.k[41] = c58;  // a2*e4*m4
     pp.k[42] = p.I4;  // I4
     pp.k[43] = c13;  // (0.5)*a3
     pp.k[44] = p.m3;  // m3
-    pp.k[45] = c39;  // (e4*e4)
+    pp.k[45] = c40;  // (e4*e4)
     pp.k[46] = c21;  // (0.25)*(a2*a2)*m2
     pp.k[47] = p.I1;  // I1
-    pp.k[48] = c40;  // (e4*e4)*m4
-    pp.k[49] = c55;  // I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.25)*(a3*...
-    pp.k[50] = c56;  // (0.5)*a2*a3*m3 + a2*a3*m4 + a2*a4*m4
-    pp.k[51] = c54;  // I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
-    pp.k[52] = -c48;  // -0.5*a2*d_x*m2 - a2*d_x*m3 - a2*d_x*m4
-    pp.k[53] = -c50;  // -0.5*a3*d_x*m3 - a3*d_x*m4 - a4*d_x*m4
-    pp.k[54] = -c52;  // -a3*e4*m4 - a4*e4*m4
+    pp.k[48] = c41;  // (e4*e4)*m4
+    pp.k[49] = c60;  // I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.25)*(a3*...
+    pp.k[50] = c61;  // (0.5)*a2*a3*m3 + a2*a3*m4 + a2*a4*m4
+    pp.k[51] = c59;  // I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
+    pp.k[52] = -c53;  // -0.5*a2*d_x*m2 - a2*d_x*m3 - a2*d_x*m4
+    pp.k[53] = -c55;  // -0.5*a3*d_x*m3 - a3*d_x*m4 - a4*d_x*m4
+    pp.k[54] = -c57;  // -a3*e4*m4 - a4*e4*m4
     pp.k[55] = -c22;  // -0.25*(a2*a2)*m2 - (a2*a2)*m3 - (a2*a2)*m4
-    pp.k[56] = -c56;  // -0.5*a2*a3*m3 - a2*a3*m4 - a2*a4*m4
-    pp.k[57] = -c29;  // I4 - 0.25*(a3*a3)*m3 - (a3*a3)*m4 - 2.0*a3*a4*m4 - (a4*a4)*m4
-    pp.k[58] = -c53;  // -a2*e4*m4
-    pp.k[59] = c57;  // (0.5)*(e4*e4)*m4
-    pp.k[60] = -c57;  // -0.5*(e4*e4)*m4
-    pp.k[61] = c58;  // (0.5)*I4 + (0.5)*(e4*e4)*m4
+    pp.k[56] = -c61;  // -0.5*a2*a3*m3 - a2*a3*m4 - a2*a4*m4
+    pp.k[57] = -c30;  // I4 - 0.25*(a3*a3)*m3 - (a3*a3)*m4 - 2.0*a3*a4*m4 - (a4*a4)*m4
+    pp.k[58] = -c58;  // -a2*e4*m4
+    pp.k[59] = c62;  // (0.5)*(e4*e4)*m4
+    pp.k[60] = -c62;  // -0.5*(e4*e4)*m4
+    pp.k[61] = c63;  // (0.5)*I4 + (0.5)*(e4*e4)*m4
     pp.k[62] = -p.a3;  // -a3
-    pp.k[63] = -c33;  // -2.0*a2
-    pp.k[64] = c59;  // (0.5)*m3
-    pp.k[65] = -c27 - c30;  // -2.0*a3 - 2.0*a4
-    pp.k[66] = c37;  // 2.0*e4
-    pp.k[67] = c60;  // (0.5)*m4
+    pp.k[63] = -c34;  // -2.0*a2
+    pp.k[64] = c64;  // (0.5)*m3
+    pp.k[65] = -c28 - c31;  // -2.0*a3 - 2.0*a4
+    pp.k[66] = c38;  // 2.0*e4
+    pp.k[67] = c65;  // (0.5)*m4
     pp.k[68] = -c21;  // -0.25*(a2*a2)*m2
     pp.k[69] = -c14;  // -0.5*a3*m3
-    pp.k[70] = Scalar(2.0)*c39;  // 2.0*(e4*e4)
-    pp.k[71] = -c37;  // -2.0*e4
-    pp.k[72] = -c58;  // -0.5*I4 - 0.5*(e4*e4)*m4
+    pp.k[70] = Scalar(2.0)*c40;  // 2.0*(e4*e4)
+    pp.k[71] = -c38;  // -2.0*e4
+    pp.k[72] = -c63;  // -0.5*I4 - 0.5*(e4*e4)*m4
     pp.k[73] = c23;  // -I4
-    pp.k[74] = -c59;  // -0.5*m3
-    pp.k[75] = -c60;  // -0.5*m4
-    pp.k[76] = -c39;  // -(e4*e4)
-    pp.k[77] = -c61;  // -a2*e4
+    pp.k[74] = -c64;  // -0.5*m3
+    pp.k[75] = -c65;  // -0.5*m4
+    pp.k[76] = -c40;  // -(e4*e4)
+    pp.k[77] = -c66;  // -a2*e4
     pp.k[78] = c14;  // (0.5)*a3*m3
-    pp.k[79] = c61;  // a2*e4
-    pp.k[80] = -Scalar(2.0)*c6 - Scalar(2.0)*c7 - c8;  // -a2*m2 - 2.0*a2*m3 - 2.0*a2*m4
-    pp.k[81] = -c63;  // -a3*m3 - 2.0*a3*m4 - 2.0*a4*m4
-    pp.k[82] = c64;  // 2.0*e4*m4
-    pp.k[83] = -c64;  // -2.0*e4*m4
-    pp.k[84] = c63;  // a3*m3 + 2.0*a3*m4 + 2.0*a4*m4
-    pp.k[85] = -c34;  // -a2*d_x*m2 - 2.0*a2*d_x*m3 - 2.0*a2*d_x*m4
-    pp.k[86] = -c36;  // -a3*d_x*m3 - 2.0*a3*d_x*m4 - 2.0*a4*d_x*m4
-    pp.k[87] = -c38;  // -2.0*a3*e4*m4 - 2.0*a4*e4*m4
-    pp.k[88] = -c66;  // -0.5*(a2*a2)*m2 - 2.0*(a2*a2)*m3 - 2.0*(a2*a2)*m4
-    pp.k[89] = -c31;  // -a2*a3*m3 - 2.0*a2*a3*m4 - 2.0*a2*a4*m4
-    pp.k[90] = -c67;  // 2.0*I4 - 0.5*(a3*a3)*m3 - 2.0*(a3*a3)*m4 - 4.0*a3*a4*m4 - 2.0*(a4*a...
-    pp.k[91] = c68;  // 2.0*(e4*e4)*m4
-    pp.k[92] = -c42;  // -2.0*a2*e4*m4
+    pp.k[79] = c66;  // a2*e4
+    pp.k[80] = -c69;  // -a2*m2 - 2.0*a2*m3 - 2.0*a2*m4
+    pp.k[81] = -c73;  // -a3*m3 - 2.0*a3*m4 - 2.0*a4*m4
+    pp.k[82] = c74;  // 2.0*e4*m4
+    pp.k[83] = -c74;  // -2.0*e4*m4
+    pp.k[84] = c73;  // a3*m3 + 2.0*a3*m4 + 2.0*a4*m4
+    pp.k[85] = -c35;  // -a2*d_x*m2 - 2.0*a2*d_x*m3 - 2.0*a2*d_x*m4
+    pp.k[86] = -c37;  // -a3*d_x*m3 - 2.0*a3*d_x*m4 - 2.0*a4*d_x*m4
+    pp.k[87] = -c39;  // -2.0*a3*e4*m4 - 2.0*a4*e4*m4
+    pp.k[88] = -c76;  // -0.5*(a2*a2)*m2 - 2.0*(a2*a2)*m3 - 2.0*(a2*a2)*m4
+    pp.k[89] = -c32;  // -a2*a3*m3 - 2.0*a2*a3*m4 - 2.0*a2*a4*m4
+    pp.k[90] = -c78;  // 2.0*I4 - 0.5*(a3*a3)*m3 - 2.0*(a3*a3)*m4 - 4.0*a3*a4*m4 - 2.0*(a4*a...
+    pp.k[91] = c79;  // 2.0*(e4*e4)*m4
+    pp.k[92] = -c43;  // -2.0*a2*e4*m4
     pp.k[93] = Scalar(2.0)*p.m4;  // 2.0*m4
-    pp.k[94] = -c35;  // -a3*d_x*m3
+    pp.k[94] = -c36;  // -a3*d_x*m3
     pp.k[95] = Scalar(2.0)*p.I4;  // 2.0*I4
-    pp.k[96] = -c65;  // -0.5*(a2*a2)*m2
-    pp.k[97] = -c62;  // -a3*m3
-    pp.k[98] = c66;  // (0.5)*(a2*a2)*m2 + 2.0*(a2*a2)*m3 + 2.0*(a2*a2)*m4
-    pp.k[99] = c67;  // -2.0*I4 + (0.5)*(a3*a3)*m3 + 2.0*(a3*a3)*m4 + 4.0*a3*a4*m4 + 2.0*(a...
-    pp.k[100] = -c68;  // -2.0*(e4*e4)*m4
-    pp.k[101] = -c44;  // -I4 - (e4*e4)*m4
-    pp.k[102] = c69;  // g0*(m1 + m2 + m3 + m4 + m_u)
+    pp.k[96] = -c75;  // -0.5*(a2*a2)*m2
+    pp.k[97] = -c70;  // -a3*m3
+    pp.k[98] = c76;  // (0.5)*(a2*a2)*m2 + 2.0*(a2*a2)*m3 + 2.0*(a2*a2)*m4
+    pp.k[99] = c78;  // -2.0*I4 + (0.5)*(a3*a3)*m3 + 2.0*(a3*a3)*m4 + 4.0*a3*a4*m4 + 2.0*(a...
+    pp.k[100] = -c79;  // -2.0*(e4*e4)*m4
+    pp.k[101] = -c49;  // -I4 - (e4*e4)*m4
+    pp.k[102] = c80;  // g0*(m1 + m2 + m3 + m4 + m_u)
     pp.k[103] = -c6*p.g0 - c7*p.g0 - c9*p.g0;  // -0.5*a2*g0*m2 - a2*g0*m3 - a2*g0*m4
-    pp.k[104] = -c11*p.g0 - c12*p.g0 - c14*p.g0;  // -0.5*a3*g0*m3 - a3*g0*m4 - a4*g0*m4
-    pp.k[105] = -c70;  // -e4*g0*m4
-    pp.k[106] = c71*(c1 + p.Gd[0]);  // (Gd_0 + m1 + m2 + m3 + m4 + m_u)/Gp_0
-    pp.k[107] = c71;  // 1.0/Gp_0
-    pp.k[108] = c72*(c1 + p.Gd[1]);  // (Gd_1 + m1 + m2 + m3 + m4 + m_u)/Gp_1
-    pp.k[109] = c72;  // 1.0/Gp_1
-    pp.k[110] = c16*c72;  // e4*m4/Gp_1
-    pp.k[111] = c73*(c1 + p.Gd[2]);  // (Gd_2 + m1 + m2 + m3 + m4 + m_u)/Gp_2
-    pp.k[112] = c73;  // 1.0/Gp_2
-    pp.k[113] = -c16*c73;  // -e4*m4/Gp_2
-    pp.k[114] = c74;  // 1.0/Gp_3
-    pp.k[115] = c46 + p.Gd[3];  // Gd_3 + I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 +...
-    pp.k[116] = c75;  // 1.0/Gp_4
+    pp.k[104] = -c11*p.g0 - c12*p.g0 - c13*c81;  // -0.5*a3*g0*m3 - a3*g0*m4 - a4*g0*m4
+    pp.k[105] = -c82;  // -e4*g0*m4
+    pp.k[106] = c83*(c1 + p.Gd[0]);  // (Gd_0 + m1 + m2 + m3 + m4 + m_u)/Gp_0
+    pp.k[107] = c83;  // 1.0/Gp_0
+    pp.k[108] = c84*(c1 + p.Gd[1]);  // (Gd_1 + m1 + m2 + m3 + m4 + m_u)/Gp_1
+    pp.k[109] = c84;  // 1.0/Gp_1
+    pp.k[110] = c16*c84;  // e4*m4/Gp_1
+    pp.k[111] = c85*(c1 + p.Gd[2]);  // (Gd_2 + m1 + m2 + m3 + m4 + m_u)/Gp_2
+    pp.k[112] = c85;  // 1.0/Gp_2
+    pp.k[113] = -c86;  // -e4*m4/Gp_2
+    pp.k[114] = c87;  // 1.0/Gp_3
+    pp.k[115] = c51 + p.Gd[3];  // Gd_3 + I1 + I4 + I_u + (d_x*d_x)*m1 + (d_x*d_x)*m2 + (d_x*d_x)*m3 +...
+    pp.k[116] = c88;  // 1.0/Gp_4
     pp.k[117] = p.Gd[4] + p.I1;  // Gd_4 + I1
-    pp.k[118] = c76;  // 1.0/Gp_5
-    pp.k[119] = c55 + p.Gd[5];  // Gd_5 + I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.2...
-    pp.k[120] = c77;  // 1.0/Gp_6
-    pp.k[121] = c54 + p.Gd[6];  // Gd_6 + I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
-    pp.k[122] = c52*c77;  // (a3*e4*m4 + a4*e4*m4)/Gp_6
-    pp.k[123] = c78;  // 1.0/Gp_7
-    pp.k[124] = c79;  // e4*m4/Gp_7
-    pp.k[125] = -c79;  // -e4*m4/Gp_7
-    pp.k[126] = c52*c78;  // (a3*e4*m4 + a4*e4*m4)/Gp_7
-    pp.k[127] = c78*(c44 + p.Gd[7]);  // (Gd_7 + I4 + (e4*e4)*m4)/Gp_7
-    pp.k[128] = c71*p.Gb[0];  // Gb_0/Gp_0
-    pp.k[129] = -c1*c71;  // -(m1 + m2 + m3 + m4 + m_u)/Gp_0
-    pp.k[130] = c1*c72;  // (m1 + m2 + m3 + m4 + m_u)/Gp_1
-    pp.k[131] = c72*p.Gb[1];  // Gb_1/Gp_1
-    pp.k[132] = c73*p.Gb[2];  // Gb_2/Gp_2
-    pp.k[133] = -c74;  // -1.0/Gp_3
+    pp.k[118] = c89;  // 1.0/Gp_5
+    pp.k[119] = c60 + p.Gd[5];  // Gd_5 + I2 + I3 + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 + (0.2...
+    pp.k[120] = c90;  // 1.0/Gp_6
+    pp.k[121] = c59 + p.Gd[6];  // Gd_6 + I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
+    pp.k[122] = c57*c90;  // (a3*e4*m4 + a4*e4*m4)/Gp_6
+    pp.k[123] = c91;  // 1.0/Gp_7
+    pp.k[124] = c92;  // e4*m4/Gp_7
+    pp.k[125] = -c92;  // -e4*m4/Gp_7
+    pp.k[126] = c57*c91;  // (a3*e4*m4 + a4*e4*m4)/Gp_7
+    pp.k[127] = c91*(c49 + p.Gd[7]);  // (Gd_7 + I4 + (e4*e4)*m4)/Gp_7
+    pp.k[128] = c83*p.Gb[0];  // Gb_0/Gp_0
+    pp.k[129] = -c93;  // -(m1 + m2 + m3 + m4 + m_u)/Gp_0
+    pp.k[130] = c1*c84;  // (m1 + m2 + m3 + m4 + m_u)/Gp_1
+    pp.k[131] = c84*p.Gb[1];  // Gb_1/Gp_1
+    pp.k[132] = c85*p.Gb[2];  // Gb_2/Gp_2
+    pp.k[133] = -c87;  // -1.0/Gp_3
     pp.k[134] = p.Gb[3];  // Gb_3
-    pp.k[135] = -c75;  // -1.0/Gp_4
+    pp.k[135] = -c88;  // -1.0/Gp_4
     pp.k[136] = p.Gb[4];  // Gb_4
-    pp.k[137] = -c76;  // -1.0/Gp_5
+    pp.k[137] = -c89;  // -1.0/Gp_5
     pp.k[138] = p.Gb[5];  // Gb_5
-    pp.k[139] = -c77;  // -1.0/Gp_6
+    pp.k[139] = -c90;  // -1.0/Gp_6
     pp.k[140] = p.Gb[6];  // Gb_6
-    pp.k[141] = -c78;  // -1.0/Gp_7
-    pp.k[142] = c78*p.Gb[7];  // Gb_7/Gp_7
+    pp.k[141] = -c91;  // -1.0/Gp_7
+    pp.k[142] = c91*p.Gb[7];  // Gb_7/Gp_7
     pp.k[143] = p.Gb[0];  // Gb_0
     pp.k[144] = -c1;  // -m1 - m2 - m3 - m4 - m_u
     pp.k[145] = p.Gb[1];  // Gb_1
     pp.k[146] = p.Gb[2];  // Gb_2
     pp.k[147] = p.Gb[7];  // Gb_7
-    pp.k[148] = c69*c73;  // g0*(m1 + m2 + m3 + m4 + m_u)/Gp_2
-    pp.k[149] = -c70*c78;  // -e4*g0*m4/Gp_7
+    pp.k[148] = c80*c85;  // g0*(m1 + m2 + m3 + m4 + m_u)/Gp_2
+    pp.k[149] = -c94;  // -e4*g0*m4/Gp_7
+    pp.k[150] = c16*c83;  // e4*m4/Gp_0
+    pp.k[151] = c69*c83;  // (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_0
+    pp.k[152] = c73*c83;  // (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_0
+    pp.k[153] = c5*c83;  // (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4)/Gp_0
+    pp.k[154] = c93;  // (m1 + m2 + m3 + m4 + m_u)/Gp_0
+    pp.k[155] = c69*c84;  // (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_1
+    pp.k[156] = c73*c84;  // (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_1
+    pp.k[157] = c5*c84;  // (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4)/Gp_1
+    pp.k[158] = c86;  // e4*m4/Gp_2
+    pp.k[159] = c69*c85;  // (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_2
+    pp.k[160] = c73*c85;  // (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_2
+    pp.k[161] = c85*(c81 + p.g0*p.m1 + p.g0*p.m2 + p.g0*p.m4 + p.g0*p.m_u);  // (g0*m1 + g0*m2 + g0*m3 + g0*m4 + g0*m_u)/Gp_2
+    pp.k[162] = c87*p.Gb[3];  // Gb_3/Gp_3
+    pp.k[163] = c16*c87;  // e4*m4/Gp_3
+    pp.k[164] = c41*c87;  // (e4*e4)*m4/Gp_3
+    pp.k[165] = c58*c87;  // a2*e4*m4/Gp_3
+    pp.k[166] = c56*c87;  // d_x*e4*m4/Gp_3
+    pp.k[167] = c49*c87;  // (I4 + (e4*e4)*m4)/Gp_3
+    pp.k[168] = c87*c95;  // (I4 + 2.0*(e4*e4)*m4)/Gp_3
+    pp.k[169] = c57*c87;  // (a3*e4*m4 + a4*e4*m4)/Gp_3
+    pp.k[170] = c69*c87;  // (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_3
+    pp.k[171] = c73*c87;  // (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_3
+    pp.k[172] = c32*c87;  // (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_3
+    pp.k[173] = c35*c87;  // (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4)/Gp_3
+    pp.k[174] = c37*c87;  // (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_3
+    pp.k[175] = c5*c87;  // (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4)/Gp_3
+    pp.k[176] = c101*c87;  // (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)...
+    pp.k[177] = c102*c87;  // (4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*...
+    pp.k[178] = c104*c87;  // (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3...
+    pp.k[179] = c87*(c102 + Scalar(4.0)*c45 + Scalar(4.0)*c46 + Scalar(4.0)*c47 + Scalar(4.0)*c48
+        + Scalar(4.0)*p.Gd[3] + Scalar(4.0)*p.I_u);  // (4.0*Gd_3 + 4.0*I1 + 4.0*I_u + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3...
+    pp.k[180] = c88*p.Gb[4];  // Gb_4/Gp_4
+    pp.k[181] = c16*c88;  // e4*m4/Gp_4
+    pp.k[182] = c41*c88;  // (e4*e4)*m4/Gp_4
+    pp.k[183] = c58*c88;  // a2*e4*m4/Gp_4
+    pp.k[184] = c56*c88;  // d_x*e4*m4/Gp_4
+    pp.k[185] = c49*c88;  // (I4 + (e4*e4)*m4)/Gp_4
+    pp.k[186] = c88*c95;  // (I4 + 2.0*(e4*e4)*m4)/Gp_4
+    pp.k[187] = c57*c88;  // (a3*e4*m4 + a4*e4*m4)/Gp_4
+    pp.k[188] = c69*c88;  // (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_4
+    pp.k[189] = c73*c88;  // (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_4
+    pp.k[190] = c32*c88;  // (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_4
+    pp.k[191] = c35*c88;  // (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4)/Gp_4
+    pp.k[192] = c37*c88;  // (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_4
+    pp.k[193] = c101*c88;  // (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)...
+    pp.k[194] = c102*c88;  // (4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*...
+    pp.k[195] = c88*(c102 + Scalar(4.0)*p.Gd[4]);  // (4.0*Gd_4 + 4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4...
+    pp.k[196] = c104*c88;  // (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3...
+    pp.k[197] = c89*p.Gb[5];  // Gb_5/Gp_5
+    pp.k[198] = c89*p.I4;  // I4/Gp_5
+    pp.k[199] = c16*c89;  // e4*m4/Gp_5
+    pp.k[200] = c41*c89;  // (e4*e4)*m4/Gp_5
+    pp.k[201] = c58*c89;  // a2*e4*m4/Gp_5
+    pp.k[202] = c56*c89;  // d_x*e4*m4/Gp_5
+    pp.k[203] = c82*c89;  // e4*g0*m4/Gp_5
+    pp.k[204] = c57*c89;  // (a3*e4*m4 + a4*e4*m4)/Gp_5
+    pp.k[205] = c69*c89;  // (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_5
+    pp.k[206] = c73*c89;  // (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_5
+    pp.k[207] = c32*c89;  // (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_5
+    pp.k[208] = c35*c89;  // (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4)/Gp_5
+    pp.k[209] = c89*(c67*p.g0 + c68*p.g0 + c8*p.g0);  // (a2*g0*m2 + 2.0*a2*g0*m3 + 2.0*a2*g0*m4)/Gp_5
+    pp.k[210] = c37*c89;  // (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_5
+    pp.k[211] = c105*c89;  // (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_5
+    pp.k[212] = c106*c89;  // (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*...
+    pp.k[213] = c101*c89;  // (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)...
+    pp.k[214] = c104*c89;  // (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3...
+    pp.k[215] = c89*(c103 + c106 + Scalar(4.0)*p.Gd[5] + Scalar(4.0)*p.I2);  // (4.0*Gd_5 + 4.0*I2 + 4.0*I3 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2...
+    pp.k[216] = c90*p.Gb[6];  // Gb_6/Gp_6
+    pp.k[217] = c90*p.I4;  // I4/Gp_6
+    pp.k[218] = c16*c90;  // e4*m4/Gp_6
+    pp.k[219] = c41*c90;  // (e4*e4)*m4/Gp_6
+    pp.k[220] = c58*c90;  // a2*e4*m4/Gp_6
+    pp.k[221] = c56*c90;  // d_x*e4*m4/Gp_6
+    pp.k[222] = c82*c90;  // e4*g0*m4/Gp_6
+    pp.k[223] = c73*c90;  // (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_6
+    pp.k[224] = c32*c90;  // (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_6
+    pp.k[225] = c37*c90;  // (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_6
+    pp.k[226] = c105*c90;  // (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_6
+    pp.k[227] = c106*c90;  // (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*...
+    pp.k[228] = c101*c90;  // (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)...
+    pp.k[229] = c90*(c106 + Scalar(4.0)*p.Gd[6]);  // (4.0*Gd_6 + 4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4...
+    pp.k[230] = c91*p.I4;  // I4/Gp_7
+    pp.k[231] = c41*c91;  // (e4*e4)*m4/Gp_7
+    pp.k[232] = c58*c91;  // a2*e4*m4/Gp_7
+    pp.k[233] = c56*c91;  // d_x*e4*m4/Gp_7
+    pp.k[234] = c94;  // e4*g0*m4/Gp_7
+    pp.k[235] = c49*c91;  // (I4 + (e4*e4)*m4)/Gp_7
     return pp;
 }
 
@@ -1637,6 +1751,629 @@ void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     g(5, 0) = k[118]*(k[103]*cos(q[5]) + t2);
     g(6, 0) = k[120]*t2;
     g(7, 0) = k[149]*t1*sin(q[7]);
+}
+
+// identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 1925 operations (615 add, 1302 mul, 4 sin, 4 cos).
+template <typename Scalar>
+void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<Scalar>& mu_dot, const Prepared<Scalar>& pp,
+    Eigen::Matrix<Scalar, 8, 99>& Y) {
+    using std::cos;
+    using std::sin;
+    using std::sqrt;
+    (void)pp;
+    const Scalar t0 = sin(q[7]);
+    const Scalar t1 = cos(q[4]);
+    const Scalar t2 = t0*t1;
+    const Scalar t3 = sin(q[4]);
+    const Scalar t4 = cos(q[7]);
+    const Scalar t5 = mu_dot[7]*t4;
+    const Scalar t6 = t1*t4;
+    const Scalar t7 = Scalar(2.0)*mu[7];
+    const Scalar t8 = t6*t7;
+    const Scalar t9 = (mu[3]*mu[3]);
+    const Scalar t10 = (mu[4]*mu[4]);
+    const Scalar t11 = (mu[7]*mu[7]);
+    const Scalar t12 = cos(q[6]);
+    const Scalar t13 = sin(q[5]);
+    const Scalar t14 = t12*t13;
+    const Scalar t15 = t14*t4;
+    const Scalar t16 = mu_dot[3]*t3;
+    const Scalar t17 = cos(q[5]);
+    const Scalar t18 = sin(q[6]);
+    const Scalar t19 = t17*t18;
+    const Scalar t20 = t19*t4;
+    const Scalar t21 = mu_dot[4]*t3;
+    const Scalar t22 = t18*t4;
+    const Scalar t23 = mu_dot[5]*t22;
+    const Scalar t24 = t1*t13;
+    const Scalar t25 = mu_dot[6]*t22;
+    const Scalar t26 = mu_dot[7]*t0;
+    const Scalar t27 = t1*t26;
+    const Scalar t28 = t4*t9;
+    const Scalar t29 = t1*t28;
+    const Scalar t30 = t10*t4;
+    const Scalar t31 = t1*t30;
+    const Scalar t32 = (mu[5]*mu[5]);
+    const Scalar t33 = t1*t32;
+    const Scalar t34 = (mu[6]*mu[6]);
+    const Scalar t35 = t1*t34;
+    const Scalar t36 = t11*t4;
+    const Scalar t37 = t1*t36;
+    const Scalar t38 = mu[3]*mu[4];
+    const Scalar t39 = Scalar(2.0)*t38;
+    const Scalar t40 = t1*t39;
+    const Scalar t41 = mu[3]*t3;
+    const Scalar t42 = mu[5]*t41;
+    const Scalar t43 = t12*t4;
+    const Scalar t44 = t17*t43;
+    const Scalar t45 = Scalar(2.0)*t44;
+    const Scalar t46 = mu[6]*t41;
+    const Scalar t47 = mu[4]*mu[5];
+    const Scalar t48 = t3*t47;
+    const Scalar t49 = mu[4]*t3;
+    const Scalar t50 = mu[5]*mu[6];
+    const Scalar t51 = Scalar(2.0)*t50;
+    const Scalar t52 = t1*t51;
+    const Scalar t53 = t12*t17;
+    const Scalar t54 = mu[5]*mu[7];
+    const Scalar t55 = t53*t54;
+    const Scalar t56 = Scalar(2.0)*t2;
+    const Scalar t57 = mu[6]*mu[7];
+    const Scalar t58 = t53*t57;
+    const Scalar t59 = (Scalar(0.5))*t17;
+    const Scalar t60 = t3*t59;
+    const Scalar t61 = mu_dot[3]*t60;
+    const Scalar t62 = (Scalar(0.5))*t13;
+    const Scalar t63 = mu_dot[5]*t62;
+    const Scalar t64 = t17*t38;
+    const Scalar t65 = t1*t64;
+    const Scalar t66 = t1*t59;
+    const Scalar t67 = t66*t9;
+    const Scalar t68 = t18*t62;
+    const Scalar t69 = t12*t59;
+    const Scalar t70 = mu_dot[5]*t12;
+    const Scalar t71 = t1*t62;
+    const Scalar t72 = mu_dot[5]*t59;
+    const Scalar t73 = t1*t18;
+    const Scalar t74 = mu_dot[6]*t12;
+    const Scalar t75 = mu_dot[6]*t18;
+    const Scalar t76 = t18*t38;
+    const Scalar t77 = mu[6]*t14;
+    const Scalar t78 = mu[6]*t19;
+    const Scalar t79 = mu[5]*t18;
+    const Scalar t80 = mu[6]*t79;
+    const Scalar t81 = t50*t53;
+    const Scalar t82 = t1*t68;
+    const Scalar t83 = t1*t69;
+    const Scalar t84 = t32*t62;
+    const Scalar t85 = mu[1]*mu[3];
+    const Scalar t86 = t0*t3;
+    const Scalar t87 = mu_dot[3]*t86;
+    const Scalar t88 = t2*t9;
+    const Scalar t89 = t28*t3;
+    const Scalar t90 = t14*t89 + t19*t89 + t88;
+    const Scalar t91 = Scalar(2.0)*t4;
+    const Scalar t92 = mu[7]*t91;
+    const Scalar t93 = t13*t3;
+    const Scalar t94 = t26*t3;
+    const Scalar t95 = t3*t30;
+    const Scalar t96 = t3*t32;
+    const Scalar t97 = t3*t34;
+    const Scalar t98 = t3*t36;
+    const Scalar t99 = t3*t39;
+    const Scalar t100 = mu[3]*t79;
+    const Scalar t101 = t100*t13;
+    const Scalar t102 = Scalar(2.0)*t6;
+    const Scalar t103 = mu[3]*t1;
+    const Scalar t104 = t13*t22;
+    const Scalar t105 = Scalar(2.0)*mu[6]*t104;
+    const Scalar t106 = mu[3]*t7;
+    const Scalar t107 = t106*t2;
+    const Scalar t108 = mu[4]*t79;
+    const Scalar t109 = t108*t13;
+    const Scalar t110 = mu[4]*t1;
+    const Scalar t111 = mu[4]*t7;
+    const Scalar t112 = t111*t2;
+    const Scalar t113 = t3*t51;
+    const Scalar t114 = Scalar(2.0)*t86;
+    const Scalar t115 = -Scalar(2.0)*mu[3]*mu[5]*t1*t12*t17*t4 - Scalar(2.0)*mu[3]*mu[6]*t1*t12*t17*t4
+        - Scalar(2.0)*mu[4]*mu[5]*t1*t12*t17*t4 - Scalar(2.0)*mu[4]*mu[6]*t1*t12*t17*t4
+        - Scalar(2.0)*mu[5]*mu[7]*t0*t13*t18*t3 - Scalar(2.0)*mu[6]*mu[7]*t0*t13*t18*t3
+        - mu_dot[4]*t1*t12*t13*t4 - mu_dot[4]*t1*t17*t18*t4 + mu_dot[4]*t86
+        - mu_dot[5]*t12*t17*t3*t4 - mu_dot[6]*t12*t17*t3*t4 - mu_dot[7]*t1*t4 + t10*t2 + t101*t102
+        + t102*t109 + t103*t105 + t105*t110 + t107*t14 + t107*t19 + t11*t2 + t112*t14 + t112*t19
+        + t113*t15 + t113*t20 + t114*t55 + t114*t58 + t14*t94 + t14*t95 + t14*t98 + t15*t96
+        + t15*t97 + t15*t99 + t19*t94 + t19*t95 + t19*t98 + t2*t39 + t20*t96 + t20*t97 + t20*t99
+        + t23*t93 + t25*t93 + t41*t92 + t49*t92;
+    const Scalar t116 = t60*t9;
+    const Scalar t117 = t3*t64;
+    const Scalar t118 = mu[5]*t13;
+    const Scalar t119 = mu[4]*t118;
+    const Scalar t120 = -Scalar(0.5)*mu_dot[4]*t1*t17 + t1*t119 + t10*t60 + t103*t118 + t117 + t3*t63 + t32*t60;
+    const Scalar t121 = t3*t69;
+    const Scalar t122 = t121*t9;
+    const Scalar t123 = t3*t68*t9;
+    const Scalar t124 = mu_dot[3]*t1;
+    const Scalar t125 = -Scalar(0.5)*mu_dot[3]*t1*t12*t17 + t124*t68;
+    const Scalar t126 = t3*t62;
+    const Scalar t127 = mu[5]*t103;
+    const Scalar t128 = t1*t47;
+    const Scalar t129 = -mu[3]*mu[4]*t13*t18*t3 - mu[5]*mu[6]*t13*t18*t3 - Scalar(0.5)*mu_dot[4]*t1*t12*t17
+        + mu_dot[4]*t82 + t10*t121 - Scalar(0.5)*t10*t13*t18*t3 + t103*t77 + t103*t78 + t110*t77
+        + t110*t78 + t117*t12 + t126*t70 + t126*t74 + t127*t14 + t127*t19 + t128*t14 + t128*t19
+        - Scalar(0.5)*t13*t18*t3*t32 - Scalar(0.5)*t13*t18*t3*t34 + t18*t3*t72 + t3*t81 + t60*t75
+        + t69*t96 + t69*t97;
+    const Scalar t130 = mu[0]*mu[3];
+    const Scalar t131 = t13*t18;
+    const Scalar t132 = t4*t70;
+    const Scalar t133 = t12*t26;
+    const Scalar t134 = t80*t91;
+    const Scalar t135 = Scalar(2.0)*t0;
+    const Scalar t136 = t0*t17;
+    const Scalar t137 = mu[7]*t79;
+    const Scalar t138 = t135*t57;
+    const Scalar t139 = t136*t18;
+    const Scalar t140 = t32*t43;
+    const Scalar t141 = t34*t43;
+    const Scalar t142 = t12*t36;
+    const Scalar t143 = t18*t32;
+    const Scalar t144 = t12*t62;
+    const Scalar t145 = t18*t59;
+    const Scalar t146 = mu_dot[0]*t2;
+    const Scalar t147 = mu_dot[1]*t86;
+    const Scalar t148 = t130*t86;
+    const Scalar t149 = mu_dot[1]*t1;
+    const Scalar t150 = mu_dot[0]*t3;
+    const Scalar t151 = t1*t130;
+    const Scalar t152 = t3*t85;
+    const Scalar t153 = -t146 - t147 - t148 + t149*t15 + t149*t20 - t15*t150 + t15*t151 + t15*t152 - t150*t20
+        + t151*t20 + t152*t20 + t2*t85;
+    const Scalar t154 = (t4*t4);
+    const Scalar t155 = mu_dot[3]*t154;
+    const Scalar t156 = mu_dot[4]*t154;
+    const Scalar t157 = t0*t4;
+    const Scalar t158 = t157*t7;
+    const Scalar t159 = mu[3]*t158;
+    const Scalar t160 = mu[4]*t158;
+    const Scalar t161 = (t17*t17);
+    const Scalar t162 = t155*t161;
+    const Scalar t163 = (t12*t12);
+    const Scalar t164 = t156*t161;
+    const Scalar t165 = mu_dot[6]*t0;
+    const Scalar t166 = mu[3]*t118;
+    const Scalar t167 = Scalar(2.0)*t154;
+    const Scalar t168 = t167*t17;
+    const Scalar t169 = t12*t167;
+    const Scalar t170 = t13*t17;
+    const Scalar t171 = mu[3]*mu[6];
+    const Scalar t172 = t167*t171;
+    const Scalar t173 = t12*t18;
+    const Scalar t174 = mu[4]*mu[6];
+    const Scalar t175 = t167*t174;
+    const Scalar t176 = t13*t137;
+    const Scalar t177 = t0*t15;
+    const Scalar t178 = t131*t57;
+    const Scalar t179 = t136*t22;
+    const Scalar t180 = Scalar(2.0)*t163;
+    const Scalar t181 = t14*t19;
+    const Scalar t182 = Scalar(2.0)*t181;
+    const Scalar t183 = t163*t17;
+    const Scalar t184 = t166*t183;
+    const Scalar t185 = Scalar(4.0)*t154;
+    const Scalar t186 = t12*t161;
+    const Scalar t187 = t100*t186;
+    const Scalar t188 = t163*t170;
+    const Scalar t189 = t171*t188;
+    const Scalar t190 = t18*t186;
+    const Scalar t191 = t171*t190;
+    const Scalar t192 = mu[3]*mu[7];
+    const Scalar t193 = Scalar(4.0)*t163;
+    const Scalar t194 = t161*t193;
+    const Scalar t195 = t157*t194;
+    const Scalar t196 = t119*t183;
+    const Scalar t197 = t108*t186;
+    const Scalar t198 = t174*t188;
+    const Scalar t199 = t174*t190;
+    const Scalar t200 = mu[4]*mu[7];
+    const Scalar t201 = Scalar(4.0)*t14*t179;
+    const Scalar t202 = mu_dot[5]*t0*t13*t22 - t100*t169 + t104*t165 - t108*t169 - t119*t168 - t132*t136 + t134*t136
+        + t136*t22*t32 + t155*t163 + t155*t182 - t155 + t156*t163 + t156*t182 - t156 - t159*t161
+        - t159*t163 + t159 - t160*t161 - t160*t163 + t160 - t162*t180 + t162 - t164*t180 + t164
+        - t165*t44 - t166*t168 + t167*t176 + t167*t178 - t167*t55 - t167*t58 - t170*t172 - t170*t175
+        - t172*t173 - t173*t175 + t177*t32 + t177*t34 + t177*t51 + t179*t34 + t184*t185 + t185*t187
+        + t185*t189 + t185*t191 + t185*t196 + t185*t197 + t185*t198 + t185*t199 + t192*t195
+        - t192*t201 + t195*t200 - t200*t201;
+    const Scalar t203 = t11*t136;
+    const Scalar t204 = mu[3]*mu[5];
+    const Scalar t205 = Scalar(2.0)*t43;
+    const Scalar t206 = t161*t18;
+    const Scalar t207 = t0*t206;
+    const Scalar t208 = Scalar(4.0)*t20;
+    const Scalar t209 = Scalar(2.0)*t13;
+    const Scalar t210 = t20*t209;
+    const Scalar t211 = t136*t14;
+    const Scalar t212 = Scalar(4.0)*mu[3]*mu[5]*t12*t161*t4 + Scalar(2.0)*mu[3]*mu[6]*t12*t161*t4
+        + Scalar(4.0)*mu[4]*mu[5]*t12*t161*t4 + Scalar(2.0)*mu[4]*mu[6]*t12*t161*t4
+        + Scalar(2.0)*mu_dot[3]*t12*t13*t17*t4 + Scalar(2.0)*mu_dot[3]*t161*t18*t4
+        + Scalar(2.0)*mu_dot[4]*t12*t13*t17*t4 + Scalar(2.0)*mu_dot[4]*t161*t18*t4
+        + mu_dot[5]*t0*t13 + mu_dot[7]*t17*t4 + t0*t17*t32 - t106*t207 - t106*t211 - t111*t207
+        - t111*t211 - t119*t208 - t166*t208 - t171*t210 - t174*t210 - t203 - t204*t205 - t205*t47;
+    const Scalar t213 = mu_dot[7]*t14 + mu_dot[7]*t19;
+    const Scalar t214 = mu[5]*mu[7]*t12*t17 + mu[6]*mu[7]*t12*t17 - t176 - t178;
+    const Scalar t215 = mu_dot[3]*t17;
+    const Scalar t216 = t215*t4;
+    const Scalar t217 = Scalar(2.0)*t12*t22;
+    const Scalar t218 = mu_dot[4]*t17*t4;
+    const Scalar t219 = Scalar(4.0)*t4;
+    const Scalar t220 = t204*t219;
+    const Scalar t221 = t161*t219;
+    const Scalar t222 = t163*t219;
+    const Scalar t223 = t0*t13;
+    const Scalar t224 = t18*t223;
+    const Scalar t225 = t13*t136;
+    const Scalar t226 = t193*t225;
+    const Scalar t227 = Scalar(4.0)*t0*t190;
+    const Scalar t228 = t14*t20;
+    const Scalar t229 = Scalar(8.0)*t20*t77;
+    const Scalar t230 = Scalar(8.0)*t228;
+    const Scalar t231 = Scalar(8.0)*mu[3]*mu[5]*t161*t163*t4 + Scalar(2.0)*mu[3]*mu[5]*t4
+        + Scalar(8.0)*mu[3]*mu[6]*t161*t163*t4 + Scalar(2.0)*mu[3]*mu[6]*t4
+        + Scalar(2.0)*mu[3]*mu[7]*t0*t12*t18 + Scalar(2.0)*mu[3]*mu[7]*t0*t13*t17 - mu[3]*t229
+        + Scalar(8.0)*mu[4]*mu[5]*t161*t163*t4 + Scalar(2.0)*mu[4]*mu[5]*t4
+        + Scalar(8.0)*mu[4]*mu[6]*t161*t163*t4 + Scalar(2.0)*mu[4]*mu[6]*t4
+        + Scalar(2.0)*mu[4]*mu[7]*t0*t12*t18 + Scalar(2.0)*mu[4]*mu[7]*t0*t13*t17 - mu[4]*t229
+        + Scalar(2.0)*mu[5]*mu[6]*t0*t12*t17 + Scalar(4.0)*mu_dot[3]*t12*t161*t18*t4
+        + Scalar(4.0)*mu_dot[3]*t13*t163*t17*t4 - mu_dot[3]*t217
+        + Scalar(4.0)*mu_dot[4]*t12*t161*t18*t4 + Scalar(4.0)*mu_dot[4]*t13*t163*t17*t4
+        - mu_dot[4]*t217 + mu_dot[5]*t0*t12*t13 + mu_dot[5]*t0*t17*t18 + mu_dot[6]*t0*t12*t13
+        + mu_dot[6]*t0*t17*t18 + mu_dot[7]*t12*t17*t4 + t0*t11*t13*t18 + t0*t12*t17*t32
+        + t0*t12*t17*t34 - t12*t203 - t131*t5 - t143*t223 - t161*t220 - t163*t220 - t171*t221
+        - t171*t222 - t174*t221 - t174*t222 - t192*t226 - t192*t227 - t200*t226 - t200*t227
+        - Scalar(8.0)*t204*t228 - t209*t216 - t209*t218 - t221*t47 - t222*t47 - Scalar(2.0)*t223*t80
+        - t224*t34 - t230*t47;
+    const Scalar t232 = mu_dot[1]*t66 + t130*t66 - t150*t59 + t60*t85;
+    const Scalar t233 = (Scalar(0.5))*mu[0]*mu[3]*t1*t12*t17 + (Scalar(0.5))*mu[1]*mu[3]*t12*t17*t3
+        + (Scalar(0.5))*mu_dot[0]*t13*t18*t3 + (Scalar(0.5))*mu_dot[1]*t1*t12*t17 - mu_dot[1]*t82
+        - t130*t82 - t150*t69 - t152*t68;
+    const Scalar t234 = mu_dot[3]*t19;
+    const Scalar t235 = mu_dot[4]*t19;
+    const Scalar t236 = mu[6]*t206;
+    const Scalar t237 = t14*t17;
+    const Scalar t238 = Scalar(2.0)*t161;
+    const Scalar t239 = Scalar(2.0)*t237;
+    const Scalar t240 = mu[3]*mu[5]*t18 - mu[3]*t236 + mu[4]*mu[5]*t18 - mu[4]*t236 + mu_dot[3]*t12*t161
+        + mu_dot[4]*t12*t161 - t100*t238 - t108*t238 - t13*t234 - t13*t235 - t171*t237 - t174*t237
+        - t204*t239 - t239*t47;
+    const Scalar t241 = (Scalar(0.25))*mu_dot[3];
+    const Scalar t242 = (Scalar(0.25))*mu_dot[4];
+    const Scalar t243 = mu_dot[3]*t14;
+    const Scalar t244 = mu_dot[4]*t14;
+    const Scalar t245 = (Scalar(0.5))*mu[3]*mu[5]*t12*t18 + (Scalar(0.5))*mu[3]*mu[6]*t12*t18
+        + (Scalar(0.5))*mu[3]*mu[6]*t13*t17 + (Scalar(0.5))*mu[4]*mu[5]*t12*t18
+        + (Scalar(0.5))*mu[4]*mu[6]*t12*t18 + (Scalar(0.5))*mu[4]*mu[6]*t13*t17
+        + (Scalar(0.5))*mu_dot[3]*t161*t163 + (Scalar(0.5))*mu_dot[4]*t161*t163 - t145*t243
+        - t145*t244 - t163*t241 - t163*t242 - t184 - t187 - t189 - t191 - t196 - t197 - t198 - t199;
+    const Scalar t246 = (Scalar(0.25))*mu_dot[3]*t161 + (Scalar(0.25))*mu_dot[4]*t161 - t119*t59 - t166*t59;
+    const Scalar t247 = mu[7]*t131;
+    const Scalar t248 = mu[7]*t53;
+    const Scalar t249 = mu[3]*t248;
+    const Scalar t250 = mu[4]*t248;
+    const Scalar t251 = mu[3]*t247 + mu[4]*t247 - t249 - t250;
+    const Scalar t252 = mu_dot[0]*t1;
+    const Scalar t253 = mu_dot[1]*t3;
+    const Scalar t254 = t130*t3;
+    const Scalar t255 = mu[0]*mu[3]*t12*t17*t3*t4 + mu[1]*mu[3]*t1*t13*t18*t4 + mu_dot[0]*t1*t12*t17*t4
+        + mu_dot[1]*t12*t17*t3*t4 - mu_dot[2]*t15 - mu_dot[2]*t20 - t1*t44*t85 - t104*t252
+        - t104*t253 - t104*t254;
+    const Scalar t256 = Scalar(2.0)*t157;
+    const Scalar t257 = t136*t43;
+    const Scalar t258 = t13*t64;
+    const Scalar t259 = t186*t76;
+    const Scalar t260 = t154*t9;
+    const Scalar t261 = Scalar(2.0)*t190;
+    const Scalar t262 = t10*t154;
+    const Scalar t263 = Scalar(2.0)*mu[3]*mu[4]*t12*t154*t18 + Scalar(2.0)*mu[3]*mu[4]*t13*t154*t17
+        + Scalar(2.0)*mu[3]*mu[7]*t13*t154*t18 + Scalar(2.0)*mu[4]*mu[7]*t13*t154*t18
+        + mu_dot[3]*t0*t13*t18*t4 - mu_dot[3]*t257 + mu_dot[4]*t0*t13*t18*t4 - mu_dot[4]*t257
+        + mu_dot[5]*t154 + mu_dot[6]*t154 + t10*t12*t154*t18 + t10*t13*t154*t17 + t12*t154*t18*t9
+        + t13*t154*t17*t9 - t154*t193*t258 - t167*t249 - t167*t250 - t170*t180*t260 - t170*t180*t262
+        - t185*t259 - t256*t54 - t256*t57 - t260*t261 - t261*t262;
+    const Scalar t264 = t12*t28;
+    const Scalar t265 = t13*t92;
+    const Scalar t266 = Scalar(2.0)*t28;
+    const Scalar t267 = Scalar(2.0)*t30;
+    const Scalar t268 = t13*t19;
+    const Scalar t269 = mu_dot[3]*t104;
+    const Scalar t270 = -t1*t17*t264 + t131*t29 + t215*t3*t43 - t269*t3;
+    const Scalar t271 = -t15 - t20;
+    const Scalar t272 = t38*t91;
+    const Scalar t273 = Scalar(4.0)*t181;
+    const Scalar t274 = mu_dot[3]*t139 + mu_dot[4]*t139 + t0*t243 + t0*t244 + t106*t15 + t106*t20 + t111*t15
+        + t111*t20 - Scalar(8.0)*t161*t163*t38*t4 + t161*t266 + t161*t267 + t163*t266 + t163*t267
+        - t194*t28 - t194*t30 + t221*t38 + t222*t38 + t230*t38 + t26 - t272 + t273*t28 + t273*t30
+        - t28 - t30 + t36;
+    const Scalar t275 = mu_dot[2]*t59;
+    const Scalar t276 = t18*t60;
+    const Scalar t277 = (Scalar(0.5))*mu[1]*mu[3]*t1*t12*t13 + (Scalar(0.5))*mu[1]*mu[3]*t1*t17*t18
+        - mu_dot[0]*t18*t66 - mu_dot[1]*t276 + (Scalar(0.5))*mu_dot[2]*t13*t18 - t12*t275
+        - t130*t276 - t144*t252 - t144*t253 - t144*t254;
+    const Scalar t278 = (Scalar(0.5))*t18;
+    const Scalar t279 = t278*t9;
+    const Scalar t280 = t10*t278;
+    const Scalar t281 = t206*t9;
+    const Scalar t282 = t10*t206;
+    const Scalar t283 = t206*t38;
+    const Scalar t284 = t14*t64;
+    const Scalar t285 = t1*t144*t9 - t144*t16 - t18*t61 + t18*t67;
+    const Scalar t286 = t68 - t69;
+    const Scalar t287 = (Scalar(0.25))*mu_dot[6];
+    const Scalar t288 = (Scalar(0.25))*t173;
+    const Scalar t289 = t13*t59;
+    const Scalar t290 = t163*t289;
+    const Scalar t291 = -t10*t288 + t10*t290 - t12*t278*t38 + t163*t258 + t186*t279 + t186*t280 + t259 - t288*t9
+        + t290*t9;
+    const Scalar t292 = t289*t38;
+    const Scalar t293 = (Scalar(0.25))*t170;
+    const Scalar t294 = t293*t9;
+    const Scalar t295 = t10*t293;
+    const Scalar t296 = (Scalar(0.25))*mu_dot[5];
+    const Scalar t297 = t14*t59;
+    const Scalar t298 = mu[6]*t131;
+    const Scalar t299 = mu[3]*t298;
+    const Scalar t300 = mu[4]*t298;
+    const Scalar t301 = t12*t136;
+    const Scalar t302 = t157*t39;
+    const Scalar t303 = t0*t28;
+    const Scalar t304 = t0*t30;
+    const Scalar t305 = t161*t303;
+    const Scalar t306 = t161*t304;
+    const Scalar t307 = mu[6]*t53;
+    const Scalar t308 = t139*t14;
+    const Scalar t309 = t0*t173;
+    const Scalar t310 = Scalar(2.0)*t15;
+    const Scalar t311 = Scalar(2.0)*t20;
+    Y.setZero();
+    Y(0, 0) = mu[0];
+    Y(0, 1) = Scalar(2.0)*mu[3]*mu[4]*t0*t3 + Scalar(2.0)*mu[3]*mu[5]*t13*t18*t3*t4
+        + Scalar(2.0)*mu[3]*mu[6]*t13*t18*t3*t4 + Scalar(2.0)*mu[3]*mu[7]*t0*t12*t13*t3
+        + Scalar(2.0)*mu[3]*mu[7]*t0*t17*t18*t3 - mu[3]*t8 + Scalar(2.0)*mu[4]*mu[5]*t13*t18*t3*t4
+        + Scalar(2.0)*mu[4]*mu[6]*t13*t18*t3*t4 + Scalar(2.0)*mu[4]*mu[7]*t0*t12*t13*t3
+        + Scalar(2.0)*mu[4]*mu[7]*t0*t17*t18*t3 - mu[4]*t8 + Scalar(2.0)*mu[5]*mu[7]*t0*t1*t13*t18
+        + Scalar(2.0)*mu[6]*mu[7]*t0*t1*t13*t18 - mu[6]*t45*t49 - mu_dot[3]*t2 - mu_dot[4]*t2
+        + mu_dot[5]*t1*t12*t17*t4 + mu_dot[6]*t1*t12*t17*t4 + t0*t10*t3 + t0*t11*t3 + t0*t3*t9
+        - t14*t27 - t14*t29 - t14*t31 - t14*t37 - t15*t16 - t15*t21 - t15*t33 - t15*t35 - t15*t40
+        - t15*t52 - t16*t20 - t19*t27 - t19*t29 - t19*t31 - t19*t37 - t20*t21 - t20*t33 - t20*t35
+        - t20*t40 - t20*t52 - t23*t24 - t24*t25 - t3*t5 - t42*t45 - t45*t46 - t45*t48 - t55*t56
+        - t56*t58;
+    Y(0, 2) = mu[3]*mu[5]*t13*t3 + mu[4]*mu[5]*t13*t3 - mu_dot[4]*t60 - t1*t63 - t10*t66 - t32*t66 - t61
+        - t65 - t67;
+    Y(0, 3) = -t1*t81 + t10*t82 - t10*t83 - t12*t65 + t14*t42 + t14*t46 + t14*t48 + t16*t68 - t16*t69
+        + t19*t42 + t19*t46 + t19*t48 + t21*t68 - t21*t69 + t24*t76 + t24*t80 - t33*t69 + t35*t68
+        - t35*t69 + t49*t77 + t49*t78 - t66*t75 - t70*t71 - t71*t74 - t72*t73 + t73*t84 + t82*t9
+        - t83*t9;
+    Y(0, 4) = -t9;
+    Y(0, 5) = -t85;
+    Y(0, 6) = mu_dot[0];
+    Y(1, 7) = mu[1];
+    Y(1, 8) = mu_dot[3]*t1*t12*t13*t4 + mu_dot[3]*t1*t17*t18*t4 - t115 - t87 - t90;
+    Y(1, 9) = (Scalar(0.5))*mu_dot[3]*t1*t17 - t116 - t120;
+    Y(1, 10) = -t122 + t123 - t125 - t129;
+    Y(1, 11) = mu_dot[3];
+    Y(1, 12) = t130;
+    Y(1, 13) = mu_dot[1];
+    Y(2, 14) = mu[2];
+    Y(2, 15) = -mu_dot[5]*t20 - mu_dot[6]*t15 - mu_dot[6]*t20 + t104*t32 + t104*t34 - t13*t132 + t13*t134
+        + t131*t26 + t131*t36 - t133*t17 + t135*t14*t54 + Scalar(2.0)*t136*t137 + t138*t14
+        + Scalar(2.0)*t139*t57 - t140*t17 - t141*t17 - t142*t17 - t44*t51;
+    Y(2, 16) = -t72 + t84;
+    Y(2, 17) = mu_dot[5]*t68 + mu_dot[6]*t68 + t12*t84 + t14*t50 + t143*t59 + t144*t34 + t145*t34 + t19*t50
+        - t59*t70 - t59*t74;
+    Y(2, 18) = Scalar(1.0);
+    Y(2, 19) = mu_dot[2];
+    Y(3, 20) = mu[3];
+    Y(3, 21) = t153;
+    Y(3, 22) = t202;
+    Y(3, 23) = t212;
+    Y(3, 24) = Scalar(2.0)*mu_dot[3]*t1*t12*t13*t4 + Scalar(2.0)*mu_dot[3]*t1*t17*t18*t4 - t115
+        - Scalar(2.0)*t87;
+    Y(3, 25) = t213;
+    Y(3, 26) = t214;
+    Y(3, 27) = t231;
+    Y(3, 28) = t232;
+    Y(3, 29) = t233;
+    Y(3, 30) = t240;
+    Y(3, 31) = mu_dot[3]*t1*t17 - t120;
+    Y(3, 32) = mu_dot[3]*t1*t12*t17 - t124*t131 - t129;
+    Y(3, 33) = mu_dot[1] + t130;
+    Y(3, 34) = t245;
+    Y(3, 35) = t242;
+    Y(3, 36) = t246;
+    Y(3, 37) = t241;
+    Y(4, 38) = mu[4];
+    Y(4, 39) = t153;
+    Y(4, 40) = t202;
+    Y(4, 41) = t212;
+    Y(4, 42) = t124*t15 + t124*t20 - t87 + t90;
+    Y(4, 43) = t213;
+    Y(4, 44) = t214;
+    Y(4, 45) = t231;
+    Y(4, 46) = t232;
+    Y(4, 47) = t233;
+    Y(4, 48) = t240;
+    Y(4, 49) = mu_dot[3]*t66 + t116;
+    Y(4, 50) = t122 - t123 - t125;
+    Y(4, 51) = t245;
+    Y(4, 52) = t241;
+    Y(4, 53) = t242;
+    Y(4, 54) = t246;
+    Y(5, 55) = mu[5];
+    Y(5, 56) = t251;
+    Y(5, 57) = t255;
+    Y(5, 58) = t263;
+    Y(5, 59) = mu[3]*t265 + mu[4]*t265 + mu_dot[3]*t223 + mu_dot[4]*t223 + t12*t30 + t13*t208*t38 + t133
+        - t135*t137 - t138*t18 + t141 + t142 - t186*t219*t38 - t186*t266 - t186*t267 + t205*t50
+        + Scalar(2.0)*t23 + t25 + t264 + t266*t268 + t267*t268 + t39*t43;
+    Y(5, 60) = t270;
+    Y(5, 61) = t271;
+    Y(5, 62) = t274;
+    Y(5, 63) = (Scalar(0.5))*mu[1]*mu[3]*t1*t13 - mu_dot[0]*t71 - mu_dot[1]*t126 - t126*t130 - t275;
+    Y(5, 64) = t277;
+    Y(5, 65) = t10*t237 + t237*t9 - t278*t34 - t279 - t280 + t281 + t282 + Scalar(2.0)*t283
+        + Scalar(2.0)*t284 + t70 + (Scalar(0.5))*t74 - t76 - t80;
+    Y(5, 66) = -mu_dot[3]*t126 + t71*t9;
+    Y(5, 67) = -t59;
+    Y(5, 68) = t285;
+    Y(5, 69) = t286;
+    Y(5, 70) = t287;
+    Y(5, 71) = t291;
+    Y(5, 72) = t292 + t294 + t295;
+    Y(5, 73) = t296;
+    Y(6, 74) = mu[6];
+    Y(6, 75) = t251;
+    Y(6, 76) = t255;
+    Y(6, 77) = t263;
+    Y(6, 78) = t13*t20*t39 - t140 - t186*t272 - t186*t28 - t186*t30 + t23 + t268*t28 + t268*t30;
+    Y(6, 79) = t270;
+    Y(6, 80) = t271;
+    Y(6, 81) = t274;
+    Y(6, 82) = t277;
+    Y(6, 83) = t10*t297 + t161*t279 + t161*t280 + t278*t32 + t283 + t284 + t297*t9 + (Scalar(0.5))*t70;
+    Y(6, 84) = t285;
+    Y(6, 85) = t286;
+    Y(6, 86) = t296;
+    Y(6, 87) = t291 - t292 - t294 - t295;
+    Y(6, 88) = t287;
+    Y(7, 89) = mu[7];
+    Y(7, 90) = mu[3]*mu[5]*t12*t17 + mu[3]*mu[6]*t12*t17 + mu[4]*mu[5]*t12*t17 + mu[4]*mu[6]*t12*t17 - t101
+        - t109 - t299 - t300;
+    Y(7, 91) = mu[0]*mu[3]*t1*t4 + mu[1]*mu[3]*t0*t1*t12*t13 + mu[1]*mu[3]*t0*t1*t17*t18
+        + mu[1]*mu[3]*t3*t4 + mu_dot[1]*t1*t4 + mu_dot[2]*t0*t13*t18 - mu_dot[2]*t301 - t14*t146
+        - t14*t147 - t14*t148 - t146*t19 - t147*t19 - t148*t19 - t150*t4;
+    Y(7, 92) = mu[3]*t167*t307 + mu[4]*t167*t307 - t101*t167 - t109*t167 + t157*t32 + t157*t34 + t161*t302
+        + t163*t302 + t163*t303 + t163*t304 + t167*t204*t53 - t167*t299 - t167*t300 + t167*t47*t53
+        - t180*t305 - t180*t306 - t195*t38 + t201*t38 + t256*t50 + t266*t308 + t267*t308 - t302
+        - t303 - t304 + t305 + t306;
+    Y(7, 93) = t0*t143 + t0*t281 + t0*t282 + t0*t70 + t10*t211 - t119*t91 + t135*t283 - t166*t91 + t211*t39
+        + t211*t9 + t216 + t218;
+    Y(7, 94) = mu_dot[3]*t6 - t14*t87 + t14*t88 - t19*t87 + t19*t88 + t89;
+    Y(7, 95) = t224 - t301;
+    Y(7, 96) = t234 + t235 + t243 + t244;
+    Y(7, 97) = Scalar(4.0)*mu[3]*mu[4]*t0*t12*t161*t18 + Scalar(4.0)*mu[3]*mu[4]*t0*t13*t163*t17
+        + mu_dot[3]*t12*t17*t4 - mu_dot[4]*t104 + mu_dot[4]*t12*t17*t4 + mu_dot[5]*t0 + mu_dot[6]*t0
+        + Scalar(2.0)*t0*t10*t12*t161*t18 + Scalar(2.0)*t0*t10*t13*t163*t17
+        + Scalar(2.0)*t0*t12*t161*t18*t9 + Scalar(2.0)*t0*t13*t163*t17*t9 - t10*t225 - t10*t309
+        - t12*t135*t76 - t171*t310 - t171*t311 - t174*t310 - t174*t311 - t204*t310 - t204*t311
+        - t225*t39 - t225*t9 - t269 - t309*t9 - t310*t47 - t311*t47;
+    Y(7, 98) = mu_dot[7];
+}
+
+// the base parameters theta of the regressor (row i divided by Gp_i) (paper eq. 51-53); 0 operations (none).
+template <typename Scalar>
+void base_parameters(const Prepared<Scalar>& pp,
+    Eigen::Matrix<Scalar, 99, 1>& theta) {
+    using std::cos;
+    using std::sin;
+    using std::sqrt;
+    const auto& k = pp.k;
+    theta(0, 0) = k[128];
+    theta(1, 0) = k[150];
+    theta(2, 0) = k[151];
+    theta(3, 0) = k[152];
+    theta(4, 0) = k[153];
+    theta(5, 0) = k[154];
+    theta(6, 0) = k[106];
+    theta(7, 0) = k[131];
+    theta(8, 0) = k[110];
+    theta(9, 0) = k[155];
+    theta(10, 0) = k[156];
+    theta(11, 0) = k[157];
+    theta(12, 0) = k[130];
+    theta(13, 0) = k[108];
+    theta(14, 0) = k[132];
+    theta(15, 0) = k[158];
+    theta(16, 0) = k[159];
+    theta(17, 0) = k[160];
+    theta(18, 0) = k[161];
+    theta(19, 0) = k[111];
+    theta(20, 0) = k[162];
+    theta(21, 0) = k[163];
+    theta(22, 0) = k[164];
+    theta(23, 0) = k[165];
+    theta(24, 0) = k[166];
+    theta(25, 0) = k[167];
+    theta(26, 0) = k[168];
+    theta(27, 0) = k[169];
+    theta(28, 0) = k[170];
+    theta(29, 0) = k[171];
+    theta(30, 0) = k[172];
+    theta(31, 0) = k[173];
+    theta(32, 0) = k[174];
+    theta(33, 0) = k[175];
+    theta(34, 0) = k[176];
+    theta(35, 0) = k[177];
+    theta(36, 0) = k[178];
+    theta(37, 0) = k[179];
+    theta(38, 0) = k[180];
+    theta(39, 0) = k[181];
+    theta(40, 0) = k[182];
+    theta(41, 0) = k[183];
+    theta(42, 0) = k[184];
+    theta(43, 0) = k[185];
+    theta(44, 0) = k[186];
+    theta(45, 0) = k[187];
+    theta(46, 0) = k[188];
+    theta(47, 0) = k[189];
+    theta(48, 0) = k[190];
+    theta(49, 0) = k[191];
+    theta(50, 0) = k[192];
+    theta(51, 0) = k[193];
+    theta(52, 0) = k[194];
+    theta(53, 0) = k[195];
+    theta(54, 0) = k[196];
+    theta(55, 0) = k[197];
+    theta(56, 0) = k[198];
+    theta(57, 0) = k[199];
+    theta(58, 0) = k[200];
+    theta(59, 0) = k[201];
+    theta(60, 0) = k[202];
+    theta(61, 0) = k[203];
+    theta(62, 0) = k[204];
+    theta(63, 0) = k[205];
+    theta(64, 0) = k[206];
+    theta(65, 0) = k[207];
+    theta(66, 0) = k[208];
+    theta(67, 0) = k[209];
+    theta(68, 0) = k[210];
+    theta(69, 0) = k[211];
+    theta(70, 0) = k[212];
+    theta(71, 0) = k[213];
+    theta(72, 0) = k[214];
+    theta(73, 0) = k[215];
+    theta(74, 0) = k[216];
+    theta(75, 0) = k[217];
+    theta(76, 0) = k[218];
+    theta(77, 0) = k[219];
+    theta(78, 0) = k[220];
+    theta(79, 0) = k[221];
+    theta(80, 0) = k[222];
+    theta(81, 0) = k[122];
+    theta(82, 0) = k[223];
+    theta(83, 0) = k[224];
+    theta(84, 0) = k[225];
+    theta(85, 0) = k[226];
+    theta(86, 0) = k[227];
+    theta(87, 0) = k[228];
+    theta(88, 0) = k[229];
+    theta(89, 0) = k[142];
+    theta(90, 0) = k[230];
+    theta(91, 0) = k[124];
+    theta(92, 0) = k[231];
+    theta(93, 0) = k[232];
+    theta(94, 0) = k[233];
+    theta(95, 0) = k[234];
+    theta(96, 0) = k[235];
+    theta(97, 0) = k[126];
+    theta(98, 0) = k[127];
 }
 
 // everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 817 operations (285 add, 518 mul, 7 sin, 7 cos).

@@ -20,7 +20,7 @@ namespace paper {
 
 constexpr int NQ = 7;   // generalized coordinates = velocities
 constexpr int NXI = 4;  // task outputs
-constexpr int NK = 72;  // prepared parameter-only constants
+constexpr int NK = 105;  // prepared parameter-only constants
 constexpr int NP = 12 + 3 * NQ;  // parameter values, see params_from_array
 
 template <typename Scalar> using Vector = Eigen::Matrix<Scalar, NQ, 1>;
@@ -79,7 +79,7 @@ template <typename Scalar> struct Prepared {
     std::array<Scalar, NK> k;
 };
 
-// Validate the parameters and compute the prepared constants (60 operations (17 add, 36 mul, 7 div)).
+// Validate the parameters and compute the prepared constants (103 operations (24 add, 72 mul, 7 div)).
 // Throws std::invalid_argument on a non-finite or out-of-range value.
 template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     using std::isfinite;
@@ -119,22 +119,31 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     const Scalar c7 = p.I1 + p.I_u;
     const Scalar c8 = Scalar(2.0)*p.l3;
     const Scalar c9 = c2*c8;
-    const Scalar c10 = p.I3 + (p.l3*p.l3)*p.m3;
-    const Scalar c11 = c10 + c5*p.m3 + c6 + p.I2;
-    const Scalar c12 = c2*p.l3;
-    const Scalar c13 = (Scalar(0.5))*p.m3;
-    const Scalar c14 = Scalar(2.0)*c4;
-    const Scalar c15 = Scalar(2.0)*c6;
-    const Scalar c16 = c0*p.g0;
-    const Scalar c17 = c4*p.g0;
-    const Scalar c18 = Scalar(1.0)/p.Gp[0];
-    const Scalar c19 = Scalar(1.0)/p.Gp[1];
-    const Scalar c20 = Scalar(1.0)/p.Gp[2];
-    const Scalar c21 = Scalar(1.0)/p.Gp[3];
-    const Scalar c22 = Scalar(1.0)/p.Gp[4];
-    const Scalar c23 = Scalar(1.0)/p.Gp[5];
-    const Scalar c24 = Scalar(1.0)/p.Gp[6];
-    const Scalar c25 = c24*c4;
+    const Scalar c10 = (p.l3*p.l3)*p.m3;
+    const Scalar c11 = c10 + p.I3;
+    const Scalar c12 = c5*p.m3 + c6;
+    const Scalar c13 = c11 + c12 + p.I2;
+    const Scalar c14 = c2*p.l3;
+    const Scalar c15 = (Scalar(0.5))*p.m3;
+    const Scalar c16 = Scalar(2.0)*c4;
+    const Scalar c17 = Scalar(2.0)*c6;
+    const Scalar c18 = c0*p.g0;
+    const Scalar c19 = c1*p.g0 + c2*p.g0;
+    const Scalar c20 = c4*p.g0;
+    const Scalar c21 = Scalar(1.0)/p.Gp[0];
+    const Scalar c22 = Scalar(1.0)/p.Gp[1];
+    const Scalar c23 = Scalar(1.0)/p.Gp[2];
+    const Scalar c24 = Scalar(1.0)/p.Gp[3];
+    const Scalar c25 = c7 + p.Gd[3];
+    const Scalar c26 = Scalar(1.0)/p.Gp[4];
+    const Scalar c27 = p.Gd[4] + p.I1;
+    const Scalar c28 = Scalar(1.0)/p.Gp[5];
+    const Scalar c29 = c13 + p.Gd[5];
+    const Scalar c30 = Scalar(1.0)/p.Gp[6];
+    const Scalar c31 = c30*c4;
+    const Scalar c32 = c0*c21;
+    const Scalar c33 = c12 + p.I1;
+    const Scalar c34 = -c10 + c12;
     pp.k[0] = p.l2;  // l2
     pp.k[1] = p.l3;  // l3
     pp.k[2] = -p.l2;  // -l2
@@ -150,63 +159,96 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[12] = c7;  // I1 + I_u
     pp.k[13] = p.I1;  // I1
     pp.k[14] = c9;  // 2.0*l2*l3*m3
-    pp.k[15] = c11;  // I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3
-    pp.k[16] = c12;  // l2*l3*m3
-    pp.k[17] = c10;  // I3 + (l3*l3)*m3
+    pp.k[15] = c13;  // I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3
+    pp.k[16] = c14;  // l2*l3*m3
+    pp.k[17] = c11;  // I3 + (l3*l3)*m3
     pp.k[18] = Scalar(2.0)*p.l2;  // 2.0*l2
     pp.k[19] = c8;  // 2.0*l3
-    pp.k[20] = c13;  // (0.5)*m3
-    pp.k[21] = -c13;  // -0.5*m3
+    pp.k[20] = c15;  // (0.5)*m3
+    pp.k[21] = -c15;  // -0.5*m3
     pp.k[22] = -c6;  // -(l2*l2)*m2
-    pp.k[23] = -c12;  // -l2*l3*m3
-    pp.k[24] = -c14;  // -2.0*l3*m3
-    pp.k[25] = c14;  // 2.0*l3*m3
-    pp.k[26] = c15;  // 2.0*(l2*l2)*m2
+    pp.k[23] = -c14;  // -l2*l3*m3
+    pp.k[24] = -c16;  // -2.0*l3*m3
+    pp.k[25] = c16;  // 2.0*l3*m3
+    pp.k[26] = c17;  // 2.0*(l2*l2)*m2
     pp.k[27] = -p.m3;  // -m3
-    pp.k[28] = -c15;  // -2.0*(l2*l2)*m2
+    pp.k[28] = -c17;  // -2.0*(l2*l2)*m2
     pp.k[29] = -c9;  // -2.0*l2*l3*m3
-    pp.k[30] = c16;  // g0*(m1 + m2 + m3 + m_u)
-    pp.k[31] = c1*p.g0 + c2*p.g0;  // g0*l2*m2 + g0*l2*m3
-    pp.k[32] = c17;  // g0*l3*m3
-    pp.k[33] = c18*(c0 + p.Gd[0]);  // (Gd_0 + m1 + m2 + m3 + m_u)/Gp_0
-    pp.k[34] = c18;  // 1.0/Gp_0
-    pp.k[35] = c18*c4;  // l3*m3/Gp_0
-    pp.k[36] = c19*(c0 + p.Gd[1]);  // (Gd_1 + m1 + m2 + m3 + m_u)/Gp_1
-    pp.k[37] = c19;  // 1.0/Gp_1
-    pp.k[38] = c19*c4;  // l3*m3/Gp_1
-    pp.k[39] = c20*(c0 + p.Gd[2]);  // (Gd_2 + m1 + m2 + m3 + m_u)/Gp_2
-    pp.k[40] = c20;  // 1.0/Gp_2
-    pp.k[41] = c20*c4;  // l3*m3/Gp_2
-    pp.k[42] = c21;  // 1.0/Gp_3
-    pp.k[43] = c7 + p.Gd[3];  // Gd_3 + I1 + I_u
-    pp.k[44] = c22;  // 1.0/Gp_4
-    pp.k[45] = p.Gd[4] + p.I1;  // Gd_4 + I1
-    pp.k[46] = c23;  // 1.0/Gp_5
-    pp.k[47] = c11 + p.Gd[5];  // Gd_5 + I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3
-    pp.k[48] = c25;  // l3*m3/Gp_6
-    pp.k[49] = c24;  // 1.0/Gp_6
-    pp.k[50] = c24*(c10 + p.Gd[6]);  // (Gd_6 + I3 + (l3*l3)*m3)/Gp_6
-    pp.k[51] = c18*p.Gb[0];  // Gb_0/Gp_0
-    pp.k[52] = -c0*c18;  // -(m1 + m2 + m3 + m_u)/Gp_0
-    pp.k[53] = c0*c19;  // (m1 + m2 + m3 + m_u)/Gp_1
-    pp.k[54] = c19*p.Gb[1];  // Gb_1/Gp_1
-    pp.k[55] = c20*p.Gb[2];  // Gb_2/Gp_2
-    pp.k[56] = -c21;  // -1.0/Gp_3
+    pp.k[30] = c18;  // g0*(m1 + m2 + m3 + m_u)
+    pp.k[31] = c19;  // g0*l2*m2 + g0*l2*m3
+    pp.k[32] = c20;  // g0*l3*m3
+    pp.k[33] = c21*(c0 + p.Gd[0]);  // (Gd_0 + m1 + m2 + m3 + m_u)/Gp_0
+    pp.k[34] = c21;  // 1.0/Gp_0
+    pp.k[35] = c21*c4;  // l3*m3/Gp_0
+    pp.k[36] = c22*(c0 + p.Gd[1]);  // (Gd_1 + m1 + m2 + m3 + m_u)/Gp_1
+    pp.k[37] = c22;  // 1.0/Gp_1
+    pp.k[38] = c22*c4;  // l3*m3/Gp_1
+    pp.k[39] = c23*(c0 + p.Gd[2]);  // (Gd_2 + m1 + m2 + m3 + m_u)/Gp_2
+    pp.k[40] = c23;  // 1.0/Gp_2
+    pp.k[41] = c23*c4;  // l3*m3/Gp_2
+    pp.k[42] = c24;  // 1.0/Gp_3
+    pp.k[43] = c25;  // Gd_3 + I1 + I_u
+    pp.k[44] = c26;  // 1.0/Gp_4
+    pp.k[45] = c27;  // Gd_4 + I1
+    pp.k[46] = c28;  // 1.0/Gp_5
+    pp.k[47] = c29;  // Gd_5 + I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3
+    pp.k[48] = c31;  // l3*m3/Gp_6
+    pp.k[49] = c30;  // 1.0/Gp_6
+    pp.k[50] = c30*(c11 + p.Gd[6]);  // (Gd_6 + I3 + (l3*l3)*m3)/Gp_6
+    pp.k[51] = c21*p.Gb[0];  // Gb_0/Gp_0
+    pp.k[52] = -c32;  // -(m1 + m2 + m3 + m_u)/Gp_0
+    pp.k[53] = c0*c22;  // (m1 + m2 + m3 + m_u)/Gp_1
+    pp.k[54] = c22*p.Gb[1];  // Gb_1/Gp_1
+    pp.k[55] = c23*p.Gb[2];  // Gb_2/Gp_2
+    pp.k[56] = -c24;  // -1.0/Gp_3
     pp.k[57] = p.Gb[3];  // Gb_3
-    pp.k[58] = -c22;  // -1.0/Gp_4
+    pp.k[58] = -c26;  // -1.0/Gp_4
     pp.k[59] = p.Gb[4];  // Gb_4
-    pp.k[60] = -c23;  // -1.0/Gp_5
+    pp.k[60] = -c28;  // -1.0/Gp_5
     pp.k[61] = p.Gb[5];  // Gb_5
-    pp.k[62] = -c25;  // -l3*m3/Gp_6
-    pp.k[63] = c12*c24;  // l2*l3*m3/Gp_6
-    pp.k[64] = c24*p.Gb[6];  // Gb_6/Gp_6
+    pp.k[62] = -c31;  // -l3*m3/Gp_6
+    pp.k[63] = c14*c30;  // l2*l3*m3/Gp_6
+    pp.k[64] = c30*p.Gb[6];  // Gb_6/Gp_6
     pp.k[65] = p.Gb[0];  // Gb_0
     pp.k[66] = -c0;  // -m1 - m2 - m3 - m_u
     pp.k[67] = p.Gb[1];  // Gb_1
     pp.k[68] = p.Gb[2];  // Gb_2
     pp.k[69] = p.Gb[6];  // Gb_6
-    pp.k[70] = c16*c20;  // g0*(m1 + m2 + m3 + m_u)/Gp_2
-    pp.k[71] = c17*c24;  // g0*l3*m3/Gp_6
+    pp.k[70] = c18*c23;  // g0*(m1 + m2 + m3 + m_u)/Gp_2
+    pp.k[71] = c20*c30;  // g0*l3*m3/Gp_6
+    pp.k[72] = c21*c3;  // (l2*m2 + l2*m3)/Gp_0
+    pp.k[73] = c32;  // (m1 + m2 + m3 + m_u)/Gp_0
+    pp.k[74] = c22*c3;  // (l2*m2 + l2*m3)/Gp_1
+    pp.k[75] = c23*c3;  // (l2*m2 + l2*m3)/Gp_2
+    pp.k[76] = c23*(p.g0*p.m1 + p.g0*p.m2 + p.g0*p.m3 + p.g0*p.m_u);  // (g0*m1 + g0*m2 + g0*m3 + g0*m_u)/Gp_2
+    pp.k[77] = c24*p.Gb[3];  // Gb_3/Gp_3
+    pp.k[78] = c24*c4;  // l3*m3/Gp_3
+    pp.k[79] = c10*c24;  // (l3*l3)*m3/Gp_3
+    pp.k[80] = c14*c24;  // l2*l3*m3/Gp_3
+    pp.k[81] = c24*c3;  // (l2*m2 + l2*m3)/Gp_3
+    pp.k[82] = c24*c33;  // (I1 + (l2*l2)*m2 + (l2*l2)*m3)/Gp_3
+    pp.k[83] = c24*c34;  // ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_3
+    pp.k[84] = c24*(c12 + c25);  // (Gd_3 + I1 + I_u + (l2*l2)*m2 + (l2*l2)*m3)/Gp_3
+    pp.k[85] = c26*p.Gb[4];  // Gb_4/Gp_4
+    pp.k[86] = c26*c4;  // l3*m3/Gp_4
+    pp.k[87] = c10*c26;  // (l3*l3)*m3/Gp_4
+    pp.k[88] = c14*c26;  // l2*l3*m3/Gp_4
+    pp.k[89] = c26*c3;  // (l2*m2 + l2*m3)/Gp_4
+    pp.k[90] = c26*c33;  // (I1 + (l2*l2)*m2 + (l2*l2)*m3)/Gp_4
+    pp.k[91] = c26*c34;  // ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_4
+    pp.k[92] = c26*(c12 + c27);  // (Gd_4 + I1 + (l2*l2)*m2 + (l2*l2)*m3)/Gp_4
+    pp.k[93] = c28*p.Gb[5];  // Gb_5/Gp_5
+    pp.k[94] = c28*c4;  // l3*m3/Gp_5
+    pp.k[95] = c10*c28;  // (l3*l3)*m3/Gp_5
+    pp.k[96] = c20*c28;  // g0*l3*m3/Gp_5
+    pp.k[97] = c14*c28;  // l2*l3*m3/Gp_5
+    pp.k[98] = c11*c28;  // (I3 + (l3*l3)*m3)/Gp_5
+    pp.k[99] = c28*c3;  // (l2*m2 + l2*m3)/Gp_5
+    pp.k[100] = c19*c28;  // (g0*l2*m2 + g0*l2*m3)/Gp_5
+    pp.k[101] = c28*c34;  // ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_5
+    pp.k[102] = c28*c29;  // (Gd_5 + I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3)/Gp_5
+    pp.k[103] = c10*c30;  // (l3*l3)*m3/Gp_6
+    pp.k[104] = c11*c30;  // (I3 + (l3*l3)*m3)/Gp_6
     return pp;
 }
 
@@ -855,6 +897,246 @@ void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     g(2, 0) = k[70];
     g(5, 0) = k[46]*(k[31]*sin(q[5]) + k[32]*t0);
     g(6, 0) = k[71]*t0;
+}
+
+// identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 500 operations (176 add, 318 mul, 3 sin, 3 cos).
+template <typename Scalar>
+void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<Scalar>& mu_dot, const Prepared<Scalar>& pp,
+    Eigen::Matrix<Scalar, 7, 48>& Y) {
+    using std::cos;
+    using std::sin;
+    using std::sqrt;
+    (void)pp;
+    const Scalar t0 = sin(q[5]);
+    const Scalar t1 = cos(q[6]);
+    const Scalar t2 = t0*t1;
+    const Scalar t3 = sin(q[4]);
+    const Scalar t4 = mu_dot[3]*t3;
+    const Scalar t5 = sin(q[6]);
+    const Scalar t6 = cos(q[5]);
+    const Scalar t7 = t5*t6;
+    const Scalar t8 = mu_dot[4]*t3;
+    const Scalar t9 = mu_dot[5]*t0;
+    const Scalar t10 = cos(q[4]);
+    const Scalar t11 = t10*t5;
+    const Scalar t12 = t0*t10;
+    const Scalar t13 = mu_dot[6]*t5;
+    const Scalar t14 = (mu[3]*mu[3]);
+    const Scalar t15 = t10*t14;
+    const Scalar t16 = (mu[4]*mu[4]);
+    const Scalar t17 = t10*t16;
+    const Scalar t18 = (mu[5]*mu[5]);
+    const Scalar t19 = t10*t2;
+    const Scalar t20 = t18*t6;
+    const Scalar t21 = (mu[6]*mu[6]);
+    const Scalar t22 = t10*t7;
+    const Scalar t23 = Scalar(2.0)*mu[4];
+    const Scalar t24 = mu[3]*t23;
+    const Scalar t25 = t1*t6;
+    const Scalar t26 = t25*t3;
+    const Scalar t27 = mu[3]*mu[5];
+    const Scalar t28 = Scalar(2.0)*t27;
+    const Scalar t29 = Scalar(2.0)*mu[6];
+    const Scalar t30 = mu[3]*t29;
+    const Scalar t31 = mu[5]*t23;
+    const Scalar t32 = mu[6]*t23;
+    const Scalar t33 = mu[5]*t29;
+    const Scalar t34 = t0*t3;
+    const Scalar t35 = t3*t6;
+    const Scalar t36 = mu[1]*mu[3];
+    const Scalar t37 = t3*t5;
+    const Scalar t38 = t14*t3;
+    const Scalar t39 = t16*t3;
+    const Scalar t40 = t2*t3;
+    const Scalar t41 = t3*t7;
+    const Scalar t42 = Scalar(2.0)*t5;
+    const Scalar t43 = t27*t42;
+    const Scalar t44 = mu[6]*t42;
+    const Scalar t45 = mu[3]*t44;
+    const Scalar t46 = mu[4]*mu[5]*t42;
+    const Scalar t47 = mu[4]*t44;
+    const Scalar t48 = t10*t6;
+    const Scalar t49 = mu[0]*mu[3];
+    const Scalar t50 = mu[5]*t44;
+    const Scalar t51 = t21*t5;
+    const Scalar t52 = -mu_dot[0]*t40 - mu_dot[0]*t41 + mu_dot[1]*t19 + mu_dot[1]*t22 + t19*t49 + t22*t49 + t36*t40
+        + t36*t41;
+    const Scalar t53 = (t1*t1);
+    const Scalar t54 = mu_dot[3]*t53;
+    const Scalar t55 = mu_dot[4]*t53;
+    const Scalar t56 = Scalar(2.0)*t1;
+    const Scalar t57 = t5*t56;
+    const Scalar t58 = t0*t6;
+    const Scalar t59 = mu[6]*t57;
+    const Scalar t60 = mu[4]*mu[5];
+    const Scalar t61 = (t6*t6);
+    const Scalar t62 = Scalar(2.0)*t61;
+    const Scalar t63 = Scalar(2.0)*t7;
+    const Scalar t64 = t2*t63;
+    const Scalar t65 = Scalar(4.0)*t27;
+    const Scalar t66 = t53*t58;
+    const Scalar t67 = Scalar(4.0)*t61;
+    const Scalar t68 = t5*t67;
+    const Scalar t69 = t27*t68;
+    const Scalar t70 = Scalar(4.0)*t66;
+    const Scalar t71 = mu[6]*t70;
+    const Scalar t72 = mu[3]*t5;
+    const Scalar t73 = mu[6]*t1*t67;
+    const Scalar t74 = t60*t68;
+    const Scalar t75 = mu[4]*t5;
+    const Scalar t76 = -mu[3]*t59 + mu[3]*t71 - mu[4]*t59 + mu[4]*t71 + mu_dot[3]*t64 + mu_dot[4]*t64 + t1*t69
+        + t1*t74 - t27*t57 - t30*t58 - t32*t58 - t54*t62 + t54 - t55*t62 + t55 - t57*t60 + t60*t70
+        + t65*t66 + t72*t73 + t73*t75;
+    const Scalar t77 = mu_dot[3]*t61;
+    const Scalar t78 = mu_dot[4]*t61;
+    const Scalar t79 = t0*t63;
+    const Scalar t80 = mu[6]*t62;
+    const Scalar t81 = t2*t6;
+    const Scalar t82 = Scalar(4.0)*t81;
+    const Scalar t83 = mu_dot[3]*t56 + mu_dot[3]*t79 + mu_dot[4]*t56 + mu_dot[4]*t79 + t30*t81 + t32*t81 - t43
+        - t45 - t46 - t47 - t56*t77 - t56*t78 + t60*t82 + t65*t81 + t69 + t72*t80 + t74 + t75*t80;
+    const Scalar t84 = -mu_dot[0]*t34 + mu_dot[1]*t12 + t12*t49 + t34*t36;
+    const Scalar t85 = t28*t58 + t31*t58 - t77 - t78;
+    const Scalar t86 = t10*t25;
+    const Scalar t87 = t12*t5;
+    const Scalar t88 = t34*t5;
+    const Scalar t89 = mu_dot[0]*t86 - mu_dot[0]*t87 + mu_dot[1]*t26 - mu_dot[1]*t88 + mu_dot[2]*t2 + mu_dot[2]*t7
+        + t26*t49 - t36*t86 + t36*t87 - t49*t88;
+    const Scalar t90 = mu[3]*mu[4];
+    const Scalar t91 = mu[4]*t72;
+    const Scalar t92 = t67*t91;
+    const Scalar t93 = t14*t58;
+    const Scalar t94 = Scalar(2.0)*t53;
+    const Scalar t95 = t14*t5*t61;
+    const Scalar t96 = t16*t58;
+    const Scalar t97 = t16*t5*t61;
+    const Scalar t98 = -Scalar(2.0)*mu[3]*mu[4]*t1*t5 - t1*t14*t5 - t1*t16*t5 + t1*t92 + t56*t95 + t56*t97
+        + t70*t90 + t93*t94 + t94*t96;
+    const Scalar t99 = t2 + t7;
+    const Scalar t100 = t14*t81;
+    const Scalar t101 = t16*t81;
+    const Scalar t102 = -Scalar(2.0)*mu[3]*mu[4]*t5 - t14*t5 - t16*t5;
+    const Scalar t103 = t24*t58;
+    Y.setZero();
+    Y(0, 0) = mu[0];
+    Y(0, 1) = Scalar(2.0)*mu[3]*mu[5]*t0*t3*t5 + Scalar(2.0)*mu[3]*mu[6]*t0*t3*t5
+        + Scalar(2.0)*mu[4]*mu[5]*t0*t3*t5 + Scalar(2.0)*mu[4]*mu[6]*t0*t3*t5 + mu_dot[5]*t1*t10*t6
+        + mu_dot[6]*t1*t10*t6 - t11*t20 - t11*t9 - t12*t13 - t15*t2 - t15*t7 - t17*t2 - t17*t7
+        - t18*t19 - t19*t21 - t19*t24 - t19*t33 - t2*t4 - t2*t8 - t21*t22 - t22*t24 - t22*t33
+        - t26*t28 - t26*t30 - t26*t31 - t26*t32 - t4*t7 - t7*t8;
+    Y(0, 2) = -mu_dot[3]*t34 - mu_dot[4]*t34 + mu_dot[5]*t10*t6 - t12*t14 - t12*t16 - t12*t18 - t12*t24
+        - t28*t35 - t31*t35;
+    Y(0, 3) = -t36;
+    Y(0, 4) = mu_dot[0];
+    Y(1, 5) = mu[1];
+    Y(1, 6) = Scalar(2.0)*mu[3]*mu[5]*t1*t10*t6 + Scalar(2.0)*mu[3]*mu[6]*t1*t10*t6
+        + Scalar(2.0)*mu[4]*mu[5]*t1*t10*t6 + Scalar(2.0)*mu[4]*mu[6]*t1*t10*t6
+        + mu_dot[3]*t0*t1*t10 + mu_dot[3]*t10*t5*t6 + mu_dot[4]*t0*t1*t10 + mu_dot[4]*t10*t5*t6
+        + mu_dot[5]*t1*t3*t6 + mu_dot[6]*t1*t3*t6 - t12*t43 - t12*t45 - t12*t46 - t12*t47 - t13*t34
+        - t18*t40 - t2*t38 - t2*t39 - t20*t37 - t21*t40 - t21*t41 - t24*t40 - t24*t41 - t33*t40
+        - t33*t41 - t37*t9 - t38*t7 - t39*t7;
+    Y(1, 7) = mu_dot[3]*t12 + mu_dot[4]*t12 + mu_dot[5]*t3*t6 - t14*t34 - t16*t34 - t18*t34 - t24*t34
+        + t28*t48 + t31*t48;
+    Y(1, 8) = t49;
+    Y(1, 9) = mu_dot[1];
+    Y(2, 10) = mu[2];
+    Y(2, 11) = mu_dot[5]*t7 + mu_dot[6]*t2 + mu_dot[6]*t7 - t0*t18*t5 - t0*t50 - t0*t51 + t1*t20 + t1*t9
+        + t21*t25 + t25*t33;
+    Y(2, 12) = t20 + t9;
+    Y(2, 13) = Scalar(1.0);
+    Y(2, 14) = mu_dot[2];
+    Y(3, 15) = mu[3];
+    Y(3, 16) = t52;
+    Y(3, 17) = t76;
+    Y(3, 18) = t83;
+    Y(3, 19) = t84;
+    Y(3, 20) = mu_dot[4];
+    Y(3, 21) = t85;
+    Y(3, 22) = mu_dot[3];
+    Y(4, 23) = mu[4];
+    Y(4, 24) = t52;
+    Y(4, 25) = t76;
+    Y(4, 26) = t83;
+    Y(4, 27) = t84;
+    Y(4, 28) = mu_dot[3];
+    Y(4, 29) = t85;
+    Y(4, 30) = mu_dot[4];
+    Y(5, 31) = mu[5];
+    Y(5, 32) = t89;
+    Y(5, 33) = -t98;
+    Y(5, 34) = t99;
+    Y(5, 35) = Scalar(2.0)*mu_dot[5]*t1 + mu_dot[6]*t1 - Scalar(2.0)*t100 - Scalar(2.0)*t101 - t102 - t50
+        - t51 - t82*t90 - t92 - Scalar(2.0)*t95 - Scalar(2.0)*t97;
+    Y(5, 36) = mu_dot[6];
+    Y(5, 37) = mu_dot[0]*t48 + mu_dot[1]*t35 + mu_dot[2]*t0 + t35*t49 - t36*t48;
+    Y(5, 38) = t0;
+    Y(5, 39) = -t103 - t93 - t96;
+    Y(5, 40) = mu_dot[5];
+    Y(6, 41) = mu[6];
+    Y(6, 42) = t89;
+    Y(6, 43) = t103 + t93 + t96 - t98;
+    Y(6, 44) = t99;
+    Y(6, 45) = mu_dot[5]*t1 - t100 - t101 - t102 + t18*t5 - t24*t81 - t62*t91 - t95 - t97;
+    Y(6, 46) = mu_dot[5];
+    Y(6, 47) = mu_dot[6];
+}
+
+// the base parameters theta of the regressor (row i divided by Gp_i) (paper eq. 51-53); 0 operations (none).
+template <typename Scalar>
+void base_parameters(const Prepared<Scalar>& pp,
+    Eigen::Matrix<Scalar, 48, 1>& theta) {
+    using std::cos;
+    using std::sin;
+    using std::sqrt;
+    const auto& k = pp.k;
+    theta(0, 0) = k[51];
+    theta(1, 0) = k[35];
+    theta(2, 0) = k[72];
+    theta(3, 0) = k[73];
+    theta(4, 0) = k[33];
+    theta(5, 0) = k[54];
+    theta(6, 0) = k[38];
+    theta(7, 0) = k[74];
+    theta(8, 0) = k[53];
+    theta(9, 0) = k[36];
+    theta(10, 0) = k[55];
+    theta(11, 0) = k[41];
+    theta(12, 0) = k[75];
+    theta(13, 0) = k[76];
+    theta(14, 0) = k[39];
+    theta(15, 0) = k[77];
+    theta(16, 0) = k[78];
+    theta(17, 0) = k[79];
+    theta(18, 0) = k[80];
+    theta(19, 0) = k[81];
+    theta(20, 0) = k[82];
+    theta(21, 0) = k[83];
+    theta(22, 0) = k[84];
+    theta(23, 0) = k[85];
+    theta(24, 0) = k[86];
+    theta(25, 0) = k[87];
+    theta(26, 0) = k[88];
+    theta(27, 0) = k[89];
+    theta(28, 0) = k[90];
+    theta(29, 0) = k[91];
+    theta(30, 0) = k[92];
+    theta(31, 0) = k[93];
+    theta(32, 0) = k[94];
+    theta(33, 0) = k[95];
+    theta(34, 0) = k[96];
+    theta(35, 0) = k[97];
+    theta(36, 0) = k[98];
+    theta(37, 0) = k[99];
+    theta(38, 0) = k[100];
+    theta(39, 0) = k[101];
+    theta(40, 0) = k[102];
+    theta(41, 0) = k[64];
+    theta(42, 0) = k[48];
+    theta(43, 0) = k[103];
+    theta(44, 0) = k[71];
+    theta(45, 0) = k[63];
+    theta(46, 0) = k[104];
+    theta(47, 0) = k[50];
 }
 
 // everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 248 operations (71 add, 165 mul, 6 sin, 6 cos).

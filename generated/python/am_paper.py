@@ -18,7 +18,7 @@ import numpy as np
 ROBOT = "paper"
 NQ = 7
 NXI = 4
-NK = 72
+NK = 105
 COORDINATES = ("x", "y", "z", "psi", "q1", "q2", "q3", )
 VELOCITIES = ("v_f", "v_l", "v_e", "omega", "q1_dot", "q2_dot", "q3_dot", )
 DEFAULT_PARAMETERS = {
@@ -78,7 +78,7 @@ def _check(name, value, rule):
 def prepare(params=None):
     """Validate parameters (defaults for those not given) and compute the prepared constants.
 
-    60 operations (17 add, 36 mul, 7 div).
+    103 operations (24 add, 72 mul, 7 div).
     """
     given = dict(params or {})
     unknown = sorted(set(given) - set(DEFAULT_PARAMETERS))
@@ -118,22 +118,31 @@ def prepare(params=None):
     c7 = I1 + I_u
     c8 = 2.0*l3
     c9 = c2*c8
-    c10 = I3 + (l3*l3)*m3
-    c11 = I2 + c10 + c5*m3 + c6
-    c12 = c2*l3
-    c13 = (0.5)*m3
-    c14 = 2.0*c4
-    c15 = 2.0*c6
-    c16 = c0*g0
-    c17 = c4*g0
-    c18 = 1.0/Gp[0]
-    c19 = 1.0/Gp[1]
-    c20 = 1.0/Gp[2]
-    c21 = 1.0/Gp[3]
-    c22 = 1.0/Gp[4]
-    c23 = 1.0/Gp[5]
-    c24 = 1.0/Gp[6]
-    c25 = c24*c4
+    c10 = (l3*l3)*m3
+    c11 = I3 + c10
+    c12 = c5*m3 + c6
+    c13 = I2 + c11 + c12
+    c14 = c2*l3
+    c15 = (0.5)*m3
+    c16 = 2.0*c4
+    c17 = 2.0*c6
+    c18 = c0*g0
+    c19 = c1*g0 + c2*g0
+    c20 = c4*g0
+    c21 = 1.0/Gp[0]
+    c22 = 1.0/Gp[1]
+    c23 = 1.0/Gp[2]
+    c24 = 1.0/Gp[3]
+    c25 = Gd[3] + c7
+    c26 = 1.0/Gp[4]
+    c27 = Gd[4] + I1
+    c28 = 1.0/Gp[5]
+    c29 = Gd[5] + c13
+    c30 = 1.0/Gp[6]
+    c31 = c30*c4
+    c32 = c0*c21
+    c33 = I1 + c12
+    c34 = -c10 + c12
     k = (
         l2,  # k[0] = l2
         l3,  # k[1] = l3
@@ -150,63 +159,96 @@ def prepare(params=None):
         c7,  # k[12] = I1 + I_u
         I1,  # k[13] = I1
         c9,  # k[14] = 2.0*l2*l3*m3
-        c11,  # k[15] = I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3
-        c12,  # k[16] = l2*l3*m3
-        c10,  # k[17] = I3 + (l3*l3)*m3
+        c13,  # k[15] = I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3
+        c14,  # k[16] = l2*l3*m3
+        c11,  # k[17] = I3 + (l3*l3)*m3
         2.0*l2,  # k[18] = 2.0*l2
         c8,  # k[19] = 2.0*l3
-        c13,  # k[20] = (0.5)*m3
-        -c13,  # k[21] = -0.5*m3
+        c15,  # k[20] = (0.5)*m3
+        -c15,  # k[21] = -0.5*m3
         -c6,  # k[22] = -(l2*l2)*m2
-        -c12,  # k[23] = -l2*l3*m3
-        -c14,  # k[24] = -2.0*l3*m3
-        c14,  # k[25] = 2.0*l3*m3
-        c15,  # k[26] = 2.0*(l2*l2)*m2
+        -c14,  # k[23] = -l2*l3*m3
+        -c16,  # k[24] = -2.0*l3*m3
+        c16,  # k[25] = 2.0*l3*m3
+        c17,  # k[26] = 2.0*(l2*l2)*m2
         -m3,  # k[27] = -m3
-        -c15,  # k[28] = -2.0*(l2*l2)*m2
+        -c17,  # k[28] = -2.0*(l2*l2)*m2
         -c9,  # k[29] = -2.0*l2*l3*m3
-        c16,  # k[30] = g0*(m1 + m2 + m3 + m_u)
-        c1*g0 + c2*g0,  # k[31] = g0*l2*m2 + g0*l2*m3
-        c17,  # k[32] = g0*l3*m3
-        c18*(Gd[0] + c0),  # k[33] = (Gd_0 + m1 + m2 + m3 + m_u)/Gp_0
-        c18,  # k[34] = 1.0/Gp_0
-        c18*c4,  # k[35] = l3*m3/Gp_0
-        c19*(Gd[1] + c0),  # k[36] = (Gd_1 + m1 + m2 + m3 + m_u)/Gp_1
-        c19,  # k[37] = 1.0/Gp_1
-        c19*c4,  # k[38] = l3*m3/Gp_1
-        c20*(Gd[2] + c0),  # k[39] = (Gd_2 + m1 + m2 + m3 + m_u)/Gp_2
-        c20,  # k[40] = 1.0/Gp_2
-        c20*c4,  # k[41] = l3*m3/Gp_2
-        c21,  # k[42] = 1.0/Gp_3
-        Gd[3] + c7,  # k[43] = Gd_3 + I1 + I_u
-        c22,  # k[44] = 1.0/Gp_4
-        Gd[4] + I1,  # k[45] = Gd_4 + I1
-        c23,  # k[46] = 1.0/Gp_5
-        Gd[5] + c11,  # k[47] = Gd_5 + I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3
-        c25,  # k[48] = l3*m3/Gp_6
-        c24,  # k[49] = 1.0/Gp_6
-        c24*(Gd[6] + c10),  # k[50] = (Gd_6 + I3 + (l3*l3)*m3)/Gp_6
-        Gb[0]*c18,  # k[51] = Gb_0/Gp_0
-        -c0*c18,  # k[52] = -(m1 + m2 + m3 + m_u)/Gp_0
-        c0*c19,  # k[53] = (m1 + m2 + m3 + m_u)/Gp_1
-        Gb[1]*c19,  # k[54] = Gb_1/Gp_1
-        Gb[2]*c20,  # k[55] = Gb_2/Gp_2
-        -c21,  # k[56] = -1.0/Gp_3
+        c18,  # k[30] = g0*(m1 + m2 + m3 + m_u)
+        c19,  # k[31] = g0*l2*m2 + g0*l2*m3
+        c20,  # k[32] = g0*l3*m3
+        c21*(Gd[0] + c0),  # k[33] = (Gd_0 + m1 + m2 + m3 + m_u)/Gp_0
+        c21,  # k[34] = 1.0/Gp_0
+        c21*c4,  # k[35] = l3*m3/Gp_0
+        c22*(Gd[1] + c0),  # k[36] = (Gd_1 + m1 + m2 + m3 + m_u)/Gp_1
+        c22,  # k[37] = 1.0/Gp_1
+        c22*c4,  # k[38] = l3*m3/Gp_1
+        c23*(Gd[2] + c0),  # k[39] = (Gd_2 + m1 + m2 + m3 + m_u)/Gp_2
+        c23,  # k[40] = 1.0/Gp_2
+        c23*c4,  # k[41] = l3*m3/Gp_2
+        c24,  # k[42] = 1.0/Gp_3
+        c25,  # k[43] = Gd_3 + I1 + I_u
+        c26,  # k[44] = 1.0/Gp_4
+        c27,  # k[45] = Gd_4 + I1
+        c28,  # k[46] = 1.0/Gp_5
+        c29,  # k[47] = Gd_5 + I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3
+        c31,  # k[48] = l3*m3/Gp_6
+        c30,  # k[49] = 1.0/Gp_6
+        c30*(Gd[6] + c11),  # k[50] = (Gd_6 + I3 + (l3*l3)*m3)/Gp_6
+        Gb[0]*c21,  # k[51] = Gb_0/Gp_0
+        -c32,  # k[52] = -(m1 + m2 + m3 + m_u)/Gp_0
+        c0*c22,  # k[53] = (m1 + m2 + m3 + m_u)/Gp_1
+        Gb[1]*c22,  # k[54] = Gb_1/Gp_1
+        Gb[2]*c23,  # k[55] = Gb_2/Gp_2
+        -c24,  # k[56] = -1.0/Gp_3
         Gb[3],  # k[57] = Gb_3
-        -c22,  # k[58] = -1.0/Gp_4
+        -c26,  # k[58] = -1.0/Gp_4
         Gb[4],  # k[59] = Gb_4
-        -c23,  # k[60] = -1.0/Gp_5
+        -c28,  # k[60] = -1.0/Gp_5
         Gb[5],  # k[61] = Gb_5
-        -c25,  # k[62] = -l3*m3/Gp_6
-        c12*c24,  # k[63] = l2*l3*m3/Gp_6
-        Gb[6]*c24,  # k[64] = Gb_6/Gp_6
+        -c31,  # k[62] = -l3*m3/Gp_6
+        c14*c30,  # k[63] = l2*l3*m3/Gp_6
+        Gb[6]*c30,  # k[64] = Gb_6/Gp_6
         Gb[0],  # k[65] = Gb_0
         -c0,  # k[66] = -m1 - m2 - m3 - m_u
         Gb[1],  # k[67] = Gb_1
         Gb[2],  # k[68] = Gb_2
         Gb[6],  # k[69] = Gb_6
-        c16*c20,  # k[70] = g0*(m1 + m2 + m3 + m_u)/Gp_2
-        c17*c24,  # k[71] = g0*l3*m3/Gp_6
+        c18*c23,  # k[70] = g0*(m1 + m2 + m3 + m_u)/Gp_2
+        c20*c30,  # k[71] = g0*l3*m3/Gp_6
+        c21*c3,  # k[72] = (l2*m2 + l2*m3)/Gp_0
+        c32,  # k[73] = (m1 + m2 + m3 + m_u)/Gp_0
+        c22*c3,  # k[74] = (l2*m2 + l2*m3)/Gp_1
+        c23*c3,  # k[75] = (l2*m2 + l2*m3)/Gp_2
+        c23*(g0*m1 + g0*m2 + g0*m3 + g0*m_u),  # k[76] = (g0*m1 + g0*m2 + g0*m3 + g0*m_u)/Gp_2
+        Gb[3]*c24,  # k[77] = Gb_3/Gp_3
+        c24*c4,  # k[78] = l3*m3/Gp_3
+        c10*c24,  # k[79] = (l3*l3)*m3/Gp_3
+        c14*c24,  # k[80] = l2*l3*m3/Gp_3
+        c24*c3,  # k[81] = (l2*m2 + l2*m3)/Gp_3
+        c24*c33,  # k[82] = (I1 + (l2*l2)*m2 + (l2*l2)*m3)/Gp_3
+        c24*c34,  # k[83] = ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_3
+        c24*(c12 + c25),  # k[84] = (Gd_3 + I1 + I_u + (l2*l2)*m2 + (l2*l2)*m3)/Gp_3
+        Gb[4]*c26,  # k[85] = Gb_4/Gp_4
+        c26*c4,  # k[86] = l3*m3/Gp_4
+        c10*c26,  # k[87] = (l3*l3)*m3/Gp_4
+        c14*c26,  # k[88] = l2*l3*m3/Gp_4
+        c26*c3,  # k[89] = (l2*m2 + l2*m3)/Gp_4
+        c26*c33,  # k[90] = (I1 + (l2*l2)*m2 + (l2*l2)*m3)/Gp_4
+        c26*c34,  # k[91] = ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_4
+        c26*(c12 + c27),  # k[92] = (Gd_4 + I1 + (l2*l2)*m2 + (l2*l2)*m3)/Gp_4
+        Gb[5]*c28,  # k[93] = Gb_5/Gp_5
+        c28*c4,  # k[94] = l3*m3/Gp_5
+        c10*c28,  # k[95] = (l3*l3)*m3/Gp_5
+        c20*c28,  # k[96] = g0*l3*m3/Gp_5
+        c14*c28,  # k[97] = l2*l3*m3/Gp_5
+        c11*c28,  # k[98] = (I3 + (l3*l3)*m3)/Gp_5
+        c28*c3,  # k[99] = (l2*m2 + l2*m3)/Gp_5
+        c19*c28,  # k[100] = (g0*l2*m2 + g0*l2*m3)/Gp_5
+        c28*c34,  # k[101] = ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_5
+        c28*c29,  # k[102] = (Gd_5 + I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3)/Gp_5
+        c10*c30,  # k[103] = (l3*l3)*m3/Gp_6
+        c11*c30,  # k[104] = (I3 + (l3*l3)*m3)/Gp_6
     )
     return Prepared(p, k)
 
@@ -862,6 +904,245 @@ def gravity(q, pp):
     g[5] = k[46]*(k[31]*sin(q[5]) + k[32]*t0)
     g[6] = k[71]*t0
     return g
+
+
+def regressor(q, mu, mu_dot, pp):
+    """Identification regressor y with mu_ref = y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
+
+    Y: (7, 48) row-major, block-sparse
+    500 operations (176 add, 318 mul, 3 sin, 3 cos), 104 temporaries.
+    """
+    t0 = sin(q[5])
+    t1 = cos(q[6])
+    t2 = t0*t1
+    t3 = sin(q[4])
+    t4 = mu_dot[3]*t3
+    t5 = sin(q[6])
+    t6 = cos(q[5])
+    t7 = t5*t6
+    t8 = mu_dot[4]*t3
+    t9 = mu_dot[5]*t0
+    t10 = cos(q[4])
+    t11 = t10*t5
+    t12 = t0*t10
+    t13 = mu_dot[6]*t5
+    t14 = (mu[3]*mu[3])
+    t15 = t10*t14
+    t16 = (mu[4]*mu[4])
+    t17 = t10*t16
+    t18 = (mu[5]*mu[5])
+    t19 = t10*t2
+    t20 = t18*t6
+    t21 = (mu[6]*mu[6])
+    t22 = t10*t7
+    t23 = 2.0*mu[4]
+    t24 = mu[3]*t23
+    t25 = t1*t6
+    t26 = t25*t3
+    t27 = mu[3]*mu[5]
+    t28 = 2.0*t27
+    t29 = 2.0*mu[6]
+    t30 = mu[3]*t29
+    t31 = mu[5]*t23
+    t32 = mu[6]*t23
+    t33 = mu[5]*t29
+    t34 = t0*t3
+    t35 = t3*t6
+    t36 = mu[1]*mu[3]
+    t37 = t3*t5
+    t38 = t14*t3
+    t39 = t16*t3
+    t40 = t2*t3
+    t41 = t3*t7
+    t42 = 2.0*t5
+    t43 = t27*t42
+    t44 = mu[6]*t42
+    t45 = mu[3]*t44
+    t46 = mu[4]*mu[5]*t42
+    t47 = mu[4]*t44
+    t48 = t10*t6
+    t49 = mu[0]*mu[3]
+    t50 = mu[5]*t44
+    t51 = t21*t5
+    t52 = (-mu_dot[0]*t40 - mu_dot[0]*t41 + mu_dot[1]*t19 + mu_dot[1]*t22 + t19*t49 + t22*t49 + t36*t40
+         + t36*t41)
+    t53 = (t1*t1)
+    t54 = mu_dot[3]*t53
+    t55 = mu_dot[4]*t53
+    t56 = 2.0*t1
+    t57 = t5*t56
+    t58 = t0*t6
+    t59 = mu[6]*t57
+    t60 = mu[4]*mu[5]
+    t61 = (t6*t6)
+    t62 = 2.0*t61
+    t63 = 2.0*t7
+    t64 = t2*t63
+    t65 = 4.0*t27
+    t66 = t53*t58
+    t67 = 4.0*t61
+    t68 = t5*t67
+    t69 = t27*t68
+    t70 = 4.0*t66
+    t71 = mu[6]*t70
+    t72 = mu[3]*t5
+    t73 = mu[6]*t1*t67
+    t74 = t60*t68
+    t75 = mu[4]*t5
+    t76 = (-mu[3]*t59 + mu[3]*t71 - mu[4]*t59 + mu[4]*t71 + mu_dot[3]*t64 + mu_dot[4]*t64 + t1*t69
+         + t1*t74 - t27*t57 - t30*t58 - t32*t58 - t54*t62 + t54 - t55*t62 + t55 - t57*t60 + t60*t70
+         + t65*t66 + t72*t73 + t73*t75)
+    t77 = mu_dot[3]*t61
+    t78 = mu_dot[4]*t61
+    t79 = t0*t63
+    t80 = mu[6]*t62
+    t81 = t2*t6
+    t82 = 4.0*t81
+    t83 = (mu_dot[3]*t56 + mu_dot[3]*t79 + mu_dot[4]*t56 + mu_dot[4]*t79 + t30*t81 + t32*t81 - t43
+         - t45 - t46 - t47 - t56*t77 - t56*t78 + t60*t82 + t65*t81 + t69 + t72*t80 + t74 + t75*t80)
+    t84 = -mu_dot[0]*t34 + mu_dot[1]*t12 + t12*t49 + t34*t36
+    t85 = t28*t58 + t31*t58 - t77 - t78
+    t86 = t10*t25
+    t87 = t12*t5
+    t88 = t34*t5
+    t89 = (mu_dot[0]*t86 - mu_dot[0]*t87 + mu_dot[1]*t26 - mu_dot[1]*t88 + mu_dot[2]*t2 + mu_dot[2]*t7
+         + t26*t49 - t36*t86 + t36*t87 - t49*t88)
+    t90 = mu[3]*mu[4]
+    t91 = mu[4]*t72
+    t92 = t67*t91
+    t93 = t14*t58
+    t94 = 2.0*t53
+    t95 = t14*t5*t61
+    t96 = t16*t58
+    t97 = t16*t5*t61
+    t98 = (-2.0*mu[3]*mu[4]*t1*t5 - t1*t14*t5 - t1*t16*t5 + t1*t92 + t56*t95 + t56*t97 + t70*t90
+         + t93*t94 + t94*t96)
+    t99 = t2 + t7
+    t100 = t14*t81
+    t101 = t16*t81
+    t102 = -2.0*mu[3]*mu[4]*t5 - t14*t5 - t16*t5
+    t103 = t24*t58
+    Y = np.zeros((7, 48))
+    Y[0, 0] = mu[0]
+    Y[0, 1] = (2.0*mu[3]*mu[5]*t0*t3*t5 + 2.0*mu[3]*mu[6]*t0*t3*t5 + 2.0*mu[4]*mu[5]*t0*t3*t5
+         + 2.0*mu[4]*mu[6]*t0*t3*t5 + mu_dot[5]*t1*t10*t6 + mu_dot[6]*t1*t10*t6 - t11*t20 - t11*t9
+         - t12*t13 - t15*t2 - t15*t7 - t17*t2 - t17*t7 - t18*t19 - t19*t21 - t19*t24 - t19*t33
+         - t2*t4 - t2*t8 - t21*t22 - t22*t24 - t22*t33 - t26*t28 - t26*t30 - t26*t31 - t26*t32
+         - t4*t7 - t7*t8)
+    Y[0, 2] = (-mu_dot[3]*t34 - mu_dot[4]*t34 + mu_dot[5]*t10*t6 - t12*t14 - t12*t16 - t12*t18 - t12*t24
+         - t28*t35 - t31*t35)
+    Y[0, 3] = -t36
+    Y[0, 4] = mu_dot[0]
+    Y[1, 5] = mu[1]
+    Y[1, 6] = (2.0*mu[3]*mu[5]*t1*t10*t6 + 2.0*mu[3]*mu[6]*t1*t10*t6 + 2.0*mu[4]*mu[5]*t1*t10*t6
+         + 2.0*mu[4]*mu[6]*t1*t10*t6 + mu_dot[3]*t0*t1*t10 + mu_dot[3]*t10*t5*t6
+         + mu_dot[4]*t0*t1*t10 + mu_dot[4]*t10*t5*t6 + mu_dot[5]*t1*t3*t6 + mu_dot[6]*t1*t3*t6
+         - t12*t43 - t12*t45 - t12*t46 - t12*t47 - t13*t34 - t18*t40 - t2*t38 - t2*t39 - t20*t37
+         - t21*t40 - t21*t41 - t24*t40 - t24*t41 - t33*t40 - t33*t41 - t37*t9 - t38*t7 - t39*t7)
+    Y[1, 7] = (mu_dot[3]*t12 + mu_dot[4]*t12 + mu_dot[5]*t3*t6 - t14*t34 - t16*t34 - t18*t34 - t24*t34
+         + t28*t48 + t31*t48)
+    Y[1, 8] = t49
+    Y[1, 9] = mu_dot[1]
+    Y[2, 10] = mu[2]
+    Y[2, 11] = (mu_dot[5]*t7 + mu_dot[6]*t2 + mu_dot[6]*t7 - t0*t18*t5 - t0*t50 - t0*t51 + t1*t20 + t1*t9
+         + t21*t25 + t25*t33)
+    Y[2, 12] = t20 + t9
+    Y[2, 13] = 1.0
+    Y[2, 14] = mu_dot[2]
+    Y[3, 15] = mu[3]
+    Y[3, 16] = t52
+    Y[3, 17] = t76
+    Y[3, 18] = t83
+    Y[3, 19] = t84
+    Y[3, 20] = mu_dot[4]
+    Y[3, 21] = t85
+    Y[3, 22] = mu_dot[3]
+    Y[4, 23] = mu[4]
+    Y[4, 24] = t52
+    Y[4, 25] = t76
+    Y[4, 26] = t83
+    Y[4, 27] = t84
+    Y[4, 28] = mu_dot[3]
+    Y[4, 29] = t85
+    Y[4, 30] = mu_dot[4]
+    Y[5, 31] = mu[5]
+    Y[5, 32] = t89
+    Y[5, 33] = -t98
+    Y[5, 34] = t99
+    Y[5, 35] = (2.0*mu_dot[5]*t1 + mu_dot[6]*t1 - 2.0*t100 - 2.0*t101 - t102 - t50 - t51 - t82*t90 - t92
+         - 2.0*t95 - 2.0*t97)
+    Y[5, 36] = mu_dot[6]
+    Y[5, 37] = mu_dot[0]*t48 + mu_dot[1]*t35 + mu_dot[2]*t0 + t35*t49 - t36*t48
+    Y[5, 38] = t0
+    Y[5, 39] = -t103 - t93 - t96
+    Y[5, 40] = mu_dot[5]
+    Y[6, 41] = mu[6]
+    Y[6, 42] = t89
+    Y[6, 43] = t103 + t93 + t96 - t98
+    Y[6, 44] = t99
+    Y[6, 45] = mu_dot[5]*t1 - t100 - t101 - t102 + t18*t5 - t24*t81 - t62*t91 - t95 - t97
+    Y[6, 46] = mu_dot[5]
+    Y[6, 47] = mu_dot[6]
+    return Y
+
+
+def base_parameters(pp):
+    """The base parameters theta of the regressor (row i divided by gp_i) (paper eq. 51-53).
+
+    theta: (48,) identifiable combinations
+    0 operations (none), 0 temporaries.
+    """
+    k = pp.k
+    theta = np.zeros(48)
+    theta[0] = k[51]
+    theta[1] = k[35]
+    theta[2] = k[72]
+    theta[3] = k[73]
+    theta[4] = k[33]
+    theta[5] = k[54]
+    theta[6] = k[38]
+    theta[7] = k[74]
+    theta[8] = k[53]
+    theta[9] = k[36]
+    theta[10] = k[55]
+    theta[11] = k[41]
+    theta[12] = k[75]
+    theta[13] = k[76]
+    theta[14] = k[39]
+    theta[15] = k[77]
+    theta[16] = k[78]
+    theta[17] = k[79]
+    theta[18] = k[80]
+    theta[19] = k[81]
+    theta[20] = k[82]
+    theta[21] = k[83]
+    theta[22] = k[84]
+    theta[23] = k[85]
+    theta[24] = k[86]
+    theta[25] = k[87]
+    theta[26] = k[88]
+    theta[27] = k[89]
+    theta[28] = k[90]
+    theta[29] = k[91]
+    theta[30] = k[92]
+    theta[31] = k[93]
+    theta[32] = k[94]
+    theta[33] = k[95]
+    theta[34] = k[96]
+    theta[35] = k[97]
+    theta[36] = k[98]
+    theta[37] = k[99]
+    theta[38] = k[100]
+    theta[39] = k[101]
+    theta[40] = k[102]
+    theta[41] = k[64]
+    theta[42] = k[48]
+    theta[43] = k[103]
+    theta[44] = k[71]
+    theta[45] = k[63]
+    theta[46] = k[104]
+    theta[47] = k[50]
+    return theta
 
 
 def fused_terms(q, mu, pp):
