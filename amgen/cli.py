@@ -19,15 +19,14 @@ def _robots(specs):
 
 
 def cmd_generate(args) -> int:
-    from .codegen.emit import GENERATED, diff_tree, render_tree, write_tree
-    from .derive import derive_model
+    from .codegen.emit import GENERATED, diff_tree, generate_tree, write_tree
 
     if args.robot and args.out is None:
         raise AmgenInputError("--robot needs --out DIR: generated/ holds exactly the bundled robots "
                               f"({', '.join(bundled_robots())})")
     out = Path(args.out) if args.out else GENERATED
     descriptions = _robots(args.robot)
-    files = render_tree([derive_model(d) for d in descriptions])
+    files = generate_tree(descriptions)
     if args.check:
         diff = diff_tree(files, out)
         if diff:

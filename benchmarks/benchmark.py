@@ -31,7 +31,8 @@ What is measured (one run, everything regenerated into a temporary directory):
    arguments, and the generated numpy module ``python/am_<robot>.py`` (``prepare()`` once). Best
    of ``--repeats`` loops of ``--py-calls`` calls at one state; the lambdified and the module
    outputs are compared (max relative difference).
-3. **Generation time.** ``render_tree([derive_model(n) for n in bundled_robots()])`` in a fresh
+3. **Generation time.** ``generate_tree`` of every bundled robot (what ``amgen generate`` runs: one
+   process per robot, 2 workers) in a fresh
    interpreter: the wall time of the whole subprocess and, measured inside it, of the imports
    and of derivation + rendering.
 """
@@ -402,12 +403,11 @@ def python_timings(model, mod, calls: int, repeats: int) -> dict[str, tuple[floa
 _GENERATION_SCRIPT = """
 import json, time
 t0 = time.perf_counter()
-from amgen.codegen.emit import render_tree
-from amgen.derive import derive_model
-from amgen.description import bundled_robots
+from amgen.codegen.emit import generate_tree
+from amgen.description import bundled_robots, load_description
 t1 = time.perf_counter()
 names = bundled_robots()
-files = render_tree([derive_model(n) for n in names])
+files = generate_tree([load_description(n) for n in names])  # what `amgen generate` runs
 t2 = time.perf_counter()
 print(json.dumps({"robots": names, "files": len(files), "imports": t1 - t0, "generate": t2 - t1}))
 """

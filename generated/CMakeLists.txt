@@ -3,7 +3,7 @@
 # Per robot: am_<robot> (the model) and am_<robot>_control (controllers, plant; links am_runtime
 # from c_runtime/). Static by default; BUILD_SHARED_LIBS=ON for shared libraries.
 # AMGEN_FLOAT=ON compiles them in single precision (-DAM_USE_FLOAT).
-set(AMGEN_ROBOTS arm4dof paper)
+set(AMGEN_ROBOTS arm4dof hexacopter_flight paper)
 set(AMGEN_ROBOTS ${AMGEN_ROBOTS} PARENT_SCOPE)
 
 foreach(robot IN LISTS AMGEN_ROBOTS)

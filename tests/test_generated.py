@@ -7,9 +7,9 @@ import sys
 
 import pytest
 
-from amgen.codegen.emit import GENERATED, diff_tree, render_tree, write_tree
+from amgen.codegen.emit import GENERATED, diff_tree, generate_tree, render_tree, write_tree
 from amgen.derive import derive_model
-from amgen.description import bundled_robots
+from amgen.description import bundled_robots, load_description
 
 
 @pytest.fixture(scope="module")
@@ -22,8 +22,8 @@ def test_generated_tree_is_up_to_date(rendered):
     assert diff == "", f"generated/ is stale; run `amgen generate`:\n{diff[:5000]}"
 
 
-def test_rendering_is_deterministic(rendered):
-    again = render_tree([derive_model(name) for name in bundled_robots()])
+def test_rendering_is_deterministic_and_parallel_rendering_equal(rendered):
+    again = generate_tree([load_description(name) for name in bundled_robots()], workers=2)
     assert again == rendered
 
 
@@ -32,11 +32,12 @@ def test_check_command_reports_stale_tree(tmp_path, rendered):
     write_tree(rendered, out)
     header = out / "c" / "am_paper.h"
     header.write_text(header.read_text().replace("generalized coordinates", "edited by hand"))
-    result = subprocess.run([sys.executable, "-m", "amgen.cli", "generate", "--check", "--robot", "paper",
-                             "--robot", "arm4dof", "--out", str(out)], capture_output=True, text=True)
+    robots = [arg for name in bundled_robots() for arg in ("--robot", name)]
+    result = subprocess.run([sys.executable, "-m", "amgen.cli", "generate", "--check", *robots, "--out", str(out)],
+                            capture_output=True, text=True)
     assert result.returncode == 1
     assert "-#define AM_PAPER_NQ 7  /* edited by hand" in result.stdout
-    assert "amgen generate --robot paper --robot arm4dof --out" in result.stderr
+    assert "amgen generate --robot arm4dof --robot hexacopter-flight --robot paper --out" in result.stderr
 
 
 def test_write_tree_replaces_atomically(tmp_path, rendered):

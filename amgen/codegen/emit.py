@@ -1,13 +1,15 @@
 """Rendering of the IR through the jinja2 templates, and atomic writing of ``generated/``.
 
-``render_robot`` returns ``{relative path: text}`` for one robot; ``render_tree`` adds the files
-shared by all robots. Nothing touches the disk until every file has rendered, and
+``render_robot`` returns ``{relative path: text}`` for one robot; ``render_tree`` (from derived
+models) and ``generate_tree`` (from descriptions, one process per robot) add the files shared by
+all robots. Nothing touches the disk until every file has rendered, and
 ``write_tree`` then replaces the output directory in one rename.
 """
 
 from __future__ import annotations
 
 import difflib
+from concurrent.futures import ProcessPoolExecutor
 import os
 import shutil
 import tempfile
@@ -178,24 +180,50 @@ def render_robot(ir: ModelIR, env: jinja2.Environment | None = None) -> dict[str
     return files
 
 
+def robot_files(model, env: jinja2.Environment | None = None) -> dict[str, str]:
+    """The files of one robot (and, for the paper robot, the derivation audit)."""
+    env = env or environment()
+    files = render_robot(model_ir(model), env)
+    if model.name == "paper":  # the printed equations are the paper robot's
+        from amgen.audit import audit_context
+
+        files["docs/audit_paper.md"] = env.get_template("docs/audit.md.j2").render(
+            template="docs/audit.md.j2", **audit_context(model))
+    return files
+
+
+def _tree(parts, names, env) -> dict[str, str]:
+    files = {}
+    for part in parts:
+        files.update(part)
+    files["c/am_common.h"] = env.get_template("c/am_common.h.j2").render(template="c/am_common.h.j2")
+    files["CMakeLists.txt"] = env.get_template("cmake/CMakeLists.txt.j2").render(
+        template="cmake/CMakeLists.txt.j2", robots=sorted(names))
+    return dict(sorted(files.items()))
+
+
 def render_tree(models) -> dict[str, str]:
     """Every generated file for these models (RobotModel objects), keyed by relative path."""
     env = environment()
-    irs = [model_ir(m) for m in models]
-    files = {}
-    for ir in irs:
-        files.update(render_robot(ir, env))
-    for model in models:
-        if model.name == "paper":  # the printed equations are the paper robot's
-            from amgen.audit import audit_context
+    return _tree([robot_files(m, env) for m in models], [m.name for m in models], env)
 
-            files["docs/audit_paper.md"] = env.get_template("docs/audit.md.j2").render(
-                template="docs/audit.md.j2", **audit_context(model))
-    robots = sorted(ir.model.name for ir in irs)
-    files["c/am_common.h"] = env.get_template("c/am_common.h.j2").render(template="c/am_common.h.j2")
-    files["CMakeLists.txt"] = env.get_template("cmake/CMakeLists.txt.j2").render(
-        template="cmake/CMakeLists.txt.j2", robots=robots)
-    return dict(sorted(files.items()))
+
+def _derive_and_render(path: str) -> dict[str, str]:
+    from amgen.derive import derive_model
+    from amgen.description import load_description
+
+    return robot_files(derive_model(load_description(path)))
+
+
+def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
+    """Like :func:`render_tree` from descriptions, deriving the robots in parallel processes."""
+    paths = [str(d.path) for d in descriptions]
+    if workers > 1 and len(paths) > 1:
+        with ProcessPoolExecutor(max_workers=min(workers, len(paths))) as pool:
+            parts = list(pool.map(_derive_and_render, paths))
+    else:
+        parts = [_derive_and_render(p) for p in paths]
+    return _tree(parts, [d.name for d in descriptions], environment())
 
 
 def write_tree(files: dict[str, str], out: Path) -> None:
