@@ -60,11 +60,21 @@ def parse_request(data, desc: RobotDescription, source: str):
     return values, parsed
 
 
-def evaluate_request(text: str, desc: RobotDescription, backend_name: str, source: str = "input") -> dict:
-    values, states = parse_request(parse_json(text, source), desc, source)
+IDENTIFIED_KEYS = tuple(k for k in EVAL_KEYS if k not in ("Mbar", "Cbar", "gbar"))
+
+
+def evaluate_request(text: str, desc: RobotDescription, backend_name: str, source: str = "input",
+                     identified: dict | None = None) -> dict:
+    """With ``identified`` parameters (a parameter file), the request's own params are applied on
+    top of them and the joint-space quantities are left out (see ``amgen eval --params``)."""
+    data = parse_json(text, source)
+    if identified is not None and isinstance(data, dict):
+        data = dict(data, params={**identified, **(data.get("params") or {})})
+    values, states = parse_request(data, desc, source)
     engine = backend(backend_name, desc, values)
+    keys = EVAL_KEYS if identified is None else IDENTIFIED_KEYS
     results = []
     for q, mu in states:
         out = engine.evaluate(q, mu)
-        results.append({key: out[key].tolist() for key in EVAL_KEYS})
+        results.append({key: out[key].tolist() for key in keys})
     return {"params": values, "results": results}

@@ -353,9 +353,13 @@ def write_outputs(run: Run, out: Path) -> None:
 
 
 def run_scenario(name: str, robot: str | None, backend: str, compensation: str, disturbance: str | None,
-                 seed: int = 1) -> Run:
-    """A scenario (bundled name or file) on its own robot, or on ``robot`` of the same size."""
+                 seed: int = 1, params: str | None = None) -> Run:
+    """A scenario (bundled name or file) on its own robot, or on ``robot`` of the same size;
+    ``params``: a parameter file (e.g. from ``amgen identify``) for the plant (and controller)."""
+    from .identify import load_parameter_file
+
     desc = load_description(robot) if robot else None
     scenario = load_scenario(name, desc.n if desc else None)
     desc = desc or load_description(scenario.robot)
-    return simulate(scenario, desc, backend, compensation, parse_disturbance(disturbance, desc.n, seed))
+    values = load_parameter_file(params, desc) if params else None
+    return simulate(scenario, desc, backend, compensation, parse_disturbance(disturbance, desc.n, seed), values)

@@ -150,6 +150,8 @@ def robot_context(ir: ModelIR, backend: str) -> dict:
         robot=desc.name, prefix=f"am_{desc.name}", PREFIX=f"AM_{desc.name.upper()}",
         summary=desc.summary, source=desc.path.relative_to(REPO).as_posix() if desc.path.is_relative_to(REPO) else desc.path.name,
         n=desc.n, m=len(ir.model.xi), nk=len(ir.prepared.constants),
+        theta=[dict(name=name, row=row, source=printer("python").doprint(expr))
+               for name, row, expr in zip(ir.model.regressor.names, ir.model.regressor.rows, ir.model.regressor.theta)],
         coordinates=desc.coordinates, velocities=desc.velocities, params=params,
         scalar_params=[p for p in params if not p["is_vector"]], gains=[p for p in params if p["is_vector"]],
         prepared=_prepared_context(ir, backend),

@@ -26,6 +26,56 @@ extern "C" {
 #define AM_HEXACOPTER_FLIGHT_NQ 7  /* generalized coordinates = velocities */
 #define AM_HEXACOPTER_FLIGHT_NXI 4 /* task outputs (xi) */
 #define AM_HEXACOPTER_FLIGHT_NK 109 /* prepared parameter-only constants */
+#define AM_HEXACOPTER_FLIGHT_NTHETA 48 /* base parameters of the regressor, mu_ref = Y theta:
+ *   theta[0] (row 0) = Gb_0/Gp_0
+ *   theta[1] (row 0) = l3*m3/Gp_0
+ *   theta[2] (row 0) = (l2*m2 + l2*m3)/Gp_0
+ *   theta[3] (row 0) = (m1 + m2 + m3 + m_u)/Gp_0
+ *   theta[4] (row 0) = (Gd_0 + m1 + m2 + m3 + m_u)/Gp_0
+ *   theta[5] (row 1) = Gb_1/Gp_1
+ *   theta[6] (row 1) = l3*m3/Gp_1
+ *   theta[7] (row 1) = (l2*m2 + l2*m3)/Gp_1
+ *   theta[8] (row 1) = (m1 + m2 + m3 + m_u)/Gp_1
+ *   theta[9] (row 1) = (Gd_1 + m1 + m2 + m3 + m_u)/Gp_1
+ *   theta[10] (row 2) = Gb_2/Gp_2
+ *   theta[11] (row 2) = l3*m3/Gp_2
+ *   theta[12] (row 2) = (l2*m2 + l2*m3)/Gp_2
+ *   theta[13] (row 2) = (g0*m1 + g0*m2 + g0*m3 + g0*m_u)/Gp_2
+ *   theta[14] (row 2) = (Gd_2 + m1 + m2 + m3 + m_u)/Gp_2
+ *   theta[15] (row 3) = Gb_3/Gp_3
+ *   theta[16] (row 3) = l3*m3/Gp_3
+ *   theta[17] (row 3) = (l3*l3)*m3/Gp_3
+ *   theta[18] (row 3) = l2*l3*m3/Gp_3
+ *   theta[19] (row 3) = (I1 + (l3*l3)*m3)/Gp_3
+ *   theta[20] (row 3) = (l2*m2 + l2*m3)/Gp_3
+ *   theta[21] (row 3) = ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_3
+ *   theta[22] (row 3) = (Gd_3 + I1 + I_u + (l3*l3)*m3)/Gp_3
+ *   theta[23] (row 4) = Gb_4/Gp_4
+ *   theta[24] (row 4) = l3*m3/Gp_4
+ *   theta[25] (row 4) = (l3*l3)*m3/Gp_4
+ *   theta[26] (row 4) = l2*l3*m3/Gp_4
+ *   theta[27] (row 4) = (I1 + (l3*l3)*m3)/Gp_4
+ *   theta[28] (row 4) = (l2*m2 + l2*m3)/Gp_4
+ *   theta[29] (row 4) = (Gd_4 + I1 + (l3*l3)*m3)/Gp_4
+ *   theta[30] (row 4) = ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_4
+ *   theta[31] (row 5) = Gb_5/Gp_5
+ *   theta[32] (row 5) = l3*m3/Gp_5
+ *   theta[33] (row 5) = (l3*l3)*m3/Gp_5
+ *   theta[34] (row 5) = g0*l3*m3/Gp_5
+ *   theta[35] (row 5) = l2*l3*m3/Gp_5
+ *   theta[36] (row 5) = (I3 + (l3*l3)*m3)/Gp_5
+ *   theta[37] (row 5) = (l2*m2 + l2*m3)/Gp_5
+ *   theta[38] (row 5) = (g0*l2*m2 + g0*l2*m3)/Gp_5
+ *   theta[39] (row 5) = ((l2*l2)*m2 + (l2*l2)*m3 - (l3*l3)*m3)/Gp_5
+ *   theta[40] (row 5) = (Gd_5 + I2 + I3 + (l2*l2)*m2 + (l2*l2)*m3 + (l3*l3)*m3)/Gp_5
+ *   theta[41] (row 6) = Gb_6/Gp_6
+ *   theta[42] (row 6) = l3*m3/Gp_6
+ *   theta[43] (row 6) = (l3*l3)*m3/Gp_6
+ *   theta[44] (row 6) = g0*l3*m3/Gp_6
+ *   theta[45] (row 6) = l2*l3*m3/Gp_6
+ *   theta[46] (row 6) = (I3 + (l3*l3)*m3)/Gp_6
+ *   theta[47] (row 6) = (Gd_6 + I3 + (l3*l3)*m3)/Gp_6
+ */
 
 /* Model parameters (defaults and meaning from robots/hexacopter-flight.toml). */
 typedef struct am_hexacopter_flight_params {
