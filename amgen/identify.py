@@ -7,12 +7,15 @@ Filtering only the velocities would compare the lagged model output with the unl
 bias the fit, so the *same* filter is applied to both sides: at slowly varying q the model is a
 linear system in mu, which commutes with F, hence
 
-    F[mu_ref] = Y(q, F[mu], d/dt F[mu]) theta,   d/dt F[mu] = lambda (mu - F[mu])
+    F[mu_ref] = Y(q, F[mu], d/dt F[mu]) theta.
 
-exactly for the filter; no numerical differentiation. The filter is integrated exactly between the
+The filter is applied twice, F^2 = (lambda / (s + lambda))^2, so that the acceleration estimate
+d/dt F^2[mu] = lambda (F[mu] - F^2[mu]) is itself low-pass filtered: with a single F it would be
+lambda (mu - F[mu]), carrying the raw measurement noise into the regressor and biasing the fit
+(errors in variables). No numerical differentiation. The filter is integrated exactly between the
 real time stamps (velocities linear between samples, commands held: the zero-order hold of the
 logs), so irregular sampling is handled; the first
-3 / lambda seconds (the filter's start-up) are left out of the fit. lambda defaults to
+5 / lambda seconds (the filters' start-up) are left out of the fit. lambda defaults to
 0.5 / median sampling period (5 rad/s at 0.1 s): fast enough to follow the vehicle, slow enough to
 average the quantisation of the joint rates.
 
@@ -171,9 +174,11 @@ class _Problem:
             if spikes:
                 self.notes.append(f"mu{c}: {spikes} spike(s) replaced by the mean of their neighbours")
         self.lam = lam if lam else 0.5 / float(np.median(np.diff(log.t)))
-        mu_f, mu_dot_f = first_order_filter(log.t, mu, self.lam)
-        ref_f, _ = first_order_filter(log.t, log.mu_ref, self.lam, held=True)
-        keep = log.t >= log.t[0] + 3.0 / self.lam
+        mu_1, _ = first_order_filter(log.t, mu, self.lam)
+        mu_f, mu_dot_f = first_order_filter(log.t, mu_1, self.lam)  # d/dt F^2[mu] = lam (F[mu] - F^2[mu])
+        ref_1, _ = first_order_filter(log.t, log.mu_ref, self.lam, held=True)
+        ref_f, _ = first_order_filter(log.t, ref_1, self.lam)
+        keep = log.t >= log.t[0] + 5.0 / self.lam
         self.samples = int(keep.sum())
         if self.samples < MIN_SAMPLES:
             raise AmgenInputError(f"{log.path}: {self.samples} samples after the filter start-up; too few")

@@ -269,11 +269,15 @@ def _sequences(dist: Disturbances, steps: int, n: int, T0: float):
 
 
 def simulate(scenario: Scenario, desc: RobotDescription, backend: str = "python", compensation: str = "on",
-             disturbances: Disturbances | None = None, params: dict | None = None) -> Run:
+             disturbances: Disturbances | None = None, params: dict | None = None,
+             controller: dict | None = None) -> Run:
+    """``params``: the plant's parameters (default: the description's); ``controller``: the model
+    the compensation uses (default: the plant's, or its mismatched copy in the realistic setting)."""
     dist = disturbances or Disturbances()
     switch_on = parse_compensation(compensation)
     plant = resolve_parameters(desc, params)
-    loop = LOOPS[backend](desc, scenario, plant, controller_parameters(desc, plant, dist.mismatch))
+    model = resolve_parameters(desc, controller) if controller else controller_parameters(desc, plant, dist.mismatch)
+    loop = LOOPS[backend](desc, scenario, plant, model)
     reference = scenario.make_reference()
     n, T0 = desc.n, scenario.T0
     steps = int(round(scenario.duration / T0)) + 1

@@ -143,6 +143,18 @@ class Verifier:
                         float(np.max(np.abs(mod.velocity_transform_dot(q, mu, pp) - T_dot)) / np.max(np.abs(T_dot))))
         return CheckResult("J, T_dot vs finite differences", worst, LIMITS["fd"], worst <= LIMITS["fd"], "of xi(q), T(q) along T mu")
 
+    def regressor(self) -> CheckResult:
+        """Y(q, mu, mu_dot) theta = M mu_dot + C mu + g (the identification form, eqs. 49-53)."""
+        mod, pp = self.python.module, self.python.module.prepare(self.values)
+        theta = mod.base_parameters(pp)
+        rng = np.random.default_rng(3)
+        worst = 0.0
+        for q, mu in self.states[:200]:
+            mu_dot = rng.uniform(-2, 2, len(mu))
+            model = mod.mass_matrix(q, pp) @ mu_dot + mod.coriolis_mu(q, mu, pp) + mod.gravity(q, pp)
+            worst = max(worst, float(np.max(np.abs(mod.regressor(q, mu, mu_dot, pp) @ theta - model)) / np.max(np.abs(model))))
+        return CheckResult("regressor Y theta = M mu_dot + C mu + g", worst, LIMITS["double"], worst <= LIMITS["double"])
+
     def energy_conservation(self, space: str) -> CheckResult:
         """Passive dynamics (no gravity, Gb = Gd = 0, Gp = 1) conserve the kinetic energy."""
         desc = self.desc
@@ -191,6 +203,7 @@ CHECKS = {
     "jacobian": Verifier.jacobian_finite_differences,
     "energy-joint": lambda v: v.energy_conservation("joint"),
     "energy-reference": lambda v: v.energy_conservation("reference"),
+    "regressor": Verifier.regressor,
 }
 
 
