@@ -5,8 +5,10 @@ Every check returns a :class:`CheckResult` (a measured value against a limit). T
 * backends in double vs the SymPy expressions: 1e-12 relative. Each generated function is a few
   hundred flops on O(1) values, so rounding differences stay near 1e-15; 1e-12 leaves margin for
   ill-scaled parameters but catches any wrong term (an error of a term is O(1e-3) or larger).
-* float build: 1e-5 relative. float's epsilon is 6e-8; the trigonometric arguments (|q| up to
-  pi, platform position up to 10 m) and chains of ~100 operations amplify it by up to ~100.
+* float build: 1e-4 relative. float's epsilon is 6e-8; the trigonometric arguments (|q| up to
+  pi, platform position up to 10 m), chains of ~100 operations and the cancellation in the
+  Coriolis sums (terms larger than their sum) amplify it: measured up to 1.1e-5 (~180 ulp) on
+  the bundled robots at random parameters, so the limit leaves a factor of ~10.
 * CasADi (independent derivation) vs generated code: 1e-10 relative, as the issue requires.
 * physics identities with central finite differences, step h = 1e-6: truncation O(h^2) = 1e-12
   and rounding O(eps/h) = 1e-10 relative, so 1e-6 is safe and still far below a wrong term.
@@ -25,7 +27,7 @@ from .backends import backend, coordinate_rates
 from .description import RobotDescription
 from .parameters import resolve_parameters
 
-LIMITS = {"double": 1e-12, "float": 1e-5, "casadi": 1e-10, "fd": 1e-6, "energy": 1e-8, "symmetry": 1e-14}
+LIMITS = {"double": 1e-12, "float": 1e-4, "casadi": 1e-10, "fd": 1e-6, "energy": 1e-8, "symmetry": 1e-14}
 
 
 @dataclass(frozen=True)

@@ -10,26 +10,32 @@ import pytest
 from amgen.backends import CBackend
 from amgen.build import eigen_prefix
 from amgen.codegen.emit import GENERATED
-from amgen.description import bundled_robots
+from amgen.description import bundled_robots, load_description
+
+RUNTIME = GENERATED.parent / "c_runtime"
 
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wshadow", "-Werror"]
 COMPILERS = ["gcc", "clang"]
 
 
+ROBOT_NAMES = [load_description(b).name for b in bundled_robots()]  # file stem -> robot (C) name
+
+
 @pytest.mark.parametrize("precision", ["double", "float"])
 @pytest.mark.parametrize("compiler", COMPILERS)
-@pytest.mark.parametrize("name", bundled_robots())
+@pytest.mark.parametrize("name", ROBOT_NAMES)
 def test_c_compiles_without_warnings(tmp_path, compiler, precision, name):
     if shutil.which(compiler) is None:
         pytest.fail(f"{compiler} is not installed (.ci/run installs it)")
     defines = ["-DAM_USE_FLOAT"] if precision == "float" else []
-    source = GENERATED / "c" / f"am_{name}.c"
-    result = subprocess.run([compiler, *FLAGS, *defines, "-c", str(source), "-o", str(tmp_path / "x.o")],
-                            capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
+    for source in (GENERATED / "c" / f"am_{name}.c", GENERATED / "c" / f"am_{name}_control.c",
+                   RUNTIME / "am_linalg.c", RUNTIME / "am_integrate.c"):
+        result = subprocess.run([compiler, *FLAGS, *defines, f"-I{GENERATED / 'c'}", f"-I{RUNTIME}", "-c", str(source),
+                                 "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+        assert result.returncode == 0, result.stderr
 
 
-@pytest.mark.parametrize("name", bundled_robots())
+@pytest.mark.parametrize("name", ROBOT_NAMES)
 def test_header_is_valid_cxx_and_eigen_wrapper_compiles(tmp_path, name):
     """The C header inside C++ (extern "C"), and the Eigen header in float and double."""
     prefix = eigen_prefix()

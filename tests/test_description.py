@@ -104,4 +104,6 @@ def test_user_robot_outside_the_repository(tmp_path):
     assert (out / "c" / "am_mine.h").is_file() and (out / "python" / "am_mine.py").is_file()
     result = subprocess.run(cli + ["verify", "--robot", str(path), "--states", "30"], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
-    assert "11 passed, 0 failed" in result.stdout
+    from amgen.verify import CHECKS
+
+    assert f"{len(CHECKS)} passed, 0 failed" in result.stdout

@@ -412,7 +412,8 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
 }
 
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 26 operations (10 add, 8 mul, 4 sin, 4 cos). */
-void am_arm4dof_task_pose(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_task_pose(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real xi[4])
 {
     const am_real *k = pp->k;
@@ -428,7 +429,8 @@ void am_arm4dof_task_pose(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepa
 }
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 29 operations (7 add, 14 mul, 4 sin, 4 cos). */
-void am_arm4dof_task_jacobian(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_task_jacobian(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real J[32])
 {
     const am_real *k = pp->k;
@@ -483,7 +485,8 @@ void am_arm4dof_task_jacobian(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_p
 }
 
 /* T with q_dot = T(q) mu (paper eq. 4); 2 operations (1 sin, 1 cos). */
-void am_arm4dof_velocity_transform(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_velocity_transform(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real T[64])
 {
     (void)pp;
@@ -508,7 +511,8 @@ void am_arm4dof_velocity_transform(const am_real q[AM_ARM4DOF_NQ], const am_arm4
 }
 
 /* time derivative of T along q_dot = T mu (paper eq. 34); 4 operations (2 mul, 1 sin, 1 cos). */
-void am_arm4dof_velocity_transform_dot(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_velocity_transform_dot(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real T_dot[64])
 {
     (void)pp;
@@ -527,7 +531,8 @@ void am_arm4dof_velocity_transform_dot(const am_real q[AM_ARM4DOF_NQ], const am_
 }
 
 /* q_dot = T(q) mu (paper eq. 4); 8 operations (2 add, 4 mul, 1 sin, 1 cos). */
-void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real q_dot[8])
 {
     (void)pp;
@@ -546,7 +551,8 @@ void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real m
 }
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31); 183 operations (59 add, 110 mul, 7 sin, 7 cos). */
-void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real Mbar[64])
 {
     const am_real *k = pp->k;
@@ -685,7 +691,8 @@ void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof
 }
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 541 operations (204 add, 323 mul, 7 sin, 7 cos). */
-void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real Cbar[64])
 {
     const am_real *k = pp->k;
@@ -912,7 +919,8 @@ void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_rea
 }
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31); 581 operations (209 add, 358 mul, 7 sin, 7 cos). */
-void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real Cbar_qdot[8])
 {
     const am_real *k = pp->k;
@@ -1092,7 +1100,8 @@ void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real 
 }
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 14 operations (3 add, 6 mul, 2 sin, 3 cos). */
-void am_arm4dof_gravity_bar(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_gravity_bar(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real gbar[8])
 {
     const am_real *k = pp->k;
@@ -1112,7 +1121,8 @@ void am_arm4dof_gravity_bar(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_pre
 }
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 218 operations (58 add, 150 mul, 5 sin, 5 cos). */
-void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real M[64])
 {
     const am_real *k = pp->k;
@@ -1249,7 +1259,8 @@ void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_pre
 }
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 596 operations (209 add, 377 mul, 5 sin, 5 cos). */
-void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real C[64])
 {
     const am_real *k = pp->k;
@@ -1480,7 +1491,8 @@ void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu
 }
 
 /* C(q, mu) mu (paper eq. 49); 636 operations (232 add, 394 mul, 5 sin, 5 cos). */
-void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real C_mu[8])
 {
     const am_real *k = pp->k;
@@ -1669,7 +1681,8 @@ void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
 }
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 16 operations (3 add, 8 mul, 2 sin, 3 cos). */
-void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real g[8])
 {
     const am_real *k = pp->k;
@@ -1689,7 +1702,8 @@ void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepare
 }
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 1925 operations (615 add, 1302 mul, 4 sin, 4 cos). */
-void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_dot[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_dot[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real Y[792])
 {
     (void)pp;
@@ -2314,7 +2328,8 @@ void am_arm4dof_base_parameters(const am_arm4dof_prepared *pp,
 }
 
 /* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 817 operations (285 add, 518 mul, 7 sin, 7 cos). */
-void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real xi[4], am_real J[32], am_real M[64], am_real C_mu[8], am_real g[8], am_real q_dot[8])
 {
     const am_real *k = pp->k;

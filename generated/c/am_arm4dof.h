@@ -63,8 +63,11 @@ extern "C" {
  *   theta[33] (row 3) = (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4)/Gp_3
  *   theta[34] (row 3) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_3
  *   theta[35] (row 3) = (4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4 + 4.0*(e4*e4)*m4)/Gp_3
- *   theta[36] (row 3) = (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3 - 4.0*(a3*a3)*m4 - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4)/Gp_3
- *   theta[37] (row 3) = (4.0*Gd_3 + 4.0*I1 + 4.0*I_u + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4 + 4.0*(d_x*d_x)*m1 + 4.0*(d_x*d_x)*m2 + 4.0*(d_x*d_x)*m3 + 4.0*(d_x*d_x)*m4 + 4.0*(e4*e4)*m4)/Gp_3
+ *   theta[36] (row 3) = (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3 - 4.0*(a3*a3)*m4
+      - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4)/Gp_3
+ *   theta[37] (row 3) = (4.0*Gd_3 + 4.0*I1 + 4.0*I_u + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4
+      + 4.0*(d_x*d_x)*m1 + 4.0*(d_x*d_x)*m2 + 4.0*(d_x*d_x)*m3 + 4.0*(d_x*d_x)*m4
+      + 4.0*(e4*e4)*m4)/Gp_3
  *   theta[38] (row 4) = Gb_4/Gp_4
  *   theta[39] (row 4) = e4*m4/Gp_4
  *   theta[40] (row 4) = (e4*e4)*m4/Gp_4
@@ -80,8 +83,10 @@ extern "C" {
  *   theta[50] (row 4) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_4
  *   theta[51] (row 4) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_4
  *   theta[52] (row 4) = (4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4 + 4.0*(e4*e4)*m4)/Gp_4
- *   theta[53] (row 4) = (4.0*Gd_4 + 4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4 + 4.0*(e4*e4)*m4)/Gp_4
- *   theta[54] (row 4) = (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3 - 4.0*(a3*a3)*m4 - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4)/Gp_4
+ *   theta[53] (row 4) = (4.0*Gd_4 + 4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4
+      + 4.0*(e4*e4)*m4)/Gp_4
+ *   theta[54] (row 4) = (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3 - 4.0*(a3*a3)*m4
+      - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4)/Gp_4
  *   theta[55] (row 5) = Gb_5/Gp_5
  *   theta[56] (row 5) = I4/Gp_5
  *   theta[57] (row 5) = e4*m4/Gp_5
@@ -99,8 +104,10 @@ extern "C" {
  *   theta[69] (row 5) = (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_5
  *   theta[70] (row 5) = (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
  *   theta[71] (row 5) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
- *   theta[72] (row 5) = (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3 - 4.0*(a3*a3)*m4 - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4)/Gp_5
- *   theta[73] (row 5) = (4.0*Gd_5 + 4.0*I2 + 4.0*I3 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
+ *   theta[72] (row 5) = (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3 - 4.0*(a3*a3)*m4
+      - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4)/Gp_5
+ *   theta[73] (row 5) = (4.0*Gd_5 + 4.0*I2 + 4.0*I3 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 + (a3*a3)*m3
+      + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
  *   theta[74] (row 6) = Gb_6/Gp_6
  *   theta[75] (row 6) = I4/Gp_6
  *   theta[76] (row 6) = e4*m4/Gp_6
@@ -190,85 +197,99 @@ int am_arm4dof_prepare(const am_arm4dof_params *params, am_arm4dof_prepared *pp)
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8).
  *   xi[4]: task pose
  * 26 operations (10 add, 8 mul, 4 sin, 4 cos), 3 temporaries. */
-void am_arm4dof_task_pose(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_task_pose(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real xi[4]);
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
  *   J[32] (4 x 8): Jacobian, row-major
  * 29 operations (7 add, 14 mul, 4 sin, 4 cos), 14 temporaries. */
-void am_arm4dof_task_jacobian(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_task_jacobian(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real J[32]);
 
 /* T with q_dot = T(q) mu (paper eq. 4).
  *   T[64] (8 x 8): velocity transform, row-major
  * 2 operations (1 sin, 1 cos), 2 temporaries. */
-void am_arm4dof_velocity_transform(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_velocity_transform(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real T[64]);
 
 /* time derivative of T along q_dot = T mu (paper eq. 34).
  *   T_dot[64] (8 x 8): row-major
  * 4 operations (2 mul, 1 sin, 1 cos), 2 temporaries. */
-void am_arm4dof_velocity_transform_dot(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_velocity_transform_dot(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real T_dot[64]);
 
 /* q_dot = T(q) mu (paper eq. 4).
  *   q_dot[8]: rates of the generalized coordinates
  * 8 operations (2 add, 4 mul, 1 sin, 1 cos), 2 temporaries. */
-void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real q_dot[8]);
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[64] (8 x 8): symmetric, row-major
  * 183 operations (59 add, 110 mul, 7 sin, 7 cos), 65 temporaries. */
-void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real Mbar[64]);
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
  *   Cbar[64] (8 x 8): row-major
  * 541 operations (204 add, 323 mul, 7 sin, 7 cos), 152 temporaries. */
-void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real Cbar[64]);
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[8]: Coriolis and centripetal forces
  * 581 operations (209 add, 358 mul, 7 sin, 7 cos), 144 temporaries. */
-void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real Cbar_qdot[8]);
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33).
  *   gbar[8]: gravity forces
  * 14 operations (3 add, 6 mul, 2 sin, 3 cos), 3 temporaries. */
-void am_arm4dof_gravity_bar(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_gravity_bar(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real gbar[8]);
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
  *   M[64] (8 x 8): row-major
  * 218 operations (58 add, 150 mul, 5 sin, 5 cos), 62 temporaries. */
-void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real M[64]);
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
  *   C[64] (8 x 8): row-major
  * 596 operations (209 add, 377 mul, 5 sin, 5 cos), 156 temporaries. */
-void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real C[64]);
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[8]: velocity-dependent terms
  * 636 operations (232 add, 394 mul, 5 sin, 5 cos), 148 temporaries. */
-void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real C_mu[8]);
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50).
  *   g[8]: hover offset
  * 16 operations (3 add, 8 mul, 2 sin, 3 cos), 3 temporaries. */
-void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real g[8]);
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[792] (8 x 99): row-major, block-sparse
  * 1925 operations (615 add, 1302 mul, 4 sin, 4 cos), 312 temporaries. */
-void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_dot[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_dot[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real Y[792]);
 
 /* the base parameters theta of the regressor (row i divided by Gp_i) (paper eq. 51-53).
@@ -285,7 +306,8 @@ void am_arm4dof_base_parameters(const am_arm4dof_prepared *pp,
  *   g[8]: g(q); may be NULL
  *   q_dot[8]: T(q) mu; may be NULL
  * 817 operations (285 add, 518 mul, 7 sin, 7 cos), 198 temporaries. */
-void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
     am_real xi[4], am_real J[32], am_real M[64], am_real C_mu[8], am_real g[8], am_real q_dot[8]);
 
 #ifdef __cplusplus

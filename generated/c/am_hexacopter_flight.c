@@ -211,7 +211,8 @@ int am_hexacopter_flight_prepare(const am_hexacopter_flight_params *p, am_hexaco
 }
 
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 20 operations (8 add, 6 mul, 3 sin, 3 cos). */
-void am_hexacopter_flight_task_pose(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_task_pose(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real xi[4])
 {
     const am_real *k = pp->k;
@@ -227,7 +228,8 @@ void am_hexacopter_flight_task_pose(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], co
 }
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 25 operations (5 add, 12 mul, 4 sin, 4 cos). */
-void am_hexacopter_flight_task_jacobian(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_task_jacobian(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real J[28])
 {
     const am_real *k = pp->k;
@@ -278,7 +280,8 @@ void am_hexacopter_flight_task_jacobian(const am_real q[AM_HEXACOPTER_FLIGHT_NQ]
 }
 
 /* T with q_dot = T(q) mu (paper eq. 4); 2 operations (1 sin, 1 cos). */
-void am_hexacopter_flight_velocity_transform(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_velocity_transform(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real T[49])
 {
     (void)pp;
@@ -302,7 +305,8 @@ void am_hexacopter_flight_velocity_transform(const am_real q[AM_HEXACOPTER_FLIGH
 }
 
 /* time derivative of T along q_dot = T mu (paper eq. 34); 4 operations (2 mul, 1 sin, 1 cos). */
-void am_hexacopter_flight_velocity_transform_dot(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_velocity_transform_dot(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real T_dot[49])
 {
     (void)pp;
@@ -321,7 +325,8 @@ void am_hexacopter_flight_velocity_transform_dot(const am_real q[AM_HEXACOPTER_F
 }
 
 /* q_dot = T(q) mu (paper eq. 4); 8 operations (2 add, 4 mul, 1 sin, 1 cos). */
-void am_hexacopter_flight_coordinate_rates(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_coordinate_rates(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real q_dot[7])
 {
     (void)pp;
@@ -339,7 +344,8 @@ void am_hexacopter_flight_coordinate_rates(const am_real q[AM_HEXACOPTER_FLIGHT_
 }
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31); 38 operations (11 add, 20 mul, 3 sin, 4 cos). */
-void am_hexacopter_flight_mass_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_mass_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real Mbar[49])
 {
     const am_real *k = pp->k;
@@ -417,7 +423,8 @@ void am_hexacopter_flight_mass_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_N
 }
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 108 operations (35 add, 66 mul, 4 sin, 3 cos). */
-void am_hexacopter_flight_coriolis_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_coriolis_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real Cbar[49])
 {
     const am_real *k = pp->k;
@@ -517,7 +524,8 @@ void am_hexacopter_flight_coriolis_matrix_bar(const am_real q[AM_HEXACOPTER_FLIG
 }
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31); 132 operations (40 add, 85 mul, 4 sin, 3 cos). */
-void am_hexacopter_flight_coriolis_bar_qdot(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_coriolis_bar_qdot(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real Cbar_qdot[7])
 {
     const am_real *k = pp->k;
@@ -577,7 +585,8 @@ void am_hexacopter_flight_coriolis_bar_qdot(const am_real q[AM_HEXACOPTER_FLIGHT
 }
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 6 operations (2 add, 2 mul, 2 cos). */
-void am_hexacopter_flight_gravity_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_gravity_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real gbar[7])
 {
     const am_real *k = pp->k;
@@ -594,7 +603,8 @@ void am_hexacopter_flight_gravity_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], 
 }
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 63 operations (11 add, 45 mul, 3 sin, 4 cos). */
-void am_hexacopter_flight_mass_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_mass_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real M[49])
 {
     const am_real *k = pp->k;
@@ -672,7 +682,8 @@ void am_hexacopter_flight_mass_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], 
 }
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 149 operations (38 add, 104 mul, 4 sin, 3 cos). */
-void am_hexacopter_flight_coriolis_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_coriolis_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real C[49])
 {
     const am_real *k = pp->k;
@@ -777,7 +788,8 @@ void am_hexacopter_flight_coriolis_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_N
 }
 
 /* C(q, mu) mu (paper eq. 49); 176 operations (55 add, 114 mul, 4 sin, 3 cos). */
-void am_hexacopter_flight_coriolis_mu(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_coriolis_mu(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real C_mu[7])
 {
     const am_real *k = pp->k;
@@ -844,7 +856,8 @@ void am_hexacopter_flight_coriolis_mu(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], 
 }
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 8 operations (2 add, 4 mul, 2 cos). */
-void am_hexacopter_flight_gravity(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_gravity(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real g[7])
 {
     const am_real *k = pp->k;
@@ -861,7 +874,8 @@ void am_hexacopter_flight_gravity(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], cons
 }
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 505 operations (171 add, 328 mul, 3 sin, 3 cos). */
-void am_hexacopter_flight_regressor(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu_dot[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_regressor(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu_dot[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real Y[336])
 {
     (void)pp;
@@ -1094,7 +1108,8 @@ void am_hexacopter_flight_base_parameters(const am_hexacopter_flight_prepared *p
 }
 
 /* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 248 operations (71 add, 165 mul, 6 sin, 6 cos). */
-void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared *pp,
+void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
     am_real xi[4], am_real J[28], am_real M[49], am_real C_mu[7], am_real g[7], am_real q_dot[7])
 {
     const am_real *k = pp->k;

@@ -203,7 +203,8 @@ int am_paper_prepare(const am_paper_params *p, am_paper_prepared *pp)
 }
 
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 20 operations (8 add, 6 mul, 3 sin, 3 cos). */
-void am_paper_task_pose(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_task_pose(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real xi[4])
 {
     const am_real *k = pp->k;
@@ -219,7 +220,8 @@ void am_paper_task_pose(const am_real q[AM_PAPER_NQ], const am_paper_prepared *p
 }
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 22 operations (4 add, 10 mul, 4 sin, 4 cos). */
-void am_paper_task_jacobian(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_task_jacobian(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real J[28])
 {
     const am_real *k = pp->k;
@@ -268,7 +270,8 @@ void am_paper_task_jacobian(const am_real q[AM_PAPER_NQ], const am_paper_prepare
 }
 
 /* T with q_dot = T(q) mu (paper eq. 4); 2 operations (1 sin, 1 cos). */
-void am_paper_velocity_transform(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_velocity_transform(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real T[49])
 {
     (void)pp;
@@ -292,7 +295,8 @@ void am_paper_velocity_transform(const am_real q[AM_PAPER_NQ], const am_paper_pr
 }
 
 /* time derivative of T along q_dot = T mu (paper eq. 34); 4 operations (2 mul, 1 sin, 1 cos). */
-void am_paper_velocity_transform_dot(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_velocity_transform_dot(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real T_dot[49])
 {
     (void)pp;
@@ -311,7 +315,8 @@ void am_paper_velocity_transform_dot(const am_real q[AM_PAPER_NQ], const am_real
 }
 
 /* q_dot = T(q) mu (paper eq. 4); 8 operations (2 add, 4 mul, 1 sin, 1 cos). */
-void am_paper_coordinate_rates(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_coordinate_rates(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real q_dot[7])
 {
     (void)pp;
@@ -329,7 +334,8 @@ void am_paper_coordinate_rates(const am_real q[AM_PAPER_NQ], const am_real mu[AM
 }
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31); 38 operations (11 add, 20 mul, 3 sin, 4 cos). */
-void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real Mbar[49])
 {
     const am_real *k = pp->k;
@@ -407,7 +413,8 @@ void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepa
 }
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 108 operations (35 add, 66 mul, 4 sin, 3 cos). */
-void am_paper_coriolis_matrix_bar(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_coriolis_matrix_bar(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real Cbar[49])
 {
     const am_real *k = pp->k;
@@ -507,7 +514,8 @@ void am_paper_coriolis_matrix_bar(const am_real q[AM_PAPER_NQ], const am_real qd
 }
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31); 131 operations (40 add, 84 mul, 4 sin, 3 cos). */
-void am_paper_coriolis_bar_qdot(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_coriolis_bar_qdot(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real Cbar_qdot[7])
 {
     const am_real *k = pp->k;
@@ -569,7 +577,8 @@ void am_paper_coriolis_bar_qdot(const am_real q[AM_PAPER_NQ], const am_real qdot
 }
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 6 operations (2 add, 2 mul, 2 sin). */
-void am_paper_gravity_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_gravity_bar(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real gbar[7])
 {
     const am_real *k = pp->k;
@@ -586,7 +595,8 @@ void am_paper_gravity_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepared 
 }
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 63 operations (11 add, 45 mul, 3 sin, 4 cos). */
-void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real M[49])
 {
     const am_real *k = pp->k;
@@ -664,7 +674,8 @@ void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ], const am_paper_prepared 
 }
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 149 operations (38 add, 104 mul, 4 sin, 3 cos). */
-void am_paper_coriolis_matrix(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_coriolis_matrix(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real C[49])
 {
     const am_real *k = pp->k;
@@ -768,7 +779,8 @@ void am_paper_coriolis_matrix(const am_real q[AM_PAPER_NQ], const am_real mu[AM_
 }
 
 /* C(q, mu) mu (paper eq. 49); 175 operations (55 add, 113 mul, 4 sin, 3 cos). */
-void am_paper_coriolis_mu(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_coriolis_mu(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real C_mu[7])
 {
     const am_real *k = pp->k;
@@ -834,7 +846,8 @@ void am_paper_coriolis_mu(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPE
 }
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 8 operations (2 add, 4 mul, 2 sin). */
-void am_paper_gravity(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_gravity(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real g[7])
 {
     const am_real *k = pp->k;
@@ -851,7 +864,8 @@ void am_paper_gravity(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
 }
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 500 operations (176 add, 318 mul, 3 sin, 3 cos). */
-void am_paper_regressor(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_real mu_dot[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_regressor(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_real mu_dot[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real Y[336])
 {
     (void)pp;
@@ -1092,7 +1106,8 @@ void am_paper_base_parameters(const am_paper_prepared *pp,
 }
 
 /* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 248 operations (71 add, 165 mul, 6 sin, 6 cos). */
-void am_paper_fused_terms(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_fused_terms(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real xi[4], am_real J[28], am_real M[49], am_real C_mu[7], am_real g[7], am_real q_dot[7])
 {
     const am_real *k = pp->k;

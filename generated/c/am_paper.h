@@ -129,85 +129,99 @@ int am_paper_prepare(const am_paper_params *params, am_paper_prepared *pp);
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8).
  *   xi[4]: task pose
  * 20 operations (8 add, 6 mul, 3 sin, 3 cos), 3 temporaries. */
-void am_paper_task_pose(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_task_pose(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real xi[4]);
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
  *   J[28] (4 x 7): Jacobian, row-major
  * 22 operations (4 add, 10 mul, 4 sin, 4 cos), 12 temporaries. */
-void am_paper_task_jacobian(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_task_jacobian(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real J[28]);
 
 /* T with q_dot = T(q) mu (paper eq. 4).
  *   T[49] (7 x 7): velocity transform, row-major
  * 2 operations (1 sin, 1 cos), 2 temporaries. */
-void am_paper_velocity_transform(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_velocity_transform(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real T[49]);
 
 /* time derivative of T along q_dot = T mu (paper eq. 34).
  *   T_dot[49] (7 x 7): row-major
  * 4 operations (2 mul, 1 sin, 1 cos), 2 temporaries. */
-void am_paper_velocity_transform_dot(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_velocity_transform_dot(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real T_dot[49]);
 
 /* q_dot = T(q) mu (paper eq. 4).
  *   q_dot[7]: rates of the generalized coordinates
  * 8 operations (2 add, 4 mul, 1 sin, 1 cos), 2 temporaries. */
-void am_paper_coordinate_rates(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_coordinate_rates(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real q_dot[7]);
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[49] (7 x 7): symmetric, row-major
  * 38 operations (11 add, 20 mul, 3 sin, 4 cos), 20 temporaries. */
-void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real Mbar[49]);
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
  *   Cbar[49] (7 x 7): row-major
  * 108 operations (35 add, 66 mul, 4 sin, 3 cos), 42 temporaries. */
-void am_paper_coriolis_matrix_bar(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_coriolis_matrix_bar(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real Cbar[49]);
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[7]: Coriolis and centripetal forces
  * 131 operations (40 add, 84 mul, 4 sin, 3 cos), 44 temporaries. */
-void am_paper_coriolis_bar_qdot(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_coriolis_bar_qdot(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real Cbar_qdot[7]);
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33).
  *   gbar[7]: gravity forces
  * 6 operations (2 add, 2 mul, 2 sin), 1 temporaries. */
-void am_paper_gravity_bar(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_gravity_bar(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real gbar[7]);
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
  *   M[49] (7 x 7): row-major
  * 63 operations (11 add, 45 mul, 3 sin, 4 cos), 20 temporaries. */
-void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real M[49]);
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
  *   C[49] (7 x 7): row-major
  * 149 operations (38 add, 104 mul, 4 sin, 3 cos), 46 temporaries. */
-void am_paper_coriolis_matrix(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_coriolis_matrix(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real C[49]);
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[7]: velocity-dependent terms
  * 175 operations (55 add, 113 mul, 4 sin, 3 cos), 46 temporaries. */
-void am_paper_coriolis_mu(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_coriolis_mu(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real C_mu[7]);
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50).
  *   g[7]: hover offset
  * 8 operations (2 add, 4 mul, 2 sin), 1 temporaries. */
-void am_paper_gravity(const am_real q[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_gravity(const am_real q[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real g[7]);
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[336] (7 x 48): row-major, block-sparse
  * 500 operations (176 add, 318 mul, 3 sin, 3 cos), 104 temporaries. */
-void am_paper_regressor(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_real mu_dot[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_regressor(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_real mu_dot[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real Y[336]);
 
 /* the base parameters theta of the regressor (row i divided by Gp_i) (paper eq. 51-53).
@@ -224,7 +238,8 @@ void am_paper_base_parameters(const am_paper_prepared *pp,
  *   g[7]: g(q); may be NULL
  *   q_dot[7]: T(q) mu; may be NULL
  * 248 operations (71 add, 165 mul, 6 sin, 6 cos), 66 temporaries. */
-void am_paper_fused_terms(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_paper_prepared *pp,
+void am_paper_fused_terms(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
     am_real xi[4], am_real J[28], am_real M[49], am_real C_mu[7], am_real g[7], am_real q_dot[7]);
 
 #ifdef __cplusplus
