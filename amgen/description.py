@@ -12,7 +12,6 @@ declared parameter names (``"-l2"``, ``"0.5*l3"``), parsed by a small regular gr
 
 from __future__ import annotations
 
-import math
 import re
 import tomllib
 from dataclasses import dataclass
@@ -20,6 +19,7 @@ from fractions import Fraction
 from pathlib import Path
 
 from .errors import DescriptionError
+from .tomlcheck import NUMBER, TomlChecker, show
 
 BASE_COORDINATES = ("x", "y", "z", "psi")
 BASE_VELOCITIES = ("v_f", "v_l", "v_e", "omega")
@@ -27,9 +27,7 @@ GAIN_NAMES = ("Gp", "Gb", "Gd")
 ROBOTS_DIR = Path(__file__).resolve().parent.parent / "robots"
 
 _IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
-_NUMBER = r"(?:\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?)"
-_FACTOR = re.compile(rf"\s*(?:(?P<num>{_NUMBER})|(?P<name>[A-Za-z][A-Za-z0-9_]*))\s*\Z")
-_ANGLE = re.compile(rf"\s*(?P<sign>[+-]?)\s*(?P<num>{_NUMBER})?\s*\*?\s*pi\s*(?:/\s*(?P<den>{_NUMBER}))?\s*\Z")
+_FACTOR = re.compile(rf"\s*(?:(?P<num>{NUMBER})|(?P<name>[A-Za-z][A-Za-z0-9_]*))\s*\Z")
 _RESERVED = {
     # C99 and C++ keywords, Python keywords and names the generated code uses itself.
     "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else",
@@ -155,33 +153,15 @@ def load_description(spec: str | Path | None = None) -> RobotDescription:
     return _Parser(path).robot(data)
 
 
-class _Parser:
+class _Parser(TomlChecker):
     """Validation of the TOML tree, one section at a time; every error names its key."""
 
+    error = DescriptionError
+
     def __init__(self, path: Path):
-        self.path = path
+        super().__init__(path)
         self.params: dict[str, Parameter] = {}
         self.used: set[str] = set()
-
-    def fail(self, key, problem):
-        raise DescriptionError(self.path, key, problem)
-
-    def table(self, value, key, required=(), optional=()):
-        if not isinstance(value, dict):
-            self.fail(key, f"must be a table, got {_show(value)}")
-        for k in required:
-            if k not in value:
-                self.fail(f"{key}.{k}" if key else k, "missing required key")
-        allowed = set(required) | set(optional)
-        for k in value:
-            if k not in allowed:
-                self.fail(f"{key}.{k}" if key else k, f"unknown key (allowed: {', '.join(sorted(allowed))})")
-        return value
-
-    def string(self, value, key):
-        if not isinstance(value, str):
-            self.fail(key, f"must be a string, got {_show(value)}")
-        return value
 
     def identifier(self, value, key):
         self.string(value, key)
@@ -189,13 +169,6 @@ class _Parser:
             self.fail(key, f"{value!r} is not a usable name (letters, digits and _, starting with a "
                            "letter; not a C/C++/Python keyword or a name the generated code uses)")
         return value
-
-    def number(self, value, key):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(key, f"must be a number, got {_show(value)}")
-        if not math.isfinite(value):
-            self.fail(key, f"must be finite, got {value}")
-        return float(value)
 
     # -- sections ---------------------------------------------------------------------------
 
@@ -283,7 +256,7 @@ class _Parser:
 
     def term(self, value, key):
         if isinstance(value, bool):
-            self.fail(key, f"must be a number or a product of parameter names, got {_show(value)}")
+            self.fail(key, f"must be a number or a product of parameter names, got {show(value)}")
         if isinstance(value, (int, float)):
             return Term(Fraction(str(self.number(value, key))))
         text = self.string(value, key).strip()
@@ -307,16 +280,12 @@ class _Parser:
 
     def vector(self, value, key):
         if not isinstance(value, list) or len(value) != 3:
-            self.fail(key, f"must be a list of 3 entries, got {_show(value)}")
+            self.fail(key, f"must be a list of 3 entries, got {show(value)}")
         return tuple(self.term(v, f"{key}[{i}]") for i, v in enumerate(value))
 
     def angle(self, value, key):
         if isinstance(value, str):
-            m = _ANGLE.match(value)
-            if not m:
-                self.fail(key, f"{value!r} is not an angle (a number in rad, or like \"-pi/2\", \"0.25*pi\")")
-            coefficient = Fraction(m["num"] or 1) / Fraction(m["den"] or 1)
-            return Term(-coefficient if m["sign"] == "-" else coefficient, ("pi",))
+            return Term(self.pi_multiple(value, key), ("pi",))
         return Term(Fraction(str(self.number(value, key))))
 
     def joints(self, data):
@@ -349,7 +318,7 @@ class _Parser:
 
     def axis(self, value, key):
         if not isinstance(value, list) or len(value) != 3:
-            self.fail(key, f"must be a list of 3 numbers, got {_show(value)}")
+            self.fail(key, f"must be a list of 3 numbers, got {show(value)}")
         axis = tuple(Fraction(str(self.number(v, f"{key}[{i}]"))) for i, v in enumerate(value))
         if all(a == 0 for a in axis):
             self.fail(key, "must not be the zero vector (it is a rotation axis)")
@@ -362,7 +331,3 @@ class _Parser:
             self.fail(key, "must name at least one coordinate, e.g. { psi = 1, q1 = 1 }")
         return tuple((c, Fraction(str(self.number(data[c], f"{key}.{c}")))) for c in coordinates if c in data)
 
-
-def _show(value) -> str:
-    text = repr(value)
-    return text if len(text) < 60 else text[:57] + "..."

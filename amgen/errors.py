@@ -11,10 +11,14 @@ class AmgenInputError(Exception):
     exit_code = 2
 
 
-class DescriptionError(AmgenInputError):
-    """An invalid robot description file."""
+class FileError(AmgenInputError):
+    """An invalid input file: the message is ``<path>: <key>: <problem>``."""
 
     def __init__(self, path, key, problem):
         self.path, self.key, self.problem = str(path), key, problem
         where = f"{self.path}: {key}" if key else self.path
         super().__init__(f"{where}: {problem}")
+
+
+class DescriptionError(FileError):
+    """An invalid robot description file."""

@@ -14,13 +14,13 @@ Nothing in a file is evaluated: angles are numbers or strings like ``"-pi/6"`` o
 from __future__ import annotations
 
 import math
-import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from .description import bundled_robots, load_description
 from .errors import AmgenInputError
+from .tomlcheck import ANGLE_HELP, TomlChecker, show
 from .references import Reference, make_reference
 
 SCENARIOS_DIR = Path(__file__).resolve().parent.parent / "scenarios"
@@ -37,9 +37,6 @@ PLATFORM_LOWER = (-18.0, -18.0, -3.0, -2.618)
 PLATFORM_UPPER = (18.0, 18.0, 5.0, 2.618)
 JOINT_SPEED = 4.71
 
-_NUMBER = r"(?:\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?)"
-_ANGLE = re.compile(rf"\s*(?P<sign>[+-]?)\s*(?:(?P<num>{_NUMBER})\s*\*?\s*)?pi\s*(?:/\s*(?P<den>{_NUMBER}))?\s*\Z")
-_ANGLE_HELP = 'a number in rad, or a string like "pi/4", "-pi/6", "3*pi/4", "0.5*pi"'
 
 _SECTIONS = {  # section -> (required keys, optional keys)
     "scenario": (("name", "duration"), ("summary", "robot", "T0", "substeps")),
@@ -142,58 +139,24 @@ def load_scenario(spec: str | Path, n: int | None = None) -> Scenario:
     return _Parser(path, n).scenario(data)
 
 
-class _Parser:
+class _Parser(TomlChecker):
     """Validation of the TOML tree, one section at a time; every error names its key."""
 
-    def __init__(self, path: Path, n: int):
-        self.path, self.n = path, n
-
-    def fail(self, key, problem):
-        raise AmgenInputError(f"{self.path}: {key}: {problem}" if key else f"{self.path}: {problem}")
-
-    def table(self, data, key, required=(), optional=(), closed=True):
-        if not isinstance(data, dict):
-            self.fail(key, f"must be a table, got {_show(data)}")
-        for k in required:
-            if k not in data:
-                self.fail(f"{key}.{k}" if key else k, "missing required key")
-        if closed:
-            allowed = set(required) | set(optional)
-            for k in data:
-                if k not in allowed:
-                    self.fail(f"{key}.{k}" if key else k, f"unknown key (allowed: {', '.join(sorted(allowed))})")
-        return data
-
-    def string(self, value, key):
-        if not isinstance(value, str):
-            self.fail(key, f"must be a string, got {_show(value)}")
-        return value
-
-    def number(self, value, key):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(key, f"must be a number, got {_show(value)}")
-        if not math.isfinite(value):
-            self.fail(key, f"must be finite, got {value}")
-        return float(value)
+    def __init__(self, path: Path, n: int | None):
+        super().__init__(path)
+        self.n = n
 
     def angle(self, value, key):
         if isinstance(value, str):
-            m = _ANGLE.match(value)
-            if not m:
-                self.fail(key, f"{value!r} is not an angle ({_ANGLE_HELP})")
-            den = float(m["den"] or 1)
-            if den == 0:
-                self.fail(key, f"{value!r}: division by zero")
-            angle = float(m["num"] or 1) * math.pi / den
-            return -angle if m["sign"] == "-" else angle
+            return float(self.pi_multiple(value, key)) * math.pi
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(key, f"must be an angle ({_ANGLE_HELP}), got {_show(value)}")
+            self.fail(key, f"must be an angle ({ANGLE_HELP}), got {show(value)}")
         return self.number(value, key)
 
     def vector(self, value, key, length, what, entry=None, check=None, rule=""):
         """A list of ``length`` entries (``entry(value, key)`` each, default a number)."""
         if not isinstance(value, list):
-            self.fail(key, f"must be a list of {length} {what}, got {_show(value)}")
+            self.fail(key, f"must be a list of {length} {what}, got {show(value)}")
         if len(value) != length:
             self.fail(key, f"must have {length} entries ({what}), got {len(value)}")
         entry = entry or self.number
@@ -207,7 +170,7 @@ class _Parser:
     def coordinates(self, value, key):
         """n coordinates: positions x, y, z as numbers, the angles (psi, joints) also as strings."""
         if not isinstance(value, list):
-            self.fail(key, f"must be a list of {self.n} coordinates [x, y, z, psi, joints...], got {_show(value)}")
+            self.fail(key, f"must be a list of {self.n} coordinates [x, y, z, psi, joints...], got {show(value)}")
         if len(value) != self.n:
             self.fail(key, f"must have {self.n} entries ([x, y, z, psi, {self.n - M} joint angles]), got {len(value)}")
         return tuple(self.number(v, f"{key}[{i}]") if i < 3 else self.angle(v, f"{key}[{i}]")
@@ -233,7 +196,7 @@ class _Parser:
             self.fail("scenario.T0", f"must be > 0, got {T0}")
         substeps = head.get("substeps", 10)
         if isinstance(substeps, bool) or not isinstance(substeps, int):
-            self.fail("scenario.substeps", f"must be an integer, got {_show(substeps)}")
+            self.fail("scenario.substeps", f"must be an integer, got {show(substeps)}")
         if substeps < 1:
             self.fail("scenario.substeps", f"must be >= 1, got {substeps}")
         duration = self.number(head["duration"], "scenario.duration")
@@ -304,7 +267,3 @@ def _copy(value):
         return [_copy(v) for v in value]
     return value
 
-
-def _show(value) -> str:
-    text = repr(value)
-    return text if len(text) < 60 else text[:57] + "..."

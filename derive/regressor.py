@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
-from .simplify import split_coefficient
+from .simplify import reduce_pythagorean, split_coefficient
 from .symbols import ModelSymbols
 
 
@@ -34,16 +34,7 @@ class Regressor:
 
 def _canonical(expr: sp.Expr) -> sp.Expr:
     """Expand trigonometric sums and keep at most one power of each sine (sin^2 = 1 - cos^2)."""
-    expr = sp.expand(sp.expand_trig(expr))
-
-    def is_sine_power(e):
-        return e.is_Pow and isinstance(e.base, sp.sin) and e.exp.is_Integer and e.exp >= 2
-
-    def reduce(e):
-        half, rest = divmod(int(e.exp), 2)
-        return (1 - sp.cos(e.base.args[0]) ** 2) ** half * e.base ** rest
-
-    return sp.expand(expr.replace(is_sine_power, reduce))
+    return reduce_pythagorean(sp.expand_trig(expr))
 
 
 def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
