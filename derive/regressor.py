@@ -79,8 +79,7 @@ def identifiability(reg: Regressor, syms: ModelSymbols, values: list[float]) -> 
     ``syms.parameters`` order), the parameters that appear in no theta, and a basis of the
     parameter directions that leave theta unchanged (the unidentifiable combinations)."""
     params = syms.parameters
-    at = dict(zip(params, values))
-    jac = np.array(reg.theta.jacobian(sp.Matrix(params)).subs(at).evalf(), dtype=float)
+    jac = np.array(sp.lambdify(params, reg.theta.jacobian(sp.Matrix(params)), "numpy")(*values), dtype=float)
     scaled = jac * np.array([abs(v) if v else 1.0 for v in values])  # relative perturbations
     rank = int(np.linalg.matrix_rank(scaled, tol=1e-9 * np.abs(scaled).max()))
     _, _, vt = np.linalg.svd(scaled)

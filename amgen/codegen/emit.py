@@ -185,13 +185,28 @@ def render_robot(ir: ModelIR, env: jinja2.Environment | None = None) -> dict[str
 def robot_files(model, env: jinja2.Environment | None = None) -> dict[str, str]:
     """The files of one robot (and, for the paper robot, the derivation audit)."""
     env = env or environment()
-    files = render_robot(model_ir(model), env)
+    ir = model_ir(model)
+    files = render_robot(ir, env)
+    files[f"docs/identifiability_{model.name}.md"] = _identifiability(model, env)
     if model.name == "paper":  # the printed equations are the paper robot's
         from amgen.audit import audit_context
 
         files["docs/audit_paper.md"] = env.get_template("docs/audit.md.j2").render(
             template="docs/audit.md.j2", **audit_context(model))
     return files
+
+
+def _identifiability(model, env) -> str:
+    from amgen.derive.regressor import identifiability
+    from amgen.parameters import parameter_vector
+
+    desc = model.description
+    info = identifiability(model.regressor, model.symbols, parameter_vector(desc, desc.defaults()))
+    info["null_directions"] = [{k: v for k, v in d.items() if abs(v) >= 0.05} for d in info["null_directions"]]
+    theta = [dict(name=n, row=r, source=printer("python").doprint(t))
+             for n, r, t in zip(model.regressor.names, model.regressor.rows, model.regressor.theta)]
+    return env.get_template("docs/identifiability.md.j2").render(
+        template="docs/identifiability.md.j2", robot=model.name, theta=theta, info=info, velocities=desc.velocities)
 
 
 def _tree(parts, names, env) -> dict[str, str]:
