@@ -181,3 +181,18 @@ def test_c_controller_rejects_non_finite_and_keeps_state(paper):
     status = loop._fn("plant_step")(ctypes.byref(loop.plant_pp), ptr(np.full(7, math.nan)), ptr(delta),
                                    ctypes.c_double(0.1), ctypes.c_int(10), ptr(q_plant), ptr(mu_plant))
     assert status == 1 and np.array_equal(q_plant, q)
+
+
+def test_damped_least_squares_trades_accuracy_for_a_smaller_command(control):
+    """damping > 0: J^T (J J^T + damping^2 I)^-1 -- a smaller command that no longer solves J mu = r
+    exactly (for arms that can lose rank; the paper robot's platform columns keep J at full rank)."""
+    model, ctl, pp = control
+    s = load_scenario("paper-position-1")
+    q = np.array(s.q0)
+    xi_d, v_d = np.array([2.0, 3.0, 2.0, 0.5]), np.zeros(4)
+    zero_K2 = (0.0,) * 7  # no secondary task: compare the particular solutions only
+    exact, _ = ctl.kinematic_control(pp, s.Gamma, s.sigma, zero_K2, s.q_d, 0.0, q, xi_d, v_d)
+    damped, _ = ctl.kinematic_control(pp, s.Gamma, s.sigma, zero_K2, s.q_d, 0.5, q, xi_d, v_d)
+    J = model.task_jacobian(q, pp)
+    assert np.linalg.norm(damped) < np.linalg.norm(exact)
+    assert np.linalg.norm(J @ damped - J @ exact) > 1e-3
