@@ -32,16 +32,8 @@ class FunctionSpec:
     name: str
     summary: str
     equations: str  # paper equation numbers
-    inputs: tuple[str, ...]  # from "q", "mu", "qdot"
+    inputs: tuple[str, ...]  # from "q", "mu", "qdot", "mu_dot" (arrays of the generated code)
     outputs: tuple[Output, ...]
-
-
-INPUT_DOCS = {
-    "q": "generalized coordinates [x, y, z, psi, joint angles]",
-    "mu": "velocities [v_f, v_l, v_e, omega, joint rates] (body-frame platform commands)",
-    "qdot": "time derivative of q",
-    "mu_dot": "time derivative of mu (accelerations)",
-}
 
 
 def function_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
