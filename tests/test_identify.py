@@ -38,10 +38,23 @@ def model_errors(module, pp, theta, states=100):
     return worst
 
 
-def test_base_parameter_count(paper):
-    desc, module, _ = paper
-    assert len(module.THETA_NAMES) == 48  # against the paper's 27: see README (every row its own Gp_i)
-    assert sorted(set(module.THETA_ROWS)) == list(range(7))
+@pytest.mark.parametrize("name", ["paper", "arm4dof", "hexacopter-flight"])
+def test_base_parameters_are_a_basis(name):
+    """Every row's regressor columns are linearly independent (numerical rank at random states), so
+    no base parameter is redundant, and every row of eq. 49 has parameters of its own."""
+    desc = load_description(name)
+    module = build.python_module(desc, f"am_{desc.name}")
+    pp = module.prepare()
+    rng = np.random.default_rng(0)
+    n = desc.n
+    samples = np.array([module.regressor(rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), pp)
+                        for _ in range(400)])
+    rows = np.array(module.THETA_ROWS)
+    assert sorted(set(rows)) == list(range(n))
+    for i in range(n):
+        block = samples[:, i, rows == i]
+        assert np.linalg.matrix_rank(block / np.linalg.norm(block, axis=0)) == block.shape[1]
+        assert np.all(samples[:, i, rows != i] == 0)  # block-sparse: row i sees only its own theta
 
 
 @pytest.fixture(scope="module")
