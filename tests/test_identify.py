@@ -205,3 +205,33 @@ def test_real_flight_identifies_and_validates(tmp_path):
     fits = json.loads((tmp_path / "v" / "validation.json").read_text())["model_fit_percent"]
     assert min(fits[4:]) > 80  # the servos are well modelled on held-out data
     assert min(fits[:4]) > 30  # the platform channels, with their unmodelled lag, less so
+
+
+def test_irregular_sampling_uses_the_real_time_stamps(paper):
+    """Control periods drawn between 5 and 15 ms (a jittery logger): the exact filter between the
+    real time stamps fits as well as on a regular 10 ms log (within a factor 2 plus 1e-3)."""
+    import ctypes
+
+    from amgen.excitation import _plant_only
+    from amgen.identify import Log
+    from amgen.simulate import CLoop
+
+    desc, module, pp = paper
+    t = np.r_[0, np.cumsum(np.random.default_rng(3).uniform(0.005, 0.015, 11999))]
+    _, u_regular = excitation(desc.n, 120.0, 0.01, "ident", seed=1)
+    u = u_regular[np.minimum(np.round(t / 0.01).astype(int), len(u_regular) - 1)]
+    loop = CLoop(desc, _plant_only(desc, 0.01, 10), desc.defaults(), desc.defaults())
+    q, mu = np.zeros(7), np.zeros(7)
+    qs, mus = [q.copy()], [mu.copy()]
+    for k in range(len(t) - 1):
+        status = loop._fn("plant_step")(ctypes.byref(loop.plant_pp), loop._ptr(np.ascontiguousarray(u[k])),
+                                        loop._ptr(np.zeros(7)), ctypes.c_double(t[k + 1] - t[k]), ctypes.c_int(10),
+                                        loop._ptr(q), loop._ptr(mu))
+        assert status == 0
+        qs.append(q.copy())
+        mus.append(mu.copy())
+    irregular = Log("irregular", t, np.array(qs), np.array(mus), u)
+    regular_log = record(desc, *excitation(desc.n, 120.0, 0.01, "ident", seed=1), desc.defaults())
+    regular = model_errors(module, pp, identify(desc, regular_log).theta)
+    errors = model_errors(module, pp, identify(desc, irregular).theta)
+    assert max(errors.values()) < 2 * max(regular.values()) + 1e-3, (regular, errors)
