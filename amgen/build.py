@@ -1,7 +1,8 @@
 """Building generated C/C++ with CMake into a cache under ``build/amgen`` and loading it.
 
-A build directory is keyed by a hash of the generated sources and the build options, so a
-rebuild happens only when something changed. A file lock keeps parallel test workers from
+A build directory is keyed by a hash of the generated sources, the hand-written C (c_runtime/,
+tests/native/, CMakeLists.txt) and the build options, so a rebuild happens only when something
+changed. A file lock keeps parallel test workers from
 building the same tree twice.
 """
 
@@ -81,7 +82,9 @@ def build(tree: Path, precision: str = "double", compiler: str | None = None) ->
     prefix = eigen_prefix()
     if prefix:
         options.append(f"-DCMAKE_PREFIX_PATH={prefix}")
-    key = hashlib.sha256((tree_digest(tree) + " ".join(options)).encode()).hexdigest()[:16]
+    sources = [tree, REPO / "c_runtime", REPO / "tests" / "native"]  # and the top-level CMakeLists.txt
+    digest = "".join(tree_digest(s) for s in sources) + (REPO / "CMakeLists.txt").read_text()
+    key = hashlib.sha256((digest + " ".join(options)).encode()).hexdigest()[:16]
     directory = CACHE / f"cmake-{precision}-{key}"
     directory.mkdir(parents=True, exist_ok=True)
     with open(directory / ".lock", "w") as lock:

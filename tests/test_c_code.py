@@ -28,8 +28,11 @@ def test_c_compiles_without_warnings(tmp_path, compiler, precision, name):
     if shutil.which(compiler) is None:
         pytest.fail(f"{compiler} is not installed (.ci/run installs it)")
     defines = ["-DAM_USE_FLOAT"] if precision == "float" else []
-    for source in (GENERATED / "c" / f"am_{name}.c", GENERATED / "c" / f"am_{name}_control.c",
-                   RUNTIME / "am_linalg.c", RUNTIME / "am_integrate.c"):
+    sources = [GENERATED / "c" / f"am_{name}.c", GENERATED / "c" / f"am_{name}_control.c",
+               RUNTIME / "am_linalg.c", RUNTIME / "am_integrate.c"]
+    if name == "paper":
+        sources.append(RUNTIME / "examples" / "position_hold.c")
+    for source in sources:
         result = subprocess.run([compiler, *FLAGS, *defines, f"-I{GENERATED / 'c'}", f"-I{RUNTIME}", "-c", str(source),
                                  "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
         assert result.returncode == 0, result.stderr

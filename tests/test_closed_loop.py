@@ -196,3 +196,19 @@ def test_damped_least_squares_trades_accuracy_for_a_smaller_command(control):
     J = model.task_jacobian(q, pp)
     assert np.linalg.norm(damped) < np.linalg.norm(exact)
     assert np.linalg.norm(J @ damped - J @ exact) > 1e-3
+
+
+def test_firmware_style_c_loop_matches_the_simulator():
+    """c_runtime/examples/position_hold.c runs the cascade in C alone; its final pose is the
+    simulator's (the same functions, the same order: equal to the last bit)."""
+    import subprocess
+
+    from amgen.codegen.emit import GENERATED
+
+    directory = build.build(GENERATED, "double")
+    executable = next(directory.rglob("am_example_position_hold"))
+    out = subprocess.run([str(executable)], capture_output=True, text=True, check=True).stdout.splitlines()
+    xi = np.array([float(v) for v in out[0].split()])
+    run = run_scenario("paper-position-4", None, "c", "on", None)
+    assert np.array_equal(xi, run.true_xi[-1])
+    assert float(out[1].split()[2]) < 0.01
