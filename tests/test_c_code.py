@@ -38,6 +38,16 @@ def test_c_compiles_without_warnings(tmp_path, compiler, precision, name):
         assert result.returncode == 0, result.stderr
 
 
+def test_static_analysis_is_clean():
+    """cppcheck (warning, style, portability, performance) on the generated C and c_runtime/."""
+    if shutil.which("cppcheck") is None:
+        pytest.fail("cppcheck is not installed (.ci/run installs it)")
+    result = subprocess.run(["cppcheck", "--enable=warning,style,portability,performance", "--std=c99", "--quiet",
+                             "--error-exitcode=1", f"-I{GENERATED / 'c'}", f"-I{RUNTIME}", str(GENERATED / "c"),
+                             str(RUNTIME)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+
+
 @pytest.mark.parametrize("name", ROBOT_NAMES)
 def test_header_is_valid_cxx_and_eigen_wrapper_compiles(tmp_path, name):
     """The C header inside C++ (extern "C"), and the Eigen header in float and double."""

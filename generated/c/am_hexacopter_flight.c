@@ -32,11 +32,11 @@ static int check_parameter(am_real v, int rule)
 
 int am_hexacopter_flight_prepare(const am_hexacopter_flight_params *p, am_hexacopter_flight_prepared *pp)
 {
-    int i, status = AM_OK;
+    int i, status;
     if (p == 0 || pp == 0) {
         return AM_ERR_ARGUMENT;
     }
-    status = status ? status : check_parameter(p->m_u, 2);
+    status = check_parameter(p->m_u, 2);
     status = status ? status : check_parameter(p->I_u, 1);
     status = status ? status : check_parameter(p->m1, 2);
     status = status ? status : check_parameter(p->m2, 2);

@@ -32,11 +32,11 @@ static int check_parameter(am_real v, int rule)
 
 int am_paper_prepare(const am_paper_params *p, am_paper_prepared *pp)
 {
-    int i, status = AM_OK;
+    int i, status;
     if (p == 0 || pp == 0) {
         return AM_ERR_ARGUMENT;
     }
-    status = status ? status : check_parameter(p->m_u, 2);
+    status = check_parameter(p->m_u, 2);
     status = status ? status : check_parameter(p->I_u, 1);
     status = status ? status : check_parameter(p->m1, 2);
     status = status ? status : check_parameter(p->m2, 2);
