@@ -35,10 +35,16 @@ def _is_bundled(desc: RobotDescription) -> bool:
     return desc.path.resolve().parent == ROBOTS_DIR and (GENERATED / "c" / f"am_{desc.name}.c").is_file()
 
 
+_TREES: dict[RobotDescription, Path] = {}  # descriptions derived in this process
+
+
 def generated_tree(desc: RobotDescription) -> Path:
-    """The generated tree holding this robot: ``generated/`` for a bundled robot, else a cache."""
+    """The generated tree holding this robot: ``generated/`` for a bundled robot, else a cache
+    (derived once per process and description)."""
     if _is_bundled(desc):
         return GENERATED
+    if desc in _TREES and _TREES[desc].is_dir():
+        return _TREES[desc]
     from amgen.derive import derive_model  # derivation only for robots that are not committed
 
     files = render_tree([derive_model(desc)])
@@ -46,6 +52,7 @@ def generated_tree(desc: RobotDescription) -> Path:
     tree = CACHE / "trees" / f"{desc.name}-{digest}"
     if not tree.is_dir():
         write_tree(files, tree)
+    _TREES[desc] = tree
     return tree
 
 
