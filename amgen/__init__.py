@@ -1,3 +1,20 @@
-"""amgen: symbolic code generation for aerial manipulators."""
+"""amgen: symbolic code generation for aerial manipulators.
+
+    import amgen
+    robot = amgen.load_robot("paper")                   # or the path of your description
+    amgen.generate([robot], "my_generated")             # C99, numpy Python, C++/Eigen
+    model = amgen.load_model(robot, backend="c")        # the compiled C (or "python", ...)
+    out = model.evaluate(q, mu)                         # {"M": ..., "C_mu": ..., "g": ...}
+    run = amgen.simulate("paper-trajectory")            # closed loop, eqs. 63, 78, 90
+    result = amgen.identify("log.csv", robot="hexacopter-flight")   # eqs. 51-53
+
+See :mod:`amgen.api`; the subpackages follow the pipeline: ``model`` (descriptions, parameters)
+-> ``derive`` (SymPy) -> ``codegen`` (IR, printers, templates) -> ``runtime`` (build, load) ->
+``checks`` (backends, verify), with ``control`` and ``identification`` on top.
+"""
 
 __version__ = "0.2.0"
+
+from amgen.api import generate, identify, load_model, load_robot, simulate  # noqa: E402
+
+__all__ = ["__version__", "generate", "identify", "load_model", "load_robot", "simulate"]

@@ -7,9 +7,11 @@ import json
 import sys
 from pathlib import Path
 
-from .backends import BACKENDS
-from .description import bundled_robots, load_description
-from .errors import AmgenInputError
+from amgen import __version__
+from amgen.checks.backends import BACKENDS
+from amgen.errors import AmgenInputError
+from amgen.model.description import bundled_robots, load_description
+from amgen.model.parameter_file import load_parameter_file
 
 UPDATE_COMMAND = "amgen generate"
 
@@ -19,19 +21,20 @@ def _robots(specs):
 
 
 def cmd_generate(args) -> int:
-    from .codegen.emit import GENERATED, diff_tree, generate_tree, write_tree
+    from amgen.codegen.emit import default_output, diff_tree, generate_tree, write_tree
 
     if args.robot and args.out is None:
         raise AmgenInputError("--robot needs --out DIR: generated/ holds exactly the bundled robots "
                               f"({', '.join(bundled_robots())})")
-    out = Path(args.out) if args.out else GENERATED
+    out = Path(args.out) if args.out else default_output()
     descriptions = _robots(args.robot)
     files = generate_tree(descriptions)
     if args.check:
         diff = diff_tree(files, out)
         if diff:
             sys.stdout.write(diff)
-            command = UPDATE_COMMAND + "".join(f" --robot {r}" for r in args.robot or []) + (f" --out {args.out}" if args.out else "")
+            command = UPDATE_COMMAND + "".join(f" --robot {r}" for r in args.robot or [])
+            command += f" --out {args.out}" if args.out else ""
             print(f"\n{out} is stale: run `{command}` to update it.", file=sys.stderr)
             return 1
         print(f"{out} is up to date ({len(files)} files).")
@@ -42,27 +45,21 @@ def cmd_generate(args) -> int:
 
 
 def cmd_eval(args) -> int:
-    from .evaluate import evaluate_request
+    from amgen.checks.evaluate import IDENTIFIED_NOTE, evaluate_request, read_request
 
     desc = load_description(args.robot)
-    source = "<stdin>" if args.input == "-" else args.input
-    try:
-        text = sys.stdin.read() if args.input == "-" else Path(source).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise AmgenInputError(f"{source}: cannot read: {exc}") from None
-    identified = _parameters(args.params, desc) if args.params else None
+    text, source = read_request(args.input)
+    identified = load_parameter_file(args.params, desc) if args.params else None
     result = evaluate_request(text, desc, args.backend, source, identified)
     if identified is not None:
-        print("amgen: note: with identified parameters Mbar, Cbar and gbar are left out: identification "
-              "determines M, C, g (theta = c(p) / Gp), not the absolute scale of the joint-space model",
-              file=sys.stderr)
+        print(f"amgen: note: {IDENTIFIED_NOTE}", file=sys.stderr)
     json.dump(result, sys.stdout)
     sys.stdout.write("\n")
     return 0
 
 
 def cmd_verify(args) -> int:
-    from . import verify
+    from amgen.checks import verify
 
     if args.states < 1:
         raise AmgenInputError("--states must be at least 1")
@@ -76,8 +73,8 @@ def cmd_verify(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    from .scenario import bundled_scenarios
-    from .simulate import run_scenario, write_outputs
+    from amgen.control.scenario import bundled_scenarios
+    from amgen.control.simulate import default_output, run_scenario, summary_line, write_outputs
 
     if args.list:
         for name, summary in bundled_scenarios():
@@ -85,134 +82,74 @@ def cmd_simulate(args) -> int:
         return 0
     if not args.scenario or not args.backend:
         raise AmgenInputError("simulate needs SCENARIO and --backend (or --list)")
-    run = run_scenario(args.scenario, args.robot, args.backend, args.compensation, args.disturbance, args.seed,
-                       args.params)
-    out = Path(args.out) if args.out else Path("out") / "simulate" / f"{run.scenario.name}-{args.backend}"
+    run = run_scenario(args.scenario, args.robot, args.backend, args.compensation,
+                       args.disturbance, args.seed, args.params)
+    out = Path(args.out) if args.out else default_output(run)
     write_outputs(run, out)
-    s = run.summary
-    print(f"{s['scenario']} ({s['backend']}, {s['setting']}, compensation {s['compensation']}): "
-          f"RMSE position {s['rmse_position']:.4f} m, final position error {s['final_position_error']:.2e} m, "
-          f"max final joint error {s['max_final_joint_error']:.2e} rad -> {out}/log.csv, summary.json")
+    print(f"{summary_line(run)} -> {out}/log.csv, summary.json")
     return 0
 
 
 def cmd_experiments(args) -> int:
-    from .experiments import run_experiments
+    from amgen.control.experiments import run_experiments
 
     if args.workers < 1:
         raise AmgenInputError("--workers must be at least 1")
     out = Path(args.out)
     results = run_experiments(out, args.scenario, args.workers)
-    print(f"{len(results['runs'])} runs; C/Python agreement {results['backend_agreement']['ideal']:.1e} (ideal) "
+    agreement = results["backend_agreement"]["ideal"]
+    print(f"{len(results['runs'])} runs; C/Python agreement {agreement:.1e} (ideal) "
           f"-> {out / 'report.md'}, {out / 'results.json'}")
     return 0
 
 
 def cmd_manipulability(args) -> int:
-    import numpy as np
+    from amgen.control.manipulability import report
 
-    from .manipulability import best_configurations, manipulability
-
-    desc = load_description(args.robot)
     if args.starts < 1:
         raise AmgenInputError("--starts must be at least 1")
-    joints = [j.name for j in desc.joints]
-    print(f"robot {desc.name}: arm configurations of maximal manipulability w = sqrt(det(J J^T))")
-    for q, w in best_configurations(desc, starts=args.starts, seed=args.seed):
-        print(f"  w = {w:.5f}  at " + ", ".join(f"{n} = {v:+.4f}" for n, v in zip(joints, q)))
-    if desc.name == "paper":
-        q_table4 = np.array([0.0, -np.pi / 3, 3 * np.pi / 4])
-        print(f"  (the paper's q_d of Table 4: w = {manipulability(desc, q_table4):.5f})")
+    print("\n".join(report(load_description(args.robot), args.starts, args.seed)))
     return 0
 
 
 def cmd_identify(args) -> int:
-    from .excitation import fit_baseline
-    from .identify import identify, physical_parameters, read_log, write_parameters
+    from amgen.identification.fit import identify_file, summary_lines, write_identification
 
     desc = load_description(args.robot)
-    log = read_log(args.log, desc.n)
-    if not 0 < args.fraction <= 1:
-        raise AmgenInputError("--fraction must be in (0, 1]")
-    log = log.slice(0, int(round(args.fraction * len(log.t))))
-    if args.lam is not None and not args.lam > 0:
-        raise AmgenInputError("--lambda must be > 0")
-    result = identify(desc, log, args.method, args.lam)
-    values, mismatch = physical_parameters(desc, result)
+    result, log = identify_file(desc, args.log, args.method, args.lam, args.fraction)
     out = Path(args.out)
-    write_parameters(out, desc, result, log.path, values, mismatch, fit_baseline(log))
-    print(f"{desc.name}: {len(result.theta)} base parameters ({int(result.identified.sum())} identified) from "
-          f"{result.samples} samples, {args.method}, lambda {result.lam:.3g} rad/s, {result.seconds:.3f} s")
-    for note in result.notes:
-        print(f"  note: {note}")
-    print("  condition numbers (column-scaled): " + ", ".join(f"{desc.velocities[i]} {c:.3g}" for i, c in result.condition.items()))
-    print(f"  physical parameters reproduce theta to {mismatch:.2e} (mu_ref units) -> {out}, {out.with_suffix('.h')}")
+    mismatch = write_identification(out, desc, result, log)
+    print("\n".join(summary_lines(desc, result, mismatch, out)))
     return 0
 
 
 def cmd_excite(args) -> int:
-    from .excitation import excitation, record, write_log
-    from .parameters import resolve_parameters
+    from amgen.identification.excitation import excite
 
     desc = load_description(args.robot)
-    if not args.duration > 0 or not args.dt > 0:
-        raise AmgenInputError("--duration and --dt must be > 0")
-    values = _parameters(args.params, desc) if args.params else resolve_parameters(desc, None)
-    t, mu_ref = excitation(desc.n, args.duration, args.dt, args.kind, args.seed)
-    log = record(desc, t, mu_ref, values, noise=args.noise, seed=args.seed)
-    write_log(log, Path(args.out))
-    print(f"{args.kind} excitation, {len(t)} samples at {args.dt} s{' with sensor noise' if args.noise else ''} -> {args.out}")
+    values = load_parameter_file(args.params, desc) if args.params else None
+    log = excite(desc, Path(args.out), args.kind, args.duration, args.dt, args.seed, args.noise,
+                 values)
+    noise = " with sensor noise" if args.noise else ""
+    print(f"{args.kind} excitation, {len(log.t)} samples at {args.dt} s{noise} -> {args.out}")
     return 0
 
 
 def cmd_validate(args) -> int:
-    from .excitation import fit_percent, plot_validation, predict, simulate_baseline
-    from .identify import read_log, read_parameter_file
+    from amgen.identification.validation import report_table, validate
 
     desc = load_description(args.robot)
-    values = _parameters(args.params, desc)
-    data = read_parameter_file(args.params)
-    log = read_log(args.log, desc.n)
-    if not 0 <= args.start < 1:
-        raise AmgenInputError("--start must be in [0, 1)")
-    log = log.slice(int(round(args.start * len(log.t))), len(log.t))
-    theta_table = data.get("theta")
-    theta = None
-    if theta_table is not None:
-        from . import build
-
-        names = build.python_module(desc, f"am_{desc.name}").THETA_NAMES
-        missing = [n for n in names if n not in theta_table]
-        if missing:
-            raise AmgenInputError(f"{args.params}: theta.{missing[0]}: missing (the file is not for robot {desc.name}?)")
-        theta = [float(theta_table[n]) for n in names]
-    model = predict(desc, values, log, theta)
-    baseline = data.get("baseline")
-    base = simulate_baseline(log, list(zip(baseline["a"], baseline["b"]))) if baseline else None
-    fits = fit_percent(log.mu, model)
-    base_fits = fit_percent(log.mu, base) if base is not None else [float("nan")] * desc.n
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    print(f"{'channel':10} {'model fit %':>12} {'baseline fit %':>15}")
-    for name, a, b in zip(desc.velocities, fits, base_fits):
-        print(f"{name:10} {a:12.1f} {b:15.1f}")
-    report = {"log": log.path, "params": str(args.params), "channels": list(desc.velocities),
-              "model_fit_percent": [float(v) for v in fits], "baseline_fit_percent": [float(v) for v in base_fits]}
-    (out / "validation.json").write_text(json.dumps(report, indent=2) + "\n")
-    plot_validation(out / "validation.png", desc, log, model, base if base is not None else model * float("nan"),
-                    f"{desc.name}: validation on {Path(log.path).name}")
+    report = validate(desc, args.params, args.log, args.start, out)
+    print("\n".join(report_table(report)))
     print(f"-> {out / 'validation.json'}, {out / 'validation.png'}")
     return 0
 
 
-def _parameters(path, desc):
-    from .identify import load_parameter_file
-
-    return load_parameter_file(path, desc)
-
-
 def parser() -> argparse.ArgumentParser:
-    top = argparse.ArgumentParser(prog="amgen", description="Symbolic code generation for aerial manipulators.")
+    top = argparse.ArgumentParser(prog="amgen",
+                                  description="Symbolic code generation for aerial manipulators.")
+    top.add_argument("--version", action="version", version=f"amgen {__version__}")
     sub = top.add_subparsers(dest="command", required=True)
 
     gen = sub.add_parser("generate", help="derive the model and (re)write the generated code")

@@ -8,7 +8,7 @@ Run from the project root::
 What is measured (one run, everything regenerated into a temporary directory):
 
 1. **C, amgen vs CasADi.** The amgen C99 tree (``render_tree``) and the CasADi C file
-   (``amgen.casadi_model.generate_c``, SX Functions with ``cse=True``) are compiled together with
+   (``amgen.checks.casadi_model.generate_c``, SX Functions with ``cse=True``) are compiled together with
    one generated harness, ``gcc -O2 -std=c99 ... -lm`` (same compiler, same flags). For every
    function the harness times ``--calls`` consecutive calls with ``clock_gettime(CLOCK_MONOTONIC)``
    and keeps the best of ``--repeats`` repeats; the repeats of all functions and of both
@@ -74,7 +74,7 @@ class Bench:
 
 BENCHES = (
     Bench("Mbar", "mass_matrix_bar", "mass_matrix_bar", None, ("nn",)),
-    Bench("Cbar*q_dot", "coriolis_bar_qdot", "coriolis_bar_times_qdot", "qdot", ("n",)),
+    Bench("Cbar*q_dot", "coriolis_bar_qdot", "coriolis_bar_qdot", "qdot", ("n",)),
     Bench("gbar", "gravity_bar", "gravity_bar", None, ("n",)),
     Bench("J", "task_jacobian", "task_jacobian", None, ("mn",)),
     Bench("M", "mass_matrix", "mass_matrix", None, ("nn",)),
@@ -99,8 +99,9 @@ def base_state(n: int) -> tuple[list[float], list[float]]:
 
 def generate_amgen(robot: str, out: Path):
     """The amgen tree (C and Python) for one robot; returns the RobotModel."""
-    from amgen.codegen.emit import render_tree, write_tree
     from amgen.derive import derive_model
+
+    from amgen.codegen.emit import render_tree, write_tree
 
     model = derive_model(robot)
     write_tree(render_tree([model]), str(out))
@@ -109,8 +110,8 @@ def generate_amgen(robot: str, out: Path):
 
 def generate_casadi(robot: str, out: Path):
     """CasADi's C file for one robot; returns (CasadiModel, seconds to build and generate)."""
-    from amgen.casadi_model import CasadiModel, generate_c
-    from amgen.description import load_description
+    from amgen.checks.casadi_model import CasadiModel, generate_c
+    from amgen.model.description import load_description
 
     t0 = time.perf_counter()
     cas = CasadiModel(load_description(robot))
@@ -380,7 +381,7 @@ def _max_rel(a, b) -> float:
 
 def python_timings(model, mod, calls: int, repeats: int) -> dict[str, tuple[float, float, float]]:
     """label -> (module ns, lambdify ns, max rel diff), at the base state."""
-    from amgen.parameters import parameter_vector
+    from amgen.model.parameters import parameter_vector
 
     desc = model.description
     p = parameter_vector(desc, desc.defaults())
@@ -404,7 +405,7 @@ _GENERATION_SCRIPT = """
 import json, time
 t0 = time.perf_counter()
 from amgen.codegen.emit import generate_tree
-from amgen.description import bundled_robots, load_description
+from amgen.model.description import bundled_robots, load_description
 t1 = time.perf_counter()
 names = bundled_robots()
 files = generate_tree([load_description(n) for n in names])  # what `amgen generate` runs

@@ -1,4 +1,4 @@
-"""Side-by-side comparison of the two identification methods of ``amgen.identify``: ``lsq``
+"""Side-by-side comparison of the two identification methods of ``amgen.identification.fit``: ``lsq``
 (linear least squares, row by row) and ``quasi-newton`` (BFGS on the same cost, all rows at once).
 
 Run from the project root::
@@ -7,7 +7,7 @@ Run from the project root::
 
 Logs (the same ones for both methods):
 
-- simulated with ``amgen.excitation`` for the bundled robot ``paper`` (its default parameters are
+- simulated with ``amgen.identification.excitation`` for the bundled robot ``paper`` (its default parameters are
   the true model): T0 = 0.1 s (120 s) and T0 = 0.01 s (60 s), each noise-free and with the
   simulator's sensor noise and joint-rate quantisation;
 - the real flight log ``../shared/data/flight_ident_1.csv`` (robot ``hexacopter-flight``, first
@@ -35,10 +35,11 @@ from pathlib import Path
 
 import numpy as np
 
-from amgen import build
-from amgen.description import load_description
-from amgen.excitation import excitation, record
-from amgen.identify import identify, model_from_theta, read_log
+from amgen.identification.excitation import excitation, record
+from amgen.identification.fit import identify, model_from_theta
+from amgen.logs import read_log
+from amgen.model.description import load_description
+from amgen.runtime import loader
 
 ROOT = Path(__file__).resolve().parent.parent
 FLIGHT_LOG = ROOT.parent / "shared" / "data" / "flight_ident_1.csv"
@@ -68,7 +69,7 @@ def cost(result):
 
 def model_errors(desc, log, theta, seed=0):
     """(err M, err C mu, err g): max over random states of max|A_hat - A| / max|A|."""
-    module = build.python_module(desc, f"am_{desc.name}")
+    module = loader.python_module(desc)
     pp = module.prepare(desc.defaults())
     rng = np.random.default_rng(seed)
     q_lo, q_hi = log.q.min(axis=0), log.q.max(axis=0)

@@ -1,18 +1,20 @@
-# am_runtime: the hand-written, non-symbolic C shared by every robot's controllers and plant.
-add_library(am_runtime am_linalg.c am_integrate.c)
-target_include_directories(am_runtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${AMGEN_GENERATED_DIR}/c)
-set_target_properties(am_runtime PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
-                                            POSITION_INDEPENDENT_CODE ON)
+# amgen's hand-written C runtime; it depends on nothing generated.
+#   am_common  (interface) the scalar type am_real and the status codes; AM_USE_FLOAT with AMGEN_FLOAT
+#   am_runtime Cholesky solve and RK4 step shared by every robot's controllers and plant
+cmake_minimum_required(VERSION 3.16)
+project(am_runtime LANGUAGES C)
+option(AMGEN_FLOAT "Compile in single precision (-DAM_USE_FLOAT)" OFF)
+
+add_library(am_common INTERFACE)
+target_include_directories(am_common INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 if(AMGEN_FLOAT)
-  target_compile_definitions(am_runtime PUBLIC AM_USE_FLOAT)
-endif()
-if(UNIX)
-  target_link_libraries(am_runtime PUBLIC m)
+  target_compile_definitions(am_common INTERFACE AM_USE_FLOAT)
 endif()
 
-# A firmware-style example of the whole cascade in C (needs the paper robot's generated code).
-if(EXISTS ${AMGEN_GENERATED_DIR}/c/am_paper_control.c)
-  add_executable(am_example_position_hold examples/position_hold.c)
-  target_link_libraries(am_example_position_hold PRIVATE am_paper_control)
-  set_target_properties(am_example_position_hold PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+add_library(am_runtime am_linalg.c am_integrate.c)
+target_link_libraries(am_runtime PUBLIC am_common)
+set_target_properties(am_runtime PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
+                                            POSITION_INDEPENDENT_CODE ON)
+if(UNIX)
+  target_link_libraries(am_runtime PUBLIC m)
 endif()

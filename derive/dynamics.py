@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from amgen.description import RobotDescription
+from amgen.model.description import RobotDescription
 
 from .kinematics import Kinematics
 from .simplify import cheapest

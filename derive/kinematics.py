@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from amgen.description import RobotDescription
+from amgen.model.description import RobotDescription
 
 from . import rotations as rot
 from .symbols import ModelSymbols, term_expr, vector_expr

@@ -6,10 +6,17 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from amgen.description import RobotDescription, load_description
+from amgen.model.description import RobotDescription, load_description
 
 from .dynamics import JointSpaceDynamics, joint_space_dynamics
-from .kinematics import Kinematics, kinematics, task_jacobian, task_pose, time_derivative, velocity_transform
+from .kinematics import (
+    Kinematics,
+    kinematics,
+    task_jacobian,
+    task_pose,
+    time_derivative,
+    velocity_transform,
+)
 from .reference_model import ReferenceVelocityModel, reference_velocity_model
 from .regressor import Regressor, regressor
 from .symbols import ModelSymbols, model_symbols

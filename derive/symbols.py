@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from amgen.description import GAIN_NAMES, RobotDescription, Term
+from amgen.model.description import GAIN_NAMES, RobotDescription, Term
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,8 @@
 #
 # Per robot: am_<robot> (the model) and am_<robot>_control (controllers, plant; links am_runtime
 # from c_runtime/). Static by default; BUILD_SHARED_LIBS=ON for shared libraries.
-# AMGEN_FLOAT=ON compiles them in single precision (-DAM_USE_FLOAT).
+# Needs c_runtime/ added first (targets am_common, am_runtime); its AMGEN_FLOAT=ON compiles
+# everything in single precision (-DAM_USE_FLOAT).
 set(AMGEN_ROBOTS arm4dof hexacopter_flight paper)
 set(AMGEN_ROBOTS ${AMGEN_ROBOTS} PARENT_SCOPE)
 
@@ -11,9 +12,7 @@ foreach(robot IN LISTS AMGEN_ROBOTS)
   target_include_directories(am_${robot} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/c)
   set_target_properties(am_${robot} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF
                                               POSITION_INDEPENDENT_CODE ON)
-  if(AMGEN_FLOAT)
-    target_compile_definitions(am_${robot} PUBLIC AM_USE_FLOAT)
-  endif()
+  target_link_libraries(am_${robot} PUBLIC am_common)  # am_real, status codes: c_runtime/am_common.h
   if(UNIX)
     target_link_libraries(am_${robot} PUBLIC m)
   endif()

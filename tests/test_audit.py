@@ -1,7 +1,8 @@
 """The derivation audit: every disagreement with the printed equations has an explanation."""
 
-from amgen.audit import audit_context
 from amgen.derive import derive_model
+
+from amgen.codegen.audit import audit_context
 
 
 def test_audit_explains_every_disagreement():

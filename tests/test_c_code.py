@@ -7,12 +7,13 @@ import subprocess
 
 import pytest
 
-from amgen.backends import CBackend
-from amgen.build import eigen_prefix
-from amgen.codegen.emit import GENERATED
-from amgen.description import bundled_robots, load_description
+from amgen import resources
+from amgen.checks.backends import CBackend
+from amgen.model.description import bundled_robots, load_description
+from amgen.runtime.build import eigen_prefix
 
-RUNTIME = GENERATED.parent / "c_runtime"
+GENERATED = resources.generated()
+RUNTIME = resources.c_runtime()
 
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wshadow", "-Werror"]
 COMPILERS = ["gcc", "clang"]
@@ -31,7 +32,7 @@ def test_c_compiles_without_warnings(tmp_path, compiler, precision, name):
     sources = [GENERATED / "c" / f"am_{name}.c", GENERATED / "c" / f"am_{name}_control.c",
                RUNTIME / "am_linalg.c", RUNTIME / "am_integrate.c"]
     if name == "paper":
-        sources.append(RUNTIME / "examples" / "position_hold.c")
+        sources.append(resources.checkout() / "examples" / "position_hold.c")
     for source in sources:
         result = subprocess.run([compiler, *FLAGS, *defines, f"-I{GENERATED / 'c'}", f"-I{RUNTIME}", "-c", str(source),
                                  "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
@@ -60,14 +61,15 @@ def test_header_is_valid_cxx_and_eigen_wrapper_compiles(tmp_path, name):
                     f"  am::{name}::Matrix<float> M; am::{name}::mass_matrix(am::{name}::Vector<float>::Zero().eval(), f, M);\n"
                     f"  am_{name}_params c = AM_{name.upper()}_DEFAULT_PARAMS; (void)c; (void)d; return M(0, 0) > 0 ? 0 : 1; }}\n")
     result = subprocess.run(["g++", "-std=c++14", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Werror", *include,
-                             f"-I{GENERATED / 'c'}", f"-I{GENERATED / 'cpp'}", "-c", str(main), "-o", str(tmp_path / "m.o")],
+                             f"-I{GENERATED / 'c'}", f"-I{RUNTIME}", f"-I{GENERATED / 'cpp'}", "-c", str(main),
+                             "-o", str(tmp_path / "m.o")],
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
 
 
 @pytest.fixture(scope="module")
 def c_paper():
-    from amgen.description import load_description
+    from amgen.model.description import load_description
 
     desc = load_description("paper")
     return CBackend(desc, desc.defaults())
@@ -76,22 +78,22 @@ def c_paper():
 @pytest.mark.parametrize("field,value,status", [("m2", math.nan, 1), ("l3", math.inf, 1), ("m2", 0.0, 2),
                                                  ("I1", -1e-3, 2), ("g0", -9.81, 2)])
 def test_prepare_rejects_bad_parameters_and_leaves_state(c_paper, field, value, status):
-    good = c_paper.prepared()
+    good = c_paper.model.prepare(c_paper.values)
     before = bytes(good)
-    params_t, _ = c_paper._structs
+    params_t = c_paper.model.structs["Params"]
     p = params_t.from_buffer_copy(bytes(good.params))
     setattr(p, field, value)
-    prepare = getattr(c_paper.library, "am_paper_prepare")
+    prepare = c_paper.model.function("prepare")
     assert prepare(ctypes.byref(p), ctypes.byref(good)) == status
     assert bytes(good) == before
 
 
 def test_prepare_rejects_bad_gain_and_null(c_paper):
-    good = c_paper.prepared()
-    params_t, _ = c_paper._structs
+    good = c_paper.model.prepare(c_paper.values)
+    params_t = c_paper.model.structs["Params"]
     p = params_t.from_buffer_copy(bytes(good.params))
     p.Gp[3] = 0.0
-    prepare = getattr(c_paper.library, "am_paper_prepare")
+    prepare = c_paper.model.function("prepare")
     assert prepare(ctypes.byref(p), ctypes.byref(good)) == 2
     assert prepare(None, ctypes.byref(good)) == 4
 
@@ -100,11 +102,11 @@ def test_null_outputs_are_skipped(c_paper):
     """Outputs the caller does not want may be NULL (fused function)."""
     import numpy as np
 
-    pp = c_paper.prepared()
+    pp = c_paper.model.prepare(c_paper.values)
     q, mu = np.full(7, 0.3), np.full(7, 0.2)
     M = np.zeros(49)
     ptr = ctypes.POINTER(ctypes.c_double)
-    c_paper.library.am_paper_fused_terms(q.ctypes.data_as(ptr), mu.ctypes.data_as(ptr), ctypes.byref(pp),
+    c_paper.model.function("fused_terms")(q.ctypes.data_as(ptr), mu.ctypes.data_as(ptr), ctypes.byref(pp),
                                          None, None, M.ctypes.data_as(ptr), None, None, None)
-    expected = c_paper.evaluate(q, mu)["M"]
+    expected = c_paper.evaluate(q, mu)["fused_terms.M"]
     assert np.array_equal(M.reshape(7, 7), expected)

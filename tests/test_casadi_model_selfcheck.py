@@ -1,4 +1,4 @@
-"""Self-checks of the CasADi derivation (amgen.casadi_model), independent of the SymPy code.
+"""Self-checks of the CasADi derivation (amgen.checks.casadi_model), independent of the SymPy code.
 
 Each check compares against something that is not the CasADi derivation itself: a structural
 property of Lagrangian mechanics, a finite difference, or the paper's closed forms (eqs. 6-8).
@@ -10,8 +10,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from amgen.casadi_model import CasadiModel, generate_c
-from amgen.description import load_description
+from amgen.checks.casadi_model import CasadiModel, generate_c
+from amgen.model.description import load_description
 
 H = 1e-6  # central-difference step
 
@@ -68,7 +68,7 @@ def test_christoffel_matches_lagrangian(model):
         qdot = r["T"] @ mu
         assert np.allclose(r["Cbar"] @ qdot, r["Cbar_qdot"], rtol=1e-10, atol=1e-12)
         # the exported Function, at another velocity 2 qdot = T (2 mu)
-        f = model.functions()["coriolis_bar_times_qdot"]
+        f = model.functions()["coriolis_bar_qdot"]
         lagrangian = model.evaluate(q, 2 * mu, {})["Cbar_qdot"]
         exported = np.array(f(q, 2 * qdot, model.parameter_vector({}))).ravel()
         assert np.allclose(exported, lagrangian, rtol=1e-10, atol=1e-12)
@@ -138,7 +138,6 @@ def test_potential_energy_matches_paper_mass_points(model, desc):
         assert np.isclose(r["gbar"][2], d["g0"] * sum(masses))
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
 def test_generated_c_compiles(model, tmp_path):
     path = generate_c(model, tmp_path, "paper_cas_")
     header = path.with_suffix(".h")

@@ -7,10 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from amgen import build
-from amgen.description import load_description
-from amgen.scenario import bundled_scenarios, load_scenario
-from amgen.simulate import CLoop, log_columns, run_scenario, simulate
+from amgen import resources
+from amgen.control.scenario import bundled_scenarios, load_scenario
+from amgen.control.simulate import CLoop, run_columns, run_scenario, simulate
+from amgen.model.description import load_description
+from amgen.runtime import loader
 
 SCENARIOS = [name for name, _ in bundled_scenarios()]
 
@@ -45,7 +46,7 @@ def test_realistic_runs_are_seeded():
 
 
 def test_log_columns_are_the_contract():
-    names = log_columns(7)
+    names = run_columns(7)
     assert names[:2] == ["t", "q0"] and names[-1] == "xi_d3" and len(names) == 1 + 4 * 7 + 2 * 4
     assert names[1 + 7:1 + 7 + 2] == ["mu0", "mu1"] and "mu_K6" in names and "mu_ref0" in names
 
@@ -119,8 +120,8 @@ def test_literal_eq_78_gives_a_second_order_error_recursion(paper):
 
 @pytest.fixture(scope="module")
 def control(paper):
-    model = build.python_module(paper, "am_paper")
-    return model, build.python_module(paper, "am_paper_control"), model.prepare()
+    model = loader.python_module(paper)
+    return model, loader.python_module(paper, "control"), model.prepare()
 
 
 def test_task_error_contracts_as_eq_66(control):
@@ -167,18 +168,19 @@ def test_c_controller_rejects_non_finite_and_keeps_state(paper):
     before = bytes(loop.state)
     bad = q.copy()
     bad[2] = math.nan
-    ptr = loop._ptr
+    ptr = loop.c.pointer
     out = np.full(7, 7.0)
-    status = loop._fn("dynamic_compensation")(ctypes.byref(loop.ctrl_pp), ctypes.byref(loop.comp_gains),
-                                             ctypes.byref(loop.state), ptr(bad), ptr(mu), ptr(mu_K), ptr(out))
+    status = loop.c.function("dynamic_compensation")(
+        ctypes.byref(loop.ctrl_pp), ctypes.byref(loop.comp_gains), ctypes.byref(loop.state),
+        ptr(bad), ptr(mu), ptr(mu_K), ptr(out))
     assert status == 1 and bytes(loop.state) == before and np.all(out == 7.0)
     xi_d = np.array([2, 3, math.inf, 0.5])
-    status = loop._fn("kinematic_control")(ctypes.byref(loop.ctrl_pp), ctypes.byref(loop.kin_gains), ptr(q),
+    status = loop.c.function("kinematic_control")(ctypes.byref(loop.ctrl_pp), ctypes.byref(loop.kin_gains), ptr(q),
                                           ptr(xi_d), ptr(np.zeros(4)), ptr(out), None)
     assert status == 1 and np.all(out == 7.0)
     q_plant, mu_plant = q.copy(), mu.copy()
     delta = np.zeros(7)
-    status = loop._fn("plant_step")(ctypes.byref(loop.plant_pp), ptr(np.full(7, math.nan)), ptr(delta),
+    status = loop.c.function("plant_step")(ctypes.byref(loop.plant_pp), ptr(np.full(7, math.nan)), ptr(delta),
                                    ctypes.c_double(0.1), ctypes.c_int(10), ptr(q_plant), ptr(mu_plant))
     assert status == 1 and np.array_equal(q_plant, q)
 
@@ -198,15 +200,18 @@ def test_damped_least_squares_trades_accuracy_for_a_smaller_command(control):
     assert np.linalg.norm(J @ damped - J @ exact) > 1e-3
 
 
-def test_firmware_style_c_loop_matches_the_simulator():
-    """c_runtime/examples/position_hold.c runs the cascade in C alone; its final pose is the
-    simulator's (the same functions, the same order: equal to the last bit)."""
+def test_firmware_style_c_loop_matches_the_simulator(tmp_path):
+    """examples/position_hold.c runs the cascade in C alone; its final pose is the simulator's
+    (the same functions, the same order: equal to the last bit). Built with the repository's
+    top-level CMake project, as a user of a checkout would."""
     import subprocess
 
-    from amgen.codegen.emit import GENERATED
-
-    directory = build.build(GENERATED, "double")
-    executable = next(directory.rglob("am_example_position_hold"))
+    root = resources.checkout()
+    build_dir = tmp_path / "build"
+    for command in (["cmake", "-S", str(root), "-B", str(build_dir), "-DCMAKE_BUILD_TYPE=Release"],
+                    ["cmake", "--build", str(build_dir), "--target", "am_example_position_hold"]):
+        subprocess.run(command, capture_output=True, text=True, check=True)
+    executable = next(build_dir.rglob("am_example_position_hold"))
     out = subprocess.run([str(executable)], capture_output=True, text=True, check=True).stdout.splitlines()
     xi = np.array([float(v) for v in out[0].split()])
     run = run_scenario("paper-position-4", None, "c", "on", None)

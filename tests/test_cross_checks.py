@@ -1,4 +1,4 @@
-"""Physics and cross-backend checks (amgen.verify) on every bundled robot, each one a test.
+"""Physics and cross-backend checks (amgen.checks.verify) on every bundled robot, each one a test.
 
 The tolerances and their justification are in amgen/verify.py. 1000 random states with random
 parameter values (so that two parameters with equal defaults cannot be swapped unnoticed).
@@ -7,7 +7,7 @@ parameter values (so that two parameters with equal defaults cannot be swapped u
 import numpy as np
 import pytest
 
-from amgen import verify
+from amgen.checks import verify
 
 STATES = 1000
 

@@ -3,14 +3,14 @@
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-from amgen.description import ROBOTS_DIR, load_description
+from amgen import resources
 from amgen.errors import DescriptionError
+from amgen.model.description import load_description
 
-PAPER = (ROBOTS_DIR / "paper.toml").read_text()
+PAPER = (resources.robots() / "paper.toml").read_text()
 
 
 def test_paper_structure(paper):
@@ -95,7 +95,7 @@ def test_cli_bad_description_exit_2_and_writes_nothing(tmp_path):
 
 def test_user_robot_outside_the_repository(tmp_path):
     """A description anywhere on disk goes through generate, verify and eval (built in a cache)."""
-    text = (ROBOTS_DIR / "arm4dof.toml").read_text().replace('name = "arm4dof"', 'name = "mine"')
+    text = (resources.robots() / "arm4dof.toml").read_text().replace('name = "arm4dof"', 'name = "mine"')
     text = text.replace('mount = ["d_x", 0, "-d_z"]', 'mount = ["d_x", 0.01, "-d_z"]')
     path = _write(tmp_path, text, "mine.toml")
     cli = [sys.executable, "-m", "amgen.cli"]
@@ -104,6 +104,6 @@ def test_user_robot_outside_the_repository(tmp_path):
     assert (out / "c" / "am_mine.h").is_file() and (out / "python" / "am_mine.py").is_file()
     result = subprocess.run(cli + ["verify", "--robot", str(path), "--states", "30"], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
-    from amgen.verify import CHECKS
+    from amgen.checks.verify import CHECKS
 
     assert f"{len(CHECKS)} passed, 0 failed" in result.stdout

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 
-from amgen.backends import BACKENDS, EVAL_KEYS
+from amgen.checks.backends import BACKENDS, EVAL_KEYS
 
 
 def run_eval(request, *args, text=None):

@@ -7,9 +7,13 @@ import sys
 
 import pytest
 
-from amgen.codegen.emit import GENERATED, diff_tree, generate_tree, render_tree, write_tree
+from amgen import resources
+from amgen.codegen.emit import diff_tree, generate_tree, render_tree, write_tree
+
+GENERATED = resources.generated()
 from amgen.derive import derive_model
-from amgen.description import bundled_robots, load_description
+
+from amgen.model.description import bundled_robots, load_description
 
 
 @pytest.fixture(scope="module")
@@ -70,9 +74,8 @@ def test_c_has_no_pow_and_uses_macros_for_math(rendered):
         assert re.search(r"[^_A-Z]sin\(", body.split("#endif", 1)[1]) is None  # only AM_SIN(...)
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
 def test_float_mode_uses_float_functions_and_literals():
-    result = subprocess.run(["gcc", "-E", "-P", "-DAM_USE_FLOAT", "-I", str(GENERATED / "c"),
+    result = subprocess.run(["gcc", "-E", "-P", "-DAM_USE_FLOAT", "-I", str(GENERATED / "c"), "-I", str(resources.c_runtime()),
                              str(GENERATED / "c" / "am_paper.c")], capture_output=True, text=True, check=True)
     code = result.stdout.split("am_paper_prepare(const", 1)[1]
     assert "sinf(" in code and "cosf(" in code

@@ -6,13 +6,22 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import require
 
-from amgen import build
-from amgen.description import load_description
-from amgen.excitation import excitation, record, write_log
-from amgen.identify import first_order_filter, identify, model_from_theta, physical_parameters, reject_spikes
-from amgen.scenario import load_scenario
-from amgen.simulate import simulate
+from amgen import resources
+from amgen.control.scenario import load_scenario
+from amgen.control.simulate import simulate
+from amgen.identification.excitation import excitation, record
+from amgen.identification.fit import (
+    first_order_filter,
+    identify,
+    model_from_theta,
+    physical_parameters,
+    reject_spikes,
+)
+from amgen.logs import Log, write_log
+from amgen.model.description import load_description
+from amgen.runtime import loader
 
 CLI = [sys.executable, "-m", "amgen.cli"]
 REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "flight_ident_1.csv"
@@ -21,7 +30,7 @@ REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "flight_ide
 @pytest.fixture(scope="module")
 def paper():
     desc = load_description("paper")
-    module = build.python_module(desc, "am_paper")
+    module = loader.python_module(desc)
     return desc, module, module.prepare(desc.defaults())
 
 
@@ -43,7 +52,7 @@ def test_base_parameters_are_a_basis(name):
     """Every row's regressor columns are linearly independent (numerical rank at random states), so
     no base parameter is redundant, and every row of eq. 49 has parameters of its own."""
     desc = load_description(name)
-    module = build.python_module(desc, f"am_{desc.name}")
+    module = loader.python_module(desc)
     pp = module.prepare()
     rng = np.random.default_rng(0)
     n = desc.n
@@ -182,16 +191,16 @@ def test_parameter_file_feeds_simulate_eval_and_c(tmp_path, paper, clean_logs):
     source.write_text(f'#include "am_paper.h"\n#include "{params.with_suffix(".h")}"\n'
                       "int main(void) { am_paper_params p = AM_PAPER_IDENTIFIED_PARAMS; am_paper_prepared pp;\n"
                       "  return am_paper_prepare(&p, &pp); }\n")
-    generated = build.GENERATED / "c"
-    compiled = subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", f"-I{generated}", str(source),
+    generated = resources.generated() / "c"
+    compiled = subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", f"-I{generated}", f"-I{resources.c_runtime()}", str(source),
                                str(generated / "am_paper.c"), "-lm", "-o", str(tmp_path / "init")],
                               capture_output=True, text=True)
     assert compiled.returncode == 0, compiled.stderr
     assert subprocess.run([str(tmp_path / "init")]).returncode == 0  # AM_OK: a valid parameter set
 
 
-@pytest.mark.skipif(not REAL_LOG.is_file(), reason=f"the real flight log is not at {REAL_LOG} (shared/data)")
 def test_real_flight_identifies_and_validates(tmp_path):
+    require(REAL_LOG.is_file(), f"the real flight log {REAL_LOG} (shared/data)")
     params = tmp_path / "real.toml"
     result = subprocess.run(CLI + ["identify", str(REAL_LOG), "--robot", "hexacopter-flight", "--fraction", "0.7",
                                    "--out", str(params)], capture_output=True, text=True)
@@ -210,24 +219,17 @@ def test_real_flight_identifies_and_validates(tmp_path):
 def test_irregular_sampling_uses_the_real_time_stamps(paper):
     """Control periods drawn between 5 and 15 ms (a jittery logger): the exact filter between the
     real time stamps fits as well as on a regular 10 ms log (within a factor 2 plus 1e-3)."""
-    import ctypes
-
-    from amgen.excitation import _plant_only
-    from amgen.identify import Log
-    from amgen.simulate import CLoop
+    from amgen.runtime.loader import CControl, CModel
 
     desc, module, pp = paper
     t = np.r_[0, np.cumsum(np.random.default_rng(3).uniform(0.005, 0.015, 11999))]
     _, u_regular = excitation(desc.n, 120.0, 0.01, "ident", seed=1)
     u = u_regular[np.minimum(np.round(t / 0.01).astype(int), len(u_regular) - 1)]
-    loop = CLoop(desc, _plant_only(desc, 0.01, 10), desc.defaults(), desc.defaults())
+    plant, plant_pp = CControl(desc), CModel(desc).prepare(desc.defaults())
     q, mu = np.zeros(7), np.zeros(7)
     qs, mus = [q.copy()], [mu.copy()]
     for k in range(len(t) - 1):
-        status = loop._fn("plant_step")(ctypes.byref(loop.plant_pp), loop._ptr(np.ascontiguousarray(u[k])),
-                                        loop._ptr(np.zeros(7)), ctypes.c_double(t[k + 1] - t[k]), ctypes.c_int(10),
-                                        loop._ptr(q), loop._ptr(mu))
-        assert status == 0
+        q, mu = plant.plant_step(plant_pp, u[k], np.zeros(7), t[k + 1] - t[k], 10, q, mu)
         qs.append(q.copy())
         mus.append(mu.copy())
     irregular = Log("irregular", t, np.array(qs), np.array(mus), u)

@@ -6,9 +6,15 @@ import numpy as np
 import pytest
 import sympy
 
+from amgen.control.references import (
+    PathReference,
+    PositionReference,
+    TrajectoryReference,
+    make_reference,
+    parse_expression,
+    symbol,
+)
 from amgen.errors import AmgenInputError
-from amgen.references import (PathReference, PositionReference, TrajectoryReference, make_reference,
-                              parse_expression, symbol)
 
 WHERE = "x.toml: reference.xi_d[0]"
 PAPER_TRAJECTORY = ["4*sin(0.35*t) + 2", "8*sin(0.175*t) - 1", "0.5*sin(0.525*t) + 7", "atan2(dy, dx)"]

@@ -7,16 +7,15 @@ import re
 import numpy as np
 import pytest
 
-from amgen.description import ROBOTS_DIR
-
+from amgen import resources
+from amgen.control.references import PathReference, PositionReference, TrajectoryReference
+from amgen.control.scenario import Scenario, bundled_scenarios, default_limits, load_scenario
 from amgen.errors import AmgenInputError
-from amgen.references import PathReference, PositionReference, TrajectoryReference
-from amgen.scenario import SCENARIOS_DIR, Scenario, bundled_scenarios, default_limits, load_scenario
 
 PI = math.pi
 NAMES = ["paper-path", "paper-position-1", "paper-position-2", "paper-position-3", "paper-position-4",
          "paper-trajectory"]
-TEXT = {name: (SCENARIOS_DIR / f"{name}.toml").read_text() for name in NAMES}
+TEXT = {name: (resources.scenarios() / f"{name}.toml").read_text() for name in NAMES}
 OMEGA = (0.85, 0.85, 0.8, 0.64, 0.8, 0.8, 0.8)  # Table 5 (and 6)
 LOWER = (-18, -18, -3, -2.618, -4.71, -4.71, -4.71)
 UPPER = (18, 18, 5, 2.618, 4.71, 4.71, 4.71)
@@ -32,13 +31,13 @@ def test_exactly_the_six_bundled_scenarios():
 def test_bundled_scenario_loads(name):
     sc = load_scenario(name)
     assert isinstance(sc, Scenario)
-    assert sc.name == name and sc.path == SCENARIOS_DIR / f"{name}.toml"
+    assert sc.name == name and sc.path == resources.scenarios() / f"{name}.toml"
     assert sc.robot == "paper" and sc.T0 == 0.1 and sc.substeps == 10 and sc.n == 7
     assert sc.mu0 == (0.0,) * 7 and sc.damping == 0.0
     assert sc.sigma == (1.0,) * 4 and sc.sigma_mu == (1.0,) * 7
     assert sc.Omega == OMEGA
     assert sc.lower == LOWER and sc.upper == UPPER
-    assert load_scenario(SCENARIOS_DIR / f"{name}.toml") == sc  # by path too
+    assert load_scenario(resources.scenarios() / f"{name}.toml") == sc  # by path too
     ref = sc.make_reference()
     xi = np.array([1.0, 2.0, 3.0, 0.0])
     xi_d, v_d = ref.at(0.0, xi)
@@ -234,7 +233,7 @@ def test_angles_numbers_and_limits(tmp_path):
 def test_robot_file_relative_to_the_scenario(tmp_path):
     (tmp_path / "robots").mkdir()
     robot = tmp_path / "robots" / "mine.toml"
-    robot.write_text((ROBOTS_DIR / "paper.toml").read_text().replace('name = "paper"', 'name = "mine"'))
+    robot.write_text((resources.robots() / "paper.toml").read_text().replace('name = "paper"', 'name = "mine"'))
     sc = load_scenario(_write(tmp_path, BASE.replace('robot = "paper"', 'robot = "robots/mine.toml"')))
     assert sc.robot == str(robot.resolve())
 

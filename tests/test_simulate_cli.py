@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from amgen.description import load_description
-from amgen.manipulability import best_configurations, manipulability
-from amgen.scenario import bundled_scenarios
+from amgen.control.manipulability import best_configurations, manipulability
+from amgen.control.scenario import bundled_scenarios
+from amgen.model.description import load_description
 
 CLI = [sys.executable, "-m", "amgen.cli"]
 
@@ -62,7 +62,7 @@ def test_bad_scenario_file_exit_2(tmp_path):
 
 
 def bundled_scenario_path(name):
-    from amgen.scenario import resolve_scenario
+    from amgen.control.scenario import resolve_scenario
 
     return resolve_scenario(name)
 

@@ -9,71 +9,24 @@ all robots. Nothing touches the disk until every file has rendered, and
 from __future__ import annotations
 
 import difflib
-from concurrent.futures import ProcessPoolExecutor
 import os
 import shutil
 import tempfile
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import jinja2
 import sympy as sp
 
-from amgen.description import GAIN_NAMES
-from amgen.parameters import parameter_rules
+from amgen import resources
+from amgen.model.description import GAIN_NAMES
+from amgen.model.parameters import parameter_rules
 
 from .ir import FunctionIR, ModelIR, model_ir
 from .printers import printer
+from .structs import CONTROL_STRUCTS
+from .templating import environment
 
-REPO = Path(__file__).resolve().parents[2]
-TEMPLATES = REPO / "templates"
-GENERATED = REPO / "generated"
-LINE_WIDTH = 100
-
-
-def environment() -> jinja2.Environment:
-    env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(TEMPLATES)), undefined=jinja2.StrictUndefined,
-        trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True, autoescape=False)
-    env.filters["wrap"] = wrap_expression
-    env.filters["short"] = short_comment
-    return env
-
-
-def wrap_expression(text: str, indent: int, parenthesize: bool = False) -> str:
-    """Break a long expression at `` + `` / `` - `` so that no line exceeds ``LINE_WIDTH``.
-
-    ``parenthesize`` wraps a broken expression in parentheses (Python's continuation lines).
-    """
-    lines, current = [], ""
-    for piece in _split_terms(text):
-        if current and len(current) + len(piece) + indent > LINE_WIDTH:
-            lines.append(current.rstrip())
-            current = piece.lstrip()
-        else:
-            current += piece
-    lines.append(current)
-    if parenthesize and len(lines) > 1:
-        return "(" + ("\n" + " " * (indent + 1)).join(lines) + ")"
-    return ("\n" + " " * indent).join(lines)
-
-
-def _split_terms(text: str):
-    """Pieces of ``text`` that each start at a `` + `` or `` - `` at the shallowest bracket depth
-    that has one (top level first, then inside the outermost parentheses, and so on)."""
-    depths, depth = [], 0
-    for ch in text:
-        depth += 1 if ch in "([" else -1 if ch in ")]" else 0
-        depths.append(depth)
-    cuts = [i for i in range(1, len(text)) if text.startswith((" + ", " - "), i)]
-    if not cuts:
-        return [text]
-    level = min(depths[i] for i in cuts)
-    starts = [0] + [i for i in cuts if depths[i] == level]
-    return [text[a:b] for a, b in zip(starts, starts[1:] + [len(text)])]
-
-
-def short_comment(text: str, width: int = 70) -> str:
-    return text if len(text) <= width else text[:width - 3] + "..."
 
 
 # --------------------------------------------------------------------------------------------
@@ -140,6 +93,12 @@ def _prepared_context(ir: ModelIR, backend: str) -> dict:
         ops=_ops_text(ir.prepared.ops))
 
 
+def _source_name(path: Path) -> str:
+    """How a banner names the description: ``robots/<name>.toml`` for a bundled one."""
+    bundled = path.resolve().parent == resources.robots()
+    return f"robots/{path.name}" if bundled else path.name
+
+
 def robot_context(ir: ModelIR, backend: str) -> dict:
     desc = ir.model.description
     rules = parameter_rules(desc)
@@ -148,7 +107,7 @@ def robot_context(ir: ModelIR, backend: str) -> dict:
     return dict(
         RULE_CODES={"finite": 0, ">= 0": 1, "> 0": 2},
         robot=desc.name, prefix=f"am_{desc.name}", PREFIX=f"AM_{desc.name.upper()}",
-        summary=desc.summary, source=desc.path.relative_to(REPO).as_posix() if desc.path.is_relative_to(REPO) else desc.path.name,
+        summary=desc.summary, source=_source_name(desc.path),
         n=desc.n, m=len(ir.model.xi), nk=len(ir.prepared.constants),
         theta=[dict(name=name, row=row, source=printer("python").doprint(expr))
                for name, row, expr in zip(ir.model.regressor.names, ir.model.regressor.rows, ir.model.regressor.theta)],
@@ -156,7 +115,7 @@ def robot_context(ir: ModelIR, backend: str) -> dict:
         scalar_params=[p for p in params if not p["is_vector"]], gains=[p for p in params if p["is_vector"]],
         prepared=_prepared_context(ir, backend),
         functions=[_function_context(fn, backend) for fn in ir.functions],
-        total_ops=sum(fn.op_total for fn in ir.functions))
+        structs=CONTROL_STRUCTS, total_ops=sum(fn.op_total for fn in ir.functions))
 
 
 # --------------------------------------------------------------------------------------------
@@ -170,6 +129,7 @@ ROBOT_FILES = (
     ("c/control.h.j2", "c", "c/am_{robot}_control.h"),
     ("c/control.c.j2", "c", "c/am_{robot}_control.c"),
     ("python/control.py.j2", "python", "python/am_{robot}_control.py"),
+    ("python/ctypes.py.j2", "python", "python/am_{robot}_ctypes.py"),
 )
 
 
@@ -189,7 +149,7 @@ def robot_files(model, env: jinja2.Environment | None = None) -> dict[str, str]:
     files = render_robot(ir, env)
     files[f"docs/identifiability_{model.name}.md"] = _identifiability(model, env)
     if model.name == "paper":  # the printed equations are the paper robot's
-        from amgen.audit import audit_context
+        from amgen.codegen.audit import audit_context
 
         files["docs/audit_paper.md"] = env.get_template("docs/audit.md.j2").render(
             template="docs/audit.md.j2", **audit_context(model))
@@ -198,7 +158,8 @@ def robot_files(model, env: jinja2.Environment | None = None) -> dict[str, str]:
 
 def _identifiability(model, env) -> str:
     from amgen.derive.regressor import identifiability
-    from amgen.parameters import parameter_vector
+
+    from amgen.model.parameters import parameter_vector
 
     desc = model.description
     info = identifiability(model.regressor, model.symbols, parameter_vector(desc, desc.defaults()))
@@ -213,7 +174,8 @@ def _tree(parts, names, env) -> dict[str, str]:
     files = {}
     for part in parts:
         files.update(part)
-    files["c/am_common.h"] = env.get_template("c/am_common.h.j2").render(template="c/am_common.h.j2")
+    files["__init__.py"] = env.get_template("python/package_init.py.j2").render(
+        template="python/package_init.py.j2")
     files["CMakeLists.txt"] = env.get_template("cmake/CMakeLists.txt.j2").render(
         template="cmake/CMakeLists.txt.j2", robots=sorted(names))
     return dict(sorted(files.items()))
@@ -227,7 +189,8 @@ def render_tree(models) -> dict[str, str]:
 
 def _derive_and_render(path: str) -> dict[str, str]:
     from amgen.derive import derive_model
-    from amgen.description import load_description
+
+    from amgen.model.description import load_description
 
     return robot_files(derive_model(load_description(path)))
 
@@ -241,6 +204,13 @@ def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
     else:
         parts = [_derive_and_render(p) for p in paths]
     return _tree(parts, [d.name for d in descriptions], environment())
+
+
+def default_output() -> Path:
+    """Where ``amgen generate`` writes without ``--out``: the repository's ``generated/`` in a
+    checkout; ``./generated`` when installed (the package's own copy is not for writing)."""
+    root = resources.checkout()
+    return root / "generated" if root else Path("generated")
 
 
 def write_tree(files: dict[str, str], out: Path) -> None:

@@ -17,7 +17,6 @@ from collections import Counter
 from dataclasses import dataclass
 
 import sympy as sp
-
 from amgen.derive import RobotModel
 
 from .functions import FunctionSpec, function_specs

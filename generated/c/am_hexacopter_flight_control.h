@@ -22,18 +22,18 @@ extern "C" {
 typedef struct am_hexacopter_flight_kinematic_gains {
     am_real Gamma[AM_HEXACOPTER_FLIGHT_NXI]; /* Gamma(k) = diag(Gamma_i / (sigma_i + |xi~_i|)), eq. 57 */
     am_real sigma[AM_HEXACOPTER_FLIGHT_NXI];
-    am_real K2[AM_HEXACOPTER_FLIGHT_NQ];     /* secondary task mu_0 = K2 tanh([0, 0, 0, 0, q_d - q_arm]), eq. 90 */
+    am_real K2[AM_HEXACOPTER_FLIGHT_NQ]; /* secondary task mu_0 = K2 tanh([0, 0, 0, 0, q_d - q_arm]), eq. 90 */
     am_real q_d[AM_HEXACOPTER_FLIGHT_NQ - 4];
-    am_real damping;              /* 0: J^+ = J^T (J J^T)^-1; > 0: damped least squares J^T (J J^T + damping^2 I)^-1 */
+    am_real damping;               /* 0: J^+ = J^T (J J^T)^-1; > 0: damped least squares J^T (J J^T + damping^2 I)^-1 */
 } am_hexacopter_flight_kinematic_gains;
 
 /* Gains of the dynamic compensation (eq. 78). */
 typedef struct am_hexacopter_flight_compensation_gains {
-    am_real Omega[AM_HEXACOPTER_FLIGHT_NQ];  /* Omega = diag(Omega_i / (sigma_i + |mu~_i(k-1)|)) */
+    am_real Omega[AM_HEXACOPTER_FLIGHT_NQ]; /* Omega = diag(Omega_i / (sigma_i + |mu~_i(k-1)|)) */
     am_real sigma[AM_HEXACOPTER_FLIGHT_NQ];
-    am_real T0;                   /* sampling period [s] */
-    int current_error;            /* 0: eq. 78 as printed, Omega (mu_K(k-1) - mu(k-1)); 1: Omega (mu_K(k-1) - mu(k)),
-                                     the reading under which eq. 80 holds with a zero-order hold (see README) */
+    am_real T0;                    /* sampling period [s] */
+    int current_error;             /* 0: eq. 78 as printed, Omega (mu_K(k-1) - mu(k-1)); 1: Omega (mu_K(k-1) - mu(k)),
+                                      the reading under which eq. 80 holds with a zero-order hold (see README) */
 } am_hexacopter_flight_compensation_gains;
 
 /* mu_K(k-1) and mu(k-1); started = 0 before the first call (then mu_K(-1) = mu_K(0), mu(-1) = mu(0)). */

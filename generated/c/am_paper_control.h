@@ -20,20 +20,20 @@ extern "C" {
 
 /* Gains of the kinematic controller (eqs. 57, 90). */
 typedef struct am_paper_kinematic_gains {
-    am_real Gamma[AM_PAPER_NXI]; /* Gamma(k) = diag(Gamma_i / (sigma_i + |xi~_i|)), eq. 57 */
+    am_real Gamma[AM_PAPER_NXI];   /* Gamma(k) = diag(Gamma_i / (sigma_i + |xi~_i|)), eq. 57 */
     am_real sigma[AM_PAPER_NXI];
-    am_real K2[AM_PAPER_NQ];     /* secondary task mu_0 = K2 tanh([0, 0, 0, 0, q_d - q_arm]), eq. 90 */
+    am_real K2[AM_PAPER_NQ];       /* secondary task mu_0 = K2 tanh([0, 0, 0, 0, q_d - q_arm]), eq. 90 */
     am_real q_d[AM_PAPER_NQ - 4];
-    am_real damping;              /* 0: J^+ = J^T (J J^T)^-1; > 0: damped least squares J^T (J J^T + damping^2 I)^-1 */
+    am_real damping;               /* 0: J^+ = J^T (J J^T)^-1; > 0: damped least squares J^T (J J^T + damping^2 I)^-1 */
 } am_paper_kinematic_gains;
 
 /* Gains of the dynamic compensation (eq. 78). */
 typedef struct am_paper_compensation_gains {
-    am_real Omega[AM_PAPER_NQ];  /* Omega = diag(Omega_i / (sigma_i + |mu~_i(k-1)|)) */
+    am_real Omega[AM_PAPER_NQ];    /* Omega = diag(Omega_i / (sigma_i + |mu~_i(k-1)|)) */
     am_real sigma[AM_PAPER_NQ];
-    am_real T0;                   /* sampling period [s] */
-    int current_error;            /* 0: eq. 78 as printed, Omega (mu_K(k-1) - mu(k-1)); 1: Omega (mu_K(k-1) - mu(k)),
-                                     the reading under which eq. 80 holds with a zero-order hold (see README) */
+    am_real T0;                    /* sampling period [s] */
+    int current_error;             /* 0: eq. 78 as printed, Omega (mu_K(k-1) - mu(k-1)); 1: Omega (mu_K(k-1) - mu(k)),
+                                      the reading under which eq. 80 holds with a zero-order hold (see README) */
 } am_paper_compensation_gains;
 
 /* mu_K(k-1) and mu(k-1); started = 0 before the first call (then mu_K(-1) = mu_K(0), mu(-1) = mu(0)). */

@@ -1,0 +1,62 @@
+"""The Python API: what the command line does, as functions (the CLI is a thin layer over them).
+
+Each function imports what it needs when called, so ``import amgen`` stays cheap.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def load_robot(spec: str | Path | None = None):
+    """A validated robot description: a bundled name (``"paper"``, the default) or a TOML file."""
+    from amgen.model.description import load_description
+
+    return load_description(spec)
+
+
+def _robot(robot):
+    return load_robot(robot) if robot is None or isinstance(robot, (str, Path)) else robot
+
+
+def generate(robots, out: str | Path) -> list[str]:
+    """Derive each robot (eqs. 4-53) and write its C99, Python and C++ code into ``out``
+    (replaced atomically); returns the files written, relative to ``out``."""
+    from amgen.codegen.emit import generate_tree, write_tree
+
+    descriptions = [_robot(r) for r in ([robots] if isinstance(robots, (str, Path)) else robots)]
+    files = generate_tree(descriptions)
+    write_tree(files, Path(out))
+    return sorted(files)
+
+
+def load_model(robot=None, backend: str = "python", params: dict | None = None, **options):
+    """The robot's generated model (``backend``: ``python``, ``c``, ``cpp``, ``sympy`` or
+    ``casadi``), with parameter values over the description's defaults. Its
+    ``evaluate(q, mu)`` returns every quantity by name: xi, J, T, T_dot, q_dot, Mbar, Cbar,
+    Cbar_qdot, gbar (eqs. 3-33), M, C, C_mu, g (eqs. 48-50) and ``fused_terms.<name>``."""
+    from amgen.checks.backends import backend as make_backend
+    from amgen.model.parameters import resolve_parameters
+
+    desc = _robot(robot)
+    return make_backend(backend, desc, resolve_parameters(desc, params), **options)
+
+
+def simulate(scenario: str | Path, robot=None, backend: str = "c", compensation: str = "on",
+             disturbance: str | None = None, seed: int = 1, params: str | Path | None = None):
+    """One closed-loop run (eqs. 63, 78, 90 on the plant of eq. 49) of a bundled scenario or a
+    scenario file; ``run.summary`` has the errors, ``run.log`` every control instant."""
+    from amgen.control.simulate import run_scenario
+
+    robot = str(robot.path) if hasattr(robot, "path") else robot
+    return run_scenario(str(scenario), robot, backend, compensation, disturbance, seed,
+                        None if params is None else str(params))
+
+
+def identify(log: str | Path, robot=None, method: str = "lsq", lam: float | None = None,
+             fraction: float = 1.0):
+    """Identify the base parameters theta of ``mu_ref = Y theta`` (eqs. 51-53) from a log."""
+    from amgen.identification.fit import identify_file
+
+    result, _ = identify_file(_robot(robot), log, method, lam, fraction)
+    return result

@@ -1,0 +1,60 @@
+"""The jinja2 environment of every template (strict: an undefined name is an error), with the
+filters the templates use to keep generated lines within :data:`LINE_WIDTH`. No SymPy here: the
+runtime renders its build files with it too."""
+
+from __future__ import annotations
+
+import jinja2
+
+from amgen import __version__, resources
+
+LINE_WIDTH = 100
+
+
+def environment() -> jinja2.Environment:
+    env = jinja2.Environment(
+        loader=jinja2.FileSystemLoader(str(resources.templates())), undefined=jinja2.StrictUndefined,
+        trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True, autoescape=False)
+    env.filters["wrap"] = wrap_expression
+    env.filters["short"] = short_comment
+    env.globals["version"] = __version__
+    return env
+
+
+def wrap_expression(text: str, indent: int, parenthesize: bool = False) -> str:
+    """Break a long expression at `` + `` / `` - `` so that no line exceeds ``LINE_WIDTH``.
+
+    ``parenthesize`` wraps a broken expression in parentheses (Python's continuation lines).
+    """
+    lines, current = [], ""
+    for piece in _split_terms(text):
+        if current and len(current) + len(piece) + indent > LINE_WIDTH:
+            lines.append(current.rstrip())
+            current = piece.lstrip()
+        else:
+            current += piece
+    lines.append(current)
+    if parenthesize and len(lines) > 1:
+        return "(" + ("\n" + " " * (indent + 1)).join(lines) + ")"
+    return ("\n" + " " * indent).join(lines)
+
+
+def _split_terms(text: str):
+    """Pieces of ``text`` that each start at a `` + `` or `` - `` at the shallowest bracket depth
+    that has one (top level first, then inside the outermost parentheses, and so on)."""
+    depths, depth = [], 0
+    for ch in text:
+        depth += 1 if ch in "([" else -1 if ch in ")]" else 0
+        depths.append(depth)
+    cuts = [i for i in range(1, len(text)) if text.startswith((" + ", " - "), i)]
+    if not cuts:
+        return [text]
+    level = min(depths[i] for i in cuts)
+    starts = [0] + [i for i in cuts if depths[i] == level]
+    return [text[a:b] for a, b in zip(starts, starts[1:] + [len(text)])]
+
+
+def short_comment(text: str, width: int = 70) -> str:
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+

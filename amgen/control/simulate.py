@@ -1,0 +1,332 @@
+"""Closed-loop simulation: reference -> kinematic controller -> dynamic compensation -> plant.
+
+Discrete-time semantics, identical in both backends (the generated C through ctypes, or the
+generated Python; only the controller and the plant run in the backend, the references and the
+disturbance sequences are computed here once, so both backends see the same inputs):
+
+* control instants t_k = k T0; at t_k the controller reads q(k), mu(k) (plus sensor noise),
+  computes mu_K(k) (eq. 63) and mu_D(k) (eq. 78, with the *controller's* model parameters), and
+  the command sent, mu_ref(k) = saturate(mu_D or mu_K), is held constant on [t_k, t_k+1);
+* the plant (eq. 49) integrates with classical RK4 at T0 / N;
+* at k = 0: mu_K(-1) = mu_K(0), mu(-1) = mu(0); the plant starts from the scenario's q0, mu0.
+
+The *realistic* setting (``Disturbances.realistic()``, seeded and documented there) adds wind,
+sensor noise and a plant/controller model mismatch; the *ideal* one adds nothing and is
+reproducible to the last bit in each backend.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from amgen.control.scenario import Scenario, load_scenario
+from amgen.errors import AmgenInputError
+from amgen.logs import write_csv
+from amgen.model.description import RobotDescription, load_description
+from amgen.model.hardware import sensor_noise
+from amgen.model.parameter_file import load_parameter_file
+from amgen.model.parameters import resolve_parameters
+from amgen.runtime import loader
+
+COMPONENTS = ("wind", "noise", "mismatch")
+
+
+@dataclass(frozen=True)
+class Disturbances:
+    """What the realistic setting adds. All zero/empty: the ideal setting.
+
+    * wind: a velocity-equivalent disturbance delta on v_f, v_l, v_e (Remark 2: the velocity the
+      vehicle would drift with if nothing compensated it), steady ``wind_steady`` (world frame,
+      m/s) plus gusts, a first-order Gauss-Markov process per world axis with standard deviation
+      ``gust_sigma`` and correlation time ``gust_tau``; rotated into the yaw frame each period.
+      The realistic values (0.15 / -0.1 m/s steady, 0.1 m/s gusts horizontally, 0.04 m/s
+      vertically) are the residual drift of a position-holding autopilot in a light breeze,
+      a fraction of the 0.5 m/s that the saturated kinematic gains of Table 4 command;
+    * noise: white Gaussian noise on the q and mu that the controller reads, with the standard
+      deviations of :func:`amgen.model.hardware.sensor_noise`;
+    * mismatch: the controller's model differs from the plant's: masses x1.15, inertias x0.8,
+      Gd x1.2 and Gb x0.9 (the identified model of a real vehicle is rarely better).
+    """
+
+    wind_steady: tuple = (0.0, 0.0, 0.0)
+    gust_sigma: tuple = (0.0, 0.0, 0.0)
+    gust_tau: float = 3.0
+    noise_q: tuple = ()
+    noise_mu: tuple = ()
+    mismatch: dict = field(default_factory=dict)
+    seed: int = 1
+
+    @classmethod
+    def realistic(cls, n: int, components=COMPONENTS, seed: int = 1) -> Disturbances:
+        noise_q, noise_mu = sensor_noise(n)
+        return cls(
+            wind_steady=(0.15, -0.1, 0.0) if "wind" in components else (0.0, 0.0, 0.0),
+            gust_sigma=(0.1, 0.1, 0.04) if "wind" in components else (0.0, 0.0, 0.0),
+            noise_q=noise_q if "noise" in components else (),
+            noise_mu=noise_mu if "noise" in components else (),
+            mismatch={"mass": 1.15, "inertia": 0.8, "Gd": 1.2, "Gb": 0.9} if "mismatch" in components else {},
+            seed=seed)
+
+    @property
+    def is_ideal(self) -> bool:
+        return not any(self.wind_steady) and not any(self.gust_sigma) and not self.noise_q and not self.mismatch
+
+
+def parse_disturbance(text: str | None, n: int, seed: int) -> Disturbances:
+    """``none`` (default), ``realistic`` (all of them) or a comma list of wind, noise, mismatch."""
+    if text in (None, "", "none"):
+        return Disturbances()
+    parts = COMPONENTS if text == "realistic" else tuple(p.strip() for p in text.split(","))
+    unknown = [p for p in parts if p not in COMPONENTS]
+    if unknown:
+        raise AmgenInputError(f"--disturbance: unknown component {unknown[0]!r} (none, realistic, or a comma list of "
+                              f"{', '.join(COMPONENTS)})")
+    return Disturbances.realistic(n, parts, seed)
+
+
+def parse_compensation(text: str) -> float:
+    """on -> 0, off -> inf, switch:T -> T: compensation is active from this time on."""
+    if text == "on":
+        return 0.0
+    if text == "off":
+        return math.inf
+    if text.startswith("switch:"):
+        try:
+            value = float(text[7:])
+        except ValueError:
+            value = math.nan
+        if math.isfinite(value) and value >= 0:
+            return value
+    raise AmgenInputError(f"--compensation: {text!r} is not on, off or switch:T (T in seconds, >= 0)")
+
+
+def controller_parameters(desc: RobotDescription, plant: dict, mismatch: dict) -> dict:
+    if not mismatch:
+        return plant
+    values = {k: (list(v) if isinstance(v, list) else v) for k, v in plant.items()}
+    for name in [desc.base_mass] + [j.mass for j in desc.joints]:
+        values[name] *= mismatch["mass"]
+    for name in [desc.base_yaw_inertia] + [j.inertia for j in desc.joints]:
+        values[name] *= mismatch["inertia"]
+    for gain in ("Gd", "Gb"):
+        values[gain] = [v * mismatch[gain] for v in values[gain]]
+    return resolve_parameters(desc, values)
+
+
+# --------------------------------------------------------------------------------------------
+# The two backends of the loop
+
+
+class PythonLoop:
+    """Controllers and plant from the generated Python modules."""
+
+    def __init__(self, desc, scenario: Scenario, plant: dict, controller: dict):
+        model = loader.python_module(desc)
+        self.control = loader.python_module(desc, "control")
+        self.model, self.s = model, scenario
+        self.plant_pp, self.ctrl_pp = model.prepare(plant), model.prepare(controller)
+        self.state = self.control.CompensationState()
+
+    def task_pose(self, q):
+        return self.model.task_pose(q, self.plant_pp)
+
+    def kinematic(self, q, xi_d, v_d):
+        s = self.s
+        return self.control.kinematic_control(self.ctrl_pp, s.Gamma, s.sigma, s.K2, s.q_d,
+                                              s.damping, q, xi_d, v_d)
+
+    def compensation(self, q, mu, mu_K):
+        s = self.s
+        return self.control.dynamic_compensation(self.ctrl_pp, s.Omega, s.sigma_mu, s.T0,
+                                                 self.state, q, mu, mu_K, s.current_error)
+
+    def saturate(self, command):
+        return self.control.saturate(np.array(self.s.lower), np.array(self.s.upper), command)
+
+    def plant(self, q, mu, mu_ref, delta):
+        return self.control.plant_step(self.plant_pp, mu_ref, delta, self.s.T0, self.s.substeps,
+                                       q, mu)
+
+
+class CLoop:
+    """Controllers and plant from the generated C (am_<robot>_control), through the runtime."""
+
+    def __init__(self, desc, scenario: Scenario, plant: dict, controller: dict):
+        self.s = scenario
+        self.model, self.c = loader.CModel(desc), loader.CControl(desc)
+        self.plant_pp, self.ctrl_pp = self.model.prepare(plant), self.model.prepare(controller)
+        s = scenario
+        self.kin_gains = self.c.struct("KinematicGains", Gamma=s.Gamma, sigma=s.sigma, K2=s.K2,
+                                       q_d=s.q_d, damping=s.damping)
+        self.comp_gains = self.c.struct("CompensationGains", Omega=s.Omega, sigma=s.sigma_mu,
+                                        T0=s.T0, current_error=int(s.current_error))
+        self.state = self.c.struct("CompensationState")
+
+    def task_pose(self, q):
+        return self.model.call("task_pose", (q,), self.plant_pp)[0]
+
+    def kinematic(self, q, xi_d, v_d):
+        return self.c.kinematic_control(self.ctrl_pp, self.kin_gains, q, xi_d, v_d)
+
+    def compensation(self, q, mu, mu_K):
+        return self.c.dynamic_compensation(self.ctrl_pp, self.comp_gains, self.state, q, mu, mu_K)
+
+    def saturate(self, command):
+        return self.c.saturate(self.s.lower, self.s.upper, command)
+
+    def plant(self, q, mu, mu_ref, delta):
+        return self.c.plant_step(self.plant_pp, mu_ref, delta, self.s.T0, self.s.substeps, q, mu)
+
+
+LOOPS = {"python": PythonLoop, "c": CLoop}
+
+
+# --------------------------------------------------------------------------------------------
+# The run
+
+
+@dataclass
+class Run:
+    scenario: Scenario
+    backend: str
+    compensation: str
+    disturbances: Disturbances
+    columns: list
+    log: np.ndarray  # one row per control instant, in ``columns`` order
+    true_xi: np.ndarray  # the end-effector pose of the plant (the log has what the controller read)
+    xi_d: np.ndarray
+    saturated: np.ndarray  # per channel: number of instants at which the command was clamped
+    summary: dict = field(default_factory=dict)
+
+
+def run_columns(n: int, m: int = 4) -> list[str]:
+    names = ["t"]
+    for prefix, size in (("q", n), ("mu", n), ("mu_K", n), ("mu_ref", n), ("xi", m), ("xi_d", m)):
+        names += [f"{prefix}{i}" for i in range(size)]
+    return names
+
+
+def _sequences(dist: Disturbances, steps: int, n: int, T0: float):
+    """Wind (world frame, per period) and sensor noise, drawn once from the seed."""
+    rng = np.random.default_rng(dist.seed)
+    gusts = np.zeros((steps, 3))
+    a = math.exp(-T0 / dist.gust_tau)
+    sigma = np.array(dist.gust_sigma)
+    for k in range(1, steps):
+        gusts[k] = a * gusts[k - 1] + math.sqrt(1 - a * a) * sigma * rng.standard_normal(3)
+    wind = np.array(dist.wind_steady) + gusts
+    noise_q = rng.standard_normal((steps, n)) * np.array(dist.noise_q) if dist.noise_q else np.zeros((steps, n))
+    noise_mu = rng.standard_normal((steps, n)) * np.array(dist.noise_mu) if dist.noise_mu else np.zeros((steps, n))
+    return wind, noise_q, noise_mu
+
+
+def simulate(scenario: Scenario, desc: RobotDescription, backend: str = "python", compensation: str = "on",
+             disturbances: Disturbances | None = None, params: dict | None = None,
+             controller: dict | None = None) -> Run:
+    """``params``: the plant's parameters (default: the description's); ``controller``: the model
+    the compensation uses (default: the plant's, or its mismatched copy in the realistic setting)."""
+    dist = disturbances or Disturbances()
+    switch_on = parse_compensation(compensation)
+    plant = resolve_parameters(desc, params)
+    model = resolve_parameters(desc, controller) if controller else controller_parameters(desc, plant, dist.mismatch)
+    loop = LOOPS[backend](desc, scenario, plant, model)
+    reference = scenario.make_reference()
+    n, T0 = desc.n, scenario.T0
+    steps = int(round(scenario.duration / T0)) + 1
+    wind, noise_q, noise_mu = _sequences(dist, steps, n, T0)
+    q, mu = np.array(scenario.q0, float), np.array(scenario.mu0, float)
+    rows, true_xi, xi_ds, saturated = [], [], [], np.zeros(n, dtype=int)
+    for k in range(steps):
+        t = k * T0
+        q_read, mu_read = q + noise_q[k], mu + noise_mu[k]
+        xi = loop.task_pose(q_read)
+        xi_d, v_d = reference.at(t, xi)
+        mu_K, _ = loop.kinematic(q_read, xi_d, v_d)
+        mu_D = loop.compensation(q_read, mu_read, mu_K)  # always: keeps mu_K(k-1), mu(k-1) current
+        mu_ref, mask = loop.saturate(mu_D if t >= switch_on else mu_K)
+        saturated += [(mask >> i) & 1 for i in range(n)]
+        rows.append(np.concatenate([[t], q_read, mu_read, mu_K, mu_ref, xi, xi_d]))
+        true_xi.append(loop.task_pose(q))
+        xi_ds.append(xi_d)
+        if k + 1 < steps:
+            delta = np.zeros(n)
+            c, s = math.cos(q[3]), math.sin(q[3])
+            delta[0], delta[1], delta[2] = c * wind[k, 0] + s * wind[k, 1], -s * wind[k, 0] + c * wind[k, 1], wind[k, 2]
+            q, mu = loop.plant(q, mu, mu_ref, delta)
+    run = Run(scenario, backend, compensation, dist, run_columns(n), np.array(rows), np.array(true_xi),
+              np.array(xi_ds), saturated)
+    run.summary = summarize(run, desc, plant)
+    return run
+
+
+def _orientation_error(xi_d, xi):
+    e = xi_d - xi
+    return e - 2 * np.pi * np.ceil((e - np.pi) / (2 * np.pi))
+
+
+def summarize(run: Run, desc: RobotDescription, plant: dict) -> dict:
+    """Errors of the plant's true end-effector pose against the reference."""
+    position = np.linalg.norm(run.xi_d[:, :3] - run.true_xi[:, :3], axis=1)
+    orientation = _orientation_error(run.xi_d[:, 3], run.true_xi[:, 3])
+    n = desc.n
+    q_final = run.log[-1, 1:1 + n]
+    s = run.scenario
+    phases = {}
+    switch = parse_compensation(run.compensation)
+    if 0 < switch < s.duration:  # the paper's trajectory experiment: RMSE before and after switching on
+        after = run.log[:, 0] >= switch
+        phases = {"rmse_position_before_switch": float(np.sqrt(np.mean(position[~after] ** 2))),
+                  "rmse_position_after_switch": float(np.sqrt(np.mean(position[after] ** 2)))}
+    return {
+        "scenario": s.name, "robot": desc.name, "backend": run.backend,
+        "setting": "ideal" if run.disturbances.is_ideal else "realistic", "compensation": run.compensation,
+        "rmse_position": float(np.sqrt(np.mean(position ** 2))),
+        "rmse_orientation": float(np.sqrt(np.mean(orientation ** 2))),
+        "rmse_position_second_half": float(np.sqrt(np.mean(position[len(position) // 2:] ** 2))),
+        "final_position_error": float(position[-1]),
+        **phases,
+        "final_orientation_error": float(abs(orientation[-1])),
+        "joint_errors": [float(v) for v in np.array(s.q_d) - q_final[4:]],
+        "max_final_joint_error": float(np.max(np.abs(np.array(s.q_d) - q_final[4:]))),
+        "saturated_instants": {desc.velocities[i]: int(v) for i, v in enumerate(run.saturated)},
+        "settings": {"T0": s.T0, "substeps": s.substeps, "duration": s.duration, "instants": len(run.log),
+                     "disturbances": asdict(run.disturbances), "plant_parameters": plant,
+                     "metrics_from": "the plant's true end-effector pose (log.csv holds what the controller read)"},
+    }
+
+
+def write_outputs(run: Run, out: Path) -> None:
+    """DIR/log.csv and DIR/summary.json (each written to a temporary name, then renamed)."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(out / "log.csv", run.columns, run.log)
+    summary_tmp = out / ".summary.json.tmp"
+    summary_tmp.write_text(json.dumps(run.summary, indent=2) + "\n")
+    summary_tmp.replace(out / "summary.json")
+
+
+def run_scenario(name: str, robot: str | None, backend: str, compensation: str, disturbance: str | None,
+                 seed: int = 1, params: str | None = None) -> Run:
+    """A scenario (bundled name or file) on its own robot, or on ``robot`` of the same size;
+    ``params``: a parameter file (e.g. from ``amgen identify``) for the plant (and controller)."""
+    desc = load_description(robot) if robot else None
+    scenario = load_scenario(name, desc.n if desc else None)
+    desc = desc or load_description(scenario.robot)
+    values = load_parameter_file(params, desc) if params else None
+    return simulate(scenario, desc, backend, compensation, parse_disturbance(disturbance, desc.n, seed), values)
+
+
+def default_output(run: Run) -> Path:
+    return Path("out") / "simulate" / f"{run.scenario.name}-{run.backend}"
+
+
+def summary_line(run: Run) -> str:
+    s = run.summary
+    return (f"{s['scenario']} ({s['backend']}, {s['setting']}, compensation {s['compensation']}): "
+            f"RMSE position {s['rmse_position']:.4f} m, final position error "
+            f"{s['final_position_error']:.2e} m, max final joint error "
+            f"{s['max_final_joint_error']:.2e} rad")

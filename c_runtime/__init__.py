@@ -1,0 +1,1 @@
+"""amgen's c_runtime/ folder, installed as package data (see amgen.resources)."""

@@ -1,0 +1,1 @@
+"""amgen's robots/ folder, installed as package data (see amgen.resources)."""

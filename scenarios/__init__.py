@@ -1,0 +1,1 @@
+"""amgen's scenarios/ folder, installed as package data (see amgen.resources)."""

@@ -1,0 +1,1 @@
+"""amgen's templates/ folder, installed as package data (see amgen.resources)."""
