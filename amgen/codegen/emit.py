@@ -9,6 +9,7 @@ all robots. Nothing touches the disk until every file has rendered, and
 from __future__ import annotations
 
 import difflib
+import re
 from concurrent.futures import ProcessPoolExecutor
 import os
 import shutil
@@ -18,6 +19,7 @@ from pathlib import Path
 import jinja2
 import sympy as sp
 
+from amgen import __version__
 from amgen.description import GAIN_NAMES
 from amgen.parameters import parameter_rules
 
@@ -36,6 +38,8 @@ def environment() -> jinja2.Environment:
         trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True, autoescape=False)
     env.filters["wrap"] = wrap_expression
     env.filters["short"] = short_comment
+    env.filters["sentence"] = sentence_case
+    env.globals["amgen_version"] = __version__  # named in every banner; no time stamps
     return env
 
 
@@ -70,6 +74,19 @@ def _split_terms(text: str):
     level = min(depths[i] for i in cuts)
     starts = [0] + [i for i in cuts if depths[i] == level]
     return [text[a:b] for a, b in zip(starts, starts[1:] + [len(text)])]
+
+
+def sentence_case(text: str) -> str:
+    """``text`` with its first letter upper-cased if it starts with an ordinary word; nothing
+    else changes (unlike jinja's ``capitalize``, which lower-cases the rest: ``M = Gp^-1 ...``).
+
+    A first word that is a symbol (``q_dot``, ``T``, ``Cbar(q, q_dot)``: with a digit, ``_``, a
+    bracket, an upper-case letter or a single letter) is left as it is: case is meaningful there.
+    """
+    word = text.split(" ", 1)[0]
+    if len(word) > 1 and re.fullmatch(r"[a-z]+(-[a-z]+)*", word):
+        return text[0].upper() + text[1:]
+    return text
 
 
 def short_comment(text: str, width: int = 70) -> str:

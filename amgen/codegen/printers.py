@@ -4,9 +4,9 @@ Shared rules: small integer powers are expanded (``x*x``, never ``pow(x, 2)``), 
 floats print as round-trip decimal literals, and symbols print by their name (the IR already
 names them ``q[3]``, ``k[5]``, ``t0``).
 
-* C99: functions and literals through the macros ``AM_SIN``, ``AM_COS``, ``AM_SQRT`` and
-  ``AM_LIT`` that the generated source defines, so that ``-DAM_USE_FLOAT`` turns every call into
-  ``sinf``/``cosf``/``sqrtf`` and every literal into a ``f`` literal.
+* C99: functions through the macros ``AM_SIN``, ``AM_COS`` and ``AM_SQRT`` that the generated
+  source defines, literals through ``AM_REAL`` (``am_common.h``), so that ``-DAM_USE_FLOAT`` turns
+  every call into ``sinf``/``cosf``/``sqrtf`` and every literal into a ``f`` literal.
 * C++: templated on ``Scalar``; literals are ``Scalar(0.5)``, functions are found by ADL.
 * Python: ``math`` functions on scalars.
 """
