@@ -4,8 +4,9 @@
    *prepared constant* ``k[i]``, computed once by ``prepare`` when the parameters are set.
 2. Each function's outputs go through one common-subexpression elimination pass (SymPy ``cse``),
    which also shares the trigonometric terms; temporaries are ``t0, t1, ...``.
-3. Operation counts are taken on that final form (integer powers count as multiplications,
-   because the printers expand them).
+3. Integer powers are printed as repeated products (``t3*t3``), so the base of such a power is
+   a temporary of its own unless it is a symbol: a compound base is never printed twice.
+4. Operation counts are those of the printed code, see :func:`count_ops`.
 
 Symbols are renamed to the spelling of the generated code (``q[3]``, ``k[5]``), so the printers
 only deal with arithmetic. Everything is deterministic for a pinned SymPy.
@@ -17,6 +18,7 @@ from collections import Counter
 from dataclasses import dataclass
 
 import sympy as sp
+from sympy.core.mul import _keep_coeff
 
 from amgen.derive import RobotModel
 
@@ -104,32 +106,100 @@ class _Lifter:
         return e.func(*[self.lift(a) for a in e.args])
 
 
+OP_COUNT_RULE = (
+    "operations = the arithmetic of the printed code: each binary +, - (add), * (mul) and / (div), "
+    "and each call of sin, cos or sqrt; a negation (unary minus) and a literal cost nothing")
+
+
 def count_ops(assignments) -> Counter:
-    """Arithmetic of the final straight-line code: add, mul, div, and each function call."""
+    """The operations of the printed code of these assignments (:data:`OP_COUNT_RULE`).
+
+    Mirrors the printers (``printers.py``, SymPy's ``CodePrinter._print_Mul`` and
+    ``StrPrinter._print_Add``): a sum of n terms prints n - 1 operators; a product prints its
+    numerator factors joined by ``*`` and, if it has factors with negative exponents, one ``/``
+    and its denominator factors joined by ``*``; a negative coefficient prints as a sign; ``x**n``
+    prints ``x`` n times joined by ``*`` (``1/(...)`` for n < 0); ``x**(1/2)`` is ``sqrt(x)``.
+    """
     ops: Counter = Counter()
     for a in assignments:
         _count(a.expr, ops)
-    return ops
+    return +ops
 
 
-def _count(e, ops: Counter) -> None:
+def _count(e, ops: Counter, times: int = 1) -> None:
     if e.is_Atom:
         return
     if e.is_Add:
-        ops["add"] += len(e.args) - 1
+        ops["add"] += times * (len(e.args) - 1)
+        for a in e.args:
+            _count(a, ops, times)
     elif e.is_Mul:
-        numbers = [a for a in e.args if a.is_Number]
-        factors = len(e.args) - sum(1 for a in numbers if abs(a) == 1)
-        ops["mul"] += max(factors - 1, 0)
-        ops["mul"] -= sum(1 for a in e.args if a.is_Pow and a.exp.is_Integer and a.exp < 0)
+        coefficient, rest = e.as_coeff_Mul()
+        if coefficient < 0:
+            e = _keep_coeff(-coefficient, rest)
+        numerator, denominator = [], []
+        for f in sp.Mul.make_args(e):
+            if f.is_Pow and f.exp.is_Rational and f.exp.is_negative:
+                denominator.append(sp.Pow(f.base, -f.exp) if f.exp == -1 else
+                                   sp.Pow(f.base, -f.exp, evaluate=False))
+            else:
+                numerator.append(f)
+        ops["mul"] += times * max(len(numerator) - 1, 0)
+        if denominator:
+            ops["div"] += times
+            ops["mul"] += times * (len(denominator) - 1)
+        for f in numerator + denominator:
+            _count(f, ops, times)
     elif e.is_Pow and e.exp.is_Integer:
         exponent = int(e.exp)
-        ops["mul"] += abs(exponent) - 1
-        ops["div"] += exponent < 0
+        ops["mul"] += times * (abs(exponent) - 1)
+        ops["div"] += times * (exponent < 0)
+        _count(e.base, ops, times * abs(exponent))  # the base is printed |exponent| times
+    elif e.is_Pow and abs(e.exp) == sp.S.Half:
+        ops["sqrt"] += times
+        ops["div"] += times * bool(e.exp.is_negative)
+        _count(e.base, ops, times)
     else:
-        ops[type(e).__name__.lower()] += 1
+        ops[type(e).__name__.lower()] += times
+        for a in e.args:
+            _count(a, ops, times)
+
+
+def _expanded_power_bases(e, found: list) -> None:
+    """Collect, innermost first, the non-symbol bases of the powers the printers expand."""
     for a in e.args:
-        _count(a, ops)
+        _expanded_power_bases(a, found)
+    if e.is_Pow and e.exp.is_Integer and abs(int(e.exp)) >= 2 and not e.base.is_Atom:
+        if e.base not in found:
+            found.append(e.base)
+
+
+def name_power_bases(temporaries, outputs, prefix: str):
+    """Give every compound base of an expanded power (``(a + b)**2``) a temporary of its own, so
+    that it is computed and printed once (``t = a + b``, ``t*t``). New temporaries go right
+    before their first use; then all temporaries are renumbered ``prefix0, prefix1, ...`` in
+    order. Returns ``(temporaries, outputs)``."""
+    named: dict = {}  # base -> its temporary symbol
+    assignments = []  # (symbol, expression) in order
+
+    def hoist(e):
+        found: list = []
+        _expanded_power_bases(e, found)
+        for base in found:
+            if base not in named:
+                symbol = sp.Dummy(real=True)
+                assignments.append((symbol, base.xreplace(named)))
+                named[base] = symbol
+        return e.xreplace(named)
+
+    for a in temporaries:
+        assignments.append((sp.Symbol(a.target, real=True), hoist(a.expr)))
+    outputs = [hoist(e) for e in outputs]
+    if not named:
+        return tuple(temporaries), list(outputs)
+    rename = {old: sp.Symbol(f"{prefix}{i}", real=True) for i, (old, _) in enumerate(assignments)}
+    temporaries = tuple(Assignment(str(rename[s]), e.xreplace(rename)) for s, e in assignments)
+    return temporaries, [e.xreplace(rename) for e in outputs]
 
 
 def _code_symbols(model: RobotModel) -> dict:
@@ -142,8 +212,10 @@ def _code_symbols(model: RobotModel) -> dict:
 
 
 def _cse(exprs, prefix: str):
-    temporaries, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(prefix, real=True), order="canonical")
-    return tuple(Assignment(str(t), e) for t, e in temporaries), reduced
+    temporaries, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(prefix, real=True),
+                                  order="canonical")
+    temporaries = tuple(Assignment(str(t), e) for t, e in temporaries)
+    return name_power_bases(temporaries, reduced, prefix)
 
 
 def _function_ir(spec: FunctionSpec, lifted) -> FunctionIR:

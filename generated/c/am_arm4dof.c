@@ -621,6 +621,8 @@ void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_real t62 = k[50]*t58 + t51*t60 + t61;
     const am_real t63 = t2*(k[40] + k[41]*t58);
     const am_real t64 = k[40]*t2;
+    const am_real t65 = k[2]*t9 + k[33]*t42 + t54;
+    const am_real t66 = k[43]*t9 + t54;
     if (Mbar != 0) {
         Mbar[0] = k[7]; /* (0, 0) */
         Mbar[1] = AM_REAL(0.0); /* (0, 1) */
@@ -658,8 +660,8 @@ void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ],
         Mbar[33] = t24; /* (4, 1) */
         Mbar[34] = AM_REAL(0.0); /* (4, 2) */
         Mbar[35] = t45; /* (4, 3) */
-        Mbar[36] = k[34]*(k[45]*(t2*t2) + ((k[2]*t9 + k[33]*t42 + t54)*(k[2]*t9 + k[33]*t42 + t54)))
-            + k[42]*(t11*t11) + k[44]*((k[43]*t9 + t54)*(k[43]*t9 + t54)) + k[46]*t39 + k[47]; /* (4, 4) */
+        Mbar[36] = k[34]*(k[45]*(t2*t2) + (t65*t65)) + k[42]*(t11*t11) + k[44]*(t66*t66) + k[46]*t39
+            + k[47]; /* (4, 4) */
         Mbar[37] = t56; /* (4, 5) */
         Mbar[38] = t57; /* (4, 6) */
         Mbar[39] = t52; /* (4, 7) */
@@ -1188,6 +1190,8 @@ void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ],
     const am_real t59 = k[50]*t56 + k[51] + t47*t58 + t57;
     const am_real t60 = k[40] + k[41]*t56;
     const am_real t61 = k[120]*t18;
+    const am_real t62 = k[2]*t8 + k[33]*t38 + t50;
+    const am_real t63 = k[43]*t8 + t50;
     if (M != 0) {
         M[0] = k[106]; /* (0, 0) */
         M[1] = AM_REAL(0.0); /* (0, 1) */
@@ -1225,9 +1229,8 @@ void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ],
         M[33] = k[116]*t26; /* (4, 1) */
         M[34] = AM_REAL(0.0); /* (4, 2) */
         M[35] = k[116]*t41; /* (4, 3) */
-        M[36] = k[116]*(k[117]
-            + k[34]*(k[45]*(t1*t1) + ((k[2]*t8 + k[33]*t38 + t50)*(k[2]*t8 + k[33]*t38 + t50)))
-            + k[42]*(t10*t10) + k[44]*((k[43]*t8 + t50)*(k[43]*t8 + t50)) + k[46]*t35); /* (4, 4) */
+        M[36] = k[116]*(k[117] + k[34]*(k[45]*(t1*t1) + (t62*t62)) + k[42]*(t10*t10) + k[44]*(t63*t63)
+            + k[46]*t35); /* (4, 4) */
         M[37] = t52*t53; /* (4, 5) */
         M[38] = t51*t53; /* (4, 6) */
         M[39] = k[116]*t48; /* (4, 7) */

@@ -231,7 +231,7 @@ void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real m
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[64] (8 x 8): symmetric, row-major
- * 183 operations (59 add, 110 mul, 7 sin, 7 cos), 65 temporaries. */
+ * 183 operations (59 add, 110 mul, 7 sin, 7 cos), 67 temporaries. */
 void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Mbar[64]);
@@ -259,7 +259,7 @@ void am_arm4dof_gravity_bar(const am_real q[AM_ARM4DOF_NQ],
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
  *   M[64] (8 x 8): row-major
- * 218 operations (58 add, 150 mul, 5 sin, 5 cos), 62 temporaries. */
+ * 218 operations (58 add, 150 mul, 5 sin, 5 cos), 64 temporaries. */
 void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real M[64]);

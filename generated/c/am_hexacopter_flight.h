@@ -163,7 +163,7 @@ void am_hexacopter_flight_coordinate_rates(const am_real q[AM_HEXACOPTER_FLIGHT_
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[49] (7 x 7): symmetric, row-major
- * 38 operations (11 add, 20 mul, 3 sin, 4 cos), 20 temporaries. */
+ * 38 operations (11 add, 20 mul, 3 sin, 4 cos), 21 temporaries. */
 void am_hexacopter_flight_mass_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Mbar[49]);
@@ -191,7 +191,7 @@ void am_hexacopter_flight_gravity_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
  *   M[49] (7 x 7): row-major
- * 63 operations (11 add, 45 mul, 3 sin, 4 cos), 20 temporaries. */
+ * 63 operations (11 add, 45 mul, 3 sin, 4 cos), 21 temporaries. */
 void am_hexacopter_flight_mass_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real M[49]);

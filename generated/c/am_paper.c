@@ -355,10 +355,11 @@ void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ],
     const am_real t13 = t12*t6;
     const am_real t14 = t1*t8;
     const am_real t15 = t1*t7;
-    const am_real t16 = k[10]*((k[0]*t2 + k[1]*t4)*(k[0]*t2 + k[1]*t4)) + k[11]*(t2*t2);
-    const am_real t17 = k[13] + t16;
-    const am_real t18 = AM_COS(q[6]);
-    const am_real t19 = k[16]*t18 + k[17];
+    const am_real t16 = k[0]*t2 + k[1]*t4;
+    const am_real t17 = k[10]*(t16*t16) + k[11]*(t2*t2);
+    const am_real t18 = k[13] + t17;
+    const am_real t19 = AM_COS(q[6]);
+    const am_real t20 = k[16]*t19 + k[17];
     if (Mbar != 0) {
         Mbar[0] = k[5]; /* (0, 0) */
         Mbar[1] = AM_REAL(0.0); /* (0, 1) */
@@ -384,15 +385,15 @@ void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ],
         Mbar[21] = t5; /* (3, 0) */
         Mbar[22] = t13; /* (3, 1) */
         Mbar[23] = AM_REAL(0.0); /* (3, 2) */
-        Mbar[24] = k[12] + t16; /* (3, 3) */
-        Mbar[25] = t17; /* (3, 4) */
+        Mbar[24] = k[12] + t17; /* (3, 3) */
+        Mbar[25] = t18; /* (3, 4) */
         Mbar[26] = AM_REAL(0.0); /* (3, 5) */
         Mbar[27] = AM_REAL(0.0); /* (3, 6) */
         Mbar[28] = t5; /* (4, 0) */
         Mbar[29] = t13; /* (4, 1) */
         Mbar[30] = AM_REAL(0.0); /* (4, 2) */
-        Mbar[31] = t17; /* (4, 3) */
-        Mbar[32] = t17; /* (4, 4) */
+        Mbar[31] = t18; /* (4, 3) */
+        Mbar[32] = t18; /* (4, 4) */
         Mbar[33] = AM_REAL(0.0); /* (4, 5) */
         Mbar[34] = AM_REAL(0.0); /* (4, 6) */
         Mbar[35] = t9; /* (5, 0) */
@@ -400,14 +401,14 @@ void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ],
         Mbar[37] = t12; /* (5, 2) */
         Mbar[38] = AM_REAL(0.0); /* (5, 3) */
         Mbar[39] = AM_REAL(0.0); /* (5, 4) */
-        Mbar[40] = k[14]*t18 + k[15]; /* (5, 5) */
-        Mbar[41] = t19; /* (5, 6) */
+        Mbar[40] = k[14]*t19 + k[15]; /* (5, 5) */
+        Mbar[41] = t20; /* (5, 6) */
         Mbar[42] = t10; /* (6, 0) */
         Mbar[43] = t15; /* (6, 1) */
         Mbar[44] = t11; /* (6, 2) */
         Mbar[45] = AM_REAL(0.0); /* (6, 3) */
         Mbar[46] = AM_REAL(0.0); /* (6, 4) */
-        Mbar[47] = t19; /* (6, 5) */
+        Mbar[47] = t20; /* (6, 5) */
         Mbar[48] = k[17]; /* (6, 6) */
     }
 }
@@ -616,10 +617,11 @@ void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ],
     const am_real t13 = k[37]*t12;
     const am_real t14 = t3*t7;
     const am_real t15 = t3*t6;
-    const am_real t16 = k[10]*((k[0]*t0 + k[1]*t2)*(k[0]*t0 + k[1]*t2)) + k[11]*(t0*t0);
-    const am_real t17 = k[13] + t16;
-    const am_real t18 = AM_COS(q[6]);
-    const am_real t19 = k[16]*t18 + k[17];
+    const am_real t16 = k[0]*t0 + k[1]*t2;
+    const am_real t17 = k[10]*(t16*t16) + k[11]*(t0*t0);
+    const am_real t18 = k[13] + t17;
+    const am_real t19 = AM_COS(q[6]);
+    const am_real t20 = k[16]*t19 + k[17];
     if (M != 0) {
         M[0] = k[33]; /* (0, 0) */
         M[1] = AM_REAL(0.0); /* (0, 1) */
@@ -645,15 +647,15 @@ void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ],
         M[21] = k[42]*t4; /* (3, 0) */
         M[22] = k[42]*t12; /* (3, 1) */
         M[23] = AM_REAL(0.0); /* (3, 2) */
-        M[24] = k[42]*(k[43] + t16); /* (3, 3) */
-        M[25] = k[42]*t17; /* (3, 4) */
+        M[24] = k[42]*(k[43] + t17); /* (3, 3) */
+        M[25] = k[42]*t18; /* (3, 4) */
         M[26] = AM_REAL(0.0); /* (3, 5) */
         M[27] = AM_REAL(0.0); /* (3, 6) */
         M[28] = k[44]*t4; /* (4, 0) */
         M[29] = k[44]*t12; /* (4, 1) */
         M[30] = AM_REAL(0.0); /* (4, 2) */
-        M[31] = k[44]*t17; /* (4, 3) */
-        M[32] = k[44]*(k[45] + t16); /* (4, 4) */
+        M[31] = k[44]*t18; /* (4, 3) */
+        M[32] = k[44]*(k[45] + t17); /* (4, 4) */
         M[33] = AM_REAL(0.0); /* (4, 5) */
         M[34] = AM_REAL(0.0); /* (4, 6) */
         M[35] = k[46]*t9; /* (5, 0) */
@@ -661,14 +663,14 @@ void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ],
         M[37] = k[46]*t11; /* (5, 2) */
         M[38] = AM_REAL(0.0); /* (5, 3) */
         M[39] = AM_REAL(0.0); /* (5, 4) */
-        M[40] = k[46]*(k[14]*t18 + k[47]); /* (5, 5) */
-        M[41] = k[46]*t19; /* (5, 6) */
+        M[40] = k[46]*(k[14]*t19 + k[47]); /* (5, 5) */
+        M[41] = k[46]*t20; /* (5, 6) */
         M[42] = k[48]*t10; /* (6, 0) */
         M[43] = k[48]*t15; /* (6, 1) */
         M[44] = k[48]*t2; /* (6, 2) */
         M[45] = AM_REAL(0.0); /* (6, 3) */
         M[46] = AM_REAL(0.0); /* (6, 4) */
-        M[47] = k[49]*t19; /* (6, 5) */
+        M[47] = k[49]*t20; /* (6, 5) */
         M[48] = k[50]; /* (6, 6) */
     }
 }

@@ -677,6 +677,8 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     const Scalar t62 = k[50]*t58 + t51*t60 + t61;
     const Scalar t63 = t2*(k[40] + k[41]*t58);
     const Scalar t64 = k[40]*t2;
+    const Scalar t65 = k[2]*t9 + k[33]*t42 + t54;
+    const Scalar t66 = k[43]*t9 + t54;
     Mbar(0, 0) = k[7];
     Mbar(0, 1) = Scalar(0.0);
     Mbar(0, 2) = Scalar(0.0);
@@ -713,8 +715,7 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Mbar(4, 1) = t24;
     Mbar(4, 2) = Scalar(0.0);
     Mbar(4, 3) = t45;
-    Mbar(4, 4) = k[34]*(k[45]*(t2*t2) + ((k[2]*t9 + k[33]*t42 + t54)*(k[2]*t9 + k[33]*t42 + t54)))
-        + k[42]*(t11*t11) + k[44]*((k[43]*t9 + t54)*(k[43]*t9 + t54)) + k[46]*t39 + k[47];
+    Mbar(4, 4) = k[34]*(k[45]*(t2*t2) + (t65*t65)) + k[42]*(t11*t11) + k[44]*(t66*t66) + k[46]*t39 + k[47];
     Mbar(4, 5) = t56;
     Mbar(4, 6) = t57;
     Mbar(4, 7) = t52;
@@ -1243,6 +1244,8 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     const Scalar t59 = k[50]*t56 + k[51] + t47*t58 + t57;
     const Scalar t60 = k[40] + k[41]*t56;
     const Scalar t61 = k[120]*t18;
+    const Scalar t62 = k[2]*t8 + k[33]*t38 + t50;
+    const Scalar t63 = k[43]*t8 + t50;
     M(0, 0) = k[106];
     M(0, 1) = Scalar(0.0);
     M(0, 2) = Scalar(0.0);
@@ -1279,9 +1282,8 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     M(4, 1) = k[116]*t26;
     M(4, 2) = Scalar(0.0);
     M(4, 3) = k[116]*t41;
-    M(4, 4) = k[116]*(k[117]
-        + k[34]*(k[45]*(t1*t1) + ((k[2]*t8 + k[33]*t38 + t50)*(k[2]*t8 + k[33]*t38 + t50)))
-        + k[42]*(t10*t10) + k[44]*((k[43]*t8 + t50)*(k[43]*t8 + t50)) + k[46]*t35);
+    M(4, 4) = k[116]*(k[117] + k[34]*(k[45]*(t1*t1) + (t62*t62)) + k[42]*(t10*t10) + k[44]*(t63*t63)
+        + k[46]*t35);
     M(4, 5) = t52*t53;
     M(4, 6) = t51*t53;
     M(4, 7) = k[116]*t48;

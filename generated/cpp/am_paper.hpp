@@ -401,10 +401,11 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     const Scalar t13 = t12*t6;
     const Scalar t14 = t1*t8;
     const Scalar t15 = t1*t7;
-    const Scalar t16 = k[10]*((k[0]*t2 + k[1]*t4)*(k[0]*t2 + k[1]*t4)) + k[11]*(t2*t2);
-    const Scalar t17 = k[13] + t16;
-    const Scalar t18 = cos(q[6]);
-    const Scalar t19 = k[16]*t18 + k[17];
+    const Scalar t16 = k[0]*t2 + k[1]*t4;
+    const Scalar t17 = k[10]*(t16*t16) + k[11]*(t2*t2);
+    const Scalar t18 = k[13] + t17;
+    const Scalar t19 = cos(q[6]);
+    const Scalar t20 = k[16]*t19 + k[17];
     Mbar(0, 0) = k[5];
     Mbar(0, 1) = Scalar(0.0);
     Mbar(0, 2) = Scalar(0.0);
@@ -429,15 +430,15 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Mbar(3, 0) = t5;
     Mbar(3, 1) = t13;
     Mbar(3, 2) = Scalar(0.0);
-    Mbar(3, 3) = k[12] + t16;
-    Mbar(3, 4) = t17;
+    Mbar(3, 3) = k[12] + t17;
+    Mbar(3, 4) = t18;
     Mbar(3, 5) = Scalar(0.0);
     Mbar(3, 6) = Scalar(0.0);
     Mbar(4, 0) = t5;
     Mbar(4, 1) = t13;
     Mbar(4, 2) = Scalar(0.0);
-    Mbar(4, 3) = t17;
-    Mbar(4, 4) = t17;
+    Mbar(4, 3) = t18;
+    Mbar(4, 4) = t18;
     Mbar(4, 5) = Scalar(0.0);
     Mbar(4, 6) = Scalar(0.0);
     Mbar(5, 0) = t9;
@@ -445,14 +446,14 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Mbar(5, 2) = t12;
     Mbar(5, 3) = Scalar(0.0);
     Mbar(5, 4) = Scalar(0.0);
-    Mbar(5, 5) = k[14]*t18 + k[15];
-    Mbar(5, 6) = t19;
+    Mbar(5, 5) = k[14]*t19 + k[15];
+    Mbar(5, 6) = t20;
     Mbar(6, 0) = t10;
     Mbar(6, 1) = t15;
     Mbar(6, 2) = t11;
     Mbar(6, 3) = Scalar(0.0);
     Mbar(6, 4) = Scalar(0.0);
-    Mbar(6, 5) = t19;
+    Mbar(6, 5) = t20;
     Mbar(6, 6) = k[17];
 }
 
@@ -658,10 +659,11 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     const Scalar t13 = k[37]*t12;
     const Scalar t14 = t3*t7;
     const Scalar t15 = t3*t6;
-    const Scalar t16 = k[10]*((k[0]*t0 + k[1]*t2)*(k[0]*t0 + k[1]*t2)) + k[11]*(t0*t0);
-    const Scalar t17 = k[13] + t16;
-    const Scalar t18 = cos(q[6]);
-    const Scalar t19 = k[16]*t18 + k[17];
+    const Scalar t16 = k[0]*t0 + k[1]*t2;
+    const Scalar t17 = k[10]*(t16*t16) + k[11]*(t0*t0);
+    const Scalar t18 = k[13] + t17;
+    const Scalar t19 = cos(q[6]);
+    const Scalar t20 = k[16]*t19 + k[17];
     M(0, 0) = k[33];
     M(0, 1) = Scalar(0.0);
     M(0, 2) = Scalar(0.0);
@@ -686,15 +688,15 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     M(3, 0) = k[42]*t4;
     M(3, 1) = k[42]*t12;
     M(3, 2) = Scalar(0.0);
-    M(3, 3) = k[42]*(k[43] + t16);
-    M(3, 4) = k[42]*t17;
+    M(3, 3) = k[42]*(k[43] + t17);
+    M(3, 4) = k[42]*t18;
     M(3, 5) = Scalar(0.0);
     M(3, 6) = Scalar(0.0);
     M(4, 0) = k[44]*t4;
     M(4, 1) = k[44]*t12;
     M(4, 2) = Scalar(0.0);
-    M(4, 3) = k[44]*t17;
-    M(4, 4) = k[44]*(k[45] + t16);
+    M(4, 3) = k[44]*t18;
+    M(4, 4) = k[44]*(k[45] + t17);
     M(4, 5) = Scalar(0.0);
     M(4, 6) = Scalar(0.0);
     M(5, 0) = k[46]*t9;
@@ -702,14 +704,14 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     M(5, 2) = k[46]*t11;
     M(5, 3) = Scalar(0.0);
     M(5, 4) = Scalar(0.0);
-    M(5, 5) = k[46]*(k[14]*t18 + k[47]);
-    M(5, 6) = k[46]*t19;
+    M(5, 5) = k[46]*(k[14]*t19 + k[47]);
+    M(5, 6) = k[46]*t20;
     M(6, 0) = k[48]*t10;
     M(6, 1) = k[48]*t15;
     M(6, 2) = k[48]*t2;
     M(6, 3) = Scalar(0.0);
     M(6, 4) = Scalar(0.0);
-    M(6, 5) = k[49]*t19;
+    M(6, 5) = k[49]*t20;
     M(6, 6) = k[50];
 }
 

@@ -818,7 +818,7 @@ def mass_matrix_bar(q, pp):
     """Joint-space inertia matrix Mbar (paper eq. 24, 31).
 
     Mbar: (8, 8) symmetric, row-major
-    183 operations (59 add, 110 mul, 7 sin, 7 cos), 65 temporaries.
+    183 operations (59 add, 110 mul, 7 sin, 7 cos), 67 temporaries.
     """
     k = pp.k
     t0 = q[3] + q[4]
@@ -886,6 +886,8 @@ def mass_matrix_bar(q, pp):
     t62 = k[50]*t58 + t51*t60 + t61
     t63 = t2*(k[40] + k[41]*t58)
     t64 = k[40]*t2
+    t65 = k[2]*t9 + k[33]*t42 + t54
+    t66 = k[43]*t9 + t54
     Mbar = np.zeros((8, 8))
     Mbar[0, 0] = k[7]
     Mbar[0, 1] = 0.0
@@ -923,8 +925,7 @@ def mass_matrix_bar(q, pp):
     Mbar[4, 1] = t24
     Mbar[4, 2] = 0.0
     Mbar[4, 3] = t45
-    Mbar[4, 4] = (k[34]*(k[45]*(t2*t2) + ((k[2]*t9 + k[33]*t42 + t54)*(k[2]*t9 + k[33]*t42 + t54)))
-         + k[42]*(t11*t11) + k[44]*((k[43]*t9 + t54)*(k[43]*t9 + t54)) + k[46]*t39 + k[47])
+    Mbar[4, 4] = k[34]*(k[45]*(t2*t2) + (t65*t65)) + k[42]*(t11*t11) + k[44]*(t66*t66) + k[46]*t39 + k[47]
     Mbar[4, 5] = t56
     Mbar[4, 6] = t57
     Mbar[4, 7] = t52
@@ -1391,7 +1392,7 @@ def mass_matrix(q, pp):
     """Reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
 
     M: (8, 8) row-major
-    218 operations (58 add, 150 mul, 5 sin, 5 cos), 62 temporaries.
+    218 operations (58 add, 150 mul, 5 sin, 5 cos), 64 temporaries.
     """
     k = pp.k
     t0 = cos(q[4])
@@ -1456,6 +1457,8 @@ def mass_matrix(q, pp):
     t59 = k[50]*t56 + k[51] + t47*t58 + t57
     t60 = k[40] + k[41]*t56
     t61 = k[120]*t18
+    t62 = k[2]*t8 + k[33]*t38 + t50
+    t63 = k[43]*t8 + t50
     M = np.zeros((8, 8))
     M[0, 0] = k[106]
     M[0, 1] = 0.0
@@ -1493,9 +1496,8 @@ def mass_matrix(q, pp):
     M[4, 1] = k[116]*t26
     M[4, 2] = 0.0
     M[4, 3] = k[116]*t41
-    M[4, 4] = (k[116]*(k[117]
-         + k[34]*(k[45]*(t1*t1) + ((k[2]*t8 + k[33]*t38 + t50)*(k[2]*t8 + k[33]*t38 + t50)))
-         + k[42]*(t10*t10) + k[44]*((k[43]*t8 + t50)*(k[43]*t8 + t50)) + k[46]*t35))
+    M[4, 4] = (k[116]*(k[117] + k[34]*(k[45]*(t1*t1) + (t62*t62)) + k[42]*(t10*t10) + k[44]*(t63*t63)
+         + k[46]*t35))
     M[4, 5] = t52*t53
     M[4, 6] = t51*t53
     M[4, 7] = k[116]*t48

@@ -488,7 +488,7 @@ def mass_matrix_bar(q, pp):
     """Joint-space inertia matrix Mbar (paper eq. 24, 31).
 
     Mbar: (7, 7) symmetric, row-major
-    38 operations (11 add, 20 mul, 3 sin, 4 cos), 20 temporaries.
+    38 operations (11 add, 20 mul, 3 sin, 4 cos), 21 temporaries.
     """
     k = pp.k
     t0 = q[3] + q[4]
@@ -507,10 +507,11 @@ def mass_matrix_bar(q, pp):
     t13 = t12*t6
     t14 = t1*t8
     t15 = t1*t7
-    t16 = k[10]*((k[0]*t2 + k[1]*t4)*(k[0]*t2 + k[1]*t4)) + k[11]*(t2*t2)
-    t17 = k[13] + t16
-    t18 = cos(q[6])
-    t19 = k[16]*t18 + k[17]
+    t16 = k[0]*t2 + k[1]*t4
+    t17 = k[10]*(t16*t16) + k[11]*(t2*t2)
+    t18 = k[13] + t17
+    t19 = cos(q[6])
+    t20 = k[16]*t19 + k[17]
     Mbar = np.zeros((7, 7))
     Mbar[0, 0] = k[5]
     Mbar[0, 1] = 0.0
@@ -536,15 +537,15 @@ def mass_matrix_bar(q, pp):
     Mbar[3, 0] = t5
     Mbar[3, 1] = t13
     Mbar[3, 2] = 0.0
-    Mbar[3, 3] = k[12] + t16
-    Mbar[3, 4] = t17
+    Mbar[3, 3] = k[12] + t17
+    Mbar[3, 4] = t18
     Mbar[3, 5] = 0.0
     Mbar[3, 6] = 0.0
     Mbar[4, 0] = t5
     Mbar[4, 1] = t13
     Mbar[4, 2] = 0.0
-    Mbar[4, 3] = t17
-    Mbar[4, 4] = t17
+    Mbar[4, 3] = t18
+    Mbar[4, 4] = t18
     Mbar[4, 5] = 0.0
     Mbar[4, 6] = 0.0
     Mbar[5, 0] = t9
@@ -552,14 +553,14 @@ def mass_matrix_bar(q, pp):
     Mbar[5, 2] = t12
     Mbar[5, 3] = 0.0
     Mbar[5, 4] = 0.0
-    Mbar[5, 5] = k[14]*t18 + k[15]
-    Mbar[5, 6] = t19
+    Mbar[5, 5] = k[14]*t19 + k[15]
+    Mbar[5, 6] = t20
     Mbar[6, 0] = t10
     Mbar[6, 1] = t15
     Mbar[6, 2] = t11
     Mbar[6, 3] = 0.0
     Mbar[6, 4] = 0.0
-    Mbar[6, 5] = t19
+    Mbar[6, 5] = t20
     Mbar[6, 6] = k[17]
     return Mbar
 
@@ -748,7 +749,7 @@ def mass_matrix(q, pp):
     """Reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
 
     M: (7, 7) row-major
-    63 operations (11 add, 45 mul, 3 sin, 4 cos), 20 temporaries.
+    63 operations (11 add, 45 mul, 3 sin, 4 cos), 21 temporaries.
     """
     k = pp.k
     t0 = sin(q[5])
@@ -767,10 +768,11 @@ def mass_matrix(q, pp):
     t13 = k[37]*t12
     t14 = t3*t7
     t15 = t3*t6
-    t16 = k[10]*((k[0]*t0 + k[1]*t2)*(k[0]*t0 + k[1]*t2)) + k[11]*(t0*t0)
-    t17 = k[13] + t16
-    t18 = cos(q[6])
-    t19 = k[16]*t18 + k[17]
+    t16 = k[0]*t0 + k[1]*t2
+    t17 = k[10]*(t16*t16) + k[11]*(t0*t0)
+    t18 = k[13] + t17
+    t19 = cos(q[6])
+    t20 = k[16]*t19 + k[17]
     M = np.zeros((7, 7))
     M[0, 0] = k[33]
     M[0, 1] = 0.0
@@ -796,15 +798,15 @@ def mass_matrix(q, pp):
     M[3, 0] = k[42]*t4
     M[3, 1] = k[42]*t12
     M[3, 2] = 0.0
-    M[3, 3] = k[42]*(k[43] + t16)
-    M[3, 4] = k[42]*t17
+    M[3, 3] = k[42]*(k[43] + t17)
+    M[3, 4] = k[42]*t18
     M[3, 5] = 0.0
     M[3, 6] = 0.0
     M[4, 0] = k[44]*t4
     M[4, 1] = k[44]*t12
     M[4, 2] = 0.0
-    M[4, 3] = k[44]*t17
-    M[4, 4] = k[44]*(k[45] + t16)
+    M[4, 3] = k[44]*t18
+    M[4, 4] = k[44]*(k[45] + t17)
     M[4, 5] = 0.0
     M[4, 6] = 0.0
     M[5, 0] = k[46]*t9
@@ -812,14 +814,14 @@ def mass_matrix(q, pp):
     M[5, 2] = k[46]*t11
     M[5, 3] = 0.0
     M[5, 4] = 0.0
-    M[5, 5] = k[46]*(k[14]*t18 + k[47])
-    M[5, 6] = k[46]*t19
+    M[5, 5] = k[46]*(k[14]*t19 + k[47])
+    M[5, 6] = k[46]*t20
     M[6, 0] = k[48]*t10
     M[6, 1] = k[48]*t15
     M[6, 2] = k[48]*t2
     M[6, 3] = 0.0
     M[6, 4] = 0.0
-    M[6, 5] = k[49]*t19
+    M[6, 5] = k[49]*t20
     M[6, 6] = k[50]
     return M
 
