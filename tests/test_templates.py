@@ -23,8 +23,8 @@ def test_every_banner_names_the_amgen_version():
 @pytest.mark.parametrize("path", [p for p in FILES if p.suffix == ".c"], ids=lambda p: p.name)
 def test_every_undef_matches_a_define_in_the_same_file(path):
     text = path.read_text()
-    defined = re.findall(r"^#define (\w+)", text, re.M)
-    undefined = re.findall(r"^#undef (\w+)", text, re.M)
+    defined = re.findall(r"^#define (\w+)", text, re.MULTILINE)
+    undefined = re.findall(r"^#undef (\w+)", text, re.MULTILINE)
     assert undefined, path
     assert sorted(set(undefined)) == sorted(set(defined)), path  # and every local macro is undone
     assert len(undefined) == len(set(undefined)), path
@@ -47,11 +47,12 @@ def test_sentence_case_only_raises_an_initial_word(text, expected):
 
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_python_docstrings_keep_the_case_of_the_summaries(robot):
-    c_summaries = dict((name, summary) for summary, name in re.findall(
-        r"\n/\* (.*) \(paper eq\. [^\n]*\*/\nvoid am_" + robot + r"_(\w+)\(",
-        (GENERATED / "c" / f"am_{robot}.c").read_text()))
-    py_summaries = dict((name, summary) for name, summary in re.findall(
-        r'\ndef (\w+)\([^\n]*\):\n    """(.*) \(paper eq\.', (GENERATED / "python" / f"am_{robot}.py").read_text()))
+    c_text = (GENERATED / "c" / f"am_{robot}.c").read_text()
+    py_text = (GENERATED / "python" / f"am_{robot}.py").read_text()
+    c_summaries = {name: summary for summary, name in re.findall(
+        r"\n/\* (.*) \(paper eq\. [^\n]*\*/\nvoid am_" + robot + r"_(\w+)\(", c_text)}
+    py_summaries = {name: summary for name, summary in re.findall(
+        r'\ndef (\w+)\([^\n]*\):\n    """(.*) \(paper eq\.', py_text)}
     assert len(c_summaries) == 16 and py_summaries.keys() == c_summaries.keys()
     for name, summary in c_summaries.items():
         assert py_summaries[name] == sentence_case(summary), name

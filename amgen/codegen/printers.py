@@ -50,6 +50,13 @@ class _ExpandedPowers:
             return f"{self._number(1)}/{self.function_names['sqrt']}({self._print(base)})"
         raise ValueError(f"unsupported power in generated code: {expr}")
 
+    def _print(self, expr, **kwargs):
+        # SymPy's printers spell many functions themselves (``_print_exp``, ...), bypassing
+        # ``_print_Function`` and the C macros: only the functions listed here may be printed.
+        if isinstance(expr, sp.Function) and type(expr).__name__ not in self.function_names:
+            raise ValueError(f"unsupported function in generated code: {type(expr).__name__}")
+        return super()._print(expr, **kwargs)
+
     def _print_Function(self, expr):
         name = type(expr).__name__
         if name not in self.function_names:

@@ -1,0 +1,111 @@
+"""The expression printers of the backends (``amgen/codegen/printers.py``), one rule at a time.
+
+Expected texts are written from the printers' documented rules, not copied from their output:
+literals are round-trip decimals (C: inside ``AM_REAL``, C++: ``Scalar(...)``), powers up to 4
+are repeated products, 1/x and sqrt are spelled out, the functions are the backend's.
+"""
+
+import pytest
+import sympy as sp
+
+from amgen.codegen.printers import MAX_EXPANDED_POWER, printer
+
+x, y, z = (sp.Symbol(n, real=True) for n in ("x", "y", "z"))
+q3 = sp.Symbol("q[3]", real=True)  # the IR names state symbols by their array spelling
+
+
+def c(e):
+    return printer("c").doprint(e)
+
+
+def cpp(e):
+    return printer("cpp").doprint(e)
+
+
+def py(e):
+    return printer("python").doprint(e)
+
+
+@pytest.mark.parametrize("value, literal", [
+    (sp.Integer(2), "2.0"),
+    (sp.Integer(0), "0.0"),
+    (sp.Float(0.5), "0.5"),
+    (sp.Rational(1, 4), "0.25"),
+    (sp.Rational(1, 3), "0.3333333333333333"),  # the double nearest 1/3, 16 digits round-trip
+    (sp.Rational(2, 3), "0.6666666666666666"),
+    (sp.Float(1e-5), "1e-05"),
+    (sp.Float(9.81), "9.81"),
+    (sp.pi, "3.141592653589793"),
+])
+def test_literals_are_round_trip_decimals_in_each_backend_spelling(value, literal):
+    assert c(value) == f"AM_REAL({literal})"  # AM_REAL(x) is x##f under -DAM_USE_FLOAT
+    assert cpp(value) == f"Scalar({literal})"
+    assert py(value) == literal
+    assert float(literal) == float(value)
+
+
+def test_float_literals_have_a_decimal_point_so_that_the_f_suffix_is_valid_c():
+    for value in (sp.Integer(3), sp.Integer(-7), sp.Integer(10) ** 20):
+        text = c(value)[len("AM_REAL("):-1]
+        assert "." in text or "e" in text, text  # "3f" would not be a C literal, "3.0f" is
+
+
+def test_negative_numbers():
+    assert c(sp.Integer(-3)) == "AM_REAL(-3.0)"  # the sign inside the macro: -3.0f in float mode
+    assert py(sp.Integer(-3)) == "-3.0"
+    assert cpp(sp.Rational(-1, 2)) == "Scalar(-0.5)"
+    assert c(-x) == "-x"
+    assert c(-2 * x) == "-AM_REAL(2.0)*x"
+    assert py(-2 * x) == "-2.0*x"
+    assert py(x - y) == "x - y"
+    assert py(x - 1) == "x - 1.0"
+
+
+def test_c_functions_go_through_the_float_switching_macros():
+    assert c(sp.sin(x)) == "AM_SIN(x)"  # AM_SIN is sinf under -DAM_USE_FLOAT, else sin
+    assert c(sp.cos(q3)) == "AM_COS(q[3])"
+    assert c(sp.sqrt(x)) == "AM_SQRT(x)"
+    assert "sin(" not in c(sp.sin(x)).replace("AM_SIN(", "")
+
+
+def test_cpp_and_python_spell_functions_plainly():
+    assert cpp(sp.sin(x) * sp.cos(y)) == "sin(x)*cos(y)"  # found by ADL / using std::sin
+    assert py(sp.sin(x) * sp.cos(y)) == "sin(x)*cos(y)"  # from math import cos, sin, sqrt
+    assert cpp(sp.sqrt(x)) == "sqrt(x)" and py(sp.sqrt(x)) == "sqrt(x)"
+
+
+@pytest.mark.parametrize("show", [c, cpp, py])
+def test_integer_powers_are_products_never_pow(show):
+    assert show(x**2) == "(x*x)"
+    assert show(x**3) == "(x*x*x)"
+    assert show(x**4) == "(x*x*x*x)"
+    assert show(q3**2) == "(q[3]*q[3])"
+    assert show(y * x**2) == "(x*x)*y"
+    for n in range(2, MAX_EXPANDED_POWER + 1):
+        text = show(x**n)
+        assert "pow" not in text and "**" not in text and text.count("x") == n
+
+
+def test_reciprocals_and_square_roots():
+    assert c(1 / x) == "AM_REAL(1.0)/x"
+    assert py(1 / x) == "1.0/x"
+    assert py(x**-2) == "1.0/(x*x)"
+    assert py(y / x) == "y/x"
+    assert py(y / (x * z)) == "y/(x*z)"
+    assert py(y / x**2) == "y/(x*x)"
+    assert c(1 / sp.sqrt(x)) == "AM_REAL(1.0)/AM_SQRT(x)"
+    assert cpp(y / sp.sqrt(x)) == "y/sqrt(x)"
+
+
+def test_sums_and_products_keep_their_brackets():
+    assert py((x + y) * z) == "z*(x + y)"
+    assert py(x * (y - z)) == "x*(y - z)"
+
+
+def test_unsupported_forms_are_refused_not_printed_wrongly():
+    with pytest.raises(ValueError):
+        c(x**5)  # above MAX_EXPANDED_POWER: the IR never produces it, and pow() is not wanted
+    with pytest.raises(ValueError):
+        py(x ** sp.Rational(1, 3))
+    with pytest.raises(ValueError):
+        cpp(sp.exp(x))

@@ -1,0 +1,89 @@
+"""The rewrite choice of ``derive/simplify.py`` on expressions small enough to count by hand.
+
+State symbols x, y; parameters a, b. ``state_cost`` counts operations on the state only: a
+parameter-only factor or term is one prepared constant, so combining it costs one operation.
+"""
+
+import sympy as sp
+
+from amgen.derive.simplify import (
+    cheapest,
+    collect_monomials,
+    pull_common_factors,
+    reduce_pythagorean,
+    split_coefficient,
+    state_cost,
+)
+
+x, y = sp.symbols("x y", real=True)
+a, b = sp.symbols("a b", real=True)
+STATE = frozenset({x, y})
+
+
+def test_state_cost_counted_by_hand():
+    assert state_cost(a * b + a**2, STATE) == 0  # parameters only: prepared, free at run time
+    assert state_cost(x, STATE) == 0
+    assert state_cost(a * x, STATE) == 1  # k*x
+    assert state_cost(a * b * x, STATE) == 1  # still one prepared constant k = a*b
+    assert state_cost(x * y, STATE) == 1
+    assert state_cost(a * x * y, STATE) == 2  # k*x*y
+    assert state_cost(a * x + b * x, STATE) == 3  # k0*x + k1*x
+    assert state_cost(x + a + b, STATE) == 1  # x + k
+    assert state_cost(y**2, STATE) == 1  # y*y
+    assert state_cost(1 / x, STATE) == 1  # 1/x
+    assert state_cost(x**-2, STATE) == 2  # 1/(x*x)
+    assert state_cost(sp.sin(x), STATE) == 1
+    assert state_cost(sp.sin(x) ** 2, STATE) == 2  # s = sin(x); s*s
+    assert state_cost(a * sp.sin(x + y), STATE) == 3  # k*sin(x + y)
+
+
+def test_split_coefficient_and_collect_monomials():
+    assert split_coefficient(3 * a * b * x * y**2, STATE) == (3 * a * b, x * y**2)
+    collected = collect_monomials((a + x) * (b + x), STATE)  # a*b + (a + b)*x + x**2
+    assert sp.expand(collected - (a * b + (a + b) * x + x**2)) == 0
+    assert set(sp.Add.make_args(collected)) == {a * b, (a + b) * x, x**2}
+
+
+def test_cheapest_collects_parameter_coefficients():
+    # a*x + b*x costs 3 on the state; (a + b)*x costs 1 (k*x with k = a + b prepared)
+    assert cheapest(a * x + b * x, STATE) == (a + b) * x
+
+
+def test_cheapest_pulls_out_a_factor_common_to_all_terms():
+    # a*x*y + b*x*y**2: 2 + 3 + 1 = 6 operations; x*(a*y + b*y**2): 1 + (1 + 2 + 1) = 5
+    expr = a * x * y + b * x * y**2
+    assert state_cost(expr, STATE) == 6
+    assert pull_common_factors(expr) == x * (a * y + b * y**2)
+    best = cheapest(expr, STATE)
+    assert best == x * (a * y + b * y**2) and state_cost(best, STATE) == 5
+
+
+def test_cheapest_keeps_the_form_as_built_when_expanding_costs_more():
+    # a*(x + y): 2 operations; expanded a*x + a*y: 3 (and pulling a out again gives back 2)
+    assert state_cost(sp.expand(a * (x + y)), STATE) == 3
+    assert cheapest(a * (x + y), STATE) == a * (x + y)
+    assert cheapest(a * x + a * y, STATE) == a * (x + y)
+
+
+def test_cheapest_uses_the_pythagorean_identity_only_when_asked():
+    # a*sin(x)**2 + a*cos(x)**2 + b*x: 3 + 3 + 1 + 2 = 9; exactly a + b*x: 2
+    expr = a * sp.sin(x) ** 2 + a * sp.cos(x) ** 2 + b * x
+    assert state_cost(expr, STATE) == 9
+    plain = cheapest(expr, STATE)
+    assert state_cost(plain, STATE) == 9 and sp.expand(plain - expr) == 0
+    assert reduce_pythagorean(expr) == a + b * x
+    assert cheapest(expr, STATE, pythagorean=True) == a + b * x
+
+
+def test_cheapest_leaves_parameter_only_expressions_alone():
+    expr = a * (a + b)
+    assert cheapest(expr, STATE) is expr
+
+
+def test_every_rewrite_is_exact():
+    expr = (a * sp.sin(x) + b) * (sp.cos(y) - a * x) + a * sp.sin(x) ** 2 * y
+    collected = collect_monomials(expr, STATE)
+    for form in (cheapest(expr, STATE), cheapest(expr, STATE, pythagorean=True),
+                 collected, pull_common_factors(collected)):
+        values = {x: 0.3, y: -1.1, a: 2.5, b: 0.7}
+        assert abs(float(form.subs(values)) - float(expr.subs(values))) < 1e-12
