@@ -4,9 +4,9 @@ Shared rules: small integer powers are expanded (``x*x``, never ``pow(x, 2)``), 
 floats print as round-trip decimal literals, and symbols print by their name (the IR already
 names them ``q[3]``, ``k[5]``, ``t0``).
 
-* C99: functions and literals through the macros ``AM_SIN``, ``AM_COS``, ``AM_SQRT`` and
-  ``AM_LIT`` that the generated source defines, so that ``-DAM_USE_FLOAT`` turns every call into
-  ``sinf``/``cosf``/``sqrtf`` and every literal into a ``f`` literal.
+* C99: functions through the macros ``AM_SIN``, ``AM_COS`` and ``AM_SQRT`` that the generated
+  source defines, literals through ``AM_REAL`` (``am_common.h``), so that ``-DAM_USE_FLOAT`` turns
+  every call into ``sinf``/``cosf``/``sqrtf`` and every literal into a ``f`` literal.
 * C++: templated on ``Scalar``; literals are ``Scalar(0.5)``, functions are found by ADL.
 * Python: ``math`` functions on scalars.
 """
@@ -49,6 +49,13 @@ class _ExpandedPowers:
         if exponent == -sp.S.Half:
             return f"{self._number(1)}/{self.function_names['sqrt']}({self._print(base)})"
         raise ValueError(f"unsupported power in generated code: {expr}")
+
+    def _print(self, expr, **kwargs):
+        # SymPy's printers spell many functions themselves (``_print_exp``, ...), bypassing
+        # ``_print_Function`` and the C macros: only the functions listed here may be printed.
+        if isinstance(expr, sp.Function) and type(expr).__name__ not in self.function_names:
+            raise ValueError(f"unsupported function in generated code: {type(expr).__name__}")
+        return super()._print(expr, **kwargs)
 
     def _print_Function(self, expr):
         name = type(expr).__name__
