@@ -32,7 +32,8 @@ def run_matrix(scenarios):
 def _one(args):
     name, backend, setting, compensation, out = args
     run = run_scenario(name, None, backend, compensation, SETTINGS[setting])
-    directory = Path(out) / "runs" / f"{name}-{setting}-{compensation.replace(':', '')}-{backend}"
+    label = f"{run.scenario.name}-{setting}-{compensation.replace(':', '')}-{backend}"
+    directory = Path(out) / "runs" / label
     write_outputs(run, directory)
     return run.summary, str(directory)
 
