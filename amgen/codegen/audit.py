@@ -30,6 +30,14 @@ class Entry:
     explanation: str
 
 
+AUDITED_ROBOT = "paper"  # the robot whose equations (5-50) the paper prints
+
+
+def applies_to(model: RobotModel) -> bool:
+    """Whether the paper prints this robot's equations (only then is there something to audit)."""
+    return model.name == AUDITED_ROBOT
+
+
 def _printed_equations(model: RobotModel):
     """``(equation, quantity, printed matrix, derived matrix)`` for the paper robot."""
     s = model.symbols

@@ -143,16 +143,17 @@ def render_robot(ir: ModelIR, env: jinja2.Environment | None = None) -> dict[str
 
 
 def robot_files(model, env: jinja2.Environment | None = None) -> dict[str, str]:
-    """The files of one robot (and, for the paper robot, the derivation audit)."""
+    """The files of one robot, its identifiability report and, for the robot whose equations the
+    paper prints, the derivation audit."""
+    from amgen.codegen import audit
+
     env = env or environment()
     ir = model_ir(model)
     files = render_robot(ir, env)
     files[f"docs/identifiability_{model.name}.md"] = _identifiability(model, env)
-    if model.name == "paper":  # the printed equations are the paper robot's
-        from amgen.codegen.audit import audit_context
-
-        files["docs/audit_paper.md"] = env.get_template("docs/audit.md.j2").render(
-            template="docs/audit.md.j2", **audit_context(model))
+    if audit.applies_to(model):
+        files[f"docs/audit_{model.name}.md"] = env.get_template("docs/audit.md.j2").render(
+            template="docs/audit.md.j2", **audit.audit_context(model))
     return files
 
 
