@@ -36,6 +36,7 @@ MAX_EXPRESSION_NODES = 200
 MAX_STEP_FACTOR = 5.0  # default max_step: this many times the s-advance of |v_p| T0 at the path's slowest point
 MAX_STEP_WINDOW_FRACTION = 1 / 20  # ... and at most this fraction of the initial scan window (a period)
 SCAN_SAMPLES = 2000  # samples of the coarse global scan on the first call
+POLISH_STEPS = 3  # final Newton steps on f' = 0 of the closest-point search
 
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
 _NODE_NAMES = {
@@ -374,6 +375,15 @@ class PathReference(Reference):
             if step <= tol:
                 break
         speed2 = float(self._tangent(s) @ self._tangent(s))
+        for _ in range(POLISH_STEPS):  # Newton on f' = 0 without the f test: f is flat to rounding
+            if not h > 1e-9 * speed2:  # near the minimum, f' is not (s to ~1e-16 instead of ~1e-10)
+                break
+            s_new = min(max(s - g / h, lo), hi)
+            f_new, g_new, h_new = self._fgh(s_new, x)
+            if not abs(g_new) < abs(g):
+                break
+            s, f, g, h = s_new, f_new, g_new, h_new
+            speed2 = float(self._tangent(s) @ self._tangent(s))
         scale = 1e-7 * (1 + math.sqrt(f)) * (1 + math.sqrt(speed2))
         interior = lo < s < hi and abs(g) <= scale and h >= -1e-9 * speed2
         if interior or (s <= lo and g >= -scale) or (s >= hi and g <= scale):

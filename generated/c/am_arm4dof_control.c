@@ -13,7 +13,12 @@
 #define NQ AM_ARM4DOF_NQ
 #define NXI AM_ARM4DOF_NXI
 
-#ifdef AM_USE_FLOAT
+#if defined(AM_USE_FLOAT) && defined(AM_PORTABLE_MATH)
+#include "am_mathf.h" /* bit-identical float tanh on every target (see there) */
+#define AM_FABS fabsf
+#define AM_TANH am_tanhf
+#define AM_CEIL ceilf
+#elif defined(AM_USE_FLOAT)
 #define AM_FABS fabsf
 #define AM_TANH tanhf
 #define AM_CEIL ceilf

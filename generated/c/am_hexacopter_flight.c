@@ -8,7 +8,12 @@
 
 #include "am_hexacopter_flight.h"
 
-#ifdef AM_USE_FLOAT
+#if defined(AM_USE_FLOAT) && defined(AM_PORTABLE_MATH)
+#include "am_mathf.h" /* bit-identical float sin/cos on every target (see there) */
+#define AM_SIN am_sinf
+#define AM_COS am_cosf
+#define AM_SQRT sqrtf
+#elif defined(AM_USE_FLOAT)
 #define AM_SIN sinf
 #define AM_COS cosf
 #define AM_SQRT sqrtf
@@ -56,7 +61,24 @@ int am_hexacopter_flight_prepare(const am_hexacopter_flight_params *p, am_hexaco
     if (status != AM_OK) {
         return status;
     }
-    pp->params = *p;
+    /* field by field, not a struct assignment: no memcpy from the C library */
+    pp->params.m_u = p->m_u;
+    pp->params.I_u = p->I_u;
+    pp->params.m1 = p->m1;
+    pp->params.m2 = p->m2;
+    pp->params.m3 = p->m3;
+    pp->params.I1 = p->I1;
+    pp->params.I2 = p->I2;
+    pp->params.I3 = p->I3;
+    pp->params.l1 = p->l1;
+    pp->params.l2 = p->l2;
+    pp->params.l3 = p->l3;
+    pp->params.g0 = p->g0;
+    for (i = 0; i < AM_HEXACOPTER_FLIGHT_NQ; ++i) {
+        pp->params.Gp[i] = p->Gp[i];
+        pp->params.Gb[i] = p->Gb[i];
+        pp->params.Gd[i] = p->Gd[i];
+    }
     {
         const am_real c0 = p->m1 + p->m2 + p->m3 + p->m_u;
         const am_real c1 = p->l2*p->m2;

@@ -1,0 +1,85 @@
+/* am_semihost.c - see am_semihost.h (hand-written). */
+#include "am_semihost.h"
+
+#include <stdint.h>
+
+#define SYS_OPEN 0x01
+#define SYS_WRITE 0x05
+#define SYS_READ 0x06
+#define SYS_EXIT 0x18
+#define SYS_EXIT_EXTENDED 0x20
+#define ADP_STOPPED_APPLICATION_EXIT 0x20026
+
+static int call(int operation, void *block)
+{
+    register int r0 __asm__("r0") = operation;
+    register void *r1 __asm__("r1") = block;
+    __asm__ volatile("bkpt 0xab" : "+r"(r0) : "r"(r1) : "memory");
+    return r0;
+}
+
+static unsigned length(const char *s)
+{
+    unsigned n = 0;
+    while (s[n] != '\0') {
+        ++n;
+    }
+    return n;
+}
+
+int am_semihost_open(const char *name, int mode)
+{
+    uintptr_t block[3];
+    block[0] = (uintptr_t)name;
+    block[1] = (uintptr_t)mode;
+    block[2] = length(name);
+    return call(SYS_OPEN, block);
+}
+
+int am_semihost_read(int handle, void *buffer, unsigned size)
+{
+    unsigned char *p = (unsigned char *)buffer;
+    while (size > 0) {
+        uintptr_t block[3];
+        int left;
+        block[0] = (uintptr_t)handle;
+        block[1] = (uintptr_t)p;
+        block[2] = size;
+        left = call(SYS_READ, block); /* the number of bytes NOT read */
+        if (left < 0 || (unsigned)left >= size) {
+            return -1;
+        }
+        p += size - (unsigned)left;
+        size = (unsigned)left;
+    }
+    return 0;
+}
+
+int am_semihost_write(int handle, const void *buffer, unsigned size)
+{
+    const unsigned char *p = (const unsigned char *)buffer;
+    while (size > 0) {
+        uintptr_t block[3];
+        int left;
+        block[0] = (uintptr_t)handle;
+        block[1] = (uintptr_t)p;
+        block[2] = size;
+        left = call(SYS_WRITE, block);
+        if (left < 0 || (unsigned)left >= size) {
+            return -1;
+        }
+        p += size - (unsigned)left;
+        size = (unsigned)left;
+    }
+    return 0;
+}
+
+void am_semihost_exit(int status)
+{
+    uintptr_t block[2];
+    block[0] = ADP_STOPPED_APPLICATION_EXIT;
+    block[1] = (uintptr_t)status;
+    (void)call(SYS_EXIT_EXTENDED, block);
+    for (;;) { /* not reached under QEMU */
+    }
+}
