@@ -1,8 +1,9 @@
 """Closed-loop simulation: reference -> kinematic controller -> dynamic compensation -> plant.
 
-Discrete-time semantics, identical in both backends (the generated C through ctypes, or the
-generated Python; only the controller and the plant run in the backend, the references and the
-disturbance sequences are computed here once, so both backends see the same inputs):
+Discrete-time semantics, identical in both backends (the C backend runs the whole loop, reference
+and plant included, in one call of the scenario's generated ``am_<sid>_simulate``; the Python
+backend runs the generated Python modules and the scenario's generated Python reference, the same
+operations in the same order; the disturbance sequences are drawn here once and passed in):
 
 * control instants t_k = k T0; at t_k the controller reads q(k), mu(k) (plus sensor noise),
   computes mu_K(k) (eq. 63) and mu_D(k) (eq. 78, with the *controller's* model parameters), and
@@ -17,13 +18,18 @@ reproducible to the last bit in each backend.
 
 from __future__ import annotations
 
+import ctypes
+import hashlib
+import importlib.util
 import json
 import math
+import sys
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from amgen import resources
 from amgen.control.scenario import Scenario, load_scenario
 from amgen.errors import AmgenInputError
 from amgen.logs import write_csv
@@ -133,6 +139,10 @@ class PythonLoop:
         self.state = self.control.CompensationState()
 
     def task_pose(self, q):
+        """The pose the controller computes (its own model, as am_<sid>_control_step)."""
+        return self.model.task_pose(q, self.ctrl_pp)
+
+    def plant_pose(self, q):
         return self.model.task_pose(q, self.plant_pp)
 
     def kinematic(self, q, xi_d, v_d):
@@ -154,7 +164,8 @@ class PythonLoop:
 
 
 class CLoop:
-    """Controllers and plant from the generated C (am_<robot>_control), through the runtime."""
+    """Controllers and plant from the generated C (am_<robot>_control), function by function (the
+    checks of the C controllers; ``simulate`` runs the scenario's whole generated loop instead)."""
 
     def __init__(self, desc, scenario: Scenario, plant: dict, controller: dict):
         self.s = scenario
@@ -183,7 +194,108 @@ class CLoop:
         return self.c.plant_step(self.plant_pp, mu_ref, delta, self.s.T0, self.s.substeps, q, mu)
 
 
-LOOPS = {"python": PythonLoop, "c": CLoop}
+# --------------------------------------------------------------------------------------------
+# The C backend: the scenario's generated loop (amgen.control.refcode), one call
+
+
+def reference_module(scenario: Scenario, desc: RobotDescription):
+    """The scenario's generated Python reference (templates/python/reference.py.j2), rendered
+    into the cache once and imported under its own name."""
+    from amgen.control.refcode import scenario_files, scenario_id
+
+    sid = scenario_id(scenario)
+    text = scenario_files(scenario, desc, backends=("python",))[f"python/am_{sid}_reference.py"]
+    digest = hashlib.sha256(text.encode()).hexdigest()[:16]
+    path = resources.cache_dir() / "references" / f"am_{sid}_reference_{digest}.py"
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f".{path.name}.{id(text)}.tmp")
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(path)
+    if path.stem in sys.modules:
+        return sys.modules[path.stem]
+    spec = importlib.util.spec_from_file_location(path.stem, path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    sys.modules[path.stem] = module
+    return module
+
+
+class CLoopLibrary:
+    """The scenario's loop built for the host (``am_<sid>_loop``: model, controllers, reference,
+    control step, plant) in double or float, with its structs' ctypes layouts (the robot's from
+    the generated ``am_<robot>_ctypes.py``, the loop config's from the generated reference
+    module: both rendered from the same context as the C headers)."""
+
+    def __init__(self, scenario: Scenario, desc: RobotDescription, precision: str = "double"):
+        from amgen.control.firmware import host_library
+        from amgen.control.refcode import scenario_id
+
+        if precision not in PRECISIONS:
+            raise AmgenInputError(f"--precision: {precision!r} is not one of {', '.join(PRECISIONS)}")
+        self.scenario, self.desc, self.precision = scenario, desc, precision
+        self.real = ctypes.c_float if precision == "float" else ctypes.c_double
+        self.dtype = np.dtype("<f4") if precision == "float" else np.dtype("<f8")
+        self.lib = ctypes.CDLL(str(host_library(scenario, desc, precision)))
+        self.structs = loader.python_module(desc, "ctypes").structs(self.real)
+        self.config_type = reference_module(scenario, desc).loop_structs(self.structs, self.real)["Config"]
+        self.sid, self.rp = scenario_id(scenario), f"am_{desc.name}"
+
+    def function(self, name: str):
+        return getattr(self.lib, name)
+
+    def pointer(self, array: np.ndarray):
+        return array.ctypes.data_as(ctypes.POINTER(self.real))
+
+    def params(self, values: dict):
+        p = self.structs["Params"]()
+        for name, value in values.items():
+            setattr(p, name, (self.real * self.desc.n)(*value) if isinstance(value, (list, tuple)) else value)
+        return p
+
+    def prepare(self, values: dict):
+        """(params, prepared) structs: ``am_<robot>_prepare`` of this build."""
+        p, pp = self.params(values), self.structs["Prepared"]()
+        status = self.function(f"{self.rp}_prepare")(ctypes.byref(p), ctypes.byref(pp))
+        if status != 0:
+            raise AmgenInputError(f"{self.rp}_prepare: parameters rejected (status {status})")
+        return p, pp
+
+    def config(self, compensation: str):
+        """am_<sid>_config of the scenario, with the compensation setting (on, off, switch:T)."""
+        s, switch_on = self.scenario, parse_compensation(compensation)
+        config = self.config_type()
+        kin, comp = config.kinematic, config.compensation
+        kin.Gamma[:], kin.sigma[:], kin.K2[:], kin.q_d[:] = s.Gamma, s.sigma, s.K2, s.q_d
+        kin.damping = s.damping
+        comp.Omega[:], comp.sigma[:] = s.Omega, s.sigma_mu
+        comp.T0, comp.current_error = s.T0, int(s.current_error)
+        config.lower[:], config.upper[:] = s.lower, s.upper
+        config.compensation_on = int(math.isfinite(switch_on))
+        config.switch_on = switch_on if math.isfinite(switch_on) else 0.0
+        return config
+
+    def simulate(self, compensation, plant, model, wind, noise_q, noise_mu, steps):
+        """``am_<sid>_simulate``: (log, true_xi, saturated instants per channel)."""
+        s, n, dtype = self.scenario, self.desc.n, self.dtype
+        _, plant_pp = self.prepare(plant)
+        _, ctrl_pp = self.prepare(model)
+        config = self.config(compensation)
+        arrays = [np.ascontiguousarray(a, dtype) for a in (s.q0, s.mu0, wind, noise_q, noise_mu)]
+        log, true_xi = np.zeros((steps, 1 + 4 * n + 8), dtype), np.zeros((steps, 4), dtype)
+        masks, failed = np.zeros(steps, np.intc), ctypes.c_int(-1)
+        status = self.function(f"am_{self.sid}_simulate")(
+            ctypes.byref(plant_pp), ctypes.byref(ctrl_pp), ctypes.byref(config),
+            ctypes.c_int(s.substeps), ctypes.c_int(steps), *(self.pointer(a) for a in arrays),
+            self.pointer(log), self.pointer(true_xi),
+            masks.ctypes.data_as(ctypes.POINTER(ctypes.c_int)), ctypes.byref(failed))
+        if status != 0:
+            raise RuntimeError(f"am_{self.sid}_simulate: status {status} at instant {failed.value}")
+        saturated = np.array([[(int(v) >> i) & 1 for i in range(n)] for v in masks]).sum(axis=0)
+        return log.astype(float), true_xi.astype(float), saturated
+
+
+PRECISIONS = ("double", "float")
 
 
 # --------------------------------------------------------------------------------------------
@@ -227,31 +339,49 @@ def _sequences(dist: Disturbances, steps: int, n: int, T0: float):
 
 def simulate(scenario: Scenario, desc: RobotDescription, backend: str = "python", compensation: str = "on",
              disturbances: Disturbances | None = None, params: dict | None = None,
-             controller: dict | None = None) -> Run:
+             controller: dict | None = None, precision: str = "double") -> Run:
     """``params``: the plant's parameters (default: the description's); ``controller``: the model
-    the compensation uses (default: the plant's, or its mismatched copy in the realistic setting)."""
+    the compensation uses (default: the plant's, or its mismatched copy in the realistic setting).
+
+    ``backend="c"``: the whole loop in one call of the scenario's generated C
+    (``am_<sid>_simulate``), in ``precision`` (``"float"``: what a microcontroller with a
+    single-precision FPU runs); ``"python"``: the generated Python modules step by step (double),
+    with the reference from the scenario's generated Python.
+    """
+    if precision not in PRECISIONS:
+        raise AmgenInputError(f"--precision: {precision!r} is not one of {', '.join(PRECISIONS)}")
+    if precision != "double" and backend != "c":
+        raise AmgenInputError("--precision float needs --backend c (the generated Python is double)")
     dist = disturbances or Disturbances()
     switch_on = parse_compensation(compensation)
     plant = resolve_parameters(desc, params)
     model = resolve_parameters(desc, controller) if controller else controller_parameters(desc, plant, dist.mismatch)
-    loop = LOOPS[backend](desc, scenario, plant, model)
-    reference = scenario.make_reference()
     n, T0 = desc.n, scenario.T0
     steps = int(round(scenario.duration / T0)) + 1
     wind, noise_q, noise_mu = _sequences(dist, steps, n, T0)
+    if backend == "c":
+        log, true_xi, saturated = CLoopLibrary(scenario, desc, precision).simulate(
+            compensation, plant, model, wind, noise_q, noise_mu, steps)
+        run = Run(scenario, backend, compensation, dist, run_columns(n), log, true_xi, log[:, -4:].copy(),
+                  saturated)
+        run.summary = summarize(run, desc, plant, precision)
+        return run
+    loop = PythonLoop(desc, scenario, plant, model)
+    ref = reference_module(scenario, desc)
+    ref_state = ref.ReferenceState()
     q, mu = np.array(scenario.q0, float), np.array(scenario.mu0, float)
     rows, true_xi, xi_ds, saturated = [], [], [], np.zeros(n, dtype=int)
     for k in range(steps):
         t = k * T0
         q_read, mu_read = q + noise_q[k], mu + noise_mu[k]
         xi = loop.task_pose(q_read)
-        xi_d, v_d = reference.at(t, xi)
+        xi_d, v_d = (np.array(v, float) for v in ref.reference(ref_state, t, list(xi)))
         mu_K, _ = loop.kinematic(q_read, xi_d, v_d)
         mu_D = loop.compensation(q_read, mu_read, mu_K)  # always: keeps mu_K(k-1), mu(k-1) current
         mu_ref, mask = loop.saturate(mu_D if t >= switch_on else mu_K)
         saturated += [(mask >> i) & 1 for i in range(n)]
         rows.append(np.concatenate([[t], q_read, mu_read, mu_K, mu_ref, xi, xi_d]))
-        true_xi.append(loop.task_pose(q))
+        true_xi.append(loop.plant_pose(q))
         xi_ds.append(xi_d)
         if k + 1 < steps:
             delta = np.zeros(n)
@@ -260,7 +390,7 @@ def simulate(scenario: Scenario, desc: RobotDescription, backend: str = "python"
             q, mu = loop.plant(q, mu, mu_ref, delta)
     run = Run(scenario, backend, compensation, dist, run_columns(n), np.array(rows), np.array(true_xi),
               np.array(xi_ds), saturated)
-    run.summary = summarize(run, desc, plant)
+    run.summary = summarize(run, desc, plant, precision)
     return run
 
 
@@ -269,7 +399,7 @@ def _orientation_error(xi_d, xi):
     return e - 2 * np.pi * np.ceil((e - np.pi) / (2 * np.pi))
 
 
-def summarize(run: Run, desc: RobotDescription, plant: dict) -> dict:
+def summarize(run: Run, desc: RobotDescription, plant: dict, precision: str = "double") -> dict:
     """Errors of the plant's true end-effector pose against the reference."""
     position = np.linalg.norm(run.xi_d[:, :3] - run.true_xi[:, :3], axis=1)
     orientation = _orientation_error(run.xi_d[:, 3], run.true_xi[:, 3])
@@ -283,7 +413,7 @@ def summarize(run: Run, desc: RobotDescription, plant: dict) -> dict:
         phases = {"rmse_position_before_switch": float(np.sqrt(np.mean(position[~after] ** 2))),
                   "rmse_position_after_switch": float(np.sqrt(np.mean(position[after] ** 2)))}
     return {
-        "scenario": s.name, "robot": desc.name, "backend": run.backend,
+        "scenario": s.name, "robot": desc.name, "backend": run.backend, "precision": precision,
         "setting": "ideal" if run.disturbances.is_ideal else "realistic", "compensation": run.compensation,
         "rmse_position": float(np.sqrt(np.mean(position ** 2))),
         "rmse_orientation": float(np.sqrt(np.mean(orientation ** 2))),
@@ -310,14 +440,15 @@ def write_outputs(run: Run, out: Path) -> None:
 
 
 def run_scenario(name: str, robot: str | None, backend: str, compensation: str, disturbance: str | None,
-                 seed: int = 1, params: str | None = None) -> Run:
+                 seed: int = 1, params: str | None = None, precision: str = "double") -> Run:
     """A scenario (bundled name or file) on its own robot, or on ``robot`` of the same size;
     ``params``: a parameter file (e.g. from ``amgen identify``) for the plant (and controller)."""
     desc = load_description(robot) if robot else None
     scenario = load_scenario(name, desc.n if desc else None)
     desc = desc or load_description(scenario.robot)
     values = load_parameter_file(params, desc) if params else None
-    return simulate(scenario, desc, backend, compensation, parse_disturbance(disturbance, desc.n, seed), values)
+    return simulate(scenario, desc, backend, compensation, parse_disturbance(disturbance, desc.n, seed), values,
+                    precision=precision)
 
 
 def default_output(run: Run) -> Path:
@@ -326,7 +457,8 @@ def default_output(run: Run) -> Path:
 
 def summary_line(run: Run) -> str:
     s = run.summary
-    return (f"{s['scenario']} ({s['backend']}, {s['setting']}, compensation {s['compensation']}): "
+    return (f"{s['scenario']} ({s['backend']}, {s['precision']}, {s['setting']}, compensation "
+            f"{s['compensation']}): "
             f"RMSE position {s['rmse_position']:.4f} m, final position error "
             f"{s['final_position_error']:.2e} m, max final joint error "
             f"{s['max_final_joint_error']:.2e} rad")
