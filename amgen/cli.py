@@ -83,10 +83,25 @@ def cmd_simulate(args) -> int:
     if not args.scenario or not args.backend:
         raise AmgenInputError("simulate needs SCENARIO and --backend (or --list)")
     run = run_scenario(args.scenario, args.robot, args.backend, args.compensation,
-                       args.disturbance, args.seed, args.params)
+                       args.disturbance, args.seed, args.params, args.precision)
     out = Path(args.out) if args.out else default_output(run)
     write_outputs(run, out)
     print(f"{summary_line(run)} -> {out}/log.csv, summary.json")
+    return 0
+
+
+def cmd_firmware(args) -> int:
+    from amgen.control.firmware import firmware_command
+
+    print(firmware_command(args.scenario, args.robot, args.target, Path(args.out)))
+    return 0
+
+
+def cmd_pil(args) -> int:
+    from amgen.control.pil import pil_command
+
+    print(pil_command(args.scenario, args.robot, args.target, Path(args.out), args.compensation,
+                      args.disturbance, args.seed, args.params))
     return 0
 
 
@@ -180,8 +195,30 @@ def parser() -> argparse.ArgumentParser:
     sim.add_argument("--disturbance", metavar="WHAT", help="none (default), realistic, or a comma list of wind, noise, mismatch")
     sim.add_argument("--seed", type=int, default=1, help="seed of the disturbances (default 1)")
     sim.add_argument("--params", metavar="PARAMS.toml", help="plant (and controller) parameters, e.g. from amgen identify")
+    sim.add_argument("--precision", default="double", metavar="{double,float}",
+                     help="arithmetic of the C loop (default double; float: a single-precision FPU)")
     sim.add_argument("--out", metavar="DIR", help="output directory (default out/simulate/<scenario>-<backend>)")
     sim.set_defaults(run=cmd_simulate)
+
+    targets = "{cortex-m4f,cortex-m7}"
+    fw = sub.add_parser("firmware", help="write a self-contained Cortex-M firmware tree for a scenario")
+    fw.add_argument("scenario", metavar="SCENARIO", help="a bundled scenario name or a scenario file")
+    fw.add_argument("--robot", metavar="FILE", help="robot (default: the scenario's)")
+    fw.add_argument("--target", required=True, metavar=targets)
+    fw.add_argument("--out", required=True, metavar="DIR")
+    fw.set_defaults(run=cmd_firmware)
+
+    pil = sub.add_parser("pil", help="processor in the loop: the firmware in QEMU, the plant on the host")
+    pil.add_argument("scenario", metavar="SCENARIO", help="a bundled scenario name or a scenario file")
+    pil.add_argument("--robot", metavar="FILE", help="robot (default: the scenario's)")
+    pil.add_argument("--target", required=True, metavar=targets)
+    pil.add_argument("--compensation", default="on", help="on (default), off, or switch:T")
+    pil.add_argument("--disturbance", metavar="WHAT",
+                     help="none (default), realistic, or a comma list of wind, noise, mismatch")
+    pil.add_argument("--seed", type=int, default=1, help="seed of the disturbances (default 1)")
+    pil.add_argument("--params", metavar="PARAMS.toml", help="plant (and controller) parameters")
+    pil.add_argument("--out", required=True, metavar="DIR")
+    pil.set_defaults(run=cmd_pil)
 
     man = sub.add_parser("manipulability", help="arm configurations that maximize sqrt(det(J J^T)), for q_d")
     man.add_argument("--robot", metavar="FILE", help="a bundled name or a description file (default: paper)")
