@@ -11,7 +11,7 @@
 
 #include "am_semihost.h"
 
-extern uint32_t _estack, _sidata, _sdata, _edata, _sbss, _ebss;
+extern uint32_t _estack, _sidata[], _sdata[], _edata[], _sbss[], _ebss[];
 int main(void);
 
 void am_reset_handler(void);
@@ -25,15 +25,17 @@ void am_fault_handler(void)
 void am_reset_handler(void)
 {
     volatile uint32_t *const cpacr = (volatile uint32_t *)0xE000ED88u;
-    const uint32_t *src = &_sidata;
-    uint32_t *dst;
+    /* sizes in words from the addresses (the linker symbols are distinct objects to C) */
+    const uintptr_t data_words = ((uintptr_t)_edata - (uintptr_t)_sdata) / 4u;
+    const uintptr_t bss_words = ((uintptr_t)_ebss - (uintptr_t)_sbss) / 4u;
+    uintptr_t i;
     *cpacr |= 0xFu << 20; /* CP10, CP11: full access (the FPU) */
     __asm__ volatile("dsb\n\tisb" ::: "memory");
-    for (dst = &_sdata; dst < &_edata;) {
-        *dst++ = *src++;
+    for (i = 0; i < data_words; ++i) {
+        _sdata[i] = _sidata[i];
     }
-    for (dst = &_sbss; dst < &_ebss;) {
-        *dst++ = 0u;
+    for (i = 0; i < bss_words; ++i) {
+        _sbss[i] = 0u;
     }
     am_semihost_exit(main());
 }
