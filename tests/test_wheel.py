@@ -8,6 +8,7 @@ pyproject.toml that lists only some packages, or data folders that are not mappe
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -85,6 +86,15 @@ def test_every_command_works_from_an_empty_directory(installed, tmp_path):
     run(["amgen", "validate", "params.toml", "log.csv", "--out", "val"], cwd, env)
     assert (cwd / "val" / "validation.json").is_file()
     assert "w = " in run(["amgen", "manipulability", "--starts", "2"], cwd, env).stdout
+    # a firmware tree from the installed package data, built with the user's commands
+    run(["amgen", "firmware", "paper-position-1", "--target", "cortex-m4f", "--out", "fw"],
+        cwd, env)
+    assert (cwd / "fw" / "board" / "mps2.ld").is_file() and (cwd / "fw" / "main.c").is_file()
+    if shutil.which("arm-none-eabi-gcc"):
+        run(["cmake", "-S", "fw", "-B", "fw/build", "-DCMAKE_TOOLCHAIN_FILE=fw/toolchain.cmake"],
+            cwd, env)
+        run(["cmake", "--build", "fw/build"], cwd, env)
+        assert (cwd / "fw" / "build" / "paper_position_1_cortex_m4f.elf").is_file()
     # a robot of the user's own, outside any repository: derived and built into the cache
     own = cwd / "mine.toml"
     own.write_text(_own_robot())
