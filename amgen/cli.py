@@ -10,8 +10,9 @@ from pathlib import Path
 from amgen import __version__
 from amgen.checks.backends import BACKENDS
 from amgen.errors import AmgenInputError
+from amgen.identification.methods import DEFAULT_MAX_DELAY, DEFAULT_METHOD, METHODS
 from amgen.model.description import bundled_robots, load_description
-from amgen.model.parameter_file import load_parameter_file
+from amgen.model.parameter_file import load_delay, load_parameter_file
 
 UPDATE_COMMAND = "amgen generate"
 
@@ -113,10 +114,18 @@ def cmd_manipulability(args) -> int:
 
 
 def cmd_identify(args) -> int:
-    from amgen.identification.fit import identify_file, summary_lines, write_identification
+    from amgen.identification.fit import (
+        Options,
+        identify_file,
+        summary_lines,
+        write_identification,
+    )
 
     desc = load_description(args.robot)
-    result, log = identify_file(desc, args.log, args.method, args.lam, args.fraction)
+    options = Options(delay=args.delay, max_delay=args.max_delay, loss=args.loss,
+                      drop_placeholder=not args.keep_first_sample)
+    result, log = identify_file(desc, args.log, args.method, args.lam, args.fraction, args.start,
+                                options)
     out = Path(args.out)
     mismatch = write_identification(out, desc, result, log)
     print("\n".join(summary_lines(desc, result, mismatch, out)))
@@ -128,8 +137,9 @@ def cmd_excite(args) -> int:
 
     desc = load_description(args.robot)
     values = load_parameter_file(args.params, desc) if args.params else None
+    delay = load_delay(args.params, desc) if args.params else None
     log = excite(desc, Path(args.out), args.kind, args.duration, args.dt, args.seed, args.noise,
-                 values)
+                 values, delay)
     noise = " with sensor noise" if args.noise else ""
     print(f"{args.kind} excitation, {len(log.t)} samples at {args.dt} s{noise} -> {args.out}")
     return 0
@@ -140,9 +150,10 @@ def cmd_validate(args) -> int:
 
     desc = load_description(args.robot)
     out = Path(args.out)
-    report = validate(desc, args.params, args.log, args.start, out)
+    report = validate(desc, args.params, args.log, args.start, out, args.stop)
     print("\n".join(report_table(report)))
-    print(f"-> {out / 'validation.json'}, {out / 'validation.png'}")
+    figures = ", ".join(r["figure"] for r in report["logs"])
+    print(f"-> {out / 'validation.json'}, {figures}")
     return 0
 
 
@@ -192,9 +203,21 @@ def parser() -> argparse.ArgumentParser:
     ide = sub.add_parser("identify", help="identify the reference-velocity model from a log (eqs. 51-53)")
     ide.add_argument("log", metavar="LOG.csv", help="columns t, q0.., mu0.., mu_ref0.. (as amgen simulate/excite write)")
     ide.add_argument("--robot", metavar="FILE", help="a bundled name or a description file (default: paper)")
-    ide.add_argument("--method", choices=("lsq", "quasi-newton"), default="lsq")
+    ide.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
+                     help=f"fit (default {DEFAULT_METHOD}; see the README)")
     ide.add_argument("--lambda", dest="lam", type=float, help="filter pole lambda [rad/s] (default 0.5 / sampling period)")
-    ide.add_argument("--fraction", type=float, default=1.0, help="use the first part of the log only (hold out the rest)")
+    ide.add_argument("--fraction", type=float, help="use this fraction of the log only, from --start "
+                     "(default: the rest; hold out the rest)")
+    ide.add_argument("--start", type=float, default=0.0,
+                     help="skip this fraction of the log first (default 0)")
+    ide.add_argument("--delay", choices=("auto", "none"), default="auto",
+                     help="per-channel input delay: estimated (default) or none")
+    ide.add_argument("--max-delay", type=float, default=DEFAULT_MAX_DELAY,
+                     help=f"largest delay considered [s] (default {DEFAULT_MAX_DELAY})")
+    ide.add_argument("--loss", choices=("huber", "linear"), default="huber",
+                     help="robust Huber loss against outliers (default) or plain least squares")
+    ide.add_argument("--keep-first-sample", action="store_true",
+                     help="do not drop a placeholder first sample of zeros")
     ide.add_argument("--out", metavar="PARAMS.toml", default="out/identify/params.toml")
     ide.set_defaults(run=cmd_identify)
 
@@ -211,9 +234,10 @@ def parser() -> argparse.ArgumentParser:
 
     val = sub.add_parser("validate", help="drive the identified model with a log's commands; fit per channel")
     val.add_argument("params", metavar="PARAMS.toml")
-    val.add_argument("log", metavar="LOG.csv")
+    val.add_argument("log", metavar="LOG.csv", nargs="+", help="one or more logs")
     val.add_argument("--robot", metavar="FILE")
-    val.add_argument("--start", type=float, default=0.0, help="validate from this fraction of the log on")
+    val.add_argument("--start", type=float, default=0.0, help="validate from this fraction of each log on")
+    val.add_argument("--stop", type=float, default=1.0, help="... up to this fraction (default 1)")
     val.add_argument("--out", metavar="DIR", default="out/validate")
     val.set_defaults(run=cmd_validate)
 

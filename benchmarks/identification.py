@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from amgen.identification.excitation import excitation, record
-from amgen.identification.fit import identify, model_from_theta
+from amgen.identification.fit import Options, identify, model_from_theta
 from amgen.logs import read_log
 from amgen.model.description import load_description
 from amgen.runtime import loader
@@ -45,6 +45,7 @@ ROOT = Path(__file__).resolve().parent.parent
 FLIGHT_LOG = ROOT.parent / "shared" / "data" / "flight_ident_1.csv"
 SIMULATED = [(0.1, 120.0, False), (0.1, 120.0, True), (0.01, 60.0, False), (0.01, 60.0, True)]  # T0, duration, noise
 REPEATS, STATES, SAME_COST = 3, 200, 1e-6
+PAPER = Options(delay="none", loss="linear")  # the paper's structure: no delay, plain squares
 
 
 def best_of(fn, repeats=REPEATS):
@@ -86,11 +87,11 @@ def model_errors(desc, log, theta, seed=0):
 
 def compare(desc, log, label, truth=True):
     """Table rows (lists of cells) of both methods on one log."""
-    wall_lsq, lsq = best_of(lambda: identify(desc, log, "lsq"))
-    wall_qn, qn = best_of(lambda: identify(desc, log, "quasi-newton"))
+    wall_lsq, lsq = best_of(lambda: identify(desc, log, "lsq", options=PAPER))
+    wall_qn, qn = best_of(lambda: identify(desc, log, "quasi-newton", options=PAPER))
     rng = np.random.default_rng(7)
     start = lsq.theta * (1 + 0.3 * rng.standard_normal(len(lsq.theta)))
-    perturbed = identify(desc, log, "quasi-newton", start=start)
+    perturbed = identify(desc, log, "quasi-newton", start=start, options=PAPER)
     mu_ref_rms = float(np.sqrt(np.mean(log.mu_ref ** 2)))
     dtheta = np.max(np.abs(qn.theta - lsq.theta) * qn.column_rms) / mu_ref_rms
     dcost = abs(cost(perturbed) - cost(qn)) / cost(qn)

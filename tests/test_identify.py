@@ -13,6 +13,7 @@ from amgen.control.scenario import load_scenario
 from amgen.control.simulate import simulate
 from amgen.identification.excitation import excitation, record
 from amgen.identification.fit import (
+    Options,
     first_order_filter,
     identify,
     model_from_theta,
@@ -24,6 +25,7 @@ from amgen.model.description import load_description
 from amgen.runtime import loader
 
 CLI = [sys.executable, "-m", "amgen.cli"]
+PAPER = Options(delay="none", loss="linear")  # the paper's model structure and cost
 REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "flight_ident_1.csv"
 
 
@@ -80,8 +82,8 @@ def test_lsq_recovers_the_model_and_improves_with_finer_sampling(paper, clean_lo
     """Noise-free: the filter's discretisation and its commutation with the slowly varying
     regressor are the only errors, both shrinking with the sampling period (and lambda = 0.5 / T)."""
     desc, module, pp = paper
-    coarse = model_errors(module, pp, identify(desc, clean_logs[0.1]).theta)
-    fine = model_errors(module, pp, identify(desc, clean_logs[0.01]).theta)
+    coarse = model_errors(module, pp, identify(desc, clean_logs[0.1], options=PAPER).theta)
+    fine = model_errors(module, pp, identify(desc, clean_logs[0.01], options=PAPER).theta)
     assert all(fine[k] < coarse[k] for k in fine), (coarse, fine)
     assert max(fine.values()) < 1e-3, fine
     assert max(coarse.values()) < 2e-2, coarse
@@ -89,9 +91,9 @@ def test_lsq_recovers_the_model_and_improves_with_finer_sampling(paper, clean_lo
 
 def test_quasi_newton_reaches_the_lsq_optimum_from_a_perturbed_start(paper, clean_logs):
     desc = paper[0]
-    lsq = identify(desc, clean_logs[0.1])
+    lsq = identify(desc, clean_logs[0.1], options=PAPER)
     start = lsq.theta * (1 + 0.3 * np.random.default_rng(4).standard_normal(len(lsq.theta)))
-    qn = identify(desc, clean_logs[0.1], "quasi-newton", start=start)
+    qn = identify(desc, clean_logs[0.1], "quasi-newton", start=start, options=PAPER)
     effect = np.abs(qn.theta - lsq.theta) * lsq.column_rms  # in mu_ref units
     assert np.max(effect) < 1e-6
     assert np.mean(list(qn.residual.values())) <= np.mean(list(lsq.residual.values())) * (1 + 1e-6)
@@ -105,7 +107,7 @@ def test_noise_gives_a_bounded_error(paper):
     desc, module, pp = paper
     t, u = excitation(desc.n, 300.0, 0.1, "ident", seed=1)
     log = record(desc, t, u, desc.defaults(), noise=True, seed=1)
-    theta = identify(desc, log, lam=2.0).theta
+    theta = identify(desc, log, lam=2.0, options=PAPER).theta
     errors = model_errors(module, pp, theta)
     assert errors["M"] < 0.05 and errors["C_mu"] < 0.1, errors
     rng = np.random.default_rng(1)
@@ -117,7 +119,7 @@ def test_noise_gives_a_bounded_error(paper):
 
 def test_identified_model_compensates_like_the_true_one(paper, clean_logs):
     desc = paper[0]
-    values, mismatch = physical_parameters(desc, identify(desc, clean_logs[0.1]))
+    values, mismatch = physical_parameters(desc, identify(desc, clean_logs[0.1], options=PAPER))
     assert mismatch < 1e-3
     scenario = load_scenario("paper-trajectory")
     true = simulate(scenario, desc, "c", "on").summary["rmse_position"]
@@ -234,6 +236,6 @@ def test_irregular_sampling_uses_the_real_time_stamps(paper):
         mus.append(mu.copy())
     irregular = Log("irregular", t, np.array(qs), np.array(mus), u)
     regular_log = record(desc, *excitation(desc.n, 120.0, 0.01, "ident", seed=1), desc.defaults())
-    regular = model_errors(module, pp, identify(desc, regular_log).theta)
-    errors = model_errors(module, pp, identify(desc, irregular).theta)
+    regular = model_errors(module, pp, identify(desc, regular_log, options=PAPER).theta)
+    errors = model_errors(module, pp, identify(desc, irregular, options=PAPER).theta)
     assert max(errors.values()) < 2 * max(regular.values()) + 1e-3, (regular, errors)

@@ -29,9 +29,10 @@ from amgen.errors import AmgenInputError
 from amgen.logs import write_csv
 from amgen.model.description import RobotDescription, load_description
 from amgen.model.hardware import sensor_noise
-from amgen.model.parameter_file import load_parameter_file
+from amgen.model.parameter_file import load_delay, load_parameter_file
 from amgen.model.parameters import resolve_parameters
 from amgen.runtime import loader
+from amgen.runtime.delay import DelayLine
 
 COMPONENTS = ("wind", "noise", "mismatch")
 
@@ -148,9 +149,8 @@ class PythonLoop:
     def saturate(self, command):
         return self.control.saturate(np.array(self.s.lower), np.array(self.s.upper), command)
 
-    def plant(self, q, mu, mu_ref, delta):
-        return self.control.plant_step(self.plant_pp, mu_ref, delta, self.s.T0, self.s.substeps,
-                                       q, mu)
+    def plant(self, q, mu, mu_ref, delta, duration, substeps):
+        return self.control.plant_step(self.plant_pp, mu_ref, delta, duration, substeps, q, mu)
 
 
 class CLoop:
@@ -179,8 +179,8 @@ class CLoop:
     def saturate(self, command):
         return self.c.saturate(self.s.lower, self.s.upper, command)
 
-    def plant(self, q, mu, mu_ref, delta):
-        return self.c.plant_step(self.plant_pp, mu_ref, delta, self.s.T0, self.s.substeps, q, mu)
+    def plant(self, q, mu, mu_ref, delta, duration, substeps):
+        return self.c.plant_step(self.plant_pp, mu_ref, delta, duration, substeps, q, mu)
 
 
 LOOPS = {"python": PythonLoop, "c": CLoop}
@@ -227,9 +227,11 @@ def _sequences(dist: Disturbances, steps: int, n: int, T0: float):
 
 def simulate(scenario: Scenario, desc: RobotDescription, backend: str = "python", compensation: str = "on",
              disturbances: Disturbances | None = None, params: dict | None = None,
-             controller: dict | None = None) -> Run:
+             controller: dict | None = None, delay=None) -> Run:
     """``params``: the plant's parameters (default: the description's); ``controller``: the model
-    the compensation uses (default: the plant's, or its mismatched copy in the realistic setting)."""
+    the compensation uses (default: the plant's, or its mismatched copy in the realistic setting);
+    ``delay``: the plant's input delay per channel (s; :mod:`amgen.runtime.delay`). The controller
+    ignores the delay: the compensation (eq. 78) uses the model without it."""
     dist = disturbances or Disturbances()
     switch_on = parse_compensation(compensation)
     plant = resolve_parameters(desc, params)
@@ -240,6 +242,7 @@ def simulate(scenario: Scenario, desc: RobotDescription, backend: str = "python"
     steps = int(round(scenario.duration / T0)) + 1
     wind, noise_q, noise_mu = _sequences(dist, steps, n, T0)
     q, mu = np.array(scenario.q0, float), np.array(scenario.mu0, float)
+    line = DelayLine(delay if delay is not None else [0.0] * n, T0, scenario.substeps)
     rows, true_xi, xi_ds, saturated = [], [], [], np.zeros(n, dtype=int)
     for k in range(steps):
         t = k * T0
@@ -257,10 +260,12 @@ def simulate(scenario: Scenario, desc: RobotDescription, backend: str = "python"
             delta = np.zeros(n)
             c, s = math.cos(q[3]), math.sin(q[3])
             delta[0], delta[1], delta[2] = c * wind[k, 0] + s * wind[k, 1], -s * wind[k, 0] + c * wind[k, 1], wind[k, 2]
-            q, mu = loop.plant(q, mu, mu_ref, delta)
+            for duration, substeps, command in line.pieces(mu_ref):
+                q, mu = loop.plant(q, mu, np.array(command), delta, duration, substeps)
     run = Run(scenario, backend, compensation, dist, run_columns(n), np.array(rows), np.array(true_xi),
               np.array(xi_ds), saturated)
     run.summary = summarize(run, desc, plant)
+    run.summary["settings"]["plant_delay"] = line.delays
     return run
 
 
@@ -312,12 +317,15 @@ def write_outputs(run: Run, out: Path) -> None:
 def run_scenario(name: str, robot: str | None, backend: str, compensation: str, disturbance: str | None,
                  seed: int = 1, params: str | None = None) -> Run:
     """A scenario (bundled name or file) on its own robot, or on ``robot`` of the same size;
-    ``params``: a parameter file (e.g. from ``amgen identify``) for the plant (and controller)."""
+    ``params``: a parameter file (e.g. from ``amgen identify``) for the plant (and controller);
+    its input delay (``[model] delay``), if any, acts on the plant only."""
     desc = load_description(robot) if robot else None
     scenario = load_scenario(name, desc.n if desc else None)
     desc = desc or load_description(scenario.robot)
     values = load_parameter_file(params, desc) if params else None
-    return simulate(scenario, desc, backend, compensation, parse_disturbance(disturbance, desc.n, seed), values)
+    delay = load_delay(params, desc) if params else None
+    return simulate(scenario, desc, backend, compensation, parse_disturbance(disturbance, desc.n, seed), values,
+                    delay=delay)
 
 
 def default_output(run: Run) -> Path:

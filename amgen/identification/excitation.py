@@ -21,6 +21,7 @@ from amgen.model.description import RobotDescription
 from amgen.model.hardware import JOINT_RATE_QUANTUM, default_limits, sensor_noise
 from amgen.model.parameters import resolve_parameters
 from amgen.runtime import loader
+from amgen.runtime.delay import DelayLine
 
 AMPLITUDES = (1.0, 1.0, 0.5, 0.5)  # v_f, v_l [m/s], v_e [m/s], omega [rad/s]; joints: 1.2 rad/s
 JOINT_AMPLITUDE = 1.2
@@ -52,18 +53,22 @@ def excitation(n: int, duration: float, T0: float, kind: str = "ident", seed: in
 
 
 def record(desc: RobotDescription, t: np.ndarray, mu_ref: np.ndarray, values: dict,
-           substeps: int = 10, noise: bool = False, seed: int = 0) -> Log:
-    """The plant's response to mu_ref (held over each period), from rest at the origin; with
-    ``noise``, the sensor noise of :func:`amgen.model.hardware.sensor_noise` and the servos'
-    rate quantisation."""
-    plant = loader.CPlant(desc, values, float(t[1] - t[0]), substeps)
+           substeps: int = 10, noise: bool = False, seed: int = 0, delay=None) -> Log:
+    """The plant's response to mu_ref (held over each period, delayed by ``delay`` per channel,
+    :mod:`amgen.runtime.delay`), from rest at the origin; with ``noise``, the sensor noise of
+    :func:`amgen.model.hardware.sensor_noise` and the servos' rate quantisation."""
+    T0 = float(t[1] - t[0])
+    plant = loader.CPlant(desc, values, T0, substeps)
+    line = DelayLine(delay if delay is not None else [0.0] * desc.n, T0, substeps)
     q, mu = np.zeros(desc.n), np.zeros(desc.n)
     qs, mus = [], []
     for k in range(len(t)):
         qs.append(q.copy())
         mus.append(mu.copy())
         if k + 1 < len(t):
-            q, mu = plant.step(q, mu, mu_ref[k])
+            for duration, steps, command in line.pieces(mu_ref[k]):
+                q, mu = plant.control.plant_step(plant.pp, np.array(command), np.zeros(desc.n),
+                                                 duration, steps, q, mu)
     qs, mus = np.array(qs), np.array(mus)
     if noise:
         noise_q, noise_mu = sensor_noise(desc.n)
@@ -75,11 +80,13 @@ def record(desc: RobotDescription, t: np.ndarray, mu_ref: np.ndarray, values: di
 
 
 def excite(desc: RobotDescription, out: Path, kind: str = "ident", duration: float = 120.0,
-           dt: float = 0.1, seed: int = 0, noise: bool = False, values: dict | None = None) -> Log:
+           dt: float = 0.1, seed: int = 0, noise: bool = False, values: dict | None = None,
+           delay=None) -> Log:
     """``amgen excite``: record the plant's response to an excitation into ``out``."""
     if not duration > 0 or not dt > 0:
         raise AmgenInputError("--duration and --dt must be > 0")
     t, mu_ref = excitation(desc.n, duration, dt, kind, seed)
-    log = record(desc, t, mu_ref, resolve_parameters(desc, values), noise=noise, seed=seed)
+    log = record(desc, t, mu_ref, resolve_parameters(desc, values), noise=noise, seed=seed,
+                 delay=delay)
     write_log(log, out)
     return log

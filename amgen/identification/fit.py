@@ -15,7 +15,7 @@ lambda (mu - F[mu]), carrying the raw measurement noise into the regressor and b
 (errors in variables). No numerical differentiation. The filter is integrated exactly between the
 real time stamps (velocities linear between samples, commands held: the zero-order hold of the
 logs), so irregular sampling is handled; the first
-5 / lambda seconds (the filters' start-up) are left out of the fit. lambda defaults to
+15 / lambda seconds (the filters' start-up) are left out of the fit. lambda defaults to
 0.5 / median sampling period (5 rad/s at 0.1 s): fast enough to follow the vehicle, slow enough to
 average the quantisation of the joint rates.
 
@@ -31,6 +31,7 @@ on the same cost ``sum ||F[mu_ref] - Y theta||^2`` over all rows at once.
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass
@@ -41,6 +42,13 @@ from scipy.optimize import lsq_linear, minimize
 
 from amgen.errors import AmgenInputError
 from amgen.identification.baseline import fit_baseline
+from amgen.identification.methods import DEFAULT_MAX_DELAY, DEFAULT_METHOD, METHODS
+from amgen.identification.structure import (
+    HUBER_K,
+    delay_grid,
+    delayed_held_filter,
+    drop_placeholder,
+)
 from amgen.logs import MIN_SAMPLES, Log, read_log
 from amgen.model.description import RobotDescription
 from amgen.runtime import loader
@@ -84,6 +92,16 @@ def first_order_filter(t: np.ndarray, x: np.ndarray, lam: float, held: bool = Fa
 
 
 @dataclass
+class Options:
+    """Model structure, each part optional (see :mod:`amgen.identification.structure`)."""
+
+    delay: str = "auto"  # "auto": per-channel input delay estimated from the data; "none"
+    max_delay: float = DEFAULT_MAX_DELAY
+    loss: str = "huber"  # "huber" (robust, IRLS) or "linear" (plain least squares)
+    drop_placeholder: bool = True  # drop a placeholder first sample of zeros
+
+
+@dataclass
 class Identification:
     robot: str
     method: str
@@ -99,13 +117,27 @@ class Identification:
     samples: int
     seconds: float
     notes: list
+    delay: np.ndarray = None  # s, per channel (zeros without a delay)
+    options: Options = None
+    physical: dict = None  # method "physical": the fitted parameter values (theta follows from them)
+    downweighted: dict = None  # row -> samples the Huber loss down-weighted
+
+
+# The filters start from the first sample's values; the mismatch of the initial states leaves a
+# transient c1 exp(-lam t) + c2 lam t exp(-lam t) in F^2[mu_ref] - F^2[Y] theta (the cascade's
+# free response). Both functions are projected out of every row (two nuisance parameters per row,
+# so the transient costs no data), and the first STARTUP / lam seconds are left out as well.
+STARTUP = 3.0
+MAX_LAMBDA = 2.0  # rad/s, see _Problem
 
 
 class _Problem:
     """Filtered data and the regressor at every sample, built once."""
 
-    def __init__(self, desc: RobotDescription, log: Log, lam: float | None):
+    def __init__(self, desc: RobotDescription, log: Log, lam: float | None, options: Options):
         self.desc = desc
+        self.log = log
+        self.options = options
         self.model = loader.python_module(desc)
         self.pp = self.model.prepare()
         n = desc.n
@@ -115,18 +147,24 @@ class _Problem:
             mu[:, c], spikes = reject_spikes(mu[:, c])
             if spikes:
                 self.notes.append(f"mu{c}: {spikes} spike(s) replaced by the mean of their neighbours")
-        self.lam = lam if lam else 0.5 / float(np.median(np.diff(log.t)))
-        mu_1, _ = first_order_filter(log.t, mu, self.lam)
-        mu_f, mu_dot_f = first_order_filter(log.t, mu_1, self.lam)  # d/dt F^2[mu] = lam (F[mu] - F^2[mu])
-        ref_1, _ = first_order_filter(log.t, log.mu_ref, self.lam, held=True)
-        ref_f, _ = first_order_filter(log.t, ref_1, self.lam)
-        keep = log.t >= log.t[0] + 5.0 / self.lam
-        self.samples = int(keep.sum())
+        self.mu_clean = mu
+        self.T0 = float(np.median(np.diff(log.t)))
+        # lambda: the filter no longer biases the fit (the regressor itself is filtered), so it only
+        # sets the bandwidth: low enough to average noise, high enough to keep the dynamics
+        # (time constants of about 1 s) in the data, and the reconstruction error between samples,
+        # which the acceleration estimate multiplies by lam, small.
+        self.lam = lam if lam else min(0.5 / self.T0, MAX_LAMBDA)
+        self.keep = log.t >= log.t[0] + STARTUP / self.lam
+        tau = self.lam * (log.t[self.keep] - log.t[0])
+        E = np.column_stack([np.exp(-tau), tau * np.exp(-tau)])
+        Q, _ = np.linalg.qr(E)
+        self._transient = Q
+        self.samples = int(self.keep.sum())
         if self.samples < MIN_SAMPLES:
             raise AmgenInputError(f"{log.path}: {self.samples} samples after the filter start-up; too few")
-        self.b = ref_f[keep]
-        self.Y = np.array([self.model.regressor(q, m, md, self.pp) for q, m, md in
-                           zip(log.q[keep], mu_f[keep], mu_dot_f[keep])])
+        self._commands = {}
+        self.b = self.command(0.0)
+        self.Y = self._filtered_regressor(log.t, log.q, mu)
         self.rows = [self.model.THETA_ROWS[j] for j in range(len(self.model.THETA_NAMES))]
         self.names = list(self.model.THETA_NAMES)
         self.theta0 = np.asarray(self.model.base_parameters(self.pp), float)
@@ -135,48 +173,141 @@ class _Problem:
             if not ok:
                 self.notes.append(f"row {i} ({desc.velocities[i]}): neither commanded nor moving; not identified")
 
+    def _filtered_regressor(self, t, q, mu) -> np.ndarray:
+        """F^2[Y(q, mu, mu_dot)] at the kept samples, without differentiating mu.
+
+        Y is affine in mu_dot: Y = Y(q, mu, 0) + X_dot - W with X = Y(q, 0, mu) - Y(q, 0, 0)
+        (linear in its third argument) and W = d/dt of X at mu held, i.e. sum_j (d/dt B_j(q)) mu_j
+        for B_j = Y(q, 0, e_j) - Y(q, 0, 0). For F = lam / (s + lam), F[x_dot] = lam (x - F[x])
+        (the start-up transient aside), so F^2[X_dot] = lam (F[X] - F^2[X]) and
+
+            F^2[Y] = F^2[Y(q, mu, 0)] + lam (F[X] - F^2[X]) - F^2[W].
+
+        Filtering the regressor itself, not its arguments, makes the fit exact for the nonlinear
+        model (F^2[mu_ref] = F^2[Y] theta holds identically; filtering q and mu first and then
+        evaluating Y commutes with F only for a linear system at constant q). W by central
+        differences of B_j(q(t)) along the log (q is smooth: q_dot = T mu is continuous)."""
+        model, pp, n = self.model, self.pp, self.desc.n
+        zero = np.zeros(n)
+        N = len(t)
+        A = np.array([model.regressor(q[k], mu[k], zero, pp) for k in range(N)])
+        G = np.array([model.regressor(q[k], zero, zero, pp) for k in range(N)])
+        X = np.array([model.regressor(q[k], zero, mu[k], pp) for k in range(N)]) - G
+        W = np.empty_like(X)
+        for k in range(N):
+            a, b = max(k - 1, 0), min(k + 1, N - 1)
+            W[k] = (model.regressor(q[b], zero, mu[k], pp) - G[b]
+                    - model.regressor(q[a], zero, mu[k], pp) + G[a]) / (t[b] - t[a])
+        shape = A.shape
+        flat = (lambda x: x.reshape(N, -1))
+        lam = self.lam
+        A1, _ = first_order_filter(t, flat(A), lam)
+        A2, _ = first_order_filter(t, A1, lam)
+        X1, _ = first_order_filter(t, flat(X), lam)
+        X2, _ = first_order_filter(t, X1, lam)
+        W1, _ = first_order_filter(t, flat(W), lam)
+        W2, _ = first_order_filter(t, W1, lam)
+        Y = (A2 + lam * (X1 - X2) - W2).reshape(shape)[self.keep]
+        return self.project(Y)
+
+    def project(self, x: np.ndarray) -> np.ndarray:
+        """x without its component along the filters' start-up transient (along the samples)."""
+        Q = self._transient
+        flat = x.reshape(len(x), -1)
+        return (flat - Q @ (Q.T @ flat)).reshape(x.shape)
+
+    def command(self, delay: float) -> np.ndarray:
+        """F^2[mu_ref(t - delay)] at the kept samples, every channel (cached per delay)."""
+        key = round(delay / self.T0 * 1000)
+        if key not in self._commands:
+            log = self.log
+            self._commands[key] = self.project(
+                delayed_held_filter(log.t, log.mu_ref, self.lam, delay)[self.keep])
+        return self._commands[key]
+
     def columns(self, i):
         return [j for j, r in enumerate(self.rows) if r == i]
 
+    def column_rms_of(self, columns) -> np.ndarray:
+        """RMS of these regressor columns (each in its own row): the effect of a unit of theta."""
+        return np.array([np.sqrt(np.mean(self.Y[:, self.rows[j], j] ** 2)) for j in columns])
 
-def _lsq(problem: _Problem, log_path: str):
+
+def _fit_row(A: np.ndarray, b: np.ndarray, loss: str, scale: float | None = None):
+    """Column-scaled least squares of b ~ A x, plain or Huber (IRLS, robust scale from the plain
+    fit unless given); returns (x, weights, robust scale, cost)."""
+    norm = np.linalg.norm(A, axis=0)
+    As = A / norm
+    x, *_ = np.linalg.lstsq(As, b, rcond=None)
+    w = np.ones(len(b))
+    if loss == "huber":
+        r = b - As @ x
+        if scale is None:
+            scale = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+        for _ in range(50):
+            w = np.ones(len(b)) if not scale > 0 else np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(r), 1e-300))
+            sw = np.sqrt(w)
+            x_new, *_ = np.linalg.lstsq(As * sw[:, None], b * sw, rcond=None)
+            r = b - As @ x_new
+            if np.max(np.abs(x_new - x)) <= 1e-12 * max(1.0, float(np.max(np.abs(x_new)))):
+                x = x_new
+                break
+            x = x_new
+        a = np.abs(r) / (HUBER_K * scale) if scale > 0 else np.zeros_like(r)
+        cost = float(np.sum(np.where(a <= 1, 0.5 * a ** 2, a - 0.5)))
+    else:
+        r = b - As @ x
+        cost = float(r @ r)
+    return x / norm, w, scale, cost
+
+
+def _rank_check(problem: _Problem, i: int, cols, log_path: str):
+    A = problem.Y[:, i, cols]
+    scale = np.linalg.norm(A, axis=0)
+    if np.any(scale == 0) or np.linalg.matrix_rank(A / np.where(scale > 0, scale, 1)) < len(cols):
+        dead = [problem.names[c] for c, s in zip(cols, scale) if s == 0] or [problem.names[c] for c in cols]
+        raise AmgenInputError(f"{log_path}: rank-deficient excitation in row {i} ({problem.desc.velocities[i]}): "
+                              f"the log does not excite {', '.join(dead[:6])}; excite more channels or longer")
+
+
+def _lsq(problem: _Problem, log_path: str, delays: np.ndarray):
     theta, std = problem.theta0.copy(), np.zeros_like(problem.theta0)
     identified = np.zeros(len(theta), bool)
-    condition, residual = {}, {}
+    condition, residual, downweighted, weights = {}, {}, {}, {}
     for i in range(problem.desc.n):
         cols = problem.columns(i)
         if not problem.excited[i]:
             continue
-        A, b = problem.Y[:, i, cols], problem.b[:, i]
+        A, b = problem.Y[:, i, cols], problem.command(delays[i])[:, i]
+        theta[cols], w, _, _ = _fit_row(A, b, problem.options.loss)
         scale = np.linalg.norm(A, axis=0)
-        if np.any(scale == 0) or np.linalg.matrix_rank(A / np.where(scale > 0, scale, 1)) < len(cols):
-            dead = [problem.names[c] for c, s in zip(cols, scale) if s == 0] or [problem.names[c] for c in cols]
-            raise AmgenInputError(f"{log_path}: rank-deficient excitation in row {i} ({problem.desc.velocities[i]}): "
-                                  f"the log does not excite {', '.join(dead[:6])}; excite more channels or longer")
-        x, *_ = np.linalg.lstsq(A / scale, b, rcond=None)
-        theta[cols] = x / scale
+        sw = np.sqrt(w)
         r = b - A @ theta[cols]
-        dof = max(len(b) - len(cols), 1)
-        cov = (r @ r / dof) * np.linalg.inv((A / scale).T @ (A / scale))
+        dof = max(float(w.sum()) - len(cols), 1.0)
+        Aw = A / scale * sw[:, None]
+        cov = (float((sw * r) @ (sw * r)) / dof) * np.linalg.inv(Aw.T @ Aw)
         std[cols] = np.sqrt(np.diag(cov)) / scale
         identified[cols] = True
         condition[i] = float(np.linalg.cond(A / scale))
         residual[i] = float(np.sqrt(np.mean(r ** 2)))
-    return theta, std, identified, condition, residual
+        downweighted[i] = int(np.sum(w < 1))
+        weights[i] = w
+    return theta, std, identified, condition, residual, downweighted, weights
 
 
-def _quasi_newton(problem: _Problem, start: np.ndarray):
+def _quasi_newton(problem: _Problem, start: np.ndarray, delays: np.ndarray):
     """BFGS on sum_i ||A_i theta_i - b_i||^2 over all excited rows at once (column-scaled)."""
     active = [j for j, r in enumerate(problem.rows) if problem.excited[r]]
     scale = np.array([np.linalg.norm(problem.Y[:, problem.rows[j], j]) or 1.0 for j in active])
     blocks = [(i, [active.index(j) for j in problem.columns(i)], problem.columns(i))
               for i in range(problem.desc.n) if problem.excited[i]]
+    targets = {i: problem.command(delays[i])[:, i] for i, _, _ in blocks}
 
     def cost(x):
         value, grad = 0.0, np.zeros_like(x)
         for i, local, cols in blocks:
             A = problem.Y[:, i, cols] / scale[local]
-            r = A @ x[local] - problem.b[:, i]
+            r = A @ x[local] - targets[i]
             value += r @ r
             grad[local] += 2 * A.T @ r
         return value, grad
@@ -187,24 +318,64 @@ def _quasi_newton(problem: _Problem, start: np.ndarray):
     return theta, result
 
 
-def identify(desc: RobotDescription, log: Log, method: str = "lsq", lam: float | None = None,
-             start: np.ndarray | None = None) -> Identification:
+def identify(desc: RobotDescription, log: Log, method: str = DEFAULT_METHOD, lam: float | None = None,
+             start: np.ndarray | None = None, options: Options | None = None) -> Identification:
+    """Identify theta (and, with ``options.delay == "auto"``, the per-channel delays) from a log."""
     clock = time.perf_counter()
-    problem = _Problem(desc, log, lam)
-    theta, std, identified, condition, residual = _lsq(problem, log.path)
+    options = options or Options()
+    if method not in METHODS:
+        raise AmgenInputError(f"--method: {method!r} is not one of {', '.join(METHODS)}")
+    if options.loss not in ("huber", "linear"):
+        raise AmgenInputError(f"--loss: {options.loss!r} is not huber or linear")
+    if options.delay not in ("auto", "none"):
+        raise AmgenInputError(f"--delay: {options.delay!r} is not auto or none")
+    if not 0 <= options.max_delay <= 10:
+        raise AmgenInputError("--max-delay must be in [0, 10] s")
+    if options.drop_placeholder:
+        log = drop_placeholder(log)
+    problem = _Problem(desc, log, lam, options)
+    for i in range(desc.n):
+        if problem.excited[i]:
+            _rank_check(problem, i, problem.columns(i), log.path)
+    delays = np.zeros(desc.n)
     notes = problem.notes
+    if options.delay == "auto":
+        from amgen.identification.output_error import estimate_delays
+
+        start_theta = _lsq(problem, log.path, delays)[0]
+
+        def fit_row(i, d):
+            cols = problem.columns(i)
+            return cols, _fit_row(problem.Y[:, i, cols], problem.command(d)[:, i], options.loss)[0]
+
+        delays, message = estimate_delays(problem, start_theta, fit_row)
+        notes = notes + [message]
+    theta, std, identified, condition, residual, downweighted, weights = _lsq(problem, log.path, delays)
+    if options.loss == "huber":
+        notes = notes + ["Huber loss: samples down-weighted per row: " + ", ".join(
+            f"{desc.velocities[i]} {c}" for i, c in downweighted.items())]
+    physical = None
     if method == "quasi-newton":
-        theta_qn, result = _quasi_newton(problem, problem.theta0 if start is None else start)
+        theta_qn, result = _quasi_newton(problem, problem.theta0 if start is None else start, delays)
         notes = notes + [f"BFGS: {result.nit} iterations, {result.message}"]
         theta = theta_qn
+    elif method == "output-error":
+        from amgen.identification.output_error import refine
+
+        theta, message = refine(problem, theta, identified, delays)
+        notes = notes + [message]
+    elif method == "physical":
+        physical, theta, message = physical_fit(desc, problem, delays, weights, residual)
+        notes = notes + [message]
+    if method != "lsq":
         for i in condition:
             cols = problem.columns(i)
-            residual[i] = float(np.sqrt(np.mean((problem.b[:, i] - problem.Y[:, i, cols] @ theta[cols]) ** 2)))
-    elif method != "lsq":
-        raise AmgenInputError(f"--method: {method!r} is not lsq or quasi-newton")
+            r = problem.command(delays[i])[:, i] - problem.Y[:, i, cols] @ theta[cols]
+            residual[i] = float(np.sqrt(np.mean(r ** 2)))
     column_rms = np.array([np.sqrt(np.mean(problem.Y[:, r, j] ** 2)) for j, r in enumerate(problem.rows)])
     return Identification(desc.name, method, problem.lam, problem.names, problem.rows, theta, std, identified,
-                          condition, residual, column_rms, problem.samples, time.perf_counter() - clock, notes)
+                          condition, residual, column_rms, problem.samples, time.perf_counter() - clock, notes,
+                          delays, options, physical, downweighted)
 
 
 def model_from_theta(module, pp, q, mu, theta):
@@ -221,6 +392,53 @@ def model_from_theta(module, pp, q, mu, theta):
 # From theta to physical parameters
 
 
+class _ThetaMap:
+    """theta as an affine function of the masses, inertias, Gb and Gd (lengths, g0 and Gp fixed at
+    the description's values: the scale theta = c(p) / Gp cannot see). The unknowns are in
+    relative units (steps of |default|, or 1 where the default is 0); ``A`` is exact up to
+    rounding because theta is linear in them."""
+
+    def __init__(self, desc: RobotDescription):
+        self.desc = desc
+        self.model = loader.python_module(desc)
+        self.base = desc.defaults()
+        self.masses = {desc.base_mass} | {j.mass for j in desc.joints}
+        self.inertias = {desc.base_yaw_inertia} | {j.inertia for j in desc.joints}
+        self.unknowns = [(p.name, None) for p in desc.parameters if p.name in self.masses | self.inertias]
+        self.unknowns += [(g, i) for g in ("Gb", "Gd") for i in range(desc.n)]
+        self.reference = np.array([self.base[name] if i is None else self.base[name][i]
+                                   for name, i in self.unknowns])
+        self.units = np.where(self.reference != 0, np.abs(self.reference), 1.0)
+        self.theta0 = self.theta_of(self.base)
+        eye = np.eye(len(self.unknowns))
+        self.A = np.column_stack([self.theta_of(self.values(eye[k])) - self.theta0
+                                  for k in range(len(self.unknowns))])
+
+    def values(self, steps) -> dict:
+        values = {k: (list(v) if isinstance(v, list) else v) for k, v in self.base.items()}
+        for (name, i), step, unit in zip(self.unknowns, steps, self.units):
+            if i is None:
+                values[name] += step * unit
+            else:
+                values[name][i] += step * unit
+        return values
+
+    def theta_of(self, values) -> np.ndarray:
+        return np.asarray(self.model.base_parameters(self.model.prepare(values)), float)
+
+    def bounds(self, gain_ranges: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Masses > 0 (1e-6 kg), inertias and gains >= 0; with ``gain_ranges`` also Gb_i and Gd_i
+        at most GAIN_RANGE Gp_i (a velocity loop whose damping exceeds that would follow less than
+        1 % of its command, its acceleration gain a time constant above GAIN_RANGE s)."""
+        floor = np.array([1e-6 if name in self.masses else 0.0 for name, _ in self.unknowns])
+        ceiling = np.array([GAIN_RANGE * self.base["Gp"][i] if i is not None and gain_ranges else np.inf
+                            for name, i in self.unknowns])
+        return (floor - self.reference) / self.units, (ceiling - self.reference) / self.units
+
+
+GAIN_RANGE = 100.0
+
+
 def physical_parameters(desc: RobotDescription, result: Identification) -> tuple[dict, float]:
     """Masses, inertias, Gb, Gd that reproduce theta best, with the lengths, gravity and Gp (the scale
     that theta = c(p) / Gp cannot see) fixed at the description's values. theta is linear in these
@@ -228,39 +446,49 @@ def physical_parameters(desc: RobotDescription, result: Identification) -> tuple
     kept > 0 and inertias and gains >= 0 (bounded least squares), and directions theta does not
     determine stay at the defaults (a small Tikhonov term in relative units). Returns (values, the
     RMS mismatch in mu_ref units, m/s or rad/s, of the model with these values against theta)."""
-    model = loader.python_module(desc)
-    base = desc.defaults()
-    masses = {desc.base_mass} | {j.mass for j in desc.joints}
-    inertias = {desc.base_yaw_inertia} | {j.inertia for j in desc.joints}
-    unknowns = [(p.name, None) for p in desc.parameters if p.name in masses | inertias]
-    unknowns += [(g, i) for g in ("Gb", "Gd") for i in range(desc.n)]
-
-    def with_steps(steps, units):
-        values = {k: (list(v) if isinstance(v, list) else v) for k, v in base.items()}
-        for (name, i), step, unit in zip(unknowns, steps, units):
-            if i is None:
-                values[name] += step * unit
-            else:
-                values[name][i] += step * unit
-        return values
-
-    def theta_of(values):
-        return np.asarray(model.base_parameters(model.prepare(values)), float)
-
-    reference = np.array([base[name] if i is None else base[name][i] for name, i in unknowns])
-    units = np.where(reference != 0, np.abs(reference), 1.0)
-    theta0 = theta_of(base)
-    A = np.column_stack([theta_of(with_steps(np.eye(len(unknowns))[k], units)) - theta0 for k in range(len(unknowns))])
+    tm = _ThetaMap(desc)
+    if result.physical is not None:
+        values = result.physical
+    else:
+        w = np.where(result.identified, result.column_rms, 0.0)
+        lower, _ = tm.bounds()
+        ridge = 1e-6 * max(float(np.max(np.abs(tm.A * w[:, None]))), 1e-300)
+        system = np.vstack([tm.A * w[:, None], ridge * np.eye(len(tm.unknowns))])
+        target = np.concatenate([(result.theta - tm.theta0) * w, np.zeros(len(tm.unknowns))])
+        values = tm.values(lsq_linear(system, target, bounds=(lower, np.inf)).x)
     w = np.where(result.identified, result.column_rms, 0.0)
-    floor = np.array([1e-6 if name in masses else 0.0 for name, _ in unknowns])
-    lower = (floor - reference) / units
-    ridge = 1e-6 * max(float(np.max(np.abs(A * w[:, None]))), 1e-300)
-    system = np.vstack([A * w[:, None], ridge * np.eye(len(unknowns))])
-    target = np.concatenate([(result.theta - theta0) * w, np.zeros(len(unknowns))])
-    steps = lsq_linear(system, target, bounds=(lower, np.inf)).x
-    values = with_steps(steps, units)
-    mismatch = (theta_of(values) - result.theta) * w
+    mismatch = (tm.theta_of(values) - result.theta) * w
     return values, float(np.sqrt(np.mean(mismatch[result.identified] ** 2)))
+
+
+def physical_fit(desc: RobotDescription, problem: _Problem, delays, weights: dict, residual: dict):
+    """Method ``physical``: the masses, inertias, Gb and Gd themselves, by bounded least squares
+    on the equation error of every excited row at once (masses > 0, inertias >= 0, gains in
+    [0, GAIN_RANGE Gp]); each row weighted by the inverse of its lsq residual (rows in m/s and
+    rad/s, with different noise) and by its Huber weights. theta follows from the values, so the
+    parameter file's [parameters] reproduce the identified model exactly (``simulate --params``).
+    Returns (values, theta, note)."""
+    tm = _ThetaMap(desc)
+    blocks, targets = [], []
+    for i in range(desc.n):
+        if not problem.excited[i]:
+            continue
+        sw = np.sqrt(weights[i]) / max(residual[i], 1e-12)
+        Yi = problem.Y[:, i, :]
+        blocks.append((Yi @ tm.A) * sw[:, None])
+        targets.append((problem.command(delays[i])[:, i] - Yi @ tm.theta0) * sw)
+    system, target = np.vstack(blocks), np.concatenate(targets)
+    norm = np.linalg.norm(system, axis=0)
+    ridge = 1e-6 * max(float(np.max(norm)), 1e-300)
+    lower, upper = tm.bounds(gain_ranges=True)
+    solution = lsq_linear(np.vstack([system, ridge * np.eye(len(tm.unknowns))]),
+                          np.concatenate([target, np.zeros(len(tm.unknowns))]), bounds=(lower, upper))
+    values = tm.values(solution.x)
+    active = [f"{name}" + ("" if i is None else f"[{i}]") for (name, i), a in
+              zip(tm.unknowns, solution.active_mask) if a != 0]
+    note = (f"physical: bounded least squares of {len(tm.unknowns)} masses, inertias and gains; "
+            f"at a bound: {', '.join(active) if active else 'none'}")
+    return values, tm.theta_of(values), note
 
 
 def write_parameters(path: Path, desc: RobotDescription, result: Identification, log_path: str,
@@ -276,7 +504,7 @@ def write_parameters(path: Path, desc: RobotDescription, result: Identification,
              "", "[identification]", f'robot = "{desc.name}"', f'method = "{result.method}"',
              f"lambda = {number(result.lam)}", f"samples = {result.samples}", f"seconds = {number(result.seconds)}",
              f"theta_mismatch_of_parameters = {number(mismatch)}",
-             "notes = [" + ", ".join(f'"{n}"' for n in result.notes) + "]",
+             "notes = [" + ", ".join(json.dumps(n) for n in result.notes) + "]",
              "condition = { " + ", ".join(f"row{i} = {number(c)}" for i, c in result.condition.items()) + " }",
              "", "[theta]"]
     lines += [f"{name} = {number(v)}" + ("" if ok else "  # not identified: description value")
@@ -299,16 +527,24 @@ def write_parameters(path: Path, desc: RobotDescription, result: Identification,
         f"#define AM_{desc.name.upper()}_IDENTIFIED_PARAMS {{ {initializer} }}\n")
 
 
-def identify_file(desc: RobotDescription, log_path: str | Path, method: str = "lsq",
-                  lam: float | None = None, fraction: float = 1.0) -> tuple[Identification, Log]:
-    """:func:`identify` on the first ``fraction`` of a log file."""
+def identify_file(desc: RobotDescription, log_path: str | Path, method: str = DEFAULT_METHOD,
+                  lam: float | None = None, fraction: float | None = None, start: float = 0.0,
+                  options: Options | None = None) -> tuple[Identification, Log]:
+    """:func:`identify` on the part of a log file from ``start`` (a fraction of its samples) over
+    ``fraction`` of them (default: the rest), after a placeholder first sample is dropped."""
+    options = options or Options()
     log = read_log(log_path, desc.n)
-    if not 0 < fraction <= 1:
-        raise AmgenInputError("--fraction must be in (0, 1]")
-    log = log.slice(0, round(fraction * len(log.t)))
+    if options.drop_placeholder:
+        log = drop_placeholder(log)
+    fraction = 1.0 - start if fraction is None else fraction
+    if not 0 <= start < 1:
+        raise AmgenInputError("--start must be in [0, 1)")
+    if not 0 < fraction <= 1 - start + 1e-9:
+        raise AmgenInputError("--fraction must be in (0, 1 - start]")
+    log = log.slice(round(start * len(log.t)), round(min(start + fraction, 1.0) * len(log.t)))
     if lam is not None and not lam > 0:
         raise AmgenInputError("--lambda must be > 0")
-    return identify(desc, log, method, lam), log
+    return identify(desc, log, method, lam, options=options), log
 
 
 def write_identification(out: Path, desc: RobotDescription, result: Identification,

@@ -4,6 +4,7 @@ gives parameter values by name, as ``amgen identify`` writes them; ``simulate --
 
 from __future__ import annotations
 
+import math
 import tomllib
 from pathlib import Path
 
@@ -32,3 +33,19 @@ def load_parameter_file(path: str | Path, desc: RobotDescription) -> dict:
     table = {k: v for k, v in table.items() if not isinstance(v, dict)}
     return resolve_parameters(desc, table, f"{path}: parameters")
 
+
+
+def load_delay(path: str | Path, desc: RobotDescription) -> list[float]:
+    """The per-channel input delay (s) of a parameter file's ``[model] delay`` (written by
+    ``amgen identify``); zeros when the file has none."""
+    data = read_parameter_file(path)
+    table = data.get("model", {})
+    if not isinstance(table, dict) or "delay" not in table:
+        return [0.0] * desc.n
+    value = table["delay"]
+    if (not isinstance(value, list) or len(value) != desc.n
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise AmgenInputError(f"{path}: model.delay: must be a list of {desc.n} numbers (seconds)")
+    if not all(math.isfinite(v) and 0 <= v <= 10 for v in value):
+        raise AmgenInputError(f"{path}: model.delay: must be finite, in [0, 10] s, got {value!r}")
+    return [float(v) for v in value]
