@@ -135,6 +135,15 @@ def test_filter_is_exact_for_a_ramp():
     assert np.max(np.abs(y[:, 0] - exact)) < 1e-12
 
 
+def test_a_three_sample_burst_is_removed_but_a_longer_pulse_kept():
+    x = np.r_[np.zeros(20), np.ones(20) * 1.5]
+    x[5:8] = 7.0
+    x[25:29] = -6.0  # four samples: a pulse, not an outlier burst
+    cleaned, count = reject_spikes(x)
+    assert count == 1 and np.array_equal(cleaned[5:8], np.zeros(3))
+    assert np.array_equal(cleaned[20:], x[20:])
+
+
 def test_spikes_are_removed_but_steps_are_kept():
     x = np.r_[np.zeros(20), np.ones(20) * 1.5, np.ones(20) * -0.5]
     x[30] = 8.7

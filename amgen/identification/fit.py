@@ -54,23 +54,36 @@ from amgen.model.description import RobotDescription
 from amgen.runtime import loader
 
 
-def reject_spikes(x: np.ndarray, threshold: float = 8.0) -> tuple[np.ndarray, int]:
-    """Replace isolated one-sample spikes by the mean of their neighbours; return the count.
+MAX_OUTLIER_RUN = 3  # samples: the longest burst replaced as an outlier
 
-    A spike leaves both neighbours in the same direction by more than ``threshold`` robust
-    deviations of the sample-to-sample change (at least 4 quantisation steps), while the neighbours
-    agree with each other: a fast but real transition (a step response) is not one."""
+
+def reject_spikes(x: np.ndarray, threshold: float = 8.0,
+                  max_run: int = MAX_OUTLIER_RUN) -> tuple[np.ndarray, int]:
+    """Replace outliers, isolated spikes and bursts of up to ``max_run`` samples, by the straight
+    line between their neighbours; return the count of replaced bursts.
+
+    A burst leaves the line between its two neighbours in one direction, every sample of it by
+    more than ``threshold`` robust deviations of the sample-to-sample change (at least 4
+    quantisation steps) and by more than twice the neighbours' own difference: a fast but real
+    transition (a step response) is not one, and neither is a pulse longer than ``max_run``
+    samples. Outliers of the
+    velocities must go before the fit: mu enters the regressor (leverage points that a robust
+    loss on the residual cannot see once the filter has spread them)."""
     x = x.copy()
     steps = np.diff(x)
     values = np.unique(np.round(x, 12))
     quantum = float(np.min(np.diff(values))) if len(values) > 1 else 0.0
     scale = max(threshold * 1.4826 * float(np.median(np.abs(steps - np.median(steps)))), 4 * quantum, 1e-9)
     count = 0
-    for k in range(1, len(x) - 1):
-        up, down = x[k] - x[k - 1], x[k] - x[k + 1]
-        if abs(up) > scale and abs(down) > scale and up * down > 0 and abs(x[k + 1] - x[k - 1]) < scale / 2:
-            x[k] = 0.5 * (x[k - 1] + x[k + 1])
-            count += 1
+    for run in range(1, max_run + 1):
+        for k in range(1, len(x) - run):
+            before, after = x[k - 1], x[k + run]
+            line = before + (after - before) * np.arange(1, run + 1) / (run + 1)
+            burst = x[k:k + run] - line
+            if (np.all(np.abs(burst) > max(scale, 2 * abs(after - before)))
+                    and (np.all(burst > 0) or np.all(burst < 0))):
+                x[k:k + run] = line
+                count += 1
     return x, count
 
 
@@ -128,7 +141,7 @@ class Identification:
 # free response). Both functions are projected out of every row (two nuisance parameters per row,
 # so the transient costs no data), and the first STARTUP / lam seconds are left out as well.
 STARTUP = 3.0
-MAX_LAMBDA = 2.0  # rad/s, see _Problem
+MAX_LAMBDA = 5.0  # rad/s, see _Problem
 
 
 class _Problem:
@@ -146,13 +159,16 @@ class _Problem:
         for c in range(n):
             mu[:, c], spikes = reject_spikes(mu[:, c])
             if spikes:
-                self.notes.append(f"mu{c}: {spikes} spike(s) replaced by the mean of their neighbours")
+                self.notes.append(f"mu{c}: {spikes} spike(s) or burst(s) of up to {MAX_OUTLIER_RUN} "
+                                  f"samples replaced by the line between their neighbours")
         self.mu_clean = mu
         self.T0 = float(np.median(np.diff(log.t)))
         # lambda: the filter no longer biases the fit (the regressor itself is filtered), so it only
-        # sets the bandwidth: low enough to average noise, high enough to keep the dynamics
-        # (time constants of about 1 s) in the data, and the reconstruction error between samples,
-        # which the acceleration estimate multiplies by lam, small.
+        # sets the bandwidth: high enough to keep the fastest dynamics in the data (servos with
+        # time constants of ~0.1-0.2 s, 5-10 rad/s), below the sampling's Nyquist limit (0.5 / T0),
+        # and no higher than needed: the acceleration estimate multiplies the reconstruction error
+        # between samples and the noise by lam. Noise-free logs at fine sampling fit best with a
+        # lower lambda (2 rad/s: see the README's accuracy table).
         self.lam = lam if lam else min(0.5 / self.T0, MAX_LAMBDA)
         self.keep = log.t >= log.t[0] + STARTUP / self.lam
         tau = self.lam * (log.t[self.keep] - log.t[0])

@@ -1,0 +1,316 @@
+"""Identification beyond the paper (issue #9): input delay, outliers, placeholder sample, the
+exactly filtered regressor, methods, validation on several logs, the delay in simulate."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import require
+
+from amgen.control.scenario import load_scenario
+from amgen.control.simulate import simulate
+from amgen.identification.excitation import excitation, record
+from amgen.identification.fit import Options, identify, model_from_theta
+from amgen.identification.structure import delayed_held_filter, drop_placeholder
+from amgen.identification.validation import fit_percent, predict
+from amgen.logs import Log, read_log, write_log
+from amgen.model.description import load_description
+from amgen.runtime import loader
+from amgen.runtime.delay import DelayLine
+
+CLI = [sys.executable, "-m", "amgen.cli"]
+REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "flight_ident_1.csv"
+NO_DELAY = Options(delay="none", loss="linear")
+
+
+@pytest.fixture(scope="module")
+def flight():
+    return load_description("hexacopter-flight")
+
+
+def model_errors(desc, log, theta, states=100, row=None):
+    """max over random states (within the log's range) of max|A_hat - A| / max|A|, A = M, C mu, g
+    (only the model's row ``row``, if given)."""
+    module = loader.python_module(desc)
+    pp = module.prepare(desc.defaults())
+    rng = np.random.default_rng(0)
+    lo, hi, top = log.q.min(axis=0), log.q.max(axis=0), np.abs(log.mu).max(axis=0)
+    worst = {"M": 0.0, "C_mu": 0.0, "g": 0.0}
+    for _ in range(states):
+        q, mu = rng.uniform(lo, hi), rng.uniform(-top, top)
+        identified = model_from_theta(module, pp, q, mu, theta)
+        true = module.mass_matrix(q, pp), module.coriolis_mu(q, mu, pp), module.gravity(q, pp)
+        for key, a, b in zip(worst, identified, true):
+            if row is not None:
+                a, b = a[row], b[row]
+            worst[key] = max(worst[key], float(np.max(np.abs(a - b)) / np.max(np.abs(b))))
+    return worst
+
+
+# ---------------------------------------------------------------------------------------------
+# Building blocks, against independent formulas
+
+
+def test_delay_line_pieces():
+    """T0 = 0.1 s, delays 0.1 s (one period), 0.05 s (half a period), 0: in period k channel 0
+    applies u(k-1), channel 1 u(k-1) for the first half and u(k) for the second, channel 2 u(k)."""
+    line = DelayLine([0.1, 0.05, 0.0], 0.1, 10)
+    u = [np.array([1.0, 2.0, 3.0]) * (k + 1) for k in range(3)]
+    line.pieces(u[0])
+    line.pieces(u[1])
+    pieces = line.pieces(u[2])
+    assert [(round(d, 12), s) for d, s, _ in pieces] == [(0.05, 5), (0.05, 5)]
+    assert pieces[0][2] == [2.0, 4.0, 9.0] and pieces[1][2] == [2.0, 6.0, 9.0]
+    first = DelayLine([0.1, 0.05, 0.0], 0.1, 10).pieces(u[0])  # before the log: the first command
+    assert first[0][2] == [1.0, 2.0, 3.0]
+    assert DelayLine([0.0] * 3, 0.1, 10).pieces(u[0]) == [(0.1, 10, [1.0, 2.0, 3.0])]
+
+
+def test_delayed_held_filter_is_the_step_response():
+    """A step from 0 to 1 at t = 0.3 delayed by 0.25 s through (lam / (s + lam))^2: the closed form
+    1 - (1 + lam tau) exp(-lam tau), tau = t - 0.55 (zero before)."""
+    t = np.arange(0, 3, 0.1)
+    u = (t >= 0.3 - 1e-12).astype(float)[:, None]
+    lam = 2.5
+    y = delayed_held_filter(t, u, lam, 0.25)[:, 0]
+    tau = np.maximum(t - 0.55, 0)
+    assert np.max(np.abs(y - (1 - (1 + lam * tau) * np.exp(-lam * tau)))) < 1e-14
+
+
+def test_placeholder_first_sample_dropped_but_a_real_start_kept(flight):
+    t, u = excitation(flight.n, 10.0, 0.1, "ident", seed=3)
+    log = record(flight, t, u, flight.defaults())  # starts from rest at the origin: a real sample
+    assert len(drop_placeholder(log).t) == len(log.t)
+    q = log.q.copy()
+    q[1:] += np.array([0, 0, 0, -1.66, -1.03, 1.59, 0.80])  # the real flight's first pose
+    mu = log.mu.copy()
+    q[0], mu[0] = 0.0, 0.0
+    dropped = drop_placeholder(Log("x", t, q, mu, u))
+    assert len(dropped.t) == len(t) - 1 and dropped.t[0] == t[1]
+    assert any("placeholder" in note for note in dropped.notes)
+
+
+# ---------------------------------------------------------------------------------------------
+# Noise-free accuracy and the delay
+
+
+@pytest.mark.parametrize("seed", [21, 22])
+def test_noise_free_accuracy_at_10_ms(seed):
+    """Issue #9: M, C mu and g to 1e-4 from a noise-free 60 s log at 0.01 s (each seed its own
+    excitation), with lambda = 2 rad/s. The regressor is filtered itself (no commutation error of
+    the filter with the nonlinear model), so what is left is the reconstruction of the signals
+    between samples, second order in the period and multiplied by lambda in the acceleration
+    estimate: measured 3.9e-5 (seed 5); the default lambda of 5 rad/s gives 1.7e-4 on g."""
+    desc = load_description("paper")
+    t, u = excitation(desc.n, 60.0, 0.01, "ident", seed=seed)
+    log = record(desc, t, u, desc.defaults())
+    errors = model_errors(desc, log, identify(desc, log, lam=2.0, options=NO_DELAY).theta)
+    assert max(errors.values()) <= 1e-4, errors
+
+
+def test_delay_is_recovered_and_none_is_found_without_one(flight):
+    """A plant with whole and fractional input delays (amgen.runtime.delay): the estimate lands on
+    the truth's delay grid point or a neighbour (T0 / 10 = 0.01 s), and on a plant without delay
+    no channel gets more than two grid steps. Noise-free, but the lsq fit at each candidate is
+    approximate at 0.1 s sampling (M to ~3e-3, the filter's reconstruction between samples) and a
+    delay of a grid step or two absorbs that small lag error: measured 0.01 and 0.02 s at most."""
+    truth = np.array([0.2, 0.15, 0.25, 0.1, 0.05, 0.03, 0.0])
+    t, u = excitation(flight.n, 40.0, 0.1, "ident", seed=31)
+    delayed = record(flight, t, u, flight.defaults(), delay=truth)
+    found = identify(flight, delayed, options=Options(loss="linear")).delay
+    assert np.max(np.abs(found - truth)) <= 0.02 + 1e-9, found
+    plain = record(flight, t, u, flight.defaults())
+    assert np.max(identify(flight, plain, options=Options(loss="linear")).delay) <= 0.02 + 1e-9
+
+
+def test_plant_delay_of_whole_periods_is_a_shifted_command(flight):
+    """A delay of 3 periods on every channel is the undelayed plant driven by the command shifted
+    by 3 samples (the first command before the start): bit for bit."""
+    t, u = excitation(flight.n, 10.0, 0.1, "ident", seed=4)
+    delayed = record(flight, t, u, flight.defaults(), delay=[0.3] * flight.n)
+    shifted = np.vstack([np.repeat(u[:1], 3, axis=0), u[:-3]])
+    plain = record(flight, t, shifted, flight.defaults())
+    assert np.array_equal(delayed.mu, plain.mu) and np.array_equal(delayed.q, plain.q)
+
+
+def test_validation_model_applies_the_same_fractional_delay_as_the_plant(flight):
+    """predict() with the plant's own parameters and delay reproduces a delayed plant's log (up to
+    the arm configuration held over each period in validation: ~1e-4), and without the delay it
+    does not."""
+    delay = [0.23, 0.0, 0.17, 0.05, 0.0, 0.12, 0.0]
+    t, u = excitation(flight.n, 20.0, 0.1, "steps", seed=6)
+    log = record(flight, t, u, flight.defaults(), delay=delay)
+    with_delay = predict(flight, flight.defaults(), log, delay=delay)
+    without = predict(flight, flight.defaults(), log)
+    assert np.min(fit_percent(log.mu, with_delay)) > 99.9
+    assert np.min(fit_percent(log.mu, without)[[0, 2, 5]]) < 99.0
+
+
+def test_bursts_of_outliers_are_removed_and_reported(flight):
+    """Bursts of 3 samples of +-6 rad/s on q3_dot at 6 instants of an otherwise noise-free log
+    (mu enters the regressor, so a robust loss on the residual alone cannot undo them): all six
+    are found, reported, and row q3_dot is identified as from the clean log (within a factor 2
+    plus 1e-3: the straight line across a burst is not the true signal)."""
+    t, u = excitation(flight.n, 60.0, 0.1, "ident", seed=8)
+    log = record(flight, t, u, flight.defaults())
+    mu = log.mu.copy()
+    for k, sign in zip(range(60, 600, 90), [1, -1, 1, -1, 1, -1]):
+        mu[k:k + 3, 6] += 6.0 * sign
+    bad = Log("bursts", log.t, log.q, mu, log.mu_ref)
+    result = identify(flight, bad, options=Options(delay="none"))
+    assert any(note.startswith("mu6: 6 spike(s) or burst(s)") for note in result.notes), result.notes
+    clean = model_errors(flight, log, identify(flight, log, options=Options(delay="none")).theta, row=6)
+    errors = model_errors(flight, bad, result.theta, row=6)
+    assert all(errors[k] < 2 * clean[k] + 1e-3 for k in errors), (clean, errors)
+
+
+# ---------------------------------------------------------------------------------------------
+# Methods
+
+
+def test_physical_method_reproduces_itself_in_the_plant(tmp_path, flight):
+    """--method physical: [parameters] reproduce [theta] exactly, so the simulated plant with that
+    file (amgen excite --params, its delay included) is the identified model: validation of the
+    file on that log is perfect up to the arm configuration held in validation."""
+    t, u = excitation(flight.n, 40.0, 0.1, "ident", seed=9)
+    log_path = tmp_path / "ident.csv"
+    write_log(record(flight, t, u, flight.defaults(), noise=True, seed=9, delay=[0.1] * 4 + [0.0] * 3),
+              log_path)
+    params = tmp_path / "p.toml"
+    result = subprocess.run(CLI + ["identify", str(log_path), "--robot", "hexacopter-flight", "--method",
+                                   "physical", "--out", str(params)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    mismatch = float(result.stdout.split("reproduce theta to ")[1].split()[0])
+    assert mismatch < 1e-9
+    sim_log = tmp_path / "replay.csv"
+    subprocess.run(CLI + ["excite", "--robot", "hexacopter-flight", "--kind", "steps", "--duration", "20",
+                          "--params", str(params), "--seed", "3", "--out", str(sim_log)], check=True,
+                   capture_output=True)
+    val = subprocess.run(CLI + ["validate", str(params), str(sim_log), "--robot", "hexacopter-flight",
+                                "--out", str(tmp_path / "v")], capture_output=True, text=True)
+    assert val.returncode == 0, val.stderr
+    fits = json.loads((tmp_path / "v" / "validation.json").read_text())["model_fit_percent"]
+    assert min(fits) > 99.9, fits
+
+
+def test_output_error_improves_the_simulation_of_a_perturbed_start(flight):
+    """Output error from a start 10 % off on every platform parameter (noise-free log): the
+    refinement brings the simulation fit of a held-out log back near 100 %."""
+    from amgen.identification import fit
+    from amgen.identification.output_error import refine
+
+    t, u = excitation(flight.n, 25.0, 0.1, "ident", seed=12)
+    log = record(flight, t, u, flight.defaults())
+    problem = fit._Problem(flight, log, None, NO_DELAY)
+    truth = problem.theta0.copy()
+    start = truth * np.where(np.array(problem.rows) < 4, 1.1, 1.0)
+    identified = np.ones(len(truth), bool)
+    refined, _ = refine(problem, start, identified, np.zeros(flight.n))
+    held_out = record(flight, *excitation(flight.n, 20.0, 0.1, "steps", seed=13), flight.defaults())
+    before = fit_percent(held_out.mu, predict(flight, flight.defaults(), held_out, start))
+    after = fit_percent(held_out.mu, predict(flight, flight.defaults(), held_out, refined))
+    assert np.mean(after) > 99.5 and np.mean(after) > np.mean(before) + 0.5, (before, after)
+
+
+# ---------------------------------------------------------------------------------------------
+# Validation on several logs, the delay in the closed loop
+
+
+@pytest.fixture(scope="module")
+def two_logs(tmp_path_factory, flight):
+    tmp = tmp_path_factory.mktemp("logs")
+    paths = []
+    for kind, seed in (("ident", 1), ("steps", 2), ("smooth", 3)):
+        t, u = excitation(flight.n, 30.0, 0.1, kind, seed=seed)
+        path = tmp / f"{kind}.csv"
+        write_log(record(flight, t, u, flight.defaults(), noise=True, seed=seed, delay=[0.2] * 4 + [0.0] * 3),
+                  path)
+        paths.append(path)
+    params = tmp / "p.toml"
+    subprocess.run(CLI + ["identify", str(paths[0]), "--robot", "hexacopter-flight", "--out", str(params)],
+                   check=True, capture_output=True)
+    return params, paths[1:]
+
+
+def test_validate_several_logs(tmp_path, two_logs):
+    params, logs = two_logs
+    out = tmp_path / "v"
+    result = subprocess.run(CLI + ["validate", str(params), *map(str, logs), "--robot", "hexacopter-flight",
+                                   "--out", str(out)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    report = json.loads((out / "validation.json").read_text())
+    assert len(report["logs"]) == 2 and "mean over 2 logs" in result.stdout
+    for c in range(7):
+        mean = (report["logs"][0]["model_fit_percent"][c] + report["logs"][1]["model_fit_percent"][c]) / 2
+        assert math.isclose(report["model_fit_percent"][c], mean, rel_tol=1e-12)
+    assert (out / "validation.png").is_file() and (out / "validation_2.png").is_file()
+    single = subprocess.run(CLI + ["validate", str(params), str(logs[0]), "--robot", "hexacopter-flight",
+                                   "--out", str(tmp_path / "s")], capture_output=True, text=True)
+    one = json.loads((tmp_path / "s" / "validation.json").read_text())
+    assert {"model_fit_percent", "baseline_fit_percent", "channels", "log"} <= set(one)
+    assert one["model_fit_percent"] == report["logs"][0]["model_fit_percent"]
+    assert single.returncode == 0
+
+
+def test_validate_bad_second_log_writes_nothing(tmp_path, two_logs):
+    params, logs = two_logs
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,q0\n0,1\n")
+    out = tmp_path / "v"
+    result = subprocess.run(CLI + ["validate", str(params), str(logs[0]), str(bad), "--robot",
+                                   "hexacopter-flight", "--out", str(out)], capture_output=True, text=True)
+    assert result.returncode == 2 and "missing columns" in result.stderr and not out.exists()
+
+
+def test_bad_delay_in_parameter_file_exit_2(tmp_path, two_logs):
+    params, _ = two_logs
+    text = params.read_text()
+    start = text.index("delay = [")
+    broken = tmp_path / "p.toml"
+    broken.write_text(text[:start] + "delay = [0.1, -1, 0, 0, 0, 0, 0]" + text[text.index("]", start) + 1:])
+    result = subprocess.run(CLI + ["simulate", "paper-position-2", "--robot", "hexacopter-flight", "--backend",
+                                   "python", "--params", str(broken), "--out", str(tmp_path / "r")],
+                            capture_output=True, text=True)
+    assert result.returncode == 2 and "model.delay" in result.stderr and not (tmp_path / "r").exists()
+
+
+def test_closed_loop_with_a_delayed_plant(flight):
+    """simulate --params applies the delay to the plant only (the controller ignores it): both
+    backends stay bit-identical, the run differs from the undelayed one, and a 0.2 s dead time on
+    the platform, small against the loop's time constants, leaves the end-effector converging."""
+    scenario = load_scenario("paper-position-2", flight.n)
+    delay = [0.2, 0.2, 0.2, 0.2, 0.0, 0.0, 0.0]
+    runs = {b: simulate(scenario, flight, b, "on", delay=delay) for b in ("python", "c")}
+    assert np.array_equal(runs["python"].log, runs["c"].log)
+    plain = simulate(scenario, flight, "c", "on")
+    assert not np.array_equal(plain.log, runs["c"].log)
+    assert runs["c"].summary["settings"]["plant_delay"] == pytest.approx(delay)
+    assert runs["c"].summary["final_position_error"] < max(0.05, 3 * plain.summary["final_position_error"])
+
+
+# ---------------------------------------------------------------------------------------------
+# The real flight: both cross-validation directions
+
+
+@pytest.mark.parametrize("ident,val", [(["--fraction", "0.7"], ["--start", "0.7"]),
+                                       (["--start", "0.3"], ["--stop", "0.3"])])
+def test_real_flight_beats_the_baseline_both_ways(tmp_path, ident, val):
+    """The issue's check on the flight we have: fit on 70 %, validate on the other 30 %, each way;
+    the mean over the channels above the first-order baseline (fitted on the same 70 %)."""
+    require(REAL_LOG.is_file(), f"the real flight log {REAL_LOG} (shared/data)")
+    params = tmp_path / "p.toml"
+    result = subprocess.run(CLI + ["identify", str(REAL_LOG), "--robot", "hexacopter-flight", *ident,
+                                   "--out", str(params)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "first sample dropped" in result.stdout and "input delay" in result.stdout
+    out = tmp_path / "v"
+    result = subprocess.run(CLI + ["validate", str(params), str(REAL_LOG), "--robot", "hexacopter-flight",
+                                   *val, "--out", str(out)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    report = json.loads((out / "validation.json").read_text())
+    assert report["model_mean_fit_percent"] > report["baseline_mean_fit_percent"] + 5, report
+    assert read_log(REAL_LOG, 7).t[0] == 0.0  # the file is read, never changed
