@@ -206,8 +206,8 @@ def parser() -> argparse.ArgumentParser:
     ide.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
                      help=f"fit (default {DEFAULT_METHOD}; see the README)")
     ide.add_argument("--lambda", dest="lam", type=float, help="filter pole lambda [rad/s] (default 0.5 / sampling period)")
-    ide.add_argument("--fraction", type=float, help="use this fraction of the log only, from --start "
-                     "(default: the rest; hold out the rest)")
+    ide.add_argument("--fraction", type=float,
+                     help="use this fraction of the log only, from --start (default: the rest)")
     ide.add_argument("--start", type=float, default=0.0,
                      help="skip this fraction of the log first (default 0)")
     ide.add_argument("--delay", choices=("auto", "none"), default="auto",
@@ -236,7 +236,8 @@ def parser() -> argparse.ArgumentParser:
     val.add_argument("params", metavar="PARAMS.toml")
     val.add_argument("log", metavar="LOG.csv", nargs="+", help="one or more logs")
     val.add_argument("--robot", metavar="FILE")
-    val.add_argument("--start", type=float, default=0.0, help="validate from this fraction of each log on")
+    val.add_argument("--start", type=float, default=0.0,
+                     help="validate from this fraction of each log on")
     val.add_argument("--stop", type=float, default=1.0, help="... up to this fraction (default 1)")
     val.add_argument("--out", metavar="DIR", default="out/validate")
     val.set_defaults(run=cmd_validate)

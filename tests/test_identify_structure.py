@@ -25,6 +25,8 @@ from amgen.runtime.delay import DelayLine
 CLI = [sys.executable, "-m", "amgen.cli"]
 REAL_LOG = Path(__file__).resolve().parents[2] / "shared" / "data" / "flight_ident_1.csv"
 NO_DELAY = Options(delay="none", loss="linear")
+ROBOT = ["--robot", "hexacopter-flight"]
+PLATFORM_DELAY = [0.1] * 4 + [0.0] * 3
 
 
 @pytest.fixture(scope="module")
@@ -162,8 +164,9 @@ def test_bursts_of_outliers_are_removed_and_reported(flight):
         mu[k:k + 3, 6] += 6.0 * sign
     bad = Log("bursts", log.t, log.q, mu, log.mu_ref)
     result = identify(flight, bad, options=Options(delay="none"))
-    assert any(note.startswith("mu6: 6 spike(s) or burst(s)") for note in result.notes), result.notes
-    clean = model_errors(flight, log, identify(flight, log, options=Options(delay="none")).theta, row=6)
+    assert any(n.startswith("mu6: 6 spike(s) or burst(s)") for n in result.notes), result.notes
+    robust = Options(delay="none")
+    clean = model_errors(flight, log, identify(flight, log, options=robust).theta, row=6)
     errors = model_errors(flight, bad, result.theta, row=6)
     assert all(errors[k] < 2 * clean[k] + 1e-3 for k in errors), (clean, errors)
 
@@ -178,19 +181,21 @@ def test_physical_method_reproduces_itself_in_the_plant(tmp_path, flight):
     file on that log is perfect up to the arm configuration held in validation."""
     t, u = excitation(flight.n, 40.0, 0.1, "ident", seed=9)
     log_path = tmp_path / "ident.csv"
-    write_log(record(flight, t, u, flight.defaults(), noise=True, seed=9, delay=[0.1] * 4 + [0.0] * 3),
+    write_log(record(flight, t, u, flight.defaults(), noise=True, seed=9, delay=PLATFORM_DELAY),
               log_path)
     params = tmp_path / "p.toml"
-    result = subprocess.run(CLI + ["identify", str(log_path), "--robot", "hexacopter-flight", "--method",
-                                   "physical", "--out", str(params)], capture_output=True, text=True)
+    result = subprocess.run(CLI + ["identify", str(log_path), *ROBOT, "--method",
+                                   "physical", "--out", str(params)],
+                            capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     mismatch = float(result.stdout.split("reproduce theta to ")[1].split()[0])
     assert mismatch < 1e-9
     sim_log = tmp_path / "replay.csv"
-    subprocess.run(CLI + ["excite", "--robot", "hexacopter-flight", "--kind", "steps", "--duration", "20",
-                          "--params", str(params), "--seed", "3", "--out", str(sim_log)], check=True,
+    subprocess.run(CLI + ["excite", *ROBOT, "--kind", "steps", "--duration", "20",
+                          "--params", str(params), "--seed", "3", "--out", str(sim_log)],
+                   check=True,
                    capture_output=True)
-    val = subprocess.run(CLI + ["validate", str(params), str(sim_log), "--robot", "hexacopter-flight",
+    val = subprocess.run(CLI + ["validate", str(params), str(sim_log), *ROBOT,
                                 "--out", str(tmp_path / "v")], capture_output=True, text=True)
     assert val.returncode == 0, val.stderr
     fits = json.loads((tmp_path / "v" / "validation.json").read_text())["model_fit_percent"]
@@ -227,11 +232,12 @@ def two_logs(tmp_path_factory, flight):
     for kind, seed in (("ident", 1), ("steps", 2), ("smooth", 3)):
         t, u = excitation(flight.n, 30.0, 0.1, kind, seed=seed)
         path = tmp / f"{kind}.csv"
-        write_log(record(flight, t, u, flight.defaults(), noise=True, seed=seed, delay=[0.2] * 4 + [0.0] * 3),
+        delay = [2 * d for d in PLATFORM_DELAY]
+        write_log(record(flight, t, u, flight.defaults(), noise=True, seed=seed, delay=delay),
                   path)
         paths.append(path)
     params = tmp / "p.toml"
-    subprocess.run(CLI + ["identify", str(paths[0]), "--robot", "hexacopter-flight", "--out", str(params)],
+    subprocess.run(CLI + ["identify", str(paths[0]), *ROBOT, "--out", str(params)],
                    check=True, capture_output=True)
     return params, paths[1:]
 
@@ -239,16 +245,17 @@ def two_logs(tmp_path_factory, flight):
 def test_validate_several_logs(tmp_path, two_logs):
     params, logs = two_logs
     out = tmp_path / "v"
-    result = subprocess.run(CLI + ["validate", str(params), *map(str, logs), "--robot", "hexacopter-flight",
+    result = subprocess.run(CLI + ["validate", str(params), *map(str, logs), *ROBOT,
                                    "--out", str(out)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "validation.json").read_text())
     assert len(report["logs"]) == 2 and "mean over 2 logs" in result.stdout
     for c in range(7):
-        mean = (report["logs"][0]["model_fit_percent"][c] + report["logs"][1]["model_fit_percent"][c]) / 2
+        first, second = (r["model_fit_percent"][c] for r in report["logs"])
+        mean = (first + second) / 2
         assert math.isclose(report["model_fit_percent"][c], mean, rel_tol=1e-12)
     assert (out / "validation.png").is_file() and (out / "validation_2.png").is_file()
-    single = subprocess.run(CLI + ["validate", str(params), str(logs[0]), "--robot", "hexacopter-flight",
+    single = subprocess.run(CLI + ["validate", str(params), str(logs[0]), *ROBOT,
                                    "--out", str(tmp_path / "s")], capture_output=True, text=True)
     one = json.loads((tmp_path / "s" / "validation.json").read_text())
     assert {"model_fit_percent", "baseline_fit_percent", "channels", "log"} <= set(one)
@@ -262,7 +269,8 @@ def test_validate_bad_second_log_writes_nothing(tmp_path, two_logs):
     bad.write_text("t,q0\n0,1\n")
     out = tmp_path / "v"
     result = subprocess.run(CLI + ["validate", str(params), str(logs[0]), str(bad), "--robot",
-                                   "hexacopter-flight", "--out", str(out)], capture_output=True, text=True)
+                                   "hexacopter-flight", "--out", str(out)],
+                            capture_output=True, text=True)
     assert result.returncode == 2 and "missing columns" in result.stderr and not out.exists()
 
 
@@ -271,11 +279,13 @@ def test_bad_delay_in_parameter_file_exit_2(tmp_path, two_logs):
     text = params.read_text()
     start = text.index("delay = [")
     broken = tmp_path / "p.toml"
-    broken.write_text(text[:start] + "delay = [0.1, -1, 0, 0, 0, 0, 0]" + text[text.index("]", start) + 1:])
-    result = subprocess.run(CLI + ["simulate", "paper-position-2", "--robot", "hexacopter-flight", "--backend",
+    end = text.index("]", start) + 1
+    broken.write_text(text[:start] + "delay = [0.1, -1, 0, 0, 0, 0, 0]" + text[end:])
+    result = subprocess.run(CLI + ["simulate", "paper-position-2", *ROBOT, "--backend",
                                    "python", "--params", str(broken), "--out", str(tmp_path / "r")],
                             capture_output=True, text=True)
-    assert result.returncode == 2 and "model.delay" in result.stderr and not (tmp_path / "r").exists()
+    assert result.returncode == 2 and "model.delay" in result.stderr
+    assert not (tmp_path / "r").exists()
 
 
 def test_closed_loop_with_a_delayed_plant(flight):
@@ -289,7 +299,8 @@ def test_closed_loop_with_a_delayed_plant(flight):
     plain = simulate(scenario, flight, "c", "on")
     assert not np.array_equal(plain.log, runs["c"].log)
     assert runs["c"].summary["settings"]["plant_delay"] == pytest.approx(delay)
-    assert runs["c"].summary["final_position_error"] < max(0.05, 3 * plain.summary["final_position_error"])
+    final = plain.summary["final_position_error"]
+    assert runs["c"].summary["final_position_error"] < max(0.05, 3 * final)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -303,12 +314,12 @@ def test_real_flight_beats_the_baseline_both_ways(tmp_path, ident, val):
     the mean over the channels above the first-order baseline (fitted on the same 70 %)."""
     require(REAL_LOG.is_file(), f"the real flight log {REAL_LOG} (shared/data)")
     params = tmp_path / "p.toml"
-    result = subprocess.run(CLI + ["identify", str(REAL_LOG), "--robot", "hexacopter-flight", *ident,
+    result = subprocess.run(CLI + ["identify", str(REAL_LOG), *ROBOT, *ident,
                                    "--out", str(params)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     assert "first sample dropped" in result.stdout and "input delay" in result.stdout
     out = tmp_path / "v"
-    result = subprocess.run(CLI + ["validate", str(params), str(REAL_LOG), "--robot", "hexacopter-flight",
+    result = subprocess.run(CLI + ["validate", str(params), str(REAL_LOG), *ROBOT,
                                    *val, "--out", str(out)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "validation.json").read_text())

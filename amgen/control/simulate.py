@@ -324,8 +324,8 @@ def run_scenario(name: str, robot: str | None, backend: str, compensation: str, 
     desc = desc or load_description(scenario.robot)
     values = load_parameter_file(params, desc) if params else None
     delay = load_delay(params, desc) if params else None
-    return simulate(scenario, desc, backend, compensation, parse_disturbance(disturbance, desc.n, seed), values,
-                    delay=delay)
+    disturbances = parse_disturbance(disturbance, desc.n, seed)
+    return simulate(scenario, desc, backend, compensation, disturbances, values, delay=delay)
 
 
 def default_output(run: Run) -> Path:

@@ -45,14 +45,12 @@ from amgen.identification.baseline import fit_baseline
 from amgen.identification.methods import DEFAULT_MAX_DELAY, DEFAULT_METHOD, METHODS
 from amgen.identification.structure import (
     HUBER_K,
-    delay_grid,
     delayed_held_filter,
     drop_placeholder,
 )
 from amgen.logs import MIN_SAMPLES, Log, read_log
 from amgen.model.description import RobotDescription
 from amgen.runtime import loader
-
 
 MAX_OUTLIER_RUN = 3  # samples: the longest burst replaced as an outlier
 
@@ -132,7 +130,7 @@ class Identification:
     notes: list
     delay: np.ndarray = None  # s, per channel (zeros without a delay)
     options: Options = None
-    physical: dict = None  # method "physical": the fitted parameter values (theta follows from them)
+    physical: dict = None  # method "physical": the fitted values (theta follows from them)
     downweighted: dict = None  # row -> samples the Huber loss down-weighted
 
 
@@ -159,8 +157,9 @@ class _Problem:
         for c in range(n):
             mu[:, c], spikes = reject_spikes(mu[:, c])
             if spikes:
-                self.notes.append(f"mu{c}: {spikes} spike(s) or burst(s) of up to {MAX_OUTLIER_RUN} "
-                                  f"samples replaced by the line between their neighbours")
+                self.notes.append(f"mu{c}: {spikes} spike(s) or burst(s) of up to "
+                                  f"{MAX_OUTLIER_RUN} samples replaced by the line between their "
+                                  "neighbours")
         self.mu_clean = mu
         self.T0 = float(np.median(np.diff(log.t)))
         # lambda: the filter no longer biases the fit (the regressor itself is filtered), so it only
@@ -261,7 +260,8 @@ def _fit_row(A: np.ndarray, b: np.ndarray, loss: str, scale: float | None = None
         if scale is None:
             scale = 1.4826 * float(np.median(np.abs(r - np.median(r))))
         for _ in range(50):
-            w = np.ones(len(b)) if not scale > 0 else np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(r), 1e-300))
+            w = (np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(r), 1e-300)) if scale > 0
+                 else np.ones(len(b)))
             sw = np.sqrt(w)
             x_new, *_ = np.linalg.lstsq(As * sw[:, None], b * sw, rcond=None)
             r = b - As @ x_new
@@ -334,7 +334,8 @@ def _quasi_newton(problem: _Problem, start: np.ndarray, delays: np.ndarray):
     return theta, result
 
 
-def identify(desc: RobotDescription, log: Log, method: str = DEFAULT_METHOD, lam: float | None = None,
+def identify(desc: RobotDescription, log: Log, method: str = DEFAULT_METHOD,
+             lam: float | None = None,
              start: np.ndarray | None = None, options: Options | None = None) -> Identification:
     """Identify theta (and, with ``options.delay == "auto"``, the per-channel delays) from a log."""
     clock = time.perf_counter()
@@ -366,13 +367,15 @@ def identify(desc: RobotDescription, log: Log, method: str = DEFAULT_METHOD, lam
 
         delays, message = estimate_delays(problem, start_theta, fit_row)
         notes = notes + [message]
-    theta, std, identified, condition, residual, downweighted, weights = _lsq(problem, log.path, delays)
+    fitted = _lsq(problem, log.path, delays)
+    theta, std, identified, condition, residual, downweighted, weights = fitted
     if options.loss == "huber":
         notes = notes + ["Huber loss: samples down-weighted per row: " + ", ".join(
             f"{desc.velocities[i]} {c}" for i, c in downweighted.items())]
     physical = None
     if method == "quasi-newton":
-        theta_qn, result = _quasi_newton(problem, problem.theta0 if start is None else start, delays)
+        start = problem.theta0 if start is None else start
+        theta_qn, result = _quasi_newton(problem, start, delays)
         notes = notes + [f"BFGS: {result.nit} iterations, {result.message}"]
         theta = theta_qn
     elif method == "output-error":
@@ -390,8 +393,9 @@ def identify(desc: RobotDescription, log: Log, method: str = DEFAULT_METHOD, lam
             residual[i] = float(np.sqrt(np.mean(r ** 2)))
     column_rms = np.array([np.sqrt(np.mean(problem.Y[:, r, j] ** 2)) for j, r in enumerate(problem.rows)])
     return Identification(desc.name, method, problem.lam, problem.names, problem.rows, theta, std, identified,
-                          condition, residual, column_rms, problem.samples, time.perf_counter() - clock, notes,
-                          delays, options, physical, downweighted)
+                          condition, residual, column_rms, problem.samples,
+                          time.perf_counter() - clock, notes, delays, options, physical,
+                          downweighted)
 
 
 def model_from_theta(module, pp, q, mu, theta):
@@ -420,7 +424,8 @@ class _ThetaMap:
         self.base = desc.defaults()
         self.masses = {desc.base_mass} | {j.mass for j in desc.joints}
         self.inertias = {desc.base_yaw_inertia} | {j.inertia for j in desc.joints}
-        self.unknowns = [(p.name, None) for p in desc.parameters if p.name in self.masses | self.inertias]
+        self.unknowns = [(p.name, None) for p in desc.parameters
+                         if p.name in self.masses | self.inertias]
         self.unknowns += [(g, i) for g in ("Gb", "Gd") for i in range(desc.n)]
         self.reference = np.array([self.base[name] if i is None else self.base[name][i]
                                    for name, i in self.unknowns])
@@ -447,8 +452,8 @@ class _ThetaMap:
         at most GAIN_RANGE Gp_i (a velocity loop whose damping exceeds that would follow less than
         1 % of its command, its acceleration gain a time constant above GAIN_RANGE s)."""
         floor = np.array([1e-6 if name in self.masses else 0.0 for name, _ in self.unknowns])
-        ceiling = np.array([GAIN_RANGE * self.base["Gp"][i] if i is not None and gain_ranges else np.inf
-                            for name, i in self.unknowns])
+        ceiling = np.array([GAIN_RANGE * self.base["Gp"][i] if i is not None and gain_ranges
+                            else np.inf for name, i in self.unknowns])
         return (floor - self.reference) / self.units, (ceiling - self.reference) / self.units
 
 
@@ -498,7 +503,8 @@ def physical_fit(desc: RobotDescription, problem: _Problem, delays, weights: dic
     ridge = 1e-6 * max(float(np.max(norm)), 1e-300)
     lower, upper = tm.bounds(gain_ranges=True)
     solution = lsq_linear(np.vstack([system, ridge * np.eye(len(tm.unknowns))]),
-                          np.concatenate([target, np.zeros(len(tm.unknowns))]), bounds=(lower, upper))
+                          np.concatenate([target, np.zeros(len(tm.unknowns))]),
+                          bounds=(lower, upper))
     values = tm.values(solution.x)
     active = [f"{name}" + ("" if i is None else f"[{i}]") for (name, i), a in
               zip(tm.unknowns, solution.active_mask) if a != 0]
@@ -509,7 +515,8 @@ def physical_fit(desc: RobotDescription, problem: _Problem, delays, weights: dic
 
 def write_parameters(path: Path, desc: RobotDescription, result: Identification, log_path: str,
                      values: dict, mismatch: float, baseline) -> None:
-    """PARAMS.toml: [identification], [theta], [theta_std], [parameters]; and PARAMS.h, a C
+    """PARAMS.toml: [identification], [model], [theta], [theta_std], [baseline], [parameters]; and
+    PARAMS.h, a C
     initializer of the generated parameter struct."""
     def number(v):
         return repr(float(v))
@@ -521,8 +528,19 @@ def write_parameters(path: Path, desc: RobotDescription, result: Identification,
              f"lambda = {number(result.lam)}", f"samples = {result.samples}", f"seconds = {number(result.seconds)}",
              f"theta_mismatch_of_parameters = {number(mismatch)}",
              "notes = [" + ", ".join(json.dumps(n) for n in result.notes) + "]",
-             "condition = { " + ", ".join(f"row{i} = {number(c)}" for i, c in result.condition.items()) + " }",
-             "", "[theta]"]
+             "condition = { " + ", ".join(f"row{i} = {number(c)}" for i, c in result.condition.items()) + " }"]
+    options = result.options or Options()
+    delay = result.delay if result.delay is not None else np.zeros(desc.n)
+    lines += ["", "# model structure: channel i responds to mu_ref_i(t - delay_i), delay in s;",
+              "# amgen validate applies it to the model, simulate/excite --params to the plant",
+              "[model]", "delay = [" + ", ".join(number(d) for d in delay) + "]",
+              f'delay_estimation = "{options.delay}"', f"max_delay = {number(options.max_delay)}",
+              f'loss = "{options.loss}"',
+              f"drop_placeholder = {str(options.drop_placeholder).lower()}"]
+    if result.downweighted:
+        lines.append("huber_downweighted = { " + ", ".join(
+            f"row{i} = {c}" for i, c in result.downweighted.items()) + " }")
+    lines += ["", "[theta]"]
     lines += [f"{name} = {number(v)}" + ("" if ok else "  # not identified: description value")
               for name, v, ok in zip(result.names, result.theta, result.identified)]
     lines += ["", "[theta_std]"] + [f"{name} = {number(s)}" for name, s in zip(result.names, result.std)]

@@ -97,8 +97,10 @@ def estimate_delays(problem, theta: np.ndarray, fit_row) -> tuple[np.ndarray, st
             delays[i] = d
 
     def within(center, radius, stride):
-        return [d for d in grid if abs(d - center) <= radius + 1e-9
-                and abs(round((d - center) / (stride * step)) * stride * step - (d - center)) < 1e-9]
+        def on_stride(offset):
+            return abs(round(offset / (stride * step)) * stride * step - offset) < 1e-9
+
+        return [d for d in grid if abs(d - center) <= radius + 1e-9 and on_stride(d - center)]
 
     round_of({i: [d for d in grid if abs(d / T0 - round(d / T0)) < 1e-9] for i in excited})
     round_of({i: within(delays[i], T0 - step, 2) for i in excited})

@@ -67,7 +67,8 @@ class Tensors:
 
     def contract(self, thetas: np.ndarray):
         """For a batch of theta (B, P): g (B, N, n), M^-1 (B, N, n, n), L (B, N, n, n) with
-        L[..., r, i] the coefficient of mu_i in row r, Q (B, N, n, n * n) on mu mu^T; and a flag per theta,
+        L[..., r, i] the coefficient of mu_i in row r, Q (B, N, n, n * n) on mu mu^T; and a flag
+        per theta,
         False where M is singular or not finite."""
         Bn, P = thetas.shape
         R = np.zeros((Bn, P, self.n))
@@ -108,7 +109,8 @@ def simulate(tensors: Tensors, thetas: np.ndarray, t: np.ndarray, U: np.ndarray,
     # mu_dot = V - A z with z = [mu, mu mu^T], A = M^-1 [L | Q], V = M^-1 (u - g)
     A = np.matmul(Minv, np.concatenate([L, Q], axis=3))  # (B, N, n, n + pairs)
     Ub = np.broadcast_to(U, (Bn,) + U.shape) if U.ndim == 3 else U
-    V = np.matmul(Minv[:, :-1, None], (Ub - g[:, :-1, None, :])[..., None])[..., 0]  # (B, N-1, S, n)
+    # V: (B, N - 1, S, n)
+    V = np.matmul(Minv[:, :-1, None], (Ub - g[:, :-1, None, :])[..., None])[..., 0]
     mu = np.broadcast_to(mu0, (Bn, n)).astype(float).copy()
     out = np.empty((Bn, N, n))
     out[:, 0] = mu
@@ -117,7 +119,7 @@ def simulate(tensors: Tensors, thetas: np.ndarray, t: np.ndarray, U: np.ndarray,
         h = (t[k + 1] - t[k]) / SUBSTEPS
         Ak, Vk = A[:, k], V[:, k]
 
-        def f(m, v):
+        def f(m, v, Ak=Ak):
             z = np.concatenate([m, (m[:, :, None] * m[:, None, :]).reshape(Bn, n * n)], axis=1)
             return v - np.matmul(Ak, z[..., None])[..., 0]
 

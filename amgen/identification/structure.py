@@ -21,7 +21,7 @@ import numpy as np
 from amgen.logs import Log
 
 DELAY_STEPS = 10  # delay resolution: T0 / DELAY_STEPS
-HUBER_K = 1.345  # Huber threshold in robust standard deviations (95 % efficiency under Gaussian noise)
+HUBER_K = 1.345  # Huber threshold in robust standard deviations (95 % efficiency, Gaussian noise)
 
 
 def drop_placeholder(log: Log) -> Log:

@@ -23,7 +23,7 @@ class DelayLine:
     def __init__(self, delays, T0: float, substeps: int):
         self.T0, self.substeps = T0, substeps
         steps = [d / T0 * RESOLUTION for d in delays]
-        for d, s in zip(delays, steps):
+        for d in delays:
             if not (math.isfinite(d) and d >= 0):
                 raise ValueError(f"delay {d!r}: must be finite and >= 0")
         units = [int(round(s)) for s in steps]
@@ -35,7 +35,8 @@ class DelayLine:
 
     @property
     def delays(self) -> list[float]:
-        return [(w * RESOLUTION + f) * self.T0 / RESOLUTION for w, f in zip(self.whole, self.fraction)]
+        return [(w * RESOLUTION + f) * self.T0 / RESOLUTION
+                for w, f in zip(self.whole, self.fraction)]
 
     def pieces(self, command) -> list[tuple[float, int, list]]:
         """The pieces (duration, RK4 substeps, command) of the next period, given its command."""
@@ -51,7 +52,7 @@ class DelayLine:
             self.first += drop
 
         def at(j, c):
-            return self.history[max(j, 0) - self.first][c] if j >= self.first else self.history[0][c]
+            return self.history[j - self.first][c] if j >= self.first else self.history[0][c]
 
         cuts = sorted({0, RESOLUTION} | {f for f in self.fraction if f})
         out = []
