@@ -54,9 +54,13 @@ def simulate(scenario: str | Path, robot=None, backend: str = "c", compensation:
 
 
 def identify(log: str | Path, robot=None, method: str = "lsq", lam: float | None = None,
-             fraction: float = 1.0):
-    """Identify the base parameters theta of ``mu_ref = Y theta`` (eqs. 51-53) from a log."""
-    from amgen.identification.fit import identify_file
+             fraction: float | None = None, start: float = 0.0, delay: str = "auto",
+             loss: str = "huber"):
+    """Identify the base parameters theta of ``mu_ref(t - d) = Y theta`` (eqs. 51-53) and the
+    per-channel input delay d (``delay="none"``: the paper's model) from the part of a log from
+    ``start`` over ``fraction`` of its samples."""
+    from amgen.identification.fit import Options, identify_file
 
-    result, _ = identify_file(_robot(robot), log, method, lam, fraction)
+    result, _ = identify_file(_robot(robot), log, method, lam, fraction, start,
+                              Options(delay=delay, loss=loss))
     return result

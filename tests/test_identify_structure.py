@@ -290,8 +290,11 @@ def test_bad_delay_in_parameter_file_exit_2(tmp_path, two_logs):
 
 def test_closed_loop_with_a_delayed_plant(flight):
     """simulate --params applies the delay to the plant only (the controller ignores it): both
-    backends stay bit-identical, the run differs from the undelayed one, and a 0.2 s dead time on
-    the platform, small against the loop's time constants, leaves the end-effector converging."""
+    backends stay bit-identical and the run differs from the undelayed one. Measured behaviour,
+    documented in the README: with the compensation on, its velocity-error feedback (eq. 78)
+    acting on a plant with 0.2 s of dead time no longer settles (0.26 m final error against 5e-10
+    without the delay); without compensation the settled error is the hover offset's (0.114 m)
+    with or without the delay (the steady state does not depend on a dead time)."""
     scenario = load_scenario("paper-position-2", flight.n)
     delay = [0.2, 0.2, 0.2, 0.2, 0.0, 0.0, 0.0]
     runs = {b: simulate(scenario, flight, b, "on", delay=delay) for b in ("python", "c")}
@@ -299,8 +302,11 @@ def test_closed_loop_with_a_delayed_plant(flight):
     plain = simulate(scenario, flight, "c", "on")
     assert not np.array_equal(plain.log, runs["c"].log)
     assert runs["c"].summary["settings"]["plant_delay"] == pytest.approx(delay)
-    final = plain.summary["final_position_error"]
-    assert runs["c"].summary["final_position_error"] < max(0.05, 3 * final)
+    assert plain.summary["final_position_error"] < 1e-6
+    assert runs["c"].summary["final_position_error"] > 0.05
+    off = [simulate(scenario, flight, "c", "off", delay=d).summary["final_position_error"]
+           for d in (None, delay)]
+    assert abs(off[0] - off[1]) < 1e-3 and off[0] > 0.05, off
 
 
 # ---------------------------------------------------------------------------------------------
