@@ -205,7 +205,7 @@ def parser() -> argparse.ArgumentParser:
     ide.add_argument("--robot", metavar="FILE", help="a bundled name or a description file (default: paper)")
     ide.add_argument("--method", choices=METHODS, default=DEFAULT_METHOD,
                      help=f"fit (default {DEFAULT_METHOD}; see the README)")
-    ide.add_argument("--lambda", dest="lam", type=float, help="filter pole lambda [rad/s] (default 0.5 / sampling period)")
+    ide.add_argument("--lambda", dest="lam", type=float, help="filter pole lambda [rad/s] (default min(0.5 / sampling period, 5))")
     ide.add_argument("--fraction", type=float,
                      help="use this fraction of the log only, from --start (default: the rest)")
     ide.add_argument("--start", type=float, default=0.0,

@@ -1,32 +1,27 @@
-"""Identification of the reference-velocity model from logs (eqs. 51-53), and validation.
+"""Identification of the reference-velocity model from logs (eqs. 51-53).
 
-Model: ``mu_ref = Y(q, mu, mu_dot) theta`` (the derived regressor; row i of theta divided by Gp_i).
+Model: ``mu_ref(t - d) = Y(q, mu, mu_dot) theta`` (the derived regressor; row i of theta divided by
+Gp_i; d the per-channel input delay, :mod:`amgen.identification.structure`).
 
-Acceleration. The paper estimates mu_dot through the first-order filter F(s) = lambda / (s + lambda).
-Filtering only the velocities would compare the lagged model output with the unlagged command and
-bias the fit, so the *same* filter is applied to both sides: at slowly varying q the model is a
-linear system in mu, which commutes with F, hence
+Acceleration. The paper estimates mu_dot through the first-order filter F(s) = lambda / (s + lambda)
+applied to both sides. Here the filter is applied, twice, to the command and to the *regressor
+itself*: ``F^2[mu_ref] = F^2[Y] theta`` holds identically for the nonlinear model, and F^2[Y] needs
+no differentiation of mu because Y is affine in mu_dot (:meth:`_Problem._filtered_regressor`).
+F^2 rather than F, so that the acceleration term lambda (F[X] - F^2[X]) is itself low-pass
+filtered (errors in variables). The filters are integrated between the real time stamps
+(commands held and delayed exactly, measured signals linear between samples), so irregular
+sampling is handled; the start-up transient is projected out and its first STARTUP / lambda
+seconds left out. lambda defaults to min(0.5 / T0, MAX_LAMBDA), see :class:`_Problem`.
 
-    F[mu_ref] = Y(q, F[mu], d/dt F[mu]) theta.
-
-The filter is applied twice, F^2 = (lambda / (s + lambda))^2, so that the acceleration estimate
-d/dt F^2[mu] = lambda (F[mu] - F^2[mu]) is itself low-pass filtered: with a single F it would be
-lambda (mu - F[mu]), carrying the raw measurement noise into the regressor and biasing the fit
-(errors in variables). No numerical differentiation. The filter is integrated exactly between the
-real time stamps (velocities linear between samples, commands held: the zero-order hold of the
-logs), so irregular sampling is handled; the first
-15 / lambda seconds (the filters' start-up) are left out of the fit. lambda defaults to
-0.5 / median sampling period (5 rad/s at 0.1 s): fast enough to follow the vehicle, slow enough to
-average the quantisation of the joint rates.
-
-Robustness: isolated one-sample spikes (see :func:`reject_spikes`) are replaced by the mean of
-their neighbours and counted; a channel that
+Robustness: spikes and bursts of up to MAX_OUTLIER_RUN samples (:func:`reject_spikes`) are
+replaced and counted; the Huber loss (default) down-weights large equation errors; a channel that
 was not recorded (constant) is reported; a row whose command and velocity were not excited is not
 identified (its entries keep the description's values, flagged).
 
-Methods: ``lsq``, linear least squares row by row (the rows have disjoint parameters) with column
-scaling, condition numbers and standard errors; ``quasi-newton``, the paper's method: BFGS (scipy)
-on the same cost ``sum ||F[mu_ref] - Y theta||^2`` over all rows at once.
+Methods (:data:`amgen.identification.methods.METHODS`): ``lsq``, (robust) linear least squares row
+by row (the rows have disjoint parameters) with column scaling, condition numbers and standard
+errors; ``quasi-newton``, the paper's method: BFGS (scipy) on the same cost over all rows at once;
+``output-error`` (:mod:`amgen.identification.output_error`); ``physical`` (:func:`physical_fit`).
 """
 
 from __future__ import annotations
