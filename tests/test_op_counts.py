@@ -165,7 +165,7 @@ def functions_c(robot: str, read=read):
         assert declared, m["name"]
         found.append(("h", m["name"], parse_ops(declared[1]), found[-1][3]))
     prepared = re.search(r"compute the prepared constants \((\d+ operations \(.*?\))\)\.", header)
-    body = re.search(r"\nint am_\w+_prepare\(.*?\n    pp->params = \*p;\n(.*?)"
+    body = re.search(r"\nint am_\w+_prepare\(.*?\n    /\* field by field.*?\n    \}\n(.*?)"
                      r"\n    return AM_OK;\n\}", source, re.DOTALL)
     found.append(("c", "prepare", parse_ops(prepared[1]), c_body_ops(body[1])))
     return found

@@ -91,8 +91,8 @@ def test_every_command_works_from_an_empty_directory(installed, tmp_path):
         cwd, env)
     assert (cwd / "fw" / "board" / "mps2.ld").is_file() and (cwd / "fw" / "main.c").is_file()
     if shutil.which("arm-none-eabi-gcc"):
-        run(["cmake", "-S", "fw", "-B", "fw/build", "-DCMAKE_TOOLCHAIN_FILE=fw/toolchain.cmake"],
-            cwd, env)
+        run(["cmake", "-S", "fw", "-B", "fw/build",
+             f"-DCMAKE_TOOLCHAIN_FILE={cwd / 'fw' / 'toolchain.cmake'}"], cwd, env)
         run(["cmake", "--build", "fw/build"], cwd, env)
         assert (cwd / "fw" / "build" / "paper_position_1_cortex_m4f.elf").is_file()
     # a robot of the user's own, outside any repository: derived and built into the cache
