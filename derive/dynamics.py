@@ -4,7 +4,9 @@
 
 * ``K = 1/2 q_dot^T Mbar q_dot``, ``Mbar = sum_i m_i Jv_i^T Jv_i + sum_i I_i Jw_i^T Jw_i`` over the
   point masses and the links' rotations about their own joint axes (the paper's simplified
-  rotational energy ``1/2 I_i (omega_i . a_i)^2``, eqs. 11-24);
+  rotational energy ``1/2 I_i (omega_i . a_i)^2``, eqs. 11-24), plus, for rigid bodies, their
+  mass at the centre of mass and ``1/2 omega^T R I R^T omega`` with the link's full angular
+  velocity (the platform's: its yaw rate only, Remark 1);
 * ``U = g0 * sum_i m_i z_i`` (eq. 25) and ``gbar = dU/dq`` (the sign that makes eq. 31 hold;
   eq. 33 prints ``-dU/dq``);
 * ``Cbar`` from the Christoffel symbols of Mbar, so that ``Mbar_dot - 2 Cbar`` is skew-symmetric.
@@ -64,16 +66,35 @@ def mass_matrix(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> 
         frame = kin.group_frame(j)
         for k in rotations[j:]:
             entry = sum((mass[m.name] * kin.column(j, m, frame).dot(kin.column(k, m, frame))
-                         for m in kin.masses if m.link >= k and m.link > 0), sp.Integer(0))
+                         for m in kin.masses
+                         if m.link >= k and (m.link > 0 or not m.offset.is_zero_matrix)),
+                        sp.Integer(0))
             entry += sum((inertia * row[j] * row[k] for inertia, row in link_rotations), sp.Integer(0))
+            entry += sum((body_rotation(kin, body, j, k) for body in kin.bodies if body.link >= k),
+                         sp.Integer(0))
             Mbar[3 + j, 3 + k] = Mbar[3 + k, 3 + j] = cheapest(entry, state, pythagorean=True)
     return Mbar
 
 
+def body_rotation(kin: Kinematics, body, j: int, k: int) -> sp.Expr:
+    """``w_j^T I w_k`` for a rigid body on a link moved by rotations j and k (eq. 24 with the full
+    tensor): ``omega = sum_j w_j theta_j_dot`` in the link frame, with ``w_j`` rotation j's axis
+    expressed there, so ``1/2 omega^T I omega`` gives these Mbar entries. The platform body
+    (link 0) turns about z only (Remark 1): its single entry is ``I_zz``."""
+    frame = kin.chains[body.link]
+    w_j, w_k = kin.axis_in(j, frame), kin.axis_in(k, frame)
+    return (w_j.T * body.tensor * w_k)[0, 0]
+
+
 def inertia_rows(desc, syms, kin):
     """``(I_i, [a_j . a_i for each rotation j])``: omega_i . a_i = sum_j (a_j . a_i) theta_j_dot."""
-    rows = [(syms.parameter(desc.base_yaw_inertia), [sp.Integer(1)] + [sp.Integer(0)] * len(desc.joints))]
+    rows = []
+    if desc.base_yaw_inertia is not None:
+        rows.append((syms.parameter(desc.base_yaw_inertia),
+                     [sp.Integer(1)] + [sp.Integer(0)] * len(desc.joints)))
     for i, joint in enumerate(desc.joints, start=1):
+        if joint.inertia is None:
+            continue
         frame = kin.parent_chain(i)
         axis_i = sp.Matrix(kin.axes[i])
         row = [kin.axis_in(j, frame).dot(axis_i) if j <= i else sp.Integer(0) for j in range(len(kin.chains))]

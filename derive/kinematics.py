@@ -1,8 +1,10 @@
 """Kinematics: link orientations, mass positions, xi(q), T(q), T_dot(q, mu), J(q) (eqs. 3-8).
 
 Link 0 is the platform, turned by the yaw psi about the world z axis at p_u = (x, y, z); link i
-is turned by joint i about its axis (given in the frame of link i - 1) by the angle
-``q_i + zero_angle_i``. ``o_0 = p_u``, ``o_1 = o_0 + R_0 mount``, ``o_{i+1} = o_i + R_i next_i``.
+is turned by joint i about its axis by the angle ``q_i + zero_angle_i``; the axis is given in the
+joint frame, the frame of link i - 1 turned by the joint's fixed ``rpy`` (``Rz(y) Ry(p) Rx(r)``,
+URDF's convention): ``R_i = R_{i-1} R_rpy_i Rot(a_i, q_i + zero_i)``.
+``o_0 = p_u``, ``o_1 = o_0 + R_0 mount``, ``o_{i+1} = o_i + R_i next_i``.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from . import rotations as rot
 from .symbols import ModelSymbols, term_expr, vector_expr
 
 Z_AXIS = (sp.Integer(0), sp.Integer(0), sp.Integer(1))
+Y_AXIS = (sp.Integer(0), sp.Integer(1), sp.Integer(0))
+X_AXIS = (sp.Integer(1), sp.Integer(0), sp.Integer(0))
 
 
 @dataclass(frozen=True)
@@ -27,17 +31,27 @@ class PointMass:
 
 
 @dataclass(frozen=True)
+class RigidBodyInertia:
+    """The rotational part of a rigid body: its tensor about the centre of mass, link frame."""
+
+    link: int
+    tensor: sp.Matrix  # symmetric 3x3, entries in the parameters
+
+
+@dataclass(frozen=True)
 class Kinematics:
     chains: tuple[rot.Chain, ...]  # world orientation of links 0..n_a
-    axes: tuple[tuple, ...]  # unit axis of psi (world z) and of each joint (parent link frame)
+    axes: tuple[tuple, ...]  # unit axis of psi (world z) and of each joint (joint frame)
     offsets: tuple[sp.Matrix, ...]  # d_0 = mount, d_i = next_i (i < n_a)
-    masses: tuple[PointMass, ...]  # platform mass first, then one per link
+    masses: tuple[PointMass, ...]  # platform mass first, then one per link, then body masses
     end_effector: PointMass
     groups: tuple[int, ...]  # for each rotation (psi, joints): last link turning about the same axis
+    frames: tuple[rot.Chain, ...] = ()  # world orientation of each joint frame (psi: the world)
+    bodies: tuple[RigidBodyInertia, ...] = ()
 
     def parent_chain(self, j: int) -> rot.Chain:
         """Orientation of the frame in which rotation j's axis is given (psi: the world)."""
-        return () if j == 0 else self.chains[j - 1]
+        return self.frames[j]
 
     def vector_to(self, j: int, point: PointMass, frame: rot.Chain) -> sp.Matrix:
         """``point - o_j`` expressed in ``frame``, for a point on link ``point.link >= j``."""
@@ -90,28 +104,59 @@ def offset_sum(frame: rot.Chain, terms) -> sp.Matrix:
     return total
 
 
+def fixed_rotation(rpy, syms: ModelSymbols) -> rot.Chain:
+    """The chain ``Rz(yaw) Ry(pitch) Rx(roll)`` of a joint's fixed ``rpy`` (URDF's convention).
+
+    An angle that is not a multiple of pi is a floating-point number (its sine and cosine are
+    numbers, folded into the expressions); zero angles leave no factor at all.
+    """
+    chain = []
+    for axis, term in ((Z_AXIS, rpy[2]), (Y_AXIS, rpy[1]), (X_AXIS, rpy[0])):
+        angle = term_expr(term, syms)
+        if angle != 0:
+            chain.append(rot.Factor(axis, angle if "pi" in term.factors else sp.Float(angle, 17)))
+    return rot.compose(tuple(chain))
+
+
 def kinematics(desc: RobotDescription, syms: ModelSymbols) -> Kinematics:
     psi, angles = syms.q[3], syms.q[4:]
     chains = [(rot.Factor(Z_AXIS, psi),)]
+    frames: list[rot.Chain] = [()]
     axes = [Z_AXIS]
+    in_parent = [Z_AXIS]  # each rotation's axis in the frame of the link it is mounted on
     for joint, q in zip(desc.joints, angles):
         axis = rot.unit_axis(joint.axis)
         axes.append(axis)
-        chains.append(rot.compose(chains[-1], (rot.Factor(axis, q + term_expr(joint.zero_angle, syms)),)))
+        fixed = fixed_rotation(joint.rpy, syms)
+        in_parent.append(tuple(rot.rotate(fixed, sp.Matrix(axis))))
+        frames.append(rot.compose(chains[-1], fixed))
+        angle = q + term_expr(joint.zero_angle, syms)
+        chains.append(rot.compose(frames[-1], (rot.Factor(axis, angle),)))
     offsets = [vector_expr(desc.mount, syms)] + [vector_expr(j.next, syms) for j in desc.joints[:-1]]
-    masses = [PointMass(desc.base_mass, 0, sp.zeros(3, 1))]
-    masses += [PointMass(j.mass, i + 1, vector_expr(j.mass_offset, syms)) for i, j in enumerate(desc.joints)]
+    masses = [PointMass(desc.base_mass, 0, sp.zeros(3, 1))] if desc.base_mass else []
+    masses += [PointMass(j.mass, i + 1, vector_expr(j.mass_offset, syms))
+               for i, j in enumerate(desc.joints) if j.mass]
+    bodies = []
+    for link, body in desc.bodies():
+        masses.append(PointMass(body.mass, link, vector_expr(body.com, syms)))
+        xx, yy, zz, xy, xz, yz = (term_expr(t, syms) for t in body.inertia)
+        bodies.append(RigidBodyInertia(link, sp.Matrix([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])))
     ee = PointMass("end_effector", len(desc.joints), vector_expr(desc.end_effector, syms))
-    return Kinematics(tuple(chains), tuple(axes), tuple(offsets), tuple(masses), ee, _groups(axes))
+    return Kinematics(tuple(chains), tuple(axes), tuple(offsets), tuple(masses), ee,
+                      _groups(axes, in_parent), tuple(frames), tuple(bodies))
 
 
-def _groups(axes) -> tuple[int, ...]:
-    """Index of the last rotation in each rotation's run of parallel consecutive axes."""
+def _groups(axes, in_parent) -> tuple[int, ...]:
+    """Index of the last rotation in each rotation's run of parallel consecutive axes.
+
+    Rotation j + 1's axis, seen in the frame of link j (``in_parent``), is compared with axis j
+    (which link j's own rotation leaves unchanged).
+    """
     def parallel(a, b):
         return a == b or a == tuple(-c for c in b)
     ends = list(range(len(axes)))
     for j in reversed(range(len(axes) - 1)):
-        if parallel(axes[j], axes[j + 1]):
+        if parallel(axes[j], in_parent[j + 1]):
             ends[j] = ends[j + 1]
     return tuple(ends)
 

@@ -134,27 +134,51 @@ class CasadiModel:
         self.Cbar_mu = self._christoffel_matrix(self.Mbar, q, self.T @ mu)
         self.M, self.C, self.g = self._reference_velocity_model()
 
+    def _fixed_rotation(self, rpy) -> ca.DM:
+        """URDF's fixed ``rpy``: ``Rz(yaw) Ry(pitch) Rx(roll)``, as numbers."""
+        r, p, y = (float(self._term(t)) for t in rpy)
+        cr, sr, cp, sp_ = math.cos(r), math.sin(r), math.cos(p), math.sin(p)
+        cy, sy = math.cos(y), math.sin(y)
+        Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+        Ry = np.array([[cp, 0, sp_], [0, 1, 0], [-sp_, 0, cp]])
+        Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+        return ca.DM(Rz @ Ry @ Rx)
+
     def _kinematics(self, q):
         """World rotations, world joint axes, joint origins, mass points and the end-effector.
 
-        R_0 = Rz(psi), R_i = R_{i-1} Rot(axis_i, q_i + zero_i); o_1 = p_u + R_0 mount,
+        R_0 = Rz(psi), R_i = R_{i-1} R_rpy_i Rot(axis_i, q_i + zero_i); o_1 = p_u + R_0 mount,
         o_{i+1} = o_i + R_i next_i; mass i at o_i + R_i mass_offset_i (eqs. 6-8 for the paper).
+        Also ``self.bodies``: (mass, centre of mass, world rotation, link index) of every body.
         """
         p_u = q[0:3]
         R = _rot_z(q[3])
         origin = p_u + R @ self._vector(self.desc.mount)
         rotations, axes, origins, masses = [R], [], [], []
+        bodies = []
+        if self.desc.base_body is not None:
+            b = self.desc.base_body
+            bodies.append((b, p_u + R @ self._vector(b.com), R, 0))
         for i, joint in enumerate(self.desc.joints):
             axis = _unit(joint.axis)
+            R = R @ self._fixed_rotation(joint.rpy)
             axes.append(R @ ca.DM(axis))
             R = R @ _rot_axis(axis, q[4 + i] + self._term(joint.zero_angle))
             rotations.append(R)
             origins.append(origin)
-            masses.append(origin + R @ self._vector(joint.mass_offset))
+            masses.append(None if joint.mass is None
+                          else origin + R @ self._vector(joint.mass_offset))
+            if joint.body is not None:
+                bodies.append((joint.body, origin + R @ self._vector(joint.body.com), R, i + 1))
             if joint.next is not None:
                 origin = origin + R @ self._vector(joint.next)
+        self.bodies = bodies
         ee = origins[-1] + R @ self._vector(self.desc.end_effector)
         return rotations, axes, origins, masses, ee
+
+    def _tensor(self, body) -> ca.SX:
+        xx, yy, zz, xy, xz, yz = (self._term(t) for t in body.inertia)
+        return ca.vertcat(ca.horzcat(xx, xy, xz), ca.horzcat(xy, yy, yz), ca.horzcat(xz, yz, zz))
 
     def _task_pose(self, q):
         """xi = [end-effector position; sum(coefficient * coordinate)] (eq. 3)."""
@@ -185,24 +209,40 @@ class CasadiModel:
         w_i = psi' z + sum_{j<=i} q_j' a_j is the absolute angular velocity of link i and a_i
         its world joint axis; point velocities are v = (d p / d q) q_dot.
         """
+        Rigid bodies: ``1/2 m |v_c|^2 + 1/2 w^T R I R^T w`` with w the world angular velocity of
+        their link (the platform's: psi' z only, Remark 1) and R its world rotation.
+        """
         d = self.desc
-        K = 0.5 * self._sym[d.base_mass] * ca.sumsqr(qdot[0:3])
-        K += 0.5 * self._sym[d.base_yaw_inertia] * qdot[3] ** 2
+        K = 0
+        if d.base_mass is not None:
+            K += 0.5 * self._sym[d.base_mass] * ca.sumsqr(qdot[0:3])
+            K += 0.5 * self._sym[d.base_yaw_inertia] * qdot[3] ** 2
         omega = qdot[3] * ca.DM([0, 0, 1])
+        omegas = [omega]
         for i, joint in enumerate(d.joints):
             a = self.world_axes[i]
             omega = omega + qdot[4 + i] * a
-            v = ca.jacobian(self.mass_points[i], q) @ qdot
-            K += 0.5 * self._sym[joint.mass] * ca.sumsqr(v)
-            K += 0.5 * self._sym[joint.inertia] * ca.dot(omega, a) ** 2
+            omegas.append(omega)
+            if joint.mass is not None:
+                v = ca.jacobian(self.mass_points[i], q) @ qdot
+                K += 0.5 * self._sym[joint.mass] * ca.sumsqr(v)
+                K += 0.5 * self._sym[joint.inertia] * ca.dot(omega, a) ** 2
+        for body, com, R, link in self.bodies:
+            v = ca.jacobian(com, q) @ qdot
+            w = omegas[link]
+            K += 0.5 * self._sym[body.mass] * ca.sumsqr(v)
+            K += 0.5 * ca.dot(w, R @ self._tensor(body) @ R.T @ w)
         return K
 
     def _potential_energy(self):
         """U = g0 (m_u z + sum_i m_i z_i)."""
         d = self.desc
-        height = self._sym[d.base_mass] * self.q[2]
+        height = self._sym[d.base_mass] * self.q[2] if d.base_mass is not None else 0
         for i, joint in enumerate(d.joints):
-            height += self._sym[joint.mass] * self.mass_points[i][2]
+            if joint.mass is not None:
+                height += self._sym[joint.mass] * self.mass_points[i][2]
+        for body, com, _, _ in self.bodies:
+            height += self._sym[body.mass] * com[2]
         return self._sym[d.gravity] * height
 
     @staticmethod

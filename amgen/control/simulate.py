@@ -109,9 +109,9 @@ def controller_parameters(desc: RobotDescription, plant: dict, mismatch: dict) -
     if not mismatch:
         return plant
     values = {k: (list(v) if isinstance(v, list) else v) for k, v in plant.items()}
-    for name in [desc.base_mass] + [j.mass for j in desc.joints]:
+    for name in desc.mass_parameters():
         values[name] *= mismatch["mass"]
-    for name in [desc.base_yaw_inertia] + [j.inertia for j in desc.joints]:
+    for name in desc.inertia_parameters():  # whole tensors scaled: they stay positive definite
         values[name] *= mismatch["inertia"]
     for gain in ("Gd", "Gb"):
         values[gain] = [v * mismatch[gain] for v in values[gain]]

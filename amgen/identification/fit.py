@@ -230,8 +230,9 @@ def physical_parameters(desc: RobotDescription, result: Identification) -> tuple
     RMS mismatch in mu_ref units, m/s or rad/s, of the model with these values against theta)."""
     model = loader.python_module(desc)
     base = desc.defaults()
-    masses = {desc.base_mass} | {j.mass for j in desc.joints}
-    inertias = {desc.base_yaw_inertia} | {j.inertia for j in desc.joints}
+    masses = set(desc.mass_parameters())
+    inertias = set(desc.inertia_parameters())
+    products = desc.product_of_inertia_parameters()  # products of inertia: either sign
     unknowns = [(p.name, None) for p in desc.parameters if p.name in masses | inertias]
     unknowns += [(g, i) for g in ("Gb", "Gd") for i in range(desc.n)]
 
@@ -254,6 +255,7 @@ def physical_parameters(desc: RobotDescription, result: Identification) -> tuple
     w = np.where(result.identified, result.column_rms, 0.0)
     floor = np.array([1e-6 if name in masses else 0.0 for name, _ in unknowns])
     lower = (floor - reference) / units
+    lower[[name in products for name, _ in unknowns]] = -np.inf
     ridge = 1e-6 * max(float(np.max(np.abs(A * w[:, None]))), 1e-300)
     system = np.vstack([A * w[:, None], ridge * np.eye(len(unknowns))])
     target = np.concatenate([(result.theta - theta0) * w, np.zeros(len(unknowns))])

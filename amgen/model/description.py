@@ -64,6 +64,22 @@ class Term:
 
 
 Vector3 = tuple[Term, Term, Term]
+ZERO = Term(Fraction(0))
+INERTIA_ENTRIES = ("xx", "yy", "zz", "xy", "xz", "yz")
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body: mass, centre of mass and inertia tensor about the centre of mass.
+
+    ``com`` and ``inertia`` are in the frame of the link that carries the body; ``inertia`` lists
+    the six entries ``Ixx, Iyy, Izz, Ixy, Ixz, Iyz`` of the symmetric 3x3 tensor (URDF's order,
+    ``Ixy`` = the (0, 1) entry). Kinetic energy ``1/2 m |v_c|^2 + 1/2 omega^T R I R^T omega``.
+    """
+
+    mass: str
+    com: Vector3
+    inertia: tuple[Term, Term, Term, Term, Term, Term]
 
 
 @dataclass(frozen=True)
@@ -71,12 +87,16 @@ class Joint:
     """A revolute joint and the link it moves (all vectors in the frame of that link)."""
 
     name: str
-    axis: tuple[Fraction, Fraction, Fraction]  # direction in the parent link frame, any length > 0
+    axis: tuple[Fraction, Fraction, Fraction]  # direction in the joint frame, any length > 0
     zero_angle: Term  # rotation angle = q + zero_angle [rad]
     next: Vector3 | None  # offset of the next joint (None on the last joint)
-    mass: str  # parameter name of the point mass carried by this link
-    mass_offset: Vector3  # position of that mass relative to this joint
-    inertia: str  # parameter name: rotational inertia about this joint's own axis
+    mass: str | None  # parameter name of the point mass carried by this link (or None)
+    mass_offset: Vector3 | None  # position of that mass relative to this joint
+    inertia: str | None  # parameter name: rotational inertia about this joint's own axis
+    # fixed rotation Rz(yaw) Ry(pitch) Rx(roll) from the parent link frame to the joint frame,
+    # applied before the rotation about ``axis`` (URDF's <origin rpy>); angles in rad
+    rpy: tuple[Term, Term, Term] = (ZERO, ZERO, ZERO)
+    body: Body | None = None  # a rigid body carried by this link, besides or instead of the mass
 
     @property
     def velocity(self) -> str:
@@ -91,13 +111,35 @@ class RobotDescription:
     summary: str
     path: Path
     parameters: tuple[Parameter, ...]
-    base_mass: str
-    base_yaw_inertia: str
+    base_mass: str | None  # point mass at the platform origin (or None: a body only)
+    base_yaw_inertia: str | None
     gravity: str
     mount: Vector3
     joints: tuple[Joint, ...]
     end_effector: Vector3
     orientation: tuple[tuple[str, Fraction], ...]  # xi_o = sum(coefficient * coordinate)
+    base_body: Body | None = None  # the platform as a rigid body (its yaw rotation only, Remark 1)
+
+    def bodies(self) -> tuple[tuple[int, Body], ...]:
+        """``(link, body)`` for every rigid body: link 0 is the platform, i the link of joint i."""
+        out = [(0, self.base_body)] if self.base_body else []
+        return tuple(out + [(i, j.body) for i, j in enumerate(self.joints, 1) if j.body])
+
+    def mass_parameters(self) -> list[str]:
+        """Names of every mass parameter (point masses and bodies)."""
+        names = [self.base_mass] + [j.mass for j in self.joints]
+        names += [b.mass for _, b in self.bodies()]
+        return [n for n in names if n is not None]
+
+    def inertia_parameters(self) -> list[str]:
+        """Names of every parameter in an inertia (axial inertias and body tensor entries)."""
+        names = [self.base_yaw_inertia] + [j.inertia for j in self.joints]
+        names += [f for _, b in self.bodies() for t in b.inertia for f in t.factors]
+        return list(dict.fromkeys(n for n in names if n is not None))
+
+    def product_of_inertia_parameters(self) -> set[str]:
+        """Parameters in an off-diagonal tensor entry (of either sign)."""
+        return {f for _, b in self.bodies() for t in b.inertia[3:] for f in t.factors}
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -180,9 +222,17 @@ class _Parser(TomlChecker):
             self.fail("robot.name", f"must be lower case (it prefixes every C symbol), got {name!r}")
         summary = self.string(head.get("summary", ""), "robot.summary")
         self.parameters(data["parameters"])
-        base = self.table(data["base"], "base", required=("mass", "yaw_inertia", "gravity"))
-        base_mass = self.scalar_ref(base["mass"], "base.mass", positive=True)
-        yaw_inertia = self.scalar_ref(base["yaw_inertia"], "base.yaw_inertia", positive=False)
+        base = self.table(data["base"], "base", required=("gravity",),
+                          optional=("mass", "yaw_inertia", "body"))
+        base_body = self.body(base["body"], "base.body") if "body" in base else None
+        if base_body is None or "mass" in base or "yaw_inertia" in base:
+            for key in ("mass", "yaw_inertia"):
+                if key not in base:
+                    self.fail(f"base.{key}", "missing required key (or give only base.body)")
+            base_mass = self.scalar_ref(base["mass"], "base.mass", positive=True)
+            yaw_inertia = self.scalar_ref(base["yaw_inertia"], "base.yaw_inertia", positive=False)
+        else:
+            base_mass = yaw_inertia = None
         gravity = self.scalar_ref(base["gravity"], "base.gravity", positive=False)
         arm = self.table(data["arm"], "arm", required=("mount", "joint"))
         mount = self.vector(arm["mount"], "arm.mount")
@@ -197,10 +247,15 @@ class _Parser(TomlChecker):
         unused = sorted(set(self.params) - self.used)
         if unused:
             self.fail(f"parameters.{unused[0]}", "declared but never used by the robot")
-        return RobotDescription(
+        desc = RobotDescription(
             name=name, summary=summary, path=self.path, parameters=tuple(self.params.values()),
             base_mass=base_mass, base_yaw_inertia=yaw_inertia, gravity=gravity, mount=mount,
-            joints=joints, end_effector=end_effector, orientation=orientation)
+            joints=joints, end_effector=end_effector, orientation=orientation, base_body=base_body)
+        masses = desc.mass_parameters()
+        twice = sorted({m for m in masses if masses.count(m) > 1})
+        if twice:
+            self.fail(f"parameters.{twice[0]}", "is the mass of more than one point mass or body")
+        return desc
 
     def parameters(self, data):
         self.table(data, "parameters", optional=tuple(data) if isinstance(data, dict) else ())
@@ -288,6 +343,35 @@ class _Parser(TomlChecker):
             return Term(self.pi_multiple(value, key), ("pi",))
         return Term(Fraction(str(self.number(value, key))))
 
+    def body(self, spec, key):
+        """A rigid body table ``{ mass, com, inertia = [xx, yy, zz, xy, xz, yz] }``."""
+        self.table(spec, key, required=("mass", "com", "inertia"))
+        mass = self.scalar_ref(spec["mass"], f"{key}.mass", positive=True)
+        com = self.vector(spec["com"], f"{key}.com")
+        value = spec["inertia"]
+        if not isinstance(value, list) or len(value) != 6:
+            self.fail(f"{key}.inertia", "must be a list of 6 entries [xx, yy, zz, xy, xz, yz], "
+                                        f"got {show(value)}")
+        inertia = tuple(self.term(v, f"{key}.inertia[{i}]") for i, v in enumerate(value))
+        self.check_tensor(inertia, f"{key}.inertia")
+        return Body(mass, com, inertia)
+
+    def default_value(self, term: Term) -> float:
+        value = float(term.coefficient)
+        for name in term.factors:
+            value *= self.params[name].default
+        return value
+
+    def check_tensor(self, inertia, key):
+        """At the default values: a symmetric positive semi-definite tensor (its eigenvalues >= 0
+        up to 1e-12 of its trace), i.e. a possible rotational inertia."""
+        xx, yy, zz, xy, xz, yz = (self.default_value(t) for t in inertia)
+        tensor = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
+        lowest = min(_symmetric_eigenvalues(tensor))
+        if lowest < -1e-12 * max(abs(xx) + abs(yy) + abs(zz), 1e-300):
+            self.fail(key, f"is not positive semi-definite at the default values "
+                           f"(smallest eigenvalue {lowest:.6g})")
+
     def joints(self, data):
         if not isinstance(data, list) or not data:
             self.fail("arm.joint", "must be a non-empty array of tables ([[arm.joint]])")
@@ -295,7 +379,13 @@ class _Parser(TomlChecker):
         for i, spec in enumerate(data):
             key = f"arm.joint[{i}]"
             last = i == len(data) - 1
-            self.table(spec, key, required=("name", "axis", "mass", "mass_offset", "inertia"), optional=("zero_angle", "next"))
+            point = ("mass", "mass_offset", "inertia")
+            self.table(spec, key, required=("name", "axis"),
+                       optional=point + ("zero_angle", "next", "rpy", "body"))
+            if "body" not in spec or any(k in spec for k in point):
+                for k in point:
+                    if k not in spec:
+                        self.fail(f"{key}.{k}", "missing required key (or give only a body)")
             if last and "next" in spec:
                 self.fail(f"{key}.next", "the last joint has no next joint (use end_effector.offset)")
             if not last and "next" not in spec:
@@ -306,15 +396,26 @@ class _Parser(TomlChecker):
             if f"{name}_dot" in self.params:
                 self.fail(f"{key}.name", f"its velocity name {name}_dot clashes with a parameter")
             names.add(name)
+            has_point = "mass" in spec
             joints.append(Joint(
                 name=name,
                 axis=self.axis(spec["axis"], f"{key}.axis"),
                 zero_angle=self.angle(spec.get("zero_angle", 0), f"{key}.zero_angle"),
                 next=None if last else self.vector(spec["next"], f"{key}.next"),
-                mass=self.scalar_ref(spec["mass"], f"{key}.mass", positive=True),
-                mass_offset=self.vector(spec["mass_offset"], f"{key}.mass_offset"),
-                inertia=self.scalar_ref(spec["inertia"], f"{key}.inertia", positive=False)))
+                mass=(self.scalar_ref(spec["mass"], f"{key}.mass", positive=True)
+                      if has_point else None),
+                mass_offset=(self.vector(spec["mass_offset"], f"{key}.mass_offset")
+                             if has_point else None),
+                inertia=(self.scalar_ref(spec["inertia"], f"{key}.inertia", positive=False)
+                         if has_point else None),
+                rpy=self.rpy(spec.get("rpy", [0, 0, 0]), f"{key}.rpy"),
+                body=self.body(spec["body"], f"{key}.body") if "body" in spec else None))
         return tuple(joints)
+
+    def rpy(self, value, key):
+        if not isinstance(value, list) or len(value) != 3:
+            self.fail(key, f"must be a list of 3 angles [roll, pitch, yaw], got {show(value)}")
+        return tuple(self.angle(v, f"{key}[{i}]") for i, v in enumerate(value))
 
     def axis(self, value, key):
         if not isinstance(value, list) or len(value) != 3:
@@ -331,3 +432,23 @@ class _Parser(TomlChecker):
             self.fail(key, "must name at least one coordinate, e.g. { psi = 1, q1 = 1 }")
         return tuple((c, Fraction(str(self.number(data[c], f"{key}.{c}")))) for c in coordinates if c in data)
 
+
+
+def _symmetric_eigenvalues(a) -> list[float]:
+    """Eigenvalues of a symmetric 3x3 matrix (closed form, no numpy import at load time)."""
+    import math
+    p1 = a[0][1] ** 2 + a[0][2] ** 2 + a[1][2] ** 2
+    trace = a[0][0] + a[1][1] + a[2][2]
+    if p1 == 0:
+        return [a[0][0], a[1][1], a[2][2]]
+    q = trace / 3
+    p2 = sum((a[i][i] - q) ** 2 for i in range(3)) + 2 * p1
+    p = math.sqrt(p2 / 6)
+    b = [[(a[i][j] - (q if i == j else 0)) / p for j in range(3)] for i in range(3)]
+    det = (b[0][0] * (b[1][1] * b[2][2] - b[1][2] * b[2][1])
+           - b[0][1] * (b[1][0] * b[2][2] - b[1][2] * b[2][0])
+           + b[0][2] * (b[1][0] * b[2][1] - b[1][1] * b[2][0]))
+    phi = math.acos(max(-1.0, min(1.0, det / 2))) / 3
+    largest = q + 2 * p * math.cos(phi)
+    smallest = q + 2 * p * math.cos(phi + 2 * math.pi / 3)
+    return [largest, smallest, trace - largest - smallest]

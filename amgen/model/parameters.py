@@ -17,9 +17,16 @@ POSITIVE, NONNEGATIVE, FINITE = "> 0", ">= 0", "finite"
 def parameter_rules(desc: RobotDescription) -> dict[str, str]:
     """The constraint on each parameter: masses and Gp > 0, inertias, gravity, Gb, Gd >= 0."""
     rules = {p.name: FINITE for p in desc.parameters}
-    for name in [desc.base_mass] + [j.mass for j in desc.joints]:
+    for name in desc.mass_parameters():
         rules[name] = POSITIVE
-    for name in [desc.base_yaw_inertia, desc.gravity] + [j.inertia for j in desc.joints]:
+    axial = [desc.base_yaw_inertia] + [j.inertia for j in desc.joints]
+    # a body's principal moments: a diagonal entry that is one parameter (products of inertia and
+    # entries written as products stay finite only: their sign is free)
+    diagonal = [t.factors[0] for _, b in desc.bodies() for t in b.inertia[:3]
+                if len(t.factors) == 1 and t.coefficient > 0]
+    products = desc.product_of_inertia_parameters()
+    bounded = [n for n in axial + diagonal if n is not None and n not in products]
+    for name in [desc.gravity] + bounded:
         rules[name] = NONNEGATIVE
     rules.update({"Gp": POSITIVE, "Gb": NONNEGATIVE, "Gd": NONNEGATIVE})
     return rules
