@@ -44,6 +44,22 @@ def cmd_generate(args) -> int:
     return 0
 
 
+def cmd_import_urdf(args) -> int:
+    from amgen.model.urdf import import_urdf, write_description
+
+    result = import_urdf(args.urdf, args.base, args.tip, name=args.name, snap=not args.no_snap)
+    for line in result.warnings:
+        print(f"amgen: warning: {line}", file=sys.stderr)
+    for line in result.snapped:
+        print(f"amgen: snapped: {line}", file=sys.stderr)
+    if args.out:
+        write_description(result.text, args.out)
+        print(f"wrote {args.out}", file=sys.stderr)
+    else:
+        sys.stdout.write(result.text)
+    return 0
+
+
 def cmd_eval(args) -> int:
     from amgen.checks.evaluate import IDENTIFIED_NOTE, evaluate_request, read_request
 
@@ -157,6 +173,16 @@ def parser() -> argparse.ArgumentParser:
     gen.add_argument("--out", metavar="DIR", help="output tree (default: generated/ for the bundled robots)")
     gen.add_argument("--check", action="store_true", help="change nothing; exit 1 with a diff if the tree is stale")
     gen.set_defaults(run=cmd_generate)
+
+    imp = sub.add_parser("import-urdf", help="write a robot description from a URDF file")
+    imp.add_argument("urdf", metavar="ROBOT.urdf")
+    imp.add_argument("--base", required=True, metavar="LINK", help="the root link: the platform")
+    imp.add_argument("--tip", required=True, metavar="LINK", help="its origin is the end-effector")
+    imp.add_argument("--name", help="robot name (default: the URDF's, lower case)")
+    imp.add_argument("--out", metavar="robot.toml", help="output file (default: stdout)")
+    imp.add_argument("--no-snap", action="store_true",
+                     help="keep rounded values (1.5708 for pi/2) as they are")
+    imp.set_defaults(run=cmd_import_urdf)
 
     ev = sub.add_parser("eval", help="evaluate the model at states given as JSON (prints JSON)")
     ev.add_argument("--robot", metavar="FILE", help="a bundled name or a description file (default: paper)")

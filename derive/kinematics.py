@@ -61,7 +61,9 @@ class Kinematics:
 
     def position(self, point: PointMass, p_u: sp.Matrix) -> sp.Matrix:
         """World position of a point (eqs. 6-8)."""
-        return p_u if point.link == 0 else p_u + self.vector_to(0, point, ())
+        if point.link == 0 and point.offset.is_zero_matrix:
+            return p_u
+        return p_u + self.vector_to(0, point, ())
 
     def axis_in(self, j: int, frame: rot.Chain) -> sp.Matrix:
         return rot.rotate(rot.relative(frame, self.parent_chain(j)), sp.Matrix(self.axes[j]))

@@ -4,7 +4,7 @@
 # from c_runtime/). Static by default; BUILD_SHARED_LIBS=ON for shared libraries.
 # Needs c_runtime/ added first (targets am_common, am_runtime); its AMGEN_FLOAT=ON compiles
 # everything in single precision (-DAM_USE_FLOAT).
-set(AMGEN_ROBOTS arm4dof hexacopter_flight paper)
+set(AMGEN_ROBOTS arm4dof borinot hexacopter_flight hextilt paper)
 set(AMGEN_ROBOTS ${AMGEN_ROBOTS} PARENT_SCOPE)
 
 foreach(robot IN LISTS AMGEN_ROBOTS)

@@ -22,8 +22,9 @@ UPPER = (18, 18, 5, 2.618, 4.71, 4.71, 4.71)
 
 
 def test_exactly_the_six_bundled_scenarios():
+    """The paper's six, and one for each robot imported from a URDF."""
     listed = bundled_scenarios()
-    assert [name for name, _ in listed] == NAMES
+    assert [name for name, _ in listed] == ["borinot-position", "hextilt-position"] + NAMES
     assert all(summary for _, summary in listed)
 
 

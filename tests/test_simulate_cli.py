@@ -19,7 +19,7 @@ def test_list_prints_every_bundled_scenario():
     names = [line.split()[0] for line in result.stdout.splitlines()]
     assert names == [n for n, _ in bundled_scenarios()]
     assert set(names) == {"paper-position-1", "paper-position-2", "paper-position-3", "paper-position-4",
-                          "paper-trajectory", "paper-path"}
+                          "paper-trajectory", "paper-path", "borinot-position", "hextilt-position"}
 
 
 def test_simulate_writes_log_and_summary(tmp_path):

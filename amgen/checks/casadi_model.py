@@ -208,7 +208,6 @@ class CasadiModel:
 
         w_i = psi' z + sum_{j<=i} q_j' a_j is the absolute angular velocity of link i and a_i
         its world joint axis; point velocities are v = (d p / d q) q_dot.
-        """
         Rigid bodies: ``1/2 m |v_c|^2 + 1/2 w^T R I R^T w`` with w the world angular velocity of
         their link (the platform's: psi' z only, Remark 1) and R its world rotation.
         """

@@ -1,0 +1,240 @@
+"""URDF import (``amgen import-urdf``) and the imported robots checked against Pinocchio.
+
+Pinocchio (``pin`` on PyPI, a test dependency) is the independent source: its own URDF parser,
+its own merging of fixed joints and its own rigid-body algorithms (CRBA for Mbar, RNEA for the
+Coriolis and gravity terms). The platform's motion is its root joint, a composite of
+translations along x, y, z and a rotation about z (the yaw-only platform of Remark 1), so its
+configuration and velocity vectors are amgen's ``q`` and ``q_dot``.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from amgen import resources
+from amgen.errors import FileError
+from amgen.model.description import load_description
+from amgen.model.urdf import ANGLE_TOLERANCE, import_urdf
+from amgen.runtime import loader
+from tests.conftest import require
+
+URDF = resources.robots() / "urdf"
+# bundled robot -> (URDF file, base link, tip link): what `amgen import-urdf` was run with
+IMPORTED = {
+    "borinot": ("borinot_flying_arm_2.urdf", "borinot__base_link", "flying_arm_2__ee"),
+    "hextilt": ("hextilt_flying_arm_5.urdf", "hextilt__base_link", "flying_arm_5__gripper"),
+}
+
+
+def _pinocchio():
+    require(importlib.util.find_spec("pinocchio") is not None, "Pinocchio (pip install pin)")
+    import pinocchio as pin
+
+    return pin
+
+
+# --------------------------------------------------------------------------------------------
+# The importer
+
+
+@pytest.mark.parametrize("name", sorted(IMPORTED))
+def test_import_reproduces_the_bundled_description(name):
+    urdf, base, tip = IMPORTED[name]
+    result = import_urdf(URDF / urdf, base, tip, name=name)
+    committed = (resources.robots() / f"{name}.toml").read_text(encoding="utf-8")
+    assert result.text == committed
+
+
+def test_cli_writes_the_description_and_reports_snapping(tmp_path):
+    urdf, base, tip = IMPORTED["borinot"]
+    out = tmp_path / "b.toml"
+    run = subprocess.run([sys.executable, "-m", "amgen.cli", "import-urdf", str(URDF / urdf),
+                          "--base", base, "--tip", tip, "--name", "borinot", "--out", str(out)],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert out.read_text() == (resources.robots() / "borinot.toml").read_text()
+    # 1.5708 in the URDF is pi/2 in the description, and the report says so
+    assert "flying_arm_2__j_bl_link1.origin.rpy[0]: 1.5708 -> pi/2" in run.stderr
+
+
+def test_snapping_removes_the_rounding_terms():
+    urdf, base, tip = IMPORTED["borinot"]
+    snapped = import_urdf(URDF / urdf, base, tip, name="b")
+    raw = import_urdf(URDF / urdf, base, tip, name="b", snap=False)
+    assert snapped.snapped and not raw.snapped
+    assert 'rpy = ["pi/2", 0, "pi"]' in snapped.text
+    assert "rpy = [1.5708" in raw.text
+
+
+def _write(tmp_path, body: str) -> Path:
+    link = '<link name="{0}"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0"' \
+           ' ixz="0" iyz="0"/></inertial></link>'
+    links = "".join(link.format(n) for n in ("base", "a", "b", "c"))
+    path = tmp_path / "r.urdf"
+    path.write_text(f'<?xml version="1.0"?><robot name="r">{links}{body}</robot>')
+    return path
+
+
+def _joint(name, kind, parent, child):
+    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+            '<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>')
+
+
+def test_prismatic_joint_on_the_path_is_an_error(tmp_path):
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a") + _joint("j2", "prismatic", "a", "b")
+                  + _joint("j3", "fixed", "base", "c"))
+    with pytest.raises(FileError, match=r"joints\.j2\.type: prismatic joints are not supported"):
+        import_urdf(path, "base", "b")
+
+
+def test_branch_is_dropped_with_a_warning(tmp_path):
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a") + _joint("j2", "revolute", "a", "b")
+                  + _joint("j3", "revolute", "a", "c"))
+    result = import_urdf(path, "base", "b")
+    assert result.warnings == ["links off the base-to-tip path dropped: c"]
+
+
+def test_closed_chain_is_an_error(tmp_path):
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a") + _joint("j2", "revolute", "a", "b")
+                  + _joint("j3", "revolute", "base", "b") + _joint("j4", "fixed", "base", "c"))
+    with pytest.raises(FileError, match="closed chain"):
+        import_urdf(path, "base", "b")
+
+
+def test_bad_urdf_exits_2_and_writes_nothing(tmp_path):
+    path = tmp_path / "bad.urdf"
+    path.write_text("<robot name='x'><link name='a'/>")
+    out = tmp_path / "out.toml"
+    run = subprocess.run([sys.executable, "-m", "amgen.cli", "import-urdf", str(path), "--base", "a",
+                          "--tip", "a", "--out", str(out)], capture_output=True, text=True)
+    assert run.returncode == 2
+    assert run.stderr.startswith(f"amgen: error: {path}: ")
+    assert not out.exists()
+
+
+# --------------------------------------------------------------------------------------------
+# Against Pinocchio
+
+
+def _value(term, values):
+    v = float(term.coefficient)
+    for f in term.factors:
+        v *= math.pi if f == "pi" else values[f]
+    return v
+
+
+def _rpy_matrix(pin, rpy, values):
+    return pin.rpy.rpyToMatrix(*[_value(t, values) for t in rpy])
+
+
+def _pinocchio_model(pin, name):
+    urdf = URDF / IMPORTED[name][0]
+    root = pin.JointModelComposite()
+    for joint in (pin.JointModelPX(), pin.JointModelPY(), pin.JointModelPZ(), pin.JointModelRZ()):
+        root.addJoint(joint)
+    return pin.buildModelFromUrdf(str(urdf), root)
+
+
+def _set_parameters(pin, model, desc, values):
+    """Pinocchio's model with amgen's parameter values: each body's inertia (Pinocchio keeps one
+    per joint, fixed links merged into it, in the joint's frame: amgen's link frame) and each
+    joint placement (translation: amgen's mount / next; rotation: the description's rpy)."""
+    bodies = [desc.base_body] + [j.body for j in desc.joints]
+    for i, body in enumerate(bodies, start=1):
+        xx, yy, zz, xy, xz, yz = (_value(t, values) for t in body.inertia)
+        tensor = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        com = np.array([_value(t, values) for t in body.com])
+        model.inertias[i] = pin.Inertia(values[body.mass], com, tensor)
+    offsets = [desc.mount] + [j.next for j in desc.joints[:-1]]
+    for i, (joint, offset) in enumerate(zip(desc.joints, offsets), start=2):
+        placement = model.jointPlacements[i]
+        placement.translation = np.array([_value(t, values) for t in offset])
+        placement.rotation = _rpy_matrix(pin, joint.rpy, values)
+        model.jointPlacements[i] = placement
+    model.gravity.linear = np.array([0.0, 0.0, -values[desc.gravity]])
+    return model
+
+
+def _relative(a, b):
+    return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / max(np.max(np.abs(b)), 1e-300))
+
+
+def _compare(pin, model, desc, values, rng, states):
+    mod = loader.python_module(desc)
+    pp = mod.prepare(values)
+    data = model.createData()
+    ee = np.array([_value(t, values) for t in desc.end_effector])
+    worst = dict.fromkeys(("Mbar", "Cbar_qdot", "gbar", "ee"), 0.0)
+    n = desc.n
+    for _ in range(states):
+        q = np.concatenate([rng.uniform(-2, 2, 3), rng.uniform(-math.pi, math.pi, n - 3)])
+        qdot = rng.normal(0, 1, n)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        g = pin.computeGeneralizedGravity(model, data, q)
+        c = pin.nonLinearEffects(model, data, q, qdot) - g
+        pin.forwardKinematics(model, data, q)
+        p_ee = data.oMi[model.njoints - 1].act(ee)
+        ours = {"Mbar": np.asarray(mod.mass_matrix_bar(q, pp)).reshape(n, n),
+                "Cbar_qdot": mod.coriolis_bar_qdot(q, qdot, pp), "gbar": mod.gravity_bar(q, pp),
+                "ee": mod.task_pose(q, pp)[:3]}
+        for key, theirs in (("Mbar", M), ("Cbar_qdot", c), ("gbar", g), ("ee", p_ee)):
+            worst[key] = max(worst[key], _relative(ours[key], theirs))
+    return worst
+
+
+@pytest.mark.parametrize("name", sorted(IMPORTED))
+def test_matches_pinocchio_at_random_states_and_parameters(name):
+    """1000 states (10 parameter sets x 100 states), every parameter scaled by U(0.5, 1.5).
+
+    Both sides are double-precision evaluations of the same rigid-body model; entries are sums
+    of a few hundred products of O(1) numbers, so they agree to ~1e-14; 1e-10 leaves room for
+    the conditioning of the smallest entries (relative to each matrix's largest entry)."""
+    pin = _pinocchio()
+    desc = load_description(name)
+    rng = np.random.default_rng(12)
+    worst = dict.fromkeys(("Mbar", "Cbar_qdot", "gbar", "ee"), 0.0)
+    for _ in range(10):
+        values = {k: (v if isinstance(v, list) else v * rng.uniform(0.5, 1.5))
+                  for k, v in desc.defaults().items()}
+        model = _set_parameters(pin, _pinocchio_model(pin, name), desc, values)
+        assert model.nq == desc.n and model.nv == desc.n
+        for key, err in _compare(pin, model, desc, values, rng, 100).items():
+            worst[key] = max(worst[key], err)
+    print(name, worst)
+    assert max(worst.values()) <= 1e-10, worst
+
+
+@pytest.mark.parametrize("name", sorted(IMPORTED))
+def test_defaults_match_the_urdf_in_pinocchio(name):
+    """The description at its defaults against Pinocchio's model of the unmodified URDF (its own
+    parsing and merging of fixed joints): the same to the snapping tolerance. Snapped angles
+    move by < ANGLE_TOLERANCE = 1e-4 rad (rotations by as much, relatively), snapped lengths and
+    products of inertia by < 1e-6 (relative to the link's trace): 1e-3 relative bounds both
+    with margin; any modelling error (a lost body, a wrong frame) is O(1)."""
+    pin = _pinocchio()
+    desc = load_description(name)
+    model = _pinocchio_model(pin, name)
+    values = desc.defaults()
+    for i, joint in enumerate(desc.joints, start=2):
+        rotation = _rpy_matrix(pin, joint.rpy, values)
+        assert np.max(np.abs(rotation - model.jointPlacements[i].rotation)) <= 2 * ANGLE_TOLERANCE
+    model.gravity.linear = np.array([0.0, 0.0, -values[desc.gravity]])
+    worst = _compare(pin, model, desc, values, np.random.default_rng(3), 200)
+    # the end-effector: Pinocchio's frame of the tip link
+    mod = loader.python_module(desc)
+    pp = mod.prepare(values)
+    data = model.createData()
+    frame = model.getFrameId(IMPORTED[name][2])
+    for q in np.random.default_rng(4).uniform(-math.pi, math.pi, (50, desc.n)):
+        pin.framesForwardKinematics(model, data, q)
+        worst["ee"] = max(worst["ee"], _relative(mod.task_pose(q, pp)[:3], data.oMf[frame].translation))
+    print(name, worst)
+    assert max(worst.values()) <= 1e-3, worst
