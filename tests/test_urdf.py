@@ -179,7 +179,11 @@ def _compare(pin, model, desc, values, rng, states):
         M = pin.crba(model, data, q)
         M = np.triu(M) + np.triu(M, 1).T
         g = pin.computeGeneralizedGravity(model, data, q)
-        c = pin.nonLinearEffects(model, data, q, qdot) - g
+        # RNEA without gravity: C(q, q_dot) q_dot itself (not nle - g, which would cancel)
+        gravity = model.gravity.linear.copy()
+        model.gravity.linear = np.zeros(3)
+        c = pin.rnea(model, data, q, qdot, np.zeros(n))
+        model.gravity.linear = gravity
         pin.forwardKinematics(model, data, q)
         p_ee = data.oMi[model.njoints - 1].act(ee)
         ours = {"Mbar": np.asarray(mod.mass_matrix_bar(q, pp)).reshape(n, n),
