@@ -29,7 +29,6 @@ URDF = {
 }
 FUNCTIONS = ("mass_matrix_bar", "coriolis_bar_qdot", "gravity_bar", "task_jacobian", "mass_matrix",
              "coriolis_mu", "gravity", "fused_terms")
-_OPS = re.compile(r"^def (\w+)\(.*?\n\s+(\d+) operations", re.S | re.M)
 
 
 def op_counts(tree: Path, robot: str) -> dict[str, int]:
@@ -55,7 +54,8 @@ def main() -> None:
         counts = {}
         for snap in (True, False):
             label = "snapped" if snap else "raw"
-            result = import_urdf(resources.robots() / "urdf" / urdf, base, tip, name=robot, snap=snap)
+            result = import_urdf(resources.robots() / "urdf" / urdf, base, tip, name=robot,
+                                 snap=snap)
             path = work / label / f"{robot}.toml"
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(result.text)
@@ -71,7 +71,8 @@ def main() -> None:
     for robot, counts in rows:
         snapped, raw = counts["snapped"][0], counts["raw"][0]
         for f in FUNCTIONS:
-            print(f"| {robot} | {f} | {snapped[f]} | {raw[f]} | {raw[f] / max(snapped[f], 1):.2f} |")
+            ratio = raw[f] / max(snapped[f], 1)
+            print(f"| {robot} | {f} | {snapped[f]} | {raw[f]} | {ratio:.2f} |")
         print(f"| {robot} | derivation + generation [s] | {counts['snapped'][1]:.0f} | "
               f"{counts['raw'][1]:.0f} | |")
         print(f"| {robot} | values snapped | {counts['snapped'][2]} | 0 | |")

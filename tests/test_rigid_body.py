@@ -8,8 +8,8 @@ import sys
 
 import pytest
 import sympy as sp
-
 from amgen.derive import derive_model
+
 from amgen.model.description import load_description
 
 ROBOT = """
@@ -80,7 +80,8 @@ def test_mass_matrix_by_hand(tmp_path):
     S, C = sp.sin(q1), sp.cos(q1)
     M = model.dynamics.Mbar
     expected_psi = (s["Jxx"] * S**2 - 2 * s["Jxz"] * S * C + s["Jzz"] * C**2
-                    + s["m"] * s["l"]**2 * S**2 + s["I_zz"] + s["m_u"] * (s["c_x"]**2 + s["c_y"]**2))
+                    + s["m"] * s["l"]**2 * S**2 + s["I_zz"]
+                    + s["m_u"] * (s["c_x"]**2 + s["c_y"]**2))
     assert _zero(M[3, 3] - expected_psi)
     assert _zero(M[3, 4] - (-s["Jxy"] * S + s["Jyz"] * C))
     assert _zero(M[4, 4] - (s["Jyy"] + s["m"] * s["l"]**2))
@@ -97,11 +98,11 @@ def test_rpy_turns_the_joint_frame(tmp_path):
     Rz(pi/2) (-l, 0, 0) = (0, -l, 0) (without the rpy it would be at (-l, 0, 0))."""
     model = _model(tmp_path, 'rpy = [0, 0, "pi/2"]')
     syms = model.symbols
-    l = next(p for p in syms.scalars if p.name == "l")
+    length = next(p for p in syms.scalars if p.name == "l")
     at = {q: 0 for q in syms.q}
     at[syms.q[4]] = sp.pi / 2
     xi = model.xi.subs(at)
-    assert list(xi[:3]) == [0, -l, 0]
+    assert list(xi[:3]) == [0, -length, 0]
 
 
 @pytest.mark.parametrize("change, key, problem", [
@@ -117,9 +118,10 @@ def test_bad_rigid_body_keys(tmp_path, change, key, problem):
     elif change == "RPY":
         text = text.replace("RPY", 'rpy = [0, 0, "quarter"]')
     else:
-        text = text.replace(
-            'body = { mass = "m", com = [0, 0, "-l"], inertia = ["Jxx", "Jyy", "Jzz", "Jxy", "Jxz", "Jyz"] }',
-            change).replace("Jzz = 0.001\nJxy = 0.0001\nJxz = -0.0002\nJyz = 0.0003\n", "")
+        full = '["Jxx", "Jyy", "Jzz", "Jxy", "Jxz", "Jyz"]'
+        text = text.replace(f'body = {{ mass = "m", com = [0, 0, "-l"], inertia = {full} }}',
+                            change)
+        text = text.replace("Jzz = 0.001\nJxy = 0.0001\nJxz = -0.0002\nJyz = 0.0003\n", "")
     text = text.replace("RPY", "")
     path = tmp_path / "bad.toml"
     path.write_text(text)

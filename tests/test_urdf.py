@@ -88,22 +88,23 @@ def _joint(name, kind, parent, child):
 
 
 def test_prismatic_joint_on_the_path_is_an_error(tmp_path):
-    path = _write(tmp_path, _joint("j1", "revolute", "base", "a") + _joint("j2", "prismatic", "a", "b")
-                  + _joint("j3", "fixed", "base", "c"))
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a")
+                  + _joint("j2", "prismatic", "a", "b") + _joint("j3", "fixed", "base", "c"))
     with pytest.raises(FileError, match=r"joints\.j2\.type: prismatic joints are not supported"):
         import_urdf(path, "base", "b")
 
 
 def test_branch_is_dropped_with_a_warning(tmp_path):
-    path = _write(tmp_path, _joint("j1", "revolute", "base", "a") + _joint("j2", "revolute", "a", "b")
-                  + _joint("j3", "revolute", "a", "c"))
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a")
+                  + _joint("j2", "revolute", "a", "b") + _joint("j3", "revolute", "a", "c"))
     result = import_urdf(path, "base", "b")
     assert result.warnings == ["links off the base-to-tip path dropped: c"]
 
 
 def test_closed_chain_is_an_error(tmp_path):
-    path = _write(tmp_path, _joint("j1", "revolute", "base", "a") + _joint("j2", "revolute", "a", "b")
-                  + _joint("j3", "revolute", "base", "b") + _joint("j4", "fixed", "base", "c"))
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a")
+                  + _joint("j2", "revolute", "a", "b") + _joint("j3", "revolute", "base", "b")
+                  + _joint("j4", "fixed", "base", "c"))
     with pytest.raises(FileError, match="closed chain"):
         import_urdf(path, "base", "b")
 
@@ -112,8 +113,9 @@ def test_bad_urdf_exits_2_and_writes_nothing(tmp_path):
     path = tmp_path / "bad.urdf"
     path.write_text("<robot name='x'><link name='a'/>")
     out = tmp_path / "out.toml"
-    run = subprocess.run([sys.executable, "-m", "amgen.cli", "import-urdf", str(path), "--base", "a",
-                          "--tip", "a", "--out", str(out)], capture_output=True, text=True)
+    run = subprocess.run([sys.executable, "-m", "amgen.cli", "import-urdf", str(path),
+                          "--base", "a", "--tip", "a", "--out", str(out)],
+                         capture_output=True, text=True)
     assert run.returncode == 2
     assert run.stderr.startswith(f"amgen: error: {path}: ")
     assert not out.exists()
@@ -239,6 +241,7 @@ def test_defaults_match_the_urdf_in_pinocchio(name):
     frame = model.getFrameId(IMPORTED[name][2])
     for q in np.random.default_rng(4).uniform(-math.pi, math.pi, (50, desc.n)):
         pin.framesForwardKinematics(model, data, q)
-        worst["ee"] = max(worst["ee"], _relative(mod.task_pose(q, pp)[:3], data.oMf[frame].translation))
+        error = _relative(mod.task_pose(q, pp)[:3], data.oMf[frame].translation)
+        worst["ee"] = max(worst["ee"], error)
     print(name, worst)
     assert max(worst.values()) <= 1e-3, worst

@@ -399,7 +399,8 @@ def _subtree(link: str, children) -> list[str]:
 def _render(imp, path, robot, base, tip, name, movable, joint_frames, bodies, tip_frame, command):
     name = name or re.sub(r"[^a-z0-9_]", "_", (robot.robot.name or path.stem).lower())
     if not re.fullmatch(r"[a-z][a-z0-9_]*", name):
-        imp.fail("--name", f"{name!r} is not usable as a robot name (lower case letters, digits, _)")
+        imp.fail("--name", f"{name!r} is not usable as a robot name "
+                           "(lower case letters, digits, _)")
     params: list[tuple[str, float, str, str]] = []
 
     def param(pname, value, unit, doc):
@@ -414,7 +415,9 @@ def _render(imp, path, robot, base, tip, name, movable, joint_frames, bodies, ti
         return "[" + ", ".join(out) + "]"
 
     def body_table(suffix, body, where):
-        tensor = imp.inertia(body.inertia, f"{where} (merged)") if len(body.links) > 1 else body.inertia
+        tensor = body.inertia
+        if len(body.links) > 1:
+            tensor = imp.inertia(tensor, f"{where} (merged)")
         mass = param(f"m{suffix}", body.mass, "kg", f"{where}: mass")
         com = vector(f"c{suffix}", body.com, "m", f"{where}: centre of mass")
         entries = []
@@ -429,7 +432,7 @@ def _render(imp, path, robot, base, tip, name, movable, joint_frames, bodies, ti
     base_body = body_table("_u", bodies[0], "platform")
     joint_blocks = []
     offsets = []
-    for i, j in enumerate(movable, start=1):
+    for j in movable:
         _, R, p, single = joint_frames[j.name]
         rpy = single if single is not None else (_exact_rpy(R) if imp.snap else None)
         if rpy is None:
