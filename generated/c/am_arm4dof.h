@@ -25,114 +25,139 @@ extern "C" {
 
 #define AM_ARM4DOF_NQ 8  /* generalized coordinates = velocities */
 #define AM_ARM4DOF_NXI 4 /* task outputs (xi) */
-#define AM_ARM4DOF_NK 236 /* prepared parameter-only constants */
-#define AM_ARM4DOF_NTHETA 99 /* base parameters of the regressor, mu_ref = Y theta:
+#define AM_ARM4DOF_NK 244 /* prepared parameter-only constants */
+#define AM_ARM4DOF_NTHETA 118 /* base parameters of the regressor, mu_ref = Y theta:
  *   theta[0] (row 0) = Gb_0/Gp_0
- *   theta[1] (row 0) = e4*m4/Gp_0
- *   theta[2] (row 0) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_0
+ *   theta[1] (row 0) = cb2_x*mb2/Gp_0
+ *   theta[2] (row 0) = e4*m4/Gp_0
  *   theta[3] (row 0) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_0
- *   theta[4] (row 0) = (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4)/Gp_0
- *   theta[5] (row 0) = (m1 + m2 + m3 + m4 + m_u)/Gp_0
- *   theta[6] (row 0) = (Gd_0 + m1 + m2 + m3 + m4 + m_u)/Gp_0
- *   theta[7] (row 1) = Gb_1/Gp_1
- *   theta[8] (row 1) = e4*m4/Gp_1
- *   theta[9] (row 1) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_1
- *   theta[10] (row 1) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_1
- *   theta[11] (row 1) = (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4)/Gp_1
- *   theta[12] (row 1) = (m1 + m2 + m3 + m4 + m_u)/Gp_1
- *   theta[13] (row 1) = (Gd_1 + m1 + m2 + m3 + m4 + m_u)/Gp_1
- *   theta[14] (row 2) = Gb_2/Gp_2
- *   theta[15] (row 2) = e4*m4/Gp_2
- *   theta[16] (row 2) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_2
- *   theta[17] (row 2) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_2
- *   theta[18] (row 2) = (g0*m1 + g0*m2 + g0*m3 + g0*m4 + g0*m_u)/Gp_2
- *   theta[19] (row 2) = (Gd_2 + m1 + m2 + m3 + m4 + m_u)/Gp_2
- *   theta[20] (row 3) = Gb_3/Gp_3
- *   theta[21] (row 3) = e4*m4/Gp_3
- *   theta[22] (row 3) = (e4*e4)*m4/Gp_3
- *   theta[23] (row 3) = a2*e4*m4/Gp_3
- *   theta[24] (row 3) = d_x*e4*m4/Gp_3
- *   theta[25] (row 3) = (I4 + (e4*e4)*m4)/Gp_3
- *   theta[26] (row 3) = (I4 + 2.0*(e4*e4)*m4)/Gp_3
- *   theta[27] (row 3) = (a3*e4*m4 + a4*e4*m4)/Gp_3
- *   theta[28] (row 3) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_3
- *   theta[29] (row 3) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_3
- *   theta[30] (row 3) = (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_3
- *   theta[31] (row 3) = (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4)/Gp_3
- *   theta[32] (row 3) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_3
- *   theta[33] (row 3) = (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4)/Gp_3
- *   theta[34] (row 3) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_3
- *   theta[35] (row 3) = (4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4 + 4.0*(e4*e4)*m4)/Gp_3
- *   theta[36] (row 3) = (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3 - 4.0*(a3*a3)*m4
-      - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4)/Gp_3
- *   theta[37] (row 3) = (4.0*Gd_3 + 4.0*I1 + 4.0*I_u + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4
-      + 4.0*(d_x*d_x)*m1 + 4.0*(d_x*d_x)*m2 + 4.0*(d_x*d_x)*m3 + 4.0*(d_x*d_x)*m4
-      + 4.0*(e4*e4)*m4)/Gp_3
- *   theta[38] (row 4) = Gb_4/Gp_4
- *   theta[39] (row 4) = e4*m4/Gp_4
- *   theta[40] (row 4) = (e4*e4)*m4/Gp_4
- *   theta[41] (row 4) = a2*e4*m4/Gp_4
- *   theta[42] (row 4) = d_x*e4*m4/Gp_4
- *   theta[43] (row 4) = (I4 + (e4*e4)*m4)/Gp_4
- *   theta[44] (row 4) = (I4 + 2.0*(e4*e4)*m4)/Gp_4
- *   theta[45] (row 4) = (a3*e4*m4 + a4*e4*m4)/Gp_4
- *   theta[46] (row 4) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_4
- *   theta[47] (row 4) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_4
- *   theta[48] (row 4) = (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_4
- *   theta[49] (row 4) = (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4)/Gp_4
- *   theta[50] (row 4) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_4
- *   theta[51] (row 4) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_4
- *   theta[52] (row 4) = (4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4 + 4.0*(e4*e4)*m4)/Gp_4
- *   theta[53] (row 4) = (4.0*Gd_4 + 4.0*I1 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4
-      + 4.0*(e4*e4)*m4)/Gp_4
- *   theta[54] (row 4) = (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3 - 4.0*(a3*a3)*m4
-      - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4)/Gp_4
- *   theta[55] (row 5) = Gb_5/Gp_5
- *   theta[56] (row 5) = I4/Gp_5
- *   theta[57] (row 5) = e4*m4/Gp_5
- *   theta[58] (row 5) = (e4*e4)*m4/Gp_5
- *   theta[59] (row 5) = a2*e4*m4/Gp_5
- *   theta[60] (row 5) = d_x*e4*m4/Gp_5
- *   theta[61] (row 5) = e4*g0*m4/Gp_5
- *   theta[62] (row 5) = (a3*e4*m4 + a4*e4*m4)/Gp_5
- *   theta[63] (row 5) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4)/Gp_5
- *   theta[64] (row 5) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_5
- *   theta[65] (row 5) = (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_5
- *   theta[66] (row 5) = (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4)/Gp_5
- *   theta[67] (row 5) = (a2*g0*m2 + 2.0*a2*g0*m3 + 2.0*a2*g0*m4)/Gp_5
- *   theta[68] (row 5) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_5
- *   theta[69] (row 5) = (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_5
- *   theta[70] (row 5) = (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
- *   theta[71] (row 5) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
- *   theta[72] (row 5) = (4.0*I4 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3 - 4.0*(a3*a3)*m4
-      - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4)/Gp_5
- *   theta[73] (row 5) = (4.0*Gd_5 + 4.0*I2 + 4.0*I3 + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 + (a3*a3)*m3
-      + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
- *   theta[74] (row 6) = Gb_6/Gp_6
- *   theta[75] (row 6) = I4/Gp_6
- *   theta[76] (row 6) = e4*m4/Gp_6
- *   theta[77] (row 6) = (e4*e4)*m4/Gp_6
- *   theta[78] (row 6) = a2*e4*m4/Gp_6
- *   theta[79] (row 6) = d_x*e4*m4/Gp_6
- *   theta[80] (row 6) = e4*g0*m4/Gp_6
- *   theta[81] (row 6) = (a3*e4*m4 + a4*e4*m4)/Gp_6
- *   theta[82] (row 6) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_6
- *   theta[83] (row 6) = (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_6
- *   theta[84] (row 6) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_6
- *   theta[85] (row 6) = (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_6
- *   theta[86] (row 6) = (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_6
- *   theta[87] (row 6) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_6
- *   theta[88] (row 6) = (4.0*Gd_6 + 4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_6
- *   theta[89] (row 7) = Gb_7/Gp_7
- *   theta[90] (row 7) = I4/Gp_7
- *   theta[91] (row 7) = e4*m4/Gp_7
- *   theta[92] (row 7) = (e4*e4)*m4/Gp_7
- *   theta[93] (row 7) = a2*e4*m4/Gp_7
- *   theta[94] (row 7) = d_x*e4*m4/Gp_7
- *   theta[95] (row 7) = e4*g0*m4/Gp_7
- *   theta[96] (row 7) = (I4 + (e4*e4)*m4)/Gp_7
- *   theta[97] (row 7) = (a3*e4*m4 + a4*e4*m4)/Gp_7
- *   theta[98] (row 7) = (Gd_7 + I4 + (e4*e4)*m4)/Gp_7
+ *   theta[4] (row 0) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_0
+ *   theta[5] (row 0) = (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4 + d_x*mb2)/Gp_0
+ *   theta[6] (row 0) = (m1 + m2 + m3 + m4 + m_u + mb2)/Gp_0
+ *   theta[7] (row 0) = (Gd_0 + m1 + m2 + m3 + m4 + m_u + mb2)/Gp_0
+ *   theta[8] (row 1) = Gb_1/Gp_1
+ *   theta[9] (row 1) = cb2_x*mb2/Gp_1
+ *   theta[10] (row 1) = e4*m4/Gp_1
+ *   theta[11] (row 1) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_1
+ *   theta[12] (row 1) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_1
+ *   theta[13] (row 1) = (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4 + d_x*mb2)/Gp_1
+ *   theta[14] (row 1) = (m1 + m2 + m3 + m4 + m_u + mb2)/Gp_1
+ *   theta[15] (row 1) = (Gd_1 + m1 + m2 + m3 + m4 + m_u + mb2)/Gp_1
+ *   theta[16] (row 2) = Gb_2/Gp_2
+ *   theta[17] (row 2) = cb2_x*mb2/Gp_2
+ *   theta[18] (row 2) = e4*m4/Gp_2
+ *   theta[19] (row 2) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_2
+ *   theta[20] (row 2) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_2
+ *   theta[21] (row 2) = (g0*m1 + g0*m2 + g0*m3 + g0*m4 + g0*m_u + g0*mb2)/Gp_2
+ *   theta[22] (row 2) = (Gd_2 + m1 + m2 + m3 + m4 + m_u + mb2)/Gp_2
+ *   theta[23] (row 3) = Gb_3/Gp_3
+ *   theta[24] (row 3) = Ib2_xy/Gp_3
+ *   theta[25] (row 3) = Ib2_yz/Gp_3
+ *   theta[26] (row 3) = cb2_x*mb2/Gp_3
+ *   theta[27] (row 3) = e4*m4/Gp_3
+ *   theta[28] (row 3) = (e4*e4)*m4/Gp_3
+ *   theta[29] (row 3) = a2*e4*m4/Gp_3
+ *   theta[30] (row 3) = cb2_x*d_x*mb2/Gp_3
+ *   theta[31] (row 3) = d_x*e4*m4/Gp_3
+ *   theta[32] (row 3) = (I4 + (e4*e4)*m4)/Gp_3
+ *   theta[33] (row 3) = (I4 + 2.0*(e4*e4)*m4)/Gp_3
+ *   theta[34] (row 3) = (Ib2_xz - cb2_x*cb2_z*mb2)/Gp_3
+ *   theta[35] (row 3) = (a3*e4*m4 + a4*e4*m4)/Gp_3
+ *   theta[36] (row 3) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_3
+ *   theta[37] (row 3) = (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_3
+ *   theta[38] (row 3) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_3
+ *   theta[39] (row 3) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_3
+ *   theta[40] (row 3) = (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_3
+ *   theta[41] (row 3) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_3
+ *   theta[42] (row 3) = (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4 + d_x*mb2)/Gp_3
+ *   theta[43] (row 3) = (4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4
+      + 4.0*(cb2_x*cb2_x)*mb2 + 4.0*(e4*e4)*m4)/Gp_3
+ *   theta[44] (row 3) = (4.0*I4 + 4.0*Ib2_xx - 4.0*Ib2_zz + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3
+      - 4.0*(a3*a3)*m4 - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4 - 4.0*(cb2_x*cb2_x)*mb2
+      + 4.0*(cb2_z*cb2_z)*mb2)/Gp_3
+ *   theta[45] (row 3) = (4.0*Gd_3 + 4.0*I1 + 4.0*I_u + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4
+      + 4.0*(a4*a4)*m4 + 4.0*(cb2_x*cb2_x)*mb2 + 4.0*(d_x*d_x)*m1 + 4.0*(d_x*d_x)*m2
+      + 4.0*(d_x*d_x)*m3 + 4.0*(d_x*d_x)*m4 + 4.0*(d_x*d_x)*mb2 + 4.0*(e4*e4)*m4)/Gp_3
+ *   theta[46] (row 4) = Gb_4/Gp_4
+ *   theta[47] (row 4) = Ib2_xy/Gp_4
+ *   theta[48] (row 4) = Ib2_yz/Gp_4
+ *   theta[49] (row 4) = cb2_x*mb2/Gp_4
+ *   theta[50] (row 4) = e4*m4/Gp_4
+ *   theta[51] (row 4) = (e4*e4)*m4/Gp_4
+ *   theta[52] (row 4) = a2*e4*m4/Gp_4
+ *   theta[53] (row 4) = cb2_x*d_x*mb2/Gp_4
+ *   theta[54] (row 4) = d_x*e4*m4/Gp_4
+ *   theta[55] (row 4) = (I4 + (e4*e4)*m4)/Gp_4
+ *   theta[56] (row 4) = (I4 + 2.0*(e4*e4)*m4)/Gp_4
+ *   theta[57] (row 4) = (Ib2_xz - cb2_x*cb2_z*mb2)/Gp_4
+ *   theta[58] (row 4) = (a3*e4*m4 + a4*e4*m4)/Gp_4
+ *   theta[59] (row 4) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_4
+ *   theta[60] (row 4) = (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_4
+ *   theta[61] (row 4) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_4
+ *   theta[62] (row 4) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_4
+ *   theta[63] (row 4) = (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_4
+ *   theta[64] (row 4) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_4
+ *   theta[65] (row 4) = (4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4
+      + 4.0*(cb2_x*cb2_x)*mb2 + 4.0*(e4*e4)*m4)/Gp_4
+ *   theta[66] (row 4) = (4.0*Gd_4 + 4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4
+      + 4.0*(cb2_x*cb2_x)*mb2 + 4.0*(e4*e4)*m4)/Gp_4
+ *   theta[67] (row 4) = (4.0*I4 + 4.0*Ib2_xx - 4.0*Ib2_zz + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3
+      - 4.0*(a3*a3)*m4 - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4 - 4.0*(cb2_x*cb2_x)*mb2
+      + 4.0*(cb2_z*cb2_z)*mb2)/Gp_4
+ *   theta[68] (row 5) = Gb_5/Gp_5
+ *   theta[69] (row 5) = I4/Gp_5
+ *   theta[70] (row 5) = Ib2_xy/Gp_5
+ *   theta[71] (row 5) = Ib2_yz/Gp_5
+ *   theta[72] (row 5) = cb2_x*mb2/Gp_5
+ *   theta[73] (row 5) = e4*m4/Gp_5
+ *   theta[74] (row 5) = (e4*e4)*m4/Gp_5
+ *   theta[75] (row 5) = a2*e4*m4/Gp_5
+ *   theta[76] (row 5) = cb2_x*d_x*mb2/Gp_5
+ *   theta[77] (row 5) = cb2_x*g0*mb2/Gp_5
+ *   theta[78] (row 5) = d_x*e4*m4/Gp_5
+ *   theta[79] (row 5) = e4*g0*m4/Gp_5
+ *   theta[80] (row 5) = (Ib2_xz - cb2_x*cb2_z*mb2)/Gp_5
+ *   theta[81] (row 5) = (a3*e4*m4 + a4*e4*m4)/Gp_5
+ *   theta[82] (row 5) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_5
+ *   theta[83] (row 5) = (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_5
+ *   theta[84] (row 5) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_5
+ *   theta[85] (row 5) = (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_5
+ *   theta[86] (row 5) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_5
+ *   theta[87] (row 5) = (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_5
+ *   theta[88] (row 5) = (a2*g0*m2 + 2.0*a2*g0*m3 + 2.0*a2*g0*m4 - 2.0*cb2_z*g0*mb2)/Gp_5
+ *   theta[89] (row 5) = (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
+ *   theta[90] (row 5) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
+ *   theta[91] (row 5) = (4.0*I4 + 4.0*Ib2_xx - 4.0*Ib2_zz + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3
+      - 4.0*(a3*a3)*m4 - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4 - 4.0*(cb2_x*cb2_x)*mb2
+      + 4.0*(cb2_z*cb2_z)*mb2)/Gp_5
+ *   theta[92] (row 5) = (4.0*Gd_5 + 4.0*I2 + 4.0*I3 + 4.0*Ib2_yy + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4
+      + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4 + 4.0*(cb2_x*cb2_x)*mb2
+      + 4.0*(cb2_z*cb2_z)*mb2)/Gp_5
+ *   theta[93] (row 6) = Gb_6/Gp_6
+ *   theta[94] (row 6) = I4/Gp_6
+ *   theta[95] (row 6) = e4*m4/Gp_6
+ *   theta[96] (row 6) = (e4*e4)*m4/Gp_6
+ *   theta[97] (row 6) = a2*e4*m4/Gp_6
+ *   theta[98] (row 6) = d_x*e4*m4/Gp_6
+ *   theta[99] (row 6) = e4*g0*m4/Gp_6
+ *   theta[100] (row 6) = (a3*e4*m4 + a4*e4*m4)/Gp_6
+ *   theta[101] (row 6) = (a3*m3 + 2.0*a3*m4 + 2.0*a4*m4)/Gp_6
+ *   theta[102] (row 6) = (a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4)/Gp_6
+ *   theta[103] (row 6) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_6
+ *   theta[104] (row 6) = (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_6
+ *   theta[105] (row 6) = (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_6
+ *   theta[106] (row 6) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_6
+ *   theta[107] (row 6) = (4.0*Gd_6 + 4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_6
+ *   theta[108] (row 7) = Gb_7/Gp_7
+ *   theta[109] (row 7) = I4/Gp_7
+ *   theta[110] (row 7) = e4*m4/Gp_7
+ *   theta[111] (row 7) = (e4*e4)*m4/Gp_7
+ *   theta[112] (row 7) = a2*e4*m4/Gp_7
+ *   theta[113] (row 7) = d_x*e4*m4/Gp_7
+ *   theta[114] (row 7) = e4*g0*m4/Gp_7
+ *   theta[115] (row 7) = (I4 + (e4*e4)*m4)/Gp_7
+ *   theta[116] (row 7) = (a3*e4*m4 + a4*e4*m4)/Gp_7
+ *   theta[117] (row 7) = (Gd_7 + I4 + (e4*e4)*m4)/Gp_7
  */
 
 /* Model parameters (defaults and meaning from robots/arm4dof.toml). */
@@ -153,6 +178,15 @@ typedef struct am_arm4dof_params {
     am_real a3; /* [m] forearm length (finite) */
     am_real a4; /* [m] tool length (finite) */
     am_real e4; /* [m] tool mass offset from the wrist axis (finite) */
+    am_real mb2; /* [kg] elbow motor mass (a rigid body on the upper arm) (> 0) */
+    am_real cb2_x; /* [m] elbow motor centre of mass, x (link 2 frame) (finite) */
+    am_real cb2_z; /* [m] elbow motor centre of mass, z (link 2 frame) (finite) */
+    am_real Ib2_xx; /* [kg m^2] elbow motor inertia about its CoM, xx (>= 0) */
+    am_real Ib2_yy; /* [kg m^2] elbow motor inertia about its CoM, yy (>= 0) */
+    am_real Ib2_zz; /* [kg m^2] elbow motor inertia about its CoM, zz (>= 0) */
+    am_real Ib2_xy; /* [kg m^2] elbow motor product of inertia, xy (finite) */
+    am_real Ib2_xz; /* [kg m^2] elbow motor product of inertia, xz (finite) */
+    am_real Ib2_yz; /* [kg m^2] elbow motor product of inertia, yz (finite) */
     am_real g0; /* [m/s^2] gravity (>= 0) */
     am_real Gp[8]; /* reference gains (eq. 46) (> 0) */
     am_real Gb[8]; /* velocity gains (eq. 46) (>= 0) */
@@ -177,6 +211,15 @@ typedef struct am_arm4dof_params {
     AM_REAL(0.18), \
     AM_REAL(0.06), \
     AM_REAL(0.02), \
+    AM_REAL(0.09), \
+    AM_REAL(0.015), \
+    AM_REAL(-0.2), \
+    AM_REAL(3e-05), \
+    AM_REAL(2.5e-05), \
+    AM_REAL(1.8e-05), \
+    AM_REAL(1e-06), \
+    AM_REAL(-2e-06), \
+    AM_REAL(5e-07), \
     AM_REAL(9.81), \
     { AM_REAL(10000.0), AM_REAL(10000.0), AM_REAL(10000.0), AM_REAL(100.0), AM_REAL(1000.0), AM_REAL(1000.0), AM_REAL(1000.0), AM_REAL(1000.0) }, \
     { AM_REAL(10000.0), AM_REAL(10000.0), AM_REAL(10000.0), AM_REAL(100.0), AM_REAL(1000.0), AM_REAL(1000.0), AM_REAL(1000.0), AM_REAL(1000.0) }, \
@@ -189,7 +232,7 @@ typedef struct am_arm4dof_prepared {
     am_real k[AM_ARM4DOF_NK];
 } am_arm4dof_prepared;
 
-/* Validate the parameters and compute the prepared constants (332 operations (100 add, 224 mul, 8 div)).
+/* Validate the parameters and compute the prepared constants (410 operations (132 add, 270 mul, 8 div)).
  * Returns AM_OK, AM_ERR_NONFINITE, AM_ERR_DOMAIN (a value out of its range) or
  * AM_ERR_ARGUMENT (NULL pointer); on error *pp is left unchanged. */
 int am_arm4dof_prepare(const am_arm4dof_params *params, am_arm4dof_prepared *pp);
@@ -231,72 +274,72 @@ void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real m
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[64] (8 x 8): symmetric, row-major
- * 183 operations (59 add, 110 mul, 7 sin, 7 cos), 65 temporaries. */
+ * 189 operations (63 add, 112 mul, 7 sin, 7 cos), 67 temporaries. */
 void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Mbar[64]);
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
  *   Cbar[64] (8 x 8): row-major
- * 541 operations (204 add, 323 mul, 7 sin, 7 cos), 152 temporaries. */
+ * 523 operations (200 add, 309 mul, 7 sin, 7 cos), 144 temporaries. */
 void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Cbar[64]);
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[8]: Coriolis and centripetal forces
- * 581 operations (209 add, 358 mul, 7 sin, 7 cos), 144 temporaries. */
+ * 587 operations (215 add, 358 mul, 7 sin, 7 cos), 146 temporaries. */
 void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Cbar_qdot[8]);
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33).
  *   gbar[8]: gravity forces
- * 14 operations (3 add, 6 mul, 2 sin, 3 cos), 3 temporaries. */
+ * 17 operations (4 add, 7 mul, 3 sin, 3 cos), 3 temporaries. */
 void am_arm4dof_gravity_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real gbar[8]);
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
  *   M[64] (8 x 8): row-major
- * 218 operations (58 add, 150 mul, 5 sin, 5 cos), 62 temporaries. */
+ * 223 operations (63 add, 150 mul, 5 sin, 5 cos), 62 temporaries. */
 void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real M[64]);
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
  *   C[64] (8 x 8): row-major
- * 596 operations (209 add, 377 mul, 5 sin, 5 cos), 156 temporaries. */
+ * 579 operations (206 add, 363 mul, 5 sin, 5 cos), 149 temporaries. */
 void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real C[64]);
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[8]: velocity-dependent terms
- * 636 operations (232 add, 394 mul, 5 sin, 5 cos), 148 temporaries. */
+ * 643 operations (239 add, 394 mul, 5 sin, 5 cos), 150 temporaries. */
 void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real C_mu[8]);
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50).
  *   g[8]: hover offset
- * 16 operations (3 add, 8 mul, 2 sin, 3 cos), 3 temporaries. */
+ * 19 operations (4 add, 9 mul, 3 sin, 3 cos), 3 temporaries. */
 void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real g[8]);
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
- *   Y[792] (8 x 99): row-major, block-sparse
- * 1925 operations (615 add, 1302 mul, 4 sin, 4 cos), 312 temporaries. */
+ *   Y[944] (8 x 118): row-major, block-sparse
+ * 1984 operations (655 add, 1321 mul, 4 sin, 4 cos), 326 temporaries. */
 void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_dot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
-    am_real Y[792]);
+    am_real Y[944]);
 
 /* the base parameters theta of the regressor (row i divided by Gp_i) (paper eq. 51-53).
- *   theta[99]: identifiable combinations
+ *   theta[118]: identifiable combinations
  * 0 operations (none), 0 temporaries. */
 void am_arm4dof_base_parameters(const am_arm4dof_prepared *pp,
-    am_real theta[99]);
+    am_real theta[118]);
 
 /* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78).
  *   xi[4]: task pose; may be NULL
@@ -305,7 +348,7 @@ void am_arm4dof_base_parameters(const am_arm4dof_prepared *pp,
  *   C_mu[8]: C(q, mu) mu; may be NULL
  *   g[8]: g(q); may be NULL
  *   q_dot[8]: T(q) mu; may be NULL
- * 817 operations (285 add, 518 mul, 7 sin, 7 cos), 198 temporaries. */
+ * 828 operations (298 add, 516 mul, 7 sin, 7 cos), 194 temporaries. */
 void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real xi[4], am_real J[32], am_real M[64], am_real C_mu[8], am_real g[8], am_real q_dot[8]);

@@ -9,7 +9,7 @@ import ctypes
 
 NQ = 8
 NXI = 4
-NK = 236
+NK = 244
 
 
 def structs(real=ctypes.c_double):
@@ -33,6 +33,15 @@ def structs(real=ctypes.c_double):
             ("a3", real),
             ("a4", real),
             ("e4", real),
+            ("mb2", real),
+            ("cb2_x", real),
+            ("cb2_z", real),
+            ("Ib2_xx", real),
+            ("Ib2_yy", real),
+            ("Ib2_zz", real),
+            ("Ib2_xy", real),
+            ("Ib2_xz", real),
+            ("Ib2_yz", real),
             ("g0", real),
             ("Gp", real * NQ),
             ("Gb", real * NQ),
