@@ -4,7 +4,8 @@ Run from the project root::
 
     python benchmarks/c_timings.py [--robot paper --robot borinot ...] [--calls N] [--repeats R]
 
-For each robot, exactly what ``benchmark.py`` does for C (the same harness, ``gcc -O2``, best of
+For each robot, the committed generated C (no re-derivation) and what ``benchmark.py`` does for
+C (the same harness, ``gcc -O2``, best of
 ``--repeats`` loops of ``--calls`` calls, amgen with prepared parameters vs CasADi's C), without
 the Python and generation-time parts. Prints one markdown table: ns per call for each function,
 amgen / CasADi per robot, and the operation counts the generated code states.
@@ -13,6 +14,7 @@ amgen / CasADi per robot, and the operation counts the generated code states.
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -22,11 +24,12 @@ sys.path.insert(0, str(Path(__file__).parent))
 from benchmark import (  # noqa: E402
     BENCHES,
     compile_and_run,
-    generate_amgen,
     generate_casadi,
     write_harness,
 )
 from snapping import op_counts  # noqa: E402
+
+from amgen import resources  # noqa: E402
 
 
 def main() -> int:
@@ -40,7 +43,9 @@ def main() -> int:
     with tempfile.TemporaryDirectory(prefix="amgen-ctime-") as tmp:
         for robot in robots:
             work = Path(tmp) / robot
-            generate_amgen(robot, work / "generated")
+            # the committed tree: exactly what `amgen generate` writes (test_generated.py)
+            shutil.copytree(resources.generated(), work / "generated")
+            shutil.copy(resources.c_runtime() / "am_common.h", work / "generated" / "c")
             cas, _ = generate_casadi(robot, work / "casadi")
             harness = write_harness(robot, cas, args.calls, args.repeats, work)
             _, checks, times, empty = compile_and_run(
