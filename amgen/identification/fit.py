@@ -417,8 +417,9 @@ class _ThetaMap:
         self.desc = desc
         self.model = loader.python_module(desc)
         self.base = desc.defaults()
-        self.masses = {desc.base_mass} | {j.mass for j in desc.joints}
-        self.inertias = {desc.base_yaw_inertia} | {j.inertia for j in desc.joints}
+        self.masses = set(desc.mass_parameters())
+        self.inertias = set(desc.inertia_parameters())
+        self.products = set(desc.product_of_inertia_parameters())  # products of inertia: any sign
         self.unknowns = [(p.name, None) for p in desc.parameters
                          if p.name in self.masses | self.inertias]
         self.unknowns += [(g, i) for g in ("Gb", "Gd") for i in range(desc.n)]
@@ -449,7 +450,9 @@ class _ThetaMap:
         floor = np.array([1e-6 if name in self.masses else 0.0 for name, _ in self.unknowns])
         ceiling = np.array([GAIN_RANGE * self.base["Gp"][i] if i is not None and gain_ranges
                             else np.inf for name, i in self.unknowns])
-        return (floor - self.reference) / self.units, (ceiling - self.reference) / self.units
+        lower = (floor - self.reference) / self.units
+        lower[[name in self.products for name, _ in self.unknowns]] = -np.inf
+        return lower, (ceiling - self.reference) / self.units
 
 
 GAIN_RANGE = 100.0
