@@ -76,6 +76,7 @@ def _function_context(fn: FunctionIR, backend: str) -> dict:
         name=fn.spec.name, summary=fn.spec.summary, equations=fn.spec.equations, inputs=fn.spec.inputs,
         ops=_ops_text(fn.ops), temporaries=[(a.target, pr.doprint(a.expr)) for a in fn.temporaries],
         n_temporaries=len(fn.temporaries), outputs=outputs, uses_k=_uses_constants(fn),
+        batch=bool(fn.spec.inputs) and len(fn.spec.outputs) > 1,  # a C ..._batch entry point
         unused_inputs=[name for name in fn.spec.inputs if not _uses(fn, name)])
 
 

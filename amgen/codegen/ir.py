@@ -2,11 +2,15 @@
 
 1. Every parameter-only subexpression (``l2*m3``, ``1/Gp_0``, ``g0*(m1 + m2)``) becomes a
    *prepared constant* ``k[i]``, computed once by ``prepare`` when the parameters are set.
-2. Each function's outputs go through one common-subexpression elimination pass (SymPy ``cse``),
-   which also shares the trigonometric terms; temporaries are ``t0, t1, ...``.
-3. Integer powers are printed as repeated products (``t3*t3``), so the base of such a power is
+2. Trigonometry is reduced to what the angles require (:func:`reduce_trigonometry`): sin and cos
+   are called once per independent angle (a sin/cos pair of the same angle, which compilers
+   fuse into one ``sincos``, still counts as two operations), and the sine and cosine of a sum
+   of angles whose parts are evaluated anyway come from the angle-addition identities.
+3. Each function's outputs go through one common-subexpression elimination pass (SymPy ``cse``);
+   temporaries are ``t0, t1, ...``.
+4. Integer powers are printed as repeated products (``t3*t3``), so the base of such a power is
    a temporary of its own unless it is a symbol: a compound base is never printed twice.
-4. Operation counts are those of the printed code, see :func:`count_ops`.
+5. Operation counts are those of the printed code, see :func:`count_ops`.
 
 Symbols are renamed to the spelling of the generated code (``q[3]``, ``k[5]``), so the printers
 only deal with arithmetic. Everything is deterministic for a pinned SymPy.
@@ -14,6 +18,7 @@ only deal with arithmetic. Everything is deterministic for a pinned SymPy.
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from dataclasses import dataclass
 
@@ -211,16 +216,144 @@ def _code_symbols(model: RobotModel) -> dict:
     return rename
 
 
-def _cse(exprs, prefix: str):
-    temporaries, reduced = sp.cse(exprs, symbols=sp.numbered_symbols(prefix, real=True),
+def _symbol_key(symbol: sp.Symbol):
+    """``q[10]`` after ``q[9]``: array name, then index."""
+    m = re.fullmatch(r"(\w+)\[(\d+)\]", symbol.name)
+    return (m.group(1), int(m.group(2))) if m else (symbol.name, -1)
+
+
+def _linear_angle(arg):
+    """An argument ``sum(n_i x_i)`` (integers n_i, symbols x_i) as ``((x_i, n_i), ...)`` ordered
+    by symbol, or None for anything else (such an argument is an independent angle)."""
+    terms: dict = {}
+    for term in sp.Add.make_args(arg):
+        coefficient, rest = term.as_coeff_Mul()
+        if not (rest.is_Symbol and coefficient.is_Integer):
+            return None
+        terms[rest] = terms.get(rest, 0) + int(coefficient)
+    angle = tuple(sorted(((x, n) for x, n in terms.items() if n), key=lambda t: _symbol_key(t[0])))
+    return angle or None
+
+
+class _Trigonometry:
+    """The sines and cosines of one function as temporaries ``_trig<i>``, each computed once:
+    a call for an independent angle, the angle-addition identities for a sum of angles."""
+
+    def __init__(self, independent: set):
+        self.independent = independent  # angles evaluated by a call (tuples as _linear_angle's)
+        self.definitions: list[tuple[sp.Symbol, sp.Expr]] = []
+        self.values: dict = {}
+
+    def value(self, angle, kind: str):
+        key = (angle, kind)
+        if key not in self.values:
+            self.values[key] = self._define(angle, kind)
+        return self.values[key]
+
+    def _define(self, angle, kind):
+        if len(angle) == 1 and angle[0][1] == -1:  # sin(-x) = -sin(x), cos(-x) = cos(x)
+            value = self.value(((angle[0][0], 1),), kind)
+            return -value if kind == "sin" else value
+        if angle in self.independent:
+            argument = sp.Add(*[n * x for x, n in angle])
+            expr = (sp.sin if kind == "sin" else sp.cos)(argument)
+        else:
+            if len(angle) > 1:
+                u, v = angle[:-1], angle[-1:]
+            else:  # n x = (n - 1) x + x
+                x, n = angle[0]
+                sign = 1 if n > 0 else -1
+                u, v = ((x, n - sign),), ((x, sign),)
+            su, cu = self.value(u, "sin"), self.value(u, "cos")
+            sv, cv = self.value(v, "sin"), self.value(v, "cos")
+            expr = su * cv + cu * sv if kind == "sin" else cu * cv - su * sv
+        symbol = sp.Symbol(f"_trig{len(self.definitions)}", real=True)
+        self.definitions.append((symbol, expr))
+        return symbol
+
+
+def reduce_trigonometry(exprs):
+    """Replace every sin and cos in ``exprs`` by a temporary. An angle is *independent* (one call
+    of sin and/or cos) unless it is an integer combination of angles that are themselves
+    arguments of sin or cos in ``exprs``: then its sine and cosine follow from theirs by the
+    angle-addition identities (``sin(a + b) = sin a cos b + cos a sin b``), so no sum of angles
+    costs a call when its parts are evaluated anyway. Returns ``(definitions, exprs)``, the
+    definitions as ``(symbol, expression)`` in evaluation order."""
+    atoms = sorted(set().union(*[e.atoms(sp.sin, sp.cos) for e in exprs]), key=sp.default_sort_key)
+    if not atoms:
+        return [], list(exprs)
+    angles = {a: _linear_angle(a.args[0]) for a in atoms}
+    single = {angle[0][0] for angle in angles.values() if angle and len(angle) == 1}
+    independent = {angle for angle in angles.values()
+                   if angle and not all(x in single for x, _ in angle)}
+    independent |= {((x, 1),) for x in single}
+    trig = _Trigonometry(independent)
+    replace = {}
+    ordered = sorted(atoms, key=lambda a: (len(angles[a] or ()), sp.default_sort_key(a)))
+    for atom in ordered:
+        kind = "sin" if isinstance(atom, sp.sin) else "cos"
+        angle = angles[atom]
+        if angle is None:  # not a combination of symbols: its own angle
+            angle = ((atom.args[0], 1),)
+            trig.independent.add(angle)
+        replace[atom] = trig.value(angle, kind)
+    return trig.definitions, [e.xreplace(replace) for e in exprs]
+
+
+def factor_sums(e):
+    """Pull symbols shared by several terms of a sum out of them, greedily (the symbol shared by
+    most terms first): ``a*x + a*y + b*z -> a*(x + y) + b*z``, one product saved per term moved
+    in but one. Exact; applied after the CSE, where the shared factors are temporaries."""
+    if e.is_Atom:
+        return e
+    args = tuple(factor_sums(a) for a in e.args)
+    if args != e.args:
+        e = e.func(*args)
+    return _factor_terms(list(sp.Add.make_args(e))) if e.is_Add else e
+
+
+def _factor_terms(terms):
+    counts: Counter = Counter()
+    for term in terms:
+        factors = sp.Mul.make_args(term)
+        if sum(1 for f in factors if not f.is_Number) < 2:
+            continue  # no product to save
+        for f in set(factors):
+            if f.is_Symbol:
+                counts[f] += 1
+    best = [f for f, c in counts.items() if c >= 2]
+    if not best:
+        return sp.Add(*terms)
+    factor = min(best, key=lambda f: (-counts[f], sp.default_sort_key(f)))
+    inside, outside = [], []
+    for term in terms:
+        factors = list(sp.Mul.make_args(term))
+        if factor in factors:
+            factors.remove(factor)
+            inside.append(sp.Mul(*factors))
+        else:
+            outside.append(term)
+    return sp.Add(factor * _factor_terms(inside), _factor_terms(outside) if outside else 0)
+
+
+def _cse(exprs, prefix: str, trigonometry: bool = False):
+    definitions = []
+    if trigonometry:
+        definitions, exprs = reduce_trigonometry(exprs)
+    temporaries, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_cse", real=True),
                                   order="canonical")
-    temporaries = tuple(Assignment(str(t), e) for t, e in temporaries)
-    return name_power_bases(temporaries, reduced, prefix)
+    if trigonometry:
+        temporaries = [(s, factor_sums(e)) for s, e in temporaries]
+        reduced = [factor_sums(e) for e in reduced]
+    assignments = definitions + list(temporaries)
+    rename = {s: sp.Symbol(f"{prefix}{i}", real=True) for i, (s, _) in enumerate(assignments)}
+    temporaries = tuple(Assignment(str(rename[s]), e.xreplace(rename)) for s, e in assignments)
+    return name_power_bases(temporaries, [e.xreplace(rename) for e in reduced], prefix)
 
 
 def _function_ir(spec: FunctionSpec, lifted) -> FunctionIR:
     flat = [e for out in spec.outputs for e in lifted[id(out)]]
-    temporaries, reduced = _cse(flat, "t")
+    temporaries, reduced = _cse(flat, "t", trigonometry=True)
     outputs, i = [], 0
     for out in spec.outputs:
         rows, cols = out.shape

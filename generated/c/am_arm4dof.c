@@ -411,66 +411,72 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
     return AM_OK;
 }
 
-/* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 26 operations (10 add, 8 mul, 4 sin, 4 cos). */
+/* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 29 operations (13 add, 8 mul, 4 sin, 4 cos). */
 void am_arm4dof_task_pose(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real xi[4])
 {
     const am_real *k = pp->k;
-    const am_real t0 = q[3] + q[4];
-    const am_real t1 = q[5] + q[6];
-    const am_real t2 = k[1]*AM_COS(q[5]) + k[2]*AM_COS(t1);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_COS(q[3]);
+    const am_real t3 = AM_COS(q[5]);
+    const am_real t4 = AM_SIN(q[3] + q[4]);
+    const am_real t5 = AM_SIN(q[5] + q[6]);
+    const am_real t6 = AM_COS(q[3] + q[4]);
+    const am_real t7 = AM_COS(q[5] + q[6]);
+    const am_real t8 = k[1]*t3 + k[2]*t7;
     if (xi != 0) {
-        xi[0] = k[0]*AM_COS(q[3]) + q[0] + t2*AM_COS(t0);
-        xi[1] = k[0]*AM_SIN(q[3]) + q[1] + t2*AM_SIN(t0);
-        xi[2] = k[3]*AM_SIN(t1) + k[4]*AM_SIN(q[5]) + k[5] + q[2];
-        xi[3] = t0;
+        xi[0] = k[0]*t2 + q[0] + t6*t8;
+        xi[1] = k[0]*t0 + q[1] + t4*t8;
+        xi[2] = k[3]*t5 + k[4]*t1 + k[5] + q[2];
+        xi[3] = q[3] + q[4];
     }
 }
 
-/* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 29 operations (7 add, 14 mul, 4 sin, 4 cos). */
+/* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 31 operations (9 add, 14 mul, 4 sin, 4 cos). */
 void am_arm4dof_task_jacobian(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real J[32])
 {
     const am_real *k = pp->k;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = AM_SIN(q[3]);
-    const am_real t2 = q[3] + q[4];
-    const am_real t3 = AM_SIN(t2);
-    const am_real t4 = AM_COS(q[5]);
-    const am_real t5 = q[5] + q[6];
-    const am_real t6 = AM_COS(t5);
-    const am_real t7 = k[1]*t4 + k[2]*t6;
-    const am_real t8 = -t3*t7;
-    const am_real t9 = AM_COS(t2);
-    const am_real t10 = k[3]*AM_SIN(t5);
-    const am_real t11 = k[4]*AM_SIN(q[5]) + t10;
-    const am_real t12 = t7*t9;
-    const am_real t13 = k[3]*t6;
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_COS(q[3]);
+    const am_real t3 = AM_COS(q[5]);
+    const am_real t4 = AM_SIN(q[3] + q[4]);
+    const am_real t5 = AM_SIN(q[5] + q[6]);
+    const am_real t6 = AM_COS(q[3] + q[4]);
+    const am_real t7 = AM_COS(q[5] + q[6]);
+    const am_real t8 = k[1]*t3 + k[2]*t7;
+    const am_real t9 = -t4*t8;
+    const am_real t10 = k[3]*t5;
+    const am_real t11 = k[4]*t1 + t10;
+    const am_real t12 = t6*t8;
+    const am_real t13 = k[3]*t7;
     if (J != 0) {
-        J[0] = t0; /* (0, 0) */
-        J[1] = -t1; /* (0, 1) */
+        J[0] = t2; /* (0, 0) */
+        J[1] = -t0; /* (0, 1) */
         J[2] = AM_REAL(0.0); /* (0, 2) */
-        J[3] = k[6]*t1 + t8; /* (0, 3) */
-        J[4] = t8; /* (0, 4) */
-        J[5] = t11*t9; /* (0, 5) */
-        J[6] = t10*t9; /* (0, 6) */
+        J[3] = k[6]*t0 + t9; /* (0, 3) */
+        J[4] = t9; /* (0, 4) */
+        J[5] = t11*t6; /* (0, 5) */
+        J[6] = t10*t6; /* (0, 6) */
         J[7] = AM_REAL(0.0); /* (0, 7) */
-        J[8] = t1; /* (1, 0) */
-        J[9] = t0; /* (1, 1) */
+        J[8] = t0; /* (1, 0) */
+        J[9] = t2; /* (1, 1) */
         J[10] = AM_REAL(0.0); /* (1, 2) */
-        J[11] = k[0]*t0 + t12; /* (1, 3) */
+        J[11] = k[0]*t2 + t12; /* (1, 3) */
         J[12] = t12; /* (1, 4) */
-        J[13] = t11*t3; /* (1, 5) */
-        J[14] = t10*t3; /* (1, 6) */
+        J[13] = t11*t4; /* (1, 5) */
+        J[14] = t10*t4; /* (1, 6) */
         J[15] = AM_REAL(0.0); /* (1, 7) */
         J[16] = AM_REAL(0.0); /* (2, 0) */
         J[17] = AM_REAL(0.0); /* (2, 1) */
         J[18] = AM_REAL(1.0); /* (2, 2) */
         J[19] = AM_REAL(0.0); /* (2, 3) */
         J[20] = AM_REAL(0.0); /* (2, 4) */
-        J[21] = k[4]*t4 + t13; /* (2, 5) */
+        J[21] = k[4]*t3 + t13; /* (2, 5) */
         J[22] = t13; /* (2, 6) */
         J[23] = AM_REAL(0.0); /* (2, 7) */
         J[24] = AM_REAL(0.0); /* (3, 0) */
@@ -490,17 +496,17 @@ void am_arm4dof_velocity_transform(const am_real q[AM_ARM4DOF_NQ],
     am_real T[64])
 {
     (void)pp;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = AM_SIN(q[3]);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_COS(q[3]);
     if (T != 0) {
         int i;
         for (i = 0; i < 64; ++i) {
             T[i] = AM_REAL(0.0);
         }
-        T[0] = t0; /* (0, 0) */
-        T[1] = -t1; /* (0, 1) */
-        T[8] = t1; /* (1, 0) */
-        T[9] = t0; /* (1, 1) */
+        T[0] = t1; /* (0, 0) */
+        T[1] = -t0; /* (0, 1) */
+        T[8] = t0; /* (1, 0) */
+        T[9] = t1; /* (1, 1) */
         T[18] = AM_REAL(1.0); /* (2, 2) */
         T[27] = AM_REAL(1.0); /* (3, 3) */
         T[36] = AM_REAL(1.0); /* (4, 4) */
@@ -516,17 +522,19 @@ void am_arm4dof_velocity_transform_dot(const am_real q[AM_ARM4DOF_NQ], const am_
     am_real T_dot[64])
 {
     (void)pp;
-    const am_real t0 = -mu[3]*AM_SIN(q[3]);
-    const am_real t1 = mu[3]*AM_COS(q[3]);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_COS(q[3]);
+    const am_real t2 = -mu[3]*t0;
+    const am_real t3 = mu[3]*t1;
     if (T_dot != 0) {
         int i;
         for (i = 0; i < 64; ++i) {
             T_dot[i] = AM_REAL(0.0);
         }
-        T_dot[0] = t0; /* (0, 0) */
-        T_dot[1] = -t1; /* (0, 1) */
-        T_dot[8] = t1; /* (1, 0) */
-        T_dot[9] = t0; /* (1, 1) */
+        T_dot[0] = t2; /* (0, 0) */
+        T_dot[1] = -t3; /* (0, 1) */
+        T_dot[8] = t3; /* (1, 0) */
+        T_dot[9] = t2; /* (1, 1) */
     }
 }
 
@@ -536,11 +544,11 @@ void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real m
     am_real q_dot[8])
 {
     (void)pp;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = AM_SIN(q[3]);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_COS(q[3]);
     if (q_dot != 0) {
-        q_dot[0] = mu[0]*t0 - mu[1]*t1;
-        q_dot[1] = mu[0]*t1 + mu[1]*t0;
+        q_dot[0] = mu[0]*t1 - mu[1]*t0;
+        q_dot[1] = mu[0]*t0 + mu[1]*t1;
         q_dot[2] = mu[2];
         q_dot[3] = mu[3];
         q_dot[4] = mu[4];
@@ -550,1674 +558,1639 @@ void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real m
     }
 }
 
-/* joint-space inertia matrix Mbar (paper eq. 24, 31); 183 operations (59 add, 110 mul, 7 sin, 7 cos). */
+/* joint-space inertia matrix Mbar (paper eq. 24, 31); 183 operations (61 add, 112 mul, 5 sin, 5 cos). */
 void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Mbar[64])
 {
     const am_real *k = pp->k;
-    const am_real t0 = q[3] + q[4];
-    const am_real t1 = AM_COS(t0);
-    const am_real t2 = AM_SIN(q[7]);
-    const am_real t3 = k[11]*t2;
-    const am_real t4 = t1*t3;
-    const am_real t5 = AM_SIN(t0);
-    const am_real t6 = AM_COS(q[5]);
-    const am_real t7 = k[9]*t6;
-    const am_real t8 = q[5] + q[6];
-    const am_real t9 = AM_COS(t8);
-    const am_real t10 = k[10]*t9;
-    const am_real t11 = AM_SIN(t8);
-    const am_real t12 = AM_COS(q[7]);
-    const am_real t13 = k[11]*t12;
-    const am_real t14 = t13*t5;
-    const am_real t15 = t10*t5 + t11*t14 + t4 + t5*t7;
-    const am_real t16 = k[8]*AM_SIN(q[3]) + t15;
-    const am_real t17 = AM_SIN(q[5]);
-    const am_real t18 = t12*t9;
-    const am_real t19 = k[10]*t11 + k[12]*t18;
-    const am_real t20 = k[9]*t17 + t19;
-    const am_real t21 = t1*t20;
-    const am_real t22 = t1*t19;
-    const am_real t23 = t11*t4 + t14;
-    const am_real t24 = k[12]*t1*t11*t12 + k[14]*t1*t6 + k[15]*t1*t9 + t3*t5;
-    const am_real t25 = k[13]*AM_COS(q[3]) + t24;
-    const am_real t26 = t20*t5;
-    const am_real t27 = t19*t5;
-    const am_real t28 = t11*t2;
-    const am_real t29 = k[12]*(t1*t12 - t28*t5);
-    const am_real t30 = t10 + t11*t13;
-    const am_real t31 = t30 + t7;
-    const am_real t32 = t3*t9;
-    const am_real t33 = AM_COS(q[4]);
-    const am_real t34 = t33*t6;
-    const am_real t35 = t33*t9;
-    const am_real t36 = AM_SIN(q[4]);
-    const am_real t37 = t2*t36;
-    const am_real t38 = t12*t33;
-    const am_real t39 = (t6*t6);
-    const am_real t40 = (t9*t9);
-    const am_real t41 = (t12*t12);
-    const am_real t42 = t11*t12;
-    const am_real t43 = k[16]*t39 + k[17]*t40 + k[18]*t6*t9 + k[21]*t11*t18 + k[22]*t40*t41 + k[24]*t42*t6;
-    const am_real t44 = k[30]*t38;
-    const am_real t45 = k[27]*t34 + k[28]*t35 + k[29]*t37 + k[31] + t11*t44 + t43;
-    const am_real t46 = k[4]*t17;
-    const am_real t47 = k[33]*t18 + k[3]*t11;
-    const am_real t48 = k[34]*(k[0]*t36 + k[32]*t2);
-    const am_real t49 = k[36]*t36*(k[35]*t11 + t46) + k[37]*t17*t36 + t48*(t46 + t47);
-    const am_real t50 = k[38]*t11*t36 + t47*t48;
-    const am_real t51 = k[41]*t12;
-    const am_real t52 = k[39]*t11 + k[40]*t18 + t51*t6;
-    const am_real t53 = k[29]*t28*t36 + t44 + t52;
-    const am_real t54 = k[1]*t6;
-    const am_real t55 = k[22]*t18 + k[40]*t11;
-    const am_real t56 = t2*(k[41]*t17 + t55);
-    const am_real t57 = t2*t55;
-    const am_real t58 = AM_COS(q[6]);
-    const am_real t59 = k[48]*t41;
-    const am_real t60 = AM_SIN(q[6]);
-    const am_real t61 = k[51] + t59;
-    const am_real t62 = k[50]*t58 + t51*t60 + t61;
-    const am_real t63 = t2*(k[40] + k[41]*t58);
-    const am_real t64 = k[40]*t2;
-    const am_real t65 = k[2]*t9 + k[33]*t42 + t54;
-    const am_real t66 = k[43]*t9 + t54;
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_SIN(q[5]);
+    const am_real t3 = AM_SIN(q[6]);
+    const am_real t4 = AM_SIN(q[7]);
+    const am_real t5 = AM_COS(q[3]);
+    const am_real t6 = AM_COS(q[4]);
+    const am_real t7 = AM_COS(q[5]);
+    const am_real t8 = AM_COS(q[6]);
+    const am_real t9 = AM_COS(q[7]);
+    const am_real t10 = t0*t6 + t1*t5;
+    const am_real t11 = t2*t8 + t3*t7;
+    const am_real t12 = -t0*t1 + t5*t6;
+    const am_real t13 = -t2*t3 + t7*t8;
+    const am_real t14 = k[10]*t13;
+    const am_real t15 = k[9]*t7;
+    const am_real t16 = k[11]*t4;
+    const am_real t17 = t12*t16;
+    const am_real t18 = k[11]*t9;
+    const am_real t19 = t10*t18;
+    const am_real t20 = t10*(t14 + t15) + t11*t19 + t17;
+    const am_real t21 = k[8]*t0 + t20;
+    const am_real t22 = t13*t9;
+    const am_real t23 = k[10]*t11 + k[12]*t22;
+    const am_real t24 = k[9]*t2 + t23;
+    const am_real t25 = t12*t24;
+    const am_real t26 = t12*t23;
+    const am_real t27 = t11*t17 + t19;
+    const am_real t28 = t10*t16 + t12*(k[12]*t11*t9 + k[14]*t7 + k[15]*t13);
+    const am_real t29 = k[13]*t5 + t28;
+    const am_real t30 = t10*t24;
+    const am_real t31 = t10*t23;
+    const am_real t32 = t11*t4;
+    const am_real t33 = k[12]*(-t10*t32 + t12*t9);
+    const am_real t34 = t11*t18 + t14;
+    const am_real t35 = t15 + t34;
+    const am_real t36 = t13*t16;
+    const am_real t37 = t1*t4;
+    const am_real t38 = t13*t6;
+    const am_real t39 = t6*t7;
+    const am_real t40 = t6*t9;
+    const am_real t41 = (t7*t7);
+    const am_real t42 = (t13*t13);
+    const am_real t43 = (t9*t9);
+    const am_real t44 = t11*t9;
+    const am_real t45 = k[16]*t41 + k[21]*t11*t22 + t42*(k[17] + k[22]*t43) + t7*(k[18]*t13 + k[24]*t44);
+    const am_real t46 = k[30]*t40;
+    const am_real t47 = k[27]*t39 + k[28]*t38 + k[29]*t37 + k[31] + t11*t46 + t45;
+    const am_real t48 = k[4]*t2;
+    const am_real t49 = k[33]*t22 + k[3]*t11;
+    const am_real t50 = k[34]*(k[0]*t1 + k[32]*t4);
+    const am_real t51 = t1*(k[36]*(k[35]*t11 + t48) + k[37]*t2) + t50*(t48 + t49);
+    const am_real t52 = k[38]*t1*t11 + t49*t50;
+    const am_real t53 = k[41]*t9;
+    const am_real t54 = k[39]*t11 + k[40]*t22 + t53*t7;
+    const am_real t55 = k[29]*t1*t32 + t46 + t54;
+    const am_real t56 = k[1]*t7;
+    const am_real t57 = k[22]*t22 + k[40]*t11;
+    const am_real t58 = t4*(k[41]*t2 + t57);
+    const am_real t59 = t4*t57;
+    const am_real t60 = k[48]*t43;
+    const am_real t61 = k[51] + t60;
+    const am_real t62 = k[50]*t8 + t3*t53 + t61;
+    const am_real t63 = t4*(k[40] + k[41]*t8);
+    const am_real t64 = k[40]*t4;
+    const am_real t65 = k[2]*t13 + k[33]*t44 + t56;
+    const am_real t66 = k[43]*t13 + t56;
     if (Mbar != 0) {
         Mbar[0] = k[7]; /* (0, 0) */
         Mbar[1] = AM_REAL(0.0); /* (0, 1) */
         Mbar[2] = AM_REAL(0.0); /* (0, 2) */
-        Mbar[3] = t16; /* (0, 3) */
-        Mbar[4] = t15; /* (0, 4) */
-        Mbar[5] = t21; /* (0, 5) */
-        Mbar[6] = t22; /* (0, 6) */
-        Mbar[7] = t23; /* (0, 7) */
+        Mbar[3] = t21; /* (0, 3) */
+        Mbar[4] = t20; /* (0, 4) */
+        Mbar[5] = t25; /* (0, 5) */
+        Mbar[6] = t26; /* (0, 6) */
+        Mbar[7] = t27; /* (0, 7) */
         Mbar[8] = AM_REAL(0.0); /* (1, 0) */
         Mbar[9] = k[7]; /* (1, 1) */
         Mbar[10] = AM_REAL(0.0); /* (1, 2) */
-        Mbar[11] = t25; /* (1, 3) */
-        Mbar[12] = t24; /* (1, 4) */
-        Mbar[13] = t26; /* (1, 5) */
-        Mbar[14] = t27; /* (1, 6) */
-        Mbar[15] = t29; /* (1, 7) */
+        Mbar[11] = t29; /* (1, 3) */
+        Mbar[12] = t28; /* (1, 4) */
+        Mbar[13] = t30; /* (1, 5) */
+        Mbar[14] = t31; /* (1, 6) */
+        Mbar[15] = t33; /* (1, 7) */
         Mbar[16] = AM_REAL(0.0); /* (2, 0) */
         Mbar[17] = AM_REAL(0.0); /* (2, 1) */
         Mbar[18] = k[7]; /* (2, 2) */
         Mbar[19] = AM_REAL(0.0); /* (2, 3) */
         Mbar[20] = AM_REAL(0.0); /* (2, 4) */
-        Mbar[21] = t31; /* (2, 5) */
-        Mbar[22] = t30; /* (2, 6) */
-        Mbar[23] = t32; /* (2, 7) */
-        Mbar[24] = t16; /* (3, 0) */
-        Mbar[25] = t25; /* (3, 1) */
+        Mbar[21] = t35; /* (2, 5) */
+        Mbar[22] = t34; /* (2, 6) */
+        Mbar[23] = t36; /* (2, 7) */
+        Mbar[24] = t21; /* (3, 0) */
+        Mbar[25] = t29; /* (3, 1) */
         Mbar[26] = AM_REAL(0.0); /* (3, 2) */
-        Mbar[27] = k[19]*t34 + k[20]*t35 + k[23]*t37 + k[25]*t11*t38 + k[26] + t43; /* (3, 3) */
-        Mbar[28] = t45; /* (3, 4) */
-        Mbar[29] = t49; /* (3, 5) */
-        Mbar[30] = t50; /* (3, 6) */
-        Mbar[31] = t53; /* (3, 7) */
-        Mbar[32] = t15; /* (4, 0) */
-        Mbar[33] = t24; /* (4, 1) */
+        Mbar[27] = k[19]*t39 + k[20]*t38 + k[23]*t37 + k[25]*t11*t40 + k[26] + t45; /* (3, 3) */
+        Mbar[28] = t47; /* (3, 4) */
+        Mbar[29] = t51; /* (3, 5) */
+        Mbar[30] = t52; /* (3, 6) */
+        Mbar[31] = t55; /* (3, 7) */
+        Mbar[32] = t20; /* (4, 0) */
+        Mbar[33] = t28; /* (4, 1) */
         Mbar[34] = AM_REAL(0.0); /* (4, 2) */
-        Mbar[35] = t45; /* (4, 3) */
-        Mbar[36] = k[34]*(k[45]*(t2*t2) + (t65*t65)) + k[42]*(t11*t11) + k[44]*(t66*t66) + k[46]*t39
+        Mbar[35] = t47; /* (4, 3) */
+        Mbar[36] = k[34]*(k[45]*(t4*t4) + (t65*t65)) + k[42]*(t11*t11) + k[44]*(t66*t66) + k[46]*t41
             + k[47]; /* (4, 4) */
-        Mbar[37] = t56; /* (4, 5) */
-        Mbar[38] = t57; /* (4, 6) */
-        Mbar[39] = t52; /* (4, 7) */
-        Mbar[40] = t21; /* (5, 0) */
-        Mbar[41] = t26; /* (5, 1) */
-        Mbar[42] = t31; /* (5, 2) */
-        Mbar[43] = t49; /* (5, 3) */
-        Mbar[44] = t56; /* (5, 4) */
-        Mbar[45] = k[18]*t58 + k[24]*t12*t60 + k[49] + t59; /* (5, 5) */
+        Mbar[37] = t58; /* (4, 5) */
+        Mbar[38] = t59; /* (4, 6) */
+        Mbar[39] = t54; /* (4, 7) */
+        Mbar[40] = t25; /* (5, 0) */
+        Mbar[41] = t30; /* (5, 1) */
+        Mbar[42] = t35; /* (5, 2) */
+        Mbar[43] = t51; /* (5, 3) */
+        Mbar[44] = t58; /* (5, 4) */
+        Mbar[45] = k[18]*t8 + k[24]*t3*t9 + k[49] + t60; /* (5, 5) */
         Mbar[46] = t62; /* (5, 6) */
         Mbar[47] = t63; /* (5, 7) */
-        Mbar[48] = t22; /* (6, 0) */
-        Mbar[49] = t27; /* (6, 1) */
-        Mbar[50] = t30; /* (6, 2) */
-        Mbar[51] = t50; /* (6, 3) */
-        Mbar[52] = t57; /* (6, 4) */
+        Mbar[48] = t26; /* (6, 0) */
+        Mbar[49] = t31; /* (6, 1) */
+        Mbar[50] = t34; /* (6, 2) */
+        Mbar[51] = t52; /* (6, 3) */
+        Mbar[52] = t59; /* (6, 4) */
         Mbar[53] = t62; /* (6, 5) */
         Mbar[54] = t61; /* (6, 6) */
         Mbar[55] = t64; /* (6, 7) */
-        Mbar[56] = t23; /* (7, 0) */
-        Mbar[57] = t29; /* (7, 1) */
-        Mbar[58] = t32; /* (7, 2) */
-        Mbar[59] = t53; /* (7, 3) */
-        Mbar[60] = t52; /* (7, 4) */
+        Mbar[56] = t27; /* (7, 0) */
+        Mbar[57] = t33; /* (7, 1) */
+        Mbar[58] = t36; /* (7, 2) */
+        Mbar[59] = t55; /* (7, 3) */
+        Mbar[60] = t54; /* (7, 4) */
         Mbar[61] = t63; /* (7, 5) */
         Mbar[62] = t64; /* (7, 6) */
         Mbar[63] = k[39]; /* (7, 7) */
     }
 }
 
-/* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 541 operations (204 add, 323 mul, 7 sin, 7 cos). */
+/* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 514 operations (206 add, 298 mul, 5 sin, 5 cos). */
 void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Cbar[64])
 {
     const am_real *k = pp->k;
-    const am_real t0 = AM_SIN(q[7]);
-    const am_real t1 = q[3] + q[4];
-    const am_real t2 = AM_SIN(t1);
-    const am_real t3 = t0*t2;
-    const am_real t4 = AM_COS(t1);
-    const am_real t5 = AM_COS(q[5]);
-    const am_real t6 = k[9]*t5;
-    const am_real t7 = q[5] + q[6];
-    const am_real t8 = AM_COS(t7);
-    const am_real t9 = k[10]*t8;
-    const am_real t10 = AM_SIN(t7);
-    const am_real t11 = AM_COS(q[7]);
-    const am_real t12 = t11*t4;
-    const am_real t13 = t10*t12;
-    const am_real t14 = k[11]*t13 + k[12]*t3 + t4*t6 + t4*t9;
-    const am_real t15 = k[12]*(t10*t3 - t12);
-    const am_real t16 = AM_SIN(q[5]);
-    const am_real t17 = k[11]*t11;
-    const am_real t18 = t17*t8;
-    const am_real t19 = k[15]*t10 + t18;
-    const am_real t20 = k[14]*t16 + t19;
-    const am_real t21 = qdot[5]*t20;
-    const am_real t22 = qdot[6]*t19;
-    const am_real t23 = qdot[4]*t14 + qdot[7]*t15 + t2*t21 + t2*t22;
-    const am_real t24 = t2*t20;
-    const am_real t25 = t10*t17;
-    const am_real t26 = t25 + t9;
-    const am_real t27 = t26 + t6;
-    const am_real t28 = qdot[5]*t4;
-    const am_real t29 = qdot[6]*t4;
-    const am_real t30 = k[11]*t0;
-    const am_real t31 = t30*t4;
-    const am_real t32 = qdot[7]*t8;
-    const am_real t33 = t26*t29 + t31*t32;
-    const am_real t34 = t19*t2;
-    const am_real t35 = t30*t8;
-    const am_real t36 = k[12]*qdot[7];
-    const am_real t37 = t2*t25 + t31;
-    const am_real t38 = t2*t6 + t2*t9 + t37;
-    const am_real t39 = t10*t31 + t17*t2;
-    const am_real t40 = t11*t8;
-    const am_real t41 = k[10]*t10 + k[12]*t40;
-    const am_real t42 = k[9]*t16 + t41;
-    const am_real t43 = qdot[4]*t38 + qdot[7]*t39 + t28*t42 + t29*t41;
-    const am_real t44 = t4*t42;
-    const am_real t45 = qdot[5]*t2;
-    const am_real t46 = k[11]*t3;
-    const am_real t47 = qdot[6]*t2*t26 + t32*t46;
-    const am_real t48 = t4*t41;
-    const am_real t49 = t46*t8;
-    const am_real t50 = t0*t10;
-    const am_real t51 = t22 + t36*t50;
-    const am_real t52 = qdot[5]*t0;
-    const am_real t53 = k[12]*t10;
-    const am_real t54 = qdot[6]*t0;
-    const am_real t55 = AM_SIN(q[4]);
-    const am_real t56 = t5*t55;
-    const am_real t57 = t55*t8;
-    const am_real t58 = AM_COS(q[4]);
-    const am_real t59 = k[29]*t0;
-    const am_real t60 = t58*t59;
-    const am_real t61 = t11*t55;
-    const am_real t62 = k[29]*t61;
-    const am_real t63 = t10*t62 + t60;
-    const am_real t64 = k[52]*t56 + k[53]*t57 + t63;
-    const am_real t65 = k[58]*t5;
-    const am_real t66 = t0*t65;
-    const am_real t67 = t11*(t8*t8);
-    const am_real t68 = k[48]*t67;
-    const am_real t69 = k[54]*t8;
-    const am_real t70 = t0*t69;
-    const am_real t71 = t0*t68 + t10*t60 + t10*t66 + t10*t70 + t62;
-    const am_real t72 = t10*t58;
-    const am_real t73 = k[30]*t58;
-    const am_real t74 = t10*t5;
-    const am_real t75 = (t10*t10)*t11;
-    const am_real t76 = t10*t8;
-    const am_real t77 = k[41]*t5;
-    const am_real t78 = (t11*t11);
-    const am_real t79 = t76*t78;
-    const am_real t80 = k[40]*t67 + k[48]*t79 + k[54]*t75 + k[56]*t74 + k[57]*t76 + t40*t77;
-    const am_real t81 = k[53]*t72 + t40*t73 + t80;
-    const am_real t82 = t16*t58;
-    const am_real t83 = t16*t5;
-    const am_real t84 = t16*t8;
-    const am_real t85 = t10*t11;
-    const am_real t86 = t16*t85;
-    const am_real t87 = k[55]*t83 + k[56]*t84 + k[58]*t86;
-    const am_real t88 = k[52]*t82 + t81 + t87;
-    const am_real t89 = qdot[4]*t64 + qdot[5]*t88 + qdot[6]*t81 + qdot[7]*t71;
-    const am_real t90 = k[4]*t5;
-    const am_real t91 = k[32]*t85 + k[3]*t8;
-    const am_real t92 = k[34]*(k[0]*t55 + k[32]*t0);
-    const am_real t93 = k[38]*t57 + t91*t92;
-    const am_real t94 = (t0*t0);
-    const am_real t95 = k[59]*t94;
-    const am_real t96 = k[60]*t78;
-    const am_real t97 = k[61] + t95 + t96;
-    const am_real t98 = t8*(t55*t59 + t97);
-    const am_real t99 = qdot[6]*t93 + qdot[7]*t98;
-    const am_real t100 = k[30]*t61;
-    const am_real t101 = t0*(t10*t65 + t10*t69 + t68);
-    const am_real t102 = t80 + t87;
-    const am_real t103 = t0*t11;
-    const am_real t104 = k[1]*t5;
-    const am_real t105 = k[2]*t8 + k[33]*t85 + t104;
-    const am_real t106 = k[70]*t103 + k[71]*t105*t50;
-    const am_real t107 = k[67]*t106;
-    const am_real t108 = k[42]*t76;
-    const am_real t109 = k[43]*t8 + t104;
-    const am_real t110 = t10*t109;
-    const am_real t111 = k[65]*t10 + k[66]*t40;
-    const am_real t112 = k[67]*t105;
-    const am_real t113 = k[69]*t110 + t108 + t111*t112;
-    const am_real t114 = k[63]*t16;
-    const am_real t115 = t109*(k[62]*t10 + t114);
-    const am_real t116 = t111 + t114;
-    const am_real t117 = k[64]*t115 + k[68]*t83 + t108 + t112*t116;
-    const am_real t118 = k[40]*t8;
-    const am_real t119 = k[48]*t85 + t118;
-    const am_real t120 = t8*t97;
-    const am_real t121 = qdot[7]*t120 + t119*t54;
-    const am_real t122 = qdot[7]*t0;
-    const am_real t123 = t11*t16;
-    const am_real t124 = k[40]*t85 + k[72]*t8 + t8*t95 + t8*t96;
-    const am_real t125 = k[41]*t123 + t124;
-    const am_real t126 = qdot[7]*t125;
-    const am_real t127 = k[17]*t76 + k[22]*t79 + k[40]*t75 + k[50]*t74 + k[54]*t67 + t40*t65;
-    const am_real t128 = k[16]*t83 + k[41]*t86 + k[50]*t84;
-    const am_real t129 = t127 + t128;
-    const am_real t130 = k[28]*t72 + k[29]*t40*t58 + t127;
-    const am_real t131 = k[73]*t76;
-    const am_real t132 = k[75]*t105;
-    const am_real t133 = AM_SIN(q[6]);
-    const am_real t134 = AM_COS(q[6]);
-    const am_real t135 = k[41]*t134;
-    const am_real t136 = k[56]*t133 + t11*t135;
-    const am_real t137 = k[34]*(k[76]*t11 + k[77]*t133);
-    const am_real t138 = qdot[6]*t136 + t122*t137;
-    const am_real t139 = qdot[7]*t11;
-    const am_real t140 = qdot[7]*t124;
-    const am_real t141 = k[22]*t103;
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_SIN(q[5]);
+    const am_real t3 = AM_SIN(q[6]);
+    const am_real t4 = AM_SIN(q[7]);
+    const am_real t5 = AM_COS(q[3]);
+    const am_real t6 = AM_COS(q[4]);
+    const am_real t7 = AM_COS(q[5]);
+    const am_real t8 = AM_COS(q[6]);
+    const am_real t9 = AM_COS(q[7]);
+    const am_real t10 = t0*t6 + t1*t5;
+    const am_real t11 = t2*t8 + t3*t7;
+    const am_real t12 = -t0*t1 + t5*t6;
+    const am_real t13 = -t2*t3 + t7*t8;
+    const am_real t14 = t10*t4;
+    const am_real t15 = k[10]*t13;
+    const am_real t16 = k[9]*t7;
+    const am_real t17 = t12*t9;
+    const am_real t18 = t11*t17;
+    const am_real t19 = k[11]*t18 + k[12]*t14 + t12*(t15 + t16);
+    const am_real t20 = k[11]*t9;
+    const am_real t21 = t13*t20;
+    const am_real t22 = k[15]*t11 + t21;
+    const am_real t23 = k[14]*t2 + t22;
+    const am_real t24 = qdot[5]*t23;
+    const am_real t25 = qdot[6]*t22;
+    const am_real t26 = k[12]*(t11*t14 - t17);
+    const am_real t27 = qdot[4]*t19 + qdot[7]*t26 + t10*(t24 + t25);
+    const am_real t28 = t10*t23;
+    const am_real t29 = t11*t20;
+    const am_real t30 = t15 + t29;
+    const am_real t31 = t16 + t30;
+    const am_real t32 = qdot[5]*t12;
+    const am_real t33 = qdot[6]*t12;
+    const am_real t34 = k[11]*t4;
+    const am_real t35 = t12*t34;
+    const am_real t36 = qdot[7]*t13;
+    const am_real t37 = t30*t33 + t35*t36;
+    const am_real t38 = t10*t22;
+    const am_real t39 = t13*t34;
+    const am_real t40 = k[12]*qdot[7];
+    const am_real t41 = t10*t29 + t35;
+    const am_real t42 = t10*(t15 + t16) + t41;
+    const am_real t43 = t10*t20 + t11*t35;
+    const am_real t44 = t13*t9;
+    const am_real t45 = k[10]*t11 + k[12]*t44;
+    const am_real t46 = k[9]*t2 + t45;
+    const am_real t47 = qdot[4]*t42 + qdot[7]*t43 + t32*t46 + t33*t45;
+    const am_real t48 = qdot[5]*t10;
+    const am_real t49 = t12*t46;
+    const am_real t50 = k[11]*t14;
+    const am_real t51 = qdot[6]*t10*t30 + t36*t50;
+    const am_real t52 = t12*t45;
+    const am_real t53 = t13*t50;
+    const am_real t54 = t11*t4;
+    const am_real t55 = t25 + t40*t54;
+    const am_real t56 = qdot[5]*t4;
+    const am_real t57 = k[12]*t11;
+    const am_real t58 = qdot[6]*t4;
+    const am_real t59 = t1*t13;
+    const am_real t60 = t1*t7;
+    const am_real t61 = k[29]*t4;
+    const am_real t62 = t6*t61;
+    const am_real t63 = t1*t9;
+    const am_real t64 = k[29]*t63;
+    const am_real t65 = t11*t64 + t62;
+    const am_real t66 = k[52]*t60 + k[53]*t59 + t65;
+    const am_real t67 = k[54]*t13;
+    const am_real t68 = t4*t67;
+    const am_real t69 = k[58]*t7;
+    const am_real t70 = t4*t69;
+    const am_real t71 = (t13*t13)*t9;
+    const am_real t72 = k[48]*t71;
+    const am_real t73 = t11*(t62 + t68 + t70) + t4*t72 + t64;
+    const am_real t74 = t11*t6;
+    const am_real t75 = k[30]*t6;
+    const am_real t76 = t11*t13;
+    const am_real t77 = t11*t7;
+    const am_real t78 = k[41]*t7;
+    const am_real t79 = (t11*t11)*t9;
+    const am_real t80 = (t9*t9);
+    const am_real t81 = t76*t80;
+    const am_real t82 = k[40]*t71 + k[48]*t81 + k[54]*t79 + k[56]*t77 + k[57]*t76 + t44*t78;
+    const am_real t83 = k[53]*t74 + t44*t75 + t82;
+    const am_real t84 = t2*t6;
+    const am_real t85 = t13*t2;
+    const am_real t86 = t2*t7;
+    const am_real t87 = t11*t9;
+    const am_real t88 = t2*t87;
+    const am_real t89 = k[55]*t86 + k[56]*t85 + k[58]*t88;
+    const am_real t90 = k[52]*t84 + t83 + t89;
+    const am_real t91 = qdot[4]*t66 + qdot[5]*t90 + qdot[6]*t83 + qdot[7]*t73;
+    const am_real t92 = k[4]*t7;
+    const am_real t93 = k[32]*t87 + k[3]*t13;
+    const am_real t94 = k[34]*(k[0]*t1 + k[32]*t4);
+    const am_real t95 = k[38]*t59 + t93*t94;
+    const am_real t96 = (t4*t4);
+    const am_real t97 = k[59]*t96;
+    const am_real t98 = k[60]*t80;
+    const am_real t99 = k[61] + t97 + t98;
+    const am_real t100 = t13*(t1*t61 + t99);
+    const am_real t101 = qdot[6]*t95 + qdot[7]*t100;
+    const am_real t102 = t4*(t11*(t67 + t69) + t72);
+    const am_real t103 = k[30]*t63;
+    const am_real t104 = t82 + t89;
+    const am_real t105 = t4*t9;
+    const am_real t106 = k[1]*t7;
+    const am_real t107 = k[2]*t13 + k[33]*t87 + t106;
+    const am_real t108 = k[70]*t105 + k[71]*t107*t54;
+    const am_real t109 = k[67]*t108;
+    const am_real t110 = k[42]*t76;
+    const am_real t111 = k[43]*t13 + t106;
+    const am_real t112 = t11*t111;
+    const am_real t113 = k[65]*t11 + k[66]*t44;
+    const am_real t114 = k[67]*t107;
+    const am_real t115 = k[69]*t112 + t110 + t113*t114;
+    const am_real t116 = k[63]*t2;
+    const am_real t117 = t111*(k[62]*t11 + t116);
+    const am_real t118 = t113 + t116;
+    const am_real t119 = k[64]*t117 + k[68]*t86 + t110 + t114*t118;
+    const am_real t120 = k[40]*t13;
+    const am_real t121 = k[48]*t87 + t120;
+    const am_real t122 = t13*t99;
+    const am_real t123 = qdot[7]*t122 + t121*t58;
+    const am_real t124 = qdot[7]*t4;
+    const am_real t125 = t2*t9;
+    const am_real t126 = k[40]*t87 + t13*(k[72] + t97 + t98);
+    const am_real t127 = k[41]*t125 + t126;
+    const am_real t128 = qdot[7]*t127;
+    const am_real t129 = k[17]*t76 + k[22]*t81 + k[40]*t79 + k[50]*t77 + k[54]*t71 + t44*t69;
+    const am_real t130 = k[16]*t86 + k[41]*t88 + k[50]*t85;
+    const am_real t131 = t129 + t130;
+    const am_real t132 = k[28]*t74 + k[29]*t44*t6 + t129;
+    const am_real t133 = k[73]*t76;
+    const am_real t134 = k[75]*t107;
+    const am_real t135 = k[41]*t8;
+    const am_real t136 = k[56]*t3 + t135*t9;
+    const am_real t137 = k[34]*(k[76]*t9 + k[77]*t3);
+    const am_real t138 = qdot[6]*t136 + t124*t137;
+    const am_real t139 = qdot[7]*t9;
+    const am_real t140 = qdot[7]*t126;
+    const am_real t141 = k[22]*t105;
     const am_real t142 = qdot[7]*t141;
-    const am_real t143 = t10*t77;
-    const am_real t144 = k[22]*t67;
-    const am_real t145 = t10*t118;
-    const am_real t146 = t0*(t143 + t144 + t145);
-    const am_real t147 = k[54]*t85 + k[59]*t78*t8 + k[60]*t8*t94 + k[61]*t8;
-    const am_real t148 = k[58]*t123 + t147;
+    const am_real t143 = t11*t120;
+    const am_real t144 = t11*t78;
+    const am_real t145 = k[22]*t71;
+    const am_real t146 = t4*(t143 + t144 + t145);
+    const am_real t147 = k[54]*t87 + t13*(k[59]*t80 + k[60]*t96 + k[61]);
+    const am_real t148 = k[58]*t125 + t147;
     const am_real t149 = qdot[5]*t148 + qdot[6]*t147;
-    const am_real t150 = k[48]*t103;
+    const am_real t150 = k[48]*t105;
     const am_real t151 = qdot[6]*t150;
     if (Cbar != 0) {
         Cbar[0] = AM_REAL(0.0); /* (0, 0) */
         Cbar[1] = AM_REAL(0.0); /* (0, 1) */
         Cbar[2] = AM_REAL(0.0); /* (0, 2) */
-        Cbar[3] = qdot[3]*(k[8]*AM_COS(q[3]) + t14) + t23; /* (0, 3) */
-        Cbar[4] = qdot[3]*t14 + t23; /* (0, 4) */
-        Cbar[5] = qdot[3]*t24 + qdot[4]*t24 + t27*t28 + t33; /* (0, 5) */
-        Cbar[6] = qdot[3]*t34 + qdot[4]*t34 + t26*t28 + t33; /* (0, 6) */
-        Cbar[7] = qdot[3]*t15 + qdot[4]*t15 + t28*t35 + t29*t35 + t36*(-t13 + t3); /* (0, 7) */
+        Cbar[3] = qdot[3]*(k[8]*t5 + t19) + t27; /* (0, 3) */
+        Cbar[4] = qdot[3]*t19 + t27; /* (0, 4) */
+        Cbar[5] = t28*(qdot[3] + qdot[4]) + t31*t32 + t37; /* (0, 5) */
+        Cbar[6] = t30*t32 + t37 + t38*(qdot[3] + qdot[4]); /* (0, 6) */
+        Cbar[7] = t26*(qdot[3] + qdot[4]) + t39*(t32 + t33) + t40*(t14 - t18); /* (0, 7) */
         Cbar[8] = AM_REAL(0.0); /* (1, 0) */
         Cbar[9] = AM_REAL(0.0); /* (1, 1) */
         Cbar[10] = AM_REAL(0.0); /* (1, 2) */
-        Cbar[11] = qdot[3]*(k[8]*AM_SIN(q[3]) + t38) + t43; /* (1, 3) */
-        Cbar[12] = qdot[3]*t38 + t43; /* (1, 4) */
-        Cbar[13] = qdot[3]*t44 + qdot[4]*t44 + t27*t45 + t47; /* (1, 5) */
-        Cbar[14] = qdot[3]*t48 + qdot[4]*t48 + t26*t45 + t47; /* (1, 6) */
-        Cbar[15] = qdot[3]*t39 + qdot[4]*t39 + qdot[5]*t49 + qdot[6]*t49 + qdot[7]*t37; /* (1, 7) */
+        Cbar[11] = qdot[3]*(k[8]*t0 + t42) + t47; /* (1, 3) */
+        Cbar[12] = qdot[3]*t42 + t47; /* (1, 4) */
+        Cbar[13] = t31*t48 + t49*(qdot[3] + qdot[4]) + t51; /* (1, 5) */
+        Cbar[14] = t30*t48 + t51 + t52*(qdot[3] + qdot[4]); /* (1, 6) */
+        Cbar[15] = qdot[7]*t41 + t43*(qdot[3] + qdot[4]) + t53*(qdot[5] + qdot[6]); /* (1, 7) */
         Cbar[16] = AM_REAL(0.0); /* (2, 0) */
         Cbar[17] = AM_REAL(0.0); /* (2, 1) */
         Cbar[18] = AM_REAL(0.0); /* (2, 2) */
         Cbar[19] = AM_REAL(0.0); /* (2, 3) */
         Cbar[20] = AM_REAL(0.0); /* (2, 4) */
-        Cbar[21] = t21 + t51; /* (2, 5) */
-        Cbar[22] = qdot[5]*t19 + t51; /* (2, 6) */
-        Cbar[23] = qdot[7]*t18 + t52*t53 + t53*t54; /* (2, 7) */
+        Cbar[21] = t24 + t55; /* (2, 5) */
+        Cbar[22] = qdot[5]*t22 + t55; /* (2, 6) */
+        Cbar[23] = qdot[7]*t21 + t57*(t56 + t58); /* (2, 7) */
         Cbar[24] = AM_REAL(0.0); /* (3, 0) */
         Cbar[25] = AM_REAL(0.0); /* (3, 1) */
         Cbar[26] = AM_REAL(0.0); /* (3, 2) */
-        Cbar[27] = t89; /* (3, 3) */
-        Cbar[28] = qdot[3]*t64 + t89; /* (3, 4) */
-        Cbar[29] = qdot[3]*t88 + qdot[4]*t88
-            + qdot[5]*(k[36]*t55*(k[35]*t8 + t90) + k[37]*t56 + t92*(t90 + t91)) + t99; /* (3, 5) */
-        Cbar[30] = qdot[3]*t81 + qdot[4]*t81 + qdot[5]*t93 + t99; /* (3, 6) */
-        Cbar[31] = qdot[3]*t71 + qdot[4]*t71 + qdot[5]*t98 + qdot[6]*t98 + qdot[7]*(t63 + t66 + t70); /* (3, 7) */
+        Cbar[27] = t91; /* (3, 3) */
+        Cbar[28] = qdot[3]*t66 + t91; /* (3, 4) */
+        Cbar[29] = qdot[5]*(k[36]*t1*(k[35]*t13 + t92) + k[37]*t60 + t94*(t92 + t93)) + t101
+            + t90*(qdot[3] + qdot[4]); /* (3, 5) */
+        Cbar[30] = qdot[5]*t95 + t101 + t83*(qdot[3] + qdot[4]); /* (3, 6) */
+        Cbar[31] = qdot[7]*(t65 + t68 + t70) + t100*(qdot[5] + qdot[6]) + t73*(qdot[3] + qdot[4]); /* (3, 7) */
         Cbar[32] = AM_REAL(0.0); /* (4, 0) */
         Cbar[33] = AM_REAL(0.0); /* (4, 1) */
         Cbar[34] = AM_REAL(0.0); /* (4, 2) */
-        Cbar[35] = qdot[3]*(k[27]*t56 + k[28]*t57 + t0*t73 + t10*t100) + qdot[5]*t102 + qdot[6]*t80
-            + qdot[7]*t101; /* (4, 3) */
-        Cbar[36] = qdot[5]*t117 + qdot[6]*t113 + qdot[7]*t107; /* (4, 4) */
-        Cbar[37] = qdot[3]*t102 + qdot[4]*t117 + t121 + t52*(t119 + t77); /* (4, 5) */
-        Cbar[38] = qdot[3]*t80 + qdot[4]*t113 + t119*t52 + t121; /* (4, 6) */
-        Cbar[39] = qdot[3]*t101 + qdot[4]*t107 + qdot[5]*t120 + qdot[6]*t120 + t122*(t65 + t69); /* (4, 7) */
+        Cbar[35] = qdot[3]*(k[27]*t60 + k[28]*t59 + t103*t11 + t4*t75) + qdot[5]*t104 + qdot[6]*t82
+            + qdot[7]*t102; /* (4, 3) */
+        Cbar[36] = qdot[5]*t119 + qdot[6]*t115 + qdot[7]*t109; /* (4, 4) */
+        Cbar[37] = qdot[3]*t104 + qdot[4]*t119 + t123 + t56*(t121 + t78); /* (4, 5) */
+        Cbar[38] = qdot[3]*t82 + qdot[4]*t115 + t121*t56 + t123; /* (4, 6) */
+        Cbar[39] = qdot[3]*t102 + qdot[4]*t109 + t122*(qdot[5] + qdot[6]) + t124*(t67 + t69); /* (4, 7) */
         Cbar[40] = AM_REAL(0.0); /* (5, 0) */
         Cbar[41] = AM_REAL(0.0); /* (5, 1) */
         Cbar[42] = AM_REAL(0.0); /* (5, 2) */
-        Cbar[43] = qdot[3]*(k[27]*t82 + t128 + t130) + qdot[4]*t129 + t126; /* (5, 3) */
-        Cbar[44] = qdot[3]*t129 + qdot[4]*(k[46]*t83 + k[74]*t115 + t116*t132 + t131) + t126; /* (5, 4) */
+        Cbar[43] = qdot[3]*(k[27]*t84 + t130 + t132) + qdot[4]*t131 + t128; /* (5, 3) */
+        Cbar[44] = qdot[3]*t131 + qdot[4]*(k[46]*t86 + k[74]*t117 + t118*t134 + t133) + t128; /* (5, 4) */
         Cbar[45] = t138; /* (5, 5) */
         Cbar[46] = qdot[5]*t136 + t138; /* (5, 6) */
-        Cbar[47] = qdot[3]*t125 + qdot[4]*t125 + t137*t52 + t137*t54 + t139*(k[40] + t135); /* (5, 7) */
+        Cbar[47] = t127*(qdot[3] + qdot[4]) + t137*(t56 + t58) + t139*(k[40] + t135); /* (5, 7) */
         Cbar[48] = AM_REAL(0.0); /* (6, 0) */
         Cbar[49] = AM_REAL(0.0); /* (6, 1) */
         Cbar[50] = AM_REAL(0.0); /* (6, 2) */
-        Cbar[51] = qdot[3]*t130 + qdot[4]*t127 + t140; /* (6, 3) */
-        Cbar[52] = qdot[3]*t127 + qdot[4]*(k[78]*t110 + t111*t132 + t131) + t140; /* (6, 4) */
-        Cbar[53] = qdot[5]*(k[50]*t133 + k[58]*t11*t134) + t142; /* (6, 5) */
+        Cbar[51] = qdot[3]*t132 + qdot[4]*t129 + t140; /* (6, 3) */
+        Cbar[52] = qdot[3]*t129 + qdot[4]*(k[78]*t112 + t113*t134 + t133) + t140; /* (6, 4) */
+        Cbar[53] = qdot[5]*(k[50]*t3 + k[58]*t8*t9) + t142; /* (6, 5) */
         Cbar[54] = t142; /* (6, 6) */
-        Cbar[55] = k[40]*t139 + qdot[3]*t124 + qdot[4]*t124 + qdot[5]*t141 + qdot[6]*t141; /* (6, 7) */
+        Cbar[55] = k[40]*t139 + t126*(qdot[3] + qdot[4]) + t141*(qdot[5] + qdot[6]); /* (6, 7) */
         Cbar[56] = AM_REAL(0.0); /* (7, 0) */
         Cbar[57] = AM_REAL(0.0); /* (7, 1) */
         Cbar[58] = AM_REAL(0.0); /* (7, 2) */
-        Cbar[59] = qdot[3]*(k[30]*t0*t72 + t0*t143 + t0*t144 + t0*t145 + t100) + qdot[4]*t146 + t149; /* (7, 3) */
-        Cbar[60] = k[75]*qdot[4]*t106 + qdot[3]*t146 + t149; /* (7, 4) */
-        Cbar[61] = k[34]*t52*(k[45]*t11 + k[79]*t133) + qdot[3]*t148 + qdot[4]*t148 + t151; /* (7, 5) */
-        Cbar[62] = qdot[3]*t147 + qdot[4]*t147 + qdot[5]*t150 + t151; /* (7, 6) */
+        Cbar[59] = qdot[3]*(t103 + t4*(k[30]*t74 + t143 + t144 + t145)) + qdot[4]*t146 + t149; /* (7, 3) */
+        Cbar[60] = k[75]*qdot[4]*t108 + qdot[3]*t146 + t149; /* (7, 4) */
+        Cbar[61] = k[34]*t56*(k[45]*t9 + k[79]*t3) + t148*(qdot[3] + qdot[4]) + t151; /* (7, 5) */
+        Cbar[62] = qdot[5]*t150 + t147*(qdot[3] + qdot[4]) + t151; /* (7, 6) */
         Cbar[63] = AM_REAL(0.0); /* (7, 7) */
     }
 }
 
-/* Cbar(q, q_dot) q_dot (paper eq. 31); 581 operations (209 add, 358 mul, 7 sin, 7 cos). */
+/* Cbar(q, q_dot) q_dot (paper eq. 31); 552 operations (211 add, 331 mul, 5 sin, 5 cos). */
 void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Cbar_qdot[8])
 {
     const am_real *k = pp->k;
-    const am_real t0 = qdot[5]*qdot[7];
-    const am_real t1 = q[5] + q[6];
-    const am_real t2 = AM_COS(t1);
-    const am_real t3 = AM_SIN(q[7]);
-    const am_real t4 = q[3] + q[4];
-    const am_real t5 = AM_COS(t4);
-    const am_real t6 = t3*t5;
-    const am_real t7 = k[83]*t6;
-    const am_real t8 = t2*t7;
-    const am_real t9 = qdot[6]*qdot[7];
-    const am_real t10 = (qdot[6]*qdot[6]);
-    const am_real t11 = k[10]*t2;
-    const am_real t12 = AM_SIN(t1);
-    const am_real t13 = AM_COS(q[7]);
-    const am_real t14 = k[11]*t13;
-    const am_real t15 = t12*t14;
-    const am_real t16 = t11 + t15;
-    const am_real t17 = t10*t16;
-    const am_real t18 = qdot[3]*qdot[6];
-    const am_real t19 = t14*t2;
-    const am_real t20 = k[15]*t12 + t19;
-    const am_real t21 = AM_SIN(t4);
-    const am_real t22 = AM_REAL(2.0)*t21;
-    const am_real t23 = t20*t22;
-    const am_real t24 = qdot[4]*qdot[6];
-    const am_real t25 = AM_REAL(2.0)*t5;
-    const am_real t26 = qdot[5]*qdot[6];
-    const am_real t27 = t16*t26;
-    const am_real t28 = t13*t5;
-    const am_real t29 = t21*t3;
-    const am_real t30 = k[82]*qdot[7];
-    const am_real t31 = t30*(t12*t29 - t28);
-    const am_real t32 = (qdot[7]*qdot[7]);
-    const am_real t33 = t12*t28;
-    const am_real t34 = (qdot[5]*qdot[5]);
-    const am_real t35 = AM_COS(q[5]);
-    const am_real t36 = k[9]*t35;
-    const am_real t37 = t34*(t16 + t36);
-    const am_real t38 = qdot[3]*qdot[5];
-    const am_real t39 = AM_SIN(q[5]);
-    const am_real t40 = k[14]*t39 + t20;
-    const am_real t41 = t22*t40;
-    const am_real t42 = qdot[4]*qdot[5];
-    const am_real t43 = k[80]*t35;
-    const am_real t44 = k[81]*t2;
-    const am_real t45 = qdot[3]*qdot[4];
-    const am_real t46 = (qdot[4]*qdot[4]);
-    const am_real t47 = k[11]*t33 + k[12]*t29 + t11*t5 + t36*t5;
-    const am_real t48 = (qdot[3]*qdot[3]);
-    const am_real t49 = k[83]*t2*t29;
-    const am_real t50 = t13*t2;
-    const am_real t51 = k[10]*t12 + k[12]*t50;
-    const am_real t52 = t25*t51;
-    const am_real t53 = k[83]*t13;
-    const am_real t54 = t21*t53;
-    const am_real t55 = qdot[7]*(t12*t7 + t54);
-    const am_real t56 = k[11]*t6 + t15*t21;
-    const am_real t57 = t25*(k[9]*t39 + t51);
-    const am_real t58 = t11*t21 + t21*t36 + t56;
-    const am_real t59 = t12*t3;
-    const am_real t60 = t30*t59;
-    const am_real t61 = AM_SIN(q[4]);
-    const am_real t62 = k[29]*t61;
-    const am_real t63 = (t3*t3);
-    const am_real t64 = (t13*t13);
-    const am_real t65 = k[59]*t63 + k[60]*t64 + k[61];
-    const am_real t66 = AM_REAL(2.0)*qdot[7];
-    const am_real t67 = t2*t66;
-    const am_real t68 = t67*(t3*t62 + t65);
-    const am_real t69 = AM_COS(q[4]);
-    const am_real t70 = t3*t69;
-    const am_real t71 = k[23]*t70;
-    const am_real t72 = t35*t61;
-    const am_real t73 = t2*t61;
-    const am_real t74 = t12*t13;
-    const am_real t75 = t61*t74;
-    const am_real t76 = k[29]*t70 + t62*t74;
-    const am_real t77 = k[54]*t2;
-    const am_real t78 = k[58]*t35;
-    const am_real t79 = k[0]*t61 + k[32]*t3;
-    const am_real t80 = k[32]*t74 + k[3]*t2;
-    const am_real t81 = k[34]*t79;
-    const am_real t82 = t13*t61;
-    const am_real t83 = t12*t35;
-    const am_real t84 = t12*t2;
-    const am_real t85 = t13*(t2*t2);
-    const am_real t86 = qdot[7]*(k[23]*t82 + k[87]*t3*t84 + k[91]*t3*t85 + k[92]*t3*t83 + t12*t71);
-    const am_real t87 = k[4]*t35;
-    const am_real t88 = t12*t69;
-    const am_real t89 = t50*t69;
-    const am_real t90 = (t12*t12)*t13;
-    const am_real t91 = t35*t50;
-    const am_real t92 = t64*t84;
-    const am_real t93 = k[21]*t85 + k[24]*t91 + k[87]*t90 + k[89]*t83 + k[90]*t84 + k[91]*t92;
-    const am_real t94 = k[25]*t89 + k[86]*t88 + t93;
-    const am_real t95 = qdot[6]*t94;
-    const am_real t96 = t39*t69;
-    const am_real t97 = t35*t39;
-    const am_real t98 = t2*t39;
-    const am_real t99 = k[92]*t39;
-    const am_real t100 = k[88]*t97 + k[89]*t98 + t74*t99;
-    const am_real t101 = qdot[5]*(k[85]*t96 + t100 + t94);
-    const am_real t102 = k[40]*t2;
-    const am_real t103 = k[48]*t74 + t102;
-    const am_real t104 = t10*t3;
-    const am_real t105 = AM_REAL(2.0)*t3;
-    const am_real t106 = t65*t67;
-    const am_real t107 = k[41]*t35;
-    const am_real t108 = t3*t34;
-    const am_real t109 = k[30]*t70;
-    const am_real t110 = t13*t3;
-    const am_real t111 = k[1]*t35;
-    const am_real t112 = k[2]*t2 + k[33]*t74 + t111;
-    const am_real t113 = k[70]*t110 + k[71]*t112*t59;
-    const am_real t114 = k[95]*t84;
-    const am_real t115 = k[43]*t2 + t111;
-    const am_real t116 = t115*t12;
-    const am_real t117 = k[65]*t12 + k[66]*t50;
-    const am_real t118 = k[34]*t112;
-    const am_real t119 = k[63]*t39;
-    const am_real t120 = t115*(k[62]*t12 + t119);
-    const am_real t121 = t117 + t119;
-    const am_real t122 = AM_COS(q[6]);
-    const am_real t123 = k[41]*t122;
-    const am_real t124 = t13*t32;
-    const am_real t125 = AM_SIN(q[6]);
-    const am_real t126 = k[24]*t13;
-    const am_real t127 = k[93]*t3*(k[76]*t13 + k[77]*t125);
-    const am_real t128 = k[22]*t2;
-    const am_real t129 = k[48]*t2;
-    const am_real t130 = k[101]*t2 + k[21]*t74 + t128*t64 + t129*t63;
-    const am_real t131 = qdot[7]*(t126*t39 + t130);
-    const am_real t132 = k[73]*t84;
-    const am_real t133 = k[75]*t112;
-    const am_real t134 = t39*t74;
-    const am_real t135 = k[100]*t92 + k[18]*t83 + k[21]*t90 + k[87]*t85 + k[92]*t91 + k[99]*t84;
-    const am_real t136 = k[17]*t84 + k[22]*t92 + k[28]*t88 + k[29]*t89 + k[40]*t90 + k[50]*t83 + k[54]*t85 + t50*t78;
-    const am_real t137 = k[100]*t110;
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_SIN(q[5]);
+    const am_real t3 = AM_SIN(q[6]);
+    const am_real t4 = AM_SIN(q[7]);
+    const am_real t5 = AM_COS(q[3]);
+    const am_real t6 = AM_COS(q[4]);
+    const am_real t7 = AM_COS(q[5]);
+    const am_real t8 = AM_COS(q[6]);
+    const am_real t9 = AM_COS(q[7]);
+    const am_real t10 = t0*t6 + t1*t5;
+    const am_real t11 = t2*t8 + t3*t7;
+    const am_real t12 = -t0*t1 + t5*t6;
+    const am_real t13 = -t2*t3 + t7*t8;
+    const am_real t14 = qdot[5]*qdot[7];
+    const am_real t15 = t12*t4;
+    const am_real t16 = k[83]*t15;
+    const am_real t17 = t13*t16;
+    const am_real t18 = qdot[6]*qdot[7];
+    const am_real t19 = (qdot[6]*qdot[6]);
+    const am_real t20 = k[10]*t13;
+    const am_real t21 = k[11]*t9;
+    const am_real t22 = t11*t21;
+    const am_real t23 = t20 + t22;
+    const am_real t24 = t19*t23;
+    const am_real t25 = qdot[3]*qdot[6];
+    const am_real t26 = t13*t21;
+    const am_real t27 = k[15]*t11 + t26;
+    const am_real t28 = AM_REAL(2.0)*t10;
+    const am_real t29 = t27*t28;
+    const am_real t30 = qdot[4]*qdot[6];
+    const am_real t31 = qdot[5]*qdot[6];
+    const am_real t32 = t23*t31;
+    const am_real t33 = AM_REAL(2.0)*t12;
+    const am_real t34 = t12*t9;
+    const am_real t35 = t10*t4;
+    const am_real t36 = k[82]*qdot[7];
+    const am_real t37 = t36*(t11*t35 - t34);
+    const am_real t38 = (qdot[7]*qdot[7]);
+    const am_real t39 = t11*t34;
+    const am_real t40 = (qdot[5]*qdot[5]);
+    const am_real t41 = k[9]*t7;
+    const am_real t42 = t40*(t23 + t41);
+    const am_real t43 = qdot[3]*qdot[5];
+    const am_real t44 = k[14]*t2 + t27;
+    const am_real t45 = t28*t44;
+    const am_real t46 = qdot[4]*qdot[5];
+    const am_real t47 = k[81]*t13;
+    const am_real t48 = k[80]*t7;
+    const am_real t49 = qdot[3]*qdot[4];
+    const am_real t50 = (qdot[4]*qdot[4]);
+    const am_real t51 = k[11]*t39 + k[12]*t35 + t12*(t20 + t41);
+    const am_real t52 = (qdot[3]*qdot[3]);
+    const am_real t53 = k[83]*t13*t35;
+    const am_real t54 = k[83]*t9;
+    const am_real t55 = t10*t54;
+    const am_real t56 = qdot[7]*(t11*t16 + t55);
+    const am_real t57 = t13*t9;
+    const am_real t58 = k[10]*t11 + k[12]*t57;
+    const am_real t59 = t33*t58;
+    const am_real t60 = k[11]*t15 + t10*t22;
+    const am_real t61 = t33*(k[9]*t2 + t58);
+    const am_real t62 = t10*(t20 + t41) + t60;
+    const am_real t63 = t11*t4;
+    const am_real t64 = t36*t63;
+    const am_real t65 = t1*t13;
+    const am_real t66 = t1*t7;
+    const am_real t67 = t4*t6;
+    const am_real t68 = k[23]*t67;
+    const am_real t69 = t11*t9;
+    const am_real t70 = t1*t69;
+    const am_real t71 = k[29]*t1;
+    const am_real t72 = (t4*t4);
+    const am_real t73 = (t9*t9);
+    const am_real t74 = k[59]*t72 + k[60]*t73 + k[61];
+    const am_real t75 = AM_REAL(2.0)*qdot[7];
+    const am_real t76 = t13*t75;
+    const am_real t77 = t76*(t4*t71 + t74);
+    const am_real t78 = k[29]*t67 + t69*t71;
+    const am_real t79 = k[54]*t13;
+    const am_real t80 = k[58]*t7;
+    const am_real t81 = k[0]*t1 + k[32]*t4;
+    const am_real t82 = k[32]*t69 + k[3]*t13;
+    const am_real t83 = k[34]*t81;
+    const am_real t84 = t1*t9;
+    const am_real t85 = t11*t13;
+    const am_real t86 = t11*t7;
+    const am_real t87 = (t13*t13)*t9;
+    const am_real t88 = qdot[7]*(k[23]*t84 + t11*t68 + t4*(k[87]*t85 + k[91]*t87 + k[92]*t86));
+    const am_real t89 = k[4]*t7;
+    const am_real t90 = t11*t6;
+    const am_real t91 = t57*t6;
+    const am_real t92 = t57*t7;
+    const am_real t93 = (t11*t11)*t9;
+    const am_real t94 = t73*t85;
+    const am_real t95 = k[21]*t87 + k[24]*t92 + k[87]*t93 + k[89]*t86 + k[90]*t85 + k[91]*t94;
+    const am_real t96 = k[25]*t91 + k[86]*t90 + t95;
+    const am_real t97 = qdot[6]*t96;
+    const am_real t98 = t2*t6;
+    const am_real t99 = t13*t2;
+    const am_real t100 = t2*t7;
+    const am_real t101 = k[92]*t2;
+    const am_real t102 = k[88]*t100 + k[89]*t99 + t101*t69;
+    const am_real t103 = qdot[5]*(k[85]*t98 + t102 + t96);
+    const am_real t104 = k[40]*t13;
+    const am_real t105 = k[48]*t69 + t104;
+    const am_real t106 = t19*t4;
+    const am_real t107 = AM_REAL(2.0)*t4;
+    const am_real t108 = k[41]*t7;
+    const am_real t109 = t4*t40;
+    const am_real t110 = t74*t76;
+    const am_real t111 = k[30]*t67;
+    const am_real t112 = t4*t9;
+    const am_real t113 = k[1]*t7;
+    const am_real t114 = k[2]*t13 + k[33]*t69 + t113;
+    const am_real t115 = k[70]*t112 + k[71]*t114*t63;
+    const am_real t116 = k[95]*t85;
+    const am_real t117 = k[43]*t13 + t113;
+    const am_real t118 = t11*t117;
+    const am_real t119 = k[65]*t11 + k[66]*t57;
+    const am_real t120 = k[34]*t114;
+    const am_real t121 = k[63]*t2;
+    const am_real t122 = t117*(k[62]*t11 + t121);
+    const am_real t123 = t119 + t121;
+    const am_real t124 = k[41]*t8;
+    const am_real t125 = t38*t9;
+    const am_real t126 = k[24]*t9;
+    const am_real t127 = k[93]*t4*(k[76]*t9 + k[77]*t3);
+    const am_real t128 = k[48]*t13;
+    const am_real t129 = k[22]*t13;
+    const am_real t130 = k[101]*t13 + k[21]*t69 + t128*t72 + t129*t73;
+    const am_real t131 = qdot[7]*(t126*t2 + t130);
+    const am_real t132 = t2*t69;
+    const am_real t133 = k[100]*t94 + k[18]*t86 + k[21]*t93 + k[87]*t87 + k[92]*t92 + k[99]*t85;
+    const am_real t134 = k[73]*t85;
+    const am_real t135 = k[75]*t114;
+    const am_real t136 = k[17]*t85 + k[22]*t94 + k[28]*t90 + k[29]*t91 + k[40]*t93 + k[50]*t86 + k[54]*t87 + t57*t80;
+    const am_real t137 = k[100]*t112;
     const am_real t138 = qdot[7]*t130;
-    const am_real t139 = t107*t12;
-    const am_real t140 = k[22]*t85;
-    const am_real t141 = t102*t12;
-    const am_real t142 = k[39]*t2 + k[87]*t74 + t128*t63 + t129*t64;
-    const am_real t143 = t13*t99 + t142;
+    const am_real t139 = t104*t11;
+    const am_real t140 = t108*t11;
+    const am_real t141 = k[22]*t87;
+    const am_real t142 = k[39]*t13 + k[87]*t69 + t128*t73 + t129*t72;
+    const am_real t143 = t101*t9 + t142;
     if (Cbar_qdot != 0) {
-        Cbar_qdot[0] = k[12]*t32*(t29 - t33) + qdot[3]*t31 + qdot[4]*t31 + t0*t8 + t17*t5 + t18*t23 + t23*t24
-            + t25*t27 + t37*t5 + t38*t41 + t41*t42 + t45*(k[82]*t29 + k[83]*t33 + t43*t5 + t44*t5)
-            + t46*t47 + t48*(k[8]*AM_COS(q[3]) + t47) + t8*t9;
-        Cbar_qdot[1] = qdot[3]*t55 + qdot[4]*t55 + t0*t49 + t17*t21 + t18*t52 + t21*t37 + t22*t27 + t24*t52
-            + t32*t56 + t38*t57 + t42*t57 + t45*(t12*t54 + t21*t43 + t21*t44 + t7) + t46*t58
-            + t48*(k[8]*AM_SIN(q[3]) + t58) + t49*t9;
-        Cbar_qdot[2] = qdot[5]*t60 + qdot[6]*t60 + t10*t20 + t19*t32 + t26*(k[84]*t12 + t2*t53) + t34*t40;
-        Cbar_qdot[3] = qdot[3]*t101 + qdot[3]*t86 + qdot[3]*t95 + qdot[4]*t101 + qdot[4]*t86 + qdot[4]*t95
-            + qdot[5]*t68 + qdot[6]*t68 + t10*(k[38]*t73 + t80*t81)
-            + t26*(k[93]*t79*t80 + k[94]*t73) + t32*(t3*t77 + t3*t78 + t76)
-            + t34*(k[36]*t61*(k[35]*t2 + t87) + k[37]*t72 + t81*(t80 + t87))
-            + t45*(k[23]*t75 + k[85]*t72 + k[86]*t73 + t71) + t46*(k[52]*t72 + k[53]*t73 + t76);
-        Cbar_qdot[4] = k[34]*qdot[4]*qdot[7]*t113 + qdot[3]*t3*t66*(k[48]*t85 + t12*t77 + t12*t78)
-            + qdot[5]*t106 + qdot[6]*t106 + t103*t104 + t103*t105*t26 + t108*(t103 + t107) + t18*t93
-            + t24*(k[97]*t116 + t114 + t117*t118) + t3*t32*(t77 + t78) + t38*(t100 + t93)
-            + t42*(k[44]*t120 + k[96]*t97 + t114 + t118*t121)
-            + t48*(k[27]*t72 + k[28]*t73 + k[30]*t75 + t109);
-        Cbar_qdot[5] = qdot[3]*t131 + qdot[4]*t131 + t0*t127 + t10*(k[56]*t125 + t123*t13)
-            + t124*(k[40] + t123) + t127*t9 + t26*(k[89]*t125 + t122*t126)
-            + t45*(k[18]*t98 + k[24]*t134 + k[98]*t97 + t135)
-            + t46*(k[46]*t97 + k[74]*t120 + t121*t133 + t132)
-            + t48*(k[16]*t97 + k[27]*t96 + k[41]*t134 + k[50]*t98 + t136);
-        Cbar_qdot[6] = k[40]*t124 + qdot[3]*t138 + qdot[4]*t138 + t0*t137 + t135*t45 + t136*t48 + t137*t9
-            + t34*(k[50]*t125 + k[58]*t122*t13) + t46*(k[78]*t116 + t117*t133 + t132);
-        Cbar_qdot[7] = k[34]*t108*(k[45]*t13 + k[79]*t125) + k[48]*t104*t13 + k[75]*t113*t46 + k[91]*t110*t26
-            + t105*t45*(t139 + t140 + t141) + t142*t18 + t142*t24 + t143*t38 + t143*t42
-            + t48*(k[30]*t82 + t109*t12 + t139*t3 + t140*t3 + t141*t3);
+        Cbar_qdot[0] = k[12]*t38*(t35 - t39) + t12*(t24 + t42) + t17*(t14 + t18) + t29*(t25 + t30) + t32*t33
+            + t37*(qdot[3] + qdot[4]) + t45*(t43 + t46)
+            + t49*(k[82]*t35 + k[83]*t39 + t12*(t47 + t48)) + t50*t51 + t52*(k[8]*t5 + t51);
+        Cbar_qdot[1] = t10*(t24 + t42) + t28*t32 + t38*t60 + t49*(t10*(t47 + t48) + t11*t55 + t16) + t50*t62
+            + t52*(k[8]*t0 + t62) + t53*(t14 + t18) + t56*(qdot[3] + qdot[4]) + t59*(t25 + t30)
+            + t61*(t43 + t46);
+        Cbar_qdot[2] = t19*t27 + t26*t38 + t31*(k[84]*t11 + t13*t54) + t40*t44 + t64*(qdot[5] + qdot[6]);
+        Cbar_qdot[3] = qdot[3]*(t103 + t88 + t97) + qdot[4]*(t103 + t88 + t97) + t19*(k[38]*t65 + t82*t83)
+            + t31*(k[93]*t81*t82 + k[94]*t65) + t38*(t4*(t79 + t80) + t78)
+            + t40*(k[36]*t1*(k[35]*t13 + t89) + k[37]*t66 + t83*(t82 + t89))
+            + t49*(k[23]*t70 + k[85]*t66 + k[86]*t65 + t68) + t50*(k[52]*t66 + k[53]*t65 + t78)
+            + t77*(qdot[5] + qdot[6]);
+        Cbar_qdot[4] = k[34]*qdot[4]*qdot[7]*t115 + t105*(t106 + t107*t31) + t109*(t105 + t108)
+            + t110*(qdot[5] + qdot[6]) + t25*t95 + t30*(k[97]*t118 + t116 + t119*t120)
+            + t4*(qdot[3]*t75*(k[48]*t87 + t11*(t79 + t80)) + t38*(t79 + t80)) + t43*(t102 + t95)
+            + t46*(k[44]*t122 + k[96]*t100 + t116 + t120*t123)
+            + t52*(k[27]*t66 + k[28]*t65 + k[30]*t70 + t111);
+        Cbar_qdot[5] = t125*(k[40] + t124) + t127*(t14 + t18) + t131*(qdot[3] + qdot[4])
+            + t19*(k[56]*t3 + t124*t9) + t31*(k[89]*t3 + t126*t8)
+            + t49*(k[18]*t99 + k[24]*t132 + k[98]*t100 + t133)
+            + t50*(k[46]*t100 + k[74]*t122 + t123*t135 + t134)
+            + t52*(k[16]*t100 + k[27]*t98 + k[41]*t132 + k[50]*t99 + t136);
+        Cbar_qdot[6] = k[40]*t125 + t133*t49 + t136*t52 + t137*(t14 + t18) + t138*(qdot[3] + qdot[4])
+            + t40*(k[50]*t3 + k[58]*t8*t9) + t50*(k[78]*t118 + t119*t135 + t134);
+        Cbar_qdot[7] = k[34]*t109*(k[45]*t9 + k[79]*t3) + k[48]*t106*t9 + k[75]*t115*t50 + k[91]*t112*t31
+            + t107*t49*(t139 + t140 + t141) + t142*(t25 + t30) + t143*(t43 + t46)
+            + t52*(k[30]*t84 + t11*t111 + t4*(t139 + t140 + t141));
     }
 }
 
-/* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 14 operations (3 add, 6 mul, 2 sin, 3 cos). */
+/* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 15 operations (4 add, 6 mul, 2 sin, 3 cos). */
 void am_arm4dof_gravity_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real gbar[8])
 {
     const am_real *k = pp->k;
-    const am_real t0 = q[5] + q[6];
-    const am_real t1 = AM_COS(t0);
-    const am_real t2 = k[104]*t1 + k[105]*AM_SIN(t0)*AM_COS(q[7]);
+    const am_real t0 = AM_SIN(q[7]);
+    const am_real t1 = AM_COS(q[5]);
+    const am_real t2 = AM_COS(q[7]);
+    const am_real t3 = AM_SIN(q[5] + q[6]);
+    const am_real t4 = AM_COS(q[5] + q[6]);
+    const am_real t5 = k[104]*t4 + k[105]*t2*t3;
     if (gbar != 0) {
         gbar[0] = AM_REAL(0.0);
         gbar[1] = AM_REAL(0.0);
         gbar[2] = k[102];
         gbar[3] = AM_REAL(0.0);
         gbar[4] = AM_REAL(0.0);
-        gbar[5] = k[103]*AM_COS(q[5]) + t2;
-        gbar[6] = t2;
-        gbar[7] = k[105]*t1*AM_SIN(q[7]);
+        gbar[5] = k[103]*t1 + t5;
+        gbar[6] = t5;
+        gbar[7] = k[105]*t0*t4;
     }
 }
 
-/* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 218 operations (58 add, 150 mul, 5 sin, 5 cos). */
+/* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 217 operations (59 add, 150 mul, 4 sin, 4 cos). */
 void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real M[64])
 {
     const am_real *k = pp->k;
-    const am_real t0 = AM_COS(q[4]);
-    const am_real t1 = AM_SIN(q[7]);
-    const am_real t2 = k[11]*t1;
-    const am_real t3 = t0*t2;
-    const am_real t4 = AM_SIN(q[4]);
+    const am_real t0 = AM_SIN(q[4]);
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_SIN(q[6]);
+    const am_real t3 = AM_SIN(q[7]);
+    const am_real t4 = AM_COS(q[4]);
     const am_real t5 = AM_COS(q[5]);
-    const am_real t6 = k[9]*t5;
-    const am_real t7 = q[5] + q[6];
-    const am_real t8 = AM_COS(t7);
-    const am_real t9 = k[10]*t8;
-    const am_real t10 = AM_SIN(t7);
-    const am_real t11 = AM_COS(q[7]);
-    const am_real t12 = k[11]*t11;
+    const am_real t6 = AM_COS(q[6]);
+    const am_real t7 = AM_COS(q[7]);
+    const am_real t8 = t1*t6 + t2*t5;
+    const am_real t9 = -t1*t2 + t5*t6;
+    const am_real t10 = k[9]*t5;
+    const am_real t11 = k[10]*t9;
+    const am_real t12 = k[11]*t3;
     const am_real t13 = t12*t4;
-    const am_real t14 = t10*t13 + t3 + t4*t6 + t4*t9;
-    const am_real t15 = k[107]*t14;
-    const am_real t16 = AM_SIN(q[5]);
-    const am_real t17 = t11*t8;
-    const am_real t18 = k[10]*t10 + k[12]*t17;
-    const am_real t19 = k[9]*t16 + t18;
-    const am_real t20 = k[107]*t0;
-    const am_real t21 = t10*t3 + t13;
-    const am_real t22 = t0*t5;
-    const am_real t23 = t0*t8;
-    const am_real t24 = t0*t11;
-    const am_real t25 = t10*t24;
-    const am_real t26 = k[12]*t25 + k[14]*t22 + k[15]*t23 + t2*t4;
-    const am_real t27 = k[13] + t26;
-    const am_real t28 = k[109]*t4;
-    const am_real t29 = t1*t4;
-    const am_real t30 = t10*t29;
-    const am_real t31 = t0*t11 - t30;
-    const am_real t32 = t10*t12 + t9;
-    const am_real t33 = t32 + t6;
-    const am_real t34 = t1*t8;
-    const am_real t35 = (t5*t5);
-    const am_real t36 = (t8*t8);
-    const am_real t37 = (t11*t11);
-    const am_real t38 = t10*t11;
-    const am_real t39 = k[16]*t35 + k[17]*t36 + k[18]*t5*t8 + k[21]*t10*t17 + k[22]*t36*t37 + k[24]*t38*t5;
-    const am_real t40 = k[30]*t24;
-    const am_real t41 = k[27]*t22 + k[28]*t23 + k[29]*t29 + k[31] + t10*t40 + t39;
-    const am_real t42 = k[4]*t16;
-    const am_real t43 = k[33]*t17 + k[3]*t10;
-    const am_real t44 = k[34]*(k[0]*t4 + k[32]*t1);
-    const am_real t45 = k[36]*t4*(k[35]*t10 + t42) + k[37]*t16*t4 + t44*(t42 + t43);
-    const am_real t46 = k[38]*t10*t4 + t43*t44;
-    const am_real t47 = k[41]*t11;
-    const am_real t48 = k[39]*t10 + k[40]*t17 + t47*t5;
-    const am_real t49 = k[29]*t30 + t40 + t48;
-    const am_real t50 = k[1]*t5;
-    const am_real t51 = k[22]*t17 + k[40]*t10;
-    const am_real t52 = k[41]*t16 + t51;
-    const am_real t53 = k[116]*t1;
-    const am_real t54 = k[118]*t19;
-    const am_real t55 = k[118]*t1;
-    const am_real t56 = AM_COS(q[6]);
-    const am_real t57 = k[48]*t37;
-    const am_real t58 = AM_SIN(q[6]);
-    const am_real t59 = k[50]*t56 + k[51] + t47*t58 + t57;
-    const am_real t60 = k[40] + k[41]*t56;
-    const am_real t61 = k[120]*t18;
-    const am_real t62 = k[2]*t8 + k[33]*t38 + t50;
-    const am_real t63 = k[43]*t8 + t50;
+    const am_real t14 = k[11]*t7;
+    const am_real t15 = t0*t14;
+    const am_real t16 = t0*(t10 + t11) + t13 + t15*t8;
+    const am_real t17 = k[107]*t16;
+    const am_real t18 = t7*t9;
+    const am_real t19 = k[10]*t8 + k[12]*t18;
+    const am_real t20 = k[9]*t1 + t19;
+    const am_real t21 = k[107]*t4;
+    const am_real t22 = t13*t8 + t15;
+    const am_real t23 = t4*t5;
+    const am_real t24 = t4*t9;
+    const am_real t25 = t4*t7;
+    const am_real t26 = t25*t8;
+    const am_real t27 = k[12]*t26 + k[14]*t23 + k[15]*t24 + t0*t12;
+    const am_real t28 = k[13] + t27;
+    const am_real t29 = k[109]*t0;
+    const am_real t30 = t0*t3;
+    const am_real t31 = t30*t8;
+    const am_real t32 = -t31 + t4*t7;
+    const am_real t33 = t11 + t14*t8;
+    const am_real t34 = t10 + t33;
+    const am_real t35 = t3*t9;
+    const am_real t36 = (t5*t5);
+    const am_real t37 = (t9*t9);
+    const am_real t38 = (t7*t7);
+    const am_real t39 = t7*t8;
+    const am_real t40 = k[16]*t36 + k[21]*t18*t8 + t37*(k[17] + k[22]*t38) + t5*(k[18]*t9 + k[24]*t39);
+    const am_real t41 = k[30]*t25;
+    const am_real t42 = k[27]*t23 + k[28]*t24 + k[29]*t30 + k[31] + t40 + t41*t8;
+    const am_real t43 = k[4]*t1;
+    const am_real t44 = k[33]*t18 + k[3]*t8;
+    const am_real t45 = k[34]*(k[0]*t0 + k[32]*t3);
+    const am_real t46 = t0*(k[36]*(k[35]*t8 + t43) + k[37]*t1) + t45*(t43 + t44);
+    const am_real t47 = k[38]*t0*t8 + t44*t45;
+    const am_real t48 = k[41]*t7;
+    const am_real t49 = k[39]*t8 + k[40]*t18 + t48*t5;
+    const am_real t50 = k[29]*t31 + t41 + t49;
+    const am_real t51 = k[1]*t5;
+    const am_real t52 = k[22]*t18 + k[40]*t8;
+    const am_real t53 = k[41]*t1 + t52;
+    const am_real t54 = k[116]*t3;
+    const am_real t55 = k[118]*t20;
+    const am_real t56 = k[118]*t3;
+    const am_real t57 = k[48]*t38;
+    const am_real t58 = k[50]*t6 + k[51] + t2*t48 + t57;
+    const am_real t59 = k[40] + k[41]*t6;
+    const am_real t60 = k[120]*t19;
+    const am_real t61 = k[2]*t9 + k[33]*t39 + t51;
+    const am_real t62 = k[43]*t9 + t51;
     if (M != 0) {
         M[0] = k[106]; /* (0, 0) */
         M[1] = AM_REAL(0.0); /* (0, 1) */
         M[2] = AM_REAL(0.0); /* (0, 2) */
-        M[3] = t15; /* (0, 3) */
-        M[4] = t15; /* (0, 4) */
-        M[5] = t19*t20; /* (0, 5) */
-        M[6] = t18*t20; /* (0, 6) */
-        M[7] = k[107]*t21; /* (0, 7) */
+        M[3] = t17; /* (0, 3) */
+        M[4] = t17; /* (0, 4) */
+        M[5] = t20*t21; /* (0, 5) */
+        M[6] = t19*t21; /* (0, 6) */
+        M[7] = k[107]*t22; /* (0, 7) */
         M[8] = AM_REAL(0.0); /* (1, 0) */
         M[9] = k[108]; /* (1, 1) */
         M[10] = AM_REAL(0.0); /* (1, 2) */
-        M[11] = k[109]*t27; /* (1, 3) */
-        M[12] = k[109]*t26; /* (1, 4) */
-        M[13] = t19*t28; /* (1, 5) */
-        M[14] = t18*t28; /* (1, 6) */
-        M[15] = k[110]*t31; /* (1, 7) */
+        M[11] = k[109]*t28; /* (1, 3) */
+        M[12] = k[109]*t27; /* (1, 4) */
+        M[13] = t20*t29; /* (1, 5) */
+        M[14] = t19*t29; /* (1, 6) */
+        M[15] = k[110]*t32; /* (1, 7) */
         M[16] = AM_REAL(0.0); /* (2, 0) */
         M[17] = AM_REAL(0.0); /* (2, 1) */
         M[18] = k[111]; /* (2, 2) */
         M[19] = AM_REAL(0.0); /* (2, 3) */
         M[20] = AM_REAL(0.0); /* (2, 4) */
-        M[21] = k[112]*t33; /* (2, 5) */
-        M[22] = k[112]*t32; /* (2, 6) */
-        M[23] = k[113]*t34; /* (2, 7) */
-        M[24] = k[114]*t14; /* (3, 0) */
-        M[25] = k[114]*t27; /* (3, 1) */
+        M[21] = k[112]*t34; /* (2, 5) */
+        M[22] = k[112]*t33; /* (2, 6) */
+        M[23] = k[113]*t35; /* (2, 7) */
+        M[24] = k[114]*t16; /* (3, 0) */
+        M[25] = k[114]*t28; /* (3, 1) */
         M[26] = AM_REAL(0.0); /* (3, 2) */
-        M[27] = k[114]*(k[115] + k[19]*t22 + k[20]*t23 + k[23]*t29 + k[25]*t25 + t39); /* (3, 3) */
-        M[28] = k[114]*t41; /* (3, 4) */
-        M[29] = k[114]*t45; /* (3, 5) */
-        M[30] = k[114]*t46; /* (3, 6) */
-        M[31] = k[114]*t49; /* (3, 7) */
-        M[32] = k[116]*t14; /* (4, 0) */
-        M[33] = k[116]*t26; /* (4, 1) */
+        M[27] = k[114]*(k[115] + k[19]*t23 + k[20]*t24 + k[23]*t30 + k[25]*t26 + t40); /* (3, 3) */
+        M[28] = k[114]*t42; /* (3, 4) */
+        M[29] = k[114]*t46; /* (3, 5) */
+        M[30] = k[114]*t47; /* (3, 6) */
+        M[31] = k[114]*t50; /* (3, 7) */
+        M[32] = k[116]*t16; /* (4, 0) */
+        M[33] = k[116]*t27; /* (4, 1) */
         M[34] = AM_REAL(0.0); /* (4, 2) */
-        M[35] = k[116]*t41; /* (4, 3) */
-        M[36] = k[116]*(k[117] + k[34]*(k[45]*(t1*t1) + (t62*t62)) + k[42]*(t10*t10) + k[44]*(t63*t63)
-            + k[46]*t35); /* (4, 4) */
-        M[37] = t52*t53; /* (4, 5) */
-        M[38] = t51*t53; /* (4, 6) */
-        M[39] = k[116]*t48; /* (4, 7) */
-        M[40] = t0*t54; /* (5, 0) */
-        M[41] = t4*t54; /* (5, 1) */
-        M[42] = k[118]*t33; /* (5, 2) */
-        M[43] = k[118]*t45; /* (5, 3) */
-        M[44] = t52*t55; /* (5, 4) */
-        M[45] = k[118]*(k[119] + k[18]*t56 + k[24]*t11*t58 + t57); /* (5, 5) */
-        M[46] = k[118]*t59; /* (5, 6) */
-        M[47] = t55*t60; /* (5, 7) */
-        M[48] = t0*t61; /* (6, 0) */
-        M[49] = t4*t61; /* (6, 1) */
-        M[50] = k[120]*t32; /* (6, 2) */
-        M[51] = k[120]*t46; /* (6, 3) */
-        M[52] = k[120]*t1*t51; /* (6, 4) */
-        M[53] = k[120]*t59; /* (6, 5) */
+        M[35] = k[116]*t42; /* (4, 3) */
+        M[36] = k[116]*(k[117] + k[34]*(k[45]*(t3*t3) + (t61*t61)) + k[42]*(t8*t8) + k[44]*(t62*t62)
+            + k[46]*t36); /* (4, 4) */
+        M[37] = t53*t54; /* (4, 5) */
+        M[38] = t52*t54; /* (4, 6) */
+        M[39] = k[116]*t49; /* (4, 7) */
+        M[40] = t4*t55; /* (5, 0) */
+        M[41] = t0*t55; /* (5, 1) */
+        M[42] = k[118]*t34; /* (5, 2) */
+        M[43] = k[118]*t46; /* (5, 3) */
+        M[44] = t53*t56; /* (5, 4) */
+        M[45] = k[118]*(k[119] + k[18]*t6 + k[24]*t2*t7 + t57); /* (5, 5) */
+        M[46] = k[118]*t58; /* (5, 6) */
+        M[47] = t56*t59; /* (5, 7) */
+        M[48] = t4*t60; /* (6, 0) */
+        M[49] = t0*t60; /* (6, 1) */
+        M[50] = k[120]*t33; /* (6, 2) */
+        M[51] = k[120]*t47; /* (6, 3) */
+        M[52] = k[120]*t3*t52; /* (6, 4) */
+        M[53] = k[120]*t58; /* (6, 5) */
         M[54] = k[120]*(k[121] + t57); /* (6, 6) */
-        M[55] = k[122]*t1; /* (6, 7) */
-        M[56] = k[123]*t21; /* (7, 0) */
-        M[57] = k[124]*t31; /* (7, 1) */
-        M[58] = k[125]*t34; /* (7, 2) */
-        M[59] = k[123]*t49; /* (7, 3) */
-        M[60] = k[123]*t48; /* (7, 4) */
-        M[61] = k[123]*t1*t60; /* (7, 5) */
-        M[62] = k[126]*t1; /* (7, 6) */
+        M[55] = k[122]*t3; /* (6, 7) */
+        M[56] = k[123]*t22; /* (7, 0) */
+        M[57] = k[124]*t32; /* (7, 1) */
+        M[58] = k[125]*t35; /* (7, 2) */
+        M[59] = k[123]*t50; /* (7, 3) */
+        M[60] = k[123]*t49; /* (7, 4) */
+        M[61] = k[123]*t3*t59; /* (7, 5) */
+        M[62] = k[126]*t3; /* (7, 6) */
         M[63] = k[127]; /* (7, 7) */
     }
 }
 
-/* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 596 operations (209 add, 377 mul, 5 sin, 5 cos). */
+/* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 569 operations (210 add, 351 mul, 4 sin, 4 cos). */
 void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real C[64])
 {
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[4]);
-    const am_real t1 = AM_SIN(q[7]);
-    const am_real t2 = t0*t1;
-    const am_real t3 = AM_COS(q[4]);
-    const am_real t4 = AM_COS(q[5]);
-    const am_real t5 = k[9]*t4;
-    const am_real t6 = q[5] + q[6];
-    const am_real t7 = AM_COS(t6);
-    const am_real t8 = k[10]*t7;
-    const am_real t9 = AM_SIN(t6);
-    const am_real t10 = AM_COS(q[7]);
-    const am_real t11 = t10*t3;
-    const am_real t12 = t11*t9;
-    const am_real t13 = k[11]*t12 + k[12]*t2 + t3*t5 + t3*t8;
-    const am_real t14 = -t11 + t2*t9;
-    const am_real t15 = k[12]*t14;
-    const am_real t16 = AM_SIN(q[5]);
-    const am_real t17 = k[11]*t10;
-    const am_real t18 = t17*t7;
-    const am_real t19 = k[15]*t9 + t18;
-    const am_real t20 = k[14]*t16 + t19;
-    const am_real t21 = mu[5]*t20;
-    const am_real t22 = mu[6]*t19;
-    const am_real t23 = mu[4]*t13 + mu[7]*t15 + t0*t21 + t0*t22;
-    const am_real t24 = t0*t20;
-    const am_real t25 = t17*t9;
-    const am_real t26 = t25 + t8;
-    const am_real t27 = t26 + t5;
-    const am_real t28 = mu[5]*t3;
-    const am_real t29 = mu[6]*t3;
-    const am_real t30 = t1*t3;
-    const am_real t31 = k[11]*t30;
-    const am_real t32 = mu[7]*t7;
-    const am_real t33 = t26*t29 + t31*t32;
-    const am_real t34 = t0*t19;
-    const am_real t35 = k[11]*t1*t7;
-    const am_real t36 = k[12]*mu[7];
-    const am_real t37 = t0*t17 + t31*t9;
-    const am_real t38 = t10*t7;
-    const am_real t39 = k[10]*t9 + k[12]*t38;
-    const am_real t40 = k[9]*t16 + t39;
-    const am_real t41 = t0*t25 + t31;
-    const am_real t42 = t0*t5 + t0*t8 + t41;
-    const am_real t43 = mu[3]*t42;
-    const am_real t44 = k[109]*(mu[4]*t42 + mu[7]*t37 + t28*t40 + t29*t39 + t43);
-    const am_real t45 = t3*t40;
-    const am_real t46 = mu[3]*t45;
-    const am_real t47 = mu[5]*t0;
-    const am_real t48 = k[11]*t2;
-    const am_real t49 = mu[6]*t0*t26 + t32*t48;
-    const am_real t50 = t3*t39;
-    const am_real t51 = mu[3]*t50;
-    const am_real t52 = t48*t7;
-    const am_real t53 = mu[3]*t37;
-    const am_real t54 = t1*t9;
-    const am_real t55 = t22 + t36*t54;
-    const am_real t56 = mu[5]*t1;
-    const am_real t57 = k[12]*t9;
-    const am_real t58 = mu[6]*t1;
-    const am_real t59 = k[12]*t12 + k[14]*t3*t4 + k[15]*t3*t7 + t48;
-    const am_real t60 = t0*t4;
-    const am_real t61 = t0*t7;
-    const am_real t62 = k[29]*t30;
-    const am_real t63 = t0*t10;
-    const am_real t64 = k[29]*t63;
-    const am_real t65 = t62 + t64*t9;
-    const am_real t66 = k[52]*t60 + k[53]*t61 + t65;
-    const am_real t67 = t16*t3;
-    const am_real t68 = t3*t9;
-    const am_real t69 = t11*t7;
-    const am_real t70 = t4*t9;
-    const am_real t71 = t10*(t7*t7);
-    const am_real t72 = t10*(t9*t9);
-    const am_real t73 = t7*t9;
-    const am_real t74 = k[41]*t4;
-    const am_real t75 = (t10*t10);
-    const am_real t76 = t73*t75;
-    const am_real t77 = k[40]*t71 + k[48]*t76 + k[54]*t72 + k[56]*t70 + k[57]*t73 + t38*t74;
-    const am_real t78 = k[30]*t69 + k[53]*t68 + t77;
-    const am_real t79 = t16*t4;
-    const am_real t80 = t16*t7;
-    const am_real t81 = t10*t9;
-    const am_real t82 = t16*t81;
-    const am_real t83 = k[55]*t79 + k[56]*t80 + k[58]*t82;
-    const am_real t84 = k[52]*t67 + t78 + t83;
-    const am_real t85 = k[58]*t4;
-    const am_real t86 = t1*t85;
-    const am_real t87 = k[48]*t71;
-    const am_real t88 = k[54]*t7;
-    const am_real t89 = t1*t88;
-    const am_real t90 = t1*t87 + t62*t9 + t64 + t86*t9 + t89*t9;
-    const am_real t91 = mu[4]*t66 + mu[5]*t84 + mu[6]*t78 + mu[7]*t90;
-    const am_real t92 = k[4]*t4;
-    const am_real t93 = k[32]*t81 + k[3]*t7;
-    const am_real t94 = k[34]*(k[0]*t0 + k[32]*t1);
-    const am_real t95 = k[38]*t61 + t93*t94;
-    const am_real t96 = (t1*t1);
-    const am_real t97 = k[59]*t96;
-    const am_real t98 = k[60]*t75;
-    const am_real t99 = k[61] + t97 + t98;
-    const am_real t100 = t7*(k[29]*t2 + t99);
-    const am_real t101 = mu[6]*t95 + mu[7]*t100;
-    const am_real t102 = k[30]*t30;
-    const am_real t103 = k[30]*t63;
-    const am_real t104 = t1*(t85*t9 + t87 + t88*t9);
-    const am_real t105 = t77 + t83;
-    const am_real t106 = t1*t10;
-    const am_real t107 = k[1]*t4;
-    const am_real t108 = k[2]*t7 + k[33]*t81 + t107;
-    const am_real t109 = k[70]*t106 + k[71]*t108*t54;
-    const am_real t110 = k[67]*t109;
-    const am_real t111 = k[42]*t73;
-    const am_real t112 = k[43]*t7 + t107;
-    const am_real t113 = t112*t9;
-    const am_real t114 = k[65]*t9 + k[66]*t38;
-    const am_real t115 = k[67]*t108;
-    const am_real t116 = k[69]*t113 + t111 + t114*t115;
-    const am_real t117 = k[63]*t16;
-    const am_real t118 = t112*(k[62]*t9 + t117);
-    const am_real t119 = t114 + t117;
-    const am_real t120 = k[64]*t118 + k[68]*t79 + t111 + t115*t119;
-    const am_real t121 = k[40]*t7;
-    const am_real t122 = k[48]*t81 + t121;
-    const am_real t123 = t7*t99;
-    const am_real t124 = mu[7]*t123 + t122*t58;
-    const am_real t125 = mu[7]*t1;
-    const am_real t126 = mu[3]*t0;
-    const am_real t127 = t10*t16;
-    const am_real t128 = k[40]*t81 + k[72]*t7 + t7*t97 + t7*t98;
-    const am_real t129 = k[41]*t127 + t128;
-    const am_real t130 = mu[7]*t129;
-    const am_real t131 = k[17]*t73 + k[22]*t76 + k[40]*t72 + k[50]*t70 + k[54]*t71 + t38*t85;
-    const am_real t132 = k[16]*t79 + k[41]*t82 + k[50]*t80;
-    const am_real t133 = t131 + t132;
-    const am_real t134 = k[28]*t68 + k[29]*t69 + t131;
-    const am_real t135 = k[73]*t73;
-    const am_real t136 = k[75]*t108;
-    const am_real t137 = AM_SIN(q[6]);
-    const am_real t138 = AM_COS(q[6]);
-    const am_real t139 = k[41]*t138;
-    const am_real t140 = k[56]*t137 + t10*t139;
-    const am_real t141 = k[34]*(k[76]*t10 + k[77]*t137);
-    const am_real t142 = mu[6]*t140 + t125*t141;
-    const am_real t143 = mu[7]*t10;
-    const am_real t144 = mu[7]*t128;
-    const am_real t145 = k[22]*t106;
-    const am_real t146 = mu[7]*t145;
-    const am_real t147 = t74*t9;
-    const am_real t148 = k[22]*t71;
-    const am_real t149 = t121*t9;
-    const am_real t150 = t1*(t147 + t148 + t149);
-    const am_real t151 = k[54]*t81 + k[59]*t7*t75 + k[60]*t7*t96 + k[61]*t7;
-    const am_real t152 = k[58]*t127 + t151;
-    const am_real t153 = mu[5]*t152 + mu[6]*t151;
-    const am_real t154 = k[48]*t106;
-    const am_real t155 = mu[6]*t154;
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_SIN(q[6]);
+    const am_real t3 = AM_SIN(q[7]);
+    const am_real t4 = AM_COS(q[4]);
+    const am_real t5 = AM_COS(q[5]);
+    const am_real t6 = AM_COS(q[6]);
+    const am_real t7 = AM_COS(q[7]);
+    const am_real t8 = t1*t6 + t2*t5;
+    const am_real t9 = -t1*t2 + t5*t6;
+    const am_real t10 = t0*t3;
+    const am_real t11 = k[9]*t5;
+    const am_real t12 = k[10]*t9;
+    const am_real t13 = t4*t7;
+    const am_real t14 = t13*t8;
+    const am_real t15 = k[11]*t14 + k[12]*t10 + t4*(t11 + t12);
+    const am_real t16 = k[11]*t7;
+    const am_real t17 = t16*t9;
+    const am_real t18 = k[15]*t8 + t17;
+    const am_real t19 = k[14]*t1 + t18;
+    const am_real t20 = mu[5]*t19;
+    const am_real t21 = mu[6]*t18;
+    const am_real t22 = t10*t8 - t13;
+    const am_real t23 = k[12]*t22;
+    const am_real t24 = mu[4]*t15 + mu[7]*t23 + t0*(t20 + t21);
+    const am_real t25 = t0*t19;
+    const am_real t26 = t16*t8;
+    const am_real t27 = t12 + t26;
+    const am_real t28 = t11 + t27;
+    const am_real t29 = mu[5]*t4;
+    const am_real t30 = mu[6]*t4;
+    const am_real t31 = t3*t4;
+    const am_real t32 = k[11]*t31;
+    const am_real t33 = mu[7]*t9;
+    const am_real t34 = t27*t30 + t32*t33;
+    const am_real t35 = t0*t18;
+    const am_real t36 = k[11]*t3*t9;
+    const am_real t37 = k[12]*mu[7];
+    const am_real t38 = t7*t9;
+    const am_real t39 = k[10]*t8 + k[12]*t38;
+    const am_real t40 = t0*t16 + t32*t8;
+    const am_real t41 = k[9]*t1 + t39;
+    const am_real t42 = t0*t26 + t32;
+    const am_real t43 = t0*(t11 + t12) + t42;
+    const am_real t44 = mu[3]*t43;
+    const am_real t45 = k[109]*(mu[4]*t43 + mu[7]*t40 + t29*t41 + t30*t39 + t44);
+    const am_real t46 = mu[5]*t0;
+    const am_real t47 = t4*t41;
+    const am_real t48 = mu[3]*t47;
+    const am_real t49 = k[11]*t10;
+    const am_real t50 = mu[6]*t0*t27 + t33*t49;
+    const am_real t51 = t39*t4;
+    const am_real t52 = mu[3]*t51;
+    const am_real t53 = t49*t9;
+    const am_real t54 = mu[3]*t40;
+    const am_real t55 = t3*t8;
+    const am_real t56 = t21 + t37*t55;
+    const am_real t57 = mu[5]*t3;
+    const am_real t58 = k[12]*t8;
+    const am_real t59 = mu[6]*t3;
+    const am_real t60 = k[12]*t14 + t4*(k[14]*t5 + k[15]*t9) + t49;
+    const am_real t61 = t0*t5;
+    const am_real t62 = t0*t9;
+    const am_real t63 = k[29]*t31;
+    const am_real t64 = t0*t7;
+    const am_real t65 = k[29]*t64;
+    const am_real t66 = t63 + t65*t8;
+    const am_real t67 = k[52]*t61 + k[53]*t62 + t66;
+    const am_real t68 = t1*t4;
+    const am_real t69 = t4*t8;
+    const am_real t70 = t13*t9;
+    const am_real t71 = t5*t8;
+    const am_real t72 = t8*t9;
+    const am_real t73 = k[41]*t5;
+    const am_real t74 = t7*(t8*t8);
+    const am_real t75 = t7*(t9*t9);
+    const am_real t76 = (t7*t7);
+    const am_real t77 = t72*t76;
+    const am_real t78 = k[40]*t75 + k[48]*t77 + k[54]*t74 + k[56]*t71 + k[57]*t72 + t38*t73;
+    const am_real t79 = k[30]*t70 + k[53]*t69 + t78;
+    const am_real t80 = t1*t5;
+    const am_real t81 = t1*t9;
+    const am_real t82 = t7*t8;
+    const am_real t83 = t1*t82;
+    const am_real t84 = k[55]*t80 + k[56]*t81 + k[58]*t83;
+    const am_real t85 = k[52]*t68 + t79 + t84;
+    const am_real t86 = k[58]*t5;
+    const am_real t87 = t3*t86;
+    const am_real t88 = k[54]*t9;
+    const am_real t89 = t3*t88;
+    const am_real t90 = k[48]*t75;
+    const am_real t91 = t3*t90 + t65 + t8*(t63 + t87 + t89);
+    const am_real t92 = mu[4]*t67 + mu[5]*t85 + mu[6]*t79 + mu[7]*t91;
+    const am_real t93 = k[4]*t5;
+    const am_real t94 = k[32]*t82 + k[3]*t9;
+    const am_real t95 = k[34]*(k[0]*t0 + k[32]*t3);
+    const am_real t96 = k[38]*t62 + t94*t95;
+    const am_real t97 = (t3*t3);
+    const am_real t98 = k[59]*t97;
+    const am_real t99 = k[60]*t76;
+    const am_real t100 = k[61] + t98 + t99;
+    const am_real t101 = t9*(k[29]*t10 + t100);
+    const am_real t102 = mu[6]*t96 + mu[7]*t101;
+    const am_real t103 = t3*(t8*(t86 + t88) + t90);
+    const am_real t104 = k[30]*t31;
+    const am_real t105 = k[30]*t64;
+    const am_real t106 = t78 + t84;
+    const am_real t107 = t3*t7;
+    const am_real t108 = k[1]*t5;
+    const am_real t109 = k[2]*t9 + k[33]*t82 + t108;
+    const am_real t110 = k[70]*t107 + k[71]*t109*t55;
+    const am_real t111 = k[67]*t110;
+    const am_real t112 = k[42]*t72;
+    const am_real t113 = k[43]*t9 + t108;
+    const am_real t114 = t113*t8;
+    const am_real t115 = k[65]*t8 + k[66]*t38;
+    const am_real t116 = k[67]*t109;
+    const am_real t117 = k[69]*t114 + t112 + t115*t116;
+    const am_real t118 = k[63]*t1;
+    const am_real t119 = t113*(k[62]*t8 + t118);
+    const am_real t120 = t115 + t118;
+    const am_real t121 = k[64]*t119 + k[68]*t80 + t112 + t116*t120;
+    const am_real t122 = k[40]*t9;
+    const am_real t123 = k[48]*t82 + t122;
+    const am_real t124 = t100*t9;
+    const am_real t125 = mu[7]*t124 + t123*t59;
+    const am_real t126 = mu[7]*t3;
+    const am_real t127 = mu[3]*t0;
+    const am_real t128 = t1*t7;
+    const am_real t129 = k[40]*t82 + t9*(k[72] + t98 + t99);
+    const am_real t130 = k[41]*t128 + t129;
+    const am_real t131 = mu[7]*t130;
+    const am_real t132 = k[17]*t72 + k[22]*t77 + k[40]*t74 + k[50]*t71 + k[54]*t75 + t38*t86;
+    const am_real t133 = k[16]*t80 + k[41]*t83 + k[50]*t81;
+    const am_real t134 = t132 + t133;
+    const am_real t135 = k[28]*t69 + k[29]*t70 + t132;
+    const am_real t136 = k[73]*t72;
+    const am_real t137 = k[75]*t109;
+    const am_real t138 = k[41]*t6;
+    const am_real t139 = k[56]*t2 + t138*t7;
+    const am_real t140 = k[34]*(k[76]*t7 + k[77]*t2);
+    const am_real t141 = mu[6]*t139 + t126*t140;
+    const am_real t142 = mu[7]*t7;
+    const am_real t143 = mu[7]*t129;
+    const am_real t144 = k[22]*t107;
+    const am_real t145 = mu[7]*t144;
+    const am_real t146 = t73*t8;
+    const am_real t147 = t122*t8;
+    const am_real t148 = k[22]*t75;
+    const am_real t149 = t3*(t146 + t147 + t148);
+    const am_real t150 = k[54]*t82 + t9*(k[59]*t76 + k[60]*t97 + k[61]);
+    const am_real t151 = k[58]*t128 + t150;
+    const am_real t152 = mu[5]*t151 + mu[6]*t150;
+    const am_real t153 = k[48]*t107;
+    const am_real t154 = mu[6]*t153;
     if (C != 0) {
         C[0] = k[128]; /* (0, 0) */
         C[1] = k[129]*mu[3]; /* (0, 1) */
         C[2] = AM_REAL(0.0); /* (0, 2) */
-        C[3] = k[107]*(mu[3]*(k[8] + t13) + t23); /* (0, 3) */
-        C[4] = k[107]*(mu[3]*t13 + t23); /* (0, 4) */
-        C[5] = k[107]*(mu[3]*t24 + mu[4]*t24 + t27*t28 + t33); /* (0, 5) */
-        C[6] = k[107]*(mu[3]*t34 + mu[4]*t34 + t26*t28 + t33); /* (0, 6) */
-        C[7] = k[107]*(mu[3]*t15 + mu[4]*t15 + t28*t35 + t29*t35 + t36*(-t12 + t2)); /* (0, 7) */
+        C[3] = k[107]*(mu[3]*(k[8] + t15) + t24); /* (0, 3) */
+        C[4] = k[107]*(mu[3]*t15 + t24); /* (0, 4) */
+        C[5] = k[107]*(t25*(mu[3] + mu[4]) + t28*t29 + t34); /* (0, 5) */
+        C[6] = k[107]*(t27*t29 + t34 + t35*(mu[3] + mu[4])); /* (0, 6) */
+        C[7] = k[107]*(t23*(mu[3] + mu[4]) + t36*(t29 + t30) + t37*(t10 - t14)); /* (0, 7) */
         C[8] = k[130]*mu[3]; /* (1, 0) */
         C[9] = k[131]; /* (1, 1) */
         C[10] = AM_REAL(0.0); /* (1, 2) */
-        C[11] = t44; /* (1, 3) */
-        C[12] = t44; /* (1, 4) */
-        C[13] = k[109]*(mu[4]*t45 + t27*t47 + t46 + t49); /* (1, 5) */
-        C[14] = k[109]*(mu[4]*t50 + t26*t47 + t49 + t51); /* (1, 6) */
-        C[15] = k[109]*(mu[4]*t37 + mu[5]*t52 + mu[6]*t52 + mu[7]*t41 + t53); /* (1, 7) */
+        C[11] = t45; /* (1, 3) */
+        C[12] = t45; /* (1, 4) */
+        C[13] = k[109]*(mu[4]*t47 + t28*t46 + t48 + t50); /* (1, 5) */
+        C[14] = k[109]*(mu[4]*t51 + t27*t46 + t50 + t52); /* (1, 6) */
+        C[15] = k[109]*(mu[4]*t40 + mu[7]*t42 + t53*(mu[5] + mu[6]) + t54); /* (1, 7) */
         C[16] = AM_REAL(0.0); /* (2, 0) */
         C[17] = AM_REAL(0.0); /* (2, 1) */
         C[18] = k[132]; /* (2, 2) */
         C[19] = AM_REAL(0.0); /* (2, 3) */
         C[20] = AM_REAL(0.0); /* (2, 4) */
-        C[21] = k[112]*(t21 + t55); /* (2, 5) */
-        C[22] = k[112]*(mu[5]*t19 + t55); /* (2, 6) */
-        C[23] = k[112]*(mu[7]*t18 + t56*t57 + t57*t58); /* (2, 7) */
-        C[24] = k[114]*mu[3]*(k[13] + t59); /* (3, 0) */
-        C[25] = k[133]*t43; /* (3, 1) */
+        C[21] = k[112]*(t20 + t56); /* (2, 5) */
+        C[22] = k[112]*(mu[5]*t18 + t56); /* (2, 6) */
+        C[23] = k[112]*(mu[7]*t17 + t58*(t57 + t59)); /* (2, 7) */
+        C[24] = k[114]*mu[3]*(k[13] + t60); /* (3, 0) */
+        C[25] = k[133]*t44; /* (3, 1) */
         C[26] = AM_REAL(0.0); /* (3, 2) */
-        C[27] = k[114]*(k[134] + t91); /* (3, 3) */
-        C[28] = k[114]*(mu[3]*t66 + t91); /* (3, 4) */
-        C[29] = k[114]*(mu[3]*t84 + mu[4]*t84
-            + mu[5]*(k[36]*t0*(k[35]*t7 + t92) + k[37]*t60 + t94*(t92 + t93)) + t101); /* (3, 5) */
-        C[30] = k[114]*(mu[3]*t78 + mu[4]*t78 + mu[5]*t95 + t101); /* (3, 6) */
-        C[31] = k[114]*(mu[3]*t90 + mu[4]*t90 + mu[5]*t100 + mu[6]*t100 + mu[7]*(t65 + t86 + t89)); /* (3, 7) */
-        C[32] = k[116]*mu[3]*t59; /* (4, 0) */
-        C[33] = k[135]*t43; /* (4, 1) */
+        C[27] = k[114]*(k[134] + t92); /* (3, 3) */
+        C[28] = k[114]*(mu[3]*t67 + t92); /* (3, 4) */
+        C[29] = k[114]*(mu[5]*(k[36]*t0*(k[35]*t9 + t93) + k[37]*t61 + t95*(t93 + t94)) + t102
+            + t85*(mu[3] + mu[4])); /* (3, 5) */
+        C[30] = k[114]*(mu[5]*t96 + t102 + t79*(mu[3] + mu[4])); /* (3, 6) */
+        C[31] = k[114]*(mu[7]*(t66 + t87 + t89) + t101*(mu[5] + mu[6]) + t91*(mu[3] + mu[4])); /* (3, 7) */
+        C[32] = k[116]*mu[3]*t60; /* (4, 0) */
+        C[33] = k[135]*t44; /* (4, 1) */
         C[34] = AM_REAL(0.0); /* (4, 2) */
-        C[35] = k[116]*(mu[3]*(k[27]*t60 + k[28]*t61 + t102 + t103*t9) + mu[5]*t105 + mu[6]*t77
-            + mu[7]*t104); /* (4, 3) */
-        C[36] = k[116]*(k[136] + mu[5]*t120 + mu[6]*t116 + mu[7]*t110); /* (4, 4) */
-        C[37] = k[116]*(mu[3]*t105 + mu[4]*t120 + t124 + t56*(t122 + t74)); /* (4, 5) */
-        C[38] = k[116]*(mu[3]*t77 + mu[4]*t116 + t122*t56 + t124); /* (4, 6) */
-        C[39] = k[116]*(mu[3]*t104 + mu[4]*t110 + mu[5]*t123 + mu[6]*t123 + t125*(t85 + t88)); /* (4, 7) */
-        C[40] = k[118]*t126*t40; /* (5, 0) */
-        C[41] = k[137]*t46; /* (5, 1) */
+        C[35] = k[116]*(mu[3]*(k[27]*t61 + k[28]*t62 + t104 + t105*t8) + mu[5]*t106 + mu[6]*t78
+            + mu[7]*t103); /* (4, 3) */
+        C[36] = k[116]*(k[136] + mu[5]*t121 + mu[6]*t117 + mu[7]*t111); /* (4, 4) */
+        C[37] = k[116]*(mu[3]*t106 + mu[4]*t121 + t125 + t57*(t123 + t73)); /* (4, 5) */
+        C[38] = k[116]*(mu[3]*t78 + mu[4]*t117 + t123*t57 + t125); /* (4, 6) */
+        C[39] = k[116]*(mu[3]*t103 + mu[4]*t111 + t124*(mu[5] + mu[6]) + t126*(t86 + t88)); /* (4, 7) */
+        C[40] = k[118]*t127*t41; /* (5, 0) */
+        C[41] = k[137]*t48; /* (5, 1) */
         C[42] = AM_REAL(0.0); /* (5, 2) */
-        C[43] = k[118]*(mu[3]*(k[27]*t67 + t132 + t134) + mu[4]*t133 + t130); /* (5, 3) */
-        C[44] = k[118]*(mu[3]*t133 + mu[4]*(k[46]*t79 + k[74]*t118 + t119*t136 + t135) + t130); /* (5, 4) */
-        C[45] = k[118]*(k[138] + t142); /* (5, 5) */
-        C[46] = k[118]*(mu[5]*t140 + t142); /* (5, 6) */
-        C[47] = k[118]*(mu[3]*t129 + mu[4]*t129 + t141*t56 + t141*t58 + t143*(k[40] + t139)); /* (5, 7) */
-        C[48] = k[120]*t126*t39; /* (6, 0) */
-        C[49] = k[139]*t51; /* (6, 1) */
+        C[43] = k[118]*(mu[3]*(k[27]*t68 + t133 + t135) + mu[4]*t134 + t131); /* (5, 3) */
+        C[44] = k[118]*(mu[3]*t134 + mu[4]*(k[46]*t80 + k[74]*t119 + t120*t137 + t136) + t131); /* (5, 4) */
+        C[45] = k[118]*(k[138] + t141); /* (5, 5) */
+        C[46] = k[118]*(mu[5]*t139 + t141); /* (5, 6) */
+        C[47] = k[118]*(t130*(mu[3] + mu[4]) + t140*(t57 + t59) + t142*(k[40] + t138)); /* (5, 7) */
+        C[48] = k[120]*t127*t39; /* (6, 0) */
+        C[49] = k[139]*t52; /* (6, 1) */
         C[50] = AM_REAL(0.0); /* (6, 2) */
-        C[51] = k[120]*(mu[3]*t134 + mu[4]*t131 + t144); /* (6, 3) */
-        C[52] = k[120]*(mu[3]*t131 + mu[4]*(k[78]*t113 + t114*t136 + t135) + t144); /* (6, 4) */
-        C[53] = k[120]*(mu[5]*(k[50]*t137 + k[58]*t10*t138) + t146); /* (6, 5) */
-        C[54] = k[120]*(k[140] + t146); /* (6, 6) */
-        C[55] = k[120]*(k[40]*t143 + mu[3]*t128 + mu[4]*t128 + mu[5]*t145 + mu[6]*t145); /* (6, 7) */
-        C[56] = -k[124]*mu[3]*t14; /* (7, 0) */
-        C[57] = k[141]*t53; /* (7, 1) */
+        C[51] = k[120]*(mu[3]*t135 + mu[4]*t132 + t143); /* (6, 3) */
+        C[52] = k[120]*(mu[3]*t132 + mu[4]*(k[78]*t114 + t115*t137 + t136) + t143); /* (6, 4) */
+        C[53] = k[120]*(mu[5]*(k[50]*t2 + k[58]*t6*t7) + t145); /* (6, 5) */
+        C[54] = k[120]*(k[140] + t145); /* (6, 6) */
+        C[55] = k[120]*(k[40]*t142 + t129*(mu[3] + mu[4]) + t144*(mu[5] + mu[6])); /* (6, 7) */
+        C[56] = -k[124]*mu[3]*t22; /* (7, 0) */
+        C[57] = k[141]*t54; /* (7, 1) */
         C[58] = AM_REAL(0.0); /* (7, 2) */
-        C[59] = k[123]*(mu[3]*(t1*t147 + t1*t148 + t1*t149 + t102*t9 + t103) + mu[4]*t150 + t153); /* (7, 3) */
-        C[60] = k[123]*(k[75]*mu[4]*t109 + mu[3]*t150 + t153); /* (7, 4) */
-        C[61] = k[123]*(k[34]*t56*(k[45]*t10 + k[79]*t137) + mu[3]*t152 + mu[4]*t152 + t155); /* (7, 5) */
-        C[62] = k[123]*(mu[3]*t151 + mu[4]*t151 + mu[5]*t154 + t155); /* (7, 6) */
+        C[59] = k[123]*(mu[3]*(t104*t8 + t105 + t3*(t146 + t147 + t148)) + mu[4]*t149 + t152); /* (7, 3) */
+        C[60] = k[123]*(k[75]*mu[4]*t110 + mu[3]*t149 + t152); /* (7, 4) */
+        C[61] = k[123]*(k[34]*t57*(k[45]*t7 + k[79]*t2) + t151*(mu[3] + mu[4]) + t154); /* (7, 5) */
+        C[62] = k[123]*(mu[5]*t153 + t150*(mu[3] + mu[4]) + t154); /* (7, 6) */
         C[63] = k[142]; /* (7, 7) */
     }
 }
 
-/* C(q, mu) mu (paper eq. 49); 636 operations (232 add, 394 mul, 5 sin, 5 cos). */
+/* C(q, mu) mu (paper eq. 49); 597 operations (233 add, 356 mul, 4 sin, 4 cos). */
 void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real C_mu[8])
 {
     const am_real *k = pp->k;
-    const am_real t0 = mu[1]*mu[3];
-    const am_real t1 = mu[5]*mu[7];
-    const am_real t2 = q[5] + q[6];
-    const am_real t3 = AM_COS(t2);
-    const am_real t4 = AM_SIN(q[7]);
-    const am_real t5 = AM_COS(q[4]);
-    const am_real t6 = t4*t5;
-    const am_real t7 = k[83]*t6;
-    const am_real t8 = t3*t7;
-    const am_real t9 = mu[6]*mu[7];
-    const am_real t10 = AM_COS(q[7]);
-    const am_real t11 = t10*t5;
-    const am_real t12 = AM_SIN(t2);
-    const am_real t13 = AM_SIN(q[4]);
-    const am_real t14 = t13*t4;
-    const am_real t15 = -t11 + t12*t14;
-    const am_real t16 = k[82]*mu[7];
-    const am_real t17 = t15*t16;
-    const am_real t18 = (mu[7]*mu[7]);
-    const am_real t19 = t11*t12;
-    const am_real t20 = (mu[6]*mu[6]);
-    const am_real t21 = k[10]*t3;
-    const am_real t22 = k[11]*t10;
-    const am_real t23 = t12*t22;
-    const am_real t24 = t21 + t23;
-    const am_real t25 = t20*t24;
-    const am_real t26 = mu[3]*mu[6];
-    const am_real t27 = t22*t3;
-    const am_real t28 = k[15]*t12 + t27;
-    const am_real t29 = AM_REAL(2.0)*t13;
-    const am_real t30 = t28*t29;
-    const am_real t31 = mu[4]*mu[6];
-    const am_real t32 = AM_REAL(2.0)*t5;
-    const am_real t33 = mu[5]*mu[6];
-    const am_real t34 = t24*t33;
-    const am_real t35 = (mu[5]*mu[5]);
-    const am_real t36 = AM_COS(q[5]);
-    const am_real t37 = k[9]*t36;
-    const am_real t38 = t35*(t24 + t37);
-    const am_real t39 = mu[3]*mu[5];
-    const am_real t40 = AM_SIN(q[5]);
-    const am_real t41 = k[14]*t40 + t28;
-    const am_real t42 = t29*t41;
-    const am_real t43 = mu[4]*mu[5];
-    const am_real t44 = k[80]*t36;
-    const am_real t45 = k[81]*t3;
-    const am_real t46 = mu[3]*mu[4];
-    const am_real t47 = (mu[4]*mu[4]);
-    const am_real t48 = k[11]*t19 + k[12]*t14 + t21*t5 + t37*t5;
-    const am_real t49 = (mu[3]*mu[3]);
-    const am_real t50 = mu[0]*mu[3];
-    const am_real t51 = k[83]*t14*t3;
-    const am_real t52 = k[83]*t10;
-    const am_real t53 = t13*t52;
-    const am_real t54 = mu[7]*(t12*t7 + t53);
-    const am_real t55 = k[11]*t6;
-    const am_real t56 = t13*t23 + t55;
-    const am_real t57 = t10*t3;
-    const am_real t58 = k[10]*t12 + k[12]*t57;
-    const am_real t59 = t32*t58;
-    const am_real t60 = k[9]*t40 + t58;
-    const am_real t61 = t32*t60;
-    const am_real t62 = t13*t21 + t13*t37 + t56;
-    const am_real t63 = t12*t4;
-    const am_real t64 = t16*t63;
-    const am_real t65 = (t4*t4);
-    const am_real t66 = (t10*t10);
-    const am_real t67 = k[59]*t65 + k[60]*t66 + k[61];
-    const am_real t68 = AM_REAL(2.0)*mu[7];
-    const am_real t69 = t3*t68;
-    const am_real t70 = t69*(k[29]*t14 + t67);
-    const am_real t71 = k[23]*t6;
-    const am_real t72 = t13*t36;
-    const am_real t73 = t13*t3;
-    const am_real t74 = t10*t12;
-    const am_real t75 = t13*t74;
-    const am_real t76 = k[29]*t6 + k[29]*t75;
-    const am_real t77 = k[54]*t3;
-    const am_real t78 = k[58]*t36;
-    const am_real t79 = k[11]*t14 + k[12]*t19 + k[14]*t36*t5 + k[15]*t3*t5;
-    const am_real t80 = -t0*t62;
-    const am_real t81 = k[0]*t13 + k[32]*t4;
-    const am_real t82 = k[32]*t74 + k[3]*t3;
-    const am_real t83 = k[34]*t81;
-    const am_real t84 = t10*t13;
-    const am_real t85 = t12*t36;
-    const am_real t86 = t12*t3;
-    const am_real t87 = t10*(t3*t3);
-    const am_real t88 = mu[7]*(k[23]*t84 + k[87]*t4*t86 + k[91]*t4*t87 + k[92]*t4*t85 + t12*t71);
-    const am_real t89 = k[4]*t36;
-    const am_real t90 = t12*t5;
-    const am_real t91 = t11*t3;
-    const am_real t92 = t10*(t12*t12);
-    const am_real t93 = t36*t57;
-    const am_real t94 = t66*t86;
-    const am_real t95 = k[21]*t87 + k[24]*t93 + k[87]*t92 + k[89]*t85 + k[90]*t86 + k[91]*t94;
-    const am_real t96 = k[25]*t91 + k[86]*t90 + t95;
-    const am_real t97 = mu[6]*t96;
-    const am_real t98 = t40*t5;
-    const am_real t99 = t36*t40;
-    const am_real t100 = t3*t40;
-    const am_real t101 = k[92]*t40;
-    const am_real t102 = k[88]*t99 + k[89]*t100 + t101*t74;
-    const am_real t103 = mu[5]*(k[85]*t98 + t102 + t96);
-    const am_real t104 = k[40]*t3;
-    const am_real t105 = k[48]*t74 + t104;
-    const am_real t106 = t20*t4;
-    const am_real t107 = AM_REAL(2.0)*t4;
-    const am_real t108 = t67*t69;
-    const am_real t109 = k[41]*t36;
-    const am_real t110 = t35*t4;
-    const am_real t111 = k[30]*t6;
-    const am_real t112 = t10*t4;
-    const am_real t113 = k[1]*t36;
-    const am_real t114 = k[2]*t3 + k[33]*t74 + t113;
-    const am_real t115 = k[70]*t112 + k[71]*t114*t63;
-    const am_real t116 = k[95]*t86;
-    const am_real t117 = k[43]*t3 + t113;
-    const am_real t118 = t117*t12;
-    const am_real t119 = k[65]*t12 + k[66]*t57;
-    const am_real t120 = k[34]*t114;
-    const am_real t121 = k[63]*t40;
-    const am_real t122 = t117*(k[62]*t12 + t121);
-    const am_real t123 = t119 + t121;
-    const am_real t124 = AM_COS(q[6]);
-    const am_real t125 = k[41]*t124;
-    const am_real t126 = t10*t18;
-    const am_real t127 = AM_SIN(q[6]);
-    const am_real t128 = k[24]*t10;
-    const am_real t129 = k[93]*t4*(k[76]*t10 + k[77]*t127);
-    const am_real t130 = t13*t50;
-    const am_real t131 = t0*t5;
-    const am_real t132 = k[22]*t3;
-    const am_real t133 = k[48]*t3;
-    const am_real t134 = k[101]*t3 + k[21]*t74 + t132*t66 + t133*t65;
-    const am_real t135 = mu[7]*(t128*t40 + t134);
-    const am_real t136 = k[73]*t86;
-    const am_real t137 = k[75]*t114;
-    const am_real t138 = t40*t74;
-    const am_real t139 = k[100]*t94 + k[18]*t85 + k[21]*t92 + k[87]*t87 + k[92]*t93 + k[99]*t86;
-    const am_real t140 = k[17]*t86 + k[22]*t94 + k[28]*t90 + k[29]*t91 + k[40]*t92 + k[50]*t85 + k[54]*t87 + t57*t78;
-    const am_real t141 = k[100]*t112;
-    const am_real t142 = mu[7]*t134;
-    const am_real t143 = t109*t12;
-    const am_real t144 = k[22]*t87;
-    const am_real t145 = t104*t12;
-    const am_real t146 = k[39]*t3 + k[87]*t74 + t132*t65 + t133*t66;
-    const am_real t147 = t10*t101 + t146;
+    const am_real t0 = AM_SIN(q[4]);
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_SIN(q[6]);
+    const am_real t3 = AM_SIN(q[7]);
+    const am_real t4 = AM_COS(q[4]);
+    const am_real t5 = AM_COS(q[5]);
+    const am_real t6 = AM_COS(q[6]);
+    const am_real t7 = AM_COS(q[7]);
+    const am_real t8 = t1*t6 + t2*t5;
+    const am_real t9 = -t1*t2 + t5*t6;
+    const am_real t10 = mu[1]*mu[3];
+    const am_real t11 = mu[5]*mu[7];
+    const am_real t12 = t3*t4;
+    const am_real t13 = k[83]*t12;
+    const am_real t14 = t13*t9;
+    const am_real t15 = mu[6]*mu[7];
+    const am_real t16 = (mu[6]*mu[6]);
+    const am_real t17 = k[10]*t9;
+    const am_real t18 = k[11]*t7;
+    const am_real t19 = t18*t8;
+    const am_real t20 = t17 + t19;
+    const am_real t21 = t16*t20;
+    const am_real t22 = mu[3]*mu[6];
+    const am_real t23 = t18*t9;
+    const am_real t24 = k[15]*t8 + t23;
+    const am_real t25 = AM_REAL(2.0)*t0;
+    const am_real t26 = t24*t25;
+    const am_real t27 = mu[4]*mu[6];
+    const am_real t28 = mu[5]*mu[6];
+    const am_real t29 = t20*t28;
+    const am_real t30 = AM_REAL(2.0)*t4;
+    const am_real t31 = t4*t7;
+    const am_real t32 = t0*t3;
+    const am_real t33 = -t31 + t32*t8;
+    const am_real t34 = k[82]*mu[7];
+    const am_real t35 = t33*t34;
+    const am_real t36 = (mu[7]*mu[7]);
+    const am_real t37 = t31*t8;
+    const am_real t38 = (mu[5]*mu[5]);
+    const am_real t39 = k[9]*t5;
+    const am_real t40 = t38*(t20 + t39);
+    const am_real t41 = mu[3]*mu[5];
+    const am_real t42 = k[14]*t1 + t24;
+    const am_real t43 = t25*t42;
+    const am_real t44 = mu[4]*mu[5];
+    const am_real t45 = k[80]*t5;
+    const am_real t46 = k[81]*t9;
+    const am_real t47 = mu[3]*mu[4];
+    const am_real t48 = (mu[4]*mu[4]);
+    const am_real t49 = k[11]*t37 + k[12]*t32 + t4*(t17 + t39);
+    const am_real t50 = (mu[3]*mu[3]);
+    const am_real t51 = mu[0]*mu[3];
+    const am_real t52 = k[83]*t32*t9;
+    const am_real t53 = k[83]*t7;
+    const am_real t54 = t0*t53;
+    const am_real t55 = mu[7]*(t13*t8 + t54);
+    const am_real t56 = t7*t9;
+    const am_real t57 = k[10]*t8 + k[12]*t56;
+    const am_real t58 = t30*t57;
+    const am_real t59 = k[11]*t12;
+    const am_real t60 = t0*t19 + t59;
+    const am_real t61 = k[9]*t1 + t57;
+    const am_real t62 = t30*t61;
+    const am_real t63 = t0*(t17 + t39) + t60;
+    const am_real t64 = t3*t8;
+    const am_real t65 = t34*t64;
+    const am_real t66 = t0*t5;
+    const am_real t67 = t0*t9;
+    const am_real t68 = k[23]*t12;
+    const am_real t69 = t7*t8;
+    const am_real t70 = t0*t69;
+    const am_real t71 = (t3*t3);
+    const am_real t72 = (t7*t7);
+    const am_real t73 = k[59]*t71 + k[60]*t72 + k[61];
+    const am_real t74 = AM_REAL(2.0)*mu[7];
+    const am_real t75 = t74*t9;
+    const am_real t76 = t75*(k[29]*t32 + t73);
+    const am_real t77 = k[29]*(t12 + t70);
+    const am_real t78 = k[58]*t5;
+    const am_real t79 = k[54]*t9;
+    const am_real t80 = k[11]*t32 + k[12]*t37 + t4*(k[14]*t5 + k[15]*t9);
+    const am_real t81 = -t10*t63;
+    const am_real t82 = k[0]*t0 + k[32]*t3;
+    const am_real t83 = k[32]*t69 + k[3]*t9;
+    const am_real t84 = k[34]*t82;
+    const am_real t85 = t0*t7;
+    const am_real t86 = t5*t8;
+    const am_real t87 = t8*t9;
+    const am_real t88 = t7*(t9*t9);
+    const am_real t89 = mu[7]*(k[23]*t85 + t3*(k[87]*t87 + k[91]*t88 + k[92]*t86) + t68*t8);
+    const am_real t90 = k[4]*t5;
+    const am_real t91 = t4*t8;
+    const am_real t92 = t31*t9;
+    const am_real t93 = t5*t56;
+    const am_real t94 = t7*(t8*t8);
+    const am_real t95 = t72*t87;
+    const am_real t96 = k[21]*t88 + k[24]*t93 + k[87]*t94 + k[89]*t86 + k[90]*t87 + k[91]*t95;
+    const am_real t97 = k[25]*t92 + k[86]*t91 + t96;
+    const am_real t98 = mu[6]*t97;
+    const am_real t99 = t1*t4;
+    const am_real t100 = t1*t5;
+    const am_real t101 = t1*t9;
+    const am_real t102 = k[92]*t1;
+    const am_real t103 = k[88]*t100 + k[89]*t101 + t102*t69;
+    const am_real t104 = mu[5]*(k[85]*t99 + t103 + t97);
+    const am_real t105 = k[40]*t9;
+    const am_real t106 = k[48]*t69 + t105;
+    const am_real t107 = t16*t3;
+    const am_real t108 = AM_REAL(2.0)*t3;
+    const am_real t109 = k[41]*t5;
+    const am_real t110 = t3*t38;
+    const am_real t111 = t73*t75;
+    const am_real t112 = k[30]*t12;
+    const am_real t113 = t3*t7;
+    const am_real t114 = k[1]*t5;
+    const am_real t115 = k[2]*t9 + k[33]*t69 + t114;
+    const am_real t116 = k[70]*t113 + k[71]*t115*t64;
+    const am_real t117 = k[95]*t87;
+    const am_real t118 = k[43]*t9 + t114;
+    const am_real t119 = t118*t8;
+    const am_real t120 = k[65]*t8 + k[66]*t56;
+    const am_real t121 = k[34]*t115;
+    const am_real t122 = k[63]*t1;
+    const am_real t123 = t118*(k[62]*t8 + t122);
+    const am_real t124 = t120 + t122;
+    const am_real t125 = k[41]*t6;
+    const am_real t126 = t36*t7;
+    const am_real t127 = k[24]*t7;
+    const am_real t128 = k[93]*t3*(k[76]*t7 + k[77]*t2);
+    const am_real t129 = t0*t51;
+    const am_real t130 = t10*t4;
+    const am_real t131 = k[48]*t9;
+    const am_real t132 = k[22]*t9;
+    const am_real t133 = k[101]*t9 + k[21]*t69 + t131*t71 + t132*t72;
+    const am_real t134 = mu[7]*(t1*t127 + t133);
+    const am_real t135 = t1*t69;
+    const am_real t136 = k[100]*t95 + k[18]*t86 + k[21]*t94 + k[87]*t88 + k[92]*t93 + k[99]*t87;
+    const am_real t137 = k[73]*t87;
+    const am_real t138 = k[75]*t115;
+    const am_real t139 = k[17]*t87 + k[22]*t95 + k[28]*t91 + k[29]*t92 + k[40]*t94 + k[50]*t86 + k[54]*t88 + t56*t78;
+    const am_real t140 = k[100]*t113;
+    const am_real t141 = mu[7]*t133;
+    const am_real t142 = t109*t8;
+    const am_real t143 = t105*t8;
+    const am_real t144 = k[22]*t88;
+    const am_real t145 = k[39]*t9 + k[87]*t69 + t131*t72 + t132*t71;
+    const am_real t146 = t102*t7 + t145;
     if (C_mu != 0) {
-        C_mu[0] = k[107]*(k[12]*t18*(t14 - t19) + k[143]*mu[0] + k[144]*t0 + mu[3]*t17 + mu[4]*t17 + t1*t8
-            + t25*t5 + t26*t30 + t30*t31 + t32*t34 + t38*t5 + t39*t42 + t42*t43
-            + t46*(k[82]*t14 + k[83]*t19 + t44*t5 + t45*t5) + t47*t48 + t49*(k[8] + t48) + t8*t9);
-        C_mu[1] = k[109]*(k[145]*mu[1] + k[7]*t50 + mu[3]*t54 + mu[4]*t54 + t1*t51 + t13*t25 + t13*t38
-            + t18*t56 + t26*t59 + t29*t34 + t31*t59 + t39*t61 + t43*t61
-            + t46*(t12*t53 + t13*t44 + t13*t45 + t7) + t47*t62 + t49*t62 + t51*t9);
-        C_mu[2] = k[112]*(k[146]*mu[2] + mu[5]*t64 + mu[6]*t64 + t18*t27 + t20*t28
-            + t33*(k[84]*t12 + t3*t52) + t35*t41);
-        C_mu[3] = k[114]*(k[134]*mu[3] + mu[3]*t103 + mu[3]*t88 + mu[3]*t97 + mu[4]*t103 + mu[4]*t88
-            + mu[4]*t97 + mu[5]*t70 + mu[6]*t70 + t18*(t4*t77 + t4*t78 + t76)
-            + t20*(k[38]*t73 + t82*t83) + t33*(k[93]*t81*t82 + k[94]*t73)
-            + t35*(k[36]*t13*(k[35]*t3 + t89) + k[37]*t72 + t83*(t82 + t89))
-            + t46*(k[23]*t75 + k[85]*t72 + k[86]*t73 + t71) + t47*(k[52]*t72 + k[53]*t73 + t76)
-            + t50*(k[13] + t79) + t80);
-        C_mu[4] = k[116]*(k[136]*mu[4] + k[34]*mu[4]*mu[7]*t115
-            + mu[3]*t4*t68*(k[48]*t87 + t12*t77 + t12*t78) + mu[5]*t108 + mu[6]*t108 + t105*t106
-            + t105*t107*t33 + t110*(t105 + t109) + t18*t4*(t77 + t78) + t26*t95
-            + t31*(k[97]*t118 + t116 + t119*t120) + t39*(t102 + t95)
-            + t43*(k[44]*t122 + k[96]*t99 + t116 + t120*t123)
-            + t49*(k[27]*t72 + k[28]*t73 + k[30]*t75 + t111) + t50*t79 + t80);
-        C_mu[5] = k[118]*(k[138]*mu[5] + mu[3]*t135 + mu[4]*t135 + t1*t129 + t126*(k[40] + t125) + t129*t9
-            + t130*t60 - t131*t60 + t20*(k[56]*t127 + t10*t125) + t33*(k[89]*t127 + t124*t128)
-            + t46*(k[18]*t100 + k[24]*t138 + k[98]*t99 + t139)
-            + t47*(k[46]*t99 + k[74]*t122 + t123*t137 + t136)
-            + t49*(k[16]*t99 + k[27]*t98 + k[41]*t138 + k[50]*t100 + t140));
-        C_mu[6] = k[120]*(k[140]*mu[6] + k[40]*t126 + mu[3]*t142 + mu[4]*t142 + t1*t141 + t130*t58
-            - t131*t58 + t139*t46 + t140*t49 + t141*t9 + t35*(k[50]*t127 + k[58]*t10*t124)
-            + t47*(k[78]*t118 + t119*t137 + t136));
-        C_mu[7] = k[123]*(-k[12]*t15*t50 + k[147]*mu[7] + k[34]*t110*(k[45]*t10 + k[79]*t127)
-            + k[48]*t10*t106 + k[75]*t115*t47 + k[91]*t112*t33 - t0*(t12*t55 + t13*t22)
-            + t107*t46*(t143 + t144 + t145) + t146*t26 + t146*t31 + t147*t39 + t147*t43
-            + t49*(k[30]*t84 + t111*t12 + t143*t4 + t144*t4 + t145*t4));
+        C_mu[0] = k[107]*(k[12]*t36*(t32 - t37) + k[143]*mu[0] + k[144]*t10 + t14*(t11 + t15)
+            + t26*(t22 + t27) + t29*t30 + t35*(mu[3] + mu[4]) + t4*(t21 + t40) + t43*(t41 + t44)
+            + t47*(k[82]*t32 + k[83]*t37 + t4*(t45 + t46)) + t48*t49 + t50*(k[8] + t49));
+        C_mu[1] = k[109]*(k[145]*mu[1] + k[7]*t51 + t0*(t21 + t40) + t25*t29 + t36*t60
+            + t47*(t0*(t45 + t46) + t13 + t54*t8) + t52*(t11 + t15) + t55*(mu[3] + mu[4])
+            + t58*(t22 + t27) + t62*(t41 + t44) + t63*(t48 + t50));
+        C_mu[2] = k[112]*(k[146]*mu[2] + t16*t24 + t23*t36 + t28*(k[84]*t8 + t53*t9) + t38*t42
+            + t65*(mu[5] + mu[6]));
+        C_mu[3] = k[114]*(mu[3]*(k[134] + t104 + t89 + t98) + mu[4]*(t104 + t89 + t98)
+            + t16*(k[38]*t67 + t83*t84) + t28*(k[93]*t82*t83 + k[94]*t67)
+            + t36*(t3*(t78 + t79) + t77)
+            + t38*(k[36]*t0*(k[35]*t9 + t90) + k[37]*t66 + t84*(t83 + t90))
+            + t47*(k[23]*t70 + k[85]*t66 + k[86]*t67 + t68) + t48*(k[52]*t66 + k[53]*t67 + t77)
+            + t51*(k[13] + t80) + t76*(mu[5] + mu[6]) + t81);
+        C_mu[4] = k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t116) + t106*(t107 + t108*t28) + t110*(t106 + t109)
+            + t111*(mu[5] + mu[6]) + t22*t96 + t27*(k[97]*t119 + t117 + t120*t121)
+            + t3*(mu[3]*t74*(k[48]*t88 + t8*(t78 + t79)) + t36*(t78 + t79)) + t41*(t103 + t96)
+            + t44*(k[44]*t123 + k[96]*t100 + t117 + t121*t124)
+            + t50*(k[27]*t66 + k[28]*t67 + k[30]*t70 + t112) + t51*t80 + t81);
+        C_mu[5] = k[118]*(k[138]*mu[5] + t126*(k[40] + t125) + t128*(t11 + t15) + t134*(mu[3] + mu[4])
+            + t16*(k[56]*t2 + t125*t7) + t28*(k[89]*t2 + t127*t6)
+            + t47*(k[18]*t101 + k[24]*t135 + k[98]*t100 + t136)
+            + t48*(k[46]*t100 + k[74]*t123 + t124*t138 + t137)
+            + t50*(k[16]*t100 + k[27]*t99 + k[41]*t135 + k[50]*t101 + t139) + t61*(t129 - t130));
+        C_mu[6] = k[120]*(k[140]*mu[6] + k[40]*t126 + t136*t47 + t139*t50 + t140*(t11 + t15)
+            + t141*(mu[3] + mu[4]) + t38*(k[50]*t2 + k[58]*t6*t7)
+            + t48*(k[78]*t119 + t120*t138 + t137) + t57*(t129 - t130));
+        C_mu[7] = k[123]*(-k[12]*t33*t51 + k[147]*mu[7] + k[34]*t110*(k[45]*t7 + k[79]*t2) + k[48]*t107*t7
+            + k[75]*t116*t48 + k[91]*t113*t28 - t10*(t0*t18 + t59*t8)
+            + t108*t47*(t142 + t143 + t144) + t145*(t22 + t27) + t146*(t41 + t44)
+            + t50*(k[30]*t85 + t112*t8 + t3*(t142 + t143 + t144)));
     }
 }
 
-/* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 16 operations (3 add, 8 mul, 2 sin, 3 cos). */
+/* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 17 operations (4 add, 8 mul, 2 sin, 3 cos). */
 void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real g[8])
 {
     const am_real *k = pp->k;
-    const am_real t0 = q[5] + q[6];
-    const am_real t1 = AM_COS(t0);
-    const am_real t2 = k[104]*t1 + k[105]*AM_SIN(t0)*AM_COS(q[7]);
+    const am_real t0 = AM_SIN(q[7]);
+    const am_real t1 = AM_COS(q[5]);
+    const am_real t2 = AM_COS(q[7]);
+    const am_real t3 = AM_SIN(q[5] + q[6]);
+    const am_real t4 = AM_COS(q[5] + q[6]);
+    const am_real t5 = k[104]*t4 + k[105]*t2*t3;
     if (g != 0) {
         g[0] = AM_REAL(0.0);
         g[1] = AM_REAL(0.0);
         g[2] = k[148];
         g[3] = AM_REAL(0.0);
         g[4] = AM_REAL(0.0);
-        g[5] = k[118]*(k[103]*AM_COS(q[5]) + t2);
-        g[6] = k[120]*t2;
-        g[7] = k[149]*t1*AM_SIN(q[7]);
+        g[5] = k[118]*(k[103]*t1 + t5);
+        g[6] = k[120]*t5;
+        g[7] = k[149]*t0*t4;
     }
 }
 
-/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 1925 operations (615 add, 1302 mul, 4 sin, 4 cos). */
+/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 1409 operations (615 add, 786 mul, 4 sin, 4 cos). */
 void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_dot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Y[792])
 {
     (void)pp;
-    const am_real t0 = AM_SIN(q[7]);
-    const am_real t1 = AM_COS(q[4]);
-    const am_real t2 = t0*t1;
-    const am_real t3 = AM_SIN(q[4]);
-    const am_real t4 = AM_COS(q[7]);
-    const am_real t5 = mu_dot[7]*t4;
-    const am_real t6 = t1*t4;
-    const am_real t7 = AM_REAL(2.0)*mu[7];
-    const am_real t8 = t6*t7;
-    const am_real t9 = (mu[3]*mu[3]);
-    const am_real t10 = (mu[4]*mu[4]);
-    const am_real t11 = (mu[7]*mu[7]);
-    const am_real t12 = AM_COS(q[6]);
-    const am_real t13 = AM_SIN(q[5]);
-    const am_real t14 = t12*t13;
-    const am_real t15 = t14*t4;
-    const am_real t16 = mu_dot[3]*t3;
-    const am_real t17 = AM_COS(q[5]);
-    const am_real t18 = AM_SIN(q[6]);
-    const am_real t19 = t17*t18;
-    const am_real t20 = t19*t4;
-    const am_real t21 = mu_dot[4]*t3;
-    const am_real t22 = t18*t4;
-    const am_real t23 = mu_dot[5]*t22;
-    const am_real t24 = t1*t13;
-    const am_real t25 = mu_dot[6]*t22;
-    const am_real t26 = mu_dot[7]*t0;
-    const am_real t27 = t1*t26;
-    const am_real t28 = t4*t9;
-    const am_real t29 = t1*t28;
-    const am_real t30 = t10*t4;
-    const am_real t31 = t1*t30;
-    const am_real t32 = (mu[5]*mu[5]);
-    const am_real t33 = t1*t32;
-    const am_real t34 = (mu[6]*mu[6]);
-    const am_real t35 = t1*t34;
-    const am_real t36 = t11*t4;
-    const am_real t37 = t1*t36;
-    const am_real t38 = mu[3]*mu[4];
+    const am_real t0 = AM_SIN(q[4]);
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_SIN(q[6]);
+    const am_real t3 = AM_SIN(q[7]);
+    const am_real t4 = AM_COS(q[4]);
+    const am_real t5 = AM_COS(q[5]);
+    const am_real t6 = AM_COS(q[6]);
+    const am_real t7 = AM_COS(q[7]);
+    const am_real t8 = mu_dot[7]*t7;
+    const am_real t9 = t3*t4;
+    const am_real t10 = t4*t7;
+    const am_real t11 = AM_REAL(2.0)*mu[7];
+    const am_real t12 = t10*t11;
+    const am_real t13 = t1*t6;
+    const am_real t14 = t13*t7;
+    const am_real t15 = t0*t14;
+    const am_real t16 = t2*t5;
+    const am_real t17 = t16*t7;
+    const am_real t18 = t0*t17;
+    const am_real t19 = t2*t7;
+    const am_real t20 = mu_dot[5]*t19;
+    const am_real t21 = t1*t4;
+    const am_real t22 = mu_dot[6]*t19;
+    const am_real t23 = mu_dot[7]*t3;
+    const am_real t24 = t13*t4;
+    const am_real t25 = t16*t4;
+    const am_real t26 = (mu[3]*mu[3]);
+    const am_real t27 = (mu[4]*mu[4]);
+    const am_real t28 = (mu[7]*mu[7]);
+    const am_real t29 = t26*t7;
+    const am_real t30 = t27*t7;
+    const am_real t31 = (mu[5]*mu[5]);
+    const am_real t32 = t14*t4;
+    const am_real t33 = (mu[6]*mu[6]);
+    const am_real t34 = t28*t7;
+    const am_real t35 = t17*t4;
+    const am_real t36 = mu[3]*t0;
+    const am_real t37 = t6*t7;
+    const am_real t38 = t37*t5;
     const am_real t39 = AM_REAL(2.0)*t38;
-    const am_real t40 = t1*t39;
-    const am_real t41 = mu[3]*t3;
-    const am_real t42 = mu[5]*t41;
-    const am_real t43 = t12*t4;
-    const am_real t44 = t17*t43;
+    const am_real t40 = t36*t39;
+    const am_real t41 = mu[4]*mu[5];
+    const am_real t42 = t0*t39;
+    const am_real t43 = mu[4]*mu[6];
+    const am_real t44 = mu[3]*mu[4];
     const am_real t45 = AM_REAL(2.0)*t44;
-    const am_real t46 = mu[6]*t41;
-    const am_real t47 = mu[4]*mu[5];
-    const am_real t48 = t3*t47;
-    const am_real t49 = mu[4]*t3;
-    const am_real t50 = mu[5]*mu[6];
-    const am_real t51 = AM_REAL(2.0)*t50;
-    const am_real t52 = t1*t51;
-    const am_real t53 = t12*t17;
-    const am_real t54 = mu[5]*mu[7];
-    const am_real t55 = t53*t54;
-    const am_real t56 = AM_REAL(2.0)*t2;
-    const am_real t57 = mu[6]*mu[7];
-    const am_real t58 = t53*t57;
-    const am_real t59 = (AM_REAL(0.5))*t17;
-    const am_real t60 = t3*t59;
-    const am_real t61 = mu_dot[3]*t60;
-    const am_real t62 = (AM_REAL(0.5))*t13;
-    const am_real t63 = mu_dot[5]*t62;
-    const am_real t64 = t17*t38;
-    const am_real t65 = t1*t64;
-    const am_real t66 = t1*t59;
-    const am_real t67 = t66*t9;
-    const am_real t68 = t18*t62;
-    const am_real t69 = t12*t59;
-    const am_real t70 = mu_dot[5]*t12;
-    const am_real t71 = t1*t62;
-    const am_real t72 = mu_dot[5]*t59;
-    const am_real t73 = t1*t18;
-    const am_real t74 = mu_dot[6]*t12;
-    const am_real t75 = mu_dot[6]*t18;
-    const am_real t76 = t18*t38;
-    const am_real t77 = mu[6]*t14;
-    const am_real t78 = mu[6]*t19;
-    const am_real t79 = mu[5]*t18;
-    const am_real t80 = mu[6]*t79;
-    const am_real t81 = t50*t53;
-    const am_real t82 = t1*t68;
-    const am_real t83 = t1*t69;
-    const am_real t84 = t32*t62;
-    const am_real t85 = mu[1]*mu[3];
-    const am_real t86 = t0*t3;
-    const am_real t87 = mu_dot[3]*t86;
-    const am_real t88 = t2*t9;
-    const am_real t89 = t28*t3;
-    const am_real t90 = t14*t89 + t19*t89 + t88;
-    const am_real t91 = AM_REAL(2.0)*t4;
-    const am_real t92 = mu[7]*t91;
-    const am_real t93 = t13*t3;
-    const am_real t94 = t26*t3;
-    const am_real t95 = t3*t30;
-    const am_real t96 = t3*t32;
-    const am_real t97 = t3*t34;
-    const am_real t98 = t3*t36;
-    const am_real t99 = t3*t39;
-    const am_real t100 = mu[3]*t79;
-    const am_real t101 = t100*t13;
-    const am_real t102 = AM_REAL(2.0)*t6;
-    const am_real t103 = mu[3]*t1;
-    const am_real t104 = t13*t22;
-    const am_real t105 = AM_REAL(2.0)*mu[6]*t104;
-    const am_real t106 = mu[3]*t7;
-    const am_real t107 = t106*t2;
-    const am_real t108 = mu[4]*t79;
-    const am_real t109 = t108*t13;
-    const am_real t110 = mu[4]*t1;
-    const am_real t111 = mu[4]*t7;
-    const am_real t112 = t111*t2;
-    const am_real t113 = t3*t51;
-    const am_real t114 = AM_REAL(2.0)*t86;
-    const am_real t115 = -AM_REAL(2.0)*mu[3]*mu[5]*t1*t12*t17*t4 - AM_REAL(2.0)*mu[3]*mu[6]*t1*t12*t17*t4
-        - AM_REAL(2.0)*mu[4]*mu[5]*t1*t12*t17*t4 - AM_REAL(2.0)*mu[4]*mu[6]*t1*t12*t17*t4
-        - AM_REAL(2.0)*mu[5]*mu[7]*t0*t13*t18*t3 - AM_REAL(2.0)*mu[6]*mu[7]*t0*t13*t18*t3
-        - mu_dot[4]*t1*t12*t13*t4 - mu_dot[4]*t1*t17*t18*t4 + mu_dot[4]*t86
-        - mu_dot[5]*t12*t17*t3*t4 - mu_dot[6]*t12*t17*t3*t4 - mu_dot[7]*t1*t4 + t10*t2 + t101*t102
-        + t102*t109 + t103*t105 + t105*t110 + t107*t14 + t107*t19 + t11*t2 + t112*t14 + t112*t19
-        + t113*t15 + t113*t20 + t114*t55 + t114*t58 + t14*t94 + t14*t95 + t14*t98 + t15*t96
-        + t15*t97 + t15*t99 + t19*t94 + t19*t95 + t19*t98 + t2*t39 + t20*t96 + t20*t97 + t20*t99
-        + t23*t93 + t25*t93 + t41*t92 + t49*t92;
-    const am_real t116 = t60*t9;
-    const am_real t117 = t3*t64;
-    const am_real t118 = mu[5]*t13;
-    const am_real t119 = mu[4]*t118;
-    const am_real t120 = -AM_REAL(0.5)*mu_dot[4]*t1*t17 + t1*t119 + t10*t60 + t103*t118 + t117 + t3*t63 + t32*t60;
-    const am_real t121 = t3*t69;
-    const am_real t122 = t121*t9;
-    const am_real t123 = t3*t68*t9;
-    const am_real t124 = mu_dot[3]*t1;
-    const am_real t125 = -AM_REAL(0.5)*mu_dot[3]*t1*t12*t17 + t124*t68;
-    const am_real t126 = t3*t62;
-    const am_real t127 = mu[5]*t103;
-    const am_real t128 = t1*t47;
-    const am_real t129 = -mu[3]*mu[4]*t13*t18*t3 - mu[5]*mu[6]*t13*t18*t3 - AM_REAL(0.5)*mu_dot[4]*t1*t12*t17
-        + mu_dot[4]*t82 + t10*t121 - AM_REAL(0.5)*t10*t13*t18*t3 + t103*t77 + t103*t78 + t110*t77
-        + t110*t78 + t117*t12 + t126*t70 + t126*t74 + t127*t14 + t127*t19 + t128*t14 + t128*t19
-        - AM_REAL(0.5)*t13*t18*t3*t32 - AM_REAL(0.5)*t13*t18*t3*t34 + t18*t3*t72 + t3*t81 + t60*t75
-        + t69*t96 + t69*t97;
-    const am_real t130 = mu[0]*mu[3];
-    const am_real t131 = t13*t18;
-    const am_real t132 = t4*t70;
-    const am_real t133 = t12*t26;
-    const am_real t134 = t80*t91;
-    const am_real t135 = AM_REAL(2.0)*t0;
-    const am_real t136 = t0*t17;
-    const am_real t137 = mu[7]*t79;
-    const am_real t138 = t135*t57;
-    const am_real t139 = t136*t18;
-    const am_real t140 = t32*t43;
-    const am_real t141 = t34*t43;
-    const am_real t142 = t12*t36;
-    const am_real t143 = t18*t32;
-    const am_real t144 = t12*t62;
-    const am_real t145 = t18*t59;
-    const am_real t146 = mu_dot[0]*t2;
-    const am_real t147 = mu_dot[1]*t86;
-    const am_real t148 = t130*t86;
-    const am_real t149 = mu_dot[1]*t1;
-    const am_real t150 = mu_dot[0]*t3;
-    const am_real t151 = t1*t130;
-    const am_real t152 = t3*t85;
-    const am_real t153 = -t146 - t147 - t148 + t149*t15 + t149*t20 - t15*t150 + t15*t151 + t15*t152 - t150*t20
-        + t151*t20 + t152*t20 + t2*t85;
-    const am_real t154 = (t4*t4);
-    const am_real t155 = mu_dot[3]*t154;
-    const am_real t156 = mu_dot[4]*t154;
-    const am_real t157 = t0*t4;
-    const am_real t158 = t157*t7;
-    const am_real t159 = mu[3]*t158;
-    const am_real t160 = mu[4]*t158;
-    const am_real t161 = (t17*t17);
-    const am_real t162 = t155*t161;
-    const am_real t163 = (t12*t12);
-    const am_real t164 = t156*t161;
-    const am_real t165 = mu_dot[6]*t0;
-    const am_real t166 = mu[3]*t118;
-    const am_real t167 = AM_REAL(2.0)*t154;
-    const am_real t168 = t167*t17;
-    const am_real t169 = t12*t167;
-    const am_real t170 = t13*t17;
-    const am_real t171 = mu[3]*mu[6];
-    const am_real t172 = t167*t171;
-    const am_real t173 = t12*t18;
-    const am_real t174 = mu[4]*mu[6];
-    const am_real t175 = t167*t174;
-    const am_real t176 = t13*t137;
-    const am_real t177 = t0*t15;
-    const am_real t178 = t131*t57;
-    const am_real t179 = t136*t22;
-    const am_real t180 = AM_REAL(2.0)*t163;
-    const am_real t181 = t14*t19;
-    const am_real t182 = AM_REAL(2.0)*t181;
-    const am_real t183 = t163*t17;
-    const am_real t184 = t166*t183;
-    const am_real t185 = AM_REAL(4.0)*t154;
-    const am_real t186 = t12*t161;
-    const am_real t187 = t100*t186;
-    const am_real t188 = t163*t170;
-    const am_real t189 = t171*t188;
-    const am_real t190 = t18*t186;
-    const am_real t191 = t171*t190;
-    const am_real t192 = mu[3]*mu[7];
-    const am_real t193 = AM_REAL(4.0)*t163;
-    const am_real t194 = t161*t193;
-    const am_real t195 = t157*t194;
-    const am_real t196 = t119*t183;
-    const am_real t197 = t108*t186;
-    const am_real t198 = t174*t188;
-    const am_real t199 = t174*t190;
-    const am_real t200 = mu[4]*mu[7];
-    const am_real t201 = AM_REAL(4.0)*t14*t179;
-    const am_real t202 = mu_dot[5]*t0*t13*t22 - t100*t169 + t104*t165 - t108*t169 - t119*t168 - t132*t136 + t134*t136
-        + t136*t22*t32 + t155*t163 + t155*t182 - t155 + t156*t163 + t156*t182 - t156 - t159*t161
-        - t159*t163 + t159 - t160*t161 - t160*t163 + t160 - t162*t180 + t162 - t164*t180 + t164
-        - t165*t44 - t166*t168 + t167*t176 + t167*t178 - t167*t55 - t167*t58 - t170*t172 - t170*t175
-        - t172*t173 - t173*t175 + t177*t32 + t177*t34 + t177*t51 + t179*t34 + t184*t185 + t185*t187
-        + t185*t189 + t185*t191 + t185*t196 + t185*t197 + t185*t198 + t185*t199 + t192*t195
-        - t192*t201 + t195*t200 - t200*t201;
-    const am_real t203 = t11*t136;
-    const am_real t204 = mu[3]*mu[5];
-    const am_real t205 = AM_REAL(2.0)*t43;
-    const am_real t206 = t161*t18;
-    const am_real t207 = t0*t206;
-    const am_real t208 = AM_REAL(4.0)*t20;
-    const am_real t209 = AM_REAL(2.0)*t13;
-    const am_real t210 = t20*t209;
-    const am_real t211 = t136*t14;
-    const am_real t212 = AM_REAL(4.0)*mu[3]*mu[5]*t12*t161*t4 + AM_REAL(2.0)*mu[3]*mu[6]*t12*t161*t4
-        + AM_REAL(4.0)*mu[4]*mu[5]*t12*t161*t4 + AM_REAL(2.0)*mu[4]*mu[6]*t12*t161*t4
-        + AM_REAL(2.0)*mu_dot[3]*t12*t13*t17*t4 + AM_REAL(2.0)*mu_dot[3]*t161*t18*t4
-        + AM_REAL(2.0)*mu_dot[4]*t12*t13*t17*t4 + AM_REAL(2.0)*mu_dot[4]*t161*t18*t4
-        + mu_dot[5]*t0*t13 + mu_dot[7]*t17*t4 + t0*t17*t32 - t106*t207 - t106*t211 - t111*t207
-        - t111*t211 - t119*t208 - t166*t208 - t171*t210 - t174*t210 - t203 - t204*t205 - t205*t47;
-    const am_real t213 = mu_dot[7]*t14 + mu_dot[7]*t19;
-    const am_real t214 = mu[5]*mu[7]*t12*t17 + mu[6]*mu[7]*t12*t17 - t176 - t178;
-    const am_real t215 = mu_dot[3]*t17;
-    const am_real t216 = t215*t4;
-    const am_real t217 = AM_REAL(2.0)*t12*t22;
-    const am_real t218 = mu_dot[4]*t17*t4;
-    const am_real t219 = AM_REAL(4.0)*t4;
-    const am_real t220 = t204*t219;
-    const am_real t221 = t161*t219;
-    const am_real t222 = t163*t219;
-    const am_real t223 = t0*t13;
-    const am_real t224 = t18*t223;
-    const am_real t225 = t13*t136;
-    const am_real t226 = t193*t225;
-    const am_real t227 = AM_REAL(4.0)*t0*t190;
-    const am_real t228 = t14*t20;
-    const am_real t229 = AM_REAL(8.0)*t20*t77;
-    const am_real t230 = AM_REAL(8.0)*t228;
-    const am_real t231 = AM_REAL(8.0)*mu[3]*mu[5]*t161*t163*t4 + AM_REAL(2.0)*mu[3]*mu[5]*t4
-        + AM_REAL(8.0)*mu[3]*mu[6]*t161*t163*t4 + AM_REAL(2.0)*mu[3]*mu[6]*t4
-        + AM_REAL(2.0)*mu[3]*mu[7]*t0*t12*t18 + AM_REAL(2.0)*mu[3]*mu[7]*t0*t13*t17 - mu[3]*t229
-        + AM_REAL(8.0)*mu[4]*mu[5]*t161*t163*t4 + AM_REAL(2.0)*mu[4]*mu[5]*t4
-        + AM_REAL(8.0)*mu[4]*mu[6]*t161*t163*t4 + AM_REAL(2.0)*mu[4]*mu[6]*t4
-        + AM_REAL(2.0)*mu[4]*mu[7]*t0*t12*t18 + AM_REAL(2.0)*mu[4]*mu[7]*t0*t13*t17 - mu[4]*t229
-        + AM_REAL(2.0)*mu[5]*mu[6]*t0*t12*t17 + AM_REAL(4.0)*mu_dot[3]*t12*t161*t18*t4
-        + AM_REAL(4.0)*mu_dot[3]*t13*t163*t17*t4 - mu_dot[3]*t217
-        + AM_REAL(4.0)*mu_dot[4]*t12*t161*t18*t4 + AM_REAL(4.0)*mu_dot[4]*t13*t163*t17*t4
-        - mu_dot[4]*t217 + mu_dot[5]*t0*t12*t13 + mu_dot[5]*t0*t17*t18 + mu_dot[6]*t0*t12*t13
-        + mu_dot[6]*t0*t17*t18 + mu_dot[7]*t12*t17*t4 + t0*t11*t13*t18 + t0*t12*t17*t32
-        + t0*t12*t17*t34 - t12*t203 - t131*t5 - t143*t223 - t161*t220 - t163*t220 - t171*t221
-        - t171*t222 - t174*t221 - t174*t222 - t192*t226 - t192*t227 - t200*t226 - t200*t227
-        - AM_REAL(8.0)*t204*t228 - t209*t216 - t209*t218 - t221*t47 - t222*t47
-        - AM_REAL(2.0)*t223*t80 - t224*t34 - t230*t47;
-    const am_real t232 = mu_dot[1]*t66 + t130*t66 - t150*t59 + t60*t85;
-    const am_real t233 = (AM_REAL(0.5))*mu[0]*mu[3]*t1*t12*t17 + (AM_REAL(0.5))*mu[1]*mu[3]*t12*t17*t3
-        + (AM_REAL(0.5))*mu_dot[0]*t13*t18*t3 + (AM_REAL(0.5))*mu_dot[1]*t1*t12*t17 - mu_dot[1]*t82
-        - t130*t82 - t150*t69 - t152*t68;
-    const am_real t234 = mu_dot[3]*t19;
-    const am_real t235 = mu_dot[4]*t19;
-    const am_real t236 = mu[6]*t206;
-    const am_real t237 = t14*t17;
-    const am_real t238 = AM_REAL(2.0)*t161;
-    const am_real t239 = AM_REAL(2.0)*t237;
-    const am_real t240 = mu[3]*mu[5]*t18 - mu[3]*t236 + mu[4]*mu[5]*t18 - mu[4]*t236 + mu_dot[3]*t12*t161
-        + mu_dot[4]*t12*t161 - t100*t238 - t108*t238 - t13*t234 - t13*t235 - t171*t237 - t174*t237
-        - t204*t239 - t239*t47;
-    const am_real t241 = (AM_REAL(0.25))*mu_dot[3];
-    const am_real t242 = (AM_REAL(0.25))*mu_dot[4];
-    const am_real t243 = mu_dot[3]*t14;
-    const am_real t244 = mu_dot[4]*t14;
-    const am_real t245 = (AM_REAL(0.5))*mu[3]*mu[5]*t12*t18 + (AM_REAL(0.5))*mu[3]*mu[6]*t12*t18
-        + (AM_REAL(0.5))*mu[3]*mu[6]*t13*t17 + (AM_REAL(0.5))*mu[4]*mu[5]*t12*t18
-        + (AM_REAL(0.5))*mu[4]*mu[6]*t12*t18 + (AM_REAL(0.5))*mu[4]*mu[6]*t13*t17
-        + (AM_REAL(0.5))*mu_dot[3]*t161*t163 + (AM_REAL(0.5))*mu_dot[4]*t161*t163 - t145*t243
-        - t145*t244 - t163*t241 - t163*t242 - t184 - t187 - t189 - t191 - t196 - t197 - t198 - t199;
-    const am_real t246 = (AM_REAL(0.25))*mu_dot[3]*t161 + (AM_REAL(0.25))*mu_dot[4]*t161 - t119*t59 - t166*t59;
-    const am_real t247 = mu[7]*t131;
-    const am_real t248 = mu[7]*t53;
-    const am_real t249 = mu[3]*t248;
-    const am_real t250 = mu[4]*t248;
-    const am_real t251 = mu[3]*t247 + mu[4]*t247 - t249 - t250;
-    const am_real t252 = mu_dot[0]*t1;
-    const am_real t253 = mu_dot[1]*t3;
-    const am_real t254 = t130*t3;
-    const am_real t255 = mu[0]*mu[3]*t12*t17*t3*t4 + mu[1]*mu[3]*t1*t13*t18*t4 + mu_dot[0]*t1*t12*t17*t4
-        + mu_dot[1]*t12*t17*t3*t4 - mu_dot[2]*t15 - mu_dot[2]*t20 - t1*t44*t85 - t104*t252
-        - t104*t253 - t104*t254;
-    const am_real t256 = AM_REAL(2.0)*t157;
-    const am_real t257 = t136*t43;
-    const am_real t258 = t13*t64;
-    const am_real t259 = t186*t76;
-    const am_real t260 = t154*t9;
-    const am_real t261 = AM_REAL(2.0)*t190;
-    const am_real t262 = t10*t154;
-    const am_real t263 = AM_REAL(2.0)*mu[3]*mu[4]*t12*t154*t18 + AM_REAL(2.0)*mu[3]*mu[4]*t13*t154*t17
-        + AM_REAL(2.0)*mu[3]*mu[7]*t13*t154*t18 + AM_REAL(2.0)*mu[4]*mu[7]*t13*t154*t18
-        + mu_dot[3]*t0*t13*t18*t4 - mu_dot[3]*t257 + mu_dot[4]*t0*t13*t18*t4 - mu_dot[4]*t257
-        + mu_dot[5]*t154 + mu_dot[6]*t154 + t10*t12*t154*t18 + t10*t13*t154*t17 + t12*t154*t18*t9
-        + t13*t154*t17*t9 - t154*t193*t258 - t167*t249 - t167*t250 - t170*t180*t260 - t170*t180*t262
-        - t185*t259 - t256*t54 - t256*t57 - t260*t261 - t261*t262;
-    const am_real t264 = t12*t28;
-    const am_real t265 = t13*t92;
-    const am_real t266 = AM_REAL(2.0)*t28;
-    const am_real t267 = AM_REAL(2.0)*t30;
-    const am_real t268 = t13*t19;
-    const am_real t269 = mu_dot[3]*t104;
-    const am_real t270 = -t1*t17*t264 + t131*t29 + t215*t3*t43 - t269*t3;
-    const am_real t271 = -t15 - t20;
-    const am_real t272 = t38*t91;
-    const am_real t273 = AM_REAL(4.0)*t181;
-    const am_real t274 = mu_dot[3]*t139 + mu_dot[4]*t139 + t0*t243 + t0*t244 + t106*t15 + t106*t20 + t111*t15
-        + t111*t20 - AM_REAL(8.0)*t161*t163*t38*t4 + t161*t266 + t161*t267 + t163*t266 + t163*t267
-        - t194*t28 - t194*t30 + t221*t38 + t222*t38 + t230*t38 + t26 - t272 + t273*t28 + t273*t30
-        - t28 - t30 + t36;
-    const am_real t275 = mu_dot[2]*t59;
-    const am_real t276 = t18*t60;
-    const am_real t277 = (AM_REAL(0.5))*mu[1]*mu[3]*t1*t12*t13 + (AM_REAL(0.5))*mu[1]*mu[3]*t1*t17*t18
-        - mu_dot[0]*t18*t66 - mu_dot[1]*t276 + (AM_REAL(0.5))*mu_dot[2]*t13*t18 - t12*t275
-        - t130*t276 - t144*t252 - t144*t253 - t144*t254;
-    const am_real t278 = (AM_REAL(0.5))*t18;
-    const am_real t279 = t278*t9;
-    const am_real t280 = t10*t278;
-    const am_real t281 = t206*t9;
-    const am_real t282 = t10*t206;
-    const am_real t283 = t206*t38;
-    const am_real t284 = t14*t64;
-    const am_real t285 = t1*t144*t9 - t144*t16 - t18*t61 + t18*t67;
-    const am_real t286 = t68 - t69;
-    const am_real t287 = (AM_REAL(0.25))*mu_dot[6];
-    const am_real t288 = (AM_REAL(0.25))*t173;
-    const am_real t289 = t13*t59;
-    const am_real t290 = t163*t289;
-    const am_real t291 = -t10*t288 + t10*t290 - t12*t278*t38 + t163*t258 + t186*t279 + t186*t280 + t259 - t288*t9
-        + t290*t9;
-    const am_real t292 = t289*t38;
-    const am_real t293 = (AM_REAL(0.25))*t170;
-    const am_real t294 = t293*t9;
-    const am_real t295 = t10*t293;
-    const am_real t296 = (AM_REAL(0.25))*mu_dot[5];
-    const am_real t297 = t14*t59;
-    const am_real t298 = mu[6]*t131;
-    const am_real t299 = mu[3]*t298;
-    const am_real t300 = mu[4]*t298;
-    const am_real t301 = t12*t136;
-    const am_real t302 = t157*t39;
-    const am_real t303 = t0*t28;
-    const am_real t304 = t0*t30;
-    const am_real t305 = t161*t303;
-    const am_real t306 = t161*t304;
-    const am_real t307 = mu[6]*t53;
-    const am_real t308 = t139*t14;
-    const am_real t309 = t0*t173;
-    const am_real t310 = AM_REAL(2.0)*t15;
-    const am_real t311 = AM_REAL(2.0)*t20;
+    const am_real t46 = mu[5]*mu[6];
+    const am_real t47 = AM_REAL(2.0)*t46;
+    const am_real t48 = t5*t6;
+    const am_real t49 = mu[5]*mu[7];
+    const am_real t50 = t48*t49;
+    const am_real t51 = AM_REAL(2.0)*t9;
+    const am_real t52 = mu[6]*mu[7];
+    const am_real t53 = t48*t52;
+    const am_real t54 = (AM_REAL(0.5))*t5;
+    const am_real t55 = t0*t54;
+    const am_real t56 = mu_dot[3]*t55;
+    const am_real t57 = (AM_REAL(0.5))*t1;
+    const am_real t58 = mu_dot[5]*t57;
+    const am_real t59 = t44*t5;
+    const am_real t60 = t4*t59;
+    const am_real t61 = t4*t54;
+    const am_real t62 = t2*t57;
+    const am_real t63 = t0*t62;
+    const am_real t64 = t54*t6;
+    const am_real t65 = t0*t64;
+    const am_real t66 = mu_dot[5]*t6;
+    const am_real t67 = t4*t57;
+    const am_real t68 = mu_dot[6]*t6;
+    const am_real t69 = mu_dot[5]*t54;
+    const am_real t70 = t2*t4;
+    const am_real t71 = mu_dot[6]*t2;
+    const am_real t72 = t13*t36;
+    const am_real t73 = t0*t13;
+    const am_real t74 = t16*t36;
+    const am_real t75 = t0*t16;
+    const am_real t76 = t2*t44;
+    const am_real t77 = mu[5]*t2;
+    const am_real t78 = mu[6]*t77;
+    const am_real t79 = t46*t48;
+    const am_real t80 = t4*t62;
+    const am_real t81 = t31*t57;
+    const am_real t82 = t4*t64;
+    const am_real t83 = mu[1]*mu[3];
+    const am_real t84 = t0*t3;
+    const am_real t85 = mu_dot[3]*t84;
+    const am_real t86 = t26*t9;
+    const am_real t87 = t0*t29;
+    const am_real t88 = t86 + t87*(t13 + t16);
+    const am_real t89 = AM_REAL(2.0)*t7;
+    const am_real t90 = mu[7]*t89;
+    const am_real t91 = mu[4]*t90;
+    const am_real t92 = t0*t1;
+    const am_real t93 = AM_REAL(2.0)*t84;
+    const am_real t94 = mu[3]*t77;
+    const am_real t95 = t1*t94;
+    const am_real t96 = AM_REAL(2.0)*t10;
+    const am_real t97 = mu[3]*t4;
+    const am_real t98 = t1*t19;
+    const am_real t99 = AM_REAL(2.0)*t98;
+    const am_real t100 = mu[4]*t77;
+    const am_real t101 = t1*t100;
+    const am_real t102 = mu[3]*t11;
+    const am_real t103 = t13*t9;
+    const am_real t104 = mu[4]*t11;
+    const am_real t105 = t16*t9;
+    const am_real t106 = mu_dot[4]*t84 + t0*(mu[7]*t1*t2*t3*(-AM_REAL(2.0)*mu[5] - AM_REAL(2.0)*mu[6]) + t91)
+        + t102*(t103 + t105) + t104*(t103 + t105) + t15*(t31 + t33 + t45 + t47)
+        + t18*(t31 + t33 + t45 + t47) + t36*t90
+        + t7*(t0*t5*t6*(-mu_dot[5] - mu_dot[6]) + t4*(-mu_dot[4]*t1*t6 - mu_dot[7] + t5*(-mu_dot[4]*t2 + t6*(mu[3]*(-AM_REAL(2.0)*mu[5] - AM_REAL(2.0)*mu[6]) + mu[4]*(-AM_REAL(2.0)*mu[5] - AM_REAL(2.0)*mu[6])))))
+        + t73*(t23 + t30 + t34) + t75*(t23 + t30 + t34) + t9*(t27 + t28 + t45) + t92*(t20 + t22)
+        + t93*(t50 + t53) + t96*(t101 + t95) + t99*(mu[6]*t97 + t4*t43);
+    const am_real t107 = t26*t55;
+    const am_real t108 = t0*t59;
+    const am_real t109 = mu[5]*t1;
+    const am_real t110 = mu[4]*t109;
+    const am_real t111 = t0*t58 + t108 + t109*t97 + t4*(-AM_REAL(0.5)*mu_dot[4]*t5 + t110) + t55*(t27 + t31);
+    const am_real t112 = t26*t65;
+    const am_real t113 = t26*t63;
+    const am_real t114 = mu_dot[3]*t4;
+    const am_real t115 = -AM_REAL(0.5)*mu_dot[3]*t4*t5*t6 + t114*t62;
+    const am_real t116 = t0*t57;
+    const am_real t117 = t13*t97;
+    const am_real t118 = t16*t97;
+    const am_real t119 = mu_dot[4]*t80
+        + t0*(t2*(t1*(-mu[3]*mu[4] - mu[5]*mu[6] - AM_REAL(0.5)*t27 - AM_REAL(0.5)*t31 - AM_REAL(0.5)*t33) + t69) + t79)
+        + t116*(t66 + t68) + t117*(mu[5] + mu[6]) + t118*(mu[5] + mu[6]) + t24*(t41 + t43)
+        + t25*(t41 + t43) + t55*t71 + t6*(-AM_REAL(0.5)*mu_dot[4]*t4*t5 + t108)
+        + t65*(t27 + t31 + t33);
+    const am_real t120 = mu[0]*mu[3];
+    const am_real t121 = t1*t2;
+    const am_real t122 = t66*t7;
+    const am_real t123 = t23*t6;
+    const am_real t124 = t78*t89;
+    const am_real t125 = AM_REAL(2.0)*t3;
+    const am_real t126 = t125*t52;
+    const am_real t127 = t3*t5;
+    const am_real t128 = mu[7]*t77;
+    const am_real t129 = t127*t2;
+    const am_real t130 = AM_REAL(2.0)*t129;
+    const am_real t131 = t31*t37;
+    const am_real t132 = t33*t37;
+    const am_real t133 = t34*t6;
+    const am_real t134 = t57*t6;
+    const am_real t135 = t2*t31;
+    const am_real t136 = t2*t54;
+    const am_real t137 = mu_dot[1]*t84;
+    const am_real t138 = mu_dot[0]*t9;
+    const am_real t139 = t120*t84;
+    const am_real t140 = mu_dot[0]*t0;
+    const am_real t141 = t0*t83;
+    const am_real t142 = mu_dot[1]*(t32 + t35) + t120*(t32 + t35) - t137 - t138 - t139 + t140*(-t14 - t17)
+        + t141*(t14 + t17) + t83*t9;
+    const am_real t143 = (t7*t7);
+    const am_real t144 = mu_dot[3]*t143;
+    const am_real t145 = mu_dot[4]*t143;
+    const am_real t146 = t3*t7;
+    const am_real t147 = t11*t146;
+    const am_real t148 = mu_dot[6]*t3;
+    const am_real t149 = (t5*t5);
+    const am_real t150 = t144*t149;
+    const am_real t151 = t145*t149;
+    const am_real t152 = (t6*t6);
+    const am_real t153 = t14*t3;
+    const am_real t154 = t127*t19;
+    const am_real t155 = t1*t128;
+    const am_real t156 = AM_REAL(2.0)*t143;
+    const am_real t157 = t121*t52;
+    const am_real t158 = mu[3]*t109;
+    const am_real t159 = t156*t5;
+    const am_real t160 = mu[3]*mu[6];
+    const am_real t161 = t1*t5;
+    const am_real t162 = t156*t161;
+    const am_real t163 = t156*t6;
+    const am_real t164 = t2*t6;
+    const am_real t165 = t156*t164;
+    const am_real t166 = AM_REAL(2.0)*t149;
+    const am_real t167 = mu[7]*t146;
+    const am_real t168 = mu[3]*t167;
+    const am_real t169 = mu[4]*t167;
+    const am_real t170 = AM_REAL(2.0)*t152;
+    const am_real t171 = t13*t16;
+    const am_real t172 = AM_REAL(2.0)*t171;
+    const am_real t173 = mu[3]*mu[7];
+    const am_real t174 = AM_REAL(4.0)*t13*t154;
+    const am_real t175 = mu[4]*mu[7];
+    const am_real t176 = t152*t5;
+    const am_real t177 = t158*t176;
+    const am_real t178 = AM_REAL(4.0)*t143;
+    const am_real t179 = t152*t161;
+    const am_real t180 = t160*t179;
+    const am_real t181 = t110*t176;
+    const am_real t182 = t179*t43;
+    const am_real t183 = t149*t6;
+    const am_real t184 = t183*t94;
+    const am_real t185 = t183*t2;
+    const am_real t186 = t160*t185;
+    const am_real t187 = t100*t183;
+    const am_real t188 = t185*t43;
+    const am_real t189 = AM_REAL(4.0)*t152;
+    const am_real t190 = t149*t189;
+    const am_real t191 = mu_dot[5]*t1*t19*t3 + t127*(-t122 + t124 + t19*t31) + t144*(t152 + t172 + AM_REAL(-1.0))
+        + t145*(t152 + t172 + AM_REAL(-1.0)) + t147*(mu[3] + mu[4]) + t148*(-t38 + t98) + t150
+        + t151 + t153*(t31 + t33 + t47) + t154*t33 + t156*(t155 + t157 - t50 - t53)
+        + t159*(-t110 - t158) + t160*(-t162 - t165) + t163*(-t100 - t94) + t166*(-t168 - t169)
+        + t170*(-t150 - t151 - t168 - t169) + t174*(-t173 - t175)
+        + t178*(t177 + t180 + t181 + t182 + t184 + t186 + t187 + t188) + t190*(t168 + t169)
+        + t43*(-t162 - t165);
+    const am_real t192 = t127*t28;
+    const am_real t193 = mu[3]*mu[5];
+    const am_real t194 = AM_REAL(2.0)*t37;
+    const am_real t195 = AM_REAL(4.0)*t17;
+    const am_real t196 = AM_REAL(2.0)*t1;
+    const am_real t197 = t17*t196;
+    const am_real t198 = t127*t13;
+    const am_real t199 = t149*t2;
+    const am_real t200 = t199*t3;
+    const am_real t201 = -t192 + t194*(-t193 - t41) + t195*(-t110 - t158) + t197*(-t160 - t43) + t198*(-t102 - t104)
+        + t200*(-t102 - t104) + t3*(mu_dot[5]*t1 + t31*t5)
+        + t7*(t149*(t2*(AM_REAL(2.0)*mu_dot[3] + AM_REAL(2.0)*mu_dot[4]) + t6*(mu[3]*(AM_REAL(4.0)*mu[5] + AM_REAL(2.0)*mu[6]) + mu[4]*(AM_REAL(4.0)*mu[5] + AM_REAL(2.0)*mu[6]))) + t5*(mu_dot[7] + t1*t6*(AM_REAL(2.0)*mu_dot[3] + AM_REAL(2.0)*mu_dot[4])));
+    const am_real t202 = mu_dot[7]*(t13 + t16);
+    const am_real t203 = mu[7]*t5*t6*(mu[5] + mu[6]) - t155 - t157;
+    const am_real t204 = mu_dot[3]*t5*t7;
+    const am_real t205 = mu_dot[4]*t5*t7;
+    const am_real t206 = AM_REAL(2.0)*t19*t6;
+    const am_real t207 = t1*t3;
+    const am_real t208 = t2*t207;
+    const am_real t209 = AM_REAL(4.0)*t7;
+    const am_real t210 = t193*t209;
+    const am_real t211 = t149*t209;
+    const am_real t212 = t152*t209;
+    const am_real t213 = t14*t16;
+    const am_real t214 = AM_REAL(8.0)*t213;
+    const am_real t215 = t1*t127;
+    const am_real t216 = t189*t215;
+    const am_real t217 = AM_REAL(4.0)*t185*t3;
+    const am_real t218 = -t121*t8 + t160*(-t211 - t212 - t214) + t173*(-t216 - t217) + t175*(-t216 - t217) - t192*t6
+        - AM_REAL(8.0)*t193*t213 + t196*(-t204 - t205) + t206*(-mu_dot[3] - mu_dot[4])
+        + t207*(-t135 - AM_REAL(2.0)*t78) - t208*t33 + t210*(-t149 - t152)
+        + t3*(t1*t2*t28 + t5*(mu[7]*t1*(AM_REAL(2.0)*mu[3] + AM_REAL(2.0)*mu[4]) + t2*(mu_dot[5] + mu_dot[6]) + t6*(AM_REAL(2.0)*mu[5]*mu[6] + t31 + t33)) + t6*(mu[7]*t2*(AM_REAL(2.0)*mu[3] + AM_REAL(2.0)*mu[4]) + t1*(mu_dot[5] + mu_dot[6])))
+        + t41*(-t211 - t212 - t214) + t43*(-t211 - t212 - t214)
+        + t7*(mu[3]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6]) + mu[4]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6]) + t149*(t152*(mu[3]*(AM_REAL(8.0)*mu[5] + AM_REAL(8.0)*mu[6]) + mu[4]*(AM_REAL(8.0)*mu[5] + AM_REAL(8.0)*mu[6])) + t2*t6*(AM_REAL(4.0)*mu_dot[3] + AM_REAL(4.0)*mu_dot[4])) + t5*(mu_dot[7]*t6 + t1*t152*(AM_REAL(4.0)*mu_dot[3] + AM_REAL(4.0)*mu_dot[4])));
+    const am_real t219 = -t140*t54 + t55*t83 + t61*(mu_dot[1] + t120);
+    const am_real t220 = (AM_REAL(0.5))*mu_dot[0]*t0*t1*t2 - t140*t64 - t141*t62
+        + t5*t6*((AM_REAL(0.5))*mu[1]*mu[3]*t0 + t4*((AM_REAL(0.5))*mu[0]*mu[3] + (AM_REAL(0.5))*mu_dot[1]))
+        + t80*(-mu_dot[1] - t120);
+    const am_real t221 = mu_dot[3]*t16;
+    const am_real t222 = mu_dot[4]*t16;
+    const am_real t223 = t13*t5;
+    const am_real t224 = mu[6]*t199;
+    const am_real t225 = AM_REAL(2.0)*t223;
+    const am_real t226 = mu[5]*t2*(mu[3] + mu[4]) + t1*(-t221 - t222) + t149*t6*(mu_dot[3] + mu_dot[4])
+        + t166*(-t100 - t94) + t223*(-t160 - t43) + t224*(-mu[3] - mu[4]) + t225*(-t193 - t41);
+    const am_real t227 = (AM_REAL(0.25))*mu_dot[3];
+    const am_real t228 = (AM_REAL(0.25))*mu_dot[4];
+    const am_real t229 = mu_dot[3]*t13;
+    const am_real t230 = mu_dot[4]*t13;
+    const am_real t231 = mu[6]*t1*t5*((AM_REAL(0.5))*mu[3] + (AM_REAL(0.5))*mu[4]) + t136*(-t229 - t230)
+        + t152*(t149*((AM_REAL(0.5))*mu_dot[3] + (AM_REAL(0.5))*mu_dot[4]) - t227 - t228) - t177
+        - t180 - t181 - t182 - t184 - t186 - t187 - t188
+        + t2*t6*(mu[3]*((AM_REAL(0.5))*mu[5] + (AM_REAL(0.5))*mu[6]) + mu[4]*((AM_REAL(0.5))*mu[5] + (AM_REAL(0.5))*mu[6]));
+    const am_real t232 = t149*((AM_REAL(0.25))*mu_dot[3] + (AM_REAL(0.25))*mu_dot[4]) + t54*(-t110 - t158);
+    const am_real t233 = mu[7]*t121;
+    const am_real t234 = mu[3]*t233;
+    const am_real t235 = mu[4]*t233;
+    const am_real t236 = mu[7]*t48;
+    const am_real t237 = mu[3]*t236;
+    const am_real t238 = mu[4]*t236;
+    const am_real t239 = t234 + t235 - t237 - t238;
+    const am_real t240 = mu_dot[1]*t0;
+    const am_real t241 = mu_dot[0]*t4;
+    const am_real t242 = mu_dot[2]*(-t14 - t17) - t38*t4*t83
+        + t7*(mu[1]*mu[3]*t1*t2*t4 + t5*t6*(mu_dot[0]*t4 + t0*(mu[0]*mu[3] + mu_dot[1])))
+        + t98*(-t0*t120 - t240 - t241);
+    const am_real t243 = AM_REAL(2.0)*t146;
+    const am_real t244 = mu_dot[3]*t207;
+    const am_real t245 = mu_dot[4]*t207;
+    const am_real t246 = t127*t37;
+    const am_real t247 = t143*t26;
+    const am_real t248 = t161*t247;
+    const am_real t249 = t143*t27;
+    const am_real t250 = t161*t249;
+    const am_real t251 = t1*t59;
+    const am_real t252 = t183*t76;
+    const am_real t253 = AM_REAL(2.0)*t185;
+    const am_real t254 = t143*(mu_dot[5] + mu_dot[6] - t189*t251 + t196*t59) + t156*(t234 + t235 - t237 - t238)
+        + t163*t76 + t164*(t247 + t249) + t170*(-t248 - t250) - t178*t252 + t19*(t244 + t245)
+        + t243*(-t49 - t52) + t246*(-mu_dot[3] - mu_dot[4]) + t248 + t250 + t253*(-t247 - t249);
+    const am_real t255 = t29*t6;
+    const am_real t256 = t16*t196;
+    const am_real t257 = t183*t29;
+    const am_real t258 = t183*t30;
+    const am_real t259 = mu_dot[3]*t98;
+    const am_real t260 = t0*(mu_dot[3]*t5*t6*t7 - t259) + t4*(t1*t2*t26*t7 - t255*t5);
+    const am_real t261 = -t14 - t17;
+    const am_real t262 = t44*t89;
+    const am_real t263 = AM_REAL(4.0)*t171;
+    const am_real t264 = t129*(mu_dot[3] + mu_dot[4]) + t14*(t102 + t104) + t17*(t102 + t104) + t23 - t262
+        + t29*(t166 + t170 - t190 + t263 + AM_REAL(-1.0)) + t3*(t229 + t230)
+        + t30*(t166 + t170 - t190 + t263 + AM_REAL(-1.0)) + t34
+        + t44*(-AM_REAL(8.0)*t149*t152*t7 + t211 + t212 + t214);
+    const am_real t265 = mu_dot[2]*t54;
+    const am_real t266 = t2*t55;
+    const am_real t267 = t0*t134;
+    const am_real t268 = -mu_dot[1]*t266 + t120*(-t266 - t267) + t134*(-t240 - t241)
+        + t2*((AM_REAL(0.5))*mu[1]*mu[3]*t4*t5 - mu_dot[0]*t61 + (AM_REAL(0.5))*mu_dot[2]*t1)
+        + t6*((AM_REAL(0.5))*mu[1]*mu[3]*t1*t4 - t265);
+    const am_real t269 = (AM_REAL(0.5))*t2;
+    const am_real t270 = t26*t269;
+    const am_real t271 = t269*t27;
+    const am_real t272 = t13*t59;
+    const am_real t273 = t199*t26;
+    const am_real t274 = t199*t27;
+    const am_real t275 = t199*t44;
+    const am_real t276 = -mu_dot[3]*t267 - t2*t56 + t26*t4*((AM_REAL(0.5))*t1*t6 + (AM_REAL(0.5))*t2*t5);
+    const am_real t277 = t62 - t64;
+    const am_real t278 = (AM_REAL(0.25))*mu_dot[6];
+    const am_real t279 = (AM_REAL(0.25))*t164;
+    const am_real t280 = t1*t54;
+    const am_real t281 = t152*t280;
+    const am_real t282 = t152*t251 + t183*(t270 + t271) + t252 + t26*(-t279 + t281) - t269*t44*t6
+        + t27*(-t279 + t281);
+    const am_real t283 = t280*t44;
+    const am_real t284 = (AM_REAL(0.25))*t161;
+    const am_real t285 = t26*t284;
+    const am_real t286 = t27*t284;
+    const am_real t287 = (AM_REAL(0.25))*mu_dot[5];
+    const am_real t288 = t1*t16;
+    const am_real t289 = t13*t54;
+    const am_real t290 = mu[6]*t121;
+    const am_real t291 = mu[3]*t290;
+    const am_real t292 = mu[4]*t290;
+    const am_real t293 = t127*t6;
+    const am_real t294 = t29*t3;
+    const am_real t295 = t3*t30;
+    const am_real t296 = t152*t294;
+    const am_real t297 = t152*t295;
+    const am_real t298 = t146*t44;
+    const am_real t299 = mu[6]*t48;
+    const am_real t300 = t13*t130;
+    const am_real t301 = t164*t3;
+    const am_real t302 = AM_REAL(2.0)*t14;
+    const am_real t303 = AM_REAL(2.0)*t17;
     if (Y != 0) {
         int i;
         for (i = 0; i < 792; ++i) {
             Y[i] = AM_REAL(0.0);
         }
         Y[0] = mu[0]; /* (0, 0) */
-        Y[1] = AM_REAL(2.0)*mu[3]*mu[4]*t0*t3 + AM_REAL(2.0)*mu[3]*mu[5]*t13*t18*t3*t4
-            + AM_REAL(2.0)*mu[3]*mu[6]*t13*t18*t3*t4 + AM_REAL(2.0)*mu[3]*mu[7]*t0*t12*t13*t3
-            + AM_REAL(2.0)*mu[3]*mu[7]*t0*t17*t18*t3 - mu[3]*t8
-            + AM_REAL(2.0)*mu[4]*mu[5]*t13*t18*t3*t4 + AM_REAL(2.0)*mu[4]*mu[6]*t13*t18*t3*t4
-            + AM_REAL(2.0)*mu[4]*mu[7]*t0*t12*t13*t3 + AM_REAL(2.0)*mu[4]*mu[7]*t0*t17*t18*t3
-            - mu[4]*t8 + AM_REAL(2.0)*mu[5]*mu[7]*t0*t1*t13*t18
-            + AM_REAL(2.0)*mu[6]*mu[7]*t0*t1*t13*t18 - mu[6]*t45*t49 - mu_dot[3]*t2 - mu_dot[4]*t2
-            + mu_dot[5]*t1*t12*t17*t4 + mu_dot[6]*t1*t12*t17*t4 + t0*t10*t3 + t0*t11*t3 + t0*t3*t9
-            - t14*t27 - t14*t29 - t14*t31 - t14*t37 - t15*t16 - t15*t21 - t15*t33 - t15*t35
-            - t15*t40 - t15*t52 - t16*t20 - t19*t27 - t19*t29 - t19*t31 - t19*t37 - t20*t21
-            - t20*t33 - t20*t35 - t20*t40 - t20*t52 - t23*t24 - t24*t25 - t3*t5 - t42*t45 - t45*t46
-            - t45*t48 - t55*t56 - t56*t58; /* (0, 1) */
-        Y[2] = mu[3]*mu[5]*t13*t3 + mu[4]*mu[5]*t13*t3 - mu_dot[4]*t60 - t1*t63 - t10*t66 - t32*t66
-            - t61 - t65 - t67; /* (0, 2) */
-        Y[3] = -t1*t81 + t10*t82 - t10*t83 - t12*t65 + t14*t42 + t14*t46 + t14*t48 + t16*t68 - t16*t69
-            + t19*t42 + t19*t46 + t19*t48 + t21*t68 - t21*t69 + t24*t76 + t24*t80 - t33*t69
-            + t35*t68 - t35*t69 + t49*t77 + t49*t78 - t66*t75 - t70*t71 - t71*t74 - t72*t73
-            + t73*t84 + t82*t9 - t83*t9; /* (0, 3) */
-        Y[4] = -t9; /* (0, 4) */
-        Y[5] = -t85; /* (0, 5) */
+        Y[1] = mu_dot[3]*(-t15 - t18 - t9) + mu_dot[4]*(-t15 - t18 - t9)
+            + t0*(t1*t2*t7*(mu[3]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6]) + mu[4]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6])) + t3*(AM_REAL(2.0)*mu[3]*mu[4] + mu[7]*(t1*t6*(AM_REAL(2.0)*mu[3] + AM_REAL(2.0)*mu[4]) + t2*t5*(AM_REAL(2.0)*mu[3] + AM_REAL(2.0)*mu[4])) + t26 + t27 + t28) - t8)
+            + t12*(-mu[3] - mu[4]) + t21*(-t20 - t22) + t24*(-t23 - t29 - t30 - t34)
+            + t25*(-t23 - t29 - t30 - t34) + t32*(-t31 - t33 - t45 - t47)
+            + t35*(-t31 - t33 - t45 - t47)
+            + t4*(mu[7]*t1*t2*t3*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6]) + t5*t6*t7*(mu_dot[5] + mu_dot[6]))
+            + t40*(-mu[5] - mu[6]) + t42*(-t41 - t43) + t51*(-t50 - t53); /* (0, 1) */
+        Y[2] = mu[5]*t0*t1*(mu[3] + mu[4]) - mu_dot[4]*t55 - t4*t58 - t56 - t60
+            + t61*(-t26 - t27 - t31); /* (0, 2) */
+        Y[3] = t21*(t76 + t78) - t4*t79 + t41*(t73 + t75) + t43*(t73 + t75) - t6*t60 - t61*t71
+            + t63*(mu_dot[3] + mu_dot[4]) + t65*(-mu_dot[3] - mu_dot[4]) + t67*(-t66 - t68)
+            + t70*(-t69 + t81) + t72*(mu[5] + mu[6]) + t74*(mu[5] + mu[6]) + t80*(t26 + t27 + t33)
+            + t82*(-t26 - t27 - t31 - t33); /* (0, 3) */
+        Y[4] = -t26; /* (0, 4) */
+        Y[5] = -t83; /* (0, 5) */
         Y[6] = mu_dot[0]; /* (0, 6) */
         Y[106] = mu[1]; /* (1, 7) */
-        Y[107] = mu_dot[3]*t1*t12*t13*t4 + mu_dot[3]*t1*t17*t18*t4 - t115 - t87 - t90; /* (1, 8) */
-        Y[108] = (AM_REAL(0.5))*mu_dot[3]*t1*t17 - t116 - t120; /* (1, 9) */
-        Y[109] = -t122 + t123 - t125 - t129; /* (1, 10) */
+        Y[107] = mu_dot[3]*t4*t7*(t1*t6 + t2*t5) - t106 - t85 - t88; /* (1, 8) */
+        Y[108] = (AM_REAL(0.5))*mu_dot[3]*t4*t5 - t107 - t111; /* (1, 9) */
+        Y[109] = -t112 + t113 - t115 - t119; /* (1, 10) */
         Y[110] = mu_dot[3]; /* (1, 11) */
-        Y[111] = t130; /* (1, 12) */
+        Y[111] = t120; /* (1, 12) */
         Y[112] = mu_dot[1]; /* (1, 13) */
         Y[212] = mu[2]; /* (2, 14) */
-        Y[213] = -mu_dot[5]*t20 - mu_dot[6]*t15 - mu_dot[6]*t20 + t104*t32 + t104*t34 - t13*t132
-            + t13*t134 + t131*t26 + t131*t36 - t133*t17 + t135*t14*t54 + AM_REAL(2.0)*t136*t137
-            + t138*t14 + AM_REAL(2.0)*t139*t57 - t140*t17 - t141*t17 - t142*t17 - t44*t51; /* (2, 15) */
-        Y[214] = -t72 + t84; /* (2, 16) */
-        Y[215] = mu_dot[5]*t68 + mu_dot[6]*t68 + t12*t84 + t14*t50 + t143*t59 + t144*t34 + t145*t34
-            + t19*t50 - t59*t70 - t59*t74; /* (2, 17) */
+        Y[213] = -mu_dot[6]*t14 + t1*(-t122 + t124) + t121*(t23 + t34) + AM_REAL(2.0)*t127*t128
+            + t13*(t125*t49 + t126) + t130*t52 + t17*(-mu_dot[5] - mu_dot[6]) - t38*t47
+            + t5*(-t123 - t131 - t132 - t133) + t98*(t31 + t33); /* (2, 15) */
+        Y[214] = -t69 + t81; /* (2, 16) */
+        Y[215] = t33*(t134 + t136) + t46*(t13 + t16) + t54*(t135 - t66 - t68) + t6*t81
+            + t62*(mu_dot[5] + mu_dot[6]); /* (2, 17) */
         Y[216] = AM_REAL(1.0); /* (2, 18) */
         Y[217] = mu_dot[2]; /* (2, 19) */
         Y[317] = mu[3]; /* (3, 20) */
-        Y[318] = t153; /* (3, 21) */
-        Y[319] = t202; /* (3, 22) */
-        Y[320] = t212; /* (3, 23) */
-        Y[321] = AM_REAL(2.0)*mu_dot[3]*t1*t12*t13*t4 + AM_REAL(2.0)*mu_dot[3]*t1*t17*t18*t4 - t115
-            - AM_REAL(2.0)*t87; /* (3, 24) */
-        Y[322] = t213; /* (3, 25) */
-        Y[323] = t214; /* (3, 26) */
-        Y[324] = t231; /* (3, 27) */
-        Y[325] = t232; /* (3, 28) */
-        Y[326] = t233; /* (3, 29) */
-        Y[327] = t240; /* (3, 30) */
-        Y[328] = mu_dot[3]*t1*t17 - t120; /* (3, 31) */
-        Y[329] = mu_dot[3]*t1*t12*t17 - t124*t131 - t129; /* (3, 32) */
-        Y[330] = mu_dot[1] + t130; /* (3, 33) */
-        Y[331] = t245; /* (3, 34) */
-        Y[332] = t242; /* (3, 35) */
-        Y[333] = t246; /* (3, 36) */
-        Y[334] = t241; /* (3, 37) */
+        Y[318] = t142; /* (3, 21) */
+        Y[319] = t191; /* (3, 22) */
+        Y[320] = t201; /* (3, 23) */
+        Y[321] = mu_dot[3]*t4*t7*(AM_REAL(2.0)*t1*t6 + AM_REAL(2.0)*t2*t5) - t106 - AM_REAL(2.0)*t85; /* (3, 24) */
+        Y[322] = t202; /* (3, 25) */
+        Y[323] = t203; /* (3, 26) */
+        Y[324] = t218; /* (3, 27) */
+        Y[325] = t219; /* (3, 28) */
+        Y[326] = t220; /* (3, 29) */
+        Y[327] = t226; /* (3, 30) */
+        Y[328] = mu_dot[3]*t4*t5 - t111; /* (3, 31) */
+        Y[329] = mu_dot[3]*t4*t5*t6 - t114*t121 - t119; /* (3, 32) */
+        Y[330] = mu_dot[1] + t120; /* (3, 33) */
+        Y[331] = t231; /* (3, 34) */
+        Y[332] = t228; /* (3, 35) */
+        Y[333] = t232; /* (3, 36) */
+        Y[334] = t227; /* (3, 37) */
         Y[434] = mu[4]; /* (4, 38) */
-        Y[435] = t153; /* (4, 39) */
-        Y[436] = t202; /* (4, 40) */
-        Y[437] = t212; /* (4, 41) */
-        Y[438] = t124*t15 + t124*t20 - t87 + t90; /* (4, 42) */
-        Y[439] = t213; /* (4, 43) */
-        Y[440] = t214; /* (4, 44) */
-        Y[441] = t231; /* (4, 45) */
-        Y[442] = t232; /* (4, 46) */
-        Y[443] = t233; /* (4, 47) */
-        Y[444] = t240; /* (4, 48) */
-        Y[445] = mu_dot[3]*t66 + t116; /* (4, 49) */
-        Y[446] = t122 - t123 - t125; /* (4, 50) */
-        Y[447] = t245; /* (4, 51) */
-        Y[448] = t241; /* (4, 52) */
-        Y[449] = t242; /* (4, 53) */
-        Y[450] = t246; /* (4, 54) */
+        Y[435] = t142; /* (4, 39) */
+        Y[436] = t191; /* (4, 40) */
+        Y[437] = t201; /* (4, 41) */
+        Y[438] = t114*(t14 + t17) - t85 + t88; /* (4, 42) */
+        Y[439] = t202; /* (4, 43) */
+        Y[440] = t203; /* (4, 44) */
+        Y[441] = t218; /* (4, 45) */
+        Y[442] = t219; /* (4, 46) */
+        Y[443] = t220; /* (4, 47) */
+        Y[444] = t226; /* (4, 48) */
+        Y[445] = mu_dot[3]*t61 + t107; /* (4, 49) */
+        Y[446] = t112 - t113 - t115; /* (4, 50) */
+        Y[447] = t231; /* (4, 51) */
+        Y[448] = t227; /* (4, 52) */
+        Y[449] = t228; /* (4, 53) */
+        Y[450] = t232; /* (4, 54) */
         Y[550] = mu[5]; /* (5, 55) */
-        Y[551] = t251; /* (5, 56) */
-        Y[552] = t255; /* (5, 57) */
-        Y[553] = t263; /* (5, 58) */
-        Y[554] = mu[3]*t265 + mu[4]*t265 + mu_dot[3]*t223 + mu_dot[4]*t223 + t12*t30 + t13*t208*t38
-            + t133 - t135*t137 - t138*t18 + t141 + t142 - t186*t219*t38 - t186*t266 - t186*t267
-            + t205*t50 + AM_REAL(2.0)*t23 + t25 + t264 + t266*t268 + t267*t268 + t39*t43; /* (5, 59) */
-        Y[555] = t270; /* (5, 60) */
-        Y[556] = t271; /* (5, 61) */
-        Y[557] = t274; /* (5, 62) */
-        Y[558] = (AM_REAL(0.5))*mu[1]*mu[3]*t1*t13 - mu_dot[0]*t71 - mu_dot[1]*t126 - t126*t130 - t275; /* (5, 63) */
-        Y[559] = t277; /* (5, 64) */
-        Y[560] = t10*t237 + t237*t9 - t278*t34 - t279 - t280 + t281 + t282 + AM_REAL(2.0)*t283
-            + AM_REAL(2.0)*t284 + t70 + (AM_REAL(0.5))*t74 - t76 - t80; /* (5, 65) */
-        Y[561] = -mu_dot[3]*t126 + t71*t9; /* (5, 66) */
-        Y[562] = -t59; /* (5, 67) */
-        Y[563] = t285; /* (5, 68) */
-        Y[564] = t286; /* (5, 69) */
-        Y[565] = t287; /* (5, 70) */
-        Y[566] = t291; /* (5, 71) */
-        Y[567] = t292 + t294 + t295; /* (5, 72) */
-        Y[568] = t296; /* (5, 73) */
+        Y[551] = t239; /* (5, 56) */
+        Y[552] = t242; /* (5, 57) */
+        Y[553] = t254; /* (5, 58) */
+        Y[554] = t1*(mu[3]*t90 + t195*t44 + t91) + t123 - t125*t128 - t126*t2 + t132 + t133
+            - t183*t209*t44 + t194*t46 + AM_REAL(2.0)*t20 + t22 + t244 + t245 + t255 + t256*t29
+            - AM_REAL(2.0)*t257 - AM_REAL(2.0)*t258 + t30*(t256 + t6) + t37*t45; /* (5, 59) */
+        Y[555] = t260; /* (5, 60) */
+        Y[556] = t261; /* (5, 61) */
+        Y[557] = t264; /* (5, 62) */
+        Y[558] = (AM_REAL(0.5))*mu[1]*mu[3]*t1*t4 - mu_dot[0]*t67 + t116*(-mu_dot[1] - t120) - t265; /* (5, 63) */
+        Y[559] = t268; /* (5, 64) */
+        Y[560] = t223*(t26 + t27) - t269*t33 - t270 - t271 + AM_REAL(2.0)*t272 + t273 + t274
+            + AM_REAL(2.0)*t275 + t66 + (AM_REAL(0.5))*t68 - t76 - t78; /* (5, 65) */
+        Y[561] = -mu_dot[3]*t116 + (AM_REAL(0.5))*t1*t26*t4; /* (5, 66) */
+        Y[562] = -t54; /* (5, 67) */
+        Y[563] = t276; /* (5, 68) */
+        Y[564] = t277; /* (5, 69) */
+        Y[565] = t278; /* (5, 70) */
+        Y[566] = t282; /* (5, 71) */
+        Y[567] = t283 + t285 + t286; /* (5, 72) */
+        Y[568] = t287; /* (5, 73) */
         Y[668] = mu[6]; /* (6, 74) */
-        Y[669] = t251; /* (6, 75) */
-        Y[670] = t255; /* (6, 76) */
-        Y[671] = t263; /* (6, 77) */
-        Y[672] = t13*t20*t39 - t140 - t186*t272 - t186*t28 - t186*t30 + t23 + t268*t28 + t268*t30; /* (6, 78) */
-        Y[673] = t270; /* (6, 79) */
-        Y[674] = t271; /* (6, 80) */
-        Y[675] = t274; /* (6, 81) */
-        Y[676] = t277; /* (6, 82) */
-        Y[677] = t10*t297 + t161*t279 + t161*t280 + t278*t32 + t283 + t284 + t297*t9 + (AM_REAL(0.5))*t70; /* (6, 83) */
-        Y[678] = t285; /* (6, 84) */
-        Y[679] = t286; /* (6, 85) */
-        Y[680] = t296; /* (6, 86) */
-        Y[681] = t291 - t292 - t294 - t295; /* (6, 87) */
-        Y[682] = t287; /* (6, 88) */
+        Y[669] = t239; /* (6, 75) */
+        Y[670] = t242; /* (6, 76) */
+        Y[671] = t254; /* (6, 77) */
+        Y[672] = t1*t17*t45 - t131 - t183*t262 + t20 - t257 - t258 + t288*(t29 + t30); /* (6, 78) */
+        Y[673] = t260; /* (6, 79) */
+        Y[674] = t261; /* (6, 80) */
+        Y[675] = t264; /* (6, 81) */
+        Y[676] = t268; /* (6, 82) */
+        Y[677] = t149*(t270 + t271) + t269*t31 + t272 + t275 + t289*(t26 + t27) + (AM_REAL(0.5))*t66; /* (6, 83) */
+        Y[678] = t276; /* (6, 84) */
+        Y[679] = t277; /* (6, 85) */
+        Y[680] = t287; /* (6, 86) */
+        Y[681] = t282 - t283 - t285 - t286; /* (6, 87) */
+        Y[682] = t278; /* (6, 88) */
         Y[782] = mu[7]; /* (7, 89) */
-        Y[783] = mu[3]*mu[5]*t12*t17 + mu[3]*mu[6]*t12*t17 + mu[4]*mu[5]*t12*t17 + mu[4]*mu[6]*t12*t17
-            - t101 - t109 - t299 - t300; /* (7, 90) */
-        Y[784] = mu[0]*mu[3]*t1*t4 + mu[1]*mu[3]*t0*t1*t12*t13 + mu[1]*mu[3]*t0*t1*t17*t18
-            + mu[1]*mu[3]*t3*t4 + mu_dot[1]*t1*t4 + mu_dot[2]*t0*t13*t18 - mu_dot[2]*t301 - t14*t146
-            - t14*t147 - t14*t148 - t146*t19 - t147*t19 - t148*t19 - t150*t4; /* (7, 91) */
-        Y[785] = mu[3]*t167*t307 + mu[4]*t167*t307 - t101*t167 - t109*t167 + t157*t32 + t157*t34
-            + t161*t302 + t163*t302 + t163*t303 + t163*t304 + t167*t204*t53 - t167*t299 - t167*t300
-            + t167*t47*t53 - t180*t305 - t180*t306 - t195*t38 + t201*t38 + t256*t50 + t266*t308
-            + t267*t308 - t302 - t303 - t304 + t305 + t306; /* (7, 92) */
-        Y[786] = t0*t143 + t0*t281 + t0*t282 + t0*t70 + t10*t211 - t119*t91 + t135*t283 - t166*t91
-            + t211*t39 + t211*t9 + t216 + t218; /* (7, 93) */
-        Y[787] = mu_dot[3]*t6 - t14*t87 + t14*t88 - t19*t87 + t19*t88 + t89; /* (7, 94) */
-        Y[788] = t224 - t301; /* (7, 95) */
-        Y[789] = t234 + t235 + t243 + t244; /* (7, 96) */
-        Y[790] = AM_REAL(4.0)*mu[3]*mu[4]*t0*t12*t161*t18 + AM_REAL(4.0)*mu[3]*mu[4]*t0*t13*t163*t17
-            + mu_dot[3]*t12*t17*t4 - mu_dot[4]*t104 + mu_dot[4]*t12*t17*t4 + mu_dot[5]*t0
-            + mu_dot[6]*t0 + AM_REAL(2.0)*t0*t10*t12*t161*t18 + AM_REAL(2.0)*t0*t10*t13*t163*t17
-            + AM_REAL(2.0)*t0*t12*t161*t18*t9 + AM_REAL(2.0)*t0*t13*t163*t17*t9 - t10*t225
-            - t10*t309 - t12*t135*t76 - t171*t310 - t171*t311 - t174*t310 - t174*t311 - t204*t310
-            - t204*t311 - t225*t39 - t225*t9 - t269 - t309*t9 - t310*t47 - t311*t47; /* (7, 97) */
+        Y[783] = -t101 - t291 - t292 + t5*t6*(mu[3]*(mu[5] + mu[6]) + mu[4]*(mu[5] + mu[6])) - t95; /* (7, 90) */
+        Y[784] = mu_dot[2]*(t1*t2*t3 - t293) + t13*(-t137 - t138 - t139) + t16*(-t137 - t138 - t139)
+            + t4*(mu[3]*(mu[0]*t7 + mu[1]*t3*(t1*t6 + t2*t5)) + mu_dot[1]*t7)
+            + t7*(mu[1]*mu[3]*t0 - t140); /* (7, 91) */
+        Y[785] = t146*(t31 + t33 - t45) + t149*(t294 + t295)
+            + t156*(-t101 - t291 - t292 + t299*(mu[3] + mu[4]) + t48*(t193 + t41) - t95)
+            + t166*(-t296 - t297 + t298) + t174*t44 + t243*t46 - t294 - t295 + t296 + t297
+            + t298*(t170 - t190) + t300*(t29 + t30); /* (7, 92) */
+        Y[786] = t125*t275 + t198*(t26 + t27 + t45) + t204 + t205 + t3*(t135 + t273 + t274 + t66)
+            + t89*(-t110 - t158); /* (7, 93) */
+        Y[787] = mu_dot[3]*t10 + t13*(-t85 + t86) + t16*(-t85 + t86) + t87; /* (7, 94) */
+        Y[788] = t208 - t293; /* (7, 95) */
+        Y[789] = t221 + t222 + t229 + t230; /* (7, 96) */
+        Y[790] = -mu_dot[4]*t98 + t215*(-t26 - t27 - t45) - t259
+            + t3*(mu_dot[5] + mu_dot[6] + t1*t152*t5*(AM_REAL(4.0)*mu[3]*mu[4] + AM_REAL(2.0)*t26 + AM_REAL(2.0)*t27) + t149*t2*t6*(AM_REAL(4.0)*mu[3]*mu[4] + AM_REAL(2.0)*t26 + AM_REAL(2.0)*t27))
+            + t301*(-t26 - t27) + t302*(-t160 - t193 - t41 - t43) + t303*(-t160 - t193 - t41 - t43)
+            + t6*(-t125*t76 + t5*t7*(mu_dot[3] + mu_dot[4])); /* (7, 97) */
         Y[791] = mu_dot[7]; /* (7, 98) */
     }
 }
@@ -2330,241 +2303,239 @@ void am_arm4dof_base_parameters(const am_arm4dof_prepared *pp,
     }
 }
 
-/* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 817 operations (285 add, 518 mul, 7 sin, 7 cos). */
+/* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 781 operations (288 add, 483 mul, 5 sin, 5 cos). */
 void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real xi[4], am_real J[32], am_real M[64], am_real C_mu[8], am_real g[8], am_real q_dot[8])
 {
     const am_real *k = pp->k;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = q[3] + q[4];
-    const am_real t2 = AM_COS(t1);
-    const am_real t3 = AM_COS(q[5]);
-    const am_real t4 = k[1]*t3;
-    const am_real t5 = q[5] + q[6];
-    const am_real t6 = AM_COS(t5);
-    const am_real t7 = k[2]*t6 + t4;
-    const am_real t8 = t2*t7;
-    const am_real t9 = k[0]*t0 + t8;
-    const am_real t10 = AM_SIN(q[3]);
-    const am_real t11 = AM_SIN(t1);
-    const am_real t12 = t11*t7;
-    const am_real t13 = AM_SIN(q[5]);
-    const am_real t14 = k[4]*t13;
-    const am_real t15 = AM_SIN(t5);
-    const am_real t16 = k[3]*t15;
-    const am_real t17 = t14 + t16;
-    const am_real t18 = -t12;
-    const am_real t19 = k[4]*t3;
-    const am_real t20 = k[3]*t6;
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_SIN(q[5]);
+    const am_real t3 = AM_SIN(q[6]);
+    const am_real t4 = AM_SIN(q[7]);
+    const am_real t5 = AM_COS(q[3]);
+    const am_real t6 = AM_COS(q[4]);
+    const am_real t7 = AM_COS(q[5]);
+    const am_real t8 = AM_COS(q[6]);
+    const am_real t9 = AM_COS(q[7]);
+    const am_real t10 = t0*t6 + t1*t5;
+    const am_real t11 = t2*t8 + t3*t7;
+    const am_real t12 = -t0*t1 + t5*t6;
+    const am_real t13 = -t2*t3 + t7*t8;
+    const am_real t14 = k[1]*t7;
+    const am_real t15 = k[2]*t13 + t14;
+    const am_real t16 = t12*t15;
+    const am_real t17 = k[0]*t5 + t16;
+    const am_real t18 = t10*t15;
+    const am_real t19 = k[3]*t11;
+    const am_real t20 = k[4]*t2;
     const am_real t21 = t19 + t20;
-    const am_real t22 = AM_SIN(q[4]);
-    const am_real t23 = k[10]*t6;
-    const am_real t24 = k[9]*t3;
-    const am_real t25 = AM_COS(q[4]);
-    const am_real t26 = AM_SIN(q[7]);
-    const am_real t27 = t25*t26;
-    const am_real t28 = k[11]*t27;
-    const am_real t29 = AM_COS(q[7]);
-    const am_real t30 = k[11]*t29;
-    const am_real t31 = t22*t30;
-    const am_real t32 = t15*t31 + t28;
-    const am_real t33 = t22*t23 + t22*t24 + t32;
+    const am_real t22 = -t18;
+    const am_real t23 = k[3]*t13;
+    const am_real t24 = k[4]*t7;
+    const am_real t25 = t23 + t24;
+    const am_real t26 = k[10]*t13;
+    const am_real t27 = k[9]*t7;
+    const am_real t28 = t4*t6;
+    const am_real t29 = k[11]*t28;
+    const am_real t30 = k[11]*t9;
+    const am_real t31 = t1*t30;
+    const am_real t32 = t11*t31 + t29;
+    const am_real t33 = t1*(t26 + t27) + t32;
     const am_real t34 = k[107]*t33;
-    const am_real t35 = t29*t6;
-    const am_real t36 = k[10]*t15 + k[12]*t35;
-    const am_real t37 = k[9]*t13 + t36;
-    const am_real t38 = k[107]*t25;
-    const am_real t39 = t15*t28 + t31;
-    const am_real t40 = t22*t26;
-    const am_real t41 = t25*t3;
-    const am_real t42 = t25*t6;
-    const am_real t43 = t25*t29;
-    const am_real t44 = t15*t43;
-    const am_real t45 = k[11]*t40 + k[12]*t44 + k[14]*t41 + k[15]*t42;
+    const am_real t35 = t13*t9;
+    const am_real t36 = k[10]*t11 + k[12]*t35;
+    const am_real t37 = k[9]*t2 + t36;
+    const am_real t38 = k[107]*t6;
+    const am_real t39 = t11*t29 + t31;
+    const am_real t40 = t1*t4;
+    const am_real t41 = t13*t6;
+    const am_real t42 = t6*t7;
+    const am_real t43 = t6*t9;
+    const am_real t44 = t11*t43;
+    const am_real t45 = k[11]*t40 + k[12]*t44 + k[14]*t42 + k[15]*t41;
     const am_real t46 = k[13] + t45;
-    const am_real t47 = k[109]*t22;
-    const am_real t48 = t15*t40;
-    const am_real t49 = -t25*t29 + t48;
+    const am_real t47 = k[109]*t1;
+    const am_real t48 = t11*t40;
+    const am_real t49 = t48 - t6*t9;
     const am_real t50 = -t49;
-    const am_real t51 = t15*t30 + t23;
-    const am_real t52 = t24 + t51;
-    const am_real t53 = t26*t6;
-    const am_real t54 = (t3*t3);
-    const am_real t55 = (t6*t6);
-    const am_real t56 = k[18]*t3;
-    const am_real t57 = (t29*t29);
+    const am_real t51 = t11*t30 + t26;
+    const am_real t52 = t27 + t51;
+    const am_real t53 = t13*t4;
+    const am_real t54 = (t7*t7);
+    const am_real t55 = (t13*t13);
+    const am_real t56 = k[18]*t7;
+    const am_real t57 = (t9*t9);
     const am_real t58 = k[22]*t57;
-    const am_real t59 = t15*t29;
-    const am_real t60 = k[24]*t3;
-    const am_real t61 = k[16]*t54 + k[17]*t55 + k[21]*t15*t35 + t55*t58 + t56*t6 + t59*t60;
+    const am_real t59 = t11*t9;
+    const am_real t60 = k[24]*t7;
+    const am_real t61 = k[16]*t54 + k[21]*t11*t35 + t13*t56 + t55*(k[17] + t58) + t59*t60;
     const am_real t62 = k[29]*t40;
     const am_real t63 = k[30]*t43;
-    const am_real t64 = k[27]*t41 + k[28]*t42 + k[31] + t15*t63 + t61 + t62;
-    const am_real t65 = k[37]*t22;
-    const am_real t66 = k[36]*t22;
+    const am_real t64 = k[27]*t42 + k[28]*t41 + k[31] + t11*t63 + t61 + t62;
+    const am_real t65 = k[37]*t1;
+    const am_real t66 = k[36]*t1;
     const am_real t67 = k[33]*t35;
-    const am_real t68 = k[0]*t22 + k[32]*t26;
+    const am_real t68 = k[0]*t1 + k[32]*t4;
     const am_real t69 = k[34]*t68;
-    const am_real t70 = t13*t65 + t66*(k[35]*t15 + t14) + t69*(t17 + t67);
-    const am_real t71 = k[38]*t22;
-    const am_real t72 = t15*t71 + t69*(t16 + t67);
-    const am_real t73 = k[41]*t3;
-    const am_real t74 = k[40]*t6;
-    const am_real t75 = k[39]*t15 + t29*t73 + t29*t74;
+    const am_real t70 = t2*t65 + t66*(k[35]*t11 + t20) + t69*(t21 + t67);
+    const am_real t71 = k[38]*t1;
+    const am_real t72 = t11*t71 + t69*(t19 + t67);
+    const am_real t73 = k[40]*t13;
+    const am_real t74 = k[41]*t7;
+    const am_real t75 = k[39]*t11 + t9*(t73 + t74);
     const am_real t76 = k[29]*t48 + t63 + t75;
-    const am_real t77 = (t15*t15);
-    const am_real t78 = k[43]*t6 + t4;
-    const am_real t79 = (t26*t26);
-    const am_real t80 = k[33]*t59 + t7;
-    const am_real t81 = k[41]*t13;
-    const am_real t82 = k[40]*t15;
+    const am_real t77 = (t11*t11);
+    const am_real t78 = k[43]*t13 + t14;
+    const am_real t79 = (t4*t4);
+    const am_real t80 = k[33]*t59 + t15;
+    const am_real t81 = k[41]*t2;
+    const am_real t82 = k[40]*t11;
     const am_real t83 = k[22]*t35 + t82;
     const am_real t84 = t81 + t83;
-    const am_real t85 = k[116]*t26;
+    const am_real t85 = k[116]*t4;
     const am_real t86 = k[118]*t37;
-    const am_real t87 = k[118]*t26;
-    const am_real t88 = AM_COS(q[6]);
+    const am_real t87 = k[118]*t4;
+    const am_real t88 = t3*t9;
     const am_real t89 = k[48]*t57;
-    const am_real t90 = AM_SIN(q[6]);
-    const am_real t91 = t29*t90;
-    const am_real t92 = k[41]*t91 + k[50]*t88 + k[51] + t89;
-    const am_real t93 = k[41]*t88;
-    const am_real t94 = k[40] + t93;
-    const am_real t95 = k[120]*t36;
-    const am_real t96 = mu[1]*mu[3];
-    const am_real t97 = mu[5]*mu[7];
-    const am_real t98 = k[83]*t27;
-    const am_real t99 = t6*t98;
-    const am_real t100 = mu[6]*mu[7];
-    const am_real t101 = k[82]*mu[7];
-    const am_real t102 = t101*t49;
-    const am_real t103 = (mu[7]*mu[7]);
-    const am_real t104 = (mu[6]*mu[6]);
-    const am_real t105 = t104*t51;
-    const am_real t106 = mu[3]*mu[6];
-    const am_real t107 = k[11]*t35;
-    const am_real t108 = k[15]*t15 + t107;
-    const am_real t109 = AM_REAL(2.0)*t22;
-    const am_real t110 = t108*t109;
-    const am_real t111 = mu[4]*mu[6];
-    const am_real t112 = AM_REAL(2.0)*t25;
-    const am_real t113 = mu[5]*mu[6];
-    const am_real t114 = t113*t51;
-    const am_real t115 = (mu[5]*mu[5]);
-    const am_real t116 = t115*t52;
-    const am_real t117 = mu[3]*mu[5];
-    const am_real t118 = k[14]*t13 + t108;
-    const am_real t119 = t109*t118;
-    const am_real t120 = mu[4]*mu[5];
-    const am_real t121 = mu[3]*mu[4];
-    const am_real t122 = (mu[4]*mu[4]);
-    const am_real t123 = k[11]*t44 + k[12]*t40 + t23*t25 + t24*t25;
-    const am_real t124 = (mu[3]*mu[3]);
-    const am_real t125 = mu[0]*mu[3];
-    const am_real t126 = k[83]*t40*t6;
-    const am_real t127 = t22*t29;
-    const am_real t128 = mu[7]*(k[83]*t127 + t15*t98);
-    const am_real t129 = t112*t36;
-    const am_real t130 = t112*t37;
-    const am_real t131 = t22*t3;
-    const am_real t132 = t22*t6;
-    const am_real t133 = t22*t59;
-    const am_real t134 = t15*t26;
-    const am_real t135 = t101*t134;
-    const am_real t136 = k[59]*t79 + k[60]*t57 + k[61];
-    const am_real t137 = AM_REAL(2.0)*mu[7];
-    const am_real t138 = t137*t6;
-    const am_real t139 = t138*(t136 + t62);
-    const am_real t140 = k[23]*t27;
-    const am_real t141 = k[29]*t133 + k[29]*t27;
-    const am_real t142 = k[54]*t6;
-    const am_real t143 = k[58]*t3;
-    const am_real t144 = -t33*t96;
-    const am_real t145 = k[32]*t59;
-    const am_real t146 = t145 + t20;
-    const am_real t147 = t15*t3;
-    const am_real t148 = t29*t55;
-    const am_real t149 = mu[7]*(k[23]*t127 + k[87]*t15*t53 + k[91]*t148*t26 + k[92]*t147*t26 + t140*t15);
-    const am_real t150 = t15*t25;
-    const am_real t151 = t43*t6;
-    const am_real t152 = t29*t77;
-    const am_real t153 = t15*t6;
-    const am_real t154 = t153*t57;
-    const am_real t155 = k[21]*t148 + k[87]*t152 + k[89]*t147 + k[90]*t153 + k[91]*t154 + t35*t60;
-    const am_real t156 = k[25]*t151 + k[86]*t150 + t155;
-    const am_real t157 = mu[6]*t156;
-    const am_real t158 = t13*t25;
-    const am_real t159 = t13*t3;
-    const am_real t160 = t13*t6;
-    const am_real t161 = k[92]*t13;
-    const am_real t162 = k[88]*t159 + k[89]*t160 + t161*t59;
-    const am_real t163 = mu[5]*(k[85]*t158 + t156 + t162);
-    const am_real t164 = k[48]*t59 + t74;
-    const am_real t165 = t104*t26;
-    const am_real t166 = AM_REAL(2.0)*t26;
-    const am_real t167 = t136*t138;
-    const am_real t168 = t115*t26;
-    const am_real t169 = k[30]*t27;
-    const am_real t170 = t26*t29;
-    const am_real t171 = k[70]*t170 + k[71]*t134*t80;
-    const am_real t172 = k[95]*t153;
-    const am_real t173 = t15*t78;
-    const am_real t174 = k[65]*t15 + k[66]*t35;
-    const am_real t175 = k[34]*t80;
-    const am_real t176 = k[63]*t13;
-    const am_real t177 = t78*(k[62]*t15 + t176);
-    const am_real t178 = t174 + t176;
-    const am_real t179 = t103*t29;
-    const am_real t180 = k[24]*t29;
-    const am_real t181 = k[93]*t26*(k[76]*t29 + k[77]*t90);
-    const am_real t182 = t125*t22;
-    const am_real t183 = t25*t96;
-    const am_real t184 = t6*t79;
-    const am_real t185 = k[101]*t6 + k[21]*t59 + k[48]*t184 + t58*t6;
-    const am_real t186 = mu[7]*(t13*t180 + t185);
-    const am_real t187 = k[73]*t153;
-    const am_real t188 = k[75]*t80;
-    const am_real t189 = k[100]*t154 + k[21]*t152 + k[87]*t148 + k[92]*t3*t35 + k[99]*t153 + t15*t56;
-    const am_real t190 = k[17]*t153 + k[28]*t150 + k[29]*t151 + k[40]*t152 + k[50]*t147 + k[54]*t148 + t143*t35
-        + t153*t58;
-    const am_real t191 = k[100]*t170;
-    const am_real t192 = mu[7]*t185;
-    const am_real t193 = t15*t73;
-    const am_real t194 = k[22]*t148;
-    const am_real t195 = k[22]*t184 + k[39]*t6 + k[87]*t59 + t6*t89;
-    const am_real t196 = t161*t29 + t195;
-    const am_real t197 = k[104]*t6 + k[105]*t59;
+    const am_real t90 = k[41]*t88 + k[50]*t8 + k[51] + t89;
+    const am_real t91 = k[41]*t8;
+    const am_real t92 = k[40] + t91;
+    const am_real t93 = k[120]*t36;
+    const am_real t94 = mu[1]*mu[3];
+    const am_real t95 = mu[5]*mu[7];
+    const am_real t96 = k[83]*t28;
+    const am_real t97 = t13*t96;
+    const am_real t98 = mu[6]*mu[7];
+    const am_real t99 = (mu[6]*mu[6]);
+    const am_real t100 = t51*t99;
+    const am_real t101 = mu[3]*mu[6];
+    const am_real t102 = k[11]*t35;
+    const am_real t103 = k[15]*t11 + t102;
+    const am_real t104 = AM_REAL(2.0)*t1;
+    const am_real t105 = t103*t104;
+    const am_real t106 = mu[4]*mu[6];
+    const am_real t107 = mu[5]*mu[6];
+    const am_real t108 = t107*t51;
+    const am_real t109 = AM_REAL(2.0)*t6;
+    const am_real t110 = k[82]*mu[7];
+    const am_real t111 = t110*t49;
+    const am_real t112 = (mu[7]*mu[7]);
+    const am_real t113 = (mu[5]*mu[5]);
+    const am_real t114 = t113*t52;
+    const am_real t115 = mu[3]*mu[5];
+    const am_real t116 = k[14]*t2 + t103;
+    const am_real t117 = t104*t116;
+    const am_real t118 = mu[4]*mu[5];
+    const am_real t119 = mu[3]*mu[4];
+    const am_real t120 = (mu[4]*mu[4]);
+    const am_real t121 = k[11]*t44 + k[12]*t40 + t6*(t26 + t27);
+    const am_real t122 = (mu[3]*mu[3]);
+    const am_real t123 = mu[0]*mu[3];
+    const am_real t124 = k[83]*t13*t40;
+    const am_real t125 = t1*t9;
+    const am_real t126 = mu[7]*(k[83]*t125 + t11*t96);
+    const am_real t127 = t109*t36;
+    const am_real t128 = t109*t37;
+    const am_real t129 = t1*t13;
+    const am_real t130 = t1*t7;
+    const am_real t131 = t1*t59;
+    const am_real t132 = t11*t4;
+    const am_real t133 = t110*t132;
+    const am_real t134 = k[23]*t28;
+    const am_real t135 = k[59]*t79 + k[60]*t57 + k[61];
+    const am_real t136 = AM_REAL(2.0)*mu[7];
+    const am_real t137 = t13*t136;
+    const am_real t138 = t137*(t135 + t62);
+    const am_real t139 = k[29]*(t131 + t28);
+    const am_real t140 = k[54]*t13;
+    const am_real t141 = k[58]*t7;
+    const am_real t142 = -t33*t94;
+    const am_real t143 = k[32]*t59;
+    const am_real t144 = t143 + t23;
+    const am_real t145 = t11*t7;
+    const am_real t146 = t55*t9;
+    const am_real t147 = mu[7]*(k[23]*t125 + t11*(k[87]*t53 + t134) + t4*(k[91]*t146 + k[92]*t145));
+    const am_real t148 = t11*t6;
+    const am_real t149 = t13*t43;
+    const am_real t150 = t11*t13;
+    const am_real t151 = t77*t9;
+    const am_real t152 = t150*t57;
+    const am_real t153 = k[21]*t146 + k[87]*t151 + k[89]*t145 + k[90]*t150 + k[91]*t152 + t35*t60;
+    const am_real t154 = k[25]*t149 + k[86]*t148 + t153;
+    const am_real t155 = mu[6]*t154;
+    const am_real t156 = t2*t6;
+    const am_real t157 = t13*t2;
+    const am_real t158 = t2*t7;
+    const am_real t159 = k[92]*t2;
+    const am_real t160 = k[88]*t158 + k[89]*t157 + t159*t59;
+    const am_real t161 = mu[5]*(k[85]*t156 + t154 + t160);
+    const am_real t162 = k[48]*t59 + t73;
+    const am_real t163 = t4*t99;
+    const am_real t164 = AM_REAL(2.0)*t4;
+    const am_real t165 = t113*t4;
+    const am_real t166 = t135*t137;
+    const am_real t167 = k[30]*t28;
+    const am_real t168 = t4*t9;
+    const am_real t169 = k[70]*t168 + k[71]*t132*t80;
+    const am_real t170 = k[95]*t150;
+    const am_real t171 = t11*t78;
+    const am_real t172 = k[65]*t11 + k[66]*t35;
+    const am_real t173 = k[34]*t80;
+    const am_real t174 = k[63]*t2;
+    const am_real t175 = t78*(k[62]*t11 + t174);
+    const am_real t176 = t172 + t174;
+    const am_real t177 = t112*t9;
+    const am_real t178 = k[24]*t9;
+    const am_real t179 = k[93]*t4*(k[76]*t9 + k[77]*t3);
+    const am_real t180 = t1*t123;
+    const am_real t181 = t6*t94;
+    const am_real t182 = t13*t79;
+    const am_real t183 = k[21]*t59 + k[48]*t182 + t13*(k[101] + t58);
+    const am_real t184 = mu[7]*(t178*t2 + t183);
+    const am_real t185 = k[100]*t152 + k[21]*t151 + k[87]*t146 + k[92]*t35*t7 + k[99]*t150 + t11*t56;
+    const am_real t186 = k[73]*t150;
+    const am_real t187 = k[75]*t80;
+    const am_real t188 = k[28]*t148 + k[29]*t149 + k[40]*t151 + k[50]*t145 + k[54]*t146 + t141*t35
+        + t150*(k[17] + t58);
+    const am_real t189 = k[100]*t168;
+    const am_real t190 = mu[7]*t183;
+    const am_real t191 = t11*t74;
+    const am_real t192 = k[22]*t146;
+    const am_real t193 = k[22]*t182 + k[87]*t59 + t13*(k[39] + t89);
+    const am_real t194 = t159*t9 + t193;
+    const am_real t195 = k[104]*t13 + k[105]*t59;
     if (xi != 0) {
-        xi[0] = q[0] + t9;
-        xi[1] = k[0]*t10 + q[1] + t12;
-        xi[2] = k[5] + q[2] + t17;
-        xi[3] = t1;
+        xi[0] = q[0] + t17;
+        xi[1] = k[0]*t0 + q[1] + t18;
+        xi[2] = k[5] + q[2] + t21;
+        xi[3] = q[3] + q[4];
     }
     if (J != 0) {
-        J[0] = t0; /* (0, 0) */
-        J[1] = -t10; /* (0, 1) */
+        J[0] = t5; /* (0, 0) */
+        J[1] = -t0; /* (0, 1) */
         J[2] = AM_REAL(0.0); /* (0, 2) */
-        J[3] = k[6]*t10 + t18; /* (0, 3) */
-        J[4] = t18; /* (0, 4) */
-        J[5] = t17*t2; /* (0, 5) */
-        J[6] = t16*t2; /* (0, 6) */
+        J[3] = k[6]*t0 + t22; /* (0, 3) */
+        J[4] = t22; /* (0, 4) */
+        J[5] = t12*t21; /* (0, 5) */
+        J[6] = t12*t19; /* (0, 6) */
         J[7] = AM_REAL(0.0); /* (0, 7) */
-        J[8] = t10; /* (1, 0) */
-        J[9] = t0; /* (1, 1) */
+        J[8] = t0; /* (1, 0) */
+        J[9] = t5; /* (1, 1) */
         J[10] = AM_REAL(0.0); /* (1, 2) */
-        J[11] = t9; /* (1, 3) */
-        J[12] = t8; /* (1, 4) */
-        J[13] = t11*t17; /* (1, 5) */
-        J[14] = t11*t16; /* (1, 6) */
+        J[11] = t17; /* (1, 3) */
+        J[12] = t16; /* (1, 4) */
+        J[13] = t10*t21; /* (1, 5) */
+        J[14] = t10*t19; /* (1, 6) */
         J[15] = AM_REAL(0.0); /* (1, 7) */
         J[16] = AM_REAL(0.0); /* (2, 0) */
         J[17] = AM_REAL(0.0); /* (2, 1) */
         J[18] = AM_REAL(1.0); /* (2, 2) */
         J[19] = AM_REAL(0.0); /* (2, 3) */
         J[20] = AM_REAL(0.0); /* (2, 4) */
-        J[21] = t21; /* (2, 5) */
-        J[22] = t20; /* (2, 6) */
+        J[21] = t25; /* (2, 5) */
+        J[22] = t23; /* (2, 6) */
         J[23] = AM_REAL(0.0); /* (2, 7) */
         J[24] = AM_REAL(0.0); /* (3, 0) */
         J[25] = AM_REAL(0.0); /* (3, 1) */
@@ -2603,7 +2574,7 @@ void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
         M[24] = k[114]*t33; /* (3, 0) */
         M[25] = k[114]*t46; /* (3, 1) */
         M[26] = AM_REAL(0.0); /* (3, 2) */
-        M[27] = k[114]*(k[115] + k[19]*t41 + k[20]*t42 + k[23]*t40 + k[25]*t44 + t61); /* (3, 3) */
+        M[27] = k[114]*(k[115] + k[19]*t42 + k[20]*t41 + k[23]*t40 + k[25]*t44 + t61); /* (3, 3) */
         M[28] = k[114]*t64; /* (3, 4) */
         M[29] = k[114]*t70; /* (3, 5) */
         M[30] = k[114]*t72; /* (3, 6) */
@@ -2617,66 +2588,65 @@ void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
         M[37] = t84*t85; /* (4, 5) */
         M[38] = t83*t85; /* (4, 6) */
         M[39] = k[116]*t75; /* (4, 7) */
-        M[40] = t25*t86; /* (5, 0) */
-        M[41] = t22*t86; /* (5, 1) */
+        M[40] = t6*t86; /* (5, 0) */
+        M[41] = t1*t86; /* (5, 1) */
         M[42] = k[118]*t52; /* (5, 2) */
         M[43] = k[118]*t70; /* (5, 3) */
         M[44] = t84*t87; /* (5, 4) */
-        M[45] = k[118]*(k[119] + k[18]*t88 + k[24]*t91 + t89); /* (5, 5) */
-        M[46] = k[118]*t92; /* (5, 6) */
-        M[47] = t87*t94; /* (5, 7) */
-        M[48] = t25*t95; /* (6, 0) */
-        M[49] = t22*t95; /* (6, 1) */
+        M[45] = k[118]*(k[119] + k[18]*t8 + k[24]*t88 + t89); /* (5, 5) */
+        M[46] = k[118]*t90; /* (5, 6) */
+        M[47] = t87*t92; /* (5, 7) */
+        M[48] = t6*t93; /* (6, 0) */
+        M[49] = t1*t93; /* (6, 1) */
         M[50] = k[120]*t51; /* (6, 2) */
         M[51] = k[120]*t72; /* (6, 3) */
-        M[52] = k[120]*t26*t83; /* (6, 4) */
-        M[53] = k[120]*t92; /* (6, 5) */
+        M[52] = k[120]*t4*t83; /* (6, 4) */
+        M[53] = k[120]*t90; /* (6, 5) */
         M[54] = k[120]*(k[121] + t89); /* (6, 6) */
-        M[55] = k[122]*t26; /* (6, 7) */
+        M[55] = k[122]*t4; /* (6, 7) */
         M[56] = k[123]*t39; /* (7, 0) */
         M[57] = k[124]*t50; /* (7, 1) */
         M[58] = k[125]*t53; /* (7, 2) */
         M[59] = k[123]*t76; /* (7, 3) */
         M[60] = k[123]*t75; /* (7, 4) */
-        M[61] = k[123]*t26*t94; /* (7, 5) */
-        M[62] = k[126]*t26; /* (7, 6) */
+        M[61] = k[123]*t4*t92; /* (7, 5) */
+        M[62] = k[126]*t4; /* (7, 6) */
         M[63] = k[127]; /* (7, 7) */
     }
     if (C_mu != 0) {
-        C_mu[0] = k[107]*(k[12]*t103*(t40 - t44) + k[143]*mu[0] + k[144]*t96 + mu[3]*t102 + mu[4]*t102
-            + t100*t99 + t105*t25 + t106*t110 + t110*t111 + t112*t114 + t116*t25 + t117*t119
-            + t119*t120 + t121*(k[80]*t41 + k[81]*t42 + k[82]*t40 + k[83]*t44) + t122*t123
-            + t124*(k[8] + t123) + t97*t99);
-        C_mu[1] = k[109]*(k[145]*mu[1] + k[7]*t125 + mu[3]*t128 + mu[4]*t128 + t100*t126 + t103*t32
-            + t105*t22 + t106*t129 + t109*t114 + t111*t129 + t116*t22 + t117*t130 + t120*t130
-            + t121*(k[80]*t131 + k[81]*t132 + k[83]*t133 + t98) + t122*t33 + t124*t33 + t126*t97);
-        C_mu[2] = k[112]*(k[146]*mu[2] + mu[5]*t135 + mu[6]*t135 + t103*t107 + t104*t108
-            + t113*(k[83]*t35 + k[84]*t15) + t115*t118);
-        C_mu[3] = k[114]*(k[134]*mu[3] + mu[3]*t149 + mu[3]*t157 + mu[3]*t163 + mu[4]*t149 + mu[4]*t157
-            + mu[4]*t163 + mu[5]*t139 + mu[6]*t139 + t103*(t141 + t142*t26 + t143*t26)
-            + t104*(t146*t69 + t6*t71) + t113*(k[93]*t146*t68 + k[94]*t132)
-            + t115*(t3*t65 + t66*(k[35]*t6 + t19) + t69*(t145 + t21))
-            + t121*(k[23]*t133 + k[85]*t131 + k[86]*t132 + t140)
-            + t122*(k[52]*t131 + k[53]*t132 + t141) + t125*t46 + t144);
-        C_mu[4] = k[116]*(k[136]*mu[4] + k[34]*mu[4]*mu[7]*t171
-            + mu[3]*t137*t26*(k[48]*t148 + t142*t15 + t143*t15) + mu[5]*t167 + mu[6]*t167
-            + t103*t26*(t142 + t143) + t106*t155 + t111*(k[97]*t173 + t172 + t174*t175)
-            + t113*t164*t166 + t117*(t155 + t162)
-            + t120*(k[44]*t177 + k[96]*t159 + t172 + t175*t178)
-            + t124*(k[27]*t131 + k[28]*t132 + k[30]*t133 + t169) + t125*t45 + t144 + t164*t165
-            + t168*(t164 + t73));
-        C_mu[5] = k[118]*(k[138]*mu[5] + mu[3]*t186 + mu[4]*t186 + t100*t181 + t104*(k[56]*t90 + t29*t93)
-            + t113*(k[89]*t90 + t180*t88) + t121*(k[18]*t160 + k[24]*t13*t59 + k[98]*t159 + t189)
-            + t122*(k[46]*t159 + k[74]*t177 + t178*t188 + t187)
-            + t124*(k[16]*t159 + k[27]*t158 + k[50]*t160 + t190 + t59*t81) + t179*t94 + t181*t97
-            + t182*t37 - t183*t37);
-        C_mu[6] = k[120]*(k[140]*mu[6] + k[40]*t179 + mu[3]*t192 + mu[4]*t192 + t100*t191
-            + t115*(k[50]*t90 + k[58]*t29*t88) + t121*t189 + t122*(k[78]*t173 + t174*t188 + t187)
-            + t124*t190 + t182*t36 - t183*t36 + t191*t97);
-        C_mu[7] = k[123]*(k[12]*t125*t50 + k[147]*mu[7] + k[34]*t168*(k[45]*t29 + k[79]*t90)
-            + k[48]*t165*t29 + k[75]*t122*t171 + k[91]*t113*t170 + t106*t195 + t111*t195 + t117*t196
-            + t120*t196 + t121*t166*(t193 + t194 + t6*t82)
-            + t124*(k[30]*t127 + t15*t169 + t193*t26 + t194*t26 + t53*t82) - t39*t96);
+        C_mu[0] = k[107]*(k[12]*t112*(t40 - t44) + k[143]*mu[0] + k[144]*t94 + t105*(t101 + t106)
+            + t108*t109 + t111*(mu[3] + mu[4]) + t117*(t115 + t118)
+            + t119*(k[80]*t42 + k[81]*t41 + k[82]*t40 + k[83]*t44) + t120*t121 + t122*(k[8] + t121)
+            + t6*(t100 + t114) + t97*(t95 + t98));
+        C_mu[1] = k[109]*(k[145]*mu[1] + k[7]*t123 + t1*(t100 + t114) + t104*t108 + t112*t32
+            + t119*(k[80]*t130 + k[81]*t129 + k[83]*t131 + t96) + t124*(t95 + t98)
+            + t126*(mu[3] + mu[4]) + t127*(t101 + t106) + t128*(t115 + t118) + t33*(t120 + t122));
+        C_mu[2] = k[112]*(k[146]*mu[2] + t102*t112 + t103*t99 + t107*(k[83]*t35 + k[84]*t11) + t113*t116
+            + t133*(mu[5] + mu[6]));
+        C_mu[3] = k[114]*(mu[3]*(k[134] + t147 + t155 + t161) + mu[4]*(t147 + t155 + t161)
+            + t107*(k[93]*t144*t68 + k[94]*t129) + t112*(t139 + t4*(t140 + t141))
+            + t113*(t65*t7 + t66*(k[35]*t13 + t24) + t69*(t143 + t25))
+            + t119*(k[23]*t131 + k[85]*t130 + k[86]*t129 + t134)
+            + t120*(k[52]*t130 + k[53]*t129 + t139) + t123*t46 + t138*(mu[5] + mu[6]) + t142
+            + t99*(t13*t71 + t144*t69));
+        C_mu[4] = k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t169) + t101*t153
+            + t106*(k[97]*t171 + t170 + t172*t173) + t115*(t153 + t160)
+            + t118*(k[44]*t175 + k[96]*t158 + t170 + t173*t176)
+            + t122*(k[27]*t130 + k[28]*t129 + k[30]*t131 + t167) + t123*t45 + t142
+            + t162*(t107*t164 + t163) + t165*(t162 + t74) + t166*(mu[5] + mu[6])
+            + t4*(mu[3]*t136*(k[48]*t146 + t11*(t140 + t141)) + t112*(t140 + t141)));
+        C_mu[5] = k[118]*(k[138]*mu[5] + t107*(k[89]*t3 + t178*t8)
+            + t119*(k[18]*t157 + k[24]*t2*t59 + k[98]*t158 + t185)
+            + t120*(k[46]*t158 + k[74]*t175 + t176*t187 + t186)
+            + t122*(k[16]*t158 + k[27]*t156 + k[50]*t157 + t188 + t59*t81) + t177*t92
+            + t179*(t95 + t98) + t184*(mu[3] + mu[4]) + t37*(t180 - t181) + t99*(k[56]*t3 + t9*t91));
+        C_mu[6] = k[120]*(k[140]*mu[6] + k[40]*t177 + t113*(k[50]*t3 + k[58]*t8*t9) + t119*t185
+            + t120*(k[78]*t171 + t172*t187 + t186) + t122*t188 + t189*(t95 + t98)
+            + t190*(mu[3] + mu[4]) + t36*(t180 - t181));
+        C_mu[7] = k[123]*(k[12]*t123*t50 + k[147]*mu[7] + k[34]*t165*(k[45]*t9 + k[79]*t3) + k[48]*t163*t9
+            + k[75]*t120*t169 + k[91]*t107*t168 + t119*t164*(t13*t82 + t191 + t192)
+            + t122*(k[30]*t125 + t11*t167 + t4*(t191 + t192) + t53*t82) + t193*(t101 + t106)
+            + t194*(t115 + t118) - t39*t94);
     }
     if (g != 0) {
         g[0] = AM_REAL(0.0);
@@ -2684,19 +2654,391 @@ void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
         g[2] = k[148];
         g[3] = AM_REAL(0.0);
         g[4] = AM_REAL(0.0);
-        g[5] = k[118]*(k[103]*t3 + t197);
-        g[6] = k[120]*t197;
+        g[5] = k[118]*(k[103]*t7 + t195);
+        g[6] = k[120]*t195;
         g[7] = k[149]*t53;
     }
     if (q_dot != 0) {
-        q_dot[0] = mu[0]*t0 - mu[1]*t10;
-        q_dot[1] = mu[0]*t10 + mu[1]*t0;
+        q_dot[0] = mu[0]*t5 - mu[1]*t0;
+        q_dot[1] = mu[0]*t0 + mu[1]*t5;
         q_dot[2] = mu[2];
         q_dot[3] = mu[3];
         q_dot[4] = mu[4];
         q_dot[5] = mu[5];
         q_dot[6] = mu[6];
         q_dot[7] = mu[7];
+    }
+}
+
+void am_arm4dof_fused_terms_batch(long count, const am_real *q, const am_real *mu, const am_arm4dof_prepared *pp,
+    am_real *xi, am_real *J, am_real *M, am_real *C_mu, am_real *g, am_real *q_dot)
+{
+    long s;
+    for (s = 0; s < count; ++s) {
+        am_arm4dof_fused_terms(q + s*AM_ARM4DOF_NQ, mu + s*AM_ARM4DOF_NQ, pp,
+            xi != 0 ? xi + s*4 : 0, 
+            J != 0 ? J + s*32 : 0, 
+            M != 0 ? M + s*64 : 0, 
+            C_mu != 0 ? C_mu + s*8 : 0, 
+            g != 0 ? g + s*8 : 0, 
+            q_dot != 0 ? q_dot + s*8 : 0);
+    }
+}
+
+/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33); 681 operations (260 add, 411 mul, 5 sin, 5 cos). */
+void am_arm4dof_joint_space_terms(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
+    am_real Mbar[64], am_real Cbar_qdot[8], am_real gbar[8], am_real J[32])
+{
+    const am_real *k = pp->k;
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_SIN(q[5]);
+    const am_real t3 = AM_SIN(q[6]);
+    const am_real t4 = AM_SIN(q[7]);
+    const am_real t5 = AM_COS(q[3]);
+    const am_real t6 = AM_COS(q[4]);
+    const am_real t7 = AM_COS(q[5]);
+    const am_real t8 = AM_COS(q[6]);
+    const am_real t9 = AM_COS(q[7]);
+    const am_real t10 = t0*t6 + t1*t5;
+    const am_real t11 = t2*t8 + t3*t7;
+    const am_real t12 = -t0*t1 + t5*t6;
+    const am_real t13 = -t2*t3 + t7*t8;
+    const am_real t14 = k[10]*t13;
+    const am_real t15 = k[9]*t7;
+    const am_real t16 = k[11]*t4;
+    const am_real t17 = t12*t16;
+    const am_real t18 = k[11]*t9;
+    const am_real t19 = t10*t18;
+    const am_real t20 = t11*t19 + t17;
+    const am_real t21 = t10*(t14 + t15) + t20;
+    const am_real t22 = k[8]*t0 + t21;
+    const am_real t23 = t13*t9;
+    const am_real t24 = k[10]*t11 + k[12]*t23;
+    const am_real t25 = k[9]*t2 + t24;
+    const am_real t26 = t12*t25;
+    const am_real t27 = t12*t24;
+    const am_real t28 = t11*t17 + t19;
+    const am_real t29 = t10*t4;
+    const am_real t30 = t12*t13;
+    const am_real t31 = t12*t7;
+    const am_real t32 = t11*t12*t9;
+    const am_real t33 = k[11]*t29 + k[12]*t32 + k[14]*t31 + k[15]*t30;
+    const am_real t34 = k[13]*t5 + t33;
+    const am_real t35 = t10*t25;
+    const am_real t36 = t10*t24;
+    const am_real t37 = t11*t29 - t12*t9;
+    const am_real t38 = -k[12]*t37;
+    const am_real t39 = t11*t18 + t14;
+    const am_real t40 = t15 + t39;
+    const am_real t41 = t13*t16;
+    const am_real t42 = t1*t4;
+    const am_real t43 = t13*t6;
+    const am_real t44 = t6*t7;
+    const am_real t45 = t11*t9;
+    const am_real t46 = k[25]*t6;
+    const am_real t47 = (t7*t7);
+    const am_real t48 = (t13*t13);
+    const am_real t49 = k[18]*t7;
+    const am_real t50 = (t9*t9);
+    const am_real t51 = k[22]*t50;
+    const am_real t52 = k[24]*t7;
+    const am_real t53 = k[16]*t47 + k[21]*t11*t23 + t13*t49 + t45*t52 + t48*(k[17] + t51);
+    const am_real t54 = k[29]*t42;
+    const am_real t55 = k[30]*t6;
+    const am_real t56 = t55*t9;
+    const am_real t57 = k[27]*t44 + k[28]*t43 + k[31] + t11*t56 + t53 + t54;
+    const am_real t58 = k[37]*t1;
+    const am_real t59 = k[4]*t2;
+    const am_real t60 = k[36]*t1;
+    const am_real t61 = k[3]*t11;
+    const am_real t62 = k[33]*t23 + t61;
+    const am_real t63 = k[0]*t1 + k[32]*t4;
+    const am_real t64 = k[34]*t63;
+    const am_real t65 = t2*t58 + t60*(k[35]*t11 + t59) + t64*(t59 + t62);
+    const am_real t66 = k[38]*t1;
+    const am_real t67 = t11*t66 + t62*t64;
+    const am_real t68 = k[40]*t13;
+    const am_real t69 = k[41]*t7;
+    const am_real t70 = k[39]*t11 + t9*(t68 + t69);
+    const am_real t71 = t11*t54 + t56 + t70;
+    const am_real t72 = (t11*t11);
+    const am_real t73 = k[1]*t7;
+    const am_real t74 = k[43]*t13 + t73;
+    const am_real t75 = (t4*t4);
+    const am_real t76 = k[2]*t13 + t73;
+    const am_real t77 = k[33]*t45 + t76;
+    const am_real t78 = k[41]*t2;
+    const am_real t79 = k[40]*t11;
+    const am_real t80 = k[22]*t23 + t79;
+    const am_real t81 = t4*(t78 + t80);
+    const am_real t82 = t4*t80;
+    const am_real t83 = t3*t9;
+    const am_real t84 = k[48]*t50;
+    const am_real t85 = k[51] + t84;
+    const am_real t86 = k[41]*t83 + k[50]*t8 + t85;
+    const am_real t87 = k[41]*t8;
+    const am_real t88 = k[40] + t87;
+    const am_real t89 = t4*t88;
+    const am_real t90 = k[40]*t4;
+    const am_real t91 = qdot[5]*qdot[7];
+    const am_real t92 = k[83]*t4;
+    const am_real t93 = t30*t92;
+    const am_real t94 = qdot[6]*qdot[7];
+    const am_real t95 = (qdot[6]*qdot[6]);
+    const am_real t96 = t39*t95;
+    const am_real t97 = qdot[3]*qdot[6];
+    const am_real t98 = k[11]*t23;
+    const am_real t99 = k[15]*t11 + t98;
+    const am_real t100 = AM_REAL(2.0)*t10;
+    const am_real t101 = t100*t99;
+    const am_real t102 = qdot[4]*qdot[6];
+    const am_real t103 = qdot[5]*qdot[6];
+    const am_real t104 = t103*t39;
+    const am_real t105 = k[82]*qdot[7];
+    const am_real t106 = t105*t37;
+    const am_real t107 = (qdot[7]*qdot[7]);
+    const am_real t108 = (qdot[5]*qdot[5]);
+    const am_real t109 = t108*t40;
+    const am_real t110 = qdot[3]*qdot[5];
+    const am_real t111 = k[14]*t2 + t99;
+    const am_real t112 = t100*t111;
+    const am_real t113 = qdot[4]*qdot[5];
+    const am_real t114 = qdot[3]*qdot[4];
+    const am_real t115 = (qdot[4]*qdot[4]);
+    const am_real t116 = k[11]*t32 + k[12]*t29 + t12*(t14 + t15);
+    const am_real t117 = (qdot[3]*qdot[3]);
+    const am_real t118 = k[83]*t13*t29;
+    const am_real t119 = k[83]*t10;
+    const am_real t120 = t12*t92;
+    const am_real t121 = qdot[7]*(t11*t120 + t119*t9);
+    const am_real t122 = AM_REAL(2.0)*t27;
+    const am_real t123 = AM_REAL(2.0)*t26;
+    const am_real t124 = t11*t4;
+    const am_real t125 = t105*t124;
+    const am_real t126 = t1*t13;
+    const am_real t127 = t1*t7;
+    const am_real t128 = t4*t6;
+    const am_real t129 = k[23]*t128;
+    const am_real t130 = t1*t45;
+    const am_real t131 = k[59]*t75 + k[60]*t50 + k[61];
+    const am_real t132 = AM_REAL(2.0)*qdot[7];
+    const am_real t133 = t13*t132;
+    const am_real t134 = t133*(t131 + t54);
+    const am_real t135 = k[29]*(t128 + t130);
+    const am_real t136 = k[54]*t13;
+    const am_real t137 = k[58]*t7;
+    const am_real t138 = k[3]*t13;
+    const am_real t139 = k[32]*t45 + t138;
+    const am_real t140 = t1*t9;
+    const am_real t141 = t11*t13;
+    const am_real t142 = t11*t7;
+    const am_real t143 = t48*t9;
+    const am_real t144 = qdot[7]*(k[23]*t140 + t11*t129 + t4*(k[87]*t141 + k[91]*t143 + k[92]*t142));
+    const am_real t145 = k[4]*t7;
+    const am_real t146 = t11*t6;
+    const am_real t147 = t72*t9;
+    const am_real t148 = t141*t50;
+    const am_real t149 = k[21]*t143 + k[87]*t147 + k[89]*t142 + k[90]*t141 + k[91]*t148 + t23*t52;
+    const am_real t150 = k[86]*t146 + t149 + t23*t46;
+    const am_real t151 = qdot[6]*t150;
+    const am_real t152 = t2*t6;
+    const am_real t153 = t13*t2;
+    const am_real t154 = t2*t7;
+    const am_real t155 = k[92]*t2;
+    const am_real t156 = k[88]*t154 + k[89]*t153 + t155*t45;
+    const am_real t157 = qdot[5]*(k[85]*t152 + t150 + t156);
+    const am_real t158 = k[48]*t45 + t68;
+    const am_real t159 = t4*t95;
+    const am_real t160 = AM_REAL(2.0)*t4;
+    const am_real t161 = t108*t4;
+    const am_real t162 = t131*t133;
+    const am_real t163 = t4*t55;
+    const am_real t164 = t4*t9;
+    const am_real t165 = k[70]*t164 + k[71]*t124*t77;
+    const am_real t166 = k[95]*t141;
+    const am_real t167 = t11*t74;
+    const am_real t168 = k[65]*t11 + k[66]*t23;
+    const am_real t169 = k[34]*t77;
+    const am_real t170 = k[63]*t2;
+    const am_real t171 = t74*(k[62]*t11 + t170);
+    const am_real t172 = t168 + t170;
+    const am_real t173 = t107*t9;
+    const am_real t174 = k[24]*t9;
+    const am_real t175 = k[93]*t4*(k[76]*t9 + k[77]*t3);
+    const am_real t176 = t13*t75;
+    const am_real t177 = k[21]*t45 + k[48]*t176 + t13*(k[101] + t51);
+    const am_real t178 = qdot[7]*(t174*t2 + t177);
+    const am_real t179 = k[100]*t148 + k[21]*t147 + k[87]*t143 + k[92]*t23*t7 + k[99]*t141 + t11*t49;
+    const am_real t180 = k[73]*t141;
+    const am_real t181 = k[75]*t77;
+    const am_real t182 = k[28]*t146 + k[40]*t147 + k[50]*t142 + k[54]*t143 + t141*(k[17] + t51)
+        + t23*(k[29]*t6 + t137);
+    const am_real t183 = k[100]*t164;
+    const am_real t184 = qdot[7]*t177;
+    const am_real t185 = t13*t79;
+    const am_real t186 = t11*t69;
+    const am_real t187 = k[22]*t143;
+    const am_real t188 = k[22]*t176 + k[87]*t45 + t13*(k[39] + t84);
+    const am_real t189 = t155*t9 + t188;
+    const am_real t190 = k[104]*t13 + k[105]*t45;
+    const am_real t191 = -t10*t76;
+    const am_real t192 = t59 + t61;
+    const am_real t193 = t12*t76;
+    if (Mbar != 0) {
+        Mbar[0] = k[7]; /* (0, 0) */
+        Mbar[1] = AM_REAL(0.0); /* (0, 1) */
+        Mbar[2] = AM_REAL(0.0); /* (0, 2) */
+        Mbar[3] = t22; /* (0, 3) */
+        Mbar[4] = t21; /* (0, 4) */
+        Mbar[5] = t26; /* (0, 5) */
+        Mbar[6] = t27; /* (0, 6) */
+        Mbar[7] = t28; /* (0, 7) */
+        Mbar[8] = AM_REAL(0.0); /* (1, 0) */
+        Mbar[9] = k[7]; /* (1, 1) */
+        Mbar[10] = AM_REAL(0.0); /* (1, 2) */
+        Mbar[11] = t34; /* (1, 3) */
+        Mbar[12] = t33; /* (1, 4) */
+        Mbar[13] = t35; /* (1, 5) */
+        Mbar[14] = t36; /* (1, 6) */
+        Mbar[15] = t38; /* (1, 7) */
+        Mbar[16] = AM_REAL(0.0); /* (2, 0) */
+        Mbar[17] = AM_REAL(0.0); /* (2, 1) */
+        Mbar[18] = k[7]; /* (2, 2) */
+        Mbar[19] = AM_REAL(0.0); /* (2, 3) */
+        Mbar[20] = AM_REAL(0.0); /* (2, 4) */
+        Mbar[21] = t40; /* (2, 5) */
+        Mbar[22] = t39; /* (2, 6) */
+        Mbar[23] = t41; /* (2, 7) */
+        Mbar[24] = t22; /* (3, 0) */
+        Mbar[25] = t34; /* (3, 1) */
+        Mbar[26] = AM_REAL(0.0); /* (3, 2) */
+        Mbar[27] = k[19]*t44 + k[20]*t43 + k[23]*t42 + k[26] + t45*t46 + t53; /* (3, 3) */
+        Mbar[28] = t57; /* (3, 4) */
+        Mbar[29] = t65; /* (3, 5) */
+        Mbar[30] = t67; /* (3, 6) */
+        Mbar[31] = t71; /* (3, 7) */
+        Mbar[32] = t21; /* (4, 0) */
+        Mbar[33] = t33; /* (4, 1) */
+        Mbar[34] = AM_REAL(0.0); /* (4, 2) */
+        Mbar[35] = t57; /* (4, 3) */
+        Mbar[36] = k[34]*(k[45]*t75 + (t77*t77)) + k[42]*t72 + k[44]*(t74*t74) + k[46]*t47 + k[47]; /* (4, 4) */
+        Mbar[37] = t81; /* (4, 5) */
+        Mbar[38] = t82; /* (4, 6) */
+        Mbar[39] = t70; /* (4, 7) */
+        Mbar[40] = t26; /* (5, 0) */
+        Mbar[41] = t35; /* (5, 1) */
+        Mbar[42] = t40; /* (5, 2) */
+        Mbar[43] = t65; /* (5, 3) */
+        Mbar[44] = t81; /* (5, 4) */
+        Mbar[45] = k[18]*t8 + k[24]*t83 + k[49] + t84; /* (5, 5) */
+        Mbar[46] = t86; /* (5, 6) */
+        Mbar[47] = t89; /* (5, 7) */
+        Mbar[48] = t27; /* (6, 0) */
+        Mbar[49] = t36; /* (6, 1) */
+        Mbar[50] = t39; /* (6, 2) */
+        Mbar[51] = t67; /* (6, 3) */
+        Mbar[52] = t82; /* (6, 4) */
+        Mbar[53] = t86; /* (6, 5) */
+        Mbar[54] = t85; /* (6, 6) */
+        Mbar[55] = t90; /* (6, 7) */
+        Mbar[56] = t28; /* (7, 0) */
+        Mbar[57] = t38; /* (7, 1) */
+        Mbar[58] = t41; /* (7, 2) */
+        Mbar[59] = t71; /* (7, 3) */
+        Mbar[60] = t70; /* (7, 4) */
+        Mbar[61] = t89; /* (7, 5) */
+        Mbar[62] = t90; /* (7, 6) */
+        Mbar[63] = k[39]; /* (7, 7) */
+    }
+    if (Cbar_qdot != 0) {
+        Cbar_qdot[0] = k[12]*t107*(t29 - t32) + t101*(t102 + t97) + t106*(qdot[3] + qdot[4])
+            + t112*(t110 + t113) + t114*(k[80]*t31 + k[81]*t30 + k[82]*t29 + k[83]*t32) + t115*t116
+            + t117*(k[8]*t5 + t116) + t12*(AM_REAL(2.0)*t104 + t109 + t96) + t93*(t91 + t94);
+        Cbar_qdot[1] = t10*(t109 + t96) + t100*t104 + t107*t20
+            + t114*(t10*(k[80]*t7 + k[81]*t13) + t119*t45 + t120) + t115*t21 + t117*t22
+            + t118*(t91 + t94) + t121*(qdot[3] + qdot[4]) + t122*(t102 + t97) + t123*(t110 + t113);
+        Cbar_qdot[2] = t103*(k[83]*t23 + k[84]*t11) + t107*t98 + t108*t111 + t125*(qdot[5] + qdot[6]) + t95*t99;
+        Cbar_qdot[3] = qdot[3]*(t144 + t151 + t157) + qdot[4]*(t144 + t151 + t157)
+            + t103*(k[93]*t139*t63 + k[94]*t126) + t107*(t135 + t4*(t136 + t137))
+            + t108*(t58*t7 + t60*(k[35]*t13 + t145) + t64*(t139 + t145))
+            + t114*(k[23]*t130 + k[85]*t127 + k[86]*t126 + t129)
+            + t115*(k[52]*t127 + k[53]*t126 + t135) + t134*(qdot[5] + qdot[6])
+            + t95*(t13*t66 + t139*t64);
+        Cbar_qdot[4] = k[34]*qdot[4]*qdot[7]*t165 + t102*(k[97]*t167 + t166 + t168*t169) + t110*(t149 + t156)
+            + t113*(k[44]*t171 + k[96]*t154 + t166 + t169*t172)
+            + t117*(k[27]*t127 + k[28]*t126 + k[30]*t130 + t163) + t149*t97
+            + t158*(t103*t160 + t159) + t161*(t158 + t69) + t162*(qdot[5] + qdot[6])
+            + t4*(qdot[3]*t132*(k[48]*t143 + t11*(t136 + t137)) + t107*(t136 + t137));
+        Cbar_qdot[5] = t103*(k[89]*t3 + t174*t8) + t114*(k[18]*t153 + k[24]*t2*t45 + k[98]*t154 + t179)
+            + t115*(k[46]*t154 + k[74]*t171 + t172*t181 + t180)
+            + t117*(k[16]*t154 + k[27]*t152 + k[50]*t153 + t182 + t45*t78) + t173*t88
+            + t175*(t91 + t94) + t178*(qdot[3] + qdot[4]) + t95*(k[56]*t3 + t87*t9);
+        Cbar_qdot[6] = k[40]*t173 + t108*(k[50]*t3 + k[58]*t8*t9) + t114*t179
+            + t115*(k[78]*t167 + t168*t181 + t180) + t117*t182 + t183*(t91 + t94)
+            + t184*(qdot[3] + qdot[4]);
+        Cbar_qdot[7] = k[34]*t161*(k[45]*t9 + k[79]*t3) + k[48]*t159*t9 + k[75]*t115*t165 + k[91]*t103*t164
+            + t114*t160*(t185 + t186 + t187)
+            + t117*(k[30]*t140 + t11*t163 + t4*(t185 + t186 + t187)) + t188*(t102 + t97)
+            + t189*(t110 + t113);
+    }
+    if (gbar != 0) {
+        gbar[0] = AM_REAL(0.0);
+        gbar[1] = AM_REAL(0.0);
+        gbar[2] = k[102];
+        gbar[3] = AM_REAL(0.0);
+        gbar[4] = AM_REAL(0.0);
+        gbar[5] = k[103]*t7 + t190;
+        gbar[6] = t190;
+        gbar[7] = k[105]*t13*t4;
+    }
+    if (J != 0) {
+        J[0] = t5; /* (0, 0) */
+        J[1] = -t0; /* (0, 1) */
+        J[2] = AM_REAL(0.0); /* (0, 2) */
+        J[3] = k[6]*t0 + t191; /* (0, 3) */
+        J[4] = t191; /* (0, 4) */
+        J[5] = t12*t192; /* (0, 5) */
+        J[6] = t12*t61; /* (0, 6) */
+        J[7] = AM_REAL(0.0); /* (0, 7) */
+        J[8] = t0; /* (1, 0) */
+        J[9] = t5; /* (1, 1) */
+        J[10] = AM_REAL(0.0); /* (1, 2) */
+        J[11] = k[0]*t5 + t193; /* (1, 3) */
+        J[12] = t193; /* (1, 4) */
+        J[13] = t10*t192; /* (1, 5) */
+        J[14] = t10*t61; /* (1, 6) */
+        J[15] = AM_REAL(0.0); /* (1, 7) */
+        J[16] = AM_REAL(0.0); /* (2, 0) */
+        J[17] = AM_REAL(0.0); /* (2, 1) */
+        J[18] = AM_REAL(1.0); /* (2, 2) */
+        J[19] = AM_REAL(0.0); /* (2, 3) */
+        J[20] = AM_REAL(0.0); /* (2, 4) */
+        J[21] = t138 + t145; /* (2, 5) */
+        J[22] = t138; /* (2, 6) */
+        J[23] = AM_REAL(0.0); /* (2, 7) */
+        J[24] = AM_REAL(0.0); /* (3, 0) */
+        J[25] = AM_REAL(0.0); /* (3, 1) */
+        J[26] = AM_REAL(0.0); /* (3, 2) */
+        J[27] = AM_REAL(1.0); /* (3, 3) */
+        J[28] = AM_REAL(1.0); /* (3, 4) */
+        J[29] = AM_REAL(0.0); /* (3, 5) */
+        J[30] = AM_REAL(0.0); /* (3, 6) */
+        J[31] = AM_REAL(0.0); /* (3, 7) */
+    }
+}
+
+void am_arm4dof_joint_space_terms_batch(long count, const am_real *q, const am_real *qdot, const am_arm4dof_prepared *pp,
+    am_real *Mbar, am_real *Cbar_qdot, am_real *gbar, am_real *J)
+{
+    long s;
+    for (s = 0; s < count; ++s) {
+        am_arm4dof_joint_space_terms(q + s*AM_ARM4DOF_NQ, qdot + s*AM_ARM4DOF_NQ, pp,
+            Mbar != 0 ? Mbar + s*64 : 0, 
+            Cbar_qdot != 0 ? Cbar_qdot + s*8 : 0, 
+            gbar != 0 ? gbar + s*8 : 0, 
+            J != 0 ? J + s*32 : 0);
     }
 }
 

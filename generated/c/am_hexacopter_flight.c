@@ -210,64 +210,68 @@ int am_hexacopter_flight_prepare(const am_hexacopter_flight_params *p, am_hexaco
     return AM_OK;
 }
 
-/* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 20 operations (8 add, 6 mul, 3 sin, 3 cos). */
+/* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 23 operations (11 add, 6 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_task_pose(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real xi[4])
 {
     const am_real *k = pp->k;
-    const am_real t0 = q[3] + q[4];
-    const am_real t1 = q[5] + q[6];
-    const am_real t2 = k[0]*AM_COS(q[5]) + k[1]*AM_COS(t1);
+    const am_real t0 = AM_SIN(q[5]);
+    const am_real t1 = AM_COS(q[5]);
+    const am_real t2 = AM_SIN(q[3] + q[4]);
+    const am_real t3 = AM_SIN(q[5] + q[6]);
+    const am_real t4 = AM_COS(q[3] + q[4]);
+    const am_real t5 = AM_COS(q[5] + q[6]);
+    const am_real t6 = k[0]*t1 + k[1]*t5;
     if (xi != 0) {
-        xi[0] = q[0] + t2*AM_COS(t0);
-        xi[1] = q[1] + t2*AM_SIN(t0);
-        xi[2] = k[2]*AM_SIN(q[5]) + k[3]*AM_SIN(t1) + k[4] + q[2];
-        xi[3] = t0;
+        xi[0] = q[0] + t4*t6;
+        xi[1] = q[1] + t2*t6;
+        xi[2] = k[2]*t0 + k[3]*t3 + k[4] + q[2];
+        xi[3] = q[3] + q[4];
     }
 }
 
-/* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 25 operations (5 add, 12 mul, 4 sin, 4 cos). */
+/* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 27 operations (7 add, 12 mul, 4 sin, 4 cos). */
 void am_hexacopter_flight_task_jacobian(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real J[28])
 {
     const am_real *k = pp->k;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = AM_SIN(q[3]);
-    const am_real t2 = q[3] + q[4];
-    const am_real t3 = AM_SIN(t2);
-    const am_real t4 = AM_COS(q[5]);
-    const am_real t5 = q[5] + q[6];
-    const am_real t6 = AM_COS(t5);
-    const am_real t7 = k[0]*t4 + k[1]*t6;
-    const am_real t8 = -t3*t7;
-    const am_real t9 = AM_COS(t2);
-    const am_real t10 = k[3]*AM_SIN(t5);
-    const am_real t11 = k[2]*AM_SIN(q[5]) + t10;
-    const am_real t12 = t7*t9;
-    const am_real t13 = k[3]*t6;
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_COS(q[3]);
+    const am_real t3 = AM_COS(q[5]);
+    const am_real t4 = AM_SIN(q[3] + q[4]);
+    const am_real t5 = AM_SIN(q[5] + q[6]);
+    const am_real t6 = AM_COS(q[3] + q[4]);
+    const am_real t7 = AM_COS(q[5] + q[6]);
+    const am_real t8 = k[0]*t3 + k[1]*t7;
+    const am_real t9 = -t4*t8;
+    const am_real t10 = k[3]*t5;
+    const am_real t11 = k[2]*t1 + t10;
+    const am_real t12 = t6*t8;
+    const am_real t13 = k[3]*t7;
     if (J != 0) {
-        J[0] = t0; /* (0, 0) */
-        J[1] = -t1; /* (0, 1) */
+        J[0] = t2; /* (0, 0) */
+        J[1] = -t0; /* (0, 1) */
         J[2] = AM_REAL(0.0); /* (0, 2) */
-        J[3] = t8; /* (0, 3) */
-        J[4] = t8; /* (0, 4) */
-        J[5] = t11*t9; /* (0, 5) */
-        J[6] = t10*t9; /* (0, 6) */
-        J[7] = t1; /* (1, 0) */
-        J[8] = t0; /* (1, 1) */
+        J[3] = t9; /* (0, 3) */
+        J[4] = t9; /* (0, 4) */
+        J[5] = t11*t6; /* (0, 5) */
+        J[6] = t10*t6; /* (0, 6) */
+        J[7] = t0; /* (1, 0) */
+        J[8] = t2; /* (1, 1) */
         J[9] = AM_REAL(0.0); /* (1, 2) */
         J[10] = t12; /* (1, 3) */
         J[11] = t12; /* (1, 4) */
-        J[12] = t11*t3; /* (1, 5) */
-        J[13] = t10*t3; /* (1, 6) */
+        J[12] = t11*t4; /* (1, 5) */
+        J[13] = t10*t4; /* (1, 6) */
         J[14] = AM_REAL(0.0); /* (2, 0) */
         J[15] = AM_REAL(0.0); /* (2, 1) */
         J[16] = AM_REAL(1.0); /* (2, 2) */
         J[17] = AM_REAL(0.0); /* (2, 3) */
         J[18] = AM_REAL(0.0); /* (2, 4) */
-        J[19] = k[2]*t4 + t13; /* (2, 5) */
+        J[19] = k[2]*t3 + t13; /* (2, 5) */
         J[20] = t13; /* (2, 6) */
         J[21] = AM_REAL(0.0); /* (3, 0) */
         J[22] = AM_REAL(0.0); /* (3, 1) */
@@ -285,17 +289,17 @@ void am_hexacopter_flight_velocity_transform(const am_real q[AM_HEXACOPTER_FLIGH
     am_real T[49])
 {
     (void)pp;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = AM_SIN(q[3]);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_COS(q[3]);
     if (T != 0) {
         int i;
         for (i = 0; i < 49; ++i) {
             T[i] = AM_REAL(0.0);
         }
-        T[0] = t0; /* (0, 0) */
-        T[1] = -t1; /* (0, 1) */
-        T[7] = t1; /* (1, 0) */
-        T[8] = t0; /* (1, 1) */
+        T[0] = t1; /* (0, 0) */
+        T[1] = -t0; /* (0, 1) */
+        T[7] = t0; /* (1, 0) */
+        T[8] = t1; /* (1, 1) */
         T[16] = AM_REAL(1.0); /* (2, 2) */
         T[24] = AM_REAL(1.0); /* (3, 3) */
         T[32] = AM_REAL(1.0); /* (4, 4) */
@@ -310,17 +314,19 @@ void am_hexacopter_flight_velocity_transform_dot(const am_real q[AM_HEXACOPTER_F
     am_real T_dot[49])
 {
     (void)pp;
-    const am_real t0 = -mu[3]*AM_SIN(q[3]);
-    const am_real t1 = mu[3]*AM_COS(q[3]);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_COS(q[3]);
+    const am_real t2 = -mu[3]*t0;
+    const am_real t3 = mu[3]*t1;
     if (T_dot != 0) {
         int i;
         for (i = 0; i < 49; ++i) {
             T_dot[i] = AM_REAL(0.0);
         }
-        T_dot[0] = t0; /* (0, 0) */
-        T_dot[1] = -t1; /* (0, 1) */
-        T_dot[7] = t1; /* (1, 0) */
-        T_dot[8] = t0; /* (1, 1) */
+        T_dot[0] = t2; /* (0, 0) */
+        T_dot[1] = -t3; /* (0, 1) */
+        T_dot[7] = t3; /* (1, 0) */
+        T_dot[8] = t2; /* (1, 1) */
     }
 }
 
@@ -330,11 +336,11 @@ void am_hexacopter_flight_coordinate_rates(const am_real q[AM_HEXACOPTER_FLIGHT_
     am_real q_dot[7])
 {
     (void)pp;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = AM_SIN(q[3]);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_COS(q[3]);
     if (q_dot != 0) {
-        q_dot[0] = mu[0]*t0 - mu[1]*t1;
-        q_dot[1] = mu[0]*t1 + mu[1]*t0;
+        q_dot[0] = mu[0]*t1 - mu[1]*t0;
+        q_dot[1] = mu[0]*t0 + mu[1]*t1;
         q_dot[2] = mu[2];
         q_dot[3] = mu[3];
         q_dot[4] = mu[4];
@@ -343,156 +349,156 @@ void am_hexacopter_flight_coordinate_rates(const am_real q[AM_HEXACOPTER_FLIGHT_
     }
 }
 
-/* joint-space inertia matrix Mbar (paper eq. 24, 31); 38 operations (11 add, 20 mul, 3 sin, 4 cos). */
+/* joint-space inertia matrix Mbar (paper eq. 24, 31); 43 operations (13 add, 24 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_mass_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Mbar[49])
 {
     const am_real *k = pp->k;
-    const am_real t0 = q[3] + q[4];
-    const am_real t1 = AM_SIN(t0);
-    const am_real t2 = AM_COS(q[5]);
-    const am_real t3 = q[5] + q[6];
-    const am_real t4 = AM_COS(t3);
-    const am_real t5 = k[7]*t4;
-    const am_real t6 = k[6]*t2 + t5;
-    const am_real t7 = t1*t6;
-    const am_real t8 = AM_COS(t0);
-    const am_real t9 = k[7]*AM_SIN(t3);
-    const am_real t10 = k[6]*AM_SIN(q[5]) + t9;
-    const am_real t11 = t10*t8;
-    const am_real t12 = t8*t9;
-    const am_real t13 = t8*(k[8]*t2 + k[9]*t4);
-    const am_real t14 = t1*t10;
-    const am_real t15 = t1*t9;
-    const am_real t16 = k[0]*t2 + k[1]*t4;
-    const am_real t17 = k[10]*(t16*t16) + k[11]*(t2*t2);
-    const am_real t18 = k[13] + t17;
-    const am_real t19 = AM_COS(q[6]);
-    const am_real t20 = k[16]*t19 + k[17];
+    const am_real t0 = AM_SIN(q[5]);
+    const am_real t1 = AM_COS(q[5]);
+    const am_real t2 = AM_COS(q[6]);
+    const am_real t3 = AM_SIN(q[3] + q[4]);
+    const am_real t4 = AM_SIN(q[6]);
+    const am_real t5 = t0*t2 + t1*t4;
+    const am_real t6 = AM_COS(q[3] + q[4]);
+    const am_real t7 = -t0*t4 + t1*t2;
+    const am_real t8 = k[7]*t7;
+    const am_real t9 = k[6]*t1 + t8;
+    const am_real t10 = t3*t9;
+    const am_real t11 = k[7]*t5;
+    const am_real t12 = k[6]*t0 + t11;
+    const am_real t13 = t12*t6;
+    const am_real t14 = t11*t6;
+    const am_real t15 = t6*(k[8]*t1 + k[9]*t7);
+    const am_real t16 = t12*t3;
+    const am_real t17 = t11*t3;
+    const am_real t18 = k[0]*t1 + k[1]*t7;
+    const am_real t19 = k[10]*(t18*t18) + k[11]*(t1*t1);
+    const am_real t20 = k[13] + t19;
+    const am_real t21 = k[16]*t2 + k[17];
     if (Mbar != 0) {
         Mbar[0] = k[5]; /* (0, 0) */
         Mbar[1] = AM_REAL(0.0); /* (0, 1) */
         Mbar[2] = AM_REAL(0.0); /* (0, 2) */
-        Mbar[3] = t7; /* (0, 3) */
-        Mbar[4] = t7; /* (0, 4) */
-        Mbar[5] = t11; /* (0, 5) */
-        Mbar[6] = t12; /* (0, 6) */
+        Mbar[3] = t10; /* (0, 3) */
+        Mbar[4] = t10; /* (0, 4) */
+        Mbar[5] = t13; /* (0, 5) */
+        Mbar[6] = t14; /* (0, 6) */
         Mbar[7] = AM_REAL(0.0); /* (1, 0) */
         Mbar[8] = k[5]; /* (1, 1) */
         Mbar[9] = AM_REAL(0.0); /* (1, 2) */
-        Mbar[10] = t13; /* (1, 3) */
-        Mbar[11] = t13; /* (1, 4) */
-        Mbar[12] = t14; /* (1, 5) */
-        Mbar[13] = t15; /* (1, 6) */
+        Mbar[10] = t15; /* (1, 3) */
+        Mbar[11] = t15; /* (1, 4) */
+        Mbar[12] = t16; /* (1, 5) */
+        Mbar[13] = t17; /* (1, 6) */
         Mbar[14] = AM_REAL(0.0); /* (2, 0) */
         Mbar[15] = AM_REAL(0.0); /* (2, 1) */
         Mbar[16] = k[5]; /* (2, 2) */
         Mbar[17] = AM_REAL(0.0); /* (2, 3) */
         Mbar[18] = AM_REAL(0.0); /* (2, 4) */
-        Mbar[19] = t6; /* (2, 5) */
-        Mbar[20] = t5; /* (2, 6) */
-        Mbar[21] = t7; /* (3, 0) */
-        Mbar[22] = t13; /* (3, 1) */
+        Mbar[19] = t9; /* (2, 5) */
+        Mbar[20] = t8; /* (2, 6) */
+        Mbar[21] = t10; /* (3, 0) */
+        Mbar[22] = t15; /* (3, 1) */
         Mbar[23] = AM_REAL(0.0); /* (3, 2) */
-        Mbar[24] = k[12] + t17; /* (3, 3) */
-        Mbar[25] = t18; /* (3, 4) */
+        Mbar[24] = k[12] + t19; /* (3, 3) */
+        Mbar[25] = t20; /* (3, 4) */
         Mbar[26] = AM_REAL(0.0); /* (3, 5) */
         Mbar[27] = AM_REAL(0.0); /* (3, 6) */
-        Mbar[28] = t7; /* (4, 0) */
-        Mbar[29] = t13; /* (4, 1) */
+        Mbar[28] = t10; /* (4, 0) */
+        Mbar[29] = t15; /* (4, 1) */
         Mbar[30] = AM_REAL(0.0); /* (4, 2) */
-        Mbar[31] = t18; /* (4, 3) */
-        Mbar[32] = t18; /* (4, 4) */
+        Mbar[31] = t20; /* (4, 3) */
+        Mbar[32] = t20; /* (4, 4) */
         Mbar[33] = AM_REAL(0.0); /* (4, 5) */
         Mbar[34] = AM_REAL(0.0); /* (4, 6) */
-        Mbar[35] = t11; /* (5, 0) */
-        Mbar[36] = t14; /* (5, 1) */
-        Mbar[37] = t6; /* (5, 2) */
+        Mbar[35] = t13; /* (5, 0) */
+        Mbar[36] = t16; /* (5, 1) */
+        Mbar[37] = t9; /* (5, 2) */
         Mbar[38] = AM_REAL(0.0); /* (5, 3) */
         Mbar[39] = AM_REAL(0.0); /* (5, 4) */
-        Mbar[40] = k[14]*t19 + k[15]; /* (5, 5) */
-        Mbar[41] = t20; /* (5, 6) */
-        Mbar[42] = t12; /* (6, 0) */
-        Mbar[43] = t15; /* (6, 1) */
-        Mbar[44] = t5; /* (6, 2) */
+        Mbar[40] = k[14]*t2 + k[15]; /* (5, 5) */
+        Mbar[41] = t21; /* (5, 6) */
+        Mbar[42] = t14; /* (6, 0) */
+        Mbar[43] = t17; /* (6, 1) */
+        Mbar[44] = t8; /* (6, 2) */
         Mbar[45] = AM_REAL(0.0); /* (6, 3) */
         Mbar[46] = AM_REAL(0.0); /* (6, 4) */
-        Mbar[47] = t20; /* (6, 5) */
+        Mbar[47] = t21; /* (6, 5) */
         Mbar[48] = k[17]; /* (6, 6) */
     }
 }
 
-/* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 108 operations (35 add, 66 mul, 4 sin, 3 cos). */
+/* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 102 operations (37 add, 59 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_coriolis_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Cbar[49])
 {
     const am_real *k = pp->k;
-    const am_real t0 = q[3] + q[4];
-    const am_real t1 = AM_SIN(t0);
-    const am_real t2 = q[5] + q[6];
-    const am_real t3 = AM_SIN(t2);
-    const am_real t4 = k[9]*t3;
-    const am_real t5 = qdot[6]*t4;
-    const am_real t6 = AM_COS(q[5]);
-    const am_real t7 = AM_COS(t2);
-    const am_real t8 = k[7]*t7;
-    const am_real t9 = k[6]*t6 + t8;
-    const am_real t10 = AM_COS(t0);
-    const am_real t11 = t10*t9;
-    const am_real t12 = AM_SIN(q[5]);
-    const am_real t13 = k[8]*t12 + t4;
-    const am_real t14 = qdot[5]*t13;
-    const am_real t15 = qdot[3]*t11 + qdot[4]*t11 + t1*t14 + t1*t5;
-    const am_real t16 = t10*t8;
+    const am_real t0 = AM_SIN(q[5]);
+    const am_real t1 = AM_SIN(q[6]);
+    const am_real t2 = AM_COS(q[5]);
+    const am_real t3 = AM_SIN(q[3] + q[4]);
+    const am_real t4 = AM_COS(q[6]);
+    const am_real t5 = t0*t4 + t1*t2;
+    const am_real t6 = AM_COS(q[3] + q[4]);
+    const am_real t7 = -t0*t1 + t2*t4;
+    const am_real t8 = k[9]*t5;
+    const am_real t9 = qdot[6]*t8;
+    const am_real t10 = k[8]*t0 + t8;
+    const am_real t11 = qdot[5]*t10;
+    const am_real t12 = k[7]*t7;
+    const am_real t13 = k[6]*t2 + t12;
+    const am_real t14 = t13*t6;
+    const am_real t15 = t14*(qdot[3] + qdot[4]) + t3*(t11 + t9);
+    const am_real t16 = t12*t6;
     const am_real t17 = qdot[6]*t16;
-    const am_real t18 = t1*t13;
-    const am_real t19 = t1*t4;
-    const am_real t20 = k[7]*t3;
-    const am_real t21 = t10*t20;
-    const am_real t22 = t1*t9;
-    const am_real t23 = t10*(k[6]*t12 + t20);
-    const am_real t24 = qdot[3]*t22 + qdot[4]*t22 + qdot[5]*t23 + qdot[6]*t21;
-    const am_real t25 = t1*t8;
+    const am_real t18 = t10*t3;
+    const am_real t19 = t3*t8;
+    const am_real t20 = k[7]*t5;
+    const am_real t21 = t20*t6;
+    const am_real t22 = t13*t3;
+    const am_real t23 = t6*(k[6]*t0 + t20);
+    const am_real t24 = qdot[5]*t23 + qdot[6]*t21 + t22*(qdot[3] + qdot[4]);
+    const am_real t25 = t12*t3;
     const am_real t26 = qdot[6]*t25;
-    const am_real t27 = k[0]*t6 + k[1]*t7;
+    const am_real t27 = k[0]*t2 + k[1]*t7;
     const am_real t28 = t20*t27;
-    const am_real t29 = t12*t6;
-    const am_real t30 = t27*(k[18]*t12 + k[19]*t3);
+    const am_real t29 = t0*t2;
+    const am_real t30 = t27*(k[18]*t0 + k[19]*t5);
     const am_real t31 = k[20]*t30 + k[21]*t29;
     const am_real t32 = qdot[5]*t31 + qdot[6]*t28;
-    const am_real t33 = qdot[3]*t31 + qdot[4]*t31;
-    const am_real t34 = qdot[3]*t28 + qdot[4]*t28;
+    const am_real t33 = t31*(qdot[3] + qdot[4]);
+    const am_real t34 = t28*(qdot[3] + qdot[4]);
     const am_real t35 = k[11]*t29 + k[22]*t30;
-    const am_real t36 = qdot[3]*t35 + qdot[4]*t35;
-    const am_real t37 = AM_SIN(q[6]);
-    const am_real t38 = k[23]*t37;
-    const am_real t39 = qdot[6]*t38;
-    const am_real t40 = t27*t4;
-    const am_real t41 = qdot[3]*t40 + qdot[4]*t40;
+    const am_real t36 = t35*(qdot[3] + qdot[4]);
+    const am_real t37 = k[23]*t1;
+    const am_real t38 = qdot[6]*t37;
+    const am_real t39 = t27*t8;
+    const am_real t40 = t39*(qdot[3] + qdot[4]);
     if (Cbar != 0) {
         Cbar[0] = AM_REAL(0.0); /* (0, 0) */
         Cbar[1] = AM_REAL(0.0); /* (0, 1) */
         Cbar[2] = AM_REAL(0.0); /* (0, 2) */
         Cbar[3] = t15; /* (0, 3) */
         Cbar[4] = t15; /* (0, 4) */
-        Cbar[5] = qdot[3]*t18 + qdot[4]*t18 + qdot[5]*t11 + t17; /* (0, 5) */
-        Cbar[6] = qdot[3]*t19 + qdot[4]*t19 + qdot[5]*t16 + t17; /* (0, 6) */
+        Cbar[5] = qdot[5]*t14 + t17 + t18*(qdot[3] + qdot[4]); /* (0, 5) */
+        Cbar[6] = qdot[5]*t16 + t17 + t19*(qdot[3] + qdot[4]); /* (0, 6) */
         Cbar[7] = AM_REAL(0.0); /* (1, 0) */
         Cbar[8] = AM_REAL(0.0); /* (1, 1) */
         Cbar[9] = AM_REAL(0.0); /* (1, 2) */
         Cbar[10] = t24; /* (1, 3) */
         Cbar[11] = t24; /* (1, 4) */
-        Cbar[12] = qdot[3]*t23 + qdot[4]*t23 + qdot[5]*t22 + t26; /* (1, 5) */
-        Cbar[13] = qdot[3]*t21 + qdot[4]*t21 + qdot[5]*t25 + t26; /* (1, 6) */
+        Cbar[12] = qdot[5]*t22 + t23*(qdot[3] + qdot[4]) + t26; /* (1, 5) */
+        Cbar[13] = qdot[5]*t25 + t21*(qdot[3] + qdot[4]) + t26; /* (1, 6) */
         Cbar[14] = AM_REAL(0.0); /* (2, 0) */
         Cbar[15] = AM_REAL(0.0); /* (2, 1) */
         Cbar[16] = AM_REAL(0.0); /* (2, 2) */
         Cbar[17] = AM_REAL(0.0); /* (2, 3) */
         Cbar[18] = AM_REAL(0.0); /* (2, 4) */
-        Cbar[19] = t14 + t5; /* (2, 5) */
-        Cbar[20] = qdot[5]*t4 + t5; /* (2, 6) */
+        Cbar[19] = t11 + t9; /* (2, 5) */
+        Cbar[20] = qdot[5]*t8 + t9; /* (2, 6) */
         Cbar[21] = AM_REAL(0.0); /* (3, 0) */
         Cbar[22] = AM_REAL(0.0); /* (3, 1) */
         Cbar[23] = AM_REAL(0.0); /* (3, 2) */
@@ -512,76 +518,74 @@ void am_hexacopter_flight_coriolis_matrix_bar(const am_real q[AM_HEXACOPTER_FLIG
         Cbar[37] = AM_REAL(0.0); /* (5, 2) */
         Cbar[38] = t36; /* (5, 3) */
         Cbar[39] = t36; /* (5, 4) */
-        Cbar[40] = t39; /* (5, 5) */
-        Cbar[41] = qdot[5]*t38 + t39; /* (5, 6) */
+        Cbar[40] = t38; /* (5, 5) */
+        Cbar[41] = qdot[5]*t37 + t38; /* (5, 6) */
         Cbar[42] = AM_REAL(0.0); /* (6, 0) */
         Cbar[43] = AM_REAL(0.0); /* (6, 1) */
         Cbar[44] = AM_REAL(0.0); /* (6, 2) */
-        Cbar[45] = t41; /* (6, 3) */
-        Cbar[46] = t41; /* (6, 4) */
-        Cbar[47] = k[16]*qdot[5]*t37; /* (6, 5) */
+        Cbar[45] = t40; /* (6, 3) */
+        Cbar[46] = t40; /* (6, 4) */
+        Cbar[47] = k[16]*qdot[5]*t1; /* (6, 5) */
         Cbar[48] = AM_REAL(0.0); /* (6, 6) */
     }
 }
 
-/* Cbar(q, q_dot) q_dot (paper eq. 31); 132 operations (40 add, 85 mul, 4 sin, 3 cos). */
+/* Cbar(q, q_dot) q_dot (paper eq. 31); 121 operations (42 add, 73 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_coriolis_bar_qdot(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Cbar_qdot[7])
 {
     const am_real *k = pp->k;
-    const am_real t0 = q[3] + q[4];
-    const am_real t1 = AM_COS(t0);
-    const am_real t2 = k[24]*t1;
-    const am_real t3 = q[5] + q[6];
-    const am_real t4 = AM_COS(t3);
-    const am_real t5 = qdot[5]*qdot[6];
-    const am_real t6 = t4*t5;
-    const am_real t7 = AM_SIN(t0);
-    const am_real t8 = qdot[3]*t7;
-    const am_real t9 = AM_SIN(t3);
-    const am_real t10 = k[25]*t9;
-    const am_real t11 = qdot[6]*t10;
-    const am_real t12 = qdot[4]*t7;
-    const am_real t13 = (qdot[6]*qdot[6]);
-    const am_real t14 = k[7]*t4;
-    const am_real t15 = t13*t14;
-    const am_real t16 = (qdot[3]*qdot[3]);
-    const am_real t17 = AM_COS(q[5]);
-    const am_real t18 = k[6]*t17 + t14;
-    const am_real t19 = t1*t18;
-    const am_real t20 = (qdot[4]*qdot[4]);
-    const am_real t21 = (qdot[5]*qdot[5]);
-    const am_real t22 = qdot[3]*qdot[4];
-    const am_real t23 = AM_REAL(2.0)*t22;
-    const am_real t24 = AM_SIN(q[5]);
-    const am_real t25 = k[9]*t9;
-    const am_real t26 = k[8]*t24 + t25;
-    const am_real t27 = AM_REAL(2.0)*qdot[5];
-    const am_real t28 = t26*t27;
-    const am_real t29 = qdot[6]*t9;
-    const am_real t30 = t2*t29;
-    const am_real t31 = t18*t7;
-    const am_real t32 = t1*t27*(k[6]*t24 + k[7]*t9);
-    const am_real t33 = k[0]*t17 + k[1]*t4;
+    const am_real t0 = AM_SIN(q[5]);
+    const am_real t1 = AM_SIN(q[6]);
+    const am_real t2 = AM_COS(q[5]);
+    const am_real t3 = AM_SIN(q[3] + q[4]);
+    const am_real t4 = AM_COS(q[6]);
+    const am_real t5 = t0*t4 + t1*t2;
+    const am_real t6 = AM_COS(q[3] + q[4]);
+    const am_real t7 = -t0*t1 + t2*t4;
+    const am_real t8 = qdot[3]*t3;
+    const am_real t9 = k[25]*t5;
+    const am_real t10 = qdot[6]*t9;
+    const am_real t11 = qdot[4]*t3;
+    const am_real t12 = k[24]*t6;
+    const am_real t13 = qdot[5]*qdot[6];
+    const am_real t14 = t13*t7;
+    const am_real t15 = (qdot[6]*qdot[6]);
+    const am_real t16 = k[7]*t7;
+    const am_real t17 = t15*t16;
+    const am_real t18 = (qdot[3]*qdot[3]);
+    const am_real t19 = k[6]*t2 + t16;
+    const am_real t20 = t19*t6;
+    const am_real t21 = (qdot[4]*qdot[4]);
+    const am_real t22 = (qdot[5]*qdot[5]);
+    const am_real t23 = k[9]*t5;
+    const am_real t24 = k[8]*t0 + t23;
+    const am_real t25 = AM_REAL(2.0)*qdot[5];
+    const am_real t26 = t24*t25;
+    const am_real t27 = qdot[3]*qdot[4];
+    const am_real t28 = AM_REAL(2.0)*t27;
+    const am_real t29 = qdot[6]*t5;
+    const am_real t30 = t12*t29;
+    const am_real t31 = t19*t3;
+    const am_real t32 = t25*t6*(k[6]*t0 + k[7]*t5);
+    const am_real t33 = k[0]*t2 + k[1]*t7;
     const am_real t34 = k[24]*t29*t33;
-    const am_real t35 = t17*t24;
-    const am_real t36 = t33*(k[18]*t24 + k[19]*t9);
+    const am_real t35 = t0*t2;
+    const am_real t36 = t33*(k[18]*t0 + k[19]*t5);
     const am_real t37 = qdot[5]*(k[10]*t36 + k[26]*t35);
-    const am_real t38 = qdot[3]*t34 + qdot[3]*t37 + qdot[4]*t34 + qdot[4]*t37;
-    const am_real t39 = AM_SIN(q[6]);
-    const am_real t40 = k[11]*t35 + k[22]*t36;
-    const am_real t41 = t25*t33;
+    const am_real t38 = t34*(qdot[3] + qdot[4]) + t37*(qdot[3] + qdot[4]);
+    const am_real t39 = k[11]*t35 + k[22]*t36;
+    const am_real t40 = t23*t33;
     if (Cbar_qdot != 0) {
-        Cbar_qdot[0] = t1*t15 + t11*t12 + t11*t8 + t12*t28 + t16*t19 + t19*t20 + t19*t21 + t19*t23 + t2*t6
-            + t28*t8;
-        Cbar_qdot[1] = k[24]*t6*t7 + qdot[3]*t30 + qdot[3]*t32 + qdot[4]*t30 + qdot[4]*t32 + t15*t7 + t16*t31
-            + t20*t31 + t21*t31 + t23*t31;
-        Cbar_qdot[2] = t10*t5 + t13*t25 + t21*t26;
+        Cbar_qdot[0] = t11*(t10 + t26) + t12*t14 + t17*t6 + t20*(t18 + t21 + t22 + t28) + t8*(t10 + t26);
+        Cbar_qdot[1] = t3*(k[24]*t14 + t17) + t30*(qdot[3] + qdot[4]) + t31*(t18 + t21 + t22 + t28)
+            + t32*(qdot[3] + qdot[4]);
+        Cbar_qdot[2] = t13*t9 + t15*t23 + t22*t24;
         Cbar_qdot[3] = t38;
         Cbar_qdot[4] = t38;
-        Cbar_qdot[5] = k[23]*t13*t39 + k[29]*t39*t5 + t16*t40 + t20*t40 + t22*(k[27]*t36 + k[28]*t35);
-        Cbar_qdot[6] = k[16]*t21*t39 + t10*t22*t33 + t16*t41 + t20*t41;
+        Cbar_qdot[5] = t1*(k[23]*t15 + k[29]*t13) + t27*(k[27]*t36 + k[28]*t35) + t39*(t18 + t21);
+        Cbar_qdot[6] = k[16]*t1*t22 + t27*t33*t9 + t40*(t18 + t21);
     }
 }
 
@@ -591,269 +595,271 @@ void am_hexacopter_flight_gravity_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     am_real gbar[7])
 {
     const am_real *k = pp->k;
-    const am_real t0 = k[32]*AM_COS(q[5] + q[6]);
+    const am_real t0 = AM_COS(q[5]);
+    const am_real t1 = AM_COS(q[5] + q[6]);
+    const am_real t2 = k[32]*t1;
     if (gbar != 0) {
         int i;
         for (i = 0; i < 7; ++i) {
             gbar[i] = AM_REAL(0.0);
         }
         gbar[2] = k[30];
-        gbar[5] = k[31]*AM_COS(q[5]) + t0;
-        gbar[6] = t0;
+        gbar[5] = k[31]*t0 + t2;
+        gbar[6] = t2;
     }
 }
 
-/* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 63 operations (11 add, 45 mul, 3 sin, 4 cos). */
+/* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 67 operations (12 add, 49 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_mass_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real M[49])
 {
     const am_real *k = pp->k;
-    const am_real t0 = AM_COS(q[5]);
-    const am_real t1 = q[5] + q[6];
-    const am_real t2 = AM_COS(t1);
-    const am_real t3 = k[6]*t0 + k[7]*t2;
-    const am_real t4 = AM_SIN(q[4]);
-    const am_real t5 = t3*t4;
-    const am_real t6 = k[34]*t5;
-    const am_real t7 = AM_SIN(t1);
-    const am_real t8 = k[6]*AM_SIN(q[5]) + k[7]*t7;
-    const am_real t9 = AM_COS(q[4]);
-    const am_real t10 = t8*t9;
-    const am_real t11 = t7*t9;
-    const am_real t12 = t9*(k[8]*t0 + k[9]*t2);
-    const am_real t13 = k[37]*t12;
-    const am_real t14 = t4*t8;
-    const am_real t15 = t4*t7;
-    const am_real t16 = k[0]*t0 + k[1]*t2;
-    const am_real t17 = k[10]*(t16*t16) + k[11]*(t0*t0);
-    const am_real t18 = k[13] + t17;
-    const am_real t19 = AM_COS(q[6]);
-    const am_real t20 = k[16]*t19 + k[17];
+    const am_real t0 = AM_SIN(q[4]);
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_COS(q[4]);
+    const am_real t3 = AM_COS(q[5]);
+    const am_real t4 = AM_COS(q[6]);
+    const am_real t5 = AM_SIN(q[6]);
+    const am_real t6 = t1*t4 + t3*t5;
+    const am_real t7 = -t1*t5 + t3*t4;
+    const am_real t8 = k[6]*t3 + k[7]*t7;
+    const am_real t9 = t0*t8;
+    const am_real t10 = k[34]*t9;
+    const am_real t11 = k[6]*t1 + k[7]*t6;
+    const am_real t12 = t11*t2;
+    const am_real t13 = t2*t6;
+    const am_real t14 = t2*(k[8]*t3 + k[9]*t7);
+    const am_real t15 = k[37]*t14;
+    const am_real t16 = t0*t11;
+    const am_real t17 = t0*t6;
+    const am_real t18 = k[0]*t3 + k[1]*t7;
+    const am_real t19 = k[10]*(t18*t18) + k[11]*(t3*t3);
+    const am_real t20 = k[13] + t19;
+    const am_real t21 = k[16]*t4 + k[17];
     if (M != 0) {
         M[0] = k[33]; /* (0, 0) */
         M[1] = AM_REAL(0.0); /* (0, 1) */
         M[2] = AM_REAL(0.0); /* (0, 2) */
-        M[3] = t6; /* (0, 3) */
-        M[4] = t6; /* (0, 4) */
-        M[5] = k[34]*t10; /* (0, 5) */
-        M[6] = k[35]*t11; /* (0, 6) */
+        M[3] = t10; /* (0, 3) */
+        M[4] = t10; /* (0, 4) */
+        M[5] = k[34]*t12; /* (0, 5) */
+        M[6] = k[35]*t13; /* (0, 6) */
         M[7] = AM_REAL(0.0); /* (1, 0) */
         M[8] = k[36]; /* (1, 1) */
         M[9] = AM_REAL(0.0); /* (1, 2) */
-        M[10] = t13; /* (1, 3) */
-        M[11] = t13; /* (1, 4) */
-        M[12] = k[37]*t14; /* (1, 5) */
-        M[13] = k[38]*t15; /* (1, 6) */
+        M[10] = t15; /* (1, 3) */
+        M[11] = t15; /* (1, 4) */
+        M[12] = k[37]*t16; /* (1, 5) */
+        M[13] = k[38]*t17; /* (1, 6) */
         M[14] = AM_REAL(0.0); /* (2, 0) */
         M[15] = AM_REAL(0.0); /* (2, 1) */
         M[16] = k[39]; /* (2, 2) */
         M[17] = AM_REAL(0.0); /* (2, 3) */
         M[18] = AM_REAL(0.0); /* (2, 4) */
-        M[19] = k[40]*t3; /* (2, 5) */
-        M[20] = k[41]*t2; /* (2, 6) */
-        M[21] = k[42]*t5; /* (3, 0) */
-        M[22] = k[42]*t12; /* (3, 1) */
+        M[19] = k[40]*t8; /* (2, 5) */
+        M[20] = k[41]*t7; /* (2, 6) */
+        M[21] = k[42]*t9; /* (3, 0) */
+        M[22] = k[42]*t14; /* (3, 1) */
         M[23] = AM_REAL(0.0); /* (3, 2) */
-        M[24] = k[42]*(k[43] + t17); /* (3, 3) */
-        M[25] = k[42]*t18; /* (3, 4) */
+        M[24] = k[42]*(k[43] + t19); /* (3, 3) */
+        M[25] = k[42]*t20; /* (3, 4) */
         M[26] = AM_REAL(0.0); /* (3, 5) */
         M[27] = AM_REAL(0.0); /* (3, 6) */
-        M[28] = k[44]*t5; /* (4, 0) */
-        M[29] = k[44]*t12; /* (4, 1) */
+        M[28] = k[44]*t9; /* (4, 0) */
+        M[29] = k[44]*t14; /* (4, 1) */
         M[30] = AM_REAL(0.0); /* (4, 2) */
-        M[31] = k[44]*t18; /* (4, 3) */
-        M[32] = k[44]*(k[45] + t17); /* (4, 4) */
+        M[31] = k[44]*t20; /* (4, 3) */
+        M[32] = k[44]*(k[45] + t19); /* (4, 4) */
         M[33] = AM_REAL(0.0); /* (4, 5) */
         M[34] = AM_REAL(0.0); /* (4, 6) */
-        M[35] = k[46]*t10; /* (5, 0) */
-        M[36] = k[46]*t14; /* (5, 1) */
-        M[37] = k[46]*t3; /* (5, 2) */
+        M[35] = k[46]*t12; /* (5, 0) */
+        M[36] = k[46]*t16; /* (5, 1) */
+        M[37] = k[46]*t8; /* (5, 2) */
         M[38] = AM_REAL(0.0); /* (5, 3) */
         M[39] = AM_REAL(0.0); /* (5, 4) */
-        M[40] = k[46]*(k[14]*t19 + k[47]); /* (5, 5) */
-        M[41] = k[46]*t20; /* (5, 6) */
-        M[42] = k[48]*t11; /* (6, 0) */
-        M[43] = k[48]*t15; /* (6, 1) */
-        M[44] = k[48]*t2; /* (6, 2) */
+        M[40] = k[46]*(k[14]*t4 + k[47]); /* (5, 5) */
+        M[41] = k[46]*t21; /* (5, 6) */
+        M[42] = k[48]*t13; /* (6, 0) */
+        M[43] = k[48]*t17; /* (6, 1) */
+        M[44] = k[48]*t7; /* (6, 2) */
         M[45] = AM_REAL(0.0); /* (6, 3) */
         M[46] = AM_REAL(0.0); /* (6, 4) */
-        M[47] = k[49]*t20; /* (6, 5) */
+        M[47] = k[49]*t21; /* (6, 5) */
         M[48] = k[50]; /* (6, 6) */
     }
 }
 
-/* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 149 operations (38 add, 104 mul, 4 sin, 3 cos). */
+/* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 144 operations (39 add, 99 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_coriolis_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real C[49])
 {
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[4]);
-    const am_real t1 = q[5] + q[6];
-    const am_real t2 = AM_SIN(t1);
-    const am_real t3 = k[9]*t2;
-    const am_real t4 = mu[6]*t3;
-    const am_real t5 = AM_COS(q[5]);
-    const am_real t6 = AM_COS(t1);
-    const am_real t7 = k[7]*t6;
-    const am_real t8 = k[6]*t5 + t7;
-    const am_real t9 = AM_COS(q[4]);
-    const am_real t10 = t8*t9;
-    const am_real t11 = AM_SIN(q[5]);
-    const am_real t12 = k[8]*t11 + t3;
-    const am_real t13 = mu[5]*t12;
-    const am_real t14 = k[34]*(mu[3]*t10 + mu[4]*t10 + t0*t13 + t0*t4);
-    const am_real t15 = t7*t9;
-    const am_real t16 = mu[6]*t15;
-    const am_real t17 = t0*t12;
-    const am_real t18 = t0*t3;
-    const am_real t19 = k[7]*t2;
-    const am_real t20 = t19*t9;
-    const am_real t21 = t0*t8;
-    const am_real t22 = mu[3]*t21;
-    const am_real t23 = k[6]*t11 + t19;
-    const am_real t24 = t23*t9;
-    const am_real t25 = k[37]*(mu[4]*t21 + mu[5]*t24 + mu[6]*t20 + t22);
-    const am_real t26 = t0*t7;
-    const am_real t27 = mu[6]*t26;
-    const am_real t28 = mu[3]*t24;
-    const am_real t29 = mu[3]*t9;
-    const am_real t30 = t29*(k[8]*t5 + k[9]*t6);
-    const am_real t31 = k[0]*t5 + k[1]*t6;
-    const am_real t32 = t19*t31;
-    const am_real t33 = t11*t5;
-    const am_real t34 = t31*(k[18]*t11 + k[19]*t2);
-    const am_real t35 = k[20]*t34 + k[21]*t33;
-    const am_real t36 = mu[5]*t35 + mu[6]*t32;
-    const am_real t37 = mu[3]*t35 + mu[4]*t35;
-    const am_real t38 = mu[3]*t32 + mu[4]*t32;
-    const am_real t39 = mu[3]*t0;
-    const am_real t40 = k[11]*t33 + k[22]*t34;
-    const am_real t41 = k[46]*(mu[3]*t40 + mu[4]*t40);
-    const am_real t42 = AM_SIN(q[6]);
-    const am_real t43 = k[23]*t42;
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_SIN(q[6]);
+    const am_real t3 = AM_COS(q[4]);
+    const am_real t4 = AM_COS(q[5]);
+    const am_real t5 = AM_COS(q[6]);
+    const am_real t6 = t1*t5 + t2*t4;
+    const am_real t7 = -t1*t2 + t4*t5;
+    const am_real t8 = k[9]*t6;
+    const am_real t9 = mu[6]*t8;
+    const am_real t10 = k[8]*t1 + t8;
+    const am_real t11 = mu[5]*t10;
+    const am_real t12 = k[7]*t7;
+    const am_real t13 = k[6]*t4 + t12;
+    const am_real t14 = t13*t3;
+    const am_real t15 = k[34]*(t0*(t11 + t9) + t14*(mu[3] + mu[4]));
+    const am_real t16 = t12*t3;
+    const am_real t17 = mu[6]*t16;
+    const am_real t18 = t0*t10;
+    const am_real t19 = t0*t8;
+    const am_real t20 = k[7]*t6;
+    const am_real t21 = t20*t3;
+    const am_real t22 = t0*t13;
+    const am_real t23 = mu[3]*t22;
+    const am_real t24 = k[6]*t1 + t20;
+    const am_real t25 = t24*t3;
+    const am_real t26 = k[37]*(mu[4]*t22 + mu[5]*t25 + mu[6]*t21 + t23);
+    const am_real t27 = t0*t12;
+    const am_real t28 = mu[6]*t27;
+    const am_real t29 = mu[3]*t25;
+    const am_real t30 = mu[3]*t3;
+    const am_real t31 = t30*(k[8]*t4 + k[9]*t7);
+    const am_real t32 = k[0]*t4 + k[1]*t7;
+    const am_real t33 = t20*t32;
+    const am_real t34 = t1*t4;
+    const am_real t35 = t32*(k[18]*t1 + k[19]*t6);
+    const am_real t36 = k[20]*t35 + k[21]*t34;
+    const am_real t37 = mu[5]*t36 + mu[6]*t33;
+    const am_real t38 = t36*(mu[3] + mu[4]);
+    const am_real t39 = t33*(mu[3] + mu[4]);
+    const am_real t40 = mu[3]*t0;
+    const am_real t41 = k[11]*t34 + k[22]*t35;
+    const am_real t42 = k[46]*t41*(mu[3] + mu[4]);
+    const am_real t43 = k[23]*t2;
     const am_real t44 = mu[6]*t43;
-    const am_real t45 = t3*t31;
-    const am_real t46 = k[49]*(mu[3]*t45 + mu[4]*t45);
+    const am_real t45 = t32*t8;
+    const am_real t46 = k[49]*t45*(mu[3] + mu[4]);
     if (C != 0) {
         C[0] = k[51]; /* (0, 0) */
         C[1] = k[52]*mu[3]; /* (0, 1) */
         C[2] = AM_REAL(0.0); /* (0, 2) */
-        C[3] = t14; /* (0, 3) */
-        C[4] = t14; /* (0, 4) */
-        C[5] = k[34]*(mu[3]*t17 + mu[4]*t17 + mu[5]*t10 + t16); /* (0, 5) */
-        C[6] = k[34]*(mu[3]*t18 + mu[4]*t18 + mu[5]*t15 + t16); /* (0, 6) */
+        C[3] = t15; /* (0, 3) */
+        C[4] = t15; /* (0, 4) */
+        C[5] = k[34]*(mu[5]*t14 + t17 + t18*(mu[3] + mu[4])); /* (0, 5) */
+        C[6] = k[34]*(mu[5]*t16 + t17 + t19*(mu[3] + mu[4])); /* (0, 6) */
         C[7] = k[53]*mu[3]; /* (1, 0) */
         C[8] = k[54]; /* (1, 1) */
         C[9] = AM_REAL(0.0); /* (1, 2) */
-        C[10] = t25; /* (1, 3) */
-        C[11] = t25; /* (1, 4) */
-        C[12] = k[37]*(mu[4]*t24 + mu[5]*t21 + t27 + t28); /* (1, 5) */
-        C[13] = k[37]*(mu[3]*t20 + mu[4]*t20 + mu[5]*t26 + t27); /* (1, 6) */
+        C[10] = t26; /* (1, 3) */
+        C[11] = t26; /* (1, 4) */
+        C[12] = k[37]*(mu[4]*t25 + mu[5]*t22 + t28 + t29); /* (1, 5) */
+        C[13] = k[37]*(mu[5]*t27 + t21*(mu[3] + mu[4]) + t28); /* (1, 6) */
         C[14] = AM_REAL(0.0); /* (2, 0) */
         C[15] = AM_REAL(0.0); /* (2, 1) */
         C[16] = k[55]; /* (2, 2) */
         C[17] = AM_REAL(0.0); /* (2, 3) */
         C[18] = AM_REAL(0.0); /* (2, 4) */
-        C[19] = k[40]*(t13 + t4); /* (2, 5) */
-        C[20] = k[40]*(mu[5]*t3 + t4); /* (2, 6) */
-        C[21] = k[42]*t30; /* (3, 0) */
-        C[22] = k[56]*t22; /* (3, 1) */
+        C[19] = k[40]*(t11 + t9); /* (2, 5) */
+        C[20] = k[40]*(mu[5]*t8 + t9); /* (2, 6) */
+        C[21] = k[42]*t31; /* (3, 0) */
+        C[22] = k[56]*t23; /* (3, 1) */
         C[23] = AM_REAL(0.0); /* (3, 2) */
-        C[24] = k[42]*(k[57] + t36); /* (3, 3) */
-        C[25] = k[42]*t36; /* (3, 4) */
-        C[26] = k[42]*t37; /* (3, 5) */
-        C[27] = k[42]*t38; /* (3, 6) */
-        C[28] = k[44]*t30; /* (4, 0) */
-        C[29] = k[58]*t22; /* (4, 1) */
+        C[24] = k[42]*(k[57] + t37); /* (3, 3) */
+        C[25] = k[42]*t37; /* (3, 4) */
+        C[26] = k[42]*t38; /* (3, 5) */
+        C[27] = k[42]*t39; /* (3, 6) */
+        C[28] = k[44]*t31; /* (4, 0) */
+        C[29] = k[58]*t23; /* (4, 1) */
         C[30] = AM_REAL(0.0); /* (4, 2) */
-        C[31] = k[44]*t36; /* (4, 3) */
-        C[32] = k[44]*(k[59] + t36); /* (4, 4) */
-        C[33] = k[44]*t37; /* (4, 5) */
-        C[34] = k[44]*t38; /* (4, 6) */
-        C[35] = k[46]*t23*t39; /* (5, 0) */
-        C[36] = k[60]*t28; /* (5, 1) */
+        C[31] = k[44]*t37; /* (4, 3) */
+        C[32] = k[44]*(k[59] + t37); /* (4, 4) */
+        C[33] = k[44]*t38; /* (4, 5) */
+        C[34] = k[44]*t39; /* (4, 6) */
+        C[35] = k[46]*t24*t40; /* (5, 0) */
+        C[36] = k[60]*t29; /* (5, 1) */
         C[37] = AM_REAL(0.0); /* (5, 2) */
-        C[38] = t41; /* (5, 3) */
-        C[39] = t41; /* (5, 4) */
+        C[38] = t42; /* (5, 3) */
+        C[39] = t42; /* (5, 4) */
         C[40] = k[46]*(k[61] + t44); /* (5, 5) */
         C[41] = k[46]*(mu[5]*t43 + t44); /* (5, 6) */
-        C[42] = k[48]*t2*t39; /* (6, 0) */
-        C[43] = k[62]*t2*t29; /* (6, 1) */
+        C[42] = k[48]*t40*t6; /* (6, 0) */
+        C[43] = k[62]*t30*t6; /* (6, 1) */
         C[44] = AM_REAL(0.0); /* (6, 2) */
         C[45] = t46; /* (6, 3) */
         C[46] = t46; /* (6, 4) */
-        C[47] = k[63]*mu[5]*t42; /* (6, 5) */
+        C[47] = k[63]*mu[5]*t2; /* (6, 5) */
         C[48] = k[64]; /* (6, 6) */
     }
 }
 
-/* C(q, mu) mu (paper eq. 49); 176 operations (55 add, 114 mul, 4 sin, 3 cos). */
+/* C(q, mu) mu (paper eq. 49); 164 operations (56 add, 102 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_coriolis_mu(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real C_mu[7])
 {
     const am_real *k = pp->k;
-    const am_real t0 = mu[1]*mu[3];
-    const am_real t1 = AM_COS(q[4]);
-    const am_real t2 = k[24]*t1;
-    const am_real t3 = q[5] + q[6];
-    const am_real t4 = AM_COS(t3);
-    const am_real t5 = mu[5]*mu[6];
-    const am_real t6 = t4*t5;
-    const am_real t7 = AM_SIN(q[4]);
-    const am_real t8 = mu[3]*t7;
-    const am_real t9 = AM_SIN(t3);
-    const am_real t10 = k[25]*t9;
+    const am_real t0 = AM_SIN(q[4]);
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_SIN(q[6]);
+    const am_real t3 = AM_COS(q[4]);
+    const am_real t4 = AM_COS(q[5]);
+    const am_real t5 = AM_COS(q[6]);
+    const am_real t6 = t1*t5 + t2*t4;
+    const am_real t7 = -t1*t2 + t4*t5;
+    const am_real t8 = mu[1]*mu[3];
+    const am_real t9 = mu[3]*t0;
+    const am_real t10 = k[25]*t6;
     const am_real t11 = mu[6]*t10;
-    const am_real t12 = mu[4]*t7;
-    const am_real t13 = (mu[6]*mu[6]);
-    const am_real t14 = k[7]*t4;
-    const am_real t15 = t13*t14;
-    const am_real t16 = (mu[3]*mu[3]);
-    const am_real t17 = AM_COS(q[5]);
-    const am_real t18 = k[6]*t17 + t14;
-    const am_real t19 = t1*t18;
-    const am_real t20 = (mu[4]*mu[4]);
-    const am_real t21 = (mu[5]*mu[5]);
-    const am_real t22 = mu[3]*mu[4];
-    const am_real t23 = AM_REAL(2.0)*t22;
-    const am_real t24 = AM_SIN(q[5]);
-    const am_real t25 = k[9]*t9;
-    const am_real t26 = k[8]*t24 + t25;
-    const am_real t27 = AM_REAL(2.0)*mu[5];
-    const am_real t28 = t26*t27;
-    const am_real t29 = mu[0]*mu[3];
-    const am_real t30 = mu[6]*t9;
-    const am_real t31 = t2*t30;
-    const am_real t32 = t18*t7;
-    const am_real t33 = k[7]*t9;
-    const am_real t34 = k[6]*t24 + t33;
-    const am_real t35 = t1*t34;
-    const am_real t36 = t27*t35;
-    const am_real t37 = t17*t24;
-    const am_real t38 = k[0]*t17 + k[1]*t4;
-    const am_real t39 = t38*(k[18]*t24 + k[19]*t9);
-    const am_real t40 = mu[5]*(k[10]*t39 + k[26]*t37);
-    const am_real t41 = k[24]*t30*t38;
-    const am_real t42 = mu[3]*t40 + mu[3]*t41 + mu[4]*t40 + mu[4]*t41 - t0*t32 + t1*t29*(k[8]*t17 + k[9]*t4);
-    const am_real t43 = AM_SIN(q[6]);
-    const am_real t44 = t29*t7;
-    const am_real t45 = k[11]*t37 + k[22]*t39;
-    const am_real t46 = t25*t38;
+    const am_real t12 = mu[4]*t0;
+    const am_real t13 = k[24]*t3;
+    const am_real t14 = mu[5]*mu[6];
+    const am_real t15 = t14*t7;
+    const am_real t16 = (mu[6]*mu[6]);
+    const am_real t17 = k[7]*t7;
+    const am_real t18 = t16*t17;
+    const am_real t19 = (mu[3]*mu[3]);
+    const am_real t20 = k[6]*t4 + t17;
+    const am_real t21 = t20*t3;
+    const am_real t22 = (mu[4]*mu[4]);
+    const am_real t23 = (mu[5]*mu[5]);
+    const am_real t24 = k[9]*t6;
+    const am_real t25 = k[8]*t1 + t24;
+    const am_real t26 = AM_REAL(2.0)*mu[5];
+    const am_real t27 = t25*t26;
+    const am_real t28 = mu[3]*mu[4];
+    const am_real t29 = AM_REAL(2.0)*t28;
+    const am_real t30 = mu[0]*mu[3];
+    const am_real t31 = mu[6]*t6;
+    const am_real t32 = t13*t31;
+    const am_real t33 = t0*t20;
+    const am_real t34 = k[7]*t6;
+    const am_real t35 = k[6]*t1 + t34;
+    const am_real t36 = t3*t35;
+    const am_real t37 = t26*t36;
+    const am_real t38 = t1*t4;
+    const am_real t39 = k[0]*t4 + k[1]*t7;
+    const am_real t40 = t39*(k[18]*t1 + k[19]*t6);
+    const am_real t41 = mu[5]*(k[10]*t40 + k[26]*t38);
+    const am_real t42 = k[24]*t31*t39;
+    const am_real t43 = t3*t30*(k[8]*t4 + k[9]*t7) - t33*t8 + t41*(mu[3] + mu[4]) + t42*(mu[3] + mu[4]);
+    const am_real t44 = t0*t30;
+    const am_real t45 = k[11]*t38 + k[22]*t40;
+    const am_real t46 = t24*t39;
     if (C_mu != 0) {
-        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t0 + t1*t15 + t11*t12 + t11*t8 + t12*t28 + t16*t19 + t19*t20
-            + t19*t21 + t19*t23 + t2*t6 + t28*t8);
-        C_mu[1] = k[37]*(k[24]*t6*t7 + k[5]*t29 + k[67]*mu[1] + mu[3]*t31 + mu[3]*t36 + mu[4]*t31
-            + mu[4]*t36 + t15*t7 + t16*t32 + t20*t32 + t21*t32 + t23*t32);
-        C_mu[2] = k[40]*(k[68]*mu[2] + t10*t5 + t13*t25 + t21*t26);
-        C_mu[3] = k[42]*(k[57]*mu[3] + t42);
-        C_mu[4] = k[44]*(k[59]*mu[4] + t42);
-        C_mu[5] = k[46]*(k[23]*t13*t43 + k[29]*t43*t5 + k[61]*mu[5] - t0*t35 + t16*t45 + t20*t45
-            + t22*(k[27]*t39 + k[28]*t37) + t34*t44);
-        C_mu[6] = k[49]*(k[16]*t21*t43 + k[69]*mu[6] + t0*t1*t25 + t10*t22*t38 + t16*t46 + t20*t46
-            + t33*t44);
+        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t12*(t11 + t27) + t13*t15 + t18*t3
+            + t21*(t19 + t22 + t23 + t29) + t9*(t11 + t27));
+        C_mu[1] = k[37]*(k[5]*t30 + k[67]*mu[1] + t0*(k[24]*t15 + t18) + t32*(mu[3] + mu[4])
+            + t33*(t19 + t22 + t23 + t29) + t37*(mu[3] + mu[4]));
+        C_mu[2] = k[40]*(k[68]*mu[2] + t10*t14 + t16*t24 + t23*t25);
+        C_mu[3] = k[42]*(k[57]*mu[3] + t43);
+        C_mu[4] = k[44]*(k[59]*mu[4] + t43);
+        C_mu[5] = k[46]*(k[61]*mu[5] + t2*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t40 + k[28]*t38) + t35*t44
+            - t36*t8 + t45*(t19 + t22));
+        C_mu[6] = k[49]*(k[16]*t2*t23 + k[69]*mu[6] + t10*t28*t39 + t24*t3*t8 + t34*t44 + t46*(t19 + t22));
     }
 }
 
@@ -863,19 +869,20 @@ void am_hexacopter_flight_gravity(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     am_real g[7])
 {
     const am_real *k = pp->k;
-    const am_real t0 = AM_COS(q[5] + q[6]);
+    const am_real t0 = AM_COS(q[5]);
+    const am_real t1 = AM_COS(q[5] + q[6]);
     if (g != 0) {
         int i;
         for (i = 0; i < 7; ++i) {
             g[i] = AM_REAL(0.0);
         }
         g[2] = k[70];
-        g[5] = k[46]*(k[31]*AM_COS(q[5]) + k[32]*t0);
-        g[6] = k[71]*t0;
+        g[5] = k[46]*(k[31]*t0 + k[32]*t1);
+        g[6] = k[71]*t1;
     }
 }
 
-/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 505 operations (171 add, 328 mul, 3 sin, 3 cos). */
+/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 392 operations (171 add, 215 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_regressor(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu_dot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Y[336])
@@ -884,169 +891,169 @@ void am_hexacopter_flight_regressor(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], co
     const am_real t0 = AM_SIN(q[4]);
     const am_real t1 = AM_SIN(q[5]);
     const am_real t2 = AM_SIN(q[6]);
-    const am_real t3 = t1*t2;
-    const am_real t4 = t0*t3;
-    const am_real t5 = AM_COS(q[5]);
-    const am_real t6 = AM_COS(q[6]);
-    const am_real t7 = t5*t6;
-    const am_real t8 = t0*t7;
-    const am_real t9 = mu_dot[5]*t6;
-    const am_real t10 = AM_COS(q[4]);
-    const am_real t11 = t1*t10;
-    const am_real t12 = mu_dot[5]*t5;
-    const am_real t13 = t10*t2;
-    const am_real t14 = mu_dot[6]*t6;
-    const am_real t15 = t10*t5;
+    const am_real t3 = AM_COS(q[4]);
+    const am_real t4 = AM_COS(q[5]);
+    const am_real t5 = AM_COS(q[6]);
+    const am_real t6 = t1*t2;
+    const am_real t7 = t0*t6;
+    const am_real t8 = t4*t5;
+    const am_real t9 = t0*t8;
+    const am_real t10 = mu_dot[5]*t5;
+    const am_real t11 = t1*t3;
+    const am_real t12 = mu_dot[6]*t5;
+    const am_real t13 = mu_dot[5]*t4;
+    const am_real t14 = t2*t3;
+    const am_real t15 = t3*t4;
     const am_real t16 = mu_dot[6]*t2;
     const am_real t17 = (mu[3]*mu[3]);
-    const am_real t18 = t10*t3;
+    const am_real t18 = t3*t6;
     const am_real t19 = (mu[4]*mu[4]);
     const am_real t20 = (mu[5]*mu[5]);
     const am_real t21 = t1*t20;
     const am_real t22 = (mu[6]*mu[6]);
     const am_real t23 = AM_REAL(2.0)*mu[3];
-    const am_real t24 = mu[4]*t23;
-    const am_real t25 = t10*t7;
-    const am_real t26 = t1*t6;
-    const am_real t27 = t0*t26;
-    const am_real t28 = mu[5]*t23;
-    const am_real t29 = t0*t5;
+    const am_real t24 = t1*t5;
+    const am_real t25 = t0*t24;
+    const am_real t26 = t23*t25;
+    const am_real t27 = AM_REAL(2.0)*mu[4];
+    const am_real t28 = t25*t27;
+    const am_real t29 = t0*t4;
     const am_real t30 = mu[5]*t2;
     const am_real t31 = t23*t30;
-    const am_real t32 = mu[6]*t23;
-    const am_real t33 = t2*t29;
-    const am_real t34 = AM_REAL(2.0)*mu[4];
-    const am_real t35 = t27*t34;
-    const am_real t36 = AM_REAL(2.0)*t30;
-    const am_real t37 = mu[4]*t36;
-    const am_real t38 = mu[6]*t34;
-    const am_real t39 = AM_REAL(2.0)*mu[5]*mu[6];
-    const am_real t40 = mu_dot[5]*t1;
-    const am_real t41 = mu[1]*mu[3];
-    const am_real t42 = t0*t1;
-    const am_real t43 = t10*t26;
-    const am_real t44 = t15*t2;
-    const am_real t45 = mu[5]*t11;
-    const am_real t46 = mu[0]*mu[3];
-    const am_real t47 = t2*t20;
-    const am_real t48 = t2*t22;
-    const am_real t49 = mu[6]*t36;
-    const am_real t50 = mu[0]*mu[3]*t10*t5*t6 + mu[1]*mu[3]*t0*t5*t6 + mu_dot[0]*t0*t1*t2 - mu_dot[0]*t8
-        + mu_dot[1]*t10*t5*t6 - mu_dot[1]*t18 - t18*t46 - t4*t41;
-    const am_real t51 = (t6*t6);
-    const am_real t52 = (t5*t5);
-    const am_real t53 = AM_REAL(2.0)*t3;
-    const am_real t54 = t53*t7;
-    const am_real t55 = t1*t5;
-    const am_real t56 = t51*t55;
-    const am_real t57 = AM_REAL(4.0)*mu[3];
+    const am_real t32 = t2*t29;
+    const am_real t33 = mu[6]*t32;
+    const am_real t34 = AM_REAL(2.0)*t30;
+    const am_real t35 = mu[4]*t34;
+    const am_real t36 = mu[4]*t23;
+    const am_real t37 = AM_REAL(2.0)*mu[5]*mu[6];
+    const am_real t38 = t3*t8;
+    const am_real t39 = mu_dot[5]*t1;
+    const am_real t40 = mu[1]*mu[3];
+    const am_real t41 = t0*t1;
+    const am_real t42 = t24*t3;
+    const am_real t43 = t23*t42;
+    const am_real t44 = t27*t42;
+    const am_real t45 = t15*t2;
+    const am_real t46 = mu[6]*t45;
+    const am_real t47 = mu[5]*t11;
+    const am_real t48 = mu[0]*mu[3];
+    const am_real t49 = t2*t20;
+    const am_real t50 = t2*t22;
+    const am_real t51 = mu[6]*t34;
+    const am_real t52 = mu_dot[0]*(t0*t1*t2 - t9) + t18*(-mu_dot[1] - t48)
+        + t4*t5*(mu[1]*mu[3]*t0 + t3*(mu[0]*mu[3] + mu_dot[1])) - t40*t7;
+    const am_real t53 = (t5*t5);
+    const am_real t54 = AM_REAL(2.0)*t6;
+    const am_real t55 = t54*t8;
+    const am_real t56 = (t4*t4);
+    const am_real t57 = t1*t4;
     const am_real t58 = mu[5]*t57;
-    const am_real t59 = t30*t52;
-    const am_real t60 = t57*t59;
-    const am_real t61 = mu[6]*t56;
-    const am_real t62 = t52*t57;
-    const am_real t63 = t2*t6;
-    const am_real t64 = mu[6]*t63;
-    const am_real t65 = AM_REAL(4.0)*mu[4];
-    const am_real t66 = mu[5]*t65;
-    const am_real t67 = t59*t65;
-    const am_real t68 = AM_REAL(2.0)*mu[3]*mu[5]*t2*t6 + AM_REAL(2.0)*mu[3]*mu[6]*t1*t5
-        + AM_REAL(2.0)*mu[3]*mu[6]*t2*t6 + AM_REAL(2.0)*mu[4]*mu[5]*t2*t6
-        + AM_REAL(2.0)*mu[4]*mu[6]*t1*t5 + AM_REAL(2.0)*mu[4]*mu[6]*t2*t6
-        + AM_REAL(2.0)*mu_dot[3]*t51*t52 - mu_dot[3]*t51 - mu_dot[3]*t54
-        + AM_REAL(2.0)*mu_dot[4]*t51*t52 - mu_dot[4]*t51 - mu_dot[4]*t54 - t52*t64*t65 - t56*t58
-        - t56*t66 - t57*t61 - t6*t60 - t6*t67 - t61*t65 - t62*t64;
-    const am_real t69 = t5*t53;
-    const am_real t70 = mu[6]*t2;
-    const am_real t71 = AM_REAL(2.0)*t52;
-    const am_real t72 = mu[3]*t71;
-    const am_real t73 = t1*t7;
-    const am_real t74 = AM_REAL(2.0)*mu[3]*mu[5]*t2 + AM_REAL(2.0)*mu[4]*mu[5]*t2 - mu[4]*t70*t71
-        + AM_REAL(2.0)*mu_dot[3]*t52*t6 - mu_dot[3]*t69 + AM_REAL(2.0)*mu_dot[4]*t52*t6
-        - mu_dot[4]*t69 - t32*t73 - t38*t73 - t58*t73 - t60 - t66*t73 - t67 - t70*t72;
-    const am_real t75 = -mu_dot[0]*t29 + mu_dot[1]*t15 + t15*t46 + t29*t41;
-    const am_real t76 = -mu[5]*t34*t55 + mu_dot[3]*t52 + mu_dot[4]*t52 - t28*t55;
-    const am_real t77 = mu[1]*mu[3]*t1*t10*t6 + mu[1]*mu[3]*t10*t2*t5 - mu_dot[0]*t43 - mu_dot[0]*t44
-        - mu_dot[1]*t27 - mu_dot[1]*t33 + mu_dot[2]*t1*t2 - mu_dot[2]*t7 - t27*t46 - t33*t46;
-    const am_real t78 = t2*t24;
-    const am_real t79 = t17*t2;
-    const am_real t80 = t6*t79;
-    const am_real t81 = t19*t2;
-    const am_real t82 = t6*t81;
-    const am_real t83 = mu[4]*t57;
-    const am_real t84 = t17*t55;
-    const am_real t85 = AM_REAL(2.0)*t51;
-    const am_real t86 = t19*t55;
-    const am_real t87 = mu[4]*t62*t63 + t56*t83 - t6*t78 + t71*t80 + t71*t82 - t80 - t82 + t84*t85 + t85*t86;
-    const am_real t88 = t3 - t7;
-    const am_real t89 = mu[4]*t2;
-    const am_real t90 = t52*t79;
-    const am_real t91 = t52*t81;
-    const am_real t92 = t17*t73;
-    const am_real t93 = t19*t73;
-    const am_real t94 = t24*t55;
+    const am_real t59 = AM_REAL(4.0)*mu[3];
+    const am_real t60 = t53*t59;
+    const am_real t61 = mu[6]*t57;
+    const am_real t62 = AM_REAL(4.0)*mu[4];
+    const am_real t63 = t53*t62;
+    const am_real t64 = t30*t56;
+    const am_real t65 = t59*t64;
+    const am_real t66 = mu[6]*t2;
+    const am_real t67 = t5*t66;
+    const am_real t68 = t56*t59;
+    const am_real t69 = t62*t64;
+    const am_real t70 = mu[6]*t1*t4*(AM_REAL(2.0)*mu[3] + AM_REAL(2.0)*mu[4])
+        + t5*(t2*(mu[3]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6]) + mu[4]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6])) - t65 - t69)
+        + t53*(-mu_dot[3] - mu_dot[4] + t56*(AM_REAL(2.0)*mu_dot[3] + AM_REAL(2.0)*mu_dot[4]))
+        + t55*(-mu_dot[3] - mu_dot[4]) + t58*(-t60 - t63) + t61*(-t60 - t63) + t67*(-t56*t62 - t68);
+    const am_real t71 = t4*t54;
+    const am_real t72 = t1*t8;
+    const am_real t73 = mu[5]*t72;
+    const am_real t74 = mu[6]*t72;
+    const am_real t75 = AM_REAL(2.0)*t56;
+    const am_real t76 = mu[3]*t75;
+    const am_real t77 = mu[5]*t2*(AM_REAL(2.0)*mu[3] + AM_REAL(2.0)*mu[4])
+        + t5*t56*(AM_REAL(2.0)*mu_dot[3] + AM_REAL(2.0)*mu_dot[4]) - t65 + t66*(-mu[4]*t75 - t76)
+        - t69 + t71*(-mu_dot[3] - mu_dot[4]) + t73*(-t59 - t62) + t74*(-t23 - t27);
+    const am_real t78 = t15*(mu_dot[1] + t48) + t29*(-mu_dot[0] + t40);
+    const am_real t79 = t56*(mu_dot[3] + mu_dot[4]) + t58*(-t23 - t27);
+    const am_real t80 = mu[1]*mu[3]*t2*t3*t4 + mu_dot[0]*(-t42 - t45) - mu_dot[2]*t8
+        + t1*(mu[1]*mu[3]*t3*t5 + mu_dot[2]*t2) + t25*(-mu_dot[1] - t48) + t32*(-mu_dot[1] - t48);
+    const am_real t81 = t2*t36;
+    const am_real t82 = t17*t2;
+    const am_real t83 = t5*t82;
+    const am_real t84 = t19*t2;
+    const am_real t85 = t5*t84;
+    const am_real t86 = mu[4]*t2;
+    const am_real t87 = t68*t86;
+    const am_real t88 = t17*t57;
+    const am_real t89 = AM_REAL(2.0)*t53;
+    const am_real t90 = t19*t57;
+    const am_real t91 = mu[4]*t57*t60 + t5*(-t81 + t87) + t75*(t83 + t85) - t83 - t85 + t89*(t88 + t90);
+    const am_real t92 = t6 - t8;
+    const am_real t93 = t17*t72;
+    const am_real t94 = t19*t72;
+    const am_real t95 = t56*t82;
+    const am_real t96 = t56*t84;
+    const am_real t97 = t36*t57;
     if (Y != 0) {
         int i;
         for (i = 0; i < 336; ++i) {
             Y[i] = AM_REAL(0.0);
         }
         Y[0] = mu[0]; /* (0, 0) */
-        Y[1] = mu[5]*t35 + mu[6]*t35 + mu_dot[3]*t4 - mu_dot[3]*t8 + mu_dot[4]*t4 - mu_dot[4]*t8
-            - t11*t14 - t11*t9 - t12*t13 + t13*t21 - t15*t16 + t17*t18 - t17*t25 + t18*t19 + t18*t22
-            + t18*t24 + t18*t39 - t19*t25 - t20*t25 - t22*t25 - t24*t25 - t25*t39 + t27*t28
-            + t27*t32 + t29*t31 + t29*t37 + t32*t33 + t33*t38; /* (0, 1) */
-        Y[2] = AM_REAL(2.0)*mu[3]*mu[5]*t0*t1 + AM_REAL(2.0)*mu[4]*mu[5]*t0*t1 - mu_dot[3]*t29
-            - mu_dot[4]*t29 - t10*t40 - t15*t17 - t15*t19 - t15*t20 - t15*t24; /* (0, 2) */
-        Y[3] = -t41; /* (0, 3) */
+        Y[1] = t11*(-t10 - t12) + t14*(-t13 + t21) - t15*t16 + t18*(t17 + t19 + t22 + t36 + t37)
+            + t26*(mu[5] + mu[6]) + t28*(mu[5] + mu[6]) + t29*(t31 + t35) + t33*(t23 + t27)
+            + t38*(-t17 - t19 - t20 - t22 - t36 - t37) + t7*(mu_dot[3] + mu_dot[4])
+            + t9*(-mu_dot[3] - mu_dot[4]); /* (0, 1) */
+        Y[2] = mu[5]*t0*t1*(AM_REAL(2.0)*mu[3] + AM_REAL(2.0)*mu[4]) + t15*(-t17 - t19 - t20 - t36)
+            + t29*(-mu_dot[3] - mu_dot[4]) - t3*t39; /* (0, 2) */
+        Y[3] = -t40; /* (0, 3) */
         Y[4] = mu_dot[0]; /* (0, 4) */
         Y[53] = mu[1]; /* (1, 5) */
-        Y[54] = AM_REAL(2.0)*mu[3]*mu[4]*t0*t1*t2 + AM_REAL(2.0)*mu[5]*mu[6]*t0*t1*t2 - mu[5]*t34*t43
-            + mu_dot[3]*t10*t5*t6 - mu_dot[3]*t18 + mu_dot[4]*t10*t5*t6 - mu_dot[4]*t18
-            + t0*t1*t17*t2 + t0*t1*t19*t2 + t0*t1*t2*t20 + t0*t1*t2*t22 - t0*t12*t2 - t14*t42
-            - t15*t31 - t15*t37 - t16*t29 - t17*t8 - t19*t8 - t20*t8 - t22*t8 - t24*t8 - t28*t43
-            - t32*t43 - t32*t44 - t38*t43 - t38*t44 - t39*t8 - t42*t9; /* (1, 6) */
-        Y[55] = mu_dot[3]*t10*t5 + mu_dot[4]*t10*t5 - t0*t40 - t17*t29 - t19*t29 - t20*t29 - t23*t45
-            - t24*t29 - t34*t45; /* (1, 7) */
-        Y[56] = t46; /* (1, 8) */
+        Y[54] = t0*t2*(t1*(AM_REAL(2.0)*mu[3]*mu[4] + AM_REAL(2.0)*mu[5]*mu[6] + t17 + t19 + t20 + t22) - t13)
+            + t15*(-t31 - t35) - t16*t29 + t18*(-mu_dot[3] - mu_dot[4])
+            + t3*t4*t5*(mu_dot[3] + mu_dot[4]) + t41*(-t10 - t12) + t43*(-mu[5] - mu[6])
+            + t44*(-mu[5] - mu[6]) + t46*(-t23 - t27) + t9*(-t17 - t19 - t20 - t22 - t36 - t37); /* (1, 6) */
+        Y[55] = -t0*t39 + t29*(-t17 - t19 - t20 - t36) + t3*t4*(mu_dot[3] + mu_dot[4])
+            + t47*(-t23 - t27); /* (1, 7) */
+        Y[56] = t48; /* (1, 8) */
         Y[57] = mu_dot[1]; /* (1, 9) */
         Y[106] = mu[2]; /* (2, 10) */
-        Y[107] = mu_dot[5]*t3 + mu_dot[6]*t3 - mu_dot[6]*t7 - t12*t6 + t21*t6 + t22*t26 + t26*t39
-            + t47*t5 + t48*t5 + t49*t5; /* (2, 11) */
-        Y[108] = -t12 + t21; /* (2, 12) */
+        Y[107] = -mu_dot[6]*t8 + t24*(t22 + t37) + t4*(t49 + t50 + t51) + t5*(-t13 + t21)
+            + t6*(mu_dot[5] + mu_dot[6]); /* (2, 11) */
+        Y[108] = -t13 + t21; /* (2, 12) */
         Y[109] = AM_REAL(1.0); /* (2, 13) */
         Y[110] = mu_dot[2]; /* (2, 14) */
         Y[159] = mu[3]; /* (3, 15) */
-        Y[160] = t50; /* (3, 16) */
-        Y[161] = t68; /* (3, 17) */
-        Y[162] = t74; /* (3, 18) */
+        Y[160] = t52; /* (3, 16) */
+        Y[161] = t70; /* (3, 17) */
+        Y[162] = t77; /* (3, 18) */
         Y[163] = mu_dot[4]; /* (3, 19) */
-        Y[164] = t75; /* (3, 20) */
-        Y[165] = t76; /* (3, 21) */
+        Y[164] = t78; /* (3, 20) */
+        Y[165] = t79; /* (3, 21) */
         Y[166] = mu_dot[3]; /* (3, 22) */
         Y[215] = mu[4]; /* (4, 23) */
-        Y[216] = t50; /* (4, 24) */
-        Y[217] = t68; /* (4, 25) */
-        Y[218] = t74; /* (4, 26) */
+        Y[216] = t52; /* (4, 24) */
+        Y[217] = t70; /* (4, 25) */
+        Y[218] = t77; /* (4, 26) */
         Y[219] = mu_dot[3]; /* (4, 27) */
-        Y[220] = t75; /* (4, 28) */
+        Y[220] = t78; /* (4, 28) */
         Y[221] = mu_dot[4]; /* (4, 29) */
-        Y[222] = t76; /* (4, 30) */
+        Y[222] = t79; /* (4, 30) */
         Y[271] = mu[5]; /* (5, 31) */
-        Y[272] = t77; /* (5, 32) */
-        Y[273] = t87; /* (5, 33) */
-        Y[274] = t88; /* (5, 34) */
-        Y[275] = t14 - t48 - t49 + t62*t89 + t73*t83 - t78 - t79 - t81 + AM_REAL(2.0)*t9
-            + AM_REAL(2.0)*t90 + AM_REAL(2.0)*t91 + AM_REAL(2.0)*t92 + AM_REAL(2.0)*t93; /* (5, 35) */
+        Y[272] = t80; /* (5, 32) */
+        Y[273] = t91; /* (5, 33) */
+        Y[274] = t92; /* (5, 34) */
+        Y[275] = mu[4]*t59*t72 + AM_REAL(2.0)*t10 + t12 - t50 - t51 - t81 - t82 - t84 + t87
+            + AM_REAL(2.0)*t93 + AM_REAL(2.0)*t94 + AM_REAL(2.0)*t95 + AM_REAL(2.0)*t96; /* (5, 35) */
         Y[276] = mu_dot[6]; /* (5, 36) */
-        Y[277] = mu[1]*mu[3]*t1*t10 - mu_dot[0]*t11 - mu_dot[1]*t42 - mu_dot[2]*t5 - t42*t46; /* (5, 37) */
-        Y[278] = -t5; /* (5, 38) */
-        Y[279] = t84 + t86 + t94; /* (5, 39) */
+        Y[277] = mu[1]*mu[3]*t1*t3 - mu_dot[0]*t11 - mu_dot[2]*t4 + t41*(-mu_dot[1] - t48); /* (5, 37) */
+        Y[278] = -t4; /* (5, 38) */
+        Y[279] = t88 + t90 + t97; /* (5, 39) */
         Y[280] = mu_dot[5]; /* (5, 40) */
         Y[329] = mu[6]; /* (6, 41) */
-        Y[330] = t77; /* (6, 42) */
-        Y[331] = -t84 - t86 + t87 - t94; /* (6, 43) */
-        Y[332] = t88; /* (6, 44) */
-        Y[333] = t24*t73 + t47 + t72*t89 + t9 + t90 + t91 + t92 + t93; /* (6, 45) */
+        Y[330] = t80; /* (6, 42) */
+        Y[331] = -t88 - t90 + t91 - t97; /* (6, 43) */
+        Y[332] = t92; /* (6, 44) */
+        Y[333] = t10 + t36*t72 + t49 + t76*t86 + t93 + t94 + t95 + t96; /* (6, 45) */
         Y[334] = mu_dot[5]; /* (6, 46) */
         Y[335] = mu_dot[6]; /* (6, 47) */
     }
@@ -1109,106 +1116,104 @@ void am_hexacopter_flight_base_parameters(const am_hexacopter_flight_prepared *p
     }
 }
 
-/* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 248 operations (71 add, 165 mul, 6 sin, 6 cos). */
+/* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 238 operations (74 add, 156 mul, 4 sin, 4 cos). */
 void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real xi[4], am_real J[28], am_real M[49], am_real C_mu[7], am_real g[7], am_real q_dot[7])
 {
     const am_real *k = pp->k;
-    const am_real t0 = q[3] + q[4];
-    const am_real t1 = AM_COS(t0);
-    const am_real t2 = AM_COS(q[5]);
-    const am_real t3 = q[5] + q[6];
-    const am_real t4 = AM_COS(t3);
-    const am_real t5 = k[0]*t2 + k[1]*t4;
-    const am_real t6 = t1*t5;
-    const am_real t7 = AM_SIN(t0);
-    const am_real t8 = t5*t7;
-    const am_real t9 = AM_SIN(q[5]);
-    const am_real t10 = AM_SIN(t3);
-    const am_real t11 = k[3]*t10;
-    const am_real t12 = k[2]*t9 + t11;
-    const am_real t13 = AM_COS(q[3]);
-    const am_real t14 = AM_SIN(q[3]);
-    const am_real t15 = -t8;
-    const am_real t16 = k[3]*t4;
-    const am_real t17 = k[7]*t4;
-    const am_real t18 = k[6]*t2 + t17;
-    const am_real t19 = AM_SIN(q[4]);
-    const am_real t20 = t18*t19;
-    const am_real t21 = k[34]*t20;
-    const am_real t22 = k[7]*t10;
-    const am_real t23 = k[6]*t9 + t22;
-    const am_real t24 = AM_COS(q[4]);
-    const am_real t25 = t23*t24;
-    const am_real t26 = t10*t24;
-    const am_real t27 = t24*(k[8]*t2 + k[9]*t4);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_SIN(q[5]);
+    const am_real t3 = AM_SIN(q[6]);
+    const am_real t4 = AM_COS(q[3]);
+    const am_real t5 = AM_COS(q[4]);
+    const am_real t6 = AM_COS(q[5]);
+    const am_real t7 = AM_COS(q[6]);
+    const am_real t8 = t0*t5 + t1*t4;
+    const am_real t9 = t2*t7 + t3*t6;
+    const am_real t10 = -t0*t1 + t4*t5;
+    const am_real t11 = -t2*t3 + t6*t7;
+    const am_real t12 = k[0]*t6 + k[1]*t11;
+    const am_real t13 = t10*t12;
+    const am_real t14 = t12*t8;
+    const am_real t15 = k[3]*t9;
+    const am_real t16 = k[2]*t2 + t15;
+    const am_real t17 = -t14;
+    const am_real t18 = k[3]*t11;
+    const am_real t19 = k[7]*t11;
+    const am_real t20 = k[6]*t6 + t19;
+    const am_real t21 = t1*t20;
+    const am_real t22 = k[34]*t21;
+    const am_real t23 = k[7]*t9;
+    const am_real t24 = k[6]*t2 + t23;
+    const am_real t25 = t24*t5;
+    const am_real t26 = t5*t9;
+    const am_real t27 = t5*(k[8]*t6 + k[9]*t11);
     const am_real t28 = k[37]*t27;
-    const am_real t29 = t19*t23;
-    const am_real t30 = t10*t19;
-    const am_real t31 = k[10]*(t5*t5) + k[11]*(t2*t2);
+    const am_real t29 = t1*t24;
+    const am_real t30 = t1*t9;
+    const am_real t31 = k[10]*(t12*t12) + k[11]*(t6*t6);
     const am_real t32 = k[13] + t31;
-    const am_real t33 = AM_COS(q[6]);
-    const am_real t34 = k[16]*t33 + k[17];
-    const am_real t35 = mu[1]*mu[3];
-    const am_real t36 = mu[5]*mu[6];
-    const am_real t37 = k[24]*t36*t4;
-    const am_real t38 = mu[3]*mu[6];
-    const am_real t39 = k[25]*t30;
-    const am_real t40 = mu[4]*mu[6];
-    const am_real t41 = (mu[6]*mu[6]);
-    const am_real t42 = t17*t41;
-    const am_real t43 = (mu[3]*mu[3]);
-    const am_real t44 = t18*t24;
-    const am_real t45 = (mu[4]*mu[4]);
-    const am_real t46 = (mu[5]*mu[5]);
-    const am_real t47 = mu[3]*mu[4];
-    const am_real t48 = AM_REAL(2.0)*t47;
-    const am_real t49 = AM_REAL(2.0)*mu[5];
-    const am_real t50 = mu[3]*t49;
-    const am_real t51 = k[9]*t10;
-    const am_real t52 = k[8]*t9 + t51;
-    const am_real t53 = t19*t52;
-    const am_real t54 = mu[4]*t49;
-    const am_real t55 = mu[0]*mu[3];
-    const am_real t56 = k[24]*t26;
-    const am_real t57 = k[25]*t10;
-    const am_real t58 = t2*t9;
-    const am_real t59 = t5*(k[18]*t9 + k[19]*t10);
-    const am_real t60 = mu[5]*(k[10]*t59 + k[26]*t58);
-    const am_real t61 = k[24]*t10*t5;
-    const am_real t62 = mu[3]*t60 + mu[4]*t60 - t20*t35 + t27*t55 + t38*t61 + t40*t61;
-    const am_real t63 = AM_SIN(q[6]);
-    const am_real t64 = k[11]*t58 + k[22]*t59;
-    const am_real t65 = t5*t51;
+    const am_real t33 = k[16]*t7 + k[17];
+    const am_real t34 = mu[1]*mu[3];
+    const am_real t35 = mu[3]*mu[6];
+    const am_real t36 = k[25]*t30;
+    const am_real t37 = mu[4]*mu[6];
+    const am_real t38 = mu[5]*mu[6];
+    const am_real t39 = k[24]*t11*t38;
+    const am_real t40 = (mu[6]*mu[6]);
+    const am_real t41 = t19*t40;
+    const am_real t42 = (mu[3]*mu[3]);
+    const am_real t43 = t20*t5;
+    const am_real t44 = (mu[4]*mu[4]);
+    const am_real t45 = (mu[5]*mu[5]);
+    const am_real t46 = AM_REAL(2.0)*mu[5];
+    const am_real t47 = mu[3]*t46;
+    const am_real t48 = k[9]*t9;
+    const am_real t49 = k[8]*t2 + t48;
+    const am_real t50 = t1*t49;
+    const am_real t51 = mu[4]*t46;
+    const am_real t52 = mu[3]*mu[4];
+    const am_real t53 = AM_REAL(2.0)*t52;
+    const am_real t54 = mu[0]*mu[3];
+    const am_real t55 = k[24]*t26;
+    const am_real t56 = k[25]*t9;
+    const am_real t57 = t2*t6;
+    const am_real t58 = t12*(k[18]*t2 + k[19]*t9);
+    const am_real t59 = mu[5]*(k[10]*t58 + k[26]*t57);
+    const am_real t60 = k[24]*t12*t9;
+    const am_real t61 = -t21*t34 + t27*t54 + t59*(mu[3] + mu[4]) + t60*(t35 + t37);
+    const am_real t62 = k[11]*t57 + k[22]*t58;
+    const am_real t63 = t12*t48;
     if (xi != 0) {
-        xi[0] = q[0] + t6;
-        xi[1] = q[1] + t8;
-        xi[2] = k[4] + q[2] + t12;
-        xi[3] = t0;
+        xi[0] = q[0] + t13;
+        xi[1] = q[1] + t14;
+        xi[2] = k[4] + q[2] + t16;
+        xi[3] = q[3] + q[4];
     }
     if (J != 0) {
-        J[0] = t13; /* (0, 0) */
-        J[1] = -t14; /* (0, 1) */
+        J[0] = t4; /* (0, 0) */
+        J[1] = -t0; /* (0, 1) */
         J[2] = AM_REAL(0.0); /* (0, 2) */
-        J[3] = t15; /* (0, 3) */
-        J[4] = t15; /* (0, 4) */
-        J[5] = t1*t12; /* (0, 5) */
-        J[6] = t1*t11; /* (0, 6) */
-        J[7] = t14; /* (1, 0) */
-        J[8] = t13; /* (1, 1) */
+        J[3] = t17; /* (0, 3) */
+        J[4] = t17; /* (0, 4) */
+        J[5] = t10*t16; /* (0, 5) */
+        J[6] = t10*t15; /* (0, 6) */
+        J[7] = t0; /* (1, 0) */
+        J[8] = t4; /* (1, 1) */
         J[9] = AM_REAL(0.0); /* (1, 2) */
-        J[10] = t6; /* (1, 3) */
-        J[11] = t6; /* (1, 4) */
-        J[12] = t12*t7; /* (1, 5) */
-        J[13] = t11*t7; /* (1, 6) */
+        J[10] = t13; /* (1, 3) */
+        J[11] = t13; /* (1, 4) */
+        J[12] = t16*t8; /* (1, 5) */
+        J[13] = t15*t8; /* (1, 6) */
         J[14] = AM_REAL(0.0); /* (2, 0) */
         J[15] = AM_REAL(0.0); /* (2, 1) */
         J[16] = AM_REAL(1.0); /* (2, 2) */
         J[17] = AM_REAL(0.0); /* (2, 3) */
         J[18] = AM_REAL(0.0); /* (2, 4) */
-        J[19] = k[2]*t2 + t16; /* (2, 5) */
-        J[20] = t16; /* (2, 6) */
+        J[19] = k[2]*t6 + t18; /* (2, 5) */
+        J[20] = t18; /* (2, 6) */
         J[21] = AM_REAL(0.0); /* (3, 0) */
         J[22] = AM_REAL(0.0); /* (3, 1) */
         J[23] = AM_REAL(0.0); /* (3, 2) */
@@ -1221,8 +1226,8 @@ void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], 
         M[0] = k[33]; /* (0, 0) */
         M[1] = AM_REAL(0.0); /* (0, 1) */
         M[2] = AM_REAL(0.0); /* (0, 2) */
-        M[3] = t21; /* (0, 3) */
-        M[4] = t21; /* (0, 4) */
+        M[3] = t22; /* (0, 3) */
+        M[4] = t22; /* (0, 4) */
         M[5] = k[34]*t25; /* (0, 5) */
         M[6] = k[35]*t26; /* (0, 6) */
         M[7] = AM_REAL(0.0); /* (1, 0) */
@@ -1237,16 +1242,16 @@ void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], 
         M[16] = k[39]; /* (2, 2) */
         M[17] = AM_REAL(0.0); /* (2, 3) */
         M[18] = AM_REAL(0.0); /* (2, 4) */
-        M[19] = k[40]*t18; /* (2, 5) */
-        M[20] = k[41]*t4; /* (2, 6) */
-        M[21] = k[42]*t20; /* (3, 0) */
+        M[19] = k[40]*t20; /* (2, 5) */
+        M[20] = k[41]*t11; /* (2, 6) */
+        M[21] = k[42]*t21; /* (3, 0) */
         M[22] = k[42]*t27; /* (3, 1) */
         M[23] = AM_REAL(0.0); /* (3, 2) */
         M[24] = k[42]*(k[43] + t31); /* (3, 3) */
         M[25] = k[42]*t32; /* (3, 4) */
         M[26] = AM_REAL(0.0); /* (3, 5) */
         M[27] = AM_REAL(0.0); /* (3, 6) */
-        M[28] = k[44]*t20; /* (4, 0) */
+        M[28] = k[44]*t21; /* (4, 0) */
         M[29] = k[44]*t27; /* (4, 1) */
         M[30] = AM_REAL(0.0); /* (4, 2) */
         M[31] = k[44]*t32; /* (4, 3) */
@@ -1255,31 +1260,31 @@ void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], 
         M[34] = AM_REAL(0.0); /* (4, 6) */
         M[35] = k[46]*t25; /* (5, 0) */
         M[36] = k[46]*t29; /* (5, 1) */
-        M[37] = k[46]*t18; /* (5, 2) */
+        M[37] = k[46]*t20; /* (5, 2) */
         M[38] = AM_REAL(0.0); /* (5, 3) */
         M[39] = AM_REAL(0.0); /* (5, 4) */
-        M[40] = k[46]*(k[14]*t33 + k[47]); /* (5, 5) */
-        M[41] = k[46]*t34; /* (5, 6) */
+        M[40] = k[46]*(k[14]*t7 + k[47]); /* (5, 5) */
+        M[41] = k[46]*t33; /* (5, 6) */
         M[42] = k[48]*t26; /* (6, 0) */
         M[43] = k[48]*t30; /* (6, 1) */
-        M[44] = k[48]*t4; /* (6, 2) */
+        M[44] = k[48]*t11; /* (6, 2) */
         M[45] = AM_REAL(0.0); /* (6, 3) */
         M[46] = AM_REAL(0.0); /* (6, 4) */
-        M[47] = k[49]*t34; /* (6, 5) */
+        M[47] = k[49]*t33; /* (6, 5) */
         M[48] = k[50]; /* (6, 6) */
     }
     if (C_mu != 0) {
-        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t35 + t24*t37 + t24*t42 + t38*t39 + t39*t40 + t43*t44
-            + t44*t45 + t44*t46 + t44*t48 + t50*t53 + t53*t54);
-        C_mu[1] = k[37]*(k[5]*t55 + k[67]*mu[1] + t19*t37 + t19*t42 + t20*t43 + t20*t45 + t20*t46
-            + t20*t48 + t25*t50 + t25*t54 + t38*t56 + t40*t56);
-        C_mu[2] = k[40]*(k[68]*mu[2] + t36*t57 + t41*t51 + t46*t52);
-        C_mu[3] = k[42]*(k[57]*mu[3] + t62);
-        C_mu[4] = k[44]*(k[59]*mu[4] + t62);
-        C_mu[5] = k[46]*(k[23]*t41*t63 + k[29]*t36*t63 + k[61]*mu[5] - t25*t35 + t29*t55 + t43*t64
-            + t45*t64 + t47*(k[27]*t59 + k[28]*t58));
-        C_mu[6] = k[49]*(k[16]*t46*t63 + k[69]*mu[6] + t19*t22*t55 + t24*t35*t51 + t43*t65 + t45*t65
-            + t47*t5*t57);
+        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t34 + t36*(t35 + t37) + t43*(t42 + t44 + t45 + t53)
+            + t5*(t39 + t41) + t50*(t47 + t51));
+        C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*(t39 + t41) + t21*(t42 + t44 + t45 + t53)
+            + t25*(t47 + t51) + t55*(t35 + t37));
+        C_mu[2] = k[40]*(k[68]*mu[2] + t38*t56 + t40*t48 + t45*t49);
+        C_mu[3] = k[42]*(k[57]*mu[3] + t61);
+        C_mu[4] = k[44]*(k[59]*mu[4] + t61);
+        C_mu[5] = k[46]*(k[61]*mu[5] - t25*t34 + t29*t54 + t3*(k[23]*t40 + k[29]*t38)
+            + t52*(k[27]*t58 + k[28]*t57) + t62*(t42 + t44));
+        C_mu[6] = k[49]*(k[16]*t3*t45 + k[69]*mu[6] + t1*t23*t54 + t12*t52*t56 + t34*t48*t5
+            + t63*(t42 + t44));
     }
     if (g != 0) {
         int i;
@@ -1287,17 +1292,212 @@ void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], 
             g[i] = AM_REAL(0.0);
         }
         g[2] = k[70];
-        g[5] = k[46]*(k[31]*t2 + k[32]*t4);
-        g[6] = k[71]*t4;
+        g[5] = k[46]*(k[31]*t6 + k[32]*t11);
+        g[6] = k[71]*t11;
     }
     if (q_dot != 0) {
-        q_dot[0] = mu[0]*t13 - mu[1]*t14;
-        q_dot[1] = mu[0]*t14 + mu[1]*t13;
+        q_dot[0] = mu[0]*t4 - mu[1]*t0;
+        q_dot[1] = mu[0]*t0 + mu[1]*t4;
         q_dot[2] = mu[2];
         q_dot[3] = mu[3];
         q_dot[4] = mu[4];
         q_dot[5] = mu[5];
         q_dot[6] = mu[6];
+    }
+}
+
+void am_hexacopter_flight_fused_terms_batch(long count, const am_real *q, const am_real *mu, const am_hexacopter_flight_prepared *pp,
+    am_real *xi, am_real *J, am_real *M, am_real *C_mu, am_real *g, am_real *q_dot)
+{
+    long s;
+    for (s = 0; s < count; ++s) {
+        am_hexacopter_flight_fused_terms(q + s*AM_HEXACOPTER_FLIGHT_NQ, mu + s*AM_HEXACOPTER_FLIGHT_NQ, pp,
+            xi != 0 ? xi + s*4 : 0, 
+            J != 0 ? J + s*28 : 0, 
+            M != 0 ? M + s*49 : 0, 
+            C_mu != 0 ? C_mu + s*7 : 0, 
+            g != 0 ? g + s*7 : 0, 
+            q_dot != 0 ? q_dot + s*7 : 0);
+    }
+}
+
+/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33); 156 operations (51 add, 97 mul, 4 sin, 4 cos). */
+void am_hexacopter_flight_joint_space_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
+    am_real Mbar[49], am_real Cbar_qdot[7], am_real gbar[7], am_real J[28])
+{
+    const am_real *k = pp->k;
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_SIN(q[6]);
+    const am_real t3 = AM_COS(q[3]);
+    const am_real t4 = AM_COS(q[5]);
+    const am_real t5 = AM_COS(q[6]);
+    const am_real t6 = AM_SIN(q[3] + q[4]);
+    const am_real t7 = t1*t5 + t2*t4;
+    const am_real t8 = AM_COS(q[3] + q[4]);
+    const am_real t9 = -t1*t2 + t4*t5;
+    const am_real t10 = k[7]*t9;
+    const am_real t11 = k[6]*t4 + t10;
+    const am_real t12 = t11*t6;
+    const am_real t13 = k[7]*t7;
+    const am_real t14 = k[6]*t1 + t13;
+    const am_real t15 = t14*t8;
+    const am_real t16 = t13*t8;
+    const am_real t17 = t8*(k[8]*t4 + k[9]*t9);
+    const am_real t18 = t14*t6;
+    const am_real t19 = t13*t6;
+    const am_real t20 = k[0]*t4 + k[1]*t9;
+    const am_real t21 = k[10]*(t20*t20) + k[11]*(t4*t4);
+    const am_real t22 = k[13] + t21;
+    const am_real t23 = k[16]*t5 + k[17];
+    const am_real t24 = qdot[3]*t6;
+    const am_real t25 = k[25]*t7;
+    const am_real t26 = qdot[6]*t25;
+    const am_real t27 = qdot[4]*t6;
+    const am_real t28 = k[24]*t8;
+    const am_real t29 = qdot[5]*qdot[6];
+    const am_real t30 = t29*t9;
+    const am_real t31 = (qdot[6]*qdot[6]);
+    const am_real t32 = t10*t31;
+    const am_real t33 = (qdot[3]*qdot[3]);
+    const am_real t34 = t11*t8;
+    const am_real t35 = (qdot[4]*qdot[4]);
+    const am_real t36 = (qdot[5]*qdot[5]);
+    const am_real t37 = k[9]*t7;
+    const am_real t38 = k[8]*t1 + t37;
+    const am_real t39 = AM_REAL(2.0)*qdot[5];
+    const am_real t40 = t38*t39;
+    const am_real t41 = qdot[3]*qdot[4];
+    const am_real t42 = AM_REAL(2.0)*t41;
+    const am_real t43 = qdot[6]*t7;
+    const am_real t44 = t28*t43;
+    const am_real t45 = t15*t39;
+    const am_real t46 = k[24]*t20*t43;
+    const am_real t47 = t1*t4;
+    const am_real t48 = t20*(k[18]*t1 + k[19]*t7);
+    const am_real t49 = qdot[5]*(k[10]*t48 + k[26]*t47);
+    const am_real t50 = t46*(qdot[3] + qdot[4]) + t49*(qdot[3] + qdot[4]);
+    const am_real t51 = k[11]*t47 + k[22]*t48;
+    const am_real t52 = t20*t37;
+    const am_real t53 = k[32]*t9;
+    const am_real t54 = -t20*t6;
+    const am_real t55 = k[3]*t7;
+    const am_real t56 = k[2]*t1 + t55;
+    const am_real t57 = t20*t8;
+    const am_real t58 = k[3]*t9;
+    if (Mbar != 0) {
+        Mbar[0] = k[5]; /* (0, 0) */
+        Mbar[1] = AM_REAL(0.0); /* (0, 1) */
+        Mbar[2] = AM_REAL(0.0); /* (0, 2) */
+        Mbar[3] = t12; /* (0, 3) */
+        Mbar[4] = t12; /* (0, 4) */
+        Mbar[5] = t15; /* (0, 5) */
+        Mbar[6] = t16; /* (0, 6) */
+        Mbar[7] = AM_REAL(0.0); /* (1, 0) */
+        Mbar[8] = k[5]; /* (1, 1) */
+        Mbar[9] = AM_REAL(0.0); /* (1, 2) */
+        Mbar[10] = t17; /* (1, 3) */
+        Mbar[11] = t17; /* (1, 4) */
+        Mbar[12] = t18; /* (1, 5) */
+        Mbar[13] = t19; /* (1, 6) */
+        Mbar[14] = AM_REAL(0.0); /* (2, 0) */
+        Mbar[15] = AM_REAL(0.0); /* (2, 1) */
+        Mbar[16] = k[5]; /* (2, 2) */
+        Mbar[17] = AM_REAL(0.0); /* (2, 3) */
+        Mbar[18] = AM_REAL(0.0); /* (2, 4) */
+        Mbar[19] = t11; /* (2, 5) */
+        Mbar[20] = t10; /* (2, 6) */
+        Mbar[21] = t12; /* (3, 0) */
+        Mbar[22] = t17; /* (3, 1) */
+        Mbar[23] = AM_REAL(0.0); /* (3, 2) */
+        Mbar[24] = k[12] + t21; /* (3, 3) */
+        Mbar[25] = t22; /* (3, 4) */
+        Mbar[26] = AM_REAL(0.0); /* (3, 5) */
+        Mbar[27] = AM_REAL(0.0); /* (3, 6) */
+        Mbar[28] = t12; /* (4, 0) */
+        Mbar[29] = t17; /* (4, 1) */
+        Mbar[30] = AM_REAL(0.0); /* (4, 2) */
+        Mbar[31] = t22; /* (4, 3) */
+        Mbar[32] = t22; /* (4, 4) */
+        Mbar[33] = AM_REAL(0.0); /* (4, 5) */
+        Mbar[34] = AM_REAL(0.0); /* (4, 6) */
+        Mbar[35] = t15; /* (5, 0) */
+        Mbar[36] = t18; /* (5, 1) */
+        Mbar[37] = t11; /* (5, 2) */
+        Mbar[38] = AM_REAL(0.0); /* (5, 3) */
+        Mbar[39] = AM_REAL(0.0); /* (5, 4) */
+        Mbar[40] = k[14]*t5 + k[15]; /* (5, 5) */
+        Mbar[41] = t23; /* (5, 6) */
+        Mbar[42] = t16; /* (6, 0) */
+        Mbar[43] = t19; /* (6, 1) */
+        Mbar[44] = t10; /* (6, 2) */
+        Mbar[45] = AM_REAL(0.0); /* (6, 3) */
+        Mbar[46] = AM_REAL(0.0); /* (6, 4) */
+        Mbar[47] = t23; /* (6, 5) */
+        Mbar[48] = k[17]; /* (6, 6) */
+    }
+    if (Cbar_qdot != 0) {
+        Cbar_qdot[0] = t24*(t26 + t40) + t27*(t26 + t40) + t28*t30 + t32*t8 + t34*(t33 + t35 + t36 + t42);
+        Cbar_qdot[1] = t12*(t33 + t35 + t36 + t42) + t44*(qdot[3] + qdot[4]) + t45*(qdot[3] + qdot[4])
+            + t6*(k[24]*t30 + t32);
+        Cbar_qdot[2] = t25*t29 + t31*t37 + t36*t38;
+        Cbar_qdot[3] = t50;
+        Cbar_qdot[4] = t50;
+        Cbar_qdot[5] = t2*(k[23]*t31 + k[29]*t29) + t41*(k[27]*t48 + k[28]*t47) + t51*(t33 + t35);
+        Cbar_qdot[6] = k[16]*t2*t36 + t20*t25*t41 + t52*(t33 + t35);
+    }
+    if (gbar != 0) {
+        int i;
+        for (i = 0; i < 7; ++i) {
+            gbar[i] = AM_REAL(0.0);
+        }
+        gbar[2] = k[30];
+        gbar[5] = k[31]*t4 + t53;
+        gbar[6] = t53;
+    }
+    if (J != 0) {
+        J[0] = t3; /* (0, 0) */
+        J[1] = -t0; /* (0, 1) */
+        J[2] = AM_REAL(0.0); /* (0, 2) */
+        J[3] = t54; /* (0, 3) */
+        J[4] = t54; /* (0, 4) */
+        J[5] = t56*t8; /* (0, 5) */
+        J[6] = t55*t8; /* (0, 6) */
+        J[7] = t0; /* (1, 0) */
+        J[8] = t3; /* (1, 1) */
+        J[9] = AM_REAL(0.0); /* (1, 2) */
+        J[10] = t57; /* (1, 3) */
+        J[11] = t57; /* (1, 4) */
+        J[12] = t56*t6; /* (1, 5) */
+        J[13] = t55*t6; /* (1, 6) */
+        J[14] = AM_REAL(0.0); /* (2, 0) */
+        J[15] = AM_REAL(0.0); /* (2, 1) */
+        J[16] = AM_REAL(1.0); /* (2, 2) */
+        J[17] = AM_REAL(0.0); /* (2, 3) */
+        J[18] = AM_REAL(0.0); /* (2, 4) */
+        J[19] = k[2]*t4 + t58; /* (2, 5) */
+        J[20] = t58; /* (2, 6) */
+        J[21] = AM_REAL(0.0); /* (3, 0) */
+        J[22] = AM_REAL(0.0); /* (3, 1) */
+        J[23] = AM_REAL(0.0); /* (3, 2) */
+        J[24] = AM_REAL(1.0); /* (3, 3) */
+        J[25] = AM_REAL(1.0); /* (3, 4) */
+        J[26] = AM_REAL(0.0); /* (3, 5) */
+        J[27] = AM_REAL(0.0); /* (3, 6) */
+    }
+}
+
+void am_hexacopter_flight_joint_space_terms_batch(long count, const am_real *q, const am_real *qdot, const am_hexacopter_flight_prepared *pp,
+    am_real *Mbar, am_real *Cbar_qdot, am_real *gbar, am_real *J)
+{
+    long s;
+    for (s = 0; s < count; ++s) {
+        am_hexacopter_flight_joint_space_terms(q + s*AM_HEXACOPTER_FLIGHT_NQ, qdot + s*AM_HEXACOPTER_FLIGHT_NQ, pp,
+            Mbar != 0 ? Mbar + s*49 : 0, 
+            Cbar_qdot != 0 ? Cbar_qdot + s*7 : 0, 
+            gbar != 0 ? gbar + s*7 : 0, 
+            J != 0 ? J + s*28 : 0);
     }
 }
 

@@ -128,14 +128,14 @@ int am_hexacopter_flight_prepare(const am_hexacopter_flight_params *params, am_h
 
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8).
  *   xi[4]: task pose
- * 20 operations (8 add, 6 mul, 3 sin, 3 cos), 3 temporaries. */
+ * 23 operations (11 add, 6 mul, 3 sin, 3 cos), 7 temporaries. */
 void am_hexacopter_flight_task_pose(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real xi[4]);
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
  *   J[28] (4 x 7): Jacobian, row-major
- * 25 operations (5 add, 12 mul, 4 sin, 4 cos), 14 temporaries. */
+ * 27 operations (7 add, 12 mul, 4 sin, 4 cos), 14 temporaries. */
 void am_hexacopter_flight_task_jacobian(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real J[28]);
@@ -149,7 +149,7 @@ void am_hexacopter_flight_velocity_transform(const am_real q[AM_HEXACOPTER_FLIGH
 
 /* time derivative of T along q_dot = T mu (paper eq. 34).
  *   T_dot[49] (7 x 7): row-major
- * 4 operations (2 mul, 1 sin, 1 cos), 2 temporaries. */
+ * 4 operations (2 mul, 1 sin, 1 cos), 4 temporaries. */
 void am_hexacopter_flight_velocity_transform_dot(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real T_dot[49]);
@@ -163,63 +163,63 @@ void am_hexacopter_flight_coordinate_rates(const am_real q[AM_HEXACOPTER_FLIGHT_
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[49] (7 x 7): symmetric, row-major
- * 38 operations (11 add, 20 mul, 3 sin, 4 cos), 21 temporaries. */
+ * 43 operations (13 add, 24 mul, 3 sin, 3 cos), 22 temporaries. */
 void am_hexacopter_flight_mass_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Mbar[49]);
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
  *   Cbar[49] (7 x 7): row-major
- * 108 operations (35 add, 66 mul, 4 sin, 3 cos), 42 temporaries. */
+ * 102 operations (37 add, 59 mul, 3 sin, 3 cos), 41 temporaries. */
 void am_hexacopter_flight_coriolis_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Cbar[49]);
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[7]: Coriolis and centripetal forces
- * 132 operations (40 add, 85 mul, 4 sin, 3 cos), 42 temporaries. */
+ * 121 operations (42 add, 73 mul, 3 sin, 3 cos), 41 temporaries. */
 void am_hexacopter_flight_coriolis_bar_qdot(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Cbar_qdot[7]);
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33).
  *   gbar[7]: gravity forces
- * 6 operations (2 add, 2 mul, 2 cos), 1 temporaries. */
+ * 6 operations (2 add, 2 mul, 2 cos), 3 temporaries. */
 void am_hexacopter_flight_gravity_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real gbar[7]);
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
  *   M[49] (7 x 7): row-major
- * 63 operations (11 add, 45 mul, 3 sin, 4 cos), 21 temporaries. */
+ * 67 operations (12 add, 49 mul, 3 sin, 3 cos), 22 temporaries. */
 void am_hexacopter_flight_mass_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real M[49]);
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
  *   C[49] (7 x 7): row-major
- * 149 operations (38 add, 104 mul, 4 sin, 3 cos), 47 temporaries. */
+ * 144 operations (39 add, 99 mul, 3 sin, 3 cos), 47 temporaries. */
 void am_hexacopter_flight_coriolis_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real C[49]);
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[7]: velocity-dependent terms
- * 176 operations (55 add, 114 mul, 4 sin, 3 cos), 47 temporaries. */
+ * 164 operations (56 add, 102 mul, 3 sin, 3 cos), 47 temporaries. */
 void am_hexacopter_flight_coriolis_mu(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real C_mu[7]);
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50).
  *   g[7]: hover offset
- * 8 operations (2 add, 4 mul, 2 cos), 1 temporaries. */
+ * 8 operations (2 add, 4 mul, 2 cos), 2 temporaries. */
 void am_hexacopter_flight_gravity(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real g[7]);
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[336] (7 x 48): row-major, block-sparse
- * 505 operations (171 add, 328 mul, 3 sin, 3 cos), 95 temporaries. */
+ * 392 operations (171 add, 215 mul, 3 sin, 3 cos), 98 temporaries. */
 void am_hexacopter_flight_regressor(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu_dot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Y[336]);
@@ -237,10 +237,32 @@ void am_hexacopter_flight_base_parameters(const am_hexacopter_flight_prepared *p
  *   C_mu[7]: C(q, mu) mu; may be NULL
  *   g[7]: g(q); may be NULL
  *   q_dot[7]: T(q) mu; may be NULL
- * 248 operations (71 add, 165 mul, 6 sin, 6 cos), 66 temporaries. */
+ * 238 operations (74 add, 156 mul, 4 sin, 4 cos), 64 temporaries. */
 void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real xi[4], am_real J[28], am_real M[49], am_real C_mu[7], am_real g[7], am_real q_dot[7]);
+
+/* am_hexacopter_flight_fused_terms at count states: q, mu hold count rows of AM_HEXACOPTER_FLIGHT_NQ values
+ * (contiguous, row-major); each output holds count consecutive blocks of its size; NULL outputs
+ * are skipped. Each state gives exactly what am_hexacopter_flight_fused_terms gives. */
+void am_hexacopter_flight_fused_terms_batch(long count, const am_real *q, const am_real *mu, const am_hexacopter_flight_prepared *pp,
+    am_real *xi, am_real *J, am_real *M, am_real *C_mu, am_real *g, am_real *q_dot);
+
+/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33).
+ *   Mbar[49] (7 x 7): symmetric, row-major; may be NULL
+ *   Cbar_qdot[7]: Cbar(q, q_dot) q_dot; may be NULL
+ *   gbar[7]: gravity forces; may be NULL
+ *   J[28] (4 x 7): Jacobian, row-major; may be NULL
+ * 156 operations (51 add, 97 mul, 4 sin, 4 cos), 59 temporaries. */
+void am_hexacopter_flight_joint_space_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
+    const am_hexacopter_flight_prepared *pp,
+    am_real Mbar[49], am_real Cbar_qdot[7], am_real gbar[7], am_real J[28]);
+
+/* am_hexacopter_flight_joint_space_terms at count states: q, qdot hold count rows of AM_HEXACOPTER_FLIGHT_NQ values
+ * (contiguous, row-major); each output holds count consecutive blocks of its size; NULL outputs
+ * are skipped. Each state gives exactly what am_hexacopter_flight_joint_space_terms gives. */
+void am_hexacopter_flight_joint_space_terms_batch(long count, const am_real *q, const am_real *qdot, const am_hexacopter_flight_prepared *pp,
+    am_real *Mbar, am_real *Cbar_qdot, am_real *gbar, am_real *J);
 
 #ifdef __cplusplus
 }

@@ -471,7 +471,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     return pp;
 }
 
-// end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 26 operations (10 add, 8 mul, 4 sin, 4 cos).
+// end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 29 operations (13 add, 8 mul, 4 sin, 4 cos).
 template <typename Scalar>
 void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     TaskVector<Scalar>& xi) {
@@ -479,16 +479,22 @@ void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = q[3] + q[4];
-    const Scalar t1 = q[5] + q[6];
-    const Scalar t2 = k[1]*cos(q[5]) + k[2]*cos(t1);
-    xi(0, 0) = k[0]*cos(q[3]) + q[0] + t2*cos(t0);
-    xi(1, 0) = k[0]*sin(q[3]) + q[1] + t2*sin(t0);
-    xi(2, 0) = k[3]*sin(t1) + k[4]*sin(q[5]) + k[5] + q[2];
-    xi(3, 0) = t0;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[5]);
+    const Scalar t2 = cos(q[3]);
+    const Scalar t3 = cos(q[5]);
+    const Scalar t4 = sin(q[3] + q[4]);
+    const Scalar t5 = sin(q[5] + q[6]);
+    const Scalar t6 = cos(q[3] + q[4]);
+    const Scalar t7 = cos(q[5] + q[6]);
+    const Scalar t8 = k[1]*t3 + k[2]*t7;
+    xi(0, 0) = k[0]*t2 + q[0] + t6*t8;
+    xi(1, 0) = k[0]*t0 + q[1] + t4*t8;
+    xi(2, 0) = k[3]*t5 + k[4]*t1 + k[5] + q[2];
+    xi(3, 0) = q[3] + q[4];
 }
 
-// task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 29 operations (7 add, 14 mul, 4 sin, 4 cos).
+// task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 31 operations (9 add, 14 mul, 4 sin, 4 cos).
 template <typename Scalar>
 void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     TaskJacobian<Scalar>& J) {
@@ -496,42 +502,42 @@ void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
-    const Scalar t2 = q[3] + q[4];
-    const Scalar t3 = sin(t2);
-    const Scalar t4 = cos(q[5]);
-    const Scalar t5 = q[5] + q[6];
-    const Scalar t6 = cos(t5);
-    const Scalar t7 = k[1]*t4 + k[2]*t6;
-    const Scalar t8 = -t3*t7;
-    const Scalar t9 = cos(t2);
-    const Scalar t10 = k[3]*sin(t5);
-    const Scalar t11 = k[4]*sin(q[5]) + t10;
-    const Scalar t12 = t7*t9;
-    const Scalar t13 = k[3]*t6;
-    J(0, 0) = t0;
-    J(0, 1) = -t1;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[5]);
+    const Scalar t2 = cos(q[3]);
+    const Scalar t3 = cos(q[5]);
+    const Scalar t4 = sin(q[3] + q[4]);
+    const Scalar t5 = sin(q[5] + q[6]);
+    const Scalar t6 = cos(q[3] + q[4]);
+    const Scalar t7 = cos(q[5] + q[6]);
+    const Scalar t8 = k[1]*t3 + k[2]*t7;
+    const Scalar t9 = -t4*t8;
+    const Scalar t10 = k[3]*t5;
+    const Scalar t11 = k[4]*t1 + t10;
+    const Scalar t12 = t6*t8;
+    const Scalar t13 = k[3]*t7;
+    J(0, 0) = t2;
+    J(0, 1) = -t0;
     J(0, 2) = Scalar(0.0);
-    J(0, 3) = k[6]*t1 + t8;
-    J(0, 4) = t8;
-    J(0, 5) = t11*t9;
-    J(0, 6) = t10*t9;
+    J(0, 3) = k[6]*t0 + t9;
+    J(0, 4) = t9;
+    J(0, 5) = t11*t6;
+    J(0, 6) = t10*t6;
     J(0, 7) = Scalar(0.0);
-    J(1, 0) = t1;
-    J(1, 1) = t0;
+    J(1, 0) = t0;
+    J(1, 1) = t2;
     J(1, 2) = Scalar(0.0);
-    J(1, 3) = k[0]*t0 + t12;
+    J(1, 3) = k[0]*t2 + t12;
     J(1, 4) = t12;
-    J(1, 5) = t11*t3;
-    J(1, 6) = t10*t3;
+    J(1, 5) = t11*t4;
+    J(1, 6) = t10*t4;
     J(1, 7) = Scalar(0.0);
     J(2, 0) = Scalar(0.0);
     J(2, 1) = Scalar(0.0);
     J(2, 2) = Scalar(1.0);
     J(2, 3) = Scalar(0.0);
     J(2, 4) = Scalar(0.0);
-    J(2, 5) = k[4]*t4 + t13;
+    J(2, 5) = k[4]*t3 + t13;
     J(2, 6) = t13;
     J(2, 7) = Scalar(0.0);
     J(3, 0) = Scalar(0.0);
@@ -552,13 +558,13 @@ void velocity_transform(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = cos(q[3]);
     T.setZero();
-    T(0, 0) = t0;
-    T(0, 1) = -t1;
-    T(1, 0) = t1;
-    T(1, 1) = t0;
+    T(0, 0) = t1;
+    T(0, 1) = -t0;
+    T(1, 0) = t0;
+    T(1, 1) = t1;
     T(2, 2) = Scalar(1.0);
     T(3, 3) = Scalar(1.0);
     T(4, 4) = Scalar(1.0);
@@ -575,13 +581,15 @@ void velocity_transform_dot(const Vector<Scalar>& q, const Vector<Scalar>& mu, c
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = -mu[3]*sin(q[3]);
-    const Scalar t1 = mu[3]*cos(q[3]);
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = cos(q[3]);
+    const Scalar t2 = -mu[3]*t0;
+    const Scalar t3 = mu[3]*t1;
     T_dot.setZero();
-    T_dot(0, 0) = t0;
-    T_dot(0, 1) = -t1;
-    T_dot(1, 0) = t1;
-    T_dot(1, 1) = t0;
+    T_dot(0, 0) = t2;
+    T_dot(0, 1) = -t3;
+    T_dot(1, 0) = t3;
+    T_dot(1, 1) = t2;
 }
 
 // q_dot = T(q) mu (paper eq. 4); 8 operations (2 add, 4 mul, 1 sin, 1 cos).
@@ -592,10 +600,10 @@ void coordinate_rates(const Vector<Scalar>& q, const Vector<Scalar>& mu, const P
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
-    q_dot(0, 0) = mu[0]*t0 - mu[1]*t1;
-    q_dot(1, 0) = mu[0]*t1 + mu[1]*t0;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = cos(q[3]);
+    q_dot(0, 0) = mu[0]*t1 - mu[1]*t0;
+    q_dot(1, 0) = mu[0]*t0 + mu[1]*t1;
     q_dot(2, 0) = mu[2];
     q_dot(3, 0) = mu[3];
     q_dot(4, 0) = mu[4];
@@ -604,7 +612,7 @@ void coordinate_rates(const Vector<Scalar>& q, const Vector<Scalar>& mu, const P
     q_dot(7, 0) = mu[7];
 }
 
-// joint-space inertia matrix Mbar (paper eq. 24, 31); 183 operations (59 add, 110 mul, 7 sin, 7 cos).
+// joint-space inertia matrix Mbar (paper eq. 24, 31); 183 operations (61 add, 112 mul, 5 sin, 5 cos).
 template <typename Scalar>
 void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Matrix<Scalar>& Mbar) {
@@ -612,140 +620,140 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = q[3] + q[4];
-    const Scalar t1 = cos(t0);
-    const Scalar t2 = sin(q[7]);
-    const Scalar t3 = k[11]*t2;
-    const Scalar t4 = t1*t3;
-    const Scalar t5 = sin(t0);
-    const Scalar t6 = cos(q[5]);
-    const Scalar t7 = k[9]*t6;
-    const Scalar t8 = q[5] + q[6];
-    const Scalar t9 = cos(t8);
-    const Scalar t10 = k[10]*t9;
-    const Scalar t11 = sin(t8);
-    const Scalar t12 = cos(q[7]);
-    const Scalar t13 = k[11]*t12;
-    const Scalar t14 = t13*t5;
-    const Scalar t15 = t10*t5 + t11*t14 + t4 + t5*t7;
-    const Scalar t16 = k[8]*sin(q[3]) + t15;
-    const Scalar t17 = sin(q[5]);
-    const Scalar t18 = t12*t9;
-    const Scalar t19 = k[10]*t11 + k[12]*t18;
-    const Scalar t20 = k[9]*t17 + t19;
-    const Scalar t21 = t1*t20;
-    const Scalar t22 = t1*t19;
-    const Scalar t23 = t11*t4 + t14;
-    const Scalar t24 = k[12]*t1*t11*t12 + k[14]*t1*t6 + k[15]*t1*t9 + t3*t5;
-    const Scalar t25 = k[13]*cos(q[3]) + t24;
-    const Scalar t26 = t20*t5;
-    const Scalar t27 = t19*t5;
-    const Scalar t28 = t11*t2;
-    const Scalar t29 = k[12]*(t1*t12 - t28*t5);
-    const Scalar t30 = t10 + t11*t13;
-    const Scalar t31 = t30 + t7;
-    const Scalar t32 = t3*t9;
-    const Scalar t33 = cos(q[4]);
-    const Scalar t34 = t33*t6;
-    const Scalar t35 = t33*t9;
-    const Scalar t36 = sin(q[4]);
-    const Scalar t37 = t2*t36;
-    const Scalar t38 = t12*t33;
-    const Scalar t39 = (t6*t6);
-    const Scalar t40 = (t9*t9);
-    const Scalar t41 = (t12*t12);
-    const Scalar t42 = t11*t12;
-    const Scalar t43 = k[16]*t39 + k[17]*t40 + k[18]*t6*t9 + k[21]*t11*t18 + k[22]*t40*t41 + k[24]*t42*t6;
-    const Scalar t44 = k[30]*t38;
-    const Scalar t45 = k[27]*t34 + k[28]*t35 + k[29]*t37 + k[31] + t11*t44 + t43;
-    const Scalar t46 = k[4]*t17;
-    const Scalar t47 = k[33]*t18 + k[3]*t11;
-    const Scalar t48 = k[34]*(k[0]*t36 + k[32]*t2);
-    const Scalar t49 = k[36]*t36*(k[35]*t11 + t46) + k[37]*t17*t36 + t48*(t46 + t47);
-    const Scalar t50 = k[38]*t11*t36 + t47*t48;
-    const Scalar t51 = k[41]*t12;
-    const Scalar t52 = k[39]*t11 + k[40]*t18 + t51*t6;
-    const Scalar t53 = k[29]*t28*t36 + t44 + t52;
-    const Scalar t54 = k[1]*t6;
-    const Scalar t55 = k[22]*t18 + k[40]*t11;
-    const Scalar t56 = t2*(k[41]*t17 + t55);
-    const Scalar t57 = t2*t55;
-    const Scalar t58 = cos(q[6]);
-    const Scalar t59 = k[48]*t41;
-    const Scalar t60 = sin(q[6]);
-    const Scalar t61 = k[51] + t59;
-    const Scalar t62 = k[50]*t58 + t51*t60 + t61;
-    const Scalar t63 = t2*(k[40] + k[41]*t58);
-    const Scalar t64 = k[40]*t2;
-    const Scalar t65 = k[2]*t9 + k[33]*t42 + t54;
-    const Scalar t66 = k[43]*t9 + t54;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[5]);
+    const Scalar t3 = sin(q[6]);
+    const Scalar t4 = sin(q[7]);
+    const Scalar t5 = cos(q[3]);
+    const Scalar t6 = cos(q[4]);
+    const Scalar t7 = cos(q[5]);
+    const Scalar t8 = cos(q[6]);
+    const Scalar t9 = cos(q[7]);
+    const Scalar t10 = t0*t6 + t1*t5;
+    const Scalar t11 = t2*t8 + t3*t7;
+    const Scalar t12 = -t0*t1 + t5*t6;
+    const Scalar t13 = -t2*t3 + t7*t8;
+    const Scalar t14 = k[10]*t13;
+    const Scalar t15 = k[9]*t7;
+    const Scalar t16 = k[11]*t4;
+    const Scalar t17 = t12*t16;
+    const Scalar t18 = k[11]*t9;
+    const Scalar t19 = t10*t18;
+    const Scalar t20 = t10*(t14 + t15) + t11*t19 + t17;
+    const Scalar t21 = k[8]*t0 + t20;
+    const Scalar t22 = t13*t9;
+    const Scalar t23 = k[10]*t11 + k[12]*t22;
+    const Scalar t24 = k[9]*t2 + t23;
+    const Scalar t25 = t12*t24;
+    const Scalar t26 = t12*t23;
+    const Scalar t27 = t11*t17 + t19;
+    const Scalar t28 = t10*t16 + t12*(k[12]*t11*t9 + k[14]*t7 + k[15]*t13);
+    const Scalar t29 = k[13]*t5 + t28;
+    const Scalar t30 = t10*t24;
+    const Scalar t31 = t10*t23;
+    const Scalar t32 = t11*t4;
+    const Scalar t33 = k[12]*(-t10*t32 + t12*t9);
+    const Scalar t34 = t11*t18 + t14;
+    const Scalar t35 = t15 + t34;
+    const Scalar t36 = t13*t16;
+    const Scalar t37 = t1*t4;
+    const Scalar t38 = t13*t6;
+    const Scalar t39 = t6*t7;
+    const Scalar t40 = t6*t9;
+    const Scalar t41 = (t7*t7);
+    const Scalar t42 = (t13*t13);
+    const Scalar t43 = (t9*t9);
+    const Scalar t44 = t11*t9;
+    const Scalar t45 = k[16]*t41 + k[21]*t11*t22 + t42*(k[17] + k[22]*t43) + t7*(k[18]*t13 + k[24]*t44);
+    const Scalar t46 = k[30]*t40;
+    const Scalar t47 = k[27]*t39 + k[28]*t38 + k[29]*t37 + k[31] + t11*t46 + t45;
+    const Scalar t48 = k[4]*t2;
+    const Scalar t49 = k[33]*t22 + k[3]*t11;
+    const Scalar t50 = k[34]*(k[0]*t1 + k[32]*t4);
+    const Scalar t51 = t1*(k[36]*(k[35]*t11 + t48) + k[37]*t2) + t50*(t48 + t49);
+    const Scalar t52 = k[38]*t1*t11 + t49*t50;
+    const Scalar t53 = k[41]*t9;
+    const Scalar t54 = k[39]*t11 + k[40]*t22 + t53*t7;
+    const Scalar t55 = k[29]*t1*t32 + t46 + t54;
+    const Scalar t56 = k[1]*t7;
+    const Scalar t57 = k[22]*t22 + k[40]*t11;
+    const Scalar t58 = t4*(k[41]*t2 + t57);
+    const Scalar t59 = t4*t57;
+    const Scalar t60 = k[48]*t43;
+    const Scalar t61 = k[51] + t60;
+    const Scalar t62 = k[50]*t8 + t3*t53 + t61;
+    const Scalar t63 = t4*(k[40] + k[41]*t8);
+    const Scalar t64 = k[40]*t4;
+    const Scalar t65 = k[2]*t13 + k[33]*t44 + t56;
+    const Scalar t66 = k[43]*t13 + t56;
     Mbar(0, 0) = k[7];
     Mbar(0, 1) = Scalar(0.0);
     Mbar(0, 2) = Scalar(0.0);
-    Mbar(0, 3) = t16;
-    Mbar(0, 4) = t15;
-    Mbar(0, 5) = t21;
-    Mbar(0, 6) = t22;
-    Mbar(0, 7) = t23;
+    Mbar(0, 3) = t21;
+    Mbar(0, 4) = t20;
+    Mbar(0, 5) = t25;
+    Mbar(0, 6) = t26;
+    Mbar(0, 7) = t27;
     Mbar(1, 0) = Scalar(0.0);
     Mbar(1, 1) = k[7];
     Mbar(1, 2) = Scalar(0.0);
-    Mbar(1, 3) = t25;
-    Mbar(1, 4) = t24;
-    Mbar(1, 5) = t26;
-    Mbar(1, 6) = t27;
-    Mbar(1, 7) = t29;
+    Mbar(1, 3) = t29;
+    Mbar(1, 4) = t28;
+    Mbar(1, 5) = t30;
+    Mbar(1, 6) = t31;
+    Mbar(1, 7) = t33;
     Mbar(2, 0) = Scalar(0.0);
     Mbar(2, 1) = Scalar(0.0);
     Mbar(2, 2) = k[7];
     Mbar(2, 3) = Scalar(0.0);
     Mbar(2, 4) = Scalar(0.0);
-    Mbar(2, 5) = t31;
-    Mbar(2, 6) = t30;
-    Mbar(2, 7) = t32;
-    Mbar(3, 0) = t16;
-    Mbar(3, 1) = t25;
+    Mbar(2, 5) = t35;
+    Mbar(2, 6) = t34;
+    Mbar(2, 7) = t36;
+    Mbar(3, 0) = t21;
+    Mbar(3, 1) = t29;
     Mbar(3, 2) = Scalar(0.0);
-    Mbar(3, 3) = k[19]*t34 + k[20]*t35 + k[23]*t37 + k[25]*t11*t38 + k[26] + t43;
-    Mbar(3, 4) = t45;
-    Mbar(3, 5) = t49;
-    Mbar(3, 6) = t50;
-    Mbar(3, 7) = t53;
-    Mbar(4, 0) = t15;
-    Mbar(4, 1) = t24;
+    Mbar(3, 3) = k[19]*t39 + k[20]*t38 + k[23]*t37 + k[25]*t11*t40 + k[26] + t45;
+    Mbar(3, 4) = t47;
+    Mbar(3, 5) = t51;
+    Mbar(3, 6) = t52;
+    Mbar(3, 7) = t55;
+    Mbar(4, 0) = t20;
+    Mbar(4, 1) = t28;
     Mbar(4, 2) = Scalar(0.0);
-    Mbar(4, 3) = t45;
-    Mbar(4, 4) = k[34]*(k[45]*(t2*t2) + (t65*t65)) + k[42]*(t11*t11) + k[44]*(t66*t66) + k[46]*t39 + k[47];
-    Mbar(4, 5) = t56;
-    Mbar(4, 6) = t57;
-    Mbar(4, 7) = t52;
-    Mbar(5, 0) = t21;
-    Mbar(5, 1) = t26;
-    Mbar(5, 2) = t31;
-    Mbar(5, 3) = t49;
-    Mbar(5, 4) = t56;
-    Mbar(5, 5) = k[18]*t58 + k[24]*t12*t60 + k[49] + t59;
+    Mbar(4, 3) = t47;
+    Mbar(4, 4) = k[34]*(k[45]*(t4*t4) + (t65*t65)) + k[42]*(t11*t11) + k[44]*(t66*t66) + k[46]*t41 + k[47];
+    Mbar(4, 5) = t58;
+    Mbar(4, 6) = t59;
+    Mbar(4, 7) = t54;
+    Mbar(5, 0) = t25;
+    Mbar(5, 1) = t30;
+    Mbar(5, 2) = t35;
+    Mbar(5, 3) = t51;
+    Mbar(5, 4) = t58;
+    Mbar(5, 5) = k[18]*t8 + k[24]*t3*t9 + k[49] + t60;
     Mbar(5, 6) = t62;
     Mbar(5, 7) = t63;
-    Mbar(6, 0) = t22;
-    Mbar(6, 1) = t27;
-    Mbar(6, 2) = t30;
-    Mbar(6, 3) = t50;
-    Mbar(6, 4) = t57;
+    Mbar(6, 0) = t26;
+    Mbar(6, 1) = t31;
+    Mbar(6, 2) = t34;
+    Mbar(6, 3) = t52;
+    Mbar(6, 4) = t59;
     Mbar(6, 5) = t62;
     Mbar(6, 6) = t61;
     Mbar(6, 7) = t64;
-    Mbar(7, 0) = t23;
-    Mbar(7, 1) = t29;
-    Mbar(7, 2) = t32;
-    Mbar(7, 3) = t53;
-    Mbar(7, 4) = t52;
+    Mbar(7, 0) = t27;
+    Mbar(7, 1) = t33;
+    Mbar(7, 2) = t36;
+    Mbar(7, 3) = t55;
+    Mbar(7, 4) = t54;
     Mbar(7, 5) = t63;
     Mbar(7, 6) = t64;
     Mbar(7, 7) = k[39];
 }
 
-// joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 541 operations (204 add, 323 mul, 7 sin, 7 cos).
+// joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 514 operations (206 add, 298 mul, 5 sin, 5 cos).
 template <typename Scalar>
 void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
     Matrix<Scalar>& Cbar) {
@@ -753,227 +761,227 @@ void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, co
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = sin(q[7]);
-    const Scalar t1 = q[3] + q[4];
-    const Scalar t2 = sin(t1);
-    const Scalar t3 = t0*t2;
-    const Scalar t4 = cos(t1);
-    const Scalar t5 = cos(q[5]);
-    const Scalar t6 = k[9]*t5;
-    const Scalar t7 = q[5] + q[6];
-    const Scalar t8 = cos(t7);
-    const Scalar t9 = k[10]*t8;
-    const Scalar t10 = sin(t7);
-    const Scalar t11 = cos(q[7]);
-    const Scalar t12 = t11*t4;
-    const Scalar t13 = t10*t12;
-    const Scalar t14 = k[11]*t13 + k[12]*t3 + t4*t6 + t4*t9;
-    const Scalar t15 = k[12]*(t10*t3 - t12);
-    const Scalar t16 = sin(q[5]);
-    const Scalar t17 = k[11]*t11;
-    const Scalar t18 = t17*t8;
-    const Scalar t19 = k[15]*t10 + t18;
-    const Scalar t20 = k[14]*t16 + t19;
-    const Scalar t21 = qdot[5]*t20;
-    const Scalar t22 = qdot[6]*t19;
-    const Scalar t23 = qdot[4]*t14 + qdot[7]*t15 + t2*t21 + t2*t22;
-    const Scalar t24 = t2*t20;
-    const Scalar t25 = t10*t17;
-    const Scalar t26 = t25 + t9;
-    const Scalar t27 = t26 + t6;
-    const Scalar t28 = qdot[5]*t4;
-    const Scalar t29 = qdot[6]*t4;
-    const Scalar t30 = k[11]*t0;
-    const Scalar t31 = t30*t4;
-    const Scalar t32 = qdot[7]*t8;
-    const Scalar t33 = t26*t29 + t31*t32;
-    const Scalar t34 = t19*t2;
-    const Scalar t35 = t30*t8;
-    const Scalar t36 = k[12]*qdot[7];
-    const Scalar t37 = t2*t25 + t31;
-    const Scalar t38 = t2*t6 + t2*t9 + t37;
-    const Scalar t39 = t10*t31 + t17*t2;
-    const Scalar t40 = t11*t8;
-    const Scalar t41 = k[10]*t10 + k[12]*t40;
-    const Scalar t42 = k[9]*t16 + t41;
-    const Scalar t43 = qdot[4]*t38 + qdot[7]*t39 + t28*t42 + t29*t41;
-    const Scalar t44 = t4*t42;
-    const Scalar t45 = qdot[5]*t2;
-    const Scalar t46 = k[11]*t3;
-    const Scalar t47 = qdot[6]*t2*t26 + t32*t46;
-    const Scalar t48 = t4*t41;
-    const Scalar t49 = t46*t8;
-    const Scalar t50 = t0*t10;
-    const Scalar t51 = t22 + t36*t50;
-    const Scalar t52 = qdot[5]*t0;
-    const Scalar t53 = k[12]*t10;
-    const Scalar t54 = qdot[6]*t0;
-    const Scalar t55 = sin(q[4]);
-    const Scalar t56 = t5*t55;
-    const Scalar t57 = t55*t8;
-    const Scalar t58 = cos(q[4]);
-    const Scalar t59 = k[29]*t0;
-    const Scalar t60 = t58*t59;
-    const Scalar t61 = t11*t55;
-    const Scalar t62 = k[29]*t61;
-    const Scalar t63 = t10*t62 + t60;
-    const Scalar t64 = k[52]*t56 + k[53]*t57 + t63;
-    const Scalar t65 = k[58]*t5;
-    const Scalar t66 = t0*t65;
-    const Scalar t67 = t11*(t8*t8);
-    const Scalar t68 = k[48]*t67;
-    const Scalar t69 = k[54]*t8;
-    const Scalar t70 = t0*t69;
-    const Scalar t71 = t0*t68 + t10*t60 + t10*t66 + t10*t70 + t62;
-    const Scalar t72 = t10*t58;
-    const Scalar t73 = k[30]*t58;
-    const Scalar t74 = t10*t5;
-    const Scalar t75 = (t10*t10)*t11;
-    const Scalar t76 = t10*t8;
-    const Scalar t77 = k[41]*t5;
-    const Scalar t78 = (t11*t11);
-    const Scalar t79 = t76*t78;
-    const Scalar t80 = k[40]*t67 + k[48]*t79 + k[54]*t75 + k[56]*t74 + k[57]*t76 + t40*t77;
-    const Scalar t81 = k[53]*t72 + t40*t73 + t80;
-    const Scalar t82 = t16*t58;
-    const Scalar t83 = t16*t5;
-    const Scalar t84 = t16*t8;
-    const Scalar t85 = t10*t11;
-    const Scalar t86 = t16*t85;
-    const Scalar t87 = k[55]*t83 + k[56]*t84 + k[58]*t86;
-    const Scalar t88 = k[52]*t82 + t81 + t87;
-    const Scalar t89 = qdot[4]*t64 + qdot[5]*t88 + qdot[6]*t81 + qdot[7]*t71;
-    const Scalar t90 = k[4]*t5;
-    const Scalar t91 = k[32]*t85 + k[3]*t8;
-    const Scalar t92 = k[34]*(k[0]*t55 + k[32]*t0);
-    const Scalar t93 = k[38]*t57 + t91*t92;
-    const Scalar t94 = (t0*t0);
-    const Scalar t95 = k[59]*t94;
-    const Scalar t96 = k[60]*t78;
-    const Scalar t97 = k[61] + t95 + t96;
-    const Scalar t98 = t8*(t55*t59 + t97);
-    const Scalar t99 = qdot[6]*t93 + qdot[7]*t98;
-    const Scalar t100 = k[30]*t61;
-    const Scalar t101 = t0*(t10*t65 + t10*t69 + t68);
-    const Scalar t102 = t80 + t87;
-    const Scalar t103 = t0*t11;
-    const Scalar t104 = k[1]*t5;
-    const Scalar t105 = k[2]*t8 + k[33]*t85 + t104;
-    const Scalar t106 = k[70]*t103 + k[71]*t105*t50;
-    const Scalar t107 = k[67]*t106;
-    const Scalar t108 = k[42]*t76;
-    const Scalar t109 = k[43]*t8 + t104;
-    const Scalar t110 = t10*t109;
-    const Scalar t111 = k[65]*t10 + k[66]*t40;
-    const Scalar t112 = k[67]*t105;
-    const Scalar t113 = k[69]*t110 + t108 + t111*t112;
-    const Scalar t114 = k[63]*t16;
-    const Scalar t115 = t109*(k[62]*t10 + t114);
-    const Scalar t116 = t111 + t114;
-    const Scalar t117 = k[64]*t115 + k[68]*t83 + t108 + t112*t116;
-    const Scalar t118 = k[40]*t8;
-    const Scalar t119 = k[48]*t85 + t118;
-    const Scalar t120 = t8*t97;
-    const Scalar t121 = qdot[7]*t120 + t119*t54;
-    const Scalar t122 = qdot[7]*t0;
-    const Scalar t123 = t11*t16;
-    const Scalar t124 = k[40]*t85 + k[72]*t8 + t8*t95 + t8*t96;
-    const Scalar t125 = k[41]*t123 + t124;
-    const Scalar t126 = qdot[7]*t125;
-    const Scalar t127 = k[17]*t76 + k[22]*t79 + k[40]*t75 + k[50]*t74 + k[54]*t67 + t40*t65;
-    const Scalar t128 = k[16]*t83 + k[41]*t86 + k[50]*t84;
-    const Scalar t129 = t127 + t128;
-    const Scalar t130 = k[28]*t72 + k[29]*t40*t58 + t127;
-    const Scalar t131 = k[73]*t76;
-    const Scalar t132 = k[75]*t105;
-    const Scalar t133 = sin(q[6]);
-    const Scalar t134 = cos(q[6]);
-    const Scalar t135 = k[41]*t134;
-    const Scalar t136 = k[56]*t133 + t11*t135;
-    const Scalar t137 = k[34]*(k[76]*t11 + k[77]*t133);
-    const Scalar t138 = qdot[6]*t136 + t122*t137;
-    const Scalar t139 = qdot[7]*t11;
-    const Scalar t140 = qdot[7]*t124;
-    const Scalar t141 = k[22]*t103;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[5]);
+    const Scalar t3 = sin(q[6]);
+    const Scalar t4 = sin(q[7]);
+    const Scalar t5 = cos(q[3]);
+    const Scalar t6 = cos(q[4]);
+    const Scalar t7 = cos(q[5]);
+    const Scalar t8 = cos(q[6]);
+    const Scalar t9 = cos(q[7]);
+    const Scalar t10 = t0*t6 + t1*t5;
+    const Scalar t11 = t2*t8 + t3*t7;
+    const Scalar t12 = -t0*t1 + t5*t6;
+    const Scalar t13 = -t2*t3 + t7*t8;
+    const Scalar t14 = t10*t4;
+    const Scalar t15 = k[10]*t13;
+    const Scalar t16 = k[9]*t7;
+    const Scalar t17 = t12*t9;
+    const Scalar t18 = t11*t17;
+    const Scalar t19 = k[11]*t18 + k[12]*t14 + t12*(t15 + t16);
+    const Scalar t20 = k[11]*t9;
+    const Scalar t21 = t13*t20;
+    const Scalar t22 = k[15]*t11 + t21;
+    const Scalar t23 = k[14]*t2 + t22;
+    const Scalar t24 = qdot[5]*t23;
+    const Scalar t25 = qdot[6]*t22;
+    const Scalar t26 = k[12]*(t11*t14 - t17);
+    const Scalar t27 = qdot[4]*t19 + qdot[7]*t26 + t10*(t24 + t25);
+    const Scalar t28 = t10*t23;
+    const Scalar t29 = t11*t20;
+    const Scalar t30 = t15 + t29;
+    const Scalar t31 = t16 + t30;
+    const Scalar t32 = qdot[5]*t12;
+    const Scalar t33 = qdot[6]*t12;
+    const Scalar t34 = k[11]*t4;
+    const Scalar t35 = t12*t34;
+    const Scalar t36 = qdot[7]*t13;
+    const Scalar t37 = t30*t33 + t35*t36;
+    const Scalar t38 = t10*t22;
+    const Scalar t39 = t13*t34;
+    const Scalar t40 = k[12]*qdot[7];
+    const Scalar t41 = t10*t29 + t35;
+    const Scalar t42 = t10*(t15 + t16) + t41;
+    const Scalar t43 = t10*t20 + t11*t35;
+    const Scalar t44 = t13*t9;
+    const Scalar t45 = k[10]*t11 + k[12]*t44;
+    const Scalar t46 = k[9]*t2 + t45;
+    const Scalar t47 = qdot[4]*t42 + qdot[7]*t43 + t32*t46 + t33*t45;
+    const Scalar t48 = qdot[5]*t10;
+    const Scalar t49 = t12*t46;
+    const Scalar t50 = k[11]*t14;
+    const Scalar t51 = qdot[6]*t10*t30 + t36*t50;
+    const Scalar t52 = t12*t45;
+    const Scalar t53 = t13*t50;
+    const Scalar t54 = t11*t4;
+    const Scalar t55 = t25 + t40*t54;
+    const Scalar t56 = qdot[5]*t4;
+    const Scalar t57 = k[12]*t11;
+    const Scalar t58 = qdot[6]*t4;
+    const Scalar t59 = t1*t13;
+    const Scalar t60 = t1*t7;
+    const Scalar t61 = k[29]*t4;
+    const Scalar t62 = t6*t61;
+    const Scalar t63 = t1*t9;
+    const Scalar t64 = k[29]*t63;
+    const Scalar t65 = t11*t64 + t62;
+    const Scalar t66 = k[52]*t60 + k[53]*t59 + t65;
+    const Scalar t67 = k[54]*t13;
+    const Scalar t68 = t4*t67;
+    const Scalar t69 = k[58]*t7;
+    const Scalar t70 = t4*t69;
+    const Scalar t71 = (t13*t13)*t9;
+    const Scalar t72 = k[48]*t71;
+    const Scalar t73 = t11*(t62 + t68 + t70) + t4*t72 + t64;
+    const Scalar t74 = t11*t6;
+    const Scalar t75 = k[30]*t6;
+    const Scalar t76 = t11*t13;
+    const Scalar t77 = t11*t7;
+    const Scalar t78 = k[41]*t7;
+    const Scalar t79 = (t11*t11)*t9;
+    const Scalar t80 = (t9*t9);
+    const Scalar t81 = t76*t80;
+    const Scalar t82 = k[40]*t71 + k[48]*t81 + k[54]*t79 + k[56]*t77 + k[57]*t76 + t44*t78;
+    const Scalar t83 = k[53]*t74 + t44*t75 + t82;
+    const Scalar t84 = t2*t6;
+    const Scalar t85 = t13*t2;
+    const Scalar t86 = t2*t7;
+    const Scalar t87 = t11*t9;
+    const Scalar t88 = t2*t87;
+    const Scalar t89 = k[55]*t86 + k[56]*t85 + k[58]*t88;
+    const Scalar t90 = k[52]*t84 + t83 + t89;
+    const Scalar t91 = qdot[4]*t66 + qdot[5]*t90 + qdot[6]*t83 + qdot[7]*t73;
+    const Scalar t92 = k[4]*t7;
+    const Scalar t93 = k[32]*t87 + k[3]*t13;
+    const Scalar t94 = k[34]*(k[0]*t1 + k[32]*t4);
+    const Scalar t95 = k[38]*t59 + t93*t94;
+    const Scalar t96 = (t4*t4);
+    const Scalar t97 = k[59]*t96;
+    const Scalar t98 = k[60]*t80;
+    const Scalar t99 = k[61] + t97 + t98;
+    const Scalar t100 = t13*(t1*t61 + t99);
+    const Scalar t101 = qdot[6]*t95 + qdot[7]*t100;
+    const Scalar t102 = t4*(t11*(t67 + t69) + t72);
+    const Scalar t103 = k[30]*t63;
+    const Scalar t104 = t82 + t89;
+    const Scalar t105 = t4*t9;
+    const Scalar t106 = k[1]*t7;
+    const Scalar t107 = k[2]*t13 + k[33]*t87 + t106;
+    const Scalar t108 = k[70]*t105 + k[71]*t107*t54;
+    const Scalar t109 = k[67]*t108;
+    const Scalar t110 = k[42]*t76;
+    const Scalar t111 = k[43]*t13 + t106;
+    const Scalar t112 = t11*t111;
+    const Scalar t113 = k[65]*t11 + k[66]*t44;
+    const Scalar t114 = k[67]*t107;
+    const Scalar t115 = k[69]*t112 + t110 + t113*t114;
+    const Scalar t116 = k[63]*t2;
+    const Scalar t117 = t111*(k[62]*t11 + t116);
+    const Scalar t118 = t113 + t116;
+    const Scalar t119 = k[64]*t117 + k[68]*t86 + t110 + t114*t118;
+    const Scalar t120 = k[40]*t13;
+    const Scalar t121 = k[48]*t87 + t120;
+    const Scalar t122 = t13*t99;
+    const Scalar t123 = qdot[7]*t122 + t121*t58;
+    const Scalar t124 = qdot[7]*t4;
+    const Scalar t125 = t2*t9;
+    const Scalar t126 = k[40]*t87 + t13*(k[72] + t97 + t98);
+    const Scalar t127 = k[41]*t125 + t126;
+    const Scalar t128 = qdot[7]*t127;
+    const Scalar t129 = k[17]*t76 + k[22]*t81 + k[40]*t79 + k[50]*t77 + k[54]*t71 + t44*t69;
+    const Scalar t130 = k[16]*t86 + k[41]*t88 + k[50]*t85;
+    const Scalar t131 = t129 + t130;
+    const Scalar t132 = k[28]*t74 + k[29]*t44*t6 + t129;
+    const Scalar t133 = k[73]*t76;
+    const Scalar t134 = k[75]*t107;
+    const Scalar t135 = k[41]*t8;
+    const Scalar t136 = k[56]*t3 + t135*t9;
+    const Scalar t137 = k[34]*(k[76]*t9 + k[77]*t3);
+    const Scalar t138 = qdot[6]*t136 + t124*t137;
+    const Scalar t139 = qdot[7]*t9;
+    const Scalar t140 = qdot[7]*t126;
+    const Scalar t141 = k[22]*t105;
     const Scalar t142 = qdot[7]*t141;
-    const Scalar t143 = t10*t77;
-    const Scalar t144 = k[22]*t67;
-    const Scalar t145 = t10*t118;
-    const Scalar t146 = t0*(t143 + t144 + t145);
-    const Scalar t147 = k[54]*t85 + k[59]*t78*t8 + k[60]*t8*t94 + k[61]*t8;
-    const Scalar t148 = k[58]*t123 + t147;
+    const Scalar t143 = t11*t120;
+    const Scalar t144 = t11*t78;
+    const Scalar t145 = k[22]*t71;
+    const Scalar t146 = t4*(t143 + t144 + t145);
+    const Scalar t147 = k[54]*t87 + t13*(k[59]*t80 + k[60]*t96 + k[61]);
+    const Scalar t148 = k[58]*t125 + t147;
     const Scalar t149 = qdot[5]*t148 + qdot[6]*t147;
-    const Scalar t150 = k[48]*t103;
+    const Scalar t150 = k[48]*t105;
     const Scalar t151 = qdot[6]*t150;
     Cbar(0, 0) = Scalar(0.0);
     Cbar(0, 1) = Scalar(0.0);
     Cbar(0, 2) = Scalar(0.0);
-    Cbar(0, 3) = qdot[3]*(k[8]*cos(q[3]) + t14) + t23;
-    Cbar(0, 4) = qdot[3]*t14 + t23;
-    Cbar(0, 5) = qdot[3]*t24 + qdot[4]*t24 + t27*t28 + t33;
-    Cbar(0, 6) = qdot[3]*t34 + qdot[4]*t34 + t26*t28 + t33;
-    Cbar(0, 7) = qdot[3]*t15 + qdot[4]*t15 + t28*t35 + t29*t35 + t36*(-t13 + t3);
+    Cbar(0, 3) = qdot[3]*(k[8]*t5 + t19) + t27;
+    Cbar(0, 4) = qdot[3]*t19 + t27;
+    Cbar(0, 5) = t28*(qdot[3] + qdot[4]) + t31*t32 + t37;
+    Cbar(0, 6) = t30*t32 + t37 + t38*(qdot[3] + qdot[4]);
+    Cbar(0, 7) = t26*(qdot[3] + qdot[4]) + t39*(t32 + t33) + t40*(t14 - t18);
     Cbar(1, 0) = Scalar(0.0);
     Cbar(1, 1) = Scalar(0.0);
     Cbar(1, 2) = Scalar(0.0);
-    Cbar(1, 3) = qdot[3]*(k[8]*sin(q[3]) + t38) + t43;
-    Cbar(1, 4) = qdot[3]*t38 + t43;
-    Cbar(1, 5) = qdot[3]*t44 + qdot[4]*t44 + t27*t45 + t47;
-    Cbar(1, 6) = qdot[3]*t48 + qdot[4]*t48 + t26*t45 + t47;
-    Cbar(1, 7) = qdot[3]*t39 + qdot[4]*t39 + qdot[5]*t49 + qdot[6]*t49 + qdot[7]*t37;
+    Cbar(1, 3) = qdot[3]*(k[8]*t0 + t42) + t47;
+    Cbar(1, 4) = qdot[3]*t42 + t47;
+    Cbar(1, 5) = t31*t48 + t49*(qdot[3] + qdot[4]) + t51;
+    Cbar(1, 6) = t30*t48 + t51 + t52*(qdot[3] + qdot[4]);
+    Cbar(1, 7) = qdot[7]*t41 + t43*(qdot[3] + qdot[4]) + t53*(qdot[5] + qdot[6]);
     Cbar(2, 0) = Scalar(0.0);
     Cbar(2, 1) = Scalar(0.0);
     Cbar(2, 2) = Scalar(0.0);
     Cbar(2, 3) = Scalar(0.0);
     Cbar(2, 4) = Scalar(0.0);
-    Cbar(2, 5) = t21 + t51;
-    Cbar(2, 6) = qdot[5]*t19 + t51;
-    Cbar(2, 7) = qdot[7]*t18 + t52*t53 + t53*t54;
+    Cbar(2, 5) = t24 + t55;
+    Cbar(2, 6) = qdot[5]*t22 + t55;
+    Cbar(2, 7) = qdot[7]*t21 + t57*(t56 + t58);
     Cbar(3, 0) = Scalar(0.0);
     Cbar(3, 1) = Scalar(0.0);
     Cbar(3, 2) = Scalar(0.0);
-    Cbar(3, 3) = t89;
-    Cbar(3, 4) = qdot[3]*t64 + t89;
-    Cbar(3, 5) = qdot[3]*t88 + qdot[4]*t88
-        + qdot[5]*(k[36]*t55*(k[35]*t8 + t90) + k[37]*t56 + t92*(t90 + t91)) + t99;
-    Cbar(3, 6) = qdot[3]*t81 + qdot[4]*t81 + qdot[5]*t93 + t99;
-    Cbar(3, 7) = qdot[3]*t71 + qdot[4]*t71 + qdot[5]*t98 + qdot[6]*t98 + qdot[7]*(t63 + t66 + t70);
+    Cbar(3, 3) = t91;
+    Cbar(3, 4) = qdot[3]*t66 + t91;
+    Cbar(3, 5) = qdot[5]*(k[36]*t1*(k[35]*t13 + t92) + k[37]*t60 + t94*(t92 + t93)) + t101
+        + t90*(qdot[3] + qdot[4]);
+    Cbar(3, 6) = qdot[5]*t95 + t101 + t83*(qdot[3] + qdot[4]);
+    Cbar(3, 7) = qdot[7]*(t65 + t68 + t70) + t100*(qdot[5] + qdot[6]) + t73*(qdot[3] + qdot[4]);
     Cbar(4, 0) = Scalar(0.0);
     Cbar(4, 1) = Scalar(0.0);
     Cbar(4, 2) = Scalar(0.0);
-    Cbar(4, 3) = qdot[3]*(k[27]*t56 + k[28]*t57 + t0*t73 + t10*t100) + qdot[5]*t102 + qdot[6]*t80
-        + qdot[7]*t101;
-    Cbar(4, 4) = qdot[5]*t117 + qdot[6]*t113 + qdot[7]*t107;
-    Cbar(4, 5) = qdot[3]*t102 + qdot[4]*t117 + t121 + t52*(t119 + t77);
-    Cbar(4, 6) = qdot[3]*t80 + qdot[4]*t113 + t119*t52 + t121;
-    Cbar(4, 7) = qdot[3]*t101 + qdot[4]*t107 + qdot[5]*t120 + qdot[6]*t120 + t122*(t65 + t69);
+    Cbar(4, 3) = qdot[3]*(k[27]*t60 + k[28]*t59 + t103*t11 + t4*t75) + qdot[5]*t104 + qdot[6]*t82
+        + qdot[7]*t102;
+    Cbar(4, 4) = qdot[5]*t119 + qdot[6]*t115 + qdot[7]*t109;
+    Cbar(4, 5) = qdot[3]*t104 + qdot[4]*t119 + t123 + t56*(t121 + t78);
+    Cbar(4, 6) = qdot[3]*t82 + qdot[4]*t115 + t121*t56 + t123;
+    Cbar(4, 7) = qdot[3]*t102 + qdot[4]*t109 + t122*(qdot[5] + qdot[6]) + t124*(t67 + t69);
     Cbar(5, 0) = Scalar(0.0);
     Cbar(5, 1) = Scalar(0.0);
     Cbar(5, 2) = Scalar(0.0);
-    Cbar(5, 3) = qdot[3]*(k[27]*t82 + t128 + t130) + qdot[4]*t129 + t126;
-    Cbar(5, 4) = qdot[3]*t129 + qdot[4]*(k[46]*t83 + k[74]*t115 + t116*t132 + t131) + t126;
+    Cbar(5, 3) = qdot[3]*(k[27]*t84 + t130 + t132) + qdot[4]*t131 + t128;
+    Cbar(5, 4) = qdot[3]*t131 + qdot[4]*(k[46]*t86 + k[74]*t117 + t118*t134 + t133) + t128;
     Cbar(5, 5) = t138;
     Cbar(5, 6) = qdot[5]*t136 + t138;
-    Cbar(5, 7) = qdot[3]*t125 + qdot[4]*t125 + t137*t52 + t137*t54 + t139*(k[40] + t135);
+    Cbar(5, 7) = t127*(qdot[3] + qdot[4]) + t137*(t56 + t58) + t139*(k[40] + t135);
     Cbar(6, 0) = Scalar(0.0);
     Cbar(6, 1) = Scalar(0.0);
     Cbar(6, 2) = Scalar(0.0);
-    Cbar(6, 3) = qdot[3]*t130 + qdot[4]*t127 + t140;
-    Cbar(6, 4) = qdot[3]*t127 + qdot[4]*(k[78]*t110 + t111*t132 + t131) + t140;
-    Cbar(6, 5) = qdot[5]*(k[50]*t133 + k[58]*t11*t134) + t142;
+    Cbar(6, 3) = qdot[3]*t132 + qdot[4]*t129 + t140;
+    Cbar(6, 4) = qdot[3]*t129 + qdot[4]*(k[78]*t112 + t113*t134 + t133) + t140;
+    Cbar(6, 5) = qdot[5]*(k[50]*t3 + k[58]*t8*t9) + t142;
     Cbar(6, 6) = t142;
-    Cbar(6, 7) = k[40]*t139 + qdot[3]*t124 + qdot[4]*t124 + qdot[5]*t141 + qdot[6]*t141;
+    Cbar(6, 7) = k[40]*t139 + t126*(qdot[3] + qdot[4]) + t141*(qdot[5] + qdot[6]);
     Cbar(7, 0) = Scalar(0.0);
     Cbar(7, 1) = Scalar(0.0);
     Cbar(7, 2) = Scalar(0.0);
-    Cbar(7, 3) = qdot[3]*(k[30]*t0*t72 + t0*t143 + t0*t144 + t0*t145 + t100) + qdot[4]*t146 + t149;
-    Cbar(7, 4) = k[75]*qdot[4]*t106 + qdot[3]*t146 + t149;
-    Cbar(7, 5) = k[34]*t52*(k[45]*t11 + k[79]*t133) + qdot[3]*t148 + qdot[4]*t148 + t151;
-    Cbar(7, 6) = qdot[3]*t147 + qdot[4]*t147 + qdot[5]*t150 + t151;
+    Cbar(7, 3) = qdot[3]*(t103 + t4*(k[30]*t74 + t143 + t144 + t145)) + qdot[4]*t146 + t149;
+    Cbar(7, 4) = k[75]*qdot[4]*t108 + qdot[3]*t146 + t149;
+    Cbar(7, 5) = k[34]*t56*(k[45]*t9 + k[79]*t3) + t148*(qdot[3] + qdot[4]) + t151;
+    Cbar(7, 6) = qdot[5]*t150 + t147*(qdot[3] + qdot[4]) + t151;
     Cbar(7, 7) = Scalar(0.0);
 }
 
-// Cbar(q, q_dot) q_dot (paper eq. 31); 581 operations (209 add, 358 mul, 7 sin, 7 cos).
+// Cbar(q, q_dot) q_dot (paper eq. 31); 552 operations (211 add, 331 mul, 5 sin, 5 cos).
 template <typename Scalar>
 void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
     Vector<Scalar>& Cbar_qdot) {
@@ -981,179 +989,179 @@ void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = qdot[5]*qdot[7];
-    const Scalar t1 = q[5] + q[6];
-    const Scalar t2 = cos(t1);
-    const Scalar t3 = sin(q[7]);
-    const Scalar t4 = q[3] + q[4];
-    const Scalar t5 = cos(t4);
-    const Scalar t6 = t3*t5;
-    const Scalar t7 = k[83]*t6;
-    const Scalar t8 = t2*t7;
-    const Scalar t9 = qdot[6]*qdot[7];
-    const Scalar t10 = (qdot[6]*qdot[6]);
-    const Scalar t11 = k[10]*t2;
-    const Scalar t12 = sin(t1);
-    const Scalar t13 = cos(q[7]);
-    const Scalar t14 = k[11]*t13;
-    const Scalar t15 = t12*t14;
-    const Scalar t16 = t11 + t15;
-    const Scalar t17 = t10*t16;
-    const Scalar t18 = qdot[3]*qdot[6];
-    const Scalar t19 = t14*t2;
-    const Scalar t20 = k[15]*t12 + t19;
-    const Scalar t21 = sin(t4);
-    const Scalar t22 = Scalar(2.0)*t21;
-    const Scalar t23 = t20*t22;
-    const Scalar t24 = qdot[4]*qdot[6];
-    const Scalar t25 = Scalar(2.0)*t5;
-    const Scalar t26 = qdot[5]*qdot[6];
-    const Scalar t27 = t16*t26;
-    const Scalar t28 = t13*t5;
-    const Scalar t29 = t21*t3;
-    const Scalar t30 = k[82]*qdot[7];
-    const Scalar t31 = t30*(t12*t29 - t28);
-    const Scalar t32 = (qdot[7]*qdot[7]);
-    const Scalar t33 = t12*t28;
-    const Scalar t34 = (qdot[5]*qdot[5]);
-    const Scalar t35 = cos(q[5]);
-    const Scalar t36 = k[9]*t35;
-    const Scalar t37 = t34*(t16 + t36);
-    const Scalar t38 = qdot[3]*qdot[5];
-    const Scalar t39 = sin(q[5]);
-    const Scalar t40 = k[14]*t39 + t20;
-    const Scalar t41 = t22*t40;
-    const Scalar t42 = qdot[4]*qdot[5];
-    const Scalar t43 = k[80]*t35;
-    const Scalar t44 = k[81]*t2;
-    const Scalar t45 = qdot[3]*qdot[4];
-    const Scalar t46 = (qdot[4]*qdot[4]);
-    const Scalar t47 = k[11]*t33 + k[12]*t29 + t11*t5 + t36*t5;
-    const Scalar t48 = (qdot[3]*qdot[3]);
-    const Scalar t49 = k[83]*t2*t29;
-    const Scalar t50 = t13*t2;
-    const Scalar t51 = k[10]*t12 + k[12]*t50;
-    const Scalar t52 = t25*t51;
-    const Scalar t53 = k[83]*t13;
-    const Scalar t54 = t21*t53;
-    const Scalar t55 = qdot[7]*(t12*t7 + t54);
-    const Scalar t56 = k[11]*t6 + t15*t21;
-    const Scalar t57 = t25*(k[9]*t39 + t51);
-    const Scalar t58 = t11*t21 + t21*t36 + t56;
-    const Scalar t59 = t12*t3;
-    const Scalar t60 = t30*t59;
-    const Scalar t61 = sin(q[4]);
-    const Scalar t62 = k[29]*t61;
-    const Scalar t63 = (t3*t3);
-    const Scalar t64 = (t13*t13);
-    const Scalar t65 = k[59]*t63 + k[60]*t64 + k[61];
-    const Scalar t66 = Scalar(2.0)*qdot[7];
-    const Scalar t67 = t2*t66;
-    const Scalar t68 = t67*(t3*t62 + t65);
-    const Scalar t69 = cos(q[4]);
-    const Scalar t70 = t3*t69;
-    const Scalar t71 = k[23]*t70;
-    const Scalar t72 = t35*t61;
-    const Scalar t73 = t2*t61;
-    const Scalar t74 = t12*t13;
-    const Scalar t75 = t61*t74;
-    const Scalar t76 = k[29]*t70 + t62*t74;
-    const Scalar t77 = k[54]*t2;
-    const Scalar t78 = k[58]*t35;
-    const Scalar t79 = k[0]*t61 + k[32]*t3;
-    const Scalar t80 = k[32]*t74 + k[3]*t2;
-    const Scalar t81 = k[34]*t79;
-    const Scalar t82 = t13*t61;
-    const Scalar t83 = t12*t35;
-    const Scalar t84 = t12*t2;
-    const Scalar t85 = t13*(t2*t2);
-    const Scalar t86 = qdot[7]*(k[23]*t82 + k[87]*t3*t84 + k[91]*t3*t85 + k[92]*t3*t83 + t12*t71);
-    const Scalar t87 = k[4]*t35;
-    const Scalar t88 = t12*t69;
-    const Scalar t89 = t50*t69;
-    const Scalar t90 = (t12*t12)*t13;
-    const Scalar t91 = t35*t50;
-    const Scalar t92 = t64*t84;
-    const Scalar t93 = k[21]*t85 + k[24]*t91 + k[87]*t90 + k[89]*t83 + k[90]*t84 + k[91]*t92;
-    const Scalar t94 = k[25]*t89 + k[86]*t88 + t93;
-    const Scalar t95 = qdot[6]*t94;
-    const Scalar t96 = t39*t69;
-    const Scalar t97 = t35*t39;
-    const Scalar t98 = t2*t39;
-    const Scalar t99 = k[92]*t39;
-    const Scalar t100 = k[88]*t97 + k[89]*t98 + t74*t99;
-    const Scalar t101 = qdot[5]*(k[85]*t96 + t100 + t94);
-    const Scalar t102 = k[40]*t2;
-    const Scalar t103 = k[48]*t74 + t102;
-    const Scalar t104 = t10*t3;
-    const Scalar t105 = Scalar(2.0)*t3;
-    const Scalar t106 = t65*t67;
-    const Scalar t107 = k[41]*t35;
-    const Scalar t108 = t3*t34;
-    const Scalar t109 = k[30]*t70;
-    const Scalar t110 = t13*t3;
-    const Scalar t111 = k[1]*t35;
-    const Scalar t112 = k[2]*t2 + k[33]*t74 + t111;
-    const Scalar t113 = k[70]*t110 + k[71]*t112*t59;
-    const Scalar t114 = k[95]*t84;
-    const Scalar t115 = k[43]*t2 + t111;
-    const Scalar t116 = t115*t12;
-    const Scalar t117 = k[65]*t12 + k[66]*t50;
-    const Scalar t118 = k[34]*t112;
-    const Scalar t119 = k[63]*t39;
-    const Scalar t120 = t115*(k[62]*t12 + t119);
-    const Scalar t121 = t117 + t119;
-    const Scalar t122 = cos(q[6]);
-    const Scalar t123 = k[41]*t122;
-    const Scalar t124 = t13*t32;
-    const Scalar t125 = sin(q[6]);
-    const Scalar t126 = k[24]*t13;
-    const Scalar t127 = k[93]*t3*(k[76]*t13 + k[77]*t125);
-    const Scalar t128 = k[22]*t2;
-    const Scalar t129 = k[48]*t2;
-    const Scalar t130 = k[101]*t2 + k[21]*t74 + t128*t64 + t129*t63;
-    const Scalar t131 = qdot[7]*(t126*t39 + t130);
-    const Scalar t132 = k[73]*t84;
-    const Scalar t133 = k[75]*t112;
-    const Scalar t134 = t39*t74;
-    const Scalar t135 = k[100]*t92 + k[18]*t83 + k[21]*t90 + k[87]*t85 + k[92]*t91 + k[99]*t84;
-    const Scalar t136 = k[17]*t84 + k[22]*t92 + k[28]*t88 + k[29]*t89 + k[40]*t90 + k[50]*t83 + k[54]*t85 + t50*t78;
-    const Scalar t137 = k[100]*t110;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[5]);
+    const Scalar t3 = sin(q[6]);
+    const Scalar t4 = sin(q[7]);
+    const Scalar t5 = cos(q[3]);
+    const Scalar t6 = cos(q[4]);
+    const Scalar t7 = cos(q[5]);
+    const Scalar t8 = cos(q[6]);
+    const Scalar t9 = cos(q[7]);
+    const Scalar t10 = t0*t6 + t1*t5;
+    const Scalar t11 = t2*t8 + t3*t7;
+    const Scalar t12 = -t0*t1 + t5*t6;
+    const Scalar t13 = -t2*t3 + t7*t8;
+    const Scalar t14 = qdot[5]*qdot[7];
+    const Scalar t15 = t12*t4;
+    const Scalar t16 = k[83]*t15;
+    const Scalar t17 = t13*t16;
+    const Scalar t18 = qdot[6]*qdot[7];
+    const Scalar t19 = (qdot[6]*qdot[6]);
+    const Scalar t20 = k[10]*t13;
+    const Scalar t21 = k[11]*t9;
+    const Scalar t22 = t11*t21;
+    const Scalar t23 = t20 + t22;
+    const Scalar t24 = t19*t23;
+    const Scalar t25 = qdot[3]*qdot[6];
+    const Scalar t26 = t13*t21;
+    const Scalar t27 = k[15]*t11 + t26;
+    const Scalar t28 = Scalar(2.0)*t10;
+    const Scalar t29 = t27*t28;
+    const Scalar t30 = qdot[4]*qdot[6];
+    const Scalar t31 = qdot[5]*qdot[6];
+    const Scalar t32 = t23*t31;
+    const Scalar t33 = Scalar(2.0)*t12;
+    const Scalar t34 = t12*t9;
+    const Scalar t35 = t10*t4;
+    const Scalar t36 = k[82]*qdot[7];
+    const Scalar t37 = t36*(t11*t35 - t34);
+    const Scalar t38 = (qdot[7]*qdot[7]);
+    const Scalar t39 = t11*t34;
+    const Scalar t40 = (qdot[5]*qdot[5]);
+    const Scalar t41 = k[9]*t7;
+    const Scalar t42 = t40*(t23 + t41);
+    const Scalar t43 = qdot[3]*qdot[5];
+    const Scalar t44 = k[14]*t2 + t27;
+    const Scalar t45 = t28*t44;
+    const Scalar t46 = qdot[4]*qdot[5];
+    const Scalar t47 = k[81]*t13;
+    const Scalar t48 = k[80]*t7;
+    const Scalar t49 = qdot[3]*qdot[4];
+    const Scalar t50 = (qdot[4]*qdot[4]);
+    const Scalar t51 = k[11]*t39 + k[12]*t35 + t12*(t20 + t41);
+    const Scalar t52 = (qdot[3]*qdot[3]);
+    const Scalar t53 = k[83]*t13*t35;
+    const Scalar t54 = k[83]*t9;
+    const Scalar t55 = t10*t54;
+    const Scalar t56 = qdot[7]*(t11*t16 + t55);
+    const Scalar t57 = t13*t9;
+    const Scalar t58 = k[10]*t11 + k[12]*t57;
+    const Scalar t59 = t33*t58;
+    const Scalar t60 = k[11]*t15 + t10*t22;
+    const Scalar t61 = t33*(k[9]*t2 + t58);
+    const Scalar t62 = t10*(t20 + t41) + t60;
+    const Scalar t63 = t11*t4;
+    const Scalar t64 = t36*t63;
+    const Scalar t65 = t1*t13;
+    const Scalar t66 = t1*t7;
+    const Scalar t67 = t4*t6;
+    const Scalar t68 = k[23]*t67;
+    const Scalar t69 = t11*t9;
+    const Scalar t70 = t1*t69;
+    const Scalar t71 = k[29]*t1;
+    const Scalar t72 = (t4*t4);
+    const Scalar t73 = (t9*t9);
+    const Scalar t74 = k[59]*t72 + k[60]*t73 + k[61];
+    const Scalar t75 = Scalar(2.0)*qdot[7];
+    const Scalar t76 = t13*t75;
+    const Scalar t77 = t76*(t4*t71 + t74);
+    const Scalar t78 = k[29]*t67 + t69*t71;
+    const Scalar t79 = k[54]*t13;
+    const Scalar t80 = k[58]*t7;
+    const Scalar t81 = k[0]*t1 + k[32]*t4;
+    const Scalar t82 = k[32]*t69 + k[3]*t13;
+    const Scalar t83 = k[34]*t81;
+    const Scalar t84 = t1*t9;
+    const Scalar t85 = t11*t13;
+    const Scalar t86 = t11*t7;
+    const Scalar t87 = (t13*t13)*t9;
+    const Scalar t88 = qdot[7]*(k[23]*t84 + t11*t68 + t4*(k[87]*t85 + k[91]*t87 + k[92]*t86));
+    const Scalar t89 = k[4]*t7;
+    const Scalar t90 = t11*t6;
+    const Scalar t91 = t57*t6;
+    const Scalar t92 = t57*t7;
+    const Scalar t93 = (t11*t11)*t9;
+    const Scalar t94 = t73*t85;
+    const Scalar t95 = k[21]*t87 + k[24]*t92 + k[87]*t93 + k[89]*t86 + k[90]*t85 + k[91]*t94;
+    const Scalar t96 = k[25]*t91 + k[86]*t90 + t95;
+    const Scalar t97 = qdot[6]*t96;
+    const Scalar t98 = t2*t6;
+    const Scalar t99 = t13*t2;
+    const Scalar t100 = t2*t7;
+    const Scalar t101 = k[92]*t2;
+    const Scalar t102 = k[88]*t100 + k[89]*t99 + t101*t69;
+    const Scalar t103 = qdot[5]*(k[85]*t98 + t102 + t96);
+    const Scalar t104 = k[40]*t13;
+    const Scalar t105 = k[48]*t69 + t104;
+    const Scalar t106 = t19*t4;
+    const Scalar t107 = Scalar(2.0)*t4;
+    const Scalar t108 = k[41]*t7;
+    const Scalar t109 = t4*t40;
+    const Scalar t110 = t74*t76;
+    const Scalar t111 = k[30]*t67;
+    const Scalar t112 = t4*t9;
+    const Scalar t113 = k[1]*t7;
+    const Scalar t114 = k[2]*t13 + k[33]*t69 + t113;
+    const Scalar t115 = k[70]*t112 + k[71]*t114*t63;
+    const Scalar t116 = k[95]*t85;
+    const Scalar t117 = k[43]*t13 + t113;
+    const Scalar t118 = t11*t117;
+    const Scalar t119 = k[65]*t11 + k[66]*t57;
+    const Scalar t120 = k[34]*t114;
+    const Scalar t121 = k[63]*t2;
+    const Scalar t122 = t117*(k[62]*t11 + t121);
+    const Scalar t123 = t119 + t121;
+    const Scalar t124 = k[41]*t8;
+    const Scalar t125 = t38*t9;
+    const Scalar t126 = k[24]*t9;
+    const Scalar t127 = k[93]*t4*(k[76]*t9 + k[77]*t3);
+    const Scalar t128 = k[48]*t13;
+    const Scalar t129 = k[22]*t13;
+    const Scalar t130 = k[101]*t13 + k[21]*t69 + t128*t72 + t129*t73;
+    const Scalar t131 = qdot[7]*(t126*t2 + t130);
+    const Scalar t132 = t2*t69;
+    const Scalar t133 = k[100]*t94 + k[18]*t86 + k[21]*t93 + k[87]*t87 + k[92]*t92 + k[99]*t85;
+    const Scalar t134 = k[73]*t85;
+    const Scalar t135 = k[75]*t114;
+    const Scalar t136 = k[17]*t85 + k[22]*t94 + k[28]*t90 + k[29]*t91 + k[40]*t93 + k[50]*t86 + k[54]*t87 + t57*t80;
+    const Scalar t137 = k[100]*t112;
     const Scalar t138 = qdot[7]*t130;
-    const Scalar t139 = t107*t12;
-    const Scalar t140 = k[22]*t85;
-    const Scalar t141 = t102*t12;
-    const Scalar t142 = k[39]*t2 + k[87]*t74 + t128*t63 + t129*t64;
-    const Scalar t143 = t13*t99 + t142;
-    Cbar_qdot(0, 0) = k[12]*t32*(t29 - t33) + qdot[3]*t31 + qdot[4]*t31 + t0*t8 + t17*t5 + t18*t23 + t23*t24
-        + t25*t27 + t37*t5 + t38*t41 + t41*t42 + t45*(k[82]*t29 + k[83]*t33 + t43*t5 + t44*t5)
-        + t46*t47 + t48*(k[8]*cos(q[3]) + t47) + t8*t9;
-    Cbar_qdot(1, 0) = qdot[3]*t55 + qdot[4]*t55 + t0*t49 + t17*t21 + t18*t52 + t21*t37 + t22*t27 + t24*t52
-        + t32*t56 + t38*t57 + t42*t57 + t45*(t12*t54 + t21*t43 + t21*t44 + t7) + t46*t58
-        + t48*(k[8]*sin(q[3]) + t58) + t49*t9;
-    Cbar_qdot(2, 0) = qdot[5]*t60 + qdot[6]*t60 + t10*t20 + t19*t32 + t26*(k[84]*t12 + t2*t53) + t34*t40;
-    Cbar_qdot(3, 0) = qdot[3]*t101 + qdot[3]*t86 + qdot[3]*t95 + qdot[4]*t101 + qdot[4]*t86 + qdot[4]*t95
-        + qdot[5]*t68 + qdot[6]*t68 + t10*(k[38]*t73 + t80*t81) + t26*(k[93]*t79*t80 + k[94]*t73)
-        + t32*(t3*t77 + t3*t78 + t76)
-        + t34*(k[36]*t61*(k[35]*t2 + t87) + k[37]*t72 + t81*(t80 + t87))
-        + t45*(k[23]*t75 + k[85]*t72 + k[86]*t73 + t71) + t46*(k[52]*t72 + k[53]*t73 + t76);
-    Cbar_qdot(4, 0) = k[34]*qdot[4]*qdot[7]*t113 + qdot[3]*t3*t66*(k[48]*t85 + t12*t77 + t12*t78) + qdot[5]*t106
-        + qdot[6]*t106 + t103*t104 + t103*t105*t26 + t108*(t103 + t107) + t18*t93
-        + t24*(k[97]*t116 + t114 + t117*t118) + t3*t32*(t77 + t78) + t38*(t100 + t93)
-        + t42*(k[44]*t120 + k[96]*t97 + t114 + t118*t121)
-        + t48*(k[27]*t72 + k[28]*t73 + k[30]*t75 + t109);
-    Cbar_qdot(5, 0) = qdot[3]*t131 + qdot[4]*t131 + t0*t127 + t10*(k[56]*t125 + t123*t13) + t124*(k[40] + t123)
-        + t127*t9 + t26*(k[89]*t125 + t122*t126) + t45*(k[18]*t98 + k[24]*t134 + k[98]*t97 + t135)
-        + t46*(k[46]*t97 + k[74]*t120 + t121*t133 + t132)
-        + t48*(k[16]*t97 + k[27]*t96 + k[41]*t134 + k[50]*t98 + t136);
-    Cbar_qdot(6, 0) = k[40]*t124 + qdot[3]*t138 + qdot[4]*t138 + t0*t137 + t135*t45 + t136*t48 + t137*t9
-        + t34*(k[50]*t125 + k[58]*t122*t13) + t46*(k[78]*t116 + t117*t133 + t132);
-    Cbar_qdot(7, 0) = k[34]*t108*(k[45]*t13 + k[79]*t125) + k[48]*t104*t13 + k[75]*t113*t46 + k[91]*t110*t26
-        + t105*t45*(t139 + t140 + t141) + t142*t18 + t142*t24 + t143*t38 + t143*t42
-        + t48*(k[30]*t82 + t109*t12 + t139*t3 + t140*t3 + t141*t3);
+    const Scalar t139 = t104*t11;
+    const Scalar t140 = t108*t11;
+    const Scalar t141 = k[22]*t87;
+    const Scalar t142 = k[39]*t13 + k[87]*t69 + t128*t73 + t129*t72;
+    const Scalar t143 = t101*t9 + t142;
+    Cbar_qdot(0, 0) = k[12]*t38*(t35 - t39) + t12*(t24 + t42) + t17*(t14 + t18) + t29*(t25 + t30) + t32*t33
+        + t37*(qdot[3] + qdot[4]) + t45*(t43 + t46) + t49*(k[82]*t35 + k[83]*t39 + t12*(t47 + t48))
+        + t50*t51 + t52*(k[8]*t5 + t51);
+    Cbar_qdot(1, 0) = t10*(t24 + t42) + t28*t32 + t38*t60 + t49*(t10*(t47 + t48) + t11*t55 + t16) + t50*t62
+        + t52*(k[8]*t0 + t62) + t53*(t14 + t18) + t56*(qdot[3] + qdot[4]) + t59*(t25 + t30)
+        + t61*(t43 + t46);
+    Cbar_qdot(2, 0) = t19*t27 + t26*t38 + t31*(k[84]*t11 + t13*t54) + t40*t44 + t64*(qdot[5] + qdot[6]);
+    Cbar_qdot(3, 0) = qdot[3]*(t103 + t88 + t97) + qdot[4]*(t103 + t88 + t97) + t19*(k[38]*t65 + t82*t83)
+        + t31*(k[93]*t81*t82 + k[94]*t65) + t38*(t4*(t79 + t80) + t78)
+        + t40*(k[36]*t1*(k[35]*t13 + t89) + k[37]*t66 + t83*(t82 + t89))
+        + t49*(k[23]*t70 + k[85]*t66 + k[86]*t65 + t68) + t50*(k[52]*t66 + k[53]*t65 + t78)
+        + t77*(qdot[5] + qdot[6]);
+    Cbar_qdot(4, 0) = k[34]*qdot[4]*qdot[7]*t115 + t105*(t106 + t107*t31) + t109*(t105 + t108)
+        + t110*(qdot[5] + qdot[6]) + t25*t95 + t30*(k[97]*t118 + t116 + t119*t120)
+        + t4*(qdot[3]*t75*(k[48]*t87 + t11*(t79 + t80)) + t38*(t79 + t80)) + t43*(t102 + t95)
+        + t46*(k[44]*t122 + k[96]*t100 + t116 + t120*t123)
+        + t52*(k[27]*t66 + k[28]*t65 + k[30]*t70 + t111);
+    Cbar_qdot(5, 0) = t125*(k[40] + t124) + t127*(t14 + t18) + t131*(qdot[3] + qdot[4]) + t19*(k[56]*t3 + t124*t9)
+        + t31*(k[89]*t3 + t126*t8) + t49*(k[18]*t99 + k[24]*t132 + k[98]*t100 + t133)
+        + t50*(k[46]*t100 + k[74]*t122 + t123*t135 + t134)
+        + t52*(k[16]*t100 + k[27]*t98 + k[41]*t132 + k[50]*t99 + t136);
+    Cbar_qdot(6, 0) = k[40]*t125 + t133*t49 + t136*t52 + t137*(t14 + t18) + t138*(qdot[3] + qdot[4])
+        + t40*(k[50]*t3 + k[58]*t8*t9) + t50*(k[78]*t118 + t119*t135 + t134);
+    Cbar_qdot(7, 0) = k[34]*t109*(k[45]*t9 + k[79]*t3) + k[48]*t106*t9 + k[75]*t115*t50 + k[91]*t112*t31
+        + t107*t49*(t139 + t140 + t141) + t142*(t25 + t30) + t143*(t43 + t46)
+        + t52*(k[30]*t84 + t11*t111 + t4*(t139 + t140 + t141));
 }
 
-// joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 14 operations (3 add, 6 mul, 2 sin, 3 cos).
+// joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 15 operations (4 add, 6 mul, 2 sin, 3 cos).
 template <typename Scalar>
 void gravity_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Vector<Scalar>& gbar) {
@@ -1161,20 +1169,23 @@ void gravity_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = q[5] + q[6];
-    const Scalar t1 = cos(t0);
-    const Scalar t2 = k[104]*t1 + k[105]*sin(t0)*cos(q[7]);
+    const Scalar t0 = sin(q[7]);
+    const Scalar t1 = cos(q[5]);
+    const Scalar t2 = cos(q[7]);
+    const Scalar t3 = sin(q[5] + q[6]);
+    const Scalar t4 = cos(q[5] + q[6]);
+    const Scalar t5 = k[104]*t4 + k[105]*t2*t3;
     gbar(0, 0) = Scalar(0.0);
     gbar(1, 0) = Scalar(0.0);
     gbar(2, 0) = k[102];
     gbar(3, 0) = Scalar(0.0);
     gbar(4, 0) = Scalar(0.0);
-    gbar(5, 0) = k[103]*cos(q[5]) + t2;
-    gbar(6, 0) = t2;
-    gbar(7, 0) = k[105]*t1*sin(q[7]);
+    gbar(5, 0) = k[103]*t1 + t5;
+    gbar(6, 0) = t5;
+    gbar(7, 0) = k[105]*t0*t4;
 }
 
-// reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 218 operations (58 add, 150 mul, 5 sin, 5 cos).
+// reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 217 operations (59 add, 150 mul, 4 sin, 4 cos).
 template <typename Scalar>
 void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Matrix<Scalar>& M) {
@@ -1182,138 +1193,137 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = cos(q[4]);
-    const Scalar t1 = sin(q[7]);
-    const Scalar t2 = k[11]*t1;
-    const Scalar t3 = t0*t2;
-    const Scalar t4 = sin(q[4]);
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = sin(q[5]);
+    const Scalar t2 = sin(q[6]);
+    const Scalar t3 = sin(q[7]);
+    const Scalar t4 = cos(q[4]);
     const Scalar t5 = cos(q[5]);
-    const Scalar t6 = k[9]*t5;
-    const Scalar t7 = q[5] + q[6];
-    const Scalar t8 = cos(t7);
-    const Scalar t9 = k[10]*t8;
-    const Scalar t10 = sin(t7);
-    const Scalar t11 = cos(q[7]);
-    const Scalar t12 = k[11]*t11;
+    const Scalar t6 = cos(q[6]);
+    const Scalar t7 = cos(q[7]);
+    const Scalar t8 = t1*t6 + t2*t5;
+    const Scalar t9 = -t1*t2 + t5*t6;
+    const Scalar t10 = k[9]*t5;
+    const Scalar t11 = k[10]*t9;
+    const Scalar t12 = k[11]*t3;
     const Scalar t13 = t12*t4;
-    const Scalar t14 = t10*t13 + t3 + t4*t6 + t4*t9;
-    const Scalar t15 = k[107]*t14;
-    const Scalar t16 = sin(q[5]);
-    const Scalar t17 = t11*t8;
-    const Scalar t18 = k[10]*t10 + k[12]*t17;
-    const Scalar t19 = k[9]*t16 + t18;
-    const Scalar t20 = k[107]*t0;
-    const Scalar t21 = t10*t3 + t13;
-    const Scalar t22 = t0*t5;
-    const Scalar t23 = t0*t8;
-    const Scalar t24 = t0*t11;
-    const Scalar t25 = t10*t24;
-    const Scalar t26 = k[12]*t25 + k[14]*t22 + k[15]*t23 + t2*t4;
-    const Scalar t27 = k[13] + t26;
-    const Scalar t28 = k[109]*t4;
-    const Scalar t29 = t1*t4;
-    const Scalar t30 = t10*t29;
-    const Scalar t31 = t0*t11 - t30;
-    const Scalar t32 = t10*t12 + t9;
-    const Scalar t33 = t32 + t6;
-    const Scalar t34 = t1*t8;
-    const Scalar t35 = (t5*t5);
-    const Scalar t36 = (t8*t8);
-    const Scalar t37 = (t11*t11);
-    const Scalar t38 = t10*t11;
-    const Scalar t39 = k[16]*t35 + k[17]*t36 + k[18]*t5*t8 + k[21]*t10*t17 + k[22]*t36*t37 + k[24]*t38*t5;
-    const Scalar t40 = k[30]*t24;
-    const Scalar t41 = k[27]*t22 + k[28]*t23 + k[29]*t29 + k[31] + t10*t40 + t39;
-    const Scalar t42 = k[4]*t16;
-    const Scalar t43 = k[33]*t17 + k[3]*t10;
-    const Scalar t44 = k[34]*(k[0]*t4 + k[32]*t1);
-    const Scalar t45 = k[36]*t4*(k[35]*t10 + t42) + k[37]*t16*t4 + t44*(t42 + t43);
-    const Scalar t46 = k[38]*t10*t4 + t43*t44;
-    const Scalar t47 = k[41]*t11;
-    const Scalar t48 = k[39]*t10 + k[40]*t17 + t47*t5;
-    const Scalar t49 = k[29]*t30 + t40 + t48;
-    const Scalar t50 = k[1]*t5;
-    const Scalar t51 = k[22]*t17 + k[40]*t10;
-    const Scalar t52 = k[41]*t16 + t51;
-    const Scalar t53 = k[116]*t1;
-    const Scalar t54 = k[118]*t19;
-    const Scalar t55 = k[118]*t1;
-    const Scalar t56 = cos(q[6]);
-    const Scalar t57 = k[48]*t37;
-    const Scalar t58 = sin(q[6]);
-    const Scalar t59 = k[50]*t56 + k[51] + t47*t58 + t57;
-    const Scalar t60 = k[40] + k[41]*t56;
-    const Scalar t61 = k[120]*t18;
-    const Scalar t62 = k[2]*t8 + k[33]*t38 + t50;
-    const Scalar t63 = k[43]*t8 + t50;
+    const Scalar t14 = k[11]*t7;
+    const Scalar t15 = t0*t14;
+    const Scalar t16 = t0*(t10 + t11) + t13 + t15*t8;
+    const Scalar t17 = k[107]*t16;
+    const Scalar t18 = t7*t9;
+    const Scalar t19 = k[10]*t8 + k[12]*t18;
+    const Scalar t20 = k[9]*t1 + t19;
+    const Scalar t21 = k[107]*t4;
+    const Scalar t22 = t13*t8 + t15;
+    const Scalar t23 = t4*t5;
+    const Scalar t24 = t4*t9;
+    const Scalar t25 = t4*t7;
+    const Scalar t26 = t25*t8;
+    const Scalar t27 = k[12]*t26 + k[14]*t23 + k[15]*t24 + t0*t12;
+    const Scalar t28 = k[13] + t27;
+    const Scalar t29 = k[109]*t0;
+    const Scalar t30 = t0*t3;
+    const Scalar t31 = t30*t8;
+    const Scalar t32 = -t31 + t4*t7;
+    const Scalar t33 = t11 + t14*t8;
+    const Scalar t34 = t10 + t33;
+    const Scalar t35 = t3*t9;
+    const Scalar t36 = (t5*t5);
+    const Scalar t37 = (t9*t9);
+    const Scalar t38 = (t7*t7);
+    const Scalar t39 = t7*t8;
+    const Scalar t40 = k[16]*t36 + k[21]*t18*t8 + t37*(k[17] + k[22]*t38) + t5*(k[18]*t9 + k[24]*t39);
+    const Scalar t41 = k[30]*t25;
+    const Scalar t42 = k[27]*t23 + k[28]*t24 + k[29]*t30 + k[31] + t40 + t41*t8;
+    const Scalar t43 = k[4]*t1;
+    const Scalar t44 = k[33]*t18 + k[3]*t8;
+    const Scalar t45 = k[34]*(k[0]*t0 + k[32]*t3);
+    const Scalar t46 = t0*(k[36]*(k[35]*t8 + t43) + k[37]*t1) + t45*(t43 + t44);
+    const Scalar t47 = k[38]*t0*t8 + t44*t45;
+    const Scalar t48 = k[41]*t7;
+    const Scalar t49 = k[39]*t8 + k[40]*t18 + t48*t5;
+    const Scalar t50 = k[29]*t31 + t41 + t49;
+    const Scalar t51 = k[1]*t5;
+    const Scalar t52 = k[22]*t18 + k[40]*t8;
+    const Scalar t53 = k[41]*t1 + t52;
+    const Scalar t54 = k[116]*t3;
+    const Scalar t55 = k[118]*t20;
+    const Scalar t56 = k[118]*t3;
+    const Scalar t57 = k[48]*t38;
+    const Scalar t58 = k[50]*t6 + k[51] + t2*t48 + t57;
+    const Scalar t59 = k[40] + k[41]*t6;
+    const Scalar t60 = k[120]*t19;
+    const Scalar t61 = k[2]*t9 + k[33]*t39 + t51;
+    const Scalar t62 = k[43]*t9 + t51;
     M(0, 0) = k[106];
     M(0, 1) = Scalar(0.0);
     M(0, 2) = Scalar(0.0);
-    M(0, 3) = t15;
-    M(0, 4) = t15;
-    M(0, 5) = t19*t20;
-    M(0, 6) = t18*t20;
-    M(0, 7) = k[107]*t21;
+    M(0, 3) = t17;
+    M(0, 4) = t17;
+    M(0, 5) = t20*t21;
+    M(0, 6) = t19*t21;
+    M(0, 7) = k[107]*t22;
     M(1, 0) = Scalar(0.0);
     M(1, 1) = k[108];
     M(1, 2) = Scalar(0.0);
-    M(1, 3) = k[109]*t27;
-    M(1, 4) = k[109]*t26;
-    M(1, 5) = t19*t28;
-    M(1, 6) = t18*t28;
-    M(1, 7) = k[110]*t31;
+    M(1, 3) = k[109]*t28;
+    M(1, 4) = k[109]*t27;
+    M(1, 5) = t20*t29;
+    M(1, 6) = t19*t29;
+    M(1, 7) = k[110]*t32;
     M(2, 0) = Scalar(0.0);
     M(2, 1) = Scalar(0.0);
     M(2, 2) = k[111];
     M(2, 3) = Scalar(0.0);
     M(2, 4) = Scalar(0.0);
-    M(2, 5) = k[112]*t33;
-    M(2, 6) = k[112]*t32;
-    M(2, 7) = k[113]*t34;
-    M(3, 0) = k[114]*t14;
-    M(3, 1) = k[114]*t27;
+    M(2, 5) = k[112]*t34;
+    M(2, 6) = k[112]*t33;
+    M(2, 7) = k[113]*t35;
+    M(3, 0) = k[114]*t16;
+    M(3, 1) = k[114]*t28;
     M(3, 2) = Scalar(0.0);
-    M(3, 3) = k[114]*(k[115] + k[19]*t22 + k[20]*t23 + k[23]*t29 + k[25]*t25 + t39);
-    M(3, 4) = k[114]*t41;
-    M(3, 5) = k[114]*t45;
-    M(3, 6) = k[114]*t46;
-    M(3, 7) = k[114]*t49;
-    M(4, 0) = k[116]*t14;
-    M(4, 1) = k[116]*t26;
+    M(3, 3) = k[114]*(k[115] + k[19]*t23 + k[20]*t24 + k[23]*t30 + k[25]*t26 + t40);
+    M(3, 4) = k[114]*t42;
+    M(3, 5) = k[114]*t46;
+    M(3, 6) = k[114]*t47;
+    M(3, 7) = k[114]*t50;
+    M(4, 0) = k[116]*t16;
+    M(4, 1) = k[116]*t27;
     M(4, 2) = Scalar(0.0);
-    M(4, 3) = k[116]*t41;
-    M(4, 4) = k[116]*(k[117] + k[34]*(k[45]*(t1*t1) + (t62*t62)) + k[42]*(t10*t10) + k[44]*(t63*t63)
-        + k[46]*t35);
-    M(4, 5) = t52*t53;
-    M(4, 6) = t51*t53;
-    M(4, 7) = k[116]*t48;
-    M(5, 0) = t0*t54;
-    M(5, 1) = t4*t54;
-    M(5, 2) = k[118]*t33;
-    M(5, 3) = k[118]*t45;
-    M(5, 4) = t52*t55;
-    M(5, 5) = k[118]*(k[119] + k[18]*t56 + k[24]*t11*t58 + t57);
-    M(5, 6) = k[118]*t59;
-    M(5, 7) = t55*t60;
-    M(6, 0) = t0*t61;
-    M(6, 1) = t4*t61;
-    M(6, 2) = k[120]*t32;
-    M(6, 3) = k[120]*t46;
-    M(6, 4) = k[120]*t1*t51;
-    M(6, 5) = k[120]*t59;
+    M(4, 3) = k[116]*t42;
+    M(4, 4) = k[116]*(k[117] + k[34]*(k[45]*(t3*t3) + (t61*t61)) + k[42]*(t8*t8) + k[44]*(t62*t62)
+        + k[46]*t36);
+    M(4, 5) = t53*t54;
+    M(4, 6) = t52*t54;
+    M(4, 7) = k[116]*t49;
+    M(5, 0) = t4*t55;
+    M(5, 1) = t0*t55;
+    M(5, 2) = k[118]*t34;
+    M(5, 3) = k[118]*t46;
+    M(5, 4) = t53*t56;
+    M(5, 5) = k[118]*(k[119] + k[18]*t6 + k[24]*t2*t7 + t57);
+    M(5, 6) = k[118]*t58;
+    M(5, 7) = t56*t59;
+    M(6, 0) = t4*t60;
+    M(6, 1) = t0*t60;
+    M(6, 2) = k[120]*t33;
+    M(6, 3) = k[120]*t47;
+    M(6, 4) = k[120]*t3*t52;
+    M(6, 5) = k[120]*t58;
     M(6, 6) = k[120]*(k[121] + t57);
-    M(6, 7) = k[122]*t1;
-    M(7, 0) = k[123]*t21;
-    M(7, 1) = k[124]*t31;
-    M(7, 2) = k[125]*t34;
-    M(7, 3) = k[123]*t49;
-    M(7, 4) = k[123]*t48;
-    M(7, 5) = k[123]*t1*t60;
-    M(7, 6) = k[126]*t1;
+    M(6, 7) = k[122]*t3;
+    M(7, 0) = k[123]*t22;
+    M(7, 1) = k[124]*t32;
+    M(7, 2) = k[125]*t35;
+    M(7, 3) = k[123]*t50;
+    M(7, 4) = k[123]*t49;
+    M(7, 5) = k[123]*t3*t59;
+    M(7, 6) = k[126]*t3;
     M(7, 7) = k[127];
 }
 
-// reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 596 operations (209 add, 377 mul, 5 sin, 5 cos).
+// reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 569 operations (210 add, 351 mul, 4 sin, 4 cos).
 template <typename Scalar>
 void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
     Matrix<Scalar>& C) {
@@ -1322,230 +1332,229 @@ void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Pr
     using std::sqrt;
     const auto& k = pp.k;
     const Scalar t0 = sin(q[4]);
-    const Scalar t1 = sin(q[7]);
-    const Scalar t2 = t0*t1;
-    const Scalar t3 = cos(q[4]);
-    const Scalar t4 = cos(q[5]);
-    const Scalar t5 = k[9]*t4;
-    const Scalar t6 = q[5] + q[6];
-    const Scalar t7 = cos(t6);
-    const Scalar t8 = k[10]*t7;
-    const Scalar t9 = sin(t6);
-    const Scalar t10 = cos(q[7]);
-    const Scalar t11 = t10*t3;
-    const Scalar t12 = t11*t9;
-    const Scalar t13 = k[11]*t12 + k[12]*t2 + t3*t5 + t3*t8;
-    const Scalar t14 = -t11 + t2*t9;
-    const Scalar t15 = k[12]*t14;
-    const Scalar t16 = sin(q[5]);
-    const Scalar t17 = k[11]*t10;
-    const Scalar t18 = t17*t7;
-    const Scalar t19 = k[15]*t9 + t18;
-    const Scalar t20 = k[14]*t16 + t19;
-    const Scalar t21 = mu[5]*t20;
-    const Scalar t22 = mu[6]*t19;
-    const Scalar t23 = mu[4]*t13 + mu[7]*t15 + t0*t21 + t0*t22;
-    const Scalar t24 = t0*t20;
-    const Scalar t25 = t17*t9;
-    const Scalar t26 = t25 + t8;
-    const Scalar t27 = t26 + t5;
-    const Scalar t28 = mu[5]*t3;
-    const Scalar t29 = mu[6]*t3;
-    const Scalar t30 = t1*t3;
-    const Scalar t31 = k[11]*t30;
-    const Scalar t32 = mu[7]*t7;
-    const Scalar t33 = t26*t29 + t31*t32;
-    const Scalar t34 = t0*t19;
-    const Scalar t35 = k[11]*t1*t7;
-    const Scalar t36 = k[12]*mu[7];
-    const Scalar t37 = t0*t17 + t31*t9;
-    const Scalar t38 = t10*t7;
-    const Scalar t39 = k[10]*t9 + k[12]*t38;
-    const Scalar t40 = k[9]*t16 + t39;
-    const Scalar t41 = t0*t25 + t31;
-    const Scalar t42 = t0*t5 + t0*t8 + t41;
-    const Scalar t43 = mu[3]*t42;
-    const Scalar t44 = k[109]*(mu[4]*t42 + mu[7]*t37 + t28*t40 + t29*t39 + t43);
-    const Scalar t45 = t3*t40;
-    const Scalar t46 = mu[3]*t45;
-    const Scalar t47 = mu[5]*t0;
-    const Scalar t48 = k[11]*t2;
-    const Scalar t49 = mu[6]*t0*t26 + t32*t48;
-    const Scalar t50 = t3*t39;
-    const Scalar t51 = mu[3]*t50;
-    const Scalar t52 = t48*t7;
-    const Scalar t53 = mu[3]*t37;
-    const Scalar t54 = t1*t9;
-    const Scalar t55 = t22 + t36*t54;
-    const Scalar t56 = mu[5]*t1;
-    const Scalar t57 = k[12]*t9;
-    const Scalar t58 = mu[6]*t1;
-    const Scalar t59 = k[12]*t12 + k[14]*t3*t4 + k[15]*t3*t7 + t48;
-    const Scalar t60 = t0*t4;
-    const Scalar t61 = t0*t7;
-    const Scalar t62 = k[29]*t30;
-    const Scalar t63 = t0*t10;
-    const Scalar t64 = k[29]*t63;
-    const Scalar t65 = t62 + t64*t9;
-    const Scalar t66 = k[52]*t60 + k[53]*t61 + t65;
-    const Scalar t67 = t16*t3;
-    const Scalar t68 = t3*t9;
-    const Scalar t69 = t11*t7;
-    const Scalar t70 = t4*t9;
-    const Scalar t71 = t10*(t7*t7);
-    const Scalar t72 = t10*(t9*t9);
-    const Scalar t73 = t7*t9;
-    const Scalar t74 = k[41]*t4;
-    const Scalar t75 = (t10*t10);
-    const Scalar t76 = t73*t75;
-    const Scalar t77 = k[40]*t71 + k[48]*t76 + k[54]*t72 + k[56]*t70 + k[57]*t73 + t38*t74;
-    const Scalar t78 = k[30]*t69 + k[53]*t68 + t77;
-    const Scalar t79 = t16*t4;
-    const Scalar t80 = t16*t7;
-    const Scalar t81 = t10*t9;
-    const Scalar t82 = t16*t81;
-    const Scalar t83 = k[55]*t79 + k[56]*t80 + k[58]*t82;
-    const Scalar t84 = k[52]*t67 + t78 + t83;
-    const Scalar t85 = k[58]*t4;
-    const Scalar t86 = t1*t85;
-    const Scalar t87 = k[48]*t71;
-    const Scalar t88 = k[54]*t7;
-    const Scalar t89 = t1*t88;
-    const Scalar t90 = t1*t87 + t62*t9 + t64 + t86*t9 + t89*t9;
-    const Scalar t91 = mu[4]*t66 + mu[5]*t84 + mu[6]*t78 + mu[7]*t90;
-    const Scalar t92 = k[4]*t4;
-    const Scalar t93 = k[32]*t81 + k[3]*t7;
-    const Scalar t94 = k[34]*(k[0]*t0 + k[32]*t1);
-    const Scalar t95 = k[38]*t61 + t93*t94;
-    const Scalar t96 = (t1*t1);
-    const Scalar t97 = k[59]*t96;
-    const Scalar t98 = k[60]*t75;
-    const Scalar t99 = k[61] + t97 + t98;
-    const Scalar t100 = t7*(k[29]*t2 + t99);
-    const Scalar t101 = mu[6]*t95 + mu[7]*t100;
-    const Scalar t102 = k[30]*t30;
-    const Scalar t103 = k[30]*t63;
-    const Scalar t104 = t1*(t85*t9 + t87 + t88*t9);
-    const Scalar t105 = t77 + t83;
-    const Scalar t106 = t1*t10;
-    const Scalar t107 = k[1]*t4;
-    const Scalar t108 = k[2]*t7 + k[33]*t81 + t107;
-    const Scalar t109 = k[70]*t106 + k[71]*t108*t54;
-    const Scalar t110 = k[67]*t109;
-    const Scalar t111 = k[42]*t73;
-    const Scalar t112 = k[43]*t7 + t107;
-    const Scalar t113 = t112*t9;
-    const Scalar t114 = k[65]*t9 + k[66]*t38;
-    const Scalar t115 = k[67]*t108;
-    const Scalar t116 = k[69]*t113 + t111 + t114*t115;
-    const Scalar t117 = k[63]*t16;
-    const Scalar t118 = t112*(k[62]*t9 + t117);
-    const Scalar t119 = t114 + t117;
-    const Scalar t120 = k[64]*t118 + k[68]*t79 + t111 + t115*t119;
-    const Scalar t121 = k[40]*t7;
-    const Scalar t122 = k[48]*t81 + t121;
-    const Scalar t123 = t7*t99;
-    const Scalar t124 = mu[7]*t123 + t122*t58;
-    const Scalar t125 = mu[7]*t1;
-    const Scalar t126 = mu[3]*t0;
-    const Scalar t127 = t10*t16;
-    const Scalar t128 = k[40]*t81 + k[72]*t7 + t7*t97 + t7*t98;
-    const Scalar t129 = k[41]*t127 + t128;
-    const Scalar t130 = mu[7]*t129;
-    const Scalar t131 = k[17]*t73 + k[22]*t76 + k[40]*t72 + k[50]*t70 + k[54]*t71 + t38*t85;
-    const Scalar t132 = k[16]*t79 + k[41]*t82 + k[50]*t80;
-    const Scalar t133 = t131 + t132;
-    const Scalar t134 = k[28]*t68 + k[29]*t69 + t131;
-    const Scalar t135 = k[73]*t73;
-    const Scalar t136 = k[75]*t108;
-    const Scalar t137 = sin(q[6]);
-    const Scalar t138 = cos(q[6]);
-    const Scalar t139 = k[41]*t138;
-    const Scalar t140 = k[56]*t137 + t10*t139;
-    const Scalar t141 = k[34]*(k[76]*t10 + k[77]*t137);
-    const Scalar t142 = mu[6]*t140 + t125*t141;
-    const Scalar t143 = mu[7]*t10;
-    const Scalar t144 = mu[7]*t128;
-    const Scalar t145 = k[22]*t106;
-    const Scalar t146 = mu[7]*t145;
-    const Scalar t147 = t74*t9;
-    const Scalar t148 = k[22]*t71;
-    const Scalar t149 = t121*t9;
-    const Scalar t150 = t1*(t147 + t148 + t149);
-    const Scalar t151 = k[54]*t81 + k[59]*t7*t75 + k[60]*t7*t96 + k[61]*t7;
-    const Scalar t152 = k[58]*t127 + t151;
-    const Scalar t153 = mu[5]*t152 + mu[6]*t151;
-    const Scalar t154 = k[48]*t106;
-    const Scalar t155 = mu[6]*t154;
+    const Scalar t1 = sin(q[5]);
+    const Scalar t2 = sin(q[6]);
+    const Scalar t3 = sin(q[7]);
+    const Scalar t4 = cos(q[4]);
+    const Scalar t5 = cos(q[5]);
+    const Scalar t6 = cos(q[6]);
+    const Scalar t7 = cos(q[7]);
+    const Scalar t8 = t1*t6 + t2*t5;
+    const Scalar t9 = -t1*t2 + t5*t6;
+    const Scalar t10 = t0*t3;
+    const Scalar t11 = k[9]*t5;
+    const Scalar t12 = k[10]*t9;
+    const Scalar t13 = t4*t7;
+    const Scalar t14 = t13*t8;
+    const Scalar t15 = k[11]*t14 + k[12]*t10 + t4*(t11 + t12);
+    const Scalar t16 = k[11]*t7;
+    const Scalar t17 = t16*t9;
+    const Scalar t18 = k[15]*t8 + t17;
+    const Scalar t19 = k[14]*t1 + t18;
+    const Scalar t20 = mu[5]*t19;
+    const Scalar t21 = mu[6]*t18;
+    const Scalar t22 = t10*t8 - t13;
+    const Scalar t23 = k[12]*t22;
+    const Scalar t24 = mu[4]*t15 + mu[7]*t23 + t0*(t20 + t21);
+    const Scalar t25 = t0*t19;
+    const Scalar t26 = t16*t8;
+    const Scalar t27 = t12 + t26;
+    const Scalar t28 = t11 + t27;
+    const Scalar t29 = mu[5]*t4;
+    const Scalar t30 = mu[6]*t4;
+    const Scalar t31 = t3*t4;
+    const Scalar t32 = k[11]*t31;
+    const Scalar t33 = mu[7]*t9;
+    const Scalar t34 = t27*t30 + t32*t33;
+    const Scalar t35 = t0*t18;
+    const Scalar t36 = k[11]*t3*t9;
+    const Scalar t37 = k[12]*mu[7];
+    const Scalar t38 = t7*t9;
+    const Scalar t39 = k[10]*t8 + k[12]*t38;
+    const Scalar t40 = t0*t16 + t32*t8;
+    const Scalar t41 = k[9]*t1 + t39;
+    const Scalar t42 = t0*t26 + t32;
+    const Scalar t43 = t0*(t11 + t12) + t42;
+    const Scalar t44 = mu[3]*t43;
+    const Scalar t45 = k[109]*(mu[4]*t43 + mu[7]*t40 + t29*t41 + t30*t39 + t44);
+    const Scalar t46 = mu[5]*t0;
+    const Scalar t47 = t4*t41;
+    const Scalar t48 = mu[3]*t47;
+    const Scalar t49 = k[11]*t10;
+    const Scalar t50 = mu[6]*t0*t27 + t33*t49;
+    const Scalar t51 = t39*t4;
+    const Scalar t52 = mu[3]*t51;
+    const Scalar t53 = t49*t9;
+    const Scalar t54 = mu[3]*t40;
+    const Scalar t55 = t3*t8;
+    const Scalar t56 = t21 + t37*t55;
+    const Scalar t57 = mu[5]*t3;
+    const Scalar t58 = k[12]*t8;
+    const Scalar t59 = mu[6]*t3;
+    const Scalar t60 = k[12]*t14 + t4*(k[14]*t5 + k[15]*t9) + t49;
+    const Scalar t61 = t0*t5;
+    const Scalar t62 = t0*t9;
+    const Scalar t63 = k[29]*t31;
+    const Scalar t64 = t0*t7;
+    const Scalar t65 = k[29]*t64;
+    const Scalar t66 = t63 + t65*t8;
+    const Scalar t67 = k[52]*t61 + k[53]*t62 + t66;
+    const Scalar t68 = t1*t4;
+    const Scalar t69 = t4*t8;
+    const Scalar t70 = t13*t9;
+    const Scalar t71 = t5*t8;
+    const Scalar t72 = t8*t9;
+    const Scalar t73 = k[41]*t5;
+    const Scalar t74 = t7*(t8*t8);
+    const Scalar t75 = t7*(t9*t9);
+    const Scalar t76 = (t7*t7);
+    const Scalar t77 = t72*t76;
+    const Scalar t78 = k[40]*t75 + k[48]*t77 + k[54]*t74 + k[56]*t71 + k[57]*t72 + t38*t73;
+    const Scalar t79 = k[30]*t70 + k[53]*t69 + t78;
+    const Scalar t80 = t1*t5;
+    const Scalar t81 = t1*t9;
+    const Scalar t82 = t7*t8;
+    const Scalar t83 = t1*t82;
+    const Scalar t84 = k[55]*t80 + k[56]*t81 + k[58]*t83;
+    const Scalar t85 = k[52]*t68 + t79 + t84;
+    const Scalar t86 = k[58]*t5;
+    const Scalar t87 = t3*t86;
+    const Scalar t88 = k[54]*t9;
+    const Scalar t89 = t3*t88;
+    const Scalar t90 = k[48]*t75;
+    const Scalar t91 = t3*t90 + t65 + t8*(t63 + t87 + t89);
+    const Scalar t92 = mu[4]*t67 + mu[5]*t85 + mu[6]*t79 + mu[7]*t91;
+    const Scalar t93 = k[4]*t5;
+    const Scalar t94 = k[32]*t82 + k[3]*t9;
+    const Scalar t95 = k[34]*(k[0]*t0 + k[32]*t3);
+    const Scalar t96 = k[38]*t62 + t94*t95;
+    const Scalar t97 = (t3*t3);
+    const Scalar t98 = k[59]*t97;
+    const Scalar t99 = k[60]*t76;
+    const Scalar t100 = k[61] + t98 + t99;
+    const Scalar t101 = t9*(k[29]*t10 + t100);
+    const Scalar t102 = mu[6]*t96 + mu[7]*t101;
+    const Scalar t103 = t3*(t8*(t86 + t88) + t90);
+    const Scalar t104 = k[30]*t31;
+    const Scalar t105 = k[30]*t64;
+    const Scalar t106 = t78 + t84;
+    const Scalar t107 = t3*t7;
+    const Scalar t108 = k[1]*t5;
+    const Scalar t109 = k[2]*t9 + k[33]*t82 + t108;
+    const Scalar t110 = k[70]*t107 + k[71]*t109*t55;
+    const Scalar t111 = k[67]*t110;
+    const Scalar t112 = k[42]*t72;
+    const Scalar t113 = k[43]*t9 + t108;
+    const Scalar t114 = t113*t8;
+    const Scalar t115 = k[65]*t8 + k[66]*t38;
+    const Scalar t116 = k[67]*t109;
+    const Scalar t117 = k[69]*t114 + t112 + t115*t116;
+    const Scalar t118 = k[63]*t1;
+    const Scalar t119 = t113*(k[62]*t8 + t118);
+    const Scalar t120 = t115 + t118;
+    const Scalar t121 = k[64]*t119 + k[68]*t80 + t112 + t116*t120;
+    const Scalar t122 = k[40]*t9;
+    const Scalar t123 = k[48]*t82 + t122;
+    const Scalar t124 = t100*t9;
+    const Scalar t125 = mu[7]*t124 + t123*t59;
+    const Scalar t126 = mu[7]*t3;
+    const Scalar t127 = mu[3]*t0;
+    const Scalar t128 = t1*t7;
+    const Scalar t129 = k[40]*t82 + t9*(k[72] + t98 + t99);
+    const Scalar t130 = k[41]*t128 + t129;
+    const Scalar t131 = mu[7]*t130;
+    const Scalar t132 = k[17]*t72 + k[22]*t77 + k[40]*t74 + k[50]*t71 + k[54]*t75 + t38*t86;
+    const Scalar t133 = k[16]*t80 + k[41]*t83 + k[50]*t81;
+    const Scalar t134 = t132 + t133;
+    const Scalar t135 = k[28]*t69 + k[29]*t70 + t132;
+    const Scalar t136 = k[73]*t72;
+    const Scalar t137 = k[75]*t109;
+    const Scalar t138 = k[41]*t6;
+    const Scalar t139 = k[56]*t2 + t138*t7;
+    const Scalar t140 = k[34]*(k[76]*t7 + k[77]*t2);
+    const Scalar t141 = mu[6]*t139 + t126*t140;
+    const Scalar t142 = mu[7]*t7;
+    const Scalar t143 = mu[7]*t129;
+    const Scalar t144 = k[22]*t107;
+    const Scalar t145 = mu[7]*t144;
+    const Scalar t146 = t73*t8;
+    const Scalar t147 = t122*t8;
+    const Scalar t148 = k[22]*t75;
+    const Scalar t149 = t3*(t146 + t147 + t148);
+    const Scalar t150 = k[54]*t82 + t9*(k[59]*t76 + k[60]*t97 + k[61]);
+    const Scalar t151 = k[58]*t128 + t150;
+    const Scalar t152 = mu[5]*t151 + mu[6]*t150;
+    const Scalar t153 = k[48]*t107;
+    const Scalar t154 = mu[6]*t153;
     C(0, 0) = k[128];
     C(0, 1) = k[129]*mu[3];
     C(0, 2) = Scalar(0.0);
-    C(0, 3) = k[107]*(mu[3]*(k[8] + t13) + t23);
-    C(0, 4) = k[107]*(mu[3]*t13 + t23);
-    C(0, 5) = k[107]*(mu[3]*t24 + mu[4]*t24 + t27*t28 + t33);
-    C(0, 6) = k[107]*(mu[3]*t34 + mu[4]*t34 + t26*t28 + t33);
-    C(0, 7) = k[107]*(mu[3]*t15 + mu[4]*t15 + t28*t35 + t29*t35 + t36*(-t12 + t2));
+    C(0, 3) = k[107]*(mu[3]*(k[8] + t15) + t24);
+    C(0, 4) = k[107]*(mu[3]*t15 + t24);
+    C(0, 5) = k[107]*(t25*(mu[3] + mu[4]) + t28*t29 + t34);
+    C(0, 6) = k[107]*(t27*t29 + t34 + t35*(mu[3] + mu[4]));
+    C(0, 7) = k[107]*(t23*(mu[3] + mu[4]) + t36*(t29 + t30) + t37*(t10 - t14));
     C(1, 0) = k[130]*mu[3];
     C(1, 1) = k[131];
     C(1, 2) = Scalar(0.0);
-    C(1, 3) = t44;
-    C(1, 4) = t44;
-    C(1, 5) = k[109]*(mu[4]*t45 + t27*t47 + t46 + t49);
-    C(1, 6) = k[109]*(mu[4]*t50 + t26*t47 + t49 + t51);
-    C(1, 7) = k[109]*(mu[4]*t37 + mu[5]*t52 + mu[6]*t52 + mu[7]*t41 + t53);
+    C(1, 3) = t45;
+    C(1, 4) = t45;
+    C(1, 5) = k[109]*(mu[4]*t47 + t28*t46 + t48 + t50);
+    C(1, 6) = k[109]*(mu[4]*t51 + t27*t46 + t50 + t52);
+    C(1, 7) = k[109]*(mu[4]*t40 + mu[7]*t42 + t53*(mu[5] + mu[6]) + t54);
     C(2, 0) = Scalar(0.0);
     C(2, 1) = Scalar(0.0);
     C(2, 2) = k[132];
     C(2, 3) = Scalar(0.0);
     C(2, 4) = Scalar(0.0);
-    C(2, 5) = k[112]*(t21 + t55);
-    C(2, 6) = k[112]*(mu[5]*t19 + t55);
-    C(2, 7) = k[112]*(mu[7]*t18 + t56*t57 + t57*t58);
-    C(3, 0) = k[114]*mu[3]*(k[13] + t59);
-    C(3, 1) = k[133]*t43;
+    C(2, 5) = k[112]*(t20 + t56);
+    C(2, 6) = k[112]*(mu[5]*t18 + t56);
+    C(2, 7) = k[112]*(mu[7]*t17 + t58*(t57 + t59));
+    C(3, 0) = k[114]*mu[3]*(k[13] + t60);
+    C(3, 1) = k[133]*t44;
     C(3, 2) = Scalar(0.0);
-    C(3, 3) = k[114]*(k[134] + t91);
-    C(3, 4) = k[114]*(mu[3]*t66 + t91);
-    C(3, 5) = k[114]*(mu[3]*t84 + mu[4]*t84
-        + mu[5]*(k[36]*t0*(k[35]*t7 + t92) + k[37]*t60 + t94*(t92 + t93)) + t101);
-    C(3, 6) = k[114]*(mu[3]*t78 + mu[4]*t78 + mu[5]*t95 + t101);
-    C(3, 7) = k[114]*(mu[3]*t90 + mu[4]*t90 + mu[5]*t100 + mu[6]*t100 + mu[7]*(t65 + t86 + t89));
-    C(4, 0) = k[116]*mu[3]*t59;
-    C(4, 1) = k[135]*t43;
+    C(3, 3) = k[114]*(k[134] + t92);
+    C(3, 4) = k[114]*(mu[3]*t67 + t92);
+    C(3, 5) = k[114]*(mu[5]*(k[36]*t0*(k[35]*t9 + t93) + k[37]*t61 + t95*(t93 + t94)) + t102
+        + t85*(mu[3] + mu[4]));
+    C(3, 6) = k[114]*(mu[5]*t96 + t102 + t79*(mu[3] + mu[4]));
+    C(3, 7) = k[114]*(mu[7]*(t66 + t87 + t89) + t101*(mu[5] + mu[6]) + t91*(mu[3] + mu[4]));
+    C(4, 0) = k[116]*mu[3]*t60;
+    C(4, 1) = k[135]*t44;
     C(4, 2) = Scalar(0.0);
-    C(4, 3) = k[116]*(mu[3]*(k[27]*t60 + k[28]*t61 + t102 + t103*t9) + mu[5]*t105 + mu[6]*t77
-        + mu[7]*t104);
-    C(4, 4) = k[116]*(k[136] + mu[5]*t120 + mu[6]*t116 + mu[7]*t110);
-    C(4, 5) = k[116]*(mu[3]*t105 + mu[4]*t120 + t124 + t56*(t122 + t74));
-    C(4, 6) = k[116]*(mu[3]*t77 + mu[4]*t116 + t122*t56 + t124);
-    C(4, 7) = k[116]*(mu[3]*t104 + mu[4]*t110 + mu[5]*t123 + mu[6]*t123 + t125*(t85 + t88));
-    C(5, 0) = k[118]*t126*t40;
-    C(5, 1) = k[137]*t46;
+    C(4, 3) = k[116]*(mu[3]*(k[27]*t61 + k[28]*t62 + t104 + t105*t8) + mu[5]*t106 + mu[6]*t78
+        + mu[7]*t103);
+    C(4, 4) = k[116]*(k[136] + mu[5]*t121 + mu[6]*t117 + mu[7]*t111);
+    C(4, 5) = k[116]*(mu[3]*t106 + mu[4]*t121 + t125 + t57*(t123 + t73));
+    C(4, 6) = k[116]*(mu[3]*t78 + mu[4]*t117 + t123*t57 + t125);
+    C(4, 7) = k[116]*(mu[3]*t103 + mu[4]*t111 + t124*(mu[5] + mu[6]) + t126*(t86 + t88));
+    C(5, 0) = k[118]*t127*t41;
+    C(5, 1) = k[137]*t48;
     C(5, 2) = Scalar(0.0);
-    C(5, 3) = k[118]*(mu[3]*(k[27]*t67 + t132 + t134) + mu[4]*t133 + t130);
-    C(5, 4) = k[118]*(mu[3]*t133 + mu[4]*(k[46]*t79 + k[74]*t118 + t119*t136 + t135) + t130);
-    C(5, 5) = k[118]*(k[138] + t142);
-    C(5, 6) = k[118]*(mu[5]*t140 + t142);
-    C(5, 7) = k[118]*(mu[3]*t129 + mu[4]*t129 + t141*t56 + t141*t58 + t143*(k[40] + t139));
-    C(6, 0) = k[120]*t126*t39;
-    C(6, 1) = k[139]*t51;
+    C(5, 3) = k[118]*(mu[3]*(k[27]*t68 + t133 + t135) + mu[4]*t134 + t131);
+    C(5, 4) = k[118]*(mu[3]*t134 + mu[4]*(k[46]*t80 + k[74]*t119 + t120*t137 + t136) + t131);
+    C(5, 5) = k[118]*(k[138] + t141);
+    C(5, 6) = k[118]*(mu[5]*t139 + t141);
+    C(5, 7) = k[118]*(t130*(mu[3] + mu[4]) + t140*(t57 + t59) + t142*(k[40] + t138));
+    C(6, 0) = k[120]*t127*t39;
+    C(6, 1) = k[139]*t52;
     C(6, 2) = Scalar(0.0);
-    C(6, 3) = k[120]*(mu[3]*t134 + mu[4]*t131 + t144);
-    C(6, 4) = k[120]*(mu[3]*t131 + mu[4]*(k[78]*t113 + t114*t136 + t135) + t144);
-    C(6, 5) = k[120]*(mu[5]*(k[50]*t137 + k[58]*t10*t138) + t146);
-    C(6, 6) = k[120]*(k[140] + t146);
-    C(6, 7) = k[120]*(k[40]*t143 + mu[3]*t128 + mu[4]*t128 + mu[5]*t145 + mu[6]*t145);
-    C(7, 0) = -k[124]*mu[3]*t14;
-    C(7, 1) = k[141]*t53;
+    C(6, 3) = k[120]*(mu[3]*t135 + mu[4]*t132 + t143);
+    C(6, 4) = k[120]*(mu[3]*t132 + mu[4]*(k[78]*t114 + t115*t137 + t136) + t143);
+    C(6, 5) = k[120]*(mu[5]*(k[50]*t2 + k[58]*t6*t7) + t145);
+    C(6, 6) = k[120]*(k[140] + t145);
+    C(6, 7) = k[120]*(k[40]*t142 + t129*(mu[3] + mu[4]) + t144*(mu[5] + mu[6]));
+    C(7, 0) = -k[124]*mu[3]*t22;
+    C(7, 1) = k[141]*t54;
     C(7, 2) = Scalar(0.0);
-    C(7, 3) = k[123]*(mu[3]*(t1*t147 + t1*t148 + t1*t149 + t102*t9 + t103) + mu[4]*t150 + t153);
-    C(7, 4) = k[123]*(k[75]*mu[4]*t109 + mu[3]*t150 + t153);
-    C(7, 5) = k[123]*(k[34]*t56*(k[45]*t10 + k[79]*t137) + mu[3]*t152 + mu[4]*t152 + t155);
-    C(7, 6) = k[123]*(mu[3]*t151 + mu[4]*t151 + mu[5]*t154 + t155);
+    C(7, 3) = k[123]*(mu[3]*(t104*t8 + t105 + t3*(t146 + t147 + t148)) + mu[4]*t149 + t152);
+    C(7, 4) = k[123]*(k[75]*mu[4]*t110 + mu[3]*t149 + t152);
+    C(7, 5) = k[123]*(k[34]*t57*(k[45]*t7 + k[79]*t2) + t151*(mu[3] + mu[4]) + t154);
+    C(7, 6) = k[123]*(mu[5]*t153 + t150*(mu[3] + mu[4]) + t154);
     C(7, 7) = k[142];
 }
 
-// C(q, mu) mu (paper eq. 49); 636 operations (232 add, 394 mul, 5 sin, 5 cos).
+// C(q, mu) mu (paper eq. 49); 597 operations (233 add, 356 mul, 4 sin, 4 cos).
 template <typename Scalar>
 void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
     Vector<Scalar>& C_mu) {
@@ -1553,188 +1562,185 @@ void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = mu[1]*mu[3];
-    const Scalar t1 = mu[5]*mu[7];
-    const Scalar t2 = q[5] + q[6];
-    const Scalar t3 = cos(t2);
-    const Scalar t4 = sin(q[7]);
-    const Scalar t5 = cos(q[4]);
-    const Scalar t6 = t4*t5;
-    const Scalar t7 = k[83]*t6;
-    const Scalar t8 = t3*t7;
-    const Scalar t9 = mu[6]*mu[7];
-    const Scalar t10 = cos(q[7]);
-    const Scalar t11 = t10*t5;
-    const Scalar t12 = sin(t2);
-    const Scalar t13 = sin(q[4]);
-    const Scalar t14 = t13*t4;
-    const Scalar t15 = -t11 + t12*t14;
-    const Scalar t16 = k[82]*mu[7];
-    const Scalar t17 = t15*t16;
-    const Scalar t18 = (mu[7]*mu[7]);
-    const Scalar t19 = t11*t12;
-    const Scalar t20 = (mu[6]*mu[6]);
-    const Scalar t21 = k[10]*t3;
-    const Scalar t22 = k[11]*t10;
-    const Scalar t23 = t12*t22;
-    const Scalar t24 = t21 + t23;
-    const Scalar t25 = t20*t24;
-    const Scalar t26 = mu[3]*mu[6];
-    const Scalar t27 = t22*t3;
-    const Scalar t28 = k[15]*t12 + t27;
-    const Scalar t29 = Scalar(2.0)*t13;
-    const Scalar t30 = t28*t29;
-    const Scalar t31 = mu[4]*mu[6];
-    const Scalar t32 = Scalar(2.0)*t5;
-    const Scalar t33 = mu[5]*mu[6];
-    const Scalar t34 = t24*t33;
-    const Scalar t35 = (mu[5]*mu[5]);
-    const Scalar t36 = cos(q[5]);
-    const Scalar t37 = k[9]*t36;
-    const Scalar t38 = t35*(t24 + t37);
-    const Scalar t39 = mu[3]*mu[5];
-    const Scalar t40 = sin(q[5]);
-    const Scalar t41 = k[14]*t40 + t28;
-    const Scalar t42 = t29*t41;
-    const Scalar t43 = mu[4]*mu[5];
-    const Scalar t44 = k[80]*t36;
-    const Scalar t45 = k[81]*t3;
-    const Scalar t46 = mu[3]*mu[4];
-    const Scalar t47 = (mu[4]*mu[4]);
-    const Scalar t48 = k[11]*t19 + k[12]*t14 + t21*t5 + t37*t5;
-    const Scalar t49 = (mu[3]*mu[3]);
-    const Scalar t50 = mu[0]*mu[3];
-    const Scalar t51 = k[83]*t14*t3;
-    const Scalar t52 = k[83]*t10;
-    const Scalar t53 = t13*t52;
-    const Scalar t54 = mu[7]*(t12*t7 + t53);
-    const Scalar t55 = k[11]*t6;
-    const Scalar t56 = t13*t23 + t55;
-    const Scalar t57 = t10*t3;
-    const Scalar t58 = k[10]*t12 + k[12]*t57;
-    const Scalar t59 = t32*t58;
-    const Scalar t60 = k[9]*t40 + t58;
-    const Scalar t61 = t32*t60;
-    const Scalar t62 = t13*t21 + t13*t37 + t56;
-    const Scalar t63 = t12*t4;
-    const Scalar t64 = t16*t63;
-    const Scalar t65 = (t4*t4);
-    const Scalar t66 = (t10*t10);
-    const Scalar t67 = k[59]*t65 + k[60]*t66 + k[61];
-    const Scalar t68 = Scalar(2.0)*mu[7];
-    const Scalar t69 = t3*t68;
-    const Scalar t70 = t69*(k[29]*t14 + t67);
-    const Scalar t71 = k[23]*t6;
-    const Scalar t72 = t13*t36;
-    const Scalar t73 = t13*t3;
-    const Scalar t74 = t10*t12;
-    const Scalar t75 = t13*t74;
-    const Scalar t76 = k[29]*t6 + k[29]*t75;
-    const Scalar t77 = k[54]*t3;
-    const Scalar t78 = k[58]*t36;
-    const Scalar t79 = k[11]*t14 + k[12]*t19 + k[14]*t36*t5 + k[15]*t3*t5;
-    const Scalar t80 = -t0*t62;
-    const Scalar t81 = k[0]*t13 + k[32]*t4;
-    const Scalar t82 = k[32]*t74 + k[3]*t3;
-    const Scalar t83 = k[34]*t81;
-    const Scalar t84 = t10*t13;
-    const Scalar t85 = t12*t36;
-    const Scalar t86 = t12*t3;
-    const Scalar t87 = t10*(t3*t3);
-    const Scalar t88 = mu[7]*(k[23]*t84 + k[87]*t4*t86 + k[91]*t4*t87 + k[92]*t4*t85 + t12*t71);
-    const Scalar t89 = k[4]*t36;
-    const Scalar t90 = t12*t5;
-    const Scalar t91 = t11*t3;
-    const Scalar t92 = t10*(t12*t12);
-    const Scalar t93 = t36*t57;
-    const Scalar t94 = t66*t86;
-    const Scalar t95 = k[21]*t87 + k[24]*t93 + k[87]*t92 + k[89]*t85 + k[90]*t86 + k[91]*t94;
-    const Scalar t96 = k[25]*t91 + k[86]*t90 + t95;
-    const Scalar t97 = mu[6]*t96;
-    const Scalar t98 = t40*t5;
-    const Scalar t99 = t36*t40;
-    const Scalar t100 = t3*t40;
-    const Scalar t101 = k[92]*t40;
-    const Scalar t102 = k[88]*t99 + k[89]*t100 + t101*t74;
-    const Scalar t103 = mu[5]*(k[85]*t98 + t102 + t96);
-    const Scalar t104 = k[40]*t3;
-    const Scalar t105 = k[48]*t74 + t104;
-    const Scalar t106 = t20*t4;
-    const Scalar t107 = Scalar(2.0)*t4;
-    const Scalar t108 = t67*t69;
-    const Scalar t109 = k[41]*t36;
-    const Scalar t110 = t35*t4;
-    const Scalar t111 = k[30]*t6;
-    const Scalar t112 = t10*t4;
-    const Scalar t113 = k[1]*t36;
-    const Scalar t114 = k[2]*t3 + k[33]*t74 + t113;
-    const Scalar t115 = k[70]*t112 + k[71]*t114*t63;
-    const Scalar t116 = k[95]*t86;
-    const Scalar t117 = k[43]*t3 + t113;
-    const Scalar t118 = t117*t12;
-    const Scalar t119 = k[65]*t12 + k[66]*t57;
-    const Scalar t120 = k[34]*t114;
-    const Scalar t121 = k[63]*t40;
-    const Scalar t122 = t117*(k[62]*t12 + t121);
-    const Scalar t123 = t119 + t121;
-    const Scalar t124 = cos(q[6]);
-    const Scalar t125 = k[41]*t124;
-    const Scalar t126 = t10*t18;
-    const Scalar t127 = sin(q[6]);
-    const Scalar t128 = k[24]*t10;
-    const Scalar t129 = k[93]*t4*(k[76]*t10 + k[77]*t127);
-    const Scalar t130 = t13*t50;
-    const Scalar t131 = t0*t5;
-    const Scalar t132 = k[22]*t3;
-    const Scalar t133 = k[48]*t3;
-    const Scalar t134 = k[101]*t3 + k[21]*t74 + t132*t66 + t133*t65;
-    const Scalar t135 = mu[7]*(t128*t40 + t134);
-    const Scalar t136 = k[73]*t86;
-    const Scalar t137 = k[75]*t114;
-    const Scalar t138 = t40*t74;
-    const Scalar t139 = k[100]*t94 + k[18]*t85 + k[21]*t92 + k[87]*t87 + k[92]*t93 + k[99]*t86;
-    const Scalar t140 = k[17]*t86 + k[22]*t94 + k[28]*t90 + k[29]*t91 + k[40]*t92 + k[50]*t85 + k[54]*t87 + t57*t78;
-    const Scalar t141 = k[100]*t112;
-    const Scalar t142 = mu[7]*t134;
-    const Scalar t143 = t109*t12;
-    const Scalar t144 = k[22]*t87;
-    const Scalar t145 = t104*t12;
-    const Scalar t146 = k[39]*t3 + k[87]*t74 + t132*t65 + t133*t66;
-    const Scalar t147 = t10*t101 + t146;
-    C_mu(0, 0) = k[107]*(k[12]*t18*(t14 - t19) + k[143]*mu[0] + k[144]*t0 + mu[3]*t17 + mu[4]*t17 + t1*t8
-        + t25*t5 + t26*t30 + t30*t31 + t32*t34 + t38*t5 + t39*t42 + t42*t43
-        + t46*(k[82]*t14 + k[83]*t19 + t44*t5 + t45*t5) + t47*t48 + t49*(k[8] + t48) + t8*t9);
-    C_mu(1, 0) = k[109]*(k[145]*mu[1] + k[7]*t50 + mu[3]*t54 + mu[4]*t54 + t1*t51 + t13*t25 + t13*t38
-        + t18*t56 + t26*t59 + t29*t34 + t31*t59 + t39*t61 + t43*t61
-        + t46*(t12*t53 + t13*t44 + t13*t45 + t7) + t47*t62 + t49*t62 + t51*t9);
-    C_mu(2, 0) = k[112]*(k[146]*mu[2] + mu[5]*t64 + mu[6]*t64 + t18*t27 + t20*t28 + t33*(k[84]*t12 + t3*t52)
-        + t35*t41);
-    C_mu(3, 0) = k[114]*(k[134]*mu[3] + mu[3]*t103 + mu[3]*t88 + mu[3]*t97 + mu[4]*t103 + mu[4]*t88
-        + mu[4]*t97 + mu[5]*t70 + mu[6]*t70 + t18*(t4*t77 + t4*t78 + t76)
-        + t20*(k[38]*t73 + t82*t83) + t33*(k[93]*t81*t82 + k[94]*t73)
-        + t35*(k[36]*t13*(k[35]*t3 + t89) + k[37]*t72 + t83*(t82 + t89))
-        + t46*(k[23]*t75 + k[85]*t72 + k[86]*t73 + t71) + t47*(k[52]*t72 + k[53]*t73 + t76)
-        + t50*(k[13] + t79) + t80);
-    C_mu(4, 0) = k[116]*(k[136]*mu[4] + k[34]*mu[4]*mu[7]*t115 + mu[3]*t4*t68*(k[48]*t87 + t12*t77 + t12*t78)
-        + mu[5]*t108 + mu[6]*t108 + t105*t106 + t105*t107*t33 + t110*(t105 + t109)
-        + t18*t4*(t77 + t78) + t26*t95 + t31*(k[97]*t118 + t116 + t119*t120) + t39*(t102 + t95)
-        + t43*(k[44]*t122 + k[96]*t99 + t116 + t120*t123)
-        + t49*(k[27]*t72 + k[28]*t73 + k[30]*t75 + t111) + t50*t79 + t80);
-    C_mu(5, 0) = k[118]*(k[138]*mu[5] + mu[3]*t135 + mu[4]*t135 + t1*t129 + t126*(k[40] + t125) + t129*t9
-        + t130*t60 - t131*t60 + t20*(k[56]*t127 + t10*t125) + t33*(k[89]*t127 + t124*t128)
-        + t46*(k[18]*t100 + k[24]*t138 + k[98]*t99 + t139)
-        + t47*(k[46]*t99 + k[74]*t122 + t123*t137 + t136)
-        + t49*(k[16]*t99 + k[27]*t98 + k[41]*t138 + k[50]*t100 + t140));
-    C_mu(6, 0) = k[120]*(k[140]*mu[6] + k[40]*t126 + mu[3]*t142 + mu[4]*t142 + t1*t141 + t130*t58 - t131*t58
-        + t139*t46 + t140*t49 + t141*t9 + t35*(k[50]*t127 + k[58]*t10*t124)
-        + t47*(k[78]*t118 + t119*t137 + t136));
-    C_mu(7, 0) = k[123]*(-k[12]*t15*t50 + k[147]*mu[7] + k[34]*t110*(k[45]*t10 + k[79]*t127) + k[48]*t10*t106
-        + k[75]*t115*t47 + k[91]*t112*t33 - t0*(t12*t55 + t13*t22) + t107*t46*(t143 + t144 + t145)
-        + t146*t26 + t146*t31 + t147*t39 + t147*t43
-        + t49*(k[30]*t84 + t111*t12 + t143*t4 + t144*t4 + t145*t4));
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = sin(q[5]);
+    const Scalar t2 = sin(q[6]);
+    const Scalar t3 = sin(q[7]);
+    const Scalar t4 = cos(q[4]);
+    const Scalar t5 = cos(q[5]);
+    const Scalar t6 = cos(q[6]);
+    const Scalar t7 = cos(q[7]);
+    const Scalar t8 = t1*t6 + t2*t5;
+    const Scalar t9 = -t1*t2 + t5*t6;
+    const Scalar t10 = mu[1]*mu[3];
+    const Scalar t11 = mu[5]*mu[7];
+    const Scalar t12 = t3*t4;
+    const Scalar t13 = k[83]*t12;
+    const Scalar t14 = t13*t9;
+    const Scalar t15 = mu[6]*mu[7];
+    const Scalar t16 = (mu[6]*mu[6]);
+    const Scalar t17 = k[10]*t9;
+    const Scalar t18 = k[11]*t7;
+    const Scalar t19 = t18*t8;
+    const Scalar t20 = t17 + t19;
+    const Scalar t21 = t16*t20;
+    const Scalar t22 = mu[3]*mu[6];
+    const Scalar t23 = t18*t9;
+    const Scalar t24 = k[15]*t8 + t23;
+    const Scalar t25 = Scalar(2.0)*t0;
+    const Scalar t26 = t24*t25;
+    const Scalar t27 = mu[4]*mu[6];
+    const Scalar t28 = mu[5]*mu[6];
+    const Scalar t29 = t20*t28;
+    const Scalar t30 = Scalar(2.0)*t4;
+    const Scalar t31 = t4*t7;
+    const Scalar t32 = t0*t3;
+    const Scalar t33 = -t31 + t32*t8;
+    const Scalar t34 = k[82]*mu[7];
+    const Scalar t35 = t33*t34;
+    const Scalar t36 = (mu[7]*mu[7]);
+    const Scalar t37 = t31*t8;
+    const Scalar t38 = (mu[5]*mu[5]);
+    const Scalar t39 = k[9]*t5;
+    const Scalar t40 = t38*(t20 + t39);
+    const Scalar t41 = mu[3]*mu[5];
+    const Scalar t42 = k[14]*t1 + t24;
+    const Scalar t43 = t25*t42;
+    const Scalar t44 = mu[4]*mu[5];
+    const Scalar t45 = k[80]*t5;
+    const Scalar t46 = k[81]*t9;
+    const Scalar t47 = mu[3]*mu[4];
+    const Scalar t48 = (mu[4]*mu[4]);
+    const Scalar t49 = k[11]*t37 + k[12]*t32 + t4*(t17 + t39);
+    const Scalar t50 = (mu[3]*mu[3]);
+    const Scalar t51 = mu[0]*mu[3];
+    const Scalar t52 = k[83]*t32*t9;
+    const Scalar t53 = k[83]*t7;
+    const Scalar t54 = t0*t53;
+    const Scalar t55 = mu[7]*(t13*t8 + t54);
+    const Scalar t56 = t7*t9;
+    const Scalar t57 = k[10]*t8 + k[12]*t56;
+    const Scalar t58 = t30*t57;
+    const Scalar t59 = k[11]*t12;
+    const Scalar t60 = t0*t19 + t59;
+    const Scalar t61 = k[9]*t1 + t57;
+    const Scalar t62 = t30*t61;
+    const Scalar t63 = t0*(t17 + t39) + t60;
+    const Scalar t64 = t3*t8;
+    const Scalar t65 = t34*t64;
+    const Scalar t66 = t0*t5;
+    const Scalar t67 = t0*t9;
+    const Scalar t68 = k[23]*t12;
+    const Scalar t69 = t7*t8;
+    const Scalar t70 = t0*t69;
+    const Scalar t71 = (t3*t3);
+    const Scalar t72 = (t7*t7);
+    const Scalar t73 = k[59]*t71 + k[60]*t72 + k[61];
+    const Scalar t74 = Scalar(2.0)*mu[7];
+    const Scalar t75 = t74*t9;
+    const Scalar t76 = t75*(k[29]*t32 + t73);
+    const Scalar t77 = k[29]*(t12 + t70);
+    const Scalar t78 = k[58]*t5;
+    const Scalar t79 = k[54]*t9;
+    const Scalar t80 = k[11]*t32 + k[12]*t37 + t4*(k[14]*t5 + k[15]*t9);
+    const Scalar t81 = -t10*t63;
+    const Scalar t82 = k[0]*t0 + k[32]*t3;
+    const Scalar t83 = k[32]*t69 + k[3]*t9;
+    const Scalar t84 = k[34]*t82;
+    const Scalar t85 = t0*t7;
+    const Scalar t86 = t5*t8;
+    const Scalar t87 = t8*t9;
+    const Scalar t88 = t7*(t9*t9);
+    const Scalar t89 = mu[7]*(k[23]*t85 + t3*(k[87]*t87 + k[91]*t88 + k[92]*t86) + t68*t8);
+    const Scalar t90 = k[4]*t5;
+    const Scalar t91 = t4*t8;
+    const Scalar t92 = t31*t9;
+    const Scalar t93 = t5*t56;
+    const Scalar t94 = t7*(t8*t8);
+    const Scalar t95 = t72*t87;
+    const Scalar t96 = k[21]*t88 + k[24]*t93 + k[87]*t94 + k[89]*t86 + k[90]*t87 + k[91]*t95;
+    const Scalar t97 = k[25]*t92 + k[86]*t91 + t96;
+    const Scalar t98 = mu[6]*t97;
+    const Scalar t99 = t1*t4;
+    const Scalar t100 = t1*t5;
+    const Scalar t101 = t1*t9;
+    const Scalar t102 = k[92]*t1;
+    const Scalar t103 = k[88]*t100 + k[89]*t101 + t102*t69;
+    const Scalar t104 = mu[5]*(k[85]*t99 + t103 + t97);
+    const Scalar t105 = k[40]*t9;
+    const Scalar t106 = k[48]*t69 + t105;
+    const Scalar t107 = t16*t3;
+    const Scalar t108 = Scalar(2.0)*t3;
+    const Scalar t109 = k[41]*t5;
+    const Scalar t110 = t3*t38;
+    const Scalar t111 = t73*t75;
+    const Scalar t112 = k[30]*t12;
+    const Scalar t113 = t3*t7;
+    const Scalar t114 = k[1]*t5;
+    const Scalar t115 = k[2]*t9 + k[33]*t69 + t114;
+    const Scalar t116 = k[70]*t113 + k[71]*t115*t64;
+    const Scalar t117 = k[95]*t87;
+    const Scalar t118 = k[43]*t9 + t114;
+    const Scalar t119 = t118*t8;
+    const Scalar t120 = k[65]*t8 + k[66]*t56;
+    const Scalar t121 = k[34]*t115;
+    const Scalar t122 = k[63]*t1;
+    const Scalar t123 = t118*(k[62]*t8 + t122);
+    const Scalar t124 = t120 + t122;
+    const Scalar t125 = k[41]*t6;
+    const Scalar t126 = t36*t7;
+    const Scalar t127 = k[24]*t7;
+    const Scalar t128 = k[93]*t3*(k[76]*t7 + k[77]*t2);
+    const Scalar t129 = t0*t51;
+    const Scalar t130 = t10*t4;
+    const Scalar t131 = k[48]*t9;
+    const Scalar t132 = k[22]*t9;
+    const Scalar t133 = k[101]*t9 + k[21]*t69 + t131*t71 + t132*t72;
+    const Scalar t134 = mu[7]*(t1*t127 + t133);
+    const Scalar t135 = t1*t69;
+    const Scalar t136 = k[100]*t95 + k[18]*t86 + k[21]*t94 + k[87]*t88 + k[92]*t93 + k[99]*t87;
+    const Scalar t137 = k[73]*t87;
+    const Scalar t138 = k[75]*t115;
+    const Scalar t139 = k[17]*t87 + k[22]*t95 + k[28]*t91 + k[29]*t92 + k[40]*t94 + k[50]*t86 + k[54]*t88 + t56*t78;
+    const Scalar t140 = k[100]*t113;
+    const Scalar t141 = mu[7]*t133;
+    const Scalar t142 = t109*t8;
+    const Scalar t143 = t105*t8;
+    const Scalar t144 = k[22]*t88;
+    const Scalar t145 = k[39]*t9 + k[87]*t69 + t131*t72 + t132*t71;
+    const Scalar t146 = t102*t7 + t145;
+    C_mu(0, 0) = k[107]*(k[12]*t36*(t32 - t37) + k[143]*mu[0] + k[144]*t10 + t14*(t11 + t15)
+        + t26*(t22 + t27) + t29*t30 + t35*(mu[3] + mu[4]) + t4*(t21 + t40) + t43*(t41 + t44)
+        + t47*(k[82]*t32 + k[83]*t37 + t4*(t45 + t46)) + t48*t49 + t50*(k[8] + t49));
+    C_mu(1, 0) = k[109]*(k[145]*mu[1] + k[7]*t51 + t0*(t21 + t40) + t25*t29 + t36*t60
+        + t47*(t0*(t45 + t46) + t13 + t54*t8) + t52*(t11 + t15) + t55*(mu[3] + mu[4])
+        + t58*(t22 + t27) + t62*(t41 + t44) + t63*(t48 + t50));
+    C_mu(2, 0) = k[112]*(k[146]*mu[2] + t16*t24 + t23*t36 + t28*(k[84]*t8 + t53*t9) + t38*t42
+        + t65*(mu[5] + mu[6]));
+    C_mu(3, 0) = k[114]*(mu[3]*(k[134] + t104 + t89 + t98) + mu[4]*(t104 + t89 + t98)
+        + t16*(k[38]*t67 + t83*t84) + t28*(k[93]*t82*t83 + k[94]*t67) + t36*(t3*(t78 + t79) + t77)
+        + t38*(k[36]*t0*(k[35]*t9 + t90) + k[37]*t66 + t84*(t83 + t90))
+        + t47*(k[23]*t70 + k[85]*t66 + k[86]*t67 + t68) + t48*(k[52]*t66 + k[53]*t67 + t77)
+        + t51*(k[13] + t80) + t76*(mu[5] + mu[6]) + t81);
+    C_mu(4, 0) = k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t116) + t106*(t107 + t108*t28) + t110*(t106 + t109)
+        + t111*(mu[5] + mu[6]) + t22*t96 + t27*(k[97]*t119 + t117 + t120*t121)
+        + t3*(mu[3]*t74*(k[48]*t88 + t8*(t78 + t79)) + t36*(t78 + t79)) + t41*(t103 + t96)
+        + t44*(k[44]*t123 + k[96]*t100 + t117 + t121*t124)
+        + t50*(k[27]*t66 + k[28]*t67 + k[30]*t70 + t112) + t51*t80 + t81);
+    C_mu(5, 0) = k[118]*(k[138]*mu[5] + t126*(k[40] + t125) + t128*(t11 + t15) + t134*(mu[3] + mu[4])
+        + t16*(k[56]*t2 + t125*t7) + t28*(k[89]*t2 + t127*t6)
+        + t47*(k[18]*t101 + k[24]*t135 + k[98]*t100 + t136)
+        + t48*(k[46]*t100 + k[74]*t123 + t124*t138 + t137)
+        + t50*(k[16]*t100 + k[27]*t99 + k[41]*t135 + k[50]*t101 + t139) + t61*(t129 - t130));
+    C_mu(6, 0) = k[120]*(k[140]*mu[6] + k[40]*t126 + t136*t47 + t139*t50 + t140*(t11 + t15)
+        + t141*(mu[3] + mu[4]) + t38*(k[50]*t2 + k[58]*t6*t7) + t48*(k[78]*t119 + t120*t138 + t137)
+        + t57*(t129 - t130));
+    C_mu(7, 0) = k[123]*(-k[12]*t33*t51 + k[147]*mu[7] + k[34]*t110*(k[45]*t7 + k[79]*t2) + k[48]*t107*t7
+        + k[75]*t116*t48 + k[91]*t113*t28 - t10*(t0*t18 + t59*t8) + t108*t47*(t142 + t143 + t144)
+        + t145*(t22 + t27) + t146*(t41 + t44) + t50*(k[30]*t85 + t112*t8 + t3*(t142 + t143 + t144)));
 }
 
-// reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 16 operations (3 add, 8 mul, 2 sin, 3 cos).
+// reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 17 operations (4 add, 8 mul, 2 sin, 3 cos).
 template <typename Scalar>
 void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Vector<Scalar>& g) {
@@ -1742,20 +1748,23 @@ void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = q[5] + q[6];
-    const Scalar t1 = cos(t0);
-    const Scalar t2 = k[104]*t1 + k[105]*sin(t0)*cos(q[7]);
+    const Scalar t0 = sin(q[7]);
+    const Scalar t1 = cos(q[5]);
+    const Scalar t2 = cos(q[7]);
+    const Scalar t3 = sin(q[5] + q[6]);
+    const Scalar t4 = cos(q[5] + q[6]);
+    const Scalar t5 = k[104]*t4 + k[105]*t2*t3;
     g(0, 0) = Scalar(0.0);
     g(1, 0) = Scalar(0.0);
     g(2, 0) = k[148];
     g(3, 0) = Scalar(0.0);
     g(4, 0) = Scalar(0.0);
-    g(5, 0) = k[118]*(k[103]*cos(q[5]) + t2);
-    g(6, 0) = k[120]*t2;
-    g(7, 0) = k[149]*t1*sin(q[7]);
+    g(5, 0) = k[118]*(k[103]*t1 + t5);
+    g(6, 0) = k[120]*t5;
+    g(7, 0) = k[149]*t0*t4;
 }
 
-// identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 1925 operations (615 add, 1302 mul, 4 sin, 4 cos).
+// identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 1409 operations (615 add, 786 mul, 4 sin, 4 cos).
 template <typename Scalar>
 void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<Scalar>& mu_dot, const Prepared<Scalar>& pp,
     Eigen::Matrix<Scalar, 8, 99>& Y) {
@@ -1763,509 +1772,471 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = sin(q[7]);
-    const Scalar t1 = cos(q[4]);
-    const Scalar t2 = t0*t1;
-    const Scalar t3 = sin(q[4]);
-    const Scalar t4 = cos(q[7]);
-    const Scalar t5 = mu_dot[7]*t4;
-    const Scalar t6 = t1*t4;
-    const Scalar t7 = Scalar(2.0)*mu[7];
-    const Scalar t8 = t6*t7;
-    const Scalar t9 = (mu[3]*mu[3]);
-    const Scalar t10 = (mu[4]*mu[4]);
-    const Scalar t11 = (mu[7]*mu[7]);
-    const Scalar t12 = cos(q[6]);
-    const Scalar t13 = sin(q[5]);
-    const Scalar t14 = t12*t13;
-    const Scalar t15 = t14*t4;
-    const Scalar t16 = mu_dot[3]*t3;
-    const Scalar t17 = cos(q[5]);
-    const Scalar t18 = sin(q[6]);
-    const Scalar t19 = t17*t18;
-    const Scalar t20 = t19*t4;
-    const Scalar t21 = mu_dot[4]*t3;
-    const Scalar t22 = t18*t4;
-    const Scalar t23 = mu_dot[5]*t22;
-    const Scalar t24 = t1*t13;
-    const Scalar t25 = mu_dot[6]*t22;
-    const Scalar t26 = mu_dot[7]*t0;
-    const Scalar t27 = t1*t26;
-    const Scalar t28 = t4*t9;
-    const Scalar t29 = t1*t28;
-    const Scalar t30 = t10*t4;
-    const Scalar t31 = t1*t30;
-    const Scalar t32 = (mu[5]*mu[5]);
-    const Scalar t33 = t1*t32;
-    const Scalar t34 = (mu[6]*mu[6]);
-    const Scalar t35 = t1*t34;
-    const Scalar t36 = t11*t4;
-    const Scalar t37 = t1*t36;
-    const Scalar t38 = mu[3]*mu[4];
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = sin(q[5]);
+    const Scalar t2 = sin(q[6]);
+    const Scalar t3 = sin(q[7]);
+    const Scalar t4 = cos(q[4]);
+    const Scalar t5 = cos(q[5]);
+    const Scalar t6 = cos(q[6]);
+    const Scalar t7 = cos(q[7]);
+    const Scalar t8 = mu_dot[7]*t7;
+    const Scalar t9 = t3*t4;
+    const Scalar t10 = t4*t7;
+    const Scalar t11 = Scalar(2.0)*mu[7];
+    const Scalar t12 = t10*t11;
+    const Scalar t13 = t1*t6;
+    const Scalar t14 = t13*t7;
+    const Scalar t15 = t0*t14;
+    const Scalar t16 = t2*t5;
+    const Scalar t17 = t16*t7;
+    const Scalar t18 = t0*t17;
+    const Scalar t19 = t2*t7;
+    const Scalar t20 = mu_dot[5]*t19;
+    const Scalar t21 = t1*t4;
+    const Scalar t22 = mu_dot[6]*t19;
+    const Scalar t23 = mu_dot[7]*t3;
+    const Scalar t24 = t13*t4;
+    const Scalar t25 = t16*t4;
+    const Scalar t26 = (mu[3]*mu[3]);
+    const Scalar t27 = (mu[4]*mu[4]);
+    const Scalar t28 = (mu[7]*mu[7]);
+    const Scalar t29 = t26*t7;
+    const Scalar t30 = t27*t7;
+    const Scalar t31 = (mu[5]*mu[5]);
+    const Scalar t32 = t14*t4;
+    const Scalar t33 = (mu[6]*mu[6]);
+    const Scalar t34 = t28*t7;
+    const Scalar t35 = t17*t4;
+    const Scalar t36 = mu[3]*t0;
+    const Scalar t37 = t6*t7;
+    const Scalar t38 = t37*t5;
     const Scalar t39 = Scalar(2.0)*t38;
-    const Scalar t40 = t1*t39;
-    const Scalar t41 = mu[3]*t3;
-    const Scalar t42 = mu[5]*t41;
-    const Scalar t43 = t12*t4;
-    const Scalar t44 = t17*t43;
+    const Scalar t40 = t36*t39;
+    const Scalar t41 = mu[4]*mu[5];
+    const Scalar t42 = t0*t39;
+    const Scalar t43 = mu[4]*mu[6];
+    const Scalar t44 = mu[3]*mu[4];
     const Scalar t45 = Scalar(2.0)*t44;
-    const Scalar t46 = mu[6]*t41;
-    const Scalar t47 = mu[4]*mu[5];
-    const Scalar t48 = t3*t47;
-    const Scalar t49 = mu[4]*t3;
-    const Scalar t50 = mu[5]*mu[6];
-    const Scalar t51 = Scalar(2.0)*t50;
-    const Scalar t52 = t1*t51;
-    const Scalar t53 = t12*t17;
-    const Scalar t54 = mu[5]*mu[7];
-    const Scalar t55 = t53*t54;
-    const Scalar t56 = Scalar(2.0)*t2;
-    const Scalar t57 = mu[6]*mu[7];
-    const Scalar t58 = t53*t57;
-    const Scalar t59 = (Scalar(0.5))*t17;
-    const Scalar t60 = t3*t59;
-    const Scalar t61 = mu_dot[3]*t60;
-    const Scalar t62 = (Scalar(0.5))*t13;
-    const Scalar t63 = mu_dot[5]*t62;
-    const Scalar t64 = t17*t38;
-    const Scalar t65 = t1*t64;
-    const Scalar t66 = t1*t59;
-    const Scalar t67 = t66*t9;
-    const Scalar t68 = t18*t62;
-    const Scalar t69 = t12*t59;
-    const Scalar t70 = mu_dot[5]*t12;
-    const Scalar t71 = t1*t62;
-    const Scalar t72 = mu_dot[5]*t59;
-    const Scalar t73 = t1*t18;
-    const Scalar t74 = mu_dot[6]*t12;
-    const Scalar t75 = mu_dot[6]*t18;
-    const Scalar t76 = t18*t38;
-    const Scalar t77 = mu[6]*t14;
-    const Scalar t78 = mu[6]*t19;
-    const Scalar t79 = mu[5]*t18;
-    const Scalar t80 = mu[6]*t79;
-    const Scalar t81 = t50*t53;
-    const Scalar t82 = t1*t68;
-    const Scalar t83 = t1*t69;
-    const Scalar t84 = t32*t62;
-    const Scalar t85 = mu[1]*mu[3];
-    const Scalar t86 = t0*t3;
-    const Scalar t87 = mu_dot[3]*t86;
-    const Scalar t88 = t2*t9;
-    const Scalar t89 = t28*t3;
-    const Scalar t90 = t14*t89 + t19*t89 + t88;
-    const Scalar t91 = Scalar(2.0)*t4;
-    const Scalar t92 = mu[7]*t91;
-    const Scalar t93 = t13*t3;
-    const Scalar t94 = t26*t3;
-    const Scalar t95 = t3*t30;
-    const Scalar t96 = t3*t32;
-    const Scalar t97 = t3*t34;
-    const Scalar t98 = t3*t36;
-    const Scalar t99 = t3*t39;
-    const Scalar t100 = mu[3]*t79;
-    const Scalar t101 = t100*t13;
-    const Scalar t102 = Scalar(2.0)*t6;
-    const Scalar t103 = mu[3]*t1;
-    const Scalar t104 = t13*t22;
-    const Scalar t105 = Scalar(2.0)*mu[6]*t104;
-    const Scalar t106 = mu[3]*t7;
-    const Scalar t107 = t106*t2;
-    const Scalar t108 = mu[4]*t79;
-    const Scalar t109 = t108*t13;
-    const Scalar t110 = mu[4]*t1;
-    const Scalar t111 = mu[4]*t7;
-    const Scalar t112 = t111*t2;
-    const Scalar t113 = t3*t51;
-    const Scalar t114 = Scalar(2.0)*t86;
-    const Scalar t115 = -Scalar(2.0)*mu[3]*mu[5]*t1*t12*t17*t4 - Scalar(2.0)*mu[3]*mu[6]*t1*t12*t17*t4
-        - Scalar(2.0)*mu[4]*mu[5]*t1*t12*t17*t4 - Scalar(2.0)*mu[4]*mu[6]*t1*t12*t17*t4
-        - Scalar(2.0)*mu[5]*mu[7]*t0*t13*t18*t3 - Scalar(2.0)*mu[6]*mu[7]*t0*t13*t18*t3
-        - mu_dot[4]*t1*t12*t13*t4 - mu_dot[4]*t1*t17*t18*t4 + mu_dot[4]*t86
-        - mu_dot[5]*t12*t17*t3*t4 - mu_dot[6]*t12*t17*t3*t4 - mu_dot[7]*t1*t4 + t10*t2 + t101*t102
-        + t102*t109 + t103*t105 + t105*t110 + t107*t14 + t107*t19 + t11*t2 + t112*t14 + t112*t19
-        + t113*t15 + t113*t20 + t114*t55 + t114*t58 + t14*t94 + t14*t95 + t14*t98 + t15*t96
-        + t15*t97 + t15*t99 + t19*t94 + t19*t95 + t19*t98 + t2*t39 + t20*t96 + t20*t97 + t20*t99
-        + t23*t93 + t25*t93 + t41*t92 + t49*t92;
-    const Scalar t116 = t60*t9;
-    const Scalar t117 = t3*t64;
-    const Scalar t118 = mu[5]*t13;
-    const Scalar t119 = mu[4]*t118;
-    const Scalar t120 = -Scalar(0.5)*mu_dot[4]*t1*t17 + t1*t119 + t10*t60 + t103*t118 + t117 + t3*t63 + t32*t60;
-    const Scalar t121 = t3*t69;
-    const Scalar t122 = t121*t9;
-    const Scalar t123 = t3*t68*t9;
-    const Scalar t124 = mu_dot[3]*t1;
-    const Scalar t125 = -Scalar(0.5)*mu_dot[3]*t1*t12*t17 + t124*t68;
-    const Scalar t126 = t3*t62;
-    const Scalar t127 = mu[5]*t103;
-    const Scalar t128 = t1*t47;
-    const Scalar t129 = -mu[3]*mu[4]*t13*t18*t3 - mu[5]*mu[6]*t13*t18*t3 - Scalar(0.5)*mu_dot[4]*t1*t12*t17
-        + mu_dot[4]*t82 + t10*t121 - Scalar(0.5)*t10*t13*t18*t3 + t103*t77 + t103*t78 + t110*t77
-        + t110*t78 + t117*t12 + t126*t70 + t126*t74 + t127*t14 + t127*t19 + t128*t14 + t128*t19
-        - Scalar(0.5)*t13*t18*t3*t32 - Scalar(0.5)*t13*t18*t3*t34 + t18*t3*t72 + t3*t81 + t60*t75
-        + t69*t96 + t69*t97;
-    const Scalar t130 = mu[0]*mu[3];
-    const Scalar t131 = t13*t18;
-    const Scalar t132 = t4*t70;
-    const Scalar t133 = t12*t26;
-    const Scalar t134 = t80*t91;
-    const Scalar t135 = Scalar(2.0)*t0;
-    const Scalar t136 = t0*t17;
-    const Scalar t137 = mu[7]*t79;
-    const Scalar t138 = t135*t57;
-    const Scalar t139 = t136*t18;
-    const Scalar t140 = t32*t43;
-    const Scalar t141 = t34*t43;
-    const Scalar t142 = t12*t36;
-    const Scalar t143 = t18*t32;
-    const Scalar t144 = t12*t62;
-    const Scalar t145 = t18*t59;
-    const Scalar t146 = mu_dot[0]*t2;
-    const Scalar t147 = mu_dot[1]*t86;
-    const Scalar t148 = t130*t86;
-    const Scalar t149 = mu_dot[1]*t1;
-    const Scalar t150 = mu_dot[0]*t3;
-    const Scalar t151 = t1*t130;
-    const Scalar t152 = t3*t85;
-    const Scalar t153 = -t146 - t147 - t148 + t149*t15 + t149*t20 - t15*t150 + t15*t151 + t15*t152 - t150*t20
-        + t151*t20 + t152*t20 + t2*t85;
-    const Scalar t154 = (t4*t4);
-    const Scalar t155 = mu_dot[3]*t154;
-    const Scalar t156 = mu_dot[4]*t154;
-    const Scalar t157 = t0*t4;
-    const Scalar t158 = t157*t7;
-    const Scalar t159 = mu[3]*t158;
-    const Scalar t160 = mu[4]*t158;
-    const Scalar t161 = (t17*t17);
-    const Scalar t162 = t155*t161;
-    const Scalar t163 = (t12*t12);
-    const Scalar t164 = t156*t161;
-    const Scalar t165 = mu_dot[6]*t0;
-    const Scalar t166 = mu[3]*t118;
-    const Scalar t167 = Scalar(2.0)*t154;
-    const Scalar t168 = t167*t17;
-    const Scalar t169 = t12*t167;
-    const Scalar t170 = t13*t17;
-    const Scalar t171 = mu[3]*mu[6];
-    const Scalar t172 = t167*t171;
-    const Scalar t173 = t12*t18;
-    const Scalar t174 = mu[4]*mu[6];
-    const Scalar t175 = t167*t174;
-    const Scalar t176 = t13*t137;
-    const Scalar t177 = t0*t15;
-    const Scalar t178 = t131*t57;
-    const Scalar t179 = t136*t22;
-    const Scalar t180 = Scalar(2.0)*t163;
-    const Scalar t181 = t14*t19;
-    const Scalar t182 = Scalar(2.0)*t181;
-    const Scalar t183 = t163*t17;
-    const Scalar t184 = t166*t183;
-    const Scalar t185 = Scalar(4.0)*t154;
-    const Scalar t186 = t12*t161;
-    const Scalar t187 = t100*t186;
-    const Scalar t188 = t163*t170;
-    const Scalar t189 = t171*t188;
-    const Scalar t190 = t18*t186;
-    const Scalar t191 = t171*t190;
-    const Scalar t192 = mu[3]*mu[7];
-    const Scalar t193 = Scalar(4.0)*t163;
-    const Scalar t194 = t161*t193;
-    const Scalar t195 = t157*t194;
-    const Scalar t196 = t119*t183;
-    const Scalar t197 = t108*t186;
-    const Scalar t198 = t174*t188;
-    const Scalar t199 = t174*t190;
-    const Scalar t200 = mu[4]*mu[7];
-    const Scalar t201 = Scalar(4.0)*t14*t179;
-    const Scalar t202 = mu_dot[5]*t0*t13*t22 - t100*t169 + t104*t165 - t108*t169 - t119*t168 - t132*t136 + t134*t136
-        + t136*t22*t32 + t155*t163 + t155*t182 - t155 + t156*t163 + t156*t182 - t156 - t159*t161
-        - t159*t163 + t159 - t160*t161 - t160*t163 + t160 - t162*t180 + t162 - t164*t180 + t164
-        - t165*t44 - t166*t168 + t167*t176 + t167*t178 - t167*t55 - t167*t58 - t170*t172 - t170*t175
-        - t172*t173 - t173*t175 + t177*t32 + t177*t34 + t177*t51 + t179*t34 + t184*t185 + t185*t187
-        + t185*t189 + t185*t191 + t185*t196 + t185*t197 + t185*t198 + t185*t199 + t192*t195
-        - t192*t201 + t195*t200 - t200*t201;
-    const Scalar t203 = t11*t136;
-    const Scalar t204 = mu[3]*mu[5];
-    const Scalar t205 = Scalar(2.0)*t43;
-    const Scalar t206 = t161*t18;
-    const Scalar t207 = t0*t206;
-    const Scalar t208 = Scalar(4.0)*t20;
-    const Scalar t209 = Scalar(2.0)*t13;
-    const Scalar t210 = t20*t209;
-    const Scalar t211 = t136*t14;
-    const Scalar t212 = Scalar(4.0)*mu[3]*mu[5]*t12*t161*t4 + Scalar(2.0)*mu[3]*mu[6]*t12*t161*t4
-        + Scalar(4.0)*mu[4]*mu[5]*t12*t161*t4 + Scalar(2.0)*mu[4]*mu[6]*t12*t161*t4
-        + Scalar(2.0)*mu_dot[3]*t12*t13*t17*t4 + Scalar(2.0)*mu_dot[3]*t161*t18*t4
-        + Scalar(2.0)*mu_dot[4]*t12*t13*t17*t4 + Scalar(2.0)*mu_dot[4]*t161*t18*t4
-        + mu_dot[5]*t0*t13 + mu_dot[7]*t17*t4 + t0*t17*t32 - t106*t207 - t106*t211 - t111*t207
-        - t111*t211 - t119*t208 - t166*t208 - t171*t210 - t174*t210 - t203 - t204*t205 - t205*t47;
-    const Scalar t213 = mu_dot[7]*t14 + mu_dot[7]*t19;
-    const Scalar t214 = mu[5]*mu[7]*t12*t17 + mu[6]*mu[7]*t12*t17 - t176 - t178;
-    const Scalar t215 = mu_dot[3]*t17;
-    const Scalar t216 = t215*t4;
-    const Scalar t217 = Scalar(2.0)*t12*t22;
-    const Scalar t218 = mu_dot[4]*t17*t4;
-    const Scalar t219 = Scalar(4.0)*t4;
-    const Scalar t220 = t204*t219;
-    const Scalar t221 = t161*t219;
-    const Scalar t222 = t163*t219;
-    const Scalar t223 = t0*t13;
-    const Scalar t224 = t18*t223;
-    const Scalar t225 = t13*t136;
-    const Scalar t226 = t193*t225;
-    const Scalar t227 = Scalar(4.0)*t0*t190;
-    const Scalar t228 = t14*t20;
-    const Scalar t229 = Scalar(8.0)*t20*t77;
-    const Scalar t230 = Scalar(8.0)*t228;
-    const Scalar t231 = Scalar(8.0)*mu[3]*mu[5]*t161*t163*t4 + Scalar(2.0)*mu[3]*mu[5]*t4
-        + Scalar(8.0)*mu[3]*mu[6]*t161*t163*t4 + Scalar(2.0)*mu[3]*mu[6]*t4
-        + Scalar(2.0)*mu[3]*mu[7]*t0*t12*t18 + Scalar(2.0)*mu[3]*mu[7]*t0*t13*t17 - mu[3]*t229
-        + Scalar(8.0)*mu[4]*mu[5]*t161*t163*t4 + Scalar(2.0)*mu[4]*mu[5]*t4
-        + Scalar(8.0)*mu[4]*mu[6]*t161*t163*t4 + Scalar(2.0)*mu[4]*mu[6]*t4
-        + Scalar(2.0)*mu[4]*mu[7]*t0*t12*t18 + Scalar(2.0)*mu[4]*mu[7]*t0*t13*t17 - mu[4]*t229
-        + Scalar(2.0)*mu[5]*mu[6]*t0*t12*t17 + Scalar(4.0)*mu_dot[3]*t12*t161*t18*t4
-        + Scalar(4.0)*mu_dot[3]*t13*t163*t17*t4 - mu_dot[3]*t217
-        + Scalar(4.0)*mu_dot[4]*t12*t161*t18*t4 + Scalar(4.0)*mu_dot[4]*t13*t163*t17*t4
-        - mu_dot[4]*t217 + mu_dot[5]*t0*t12*t13 + mu_dot[5]*t0*t17*t18 + mu_dot[6]*t0*t12*t13
-        + mu_dot[6]*t0*t17*t18 + mu_dot[7]*t12*t17*t4 + t0*t11*t13*t18 + t0*t12*t17*t32
-        + t0*t12*t17*t34 - t12*t203 - t131*t5 - t143*t223 - t161*t220 - t163*t220 - t171*t221
-        - t171*t222 - t174*t221 - t174*t222 - t192*t226 - t192*t227 - t200*t226 - t200*t227
-        - Scalar(8.0)*t204*t228 - t209*t216 - t209*t218 - t221*t47 - t222*t47 - Scalar(2.0)*t223*t80
-        - t224*t34 - t230*t47;
-    const Scalar t232 = mu_dot[1]*t66 + t130*t66 - t150*t59 + t60*t85;
-    const Scalar t233 = (Scalar(0.5))*mu[0]*mu[3]*t1*t12*t17 + (Scalar(0.5))*mu[1]*mu[3]*t12*t17*t3
-        + (Scalar(0.5))*mu_dot[0]*t13*t18*t3 + (Scalar(0.5))*mu_dot[1]*t1*t12*t17 - mu_dot[1]*t82
-        - t130*t82 - t150*t69 - t152*t68;
-    const Scalar t234 = mu_dot[3]*t19;
-    const Scalar t235 = mu_dot[4]*t19;
-    const Scalar t236 = mu[6]*t206;
-    const Scalar t237 = t14*t17;
-    const Scalar t238 = Scalar(2.0)*t161;
-    const Scalar t239 = Scalar(2.0)*t237;
-    const Scalar t240 = mu[3]*mu[5]*t18 - mu[3]*t236 + mu[4]*mu[5]*t18 - mu[4]*t236 + mu_dot[3]*t12*t161
-        + mu_dot[4]*t12*t161 - t100*t238 - t108*t238 - t13*t234 - t13*t235 - t171*t237 - t174*t237
-        - t204*t239 - t239*t47;
-    const Scalar t241 = (Scalar(0.25))*mu_dot[3];
-    const Scalar t242 = (Scalar(0.25))*mu_dot[4];
-    const Scalar t243 = mu_dot[3]*t14;
-    const Scalar t244 = mu_dot[4]*t14;
-    const Scalar t245 = (Scalar(0.5))*mu[3]*mu[5]*t12*t18 + (Scalar(0.5))*mu[3]*mu[6]*t12*t18
-        + (Scalar(0.5))*mu[3]*mu[6]*t13*t17 + (Scalar(0.5))*mu[4]*mu[5]*t12*t18
-        + (Scalar(0.5))*mu[4]*mu[6]*t12*t18 + (Scalar(0.5))*mu[4]*mu[6]*t13*t17
-        + (Scalar(0.5))*mu_dot[3]*t161*t163 + (Scalar(0.5))*mu_dot[4]*t161*t163 - t145*t243
-        - t145*t244 - t163*t241 - t163*t242 - t184 - t187 - t189 - t191 - t196 - t197 - t198 - t199;
-    const Scalar t246 = (Scalar(0.25))*mu_dot[3]*t161 + (Scalar(0.25))*mu_dot[4]*t161 - t119*t59 - t166*t59;
-    const Scalar t247 = mu[7]*t131;
-    const Scalar t248 = mu[7]*t53;
-    const Scalar t249 = mu[3]*t248;
-    const Scalar t250 = mu[4]*t248;
-    const Scalar t251 = mu[3]*t247 + mu[4]*t247 - t249 - t250;
-    const Scalar t252 = mu_dot[0]*t1;
-    const Scalar t253 = mu_dot[1]*t3;
-    const Scalar t254 = t130*t3;
-    const Scalar t255 = mu[0]*mu[3]*t12*t17*t3*t4 + mu[1]*mu[3]*t1*t13*t18*t4 + mu_dot[0]*t1*t12*t17*t4
-        + mu_dot[1]*t12*t17*t3*t4 - mu_dot[2]*t15 - mu_dot[2]*t20 - t1*t44*t85 - t104*t252
-        - t104*t253 - t104*t254;
-    const Scalar t256 = Scalar(2.0)*t157;
-    const Scalar t257 = t136*t43;
-    const Scalar t258 = t13*t64;
-    const Scalar t259 = t186*t76;
-    const Scalar t260 = t154*t9;
-    const Scalar t261 = Scalar(2.0)*t190;
-    const Scalar t262 = t10*t154;
-    const Scalar t263 = Scalar(2.0)*mu[3]*mu[4]*t12*t154*t18 + Scalar(2.0)*mu[3]*mu[4]*t13*t154*t17
-        + Scalar(2.0)*mu[3]*mu[7]*t13*t154*t18 + Scalar(2.0)*mu[4]*mu[7]*t13*t154*t18
-        + mu_dot[3]*t0*t13*t18*t4 - mu_dot[3]*t257 + mu_dot[4]*t0*t13*t18*t4 - mu_dot[4]*t257
-        + mu_dot[5]*t154 + mu_dot[6]*t154 + t10*t12*t154*t18 + t10*t13*t154*t17 + t12*t154*t18*t9
-        + t13*t154*t17*t9 - t154*t193*t258 - t167*t249 - t167*t250 - t170*t180*t260 - t170*t180*t262
-        - t185*t259 - t256*t54 - t256*t57 - t260*t261 - t261*t262;
-    const Scalar t264 = t12*t28;
-    const Scalar t265 = t13*t92;
-    const Scalar t266 = Scalar(2.0)*t28;
-    const Scalar t267 = Scalar(2.0)*t30;
-    const Scalar t268 = t13*t19;
-    const Scalar t269 = mu_dot[3]*t104;
-    const Scalar t270 = -t1*t17*t264 + t131*t29 + t215*t3*t43 - t269*t3;
-    const Scalar t271 = -t15 - t20;
-    const Scalar t272 = t38*t91;
-    const Scalar t273 = Scalar(4.0)*t181;
-    const Scalar t274 = mu_dot[3]*t139 + mu_dot[4]*t139 + t0*t243 + t0*t244 + t106*t15 + t106*t20 + t111*t15
-        + t111*t20 - Scalar(8.0)*t161*t163*t38*t4 + t161*t266 + t161*t267 + t163*t266 + t163*t267
-        - t194*t28 - t194*t30 + t221*t38 + t222*t38 + t230*t38 + t26 - t272 + t273*t28 + t273*t30
-        - t28 - t30 + t36;
-    const Scalar t275 = mu_dot[2]*t59;
-    const Scalar t276 = t18*t60;
-    const Scalar t277 = (Scalar(0.5))*mu[1]*mu[3]*t1*t12*t13 + (Scalar(0.5))*mu[1]*mu[3]*t1*t17*t18
-        - mu_dot[0]*t18*t66 - mu_dot[1]*t276 + (Scalar(0.5))*mu_dot[2]*t13*t18 - t12*t275
-        - t130*t276 - t144*t252 - t144*t253 - t144*t254;
-    const Scalar t278 = (Scalar(0.5))*t18;
-    const Scalar t279 = t278*t9;
-    const Scalar t280 = t10*t278;
-    const Scalar t281 = t206*t9;
-    const Scalar t282 = t10*t206;
-    const Scalar t283 = t206*t38;
-    const Scalar t284 = t14*t64;
-    const Scalar t285 = t1*t144*t9 - t144*t16 - t18*t61 + t18*t67;
-    const Scalar t286 = t68 - t69;
-    const Scalar t287 = (Scalar(0.25))*mu_dot[6];
-    const Scalar t288 = (Scalar(0.25))*t173;
-    const Scalar t289 = t13*t59;
-    const Scalar t290 = t163*t289;
-    const Scalar t291 = -t10*t288 + t10*t290 - t12*t278*t38 + t163*t258 + t186*t279 + t186*t280 + t259 - t288*t9
-        + t290*t9;
-    const Scalar t292 = t289*t38;
-    const Scalar t293 = (Scalar(0.25))*t170;
-    const Scalar t294 = t293*t9;
-    const Scalar t295 = t10*t293;
-    const Scalar t296 = (Scalar(0.25))*mu_dot[5];
-    const Scalar t297 = t14*t59;
-    const Scalar t298 = mu[6]*t131;
-    const Scalar t299 = mu[3]*t298;
-    const Scalar t300 = mu[4]*t298;
-    const Scalar t301 = t12*t136;
-    const Scalar t302 = t157*t39;
-    const Scalar t303 = t0*t28;
-    const Scalar t304 = t0*t30;
-    const Scalar t305 = t161*t303;
-    const Scalar t306 = t161*t304;
-    const Scalar t307 = mu[6]*t53;
-    const Scalar t308 = t139*t14;
-    const Scalar t309 = t0*t173;
-    const Scalar t310 = Scalar(2.0)*t15;
-    const Scalar t311 = Scalar(2.0)*t20;
+    const Scalar t46 = mu[5]*mu[6];
+    const Scalar t47 = Scalar(2.0)*t46;
+    const Scalar t48 = t5*t6;
+    const Scalar t49 = mu[5]*mu[7];
+    const Scalar t50 = t48*t49;
+    const Scalar t51 = Scalar(2.0)*t9;
+    const Scalar t52 = mu[6]*mu[7];
+    const Scalar t53 = t48*t52;
+    const Scalar t54 = (Scalar(0.5))*t5;
+    const Scalar t55 = t0*t54;
+    const Scalar t56 = mu_dot[3]*t55;
+    const Scalar t57 = (Scalar(0.5))*t1;
+    const Scalar t58 = mu_dot[5]*t57;
+    const Scalar t59 = t44*t5;
+    const Scalar t60 = t4*t59;
+    const Scalar t61 = t4*t54;
+    const Scalar t62 = t2*t57;
+    const Scalar t63 = t0*t62;
+    const Scalar t64 = t54*t6;
+    const Scalar t65 = t0*t64;
+    const Scalar t66 = mu_dot[5]*t6;
+    const Scalar t67 = t4*t57;
+    const Scalar t68 = mu_dot[6]*t6;
+    const Scalar t69 = mu_dot[5]*t54;
+    const Scalar t70 = t2*t4;
+    const Scalar t71 = mu_dot[6]*t2;
+    const Scalar t72 = t13*t36;
+    const Scalar t73 = t0*t13;
+    const Scalar t74 = t16*t36;
+    const Scalar t75 = t0*t16;
+    const Scalar t76 = t2*t44;
+    const Scalar t77 = mu[5]*t2;
+    const Scalar t78 = mu[6]*t77;
+    const Scalar t79 = t46*t48;
+    const Scalar t80 = t4*t62;
+    const Scalar t81 = t31*t57;
+    const Scalar t82 = t4*t64;
+    const Scalar t83 = mu[1]*mu[3];
+    const Scalar t84 = t0*t3;
+    const Scalar t85 = mu_dot[3]*t84;
+    const Scalar t86 = t26*t9;
+    const Scalar t87 = t0*t29;
+    const Scalar t88 = t86 + t87*(t13 + t16);
+    const Scalar t89 = Scalar(2.0)*t7;
+    const Scalar t90 = mu[7]*t89;
+    const Scalar t91 = mu[4]*t90;
+    const Scalar t92 = t0*t1;
+    const Scalar t93 = Scalar(2.0)*t84;
+    const Scalar t94 = mu[3]*t77;
+    const Scalar t95 = t1*t94;
+    const Scalar t96 = Scalar(2.0)*t10;
+    const Scalar t97 = mu[3]*t4;
+    const Scalar t98 = t1*t19;
+    const Scalar t99 = Scalar(2.0)*t98;
+    const Scalar t100 = mu[4]*t77;
+    const Scalar t101 = t1*t100;
+    const Scalar t102 = mu[3]*t11;
+    const Scalar t103 = t13*t9;
+    const Scalar t104 = mu[4]*t11;
+    const Scalar t105 = t16*t9;
+    const Scalar t106 = mu_dot[4]*t84 + t0*(mu[7]*t1*t2*t3*(-Scalar(2.0)*mu[5] - Scalar(2.0)*mu[6]) + t91)
+        + t102*(t103 + t105) + t104*(t103 + t105) + t15*(t31 + t33 + t45 + t47)
+        + t18*(t31 + t33 + t45 + t47) + t36*t90
+        + t7*(t0*t5*t6*(-mu_dot[5] - mu_dot[6]) + t4*(-mu_dot[4]*t1*t6 - mu_dot[7] + t5*(-mu_dot[4]*t2 + t6*(mu[3]*(-Scalar(2.0)*mu[5] - Scalar(2.0)*mu[6]) + mu[4]*(-Scalar(2.0)*mu[5] - Scalar(2.0)*mu[6])))))
+        + t73*(t23 + t30 + t34) + t75*(t23 + t30 + t34) + t9*(t27 + t28 + t45) + t92*(t20 + t22)
+        + t93*(t50 + t53) + t96*(t101 + t95) + t99*(mu[6]*t97 + t4*t43);
+    const Scalar t107 = t26*t55;
+    const Scalar t108 = t0*t59;
+    const Scalar t109 = mu[5]*t1;
+    const Scalar t110 = mu[4]*t109;
+    const Scalar t111 = t0*t58 + t108 + t109*t97 + t4*(-Scalar(0.5)*mu_dot[4]*t5 + t110) + t55*(t27 + t31);
+    const Scalar t112 = t26*t65;
+    const Scalar t113 = t26*t63;
+    const Scalar t114 = mu_dot[3]*t4;
+    const Scalar t115 = -Scalar(0.5)*mu_dot[3]*t4*t5*t6 + t114*t62;
+    const Scalar t116 = t0*t57;
+    const Scalar t117 = t13*t97;
+    const Scalar t118 = t16*t97;
+    const Scalar t119 = mu_dot[4]*t80
+        + t0*(t2*(t1*(-mu[3]*mu[4] - mu[5]*mu[6] - Scalar(0.5)*t27 - Scalar(0.5)*t31 - Scalar(0.5)*t33) + t69) + t79)
+        + t116*(t66 + t68) + t117*(mu[5] + mu[6]) + t118*(mu[5] + mu[6]) + t24*(t41 + t43)
+        + t25*(t41 + t43) + t55*t71 + t6*(-Scalar(0.5)*mu_dot[4]*t4*t5 + t108)
+        + t65*(t27 + t31 + t33);
+    const Scalar t120 = mu[0]*mu[3];
+    const Scalar t121 = t1*t2;
+    const Scalar t122 = t66*t7;
+    const Scalar t123 = t23*t6;
+    const Scalar t124 = t78*t89;
+    const Scalar t125 = Scalar(2.0)*t3;
+    const Scalar t126 = t125*t52;
+    const Scalar t127 = t3*t5;
+    const Scalar t128 = mu[7]*t77;
+    const Scalar t129 = t127*t2;
+    const Scalar t130 = Scalar(2.0)*t129;
+    const Scalar t131 = t31*t37;
+    const Scalar t132 = t33*t37;
+    const Scalar t133 = t34*t6;
+    const Scalar t134 = t57*t6;
+    const Scalar t135 = t2*t31;
+    const Scalar t136 = t2*t54;
+    const Scalar t137 = mu_dot[1]*t84;
+    const Scalar t138 = mu_dot[0]*t9;
+    const Scalar t139 = t120*t84;
+    const Scalar t140 = mu_dot[0]*t0;
+    const Scalar t141 = t0*t83;
+    const Scalar t142 = mu_dot[1]*(t32 + t35) + t120*(t32 + t35) - t137 - t138 - t139 + t140*(-t14 - t17)
+        + t141*(t14 + t17) + t83*t9;
+    const Scalar t143 = (t7*t7);
+    const Scalar t144 = mu_dot[3]*t143;
+    const Scalar t145 = mu_dot[4]*t143;
+    const Scalar t146 = t3*t7;
+    const Scalar t147 = t11*t146;
+    const Scalar t148 = mu_dot[6]*t3;
+    const Scalar t149 = (t5*t5);
+    const Scalar t150 = t144*t149;
+    const Scalar t151 = t145*t149;
+    const Scalar t152 = (t6*t6);
+    const Scalar t153 = t14*t3;
+    const Scalar t154 = t127*t19;
+    const Scalar t155 = t1*t128;
+    const Scalar t156 = Scalar(2.0)*t143;
+    const Scalar t157 = t121*t52;
+    const Scalar t158 = mu[3]*t109;
+    const Scalar t159 = t156*t5;
+    const Scalar t160 = mu[3]*mu[6];
+    const Scalar t161 = t1*t5;
+    const Scalar t162 = t156*t161;
+    const Scalar t163 = t156*t6;
+    const Scalar t164 = t2*t6;
+    const Scalar t165 = t156*t164;
+    const Scalar t166 = Scalar(2.0)*t149;
+    const Scalar t167 = mu[7]*t146;
+    const Scalar t168 = mu[3]*t167;
+    const Scalar t169 = mu[4]*t167;
+    const Scalar t170 = Scalar(2.0)*t152;
+    const Scalar t171 = t13*t16;
+    const Scalar t172 = Scalar(2.0)*t171;
+    const Scalar t173 = mu[3]*mu[7];
+    const Scalar t174 = Scalar(4.0)*t13*t154;
+    const Scalar t175 = mu[4]*mu[7];
+    const Scalar t176 = t152*t5;
+    const Scalar t177 = t158*t176;
+    const Scalar t178 = Scalar(4.0)*t143;
+    const Scalar t179 = t152*t161;
+    const Scalar t180 = t160*t179;
+    const Scalar t181 = t110*t176;
+    const Scalar t182 = t179*t43;
+    const Scalar t183 = t149*t6;
+    const Scalar t184 = t183*t94;
+    const Scalar t185 = t183*t2;
+    const Scalar t186 = t160*t185;
+    const Scalar t187 = t100*t183;
+    const Scalar t188 = t185*t43;
+    const Scalar t189 = Scalar(4.0)*t152;
+    const Scalar t190 = t149*t189;
+    const Scalar t191 = mu_dot[5]*t1*t19*t3 + t127*(-t122 + t124 + t19*t31) + t144*(t152 + t172 + Scalar(-1.0))
+        + t145*(t152 + t172 + Scalar(-1.0)) + t147*(mu[3] + mu[4]) + t148*(-t38 + t98) + t150 + t151
+        + t153*(t31 + t33 + t47) + t154*t33 + t156*(t155 + t157 - t50 - t53) + t159*(-t110 - t158)
+        + t160*(-t162 - t165) + t163*(-t100 - t94) + t166*(-t168 - t169)
+        + t170*(-t150 - t151 - t168 - t169) + t174*(-t173 - t175)
+        + t178*(t177 + t180 + t181 + t182 + t184 + t186 + t187 + t188) + t190*(t168 + t169)
+        + t43*(-t162 - t165);
+    const Scalar t192 = t127*t28;
+    const Scalar t193 = mu[3]*mu[5];
+    const Scalar t194 = Scalar(2.0)*t37;
+    const Scalar t195 = Scalar(4.0)*t17;
+    const Scalar t196 = Scalar(2.0)*t1;
+    const Scalar t197 = t17*t196;
+    const Scalar t198 = t127*t13;
+    const Scalar t199 = t149*t2;
+    const Scalar t200 = t199*t3;
+    const Scalar t201 = -t192 + t194*(-t193 - t41) + t195*(-t110 - t158) + t197*(-t160 - t43) + t198*(-t102 - t104)
+        + t200*(-t102 - t104) + t3*(mu_dot[5]*t1 + t31*t5)
+        + t7*(t149*(t2*(Scalar(2.0)*mu_dot[3] + Scalar(2.0)*mu_dot[4]) + t6*(mu[3]*(Scalar(4.0)*mu[5] + Scalar(2.0)*mu[6]) + mu[4]*(Scalar(4.0)*mu[5] + Scalar(2.0)*mu[6]))) + t5*(mu_dot[7] + t1*t6*(Scalar(2.0)*mu_dot[3] + Scalar(2.0)*mu_dot[4])));
+    const Scalar t202 = mu_dot[7]*(t13 + t16);
+    const Scalar t203 = mu[7]*t5*t6*(mu[5] + mu[6]) - t155 - t157;
+    const Scalar t204 = mu_dot[3]*t5*t7;
+    const Scalar t205 = mu_dot[4]*t5*t7;
+    const Scalar t206 = Scalar(2.0)*t19*t6;
+    const Scalar t207 = t1*t3;
+    const Scalar t208 = t2*t207;
+    const Scalar t209 = Scalar(4.0)*t7;
+    const Scalar t210 = t193*t209;
+    const Scalar t211 = t149*t209;
+    const Scalar t212 = t152*t209;
+    const Scalar t213 = t14*t16;
+    const Scalar t214 = Scalar(8.0)*t213;
+    const Scalar t215 = t1*t127;
+    const Scalar t216 = t189*t215;
+    const Scalar t217 = Scalar(4.0)*t185*t3;
+    const Scalar t218 = -t121*t8 + t160*(-t211 - t212 - t214) + t173*(-t216 - t217) + t175*(-t216 - t217) - t192*t6
+        - Scalar(8.0)*t193*t213 + t196*(-t204 - t205) + t206*(-mu_dot[3] - mu_dot[4])
+        + t207*(-t135 - Scalar(2.0)*t78) - t208*t33 + t210*(-t149 - t152)
+        + t3*(t1*t2*t28 + t5*(mu[7]*t1*(Scalar(2.0)*mu[3] + Scalar(2.0)*mu[4]) + t2*(mu_dot[5] + mu_dot[6]) + t6*(Scalar(2.0)*mu[5]*mu[6] + t31 + t33)) + t6*(mu[7]*t2*(Scalar(2.0)*mu[3] + Scalar(2.0)*mu[4]) + t1*(mu_dot[5] + mu_dot[6])))
+        + t41*(-t211 - t212 - t214) + t43*(-t211 - t212 - t214)
+        + t7*(mu[3]*(Scalar(2.0)*mu[5] + Scalar(2.0)*mu[6]) + mu[4]*(Scalar(2.0)*mu[5] + Scalar(2.0)*mu[6]) + t149*(t152*(mu[3]*(Scalar(8.0)*mu[5] + Scalar(8.0)*mu[6]) + mu[4]*(Scalar(8.0)*mu[5] + Scalar(8.0)*mu[6])) + t2*t6*(Scalar(4.0)*mu_dot[3] + Scalar(4.0)*mu_dot[4])) + t5*(mu_dot[7]*t6 + t1*t152*(Scalar(4.0)*mu_dot[3] + Scalar(4.0)*mu_dot[4])));
+    const Scalar t219 = -t140*t54 + t55*t83 + t61*(mu_dot[1] + t120);
+    const Scalar t220 = (Scalar(0.5))*mu_dot[0]*t0*t1*t2 - t140*t64 - t141*t62
+        + t5*t6*((Scalar(0.5))*mu[1]*mu[3]*t0 + t4*((Scalar(0.5))*mu[0]*mu[3] + (Scalar(0.5))*mu_dot[1]))
+        + t80*(-mu_dot[1] - t120);
+    const Scalar t221 = mu_dot[3]*t16;
+    const Scalar t222 = mu_dot[4]*t16;
+    const Scalar t223 = t13*t5;
+    const Scalar t224 = mu[6]*t199;
+    const Scalar t225 = Scalar(2.0)*t223;
+    const Scalar t226 = mu[5]*t2*(mu[3] + mu[4]) + t1*(-t221 - t222) + t149*t6*(mu_dot[3] + mu_dot[4])
+        + t166*(-t100 - t94) + t223*(-t160 - t43) + t224*(-mu[3] - mu[4]) + t225*(-t193 - t41);
+    const Scalar t227 = (Scalar(0.25))*mu_dot[3];
+    const Scalar t228 = (Scalar(0.25))*mu_dot[4];
+    const Scalar t229 = mu_dot[3]*t13;
+    const Scalar t230 = mu_dot[4]*t13;
+    const Scalar t231 = mu[6]*t1*t5*((Scalar(0.5))*mu[3] + (Scalar(0.5))*mu[4]) + t136*(-t229 - t230)
+        + t152*(t149*((Scalar(0.5))*mu_dot[3] + (Scalar(0.5))*mu_dot[4]) - t227 - t228) - t177
+        - t180 - t181 - t182 - t184 - t186 - t187 - t188
+        + t2*t6*(mu[3]*((Scalar(0.5))*mu[5] + (Scalar(0.5))*mu[6]) + mu[4]*((Scalar(0.5))*mu[5] + (Scalar(0.5))*mu[6]));
+    const Scalar t232 = t149*((Scalar(0.25))*mu_dot[3] + (Scalar(0.25))*mu_dot[4]) + t54*(-t110 - t158);
+    const Scalar t233 = mu[7]*t121;
+    const Scalar t234 = mu[3]*t233;
+    const Scalar t235 = mu[4]*t233;
+    const Scalar t236 = mu[7]*t48;
+    const Scalar t237 = mu[3]*t236;
+    const Scalar t238 = mu[4]*t236;
+    const Scalar t239 = t234 + t235 - t237 - t238;
+    const Scalar t240 = mu_dot[1]*t0;
+    const Scalar t241 = mu_dot[0]*t4;
+    const Scalar t242 = mu_dot[2]*(-t14 - t17) - t38*t4*t83
+        + t7*(mu[1]*mu[3]*t1*t2*t4 + t5*t6*(mu_dot[0]*t4 + t0*(mu[0]*mu[3] + mu_dot[1])))
+        + t98*(-t0*t120 - t240 - t241);
+    const Scalar t243 = Scalar(2.0)*t146;
+    const Scalar t244 = mu_dot[3]*t207;
+    const Scalar t245 = mu_dot[4]*t207;
+    const Scalar t246 = t127*t37;
+    const Scalar t247 = t143*t26;
+    const Scalar t248 = t161*t247;
+    const Scalar t249 = t143*t27;
+    const Scalar t250 = t161*t249;
+    const Scalar t251 = t1*t59;
+    const Scalar t252 = t183*t76;
+    const Scalar t253 = Scalar(2.0)*t185;
+    const Scalar t254 = t143*(mu_dot[5] + mu_dot[6] - t189*t251 + t196*t59) + t156*(t234 + t235 - t237 - t238)
+        + t163*t76 + t164*(t247 + t249) + t170*(-t248 - t250) - t178*t252 + t19*(t244 + t245)
+        + t243*(-t49 - t52) + t246*(-mu_dot[3] - mu_dot[4]) + t248 + t250 + t253*(-t247 - t249);
+    const Scalar t255 = t29*t6;
+    const Scalar t256 = t16*t196;
+    const Scalar t257 = t183*t29;
+    const Scalar t258 = t183*t30;
+    const Scalar t259 = mu_dot[3]*t98;
+    const Scalar t260 = t0*(mu_dot[3]*t5*t6*t7 - t259) + t4*(t1*t2*t26*t7 - t255*t5);
+    const Scalar t261 = -t14 - t17;
+    const Scalar t262 = t44*t89;
+    const Scalar t263 = Scalar(4.0)*t171;
+    const Scalar t264 = t129*(mu_dot[3] + mu_dot[4]) + t14*(t102 + t104) + t17*(t102 + t104) + t23 - t262
+        + t29*(t166 + t170 - t190 + t263 + Scalar(-1.0)) + t3*(t229 + t230)
+        + t30*(t166 + t170 - t190 + t263 + Scalar(-1.0)) + t34
+        + t44*(-Scalar(8.0)*t149*t152*t7 + t211 + t212 + t214);
+    const Scalar t265 = mu_dot[2]*t54;
+    const Scalar t266 = t2*t55;
+    const Scalar t267 = t0*t134;
+    const Scalar t268 = -mu_dot[1]*t266 + t120*(-t266 - t267) + t134*(-t240 - t241)
+        + t2*((Scalar(0.5))*mu[1]*mu[3]*t4*t5 - mu_dot[0]*t61 + (Scalar(0.5))*mu_dot[2]*t1)
+        + t6*((Scalar(0.5))*mu[1]*mu[3]*t1*t4 - t265);
+    const Scalar t269 = (Scalar(0.5))*t2;
+    const Scalar t270 = t26*t269;
+    const Scalar t271 = t269*t27;
+    const Scalar t272 = t13*t59;
+    const Scalar t273 = t199*t26;
+    const Scalar t274 = t199*t27;
+    const Scalar t275 = t199*t44;
+    const Scalar t276 = -mu_dot[3]*t267 - t2*t56 + t26*t4*((Scalar(0.5))*t1*t6 + (Scalar(0.5))*t2*t5);
+    const Scalar t277 = t62 - t64;
+    const Scalar t278 = (Scalar(0.25))*mu_dot[6];
+    const Scalar t279 = (Scalar(0.25))*t164;
+    const Scalar t280 = t1*t54;
+    const Scalar t281 = t152*t280;
+    const Scalar t282 = t152*t251 + t183*(t270 + t271) + t252 + t26*(-t279 + t281) - t269*t44*t6
+        + t27*(-t279 + t281);
+    const Scalar t283 = t280*t44;
+    const Scalar t284 = (Scalar(0.25))*t161;
+    const Scalar t285 = t26*t284;
+    const Scalar t286 = t27*t284;
+    const Scalar t287 = (Scalar(0.25))*mu_dot[5];
+    const Scalar t288 = t1*t16;
+    const Scalar t289 = t13*t54;
+    const Scalar t290 = mu[6]*t121;
+    const Scalar t291 = mu[3]*t290;
+    const Scalar t292 = mu[4]*t290;
+    const Scalar t293 = t127*t6;
+    const Scalar t294 = t29*t3;
+    const Scalar t295 = t3*t30;
+    const Scalar t296 = t152*t294;
+    const Scalar t297 = t152*t295;
+    const Scalar t298 = t146*t44;
+    const Scalar t299 = mu[6]*t48;
+    const Scalar t300 = t13*t130;
+    const Scalar t301 = t164*t3;
+    const Scalar t302 = Scalar(2.0)*t14;
+    const Scalar t303 = Scalar(2.0)*t17;
     Y.setZero();
     Y(0, 0) = mu[0];
-    Y(0, 1) = Scalar(2.0)*mu[3]*mu[4]*t0*t3 + Scalar(2.0)*mu[3]*mu[5]*t13*t18*t3*t4
-        + Scalar(2.0)*mu[3]*mu[6]*t13*t18*t3*t4 + Scalar(2.0)*mu[3]*mu[7]*t0*t12*t13*t3
-        + Scalar(2.0)*mu[3]*mu[7]*t0*t17*t18*t3 - mu[3]*t8 + Scalar(2.0)*mu[4]*mu[5]*t13*t18*t3*t4
-        + Scalar(2.0)*mu[4]*mu[6]*t13*t18*t3*t4 + Scalar(2.0)*mu[4]*mu[7]*t0*t12*t13*t3
-        + Scalar(2.0)*mu[4]*mu[7]*t0*t17*t18*t3 - mu[4]*t8 + Scalar(2.0)*mu[5]*mu[7]*t0*t1*t13*t18
-        + Scalar(2.0)*mu[6]*mu[7]*t0*t1*t13*t18 - mu[6]*t45*t49 - mu_dot[3]*t2 - mu_dot[4]*t2
-        + mu_dot[5]*t1*t12*t17*t4 + mu_dot[6]*t1*t12*t17*t4 + t0*t10*t3 + t0*t11*t3 + t0*t3*t9
-        - t14*t27 - t14*t29 - t14*t31 - t14*t37 - t15*t16 - t15*t21 - t15*t33 - t15*t35 - t15*t40
-        - t15*t52 - t16*t20 - t19*t27 - t19*t29 - t19*t31 - t19*t37 - t20*t21 - t20*t33 - t20*t35
-        - t20*t40 - t20*t52 - t23*t24 - t24*t25 - t3*t5 - t42*t45 - t45*t46 - t45*t48 - t55*t56
-        - t56*t58;
-    Y(0, 2) = mu[3]*mu[5]*t13*t3 + mu[4]*mu[5]*t13*t3 - mu_dot[4]*t60 - t1*t63 - t10*t66 - t32*t66 - t61
-        - t65 - t67;
-    Y(0, 3) = -t1*t81 + t10*t82 - t10*t83 - t12*t65 + t14*t42 + t14*t46 + t14*t48 + t16*t68 - t16*t69
-        + t19*t42 + t19*t46 + t19*t48 + t21*t68 - t21*t69 + t24*t76 + t24*t80 - t33*t69 + t35*t68
-        - t35*t69 + t49*t77 + t49*t78 - t66*t75 - t70*t71 - t71*t74 - t72*t73 + t73*t84 + t82*t9
-        - t83*t9;
-    Y(0, 4) = -t9;
-    Y(0, 5) = -t85;
+    Y(0, 1) = mu_dot[3]*(-t15 - t18 - t9) + mu_dot[4]*(-t15 - t18 - t9)
+        + t0*(t1*t2*t7*(mu[3]*(Scalar(2.0)*mu[5] + Scalar(2.0)*mu[6]) + mu[4]*(Scalar(2.0)*mu[5] + Scalar(2.0)*mu[6])) + t3*(Scalar(2.0)*mu[3]*mu[4] + mu[7]*(t1*t6*(Scalar(2.0)*mu[3] + Scalar(2.0)*mu[4]) + t2*t5*(Scalar(2.0)*mu[3] + Scalar(2.0)*mu[4])) + t26 + t27 + t28) - t8)
+        + t12*(-mu[3] - mu[4]) + t21*(-t20 - t22) + t24*(-t23 - t29 - t30 - t34)
+        + t25*(-t23 - t29 - t30 - t34) + t32*(-t31 - t33 - t45 - t47) + t35*(-t31 - t33 - t45 - t47)
+        + t4*(mu[7]*t1*t2*t3*(Scalar(2.0)*mu[5] + Scalar(2.0)*mu[6]) + t5*t6*t7*(mu_dot[5] + mu_dot[6]))
+        + t40*(-mu[5] - mu[6]) + t42*(-t41 - t43) + t51*(-t50 - t53);
+    Y(0, 2) = mu[5]*t0*t1*(mu[3] + mu[4]) - mu_dot[4]*t55 - t4*t58 - t56 - t60 + t61*(-t26 - t27 - t31);
+    Y(0, 3) = t21*(t76 + t78) - t4*t79 + t41*(t73 + t75) + t43*(t73 + t75) - t6*t60 - t61*t71
+        + t63*(mu_dot[3] + mu_dot[4]) + t65*(-mu_dot[3] - mu_dot[4]) + t67*(-t66 - t68)
+        + t70*(-t69 + t81) + t72*(mu[5] + mu[6]) + t74*(mu[5] + mu[6]) + t80*(t26 + t27 + t33)
+        + t82*(-t26 - t27 - t31 - t33);
+    Y(0, 4) = -t26;
+    Y(0, 5) = -t83;
     Y(0, 6) = mu_dot[0];
     Y(1, 7) = mu[1];
-    Y(1, 8) = mu_dot[3]*t1*t12*t13*t4 + mu_dot[3]*t1*t17*t18*t4 - t115 - t87 - t90;
-    Y(1, 9) = (Scalar(0.5))*mu_dot[3]*t1*t17 - t116 - t120;
-    Y(1, 10) = -t122 + t123 - t125 - t129;
+    Y(1, 8) = mu_dot[3]*t4*t7*(t1*t6 + t2*t5) - t106 - t85 - t88;
+    Y(1, 9) = (Scalar(0.5))*mu_dot[3]*t4*t5 - t107 - t111;
+    Y(1, 10) = -t112 + t113 - t115 - t119;
     Y(1, 11) = mu_dot[3];
-    Y(1, 12) = t130;
+    Y(1, 12) = t120;
     Y(1, 13) = mu_dot[1];
     Y(2, 14) = mu[2];
-    Y(2, 15) = -mu_dot[5]*t20 - mu_dot[6]*t15 - mu_dot[6]*t20 + t104*t32 + t104*t34 - t13*t132 + t13*t134
-        + t131*t26 + t131*t36 - t133*t17 + t135*t14*t54 + Scalar(2.0)*t136*t137 + t138*t14
-        + Scalar(2.0)*t139*t57 - t140*t17 - t141*t17 - t142*t17 - t44*t51;
-    Y(2, 16) = -t72 + t84;
-    Y(2, 17) = mu_dot[5]*t68 + mu_dot[6]*t68 + t12*t84 + t14*t50 + t143*t59 + t144*t34 + t145*t34 + t19*t50
-        - t59*t70 - t59*t74;
+    Y(2, 15) = -mu_dot[6]*t14 + t1*(-t122 + t124) + t121*(t23 + t34) + Scalar(2.0)*t127*t128
+        + t13*(t125*t49 + t126) + t130*t52 + t17*(-mu_dot[5] - mu_dot[6]) - t38*t47
+        + t5*(-t123 - t131 - t132 - t133) + t98*(t31 + t33);
+    Y(2, 16) = -t69 + t81;
+    Y(2, 17) = t33*(t134 + t136) + t46*(t13 + t16) + t54*(t135 - t66 - t68) + t6*t81
+        + t62*(mu_dot[5] + mu_dot[6]);
     Y(2, 18) = Scalar(1.0);
     Y(2, 19) = mu_dot[2];
     Y(3, 20) = mu[3];
-    Y(3, 21) = t153;
-    Y(3, 22) = t202;
-    Y(3, 23) = t212;
-    Y(3, 24) = Scalar(2.0)*mu_dot[3]*t1*t12*t13*t4 + Scalar(2.0)*mu_dot[3]*t1*t17*t18*t4 - t115
-        - Scalar(2.0)*t87;
-    Y(3, 25) = t213;
-    Y(3, 26) = t214;
-    Y(3, 27) = t231;
-    Y(3, 28) = t232;
-    Y(3, 29) = t233;
-    Y(3, 30) = t240;
-    Y(3, 31) = mu_dot[3]*t1*t17 - t120;
-    Y(3, 32) = mu_dot[3]*t1*t12*t17 - t124*t131 - t129;
-    Y(3, 33) = mu_dot[1] + t130;
-    Y(3, 34) = t245;
-    Y(3, 35) = t242;
-    Y(3, 36) = t246;
-    Y(3, 37) = t241;
+    Y(3, 21) = t142;
+    Y(3, 22) = t191;
+    Y(3, 23) = t201;
+    Y(3, 24) = mu_dot[3]*t4*t7*(Scalar(2.0)*t1*t6 + Scalar(2.0)*t2*t5) - t106 - Scalar(2.0)*t85;
+    Y(3, 25) = t202;
+    Y(3, 26) = t203;
+    Y(3, 27) = t218;
+    Y(3, 28) = t219;
+    Y(3, 29) = t220;
+    Y(3, 30) = t226;
+    Y(3, 31) = mu_dot[3]*t4*t5 - t111;
+    Y(3, 32) = mu_dot[3]*t4*t5*t6 - t114*t121 - t119;
+    Y(3, 33) = mu_dot[1] + t120;
+    Y(3, 34) = t231;
+    Y(3, 35) = t228;
+    Y(3, 36) = t232;
+    Y(3, 37) = t227;
     Y(4, 38) = mu[4];
-    Y(4, 39) = t153;
-    Y(4, 40) = t202;
-    Y(4, 41) = t212;
-    Y(4, 42) = t124*t15 + t124*t20 - t87 + t90;
-    Y(4, 43) = t213;
-    Y(4, 44) = t214;
-    Y(4, 45) = t231;
-    Y(4, 46) = t232;
-    Y(4, 47) = t233;
-    Y(4, 48) = t240;
-    Y(4, 49) = mu_dot[3]*t66 + t116;
-    Y(4, 50) = t122 - t123 - t125;
-    Y(4, 51) = t245;
-    Y(4, 52) = t241;
-    Y(4, 53) = t242;
-    Y(4, 54) = t246;
+    Y(4, 39) = t142;
+    Y(4, 40) = t191;
+    Y(4, 41) = t201;
+    Y(4, 42) = t114*(t14 + t17) - t85 + t88;
+    Y(4, 43) = t202;
+    Y(4, 44) = t203;
+    Y(4, 45) = t218;
+    Y(4, 46) = t219;
+    Y(4, 47) = t220;
+    Y(4, 48) = t226;
+    Y(4, 49) = mu_dot[3]*t61 + t107;
+    Y(4, 50) = t112 - t113 - t115;
+    Y(4, 51) = t231;
+    Y(4, 52) = t227;
+    Y(4, 53) = t228;
+    Y(4, 54) = t232;
     Y(5, 55) = mu[5];
-    Y(5, 56) = t251;
-    Y(5, 57) = t255;
-    Y(5, 58) = t263;
-    Y(5, 59) = mu[3]*t265 + mu[4]*t265 + mu_dot[3]*t223 + mu_dot[4]*t223 + t12*t30 + t13*t208*t38 + t133
-        - t135*t137 - t138*t18 + t141 + t142 - t186*t219*t38 - t186*t266 - t186*t267 + t205*t50
-        + Scalar(2.0)*t23 + t25 + t264 + t266*t268 + t267*t268 + t39*t43;
-    Y(5, 60) = t270;
-    Y(5, 61) = t271;
-    Y(5, 62) = t274;
-    Y(5, 63) = (Scalar(0.5))*mu[1]*mu[3]*t1*t13 - mu_dot[0]*t71 - mu_dot[1]*t126 - t126*t130 - t275;
-    Y(5, 64) = t277;
-    Y(5, 65) = t10*t237 + t237*t9 - t278*t34 - t279 - t280 + t281 + t282 + Scalar(2.0)*t283
-        + Scalar(2.0)*t284 + t70 + (Scalar(0.5))*t74 - t76 - t80;
-    Y(5, 66) = -mu_dot[3]*t126 + t71*t9;
-    Y(5, 67) = -t59;
-    Y(5, 68) = t285;
-    Y(5, 69) = t286;
-    Y(5, 70) = t287;
-    Y(5, 71) = t291;
-    Y(5, 72) = t292 + t294 + t295;
-    Y(5, 73) = t296;
+    Y(5, 56) = t239;
+    Y(5, 57) = t242;
+    Y(5, 58) = t254;
+    Y(5, 59) = t1*(mu[3]*t90 + t195*t44 + t91) + t123 - t125*t128 - t126*t2 + t132 + t133 - t183*t209*t44
+        + t194*t46 + Scalar(2.0)*t20 + t22 + t244 + t245 + t255 + t256*t29 - Scalar(2.0)*t257
+        - Scalar(2.0)*t258 + t30*(t256 + t6) + t37*t45;
+    Y(5, 60) = t260;
+    Y(5, 61) = t261;
+    Y(5, 62) = t264;
+    Y(5, 63) = (Scalar(0.5))*mu[1]*mu[3]*t1*t4 - mu_dot[0]*t67 + t116*(-mu_dot[1] - t120) - t265;
+    Y(5, 64) = t268;
+    Y(5, 65) = t223*(t26 + t27) - t269*t33 - t270 - t271 + Scalar(2.0)*t272 + t273 + t274
+        + Scalar(2.0)*t275 + t66 + (Scalar(0.5))*t68 - t76 - t78;
+    Y(5, 66) = -mu_dot[3]*t116 + (Scalar(0.5))*t1*t26*t4;
+    Y(5, 67) = -t54;
+    Y(5, 68) = t276;
+    Y(5, 69) = t277;
+    Y(5, 70) = t278;
+    Y(5, 71) = t282;
+    Y(5, 72) = t283 + t285 + t286;
+    Y(5, 73) = t287;
     Y(6, 74) = mu[6];
-    Y(6, 75) = t251;
-    Y(6, 76) = t255;
-    Y(6, 77) = t263;
-    Y(6, 78) = t13*t20*t39 - t140 - t186*t272 - t186*t28 - t186*t30 + t23 + t268*t28 + t268*t30;
-    Y(6, 79) = t270;
-    Y(6, 80) = t271;
-    Y(6, 81) = t274;
-    Y(6, 82) = t277;
-    Y(6, 83) = t10*t297 + t161*t279 + t161*t280 + t278*t32 + t283 + t284 + t297*t9 + (Scalar(0.5))*t70;
-    Y(6, 84) = t285;
-    Y(6, 85) = t286;
-    Y(6, 86) = t296;
-    Y(6, 87) = t291 - t292 - t294 - t295;
-    Y(6, 88) = t287;
+    Y(6, 75) = t239;
+    Y(6, 76) = t242;
+    Y(6, 77) = t254;
+    Y(6, 78) = t1*t17*t45 - t131 - t183*t262 + t20 - t257 - t258 + t288*(t29 + t30);
+    Y(6, 79) = t260;
+    Y(6, 80) = t261;
+    Y(6, 81) = t264;
+    Y(6, 82) = t268;
+    Y(6, 83) = t149*(t270 + t271) + t269*t31 + t272 + t275 + t289*(t26 + t27) + (Scalar(0.5))*t66;
+    Y(6, 84) = t276;
+    Y(6, 85) = t277;
+    Y(6, 86) = t287;
+    Y(6, 87) = t282 - t283 - t285 - t286;
+    Y(6, 88) = t278;
     Y(7, 89) = mu[7];
-    Y(7, 90) = mu[3]*mu[5]*t12*t17 + mu[3]*mu[6]*t12*t17 + mu[4]*mu[5]*t12*t17 + mu[4]*mu[6]*t12*t17 - t101
-        - t109 - t299 - t300;
-    Y(7, 91) = mu[0]*mu[3]*t1*t4 + mu[1]*mu[3]*t0*t1*t12*t13 + mu[1]*mu[3]*t0*t1*t17*t18
-        + mu[1]*mu[3]*t3*t4 + mu_dot[1]*t1*t4 + mu_dot[2]*t0*t13*t18 - mu_dot[2]*t301 - t14*t146
-        - t14*t147 - t14*t148 - t146*t19 - t147*t19 - t148*t19 - t150*t4;
-    Y(7, 92) = mu[3]*t167*t307 + mu[4]*t167*t307 - t101*t167 - t109*t167 + t157*t32 + t157*t34 + t161*t302
-        + t163*t302 + t163*t303 + t163*t304 + t167*t204*t53 - t167*t299 - t167*t300 + t167*t47*t53
-        - t180*t305 - t180*t306 - t195*t38 + t201*t38 + t256*t50 + t266*t308 + t267*t308 - t302
-        - t303 - t304 + t305 + t306;
-    Y(7, 93) = t0*t143 + t0*t281 + t0*t282 + t0*t70 + t10*t211 - t119*t91 + t135*t283 - t166*t91 + t211*t39
-        + t211*t9 + t216 + t218;
-    Y(7, 94) = mu_dot[3]*t6 - t14*t87 + t14*t88 - t19*t87 + t19*t88 + t89;
-    Y(7, 95) = t224 - t301;
-    Y(7, 96) = t234 + t235 + t243 + t244;
-    Y(7, 97) = Scalar(4.0)*mu[3]*mu[4]*t0*t12*t161*t18 + Scalar(4.0)*mu[3]*mu[4]*t0*t13*t163*t17
-        + mu_dot[3]*t12*t17*t4 - mu_dot[4]*t104 + mu_dot[4]*t12*t17*t4 + mu_dot[5]*t0 + mu_dot[6]*t0
-        + Scalar(2.0)*t0*t10*t12*t161*t18 + Scalar(2.0)*t0*t10*t13*t163*t17
-        + Scalar(2.0)*t0*t12*t161*t18*t9 + Scalar(2.0)*t0*t13*t163*t17*t9 - t10*t225 - t10*t309
-        - t12*t135*t76 - t171*t310 - t171*t311 - t174*t310 - t174*t311 - t204*t310 - t204*t311
-        - t225*t39 - t225*t9 - t269 - t309*t9 - t310*t47 - t311*t47;
+    Y(7, 90) = -t101 - t291 - t292 + t5*t6*(mu[3]*(mu[5] + mu[6]) + mu[4]*(mu[5] + mu[6])) - t95;
+    Y(7, 91) = mu_dot[2]*(t1*t2*t3 - t293) + t13*(-t137 - t138 - t139) + t16*(-t137 - t138 - t139)
+        + t4*(mu[3]*(mu[0]*t7 + mu[1]*t3*(t1*t6 + t2*t5)) + mu_dot[1]*t7)
+        + t7*(mu[1]*mu[3]*t0 - t140);
+    Y(7, 92) = t146*(t31 + t33 - t45) + t149*(t294 + t295)
+        + t156*(-t101 - t291 - t292 + t299*(mu[3] + mu[4]) + t48*(t193 + t41) - t95)
+        + t166*(-t296 - t297 + t298) + t174*t44 + t243*t46 - t294 - t295 + t296 + t297
+        + t298*(t170 - t190) + t300*(t29 + t30);
+    Y(7, 93) = t125*t275 + t198*(t26 + t27 + t45) + t204 + t205 + t3*(t135 + t273 + t274 + t66)
+        + t89*(-t110 - t158);
+    Y(7, 94) = mu_dot[3]*t10 + t13*(-t85 + t86) + t16*(-t85 + t86) + t87;
+    Y(7, 95) = t208 - t293;
+    Y(7, 96) = t221 + t222 + t229 + t230;
+    Y(7, 97) = -mu_dot[4]*t98 + t215*(-t26 - t27 - t45) - t259
+        + t3*(mu_dot[5] + mu_dot[6] + t1*t152*t5*(Scalar(4.0)*mu[3]*mu[4] + Scalar(2.0)*t26 + Scalar(2.0)*t27) + t149*t2*t6*(Scalar(4.0)*mu[3]*mu[4] + Scalar(2.0)*t26 + Scalar(2.0)*t27))
+        + t301*(-t26 - t27) + t302*(-t160 - t193 - t41 - t43) + t303*(-t160 - t193 - t41 - t43)
+        + t6*(-t125*t76 + t5*t7*(mu_dot[3] + mu_dot[4]));
     Y(7, 98) = mu_dot[7];
 }
 
@@ -2378,7 +2349,7 @@ void base_parameters(const Prepared<Scalar>& pp,
     theta(98, 0) = k[127];
 }
 
-// everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 817 operations (285 add, 518 mul, 7 sin, 7 cos).
+// everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 781 operations (288 add, 483 mul, 5 sin, 5 cos).
 template <typename Scalar>
 void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
     TaskVector<Scalar>& xi, TaskJacobian<Scalar>& J, Matrix<Scalar>& M, Vector<Scalar>& C_mu, Vector<Scalar>& g, Vector<Scalar>& q_dot) {
@@ -2386,232 +2357,230 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = q[3] + q[4];
-    const Scalar t2 = cos(t1);
-    const Scalar t3 = cos(q[5]);
-    const Scalar t4 = k[1]*t3;
-    const Scalar t5 = q[5] + q[6];
-    const Scalar t6 = cos(t5);
-    const Scalar t7 = k[2]*t6 + t4;
-    const Scalar t8 = t2*t7;
-    const Scalar t9 = k[0]*t0 + t8;
-    const Scalar t10 = sin(q[3]);
-    const Scalar t11 = sin(t1);
-    const Scalar t12 = t11*t7;
-    const Scalar t13 = sin(q[5]);
-    const Scalar t14 = k[4]*t13;
-    const Scalar t15 = sin(t5);
-    const Scalar t16 = k[3]*t15;
-    const Scalar t17 = t14 + t16;
-    const Scalar t18 = -t12;
-    const Scalar t19 = k[4]*t3;
-    const Scalar t20 = k[3]*t6;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[5]);
+    const Scalar t3 = sin(q[6]);
+    const Scalar t4 = sin(q[7]);
+    const Scalar t5 = cos(q[3]);
+    const Scalar t6 = cos(q[4]);
+    const Scalar t7 = cos(q[5]);
+    const Scalar t8 = cos(q[6]);
+    const Scalar t9 = cos(q[7]);
+    const Scalar t10 = t0*t6 + t1*t5;
+    const Scalar t11 = t2*t8 + t3*t7;
+    const Scalar t12 = -t0*t1 + t5*t6;
+    const Scalar t13 = -t2*t3 + t7*t8;
+    const Scalar t14 = k[1]*t7;
+    const Scalar t15 = k[2]*t13 + t14;
+    const Scalar t16 = t12*t15;
+    const Scalar t17 = k[0]*t5 + t16;
+    const Scalar t18 = t10*t15;
+    const Scalar t19 = k[3]*t11;
+    const Scalar t20 = k[4]*t2;
     const Scalar t21 = t19 + t20;
-    const Scalar t22 = sin(q[4]);
-    const Scalar t23 = k[10]*t6;
-    const Scalar t24 = k[9]*t3;
-    const Scalar t25 = cos(q[4]);
-    const Scalar t26 = sin(q[7]);
-    const Scalar t27 = t25*t26;
-    const Scalar t28 = k[11]*t27;
-    const Scalar t29 = cos(q[7]);
-    const Scalar t30 = k[11]*t29;
-    const Scalar t31 = t22*t30;
-    const Scalar t32 = t15*t31 + t28;
-    const Scalar t33 = t22*t23 + t22*t24 + t32;
+    const Scalar t22 = -t18;
+    const Scalar t23 = k[3]*t13;
+    const Scalar t24 = k[4]*t7;
+    const Scalar t25 = t23 + t24;
+    const Scalar t26 = k[10]*t13;
+    const Scalar t27 = k[9]*t7;
+    const Scalar t28 = t4*t6;
+    const Scalar t29 = k[11]*t28;
+    const Scalar t30 = k[11]*t9;
+    const Scalar t31 = t1*t30;
+    const Scalar t32 = t11*t31 + t29;
+    const Scalar t33 = t1*(t26 + t27) + t32;
     const Scalar t34 = k[107]*t33;
-    const Scalar t35 = t29*t6;
-    const Scalar t36 = k[10]*t15 + k[12]*t35;
-    const Scalar t37 = k[9]*t13 + t36;
-    const Scalar t38 = k[107]*t25;
-    const Scalar t39 = t15*t28 + t31;
-    const Scalar t40 = t22*t26;
-    const Scalar t41 = t25*t3;
-    const Scalar t42 = t25*t6;
-    const Scalar t43 = t25*t29;
-    const Scalar t44 = t15*t43;
-    const Scalar t45 = k[11]*t40 + k[12]*t44 + k[14]*t41 + k[15]*t42;
+    const Scalar t35 = t13*t9;
+    const Scalar t36 = k[10]*t11 + k[12]*t35;
+    const Scalar t37 = k[9]*t2 + t36;
+    const Scalar t38 = k[107]*t6;
+    const Scalar t39 = t11*t29 + t31;
+    const Scalar t40 = t1*t4;
+    const Scalar t41 = t13*t6;
+    const Scalar t42 = t6*t7;
+    const Scalar t43 = t6*t9;
+    const Scalar t44 = t11*t43;
+    const Scalar t45 = k[11]*t40 + k[12]*t44 + k[14]*t42 + k[15]*t41;
     const Scalar t46 = k[13] + t45;
-    const Scalar t47 = k[109]*t22;
-    const Scalar t48 = t15*t40;
-    const Scalar t49 = -t25*t29 + t48;
+    const Scalar t47 = k[109]*t1;
+    const Scalar t48 = t11*t40;
+    const Scalar t49 = t48 - t6*t9;
     const Scalar t50 = -t49;
-    const Scalar t51 = t15*t30 + t23;
-    const Scalar t52 = t24 + t51;
-    const Scalar t53 = t26*t6;
-    const Scalar t54 = (t3*t3);
-    const Scalar t55 = (t6*t6);
-    const Scalar t56 = k[18]*t3;
-    const Scalar t57 = (t29*t29);
+    const Scalar t51 = t11*t30 + t26;
+    const Scalar t52 = t27 + t51;
+    const Scalar t53 = t13*t4;
+    const Scalar t54 = (t7*t7);
+    const Scalar t55 = (t13*t13);
+    const Scalar t56 = k[18]*t7;
+    const Scalar t57 = (t9*t9);
     const Scalar t58 = k[22]*t57;
-    const Scalar t59 = t15*t29;
-    const Scalar t60 = k[24]*t3;
-    const Scalar t61 = k[16]*t54 + k[17]*t55 + k[21]*t15*t35 + t55*t58 + t56*t6 + t59*t60;
+    const Scalar t59 = t11*t9;
+    const Scalar t60 = k[24]*t7;
+    const Scalar t61 = k[16]*t54 + k[21]*t11*t35 + t13*t56 + t55*(k[17] + t58) + t59*t60;
     const Scalar t62 = k[29]*t40;
     const Scalar t63 = k[30]*t43;
-    const Scalar t64 = k[27]*t41 + k[28]*t42 + k[31] + t15*t63 + t61 + t62;
-    const Scalar t65 = k[37]*t22;
-    const Scalar t66 = k[36]*t22;
+    const Scalar t64 = k[27]*t42 + k[28]*t41 + k[31] + t11*t63 + t61 + t62;
+    const Scalar t65 = k[37]*t1;
+    const Scalar t66 = k[36]*t1;
     const Scalar t67 = k[33]*t35;
-    const Scalar t68 = k[0]*t22 + k[32]*t26;
+    const Scalar t68 = k[0]*t1 + k[32]*t4;
     const Scalar t69 = k[34]*t68;
-    const Scalar t70 = t13*t65 + t66*(k[35]*t15 + t14) + t69*(t17 + t67);
-    const Scalar t71 = k[38]*t22;
-    const Scalar t72 = t15*t71 + t69*(t16 + t67);
-    const Scalar t73 = k[41]*t3;
-    const Scalar t74 = k[40]*t6;
-    const Scalar t75 = k[39]*t15 + t29*t73 + t29*t74;
+    const Scalar t70 = t2*t65 + t66*(k[35]*t11 + t20) + t69*(t21 + t67);
+    const Scalar t71 = k[38]*t1;
+    const Scalar t72 = t11*t71 + t69*(t19 + t67);
+    const Scalar t73 = k[40]*t13;
+    const Scalar t74 = k[41]*t7;
+    const Scalar t75 = k[39]*t11 + t9*(t73 + t74);
     const Scalar t76 = k[29]*t48 + t63 + t75;
-    const Scalar t77 = (t15*t15);
-    const Scalar t78 = k[43]*t6 + t4;
-    const Scalar t79 = (t26*t26);
-    const Scalar t80 = k[33]*t59 + t7;
-    const Scalar t81 = k[41]*t13;
-    const Scalar t82 = k[40]*t15;
+    const Scalar t77 = (t11*t11);
+    const Scalar t78 = k[43]*t13 + t14;
+    const Scalar t79 = (t4*t4);
+    const Scalar t80 = k[33]*t59 + t15;
+    const Scalar t81 = k[41]*t2;
+    const Scalar t82 = k[40]*t11;
     const Scalar t83 = k[22]*t35 + t82;
     const Scalar t84 = t81 + t83;
-    const Scalar t85 = k[116]*t26;
+    const Scalar t85 = k[116]*t4;
     const Scalar t86 = k[118]*t37;
-    const Scalar t87 = k[118]*t26;
-    const Scalar t88 = cos(q[6]);
+    const Scalar t87 = k[118]*t4;
+    const Scalar t88 = t3*t9;
     const Scalar t89 = k[48]*t57;
-    const Scalar t90 = sin(q[6]);
-    const Scalar t91 = t29*t90;
-    const Scalar t92 = k[41]*t91 + k[50]*t88 + k[51] + t89;
-    const Scalar t93 = k[41]*t88;
-    const Scalar t94 = k[40] + t93;
-    const Scalar t95 = k[120]*t36;
-    const Scalar t96 = mu[1]*mu[3];
-    const Scalar t97 = mu[5]*mu[7];
-    const Scalar t98 = k[83]*t27;
-    const Scalar t99 = t6*t98;
-    const Scalar t100 = mu[6]*mu[7];
-    const Scalar t101 = k[82]*mu[7];
-    const Scalar t102 = t101*t49;
-    const Scalar t103 = (mu[7]*mu[7]);
-    const Scalar t104 = (mu[6]*mu[6]);
-    const Scalar t105 = t104*t51;
-    const Scalar t106 = mu[3]*mu[6];
-    const Scalar t107 = k[11]*t35;
-    const Scalar t108 = k[15]*t15 + t107;
-    const Scalar t109 = Scalar(2.0)*t22;
-    const Scalar t110 = t108*t109;
-    const Scalar t111 = mu[4]*mu[6];
-    const Scalar t112 = Scalar(2.0)*t25;
-    const Scalar t113 = mu[5]*mu[6];
-    const Scalar t114 = t113*t51;
-    const Scalar t115 = (mu[5]*mu[5]);
-    const Scalar t116 = t115*t52;
-    const Scalar t117 = mu[3]*mu[5];
-    const Scalar t118 = k[14]*t13 + t108;
-    const Scalar t119 = t109*t118;
-    const Scalar t120 = mu[4]*mu[5];
-    const Scalar t121 = mu[3]*mu[4];
-    const Scalar t122 = (mu[4]*mu[4]);
-    const Scalar t123 = k[11]*t44 + k[12]*t40 + t23*t25 + t24*t25;
-    const Scalar t124 = (mu[3]*mu[3]);
-    const Scalar t125 = mu[0]*mu[3];
-    const Scalar t126 = k[83]*t40*t6;
-    const Scalar t127 = t22*t29;
-    const Scalar t128 = mu[7]*(k[83]*t127 + t15*t98);
-    const Scalar t129 = t112*t36;
-    const Scalar t130 = t112*t37;
-    const Scalar t131 = t22*t3;
-    const Scalar t132 = t22*t6;
-    const Scalar t133 = t22*t59;
-    const Scalar t134 = t15*t26;
-    const Scalar t135 = t101*t134;
-    const Scalar t136 = k[59]*t79 + k[60]*t57 + k[61];
-    const Scalar t137 = Scalar(2.0)*mu[7];
-    const Scalar t138 = t137*t6;
-    const Scalar t139 = t138*(t136 + t62);
-    const Scalar t140 = k[23]*t27;
-    const Scalar t141 = k[29]*t133 + k[29]*t27;
-    const Scalar t142 = k[54]*t6;
-    const Scalar t143 = k[58]*t3;
-    const Scalar t144 = -t33*t96;
-    const Scalar t145 = k[32]*t59;
-    const Scalar t146 = t145 + t20;
-    const Scalar t147 = t15*t3;
-    const Scalar t148 = t29*t55;
-    const Scalar t149 = mu[7]*(k[23]*t127 + k[87]*t15*t53 + k[91]*t148*t26 + k[92]*t147*t26 + t140*t15);
-    const Scalar t150 = t15*t25;
-    const Scalar t151 = t43*t6;
-    const Scalar t152 = t29*t77;
-    const Scalar t153 = t15*t6;
-    const Scalar t154 = t153*t57;
-    const Scalar t155 = k[21]*t148 + k[87]*t152 + k[89]*t147 + k[90]*t153 + k[91]*t154 + t35*t60;
-    const Scalar t156 = k[25]*t151 + k[86]*t150 + t155;
-    const Scalar t157 = mu[6]*t156;
-    const Scalar t158 = t13*t25;
-    const Scalar t159 = t13*t3;
-    const Scalar t160 = t13*t6;
-    const Scalar t161 = k[92]*t13;
-    const Scalar t162 = k[88]*t159 + k[89]*t160 + t161*t59;
-    const Scalar t163 = mu[5]*(k[85]*t158 + t156 + t162);
-    const Scalar t164 = k[48]*t59 + t74;
-    const Scalar t165 = t104*t26;
-    const Scalar t166 = Scalar(2.0)*t26;
-    const Scalar t167 = t136*t138;
-    const Scalar t168 = t115*t26;
-    const Scalar t169 = k[30]*t27;
-    const Scalar t170 = t26*t29;
-    const Scalar t171 = k[70]*t170 + k[71]*t134*t80;
-    const Scalar t172 = k[95]*t153;
-    const Scalar t173 = t15*t78;
-    const Scalar t174 = k[65]*t15 + k[66]*t35;
-    const Scalar t175 = k[34]*t80;
-    const Scalar t176 = k[63]*t13;
-    const Scalar t177 = t78*(k[62]*t15 + t176);
-    const Scalar t178 = t174 + t176;
-    const Scalar t179 = t103*t29;
-    const Scalar t180 = k[24]*t29;
-    const Scalar t181 = k[93]*t26*(k[76]*t29 + k[77]*t90);
-    const Scalar t182 = t125*t22;
-    const Scalar t183 = t25*t96;
-    const Scalar t184 = t6*t79;
-    const Scalar t185 = k[101]*t6 + k[21]*t59 + k[48]*t184 + t58*t6;
-    const Scalar t186 = mu[7]*(t13*t180 + t185);
-    const Scalar t187 = k[73]*t153;
-    const Scalar t188 = k[75]*t80;
-    const Scalar t189 = k[100]*t154 + k[21]*t152 + k[87]*t148 + k[92]*t3*t35 + k[99]*t153 + t15*t56;
-    const Scalar t190 = k[17]*t153 + k[28]*t150 + k[29]*t151 + k[40]*t152 + k[50]*t147 + k[54]*t148 + t143*t35
-        + t153*t58;
-    const Scalar t191 = k[100]*t170;
-    const Scalar t192 = mu[7]*t185;
-    const Scalar t193 = t15*t73;
-    const Scalar t194 = k[22]*t148;
-    const Scalar t195 = k[22]*t184 + k[39]*t6 + k[87]*t59 + t6*t89;
-    const Scalar t196 = t161*t29 + t195;
-    const Scalar t197 = k[104]*t6 + k[105]*t59;
-    xi(0, 0) = q[0] + t9;
-    xi(1, 0) = k[0]*t10 + q[1] + t12;
-    xi(2, 0) = k[5] + q[2] + t17;
-    xi(3, 0) = t1;
-    J(0, 0) = t0;
-    J(0, 1) = -t10;
+    const Scalar t90 = k[41]*t88 + k[50]*t8 + k[51] + t89;
+    const Scalar t91 = k[41]*t8;
+    const Scalar t92 = k[40] + t91;
+    const Scalar t93 = k[120]*t36;
+    const Scalar t94 = mu[1]*mu[3];
+    const Scalar t95 = mu[5]*mu[7];
+    const Scalar t96 = k[83]*t28;
+    const Scalar t97 = t13*t96;
+    const Scalar t98 = mu[6]*mu[7];
+    const Scalar t99 = (mu[6]*mu[6]);
+    const Scalar t100 = t51*t99;
+    const Scalar t101 = mu[3]*mu[6];
+    const Scalar t102 = k[11]*t35;
+    const Scalar t103 = k[15]*t11 + t102;
+    const Scalar t104 = Scalar(2.0)*t1;
+    const Scalar t105 = t103*t104;
+    const Scalar t106 = mu[4]*mu[6];
+    const Scalar t107 = mu[5]*mu[6];
+    const Scalar t108 = t107*t51;
+    const Scalar t109 = Scalar(2.0)*t6;
+    const Scalar t110 = k[82]*mu[7];
+    const Scalar t111 = t110*t49;
+    const Scalar t112 = (mu[7]*mu[7]);
+    const Scalar t113 = (mu[5]*mu[5]);
+    const Scalar t114 = t113*t52;
+    const Scalar t115 = mu[3]*mu[5];
+    const Scalar t116 = k[14]*t2 + t103;
+    const Scalar t117 = t104*t116;
+    const Scalar t118 = mu[4]*mu[5];
+    const Scalar t119 = mu[3]*mu[4];
+    const Scalar t120 = (mu[4]*mu[4]);
+    const Scalar t121 = k[11]*t44 + k[12]*t40 + t6*(t26 + t27);
+    const Scalar t122 = (mu[3]*mu[3]);
+    const Scalar t123 = mu[0]*mu[3];
+    const Scalar t124 = k[83]*t13*t40;
+    const Scalar t125 = t1*t9;
+    const Scalar t126 = mu[7]*(k[83]*t125 + t11*t96);
+    const Scalar t127 = t109*t36;
+    const Scalar t128 = t109*t37;
+    const Scalar t129 = t1*t13;
+    const Scalar t130 = t1*t7;
+    const Scalar t131 = t1*t59;
+    const Scalar t132 = t11*t4;
+    const Scalar t133 = t110*t132;
+    const Scalar t134 = k[23]*t28;
+    const Scalar t135 = k[59]*t79 + k[60]*t57 + k[61];
+    const Scalar t136 = Scalar(2.0)*mu[7];
+    const Scalar t137 = t13*t136;
+    const Scalar t138 = t137*(t135 + t62);
+    const Scalar t139 = k[29]*(t131 + t28);
+    const Scalar t140 = k[54]*t13;
+    const Scalar t141 = k[58]*t7;
+    const Scalar t142 = -t33*t94;
+    const Scalar t143 = k[32]*t59;
+    const Scalar t144 = t143 + t23;
+    const Scalar t145 = t11*t7;
+    const Scalar t146 = t55*t9;
+    const Scalar t147 = mu[7]*(k[23]*t125 + t11*(k[87]*t53 + t134) + t4*(k[91]*t146 + k[92]*t145));
+    const Scalar t148 = t11*t6;
+    const Scalar t149 = t13*t43;
+    const Scalar t150 = t11*t13;
+    const Scalar t151 = t77*t9;
+    const Scalar t152 = t150*t57;
+    const Scalar t153 = k[21]*t146 + k[87]*t151 + k[89]*t145 + k[90]*t150 + k[91]*t152 + t35*t60;
+    const Scalar t154 = k[25]*t149 + k[86]*t148 + t153;
+    const Scalar t155 = mu[6]*t154;
+    const Scalar t156 = t2*t6;
+    const Scalar t157 = t13*t2;
+    const Scalar t158 = t2*t7;
+    const Scalar t159 = k[92]*t2;
+    const Scalar t160 = k[88]*t158 + k[89]*t157 + t159*t59;
+    const Scalar t161 = mu[5]*(k[85]*t156 + t154 + t160);
+    const Scalar t162 = k[48]*t59 + t73;
+    const Scalar t163 = t4*t99;
+    const Scalar t164 = Scalar(2.0)*t4;
+    const Scalar t165 = t113*t4;
+    const Scalar t166 = t135*t137;
+    const Scalar t167 = k[30]*t28;
+    const Scalar t168 = t4*t9;
+    const Scalar t169 = k[70]*t168 + k[71]*t132*t80;
+    const Scalar t170 = k[95]*t150;
+    const Scalar t171 = t11*t78;
+    const Scalar t172 = k[65]*t11 + k[66]*t35;
+    const Scalar t173 = k[34]*t80;
+    const Scalar t174 = k[63]*t2;
+    const Scalar t175 = t78*(k[62]*t11 + t174);
+    const Scalar t176 = t172 + t174;
+    const Scalar t177 = t112*t9;
+    const Scalar t178 = k[24]*t9;
+    const Scalar t179 = k[93]*t4*(k[76]*t9 + k[77]*t3);
+    const Scalar t180 = t1*t123;
+    const Scalar t181 = t6*t94;
+    const Scalar t182 = t13*t79;
+    const Scalar t183 = k[21]*t59 + k[48]*t182 + t13*(k[101] + t58);
+    const Scalar t184 = mu[7]*(t178*t2 + t183);
+    const Scalar t185 = k[100]*t152 + k[21]*t151 + k[87]*t146 + k[92]*t35*t7 + k[99]*t150 + t11*t56;
+    const Scalar t186 = k[73]*t150;
+    const Scalar t187 = k[75]*t80;
+    const Scalar t188 = k[28]*t148 + k[29]*t149 + k[40]*t151 + k[50]*t145 + k[54]*t146 + t141*t35
+        + t150*(k[17] + t58);
+    const Scalar t189 = k[100]*t168;
+    const Scalar t190 = mu[7]*t183;
+    const Scalar t191 = t11*t74;
+    const Scalar t192 = k[22]*t146;
+    const Scalar t193 = k[22]*t182 + k[87]*t59 + t13*(k[39] + t89);
+    const Scalar t194 = t159*t9 + t193;
+    const Scalar t195 = k[104]*t13 + k[105]*t59;
+    xi(0, 0) = q[0] + t17;
+    xi(1, 0) = k[0]*t0 + q[1] + t18;
+    xi(2, 0) = k[5] + q[2] + t21;
+    xi(3, 0) = q[3] + q[4];
+    J(0, 0) = t5;
+    J(0, 1) = -t0;
     J(0, 2) = Scalar(0.0);
-    J(0, 3) = k[6]*t10 + t18;
-    J(0, 4) = t18;
-    J(0, 5) = t17*t2;
-    J(0, 6) = t16*t2;
+    J(0, 3) = k[6]*t0 + t22;
+    J(0, 4) = t22;
+    J(0, 5) = t12*t21;
+    J(0, 6) = t12*t19;
     J(0, 7) = Scalar(0.0);
-    J(1, 0) = t10;
-    J(1, 1) = t0;
+    J(1, 0) = t0;
+    J(1, 1) = t5;
     J(1, 2) = Scalar(0.0);
-    J(1, 3) = t9;
-    J(1, 4) = t8;
-    J(1, 5) = t11*t17;
-    J(1, 6) = t11*t16;
+    J(1, 3) = t17;
+    J(1, 4) = t16;
+    J(1, 5) = t10*t21;
+    J(1, 6) = t10*t19;
     J(1, 7) = Scalar(0.0);
     J(2, 0) = Scalar(0.0);
     J(2, 1) = Scalar(0.0);
     J(2, 2) = Scalar(1.0);
     J(2, 3) = Scalar(0.0);
     J(2, 4) = Scalar(0.0);
-    J(2, 5) = t21;
-    J(2, 6) = t20;
+    J(2, 5) = t25;
+    J(2, 6) = t23;
     J(2, 7) = Scalar(0.0);
     J(3, 0) = Scalar(0.0);
     J(3, 1) = Scalar(0.0);
@@ -2648,7 +2617,7 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     M(3, 0) = k[114]*t33;
     M(3, 1) = k[114]*t46;
     M(3, 2) = Scalar(0.0);
-    M(3, 3) = k[114]*(k[115] + k[19]*t41 + k[20]*t42 + k[23]*t40 + k[25]*t44 + t61);
+    M(3, 3) = k[114]*(k[115] + k[19]*t42 + k[20]*t41 + k[23]*t40 + k[25]*t44 + t61);
     M(3, 4) = k[114]*t64;
     M(3, 5) = k[114]*t70;
     M(3, 6) = k[114]*t72;
@@ -2661,79 +2630,413 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     M(4, 5) = t84*t85;
     M(4, 6) = t83*t85;
     M(4, 7) = k[116]*t75;
-    M(5, 0) = t25*t86;
-    M(5, 1) = t22*t86;
+    M(5, 0) = t6*t86;
+    M(5, 1) = t1*t86;
     M(5, 2) = k[118]*t52;
     M(5, 3) = k[118]*t70;
     M(5, 4) = t84*t87;
-    M(5, 5) = k[118]*(k[119] + k[18]*t88 + k[24]*t91 + t89);
-    M(5, 6) = k[118]*t92;
-    M(5, 7) = t87*t94;
-    M(6, 0) = t25*t95;
-    M(6, 1) = t22*t95;
+    M(5, 5) = k[118]*(k[119] + k[18]*t8 + k[24]*t88 + t89);
+    M(5, 6) = k[118]*t90;
+    M(5, 7) = t87*t92;
+    M(6, 0) = t6*t93;
+    M(6, 1) = t1*t93;
     M(6, 2) = k[120]*t51;
     M(6, 3) = k[120]*t72;
-    M(6, 4) = k[120]*t26*t83;
-    M(6, 5) = k[120]*t92;
+    M(6, 4) = k[120]*t4*t83;
+    M(6, 5) = k[120]*t90;
     M(6, 6) = k[120]*(k[121] + t89);
-    M(6, 7) = k[122]*t26;
+    M(6, 7) = k[122]*t4;
     M(7, 0) = k[123]*t39;
     M(7, 1) = k[124]*t50;
     M(7, 2) = k[125]*t53;
     M(7, 3) = k[123]*t76;
     M(7, 4) = k[123]*t75;
-    M(7, 5) = k[123]*t26*t94;
-    M(7, 6) = k[126]*t26;
+    M(7, 5) = k[123]*t4*t92;
+    M(7, 6) = k[126]*t4;
     M(7, 7) = k[127];
-    C_mu(0, 0) = k[107]*(k[12]*t103*(t40 - t44) + k[143]*mu[0] + k[144]*t96 + mu[3]*t102 + mu[4]*t102
-        + t100*t99 + t105*t25 + t106*t110 + t110*t111 + t112*t114 + t116*t25 + t117*t119 + t119*t120
-        + t121*(k[80]*t41 + k[81]*t42 + k[82]*t40 + k[83]*t44) + t122*t123 + t124*(k[8] + t123)
-        + t97*t99);
-    C_mu(1, 0) = k[109]*(k[145]*mu[1] + k[7]*t125 + mu[3]*t128 + mu[4]*t128 + t100*t126 + t103*t32 + t105*t22
-        + t106*t129 + t109*t114 + t111*t129 + t116*t22 + t117*t130 + t120*t130
-        + t121*(k[80]*t131 + k[81]*t132 + k[83]*t133 + t98) + t122*t33 + t124*t33 + t126*t97);
-    C_mu(2, 0) = k[112]*(k[146]*mu[2] + mu[5]*t135 + mu[6]*t135 + t103*t107 + t104*t108
-        + t113*(k[83]*t35 + k[84]*t15) + t115*t118);
-    C_mu(3, 0) = k[114]*(k[134]*mu[3] + mu[3]*t149 + mu[3]*t157 + mu[3]*t163 + mu[4]*t149 + mu[4]*t157
-        + mu[4]*t163 + mu[5]*t139 + mu[6]*t139 + t103*(t141 + t142*t26 + t143*t26)
-        + t104*(t146*t69 + t6*t71) + t113*(k[93]*t146*t68 + k[94]*t132)
-        + t115*(t3*t65 + t66*(k[35]*t6 + t19) + t69*(t145 + t21))
-        + t121*(k[23]*t133 + k[85]*t131 + k[86]*t132 + t140) + t122*(k[52]*t131 + k[53]*t132 + t141)
-        + t125*t46 + t144);
-    C_mu(4, 0) = k[116]*(k[136]*mu[4] + k[34]*mu[4]*mu[7]*t171
-        + mu[3]*t137*t26*(k[48]*t148 + t142*t15 + t143*t15) + mu[5]*t167 + mu[6]*t167
-        + t103*t26*(t142 + t143) + t106*t155 + t111*(k[97]*t173 + t172 + t174*t175) + t113*t164*t166
-        + t117*(t155 + t162) + t120*(k[44]*t177 + k[96]*t159 + t172 + t175*t178)
-        + t124*(k[27]*t131 + k[28]*t132 + k[30]*t133 + t169) + t125*t45 + t144 + t164*t165
-        + t168*(t164 + t73));
-    C_mu(5, 0) = k[118]*(k[138]*mu[5] + mu[3]*t186 + mu[4]*t186 + t100*t181 + t104*(k[56]*t90 + t29*t93)
-        + t113*(k[89]*t90 + t180*t88) + t121*(k[18]*t160 + k[24]*t13*t59 + k[98]*t159 + t189)
-        + t122*(k[46]*t159 + k[74]*t177 + t178*t188 + t187)
-        + t124*(k[16]*t159 + k[27]*t158 + k[50]*t160 + t190 + t59*t81) + t179*t94 + t181*t97
-        + t182*t37 - t183*t37);
-    C_mu(6, 0) = k[120]*(k[140]*mu[6] + k[40]*t179 + mu[3]*t192 + mu[4]*t192 + t100*t191
-        + t115*(k[50]*t90 + k[58]*t29*t88) + t121*t189 + t122*(k[78]*t173 + t174*t188 + t187)
-        + t124*t190 + t182*t36 - t183*t36 + t191*t97);
-    C_mu(7, 0) = k[123]*(k[12]*t125*t50 + k[147]*mu[7] + k[34]*t168*(k[45]*t29 + k[79]*t90) + k[48]*t165*t29
-        + k[75]*t122*t171 + k[91]*t113*t170 + t106*t195 + t111*t195 + t117*t196 + t120*t196
-        + t121*t166*(t193 + t194 + t6*t82)
-        + t124*(k[30]*t127 + t15*t169 + t193*t26 + t194*t26 + t53*t82) - t39*t96);
+    C_mu(0, 0) = k[107]*(k[12]*t112*(t40 - t44) + k[143]*mu[0] + k[144]*t94 + t105*(t101 + t106) + t108*t109
+        + t111*(mu[3] + mu[4]) + t117*(t115 + t118)
+        + t119*(k[80]*t42 + k[81]*t41 + k[82]*t40 + k[83]*t44) + t120*t121 + t122*(k[8] + t121)
+        + t6*(t100 + t114) + t97*(t95 + t98));
+    C_mu(1, 0) = k[109]*(k[145]*mu[1] + k[7]*t123 + t1*(t100 + t114) + t104*t108 + t112*t32
+        + t119*(k[80]*t130 + k[81]*t129 + k[83]*t131 + t96) + t124*(t95 + t98)
+        + t126*(mu[3] + mu[4]) + t127*(t101 + t106) + t128*(t115 + t118) + t33*(t120 + t122));
+    C_mu(2, 0) = k[112]*(k[146]*mu[2] + t102*t112 + t103*t99 + t107*(k[83]*t35 + k[84]*t11) + t113*t116
+        + t133*(mu[5] + mu[6]));
+    C_mu(3, 0) = k[114]*(mu[3]*(k[134] + t147 + t155 + t161) + mu[4]*(t147 + t155 + t161)
+        + t107*(k[93]*t144*t68 + k[94]*t129) + t112*(t139 + t4*(t140 + t141))
+        + t113*(t65*t7 + t66*(k[35]*t13 + t24) + t69*(t143 + t25))
+        + t119*(k[23]*t131 + k[85]*t130 + k[86]*t129 + t134) + t120*(k[52]*t130 + k[53]*t129 + t139)
+        + t123*t46 + t138*(mu[5] + mu[6]) + t142 + t99*(t13*t71 + t144*t69));
+    C_mu(4, 0) = k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t169) + t101*t153 + t106*(k[97]*t171 + t170 + t172*t173)
+        + t115*(t153 + t160) + t118*(k[44]*t175 + k[96]*t158 + t170 + t173*t176)
+        + t122*(k[27]*t130 + k[28]*t129 + k[30]*t131 + t167) + t123*t45 + t142
+        + t162*(t107*t164 + t163) + t165*(t162 + t74) + t166*(mu[5] + mu[6])
+        + t4*(mu[3]*t136*(k[48]*t146 + t11*(t140 + t141)) + t112*(t140 + t141)));
+    C_mu(5, 0) = k[118]*(k[138]*mu[5] + t107*(k[89]*t3 + t178*t8)
+        + t119*(k[18]*t157 + k[24]*t2*t59 + k[98]*t158 + t185)
+        + t120*(k[46]*t158 + k[74]*t175 + t176*t187 + t186)
+        + t122*(k[16]*t158 + k[27]*t156 + k[50]*t157 + t188 + t59*t81) + t177*t92 + t179*(t95 + t98)
+        + t184*(mu[3] + mu[4]) + t37*(t180 - t181) + t99*(k[56]*t3 + t9*t91));
+    C_mu(6, 0) = k[120]*(k[140]*mu[6] + k[40]*t177 + t113*(k[50]*t3 + k[58]*t8*t9) + t119*t185
+        + t120*(k[78]*t171 + t172*t187 + t186) + t122*t188 + t189*(t95 + t98) + t190*(mu[3] + mu[4])
+        + t36*(t180 - t181));
+    C_mu(7, 0) = k[123]*(k[12]*t123*t50 + k[147]*mu[7] + k[34]*t165*(k[45]*t9 + k[79]*t3) + k[48]*t163*t9
+        + k[75]*t120*t169 + k[91]*t107*t168 + t119*t164*(t13*t82 + t191 + t192)
+        + t122*(k[30]*t125 + t11*t167 + t4*(t191 + t192) + t53*t82) + t193*(t101 + t106)
+        + t194*(t115 + t118) - t39*t94);
     g(0, 0) = Scalar(0.0);
     g(1, 0) = Scalar(0.0);
     g(2, 0) = k[148];
     g(3, 0) = Scalar(0.0);
     g(4, 0) = Scalar(0.0);
-    g(5, 0) = k[118]*(k[103]*t3 + t197);
-    g(6, 0) = k[120]*t197;
+    g(5, 0) = k[118]*(k[103]*t7 + t195);
+    g(6, 0) = k[120]*t195;
     g(7, 0) = k[149]*t53;
-    q_dot(0, 0) = mu[0]*t0 - mu[1]*t10;
-    q_dot(1, 0) = mu[0]*t10 + mu[1]*t0;
+    q_dot(0, 0) = mu[0]*t5 - mu[1]*t0;
+    q_dot(1, 0) = mu[0]*t0 + mu[1]*t5;
     q_dot(2, 0) = mu[2];
     q_dot(3, 0) = mu[3];
     q_dot(4, 0) = mu[4];
     q_dot(5, 0) = mu[5];
     q_dot(6, 0) = mu[6];
     q_dot(7, 0) = mu[7];
+}
+
+// the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33); 681 operations (260 add, 411 mul, 5 sin, 5 cos).
+template <typename Scalar>
+void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& Mbar, Vector<Scalar>& Cbar_qdot, Vector<Scalar>& gbar, TaskJacobian<Scalar>& J) {
+    using std::cos;
+    using std::sin;
+    using std::sqrt;
+    const auto& k = pp.k;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[5]);
+    const Scalar t3 = sin(q[6]);
+    const Scalar t4 = sin(q[7]);
+    const Scalar t5 = cos(q[3]);
+    const Scalar t6 = cos(q[4]);
+    const Scalar t7 = cos(q[5]);
+    const Scalar t8 = cos(q[6]);
+    const Scalar t9 = cos(q[7]);
+    const Scalar t10 = t0*t6 + t1*t5;
+    const Scalar t11 = t2*t8 + t3*t7;
+    const Scalar t12 = -t0*t1 + t5*t6;
+    const Scalar t13 = -t2*t3 + t7*t8;
+    const Scalar t14 = k[10]*t13;
+    const Scalar t15 = k[9]*t7;
+    const Scalar t16 = k[11]*t4;
+    const Scalar t17 = t12*t16;
+    const Scalar t18 = k[11]*t9;
+    const Scalar t19 = t10*t18;
+    const Scalar t20 = t11*t19 + t17;
+    const Scalar t21 = t10*(t14 + t15) + t20;
+    const Scalar t22 = k[8]*t0 + t21;
+    const Scalar t23 = t13*t9;
+    const Scalar t24 = k[10]*t11 + k[12]*t23;
+    const Scalar t25 = k[9]*t2 + t24;
+    const Scalar t26 = t12*t25;
+    const Scalar t27 = t12*t24;
+    const Scalar t28 = t11*t17 + t19;
+    const Scalar t29 = t10*t4;
+    const Scalar t30 = t12*t13;
+    const Scalar t31 = t12*t7;
+    const Scalar t32 = t11*t12*t9;
+    const Scalar t33 = k[11]*t29 + k[12]*t32 + k[14]*t31 + k[15]*t30;
+    const Scalar t34 = k[13]*t5 + t33;
+    const Scalar t35 = t10*t25;
+    const Scalar t36 = t10*t24;
+    const Scalar t37 = t11*t29 - t12*t9;
+    const Scalar t38 = -k[12]*t37;
+    const Scalar t39 = t11*t18 + t14;
+    const Scalar t40 = t15 + t39;
+    const Scalar t41 = t13*t16;
+    const Scalar t42 = t1*t4;
+    const Scalar t43 = t13*t6;
+    const Scalar t44 = t6*t7;
+    const Scalar t45 = t11*t9;
+    const Scalar t46 = k[25]*t6;
+    const Scalar t47 = (t7*t7);
+    const Scalar t48 = (t13*t13);
+    const Scalar t49 = k[18]*t7;
+    const Scalar t50 = (t9*t9);
+    const Scalar t51 = k[22]*t50;
+    const Scalar t52 = k[24]*t7;
+    const Scalar t53 = k[16]*t47 + k[21]*t11*t23 + t13*t49 + t45*t52 + t48*(k[17] + t51);
+    const Scalar t54 = k[29]*t42;
+    const Scalar t55 = k[30]*t6;
+    const Scalar t56 = t55*t9;
+    const Scalar t57 = k[27]*t44 + k[28]*t43 + k[31] + t11*t56 + t53 + t54;
+    const Scalar t58 = k[37]*t1;
+    const Scalar t59 = k[4]*t2;
+    const Scalar t60 = k[36]*t1;
+    const Scalar t61 = k[3]*t11;
+    const Scalar t62 = k[33]*t23 + t61;
+    const Scalar t63 = k[0]*t1 + k[32]*t4;
+    const Scalar t64 = k[34]*t63;
+    const Scalar t65 = t2*t58 + t60*(k[35]*t11 + t59) + t64*(t59 + t62);
+    const Scalar t66 = k[38]*t1;
+    const Scalar t67 = t11*t66 + t62*t64;
+    const Scalar t68 = k[40]*t13;
+    const Scalar t69 = k[41]*t7;
+    const Scalar t70 = k[39]*t11 + t9*(t68 + t69);
+    const Scalar t71 = t11*t54 + t56 + t70;
+    const Scalar t72 = (t11*t11);
+    const Scalar t73 = k[1]*t7;
+    const Scalar t74 = k[43]*t13 + t73;
+    const Scalar t75 = (t4*t4);
+    const Scalar t76 = k[2]*t13 + t73;
+    const Scalar t77 = k[33]*t45 + t76;
+    const Scalar t78 = k[41]*t2;
+    const Scalar t79 = k[40]*t11;
+    const Scalar t80 = k[22]*t23 + t79;
+    const Scalar t81 = t4*(t78 + t80);
+    const Scalar t82 = t4*t80;
+    const Scalar t83 = t3*t9;
+    const Scalar t84 = k[48]*t50;
+    const Scalar t85 = k[51] + t84;
+    const Scalar t86 = k[41]*t83 + k[50]*t8 + t85;
+    const Scalar t87 = k[41]*t8;
+    const Scalar t88 = k[40] + t87;
+    const Scalar t89 = t4*t88;
+    const Scalar t90 = k[40]*t4;
+    const Scalar t91 = qdot[5]*qdot[7];
+    const Scalar t92 = k[83]*t4;
+    const Scalar t93 = t30*t92;
+    const Scalar t94 = qdot[6]*qdot[7];
+    const Scalar t95 = (qdot[6]*qdot[6]);
+    const Scalar t96 = t39*t95;
+    const Scalar t97 = qdot[3]*qdot[6];
+    const Scalar t98 = k[11]*t23;
+    const Scalar t99 = k[15]*t11 + t98;
+    const Scalar t100 = Scalar(2.0)*t10;
+    const Scalar t101 = t100*t99;
+    const Scalar t102 = qdot[4]*qdot[6];
+    const Scalar t103 = qdot[5]*qdot[6];
+    const Scalar t104 = t103*t39;
+    const Scalar t105 = k[82]*qdot[7];
+    const Scalar t106 = t105*t37;
+    const Scalar t107 = (qdot[7]*qdot[7]);
+    const Scalar t108 = (qdot[5]*qdot[5]);
+    const Scalar t109 = t108*t40;
+    const Scalar t110 = qdot[3]*qdot[5];
+    const Scalar t111 = k[14]*t2 + t99;
+    const Scalar t112 = t100*t111;
+    const Scalar t113 = qdot[4]*qdot[5];
+    const Scalar t114 = qdot[3]*qdot[4];
+    const Scalar t115 = (qdot[4]*qdot[4]);
+    const Scalar t116 = k[11]*t32 + k[12]*t29 + t12*(t14 + t15);
+    const Scalar t117 = (qdot[3]*qdot[3]);
+    const Scalar t118 = k[83]*t13*t29;
+    const Scalar t119 = k[83]*t10;
+    const Scalar t120 = t12*t92;
+    const Scalar t121 = qdot[7]*(t11*t120 + t119*t9);
+    const Scalar t122 = Scalar(2.0)*t27;
+    const Scalar t123 = Scalar(2.0)*t26;
+    const Scalar t124 = t11*t4;
+    const Scalar t125 = t105*t124;
+    const Scalar t126 = t1*t13;
+    const Scalar t127 = t1*t7;
+    const Scalar t128 = t4*t6;
+    const Scalar t129 = k[23]*t128;
+    const Scalar t130 = t1*t45;
+    const Scalar t131 = k[59]*t75 + k[60]*t50 + k[61];
+    const Scalar t132 = Scalar(2.0)*qdot[7];
+    const Scalar t133 = t13*t132;
+    const Scalar t134 = t133*(t131 + t54);
+    const Scalar t135 = k[29]*(t128 + t130);
+    const Scalar t136 = k[54]*t13;
+    const Scalar t137 = k[58]*t7;
+    const Scalar t138 = k[3]*t13;
+    const Scalar t139 = k[32]*t45 + t138;
+    const Scalar t140 = t1*t9;
+    const Scalar t141 = t11*t13;
+    const Scalar t142 = t11*t7;
+    const Scalar t143 = t48*t9;
+    const Scalar t144 = qdot[7]*(k[23]*t140 + t11*t129 + t4*(k[87]*t141 + k[91]*t143 + k[92]*t142));
+    const Scalar t145 = k[4]*t7;
+    const Scalar t146 = t11*t6;
+    const Scalar t147 = t72*t9;
+    const Scalar t148 = t141*t50;
+    const Scalar t149 = k[21]*t143 + k[87]*t147 + k[89]*t142 + k[90]*t141 + k[91]*t148 + t23*t52;
+    const Scalar t150 = k[86]*t146 + t149 + t23*t46;
+    const Scalar t151 = qdot[6]*t150;
+    const Scalar t152 = t2*t6;
+    const Scalar t153 = t13*t2;
+    const Scalar t154 = t2*t7;
+    const Scalar t155 = k[92]*t2;
+    const Scalar t156 = k[88]*t154 + k[89]*t153 + t155*t45;
+    const Scalar t157 = qdot[5]*(k[85]*t152 + t150 + t156);
+    const Scalar t158 = k[48]*t45 + t68;
+    const Scalar t159 = t4*t95;
+    const Scalar t160 = Scalar(2.0)*t4;
+    const Scalar t161 = t108*t4;
+    const Scalar t162 = t131*t133;
+    const Scalar t163 = t4*t55;
+    const Scalar t164 = t4*t9;
+    const Scalar t165 = k[70]*t164 + k[71]*t124*t77;
+    const Scalar t166 = k[95]*t141;
+    const Scalar t167 = t11*t74;
+    const Scalar t168 = k[65]*t11 + k[66]*t23;
+    const Scalar t169 = k[34]*t77;
+    const Scalar t170 = k[63]*t2;
+    const Scalar t171 = t74*(k[62]*t11 + t170);
+    const Scalar t172 = t168 + t170;
+    const Scalar t173 = t107*t9;
+    const Scalar t174 = k[24]*t9;
+    const Scalar t175 = k[93]*t4*(k[76]*t9 + k[77]*t3);
+    const Scalar t176 = t13*t75;
+    const Scalar t177 = k[21]*t45 + k[48]*t176 + t13*(k[101] + t51);
+    const Scalar t178 = qdot[7]*(t174*t2 + t177);
+    const Scalar t179 = k[100]*t148 + k[21]*t147 + k[87]*t143 + k[92]*t23*t7 + k[99]*t141 + t11*t49;
+    const Scalar t180 = k[73]*t141;
+    const Scalar t181 = k[75]*t77;
+    const Scalar t182 = k[28]*t146 + k[40]*t147 + k[50]*t142 + k[54]*t143 + t141*(k[17] + t51)
+        + t23*(k[29]*t6 + t137);
+    const Scalar t183 = k[100]*t164;
+    const Scalar t184 = qdot[7]*t177;
+    const Scalar t185 = t13*t79;
+    const Scalar t186 = t11*t69;
+    const Scalar t187 = k[22]*t143;
+    const Scalar t188 = k[22]*t176 + k[87]*t45 + t13*(k[39] + t84);
+    const Scalar t189 = t155*t9 + t188;
+    const Scalar t190 = k[104]*t13 + k[105]*t45;
+    const Scalar t191 = -t10*t76;
+    const Scalar t192 = t59 + t61;
+    const Scalar t193 = t12*t76;
+    Mbar(0, 0) = k[7];
+    Mbar(0, 1) = Scalar(0.0);
+    Mbar(0, 2) = Scalar(0.0);
+    Mbar(0, 3) = t22;
+    Mbar(0, 4) = t21;
+    Mbar(0, 5) = t26;
+    Mbar(0, 6) = t27;
+    Mbar(0, 7) = t28;
+    Mbar(1, 0) = Scalar(0.0);
+    Mbar(1, 1) = k[7];
+    Mbar(1, 2) = Scalar(0.0);
+    Mbar(1, 3) = t34;
+    Mbar(1, 4) = t33;
+    Mbar(1, 5) = t35;
+    Mbar(1, 6) = t36;
+    Mbar(1, 7) = t38;
+    Mbar(2, 0) = Scalar(0.0);
+    Mbar(2, 1) = Scalar(0.0);
+    Mbar(2, 2) = k[7];
+    Mbar(2, 3) = Scalar(0.0);
+    Mbar(2, 4) = Scalar(0.0);
+    Mbar(2, 5) = t40;
+    Mbar(2, 6) = t39;
+    Mbar(2, 7) = t41;
+    Mbar(3, 0) = t22;
+    Mbar(3, 1) = t34;
+    Mbar(3, 2) = Scalar(0.0);
+    Mbar(3, 3) = k[19]*t44 + k[20]*t43 + k[23]*t42 + k[26] + t45*t46 + t53;
+    Mbar(3, 4) = t57;
+    Mbar(3, 5) = t65;
+    Mbar(3, 6) = t67;
+    Mbar(3, 7) = t71;
+    Mbar(4, 0) = t21;
+    Mbar(4, 1) = t33;
+    Mbar(4, 2) = Scalar(0.0);
+    Mbar(4, 3) = t57;
+    Mbar(4, 4) = k[34]*(k[45]*t75 + (t77*t77)) + k[42]*t72 + k[44]*(t74*t74) + k[46]*t47 + k[47];
+    Mbar(4, 5) = t81;
+    Mbar(4, 6) = t82;
+    Mbar(4, 7) = t70;
+    Mbar(5, 0) = t26;
+    Mbar(5, 1) = t35;
+    Mbar(5, 2) = t40;
+    Mbar(5, 3) = t65;
+    Mbar(5, 4) = t81;
+    Mbar(5, 5) = k[18]*t8 + k[24]*t83 + k[49] + t84;
+    Mbar(5, 6) = t86;
+    Mbar(5, 7) = t89;
+    Mbar(6, 0) = t27;
+    Mbar(6, 1) = t36;
+    Mbar(6, 2) = t39;
+    Mbar(6, 3) = t67;
+    Mbar(6, 4) = t82;
+    Mbar(6, 5) = t86;
+    Mbar(6, 6) = t85;
+    Mbar(6, 7) = t90;
+    Mbar(7, 0) = t28;
+    Mbar(7, 1) = t38;
+    Mbar(7, 2) = t41;
+    Mbar(7, 3) = t71;
+    Mbar(7, 4) = t70;
+    Mbar(7, 5) = t89;
+    Mbar(7, 6) = t90;
+    Mbar(7, 7) = k[39];
+    Cbar_qdot(0, 0) = k[12]*t107*(t29 - t32) + t101*(t102 + t97) + t106*(qdot[3] + qdot[4]) + t112*(t110 + t113)
+        + t114*(k[80]*t31 + k[81]*t30 + k[82]*t29 + k[83]*t32) + t115*t116 + t117*(k[8]*t5 + t116)
+        + t12*(Scalar(2.0)*t104 + t109 + t96) + t93*(t91 + t94);
+    Cbar_qdot(1, 0) = t10*(t109 + t96) + t100*t104 + t107*t20
+        + t114*(t10*(k[80]*t7 + k[81]*t13) + t119*t45 + t120) + t115*t21 + t117*t22
+        + t118*(t91 + t94) + t121*(qdot[3] + qdot[4]) + t122*(t102 + t97) + t123*(t110 + t113);
+    Cbar_qdot(2, 0) = t103*(k[83]*t23 + k[84]*t11) + t107*t98 + t108*t111 + t125*(qdot[5] + qdot[6]) + t95*t99;
+    Cbar_qdot(3, 0) = qdot[3]*(t144 + t151 + t157) + qdot[4]*(t144 + t151 + t157)
+        + t103*(k[93]*t139*t63 + k[94]*t126) + t107*(t135 + t4*(t136 + t137))
+        + t108*(t58*t7 + t60*(k[35]*t13 + t145) + t64*(t139 + t145))
+        + t114*(k[23]*t130 + k[85]*t127 + k[86]*t126 + t129) + t115*(k[52]*t127 + k[53]*t126 + t135)
+        + t134*(qdot[5] + qdot[6]) + t95*(t13*t66 + t139*t64);
+    Cbar_qdot(4, 0) = k[34]*qdot[4]*qdot[7]*t165 + t102*(k[97]*t167 + t166 + t168*t169) + t110*(t149 + t156)
+        + t113*(k[44]*t171 + k[96]*t154 + t166 + t169*t172)
+        + t117*(k[27]*t127 + k[28]*t126 + k[30]*t130 + t163) + t149*t97 + t158*(t103*t160 + t159)
+        + t161*(t158 + t69) + t162*(qdot[5] + qdot[6])
+        + t4*(qdot[3]*t132*(k[48]*t143 + t11*(t136 + t137)) + t107*(t136 + t137));
+    Cbar_qdot(5, 0) = t103*(k[89]*t3 + t174*t8) + t114*(k[18]*t153 + k[24]*t2*t45 + k[98]*t154 + t179)
+        + t115*(k[46]*t154 + k[74]*t171 + t172*t181 + t180)
+        + t117*(k[16]*t154 + k[27]*t152 + k[50]*t153 + t182 + t45*t78) + t173*t88 + t175*(t91 + t94)
+        + t178*(qdot[3] + qdot[4]) + t95*(k[56]*t3 + t87*t9);
+    Cbar_qdot(6, 0) = k[40]*t173 + t108*(k[50]*t3 + k[58]*t8*t9) + t114*t179
+        + t115*(k[78]*t167 + t168*t181 + t180) + t117*t182 + t183*(t91 + t94)
+        + t184*(qdot[3] + qdot[4]);
+    Cbar_qdot(7, 0) = k[34]*t161*(k[45]*t9 + k[79]*t3) + k[48]*t159*t9 + k[75]*t115*t165 + k[91]*t103*t164
+        + t114*t160*(t185 + t186 + t187) + t117*(k[30]*t140 + t11*t163 + t4*(t185 + t186 + t187))
+        + t188*(t102 + t97) + t189*(t110 + t113);
+    gbar(0, 0) = Scalar(0.0);
+    gbar(1, 0) = Scalar(0.0);
+    gbar(2, 0) = k[102];
+    gbar(3, 0) = Scalar(0.0);
+    gbar(4, 0) = Scalar(0.0);
+    gbar(5, 0) = k[103]*t7 + t190;
+    gbar(6, 0) = t190;
+    gbar(7, 0) = k[105]*t13*t4;
+    J(0, 0) = t5;
+    J(0, 1) = -t0;
+    J(0, 2) = Scalar(0.0);
+    J(0, 3) = k[6]*t0 + t191;
+    J(0, 4) = t191;
+    J(0, 5) = t12*t192;
+    J(0, 6) = t12*t61;
+    J(0, 7) = Scalar(0.0);
+    J(1, 0) = t0;
+    J(1, 1) = t5;
+    J(1, 2) = Scalar(0.0);
+    J(1, 3) = k[0]*t5 + t193;
+    J(1, 4) = t193;
+    J(1, 5) = t10*t192;
+    J(1, 6) = t10*t61;
+    J(1, 7) = Scalar(0.0);
+    J(2, 0) = Scalar(0.0);
+    J(2, 1) = Scalar(0.0);
+    J(2, 2) = Scalar(1.0);
+    J(2, 3) = Scalar(0.0);
+    J(2, 4) = Scalar(0.0);
+    J(2, 5) = t138 + t145;
+    J(2, 6) = t138;
+    J(2, 7) = Scalar(0.0);
+    J(3, 0) = Scalar(0.0);
+    J(3, 1) = Scalar(0.0);
+    J(3, 2) = Scalar(0.0);
+    J(3, 3) = Scalar(1.0);
+    J(3, 4) = Scalar(1.0);
+    J(3, 5) = Scalar(0.0);
+    J(3, 6) = Scalar(0.0);
+    J(3, 7) = Scalar(0.0);
 }
 
 }  // namespace arm4dof

@@ -181,6 +181,15 @@ def _check(name, value, rule):
     return value
 
 
+def _batch_input(x, name, count=None):
+    """A batch (N, NQ) as NQ rows of N values, so that ``x[i]`` is coordinate i of every state."""
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != NQ or (count is not None and x.shape[0] != count):
+        expected = f"({count if count is not None else 'N'}, {NQ})"
+        raise ValueError(f"{name}: a batch needs shape {expected}, got {x.shape}")
+    return x.T
+
+
 def prepare(params=None):
     """Validate parameters (defaults for those not given) and compute the prepared constants.
 
@@ -371,17 +380,46 @@ def task_pose(q, pp):
     """End-effector pose xi = [position; planar orientation] (paper eq. 5-8).
 
     xi: (4,) task pose
-    20 operations (8 add, 6 mul, 3 sin, 3 cos), 3 temporaries.
+    23 operations (11 add, 6 mul, 3 sin, 3 cos), 7 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _task_pose_batch(q, pp)
     k = pp.k
-    t0 = q[3] + q[4]
-    t1 = q[5] + q[6]
-    t2 = k[0]*cos(q[5]) + k[1]*cos(t1)
+    t0 = sin(q[5])
+    t1 = cos(q[5])
+    t2 = sin(q[3] + q[4])
+    t3 = sin(q[5] + q[6])
+    t4 = cos(q[3] + q[4])
+    t5 = cos(q[5] + q[6])
+    t6 = k[0]*t1 + k[1]*t5
     xi = np.zeros(4)
-    xi[0] = q[0] + t2*cos(t0)
-    xi[1] = q[1] + t2*sin(t0)
-    xi[2] = k[2]*sin(q[5]) + k[3]*sin(t1) + k[4] + q[2]
-    xi[3] = t0
+    xi[0] = q[0] + t4*t6
+    xi[1] = q[1] + t2*t6
+    xi[2] = k[2]*t0 + k[3]*t3 + k[4] + q[2]
+    xi[3] = q[3] + q[4]
+    return xi
+
+
+def _task_pose_batch(q, pp):
+    """task_pose at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[5])
+    t1 = cos(q[5])
+    t2 = sin(q[3] + q[4])
+    t3 = sin(q[5] + q[6])
+    t4 = cos(q[3] + q[4])
+    t5 = cos(q[5] + q[6])
+    t6 = k[0]*t1 + k[1]*t5
+    xi = np.zeros((count, 4))
+    xi[:, 0] = q[0] + t4*t6
+    xi[:, 1] = q[1] + t2*t6
+    xi[:, 2] = k[2]*t0 + k[3]*t3 + k[4] + q[2]
+    xi[:, 3] = q[3] + q[4]
     return xi
 
 
@@ -389,44 +427,48 @@ def task_jacobian(q, pp):
     """Task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
 
     J: (4, 7) Jacobian, row-major
-    25 operations (5 add, 12 mul, 4 sin, 4 cos), 14 temporaries.
+    27 operations (7 add, 12 mul, 4 sin, 4 cos), 14 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _task_jacobian_batch(q, pp)
     k = pp.k
-    t0 = cos(q[3])
-    t1 = sin(q[3])
-    t2 = q[3] + q[4]
-    t3 = sin(t2)
-    t4 = cos(q[5])
-    t5 = q[5] + q[6]
-    t6 = cos(t5)
-    t7 = k[0]*t4 + k[1]*t6
-    t8 = -t3*t7
-    t9 = cos(t2)
-    t10 = k[3]*sin(t5)
-    t11 = k[2]*sin(q[5]) + t10
-    t12 = t7*t9
-    t13 = k[3]*t6
+    t0 = sin(q[3])
+    t1 = sin(q[5])
+    t2 = cos(q[3])
+    t3 = cos(q[5])
+    t4 = sin(q[3] + q[4])
+    t5 = sin(q[5] + q[6])
+    t6 = cos(q[3] + q[4])
+    t7 = cos(q[5] + q[6])
+    t8 = k[0]*t3 + k[1]*t7
+    t9 = -t4*t8
+    t10 = k[3]*t5
+    t11 = k[2]*t1 + t10
+    t12 = t6*t8
+    t13 = k[3]*t7
     J = np.zeros((4, 7))
-    J[0, 0] = t0
-    J[0, 1] = -t1
+    J[0, 0] = t2
+    J[0, 1] = -t0
     J[0, 2] = 0.0
-    J[0, 3] = t8
-    J[0, 4] = t8
-    J[0, 5] = t11*t9
-    J[0, 6] = t10*t9
-    J[1, 0] = t1
-    J[1, 1] = t0
+    J[0, 3] = t9
+    J[0, 4] = t9
+    J[0, 5] = t11*t6
+    J[0, 6] = t10*t6
+    J[1, 0] = t0
+    J[1, 1] = t2
     J[1, 2] = 0.0
     J[1, 3] = t12
     J[1, 4] = t12
-    J[1, 5] = t11*t3
-    J[1, 6] = t10*t3
+    J[1, 5] = t11*t4
+    J[1, 6] = t10*t4
     J[2, 0] = 0.0
     J[2, 1] = 0.0
     J[2, 2] = 1.0
     J[2, 3] = 0.0
     J[2, 4] = 0.0
-    J[2, 5] = k[2]*t4 + t13
+    J[2, 5] = k[2]*t3 + t13
     J[2, 6] = t13
     J[3, 0] = 0.0
     J[3, 1] = 0.0
@@ -438,19 +480,75 @@ def task_jacobian(q, pp):
     return J
 
 
+def _task_jacobian_batch(q, pp):
+    """task_jacobian at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[3])
+    t1 = sin(q[5])
+    t2 = cos(q[3])
+    t3 = cos(q[5])
+    t4 = sin(q[3] + q[4])
+    t5 = sin(q[5] + q[6])
+    t6 = cos(q[3] + q[4])
+    t7 = cos(q[5] + q[6])
+    t8 = k[0]*t3 + k[1]*t7
+    t9 = -t4*t8
+    t10 = k[3]*t5
+    t11 = k[2]*t1 + t10
+    t12 = t6*t8
+    t13 = k[3]*t7
+    J = np.zeros((count, 4, 7))
+    J[:, 0, 0] = t2
+    J[:, 0, 1] = -t0
+    J[:, 0, 2] = 0.0
+    J[:, 0, 3] = t9
+    J[:, 0, 4] = t9
+    J[:, 0, 5] = t11*t6
+    J[:, 0, 6] = t10*t6
+    J[:, 1, 0] = t0
+    J[:, 1, 1] = t2
+    J[:, 1, 2] = 0.0
+    J[:, 1, 3] = t12
+    J[:, 1, 4] = t12
+    J[:, 1, 5] = t11*t4
+    J[:, 1, 6] = t10*t4
+    J[:, 2, 0] = 0.0
+    J[:, 2, 1] = 0.0
+    J[:, 2, 2] = 1.0
+    J[:, 2, 3] = 0.0
+    J[:, 2, 4] = 0.0
+    J[:, 2, 5] = k[2]*t3 + t13
+    J[:, 2, 6] = t13
+    J[:, 3, 0] = 0.0
+    J[:, 3, 1] = 0.0
+    J[:, 3, 2] = 0.0
+    J[:, 3, 3] = 1.0
+    J[:, 3, 4] = 1.0
+    J[:, 3, 5] = 0.0
+    J[:, 3, 6] = 0.0
+    return J
+
+
 def velocity_transform(q, pp):
     """T with q_dot = T(q) mu (paper eq. 4).
 
     T: (7, 7) velocity transform, row-major
     2 operations (1 sin, 1 cos), 2 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
-    t0 = cos(q[3])
-    t1 = sin(q[3])
+    if getattr(q, "ndim", 1) == 2:
+        return _velocity_transform_batch(q, pp)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
     T = np.zeros((7, 7))
-    T[0, 0] = t0
-    T[0, 1] = -t1
-    T[1, 0] = t1
-    T[1, 1] = t0
+    T[0, 0] = t1
+    T[0, 1] = -t0
+    T[1, 0] = t0
+    T[1, 1] = t1
     T[2, 2] = 1.0
     T[3, 3] = 1.0
     T[4, 4] = 1.0
@@ -459,19 +557,63 @@ def velocity_transform(q, pp):
     return T
 
 
+def _velocity_transform_batch(q, pp):
+    """velocity_transform at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
+    T = np.zeros((count, 7, 7))
+    T[:, 0, 0] = t1
+    T[:, 0, 1] = -t0
+    T[:, 1, 0] = t0
+    T[:, 1, 1] = t1
+    T[:, 2, 2] = 1.0
+    T[:, 3, 3] = 1.0
+    T[:, 4, 4] = 1.0
+    T[:, 5, 5] = 1.0
+    T[:, 6, 6] = 1.0
+    return T
+
+
 def velocity_transform_dot(q, mu, pp):
     """Time derivative of T along q_dot = T mu (paper eq. 34).
 
     T_dot: (7, 7) row-major
-    4 operations (2 mul, 1 sin, 1 cos), 2 temporaries.
+    4 operations (2 mul, 1 sin, 1 cos), 4 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
-    t0 = -mu[3]*sin(q[3])
-    t1 = mu[3]*cos(q[3])
+    if getattr(q, "ndim", 1) == 2:
+        return _velocity_transform_dot_batch(q, mu, pp)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
+    t2 = -mu[3]*t0
+    t3 = mu[3]*t1
     T_dot = np.zeros((7, 7))
-    T_dot[0, 0] = t0
-    T_dot[0, 1] = -t1
-    T_dot[1, 0] = t1
-    T_dot[1, 1] = t0
+    T_dot[0, 0] = t2
+    T_dot[0, 1] = -t3
+    T_dot[1, 0] = t3
+    T_dot[1, 1] = t2
+    return T_dot
+
+
+def _velocity_transform_dot_batch(q, mu, pp):
+    """velocity_transform_dot at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
+    t2 = -mu[3]*t0
+    t3 = mu[3]*t1
+    T_dot = np.zeros((count, 7, 7))
+    T_dot[:, 0, 0] = t2
+    T_dot[:, 0, 1] = -t3
+    T_dot[:, 1, 0] = t3
+    T_dot[:, 1, 1] = t2
     return T_dot
 
 
@@ -480,12 +622,16 @@ def coordinate_rates(q, mu, pp):
 
     q_dot: (7,) rates of the generalized coordinates
     8 operations (2 add, 4 mul, 1 sin, 1 cos), 2 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
-    t0 = cos(q[3])
-    t1 = sin(q[3])
+    if getattr(q, "ndim", 1) == 2:
+        return _coordinate_rates_batch(q, mu, pp)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
     q_dot = np.zeros(7)
-    q_dot[0] = mu[0]*t0 - mu[1]*t1
-    q_dot[1] = mu[0]*t1 + mu[1]*t0
+    q_dot[0] = mu[0]*t1 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t1
     q_dot[2] = mu[2]
     q_dot[3] = mu[3]
     q_dot[4] = mu[4]
@@ -494,84 +640,189 @@ def coordinate_rates(q, mu, pp):
     return q_dot
 
 
+def _coordinate_rates_batch(q, mu, pp):
+    """coordinate_rates at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
+    q_dot = np.zeros((count, 7))
+    q_dot[:, 0] = mu[0]*t1 - mu[1]*t0
+    q_dot[:, 1] = mu[0]*t0 + mu[1]*t1
+    q_dot[:, 2] = mu[2]
+    q_dot[:, 3] = mu[3]
+    q_dot[:, 4] = mu[4]
+    q_dot[:, 5] = mu[5]
+    q_dot[:, 6] = mu[6]
+    return q_dot
+
+
 def mass_matrix_bar(q, pp):
     """Joint-space inertia matrix Mbar (paper eq. 24, 31).
 
     Mbar: (7, 7) symmetric, row-major
-    38 operations (11 add, 20 mul, 3 sin, 4 cos), 21 temporaries.
+    43 operations (13 add, 24 mul, 3 sin, 3 cos), 22 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _mass_matrix_bar_batch(q, pp)
     k = pp.k
-    t0 = q[3] + q[4]
-    t1 = sin(t0)
-    t2 = cos(q[5])
-    t3 = q[5] + q[6]
-    t4 = cos(t3)
-    t5 = k[7]*t4
-    t6 = k[6]*t2 + t5
-    t7 = t1*t6
-    t8 = cos(t0)
-    t9 = k[7]*sin(t3)
-    t10 = k[6]*sin(q[5]) + t9
-    t11 = t10*t8
-    t12 = t8*t9
-    t13 = t8*(k[8]*t2 + k[9]*t4)
-    t14 = t1*t10
-    t15 = t1*t9
-    t16 = k[0]*t2 + k[1]*t4
-    t17 = k[10]*(t16*t16) + k[11]*(t2*t2)
-    t18 = k[13] + t17
-    t19 = cos(q[6])
-    t20 = k[16]*t19 + k[17]
+    t0 = sin(q[5])
+    t1 = cos(q[5])
+    t2 = cos(q[6])
+    t3 = sin(q[3] + q[4])
+    t4 = sin(q[6])
+    t5 = t0*t2 + t1*t4
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t4 + t1*t2
+    t8 = k[7]*t7
+    t9 = k[6]*t1 + t8
+    t10 = t3*t9
+    t11 = k[7]*t5
+    t12 = k[6]*t0 + t11
+    t13 = t12*t6
+    t14 = t11*t6
+    t15 = t6*(k[8]*t1 + k[9]*t7)
+    t16 = t12*t3
+    t17 = t11*t3
+    t18 = k[0]*t1 + k[1]*t7
+    t19 = k[10]*(t18*t18) + k[11]*(t1*t1)
+    t20 = k[13] + t19
+    t21 = k[16]*t2 + k[17]
     Mbar = np.zeros((7, 7))
     Mbar[0, 0] = k[5]
     Mbar[0, 1] = 0.0
     Mbar[0, 2] = 0.0
-    Mbar[0, 3] = t7
-    Mbar[0, 4] = t7
-    Mbar[0, 5] = t11
-    Mbar[0, 6] = t12
+    Mbar[0, 3] = t10
+    Mbar[0, 4] = t10
+    Mbar[0, 5] = t13
+    Mbar[0, 6] = t14
     Mbar[1, 0] = 0.0
     Mbar[1, 1] = k[5]
     Mbar[1, 2] = 0.0
-    Mbar[1, 3] = t13
-    Mbar[1, 4] = t13
-    Mbar[1, 5] = t14
-    Mbar[1, 6] = t15
+    Mbar[1, 3] = t15
+    Mbar[1, 4] = t15
+    Mbar[1, 5] = t16
+    Mbar[1, 6] = t17
     Mbar[2, 0] = 0.0
     Mbar[2, 1] = 0.0
     Mbar[2, 2] = k[5]
     Mbar[2, 3] = 0.0
     Mbar[2, 4] = 0.0
-    Mbar[2, 5] = t6
-    Mbar[2, 6] = t5
-    Mbar[3, 0] = t7
-    Mbar[3, 1] = t13
+    Mbar[2, 5] = t9
+    Mbar[2, 6] = t8
+    Mbar[3, 0] = t10
+    Mbar[3, 1] = t15
     Mbar[3, 2] = 0.0
-    Mbar[3, 3] = k[12] + t17
-    Mbar[3, 4] = t18
+    Mbar[3, 3] = k[12] + t19
+    Mbar[3, 4] = t20
     Mbar[3, 5] = 0.0
     Mbar[3, 6] = 0.0
-    Mbar[4, 0] = t7
-    Mbar[4, 1] = t13
+    Mbar[4, 0] = t10
+    Mbar[4, 1] = t15
     Mbar[4, 2] = 0.0
-    Mbar[4, 3] = t18
-    Mbar[4, 4] = t18
+    Mbar[4, 3] = t20
+    Mbar[4, 4] = t20
     Mbar[4, 5] = 0.0
     Mbar[4, 6] = 0.0
-    Mbar[5, 0] = t11
-    Mbar[5, 1] = t14
-    Mbar[5, 2] = t6
+    Mbar[5, 0] = t13
+    Mbar[5, 1] = t16
+    Mbar[5, 2] = t9
     Mbar[5, 3] = 0.0
     Mbar[5, 4] = 0.0
-    Mbar[5, 5] = k[14]*t19 + k[15]
-    Mbar[5, 6] = t20
-    Mbar[6, 0] = t12
-    Mbar[6, 1] = t15
-    Mbar[6, 2] = t5
+    Mbar[5, 5] = k[14]*t2 + k[15]
+    Mbar[5, 6] = t21
+    Mbar[6, 0] = t14
+    Mbar[6, 1] = t17
+    Mbar[6, 2] = t8
     Mbar[6, 3] = 0.0
     Mbar[6, 4] = 0.0
-    Mbar[6, 5] = t20
+    Mbar[6, 5] = t21
     Mbar[6, 6] = k[17]
+    return Mbar
+
+
+def _mass_matrix_bar_batch(q, pp):
+    """mass_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[5])
+    t1 = cos(q[5])
+    t2 = cos(q[6])
+    t3 = sin(q[3] + q[4])
+    t4 = sin(q[6])
+    t5 = t0*t2 + t1*t4
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t4 + t1*t2
+    t8 = k[7]*t7
+    t9 = k[6]*t1 + t8
+    t10 = t3*t9
+    t11 = k[7]*t5
+    t12 = k[6]*t0 + t11
+    t13 = t12*t6
+    t14 = t11*t6
+    t15 = t6*(k[8]*t1 + k[9]*t7)
+    t16 = t12*t3
+    t17 = t11*t3
+    t18 = k[0]*t1 + k[1]*t7
+    t19 = k[10]*(t18*t18) + k[11]*(t1*t1)
+    t20 = k[13] + t19
+    t21 = k[16]*t2 + k[17]
+    Mbar = np.zeros((count, 7, 7))
+    Mbar[:, 0, 0] = k[5]
+    Mbar[:, 0, 1] = 0.0
+    Mbar[:, 0, 2] = 0.0
+    Mbar[:, 0, 3] = t10
+    Mbar[:, 0, 4] = t10
+    Mbar[:, 0, 5] = t13
+    Mbar[:, 0, 6] = t14
+    Mbar[:, 1, 0] = 0.0
+    Mbar[:, 1, 1] = k[5]
+    Mbar[:, 1, 2] = 0.0
+    Mbar[:, 1, 3] = t15
+    Mbar[:, 1, 4] = t15
+    Mbar[:, 1, 5] = t16
+    Mbar[:, 1, 6] = t17
+    Mbar[:, 2, 0] = 0.0
+    Mbar[:, 2, 1] = 0.0
+    Mbar[:, 2, 2] = k[5]
+    Mbar[:, 2, 3] = 0.0
+    Mbar[:, 2, 4] = 0.0
+    Mbar[:, 2, 5] = t9
+    Mbar[:, 2, 6] = t8
+    Mbar[:, 3, 0] = t10
+    Mbar[:, 3, 1] = t15
+    Mbar[:, 3, 2] = 0.0
+    Mbar[:, 3, 3] = k[12] + t19
+    Mbar[:, 3, 4] = t20
+    Mbar[:, 3, 5] = 0.0
+    Mbar[:, 3, 6] = 0.0
+    Mbar[:, 4, 0] = t10
+    Mbar[:, 4, 1] = t15
+    Mbar[:, 4, 2] = 0.0
+    Mbar[:, 4, 3] = t20
+    Mbar[:, 4, 4] = t20
+    Mbar[:, 4, 5] = 0.0
+    Mbar[:, 4, 6] = 0.0
+    Mbar[:, 5, 0] = t13
+    Mbar[:, 5, 1] = t16
+    Mbar[:, 5, 2] = t9
+    Mbar[:, 5, 3] = 0.0
+    Mbar[:, 5, 4] = 0.0
+    Mbar[:, 5, 5] = k[14]*t2 + k[15]
+    Mbar[:, 5, 6] = t21
+    Mbar[:, 6, 0] = t14
+    Mbar[:, 6, 1] = t17
+    Mbar[:, 6, 2] = t8
+    Mbar[:, 6, 3] = 0.0
+    Mbar[:, 6, 4] = 0.0
+    Mbar[:, 6, 5] = t21
+    Mbar[:, 6, 6] = k[17]
     return Mbar
 
 
@@ -579,73 +830,76 @@ def coriolis_matrix_bar(q, qdot, pp):
     """Joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
 
     Cbar: (7, 7) row-major
-    108 operations (35 add, 66 mul, 4 sin, 3 cos), 42 temporaries.
+    102 operations (37 add, 59 mul, 3 sin, 3 cos), 41 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _coriolis_matrix_bar_batch(q, qdot, pp)
     k = pp.k
-    t0 = q[3] + q[4]
-    t1 = sin(t0)
-    t2 = q[5] + q[6]
-    t3 = sin(t2)
-    t4 = k[9]*t3
-    t5 = qdot[6]*t4
-    t6 = cos(q[5])
-    t7 = cos(t2)
-    t8 = k[7]*t7
-    t9 = k[6]*t6 + t8
-    t10 = cos(t0)
-    t11 = t10*t9
-    t12 = sin(q[5])
-    t13 = k[8]*t12 + t4
-    t14 = qdot[5]*t13
-    t15 = qdot[3]*t11 + qdot[4]*t11 + t1*t14 + t1*t5
-    t16 = t10*t8
+    t0 = sin(q[5])
+    t1 = sin(q[6])
+    t2 = cos(q[5])
+    t3 = sin(q[3] + q[4])
+    t4 = cos(q[6])
+    t5 = t0*t4 + t1*t2
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t1 + t2*t4
+    t8 = k[9]*t5
+    t9 = qdot[6]*t8
+    t10 = k[8]*t0 + t8
+    t11 = qdot[5]*t10
+    t12 = k[7]*t7
+    t13 = k[6]*t2 + t12
+    t14 = t13*t6
+    t15 = t14*(qdot[3] + qdot[4]) + t3*(t11 + t9)
+    t16 = t12*t6
     t17 = qdot[6]*t16
-    t18 = t1*t13
-    t19 = t1*t4
-    t20 = k[7]*t3
-    t21 = t10*t20
-    t22 = t1*t9
-    t23 = t10*(k[6]*t12 + t20)
-    t24 = qdot[3]*t22 + qdot[4]*t22 + qdot[5]*t23 + qdot[6]*t21
-    t25 = t1*t8
+    t18 = t10*t3
+    t19 = t3*t8
+    t20 = k[7]*t5
+    t21 = t20*t6
+    t22 = t13*t3
+    t23 = t6*(k[6]*t0 + t20)
+    t24 = qdot[5]*t23 + qdot[6]*t21 + t22*(qdot[3] + qdot[4])
+    t25 = t12*t3
     t26 = qdot[6]*t25
-    t27 = k[0]*t6 + k[1]*t7
+    t27 = k[0]*t2 + k[1]*t7
     t28 = t20*t27
-    t29 = t12*t6
-    t30 = t27*(k[18]*t12 + k[19]*t3)
+    t29 = t0*t2
+    t30 = t27*(k[18]*t0 + k[19]*t5)
     t31 = k[20]*t30 + k[21]*t29
     t32 = qdot[5]*t31 + qdot[6]*t28
-    t33 = qdot[3]*t31 + qdot[4]*t31
-    t34 = qdot[3]*t28 + qdot[4]*t28
+    t33 = t31*(qdot[3] + qdot[4])
+    t34 = t28*(qdot[3] + qdot[4])
     t35 = k[11]*t29 + k[22]*t30
-    t36 = qdot[3]*t35 + qdot[4]*t35
-    t37 = sin(q[6])
-    t38 = k[23]*t37
-    t39 = qdot[6]*t38
-    t40 = t27*t4
-    t41 = qdot[3]*t40 + qdot[4]*t40
+    t36 = t35*(qdot[3] + qdot[4])
+    t37 = k[23]*t1
+    t38 = qdot[6]*t37
+    t39 = t27*t8
+    t40 = t39*(qdot[3] + qdot[4])
     Cbar = np.zeros((7, 7))
     Cbar[0, 0] = 0.0
     Cbar[0, 1] = 0.0
     Cbar[0, 2] = 0.0
     Cbar[0, 3] = t15
     Cbar[0, 4] = t15
-    Cbar[0, 5] = qdot[3]*t18 + qdot[4]*t18 + qdot[5]*t11 + t17
-    Cbar[0, 6] = qdot[3]*t19 + qdot[4]*t19 + qdot[5]*t16 + t17
+    Cbar[0, 5] = qdot[5]*t14 + t17 + t18*(qdot[3] + qdot[4])
+    Cbar[0, 6] = qdot[5]*t16 + t17 + t19*(qdot[3] + qdot[4])
     Cbar[1, 0] = 0.0
     Cbar[1, 1] = 0.0
     Cbar[1, 2] = 0.0
     Cbar[1, 3] = t24
     Cbar[1, 4] = t24
-    Cbar[1, 5] = qdot[3]*t23 + qdot[4]*t23 + qdot[5]*t22 + t26
-    Cbar[1, 6] = qdot[3]*t21 + qdot[4]*t21 + qdot[5]*t25 + t26
+    Cbar[1, 5] = qdot[5]*t22 + t23*(qdot[3] + qdot[4]) + t26
+    Cbar[1, 6] = qdot[5]*t25 + t21*(qdot[3] + qdot[4]) + t26
     Cbar[2, 0] = 0.0
     Cbar[2, 1] = 0.0
     Cbar[2, 2] = 0.0
     Cbar[2, 3] = 0.0
     Cbar[2, 4] = 0.0
-    Cbar[2, 5] = t14 + t5
-    Cbar[2, 6] = qdot[5]*t4 + t5
+    Cbar[2, 5] = t11 + t9
+    Cbar[2, 6] = qdot[5]*t8 + t9
     Cbar[3, 0] = 0.0
     Cbar[3, 1] = 0.0
     Cbar[3, 2] = 0.0
@@ -665,15 +919,116 @@ def coriolis_matrix_bar(q, qdot, pp):
     Cbar[5, 2] = 0.0
     Cbar[5, 3] = t36
     Cbar[5, 4] = t36
-    Cbar[5, 5] = t39
-    Cbar[5, 6] = qdot[5]*t38 + t39
+    Cbar[5, 5] = t38
+    Cbar[5, 6] = qdot[5]*t37 + t38
     Cbar[6, 0] = 0.0
     Cbar[6, 1] = 0.0
     Cbar[6, 2] = 0.0
-    Cbar[6, 3] = t41
-    Cbar[6, 4] = t41
-    Cbar[6, 5] = k[16]*qdot[5]*t37
+    Cbar[6, 3] = t40
+    Cbar[6, 4] = t40
+    Cbar[6, 5] = k[16]*qdot[5]*t1
     Cbar[6, 6] = 0.0
+    return Cbar
+
+
+def _coriolis_matrix_bar_batch(q, qdot, pp):
+    """coriolis_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    qdot = _batch_input(qdot, "qdot", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[5])
+    t1 = sin(q[6])
+    t2 = cos(q[5])
+    t3 = sin(q[3] + q[4])
+    t4 = cos(q[6])
+    t5 = t0*t4 + t1*t2
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t1 + t2*t4
+    t8 = k[9]*t5
+    t9 = qdot[6]*t8
+    t10 = k[8]*t0 + t8
+    t11 = qdot[5]*t10
+    t12 = k[7]*t7
+    t13 = k[6]*t2 + t12
+    t14 = t13*t6
+    t15 = t14*(qdot[3] + qdot[4]) + t3*(t11 + t9)
+    t16 = t12*t6
+    t17 = qdot[6]*t16
+    t18 = t10*t3
+    t19 = t3*t8
+    t20 = k[7]*t5
+    t21 = t20*t6
+    t22 = t13*t3
+    t23 = t6*(k[6]*t0 + t20)
+    t24 = qdot[5]*t23 + qdot[6]*t21 + t22*(qdot[3] + qdot[4])
+    t25 = t12*t3
+    t26 = qdot[6]*t25
+    t27 = k[0]*t2 + k[1]*t7
+    t28 = t20*t27
+    t29 = t0*t2
+    t30 = t27*(k[18]*t0 + k[19]*t5)
+    t31 = k[20]*t30 + k[21]*t29
+    t32 = qdot[5]*t31 + qdot[6]*t28
+    t33 = t31*(qdot[3] + qdot[4])
+    t34 = t28*(qdot[3] + qdot[4])
+    t35 = k[11]*t29 + k[22]*t30
+    t36 = t35*(qdot[3] + qdot[4])
+    t37 = k[23]*t1
+    t38 = qdot[6]*t37
+    t39 = t27*t8
+    t40 = t39*(qdot[3] + qdot[4])
+    Cbar = np.zeros((count, 7, 7))
+    Cbar[:, 0, 0] = 0.0
+    Cbar[:, 0, 1] = 0.0
+    Cbar[:, 0, 2] = 0.0
+    Cbar[:, 0, 3] = t15
+    Cbar[:, 0, 4] = t15
+    Cbar[:, 0, 5] = qdot[5]*t14 + t17 + t18*(qdot[3] + qdot[4])
+    Cbar[:, 0, 6] = qdot[5]*t16 + t17 + t19*(qdot[3] + qdot[4])
+    Cbar[:, 1, 0] = 0.0
+    Cbar[:, 1, 1] = 0.0
+    Cbar[:, 1, 2] = 0.0
+    Cbar[:, 1, 3] = t24
+    Cbar[:, 1, 4] = t24
+    Cbar[:, 1, 5] = qdot[5]*t22 + t23*(qdot[3] + qdot[4]) + t26
+    Cbar[:, 1, 6] = qdot[5]*t25 + t21*(qdot[3] + qdot[4]) + t26
+    Cbar[:, 2, 0] = 0.0
+    Cbar[:, 2, 1] = 0.0
+    Cbar[:, 2, 2] = 0.0
+    Cbar[:, 2, 3] = 0.0
+    Cbar[:, 2, 4] = 0.0
+    Cbar[:, 2, 5] = t11 + t9
+    Cbar[:, 2, 6] = qdot[5]*t8 + t9
+    Cbar[:, 3, 0] = 0.0
+    Cbar[:, 3, 1] = 0.0
+    Cbar[:, 3, 2] = 0.0
+    Cbar[:, 3, 3] = t32
+    Cbar[:, 3, 4] = t32
+    Cbar[:, 3, 5] = t33
+    Cbar[:, 3, 6] = t34
+    Cbar[:, 4, 0] = 0.0
+    Cbar[:, 4, 1] = 0.0
+    Cbar[:, 4, 2] = 0.0
+    Cbar[:, 4, 3] = t32
+    Cbar[:, 4, 4] = t32
+    Cbar[:, 4, 5] = t33
+    Cbar[:, 4, 6] = t34
+    Cbar[:, 5, 0] = 0.0
+    Cbar[:, 5, 1] = 0.0
+    Cbar[:, 5, 2] = 0.0
+    Cbar[:, 5, 3] = t36
+    Cbar[:, 5, 4] = t36
+    Cbar[:, 5, 5] = t38
+    Cbar[:, 5, 6] = qdot[5]*t37 + t38
+    Cbar[:, 6, 0] = 0.0
+    Cbar[:, 6, 1] = 0.0
+    Cbar[:, 6, 2] = 0.0
+    Cbar[:, 6, 3] = t40
+    Cbar[:, 6, 4] = t40
+    Cbar[:, 6, 5] = k[16]*qdot[5]*t1
+    Cbar[:, 6, 6] = 0.0
     return Cbar
 
 
@@ -681,60 +1036,123 @@ def coriolis_bar_qdot(q, qdot, pp):
     """Cbar(q, q_dot) q_dot (paper eq. 31).
 
     Cbar_qdot: (7,) Coriolis and centripetal forces
-    132 operations (40 add, 85 mul, 4 sin, 3 cos), 42 temporaries.
+    121 operations (42 add, 73 mul, 3 sin, 3 cos), 41 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _coriolis_bar_qdot_batch(q, qdot, pp)
     k = pp.k
-    t0 = q[3] + q[4]
-    t1 = cos(t0)
-    t2 = k[24]*t1
-    t3 = q[5] + q[6]
-    t4 = cos(t3)
-    t5 = qdot[5]*qdot[6]
-    t6 = t4*t5
-    t7 = sin(t0)
-    t8 = qdot[3]*t7
-    t9 = sin(t3)
-    t10 = k[25]*t9
-    t11 = qdot[6]*t10
-    t12 = qdot[4]*t7
-    t13 = (qdot[6]*qdot[6])
-    t14 = k[7]*t4
-    t15 = t13*t14
-    t16 = (qdot[3]*qdot[3])
-    t17 = cos(q[5])
-    t18 = k[6]*t17 + t14
-    t19 = t1*t18
-    t20 = (qdot[4]*qdot[4])
-    t21 = (qdot[5]*qdot[5])
-    t22 = qdot[3]*qdot[4]
-    t23 = 2.0*t22
-    t24 = sin(q[5])
-    t25 = k[9]*t9
-    t26 = k[8]*t24 + t25
-    t27 = 2.0*qdot[5]
-    t28 = t26*t27
-    t29 = qdot[6]*t9
-    t30 = t2*t29
-    t31 = t18*t7
-    t32 = t1*t27*(k[6]*t24 + k[7]*t9)
-    t33 = k[0]*t17 + k[1]*t4
+    t0 = sin(q[5])
+    t1 = sin(q[6])
+    t2 = cos(q[5])
+    t3 = sin(q[3] + q[4])
+    t4 = cos(q[6])
+    t5 = t0*t4 + t1*t2
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t1 + t2*t4
+    t8 = qdot[3]*t3
+    t9 = k[25]*t5
+    t10 = qdot[6]*t9
+    t11 = qdot[4]*t3
+    t12 = k[24]*t6
+    t13 = qdot[5]*qdot[6]
+    t14 = t13*t7
+    t15 = (qdot[6]*qdot[6])
+    t16 = k[7]*t7
+    t17 = t15*t16
+    t18 = (qdot[3]*qdot[3])
+    t19 = k[6]*t2 + t16
+    t20 = t19*t6
+    t21 = (qdot[4]*qdot[4])
+    t22 = (qdot[5]*qdot[5])
+    t23 = k[9]*t5
+    t24 = k[8]*t0 + t23
+    t25 = 2.0*qdot[5]
+    t26 = t24*t25
+    t27 = qdot[3]*qdot[4]
+    t28 = 2.0*t27
+    t29 = qdot[6]*t5
+    t30 = t12*t29
+    t31 = t19*t3
+    t32 = t25*t6*(k[6]*t0 + k[7]*t5)
+    t33 = k[0]*t2 + k[1]*t7
     t34 = k[24]*t29*t33
-    t35 = t17*t24
-    t36 = t33*(k[18]*t24 + k[19]*t9)
+    t35 = t0*t2
+    t36 = t33*(k[18]*t0 + k[19]*t5)
     t37 = qdot[5]*(k[10]*t36 + k[26]*t35)
-    t38 = qdot[3]*t34 + qdot[3]*t37 + qdot[4]*t34 + qdot[4]*t37
-    t39 = sin(q[6])
-    t40 = k[11]*t35 + k[22]*t36
-    t41 = t25*t33
+    t38 = t34*(qdot[3] + qdot[4]) + t37*(qdot[3] + qdot[4])
+    t39 = k[11]*t35 + k[22]*t36
+    t40 = t23*t33
     Cbar_qdot = np.zeros(7)
-    Cbar_qdot[0] = t1*t15 + t11*t12 + t11*t8 + t12*t28 + t16*t19 + t19*t20 + t19*t21 + t19*t23 + t2*t6 + t28*t8
-    Cbar_qdot[1] = (k[24]*t6*t7 + qdot[3]*t30 + qdot[3]*t32 + qdot[4]*t30 + qdot[4]*t32 + t15*t7 + t16*t31
-         + t20*t31 + t21*t31 + t23*t31)
-    Cbar_qdot[2] = t10*t5 + t13*t25 + t21*t26
+    Cbar_qdot[0] = t11*(t10 + t26) + t12*t14 + t17*t6 + t20*(t18 + t21 + t22 + t28) + t8*(t10 + t26)
+    Cbar_qdot[1] = (t3*(k[24]*t14 + t17) + t30*(qdot[3] + qdot[4]) + t31*(t18 + t21 + t22 + t28)
+         + t32*(qdot[3] + qdot[4]))
+    Cbar_qdot[2] = t13*t9 + t15*t23 + t22*t24
     Cbar_qdot[3] = t38
     Cbar_qdot[4] = t38
-    Cbar_qdot[5] = k[23]*t13*t39 + k[29]*t39*t5 + t16*t40 + t20*t40 + t22*(k[27]*t36 + k[28]*t35)
-    Cbar_qdot[6] = k[16]*t21*t39 + t10*t22*t33 + t16*t41 + t20*t41
+    Cbar_qdot[5] = t1*(k[23]*t15 + k[29]*t13) + t27*(k[27]*t36 + k[28]*t35) + t39*(t18 + t21)
+    Cbar_qdot[6] = k[16]*t1*t22 + t27*t33*t9 + t40*(t18 + t21)
+    return Cbar_qdot
+
+
+def _coriolis_bar_qdot_batch(q, qdot, pp):
+    """coriolis_bar_qdot at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    qdot = _batch_input(qdot, "qdot", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[5])
+    t1 = sin(q[6])
+    t2 = cos(q[5])
+    t3 = sin(q[3] + q[4])
+    t4 = cos(q[6])
+    t5 = t0*t4 + t1*t2
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t1 + t2*t4
+    t8 = qdot[3]*t3
+    t9 = k[25]*t5
+    t10 = qdot[6]*t9
+    t11 = qdot[4]*t3
+    t12 = k[24]*t6
+    t13 = qdot[5]*qdot[6]
+    t14 = t13*t7
+    t15 = (qdot[6]*qdot[6])
+    t16 = k[7]*t7
+    t17 = t15*t16
+    t18 = (qdot[3]*qdot[3])
+    t19 = k[6]*t2 + t16
+    t20 = t19*t6
+    t21 = (qdot[4]*qdot[4])
+    t22 = (qdot[5]*qdot[5])
+    t23 = k[9]*t5
+    t24 = k[8]*t0 + t23
+    t25 = 2.0*qdot[5]
+    t26 = t24*t25
+    t27 = qdot[3]*qdot[4]
+    t28 = 2.0*t27
+    t29 = qdot[6]*t5
+    t30 = t12*t29
+    t31 = t19*t3
+    t32 = t25*t6*(k[6]*t0 + k[7]*t5)
+    t33 = k[0]*t2 + k[1]*t7
+    t34 = k[24]*t29*t33
+    t35 = t0*t2
+    t36 = t33*(k[18]*t0 + k[19]*t5)
+    t37 = qdot[5]*(k[10]*t36 + k[26]*t35)
+    t38 = t34*(qdot[3] + qdot[4]) + t37*(qdot[3] + qdot[4])
+    t39 = k[11]*t35 + k[22]*t36
+    t40 = t23*t33
+    Cbar_qdot = np.zeros((count, 7))
+    Cbar_qdot[:, 0] = t11*(t10 + t26) + t12*t14 + t17*t6 + t20*(t18 + t21 + t22 + t28) + t8*(t10 + t26)
+    Cbar_qdot[:, 1] = (t3*(k[24]*t14 + t17) + t30*(qdot[3] + qdot[4]) + t31*(t18 + t21 + t22 + t28)
+         + t32*(qdot[3] + qdot[4]))
+    Cbar_qdot[:, 2] = t13*t9 + t15*t23 + t22*t24
+    Cbar_qdot[:, 3] = t38
+    Cbar_qdot[:, 4] = t38
+    Cbar_qdot[:, 5] = t1*(k[23]*t15 + k[29]*t13) + t27*(k[27]*t36 + k[28]*t35) + t39*(t18 + t21)
+    Cbar_qdot[:, 6] = k[16]*t1*t22 + t27*t33*t9 + t40*(t18 + t21)
     return Cbar_qdot
 
 
@@ -742,14 +1160,36 @@ def gravity_bar(q, pp):
     """Joint-space gravity vector gbar = dU/dq (paper eq. 25, 33).
 
     gbar: (7,) gravity forces
-    6 operations (2 add, 2 mul, 2 cos), 1 temporaries.
+    6 operations (2 add, 2 mul, 2 cos), 3 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _gravity_bar_batch(q, pp)
     k = pp.k
-    t0 = k[32]*cos(q[5] + q[6])
+    t0 = cos(q[5])
+    t1 = cos(q[5] + q[6])
+    t2 = k[32]*t1
     gbar = np.zeros(7)
     gbar[2] = k[30]
-    gbar[5] = k[31]*cos(q[5]) + t0
-    gbar[6] = t0
+    gbar[5] = k[31]*t0 + t2
+    gbar[6] = t2
+    return gbar
+
+
+def _gravity_bar_batch(q, pp):
+    """gravity_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = cos(q[5])
+    t1 = cos(q[5] + q[6])
+    t2 = k[32]*t1
+    gbar = np.zeros((count, 7))
+    gbar[:, 2] = k[30]
+    gbar[:, 5] = k[31]*t0 + t2
+    gbar[:, 6] = t2
     return gbar
 
 
@@ -757,80 +1197,166 @@ def mass_matrix(q, pp):
     """Reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
 
     M: (7, 7) row-major
-    63 operations (11 add, 45 mul, 3 sin, 4 cos), 21 temporaries.
+    67 operations (12 add, 49 mul, 3 sin, 3 cos), 22 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _mass_matrix_batch(q, pp)
     k = pp.k
-    t0 = cos(q[5])
-    t1 = q[5] + q[6]
-    t2 = cos(t1)
-    t3 = k[6]*t0 + k[7]*t2
-    t4 = sin(q[4])
-    t5 = t3*t4
-    t6 = k[34]*t5
-    t7 = sin(t1)
-    t8 = k[6]*sin(q[5]) + k[7]*t7
-    t9 = cos(q[4])
-    t10 = t8*t9
-    t11 = t7*t9
-    t12 = t9*(k[8]*t0 + k[9]*t2)
-    t13 = k[37]*t12
-    t14 = t4*t8
-    t15 = t4*t7
-    t16 = k[0]*t0 + k[1]*t2
-    t17 = k[10]*(t16*t16) + k[11]*(t0*t0)
-    t18 = k[13] + t17
-    t19 = cos(q[6])
-    t20 = k[16]*t19 + k[17]
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = cos(q[4])
+    t3 = cos(q[5])
+    t4 = cos(q[6])
+    t5 = sin(q[6])
+    t6 = t1*t4 + t3*t5
+    t7 = -t1*t5 + t3*t4
+    t8 = k[6]*t3 + k[7]*t7
+    t9 = t0*t8
+    t10 = k[34]*t9
+    t11 = k[6]*t1 + k[7]*t6
+    t12 = t11*t2
+    t13 = t2*t6
+    t14 = t2*(k[8]*t3 + k[9]*t7)
+    t15 = k[37]*t14
+    t16 = t0*t11
+    t17 = t0*t6
+    t18 = k[0]*t3 + k[1]*t7
+    t19 = k[10]*(t18*t18) + k[11]*(t3*t3)
+    t20 = k[13] + t19
+    t21 = k[16]*t4 + k[17]
     M = np.zeros((7, 7))
     M[0, 0] = k[33]
     M[0, 1] = 0.0
     M[0, 2] = 0.0
-    M[0, 3] = t6
-    M[0, 4] = t6
-    M[0, 5] = k[34]*t10
-    M[0, 6] = k[35]*t11
+    M[0, 3] = t10
+    M[0, 4] = t10
+    M[0, 5] = k[34]*t12
+    M[0, 6] = k[35]*t13
     M[1, 0] = 0.0
     M[1, 1] = k[36]
     M[1, 2] = 0.0
-    M[1, 3] = t13
-    M[1, 4] = t13
-    M[1, 5] = k[37]*t14
-    M[1, 6] = k[38]*t15
+    M[1, 3] = t15
+    M[1, 4] = t15
+    M[1, 5] = k[37]*t16
+    M[1, 6] = k[38]*t17
     M[2, 0] = 0.0
     M[2, 1] = 0.0
     M[2, 2] = k[39]
     M[2, 3] = 0.0
     M[2, 4] = 0.0
-    M[2, 5] = k[40]*t3
-    M[2, 6] = k[41]*t2
-    M[3, 0] = k[42]*t5
-    M[3, 1] = k[42]*t12
+    M[2, 5] = k[40]*t8
+    M[2, 6] = k[41]*t7
+    M[3, 0] = k[42]*t9
+    M[3, 1] = k[42]*t14
     M[3, 2] = 0.0
-    M[3, 3] = k[42]*(k[43] + t17)
-    M[3, 4] = k[42]*t18
+    M[3, 3] = k[42]*(k[43] + t19)
+    M[3, 4] = k[42]*t20
     M[3, 5] = 0.0
     M[3, 6] = 0.0
-    M[4, 0] = k[44]*t5
-    M[4, 1] = k[44]*t12
+    M[4, 0] = k[44]*t9
+    M[4, 1] = k[44]*t14
     M[4, 2] = 0.0
-    M[4, 3] = k[44]*t18
-    M[4, 4] = k[44]*(k[45] + t17)
+    M[4, 3] = k[44]*t20
+    M[4, 4] = k[44]*(k[45] + t19)
     M[4, 5] = 0.0
     M[4, 6] = 0.0
-    M[5, 0] = k[46]*t10
-    M[5, 1] = k[46]*t14
-    M[5, 2] = k[46]*t3
+    M[5, 0] = k[46]*t12
+    M[5, 1] = k[46]*t16
+    M[5, 2] = k[46]*t8
     M[5, 3] = 0.0
     M[5, 4] = 0.0
-    M[5, 5] = k[46]*(k[14]*t19 + k[47])
-    M[5, 6] = k[46]*t20
-    M[6, 0] = k[48]*t11
-    M[6, 1] = k[48]*t15
-    M[6, 2] = k[48]*t2
+    M[5, 5] = k[46]*(k[14]*t4 + k[47])
+    M[5, 6] = k[46]*t21
+    M[6, 0] = k[48]*t13
+    M[6, 1] = k[48]*t17
+    M[6, 2] = k[48]*t7
     M[6, 3] = 0.0
     M[6, 4] = 0.0
-    M[6, 5] = k[49]*t20
+    M[6, 5] = k[49]*t21
     M[6, 6] = k[50]
+    return M
+
+
+def _mass_matrix_batch(q, pp):
+    """mass_matrix at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = cos(q[4])
+    t3 = cos(q[5])
+    t4 = cos(q[6])
+    t5 = sin(q[6])
+    t6 = t1*t4 + t3*t5
+    t7 = -t1*t5 + t3*t4
+    t8 = k[6]*t3 + k[7]*t7
+    t9 = t0*t8
+    t10 = k[34]*t9
+    t11 = k[6]*t1 + k[7]*t6
+    t12 = t11*t2
+    t13 = t2*t6
+    t14 = t2*(k[8]*t3 + k[9]*t7)
+    t15 = k[37]*t14
+    t16 = t0*t11
+    t17 = t0*t6
+    t18 = k[0]*t3 + k[1]*t7
+    t19 = k[10]*(t18*t18) + k[11]*(t3*t3)
+    t20 = k[13] + t19
+    t21 = k[16]*t4 + k[17]
+    M = np.zeros((count, 7, 7))
+    M[:, 0, 0] = k[33]
+    M[:, 0, 1] = 0.0
+    M[:, 0, 2] = 0.0
+    M[:, 0, 3] = t10
+    M[:, 0, 4] = t10
+    M[:, 0, 5] = k[34]*t12
+    M[:, 0, 6] = k[35]*t13
+    M[:, 1, 0] = 0.0
+    M[:, 1, 1] = k[36]
+    M[:, 1, 2] = 0.0
+    M[:, 1, 3] = t15
+    M[:, 1, 4] = t15
+    M[:, 1, 5] = k[37]*t16
+    M[:, 1, 6] = k[38]*t17
+    M[:, 2, 0] = 0.0
+    M[:, 2, 1] = 0.0
+    M[:, 2, 2] = k[39]
+    M[:, 2, 3] = 0.0
+    M[:, 2, 4] = 0.0
+    M[:, 2, 5] = k[40]*t8
+    M[:, 2, 6] = k[41]*t7
+    M[:, 3, 0] = k[42]*t9
+    M[:, 3, 1] = k[42]*t14
+    M[:, 3, 2] = 0.0
+    M[:, 3, 3] = k[42]*(k[43] + t19)
+    M[:, 3, 4] = k[42]*t20
+    M[:, 3, 5] = 0.0
+    M[:, 3, 6] = 0.0
+    M[:, 4, 0] = k[44]*t9
+    M[:, 4, 1] = k[44]*t14
+    M[:, 4, 2] = 0.0
+    M[:, 4, 3] = k[44]*t20
+    M[:, 4, 4] = k[44]*(k[45] + t19)
+    M[:, 4, 5] = 0.0
+    M[:, 4, 6] = 0.0
+    M[:, 5, 0] = k[46]*t12
+    M[:, 5, 1] = k[46]*t16
+    M[:, 5, 2] = k[46]*t8
+    M[:, 5, 3] = 0.0
+    M[:, 5, 4] = 0.0
+    M[:, 5, 5] = k[46]*(k[14]*t4 + k[47])
+    M[:, 5, 6] = k[46]*t21
+    M[:, 6, 0] = k[48]*t13
+    M[:, 6, 1] = k[48]*t17
+    M[:, 6, 2] = k[48]*t7
+    M[:, 6, 3] = 0.0
+    M[:, 6, 4] = 0.0
+    M[:, 6, 5] = k[49]*t21
+    M[:, 6, 6] = k[50]
     return M
 
 
@@ -838,106 +1364,217 @@ def coriolis_matrix(q, mu, pp):
     """Reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
 
     C: (7, 7) row-major
-    149 operations (38 add, 104 mul, 4 sin, 3 cos), 47 temporaries.
+    144 operations (39 add, 99 mul, 3 sin, 3 cos), 47 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _coriolis_matrix_batch(q, mu, pp)
     k = pp.k
     t0 = sin(q[4])
-    t1 = q[5] + q[6]
-    t2 = sin(t1)
-    t3 = k[9]*t2
-    t4 = mu[6]*t3
-    t5 = cos(q[5])
-    t6 = cos(t1)
-    t7 = k[7]*t6
-    t8 = k[6]*t5 + t7
-    t9 = cos(q[4])
-    t10 = t8*t9
-    t11 = sin(q[5])
-    t12 = k[8]*t11 + t3
-    t13 = mu[5]*t12
-    t14 = k[34]*(mu[3]*t10 + mu[4]*t10 + t0*t13 + t0*t4)
-    t15 = t7*t9
-    t16 = mu[6]*t15
-    t17 = t0*t12
-    t18 = t0*t3
-    t19 = k[7]*t2
-    t20 = t19*t9
-    t21 = t0*t8
-    t22 = mu[3]*t21
-    t23 = k[6]*t11 + t19
-    t24 = t23*t9
-    t25 = k[37]*(mu[4]*t21 + mu[5]*t24 + mu[6]*t20 + t22)
-    t26 = t0*t7
-    t27 = mu[6]*t26
-    t28 = mu[3]*t24
-    t29 = mu[3]*t9
-    t30 = t29*(k[8]*t5 + k[9]*t6)
-    t31 = k[0]*t5 + k[1]*t6
-    t32 = t19*t31
-    t33 = t11*t5
-    t34 = t31*(k[18]*t11 + k[19]*t2)
-    t35 = k[20]*t34 + k[21]*t33
-    t36 = mu[5]*t35 + mu[6]*t32
-    t37 = mu[3]*t35 + mu[4]*t35
-    t38 = mu[3]*t32 + mu[4]*t32
-    t39 = mu[3]*t0
-    t40 = k[11]*t33 + k[22]*t34
-    t41 = k[46]*(mu[3]*t40 + mu[4]*t40)
-    t42 = sin(q[6])
-    t43 = k[23]*t42
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t5 + t2*t4
+    t7 = -t1*t2 + t4*t5
+    t8 = k[9]*t6
+    t9 = mu[6]*t8
+    t10 = k[8]*t1 + t8
+    t11 = mu[5]*t10
+    t12 = k[7]*t7
+    t13 = k[6]*t4 + t12
+    t14 = t13*t3
+    t15 = k[34]*(t0*(t11 + t9) + t14*(mu[3] + mu[4]))
+    t16 = t12*t3
+    t17 = mu[6]*t16
+    t18 = t0*t10
+    t19 = t0*t8
+    t20 = k[7]*t6
+    t21 = t20*t3
+    t22 = t0*t13
+    t23 = mu[3]*t22
+    t24 = k[6]*t1 + t20
+    t25 = t24*t3
+    t26 = k[37]*(mu[4]*t22 + mu[5]*t25 + mu[6]*t21 + t23)
+    t27 = t0*t12
+    t28 = mu[6]*t27
+    t29 = mu[3]*t25
+    t30 = mu[3]*t3
+    t31 = t30*(k[8]*t4 + k[9]*t7)
+    t32 = k[0]*t4 + k[1]*t7
+    t33 = t20*t32
+    t34 = t1*t4
+    t35 = t32*(k[18]*t1 + k[19]*t6)
+    t36 = k[20]*t35 + k[21]*t34
+    t37 = mu[5]*t36 + mu[6]*t33
+    t38 = t36*(mu[3] + mu[4])
+    t39 = t33*(mu[3] + mu[4])
+    t40 = mu[3]*t0
+    t41 = k[11]*t34 + k[22]*t35
+    t42 = k[46]*t41*(mu[3] + mu[4])
+    t43 = k[23]*t2
     t44 = mu[6]*t43
-    t45 = t3*t31
-    t46 = k[49]*(mu[3]*t45 + mu[4]*t45)
+    t45 = t32*t8
+    t46 = k[49]*t45*(mu[3] + mu[4])
     C = np.zeros((7, 7))
     C[0, 0] = k[51]
     C[0, 1] = k[52]*mu[3]
     C[0, 2] = 0.0
-    C[0, 3] = t14
-    C[0, 4] = t14
-    C[0, 5] = k[34]*(mu[3]*t17 + mu[4]*t17 + mu[5]*t10 + t16)
-    C[0, 6] = k[34]*(mu[3]*t18 + mu[4]*t18 + mu[5]*t15 + t16)
+    C[0, 3] = t15
+    C[0, 4] = t15
+    C[0, 5] = k[34]*(mu[5]*t14 + t17 + t18*(mu[3] + mu[4]))
+    C[0, 6] = k[34]*(mu[5]*t16 + t17 + t19*(mu[3] + mu[4]))
     C[1, 0] = k[53]*mu[3]
     C[1, 1] = k[54]
     C[1, 2] = 0.0
-    C[1, 3] = t25
-    C[1, 4] = t25
-    C[1, 5] = k[37]*(mu[4]*t24 + mu[5]*t21 + t27 + t28)
-    C[1, 6] = k[37]*(mu[3]*t20 + mu[4]*t20 + mu[5]*t26 + t27)
+    C[1, 3] = t26
+    C[1, 4] = t26
+    C[1, 5] = k[37]*(mu[4]*t25 + mu[5]*t22 + t28 + t29)
+    C[1, 6] = k[37]*(mu[5]*t27 + t21*(mu[3] + mu[4]) + t28)
     C[2, 0] = 0.0
     C[2, 1] = 0.0
     C[2, 2] = k[55]
     C[2, 3] = 0.0
     C[2, 4] = 0.0
-    C[2, 5] = k[40]*(t13 + t4)
-    C[2, 6] = k[40]*(mu[5]*t3 + t4)
-    C[3, 0] = k[42]*t30
-    C[3, 1] = k[56]*t22
+    C[2, 5] = k[40]*(t11 + t9)
+    C[2, 6] = k[40]*(mu[5]*t8 + t9)
+    C[3, 0] = k[42]*t31
+    C[3, 1] = k[56]*t23
     C[3, 2] = 0.0
-    C[3, 3] = k[42]*(k[57] + t36)
-    C[3, 4] = k[42]*t36
-    C[3, 5] = k[42]*t37
-    C[3, 6] = k[42]*t38
-    C[4, 0] = k[44]*t30
-    C[4, 1] = k[58]*t22
+    C[3, 3] = k[42]*(k[57] + t37)
+    C[3, 4] = k[42]*t37
+    C[3, 5] = k[42]*t38
+    C[3, 6] = k[42]*t39
+    C[4, 0] = k[44]*t31
+    C[4, 1] = k[58]*t23
     C[4, 2] = 0.0
-    C[4, 3] = k[44]*t36
-    C[4, 4] = k[44]*(k[59] + t36)
-    C[4, 5] = k[44]*t37
-    C[4, 6] = k[44]*t38
-    C[5, 0] = k[46]*t23*t39
-    C[5, 1] = k[60]*t28
+    C[4, 3] = k[44]*t37
+    C[4, 4] = k[44]*(k[59] + t37)
+    C[4, 5] = k[44]*t38
+    C[4, 6] = k[44]*t39
+    C[5, 0] = k[46]*t24*t40
+    C[5, 1] = k[60]*t29
     C[5, 2] = 0.0
-    C[5, 3] = t41
-    C[5, 4] = t41
+    C[5, 3] = t42
+    C[5, 4] = t42
     C[5, 5] = k[46]*(k[61] + t44)
     C[5, 6] = k[46]*(mu[5]*t43 + t44)
-    C[6, 0] = k[48]*t2*t39
-    C[6, 1] = k[62]*t2*t29
+    C[6, 0] = k[48]*t40*t6
+    C[6, 1] = k[62]*t30*t6
     C[6, 2] = 0.0
     C[6, 3] = t46
     C[6, 4] = t46
-    C[6, 5] = k[63]*mu[5]*t42
+    C[6, 5] = k[63]*mu[5]*t2
     C[6, 6] = k[64]
+    return C
+
+
+def _coriolis_matrix_batch(q, mu, pp):
+    """coriolis_matrix at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t5 + t2*t4
+    t7 = -t1*t2 + t4*t5
+    t8 = k[9]*t6
+    t9 = mu[6]*t8
+    t10 = k[8]*t1 + t8
+    t11 = mu[5]*t10
+    t12 = k[7]*t7
+    t13 = k[6]*t4 + t12
+    t14 = t13*t3
+    t15 = k[34]*(t0*(t11 + t9) + t14*(mu[3] + mu[4]))
+    t16 = t12*t3
+    t17 = mu[6]*t16
+    t18 = t0*t10
+    t19 = t0*t8
+    t20 = k[7]*t6
+    t21 = t20*t3
+    t22 = t0*t13
+    t23 = mu[3]*t22
+    t24 = k[6]*t1 + t20
+    t25 = t24*t3
+    t26 = k[37]*(mu[4]*t22 + mu[5]*t25 + mu[6]*t21 + t23)
+    t27 = t0*t12
+    t28 = mu[6]*t27
+    t29 = mu[3]*t25
+    t30 = mu[3]*t3
+    t31 = t30*(k[8]*t4 + k[9]*t7)
+    t32 = k[0]*t4 + k[1]*t7
+    t33 = t20*t32
+    t34 = t1*t4
+    t35 = t32*(k[18]*t1 + k[19]*t6)
+    t36 = k[20]*t35 + k[21]*t34
+    t37 = mu[5]*t36 + mu[6]*t33
+    t38 = t36*(mu[3] + mu[4])
+    t39 = t33*(mu[3] + mu[4])
+    t40 = mu[3]*t0
+    t41 = k[11]*t34 + k[22]*t35
+    t42 = k[46]*t41*(mu[3] + mu[4])
+    t43 = k[23]*t2
+    t44 = mu[6]*t43
+    t45 = t32*t8
+    t46 = k[49]*t45*(mu[3] + mu[4])
+    C = np.zeros((count, 7, 7))
+    C[:, 0, 0] = k[51]
+    C[:, 0, 1] = k[52]*mu[3]
+    C[:, 0, 2] = 0.0
+    C[:, 0, 3] = t15
+    C[:, 0, 4] = t15
+    C[:, 0, 5] = k[34]*(mu[5]*t14 + t17 + t18*(mu[3] + mu[4]))
+    C[:, 0, 6] = k[34]*(mu[5]*t16 + t17 + t19*(mu[3] + mu[4]))
+    C[:, 1, 0] = k[53]*mu[3]
+    C[:, 1, 1] = k[54]
+    C[:, 1, 2] = 0.0
+    C[:, 1, 3] = t26
+    C[:, 1, 4] = t26
+    C[:, 1, 5] = k[37]*(mu[4]*t25 + mu[5]*t22 + t28 + t29)
+    C[:, 1, 6] = k[37]*(mu[5]*t27 + t21*(mu[3] + mu[4]) + t28)
+    C[:, 2, 0] = 0.0
+    C[:, 2, 1] = 0.0
+    C[:, 2, 2] = k[55]
+    C[:, 2, 3] = 0.0
+    C[:, 2, 4] = 0.0
+    C[:, 2, 5] = k[40]*(t11 + t9)
+    C[:, 2, 6] = k[40]*(mu[5]*t8 + t9)
+    C[:, 3, 0] = k[42]*t31
+    C[:, 3, 1] = k[56]*t23
+    C[:, 3, 2] = 0.0
+    C[:, 3, 3] = k[42]*(k[57] + t37)
+    C[:, 3, 4] = k[42]*t37
+    C[:, 3, 5] = k[42]*t38
+    C[:, 3, 6] = k[42]*t39
+    C[:, 4, 0] = k[44]*t31
+    C[:, 4, 1] = k[58]*t23
+    C[:, 4, 2] = 0.0
+    C[:, 4, 3] = k[44]*t37
+    C[:, 4, 4] = k[44]*(k[59] + t37)
+    C[:, 4, 5] = k[44]*t38
+    C[:, 4, 6] = k[44]*t39
+    C[:, 5, 0] = k[46]*t24*t40
+    C[:, 5, 1] = k[60]*t29
+    C[:, 5, 2] = 0.0
+    C[:, 5, 3] = t42
+    C[:, 5, 4] = t42
+    C[:, 5, 5] = k[46]*(k[61] + t44)
+    C[:, 5, 6] = k[46]*(mu[5]*t43 + t44)
+    C[:, 6, 0] = k[48]*t40*t6
+    C[:, 6, 1] = k[62]*t30*t6
+    C[:, 6, 2] = 0.0
+    C[:, 6, 3] = t46
+    C[:, 6, 4] = t46
+    C[:, 6, 5] = k[63]*mu[5]*t2
+    C[:, 6, 6] = k[64]
     return C
 
 
@@ -945,67 +1582,139 @@ def coriolis_mu(q, mu, pp):
     """C(q, mu) mu (paper eq. 49).
 
     C_mu: (7,) velocity-dependent terms
-    176 operations (55 add, 114 mul, 4 sin, 3 cos), 47 temporaries.
+    164 operations (56 add, 102 mul, 3 sin, 3 cos), 47 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _coriolis_mu_batch(q, mu, pp)
     k = pp.k
-    t0 = mu[1]*mu[3]
-    t1 = cos(q[4])
-    t2 = k[24]*t1
-    t3 = q[5] + q[6]
-    t4 = cos(t3)
-    t5 = mu[5]*mu[6]
-    t6 = t4*t5
-    t7 = sin(q[4])
-    t8 = mu[3]*t7
-    t9 = sin(t3)
-    t10 = k[25]*t9
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t5 + t2*t4
+    t7 = -t1*t2 + t4*t5
+    t8 = mu[1]*mu[3]
+    t9 = mu[3]*t0
+    t10 = k[25]*t6
     t11 = mu[6]*t10
-    t12 = mu[4]*t7
-    t13 = (mu[6]*mu[6])
-    t14 = k[7]*t4
-    t15 = t13*t14
-    t16 = (mu[3]*mu[3])
-    t17 = cos(q[5])
-    t18 = k[6]*t17 + t14
-    t19 = t1*t18
-    t20 = (mu[4]*mu[4])
-    t21 = (mu[5]*mu[5])
-    t22 = mu[3]*mu[4]
-    t23 = 2.0*t22
-    t24 = sin(q[5])
-    t25 = k[9]*t9
-    t26 = k[8]*t24 + t25
-    t27 = 2.0*mu[5]
-    t28 = t26*t27
-    t29 = mu[0]*mu[3]
-    t30 = mu[6]*t9
-    t31 = t2*t30
-    t32 = t18*t7
-    t33 = k[7]*t9
-    t34 = k[6]*t24 + t33
-    t35 = t1*t34
-    t36 = t27*t35
-    t37 = t17*t24
-    t38 = k[0]*t17 + k[1]*t4
-    t39 = t38*(k[18]*t24 + k[19]*t9)
-    t40 = mu[5]*(k[10]*t39 + k[26]*t37)
-    t41 = k[24]*t30*t38
-    t42 = mu[3]*t40 + mu[3]*t41 + mu[4]*t40 + mu[4]*t41 - t0*t32 + t1*t29*(k[8]*t17 + k[9]*t4)
-    t43 = sin(q[6])
-    t44 = t29*t7
-    t45 = k[11]*t37 + k[22]*t39
-    t46 = t25*t38
+    t12 = mu[4]*t0
+    t13 = k[24]*t3
+    t14 = mu[5]*mu[6]
+    t15 = t14*t7
+    t16 = (mu[6]*mu[6])
+    t17 = k[7]*t7
+    t18 = t16*t17
+    t19 = (mu[3]*mu[3])
+    t20 = k[6]*t4 + t17
+    t21 = t20*t3
+    t22 = (mu[4]*mu[4])
+    t23 = (mu[5]*mu[5])
+    t24 = k[9]*t6
+    t25 = k[8]*t1 + t24
+    t26 = 2.0*mu[5]
+    t27 = t25*t26
+    t28 = mu[3]*mu[4]
+    t29 = 2.0*t28
+    t30 = mu[0]*mu[3]
+    t31 = mu[6]*t6
+    t32 = t13*t31
+    t33 = t0*t20
+    t34 = k[7]*t6
+    t35 = k[6]*t1 + t34
+    t36 = t3*t35
+    t37 = t26*t36
+    t38 = t1*t4
+    t39 = k[0]*t4 + k[1]*t7
+    t40 = t39*(k[18]*t1 + k[19]*t6)
+    t41 = mu[5]*(k[10]*t40 + k[26]*t38)
+    t42 = k[24]*t31*t39
+    t43 = t3*t30*(k[8]*t4 + k[9]*t7) - t33*t8 + t41*(mu[3] + mu[4]) + t42*(mu[3] + mu[4])
+    t44 = t0*t30
+    t45 = k[11]*t38 + k[22]*t40
+    t46 = t24*t39
     C_mu = np.zeros(7)
-    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t0 + t1*t15 + t11*t12 + t11*t8 + t12*t28 + t16*t19 + t19*t20
-         + t19*t21 + t19*t23 + t2*t6 + t28*t8))
-    C_mu[1] = (k[37]*(k[24]*t6*t7 + k[5]*t29 + k[67]*mu[1] + mu[3]*t31 + mu[3]*t36 + mu[4]*t31 + mu[4]*t36
-         + t15*t7 + t16*t32 + t20*t32 + t21*t32 + t23*t32))
-    C_mu[2] = k[40]*(k[68]*mu[2] + t10*t5 + t13*t25 + t21*t26)
-    C_mu[3] = k[42]*(k[57]*mu[3] + t42)
-    C_mu[4] = k[44]*(k[59]*mu[4] + t42)
-    C_mu[5] = (k[46]*(k[23]*t13*t43 + k[29]*t43*t5 + k[61]*mu[5] - t0*t35 + t16*t45 + t20*t45
-         + t22*(k[27]*t39 + k[28]*t37) + t34*t44))
-    C_mu[6] = k[49]*(k[16]*t21*t43 + k[69]*mu[6] + t0*t1*t25 + t10*t22*t38 + t16*t46 + t20*t46 + t33*t44)
+    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t8 + t12*(t11 + t27) + t13*t15 + t18*t3
+         + t21*(t19 + t22 + t23 + t29) + t9*(t11 + t27)))
+    C_mu[1] = (k[37]*(k[5]*t30 + k[67]*mu[1] + t0*(k[24]*t15 + t18) + t32*(mu[3] + mu[4])
+         + t33*(t19 + t22 + t23 + t29) + t37*(mu[3] + mu[4])))
+    C_mu[2] = k[40]*(k[68]*mu[2] + t10*t14 + t16*t24 + t23*t25)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t43)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t43)
+    C_mu[5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t40 + k[28]*t38) + t35*t44
+         - t36*t8 + t45*(t19 + t22)))
+    C_mu[6] = k[49]*(k[16]*t2*t23 + k[69]*mu[6] + t10*t28*t39 + t24*t3*t8 + t34*t44 + t46*(t19 + t22))
+    return C_mu
+
+
+def _coriolis_mu_batch(q, mu, pp):
+    """coriolis_mu at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t5 + t2*t4
+    t7 = -t1*t2 + t4*t5
+    t8 = mu[1]*mu[3]
+    t9 = mu[3]*t0
+    t10 = k[25]*t6
+    t11 = mu[6]*t10
+    t12 = mu[4]*t0
+    t13 = k[24]*t3
+    t14 = mu[5]*mu[6]
+    t15 = t14*t7
+    t16 = (mu[6]*mu[6])
+    t17 = k[7]*t7
+    t18 = t16*t17
+    t19 = (mu[3]*mu[3])
+    t20 = k[6]*t4 + t17
+    t21 = t20*t3
+    t22 = (mu[4]*mu[4])
+    t23 = (mu[5]*mu[5])
+    t24 = k[9]*t6
+    t25 = k[8]*t1 + t24
+    t26 = 2.0*mu[5]
+    t27 = t25*t26
+    t28 = mu[3]*mu[4]
+    t29 = 2.0*t28
+    t30 = mu[0]*mu[3]
+    t31 = mu[6]*t6
+    t32 = t13*t31
+    t33 = t0*t20
+    t34 = k[7]*t6
+    t35 = k[6]*t1 + t34
+    t36 = t3*t35
+    t37 = t26*t36
+    t38 = t1*t4
+    t39 = k[0]*t4 + k[1]*t7
+    t40 = t39*(k[18]*t1 + k[19]*t6)
+    t41 = mu[5]*(k[10]*t40 + k[26]*t38)
+    t42 = k[24]*t31*t39
+    t43 = t3*t30*(k[8]*t4 + k[9]*t7) - t33*t8 + t41*(mu[3] + mu[4]) + t42*(mu[3] + mu[4])
+    t44 = t0*t30
+    t45 = k[11]*t38 + k[22]*t40
+    t46 = t24*t39
+    C_mu = np.zeros((count, 7))
+    C_mu[:, 0] = (k[34]*(k[65]*mu[0] + k[66]*t8 + t12*(t11 + t27) + t13*t15 + t18*t3
+         + t21*(t19 + t22 + t23 + t29) + t9*(t11 + t27)))
+    C_mu[:, 1] = (k[37]*(k[5]*t30 + k[67]*mu[1] + t0*(k[24]*t15 + t18) + t32*(mu[3] + mu[4])
+         + t33*(t19 + t22 + t23 + t29) + t37*(mu[3] + mu[4])))
+    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t10*t14 + t16*t24 + t23*t25)
+    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t43)
+    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t43)
+    C_mu[:, 5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t40 + k[28]*t38) + t35*t44
+         - t36*t8 + t45*(t19 + t22)))
+    C_mu[:, 6] = k[49]*(k[16]*t2*t23 + k[69]*mu[6] + t10*t28*t39 + t24*t3*t8 + t34*t44 + t46*(t19 + t22))
     return C_mu
 
 
@@ -1013,14 +1722,34 @@ def gravity(q, pp):
     """Reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50).
 
     g: (7,) hover offset
-    8 operations (2 add, 4 mul, 2 cos), 1 temporaries.
+    8 operations (2 add, 4 mul, 2 cos), 2 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _gravity_batch(q, pp)
     k = pp.k
-    t0 = cos(q[5] + q[6])
+    t0 = cos(q[5])
+    t1 = cos(q[5] + q[6])
     g = np.zeros(7)
     g[2] = k[70]
-    g[5] = k[46]*(k[31]*cos(q[5]) + k[32]*t0)
-    g[6] = k[71]*t0
+    g[5] = k[46]*(k[31]*t0 + k[32]*t1)
+    g[6] = k[71]*t1
+    return g
+
+
+def _gravity_batch(q, pp):
+    """gravity at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = cos(q[5])
+    t1 = cos(q[5] + q[6])
+    g = np.zeros((count, 7))
+    g[:, 2] = k[70]
+    g[:, 5] = k[46]*(k[31]*t0 + k[32]*t1)
+    g[:, 6] = k[71]*t1
     return g
 
 
@@ -1028,171 +1757,348 @@ def regressor(q, mu, mu_dot, pp):
     """Identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
 
     Y: (7, 48) row-major, block-sparse
-    505 operations (171 add, 328 mul, 3 sin, 3 cos), 95 temporaries.
+    392 operations (171 add, 215 mul, 3 sin, 3 cos), 98 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _regressor_batch(q, mu, mu_dot, pp)
     t0 = sin(q[4])
     t1 = sin(q[5])
     t2 = sin(q[6])
-    t3 = t1*t2
-    t4 = t0*t3
-    t5 = cos(q[5])
-    t6 = cos(q[6])
-    t7 = t5*t6
-    t8 = t0*t7
-    t9 = mu_dot[5]*t6
-    t10 = cos(q[4])
-    t11 = t1*t10
-    t12 = mu_dot[5]*t5
-    t13 = t10*t2
-    t14 = mu_dot[6]*t6
-    t15 = t10*t5
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t2
+    t7 = t0*t6
+    t8 = t4*t5
+    t9 = t0*t8
+    t10 = mu_dot[5]*t5
+    t11 = t1*t3
+    t12 = mu_dot[6]*t5
+    t13 = mu_dot[5]*t4
+    t14 = t2*t3
+    t15 = t3*t4
     t16 = mu_dot[6]*t2
     t17 = (mu[3]*mu[3])
-    t18 = t10*t3
+    t18 = t3*t6
     t19 = (mu[4]*mu[4])
     t20 = (mu[5]*mu[5])
     t21 = t1*t20
     t22 = (mu[6]*mu[6])
     t23 = 2.0*mu[3]
-    t24 = mu[4]*t23
-    t25 = t10*t7
-    t26 = t1*t6
-    t27 = t0*t26
-    t28 = mu[5]*t23
-    t29 = t0*t5
+    t24 = t1*t5
+    t25 = t0*t24
+    t26 = t23*t25
+    t27 = 2.0*mu[4]
+    t28 = t25*t27
+    t29 = t0*t4
     t30 = mu[5]*t2
     t31 = t23*t30
-    t32 = mu[6]*t23
-    t33 = t2*t29
-    t34 = 2.0*mu[4]
-    t35 = t27*t34
-    t36 = 2.0*t30
-    t37 = mu[4]*t36
-    t38 = mu[6]*t34
-    t39 = 2.0*mu[5]*mu[6]
-    t40 = mu_dot[5]*t1
-    t41 = mu[1]*mu[3]
-    t42 = t0*t1
-    t43 = t10*t26
-    t44 = t15*t2
-    t45 = mu[5]*t11
-    t46 = mu[0]*mu[3]
-    t47 = t2*t20
-    t48 = t2*t22
-    t49 = mu[6]*t36
-    t50 = (mu[0]*mu[3]*t10*t5*t6 + mu[1]*mu[3]*t0*t5*t6 + mu_dot[0]*t0*t1*t2 - mu_dot[0]*t8
-         + mu_dot[1]*t10*t5*t6 - mu_dot[1]*t18 - t18*t46 - t4*t41)
-    t51 = (t6*t6)
-    t52 = (t5*t5)
-    t53 = 2.0*t3
-    t54 = t53*t7
-    t55 = t1*t5
-    t56 = t51*t55
-    t57 = 4.0*mu[3]
+    t32 = t2*t29
+    t33 = mu[6]*t32
+    t34 = 2.0*t30
+    t35 = mu[4]*t34
+    t36 = mu[4]*t23
+    t37 = 2.0*mu[5]*mu[6]
+    t38 = t3*t8
+    t39 = mu_dot[5]*t1
+    t40 = mu[1]*mu[3]
+    t41 = t0*t1
+    t42 = t24*t3
+    t43 = t23*t42
+    t44 = t27*t42
+    t45 = t15*t2
+    t46 = mu[6]*t45
+    t47 = mu[5]*t11
+    t48 = mu[0]*mu[3]
+    t49 = t2*t20
+    t50 = t2*t22
+    t51 = mu[6]*t34
+    t52 = (mu_dot[0]*(t0*t1*t2 - t9) + t18*(-mu_dot[1] - t48)
+         + t4*t5*(mu[1]*mu[3]*t0 + t3*(mu[0]*mu[3] + mu_dot[1])) - t40*t7)
+    t53 = (t5*t5)
+    t54 = 2.0*t6
+    t55 = t54*t8
+    t56 = (t4*t4)
+    t57 = t1*t4
     t58 = mu[5]*t57
-    t59 = t30*t52
-    t60 = t57*t59
-    t61 = mu[6]*t56
-    t62 = t52*t57
-    t63 = t2*t6
-    t64 = mu[6]*t63
-    t65 = 4.0*mu[4]
-    t66 = mu[5]*t65
-    t67 = t59*t65
-    t68 = (2.0*mu[3]*mu[5]*t2*t6 + 2.0*mu[3]*mu[6]*t1*t5 + 2.0*mu[3]*mu[6]*t2*t6
-         + 2.0*mu[4]*mu[5]*t2*t6 + 2.0*mu[4]*mu[6]*t1*t5 + 2.0*mu[4]*mu[6]*t2*t6
-         + 2.0*mu_dot[3]*t51*t52 - mu_dot[3]*t51 - mu_dot[3]*t54 + 2.0*mu_dot[4]*t51*t52
-         - mu_dot[4]*t51 - mu_dot[4]*t54 - t52*t64*t65 - t56*t58 - t56*t66 - t57*t61 - t6*t60
-         - t6*t67 - t61*t65 - t62*t64)
-    t69 = t5*t53
-    t70 = mu[6]*t2
-    t71 = 2.0*t52
-    t72 = mu[3]*t71
-    t73 = t1*t7
-    t74 = (2.0*mu[3]*mu[5]*t2 + 2.0*mu[4]*mu[5]*t2 - mu[4]*t70*t71 + 2.0*mu_dot[3]*t52*t6
-         - mu_dot[3]*t69 + 2.0*mu_dot[4]*t52*t6 - mu_dot[4]*t69 - t32*t73 - t38*t73 - t58*t73 - t60
-         - t66*t73 - t67 - t70*t72)
-    t75 = -mu_dot[0]*t29 + mu_dot[1]*t15 + t15*t46 + t29*t41
-    t76 = -mu[5]*t34*t55 + mu_dot[3]*t52 + mu_dot[4]*t52 - t28*t55
-    t77 = (mu[1]*mu[3]*t1*t10*t6 + mu[1]*mu[3]*t10*t2*t5 - mu_dot[0]*t43 - mu_dot[0]*t44
-         - mu_dot[1]*t27 - mu_dot[1]*t33 + mu_dot[2]*t1*t2 - mu_dot[2]*t7 - t27*t46 - t33*t46)
-    t78 = t2*t24
-    t79 = t17*t2
-    t80 = t6*t79
-    t81 = t19*t2
-    t82 = t6*t81
-    t83 = mu[4]*t57
-    t84 = t17*t55
-    t85 = 2.0*t51
-    t86 = t19*t55
-    t87 = mu[4]*t62*t63 + t56*t83 - t6*t78 + t71*t80 + t71*t82 - t80 - t82 + t84*t85 + t85*t86
-    t88 = t3 - t7
-    t89 = mu[4]*t2
-    t90 = t52*t79
-    t91 = t52*t81
-    t92 = t17*t73
-    t93 = t19*t73
-    t94 = t24*t55
+    t59 = 4.0*mu[3]
+    t60 = t53*t59
+    t61 = mu[6]*t57
+    t62 = 4.0*mu[4]
+    t63 = t53*t62
+    t64 = t30*t56
+    t65 = t59*t64
+    t66 = mu[6]*t2
+    t67 = t5*t66
+    t68 = t56*t59
+    t69 = t62*t64
+    t70 = (mu[6]*t1*t4*(2.0*mu[3] + 2.0*mu[4])
+         + t5*(t2*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6])) - t65 - t69)
+         + t53*(-mu_dot[3] - mu_dot[4] + t56*(2.0*mu_dot[3] + 2.0*mu_dot[4]))
+         + t55*(-mu_dot[3] - mu_dot[4]) + t58*(-t60 - t63) + t61*(-t60 - t63) + t67*(-t56*t62 - t68))
+    t71 = t4*t54
+    t72 = t1*t8
+    t73 = mu[5]*t72
+    t74 = mu[6]*t72
+    t75 = 2.0*t56
+    t76 = mu[3]*t75
+    t77 = (mu[5]*t2*(2.0*mu[3] + 2.0*mu[4]) + t5*t56*(2.0*mu_dot[3] + 2.0*mu_dot[4]) - t65
+         + t66*(-mu[4]*t75 - t76) - t69 + t71*(-mu_dot[3] - mu_dot[4]) + t73*(-t59 - t62)
+         + t74*(-t23 - t27))
+    t78 = t15*(mu_dot[1] + t48) + t29*(-mu_dot[0] + t40)
+    t79 = t56*(mu_dot[3] + mu_dot[4]) + t58*(-t23 - t27)
+    t80 = (mu[1]*mu[3]*t2*t3*t4 + mu_dot[0]*(-t42 - t45) - mu_dot[2]*t8
+         + t1*(mu[1]*mu[3]*t3*t5 + mu_dot[2]*t2) + t25*(-mu_dot[1] - t48) + t32*(-mu_dot[1] - t48))
+    t81 = t2*t36
+    t82 = t17*t2
+    t83 = t5*t82
+    t84 = t19*t2
+    t85 = t5*t84
+    t86 = mu[4]*t2
+    t87 = t68*t86
+    t88 = t17*t57
+    t89 = 2.0*t53
+    t90 = t19*t57
+    t91 = mu[4]*t57*t60 + t5*(-t81 + t87) + t75*(t83 + t85) - t83 - t85 + t89*(t88 + t90)
+    t92 = t6 - t8
+    t93 = t17*t72
+    t94 = t19*t72
+    t95 = t56*t82
+    t96 = t56*t84
+    t97 = t36*t57
     Y = np.zeros((7, 48))
     Y[0, 0] = mu[0]
-    Y[0, 1] = (mu[5]*t35 + mu[6]*t35 + mu_dot[3]*t4 - mu_dot[3]*t8 + mu_dot[4]*t4 - mu_dot[4]*t8 - t11*t14
-         - t11*t9 - t12*t13 + t13*t21 - t15*t16 + t17*t18 - t17*t25 + t18*t19 + t18*t22 + t18*t24
-         + t18*t39 - t19*t25 - t20*t25 - t22*t25 - t24*t25 - t25*t39 + t27*t28 + t27*t32 + t29*t31
-         + t29*t37 + t32*t33 + t33*t38)
-    Y[0, 2] = (2.0*mu[3]*mu[5]*t0*t1 + 2.0*mu[4]*mu[5]*t0*t1 - mu_dot[3]*t29 - mu_dot[4]*t29 - t10*t40
-         - t15*t17 - t15*t19 - t15*t20 - t15*t24)
-    Y[0, 3] = -t41
+    Y[0, 1] = (t11*(-t10 - t12) + t14*(-t13 + t21) - t15*t16 + t18*(t17 + t19 + t22 + t36 + t37)
+         + t26*(mu[5] + mu[6]) + t28*(mu[5] + mu[6]) + t29*(t31 + t35) + t33*(t23 + t27)
+         + t38*(-t17 - t19 - t20 - t22 - t36 - t37) + t7*(mu_dot[3] + mu_dot[4])
+         + t9*(-mu_dot[3] - mu_dot[4]))
+    Y[0, 2] = (mu[5]*t0*t1*(2.0*mu[3] + 2.0*mu[4]) + t15*(-t17 - t19 - t20 - t36)
+         + t29*(-mu_dot[3] - mu_dot[4]) - t3*t39)
+    Y[0, 3] = -t40
     Y[0, 4] = mu_dot[0]
     Y[1, 5] = mu[1]
-    Y[1, 6] = (2.0*mu[3]*mu[4]*t0*t1*t2 + 2.0*mu[5]*mu[6]*t0*t1*t2 - mu[5]*t34*t43 + mu_dot[3]*t10*t5*t6
-         - mu_dot[3]*t18 + mu_dot[4]*t10*t5*t6 - mu_dot[4]*t18 + t0*t1*t17*t2 + t0*t1*t19*t2
-         + t0*t1*t2*t20 + t0*t1*t2*t22 - t0*t12*t2 - t14*t42 - t15*t31 - t15*t37 - t16*t29 - t17*t8
-         - t19*t8 - t20*t8 - t22*t8 - t24*t8 - t28*t43 - t32*t43 - t32*t44 - t38*t43 - t38*t44
-         - t39*t8 - t42*t9)
-    Y[1, 7] = (mu_dot[3]*t10*t5 + mu_dot[4]*t10*t5 - t0*t40 - t17*t29 - t19*t29 - t20*t29 - t23*t45
-         - t24*t29 - t34*t45)
-    Y[1, 8] = t46
+    Y[1, 6] = (t0*t2*(t1*(2.0*mu[3]*mu[4] + 2.0*mu[5]*mu[6] + t17 + t19 + t20 + t22) - t13)
+         + t15*(-t31 - t35) - t16*t29 + t18*(-mu_dot[3] - mu_dot[4])
+         + t3*t4*t5*(mu_dot[3] + mu_dot[4]) + t41*(-t10 - t12) + t43*(-mu[5] - mu[6])
+         + t44*(-mu[5] - mu[6]) + t46*(-t23 - t27) + t9*(-t17 - t19 - t20 - t22 - t36 - t37))
+    Y[1, 7] = -t0*t39 + t29*(-t17 - t19 - t20 - t36) + t3*t4*(mu_dot[3] + mu_dot[4]) + t47*(-t23 - t27)
+    Y[1, 8] = t48
     Y[1, 9] = mu_dot[1]
     Y[2, 10] = mu[2]
-    Y[2, 11] = (mu_dot[5]*t3 + mu_dot[6]*t3 - mu_dot[6]*t7 - t12*t6 + t21*t6 + t22*t26 + t26*t39 + t47*t5
-         + t48*t5 + t49*t5)
-    Y[2, 12] = -t12 + t21
+    Y[2, 11] = (-mu_dot[6]*t8 + t24*(t22 + t37) + t4*(t49 + t50 + t51) + t5*(-t13 + t21)
+         + t6*(mu_dot[5] + mu_dot[6]))
+    Y[2, 12] = -t13 + t21
     Y[2, 13] = 1.0
     Y[2, 14] = mu_dot[2]
     Y[3, 15] = mu[3]
-    Y[3, 16] = t50
-    Y[3, 17] = t68
-    Y[3, 18] = t74
+    Y[3, 16] = t52
+    Y[3, 17] = t70
+    Y[3, 18] = t77
     Y[3, 19] = mu_dot[4]
-    Y[3, 20] = t75
-    Y[3, 21] = t76
+    Y[3, 20] = t78
+    Y[3, 21] = t79
     Y[3, 22] = mu_dot[3]
     Y[4, 23] = mu[4]
-    Y[4, 24] = t50
-    Y[4, 25] = t68
-    Y[4, 26] = t74
+    Y[4, 24] = t52
+    Y[4, 25] = t70
+    Y[4, 26] = t77
     Y[4, 27] = mu_dot[3]
-    Y[4, 28] = t75
+    Y[4, 28] = t78
     Y[4, 29] = mu_dot[4]
-    Y[4, 30] = t76
+    Y[4, 30] = t79
     Y[5, 31] = mu[5]
-    Y[5, 32] = t77
-    Y[5, 33] = t87
-    Y[5, 34] = t88
-    Y[5, 35] = (t14 - t48 - t49 + t62*t89 + t73*t83 - t78 - t79 - t81 + 2.0*t9 + 2.0*t90 + 2.0*t91 + 2.0*t92
-         + 2.0*t93)
+    Y[5, 32] = t80
+    Y[5, 33] = t91
+    Y[5, 34] = t92
+    Y[5, 35] = (mu[4]*t59*t72 + 2.0*t10 + t12 - t50 - t51 - t81 - t82 - t84 + t87 + 2.0*t93 + 2.0*t94
+         + 2.0*t95 + 2.0*t96)
     Y[5, 36] = mu_dot[6]
-    Y[5, 37] = mu[1]*mu[3]*t1*t10 - mu_dot[0]*t11 - mu_dot[1]*t42 - mu_dot[2]*t5 - t42*t46
-    Y[5, 38] = -t5
-    Y[5, 39] = t84 + t86 + t94
+    Y[5, 37] = mu[1]*mu[3]*t1*t3 - mu_dot[0]*t11 - mu_dot[2]*t4 + t41*(-mu_dot[1] - t48)
+    Y[5, 38] = -t4
+    Y[5, 39] = t88 + t90 + t97
     Y[5, 40] = mu_dot[5]
     Y[6, 41] = mu[6]
-    Y[6, 42] = t77
-    Y[6, 43] = -t84 - t86 + t87 - t94
-    Y[6, 44] = t88
-    Y[6, 45] = t24*t73 + t47 + t72*t89 + t9 + t90 + t91 + t92 + t93
+    Y[6, 42] = t80
+    Y[6, 43] = -t88 - t90 + t91 - t97
+    Y[6, 44] = t92
+    Y[6, 45] = t10 + t36*t72 + t49 + t76*t86 + t93 + t94 + t95 + t96
     Y[6, 46] = mu_dot[5]
     Y[6, 47] = mu_dot[6]
+    return Y
+
+
+def _regressor_batch(q, mu, mu_dot, pp):
+    """regressor at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    mu_dot = _batch_input(mu_dot, "mu_dot", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t2
+    t7 = t0*t6
+    t8 = t4*t5
+    t9 = t0*t8
+    t10 = mu_dot[5]*t5
+    t11 = t1*t3
+    t12 = mu_dot[6]*t5
+    t13 = mu_dot[5]*t4
+    t14 = t2*t3
+    t15 = t3*t4
+    t16 = mu_dot[6]*t2
+    t17 = (mu[3]*mu[3])
+    t18 = t3*t6
+    t19 = (mu[4]*mu[4])
+    t20 = (mu[5]*mu[5])
+    t21 = t1*t20
+    t22 = (mu[6]*mu[6])
+    t23 = 2.0*mu[3]
+    t24 = t1*t5
+    t25 = t0*t24
+    t26 = t23*t25
+    t27 = 2.0*mu[4]
+    t28 = t25*t27
+    t29 = t0*t4
+    t30 = mu[5]*t2
+    t31 = t23*t30
+    t32 = t2*t29
+    t33 = mu[6]*t32
+    t34 = 2.0*t30
+    t35 = mu[4]*t34
+    t36 = mu[4]*t23
+    t37 = 2.0*mu[5]*mu[6]
+    t38 = t3*t8
+    t39 = mu_dot[5]*t1
+    t40 = mu[1]*mu[3]
+    t41 = t0*t1
+    t42 = t24*t3
+    t43 = t23*t42
+    t44 = t27*t42
+    t45 = t15*t2
+    t46 = mu[6]*t45
+    t47 = mu[5]*t11
+    t48 = mu[0]*mu[3]
+    t49 = t2*t20
+    t50 = t2*t22
+    t51 = mu[6]*t34
+    t52 = (mu_dot[0]*(t0*t1*t2 - t9) + t18*(-mu_dot[1] - t48)
+         + t4*t5*(mu[1]*mu[3]*t0 + t3*(mu[0]*mu[3] + mu_dot[1])) - t40*t7)
+    t53 = (t5*t5)
+    t54 = 2.0*t6
+    t55 = t54*t8
+    t56 = (t4*t4)
+    t57 = t1*t4
+    t58 = mu[5]*t57
+    t59 = 4.0*mu[3]
+    t60 = t53*t59
+    t61 = mu[6]*t57
+    t62 = 4.0*mu[4]
+    t63 = t53*t62
+    t64 = t30*t56
+    t65 = t59*t64
+    t66 = mu[6]*t2
+    t67 = t5*t66
+    t68 = t56*t59
+    t69 = t62*t64
+    t70 = (mu[6]*t1*t4*(2.0*mu[3] + 2.0*mu[4])
+         + t5*(t2*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6])) - t65 - t69)
+         + t53*(-mu_dot[3] - mu_dot[4] + t56*(2.0*mu_dot[3] + 2.0*mu_dot[4]))
+         + t55*(-mu_dot[3] - mu_dot[4]) + t58*(-t60 - t63) + t61*(-t60 - t63) + t67*(-t56*t62 - t68))
+    t71 = t4*t54
+    t72 = t1*t8
+    t73 = mu[5]*t72
+    t74 = mu[6]*t72
+    t75 = 2.0*t56
+    t76 = mu[3]*t75
+    t77 = (mu[5]*t2*(2.0*mu[3] + 2.0*mu[4]) + t5*t56*(2.0*mu_dot[3] + 2.0*mu_dot[4]) - t65
+         + t66*(-mu[4]*t75 - t76) - t69 + t71*(-mu_dot[3] - mu_dot[4]) + t73*(-t59 - t62)
+         + t74*(-t23 - t27))
+    t78 = t15*(mu_dot[1] + t48) + t29*(-mu_dot[0] + t40)
+    t79 = t56*(mu_dot[3] + mu_dot[4]) + t58*(-t23 - t27)
+    t80 = (mu[1]*mu[3]*t2*t3*t4 + mu_dot[0]*(-t42 - t45) - mu_dot[2]*t8
+         + t1*(mu[1]*mu[3]*t3*t5 + mu_dot[2]*t2) + t25*(-mu_dot[1] - t48) + t32*(-mu_dot[1] - t48))
+    t81 = t2*t36
+    t82 = t17*t2
+    t83 = t5*t82
+    t84 = t19*t2
+    t85 = t5*t84
+    t86 = mu[4]*t2
+    t87 = t68*t86
+    t88 = t17*t57
+    t89 = 2.0*t53
+    t90 = t19*t57
+    t91 = mu[4]*t57*t60 + t5*(-t81 + t87) + t75*(t83 + t85) - t83 - t85 + t89*(t88 + t90)
+    t92 = t6 - t8
+    t93 = t17*t72
+    t94 = t19*t72
+    t95 = t56*t82
+    t96 = t56*t84
+    t97 = t36*t57
+    Y = np.zeros((count, 7, 48))
+    Y[:, 0, 0] = mu[0]
+    Y[:, 0, 1] = (t11*(-t10 - t12) + t14*(-t13 + t21) - t15*t16 + t18*(t17 + t19 + t22 + t36 + t37)
+         + t26*(mu[5] + mu[6]) + t28*(mu[5] + mu[6]) + t29*(t31 + t35) + t33*(t23 + t27)
+         + t38*(-t17 - t19 - t20 - t22 - t36 - t37) + t7*(mu_dot[3] + mu_dot[4])
+         + t9*(-mu_dot[3] - mu_dot[4]))
+    Y[:, 0, 2] = (mu[5]*t0*t1*(2.0*mu[3] + 2.0*mu[4]) + t15*(-t17 - t19 - t20 - t36)
+         + t29*(-mu_dot[3] - mu_dot[4]) - t3*t39)
+    Y[:, 0, 3] = -t40
+    Y[:, 0, 4] = mu_dot[0]
+    Y[:, 1, 5] = mu[1]
+    Y[:, 1, 6] = (t0*t2*(t1*(2.0*mu[3]*mu[4] + 2.0*mu[5]*mu[6] + t17 + t19 + t20 + t22) - t13)
+         + t15*(-t31 - t35) - t16*t29 + t18*(-mu_dot[3] - mu_dot[4])
+         + t3*t4*t5*(mu_dot[3] + mu_dot[4]) + t41*(-t10 - t12) + t43*(-mu[5] - mu[6])
+         + t44*(-mu[5] - mu[6]) + t46*(-t23 - t27) + t9*(-t17 - t19 - t20 - t22 - t36 - t37))
+    Y[:, 1, 7] = -t0*t39 + t29*(-t17 - t19 - t20 - t36) + t3*t4*(mu_dot[3] + mu_dot[4]) + t47*(-t23 - t27)
+    Y[:, 1, 8] = t48
+    Y[:, 1, 9] = mu_dot[1]
+    Y[:, 2, 10] = mu[2]
+    Y[:, 2, 11] = (-mu_dot[6]*t8 + t24*(t22 + t37) + t4*(t49 + t50 + t51) + t5*(-t13 + t21)
+         + t6*(mu_dot[5] + mu_dot[6]))
+    Y[:, 2, 12] = -t13 + t21
+    Y[:, 2, 13] = 1.0
+    Y[:, 2, 14] = mu_dot[2]
+    Y[:, 3, 15] = mu[3]
+    Y[:, 3, 16] = t52
+    Y[:, 3, 17] = t70
+    Y[:, 3, 18] = t77
+    Y[:, 3, 19] = mu_dot[4]
+    Y[:, 3, 20] = t78
+    Y[:, 3, 21] = t79
+    Y[:, 3, 22] = mu_dot[3]
+    Y[:, 4, 23] = mu[4]
+    Y[:, 4, 24] = t52
+    Y[:, 4, 25] = t70
+    Y[:, 4, 26] = t77
+    Y[:, 4, 27] = mu_dot[3]
+    Y[:, 4, 28] = t78
+    Y[:, 4, 29] = mu_dot[4]
+    Y[:, 4, 30] = t79
+    Y[:, 5, 31] = mu[5]
+    Y[:, 5, 32] = t80
+    Y[:, 5, 33] = t91
+    Y[:, 5, 34] = t92
+    Y[:, 5, 35] = (mu[4]*t59*t72 + 2.0*t10 + t12 - t50 - t51 - t81 - t82 - t84 + t87 + 2.0*t93 + 2.0*t94
+         + 2.0*t95 + 2.0*t96)
+    Y[:, 5, 36] = mu_dot[6]
+    Y[:, 5, 37] = mu[1]*mu[3]*t1*t3 - mu_dot[0]*t11 - mu_dot[2]*t4 + t41*(-mu_dot[1] - t48)
+    Y[:, 5, 38] = -t4
+    Y[:, 5, 39] = t88 + t90 + t97
+    Y[:, 5, 40] = mu_dot[5]
+    Y[:, 6, 41] = mu[6]
+    Y[:, 6, 42] = t80
+    Y[:, 6, 43] = -t88 - t90 + t91 - t97
+    Y[:, 6, 44] = t92
+    Y[:, 6, 45] = t10 + t36*t72 + t49 + t76*t86 + t93 + t94 + t95 + t96
+    Y[:, 6, 46] = mu_dot[5]
+    Y[:, 6, 47] = mu_dot[6]
     return Y
 
 
@@ -1264,102 +2170,104 @@ def fused_terms(q, mu, pp):
     C_mu: (7,) C(q, mu) mu
     g: (7,) g(q)
     q_dot: (7,) T(q) mu
-    248 operations (71 add, 165 mul, 6 sin, 6 cos), 66 temporaries.
+    238 operations (74 add, 156 mul, 4 sin, 4 cos), 64 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _fused_terms_batch(q, mu, pp)
     k = pp.k
-    t0 = q[3] + q[4]
-    t1 = cos(t0)
-    t2 = cos(q[5])
-    t3 = q[5] + q[6]
-    t4 = cos(t3)
-    t5 = k[0]*t2 + k[1]*t4
-    t6 = t1*t5
-    t7 = sin(t0)
-    t8 = t5*t7
-    t9 = sin(q[5])
-    t10 = sin(t3)
-    t11 = k[3]*t10
-    t12 = k[2]*t9 + t11
-    t13 = cos(q[3])
-    t14 = sin(q[3])
-    t15 = -t8
-    t16 = k[3]*t4
-    t17 = k[7]*t4
-    t18 = k[6]*t2 + t17
-    t19 = sin(q[4])
-    t20 = t18*t19
-    t21 = k[34]*t20
-    t22 = k[7]*t10
-    t23 = k[6]*t9 + t22
-    t24 = cos(q[4])
-    t25 = t23*t24
-    t26 = t10*t24
-    t27 = t24*(k[8]*t2 + k[9]*t4)
+    t0 = sin(q[3])
+    t1 = sin(q[4])
+    t2 = sin(q[5])
+    t3 = sin(q[6])
+    t4 = cos(q[3])
+    t5 = cos(q[4])
+    t6 = cos(q[5])
+    t7 = cos(q[6])
+    t8 = t0*t5 + t1*t4
+    t9 = t2*t7 + t3*t6
+    t10 = -t0*t1 + t4*t5
+    t11 = -t2*t3 + t6*t7
+    t12 = k[0]*t6 + k[1]*t11
+    t13 = t10*t12
+    t14 = t12*t8
+    t15 = k[3]*t9
+    t16 = k[2]*t2 + t15
+    t17 = -t14
+    t18 = k[3]*t11
+    t19 = k[7]*t11
+    t20 = k[6]*t6 + t19
+    t21 = t1*t20
+    t22 = k[34]*t21
+    t23 = k[7]*t9
+    t24 = k[6]*t2 + t23
+    t25 = t24*t5
+    t26 = t5*t9
+    t27 = t5*(k[8]*t6 + k[9]*t11)
     t28 = k[37]*t27
-    t29 = t19*t23
-    t30 = t10*t19
-    t31 = k[10]*(t5*t5) + k[11]*(t2*t2)
+    t29 = t1*t24
+    t30 = t1*t9
+    t31 = k[10]*(t12*t12) + k[11]*(t6*t6)
     t32 = k[13] + t31
-    t33 = cos(q[6])
-    t34 = k[16]*t33 + k[17]
-    t35 = mu[1]*mu[3]
-    t36 = mu[5]*mu[6]
-    t37 = k[24]*t36*t4
-    t38 = mu[3]*mu[6]
-    t39 = k[25]*t30
-    t40 = mu[4]*mu[6]
-    t41 = (mu[6]*mu[6])
-    t42 = t17*t41
-    t43 = (mu[3]*mu[3])
-    t44 = t18*t24
-    t45 = (mu[4]*mu[4])
-    t46 = (mu[5]*mu[5])
-    t47 = mu[3]*mu[4]
-    t48 = 2.0*t47
-    t49 = 2.0*mu[5]
-    t50 = mu[3]*t49
-    t51 = k[9]*t10
-    t52 = k[8]*t9 + t51
-    t53 = t19*t52
-    t54 = mu[4]*t49
-    t55 = mu[0]*mu[3]
-    t56 = k[24]*t26
-    t57 = k[25]*t10
-    t58 = t2*t9
-    t59 = t5*(k[18]*t9 + k[19]*t10)
-    t60 = mu[5]*(k[10]*t59 + k[26]*t58)
-    t61 = k[24]*t10*t5
-    t62 = mu[3]*t60 + mu[4]*t60 - t20*t35 + t27*t55 + t38*t61 + t40*t61
-    t63 = sin(q[6])
-    t64 = k[11]*t58 + k[22]*t59
-    t65 = t5*t51
+    t33 = k[16]*t7 + k[17]
+    t34 = mu[1]*mu[3]
+    t35 = mu[3]*mu[6]
+    t36 = k[25]*t30
+    t37 = mu[4]*mu[6]
+    t38 = mu[5]*mu[6]
+    t39 = k[24]*t11*t38
+    t40 = (mu[6]*mu[6])
+    t41 = t19*t40
+    t42 = (mu[3]*mu[3])
+    t43 = t20*t5
+    t44 = (mu[4]*mu[4])
+    t45 = (mu[5]*mu[5])
+    t46 = 2.0*mu[5]
+    t47 = mu[3]*t46
+    t48 = k[9]*t9
+    t49 = k[8]*t2 + t48
+    t50 = t1*t49
+    t51 = mu[4]*t46
+    t52 = mu[3]*mu[4]
+    t53 = 2.0*t52
+    t54 = mu[0]*mu[3]
+    t55 = k[24]*t26
+    t56 = k[25]*t9
+    t57 = t2*t6
+    t58 = t12*(k[18]*t2 + k[19]*t9)
+    t59 = mu[5]*(k[10]*t58 + k[26]*t57)
+    t60 = k[24]*t12*t9
+    t61 = -t21*t34 + t27*t54 + t59*(mu[3] + mu[4]) + t60*(t35 + t37)
+    t62 = k[11]*t57 + k[22]*t58
+    t63 = t12*t48
     xi = np.zeros(4)
-    xi[0] = q[0] + t6
-    xi[1] = q[1] + t8
-    xi[2] = k[4] + q[2] + t12
-    xi[3] = t0
+    xi[0] = q[0] + t13
+    xi[1] = q[1] + t14
+    xi[2] = k[4] + q[2] + t16
+    xi[3] = q[3] + q[4]
     J = np.zeros((4, 7))
-    J[0, 0] = t13
-    J[0, 1] = -t14
+    J[0, 0] = t4
+    J[0, 1] = -t0
     J[0, 2] = 0.0
-    J[0, 3] = t15
-    J[0, 4] = t15
-    J[0, 5] = t1*t12
-    J[0, 6] = t1*t11
-    J[1, 0] = t14
-    J[1, 1] = t13
+    J[0, 3] = t17
+    J[0, 4] = t17
+    J[0, 5] = t10*t16
+    J[0, 6] = t10*t15
+    J[1, 0] = t0
+    J[1, 1] = t4
     J[1, 2] = 0.0
-    J[1, 3] = t6
-    J[1, 4] = t6
-    J[1, 5] = t12*t7
-    J[1, 6] = t11*t7
+    J[1, 3] = t13
+    J[1, 4] = t13
+    J[1, 5] = t16*t8
+    J[1, 6] = t15*t8
     J[2, 0] = 0.0
     J[2, 1] = 0.0
     J[2, 2] = 1.0
     J[2, 3] = 0.0
     J[2, 4] = 0.0
-    J[2, 5] = k[2]*t2 + t16
-    J[2, 6] = t16
+    J[2, 5] = k[2]*t6 + t18
+    J[2, 6] = t18
     J[3, 0] = 0.0
     J[3, 1] = 0.0
     J[3, 2] = 0.0
@@ -1371,8 +2279,8 @@ def fused_terms(q, mu, pp):
     M[0, 0] = k[33]
     M[0, 1] = 0.0
     M[0, 2] = 0.0
-    M[0, 3] = t21
-    M[0, 4] = t21
+    M[0, 3] = t22
+    M[0, 4] = t22
     M[0, 5] = k[34]*t25
     M[0, 6] = k[35]*t26
     M[1, 0] = 0.0
@@ -1387,16 +2295,16 @@ def fused_terms(q, mu, pp):
     M[2, 2] = k[39]
     M[2, 3] = 0.0
     M[2, 4] = 0.0
-    M[2, 5] = k[40]*t18
-    M[2, 6] = k[41]*t4
-    M[3, 0] = k[42]*t20
+    M[2, 5] = k[40]*t20
+    M[2, 6] = k[41]*t11
+    M[3, 0] = k[42]*t21
     M[3, 1] = k[42]*t27
     M[3, 2] = 0.0
     M[3, 3] = k[42]*(k[43] + t31)
     M[3, 4] = k[42]*t32
     M[3, 5] = 0.0
     M[3, 6] = 0.0
-    M[4, 0] = k[44]*t20
+    M[4, 0] = k[44]*t21
     M[4, 1] = k[44]*t27
     M[4, 2] = 0.0
     M[4, 3] = k[44]*t32
@@ -1405,40 +2313,549 @@ def fused_terms(q, mu, pp):
     M[4, 6] = 0.0
     M[5, 0] = k[46]*t25
     M[5, 1] = k[46]*t29
-    M[5, 2] = k[46]*t18
+    M[5, 2] = k[46]*t20
     M[5, 3] = 0.0
     M[5, 4] = 0.0
-    M[5, 5] = k[46]*(k[14]*t33 + k[47])
-    M[5, 6] = k[46]*t34
+    M[5, 5] = k[46]*(k[14]*t7 + k[47])
+    M[5, 6] = k[46]*t33
     M[6, 0] = k[48]*t26
     M[6, 1] = k[48]*t30
-    M[6, 2] = k[48]*t4
+    M[6, 2] = k[48]*t11
     M[6, 3] = 0.0
     M[6, 4] = 0.0
-    M[6, 5] = k[49]*t34
+    M[6, 5] = k[49]*t33
     M[6, 6] = k[50]
     C_mu = np.zeros(7)
-    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t35 + t24*t37 + t24*t42 + t38*t39 + t39*t40 + t43*t44 + t44*t45
-         + t44*t46 + t44*t48 + t50*t53 + t53*t54))
-    C_mu[1] = (k[37]*(k[5]*t55 + k[67]*mu[1] + t19*t37 + t19*t42 + t20*t43 + t20*t45 + t20*t46 + t20*t48
-         + t25*t50 + t25*t54 + t38*t56 + t40*t56))
-    C_mu[2] = k[40]*(k[68]*mu[2] + t36*t57 + t41*t51 + t46*t52)
-    C_mu[3] = k[42]*(k[57]*mu[3] + t62)
-    C_mu[4] = k[44]*(k[59]*mu[4] + t62)
-    C_mu[5] = (k[46]*(k[23]*t41*t63 + k[29]*t36*t63 + k[61]*mu[5] - t25*t35 + t29*t55 + t43*t64 + t45*t64
-         + t47*(k[27]*t59 + k[28]*t58)))
-    C_mu[6] = (k[49]*(k[16]*t46*t63 + k[69]*mu[6] + t19*t22*t55 + t24*t35*t51 + t43*t65 + t45*t65
-         + t47*t5*t57))
+    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t34 + t36*(t35 + t37) + t43*(t42 + t44 + t45 + t53)
+         + t5*(t39 + t41) + t50*(t47 + t51)))
+    C_mu[1] = (k[37]*(k[5]*t54 + k[67]*mu[1] + t1*(t39 + t41) + t21*(t42 + t44 + t45 + t53)
+         + t25*(t47 + t51) + t55*(t35 + t37)))
+    C_mu[2] = k[40]*(k[68]*mu[2] + t38*t56 + t40*t48 + t45*t49)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t61)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t61)
+    C_mu[5] = (k[46]*(k[61]*mu[5] - t25*t34 + t29*t54 + t3*(k[23]*t40 + k[29]*t38)
+         + t52*(k[27]*t58 + k[28]*t57) + t62*(t42 + t44)))
+    C_mu[6] = k[49]*(k[16]*t3*t45 + k[69]*mu[6] + t1*t23*t54 + t12*t52*t56 + t34*t48*t5 + t63*(t42 + t44))
     g = np.zeros(7)
     g[2] = k[70]
-    g[5] = k[46]*(k[31]*t2 + k[32]*t4)
-    g[6] = k[71]*t4
+    g[5] = k[46]*(k[31]*t6 + k[32]*t11)
+    g[6] = k[71]*t11
     q_dot = np.zeros(7)
-    q_dot[0] = mu[0]*t13 - mu[1]*t14
-    q_dot[1] = mu[0]*t14 + mu[1]*t13
+    q_dot[0] = mu[0]*t4 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t4
     q_dot[2] = mu[2]
     q_dot[3] = mu[3]
     q_dot[4] = mu[4]
     q_dot[5] = mu[5]
     q_dot[6] = mu[6]
     return xi, J, M, C_mu, g, q_dot
+
+
+def _fused_terms_batch(q, mu, pp):
+    """fused_terms at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[3])
+    t1 = sin(q[4])
+    t2 = sin(q[5])
+    t3 = sin(q[6])
+    t4 = cos(q[3])
+    t5 = cos(q[4])
+    t6 = cos(q[5])
+    t7 = cos(q[6])
+    t8 = t0*t5 + t1*t4
+    t9 = t2*t7 + t3*t6
+    t10 = -t0*t1 + t4*t5
+    t11 = -t2*t3 + t6*t7
+    t12 = k[0]*t6 + k[1]*t11
+    t13 = t10*t12
+    t14 = t12*t8
+    t15 = k[3]*t9
+    t16 = k[2]*t2 + t15
+    t17 = -t14
+    t18 = k[3]*t11
+    t19 = k[7]*t11
+    t20 = k[6]*t6 + t19
+    t21 = t1*t20
+    t22 = k[34]*t21
+    t23 = k[7]*t9
+    t24 = k[6]*t2 + t23
+    t25 = t24*t5
+    t26 = t5*t9
+    t27 = t5*(k[8]*t6 + k[9]*t11)
+    t28 = k[37]*t27
+    t29 = t1*t24
+    t30 = t1*t9
+    t31 = k[10]*(t12*t12) + k[11]*(t6*t6)
+    t32 = k[13] + t31
+    t33 = k[16]*t7 + k[17]
+    t34 = mu[1]*mu[3]
+    t35 = mu[3]*mu[6]
+    t36 = k[25]*t30
+    t37 = mu[4]*mu[6]
+    t38 = mu[5]*mu[6]
+    t39 = k[24]*t11*t38
+    t40 = (mu[6]*mu[6])
+    t41 = t19*t40
+    t42 = (mu[3]*mu[3])
+    t43 = t20*t5
+    t44 = (mu[4]*mu[4])
+    t45 = (mu[5]*mu[5])
+    t46 = 2.0*mu[5]
+    t47 = mu[3]*t46
+    t48 = k[9]*t9
+    t49 = k[8]*t2 + t48
+    t50 = t1*t49
+    t51 = mu[4]*t46
+    t52 = mu[3]*mu[4]
+    t53 = 2.0*t52
+    t54 = mu[0]*mu[3]
+    t55 = k[24]*t26
+    t56 = k[25]*t9
+    t57 = t2*t6
+    t58 = t12*(k[18]*t2 + k[19]*t9)
+    t59 = mu[5]*(k[10]*t58 + k[26]*t57)
+    t60 = k[24]*t12*t9
+    t61 = -t21*t34 + t27*t54 + t59*(mu[3] + mu[4]) + t60*(t35 + t37)
+    t62 = k[11]*t57 + k[22]*t58
+    t63 = t12*t48
+    xi = np.zeros((count, 4))
+    xi[:, 0] = q[0] + t13
+    xi[:, 1] = q[1] + t14
+    xi[:, 2] = k[4] + q[2] + t16
+    xi[:, 3] = q[3] + q[4]
+    J = np.zeros((count, 4, 7))
+    J[:, 0, 0] = t4
+    J[:, 0, 1] = -t0
+    J[:, 0, 2] = 0.0
+    J[:, 0, 3] = t17
+    J[:, 0, 4] = t17
+    J[:, 0, 5] = t10*t16
+    J[:, 0, 6] = t10*t15
+    J[:, 1, 0] = t0
+    J[:, 1, 1] = t4
+    J[:, 1, 2] = 0.0
+    J[:, 1, 3] = t13
+    J[:, 1, 4] = t13
+    J[:, 1, 5] = t16*t8
+    J[:, 1, 6] = t15*t8
+    J[:, 2, 0] = 0.0
+    J[:, 2, 1] = 0.0
+    J[:, 2, 2] = 1.0
+    J[:, 2, 3] = 0.0
+    J[:, 2, 4] = 0.0
+    J[:, 2, 5] = k[2]*t6 + t18
+    J[:, 2, 6] = t18
+    J[:, 3, 0] = 0.0
+    J[:, 3, 1] = 0.0
+    J[:, 3, 2] = 0.0
+    J[:, 3, 3] = 1.0
+    J[:, 3, 4] = 1.0
+    J[:, 3, 5] = 0.0
+    J[:, 3, 6] = 0.0
+    M = np.zeros((count, 7, 7))
+    M[:, 0, 0] = k[33]
+    M[:, 0, 1] = 0.0
+    M[:, 0, 2] = 0.0
+    M[:, 0, 3] = t22
+    M[:, 0, 4] = t22
+    M[:, 0, 5] = k[34]*t25
+    M[:, 0, 6] = k[35]*t26
+    M[:, 1, 0] = 0.0
+    M[:, 1, 1] = k[36]
+    M[:, 1, 2] = 0.0
+    M[:, 1, 3] = t28
+    M[:, 1, 4] = t28
+    M[:, 1, 5] = k[37]*t29
+    M[:, 1, 6] = k[38]*t30
+    M[:, 2, 0] = 0.0
+    M[:, 2, 1] = 0.0
+    M[:, 2, 2] = k[39]
+    M[:, 2, 3] = 0.0
+    M[:, 2, 4] = 0.0
+    M[:, 2, 5] = k[40]*t20
+    M[:, 2, 6] = k[41]*t11
+    M[:, 3, 0] = k[42]*t21
+    M[:, 3, 1] = k[42]*t27
+    M[:, 3, 2] = 0.0
+    M[:, 3, 3] = k[42]*(k[43] + t31)
+    M[:, 3, 4] = k[42]*t32
+    M[:, 3, 5] = 0.0
+    M[:, 3, 6] = 0.0
+    M[:, 4, 0] = k[44]*t21
+    M[:, 4, 1] = k[44]*t27
+    M[:, 4, 2] = 0.0
+    M[:, 4, 3] = k[44]*t32
+    M[:, 4, 4] = k[44]*(k[45] + t31)
+    M[:, 4, 5] = 0.0
+    M[:, 4, 6] = 0.0
+    M[:, 5, 0] = k[46]*t25
+    M[:, 5, 1] = k[46]*t29
+    M[:, 5, 2] = k[46]*t20
+    M[:, 5, 3] = 0.0
+    M[:, 5, 4] = 0.0
+    M[:, 5, 5] = k[46]*(k[14]*t7 + k[47])
+    M[:, 5, 6] = k[46]*t33
+    M[:, 6, 0] = k[48]*t26
+    M[:, 6, 1] = k[48]*t30
+    M[:, 6, 2] = k[48]*t11
+    M[:, 6, 3] = 0.0
+    M[:, 6, 4] = 0.0
+    M[:, 6, 5] = k[49]*t33
+    M[:, 6, 6] = k[50]
+    C_mu = np.zeros((count, 7))
+    C_mu[:, 0] = (k[34]*(k[65]*mu[0] + k[66]*t34 + t36*(t35 + t37) + t43*(t42 + t44 + t45 + t53)
+         + t5*(t39 + t41) + t50*(t47 + t51)))
+    C_mu[:, 1] = (k[37]*(k[5]*t54 + k[67]*mu[1] + t1*(t39 + t41) + t21*(t42 + t44 + t45 + t53)
+         + t25*(t47 + t51) + t55*(t35 + t37)))
+    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t38*t56 + t40*t48 + t45*t49)
+    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t61)
+    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t61)
+    C_mu[:, 5] = (k[46]*(k[61]*mu[5] - t25*t34 + t29*t54 + t3*(k[23]*t40 + k[29]*t38)
+         + t52*(k[27]*t58 + k[28]*t57) + t62*(t42 + t44)))
+    C_mu[:, 6] = k[49]*(k[16]*t3*t45 + k[69]*mu[6] + t1*t23*t54 + t12*t52*t56 + t34*t48*t5 + t63*(t42 + t44))
+    g = np.zeros((count, 7))
+    g[:, 2] = k[70]
+    g[:, 5] = k[46]*(k[31]*t6 + k[32]*t11)
+    g[:, 6] = k[71]*t11
+    q_dot = np.zeros((count, 7))
+    q_dot[:, 0] = mu[0]*t4 - mu[1]*t0
+    q_dot[:, 1] = mu[0]*t0 + mu[1]*t4
+    q_dot[:, 2] = mu[2]
+    q_dot[:, 3] = mu[3]
+    q_dot[:, 4] = mu[4]
+    q_dot[:, 5] = mu[5]
+    q_dot[:, 6] = mu[6]
+    return xi, J, M, C_mu, g, q_dot
+
+
+def joint_space_terms(q, qdot, pp):
+    """The joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33).
+
+    Mbar: (7, 7) symmetric, row-major
+    Cbar_qdot: (7,) Cbar(q, q_dot) q_dot
+    gbar: (7,) gravity forces
+    J: (4, 7) Jacobian, row-major
+    156 operations (51 add, 97 mul, 4 sin, 4 cos), 59 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
+    """
+    if getattr(q, "ndim", 1) == 2:
+        return _joint_space_terms_batch(q, qdot, pp)
+    k = pp.k
+    t0 = sin(q[3])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[3])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = sin(q[3] + q[4])
+    t7 = t1*t5 + t2*t4
+    t8 = cos(q[3] + q[4])
+    t9 = -t1*t2 + t4*t5
+    t10 = k[7]*t9
+    t11 = k[6]*t4 + t10
+    t12 = t11*t6
+    t13 = k[7]*t7
+    t14 = k[6]*t1 + t13
+    t15 = t14*t8
+    t16 = t13*t8
+    t17 = t8*(k[8]*t4 + k[9]*t9)
+    t18 = t14*t6
+    t19 = t13*t6
+    t20 = k[0]*t4 + k[1]*t9
+    t21 = k[10]*(t20*t20) + k[11]*(t4*t4)
+    t22 = k[13] + t21
+    t23 = k[16]*t5 + k[17]
+    t24 = qdot[3]*t6
+    t25 = k[25]*t7
+    t26 = qdot[6]*t25
+    t27 = qdot[4]*t6
+    t28 = k[24]*t8
+    t29 = qdot[5]*qdot[6]
+    t30 = t29*t9
+    t31 = (qdot[6]*qdot[6])
+    t32 = t10*t31
+    t33 = (qdot[3]*qdot[3])
+    t34 = t11*t8
+    t35 = (qdot[4]*qdot[4])
+    t36 = (qdot[5]*qdot[5])
+    t37 = k[9]*t7
+    t38 = k[8]*t1 + t37
+    t39 = 2.0*qdot[5]
+    t40 = t38*t39
+    t41 = qdot[3]*qdot[4]
+    t42 = 2.0*t41
+    t43 = qdot[6]*t7
+    t44 = t28*t43
+    t45 = t15*t39
+    t46 = k[24]*t20*t43
+    t47 = t1*t4
+    t48 = t20*(k[18]*t1 + k[19]*t7)
+    t49 = qdot[5]*(k[10]*t48 + k[26]*t47)
+    t50 = t46*(qdot[3] + qdot[4]) + t49*(qdot[3] + qdot[4])
+    t51 = k[11]*t47 + k[22]*t48
+    t52 = t20*t37
+    t53 = k[32]*t9
+    t54 = -t20*t6
+    t55 = k[3]*t7
+    t56 = k[2]*t1 + t55
+    t57 = t20*t8
+    t58 = k[3]*t9
+    Mbar = np.zeros((7, 7))
+    Mbar[0, 0] = k[5]
+    Mbar[0, 1] = 0.0
+    Mbar[0, 2] = 0.0
+    Mbar[0, 3] = t12
+    Mbar[0, 4] = t12
+    Mbar[0, 5] = t15
+    Mbar[0, 6] = t16
+    Mbar[1, 0] = 0.0
+    Mbar[1, 1] = k[5]
+    Mbar[1, 2] = 0.0
+    Mbar[1, 3] = t17
+    Mbar[1, 4] = t17
+    Mbar[1, 5] = t18
+    Mbar[1, 6] = t19
+    Mbar[2, 0] = 0.0
+    Mbar[2, 1] = 0.0
+    Mbar[2, 2] = k[5]
+    Mbar[2, 3] = 0.0
+    Mbar[2, 4] = 0.0
+    Mbar[2, 5] = t11
+    Mbar[2, 6] = t10
+    Mbar[3, 0] = t12
+    Mbar[3, 1] = t17
+    Mbar[3, 2] = 0.0
+    Mbar[3, 3] = k[12] + t21
+    Mbar[3, 4] = t22
+    Mbar[3, 5] = 0.0
+    Mbar[3, 6] = 0.0
+    Mbar[4, 0] = t12
+    Mbar[4, 1] = t17
+    Mbar[4, 2] = 0.0
+    Mbar[4, 3] = t22
+    Mbar[4, 4] = t22
+    Mbar[4, 5] = 0.0
+    Mbar[4, 6] = 0.0
+    Mbar[5, 0] = t15
+    Mbar[5, 1] = t18
+    Mbar[5, 2] = t11
+    Mbar[5, 3] = 0.0
+    Mbar[5, 4] = 0.0
+    Mbar[5, 5] = k[14]*t5 + k[15]
+    Mbar[5, 6] = t23
+    Mbar[6, 0] = t16
+    Mbar[6, 1] = t19
+    Mbar[6, 2] = t10
+    Mbar[6, 3] = 0.0
+    Mbar[6, 4] = 0.0
+    Mbar[6, 5] = t23
+    Mbar[6, 6] = k[17]
+    Cbar_qdot = np.zeros(7)
+    Cbar_qdot[0] = t24*(t26 + t40) + t27*(t26 + t40) + t28*t30 + t32*t8 + t34*(t33 + t35 + t36 + t42)
+    Cbar_qdot[1] = (t12*(t33 + t35 + t36 + t42) + t44*(qdot[3] + qdot[4]) + t45*(qdot[3] + qdot[4])
+         + t6*(k[24]*t30 + t32))
+    Cbar_qdot[2] = t25*t29 + t31*t37 + t36*t38
+    Cbar_qdot[3] = t50
+    Cbar_qdot[4] = t50
+    Cbar_qdot[5] = t2*(k[23]*t31 + k[29]*t29) + t41*(k[27]*t48 + k[28]*t47) + t51*(t33 + t35)
+    Cbar_qdot[6] = k[16]*t2*t36 + t20*t25*t41 + t52*(t33 + t35)
+    gbar = np.zeros(7)
+    gbar[2] = k[30]
+    gbar[5] = k[31]*t4 + t53
+    gbar[6] = t53
+    J = np.zeros((4, 7))
+    J[0, 0] = t3
+    J[0, 1] = -t0
+    J[0, 2] = 0.0
+    J[0, 3] = t54
+    J[0, 4] = t54
+    J[0, 5] = t56*t8
+    J[0, 6] = t55*t8
+    J[1, 0] = t0
+    J[1, 1] = t3
+    J[1, 2] = 0.0
+    J[1, 3] = t57
+    J[1, 4] = t57
+    J[1, 5] = t56*t6
+    J[1, 6] = t55*t6
+    J[2, 0] = 0.0
+    J[2, 1] = 0.0
+    J[2, 2] = 1.0
+    J[2, 3] = 0.0
+    J[2, 4] = 0.0
+    J[2, 5] = k[2]*t4 + t58
+    J[2, 6] = t58
+    J[3, 0] = 0.0
+    J[3, 1] = 0.0
+    J[3, 2] = 0.0
+    J[3, 3] = 1.0
+    J[3, 4] = 1.0
+    J[3, 5] = 0.0
+    J[3, 6] = 0.0
+    return Mbar, Cbar_qdot, gbar, J
+
+
+def _joint_space_terms_batch(q, qdot, pp):
+    """joint_space_terms at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    qdot = _batch_input(qdot, "qdot", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[3])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[3])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = sin(q[3] + q[4])
+    t7 = t1*t5 + t2*t4
+    t8 = cos(q[3] + q[4])
+    t9 = -t1*t2 + t4*t5
+    t10 = k[7]*t9
+    t11 = k[6]*t4 + t10
+    t12 = t11*t6
+    t13 = k[7]*t7
+    t14 = k[6]*t1 + t13
+    t15 = t14*t8
+    t16 = t13*t8
+    t17 = t8*(k[8]*t4 + k[9]*t9)
+    t18 = t14*t6
+    t19 = t13*t6
+    t20 = k[0]*t4 + k[1]*t9
+    t21 = k[10]*(t20*t20) + k[11]*(t4*t4)
+    t22 = k[13] + t21
+    t23 = k[16]*t5 + k[17]
+    t24 = qdot[3]*t6
+    t25 = k[25]*t7
+    t26 = qdot[6]*t25
+    t27 = qdot[4]*t6
+    t28 = k[24]*t8
+    t29 = qdot[5]*qdot[6]
+    t30 = t29*t9
+    t31 = (qdot[6]*qdot[6])
+    t32 = t10*t31
+    t33 = (qdot[3]*qdot[3])
+    t34 = t11*t8
+    t35 = (qdot[4]*qdot[4])
+    t36 = (qdot[5]*qdot[5])
+    t37 = k[9]*t7
+    t38 = k[8]*t1 + t37
+    t39 = 2.0*qdot[5]
+    t40 = t38*t39
+    t41 = qdot[3]*qdot[4]
+    t42 = 2.0*t41
+    t43 = qdot[6]*t7
+    t44 = t28*t43
+    t45 = t15*t39
+    t46 = k[24]*t20*t43
+    t47 = t1*t4
+    t48 = t20*(k[18]*t1 + k[19]*t7)
+    t49 = qdot[5]*(k[10]*t48 + k[26]*t47)
+    t50 = t46*(qdot[3] + qdot[4]) + t49*(qdot[3] + qdot[4])
+    t51 = k[11]*t47 + k[22]*t48
+    t52 = t20*t37
+    t53 = k[32]*t9
+    t54 = -t20*t6
+    t55 = k[3]*t7
+    t56 = k[2]*t1 + t55
+    t57 = t20*t8
+    t58 = k[3]*t9
+    Mbar = np.zeros((count, 7, 7))
+    Mbar[:, 0, 0] = k[5]
+    Mbar[:, 0, 1] = 0.0
+    Mbar[:, 0, 2] = 0.0
+    Mbar[:, 0, 3] = t12
+    Mbar[:, 0, 4] = t12
+    Mbar[:, 0, 5] = t15
+    Mbar[:, 0, 6] = t16
+    Mbar[:, 1, 0] = 0.0
+    Mbar[:, 1, 1] = k[5]
+    Mbar[:, 1, 2] = 0.0
+    Mbar[:, 1, 3] = t17
+    Mbar[:, 1, 4] = t17
+    Mbar[:, 1, 5] = t18
+    Mbar[:, 1, 6] = t19
+    Mbar[:, 2, 0] = 0.0
+    Mbar[:, 2, 1] = 0.0
+    Mbar[:, 2, 2] = k[5]
+    Mbar[:, 2, 3] = 0.0
+    Mbar[:, 2, 4] = 0.0
+    Mbar[:, 2, 5] = t11
+    Mbar[:, 2, 6] = t10
+    Mbar[:, 3, 0] = t12
+    Mbar[:, 3, 1] = t17
+    Mbar[:, 3, 2] = 0.0
+    Mbar[:, 3, 3] = k[12] + t21
+    Mbar[:, 3, 4] = t22
+    Mbar[:, 3, 5] = 0.0
+    Mbar[:, 3, 6] = 0.0
+    Mbar[:, 4, 0] = t12
+    Mbar[:, 4, 1] = t17
+    Mbar[:, 4, 2] = 0.0
+    Mbar[:, 4, 3] = t22
+    Mbar[:, 4, 4] = t22
+    Mbar[:, 4, 5] = 0.0
+    Mbar[:, 4, 6] = 0.0
+    Mbar[:, 5, 0] = t15
+    Mbar[:, 5, 1] = t18
+    Mbar[:, 5, 2] = t11
+    Mbar[:, 5, 3] = 0.0
+    Mbar[:, 5, 4] = 0.0
+    Mbar[:, 5, 5] = k[14]*t5 + k[15]
+    Mbar[:, 5, 6] = t23
+    Mbar[:, 6, 0] = t16
+    Mbar[:, 6, 1] = t19
+    Mbar[:, 6, 2] = t10
+    Mbar[:, 6, 3] = 0.0
+    Mbar[:, 6, 4] = 0.0
+    Mbar[:, 6, 5] = t23
+    Mbar[:, 6, 6] = k[17]
+    Cbar_qdot = np.zeros((count, 7))
+    Cbar_qdot[:, 0] = t24*(t26 + t40) + t27*(t26 + t40) + t28*t30 + t32*t8 + t34*(t33 + t35 + t36 + t42)
+    Cbar_qdot[:, 1] = (t12*(t33 + t35 + t36 + t42) + t44*(qdot[3] + qdot[4]) + t45*(qdot[3] + qdot[4])
+         + t6*(k[24]*t30 + t32))
+    Cbar_qdot[:, 2] = t25*t29 + t31*t37 + t36*t38
+    Cbar_qdot[:, 3] = t50
+    Cbar_qdot[:, 4] = t50
+    Cbar_qdot[:, 5] = t2*(k[23]*t31 + k[29]*t29) + t41*(k[27]*t48 + k[28]*t47) + t51*(t33 + t35)
+    Cbar_qdot[:, 6] = k[16]*t2*t36 + t20*t25*t41 + t52*(t33 + t35)
+    gbar = np.zeros((count, 7))
+    gbar[:, 2] = k[30]
+    gbar[:, 5] = k[31]*t4 + t53
+    gbar[:, 6] = t53
+    J = np.zeros((count, 4, 7))
+    J[:, 0, 0] = t3
+    J[:, 0, 1] = -t0
+    J[:, 0, 2] = 0.0
+    J[:, 0, 3] = t54
+    J[:, 0, 4] = t54
+    J[:, 0, 5] = t56*t8
+    J[:, 0, 6] = t55*t8
+    J[:, 1, 0] = t0
+    J[:, 1, 1] = t3
+    J[:, 1, 2] = 0.0
+    J[:, 1, 3] = t57
+    J[:, 1, 4] = t57
+    J[:, 1, 5] = t56*t6
+    J[:, 1, 6] = t55*t6
+    J[:, 2, 0] = 0.0
+    J[:, 2, 1] = 0.0
+    J[:, 2, 2] = 1.0
+    J[:, 2, 3] = 0.0
+    J[:, 2, 4] = 0.0
+    J[:, 2, 5] = k[2]*t4 + t58
+    J[:, 2, 6] = t58
+    J[:, 3, 0] = 0.0
+    J[:, 3, 1] = 0.0
+    J[:, 3, 2] = 0.0
+    J[:, 3, 3] = 1.0
+    J[:, 3, 4] = 1.0
+    J[:, 3, 5] = 0.0
+    J[:, 3, 6] = 0.0
+    return Mbar, Cbar_qdot, gbar, J

@@ -181,6 +181,15 @@ def _check(name, value, rule):
     return value
 
 
+def _batch_input(x, name, count=None):
+    """A batch (N, NQ) as NQ rows of N values, so that ``x[i]`` is coordinate i of every state."""
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != NQ or (count is not None and x.shape[0] != count):
+        expected = f"({count if count is not None else 'N'}, {NQ})"
+        raise ValueError(f"{name}: a batch needs shape {expected}, got {x.shape}")
+    return x.T
+
+
 def prepare(params=None):
     """Validate parameters (defaults for those not given) and compute the prepared constants.
 
@@ -363,17 +372,46 @@ def task_pose(q, pp):
     """End-effector pose xi = [position; planar orientation] (paper eq. 5-8).
 
     xi: (4,) task pose
-    20 operations (8 add, 6 mul, 3 sin, 3 cos), 3 temporaries.
+    23 operations (11 add, 6 mul, 3 sin, 3 cos), 7 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _task_pose_batch(q, pp)
     k = pp.k
-    t0 = q[3] + q[4]
-    t1 = q[5] + q[6]
-    t2 = k[0]*sin(q[5]) + k[1]*sin(t1)
+    t0 = sin(q[5])
+    t1 = cos(q[5])
+    t2 = sin(q[3] + q[4])
+    t3 = sin(q[5] + q[6])
+    t4 = cos(q[3] + q[4])
+    t5 = cos(q[5] + q[6])
+    t6 = k[0]*t0 + k[1]*t3
     xi = np.zeros(4)
-    xi[0] = q[0] + t2*cos(t0)
-    xi[1] = q[1] + t2*sin(t0)
-    xi[2] = k[2]*cos(q[5]) + k[3]*cos(t1) + k[4] + q[2]
-    xi[3] = t0
+    xi[0] = q[0] + t4*t6
+    xi[1] = q[1] + t2*t6
+    xi[2] = k[2]*t1 + k[3]*t5 + k[4] + q[2]
+    xi[3] = q[3] + q[4]
+    return xi
+
+
+def _task_pose_batch(q, pp):
+    """task_pose at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[5])
+    t1 = cos(q[5])
+    t2 = sin(q[3] + q[4])
+    t3 = sin(q[5] + q[6])
+    t4 = cos(q[3] + q[4])
+    t5 = cos(q[5] + q[6])
+    t6 = k[0]*t0 + k[1]*t3
+    xi = np.zeros((count, 4))
+    xi[:, 0] = q[0] + t4*t6
+    xi[:, 1] = q[1] + t2*t6
+    xi[:, 2] = k[2]*t1 + k[3]*t5 + k[4] + q[2]
+    xi[:, 3] = q[3] + q[4]
     return xi
 
 
@@ -381,43 +419,49 @@ def task_jacobian(q, pp):
     """Task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
 
     J: (4, 7) Jacobian, row-major
-    22 operations (4 add, 10 mul, 4 sin, 4 cos), 12 temporaries.
+    24 operations (6 add, 10 mul, 4 sin, 4 cos), 14 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _task_jacobian_batch(q, pp)
     k = pp.k
-    t0 = cos(q[3])
-    t1 = sin(q[3])
-    t2 = q[3] + q[4]
-    t3 = sin(t2)
-    t4 = q[5] + q[6]
-    t5 = k[1]*sin(t4)
-    t6 = k[0]*sin(q[5]) + t5
-    t7 = -t3*t6
-    t8 = cos(t2)
-    t9 = k[1]*cos(t4)
-    t10 = k[0]*cos(q[5]) + t9
-    t11 = t6*t8
+    t0 = sin(q[3])
+    t1 = sin(q[5])
+    t2 = cos(q[3])
+    t3 = cos(q[5])
+    t4 = sin(q[3] + q[4])
+    t5 = sin(q[5] + q[6])
+    t6 = cos(q[3] + q[4])
+    t7 = cos(q[5] + q[6])
+    t8 = k[1]*t5
+    t9 = k[0]*t1 + t8
+    t10 = -t4*t9
+    t11 = k[1]*t7
+    t12 = k[0]*t3 + t11
+    t13 = t6*t9
     J = np.zeros((4, 7))
-    J[0, 0] = t0
-    J[0, 1] = -t1
+    J[0, 0] = t2
+    J[0, 1] = -t0
     J[0, 2] = 0.0
-    J[0, 3] = t7
-    J[0, 4] = t7
-    J[0, 5] = t10*t8
-    J[0, 6] = t8*t9
-    J[1, 0] = t1
-    J[1, 1] = t0
+    J[0, 3] = t10
+    J[0, 4] = t10
+    J[0, 5] = t12*t6
+    J[0, 6] = t11*t6
+    J[1, 0] = t0
+    J[1, 1] = t2
     J[1, 2] = 0.0
-    J[1, 3] = t11
-    J[1, 4] = t11
-    J[1, 5] = t10*t3
-    J[1, 6] = t3*t9
+    J[1, 3] = t13
+    J[1, 4] = t13
+    J[1, 5] = t12*t4
+    J[1, 6] = t11*t4
     J[2, 0] = 0.0
     J[2, 1] = 0.0
     J[2, 2] = 1.0
     J[2, 3] = 0.0
     J[2, 4] = 0.0
-    J[2, 5] = t6
-    J[2, 6] = t5
+    J[2, 5] = t9
+    J[2, 6] = t8
     J[3, 0] = 0.0
     J[3, 1] = 0.0
     J[3, 2] = 0.0
@@ -428,19 +472,75 @@ def task_jacobian(q, pp):
     return J
 
 
+def _task_jacobian_batch(q, pp):
+    """task_jacobian at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[3])
+    t1 = sin(q[5])
+    t2 = cos(q[3])
+    t3 = cos(q[5])
+    t4 = sin(q[3] + q[4])
+    t5 = sin(q[5] + q[6])
+    t6 = cos(q[3] + q[4])
+    t7 = cos(q[5] + q[6])
+    t8 = k[1]*t5
+    t9 = k[0]*t1 + t8
+    t10 = -t4*t9
+    t11 = k[1]*t7
+    t12 = k[0]*t3 + t11
+    t13 = t6*t9
+    J = np.zeros((count, 4, 7))
+    J[:, 0, 0] = t2
+    J[:, 0, 1] = -t0
+    J[:, 0, 2] = 0.0
+    J[:, 0, 3] = t10
+    J[:, 0, 4] = t10
+    J[:, 0, 5] = t12*t6
+    J[:, 0, 6] = t11*t6
+    J[:, 1, 0] = t0
+    J[:, 1, 1] = t2
+    J[:, 1, 2] = 0.0
+    J[:, 1, 3] = t13
+    J[:, 1, 4] = t13
+    J[:, 1, 5] = t12*t4
+    J[:, 1, 6] = t11*t4
+    J[:, 2, 0] = 0.0
+    J[:, 2, 1] = 0.0
+    J[:, 2, 2] = 1.0
+    J[:, 2, 3] = 0.0
+    J[:, 2, 4] = 0.0
+    J[:, 2, 5] = t9
+    J[:, 2, 6] = t8
+    J[:, 3, 0] = 0.0
+    J[:, 3, 1] = 0.0
+    J[:, 3, 2] = 0.0
+    J[:, 3, 3] = 1.0
+    J[:, 3, 4] = 1.0
+    J[:, 3, 5] = 0.0
+    J[:, 3, 6] = 0.0
+    return J
+
+
 def velocity_transform(q, pp):
     """T with q_dot = T(q) mu (paper eq. 4).
 
     T: (7, 7) velocity transform, row-major
     2 operations (1 sin, 1 cos), 2 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
-    t0 = cos(q[3])
-    t1 = sin(q[3])
+    if getattr(q, "ndim", 1) == 2:
+        return _velocity_transform_batch(q, pp)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
     T = np.zeros((7, 7))
-    T[0, 0] = t0
-    T[0, 1] = -t1
-    T[1, 0] = t1
-    T[1, 1] = t0
+    T[0, 0] = t1
+    T[0, 1] = -t0
+    T[1, 0] = t0
+    T[1, 1] = t1
     T[2, 2] = 1.0
     T[3, 3] = 1.0
     T[4, 4] = 1.0
@@ -449,19 +549,63 @@ def velocity_transform(q, pp):
     return T
 
 
+def _velocity_transform_batch(q, pp):
+    """velocity_transform at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
+    T = np.zeros((count, 7, 7))
+    T[:, 0, 0] = t1
+    T[:, 0, 1] = -t0
+    T[:, 1, 0] = t0
+    T[:, 1, 1] = t1
+    T[:, 2, 2] = 1.0
+    T[:, 3, 3] = 1.0
+    T[:, 4, 4] = 1.0
+    T[:, 5, 5] = 1.0
+    T[:, 6, 6] = 1.0
+    return T
+
+
 def velocity_transform_dot(q, mu, pp):
     """Time derivative of T along q_dot = T mu (paper eq. 34).
 
     T_dot: (7, 7) row-major
-    4 operations (2 mul, 1 sin, 1 cos), 2 temporaries.
+    4 operations (2 mul, 1 sin, 1 cos), 4 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
-    t0 = -mu[3]*sin(q[3])
-    t1 = mu[3]*cos(q[3])
+    if getattr(q, "ndim", 1) == 2:
+        return _velocity_transform_dot_batch(q, mu, pp)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
+    t2 = -mu[3]*t0
+    t3 = mu[3]*t1
     T_dot = np.zeros((7, 7))
-    T_dot[0, 0] = t0
-    T_dot[0, 1] = -t1
-    T_dot[1, 0] = t1
-    T_dot[1, 1] = t0
+    T_dot[0, 0] = t2
+    T_dot[0, 1] = -t3
+    T_dot[1, 0] = t3
+    T_dot[1, 1] = t2
+    return T_dot
+
+
+def _velocity_transform_dot_batch(q, mu, pp):
+    """velocity_transform_dot at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
+    t2 = -mu[3]*t0
+    t3 = mu[3]*t1
+    T_dot = np.zeros((count, 7, 7))
+    T_dot[:, 0, 0] = t2
+    T_dot[:, 0, 1] = -t3
+    T_dot[:, 1, 0] = t3
+    T_dot[:, 1, 1] = t2
     return T_dot
 
 
@@ -470,12 +614,16 @@ def coordinate_rates(q, mu, pp):
 
     q_dot: (7,) rates of the generalized coordinates
     8 operations (2 add, 4 mul, 1 sin, 1 cos), 2 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
-    t0 = cos(q[3])
-    t1 = sin(q[3])
+    if getattr(q, "ndim", 1) == 2:
+        return _coordinate_rates_batch(q, mu, pp)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
     q_dot = np.zeros(7)
-    q_dot[0] = mu[0]*t0 - mu[1]*t1
-    q_dot[1] = mu[0]*t1 + mu[1]*t0
+    q_dot[0] = mu[0]*t1 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t1
     q_dot[2] = mu[2]
     q_dot[3] = mu[3]
     q_dot[4] = mu[4]
@@ -484,84 +632,189 @@ def coordinate_rates(q, mu, pp):
     return q_dot
 
 
+def _coordinate_rates_batch(q, mu, pp):
+    """coordinate_rates at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    t0 = sin(q[3])
+    t1 = cos(q[3])
+    q_dot = np.zeros((count, 7))
+    q_dot[:, 0] = mu[0]*t1 - mu[1]*t0
+    q_dot[:, 1] = mu[0]*t0 + mu[1]*t1
+    q_dot[:, 2] = mu[2]
+    q_dot[:, 3] = mu[3]
+    q_dot[:, 4] = mu[4]
+    q_dot[:, 5] = mu[5]
+    q_dot[:, 6] = mu[6]
+    return q_dot
+
+
 def mass_matrix_bar(q, pp):
     """Joint-space inertia matrix Mbar (paper eq. 24, 31).
 
     Mbar: (7, 7) symmetric, row-major
-    38 operations (11 add, 20 mul, 3 sin, 4 cos), 21 temporaries.
+    43 operations (13 add, 24 mul, 3 sin, 3 cos), 22 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _mass_matrix_bar_batch(q, pp)
     k = pp.k
-    t0 = q[3] + q[4]
-    t1 = sin(t0)
-    t2 = sin(q[5])
-    t3 = q[5] + q[6]
-    t4 = sin(t3)
-    t5 = t1*(k[6]*t2 + k[7]*t4)
-    t6 = cos(t0)
-    t7 = k[9]*cos(t3)
-    t8 = k[8]*cos(q[5]) + t7
-    t9 = t6*t8
-    t10 = t6*t7
-    t11 = k[9]*t4
-    t12 = k[8]*t2 + t11
-    t13 = t12*t6
-    t14 = t1*t8
-    t15 = t1*t7
-    t16 = k[0]*t2 + k[1]*t4
-    t17 = k[10]*(t16*t16) + k[11]*(t2*t2)
-    t18 = k[13] + t17
-    t19 = cos(q[6])
-    t20 = k[16]*t19 + k[17]
+    t0 = sin(q[5])
+    t1 = cos(q[5])
+    t2 = cos(q[6])
+    t3 = sin(q[3] + q[4])
+    t4 = sin(q[6])
+    t5 = t0*t2 + t1*t4
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t4 + t1*t2
+    t8 = t3*(k[6]*t0 + k[7]*t5)
+    t9 = k[9]*t7
+    t10 = k[8]*t1 + t9
+    t11 = t10*t6
+    t12 = t6*t9
+    t13 = k[9]*t5
+    t14 = k[8]*t0 + t13
+    t15 = t14*t6
+    t16 = t10*t3
+    t17 = t3*t9
+    t18 = k[0]*t0 + k[1]*t5
+    t19 = k[10]*(t18*t18) + k[11]*(t0*t0)
+    t20 = k[13] + t19
+    t21 = k[16]*t2 + k[17]
     Mbar = np.zeros((7, 7))
     Mbar[0, 0] = k[5]
     Mbar[0, 1] = 0.0
     Mbar[0, 2] = 0.0
-    Mbar[0, 3] = t5
-    Mbar[0, 4] = t5
-    Mbar[0, 5] = t9
-    Mbar[0, 6] = t10
+    Mbar[0, 3] = t8
+    Mbar[0, 4] = t8
+    Mbar[0, 5] = t11
+    Mbar[0, 6] = t12
     Mbar[1, 0] = 0.0
     Mbar[1, 1] = k[5]
     Mbar[1, 2] = 0.0
-    Mbar[1, 3] = t13
-    Mbar[1, 4] = t13
-    Mbar[1, 5] = t14
-    Mbar[1, 6] = t15
+    Mbar[1, 3] = t15
+    Mbar[1, 4] = t15
+    Mbar[1, 5] = t16
+    Mbar[1, 6] = t17
     Mbar[2, 0] = 0.0
     Mbar[2, 1] = 0.0
     Mbar[2, 2] = k[5]
     Mbar[2, 3] = 0.0
     Mbar[2, 4] = 0.0
-    Mbar[2, 5] = t12
-    Mbar[2, 6] = t11
-    Mbar[3, 0] = t5
-    Mbar[3, 1] = t13
+    Mbar[2, 5] = t14
+    Mbar[2, 6] = t13
+    Mbar[3, 0] = t8
+    Mbar[3, 1] = t15
     Mbar[3, 2] = 0.0
-    Mbar[3, 3] = k[12] + t17
-    Mbar[3, 4] = t18
+    Mbar[3, 3] = k[12] + t19
+    Mbar[3, 4] = t20
     Mbar[3, 5] = 0.0
     Mbar[3, 6] = 0.0
-    Mbar[4, 0] = t5
-    Mbar[4, 1] = t13
+    Mbar[4, 0] = t8
+    Mbar[4, 1] = t15
     Mbar[4, 2] = 0.0
-    Mbar[4, 3] = t18
-    Mbar[4, 4] = t18
+    Mbar[4, 3] = t20
+    Mbar[4, 4] = t20
     Mbar[4, 5] = 0.0
     Mbar[4, 6] = 0.0
-    Mbar[5, 0] = t9
-    Mbar[5, 1] = t14
-    Mbar[5, 2] = t12
+    Mbar[5, 0] = t11
+    Mbar[5, 1] = t16
+    Mbar[5, 2] = t14
     Mbar[5, 3] = 0.0
     Mbar[5, 4] = 0.0
-    Mbar[5, 5] = k[14]*t19 + k[15]
-    Mbar[5, 6] = t20
-    Mbar[6, 0] = t10
-    Mbar[6, 1] = t15
-    Mbar[6, 2] = t11
+    Mbar[5, 5] = k[14]*t2 + k[15]
+    Mbar[5, 6] = t21
+    Mbar[6, 0] = t12
+    Mbar[6, 1] = t17
+    Mbar[6, 2] = t13
     Mbar[6, 3] = 0.0
     Mbar[6, 4] = 0.0
-    Mbar[6, 5] = t20
+    Mbar[6, 5] = t21
     Mbar[6, 6] = k[17]
+    return Mbar
+
+
+def _mass_matrix_bar_batch(q, pp):
+    """mass_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[5])
+    t1 = cos(q[5])
+    t2 = cos(q[6])
+    t3 = sin(q[3] + q[4])
+    t4 = sin(q[6])
+    t5 = t0*t2 + t1*t4
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t4 + t1*t2
+    t8 = t3*(k[6]*t0 + k[7]*t5)
+    t9 = k[9]*t7
+    t10 = k[8]*t1 + t9
+    t11 = t10*t6
+    t12 = t6*t9
+    t13 = k[9]*t5
+    t14 = k[8]*t0 + t13
+    t15 = t14*t6
+    t16 = t10*t3
+    t17 = t3*t9
+    t18 = k[0]*t0 + k[1]*t5
+    t19 = k[10]*(t18*t18) + k[11]*(t0*t0)
+    t20 = k[13] + t19
+    t21 = k[16]*t2 + k[17]
+    Mbar = np.zeros((count, 7, 7))
+    Mbar[:, 0, 0] = k[5]
+    Mbar[:, 0, 1] = 0.0
+    Mbar[:, 0, 2] = 0.0
+    Mbar[:, 0, 3] = t8
+    Mbar[:, 0, 4] = t8
+    Mbar[:, 0, 5] = t11
+    Mbar[:, 0, 6] = t12
+    Mbar[:, 1, 0] = 0.0
+    Mbar[:, 1, 1] = k[5]
+    Mbar[:, 1, 2] = 0.0
+    Mbar[:, 1, 3] = t15
+    Mbar[:, 1, 4] = t15
+    Mbar[:, 1, 5] = t16
+    Mbar[:, 1, 6] = t17
+    Mbar[:, 2, 0] = 0.0
+    Mbar[:, 2, 1] = 0.0
+    Mbar[:, 2, 2] = k[5]
+    Mbar[:, 2, 3] = 0.0
+    Mbar[:, 2, 4] = 0.0
+    Mbar[:, 2, 5] = t14
+    Mbar[:, 2, 6] = t13
+    Mbar[:, 3, 0] = t8
+    Mbar[:, 3, 1] = t15
+    Mbar[:, 3, 2] = 0.0
+    Mbar[:, 3, 3] = k[12] + t19
+    Mbar[:, 3, 4] = t20
+    Mbar[:, 3, 5] = 0.0
+    Mbar[:, 3, 6] = 0.0
+    Mbar[:, 4, 0] = t8
+    Mbar[:, 4, 1] = t15
+    Mbar[:, 4, 2] = 0.0
+    Mbar[:, 4, 3] = t20
+    Mbar[:, 4, 4] = t20
+    Mbar[:, 4, 5] = 0.0
+    Mbar[:, 4, 6] = 0.0
+    Mbar[:, 5, 0] = t11
+    Mbar[:, 5, 1] = t16
+    Mbar[:, 5, 2] = t14
+    Mbar[:, 5, 3] = 0.0
+    Mbar[:, 5, 4] = 0.0
+    Mbar[:, 5, 5] = k[14]*t2 + k[15]
+    Mbar[:, 5, 6] = t21
+    Mbar[:, 6, 0] = t12
+    Mbar[:, 6, 1] = t17
+    Mbar[:, 6, 2] = t13
+    Mbar[:, 6, 3] = 0.0
+    Mbar[:, 6, 4] = 0.0
+    Mbar[:, 6, 5] = t21
+    Mbar[:, 6, 6] = k[17]
     return Mbar
 
 
@@ -569,66 +822,69 @@ def coriolis_matrix_bar(q, qdot, pp):
     """Joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
 
     Cbar: (7, 7) row-major
-    108 operations (35 add, 66 mul, 4 sin, 3 cos), 42 temporaries.
+    102 operations (37 add, 59 mul, 3 sin, 3 cos), 41 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _coriolis_matrix_bar_batch(q, qdot, pp)
     k = pp.k
-    t0 = q[3] + q[4]
-    t1 = sin(t0)
-    t2 = q[5] + q[6]
-    t3 = cos(t2)
-    t4 = k[7]*t3
-    t5 = t1*t4
-    t6 = sin(q[5])
-    t7 = sin(t2)
+    t0 = sin(q[5])
+    t1 = sin(q[6])
+    t2 = cos(q[5])
+    t3 = sin(q[3] + q[4])
+    t4 = cos(q[6])
+    t5 = t0*t4 + t1*t2
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t1 + t2*t4
     t8 = k[7]*t7
-    t9 = k[6]*t6 + t8
-    t10 = cos(t0)
-    t11 = t10*t9
-    t12 = cos(q[5])
-    t13 = t1*(k[6]*t12 + t4)
-    t14 = qdot[3]*t11 + qdot[4]*t11 + qdot[5]*t13 + qdot[6]*t5
-    t15 = t10*t8
+    t9 = t3*t8
+    t10 = t3*(k[6]*t2 + t8)
+    t11 = k[7]*t5
+    t12 = k[6]*t0 + t11
+    t13 = t12*t6
+    t14 = qdot[5]*t10 + qdot[6]*t9 + t13*(qdot[3] + qdot[4])
+    t15 = t11*t6
     t16 = qdot[6]*t15
-    t17 = k[9]*t3
+    t17 = k[9]*t7
     t18 = qdot[6]*t17
-    t19 = t1*t9
-    t20 = k[8]*t12 + t17
+    t19 = t12*t3
+    t20 = k[8]*t2 + t17
     t21 = qdot[5]*t20
-    t22 = qdot[3]*t19 + qdot[4]*t19 + t10*t18 + t10*t21
-    t23 = t1*t8
+    t22 = t19*(qdot[3] + qdot[4]) + t6*(t18 + t21)
+    t23 = t11*t3
     t24 = qdot[6]*t23
-    t25 = t10*t20
-    t26 = t10*t17
-    t27 = k[0]*t6 + k[1]*t7
-    t28 = t12*t6
-    t29 = t27*(k[18]*t12 + k[19]*t3)
+    t25 = t20*t6
+    t26 = t17*t6
+    t27 = k[0]*t0 + k[1]*t5
+    t28 = t0*t2
+    t29 = t27*(k[18]*t2 + k[19]*t7)
     t30 = k[11]*t28 + k[20]*t29
     t31 = qdot[5]*t30 + t18*t27
-    t32 = qdot[3]*t30 + qdot[4]*t30
+    t32 = t30*(qdot[3] + qdot[4])
     t33 = t17*t27
-    t34 = qdot[3]*t33 + qdot[4]*t33
+    t34 = t33*(qdot[3] + qdot[4])
     t35 = k[21]*t29 + k[22]*t28
-    t36 = qdot[3]*t35 + qdot[4]*t35
-    t37 = sin(q[6])
-    t38 = k[23]*t37
-    t39 = qdot[6]*t38
-    t40 = t27*t4
-    t41 = qdot[3]*t40 + qdot[4]*t40
+    t36 = t35*(qdot[3] + qdot[4])
+    t37 = k[23]*t1
+    t38 = qdot[6]*t37
+    t39 = t27*t8
+    t40 = t39*(qdot[3] + qdot[4])
     Cbar = np.zeros((7, 7))
     Cbar[0, 0] = 0.0
     Cbar[0, 1] = 0.0
     Cbar[0, 2] = 0.0
     Cbar[0, 3] = t14
     Cbar[0, 4] = t14
-    Cbar[0, 5] = qdot[3]*t13 + qdot[4]*t13 + qdot[5]*t11 + t16
-    Cbar[0, 6] = qdot[3]*t5 + qdot[4]*t5 + qdot[5]*t15 + t16
+    Cbar[0, 5] = qdot[5]*t13 + t10*(qdot[3] + qdot[4]) + t16
+    Cbar[0, 6] = qdot[5]*t15 + t16 + t9*(qdot[3] + qdot[4])
     Cbar[1, 0] = 0.0
     Cbar[1, 1] = 0.0
     Cbar[1, 2] = 0.0
     Cbar[1, 3] = t22
     Cbar[1, 4] = t22
-    Cbar[1, 5] = qdot[3]*t25 + qdot[4]*t25 + qdot[5]*t19 + t24
-    Cbar[1, 6] = qdot[3]*t26 + qdot[4]*t26 + qdot[5]*t23 + t24
+    Cbar[1, 5] = qdot[5]*t19 + t24 + t25*(qdot[3] + qdot[4])
+    Cbar[1, 6] = qdot[5]*t23 + t24 + t26*(qdot[3] + qdot[4])
     Cbar[2, 0] = 0.0
     Cbar[2, 1] = 0.0
     Cbar[2, 2] = 0.0
@@ -655,15 +911,116 @@ def coriolis_matrix_bar(q, qdot, pp):
     Cbar[5, 2] = 0.0
     Cbar[5, 3] = t36
     Cbar[5, 4] = t36
-    Cbar[5, 5] = t39
-    Cbar[5, 6] = qdot[5]*t38 + t39
+    Cbar[5, 5] = t38
+    Cbar[5, 6] = qdot[5]*t37 + t38
     Cbar[6, 0] = 0.0
     Cbar[6, 1] = 0.0
     Cbar[6, 2] = 0.0
-    Cbar[6, 3] = t41
-    Cbar[6, 4] = t41
-    Cbar[6, 5] = k[16]*qdot[5]*t37
+    Cbar[6, 3] = t40
+    Cbar[6, 4] = t40
+    Cbar[6, 5] = k[16]*qdot[5]*t1
     Cbar[6, 6] = 0.0
+    return Cbar
+
+
+def _coriolis_matrix_bar_batch(q, qdot, pp):
+    """coriolis_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    qdot = _batch_input(qdot, "qdot", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[5])
+    t1 = sin(q[6])
+    t2 = cos(q[5])
+    t3 = sin(q[3] + q[4])
+    t4 = cos(q[6])
+    t5 = t0*t4 + t1*t2
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t1 + t2*t4
+    t8 = k[7]*t7
+    t9 = t3*t8
+    t10 = t3*(k[6]*t2 + t8)
+    t11 = k[7]*t5
+    t12 = k[6]*t0 + t11
+    t13 = t12*t6
+    t14 = qdot[5]*t10 + qdot[6]*t9 + t13*(qdot[3] + qdot[4])
+    t15 = t11*t6
+    t16 = qdot[6]*t15
+    t17 = k[9]*t7
+    t18 = qdot[6]*t17
+    t19 = t12*t3
+    t20 = k[8]*t2 + t17
+    t21 = qdot[5]*t20
+    t22 = t19*(qdot[3] + qdot[4]) + t6*(t18 + t21)
+    t23 = t11*t3
+    t24 = qdot[6]*t23
+    t25 = t20*t6
+    t26 = t17*t6
+    t27 = k[0]*t0 + k[1]*t5
+    t28 = t0*t2
+    t29 = t27*(k[18]*t2 + k[19]*t7)
+    t30 = k[11]*t28 + k[20]*t29
+    t31 = qdot[5]*t30 + t18*t27
+    t32 = t30*(qdot[3] + qdot[4])
+    t33 = t17*t27
+    t34 = t33*(qdot[3] + qdot[4])
+    t35 = k[21]*t29 + k[22]*t28
+    t36 = t35*(qdot[3] + qdot[4])
+    t37 = k[23]*t1
+    t38 = qdot[6]*t37
+    t39 = t27*t8
+    t40 = t39*(qdot[3] + qdot[4])
+    Cbar = np.zeros((count, 7, 7))
+    Cbar[:, 0, 0] = 0.0
+    Cbar[:, 0, 1] = 0.0
+    Cbar[:, 0, 2] = 0.0
+    Cbar[:, 0, 3] = t14
+    Cbar[:, 0, 4] = t14
+    Cbar[:, 0, 5] = qdot[5]*t13 + t10*(qdot[3] + qdot[4]) + t16
+    Cbar[:, 0, 6] = qdot[5]*t15 + t16 + t9*(qdot[3] + qdot[4])
+    Cbar[:, 1, 0] = 0.0
+    Cbar[:, 1, 1] = 0.0
+    Cbar[:, 1, 2] = 0.0
+    Cbar[:, 1, 3] = t22
+    Cbar[:, 1, 4] = t22
+    Cbar[:, 1, 5] = qdot[5]*t19 + t24 + t25*(qdot[3] + qdot[4])
+    Cbar[:, 1, 6] = qdot[5]*t23 + t24 + t26*(qdot[3] + qdot[4])
+    Cbar[:, 2, 0] = 0.0
+    Cbar[:, 2, 1] = 0.0
+    Cbar[:, 2, 2] = 0.0
+    Cbar[:, 2, 3] = 0.0
+    Cbar[:, 2, 4] = 0.0
+    Cbar[:, 2, 5] = t18 + t21
+    Cbar[:, 2, 6] = qdot[5]*t17 + t18
+    Cbar[:, 3, 0] = 0.0
+    Cbar[:, 3, 1] = 0.0
+    Cbar[:, 3, 2] = 0.0
+    Cbar[:, 3, 3] = t31
+    Cbar[:, 3, 4] = t31
+    Cbar[:, 3, 5] = t32
+    Cbar[:, 3, 6] = t34
+    Cbar[:, 4, 0] = 0.0
+    Cbar[:, 4, 1] = 0.0
+    Cbar[:, 4, 2] = 0.0
+    Cbar[:, 4, 3] = t31
+    Cbar[:, 4, 4] = t31
+    Cbar[:, 4, 5] = t32
+    Cbar[:, 4, 6] = t34
+    Cbar[:, 5, 0] = 0.0
+    Cbar[:, 5, 1] = 0.0
+    Cbar[:, 5, 2] = 0.0
+    Cbar[:, 5, 3] = t36
+    Cbar[:, 5, 4] = t36
+    Cbar[:, 5, 5] = t38
+    Cbar[:, 5, 6] = qdot[5]*t37 + t38
+    Cbar[:, 6, 0] = 0.0
+    Cbar[:, 6, 1] = 0.0
+    Cbar[:, 6, 2] = 0.0
+    Cbar[:, 6, 3] = t40
+    Cbar[:, 6, 4] = t40
+    Cbar[:, 6, 5] = k[16]*qdot[5]*t1
+    Cbar[:, 6, 6] = 0.0
     return Cbar
 
 
@@ -671,62 +1028,125 @@ def coriolis_bar_qdot(q, qdot, pp):
     """Cbar(q, q_dot) q_dot (paper eq. 31).
 
     Cbar_qdot: (7,) Coriolis and centripetal forces
-    131 operations (40 add, 84 mul, 4 sin, 3 cos), 44 temporaries.
+    119 operations (42 add, 71 mul, 3 sin, 3 cos), 43 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _coriolis_bar_qdot_batch(q, qdot, pp)
     k = pp.k
-    t0 = q[3] + q[4]
-    t1 = sin(t0)
-    t2 = qdot[3]*t1
-    t3 = q[5] + q[6]
-    t4 = cos(t3)
-    t5 = k[24]*t4
-    t6 = qdot[6]*t5
-    t7 = qdot[4]*t1
-    t8 = cos(t0)
-    t9 = sin(t3)
-    t10 = qdot[5]*qdot[6]
-    t11 = k[24]*t10*t9
-    t12 = (qdot[6]*qdot[6])
-    t13 = k[7]*t9
-    t14 = t12*t13
-    t15 = (qdot[3]*qdot[3])
-    t16 = sin(q[5])
-    t17 = k[6]*t16 + t13
-    t18 = t17*t8
-    t19 = (qdot[4]*qdot[4])
-    t20 = (qdot[5]*qdot[5])
-    t21 = qdot[3]*qdot[4]
-    t22 = 2.0*t21
-    t23 = cos(q[5])
-    t24 = k[7]*t4
-    t25 = 2.0*qdot[5]
-    t26 = t25*(k[6]*t23 + t24)
-    t27 = qdot[3]*t8
-    t28 = k[25]*t4
+    t0 = sin(q[5])
+    t1 = sin(q[6])
+    t2 = cos(q[5])
+    t3 = sin(q[3] + q[4])
+    t4 = cos(q[6])
+    t5 = t0*t4 + t1*t2
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t1 + t2*t4
+    t8 = qdot[3]*t3
+    t9 = k[24]*t7
+    t10 = qdot[6]*t9
+    t11 = qdot[4]*t3
+    t12 = qdot[5]*qdot[6]
+    t13 = k[24]*t12*t5
+    t14 = (qdot[6]*qdot[6])
+    t15 = k[7]*t5
+    t16 = t14*t15
+    t17 = (qdot[3]*qdot[3])
+    t18 = k[6]*t0 + t15
+    t19 = t18*t6
+    t20 = (qdot[4]*qdot[4])
+    t21 = (qdot[5]*qdot[5])
+    t22 = k[7]*t7
+    t23 = 2.0*qdot[5]
+    t24 = t23*(k[6]*t2 + t22)
+    t25 = qdot[3]*qdot[4]
+    t26 = 2.0*t25
+    t27 = qdot[3]*t6
+    t28 = k[25]*t7
     t29 = qdot[6]*t28
-    t30 = qdot[4]*t8
-    t31 = t1*t17
-    t32 = k[9]*t4
-    t33 = k[8]*t23 + t32
-    t34 = t25*t33
-    t35 = k[0]*t16 + k[1]*t9
+    t30 = qdot[4]*t6
+    t31 = t18*t3
+    t32 = k[9]*t7
+    t33 = k[8]*t2 + t32
+    t34 = t23*t33
+    t35 = k[0]*t0 + k[1]*t5
     t36 = t29*t35
-    t37 = t16*t23
-    t38 = t35*(k[18]*t23 + k[19]*t4)
+    t37 = t0*t2
+    t38 = t35*(k[18]*t2 + k[19]*t7)
     t39 = qdot[5]*(k[10]*t38 + k[26]*t37)
-    t40 = qdot[3]*t36 + qdot[3]*t39 + qdot[4]*t36 + qdot[4]*t39
-    t41 = sin(q[6])
-    t42 = k[21]*t38 + k[22]*t37
-    t43 = t24*t35
+    t40 = t36*(qdot[3] + qdot[4]) + t39*(qdot[3] + qdot[4])
+    t41 = k[21]*t38 + k[22]*t37
+    t42 = t22*t35
     Cbar_qdot = np.zeros(7)
-    Cbar_qdot[0] = t11*t8 + t14*t8 + t15*t18 + t18*t19 + t18*t20 + t18*t22 + t2*t26 + t2*t6 + t26*t7 + t6*t7
-    Cbar_qdot[1] = (t1*t11 + t1*t14 + t15*t31 + t19*t31 + t20*t31 + t22*t31 + t27*t29 + t27*t34 + t29*t30
-         + t30*t34)
-    Cbar_qdot[2] = t10*t28 + t12*t32 + t20*t33
+    Cbar_qdot[0] = t11*(t10 + t24) + t19*(t17 + t20 + t21 + t26) + t6*(t13 + t16) + t8*(t10 + t24)
+    Cbar_qdot[1] = t27*(t29 + t34) + t3*(t13 + t16) + t30*(t29 + t34) + t31*(t17 + t20 + t21 + t26)
+    Cbar_qdot[2] = t12*t28 + t14*t32 + t21*t33
     Cbar_qdot[3] = t40
     Cbar_qdot[4] = t40
-    Cbar_qdot[5] = k[23]*t12*t41 + k[29]*t10*t41 + t15*t42 + t19*t42 + t21*(k[27]*t38 + k[28]*t37)
-    Cbar_qdot[6] = k[16]*t20*t41 + t15*t43 + t19*t43 + t21*t35*t5
+    Cbar_qdot[5] = t1*(k[23]*t14 + k[29]*t12) + t25*(k[27]*t38 + k[28]*t37) + t41*(t17 + t20)
+    Cbar_qdot[6] = k[16]*t1*t21 + t25*t35*t9 + t42*(t17 + t20)
+    return Cbar_qdot
+
+
+def _coriolis_bar_qdot_batch(q, qdot, pp):
+    """coriolis_bar_qdot at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    qdot = _batch_input(qdot, "qdot", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[5])
+    t1 = sin(q[6])
+    t2 = cos(q[5])
+    t3 = sin(q[3] + q[4])
+    t4 = cos(q[6])
+    t5 = t0*t4 + t1*t2
+    t6 = cos(q[3] + q[4])
+    t7 = -t0*t1 + t2*t4
+    t8 = qdot[3]*t3
+    t9 = k[24]*t7
+    t10 = qdot[6]*t9
+    t11 = qdot[4]*t3
+    t12 = qdot[5]*qdot[6]
+    t13 = k[24]*t12*t5
+    t14 = (qdot[6]*qdot[6])
+    t15 = k[7]*t5
+    t16 = t14*t15
+    t17 = (qdot[3]*qdot[3])
+    t18 = k[6]*t0 + t15
+    t19 = t18*t6
+    t20 = (qdot[4]*qdot[4])
+    t21 = (qdot[5]*qdot[5])
+    t22 = k[7]*t7
+    t23 = 2.0*qdot[5]
+    t24 = t23*(k[6]*t2 + t22)
+    t25 = qdot[3]*qdot[4]
+    t26 = 2.0*t25
+    t27 = qdot[3]*t6
+    t28 = k[25]*t7
+    t29 = qdot[6]*t28
+    t30 = qdot[4]*t6
+    t31 = t18*t3
+    t32 = k[9]*t7
+    t33 = k[8]*t2 + t32
+    t34 = t23*t33
+    t35 = k[0]*t0 + k[1]*t5
+    t36 = t29*t35
+    t37 = t0*t2
+    t38 = t35*(k[18]*t2 + k[19]*t7)
+    t39 = qdot[5]*(k[10]*t38 + k[26]*t37)
+    t40 = t36*(qdot[3] + qdot[4]) + t39*(qdot[3] + qdot[4])
+    t41 = k[21]*t38 + k[22]*t37
+    t42 = t22*t35
+    Cbar_qdot = np.zeros((count, 7))
+    Cbar_qdot[:, 0] = t11*(t10 + t24) + t19*(t17 + t20 + t21 + t26) + t6*(t13 + t16) + t8*(t10 + t24)
+    Cbar_qdot[:, 1] = t27*(t29 + t34) + t3*(t13 + t16) + t30*(t29 + t34) + t31*(t17 + t20 + t21 + t26)
+    Cbar_qdot[:, 2] = t12*t28 + t14*t32 + t21*t33
+    Cbar_qdot[:, 3] = t40
+    Cbar_qdot[:, 4] = t40
+    Cbar_qdot[:, 5] = t1*(k[23]*t14 + k[29]*t12) + t25*(k[27]*t38 + k[28]*t37) + t41*(t17 + t20)
+    Cbar_qdot[:, 6] = k[16]*t1*t21 + t25*t35*t9 + t42*(t17 + t20)
     return Cbar_qdot
 
 
@@ -734,14 +1154,36 @@ def gravity_bar(q, pp):
     """Joint-space gravity vector gbar = dU/dq (paper eq. 25, 33).
 
     gbar: (7,) gravity forces
-    6 operations (2 add, 2 mul, 2 sin), 1 temporaries.
+    6 operations (2 add, 2 mul, 2 sin), 3 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _gravity_bar_batch(q, pp)
     k = pp.k
-    t0 = k[32]*sin(q[5] + q[6])
+    t0 = sin(q[5])
+    t1 = sin(q[5] + q[6])
+    t2 = k[32]*t1
     gbar = np.zeros(7)
     gbar[2] = k[30]
-    gbar[5] = k[31]*sin(q[5]) + t0
-    gbar[6] = t0
+    gbar[5] = k[31]*t0 + t2
+    gbar[6] = t2
+    return gbar
+
+
+def _gravity_bar_batch(q, pp):
+    """gravity_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[5])
+    t1 = sin(q[5] + q[6])
+    t2 = k[32]*t1
+    gbar = np.zeros((count, 7))
+    gbar[:, 2] = k[30]
+    gbar[:, 5] = k[31]*t0 + t2
+    gbar[:, 6] = t2
     return gbar
 
 
@@ -749,80 +1191,166 @@ def mass_matrix(q, pp):
     """Reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
 
     M: (7, 7) row-major
-    63 operations (11 add, 45 mul, 3 sin, 4 cos), 21 temporaries.
+    67 operations (12 add, 49 mul, 3 sin, 3 cos), 22 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _mass_matrix_batch(q, pp)
     k = pp.k
-    t0 = sin(q[5])
-    t1 = q[5] + q[6]
-    t2 = sin(t1)
-    t3 = sin(q[4])
-    t4 = t3*(k[6]*t0 + k[7]*t2)
-    t5 = k[34]*t4
-    t6 = cos(t1)
-    t7 = k[8]*cos(q[5]) + k[9]*t6
-    t8 = cos(q[4])
-    t9 = t7*t8
-    t10 = t6*t8
-    t11 = k[8]*t0 + k[9]*t2
-    t12 = t11*t8
-    t13 = k[37]*t12
-    t14 = t3*t7
-    t15 = t3*t6
-    t16 = k[0]*t0 + k[1]*t2
-    t17 = k[10]*(t16*t16) + k[11]*(t0*t0)
-    t18 = k[13] + t17
-    t19 = cos(q[6])
-    t20 = k[16]*t19 + k[17]
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = cos(q[4])
+    t3 = cos(q[5])
+    t4 = cos(q[6])
+    t5 = sin(q[6])
+    t6 = t1*t4 + t3*t5
+    t7 = -t1*t5 + t3*t4
+    t8 = t0*(k[6]*t1 + k[7]*t6)
+    t9 = k[34]*t8
+    t10 = k[8]*t3 + k[9]*t7
+    t11 = t10*t2
+    t12 = t2*t7
+    t13 = k[8]*t1 + k[9]*t6
+    t14 = t13*t2
+    t15 = k[37]*t14
+    t16 = t0*t10
+    t17 = t0*t7
+    t18 = k[0]*t1 + k[1]*t6
+    t19 = k[10]*(t18*t18) + k[11]*(t1*t1)
+    t20 = k[13] + t19
+    t21 = k[16]*t4 + k[17]
     M = np.zeros((7, 7))
     M[0, 0] = k[33]
     M[0, 1] = 0.0
     M[0, 2] = 0.0
-    M[0, 3] = t5
-    M[0, 4] = t5
-    M[0, 5] = k[34]*t9
-    M[0, 6] = k[35]*t10
+    M[0, 3] = t9
+    M[0, 4] = t9
+    M[0, 5] = k[34]*t11
+    M[0, 6] = k[35]*t12
     M[1, 0] = 0.0
     M[1, 1] = k[36]
     M[1, 2] = 0.0
-    M[1, 3] = t13
-    M[1, 4] = t13
-    M[1, 5] = k[37]*t14
-    M[1, 6] = k[38]*t15
+    M[1, 3] = t15
+    M[1, 4] = t15
+    M[1, 5] = k[37]*t16
+    M[1, 6] = k[38]*t17
     M[2, 0] = 0.0
     M[2, 1] = 0.0
     M[2, 2] = k[39]
     M[2, 3] = 0.0
     M[2, 4] = 0.0
-    M[2, 5] = k[40]*t11
-    M[2, 6] = k[41]*t2
-    M[3, 0] = k[42]*t4
-    M[3, 1] = k[42]*t12
+    M[2, 5] = k[40]*t13
+    M[2, 6] = k[41]*t6
+    M[3, 0] = k[42]*t8
+    M[3, 1] = k[42]*t14
     M[3, 2] = 0.0
-    M[3, 3] = k[42]*(k[43] + t17)
-    M[3, 4] = k[42]*t18
+    M[3, 3] = k[42]*(k[43] + t19)
+    M[3, 4] = k[42]*t20
     M[3, 5] = 0.0
     M[3, 6] = 0.0
-    M[4, 0] = k[44]*t4
-    M[4, 1] = k[44]*t12
+    M[4, 0] = k[44]*t8
+    M[4, 1] = k[44]*t14
     M[4, 2] = 0.0
-    M[4, 3] = k[44]*t18
-    M[4, 4] = k[44]*(k[45] + t17)
+    M[4, 3] = k[44]*t20
+    M[4, 4] = k[44]*(k[45] + t19)
     M[4, 5] = 0.0
     M[4, 6] = 0.0
-    M[5, 0] = k[46]*t9
-    M[5, 1] = k[46]*t14
-    M[5, 2] = k[46]*t11
+    M[5, 0] = k[46]*t11
+    M[5, 1] = k[46]*t16
+    M[5, 2] = k[46]*t13
     M[5, 3] = 0.0
     M[5, 4] = 0.0
-    M[5, 5] = k[46]*(k[14]*t19 + k[47])
-    M[5, 6] = k[46]*t20
-    M[6, 0] = k[48]*t10
-    M[6, 1] = k[48]*t15
-    M[6, 2] = k[48]*t2
+    M[5, 5] = k[46]*(k[14]*t4 + k[47])
+    M[5, 6] = k[46]*t21
+    M[6, 0] = k[48]*t12
+    M[6, 1] = k[48]*t17
+    M[6, 2] = k[48]*t6
     M[6, 3] = 0.0
     M[6, 4] = 0.0
-    M[6, 5] = k[49]*t20
+    M[6, 5] = k[49]*t21
     M[6, 6] = k[50]
+    return M
+
+
+def _mass_matrix_batch(q, pp):
+    """mass_matrix at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = cos(q[4])
+    t3 = cos(q[5])
+    t4 = cos(q[6])
+    t5 = sin(q[6])
+    t6 = t1*t4 + t3*t5
+    t7 = -t1*t5 + t3*t4
+    t8 = t0*(k[6]*t1 + k[7]*t6)
+    t9 = k[34]*t8
+    t10 = k[8]*t3 + k[9]*t7
+    t11 = t10*t2
+    t12 = t2*t7
+    t13 = k[8]*t1 + k[9]*t6
+    t14 = t13*t2
+    t15 = k[37]*t14
+    t16 = t0*t10
+    t17 = t0*t7
+    t18 = k[0]*t1 + k[1]*t6
+    t19 = k[10]*(t18*t18) + k[11]*(t1*t1)
+    t20 = k[13] + t19
+    t21 = k[16]*t4 + k[17]
+    M = np.zeros((count, 7, 7))
+    M[:, 0, 0] = k[33]
+    M[:, 0, 1] = 0.0
+    M[:, 0, 2] = 0.0
+    M[:, 0, 3] = t9
+    M[:, 0, 4] = t9
+    M[:, 0, 5] = k[34]*t11
+    M[:, 0, 6] = k[35]*t12
+    M[:, 1, 0] = 0.0
+    M[:, 1, 1] = k[36]
+    M[:, 1, 2] = 0.0
+    M[:, 1, 3] = t15
+    M[:, 1, 4] = t15
+    M[:, 1, 5] = k[37]*t16
+    M[:, 1, 6] = k[38]*t17
+    M[:, 2, 0] = 0.0
+    M[:, 2, 1] = 0.0
+    M[:, 2, 2] = k[39]
+    M[:, 2, 3] = 0.0
+    M[:, 2, 4] = 0.0
+    M[:, 2, 5] = k[40]*t13
+    M[:, 2, 6] = k[41]*t6
+    M[:, 3, 0] = k[42]*t8
+    M[:, 3, 1] = k[42]*t14
+    M[:, 3, 2] = 0.0
+    M[:, 3, 3] = k[42]*(k[43] + t19)
+    M[:, 3, 4] = k[42]*t20
+    M[:, 3, 5] = 0.0
+    M[:, 3, 6] = 0.0
+    M[:, 4, 0] = k[44]*t8
+    M[:, 4, 1] = k[44]*t14
+    M[:, 4, 2] = 0.0
+    M[:, 4, 3] = k[44]*t20
+    M[:, 4, 4] = k[44]*(k[45] + t19)
+    M[:, 4, 5] = 0.0
+    M[:, 4, 6] = 0.0
+    M[:, 5, 0] = k[46]*t11
+    M[:, 5, 1] = k[46]*t16
+    M[:, 5, 2] = k[46]*t13
+    M[:, 5, 3] = 0.0
+    M[:, 5, 4] = 0.0
+    M[:, 5, 5] = k[46]*(k[14]*t4 + k[47])
+    M[:, 5, 6] = k[46]*t21
+    M[:, 6, 0] = k[48]*t12
+    M[:, 6, 1] = k[48]*t17
+    M[:, 6, 2] = k[48]*t6
+    M[:, 6, 3] = 0.0
+    M[:, 6, 4] = 0.0
+    M[:, 6, 5] = k[49]*t21
+    M[:, 6, 6] = k[50]
     return M
 
 
@@ -830,105 +1358,215 @@ def coriolis_matrix(q, mu, pp):
     """Reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
 
     C: (7, 7) row-major
-    149 operations (38 add, 104 mul, 4 sin, 3 cos), 46 temporaries.
+    144 operations (39 add, 99 mul, 3 sin, 3 cos), 46 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _coriolis_matrix_batch(q, mu, pp)
     k = pp.k
     t0 = sin(q[4])
-    t1 = q[5] + q[6]
-    t2 = cos(t1)
-    t3 = k[7]*t2
-    t4 = t0*t3
-    t5 = sin(q[5])
-    t6 = sin(t1)
-    t7 = k[7]*t6
-    t8 = k[6]*t5 + t7
-    t9 = cos(q[4])
-    t10 = t8*t9
-    t11 = cos(q[5])
-    t12 = t0*(k[6]*t11 + t3)
-    t13 = k[34]*(mu[3]*t10 + mu[4]*t10 + mu[5]*t12 + mu[6]*t4)
-    t14 = t7*t9
-    t15 = mu[6]*t14
-    t16 = k[9]*t2
-    t17 = mu[6]*t16
-    t18 = t0*t8
-    t19 = mu[3]*t18
-    t20 = k[8]*t11 + t16
-    t21 = mu[5]*t20
-    t22 = k[37]*(mu[4]*t18 + t17*t9 + t19 + t21*t9)
-    t23 = t0*t7
-    t24 = mu[6]*t23
-    t25 = t20*t9
-    t26 = mu[3]*t25
-    t27 = t16*t9
-    t28 = mu[3]*t9
-    t29 = t28*(k[8]*t5 + k[9]*t6)
-    t30 = k[0]*t5 + k[1]*t6
-    t31 = t11*t5
-    t32 = t30*(k[18]*t11 + k[19]*t2)
-    t33 = k[11]*t31 + k[20]*t32
-    t34 = mu[5]*t33 + t17*t30
-    t35 = mu[3]*t33 + mu[4]*t33
-    t36 = t16*t30
-    t37 = mu[3]*t36 + mu[4]*t36
-    t38 = mu[3]*t0
-    t39 = k[21]*t32 + k[22]*t31
-    t40 = k[46]*(mu[3]*t39 + mu[4]*t39)
-    t41 = sin(q[6])
-    t42 = k[23]*t41
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t5 + t2*t4
+    t7 = -t1*t2 + t4*t5
+    t8 = k[7]*t7
+    t9 = t0*t8
+    t10 = t0*(k[6]*t4 + t8)
+    t11 = k[7]*t6
+    t12 = k[6]*t1 + t11
+    t13 = t12*t3
+    t14 = k[34]*(mu[5]*t10 + mu[6]*t9 + t13*(mu[3] + mu[4]))
+    t15 = t11*t3
+    t16 = mu[6]*t15
+    t17 = k[9]*t7
+    t18 = mu[6]*t17
+    t19 = t0*t12
+    t20 = mu[3]*t19
+    t21 = k[8]*t4 + t17
+    t22 = mu[5]*t21
+    t23 = k[37]*(mu[4]*t19 + t20 + t3*(t18 + t22))
+    t24 = t0*t11
+    t25 = mu[6]*t24
+    t26 = t21*t3
+    t27 = mu[3]*t26
+    t28 = t17*t3
+    t29 = mu[3]*t3
+    t30 = t29*(k[8]*t1 + k[9]*t6)
+    t31 = k[0]*t1 + k[1]*t6
+    t32 = t1*t4
+    t33 = t31*(k[18]*t4 + k[19]*t7)
+    t34 = k[11]*t32 + k[20]*t33
+    t35 = mu[5]*t34 + t18*t31
+    t36 = t34*(mu[3] + mu[4])
+    t37 = t17*t31
+    t38 = t37*(mu[3] + mu[4])
+    t39 = mu[3]*t0
+    t40 = k[21]*t33 + k[22]*t32
+    t41 = k[46]*t40*(mu[3] + mu[4])
+    t42 = k[23]*t2
     t43 = mu[6]*t42
-    t44 = t3*t30
-    t45 = k[49]*(mu[3]*t44 + mu[4]*t44)
+    t44 = t31*t8
+    t45 = k[49]*t44*(mu[3] + mu[4])
     C = np.zeros((7, 7))
     C[0, 0] = k[51]
     C[0, 1] = k[52]*mu[3]
     C[0, 2] = 0.0
-    C[0, 3] = t13
-    C[0, 4] = t13
-    C[0, 5] = k[34]*(mu[3]*t12 + mu[4]*t12 + mu[5]*t10 + t15)
-    C[0, 6] = k[34]*(mu[3]*t4 + mu[4]*t4 + mu[5]*t14 + t15)
+    C[0, 3] = t14
+    C[0, 4] = t14
+    C[0, 5] = k[34]*(mu[5]*t13 + t10*(mu[3] + mu[4]) + t16)
+    C[0, 6] = k[34]*(mu[5]*t15 + t16 + t9*(mu[3] + mu[4]))
     C[1, 0] = k[53]*mu[3]
     C[1, 1] = k[54]
     C[1, 2] = 0.0
-    C[1, 3] = t22
-    C[1, 4] = t22
-    C[1, 5] = k[37]*(mu[4]*t25 + mu[5]*t18 + t24 + t26)
-    C[1, 6] = k[37]*(mu[3]*t27 + mu[4]*t27 + mu[5]*t23 + t24)
+    C[1, 3] = t23
+    C[1, 4] = t23
+    C[1, 5] = k[37]*(mu[4]*t26 + mu[5]*t19 + t25 + t27)
+    C[1, 6] = k[37]*(mu[5]*t24 + t25 + t28*(mu[3] + mu[4]))
     C[2, 0] = 0.0
     C[2, 1] = 0.0
     C[2, 2] = k[55]
     C[2, 3] = 0.0
     C[2, 4] = 0.0
-    C[2, 5] = k[40]*(t17 + t21)
-    C[2, 6] = k[40]*(mu[5]*t16 + t17)
-    C[3, 0] = k[42]*t29
-    C[3, 1] = k[56]*t19
+    C[2, 5] = k[40]*(t18 + t22)
+    C[2, 6] = k[40]*(mu[5]*t17 + t18)
+    C[3, 0] = k[42]*t30
+    C[3, 1] = k[56]*t20
     C[3, 2] = 0.0
-    C[3, 3] = k[42]*(k[57] + t34)
-    C[3, 4] = k[42]*t34
-    C[3, 5] = k[42]*t35
-    C[3, 6] = k[42]*t37
-    C[4, 0] = k[44]*t29
-    C[4, 1] = k[58]*t19
+    C[3, 3] = k[42]*(k[57] + t35)
+    C[3, 4] = k[42]*t35
+    C[3, 5] = k[42]*t36
+    C[3, 6] = k[42]*t38
+    C[4, 0] = k[44]*t30
+    C[4, 1] = k[58]*t20
     C[4, 2] = 0.0
-    C[4, 3] = k[44]*t34
-    C[4, 4] = k[44]*(k[59] + t34)
-    C[4, 5] = k[44]*t35
-    C[4, 6] = k[44]*t37
-    C[5, 0] = k[46]*t20*t38
-    C[5, 1] = k[60]*t26
+    C[4, 3] = k[44]*t35
+    C[4, 4] = k[44]*(k[59] + t35)
+    C[4, 5] = k[44]*t36
+    C[4, 6] = k[44]*t38
+    C[5, 0] = k[46]*t21*t39
+    C[5, 1] = k[60]*t27
     C[5, 2] = 0.0
-    C[5, 3] = t40
-    C[5, 4] = t40
+    C[5, 3] = t41
+    C[5, 4] = t41
     C[5, 5] = k[46]*(k[61] + t43)
     C[5, 6] = k[46]*(mu[5]*t42 + t43)
-    C[6, 0] = k[48]*t2*t38
-    C[6, 1] = k[62]*t2*t28
+    C[6, 0] = k[48]*t39*t7
+    C[6, 1] = k[62]*t29*t7
     C[6, 2] = 0.0
     C[6, 3] = t45
     C[6, 4] = t45
-    C[6, 5] = k[63]*mu[5]*t41
+    C[6, 5] = k[63]*mu[5]*t2
     C[6, 6] = k[64]
+    return C
+
+
+def _coriolis_matrix_batch(q, mu, pp):
+    """coriolis_matrix at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t5 + t2*t4
+    t7 = -t1*t2 + t4*t5
+    t8 = k[7]*t7
+    t9 = t0*t8
+    t10 = t0*(k[6]*t4 + t8)
+    t11 = k[7]*t6
+    t12 = k[6]*t1 + t11
+    t13 = t12*t3
+    t14 = k[34]*(mu[5]*t10 + mu[6]*t9 + t13*(mu[3] + mu[4]))
+    t15 = t11*t3
+    t16 = mu[6]*t15
+    t17 = k[9]*t7
+    t18 = mu[6]*t17
+    t19 = t0*t12
+    t20 = mu[3]*t19
+    t21 = k[8]*t4 + t17
+    t22 = mu[5]*t21
+    t23 = k[37]*(mu[4]*t19 + t20 + t3*(t18 + t22))
+    t24 = t0*t11
+    t25 = mu[6]*t24
+    t26 = t21*t3
+    t27 = mu[3]*t26
+    t28 = t17*t3
+    t29 = mu[3]*t3
+    t30 = t29*(k[8]*t1 + k[9]*t6)
+    t31 = k[0]*t1 + k[1]*t6
+    t32 = t1*t4
+    t33 = t31*(k[18]*t4 + k[19]*t7)
+    t34 = k[11]*t32 + k[20]*t33
+    t35 = mu[5]*t34 + t18*t31
+    t36 = t34*(mu[3] + mu[4])
+    t37 = t17*t31
+    t38 = t37*(mu[3] + mu[4])
+    t39 = mu[3]*t0
+    t40 = k[21]*t33 + k[22]*t32
+    t41 = k[46]*t40*(mu[3] + mu[4])
+    t42 = k[23]*t2
+    t43 = mu[6]*t42
+    t44 = t31*t8
+    t45 = k[49]*t44*(mu[3] + mu[4])
+    C = np.zeros((count, 7, 7))
+    C[:, 0, 0] = k[51]
+    C[:, 0, 1] = k[52]*mu[3]
+    C[:, 0, 2] = 0.0
+    C[:, 0, 3] = t14
+    C[:, 0, 4] = t14
+    C[:, 0, 5] = k[34]*(mu[5]*t13 + t10*(mu[3] + mu[4]) + t16)
+    C[:, 0, 6] = k[34]*(mu[5]*t15 + t16 + t9*(mu[3] + mu[4]))
+    C[:, 1, 0] = k[53]*mu[3]
+    C[:, 1, 1] = k[54]
+    C[:, 1, 2] = 0.0
+    C[:, 1, 3] = t23
+    C[:, 1, 4] = t23
+    C[:, 1, 5] = k[37]*(mu[4]*t26 + mu[5]*t19 + t25 + t27)
+    C[:, 1, 6] = k[37]*(mu[5]*t24 + t25 + t28*(mu[3] + mu[4]))
+    C[:, 2, 0] = 0.0
+    C[:, 2, 1] = 0.0
+    C[:, 2, 2] = k[55]
+    C[:, 2, 3] = 0.0
+    C[:, 2, 4] = 0.0
+    C[:, 2, 5] = k[40]*(t18 + t22)
+    C[:, 2, 6] = k[40]*(mu[5]*t17 + t18)
+    C[:, 3, 0] = k[42]*t30
+    C[:, 3, 1] = k[56]*t20
+    C[:, 3, 2] = 0.0
+    C[:, 3, 3] = k[42]*(k[57] + t35)
+    C[:, 3, 4] = k[42]*t35
+    C[:, 3, 5] = k[42]*t36
+    C[:, 3, 6] = k[42]*t38
+    C[:, 4, 0] = k[44]*t30
+    C[:, 4, 1] = k[58]*t20
+    C[:, 4, 2] = 0.0
+    C[:, 4, 3] = k[44]*t35
+    C[:, 4, 4] = k[44]*(k[59] + t35)
+    C[:, 4, 5] = k[44]*t36
+    C[:, 4, 6] = k[44]*t38
+    C[:, 5, 0] = k[46]*t21*t39
+    C[:, 5, 1] = k[60]*t27
+    C[:, 5, 2] = 0.0
+    C[:, 5, 3] = t41
+    C[:, 5, 4] = t41
+    C[:, 5, 5] = k[46]*(k[61] + t43)
+    C[:, 5, 6] = k[46]*(mu[5]*t42 + t43)
+    C[:, 6, 0] = k[48]*t39*t7
+    C[:, 6, 1] = k[62]*t29*t7
+    C[:, 6, 2] = 0.0
+    C[:, 6, 3] = t45
+    C[:, 6, 4] = t45
+    C[:, 6, 5] = k[63]*mu[5]*t2
+    C[:, 6, 6] = k[64]
     return C
 
 
@@ -936,66 +1574,137 @@ def coriolis_mu(q, mu, pp):
     """C(q, mu) mu (paper eq. 49).
 
     C_mu: (7,) velocity-dependent terms
-    175 operations (55 add, 113 mul, 4 sin, 3 cos), 46 temporaries.
+    162 operations (56 add, 100 mul, 3 sin, 3 cos), 46 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _coriolis_mu_batch(q, mu, pp)
     k = pp.k
-    t0 = mu[1]*mu[3]
-    t1 = sin(q[4])
-    t2 = mu[3]*t1
-    t3 = q[5] + q[6]
-    t4 = cos(t3)
-    t5 = k[24]*t4
-    t6 = mu[6]*t5
-    t7 = mu[4]*t1
-    t8 = cos(q[4])
-    t9 = sin(t3)
-    t10 = mu[5]*mu[6]
-    t11 = k[24]*t10*t9
-    t12 = (mu[6]*mu[6])
-    t13 = k[7]*t9
-    t14 = t12*t13
-    t15 = (mu[3]*mu[3])
-    t16 = sin(q[5])
-    t17 = k[6]*t16 + t13
-    t18 = t17*t8
-    t19 = (mu[4]*mu[4])
-    t20 = (mu[5]*mu[5])
-    t21 = mu[3]*mu[4]
-    t22 = 2.0*t21
-    t23 = cos(q[5])
-    t24 = k[7]*t4
-    t25 = 2.0*mu[5]
-    t26 = t25*(k[6]*t23 + t24)
-    t27 = mu[0]*mu[3]
-    t28 = k[25]*t4
-    t29 = mu[6]*t28
-    t30 = t29*t8
-    t31 = t1*t17
-    t32 = k[9]*t4
-    t33 = k[8]*t23 + t32
-    t34 = t33*t8
-    t35 = t25*t34
-    t36 = t16*t23
-    t37 = k[0]*t16 + k[1]*t9
-    t38 = t37*(k[18]*t23 + k[19]*t4)
-    t39 = mu[5]*(k[10]*t38 + k[26]*t36)
-    t40 = t29*t37
-    t41 = mu[3]*t39 + mu[3]*t40 + mu[4]*t39 + mu[4]*t40 - t0*t31 + t27*t8*(k[8]*t16 + k[9]*t9)
-    t42 = sin(q[6])
-    t43 = t1*t27
-    t44 = k[21]*t38 + k[22]*t36
-    t45 = t24*t37
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t5 + t2*t4
+    t7 = -t1*t2 + t4*t5
+    t8 = mu[1]*mu[3]
+    t9 = mu[3]*t0
+    t10 = k[24]*t7
+    t11 = mu[6]*t10
+    t12 = mu[4]*t0
+    t13 = mu[5]*mu[6]
+    t14 = k[24]*t13*t6
+    t15 = (mu[6]*mu[6])
+    t16 = k[7]*t6
+    t17 = t15*t16
+    t18 = (mu[3]*mu[3])
+    t19 = k[6]*t1 + t16
+    t20 = t19*t3
+    t21 = (mu[4]*mu[4])
+    t22 = (mu[5]*mu[5])
+    t23 = k[7]*t7
+    t24 = 2.0*mu[5]
+    t25 = t24*(k[6]*t4 + t23)
+    t26 = mu[3]*mu[4]
+    t27 = 2.0*t26
+    t28 = mu[0]*mu[3]
+    t29 = k[25]*t7
+    t30 = mu[6]*t29
+    t31 = t3*t30
+    t32 = t0*t19
+    t33 = k[9]*t7
+    t34 = k[8]*t4 + t33
+    t35 = t3*t34
+    t36 = t24*t35
+    t37 = t1*t4
+    t38 = k[0]*t1 + k[1]*t6
+    t39 = t38*(k[18]*t4 + k[19]*t7)
+    t40 = mu[5]*(k[10]*t39 + k[26]*t37)
+    t41 = t30*t38
+    t42 = t28*t3*(k[8]*t1 + k[9]*t6) - t32*t8 + t40*(mu[3] + mu[4]) + t41*(mu[3] + mu[4])
+    t43 = t0*t28
+    t44 = k[21]*t39 + k[22]*t37
+    t45 = t23*t38
     C_mu = np.zeros(7)
-    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t0 + t11*t8 + t14*t8 + t15*t18 + t18*t19 + t18*t20 + t18*t22
-         + t2*t26 + t2*t6 + t26*t7 + t6*t7))
-    C_mu[1] = (k[37]*(k[5]*t27 + k[67]*mu[1] + mu[3]*t30 + mu[3]*t35 + mu[4]*t30 + mu[4]*t35 + t1*t11
-         + t1*t14 + t15*t31 + t19*t31 + t20*t31 + t22*t31))
-    C_mu[2] = k[40]*(k[68]*mu[2] + t10*t28 + t12*t32 + t20*t33)
-    C_mu[3] = k[42]*(k[57]*mu[3] + t41)
-    C_mu[4] = k[44]*(k[59]*mu[4] + t41)
-    C_mu[5] = (k[46]*(k[23]*t12*t42 + k[29]*t10*t42 + k[61]*mu[5] - t0*t34 + t15*t44 + t19*t44
-         + t21*(k[27]*t38 + k[28]*t36) + t33*t43))
-    C_mu[6] = k[49]*(k[16]*t20*t42 + k[69]*mu[6] + t0*t24*t8 + t15*t45 + t19*t45 + t21*t37*t5 + t32*t43)
+    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t8 + t12*(t11 + t25) + t20*(t18 + t21 + t22 + t27)
+         + t3*(t14 + t17) + t9*(t11 + t25)))
+    C_mu[1] = (k[37]*(k[5]*t28 + k[67]*mu[1] + t0*(t14 + t17) + t31*(mu[3] + mu[4])
+         + t32*(t18 + t21 + t22 + t27) + t36*(mu[3] + mu[4])))
+    C_mu[2] = k[40]*(k[68]*mu[2] + t13*t29 + t15*t33 + t22*t34)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t42)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t42)
+    C_mu[5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t37) + t34*t43
+         - t35*t8 + t44*(t18 + t21)))
+    C_mu[6] = k[49]*(k[16]*t2*t22 + k[69]*mu[6] + t10*t26*t38 + t23*t3*t8 + t33*t43 + t45*(t18 + t21))
+    return C_mu
+
+
+def _coriolis_mu_batch(q, mu, pp):
+    """coriolis_mu at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t5 + t2*t4
+    t7 = -t1*t2 + t4*t5
+    t8 = mu[1]*mu[3]
+    t9 = mu[3]*t0
+    t10 = k[24]*t7
+    t11 = mu[6]*t10
+    t12 = mu[4]*t0
+    t13 = mu[5]*mu[6]
+    t14 = k[24]*t13*t6
+    t15 = (mu[6]*mu[6])
+    t16 = k[7]*t6
+    t17 = t15*t16
+    t18 = (mu[3]*mu[3])
+    t19 = k[6]*t1 + t16
+    t20 = t19*t3
+    t21 = (mu[4]*mu[4])
+    t22 = (mu[5]*mu[5])
+    t23 = k[7]*t7
+    t24 = 2.0*mu[5]
+    t25 = t24*(k[6]*t4 + t23)
+    t26 = mu[3]*mu[4]
+    t27 = 2.0*t26
+    t28 = mu[0]*mu[3]
+    t29 = k[25]*t7
+    t30 = mu[6]*t29
+    t31 = t3*t30
+    t32 = t0*t19
+    t33 = k[9]*t7
+    t34 = k[8]*t4 + t33
+    t35 = t3*t34
+    t36 = t24*t35
+    t37 = t1*t4
+    t38 = k[0]*t1 + k[1]*t6
+    t39 = t38*(k[18]*t4 + k[19]*t7)
+    t40 = mu[5]*(k[10]*t39 + k[26]*t37)
+    t41 = t30*t38
+    t42 = t28*t3*(k[8]*t1 + k[9]*t6) - t32*t8 + t40*(mu[3] + mu[4]) + t41*(mu[3] + mu[4])
+    t43 = t0*t28
+    t44 = k[21]*t39 + k[22]*t37
+    t45 = t23*t38
+    C_mu = np.zeros((count, 7))
+    C_mu[:, 0] = (k[34]*(k[65]*mu[0] + k[66]*t8 + t12*(t11 + t25) + t20*(t18 + t21 + t22 + t27)
+         + t3*(t14 + t17) + t9*(t11 + t25)))
+    C_mu[:, 1] = (k[37]*(k[5]*t28 + k[67]*mu[1] + t0*(t14 + t17) + t31*(mu[3] + mu[4])
+         + t32*(t18 + t21 + t22 + t27) + t36*(mu[3] + mu[4])))
+    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t13*t29 + t15*t33 + t22*t34)
+    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t42)
+    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t42)
+    C_mu[:, 5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t37) + t34*t43
+         - t35*t8 + t44*(t18 + t21)))
+    C_mu[:, 6] = k[49]*(k[16]*t2*t22 + k[69]*mu[6] + t10*t26*t38 + t23*t3*t8 + t33*t43 + t45*(t18 + t21))
     return C_mu
 
 
@@ -1003,14 +1712,34 @@ def gravity(q, pp):
     """Reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50).
 
     g: (7,) hover offset
-    8 operations (2 add, 4 mul, 2 sin), 1 temporaries.
+    8 operations (2 add, 4 mul, 2 sin), 2 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7)) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _gravity_batch(q, pp)
     k = pp.k
-    t0 = sin(q[5] + q[6])
+    t0 = sin(q[5])
+    t1 = sin(q[5] + q[6])
     g = np.zeros(7)
     g[2] = k[70]
-    g[5] = k[46]*(k[31]*sin(q[5]) + k[32]*t0)
-    g[6] = k[71]*t0
+    g[5] = k[46]*(k[31]*t0 + k[32]*t1)
+    g[6] = k[71]*t1
+    return g
+
+
+def _gravity_batch(q, pp):
+    """gravity at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[5])
+    t1 = sin(q[5] + q[6])
+    g = np.zeros((count, 7))
+    g[:, 2] = k[70]
+    g[:, 5] = k[46]*(k[31]*t0 + k[32]*t1)
+    g[:, 6] = k[71]*t1
     return g
 
 
@@ -1018,179 +1747,350 @@ def regressor(q, mu, mu_dot, pp):
     """Identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
 
     Y: (7, 48) row-major, block-sparse
-    500 operations (176 add, 318 mul, 3 sin, 3 cos), 104 temporaries.
+    378 operations (176 add, 196 mul, 3 sin, 3 cos), 100 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
-    t0 = sin(q[5])
-    t1 = cos(q[6])
-    t2 = t0*t1
-    t3 = sin(q[4])
-    t4 = mu_dot[3]*t3
-    t5 = sin(q[6])
-    t6 = cos(q[5])
-    t7 = t5*t6
-    t8 = mu_dot[4]*t3
-    t9 = mu_dot[5]*t0
-    t10 = cos(q[4])
-    t11 = t10*t5
-    t12 = t0*t10
-    t13 = mu_dot[6]*t5
+    if getattr(q, "ndim", 1) == 2:
+        return _regressor_batch(q, mu, mu_dot, pp)
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t5
+    t7 = t0*t6
+    t8 = t2*t4
+    t9 = t0*t8
+    t10 = mu_dot[5]*t1
+    t11 = t2*t3
+    t12 = t1*t3
+    t13 = mu_dot[6]*t2
     t14 = (mu[3]*mu[3])
-    t15 = t10*t14
+    t15 = t3*t6
     t16 = (mu[4]*mu[4])
-    t17 = t10*t16
-    t18 = (mu[5]*mu[5])
-    t19 = t10*t2
-    t20 = t18*t6
-    t21 = (mu[6]*mu[6])
-    t22 = t10*t7
-    t23 = 2.0*mu[4]
-    t24 = mu[3]*t23
-    t25 = t1*t6
-    t26 = t25*t3
-    t27 = mu[3]*mu[5]
-    t28 = 2.0*t27
-    t29 = 2.0*mu[6]
-    t30 = mu[3]*t29
-    t31 = mu[5]*t23
-    t32 = mu[6]*t23
-    t33 = mu[5]*t29
-    t34 = t0*t3
-    t35 = t3*t6
-    t36 = mu[1]*mu[3]
-    t37 = t3*t5
-    t38 = t14*t3
-    t39 = t16*t3
-    t40 = t2*t3
-    t41 = t3*t7
-    t42 = 2.0*t5
-    t43 = t27*t42
-    t44 = mu[6]*t42
-    t45 = mu[3]*t44
-    t46 = mu[4]*mu[5]*t42
-    t47 = mu[4]*t44
-    t48 = t10*t6
-    t49 = mu[0]*mu[3]
-    t50 = mu[5]*t44
-    t51 = t21*t5
-    t52 = (-mu_dot[0]*t40 - mu_dot[0]*t41 + mu_dot[1]*t19 + mu_dot[1]*t22 + t19*t49 + t22*t49 + t36*t40
-         + t36*t41)
-    t53 = (t1*t1)
-    t54 = mu_dot[3]*t53
-    t55 = mu_dot[4]*t53
-    t56 = 2.0*t1
-    t57 = t5*t56
-    t58 = t0*t6
-    t59 = mu[6]*t57
-    t60 = mu[4]*mu[5]
-    t61 = (t6*t6)
-    t62 = 2.0*t61
-    t63 = 2.0*t7
-    t64 = t2*t63
-    t65 = 4.0*t27
-    t66 = t53*t58
-    t67 = 4.0*t61
-    t68 = t5*t67
-    t69 = t27*t68
-    t70 = 4.0*t66
-    t71 = mu[6]*t70
-    t72 = mu[3]*t5
-    t73 = mu[6]*t1*t67
-    t74 = t60*t68
-    t75 = mu[4]*t5
-    t76 = (-mu[3]*t59 + mu[3]*t71 - mu[4]*t59 + mu[4]*t71 + mu_dot[3]*t64 + mu_dot[4]*t64 + t1*t69
-         + t1*t74 - t27*t57 - t30*t58 - t32*t58 - t54*t62 + t54 - t55*t62 + t55 - t57*t60 + t60*t70
-         + t65*t66 + t72*t73 + t73*t75)
-    t77 = mu_dot[3]*t61
-    t78 = mu_dot[4]*t61
-    t79 = t0*t63
-    t80 = mu[6]*t62
-    t81 = t2*t6
-    t82 = 4.0*t81
-    t83 = (mu_dot[3]*t56 + mu_dot[3]*t79 + mu_dot[4]*t56 + mu_dot[4]*t79 + t30*t81 + t32*t81 - t43
-         - t45 - t46 - t47 - t56*t77 - t56*t78 + t60*t82 + t65*t81 + t69 + t72*t80 + t74 + t75*t80)
-    t84 = -mu_dot[0]*t34 + mu_dot[1]*t12 + t12*t49 + t34*t36
-    t85 = t28*t58 + t31*t58 - t77 - t78
-    t86 = t10*t25
-    t87 = t12*t5
-    t88 = t34*t5
-    t89 = (mu_dot[0]*t86 - mu_dot[0]*t87 + mu_dot[1]*t26 - mu_dot[1]*t88 + mu_dot[2]*t2 + mu_dot[2]*t7
-         + t26*t49 - t36*t86 + t36*t87 - t49*t88)
-    t90 = mu[3]*mu[4]
-    t91 = mu[4]*t72
-    t92 = t67*t91
-    t93 = t14*t58
-    t94 = 2.0*t53
-    t95 = t14*t5*t61
-    t96 = t16*t58
-    t97 = t16*t5*t61
-    t98 = (-2.0*mu[3]*mu[4]*t1*t5 - t1*t14*t5 - t1*t16*t5 + t1*t92 + t56*t95 + t56*t97 + t70*t90
-         + t93*t94 + t94*t96)
-    t99 = t2 + t7
-    t100 = t14*t81
-    t101 = t16*t81
-    t102 = -2.0*mu[3]*mu[4]*t5 - t14*t5 - t16*t5
-    t103 = t24*t58
+    t17 = (mu[5]*mu[5])
+    t18 = (mu[6]*mu[6])
+    t19 = t3*t8
+    t20 = t17*t4
+    t21 = mu[3]*mu[5]
+    t22 = t4*t5
+    t23 = t0*t22
+    t24 = 2.0*t23
+    t25 = 2.0*mu[3]
+    t26 = mu[6]*t25
+    t27 = mu[4]*mu[5]
+    t28 = 2.0*mu[6]
+    t29 = mu[4]*t28
+    t30 = mu[4]*t25
+    t31 = mu[5]*t28
+    t32 = t0*t1
+    t33 = t0*t4
+    t34 = 2.0*t33
+    t35 = mu[1]*mu[3]
+    t36 = t0*t2
+    t37 = 2.0*t2
+    t38 = t21*t37
+    t39 = mu[6]*t37
+    t40 = mu[3]*t39
+    t41 = mu[4]*mu[5]*t37
+    t42 = mu[4]*t39
+    t43 = t3*t4
+    t44 = 2.0*t43
+    t45 = mu[0]*mu[3]
+    t46 = mu[5]*t39
+    t47 = t18*t2
+    t48 = (t15*(mu_dot[1] + t45) + t19*(mu_dot[1] + t45) + t7*(-mu_dot[0] + t35)
+         + t9*(-mu_dot[0] + t35))
+    t49 = (t5*t5)
+    t50 = mu_dot[3]*t49
+    t51 = mu_dot[4]*t49
+    t52 = t1*t4
+    t53 = 2.0*t5
+    t54 = t2*t53
+    t55 = mu[6]*t54
+    t56 = 2.0*t8
+    t57 = t56*t6
+    t58 = (t4*t4)
+    t59 = 2.0*t58
+    t60 = 4.0*t21
+    t61 = t49*t52
+    t62 = 4.0*t61
+    t63 = mu[6]*t62
+    t64 = 4.0*t58
+    t65 = t2*t64
+    t66 = t21*t65
+    t67 = mu[3]*t2
+    t68 = mu[6]*t5*t64
+    t69 = t27*t65
+    t70 = mu[4]*t2
+    t71 = (-t21*t54 + t27*(-t54 + t62) + t5*(t66 + t69) + t50 + t51 + t52*(-t26 - t29)
+         + t55*(-mu[3] - mu[4]) + t57*(mu_dot[3] + mu_dot[4]) + t59*(-t50 - t51) + t60*t61
+         + t63*(mu[3] + mu[4]) + t68*(t67 + t70))
+    t72 = t1*t56
+    t73 = mu_dot[3]*t58
+    t74 = mu_dot[4]*t58
+    t75 = t4*t6
+    t76 = 4.0*t75
+    t77 = mu[6]*t59
+    t78 = (t27*t76 - t38 - t40 - t41 - t42 + t53*(mu_dot[3] + mu_dot[4] - t73 - t74) + t66 + t69
+         + t72*(mu_dot[3] + mu_dot[4]) + t75*(t26 + t29 + t60) + t77*(t67 + t70))
+    t79 = t12*(mu_dot[1] + t45) + t32*(-mu_dot[0] + t35)
+    t80 = 2.0*t52
+    t81 = -t73 - t74 + t80*(t21 + t27)
+    t82 = t22*t3
+    t83 = t2*t32
+    t84 = t12*t2
+    t85 = (mu_dot[0]*(t82 - t84) + mu_dot[2]*(t6 + t8) + t23*(mu_dot[1] + t45) + t35*(-t82 + t84)
+         + t83*(-mu_dot[1] - t45))
+    t86 = mu[3]*mu[4]
+    t87 = mu[4]*t67
+    t88 = t64*t87
+    t89 = t14*t52
+    t90 = 2.0*t49
+    t91 = t16*t52
+    t92 = t14*t2*t58
+    t93 = t16*t2*t58
+    t94 = t5*(t2*(-2.0*mu[3]*mu[4] - t14 - t16) + t88) + t53*(t92 + t93) + t62*t86 + t90*(t89 + t91)
+    t95 = t6 + t8
+    t96 = t14*t75
+    t97 = t16*t75
+    t98 = t2*(-2.0*mu[3]*mu[4] - t14 - t16)
+    t99 = t30*t52
     Y = np.zeros((7, 48))
     Y[0, 0] = mu[0]
-    Y[0, 1] = (2.0*mu[3]*mu[5]*t0*t3*t5 + 2.0*mu[3]*mu[6]*t0*t3*t5 + 2.0*mu[4]*mu[5]*t0*t3*t5
-         + 2.0*mu[4]*mu[6]*t0*t3*t5 + mu_dot[5]*t1*t10*t6 + mu_dot[6]*t1*t10*t6 - t11*t20 - t11*t9
-         - t12*t13 - t15*t2 - t15*t7 - t17*t2 - t17*t7 - t18*t19 - t19*t21 - t19*t24 - t19*t33
-         - t2*t4 - t2*t8 - t21*t22 - t22*t24 - t22*t33 - t26*t28 - t26*t30 - t26*t31 - t26*t32
-         - t4*t7 - t7*t8)
-    Y[0, 2] = (-mu_dot[3]*t34 - mu_dot[4]*t34 + mu_dot[5]*t10*t6 - t12*t14 - t12*t16 - t12*t18 - t12*t24
-         - t28*t35 - t31*t35)
-    Y[0, 3] = -t36
+    Y[0, 1] = (t0*t1*t2*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6])) + t11*(-t10 - t20)
+         - t12*t13 + t15*(-t14 - t16 - t17 - t18 - t30 - t31) + t19*(-t14 - t16 - t18 - t30 - t31)
+         + t23*(-t26 - t29) + t24*(-t21 - t27) + t3*t4*t5*(mu_dot[5] + mu_dot[6])
+         + t7*(-mu_dot[3] - mu_dot[4]) + t9*(-mu_dot[3] - mu_dot[4]))
+    Y[0, 2] = (mu_dot[5]*t3*t4 + t12*(-t14 - t16 - t17 - t30) + t32*(-mu_dot[3] - mu_dot[4])
+         + t34*(-t21 - t27))
+    Y[0, 3] = -t35
     Y[0, 4] = mu_dot[0]
     Y[1, 5] = mu[1]
-    Y[1, 6] = (2.0*mu[3]*mu[5]*t1*t10*t6 + 2.0*mu[3]*mu[6]*t1*t10*t6 + 2.0*mu[4]*mu[5]*t1*t10*t6
-         + 2.0*mu[4]*mu[6]*t1*t10*t6 + mu_dot[3]*t0*t1*t10 + mu_dot[3]*t10*t5*t6
-         + mu_dot[4]*t0*t1*t10 + mu_dot[4]*t10*t5*t6 + mu_dot[5]*t1*t3*t6 + mu_dot[6]*t1*t3*t6
-         - t12*t43 - t12*t45 - t12*t46 - t12*t47 - t13*t34 - t18*t40 - t2*t38 - t2*t39 - t20*t37
-         - t21*t40 - t21*t41 - t24*t40 - t24*t41 - t33*t40 - t33*t41 - t37*t9 - t38*t7 - t39*t7)
-    Y[1, 7] = (mu_dot[3]*t12 + mu_dot[4]*t12 + mu_dot[5]*t3*t6 - t14*t34 - t16*t34 - t18*t34 - t24*t34
-         + t28*t48 + t31*t48)
-    Y[1, 8] = t49
+    Y[1, 6] = (t0*t4*t5*(mu_dot[5] + mu_dot[6]) + t12*(-t38 - t40 - t41 - t42) - t13*t32
+         + t3*(t1*t5*(mu_dot[3] + mu_dot[4]) + t4*(t2*(mu_dot[3] + mu_dot[4]) + t5*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6]))))
+         + t36*(-t10 - t20) + t7*(-t14 - t16 - t17 - t18 - t30 - t31)
+         + t9*(-t14 - t16 - t18 - t30 - t31))
+    Y[1, 7] = (mu_dot[5]*t0*t4 + t12*(mu_dot[3] + mu_dot[4]) + t32*(-t14 - t16 - t17 - t30)
+         + t44*(t21 + t27))
+    Y[1, 8] = t45
     Y[1, 9] = mu_dot[1]
     Y[2, 10] = mu[2]
-    Y[2, 11] = (mu_dot[5]*t7 + mu_dot[6]*t2 + mu_dot[6]*t7 - t0*t18*t5 - t0*t50 - t0*t51 + t1*t20 + t1*t9
-         + t21*t25 + t25*t33)
-    Y[2, 12] = t20 + t9
+    Y[2, 11] = (mu_dot[6]*t6 + t1*(-t17*t2 - t46 - t47) + t22*(t18 + t31) + t5*(t10 + t20)
+         + t8*(mu_dot[5] + mu_dot[6]))
+    Y[2, 12] = t10 + t20
     Y[2, 13] = 1.0
     Y[2, 14] = mu_dot[2]
     Y[3, 15] = mu[3]
-    Y[3, 16] = t52
-    Y[3, 17] = t76
-    Y[3, 18] = t83
-    Y[3, 19] = t84
+    Y[3, 16] = t48
+    Y[3, 17] = t71
+    Y[3, 18] = t78
+    Y[3, 19] = t79
     Y[3, 20] = mu_dot[4]
-    Y[3, 21] = t85
+    Y[3, 21] = t81
     Y[3, 22] = mu_dot[3]
     Y[4, 23] = mu[4]
-    Y[4, 24] = t52
-    Y[4, 25] = t76
-    Y[4, 26] = t83
-    Y[4, 27] = t84
+    Y[4, 24] = t48
+    Y[4, 25] = t71
+    Y[4, 26] = t78
+    Y[4, 27] = t79
     Y[4, 28] = mu_dot[3]
-    Y[4, 29] = t85
+    Y[4, 29] = t81
     Y[4, 30] = mu_dot[4]
     Y[5, 31] = mu[5]
-    Y[5, 32] = t89
-    Y[5, 33] = -t98
-    Y[5, 34] = t99
-    Y[5, 35] = (2.0*mu_dot[5]*t1 + mu_dot[6]*t1 - 2.0*t100 - 2.0*t101 - t102 - t50 - t51 - t82*t90 - t92
-         - 2.0*t95 - 2.0*t97)
+    Y[5, 32] = t85
+    Y[5, 33] = -t94
+    Y[5, 34] = t95
+    Y[5, 35] = (-t46 - t47 + t5*(2.0*mu_dot[5] + mu_dot[6]) - t76*t86 - t88 - 2.0*t92 - 2.0*t93 - 2.0*t96
+         - 2.0*t97 - t98)
     Y[5, 36] = mu_dot[6]
-    Y[5, 37] = mu_dot[0]*t48 + mu_dot[1]*t35 + mu_dot[2]*t0 + t35*t49 - t36*t48
-    Y[5, 38] = t0
-    Y[5, 39] = -t103 - t93 - t96
+    Y[5, 37] = mu_dot[2]*t1 + t33*(mu_dot[1] + t45) + t43*(mu_dot[0] - t35)
+    Y[5, 38] = t1
+    Y[5, 39] = -t89 - t91 - t99
     Y[5, 40] = mu_dot[5]
     Y[6, 41] = mu[6]
-    Y[6, 42] = t89
-    Y[6, 43] = t103 + t93 + t96 - t98
-    Y[6, 44] = t99
-    Y[6, 45] = mu_dot[5]*t1 - t100 - t101 - t102 + t18*t5 - t24*t81 - t62*t91 - t95 - t97
+    Y[6, 42] = t85
+    Y[6, 43] = t89 + t91 - t94 + t99
+    Y[6, 44] = t95
+    Y[6, 45] = mu_dot[5]*t5 + t17*t2 - t30*t75 - t59*t87 - t92 - t93 - t96 - t97 - t98
     Y[6, 46] = mu_dot[5]
     Y[6, 47] = mu_dot[6]
+    return Y
+
+
+def _regressor_batch(q, mu, mu_dot, pp):
+    """regressor at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    mu_dot = _batch_input(mu_dot, "mu_dot", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    t0 = sin(q[4])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[4])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = t1*t5
+    t7 = t0*t6
+    t8 = t2*t4
+    t9 = t0*t8
+    t10 = mu_dot[5]*t1
+    t11 = t2*t3
+    t12 = t1*t3
+    t13 = mu_dot[6]*t2
+    t14 = (mu[3]*mu[3])
+    t15 = t3*t6
+    t16 = (mu[4]*mu[4])
+    t17 = (mu[5]*mu[5])
+    t18 = (mu[6]*mu[6])
+    t19 = t3*t8
+    t20 = t17*t4
+    t21 = mu[3]*mu[5]
+    t22 = t4*t5
+    t23 = t0*t22
+    t24 = 2.0*t23
+    t25 = 2.0*mu[3]
+    t26 = mu[6]*t25
+    t27 = mu[4]*mu[5]
+    t28 = 2.0*mu[6]
+    t29 = mu[4]*t28
+    t30 = mu[4]*t25
+    t31 = mu[5]*t28
+    t32 = t0*t1
+    t33 = t0*t4
+    t34 = 2.0*t33
+    t35 = mu[1]*mu[3]
+    t36 = t0*t2
+    t37 = 2.0*t2
+    t38 = t21*t37
+    t39 = mu[6]*t37
+    t40 = mu[3]*t39
+    t41 = mu[4]*mu[5]*t37
+    t42 = mu[4]*t39
+    t43 = t3*t4
+    t44 = 2.0*t43
+    t45 = mu[0]*mu[3]
+    t46 = mu[5]*t39
+    t47 = t18*t2
+    t48 = (t15*(mu_dot[1] + t45) + t19*(mu_dot[1] + t45) + t7*(-mu_dot[0] + t35)
+         + t9*(-mu_dot[0] + t35))
+    t49 = (t5*t5)
+    t50 = mu_dot[3]*t49
+    t51 = mu_dot[4]*t49
+    t52 = t1*t4
+    t53 = 2.0*t5
+    t54 = t2*t53
+    t55 = mu[6]*t54
+    t56 = 2.0*t8
+    t57 = t56*t6
+    t58 = (t4*t4)
+    t59 = 2.0*t58
+    t60 = 4.0*t21
+    t61 = t49*t52
+    t62 = 4.0*t61
+    t63 = mu[6]*t62
+    t64 = 4.0*t58
+    t65 = t2*t64
+    t66 = t21*t65
+    t67 = mu[3]*t2
+    t68 = mu[6]*t5*t64
+    t69 = t27*t65
+    t70 = mu[4]*t2
+    t71 = (-t21*t54 + t27*(-t54 + t62) + t5*(t66 + t69) + t50 + t51 + t52*(-t26 - t29)
+         + t55*(-mu[3] - mu[4]) + t57*(mu_dot[3] + mu_dot[4]) + t59*(-t50 - t51) + t60*t61
+         + t63*(mu[3] + mu[4]) + t68*(t67 + t70))
+    t72 = t1*t56
+    t73 = mu_dot[3]*t58
+    t74 = mu_dot[4]*t58
+    t75 = t4*t6
+    t76 = 4.0*t75
+    t77 = mu[6]*t59
+    t78 = (t27*t76 - t38 - t40 - t41 - t42 + t53*(mu_dot[3] + mu_dot[4] - t73 - t74) + t66 + t69
+         + t72*(mu_dot[3] + mu_dot[4]) + t75*(t26 + t29 + t60) + t77*(t67 + t70))
+    t79 = t12*(mu_dot[1] + t45) + t32*(-mu_dot[0] + t35)
+    t80 = 2.0*t52
+    t81 = -t73 - t74 + t80*(t21 + t27)
+    t82 = t22*t3
+    t83 = t2*t32
+    t84 = t12*t2
+    t85 = (mu_dot[0]*(t82 - t84) + mu_dot[2]*(t6 + t8) + t23*(mu_dot[1] + t45) + t35*(-t82 + t84)
+         + t83*(-mu_dot[1] - t45))
+    t86 = mu[3]*mu[4]
+    t87 = mu[4]*t67
+    t88 = t64*t87
+    t89 = t14*t52
+    t90 = 2.0*t49
+    t91 = t16*t52
+    t92 = t14*t2*t58
+    t93 = t16*t2*t58
+    t94 = t5*(t2*(-2.0*mu[3]*mu[4] - t14 - t16) + t88) + t53*(t92 + t93) + t62*t86 + t90*(t89 + t91)
+    t95 = t6 + t8
+    t96 = t14*t75
+    t97 = t16*t75
+    t98 = t2*(-2.0*mu[3]*mu[4] - t14 - t16)
+    t99 = t30*t52
+    Y = np.zeros((count, 7, 48))
+    Y[:, 0, 0] = mu[0]
+    Y[:, 0, 1] = (t0*t1*t2*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6])) + t11*(-t10 - t20)
+         - t12*t13 + t15*(-t14 - t16 - t17 - t18 - t30 - t31) + t19*(-t14 - t16 - t18 - t30 - t31)
+         + t23*(-t26 - t29) + t24*(-t21 - t27) + t3*t4*t5*(mu_dot[5] + mu_dot[6])
+         + t7*(-mu_dot[3] - mu_dot[4]) + t9*(-mu_dot[3] - mu_dot[4]))
+    Y[:, 0, 2] = (mu_dot[5]*t3*t4 + t12*(-t14 - t16 - t17 - t30) + t32*(-mu_dot[3] - mu_dot[4])
+         + t34*(-t21 - t27))
+    Y[:, 0, 3] = -t35
+    Y[:, 0, 4] = mu_dot[0]
+    Y[:, 1, 5] = mu[1]
+    Y[:, 1, 6] = (t0*t4*t5*(mu_dot[5] + mu_dot[6]) + t12*(-t38 - t40 - t41 - t42) - t13*t32
+         + t3*(t1*t5*(mu_dot[3] + mu_dot[4]) + t4*(t2*(mu_dot[3] + mu_dot[4]) + t5*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6]))))
+         + t36*(-t10 - t20) + t7*(-t14 - t16 - t17 - t18 - t30 - t31)
+         + t9*(-t14 - t16 - t18 - t30 - t31))
+    Y[:, 1, 7] = (mu_dot[5]*t0*t4 + t12*(mu_dot[3] + mu_dot[4]) + t32*(-t14 - t16 - t17 - t30)
+         + t44*(t21 + t27))
+    Y[:, 1, 8] = t45
+    Y[:, 1, 9] = mu_dot[1]
+    Y[:, 2, 10] = mu[2]
+    Y[:, 2, 11] = (mu_dot[6]*t6 + t1*(-t17*t2 - t46 - t47) + t22*(t18 + t31) + t5*(t10 + t20)
+         + t8*(mu_dot[5] + mu_dot[6]))
+    Y[:, 2, 12] = t10 + t20
+    Y[:, 2, 13] = 1.0
+    Y[:, 2, 14] = mu_dot[2]
+    Y[:, 3, 15] = mu[3]
+    Y[:, 3, 16] = t48
+    Y[:, 3, 17] = t71
+    Y[:, 3, 18] = t78
+    Y[:, 3, 19] = t79
+    Y[:, 3, 20] = mu_dot[4]
+    Y[:, 3, 21] = t81
+    Y[:, 3, 22] = mu_dot[3]
+    Y[:, 4, 23] = mu[4]
+    Y[:, 4, 24] = t48
+    Y[:, 4, 25] = t71
+    Y[:, 4, 26] = t78
+    Y[:, 4, 27] = t79
+    Y[:, 4, 28] = mu_dot[3]
+    Y[:, 4, 29] = t81
+    Y[:, 4, 30] = mu_dot[4]
+    Y[:, 5, 31] = mu[5]
+    Y[:, 5, 32] = t85
+    Y[:, 5, 33] = -t94
+    Y[:, 5, 34] = t95
+    Y[:, 5, 35] = (-t46 - t47 + t5*(2.0*mu_dot[5] + mu_dot[6]) - t76*t86 - t88 - 2.0*t92 - 2.0*t93 - 2.0*t96
+         - 2.0*t97 - t98)
+    Y[:, 5, 36] = mu_dot[6]
+    Y[:, 5, 37] = mu_dot[2]*t1 + t33*(mu_dot[1] + t45) + t43*(mu_dot[0] - t35)
+    Y[:, 5, 38] = t1
+    Y[:, 5, 39] = -t89 - t91 - t99
+    Y[:, 5, 40] = mu_dot[5]
+    Y[:, 6, 41] = mu[6]
+    Y[:, 6, 42] = t85
+    Y[:, 6, 43] = t89 + t91 - t94 + t99
+    Y[:, 6, 44] = t95
+    Y[:, 6, 45] = mu_dot[5]*t5 + t17*t2 - t30*t75 - t59*t87 - t92 - t93 - t96 - t97 - t98
+    Y[:, 6, 46] = mu_dot[5]
+    Y[:, 6, 47] = mu_dot[6]
     return Y
 
 
@@ -1262,102 +2162,104 @@ def fused_terms(q, mu, pp):
     C_mu: (7,) C(q, mu) mu
     g: (7,) g(q)
     q_dot: (7,) T(q) mu
-    248 operations (71 add, 165 mul, 6 sin, 6 cos), 66 temporaries.
+    238 operations (74 add, 156 mul, 4 sin, 4 cos), 64 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
     """
+    if getattr(q, "ndim", 1) == 2:
+        return _fused_terms_batch(q, mu, pp)
     k = pp.k
-    t0 = q[3] + q[4]
-    t1 = cos(t0)
+    t0 = sin(q[3])
+    t1 = sin(q[4])
     t2 = sin(q[5])
-    t3 = q[5] + q[6]
-    t4 = sin(t3)
-    t5 = k[1]*t4
-    t6 = k[0]*t2 + t5
-    t7 = t1*t6
-    t8 = sin(t0)
-    t9 = t6*t8
-    t10 = cos(q[5])
-    t11 = cos(t3)
-    t12 = cos(q[3])
-    t13 = sin(q[3])
-    t14 = -t9
-    t15 = k[1]*t11
-    t16 = k[0]*t10 + t15
-    t17 = k[7]*t4
-    t18 = k[6]*t2 + t17
-    t19 = sin(q[4])
-    t20 = t18*t19
-    t21 = k[34]*t20
-    t22 = k[9]*t11
-    t23 = k[8]*t10 + t22
-    t24 = cos(q[4])
-    t25 = t23*t24
-    t26 = t11*t24
-    t27 = k[8]*t2 + k[9]*t4
-    t28 = t24*t27
+    t3 = sin(q[6])
+    t4 = cos(q[3])
+    t5 = cos(q[4])
+    t6 = cos(q[5])
+    t7 = cos(q[6])
+    t8 = t0*t5 + t1*t4
+    t9 = t2*t7 + t3*t6
+    t10 = -t0*t1 + t4*t5
+    t11 = -t2*t3 + t6*t7
+    t12 = k[1]*t9
+    t13 = k[0]*t2 + t12
+    t14 = t10*t13
+    t15 = t13*t8
+    t16 = -t15
+    t17 = k[1]*t11
+    t18 = k[0]*t6 + t17
+    t19 = k[7]*t9
+    t20 = k[6]*t2 + t19
+    t21 = t1*t20
+    t22 = k[34]*t21
+    t23 = k[9]*t11
+    t24 = k[8]*t6 + t23
+    t25 = t24*t5
+    t26 = t11*t5
+    t27 = k[8]*t2 + k[9]*t9
+    t28 = t27*t5
     t29 = k[37]*t28
-    t30 = t19*t23
-    t31 = t11*t19
-    t32 = k[10]*(t6*t6) + k[11]*(t2*t2)
+    t30 = t1*t24
+    t31 = t1*t11
+    t32 = k[10]*(t13*t13) + k[11]*(t2*t2)
     t33 = k[13] + t32
-    t34 = cos(q[6])
-    t35 = k[16]*t34 + k[17]
-    t36 = mu[1]*mu[3]
-    t37 = mu[3]*mu[6]
-    t38 = k[24]*t31
-    t39 = mu[4]*mu[6]
-    t40 = mu[5]*mu[6]
-    t41 = k[24]*t4*t40
-    t42 = (mu[6]*mu[6])
-    t43 = t17*t42
-    t44 = (mu[3]*mu[3])
-    t45 = t18*t24
-    t46 = (mu[4]*mu[4])
-    t47 = (mu[5]*mu[5])
-    t48 = mu[3]*mu[4]
-    t49 = 2.0*t48
-    t50 = 2.0*mu[5]
-    t51 = mu[3]*t50
-    t52 = k[7]*t11
-    t53 = t19*(k[6]*t10 + t52)
-    t54 = mu[4]*t50
-    t55 = mu[0]*mu[3]
-    t56 = k[25]*t26
-    t57 = k[25]*t11
-    t58 = t10*t2
-    t59 = t6*(k[18]*t10 + k[19]*t11)
-    t60 = mu[5]*(k[10]*t59 + k[26]*t58)
-    t61 = t57*t6
-    t62 = mu[3]*t60 + mu[4]*t60 - t20*t36 + t28*t55 + t37*t61 + t39*t61
-    t63 = sin(q[6])
-    t64 = k[21]*t59 + k[22]*t58
-    t65 = t52*t6
+    t34 = k[16]*t7 + k[17]
+    t35 = mu[1]*mu[3]
+    t36 = mu[3]*mu[6]
+    t37 = k[24]*t31
+    t38 = mu[4]*mu[6]
+    t39 = mu[5]*mu[6]
+    t40 = k[24]*t39*t9
+    t41 = (mu[6]*mu[6])
+    t42 = t19*t41
+    t43 = (mu[3]*mu[3])
+    t44 = t20*t5
+    t45 = (mu[4]*mu[4])
+    t46 = (mu[5]*mu[5])
+    t47 = 2.0*mu[5]
+    t48 = mu[3]*t47
+    t49 = k[7]*t11
+    t50 = t1*(k[6]*t6 + t49)
+    t51 = mu[4]*t47
+    t52 = mu[3]*mu[4]
+    t53 = 2.0*t52
+    t54 = mu[0]*mu[3]
+    t55 = k[25]*t26
+    t56 = k[25]*t11
+    t57 = t2*t6
+    t58 = t13*(k[18]*t6 + k[19]*t11)
+    t59 = mu[5]*(k[10]*t58 + k[26]*t57)
+    t60 = t13*t56
+    t61 = -t21*t35 + t28*t54 + t59*(mu[3] + mu[4]) + t60*(t36 + t38)
+    t62 = k[21]*t58 + k[22]*t57
+    t63 = t13*t49
     xi = np.zeros(4)
-    xi[0] = q[0] + t7
-    xi[1] = q[1] + t9
-    xi[2] = k[2]*t10 + k[3]*t11 + k[4] + q[2]
-    xi[3] = t0
+    xi[0] = q[0] + t14
+    xi[1] = q[1] + t15
+    xi[2] = k[2]*t6 + k[3]*t11 + k[4] + q[2]
+    xi[3] = q[3] + q[4]
     J = np.zeros((4, 7))
-    J[0, 0] = t12
-    J[0, 1] = -t13
+    J[0, 0] = t4
+    J[0, 1] = -t0
     J[0, 2] = 0.0
-    J[0, 3] = t14
-    J[0, 4] = t14
-    J[0, 5] = t1*t16
-    J[0, 6] = t1*t15
-    J[1, 0] = t13
-    J[1, 1] = t12
+    J[0, 3] = t16
+    J[0, 4] = t16
+    J[0, 5] = t10*t18
+    J[0, 6] = t10*t17
+    J[1, 0] = t0
+    J[1, 1] = t4
     J[1, 2] = 0.0
-    J[1, 3] = t7
-    J[1, 4] = t7
-    J[1, 5] = t16*t8
-    J[1, 6] = t15*t8
+    J[1, 3] = t14
+    J[1, 4] = t14
+    J[1, 5] = t18*t8
+    J[1, 6] = t17*t8
     J[2, 0] = 0.0
     J[2, 1] = 0.0
     J[2, 2] = 1.0
     J[2, 3] = 0.0
     J[2, 4] = 0.0
-    J[2, 5] = t6
-    J[2, 6] = t5
+    J[2, 5] = t13
+    J[2, 6] = t12
     J[3, 0] = 0.0
     J[3, 1] = 0.0
     J[3, 2] = 0.0
@@ -1369,8 +2271,8 @@ def fused_terms(q, mu, pp):
     M[0, 0] = k[33]
     M[0, 1] = 0.0
     M[0, 2] = 0.0
-    M[0, 3] = t21
-    M[0, 4] = t21
+    M[0, 3] = t22
+    M[0, 4] = t22
     M[0, 5] = k[34]*t25
     M[0, 6] = k[35]*t26
     M[1, 0] = 0.0
@@ -1386,15 +2288,15 @@ def fused_terms(q, mu, pp):
     M[2, 3] = 0.0
     M[2, 4] = 0.0
     M[2, 5] = k[40]*t27
-    M[2, 6] = k[41]*t4
-    M[3, 0] = k[42]*t20
+    M[2, 6] = k[41]*t9
+    M[3, 0] = k[42]*t21
     M[3, 1] = k[42]*t28
     M[3, 2] = 0.0
     M[3, 3] = k[42]*(k[43] + t32)
     M[3, 4] = k[42]*t33
     M[3, 5] = 0.0
     M[3, 6] = 0.0
-    M[4, 0] = k[44]*t20
+    M[4, 0] = k[44]*t21
     M[4, 1] = k[44]*t28
     M[4, 2] = 0.0
     M[4, 3] = k[44]*t33
@@ -1406,37 +2308,550 @@ def fused_terms(q, mu, pp):
     M[5, 2] = k[46]*t27
     M[5, 3] = 0.0
     M[5, 4] = 0.0
-    M[5, 5] = k[46]*(k[14]*t34 + k[47])
-    M[5, 6] = k[46]*t35
+    M[5, 5] = k[46]*(k[14]*t7 + k[47])
+    M[5, 6] = k[46]*t34
     M[6, 0] = k[48]*t26
     M[6, 1] = k[48]*t31
-    M[6, 2] = k[48]*t4
+    M[6, 2] = k[48]*t9
     M[6, 3] = 0.0
     M[6, 4] = 0.0
-    M[6, 5] = k[49]*t35
+    M[6, 5] = k[49]*t34
     M[6, 6] = k[50]
     C_mu = np.zeros(7)
-    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t36 + t24*t41 + t24*t43 + t37*t38 + t38*t39 + t44*t45 + t45*t46
-         + t45*t47 + t45*t49 + t51*t53 + t53*t54))
-    C_mu[1] = (k[37]*(k[5]*t55 + k[67]*mu[1] + t19*t41 + t19*t43 + t20*t44 + t20*t46 + t20*t47 + t20*t49
-         + t25*t51 + t25*t54 + t37*t56 + t39*t56))
-    C_mu[2] = k[40]*(k[68]*mu[2] + t22*t42 + t23*t47 + t40*t57)
-    C_mu[3] = k[42]*(k[57]*mu[3] + t62)
-    C_mu[4] = k[44]*(k[59]*mu[4] + t62)
-    C_mu[5] = (k[46]*(k[23]*t42*t63 + k[29]*t40*t63 + k[61]*mu[5] - t25*t36 + t30*t55 + t44*t64 + t46*t64
-         + t48*(k[27]*t59 + k[28]*t58)))
-    C_mu[6] = (k[49]*(k[16]*t47*t63 + k[24]*t11*t48*t6 + k[69]*mu[6] + t19*t22*t55 + t24*t36*t52 + t44*t65
-         + t46*t65))
+    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t35 + t37*(t36 + t38) + t44*(t43 + t45 + t46 + t53)
+         + t5*(t40 + t42) + t50*(t48 + t51)))
+    C_mu[1] = (k[37]*(k[5]*t54 + k[67]*mu[1] + t1*(t40 + t42) + t21*(t43 + t45 + t46 + t53)
+         + t25*(t48 + t51) + t55*(t36 + t38)))
+    C_mu[2] = k[40]*(k[68]*mu[2] + t23*t41 + t24*t46 + t39*t56)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t61)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t61)
+    C_mu[5] = (k[46]*(k[61]*mu[5] - t25*t35 + t3*(k[23]*t41 + k[29]*t39) + t30*t54
+         + t52*(k[27]*t58 + k[28]*t57) + t62*(t43 + t45)))
+    C_mu[6] = (k[49]*(k[16]*t3*t46 + k[24]*t11*t13*t52 + k[69]*mu[6] + t1*t23*t54 + t35*t49*t5
+         + t63*(t43 + t45)))
     g = np.zeros(7)
     g[2] = k[70]
-    g[5] = k[46]*(k[31]*t2 + k[32]*t4)
-    g[6] = k[71]*t4
+    g[5] = k[46]*(k[31]*t2 + k[32]*t9)
+    g[6] = k[71]*t9
     q_dot = np.zeros(7)
-    q_dot[0] = mu[0]*t12 - mu[1]*t13
-    q_dot[1] = mu[0]*t13 + mu[1]*t12
+    q_dot[0] = mu[0]*t4 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t4
     q_dot[2] = mu[2]
     q_dot[3] = mu[3]
     q_dot[4] = mu[4]
     q_dot[5] = mu[5]
     q_dot[6] = mu[6]
     return xi, J, M, C_mu, g, q_dot
+
+
+def _fused_terms_batch(q, mu, pp):
+    """fused_terms at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    mu = _batch_input(mu, "mu", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[3])
+    t1 = sin(q[4])
+    t2 = sin(q[5])
+    t3 = sin(q[6])
+    t4 = cos(q[3])
+    t5 = cos(q[4])
+    t6 = cos(q[5])
+    t7 = cos(q[6])
+    t8 = t0*t5 + t1*t4
+    t9 = t2*t7 + t3*t6
+    t10 = -t0*t1 + t4*t5
+    t11 = -t2*t3 + t6*t7
+    t12 = k[1]*t9
+    t13 = k[0]*t2 + t12
+    t14 = t10*t13
+    t15 = t13*t8
+    t16 = -t15
+    t17 = k[1]*t11
+    t18 = k[0]*t6 + t17
+    t19 = k[7]*t9
+    t20 = k[6]*t2 + t19
+    t21 = t1*t20
+    t22 = k[34]*t21
+    t23 = k[9]*t11
+    t24 = k[8]*t6 + t23
+    t25 = t24*t5
+    t26 = t11*t5
+    t27 = k[8]*t2 + k[9]*t9
+    t28 = t27*t5
+    t29 = k[37]*t28
+    t30 = t1*t24
+    t31 = t1*t11
+    t32 = k[10]*(t13*t13) + k[11]*(t2*t2)
+    t33 = k[13] + t32
+    t34 = k[16]*t7 + k[17]
+    t35 = mu[1]*mu[3]
+    t36 = mu[3]*mu[6]
+    t37 = k[24]*t31
+    t38 = mu[4]*mu[6]
+    t39 = mu[5]*mu[6]
+    t40 = k[24]*t39*t9
+    t41 = (mu[6]*mu[6])
+    t42 = t19*t41
+    t43 = (mu[3]*mu[3])
+    t44 = t20*t5
+    t45 = (mu[4]*mu[4])
+    t46 = (mu[5]*mu[5])
+    t47 = 2.0*mu[5]
+    t48 = mu[3]*t47
+    t49 = k[7]*t11
+    t50 = t1*(k[6]*t6 + t49)
+    t51 = mu[4]*t47
+    t52 = mu[3]*mu[4]
+    t53 = 2.0*t52
+    t54 = mu[0]*mu[3]
+    t55 = k[25]*t26
+    t56 = k[25]*t11
+    t57 = t2*t6
+    t58 = t13*(k[18]*t6 + k[19]*t11)
+    t59 = mu[5]*(k[10]*t58 + k[26]*t57)
+    t60 = t13*t56
+    t61 = -t21*t35 + t28*t54 + t59*(mu[3] + mu[4]) + t60*(t36 + t38)
+    t62 = k[21]*t58 + k[22]*t57
+    t63 = t13*t49
+    xi = np.zeros((count, 4))
+    xi[:, 0] = q[0] + t14
+    xi[:, 1] = q[1] + t15
+    xi[:, 2] = k[2]*t6 + k[3]*t11 + k[4] + q[2]
+    xi[:, 3] = q[3] + q[4]
+    J = np.zeros((count, 4, 7))
+    J[:, 0, 0] = t4
+    J[:, 0, 1] = -t0
+    J[:, 0, 2] = 0.0
+    J[:, 0, 3] = t16
+    J[:, 0, 4] = t16
+    J[:, 0, 5] = t10*t18
+    J[:, 0, 6] = t10*t17
+    J[:, 1, 0] = t0
+    J[:, 1, 1] = t4
+    J[:, 1, 2] = 0.0
+    J[:, 1, 3] = t14
+    J[:, 1, 4] = t14
+    J[:, 1, 5] = t18*t8
+    J[:, 1, 6] = t17*t8
+    J[:, 2, 0] = 0.0
+    J[:, 2, 1] = 0.0
+    J[:, 2, 2] = 1.0
+    J[:, 2, 3] = 0.0
+    J[:, 2, 4] = 0.0
+    J[:, 2, 5] = t13
+    J[:, 2, 6] = t12
+    J[:, 3, 0] = 0.0
+    J[:, 3, 1] = 0.0
+    J[:, 3, 2] = 0.0
+    J[:, 3, 3] = 1.0
+    J[:, 3, 4] = 1.0
+    J[:, 3, 5] = 0.0
+    J[:, 3, 6] = 0.0
+    M = np.zeros((count, 7, 7))
+    M[:, 0, 0] = k[33]
+    M[:, 0, 1] = 0.0
+    M[:, 0, 2] = 0.0
+    M[:, 0, 3] = t22
+    M[:, 0, 4] = t22
+    M[:, 0, 5] = k[34]*t25
+    M[:, 0, 6] = k[35]*t26
+    M[:, 1, 0] = 0.0
+    M[:, 1, 1] = k[36]
+    M[:, 1, 2] = 0.0
+    M[:, 1, 3] = t29
+    M[:, 1, 4] = t29
+    M[:, 1, 5] = k[37]*t30
+    M[:, 1, 6] = k[38]*t31
+    M[:, 2, 0] = 0.0
+    M[:, 2, 1] = 0.0
+    M[:, 2, 2] = k[39]
+    M[:, 2, 3] = 0.0
+    M[:, 2, 4] = 0.0
+    M[:, 2, 5] = k[40]*t27
+    M[:, 2, 6] = k[41]*t9
+    M[:, 3, 0] = k[42]*t21
+    M[:, 3, 1] = k[42]*t28
+    M[:, 3, 2] = 0.0
+    M[:, 3, 3] = k[42]*(k[43] + t32)
+    M[:, 3, 4] = k[42]*t33
+    M[:, 3, 5] = 0.0
+    M[:, 3, 6] = 0.0
+    M[:, 4, 0] = k[44]*t21
+    M[:, 4, 1] = k[44]*t28
+    M[:, 4, 2] = 0.0
+    M[:, 4, 3] = k[44]*t33
+    M[:, 4, 4] = k[44]*(k[45] + t32)
+    M[:, 4, 5] = 0.0
+    M[:, 4, 6] = 0.0
+    M[:, 5, 0] = k[46]*t25
+    M[:, 5, 1] = k[46]*t30
+    M[:, 5, 2] = k[46]*t27
+    M[:, 5, 3] = 0.0
+    M[:, 5, 4] = 0.0
+    M[:, 5, 5] = k[46]*(k[14]*t7 + k[47])
+    M[:, 5, 6] = k[46]*t34
+    M[:, 6, 0] = k[48]*t26
+    M[:, 6, 1] = k[48]*t31
+    M[:, 6, 2] = k[48]*t9
+    M[:, 6, 3] = 0.0
+    M[:, 6, 4] = 0.0
+    M[:, 6, 5] = k[49]*t34
+    M[:, 6, 6] = k[50]
+    C_mu = np.zeros((count, 7))
+    C_mu[:, 0] = (k[34]*(k[65]*mu[0] + k[66]*t35 + t37*(t36 + t38) + t44*(t43 + t45 + t46 + t53)
+         + t5*(t40 + t42) + t50*(t48 + t51)))
+    C_mu[:, 1] = (k[37]*(k[5]*t54 + k[67]*mu[1] + t1*(t40 + t42) + t21*(t43 + t45 + t46 + t53)
+         + t25*(t48 + t51) + t55*(t36 + t38)))
+    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t23*t41 + t24*t46 + t39*t56)
+    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t61)
+    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t61)
+    C_mu[:, 5] = (k[46]*(k[61]*mu[5] - t25*t35 + t3*(k[23]*t41 + k[29]*t39) + t30*t54
+         + t52*(k[27]*t58 + k[28]*t57) + t62*(t43 + t45)))
+    C_mu[:, 6] = (k[49]*(k[16]*t3*t46 + k[24]*t11*t13*t52 + k[69]*mu[6] + t1*t23*t54 + t35*t49*t5
+         + t63*(t43 + t45)))
+    g = np.zeros((count, 7))
+    g[:, 2] = k[70]
+    g[:, 5] = k[46]*(k[31]*t2 + k[32]*t9)
+    g[:, 6] = k[71]*t9
+    q_dot = np.zeros((count, 7))
+    q_dot[:, 0] = mu[0]*t4 - mu[1]*t0
+    q_dot[:, 1] = mu[0]*t0 + mu[1]*t4
+    q_dot[:, 2] = mu[2]
+    q_dot[:, 3] = mu[3]
+    q_dot[:, 4] = mu[4]
+    q_dot[:, 5] = mu[5]
+    q_dot[:, 6] = mu[6]
+    return xi, J, M, C_mu, g, q_dot
+
+
+def joint_space_terms(q, qdot, pp):
+    """The joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33).
+
+    Mbar: (7, 7) symmetric, row-major
+    Cbar_qdot: (7,) Cbar(q, q_dot) q_dot
+    gbar: (7,) gravity forces
+    J: (4, 7) Jacobian, row-major
+    151 operations (50 add, 93 mul, 4 sin, 4 cos), 60 temporaries.
+    A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
+    with a leading axis N, computed by the same expressions vectorized over the batch.
+    """
+    if getattr(q, "ndim", 1) == 2:
+        return _joint_space_terms_batch(q, qdot, pp)
+    k = pp.k
+    t0 = sin(q[3])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[3])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = sin(q[3] + q[4])
+    t7 = t1*t5 + t2*t4
+    t8 = cos(q[3] + q[4])
+    t9 = -t1*t2 + t4*t5
+    t10 = k[7]*t7
+    t11 = k[6]*t1 + t10
+    t12 = t11*t6
+    t13 = k[9]*t9
+    t14 = k[8]*t4 + t13
+    t15 = t14*t8
+    t16 = t13*t8
+    t17 = k[9]*t7
+    t18 = k[8]*t1 + t17
+    t19 = t18*t8
+    t20 = t14*t6
+    t21 = t13*t6
+    t22 = k[1]*t7
+    t23 = k[0]*t1 + t22
+    t24 = k[10]*(t23*t23) + k[11]*(t1*t1)
+    t25 = k[13] + t24
+    t26 = k[16]*t5 + k[17]
+    t27 = qdot[3]*t6
+    t28 = k[24]*t9
+    t29 = qdot[6]*t28
+    t30 = qdot[4]*t6
+    t31 = qdot[5]*qdot[6]
+    t32 = k[24]*t31*t7
+    t33 = (qdot[6]*qdot[6])
+    t34 = t10*t33
+    t35 = (qdot[3]*qdot[3])
+    t36 = t11*t8
+    t37 = (qdot[4]*qdot[4])
+    t38 = (qdot[5]*qdot[5])
+    t39 = k[7]*t9
+    t40 = 2.0*qdot[5]
+    t41 = t40*(k[6]*t4 + t39)
+    t42 = qdot[3]*qdot[4]
+    t43 = 2.0*t42
+    t44 = k[25]*t9
+    t45 = qdot[6]*t44
+    t46 = t45*t8
+    t47 = t15*t40
+    t48 = t23*t45
+    t49 = t1*t4
+    t50 = t23*(k[18]*t4 + k[19]*t9)
+    t51 = qdot[5]*(k[10]*t50 + k[26]*t49)
+    t52 = t48*(qdot[3] + qdot[4]) + t51*(qdot[3] + qdot[4])
+    t53 = k[21]*t50 + k[22]*t49
+    t54 = t23*t39
+    t55 = k[32]*t7
+    t56 = -t23*t6
+    t57 = k[1]*t9
+    t58 = k[0]*t4 + t57
+    t59 = t23*t8
+    Mbar = np.zeros((7, 7))
+    Mbar[0, 0] = k[5]
+    Mbar[0, 1] = 0.0
+    Mbar[0, 2] = 0.0
+    Mbar[0, 3] = t12
+    Mbar[0, 4] = t12
+    Mbar[0, 5] = t15
+    Mbar[0, 6] = t16
+    Mbar[1, 0] = 0.0
+    Mbar[1, 1] = k[5]
+    Mbar[1, 2] = 0.0
+    Mbar[1, 3] = t19
+    Mbar[1, 4] = t19
+    Mbar[1, 5] = t20
+    Mbar[1, 6] = t21
+    Mbar[2, 0] = 0.0
+    Mbar[2, 1] = 0.0
+    Mbar[2, 2] = k[5]
+    Mbar[2, 3] = 0.0
+    Mbar[2, 4] = 0.0
+    Mbar[2, 5] = t18
+    Mbar[2, 6] = t17
+    Mbar[3, 0] = t12
+    Mbar[3, 1] = t19
+    Mbar[3, 2] = 0.0
+    Mbar[3, 3] = k[12] + t24
+    Mbar[3, 4] = t25
+    Mbar[3, 5] = 0.0
+    Mbar[3, 6] = 0.0
+    Mbar[4, 0] = t12
+    Mbar[4, 1] = t19
+    Mbar[4, 2] = 0.0
+    Mbar[4, 3] = t25
+    Mbar[4, 4] = t25
+    Mbar[4, 5] = 0.0
+    Mbar[4, 6] = 0.0
+    Mbar[5, 0] = t15
+    Mbar[5, 1] = t20
+    Mbar[5, 2] = t18
+    Mbar[5, 3] = 0.0
+    Mbar[5, 4] = 0.0
+    Mbar[5, 5] = k[14]*t5 + k[15]
+    Mbar[5, 6] = t26
+    Mbar[6, 0] = t16
+    Mbar[6, 1] = t21
+    Mbar[6, 2] = t17
+    Mbar[6, 3] = 0.0
+    Mbar[6, 4] = 0.0
+    Mbar[6, 5] = t26
+    Mbar[6, 6] = k[17]
+    Cbar_qdot = np.zeros(7)
+    Cbar_qdot[0] = t27*(t29 + t41) + t30*(t29 + t41) + t36*(t35 + t37 + t38 + t43) + t8*(t32 + t34)
+    Cbar_qdot[1] = (t12*(t35 + t37 + t38 + t43) + t46*(qdot[3] + qdot[4]) + t47*(qdot[3] + qdot[4])
+         + t6*(t32 + t34))
+    Cbar_qdot[2] = t13*t33 + t14*t38 + t31*t44
+    Cbar_qdot[3] = t52
+    Cbar_qdot[4] = t52
+    Cbar_qdot[5] = t2*(k[23]*t33 + k[29]*t31) + t42*(k[27]*t50 + k[28]*t49) + t53*(t35 + t37)
+    Cbar_qdot[6] = k[16]*t2*t38 + t23*t28*t42 + t54*(t35 + t37)
+    gbar = np.zeros(7)
+    gbar[2] = k[30]
+    gbar[5] = k[31]*t1 + t55
+    gbar[6] = t55
+    J = np.zeros((4, 7))
+    J[0, 0] = t3
+    J[0, 1] = -t0
+    J[0, 2] = 0.0
+    J[0, 3] = t56
+    J[0, 4] = t56
+    J[0, 5] = t58*t8
+    J[0, 6] = t57*t8
+    J[1, 0] = t0
+    J[1, 1] = t3
+    J[1, 2] = 0.0
+    J[1, 3] = t59
+    J[1, 4] = t59
+    J[1, 5] = t58*t6
+    J[1, 6] = t57*t6
+    J[2, 0] = 0.0
+    J[2, 1] = 0.0
+    J[2, 2] = 1.0
+    J[2, 3] = 0.0
+    J[2, 4] = 0.0
+    J[2, 5] = t23
+    J[2, 6] = t22
+    J[3, 0] = 0.0
+    J[3, 1] = 0.0
+    J[3, 2] = 0.0
+    J[3, 3] = 1.0
+    J[3, 4] = 1.0
+    J[3, 5] = 0.0
+    J[3, 6] = 0.0
+    return Mbar, Cbar_qdot, gbar, J
+
+
+def _joint_space_terms_batch(q, qdot, pp):
+    """joint_space_terms at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    q = _batch_input(q, "q")
+    qdot = _batch_input(qdot, "qdot", q.shape[1])
+    count = q.shape[1]
+    sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
+    k = pp.k
+    t0 = sin(q[3])
+    t1 = sin(q[5])
+    t2 = sin(q[6])
+    t3 = cos(q[3])
+    t4 = cos(q[5])
+    t5 = cos(q[6])
+    t6 = sin(q[3] + q[4])
+    t7 = t1*t5 + t2*t4
+    t8 = cos(q[3] + q[4])
+    t9 = -t1*t2 + t4*t5
+    t10 = k[7]*t7
+    t11 = k[6]*t1 + t10
+    t12 = t11*t6
+    t13 = k[9]*t9
+    t14 = k[8]*t4 + t13
+    t15 = t14*t8
+    t16 = t13*t8
+    t17 = k[9]*t7
+    t18 = k[8]*t1 + t17
+    t19 = t18*t8
+    t20 = t14*t6
+    t21 = t13*t6
+    t22 = k[1]*t7
+    t23 = k[0]*t1 + t22
+    t24 = k[10]*(t23*t23) + k[11]*(t1*t1)
+    t25 = k[13] + t24
+    t26 = k[16]*t5 + k[17]
+    t27 = qdot[3]*t6
+    t28 = k[24]*t9
+    t29 = qdot[6]*t28
+    t30 = qdot[4]*t6
+    t31 = qdot[5]*qdot[6]
+    t32 = k[24]*t31*t7
+    t33 = (qdot[6]*qdot[6])
+    t34 = t10*t33
+    t35 = (qdot[3]*qdot[3])
+    t36 = t11*t8
+    t37 = (qdot[4]*qdot[4])
+    t38 = (qdot[5]*qdot[5])
+    t39 = k[7]*t9
+    t40 = 2.0*qdot[5]
+    t41 = t40*(k[6]*t4 + t39)
+    t42 = qdot[3]*qdot[4]
+    t43 = 2.0*t42
+    t44 = k[25]*t9
+    t45 = qdot[6]*t44
+    t46 = t45*t8
+    t47 = t15*t40
+    t48 = t23*t45
+    t49 = t1*t4
+    t50 = t23*(k[18]*t4 + k[19]*t9)
+    t51 = qdot[5]*(k[10]*t50 + k[26]*t49)
+    t52 = t48*(qdot[3] + qdot[4]) + t51*(qdot[3] + qdot[4])
+    t53 = k[21]*t50 + k[22]*t49
+    t54 = t23*t39
+    t55 = k[32]*t7
+    t56 = -t23*t6
+    t57 = k[1]*t9
+    t58 = k[0]*t4 + t57
+    t59 = t23*t8
+    Mbar = np.zeros((count, 7, 7))
+    Mbar[:, 0, 0] = k[5]
+    Mbar[:, 0, 1] = 0.0
+    Mbar[:, 0, 2] = 0.0
+    Mbar[:, 0, 3] = t12
+    Mbar[:, 0, 4] = t12
+    Mbar[:, 0, 5] = t15
+    Mbar[:, 0, 6] = t16
+    Mbar[:, 1, 0] = 0.0
+    Mbar[:, 1, 1] = k[5]
+    Mbar[:, 1, 2] = 0.0
+    Mbar[:, 1, 3] = t19
+    Mbar[:, 1, 4] = t19
+    Mbar[:, 1, 5] = t20
+    Mbar[:, 1, 6] = t21
+    Mbar[:, 2, 0] = 0.0
+    Mbar[:, 2, 1] = 0.0
+    Mbar[:, 2, 2] = k[5]
+    Mbar[:, 2, 3] = 0.0
+    Mbar[:, 2, 4] = 0.0
+    Mbar[:, 2, 5] = t18
+    Mbar[:, 2, 6] = t17
+    Mbar[:, 3, 0] = t12
+    Mbar[:, 3, 1] = t19
+    Mbar[:, 3, 2] = 0.0
+    Mbar[:, 3, 3] = k[12] + t24
+    Mbar[:, 3, 4] = t25
+    Mbar[:, 3, 5] = 0.0
+    Mbar[:, 3, 6] = 0.0
+    Mbar[:, 4, 0] = t12
+    Mbar[:, 4, 1] = t19
+    Mbar[:, 4, 2] = 0.0
+    Mbar[:, 4, 3] = t25
+    Mbar[:, 4, 4] = t25
+    Mbar[:, 4, 5] = 0.0
+    Mbar[:, 4, 6] = 0.0
+    Mbar[:, 5, 0] = t15
+    Mbar[:, 5, 1] = t20
+    Mbar[:, 5, 2] = t18
+    Mbar[:, 5, 3] = 0.0
+    Mbar[:, 5, 4] = 0.0
+    Mbar[:, 5, 5] = k[14]*t5 + k[15]
+    Mbar[:, 5, 6] = t26
+    Mbar[:, 6, 0] = t16
+    Mbar[:, 6, 1] = t21
+    Mbar[:, 6, 2] = t17
+    Mbar[:, 6, 3] = 0.0
+    Mbar[:, 6, 4] = 0.0
+    Mbar[:, 6, 5] = t26
+    Mbar[:, 6, 6] = k[17]
+    Cbar_qdot = np.zeros((count, 7))
+    Cbar_qdot[:, 0] = t27*(t29 + t41) + t30*(t29 + t41) + t36*(t35 + t37 + t38 + t43) + t8*(t32 + t34)
+    Cbar_qdot[:, 1] = (t12*(t35 + t37 + t38 + t43) + t46*(qdot[3] + qdot[4]) + t47*(qdot[3] + qdot[4])
+         + t6*(t32 + t34))
+    Cbar_qdot[:, 2] = t13*t33 + t14*t38 + t31*t44
+    Cbar_qdot[:, 3] = t52
+    Cbar_qdot[:, 4] = t52
+    Cbar_qdot[:, 5] = t2*(k[23]*t33 + k[29]*t31) + t42*(k[27]*t50 + k[28]*t49) + t53*(t35 + t37)
+    Cbar_qdot[:, 6] = k[16]*t2*t38 + t23*t28*t42 + t54*(t35 + t37)
+    gbar = np.zeros((count, 7))
+    gbar[:, 2] = k[30]
+    gbar[:, 5] = k[31]*t1 + t55
+    gbar[:, 6] = t55
+    J = np.zeros((count, 4, 7))
+    J[:, 0, 0] = t3
+    J[:, 0, 1] = -t0
+    J[:, 0, 2] = 0.0
+    J[:, 0, 3] = t56
+    J[:, 0, 4] = t56
+    J[:, 0, 5] = t58*t8
+    J[:, 0, 6] = t57*t8
+    J[:, 1, 0] = t0
+    J[:, 1, 1] = t3
+    J[:, 1, 2] = 0.0
+    J[:, 1, 3] = t59
+    J[:, 1, 4] = t59
+    J[:, 1, 5] = t58*t6
+    J[:, 1, 6] = t57*t6
+    J[:, 2, 0] = 0.0
+    J[:, 2, 1] = 0.0
+    J[:, 2, 2] = 1.0
+    J[:, 2, 3] = 0.0
+    J[:, 2, 4] = 0.0
+    J[:, 2, 5] = t23
+    J[:, 2, 6] = t22
+    J[:, 3, 0] = 0.0
+    J[:, 3, 1] = 0.0
+    J[:, 3, 2] = 0.0
+    J[:, 3, 3] = 1.0
+    J[:, 3, 4] = 1.0
+    J[:, 3, 5] = 0.0
+    J[:, 3, 6] = 0.0
+    return Mbar, Cbar_qdot, gbar, J
