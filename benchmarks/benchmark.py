@@ -81,6 +81,8 @@ BENCHES = (
     Bench("C", "coriolis_matrix", "coriolis_matrix", "mu", ("nn",)),
     Bench("g", "gravity", "gravity", None, ("n",)),
     Bench("fused", "fused_terms", "fused_terms", "mu", ("m", "mn", "nn", "n", "n", "n")),
+    Bench("joint-space", "joint_space_terms", "joint_space_terms", "qdot",
+          ("nn", "n", "n", "mn")),
 )
 
 
@@ -310,7 +312,10 @@ def write_harness(robot: str, cas, calls: int, repeats: int, out: Path) -> Path:
 def compile_and_run(robot: str, harness: Path, amgen_c: Path, casadi_c: Path, timeout: float):
     """gcc -O2 -std=c99 harness + both model files; returns (command, parsed output)."""
     exe = harness.with_suffix("")
-    cmd = ["gcc", "-O2", "-std=c99", f"-I{amgen_c}", f"-I{casadi_c}", str(harness),
+    from amgen import resources
+
+    cmd = ["gcc", "-O2", "-std=c99", f"-I{amgen_c}", f"-I{resources.c_runtime()}", f"-I{casadi_c}",
+           str(harness),
            str(amgen_c / f"am_{robot}.c"), str(casadi_c / f"{robot}_cas.c"), "-lm", "-o", str(exe)]
     subprocess.run(cmd, check=True)
     text = subprocess.run([str(exe)], check=True, capture_output=True, text=True, timeout=timeout).stdout
@@ -342,6 +347,8 @@ def sympy_expressions(model, b: Bench):
         "gravity": model.reference.g,
         "fused_terms": [model.xi, model.J, model.reference.M, model.reference.C_mu,
                         model.reference.g, model.T * sp.Matrix(model.symbols.mu)],
+        "joint_space_terms": [model.dynamics.Mbar, model.dynamics.Cbar_qdot, model.dynamics.gbar,
+                              model.J],
     }
     return table[b.amgen]
 
@@ -398,6 +405,41 @@ def python_timings(model, mod, calls: int, repeats: int) -> dict[str, tuple[floa
     return out
 
 
+BATCH_FUNCTIONS = ("fused_terms", "joint_space_terms", "mass_matrix", "coriolis_mu",
+                   "task_jacobian")
+
+
+def batch_timings(mod, n: int, count: int, repeats: int) -> dict[str, tuple[float, float, float]]:
+    """name -> (ns per state calling per state, ns per state in one batch call, max abs diff)
+    at ``count`` random states (same states for both)."""
+    from amgen.codegen.manifest import FUNCTIONS
+
+    rng = np.random.default_rng(0)
+    arrays = {"q": rng.uniform(-1.0, 1.0, (count, n)), "mu": rng.uniform(-1.0, 1.0, (count, n)),
+              "qdot": rng.uniform(-1.0, 1.0, (count, n))}
+    pp = mod.prepare()
+    out = {}
+    for f in FUNCTIONS:
+        if f.name not in BATCH_FUNCTIONS:
+            continue
+        fn, inputs = getattr(mod, f.name), [arrays[i] for i in f.inputs]
+        rows = [[x[s] for x in inputs] for s in range(count)]
+        per_state, batch = float("inf"), float("inf")
+        for _ in range(repeats):
+            t0 = time.perf_counter_ns()
+            single = [fn(*r, pp) for r in rows]
+            per_state = min(per_state, (time.perf_counter_ns() - t0) / count)
+            t0 = time.perf_counter_ns()
+            batched = fn(*inputs, pp)
+            batch = min(batch, (time.perf_counter_ns() - t0) / count)
+        if len(f.outputs) == 1:
+            single, batched = [[x] for x in single], [batched]
+        diff = max(float(np.max(np.abs(np.stack([s[i] for s in single]) - b)))
+                   for i, b in enumerate(batched))
+        out[f.name] = (per_state, batch, diff)
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # Generation time in a fresh interpreter
 
@@ -444,12 +486,37 @@ def markdown_table(checks, c_times, py_times) -> str:
     return "\n".join(rows)
 
 
+def peer_table(peer, c_times) -> str:
+    """The issue's table: amgen next to CasADi, SymForce and wrenfold (ns per call)."""
+    if peer is None:
+        return ("(SymForce / wrenfold not installed: `pip install -e .[bench]` for the joint-space "
+                "peers.)")
+    t = peer["time"]
+    fastest = min(t["casadi"], t["symforce"], t["wrenfold"])
+    lines = [
+        "Mbar, Cbar q_dot, gbar, J at one state (one C++ executable, g++ -O2, best of the repeats;"
+        f" SymForce rel diff {peer['check']['symforce']:.1e}, wrenfold "
+        f"{peer['check']['wrenfold']:.1e}):\n",
+        "| function | amgen | CasADi C | SymForce C++ | wrenfold C++ | fastest peer / amgen |",
+        "|---|---|---|---|---|---|",
+        f"| Mbar, Cbar q_dot, gbar, J: `joint_space_terms` | {_fmt(t['amgen'])} "
+        f"| {_fmt(t['casadi'])} | {_fmt(t['symforce'])} | {_fmt(t['wrenfold'])} "
+        f"| {fastest / t['amgen']:.2f} |",
+        f"| the same as four amgen calls | {_fmt(t['amgen4'])} | | | | |",
+        f"| xi, J, M, C mu, g, T mu: `fused_terms` (C harness above) | "
+        f"{_fmt(c_times['fused'][0])} | {_fmt(c_times['fused'][1])} | | "
+        f"| {c_times['fused'][1] / c_times['fused'][0]:.2f} (CasADi) |",
+    ]
+    return "\n".join(lines)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robot", default="paper", help="bundled robot name (default: paper)")
     ap.add_argument("--calls", type=int, default=200_000, help="C calls per timing loop")
     ap.add_argument("--repeats", type=int, default=5, help="timing repeats; the best is kept")
     ap.add_argument("--py-calls", type=int, default=2_000, help="Python calls per timing loop")
+    ap.add_argument("--batch", type=int, default=10_000, help="states in the Python batch timing")
     ap.add_argument("--workdir", help="keep the generated sources and harness here (default: a temp dir)")
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
@@ -462,8 +529,13 @@ def main(argv=None) -> int:
         harness = write_harness(args.robot, cas, args.calls, args.repeats, tmp)
         cmd, checks, c_times, empty = compile_and_run(
             args.robot, harness, tmp / "generated" / "c", tmp / "casadi", timeout=600)
+        import peers
+
+        peer = (peers.joint_space_table(args.robot, model, cas, tmp, args.calls, args.repeats)
+                if peers.available() else None)
         mod = load_module(tmp / "generated" / "python" / f"am_{args.robot}.py")
         py_times = python_timings(model, mod, args.py_calls, args.repeats)
+        batch = batch_timings(mod, model.description.n, args.batch, max(1, args.repeats // 2))
     gen = generation_time()
 
     print(f"## amgen benchmark: robot `{args.robot}`\n")
@@ -471,8 +543,17 @@ def main(argv=None) -> int:
           f"best of {args.repeats} x {args.calls:,} calls; empty loop {empty:.2f} ns/iter (included).")
     print(f"Python {sys.version.split()[0]}: best of {args.repeats} x {args.py_calls:,} calls.\n")
     print(markdown_table(checks, c_times, py_times))
+    print()
+    print(peer_table(peer, c_times))
     worst_py = max(v[2] for v in py_times.values())
     print(f"\nPython check: generated module vs lambdify, max rel diff {worst_py:.1e}.")
+    print(f"\nPython batches: N = {args.batch:,} random states, per-state calls in a Python loop "
+          "against one call with arrays of shape (N, n) (best of the repeats):\n")
+    print("| function | per-state calls [ns/state] | one batch call [ns/state] | speed-up "
+          "| max abs diff |\n|---|---|---|---|---|")
+    for name, (single, batched, diff) in batch.items():
+        print(f"| {name} | {_fmt(single)} | {_fmt(batched)} | {single / batched:.1f}x "
+              f"| {diff:.1e} |")
     print(f"\nGeneration (fresh interpreter, robots {', '.join(gen['robots'])}; {gen['files']} files): "
           f"derive + render {gen['generate']:.2f} s, imports {gen['imports']:.2f} s, "
           f"subprocess wall {gen['wall']:.2f} s. (CasADi model build + generate_c for "
@@ -480,6 +561,8 @@ def main(argv=None) -> int:
     print(f"\nTotal benchmark run time: {time.perf_counter() - t_start:.1f} s")
 
     bad = [k for k, (_, rel) in checks.items() if not rel < REL_TOL]
+    if peer is not None:
+        bad += [k for k, rel in peer["check"].items() if not rel < REL_TOL]
     if bad:
         print(f"\nFAIL: amgen and CasADi differ by >= {REL_TOL} (relative) in: {', '.join(bad)}")
         return 1

@@ -8,9 +8,17 @@ from collections import Counter
 
 import pytest
 import sympy as sp
-
-from amgen.codegen.ir import Assignment, _Lifter, count_ops, model_ir, name_power_bases
 from amgen.derive import derive_model
+
+from amgen.codegen.ir import (
+    Assignment,
+    _Lifter,
+    count_ops,
+    factor_sums,
+    model_ir,
+    name_power_bases,
+    reduce_trigonometry,
+)
 
 x, y = sp.Symbol("q[0]", real=True), sp.Symbol("q[1]", real=True)
 a, b = sp.symbols("a b", real=True)
@@ -131,3 +139,66 @@ def test_no_expanded_power_has_a_compound_base(paper_ir):
             for p in e.atoms(sp.Pow):
                 if p.exp.is_Integer and abs(p.exp) >= 2:
                     assert p.base.is_Symbol, (fn.spec.name, p)
+
+
+# --- trigonometry and shared factors ---------------------------------------------------------
+
+z = sp.Symbol("q[2]", real=True)
+
+
+def _evaluate(definitions, exprs, values):
+    """Numeric values of ``exprs`` after the trigonometric definitions, at ``values``."""
+    env = dict(values)
+    for symbol, expr in definitions:
+        env[symbol] = float(expr.xreplace(env))
+    return [float(e.xreplace(env)) for e in exprs]
+
+
+def test_sums_of_evaluated_angles_come_from_the_addition_identities():
+    exprs = [sp.sin(x + y) * a, sp.cos(x + y), sp.sin(x) + sp.cos(y), sp.cos(x) * sp.sin(y)]
+    definitions, reduced = reduce_trigonometry(exprs)
+    calls = [e for _, e in definitions if isinstance(e, (sp.sin, sp.cos))]
+    assert sorted(map(str, calls)) == ["cos(q[0])", "cos(q[1])", "sin(q[0])", "sin(q[1])"]
+    assert len(definitions) == 6  # four calls, sin(x + y) and cos(x + y) by the identities
+    assert all(not e.atoms(sp.sin, sp.cos) for e in reduced)
+    values = {x: 0.3, y: -1.1, a: 2.0}
+    expected = [float(e.xreplace(values)) for e in exprs]
+    assert _evaluate(definitions, reduced, values) == pytest.approx(expected, abs=1e-15)
+
+
+def test_an_angle_sum_with_a_part_not_evaluated_is_its_own_angle():
+    exprs = [sp.sin(x + y), sp.sin(x)]  # y alone is never needed: sin(x + y) is one call
+    definitions, _ = reduce_trigonometry(exprs)
+    assert sorted(str(e) for _, e in definitions) == ["sin(q[0] + q[1])", "sin(q[0])"]
+
+
+def test_multiple_and_negative_angles_and_three_term_sums():
+    exprs = [sp.cos(2 * x), sp.sin(x - y), sp.cos(x + y + z), sp.sin(x), sp.cos(y), sp.sin(z)]
+    definitions, reduced = reduce_trigonometry(exprs)
+    calls = [e for _, e in definitions if isinstance(e, (sp.sin, sp.cos))]
+    assert len(calls) == 6  # sin and cos of x, y and z, nothing else
+    values = {x: 0.7, y: 0.2, z: -0.4}
+    expected = [float(e.xreplace(values)) for e in exprs]
+    assert _evaluate(definitions, reduced, values) == pytest.approx(expected, abs=1e-15)
+
+
+def test_factor_sums_pulls_out_the_most_shared_symbol():
+    t1, t2, t3, t4 = sp.symbols("t1 t2 t3 t4", real=True)
+    expr = a * t1 * t2 + t1 * t3 + 2 * t1 * t4 + t2 * t3
+    factored = factor_sums(expr)
+    assert sp.expand(factored - expr) == 0
+    assert factored == t1 * (a * t2 + t3 + 2 * t4) + t2 * t3
+    assert sum(count_ops([Assignment("", factored)]).values()) < \
+        sum(count_ops([Assignment("", expr)]).values())
+    assert factor_sums(t1 + t2 * t3) == t1 + t2 * t3  # nothing shared: unchanged
+
+
+def test_fused_functions_call_sin_and_cos_once_per_angle(paper_ir):
+    fused = next(f for f in paper_ir.functions if f.spec.name == "fused_terms")
+    assert fused.ops["sin"] == fused.ops["cos"] == 4  # psi, q1, q2, q3: nothing else
+    assert fused.op_total <= 250
+    for fn in paper_ir.functions:
+        calls = [a.expr for a in fn.temporaries if isinstance(a.expr, (sp.sin, sp.cos))]
+        assert len(calls) == len(set(calls)), fn.spec.name  # each call once
+        outputs = [e for o in fn.outputs for e in o.entries]
+        assert not any(e.atoms(sp.sin, sp.cos) for e in outputs), fn.spec.name

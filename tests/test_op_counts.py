@@ -19,6 +19,7 @@ from collections import Counter
 import pytest
 
 from amgen import resources
+from amgen.codegen.manifest import FUNCTIONS
 
 GENERATED = resources.generated()
 from amgen.model.description import bundled_robots
@@ -137,7 +138,10 @@ def python_function_ops(segment: _Source, fn: ast.FunctionDef, prepare: bool = F
                         ops += count_text(segment(element))
             continue
         text = segment(statement)
-        boilerplate = re.fullmatch(r"k = pp\.k|\w+ = np\.zeros\([(), \d]+\)", text)
+        boilerplate = re.fullmatch(
+            r"k = pp\.k|\w+ = np\.zeros\([(), \w]+\)|if getattr\(\w+, \"ndim\", 1\) == 2:.*"
+            r"|\w+ = _batch_input\(.*\)|count = \w+\.shape\[1\]"
+            r"|sin, cos, sqrt = np\.sin, np\.cos, np\.sqrt.*", text, re.DOTALL)
         if isinstance(statement, ast.Return) or boilerplate:
             continue
         assert isinstance(statement, ast.Assign) and len(statement.targets) == 1, text
@@ -189,13 +193,20 @@ def functions_cpp(robot: str, read=read):
 def functions_python(robot: str, read=read):
     source = read(f"python/am_{robot}.py")
     found, segment = [], _Source(source)
+    said = {}
     for fn in ast.parse(source).body:
-        if not isinstance(fn, ast.FunctionDef) or fn.name in ("_check",):
+        if not isinstance(fn, ast.FunctionDef) or fn.name in ("_check", "_batch_input",
+                                                             "_batch_output"):
+            continue
+        batch = re.fullmatch(r"_(\w+)_batch", fn.name)
+        if batch:  # the batch path of a function: the same arithmetic, elementwise
+            found.append(("python", fn.name, said[batch[1]], python_function_ops(segment, fn)))
             continue
         docstring = ast.get_docstring(fn, clean=False) or ""
         m = re.search(r"\n    (\d+ operations \(.*?\))[.,]", docstring)
         assert m, f"{robot}.{fn.name}: no operation count in the docstring"
-        found.append(("python", fn.name, parse_ops(m[1]),
+        said[fn.name] = parse_ops(m[1])
+        found.append(("python", fn.name, said[fn.name],
                       python_function_ops(segment, fn, prepare=fn.name == "prepare")))
     return found
 
@@ -207,8 +218,12 @@ BACKENDS = {"c": functions_c, "cpp": functions_cpp, "python": functions_python}
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_op_count_comments_match_printed_code(robot, backend):
     found = BACKENDS[backend](robot)
-    # every model function (16) plus prepare; C also checks the declaration in the header
-    assert len(found) == (2 * 16 + 1 if backend == "c" else 16 + 1)
+    # every model function plus prepare; C also checks the declaration in the header, Python
+    # the batch path of every function of a state
+    count = len(FUNCTIONS)
+    batches = sum(1 for f in FUNCTIONS if f.inputs)
+    assert len(found) == {"c": 2 * count + 1, "cpp": count + 1,
+                          "python": count + 1 + batches}[backend]
     wrong = [f"{where} {name}: comment {dict(said)}, printed {dict(counted)}"
              for where, name, said, counted in found if said != counted]
     assert not wrong, "\n".join(wrong)
@@ -217,7 +232,8 @@ def test_op_count_comments_match_printed_code(robot, backend):
 def test_op_counts_agree_between_backends():
     for robot in ROBOTS:
         counts = {backend: {name.removeprefix(f"am_{robot}_"): said
-                            for where, name, said, _ in fn(robot) if where != "h"}
+                            for where, name, said, _ in fn(robot)
+                            if where != "h" and not name.startswith("_")}
                   for backend, fn in BACKENDS.items()}
         assert counts["c"] == counts["cpp"] == counts["python"]
 
@@ -263,18 +279,19 @@ def test_check_fails_when_a_count_is_off():
         return re.sub(r"\(paper eq\. 24, 31\); (\d+) operations \((\d+) add", plus_one, text)
     assert _mismatches("c", "paper", off_by_one) == ["am_paper_mass_matrix_bar"]
 
-    def base_twice(path, text):  # the former output: t16 = k[0]*t2 + k[1]*t4 printed in place
+    def base_twice(path, text):  # the former output: t19 = k[0]*t0 + k[1]*t6 printed in place
         if path.endswith(".h"):
             return text
-        assert "k[10]*(t16*t16)" in text, "the example moved; pick another"
-        return text.replace("k[10]*(t16*t16)", "k[10]*((k[0]*t2 + k[1]*t4)*(k[0]*t2 + k[1]*t4))", 1)
+        assert "k[10]*(t19*t19)" in text, "the example moved; pick another"
+        return text.replace("k[10]*(t19*t19)",
+                            "k[10]*((k[0]*t0 + k[1]*t6)*(k[0]*t0 + k[1]*t6))", 1)
     assert "am_paper_mass_matrix_bar" in _mismatches("c", "paper", base_twice)
     assert "mass_matrix_bar" in _mismatches("python", "paper", base_twice)
     assert "mass_matrix_bar" in _mismatches("cpp", "paper", base_twice)
 
     def extra_operation(path, text):
-        text = text.replace("xi[3] = t0", "xi[3] = t0 + q[4]", 1)
-        return text.replace("xi(3, 0) = t0;", "xi(3, 0) = -t0;", 1)
+        text = text.replace("xi[3] = t2", "xi[3] = t2 + q[4]", 1)
+        return text.replace("xi(3, 0) = t2;", "xi(3, 0) = -t2;", 1)
     assert _mismatches("python", "paper", extra_operation) == ["task_pose"]
     assert _mismatches("cpp", "paper", extra_operation) == []  # a negation is free
 

@@ -7,6 +7,7 @@ import pytest
 import amgen
 from amgen import resources
 from amgen.codegen.templating import sentence_case
+from amgen.codegen.manifest import FUNCTIONS
 
 GENERATED = resources.generated()
 from amgen.model.description import bundled_robots
@@ -56,7 +57,7 @@ def test_python_docstrings_keep_the_case_of_the_summaries(robot):
         r"\n/\* (.*) \(paper eq\. [^\n]*\*/\nvoid am_" + robot + r"_(\w+)\(", c_text)}
     py_summaries = {name: summary for name, summary in re.findall(
         r'\ndef (\w+)\([^\n]*\):\n    """(.*) \(paper eq\.', py_text)}
-    assert len(c_summaries) == 16 and py_summaries.keys() == c_summaries.keys()
+    assert len(c_summaries) == len(FUNCTIONS) and py_summaries.keys() == c_summaries.keys()
     for name, summary in c_summaries.items():
         assert py_summaries[name] == sentence_case(summary), name
         assert py_summaries[name][1:] == summary[1:], name  # only the first letter may change

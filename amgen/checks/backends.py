@@ -29,11 +29,12 @@ EVAL_KEYS = ("xi", "J", "T", "T_dot", "Mbar", "Cbar", "gbar", "M", "C", "g")
 
 
 def coordinate_rates(q, mu) -> np.ndarray:
-    """q_dot = T(q) mu (eq. 4), numerically."""
+    """q_dot = T(q) mu (eq. 4), numerically; also row by row for batches of shape (N, n)."""
     q, mu = np.asarray(q, float), np.asarray(mu, float)
-    c, s = np.cos(q[3]), np.sin(q[3])
+    c, s = np.cos(q[..., 3]), np.sin(q[..., 3])
     qdot = mu.copy()
-    qdot[0], qdot[1] = c * mu[0] - s * mu[1], s * mu[0] + c * mu[1]
+    qdot[..., 0] = c * mu[..., 0] - s * mu[..., 1]
+    qdot[..., 1] = s * mu[..., 0] + c * mu[..., 1]
     return qdot
 
 
@@ -49,6 +50,10 @@ class Backend:
     def evaluate(self, q, mu) -> dict:
         q, mu = np.asarray(q, float), np.asarray(mu, float)
         return self._evaluate(q, mu, coordinate_rates(q, mu))
+
+    def evaluate_many(self, states) -> list[dict]:
+        """:meth:`evaluate` at each ``(q, mu)`` of ``states``."""
+        return [self.evaluate(q, mu) for q, mu in states]
 
 
 def _by_function(outputs: dict) -> dict:
@@ -99,6 +104,25 @@ class PythonBackend(Backend):
             result = getattr(mod, f.name)(*[arrays[i] for i in f.inputs], pp)
             outputs[f.name] = list(result) if len(f.outputs) > 1 else [result]
         return _by_function(outputs)
+
+
+    def evaluate_many(self, states) -> list[dict]:
+        """All states in one batch call per function (the modules' vectorized path)."""
+        states = list(states)
+        if not states:
+            return []
+        mod = self.module
+        pp = mod.prepare(self.values)
+        q = np.array([s[0] for s in states], dtype=float).reshape(len(states), self.n)
+        mu = np.array([s[1] for s in states], dtype=float).reshape(len(states), self.n)
+        qdot = coordinate_rates(q, mu)
+        arrays = {"q": q, "mu": mu, "qdot": qdot}
+        batched = {}
+        for f in STATE_FUNCTIONS:
+            result = getattr(mod, f.name)(*[arrays[i] for i in f.inputs], pp)
+            batched[f.name] = list(result) if len(f.outputs) > 1 else [result]
+        return [_by_function({name: [v[i] for v in values] for name, values in batched.items()})
+                for i in range(len(states))]
 
 
 class CBackend(Backend):

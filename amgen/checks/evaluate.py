@@ -91,8 +91,5 @@ def evaluate_request(text: str, desc: RobotDescription, backend_name: str, sourc
     values, states = parse_request(data, desc, source)
     engine = backend(backend_name, desc, values)
     keys = EVAL_KEYS if identified is None else IDENTIFIED_KEYS
-    results = []
-    for q, mu in states:
-        out = engine.evaluate(q, mu)
-        results.append({key: out[key].tolist() for key in keys})
+    results = [{key: out[key].tolist() for key in keys} for out in engine.evaluate_many(states)]
     return {"params": values, "results": results}

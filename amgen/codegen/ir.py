@@ -319,7 +319,7 @@ def _factor_terms(terms):
         if sum(1 for f in factors if not f.is_Number) < 2:
             continue  # no product to save
         for f in set(factors):
-            if f.is_Symbol:
+            if f.is_Symbol or f.is_Add:
                 counts[f] += 1
     best = [f for f, c in counts.items() if c >= 2]
     if not best:
@@ -336,16 +336,44 @@ def _factor_terms(terms):
     return sp.Add(factor * _factor_terms(inside), _factor_terms(outside) if outside else 0)
 
 
+def _recse(assignments, reduced):
+    """A second CSE pass over straight-line code: each new temporary goes right before the first
+    assignment that needs it (its operands are defined there already)."""
+    exprs = [e for _, e in assignments] + list(reduced)
+    found, exprs = sp.cse(exprs, symbols=sp.numbered_symbols("_re", real=True), order="canonical")
+    if not found:
+        return assignments, reduced
+    count = len(assignments)
+    position = {}
+    for symbol, _ in reversed(found):
+        users = [i for i, e in enumerate(exprs) if symbol in e.free_symbols]
+        users = [min(i, count) for i in users]  # an output: after every assignment
+        users += [position[u] for u, e in found if u in position and symbol in e.free_symbols]
+        position[symbol] = min(users) if users else count
+    order = sorted(range(len(found)), key=lambda j: (position[found[j][0]], j))
+    new = [(found[j][0], found[j][1], position[found[j][0]]) for j in order]
+    out, k = [], 0
+    for i, (symbol, _) in enumerate(assignments):
+        while k < len(new) and new[k][2] <= i:
+            out.append(new[k][:2])
+            k += 1
+        out.append((symbol, exprs[i]))
+    out += [x[:2] for x in new[k:]]
+    return out, exprs[count:]
+
+
 def _cse(exprs, prefix: str, trigonometry: bool = False):
     definitions = []
     if trigonometry:
         definitions, exprs = reduce_trigonometry(exprs)
     temporaries, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_cse", real=True),
                                   order="canonical")
-    if trigonometry:
-        temporaries = [(s, factor_sums(e)) for s, e in temporaries]
-        reduced = [factor_sums(e) for e in reduced]
     assignments = definitions + list(temporaries)
+    if trigonometry:
+        for _ in range(2):  # factoring exposes new common sums, sharing them new factors
+            assignments = [(s, factor_sums(e)) for s, e in assignments]
+            reduced = [factor_sums(e) for e in reduced]
+            assignments, reduced = _recse(assignments, reduced)
     rename = {s: sp.Symbol(f"{prefix}{i}", real=True) for i, (s, _) in enumerate(assignments)}
     temporaries = tuple(Assignment(str(rename[s]), e.xreplace(rename)) for s, e in assignments)
     return name_power_bases(temporaries, [e.xreplace(rename) for e in reduced], prefix)

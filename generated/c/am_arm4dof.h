@@ -196,14 +196,14 @@ int am_arm4dof_prepare(const am_arm4dof_params *params, am_arm4dof_prepared *pp)
 
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8).
  *   xi[4]: task pose
- * 29 operations (13 add, 8 mul, 4 sin, 4 cos), 9 temporaries. */
+ * 26 operations (10 add, 8 mul, 4 sin, 4 cos), 11 temporaries. */
 void am_arm4dof_task_pose(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real xi[4]);
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
  *   J[32] (4 x 8): Jacobian, row-major
- * 31 operations (9 add, 14 mul, 4 sin, 4 cos), 14 temporaries. */
+ * 29 operations (7 add, 14 mul, 4 sin, 4 cos), 16 temporaries. */
 void am_arm4dof_task_jacobian(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real J[32]);
@@ -231,28 +231,28 @@ void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real m
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[64] (8 x 8): symmetric, row-major
- * 183 operations (61 add, 112 mul, 5 sin, 5 cos), 67 temporaries. */
+ * 182 operations (61 add, 111 mul, 5 sin, 5 cos), 68 temporaries. */
 void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Mbar[64]);
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
  *   Cbar[64] (8 x 8): row-major
- * 514 operations (206 add, 298 mul, 5 sin, 5 cos), 152 temporaries. */
+ * 492 operations (184 add, 298 mul, 5 sin, 5 cos), 160 temporaries. */
 void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Cbar[64]);
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[8]: Coriolis and centripetal forces
- * 552 operations (211 add, 331 mul, 5 sin, 5 cos), 144 temporaries. */
+ * 529 operations (189 add, 330 mul, 5 sin, 5 cos), 156 temporaries. */
 void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Cbar_qdot[8]);
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33).
  *   gbar[8]: gravity forces
- * 15 operations (4 add, 6 mul, 2 sin, 3 cos), 6 temporaries. */
+ * 14 operations (3 add, 6 mul, 2 sin, 3 cos), 7 temporaries. */
 void am_arm4dof_gravity_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real gbar[8]);
@@ -266,28 +266,28 @@ void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ],
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
  *   C[64] (8 x 8): row-major
- * 569 operations (210 add, 351 mul, 4 sin, 4 cos), 155 temporaries. */
+ * 549 operations (191 add, 350 mul, 4 sin, 4 cos), 163 temporaries. */
 void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real C[64]);
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[8]: velocity-dependent terms
- * 597 operations (233 add, 356 mul, 4 sin, 4 cos), 147 temporaries. */
+ * 575 operations (211 add, 356 mul, 4 sin, 4 cos), 159 temporaries. */
 void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real C_mu[8]);
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50).
  *   g[8]: hover offset
- * 17 operations (4 add, 8 mul, 2 sin, 3 cos), 6 temporaries. */
+ * 16 operations (3 add, 8 mul, 2 sin, 3 cos), 7 temporaries. */
 void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real g[8]);
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[792] (8 x 99): row-major, block-sparse
- * 1409 operations (615 add, 786 mul, 4 sin, 4 cos), 304 temporaries. */
+ * 1083 operations (424 add, 651 mul, 4 sin, 4 cos), 443 temporaries. */
 void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_dot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Y[792]);
@@ -305,7 +305,7 @@ void am_arm4dof_base_parameters(const am_arm4dof_prepared *pp,
  *   C_mu[8]: C(q, mu) mu; may be NULL
  *   g[8]: g(q); may be NULL
  *   q_dot[8]: T(q) mu; may be NULL
- * 781 operations (288 add, 483 mul, 5 sin, 5 cos), 196 temporaries. */
+ * 759 operations (267 add, 482 mul, 5 sin, 5 cos), 209 temporaries. */
 void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real xi[4], am_real J[32], am_real M[64], am_real C_mu[8], am_real g[8], am_real q_dot[8]);
@@ -321,7 +321,7 @@ void am_arm4dof_fused_terms_batch(long count, const am_real *q, const am_real *m
  *   Cbar_qdot[8]: Cbar(q, q_dot) q_dot; may be NULL
  *   gbar[8]: gravity forces; may be NULL
  *   J[32] (4 x 8): Jacobian, row-major; may be NULL
- * 681 operations (260 add, 411 mul, 5 sin, 5 cos), 194 temporaries. */
+ * 657 operations (238 add, 409 mul, 5 sin, 5 cos), 207 temporaries. */
 void am_arm4dof_joint_space_terms(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Mbar[64], am_real Cbar_qdot[8], am_real gbar[8], am_real J[32]);

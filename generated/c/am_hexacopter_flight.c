@@ -210,7 +210,7 @@ int am_hexacopter_flight_prepare(const am_hexacopter_flight_params *p, am_hexaco
     return AM_OK;
 }
 
-/* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 23 operations (11 add, 6 mul, 3 sin, 3 cos). */
+/* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 20 operations (8 add, 6 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_task_pose(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real xi[4])
@@ -218,20 +218,22 @@ void am_hexacopter_flight_task_pose(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[5]);
     const am_real t1 = AM_COS(q[5]);
-    const am_real t2 = AM_SIN(q[3] + q[4]);
-    const am_real t3 = AM_SIN(q[5] + q[6]);
-    const am_real t4 = AM_COS(q[3] + q[4]);
-    const am_real t5 = AM_COS(q[5] + q[6]);
-    const am_real t6 = k[0]*t1 + k[1]*t5;
+    const am_real t2 = q[3] + q[4];
+    const am_real t3 = AM_SIN(t2);
+    const am_real t4 = q[5] + q[6];
+    const am_real t5 = AM_SIN(t4);
+    const am_real t6 = AM_COS(t2);
+    const am_real t7 = AM_COS(t4);
+    const am_real t8 = k[0]*t1 + k[1]*t7;
     if (xi != 0) {
-        xi[0] = q[0] + t4*t6;
-        xi[1] = q[1] + t2*t6;
-        xi[2] = k[2]*t0 + k[3]*t3 + k[4] + q[2];
-        xi[3] = q[3] + q[4];
+        xi[0] = q[0] + t6*t8;
+        xi[1] = q[1] + t3*t8;
+        xi[2] = k[2]*t0 + k[3]*t5 + k[4] + q[2];
+        xi[3] = t2;
     }
 }
 
-/* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 27 operations (7 add, 12 mul, 4 sin, 4 cos). */
+/* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 25 operations (5 add, 12 mul, 4 sin, 4 cos). */
 void am_hexacopter_flight_task_jacobian(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real J[28])
@@ -241,38 +243,40 @@ void am_hexacopter_flight_task_jacobian(const am_real q[AM_HEXACOPTER_FLIGHT_NQ]
     const am_real t1 = AM_SIN(q[5]);
     const am_real t2 = AM_COS(q[3]);
     const am_real t3 = AM_COS(q[5]);
-    const am_real t4 = AM_SIN(q[3] + q[4]);
-    const am_real t5 = AM_SIN(q[5] + q[6]);
-    const am_real t6 = AM_COS(q[3] + q[4]);
-    const am_real t7 = AM_COS(q[5] + q[6]);
-    const am_real t8 = k[0]*t3 + k[1]*t7;
-    const am_real t9 = -t4*t8;
-    const am_real t10 = k[3]*t5;
-    const am_real t11 = k[2]*t1 + t10;
-    const am_real t12 = t6*t8;
-    const am_real t13 = k[3]*t7;
+    const am_real t4 = q[3] + q[4];
+    const am_real t5 = AM_SIN(t4);
+    const am_real t6 = q[5] + q[6];
+    const am_real t7 = AM_SIN(t6);
+    const am_real t8 = AM_COS(t4);
+    const am_real t9 = AM_COS(t6);
+    const am_real t10 = k[0]*t3 + k[1]*t9;
+    const am_real t11 = -t10*t5;
+    const am_real t12 = k[3]*t7;
+    const am_real t13 = k[2]*t1 + t12;
+    const am_real t14 = t10*t8;
+    const am_real t15 = k[3]*t9;
     if (J != 0) {
         J[0] = t2; /* (0, 0) */
         J[1] = -t0; /* (0, 1) */
         J[2] = AM_REAL(0.0); /* (0, 2) */
-        J[3] = t9; /* (0, 3) */
-        J[4] = t9; /* (0, 4) */
-        J[5] = t11*t6; /* (0, 5) */
-        J[6] = t10*t6; /* (0, 6) */
+        J[3] = t11; /* (0, 3) */
+        J[4] = t11; /* (0, 4) */
+        J[5] = t13*t8; /* (0, 5) */
+        J[6] = t12*t8; /* (0, 6) */
         J[7] = t0; /* (1, 0) */
         J[8] = t2; /* (1, 1) */
         J[9] = AM_REAL(0.0); /* (1, 2) */
-        J[10] = t12; /* (1, 3) */
-        J[11] = t12; /* (1, 4) */
-        J[12] = t11*t4; /* (1, 5) */
-        J[13] = t10*t4; /* (1, 6) */
+        J[10] = t14; /* (1, 3) */
+        J[11] = t14; /* (1, 4) */
+        J[12] = t13*t5; /* (1, 5) */
+        J[13] = t12*t5; /* (1, 6) */
         J[14] = AM_REAL(0.0); /* (2, 0) */
         J[15] = AM_REAL(0.0); /* (2, 1) */
         J[16] = AM_REAL(1.0); /* (2, 2) */
         J[17] = AM_REAL(0.0); /* (2, 3) */
         J[18] = AM_REAL(0.0); /* (2, 4) */
-        J[19] = k[2]*t3 + t13; /* (2, 5) */
-        J[20] = t13; /* (2, 6) */
+        J[19] = k[2]*t3 + t15; /* (2, 5) */
+        J[20] = t15; /* (2, 6) */
         J[21] = AM_REAL(0.0); /* (3, 0) */
         J[22] = AM_REAL(0.0); /* (3, 1) */
         J[23] = AM_REAL(0.0); /* (3, 2) */
@@ -349,7 +353,7 @@ void am_hexacopter_flight_coordinate_rates(const am_real q[AM_HEXACOPTER_FLIGHT_
     }
 }
 
-/* joint-space inertia matrix Mbar (paper eq. 24, 31); 43 operations (13 add, 24 mul, 3 sin, 3 cos). */
+/* joint-space inertia matrix Mbar (paper eq. 24, 31); 42 operations (12 add, 24 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_mass_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Mbar[49])
@@ -358,79 +362,80 @@ void am_hexacopter_flight_mass_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_N
     const am_real t0 = AM_SIN(q[5]);
     const am_real t1 = AM_COS(q[5]);
     const am_real t2 = AM_COS(q[6]);
-    const am_real t3 = AM_SIN(q[3] + q[4]);
-    const am_real t4 = AM_SIN(q[6]);
-    const am_real t5 = t0*t2 + t1*t4;
-    const am_real t6 = AM_COS(q[3] + q[4]);
-    const am_real t7 = -t0*t4 + t1*t2;
-    const am_real t8 = k[7]*t7;
-    const am_real t9 = k[6]*t1 + t8;
-    const am_real t10 = t3*t9;
-    const am_real t11 = k[7]*t5;
-    const am_real t12 = k[6]*t0 + t11;
-    const am_real t13 = t12*t6;
-    const am_real t14 = t11*t6;
-    const am_real t15 = t6*(k[8]*t1 + k[9]*t7);
-    const am_real t16 = t12*t3;
-    const am_real t17 = t11*t3;
-    const am_real t18 = k[0]*t1 + k[1]*t7;
-    const am_real t19 = k[10]*(t18*t18) + k[11]*(t1*t1);
-    const am_real t20 = k[13] + t19;
-    const am_real t21 = k[16]*t2 + k[17];
+    const am_real t3 = q[3] + q[4];
+    const am_real t4 = AM_SIN(t3);
+    const am_real t5 = AM_SIN(q[6]);
+    const am_real t6 = t0*t2 + t1*t5;
+    const am_real t7 = AM_COS(t3);
+    const am_real t8 = -t0*t5 + t1*t2;
+    const am_real t9 = k[7]*t8;
+    const am_real t10 = k[6]*t1 + t9;
+    const am_real t11 = t10*t4;
+    const am_real t12 = k[7]*t6;
+    const am_real t13 = k[6]*t0 + t12;
+    const am_real t14 = t13*t7;
+    const am_real t15 = t12*t7;
+    const am_real t16 = t7*(k[8]*t1 + k[9]*t8);
+    const am_real t17 = t13*t4;
+    const am_real t18 = t12*t4;
+    const am_real t19 = k[0]*t1 + k[1]*t8;
+    const am_real t20 = k[10]*(t19*t19) + k[11]*(t1*t1);
+    const am_real t21 = k[13] + t20;
+    const am_real t22 = k[16]*t2 + k[17];
     if (Mbar != 0) {
         Mbar[0] = k[5]; /* (0, 0) */
         Mbar[1] = AM_REAL(0.0); /* (0, 1) */
         Mbar[2] = AM_REAL(0.0); /* (0, 2) */
-        Mbar[3] = t10; /* (0, 3) */
-        Mbar[4] = t10; /* (0, 4) */
-        Mbar[5] = t13; /* (0, 5) */
-        Mbar[6] = t14; /* (0, 6) */
+        Mbar[3] = t11; /* (0, 3) */
+        Mbar[4] = t11; /* (0, 4) */
+        Mbar[5] = t14; /* (0, 5) */
+        Mbar[6] = t15; /* (0, 6) */
         Mbar[7] = AM_REAL(0.0); /* (1, 0) */
         Mbar[8] = k[5]; /* (1, 1) */
         Mbar[9] = AM_REAL(0.0); /* (1, 2) */
-        Mbar[10] = t15; /* (1, 3) */
-        Mbar[11] = t15; /* (1, 4) */
-        Mbar[12] = t16; /* (1, 5) */
-        Mbar[13] = t17; /* (1, 6) */
+        Mbar[10] = t16; /* (1, 3) */
+        Mbar[11] = t16; /* (1, 4) */
+        Mbar[12] = t17; /* (1, 5) */
+        Mbar[13] = t18; /* (1, 6) */
         Mbar[14] = AM_REAL(0.0); /* (2, 0) */
         Mbar[15] = AM_REAL(0.0); /* (2, 1) */
         Mbar[16] = k[5]; /* (2, 2) */
         Mbar[17] = AM_REAL(0.0); /* (2, 3) */
         Mbar[18] = AM_REAL(0.0); /* (2, 4) */
-        Mbar[19] = t9; /* (2, 5) */
-        Mbar[20] = t8; /* (2, 6) */
-        Mbar[21] = t10; /* (3, 0) */
-        Mbar[22] = t15; /* (3, 1) */
+        Mbar[19] = t10; /* (2, 5) */
+        Mbar[20] = t9; /* (2, 6) */
+        Mbar[21] = t11; /* (3, 0) */
+        Mbar[22] = t16; /* (3, 1) */
         Mbar[23] = AM_REAL(0.0); /* (3, 2) */
-        Mbar[24] = k[12] + t19; /* (3, 3) */
-        Mbar[25] = t20; /* (3, 4) */
+        Mbar[24] = k[12] + t20; /* (3, 3) */
+        Mbar[25] = t21; /* (3, 4) */
         Mbar[26] = AM_REAL(0.0); /* (3, 5) */
         Mbar[27] = AM_REAL(0.0); /* (3, 6) */
-        Mbar[28] = t10; /* (4, 0) */
-        Mbar[29] = t15; /* (4, 1) */
+        Mbar[28] = t11; /* (4, 0) */
+        Mbar[29] = t16; /* (4, 1) */
         Mbar[30] = AM_REAL(0.0); /* (4, 2) */
-        Mbar[31] = t20; /* (4, 3) */
-        Mbar[32] = t20; /* (4, 4) */
+        Mbar[31] = t21; /* (4, 3) */
+        Mbar[32] = t21; /* (4, 4) */
         Mbar[33] = AM_REAL(0.0); /* (4, 5) */
         Mbar[34] = AM_REAL(0.0); /* (4, 6) */
-        Mbar[35] = t13; /* (5, 0) */
-        Mbar[36] = t16; /* (5, 1) */
-        Mbar[37] = t9; /* (5, 2) */
+        Mbar[35] = t14; /* (5, 0) */
+        Mbar[36] = t17; /* (5, 1) */
+        Mbar[37] = t10; /* (5, 2) */
         Mbar[38] = AM_REAL(0.0); /* (5, 3) */
         Mbar[39] = AM_REAL(0.0); /* (5, 4) */
         Mbar[40] = k[14]*t2 + k[15]; /* (5, 5) */
-        Mbar[41] = t21; /* (5, 6) */
-        Mbar[42] = t14; /* (6, 0) */
-        Mbar[43] = t17; /* (6, 1) */
-        Mbar[44] = t8; /* (6, 2) */
+        Mbar[41] = t22; /* (5, 6) */
+        Mbar[42] = t15; /* (6, 0) */
+        Mbar[43] = t18; /* (6, 1) */
+        Mbar[44] = t9; /* (6, 2) */
         Mbar[45] = AM_REAL(0.0); /* (6, 3) */
         Mbar[46] = AM_REAL(0.0); /* (6, 4) */
-        Mbar[47] = t21; /* (6, 5) */
+        Mbar[47] = t22; /* (6, 5) */
         Mbar[48] = k[17]; /* (6, 6) */
     }
 }
 
-/* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 102 operations (37 add, 59 mul, 3 sin, 3 cos). */
+/* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 91 operations (26 add, 59 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_coriolis_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Cbar[49])
@@ -439,98 +444,101 @@ void am_hexacopter_flight_coriolis_matrix_bar(const am_real q[AM_HEXACOPTER_FLIG
     const am_real t0 = AM_SIN(q[5]);
     const am_real t1 = AM_SIN(q[6]);
     const am_real t2 = AM_COS(q[5]);
-    const am_real t3 = AM_SIN(q[3] + q[4]);
-    const am_real t4 = AM_COS(q[6]);
-    const am_real t5 = t0*t4 + t1*t2;
-    const am_real t6 = AM_COS(q[3] + q[4]);
-    const am_real t7 = -t0*t1 + t2*t4;
-    const am_real t8 = k[9]*t5;
-    const am_real t9 = qdot[6]*t8;
-    const am_real t10 = k[8]*t0 + t8;
-    const am_real t11 = qdot[5]*t10;
-    const am_real t12 = k[7]*t7;
-    const am_real t13 = k[6]*t2 + t12;
-    const am_real t14 = t13*t6;
-    const am_real t15 = t14*(qdot[3] + qdot[4]) + t3*(t11 + t9);
-    const am_real t16 = t12*t6;
-    const am_real t17 = qdot[6]*t16;
-    const am_real t18 = t10*t3;
-    const am_real t19 = t3*t8;
-    const am_real t20 = k[7]*t5;
-    const am_real t21 = t20*t6;
-    const am_real t22 = t13*t3;
-    const am_real t23 = t6*(k[6]*t0 + t20);
-    const am_real t24 = qdot[5]*t23 + qdot[6]*t21 + t22*(qdot[3] + qdot[4]);
-    const am_real t25 = t12*t3;
-    const am_real t26 = qdot[6]*t25;
-    const am_real t27 = k[0]*t2 + k[1]*t7;
-    const am_real t28 = t20*t27;
-    const am_real t29 = t0*t2;
-    const am_real t30 = t27*(k[18]*t0 + k[19]*t5);
-    const am_real t31 = k[20]*t30 + k[21]*t29;
-    const am_real t32 = qdot[5]*t31 + qdot[6]*t28;
-    const am_real t33 = t31*(qdot[3] + qdot[4]);
-    const am_real t34 = t28*(qdot[3] + qdot[4]);
-    const am_real t35 = k[11]*t29 + k[22]*t30;
-    const am_real t36 = t35*(qdot[3] + qdot[4]);
-    const am_real t37 = k[23]*t1;
-    const am_real t38 = qdot[6]*t37;
-    const am_real t39 = t27*t8;
-    const am_real t40 = t39*(qdot[3] + qdot[4]);
+    const am_real t3 = q[3] + q[4];
+    const am_real t4 = AM_SIN(t3);
+    const am_real t5 = AM_COS(q[6]);
+    const am_real t6 = t0*t5 + t1*t2;
+    const am_real t7 = AM_COS(t3);
+    const am_real t8 = -t0*t1 + t2*t5;
+    const am_real t9 = k[9]*t6;
+    const am_real t10 = qdot[6]*t9;
+    const am_real t11 = k[8]*t0 + t9;
+    const am_real t12 = qdot[5]*t11;
+    const am_real t13 = k[7]*t8;
+    const am_real t14 = k[6]*t2 + t13;
+    const am_real t15 = t14*t7;
+    const am_real t16 = qdot[3] + qdot[4];
+    const am_real t17 = t10 + t12;
+    const am_real t18 = t15*t16 + t17*t4;
+    const am_real t19 = t13*t7;
+    const am_real t20 = qdot[6]*t19;
+    const am_real t21 = t11*t4;
+    const am_real t22 = t4*t9;
+    const am_real t23 = k[7]*t6;
+    const am_real t24 = t23*t7;
+    const am_real t25 = t14*t4;
+    const am_real t26 = t7*(k[6]*t0 + t23);
+    const am_real t27 = qdot[5]*t26 + qdot[6]*t24 + t16*t25;
+    const am_real t28 = t13*t4;
+    const am_real t29 = qdot[6]*t28;
+    const am_real t30 = k[0]*t2 + k[1]*t8;
+    const am_real t31 = t23*t30;
+    const am_real t32 = t0*t2;
+    const am_real t33 = t30*(k[18]*t0 + k[19]*t6);
+    const am_real t34 = k[20]*t33 + k[21]*t32;
+    const am_real t35 = qdot[5]*t34 + qdot[6]*t31;
+    const am_real t36 = t16*t34;
+    const am_real t37 = t16*t31;
+    const am_real t38 = k[11]*t32 + k[22]*t33;
+    const am_real t39 = t16*t38;
+    const am_real t40 = k[23]*t1;
+    const am_real t41 = qdot[6]*t40;
+    const am_real t42 = t30*t9;
+    const am_real t43 = t16*t42;
     if (Cbar != 0) {
         Cbar[0] = AM_REAL(0.0); /* (0, 0) */
         Cbar[1] = AM_REAL(0.0); /* (0, 1) */
         Cbar[2] = AM_REAL(0.0); /* (0, 2) */
-        Cbar[3] = t15; /* (0, 3) */
-        Cbar[4] = t15; /* (0, 4) */
-        Cbar[5] = qdot[5]*t14 + t17 + t18*(qdot[3] + qdot[4]); /* (0, 5) */
-        Cbar[6] = qdot[5]*t16 + t17 + t19*(qdot[3] + qdot[4]); /* (0, 6) */
+        Cbar[3] = t18; /* (0, 3) */
+        Cbar[4] = t18; /* (0, 4) */
+        Cbar[5] = qdot[5]*t15 + t16*t21 + t20; /* (0, 5) */
+        Cbar[6] = qdot[5]*t19 + t16*t22 + t20; /* (0, 6) */
         Cbar[7] = AM_REAL(0.0); /* (1, 0) */
         Cbar[8] = AM_REAL(0.0); /* (1, 1) */
         Cbar[9] = AM_REAL(0.0); /* (1, 2) */
-        Cbar[10] = t24; /* (1, 3) */
-        Cbar[11] = t24; /* (1, 4) */
-        Cbar[12] = qdot[5]*t22 + t23*(qdot[3] + qdot[4]) + t26; /* (1, 5) */
-        Cbar[13] = qdot[5]*t25 + t21*(qdot[3] + qdot[4]) + t26; /* (1, 6) */
+        Cbar[10] = t27; /* (1, 3) */
+        Cbar[11] = t27; /* (1, 4) */
+        Cbar[12] = qdot[5]*t25 + t16*t26 + t29; /* (1, 5) */
+        Cbar[13] = qdot[5]*t28 + t16*t24 + t29; /* (1, 6) */
         Cbar[14] = AM_REAL(0.0); /* (2, 0) */
         Cbar[15] = AM_REAL(0.0); /* (2, 1) */
         Cbar[16] = AM_REAL(0.0); /* (2, 2) */
         Cbar[17] = AM_REAL(0.0); /* (2, 3) */
         Cbar[18] = AM_REAL(0.0); /* (2, 4) */
-        Cbar[19] = t11 + t9; /* (2, 5) */
-        Cbar[20] = qdot[5]*t8 + t9; /* (2, 6) */
+        Cbar[19] = t17; /* (2, 5) */
+        Cbar[20] = qdot[5]*t9 + t10; /* (2, 6) */
         Cbar[21] = AM_REAL(0.0); /* (3, 0) */
         Cbar[22] = AM_REAL(0.0); /* (3, 1) */
         Cbar[23] = AM_REAL(0.0); /* (3, 2) */
-        Cbar[24] = t32; /* (3, 3) */
-        Cbar[25] = t32; /* (3, 4) */
-        Cbar[26] = t33; /* (3, 5) */
-        Cbar[27] = t34; /* (3, 6) */
+        Cbar[24] = t35; /* (3, 3) */
+        Cbar[25] = t35; /* (3, 4) */
+        Cbar[26] = t36; /* (3, 5) */
+        Cbar[27] = t37; /* (3, 6) */
         Cbar[28] = AM_REAL(0.0); /* (4, 0) */
         Cbar[29] = AM_REAL(0.0); /* (4, 1) */
         Cbar[30] = AM_REAL(0.0); /* (4, 2) */
-        Cbar[31] = t32; /* (4, 3) */
-        Cbar[32] = t32; /* (4, 4) */
-        Cbar[33] = t33; /* (4, 5) */
-        Cbar[34] = t34; /* (4, 6) */
+        Cbar[31] = t35; /* (4, 3) */
+        Cbar[32] = t35; /* (4, 4) */
+        Cbar[33] = t36; /* (4, 5) */
+        Cbar[34] = t37; /* (4, 6) */
         Cbar[35] = AM_REAL(0.0); /* (5, 0) */
         Cbar[36] = AM_REAL(0.0); /* (5, 1) */
         Cbar[37] = AM_REAL(0.0); /* (5, 2) */
-        Cbar[38] = t36; /* (5, 3) */
-        Cbar[39] = t36; /* (5, 4) */
-        Cbar[40] = t38; /* (5, 5) */
-        Cbar[41] = qdot[5]*t37 + t38; /* (5, 6) */
+        Cbar[38] = t39; /* (5, 3) */
+        Cbar[39] = t39; /* (5, 4) */
+        Cbar[40] = t41; /* (5, 5) */
+        Cbar[41] = qdot[5]*t40 + t41; /* (5, 6) */
         Cbar[42] = AM_REAL(0.0); /* (6, 0) */
         Cbar[43] = AM_REAL(0.0); /* (6, 1) */
         Cbar[44] = AM_REAL(0.0); /* (6, 2) */
-        Cbar[45] = t40; /* (6, 3) */
-        Cbar[46] = t40; /* (6, 4) */
+        Cbar[45] = t43; /* (6, 3) */
+        Cbar[46] = t43; /* (6, 4) */
         Cbar[47] = k[16]*qdot[5]*t1; /* (6, 5) */
         Cbar[48] = AM_REAL(0.0); /* (6, 6) */
     }
 }
 
-/* Cbar(q, q_dot) q_dot (paper eq. 31); 121 operations (42 add, 73 mul, 3 sin, 3 cos). */
+/* Cbar(q, q_dot) q_dot (paper eq. 31); 108 operations (32 add, 70 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_coriolis_bar_qdot(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Cbar_qdot[7])
@@ -539,53 +547,57 @@ void am_hexacopter_flight_coriolis_bar_qdot(const am_real q[AM_HEXACOPTER_FLIGHT
     const am_real t0 = AM_SIN(q[5]);
     const am_real t1 = AM_SIN(q[6]);
     const am_real t2 = AM_COS(q[5]);
-    const am_real t3 = AM_SIN(q[3] + q[4]);
-    const am_real t4 = AM_COS(q[6]);
-    const am_real t5 = t0*t4 + t1*t2;
-    const am_real t6 = AM_COS(q[3] + q[4]);
-    const am_real t7 = -t0*t1 + t2*t4;
-    const am_real t8 = qdot[3]*t3;
-    const am_real t9 = k[25]*t5;
-    const am_real t10 = qdot[6]*t9;
-    const am_real t11 = qdot[4]*t3;
-    const am_real t12 = k[24]*t6;
-    const am_real t13 = qdot[5]*qdot[6];
-    const am_real t14 = t13*t7;
-    const am_real t15 = (qdot[6]*qdot[6]);
-    const am_real t16 = k[7]*t7;
-    const am_real t17 = t15*t16;
-    const am_real t18 = (qdot[3]*qdot[3]);
-    const am_real t19 = k[6]*t2 + t16;
-    const am_real t20 = t19*t6;
-    const am_real t21 = (qdot[4]*qdot[4]);
-    const am_real t22 = (qdot[5]*qdot[5]);
-    const am_real t23 = k[9]*t5;
-    const am_real t24 = k[8]*t0 + t23;
-    const am_real t25 = AM_REAL(2.0)*qdot[5];
-    const am_real t26 = t24*t25;
-    const am_real t27 = qdot[3]*qdot[4];
-    const am_real t28 = AM_REAL(2.0)*t27;
-    const am_real t29 = qdot[6]*t5;
-    const am_real t30 = t12*t29;
-    const am_real t31 = t19*t3;
-    const am_real t32 = t25*t6*(k[6]*t0 + k[7]*t5);
-    const am_real t33 = k[0]*t2 + k[1]*t7;
-    const am_real t34 = k[24]*t29*t33;
-    const am_real t35 = t0*t2;
-    const am_real t36 = t33*(k[18]*t0 + k[19]*t5);
-    const am_real t37 = qdot[5]*(k[10]*t36 + k[26]*t35);
-    const am_real t38 = t34*(qdot[3] + qdot[4]) + t37*(qdot[3] + qdot[4]);
-    const am_real t39 = k[11]*t35 + k[22]*t36;
-    const am_real t40 = t23*t33;
+    const am_real t3 = q[3] + q[4];
+    const am_real t4 = AM_SIN(t3);
+    const am_real t5 = AM_COS(q[6]);
+    const am_real t6 = t0*t5 + t1*t2;
+    const am_real t7 = AM_COS(t3);
+    const am_real t8 = -t0*t1 + t2*t5;
+    const am_real t9 = qdot[3]*t4;
+    const am_real t10 = k[25]*t6;
+    const am_real t11 = qdot[6]*t10;
+    const am_real t12 = qdot[4]*t4;
+    const am_real t13 = k[24]*t7;
+    const am_real t14 = qdot[5]*qdot[6];
+    const am_real t15 = t14*t8;
+    const am_real t16 = (qdot[6]*qdot[6]);
+    const am_real t17 = k[7]*t8;
+    const am_real t18 = t16*t17;
+    const am_real t19 = (qdot[3]*qdot[3]);
+    const am_real t20 = k[6]*t2 + t17;
+    const am_real t21 = t20*t7;
+    const am_real t22 = (qdot[4]*qdot[4]);
+    const am_real t23 = (qdot[5]*qdot[5]);
+    const am_real t24 = k[9]*t6;
+    const am_real t25 = k[8]*t0 + t24;
+    const am_real t26 = AM_REAL(2.0)*qdot[5];
+    const am_real t27 = t25*t26;
+    const am_real t28 = qdot[3]*qdot[4];
+    const am_real t29 = AM_REAL(2.0)*t28;
+    const am_real t30 = qdot[6]*t6;
+    const am_real t31 = t13*t30;
+    const am_real t32 = t20*t4;
+    const am_real t33 = t26*t7*(k[6]*t0 + k[7]*t6);
+    const am_real t34 = k[0]*t2 + k[1]*t8;
+    const am_real t35 = k[24]*t30*t34;
+    const am_real t36 = t0*t2;
+    const am_real t37 = t34*(k[18]*t0 + k[19]*t6);
+    const am_real t38 = qdot[5]*(k[10]*t37 + k[26]*t36);
+    const am_real t39 = qdot[3] + qdot[4];
+    const am_real t40 = t39*(t35 + t38);
+    const am_real t41 = k[11]*t36 + k[22]*t37;
+    const am_real t42 = t24*t34;
+    const am_real t43 = t11 + t27;
+    const am_real t44 = t19 + t22;
+    const am_real t45 = t23 + t29 + t44;
     if (Cbar_qdot != 0) {
-        Cbar_qdot[0] = t11*(t10 + t26) + t12*t14 + t17*t6 + t20*(t18 + t21 + t22 + t28) + t8*(t10 + t26);
-        Cbar_qdot[1] = t3*(k[24]*t14 + t17) + t30*(qdot[3] + qdot[4]) + t31*(t18 + t21 + t22 + t28)
-            + t32*(qdot[3] + qdot[4]);
-        Cbar_qdot[2] = t13*t9 + t15*t23 + t22*t24;
-        Cbar_qdot[3] = t38;
-        Cbar_qdot[4] = t38;
-        Cbar_qdot[5] = t1*(k[23]*t15 + k[29]*t13) + t27*(k[27]*t36 + k[28]*t35) + t39*(t18 + t21);
-        Cbar_qdot[6] = k[16]*t1*t22 + t27*t33*t9 + t40*(t18 + t21);
+        Cbar_qdot[0] = t13*t15 + t18*t7 + t21*t45 + t43*(t12 + t9);
+        Cbar_qdot[1] = t32*t45 + t39*(t31 + t33) + t4*(k[24]*t15 + t18);
+        Cbar_qdot[2] = t10*t14 + t16*t24 + t23*t25;
+        Cbar_qdot[3] = t40;
+        Cbar_qdot[4] = t40;
+        Cbar_qdot[5] = t1*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t37 + k[28]*t36) + t41*t44;
+        Cbar_qdot[6] = k[16]*t1*t23 + t10*t28*t34 + t42*t44;
     }
 }
 
@@ -690,7 +702,7 @@ void am_hexacopter_flight_mass_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     }
 }
 
-/* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 144 operations (39 add, 99 mul, 3 sin, 3 cos). */
+/* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 136 operations (31 add, 99 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_coriolis_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real C[49])
@@ -711,92 +723,94 @@ void am_hexacopter_flight_coriolis_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_N
     const am_real t12 = k[7]*t7;
     const am_real t13 = k[6]*t4 + t12;
     const am_real t14 = t13*t3;
-    const am_real t15 = k[34]*(t0*(t11 + t9) + t14*(mu[3] + mu[4]));
-    const am_real t16 = t12*t3;
-    const am_real t17 = mu[6]*t16;
-    const am_real t18 = t0*t10;
-    const am_real t19 = t0*t8;
-    const am_real t20 = k[7]*t6;
-    const am_real t21 = t20*t3;
-    const am_real t22 = t0*t13;
-    const am_real t23 = mu[3]*t22;
-    const am_real t24 = k[6]*t1 + t20;
-    const am_real t25 = t24*t3;
-    const am_real t26 = k[37]*(mu[4]*t22 + mu[5]*t25 + mu[6]*t21 + t23);
-    const am_real t27 = t0*t12;
-    const am_real t28 = mu[6]*t27;
-    const am_real t29 = mu[3]*t25;
-    const am_real t30 = mu[3]*t3;
-    const am_real t31 = t30*(k[8]*t4 + k[9]*t7);
-    const am_real t32 = k[0]*t4 + k[1]*t7;
-    const am_real t33 = t20*t32;
-    const am_real t34 = t1*t4;
-    const am_real t35 = t32*(k[18]*t1 + k[19]*t6);
-    const am_real t36 = k[20]*t35 + k[21]*t34;
-    const am_real t37 = mu[5]*t36 + mu[6]*t33;
-    const am_real t38 = t36*(mu[3] + mu[4]);
-    const am_real t39 = t33*(mu[3] + mu[4]);
-    const am_real t40 = mu[3]*t0;
-    const am_real t41 = k[11]*t34 + k[22]*t35;
-    const am_real t42 = k[46]*t41*(mu[3] + mu[4]);
-    const am_real t43 = k[23]*t2;
-    const am_real t44 = mu[6]*t43;
-    const am_real t45 = t32*t8;
-    const am_real t46 = k[49]*t45*(mu[3] + mu[4]);
+    const am_real t15 = mu[3] + mu[4];
+    const am_real t16 = t11 + t9;
+    const am_real t17 = k[34]*(t0*t16 + t14*t15);
+    const am_real t18 = t12*t3;
+    const am_real t19 = mu[6]*t18;
+    const am_real t20 = t0*t10;
+    const am_real t21 = t0*t8;
+    const am_real t22 = k[7]*t6;
+    const am_real t23 = t22*t3;
+    const am_real t24 = t0*t13;
+    const am_real t25 = mu[3]*t24;
+    const am_real t26 = k[6]*t1 + t22;
+    const am_real t27 = t26*t3;
+    const am_real t28 = k[37]*(mu[4]*t24 + mu[5]*t27 + mu[6]*t23 + t25);
+    const am_real t29 = t0*t12;
+    const am_real t30 = mu[6]*t29;
+    const am_real t31 = mu[3]*t27;
+    const am_real t32 = mu[3]*t3;
+    const am_real t33 = t32*(k[8]*t4 + k[9]*t7);
+    const am_real t34 = k[0]*t4 + k[1]*t7;
+    const am_real t35 = t22*t34;
+    const am_real t36 = t1*t4;
+    const am_real t37 = t34*(k[18]*t1 + k[19]*t6);
+    const am_real t38 = k[20]*t37 + k[21]*t36;
+    const am_real t39 = mu[5]*t38 + mu[6]*t35;
+    const am_real t40 = t15*t38;
+    const am_real t41 = t15*t35;
+    const am_real t42 = mu[3]*t0;
+    const am_real t43 = k[11]*t36 + k[22]*t37;
+    const am_real t44 = k[46]*t15*t43;
+    const am_real t45 = k[23]*t2;
+    const am_real t46 = mu[6]*t45;
+    const am_real t47 = t34*t8;
+    const am_real t48 = k[49]*t15*t47;
     if (C != 0) {
         C[0] = k[51]; /* (0, 0) */
         C[1] = k[52]*mu[3]; /* (0, 1) */
         C[2] = AM_REAL(0.0); /* (0, 2) */
-        C[3] = t15; /* (0, 3) */
-        C[4] = t15; /* (0, 4) */
-        C[5] = k[34]*(mu[5]*t14 + t17 + t18*(mu[3] + mu[4])); /* (0, 5) */
-        C[6] = k[34]*(mu[5]*t16 + t17 + t19*(mu[3] + mu[4])); /* (0, 6) */
+        C[3] = t17; /* (0, 3) */
+        C[4] = t17; /* (0, 4) */
+        C[5] = k[34]*(mu[5]*t14 + t15*t20 + t19); /* (0, 5) */
+        C[6] = k[34]*(mu[5]*t18 + t15*t21 + t19); /* (0, 6) */
         C[7] = k[53]*mu[3]; /* (1, 0) */
         C[8] = k[54]; /* (1, 1) */
         C[9] = AM_REAL(0.0); /* (1, 2) */
-        C[10] = t26; /* (1, 3) */
-        C[11] = t26; /* (1, 4) */
-        C[12] = k[37]*(mu[4]*t25 + mu[5]*t22 + t28 + t29); /* (1, 5) */
-        C[13] = k[37]*(mu[5]*t27 + t21*(mu[3] + mu[4]) + t28); /* (1, 6) */
+        C[10] = t28; /* (1, 3) */
+        C[11] = t28; /* (1, 4) */
+        C[12] = k[37]*(mu[4]*t27 + mu[5]*t24 + t30 + t31); /* (1, 5) */
+        C[13] = k[37]*(mu[5]*t29 + t15*t23 + t30); /* (1, 6) */
         C[14] = AM_REAL(0.0); /* (2, 0) */
         C[15] = AM_REAL(0.0); /* (2, 1) */
         C[16] = k[55]; /* (2, 2) */
         C[17] = AM_REAL(0.0); /* (2, 3) */
         C[18] = AM_REAL(0.0); /* (2, 4) */
-        C[19] = k[40]*(t11 + t9); /* (2, 5) */
+        C[19] = k[40]*t16; /* (2, 5) */
         C[20] = k[40]*(mu[5]*t8 + t9); /* (2, 6) */
-        C[21] = k[42]*t31; /* (3, 0) */
-        C[22] = k[56]*t23; /* (3, 1) */
+        C[21] = k[42]*t33; /* (3, 0) */
+        C[22] = k[56]*t25; /* (3, 1) */
         C[23] = AM_REAL(0.0); /* (3, 2) */
-        C[24] = k[42]*(k[57] + t37); /* (3, 3) */
-        C[25] = k[42]*t37; /* (3, 4) */
-        C[26] = k[42]*t38; /* (3, 5) */
-        C[27] = k[42]*t39; /* (3, 6) */
-        C[28] = k[44]*t31; /* (4, 0) */
-        C[29] = k[58]*t23; /* (4, 1) */
+        C[24] = k[42]*(k[57] + t39); /* (3, 3) */
+        C[25] = k[42]*t39; /* (3, 4) */
+        C[26] = k[42]*t40; /* (3, 5) */
+        C[27] = k[42]*t41; /* (3, 6) */
+        C[28] = k[44]*t33; /* (4, 0) */
+        C[29] = k[58]*t25; /* (4, 1) */
         C[30] = AM_REAL(0.0); /* (4, 2) */
-        C[31] = k[44]*t37; /* (4, 3) */
-        C[32] = k[44]*(k[59] + t37); /* (4, 4) */
-        C[33] = k[44]*t38; /* (4, 5) */
-        C[34] = k[44]*t39; /* (4, 6) */
-        C[35] = k[46]*t24*t40; /* (5, 0) */
-        C[36] = k[60]*t29; /* (5, 1) */
+        C[31] = k[44]*t39; /* (4, 3) */
+        C[32] = k[44]*(k[59] + t39); /* (4, 4) */
+        C[33] = k[44]*t40; /* (4, 5) */
+        C[34] = k[44]*t41; /* (4, 6) */
+        C[35] = k[46]*t26*t42; /* (5, 0) */
+        C[36] = k[60]*t31; /* (5, 1) */
         C[37] = AM_REAL(0.0); /* (5, 2) */
-        C[38] = t42; /* (5, 3) */
-        C[39] = t42; /* (5, 4) */
-        C[40] = k[46]*(k[61] + t44); /* (5, 5) */
-        C[41] = k[46]*(mu[5]*t43 + t44); /* (5, 6) */
-        C[42] = k[48]*t40*t6; /* (6, 0) */
-        C[43] = k[62]*t30*t6; /* (6, 1) */
+        C[38] = t44; /* (5, 3) */
+        C[39] = t44; /* (5, 4) */
+        C[40] = k[46]*(k[61] + t46); /* (5, 5) */
+        C[41] = k[46]*(mu[5]*t45 + t46); /* (5, 6) */
+        C[42] = k[48]*t42*t6; /* (6, 0) */
+        C[43] = k[62]*t32*t6; /* (6, 1) */
         C[44] = AM_REAL(0.0); /* (6, 2) */
-        C[45] = t46; /* (6, 3) */
-        C[46] = t46; /* (6, 4) */
+        C[45] = t48; /* (6, 3) */
+        C[46] = t48; /* (6, 4) */
         C[47] = k[63]*mu[5]*t2; /* (6, 5) */
         C[48] = k[64]; /* (6, 6) */
     }
 }
 
-/* C(q, mu) mu (paper eq. 49); 164 operations (56 add, 102 mul, 3 sin, 3 cos). */
+/* C(q, mu) mu (paper eq. 49); 152 operations (47 add, 99 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_coriolis_mu(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real C_mu[7])
@@ -845,21 +859,23 @@ void am_hexacopter_flight_coriolis_mu(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], 
     const am_real t40 = t39*(k[18]*t1 + k[19]*t6);
     const am_real t41 = mu[5]*(k[10]*t40 + k[26]*t38);
     const am_real t42 = k[24]*t31*t39;
-    const am_real t43 = t3*t30*(k[8]*t4 + k[9]*t7) - t33*t8 + t41*(mu[3] + mu[4]) + t42*(mu[3] + mu[4]);
-    const am_real t44 = t0*t30;
-    const am_real t45 = k[11]*t38 + k[22]*t40;
-    const am_real t46 = t24*t39;
+    const am_real t43 = mu[3] + mu[4];
+    const am_real t44 = t3*t30*(k[8]*t4 + k[9]*t7) - t33*t8 + t43*(t41 + t42);
+    const am_real t45 = t0*t30;
+    const am_real t46 = k[11]*t38 + k[22]*t40;
+    const am_real t47 = t24*t39;
+    const am_real t48 = t11 + t27;
+    const am_real t49 = t19 + t22;
+    const am_real t50 = t23 + t29 + t49;
     if (C_mu != 0) {
-        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t12*(t11 + t27) + t13*t15 + t18*t3
-            + t21*(t19 + t22 + t23 + t29) + t9*(t11 + t27));
-        C_mu[1] = k[37]*(k[5]*t30 + k[67]*mu[1] + t0*(k[24]*t15 + t18) + t32*(mu[3] + mu[4])
-            + t33*(t19 + t22 + t23 + t29) + t37*(mu[3] + mu[4]));
+        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t13*t15 + t18*t3 + t21*t50 + t48*(t12 + t9));
+        C_mu[1] = k[37]*(k[5]*t30 + k[67]*mu[1] + t0*(k[24]*t15 + t18) + t33*t50 + t43*(t32 + t37));
         C_mu[2] = k[40]*(k[68]*mu[2] + t10*t14 + t16*t24 + t23*t25);
-        C_mu[3] = k[42]*(k[57]*mu[3] + t43);
-        C_mu[4] = k[44]*(k[59]*mu[4] + t43);
-        C_mu[5] = k[46]*(k[61]*mu[5] + t2*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t40 + k[28]*t38) + t35*t44
-            - t36*t8 + t45*(t19 + t22));
-        C_mu[6] = k[49]*(k[16]*t2*t23 + k[69]*mu[6] + t10*t28*t39 + t24*t3*t8 + t34*t44 + t46*(t19 + t22));
+        C_mu[3] = k[42]*(k[57]*mu[3] + t44);
+        C_mu[4] = k[44]*(k[59]*mu[4] + t44);
+        C_mu[5] = k[46]*(k[61]*mu[5] + t2*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t40 + k[28]*t38) + t35*t45
+            - t36*t8 + t46*t49);
+        C_mu[6] = k[49]*(k[16]*t2*t23 + k[69]*mu[6] + t10*t28*t39 + t24*t3*t8 + t34*t45 + t47*t49);
     }
 }
 
@@ -882,7 +898,7 @@ void am_hexacopter_flight_gravity(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     }
 }
 
-/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 392 operations (171 add, 215 mul, 3 sin, 3 cos). */
+/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 311 operations (123 add, 182 mul, 3 sin, 3 cos). */
 void am_hexacopter_flight_regressor(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu_dot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Y[336])
@@ -897,163 +913,190 @@ void am_hexacopter_flight_regressor(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], co
     const am_real t6 = t1*t2;
     const am_real t7 = t0*t6;
     const am_real t8 = t4*t5;
-    const am_real t9 = t0*t8;
-    const am_real t10 = mu_dot[5]*t5;
-    const am_real t11 = t1*t3;
-    const am_real t12 = mu_dot[6]*t5;
-    const am_real t13 = mu_dot[5]*t4;
-    const am_real t14 = t2*t3;
-    const am_real t15 = t3*t4;
-    const am_real t16 = mu_dot[6]*t2;
-    const am_real t17 = (mu[3]*mu[3]);
-    const am_real t18 = t3*t6;
-    const am_real t19 = (mu[4]*mu[4]);
-    const am_real t20 = (mu[5]*mu[5]);
-    const am_real t21 = t1*t20;
-    const am_real t22 = (mu[6]*mu[6]);
-    const am_real t23 = AM_REAL(2.0)*mu[3];
-    const am_real t24 = t1*t5;
-    const am_real t25 = t0*t24;
-    const am_real t26 = t23*t25;
-    const am_real t27 = AM_REAL(2.0)*mu[4];
-    const am_real t28 = t25*t27;
-    const am_real t29 = t0*t4;
-    const am_real t30 = mu[5]*t2;
-    const am_real t31 = t23*t30;
-    const am_real t32 = t2*t29;
-    const am_real t33 = mu[6]*t32;
-    const am_real t34 = AM_REAL(2.0)*t30;
-    const am_real t35 = mu[4]*t34;
-    const am_real t36 = mu[4]*t23;
-    const am_real t37 = AM_REAL(2.0)*mu[5]*mu[6];
-    const am_real t38 = t3*t8;
-    const am_real t39 = mu_dot[5]*t1;
-    const am_real t40 = mu[1]*mu[3];
-    const am_real t41 = t0*t1;
-    const am_real t42 = t24*t3;
-    const am_real t43 = t23*t42;
-    const am_real t44 = t27*t42;
-    const am_real t45 = t15*t2;
-    const am_real t46 = mu[6]*t45;
-    const am_real t47 = mu[5]*t11;
-    const am_real t48 = mu[0]*mu[3];
-    const am_real t49 = t2*t20;
-    const am_real t50 = t2*t22;
-    const am_real t51 = mu[6]*t34;
-    const am_real t52 = mu_dot[0]*(t0*t1*t2 - t9) + t18*(-mu_dot[1] - t48)
-        + t4*t5*(mu[1]*mu[3]*t0 + t3*(mu[0]*mu[3] + mu_dot[1])) - t40*t7;
-    const am_real t53 = (t5*t5);
-    const am_real t54 = AM_REAL(2.0)*t6;
-    const am_real t55 = t54*t8;
-    const am_real t56 = (t4*t4);
-    const am_real t57 = t1*t4;
-    const am_real t58 = mu[5]*t57;
-    const am_real t59 = AM_REAL(4.0)*mu[3];
-    const am_real t60 = t53*t59;
-    const am_real t61 = mu[6]*t57;
-    const am_real t62 = AM_REAL(4.0)*mu[4];
-    const am_real t63 = t53*t62;
-    const am_real t64 = t30*t56;
-    const am_real t65 = t59*t64;
-    const am_real t66 = mu[6]*t2;
-    const am_real t67 = t5*t66;
-    const am_real t68 = t56*t59;
-    const am_real t69 = t62*t64;
-    const am_real t70 = mu[6]*t1*t4*(AM_REAL(2.0)*mu[3] + AM_REAL(2.0)*mu[4])
-        + t5*(t2*(mu[3]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6]) + mu[4]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6])) - t65 - t69)
-        + t53*(-mu_dot[3] - mu_dot[4] + t56*(AM_REAL(2.0)*mu_dot[3] + AM_REAL(2.0)*mu_dot[4]))
-        + t55*(-mu_dot[3] - mu_dot[4]) + t58*(-t60 - t63) + t61*(-t60 - t63) + t67*(-t56*t62 - t68);
-    const am_real t71 = t4*t54;
-    const am_real t72 = t1*t8;
+    const am_real t9 = t8;
+    const am_real t10 = t0*t9;
+    const am_real t11 = mu_dot[5]*t5;
+    const am_real t12 = t1*t3;
+    const am_real t13 = t12;
+    const am_real t14 = mu_dot[6]*t5;
+    const am_real t15 = mu_dot[5]*t4;
+    const am_real t16 = t2*t3;
+    const am_real t17 = t16;
+    const am_real t18 = t3*t4;
+    const am_real t19 = t18;
+    const am_real t20 = mu_dot[6]*t2;
+    const am_real t21 = (mu[3]*mu[3]);
+    const am_real t22 = t3*t6;
+    const am_real t23 = (mu[4]*mu[4]);
+    const am_real t24 = (mu[5]*mu[5]);
+    const am_real t25 = t1*t24;
+    const am_real t26 = (mu[6]*mu[6]);
+    const am_real t27 = AM_REAL(2.0)*mu[3];
+    const am_real t28 = t27;
+    const am_real t29 = t1*t5;
+    const am_real t30 = t0*t29;
+    const am_real t31 = t28*t30;
+    const am_real t32 = AM_REAL(2.0)*mu[4];
+    const am_real t33 = t32;
+    const am_real t34 = t30*t33;
+    const am_real t35 = t0*t4;
+    const am_real t36 = mu[5]*t2;
+    const am_real t37 = t36;
+    const am_real t38 = t28*t37;
+    const am_real t39 = t2*t35;
+    const am_real t40 = mu[6]*t39;
+    const am_real t41 = AM_REAL(2.0)*t37;
+    const am_real t42 = mu[4]*t41;
+    const am_real t43 = mu[4]*t28;
+    const am_real t44 = AM_REAL(2.0)*mu[5];
+    const am_real t45 = mu[6]*t44;
+    const am_real t46 = t45;
+    const am_real t47 = t3*t9;
+    const am_real t48 = mu_dot[5]*t1;
+    const am_real t49 = mu[1]*mu[3];
+    const am_real t50 = t49;
+    const am_real t51 = t0*t1;
+    const am_real t52 = t51;
+    const am_real t53 = t29*t3;
+    const am_real t54 = t28*t53;
+    const am_real t55 = t33*t53;
+    const am_real t56 = t19*t2;
+    const am_real t57 = mu[6]*t56;
+    const am_real t58 = mu[5]*t13;
+    const am_real t59 = mu[0]*mu[3];
+    const am_real t60 = t59;
+    const am_real t61 = t2*t24;
+    const am_real t62 = t2*t26;
+    const am_real t63 = mu[6]*t41;
+    const am_real t64 = mu_dot[1] + t60;
+    const am_real t65 = -t64;
+    const am_real t66 = mu_dot[0]*(t0*t1*t2 - t10) + t22*t65 - t50*t7 + t8*(t0*t49 + t3*(mu_dot[1] + t59));
+    const am_real t67 = (t5*t5);
+    const am_real t68 = AM_REAL(2.0)*t6;
+    const am_real t69 = t68*t9;
+    const am_real t70 = (t4*t4);
+    const am_real t71 = t1*t4;
+    const am_real t72 = t71;
     const am_real t73 = mu[5]*t72;
-    const am_real t74 = mu[6]*t72;
-    const am_real t75 = AM_REAL(2.0)*t56;
-    const am_real t76 = mu[3]*t75;
-    const am_real t77 = mu[5]*t2*(AM_REAL(2.0)*mu[3] + AM_REAL(2.0)*mu[4])
-        + t5*t56*(AM_REAL(2.0)*mu_dot[3] + AM_REAL(2.0)*mu_dot[4]) - t65 + t66*(-mu[4]*t75 - t76)
-        - t69 + t71*(-mu_dot[3] - mu_dot[4]) + t73*(-t59 - t62) + t74*(-t23 - t27);
-    const am_real t78 = t15*(mu_dot[1] + t48) + t29*(-mu_dot[0] + t40);
-    const am_real t79 = t56*(mu_dot[3] + mu_dot[4]) + t58*(-t23 - t27);
-    const am_real t80 = mu[1]*mu[3]*t2*t3*t4 + mu_dot[0]*(-t42 - t45) - mu_dot[2]*t8
-        + t1*(mu[1]*mu[3]*t3*t5 + mu_dot[2]*t2) + t25*(-mu_dot[1] - t48) + t32*(-mu_dot[1] - t48);
-    const am_real t81 = t2*t36;
-    const am_real t82 = t17*t2;
-    const am_real t83 = t5*t82;
-    const am_real t84 = t19*t2;
-    const am_real t85 = t5*t84;
-    const am_real t86 = mu[4]*t2;
-    const am_real t87 = t68*t86;
-    const am_real t88 = t17*t57;
-    const am_real t89 = AM_REAL(2.0)*t53;
-    const am_real t90 = t19*t57;
-    const am_real t91 = mu[4]*t57*t60 + t5*(-t81 + t87) + t75*(t83 + t85) - t83 - t85 + t89*(t88 + t90);
-    const am_real t92 = t6 - t8;
-    const am_real t93 = t17*t72;
-    const am_real t94 = t19*t72;
-    const am_real t95 = t56*t82;
-    const am_real t96 = t56*t84;
-    const am_real t97 = t36*t57;
+    const am_real t74 = AM_REAL(4.0)*mu[3];
+    const am_real t75 = t67*t74;
+    const am_real t76 = mu[6]*t72;
+    const am_real t77 = AM_REAL(4.0)*mu[4];
+    const am_real t78 = t67*t77;
+    const am_real t79 = t37*t70;
+    const am_real t80 = t74*t79;
+    const am_real t81 = mu[6]*t2;
+    const am_real t82 = t5*t81;
+    const am_real t83 = t70*t74;
+    const am_real t84 = t77*t79;
+    const am_real t85 = mu_dot[3] + mu_dot[4];
+    const am_real t86 = -t85;
+    const am_real t87 = t86;
+    const am_real t88 = -t75 - t78;
+    const am_real t89 = t27 + t32;
+    const am_real t90 = AM_REAL(2.0)*mu_dot[3] + AM_REAL(2.0)*mu_dot[4];
+    const am_real t91 = AM_REAL(2.0)*mu[6] + t44;
+    const am_real t92 = t70*t90;
+    const am_real t93 = mu[6]*t71*t89 + t5*(t2*t91*(mu[3] + mu[4]) - t80 - t84) + t67*(t86 + t92) + t69*t87
+        + t82*(-t70*t77 - t83) + t88*(t73 + t76);
+    const am_real t94 = t4*t68;
+    const am_real t95 = t1*t9;
+    const am_real t96 = mu[5]*t95;
+    const am_real t97 = mu[6]*t95;
+    const am_real t98 = AM_REAL(2.0)*t70;
+    const am_real t99 = mu[3]*t98;
+    const am_real t100 = t28 + t33;
+    const am_real t101 = -t100;
+    const am_real t102 = t101*t97 + t36*t89 + t5*t92 - t80 + t81*(-mu[4]*t98 - t99) - t84 + t87*t94
+        + t96*(-t74 - t77);
+    const am_real t103 = t19*t64 + t35*(-mu_dot[0] + t50);
+    const am_real t104 = t101*t73 + t70*t85;
+    const am_real t105 = mu_dot[0]*(-t53 - t56) - mu_dot[2]*t9 + t1*(mu_dot[2]*t2 + t3*t49*t5) + t16*t4*t49
+        + t65*(t30 + t39);
+    const am_real t106 = t2*t43;
+    const am_real t107 = t2*t21;
+    const am_real t108 = t107*t5;
+    const am_real t109 = t2*t23;
+    const am_real t110 = t109*t5;
+    const am_real t111 = mu[4]*t2;
+    const am_real t112 = t111*t83;
+    const am_real t113 = t21*t72;
+    const am_real t114 = AM_REAL(2.0)*t67;
+    const am_real t115 = t23*t72;
+    const am_real t116 = t113 + t115;
+    const am_real t117 = mu[4]*t72*t75 - t108 - t110 + t114*t116 + t5*(-t106 + t112) + t98*(t108 + t110);
+    const am_real t118 = t6 - t9;
+    const am_real t119 = t21*t95;
+    const am_real t120 = t23*t95;
+    const am_real t121 = t107*t70;
+    const am_real t122 = t109*t70;
+    const am_real t123 = t43*t72;
+    const am_real t124 = mu[5] + mu[6];
+    const am_real t125 = t38 + t42;
+    const am_real t126 = -t15 + t25;
+    const am_real t127 = t26 + t46;
+    const am_real t128 = t21 + t23;
+    const am_real t129 = t128 + t43;
+    const am_real t130 = -t11 - t14;
+    const am_real t131 = t129 + t24;
+    const am_real t132 = -t127 - t131;
+    const am_real t133 = -t131;
+    const am_real t134 = -t124;
+    const am_real t135 = t116 + t123;
     if (Y != 0) {
         int i;
         for (i = 0; i < 336; ++i) {
             Y[i] = AM_REAL(0.0);
         }
         Y[0] = mu[0]; /* (0, 0) */
-        Y[1] = t11*(-t10 - t12) + t14*(-t13 + t21) - t15*t16 + t18*(t17 + t19 + t22 + t36 + t37)
-            + t26*(mu[5] + mu[6]) + t28*(mu[5] + mu[6]) + t29*(t31 + t35) + t33*(t23 + t27)
-            + t38*(-t17 - t19 - t20 - t22 - t36 - t37) + t7*(mu_dot[3] + mu_dot[4])
-            + t9*(-mu_dot[3] - mu_dot[4]); /* (0, 1) */
-        Y[2] = mu[5]*t0*t1*(AM_REAL(2.0)*mu[3] + AM_REAL(2.0)*mu[4]) + t15*(-t17 - t19 - t20 - t36)
-            + t29*(-mu_dot[3] - mu_dot[4]) - t3*t39; /* (0, 2) */
-        Y[3] = -t40; /* (0, 3) */
+        Y[1] = t10*t87 + t100*t40 + t124*(t31 + t34) + t125*t35 + t126*t17 + t13*t130 + t132*t47
+            - t19*t20 + t22*(t127 + t129) + t7*t85; /* (0, 1) */
+        Y[2] = mu[5]*t51*t89 + t133*t19 - t3*t48 + t35*t87; /* (0, 2) */
+        Y[3] = -t50; /* (0, 3) */
         Y[4] = mu_dot[0]; /* (0, 4) */
         Y[53] = mu[1]; /* (1, 5) */
-        Y[54] = t0*t2*(t1*(AM_REAL(2.0)*mu[3]*mu[4] + AM_REAL(2.0)*mu[5]*mu[6] + t17 + t19 + t20 + t22) - t13)
-            + t15*(-t31 - t35) - t16*t29 + t18*(-mu_dot[3] - mu_dot[4])
-            + t3*t4*t5*(mu_dot[3] + mu_dot[4]) + t41*(-t10 - t12) + t43*(-mu[5] - mu[6])
-            + t44*(-mu[5] - mu[6]) + t46*(-t23 - t27) + t9*(-t17 - t19 - t20 - t22 - t36 - t37); /* (1, 6) */
-        Y[55] = -t0*t39 + t29*(-t17 - t19 - t20 - t36) + t3*t4*(mu_dot[3] + mu_dot[4])
-            + t47*(-t23 - t27); /* (1, 7) */
-        Y[56] = t48; /* (1, 8) */
+        Y[54] = t0*t2*(t1*(mu[4]*t27 + t128 + t24 + t26 + t45) - t15) + t10*t132 + t101*t57 - t125*t19
+            + t130*t52 + t134*(t54 + t55) - t20*t35 + t22*t87 + t3*t8*t85; /* (1, 6) */
+        Y[55] = -t0*t48 + t101*t58 + t133*t35 + t18*t85; /* (1, 7) */
+        Y[56] = t60; /* (1, 8) */
         Y[57] = mu_dot[1]; /* (1, 9) */
         Y[106] = mu[2]; /* (2, 10) */
-        Y[107] = -mu_dot[6]*t8 + t24*(t22 + t37) + t4*(t49 + t50 + t51) + t5*(-t13 + t21)
-            + t6*(mu_dot[5] + mu_dot[6]); /* (2, 11) */
-        Y[108] = -t13 + t21; /* (2, 12) */
+        Y[107] = -mu_dot[6]*t9 + t126*t5 + t127*t29 + t4*(t61 + t62 + t63) + t6*(mu_dot[5] + mu_dot[6]); /* (2, 11) */
+        Y[108] = t126; /* (2, 12) */
         Y[109] = AM_REAL(1.0); /* (2, 13) */
         Y[110] = mu_dot[2]; /* (2, 14) */
         Y[159] = mu[3]; /* (3, 15) */
-        Y[160] = t52; /* (3, 16) */
-        Y[161] = t70; /* (3, 17) */
-        Y[162] = t77; /* (3, 18) */
+        Y[160] = t66; /* (3, 16) */
+        Y[161] = t93; /* (3, 17) */
+        Y[162] = t102; /* (3, 18) */
         Y[163] = mu_dot[4]; /* (3, 19) */
-        Y[164] = t78; /* (3, 20) */
-        Y[165] = t79; /* (3, 21) */
+        Y[164] = t103; /* (3, 20) */
+        Y[165] = t104; /* (3, 21) */
         Y[166] = mu_dot[3]; /* (3, 22) */
         Y[215] = mu[4]; /* (4, 23) */
-        Y[216] = t52; /* (4, 24) */
-        Y[217] = t70; /* (4, 25) */
-        Y[218] = t77; /* (4, 26) */
+        Y[216] = t66; /* (4, 24) */
+        Y[217] = t93; /* (4, 25) */
+        Y[218] = t102; /* (4, 26) */
         Y[219] = mu_dot[3]; /* (4, 27) */
-        Y[220] = t78; /* (4, 28) */
+        Y[220] = t103; /* (4, 28) */
         Y[221] = mu_dot[4]; /* (4, 29) */
-        Y[222] = t79; /* (4, 30) */
+        Y[222] = t104; /* (4, 30) */
         Y[271] = mu[5]; /* (5, 31) */
-        Y[272] = t80; /* (5, 32) */
-        Y[273] = t91; /* (5, 33) */
-        Y[274] = t92; /* (5, 34) */
-        Y[275] = mu[4]*t59*t72 + AM_REAL(2.0)*t10 + t12 - t50 - t51 - t81 - t82 - t84 + t87
-            + AM_REAL(2.0)*t93 + AM_REAL(2.0)*t94 + AM_REAL(2.0)*t95 + AM_REAL(2.0)*t96; /* (5, 35) */
+        Y[272] = t105; /* (5, 32) */
+        Y[273] = t117; /* (5, 33) */
+        Y[274] = t118; /* (5, 34) */
+        Y[275] = mu[4]*t74*t95 - t106 - t107 - t109 + AM_REAL(2.0)*t11 + t112 + AM_REAL(2.0)*t119
+            + AM_REAL(2.0)*t120 + AM_REAL(2.0)*t121 + AM_REAL(2.0)*t122 + t14 - t62 - t63; /* (5, 35) */
         Y[276] = mu_dot[6]; /* (5, 36) */
-        Y[277] = mu[1]*mu[3]*t1*t3 - mu_dot[0]*t11 - mu_dot[2]*t4 + t41*(-mu_dot[1] - t48); /* (5, 37) */
+        Y[277] = -mu_dot[0]*t13 - mu_dot[2]*t4 + t12*t49 + t52*t65; /* (5, 37) */
         Y[278] = -t4; /* (5, 38) */
-        Y[279] = t88 + t90 + t97; /* (5, 39) */
+        Y[279] = t135; /* (5, 39) */
         Y[280] = mu_dot[5]; /* (5, 40) */
         Y[329] = mu[6]; /* (6, 41) */
-        Y[330] = t80; /* (6, 42) */
-        Y[331] = -t88 - t90 + t91 - t97; /* (6, 43) */
-        Y[332] = t92; /* (6, 44) */
-        Y[333] = t10 + t36*t72 + t49 + t76*t86 + t93 + t94 + t95 + t96; /* (6, 45) */
+        Y[330] = t105; /* (6, 42) */
+        Y[331] = t117 - t135; /* (6, 43) */
+        Y[332] = t118; /* (6, 44) */
+        Y[333] = t11 + t111*t99 + t119 + t120 + t121 + t122 + t43*t95 + t61; /* (6, 45) */
         Y[334] = mu_dot[5]; /* (6, 46) */
         Y[335] = mu_dot[6]; /* (6, 47) */
     }
@@ -1116,7 +1159,7 @@ void am_hexacopter_flight_base_parameters(const am_hexacopter_flight_prepared *p
     }
 }
 
-/* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 238 operations (74 add, 156 mul, 4 sin, 4 cos). */
+/* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 229 operations (65 add, 156 mul, 4 sin, 4 cos). */
 void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real xi[4], am_real J[28], am_real M[49], am_real C_mu[7], am_real g[7], am_real q_dot[7])
@@ -1183,9 +1226,14 @@ void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], 
     const am_real t58 = t12*(k[18]*t2 + k[19]*t9);
     const am_real t59 = mu[5]*(k[10]*t58 + k[26]*t57);
     const am_real t60 = k[24]*t12*t9;
-    const am_real t61 = -t21*t34 + t27*t54 + t59*(mu[3] + mu[4]) + t60*(t35 + t37);
-    const am_real t62 = k[11]*t57 + k[22]*t58;
-    const am_real t63 = t12*t48;
+    const am_real t61 = t35 + t37;
+    const am_real t62 = -t21*t34 + t27*t54 + t59*(mu[3] + mu[4]) + t60*t61;
+    const am_real t63 = k[11]*t57 + k[22]*t58;
+    const am_real t64 = t12*t48;
+    const am_real t65 = t47 + t51;
+    const am_real t66 = t39 + t41;
+    const am_real t67 = t42 + t44;
+    const am_real t68 = t45 + t53 + t67;
     if (xi != 0) {
         xi[0] = q[0] + t13;
         xi[1] = q[1] + t14;
@@ -1274,17 +1322,14 @@ void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], 
         M[48] = k[50]; /* (6, 6) */
     }
     if (C_mu != 0) {
-        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t34 + t36*(t35 + t37) + t43*(t42 + t44 + t45 + t53)
-            + t5*(t39 + t41) + t50*(t47 + t51));
-        C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*(t39 + t41) + t21*(t42 + t44 + t45 + t53)
-            + t25*(t47 + t51) + t55*(t35 + t37));
+        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t34 + t36*t61 + t43*t68 + t5*t66 + t50*t65);
+        C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t66 + t21*t68 + t25*t65 + t55*t61);
         C_mu[2] = k[40]*(k[68]*mu[2] + t38*t56 + t40*t48 + t45*t49);
-        C_mu[3] = k[42]*(k[57]*mu[3] + t61);
-        C_mu[4] = k[44]*(k[59]*mu[4] + t61);
+        C_mu[3] = k[42]*(k[57]*mu[3] + t62);
+        C_mu[4] = k[44]*(k[59]*mu[4] + t62);
         C_mu[5] = k[46]*(k[61]*mu[5] - t25*t34 + t29*t54 + t3*(k[23]*t40 + k[29]*t38)
-            + t52*(k[27]*t58 + k[28]*t57) + t62*(t42 + t44));
-        C_mu[6] = k[49]*(k[16]*t3*t45 + k[69]*mu[6] + t1*t23*t54 + t12*t52*t56 + t34*t48*t5
-            + t63*(t42 + t44));
+            + t52*(k[27]*t58 + k[28]*t57) + t63*t67);
+        C_mu[6] = k[49]*(k[16]*t3*t45 + k[69]*mu[6] + t1*t23*t54 + t12*t52*t56 + t34*t48*t5 + t64*t67);
     }
     if (g != 0) {
         int i;
@@ -1321,7 +1366,7 @@ void am_hexacopter_flight_fused_terms_batch(long count, const am_real *q, const 
     }
 }
 
-/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33); 156 operations (51 add, 97 mul, 4 sin, 4 cos). */
+/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33); 143 operations (41 add, 94 mul, 4 sin, 4 cos). */
 void am_hexacopter_flight_joint_space_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Mbar[49], am_real Cbar_qdot[7], am_real gbar[7], am_real J[28])
@@ -1333,119 +1378,123 @@ void am_hexacopter_flight_joint_space_terms(const am_real q[AM_HEXACOPTER_FLIGHT
     const am_real t3 = AM_COS(q[3]);
     const am_real t4 = AM_COS(q[5]);
     const am_real t5 = AM_COS(q[6]);
-    const am_real t6 = AM_SIN(q[3] + q[4]);
-    const am_real t7 = t1*t5 + t2*t4;
-    const am_real t8 = AM_COS(q[3] + q[4]);
-    const am_real t9 = -t1*t2 + t4*t5;
-    const am_real t10 = k[7]*t9;
-    const am_real t11 = k[6]*t4 + t10;
-    const am_real t12 = t11*t6;
-    const am_real t13 = k[7]*t7;
-    const am_real t14 = k[6]*t1 + t13;
-    const am_real t15 = t14*t8;
-    const am_real t16 = t13*t8;
-    const am_real t17 = t8*(k[8]*t4 + k[9]*t9);
-    const am_real t18 = t14*t6;
-    const am_real t19 = t13*t6;
-    const am_real t20 = k[0]*t4 + k[1]*t9;
-    const am_real t21 = k[10]*(t20*t20) + k[11]*(t4*t4);
-    const am_real t22 = k[13] + t21;
-    const am_real t23 = k[16]*t5 + k[17];
-    const am_real t24 = qdot[3]*t6;
-    const am_real t25 = k[25]*t7;
-    const am_real t26 = qdot[6]*t25;
-    const am_real t27 = qdot[4]*t6;
-    const am_real t28 = k[24]*t8;
-    const am_real t29 = qdot[5]*qdot[6];
-    const am_real t30 = t29*t9;
-    const am_real t31 = (qdot[6]*qdot[6]);
-    const am_real t32 = t10*t31;
-    const am_real t33 = (qdot[3]*qdot[3]);
-    const am_real t34 = t11*t8;
-    const am_real t35 = (qdot[4]*qdot[4]);
-    const am_real t36 = (qdot[5]*qdot[5]);
-    const am_real t37 = k[9]*t7;
-    const am_real t38 = k[8]*t1 + t37;
-    const am_real t39 = AM_REAL(2.0)*qdot[5];
-    const am_real t40 = t38*t39;
-    const am_real t41 = qdot[3]*qdot[4];
-    const am_real t42 = AM_REAL(2.0)*t41;
-    const am_real t43 = qdot[6]*t7;
-    const am_real t44 = t28*t43;
-    const am_real t45 = t15*t39;
-    const am_real t46 = k[24]*t20*t43;
-    const am_real t47 = t1*t4;
-    const am_real t48 = t20*(k[18]*t1 + k[19]*t7);
-    const am_real t49 = qdot[5]*(k[10]*t48 + k[26]*t47);
-    const am_real t50 = t46*(qdot[3] + qdot[4]) + t49*(qdot[3] + qdot[4]);
-    const am_real t51 = k[11]*t47 + k[22]*t48;
-    const am_real t52 = t20*t37;
-    const am_real t53 = k[32]*t9;
-    const am_real t54 = -t20*t6;
-    const am_real t55 = k[3]*t7;
-    const am_real t56 = k[2]*t1 + t55;
-    const am_real t57 = t20*t8;
-    const am_real t58 = k[3]*t9;
+    const am_real t6 = q[3] + q[4];
+    const am_real t7 = AM_SIN(t6);
+    const am_real t8 = t1*t5 + t2*t4;
+    const am_real t9 = AM_COS(t6);
+    const am_real t10 = -t1*t2 + t4*t5;
+    const am_real t11 = k[7]*t10;
+    const am_real t12 = k[6]*t4 + t11;
+    const am_real t13 = t12*t7;
+    const am_real t14 = k[7]*t8;
+    const am_real t15 = k[6]*t1 + t14;
+    const am_real t16 = t15*t9;
+    const am_real t17 = t14*t9;
+    const am_real t18 = t9*(k[8]*t4 + k[9]*t10);
+    const am_real t19 = t15*t7;
+    const am_real t20 = t14*t7;
+    const am_real t21 = k[0]*t4 + k[1]*t10;
+    const am_real t22 = k[10]*(t21*t21) + k[11]*(t4*t4);
+    const am_real t23 = k[13] + t22;
+    const am_real t24 = k[16]*t5 + k[17];
+    const am_real t25 = qdot[3]*t7;
+    const am_real t26 = k[25]*t8;
+    const am_real t27 = qdot[6]*t26;
+    const am_real t28 = qdot[4]*t7;
+    const am_real t29 = k[24]*t9;
+    const am_real t30 = qdot[5]*qdot[6];
+    const am_real t31 = t10*t30;
+    const am_real t32 = (qdot[6]*qdot[6]);
+    const am_real t33 = t11*t32;
+    const am_real t34 = (qdot[3]*qdot[3]);
+    const am_real t35 = t12*t9;
+    const am_real t36 = (qdot[4]*qdot[4]);
+    const am_real t37 = (qdot[5]*qdot[5]);
+    const am_real t38 = k[9]*t8;
+    const am_real t39 = k[8]*t1 + t38;
+    const am_real t40 = AM_REAL(2.0)*qdot[5];
+    const am_real t41 = t39*t40;
+    const am_real t42 = qdot[3]*qdot[4];
+    const am_real t43 = AM_REAL(2.0)*t42;
+    const am_real t44 = qdot[6]*t8;
+    const am_real t45 = t29*t44;
+    const am_real t46 = t16*t40;
+    const am_real t47 = k[24]*t21*t44;
+    const am_real t48 = t1*t4;
+    const am_real t49 = t21*(k[18]*t1 + k[19]*t8);
+    const am_real t50 = qdot[5]*(k[10]*t49 + k[26]*t48);
+    const am_real t51 = qdot[3] + qdot[4];
+    const am_real t52 = t51*(t47 + t50);
+    const am_real t53 = k[11]*t48 + k[22]*t49;
+    const am_real t54 = t21*t38;
+    const am_real t55 = k[32]*t10;
+    const am_real t56 = -t21*t7;
+    const am_real t57 = k[3]*t8;
+    const am_real t58 = k[2]*t1 + t57;
+    const am_real t59 = t21*t9;
+    const am_real t60 = k[3]*t10;
+    const am_real t61 = t27 + t41;
+    const am_real t62 = t34 + t36;
+    const am_real t63 = t37 + t43 + t62;
     if (Mbar != 0) {
         Mbar[0] = k[5]; /* (0, 0) */
         Mbar[1] = AM_REAL(0.0); /* (0, 1) */
         Mbar[2] = AM_REAL(0.0); /* (0, 2) */
-        Mbar[3] = t12; /* (0, 3) */
-        Mbar[4] = t12; /* (0, 4) */
-        Mbar[5] = t15; /* (0, 5) */
-        Mbar[6] = t16; /* (0, 6) */
+        Mbar[3] = t13; /* (0, 3) */
+        Mbar[4] = t13; /* (0, 4) */
+        Mbar[5] = t16; /* (0, 5) */
+        Mbar[6] = t17; /* (0, 6) */
         Mbar[7] = AM_REAL(0.0); /* (1, 0) */
         Mbar[8] = k[5]; /* (1, 1) */
         Mbar[9] = AM_REAL(0.0); /* (1, 2) */
-        Mbar[10] = t17; /* (1, 3) */
-        Mbar[11] = t17; /* (1, 4) */
-        Mbar[12] = t18; /* (1, 5) */
-        Mbar[13] = t19; /* (1, 6) */
+        Mbar[10] = t18; /* (1, 3) */
+        Mbar[11] = t18; /* (1, 4) */
+        Mbar[12] = t19; /* (1, 5) */
+        Mbar[13] = t20; /* (1, 6) */
         Mbar[14] = AM_REAL(0.0); /* (2, 0) */
         Mbar[15] = AM_REAL(0.0); /* (2, 1) */
         Mbar[16] = k[5]; /* (2, 2) */
         Mbar[17] = AM_REAL(0.0); /* (2, 3) */
         Mbar[18] = AM_REAL(0.0); /* (2, 4) */
-        Mbar[19] = t11; /* (2, 5) */
-        Mbar[20] = t10; /* (2, 6) */
-        Mbar[21] = t12; /* (3, 0) */
-        Mbar[22] = t17; /* (3, 1) */
+        Mbar[19] = t12; /* (2, 5) */
+        Mbar[20] = t11; /* (2, 6) */
+        Mbar[21] = t13; /* (3, 0) */
+        Mbar[22] = t18; /* (3, 1) */
         Mbar[23] = AM_REAL(0.0); /* (3, 2) */
-        Mbar[24] = k[12] + t21; /* (3, 3) */
-        Mbar[25] = t22; /* (3, 4) */
+        Mbar[24] = k[12] + t22; /* (3, 3) */
+        Mbar[25] = t23; /* (3, 4) */
         Mbar[26] = AM_REAL(0.0); /* (3, 5) */
         Mbar[27] = AM_REAL(0.0); /* (3, 6) */
-        Mbar[28] = t12; /* (4, 0) */
-        Mbar[29] = t17; /* (4, 1) */
+        Mbar[28] = t13; /* (4, 0) */
+        Mbar[29] = t18; /* (4, 1) */
         Mbar[30] = AM_REAL(0.0); /* (4, 2) */
-        Mbar[31] = t22; /* (4, 3) */
-        Mbar[32] = t22; /* (4, 4) */
+        Mbar[31] = t23; /* (4, 3) */
+        Mbar[32] = t23; /* (4, 4) */
         Mbar[33] = AM_REAL(0.0); /* (4, 5) */
         Mbar[34] = AM_REAL(0.0); /* (4, 6) */
-        Mbar[35] = t15; /* (5, 0) */
-        Mbar[36] = t18; /* (5, 1) */
-        Mbar[37] = t11; /* (5, 2) */
+        Mbar[35] = t16; /* (5, 0) */
+        Mbar[36] = t19; /* (5, 1) */
+        Mbar[37] = t12; /* (5, 2) */
         Mbar[38] = AM_REAL(0.0); /* (5, 3) */
         Mbar[39] = AM_REAL(0.0); /* (5, 4) */
         Mbar[40] = k[14]*t5 + k[15]; /* (5, 5) */
-        Mbar[41] = t23; /* (5, 6) */
-        Mbar[42] = t16; /* (6, 0) */
-        Mbar[43] = t19; /* (6, 1) */
-        Mbar[44] = t10; /* (6, 2) */
+        Mbar[41] = t24; /* (5, 6) */
+        Mbar[42] = t17; /* (6, 0) */
+        Mbar[43] = t20; /* (6, 1) */
+        Mbar[44] = t11; /* (6, 2) */
         Mbar[45] = AM_REAL(0.0); /* (6, 3) */
         Mbar[46] = AM_REAL(0.0); /* (6, 4) */
-        Mbar[47] = t23; /* (6, 5) */
+        Mbar[47] = t24; /* (6, 5) */
         Mbar[48] = k[17]; /* (6, 6) */
     }
     if (Cbar_qdot != 0) {
-        Cbar_qdot[0] = t24*(t26 + t40) + t27*(t26 + t40) + t28*t30 + t32*t8 + t34*(t33 + t35 + t36 + t42);
-        Cbar_qdot[1] = t12*(t33 + t35 + t36 + t42) + t44*(qdot[3] + qdot[4]) + t45*(qdot[3] + qdot[4])
-            + t6*(k[24]*t30 + t32);
-        Cbar_qdot[2] = t25*t29 + t31*t37 + t36*t38;
-        Cbar_qdot[3] = t50;
-        Cbar_qdot[4] = t50;
-        Cbar_qdot[5] = t2*(k[23]*t31 + k[29]*t29) + t41*(k[27]*t48 + k[28]*t47) + t51*(t33 + t35);
-        Cbar_qdot[6] = k[16]*t2*t36 + t20*t25*t41 + t52*(t33 + t35);
+        Cbar_qdot[0] = t29*t31 + t33*t9 + t35*t63 + t61*(t25 + t28);
+        Cbar_qdot[1] = t13*t63 + t51*(t45 + t46) + t7*(k[24]*t31 + t33);
+        Cbar_qdot[2] = t26*t30 + t32*t38 + t37*t39;
+        Cbar_qdot[3] = t52;
+        Cbar_qdot[4] = t52;
+        Cbar_qdot[5] = t2*(k[23]*t32 + k[29]*t30) + t42*(k[27]*t49 + k[28]*t48) + t53*t62;
+        Cbar_qdot[6] = k[16]*t2*t37 + t21*t26*t42 + t54*t62;
     }
     if (gbar != 0) {
         int i;
@@ -1453,31 +1502,31 @@ void am_hexacopter_flight_joint_space_terms(const am_real q[AM_HEXACOPTER_FLIGHT
             gbar[i] = AM_REAL(0.0);
         }
         gbar[2] = k[30];
-        gbar[5] = k[31]*t4 + t53;
-        gbar[6] = t53;
+        gbar[5] = k[31]*t4 + t55;
+        gbar[6] = t55;
     }
     if (J != 0) {
         J[0] = t3; /* (0, 0) */
         J[1] = -t0; /* (0, 1) */
         J[2] = AM_REAL(0.0); /* (0, 2) */
-        J[3] = t54; /* (0, 3) */
-        J[4] = t54; /* (0, 4) */
-        J[5] = t56*t8; /* (0, 5) */
-        J[6] = t55*t8; /* (0, 6) */
+        J[3] = t56; /* (0, 3) */
+        J[4] = t56; /* (0, 4) */
+        J[5] = t58*t9; /* (0, 5) */
+        J[6] = t57*t9; /* (0, 6) */
         J[7] = t0; /* (1, 0) */
         J[8] = t3; /* (1, 1) */
         J[9] = AM_REAL(0.0); /* (1, 2) */
-        J[10] = t57; /* (1, 3) */
-        J[11] = t57; /* (1, 4) */
-        J[12] = t56*t6; /* (1, 5) */
-        J[13] = t55*t6; /* (1, 6) */
+        J[10] = t59; /* (1, 3) */
+        J[11] = t59; /* (1, 4) */
+        J[12] = t58*t7; /* (1, 5) */
+        J[13] = t57*t7; /* (1, 6) */
         J[14] = AM_REAL(0.0); /* (2, 0) */
         J[15] = AM_REAL(0.0); /* (2, 1) */
         J[16] = AM_REAL(1.0); /* (2, 2) */
         J[17] = AM_REAL(0.0); /* (2, 3) */
         J[18] = AM_REAL(0.0); /* (2, 4) */
-        J[19] = k[2]*t4 + t58; /* (2, 5) */
-        J[20] = t58; /* (2, 6) */
+        J[19] = k[2]*t4 + t60; /* (2, 5) */
+        J[20] = t60; /* (2, 6) */
         J[21] = AM_REAL(0.0); /* (3, 0) */
         J[22] = AM_REAL(0.0); /* (3, 1) */
         J[23] = AM_REAL(0.0); /* (3, 2) */

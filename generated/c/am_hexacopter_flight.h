@@ -128,14 +128,14 @@ int am_hexacopter_flight_prepare(const am_hexacopter_flight_params *params, am_h
 
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8).
  *   xi[4]: task pose
- * 23 operations (11 add, 6 mul, 3 sin, 3 cos), 7 temporaries. */
+ * 20 operations (8 add, 6 mul, 3 sin, 3 cos), 9 temporaries. */
 void am_hexacopter_flight_task_pose(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real xi[4]);
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
  *   J[28] (4 x 7): Jacobian, row-major
- * 27 operations (7 add, 12 mul, 4 sin, 4 cos), 14 temporaries. */
+ * 25 operations (5 add, 12 mul, 4 sin, 4 cos), 16 temporaries. */
 void am_hexacopter_flight_task_jacobian(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real J[28]);
@@ -163,21 +163,21 @@ void am_hexacopter_flight_coordinate_rates(const am_real q[AM_HEXACOPTER_FLIGHT_
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[49] (7 x 7): symmetric, row-major
- * 43 operations (13 add, 24 mul, 3 sin, 3 cos), 22 temporaries. */
+ * 42 operations (12 add, 24 mul, 3 sin, 3 cos), 23 temporaries. */
 void am_hexacopter_flight_mass_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Mbar[49]);
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
  *   Cbar[49] (7 x 7): row-major
- * 102 operations (37 add, 59 mul, 3 sin, 3 cos), 41 temporaries. */
+ * 91 operations (26 add, 59 mul, 3 sin, 3 cos), 44 temporaries. */
 void am_hexacopter_flight_coriolis_matrix_bar(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Cbar[49]);
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[7]: Coriolis and centripetal forces
- * 121 operations (42 add, 73 mul, 3 sin, 3 cos), 41 temporaries. */
+ * 108 operations (32 add, 70 mul, 3 sin, 3 cos), 46 temporaries. */
 void am_hexacopter_flight_coriolis_bar_qdot(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Cbar_qdot[7]);
@@ -198,14 +198,14 @@ void am_hexacopter_flight_mass_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
  *   C[49] (7 x 7): row-major
- * 144 operations (39 add, 99 mul, 3 sin, 3 cos), 47 temporaries. */
+ * 136 operations (31 add, 99 mul, 3 sin, 3 cos), 49 temporaries. */
 void am_hexacopter_flight_coriolis_matrix(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real C[49]);
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[7]: velocity-dependent terms
- * 164 operations (56 add, 102 mul, 3 sin, 3 cos), 47 temporaries. */
+ * 152 operations (47 add, 99 mul, 3 sin, 3 cos), 51 temporaries. */
 void am_hexacopter_flight_coriolis_mu(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real C_mu[7]);
@@ -219,7 +219,7 @@ void am_hexacopter_flight_gravity(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[336] (7 x 48): row-major, block-sparse
- * 392 operations (171 add, 215 mul, 3 sin, 3 cos), 98 temporaries. */
+ * 311 operations (123 add, 182 mul, 3 sin, 3 cos), 136 temporaries. */
 void am_hexacopter_flight_regressor(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu_dot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Y[336]);
@@ -237,7 +237,7 @@ void am_hexacopter_flight_base_parameters(const am_hexacopter_flight_prepared *p
  *   C_mu[7]: C(q, mu) mu; may be NULL
  *   g[7]: g(q); may be NULL
  *   q_dot[7]: T(q) mu; may be NULL
- * 238 operations (74 add, 156 mul, 4 sin, 4 cos), 64 temporaries. */
+ * 229 operations (65 add, 156 mul, 4 sin, 4 cos), 69 temporaries. */
 void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real xi[4], am_real J[28], am_real M[49], am_real C_mu[7], am_real g[7], am_real q_dot[7]);
@@ -253,7 +253,7 @@ void am_hexacopter_flight_fused_terms_batch(long count, const am_real *q, const 
  *   Cbar_qdot[7]: Cbar(q, q_dot) q_dot; may be NULL
  *   gbar[7]: gravity forces; may be NULL
  *   J[28] (4 x 7): Jacobian, row-major; may be NULL
- * 156 operations (51 add, 97 mul, 4 sin, 4 cos), 59 temporaries. */
+ * 143 operations (41 add, 94 mul, 4 sin, 4 cos), 64 temporaries. */
 void am_hexacopter_flight_joint_space_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Mbar[49], am_real Cbar_qdot[7], am_real gbar[7], am_real J[28]);

@@ -202,7 +202,7 @@ int am_paper_prepare(const am_paper_params *p, am_paper_prepared *pp)
     return AM_OK;
 }
 
-/* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 23 operations (11 add, 6 mul, 3 sin, 3 cos). */
+/* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 20 operations (8 add, 6 mul, 3 sin, 3 cos). */
 void am_paper_task_pose(const am_real q[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real xi[4])
@@ -210,20 +210,22 @@ void am_paper_task_pose(const am_real q[AM_PAPER_NQ],
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[5]);
     const am_real t1 = AM_COS(q[5]);
-    const am_real t2 = AM_SIN(q[3] + q[4]);
-    const am_real t3 = AM_SIN(q[5] + q[6]);
-    const am_real t4 = AM_COS(q[3] + q[4]);
-    const am_real t5 = AM_COS(q[5] + q[6]);
-    const am_real t6 = k[0]*t0 + k[1]*t3;
+    const am_real t2 = q[3] + q[4];
+    const am_real t3 = AM_SIN(t2);
+    const am_real t4 = q[5] + q[6];
+    const am_real t5 = AM_SIN(t4);
+    const am_real t6 = AM_COS(t2);
+    const am_real t7 = AM_COS(t4);
+    const am_real t8 = k[0]*t0 + k[1]*t5;
     if (xi != 0) {
-        xi[0] = q[0] + t4*t6;
-        xi[1] = q[1] + t2*t6;
-        xi[2] = k[2]*t1 + k[3]*t5 + k[4] + q[2];
-        xi[3] = q[3] + q[4];
+        xi[0] = q[0] + t6*t8;
+        xi[1] = q[1] + t3*t8;
+        xi[2] = k[2]*t1 + k[3]*t7 + k[4] + q[2];
+        xi[3] = t2;
     }
 }
 
-/* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 24 operations (6 add, 10 mul, 4 sin, 4 cos). */
+/* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 22 operations (4 add, 10 mul, 4 sin, 4 cos). */
 void am_paper_task_jacobian(const am_real q[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real J[28])
@@ -233,38 +235,40 @@ void am_paper_task_jacobian(const am_real q[AM_PAPER_NQ],
     const am_real t1 = AM_SIN(q[5]);
     const am_real t2 = AM_COS(q[3]);
     const am_real t3 = AM_COS(q[5]);
-    const am_real t4 = AM_SIN(q[3] + q[4]);
-    const am_real t5 = AM_SIN(q[5] + q[6]);
-    const am_real t6 = AM_COS(q[3] + q[4]);
-    const am_real t7 = AM_COS(q[5] + q[6]);
-    const am_real t8 = k[1]*t5;
-    const am_real t9 = k[0]*t1 + t8;
-    const am_real t10 = -t4*t9;
-    const am_real t11 = k[1]*t7;
-    const am_real t12 = k[0]*t3 + t11;
-    const am_real t13 = t6*t9;
+    const am_real t4 = q[3] + q[4];
+    const am_real t5 = AM_SIN(t4);
+    const am_real t6 = q[5] + q[6];
+    const am_real t7 = AM_SIN(t6);
+    const am_real t8 = AM_COS(t4);
+    const am_real t9 = AM_COS(t6);
+    const am_real t10 = k[1]*t7;
+    const am_real t11 = k[0]*t1 + t10;
+    const am_real t12 = -t11*t5;
+    const am_real t13 = k[1]*t9;
+    const am_real t14 = k[0]*t3 + t13;
+    const am_real t15 = t11*t8;
     if (J != 0) {
         J[0] = t2; /* (0, 0) */
         J[1] = -t0; /* (0, 1) */
         J[2] = AM_REAL(0.0); /* (0, 2) */
-        J[3] = t10; /* (0, 3) */
-        J[4] = t10; /* (0, 4) */
-        J[5] = t12*t6; /* (0, 5) */
-        J[6] = t11*t6; /* (0, 6) */
+        J[3] = t12; /* (0, 3) */
+        J[4] = t12; /* (0, 4) */
+        J[5] = t14*t8; /* (0, 5) */
+        J[6] = t13*t8; /* (0, 6) */
         J[7] = t0; /* (1, 0) */
         J[8] = t2; /* (1, 1) */
         J[9] = AM_REAL(0.0); /* (1, 2) */
-        J[10] = t13; /* (1, 3) */
-        J[11] = t13; /* (1, 4) */
-        J[12] = t12*t4; /* (1, 5) */
-        J[13] = t11*t4; /* (1, 6) */
+        J[10] = t15; /* (1, 3) */
+        J[11] = t15; /* (1, 4) */
+        J[12] = t14*t5; /* (1, 5) */
+        J[13] = t13*t5; /* (1, 6) */
         J[14] = AM_REAL(0.0); /* (2, 0) */
         J[15] = AM_REAL(0.0); /* (2, 1) */
         J[16] = AM_REAL(1.0); /* (2, 2) */
         J[17] = AM_REAL(0.0); /* (2, 3) */
         J[18] = AM_REAL(0.0); /* (2, 4) */
-        J[19] = t9; /* (2, 5) */
-        J[20] = t8; /* (2, 6) */
+        J[19] = t11; /* (2, 5) */
+        J[20] = t10; /* (2, 6) */
         J[21] = AM_REAL(0.0); /* (3, 0) */
         J[22] = AM_REAL(0.0); /* (3, 1) */
         J[23] = AM_REAL(0.0); /* (3, 2) */
@@ -341,7 +345,7 @@ void am_paper_coordinate_rates(const am_real q[AM_PAPER_NQ], const am_real mu[AM
     }
 }
 
-/* joint-space inertia matrix Mbar (paper eq. 24, 31); 43 operations (13 add, 24 mul, 3 sin, 3 cos). */
+/* joint-space inertia matrix Mbar (paper eq. 24, 31); 42 operations (12 add, 24 mul, 3 sin, 3 cos). */
 void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real Mbar[49])
@@ -350,79 +354,80 @@ void am_paper_mass_matrix_bar(const am_real q[AM_PAPER_NQ],
     const am_real t0 = AM_SIN(q[5]);
     const am_real t1 = AM_COS(q[5]);
     const am_real t2 = AM_COS(q[6]);
-    const am_real t3 = AM_SIN(q[3] + q[4]);
-    const am_real t4 = AM_SIN(q[6]);
-    const am_real t5 = t0*t2 + t1*t4;
-    const am_real t6 = AM_COS(q[3] + q[4]);
-    const am_real t7 = -t0*t4 + t1*t2;
-    const am_real t8 = t3*(k[6]*t0 + k[7]*t5);
-    const am_real t9 = k[9]*t7;
-    const am_real t10 = k[8]*t1 + t9;
-    const am_real t11 = t10*t6;
-    const am_real t12 = t6*t9;
-    const am_real t13 = k[9]*t5;
-    const am_real t14 = k[8]*t0 + t13;
-    const am_real t15 = t14*t6;
-    const am_real t16 = t10*t3;
-    const am_real t17 = t3*t9;
-    const am_real t18 = k[0]*t0 + k[1]*t5;
-    const am_real t19 = k[10]*(t18*t18) + k[11]*(t0*t0);
-    const am_real t20 = k[13] + t19;
-    const am_real t21 = k[16]*t2 + k[17];
+    const am_real t3 = q[3] + q[4];
+    const am_real t4 = AM_SIN(t3);
+    const am_real t5 = AM_SIN(q[6]);
+    const am_real t6 = t0*t2 + t1*t5;
+    const am_real t7 = AM_COS(t3);
+    const am_real t8 = -t0*t5 + t1*t2;
+    const am_real t9 = t4*(k[6]*t0 + k[7]*t6);
+    const am_real t10 = k[9]*t8;
+    const am_real t11 = k[8]*t1 + t10;
+    const am_real t12 = t11*t7;
+    const am_real t13 = t10*t7;
+    const am_real t14 = k[9]*t6;
+    const am_real t15 = k[8]*t0 + t14;
+    const am_real t16 = t15*t7;
+    const am_real t17 = t11*t4;
+    const am_real t18 = t10*t4;
+    const am_real t19 = k[0]*t0 + k[1]*t6;
+    const am_real t20 = k[10]*(t19*t19) + k[11]*(t0*t0);
+    const am_real t21 = k[13] + t20;
+    const am_real t22 = k[16]*t2 + k[17];
     if (Mbar != 0) {
         Mbar[0] = k[5]; /* (0, 0) */
         Mbar[1] = AM_REAL(0.0); /* (0, 1) */
         Mbar[2] = AM_REAL(0.0); /* (0, 2) */
-        Mbar[3] = t8; /* (0, 3) */
-        Mbar[4] = t8; /* (0, 4) */
-        Mbar[5] = t11; /* (0, 5) */
-        Mbar[6] = t12; /* (0, 6) */
+        Mbar[3] = t9; /* (0, 3) */
+        Mbar[4] = t9; /* (0, 4) */
+        Mbar[5] = t12; /* (0, 5) */
+        Mbar[6] = t13; /* (0, 6) */
         Mbar[7] = AM_REAL(0.0); /* (1, 0) */
         Mbar[8] = k[5]; /* (1, 1) */
         Mbar[9] = AM_REAL(0.0); /* (1, 2) */
-        Mbar[10] = t15; /* (1, 3) */
-        Mbar[11] = t15; /* (1, 4) */
-        Mbar[12] = t16; /* (1, 5) */
-        Mbar[13] = t17; /* (1, 6) */
+        Mbar[10] = t16; /* (1, 3) */
+        Mbar[11] = t16; /* (1, 4) */
+        Mbar[12] = t17; /* (1, 5) */
+        Mbar[13] = t18; /* (1, 6) */
         Mbar[14] = AM_REAL(0.0); /* (2, 0) */
         Mbar[15] = AM_REAL(0.0); /* (2, 1) */
         Mbar[16] = k[5]; /* (2, 2) */
         Mbar[17] = AM_REAL(0.0); /* (2, 3) */
         Mbar[18] = AM_REAL(0.0); /* (2, 4) */
-        Mbar[19] = t14; /* (2, 5) */
-        Mbar[20] = t13; /* (2, 6) */
-        Mbar[21] = t8; /* (3, 0) */
-        Mbar[22] = t15; /* (3, 1) */
+        Mbar[19] = t15; /* (2, 5) */
+        Mbar[20] = t14; /* (2, 6) */
+        Mbar[21] = t9; /* (3, 0) */
+        Mbar[22] = t16; /* (3, 1) */
         Mbar[23] = AM_REAL(0.0); /* (3, 2) */
-        Mbar[24] = k[12] + t19; /* (3, 3) */
-        Mbar[25] = t20; /* (3, 4) */
+        Mbar[24] = k[12] + t20; /* (3, 3) */
+        Mbar[25] = t21; /* (3, 4) */
         Mbar[26] = AM_REAL(0.0); /* (3, 5) */
         Mbar[27] = AM_REAL(0.0); /* (3, 6) */
-        Mbar[28] = t8; /* (4, 0) */
-        Mbar[29] = t15; /* (4, 1) */
+        Mbar[28] = t9; /* (4, 0) */
+        Mbar[29] = t16; /* (4, 1) */
         Mbar[30] = AM_REAL(0.0); /* (4, 2) */
-        Mbar[31] = t20; /* (4, 3) */
-        Mbar[32] = t20; /* (4, 4) */
+        Mbar[31] = t21; /* (4, 3) */
+        Mbar[32] = t21; /* (4, 4) */
         Mbar[33] = AM_REAL(0.0); /* (4, 5) */
         Mbar[34] = AM_REAL(0.0); /* (4, 6) */
-        Mbar[35] = t11; /* (5, 0) */
-        Mbar[36] = t16; /* (5, 1) */
-        Mbar[37] = t14; /* (5, 2) */
+        Mbar[35] = t12; /* (5, 0) */
+        Mbar[36] = t17; /* (5, 1) */
+        Mbar[37] = t15; /* (5, 2) */
         Mbar[38] = AM_REAL(0.0); /* (5, 3) */
         Mbar[39] = AM_REAL(0.0); /* (5, 4) */
         Mbar[40] = k[14]*t2 + k[15]; /* (5, 5) */
-        Mbar[41] = t21; /* (5, 6) */
-        Mbar[42] = t12; /* (6, 0) */
-        Mbar[43] = t17; /* (6, 1) */
-        Mbar[44] = t13; /* (6, 2) */
+        Mbar[41] = t22; /* (5, 6) */
+        Mbar[42] = t13; /* (6, 0) */
+        Mbar[43] = t18; /* (6, 1) */
+        Mbar[44] = t14; /* (6, 2) */
         Mbar[45] = AM_REAL(0.0); /* (6, 3) */
         Mbar[46] = AM_REAL(0.0); /* (6, 4) */
-        Mbar[47] = t21; /* (6, 5) */
+        Mbar[47] = t22; /* (6, 5) */
         Mbar[48] = k[17]; /* (6, 6) */
     }
 }
 
-/* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 102 operations (37 add, 59 mul, 3 sin, 3 cos). */
+/* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 91 operations (26 add, 59 mul, 3 sin, 3 cos). */
 void am_paper_coriolis_matrix_bar(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real Cbar[49])
@@ -431,98 +436,101 @@ void am_paper_coriolis_matrix_bar(const am_real q[AM_PAPER_NQ], const am_real qd
     const am_real t0 = AM_SIN(q[5]);
     const am_real t1 = AM_SIN(q[6]);
     const am_real t2 = AM_COS(q[5]);
-    const am_real t3 = AM_SIN(q[3] + q[4]);
-    const am_real t4 = AM_COS(q[6]);
-    const am_real t5 = t0*t4 + t1*t2;
-    const am_real t6 = AM_COS(q[3] + q[4]);
-    const am_real t7 = -t0*t1 + t2*t4;
-    const am_real t8 = k[7]*t7;
-    const am_real t9 = t3*t8;
-    const am_real t10 = t3*(k[6]*t2 + t8);
-    const am_real t11 = k[7]*t5;
-    const am_real t12 = k[6]*t0 + t11;
-    const am_real t13 = t12*t6;
-    const am_real t14 = qdot[5]*t10 + qdot[6]*t9 + t13*(qdot[3] + qdot[4]);
-    const am_real t15 = t11*t6;
-    const am_real t16 = qdot[6]*t15;
-    const am_real t17 = k[9]*t7;
+    const am_real t3 = q[3] + q[4];
+    const am_real t4 = AM_SIN(t3);
+    const am_real t5 = AM_COS(q[6]);
+    const am_real t6 = t0*t5 + t1*t2;
+    const am_real t7 = AM_COS(t3);
+    const am_real t8 = -t0*t1 + t2*t5;
+    const am_real t9 = k[7]*t8;
+    const am_real t10 = t4*t9;
+    const am_real t11 = t4*(k[6]*t2 + t9);
+    const am_real t12 = k[7]*t6;
+    const am_real t13 = k[6]*t0 + t12;
+    const am_real t14 = t13*t7;
+    const am_real t15 = qdot[3] + qdot[4];
+    const am_real t16 = qdot[5]*t11 + qdot[6]*t10 + t14*t15;
+    const am_real t17 = t12*t7;
     const am_real t18 = qdot[6]*t17;
-    const am_real t19 = t12*t3;
-    const am_real t20 = k[8]*t2 + t17;
-    const am_real t21 = qdot[5]*t20;
-    const am_real t22 = t19*(qdot[3] + qdot[4]) + t6*(t18 + t21);
-    const am_real t23 = t11*t3;
-    const am_real t24 = qdot[6]*t23;
-    const am_real t25 = t20*t6;
-    const am_real t26 = t17*t6;
-    const am_real t27 = k[0]*t0 + k[1]*t5;
-    const am_real t28 = t0*t2;
-    const am_real t29 = t27*(k[18]*t2 + k[19]*t7);
-    const am_real t30 = k[11]*t28 + k[20]*t29;
-    const am_real t31 = qdot[5]*t30 + t18*t27;
-    const am_real t32 = t30*(qdot[3] + qdot[4]);
-    const am_real t33 = t17*t27;
-    const am_real t34 = t33*(qdot[3] + qdot[4]);
-    const am_real t35 = k[21]*t29 + k[22]*t28;
-    const am_real t36 = t35*(qdot[3] + qdot[4]);
-    const am_real t37 = k[23]*t1;
-    const am_real t38 = qdot[6]*t37;
-    const am_real t39 = t27*t8;
-    const am_real t40 = t39*(qdot[3] + qdot[4]);
+    const am_real t19 = k[9]*t8;
+    const am_real t20 = qdot[6]*t19;
+    const am_real t21 = t13*t4;
+    const am_real t22 = k[8]*t2 + t19;
+    const am_real t23 = qdot[5]*t22;
+    const am_real t24 = t20 + t23;
+    const am_real t25 = t15*t21 + t24*t7;
+    const am_real t26 = t12*t4;
+    const am_real t27 = qdot[6]*t26;
+    const am_real t28 = t22*t7;
+    const am_real t29 = t19*t7;
+    const am_real t30 = k[0]*t0 + k[1]*t6;
+    const am_real t31 = t0*t2;
+    const am_real t32 = t30*(k[18]*t2 + k[19]*t8);
+    const am_real t33 = k[11]*t31 + k[20]*t32;
+    const am_real t34 = qdot[5]*t33 + t20*t30;
+    const am_real t35 = t15*t33;
+    const am_real t36 = t19*t30;
+    const am_real t37 = t15*t36;
+    const am_real t38 = k[21]*t32 + k[22]*t31;
+    const am_real t39 = t15*t38;
+    const am_real t40 = k[23]*t1;
+    const am_real t41 = qdot[6]*t40;
+    const am_real t42 = t30*t9;
+    const am_real t43 = t15*t42;
     if (Cbar != 0) {
         Cbar[0] = AM_REAL(0.0); /* (0, 0) */
         Cbar[1] = AM_REAL(0.0); /* (0, 1) */
         Cbar[2] = AM_REAL(0.0); /* (0, 2) */
-        Cbar[3] = t14; /* (0, 3) */
-        Cbar[4] = t14; /* (0, 4) */
-        Cbar[5] = qdot[5]*t13 + t10*(qdot[3] + qdot[4]) + t16; /* (0, 5) */
-        Cbar[6] = qdot[5]*t15 + t16 + t9*(qdot[3] + qdot[4]); /* (0, 6) */
+        Cbar[3] = t16; /* (0, 3) */
+        Cbar[4] = t16; /* (0, 4) */
+        Cbar[5] = qdot[5]*t14 + t11*t15 + t18; /* (0, 5) */
+        Cbar[6] = qdot[5]*t17 + t10*t15 + t18; /* (0, 6) */
         Cbar[7] = AM_REAL(0.0); /* (1, 0) */
         Cbar[8] = AM_REAL(0.0); /* (1, 1) */
         Cbar[9] = AM_REAL(0.0); /* (1, 2) */
-        Cbar[10] = t22; /* (1, 3) */
-        Cbar[11] = t22; /* (1, 4) */
-        Cbar[12] = qdot[5]*t19 + t24 + t25*(qdot[3] + qdot[4]); /* (1, 5) */
-        Cbar[13] = qdot[5]*t23 + t24 + t26*(qdot[3] + qdot[4]); /* (1, 6) */
+        Cbar[10] = t25; /* (1, 3) */
+        Cbar[11] = t25; /* (1, 4) */
+        Cbar[12] = qdot[5]*t21 + t15*t28 + t27; /* (1, 5) */
+        Cbar[13] = qdot[5]*t26 + t15*t29 + t27; /* (1, 6) */
         Cbar[14] = AM_REAL(0.0); /* (2, 0) */
         Cbar[15] = AM_REAL(0.0); /* (2, 1) */
         Cbar[16] = AM_REAL(0.0); /* (2, 2) */
         Cbar[17] = AM_REAL(0.0); /* (2, 3) */
         Cbar[18] = AM_REAL(0.0); /* (2, 4) */
-        Cbar[19] = t18 + t21; /* (2, 5) */
-        Cbar[20] = qdot[5]*t17 + t18; /* (2, 6) */
+        Cbar[19] = t24; /* (2, 5) */
+        Cbar[20] = qdot[5]*t19 + t20; /* (2, 6) */
         Cbar[21] = AM_REAL(0.0); /* (3, 0) */
         Cbar[22] = AM_REAL(0.0); /* (3, 1) */
         Cbar[23] = AM_REAL(0.0); /* (3, 2) */
-        Cbar[24] = t31; /* (3, 3) */
-        Cbar[25] = t31; /* (3, 4) */
-        Cbar[26] = t32; /* (3, 5) */
-        Cbar[27] = t34; /* (3, 6) */
+        Cbar[24] = t34; /* (3, 3) */
+        Cbar[25] = t34; /* (3, 4) */
+        Cbar[26] = t35; /* (3, 5) */
+        Cbar[27] = t37; /* (3, 6) */
         Cbar[28] = AM_REAL(0.0); /* (4, 0) */
         Cbar[29] = AM_REAL(0.0); /* (4, 1) */
         Cbar[30] = AM_REAL(0.0); /* (4, 2) */
-        Cbar[31] = t31; /* (4, 3) */
-        Cbar[32] = t31; /* (4, 4) */
-        Cbar[33] = t32; /* (4, 5) */
-        Cbar[34] = t34; /* (4, 6) */
+        Cbar[31] = t34; /* (4, 3) */
+        Cbar[32] = t34; /* (4, 4) */
+        Cbar[33] = t35; /* (4, 5) */
+        Cbar[34] = t37; /* (4, 6) */
         Cbar[35] = AM_REAL(0.0); /* (5, 0) */
         Cbar[36] = AM_REAL(0.0); /* (5, 1) */
         Cbar[37] = AM_REAL(0.0); /* (5, 2) */
-        Cbar[38] = t36; /* (5, 3) */
-        Cbar[39] = t36; /* (5, 4) */
-        Cbar[40] = t38; /* (5, 5) */
-        Cbar[41] = qdot[5]*t37 + t38; /* (5, 6) */
+        Cbar[38] = t39; /* (5, 3) */
+        Cbar[39] = t39; /* (5, 4) */
+        Cbar[40] = t41; /* (5, 5) */
+        Cbar[41] = qdot[5]*t40 + t41; /* (5, 6) */
         Cbar[42] = AM_REAL(0.0); /* (6, 0) */
         Cbar[43] = AM_REAL(0.0); /* (6, 1) */
         Cbar[44] = AM_REAL(0.0); /* (6, 2) */
-        Cbar[45] = t40; /* (6, 3) */
-        Cbar[46] = t40; /* (6, 4) */
+        Cbar[45] = t43; /* (6, 3) */
+        Cbar[46] = t43; /* (6, 4) */
         Cbar[47] = k[16]*qdot[5]*t1; /* (6, 5) */
         Cbar[48] = AM_REAL(0.0); /* (6, 6) */
     }
 }
 
-/* Cbar(q, q_dot) q_dot (paper eq. 31); 119 operations (42 add, 71 mul, 3 sin, 3 cos). */
+/* Cbar(q, q_dot) q_dot (paper eq. 31); 106 operations (32 add, 68 mul, 3 sin, 3 cos). */
 void am_paper_coriolis_bar_qdot(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real Cbar_qdot[7])
@@ -531,54 +539,61 @@ void am_paper_coriolis_bar_qdot(const am_real q[AM_PAPER_NQ], const am_real qdot
     const am_real t0 = AM_SIN(q[5]);
     const am_real t1 = AM_SIN(q[6]);
     const am_real t2 = AM_COS(q[5]);
-    const am_real t3 = AM_SIN(q[3] + q[4]);
-    const am_real t4 = AM_COS(q[6]);
-    const am_real t5 = t0*t4 + t1*t2;
-    const am_real t6 = AM_COS(q[3] + q[4]);
-    const am_real t7 = -t0*t1 + t2*t4;
-    const am_real t8 = qdot[3]*t3;
-    const am_real t9 = k[24]*t7;
-    const am_real t10 = qdot[6]*t9;
-    const am_real t11 = qdot[4]*t3;
-    const am_real t12 = qdot[5]*qdot[6];
-    const am_real t13 = k[24]*t12*t5;
-    const am_real t14 = (qdot[6]*qdot[6]);
-    const am_real t15 = k[7]*t5;
-    const am_real t16 = t14*t15;
-    const am_real t17 = (qdot[3]*qdot[3]);
-    const am_real t18 = k[6]*t0 + t15;
-    const am_real t19 = t18*t6;
-    const am_real t20 = (qdot[4]*qdot[4]);
-    const am_real t21 = (qdot[5]*qdot[5]);
-    const am_real t22 = k[7]*t7;
-    const am_real t23 = AM_REAL(2.0)*qdot[5];
-    const am_real t24 = t23*(k[6]*t2 + t22);
-    const am_real t25 = qdot[3]*qdot[4];
-    const am_real t26 = AM_REAL(2.0)*t25;
-    const am_real t27 = qdot[3]*t6;
-    const am_real t28 = k[25]*t7;
-    const am_real t29 = qdot[6]*t28;
-    const am_real t30 = qdot[4]*t6;
-    const am_real t31 = t18*t3;
-    const am_real t32 = k[9]*t7;
-    const am_real t33 = k[8]*t2 + t32;
-    const am_real t34 = t23*t33;
-    const am_real t35 = k[0]*t0 + k[1]*t5;
-    const am_real t36 = t29*t35;
-    const am_real t37 = t0*t2;
-    const am_real t38 = t35*(k[18]*t2 + k[19]*t7);
-    const am_real t39 = qdot[5]*(k[10]*t38 + k[26]*t37);
-    const am_real t40 = t36*(qdot[3] + qdot[4]) + t39*(qdot[3] + qdot[4]);
-    const am_real t41 = k[21]*t38 + k[22]*t37;
-    const am_real t42 = t22*t35;
+    const am_real t3 = q[3] + q[4];
+    const am_real t4 = AM_SIN(t3);
+    const am_real t5 = AM_COS(q[6]);
+    const am_real t6 = t0*t5 + t1*t2;
+    const am_real t7 = AM_COS(t3);
+    const am_real t8 = -t0*t1 + t2*t5;
+    const am_real t9 = qdot[3]*t4;
+    const am_real t10 = k[24]*t8;
+    const am_real t11 = qdot[6]*t10;
+    const am_real t12 = qdot[4]*t4;
+    const am_real t13 = qdot[5]*qdot[6];
+    const am_real t14 = k[24]*t13*t6;
+    const am_real t15 = (qdot[6]*qdot[6]);
+    const am_real t16 = k[7]*t6;
+    const am_real t17 = t15*t16;
+    const am_real t18 = (qdot[3]*qdot[3]);
+    const am_real t19 = k[6]*t0 + t16;
+    const am_real t20 = t19*t7;
+    const am_real t21 = (qdot[4]*qdot[4]);
+    const am_real t22 = (qdot[5]*qdot[5]);
+    const am_real t23 = k[7]*t8;
+    const am_real t24 = AM_REAL(2.0)*qdot[5];
+    const am_real t25 = t24*(k[6]*t2 + t23);
+    const am_real t26 = qdot[3]*qdot[4];
+    const am_real t27 = AM_REAL(2.0)*t26;
+    const am_real t28 = qdot[3]*t7;
+    const am_real t29 = k[25]*t8;
+    const am_real t30 = qdot[6]*t29;
+    const am_real t31 = qdot[4]*t7;
+    const am_real t32 = t19*t4;
+    const am_real t33 = k[9]*t8;
+    const am_real t34 = k[8]*t2 + t33;
+    const am_real t35 = t24*t34;
+    const am_real t36 = k[0]*t0 + k[1]*t6;
+    const am_real t37 = t30*t36;
+    const am_real t38 = t0*t2;
+    const am_real t39 = t36*(k[18]*t2 + k[19]*t8);
+    const am_real t40 = qdot[5]*(k[10]*t39 + k[26]*t38);
+    const am_real t41 = qdot[3] + qdot[4];
+    const am_real t42 = t41*(t37 + t40);
+    const am_real t43 = k[21]*t39 + k[22]*t38;
+    const am_real t44 = t23*t36;
+    const am_real t45 = t11 + t25;
+    const am_real t46 = t14 + t17;
+    const am_real t47 = t18 + t21;
+    const am_real t48 = t22 + t27 + t47;
+    const am_real t49 = t30 + t35;
     if (Cbar_qdot != 0) {
-        Cbar_qdot[0] = t11*(t10 + t24) + t19*(t17 + t20 + t21 + t26) + t6*(t13 + t16) + t8*(t10 + t24);
-        Cbar_qdot[1] = t27*(t29 + t34) + t3*(t13 + t16) + t30*(t29 + t34) + t31*(t17 + t20 + t21 + t26);
-        Cbar_qdot[2] = t12*t28 + t14*t32 + t21*t33;
-        Cbar_qdot[3] = t40;
-        Cbar_qdot[4] = t40;
-        Cbar_qdot[5] = t1*(k[23]*t14 + k[29]*t12) + t25*(k[27]*t38 + k[28]*t37) + t41*(t17 + t20);
-        Cbar_qdot[6] = k[16]*t1*t21 + t25*t35*t9 + t42*(t17 + t20);
+        Cbar_qdot[0] = t20*t48 + t45*(t12 + t9) + t46*t7;
+        Cbar_qdot[1] = t32*t48 + t4*t46 + t49*(t28 + t31);
+        Cbar_qdot[2] = t13*t29 + t15*t33 + t22*t34;
+        Cbar_qdot[3] = t42;
+        Cbar_qdot[4] = t42;
+        Cbar_qdot[5] = t1*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t38) + t43*t47;
+        Cbar_qdot[6] = k[16]*t1*t22 + t10*t26*t36 + t44*t47;
     }
 }
 
@@ -683,7 +698,7 @@ void am_paper_mass_matrix(const am_real q[AM_PAPER_NQ],
     }
 }
 
-/* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 144 operations (39 add, 99 mul, 3 sin, 3 cos). */
+/* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 136 operations (31 add, 99 mul, 3 sin, 3 cos). */
 void am_paper_coriolis_matrix(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real C[49])
@@ -703,92 +718,94 @@ void am_paper_coriolis_matrix(const am_real q[AM_PAPER_NQ], const am_real mu[AM_
     const am_real t11 = k[7]*t6;
     const am_real t12 = k[6]*t1 + t11;
     const am_real t13 = t12*t3;
-    const am_real t14 = k[34]*(mu[5]*t10 + mu[6]*t9 + t13*(mu[3] + mu[4]));
-    const am_real t15 = t11*t3;
-    const am_real t16 = mu[6]*t15;
-    const am_real t17 = k[9]*t7;
-    const am_real t18 = mu[6]*t17;
-    const am_real t19 = t0*t12;
-    const am_real t20 = mu[3]*t19;
-    const am_real t21 = k[8]*t4 + t17;
-    const am_real t22 = mu[5]*t21;
-    const am_real t23 = k[37]*(mu[4]*t19 + t20 + t3*(t18 + t22));
-    const am_real t24 = t0*t11;
-    const am_real t25 = mu[6]*t24;
-    const am_real t26 = t21*t3;
-    const am_real t27 = mu[3]*t26;
-    const am_real t28 = t17*t3;
-    const am_real t29 = mu[3]*t3;
-    const am_real t30 = t29*(k[8]*t1 + k[9]*t6);
-    const am_real t31 = k[0]*t1 + k[1]*t6;
-    const am_real t32 = t1*t4;
-    const am_real t33 = t31*(k[18]*t4 + k[19]*t7);
-    const am_real t34 = k[11]*t32 + k[20]*t33;
-    const am_real t35 = mu[5]*t34 + t18*t31;
-    const am_real t36 = t34*(mu[3] + mu[4]);
-    const am_real t37 = t17*t31;
-    const am_real t38 = t37*(mu[3] + mu[4]);
-    const am_real t39 = mu[3]*t0;
-    const am_real t40 = k[21]*t33 + k[22]*t32;
-    const am_real t41 = k[46]*t40*(mu[3] + mu[4]);
-    const am_real t42 = k[23]*t2;
-    const am_real t43 = mu[6]*t42;
-    const am_real t44 = t31*t8;
-    const am_real t45 = k[49]*t44*(mu[3] + mu[4]);
+    const am_real t14 = mu[3] + mu[4];
+    const am_real t15 = k[34]*(mu[5]*t10 + mu[6]*t9 + t13*t14);
+    const am_real t16 = t11*t3;
+    const am_real t17 = mu[6]*t16;
+    const am_real t18 = k[9]*t7;
+    const am_real t19 = mu[6]*t18;
+    const am_real t20 = t0*t12;
+    const am_real t21 = mu[3]*t20;
+    const am_real t22 = k[8]*t4 + t18;
+    const am_real t23 = mu[5]*t22;
+    const am_real t24 = t19 + t23;
+    const am_real t25 = k[37]*(mu[4]*t20 + t21 + t24*t3);
+    const am_real t26 = t0*t11;
+    const am_real t27 = mu[6]*t26;
+    const am_real t28 = t22*t3;
+    const am_real t29 = mu[3]*t28;
+    const am_real t30 = t18*t3;
+    const am_real t31 = mu[3]*t3;
+    const am_real t32 = t31*(k[8]*t1 + k[9]*t6);
+    const am_real t33 = k[0]*t1 + k[1]*t6;
+    const am_real t34 = t1*t4;
+    const am_real t35 = t33*(k[18]*t4 + k[19]*t7);
+    const am_real t36 = k[11]*t34 + k[20]*t35;
+    const am_real t37 = mu[5]*t36 + t19*t33;
+    const am_real t38 = t14*t36;
+    const am_real t39 = t18*t33;
+    const am_real t40 = t14*t39;
+    const am_real t41 = mu[3]*t0;
+    const am_real t42 = k[21]*t35 + k[22]*t34;
+    const am_real t43 = k[46]*t14*t42;
+    const am_real t44 = k[23]*t2;
+    const am_real t45 = mu[6]*t44;
+    const am_real t46 = t33*t8;
+    const am_real t47 = k[49]*t14*t46;
     if (C != 0) {
         C[0] = k[51]; /* (0, 0) */
         C[1] = k[52]*mu[3]; /* (0, 1) */
         C[2] = AM_REAL(0.0); /* (0, 2) */
-        C[3] = t14; /* (0, 3) */
-        C[4] = t14; /* (0, 4) */
-        C[5] = k[34]*(mu[5]*t13 + t10*(mu[3] + mu[4]) + t16); /* (0, 5) */
-        C[6] = k[34]*(mu[5]*t15 + t16 + t9*(mu[3] + mu[4])); /* (0, 6) */
+        C[3] = t15; /* (0, 3) */
+        C[4] = t15; /* (0, 4) */
+        C[5] = k[34]*(mu[5]*t13 + t10*t14 + t17); /* (0, 5) */
+        C[6] = k[34]*(mu[5]*t16 + t14*t9 + t17); /* (0, 6) */
         C[7] = k[53]*mu[3]; /* (1, 0) */
         C[8] = k[54]; /* (1, 1) */
         C[9] = AM_REAL(0.0); /* (1, 2) */
-        C[10] = t23; /* (1, 3) */
-        C[11] = t23; /* (1, 4) */
-        C[12] = k[37]*(mu[4]*t26 + mu[5]*t19 + t25 + t27); /* (1, 5) */
-        C[13] = k[37]*(mu[5]*t24 + t25 + t28*(mu[3] + mu[4])); /* (1, 6) */
+        C[10] = t25; /* (1, 3) */
+        C[11] = t25; /* (1, 4) */
+        C[12] = k[37]*(mu[4]*t28 + mu[5]*t20 + t27 + t29); /* (1, 5) */
+        C[13] = k[37]*(mu[5]*t26 + t14*t30 + t27); /* (1, 6) */
         C[14] = AM_REAL(0.0); /* (2, 0) */
         C[15] = AM_REAL(0.0); /* (2, 1) */
         C[16] = k[55]; /* (2, 2) */
         C[17] = AM_REAL(0.0); /* (2, 3) */
         C[18] = AM_REAL(0.0); /* (2, 4) */
-        C[19] = k[40]*(t18 + t22); /* (2, 5) */
-        C[20] = k[40]*(mu[5]*t17 + t18); /* (2, 6) */
-        C[21] = k[42]*t30; /* (3, 0) */
-        C[22] = k[56]*t20; /* (3, 1) */
+        C[19] = k[40]*t24; /* (2, 5) */
+        C[20] = k[40]*(mu[5]*t18 + t19); /* (2, 6) */
+        C[21] = k[42]*t32; /* (3, 0) */
+        C[22] = k[56]*t21; /* (3, 1) */
         C[23] = AM_REAL(0.0); /* (3, 2) */
-        C[24] = k[42]*(k[57] + t35); /* (3, 3) */
-        C[25] = k[42]*t35; /* (3, 4) */
-        C[26] = k[42]*t36; /* (3, 5) */
-        C[27] = k[42]*t38; /* (3, 6) */
-        C[28] = k[44]*t30; /* (4, 0) */
-        C[29] = k[58]*t20; /* (4, 1) */
+        C[24] = k[42]*(k[57] + t37); /* (3, 3) */
+        C[25] = k[42]*t37; /* (3, 4) */
+        C[26] = k[42]*t38; /* (3, 5) */
+        C[27] = k[42]*t40; /* (3, 6) */
+        C[28] = k[44]*t32; /* (4, 0) */
+        C[29] = k[58]*t21; /* (4, 1) */
         C[30] = AM_REAL(0.0); /* (4, 2) */
-        C[31] = k[44]*t35; /* (4, 3) */
-        C[32] = k[44]*(k[59] + t35); /* (4, 4) */
-        C[33] = k[44]*t36; /* (4, 5) */
-        C[34] = k[44]*t38; /* (4, 6) */
-        C[35] = k[46]*t21*t39; /* (5, 0) */
-        C[36] = k[60]*t27; /* (5, 1) */
+        C[31] = k[44]*t37; /* (4, 3) */
+        C[32] = k[44]*(k[59] + t37); /* (4, 4) */
+        C[33] = k[44]*t38; /* (4, 5) */
+        C[34] = k[44]*t40; /* (4, 6) */
+        C[35] = k[46]*t22*t41; /* (5, 0) */
+        C[36] = k[60]*t29; /* (5, 1) */
         C[37] = AM_REAL(0.0); /* (5, 2) */
-        C[38] = t41; /* (5, 3) */
-        C[39] = t41; /* (5, 4) */
-        C[40] = k[46]*(k[61] + t43); /* (5, 5) */
-        C[41] = k[46]*(mu[5]*t42 + t43); /* (5, 6) */
-        C[42] = k[48]*t39*t7; /* (6, 0) */
-        C[43] = k[62]*t29*t7; /* (6, 1) */
+        C[38] = t43; /* (5, 3) */
+        C[39] = t43; /* (5, 4) */
+        C[40] = k[46]*(k[61] + t45); /* (5, 5) */
+        C[41] = k[46]*(mu[5]*t44 + t45); /* (5, 6) */
+        C[42] = k[48]*t41*t7; /* (6, 0) */
+        C[43] = k[62]*t31*t7; /* (6, 1) */
         C[44] = AM_REAL(0.0); /* (6, 2) */
-        C[45] = t45; /* (6, 3) */
-        C[46] = t45; /* (6, 4) */
+        C[45] = t47; /* (6, 3) */
+        C[46] = t47; /* (6, 4) */
         C[47] = k[63]*mu[5]*t2; /* (6, 5) */
         C[48] = k[64]; /* (6, 6) */
     }
 }
 
-/* C(q, mu) mu (paper eq. 49); 162 operations (56 add, 100 mul, 3 sin, 3 cos). */
+/* C(q, mu) mu (paper eq. 49); 149 operations (46 add, 97 mul, 3 sin, 3 cos). */
 void am_paper_coriolis_mu(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real C_mu[7])
@@ -836,21 +853,24 @@ void am_paper_coriolis_mu(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPE
     const am_real t39 = t38*(k[18]*t4 + k[19]*t7);
     const am_real t40 = mu[5]*(k[10]*t39 + k[26]*t37);
     const am_real t41 = t30*t38;
-    const am_real t42 = t28*t3*(k[8]*t1 + k[9]*t6) - t32*t8 + t40*(mu[3] + mu[4]) + t41*(mu[3] + mu[4]);
-    const am_real t43 = t0*t28;
-    const am_real t44 = k[21]*t39 + k[22]*t37;
-    const am_real t45 = t23*t38;
+    const am_real t42 = mu[3] + mu[4];
+    const am_real t43 = t28*t3*(k[8]*t1 + k[9]*t6) - t32*t8 + t42*(t40 + t41);
+    const am_real t44 = t0*t28;
+    const am_real t45 = k[21]*t39 + k[22]*t37;
+    const am_real t46 = t23*t38;
+    const am_real t47 = t11 + t25;
+    const am_real t48 = t14 + t17;
+    const am_real t49 = t18 + t21;
+    const am_real t50 = t22 + t27 + t49;
     if (C_mu != 0) {
-        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t12*(t11 + t25) + t20*(t18 + t21 + t22 + t27)
-            + t3*(t14 + t17) + t9*(t11 + t25));
-        C_mu[1] = k[37]*(k[5]*t28 + k[67]*mu[1] + t0*(t14 + t17) + t31*(mu[3] + mu[4])
-            + t32*(t18 + t21 + t22 + t27) + t36*(mu[3] + mu[4]));
+        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t20*t50 + t3*t48 + t47*(t12 + t9));
+        C_mu[1] = k[37]*(k[5]*t28 + k[67]*mu[1] + t0*t48 + t32*t50 + t42*(t31 + t36));
         C_mu[2] = k[40]*(k[68]*mu[2] + t13*t29 + t15*t33 + t22*t34);
-        C_mu[3] = k[42]*(k[57]*mu[3] + t42);
-        C_mu[4] = k[44]*(k[59]*mu[4] + t42);
-        C_mu[5] = k[46]*(k[61]*mu[5] + t2*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t37) + t34*t43
-            - t35*t8 + t44*(t18 + t21));
-        C_mu[6] = k[49]*(k[16]*t2*t22 + k[69]*mu[6] + t10*t26*t38 + t23*t3*t8 + t33*t43 + t45*(t18 + t21));
+        C_mu[3] = k[42]*(k[57]*mu[3] + t43);
+        C_mu[4] = k[44]*(k[59]*mu[4] + t43);
+        C_mu[5] = k[46]*(k[61]*mu[5] + t2*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t37) + t34*t44
+            - t35*t8 + t45*t49);
+        C_mu[6] = k[49]*(k[16]*t2*t22 + k[69]*mu[6] + t10*t26*t38 + t23*t3*t8 + t33*t44 + t46*t49);
     }
 }
 
@@ -873,7 +893,7 @@ void am_paper_gravity(const am_real q[AM_PAPER_NQ],
     }
 }
 
-/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 378 operations (176 add, 196 mul, 3 sin, 3 cos). */
+/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 281 operations (109 add, 166 mul, 3 sin, 3 cos). */
 void am_paper_regressor(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_real mu_dot[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real Y[336])
@@ -886,167 +906,204 @@ void am_paper_regressor(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_
     const am_real t4 = AM_COS(q[5]);
     const am_real t5 = AM_COS(q[6]);
     const am_real t6 = t1*t5;
-    const am_real t7 = t0*t6;
-    const am_real t8 = t2*t4;
-    const am_real t9 = t0*t8;
-    const am_real t10 = mu_dot[5]*t1;
-    const am_real t11 = t2*t3;
-    const am_real t12 = t1*t3;
-    const am_real t13 = mu_dot[6]*t2;
-    const am_real t14 = (mu[3]*mu[3]);
-    const am_real t15 = t3*t6;
-    const am_real t16 = (mu[4]*mu[4]);
-    const am_real t17 = (mu[5]*mu[5]);
-    const am_real t18 = (mu[6]*mu[6]);
-    const am_real t19 = t3*t8;
-    const am_real t20 = t17*t4;
-    const am_real t21 = mu[3]*mu[5];
-    const am_real t22 = t4*t5;
-    const am_real t23 = t0*t22;
-    const am_real t24 = AM_REAL(2.0)*t23;
-    const am_real t25 = AM_REAL(2.0)*mu[3];
-    const am_real t26 = mu[6]*t25;
-    const am_real t27 = mu[4]*mu[5];
-    const am_real t28 = AM_REAL(2.0)*mu[6];
-    const am_real t29 = mu[4]*t28;
-    const am_real t30 = mu[4]*t25;
-    const am_real t31 = mu[5]*t28;
-    const am_real t32 = t0*t1;
-    const am_real t33 = t0*t4;
-    const am_real t34 = AM_REAL(2.0)*t33;
-    const am_real t35 = mu[1]*mu[3];
-    const am_real t36 = t0*t2;
-    const am_real t37 = AM_REAL(2.0)*t2;
-    const am_real t38 = t21*t37;
-    const am_real t39 = mu[6]*t37;
-    const am_real t40 = mu[3]*t39;
-    const am_real t41 = mu[4]*mu[5]*t37;
-    const am_real t42 = mu[4]*t39;
-    const am_real t43 = t3*t4;
-    const am_real t44 = AM_REAL(2.0)*t43;
-    const am_real t45 = mu[0]*mu[3];
-    const am_real t46 = mu[5]*t39;
-    const am_real t47 = t18*t2;
-    const am_real t48 = t15*(mu_dot[1] + t45) + t19*(mu_dot[1] + t45) + t7*(-mu_dot[0] + t35)
-        + t9*(-mu_dot[0] + t35);
-    const am_real t49 = (t5*t5);
-    const am_real t50 = mu_dot[3]*t49;
-    const am_real t51 = mu_dot[4]*t49;
-    const am_real t52 = t1*t4;
-    const am_real t53 = AM_REAL(2.0)*t5;
-    const am_real t54 = t2*t53;
-    const am_real t55 = mu[6]*t54;
-    const am_real t56 = AM_REAL(2.0)*t8;
-    const am_real t57 = t56*t6;
-    const am_real t58 = (t4*t4);
-    const am_real t59 = AM_REAL(2.0)*t58;
-    const am_real t60 = AM_REAL(4.0)*t21;
-    const am_real t61 = t49*t52;
-    const am_real t62 = AM_REAL(4.0)*t61;
-    const am_real t63 = mu[6]*t62;
-    const am_real t64 = AM_REAL(4.0)*t58;
-    const am_real t65 = t2*t64;
-    const am_real t66 = t21*t65;
-    const am_real t67 = mu[3]*t2;
-    const am_real t68 = mu[6]*t5*t64;
-    const am_real t69 = t27*t65;
-    const am_real t70 = mu[4]*t2;
-    const am_real t71 = -t21*t54 + t27*(-t54 + t62) + t5*(t66 + t69) + t50 + t51 + t52*(-t26 - t29)
-        + t55*(-mu[3] - mu[4]) + t57*(mu_dot[3] + mu_dot[4]) + t59*(-t50 - t51) + t60*t61
-        + t63*(mu[3] + mu[4]) + t68*(t67 + t70);
-    const am_real t72 = t1*t56;
-    const am_real t73 = mu_dot[3]*t58;
-    const am_real t74 = mu_dot[4]*t58;
-    const am_real t75 = t4*t6;
-    const am_real t76 = AM_REAL(4.0)*t75;
-    const am_real t77 = mu[6]*t59;
-    const am_real t78 = t27*t76 - t38 - t40 - t41 - t42 + t53*(mu_dot[3] + mu_dot[4] - t73 - t74) + t66 + t69
-        + t72*(mu_dot[3] + mu_dot[4]) + t75*(t26 + t29 + t60) + t77*(t67 + t70);
-    const am_real t79 = t12*(mu_dot[1] + t45) + t32*(-mu_dot[0] + t35);
-    const am_real t80 = AM_REAL(2.0)*t52;
-    const am_real t81 = -t73 - t74 + t80*(t21 + t27);
-    const am_real t82 = t22*t3;
-    const am_real t83 = t2*t32;
-    const am_real t84 = t12*t2;
-    const am_real t85 = mu_dot[0]*(t82 - t84) + mu_dot[2]*(t6 + t8) + t23*(mu_dot[1] + t45) + t35*(-t82 + t84)
-        + t83*(-mu_dot[1] - t45);
-    const am_real t86 = mu[3]*mu[4];
-    const am_real t87 = mu[4]*t67;
-    const am_real t88 = t64*t87;
-    const am_real t89 = t14*t52;
-    const am_real t90 = AM_REAL(2.0)*t49;
-    const am_real t91 = t16*t52;
-    const am_real t92 = t14*t2*t58;
-    const am_real t93 = t16*t2*t58;
-    const am_real t94 = t5*(t2*(-AM_REAL(2.0)*mu[3]*mu[4] - t14 - t16) + t88) + t53*(t92 + t93) + t62*t86
-        + t90*(t89 + t91);
-    const am_real t95 = t6 + t8;
-    const am_real t96 = t14*t75;
-    const am_real t97 = t16*t75;
-    const am_real t98 = t2*(-AM_REAL(2.0)*mu[3]*mu[4] - t14 - t16);
-    const am_real t99 = t30*t52;
+    const am_real t7 = t6;
+    const am_real t8 = t0*t7;
+    const am_real t9 = t2*t4;
+    const am_real t10 = t0*t9;
+    const am_real t11 = mu_dot[5]*t1;
+    const am_real t12 = t2*t3;
+    const am_real t13 = t1*t3;
+    const am_real t14 = mu_dot[6]*t2;
+    const am_real t15 = (mu[3]*mu[3]);
+    const am_real t16 = t3*t7;
+    const am_real t17 = (mu[4]*mu[4]);
+    const am_real t18 = (mu[5]*mu[5]);
+    const am_real t19 = (mu[6]*mu[6]);
+    const am_real t20 = t3*t9;
+    const am_real t21 = t18*t4;
+    const am_real t22 = mu[3]*mu[5];
+    const am_real t23 = t4*t5;
+    const am_real t24 = t23;
+    const am_real t25 = t0*t24;
+    const am_real t26 = AM_REAL(2.0)*t25;
+    const am_real t27 = AM_REAL(2.0)*mu[3];
+    const am_real t28 = t27;
+    const am_real t29 = mu[6]*t28;
+    const am_real t30 = mu[4]*mu[5];
+    const am_real t31 = t30;
+    const am_real t32 = AM_REAL(2.0)*mu[6];
+    const am_real t33 = t32;
+    const am_real t34 = mu[4]*t33;
+    const am_real t35 = mu[4]*t28;
+    const am_real t36 = mu[5]*t33;
+    const am_real t37 = t0*t1;
+    const am_real t38 = t37;
+    const am_real t39 = t0*t4;
+    const am_real t40 = t39;
+    const am_real t41 = AM_REAL(2.0)*t40;
+    const am_real t42 = mu[1]*mu[3];
+    const am_real t43 = t0*t2;
+    const am_real t44 = AM_REAL(2.0)*t2;
+    const am_real t45 = t22*t44;
+    const am_real t46 = mu[6]*t44;
+    const am_real t47 = mu[3]*t46;
+    const am_real t48 = t30*t44;
+    const am_real t49 = mu[4]*t46;
+    const am_real t50 = t3*t4;
+    const am_real t51 = t50;
+    const am_real t52 = AM_REAL(2.0)*t51;
+    const am_real t53 = mu[0]*mu[3];
+    const am_real t54 = mu[5]*t46;
+    const am_real t55 = t19*t2;
+    const am_real t56 = mu_dot[1] + t53;
+    const am_real t57 = -mu_dot[0] + t42;
+    const am_real t58 = t57;
+    const am_real t59 = t10 + t8;
+    const am_real t60 = t56*(t16 + t20) + t58*t59;
+    const am_real t61 = (t5*t5);
+    const am_real t62 = mu_dot[3]*t61;
+    const am_real t63 = mu_dot[4]*t61;
+    const am_real t64 = t1*t4;
+    const am_real t65 = AM_REAL(2.0)*t5;
+    const am_real t66 = t2*t65;
+    const am_real t67 = mu[6]*t66;
+    const am_real t68 = AM_REAL(2.0)*t9;
+    const am_real t69 = t68*t7;
+    const am_real t70 = (t4*t4);
+    const am_real t71 = AM_REAL(2.0)*t70;
+    const am_real t72 = AM_REAL(4.0)*t22;
+    const am_real t73 = t61*t64;
+    const am_real t74 = AM_REAL(4.0)*t73;
+    const am_real t75 = mu[6]*t74;
+    const am_real t76 = AM_REAL(4.0)*t70;
+    const am_real t77 = t2*t76;
+    const am_real t78 = t22*t77;
+    const am_real t79 = mu[3]*t2;
+    const am_real t80 = mu[6]*t5*t76;
+    const am_real t81 = t31*t77;
+    const am_real t82 = mu[4]*t2;
+    const am_real t83 = t29 + t34;
+    const am_real t84 = -t83;
+    const am_real t85 = mu[3] + mu[4];
+    const am_real t86 = t85;
+    const am_real t87 = mu_dot[3] + mu_dot[4];
+    const am_real t88 = t87;
+    const am_real t89 = t62 + t63;
+    const am_real t90 = t79 + t82;
+    const am_real t91 = t78 + t81;
+    const am_real t92 = -t22*t66 + t31*(-t66 + t74) + t5*t91 + t64*t84 + t69*t88 - t71*t89 + t72*t73 + t80*t90
+        + t86*(-t67 + t75) + t89;
+    const am_real t93 = t1*t68;
+    const am_real t94 = mu_dot[3]*t70;
+    const am_real t95 = mu_dot[4]*t70;
+    const am_real t96 = t4*t7;
+    const am_real t97 = AM_REAL(4.0)*t96;
+    const am_real t98 = mu[6]*t71;
+    const am_real t99 = t94 + t95;
+    const am_real t100 = -t99;
+    const am_real t101 = t31*t97 - t45 - t47 - t48 - t49 + t65*(t100 + t87) + t88*t93 + t90*t98 + t91
+        + t96*(t72 + t83);
+    const am_real t102 = t13*t56 + t38*t58;
+    const am_real t103 = AM_REAL(2.0)*t64;
+    const am_real t104 = t22 + t31;
+    const am_real t105 = t100 + t103*t104;
+    const am_real t106 = t24*t3;
+    const am_real t107 = t2*t38;
+    const am_real t108 = t13*t2;
+    const am_real t109 = t7 + t9;
+    const am_real t110 = t106 - t108;
+    const am_real t111 = mu_dot[2]*t109 - t110*t57 + t56*(-t107 + t25);
+    const am_real t112 = mu[3]*mu[4];
+    const am_real t113 = mu[4]*t79;
+    const am_real t114 = t113*t76;
+    const am_real t115 = t15*t64;
+    const am_real t116 = AM_REAL(2.0)*t61;
+    const am_real t117 = t17*t64;
+    const am_real t118 = t2*t70;
+    const am_real t119 = t118*t15;
+    const am_real t120 = t118*t17;
+    const am_real t121 = t119 + t120;
+    const am_real t122 = t115 + t117;
+    const am_real t123 = t15 + t17;
+    const am_real t124 = t2*(-mu[4]*t27 - t123);
+    const am_real t125 = t112*t74 + t116*t122 + t121*t65 + t5*(t114 + t124);
+    const am_real t126 = t109;
+    const am_real t127 = t15*t96;
+    const am_real t128 = t17*t96;
+    const am_real t129 = t124;
+    const am_real t130 = t35*t64;
+    const am_real t131 = mu_dot[5] + mu_dot[6];
+    const am_real t132 = t131*t23;
+    const am_real t133 = -t88;
+    const am_real t134 = -t104;
+    const am_real t135 = t11 + t21;
+    const am_real t136 = -t135;
+    const am_real t137 = t19 + t36;
+    const am_real t138 = t123 + t35;
+    const am_real t139 = -t137 - t138;
+    const am_real t140 = t138 + t18;
+    const am_real t141 = -t137 - t140;
+    const am_real t142 = AM_REAL(2.0)*mu[5] + t32;
+    const am_real t143 = t142*t85;
+    const am_real t144 = -t140;
+    const am_real t145 = t18*t2;
+    const am_real t146 = t54 + t55;
+    const am_real t147 = -t125;
+    const am_real t148 = t122 + t130;
     if (Y != 0) {
         int i;
         for (i = 0; i < 336; ++i) {
             Y[i] = AM_REAL(0.0);
         }
         Y[0] = mu[0]; /* (0, 0) */
-        Y[1] = t0*t1*t2*(mu[3]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6]) + mu[4]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6]))
-            + t11*(-t10 - t20) - t12*t13 + t15*(-t14 - t16 - t17 - t18 - t30 - t31)
-            + t19*(-t14 - t16 - t18 - t30 - t31) + t23*(-t26 - t29) + t24*(-t21 - t27)
-            + t3*t4*t5*(mu_dot[5] + mu_dot[6]) + t7*(-mu_dot[3] - mu_dot[4])
-            + t9*(-mu_dot[3] - mu_dot[4]); /* (0, 1) */
-        Y[2] = mu_dot[5]*t3*t4 + t12*(-t14 - t16 - t17 - t30) + t32*(-mu_dot[3] - mu_dot[4])
-            + t34*(-t21 - t27); /* (0, 2) */
-        Y[3] = -t35; /* (0, 3) */
+        Y[1] = t12*t136 - t13*t14 + t132*t3 + t133*t59 + t134*t26 + t139*t20 + t141*t16 + t143*t2*t37
+            + t25*t84; /* (0, 1) */
+        Y[2] = mu_dot[5]*t50 + t13*t144 + t133*t38 + t134*t41; /* (0, 2) */
+        Y[3] = -t42; /* (0, 3) */
         Y[4] = mu_dot[0]; /* (0, 4) */
         Y[53] = mu[1]; /* (1, 5) */
-        Y[54] = t0*t4*t5*(mu_dot[5] + mu_dot[6]) + t12*(-t38 - t40 - t41 - t42) - t13*t32
-            + t3*(t1*t5*(mu_dot[3] + mu_dot[4]) + t4*(t2*(mu_dot[3] + mu_dot[4]) + t5*(mu[3]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6]) + mu[4]*(AM_REAL(2.0)*mu[5] + AM_REAL(2.0)*mu[6]))))
-            + t36*(-t10 - t20) + t7*(-t14 - t16 - t17 - t18 - t30 - t31)
-            + t9*(-t14 - t16 - t18 - t30 - t31); /* (1, 6) */
-        Y[55] = mu_dot[5]*t0*t4 + t12*(mu_dot[3] + mu_dot[4]) + t32*(-t14 - t16 - t17 - t30)
-            + t44*(t21 + t27); /* (1, 7) */
-        Y[56] = t45; /* (1, 8) */
+        Y[54] = t0*t132 + t10*t139 + t13*(-t45 - t47 - t48 - t49) + t136*t43 - t14*t38 + t141*t8
+            + t3*(t4*(t143*t5 + t2*t88) + t6*t88); /* (1, 6) */
+        Y[55] = mu_dot[5]*t39 + t104*t52 + t13*t88 + t144*t38; /* (1, 7) */
+        Y[56] = t53; /* (1, 8) */
         Y[57] = mu_dot[1]; /* (1, 9) */
         Y[106] = mu[2]; /* (2, 10) */
-        Y[107] = mu_dot[6]*t6 + t1*(-t17*t2 - t46 - t47) + t22*(t18 + t31) + t5*(t10 + t20)
-            + t8*(mu_dot[5] + mu_dot[6]); /* (2, 11) */
-        Y[108] = t10 + t20; /* (2, 12) */
+        Y[107] = mu_dot[6]*t7 + t1*(-t145 - t146) + t131*t9 + t135*t5 + t137*t24; /* (2, 11) */
+        Y[108] = t135; /* (2, 12) */
         Y[109] = AM_REAL(1.0); /* (2, 13) */
         Y[110] = mu_dot[2]; /* (2, 14) */
         Y[159] = mu[3]; /* (3, 15) */
-        Y[160] = t48; /* (3, 16) */
-        Y[161] = t71; /* (3, 17) */
-        Y[162] = t78; /* (3, 18) */
-        Y[163] = t79; /* (3, 19) */
+        Y[160] = t60; /* (3, 16) */
+        Y[161] = t92; /* (3, 17) */
+        Y[162] = t101; /* (3, 18) */
+        Y[163] = t102; /* (3, 19) */
         Y[164] = mu_dot[4]; /* (3, 20) */
-        Y[165] = t81; /* (3, 21) */
+        Y[165] = t105; /* (3, 21) */
         Y[166] = mu_dot[3]; /* (3, 22) */
         Y[215] = mu[4]; /* (4, 23) */
-        Y[216] = t48; /* (4, 24) */
-        Y[217] = t71; /* (4, 25) */
-        Y[218] = t78; /* (4, 26) */
-        Y[219] = t79; /* (4, 27) */
+        Y[216] = t60; /* (4, 24) */
+        Y[217] = t92; /* (4, 25) */
+        Y[218] = t101; /* (4, 26) */
+        Y[219] = t102; /* (4, 27) */
         Y[220] = mu_dot[3]; /* (4, 28) */
-        Y[221] = t81; /* (4, 29) */
+        Y[221] = t105; /* (4, 29) */
         Y[222] = mu_dot[4]; /* (4, 30) */
         Y[271] = mu[5]; /* (5, 31) */
-        Y[272] = t85; /* (5, 32) */
-        Y[273] = -t94; /* (5, 33) */
-        Y[274] = t95; /* (5, 34) */
-        Y[275] = -t46 - t47 + t5*(AM_REAL(2.0)*mu_dot[5] + mu_dot[6]) - t76*t86 - t88 - AM_REAL(2.0)*t92
-            - AM_REAL(2.0)*t93 - AM_REAL(2.0)*t96 - AM_REAL(2.0)*t97 - t98; /* (5, 35) */
+        Y[272] = t111; /* (5, 32) */
+        Y[273] = t147; /* (5, 33) */
+        Y[274] = t126; /* (5, 34) */
+        Y[275] = -t112*t97 - t114 - AM_REAL(2.0)*t119 - AM_REAL(2.0)*t120 - AM_REAL(2.0)*t127
+            - AM_REAL(2.0)*t128 - t129 - t146 + t5*(AM_REAL(2.0)*mu_dot[5] + mu_dot[6]); /* (5, 35) */
         Y[276] = mu_dot[6]; /* (5, 36) */
-        Y[277] = mu_dot[2]*t1 + t33*(mu_dot[1] + t45) + t43*(mu_dot[0] - t35); /* (5, 37) */
+        Y[277] = mu_dot[2]*t1 + t40*t56 - t51*t58; /* (5, 37) */
         Y[278] = t1; /* (5, 38) */
-        Y[279] = -t89 - t91 - t99; /* (5, 39) */
+        Y[279] = -t148; /* (5, 39) */
         Y[280] = mu_dot[5]; /* (5, 40) */
         Y[329] = mu[6]; /* (6, 41) */
-        Y[330] = t85; /* (6, 42) */
-        Y[331] = t89 + t91 - t94 + t99; /* (6, 43) */
-        Y[332] = t95; /* (6, 44) */
-        Y[333] = mu_dot[5]*t5 + t17*t2 - t30*t75 - t59*t87 - t92 - t93 - t96 - t97 - t98; /* (6, 45) */
+        Y[330] = t111; /* (6, 42) */
+        Y[331] = t147 + t148; /* (6, 43) */
+        Y[332] = t126; /* (6, 44) */
+        Y[333] = mu_dot[5]*t5 - t113*t71 - t121 - t127 - t128 - t129 + t145 - t35*t96; /* (6, 45) */
         Y[334] = mu_dot[5]; /* (6, 46) */
         Y[335] = mu_dot[6]; /* (6, 47) */
     }
@@ -1109,7 +1166,7 @@ void am_paper_base_parameters(const am_paper_prepared *pp,
     }
 }
 
-/* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 238 operations (74 add, 156 mul, 4 sin, 4 cos). */
+/* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 229 operations (65 add, 156 mul, 4 sin, 4 cos). */
 void am_paper_fused_terms(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real xi[4], am_real J[28], am_real M[49], am_real C_mu[7], am_real g[7], am_real q_dot[7])
@@ -1176,9 +1233,14 @@ void am_paper_fused_terms(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPE
     const am_real t58 = t13*(k[18]*t6 + k[19]*t11);
     const am_real t59 = mu[5]*(k[10]*t58 + k[26]*t57);
     const am_real t60 = t13*t56;
-    const am_real t61 = -t21*t35 + t28*t54 + t59*(mu[3] + mu[4]) + t60*(t36 + t38);
-    const am_real t62 = k[21]*t58 + k[22]*t57;
-    const am_real t63 = t13*t49;
+    const am_real t61 = t36 + t38;
+    const am_real t62 = -t21*t35 + t28*t54 + t59*(mu[3] + mu[4]) + t60*t61;
+    const am_real t63 = k[21]*t58 + k[22]*t57;
+    const am_real t64 = t13*t49;
+    const am_real t65 = t48 + t51;
+    const am_real t66 = t40 + t42;
+    const am_real t67 = t43 + t45;
+    const am_real t68 = t46 + t53 + t67;
     if (xi != 0) {
         xi[0] = q[0] + t14;
         xi[1] = q[1] + t15;
@@ -1267,17 +1329,15 @@ void am_paper_fused_terms(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPE
         M[48] = k[50]; /* (6, 6) */
     }
     if (C_mu != 0) {
-        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t35 + t37*(t36 + t38) + t44*(t43 + t45 + t46 + t53)
-            + t5*(t40 + t42) + t50*(t48 + t51));
-        C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*(t40 + t42) + t21*(t43 + t45 + t46 + t53)
-            + t25*(t48 + t51) + t55*(t36 + t38));
+        C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t35 + t37*t61 + t44*t68 + t5*t66 + t50*t65);
+        C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t66 + t21*t68 + t25*t65 + t55*t61);
         C_mu[2] = k[40]*(k[68]*mu[2] + t23*t41 + t24*t46 + t39*t56);
-        C_mu[3] = k[42]*(k[57]*mu[3] + t61);
-        C_mu[4] = k[44]*(k[59]*mu[4] + t61);
+        C_mu[3] = k[42]*(k[57]*mu[3] + t62);
+        C_mu[4] = k[44]*(k[59]*mu[4] + t62);
         C_mu[5] = k[46]*(k[61]*mu[5] - t25*t35 + t3*(k[23]*t41 + k[29]*t39) + t30*t54
-            + t52*(k[27]*t58 + k[28]*t57) + t62*(t43 + t45));
+            + t52*(k[27]*t58 + k[28]*t57) + t63*t67);
         C_mu[6] = k[49]*(k[16]*t3*t46 + k[24]*t11*t13*t52 + k[69]*mu[6] + t1*t23*t54 + t35*t49*t5
-            + t63*(t43 + t45));
+            + t64*t67);
     }
     if (g != 0) {
         int i;
@@ -1314,7 +1374,7 @@ void am_paper_fused_terms_batch(long count, const am_real *q, const am_real *mu,
     }
 }
 
-/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33); 151 operations (50 add, 93 mul, 4 sin, 4 cos). */
+/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33); 137 operations (39 add, 90 mul, 4 sin, 4 cos). */
 void am_paper_joint_space_terms(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real Mbar[49], am_real Cbar_qdot[7], am_real gbar[7], am_real J[28])
@@ -1326,120 +1386,125 @@ void am_paper_joint_space_terms(const am_real q[AM_PAPER_NQ], const am_real qdot
     const am_real t3 = AM_COS(q[3]);
     const am_real t4 = AM_COS(q[5]);
     const am_real t5 = AM_COS(q[6]);
-    const am_real t6 = AM_SIN(q[3] + q[4]);
-    const am_real t7 = t1*t5 + t2*t4;
-    const am_real t8 = AM_COS(q[3] + q[4]);
-    const am_real t9 = -t1*t2 + t4*t5;
-    const am_real t10 = k[7]*t7;
-    const am_real t11 = k[6]*t1 + t10;
-    const am_real t12 = t11*t6;
-    const am_real t13 = k[9]*t9;
-    const am_real t14 = k[8]*t4 + t13;
-    const am_real t15 = t14*t8;
-    const am_real t16 = t13*t8;
-    const am_real t17 = k[9]*t7;
-    const am_real t18 = k[8]*t1 + t17;
-    const am_real t19 = t18*t8;
-    const am_real t20 = t14*t6;
-    const am_real t21 = t13*t6;
-    const am_real t22 = k[1]*t7;
-    const am_real t23 = k[0]*t1 + t22;
-    const am_real t24 = k[10]*(t23*t23) + k[11]*(t1*t1);
-    const am_real t25 = k[13] + t24;
-    const am_real t26 = k[16]*t5 + k[17];
-    const am_real t27 = qdot[3]*t6;
-    const am_real t28 = k[24]*t9;
-    const am_real t29 = qdot[6]*t28;
-    const am_real t30 = qdot[4]*t6;
-    const am_real t31 = qdot[5]*qdot[6];
-    const am_real t32 = k[24]*t31*t7;
-    const am_real t33 = (qdot[6]*qdot[6]);
-    const am_real t34 = t10*t33;
-    const am_real t35 = (qdot[3]*qdot[3]);
-    const am_real t36 = t11*t8;
-    const am_real t37 = (qdot[4]*qdot[4]);
-    const am_real t38 = (qdot[5]*qdot[5]);
-    const am_real t39 = k[7]*t9;
-    const am_real t40 = AM_REAL(2.0)*qdot[5];
-    const am_real t41 = t40*(k[6]*t4 + t39);
-    const am_real t42 = qdot[3]*qdot[4];
-    const am_real t43 = AM_REAL(2.0)*t42;
-    const am_real t44 = k[25]*t9;
-    const am_real t45 = qdot[6]*t44;
-    const am_real t46 = t45*t8;
-    const am_real t47 = t15*t40;
-    const am_real t48 = t23*t45;
-    const am_real t49 = t1*t4;
-    const am_real t50 = t23*(k[18]*t4 + k[19]*t9);
-    const am_real t51 = qdot[5]*(k[10]*t50 + k[26]*t49);
-    const am_real t52 = t48*(qdot[3] + qdot[4]) + t51*(qdot[3] + qdot[4]);
-    const am_real t53 = k[21]*t50 + k[22]*t49;
-    const am_real t54 = t23*t39;
-    const am_real t55 = k[32]*t7;
-    const am_real t56 = -t23*t6;
-    const am_real t57 = k[1]*t9;
-    const am_real t58 = k[0]*t4 + t57;
-    const am_real t59 = t23*t8;
+    const am_real t6 = q[3] + q[4];
+    const am_real t7 = AM_SIN(t6);
+    const am_real t8 = t1*t5 + t2*t4;
+    const am_real t9 = AM_COS(t6);
+    const am_real t10 = -t1*t2 + t4*t5;
+    const am_real t11 = k[7]*t8;
+    const am_real t12 = k[6]*t1 + t11;
+    const am_real t13 = t12*t7;
+    const am_real t14 = k[9]*t10;
+    const am_real t15 = k[8]*t4 + t14;
+    const am_real t16 = t15*t9;
+    const am_real t17 = t14*t9;
+    const am_real t18 = k[9]*t8;
+    const am_real t19 = k[8]*t1 + t18;
+    const am_real t20 = t19*t9;
+    const am_real t21 = t15*t7;
+    const am_real t22 = t14*t7;
+    const am_real t23 = k[1]*t8;
+    const am_real t24 = k[0]*t1 + t23;
+    const am_real t25 = k[10]*(t24*t24) + k[11]*(t1*t1);
+    const am_real t26 = k[13] + t25;
+    const am_real t27 = k[16]*t5 + k[17];
+    const am_real t28 = qdot[3]*t7;
+    const am_real t29 = k[24]*t10;
+    const am_real t30 = qdot[6]*t29;
+    const am_real t31 = qdot[4]*t7;
+    const am_real t32 = qdot[5]*qdot[6];
+    const am_real t33 = k[24]*t32*t8;
+    const am_real t34 = (qdot[6]*qdot[6]);
+    const am_real t35 = t11*t34;
+    const am_real t36 = (qdot[3]*qdot[3]);
+    const am_real t37 = t12*t9;
+    const am_real t38 = (qdot[4]*qdot[4]);
+    const am_real t39 = (qdot[5]*qdot[5]);
+    const am_real t40 = k[7]*t10;
+    const am_real t41 = AM_REAL(2.0)*qdot[5];
+    const am_real t42 = t41*(k[6]*t4 + t40);
+    const am_real t43 = qdot[3]*qdot[4];
+    const am_real t44 = AM_REAL(2.0)*t43;
+    const am_real t45 = k[25]*t10;
+    const am_real t46 = qdot[6]*t45;
+    const am_real t47 = t46*t9;
+    const am_real t48 = t16*t41;
+    const am_real t49 = t24*t46;
+    const am_real t50 = t1*t4;
+    const am_real t51 = t24*(k[18]*t4 + k[19]*t10);
+    const am_real t52 = qdot[5]*(k[10]*t51 + k[26]*t50);
+    const am_real t53 = qdot[3] + qdot[4];
+    const am_real t54 = t53*(t49 + t52);
+    const am_real t55 = k[21]*t51 + k[22]*t50;
+    const am_real t56 = t24*t40;
+    const am_real t57 = k[32]*t8;
+    const am_real t58 = -t24*t7;
+    const am_real t59 = k[1]*t10;
+    const am_real t60 = k[0]*t4 + t59;
+    const am_real t61 = t24*t9;
+    const am_real t62 = t30 + t42;
+    const am_real t63 = t33 + t35;
+    const am_real t64 = t36 + t38;
+    const am_real t65 = t39 + t44 + t64;
     if (Mbar != 0) {
         Mbar[0] = k[5]; /* (0, 0) */
         Mbar[1] = AM_REAL(0.0); /* (0, 1) */
         Mbar[2] = AM_REAL(0.0); /* (0, 2) */
-        Mbar[3] = t12; /* (0, 3) */
-        Mbar[4] = t12; /* (0, 4) */
-        Mbar[5] = t15; /* (0, 5) */
-        Mbar[6] = t16; /* (0, 6) */
+        Mbar[3] = t13; /* (0, 3) */
+        Mbar[4] = t13; /* (0, 4) */
+        Mbar[5] = t16; /* (0, 5) */
+        Mbar[6] = t17; /* (0, 6) */
         Mbar[7] = AM_REAL(0.0); /* (1, 0) */
         Mbar[8] = k[5]; /* (1, 1) */
         Mbar[9] = AM_REAL(0.0); /* (1, 2) */
-        Mbar[10] = t19; /* (1, 3) */
-        Mbar[11] = t19; /* (1, 4) */
-        Mbar[12] = t20; /* (1, 5) */
-        Mbar[13] = t21; /* (1, 6) */
+        Mbar[10] = t20; /* (1, 3) */
+        Mbar[11] = t20; /* (1, 4) */
+        Mbar[12] = t21; /* (1, 5) */
+        Mbar[13] = t22; /* (1, 6) */
         Mbar[14] = AM_REAL(0.0); /* (2, 0) */
         Mbar[15] = AM_REAL(0.0); /* (2, 1) */
         Mbar[16] = k[5]; /* (2, 2) */
         Mbar[17] = AM_REAL(0.0); /* (2, 3) */
         Mbar[18] = AM_REAL(0.0); /* (2, 4) */
-        Mbar[19] = t18; /* (2, 5) */
-        Mbar[20] = t17; /* (2, 6) */
-        Mbar[21] = t12; /* (3, 0) */
-        Mbar[22] = t19; /* (3, 1) */
+        Mbar[19] = t19; /* (2, 5) */
+        Mbar[20] = t18; /* (2, 6) */
+        Mbar[21] = t13; /* (3, 0) */
+        Mbar[22] = t20; /* (3, 1) */
         Mbar[23] = AM_REAL(0.0); /* (3, 2) */
-        Mbar[24] = k[12] + t24; /* (3, 3) */
-        Mbar[25] = t25; /* (3, 4) */
+        Mbar[24] = k[12] + t25; /* (3, 3) */
+        Mbar[25] = t26; /* (3, 4) */
         Mbar[26] = AM_REAL(0.0); /* (3, 5) */
         Mbar[27] = AM_REAL(0.0); /* (3, 6) */
-        Mbar[28] = t12; /* (4, 0) */
-        Mbar[29] = t19; /* (4, 1) */
+        Mbar[28] = t13; /* (4, 0) */
+        Mbar[29] = t20; /* (4, 1) */
         Mbar[30] = AM_REAL(0.0); /* (4, 2) */
-        Mbar[31] = t25; /* (4, 3) */
-        Mbar[32] = t25; /* (4, 4) */
+        Mbar[31] = t26; /* (4, 3) */
+        Mbar[32] = t26; /* (4, 4) */
         Mbar[33] = AM_REAL(0.0); /* (4, 5) */
         Mbar[34] = AM_REAL(0.0); /* (4, 6) */
-        Mbar[35] = t15; /* (5, 0) */
-        Mbar[36] = t20; /* (5, 1) */
-        Mbar[37] = t18; /* (5, 2) */
+        Mbar[35] = t16; /* (5, 0) */
+        Mbar[36] = t21; /* (5, 1) */
+        Mbar[37] = t19; /* (5, 2) */
         Mbar[38] = AM_REAL(0.0); /* (5, 3) */
         Mbar[39] = AM_REAL(0.0); /* (5, 4) */
         Mbar[40] = k[14]*t5 + k[15]; /* (5, 5) */
-        Mbar[41] = t26; /* (5, 6) */
-        Mbar[42] = t16; /* (6, 0) */
-        Mbar[43] = t21; /* (6, 1) */
-        Mbar[44] = t17; /* (6, 2) */
+        Mbar[41] = t27; /* (5, 6) */
+        Mbar[42] = t17; /* (6, 0) */
+        Mbar[43] = t22; /* (6, 1) */
+        Mbar[44] = t18; /* (6, 2) */
         Mbar[45] = AM_REAL(0.0); /* (6, 3) */
         Mbar[46] = AM_REAL(0.0); /* (6, 4) */
-        Mbar[47] = t26; /* (6, 5) */
+        Mbar[47] = t27; /* (6, 5) */
         Mbar[48] = k[17]; /* (6, 6) */
     }
     if (Cbar_qdot != 0) {
-        Cbar_qdot[0] = t27*(t29 + t41) + t30*(t29 + t41) + t36*(t35 + t37 + t38 + t43) + t8*(t32 + t34);
-        Cbar_qdot[1] = t12*(t35 + t37 + t38 + t43) + t46*(qdot[3] + qdot[4]) + t47*(qdot[3] + qdot[4])
-            + t6*(t32 + t34);
-        Cbar_qdot[2] = t13*t33 + t14*t38 + t31*t44;
-        Cbar_qdot[3] = t52;
-        Cbar_qdot[4] = t52;
-        Cbar_qdot[5] = t2*(k[23]*t33 + k[29]*t31) + t42*(k[27]*t50 + k[28]*t49) + t53*(t35 + t37);
-        Cbar_qdot[6] = k[16]*t2*t38 + t23*t28*t42 + t54*(t35 + t37);
+        Cbar_qdot[0] = t37*t65 + t62*(t28 + t31) + t63*t9;
+        Cbar_qdot[1] = t13*t65 + t53*(t47 + t48) + t63*t7;
+        Cbar_qdot[2] = t14*t34 + t15*t39 + t32*t45;
+        Cbar_qdot[3] = t54;
+        Cbar_qdot[4] = t54;
+        Cbar_qdot[5] = t2*(k[23]*t34 + k[29]*t32) + t43*(k[27]*t51 + k[28]*t50) + t55*t64;
+        Cbar_qdot[6] = k[16]*t2*t39 + t24*t29*t43 + t56*t64;
     }
     if (gbar != 0) {
         int i;
@@ -1447,31 +1512,31 @@ void am_paper_joint_space_terms(const am_real q[AM_PAPER_NQ], const am_real qdot
             gbar[i] = AM_REAL(0.0);
         }
         gbar[2] = k[30];
-        gbar[5] = k[31]*t1 + t55;
-        gbar[6] = t55;
+        gbar[5] = k[31]*t1 + t57;
+        gbar[6] = t57;
     }
     if (J != 0) {
         J[0] = t3; /* (0, 0) */
         J[1] = -t0; /* (0, 1) */
         J[2] = AM_REAL(0.0); /* (0, 2) */
-        J[3] = t56; /* (0, 3) */
-        J[4] = t56; /* (0, 4) */
-        J[5] = t58*t8; /* (0, 5) */
-        J[6] = t57*t8; /* (0, 6) */
+        J[3] = t58; /* (0, 3) */
+        J[4] = t58; /* (0, 4) */
+        J[5] = t60*t9; /* (0, 5) */
+        J[6] = t59*t9; /* (0, 6) */
         J[7] = t0; /* (1, 0) */
         J[8] = t3; /* (1, 1) */
         J[9] = AM_REAL(0.0); /* (1, 2) */
-        J[10] = t59; /* (1, 3) */
-        J[11] = t59; /* (1, 4) */
-        J[12] = t58*t6; /* (1, 5) */
-        J[13] = t57*t6; /* (1, 6) */
+        J[10] = t61; /* (1, 3) */
+        J[11] = t61; /* (1, 4) */
+        J[12] = t60*t7; /* (1, 5) */
+        J[13] = t59*t7; /* (1, 6) */
         J[14] = AM_REAL(0.0); /* (2, 0) */
         J[15] = AM_REAL(0.0); /* (2, 1) */
         J[16] = AM_REAL(1.0); /* (2, 2) */
         J[17] = AM_REAL(0.0); /* (2, 3) */
         J[18] = AM_REAL(0.0); /* (2, 4) */
-        J[19] = t23; /* (2, 5) */
-        J[20] = t22; /* (2, 6) */
+        J[19] = t24; /* (2, 5) */
+        J[20] = t23; /* (2, 6) */
         J[21] = AM_REAL(0.0); /* (3, 0) */
         J[22] = AM_REAL(0.0); /* (3, 1) */
         J[23] = AM_REAL(0.0); /* (3, 2) */

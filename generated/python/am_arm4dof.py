@@ -304,6 +304,11 @@ def _batch_input(x, name, count=None):
     return x.T
 
 
+def _batch_output(x):
+    """Entries computed as contiguous rows over the batch, returned with the batch axis first."""
+    return np.ascontiguousarray(np.moveaxis(x, -1, 0))
+
+
 def prepare(params=None):
     """Validate parameters (defaults for those not given) and compute the prepared constants.
 
@@ -694,7 +699,7 @@ def task_pose(q, pp):
     """End-effector pose xi = [position; planar orientation] (paper eq. 5-8).
 
     xi: (4,) task pose
-    29 operations (13 add, 8 mul, 4 sin, 4 cos), 9 temporaries.
+    26 operations (10 add, 8 mul, 4 sin, 4 cos), 11 temporaries.
     A batch of N states (numpy arrays of shape (N, 8)) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -705,21 +710,26 @@ def task_pose(q, pp):
     t1 = sin(q[5])
     t2 = cos(q[3])
     t3 = cos(q[5])
-    t4 = sin(q[3] + q[4])
-    t5 = sin(q[5] + q[6])
-    t6 = cos(q[3] + q[4])
-    t7 = cos(q[5] + q[6])
-    t8 = k[1]*t3 + k[2]*t7
+    t4 = q[3] + q[4]
+    t5 = sin(t4)
+    t6 = q[5] + q[6]
+    t7 = sin(t6)
+    t8 = cos(t4)
+    t9 = cos(t6)
+    t10 = k[1]*t3 + k[2]*t9
     xi = np.zeros(4)
-    xi[0] = k[0]*t2 + q[0] + t6*t8
-    xi[1] = k[0]*t0 + q[1] + t4*t8
-    xi[2] = k[3]*t5 + k[4]*t1 + k[5] + q[2]
-    xi[3] = q[3] + q[4]
+    xi[0] = k[0]*t2 + q[0] + t10*t8
+    xi[1] = k[0]*t0 + q[1] + t10*t5
+    xi[2] = k[3]*t7 + k[4]*t1 + k[5] + q[2]
+    xi[3] = t4
     return xi
 
 
 def _task_pose_batch(q, pp):
-    """task_pose at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """task_pose at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -728,24 +738,26 @@ def _task_pose_batch(q, pp):
     t1 = sin(q[5])
     t2 = cos(q[3])
     t3 = cos(q[5])
-    t4 = sin(q[3] + q[4])
-    t5 = sin(q[5] + q[6])
-    t6 = cos(q[3] + q[4])
-    t7 = cos(q[5] + q[6])
-    t8 = k[1]*t3 + k[2]*t7
-    xi = np.zeros((count, 4))
-    xi[:, 0] = k[0]*t2 + q[0] + t6*t8
-    xi[:, 1] = k[0]*t0 + q[1] + t4*t8
-    xi[:, 2] = k[3]*t5 + k[4]*t1 + k[5] + q[2]
-    xi[:, 3] = q[3] + q[4]
-    return xi
+    t4 = q[3] + q[4]
+    t5 = sin(t4)
+    t6 = q[5] + q[6]
+    t7 = sin(t6)
+    t8 = cos(t4)
+    t9 = cos(t6)
+    t10 = k[1]*t3 + k[2]*t9
+    xi = np.zeros((4, count))
+    xi[0] = k[0]*t2 + q[0] + t10*t8
+    xi[1] = k[0]*t0 + q[1] + t10*t5
+    xi[2] = k[3]*t7 + k[4]*t1 + k[5] + q[2]
+    xi[3] = t4
+    return _batch_output(xi)
 
 
 def task_jacobian(q, pp):
     """Task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
 
     J: (4, 8) Jacobian, row-major
-    31 operations (9 add, 14 mul, 4 sin, 4 cos), 14 temporaries.
+    29 operations (7 add, 14 mul, 4 sin, 4 cos), 16 temporaries.
     A batch of N states (numpy arrays of shape (N, 8)) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -756,40 +768,42 @@ def task_jacobian(q, pp):
     t1 = sin(q[5])
     t2 = cos(q[3])
     t3 = cos(q[5])
-    t4 = sin(q[3] + q[4])
-    t5 = sin(q[5] + q[6])
-    t6 = cos(q[3] + q[4])
-    t7 = cos(q[5] + q[6])
-    t8 = k[1]*t3 + k[2]*t7
-    t9 = -t4*t8
-    t10 = k[3]*t5
-    t11 = k[4]*t1 + t10
-    t12 = t6*t8
-    t13 = k[3]*t7
+    t4 = q[3] + q[4]
+    t5 = sin(t4)
+    t6 = q[5] + q[6]
+    t7 = sin(t6)
+    t8 = cos(t4)
+    t9 = cos(t6)
+    t10 = k[1]*t3 + k[2]*t9
+    t11 = -t10*t5
+    t12 = k[3]*t7
+    t13 = k[4]*t1 + t12
+    t14 = t10*t8
+    t15 = k[3]*t9
     J = np.zeros((4, 8))
     J[0, 0] = t2
     J[0, 1] = -t0
     J[0, 2] = 0.0
-    J[0, 3] = k[6]*t0 + t9
-    J[0, 4] = t9
-    J[0, 5] = t11*t6
-    J[0, 6] = t10*t6
+    J[0, 3] = k[6]*t0 + t11
+    J[0, 4] = t11
+    J[0, 5] = t13*t8
+    J[0, 6] = t12*t8
     J[0, 7] = 0.0
     J[1, 0] = t0
     J[1, 1] = t2
     J[1, 2] = 0.0
-    J[1, 3] = k[0]*t2 + t12
-    J[1, 4] = t12
-    J[1, 5] = t11*t4
-    J[1, 6] = t10*t4
+    J[1, 3] = k[0]*t2 + t14
+    J[1, 4] = t14
+    J[1, 5] = t13*t5
+    J[1, 6] = t12*t5
     J[1, 7] = 0.0
     J[2, 0] = 0.0
     J[2, 1] = 0.0
     J[2, 2] = 1.0
     J[2, 3] = 0.0
     J[2, 4] = 0.0
-    J[2, 5] = k[4]*t3 + t13
-    J[2, 6] = t13
+    J[2, 5] = k[4]*t3 + t15
+    J[2, 6] = t15
     J[2, 7] = 0.0
     J[3, 0] = 0.0
     J[3, 1] = 0.0
@@ -803,7 +817,10 @@ def task_jacobian(q, pp):
 
 
 def _task_jacobian_batch(q, pp):
-    """task_jacobian at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """task_jacobian at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -812,50 +829,37 @@ def _task_jacobian_batch(q, pp):
     t1 = sin(q[5])
     t2 = cos(q[3])
     t3 = cos(q[5])
-    t4 = sin(q[3] + q[4])
-    t5 = sin(q[5] + q[6])
-    t6 = cos(q[3] + q[4])
-    t7 = cos(q[5] + q[6])
-    t8 = k[1]*t3 + k[2]*t7
-    t9 = -t4*t8
-    t10 = k[3]*t5
-    t11 = k[4]*t1 + t10
-    t12 = t6*t8
-    t13 = k[3]*t7
-    J = np.zeros((count, 4, 8))
-    J[:, 0, 0] = t2
-    J[:, 0, 1] = -t0
-    J[:, 0, 2] = 0.0
-    J[:, 0, 3] = k[6]*t0 + t9
-    J[:, 0, 4] = t9
-    J[:, 0, 5] = t11*t6
-    J[:, 0, 6] = t10*t6
-    J[:, 0, 7] = 0.0
-    J[:, 1, 0] = t0
-    J[:, 1, 1] = t2
-    J[:, 1, 2] = 0.0
-    J[:, 1, 3] = k[0]*t2 + t12
-    J[:, 1, 4] = t12
-    J[:, 1, 5] = t11*t4
-    J[:, 1, 6] = t10*t4
-    J[:, 1, 7] = 0.0
-    J[:, 2, 0] = 0.0
-    J[:, 2, 1] = 0.0
-    J[:, 2, 2] = 1.0
-    J[:, 2, 3] = 0.0
-    J[:, 2, 4] = 0.0
-    J[:, 2, 5] = k[4]*t3 + t13
-    J[:, 2, 6] = t13
-    J[:, 2, 7] = 0.0
-    J[:, 3, 0] = 0.0
-    J[:, 3, 1] = 0.0
-    J[:, 3, 2] = 0.0
-    J[:, 3, 3] = 1.0
-    J[:, 3, 4] = 1.0
-    J[:, 3, 5] = 0.0
-    J[:, 3, 6] = 0.0
-    J[:, 3, 7] = 0.0
-    return J
+    t4 = q[3] + q[4]
+    t5 = sin(t4)
+    t6 = q[5] + q[6]
+    t7 = sin(t6)
+    t8 = cos(t4)
+    t9 = cos(t6)
+    t10 = k[1]*t3 + k[2]*t9
+    t11 = -t10*t5
+    t12 = k[3]*t7
+    t13 = k[4]*t1 + t12
+    t14 = t10*t8
+    t15 = k[3]*t9
+    J = np.zeros((4, 8, count))
+    J[0, 0] = t2
+    J[0, 1] = -t0
+    J[0, 3] = k[6]*t0 + t11
+    J[0, 4] = t11
+    J[0, 5] = t13*t8
+    J[0, 6] = t12*t8
+    J[1, 0] = t0
+    J[1, 1] = t2
+    J[1, 3] = k[0]*t2 + t14
+    J[1, 4] = t14
+    J[1, 5] = t13*t5
+    J[1, 6] = t12*t5
+    J[2, 2] = 1.0
+    J[2, 5] = k[4]*t3 + t15
+    J[2, 6] = t15
+    J[3, 3] = 1.0
+    J[3, 4] = 1.0
+    return _batch_output(J)
 
 
 def velocity_transform(q, pp):
@@ -885,24 +889,27 @@ def velocity_transform(q, pp):
 
 
 def _velocity_transform_batch(q, pp):
-    """velocity_transform at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """velocity_transform at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    T = np.zeros((count, 8, 8))
-    T[:, 0, 0] = t1
-    T[:, 0, 1] = -t0
-    T[:, 1, 0] = t0
-    T[:, 1, 1] = t1
-    T[:, 2, 2] = 1.0
-    T[:, 3, 3] = 1.0
-    T[:, 4, 4] = 1.0
-    T[:, 5, 5] = 1.0
-    T[:, 6, 6] = 1.0
-    T[:, 7, 7] = 1.0
-    return T
+    T = np.zeros((8, 8, count))
+    T[0, 0] = t1
+    T[0, 1] = -t0
+    T[1, 0] = t0
+    T[1, 1] = t1
+    T[2, 2] = 1.0
+    T[3, 3] = 1.0
+    T[4, 4] = 1.0
+    T[5, 5] = 1.0
+    T[6, 6] = 1.0
+    T[7, 7] = 1.0
+    return _batch_output(T)
 
 
 def velocity_transform_dot(q, mu, pp):
@@ -928,7 +935,10 @@ def velocity_transform_dot(q, mu, pp):
 
 
 def _velocity_transform_dot_batch(q, mu, pp):
-    """velocity_transform_dot at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """velocity_transform_dot at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -937,12 +947,12 @@ def _velocity_transform_dot_batch(q, mu, pp):
     t1 = cos(q[3])
     t2 = -mu[3]*t0
     t3 = mu[3]*t1
-    T_dot = np.zeros((count, 8, 8))
-    T_dot[:, 0, 0] = t2
-    T_dot[:, 0, 1] = -t3
-    T_dot[:, 1, 0] = t3
-    T_dot[:, 1, 1] = t2
-    return T_dot
+    T_dot = np.zeros((8, 8, count))
+    T_dot[0, 0] = t2
+    T_dot[0, 1] = -t3
+    T_dot[1, 0] = t3
+    T_dot[1, 1] = t2
+    return _batch_output(T_dot)
 
 
 def coordinate_rates(q, mu, pp):
@@ -970,30 +980,33 @@ def coordinate_rates(q, mu, pp):
 
 
 def _coordinate_rates_batch(q, mu, pp):
-    """coordinate_rates at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """coordinate_rates at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    q_dot = np.zeros((count, 8))
-    q_dot[:, 0] = mu[0]*t1 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t1
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    q_dot[:, 7] = mu[7]
-    return q_dot
+    q_dot = np.zeros((8, count))
+    q_dot[0] = mu[0]*t1 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t1
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    q_dot[7] = mu[7]
+    return _batch_output(q_dot)
 
 
 def mass_matrix_bar(q, pp):
     """Joint-space inertia matrix Mbar (paper eq. 24, 31).
 
     Mbar: (8, 8) symmetric, row-major
-    183 operations (61 add, 112 mul, 5 sin, 5 cos), 67 temporaries.
+    182 operations (61 add, 111 mul, 5 sin, 5 cos), 68 temporaries.
     A batch of N states (numpy arrays of shape (N, 8)) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -1028,45 +1041,46 @@ def mass_matrix_bar(q, pp):
     t25 = t12*t24
     t26 = t12*t23
     t27 = t11*t17 + t19
-    t28 = t10*t16 + t12*(k[12]*t11*t9 + k[14]*t7 + k[15]*t13)
-    t29 = k[13]*t5 + t28
-    t30 = t10*t24
-    t31 = t10*t23
-    t32 = t11*t4
-    t33 = k[12]*(-t10*t32 + t12*t9)
-    t34 = t11*t18 + t14
-    t35 = t15 + t34
-    t36 = t13*t16
-    t37 = t1*t4
-    t38 = t13*t6
-    t39 = t6*t7
-    t40 = t6*t9
-    t41 = (t7*t7)
-    t42 = (t13*t13)
-    t43 = (t9*t9)
-    t44 = t11*t9
-    t45 = k[16]*t41 + k[21]*t11*t22 + t42*(k[17] + k[22]*t43) + t7*(k[18]*t13 + k[24]*t44)
-    t46 = k[30]*t40
-    t47 = k[27]*t39 + k[28]*t38 + k[29]*t37 + k[31] + t11*t46 + t45
-    t48 = k[4]*t2
-    t49 = k[33]*t22 + k[3]*t11
-    t50 = k[34]*(k[0]*t1 + k[32]*t4)
-    t51 = t1*(k[36]*(k[35]*t11 + t48) + k[37]*t2) + t50*(t48 + t49)
-    t52 = k[38]*t1*t11 + t49*t50
-    t53 = k[41]*t9
-    t54 = k[39]*t11 + k[40]*t22 + t53*t7
-    t55 = k[29]*t1*t32 + t46 + t54
-    t56 = k[1]*t7
-    t57 = k[22]*t22 + k[40]*t11
-    t58 = t4*(k[41]*t2 + t57)
-    t59 = t4*t57
-    t60 = k[48]*t43
-    t61 = k[51] + t60
-    t62 = k[50]*t8 + t3*t53 + t61
-    t63 = t4*(k[40] + k[41]*t8)
-    t64 = k[40]*t4
-    t65 = k[2]*t13 + k[33]*t44 + t56
-    t66 = k[43]*t13 + t56
+    t28 = t11*t9
+    t29 = t10*t16 + t12*(k[12]*t28 + k[14]*t7 + k[15]*t13)
+    t30 = k[13]*t5 + t29
+    t31 = t10*t24
+    t32 = t10*t23
+    t33 = t11*t4
+    t34 = k[12]*(-t10*t33 + t12*t9)
+    t35 = t11*t18 + t14
+    t36 = t15 + t35
+    t37 = t13*t16
+    t38 = t1*t4
+    t39 = t13*t6
+    t40 = t6*t7
+    t41 = t6*t9
+    t42 = (t7*t7)
+    t43 = (t13*t13)
+    t44 = (t9*t9)
+    t45 = t28
+    t46 = k[16]*t42 + k[21]*t11*t22 + t43*(k[17] + k[22]*t44) + t7*(k[18]*t13 + k[24]*t45)
+    t47 = k[30]*t41
+    t48 = k[27]*t40 + k[28]*t39 + k[29]*t38 + k[31] + t11*t47 + t46
+    t49 = k[4]*t2
+    t50 = k[33]*t22 + k[3]*t11
+    t51 = k[34]*(k[0]*t1 + k[32]*t4)
+    t52 = t1*(k[36]*(k[35]*t11 + t49) + k[37]*t2) + t51*(t49 + t50)
+    t53 = k[38]*t1*t11 + t50*t51
+    t54 = k[41]*t9
+    t55 = k[39]*t11 + k[40]*t22 + t54*t7
+    t56 = k[29]*t1*t33 + t47 + t55
+    t57 = k[1]*t7
+    t58 = k[22]*t22 + k[40]*t11
+    t59 = t4*(k[41]*t2 + t58)
+    t60 = t4*t58
+    t61 = k[48]*t44
+    t62 = k[51] + t61
+    t63 = k[50]*t8 + t3*t54 + t62
+    t64 = t4*(k[40] + k[41]*t8)
+    t65 = k[40]*t4
+    t66 = k[2]*t13 + k[33]*t45 + t57
+    t67 = k[43]*t13 + t57
     Mbar = np.zeros((8, 8))
     Mbar[0, 0] = k[7]
     Mbar[0, 1] = 0.0
@@ -1079,64 +1093,67 @@ def mass_matrix_bar(q, pp):
     Mbar[1, 0] = 0.0
     Mbar[1, 1] = k[7]
     Mbar[1, 2] = 0.0
-    Mbar[1, 3] = t29
-    Mbar[1, 4] = t28
-    Mbar[1, 5] = t30
-    Mbar[1, 6] = t31
-    Mbar[1, 7] = t33
+    Mbar[1, 3] = t30
+    Mbar[1, 4] = t29
+    Mbar[1, 5] = t31
+    Mbar[1, 6] = t32
+    Mbar[1, 7] = t34
     Mbar[2, 0] = 0.0
     Mbar[2, 1] = 0.0
     Mbar[2, 2] = k[7]
     Mbar[2, 3] = 0.0
     Mbar[2, 4] = 0.0
-    Mbar[2, 5] = t35
-    Mbar[2, 6] = t34
-    Mbar[2, 7] = t36
+    Mbar[2, 5] = t36
+    Mbar[2, 6] = t35
+    Mbar[2, 7] = t37
     Mbar[3, 0] = t21
-    Mbar[3, 1] = t29
+    Mbar[3, 1] = t30
     Mbar[3, 2] = 0.0
-    Mbar[3, 3] = k[19]*t39 + k[20]*t38 + k[23]*t37 + k[25]*t11*t40 + k[26] + t45
-    Mbar[3, 4] = t47
-    Mbar[3, 5] = t51
-    Mbar[3, 6] = t52
-    Mbar[3, 7] = t55
+    Mbar[3, 3] = k[19]*t40 + k[20]*t39 + k[23]*t38 + k[25]*t11*t41 + k[26] + t46
+    Mbar[3, 4] = t48
+    Mbar[3, 5] = t52
+    Mbar[3, 6] = t53
+    Mbar[3, 7] = t56
     Mbar[4, 0] = t20
-    Mbar[4, 1] = t28
+    Mbar[4, 1] = t29
     Mbar[4, 2] = 0.0
-    Mbar[4, 3] = t47
-    Mbar[4, 4] = k[34]*(k[45]*(t4*t4) + (t65*t65)) + k[42]*(t11*t11) + k[44]*(t66*t66) + k[46]*t41 + k[47]
-    Mbar[4, 5] = t58
-    Mbar[4, 6] = t59
-    Mbar[4, 7] = t54
+    Mbar[4, 3] = t48
+    Mbar[4, 4] = k[34]*(k[45]*(t4*t4) + (t66*t66)) + k[42]*(t11*t11) + k[44]*(t67*t67) + k[46]*t42 + k[47]
+    Mbar[4, 5] = t59
+    Mbar[4, 6] = t60
+    Mbar[4, 7] = t55
     Mbar[5, 0] = t25
-    Mbar[5, 1] = t30
-    Mbar[5, 2] = t35
-    Mbar[5, 3] = t51
-    Mbar[5, 4] = t58
-    Mbar[5, 5] = k[18]*t8 + k[24]*t3*t9 + k[49] + t60
-    Mbar[5, 6] = t62
-    Mbar[5, 7] = t63
+    Mbar[5, 1] = t31
+    Mbar[5, 2] = t36
+    Mbar[5, 3] = t52
+    Mbar[5, 4] = t59
+    Mbar[5, 5] = k[18]*t8 + k[24]*t3*t9 + k[49] + t61
+    Mbar[5, 6] = t63
+    Mbar[5, 7] = t64
     Mbar[6, 0] = t26
-    Mbar[6, 1] = t31
-    Mbar[6, 2] = t34
-    Mbar[6, 3] = t52
-    Mbar[6, 4] = t59
-    Mbar[6, 5] = t62
-    Mbar[6, 6] = t61
-    Mbar[6, 7] = t64
+    Mbar[6, 1] = t32
+    Mbar[6, 2] = t35
+    Mbar[6, 3] = t53
+    Mbar[6, 4] = t60
+    Mbar[6, 5] = t63
+    Mbar[6, 6] = t62
+    Mbar[6, 7] = t65
     Mbar[7, 0] = t27
-    Mbar[7, 1] = t33
-    Mbar[7, 2] = t36
-    Mbar[7, 3] = t55
-    Mbar[7, 4] = t54
-    Mbar[7, 5] = t63
-    Mbar[7, 6] = t64
+    Mbar[7, 1] = t34
+    Mbar[7, 2] = t37
+    Mbar[7, 3] = t56
+    Mbar[7, 4] = t55
+    Mbar[7, 5] = t64
+    Mbar[7, 6] = t65
     Mbar[7, 7] = k[39]
     return Mbar
 
 
 def _mass_matrix_bar_batch(q, pp):
-    """mass_matrix_bar at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """mass_matrix_bar at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -1169,118 +1186,109 @@ def _mass_matrix_bar_batch(q, pp):
     t25 = t12*t24
     t26 = t12*t23
     t27 = t11*t17 + t19
-    t28 = t10*t16 + t12*(k[12]*t11*t9 + k[14]*t7 + k[15]*t13)
-    t29 = k[13]*t5 + t28
-    t30 = t10*t24
-    t31 = t10*t23
-    t32 = t11*t4
-    t33 = k[12]*(-t10*t32 + t12*t9)
-    t34 = t11*t18 + t14
-    t35 = t15 + t34
-    t36 = t13*t16
-    t37 = t1*t4
-    t38 = t13*t6
-    t39 = t6*t7
-    t40 = t6*t9
-    t41 = (t7*t7)
-    t42 = (t13*t13)
-    t43 = (t9*t9)
-    t44 = t11*t9
-    t45 = k[16]*t41 + k[21]*t11*t22 + t42*(k[17] + k[22]*t43) + t7*(k[18]*t13 + k[24]*t44)
-    t46 = k[30]*t40
-    t47 = k[27]*t39 + k[28]*t38 + k[29]*t37 + k[31] + t11*t46 + t45
-    t48 = k[4]*t2
-    t49 = k[33]*t22 + k[3]*t11
-    t50 = k[34]*(k[0]*t1 + k[32]*t4)
-    t51 = t1*(k[36]*(k[35]*t11 + t48) + k[37]*t2) + t50*(t48 + t49)
-    t52 = k[38]*t1*t11 + t49*t50
-    t53 = k[41]*t9
-    t54 = k[39]*t11 + k[40]*t22 + t53*t7
-    t55 = k[29]*t1*t32 + t46 + t54
-    t56 = k[1]*t7
-    t57 = k[22]*t22 + k[40]*t11
-    t58 = t4*(k[41]*t2 + t57)
-    t59 = t4*t57
-    t60 = k[48]*t43
-    t61 = k[51] + t60
-    t62 = k[50]*t8 + t3*t53 + t61
-    t63 = t4*(k[40] + k[41]*t8)
-    t64 = k[40]*t4
-    t65 = k[2]*t13 + k[33]*t44 + t56
-    t66 = k[43]*t13 + t56
-    Mbar = np.zeros((count, 8, 8))
-    Mbar[:, 0, 0] = k[7]
-    Mbar[:, 0, 1] = 0.0
-    Mbar[:, 0, 2] = 0.0
-    Mbar[:, 0, 3] = t21
-    Mbar[:, 0, 4] = t20
-    Mbar[:, 0, 5] = t25
-    Mbar[:, 0, 6] = t26
-    Mbar[:, 0, 7] = t27
-    Mbar[:, 1, 0] = 0.0
-    Mbar[:, 1, 1] = k[7]
-    Mbar[:, 1, 2] = 0.0
-    Mbar[:, 1, 3] = t29
-    Mbar[:, 1, 4] = t28
-    Mbar[:, 1, 5] = t30
-    Mbar[:, 1, 6] = t31
-    Mbar[:, 1, 7] = t33
-    Mbar[:, 2, 0] = 0.0
-    Mbar[:, 2, 1] = 0.0
-    Mbar[:, 2, 2] = k[7]
-    Mbar[:, 2, 3] = 0.0
-    Mbar[:, 2, 4] = 0.0
-    Mbar[:, 2, 5] = t35
-    Mbar[:, 2, 6] = t34
-    Mbar[:, 2, 7] = t36
-    Mbar[:, 3, 0] = t21
-    Mbar[:, 3, 1] = t29
-    Mbar[:, 3, 2] = 0.0
-    Mbar[:, 3, 3] = k[19]*t39 + k[20]*t38 + k[23]*t37 + k[25]*t11*t40 + k[26] + t45
-    Mbar[:, 3, 4] = t47
-    Mbar[:, 3, 5] = t51
-    Mbar[:, 3, 6] = t52
-    Mbar[:, 3, 7] = t55
-    Mbar[:, 4, 0] = t20
-    Mbar[:, 4, 1] = t28
-    Mbar[:, 4, 2] = 0.0
-    Mbar[:, 4, 3] = t47
-    Mbar[:, 4, 4] = k[34]*(k[45]*(t4*t4) + (t65*t65)) + k[42]*(t11*t11) + k[44]*(t66*t66) + k[46]*t41 + k[47]
-    Mbar[:, 4, 5] = t58
-    Mbar[:, 4, 6] = t59
-    Mbar[:, 4, 7] = t54
-    Mbar[:, 5, 0] = t25
-    Mbar[:, 5, 1] = t30
-    Mbar[:, 5, 2] = t35
-    Mbar[:, 5, 3] = t51
-    Mbar[:, 5, 4] = t58
-    Mbar[:, 5, 5] = k[18]*t8 + k[24]*t3*t9 + k[49] + t60
-    Mbar[:, 5, 6] = t62
-    Mbar[:, 5, 7] = t63
-    Mbar[:, 6, 0] = t26
-    Mbar[:, 6, 1] = t31
-    Mbar[:, 6, 2] = t34
-    Mbar[:, 6, 3] = t52
-    Mbar[:, 6, 4] = t59
-    Mbar[:, 6, 5] = t62
-    Mbar[:, 6, 6] = t61
-    Mbar[:, 6, 7] = t64
-    Mbar[:, 7, 0] = t27
-    Mbar[:, 7, 1] = t33
-    Mbar[:, 7, 2] = t36
-    Mbar[:, 7, 3] = t55
-    Mbar[:, 7, 4] = t54
-    Mbar[:, 7, 5] = t63
-    Mbar[:, 7, 6] = t64
-    Mbar[:, 7, 7] = k[39]
-    return Mbar
+    t28 = t11*t9
+    t29 = t10*t16 + t12*(k[12]*t28 + k[14]*t7 + k[15]*t13)
+    t30 = k[13]*t5 + t29
+    t31 = t10*t24
+    t32 = t10*t23
+    t33 = t11*t4
+    t34 = k[12]*(-t10*t33 + t12*t9)
+    t35 = t11*t18 + t14
+    t36 = t15 + t35
+    t37 = t13*t16
+    t38 = t1*t4
+    t39 = t13*t6
+    t40 = t6*t7
+    t41 = t6*t9
+    t42 = (t7*t7)
+    t43 = (t13*t13)
+    t44 = (t9*t9)
+    t45 = t28
+    t46 = k[16]*t42 + k[21]*t11*t22 + t43*(k[17] + k[22]*t44) + t7*(k[18]*t13 + k[24]*t45)
+    t47 = k[30]*t41
+    t48 = k[27]*t40 + k[28]*t39 + k[29]*t38 + k[31] + t11*t47 + t46
+    t49 = k[4]*t2
+    t50 = k[33]*t22 + k[3]*t11
+    t51 = k[34]*(k[0]*t1 + k[32]*t4)
+    t52 = t1*(k[36]*(k[35]*t11 + t49) + k[37]*t2) + t51*(t49 + t50)
+    t53 = k[38]*t1*t11 + t50*t51
+    t54 = k[41]*t9
+    t55 = k[39]*t11 + k[40]*t22 + t54*t7
+    t56 = k[29]*t1*t33 + t47 + t55
+    t57 = k[1]*t7
+    t58 = k[22]*t22 + k[40]*t11
+    t59 = t4*(k[41]*t2 + t58)
+    t60 = t4*t58
+    t61 = k[48]*t44
+    t62 = k[51] + t61
+    t63 = k[50]*t8 + t3*t54 + t62
+    t64 = t4*(k[40] + k[41]*t8)
+    t65 = k[40]*t4
+    t66 = k[2]*t13 + k[33]*t45 + t57
+    t67 = k[43]*t13 + t57
+    Mbar = np.zeros((8, 8, count))
+    Mbar[0, 0] = k[7]
+    Mbar[0, 3] = t21
+    Mbar[0, 4] = t20
+    Mbar[0, 5] = t25
+    Mbar[0, 6] = t26
+    Mbar[0, 7] = t27
+    Mbar[1, 1] = k[7]
+    Mbar[1, 3] = t30
+    Mbar[1, 4] = t29
+    Mbar[1, 5] = t31
+    Mbar[1, 6] = t32
+    Mbar[1, 7] = t34
+    Mbar[2, 2] = k[7]
+    Mbar[2, 5] = t36
+    Mbar[2, 6] = t35
+    Mbar[2, 7] = t37
+    Mbar[3, 0] = t21
+    Mbar[3, 1] = t30
+    Mbar[3, 3] = k[19]*t40 + k[20]*t39 + k[23]*t38 + k[25]*t11*t41 + k[26] + t46
+    Mbar[3, 4] = t48
+    Mbar[3, 5] = t52
+    Mbar[3, 6] = t53
+    Mbar[3, 7] = t56
+    Mbar[4, 0] = t20
+    Mbar[4, 1] = t29
+    Mbar[4, 3] = t48
+    Mbar[4, 4] = k[34]*(k[45]*(t4*t4) + (t66*t66)) + k[42]*(t11*t11) + k[44]*(t67*t67) + k[46]*t42 + k[47]
+    Mbar[4, 5] = t59
+    Mbar[4, 6] = t60
+    Mbar[4, 7] = t55
+    Mbar[5, 0] = t25
+    Mbar[5, 1] = t31
+    Mbar[5, 2] = t36
+    Mbar[5, 3] = t52
+    Mbar[5, 4] = t59
+    Mbar[5, 5] = k[18]*t8 + k[24]*t3*t9 + k[49] + t61
+    Mbar[5, 6] = t63
+    Mbar[5, 7] = t64
+    Mbar[6, 0] = t26
+    Mbar[6, 1] = t32
+    Mbar[6, 2] = t35
+    Mbar[6, 3] = t53
+    Mbar[6, 4] = t60
+    Mbar[6, 5] = t63
+    Mbar[6, 6] = t62
+    Mbar[6, 7] = t65
+    Mbar[7, 0] = t27
+    Mbar[7, 1] = t34
+    Mbar[7, 2] = t37
+    Mbar[7, 3] = t56
+    Mbar[7, 4] = t55
+    Mbar[7, 5] = t64
+    Mbar[7, 6] = t65
+    Mbar[7, 7] = k[39]
+    return _batch_output(Mbar)
 
 
 def coriolis_matrix_bar(q, qdot, pp):
     """Joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
 
     Cbar: (8, 8) row-major
-    514 operations (206 add, 298 mul, 5 sin, 5 cos), 152 temporaries.
+    492 operations (184 add, 298 mul, 5 sin, 5 cos), 160 temporaries.
     A batch of N states (numpy arrays of shape (N, 8), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -1306,211 +1314,221 @@ def coriolis_matrix_bar(q, qdot, pp):
     t16 = k[9]*t7
     t17 = t12*t9
     t18 = t11*t17
-    t19 = k[11]*t18 + k[12]*t14 + t12*(t15 + t16)
-    t20 = k[11]*t9
-    t21 = t13*t20
-    t22 = k[15]*t11 + t21
-    t23 = k[14]*t2 + t22
-    t24 = qdot[5]*t23
-    t25 = qdot[6]*t22
-    t26 = k[12]*(t11*t14 - t17)
-    t27 = qdot[4]*t19 + qdot[7]*t26 + t10*(t24 + t25)
-    t28 = t10*t23
-    t29 = t11*t20
-    t30 = t15 + t29
-    t31 = t16 + t30
-    t32 = qdot[5]*t12
-    t33 = qdot[6]*t12
-    t34 = k[11]*t4
-    t35 = t12*t34
-    t36 = qdot[7]*t13
-    t37 = t30*t33 + t35*t36
-    t38 = t10*t22
-    t39 = t13*t34
-    t40 = k[12]*qdot[7]
-    t41 = t10*t29 + t35
-    t42 = t10*(t15 + t16) + t41
-    t43 = t10*t20 + t11*t35
-    t44 = t13*t9
-    t45 = k[10]*t11 + k[12]*t44
-    t46 = k[9]*t2 + t45
-    t47 = qdot[4]*t42 + qdot[7]*t43 + t32*t46 + t33*t45
-    t48 = qdot[5]*t10
-    t49 = t12*t46
-    t50 = k[11]*t14
-    t51 = qdot[6]*t10*t30 + t36*t50
-    t52 = t12*t45
-    t53 = t13*t50
-    t54 = t11*t4
-    t55 = t25 + t40*t54
-    t56 = qdot[5]*t4
-    t57 = k[12]*t11
-    t58 = qdot[6]*t4
-    t59 = t1*t13
-    t60 = t1*t7
-    t61 = k[29]*t4
-    t62 = t6*t61
-    t63 = t1*t9
-    t64 = k[29]*t63
-    t65 = t11*t64 + t62
-    t66 = k[52]*t60 + k[53]*t59 + t65
-    t67 = k[54]*t13
-    t68 = t4*t67
-    t69 = k[58]*t7
-    t70 = t4*t69
-    t71 = (t13*t13)*t9
-    t72 = k[48]*t71
-    t73 = t11*(t62 + t68 + t70) + t4*t72 + t64
-    t74 = t11*t6
-    t75 = k[30]*t6
-    t76 = t11*t13
-    t77 = t11*t7
-    t78 = k[41]*t7
-    t79 = (t11*t11)*t9
-    t80 = (t9*t9)
-    t81 = t76*t80
-    t82 = k[40]*t71 + k[48]*t81 + k[54]*t79 + k[56]*t77 + k[57]*t76 + t44*t78
-    t83 = k[53]*t74 + t44*t75 + t82
-    t84 = t2*t6
-    t85 = t13*t2
-    t86 = t2*t7
-    t87 = t11*t9
-    t88 = t2*t87
-    t89 = k[55]*t86 + k[56]*t85 + k[58]*t88
-    t90 = k[52]*t84 + t83 + t89
-    t91 = qdot[4]*t66 + qdot[5]*t90 + qdot[6]*t83 + qdot[7]*t73
-    t92 = k[4]*t7
-    t93 = k[32]*t87 + k[3]*t13
-    t94 = k[34]*(k[0]*t1 + k[32]*t4)
-    t95 = k[38]*t59 + t93*t94
-    t96 = (t4*t4)
-    t97 = k[59]*t96
-    t98 = k[60]*t80
-    t99 = k[61] + t97 + t98
-    t100 = t13*(t1*t61 + t99)
-    t101 = qdot[6]*t95 + qdot[7]*t100
-    t102 = t4*(t11*(t67 + t69) + t72)
-    t103 = k[30]*t63
-    t104 = t82 + t89
-    t105 = t4*t9
-    t106 = k[1]*t7
-    t107 = k[2]*t13 + k[33]*t87 + t106
-    t108 = k[70]*t105 + k[71]*t107*t54
-    t109 = k[67]*t108
-    t110 = k[42]*t76
-    t111 = k[43]*t13 + t106
-    t112 = t11*t111
-    t113 = k[65]*t11 + k[66]*t44
-    t114 = k[67]*t107
-    t115 = k[69]*t112 + t110 + t113*t114
-    t116 = k[63]*t2
-    t117 = t111*(k[62]*t11 + t116)
-    t118 = t113 + t116
-    t119 = k[64]*t117 + k[68]*t86 + t110 + t114*t118
-    t120 = k[40]*t13
-    t121 = k[48]*t87 + t120
-    t122 = t13*t99
-    t123 = qdot[7]*t122 + t121*t58
-    t124 = qdot[7]*t4
-    t125 = t2*t9
-    t126 = k[40]*t87 + t13*(k[72] + t97 + t98)
-    t127 = k[41]*t125 + t126
-    t128 = qdot[7]*t127
-    t129 = k[17]*t76 + k[22]*t81 + k[40]*t79 + k[50]*t77 + k[54]*t71 + t44*t69
-    t130 = k[16]*t86 + k[41]*t88 + k[50]*t85
-    t131 = t129 + t130
-    t132 = k[28]*t74 + k[29]*t44*t6 + t129
-    t133 = k[73]*t76
-    t134 = k[75]*t107
-    t135 = k[41]*t8
-    t136 = k[56]*t3 + t135*t9
-    t137 = k[34]*(k[76]*t9 + k[77]*t3)
-    t138 = qdot[6]*t136 + t124*t137
-    t139 = qdot[7]*t9
-    t140 = qdot[7]*t126
-    t141 = k[22]*t105
-    t142 = qdot[7]*t141
-    t143 = t11*t120
-    t144 = t11*t78
-    t145 = k[22]*t71
-    t146 = t4*(t143 + t144 + t145)
-    t147 = k[54]*t87 + t13*(k[59]*t80 + k[60]*t96 + k[61])
-    t148 = k[58]*t125 + t147
-    t149 = qdot[5]*t148 + qdot[6]*t147
-    t150 = k[48]*t105
-    t151 = qdot[6]*t150
+    t19 = t15 + t16
+    t20 = k[11]*t18 + k[12]*t14 + t12*t19
+    t21 = k[11]*t9
+    t22 = t13*t21
+    t23 = k[15]*t11 + t22
+    t24 = k[14]*t2 + t23
+    t25 = qdot[5]*t24
+    t26 = qdot[6]*t23
+    t27 = k[12]*(t11*t14 - t17)
+    t28 = qdot[4]*t20 + qdot[7]*t27 + t10*(t25 + t26)
+    t29 = t10*t24
+    t30 = t11*t21
+    t31 = t15 + t30
+    t32 = t16 + t31
+    t33 = qdot[5]*t12
+    t34 = qdot[6]*t12
+    t35 = k[11]*t4
+    t36 = t12*t35
+    t37 = qdot[7]*t13
+    t38 = t31*t34 + t36*t37
+    t39 = t10*t23
+    t40 = t13*t35
+    t41 = k[12]*qdot[7]
+    t42 = t10*t30 + t36
+    t43 = t10*t19 + t42
+    t44 = t10*t21 + t11*t36
+    t45 = t13*t9
+    t46 = k[10]*t11 + k[12]*t45
+    t47 = k[9]*t2 + t46
+    t48 = qdot[4]*t43 + qdot[7]*t44 + t33*t47 + t34*t46
+    t49 = qdot[5]*t10
+    t50 = t12*t47
+    t51 = k[11]*t14
+    t52 = qdot[6]*t10*t31 + t37*t51
+    t53 = t12*t46
+    t54 = t13*t51
+    t55 = t11*t4
+    t56 = t26 + t41*t55
+    t57 = qdot[5]*t4
+    t58 = k[12]*t11
+    t59 = qdot[6]*t4
+    t60 = t1*t13
+    t61 = t1*t7
+    t62 = k[29]*t4
+    t63 = t6*t62
+    t64 = t1*t9
+    t65 = k[29]*t64
+    t66 = t11*t65 + t63
+    t67 = k[52]*t61 + k[53]*t60 + t66
+    t68 = k[54]*t13
+    t69 = t4*t68
+    t70 = k[58]*t7
+    t71 = t4*t70
+    t72 = (t13*t13)*t9
+    t73 = k[48]*t72
+    t74 = t69 + t71
+    t75 = t11*(t63 + t74) + t4*t73 + t65
+    t76 = t11*t6
+    t77 = k[30]*t6
+    t78 = t11*t13
+    t79 = t11*t7
+    t80 = k[41]*t7
+    t81 = (t11*t11)*t9
+    t82 = (t9*t9)
+    t83 = t78*t82
+    t84 = k[40]*t72 + k[48]*t83 + k[54]*t81 + k[56]*t79 + k[57]*t78 + t45*t80
+    t85 = k[53]*t76 + t45*t77 + t84
+    t86 = t2*t6
+    t87 = t13*t2
+    t88 = t2*t7
+    t89 = t11*t9
+    t90 = t2*t89
+    t91 = k[55]*t88 + k[56]*t87 + k[58]*t90
+    t92 = k[52]*t86 + t85 + t91
+    t93 = qdot[4]*t67 + qdot[5]*t92 + qdot[6]*t85 + qdot[7]*t75
+    t94 = k[4]*t7
+    t95 = k[32]*t89 + k[3]*t13
+    t96 = k[34]*(k[0]*t1 + k[32]*t4)
+    t97 = k[38]*t60 + t95*t96
+    t98 = (t4*t4)
+    t99 = k[59]*t98
+    t100 = k[60]*t82
+    t101 = t100 + t99
+    t102 = k[61] + t101
+    t103 = t13*(t1*t62 + t102)
+    t104 = qdot[6]*t97 + qdot[7]*t103
+    t105 = t68 + t70
+    t106 = t4*(t105*t11 + t73)
+    t107 = k[30]*t64
+    t108 = t84 + t91
+    t109 = t4*t9
+    t110 = k[1]*t7
+    t111 = k[2]*t13 + k[33]*t89 + t110
+    t112 = k[70]*t109 + k[71]*t111*t55
+    t113 = k[67]*t112
+    t114 = k[42]*t78
+    t115 = k[43]*t13 + t110
+    t116 = t11*t115
+    t117 = k[65]*t11 + k[66]*t45
+    t118 = k[67]*t111
+    t119 = k[69]*t116 + t114 + t117*t118
+    t120 = k[63]*t2
+    t121 = t115*(k[62]*t11 + t120)
+    t122 = t117 + t120
+    t123 = k[64]*t121 + k[68]*t88 + t114 + t118*t122
+    t124 = k[40]*t13
+    t125 = k[48]*t89 + t124
+    t126 = t102*t13
+    t127 = qdot[7]*t126 + t125*t59
+    t128 = qdot[7]*t4
+    t129 = t2*t9
+    t130 = k[40]*t89 + t13*(k[72] + t101)
+    t131 = k[41]*t129 + t130
+    t132 = qdot[7]*t131
+    t133 = k[17]*t78 + k[22]*t83 + k[40]*t81 + k[50]*t79 + k[54]*t72 + t45*t70
+    t134 = k[16]*t88 + k[41]*t90 + k[50]*t87
+    t135 = t133 + t134
+    t136 = k[28]*t76 + k[29]*t45*t6 + t133
+    t137 = k[73]*t78
+    t138 = k[75]*t111
+    t139 = k[41]*t8
+    t140 = k[56]*t3 + t139*t9
+    t141 = k[34]*(k[76]*t9 + k[77]*t3)
+    t142 = qdot[6]*t140 + t128*t141
+    t143 = qdot[7]*t9
+    t144 = qdot[7]*t130
+    t145 = k[22]*t109
+    t146 = qdot[7]*t145
+    t147 = t11*t124
+    t148 = t11*t80
+    t149 = k[22]*t72
+    t150 = t147 + t148 + t149
+    t151 = t150*t4
+    t152 = k[54]*t89 + t13*(k[59]*t82 + k[60]*t98 + k[61])
+    t153 = k[58]*t129 + t152
+    t154 = qdot[5]*t153 + qdot[6]*t152
+    t155 = k[48]*t109
+    t156 = qdot[6]*t155
+    t157 = qdot[3] + qdot[4]
+    t158 = qdot[5] + qdot[6]
+    t159 = t57 + t59
     Cbar = np.zeros((8, 8))
     Cbar[0, 0] = 0.0
     Cbar[0, 1] = 0.0
     Cbar[0, 2] = 0.0
-    Cbar[0, 3] = qdot[3]*(k[8]*t5 + t19) + t27
-    Cbar[0, 4] = qdot[3]*t19 + t27
-    Cbar[0, 5] = t28*(qdot[3] + qdot[4]) + t31*t32 + t37
-    Cbar[0, 6] = t30*t32 + t37 + t38*(qdot[3] + qdot[4])
-    Cbar[0, 7] = t26*(qdot[3] + qdot[4]) + t39*(t32 + t33) + t40*(t14 - t18)
+    Cbar[0, 3] = qdot[3]*(k[8]*t5 + t20) + t28
+    Cbar[0, 4] = qdot[3]*t20 + t28
+    Cbar[0, 5] = t157*t29 + t32*t33 + t38
+    Cbar[0, 6] = t157*t39 + t31*t33 + t38
+    Cbar[0, 7] = t157*t27 + t40*(t33 + t34) + t41*(t14 - t18)
     Cbar[1, 0] = 0.0
     Cbar[1, 1] = 0.0
     Cbar[1, 2] = 0.0
-    Cbar[1, 3] = qdot[3]*(k[8]*t0 + t42) + t47
-    Cbar[1, 4] = qdot[3]*t42 + t47
-    Cbar[1, 5] = t31*t48 + t49*(qdot[3] + qdot[4]) + t51
-    Cbar[1, 6] = t30*t48 + t51 + t52*(qdot[3] + qdot[4])
-    Cbar[1, 7] = qdot[7]*t41 + t43*(qdot[3] + qdot[4]) + t53*(qdot[5] + qdot[6])
+    Cbar[1, 3] = qdot[3]*(k[8]*t0 + t43) + t48
+    Cbar[1, 4] = qdot[3]*t43 + t48
+    Cbar[1, 5] = t157*t50 + t32*t49 + t52
+    Cbar[1, 6] = t157*t53 + t31*t49 + t52
+    Cbar[1, 7] = qdot[7]*t42 + t157*t44 + t158*t54
     Cbar[2, 0] = 0.0
     Cbar[2, 1] = 0.0
     Cbar[2, 2] = 0.0
     Cbar[2, 3] = 0.0
     Cbar[2, 4] = 0.0
-    Cbar[2, 5] = t24 + t55
-    Cbar[2, 6] = qdot[5]*t22 + t55
-    Cbar[2, 7] = qdot[7]*t21 + t57*(t56 + t58)
+    Cbar[2, 5] = t25 + t56
+    Cbar[2, 6] = qdot[5]*t23 + t56
+    Cbar[2, 7] = qdot[7]*t22 + t159*t58
     Cbar[3, 0] = 0.0
     Cbar[3, 1] = 0.0
     Cbar[3, 2] = 0.0
-    Cbar[3, 3] = t91
-    Cbar[3, 4] = qdot[3]*t66 + t91
-    Cbar[3, 5] = (qdot[5]*(k[36]*t1*(k[35]*t13 + t92) + k[37]*t60 + t94*(t92 + t93)) + t101
-         + t90*(qdot[3] + qdot[4]))
-    Cbar[3, 6] = qdot[5]*t95 + t101 + t83*(qdot[3] + qdot[4])
-    Cbar[3, 7] = qdot[7]*(t65 + t68 + t70) + t100*(qdot[5] + qdot[6]) + t73*(qdot[3] + qdot[4])
+    Cbar[3, 3] = t93
+    Cbar[3, 4] = qdot[3]*t67 + t93
+    Cbar[3, 5] = qdot[5]*(k[36]*t1*(k[35]*t13 + t94) + k[37]*t61 + t96*(t94 + t95)) + t104 + t157*t92
+    Cbar[3, 6] = qdot[5]*t97 + t104 + t157*t85
+    Cbar[3, 7] = qdot[7]*(t66 + t74) + t103*t158 + t157*t75
     Cbar[4, 0] = 0.0
     Cbar[4, 1] = 0.0
     Cbar[4, 2] = 0.0
-    Cbar[4, 3] = (qdot[3]*(k[27]*t60 + k[28]*t59 + t103*t11 + t4*t75) + qdot[5]*t104 + qdot[6]*t82
-         + qdot[7]*t102)
-    Cbar[4, 4] = qdot[5]*t119 + qdot[6]*t115 + qdot[7]*t109
-    Cbar[4, 5] = qdot[3]*t104 + qdot[4]*t119 + t123 + t56*(t121 + t78)
-    Cbar[4, 6] = qdot[3]*t82 + qdot[4]*t115 + t121*t56 + t123
-    Cbar[4, 7] = qdot[3]*t102 + qdot[4]*t109 + t122*(qdot[5] + qdot[6]) + t124*(t67 + t69)
+    Cbar[4, 3] = (qdot[3]*(k[27]*t61 + k[28]*t60 + t107*t11 + t4*t77) + qdot[5]*t108 + qdot[6]*t84
+         + qdot[7]*t106)
+    Cbar[4, 4] = qdot[5]*t123 + qdot[6]*t119 + qdot[7]*t113
+    Cbar[4, 5] = qdot[3]*t108 + qdot[4]*t123 + t127 + t57*(t125 + t80)
+    Cbar[4, 6] = qdot[3]*t84 + qdot[4]*t119 + t125*t57 + t127
+    Cbar[4, 7] = qdot[3]*t106 + qdot[4]*t113 + t105*t128 + t126*t158
     Cbar[5, 0] = 0.0
     Cbar[5, 1] = 0.0
     Cbar[5, 2] = 0.0
-    Cbar[5, 3] = qdot[3]*(k[27]*t84 + t130 + t132) + qdot[4]*t131 + t128
-    Cbar[5, 4] = qdot[3]*t131 + qdot[4]*(k[46]*t86 + k[74]*t117 + t118*t134 + t133) + t128
-    Cbar[5, 5] = t138
-    Cbar[5, 6] = qdot[5]*t136 + t138
-    Cbar[5, 7] = t127*(qdot[3] + qdot[4]) + t137*(t56 + t58) + t139*(k[40] + t135)
+    Cbar[5, 3] = qdot[3]*(k[27]*t86 + t134 + t136) + qdot[4]*t135 + t132
+    Cbar[5, 4] = qdot[3]*t135 + qdot[4]*(k[46]*t88 + k[74]*t121 + t122*t138 + t137) + t132
+    Cbar[5, 5] = t142
+    Cbar[5, 6] = qdot[5]*t140 + t142
+    Cbar[5, 7] = t131*t157 + t141*t159 + t143*(k[40] + t139)
     Cbar[6, 0] = 0.0
     Cbar[6, 1] = 0.0
     Cbar[6, 2] = 0.0
-    Cbar[6, 3] = qdot[3]*t132 + qdot[4]*t129 + t140
-    Cbar[6, 4] = qdot[3]*t129 + qdot[4]*(k[78]*t112 + t113*t134 + t133) + t140
-    Cbar[6, 5] = qdot[5]*(k[50]*t3 + k[58]*t8*t9) + t142
-    Cbar[6, 6] = t142
-    Cbar[6, 7] = k[40]*t139 + t126*(qdot[3] + qdot[4]) + t141*(qdot[5] + qdot[6])
+    Cbar[6, 3] = qdot[3]*t136 + qdot[4]*t133 + t144
+    Cbar[6, 4] = qdot[3]*t133 + qdot[4]*(k[78]*t116 + t117*t138 + t137) + t144
+    Cbar[6, 5] = qdot[5]*(k[50]*t3 + k[58]*t8*t9) + t146
+    Cbar[6, 6] = t146
+    Cbar[6, 7] = k[40]*t143 + t130*t157 + t145*t158
     Cbar[7, 0] = 0.0
     Cbar[7, 1] = 0.0
     Cbar[7, 2] = 0.0
-    Cbar[7, 3] = qdot[3]*(t103 + t4*(k[30]*t74 + t143 + t144 + t145)) + qdot[4]*t146 + t149
-    Cbar[7, 4] = k[75]*qdot[4]*t108 + qdot[3]*t146 + t149
-    Cbar[7, 5] = k[34]*t56*(k[45]*t9 + k[79]*t3) + t148*(qdot[3] + qdot[4]) + t151
-    Cbar[7, 6] = qdot[5]*t150 + t147*(qdot[3] + qdot[4]) + t151
+    Cbar[7, 3] = qdot[3]*(t107 + t4*(k[30]*t76 + t150)) + qdot[4]*t151 + t154
+    Cbar[7, 4] = k[75]*qdot[4]*t112 + qdot[3]*t151 + t154
+    Cbar[7, 5] = k[34]*t57*(k[45]*t9 + k[79]*t3) + t153*t157 + t156
+    Cbar[7, 6] = qdot[5]*t155 + t152*t157 + t156
     Cbar[7, 7] = 0.0
     return Cbar
 
 
 def _coriolis_matrix_bar_batch(q, qdot, pp):
-    """coriolis_matrix_bar at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """coriolis_matrix_bar at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
     count = q.shape[1]
@@ -1535,214 +1553,194 @@ def _coriolis_matrix_bar_batch(q, qdot, pp):
     t16 = k[9]*t7
     t17 = t12*t9
     t18 = t11*t17
-    t19 = k[11]*t18 + k[12]*t14 + t12*(t15 + t16)
-    t20 = k[11]*t9
-    t21 = t13*t20
-    t22 = k[15]*t11 + t21
-    t23 = k[14]*t2 + t22
-    t24 = qdot[5]*t23
-    t25 = qdot[6]*t22
-    t26 = k[12]*(t11*t14 - t17)
-    t27 = qdot[4]*t19 + qdot[7]*t26 + t10*(t24 + t25)
-    t28 = t10*t23
-    t29 = t11*t20
-    t30 = t15 + t29
-    t31 = t16 + t30
-    t32 = qdot[5]*t12
-    t33 = qdot[6]*t12
-    t34 = k[11]*t4
-    t35 = t12*t34
-    t36 = qdot[7]*t13
-    t37 = t30*t33 + t35*t36
-    t38 = t10*t22
-    t39 = t13*t34
-    t40 = k[12]*qdot[7]
-    t41 = t10*t29 + t35
-    t42 = t10*(t15 + t16) + t41
-    t43 = t10*t20 + t11*t35
-    t44 = t13*t9
-    t45 = k[10]*t11 + k[12]*t44
-    t46 = k[9]*t2 + t45
-    t47 = qdot[4]*t42 + qdot[7]*t43 + t32*t46 + t33*t45
-    t48 = qdot[5]*t10
-    t49 = t12*t46
-    t50 = k[11]*t14
-    t51 = qdot[6]*t10*t30 + t36*t50
-    t52 = t12*t45
-    t53 = t13*t50
-    t54 = t11*t4
-    t55 = t25 + t40*t54
-    t56 = qdot[5]*t4
-    t57 = k[12]*t11
-    t58 = qdot[6]*t4
-    t59 = t1*t13
-    t60 = t1*t7
-    t61 = k[29]*t4
-    t62 = t6*t61
-    t63 = t1*t9
-    t64 = k[29]*t63
-    t65 = t11*t64 + t62
-    t66 = k[52]*t60 + k[53]*t59 + t65
-    t67 = k[54]*t13
-    t68 = t4*t67
-    t69 = k[58]*t7
-    t70 = t4*t69
-    t71 = (t13*t13)*t9
-    t72 = k[48]*t71
-    t73 = t11*(t62 + t68 + t70) + t4*t72 + t64
-    t74 = t11*t6
-    t75 = k[30]*t6
-    t76 = t11*t13
-    t77 = t11*t7
-    t78 = k[41]*t7
-    t79 = (t11*t11)*t9
-    t80 = (t9*t9)
-    t81 = t76*t80
-    t82 = k[40]*t71 + k[48]*t81 + k[54]*t79 + k[56]*t77 + k[57]*t76 + t44*t78
-    t83 = k[53]*t74 + t44*t75 + t82
-    t84 = t2*t6
-    t85 = t13*t2
-    t86 = t2*t7
-    t87 = t11*t9
-    t88 = t2*t87
-    t89 = k[55]*t86 + k[56]*t85 + k[58]*t88
-    t90 = k[52]*t84 + t83 + t89
-    t91 = qdot[4]*t66 + qdot[5]*t90 + qdot[6]*t83 + qdot[7]*t73
-    t92 = k[4]*t7
-    t93 = k[32]*t87 + k[3]*t13
-    t94 = k[34]*(k[0]*t1 + k[32]*t4)
-    t95 = k[38]*t59 + t93*t94
-    t96 = (t4*t4)
-    t97 = k[59]*t96
-    t98 = k[60]*t80
-    t99 = k[61] + t97 + t98
-    t100 = t13*(t1*t61 + t99)
-    t101 = qdot[6]*t95 + qdot[7]*t100
-    t102 = t4*(t11*(t67 + t69) + t72)
-    t103 = k[30]*t63
-    t104 = t82 + t89
-    t105 = t4*t9
-    t106 = k[1]*t7
-    t107 = k[2]*t13 + k[33]*t87 + t106
-    t108 = k[70]*t105 + k[71]*t107*t54
-    t109 = k[67]*t108
-    t110 = k[42]*t76
-    t111 = k[43]*t13 + t106
-    t112 = t11*t111
-    t113 = k[65]*t11 + k[66]*t44
-    t114 = k[67]*t107
-    t115 = k[69]*t112 + t110 + t113*t114
-    t116 = k[63]*t2
-    t117 = t111*(k[62]*t11 + t116)
-    t118 = t113 + t116
-    t119 = k[64]*t117 + k[68]*t86 + t110 + t114*t118
-    t120 = k[40]*t13
-    t121 = k[48]*t87 + t120
-    t122 = t13*t99
-    t123 = qdot[7]*t122 + t121*t58
-    t124 = qdot[7]*t4
-    t125 = t2*t9
-    t126 = k[40]*t87 + t13*(k[72] + t97 + t98)
-    t127 = k[41]*t125 + t126
-    t128 = qdot[7]*t127
-    t129 = k[17]*t76 + k[22]*t81 + k[40]*t79 + k[50]*t77 + k[54]*t71 + t44*t69
-    t130 = k[16]*t86 + k[41]*t88 + k[50]*t85
-    t131 = t129 + t130
-    t132 = k[28]*t74 + k[29]*t44*t6 + t129
-    t133 = k[73]*t76
-    t134 = k[75]*t107
-    t135 = k[41]*t8
-    t136 = k[56]*t3 + t135*t9
-    t137 = k[34]*(k[76]*t9 + k[77]*t3)
-    t138 = qdot[6]*t136 + t124*t137
-    t139 = qdot[7]*t9
-    t140 = qdot[7]*t126
-    t141 = k[22]*t105
-    t142 = qdot[7]*t141
-    t143 = t11*t120
-    t144 = t11*t78
-    t145 = k[22]*t71
-    t146 = t4*(t143 + t144 + t145)
-    t147 = k[54]*t87 + t13*(k[59]*t80 + k[60]*t96 + k[61])
-    t148 = k[58]*t125 + t147
-    t149 = qdot[5]*t148 + qdot[6]*t147
-    t150 = k[48]*t105
-    t151 = qdot[6]*t150
-    Cbar = np.zeros((count, 8, 8))
-    Cbar[:, 0, 0] = 0.0
-    Cbar[:, 0, 1] = 0.0
-    Cbar[:, 0, 2] = 0.0
-    Cbar[:, 0, 3] = qdot[3]*(k[8]*t5 + t19) + t27
-    Cbar[:, 0, 4] = qdot[3]*t19 + t27
-    Cbar[:, 0, 5] = t28*(qdot[3] + qdot[4]) + t31*t32 + t37
-    Cbar[:, 0, 6] = t30*t32 + t37 + t38*(qdot[3] + qdot[4])
-    Cbar[:, 0, 7] = t26*(qdot[3] + qdot[4]) + t39*(t32 + t33) + t40*(t14 - t18)
-    Cbar[:, 1, 0] = 0.0
-    Cbar[:, 1, 1] = 0.0
-    Cbar[:, 1, 2] = 0.0
-    Cbar[:, 1, 3] = qdot[3]*(k[8]*t0 + t42) + t47
-    Cbar[:, 1, 4] = qdot[3]*t42 + t47
-    Cbar[:, 1, 5] = t31*t48 + t49*(qdot[3] + qdot[4]) + t51
-    Cbar[:, 1, 6] = t30*t48 + t51 + t52*(qdot[3] + qdot[4])
-    Cbar[:, 1, 7] = qdot[7]*t41 + t43*(qdot[3] + qdot[4]) + t53*(qdot[5] + qdot[6])
-    Cbar[:, 2, 0] = 0.0
-    Cbar[:, 2, 1] = 0.0
-    Cbar[:, 2, 2] = 0.0
-    Cbar[:, 2, 3] = 0.0
-    Cbar[:, 2, 4] = 0.0
-    Cbar[:, 2, 5] = t24 + t55
-    Cbar[:, 2, 6] = qdot[5]*t22 + t55
-    Cbar[:, 2, 7] = qdot[7]*t21 + t57*(t56 + t58)
-    Cbar[:, 3, 0] = 0.0
-    Cbar[:, 3, 1] = 0.0
-    Cbar[:, 3, 2] = 0.0
-    Cbar[:, 3, 3] = t91
-    Cbar[:, 3, 4] = qdot[3]*t66 + t91
-    Cbar[:, 3, 5] = (qdot[5]*(k[36]*t1*(k[35]*t13 + t92) + k[37]*t60 + t94*(t92 + t93)) + t101
-         + t90*(qdot[3] + qdot[4]))
-    Cbar[:, 3, 6] = qdot[5]*t95 + t101 + t83*(qdot[3] + qdot[4])
-    Cbar[:, 3, 7] = qdot[7]*(t65 + t68 + t70) + t100*(qdot[5] + qdot[6]) + t73*(qdot[3] + qdot[4])
-    Cbar[:, 4, 0] = 0.0
-    Cbar[:, 4, 1] = 0.0
-    Cbar[:, 4, 2] = 0.0
-    Cbar[:, 4, 3] = (qdot[3]*(k[27]*t60 + k[28]*t59 + t103*t11 + t4*t75) + qdot[5]*t104 + qdot[6]*t82
-         + qdot[7]*t102)
-    Cbar[:, 4, 4] = qdot[5]*t119 + qdot[6]*t115 + qdot[7]*t109
-    Cbar[:, 4, 5] = qdot[3]*t104 + qdot[4]*t119 + t123 + t56*(t121 + t78)
-    Cbar[:, 4, 6] = qdot[3]*t82 + qdot[4]*t115 + t121*t56 + t123
-    Cbar[:, 4, 7] = qdot[3]*t102 + qdot[4]*t109 + t122*(qdot[5] + qdot[6]) + t124*(t67 + t69)
-    Cbar[:, 5, 0] = 0.0
-    Cbar[:, 5, 1] = 0.0
-    Cbar[:, 5, 2] = 0.0
-    Cbar[:, 5, 3] = qdot[3]*(k[27]*t84 + t130 + t132) + qdot[4]*t131 + t128
-    Cbar[:, 5, 4] = qdot[3]*t131 + qdot[4]*(k[46]*t86 + k[74]*t117 + t118*t134 + t133) + t128
-    Cbar[:, 5, 5] = t138
-    Cbar[:, 5, 6] = qdot[5]*t136 + t138
-    Cbar[:, 5, 7] = t127*(qdot[3] + qdot[4]) + t137*(t56 + t58) + t139*(k[40] + t135)
-    Cbar[:, 6, 0] = 0.0
-    Cbar[:, 6, 1] = 0.0
-    Cbar[:, 6, 2] = 0.0
-    Cbar[:, 6, 3] = qdot[3]*t132 + qdot[4]*t129 + t140
-    Cbar[:, 6, 4] = qdot[3]*t129 + qdot[4]*(k[78]*t112 + t113*t134 + t133) + t140
-    Cbar[:, 6, 5] = qdot[5]*(k[50]*t3 + k[58]*t8*t9) + t142
-    Cbar[:, 6, 6] = t142
-    Cbar[:, 6, 7] = k[40]*t139 + t126*(qdot[3] + qdot[4]) + t141*(qdot[5] + qdot[6])
-    Cbar[:, 7, 0] = 0.0
-    Cbar[:, 7, 1] = 0.0
-    Cbar[:, 7, 2] = 0.0
-    Cbar[:, 7, 3] = qdot[3]*(t103 + t4*(k[30]*t74 + t143 + t144 + t145)) + qdot[4]*t146 + t149
-    Cbar[:, 7, 4] = k[75]*qdot[4]*t108 + qdot[3]*t146 + t149
-    Cbar[:, 7, 5] = k[34]*t56*(k[45]*t9 + k[79]*t3) + t148*(qdot[3] + qdot[4]) + t151
-    Cbar[:, 7, 6] = qdot[5]*t150 + t147*(qdot[3] + qdot[4]) + t151
-    Cbar[:, 7, 7] = 0.0
-    return Cbar
+    t19 = t15 + t16
+    t20 = k[11]*t18 + k[12]*t14 + t12*t19
+    t21 = k[11]*t9
+    t22 = t13*t21
+    t23 = k[15]*t11 + t22
+    t24 = k[14]*t2 + t23
+    t25 = qdot[5]*t24
+    t26 = qdot[6]*t23
+    t27 = k[12]*(t11*t14 - t17)
+    t28 = qdot[4]*t20 + qdot[7]*t27 + t10*(t25 + t26)
+    t29 = t10*t24
+    t30 = t11*t21
+    t31 = t15 + t30
+    t32 = t16 + t31
+    t33 = qdot[5]*t12
+    t34 = qdot[6]*t12
+    t35 = k[11]*t4
+    t36 = t12*t35
+    t37 = qdot[7]*t13
+    t38 = t31*t34 + t36*t37
+    t39 = t10*t23
+    t40 = t13*t35
+    t41 = k[12]*qdot[7]
+    t42 = t10*t30 + t36
+    t43 = t10*t19 + t42
+    t44 = t10*t21 + t11*t36
+    t45 = t13*t9
+    t46 = k[10]*t11 + k[12]*t45
+    t47 = k[9]*t2 + t46
+    t48 = qdot[4]*t43 + qdot[7]*t44 + t33*t47 + t34*t46
+    t49 = qdot[5]*t10
+    t50 = t12*t47
+    t51 = k[11]*t14
+    t52 = qdot[6]*t10*t31 + t37*t51
+    t53 = t12*t46
+    t54 = t13*t51
+    t55 = t11*t4
+    t56 = t26 + t41*t55
+    t57 = qdot[5]*t4
+    t58 = k[12]*t11
+    t59 = qdot[6]*t4
+    t60 = t1*t13
+    t61 = t1*t7
+    t62 = k[29]*t4
+    t63 = t6*t62
+    t64 = t1*t9
+    t65 = k[29]*t64
+    t66 = t11*t65 + t63
+    t67 = k[52]*t61 + k[53]*t60 + t66
+    t68 = k[54]*t13
+    t69 = t4*t68
+    t70 = k[58]*t7
+    t71 = t4*t70
+    t72 = (t13*t13)*t9
+    t73 = k[48]*t72
+    t74 = t69 + t71
+    t75 = t11*(t63 + t74) + t4*t73 + t65
+    t76 = t11*t6
+    t77 = k[30]*t6
+    t78 = t11*t13
+    t79 = t11*t7
+    t80 = k[41]*t7
+    t81 = (t11*t11)*t9
+    t82 = (t9*t9)
+    t83 = t78*t82
+    t84 = k[40]*t72 + k[48]*t83 + k[54]*t81 + k[56]*t79 + k[57]*t78 + t45*t80
+    t85 = k[53]*t76 + t45*t77 + t84
+    t86 = t2*t6
+    t87 = t13*t2
+    t88 = t2*t7
+    t89 = t11*t9
+    t90 = t2*t89
+    t91 = k[55]*t88 + k[56]*t87 + k[58]*t90
+    t92 = k[52]*t86 + t85 + t91
+    t93 = qdot[4]*t67 + qdot[5]*t92 + qdot[6]*t85 + qdot[7]*t75
+    t94 = k[4]*t7
+    t95 = k[32]*t89 + k[3]*t13
+    t96 = k[34]*(k[0]*t1 + k[32]*t4)
+    t97 = k[38]*t60 + t95*t96
+    t98 = (t4*t4)
+    t99 = k[59]*t98
+    t100 = k[60]*t82
+    t101 = t100 + t99
+    t102 = k[61] + t101
+    t103 = t13*(t1*t62 + t102)
+    t104 = qdot[6]*t97 + qdot[7]*t103
+    t105 = t68 + t70
+    t106 = t4*(t105*t11 + t73)
+    t107 = k[30]*t64
+    t108 = t84 + t91
+    t109 = t4*t9
+    t110 = k[1]*t7
+    t111 = k[2]*t13 + k[33]*t89 + t110
+    t112 = k[70]*t109 + k[71]*t111*t55
+    t113 = k[67]*t112
+    t114 = k[42]*t78
+    t115 = k[43]*t13 + t110
+    t116 = t11*t115
+    t117 = k[65]*t11 + k[66]*t45
+    t118 = k[67]*t111
+    t119 = k[69]*t116 + t114 + t117*t118
+    t120 = k[63]*t2
+    t121 = t115*(k[62]*t11 + t120)
+    t122 = t117 + t120
+    t123 = k[64]*t121 + k[68]*t88 + t114 + t118*t122
+    t124 = k[40]*t13
+    t125 = k[48]*t89 + t124
+    t126 = t102*t13
+    t127 = qdot[7]*t126 + t125*t59
+    t128 = qdot[7]*t4
+    t129 = t2*t9
+    t130 = k[40]*t89 + t13*(k[72] + t101)
+    t131 = k[41]*t129 + t130
+    t132 = qdot[7]*t131
+    t133 = k[17]*t78 + k[22]*t83 + k[40]*t81 + k[50]*t79 + k[54]*t72 + t45*t70
+    t134 = k[16]*t88 + k[41]*t90 + k[50]*t87
+    t135 = t133 + t134
+    t136 = k[28]*t76 + k[29]*t45*t6 + t133
+    t137 = k[73]*t78
+    t138 = k[75]*t111
+    t139 = k[41]*t8
+    t140 = k[56]*t3 + t139*t9
+    t141 = k[34]*(k[76]*t9 + k[77]*t3)
+    t142 = qdot[6]*t140 + t128*t141
+    t143 = qdot[7]*t9
+    t144 = qdot[7]*t130
+    t145 = k[22]*t109
+    t146 = qdot[7]*t145
+    t147 = t11*t124
+    t148 = t11*t80
+    t149 = k[22]*t72
+    t150 = t147 + t148 + t149
+    t151 = t150*t4
+    t152 = k[54]*t89 + t13*(k[59]*t82 + k[60]*t98 + k[61])
+    t153 = k[58]*t129 + t152
+    t154 = qdot[5]*t153 + qdot[6]*t152
+    t155 = k[48]*t109
+    t156 = qdot[6]*t155
+    t157 = qdot[3] + qdot[4]
+    t158 = qdot[5] + qdot[6]
+    t159 = t57 + t59
+    Cbar = np.zeros((8, 8, count))
+    Cbar[0, 3] = qdot[3]*(k[8]*t5 + t20) + t28
+    Cbar[0, 4] = qdot[3]*t20 + t28
+    Cbar[0, 5] = t157*t29 + t32*t33 + t38
+    Cbar[0, 6] = t157*t39 + t31*t33 + t38
+    Cbar[0, 7] = t157*t27 + t40*(t33 + t34) + t41*(t14 - t18)
+    Cbar[1, 3] = qdot[3]*(k[8]*t0 + t43) + t48
+    Cbar[1, 4] = qdot[3]*t43 + t48
+    Cbar[1, 5] = t157*t50 + t32*t49 + t52
+    Cbar[1, 6] = t157*t53 + t31*t49 + t52
+    Cbar[1, 7] = qdot[7]*t42 + t157*t44 + t158*t54
+    Cbar[2, 5] = t25 + t56
+    Cbar[2, 6] = qdot[5]*t23 + t56
+    Cbar[2, 7] = qdot[7]*t22 + t159*t58
+    Cbar[3, 3] = t93
+    Cbar[3, 4] = qdot[3]*t67 + t93
+    Cbar[3, 5] = qdot[5]*(k[36]*t1*(k[35]*t13 + t94) + k[37]*t61 + t96*(t94 + t95)) + t104 + t157*t92
+    Cbar[3, 6] = qdot[5]*t97 + t104 + t157*t85
+    Cbar[3, 7] = qdot[7]*(t66 + t74) + t103*t158 + t157*t75
+    Cbar[4, 3] = (qdot[3]*(k[27]*t61 + k[28]*t60 + t107*t11 + t4*t77) + qdot[5]*t108 + qdot[6]*t84
+         + qdot[7]*t106)
+    Cbar[4, 4] = qdot[5]*t123 + qdot[6]*t119 + qdot[7]*t113
+    Cbar[4, 5] = qdot[3]*t108 + qdot[4]*t123 + t127 + t57*(t125 + t80)
+    Cbar[4, 6] = qdot[3]*t84 + qdot[4]*t119 + t125*t57 + t127
+    Cbar[4, 7] = qdot[3]*t106 + qdot[4]*t113 + t105*t128 + t126*t158
+    Cbar[5, 3] = qdot[3]*(k[27]*t86 + t134 + t136) + qdot[4]*t135 + t132
+    Cbar[5, 4] = qdot[3]*t135 + qdot[4]*(k[46]*t88 + k[74]*t121 + t122*t138 + t137) + t132
+    Cbar[5, 5] = t142
+    Cbar[5, 6] = qdot[5]*t140 + t142
+    Cbar[5, 7] = t131*t157 + t141*t159 + t143*(k[40] + t139)
+    Cbar[6, 3] = qdot[3]*t136 + qdot[4]*t133 + t144
+    Cbar[6, 4] = qdot[3]*t133 + qdot[4]*(k[78]*t116 + t117*t138 + t137) + t144
+    Cbar[6, 5] = qdot[5]*(k[50]*t3 + k[58]*t8*t9) + t146
+    Cbar[6, 6] = t146
+    Cbar[6, 7] = k[40]*t143 + t130*t157 + t145*t158
+    Cbar[7, 3] = qdot[3]*(t107 + t4*(k[30]*t76 + t150)) + qdot[4]*t151 + t154
+    Cbar[7, 4] = k[75]*qdot[4]*t112 + qdot[3]*t151 + t154
+    Cbar[7, 5] = k[34]*t57*(k[45]*t9 + k[79]*t3) + t153*t157 + t156
+    Cbar[7, 6] = qdot[5]*t155 + t152*t157 + t156
+    return _batch_output(Cbar)
 
 
 def coriolis_bar_qdot(q, qdot, pp):
     """Cbar(q, q_dot) q_dot (paper eq. 31).
 
     Cbar_qdot: (8,) Coriolis and centripetal forces
-    552 operations (211 add, 331 mul, 5 sin, 5 cos), 144 temporaries.
+    529 operations (189 add, 330 mul, 5 sin, 5 cos), 156 temporaries.
     A batch of N states (numpy arrays of shape (N, 8), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -1800,131 +1798,141 @@ def coriolis_bar_qdot(q, qdot, pp):
     t48 = k[80]*t7
     t49 = qdot[3]*qdot[4]
     t50 = (qdot[4]*qdot[4])
-    t51 = k[11]*t39 + k[12]*t35 + t12*(t20 + t41)
-    t52 = (qdot[3]*qdot[3])
-    t53 = k[83]*t13*t35
-    t54 = k[83]*t9
-    t55 = t10*t54
-    t56 = qdot[7]*(t11*t16 + t55)
-    t57 = t13*t9
-    t58 = k[10]*t11 + k[12]*t57
-    t59 = t33*t58
-    t60 = k[11]*t15 + t10*t22
-    t61 = t33*(k[9]*t2 + t58)
-    t62 = t10*(t20 + t41) + t60
-    t63 = t11*t4
-    t64 = t36*t63
-    t65 = t1*t13
-    t66 = t1*t7
-    t67 = t4*t6
-    t68 = k[23]*t67
-    t69 = t11*t9
-    t70 = t1*t69
-    t71 = k[29]*t1
-    t72 = (t4*t4)
-    t73 = (t9*t9)
-    t74 = k[59]*t72 + k[60]*t73 + k[61]
-    t75 = 2.0*qdot[7]
-    t76 = t13*t75
-    t77 = t76*(t4*t71 + t74)
-    t78 = k[29]*t67 + t69*t71
-    t79 = k[54]*t13
-    t80 = k[58]*t7
-    t81 = k[0]*t1 + k[32]*t4
-    t82 = k[32]*t69 + k[3]*t13
-    t83 = k[34]*t81
-    t84 = t1*t9
-    t85 = t11*t13
-    t86 = t11*t7
-    t87 = (t13*t13)*t9
-    t88 = qdot[7]*(k[23]*t84 + t11*t68 + t4*(k[87]*t85 + k[91]*t87 + k[92]*t86))
-    t89 = k[4]*t7
-    t90 = t11*t6
-    t91 = t57*t6
-    t92 = t57*t7
-    t93 = (t11*t11)*t9
-    t94 = t73*t85
-    t95 = k[21]*t87 + k[24]*t92 + k[87]*t93 + k[89]*t86 + k[90]*t85 + k[91]*t94
-    t96 = k[25]*t91 + k[86]*t90 + t95
-    t97 = qdot[6]*t96
-    t98 = t2*t6
-    t99 = t13*t2
-    t100 = t2*t7
-    t101 = k[92]*t2
-    t102 = k[88]*t100 + k[89]*t99 + t101*t69
-    t103 = qdot[5]*(k[85]*t98 + t102 + t96)
-    t104 = k[40]*t13
-    t105 = k[48]*t69 + t104
-    t106 = t19*t4
-    t107 = 2.0*t4
-    t108 = k[41]*t7
-    t109 = t4*t40
-    t110 = t74*t76
-    t111 = k[30]*t67
-    t112 = t4*t9
-    t113 = k[1]*t7
-    t114 = k[2]*t13 + k[33]*t69 + t113
-    t115 = k[70]*t112 + k[71]*t114*t63
-    t116 = k[95]*t85
-    t117 = k[43]*t13 + t113
-    t118 = t11*t117
-    t119 = k[65]*t11 + k[66]*t57
-    t120 = k[34]*t114
-    t121 = k[63]*t2
-    t122 = t117*(k[62]*t11 + t121)
-    t123 = t119 + t121
-    t124 = k[41]*t8
-    t125 = t38*t9
-    t126 = k[24]*t9
-    t127 = k[93]*t4*(k[76]*t9 + k[77]*t3)
-    t128 = k[48]*t13
-    t129 = k[22]*t13
-    t130 = k[101]*t13 + k[21]*t69 + t128*t72 + t129*t73
-    t131 = qdot[7]*(t126*t2 + t130)
-    t132 = t2*t69
-    t133 = k[100]*t94 + k[18]*t86 + k[21]*t93 + k[87]*t87 + k[92]*t92 + k[99]*t85
-    t134 = k[73]*t85
-    t135 = k[75]*t114
-    t136 = k[17]*t85 + k[22]*t94 + k[28]*t90 + k[29]*t91 + k[40]*t93 + k[50]*t86 + k[54]*t87 + t57*t80
-    t137 = k[100]*t112
-    t138 = qdot[7]*t130
-    t139 = t104*t11
-    t140 = t108*t11
-    t141 = k[22]*t87
-    t142 = k[39]*t13 + k[87]*t69 + t128*t73 + t129*t72
-    t143 = t101*t9 + t142
+    t51 = t20 + t41
+    t52 = k[11]*t39 + k[12]*t35 + t12*t51
+    t53 = (qdot[3]*qdot[3])
+    t54 = k[83]*t13*t35
+    t55 = k[83]*t9
+    t56 = t10*t55
+    t57 = qdot[7]*(t11*t16 + t56)
+    t58 = t13*t9
+    t59 = k[10]*t11 + k[12]*t58
+    t60 = t33*t59
+    t61 = k[11]*t15 + t10*t22
+    t62 = t33*(k[9]*t2 + t59)
+    t63 = t10*t51 + t61
+    t64 = t11*t4
+    t65 = t36*t64
+    t66 = t1*t13
+    t67 = t1*t7
+    t68 = t4*t6
+    t69 = k[23]*t68
+    t70 = t11*t9
+    t71 = t1*t70
+    t72 = k[29]*t1
+    t73 = (t4*t4)
+    t74 = (t9*t9)
+    t75 = k[59]*t73 + k[60]*t74 + k[61]
+    t76 = 2.0*qdot[7]
+    t77 = t13*t76
+    t78 = t77*(t4*t72 + t75)
+    t79 = k[29]*t68 + t70*t72
+    t80 = k[54]*t13
+    t81 = k[58]*t7
+    t82 = k[0]*t1 + k[32]*t4
+    t83 = k[32]*t70 + k[3]*t13
+    t84 = k[34]*t82
+    t85 = t1*t9
+    t86 = t11*t13
+    t87 = t11*t7
+    t88 = (t13*t13)*t9
+    t89 = qdot[7]*(k[23]*t85 + t11*t69 + t4*(k[87]*t86 + k[91]*t88 + k[92]*t87))
+    t90 = k[4]*t7
+    t91 = t11*t6
+    t92 = t58*t6
+    t93 = t58*t7
+    t94 = (t11*t11)*t9
+    t95 = t74*t86
+    t96 = k[21]*t88 + k[24]*t93 + k[87]*t94 + k[89]*t87 + k[90]*t86 + k[91]*t95
+    t97 = k[25]*t92 + k[86]*t91 + t96
+    t98 = qdot[6]*t97
+    t99 = t2*t6
+    t100 = t13*t2
+    t101 = t2*t7
+    t102 = k[92]*t2
+    t103 = k[88]*t101 + k[89]*t100 + t102*t70
+    t104 = qdot[5]*(k[85]*t99 + t103 + t97)
+    t105 = k[40]*t13
+    t106 = k[48]*t70 + t105
+    t107 = t19*t4
+    t108 = 2.0*t4
+    t109 = k[41]*t7
+    t110 = t4*t40
+    t111 = t75*t77
+    t112 = k[30]*t68
+    t113 = t4*t9
+    t114 = k[1]*t7
+    t115 = k[2]*t13 + k[33]*t70 + t114
+    t116 = k[70]*t113 + k[71]*t115*t64
+    t117 = k[95]*t86
+    t118 = k[43]*t13 + t114
+    t119 = t11*t118
+    t120 = k[65]*t11 + k[66]*t58
+    t121 = k[34]*t115
+    t122 = k[63]*t2
+    t123 = t118*(k[62]*t11 + t122)
+    t124 = t120 + t122
+    t125 = k[41]*t8
+    t126 = t38*t9
+    t127 = k[24]*t9
+    t128 = k[93]*t4*(k[76]*t9 + k[77]*t3)
+    t129 = k[48]*t13
+    t130 = k[22]*t13
+    t131 = k[101]*t13 + k[21]*t70 + t129*t73 + t130*t74
+    t132 = qdot[7]*(t127*t2 + t131)
+    t133 = t2*t70
+    t134 = k[100]*t95 + k[18]*t87 + k[21]*t94 + k[87]*t88 + k[92]*t93 + k[99]*t86
+    t135 = k[73]*t86
+    t136 = k[75]*t115
+    t137 = k[17]*t86 + k[22]*t95 + k[28]*t91 + k[29]*t92 + k[40]*t94 + k[50]*t87 + k[54]*t88 + t58*t81
+    t138 = k[100]*t113
+    t139 = qdot[7]*t131
+    t140 = t105*t11
+    t141 = t109*t11
+    t142 = k[22]*t88
+    t143 = k[39]*t13 + k[87]*t70 + t129*t74 + t130*t73
+    t144 = t102*t9 + t143
+    t145 = t25 + t30
+    t146 = qdot[3] + qdot[4]
+    t147 = t146
+    t148 = t14 + t18
+    t149 = t43 + t46
+    t150 = t24 + t42
+    t151 = t47 + t48
+    t152 = qdot[5] + qdot[6]
+    t153 = t104 + t89 + t98
+    t154 = t80 + t81
+    t155 = t140 + t141 + t142
     Cbar_qdot = np.zeros(8)
-    Cbar_qdot[0] = (k[12]*t38*(t35 - t39) + t12*(t24 + t42) + t17*(t14 + t18) + t29*(t25 + t30) + t32*t33
-         + t37*(qdot[3] + qdot[4]) + t45*(t43 + t46) + t49*(k[82]*t35 + k[83]*t39 + t12*(t47 + t48))
-         + t50*t51 + t52*(k[8]*t5 + t51))
-    Cbar_qdot[1] = (t10*(t24 + t42) + t28*t32 + t38*t60 + t49*(t10*(t47 + t48) + t11*t55 + t16) + t50*t62
-         + t52*(k[8]*t0 + t62) + t53*(t14 + t18) + t56*(qdot[3] + qdot[4]) + t59*(t25 + t30)
-         + t61*(t43 + t46))
-    Cbar_qdot[2] = t19*t27 + t26*t38 + t31*(k[84]*t11 + t13*t54) + t40*t44 + t64*(qdot[5] + qdot[6])
-    Cbar_qdot[3] = (qdot[3]*(t103 + t88 + t97) + qdot[4]*(t103 + t88 + t97) + t19*(k[38]*t65 + t82*t83)
-         + t31*(k[93]*t81*t82 + k[94]*t65) + t38*(t4*(t79 + t80) + t78)
-         + t40*(k[36]*t1*(k[35]*t13 + t89) + k[37]*t66 + t83*(t82 + t89))
-         + t49*(k[23]*t70 + k[85]*t66 + k[86]*t65 + t68) + t50*(k[52]*t66 + k[53]*t65 + t78)
-         + t77*(qdot[5] + qdot[6]))
-    Cbar_qdot[4] = (k[34]*qdot[4]*qdot[7]*t115 + t105*(t106 + t107*t31) + t109*(t105 + t108)
-         + t110*(qdot[5] + qdot[6]) + t25*t95 + t30*(k[97]*t118 + t116 + t119*t120)
-         + t4*(qdot[3]*t75*(k[48]*t87 + t11*(t79 + t80)) + t38*(t79 + t80)) + t43*(t102 + t95)
-         + t46*(k[44]*t122 + k[96]*t100 + t116 + t120*t123)
-         + t52*(k[27]*t66 + k[28]*t65 + k[30]*t70 + t111))
-    Cbar_qdot[5] = (t125*(k[40] + t124) + t127*(t14 + t18) + t131*(qdot[3] + qdot[4]) + t19*(k[56]*t3 + t124*t9)
-         + t31*(k[89]*t3 + t126*t8) + t49*(k[18]*t99 + k[24]*t132 + k[98]*t100 + t133)
-         + t50*(k[46]*t100 + k[74]*t122 + t123*t135 + t134)
-         + t52*(k[16]*t100 + k[27]*t98 + k[41]*t132 + k[50]*t99 + t136))
-    Cbar_qdot[6] = (k[40]*t125 + t133*t49 + t136*t52 + t137*(t14 + t18) + t138*(qdot[3] + qdot[4])
-         + t40*(k[50]*t3 + k[58]*t8*t9) + t50*(k[78]*t118 + t119*t135 + t134))
-    Cbar_qdot[7] = (k[34]*t109*(k[45]*t9 + k[79]*t3) + k[48]*t106*t9 + k[75]*t115*t50 + k[91]*t112*t31
-         + t107*t49*(t139 + t140 + t141) + t142*(t25 + t30) + t143*(t43 + t46)
-         + t52*(k[30]*t84 + t11*t111 + t4*(t139 + t140 + t141)))
+    Cbar_qdot[0] = (k[12]*t38*(t35 - t39) + t12*t150 + t145*t29 + t147*t37 + t148*t17 + t149*t45 + t32*t33
+         + t49*(k[82]*t35 + k[83]*t39 + t12*t151) + t50*t52 + t53*(k[8]*t5 + t52))
+    Cbar_qdot[1] = (t10*t150 + t145*t60 + t147*t57 + t148*t54 + t149*t62 + t28*t32 + t38*t61
+         + t49*(t10*t151 + t11*t56 + t16) + t50*t63 + t53*(k[8]*t0 + t63))
+    Cbar_qdot[2] = t152*t65 + t19*t27 + t26*t38 + t31*(k[84]*t11 + t13*t55) + t40*t44
+    Cbar_qdot[3] = (t146*t153 + t152*t78 + t19*(k[38]*t66 + t83*t84) + t31*(k[93]*t82*t83 + k[94]*t66)
+         + t38*(t154*t4 + t79) + t40*(k[36]*t1*(k[35]*t13 + t90) + k[37]*t67 + t84*(t83 + t90))
+         + t49*(k[23]*t71 + k[85]*t67 + k[86]*t66 + t69) + t50*(k[52]*t67 + k[53]*t66 + t79))
+    Cbar_qdot[4] = (k[34]*qdot[4]*qdot[7]*t116 + t106*(t107 + t108*t31) + t110*(t106 + t109) + t111*t152
+         + t25*t96 + t30*(k[97]*t119 + t117 + t120*t121)
+         + t4*(qdot[3]*t76*(k[48]*t88 + t11*t154) + t154*t38) + t43*(t103 + t96)
+         + t46*(k[44]*t123 + k[96]*t101 + t117 + t121*t124)
+         + t53*(k[27]*t67 + k[28]*t66 + k[30]*t71 + t112))
+    Cbar_qdot[5] = (t126*(k[40] + t125) + t128*t148 + t132*t147 + t19*(k[56]*t3 + t125*t9)
+         + t31*(k[89]*t3 + t127*t8) + t49*(k[18]*t100 + k[24]*t133 + k[98]*t101 + t134)
+         + t50*(k[46]*t101 + k[74]*t123 + t124*t136 + t135)
+         + t53*(k[16]*t101 + k[27]*t99 + k[41]*t133 + k[50]*t100 + t137))
+    Cbar_qdot[6] = (k[40]*t126 + t134*t49 + t137*t53 + t138*t148 + t139*t147 + t40*(k[50]*t3 + k[58]*t8*t9)
+         + t50*(k[78]*t119 + t120*t136 + t135))
+    Cbar_qdot[7] = (k[34]*t110*(k[45]*t9 + k[79]*t3) + k[48]*t107*t9 + k[75]*t116*t50 + k[91]*t113*t31
+         + t108*t155*t49 + t143*t145 + t144*t149 + t53*(k[30]*t85 + t11*t112 + t155*t4))
     return Cbar_qdot
 
 
 def _coriolis_bar_qdot_batch(q, qdot, pp):
-    """coriolis_bar_qdot at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """coriolis_bar_qdot at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
     count = q.shape[1]
@@ -1981,134 +1989,141 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t48 = k[80]*t7
     t49 = qdot[3]*qdot[4]
     t50 = (qdot[4]*qdot[4])
-    t51 = k[11]*t39 + k[12]*t35 + t12*(t20 + t41)
-    t52 = (qdot[3]*qdot[3])
-    t53 = k[83]*t13*t35
-    t54 = k[83]*t9
-    t55 = t10*t54
-    t56 = qdot[7]*(t11*t16 + t55)
-    t57 = t13*t9
-    t58 = k[10]*t11 + k[12]*t57
-    t59 = t33*t58
-    t60 = k[11]*t15 + t10*t22
-    t61 = t33*(k[9]*t2 + t58)
-    t62 = t10*(t20 + t41) + t60
-    t63 = t11*t4
-    t64 = t36*t63
-    t65 = t1*t13
-    t66 = t1*t7
-    t67 = t4*t6
-    t68 = k[23]*t67
-    t69 = t11*t9
-    t70 = t1*t69
-    t71 = k[29]*t1
-    t72 = (t4*t4)
-    t73 = (t9*t9)
-    t74 = k[59]*t72 + k[60]*t73 + k[61]
-    t75 = 2.0*qdot[7]
-    t76 = t13*t75
-    t77 = t76*(t4*t71 + t74)
-    t78 = k[29]*t67 + t69*t71
-    t79 = k[54]*t13
-    t80 = k[58]*t7
-    t81 = k[0]*t1 + k[32]*t4
-    t82 = k[32]*t69 + k[3]*t13
-    t83 = k[34]*t81
-    t84 = t1*t9
-    t85 = t11*t13
-    t86 = t11*t7
-    t87 = (t13*t13)*t9
-    t88 = qdot[7]*(k[23]*t84 + t11*t68 + t4*(k[87]*t85 + k[91]*t87 + k[92]*t86))
-    t89 = k[4]*t7
-    t90 = t11*t6
-    t91 = t57*t6
-    t92 = t57*t7
-    t93 = (t11*t11)*t9
-    t94 = t73*t85
-    t95 = k[21]*t87 + k[24]*t92 + k[87]*t93 + k[89]*t86 + k[90]*t85 + k[91]*t94
-    t96 = k[25]*t91 + k[86]*t90 + t95
-    t97 = qdot[6]*t96
-    t98 = t2*t6
-    t99 = t13*t2
-    t100 = t2*t7
-    t101 = k[92]*t2
-    t102 = k[88]*t100 + k[89]*t99 + t101*t69
-    t103 = qdot[5]*(k[85]*t98 + t102 + t96)
-    t104 = k[40]*t13
-    t105 = k[48]*t69 + t104
-    t106 = t19*t4
-    t107 = 2.0*t4
-    t108 = k[41]*t7
-    t109 = t4*t40
-    t110 = t74*t76
-    t111 = k[30]*t67
-    t112 = t4*t9
-    t113 = k[1]*t7
-    t114 = k[2]*t13 + k[33]*t69 + t113
-    t115 = k[70]*t112 + k[71]*t114*t63
-    t116 = k[95]*t85
-    t117 = k[43]*t13 + t113
-    t118 = t11*t117
-    t119 = k[65]*t11 + k[66]*t57
-    t120 = k[34]*t114
-    t121 = k[63]*t2
-    t122 = t117*(k[62]*t11 + t121)
-    t123 = t119 + t121
-    t124 = k[41]*t8
-    t125 = t38*t9
-    t126 = k[24]*t9
-    t127 = k[93]*t4*(k[76]*t9 + k[77]*t3)
-    t128 = k[48]*t13
-    t129 = k[22]*t13
-    t130 = k[101]*t13 + k[21]*t69 + t128*t72 + t129*t73
-    t131 = qdot[7]*(t126*t2 + t130)
-    t132 = t2*t69
-    t133 = k[100]*t94 + k[18]*t86 + k[21]*t93 + k[87]*t87 + k[92]*t92 + k[99]*t85
-    t134 = k[73]*t85
-    t135 = k[75]*t114
-    t136 = k[17]*t85 + k[22]*t94 + k[28]*t90 + k[29]*t91 + k[40]*t93 + k[50]*t86 + k[54]*t87 + t57*t80
-    t137 = k[100]*t112
-    t138 = qdot[7]*t130
-    t139 = t104*t11
-    t140 = t108*t11
-    t141 = k[22]*t87
-    t142 = k[39]*t13 + k[87]*t69 + t128*t73 + t129*t72
-    t143 = t101*t9 + t142
-    Cbar_qdot = np.zeros((count, 8))
-    Cbar_qdot[:, 0] = (k[12]*t38*(t35 - t39) + t12*(t24 + t42) + t17*(t14 + t18) + t29*(t25 + t30) + t32*t33
-         + t37*(qdot[3] + qdot[4]) + t45*(t43 + t46) + t49*(k[82]*t35 + k[83]*t39 + t12*(t47 + t48))
-         + t50*t51 + t52*(k[8]*t5 + t51))
-    Cbar_qdot[:, 1] = (t10*(t24 + t42) + t28*t32 + t38*t60 + t49*(t10*(t47 + t48) + t11*t55 + t16) + t50*t62
-         + t52*(k[8]*t0 + t62) + t53*(t14 + t18) + t56*(qdot[3] + qdot[4]) + t59*(t25 + t30)
-         + t61*(t43 + t46))
-    Cbar_qdot[:, 2] = t19*t27 + t26*t38 + t31*(k[84]*t11 + t13*t54) + t40*t44 + t64*(qdot[5] + qdot[6])
-    Cbar_qdot[:, 3] = (qdot[3]*(t103 + t88 + t97) + qdot[4]*(t103 + t88 + t97) + t19*(k[38]*t65 + t82*t83)
-         + t31*(k[93]*t81*t82 + k[94]*t65) + t38*(t4*(t79 + t80) + t78)
-         + t40*(k[36]*t1*(k[35]*t13 + t89) + k[37]*t66 + t83*(t82 + t89))
-         + t49*(k[23]*t70 + k[85]*t66 + k[86]*t65 + t68) + t50*(k[52]*t66 + k[53]*t65 + t78)
-         + t77*(qdot[5] + qdot[6]))
-    Cbar_qdot[:, 4] = (k[34]*qdot[4]*qdot[7]*t115 + t105*(t106 + t107*t31) + t109*(t105 + t108)
-         + t110*(qdot[5] + qdot[6]) + t25*t95 + t30*(k[97]*t118 + t116 + t119*t120)
-         + t4*(qdot[3]*t75*(k[48]*t87 + t11*(t79 + t80)) + t38*(t79 + t80)) + t43*(t102 + t95)
-         + t46*(k[44]*t122 + k[96]*t100 + t116 + t120*t123)
-         + t52*(k[27]*t66 + k[28]*t65 + k[30]*t70 + t111))
-    Cbar_qdot[:, 5] = (t125*(k[40] + t124) + t127*(t14 + t18) + t131*(qdot[3] + qdot[4]) + t19*(k[56]*t3 + t124*t9)
-         + t31*(k[89]*t3 + t126*t8) + t49*(k[18]*t99 + k[24]*t132 + k[98]*t100 + t133)
-         + t50*(k[46]*t100 + k[74]*t122 + t123*t135 + t134)
-         + t52*(k[16]*t100 + k[27]*t98 + k[41]*t132 + k[50]*t99 + t136))
-    Cbar_qdot[:, 6] = (k[40]*t125 + t133*t49 + t136*t52 + t137*(t14 + t18) + t138*(qdot[3] + qdot[4])
-         + t40*(k[50]*t3 + k[58]*t8*t9) + t50*(k[78]*t118 + t119*t135 + t134))
-    Cbar_qdot[:, 7] = (k[34]*t109*(k[45]*t9 + k[79]*t3) + k[48]*t106*t9 + k[75]*t115*t50 + k[91]*t112*t31
-         + t107*t49*(t139 + t140 + t141) + t142*(t25 + t30) + t143*(t43 + t46)
-         + t52*(k[30]*t84 + t11*t111 + t4*(t139 + t140 + t141)))
-    return Cbar_qdot
+    t51 = t20 + t41
+    t52 = k[11]*t39 + k[12]*t35 + t12*t51
+    t53 = (qdot[3]*qdot[3])
+    t54 = k[83]*t13*t35
+    t55 = k[83]*t9
+    t56 = t10*t55
+    t57 = qdot[7]*(t11*t16 + t56)
+    t58 = t13*t9
+    t59 = k[10]*t11 + k[12]*t58
+    t60 = t33*t59
+    t61 = k[11]*t15 + t10*t22
+    t62 = t33*(k[9]*t2 + t59)
+    t63 = t10*t51 + t61
+    t64 = t11*t4
+    t65 = t36*t64
+    t66 = t1*t13
+    t67 = t1*t7
+    t68 = t4*t6
+    t69 = k[23]*t68
+    t70 = t11*t9
+    t71 = t1*t70
+    t72 = k[29]*t1
+    t73 = (t4*t4)
+    t74 = (t9*t9)
+    t75 = k[59]*t73 + k[60]*t74 + k[61]
+    t76 = 2.0*qdot[7]
+    t77 = t13*t76
+    t78 = t77*(t4*t72 + t75)
+    t79 = k[29]*t68 + t70*t72
+    t80 = k[54]*t13
+    t81 = k[58]*t7
+    t82 = k[0]*t1 + k[32]*t4
+    t83 = k[32]*t70 + k[3]*t13
+    t84 = k[34]*t82
+    t85 = t1*t9
+    t86 = t11*t13
+    t87 = t11*t7
+    t88 = (t13*t13)*t9
+    t89 = qdot[7]*(k[23]*t85 + t11*t69 + t4*(k[87]*t86 + k[91]*t88 + k[92]*t87))
+    t90 = k[4]*t7
+    t91 = t11*t6
+    t92 = t58*t6
+    t93 = t58*t7
+    t94 = (t11*t11)*t9
+    t95 = t74*t86
+    t96 = k[21]*t88 + k[24]*t93 + k[87]*t94 + k[89]*t87 + k[90]*t86 + k[91]*t95
+    t97 = k[25]*t92 + k[86]*t91 + t96
+    t98 = qdot[6]*t97
+    t99 = t2*t6
+    t100 = t13*t2
+    t101 = t2*t7
+    t102 = k[92]*t2
+    t103 = k[88]*t101 + k[89]*t100 + t102*t70
+    t104 = qdot[5]*(k[85]*t99 + t103 + t97)
+    t105 = k[40]*t13
+    t106 = k[48]*t70 + t105
+    t107 = t19*t4
+    t108 = 2.0*t4
+    t109 = k[41]*t7
+    t110 = t4*t40
+    t111 = t75*t77
+    t112 = k[30]*t68
+    t113 = t4*t9
+    t114 = k[1]*t7
+    t115 = k[2]*t13 + k[33]*t70 + t114
+    t116 = k[70]*t113 + k[71]*t115*t64
+    t117 = k[95]*t86
+    t118 = k[43]*t13 + t114
+    t119 = t11*t118
+    t120 = k[65]*t11 + k[66]*t58
+    t121 = k[34]*t115
+    t122 = k[63]*t2
+    t123 = t118*(k[62]*t11 + t122)
+    t124 = t120 + t122
+    t125 = k[41]*t8
+    t126 = t38*t9
+    t127 = k[24]*t9
+    t128 = k[93]*t4*(k[76]*t9 + k[77]*t3)
+    t129 = k[48]*t13
+    t130 = k[22]*t13
+    t131 = k[101]*t13 + k[21]*t70 + t129*t73 + t130*t74
+    t132 = qdot[7]*(t127*t2 + t131)
+    t133 = t2*t70
+    t134 = k[100]*t95 + k[18]*t87 + k[21]*t94 + k[87]*t88 + k[92]*t93 + k[99]*t86
+    t135 = k[73]*t86
+    t136 = k[75]*t115
+    t137 = k[17]*t86 + k[22]*t95 + k[28]*t91 + k[29]*t92 + k[40]*t94 + k[50]*t87 + k[54]*t88 + t58*t81
+    t138 = k[100]*t113
+    t139 = qdot[7]*t131
+    t140 = t105*t11
+    t141 = t109*t11
+    t142 = k[22]*t88
+    t143 = k[39]*t13 + k[87]*t70 + t129*t74 + t130*t73
+    t144 = t102*t9 + t143
+    t145 = t25 + t30
+    t146 = qdot[3] + qdot[4]
+    t147 = t146
+    t148 = t14 + t18
+    t149 = t43 + t46
+    t150 = t24 + t42
+    t151 = t47 + t48
+    t152 = qdot[5] + qdot[6]
+    t153 = t104 + t89 + t98
+    t154 = t80 + t81
+    t155 = t140 + t141 + t142
+    Cbar_qdot = np.zeros((8, count))
+    Cbar_qdot[0] = (k[12]*t38*(t35 - t39) + t12*t150 + t145*t29 + t147*t37 + t148*t17 + t149*t45 + t32*t33
+         + t49*(k[82]*t35 + k[83]*t39 + t12*t151) + t50*t52 + t53*(k[8]*t5 + t52))
+    Cbar_qdot[1] = (t10*t150 + t145*t60 + t147*t57 + t148*t54 + t149*t62 + t28*t32 + t38*t61
+         + t49*(t10*t151 + t11*t56 + t16) + t50*t63 + t53*(k[8]*t0 + t63))
+    Cbar_qdot[2] = t152*t65 + t19*t27 + t26*t38 + t31*(k[84]*t11 + t13*t55) + t40*t44
+    Cbar_qdot[3] = (t146*t153 + t152*t78 + t19*(k[38]*t66 + t83*t84) + t31*(k[93]*t82*t83 + k[94]*t66)
+         + t38*(t154*t4 + t79) + t40*(k[36]*t1*(k[35]*t13 + t90) + k[37]*t67 + t84*(t83 + t90))
+         + t49*(k[23]*t71 + k[85]*t67 + k[86]*t66 + t69) + t50*(k[52]*t67 + k[53]*t66 + t79))
+    Cbar_qdot[4] = (k[34]*qdot[4]*qdot[7]*t116 + t106*(t107 + t108*t31) + t110*(t106 + t109) + t111*t152
+         + t25*t96 + t30*(k[97]*t119 + t117 + t120*t121)
+         + t4*(qdot[3]*t76*(k[48]*t88 + t11*t154) + t154*t38) + t43*(t103 + t96)
+         + t46*(k[44]*t123 + k[96]*t101 + t117 + t121*t124)
+         + t53*(k[27]*t67 + k[28]*t66 + k[30]*t71 + t112))
+    Cbar_qdot[5] = (t126*(k[40] + t125) + t128*t148 + t132*t147 + t19*(k[56]*t3 + t125*t9)
+         + t31*(k[89]*t3 + t127*t8) + t49*(k[18]*t100 + k[24]*t133 + k[98]*t101 + t134)
+         + t50*(k[46]*t101 + k[74]*t123 + t124*t136 + t135)
+         + t53*(k[16]*t101 + k[27]*t99 + k[41]*t133 + k[50]*t100 + t137))
+    Cbar_qdot[6] = (k[40]*t126 + t134*t49 + t137*t53 + t138*t148 + t139*t147 + t40*(k[50]*t3 + k[58]*t8*t9)
+         + t50*(k[78]*t119 + t120*t136 + t135))
+    Cbar_qdot[7] = (k[34]*t110*(k[45]*t9 + k[79]*t3) + k[48]*t107*t9 + k[75]*t116*t50 + k[91]*t113*t31
+         + t108*t155*t49 + t143*t145 + t144*t149 + t53*(k[30]*t85 + t11*t112 + t155*t4))
+    return _batch_output(Cbar_qdot)
 
 
 def gravity_bar(q, pp):
     """Joint-space gravity vector gbar = dU/dq (paper eq. 25, 33).
 
     gbar: (8,) gravity forces
-    15 operations (4 add, 6 mul, 2 sin, 3 cos), 6 temporaries.
+    14 operations (3 add, 6 mul, 2 sin, 3 cos), 7 temporaries.
     A batch of N states (numpy arrays of shape (N, 8)) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -2118,23 +2133,27 @@ def gravity_bar(q, pp):
     t0 = sin(q[7])
     t1 = cos(q[5])
     t2 = cos(q[7])
-    t3 = sin(q[5] + q[6])
-    t4 = cos(q[5] + q[6])
-    t5 = k[104]*t4 + k[105]*t2*t3
+    t3 = q[5] + q[6]
+    t4 = sin(t3)
+    t5 = cos(t3)
+    t6 = k[104]*t5 + k[105]*t2*t4
     gbar = np.zeros(8)
     gbar[0] = 0.0
     gbar[1] = 0.0
     gbar[2] = k[102]
     gbar[3] = 0.0
     gbar[4] = 0.0
-    gbar[5] = k[103]*t1 + t5
-    gbar[6] = t5
-    gbar[7] = k[105]*t0*t4
+    gbar[5] = k[103]*t1 + t6
+    gbar[6] = t6
+    gbar[7] = k[105]*t0*t5
     return gbar
 
 
 def _gravity_bar_batch(q, pp):
-    """gravity_bar at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """gravity_bar at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -2142,19 +2161,16 @@ def _gravity_bar_batch(q, pp):
     t0 = sin(q[7])
     t1 = cos(q[5])
     t2 = cos(q[7])
-    t3 = sin(q[5] + q[6])
-    t4 = cos(q[5] + q[6])
-    t5 = k[104]*t4 + k[105]*t2*t3
-    gbar = np.zeros((count, 8))
-    gbar[:, 0] = 0.0
-    gbar[:, 1] = 0.0
-    gbar[:, 2] = k[102]
-    gbar[:, 3] = 0.0
-    gbar[:, 4] = 0.0
-    gbar[:, 5] = k[103]*t1 + t5
-    gbar[:, 6] = t5
-    gbar[:, 7] = k[105]*t0*t4
-    return gbar
+    t3 = q[5] + q[6]
+    t4 = sin(t3)
+    t5 = cos(t3)
+    t6 = k[104]*t5 + k[105]*t2*t4
+    gbar = np.zeros((8, count))
+    gbar[2] = k[102]
+    gbar[5] = k[103]*t1 + t6
+    gbar[6] = t6
+    gbar[7] = k[105]*t0*t5
+    return _batch_output(gbar)
 
 
 def mass_matrix(q, pp):
@@ -2301,7 +2317,10 @@ def mass_matrix(q, pp):
 
 
 def _mass_matrix_batch(q, pp):
-    """mass_matrix at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """mass_matrix at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -2369,80 +2388,70 @@ def _mass_matrix_batch(q, pp):
     t60 = k[120]*t19
     t61 = k[2]*t9 + k[33]*t39 + t51
     t62 = k[43]*t9 + t51
-    M = np.zeros((count, 8, 8))
-    M[:, 0, 0] = k[106]
-    M[:, 0, 1] = 0.0
-    M[:, 0, 2] = 0.0
-    M[:, 0, 3] = t17
-    M[:, 0, 4] = t17
-    M[:, 0, 5] = t20*t21
-    M[:, 0, 6] = t19*t21
-    M[:, 0, 7] = k[107]*t22
-    M[:, 1, 0] = 0.0
-    M[:, 1, 1] = k[108]
-    M[:, 1, 2] = 0.0
-    M[:, 1, 3] = k[109]*t28
-    M[:, 1, 4] = k[109]*t27
-    M[:, 1, 5] = t20*t29
-    M[:, 1, 6] = t19*t29
-    M[:, 1, 7] = k[110]*t32
-    M[:, 2, 0] = 0.0
-    M[:, 2, 1] = 0.0
-    M[:, 2, 2] = k[111]
-    M[:, 2, 3] = 0.0
-    M[:, 2, 4] = 0.0
-    M[:, 2, 5] = k[112]*t34
-    M[:, 2, 6] = k[112]*t33
-    M[:, 2, 7] = k[113]*t35
-    M[:, 3, 0] = k[114]*t16
-    M[:, 3, 1] = k[114]*t28
-    M[:, 3, 2] = 0.0
-    M[:, 3, 3] = k[114]*(k[115] + k[19]*t23 + k[20]*t24 + k[23]*t30 + k[25]*t26 + t40)
-    M[:, 3, 4] = k[114]*t42
-    M[:, 3, 5] = k[114]*t46
-    M[:, 3, 6] = k[114]*t47
-    M[:, 3, 7] = k[114]*t50
-    M[:, 4, 0] = k[116]*t16
-    M[:, 4, 1] = k[116]*t27
-    M[:, 4, 2] = 0.0
-    M[:, 4, 3] = k[116]*t42
-    M[:, 4, 4] = (k[116]*(k[117] + k[34]*(k[45]*(t3*t3) + (t61*t61)) + k[42]*(t8*t8) + k[44]*(t62*t62)
+    M = np.zeros((8, 8, count))
+    M[0, 0] = k[106]
+    M[0, 3] = t17
+    M[0, 4] = t17
+    M[0, 5] = t20*t21
+    M[0, 6] = t19*t21
+    M[0, 7] = k[107]*t22
+    M[1, 1] = k[108]
+    M[1, 3] = k[109]*t28
+    M[1, 4] = k[109]*t27
+    M[1, 5] = t20*t29
+    M[1, 6] = t19*t29
+    M[1, 7] = k[110]*t32
+    M[2, 2] = k[111]
+    M[2, 5] = k[112]*t34
+    M[2, 6] = k[112]*t33
+    M[2, 7] = k[113]*t35
+    M[3, 0] = k[114]*t16
+    M[3, 1] = k[114]*t28
+    M[3, 3] = k[114]*(k[115] + k[19]*t23 + k[20]*t24 + k[23]*t30 + k[25]*t26 + t40)
+    M[3, 4] = k[114]*t42
+    M[3, 5] = k[114]*t46
+    M[3, 6] = k[114]*t47
+    M[3, 7] = k[114]*t50
+    M[4, 0] = k[116]*t16
+    M[4, 1] = k[116]*t27
+    M[4, 3] = k[116]*t42
+    M[4, 4] = (k[116]*(k[117] + k[34]*(k[45]*(t3*t3) + (t61*t61)) + k[42]*(t8*t8) + k[44]*(t62*t62)
          + k[46]*t36))
-    M[:, 4, 5] = t53*t54
-    M[:, 4, 6] = t52*t54
-    M[:, 4, 7] = k[116]*t49
-    M[:, 5, 0] = t4*t55
-    M[:, 5, 1] = t0*t55
-    M[:, 5, 2] = k[118]*t34
-    M[:, 5, 3] = k[118]*t46
-    M[:, 5, 4] = t53*t56
-    M[:, 5, 5] = k[118]*(k[119] + k[18]*t6 + k[24]*t2*t7 + t57)
-    M[:, 5, 6] = k[118]*t58
-    M[:, 5, 7] = t56*t59
-    M[:, 6, 0] = t4*t60
-    M[:, 6, 1] = t0*t60
-    M[:, 6, 2] = k[120]*t33
-    M[:, 6, 3] = k[120]*t47
-    M[:, 6, 4] = k[120]*t3*t52
-    M[:, 6, 5] = k[120]*t58
-    M[:, 6, 6] = k[120]*(k[121] + t57)
-    M[:, 6, 7] = k[122]*t3
-    M[:, 7, 0] = k[123]*t22
-    M[:, 7, 1] = k[124]*t32
-    M[:, 7, 2] = k[125]*t35
-    M[:, 7, 3] = k[123]*t50
-    M[:, 7, 4] = k[123]*t49
-    M[:, 7, 5] = k[123]*t3*t59
-    M[:, 7, 6] = k[126]*t3
-    M[:, 7, 7] = k[127]
-    return M
+    M[4, 5] = t53*t54
+    M[4, 6] = t52*t54
+    M[4, 7] = k[116]*t49
+    M[5, 0] = t4*t55
+    M[5, 1] = t0*t55
+    M[5, 2] = k[118]*t34
+    M[5, 3] = k[118]*t46
+    M[5, 4] = t53*t56
+    M[5, 5] = k[118]*(k[119] + k[18]*t6 + k[24]*t2*t7 + t57)
+    M[5, 6] = k[118]*t58
+    M[5, 7] = t56*t59
+    M[6, 0] = t4*t60
+    M[6, 1] = t0*t60
+    M[6, 2] = k[120]*t33
+    M[6, 3] = k[120]*t47
+    M[6, 4] = k[120]*t3*t52
+    M[6, 5] = k[120]*t58
+    M[6, 6] = k[120]*(k[121] + t57)
+    M[6, 7] = k[122]*t3
+    M[7, 0] = k[123]*t22
+    M[7, 1] = k[124]*t32
+    M[7, 2] = k[125]*t35
+    M[7, 3] = k[123]*t50
+    M[7, 4] = k[123]*t49
+    M[7, 5] = k[123]*t3*t59
+    M[7, 6] = k[126]*t3
+    M[7, 7] = k[127]
+    return _batch_output(M)
 
 
 def coriolis_matrix(q, mu, pp):
     """Reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
 
     C: (8, 8) row-major
-    569 operations (210 add, 351 mul, 4 sin, 4 cos), 155 temporaries.
+    549 operations (191 add, 350 mul, 4 sin, 4 cos), 163 temporaries.
     A batch of N states (numpy arrays of shape (N, 8), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -2464,218 +2473,228 @@ def coriolis_matrix(q, mu, pp):
     t12 = k[10]*t9
     t13 = t4*t7
     t14 = t13*t8
-    t15 = k[11]*t14 + k[12]*t10 + t4*(t11 + t12)
-    t16 = k[11]*t7
-    t17 = t16*t9
-    t18 = k[15]*t8 + t17
-    t19 = k[14]*t1 + t18
-    t20 = mu[5]*t19
-    t21 = mu[6]*t18
-    t22 = t10*t8 - t13
-    t23 = k[12]*t22
-    t24 = mu[4]*t15 + mu[7]*t23 + t0*(t20 + t21)
-    t25 = t0*t19
-    t26 = t16*t8
-    t27 = t12 + t26
-    t28 = t11 + t27
-    t29 = mu[5]*t4
-    t30 = mu[6]*t4
-    t31 = t3*t4
-    t32 = k[11]*t31
-    t33 = mu[7]*t9
-    t34 = t27*t30 + t32*t33
-    t35 = t0*t18
-    t36 = k[11]*t3*t9
-    t37 = k[12]*mu[7]
-    t38 = t7*t9
-    t39 = k[10]*t8 + k[12]*t38
-    t40 = t0*t16 + t32*t8
-    t41 = k[9]*t1 + t39
-    t42 = t0*t26 + t32
-    t43 = t0*(t11 + t12) + t42
-    t44 = mu[3]*t43
-    t45 = k[109]*(mu[4]*t43 + mu[7]*t40 + t29*t41 + t30*t39 + t44)
-    t46 = mu[5]*t0
-    t47 = t4*t41
-    t48 = mu[3]*t47
-    t49 = k[11]*t10
-    t50 = mu[6]*t0*t27 + t33*t49
-    t51 = t39*t4
-    t52 = mu[3]*t51
-    t53 = t49*t9
-    t54 = mu[3]*t40
-    t55 = t3*t8
-    t56 = t21 + t37*t55
-    t57 = mu[5]*t3
-    t58 = k[12]*t8
-    t59 = mu[6]*t3
-    t60 = k[12]*t14 + t4*(k[14]*t5 + k[15]*t9) + t49
-    t61 = t0*t5
-    t62 = t0*t9
-    t63 = k[29]*t31
-    t64 = t0*t7
-    t65 = k[29]*t64
-    t66 = t63 + t65*t8
-    t67 = k[52]*t61 + k[53]*t62 + t66
-    t68 = t1*t4
-    t69 = t4*t8
-    t70 = t13*t9
-    t71 = t5*t8
-    t72 = t8*t9
-    t73 = k[41]*t5
-    t74 = t7*(t8*t8)
-    t75 = t7*(t9*t9)
-    t76 = (t7*t7)
-    t77 = t72*t76
-    t78 = k[40]*t75 + k[48]*t77 + k[54]*t74 + k[56]*t71 + k[57]*t72 + t38*t73
-    t79 = k[30]*t70 + k[53]*t69 + t78
-    t80 = t1*t5
-    t81 = t1*t9
-    t82 = t7*t8
-    t83 = t1*t82
-    t84 = k[55]*t80 + k[56]*t81 + k[58]*t83
-    t85 = k[52]*t68 + t79 + t84
-    t86 = k[58]*t5
-    t87 = t3*t86
-    t88 = k[54]*t9
-    t89 = t3*t88
-    t90 = k[48]*t75
-    t91 = t3*t90 + t65 + t8*(t63 + t87 + t89)
-    t92 = mu[4]*t67 + mu[5]*t85 + mu[6]*t79 + mu[7]*t91
-    t93 = k[4]*t5
-    t94 = k[32]*t82 + k[3]*t9
-    t95 = k[34]*(k[0]*t0 + k[32]*t3)
-    t96 = k[38]*t62 + t94*t95
-    t97 = (t3*t3)
-    t98 = k[59]*t97
-    t99 = k[60]*t76
-    t100 = k[61] + t98 + t99
-    t101 = t9*(k[29]*t10 + t100)
-    t102 = mu[6]*t96 + mu[7]*t101
-    t103 = t3*(t8*(t86 + t88) + t90)
-    t104 = k[30]*t31
-    t105 = k[30]*t64
-    t106 = t78 + t84
-    t107 = t3*t7
-    t108 = k[1]*t5
-    t109 = k[2]*t9 + k[33]*t82 + t108
-    t110 = k[70]*t107 + k[71]*t109*t55
-    t111 = k[67]*t110
-    t112 = k[42]*t72
-    t113 = k[43]*t9 + t108
-    t114 = t113*t8
-    t115 = k[65]*t8 + k[66]*t38
-    t116 = k[67]*t109
-    t117 = k[69]*t114 + t112 + t115*t116
-    t118 = k[63]*t1
-    t119 = t113*(k[62]*t8 + t118)
-    t120 = t115 + t118
-    t121 = k[64]*t119 + k[68]*t80 + t112 + t116*t120
-    t122 = k[40]*t9
-    t123 = k[48]*t82 + t122
-    t124 = t100*t9
-    t125 = mu[7]*t124 + t123*t59
-    t126 = mu[7]*t3
-    t127 = mu[3]*t0
-    t128 = t1*t7
-    t129 = k[40]*t82 + t9*(k[72] + t98 + t99)
-    t130 = k[41]*t128 + t129
-    t131 = mu[7]*t130
-    t132 = k[17]*t72 + k[22]*t77 + k[40]*t74 + k[50]*t71 + k[54]*t75 + t38*t86
-    t133 = k[16]*t80 + k[41]*t83 + k[50]*t81
-    t134 = t132 + t133
-    t135 = k[28]*t69 + k[29]*t70 + t132
-    t136 = k[73]*t72
-    t137 = k[75]*t109
-    t138 = k[41]*t6
-    t139 = k[56]*t2 + t138*t7
-    t140 = k[34]*(k[76]*t7 + k[77]*t2)
-    t141 = mu[6]*t139 + t126*t140
-    t142 = mu[7]*t7
-    t143 = mu[7]*t129
-    t144 = k[22]*t107
-    t145 = mu[7]*t144
-    t146 = t73*t8
-    t147 = t122*t8
-    t148 = k[22]*t75
-    t149 = t3*(t146 + t147 + t148)
-    t150 = k[54]*t82 + t9*(k[59]*t76 + k[60]*t97 + k[61])
-    t151 = k[58]*t128 + t150
-    t152 = mu[5]*t151 + mu[6]*t150
-    t153 = k[48]*t107
-    t154 = mu[6]*t153
+    t15 = t11 + t12
+    t16 = k[11]*t14 + k[12]*t10 + t15*t4
+    t17 = k[11]*t7
+    t18 = t17*t9
+    t19 = k[15]*t8 + t18
+    t20 = k[14]*t1 + t19
+    t21 = mu[5]*t20
+    t22 = mu[6]*t19
+    t23 = t10*t8 - t13
+    t24 = k[12]*t23
+    t25 = mu[4]*t16 + mu[7]*t24 + t0*(t21 + t22)
+    t26 = t0*t20
+    t27 = t17*t8
+    t28 = t12 + t27
+    t29 = t11 + t28
+    t30 = mu[5]*t4
+    t31 = mu[6]*t4
+    t32 = t3*t4
+    t33 = k[11]*t32
+    t34 = mu[7]*t9
+    t35 = t28*t31 + t33*t34
+    t36 = t0*t19
+    t37 = k[11]*t3*t9
+    t38 = k[12]*mu[7]
+    t39 = t7*t9
+    t40 = k[10]*t8 + k[12]*t39
+    t41 = t0*t17 + t33*t8
+    t42 = k[9]*t1 + t40
+    t43 = t0*t27 + t33
+    t44 = t0*t15 + t43
+    t45 = mu[3]*t44
+    t46 = k[109]*(mu[4]*t44 + mu[7]*t41 + t30*t42 + t31*t40 + t45)
+    t47 = mu[5]*t0
+    t48 = t4*t42
+    t49 = mu[3]*t48
+    t50 = k[11]*t10
+    t51 = mu[6]*t0*t28 + t34*t50
+    t52 = t4*t40
+    t53 = mu[3]*t52
+    t54 = t50*t9
+    t55 = mu[3]*t41
+    t56 = t3*t8
+    t57 = t22 + t38*t56
+    t58 = mu[5]*t3
+    t59 = k[12]*t8
+    t60 = mu[6]*t3
+    t61 = k[12]*t14 + t4*(k[14]*t5 + k[15]*t9) + t50
+    t62 = t0*t5
+    t63 = t0*t9
+    t64 = k[29]*t32
+    t65 = t0*t7
+    t66 = k[29]*t65
+    t67 = t64 + t66*t8
+    t68 = k[52]*t62 + k[53]*t63 + t67
+    t69 = t1*t4
+    t70 = t4*t8
+    t71 = t13*t9
+    t72 = t5*t8
+    t73 = t8*t9
+    t74 = k[41]*t5
+    t75 = t7*(t8*t8)
+    t76 = t7*(t9*t9)
+    t77 = (t7*t7)
+    t78 = t73*t77
+    t79 = k[40]*t76 + k[48]*t78 + k[54]*t75 + k[56]*t72 + k[57]*t73 + t39*t74
+    t80 = k[30]*t71 + k[53]*t70 + t79
+    t81 = t1*t5
+    t82 = t1*t9
+    t83 = t7*t8
+    t84 = t1*t83
+    t85 = k[55]*t81 + k[56]*t82 + k[58]*t84
+    t86 = k[52]*t69 + t80 + t85
+    t87 = k[58]*t5
+    t88 = t3*t87
+    t89 = k[54]*t9
+    t90 = t3*t89
+    t91 = k[48]*t76
+    t92 = t88 + t90
+    t93 = t3*t91 + t66 + t8*(t64 + t92)
+    t94 = mu[4]*t68 + mu[5]*t86 + mu[6]*t80 + mu[7]*t93
+    t95 = k[4]*t5
+    t96 = k[32]*t83 + k[3]*t9
+    t97 = k[34]*(k[0]*t0 + k[32]*t3)
+    t98 = k[38]*t63 + t96*t97
+    t99 = (t3*t3)
+    t100 = k[59]*t99
+    t101 = k[60]*t77
+    t102 = t100 + t101
+    t103 = k[61] + t102
+    t104 = t9*(k[29]*t10 + t103)
+    t105 = mu[6]*t98 + mu[7]*t104
+    t106 = t87 + t89
+    t107 = t3*(t106*t8 + t91)
+    t108 = k[30]*t32
+    t109 = k[30]*t65
+    t110 = t79 + t85
+    t111 = t3*t7
+    t112 = k[1]*t5
+    t113 = k[2]*t9 + k[33]*t83 + t112
+    t114 = k[70]*t111 + k[71]*t113*t56
+    t115 = k[67]*t114
+    t116 = k[42]*t73
+    t117 = k[43]*t9 + t112
+    t118 = t117*t8
+    t119 = k[65]*t8 + k[66]*t39
+    t120 = k[67]*t113
+    t121 = k[69]*t118 + t116 + t119*t120
+    t122 = k[63]*t1
+    t123 = t117*(k[62]*t8 + t122)
+    t124 = t119 + t122
+    t125 = k[64]*t123 + k[68]*t81 + t116 + t120*t124
+    t126 = k[40]*t9
+    t127 = k[48]*t83 + t126
+    t128 = t103*t9
+    t129 = mu[7]*t128 + t127*t60
+    t130 = mu[7]*t3
+    t131 = mu[3]*t0
+    t132 = t1*t7
+    t133 = k[40]*t83 + t9*(k[72] + t102)
+    t134 = k[41]*t132 + t133
+    t135 = mu[7]*t134
+    t136 = k[17]*t73 + k[22]*t78 + k[40]*t75 + k[50]*t72 + k[54]*t76 + t39*t87
+    t137 = k[16]*t81 + k[41]*t84 + k[50]*t82
+    t138 = t136 + t137
+    t139 = k[28]*t70 + k[29]*t71 + t136
+    t140 = k[73]*t73
+    t141 = k[75]*t113
+    t142 = k[41]*t6
+    t143 = k[56]*t2 + t142*t7
+    t144 = k[34]*(k[76]*t7 + k[77]*t2)
+    t145 = mu[6]*t143 + t130*t144
+    t146 = mu[7]*t7
+    t147 = mu[7]*t133
+    t148 = k[22]*t111
+    t149 = mu[7]*t148
+    t150 = t74*t8
+    t151 = t126*t8
+    t152 = k[22]*t76
+    t153 = t3*(t150 + t151 + t152)
+    t154 = t153
+    t155 = k[54]*t83 + t9*(k[59]*t77 + k[60]*t99 + k[61])
+    t156 = k[58]*t132 + t155
+    t157 = mu[5]*t156 + mu[6]*t155
+    t158 = k[48]*t111
+    t159 = mu[6]*t158
+    t160 = mu[3] + mu[4]
+    t161 = mu[5] + mu[6]
+    t162 = t58 + t60
     C = np.zeros((8, 8))
     C[0, 0] = k[128]
     C[0, 1] = k[129]*mu[3]
     C[0, 2] = 0.0
-    C[0, 3] = k[107]*(mu[3]*(k[8] + t15) + t24)
-    C[0, 4] = k[107]*(mu[3]*t15 + t24)
-    C[0, 5] = k[107]*(t25*(mu[3] + mu[4]) + t28*t29 + t34)
-    C[0, 6] = k[107]*(t27*t29 + t34 + t35*(mu[3] + mu[4]))
-    C[0, 7] = k[107]*(t23*(mu[3] + mu[4]) + t36*(t29 + t30) + t37*(t10 - t14))
+    C[0, 3] = k[107]*(mu[3]*(k[8] + t16) + t25)
+    C[0, 4] = k[107]*(mu[3]*t16 + t25)
+    C[0, 5] = k[107]*(t160*t26 + t29*t30 + t35)
+    C[0, 6] = k[107]*(t160*t36 + t28*t30 + t35)
+    C[0, 7] = k[107]*(t160*t24 + t37*(t30 + t31) + t38*(t10 - t14))
     C[1, 0] = k[130]*mu[3]
     C[1, 1] = k[131]
     C[1, 2] = 0.0
-    C[1, 3] = t45
-    C[1, 4] = t45
-    C[1, 5] = k[109]*(mu[4]*t47 + t28*t46 + t48 + t50)
-    C[1, 6] = k[109]*(mu[4]*t51 + t27*t46 + t50 + t52)
-    C[1, 7] = k[109]*(mu[4]*t40 + mu[7]*t42 + t53*(mu[5] + mu[6]) + t54)
+    C[1, 3] = t46
+    C[1, 4] = t46
+    C[1, 5] = k[109]*(mu[4]*t48 + t29*t47 + t49 + t51)
+    C[1, 6] = k[109]*(mu[4]*t52 + t28*t47 + t51 + t53)
+    C[1, 7] = k[109]*(mu[4]*t41 + mu[7]*t43 + t161*t54 + t55)
     C[2, 0] = 0.0
     C[2, 1] = 0.0
     C[2, 2] = k[132]
     C[2, 3] = 0.0
     C[2, 4] = 0.0
-    C[2, 5] = k[112]*(t20 + t56)
-    C[2, 6] = k[112]*(mu[5]*t18 + t56)
-    C[2, 7] = k[112]*(mu[7]*t17 + t58*(t57 + t59))
-    C[3, 0] = k[114]*mu[3]*(k[13] + t60)
-    C[3, 1] = k[133]*t44
+    C[2, 5] = k[112]*(t21 + t57)
+    C[2, 6] = k[112]*(mu[5]*t19 + t57)
+    C[2, 7] = k[112]*(mu[7]*t18 + t162*t59)
+    C[3, 0] = k[114]*mu[3]*(k[13] + t61)
+    C[3, 1] = k[133]*t45
     C[3, 2] = 0.0
-    C[3, 3] = k[114]*(k[134] + t92)
-    C[3, 4] = k[114]*(mu[3]*t67 + t92)
-    C[3, 5] = (k[114]*(mu[5]*(k[36]*t0*(k[35]*t9 + t93) + k[37]*t61 + t95*(t93 + t94)) + t102
-         + t85*(mu[3] + mu[4])))
-    C[3, 6] = k[114]*(mu[5]*t96 + t102 + t79*(mu[3] + mu[4]))
-    C[3, 7] = k[114]*(mu[7]*(t66 + t87 + t89) + t101*(mu[5] + mu[6]) + t91*(mu[3] + mu[4]))
-    C[4, 0] = k[116]*mu[3]*t60
-    C[4, 1] = k[135]*t44
+    C[3, 3] = k[114]*(k[134] + t94)
+    C[3, 4] = k[114]*(mu[3]*t68 + t94)
+    C[3, 5] = k[114]*(mu[5]*(k[36]*t0*(k[35]*t9 + t95) + k[37]*t62 + t97*(t95 + t96)) + t105 + t160*t86)
+    C[3, 6] = k[114]*(mu[5]*t98 + t105 + t160*t80)
+    C[3, 7] = k[114]*(mu[7]*(t67 + t92) + t104*t161 + t160*t93)
+    C[4, 0] = k[116]*mu[3]*t61
+    C[4, 1] = k[135]*t45
     C[4, 2] = 0.0
-    C[4, 3] = (k[116]*(mu[3]*(k[27]*t61 + k[28]*t62 + t104 + t105*t8) + mu[5]*t106 + mu[6]*t78
-         + mu[7]*t103))
-    C[4, 4] = k[116]*(k[136] + mu[5]*t121 + mu[6]*t117 + mu[7]*t111)
-    C[4, 5] = k[116]*(mu[3]*t106 + mu[4]*t121 + t125 + t57*(t123 + t73))
-    C[4, 6] = k[116]*(mu[3]*t78 + mu[4]*t117 + t123*t57 + t125)
-    C[4, 7] = k[116]*(mu[3]*t103 + mu[4]*t111 + t124*(mu[5] + mu[6]) + t126*(t86 + t88))
-    C[5, 0] = k[118]*t127*t41
-    C[5, 1] = k[137]*t48
+    C[4, 3] = (k[116]*(mu[3]*(k[27]*t62 + k[28]*t63 + t108 + t109*t8) + mu[5]*t110 + mu[6]*t79
+         + mu[7]*t107))
+    C[4, 4] = k[116]*(k[136] + mu[5]*t125 + mu[6]*t121 + mu[7]*t115)
+    C[4, 5] = k[116]*(mu[3]*t110 + mu[4]*t125 + t129 + t58*(t127 + t74))
+    C[4, 6] = k[116]*(mu[3]*t79 + mu[4]*t121 + t127*t58 + t129)
+    C[4, 7] = k[116]*(mu[3]*t107 + mu[4]*t115 + t106*t130 + t128*t161)
+    C[5, 0] = k[118]*t131*t42
+    C[5, 1] = k[137]*t49
     C[5, 2] = 0.0
-    C[5, 3] = k[118]*(mu[3]*(k[27]*t68 + t133 + t135) + mu[4]*t134 + t131)
-    C[5, 4] = k[118]*(mu[3]*t134 + mu[4]*(k[46]*t80 + k[74]*t119 + t120*t137 + t136) + t131)
-    C[5, 5] = k[118]*(k[138] + t141)
-    C[5, 6] = k[118]*(mu[5]*t139 + t141)
-    C[5, 7] = k[118]*(t130*(mu[3] + mu[4]) + t140*(t57 + t59) + t142*(k[40] + t138))
-    C[6, 0] = k[120]*t127*t39
-    C[6, 1] = k[139]*t52
+    C[5, 3] = k[118]*(mu[3]*(k[27]*t69 + t137 + t139) + mu[4]*t138 + t135)
+    C[5, 4] = k[118]*(mu[3]*t138 + mu[4]*(k[46]*t81 + k[74]*t123 + t124*t141 + t140) + t135)
+    C[5, 5] = k[118]*(k[138] + t145)
+    C[5, 6] = k[118]*(mu[5]*t143 + t145)
+    C[5, 7] = k[118]*(t134*t160 + t144*t162 + t146*(k[40] + t142))
+    C[6, 0] = k[120]*t131*t40
+    C[6, 1] = k[139]*t53
     C[6, 2] = 0.0
-    C[6, 3] = k[120]*(mu[3]*t135 + mu[4]*t132 + t143)
-    C[6, 4] = k[120]*(mu[3]*t132 + mu[4]*(k[78]*t114 + t115*t137 + t136) + t143)
-    C[6, 5] = k[120]*(mu[5]*(k[50]*t2 + k[58]*t6*t7) + t145)
-    C[6, 6] = k[120]*(k[140] + t145)
-    C[6, 7] = k[120]*(k[40]*t142 + t129*(mu[3] + mu[4]) + t144*(mu[5] + mu[6]))
-    C[7, 0] = -k[124]*mu[3]*t22
-    C[7, 1] = k[141]*t54
+    C[6, 3] = k[120]*(mu[3]*t139 + mu[4]*t136 + t147)
+    C[6, 4] = k[120]*(mu[3]*t136 + mu[4]*(k[78]*t118 + t119*t141 + t140) + t147)
+    C[6, 5] = k[120]*(mu[5]*(k[50]*t2 + k[58]*t6*t7) + t149)
+    C[6, 6] = k[120]*(k[140] + t149)
+    C[6, 7] = k[120]*(k[40]*t146 + t133*t160 + t148*t161)
+    C[7, 0] = -k[124]*mu[3]*t23
+    C[7, 1] = k[141]*t55
     C[7, 2] = 0.0
-    C[7, 3] = k[123]*(mu[3]*(t104*t8 + t105 + t3*(t146 + t147 + t148)) + mu[4]*t149 + t152)
-    C[7, 4] = k[123]*(k[75]*mu[4]*t110 + mu[3]*t149 + t152)
-    C[7, 5] = k[123]*(k[34]*t57*(k[45]*t7 + k[79]*t2) + t151*(mu[3] + mu[4]) + t154)
-    C[7, 6] = k[123]*(mu[5]*t153 + t150*(mu[3] + mu[4]) + t154)
+    C[7, 3] = k[123]*(mu[3]*(t108*t8 + t109 + t153) + mu[4]*t154 + t157)
+    C[7, 4] = k[123]*(k[75]*mu[4]*t114 + mu[3]*t154 + t157)
+    C[7, 5] = k[123]*(k[34]*t58*(k[45]*t7 + k[79]*t2) + t156*t160 + t159)
+    C[7, 6] = k[123]*(mu[5]*t158 + t155*t160 + t159)
     C[7, 7] = k[142]
     return C
 
 
 def _coriolis_matrix_batch(q, mu, pp):
-    """coriolis_matrix at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """coriolis_matrix at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -2696,221 +2715,217 @@ def _coriolis_matrix_batch(q, mu, pp):
     t12 = k[10]*t9
     t13 = t4*t7
     t14 = t13*t8
-    t15 = k[11]*t14 + k[12]*t10 + t4*(t11 + t12)
-    t16 = k[11]*t7
-    t17 = t16*t9
-    t18 = k[15]*t8 + t17
-    t19 = k[14]*t1 + t18
-    t20 = mu[5]*t19
-    t21 = mu[6]*t18
-    t22 = t10*t8 - t13
-    t23 = k[12]*t22
-    t24 = mu[4]*t15 + mu[7]*t23 + t0*(t20 + t21)
-    t25 = t0*t19
-    t26 = t16*t8
-    t27 = t12 + t26
-    t28 = t11 + t27
-    t29 = mu[5]*t4
-    t30 = mu[6]*t4
-    t31 = t3*t4
-    t32 = k[11]*t31
-    t33 = mu[7]*t9
-    t34 = t27*t30 + t32*t33
-    t35 = t0*t18
-    t36 = k[11]*t3*t9
-    t37 = k[12]*mu[7]
-    t38 = t7*t9
-    t39 = k[10]*t8 + k[12]*t38
-    t40 = t0*t16 + t32*t8
-    t41 = k[9]*t1 + t39
-    t42 = t0*t26 + t32
-    t43 = t0*(t11 + t12) + t42
-    t44 = mu[3]*t43
-    t45 = k[109]*(mu[4]*t43 + mu[7]*t40 + t29*t41 + t30*t39 + t44)
-    t46 = mu[5]*t0
-    t47 = t4*t41
-    t48 = mu[3]*t47
-    t49 = k[11]*t10
-    t50 = mu[6]*t0*t27 + t33*t49
-    t51 = t39*t4
-    t52 = mu[3]*t51
-    t53 = t49*t9
-    t54 = mu[3]*t40
-    t55 = t3*t8
-    t56 = t21 + t37*t55
-    t57 = mu[5]*t3
-    t58 = k[12]*t8
-    t59 = mu[6]*t3
-    t60 = k[12]*t14 + t4*(k[14]*t5 + k[15]*t9) + t49
-    t61 = t0*t5
-    t62 = t0*t9
-    t63 = k[29]*t31
-    t64 = t0*t7
-    t65 = k[29]*t64
-    t66 = t63 + t65*t8
-    t67 = k[52]*t61 + k[53]*t62 + t66
-    t68 = t1*t4
-    t69 = t4*t8
-    t70 = t13*t9
-    t71 = t5*t8
-    t72 = t8*t9
-    t73 = k[41]*t5
-    t74 = t7*(t8*t8)
-    t75 = t7*(t9*t9)
-    t76 = (t7*t7)
-    t77 = t72*t76
-    t78 = k[40]*t75 + k[48]*t77 + k[54]*t74 + k[56]*t71 + k[57]*t72 + t38*t73
-    t79 = k[30]*t70 + k[53]*t69 + t78
-    t80 = t1*t5
-    t81 = t1*t9
-    t82 = t7*t8
-    t83 = t1*t82
-    t84 = k[55]*t80 + k[56]*t81 + k[58]*t83
-    t85 = k[52]*t68 + t79 + t84
-    t86 = k[58]*t5
-    t87 = t3*t86
-    t88 = k[54]*t9
-    t89 = t3*t88
-    t90 = k[48]*t75
-    t91 = t3*t90 + t65 + t8*(t63 + t87 + t89)
-    t92 = mu[4]*t67 + mu[5]*t85 + mu[6]*t79 + mu[7]*t91
-    t93 = k[4]*t5
-    t94 = k[32]*t82 + k[3]*t9
-    t95 = k[34]*(k[0]*t0 + k[32]*t3)
-    t96 = k[38]*t62 + t94*t95
-    t97 = (t3*t3)
-    t98 = k[59]*t97
-    t99 = k[60]*t76
-    t100 = k[61] + t98 + t99
-    t101 = t9*(k[29]*t10 + t100)
-    t102 = mu[6]*t96 + mu[7]*t101
-    t103 = t3*(t8*(t86 + t88) + t90)
-    t104 = k[30]*t31
-    t105 = k[30]*t64
-    t106 = t78 + t84
-    t107 = t3*t7
-    t108 = k[1]*t5
-    t109 = k[2]*t9 + k[33]*t82 + t108
-    t110 = k[70]*t107 + k[71]*t109*t55
-    t111 = k[67]*t110
-    t112 = k[42]*t72
-    t113 = k[43]*t9 + t108
-    t114 = t113*t8
-    t115 = k[65]*t8 + k[66]*t38
-    t116 = k[67]*t109
-    t117 = k[69]*t114 + t112 + t115*t116
-    t118 = k[63]*t1
-    t119 = t113*(k[62]*t8 + t118)
-    t120 = t115 + t118
-    t121 = k[64]*t119 + k[68]*t80 + t112 + t116*t120
-    t122 = k[40]*t9
-    t123 = k[48]*t82 + t122
-    t124 = t100*t9
-    t125 = mu[7]*t124 + t123*t59
-    t126 = mu[7]*t3
-    t127 = mu[3]*t0
-    t128 = t1*t7
-    t129 = k[40]*t82 + t9*(k[72] + t98 + t99)
-    t130 = k[41]*t128 + t129
-    t131 = mu[7]*t130
-    t132 = k[17]*t72 + k[22]*t77 + k[40]*t74 + k[50]*t71 + k[54]*t75 + t38*t86
-    t133 = k[16]*t80 + k[41]*t83 + k[50]*t81
-    t134 = t132 + t133
-    t135 = k[28]*t69 + k[29]*t70 + t132
-    t136 = k[73]*t72
-    t137 = k[75]*t109
-    t138 = k[41]*t6
-    t139 = k[56]*t2 + t138*t7
-    t140 = k[34]*(k[76]*t7 + k[77]*t2)
-    t141 = mu[6]*t139 + t126*t140
-    t142 = mu[7]*t7
-    t143 = mu[7]*t129
-    t144 = k[22]*t107
-    t145 = mu[7]*t144
-    t146 = t73*t8
-    t147 = t122*t8
-    t148 = k[22]*t75
-    t149 = t3*(t146 + t147 + t148)
-    t150 = k[54]*t82 + t9*(k[59]*t76 + k[60]*t97 + k[61])
-    t151 = k[58]*t128 + t150
-    t152 = mu[5]*t151 + mu[6]*t150
-    t153 = k[48]*t107
-    t154 = mu[6]*t153
-    C = np.zeros((count, 8, 8))
-    C[:, 0, 0] = k[128]
-    C[:, 0, 1] = k[129]*mu[3]
-    C[:, 0, 2] = 0.0
-    C[:, 0, 3] = k[107]*(mu[3]*(k[8] + t15) + t24)
-    C[:, 0, 4] = k[107]*(mu[3]*t15 + t24)
-    C[:, 0, 5] = k[107]*(t25*(mu[3] + mu[4]) + t28*t29 + t34)
-    C[:, 0, 6] = k[107]*(t27*t29 + t34 + t35*(mu[3] + mu[4]))
-    C[:, 0, 7] = k[107]*(t23*(mu[3] + mu[4]) + t36*(t29 + t30) + t37*(t10 - t14))
-    C[:, 1, 0] = k[130]*mu[3]
-    C[:, 1, 1] = k[131]
-    C[:, 1, 2] = 0.0
-    C[:, 1, 3] = t45
-    C[:, 1, 4] = t45
-    C[:, 1, 5] = k[109]*(mu[4]*t47 + t28*t46 + t48 + t50)
-    C[:, 1, 6] = k[109]*(mu[4]*t51 + t27*t46 + t50 + t52)
-    C[:, 1, 7] = k[109]*(mu[4]*t40 + mu[7]*t42 + t53*(mu[5] + mu[6]) + t54)
-    C[:, 2, 0] = 0.0
-    C[:, 2, 1] = 0.0
-    C[:, 2, 2] = k[132]
-    C[:, 2, 3] = 0.0
-    C[:, 2, 4] = 0.0
-    C[:, 2, 5] = k[112]*(t20 + t56)
-    C[:, 2, 6] = k[112]*(mu[5]*t18 + t56)
-    C[:, 2, 7] = k[112]*(mu[7]*t17 + t58*(t57 + t59))
-    C[:, 3, 0] = k[114]*mu[3]*(k[13] + t60)
-    C[:, 3, 1] = k[133]*t44
-    C[:, 3, 2] = 0.0
-    C[:, 3, 3] = k[114]*(k[134] + t92)
-    C[:, 3, 4] = k[114]*(mu[3]*t67 + t92)
-    C[:, 3, 5] = (k[114]*(mu[5]*(k[36]*t0*(k[35]*t9 + t93) + k[37]*t61 + t95*(t93 + t94)) + t102
-         + t85*(mu[3] + mu[4])))
-    C[:, 3, 6] = k[114]*(mu[5]*t96 + t102 + t79*(mu[3] + mu[4]))
-    C[:, 3, 7] = k[114]*(mu[7]*(t66 + t87 + t89) + t101*(mu[5] + mu[6]) + t91*(mu[3] + mu[4]))
-    C[:, 4, 0] = k[116]*mu[3]*t60
-    C[:, 4, 1] = k[135]*t44
-    C[:, 4, 2] = 0.0
-    C[:, 4, 3] = (k[116]*(mu[3]*(k[27]*t61 + k[28]*t62 + t104 + t105*t8) + mu[5]*t106 + mu[6]*t78
-         + mu[7]*t103))
-    C[:, 4, 4] = k[116]*(k[136] + mu[5]*t121 + mu[6]*t117 + mu[7]*t111)
-    C[:, 4, 5] = k[116]*(mu[3]*t106 + mu[4]*t121 + t125 + t57*(t123 + t73))
-    C[:, 4, 6] = k[116]*(mu[3]*t78 + mu[4]*t117 + t123*t57 + t125)
-    C[:, 4, 7] = k[116]*(mu[3]*t103 + mu[4]*t111 + t124*(mu[5] + mu[6]) + t126*(t86 + t88))
-    C[:, 5, 0] = k[118]*t127*t41
-    C[:, 5, 1] = k[137]*t48
-    C[:, 5, 2] = 0.0
-    C[:, 5, 3] = k[118]*(mu[3]*(k[27]*t68 + t133 + t135) + mu[4]*t134 + t131)
-    C[:, 5, 4] = k[118]*(mu[3]*t134 + mu[4]*(k[46]*t80 + k[74]*t119 + t120*t137 + t136) + t131)
-    C[:, 5, 5] = k[118]*(k[138] + t141)
-    C[:, 5, 6] = k[118]*(mu[5]*t139 + t141)
-    C[:, 5, 7] = k[118]*(t130*(mu[3] + mu[4]) + t140*(t57 + t59) + t142*(k[40] + t138))
-    C[:, 6, 0] = k[120]*t127*t39
-    C[:, 6, 1] = k[139]*t52
-    C[:, 6, 2] = 0.0
-    C[:, 6, 3] = k[120]*(mu[3]*t135 + mu[4]*t132 + t143)
-    C[:, 6, 4] = k[120]*(mu[3]*t132 + mu[4]*(k[78]*t114 + t115*t137 + t136) + t143)
-    C[:, 6, 5] = k[120]*(mu[5]*(k[50]*t2 + k[58]*t6*t7) + t145)
-    C[:, 6, 6] = k[120]*(k[140] + t145)
-    C[:, 6, 7] = k[120]*(k[40]*t142 + t129*(mu[3] + mu[4]) + t144*(mu[5] + mu[6]))
-    C[:, 7, 0] = -k[124]*mu[3]*t22
-    C[:, 7, 1] = k[141]*t54
-    C[:, 7, 2] = 0.0
-    C[:, 7, 3] = k[123]*(mu[3]*(t104*t8 + t105 + t3*(t146 + t147 + t148)) + mu[4]*t149 + t152)
-    C[:, 7, 4] = k[123]*(k[75]*mu[4]*t110 + mu[3]*t149 + t152)
-    C[:, 7, 5] = k[123]*(k[34]*t57*(k[45]*t7 + k[79]*t2) + t151*(mu[3] + mu[4]) + t154)
-    C[:, 7, 6] = k[123]*(mu[5]*t153 + t150*(mu[3] + mu[4]) + t154)
-    C[:, 7, 7] = k[142]
-    return C
+    t15 = t11 + t12
+    t16 = k[11]*t14 + k[12]*t10 + t15*t4
+    t17 = k[11]*t7
+    t18 = t17*t9
+    t19 = k[15]*t8 + t18
+    t20 = k[14]*t1 + t19
+    t21 = mu[5]*t20
+    t22 = mu[6]*t19
+    t23 = t10*t8 - t13
+    t24 = k[12]*t23
+    t25 = mu[4]*t16 + mu[7]*t24 + t0*(t21 + t22)
+    t26 = t0*t20
+    t27 = t17*t8
+    t28 = t12 + t27
+    t29 = t11 + t28
+    t30 = mu[5]*t4
+    t31 = mu[6]*t4
+    t32 = t3*t4
+    t33 = k[11]*t32
+    t34 = mu[7]*t9
+    t35 = t28*t31 + t33*t34
+    t36 = t0*t19
+    t37 = k[11]*t3*t9
+    t38 = k[12]*mu[7]
+    t39 = t7*t9
+    t40 = k[10]*t8 + k[12]*t39
+    t41 = t0*t17 + t33*t8
+    t42 = k[9]*t1 + t40
+    t43 = t0*t27 + t33
+    t44 = t0*t15 + t43
+    t45 = mu[3]*t44
+    t46 = k[109]*(mu[4]*t44 + mu[7]*t41 + t30*t42 + t31*t40 + t45)
+    t47 = mu[5]*t0
+    t48 = t4*t42
+    t49 = mu[3]*t48
+    t50 = k[11]*t10
+    t51 = mu[6]*t0*t28 + t34*t50
+    t52 = t4*t40
+    t53 = mu[3]*t52
+    t54 = t50*t9
+    t55 = mu[3]*t41
+    t56 = t3*t8
+    t57 = t22 + t38*t56
+    t58 = mu[5]*t3
+    t59 = k[12]*t8
+    t60 = mu[6]*t3
+    t61 = k[12]*t14 + t4*(k[14]*t5 + k[15]*t9) + t50
+    t62 = t0*t5
+    t63 = t0*t9
+    t64 = k[29]*t32
+    t65 = t0*t7
+    t66 = k[29]*t65
+    t67 = t64 + t66*t8
+    t68 = k[52]*t62 + k[53]*t63 + t67
+    t69 = t1*t4
+    t70 = t4*t8
+    t71 = t13*t9
+    t72 = t5*t8
+    t73 = t8*t9
+    t74 = k[41]*t5
+    t75 = t7*(t8*t8)
+    t76 = t7*(t9*t9)
+    t77 = (t7*t7)
+    t78 = t73*t77
+    t79 = k[40]*t76 + k[48]*t78 + k[54]*t75 + k[56]*t72 + k[57]*t73 + t39*t74
+    t80 = k[30]*t71 + k[53]*t70 + t79
+    t81 = t1*t5
+    t82 = t1*t9
+    t83 = t7*t8
+    t84 = t1*t83
+    t85 = k[55]*t81 + k[56]*t82 + k[58]*t84
+    t86 = k[52]*t69 + t80 + t85
+    t87 = k[58]*t5
+    t88 = t3*t87
+    t89 = k[54]*t9
+    t90 = t3*t89
+    t91 = k[48]*t76
+    t92 = t88 + t90
+    t93 = t3*t91 + t66 + t8*(t64 + t92)
+    t94 = mu[4]*t68 + mu[5]*t86 + mu[6]*t80 + mu[7]*t93
+    t95 = k[4]*t5
+    t96 = k[32]*t83 + k[3]*t9
+    t97 = k[34]*(k[0]*t0 + k[32]*t3)
+    t98 = k[38]*t63 + t96*t97
+    t99 = (t3*t3)
+    t100 = k[59]*t99
+    t101 = k[60]*t77
+    t102 = t100 + t101
+    t103 = k[61] + t102
+    t104 = t9*(k[29]*t10 + t103)
+    t105 = mu[6]*t98 + mu[7]*t104
+    t106 = t87 + t89
+    t107 = t3*(t106*t8 + t91)
+    t108 = k[30]*t32
+    t109 = k[30]*t65
+    t110 = t79 + t85
+    t111 = t3*t7
+    t112 = k[1]*t5
+    t113 = k[2]*t9 + k[33]*t83 + t112
+    t114 = k[70]*t111 + k[71]*t113*t56
+    t115 = k[67]*t114
+    t116 = k[42]*t73
+    t117 = k[43]*t9 + t112
+    t118 = t117*t8
+    t119 = k[65]*t8 + k[66]*t39
+    t120 = k[67]*t113
+    t121 = k[69]*t118 + t116 + t119*t120
+    t122 = k[63]*t1
+    t123 = t117*(k[62]*t8 + t122)
+    t124 = t119 + t122
+    t125 = k[64]*t123 + k[68]*t81 + t116 + t120*t124
+    t126 = k[40]*t9
+    t127 = k[48]*t83 + t126
+    t128 = t103*t9
+    t129 = mu[7]*t128 + t127*t60
+    t130 = mu[7]*t3
+    t131 = mu[3]*t0
+    t132 = t1*t7
+    t133 = k[40]*t83 + t9*(k[72] + t102)
+    t134 = k[41]*t132 + t133
+    t135 = mu[7]*t134
+    t136 = k[17]*t73 + k[22]*t78 + k[40]*t75 + k[50]*t72 + k[54]*t76 + t39*t87
+    t137 = k[16]*t81 + k[41]*t84 + k[50]*t82
+    t138 = t136 + t137
+    t139 = k[28]*t70 + k[29]*t71 + t136
+    t140 = k[73]*t73
+    t141 = k[75]*t113
+    t142 = k[41]*t6
+    t143 = k[56]*t2 + t142*t7
+    t144 = k[34]*(k[76]*t7 + k[77]*t2)
+    t145 = mu[6]*t143 + t130*t144
+    t146 = mu[7]*t7
+    t147 = mu[7]*t133
+    t148 = k[22]*t111
+    t149 = mu[7]*t148
+    t150 = t74*t8
+    t151 = t126*t8
+    t152 = k[22]*t76
+    t153 = t3*(t150 + t151 + t152)
+    t154 = t153
+    t155 = k[54]*t83 + t9*(k[59]*t77 + k[60]*t99 + k[61])
+    t156 = k[58]*t132 + t155
+    t157 = mu[5]*t156 + mu[6]*t155
+    t158 = k[48]*t111
+    t159 = mu[6]*t158
+    t160 = mu[3] + mu[4]
+    t161 = mu[5] + mu[6]
+    t162 = t58 + t60
+    C = np.zeros((8, 8, count))
+    C[0, 0] = k[128]
+    C[0, 1] = k[129]*mu[3]
+    C[0, 3] = k[107]*(mu[3]*(k[8] + t16) + t25)
+    C[0, 4] = k[107]*(mu[3]*t16 + t25)
+    C[0, 5] = k[107]*(t160*t26 + t29*t30 + t35)
+    C[0, 6] = k[107]*(t160*t36 + t28*t30 + t35)
+    C[0, 7] = k[107]*(t160*t24 + t37*(t30 + t31) + t38*(t10 - t14))
+    C[1, 0] = k[130]*mu[3]
+    C[1, 1] = k[131]
+    C[1, 3] = t46
+    C[1, 4] = t46
+    C[1, 5] = k[109]*(mu[4]*t48 + t29*t47 + t49 + t51)
+    C[1, 6] = k[109]*(mu[4]*t52 + t28*t47 + t51 + t53)
+    C[1, 7] = k[109]*(mu[4]*t41 + mu[7]*t43 + t161*t54 + t55)
+    C[2, 2] = k[132]
+    C[2, 5] = k[112]*(t21 + t57)
+    C[2, 6] = k[112]*(mu[5]*t19 + t57)
+    C[2, 7] = k[112]*(mu[7]*t18 + t162*t59)
+    C[3, 0] = k[114]*mu[3]*(k[13] + t61)
+    C[3, 1] = k[133]*t45
+    C[3, 3] = k[114]*(k[134] + t94)
+    C[3, 4] = k[114]*(mu[3]*t68 + t94)
+    C[3, 5] = k[114]*(mu[5]*(k[36]*t0*(k[35]*t9 + t95) + k[37]*t62 + t97*(t95 + t96)) + t105 + t160*t86)
+    C[3, 6] = k[114]*(mu[5]*t98 + t105 + t160*t80)
+    C[3, 7] = k[114]*(mu[7]*(t67 + t92) + t104*t161 + t160*t93)
+    C[4, 0] = k[116]*mu[3]*t61
+    C[4, 1] = k[135]*t45
+    C[4, 3] = (k[116]*(mu[3]*(k[27]*t62 + k[28]*t63 + t108 + t109*t8) + mu[5]*t110 + mu[6]*t79
+         + mu[7]*t107))
+    C[4, 4] = k[116]*(k[136] + mu[5]*t125 + mu[6]*t121 + mu[7]*t115)
+    C[4, 5] = k[116]*(mu[3]*t110 + mu[4]*t125 + t129 + t58*(t127 + t74))
+    C[4, 6] = k[116]*(mu[3]*t79 + mu[4]*t121 + t127*t58 + t129)
+    C[4, 7] = k[116]*(mu[3]*t107 + mu[4]*t115 + t106*t130 + t128*t161)
+    C[5, 0] = k[118]*t131*t42
+    C[5, 1] = k[137]*t49
+    C[5, 3] = k[118]*(mu[3]*(k[27]*t69 + t137 + t139) + mu[4]*t138 + t135)
+    C[5, 4] = k[118]*(mu[3]*t138 + mu[4]*(k[46]*t81 + k[74]*t123 + t124*t141 + t140) + t135)
+    C[5, 5] = k[118]*(k[138] + t145)
+    C[5, 6] = k[118]*(mu[5]*t143 + t145)
+    C[5, 7] = k[118]*(t134*t160 + t144*t162 + t146*(k[40] + t142))
+    C[6, 0] = k[120]*t131*t40
+    C[6, 1] = k[139]*t53
+    C[6, 3] = k[120]*(mu[3]*t139 + mu[4]*t136 + t147)
+    C[6, 4] = k[120]*(mu[3]*t136 + mu[4]*(k[78]*t118 + t119*t141 + t140) + t147)
+    C[6, 5] = k[120]*(mu[5]*(k[50]*t2 + k[58]*t6*t7) + t149)
+    C[6, 6] = k[120]*(k[140] + t149)
+    C[6, 7] = k[120]*(k[40]*t146 + t133*t160 + t148*t161)
+    C[7, 0] = -k[124]*mu[3]*t23
+    C[7, 1] = k[141]*t55
+    C[7, 3] = k[123]*(mu[3]*(t108*t8 + t109 + t153) + mu[4]*t154 + t157)
+    C[7, 4] = k[123]*(k[75]*mu[4]*t114 + mu[3]*t154 + t157)
+    C[7, 5] = k[123]*(k[34]*t58*(k[45]*t7 + k[79]*t2) + t156*t160 + t159)
+    C[7, 6] = k[123]*(mu[5]*t158 + t155*t160 + t159)
+    C[7, 7] = k[142]
+    return _batch_output(C)
 
 
 def coriolis_mu(q, mu, pp):
     """C(q, mu) mu (paper eq. 49).
 
     C_mu: (8,) velocity-dependent terms
-    597 operations (233 add, 356 mul, 4 sin, 4 cos), 147 temporaries.
+    575 operations (211 add, 356 mul, 4 sin, 4 cos), 159 temporaries.
     A batch of N states (numpy arrays of shape (N, 8), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -2966,139 +2981,151 @@ def coriolis_mu(q, mu, pp):
     t46 = k[81]*t9
     t47 = mu[3]*mu[4]
     t48 = (mu[4]*mu[4])
-    t49 = k[11]*t37 + k[12]*t32 + t4*(t17 + t39)
-    t50 = (mu[3]*mu[3])
-    t51 = mu[0]*mu[3]
-    t52 = k[83]*t32*t9
-    t53 = k[83]*t7
-    t54 = t0*t53
-    t55 = mu[7]*(t13*t8 + t54)
-    t56 = t7*t9
-    t57 = k[10]*t8 + k[12]*t56
-    t58 = t30*t57
-    t59 = k[11]*t12
-    t60 = t0*t19 + t59
-    t61 = k[9]*t1 + t57
-    t62 = t30*t61
-    t63 = t0*(t17 + t39) + t60
-    t64 = t3*t8
-    t65 = t34*t64
-    t66 = t0*t5
-    t67 = t0*t9
-    t68 = k[23]*t12
-    t69 = t7*t8
-    t70 = t0*t69
-    t71 = (t3*t3)
-    t72 = (t7*t7)
-    t73 = k[59]*t71 + k[60]*t72 + k[61]
-    t74 = 2.0*mu[7]
-    t75 = t74*t9
-    t76 = t75*(k[29]*t32 + t73)
-    t77 = k[29]*(t12 + t70)
-    t78 = k[58]*t5
-    t79 = k[54]*t9
-    t80 = k[11]*t32 + k[12]*t37 + t4*(k[14]*t5 + k[15]*t9)
-    t81 = -t10*t63
-    t82 = k[0]*t0 + k[32]*t3
-    t83 = k[32]*t69 + k[3]*t9
-    t84 = k[34]*t82
-    t85 = t0*t7
-    t86 = t5*t8
-    t87 = t8*t9
-    t88 = t7*(t9*t9)
-    t89 = mu[7]*(k[23]*t85 + t3*(k[87]*t87 + k[91]*t88 + k[92]*t86) + t68*t8)
-    t90 = k[4]*t5
-    t91 = t4*t8
-    t92 = t31*t9
-    t93 = t5*t56
-    t94 = t7*(t8*t8)
-    t95 = t72*t87
-    t96 = k[21]*t88 + k[24]*t93 + k[87]*t94 + k[89]*t86 + k[90]*t87 + k[91]*t95
-    t97 = k[25]*t92 + k[86]*t91 + t96
-    t98 = mu[6]*t97
-    t99 = t1*t4
-    t100 = t1*t5
-    t101 = t1*t9
-    t102 = k[92]*t1
-    t103 = k[88]*t100 + k[89]*t101 + t102*t69
-    t104 = mu[5]*(k[85]*t99 + t103 + t97)
-    t105 = k[40]*t9
-    t106 = k[48]*t69 + t105
-    t107 = t16*t3
-    t108 = 2.0*t3
-    t109 = k[41]*t5
-    t110 = t3*t38
-    t111 = t73*t75
-    t112 = k[30]*t12
-    t113 = t3*t7
-    t114 = k[1]*t5
-    t115 = k[2]*t9 + k[33]*t69 + t114
-    t116 = k[70]*t113 + k[71]*t115*t64
-    t117 = k[95]*t87
-    t118 = k[43]*t9 + t114
-    t119 = t118*t8
-    t120 = k[65]*t8 + k[66]*t56
-    t121 = k[34]*t115
-    t122 = k[63]*t1
-    t123 = t118*(k[62]*t8 + t122)
-    t124 = t120 + t122
-    t125 = k[41]*t6
-    t126 = t36*t7
-    t127 = k[24]*t7
-    t128 = k[93]*t3*(k[76]*t7 + k[77]*t2)
-    t129 = t0*t51
-    t130 = t10*t4
-    t131 = k[48]*t9
-    t132 = k[22]*t9
-    t133 = k[101]*t9 + k[21]*t69 + t131*t71 + t132*t72
-    t134 = mu[7]*(t1*t127 + t133)
-    t135 = t1*t69
-    t136 = k[100]*t95 + k[18]*t86 + k[21]*t94 + k[87]*t88 + k[92]*t93 + k[99]*t87
-    t137 = k[73]*t87
-    t138 = k[75]*t115
-    t139 = k[17]*t87 + k[22]*t95 + k[28]*t91 + k[29]*t92 + k[40]*t94 + k[50]*t86 + k[54]*t88 + t56*t78
-    t140 = k[100]*t113
-    t141 = mu[7]*t133
-    t142 = t109*t8
-    t143 = t105*t8
-    t144 = k[22]*t88
-    t145 = k[39]*t9 + k[87]*t69 + t131*t72 + t132*t71
-    t146 = t102*t7 + t145
+    t49 = t17 + t39
+    t50 = k[11]*t37 + k[12]*t32 + t4*t49
+    t51 = (mu[3]*mu[3])
+    t52 = mu[0]*mu[3]
+    t53 = k[83]*t32*t9
+    t54 = k[83]*t7
+    t55 = t0*t54
+    t56 = mu[7]*(t13*t8 + t55)
+    t57 = t7*t9
+    t58 = k[10]*t8 + k[12]*t57
+    t59 = t30*t58
+    t60 = k[11]*t12
+    t61 = t0*t19 + t60
+    t62 = k[9]*t1 + t58
+    t63 = t30*t62
+    t64 = t0*t49 + t61
+    t65 = t3*t8
+    t66 = t34*t65
+    t67 = t0*t5
+    t68 = t0*t9
+    t69 = k[23]*t12
+    t70 = t7*t8
+    t71 = t0*t70
+    t72 = (t3*t3)
+    t73 = (t7*t7)
+    t74 = k[59]*t72 + k[60]*t73 + k[61]
+    t75 = 2.0*mu[7]
+    t76 = t75*t9
+    t77 = t76*(k[29]*t32 + t74)
+    t78 = k[29]*(t12 + t71)
+    t79 = k[58]*t5
+    t80 = k[54]*t9
+    t81 = k[11]*t32 + k[12]*t37 + t4*(k[14]*t5 + k[15]*t9)
+    t82 = -t10*t64
+    t83 = k[0]*t0 + k[32]*t3
+    t84 = k[32]*t70 + k[3]*t9
+    t85 = k[34]*t83
+    t86 = t0*t7
+    t87 = t5*t8
+    t88 = t8*t9
+    t89 = t7*(t9*t9)
+    t90 = mu[7]*(k[23]*t86 + t3*(k[87]*t88 + k[91]*t89 + k[92]*t87) + t69*t8)
+    t91 = k[4]*t5
+    t92 = t4*t8
+    t93 = t31*t9
+    t94 = t5*t57
+    t95 = t7*(t8*t8)
+    t96 = t73*t88
+    t97 = k[21]*t89 + k[24]*t94 + k[87]*t95 + k[89]*t87 + k[90]*t88 + k[91]*t96
+    t98 = k[25]*t93 + k[86]*t92 + t97
+    t99 = mu[6]*t98
+    t100 = t1*t4
+    t101 = t1*t5
+    t102 = t1*t9
+    t103 = k[92]*t1
+    t104 = k[88]*t101 + k[89]*t102 + t103*t70
+    t105 = mu[5]*(k[85]*t100 + t104 + t98)
+    t106 = k[40]*t9
+    t107 = k[48]*t70 + t106
+    t108 = t16*t3
+    t109 = 2.0*t3
+    t110 = k[41]*t5
+    t111 = t3*t38
+    t112 = t74*t76
+    t113 = k[30]*t12
+    t114 = t3*t7
+    t115 = k[1]*t5
+    t116 = k[2]*t9 + k[33]*t70 + t115
+    t117 = k[70]*t114 + k[71]*t116*t65
+    t118 = k[95]*t88
+    t119 = k[43]*t9 + t115
+    t120 = t119*t8
+    t121 = k[65]*t8 + k[66]*t57
+    t122 = k[34]*t116
+    t123 = k[63]*t1
+    t124 = t119*(k[62]*t8 + t123)
+    t125 = t121 + t123
+    t126 = k[41]*t6
+    t127 = t36*t7
+    t128 = k[24]*t7
+    t129 = k[93]*t3*(k[76]*t7 + k[77]*t2)
+    t130 = t0*t52
+    t131 = t10*t4
+    t132 = k[48]*t9
+    t133 = k[22]*t9
+    t134 = k[101]*t9 + k[21]*t70 + t132*t72 + t133*t73
+    t135 = mu[7]*(t1*t128 + t134)
+    t136 = t1*t70
+    t137 = k[100]*t96 + k[18]*t87 + k[21]*t95 + k[87]*t89 + k[92]*t94 + k[99]*t88
+    t138 = k[73]*t88
+    t139 = k[75]*t116
+    t140 = k[17]*t88 + k[22]*t96 + k[28]*t92 + k[29]*t93 + k[40]*t95 + k[50]*t87 + k[54]*t89 + t57*t79
+    t141 = k[100]*t114
+    t142 = mu[7]*t134
+    t143 = t110*t8
+    t144 = t106*t8
+    t145 = k[22]*t89
+    t146 = k[39]*t9 + k[87]*t70 + t132*t73 + t133*t72
+    t147 = t103*t7 + t146
+    t148 = t22 + t27
+    t149 = mu[3] + mu[4]
+    t150 = t41 + t44
+    t151 = t11 + t15
+    t152 = t21 + t40
+    t153 = t45 + t46
+    t154 = mu[5] + mu[6]
+    t155 = t105 + t90 + t99
+    t156 = t79 + t80
+    t157 = t130 - t131
+    t158 = t143 + t144 + t145
     C_mu = np.zeros(8)
-    C_mu[0] = (k[107]*(k[12]*t36*(t32 - t37) + k[143]*mu[0] + k[144]*t10 + t14*(t11 + t15)
-         + t26*(t22 + t27) + t29*t30 + t35*(mu[3] + mu[4]) + t4*(t21 + t40) + t43*(t41 + t44)
-         + t47*(k[82]*t32 + k[83]*t37 + t4*(t45 + t46)) + t48*t49 + t50*(k[8] + t49)))
-    C_mu[1] = (k[109]*(k[145]*mu[1] + k[7]*t51 + t0*(t21 + t40) + t25*t29 + t36*t60
-         + t47*(t0*(t45 + t46) + t13 + t54*t8) + t52*(t11 + t15) + t55*(mu[3] + mu[4])
-         + t58*(t22 + t27) + t62*(t41 + t44) + t63*(t48 + t50)))
-    C_mu[2] = (k[112]*(k[146]*mu[2] + t16*t24 + t23*t36 + t28*(k[84]*t8 + t53*t9) + t38*t42
-         + t65*(mu[5] + mu[6])))
-    C_mu[3] = (k[114]*(mu[3]*(k[134] + t104 + t89 + t98) + mu[4]*(t104 + t89 + t98)
-         + t16*(k[38]*t67 + t83*t84) + t28*(k[93]*t82*t83 + k[94]*t67) + t36*(t3*(t78 + t79) + t77)
-         + t38*(k[36]*t0*(k[35]*t9 + t90) + k[37]*t66 + t84*(t83 + t90))
-         + t47*(k[23]*t70 + k[85]*t66 + k[86]*t67 + t68) + t48*(k[52]*t66 + k[53]*t67 + t77)
-         + t51*(k[13] + t80) + t76*(mu[5] + mu[6]) + t81))
-    C_mu[4] = (k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t116) + t106*(t107 + t108*t28) + t110*(t106 + t109)
-         + t111*(mu[5] + mu[6]) + t22*t96 + t27*(k[97]*t119 + t117 + t120*t121)
-         + t3*(mu[3]*t74*(k[48]*t88 + t8*(t78 + t79)) + t36*(t78 + t79)) + t41*(t103 + t96)
-         + t44*(k[44]*t123 + k[96]*t100 + t117 + t121*t124)
-         + t50*(k[27]*t66 + k[28]*t67 + k[30]*t70 + t112) + t51*t80 + t81))
-    C_mu[5] = (k[118]*(k[138]*mu[5] + t126*(k[40] + t125) + t128*(t11 + t15) + t134*(mu[3] + mu[4])
-         + t16*(k[56]*t2 + t125*t7) + t28*(k[89]*t2 + t127*t6)
-         + t47*(k[18]*t101 + k[24]*t135 + k[98]*t100 + t136)
-         + t48*(k[46]*t100 + k[74]*t123 + t124*t138 + t137)
-         + t50*(k[16]*t100 + k[27]*t99 + k[41]*t135 + k[50]*t101 + t139) + t61*(t129 - t130)))
-    C_mu[6] = (k[120]*(k[140]*mu[6] + k[40]*t126 + t136*t47 + t139*t50 + t140*(t11 + t15)
-         + t141*(mu[3] + mu[4]) + t38*(k[50]*t2 + k[58]*t6*t7) + t48*(k[78]*t119 + t120*t138 + t137)
-         + t57*(t129 - t130)))
-    C_mu[7] = (k[123]*(-k[12]*t33*t51 + k[147]*mu[7] + k[34]*t110*(k[45]*t7 + k[79]*t2) + k[48]*t107*t7
-         + k[75]*t116*t48 + k[91]*t113*t28 - t10*(t0*t18 + t59*t8) + t108*t47*(t142 + t143 + t144)
-         + t145*(t22 + t27) + t146*(t41 + t44) + t50*(k[30]*t85 + t112*t8 + t3*(t142 + t143 + t144))))
+    C_mu[0] = (k[107]*(k[12]*t36*(t32 - t37) + k[143]*mu[0] + k[144]*t10 + t14*t151 + t148*t26 + t149*t35
+         + t150*t43 + t152*t4 + t29*t30 + t47*(k[82]*t32 + k[83]*t37 + t153*t4) + t48*t50
+         + t51*(k[8] + t50)))
+    C_mu[1] = (k[109]*(k[145]*mu[1] + k[7]*t52 + t0*t152 + t148*t59 + t149*t56 + t150*t63 + t151*t53
+         + t25*t29 + t36*t61 + t47*(t0*t153 + t13 + t55*t8) + t64*(t48 + t51)))
+    C_mu[2] = k[112]*(k[146]*mu[2] + t154*t66 + t16*t24 + t23*t36 + t28*(k[84]*t8 + t54*t9) + t38*t42)
+    C_mu[3] = (k[114]*(mu[3]*(k[134] + t155) + mu[4]*t155 + t154*t77 + t16*(k[38]*t68 + t84*t85)
+         + t28*(k[93]*t83*t84 + k[94]*t68) + t36*(t156*t3 + t78)
+         + t38*(k[36]*t0*(k[35]*t9 + t91) + k[37]*t67 + t85*(t84 + t91))
+         + t47*(k[23]*t71 + k[85]*t67 + k[86]*t68 + t69) + t48*(k[52]*t67 + k[53]*t68 + t78)
+         + t52*(k[13] + t81) + t82))
+    C_mu[4] = (k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t117) + t107*(t108 + t109*t28) + t111*(t107 + t110)
+         + t112*t154 + t22*t97 + t27*(k[97]*t120 + t118 + t121*t122)
+         + t3*(mu[3]*t75*(k[48]*t89 + t156*t8) + t156*t36) + t41*(t104 + t97)
+         + t44*(k[44]*t124 + k[96]*t101 + t118 + t122*t125)
+         + t51*(k[27]*t67 + k[28]*t68 + k[30]*t71 + t113) + t52*t81 + t82))
+    C_mu[5] = (k[118]*(k[138]*mu[5] + t127*(k[40] + t126) + t129*t151 + t135*t149 + t157*t62
+         + t16*(k[56]*t2 + t126*t7) + t28*(k[89]*t2 + t128*t6)
+         + t47*(k[18]*t102 + k[24]*t136 + k[98]*t101 + t137)
+         + t48*(k[46]*t101 + k[74]*t124 + t125*t139 + t138)
+         + t51*(k[16]*t101 + k[27]*t100 + k[41]*t136 + k[50]*t102 + t140)))
+    C_mu[6] = (k[120]*(k[140]*mu[6] + k[40]*t127 + t137*t47 + t140*t51 + t141*t151 + t142*t149 + t157*t58
+         + t38*(k[50]*t2 + k[58]*t6*t7) + t48*(k[78]*t120 + t121*t139 + t138)))
+    C_mu[7] = (k[123]*(-k[12]*t33*t52 + k[147]*mu[7] + k[34]*t111*(k[45]*t7 + k[79]*t2) + k[48]*t108*t7
+         + k[75]*t117*t48 + k[91]*t114*t28 - t10*(t0*t18 + t60*t8) + t109*t158*t47 + t146*t148
+         + t147*t150 + t51*(k[30]*t86 + t113*t8 + t158*t3)))
     return C_mu
 
 
 def _coriolis_mu_batch(q, mu, pp):
-    """coriolis_mu at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """coriolis_mu at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -3153,142 +3180,151 @@ def _coriolis_mu_batch(q, mu, pp):
     t46 = k[81]*t9
     t47 = mu[3]*mu[4]
     t48 = (mu[4]*mu[4])
-    t49 = k[11]*t37 + k[12]*t32 + t4*(t17 + t39)
-    t50 = (mu[3]*mu[3])
-    t51 = mu[0]*mu[3]
-    t52 = k[83]*t32*t9
-    t53 = k[83]*t7
-    t54 = t0*t53
-    t55 = mu[7]*(t13*t8 + t54)
-    t56 = t7*t9
-    t57 = k[10]*t8 + k[12]*t56
-    t58 = t30*t57
-    t59 = k[11]*t12
-    t60 = t0*t19 + t59
-    t61 = k[9]*t1 + t57
-    t62 = t30*t61
-    t63 = t0*(t17 + t39) + t60
-    t64 = t3*t8
-    t65 = t34*t64
-    t66 = t0*t5
-    t67 = t0*t9
-    t68 = k[23]*t12
-    t69 = t7*t8
-    t70 = t0*t69
-    t71 = (t3*t3)
-    t72 = (t7*t7)
-    t73 = k[59]*t71 + k[60]*t72 + k[61]
-    t74 = 2.0*mu[7]
-    t75 = t74*t9
-    t76 = t75*(k[29]*t32 + t73)
-    t77 = k[29]*(t12 + t70)
-    t78 = k[58]*t5
-    t79 = k[54]*t9
-    t80 = k[11]*t32 + k[12]*t37 + t4*(k[14]*t5 + k[15]*t9)
-    t81 = -t10*t63
-    t82 = k[0]*t0 + k[32]*t3
-    t83 = k[32]*t69 + k[3]*t9
-    t84 = k[34]*t82
-    t85 = t0*t7
-    t86 = t5*t8
-    t87 = t8*t9
-    t88 = t7*(t9*t9)
-    t89 = mu[7]*(k[23]*t85 + t3*(k[87]*t87 + k[91]*t88 + k[92]*t86) + t68*t8)
-    t90 = k[4]*t5
-    t91 = t4*t8
-    t92 = t31*t9
-    t93 = t5*t56
-    t94 = t7*(t8*t8)
-    t95 = t72*t87
-    t96 = k[21]*t88 + k[24]*t93 + k[87]*t94 + k[89]*t86 + k[90]*t87 + k[91]*t95
-    t97 = k[25]*t92 + k[86]*t91 + t96
-    t98 = mu[6]*t97
-    t99 = t1*t4
-    t100 = t1*t5
-    t101 = t1*t9
-    t102 = k[92]*t1
-    t103 = k[88]*t100 + k[89]*t101 + t102*t69
-    t104 = mu[5]*(k[85]*t99 + t103 + t97)
-    t105 = k[40]*t9
-    t106 = k[48]*t69 + t105
-    t107 = t16*t3
-    t108 = 2.0*t3
-    t109 = k[41]*t5
-    t110 = t3*t38
-    t111 = t73*t75
-    t112 = k[30]*t12
-    t113 = t3*t7
-    t114 = k[1]*t5
-    t115 = k[2]*t9 + k[33]*t69 + t114
-    t116 = k[70]*t113 + k[71]*t115*t64
-    t117 = k[95]*t87
-    t118 = k[43]*t9 + t114
-    t119 = t118*t8
-    t120 = k[65]*t8 + k[66]*t56
-    t121 = k[34]*t115
-    t122 = k[63]*t1
-    t123 = t118*(k[62]*t8 + t122)
-    t124 = t120 + t122
-    t125 = k[41]*t6
-    t126 = t36*t7
-    t127 = k[24]*t7
-    t128 = k[93]*t3*(k[76]*t7 + k[77]*t2)
-    t129 = t0*t51
-    t130 = t10*t4
-    t131 = k[48]*t9
-    t132 = k[22]*t9
-    t133 = k[101]*t9 + k[21]*t69 + t131*t71 + t132*t72
-    t134 = mu[7]*(t1*t127 + t133)
-    t135 = t1*t69
-    t136 = k[100]*t95 + k[18]*t86 + k[21]*t94 + k[87]*t88 + k[92]*t93 + k[99]*t87
-    t137 = k[73]*t87
-    t138 = k[75]*t115
-    t139 = k[17]*t87 + k[22]*t95 + k[28]*t91 + k[29]*t92 + k[40]*t94 + k[50]*t86 + k[54]*t88 + t56*t78
-    t140 = k[100]*t113
-    t141 = mu[7]*t133
-    t142 = t109*t8
-    t143 = t105*t8
-    t144 = k[22]*t88
-    t145 = k[39]*t9 + k[87]*t69 + t131*t72 + t132*t71
-    t146 = t102*t7 + t145
-    C_mu = np.zeros((count, 8))
-    C_mu[:, 0] = (k[107]*(k[12]*t36*(t32 - t37) + k[143]*mu[0] + k[144]*t10 + t14*(t11 + t15)
-         + t26*(t22 + t27) + t29*t30 + t35*(mu[3] + mu[4]) + t4*(t21 + t40) + t43*(t41 + t44)
-         + t47*(k[82]*t32 + k[83]*t37 + t4*(t45 + t46)) + t48*t49 + t50*(k[8] + t49)))
-    C_mu[:, 1] = (k[109]*(k[145]*mu[1] + k[7]*t51 + t0*(t21 + t40) + t25*t29 + t36*t60
-         + t47*(t0*(t45 + t46) + t13 + t54*t8) + t52*(t11 + t15) + t55*(mu[3] + mu[4])
-         + t58*(t22 + t27) + t62*(t41 + t44) + t63*(t48 + t50)))
-    C_mu[:, 2] = (k[112]*(k[146]*mu[2] + t16*t24 + t23*t36 + t28*(k[84]*t8 + t53*t9) + t38*t42
-         + t65*(mu[5] + mu[6])))
-    C_mu[:, 3] = (k[114]*(mu[3]*(k[134] + t104 + t89 + t98) + mu[4]*(t104 + t89 + t98)
-         + t16*(k[38]*t67 + t83*t84) + t28*(k[93]*t82*t83 + k[94]*t67) + t36*(t3*(t78 + t79) + t77)
-         + t38*(k[36]*t0*(k[35]*t9 + t90) + k[37]*t66 + t84*(t83 + t90))
-         + t47*(k[23]*t70 + k[85]*t66 + k[86]*t67 + t68) + t48*(k[52]*t66 + k[53]*t67 + t77)
-         + t51*(k[13] + t80) + t76*(mu[5] + mu[6]) + t81))
-    C_mu[:, 4] = (k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t116) + t106*(t107 + t108*t28) + t110*(t106 + t109)
-         + t111*(mu[5] + mu[6]) + t22*t96 + t27*(k[97]*t119 + t117 + t120*t121)
-         + t3*(mu[3]*t74*(k[48]*t88 + t8*(t78 + t79)) + t36*(t78 + t79)) + t41*(t103 + t96)
-         + t44*(k[44]*t123 + k[96]*t100 + t117 + t121*t124)
-         + t50*(k[27]*t66 + k[28]*t67 + k[30]*t70 + t112) + t51*t80 + t81))
-    C_mu[:, 5] = (k[118]*(k[138]*mu[5] + t126*(k[40] + t125) + t128*(t11 + t15) + t134*(mu[3] + mu[4])
-         + t16*(k[56]*t2 + t125*t7) + t28*(k[89]*t2 + t127*t6)
-         + t47*(k[18]*t101 + k[24]*t135 + k[98]*t100 + t136)
-         + t48*(k[46]*t100 + k[74]*t123 + t124*t138 + t137)
-         + t50*(k[16]*t100 + k[27]*t99 + k[41]*t135 + k[50]*t101 + t139) + t61*(t129 - t130)))
-    C_mu[:, 6] = (k[120]*(k[140]*mu[6] + k[40]*t126 + t136*t47 + t139*t50 + t140*(t11 + t15)
-         + t141*(mu[3] + mu[4]) + t38*(k[50]*t2 + k[58]*t6*t7) + t48*(k[78]*t119 + t120*t138 + t137)
-         + t57*(t129 - t130)))
-    C_mu[:, 7] = (k[123]*(-k[12]*t33*t51 + k[147]*mu[7] + k[34]*t110*(k[45]*t7 + k[79]*t2) + k[48]*t107*t7
-         + k[75]*t116*t48 + k[91]*t113*t28 - t10*(t0*t18 + t59*t8) + t108*t47*(t142 + t143 + t144)
-         + t145*(t22 + t27) + t146*(t41 + t44) + t50*(k[30]*t85 + t112*t8 + t3*(t142 + t143 + t144))))
-    return C_mu
+    t49 = t17 + t39
+    t50 = k[11]*t37 + k[12]*t32 + t4*t49
+    t51 = (mu[3]*mu[3])
+    t52 = mu[0]*mu[3]
+    t53 = k[83]*t32*t9
+    t54 = k[83]*t7
+    t55 = t0*t54
+    t56 = mu[7]*(t13*t8 + t55)
+    t57 = t7*t9
+    t58 = k[10]*t8 + k[12]*t57
+    t59 = t30*t58
+    t60 = k[11]*t12
+    t61 = t0*t19 + t60
+    t62 = k[9]*t1 + t58
+    t63 = t30*t62
+    t64 = t0*t49 + t61
+    t65 = t3*t8
+    t66 = t34*t65
+    t67 = t0*t5
+    t68 = t0*t9
+    t69 = k[23]*t12
+    t70 = t7*t8
+    t71 = t0*t70
+    t72 = (t3*t3)
+    t73 = (t7*t7)
+    t74 = k[59]*t72 + k[60]*t73 + k[61]
+    t75 = 2.0*mu[7]
+    t76 = t75*t9
+    t77 = t76*(k[29]*t32 + t74)
+    t78 = k[29]*(t12 + t71)
+    t79 = k[58]*t5
+    t80 = k[54]*t9
+    t81 = k[11]*t32 + k[12]*t37 + t4*(k[14]*t5 + k[15]*t9)
+    t82 = -t10*t64
+    t83 = k[0]*t0 + k[32]*t3
+    t84 = k[32]*t70 + k[3]*t9
+    t85 = k[34]*t83
+    t86 = t0*t7
+    t87 = t5*t8
+    t88 = t8*t9
+    t89 = t7*(t9*t9)
+    t90 = mu[7]*(k[23]*t86 + t3*(k[87]*t88 + k[91]*t89 + k[92]*t87) + t69*t8)
+    t91 = k[4]*t5
+    t92 = t4*t8
+    t93 = t31*t9
+    t94 = t5*t57
+    t95 = t7*(t8*t8)
+    t96 = t73*t88
+    t97 = k[21]*t89 + k[24]*t94 + k[87]*t95 + k[89]*t87 + k[90]*t88 + k[91]*t96
+    t98 = k[25]*t93 + k[86]*t92 + t97
+    t99 = mu[6]*t98
+    t100 = t1*t4
+    t101 = t1*t5
+    t102 = t1*t9
+    t103 = k[92]*t1
+    t104 = k[88]*t101 + k[89]*t102 + t103*t70
+    t105 = mu[5]*(k[85]*t100 + t104 + t98)
+    t106 = k[40]*t9
+    t107 = k[48]*t70 + t106
+    t108 = t16*t3
+    t109 = 2.0*t3
+    t110 = k[41]*t5
+    t111 = t3*t38
+    t112 = t74*t76
+    t113 = k[30]*t12
+    t114 = t3*t7
+    t115 = k[1]*t5
+    t116 = k[2]*t9 + k[33]*t70 + t115
+    t117 = k[70]*t114 + k[71]*t116*t65
+    t118 = k[95]*t88
+    t119 = k[43]*t9 + t115
+    t120 = t119*t8
+    t121 = k[65]*t8 + k[66]*t57
+    t122 = k[34]*t116
+    t123 = k[63]*t1
+    t124 = t119*(k[62]*t8 + t123)
+    t125 = t121 + t123
+    t126 = k[41]*t6
+    t127 = t36*t7
+    t128 = k[24]*t7
+    t129 = k[93]*t3*(k[76]*t7 + k[77]*t2)
+    t130 = t0*t52
+    t131 = t10*t4
+    t132 = k[48]*t9
+    t133 = k[22]*t9
+    t134 = k[101]*t9 + k[21]*t70 + t132*t72 + t133*t73
+    t135 = mu[7]*(t1*t128 + t134)
+    t136 = t1*t70
+    t137 = k[100]*t96 + k[18]*t87 + k[21]*t95 + k[87]*t89 + k[92]*t94 + k[99]*t88
+    t138 = k[73]*t88
+    t139 = k[75]*t116
+    t140 = k[17]*t88 + k[22]*t96 + k[28]*t92 + k[29]*t93 + k[40]*t95 + k[50]*t87 + k[54]*t89 + t57*t79
+    t141 = k[100]*t114
+    t142 = mu[7]*t134
+    t143 = t110*t8
+    t144 = t106*t8
+    t145 = k[22]*t89
+    t146 = k[39]*t9 + k[87]*t70 + t132*t73 + t133*t72
+    t147 = t103*t7 + t146
+    t148 = t22 + t27
+    t149 = mu[3] + mu[4]
+    t150 = t41 + t44
+    t151 = t11 + t15
+    t152 = t21 + t40
+    t153 = t45 + t46
+    t154 = mu[5] + mu[6]
+    t155 = t105 + t90 + t99
+    t156 = t79 + t80
+    t157 = t130 - t131
+    t158 = t143 + t144 + t145
+    C_mu = np.zeros((8, count))
+    C_mu[0] = (k[107]*(k[12]*t36*(t32 - t37) + k[143]*mu[0] + k[144]*t10 + t14*t151 + t148*t26 + t149*t35
+         + t150*t43 + t152*t4 + t29*t30 + t47*(k[82]*t32 + k[83]*t37 + t153*t4) + t48*t50
+         + t51*(k[8] + t50)))
+    C_mu[1] = (k[109]*(k[145]*mu[1] + k[7]*t52 + t0*t152 + t148*t59 + t149*t56 + t150*t63 + t151*t53
+         + t25*t29 + t36*t61 + t47*(t0*t153 + t13 + t55*t8) + t64*(t48 + t51)))
+    C_mu[2] = k[112]*(k[146]*mu[2] + t154*t66 + t16*t24 + t23*t36 + t28*(k[84]*t8 + t54*t9) + t38*t42)
+    C_mu[3] = (k[114]*(mu[3]*(k[134] + t155) + mu[4]*t155 + t154*t77 + t16*(k[38]*t68 + t84*t85)
+         + t28*(k[93]*t83*t84 + k[94]*t68) + t36*(t156*t3 + t78)
+         + t38*(k[36]*t0*(k[35]*t9 + t91) + k[37]*t67 + t85*(t84 + t91))
+         + t47*(k[23]*t71 + k[85]*t67 + k[86]*t68 + t69) + t48*(k[52]*t67 + k[53]*t68 + t78)
+         + t52*(k[13] + t81) + t82))
+    C_mu[4] = (k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t117) + t107*(t108 + t109*t28) + t111*(t107 + t110)
+         + t112*t154 + t22*t97 + t27*(k[97]*t120 + t118 + t121*t122)
+         + t3*(mu[3]*t75*(k[48]*t89 + t156*t8) + t156*t36) + t41*(t104 + t97)
+         + t44*(k[44]*t124 + k[96]*t101 + t118 + t122*t125)
+         + t51*(k[27]*t67 + k[28]*t68 + k[30]*t71 + t113) + t52*t81 + t82))
+    C_mu[5] = (k[118]*(k[138]*mu[5] + t127*(k[40] + t126) + t129*t151 + t135*t149 + t157*t62
+         + t16*(k[56]*t2 + t126*t7) + t28*(k[89]*t2 + t128*t6)
+         + t47*(k[18]*t102 + k[24]*t136 + k[98]*t101 + t137)
+         + t48*(k[46]*t101 + k[74]*t124 + t125*t139 + t138)
+         + t51*(k[16]*t101 + k[27]*t100 + k[41]*t136 + k[50]*t102 + t140)))
+    C_mu[6] = (k[120]*(k[140]*mu[6] + k[40]*t127 + t137*t47 + t140*t51 + t141*t151 + t142*t149 + t157*t58
+         + t38*(k[50]*t2 + k[58]*t6*t7) + t48*(k[78]*t120 + t121*t139 + t138)))
+    C_mu[7] = (k[123]*(-k[12]*t33*t52 + k[147]*mu[7] + k[34]*t111*(k[45]*t7 + k[79]*t2) + k[48]*t108*t7
+         + k[75]*t117*t48 + k[91]*t114*t28 - t10*(t0*t18 + t60*t8) + t109*t158*t47 + t146*t148
+         + t147*t150 + t51*(k[30]*t86 + t113*t8 + t158*t3)))
+    return _batch_output(C_mu)
 
 
 def gravity(q, pp):
     """Reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50).
 
     g: (8,) hover offset
-    17 operations (4 add, 8 mul, 2 sin, 3 cos), 6 temporaries.
+    16 operations (3 add, 8 mul, 2 sin, 3 cos), 7 temporaries.
     A batch of N states (numpy arrays of shape (N, 8)) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -3298,23 +3334,27 @@ def gravity(q, pp):
     t0 = sin(q[7])
     t1 = cos(q[5])
     t2 = cos(q[7])
-    t3 = sin(q[5] + q[6])
-    t4 = cos(q[5] + q[6])
-    t5 = k[104]*t4 + k[105]*t2*t3
+    t3 = q[5] + q[6]
+    t4 = sin(t3)
+    t5 = cos(t3)
+    t6 = k[104]*t5 + k[105]*t2*t4
     g = np.zeros(8)
     g[0] = 0.0
     g[1] = 0.0
     g[2] = k[148]
     g[3] = 0.0
     g[4] = 0.0
-    g[5] = k[118]*(k[103]*t1 + t5)
-    g[6] = k[120]*t5
-    g[7] = k[149]*t0*t4
+    g[5] = k[118]*(k[103]*t1 + t6)
+    g[6] = k[120]*t6
+    g[7] = k[149]*t0*t5
     return g
 
 
 def _gravity_batch(q, pp):
-    """gravity at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """gravity at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -3322,26 +3362,23 @@ def _gravity_batch(q, pp):
     t0 = sin(q[7])
     t1 = cos(q[5])
     t2 = cos(q[7])
-    t3 = sin(q[5] + q[6])
-    t4 = cos(q[5] + q[6])
-    t5 = k[104]*t4 + k[105]*t2*t3
-    g = np.zeros((count, 8))
-    g[:, 0] = 0.0
-    g[:, 1] = 0.0
-    g[:, 2] = k[148]
-    g[:, 3] = 0.0
-    g[:, 4] = 0.0
-    g[:, 5] = k[118]*(k[103]*t1 + t5)
-    g[:, 6] = k[120]*t5
-    g[:, 7] = k[149]*t0*t4
-    return g
+    t3 = q[5] + q[6]
+    t4 = sin(t3)
+    t5 = cos(t3)
+    t6 = k[104]*t5 + k[105]*t2*t4
+    g = np.zeros((8, count))
+    g[2] = k[148]
+    g[5] = k[118]*(k[103]*t1 + t6)
+    g[6] = k[120]*t6
+    g[7] = k[149]*t0*t5
+    return _batch_output(g)
 
 
 def regressor(q, mu, mu_dot, pp):
     """Identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
 
     Y: (8, 99) row-major, block-sparse
-    1409 operations (615 add, 786 mul, 4 sin, 4 cos), 304 temporaries.
+    1083 operations (424 add, 651 mul, 4 sin, 4 cos), 443 temporaries.
     A batch of N states (numpy arrays of shape (N, 8), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -3361,460 +3398,566 @@ def regressor(q, mu, mu_dot, pp):
     t11 = 2.0*mu[7]
     t12 = t10*t11
     t13 = t1*t6
-    t14 = t13*t7
-    t15 = t0*t14
-    t16 = t2*t5
-    t17 = t16*t7
-    t18 = t0*t17
-    t19 = t2*t7
-    t20 = mu_dot[5]*t19
-    t21 = t1*t4
-    t22 = mu_dot[6]*t19
-    t23 = mu_dot[7]*t3
-    t24 = t13*t4
-    t25 = t16*t4
-    t26 = (mu[3]*mu[3])
-    t27 = (mu[4]*mu[4])
-    t28 = (mu[7]*mu[7])
-    t29 = t26*t7
-    t30 = t27*t7
-    t31 = (mu[5]*mu[5])
-    t32 = t14*t4
-    t33 = (mu[6]*mu[6])
-    t34 = t28*t7
-    t35 = t17*t4
-    t36 = mu[3]*t0
-    t37 = t6*t7
-    t38 = t37*t5
-    t39 = 2.0*t38
-    t40 = t36*t39
-    t41 = mu[4]*mu[5]
-    t42 = t0*t39
-    t43 = mu[4]*mu[6]
-    t44 = mu[3]*mu[4]
-    t45 = 2.0*t44
-    t46 = mu[5]*mu[6]
-    t47 = 2.0*t46
-    t48 = t5*t6
-    t49 = mu[5]*mu[7]
-    t50 = t48*t49
-    t51 = 2.0*t9
-    t52 = mu[6]*mu[7]
-    t53 = t48*t52
-    t54 = (0.5)*t5
-    t55 = t0*t54
-    t56 = mu_dot[3]*t55
-    t57 = (0.5)*t1
-    t58 = mu_dot[5]*t57
-    t59 = t44*t5
-    t60 = t4*t59
-    t61 = t4*t54
-    t62 = t2*t57
-    t63 = t0*t62
-    t64 = t54*t6
-    t65 = t0*t64
-    t66 = mu_dot[5]*t6
-    t67 = t4*t57
-    t68 = mu_dot[6]*t6
-    t69 = mu_dot[5]*t54
-    t70 = t2*t4
-    t71 = mu_dot[6]*t2
-    t72 = t13*t36
-    t73 = t0*t13
-    t74 = t16*t36
-    t75 = t0*t16
-    t76 = t2*t44
-    t77 = mu[5]*t2
-    t78 = mu[6]*t77
-    t79 = t46*t48
-    t80 = t4*t62
-    t81 = t31*t57
-    t82 = t4*t64
-    t83 = mu[1]*mu[3]
-    t84 = t0*t3
-    t85 = mu_dot[3]*t84
-    t86 = t26*t9
-    t87 = t0*t29
-    t88 = t86 + t87*(t13 + t16)
-    t89 = 2.0*t7
-    t90 = mu[7]*t89
-    t91 = mu[4]*t90
-    t92 = t0*t1
-    t93 = 2.0*t84
-    t94 = mu[3]*t77
-    t95 = t1*t94
-    t96 = 2.0*t10
-    t97 = mu[3]*t4
-    t98 = t1*t19
-    t99 = 2.0*t98
-    t100 = mu[4]*t77
-    t101 = t1*t100
-    t102 = mu[3]*t11
-    t103 = t13*t9
-    t104 = mu[4]*t11
-    t105 = t16*t9
-    t106 = (mu_dot[4]*t84 + t0*(mu[7]*t1*t2*t3*(-2.0*mu[5] - 2.0*mu[6]) + t91) + t102*(t103 + t105)
-         + t104*(t103 + t105) + t15*(t31 + t33 + t45 + t47) + t18*(t31 + t33 + t45 + t47) + t36*t90
-         + t7*(t0*t5*t6*(-mu_dot[5] - mu_dot[6]) + t4*(-mu_dot[4]*t1*t6 - mu_dot[7] + t5*(-mu_dot[4]*t2 + t6*(mu[3]*(-2.0*mu[5] - 2.0*mu[6]) + mu[4]*(-2.0*mu[5] - 2.0*mu[6])))))
-         + t73*(t23 + t30 + t34) + t75*(t23 + t30 + t34) + t9*(t27 + t28 + t45) + t92*(t20 + t22)
-         + t93*(t50 + t53) + t96*(t101 + t95) + t99*(mu[6]*t97 + t4*t43))
-    t107 = t26*t55
-    t108 = t0*t59
-    t109 = mu[5]*t1
-    t110 = mu[4]*t109
-    t111 = t0*t58 + t108 + t109*t97 + t4*(-0.5*mu_dot[4]*t5 + t110) + t55*(t27 + t31)
-    t112 = t26*t65
-    t113 = t26*t63
-    t114 = mu_dot[3]*t4
-    t115 = -0.5*mu_dot[3]*t4*t5*t6 + t114*t62
-    t116 = t0*t57
-    t117 = t13*t97
-    t118 = t16*t97
-    t119 = (mu_dot[4]*t80
-         + t0*(t2*(t1*(-mu[3]*mu[4] - mu[5]*mu[6] - 0.5*t27 - 0.5*t31 - 0.5*t33) + t69) + t79)
-         + t116*(t66 + t68) + t117*(mu[5] + mu[6]) + t118*(mu[5] + mu[6]) + t24*(t41 + t43)
-         + t25*(t41 + t43) + t55*t71 + t6*(-0.5*mu_dot[4]*t4*t5 + t108) + t65*(t27 + t31 + t33))
-    t120 = mu[0]*mu[3]
-    t121 = t1*t2
-    t122 = t66*t7
-    t123 = t23*t6
-    t124 = t78*t89
-    t125 = 2.0*t3
-    t126 = t125*t52
-    t127 = t3*t5
-    t128 = mu[7]*t77
-    t129 = t127*t2
-    t130 = 2.0*t129
-    t131 = t31*t37
-    t132 = t33*t37
-    t133 = t34*t6
-    t134 = t57*t6
-    t135 = t2*t31
-    t136 = t2*t54
-    t137 = mu_dot[1]*t84
-    t138 = mu_dot[0]*t9
-    t139 = t120*t84
-    t140 = mu_dot[0]*t0
-    t141 = t0*t83
-    t142 = (mu_dot[1]*(t32 + t35) + t120*(t32 + t35) - t137 - t138 - t139 + t140*(-t14 - t17)
-         + t141*(t14 + t17) + t83*t9)
-    t143 = (t7*t7)
-    t144 = mu_dot[3]*t143
-    t145 = mu_dot[4]*t143
-    t146 = t3*t7
-    t147 = t11*t146
-    t148 = mu_dot[6]*t3
-    t149 = (t5*t5)
-    t150 = t144*t149
-    t151 = t145*t149
-    t152 = (t6*t6)
-    t153 = t14*t3
-    t154 = t127*t19
-    t155 = t1*t128
-    t156 = 2.0*t143
-    t157 = t121*t52
-    t158 = mu[3]*t109
-    t159 = t156*t5
-    t160 = mu[3]*mu[6]
-    t161 = t1*t5
-    t162 = t156*t161
-    t163 = t156*t6
-    t164 = t2*t6
-    t165 = t156*t164
-    t166 = 2.0*t149
-    t167 = mu[7]*t146
-    t168 = mu[3]*t167
-    t169 = mu[4]*t167
-    t170 = 2.0*t152
-    t171 = t13*t16
-    t172 = 2.0*t171
-    t173 = mu[3]*mu[7]
-    t174 = 4.0*t13*t154
-    t175 = mu[4]*mu[7]
-    t176 = t152*t5
-    t177 = t158*t176
-    t178 = 4.0*t143
-    t179 = t152*t161
-    t180 = t160*t179
-    t181 = t110*t176
-    t182 = t179*t43
-    t183 = t149*t6
-    t184 = t183*t94
-    t185 = t183*t2
-    t186 = t160*t185
-    t187 = t100*t183
-    t188 = t185*t43
-    t189 = 4.0*t152
-    t190 = t149*t189
-    t191 = (mu_dot[5]*t1*t19*t3 + t127*(-t122 + t124 + t19*t31) + t144*(t152 + t172 - 1.0)
-         + t145*(t152 + t172 - 1.0) + t147*(mu[3] + mu[4]) + t148*(-t38 + t98) + t150 + t151
-         + t153*(t31 + t33 + t47) + t154*t33 + t156*(t155 + t157 - t50 - t53) + t159*(-t110 - t158)
-         + t160*(-t162 - t165) + t163*(-t100 - t94) + t166*(-t168 - t169)
-         + t170*(-t150 - t151 - t168 - t169) + t174*(-t173 - t175)
-         + t178*(t177 + t180 + t181 + t182 + t184 + t186 + t187 + t188) + t190*(t168 + t169)
-         + t43*(-t162 - t165))
-    t192 = t127*t28
-    t193 = mu[3]*mu[5]
-    t194 = 2.0*t37
-    t195 = 4.0*t17
-    t196 = 2.0*t1
-    t197 = t17*t196
-    t198 = t127*t13
-    t199 = t149*t2
-    t200 = t199*t3
-    t201 = (-t192 + t194*(-t193 - t41) + t195*(-t110 - t158) + t197*(-t160 - t43) + t198*(-t102 - t104)
-         + t200*(-t102 - t104) + t3*(mu_dot[5]*t1 + t31*t5)
-         + t7*(t149*(t2*(2.0*mu_dot[3] + 2.0*mu_dot[4]) + t6*(mu[3]*(4.0*mu[5] + 2.0*mu[6]) + mu[4]*(4.0*mu[5] + 2.0*mu[6]))) + t5*(mu_dot[7] + t1*t6*(2.0*mu_dot[3] + 2.0*mu_dot[4]))))
-    t202 = mu_dot[7]*(t13 + t16)
-    t203 = mu[7]*t5*t6*(mu[5] + mu[6]) - t155 - t157
-    t204 = mu_dot[3]*t5*t7
-    t205 = mu_dot[4]*t5*t7
-    t206 = 2.0*t19*t6
-    t207 = t1*t3
-    t208 = t2*t207
-    t209 = 4.0*t7
-    t210 = t193*t209
-    t211 = t149*t209
-    t212 = t152*t209
-    t213 = t14*t16
-    t214 = 8.0*t213
-    t215 = t1*t127
-    t216 = t189*t215
-    t217 = 4.0*t185*t3
-    t218 = (-t121*t8 + t160*(-t211 - t212 - t214) + t173*(-t216 - t217) + t175*(-t216 - t217) - t192*t6
-         - 8.0*t193*t213 + t196*(-t204 - t205) + t206*(-mu_dot[3] - mu_dot[4])
-         + t207*(-t135 - 2.0*t78) - t208*t33 + t210*(-t149 - t152)
-         + t3*(t1*t2*t28 + t5*(mu[7]*t1*(2.0*mu[3] + 2.0*mu[4]) + t2*(mu_dot[5] + mu_dot[6]) + t6*(2.0*mu[5]*mu[6] + t31 + t33)) + t6*(mu[7]*t2*(2.0*mu[3] + 2.0*mu[4]) + t1*(mu_dot[5] + mu_dot[6])))
-         + t41*(-t211 - t212 - t214) + t43*(-t211 - t212 - t214)
-         + t7*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6]) + t149*(t152*(mu[3]*(8.0*mu[5] + 8.0*mu[6]) + mu[4]*(8.0*mu[5] + 8.0*mu[6])) + t2*t6*(4.0*mu_dot[3] + 4.0*mu_dot[4])) + t5*(mu_dot[7]*t6 + t1*t152*(4.0*mu_dot[3] + 4.0*mu_dot[4]))))
-    t219 = -t140*t54 + t55*t83 + t61*(mu_dot[1] + t120)
-    t220 = ((0.5)*mu_dot[0]*t0*t1*t2 - t140*t64 - t141*t62
-         + t5*t6*((0.5)*mu[1]*mu[3]*t0 + t4*((0.5)*mu[0]*mu[3] + (0.5)*mu_dot[1]))
-         + t80*(-mu_dot[1] - t120))
-    t221 = mu_dot[3]*t16
-    t222 = mu_dot[4]*t16
-    t223 = t13*t5
-    t224 = mu[6]*t199
-    t225 = 2.0*t223
-    t226 = (mu[5]*t2*(mu[3] + mu[4]) + t1*(-t221 - t222) + t149*t6*(mu_dot[3] + mu_dot[4])
-         + t166*(-t100 - t94) + t223*(-t160 - t43) + t224*(-mu[3] - mu[4]) + t225*(-t193 - t41))
-    t227 = (0.25)*mu_dot[3]
-    t228 = (0.25)*mu_dot[4]
-    t229 = mu_dot[3]*t13
-    t230 = mu_dot[4]*t13
-    t231 = (mu[6]*t1*t5*((0.5)*mu[3] + (0.5)*mu[4]) + t136*(-t229 - t230)
-         + t152*(t149*((0.5)*mu_dot[3] + (0.5)*mu_dot[4]) - t227 - t228) - t177 - t180 - t181 - t182
-         - t184 - t186 - t187 - t188
-         + t2*t6*(mu[3]*((0.5)*mu[5] + (0.5)*mu[6]) + mu[4]*((0.5)*mu[5] + (0.5)*mu[6])))
-    t232 = t149*((0.25)*mu_dot[3] + (0.25)*mu_dot[4]) + t54*(-t110 - t158)
-    t233 = mu[7]*t121
-    t234 = mu[3]*t233
-    t235 = mu[4]*t233
-    t236 = mu[7]*t48
-    t237 = mu[3]*t236
-    t238 = mu[4]*t236
-    t239 = t234 + t235 - t237 - t238
-    t240 = mu_dot[1]*t0
-    t241 = mu_dot[0]*t4
-    t242 = (mu_dot[2]*(-t14 - t17) - t38*t4*t83
-         + t7*(mu[1]*mu[3]*t1*t2*t4 + t5*t6*(mu_dot[0]*t4 + t0*(mu[0]*mu[3] + mu_dot[1])))
-         + t98*(-t0*t120 - t240 - t241))
-    t243 = 2.0*t146
-    t244 = mu_dot[3]*t207
-    t245 = mu_dot[4]*t207
-    t246 = t127*t37
-    t247 = t143*t26
-    t248 = t161*t247
-    t249 = t143*t27
-    t250 = t161*t249
-    t251 = t1*t59
-    t252 = t183*t76
-    t253 = 2.0*t185
-    t254 = (t143*(mu_dot[5] + mu_dot[6] - t189*t251 + t196*t59) + t156*(t234 + t235 - t237 - t238)
-         + t163*t76 + t164*(t247 + t249) + t170*(-t248 - t250) - t178*t252 + t19*(t244 + t245)
-         + t243*(-t49 - t52) + t246*(-mu_dot[3] - mu_dot[4]) + t248 + t250 + t253*(-t247 - t249))
-    t255 = t29*t6
-    t256 = t16*t196
-    t257 = t183*t29
-    t258 = t183*t30
-    t259 = mu_dot[3]*t98
-    t260 = t0*(mu_dot[3]*t5*t6*t7 - t259) + t4*(t1*t2*t26*t7 - t255*t5)
-    t261 = -t14 - t17
-    t262 = t44*t89
-    t263 = 4.0*t171
-    t264 = (t129*(mu_dot[3] + mu_dot[4]) + t14*(t102 + t104) + t17*(t102 + t104) + t23 - t262
-         + t29*(t166 + t170 - t190 + t263 - 1.0) + t3*(t229 + t230)
-         + t30*(t166 + t170 - t190 + t263 - 1.0) + t34 + t44*(-8.0*t149*t152*t7 + t211 + t212 + t214))
-    t265 = mu_dot[2]*t54
-    t266 = t2*t55
-    t267 = t0*t134
-    t268 = (-mu_dot[1]*t266 + t120*(-t266 - t267) + t134*(-t240 - t241)
-         + t2*((0.5)*mu[1]*mu[3]*t4*t5 - mu_dot[0]*t61 + (0.5)*mu_dot[2]*t1)
-         + t6*((0.5)*mu[1]*mu[3]*t1*t4 - t265))
-    t269 = (0.5)*t2
-    t270 = t26*t269
-    t271 = t269*t27
-    t272 = t13*t59
-    t273 = t199*t26
-    t274 = t199*t27
-    t275 = t199*t44
-    t276 = -mu_dot[3]*t267 - t2*t56 + t26*t4*((0.5)*t1*t6 + (0.5)*t2*t5)
-    t277 = t62 - t64
-    t278 = (0.25)*mu_dot[6]
-    t279 = (0.25)*t164
-    t280 = t1*t54
-    t281 = t152*t280
-    t282 = (t152*t251 + t183*(t270 + t271) + t252 + t26*(-t279 + t281) - t269*t44*t6
-         + t27*(-t279 + t281))
-    t283 = t280*t44
-    t284 = (0.25)*t161
-    t285 = t26*t284
-    t286 = t27*t284
-    t287 = (0.25)*mu_dot[5]
-    t288 = t1*t16
-    t289 = t13*t54
-    t290 = mu[6]*t121
-    t291 = mu[3]*t290
-    t292 = mu[4]*t290
-    t293 = t127*t6
-    t294 = t29*t3
-    t295 = t3*t30
-    t296 = t152*t294
-    t297 = t152*t295
-    t298 = t146*t44
-    t299 = mu[6]*t48
-    t300 = t13*t130
-    t301 = t164*t3
-    t302 = 2.0*t14
-    t303 = 2.0*t17
+    t14 = t13
+    t15 = t14*t7
+    t16 = t0*t15
+    t17 = t2*t5
+    t18 = t17
+    t19 = t18*t7
+    t20 = t0*t19
+    t21 = t2*t7
+    t22 = t21
+    t23 = mu_dot[5]*t22
+    t24 = t23
+    t25 = t1*t4
+    t26 = t25
+    t27 = mu_dot[6]*t22
+    t28 = mu_dot[7]*t3
+    t29 = t14*t4
+    t30 = t18*t4
+    t31 = (mu[3]*mu[3])
+    t32 = (mu[4]*mu[4])
+    t33 = (mu[7]*mu[7])
+    t34 = t31*t7
+    t35 = t32*t7
+    t36 = (mu[5]*mu[5])
+    t37 = t15*t4
+    t38 = (mu[6]*mu[6])
+    t39 = t33*t7
+    t40 = t19*t4
+    t41 = mu[3]*t0
+    t42 = t41
+    t43 = t6*t7
+    t44 = t43
+    t45 = t44*t5
+    t46 = 2.0*t45
+    t47 = t42*t46
+    t48 = mu[4]*mu[5]
+    t49 = t0*t46
+    t50 = mu[4]*mu[6]
+    t51 = mu[3]*mu[4]
+    t52 = t51
+    t53 = 2.0*t52
+    t54 = mu[5]*mu[6]
+    t55 = t54
+    t56 = 2.0*t55
+    t57 = t5*t6
+    t58 = t57
+    t59 = t58
+    t60 = mu[5]*mu[7]
+    t61 = t59*t60
+    t62 = 2.0*t9
+    t63 = mu[6]*mu[7]
+    t64 = t59*t63
+    t65 = (0.5)*t5
+    t66 = t65
+    t67 = t0*t66
+    t68 = mu_dot[3]*t67
+    t69 = (0.5)*t1
+    t70 = t69
+    t71 = mu_dot[5]*t70
+    t72 = t5*t52
+    t73 = t4*t72
+    t74 = t4*t66
+    t75 = t2*t70
+    t76 = t0*t75
+    t77 = t6*t66
+    t78 = t0*t77
+    t79 = mu_dot[5]*t6
+    t80 = t4*t70
+    t81 = mu_dot[6]*t6
+    t82 = mu_dot[5]*t66
+    t83 = t2*t4
+    t84 = mu_dot[6]*t2
+    t85 = t14*t42
+    t86 = t0*t14
+    t87 = t18*t42
+    t88 = t0*t18
+    t89 = t2*t52
+    t90 = mu[5]*t2
+    t91 = t90
+    t92 = mu[6]*t91
+    t93 = t55*t59
+    t94 = t4*t75
+    t95 = t36*t70
+    t96 = t4*t77
+    t97 = mu[1]*mu[3]
+    t98 = t97
+    t99 = t0*t3
+    t100 = mu_dot[3]*t99
+    t101 = t31*t9
+    t102 = t0*t34
+    t103 = t14 + t18
+    t104 = t103
+    t105 = t101 + t102*t104
+    t106 = 2.0*t7
+    t107 = mu[7]*t106
+    t108 = mu[4]*t107
+    t109 = t0*t1
+    t110 = 2.0*t99
+    t111 = mu[3]*t91
+    t112 = t1*t111
+    t113 = 2.0*t10
+    t114 = mu[3]*t4
+    t115 = t1*t22
+    t116 = 2.0*t115
+    t117 = mu[4]*t91
+    t118 = t1*t117
+    t119 = mu[3]*t11
+    t120 = t14*t9
+    t121 = mu[4]*t11
+    t122 = t18*t9
+    t123 = t24 + t27
+    t124 = t61 + t64
+    t125 = t124
+    t126 = t112 + t118
+    t127 = t120 + t122
+    t128 = t28 + t39
+    t129 = t128 + t35
+    t130 = t36 + t38
+    t131 = t130 + t56
+    t132 = t131 + t53
+    t133 = 2.0*mu[6]
+    t134 = 2.0*mu[5] + t133
+    t135 = -t134
+    t136 = t1*t2
+    t137 = mu[7]*t136*t3
+    t138 = mu_dot[5] + mu_dot[6]
+    t139 = -t138
+    t140 = t119 + t121
+    t141 = t86 + t88
+    t142 = t16 + t20
+    t143 = mu[3] + mu[4]
+    t144 = t143*t6
+    t145 = (mu_dot[4]*t99 + t0*(t108 + t135*t137) + t107*t42 + t109*t123 + t110*t125 + t113*t126
+         + t116*(mu[6]*t114 + t4*t50) + t127*t140 + t129*t141 + t132*t142
+         + t7*(t0*t139*t58 + t4*(-mu_dot[4]*t13 - mu_dot[7] + t5*(-mu_dot[4]*t2 + t135*t144)))
+         + t9*(t32 + t33 + t53))
+    t146 = t31*t67
+    t147 = t0*t72
+    t148 = mu[5]*t1
+    t149 = mu[4]*t148
+    t150 = t32 + t36
+    t151 = mu_dot[4]*t65
+    t152 = t0*t71 + t114*t148 + t147 + t150*t67 + t4*(t149 - t151)
+    t153 = t31*t78
+    t154 = t31*t76
+    t155 = mu_dot[3]*t4
+    t156 = t155
+    t157 = -0.5*t155*t58 + t156*t75
+    t158 = t0*t70
+    t159 = t114*t14
+    t160 = t114*t18
+    t161 = t79 + t81
+    t162 = mu[5] + mu[6]
+    t163 = t48 + t50
+    t164 = t163
+    t165 = t150 + t38
+    t166 = t29 + t30
+    t167 = (mu_dot[4]*t94 + t0*(t2*(t1*(-0.5*t32 - 0.5*t36 - 0.5*t38 - t51 - t54) + t82) + t93)
+         + t158*t161 + t162*(t159 + t160) + t164*t166 + t165*t78 + t6*(t147 - t151*t4) + t67*t84)
+    t168 = mu[0]*mu[3]
+    t169 = t168
+    t170 = t136
+    t171 = t7*t79
+    t172 = t28*t6
+    t173 = t106*t92
+    t174 = 2.0*t3
+    t175 = t174*t63
+    t176 = t3*t5
+    t177 = mu[7]*t91
+    t178 = t176*t2
+    t179 = 2.0*t178
+    t180 = t36*t44
+    t181 = t38*t44
+    t182 = t39*t6
+    t183 = t6*t70
+    t184 = t2*t36
+    t185 = t2*t66
+    t186 = mu_dot[1]*t99
+    t187 = mu_dot[0]*t9
+    t188 = t169*t99
+    t189 = mu_dot[0]*t0
+    t190 = t189
+    t191 = t0*t98
+    t192 = t37 + t40
+    t193 = t192
+    t194 = t15 + t19
+    t195 = t194
+    t196 = -t195
+    t197 = mu_dot[1] + t169
+    t198 = -t186 - t187 - t188 + t190*t196 + t191*t195 + t193*t197 + t9*t98
+    t199 = (t7*t7)
+    t200 = mu_dot[3]*t199
+    t201 = mu_dot[4]*t199
+    t202 = t3*t7
+    t203 = t11*t202
+    t204 = mu_dot[6]*t3
+    t205 = (t5*t5)
+    t206 = t200*t205
+    t207 = t201*t205
+    t208 = (t6*t6)
+    t209 = t15*t3
+    t210 = t176*t22
+    t211 = t1*t177
+    t212 = 2.0*t199
+    t213 = t170*t63
+    t214 = mu[3]*t148
+    t215 = t212*t5
+    t216 = mu[3]*mu[6]
+    t217 = t1*t5
+    t218 = t217
+    t219 = t218
+    t220 = t212*t219
+    t221 = t212*t6
+    t222 = t2*t6
+    t223 = t222
+    t224 = t223
+    t225 = t212*t224
+    t226 = 2.0*t205
+    t227 = mu[7]*t202
+    t228 = mu[3]*t227
+    t229 = mu[4]*t227
+    t230 = 2.0*t208
+    t231 = t14*t18
+    t232 = 2.0*t231
+    t233 = mu[3]*mu[7]
+    t234 = 4.0*t14*t210
+    t235 = mu[4]*mu[7]
+    t236 = t208*t5
+    t237 = t214*t236
+    t238 = 4.0*t199
+    t239 = t208*t219
+    t240 = t216*t239
+    t241 = t149*t236
+    t242 = t239*t50
+    t243 = t205*t6
+    t244 = t243
+    t245 = t111*t244
+    t246 = t2*t244
+    t247 = t216*t246
+    t248 = t117*t244
+    t249 = t246*t50
+    t250 = 4.0*t208
+    t251 = t205*t250
+    t252 = t208 + t232 - 1.0
+    t253 = t143
+    t254 = t211 + t213
+    t255 = -t149 - t214
+    t256 = -t220 - t225
+    t257 = -t111 - t117
+    t258 = t228 + t229
+    t259 = t206 + t207
+    t260 = t237 + t240 + t241 + t242 + t245 + t247 + t248 + t249
+    t261 = t1*t3
+    t262 = t216 + t50
+    t263 = -t251
+    t264 = t233 + t235
+    t265 = -t254
+    t266 = (t131*t209 + t176*(-t171 + t173 + t22*t36) + t203*t253 + t204*(t115 - t45) + t210*t38
+         + t212*(-t124 - t265) + t215*t255 + t221*t257 + t23*t261 + t230*(-t258 - t259) - t234*t264
+         + t238*t260 + t252*(t200 + t201) + t256*t262 + t258*(-t226 - t263) + t259)
+    t267 = t176*t33
+    t268 = mu[3]*mu[5]
+    t269 = 2.0*t44
+    t270 = 4.0*t19
+    t271 = 2.0*t1
+    t272 = t19*t271
+    t273 = t14*t176
+    t274 = t2*t205
+    t275 = t274*t3
+    t276 = t268 + t48
+    t277 = -t276
+    t278 = -t262
+    t279 = t140
+    t280 = -t279
+    t281 = 2.0*mu_dot[3] + 2.0*mu_dot[4]
+    t282 = 4.0*mu[5] + t133
+    t283 = (t255*t270 - t267 + t269*t277 + t272*t278 + t280*(t273 + t275) + t3*(mu_dot[5]*t1 + t36*t5)
+         + t7*(t205*(t144*t282 + t2*t281) + t5*(mu_dot[7] + t13*t281)))
+    t284 = mu_dot[7]*t104
+    t285 = mu[7]*t162*t57 + t265
+    t286 = t5*t7
+    t287 = mu_dot[3]*t286
+    t288 = mu_dot[4]*t286
+    t289 = 2.0*t22*t6
+    t290 = t261
+    t291 = t2*t290
+    t292 = 4.0*t7
+    t293 = t268*t292
+    t294 = t205*t292
+    t295 = t208*t292
+    t296 = t15*t18
+    t297 = 8.0*t296
+    t298 = t297
+    t299 = t1*t176
+    t300 = t250*t299
+    t301 = 4.0*t246*t3
+    t302 = -t300 - t301
+    t303 = t287 + t288
+    t304 = mu_dot[3] + mu_dot[4]
+    t305 = t304
+    t306 = -t305
+    t307 = t294 + t295 + t298
+    t308 = -t307
+    t309 = t308
+    t310 = 2.0*mu[3] + 2.0*mu[4]
+    t311 = mu[7]*t310
+    t312 = t311
+    t313 = 4.0*mu_dot[3] + 4.0*mu_dot[4]
+    t314 = 8.0*mu[5] + 8.0*mu[6]
+    t315 = t134*t143
+    t316 = (-t170*t8 + t264*t302 - t267*t6 - t268*t297 - t271*t303 + t289*t306 + t290*(-t184 - 2.0*t92)
+         - t291*t38 + t293*(-t205 - t208)
+         + t3*(t136*t33 + t5*(t1*t312 + t138*t2 + t6*(t130 + 2.0*t54)) + t6*(t1*t138 + t2*t312))
+         + t309*(t163 + t216)
+         + t7*(t205*(t143*t208*t314 + t223*t313) + t315 + t5*(mu_dot[7]*t6 + t1*t208*t313)))
+    t317 = t197
+    t318 = -t190*t66 + t317*t74 + t67*t98
+    t319 = -t317
+    t320 = (t189*t2*t69 - t190*t77 - t191*t75 + t319*t94
+         + t58*((0.5)*mu[1]*t41 + t4*((0.5)*mu_dot[1] + (0.5)*t168)))
+    t321 = mu_dot[3]*t18
+    t322 = mu_dot[4]*t18
+    t323 = t14*t5
+    t324 = mu[6]*t274
+    t325 = 2.0*t323
+    t326 = -t253
+    t327 = t321 + t322
+    t328 = -t1*t327 + t226*t257 + t243*t305 + t253*t90 + t277*t325 + t278*t323 + t324*t326
+    t329 = (0.25)*mu_dot[3]
+    t330 = t329
+    t331 = (0.25)*mu_dot[4]
+    t332 = t331
+    t333 = mu_dot[3]*t14
+    t334 = mu_dot[4]*t14
+    t335 = t333 + t334
+    t336 = (0.5)*mu[5] + (0.5)*mu[6]
+    t337 = (mu[6]*t217*((0.5)*mu[3] + (0.5)*mu[4]) + t143*t222*t336 - t185*t335
+         + t208*(t205*((0.5)*mu_dot[3] + (0.5)*mu_dot[4]) - t330 - t332) - t260)
+    t338 = t205*(t329 + t331) + t255*t66
+    t339 = mu[7]*t170
+    t340 = mu[3]*t339
+    t341 = mu[4]*t339
+    t342 = mu[7]*t59
+    t343 = mu[3]*t342
+    t344 = mu[4]*t342
+    t345 = t340 + t341 - t343 - t344
+    t346 = t345
+    t347 = mu_dot[1]*t0
+    t348 = mu_dot[0]*t4
+    t349 = t348
+    t350 = t347 + t349
+    t351 = t25*t97
+    t352 = (mu_dot[2]*t196 + t115*(-t0*t169 - t350) - t4*t45*t98
+         + t7*(t2*t351 + t58*(t0*(mu_dot[1] + t168) + t348)))
+    t353 = 2.0*t202
+    t354 = mu_dot[3]*t290
+    t355 = mu_dot[4]*t290
+    t356 = t176*t44
+    t357 = t199*t31
+    t358 = t219*t357
+    t359 = t199*t32
+    t360 = t219*t359
+    t361 = t1*t72
+    t362 = t244*t89
+    t363 = 2.0*t246
+    t364 = t354 + t355
+    t365 = t357 + t359
+    t366 = t358 + t360
+    t367 = (t199*(t138 - t250*t361 + t271*t72) + t212*t345 + t22*t364 + t221*t89 - t230*t366 - t238*t362
+         + t306*t356 + t353*(-t60 - t63) + t365*(t224 - t363) + t366)
+    t368 = t34*t6
+    t369 = t18*t271
+    t370 = t244*t34
+    t371 = t244*t35
+    t372 = mu_dot[3]*t115
+    t373 = t1*t21
+    t374 = t0*(mu_dot[3]*t5*t6*t7 - t372) + t4*(t31*t373 - t368*t5)
+    t375 = t196
+    t376 = t106*t52
+    t377 = 4.0*t231
+    t378 = t230 + t263
+    t379 = t226 + t377 + t378 - 1.0
+    t380 = t34 + t35
+    t381 = t128 + t178*t305 + t194*t279 + t3*t335 - t376 + t379*t380 + t52*(-8.0*t205*t208*t7 - t308)
+    t382 = mu_dot[2]*t66
+    t383 = t2*t67
+    t384 = t0*t183
+    t385 = (-mu_dot[1]*t383 + t169*(-t383 - t384) - t183*t350
+         + t2*(-mu_dot[0]*t74 + mu_dot[2]*t69 + t4*t65*t97) + t6*((0.5)*mu[1]*mu[3]*t1*t4 - t382))
+    t386 = (0.5)*t2
+    t387 = t31*t386
+    t388 = t32*t386
+    t389 = t14*t72
+    t390 = t274*t31
+    t391 = t274*t32
+    t392 = t274*t52
+    t393 = -mu_dot[3]*t384 - t2*t68 + t31*t4*((0.5)*t13 + (0.5)*t17)
+    t394 = t75 - t77
+    t395 = (0.25)*mu_dot[6]
+    t396 = (0.25)*t224
+    t397 = t1*t66
+    t398 = t208*t397
+    t399 = t387 + t388
+    t400 = -t396 + t398
+    t401 = t31 + t32
+    t402 = t208*t361 + t244*t399 + t362 - t386*t52*t6 + t400*t401
+    t403 = t397*t52
+    t404 = (0.25)*t219
+    t405 = t31*t404
+    t406 = t32*t404
+    t407 = (0.25)*mu_dot[5]
+    t408 = t1*t18
+    t409 = t14*t66
+    t410 = mu[6]*t170
+    t411 = mu[3]*t410
+    t412 = mu[4]*t410
+    t413 = t176*t6
+    t414 = t3*t34
+    t415 = t3*t35
+    t416 = t208*t414
+    t417 = t208*t415
+    t418 = t202*t52
+    t419 = mu[6]*t59
+    t420 = t14*t179
+    t421 = t224*t3
+    t422 = 2.0*t15
+    t423 = 2.0*t19
+    t424 = -t142 - t9
+    t425 = t380
+    t426 = -t128 - t425
+    t427 = -t132
+    t428 = t401
+    t429 = t141
+    t430 = -t82 + t95
+    t431 = t13 + t17
+    t432 = t431
+    t433 = t172 + t181 + t182
+    t434 = t390 + t391 + t79
+    t435 = t403 + t405 + t406
+    t436 = t126 + t411 + t412
+    t437 = -t186 - t187 - t188
+    t438 = t416 + t417
+    t439 = t428 + t53
+    t440 = -t100 + t101
+    t441 = -t164 - t216 - t268
+    t442 = 2.0*t31 + 2.0*t32 + 4.0*t51
     Y = np.zeros((8, 99))
     Y[0, 0] = mu[0]
-    Y[0, 1] = (mu_dot[3]*(-t15 - t18 - t9) + mu_dot[4]*(-t15 - t18 - t9)
-         + t0*(t1*t2*t7*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6])) + t3*(2.0*mu[3]*mu[4] + mu[7]*(t1*t6*(2.0*mu[3] + 2.0*mu[4]) + t2*t5*(2.0*mu[3] + 2.0*mu[4])) + t26 + t27 + t28) - t8)
-         + t12*(-mu[3] - mu[4]) + t21*(-t20 - t22) + t24*(-t23 - t29 - t30 - t34)
-         + t25*(-t23 - t29 - t30 - t34) + t32*(-t31 - t33 - t45 - t47) + t35*(-t31 - t33 - t45 - t47)
-         + t4*(mu[7]*t1*t2*t3*(2.0*mu[5] + 2.0*mu[6]) + t5*t6*t7*(mu_dot[5] + mu_dot[6]))
-         + t40*(-mu[5] - mu[6]) + t42*(-t41 - t43) + t51*(-t50 - t53))
-    Y[0, 2] = mu[5]*t0*t1*(mu[3] + mu[4]) - mu_dot[4]*t55 - t4*t58 - t56 - t60 + t61*(-t26 - t27 - t31)
-    Y[0, 3] = (t21*(t76 + t78) - t4*t79 + t41*(t73 + t75) + t43*(t73 + t75) - t6*t60 - t61*t71
-         + t63*(mu_dot[3] + mu_dot[4]) + t65*(-mu_dot[3] - mu_dot[4]) + t67*(-t66 - t68)
-         + t70*(-t69 + t81) + t72*(mu[5] + mu[6]) + t74*(mu[5] + mu[6]) + t80*(t26 + t27 + t33)
-         + t82*(-t26 - t27 - t31 - t33))
-    Y[0, 4] = -t26
-    Y[0, 5] = -t83
+    Y[0, 1] = (t0*(t3*(t311*t431 + t33 + t428 + 2.0*t51) + t315*t373 - t8) + t12*t326 - t123*t26 - t125*t62
+         - t162*t47 - t164*t49 + t166*t426 + t192*t427 + t304*t424 + t4*(t134*t137 + t138*t43*t5))
+    Y[0, 2] = mu[5]*t0*t1*t253 - mu_dot[4]*t67 - t4*t71 - t68 - t73 + t74*(-t150 - t31)
+    Y[0, 3] = (-t161*t80 + t162*(t85 + t87) + t163*t429 + t26*(t89 + t92) + t305*t76 + t306*t78 - t4*t93
+         + t430*t83 - t6*t73 - t74*t84 + t94*(t38 + t428) + t96*(-t165 - t31))
+    Y[0, 4] = -t31
+    Y[0, 5] = -t98
     Y[0, 6] = mu_dot[0]
     Y[1, 7] = mu[1]
-    Y[1, 8] = mu_dot[3]*t4*t7*(t1*t6 + t2*t5) - t106 - t85 - t88
-    Y[1, 9] = (0.5)*mu_dot[3]*t4*t5 - t107 - t111
-    Y[1, 10] = -t112 + t113 - t115 - t119
+    Y[1, 8] = mu_dot[3]*t4*t432*t7 - t100 - t105 - t145
+    Y[1, 9] = (0.5)*mu_dot[3]*t4*t5 - t146 - t152
+    Y[1, 10] = -t153 + t154 - t157 - t167
     Y[1, 11] = mu_dot[3]
-    Y[1, 12] = t120
+    Y[1, 12] = t169
     Y[1, 13] = mu_dot[1]
     Y[2, 14] = mu[2]
-    Y[2, 15] = (-mu_dot[6]*t14 + t1*(-t122 + t124) + t121*(t23 + t34) + 2.0*t127*t128
-         + t13*(t125*t49 + t126) + t130*t52 + t17*(-mu_dot[5] - mu_dot[6]) - t38*t47
-         + t5*(-t123 - t131 - t132 - t133) + t98*(t31 + t33))
-    Y[2, 16] = -t69 + t81
-    Y[2, 17] = (t33*(t134 + t136) + t46*(t13 + t16) + t54*(t135 - t66 - t68) + t6*t81
-         + t62*(mu_dot[5] + mu_dot[6]))
+    Y[2, 15] = (-mu_dot[6]*t15 + t1*(-t171 + t173) + t115*t130 + t128*t170 + t139*t19
+         + t14*(t174*t60 + t175) + 2.0*t176*t177 + t179*t63 - t45*t56 + t5*(-t180 - t433))
+    Y[2, 16] = t430
+    Y[2, 17] = t104*t55 + t138*t75 + t38*(t183 + t185) + t6*t95 + t66*(-t161 + t184)
     Y[2, 18] = 1.0
     Y[2, 19] = mu_dot[2]
     Y[3, 20] = mu[3]
-    Y[3, 21] = t142
-    Y[3, 22] = t191
-    Y[3, 23] = t201
-    Y[3, 24] = mu_dot[3]*t4*t7*(2.0*t1*t6 + 2.0*t2*t5) - t106 - 2.0*t85
-    Y[3, 25] = t202
-    Y[3, 26] = t203
-    Y[3, 27] = t218
-    Y[3, 28] = t219
-    Y[3, 29] = t220
-    Y[3, 30] = t226
-    Y[3, 31] = mu_dot[3]*t4*t5 - t111
-    Y[3, 32] = mu_dot[3]*t4*t5*t6 - t114*t121 - t119
-    Y[3, 33] = mu_dot[1] + t120
-    Y[3, 34] = t231
-    Y[3, 35] = t228
-    Y[3, 36] = t232
-    Y[3, 37] = t227
+    Y[3, 21] = t198
+    Y[3, 22] = t266
+    Y[3, 23] = t283
+    Y[3, 24] = mu_dot[3]*t4*t7*(2.0*t13 + 2.0*t17) - 2.0*t100 - t145
+    Y[3, 25] = t284
+    Y[3, 26] = t285
+    Y[3, 27] = t316
+    Y[3, 28] = t318
+    Y[3, 29] = t320
+    Y[3, 30] = t328
+    Y[3, 31] = mu_dot[3]*t4*t5 - t152
+    Y[3, 32] = mu_dot[3]*t4*t5*t6 - t156*t170 - t167
+    Y[3, 33] = t317
+    Y[3, 34] = t337
+    Y[3, 35] = t332
+    Y[3, 36] = t338
+    Y[3, 37] = t330
     Y[4, 38] = mu[4]
-    Y[4, 39] = t142
-    Y[4, 40] = t191
-    Y[4, 41] = t201
-    Y[4, 42] = t114*(t14 + t17) - t85 + t88
-    Y[4, 43] = t202
-    Y[4, 44] = t203
-    Y[4, 45] = t218
-    Y[4, 46] = t219
-    Y[4, 47] = t220
-    Y[4, 48] = t226
-    Y[4, 49] = mu_dot[3]*t61 + t107
-    Y[4, 50] = t112 - t113 - t115
-    Y[4, 51] = t231
-    Y[4, 52] = t227
-    Y[4, 53] = t228
-    Y[4, 54] = t232
+    Y[4, 39] = t198
+    Y[4, 40] = t266
+    Y[4, 41] = t283
+    Y[4, 42] = -t100 + t105 + t156*t195
+    Y[4, 43] = t284
+    Y[4, 44] = t285
+    Y[4, 45] = t316
+    Y[4, 46] = t318
+    Y[4, 47] = t320
+    Y[4, 48] = t328
+    Y[4, 49] = mu_dot[3]*t74 + t146
+    Y[4, 50] = t153 - t154 - t157
+    Y[4, 51] = t337
+    Y[4, 52] = t330
+    Y[4, 53] = t332
+    Y[4, 54] = t338
     Y[5, 55] = mu[5]
-    Y[5, 56] = t239
-    Y[5, 57] = t242
-    Y[5, 58] = t254
-    Y[5, 59] = (t1*(mu[3]*t90 + t195*t44 + t91) + t123 - t125*t128 - t126*t2 + t132 + t133 - t183*t209*t44
-         + t194*t46 + 2.0*t20 + t22 + t244 + t245 + t255 + t256*t29 - 2.0*t257 - 2.0*t258
-         + t30*(t256 + t6) + t37*t45)
-    Y[5, 60] = t260
-    Y[5, 61] = t261
-    Y[5, 62] = t264
-    Y[5, 63] = (0.5)*mu[1]*mu[3]*t1*t4 - mu_dot[0]*t67 + t116*(-mu_dot[1] - t120) - t265
-    Y[5, 64] = t268
-    Y[5, 65] = (t223*(t26 + t27) - t269*t33 - t270 - t271 + 2.0*t272 + t273 + t274 + 2.0*t275 + t66
-         + (0.5)*t68 - t76 - t78)
-    Y[5, 66] = -mu_dot[3]*t116 + (0.5)*t1*t26*t4
-    Y[5, 67] = -t54
-    Y[5, 68] = t276
-    Y[5, 69] = t277
-    Y[5, 70] = t278
-    Y[5, 71] = t282
-    Y[5, 72] = t283 + t285 + t286
-    Y[5, 73] = t287
+    Y[5, 56] = t346
+    Y[5, 57] = t352
+    Y[5, 58] = t367
+    Y[5, 59] = (t1*(mu[3]*t107 + t108 + t270*t52) - t174*t177 - t175*t2 + 2.0*t24 - t244*t292*t52 + t269*t55
+         + t27 + t34*t369 + t35*(t369 + t6) + t364 + t368 - 2.0*t370 - 2.0*t371 + t433 + t44*t53)
+    Y[5, 60] = t374
+    Y[5, 61] = t375
+    Y[5, 62] = t381
+    Y[5, 63] = -mu_dot[0]*t80 + t158*t319 + (0.5)*t351 - t382
+    Y[5, 64] = t385
+    Y[5, 65] = t323*t428 - t38*t386 - t387 - t388 + 2.0*t389 + 2.0*t392 + t434 + (0.5)*t81 - t89 - t92
+    Y[5, 66] = -mu_dot[3]*t158 + (0.5)*t1*t31*t4
+    Y[5, 67] = -t66
+    Y[5, 68] = t393
+    Y[5, 69] = t394
+    Y[5, 70] = t395
+    Y[5, 71] = t402
+    Y[5, 72] = t435
+    Y[5, 73] = t407
     Y[6, 74] = mu[6]
-    Y[6, 75] = t239
-    Y[6, 76] = t242
-    Y[6, 77] = t254
-    Y[6, 78] = t1*t17*t45 - t131 - t183*t262 + t20 - t257 - t258 + t288*(t29 + t30)
-    Y[6, 79] = t260
-    Y[6, 80] = t261
-    Y[6, 81] = t264
-    Y[6, 82] = t268
-    Y[6, 83] = t149*(t270 + t271) + t269*t31 + t272 + t275 + t289*(t26 + t27) + (0.5)*t66
-    Y[6, 84] = t276
-    Y[6, 85] = t277
-    Y[6, 86] = t287
-    Y[6, 87] = t282 - t283 - t285 - t286
-    Y[6, 88] = t278
+    Y[6, 75] = t346
+    Y[6, 76] = t352
+    Y[6, 77] = t367
+    Y[6, 78] = t1*t19*t53 - t180 + t24 - t244*t376 - t370 - t371 + t408*t425
+    Y[6, 79] = t374
+    Y[6, 80] = t375
+    Y[6, 81] = t381
+    Y[6, 82] = t385
+    Y[6, 83] = t205*t399 + t36*t386 + t389 + t392 + t409*t428 + (0.5)*t79
+    Y[6, 84] = t393
+    Y[6, 85] = t394
+    Y[6, 86] = t407
+    Y[6, 87] = t402 - t435
+    Y[6, 88] = t395
     Y[7, 89] = mu[7]
-    Y[7, 90] = -t101 - t291 - t292 + t5*t6*(mu[3]*(mu[5] + mu[6]) + mu[4]*(mu[5] + mu[6])) - t95
-    Y[7, 91] = (mu_dot[2]*(t1*t2*t3 - t293) + t13*(-t137 - t138 - t139) + t16*(-t137 - t138 - t139)
-         + t4*(mu[3]*(mu[0]*t7 + mu[1]*t3*(t1*t6 + t2*t5)) + mu_dot[1]*t7)
-         + t7*(mu[1]*mu[3]*t0 - t140))
-    Y[7, 92] = (t146*(t31 + t33 - t45) + t149*(t294 + t295)
-         + t156*(-t101 - t291 - t292 + t299*(mu[3] + mu[4]) + t48*(t193 + t41) - t95)
-         + t166*(-t296 - t297 + t298) + t174*t44 + t243*t46 - t294 - t295 + t296 + t297
-         + t298*(t170 - t190) + t300*(t29 + t30))
-    Y[7, 93] = (t125*t275 + t198*(t26 + t27 + t45) + t204 + t205 + t3*(t135 + t273 + t274 + t66)
-         + t89*(-t110 - t158))
-    Y[7, 94] = mu_dot[3]*t10 + t13*(-t85 + t86) + t16*(-t85 + t86) + t87
-    Y[7, 95] = t208 - t293
-    Y[7, 96] = t221 + t222 + t229 + t230
-    Y[7, 97] = (-mu_dot[4]*t98 + t215*(-t26 - t27 - t45) - t259
-         + t3*(mu_dot[5] + mu_dot[6] + t1*t152*t5*(4.0*mu[3]*mu[4] + 2.0*t26 + 2.0*t27) + t149*t2*t6*(4.0*mu[3]*mu[4] + 2.0*t26 + 2.0*t27))
-         + t301*(-t26 - t27) + t302*(-t160 - t193 - t41 - t43) + t303*(-t160 - t193 - t41 - t43)
-         + t6*(-t125*t76 + t5*t7*(mu_dot[3] + mu_dot[4])))
+    Y[7, 90] = t143*t162*t5*t6 - t436
+    Y[7, 91] = (mu_dot[2]*(t1*t2*t3 - t413) + t103*t437
+         + t4*(mu[3]*(mu[0]*t7 + mu[1]*t3*t432) + mu_dot[1]*t7) + t7*(mu[1]*mu[3]*t0 - t190))
+    Y[7, 92] = (t202*(t130 - t53) + t205*(t414 + t415) + t212*(t253*t419 + t276*t59 - t436)
+         + t226*(t418 - t438) + t234*t52 + t353*t55 + t378*t418 - t414 - t415 + t420*t425 + t438)
+    Y[7, 93] = t106*t255 + t174*t392 + t273*t439 + t3*(t184 + t434) + t303
+    Y[7, 94] = mu_dot[3]*t10 + t102 + t103*t440
+    Y[7, 95] = t291 - t413
+    Y[7, 96] = t327 + t335
+    Y[7, 97] = (-mu_dot[4]*t115 - t299*t439 + t3*(t138 + t442*(t205*t223 + t208*t218)) - t372 - t421*t428
+         + t441*(t422 + t423) + t6*(-t174*t89 + t305*t5*t7))
     Y[7, 98] = mu_dot[7]
     return Y
 
 
 def _regressor_batch(q, mu, mu_dot, pp):
-    """regressor at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """regressor at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     mu_dot = _batch_input(mu_dot, "mu_dot", q.shape[1])
@@ -3834,456 +3977,559 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t11 = 2.0*mu[7]
     t12 = t10*t11
     t13 = t1*t6
-    t14 = t13*t7
-    t15 = t0*t14
-    t16 = t2*t5
-    t17 = t16*t7
-    t18 = t0*t17
-    t19 = t2*t7
-    t20 = mu_dot[5]*t19
-    t21 = t1*t4
-    t22 = mu_dot[6]*t19
-    t23 = mu_dot[7]*t3
-    t24 = t13*t4
-    t25 = t16*t4
-    t26 = (mu[3]*mu[3])
-    t27 = (mu[4]*mu[4])
-    t28 = (mu[7]*mu[7])
-    t29 = t26*t7
-    t30 = t27*t7
-    t31 = (mu[5]*mu[5])
-    t32 = t14*t4
-    t33 = (mu[6]*mu[6])
-    t34 = t28*t7
-    t35 = t17*t4
-    t36 = mu[3]*t0
-    t37 = t6*t7
-    t38 = t37*t5
-    t39 = 2.0*t38
-    t40 = t36*t39
-    t41 = mu[4]*mu[5]
-    t42 = t0*t39
-    t43 = mu[4]*mu[6]
-    t44 = mu[3]*mu[4]
-    t45 = 2.0*t44
-    t46 = mu[5]*mu[6]
-    t47 = 2.0*t46
-    t48 = t5*t6
-    t49 = mu[5]*mu[7]
-    t50 = t48*t49
-    t51 = 2.0*t9
-    t52 = mu[6]*mu[7]
-    t53 = t48*t52
-    t54 = (0.5)*t5
-    t55 = t0*t54
-    t56 = mu_dot[3]*t55
-    t57 = (0.5)*t1
-    t58 = mu_dot[5]*t57
-    t59 = t44*t5
-    t60 = t4*t59
-    t61 = t4*t54
-    t62 = t2*t57
-    t63 = t0*t62
-    t64 = t54*t6
-    t65 = t0*t64
-    t66 = mu_dot[5]*t6
-    t67 = t4*t57
-    t68 = mu_dot[6]*t6
-    t69 = mu_dot[5]*t54
-    t70 = t2*t4
-    t71 = mu_dot[6]*t2
-    t72 = t13*t36
-    t73 = t0*t13
-    t74 = t16*t36
-    t75 = t0*t16
-    t76 = t2*t44
-    t77 = mu[5]*t2
-    t78 = mu[6]*t77
-    t79 = t46*t48
-    t80 = t4*t62
-    t81 = t31*t57
-    t82 = t4*t64
-    t83 = mu[1]*mu[3]
-    t84 = t0*t3
-    t85 = mu_dot[3]*t84
-    t86 = t26*t9
-    t87 = t0*t29
-    t88 = t86 + t87*(t13 + t16)
-    t89 = 2.0*t7
-    t90 = mu[7]*t89
-    t91 = mu[4]*t90
-    t92 = t0*t1
-    t93 = 2.0*t84
-    t94 = mu[3]*t77
-    t95 = t1*t94
-    t96 = 2.0*t10
-    t97 = mu[3]*t4
-    t98 = t1*t19
-    t99 = 2.0*t98
-    t100 = mu[4]*t77
-    t101 = t1*t100
-    t102 = mu[3]*t11
-    t103 = t13*t9
-    t104 = mu[4]*t11
-    t105 = t16*t9
-    t106 = (mu_dot[4]*t84 + t0*(mu[7]*t1*t2*t3*(-2.0*mu[5] - 2.0*mu[6]) + t91) + t102*(t103 + t105)
-         + t104*(t103 + t105) + t15*(t31 + t33 + t45 + t47) + t18*(t31 + t33 + t45 + t47) + t36*t90
-         + t7*(t0*t5*t6*(-mu_dot[5] - mu_dot[6]) + t4*(-mu_dot[4]*t1*t6 - mu_dot[7] + t5*(-mu_dot[4]*t2 + t6*(mu[3]*(-2.0*mu[5] - 2.0*mu[6]) + mu[4]*(-2.0*mu[5] - 2.0*mu[6])))))
-         + t73*(t23 + t30 + t34) + t75*(t23 + t30 + t34) + t9*(t27 + t28 + t45) + t92*(t20 + t22)
-         + t93*(t50 + t53) + t96*(t101 + t95) + t99*(mu[6]*t97 + t4*t43))
-    t107 = t26*t55
-    t108 = t0*t59
-    t109 = mu[5]*t1
-    t110 = mu[4]*t109
-    t111 = t0*t58 + t108 + t109*t97 + t4*(-0.5*mu_dot[4]*t5 + t110) + t55*(t27 + t31)
-    t112 = t26*t65
-    t113 = t26*t63
-    t114 = mu_dot[3]*t4
-    t115 = -0.5*mu_dot[3]*t4*t5*t6 + t114*t62
-    t116 = t0*t57
-    t117 = t13*t97
-    t118 = t16*t97
-    t119 = (mu_dot[4]*t80
-         + t0*(t2*(t1*(-mu[3]*mu[4] - mu[5]*mu[6] - 0.5*t27 - 0.5*t31 - 0.5*t33) + t69) + t79)
-         + t116*(t66 + t68) + t117*(mu[5] + mu[6]) + t118*(mu[5] + mu[6]) + t24*(t41 + t43)
-         + t25*(t41 + t43) + t55*t71 + t6*(-0.5*mu_dot[4]*t4*t5 + t108) + t65*(t27 + t31 + t33))
-    t120 = mu[0]*mu[3]
-    t121 = t1*t2
-    t122 = t66*t7
-    t123 = t23*t6
-    t124 = t78*t89
-    t125 = 2.0*t3
-    t126 = t125*t52
-    t127 = t3*t5
-    t128 = mu[7]*t77
-    t129 = t127*t2
-    t130 = 2.0*t129
-    t131 = t31*t37
-    t132 = t33*t37
-    t133 = t34*t6
-    t134 = t57*t6
-    t135 = t2*t31
-    t136 = t2*t54
-    t137 = mu_dot[1]*t84
-    t138 = mu_dot[0]*t9
-    t139 = t120*t84
-    t140 = mu_dot[0]*t0
-    t141 = t0*t83
-    t142 = (mu_dot[1]*(t32 + t35) + t120*(t32 + t35) - t137 - t138 - t139 + t140*(-t14 - t17)
-         + t141*(t14 + t17) + t83*t9)
-    t143 = (t7*t7)
-    t144 = mu_dot[3]*t143
-    t145 = mu_dot[4]*t143
-    t146 = t3*t7
-    t147 = t11*t146
-    t148 = mu_dot[6]*t3
-    t149 = (t5*t5)
-    t150 = t144*t149
-    t151 = t145*t149
-    t152 = (t6*t6)
-    t153 = t14*t3
-    t154 = t127*t19
-    t155 = t1*t128
-    t156 = 2.0*t143
-    t157 = t121*t52
-    t158 = mu[3]*t109
-    t159 = t156*t5
-    t160 = mu[3]*mu[6]
-    t161 = t1*t5
-    t162 = t156*t161
-    t163 = t156*t6
-    t164 = t2*t6
-    t165 = t156*t164
-    t166 = 2.0*t149
-    t167 = mu[7]*t146
-    t168 = mu[3]*t167
-    t169 = mu[4]*t167
-    t170 = 2.0*t152
-    t171 = t13*t16
-    t172 = 2.0*t171
-    t173 = mu[3]*mu[7]
-    t174 = 4.0*t13*t154
-    t175 = mu[4]*mu[7]
-    t176 = t152*t5
-    t177 = t158*t176
-    t178 = 4.0*t143
-    t179 = t152*t161
-    t180 = t160*t179
-    t181 = t110*t176
-    t182 = t179*t43
-    t183 = t149*t6
-    t184 = t183*t94
-    t185 = t183*t2
-    t186 = t160*t185
-    t187 = t100*t183
-    t188 = t185*t43
-    t189 = 4.0*t152
-    t190 = t149*t189
-    t191 = (mu_dot[5]*t1*t19*t3 + t127*(-t122 + t124 + t19*t31) + t144*(t152 + t172 - 1.0)
-         + t145*(t152 + t172 - 1.0) + t147*(mu[3] + mu[4]) + t148*(-t38 + t98) + t150 + t151
-         + t153*(t31 + t33 + t47) + t154*t33 + t156*(t155 + t157 - t50 - t53) + t159*(-t110 - t158)
-         + t160*(-t162 - t165) + t163*(-t100 - t94) + t166*(-t168 - t169)
-         + t170*(-t150 - t151 - t168 - t169) + t174*(-t173 - t175)
-         + t178*(t177 + t180 + t181 + t182 + t184 + t186 + t187 + t188) + t190*(t168 + t169)
-         + t43*(-t162 - t165))
-    t192 = t127*t28
-    t193 = mu[3]*mu[5]
-    t194 = 2.0*t37
-    t195 = 4.0*t17
-    t196 = 2.0*t1
-    t197 = t17*t196
-    t198 = t127*t13
-    t199 = t149*t2
-    t200 = t199*t3
-    t201 = (-t192 + t194*(-t193 - t41) + t195*(-t110 - t158) + t197*(-t160 - t43) + t198*(-t102 - t104)
-         + t200*(-t102 - t104) + t3*(mu_dot[5]*t1 + t31*t5)
-         + t7*(t149*(t2*(2.0*mu_dot[3] + 2.0*mu_dot[4]) + t6*(mu[3]*(4.0*mu[5] + 2.0*mu[6]) + mu[4]*(4.0*mu[5] + 2.0*mu[6]))) + t5*(mu_dot[7] + t1*t6*(2.0*mu_dot[3] + 2.0*mu_dot[4]))))
-    t202 = mu_dot[7]*(t13 + t16)
-    t203 = mu[7]*t5*t6*(mu[5] + mu[6]) - t155 - t157
-    t204 = mu_dot[3]*t5*t7
-    t205 = mu_dot[4]*t5*t7
-    t206 = 2.0*t19*t6
-    t207 = t1*t3
-    t208 = t2*t207
-    t209 = 4.0*t7
-    t210 = t193*t209
-    t211 = t149*t209
-    t212 = t152*t209
-    t213 = t14*t16
-    t214 = 8.0*t213
-    t215 = t1*t127
-    t216 = t189*t215
-    t217 = 4.0*t185*t3
-    t218 = (-t121*t8 + t160*(-t211 - t212 - t214) + t173*(-t216 - t217) + t175*(-t216 - t217) - t192*t6
-         - 8.0*t193*t213 + t196*(-t204 - t205) + t206*(-mu_dot[3] - mu_dot[4])
-         + t207*(-t135 - 2.0*t78) - t208*t33 + t210*(-t149 - t152)
-         + t3*(t1*t2*t28 + t5*(mu[7]*t1*(2.0*mu[3] + 2.0*mu[4]) + t2*(mu_dot[5] + mu_dot[6]) + t6*(2.0*mu[5]*mu[6] + t31 + t33)) + t6*(mu[7]*t2*(2.0*mu[3] + 2.0*mu[4]) + t1*(mu_dot[5] + mu_dot[6])))
-         + t41*(-t211 - t212 - t214) + t43*(-t211 - t212 - t214)
-         + t7*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6]) + t149*(t152*(mu[3]*(8.0*mu[5] + 8.0*mu[6]) + mu[4]*(8.0*mu[5] + 8.0*mu[6])) + t2*t6*(4.0*mu_dot[3] + 4.0*mu_dot[4])) + t5*(mu_dot[7]*t6 + t1*t152*(4.0*mu_dot[3] + 4.0*mu_dot[4]))))
-    t219 = -t140*t54 + t55*t83 + t61*(mu_dot[1] + t120)
-    t220 = ((0.5)*mu_dot[0]*t0*t1*t2 - t140*t64 - t141*t62
-         + t5*t6*((0.5)*mu[1]*mu[3]*t0 + t4*((0.5)*mu[0]*mu[3] + (0.5)*mu_dot[1]))
-         + t80*(-mu_dot[1] - t120))
-    t221 = mu_dot[3]*t16
-    t222 = mu_dot[4]*t16
-    t223 = t13*t5
-    t224 = mu[6]*t199
-    t225 = 2.0*t223
-    t226 = (mu[5]*t2*(mu[3] + mu[4]) + t1*(-t221 - t222) + t149*t6*(mu_dot[3] + mu_dot[4])
-         + t166*(-t100 - t94) + t223*(-t160 - t43) + t224*(-mu[3] - mu[4]) + t225*(-t193 - t41))
-    t227 = (0.25)*mu_dot[3]
-    t228 = (0.25)*mu_dot[4]
-    t229 = mu_dot[3]*t13
-    t230 = mu_dot[4]*t13
-    t231 = (mu[6]*t1*t5*((0.5)*mu[3] + (0.5)*mu[4]) + t136*(-t229 - t230)
-         + t152*(t149*((0.5)*mu_dot[3] + (0.5)*mu_dot[4]) - t227 - t228) - t177 - t180 - t181 - t182
-         - t184 - t186 - t187 - t188
-         + t2*t6*(mu[3]*((0.5)*mu[5] + (0.5)*mu[6]) + mu[4]*((0.5)*mu[5] + (0.5)*mu[6])))
-    t232 = t149*((0.25)*mu_dot[3] + (0.25)*mu_dot[4]) + t54*(-t110 - t158)
-    t233 = mu[7]*t121
-    t234 = mu[3]*t233
-    t235 = mu[4]*t233
-    t236 = mu[7]*t48
-    t237 = mu[3]*t236
-    t238 = mu[4]*t236
-    t239 = t234 + t235 - t237 - t238
-    t240 = mu_dot[1]*t0
-    t241 = mu_dot[0]*t4
-    t242 = (mu_dot[2]*(-t14 - t17) - t38*t4*t83
-         + t7*(mu[1]*mu[3]*t1*t2*t4 + t5*t6*(mu_dot[0]*t4 + t0*(mu[0]*mu[3] + mu_dot[1])))
-         + t98*(-t0*t120 - t240 - t241))
-    t243 = 2.0*t146
-    t244 = mu_dot[3]*t207
-    t245 = mu_dot[4]*t207
-    t246 = t127*t37
-    t247 = t143*t26
-    t248 = t161*t247
-    t249 = t143*t27
-    t250 = t161*t249
-    t251 = t1*t59
-    t252 = t183*t76
-    t253 = 2.0*t185
-    t254 = (t143*(mu_dot[5] + mu_dot[6] - t189*t251 + t196*t59) + t156*(t234 + t235 - t237 - t238)
-         + t163*t76 + t164*(t247 + t249) + t170*(-t248 - t250) - t178*t252 + t19*(t244 + t245)
-         + t243*(-t49 - t52) + t246*(-mu_dot[3] - mu_dot[4]) + t248 + t250 + t253*(-t247 - t249))
-    t255 = t29*t6
-    t256 = t16*t196
-    t257 = t183*t29
-    t258 = t183*t30
-    t259 = mu_dot[3]*t98
-    t260 = t0*(mu_dot[3]*t5*t6*t7 - t259) + t4*(t1*t2*t26*t7 - t255*t5)
-    t261 = -t14 - t17
-    t262 = t44*t89
-    t263 = 4.0*t171
-    t264 = (t129*(mu_dot[3] + mu_dot[4]) + t14*(t102 + t104) + t17*(t102 + t104) + t23 - t262
-         + t29*(t166 + t170 - t190 + t263 - 1.0) + t3*(t229 + t230)
-         + t30*(t166 + t170 - t190 + t263 - 1.0) + t34 + t44*(-8.0*t149*t152*t7 + t211 + t212 + t214))
-    t265 = mu_dot[2]*t54
-    t266 = t2*t55
-    t267 = t0*t134
-    t268 = (-mu_dot[1]*t266 + t120*(-t266 - t267) + t134*(-t240 - t241)
-         + t2*((0.5)*mu[1]*mu[3]*t4*t5 - mu_dot[0]*t61 + (0.5)*mu_dot[2]*t1)
-         + t6*((0.5)*mu[1]*mu[3]*t1*t4 - t265))
-    t269 = (0.5)*t2
-    t270 = t26*t269
-    t271 = t269*t27
-    t272 = t13*t59
-    t273 = t199*t26
-    t274 = t199*t27
-    t275 = t199*t44
-    t276 = -mu_dot[3]*t267 - t2*t56 + t26*t4*((0.5)*t1*t6 + (0.5)*t2*t5)
-    t277 = t62 - t64
-    t278 = (0.25)*mu_dot[6]
-    t279 = (0.25)*t164
-    t280 = t1*t54
-    t281 = t152*t280
-    t282 = (t152*t251 + t183*(t270 + t271) + t252 + t26*(-t279 + t281) - t269*t44*t6
-         + t27*(-t279 + t281))
-    t283 = t280*t44
-    t284 = (0.25)*t161
-    t285 = t26*t284
-    t286 = t27*t284
-    t287 = (0.25)*mu_dot[5]
-    t288 = t1*t16
-    t289 = t13*t54
-    t290 = mu[6]*t121
-    t291 = mu[3]*t290
-    t292 = mu[4]*t290
-    t293 = t127*t6
-    t294 = t29*t3
-    t295 = t3*t30
-    t296 = t152*t294
-    t297 = t152*t295
-    t298 = t146*t44
-    t299 = mu[6]*t48
-    t300 = t13*t130
-    t301 = t164*t3
-    t302 = 2.0*t14
-    t303 = 2.0*t17
-    Y = np.zeros((count, 8, 99))
-    Y[:, 0, 0] = mu[0]
-    Y[:, 0, 1] = (mu_dot[3]*(-t15 - t18 - t9) + mu_dot[4]*(-t15 - t18 - t9)
-         + t0*(t1*t2*t7*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6])) + t3*(2.0*mu[3]*mu[4] + mu[7]*(t1*t6*(2.0*mu[3] + 2.0*mu[4]) + t2*t5*(2.0*mu[3] + 2.0*mu[4])) + t26 + t27 + t28) - t8)
-         + t12*(-mu[3] - mu[4]) + t21*(-t20 - t22) + t24*(-t23 - t29 - t30 - t34)
-         + t25*(-t23 - t29 - t30 - t34) + t32*(-t31 - t33 - t45 - t47) + t35*(-t31 - t33 - t45 - t47)
-         + t4*(mu[7]*t1*t2*t3*(2.0*mu[5] + 2.0*mu[6]) + t5*t6*t7*(mu_dot[5] + mu_dot[6]))
-         + t40*(-mu[5] - mu[6]) + t42*(-t41 - t43) + t51*(-t50 - t53))
-    Y[:, 0, 2] = mu[5]*t0*t1*(mu[3] + mu[4]) - mu_dot[4]*t55 - t4*t58 - t56 - t60 + t61*(-t26 - t27 - t31)
-    Y[:, 0, 3] = (t21*(t76 + t78) - t4*t79 + t41*(t73 + t75) + t43*(t73 + t75) - t6*t60 - t61*t71
-         + t63*(mu_dot[3] + mu_dot[4]) + t65*(-mu_dot[3] - mu_dot[4]) + t67*(-t66 - t68)
-         + t70*(-t69 + t81) + t72*(mu[5] + mu[6]) + t74*(mu[5] + mu[6]) + t80*(t26 + t27 + t33)
-         + t82*(-t26 - t27 - t31 - t33))
-    Y[:, 0, 4] = -t26
-    Y[:, 0, 5] = -t83
-    Y[:, 0, 6] = mu_dot[0]
-    Y[:, 1, 7] = mu[1]
-    Y[:, 1, 8] = mu_dot[3]*t4*t7*(t1*t6 + t2*t5) - t106 - t85 - t88
-    Y[:, 1, 9] = (0.5)*mu_dot[3]*t4*t5 - t107 - t111
-    Y[:, 1, 10] = -t112 + t113 - t115 - t119
-    Y[:, 1, 11] = mu_dot[3]
-    Y[:, 1, 12] = t120
-    Y[:, 1, 13] = mu_dot[1]
-    Y[:, 2, 14] = mu[2]
-    Y[:, 2, 15] = (-mu_dot[6]*t14 + t1*(-t122 + t124) + t121*(t23 + t34) + 2.0*t127*t128
-         + t13*(t125*t49 + t126) + t130*t52 + t17*(-mu_dot[5] - mu_dot[6]) - t38*t47
-         + t5*(-t123 - t131 - t132 - t133) + t98*(t31 + t33))
-    Y[:, 2, 16] = -t69 + t81
-    Y[:, 2, 17] = (t33*(t134 + t136) + t46*(t13 + t16) + t54*(t135 - t66 - t68) + t6*t81
-         + t62*(mu_dot[5] + mu_dot[6]))
-    Y[:, 2, 18] = 1.0
-    Y[:, 2, 19] = mu_dot[2]
-    Y[:, 3, 20] = mu[3]
-    Y[:, 3, 21] = t142
-    Y[:, 3, 22] = t191
-    Y[:, 3, 23] = t201
-    Y[:, 3, 24] = mu_dot[3]*t4*t7*(2.0*t1*t6 + 2.0*t2*t5) - t106 - 2.0*t85
-    Y[:, 3, 25] = t202
-    Y[:, 3, 26] = t203
-    Y[:, 3, 27] = t218
-    Y[:, 3, 28] = t219
-    Y[:, 3, 29] = t220
-    Y[:, 3, 30] = t226
-    Y[:, 3, 31] = mu_dot[3]*t4*t5 - t111
-    Y[:, 3, 32] = mu_dot[3]*t4*t5*t6 - t114*t121 - t119
-    Y[:, 3, 33] = mu_dot[1] + t120
-    Y[:, 3, 34] = t231
-    Y[:, 3, 35] = t228
-    Y[:, 3, 36] = t232
-    Y[:, 3, 37] = t227
-    Y[:, 4, 38] = mu[4]
-    Y[:, 4, 39] = t142
-    Y[:, 4, 40] = t191
-    Y[:, 4, 41] = t201
-    Y[:, 4, 42] = t114*(t14 + t17) - t85 + t88
-    Y[:, 4, 43] = t202
-    Y[:, 4, 44] = t203
-    Y[:, 4, 45] = t218
-    Y[:, 4, 46] = t219
-    Y[:, 4, 47] = t220
-    Y[:, 4, 48] = t226
-    Y[:, 4, 49] = mu_dot[3]*t61 + t107
-    Y[:, 4, 50] = t112 - t113 - t115
-    Y[:, 4, 51] = t231
-    Y[:, 4, 52] = t227
-    Y[:, 4, 53] = t228
-    Y[:, 4, 54] = t232
-    Y[:, 5, 55] = mu[5]
-    Y[:, 5, 56] = t239
-    Y[:, 5, 57] = t242
-    Y[:, 5, 58] = t254
-    Y[:, 5, 59] = (t1*(mu[3]*t90 + t195*t44 + t91) + t123 - t125*t128 - t126*t2 + t132 + t133 - t183*t209*t44
-         + t194*t46 + 2.0*t20 + t22 + t244 + t245 + t255 + t256*t29 - 2.0*t257 - 2.0*t258
-         + t30*(t256 + t6) + t37*t45)
-    Y[:, 5, 60] = t260
-    Y[:, 5, 61] = t261
-    Y[:, 5, 62] = t264
-    Y[:, 5, 63] = (0.5)*mu[1]*mu[3]*t1*t4 - mu_dot[0]*t67 + t116*(-mu_dot[1] - t120) - t265
-    Y[:, 5, 64] = t268
-    Y[:, 5, 65] = (t223*(t26 + t27) - t269*t33 - t270 - t271 + 2.0*t272 + t273 + t274 + 2.0*t275 + t66
-         + (0.5)*t68 - t76 - t78)
-    Y[:, 5, 66] = -mu_dot[3]*t116 + (0.5)*t1*t26*t4
-    Y[:, 5, 67] = -t54
-    Y[:, 5, 68] = t276
-    Y[:, 5, 69] = t277
-    Y[:, 5, 70] = t278
-    Y[:, 5, 71] = t282
-    Y[:, 5, 72] = t283 + t285 + t286
-    Y[:, 5, 73] = t287
-    Y[:, 6, 74] = mu[6]
-    Y[:, 6, 75] = t239
-    Y[:, 6, 76] = t242
-    Y[:, 6, 77] = t254
-    Y[:, 6, 78] = t1*t17*t45 - t131 - t183*t262 + t20 - t257 - t258 + t288*(t29 + t30)
-    Y[:, 6, 79] = t260
-    Y[:, 6, 80] = t261
-    Y[:, 6, 81] = t264
-    Y[:, 6, 82] = t268
-    Y[:, 6, 83] = t149*(t270 + t271) + t269*t31 + t272 + t275 + t289*(t26 + t27) + (0.5)*t66
-    Y[:, 6, 84] = t276
-    Y[:, 6, 85] = t277
-    Y[:, 6, 86] = t287
-    Y[:, 6, 87] = t282 - t283 - t285 - t286
-    Y[:, 6, 88] = t278
-    Y[:, 7, 89] = mu[7]
-    Y[:, 7, 90] = -t101 - t291 - t292 + t5*t6*(mu[3]*(mu[5] + mu[6]) + mu[4]*(mu[5] + mu[6])) - t95
-    Y[:, 7, 91] = (mu_dot[2]*(t1*t2*t3 - t293) + t13*(-t137 - t138 - t139) + t16*(-t137 - t138 - t139)
-         + t4*(mu[3]*(mu[0]*t7 + mu[1]*t3*(t1*t6 + t2*t5)) + mu_dot[1]*t7)
-         + t7*(mu[1]*mu[3]*t0 - t140))
-    Y[:, 7, 92] = (t146*(t31 + t33 - t45) + t149*(t294 + t295)
-         + t156*(-t101 - t291 - t292 + t299*(mu[3] + mu[4]) + t48*(t193 + t41) - t95)
-         + t166*(-t296 - t297 + t298) + t174*t44 + t243*t46 - t294 - t295 + t296 + t297
-         + t298*(t170 - t190) + t300*(t29 + t30))
-    Y[:, 7, 93] = (t125*t275 + t198*(t26 + t27 + t45) + t204 + t205 + t3*(t135 + t273 + t274 + t66)
-         + t89*(-t110 - t158))
-    Y[:, 7, 94] = mu_dot[3]*t10 + t13*(-t85 + t86) + t16*(-t85 + t86) + t87
-    Y[:, 7, 95] = t208 - t293
-    Y[:, 7, 96] = t221 + t222 + t229 + t230
-    Y[:, 7, 97] = (-mu_dot[4]*t98 + t215*(-t26 - t27 - t45) - t259
-         + t3*(mu_dot[5] + mu_dot[6] + t1*t152*t5*(4.0*mu[3]*mu[4] + 2.0*t26 + 2.0*t27) + t149*t2*t6*(4.0*mu[3]*mu[4] + 2.0*t26 + 2.0*t27))
-         + t301*(-t26 - t27) + t302*(-t160 - t193 - t41 - t43) + t303*(-t160 - t193 - t41 - t43)
-         + t6*(-t125*t76 + t5*t7*(mu_dot[3] + mu_dot[4])))
-    Y[:, 7, 98] = mu_dot[7]
-    return Y
+    t14 = t13
+    t15 = t14*t7
+    t16 = t0*t15
+    t17 = t2*t5
+    t18 = t17
+    t19 = t18*t7
+    t20 = t0*t19
+    t21 = t2*t7
+    t22 = t21
+    t23 = mu_dot[5]*t22
+    t24 = t23
+    t25 = t1*t4
+    t26 = t25
+    t27 = mu_dot[6]*t22
+    t28 = mu_dot[7]*t3
+    t29 = t14*t4
+    t30 = t18*t4
+    t31 = (mu[3]*mu[3])
+    t32 = (mu[4]*mu[4])
+    t33 = (mu[7]*mu[7])
+    t34 = t31*t7
+    t35 = t32*t7
+    t36 = (mu[5]*mu[5])
+    t37 = t15*t4
+    t38 = (mu[6]*mu[6])
+    t39 = t33*t7
+    t40 = t19*t4
+    t41 = mu[3]*t0
+    t42 = t41
+    t43 = t6*t7
+    t44 = t43
+    t45 = t44*t5
+    t46 = 2.0*t45
+    t47 = t42*t46
+    t48 = mu[4]*mu[5]
+    t49 = t0*t46
+    t50 = mu[4]*mu[6]
+    t51 = mu[3]*mu[4]
+    t52 = t51
+    t53 = 2.0*t52
+    t54 = mu[5]*mu[6]
+    t55 = t54
+    t56 = 2.0*t55
+    t57 = t5*t6
+    t58 = t57
+    t59 = t58
+    t60 = mu[5]*mu[7]
+    t61 = t59*t60
+    t62 = 2.0*t9
+    t63 = mu[6]*mu[7]
+    t64 = t59*t63
+    t65 = (0.5)*t5
+    t66 = t65
+    t67 = t0*t66
+    t68 = mu_dot[3]*t67
+    t69 = (0.5)*t1
+    t70 = t69
+    t71 = mu_dot[5]*t70
+    t72 = t5*t52
+    t73 = t4*t72
+    t74 = t4*t66
+    t75 = t2*t70
+    t76 = t0*t75
+    t77 = t6*t66
+    t78 = t0*t77
+    t79 = mu_dot[5]*t6
+    t80 = t4*t70
+    t81 = mu_dot[6]*t6
+    t82 = mu_dot[5]*t66
+    t83 = t2*t4
+    t84 = mu_dot[6]*t2
+    t85 = t14*t42
+    t86 = t0*t14
+    t87 = t18*t42
+    t88 = t0*t18
+    t89 = t2*t52
+    t90 = mu[5]*t2
+    t91 = t90
+    t92 = mu[6]*t91
+    t93 = t55*t59
+    t94 = t4*t75
+    t95 = t36*t70
+    t96 = t4*t77
+    t97 = mu[1]*mu[3]
+    t98 = t97
+    t99 = t0*t3
+    t100 = mu_dot[3]*t99
+    t101 = t31*t9
+    t102 = t0*t34
+    t103 = t14 + t18
+    t104 = t103
+    t105 = t101 + t102*t104
+    t106 = 2.0*t7
+    t107 = mu[7]*t106
+    t108 = mu[4]*t107
+    t109 = t0*t1
+    t110 = 2.0*t99
+    t111 = mu[3]*t91
+    t112 = t1*t111
+    t113 = 2.0*t10
+    t114 = mu[3]*t4
+    t115 = t1*t22
+    t116 = 2.0*t115
+    t117 = mu[4]*t91
+    t118 = t1*t117
+    t119 = mu[3]*t11
+    t120 = t14*t9
+    t121 = mu[4]*t11
+    t122 = t18*t9
+    t123 = t24 + t27
+    t124 = t61 + t64
+    t125 = t124
+    t126 = t112 + t118
+    t127 = t120 + t122
+    t128 = t28 + t39
+    t129 = t128 + t35
+    t130 = t36 + t38
+    t131 = t130 + t56
+    t132 = t131 + t53
+    t133 = 2.0*mu[6]
+    t134 = 2.0*mu[5] + t133
+    t135 = -t134
+    t136 = t1*t2
+    t137 = mu[7]*t136*t3
+    t138 = mu_dot[5] + mu_dot[6]
+    t139 = -t138
+    t140 = t119 + t121
+    t141 = t86 + t88
+    t142 = t16 + t20
+    t143 = mu[3] + mu[4]
+    t144 = t143*t6
+    t145 = (mu_dot[4]*t99 + t0*(t108 + t135*t137) + t107*t42 + t109*t123 + t110*t125 + t113*t126
+         + t116*(mu[6]*t114 + t4*t50) + t127*t140 + t129*t141 + t132*t142
+         + t7*(t0*t139*t58 + t4*(-mu_dot[4]*t13 - mu_dot[7] + t5*(-mu_dot[4]*t2 + t135*t144)))
+         + t9*(t32 + t33 + t53))
+    t146 = t31*t67
+    t147 = t0*t72
+    t148 = mu[5]*t1
+    t149 = mu[4]*t148
+    t150 = t32 + t36
+    t151 = mu_dot[4]*t65
+    t152 = t0*t71 + t114*t148 + t147 + t150*t67 + t4*(t149 - t151)
+    t153 = t31*t78
+    t154 = t31*t76
+    t155 = mu_dot[3]*t4
+    t156 = t155
+    t157 = -0.5*t155*t58 + t156*t75
+    t158 = t0*t70
+    t159 = t114*t14
+    t160 = t114*t18
+    t161 = t79 + t81
+    t162 = mu[5] + mu[6]
+    t163 = t48 + t50
+    t164 = t163
+    t165 = t150 + t38
+    t166 = t29 + t30
+    t167 = (mu_dot[4]*t94 + t0*(t2*(t1*(-0.5*t32 - 0.5*t36 - 0.5*t38 - t51 - t54) + t82) + t93)
+         + t158*t161 + t162*(t159 + t160) + t164*t166 + t165*t78 + t6*(t147 - t151*t4) + t67*t84)
+    t168 = mu[0]*mu[3]
+    t169 = t168
+    t170 = t136
+    t171 = t7*t79
+    t172 = t28*t6
+    t173 = t106*t92
+    t174 = 2.0*t3
+    t175 = t174*t63
+    t176 = t3*t5
+    t177 = mu[7]*t91
+    t178 = t176*t2
+    t179 = 2.0*t178
+    t180 = t36*t44
+    t181 = t38*t44
+    t182 = t39*t6
+    t183 = t6*t70
+    t184 = t2*t36
+    t185 = t2*t66
+    t186 = mu_dot[1]*t99
+    t187 = mu_dot[0]*t9
+    t188 = t169*t99
+    t189 = mu_dot[0]*t0
+    t190 = t189
+    t191 = t0*t98
+    t192 = t37 + t40
+    t193 = t192
+    t194 = t15 + t19
+    t195 = t194
+    t196 = -t195
+    t197 = mu_dot[1] + t169
+    t198 = -t186 - t187 - t188 + t190*t196 + t191*t195 + t193*t197 + t9*t98
+    t199 = (t7*t7)
+    t200 = mu_dot[3]*t199
+    t201 = mu_dot[4]*t199
+    t202 = t3*t7
+    t203 = t11*t202
+    t204 = mu_dot[6]*t3
+    t205 = (t5*t5)
+    t206 = t200*t205
+    t207 = t201*t205
+    t208 = (t6*t6)
+    t209 = t15*t3
+    t210 = t176*t22
+    t211 = t1*t177
+    t212 = 2.0*t199
+    t213 = t170*t63
+    t214 = mu[3]*t148
+    t215 = t212*t5
+    t216 = mu[3]*mu[6]
+    t217 = t1*t5
+    t218 = t217
+    t219 = t218
+    t220 = t212*t219
+    t221 = t212*t6
+    t222 = t2*t6
+    t223 = t222
+    t224 = t223
+    t225 = t212*t224
+    t226 = 2.0*t205
+    t227 = mu[7]*t202
+    t228 = mu[3]*t227
+    t229 = mu[4]*t227
+    t230 = 2.0*t208
+    t231 = t14*t18
+    t232 = 2.0*t231
+    t233 = mu[3]*mu[7]
+    t234 = 4.0*t14*t210
+    t235 = mu[4]*mu[7]
+    t236 = t208*t5
+    t237 = t214*t236
+    t238 = 4.0*t199
+    t239 = t208*t219
+    t240 = t216*t239
+    t241 = t149*t236
+    t242 = t239*t50
+    t243 = t205*t6
+    t244 = t243
+    t245 = t111*t244
+    t246 = t2*t244
+    t247 = t216*t246
+    t248 = t117*t244
+    t249 = t246*t50
+    t250 = 4.0*t208
+    t251 = t205*t250
+    t252 = t208 + t232 - 1.0
+    t253 = t143
+    t254 = t211 + t213
+    t255 = -t149 - t214
+    t256 = -t220 - t225
+    t257 = -t111 - t117
+    t258 = t228 + t229
+    t259 = t206 + t207
+    t260 = t237 + t240 + t241 + t242 + t245 + t247 + t248 + t249
+    t261 = t1*t3
+    t262 = t216 + t50
+    t263 = -t251
+    t264 = t233 + t235
+    t265 = -t254
+    t266 = (t131*t209 + t176*(-t171 + t173 + t22*t36) + t203*t253 + t204*(t115 - t45) + t210*t38
+         + t212*(-t124 - t265) + t215*t255 + t221*t257 + t23*t261 + t230*(-t258 - t259) - t234*t264
+         + t238*t260 + t252*(t200 + t201) + t256*t262 + t258*(-t226 - t263) + t259)
+    t267 = t176*t33
+    t268 = mu[3]*mu[5]
+    t269 = 2.0*t44
+    t270 = 4.0*t19
+    t271 = 2.0*t1
+    t272 = t19*t271
+    t273 = t14*t176
+    t274 = t2*t205
+    t275 = t274*t3
+    t276 = t268 + t48
+    t277 = -t276
+    t278 = -t262
+    t279 = t140
+    t280 = -t279
+    t281 = 2.0*mu_dot[3] + 2.0*mu_dot[4]
+    t282 = 4.0*mu[5] + t133
+    t283 = (t255*t270 - t267 + t269*t277 + t272*t278 + t280*(t273 + t275) + t3*(mu_dot[5]*t1 + t36*t5)
+         + t7*(t205*(t144*t282 + t2*t281) + t5*(mu_dot[7] + t13*t281)))
+    t284 = mu_dot[7]*t104
+    t285 = mu[7]*t162*t57 + t265
+    t286 = t5*t7
+    t287 = mu_dot[3]*t286
+    t288 = mu_dot[4]*t286
+    t289 = 2.0*t22*t6
+    t290 = t261
+    t291 = t2*t290
+    t292 = 4.0*t7
+    t293 = t268*t292
+    t294 = t205*t292
+    t295 = t208*t292
+    t296 = t15*t18
+    t297 = 8.0*t296
+    t298 = t297
+    t299 = t1*t176
+    t300 = t250*t299
+    t301 = 4.0*t246*t3
+    t302 = -t300 - t301
+    t303 = t287 + t288
+    t304 = mu_dot[3] + mu_dot[4]
+    t305 = t304
+    t306 = -t305
+    t307 = t294 + t295 + t298
+    t308 = -t307
+    t309 = t308
+    t310 = 2.0*mu[3] + 2.0*mu[4]
+    t311 = mu[7]*t310
+    t312 = t311
+    t313 = 4.0*mu_dot[3] + 4.0*mu_dot[4]
+    t314 = 8.0*mu[5] + 8.0*mu[6]
+    t315 = t134*t143
+    t316 = (-t170*t8 + t264*t302 - t267*t6 - t268*t297 - t271*t303 + t289*t306 + t290*(-t184 - 2.0*t92)
+         - t291*t38 + t293*(-t205 - t208)
+         + t3*(t136*t33 + t5*(t1*t312 + t138*t2 + t6*(t130 + 2.0*t54)) + t6*(t1*t138 + t2*t312))
+         + t309*(t163 + t216)
+         + t7*(t205*(t143*t208*t314 + t223*t313) + t315 + t5*(mu_dot[7]*t6 + t1*t208*t313)))
+    t317 = t197
+    t318 = -t190*t66 + t317*t74 + t67*t98
+    t319 = -t317
+    t320 = (t189*t2*t69 - t190*t77 - t191*t75 + t319*t94
+         + t58*((0.5)*mu[1]*t41 + t4*((0.5)*mu_dot[1] + (0.5)*t168)))
+    t321 = mu_dot[3]*t18
+    t322 = mu_dot[4]*t18
+    t323 = t14*t5
+    t324 = mu[6]*t274
+    t325 = 2.0*t323
+    t326 = -t253
+    t327 = t321 + t322
+    t328 = -t1*t327 + t226*t257 + t243*t305 + t253*t90 + t277*t325 + t278*t323 + t324*t326
+    t329 = (0.25)*mu_dot[3]
+    t330 = t329
+    t331 = (0.25)*mu_dot[4]
+    t332 = t331
+    t333 = mu_dot[3]*t14
+    t334 = mu_dot[4]*t14
+    t335 = t333 + t334
+    t336 = (0.5)*mu[5] + (0.5)*mu[6]
+    t337 = (mu[6]*t217*((0.5)*mu[3] + (0.5)*mu[4]) + t143*t222*t336 - t185*t335
+         + t208*(t205*((0.5)*mu_dot[3] + (0.5)*mu_dot[4]) - t330 - t332) - t260)
+    t338 = t205*(t329 + t331) + t255*t66
+    t339 = mu[7]*t170
+    t340 = mu[3]*t339
+    t341 = mu[4]*t339
+    t342 = mu[7]*t59
+    t343 = mu[3]*t342
+    t344 = mu[4]*t342
+    t345 = t340 + t341 - t343 - t344
+    t346 = t345
+    t347 = mu_dot[1]*t0
+    t348 = mu_dot[0]*t4
+    t349 = t348
+    t350 = t347 + t349
+    t351 = t25*t97
+    t352 = (mu_dot[2]*t196 + t115*(-t0*t169 - t350) - t4*t45*t98
+         + t7*(t2*t351 + t58*(t0*(mu_dot[1] + t168) + t348)))
+    t353 = 2.0*t202
+    t354 = mu_dot[3]*t290
+    t355 = mu_dot[4]*t290
+    t356 = t176*t44
+    t357 = t199*t31
+    t358 = t219*t357
+    t359 = t199*t32
+    t360 = t219*t359
+    t361 = t1*t72
+    t362 = t244*t89
+    t363 = 2.0*t246
+    t364 = t354 + t355
+    t365 = t357 + t359
+    t366 = t358 + t360
+    t367 = (t199*(t138 - t250*t361 + t271*t72) + t212*t345 + t22*t364 + t221*t89 - t230*t366 - t238*t362
+         + t306*t356 + t353*(-t60 - t63) + t365*(t224 - t363) + t366)
+    t368 = t34*t6
+    t369 = t18*t271
+    t370 = t244*t34
+    t371 = t244*t35
+    t372 = mu_dot[3]*t115
+    t373 = t1*t21
+    t374 = t0*(mu_dot[3]*t5*t6*t7 - t372) + t4*(t31*t373 - t368*t5)
+    t375 = t196
+    t376 = t106*t52
+    t377 = 4.0*t231
+    t378 = t230 + t263
+    t379 = t226 + t377 + t378 - 1.0
+    t380 = t34 + t35
+    t381 = t128 + t178*t305 + t194*t279 + t3*t335 - t376 + t379*t380 + t52*(-8.0*t205*t208*t7 - t308)
+    t382 = mu_dot[2]*t66
+    t383 = t2*t67
+    t384 = t0*t183
+    t385 = (-mu_dot[1]*t383 + t169*(-t383 - t384) - t183*t350
+         + t2*(-mu_dot[0]*t74 + mu_dot[2]*t69 + t4*t65*t97) + t6*((0.5)*mu[1]*mu[3]*t1*t4 - t382))
+    t386 = (0.5)*t2
+    t387 = t31*t386
+    t388 = t32*t386
+    t389 = t14*t72
+    t390 = t274*t31
+    t391 = t274*t32
+    t392 = t274*t52
+    t393 = -mu_dot[3]*t384 - t2*t68 + t31*t4*((0.5)*t13 + (0.5)*t17)
+    t394 = t75 - t77
+    t395 = (0.25)*mu_dot[6]
+    t396 = (0.25)*t224
+    t397 = t1*t66
+    t398 = t208*t397
+    t399 = t387 + t388
+    t400 = -t396 + t398
+    t401 = t31 + t32
+    t402 = t208*t361 + t244*t399 + t362 - t386*t52*t6 + t400*t401
+    t403 = t397*t52
+    t404 = (0.25)*t219
+    t405 = t31*t404
+    t406 = t32*t404
+    t407 = (0.25)*mu_dot[5]
+    t408 = t1*t18
+    t409 = t14*t66
+    t410 = mu[6]*t170
+    t411 = mu[3]*t410
+    t412 = mu[4]*t410
+    t413 = t176*t6
+    t414 = t3*t34
+    t415 = t3*t35
+    t416 = t208*t414
+    t417 = t208*t415
+    t418 = t202*t52
+    t419 = mu[6]*t59
+    t420 = t14*t179
+    t421 = t224*t3
+    t422 = 2.0*t15
+    t423 = 2.0*t19
+    t424 = -t142 - t9
+    t425 = t380
+    t426 = -t128 - t425
+    t427 = -t132
+    t428 = t401
+    t429 = t141
+    t430 = -t82 + t95
+    t431 = t13 + t17
+    t432 = t431
+    t433 = t172 + t181 + t182
+    t434 = t390 + t391 + t79
+    t435 = t403 + t405 + t406
+    t436 = t126 + t411 + t412
+    t437 = -t186 - t187 - t188
+    t438 = t416 + t417
+    t439 = t428 + t53
+    t440 = -t100 + t101
+    t441 = -t164 - t216 - t268
+    t442 = 2.0*t31 + 2.0*t32 + 4.0*t51
+    Y = np.zeros((8, 99, count))
+    Y[0, 0] = mu[0]
+    Y[0, 1] = (t0*(t3*(t311*t431 + t33 + t428 + 2.0*t51) + t315*t373 - t8) + t12*t326 - t123*t26 - t125*t62
+         - t162*t47 - t164*t49 + t166*t426 + t192*t427 + t304*t424 + t4*(t134*t137 + t138*t43*t5))
+    Y[0, 2] = mu[5]*t0*t1*t253 - mu_dot[4]*t67 - t4*t71 - t68 - t73 + t74*(-t150 - t31)
+    Y[0, 3] = (-t161*t80 + t162*(t85 + t87) + t163*t429 + t26*(t89 + t92) + t305*t76 + t306*t78 - t4*t93
+         + t430*t83 - t6*t73 - t74*t84 + t94*(t38 + t428) + t96*(-t165 - t31))
+    Y[0, 4] = -t31
+    Y[0, 5] = -t98
+    Y[0, 6] = mu_dot[0]
+    Y[1, 7] = mu[1]
+    Y[1, 8] = mu_dot[3]*t4*t432*t7 - t100 - t105 - t145
+    Y[1, 9] = (0.5)*mu_dot[3]*t4*t5 - t146 - t152
+    Y[1, 10] = -t153 + t154 - t157 - t167
+    Y[1, 11] = mu_dot[3]
+    Y[1, 12] = t169
+    Y[1, 13] = mu_dot[1]
+    Y[2, 14] = mu[2]
+    Y[2, 15] = (-mu_dot[6]*t15 + t1*(-t171 + t173) + t115*t130 + t128*t170 + t139*t19
+         + t14*(t174*t60 + t175) + 2.0*t176*t177 + t179*t63 - t45*t56 + t5*(-t180 - t433))
+    Y[2, 16] = t430
+    Y[2, 17] = t104*t55 + t138*t75 + t38*(t183 + t185) + t6*t95 + t66*(-t161 + t184)
+    Y[2, 18] = 1.0
+    Y[2, 19] = mu_dot[2]
+    Y[3, 20] = mu[3]
+    Y[3, 21] = t198
+    Y[3, 22] = t266
+    Y[3, 23] = t283
+    Y[3, 24] = mu_dot[3]*t4*t7*(2.0*t13 + 2.0*t17) - 2.0*t100 - t145
+    Y[3, 25] = t284
+    Y[3, 26] = t285
+    Y[3, 27] = t316
+    Y[3, 28] = t318
+    Y[3, 29] = t320
+    Y[3, 30] = t328
+    Y[3, 31] = mu_dot[3]*t4*t5 - t152
+    Y[3, 32] = mu_dot[3]*t4*t5*t6 - t156*t170 - t167
+    Y[3, 33] = t317
+    Y[3, 34] = t337
+    Y[3, 35] = t332
+    Y[3, 36] = t338
+    Y[3, 37] = t330
+    Y[4, 38] = mu[4]
+    Y[4, 39] = t198
+    Y[4, 40] = t266
+    Y[4, 41] = t283
+    Y[4, 42] = -t100 + t105 + t156*t195
+    Y[4, 43] = t284
+    Y[4, 44] = t285
+    Y[4, 45] = t316
+    Y[4, 46] = t318
+    Y[4, 47] = t320
+    Y[4, 48] = t328
+    Y[4, 49] = mu_dot[3]*t74 + t146
+    Y[4, 50] = t153 - t154 - t157
+    Y[4, 51] = t337
+    Y[4, 52] = t330
+    Y[4, 53] = t332
+    Y[4, 54] = t338
+    Y[5, 55] = mu[5]
+    Y[5, 56] = t346
+    Y[5, 57] = t352
+    Y[5, 58] = t367
+    Y[5, 59] = (t1*(mu[3]*t107 + t108 + t270*t52) - t174*t177 - t175*t2 + 2.0*t24 - t244*t292*t52 + t269*t55
+         + t27 + t34*t369 + t35*(t369 + t6) + t364 + t368 - 2.0*t370 - 2.0*t371 + t433 + t44*t53)
+    Y[5, 60] = t374
+    Y[5, 61] = t375
+    Y[5, 62] = t381
+    Y[5, 63] = -mu_dot[0]*t80 + t158*t319 + (0.5)*t351 - t382
+    Y[5, 64] = t385
+    Y[5, 65] = t323*t428 - t38*t386 - t387 - t388 + 2.0*t389 + 2.0*t392 + t434 + (0.5)*t81 - t89 - t92
+    Y[5, 66] = -mu_dot[3]*t158 + (0.5)*t1*t31*t4
+    Y[5, 67] = -t66
+    Y[5, 68] = t393
+    Y[5, 69] = t394
+    Y[5, 70] = t395
+    Y[5, 71] = t402
+    Y[5, 72] = t435
+    Y[5, 73] = t407
+    Y[6, 74] = mu[6]
+    Y[6, 75] = t346
+    Y[6, 76] = t352
+    Y[6, 77] = t367
+    Y[6, 78] = t1*t19*t53 - t180 + t24 - t244*t376 - t370 - t371 + t408*t425
+    Y[6, 79] = t374
+    Y[6, 80] = t375
+    Y[6, 81] = t381
+    Y[6, 82] = t385
+    Y[6, 83] = t205*t399 + t36*t386 + t389 + t392 + t409*t428 + (0.5)*t79
+    Y[6, 84] = t393
+    Y[6, 85] = t394
+    Y[6, 86] = t407
+    Y[6, 87] = t402 - t435
+    Y[6, 88] = t395
+    Y[7, 89] = mu[7]
+    Y[7, 90] = t143*t162*t5*t6 - t436
+    Y[7, 91] = (mu_dot[2]*(t1*t2*t3 - t413) + t103*t437
+         + t4*(mu[3]*(mu[0]*t7 + mu[1]*t3*t432) + mu_dot[1]*t7) + t7*(mu[1]*mu[3]*t0 - t190))
+    Y[7, 92] = (t202*(t130 - t53) + t205*(t414 + t415) + t212*(t253*t419 + t276*t59 - t436)
+         + t226*(t418 - t438) + t234*t52 + t353*t55 + t378*t418 - t414 - t415 + t420*t425 + t438)
+    Y[7, 93] = t106*t255 + t174*t392 + t273*t439 + t3*(t184 + t434) + t303
+    Y[7, 94] = mu_dot[3]*t10 + t102 + t103*t440
+    Y[7, 95] = t291 - t413
+    Y[7, 96] = t327 + t335
+    Y[7, 97] = (-mu_dot[4]*t115 - t299*t439 + t3*(t138 + t442*(t205*t223 + t208*t218)) - t372 - t421*t428
+         + t441*(t422 + t423) + t6*(-t174*t89 + t305*t5*t7))
+    Y[7, 98] = mu_dot[7]
+    return _batch_output(Y)
 
 
 def base_parameters(pp):
@@ -4405,7 +4651,7 @@ def fused_terms(q, mu, pp):
     C_mu: (8,) C(q, mu) mu
     g: (8,) g(q)
     q_dot: (8,) T(q) mu
-    781 operations (288 add, 483 mul, 5 sin, 5 cos), 196 temporaries.
+    759 operations (267 add, 482 mul, 5 sin, 5 cos), 209 temporaries.
     A batch of N states (numpy arrays of shape (N, 8), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -4445,170 +4691,182 @@ def fused_terms(q, mu, pp):
     t30 = k[11]*t9
     t31 = t1*t30
     t32 = t11*t31 + t29
-    t33 = t1*(t26 + t27) + t32
-    t34 = k[107]*t33
-    t35 = t13*t9
-    t36 = k[10]*t11 + k[12]*t35
-    t37 = k[9]*t2 + t36
-    t38 = k[107]*t6
-    t39 = t11*t29 + t31
-    t40 = t1*t4
-    t41 = t13*t6
-    t42 = t6*t7
-    t43 = t6*t9
-    t44 = t11*t43
-    t45 = k[11]*t40 + k[12]*t44 + k[14]*t42 + k[15]*t41
-    t46 = k[13] + t45
-    t47 = k[109]*t1
-    t48 = t11*t40
-    t49 = t48 - t6*t9
-    t50 = -t49
-    t51 = t11*t30 + t26
-    t52 = t27 + t51
-    t53 = t13*t4
-    t54 = (t7*t7)
-    t55 = (t13*t13)
-    t56 = k[18]*t7
-    t57 = (t9*t9)
-    t58 = k[22]*t57
-    t59 = t11*t9
-    t60 = k[24]*t7
-    t61 = k[16]*t54 + k[21]*t11*t35 + t13*t56 + t55*(k[17] + t58) + t59*t60
-    t62 = k[29]*t40
-    t63 = k[30]*t43
-    t64 = k[27]*t42 + k[28]*t41 + k[31] + t11*t63 + t61 + t62
-    t65 = k[37]*t1
-    t66 = k[36]*t1
-    t67 = k[33]*t35
-    t68 = k[0]*t1 + k[32]*t4
-    t69 = k[34]*t68
-    t70 = t2*t65 + t66*(k[35]*t11 + t20) + t69*(t21 + t67)
-    t71 = k[38]*t1
-    t72 = t11*t71 + t69*(t19 + t67)
-    t73 = k[40]*t13
-    t74 = k[41]*t7
-    t75 = k[39]*t11 + t9*(t73 + t74)
-    t76 = k[29]*t48 + t63 + t75
-    t77 = (t11*t11)
-    t78 = k[43]*t13 + t14
-    t79 = (t4*t4)
-    t80 = k[33]*t59 + t15
-    t81 = k[41]*t2
-    t82 = k[40]*t11
-    t83 = k[22]*t35 + t82
-    t84 = t81 + t83
-    t85 = k[116]*t4
-    t86 = k[118]*t37
-    t87 = k[118]*t4
-    t88 = t3*t9
-    t89 = k[48]*t57
-    t90 = k[41]*t88 + k[50]*t8 + k[51] + t89
-    t91 = k[41]*t8
-    t92 = k[40] + t91
-    t93 = k[120]*t36
-    t94 = mu[1]*mu[3]
-    t95 = mu[5]*mu[7]
-    t96 = k[83]*t28
-    t97 = t13*t96
-    t98 = mu[6]*mu[7]
-    t99 = (mu[6]*mu[6])
-    t100 = t51*t99
-    t101 = mu[3]*mu[6]
-    t102 = k[11]*t35
-    t103 = k[15]*t11 + t102
-    t104 = 2.0*t1
-    t105 = t103*t104
-    t106 = mu[4]*mu[6]
-    t107 = mu[5]*mu[6]
-    t108 = t107*t51
-    t109 = 2.0*t6
-    t110 = k[82]*mu[7]
-    t111 = t110*t49
-    t112 = (mu[7]*mu[7])
-    t113 = (mu[5]*mu[5])
-    t114 = t113*t52
-    t115 = mu[3]*mu[5]
-    t116 = k[14]*t2 + t103
-    t117 = t104*t116
-    t118 = mu[4]*mu[5]
-    t119 = mu[3]*mu[4]
-    t120 = (mu[4]*mu[4])
-    t121 = k[11]*t44 + k[12]*t40 + t6*(t26 + t27)
-    t122 = (mu[3]*mu[3])
-    t123 = mu[0]*mu[3]
-    t124 = k[83]*t13*t40
-    t125 = t1*t9
-    t126 = mu[7]*(k[83]*t125 + t11*t96)
-    t127 = t109*t36
-    t128 = t109*t37
-    t129 = t1*t13
-    t130 = t1*t7
-    t131 = t1*t59
-    t132 = t11*t4
-    t133 = t110*t132
-    t134 = k[23]*t28
-    t135 = k[59]*t79 + k[60]*t57 + k[61]
-    t136 = 2.0*mu[7]
-    t137 = t13*t136
-    t138 = t137*(t135 + t62)
-    t139 = k[29]*(t131 + t28)
-    t140 = k[54]*t13
-    t141 = k[58]*t7
-    t142 = -t33*t94
-    t143 = k[32]*t59
-    t144 = t143 + t23
-    t145 = t11*t7
-    t146 = t55*t9
-    t147 = mu[7]*(k[23]*t125 + t11*(k[87]*t53 + t134) + t4*(k[91]*t146 + k[92]*t145))
-    t148 = t11*t6
-    t149 = t13*t43
-    t150 = t11*t13
-    t151 = t77*t9
-    t152 = t150*t57
-    t153 = k[21]*t146 + k[87]*t151 + k[89]*t145 + k[90]*t150 + k[91]*t152 + t35*t60
-    t154 = k[25]*t149 + k[86]*t148 + t153
-    t155 = mu[6]*t154
-    t156 = t2*t6
-    t157 = t13*t2
-    t158 = t2*t7
-    t159 = k[92]*t2
-    t160 = k[88]*t158 + k[89]*t157 + t159*t59
-    t161 = mu[5]*(k[85]*t156 + t154 + t160)
-    t162 = k[48]*t59 + t73
-    t163 = t4*t99
-    t164 = 2.0*t4
-    t165 = t113*t4
-    t166 = t135*t137
-    t167 = k[30]*t28
-    t168 = t4*t9
-    t169 = k[70]*t168 + k[71]*t132*t80
-    t170 = k[95]*t150
-    t171 = t11*t78
-    t172 = k[65]*t11 + k[66]*t35
-    t173 = k[34]*t80
-    t174 = k[63]*t2
-    t175 = t78*(k[62]*t11 + t174)
-    t176 = t172 + t174
-    t177 = t112*t9
-    t178 = k[24]*t9
-    t179 = k[93]*t4*(k[76]*t9 + k[77]*t3)
-    t180 = t1*t123
-    t181 = t6*t94
-    t182 = t13*t79
-    t183 = k[21]*t59 + k[48]*t182 + t13*(k[101] + t58)
-    t184 = mu[7]*(t178*t2 + t183)
-    t185 = k[100]*t152 + k[21]*t151 + k[87]*t146 + k[92]*t35*t7 + k[99]*t150 + t11*t56
-    t186 = k[73]*t150
-    t187 = k[75]*t80
-    t188 = (k[28]*t148 + k[29]*t149 + k[40]*t151 + k[50]*t145 + k[54]*t146 + t141*t35
-         + t150*(k[17] + t58))
-    t189 = k[100]*t168
-    t190 = mu[7]*t183
-    t191 = t11*t74
-    t192 = k[22]*t146
-    t193 = k[22]*t182 + k[87]*t59 + t13*(k[39] + t89)
-    t194 = t159*t9 + t193
-    t195 = k[104]*t13 + k[105]*t59
+    t33 = t26 + t27
+    t34 = t1*t33 + t32
+    t35 = k[107]*t34
+    t36 = t13*t9
+    t37 = k[10]*t11 + k[12]*t36
+    t38 = k[9]*t2 + t37
+    t39 = k[107]*t6
+    t40 = t11*t29 + t31
+    t41 = t1*t4
+    t42 = t13*t6
+    t43 = t6*t7
+    t44 = t6*t9
+    t45 = t44
+    t46 = t11*t45
+    t47 = k[11]*t41 + k[12]*t46 + k[14]*t43 + k[15]*t42
+    t48 = k[13] + t47
+    t49 = k[109]*t1
+    t50 = t11*t41
+    t51 = -t44 + t50
+    t52 = -t51
+    t53 = t11*t30 + t26
+    t54 = t27 + t53
+    t55 = t13*t4
+    t56 = (t7*t7)
+    t57 = (t13*t13)
+    t58 = k[18]*t7
+    t59 = (t9*t9)
+    t60 = k[22]*t59
+    t61 = t11*t9
+    t62 = k[24]*t7
+    t63 = k[17] + t60
+    t64 = k[16]*t56 + k[21]*t11*t36 + t13*t58 + t57*t63 + t61*t62
+    t65 = k[29]*t41
+    t66 = k[30]*t45
+    t67 = k[27]*t43 + k[28]*t42 + k[31] + t11*t66 + t64 + t65
+    t68 = k[37]*t1
+    t69 = k[36]*t1
+    t70 = k[33]*t36
+    t71 = k[0]*t1 + k[32]*t4
+    t72 = k[34]*t71
+    t73 = t2*t68 + t69*(k[35]*t11 + t20) + t72*(t21 + t70)
+    t74 = k[38]*t1
+    t75 = t11*t74 + t72*(t19 + t70)
+    t76 = k[40]*t13
+    t77 = k[41]*t7
+    t78 = k[39]*t11 + t9*(t76 + t77)
+    t79 = k[29]*t50 + t66 + t78
+    t80 = (t11*t11)
+    t81 = k[43]*t13 + t14
+    t82 = (t4*t4)
+    t83 = k[33]*t61 + t15
+    t84 = k[41]*t2
+    t85 = k[40]*t11
+    t86 = k[22]*t36 + t85
+    t87 = t84 + t86
+    t88 = k[116]*t4
+    t89 = k[118]*t38
+    t90 = k[118]*t4
+    t91 = t3*t9
+    t92 = k[48]*t59
+    t93 = k[41]*t91 + k[50]*t8 + k[51] + t92
+    t94 = k[41]*t8
+    t95 = k[40] + t94
+    t96 = k[120]*t37
+    t97 = mu[1]*mu[3]
+    t98 = mu[5]*mu[7]
+    t99 = k[83]*t28
+    t100 = t13*t99
+    t101 = mu[6]*mu[7]
+    t102 = (mu[6]*mu[6])
+    t103 = t102*t53
+    t104 = mu[3]*mu[6]
+    t105 = k[11]*t36
+    t106 = k[15]*t11 + t105
+    t107 = 2.0*t1
+    t108 = t106*t107
+    t109 = mu[4]*mu[6]
+    t110 = mu[5]*mu[6]
+    t111 = t110*t53
+    t112 = 2.0*t6
+    t113 = k[82]*mu[7]
+    t114 = t113*t51
+    t115 = (mu[7]*mu[7])
+    t116 = (mu[5]*mu[5])
+    t117 = t116*t54
+    t118 = mu[3]*mu[5]
+    t119 = k[14]*t2 + t106
+    t120 = t107*t119
+    t121 = mu[4]*mu[5]
+    t122 = mu[3]*mu[4]
+    t123 = (mu[4]*mu[4])
+    t124 = k[11]*t46 + k[12]*t41 + t33*t6
+    t125 = (mu[3]*mu[3])
+    t126 = mu[0]*mu[3]
+    t127 = k[83]*t13*t41
+    t128 = t1*t9
+    t129 = mu[7]*(k[83]*t128 + t11*t99)
+    t130 = t112*t37
+    t131 = t112*t38
+    t132 = t1*t13
+    t133 = t1*t7
+    t134 = t1*t61
+    t135 = t11*t4
+    t136 = t113*t135
+    t137 = k[23]*t28
+    t138 = k[59]*t82 + k[60]*t59 + k[61]
+    t139 = 2.0*mu[7]
+    t140 = t13*t139
+    t141 = t140*(t138 + t65)
+    t142 = k[29]*(t134 + t28)
+    t143 = k[54]*t13
+    t144 = k[58]*t7
+    t145 = -t34*t97
+    t146 = k[32]*t61
+    t147 = t146 + t23
+    t148 = t11*t7
+    t149 = t57*t9
+    t150 = mu[7]*(k[23]*t128 + t11*(k[87]*t55 + t137) + t4*(k[91]*t149 + k[92]*t148))
+    t151 = t11*t6
+    t152 = t13*t45
+    t153 = t11*t13
+    t154 = t80*t9
+    t155 = t153*t59
+    t156 = k[21]*t149 + k[87]*t154 + k[89]*t148 + k[90]*t153 + k[91]*t155 + t36*t62
+    t157 = k[25]*t152 + k[86]*t151 + t156
+    t158 = mu[6]*t157
+    t159 = t2*t6
+    t160 = t13*t2
+    t161 = t2*t7
+    t162 = k[92]*t2
+    t163 = k[88]*t161 + k[89]*t160 + t162*t61
+    t164 = mu[5]*(k[85]*t159 + t157 + t163)
+    t165 = k[48]*t61 + t76
+    t166 = t102*t4
+    t167 = 2.0*t4
+    t168 = t116*t4
+    t169 = t138*t140
+    t170 = k[30]*t28
+    t171 = t4*t9
+    t172 = k[70]*t171 + k[71]*t135*t83
+    t173 = k[95]*t153
+    t174 = t11*t81
+    t175 = k[65]*t11 + k[66]*t36
+    t176 = k[34]*t83
+    t177 = k[63]*t2
+    t178 = t81*(k[62]*t11 + t177)
+    t179 = t175 + t177
+    t180 = t115*t9
+    t181 = k[24]*t9
+    t182 = k[93]*t4*(k[76]*t9 + k[77]*t3)
+    t183 = t1*t126
+    t184 = t6*t97
+    t185 = t13*t82
+    t186 = k[21]*t61 + k[48]*t185 + t13*(k[101] + t60)
+    t187 = mu[7]*(t181*t2 + t186)
+    t188 = k[100]*t155 + k[21]*t154 + k[87]*t149 + k[92]*t36*t7 + k[99]*t153 + t11*t58
+    t189 = k[73]*t153
+    t190 = k[75]*t83
+    t191 = k[28]*t151 + k[29]*t152 + k[40]*t154 + k[50]*t148 + k[54]*t149 + t144*t36 + t153*t63
+    t192 = k[100]*t171
+    t193 = mu[7]*t186
+    t194 = t11*t77
+    t195 = k[22]*t149
+    t196 = k[22]*t185 + k[87]*t61 + t13*(k[39] + t92)
+    t197 = t162*t9 + t196
+    t198 = k[104]*t13 + k[105]*t61
+    t199 = t118 + t121
+    t200 = t101 + t98
+    t201 = t104 + t109
+    t202 = mu[3] + mu[4]
+    t203 = t103 + t117
+    t204 = mu[5] + mu[6]
+    t205 = t150 + t158 + t164
+    t206 = t143 + t144
+    t207 = t183 - t184
+    t208 = t194 + t195
     xi = np.zeros(4)
     xi[0] = q[0] + t17
     xi[1] = k[0]*t0 + q[1] + t18
@@ -4651,108 +4909,105 @@ def fused_terms(q, mu, pp):
     M[0, 0] = k[106]
     M[0, 1] = 0.0
     M[0, 2] = 0.0
-    M[0, 3] = t34
-    M[0, 4] = t34
-    M[0, 5] = t37*t38
-    M[0, 6] = t36*t38
-    M[0, 7] = k[107]*t39
+    M[0, 3] = t35
+    M[0, 4] = t35
+    M[0, 5] = t38*t39
+    M[0, 6] = t37*t39
+    M[0, 7] = k[107]*t40
     M[1, 0] = 0.0
     M[1, 1] = k[108]
     M[1, 2] = 0.0
-    M[1, 3] = k[109]*t46
-    M[1, 4] = k[109]*t45
-    M[1, 5] = t37*t47
-    M[1, 6] = t36*t47
-    M[1, 7] = k[110]*t50
+    M[1, 3] = k[109]*t48
+    M[1, 4] = k[109]*t47
+    M[1, 5] = t38*t49
+    M[1, 6] = t37*t49
+    M[1, 7] = k[110]*t52
     M[2, 0] = 0.0
     M[2, 1] = 0.0
     M[2, 2] = k[111]
     M[2, 3] = 0.0
     M[2, 4] = 0.0
-    M[2, 5] = k[112]*t52
-    M[2, 6] = k[112]*t51
-    M[2, 7] = k[113]*t53
-    M[3, 0] = k[114]*t33
-    M[3, 1] = k[114]*t46
+    M[2, 5] = k[112]*t54
+    M[2, 6] = k[112]*t53
+    M[2, 7] = k[113]*t55
+    M[3, 0] = k[114]*t34
+    M[3, 1] = k[114]*t48
     M[3, 2] = 0.0
-    M[3, 3] = k[114]*(k[115] + k[19]*t42 + k[20]*t41 + k[23]*t40 + k[25]*t44 + t61)
-    M[3, 4] = k[114]*t64
-    M[3, 5] = k[114]*t70
-    M[3, 6] = k[114]*t72
-    M[3, 7] = k[114]*t76
-    M[4, 0] = k[116]*t33
-    M[4, 1] = k[116]*t45
+    M[3, 3] = k[114]*(k[115] + k[19]*t43 + k[20]*t42 + k[23]*t41 + k[25]*t46 + t64)
+    M[3, 4] = k[114]*t67
+    M[3, 5] = k[114]*t73
+    M[3, 6] = k[114]*t75
+    M[3, 7] = k[114]*t79
+    M[4, 0] = k[116]*t34
+    M[4, 1] = k[116]*t47
     M[4, 2] = 0.0
-    M[4, 3] = k[116]*t64
-    M[4, 4] = k[116]*(k[117] + k[34]*(k[45]*t79 + (t80*t80)) + k[42]*t77 + k[44]*(t78*t78) + k[46]*t54)
-    M[4, 5] = t84*t85
-    M[4, 6] = t83*t85
-    M[4, 7] = k[116]*t75
-    M[5, 0] = t6*t86
-    M[5, 1] = t1*t86
-    M[5, 2] = k[118]*t52
-    M[5, 3] = k[118]*t70
-    M[5, 4] = t84*t87
-    M[5, 5] = k[118]*(k[119] + k[18]*t8 + k[24]*t88 + t89)
-    M[5, 6] = k[118]*t90
-    M[5, 7] = t87*t92
-    M[6, 0] = t6*t93
-    M[6, 1] = t1*t93
-    M[6, 2] = k[120]*t51
-    M[6, 3] = k[120]*t72
-    M[6, 4] = k[120]*t4*t83
-    M[6, 5] = k[120]*t90
-    M[6, 6] = k[120]*(k[121] + t89)
+    M[4, 3] = k[116]*t67
+    M[4, 4] = k[116]*(k[117] + k[34]*(k[45]*t82 + (t83*t83)) + k[42]*t80 + k[44]*(t81*t81) + k[46]*t56)
+    M[4, 5] = t87*t88
+    M[4, 6] = t86*t88
+    M[4, 7] = k[116]*t78
+    M[5, 0] = t6*t89
+    M[5, 1] = t1*t89
+    M[5, 2] = k[118]*t54
+    M[5, 3] = k[118]*t73
+    M[5, 4] = t87*t90
+    M[5, 5] = k[118]*(k[119] + k[18]*t8 + k[24]*t91 + t92)
+    M[5, 6] = k[118]*t93
+    M[5, 7] = t90*t95
+    M[6, 0] = t6*t96
+    M[6, 1] = t1*t96
+    M[6, 2] = k[120]*t53
+    M[6, 3] = k[120]*t75
+    M[6, 4] = k[120]*t4*t86
+    M[6, 5] = k[120]*t93
+    M[6, 6] = k[120]*(k[121] + t92)
     M[6, 7] = k[122]*t4
-    M[7, 0] = k[123]*t39
-    M[7, 1] = k[124]*t50
-    M[7, 2] = k[125]*t53
-    M[7, 3] = k[123]*t76
-    M[7, 4] = k[123]*t75
-    M[7, 5] = k[123]*t4*t92
+    M[7, 0] = k[123]*t40
+    M[7, 1] = k[124]*t52
+    M[7, 2] = k[125]*t55
+    M[7, 3] = k[123]*t79
+    M[7, 4] = k[123]*t78
+    M[7, 5] = k[123]*t4*t95
     M[7, 6] = k[126]*t4
     M[7, 7] = k[127]
     C_mu = np.zeros(8)
-    C_mu[0] = (k[107]*(k[12]*t112*(t40 - t44) + k[143]*mu[0] + k[144]*t94 + t105*(t101 + t106) + t108*t109
-         + t111*(mu[3] + mu[4]) + t117*(t115 + t118)
-         + t119*(k[80]*t42 + k[81]*t41 + k[82]*t40 + k[83]*t44) + t120*t121 + t122*(k[8] + t121)
-         + t6*(t100 + t114) + t97*(t95 + t98)))
-    C_mu[1] = (k[109]*(k[145]*mu[1] + k[7]*t123 + t1*(t100 + t114) + t104*t108 + t112*t32
-         + t119*(k[80]*t130 + k[81]*t129 + k[83]*t131 + t96) + t124*(t95 + t98)
-         + t126*(mu[3] + mu[4]) + t127*(t101 + t106) + t128*(t115 + t118) + t33*(t120 + t122)))
-    C_mu[2] = (k[112]*(k[146]*mu[2] + t102*t112 + t103*t99 + t107*(k[83]*t35 + k[84]*t11) + t113*t116
-         + t133*(mu[5] + mu[6])))
-    C_mu[3] = (k[114]*(mu[3]*(k[134] + t147 + t155 + t161) + mu[4]*(t147 + t155 + t161)
-         + t107*(k[93]*t144*t68 + k[94]*t129) + t112*(t139 + t4*(t140 + t141))
-         + t113*(t65*t7 + t66*(k[35]*t13 + t24) + t69*(t143 + t25))
-         + t119*(k[23]*t131 + k[85]*t130 + k[86]*t129 + t134) + t120*(k[52]*t130 + k[53]*t129 + t139)
-         + t123*t46 + t138*(mu[5] + mu[6]) + t142 + t99*(t13*t71 + t144*t69)))
-    C_mu[4] = (k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t169) + t101*t153 + t106*(k[97]*t171 + t170 + t172*t173)
-         + t115*(t153 + t160) + t118*(k[44]*t175 + k[96]*t158 + t170 + t173*t176)
-         + t122*(k[27]*t130 + k[28]*t129 + k[30]*t131 + t167) + t123*t45 + t142
-         + t162*(t107*t164 + t163) + t165*(t162 + t74) + t166*(mu[5] + mu[6])
-         + t4*(mu[3]*t136*(k[48]*t146 + t11*(t140 + t141)) + t112*(t140 + t141))))
-    C_mu[5] = (k[118]*(k[138]*mu[5] + t107*(k[89]*t3 + t178*t8)
-         + t119*(k[18]*t157 + k[24]*t2*t59 + k[98]*t158 + t185)
-         + t120*(k[46]*t158 + k[74]*t175 + t176*t187 + t186)
-         + t122*(k[16]*t158 + k[27]*t156 + k[50]*t157 + t188 + t59*t81) + t177*t92 + t179*(t95 + t98)
-         + t184*(mu[3] + mu[4]) + t37*(t180 - t181) + t99*(k[56]*t3 + t9*t91)))
-    C_mu[6] = (k[120]*(k[140]*mu[6] + k[40]*t177 + t113*(k[50]*t3 + k[58]*t8*t9) + t119*t185
-         + t120*(k[78]*t171 + t172*t187 + t186) + t122*t188 + t189*(t95 + t98) + t190*(mu[3] + mu[4])
-         + t36*(t180 - t181)))
-    C_mu[7] = (k[123]*(k[12]*t123*t50 + k[147]*mu[7] + k[34]*t165*(k[45]*t9 + k[79]*t3) + k[48]*t163*t9
-         + k[75]*t120*t169 + k[91]*t107*t168 + t119*t164*(t13*t82 + t191 + t192)
-         + t122*(k[30]*t125 + t11*t167 + t4*(t191 + t192) + t53*t82) + t193*(t101 + t106)
-         + t194*(t115 + t118) - t39*t94))
+    C_mu[0] = (k[107]*(k[12]*t115*(t41 - t46) + k[143]*mu[0] + k[144]*t97 + t100*t200 + t108*t201
+         + t111*t112 + t114*t202 + t120*t199 + t122*(k[80]*t43 + k[81]*t42 + k[82]*t41 + k[83]*t46)
+         + t123*t124 + t125*(k[8] + t124) + t203*t6))
+    C_mu[1] = (k[109]*(k[145]*mu[1] + k[7]*t126 + t1*t203 + t107*t111 + t115*t32
+         + t122*(k[80]*t133 + k[81]*t132 + k[83]*t134 + t99) + t127*t200 + t129*t202 + t130*t201
+         + t131*t199 + t34*(t123 + t125)))
+    C_mu[2] = (k[112]*(k[146]*mu[2] + t102*t106 + t105*t115 + t110*(k[83]*t36 + k[84]*t11) + t116*t119
+         + t136*t204))
+    C_mu[3] = (k[114]*(mu[3]*(k[134] + t205) + mu[4]*t205 + t102*(t13*t74 + t147*t72)
+         + t110*(k[93]*t147*t71 + k[94]*t132) + t115*(t142 + t206*t4)
+         + t116*(t68*t7 + t69*(k[35]*t13 + t24) + t72*(t146 + t25))
+         + t122*(k[23]*t134 + k[85]*t133 + k[86]*t132 + t137) + t123*(k[52]*t133 + k[53]*t132 + t142)
+         + t126*t48 + t141*t204 + t145))
+    C_mu[4] = (k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t172) + t104*t156 + t109*(k[97]*t174 + t173 + t175*t176)
+         + t118*(t156 + t163) + t121*(k[44]*t178 + k[96]*t161 + t173 + t176*t179)
+         + t125*(k[27]*t133 + k[28]*t132 + k[30]*t134 + t170) + t126*t47 + t145
+         + t165*(t110*t167 + t166) + t168*(t165 + t77) + t169*t204
+         + t4*(mu[3]*t139*(k[48]*t149 + t11*t206) + t115*t206)))
+    C_mu[5] = (k[118]*(k[138]*mu[5] + t102*(k[56]*t3 + t9*t94) + t110*(k[89]*t3 + t181*t8)
+         + t122*(k[18]*t160 + k[24]*t2*t61 + k[98]*t161 + t188)
+         + t123*(k[46]*t161 + k[74]*t178 + t179*t190 + t189)
+         + t125*(k[16]*t161 + k[27]*t159 + k[50]*t160 + t191 + t61*t84) + t180*t95 + t182*t200
+         + t187*t202 + t207*t38))
+    C_mu[6] = (k[120]*(k[140]*mu[6] + k[40]*t180 + t116*(k[50]*t3 + k[58]*t8*t9) + t122*t188
+         + t123*(k[78]*t174 + t175*t190 + t189) + t125*t191 + t192*t200 + t193*t202 + t207*t37))
+    C_mu[7] = (k[123]*(k[12]*t126*t52 + k[147]*mu[7] + k[34]*t168*(k[45]*t9 + k[79]*t3) + k[48]*t166*t9
+         + k[75]*t123*t172 + k[91]*t110*t171 + t122*t167*(t13*t85 + t208)
+         + t125*(k[30]*t128 + t11*t170 + t208*t4 + t55*t85) + t196*t201 + t197*t199 - t40*t97))
     g = np.zeros(8)
     g[0] = 0.0
     g[1] = 0.0
     g[2] = k[148]
     g[3] = 0.0
     g[4] = 0.0
-    g[5] = k[118]*(k[103]*t7 + t195)
-    g[6] = k[120]*t195
-    g[7] = k[149]*t53
+    g[5] = k[118]*(k[103]*t7 + t198)
+    g[6] = k[120]*t198
+    g[7] = k[149]*t55
     q_dot = np.zeros(8)
     q_dot[0] = mu[0]*t5 - mu[1]*t0
     q_dot[1] = mu[0]*t0 + mu[1]*t5
@@ -4766,7 +5021,10 @@ def fused_terms(q, mu, pp):
 
 
 def _fused_terms_batch(q, mu, pp):
-    """fused_terms at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """fused_terms at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -4805,324 +5063,304 @@ def _fused_terms_batch(q, mu, pp):
     t30 = k[11]*t9
     t31 = t1*t30
     t32 = t11*t31 + t29
-    t33 = t1*(t26 + t27) + t32
-    t34 = k[107]*t33
-    t35 = t13*t9
-    t36 = k[10]*t11 + k[12]*t35
-    t37 = k[9]*t2 + t36
-    t38 = k[107]*t6
-    t39 = t11*t29 + t31
-    t40 = t1*t4
-    t41 = t13*t6
-    t42 = t6*t7
-    t43 = t6*t9
-    t44 = t11*t43
-    t45 = k[11]*t40 + k[12]*t44 + k[14]*t42 + k[15]*t41
-    t46 = k[13] + t45
-    t47 = k[109]*t1
-    t48 = t11*t40
-    t49 = t48 - t6*t9
-    t50 = -t49
-    t51 = t11*t30 + t26
-    t52 = t27 + t51
-    t53 = t13*t4
-    t54 = (t7*t7)
-    t55 = (t13*t13)
-    t56 = k[18]*t7
-    t57 = (t9*t9)
-    t58 = k[22]*t57
-    t59 = t11*t9
-    t60 = k[24]*t7
-    t61 = k[16]*t54 + k[21]*t11*t35 + t13*t56 + t55*(k[17] + t58) + t59*t60
-    t62 = k[29]*t40
-    t63 = k[30]*t43
-    t64 = k[27]*t42 + k[28]*t41 + k[31] + t11*t63 + t61 + t62
-    t65 = k[37]*t1
-    t66 = k[36]*t1
-    t67 = k[33]*t35
-    t68 = k[0]*t1 + k[32]*t4
-    t69 = k[34]*t68
-    t70 = t2*t65 + t66*(k[35]*t11 + t20) + t69*(t21 + t67)
-    t71 = k[38]*t1
-    t72 = t11*t71 + t69*(t19 + t67)
-    t73 = k[40]*t13
-    t74 = k[41]*t7
-    t75 = k[39]*t11 + t9*(t73 + t74)
-    t76 = k[29]*t48 + t63 + t75
-    t77 = (t11*t11)
-    t78 = k[43]*t13 + t14
-    t79 = (t4*t4)
-    t80 = k[33]*t59 + t15
-    t81 = k[41]*t2
-    t82 = k[40]*t11
-    t83 = k[22]*t35 + t82
-    t84 = t81 + t83
-    t85 = k[116]*t4
-    t86 = k[118]*t37
-    t87 = k[118]*t4
-    t88 = t3*t9
-    t89 = k[48]*t57
-    t90 = k[41]*t88 + k[50]*t8 + k[51] + t89
-    t91 = k[41]*t8
-    t92 = k[40] + t91
-    t93 = k[120]*t36
-    t94 = mu[1]*mu[3]
-    t95 = mu[5]*mu[7]
-    t96 = k[83]*t28
-    t97 = t13*t96
-    t98 = mu[6]*mu[7]
-    t99 = (mu[6]*mu[6])
-    t100 = t51*t99
-    t101 = mu[3]*mu[6]
-    t102 = k[11]*t35
-    t103 = k[15]*t11 + t102
-    t104 = 2.0*t1
-    t105 = t103*t104
-    t106 = mu[4]*mu[6]
-    t107 = mu[5]*mu[6]
-    t108 = t107*t51
-    t109 = 2.0*t6
-    t110 = k[82]*mu[7]
-    t111 = t110*t49
-    t112 = (mu[7]*mu[7])
-    t113 = (mu[5]*mu[5])
-    t114 = t113*t52
-    t115 = mu[3]*mu[5]
-    t116 = k[14]*t2 + t103
-    t117 = t104*t116
-    t118 = mu[4]*mu[5]
-    t119 = mu[3]*mu[4]
-    t120 = (mu[4]*mu[4])
-    t121 = k[11]*t44 + k[12]*t40 + t6*(t26 + t27)
-    t122 = (mu[3]*mu[3])
-    t123 = mu[0]*mu[3]
-    t124 = k[83]*t13*t40
-    t125 = t1*t9
-    t126 = mu[7]*(k[83]*t125 + t11*t96)
-    t127 = t109*t36
-    t128 = t109*t37
-    t129 = t1*t13
-    t130 = t1*t7
-    t131 = t1*t59
-    t132 = t11*t4
-    t133 = t110*t132
-    t134 = k[23]*t28
-    t135 = k[59]*t79 + k[60]*t57 + k[61]
-    t136 = 2.0*mu[7]
-    t137 = t13*t136
-    t138 = t137*(t135 + t62)
-    t139 = k[29]*(t131 + t28)
-    t140 = k[54]*t13
-    t141 = k[58]*t7
-    t142 = -t33*t94
-    t143 = k[32]*t59
-    t144 = t143 + t23
-    t145 = t11*t7
-    t146 = t55*t9
-    t147 = mu[7]*(k[23]*t125 + t11*(k[87]*t53 + t134) + t4*(k[91]*t146 + k[92]*t145))
-    t148 = t11*t6
-    t149 = t13*t43
-    t150 = t11*t13
-    t151 = t77*t9
-    t152 = t150*t57
-    t153 = k[21]*t146 + k[87]*t151 + k[89]*t145 + k[90]*t150 + k[91]*t152 + t35*t60
-    t154 = k[25]*t149 + k[86]*t148 + t153
-    t155 = mu[6]*t154
-    t156 = t2*t6
-    t157 = t13*t2
-    t158 = t2*t7
-    t159 = k[92]*t2
-    t160 = k[88]*t158 + k[89]*t157 + t159*t59
-    t161 = mu[5]*(k[85]*t156 + t154 + t160)
-    t162 = k[48]*t59 + t73
-    t163 = t4*t99
-    t164 = 2.0*t4
-    t165 = t113*t4
-    t166 = t135*t137
-    t167 = k[30]*t28
-    t168 = t4*t9
-    t169 = k[70]*t168 + k[71]*t132*t80
-    t170 = k[95]*t150
-    t171 = t11*t78
-    t172 = k[65]*t11 + k[66]*t35
-    t173 = k[34]*t80
-    t174 = k[63]*t2
-    t175 = t78*(k[62]*t11 + t174)
-    t176 = t172 + t174
-    t177 = t112*t9
-    t178 = k[24]*t9
-    t179 = k[93]*t4*(k[76]*t9 + k[77]*t3)
-    t180 = t1*t123
-    t181 = t6*t94
-    t182 = t13*t79
-    t183 = k[21]*t59 + k[48]*t182 + t13*(k[101] + t58)
-    t184 = mu[7]*(t178*t2 + t183)
-    t185 = k[100]*t152 + k[21]*t151 + k[87]*t146 + k[92]*t35*t7 + k[99]*t150 + t11*t56
-    t186 = k[73]*t150
-    t187 = k[75]*t80
-    t188 = (k[28]*t148 + k[29]*t149 + k[40]*t151 + k[50]*t145 + k[54]*t146 + t141*t35
-         + t150*(k[17] + t58))
-    t189 = k[100]*t168
-    t190 = mu[7]*t183
-    t191 = t11*t74
-    t192 = k[22]*t146
-    t193 = k[22]*t182 + k[87]*t59 + t13*(k[39] + t89)
-    t194 = t159*t9 + t193
-    t195 = k[104]*t13 + k[105]*t59
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t17
-    xi[:, 1] = k[0]*t0 + q[1] + t18
-    xi[:, 2] = k[5] + q[2] + t21
-    xi[:, 3] = q[3] + q[4]
-    J = np.zeros((count, 4, 8))
-    J[:, 0, 0] = t5
-    J[:, 0, 1] = -t0
-    J[:, 0, 2] = 0.0
-    J[:, 0, 3] = k[6]*t0 + t22
-    J[:, 0, 4] = t22
-    J[:, 0, 5] = t12*t21
-    J[:, 0, 6] = t12*t19
-    J[:, 0, 7] = 0.0
-    J[:, 1, 0] = t0
-    J[:, 1, 1] = t5
-    J[:, 1, 2] = 0.0
-    J[:, 1, 3] = t17
-    J[:, 1, 4] = t16
-    J[:, 1, 5] = t10*t21
-    J[:, 1, 6] = t10*t19
-    J[:, 1, 7] = 0.0
-    J[:, 2, 0] = 0.0
-    J[:, 2, 1] = 0.0
-    J[:, 2, 2] = 1.0
-    J[:, 2, 3] = 0.0
-    J[:, 2, 4] = 0.0
-    J[:, 2, 5] = t25
-    J[:, 2, 6] = t23
-    J[:, 2, 7] = 0.0
-    J[:, 3, 0] = 0.0
-    J[:, 3, 1] = 0.0
-    J[:, 3, 2] = 0.0
-    J[:, 3, 3] = 1.0
-    J[:, 3, 4] = 1.0
-    J[:, 3, 5] = 0.0
-    J[:, 3, 6] = 0.0
-    J[:, 3, 7] = 0.0
-    M = np.zeros((count, 8, 8))
-    M[:, 0, 0] = k[106]
-    M[:, 0, 1] = 0.0
-    M[:, 0, 2] = 0.0
-    M[:, 0, 3] = t34
-    M[:, 0, 4] = t34
-    M[:, 0, 5] = t37*t38
-    M[:, 0, 6] = t36*t38
-    M[:, 0, 7] = k[107]*t39
-    M[:, 1, 0] = 0.0
-    M[:, 1, 1] = k[108]
-    M[:, 1, 2] = 0.0
-    M[:, 1, 3] = k[109]*t46
-    M[:, 1, 4] = k[109]*t45
-    M[:, 1, 5] = t37*t47
-    M[:, 1, 6] = t36*t47
-    M[:, 1, 7] = k[110]*t50
-    M[:, 2, 0] = 0.0
-    M[:, 2, 1] = 0.0
-    M[:, 2, 2] = k[111]
-    M[:, 2, 3] = 0.0
-    M[:, 2, 4] = 0.0
-    M[:, 2, 5] = k[112]*t52
-    M[:, 2, 6] = k[112]*t51
-    M[:, 2, 7] = k[113]*t53
-    M[:, 3, 0] = k[114]*t33
-    M[:, 3, 1] = k[114]*t46
-    M[:, 3, 2] = 0.0
-    M[:, 3, 3] = k[114]*(k[115] + k[19]*t42 + k[20]*t41 + k[23]*t40 + k[25]*t44 + t61)
-    M[:, 3, 4] = k[114]*t64
-    M[:, 3, 5] = k[114]*t70
-    M[:, 3, 6] = k[114]*t72
-    M[:, 3, 7] = k[114]*t76
-    M[:, 4, 0] = k[116]*t33
-    M[:, 4, 1] = k[116]*t45
-    M[:, 4, 2] = 0.0
-    M[:, 4, 3] = k[116]*t64
-    M[:, 4, 4] = k[116]*(k[117] + k[34]*(k[45]*t79 + (t80*t80)) + k[42]*t77 + k[44]*(t78*t78) + k[46]*t54)
-    M[:, 4, 5] = t84*t85
-    M[:, 4, 6] = t83*t85
-    M[:, 4, 7] = k[116]*t75
-    M[:, 5, 0] = t6*t86
-    M[:, 5, 1] = t1*t86
-    M[:, 5, 2] = k[118]*t52
-    M[:, 5, 3] = k[118]*t70
-    M[:, 5, 4] = t84*t87
-    M[:, 5, 5] = k[118]*(k[119] + k[18]*t8 + k[24]*t88 + t89)
-    M[:, 5, 6] = k[118]*t90
-    M[:, 5, 7] = t87*t92
-    M[:, 6, 0] = t6*t93
-    M[:, 6, 1] = t1*t93
-    M[:, 6, 2] = k[120]*t51
-    M[:, 6, 3] = k[120]*t72
-    M[:, 6, 4] = k[120]*t4*t83
-    M[:, 6, 5] = k[120]*t90
-    M[:, 6, 6] = k[120]*(k[121] + t89)
-    M[:, 6, 7] = k[122]*t4
-    M[:, 7, 0] = k[123]*t39
-    M[:, 7, 1] = k[124]*t50
-    M[:, 7, 2] = k[125]*t53
-    M[:, 7, 3] = k[123]*t76
-    M[:, 7, 4] = k[123]*t75
-    M[:, 7, 5] = k[123]*t4*t92
-    M[:, 7, 6] = k[126]*t4
-    M[:, 7, 7] = k[127]
-    C_mu = np.zeros((count, 8))
-    C_mu[:, 0] = (k[107]*(k[12]*t112*(t40 - t44) + k[143]*mu[0] + k[144]*t94 + t105*(t101 + t106) + t108*t109
-         + t111*(mu[3] + mu[4]) + t117*(t115 + t118)
-         + t119*(k[80]*t42 + k[81]*t41 + k[82]*t40 + k[83]*t44) + t120*t121 + t122*(k[8] + t121)
-         + t6*(t100 + t114) + t97*(t95 + t98)))
-    C_mu[:, 1] = (k[109]*(k[145]*mu[1] + k[7]*t123 + t1*(t100 + t114) + t104*t108 + t112*t32
-         + t119*(k[80]*t130 + k[81]*t129 + k[83]*t131 + t96) + t124*(t95 + t98)
-         + t126*(mu[3] + mu[4]) + t127*(t101 + t106) + t128*(t115 + t118) + t33*(t120 + t122)))
-    C_mu[:, 2] = (k[112]*(k[146]*mu[2] + t102*t112 + t103*t99 + t107*(k[83]*t35 + k[84]*t11) + t113*t116
-         + t133*(mu[5] + mu[6])))
-    C_mu[:, 3] = (k[114]*(mu[3]*(k[134] + t147 + t155 + t161) + mu[4]*(t147 + t155 + t161)
-         + t107*(k[93]*t144*t68 + k[94]*t129) + t112*(t139 + t4*(t140 + t141))
-         + t113*(t65*t7 + t66*(k[35]*t13 + t24) + t69*(t143 + t25))
-         + t119*(k[23]*t131 + k[85]*t130 + k[86]*t129 + t134) + t120*(k[52]*t130 + k[53]*t129 + t139)
-         + t123*t46 + t138*(mu[5] + mu[6]) + t142 + t99*(t13*t71 + t144*t69)))
-    C_mu[:, 4] = (k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t169) + t101*t153 + t106*(k[97]*t171 + t170 + t172*t173)
-         + t115*(t153 + t160) + t118*(k[44]*t175 + k[96]*t158 + t170 + t173*t176)
-         + t122*(k[27]*t130 + k[28]*t129 + k[30]*t131 + t167) + t123*t45 + t142
-         + t162*(t107*t164 + t163) + t165*(t162 + t74) + t166*(mu[5] + mu[6])
-         + t4*(mu[3]*t136*(k[48]*t146 + t11*(t140 + t141)) + t112*(t140 + t141))))
-    C_mu[:, 5] = (k[118]*(k[138]*mu[5] + t107*(k[89]*t3 + t178*t8)
-         + t119*(k[18]*t157 + k[24]*t2*t59 + k[98]*t158 + t185)
-         + t120*(k[46]*t158 + k[74]*t175 + t176*t187 + t186)
-         + t122*(k[16]*t158 + k[27]*t156 + k[50]*t157 + t188 + t59*t81) + t177*t92 + t179*(t95 + t98)
-         + t184*(mu[3] + mu[4]) + t37*(t180 - t181) + t99*(k[56]*t3 + t9*t91)))
-    C_mu[:, 6] = (k[120]*(k[140]*mu[6] + k[40]*t177 + t113*(k[50]*t3 + k[58]*t8*t9) + t119*t185
-         + t120*(k[78]*t171 + t172*t187 + t186) + t122*t188 + t189*(t95 + t98) + t190*(mu[3] + mu[4])
-         + t36*(t180 - t181)))
-    C_mu[:, 7] = (k[123]*(k[12]*t123*t50 + k[147]*mu[7] + k[34]*t165*(k[45]*t9 + k[79]*t3) + k[48]*t163*t9
-         + k[75]*t120*t169 + k[91]*t107*t168 + t119*t164*(t13*t82 + t191 + t192)
-         + t122*(k[30]*t125 + t11*t167 + t4*(t191 + t192) + t53*t82) + t193*(t101 + t106)
-         + t194*(t115 + t118) - t39*t94))
-    g = np.zeros((count, 8))
-    g[:, 0] = 0.0
-    g[:, 1] = 0.0
-    g[:, 2] = k[148]
-    g[:, 3] = 0.0
-    g[:, 4] = 0.0
-    g[:, 5] = k[118]*(k[103]*t7 + t195)
-    g[:, 6] = k[120]*t195
-    g[:, 7] = k[149]*t53
-    q_dot = np.zeros((count, 8))
-    q_dot[:, 0] = mu[0]*t5 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t5
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    q_dot[:, 7] = mu[7]
-    return xi, J, M, C_mu, g, q_dot
+    t33 = t26 + t27
+    t34 = t1*t33 + t32
+    t35 = k[107]*t34
+    t36 = t13*t9
+    t37 = k[10]*t11 + k[12]*t36
+    t38 = k[9]*t2 + t37
+    t39 = k[107]*t6
+    t40 = t11*t29 + t31
+    t41 = t1*t4
+    t42 = t13*t6
+    t43 = t6*t7
+    t44 = t6*t9
+    t45 = t44
+    t46 = t11*t45
+    t47 = k[11]*t41 + k[12]*t46 + k[14]*t43 + k[15]*t42
+    t48 = k[13] + t47
+    t49 = k[109]*t1
+    t50 = t11*t41
+    t51 = -t44 + t50
+    t52 = -t51
+    t53 = t11*t30 + t26
+    t54 = t27 + t53
+    t55 = t13*t4
+    t56 = (t7*t7)
+    t57 = (t13*t13)
+    t58 = k[18]*t7
+    t59 = (t9*t9)
+    t60 = k[22]*t59
+    t61 = t11*t9
+    t62 = k[24]*t7
+    t63 = k[17] + t60
+    t64 = k[16]*t56 + k[21]*t11*t36 + t13*t58 + t57*t63 + t61*t62
+    t65 = k[29]*t41
+    t66 = k[30]*t45
+    t67 = k[27]*t43 + k[28]*t42 + k[31] + t11*t66 + t64 + t65
+    t68 = k[37]*t1
+    t69 = k[36]*t1
+    t70 = k[33]*t36
+    t71 = k[0]*t1 + k[32]*t4
+    t72 = k[34]*t71
+    t73 = t2*t68 + t69*(k[35]*t11 + t20) + t72*(t21 + t70)
+    t74 = k[38]*t1
+    t75 = t11*t74 + t72*(t19 + t70)
+    t76 = k[40]*t13
+    t77 = k[41]*t7
+    t78 = k[39]*t11 + t9*(t76 + t77)
+    t79 = k[29]*t50 + t66 + t78
+    t80 = (t11*t11)
+    t81 = k[43]*t13 + t14
+    t82 = (t4*t4)
+    t83 = k[33]*t61 + t15
+    t84 = k[41]*t2
+    t85 = k[40]*t11
+    t86 = k[22]*t36 + t85
+    t87 = t84 + t86
+    t88 = k[116]*t4
+    t89 = k[118]*t38
+    t90 = k[118]*t4
+    t91 = t3*t9
+    t92 = k[48]*t59
+    t93 = k[41]*t91 + k[50]*t8 + k[51] + t92
+    t94 = k[41]*t8
+    t95 = k[40] + t94
+    t96 = k[120]*t37
+    t97 = mu[1]*mu[3]
+    t98 = mu[5]*mu[7]
+    t99 = k[83]*t28
+    t100 = t13*t99
+    t101 = mu[6]*mu[7]
+    t102 = (mu[6]*mu[6])
+    t103 = t102*t53
+    t104 = mu[3]*mu[6]
+    t105 = k[11]*t36
+    t106 = k[15]*t11 + t105
+    t107 = 2.0*t1
+    t108 = t106*t107
+    t109 = mu[4]*mu[6]
+    t110 = mu[5]*mu[6]
+    t111 = t110*t53
+    t112 = 2.0*t6
+    t113 = k[82]*mu[7]
+    t114 = t113*t51
+    t115 = (mu[7]*mu[7])
+    t116 = (mu[5]*mu[5])
+    t117 = t116*t54
+    t118 = mu[3]*mu[5]
+    t119 = k[14]*t2 + t106
+    t120 = t107*t119
+    t121 = mu[4]*mu[5]
+    t122 = mu[3]*mu[4]
+    t123 = (mu[4]*mu[4])
+    t124 = k[11]*t46 + k[12]*t41 + t33*t6
+    t125 = (mu[3]*mu[3])
+    t126 = mu[0]*mu[3]
+    t127 = k[83]*t13*t41
+    t128 = t1*t9
+    t129 = mu[7]*(k[83]*t128 + t11*t99)
+    t130 = t112*t37
+    t131 = t112*t38
+    t132 = t1*t13
+    t133 = t1*t7
+    t134 = t1*t61
+    t135 = t11*t4
+    t136 = t113*t135
+    t137 = k[23]*t28
+    t138 = k[59]*t82 + k[60]*t59 + k[61]
+    t139 = 2.0*mu[7]
+    t140 = t13*t139
+    t141 = t140*(t138 + t65)
+    t142 = k[29]*(t134 + t28)
+    t143 = k[54]*t13
+    t144 = k[58]*t7
+    t145 = -t34*t97
+    t146 = k[32]*t61
+    t147 = t146 + t23
+    t148 = t11*t7
+    t149 = t57*t9
+    t150 = mu[7]*(k[23]*t128 + t11*(k[87]*t55 + t137) + t4*(k[91]*t149 + k[92]*t148))
+    t151 = t11*t6
+    t152 = t13*t45
+    t153 = t11*t13
+    t154 = t80*t9
+    t155 = t153*t59
+    t156 = k[21]*t149 + k[87]*t154 + k[89]*t148 + k[90]*t153 + k[91]*t155 + t36*t62
+    t157 = k[25]*t152 + k[86]*t151 + t156
+    t158 = mu[6]*t157
+    t159 = t2*t6
+    t160 = t13*t2
+    t161 = t2*t7
+    t162 = k[92]*t2
+    t163 = k[88]*t161 + k[89]*t160 + t162*t61
+    t164 = mu[5]*(k[85]*t159 + t157 + t163)
+    t165 = k[48]*t61 + t76
+    t166 = t102*t4
+    t167 = 2.0*t4
+    t168 = t116*t4
+    t169 = t138*t140
+    t170 = k[30]*t28
+    t171 = t4*t9
+    t172 = k[70]*t171 + k[71]*t135*t83
+    t173 = k[95]*t153
+    t174 = t11*t81
+    t175 = k[65]*t11 + k[66]*t36
+    t176 = k[34]*t83
+    t177 = k[63]*t2
+    t178 = t81*(k[62]*t11 + t177)
+    t179 = t175 + t177
+    t180 = t115*t9
+    t181 = k[24]*t9
+    t182 = k[93]*t4*(k[76]*t9 + k[77]*t3)
+    t183 = t1*t126
+    t184 = t6*t97
+    t185 = t13*t82
+    t186 = k[21]*t61 + k[48]*t185 + t13*(k[101] + t60)
+    t187 = mu[7]*(t181*t2 + t186)
+    t188 = k[100]*t155 + k[21]*t154 + k[87]*t149 + k[92]*t36*t7 + k[99]*t153 + t11*t58
+    t189 = k[73]*t153
+    t190 = k[75]*t83
+    t191 = k[28]*t151 + k[29]*t152 + k[40]*t154 + k[50]*t148 + k[54]*t149 + t144*t36 + t153*t63
+    t192 = k[100]*t171
+    t193 = mu[7]*t186
+    t194 = t11*t77
+    t195 = k[22]*t149
+    t196 = k[22]*t185 + k[87]*t61 + t13*(k[39] + t92)
+    t197 = t162*t9 + t196
+    t198 = k[104]*t13 + k[105]*t61
+    t199 = t118 + t121
+    t200 = t101 + t98
+    t201 = t104 + t109
+    t202 = mu[3] + mu[4]
+    t203 = t103 + t117
+    t204 = mu[5] + mu[6]
+    t205 = t150 + t158 + t164
+    t206 = t143 + t144
+    t207 = t183 - t184
+    t208 = t194 + t195
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t17
+    xi[1] = k[0]*t0 + q[1] + t18
+    xi[2] = k[5] + q[2] + t21
+    xi[3] = q[3] + q[4]
+    J = np.zeros((4, 8, count))
+    J[0, 0] = t5
+    J[0, 1] = -t0
+    J[0, 3] = k[6]*t0 + t22
+    J[0, 4] = t22
+    J[0, 5] = t12*t21
+    J[0, 6] = t12*t19
+    J[1, 0] = t0
+    J[1, 1] = t5
+    J[1, 3] = t17
+    J[1, 4] = t16
+    J[1, 5] = t10*t21
+    J[1, 6] = t10*t19
+    J[2, 2] = 1.0
+    J[2, 5] = t25
+    J[2, 6] = t23
+    J[3, 3] = 1.0
+    J[3, 4] = 1.0
+    M = np.zeros((8, 8, count))
+    M[0, 0] = k[106]
+    M[0, 3] = t35
+    M[0, 4] = t35
+    M[0, 5] = t38*t39
+    M[0, 6] = t37*t39
+    M[0, 7] = k[107]*t40
+    M[1, 1] = k[108]
+    M[1, 3] = k[109]*t48
+    M[1, 4] = k[109]*t47
+    M[1, 5] = t38*t49
+    M[1, 6] = t37*t49
+    M[1, 7] = k[110]*t52
+    M[2, 2] = k[111]
+    M[2, 5] = k[112]*t54
+    M[2, 6] = k[112]*t53
+    M[2, 7] = k[113]*t55
+    M[3, 0] = k[114]*t34
+    M[3, 1] = k[114]*t48
+    M[3, 3] = k[114]*(k[115] + k[19]*t43 + k[20]*t42 + k[23]*t41 + k[25]*t46 + t64)
+    M[3, 4] = k[114]*t67
+    M[3, 5] = k[114]*t73
+    M[3, 6] = k[114]*t75
+    M[3, 7] = k[114]*t79
+    M[4, 0] = k[116]*t34
+    M[4, 1] = k[116]*t47
+    M[4, 3] = k[116]*t67
+    M[4, 4] = k[116]*(k[117] + k[34]*(k[45]*t82 + (t83*t83)) + k[42]*t80 + k[44]*(t81*t81) + k[46]*t56)
+    M[4, 5] = t87*t88
+    M[4, 6] = t86*t88
+    M[4, 7] = k[116]*t78
+    M[5, 0] = t6*t89
+    M[5, 1] = t1*t89
+    M[5, 2] = k[118]*t54
+    M[5, 3] = k[118]*t73
+    M[5, 4] = t87*t90
+    M[5, 5] = k[118]*(k[119] + k[18]*t8 + k[24]*t91 + t92)
+    M[5, 6] = k[118]*t93
+    M[5, 7] = t90*t95
+    M[6, 0] = t6*t96
+    M[6, 1] = t1*t96
+    M[6, 2] = k[120]*t53
+    M[6, 3] = k[120]*t75
+    M[6, 4] = k[120]*t4*t86
+    M[6, 5] = k[120]*t93
+    M[6, 6] = k[120]*(k[121] + t92)
+    M[6, 7] = k[122]*t4
+    M[7, 0] = k[123]*t40
+    M[7, 1] = k[124]*t52
+    M[7, 2] = k[125]*t55
+    M[7, 3] = k[123]*t79
+    M[7, 4] = k[123]*t78
+    M[7, 5] = k[123]*t4*t95
+    M[7, 6] = k[126]*t4
+    M[7, 7] = k[127]
+    C_mu = np.zeros((8, count))
+    C_mu[0] = (k[107]*(k[12]*t115*(t41 - t46) + k[143]*mu[0] + k[144]*t97 + t100*t200 + t108*t201
+         + t111*t112 + t114*t202 + t120*t199 + t122*(k[80]*t43 + k[81]*t42 + k[82]*t41 + k[83]*t46)
+         + t123*t124 + t125*(k[8] + t124) + t203*t6))
+    C_mu[1] = (k[109]*(k[145]*mu[1] + k[7]*t126 + t1*t203 + t107*t111 + t115*t32
+         + t122*(k[80]*t133 + k[81]*t132 + k[83]*t134 + t99) + t127*t200 + t129*t202 + t130*t201
+         + t131*t199 + t34*(t123 + t125)))
+    C_mu[2] = (k[112]*(k[146]*mu[2] + t102*t106 + t105*t115 + t110*(k[83]*t36 + k[84]*t11) + t116*t119
+         + t136*t204))
+    C_mu[3] = (k[114]*(mu[3]*(k[134] + t205) + mu[4]*t205 + t102*(t13*t74 + t147*t72)
+         + t110*(k[93]*t147*t71 + k[94]*t132) + t115*(t142 + t206*t4)
+         + t116*(t68*t7 + t69*(k[35]*t13 + t24) + t72*(t146 + t25))
+         + t122*(k[23]*t134 + k[85]*t133 + k[86]*t132 + t137) + t123*(k[52]*t133 + k[53]*t132 + t142)
+         + t126*t48 + t141*t204 + t145))
+    C_mu[4] = (k[116]*(mu[4]*(k[136] + k[34]*mu[7]*t172) + t104*t156 + t109*(k[97]*t174 + t173 + t175*t176)
+         + t118*(t156 + t163) + t121*(k[44]*t178 + k[96]*t161 + t173 + t176*t179)
+         + t125*(k[27]*t133 + k[28]*t132 + k[30]*t134 + t170) + t126*t47 + t145
+         + t165*(t110*t167 + t166) + t168*(t165 + t77) + t169*t204
+         + t4*(mu[3]*t139*(k[48]*t149 + t11*t206) + t115*t206)))
+    C_mu[5] = (k[118]*(k[138]*mu[5] + t102*(k[56]*t3 + t9*t94) + t110*(k[89]*t3 + t181*t8)
+         + t122*(k[18]*t160 + k[24]*t2*t61 + k[98]*t161 + t188)
+         + t123*(k[46]*t161 + k[74]*t178 + t179*t190 + t189)
+         + t125*(k[16]*t161 + k[27]*t159 + k[50]*t160 + t191 + t61*t84) + t180*t95 + t182*t200
+         + t187*t202 + t207*t38))
+    C_mu[6] = (k[120]*(k[140]*mu[6] + k[40]*t180 + t116*(k[50]*t3 + k[58]*t8*t9) + t122*t188
+         + t123*(k[78]*t174 + t175*t190 + t189) + t125*t191 + t192*t200 + t193*t202 + t207*t37))
+    C_mu[7] = (k[123]*(k[12]*t126*t52 + k[147]*mu[7] + k[34]*t168*(k[45]*t9 + k[79]*t3) + k[48]*t166*t9
+         + k[75]*t123*t172 + k[91]*t110*t171 + t122*t167*(t13*t85 + t208)
+         + t125*(k[30]*t128 + t11*t170 + t208*t4 + t55*t85) + t196*t201 + t197*t199 - t40*t97))
+    g = np.zeros((8, count))
+    g[2] = k[148]
+    g[5] = k[118]*(k[103]*t7 + t198)
+    g[6] = k[120]*t198
+    g[7] = k[149]*t55
+    q_dot = np.zeros((8, count))
+    q_dot[0] = mu[0]*t5 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t5
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    q_dot[7] = mu[7]
+    return _batch_output(xi), _batch_output(J), _batch_output(M), _batch_output(C_mu), _batch_output(g), _batch_output(q_dot)
 
 
 def joint_space_terms(q, qdot, pp):
@@ -5132,7 +5370,7 @@ def joint_space_terms(q, qdot, pp):
     Cbar_qdot: (8,) Cbar(q, q_dot) q_dot
     gbar: (8,) gravity forces
     J: (4, 8) Jacobian, row-major
-    681 operations (260 add, 411 mul, 5 sin, 5 cos), 194 temporaries.
+    657 operations (238 add, 409 mul, 5 sin, 5 cos), 207 temporaries.
     A batch of N states (numpy arrays of shape (N, 8), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -5160,306 +5398,313 @@ def joint_space_terms(q, qdot, pp):
     t18 = k[11]*t9
     t19 = t10*t18
     t20 = t11*t19 + t17
-    t21 = t10*(t14 + t15) + t20
-    t22 = k[8]*t0 + t21
-    t23 = t13*t9
-    t24 = k[10]*t11 + k[12]*t23
-    t25 = k[9]*t2 + t24
-    t26 = t12*t25
-    t27 = t12*t24
-    t28 = t11*t17 + t19
-    t29 = t10*t4
-    t30 = t12*t13
-    t31 = t12*t7
-    t32 = t11*t12*t9
-    t33 = k[11]*t29 + k[12]*t32 + k[14]*t31 + k[15]*t30
-    t34 = k[13]*t5 + t33
-    t35 = t10*t25
-    t36 = t10*t24
-    t37 = t11*t29 - t12*t9
-    t38 = -k[12]*t37
-    t39 = t11*t18 + t14
-    t40 = t15 + t39
-    t41 = t13*t16
-    t42 = t1*t4
-    t43 = t13*t6
-    t44 = t6*t7
-    t45 = t11*t9
-    t46 = k[25]*t6
-    t47 = (t7*t7)
-    t48 = (t13*t13)
-    t49 = k[18]*t7
-    t50 = (t9*t9)
-    t51 = k[22]*t50
-    t52 = k[24]*t7
-    t53 = k[16]*t47 + k[21]*t11*t23 + t13*t49 + t45*t52 + t48*(k[17] + t51)
-    t54 = k[29]*t42
-    t55 = k[30]*t6
-    t56 = t55*t9
-    t57 = k[27]*t44 + k[28]*t43 + k[31] + t11*t56 + t53 + t54
-    t58 = k[37]*t1
-    t59 = k[4]*t2
-    t60 = k[36]*t1
-    t61 = k[3]*t11
-    t62 = k[33]*t23 + t61
-    t63 = k[0]*t1 + k[32]*t4
-    t64 = k[34]*t63
-    t65 = t2*t58 + t60*(k[35]*t11 + t59) + t64*(t59 + t62)
-    t66 = k[38]*t1
-    t67 = t11*t66 + t62*t64
-    t68 = k[40]*t13
-    t69 = k[41]*t7
-    t70 = k[39]*t11 + t9*(t68 + t69)
-    t71 = t11*t54 + t56 + t70
-    t72 = (t11*t11)
-    t73 = k[1]*t7
-    t74 = k[43]*t13 + t73
-    t75 = (t4*t4)
-    t76 = k[2]*t13 + t73
-    t77 = k[33]*t45 + t76
-    t78 = k[41]*t2
-    t79 = k[40]*t11
-    t80 = k[22]*t23 + t79
-    t81 = t4*(t78 + t80)
-    t82 = t4*t80
-    t83 = t3*t9
-    t84 = k[48]*t50
-    t85 = k[51] + t84
-    t86 = k[41]*t83 + k[50]*t8 + t85
-    t87 = k[41]*t8
-    t88 = k[40] + t87
-    t89 = t4*t88
-    t90 = k[40]*t4
-    t91 = qdot[5]*qdot[7]
-    t92 = k[83]*t4
-    t93 = t30*t92
-    t94 = qdot[6]*qdot[7]
-    t95 = (qdot[6]*qdot[6])
-    t96 = t39*t95
-    t97 = qdot[3]*qdot[6]
-    t98 = k[11]*t23
-    t99 = k[15]*t11 + t98
-    t100 = 2.0*t10
-    t101 = t100*t99
-    t102 = qdot[4]*qdot[6]
-    t103 = qdot[5]*qdot[6]
-    t104 = t103*t39
-    t105 = k[82]*qdot[7]
-    t106 = t105*t37
-    t107 = (qdot[7]*qdot[7])
-    t108 = (qdot[5]*qdot[5])
-    t109 = t108*t40
-    t110 = qdot[3]*qdot[5]
-    t111 = k[14]*t2 + t99
-    t112 = t100*t111
-    t113 = qdot[4]*qdot[5]
-    t114 = qdot[3]*qdot[4]
-    t115 = (qdot[4]*qdot[4])
-    t116 = k[11]*t32 + k[12]*t29 + t12*(t14 + t15)
-    t117 = (qdot[3]*qdot[3])
-    t118 = k[83]*t13*t29
-    t119 = k[83]*t10
-    t120 = t12*t92
-    t121 = qdot[7]*(t11*t120 + t119*t9)
-    t122 = 2.0*t27
-    t123 = 2.0*t26
-    t124 = t11*t4
-    t125 = t105*t124
-    t126 = t1*t13
-    t127 = t1*t7
-    t128 = t4*t6
-    t129 = k[23]*t128
-    t130 = t1*t45
-    t131 = k[59]*t75 + k[60]*t50 + k[61]
-    t132 = 2.0*qdot[7]
-    t133 = t13*t132
-    t134 = t133*(t131 + t54)
-    t135 = k[29]*(t128 + t130)
-    t136 = k[54]*t13
-    t137 = k[58]*t7
-    t138 = k[3]*t13
-    t139 = k[32]*t45 + t138
-    t140 = t1*t9
-    t141 = t11*t13
-    t142 = t11*t7
-    t143 = t48*t9
-    t144 = qdot[7]*(k[23]*t140 + t11*t129 + t4*(k[87]*t141 + k[91]*t143 + k[92]*t142))
-    t145 = k[4]*t7
-    t146 = t11*t6
-    t147 = t72*t9
-    t148 = t141*t50
-    t149 = k[21]*t143 + k[87]*t147 + k[89]*t142 + k[90]*t141 + k[91]*t148 + t23*t52
-    t150 = k[86]*t146 + t149 + t23*t46
-    t151 = qdot[6]*t150
-    t152 = t2*t6
-    t153 = t13*t2
-    t154 = t2*t7
-    t155 = k[92]*t2
-    t156 = k[88]*t154 + k[89]*t153 + t155*t45
-    t157 = qdot[5]*(k[85]*t152 + t150 + t156)
-    t158 = k[48]*t45 + t68
-    t159 = t4*t95
-    t160 = 2.0*t4
-    t161 = t108*t4
-    t162 = t131*t133
-    t163 = t4*t55
-    t164 = t4*t9
-    t165 = k[70]*t164 + k[71]*t124*t77
-    t166 = k[95]*t141
-    t167 = t11*t74
-    t168 = k[65]*t11 + k[66]*t23
-    t169 = k[34]*t77
-    t170 = k[63]*t2
-    t171 = t74*(k[62]*t11 + t170)
-    t172 = t168 + t170
-    t173 = t107*t9
-    t174 = k[24]*t9
-    t175 = k[93]*t4*(k[76]*t9 + k[77]*t3)
-    t176 = t13*t75
-    t177 = k[21]*t45 + k[48]*t176 + t13*(k[101] + t51)
-    t178 = qdot[7]*(t174*t2 + t177)
-    t179 = k[100]*t148 + k[21]*t147 + k[87]*t143 + k[92]*t23*t7 + k[99]*t141 + t11*t49
-    t180 = k[73]*t141
-    t181 = k[75]*t77
-    t182 = (k[28]*t146 + k[40]*t147 + k[50]*t142 + k[54]*t143 + t141*(k[17] + t51)
-         + t23*(k[29]*t6 + t137))
-    t183 = k[100]*t164
-    t184 = qdot[7]*t177
-    t185 = t13*t79
-    t186 = t11*t69
-    t187 = k[22]*t143
-    t188 = k[22]*t176 + k[87]*t45 + t13*(k[39] + t84)
-    t189 = t155*t9 + t188
-    t190 = k[104]*t13 + k[105]*t45
-    t191 = -t10*t76
-    t192 = t59 + t61
-    t193 = t12*t76
+    t21 = t14 + t15
+    t22 = t10*t21 + t20
+    t23 = k[8]*t0 + t22
+    t24 = t13*t9
+    t25 = k[10]*t11 + k[12]*t24
+    t26 = k[9]*t2 + t25
+    t27 = t12*t26
+    t28 = t12*t25
+    t29 = t11*t17 + t19
+    t30 = t10*t4
+    t31 = t12*t13
+    t32 = t12*t7
+    t33 = t12*t9
+    t34 = t11*t33
+    t35 = k[11]*t30 + k[12]*t34 + k[14]*t32 + k[15]*t31
+    t36 = k[13]*t5 + t35
+    t37 = t10*t26
+    t38 = t10*t25
+    t39 = t11*t30 - t33
+    t40 = -k[12]*t39
+    t41 = t11*t18 + t14
+    t42 = t15 + t41
+    t43 = t13*t16
+    t44 = t1*t4
+    t45 = t13*t6
+    t46 = t6*t7
+    t47 = t11*t9
+    t48 = k[25]*t6
+    t49 = (t7*t7)
+    t50 = (t13*t13)
+    t51 = k[18]*t7
+    t52 = (t9*t9)
+    t53 = k[22]*t52
+    t54 = k[24]*t7
+    t55 = k[17] + t53
+    t56 = k[16]*t49 + k[21]*t11*t24 + t13*t51 + t47*t54 + t50*t55
+    t57 = k[29]*t44
+    t58 = k[30]*t6
+    t59 = t58*t9
+    t60 = k[27]*t46 + k[28]*t45 + k[31] + t11*t59 + t56 + t57
+    t61 = k[37]*t1
+    t62 = k[4]*t2
+    t63 = k[36]*t1
+    t64 = k[3]*t11
+    t65 = k[33]*t24 + t64
+    t66 = k[0]*t1 + k[32]*t4
+    t67 = k[34]*t66
+    t68 = t2*t61 + t63*(k[35]*t11 + t62) + t67*(t62 + t65)
+    t69 = k[38]*t1
+    t70 = t11*t69 + t65*t67
+    t71 = k[40]*t13
+    t72 = k[41]*t7
+    t73 = k[39]*t11 + t9*(t71 + t72)
+    t74 = t11*t57 + t59 + t73
+    t75 = (t11*t11)
+    t76 = k[1]*t7
+    t77 = k[43]*t13 + t76
+    t78 = (t4*t4)
+    t79 = k[2]*t13 + t76
+    t80 = k[33]*t47 + t79
+    t81 = k[41]*t2
+    t82 = k[40]*t11
+    t83 = k[22]*t24 + t82
+    t84 = t4*(t81 + t83)
+    t85 = t4*t83
+    t86 = t3*t9
+    t87 = k[48]*t52
+    t88 = k[51] + t87
+    t89 = k[41]*t86 + k[50]*t8 + t88
+    t90 = k[41]*t8
+    t91 = k[40] + t90
+    t92 = t4*t91
+    t93 = k[40]*t4
+    t94 = qdot[5]*qdot[7]
+    t95 = k[83]*t4
+    t96 = t31*t95
+    t97 = qdot[6]*qdot[7]
+    t98 = (qdot[6]*qdot[6])
+    t99 = t41*t98
+    t100 = qdot[3]*qdot[6]
+    t101 = k[11]*t24
+    t102 = k[15]*t11 + t101
+    t103 = 2.0*t10
+    t104 = t102*t103
+    t105 = qdot[4]*qdot[6]
+    t106 = qdot[5]*qdot[6]
+    t107 = t106*t41
+    t108 = k[82]*qdot[7]
+    t109 = t108*t39
+    t110 = (qdot[7]*qdot[7])
+    t111 = (qdot[5]*qdot[5])
+    t112 = t111*t42
+    t113 = qdot[3]*qdot[5]
+    t114 = k[14]*t2 + t102
+    t115 = t103*t114
+    t116 = qdot[4]*qdot[5]
+    t117 = qdot[3]*qdot[4]
+    t118 = (qdot[4]*qdot[4])
+    t119 = k[11]*t34 + k[12]*t30 + t12*t21
+    t120 = (qdot[3]*qdot[3])
+    t121 = k[83]*t13*t30
+    t122 = k[83]*t10
+    t123 = t12*t95
+    t124 = qdot[7]*(t11*t123 + t122*t9)
+    t125 = 2.0*t28
+    t126 = 2.0*t27
+    t127 = t11*t4
+    t128 = t108*t127
+    t129 = t1*t13
+    t130 = t1*t7
+    t131 = t4*t6
+    t132 = k[23]*t131
+    t133 = t1*t47
+    t134 = k[59]*t78 + k[60]*t52 + k[61]
+    t135 = 2.0*qdot[7]
+    t136 = t13*t135
+    t137 = t136*(t134 + t57)
+    t138 = k[29]*(t131 + t133)
+    t139 = k[54]*t13
+    t140 = k[58]*t7
+    t141 = k[3]*t13
+    t142 = k[32]*t47 + t141
+    t143 = t1*t9
+    t144 = t11*t13
+    t145 = t11*t7
+    t146 = t50*t9
+    t147 = qdot[7]*(k[23]*t143 + t11*t132 + t4*(k[87]*t144 + k[91]*t146 + k[92]*t145))
+    t148 = k[4]*t7
+    t149 = t11*t6
+    t150 = t75*t9
+    t151 = t144*t52
+    t152 = k[21]*t146 + k[87]*t150 + k[89]*t145 + k[90]*t144 + k[91]*t151 + t24*t54
+    t153 = k[86]*t149 + t152 + t24*t48
+    t154 = qdot[6]*t153
+    t155 = t2*t6
+    t156 = t13*t2
+    t157 = t2*t7
+    t158 = k[92]*t2
+    t159 = k[88]*t157 + k[89]*t156 + t158*t47
+    t160 = qdot[5]*(k[85]*t155 + t153 + t159)
+    t161 = k[48]*t47 + t71
+    t162 = t4*t98
+    t163 = 2.0*t4
+    t164 = t111*t4
+    t165 = t134*t136
+    t166 = t4*t58
+    t167 = t4*t9
+    t168 = k[70]*t167 + k[71]*t127*t80
+    t169 = k[95]*t144
+    t170 = t11*t77
+    t171 = k[65]*t11 + k[66]*t24
+    t172 = k[34]*t80
+    t173 = k[63]*t2
+    t174 = t77*(k[62]*t11 + t173)
+    t175 = t171 + t173
+    t176 = t110*t9
+    t177 = k[24]*t9
+    t178 = k[93]*t4*(k[76]*t9 + k[77]*t3)
+    t179 = t13*t78
+    t180 = k[21]*t47 + k[48]*t179 + t13*(k[101] + t53)
+    t181 = qdot[7]*(t177*t2 + t180)
+    t182 = k[100]*t151 + k[21]*t150 + k[87]*t146 + k[92]*t24*t7 + k[99]*t144 + t11*t51
+    t183 = k[73]*t144
+    t184 = k[75]*t80
+    t185 = k[28]*t149 + k[40]*t150 + k[50]*t145 + k[54]*t146 + t144*t55 + t24*(k[29]*t6 + t140)
+    t186 = k[100]*t167
+    t187 = qdot[7]*t180
+    t188 = t13*t82
+    t189 = t11*t72
+    t190 = k[22]*t146
+    t191 = k[22]*t179 + k[87]*t47 + t13*(k[39] + t87)
+    t192 = t158*t9 + t191
+    t193 = k[104]*t13 + k[105]*t47
+    t194 = -t10*t79
+    t195 = t62 + t64
+    t196 = t12*t79
+    t197 = t94 + t97
+    t198 = t100 + t105
+    t199 = qdot[3] + qdot[4]
+    t200 = t199
+    t201 = t113 + t116
+    t202 = t112 + t99
+    t203 = qdot[5] + qdot[6]
+    t204 = t147 + t154 + t160
+    t205 = t139 + t140
+    t206 = t188 + t189 + t190
     Mbar = np.zeros((8, 8))
     Mbar[0, 0] = k[7]
     Mbar[0, 1] = 0.0
     Mbar[0, 2] = 0.0
-    Mbar[0, 3] = t22
-    Mbar[0, 4] = t21
-    Mbar[0, 5] = t26
-    Mbar[0, 6] = t27
-    Mbar[0, 7] = t28
+    Mbar[0, 3] = t23
+    Mbar[0, 4] = t22
+    Mbar[0, 5] = t27
+    Mbar[0, 6] = t28
+    Mbar[0, 7] = t29
     Mbar[1, 0] = 0.0
     Mbar[1, 1] = k[7]
     Mbar[1, 2] = 0.0
-    Mbar[1, 3] = t34
-    Mbar[1, 4] = t33
-    Mbar[1, 5] = t35
-    Mbar[1, 6] = t36
-    Mbar[1, 7] = t38
+    Mbar[1, 3] = t36
+    Mbar[1, 4] = t35
+    Mbar[1, 5] = t37
+    Mbar[1, 6] = t38
+    Mbar[1, 7] = t40
     Mbar[2, 0] = 0.0
     Mbar[2, 1] = 0.0
     Mbar[2, 2] = k[7]
     Mbar[2, 3] = 0.0
     Mbar[2, 4] = 0.0
-    Mbar[2, 5] = t40
-    Mbar[2, 6] = t39
-    Mbar[2, 7] = t41
-    Mbar[3, 0] = t22
-    Mbar[3, 1] = t34
+    Mbar[2, 5] = t42
+    Mbar[2, 6] = t41
+    Mbar[2, 7] = t43
+    Mbar[3, 0] = t23
+    Mbar[3, 1] = t36
     Mbar[3, 2] = 0.0
-    Mbar[3, 3] = k[19]*t44 + k[20]*t43 + k[23]*t42 + k[26] + t45*t46 + t53
-    Mbar[3, 4] = t57
-    Mbar[3, 5] = t65
-    Mbar[3, 6] = t67
-    Mbar[3, 7] = t71
-    Mbar[4, 0] = t21
-    Mbar[4, 1] = t33
+    Mbar[3, 3] = k[19]*t46 + k[20]*t45 + k[23]*t44 + k[26] + t47*t48 + t56
+    Mbar[3, 4] = t60
+    Mbar[3, 5] = t68
+    Mbar[3, 6] = t70
+    Mbar[3, 7] = t74
+    Mbar[4, 0] = t22
+    Mbar[4, 1] = t35
     Mbar[4, 2] = 0.0
-    Mbar[4, 3] = t57
-    Mbar[4, 4] = k[34]*(k[45]*t75 + (t77*t77)) + k[42]*t72 + k[44]*(t74*t74) + k[46]*t47 + k[47]
-    Mbar[4, 5] = t81
-    Mbar[4, 6] = t82
-    Mbar[4, 7] = t70
-    Mbar[5, 0] = t26
-    Mbar[5, 1] = t35
-    Mbar[5, 2] = t40
-    Mbar[5, 3] = t65
-    Mbar[5, 4] = t81
-    Mbar[5, 5] = k[18]*t8 + k[24]*t83 + k[49] + t84
-    Mbar[5, 6] = t86
-    Mbar[5, 7] = t89
-    Mbar[6, 0] = t27
-    Mbar[6, 1] = t36
-    Mbar[6, 2] = t39
-    Mbar[6, 3] = t67
-    Mbar[6, 4] = t82
-    Mbar[6, 5] = t86
-    Mbar[6, 6] = t85
-    Mbar[6, 7] = t90
-    Mbar[7, 0] = t28
-    Mbar[7, 1] = t38
-    Mbar[7, 2] = t41
-    Mbar[7, 3] = t71
-    Mbar[7, 4] = t70
-    Mbar[7, 5] = t89
-    Mbar[7, 6] = t90
+    Mbar[4, 3] = t60
+    Mbar[4, 4] = k[34]*(k[45]*t78 + (t80*t80)) + k[42]*t75 + k[44]*(t77*t77) + k[46]*t49 + k[47]
+    Mbar[4, 5] = t84
+    Mbar[4, 6] = t85
+    Mbar[4, 7] = t73
+    Mbar[5, 0] = t27
+    Mbar[5, 1] = t37
+    Mbar[5, 2] = t42
+    Mbar[5, 3] = t68
+    Mbar[5, 4] = t84
+    Mbar[5, 5] = k[18]*t8 + k[24]*t86 + k[49] + t87
+    Mbar[5, 6] = t89
+    Mbar[5, 7] = t92
+    Mbar[6, 0] = t28
+    Mbar[6, 1] = t38
+    Mbar[6, 2] = t41
+    Mbar[6, 3] = t70
+    Mbar[6, 4] = t85
+    Mbar[6, 5] = t89
+    Mbar[6, 6] = t88
+    Mbar[6, 7] = t93
+    Mbar[7, 0] = t29
+    Mbar[7, 1] = t40
+    Mbar[7, 2] = t43
+    Mbar[7, 3] = t74
+    Mbar[7, 4] = t73
+    Mbar[7, 5] = t92
+    Mbar[7, 6] = t93
     Mbar[7, 7] = k[39]
     Cbar_qdot = np.zeros(8)
-    Cbar_qdot[0] = (k[12]*t107*(t29 - t32) + t101*(t102 + t97) + t106*(qdot[3] + qdot[4]) + t112*(t110 + t113)
-         + t114*(k[80]*t31 + k[81]*t30 + k[82]*t29 + k[83]*t32) + t115*t116 + t117*(k[8]*t5 + t116)
-         + t12*(2.0*t104 + t109 + t96) + t93*(t91 + t94))
-    Cbar_qdot[1] = (t10*(t109 + t96) + t100*t104 + t107*t20
-         + t114*(t10*(k[80]*t7 + k[81]*t13) + t119*t45 + t120) + t115*t21 + t117*t22
-         + t118*(t91 + t94) + t121*(qdot[3] + qdot[4]) + t122*(t102 + t97) + t123*(t110 + t113))
-    Cbar_qdot[2] = t103*(k[83]*t23 + k[84]*t11) + t107*t98 + t108*t111 + t125*(qdot[5] + qdot[6]) + t95*t99
-    Cbar_qdot[3] = (qdot[3]*(t144 + t151 + t157) + qdot[4]*(t144 + t151 + t157)
-         + t103*(k[93]*t139*t63 + k[94]*t126) + t107*(t135 + t4*(t136 + t137))
-         + t108*(t58*t7 + t60*(k[35]*t13 + t145) + t64*(t139 + t145))
-         + t114*(k[23]*t130 + k[85]*t127 + k[86]*t126 + t129) + t115*(k[52]*t127 + k[53]*t126 + t135)
-         + t134*(qdot[5] + qdot[6]) + t95*(t13*t66 + t139*t64))
-    Cbar_qdot[4] = (k[34]*qdot[4]*qdot[7]*t165 + t102*(k[97]*t167 + t166 + t168*t169) + t110*(t149 + t156)
-         + t113*(k[44]*t171 + k[96]*t154 + t166 + t169*t172)
-         + t117*(k[27]*t127 + k[28]*t126 + k[30]*t130 + t163) + t149*t97 + t158*(t103*t160 + t159)
-         + t161*(t158 + t69) + t162*(qdot[5] + qdot[6])
-         + t4*(qdot[3]*t132*(k[48]*t143 + t11*(t136 + t137)) + t107*(t136 + t137)))
-    Cbar_qdot[5] = (t103*(k[89]*t3 + t174*t8) + t114*(k[18]*t153 + k[24]*t2*t45 + k[98]*t154 + t179)
-         + t115*(k[46]*t154 + k[74]*t171 + t172*t181 + t180)
-         + t117*(k[16]*t154 + k[27]*t152 + k[50]*t153 + t182 + t45*t78) + t173*t88 + t175*(t91 + t94)
-         + t178*(qdot[3] + qdot[4]) + t95*(k[56]*t3 + t87*t9))
-    Cbar_qdot[6] = (k[40]*t173 + t108*(k[50]*t3 + k[58]*t8*t9) + t114*t179
-         + t115*(k[78]*t167 + t168*t181 + t180) + t117*t182 + t183*(t91 + t94)
-         + t184*(qdot[3] + qdot[4]))
-    Cbar_qdot[7] = (k[34]*t161*(k[45]*t9 + k[79]*t3) + k[48]*t159*t9 + k[75]*t115*t165 + k[91]*t103*t164
-         + t114*t160*(t185 + t186 + t187) + t117*(k[30]*t140 + t11*t163 + t4*(t185 + t186 + t187))
-         + t188*(t102 + t97) + t189*(t110 + t113))
+    Cbar_qdot[0] = (k[12]*t110*(t30 - t34) + t104*t198 + t109*t200 + t115*t201
+         + t117*(k[80]*t32 + k[81]*t31 + k[82]*t30 + k[83]*t34) + t118*t119 + t12*(2.0*t107 + t202)
+         + t120*(k[8]*t5 + t119) + t197*t96)
+    Cbar_qdot[1] = (t10*t202 + t103*t107 + t110*t20 + t117*(t10*(k[80]*t7 + k[81]*t13) + t122*t47 + t123)
+         + t118*t22 + t120*t23 + t121*t197 + t124*t200 + t125*t198 + t126*t201)
+    Cbar_qdot[2] = t101*t110 + t102*t98 + t106*(k[83]*t24 + k[84]*t11) + t111*t114 + t128*t203
+    Cbar_qdot[3] = (t106*(k[93]*t142*t66 + k[94]*t129) + t110*(t138 + t205*t4)
+         + t111*(t61*t7 + t63*(k[35]*t13 + t148) + t67*(t142 + t148))
+         + t117*(k[23]*t133 + k[85]*t130 + k[86]*t129 + t132) + t118*(k[52]*t130 + k[53]*t129 + t138)
+         + t137*t203 + t199*t204 + t98*(t13*t69 + t142*t67))
+    Cbar_qdot[4] = (k[34]*qdot[4]*qdot[7]*t168 + t100*t152 + t105*(k[97]*t170 + t169 + t171*t172)
+         + t113*(t152 + t159) + t116*(k[44]*t174 + k[96]*t157 + t169 + t172*t175)
+         + t120*(k[27]*t130 + k[28]*t129 + k[30]*t133 + t166) + t161*(t106*t163 + t162)
+         + t164*(t161 + t72) + t165*t203 + t4*(qdot[3]*t135*(k[48]*t146 + t11*t205) + t110*t205))
+    Cbar_qdot[5] = (t106*(k[89]*t3 + t177*t8) + t117*(k[18]*t156 + k[24]*t2*t47 + k[98]*t157 + t182)
+         + t118*(k[46]*t157 + k[74]*t174 + t175*t184 + t183)
+         + t120*(k[16]*t157 + k[27]*t155 + k[50]*t156 + t185 + t47*t81) + t176*t91 + t178*t197
+         + t181*t200 + t98*(k[56]*t3 + t9*t90))
+    Cbar_qdot[6] = (k[40]*t176 + t111*(k[50]*t3 + k[58]*t8*t9) + t117*t182
+         + t118*(k[78]*t170 + t171*t184 + t183) + t120*t185 + t186*t197 + t187*t200)
+    Cbar_qdot[7] = (k[34]*t164*(k[45]*t9 + k[79]*t3) + k[48]*t162*t9 + k[75]*t118*t168 + k[91]*t106*t167
+         + t117*t163*t206 + t120*(k[30]*t143 + t11*t166 + t206*t4) + t191*t198 + t192*t201)
     gbar = np.zeros(8)
     gbar[0] = 0.0
     gbar[1] = 0.0
     gbar[2] = k[102]
     gbar[3] = 0.0
     gbar[4] = 0.0
-    gbar[5] = k[103]*t7 + t190
-    gbar[6] = t190
+    gbar[5] = k[103]*t7 + t193
+    gbar[6] = t193
     gbar[7] = k[105]*t13*t4
     J = np.zeros((4, 8))
     J[0, 0] = t5
     J[0, 1] = -t0
     J[0, 2] = 0.0
-    J[0, 3] = k[6]*t0 + t191
-    J[0, 4] = t191
-    J[0, 5] = t12*t192
-    J[0, 6] = t12*t61
+    J[0, 3] = k[6]*t0 + t194
+    J[0, 4] = t194
+    J[0, 5] = t12*t195
+    J[0, 6] = t12*t64
     J[0, 7] = 0.0
     J[1, 0] = t0
     J[1, 1] = t5
     J[1, 2] = 0.0
-    J[1, 3] = k[0]*t5 + t193
-    J[1, 4] = t193
-    J[1, 5] = t10*t192
-    J[1, 6] = t10*t61
+    J[1, 3] = k[0]*t5 + t196
+    J[1, 4] = t196
+    J[1, 5] = t10*t195
+    J[1, 6] = t10*t64
     J[1, 7] = 0.0
     J[2, 0] = 0.0
     J[2, 1] = 0.0
     J[2, 2] = 1.0
     J[2, 3] = 0.0
     J[2, 4] = 0.0
-    J[2, 5] = t138 + t145
-    J[2, 6] = t138
+    J[2, 5] = t141 + t148
+    J[2, 6] = t141
     J[2, 7] = 0.0
     J[3, 0] = 0.0
     J[3, 1] = 0.0
@@ -5473,7 +5718,10 @@ def joint_space_terms(q, qdot, pp):
 
 
 def _joint_space_terms_batch(q, qdot, pp):
-    """joint_space_terms at a batch of states: each input (N, 8), outputs with a leading axis N."""
+    """joint_space_terms at a batch of states: each input (N, 8), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
     count = q.shape[1]
@@ -5500,313 +5748,291 @@ def _joint_space_terms_batch(q, qdot, pp):
     t18 = k[11]*t9
     t19 = t10*t18
     t20 = t11*t19 + t17
-    t21 = t10*(t14 + t15) + t20
-    t22 = k[8]*t0 + t21
-    t23 = t13*t9
-    t24 = k[10]*t11 + k[12]*t23
-    t25 = k[9]*t2 + t24
-    t26 = t12*t25
-    t27 = t12*t24
-    t28 = t11*t17 + t19
-    t29 = t10*t4
-    t30 = t12*t13
-    t31 = t12*t7
-    t32 = t11*t12*t9
-    t33 = k[11]*t29 + k[12]*t32 + k[14]*t31 + k[15]*t30
-    t34 = k[13]*t5 + t33
-    t35 = t10*t25
-    t36 = t10*t24
-    t37 = t11*t29 - t12*t9
-    t38 = -k[12]*t37
-    t39 = t11*t18 + t14
-    t40 = t15 + t39
-    t41 = t13*t16
-    t42 = t1*t4
-    t43 = t13*t6
-    t44 = t6*t7
-    t45 = t11*t9
-    t46 = k[25]*t6
-    t47 = (t7*t7)
-    t48 = (t13*t13)
-    t49 = k[18]*t7
-    t50 = (t9*t9)
-    t51 = k[22]*t50
-    t52 = k[24]*t7
-    t53 = k[16]*t47 + k[21]*t11*t23 + t13*t49 + t45*t52 + t48*(k[17] + t51)
-    t54 = k[29]*t42
-    t55 = k[30]*t6
-    t56 = t55*t9
-    t57 = k[27]*t44 + k[28]*t43 + k[31] + t11*t56 + t53 + t54
-    t58 = k[37]*t1
-    t59 = k[4]*t2
-    t60 = k[36]*t1
-    t61 = k[3]*t11
-    t62 = k[33]*t23 + t61
-    t63 = k[0]*t1 + k[32]*t4
-    t64 = k[34]*t63
-    t65 = t2*t58 + t60*(k[35]*t11 + t59) + t64*(t59 + t62)
-    t66 = k[38]*t1
-    t67 = t11*t66 + t62*t64
-    t68 = k[40]*t13
-    t69 = k[41]*t7
-    t70 = k[39]*t11 + t9*(t68 + t69)
-    t71 = t11*t54 + t56 + t70
-    t72 = (t11*t11)
-    t73 = k[1]*t7
-    t74 = k[43]*t13 + t73
-    t75 = (t4*t4)
-    t76 = k[2]*t13 + t73
-    t77 = k[33]*t45 + t76
-    t78 = k[41]*t2
-    t79 = k[40]*t11
-    t80 = k[22]*t23 + t79
-    t81 = t4*(t78 + t80)
-    t82 = t4*t80
-    t83 = t3*t9
-    t84 = k[48]*t50
-    t85 = k[51] + t84
-    t86 = k[41]*t83 + k[50]*t8 + t85
-    t87 = k[41]*t8
-    t88 = k[40] + t87
-    t89 = t4*t88
-    t90 = k[40]*t4
-    t91 = qdot[5]*qdot[7]
-    t92 = k[83]*t4
-    t93 = t30*t92
-    t94 = qdot[6]*qdot[7]
-    t95 = (qdot[6]*qdot[6])
-    t96 = t39*t95
-    t97 = qdot[3]*qdot[6]
-    t98 = k[11]*t23
-    t99 = k[15]*t11 + t98
-    t100 = 2.0*t10
-    t101 = t100*t99
-    t102 = qdot[4]*qdot[6]
-    t103 = qdot[5]*qdot[6]
-    t104 = t103*t39
-    t105 = k[82]*qdot[7]
-    t106 = t105*t37
-    t107 = (qdot[7]*qdot[7])
-    t108 = (qdot[5]*qdot[5])
-    t109 = t108*t40
-    t110 = qdot[3]*qdot[5]
-    t111 = k[14]*t2 + t99
-    t112 = t100*t111
-    t113 = qdot[4]*qdot[5]
-    t114 = qdot[3]*qdot[4]
-    t115 = (qdot[4]*qdot[4])
-    t116 = k[11]*t32 + k[12]*t29 + t12*(t14 + t15)
-    t117 = (qdot[3]*qdot[3])
-    t118 = k[83]*t13*t29
-    t119 = k[83]*t10
-    t120 = t12*t92
-    t121 = qdot[7]*(t11*t120 + t119*t9)
-    t122 = 2.0*t27
-    t123 = 2.0*t26
-    t124 = t11*t4
-    t125 = t105*t124
-    t126 = t1*t13
-    t127 = t1*t7
-    t128 = t4*t6
-    t129 = k[23]*t128
-    t130 = t1*t45
-    t131 = k[59]*t75 + k[60]*t50 + k[61]
-    t132 = 2.0*qdot[7]
-    t133 = t13*t132
-    t134 = t133*(t131 + t54)
-    t135 = k[29]*(t128 + t130)
-    t136 = k[54]*t13
-    t137 = k[58]*t7
-    t138 = k[3]*t13
-    t139 = k[32]*t45 + t138
-    t140 = t1*t9
-    t141 = t11*t13
-    t142 = t11*t7
-    t143 = t48*t9
-    t144 = qdot[7]*(k[23]*t140 + t11*t129 + t4*(k[87]*t141 + k[91]*t143 + k[92]*t142))
-    t145 = k[4]*t7
-    t146 = t11*t6
-    t147 = t72*t9
-    t148 = t141*t50
-    t149 = k[21]*t143 + k[87]*t147 + k[89]*t142 + k[90]*t141 + k[91]*t148 + t23*t52
-    t150 = k[86]*t146 + t149 + t23*t46
-    t151 = qdot[6]*t150
-    t152 = t2*t6
-    t153 = t13*t2
-    t154 = t2*t7
-    t155 = k[92]*t2
-    t156 = k[88]*t154 + k[89]*t153 + t155*t45
-    t157 = qdot[5]*(k[85]*t152 + t150 + t156)
-    t158 = k[48]*t45 + t68
-    t159 = t4*t95
-    t160 = 2.0*t4
-    t161 = t108*t4
-    t162 = t131*t133
-    t163 = t4*t55
-    t164 = t4*t9
-    t165 = k[70]*t164 + k[71]*t124*t77
-    t166 = k[95]*t141
-    t167 = t11*t74
-    t168 = k[65]*t11 + k[66]*t23
-    t169 = k[34]*t77
-    t170 = k[63]*t2
-    t171 = t74*(k[62]*t11 + t170)
-    t172 = t168 + t170
-    t173 = t107*t9
-    t174 = k[24]*t9
-    t175 = k[93]*t4*(k[76]*t9 + k[77]*t3)
-    t176 = t13*t75
-    t177 = k[21]*t45 + k[48]*t176 + t13*(k[101] + t51)
-    t178 = qdot[7]*(t174*t2 + t177)
-    t179 = k[100]*t148 + k[21]*t147 + k[87]*t143 + k[92]*t23*t7 + k[99]*t141 + t11*t49
-    t180 = k[73]*t141
-    t181 = k[75]*t77
-    t182 = (k[28]*t146 + k[40]*t147 + k[50]*t142 + k[54]*t143 + t141*(k[17] + t51)
-         + t23*(k[29]*t6 + t137))
-    t183 = k[100]*t164
-    t184 = qdot[7]*t177
-    t185 = t13*t79
-    t186 = t11*t69
-    t187 = k[22]*t143
-    t188 = k[22]*t176 + k[87]*t45 + t13*(k[39] + t84)
-    t189 = t155*t9 + t188
-    t190 = k[104]*t13 + k[105]*t45
-    t191 = -t10*t76
-    t192 = t59 + t61
-    t193 = t12*t76
-    Mbar = np.zeros((count, 8, 8))
-    Mbar[:, 0, 0] = k[7]
-    Mbar[:, 0, 1] = 0.0
-    Mbar[:, 0, 2] = 0.0
-    Mbar[:, 0, 3] = t22
-    Mbar[:, 0, 4] = t21
-    Mbar[:, 0, 5] = t26
-    Mbar[:, 0, 6] = t27
-    Mbar[:, 0, 7] = t28
-    Mbar[:, 1, 0] = 0.0
-    Mbar[:, 1, 1] = k[7]
-    Mbar[:, 1, 2] = 0.0
-    Mbar[:, 1, 3] = t34
-    Mbar[:, 1, 4] = t33
-    Mbar[:, 1, 5] = t35
-    Mbar[:, 1, 6] = t36
-    Mbar[:, 1, 7] = t38
-    Mbar[:, 2, 0] = 0.0
-    Mbar[:, 2, 1] = 0.0
-    Mbar[:, 2, 2] = k[7]
-    Mbar[:, 2, 3] = 0.0
-    Mbar[:, 2, 4] = 0.0
-    Mbar[:, 2, 5] = t40
-    Mbar[:, 2, 6] = t39
-    Mbar[:, 2, 7] = t41
-    Mbar[:, 3, 0] = t22
-    Mbar[:, 3, 1] = t34
-    Mbar[:, 3, 2] = 0.0
-    Mbar[:, 3, 3] = k[19]*t44 + k[20]*t43 + k[23]*t42 + k[26] + t45*t46 + t53
-    Mbar[:, 3, 4] = t57
-    Mbar[:, 3, 5] = t65
-    Mbar[:, 3, 6] = t67
-    Mbar[:, 3, 7] = t71
-    Mbar[:, 4, 0] = t21
-    Mbar[:, 4, 1] = t33
-    Mbar[:, 4, 2] = 0.0
-    Mbar[:, 4, 3] = t57
-    Mbar[:, 4, 4] = k[34]*(k[45]*t75 + (t77*t77)) + k[42]*t72 + k[44]*(t74*t74) + k[46]*t47 + k[47]
-    Mbar[:, 4, 5] = t81
-    Mbar[:, 4, 6] = t82
-    Mbar[:, 4, 7] = t70
-    Mbar[:, 5, 0] = t26
-    Mbar[:, 5, 1] = t35
-    Mbar[:, 5, 2] = t40
-    Mbar[:, 5, 3] = t65
-    Mbar[:, 5, 4] = t81
-    Mbar[:, 5, 5] = k[18]*t8 + k[24]*t83 + k[49] + t84
-    Mbar[:, 5, 6] = t86
-    Mbar[:, 5, 7] = t89
-    Mbar[:, 6, 0] = t27
-    Mbar[:, 6, 1] = t36
-    Mbar[:, 6, 2] = t39
-    Mbar[:, 6, 3] = t67
-    Mbar[:, 6, 4] = t82
-    Mbar[:, 6, 5] = t86
-    Mbar[:, 6, 6] = t85
-    Mbar[:, 6, 7] = t90
-    Mbar[:, 7, 0] = t28
-    Mbar[:, 7, 1] = t38
-    Mbar[:, 7, 2] = t41
-    Mbar[:, 7, 3] = t71
-    Mbar[:, 7, 4] = t70
-    Mbar[:, 7, 5] = t89
-    Mbar[:, 7, 6] = t90
-    Mbar[:, 7, 7] = k[39]
-    Cbar_qdot = np.zeros((count, 8))
-    Cbar_qdot[:, 0] = (k[12]*t107*(t29 - t32) + t101*(t102 + t97) + t106*(qdot[3] + qdot[4]) + t112*(t110 + t113)
-         + t114*(k[80]*t31 + k[81]*t30 + k[82]*t29 + k[83]*t32) + t115*t116 + t117*(k[8]*t5 + t116)
-         + t12*(2.0*t104 + t109 + t96) + t93*(t91 + t94))
-    Cbar_qdot[:, 1] = (t10*(t109 + t96) + t100*t104 + t107*t20
-         + t114*(t10*(k[80]*t7 + k[81]*t13) + t119*t45 + t120) + t115*t21 + t117*t22
-         + t118*(t91 + t94) + t121*(qdot[3] + qdot[4]) + t122*(t102 + t97) + t123*(t110 + t113))
-    Cbar_qdot[:, 2] = t103*(k[83]*t23 + k[84]*t11) + t107*t98 + t108*t111 + t125*(qdot[5] + qdot[6]) + t95*t99
-    Cbar_qdot[:, 3] = (qdot[3]*(t144 + t151 + t157) + qdot[4]*(t144 + t151 + t157)
-         + t103*(k[93]*t139*t63 + k[94]*t126) + t107*(t135 + t4*(t136 + t137))
-         + t108*(t58*t7 + t60*(k[35]*t13 + t145) + t64*(t139 + t145))
-         + t114*(k[23]*t130 + k[85]*t127 + k[86]*t126 + t129) + t115*(k[52]*t127 + k[53]*t126 + t135)
-         + t134*(qdot[5] + qdot[6]) + t95*(t13*t66 + t139*t64))
-    Cbar_qdot[:, 4] = (k[34]*qdot[4]*qdot[7]*t165 + t102*(k[97]*t167 + t166 + t168*t169) + t110*(t149 + t156)
-         + t113*(k[44]*t171 + k[96]*t154 + t166 + t169*t172)
-         + t117*(k[27]*t127 + k[28]*t126 + k[30]*t130 + t163) + t149*t97 + t158*(t103*t160 + t159)
-         + t161*(t158 + t69) + t162*(qdot[5] + qdot[6])
-         + t4*(qdot[3]*t132*(k[48]*t143 + t11*(t136 + t137)) + t107*(t136 + t137)))
-    Cbar_qdot[:, 5] = (t103*(k[89]*t3 + t174*t8) + t114*(k[18]*t153 + k[24]*t2*t45 + k[98]*t154 + t179)
-         + t115*(k[46]*t154 + k[74]*t171 + t172*t181 + t180)
-         + t117*(k[16]*t154 + k[27]*t152 + k[50]*t153 + t182 + t45*t78) + t173*t88 + t175*(t91 + t94)
-         + t178*(qdot[3] + qdot[4]) + t95*(k[56]*t3 + t87*t9))
-    Cbar_qdot[:, 6] = (k[40]*t173 + t108*(k[50]*t3 + k[58]*t8*t9) + t114*t179
-         + t115*(k[78]*t167 + t168*t181 + t180) + t117*t182 + t183*(t91 + t94)
-         + t184*(qdot[3] + qdot[4]))
-    Cbar_qdot[:, 7] = (k[34]*t161*(k[45]*t9 + k[79]*t3) + k[48]*t159*t9 + k[75]*t115*t165 + k[91]*t103*t164
-         + t114*t160*(t185 + t186 + t187) + t117*(k[30]*t140 + t11*t163 + t4*(t185 + t186 + t187))
-         + t188*(t102 + t97) + t189*(t110 + t113))
-    gbar = np.zeros((count, 8))
-    gbar[:, 0] = 0.0
-    gbar[:, 1] = 0.0
-    gbar[:, 2] = k[102]
-    gbar[:, 3] = 0.0
-    gbar[:, 4] = 0.0
-    gbar[:, 5] = k[103]*t7 + t190
-    gbar[:, 6] = t190
-    gbar[:, 7] = k[105]*t13*t4
-    J = np.zeros((count, 4, 8))
-    J[:, 0, 0] = t5
-    J[:, 0, 1] = -t0
-    J[:, 0, 2] = 0.0
-    J[:, 0, 3] = k[6]*t0 + t191
-    J[:, 0, 4] = t191
-    J[:, 0, 5] = t12*t192
-    J[:, 0, 6] = t12*t61
-    J[:, 0, 7] = 0.0
-    J[:, 1, 0] = t0
-    J[:, 1, 1] = t5
-    J[:, 1, 2] = 0.0
-    J[:, 1, 3] = k[0]*t5 + t193
-    J[:, 1, 4] = t193
-    J[:, 1, 5] = t10*t192
-    J[:, 1, 6] = t10*t61
-    J[:, 1, 7] = 0.0
-    J[:, 2, 0] = 0.0
-    J[:, 2, 1] = 0.0
-    J[:, 2, 2] = 1.0
-    J[:, 2, 3] = 0.0
-    J[:, 2, 4] = 0.0
-    J[:, 2, 5] = t138 + t145
-    J[:, 2, 6] = t138
-    J[:, 2, 7] = 0.0
-    J[:, 3, 0] = 0.0
-    J[:, 3, 1] = 0.0
-    J[:, 3, 2] = 0.0
-    J[:, 3, 3] = 1.0
-    J[:, 3, 4] = 1.0
-    J[:, 3, 5] = 0.0
-    J[:, 3, 6] = 0.0
-    J[:, 3, 7] = 0.0
-    return Mbar, Cbar_qdot, gbar, J
+    t21 = t14 + t15
+    t22 = t10*t21 + t20
+    t23 = k[8]*t0 + t22
+    t24 = t13*t9
+    t25 = k[10]*t11 + k[12]*t24
+    t26 = k[9]*t2 + t25
+    t27 = t12*t26
+    t28 = t12*t25
+    t29 = t11*t17 + t19
+    t30 = t10*t4
+    t31 = t12*t13
+    t32 = t12*t7
+    t33 = t12*t9
+    t34 = t11*t33
+    t35 = k[11]*t30 + k[12]*t34 + k[14]*t32 + k[15]*t31
+    t36 = k[13]*t5 + t35
+    t37 = t10*t26
+    t38 = t10*t25
+    t39 = t11*t30 - t33
+    t40 = -k[12]*t39
+    t41 = t11*t18 + t14
+    t42 = t15 + t41
+    t43 = t13*t16
+    t44 = t1*t4
+    t45 = t13*t6
+    t46 = t6*t7
+    t47 = t11*t9
+    t48 = k[25]*t6
+    t49 = (t7*t7)
+    t50 = (t13*t13)
+    t51 = k[18]*t7
+    t52 = (t9*t9)
+    t53 = k[22]*t52
+    t54 = k[24]*t7
+    t55 = k[17] + t53
+    t56 = k[16]*t49 + k[21]*t11*t24 + t13*t51 + t47*t54 + t50*t55
+    t57 = k[29]*t44
+    t58 = k[30]*t6
+    t59 = t58*t9
+    t60 = k[27]*t46 + k[28]*t45 + k[31] + t11*t59 + t56 + t57
+    t61 = k[37]*t1
+    t62 = k[4]*t2
+    t63 = k[36]*t1
+    t64 = k[3]*t11
+    t65 = k[33]*t24 + t64
+    t66 = k[0]*t1 + k[32]*t4
+    t67 = k[34]*t66
+    t68 = t2*t61 + t63*(k[35]*t11 + t62) + t67*(t62 + t65)
+    t69 = k[38]*t1
+    t70 = t11*t69 + t65*t67
+    t71 = k[40]*t13
+    t72 = k[41]*t7
+    t73 = k[39]*t11 + t9*(t71 + t72)
+    t74 = t11*t57 + t59 + t73
+    t75 = (t11*t11)
+    t76 = k[1]*t7
+    t77 = k[43]*t13 + t76
+    t78 = (t4*t4)
+    t79 = k[2]*t13 + t76
+    t80 = k[33]*t47 + t79
+    t81 = k[41]*t2
+    t82 = k[40]*t11
+    t83 = k[22]*t24 + t82
+    t84 = t4*(t81 + t83)
+    t85 = t4*t83
+    t86 = t3*t9
+    t87 = k[48]*t52
+    t88 = k[51] + t87
+    t89 = k[41]*t86 + k[50]*t8 + t88
+    t90 = k[41]*t8
+    t91 = k[40] + t90
+    t92 = t4*t91
+    t93 = k[40]*t4
+    t94 = qdot[5]*qdot[7]
+    t95 = k[83]*t4
+    t96 = t31*t95
+    t97 = qdot[6]*qdot[7]
+    t98 = (qdot[6]*qdot[6])
+    t99 = t41*t98
+    t100 = qdot[3]*qdot[6]
+    t101 = k[11]*t24
+    t102 = k[15]*t11 + t101
+    t103 = 2.0*t10
+    t104 = t102*t103
+    t105 = qdot[4]*qdot[6]
+    t106 = qdot[5]*qdot[6]
+    t107 = t106*t41
+    t108 = k[82]*qdot[7]
+    t109 = t108*t39
+    t110 = (qdot[7]*qdot[7])
+    t111 = (qdot[5]*qdot[5])
+    t112 = t111*t42
+    t113 = qdot[3]*qdot[5]
+    t114 = k[14]*t2 + t102
+    t115 = t103*t114
+    t116 = qdot[4]*qdot[5]
+    t117 = qdot[3]*qdot[4]
+    t118 = (qdot[4]*qdot[4])
+    t119 = k[11]*t34 + k[12]*t30 + t12*t21
+    t120 = (qdot[3]*qdot[3])
+    t121 = k[83]*t13*t30
+    t122 = k[83]*t10
+    t123 = t12*t95
+    t124 = qdot[7]*(t11*t123 + t122*t9)
+    t125 = 2.0*t28
+    t126 = 2.0*t27
+    t127 = t11*t4
+    t128 = t108*t127
+    t129 = t1*t13
+    t130 = t1*t7
+    t131 = t4*t6
+    t132 = k[23]*t131
+    t133 = t1*t47
+    t134 = k[59]*t78 + k[60]*t52 + k[61]
+    t135 = 2.0*qdot[7]
+    t136 = t13*t135
+    t137 = t136*(t134 + t57)
+    t138 = k[29]*(t131 + t133)
+    t139 = k[54]*t13
+    t140 = k[58]*t7
+    t141 = k[3]*t13
+    t142 = k[32]*t47 + t141
+    t143 = t1*t9
+    t144 = t11*t13
+    t145 = t11*t7
+    t146 = t50*t9
+    t147 = qdot[7]*(k[23]*t143 + t11*t132 + t4*(k[87]*t144 + k[91]*t146 + k[92]*t145))
+    t148 = k[4]*t7
+    t149 = t11*t6
+    t150 = t75*t9
+    t151 = t144*t52
+    t152 = k[21]*t146 + k[87]*t150 + k[89]*t145 + k[90]*t144 + k[91]*t151 + t24*t54
+    t153 = k[86]*t149 + t152 + t24*t48
+    t154 = qdot[6]*t153
+    t155 = t2*t6
+    t156 = t13*t2
+    t157 = t2*t7
+    t158 = k[92]*t2
+    t159 = k[88]*t157 + k[89]*t156 + t158*t47
+    t160 = qdot[5]*(k[85]*t155 + t153 + t159)
+    t161 = k[48]*t47 + t71
+    t162 = t4*t98
+    t163 = 2.0*t4
+    t164 = t111*t4
+    t165 = t134*t136
+    t166 = t4*t58
+    t167 = t4*t9
+    t168 = k[70]*t167 + k[71]*t127*t80
+    t169 = k[95]*t144
+    t170 = t11*t77
+    t171 = k[65]*t11 + k[66]*t24
+    t172 = k[34]*t80
+    t173 = k[63]*t2
+    t174 = t77*(k[62]*t11 + t173)
+    t175 = t171 + t173
+    t176 = t110*t9
+    t177 = k[24]*t9
+    t178 = k[93]*t4*(k[76]*t9 + k[77]*t3)
+    t179 = t13*t78
+    t180 = k[21]*t47 + k[48]*t179 + t13*(k[101] + t53)
+    t181 = qdot[7]*(t177*t2 + t180)
+    t182 = k[100]*t151 + k[21]*t150 + k[87]*t146 + k[92]*t24*t7 + k[99]*t144 + t11*t51
+    t183 = k[73]*t144
+    t184 = k[75]*t80
+    t185 = k[28]*t149 + k[40]*t150 + k[50]*t145 + k[54]*t146 + t144*t55 + t24*(k[29]*t6 + t140)
+    t186 = k[100]*t167
+    t187 = qdot[7]*t180
+    t188 = t13*t82
+    t189 = t11*t72
+    t190 = k[22]*t146
+    t191 = k[22]*t179 + k[87]*t47 + t13*(k[39] + t87)
+    t192 = t158*t9 + t191
+    t193 = k[104]*t13 + k[105]*t47
+    t194 = -t10*t79
+    t195 = t62 + t64
+    t196 = t12*t79
+    t197 = t94 + t97
+    t198 = t100 + t105
+    t199 = qdot[3] + qdot[4]
+    t200 = t199
+    t201 = t113 + t116
+    t202 = t112 + t99
+    t203 = qdot[5] + qdot[6]
+    t204 = t147 + t154 + t160
+    t205 = t139 + t140
+    t206 = t188 + t189 + t190
+    Mbar = np.zeros((8, 8, count))
+    Mbar[0, 0] = k[7]
+    Mbar[0, 3] = t23
+    Mbar[0, 4] = t22
+    Mbar[0, 5] = t27
+    Mbar[0, 6] = t28
+    Mbar[0, 7] = t29
+    Mbar[1, 1] = k[7]
+    Mbar[1, 3] = t36
+    Mbar[1, 4] = t35
+    Mbar[1, 5] = t37
+    Mbar[1, 6] = t38
+    Mbar[1, 7] = t40
+    Mbar[2, 2] = k[7]
+    Mbar[2, 5] = t42
+    Mbar[2, 6] = t41
+    Mbar[2, 7] = t43
+    Mbar[3, 0] = t23
+    Mbar[3, 1] = t36
+    Mbar[3, 3] = k[19]*t46 + k[20]*t45 + k[23]*t44 + k[26] + t47*t48 + t56
+    Mbar[3, 4] = t60
+    Mbar[3, 5] = t68
+    Mbar[3, 6] = t70
+    Mbar[3, 7] = t74
+    Mbar[4, 0] = t22
+    Mbar[4, 1] = t35
+    Mbar[4, 3] = t60
+    Mbar[4, 4] = k[34]*(k[45]*t78 + (t80*t80)) + k[42]*t75 + k[44]*(t77*t77) + k[46]*t49 + k[47]
+    Mbar[4, 5] = t84
+    Mbar[4, 6] = t85
+    Mbar[4, 7] = t73
+    Mbar[5, 0] = t27
+    Mbar[5, 1] = t37
+    Mbar[5, 2] = t42
+    Mbar[5, 3] = t68
+    Mbar[5, 4] = t84
+    Mbar[5, 5] = k[18]*t8 + k[24]*t86 + k[49] + t87
+    Mbar[5, 6] = t89
+    Mbar[5, 7] = t92
+    Mbar[6, 0] = t28
+    Mbar[6, 1] = t38
+    Mbar[6, 2] = t41
+    Mbar[6, 3] = t70
+    Mbar[6, 4] = t85
+    Mbar[6, 5] = t89
+    Mbar[6, 6] = t88
+    Mbar[6, 7] = t93
+    Mbar[7, 0] = t29
+    Mbar[7, 1] = t40
+    Mbar[7, 2] = t43
+    Mbar[7, 3] = t74
+    Mbar[7, 4] = t73
+    Mbar[7, 5] = t92
+    Mbar[7, 6] = t93
+    Mbar[7, 7] = k[39]
+    Cbar_qdot = np.zeros((8, count))
+    Cbar_qdot[0] = (k[12]*t110*(t30 - t34) + t104*t198 + t109*t200 + t115*t201
+         + t117*(k[80]*t32 + k[81]*t31 + k[82]*t30 + k[83]*t34) + t118*t119 + t12*(2.0*t107 + t202)
+         + t120*(k[8]*t5 + t119) + t197*t96)
+    Cbar_qdot[1] = (t10*t202 + t103*t107 + t110*t20 + t117*(t10*(k[80]*t7 + k[81]*t13) + t122*t47 + t123)
+         + t118*t22 + t120*t23 + t121*t197 + t124*t200 + t125*t198 + t126*t201)
+    Cbar_qdot[2] = t101*t110 + t102*t98 + t106*(k[83]*t24 + k[84]*t11) + t111*t114 + t128*t203
+    Cbar_qdot[3] = (t106*(k[93]*t142*t66 + k[94]*t129) + t110*(t138 + t205*t4)
+         + t111*(t61*t7 + t63*(k[35]*t13 + t148) + t67*(t142 + t148))
+         + t117*(k[23]*t133 + k[85]*t130 + k[86]*t129 + t132) + t118*(k[52]*t130 + k[53]*t129 + t138)
+         + t137*t203 + t199*t204 + t98*(t13*t69 + t142*t67))
+    Cbar_qdot[4] = (k[34]*qdot[4]*qdot[7]*t168 + t100*t152 + t105*(k[97]*t170 + t169 + t171*t172)
+         + t113*(t152 + t159) + t116*(k[44]*t174 + k[96]*t157 + t169 + t172*t175)
+         + t120*(k[27]*t130 + k[28]*t129 + k[30]*t133 + t166) + t161*(t106*t163 + t162)
+         + t164*(t161 + t72) + t165*t203 + t4*(qdot[3]*t135*(k[48]*t146 + t11*t205) + t110*t205))
+    Cbar_qdot[5] = (t106*(k[89]*t3 + t177*t8) + t117*(k[18]*t156 + k[24]*t2*t47 + k[98]*t157 + t182)
+         + t118*(k[46]*t157 + k[74]*t174 + t175*t184 + t183)
+         + t120*(k[16]*t157 + k[27]*t155 + k[50]*t156 + t185 + t47*t81) + t176*t91 + t178*t197
+         + t181*t200 + t98*(k[56]*t3 + t9*t90))
+    Cbar_qdot[6] = (k[40]*t176 + t111*(k[50]*t3 + k[58]*t8*t9) + t117*t182
+         + t118*(k[78]*t170 + t171*t184 + t183) + t120*t185 + t186*t197 + t187*t200)
+    Cbar_qdot[7] = (k[34]*t164*(k[45]*t9 + k[79]*t3) + k[48]*t162*t9 + k[75]*t118*t168 + k[91]*t106*t167
+         + t117*t163*t206 + t120*(k[30]*t143 + t11*t166 + t206*t4) + t191*t198 + t192*t201)
+    gbar = np.zeros((8, count))
+    gbar[2] = k[102]
+    gbar[5] = k[103]*t7 + t193
+    gbar[6] = t193
+    gbar[7] = k[105]*t13*t4
+    J = np.zeros((4, 8, count))
+    J[0, 0] = t5
+    J[0, 1] = -t0
+    J[0, 3] = k[6]*t0 + t194
+    J[0, 4] = t194
+    J[0, 5] = t12*t195
+    J[0, 6] = t12*t64
+    J[1, 0] = t0
+    J[1, 1] = t5
+    J[1, 3] = k[0]*t5 + t196
+    J[1, 4] = t196
+    J[1, 5] = t10*t195
+    J[1, 6] = t10*t64
+    J[2, 2] = 1.0
+    J[2, 5] = t141 + t148
+    J[2, 6] = t141
+    J[3, 3] = 1.0
+    J[3, 4] = 1.0
+    return _batch_output(Mbar), _batch_output(Cbar_qdot), _batch_output(gbar), _batch_output(J)

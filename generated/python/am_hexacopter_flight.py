@@ -190,6 +190,11 @@ def _batch_input(x, name, count=None):
     return x.T
 
 
+def _batch_output(x):
+    """Entries computed as contiguous rows over the batch, returned with the batch axis first."""
+    return np.ascontiguousarray(np.moveaxis(x, -1, 0))
+
+
 def prepare(params=None):
     """Validate parameters (defaults for those not given) and compute the prepared constants.
 
@@ -380,7 +385,7 @@ def task_pose(q, pp):
     """End-effector pose xi = [position; planar orientation] (paper eq. 5-8).
 
     xi: (4,) task pose
-    23 operations (11 add, 6 mul, 3 sin, 3 cos), 7 temporaries.
+    20 operations (8 add, 6 mul, 3 sin, 3 cos), 9 temporaries.
     A batch of N states (numpy arrays of shape (N, 7)) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -389,45 +394,52 @@ def task_pose(q, pp):
     k = pp.k
     t0 = sin(q[5])
     t1 = cos(q[5])
-    t2 = sin(q[3] + q[4])
-    t3 = sin(q[5] + q[6])
-    t4 = cos(q[3] + q[4])
-    t5 = cos(q[5] + q[6])
-    t6 = k[0]*t1 + k[1]*t5
+    t2 = q[3] + q[4]
+    t3 = sin(t2)
+    t4 = q[5] + q[6]
+    t5 = sin(t4)
+    t6 = cos(t2)
+    t7 = cos(t4)
+    t8 = k[0]*t1 + k[1]*t7
     xi = np.zeros(4)
-    xi[0] = q[0] + t4*t6
-    xi[1] = q[1] + t2*t6
-    xi[2] = k[2]*t0 + k[3]*t3 + k[4] + q[2]
-    xi[3] = q[3] + q[4]
+    xi[0] = q[0] + t6*t8
+    xi[1] = q[1] + t3*t8
+    xi[2] = k[2]*t0 + k[3]*t5 + k[4] + q[2]
+    xi[3] = t2
     return xi
 
 
 def _task_pose_batch(q, pp):
-    """task_pose at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """task_pose at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     k = pp.k
     t0 = sin(q[5])
     t1 = cos(q[5])
-    t2 = sin(q[3] + q[4])
-    t3 = sin(q[5] + q[6])
-    t4 = cos(q[3] + q[4])
-    t5 = cos(q[5] + q[6])
-    t6 = k[0]*t1 + k[1]*t5
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t4*t6
-    xi[:, 1] = q[1] + t2*t6
-    xi[:, 2] = k[2]*t0 + k[3]*t3 + k[4] + q[2]
-    xi[:, 3] = q[3] + q[4]
-    return xi
+    t2 = q[3] + q[4]
+    t3 = sin(t2)
+    t4 = q[5] + q[6]
+    t5 = sin(t4)
+    t6 = cos(t2)
+    t7 = cos(t4)
+    t8 = k[0]*t1 + k[1]*t7
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t6*t8
+    xi[1] = q[1] + t3*t8
+    xi[2] = k[2]*t0 + k[3]*t5 + k[4] + q[2]
+    xi[3] = t2
+    return _batch_output(xi)
 
 
 def task_jacobian(q, pp):
     """Task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
 
     J: (4, 7) Jacobian, row-major
-    27 operations (7 add, 12 mul, 4 sin, 4 cos), 14 temporaries.
+    25 operations (5 add, 12 mul, 4 sin, 4 cos), 16 temporaries.
     A batch of N states (numpy arrays of shape (N, 7)) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -438,38 +450,40 @@ def task_jacobian(q, pp):
     t1 = sin(q[5])
     t2 = cos(q[3])
     t3 = cos(q[5])
-    t4 = sin(q[3] + q[4])
-    t5 = sin(q[5] + q[6])
-    t6 = cos(q[3] + q[4])
-    t7 = cos(q[5] + q[6])
-    t8 = k[0]*t3 + k[1]*t7
-    t9 = -t4*t8
-    t10 = k[3]*t5
-    t11 = k[2]*t1 + t10
-    t12 = t6*t8
-    t13 = k[3]*t7
+    t4 = q[3] + q[4]
+    t5 = sin(t4)
+    t6 = q[5] + q[6]
+    t7 = sin(t6)
+    t8 = cos(t4)
+    t9 = cos(t6)
+    t10 = k[0]*t3 + k[1]*t9
+    t11 = -t10*t5
+    t12 = k[3]*t7
+    t13 = k[2]*t1 + t12
+    t14 = t10*t8
+    t15 = k[3]*t9
     J = np.zeros((4, 7))
     J[0, 0] = t2
     J[0, 1] = -t0
     J[0, 2] = 0.0
-    J[0, 3] = t9
-    J[0, 4] = t9
-    J[0, 5] = t11*t6
-    J[0, 6] = t10*t6
+    J[0, 3] = t11
+    J[0, 4] = t11
+    J[0, 5] = t13*t8
+    J[0, 6] = t12*t8
     J[1, 0] = t0
     J[1, 1] = t2
     J[1, 2] = 0.0
-    J[1, 3] = t12
-    J[1, 4] = t12
-    J[1, 5] = t11*t4
-    J[1, 6] = t10*t4
+    J[1, 3] = t14
+    J[1, 4] = t14
+    J[1, 5] = t13*t5
+    J[1, 6] = t12*t5
     J[2, 0] = 0.0
     J[2, 1] = 0.0
     J[2, 2] = 1.0
     J[2, 3] = 0.0
     J[2, 4] = 0.0
-    J[2, 5] = k[2]*t3 + t13
-    J[2, 6] = t13
+    J[2, 5] = k[2]*t3 + t15
+    J[2, 6] = t15
     J[3, 0] = 0.0
     J[3, 1] = 0.0
     J[3, 2] = 0.0
@@ -481,7 +495,10 @@ def task_jacobian(q, pp):
 
 
 def _task_jacobian_batch(q, pp):
-    """task_jacobian at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """task_jacobian at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -490,46 +507,37 @@ def _task_jacobian_batch(q, pp):
     t1 = sin(q[5])
     t2 = cos(q[3])
     t3 = cos(q[5])
-    t4 = sin(q[3] + q[4])
-    t5 = sin(q[5] + q[6])
-    t6 = cos(q[3] + q[4])
-    t7 = cos(q[5] + q[6])
-    t8 = k[0]*t3 + k[1]*t7
-    t9 = -t4*t8
-    t10 = k[3]*t5
-    t11 = k[2]*t1 + t10
-    t12 = t6*t8
-    t13 = k[3]*t7
-    J = np.zeros((count, 4, 7))
-    J[:, 0, 0] = t2
-    J[:, 0, 1] = -t0
-    J[:, 0, 2] = 0.0
-    J[:, 0, 3] = t9
-    J[:, 0, 4] = t9
-    J[:, 0, 5] = t11*t6
-    J[:, 0, 6] = t10*t6
-    J[:, 1, 0] = t0
-    J[:, 1, 1] = t2
-    J[:, 1, 2] = 0.0
-    J[:, 1, 3] = t12
-    J[:, 1, 4] = t12
-    J[:, 1, 5] = t11*t4
-    J[:, 1, 6] = t10*t4
-    J[:, 2, 0] = 0.0
-    J[:, 2, 1] = 0.0
-    J[:, 2, 2] = 1.0
-    J[:, 2, 3] = 0.0
-    J[:, 2, 4] = 0.0
-    J[:, 2, 5] = k[2]*t3 + t13
-    J[:, 2, 6] = t13
-    J[:, 3, 0] = 0.0
-    J[:, 3, 1] = 0.0
-    J[:, 3, 2] = 0.0
-    J[:, 3, 3] = 1.0
-    J[:, 3, 4] = 1.0
-    J[:, 3, 5] = 0.0
-    J[:, 3, 6] = 0.0
-    return J
+    t4 = q[3] + q[4]
+    t5 = sin(t4)
+    t6 = q[5] + q[6]
+    t7 = sin(t6)
+    t8 = cos(t4)
+    t9 = cos(t6)
+    t10 = k[0]*t3 + k[1]*t9
+    t11 = -t10*t5
+    t12 = k[3]*t7
+    t13 = k[2]*t1 + t12
+    t14 = t10*t8
+    t15 = k[3]*t9
+    J = np.zeros((4, 7, count))
+    J[0, 0] = t2
+    J[0, 1] = -t0
+    J[0, 3] = t11
+    J[0, 4] = t11
+    J[0, 5] = t13*t8
+    J[0, 6] = t12*t8
+    J[1, 0] = t0
+    J[1, 1] = t2
+    J[1, 3] = t14
+    J[1, 4] = t14
+    J[1, 5] = t13*t5
+    J[1, 6] = t12*t5
+    J[2, 2] = 1.0
+    J[2, 5] = k[2]*t3 + t15
+    J[2, 6] = t15
+    J[3, 3] = 1.0
+    J[3, 4] = 1.0
+    return _batch_output(J)
 
 
 def velocity_transform(q, pp):
@@ -558,23 +566,26 @@ def velocity_transform(q, pp):
 
 
 def _velocity_transform_batch(q, pp):
-    """velocity_transform at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """velocity_transform at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    T = np.zeros((count, 7, 7))
-    T[:, 0, 0] = t1
-    T[:, 0, 1] = -t0
-    T[:, 1, 0] = t0
-    T[:, 1, 1] = t1
-    T[:, 2, 2] = 1.0
-    T[:, 3, 3] = 1.0
-    T[:, 4, 4] = 1.0
-    T[:, 5, 5] = 1.0
-    T[:, 6, 6] = 1.0
-    return T
+    T = np.zeros((7, 7, count))
+    T[0, 0] = t1
+    T[0, 1] = -t0
+    T[1, 0] = t0
+    T[1, 1] = t1
+    T[2, 2] = 1.0
+    T[3, 3] = 1.0
+    T[4, 4] = 1.0
+    T[5, 5] = 1.0
+    T[6, 6] = 1.0
+    return _batch_output(T)
 
 
 def velocity_transform_dot(q, mu, pp):
@@ -600,7 +611,10 @@ def velocity_transform_dot(q, mu, pp):
 
 
 def _velocity_transform_dot_batch(q, mu, pp):
-    """velocity_transform_dot at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """velocity_transform_dot at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -609,12 +623,12 @@ def _velocity_transform_dot_batch(q, mu, pp):
     t1 = cos(q[3])
     t2 = -mu[3]*t0
     t3 = mu[3]*t1
-    T_dot = np.zeros((count, 7, 7))
-    T_dot[:, 0, 0] = t2
-    T_dot[:, 0, 1] = -t3
-    T_dot[:, 1, 0] = t3
-    T_dot[:, 1, 1] = t2
-    return T_dot
+    T_dot = np.zeros((7, 7, count))
+    T_dot[0, 0] = t2
+    T_dot[0, 1] = -t3
+    T_dot[1, 0] = t3
+    T_dot[1, 1] = t2
+    return _batch_output(T_dot)
 
 
 def coordinate_rates(q, mu, pp):
@@ -641,29 +655,32 @@ def coordinate_rates(q, mu, pp):
 
 
 def _coordinate_rates_batch(q, mu, pp):
-    """coordinate_rates at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """coordinate_rates at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    q_dot = np.zeros((count, 7))
-    q_dot[:, 0] = mu[0]*t1 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t1
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    return q_dot
+    q_dot = np.zeros((7, count))
+    q_dot[0] = mu[0]*t1 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t1
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    return _batch_output(q_dot)
 
 
 def mass_matrix_bar(q, pp):
     """Joint-space inertia matrix Mbar (paper eq. 24, 31).
 
     Mbar: (7, 7) symmetric, row-major
-    43 operations (13 add, 24 mul, 3 sin, 3 cos), 22 temporaries.
+    42 operations (12 add, 24 mul, 3 sin, 3 cos), 23 temporaries.
     A batch of N states (numpy arrays of shape (N, 7)) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -673,80 +690,84 @@ def mass_matrix_bar(q, pp):
     t0 = sin(q[5])
     t1 = cos(q[5])
     t2 = cos(q[6])
-    t3 = sin(q[3] + q[4])
-    t4 = sin(q[6])
-    t5 = t0*t2 + t1*t4
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t4 + t1*t2
-    t8 = k[7]*t7
-    t9 = k[6]*t1 + t8
-    t10 = t3*t9
-    t11 = k[7]*t5
-    t12 = k[6]*t0 + t11
-    t13 = t12*t6
-    t14 = t11*t6
-    t15 = t6*(k[8]*t1 + k[9]*t7)
-    t16 = t12*t3
-    t17 = t11*t3
-    t18 = k[0]*t1 + k[1]*t7
-    t19 = k[10]*(t18*t18) + k[11]*(t1*t1)
-    t20 = k[13] + t19
-    t21 = k[16]*t2 + k[17]
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = sin(q[6])
+    t6 = t0*t2 + t1*t5
+    t7 = cos(t3)
+    t8 = -t0*t5 + t1*t2
+    t9 = k[7]*t8
+    t10 = k[6]*t1 + t9
+    t11 = t10*t4
+    t12 = k[7]*t6
+    t13 = k[6]*t0 + t12
+    t14 = t13*t7
+    t15 = t12*t7
+    t16 = t7*(k[8]*t1 + k[9]*t8)
+    t17 = t13*t4
+    t18 = t12*t4
+    t19 = k[0]*t1 + k[1]*t8
+    t20 = k[10]*(t19*t19) + k[11]*(t1*t1)
+    t21 = k[13] + t20
+    t22 = k[16]*t2 + k[17]
     Mbar = np.zeros((7, 7))
     Mbar[0, 0] = k[5]
     Mbar[0, 1] = 0.0
     Mbar[0, 2] = 0.0
-    Mbar[0, 3] = t10
-    Mbar[0, 4] = t10
-    Mbar[0, 5] = t13
-    Mbar[0, 6] = t14
+    Mbar[0, 3] = t11
+    Mbar[0, 4] = t11
+    Mbar[0, 5] = t14
+    Mbar[0, 6] = t15
     Mbar[1, 0] = 0.0
     Mbar[1, 1] = k[5]
     Mbar[1, 2] = 0.0
-    Mbar[1, 3] = t15
-    Mbar[1, 4] = t15
-    Mbar[1, 5] = t16
-    Mbar[1, 6] = t17
+    Mbar[1, 3] = t16
+    Mbar[1, 4] = t16
+    Mbar[1, 5] = t17
+    Mbar[1, 6] = t18
     Mbar[2, 0] = 0.0
     Mbar[2, 1] = 0.0
     Mbar[2, 2] = k[5]
     Mbar[2, 3] = 0.0
     Mbar[2, 4] = 0.0
-    Mbar[2, 5] = t9
-    Mbar[2, 6] = t8
-    Mbar[3, 0] = t10
-    Mbar[3, 1] = t15
+    Mbar[2, 5] = t10
+    Mbar[2, 6] = t9
+    Mbar[3, 0] = t11
+    Mbar[3, 1] = t16
     Mbar[3, 2] = 0.0
-    Mbar[3, 3] = k[12] + t19
-    Mbar[3, 4] = t20
+    Mbar[3, 3] = k[12] + t20
+    Mbar[3, 4] = t21
     Mbar[3, 5] = 0.0
     Mbar[3, 6] = 0.0
-    Mbar[4, 0] = t10
-    Mbar[4, 1] = t15
+    Mbar[4, 0] = t11
+    Mbar[4, 1] = t16
     Mbar[4, 2] = 0.0
-    Mbar[4, 3] = t20
-    Mbar[4, 4] = t20
+    Mbar[4, 3] = t21
+    Mbar[4, 4] = t21
     Mbar[4, 5] = 0.0
     Mbar[4, 6] = 0.0
-    Mbar[5, 0] = t13
-    Mbar[5, 1] = t16
-    Mbar[5, 2] = t9
+    Mbar[5, 0] = t14
+    Mbar[5, 1] = t17
+    Mbar[5, 2] = t10
     Mbar[5, 3] = 0.0
     Mbar[5, 4] = 0.0
     Mbar[5, 5] = k[14]*t2 + k[15]
-    Mbar[5, 6] = t21
-    Mbar[6, 0] = t14
-    Mbar[6, 1] = t17
-    Mbar[6, 2] = t8
+    Mbar[5, 6] = t22
+    Mbar[6, 0] = t15
+    Mbar[6, 1] = t18
+    Mbar[6, 2] = t9
     Mbar[6, 3] = 0.0
     Mbar[6, 4] = 0.0
-    Mbar[6, 5] = t21
+    Mbar[6, 5] = t22
     Mbar[6, 6] = k[17]
     return Mbar
 
 
 def _mass_matrix_bar_batch(q, pp):
-    """mass_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """mass_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -754,83 +775,66 @@ def _mass_matrix_bar_batch(q, pp):
     t0 = sin(q[5])
     t1 = cos(q[5])
     t2 = cos(q[6])
-    t3 = sin(q[3] + q[4])
-    t4 = sin(q[6])
-    t5 = t0*t2 + t1*t4
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t4 + t1*t2
-    t8 = k[7]*t7
-    t9 = k[6]*t1 + t8
-    t10 = t3*t9
-    t11 = k[7]*t5
-    t12 = k[6]*t0 + t11
-    t13 = t12*t6
-    t14 = t11*t6
-    t15 = t6*(k[8]*t1 + k[9]*t7)
-    t16 = t12*t3
-    t17 = t11*t3
-    t18 = k[0]*t1 + k[1]*t7
-    t19 = k[10]*(t18*t18) + k[11]*(t1*t1)
-    t20 = k[13] + t19
-    t21 = k[16]*t2 + k[17]
-    Mbar = np.zeros((count, 7, 7))
-    Mbar[:, 0, 0] = k[5]
-    Mbar[:, 0, 1] = 0.0
-    Mbar[:, 0, 2] = 0.0
-    Mbar[:, 0, 3] = t10
-    Mbar[:, 0, 4] = t10
-    Mbar[:, 0, 5] = t13
-    Mbar[:, 0, 6] = t14
-    Mbar[:, 1, 0] = 0.0
-    Mbar[:, 1, 1] = k[5]
-    Mbar[:, 1, 2] = 0.0
-    Mbar[:, 1, 3] = t15
-    Mbar[:, 1, 4] = t15
-    Mbar[:, 1, 5] = t16
-    Mbar[:, 1, 6] = t17
-    Mbar[:, 2, 0] = 0.0
-    Mbar[:, 2, 1] = 0.0
-    Mbar[:, 2, 2] = k[5]
-    Mbar[:, 2, 3] = 0.0
-    Mbar[:, 2, 4] = 0.0
-    Mbar[:, 2, 5] = t9
-    Mbar[:, 2, 6] = t8
-    Mbar[:, 3, 0] = t10
-    Mbar[:, 3, 1] = t15
-    Mbar[:, 3, 2] = 0.0
-    Mbar[:, 3, 3] = k[12] + t19
-    Mbar[:, 3, 4] = t20
-    Mbar[:, 3, 5] = 0.0
-    Mbar[:, 3, 6] = 0.0
-    Mbar[:, 4, 0] = t10
-    Mbar[:, 4, 1] = t15
-    Mbar[:, 4, 2] = 0.0
-    Mbar[:, 4, 3] = t20
-    Mbar[:, 4, 4] = t20
-    Mbar[:, 4, 5] = 0.0
-    Mbar[:, 4, 6] = 0.0
-    Mbar[:, 5, 0] = t13
-    Mbar[:, 5, 1] = t16
-    Mbar[:, 5, 2] = t9
-    Mbar[:, 5, 3] = 0.0
-    Mbar[:, 5, 4] = 0.0
-    Mbar[:, 5, 5] = k[14]*t2 + k[15]
-    Mbar[:, 5, 6] = t21
-    Mbar[:, 6, 0] = t14
-    Mbar[:, 6, 1] = t17
-    Mbar[:, 6, 2] = t8
-    Mbar[:, 6, 3] = 0.0
-    Mbar[:, 6, 4] = 0.0
-    Mbar[:, 6, 5] = t21
-    Mbar[:, 6, 6] = k[17]
-    return Mbar
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = sin(q[6])
+    t6 = t0*t2 + t1*t5
+    t7 = cos(t3)
+    t8 = -t0*t5 + t1*t2
+    t9 = k[7]*t8
+    t10 = k[6]*t1 + t9
+    t11 = t10*t4
+    t12 = k[7]*t6
+    t13 = k[6]*t0 + t12
+    t14 = t13*t7
+    t15 = t12*t7
+    t16 = t7*(k[8]*t1 + k[9]*t8)
+    t17 = t13*t4
+    t18 = t12*t4
+    t19 = k[0]*t1 + k[1]*t8
+    t20 = k[10]*(t19*t19) + k[11]*(t1*t1)
+    t21 = k[13] + t20
+    t22 = k[16]*t2 + k[17]
+    Mbar = np.zeros((7, 7, count))
+    Mbar[0, 0] = k[5]
+    Mbar[0, 3] = t11
+    Mbar[0, 4] = t11
+    Mbar[0, 5] = t14
+    Mbar[0, 6] = t15
+    Mbar[1, 1] = k[5]
+    Mbar[1, 3] = t16
+    Mbar[1, 4] = t16
+    Mbar[1, 5] = t17
+    Mbar[1, 6] = t18
+    Mbar[2, 2] = k[5]
+    Mbar[2, 5] = t10
+    Mbar[2, 6] = t9
+    Mbar[3, 0] = t11
+    Mbar[3, 1] = t16
+    Mbar[3, 3] = k[12] + t20
+    Mbar[3, 4] = t21
+    Mbar[4, 0] = t11
+    Mbar[4, 1] = t16
+    Mbar[4, 3] = t21
+    Mbar[4, 4] = t21
+    Mbar[5, 0] = t14
+    Mbar[5, 1] = t17
+    Mbar[5, 2] = t10
+    Mbar[5, 5] = k[14]*t2 + k[15]
+    Mbar[5, 6] = t22
+    Mbar[6, 0] = t15
+    Mbar[6, 1] = t18
+    Mbar[6, 2] = t9
+    Mbar[6, 5] = t22
+    Mbar[6, 6] = k[17]
+    return _batch_output(Mbar)
 
 
 def coriolis_matrix_bar(q, qdot, pp):
     """Joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
 
     Cbar: (7, 7) row-major
-    102 operations (37 add, 59 mul, 3 sin, 3 cos), 41 temporaries.
+    91 operations (26 add, 59 mul, 3 sin, 3 cos), 44 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -840,99 +844,105 @@ def coriolis_matrix_bar(q, qdot, pp):
     t0 = sin(q[5])
     t1 = sin(q[6])
     t2 = cos(q[5])
-    t3 = sin(q[3] + q[4])
-    t4 = cos(q[6])
-    t5 = t0*t4 + t1*t2
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t1 + t2*t4
-    t8 = k[9]*t5
-    t9 = qdot[6]*t8
-    t10 = k[8]*t0 + t8
-    t11 = qdot[5]*t10
-    t12 = k[7]*t7
-    t13 = k[6]*t2 + t12
-    t14 = t13*t6
-    t15 = t14*(qdot[3] + qdot[4]) + t3*(t11 + t9)
-    t16 = t12*t6
-    t17 = qdot[6]*t16
-    t18 = t10*t3
-    t19 = t3*t8
-    t20 = k[7]*t5
-    t21 = t20*t6
-    t22 = t13*t3
-    t23 = t6*(k[6]*t0 + t20)
-    t24 = qdot[5]*t23 + qdot[6]*t21 + t22*(qdot[3] + qdot[4])
-    t25 = t12*t3
-    t26 = qdot[6]*t25
-    t27 = k[0]*t2 + k[1]*t7
-    t28 = t20*t27
-    t29 = t0*t2
-    t30 = t27*(k[18]*t0 + k[19]*t5)
-    t31 = k[20]*t30 + k[21]*t29
-    t32 = qdot[5]*t31 + qdot[6]*t28
-    t33 = t31*(qdot[3] + qdot[4])
-    t34 = t28*(qdot[3] + qdot[4])
-    t35 = k[11]*t29 + k[22]*t30
-    t36 = t35*(qdot[3] + qdot[4])
-    t37 = k[23]*t1
-    t38 = qdot[6]*t37
-    t39 = t27*t8
-    t40 = t39*(qdot[3] + qdot[4])
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = cos(q[6])
+    t6 = t0*t5 + t1*t2
+    t7 = cos(t3)
+    t8 = -t0*t1 + t2*t5
+    t9 = k[9]*t6
+    t10 = qdot[6]*t9
+    t11 = k[8]*t0 + t9
+    t12 = qdot[5]*t11
+    t13 = k[7]*t8
+    t14 = k[6]*t2 + t13
+    t15 = t14*t7
+    t16 = qdot[3] + qdot[4]
+    t17 = t10 + t12
+    t18 = t15*t16 + t17*t4
+    t19 = t13*t7
+    t20 = qdot[6]*t19
+    t21 = t11*t4
+    t22 = t4*t9
+    t23 = k[7]*t6
+    t24 = t23*t7
+    t25 = t14*t4
+    t26 = t7*(k[6]*t0 + t23)
+    t27 = qdot[5]*t26 + qdot[6]*t24 + t16*t25
+    t28 = t13*t4
+    t29 = qdot[6]*t28
+    t30 = k[0]*t2 + k[1]*t8
+    t31 = t23*t30
+    t32 = t0*t2
+    t33 = t30*(k[18]*t0 + k[19]*t6)
+    t34 = k[20]*t33 + k[21]*t32
+    t35 = qdot[5]*t34 + qdot[6]*t31
+    t36 = t16*t34
+    t37 = t16*t31
+    t38 = k[11]*t32 + k[22]*t33
+    t39 = t16*t38
+    t40 = k[23]*t1
+    t41 = qdot[6]*t40
+    t42 = t30*t9
+    t43 = t16*t42
     Cbar = np.zeros((7, 7))
     Cbar[0, 0] = 0.0
     Cbar[0, 1] = 0.0
     Cbar[0, 2] = 0.0
-    Cbar[0, 3] = t15
-    Cbar[0, 4] = t15
-    Cbar[0, 5] = qdot[5]*t14 + t17 + t18*(qdot[3] + qdot[4])
-    Cbar[0, 6] = qdot[5]*t16 + t17 + t19*(qdot[3] + qdot[4])
+    Cbar[0, 3] = t18
+    Cbar[0, 4] = t18
+    Cbar[0, 5] = qdot[5]*t15 + t16*t21 + t20
+    Cbar[0, 6] = qdot[5]*t19 + t16*t22 + t20
     Cbar[1, 0] = 0.0
     Cbar[1, 1] = 0.0
     Cbar[1, 2] = 0.0
-    Cbar[1, 3] = t24
-    Cbar[1, 4] = t24
-    Cbar[1, 5] = qdot[5]*t22 + t23*(qdot[3] + qdot[4]) + t26
-    Cbar[1, 6] = qdot[5]*t25 + t21*(qdot[3] + qdot[4]) + t26
+    Cbar[1, 3] = t27
+    Cbar[1, 4] = t27
+    Cbar[1, 5] = qdot[5]*t25 + t16*t26 + t29
+    Cbar[1, 6] = qdot[5]*t28 + t16*t24 + t29
     Cbar[2, 0] = 0.0
     Cbar[2, 1] = 0.0
     Cbar[2, 2] = 0.0
     Cbar[2, 3] = 0.0
     Cbar[2, 4] = 0.0
-    Cbar[2, 5] = t11 + t9
-    Cbar[2, 6] = qdot[5]*t8 + t9
+    Cbar[2, 5] = t17
+    Cbar[2, 6] = qdot[5]*t9 + t10
     Cbar[3, 0] = 0.0
     Cbar[3, 1] = 0.0
     Cbar[3, 2] = 0.0
-    Cbar[3, 3] = t32
-    Cbar[3, 4] = t32
-    Cbar[3, 5] = t33
-    Cbar[3, 6] = t34
+    Cbar[3, 3] = t35
+    Cbar[3, 4] = t35
+    Cbar[3, 5] = t36
+    Cbar[3, 6] = t37
     Cbar[4, 0] = 0.0
     Cbar[4, 1] = 0.0
     Cbar[4, 2] = 0.0
-    Cbar[4, 3] = t32
-    Cbar[4, 4] = t32
-    Cbar[4, 5] = t33
-    Cbar[4, 6] = t34
+    Cbar[4, 3] = t35
+    Cbar[4, 4] = t35
+    Cbar[4, 5] = t36
+    Cbar[4, 6] = t37
     Cbar[5, 0] = 0.0
     Cbar[5, 1] = 0.0
     Cbar[5, 2] = 0.0
-    Cbar[5, 3] = t36
-    Cbar[5, 4] = t36
-    Cbar[5, 5] = t38
-    Cbar[5, 6] = qdot[5]*t37 + t38
+    Cbar[5, 3] = t39
+    Cbar[5, 4] = t39
+    Cbar[5, 5] = t41
+    Cbar[5, 6] = qdot[5]*t40 + t41
     Cbar[6, 0] = 0.0
     Cbar[6, 1] = 0.0
     Cbar[6, 2] = 0.0
-    Cbar[6, 3] = t40
-    Cbar[6, 4] = t40
+    Cbar[6, 3] = t43
+    Cbar[6, 4] = t43
     Cbar[6, 5] = k[16]*qdot[5]*t1
     Cbar[6, 6] = 0.0
     return Cbar
 
 
 def _coriolis_matrix_bar_batch(q, qdot, pp):
-    """coriolis_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """coriolis_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
     count = q.shape[1]
@@ -941,102 +951,81 @@ def _coriolis_matrix_bar_batch(q, qdot, pp):
     t0 = sin(q[5])
     t1 = sin(q[6])
     t2 = cos(q[5])
-    t3 = sin(q[3] + q[4])
-    t4 = cos(q[6])
-    t5 = t0*t4 + t1*t2
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t1 + t2*t4
-    t8 = k[9]*t5
-    t9 = qdot[6]*t8
-    t10 = k[8]*t0 + t8
-    t11 = qdot[5]*t10
-    t12 = k[7]*t7
-    t13 = k[6]*t2 + t12
-    t14 = t13*t6
-    t15 = t14*(qdot[3] + qdot[4]) + t3*(t11 + t9)
-    t16 = t12*t6
-    t17 = qdot[6]*t16
-    t18 = t10*t3
-    t19 = t3*t8
-    t20 = k[7]*t5
-    t21 = t20*t6
-    t22 = t13*t3
-    t23 = t6*(k[6]*t0 + t20)
-    t24 = qdot[5]*t23 + qdot[6]*t21 + t22*(qdot[3] + qdot[4])
-    t25 = t12*t3
-    t26 = qdot[6]*t25
-    t27 = k[0]*t2 + k[1]*t7
-    t28 = t20*t27
-    t29 = t0*t2
-    t30 = t27*(k[18]*t0 + k[19]*t5)
-    t31 = k[20]*t30 + k[21]*t29
-    t32 = qdot[5]*t31 + qdot[6]*t28
-    t33 = t31*(qdot[3] + qdot[4])
-    t34 = t28*(qdot[3] + qdot[4])
-    t35 = k[11]*t29 + k[22]*t30
-    t36 = t35*(qdot[3] + qdot[4])
-    t37 = k[23]*t1
-    t38 = qdot[6]*t37
-    t39 = t27*t8
-    t40 = t39*(qdot[3] + qdot[4])
-    Cbar = np.zeros((count, 7, 7))
-    Cbar[:, 0, 0] = 0.0
-    Cbar[:, 0, 1] = 0.0
-    Cbar[:, 0, 2] = 0.0
-    Cbar[:, 0, 3] = t15
-    Cbar[:, 0, 4] = t15
-    Cbar[:, 0, 5] = qdot[5]*t14 + t17 + t18*(qdot[3] + qdot[4])
-    Cbar[:, 0, 6] = qdot[5]*t16 + t17 + t19*(qdot[3] + qdot[4])
-    Cbar[:, 1, 0] = 0.0
-    Cbar[:, 1, 1] = 0.0
-    Cbar[:, 1, 2] = 0.0
-    Cbar[:, 1, 3] = t24
-    Cbar[:, 1, 4] = t24
-    Cbar[:, 1, 5] = qdot[5]*t22 + t23*(qdot[3] + qdot[4]) + t26
-    Cbar[:, 1, 6] = qdot[5]*t25 + t21*(qdot[3] + qdot[4]) + t26
-    Cbar[:, 2, 0] = 0.0
-    Cbar[:, 2, 1] = 0.0
-    Cbar[:, 2, 2] = 0.0
-    Cbar[:, 2, 3] = 0.0
-    Cbar[:, 2, 4] = 0.0
-    Cbar[:, 2, 5] = t11 + t9
-    Cbar[:, 2, 6] = qdot[5]*t8 + t9
-    Cbar[:, 3, 0] = 0.0
-    Cbar[:, 3, 1] = 0.0
-    Cbar[:, 3, 2] = 0.0
-    Cbar[:, 3, 3] = t32
-    Cbar[:, 3, 4] = t32
-    Cbar[:, 3, 5] = t33
-    Cbar[:, 3, 6] = t34
-    Cbar[:, 4, 0] = 0.0
-    Cbar[:, 4, 1] = 0.0
-    Cbar[:, 4, 2] = 0.0
-    Cbar[:, 4, 3] = t32
-    Cbar[:, 4, 4] = t32
-    Cbar[:, 4, 5] = t33
-    Cbar[:, 4, 6] = t34
-    Cbar[:, 5, 0] = 0.0
-    Cbar[:, 5, 1] = 0.0
-    Cbar[:, 5, 2] = 0.0
-    Cbar[:, 5, 3] = t36
-    Cbar[:, 5, 4] = t36
-    Cbar[:, 5, 5] = t38
-    Cbar[:, 5, 6] = qdot[5]*t37 + t38
-    Cbar[:, 6, 0] = 0.0
-    Cbar[:, 6, 1] = 0.0
-    Cbar[:, 6, 2] = 0.0
-    Cbar[:, 6, 3] = t40
-    Cbar[:, 6, 4] = t40
-    Cbar[:, 6, 5] = k[16]*qdot[5]*t1
-    Cbar[:, 6, 6] = 0.0
-    return Cbar
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = cos(q[6])
+    t6 = t0*t5 + t1*t2
+    t7 = cos(t3)
+    t8 = -t0*t1 + t2*t5
+    t9 = k[9]*t6
+    t10 = qdot[6]*t9
+    t11 = k[8]*t0 + t9
+    t12 = qdot[5]*t11
+    t13 = k[7]*t8
+    t14 = k[6]*t2 + t13
+    t15 = t14*t7
+    t16 = qdot[3] + qdot[4]
+    t17 = t10 + t12
+    t18 = t15*t16 + t17*t4
+    t19 = t13*t7
+    t20 = qdot[6]*t19
+    t21 = t11*t4
+    t22 = t4*t9
+    t23 = k[7]*t6
+    t24 = t23*t7
+    t25 = t14*t4
+    t26 = t7*(k[6]*t0 + t23)
+    t27 = qdot[5]*t26 + qdot[6]*t24 + t16*t25
+    t28 = t13*t4
+    t29 = qdot[6]*t28
+    t30 = k[0]*t2 + k[1]*t8
+    t31 = t23*t30
+    t32 = t0*t2
+    t33 = t30*(k[18]*t0 + k[19]*t6)
+    t34 = k[20]*t33 + k[21]*t32
+    t35 = qdot[5]*t34 + qdot[6]*t31
+    t36 = t16*t34
+    t37 = t16*t31
+    t38 = k[11]*t32 + k[22]*t33
+    t39 = t16*t38
+    t40 = k[23]*t1
+    t41 = qdot[6]*t40
+    t42 = t30*t9
+    t43 = t16*t42
+    Cbar = np.zeros((7, 7, count))
+    Cbar[0, 3] = t18
+    Cbar[0, 4] = t18
+    Cbar[0, 5] = qdot[5]*t15 + t16*t21 + t20
+    Cbar[0, 6] = qdot[5]*t19 + t16*t22 + t20
+    Cbar[1, 3] = t27
+    Cbar[1, 4] = t27
+    Cbar[1, 5] = qdot[5]*t25 + t16*t26 + t29
+    Cbar[1, 6] = qdot[5]*t28 + t16*t24 + t29
+    Cbar[2, 5] = t17
+    Cbar[2, 6] = qdot[5]*t9 + t10
+    Cbar[3, 3] = t35
+    Cbar[3, 4] = t35
+    Cbar[3, 5] = t36
+    Cbar[3, 6] = t37
+    Cbar[4, 3] = t35
+    Cbar[4, 4] = t35
+    Cbar[4, 5] = t36
+    Cbar[4, 6] = t37
+    Cbar[5, 3] = t39
+    Cbar[5, 4] = t39
+    Cbar[5, 5] = t41
+    Cbar[5, 6] = qdot[5]*t40 + t41
+    Cbar[6, 3] = t43
+    Cbar[6, 4] = t43
+    Cbar[6, 5] = k[16]*qdot[5]*t1
+    return _batch_output(Cbar)
 
 
 def coriolis_bar_qdot(q, qdot, pp):
     """Cbar(q, q_dot) q_dot (paper eq. 31).
 
     Cbar_qdot: (7,) Coriolis and centripetal forces
-    121 operations (42 add, 73 mul, 3 sin, 3 cos), 41 temporaries.
+    108 operations (32 add, 70 mul, 3 sin, 3 cos), 46 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -1046,58 +1035,65 @@ def coriolis_bar_qdot(q, qdot, pp):
     t0 = sin(q[5])
     t1 = sin(q[6])
     t2 = cos(q[5])
-    t3 = sin(q[3] + q[4])
-    t4 = cos(q[6])
-    t5 = t0*t4 + t1*t2
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t1 + t2*t4
-    t8 = qdot[3]*t3
-    t9 = k[25]*t5
-    t10 = qdot[6]*t9
-    t11 = qdot[4]*t3
-    t12 = k[24]*t6
-    t13 = qdot[5]*qdot[6]
-    t14 = t13*t7
-    t15 = (qdot[6]*qdot[6])
-    t16 = k[7]*t7
-    t17 = t15*t16
-    t18 = (qdot[3]*qdot[3])
-    t19 = k[6]*t2 + t16
-    t20 = t19*t6
-    t21 = (qdot[4]*qdot[4])
-    t22 = (qdot[5]*qdot[5])
-    t23 = k[9]*t5
-    t24 = k[8]*t0 + t23
-    t25 = 2.0*qdot[5]
-    t26 = t24*t25
-    t27 = qdot[3]*qdot[4]
-    t28 = 2.0*t27
-    t29 = qdot[6]*t5
-    t30 = t12*t29
-    t31 = t19*t3
-    t32 = t25*t6*(k[6]*t0 + k[7]*t5)
-    t33 = k[0]*t2 + k[1]*t7
-    t34 = k[24]*t29*t33
-    t35 = t0*t2
-    t36 = t33*(k[18]*t0 + k[19]*t5)
-    t37 = qdot[5]*(k[10]*t36 + k[26]*t35)
-    t38 = t34*(qdot[3] + qdot[4]) + t37*(qdot[3] + qdot[4])
-    t39 = k[11]*t35 + k[22]*t36
-    t40 = t23*t33
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = cos(q[6])
+    t6 = t0*t5 + t1*t2
+    t7 = cos(t3)
+    t8 = -t0*t1 + t2*t5
+    t9 = qdot[3]*t4
+    t10 = k[25]*t6
+    t11 = qdot[6]*t10
+    t12 = qdot[4]*t4
+    t13 = k[24]*t7
+    t14 = qdot[5]*qdot[6]
+    t15 = t14*t8
+    t16 = (qdot[6]*qdot[6])
+    t17 = k[7]*t8
+    t18 = t16*t17
+    t19 = (qdot[3]*qdot[3])
+    t20 = k[6]*t2 + t17
+    t21 = t20*t7
+    t22 = (qdot[4]*qdot[4])
+    t23 = (qdot[5]*qdot[5])
+    t24 = k[9]*t6
+    t25 = k[8]*t0 + t24
+    t26 = 2.0*qdot[5]
+    t27 = t25*t26
+    t28 = qdot[3]*qdot[4]
+    t29 = 2.0*t28
+    t30 = qdot[6]*t6
+    t31 = t13*t30
+    t32 = t20*t4
+    t33 = t26*t7*(k[6]*t0 + k[7]*t6)
+    t34 = k[0]*t2 + k[1]*t8
+    t35 = k[24]*t30*t34
+    t36 = t0*t2
+    t37 = t34*(k[18]*t0 + k[19]*t6)
+    t38 = qdot[5]*(k[10]*t37 + k[26]*t36)
+    t39 = qdot[3] + qdot[4]
+    t40 = t39*(t35 + t38)
+    t41 = k[11]*t36 + k[22]*t37
+    t42 = t24*t34
+    t43 = t11 + t27
+    t44 = t19 + t22
+    t45 = t23 + t29 + t44
     Cbar_qdot = np.zeros(7)
-    Cbar_qdot[0] = t11*(t10 + t26) + t12*t14 + t17*t6 + t20*(t18 + t21 + t22 + t28) + t8*(t10 + t26)
-    Cbar_qdot[1] = (t3*(k[24]*t14 + t17) + t30*(qdot[3] + qdot[4]) + t31*(t18 + t21 + t22 + t28)
-         + t32*(qdot[3] + qdot[4]))
-    Cbar_qdot[2] = t13*t9 + t15*t23 + t22*t24
-    Cbar_qdot[3] = t38
-    Cbar_qdot[4] = t38
-    Cbar_qdot[5] = t1*(k[23]*t15 + k[29]*t13) + t27*(k[27]*t36 + k[28]*t35) + t39*(t18 + t21)
-    Cbar_qdot[6] = k[16]*t1*t22 + t27*t33*t9 + t40*(t18 + t21)
+    Cbar_qdot[0] = t13*t15 + t18*t7 + t21*t45 + t43*(t12 + t9)
+    Cbar_qdot[1] = t32*t45 + t39*(t31 + t33) + t4*(k[24]*t15 + t18)
+    Cbar_qdot[2] = t10*t14 + t16*t24 + t23*t25
+    Cbar_qdot[3] = t40
+    Cbar_qdot[4] = t40
+    Cbar_qdot[5] = t1*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t37 + k[28]*t36) + t41*t44
+    Cbar_qdot[6] = k[16]*t1*t23 + t10*t28*t34 + t42*t44
     return Cbar_qdot
 
 
 def _coriolis_bar_qdot_batch(q, qdot, pp):
-    """coriolis_bar_qdot at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """coriolis_bar_qdot at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
     count = q.shape[1]
@@ -1106,54 +1102,58 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t0 = sin(q[5])
     t1 = sin(q[6])
     t2 = cos(q[5])
-    t3 = sin(q[3] + q[4])
-    t4 = cos(q[6])
-    t5 = t0*t4 + t1*t2
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t1 + t2*t4
-    t8 = qdot[3]*t3
-    t9 = k[25]*t5
-    t10 = qdot[6]*t9
-    t11 = qdot[4]*t3
-    t12 = k[24]*t6
-    t13 = qdot[5]*qdot[6]
-    t14 = t13*t7
-    t15 = (qdot[6]*qdot[6])
-    t16 = k[7]*t7
-    t17 = t15*t16
-    t18 = (qdot[3]*qdot[3])
-    t19 = k[6]*t2 + t16
-    t20 = t19*t6
-    t21 = (qdot[4]*qdot[4])
-    t22 = (qdot[5]*qdot[5])
-    t23 = k[9]*t5
-    t24 = k[8]*t0 + t23
-    t25 = 2.0*qdot[5]
-    t26 = t24*t25
-    t27 = qdot[3]*qdot[4]
-    t28 = 2.0*t27
-    t29 = qdot[6]*t5
-    t30 = t12*t29
-    t31 = t19*t3
-    t32 = t25*t6*(k[6]*t0 + k[7]*t5)
-    t33 = k[0]*t2 + k[1]*t7
-    t34 = k[24]*t29*t33
-    t35 = t0*t2
-    t36 = t33*(k[18]*t0 + k[19]*t5)
-    t37 = qdot[5]*(k[10]*t36 + k[26]*t35)
-    t38 = t34*(qdot[3] + qdot[4]) + t37*(qdot[3] + qdot[4])
-    t39 = k[11]*t35 + k[22]*t36
-    t40 = t23*t33
-    Cbar_qdot = np.zeros((count, 7))
-    Cbar_qdot[:, 0] = t11*(t10 + t26) + t12*t14 + t17*t6 + t20*(t18 + t21 + t22 + t28) + t8*(t10 + t26)
-    Cbar_qdot[:, 1] = (t3*(k[24]*t14 + t17) + t30*(qdot[3] + qdot[4]) + t31*(t18 + t21 + t22 + t28)
-         + t32*(qdot[3] + qdot[4]))
-    Cbar_qdot[:, 2] = t13*t9 + t15*t23 + t22*t24
-    Cbar_qdot[:, 3] = t38
-    Cbar_qdot[:, 4] = t38
-    Cbar_qdot[:, 5] = t1*(k[23]*t15 + k[29]*t13) + t27*(k[27]*t36 + k[28]*t35) + t39*(t18 + t21)
-    Cbar_qdot[:, 6] = k[16]*t1*t22 + t27*t33*t9 + t40*(t18 + t21)
-    return Cbar_qdot
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = cos(q[6])
+    t6 = t0*t5 + t1*t2
+    t7 = cos(t3)
+    t8 = -t0*t1 + t2*t5
+    t9 = qdot[3]*t4
+    t10 = k[25]*t6
+    t11 = qdot[6]*t10
+    t12 = qdot[4]*t4
+    t13 = k[24]*t7
+    t14 = qdot[5]*qdot[6]
+    t15 = t14*t8
+    t16 = (qdot[6]*qdot[6])
+    t17 = k[7]*t8
+    t18 = t16*t17
+    t19 = (qdot[3]*qdot[3])
+    t20 = k[6]*t2 + t17
+    t21 = t20*t7
+    t22 = (qdot[4]*qdot[4])
+    t23 = (qdot[5]*qdot[5])
+    t24 = k[9]*t6
+    t25 = k[8]*t0 + t24
+    t26 = 2.0*qdot[5]
+    t27 = t25*t26
+    t28 = qdot[3]*qdot[4]
+    t29 = 2.0*t28
+    t30 = qdot[6]*t6
+    t31 = t13*t30
+    t32 = t20*t4
+    t33 = t26*t7*(k[6]*t0 + k[7]*t6)
+    t34 = k[0]*t2 + k[1]*t8
+    t35 = k[24]*t30*t34
+    t36 = t0*t2
+    t37 = t34*(k[18]*t0 + k[19]*t6)
+    t38 = qdot[5]*(k[10]*t37 + k[26]*t36)
+    t39 = qdot[3] + qdot[4]
+    t40 = t39*(t35 + t38)
+    t41 = k[11]*t36 + k[22]*t37
+    t42 = t24*t34
+    t43 = t11 + t27
+    t44 = t19 + t22
+    t45 = t23 + t29 + t44
+    Cbar_qdot = np.zeros((7, count))
+    Cbar_qdot[0] = t13*t15 + t18*t7 + t21*t45 + t43*(t12 + t9)
+    Cbar_qdot[1] = t32*t45 + t39*(t31 + t33) + t4*(k[24]*t15 + t18)
+    Cbar_qdot[2] = t10*t14 + t16*t24 + t23*t25
+    Cbar_qdot[3] = t40
+    Cbar_qdot[4] = t40
+    Cbar_qdot[5] = t1*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t37 + k[28]*t36) + t41*t44
+    Cbar_qdot[6] = k[16]*t1*t23 + t10*t28*t34 + t42*t44
+    return _batch_output(Cbar_qdot)
 
 
 def gravity_bar(q, pp):
@@ -1178,7 +1178,10 @@ def gravity_bar(q, pp):
 
 
 def _gravity_bar_batch(q, pp):
-    """gravity_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """gravity_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -1186,11 +1189,11 @@ def _gravity_bar_batch(q, pp):
     t0 = cos(q[5])
     t1 = cos(q[5] + q[6])
     t2 = k[32]*t1
-    gbar = np.zeros((count, 7))
-    gbar[:, 2] = k[30]
-    gbar[:, 5] = k[31]*t0 + t2
-    gbar[:, 6] = t2
-    return gbar
+    gbar = np.zeros((7, count))
+    gbar[2] = k[30]
+    gbar[5] = k[31]*t0 + t2
+    gbar[6] = t2
+    return _batch_output(gbar)
 
 
 def mass_matrix(q, pp):
@@ -1280,7 +1283,10 @@ def mass_matrix(q, pp):
 
 
 def _mass_matrix_batch(q, pp):
-    """mass_matrix at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """mass_matrix at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -1307,64 +1313,46 @@ def _mass_matrix_batch(q, pp):
     t19 = k[10]*(t18*t18) + k[11]*(t3*t3)
     t20 = k[13] + t19
     t21 = k[16]*t4 + k[17]
-    M = np.zeros((count, 7, 7))
-    M[:, 0, 0] = k[33]
-    M[:, 0, 1] = 0.0
-    M[:, 0, 2] = 0.0
-    M[:, 0, 3] = t10
-    M[:, 0, 4] = t10
-    M[:, 0, 5] = k[34]*t12
-    M[:, 0, 6] = k[35]*t13
-    M[:, 1, 0] = 0.0
-    M[:, 1, 1] = k[36]
-    M[:, 1, 2] = 0.0
-    M[:, 1, 3] = t15
-    M[:, 1, 4] = t15
-    M[:, 1, 5] = k[37]*t16
-    M[:, 1, 6] = k[38]*t17
-    M[:, 2, 0] = 0.0
-    M[:, 2, 1] = 0.0
-    M[:, 2, 2] = k[39]
-    M[:, 2, 3] = 0.0
-    M[:, 2, 4] = 0.0
-    M[:, 2, 5] = k[40]*t8
-    M[:, 2, 6] = k[41]*t7
-    M[:, 3, 0] = k[42]*t9
-    M[:, 3, 1] = k[42]*t14
-    M[:, 3, 2] = 0.0
-    M[:, 3, 3] = k[42]*(k[43] + t19)
-    M[:, 3, 4] = k[42]*t20
-    M[:, 3, 5] = 0.0
-    M[:, 3, 6] = 0.0
-    M[:, 4, 0] = k[44]*t9
-    M[:, 4, 1] = k[44]*t14
-    M[:, 4, 2] = 0.0
-    M[:, 4, 3] = k[44]*t20
-    M[:, 4, 4] = k[44]*(k[45] + t19)
-    M[:, 4, 5] = 0.0
-    M[:, 4, 6] = 0.0
-    M[:, 5, 0] = k[46]*t12
-    M[:, 5, 1] = k[46]*t16
-    M[:, 5, 2] = k[46]*t8
-    M[:, 5, 3] = 0.0
-    M[:, 5, 4] = 0.0
-    M[:, 5, 5] = k[46]*(k[14]*t4 + k[47])
-    M[:, 5, 6] = k[46]*t21
-    M[:, 6, 0] = k[48]*t13
-    M[:, 6, 1] = k[48]*t17
-    M[:, 6, 2] = k[48]*t7
-    M[:, 6, 3] = 0.0
-    M[:, 6, 4] = 0.0
-    M[:, 6, 5] = k[49]*t21
-    M[:, 6, 6] = k[50]
-    return M
+    M = np.zeros((7, 7, count))
+    M[0, 0] = k[33]
+    M[0, 3] = t10
+    M[0, 4] = t10
+    M[0, 5] = k[34]*t12
+    M[0, 6] = k[35]*t13
+    M[1, 1] = k[36]
+    M[1, 3] = t15
+    M[1, 4] = t15
+    M[1, 5] = k[37]*t16
+    M[1, 6] = k[38]*t17
+    M[2, 2] = k[39]
+    M[2, 5] = k[40]*t8
+    M[2, 6] = k[41]*t7
+    M[3, 0] = k[42]*t9
+    M[3, 1] = k[42]*t14
+    M[3, 3] = k[42]*(k[43] + t19)
+    M[3, 4] = k[42]*t20
+    M[4, 0] = k[44]*t9
+    M[4, 1] = k[44]*t14
+    M[4, 3] = k[44]*t20
+    M[4, 4] = k[44]*(k[45] + t19)
+    M[5, 0] = k[46]*t12
+    M[5, 1] = k[46]*t16
+    M[5, 2] = k[46]*t8
+    M[5, 5] = k[46]*(k[14]*t4 + k[47])
+    M[5, 6] = k[46]*t21
+    M[6, 0] = k[48]*t13
+    M[6, 1] = k[48]*t17
+    M[6, 2] = k[48]*t7
+    M[6, 5] = k[49]*t21
+    M[6, 6] = k[50]
+    return _batch_output(M)
 
 
 def coriolis_matrix(q, mu, pp):
     """Reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
 
     C: (7, 7) row-major
-    144 operations (39 add, 99 mul, 3 sin, 3 cos), 47 temporaries.
+    136 operations (31 add, 99 mul, 3 sin, 3 cos), 49 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -1386,93 +1374,98 @@ def coriolis_matrix(q, mu, pp):
     t12 = k[7]*t7
     t13 = k[6]*t4 + t12
     t14 = t13*t3
-    t15 = k[34]*(t0*(t11 + t9) + t14*(mu[3] + mu[4]))
-    t16 = t12*t3
-    t17 = mu[6]*t16
-    t18 = t0*t10
-    t19 = t0*t8
-    t20 = k[7]*t6
-    t21 = t20*t3
-    t22 = t0*t13
-    t23 = mu[3]*t22
-    t24 = k[6]*t1 + t20
-    t25 = t24*t3
-    t26 = k[37]*(mu[4]*t22 + mu[5]*t25 + mu[6]*t21 + t23)
-    t27 = t0*t12
-    t28 = mu[6]*t27
-    t29 = mu[3]*t25
-    t30 = mu[3]*t3
-    t31 = t30*(k[8]*t4 + k[9]*t7)
-    t32 = k[0]*t4 + k[1]*t7
-    t33 = t20*t32
-    t34 = t1*t4
-    t35 = t32*(k[18]*t1 + k[19]*t6)
-    t36 = k[20]*t35 + k[21]*t34
-    t37 = mu[5]*t36 + mu[6]*t33
-    t38 = t36*(mu[3] + mu[4])
-    t39 = t33*(mu[3] + mu[4])
-    t40 = mu[3]*t0
-    t41 = k[11]*t34 + k[22]*t35
-    t42 = k[46]*t41*(mu[3] + mu[4])
-    t43 = k[23]*t2
-    t44 = mu[6]*t43
-    t45 = t32*t8
-    t46 = k[49]*t45*(mu[3] + mu[4])
+    t15 = mu[3] + mu[4]
+    t16 = t11 + t9
+    t17 = k[34]*(t0*t16 + t14*t15)
+    t18 = t12*t3
+    t19 = mu[6]*t18
+    t20 = t0*t10
+    t21 = t0*t8
+    t22 = k[7]*t6
+    t23 = t22*t3
+    t24 = t0*t13
+    t25 = mu[3]*t24
+    t26 = k[6]*t1 + t22
+    t27 = t26*t3
+    t28 = k[37]*(mu[4]*t24 + mu[5]*t27 + mu[6]*t23 + t25)
+    t29 = t0*t12
+    t30 = mu[6]*t29
+    t31 = mu[3]*t27
+    t32 = mu[3]*t3
+    t33 = t32*(k[8]*t4 + k[9]*t7)
+    t34 = k[0]*t4 + k[1]*t7
+    t35 = t22*t34
+    t36 = t1*t4
+    t37 = t34*(k[18]*t1 + k[19]*t6)
+    t38 = k[20]*t37 + k[21]*t36
+    t39 = mu[5]*t38 + mu[6]*t35
+    t40 = t15*t38
+    t41 = t15*t35
+    t42 = mu[3]*t0
+    t43 = k[11]*t36 + k[22]*t37
+    t44 = k[46]*t15*t43
+    t45 = k[23]*t2
+    t46 = mu[6]*t45
+    t47 = t34*t8
+    t48 = k[49]*t15*t47
     C = np.zeros((7, 7))
     C[0, 0] = k[51]
     C[0, 1] = k[52]*mu[3]
     C[0, 2] = 0.0
-    C[0, 3] = t15
-    C[0, 4] = t15
-    C[0, 5] = k[34]*(mu[5]*t14 + t17 + t18*(mu[3] + mu[4]))
-    C[0, 6] = k[34]*(mu[5]*t16 + t17 + t19*(mu[3] + mu[4]))
+    C[0, 3] = t17
+    C[0, 4] = t17
+    C[0, 5] = k[34]*(mu[5]*t14 + t15*t20 + t19)
+    C[0, 6] = k[34]*(mu[5]*t18 + t15*t21 + t19)
     C[1, 0] = k[53]*mu[3]
     C[1, 1] = k[54]
     C[1, 2] = 0.0
-    C[1, 3] = t26
-    C[1, 4] = t26
-    C[1, 5] = k[37]*(mu[4]*t25 + mu[5]*t22 + t28 + t29)
-    C[1, 6] = k[37]*(mu[5]*t27 + t21*(mu[3] + mu[4]) + t28)
+    C[1, 3] = t28
+    C[1, 4] = t28
+    C[1, 5] = k[37]*(mu[4]*t27 + mu[5]*t24 + t30 + t31)
+    C[1, 6] = k[37]*(mu[5]*t29 + t15*t23 + t30)
     C[2, 0] = 0.0
     C[2, 1] = 0.0
     C[2, 2] = k[55]
     C[2, 3] = 0.0
     C[2, 4] = 0.0
-    C[2, 5] = k[40]*(t11 + t9)
+    C[2, 5] = k[40]*t16
     C[2, 6] = k[40]*(mu[5]*t8 + t9)
-    C[3, 0] = k[42]*t31
-    C[3, 1] = k[56]*t23
+    C[3, 0] = k[42]*t33
+    C[3, 1] = k[56]*t25
     C[3, 2] = 0.0
-    C[3, 3] = k[42]*(k[57] + t37)
-    C[3, 4] = k[42]*t37
-    C[3, 5] = k[42]*t38
-    C[3, 6] = k[42]*t39
-    C[4, 0] = k[44]*t31
-    C[4, 1] = k[58]*t23
+    C[3, 3] = k[42]*(k[57] + t39)
+    C[3, 4] = k[42]*t39
+    C[3, 5] = k[42]*t40
+    C[3, 6] = k[42]*t41
+    C[4, 0] = k[44]*t33
+    C[4, 1] = k[58]*t25
     C[4, 2] = 0.0
-    C[4, 3] = k[44]*t37
-    C[4, 4] = k[44]*(k[59] + t37)
-    C[4, 5] = k[44]*t38
-    C[4, 6] = k[44]*t39
-    C[5, 0] = k[46]*t24*t40
-    C[5, 1] = k[60]*t29
+    C[4, 3] = k[44]*t39
+    C[4, 4] = k[44]*(k[59] + t39)
+    C[4, 5] = k[44]*t40
+    C[4, 6] = k[44]*t41
+    C[5, 0] = k[46]*t26*t42
+    C[5, 1] = k[60]*t31
     C[5, 2] = 0.0
-    C[5, 3] = t42
-    C[5, 4] = t42
-    C[5, 5] = k[46]*(k[61] + t44)
-    C[5, 6] = k[46]*(mu[5]*t43 + t44)
-    C[6, 0] = k[48]*t40*t6
-    C[6, 1] = k[62]*t30*t6
+    C[5, 3] = t44
+    C[5, 4] = t44
+    C[5, 5] = k[46]*(k[61] + t46)
+    C[5, 6] = k[46]*(mu[5]*t45 + t46)
+    C[6, 0] = k[48]*t42*t6
+    C[6, 1] = k[62]*t32*t6
     C[6, 2] = 0.0
-    C[6, 3] = t46
-    C[6, 4] = t46
+    C[6, 3] = t48
+    C[6, 4] = t48
     C[6, 5] = k[63]*mu[5]*t2
     C[6, 6] = k[64]
     return C
 
 
 def _coriolis_matrix_batch(q, mu, pp):
-    """coriolis_matrix at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """coriolis_matrix at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -1493,96 +1486,88 @@ def _coriolis_matrix_batch(q, mu, pp):
     t12 = k[7]*t7
     t13 = k[6]*t4 + t12
     t14 = t13*t3
-    t15 = k[34]*(t0*(t11 + t9) + t14*(mu[3] + mu[4]))
-    t16 = t12*t3
-    t17 = mu[6]*t16
-    t18 = t0*t10
-    t19 = t0*t8
-    t20 = k[7]*t6
-    t21 = t20*t3
-    t22 = t0*t13
-    t23 = mu[3]*t22
-    t24 = k[6]*t1 + t20
-    t25 = t24*t3
-    t26 = k[37]*(mu[4]*t22 + mu[5]*t25 + mu[6]*t21 + t23)
-    t27 = t0*t12
-    t28 = mu[6]*t27
-    t29 = mu[3]*t25
-    t30 = mu[3]*t3
-    t31 = t30*(k[8]*t4 + k[9]*t7)
-    t32 = k[0]*t4 + k[1]*t7
-    t33 = t20*t32
-    t34 = t1*t4
-    t35 = t32*(k[18]*t1 + k[19]*t6)
-    t36 = k[20]*t35 + k[21]*t34
-    t37 = mu[5]*t36 + mu[6]*t33
-    t38 = t36*(mu[3] + mu[4])
-    t39 = t33*(mu[3] + mu[4])
-    t40 = mu[3]*t0
-    t41 = k[11]*t34 + k[22]*t35
-    t42 = k[46]*t41*(mu[3] + mu[4])
-    t43 = k[23]*t2
-    t44 = mu[6]*t43
-    t45 = t32*t8
-    t46 = k[49]*t45*(mu[3] + mu[4])
-    C = np.zeros((count, 7, 7))
-    C[:, 0, 0] = k[51]
-    C[:, 0, 1] = k[52]*mu[3]
-    C[:, 0, 2] = 0.0
-    C[:, 0, 3] = t15
-    C[:, 0, 4] = t15
-    C[:, 0, 5] = k[34]*(mu[5]*t14 + t17 + t18*(mu[3] + mu[4]))
-    C[:, 0, 6] = k[34]*(mu[5]*t16 + t17 + t19*(mu[3] + mu[4]))
-    C[:, 1, 0] = k[53]*mu[3]
-    C[:, 1, 1] = k[54]
-    C[:, 1, 2] = 0.0
-    C[:, 1, 3] = t26
-    C[:, 1, 4] = t26
-    C[:, 1, 5] = k[37]*(mu[4]*t25 + mu[5]*t22 + t28 + t29)
-    C[:, 1, 6] = k[37]*(mu[5]*t27 + t21*(mu[3] + mu[4]) + t28)
-    C[:, 2, 0] = 0.0
-    C[:, 2, 1] = 0.0
-    C[:, 2, 2] = k[55]
-    C[:, 2, 3] = 0.0
-    C[:, 2, 4] = 0.0
-    C[:, 2, 5] = k[40]*(t11 + t9)
-    C[:, 2, 6] = k[40]*(mu[5]*t8 + t9)
-    C[:, 3, 0] = k[42]*t31
-    C[:, 3, 1] = k[56]*t23
-    C[:, 3, 2] = 0.0
-    C[:, 3, 3] = k[42]*(k[57] + t37)
-    C[:, 3, 4] = k[42]*t37
-    C[:, 3, 5] = k[42]*t38
-    C[:, 3, 6] = k[42]*t39
-    C[:, 4, 0] = k[44]*t31
-    C[:, 4, 1] = k[58]*t23
-    C[:, 4, 2] = 0.0
-    C[:, 4, 3] = k[44]*t37
-    C[:, 4, 4] = k[44]*(k[59] + t37)
-    C[:, 4, 5] = k[44]*t38
-    C[:, 4, 6] = k[44]*t39
-    C[:, 5, 0] = k[46]*t24*t40
-    C[:, 5, 1] = k[60]*t29
-    C[:, 5, 2] = 0.0
-    C[:, 5, 3] = t42
-    C[:, 5, 4] = t42
-    C[:, 5, 5] = k[46]*(k[61] + t44)
-    C[:, 5, 6] = k[46]*(mu[5]*t43 + t44)
-    C[:, 6, 0] = k[48]*t40*t6
-    C[:, 6, 1] = k[62]*t30*t6
-    C[:, 6, 2] = 0.0
-    C[:, 6, 3] = t46
-    C[:, 6, 4] = t46
-    C[:, 6, 5] = k[63]*mu[5]*t2
-    C[:, 6, 6] = k[64]
-    return C
+    t15 = mu[3] + mu[4]
+    t16 = t11 + t9
+    t17 = k[34]*(t0*t16 + t14*t15)
+    t18 = t12*t3
+    t19 = mu[6]*t18
+    t20 = t0*t10
+    t21 = t0*t8
+    t22 = k[7]*t6
+    t23 = t22*t3
+    t24 = t0*t13
+    t25 = mu[3]*t24
+    t26 = k[6]*t1 + t22
+    t27 = t26*t3
+    t28 = k[37]*(mu[4]*t24 + mu[5]*t27 + mu[6]*t23 + t25)
+    t29 = t0*t12
+    t30 = mu[6]*t29
+    t31 = mu[3]*t27
+    t32 = mu[3]*t3
+    t33 = t32*(k[8]*t4 + k[9]*t7)
+    t34 = k[0]*t4 + k[1]*t7
+    t35 = t22*t34
+    t36 = t1*t4
+    t37 = t34*(k[18]*t1 + k[19]*t6)
+    t38 = k[20]*t37 + k[21]*t36
+    t39 = mu[5]*t38 + mu[6]*t35
+    t40 = t15*t38
+    t41 = t15*t35
+    t42 = mu[3]*t0
+    t43 = k[11]*t36 + k[22]*t37
+    t44 = k[46]*t15*t43
+    t45 = k[23]*t2
+    t46 = mu[6]*t45
+    t47 = t34*t8
+    t48 = k[49]*t15*t47
+    C = np.zeros((7, 7, count))
+    C[0, 0] = k[51]
+    C[0, 1] = k[52]*mu[3]
+    C[0, 3] = t17
+    C[0, 4] = t17
+    C[0, 5] = k[34]*(mu[5]*t14 + t15*t20 + t19)
+    C[0, 6] = k[34]*(mu[5]*t18 + t15*t21 + t19)
+    C[1, 0] = k[53]*mu[3]
+    C[1, 1] = k[54]
+    C[1, 3] = t28
+    C[1, 4] = t28
+    C[1, 5] = k[37]*(mu[4]*t27 + mu[5]*t24 + t30 + t31)
+    C[1, 6] = k[37]*(mu[5]*t29 + t15*t23 + t30)
+    C[2, 2] = k[55]
+    C[2, 5] = k[40]*t16
+    C[2, 6] = k[40]*(mu[5]*t8 + t9)
+    C[3, 0] = k[42]*t33
+    C[3, 1] = k[56]*t25
+    C[3, 3] = k[42]*(k[57] + t39)
+    C[3, 4] = k[42]*t39
+    C[3, 5] = k[42]*t40
+    C[3, 6] = k[42]*t41
+    C[4, 0] = k[44]*t33
+    C[4, 1] = k[58]*t25
+    C[4, 3] = k[44]*t39
+    C[4, 4] = k[44]*(k[59] + t39)
+    C[4, 5] = k[44]*t40
+    C[4, 6] = k[44]*t41
+    C[5, 0] = k[46]*t26*t42
+    C[5, 1] = k[60]*t31
+    C[5, 3] = t44
+    C[5, 4] = t44
+    C[5, 5] = k[46]*(k[61] + t46)
+    C[5, 6] = k[46]*(mu[5]*t45 + t46)
+    C[6, 0] = k[48]*t42*t6
+    C[6, 1] = k[62]*t32*t6
+    C[6, 3] = t48
+    C[6, 4] = t48
+    C[6, 5] = k[63]*mu[5]*t2
+    C[6, 6] = k[64]
+    return _batch_output(C)
 
 
 def coriolis_mu(q, mu, pp):
     """C(q, mu) mu (paper eq. 49).
 
     C_mu: (7,) velocity-dependent terms
-    164 operations (56 add, 102 mul, 3 sin, 3 cos), 47 temporaries.
+    152 operations (47 add, 99 mul, 3 sin, 3 cos), 51 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -1632,26 +1617,31 @@ def coriolis_mu(q, mu, pp):
     t40 = t39*(k[18]*t1 + k[19]*t6)
     t41 = mu[5]*(k[10]*t40 + k[26]*t38)
     t42 = k[24]*t31*t39
-    t43 = t3*t30*(k[8]*t4 + k[9]*t7) - t33*t8 + t41*(mu[3] + mu[4]) + t42*(mu[3] + mu[4])
-    t44 = t0*t30
-    t45 = k[11]*t38 + k[22]*t40
-    t46 = t24*t39
+    t43 = mu[3] + mu[4]
+    t44 = t3*t30*(k[8]*t4 + k[9]*t7) - t33*t8 + t43*(t41 + t42)
+    t45 = t0*t30
+    t46 = k[11]*t38 + k[22]*t40
+    t47 = t24*t39
+    t48 = t11 + t27
+    t49 = t19 + t22
+    t50 = t23 + t29 + t49
     C_mu = np.zeros(7)
-    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t8 + t12*(t11 + t27) + t13*t15 + t18*t3
-         + t21*(t19 + t22 + t23 + t29) + t9*(t11 + t27)))
-    C_mu[1] = (k[37]*(k[5]*t30 + k[67]*mu[1] + t0*(k[24]*t15 + t18) + t32*(mu[3] + mu[4])
-         + t33*(t19 + t22 + t23 + t29) + t37*(mu[3] + mu[4])))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t13*t15 + t18*t3 + t21*t50 + t48*(t12 + t9))
+    C_mu[1] = k[37]*(k[5]*t30 + k[67]*mu[1] + t0*(k[24]*t15 + t18) + t33*t50 + t43*(t32 + t37))
     C_mu[2] = k[40]*(k[68]*mu[2] + t10*t14 + t16*t24 + t23*t25)
-    C_mu[3] = k[42]*(k[57]*mu[3] + t43)
-    C_mu[4] = k[44]*(k[59]*mu[4] + t43)
-    C_mu[5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t40 + k[28]*t38) + t35*t44
-         - t36*t8 + t45*(t19 + t22)))
-    C_mu[6] = k[49]*(k[16]*t2*t23 + k[69]*mu[6] + t10*t28*t39 + t24*t3*t8 + t34*t44 + t46*(t19 + t22))
+    C_mu[3] = k[42]*(k[57]*mu[3] + t44)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t44)
+    C_mu[5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t40 + k[28]*t38) + t35*t45
+         - t36*t8 + t46*t49))
+    C_mu[6] = k[49]*(k[16]*t2*t23 + k[69]*mu[6] + t10*t28*t39 + t24*t3*t8 + t34*t45 + t47*t49)
     return C_mu
 
 
 def _coriolis_mu_batch(q, mu, pp):
-    """coriolis_mu at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """coriolis_mu at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -1700,22 +1690,24 @@ def _coriolis_mu_batch(q, mu, pp):
     t40 = t39*(k[18]*t1 + k[19]*t6)
     t41 = mu[5]*(k[10]*t40 + k[26]*t38)
     t42 = k[24]*t31*t39
-    t43 = t3*t30*(k[8]*t4 + k[9]*t7) - t33*t8 + t41*(mu[3] + mu[4]) + t42*(mu[3] + mu[4])
-    t44 = t0*t30
-    t45 = k[11]*t38 + k[22]*t40
-    t46 = t24*t39
-    C_mu = np.zeros((count, 7))
-    C_mu[:, 0] = (k[34]*(k[65]*mu[0] + k[66]*t8 + t12*(t11 + t27) + t13*t15 + t18*t3
-         + t21*(t19 + t22 + t23 + t29) + t9*(t11 + t27)))
-    C_mu[:, 1] = (k[37]*(k[5]*t30 + k[67]*mu[1] + t0*(k[24]*t15 + t18) + t32*(mu[3] + mu[4])
-         + t33*(t19 + t22 + t23 + t29) + t37*(mu[3] + mu[4])))
-    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t10*t14 + t16*t24 + t23*t25)
-    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t43)
-    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t43)
-    C_mu[:, 5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t40 + k[28]*t38) + t35*t44
-         - t36*t8 + t45*(t19 + t22)))
-    C_mu[:, 6] = k[49]*(k[16]*t2*t23 + k[69]*mu[6] + t10*t28*t39 + t24*t3*t8 + t34*t44 + t46*(t19 + t22))
-    return C_mu
+    t43 = mu[3] + mu[4]
+    t44 = t3*t30*(k[8]*t4 + k[9]*t7) - t33*t8 + t43*(t41 + t42)
+    t45 = t0*t30
+    t46 = k[11]*t38 + k[22]*t40
+    t47 = t24*t39
+    t48 = t11 + t27
+    t49 = t19 + t22
+    t50 = t23 + t29 + t49
+    C_mu = np.zeros((7, count))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t13*t15 + t18*t3 + t21*t50 + t48*(t12 + t9))
+    C_mu[1] = k[37]*(k[5]*t30 + k[67]*mu[1] + t0*(k[24]*t15 + t18) + t33*t50 + t43*(t32 + t37))
+    C_mu[2] = k[40]*(k[68]*mu[2] + t10*t14 + t16*t24 + t23*t25)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t44)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t44)
+    C_mu[5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t40 + k[28]*t38) + t35*t45
+         - t36*t8 + t46*t49))
+    C_mu[6] = k[49]*(k[16]*t2*t23 + k[69]*mu[6] + t10*t28*t39 + t24*t3*t8 + t34*t45 + t47*t49)
+    return _batch_output(C_mu)
 
 
 def gravity(q, pp):
@@ -1739,25 +1731,28 @@ def gravity(q, pp):
 
 
 def _gravity_batch(q, pp):
-    """gravity at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """gravity at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     k = pp.k
     t0 = cos(q[5])
     t1 = cos(q[5] + q[6])
-    g = np.zeros((count, 7))
-    g[:, 2] = k[70]
-    g[:, 5] = k[46]*(k[31]*t0 + k[32]*t1)
-    g[:, 6] = k[71]*t1
-    return g
+    g = np.zeros((7, count))
+    g[2] = k[70]
+    g[5] = k[46]*(k[31]*t0 + k[32]*t1)
+    g[6] = k[71]*t1
+    return _batch_output(g)
 
 
 def regressor(q, mu, mu_dot, pp):
     """Identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
 
     Y: (7, 48) row-major, block-sparse
-    392 operations (171 add, 215 mul, 3 sin, 3 cos), 98 temporaries.
+    311 operations (123 add, 182 mul, 3 sin, 3 cos), 136 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -1772,165 +1767,196 @@ def regressor(q, mu, mu_dot, pp):
     t6 = t1*t2
     t7 = t0*t6
     t8 = t4*t5
-    t9 = t0*t8
-    t10 = mu_dot[5]*t5
-    t11 = t1*t3
-    t12 = mu_dot[6]*t5
-    t13 = mu_dot[5]*t4
-    t14 = t2*t3
-    t15 = t3*t4
-    t16 = mu_dot[6]*t2
-    t17 = (mu[3]*mu[3])
-    t18 = t3*t6
-    t19 = (mu[4]*mu[4])
-    t20 = (mu[5]*mu[5])
-    t21 = t1*t20
-    t22 = (mu[6]*mu[6])
-    t23 = 2.0*mu[3]
-    t24 = t1*t5
-    t25 = t0*t24
-    t26 = t23*t25
-    t27 = 2.0*mu[4]
-    t28 = t25*t27
-    t29 = t0*t4
-    t30 = mu[5]*t2
-    t31 = t23*t30
-    t32 = t2*t29
-    t33 = mu[6]*t32
-    t34 = 2.0*t30
-    t35 = mu[4]*t34
-    t36 = mu[4]*t23
-    t37 = 2.0*mu[5]*mu[6]
-    t38 = t3*t8
-    t39 = mu_dot[5]*t1
-    t40 = mu[1]*mu[3]
-    t41 = t0*t1
-    t42 = t24*t3
-    t43 = t23*t42
-    t44 = t27*t42
-    t45 = t15*t2
-    t46 = mu[6]*t45
-    t47 = mu[5]*t11
-    t48 = mu[0]*mu[3]
-    t49 = t2*t20
-    t50 = t2*t22
-    t51 = mu[6]*t34
-    t52 = (mu_dot[0]*(t0*t1*t2 - t9) + t18*(-mu_dot[1] - t48)
-         + t4*t5*(mu[1]*mu[3]*t0 + t3*(mu[0]*mu[3] + mu_dot[1])) - t40*t7)
-    t53 = (t5*t5)
-    t54 = 2.0*t6
-    t55 = t54*t8
-    t56 = (t4*t4)
-    t57 = t1*t4
-    t58 = mu[5]*t57
-    t59 = 4.0*mu[3]
-    t60 = t53*t59
-    t61 = mu[6]*t57
-    t62 = 4.0*mu[4]
-    t63 = t53*t62
-    t64 = t30*t56
-    t65 = t59*t64
-    t66 = mu[6]*t2
-    t67 = t5*t66
-    t68 = t56*t59
-    t69 = t62*t64
-    t70 = (mu[6]*t1*t4*(2.0*mu[3] + 2.0*mu[4])
-         + t5*(t2*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6])) - t65 - t69)
-         + t53*(-mu_dot[3] - mu_dot[4] + t56*(2.0*mu_dot[3] + 2.0*mu_dot[4]))
-         + t55*(-mu_dot[3] - mu_dot[4]) + t58*(-t60 - t63) + t61*(-t60 - t63) + t67*(-t56*t62 - t68))
-    t71 = t4*t54
-    t72 = t1*t8
+    t9 = t8
+    t10 = t0*t9
+    t11 = mu_dot[5]*t5
+    t12 = t1*t3
+    t13 = t12
+    t14 = mu_dot[6]*t5
+    t15 = mu_dot[5]*t4
+    t16 = t2*t3
+    t17 = t16
+    t18 = t3*t4
+    t19 = t18
+    t20 = mu_dot[6]*t2
+    t21 = (mu[3]*mu[3])
+    t22 = t3*t6
+    t23 = (mu[4]*mu[4])
+    t24 = (mu[5]*mu[5])
+    t25 = t1*t24
+    t26 = (mu[6]*mu[6])
+    t27 = 2.0*mu[3]
+    t28 = t27
+    t29 = t1*t5
+    t30 = t0*t29
+    t31 = t28*t30
+    t32 = 2.0*mu[4]
+    t33 = t32
+    t34 = t30*t33
+    t35 = t0*t4
+    t36 = mu[5]*t2
+    t37 = t36
+    t38 = t28*t37
+    t39 = t2*t35
+    t40 = mu[6]*t39
+    t41 = 2.0*t37
+    t42 = mu[4]*t41
+    t43 = mu[4]*t28
+    t44 = 2.0*mu[5]
+    t45 = mu[6]*t44
+    t46 = t45
+    t47 = t3*t9
+    t48 = mu_dot[5]*t1
+    t49 = mu[1]*mu[3]
+    t50 = t49
+    t51 = t0*t1
+    t52 = t51
+    t53 = t29*t3
+    t54 = t28*t53
+    t55 = t33*t53
+    t56 = t19*t2
+    t57 = mu[6]*t56
+    t58 = mu[5]*t13
+    t59 = mu[0]*mu[3]
+    t60 = t59
+    t61 = t2*t24
+    t62 = t2*t26
+    t63 = mu[6]*t41
+    t64 = mu_dot[1] + t60
+    t65 = -t64
+    t66 = mu_dot[0]*(t0*t1*t2 - t10) + t22*t65 - t50*t7 + t8*(t0*t49 + t3*(mu_dot[1] + t59))
+    t67 = (t5*t5)
+    t68 = 2.0*t6
+    t69 = t68*t9
+    t70 = (t4*t4)
+    t71 = t1*t4
+    t72 = t71
     t73 = mu[5]*t72
-    t74 = mu[6]*t72
-    t75 = 2.0*t56
-    t76 = mu[3]*t75
-    t77 = (mu[5]*t2*(2.0*mu[3] + 2.0*mu[4]) + t5*t56*(2.0*mu_dot[3] + 2.0*mu_dot[4]) - t65
-         + t66*(-mu[4]*t75 - t76) - t69 + t71*(-mu_dot[3] - mu_dot[4]) + t73*(-t59 - t62)
-         + t74*(-t23 - t27))
-    t78 = t15*(mu_dot[1] + t48) + t29*(-mu_dot[0] + t40)
-    t79 = t56*(mu_dot[3] + mu_dot[4]) + t58*(-t23 - t27)
-    t80 = (mu[1]*mu[3]*t2*t3*t4 + mu_dot[0]*(-t42 - t45) - mu_dot[2]*t8
-         + t1*(mu[1]*mu[3]*t3*t5 + mu_dot[2]*t2) + t25*(-mu_dot[1] - t48) + t32*(-mu_dot[1] - t48))
-    t81 = t2*t36
-    t82 = t17*t2
-    t83 = t5*t82
-    t84 = t19*t2
-    t85 = t5*t84
-    t86 = mu[4]*t2
-    t87 = t68*t86
-    t88 = t17*t57
-    t89 = 2.0*t53
-    t90 = t19*t57
-    t91 = mu[4]*t57*t60 + t5*(-t81 + t87) + t75*(t83 + t85) - t83 - t85 + t89*(t88 + t90)
-    t92 = t6 - t8
-    t93 = t17*t72
-    t94 = t19*t72
-    t95 = t56*t82
-    t96 = t56*t84
-    t97 = t36*t57
+    t74 = 4.0*mu[3]
+    t75 = t67*t74
+    t76 = mu[6]*t72
+    t77 = 4.0*mu[4]
+    t78 = t67*t77
+    t79 = t37*t70
+    t80 = t74*t79
+    t81 = mu[6]*t2
+    t82 = t5*t81
+    t83 = t70*t74
+    t84 = t77*t79
+    t85 = mu_dot[3] + mu_dot[4]
+    t86 = -t85
+    t87 = t86
+    t88 = -t75 - t78
+    t89 = t27 + t32
+    t90 = 2.0*mu_dot[3] + 2.0*mu_dot[4]
+    t91 = 2.0*mu[6] + t44
+    t92 = t70*t90
+    t93 = (mu[6]*t71*t89 + t5*(t2*t91*(mu[3] + mu[4]) - t80 - t84) + t67*(t86 + t92) + t69*t87
+         + t82*(-t70*t77 - t83) + t88*(t73 + t76))
+    t94 = t4*t68
+    t95 = t1*t9
+    t96 = mu[5]*t95
+    t97 = mu[6]*t95
+    t98 = 2.0*t70
+    t99 = mu[3]*t98
+    t100 = t28 + t33
+    t101 = -t100
+    t102 = (t101*t97 + t36*t89 + t5*t92 - t80 + t81*(-mu[4]*t98 - t99) - t84 + t87*t94
+         + t96*(-t74 - t77))
+    t103 = t19*t64 + t35*(-mu_dot[0] + t50)
+    t104 = t101*t73 + t70*t85
+    t105 = (mu_dot[0]*(-t53 - t56) - mu_dot[2]*t9 + t1*(mu_dot[2]*t2 + t3*t49*t5) + t16*t4*t49
+         + t65*(t30 + t39))
+    t106 = t2*t43
+    t107 = t2*t21
+    t108 = t107*t5
+    t109 = t2*t23
+    t110 = t109*t5
+    t111 = mu[4]*t2
+    t112 = t111*t83
+    t113 = t21*t72
+    t114 = 2.0*t67
+    t115 = t23*t72
+    t116 = t113 + t115
+    t117 = mu[4]*t72*t75 - t108 - t110 + t114*t116 + t5*(-t106 + t112) + t98*(t108 + t110)
+    t118 = t6 - t9
+    t119 = t21*t95
+    t120 = t23*t95
+    t121 = t107*t70
+    t122 = t109*t70
+    t123 = t43*t72
+    t124 = mu[5] + mu[6]
+    t125 = t38 + t42
+    t126 = -t15 + t25
+    t127 = t26 + t46
+    t128 = t21 + t23
+    t129 = t128 + t43
+    t130 = -t11 - t14
+    t131 = t129 + t24
+    t132 = -t127 - t131
+    t133 = -t131
+    t134 = -t124
+    t135 = t116 + t123
     Y = np.zeros((7, 48))
     Y[0, 0] = mu[0]
-    Y[0, 1] = (t11*(-t10 - t12) + t14*(-t13 + t21) - t15*t16 + t18*(t17 + t19 + t22 + t36 + t37)
-         + t26*(mu[5] + mu[6]) + t28*(mu[5] + mu[6]) + t29*(t31 + t35) + t33*(t23 + t27)
-         + t38*(-t17 - t19 - t20 - t22 - t36 - t37) + t7*(mu_dot[3] + mu_dot[4])
-         + t9*(-mu_dot[3] - mu_dot[4]))
-    Y[0, 2] = (mu[5]*t0*t1*(2.0*mu[3] + 2.0*mu[4]) + t15*(-t17 - t19 - t20 - t36)
-         + t29*(-mu_dot[3] - mu_dot[4]) - t3*t39)
-    Y[0, 3] = -t40
+    Y[0, 1] = (t10*t87 + t100*t40 + t124*(t31 + t34) + t125*t35 + t126*t17 + t13*t130 + t132*t47 - t19*t20
+         + t22*(t127 + t129) + t7*t85)
+    Y[0, 2] = mu[5]*t51*t89 + t133*t19 - t3*t48 + t35*t87
+    Y[0, 3] = -t50
     Y[0, 4] = mu_dot[0]
     Y[1, 5] = mu[1]
-    Y[1, 6] = (t0*t2*(t1*(2.0*mu[3]*mu[4] + 2.0*mu[5]*mu[6] + t17 + t19 + t20 + t22) - t13)
-         + t15*(-t31 - t35) - t16*t29 + t18*(-mu_dot[3] - mu_dot[4])
-         + t3*t4*t5*(mu_dot[3] + mu_dot[4]) + t41*(-t10 - t12) + t43*(-mu[5] - mu[6])
-         + t44*(-mu[5] - mu[6]) + t46*(-t23 - t27) + t9*(-t17 - t19 - t20 - t22 - t36 - t37))
-    Y[1, 7] = -t0*t39 + t29*(-t17 - t19 - t20 - t36) + t3*t4*(mu_dot[3] + mu_dot[4]) + t47*(-t23 - t27)
-    Y[1, 8] = t48
+    Y[1, 6] = (t0*t2*(t1*(mu[4]*t27 + t128 + t24 + t26 + t45) - t15) + t10*t132 + t101*t57 - t125*t19
+         + t130*t52 + t134*(t54 + t55) - t20*t35 + t22*t87 + t3*t8*t85)
+    Y[1, 7] = -t0*t48 + t101*t58 + t133*t35 + t18*t85
+    Y[1, 8] = t60
     Y[1, 9] = mu_dot[1]
     Y[2, 10] = mu[2]
-    Y[2, 11] = (-mu_dot[6]*t8 + t24*(t22 + t37) + t4*(t49 + t50 + t51) + t5*(-t13 + t21)
-         + t6*(mu_dot[5] + mu_dot[6]))
-    Y[2, 12] = -t13 + t21
+    Y[2, 11] = -mu_dot[6]*t9 + t126*t5 + t127*t29 + t4*(t61 + t62 + t63) + t6*(mu_dot[5] + mu_dot[6])
+    Y[2, 12] = t126
     Y[2, 13] = 1.0
     Y[2, 14] = mu_dot[2]
     Y[3, 15] = mu[3]
-    Y[3, 16] = t52
-    Y[3, 17] = t70
-    Y[3, 18] = t77
+    Y[3, 16] = t66
+    Y[3, 17] = t93
+    Y[3, 18] = t102
     Y[3, 19] = mu_dot[4]
-    Y[3, 20] = t78
-    Y[3, 21] = t79
+    Y[3, 20] = t103
+    Y[3, 21] = t104
     Y[3, 22] = mu_dot[3]
     Y[4, 23] = mu[4]
-    Y[4, 24] = t52
-    Y[4, 25] = t70
-    Y[4, 26] = t77
+    Y[4, 24] = t66
+    Y[4, 25] = t93
+    Y[4, 26] = t102
     Y[4, 27] = mu_dot[3]
-    Y[4, 28] = t78
+    Y[4, 28] = t103
     Y[4, 29] = mu_dot[4]
-    Y[4, 30] = t79
+    Y[4, 30] = t104
     Y[5, 31] = mu[5]
-    Y[5, 32] = t80
-    Y[5, 33] = t91
-    Y[5, 34] = t92
-    Y[5, 35] = (mu[4]*t59*t72 + 2.0*t10 + t12 - t50 - t51 - t81 - t82 - t84 + t87 + 2.0*t93 + 2.0*t94
-         + 2.0*t95 + 2.0*t96)
+    Y[5, 32] = t105
+    Y[5, 33] = t117
+    Y[5, 34] = t118
+    Y[5, 35] = (mu[4]*t74*t95 - t106 - t107 - t109 + 2.0*t11 + t112 + 2.0*t119 + 2.0*t120 + 2.0*t121
+         + 2.0*t122 + t14 - t62 - t63)
     Y[5, 36] = mu_dot[6]
-    Y[5, 37] = mu[1]*mu[3]*t1*t3 - mu_dot[0]*t11 - mu_dot[2]*t4 + t41*(-mu_dot[1] - t48)
+    Y[5, 37] = -mu_dot[0]*t13 - mu_dot[2]*t4 + t12*t49 + t52*t65
     Y[5, 38] = -t4
-    Y[5, 39] = t88 + t90 + t97
+    Y[5, 39] = t135
     Y[5, 40] = mu_dot[5]
     Y[6, 41] = mu[6]
-    Y[6, 42] = t80
-    Y[6, 43] = -t88 - t90 + t91 - t97
-    Y[6, 44] = t92
-    Y[6, 45] = t10 + t36*t72 + t49 + t76*t86 + t93 + t94 + t95 + t96
+    Y[6, 42] = t105
+    Y[6, 43] = t117 - t135
+    Y[6, 44] = t118
+    Y[6, 45] = t11 + t111*t99 + t119 + t120 + t121 + t122 + t43*t95 + t61
     Y[6, 46] = mu_dot[5]
     Y[6, 47] = mu_dot[6]
     return Y
 
 
 def _regressor_batch(q, mu, mu_dot, pp):
-    """regressor at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """regressor at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     mu_dot = _batch_input(mu_dot, "mu_dot", q.shape[1])
@@ -1945,161 +1971,189 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t6 = t1*t2
     t7 = t0*t6
     t8 = t4*t5
-    t9 = t0*t8
-    t10 = mu_dot[5]*t5
-    t11 = t1*t3
-    t12 = mu_dot[6]*t5
-    t13 = mu_dot[5]*t4
-    t14 = t2*t3
-    t15 = t3*t4
-    t16 = mu_dot[6]*t2
-    t17 = (mu[3]*mu[3])
-    t18 = t3*t6
-    t19 = (mu[4]*mu[4])
-    t20 = (mu[5]*mu[5])
-    t21 = t1*t20
-    t22 = (mu[6]*mu[6])
-    t23 = 2.0*mu[3]
-    t24 = t1*t5
-    t25 = t0*t24
-    t26 = t23*t25
-    t27 = 2.0*mu[4]
-    t28 = t25*t27
-    t29 = t0*t4
-    t30 = mu[5]*t2
-    t31 = t23*t30
-    t32 = t2*t29
-    t33 = mu[6]*t32
-    t34 = 2.0*t30
-    t35 = mu[4]*t34
-    t36 = mu[4]*t23
-    t37 = 2.0*mu[5]*mu[6]
-    t38 = t3*t8
-    t39 = mu_dot[5]*t1
-    t40 = mu[1]*mu[3]
-    t41 = t0*t1
-    t42 = t24*t3
-    t43 = t23*t42
-    t44 = t27*t42
-    t45 = t15*t2
-    t46 = mu[6]*t45
-    t47 = mu[5]*t11
-    t48 = mu[0]*mu[3]
-    t49 = t2*t20
-    t50 = t2*t22
-    t51 = mu[6]*t34
-    t52 = (mu_dot[0]*(t0*t1*t2 - t9) + t18*(-mu_dot[1] - t48)
-         + t4*t5*(mu[1]*mu[3]*t0 + t3*(mu[0]*mu[3] + mu_dot[1])) - t40*t7)
-    t53 = (t5*t5)
-    t54 = 2.0*t6
-    t55 = t54*t8
-    t56 = (t4*t4)
-    t57 = t1*t4
-    t58 = mu[5]*t57
-    t59 = 4.0*mu[3]
-    t60 = t53*t59
-    t61 = mu[6]*t57
-    t62 = 4.0*mu[4]
-    t63 = t53*t62
-    t64 = t30*t56
-    t65 = t59*t64
-    t66 = mu[6]*t2
-    t67 = t5*t66
-    t68 = t56*t59
-    t69 = t62*t64
-    t70 = (mu[6]*t1*t4*(2.0*mu[3] + 2.0*mu[4])
-         + t5*(t2*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6])) - t65 - t69)
-         + t53*(-mu_dot[3] - mu_dot[4] + t56*(2.0*mu_dot[3] + 2.0*mu_dot[4]))
-         + t55*(-mu_dot[3] - mu_dot[4]) + t58*(-t60 - t63) + t61*(-t60 - t63) + t67*(-t56*t62 - t68))
-    t71 = t4*t54
-    t72 = t1*t8
+    t9 = t8
+    t10 = t0*t9
+    t11 = mu_dot[5]*t5
+    t12 = t1*t3
+    t13 = t12
+    t14 = mu_dot[6]*t5
+    t15 = mu_dot[5]*t4
+    t16 = t2*t3
+    t17 = t16
+    t18 = t3*t4
+    t19 = t18
+    t20 = mu_dot[6]*t2
+    t21 = (mu[3]*mu[3])
+    t22 = t3*t6
+    t23 = (mu[4]*mu[4])
+    t24 = (mu[5]*mu[5])
+    t25 = t1*t24
+    t26 = (mu[6]*mu[6])
+    t27 = 2.0*mu[3]
+    t28 = t27
+    t29 = t1*t5
+    t30 = t0*t29
+    t31 = t28*t30
+    t32 = 2.0*mu[4]
+    t33 = t32
+    t34 = t30*t33
+    t35 = t0*t4
+    t36 = mu[5]*t2
+    t37 = t36
+    t38 = t28*t37
+    t39 = t2*t35
+    t40 = mu[6]*t39
+    t41 = 2.0*t37
+    t42 = mu[4]*t41
+    t43 = mu[4]*t28
+    t44 = 2.0*mu[5]
+    t45 = mu[6]*t44
+    t46 = t45
+    t47 = t3*t9
+    t48 = mu_dot[5]*t1
+    t49 = mu[1]*mu[3]
+    t50 = t49
+    t51 = t0*t1
+    t52 = t51
+    t53 = t29*t3
+    t54 = t28*t53
+    t55 = t33*t53
+    t56 = t19*t2
+    t57 = mu[6]*t56
+    t58 = mu[5]*t13
+    t59 = mu[0]*mu[3]
+    t60 = t59
+    t61 = t2*t24
+    t62 = t2*t26
+    t63 = mu[6]*t41
+    t64 = mu_dot[1] + t60
+    t65 = -t64
+    t66 = mu_dot[0]*(t0*t1*t2 - t10) + t22*t65 - t50*t7 + t8*(t0*t49 + t3*(mu_dot[1] + t59))
+    t67 = (t5*t5)
+    t68 = 2.0*t6
+    t69 = t68*t9
+    t70 = (t4*t4)
+    t71 = t1*t4
+    t72 = t71
     t73 = mu[5]*t72
-    t74 = mu[6]*t72
-    t75 = 2.0*t56
-    t76 = mu[3]*t75
-    t77 = (mu[5]*t2*(2.0*mu[3] + 2.0*mu[4]) + t5*t56*(2.0*mu_dot[3] + 2.0*mu_dot[4]) - t65
-         + t66*(-mu[4]*t75 - t76) - t69 + t71*(-mu_dot[3] - mu_dot[4]) + t73*(-t59 - t62)
-         + t74*(-t23 - t27))
-    t78 = t15*(mu_dot[1] + t48) + t29*(-mu_dot[0] + t40)
-    t79 = t56*(mu_dot[3] + mu_dot[4]) + t58*(-t23 - t27)
-    t80 = (mu[1]*mu[3]*t2*t3*t4 + mu_dot[0]*(-t42 - t45) - mu_dot[2]*t8
-         + t1*(mu[1]*mu[3]*t3*t5 + mu_dot[2]*t2) + t25*(-mu_dot[1] - t48) + t32*(-mu_dot[1] - t48))
-    t81 = t2*t36
-    t82 = t17*t2
-    t83 = t5*t82
-    t84 = t19*t2
-    t85 = t5*t84
-    t86 = mu[4]*t2
-    t87 = t68*t86
-    t88 = t17*t57
-    t89 = 2.0*t53
-    t90 = t19*t57
-    t91 = mu[4]*t57*t60 + t5*(-t81 + t87) + t75*(t83 + t85) - t83 - t85 + t89*(t88 + t90)
-    t92 = t6 - t8
-    t93 = t17*t72
-    t94 = t19*t72
-    t95 = t56*t82
-    t96 = t56*t84
-    t97 = t36*t57
-    Y = np.zeros((count, 7, 48))
-    Y[:, 0, 0] = mu[0]
-    Y[:, 0, 1] = (t11*(-t10 - t12) + t14*(-t13 + t21) - t15*t16 + t18*(t17 + t19 + t22 + t36 + t37)
-         + t26*(mu[5] + mu[6]) + t28*(mu[5] + mu[6]) + t29*(t31 + t35) + t33*(t23 + t27)
-         + t38*(-t17 - t19 - t20 - t22 - t36 - t37) + t7*(mu_dot[3] + mu_dot[4])
-         + t9*(-mu_dot[3] - mu_dot[4]))
-    Y[:, 0, 2] = (mu[5]*t0*t1*(2.0*mu[3] + 2.0*mu[4]) + t15*(-t17 - t19 - t20 - t36)
-         + t29*(-mu_dot[3] - mu_dot[4]) - t3*t39)
-    Y[:, 0, 3] = -t40
-    Y[:, 0, 4] = mu_dot[0]
-    Y[:, 1, 5] = mu[1]
-    Y[:, 1, 6] = (t0*t2*(t1*(2.0*mu[3]*mu[4] + 2.0*mu[5]*mu[6] + t17 + t19 + t20 + t22) - t13)
-         + t15*(-t31 - t35) - t16*t29 + t18*(-mu_dot[3] - mu_dot[4])
-         + t3*t4*t5*(mu_dot[3] + mu_dot[4]) + t41*(-t10 - t12) + t43*(-mu[5] - mu[6])
-         + t44*(-mu[5] - mu[6]) + t46*(-t23 - t27) + t9*(-t17 - t19 - t20 - t22 - t36 - t37))
-    Y[:, 1, 7] = -t0*t39 + t29*(-t17 - t19 - t20 - t36) + t3*t4*(mu_dot[3] + mu_dot[4]) + t47*(-t23 - t27)
-    Y[:, 1, 8] = t48
-    Y[:, 1, 9] = mu_dot[1]
-    Y[:, 2, 10] = mu[2]
-    Y[:, 2, 11] = (-mu_dot[6]*t8 + t24*(t22 + t37) + t4*(t49 + t50 + t51) + t5*(-t13 + t21)
-         + t6*(mu_dot[5] + mu_dot[6]))
-    Y[:, 2, 12] = -t13 + t21
-    Y[:, 2, 13] = 1.0
-    Y[:, 2, 14] = mu_dot[2]
-    Y[:, 3, 15] = mu[3]
-    Y[:, 3, 16] = t52
-    Y[:, 3, 17] = t70
-    Y[:, 3, 18] = t77
-    Y[:, 3, 19] = mu_dot[4]
-    Y[:, 3, 20] = t78
-    Y[:, 3, 21] = t79
-    Y[:, 3, 22] = mu_dot[3]
-    Y[:, 4, 23] = mu[4]
-    Y[:, 4, 24] = t52
-    Y[:, 4, 25] = t70
-    Y[:, 4, 26] = t77
-    Y[:, 4, 27] = mu_dot[3]
-    Y[:, 4, 28] = t78
-    Y[:, 4, 29] = mu_dot[4]
-    Y[:, 4, 30] = t79
-    Y[:, 5, 31] = mu[5]
-    Y[:, 5, 32] = t80
-    Y[:, 5, 33] = t91
-    Y[:, 5, 34] = t92
-    Y[:, 5, 35] = (mu[4]*t59*t72 + 2.0*t10 + t12 - t50 - t51 - t81 - t82 - t84 + t87 + 2.0*t93 + 2.0*t94
-         + 2.0*t95 + 2.0*t96)
-    Y[:, 5, 36] = mu_dot[6]
-    Y[:, 5, 37] = mu[1]*mu[3]*t1*t3 - mu_dot[0]*t11 - mu_dot[2]*t4 + t41*(-mu_dot[1] - t48)
-    Y[:, 5, 38] = -t4
-    Y[:, 5, 39] = t88 + t90 + t97
-    Y[:, 5, 40] = mu_dot[5]
-    Y[:, 6, 41] = mu[6]
-    Y[:, 6, 42] = t80
-    Y[:, 6, 43] = -t88 - t90 + t91 - t97
-    Y[:, 6, 44] = t92
-    Y[:, 6, 45] = t10 + t36*t72 + t49 + t76*t86 + t93 + t94 + t95 + t96
-    Y[:, 6, 46] = mu_dot[5]
-    Y[:, 6, 47] = mu_dot[6]
-    return Y
+    t74 = 4.0*mu[3]
+    t75 = t67*t74
+    t76 = mu[6]*t72
+    t77 = 4.0*mu[4]
+    t78 = t67*t77
+    t79 = t37*t70
+    t80 = t74*t79
+    t81 = mu[6]*t2
+    t82 = t5*t81
+    t83 = t70*t74
+    t84 = t77*t79
+    t85 = mu_dot[3] + mu_dot[4]
+    t86 = -t85
+    t87 = t86
+    t88 = -t75 - t78
+    t89 = t27 + t32
+    t90 = 2.0*mu_dot[3] + 2.0*mu_dot[4]
+    t91 = 2.0*mu[6] + t44
+    t92 = t70*t90
+    t93 = (mu[6]*t71*t89 + t5*(t2*t91*(mu[3] + mu[4]) - t80 - t84) + t67*(t86 + t92) + t69*t87
+         + t82*(-t70*t77 - t83) + t88*(t73 + t76))
+    t94 = t4*t68
+    t95 = t1*t9
+    t96 = mu[5]*t95
+    t97 = mu[6]*t95
+    t98 = 2.0*t70
+    t99 = mu[3]*t98
+    t100 = t28 + t33
+    t101 = -t100
+    t102 = (t101*t97 + t36*t89 + t5*t92 - t80 + t81*(-mu[4]*t98 - t99) - t84 + t87*t94
+         + t96*(-t74 - t77))
+    t103 = t19*t64 + t35*(-mu_dot[0] + t50)
+    t104 = t101*t73 + t70*t85
+    t105 = (mu_dot[0]*(-t53 - t56) - mu_dot[2]*t9 + t1*(mu_dot[2]*t2 + t3*t49*t5) + t16*t4*t49
+         + t65*(t30 + t39))
+    t106 = t2*t43
+    t107 = t2*t21
+    t108 = t107*t5
+    t109 = t2*t23
+    t110 = t109*t5
+    t111 = mu[4]*t2
+    t112 = t111*t83
+    t113 = t21*t72
+    t114 = 2.0*t67
+    t115 = t23*t72
+    t116 = t113 + t115
+    t117 = mu[4]*t72*t75 - t108 - t110 + t114*t116 + t5*(-t106 + t112) + t98*(t108 + t110)
+    t118 = t6 - t9
+    t119 = t21*t95
+    t120 = t23*t95
+    t121 = t107*t70
+    t122 = t109*t70
+    t123 = t43*t72
+    t124 = mu[5] + mu[6]
+    t125 = t38 + t42
+    t126 = -t15 + t25
+    t127 = t26 + t46
+    t128 = t21 + t23
+    t129 = t128 + t43
+    t130 = -t11 - t14
+    t131 = t129 + t24
+    t132 = -t127 - t131
+    t133 = -t131
+    t134 = -t124
+    t135 = t116 + t123
+    Y = np.zeros((7, 48, count))
+    Y[0, 0] = mu[0]
+    Y[0, 1] = (t10*t87 + t100*t40 + t124*(t31 + t34) + t125*t35 + t126*t17 + t13*t130 + t132*t47 - t19*t20
+         + t22*(t127 + t129) + t7*t85)
+    Y[0, 2] = mu[5]*t51*t89 + t133*t19 - t3*t48 + t35*t87
+    Y[0, 3] = -t50
+    Y[0, 4] = mu_dot[0]
+    Y[1, 5] = mu[1]
+    Y[1, 6] = (t0*t2*(t1*(mu[4]*t27 + t128 + t24 + t26 + t45) - t15) + t10*t132 + t101*t57 - t125*t19
+         + t130*t52 + t134*(t54 + t55) - t20*t35 + t22*t87 + t3*t8*t85)
+    Y[1, 7] = -t0*t48 + t101*t58 + t133*t35 + t18*t85
+    Y[1, 8] = t60
+    Y[1, 9] = mu_dot[1]
+    Y[2, 10] = mu[2]
+    Y[2, 11] = -mu_dot[6]*t9 + t126*t5 + t127*t29 + t4*(t61 + t62 + t63) + t6*(mu_dot[5] + mu_dot[6])
+    Y[2, 12] = t126
+    Y[2, 13] = 1.0
+    Y[2, 14] = mu_dot[2]
+    Y[3, 15] = mu[3]
+    Y[3, 16] = t66
+    Y[3, 17] = t93
+    Y[3, 18] = t102
+    Y[3, 19] = mu_dot[4]
+    Y[3, 20] = t103
+    Y[3, 21] = t104
+    Y[3, 22] = mu_dot[3]
+    Y[4, 23] = mu[4]
+    Y[4, 24] = t66
+    Y[4, 25] = t93
+    Y[4, 26] = t102
+    Y[4, 27] = mu_dot[3]
+    Y[4, 28] = t103
+    Y[4, 29] = mu_dot[4]
+    Y[4, 30] = t104
+    Y[5, 31] = mu[5]
+    Y[5, 32] = t105
+    Y[5, 33] = t117
+    Y[5, 34] = t118
+    Y[5, 35] = (mu[4]*t74*t95 - t106 - t107 - t109 + 2.0*t11 + t112 + 2.0*t119 + 2.0*t120 + 2.0*t121
+         + 2.0*t122 + t14 - t62 - t63)
+    Y[5, 36] = mu_dot[6]
+    Y[5, 37] = -mu_dot[0]*t13 - mu_dot[2]*t4 + t12*t49 + t52*t65
+    Y[5, 38] = -t4
+    Y[5, 39] = t135
+    Y[5, 40] = mu_dot[5]
+    Y[6, 41] = mu[6]
+    Y[6, 42] = t105
+    Y[6, 43] = t117 - t135
+    Y[6, 44] = t118
+    Y[6, 45] = t11 + t111*t99 + t119 + t120 + t121 + t122 + t43*t95 + t61
+    Y[6, 46] = mu_dot[5]
+    Y[6, 47] = mu_dot[6]
+    return _batch_output(Y)
 
 
 def base_parameters(pp):
@@ -2170,7 +2224,7 @@ def fused_terms(q, mu, pp):
     C_mu: (7,) C(q, mu) mu
     g: (7,) g(q)
     q_dot: (7,) T(q) mu
-    238 operations (74 add, 156 mul, 4 sin, 4 cos), 64 temporaries.
+    229 operations (65 add, 156 mul, 4 sin, 4 cos), 69 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -2238,9 +2292,14 @@ def fused_terms(q, mu, pp):
     t58 = t12*(k[18]*t2 + k[19]*t9)
     t59 = mu[5]*(k[10]*t58 + k[26]*t57)
     t60 = k[24]*t12*t9
-    t61 = -t21*t34 + t27*t54 + t59*(mu[3] + mu[4]) + t60*(t35 + t37)
-    t62 = k[11]*t57 + k[22]*t58
-    t63 = t12*t48
+    t61 = t35 + t37
+    t62 = -t21*t34 + t27*t54 + t59*(mu[3] + mu[4]) + t60*t61
+    t63 = k[11]*t57 + k[22]*t58
+    t64 = t12*t48
+    t65 = t47 + t51
+    t66 = t39 + t41
+    t67 = t42 + t44
+    t68 = t45 + t53 + t67
     xi = np.zeros(4)
     xi[0] = q[0] + t13
     xi[1] = q[1] + t14
@@ -2326,16 +2385,14 @@ def fused_terms(q, mu, pp):
     M[6, 5] = k[49]*t33
     M[6, 6] = k[50]
     C_mu = np.zeros(7)
-    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t34 + t36*(t35 + t37) + t43*(t42 + t44 + t45 + t53)
-         + t5*(t39 + t41) + t50*(t47 + t51)))
-    C_mu[1] = (k[37]*(k[5]*t54 + k[67]*mu[1] + t1*(t39 + t41) + t21*(t42 + t44 + t45 + t53)
-         + t25*(t47 + t51) + t55*(t35 + t37)))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t34 + t36*t61 + t43*t68 + t5*t66 + t50*t65)
+    C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t66 + t21*t68 + t25*t65 + t55*t61)
     C_mu[2] = k[40]*(k[68]*mu[2] + t38*t56 + t40*t48 + t45*t49)
-    C_mu[3] = k[42]*(k[57]*mu[3] + t61)
-    C_mu[4] = k[44]*(k[59]*mu[4] + t61)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t62)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t62)
     C_mu[5] = (k[46]*(k[61]*mu[5] - t25*t34 + t29*t54 + t3*(k[23]*t40 + k[29]*t38)
-         + t52*(k[27]*t58 + k[28]*t57) + t62*(t42 + t44)))
-    C_mu[6] = k[49]*(k[16]*t3*t45 + k[69]*mu[6] + t1*t23*t54 + t12*t52*t56 + t34*t48*t5 + t63*(t42 + t44))
+         + t52*(k[27]*t58 + k[28]*t57) + t63*t67))
+    C_mu[6] = k[49]*(k[16]*t3*t45 + k[69]*mu[6] + t1*t23*t54 + t12*t52*t56 + t34*t48*t5 + t64*t67)
     g = np.zeros(7)
     g[2] = k[70]
     g[5] = k[46]*(k[31]*t6 + k[32]*t11)
@@ -2352,7 +2409,10 @@ def fused_terms(q, mu, pp):
 
 
 def _fused_terms_batch(q, mu, pp):
-    """fused_terms at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """fused_terms at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -2419,117 +2479,91 @@ def _fused_terms_batch(q, mu, pp):
     t58 = t12*(k[18]*t2 + k[19]*t9)
     t59 = mu[5]*(k[10]*t58 + k[26]*t57)
     t60 = k[24]*t12*t9
-    t61 = -t21*t34 + t27*t54 + t59*(mu[3] + mu[4]) + t60*(t35 + t37)
-    t62 = k[11]*t57 + k[22]*t58
-    t63 = t12*t48
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t13
-    xi[:, 1] = q[1] + t14
-    xi[:, 2] = k[4] + q[2] + t16
-    xi[:, 3] = q[3] + q[4]
-    J = np.zeros((count, 4, 7))
-    J[:, 0, 0] = t4
-    J[:, 0, 1] = -t0
-    J[:, 0, 2] = 0.0
-    J[:, 0, 3] = t17
-    J[:, 0, 4] = t17
-    J[:, 0, 5] = t10*t16
-    J[:, 0, 6] = t10*t15
-    J[:, 1, 0] = t0
-    J[:, 1, 1] = t4
-    J[:, 1, 2] = 0.0
-    J[:, 1, 3] = t13
-    J[:, 1, 4] = t13
-    J[:, 1, 5] = t16*t8
-    J[:, 1, 6] = t15*t8
-    J[:, 2, 0] = 0.0
-    J[:, 2, 1] = 0.0
-    J[:, 2, 2] = 1.0
-    J[:, 2, 3] = 0.0
-    J[:, 2, 4] = 0.0
-    J[:, 2, 5] = k[2]*t6 + t18
-    J[:, 2, 6] = t18
-    J[:, 3, 0] = 0.0
-    J[:, 3, 1] = 0.0
-    J[:, 3, 2] = 0.0
-    J[:, 3, 3] = 1.0
-    J[:, 3, 4] = 1.0
-    J[:, 3, 5] = 0.0
-    J[:, 3, 6] = 0.0
-    M = np.zeros((count, 7, 7))
-    M[:, 0, 0] = k[33]
-    M[:, 0, 1] = 0.0
-    M[:, 0, 2] = 0.0
-    M[:, 0, 3] = t22
-    M[:, 0, 4] = t22
-    M[:, 0, 5] = k[34]*t25
-    M[:, 0, 6] = k[35]*t26
-    M[:, 1, 0] = 0.0
-    M[:, 1, 1] = k[36]
-    M[:, 1, 2] = 0.0
-    M[:, 1, 3] = t28
-    M[:, 1, 4] = t28
-    M[:, 1, 5] = k[37]*t29
-    M[:, 1, 6] = k[38]*t30
-    M[:, 2, 0] = 0.0
-    M[:, 2, 1] = 0.0
-    M[:, 2, 2] = k[39]
-    M[:, 2, 3] = 0.0
-    M[:, 2, 4] = 0.0
-    M[:, 2, 5] = k[40]*t20
-    M[:, 2, 6] = k[41]*t11
-    M[:, 3, 0] = k[42]*t21
-    M[:, 3, 1] = k[42]*t27
-    M[:, 3, 2] = 0.0
-    M[:, 3, 3] = k[42]*(k[43] + t31)
-    M[:, 3, 4] = k[42]*t32
-    M[:, 3, 5] = 0.0
-    M[:, 3, 6] = 0.0
-    M[:, 4, 0] = k[44]*t21
-    M[:, 4, 1] = k[44]*t27
-    M[:, 4, 2] = 0.0
-    M[:, 4, 3] = k[44]*t32
-    M[:, 4, 4] = k[44]*(k[45] + t31)
-    M[:, 4, 5] = 0.0
-    M[:, 4, 6] = 0.0
-    M[:, 5, 0] = k[46]*t25
-    M[:, 5, 1] = k[46]*t29
-    M[:, 5, 2] = k[46]*t20
-    M[:, 5, 3] = 0.0
-    M[:, 5, 4] = 0.0
-    M[:, 5, 5] = k[46]*(k[14]*t7 + k[47])
-    M[:, 5, 6] = k[46]*t33
-    M[:, 6, 0] = k[48]*t26
-    M[:, 6, 1] = k[48]*t30
-    M[:, 6, 2] = k[48]*t11
-    M[:, 6, 3] = 0.0
-    M[:, 6, 4] = 0.0
-    M[:, 6, 5] = k[49]*t33
-    M[:, 6, 6] = k[50]
-    C_mu = np.zeros((count, 7))
-    C_mu[:, 0] = (k[34]*(k[65]*mu[0] + k[66]*t34 + t36*(t35 + t37) + t43*(t42 + t44 + t45 + t53)
-         + t5*(t39 + t41) + t50*(t47 + t51)))
-    C_mu[:, 1] = (k[37]*(k[5]*t54 + k[67]*mu[1] + t1*(t39 + t41) + t21*(t42 + t44 + t45 + t53)
-         + t25*(t47 + t51) + t55*(t35 + t37)))
-    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t38*t56 + t40*t48 + t45*t49)
-    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t61)
-    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t61)
-    C_mu[:, 5] = (k[46]*(k[61]*mu[5] - t25*t34 + t29*t54 + t3*(k[23]*t40 + k[29]*t38)
-         + t52*(k[27]*t58 + k[28]*t57) + t62*(t42 + t44)))
-    C_mu[:, 6] = k[49]*(k[16]*t3*t45 + k[69]*mu[6] + t1*t23*t54 + t12*t52*t56 + t34*t48*t5 + t63*(t42 + t44))
-    g = np.zeros((count, 7))
-    g[:, 2] = k[70]
-    g[:, 5] = k[46]*(k[31]*t6 + k[32]*t11)
-    g[:, 6] = k[71]*t11
-    q_dot = np.zeros((count, 7))
-    q_dot[:, 0] = mu[0]*t4 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t4
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    return xi, J, M, C_mu, g, q_dot
+    t61 = t35 + t37
+    t62 = -t21*t34 + t27*t54 + t59*(mu[3] + mu[4]) + t60*t61
+    t63 = k[11]*t57 + k[22]*t58
+    t64 = t12*t48
+    t65 = t47 + t51
+    t66 = t39 + t41
+    t67 = t42 + t44
+    t68 = t45 + t53 + t67
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t13
+    xi[1] = q[1] + t14
+    xi[2] = k[4] + q[2] + t16
+    xi[3] = q[3] + q[4]
+    J = np.zeros((4, 7, count))
+    J[0, 0] = t4
+    J[0, 1] = -t0
+    J[0, 3] = t17
+    J[0, 4] = t17
+    J[0, 5] = t10*t16
+    J[0, 6] = t10*t15
+    J[1, 0] = t0
+    J[1, 1] = t4
+    J[1, 3] = t13
+    J[1, 4] = t13
+    J[1, 5] = t16*t8
+    J[1, 6] = t15*t8
+    J[2, 2] = 1.0
+    J[2, 5] = k[2]*t6 + t18
+    J[2, 6] = t18
+    J[3, 3] = 1.0
+    J[3, 4] = 1.0
+    M = np.zeros((7, 7, count))
+    M[0, 0] = k[33]
+    M[0, 3] = t22
+    M[0, 4] = t22
+    M[0, 5] = k[34]*t25
+    M[0, 6] = k[35]*t26
+    M[1, 1] = k[36]
+    M[1, 3] = t28
+    M[1, 4] = t28
+    M[1, 5] = k[37]*t29
+    M[1, 6] = k[38]*t30
+    M[2, 2] = k[39]
+    M[2, 5] = k[40]*t20
+    M[2, 6] = k[41]*t11
+    M[3, 0] = k[42]*t21
+    M[3, 1] = k[42]*t27
+    M[3, 3] = k[42]*(k[43] + t31)
+    M[3, 4] = k[42]*t32
+    M[4, 0] = k[44]*t21
+    M[4, 1] = k[44]*t27
+    M[4, 3] = k[44]*t32
+    M[4, 4] = k[44]*(k[45] + t31)
+    M[5, 0] = k[46]*t25
+    M[5, 1] = k[46]*t29
+    M[5, 2] = k[46]*t20
+    M[5, 5] = k[46]*(k[14]*t7 + k[47])
+    M[5, 6] = k[46]*t33
+    M[6, 0] = k[48]*t26
+    M[6, 1] = k[48]*t30
+    M[6, 2] = k[48]*t11
+    M[6, 5] = k[49]*t33
+    M[6, 6] = k[50]
+    C_mu = np.zeros((7, count))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t34 + t36*t61 + t43*t68 + t5*t66 + t50*t65)
+    C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t66 + t21*t68 + t25*t65 + t55*t61)
+    C_mu[2] = k[40]*(k[68]*mu[2] + t38*t56 + t40*t48 + t45*t49)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t62)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t62)
+    C_mu[5] = (k[46]*(k[61]*mu[5] - t25*t34 + t29*t54 + t3*(k[23]*t40 + k[29]*t38)
+         + t52*(k[27]*t58 + k[28]*t57) + t63*t67))
+    C_mu[6] = k[49]*(k[16]*t3*t45 + k[69]*mu[6] + t1*t23*t54 + t12*t52*t56 + t34*t48*t5 + t64*t67)
+    g = np.zeros((7, count))
+    g[2] = k[70]
+    g[5] = k[46]*(k[31]*t6 + k[32]*t11)
+    g[6] = k[71]*t11
+    q_dot = np.zeros((7, count))
+    q_dot[0] = mu[0]*t4 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t4
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    return _batch_output(xi), _batch_output(J), _batch_output(M), _batch_output(C_mu), _batch_output(g), _batch_output(q_dot)
 
 
 def joint_space_terms(q, qdot, pp):
@@ -2539,7 +2573,7 @@ def joint_space_terms(q, qdot, pp):
     Cbar_qdot: (7,) Cbar(q, q_dot) q_dot
     gbar: (7,) gravity forces
     J: (4, 7) Jacobian, row-major
-    156 operations (51 add, 97 mul, 4 sin, 4 cos), 59 temporaries.
+    143 operations (41 add, 94 mul, 4 sin, 4 cos), 64 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -2552,144 +2586,148 @@ def joint_space_terms(q, qdot, pp):
     t3 = cos(q[3])
     t4 = cos(q[5])
     t5 = cos(q[6])
-    t6 = sin(q[3] + q[4])
-    t7 = t1*t5 + t2*t4
-    t8 = cos(q[3] + q[4])
-    t9 = -t1*t2 + t4*t5
-    t10 = k[7]*t9
-    t11 = k[6]*t4 + t10
-    t12 = t11*t6
-    t13 = k[7]*t7
-    t14 = k[6]*t1 + t13
-    t15 = t14*t8
-    t16 = t13*t8
-    t17 = t8*(k[8]*t4 + k[9]*t9)
-    t18 = t14*t6
-    t19 = t13*t6
-    t20 = k[0]*t4 + k[1]*t9
-    t21 = k[10]*(t20*t20) + k[11]*(t4*t4)
-    t22 = k[13] + t21
-    t23 = k[16]*t5 + k[17]
-    t24 = qdot[3]*t6
-    t25 = k[25]*t7
-    t26 = qdot[6]*t25
-    t27 = qdot[4]*t6
-    t28 = k[24]*t8
-    t29 = qdot[5]*qdot[6]
-    t30 = t29*t9
-    t31 = (qdot[6]*qdot[6])
-    t32 = t10*t31
-    t33 = (qdot[3]*qdot[3])
-    t34 = t11*t8
-    t35 = (qdot[4]*qdot[4])
-    t36 = (qdot[5]*qdot[5])
-    t37 = k[9]*t7
-    t38 = k[8]*t1 + t37
-    t39 = 2.0*qdot[5]
-    t40 = t38*t39
-    t41 = qdot[3]*qdot[4]
-    t42 = 2.0*t41
-    t43 = qdot[6]*t7
-    t44 = t28*t43
-    t45 = t15*t39
-    t46 = k[24]*t20*t43
-    t47 = t1*t4
-    t48 = t20*(k[18]*t1 + k[19]*t7)
-    t49 = qdot[5]*(k[10]*t48 + k[26]*t47)
-    t50 = t46*(qdot[3] + qdot[4]) + t49*(qdot[3] + qdot[4])
-    t51 = k[11]*t47 + k[22]*t48
-    t52 = t20*t37
-    t53 = k[32]*t9
-    t54 = -t20*t6
-    t55 = k[3]*t7
-    t56 = k[2]*t1 + t55
-    t57 = t20*t8
-    t58 = k[3]*t9
+    t6 = q[3] + q[4]
+    t7 = sin(t6)
+    t8 = t1*t5 + t2*t4
+    t9 = cos(t6)
+    t10 = -t1*t2 + t4*t5
+    t11 = k[7]*t10
+    t12 = k[6]*t4 + t11
+    t13 = t12*t7
+    t14 = k[7]*t8
+    t15 = k[6]*t1 + t14
+    t16 = t15*t9
+    t17 = t14*t9
+    t18 = t9*(k[8]*t4 + k[9]*t10)
+    t19 = t15*t7
+    t20 = t14*t7
+    t21 = k[0]*t4 + k[1]*t10
+    t22 = k[10]*(t21*t21) + k[11]*(t4*t4)
+    t23 = k[13] + t22
+    t24 = k[16]*t5 + k[17]
+    t25 = qdot[3]*t7
+    t26 = k[25]*t8
+    t27 = qdot[6]*t26
+    t28 = qdot[4]*t7
+    t29 = k[24]*t9
+    t30 = qdot[5]*qdot[6]
+    t31 = t10*t30
+    t32 = (qdot[6]*qdot[6])
+    t33 = t11*t32
+    t34 = (qdot[3]*qdot[3])
+    t35 = t12*t9
+    t36 = (qdot[4]*qdot[4])
+    t37 = (qdot[5]*qdot[5])
+    t38 = k[9]*t8
+    t39 = k[8]*t1 + t38
+    t40 = 2.0*qdot[5]
+    t41 = t39*t40
+    t42 = qdot[3]*qdot[4]
+    t43 = 2.0*t42
+    t44 = qdot[6]*t8
+    t45 = t29*t44
+    t46 = t16*t40
+    t47 = k[24]*t21*t44
+    t48 = t1*t4
+    t49 = t21*(k[18]*t1 + k[19]*t8)
+    t50 = qdot[5]*(k[10]*t49 + k[26]*t48)
+    t51 = qdot[3] + qdot[4]
+    t52 = t51*(t47 + t50)
+    t53 = k[11]*t48 + k[22]*t49
+    t54 = t21*t38
+    t55 = k[32]*t10
+    t56 = -t21*t7
+    t57 = k[3]*t8
+    t58 = k[2]*t1 + t57
+    t59 = t21*t9
+    t60 = k[3]*t10
+    t61 = t27 + t41
+    t62 = t34 + t36
+    t63 = t37 + t43 + t62
     Mbar = np.zeros((7, 7))
     Mbar[0, 0] = k[5]
     Mbar[0, 1] = 0.0
     Mbar[0, 2] = 0.0
-    Mbar[0, 3] = t12
-    Mbar[0, 4] = t12
-    Mbar[0, 5] = t15
-    Mbar[0, 6] = t16
+    Mbar[0, 3] = t13
+    Mbar[0, 4] = t13
+    Mbar[0, 5] = t16
+    Mbar[0, 6] = t17
     Mbar[1, 0] = 0.0
     Mbar[1, 1] = k[5]
     Mbar[1, 2] = 0.0
-    Mbar[1, 3] = t17
-    Mbar[1, 4] = t17
-    Mbar[1, 5] = t18
-    Mbar[1, 6] = t19
+    Mbar[1, 3] = t18
+    Mbar[1, 4] = t18
+    Mbar[1, 5] = t19
+    Mbar[1, 6] = t20
     Mbar[2, 0] = 0.0
     Mbar[2, 1] = 0.0
     Mbar[2, 2] = k[5]
     Mbar[2, 3] = 0.0
     Mbar[2, 4] = 0.0
-    Mbar[2, 5] = t11
-    Mbar[2, 6] = t10
-    Mbar[3, 0] = t12
-    Mbar[3, 1] = t17
+    Mbar[2, 5] = t12
+    Mbar[2, 6] = t11
+    Mbar[3, 0] = t13
+    Mbar[3, 1] = t18
     Mbar[3, 2] = 0.0
-    Mbar[3, 3] = k[12] + t21
-    Mbar[3, 4] = t22
+    Mbar[3, 3] = k[12] + t22
+    Mbar[3, 4] = t23
     Mbar[3, 5] = 0.0
     Mbar[3, 6] = 0.0
-    Mbar[4, 0] = t12
-    Mbar[4, 1] = t17
+    Mbar[4, 0] = t13
+    Mbar[4, 1] = t18
     Mbar[4, 2] = 0.0
-    Mbar[4, 3] = t22
-    Mbar[4, 4] = t22
+    Mbar[4, 3] = t23
+    Mbar[4, 4] = t23
     Mbar[4, 5] = 0.0
     Mbar[4, 6] = 0.0
-    Mbar[5, 0] = t15
-    Mbar[5, 1] = t18
-    Mbar[5, 2] = t11
+    Mbar[5, 0] = t16
+    Mbar[5, 1] = t19
+    Mbar[5, 2] = t12
     Mbar[5, 3] = 0.0
     Mbar[5, 4] = 0.0
     Mbar[5, 5] = k[14]*t5 + k[15]
-    Mbar[5, 6] = t23
-    Mbar[6, 0] = t16
-    Mbar[6, 1] = t19
-    Mbar[6, 2] = t10
+    Mbar[5, 6] = t24
+    Mbar[6, 0] = t17
+    Mbar[6, 1] = t20
+    Mbar[6, 2] = t11
     Mbar[6, 3] = 0.0
     Mbar[6, 4] = 0.0
-    Mbar[6, 5] = t23
+    Mbar[6, 5] = t24
     Mbar[6, 6] = k[17]
     Cbar_qdot = np.zeros(7)
-    Cbar_qdot[0] = t24*(t26 + t40) + t27*(t26 + t40) + t28*t30 + t32*t8 + t34*(t33 + t35 + t36 + t42)
-    Cbar_qdot[1] = (t12*(t33 + t35 + t36 + t42) + t44*(qdot[3] + qdot[4]) + t45*(qdot[3] + qdot[4])
-         + t6*(k[24]*t30 + t32))
-    Cbar_qdot[2] = t25*t29 + t31*t37 + t36*t38
-    Cbar_qdot[3] = t50
-    Cbar_qdot[4] = t50
-    Cbar_qdot[5] = t2*(k[23]*t31 + k[29]*t29) + t41*(k[27]*t48 + k[28]*t47) + t51*(t33 + t35)
-    Cbar_qdot[6] = k[16]*t2*t36 + t20*t25*t41 + t52*(t33 + t35)
+    Cbar_qdot[0] = t29*t31 + t33*t9 + t35*t63 + t61*(t25 + t28)
+    Cbar_qdot[1] = t13*t63 + t51*(t45 + t46) + t7*(k[24]*t31 + t33)
+    Cbar_qdot[2] = t26*t30 + t32*t38 + t37*t39
+    Cbar_qdot[3] = t52
+    Cbar_qdot[4] = t52
+    Cbar_qdot[5] = t2*(k[23]*t32 + k[29]*t30) + t42*(k[27]*t49 + k[28]*t48) + t53*t62
+    Cbar_qdot[6] = k[16]*t2*t37 + t21*t26*t42 + t54*t62
     gbar = np.zeros(7)
     gbar[2] = k[30]
-    gbar[5] = k[31]*t4 + t53
-    gbar[6] = t53
+    gbar[5] = k[31]*t4 + t55
+    gbar[6] = t55
     J = np.zeros((4, 7))
     J[0, 0] = t3
     J[0, 1] = -t0
     J[0, 2] = 0.0
-    J[0, 3] = t54
-    J[0, 4] = t54
-    J[0, 5] = t56*t8
-    J[0, 6] = t55*t8
+    J[0, 3] = t56
+    J[0, 4] = t56
+    J[0, 5] = t58*t9
+    J[0, 6] = t57*t9
     J[1, 0] = t0
     J[1, 1] = t3
     J[1, 2] = 0.0
-    J[1, 3] = t57
-    J[1, 4] = t57
-    J[1, 5] = t56*t6
-    J[1, 6] = t55*t6
+    J[1, 3] = t59
+    J[1, 4] = t59
+    J[1, 5] = t58*t7
+    J[1, 6] = t57*t7
     J[2, 0] = 0.0
     J[2, 1] = 0.0
     J[2, 2] = 1.0
     J[2, 3] = 0.0
     J[2, 4] = 0.0
-    J[2, 5] = k[2]*t4 + t58
-    J[2, 6] = t58
+    J[2, 5] = k[2]*t4 + t60
+    J[2, 6] = t60
     J[3, 0] = 0.0
     J[3, 1] = 0.0
     J[3, 2] = 0.0
@@ -2701,7 +2739,10 @@ def joint_space_terms(q, qdot, pp):
 
 
 def _joint_space_terms_batch(q, qdot, pp):
-    """joint_space_terms at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """joint_space_terms at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
     count = q.shape[1]
@@ -2713,149 +2754,124 @@ def _joint_space_terms_batch(q, qdot, pp):
     t3 = cos(q[3])
     t4 = cos(q[5])
     t5 = cos(q[6])
-    t6 = sin(q[3] + q[4])
-    t7 = t1*t5 + t2*t4
-    t8 = cos(q[3] + q[4])
-    t9 = -t1*t2 + t4*t5
-    t10 = k[7]*t9
-    t11 = k[6]*t4 + t10
-    t12 = t11*t6
-    t13 = k[7]*t7
-    t14 = k[6]*t1 + t13
-    t15 = t14*t8
-    t16 = t13*t8
-    t17 = t8*(k[8]*t4 + k[9]*t9)
-    t18 = t14*t6
-    t19 = t13*t6
-    t20 = k[0]*t4 + k[1]*t9
-    t21 = k[10]*(t20*t20) + k[11]*(t4*t4)
-    t22 = k[13] + t21
-    t23 = k[16]*t5 + k[17]
-    t24 = qdot[3]*t6
-    t25 = k[25]*t7
-    t26 = qdot[6]*t25
-    t27 = qdot[4]*t6
-    t28 = k[24]*t8
-    t29 = qdot[5]*qdot[6]
-    t30 = t29*t9
-    t31 = (qdot[6]*qdot[6])
-    t32 = t10*t31
-    t33 = (qdot[3]*qdot[3])
-    t34 = t11*t8
-    t35 = (qdot[4]*qdot[4])
-    t36 = (qdot[5]*qdot[5])
-    t37 = k[9]*t7
-    t38 = k[8]*t1 + t37
-    t39 = 2.0*qdot[5]
-    t40 = t38*t39
-    t41 = qdot[3]*qdot[4]
-    t42 = 2.0*t41
-    t43 = qdot[6]*t7
-    t44 = t28*t43
-    t45 = t15*t39
-    t46 = k[24]*t20*t43
-    t47 = t1*t4
-    t48 = t20*(k[18]*t1 + k[19]*t7)
-    t49 = qdot[5]*(k[10]*t48 + k[26]*t47)
-    t50 = t46*(qdot[3] + qdot[4]) + t49*(qdot[3] + qdot[4])
-    t51 = k[11]*t47 + k[22]*t48
-    t52 = t20*t37
-    t53 = k[32]*t9
-    t54 = -t20*t6
-    t55 = k[3]*t7
-    t56 = k[2]*t1 + t55
-    t57 = t20*t8
-    t58 = k[3]*t9
-    Mbar = np.zeros((count, 7, 7))
-    Mbar[:, 0, 0] = k[5]
-    Mbar[:, 0, 1] = 0.0
-    Mbar[:, 0, 2] = 0.0
-    Mbar[:, 0, 3] = t12
-    Mbar[:, 0, 4] = t12
-    Mbar[:, 0, 5] = t15
-    Mbar[:, 0, 6] = t16
-    Mbar[:, 1, 0] = 0.0
-    Mbar[:, 1, 1] = k[5]
-    Mbar[:, 1, 2] = 0.0
-    Mbar[:, 1, 3] = t17
-    Mbar[:, 1, 4] = t17
-    Mbar[:, 1, 5] = t18
-    Mbar[:, 1, 6] = t19
-    Mbar[:, 2, 0] = 0.0
-    Mbar[:, 2, 1] = 0.0
-    Mbar[:, 2, 2] = k[5]
-    Mbar[:, 2, 3] = 0.0
-    Mbar[:, 2, 4] = 0.0
-    Mbar[:, 2, 5] = t11
-    Mbar[:, 2, 6] = t10
-    Mbar[:, 3, 0] = t12
-    Mbar[:, 3, 1] = t17
-    Mbar[:, 3, 2] = 0.0
-    Mbar[:, 3, 3] = k[12] + t21
-    Mbar[:, 3, 4] = t22
-    Mbar[:, 3, 5] = 0.0
-    Mbar[:, 3, 6] = 0.0
-    Mbar[:, 4, 0] = t12
-    Mbar[:, 4, 1] = t17
-    Mbar[:, 4, 2] = 0.0
-    Mbar[:, 4, 3] = t22
-    Mbar[:, 4, 4] = t22
-    Mbar[:, 4, 5] = 0.0
-    Mbar[:, 4, 6] = 0.0
-    Mbar[:, 5, 0] = t15
-    Mbar[:, 5, 1] = t18
-    Mbar[:, 5, 2] = t11
-    Mbar[:, 5, 3] = 0.0
-    Mbar[:, 5, 4] = 0.0
-    Mbar[:, 5, 5] = k[14]*t5 + k[15]
-    Mbar[:, 5, 6] = t23
-    Mbar[:, 6, 0] = t16
-    Mbar[:, 6, 1] = t19
-    Mbar[:, 6, 2] = t10
-    Mbar[:, 6, 3] = 0.0
-    Mbar[:, 6, 4] = 0.0
-    Mbar[:, 6, 5] = t23
-    Mbar[:, 6, 6] = k[17]
-    Cbar_qdot = np.zeros((count, 7))
-    Cbar_qdot[:, 0] = t24*(t26 + t40) + t27*(t26 + t40) + t28*t30 + t32*t8 + t34*(t33 + t35 + t36 + t42)
-    Cbar_qdot[:, 1] = (t12*(t33 + t35 + t36 + t42) + t44*(qdot[3] + qdot[4]) + t45*(qdot[3] + qdot[4])
-         + t6*(k[24]*t30 + t32))
-    Cbar_qdot[:, 2] = t25*t29 + t31*t37 + t36*t38
-    Cbar_qdot[:, 3] = t50
-    Cbar_qdot[:, 4] = t50
-    Cbar_qdot[:, 5] = t2*(k[23]*t31 + k[29]*t29) + t41*(k[27]*t48 + k[28]*t47) + t51*(t33 + t35)
-    Cbar_qdot[:, 6] = k[16]*t2*t36 + t20*t25*t41 + t52*(t33 + t35)
-    gbar = np.zeros((count, 7))
-    gbar[:, 2] = k[30]
-    gbar[:, 5] = k[31]*t4 + t53
-    gbar[:, 6] = t53
-    J = np.zeros((count, 4, 7))
-    J[:, 0, 0] = t3
-    J[:, 0, 1] = -t0
-    J[:, 0, 2] = 0.0
-    J[:, 0, 3] = t54
-    J[:, 0, 4] = t54
-    J[:, 0, 5] = t56*t8
-    J[:, 0, 6] = t55*t8
-    J[:, 1, 0] = t0
-    J[:, 1, 1] = t3
-    J[:, 1, 2] = 0.0
-    J[:, 1, 3] = t57
-    J[:, 1, 4] = t57
-    J[:, 1, 5] = t56*t6
-    J[:, 1, 6] = t55*t6
-    J[:, 2, 0] = 0.0
-    J[:, 2, 1] = 0.0
-    J[:, 2, 2] = 1.0
-    J[:, 2, 3] = 0.0
-    J[:, 2, 4] = 0.0
-    J[:, 2, 5] = k[2]*t4 + t58
-    J[:, 2, 6] = t58
-    J[:, 3, 0] = 0.0
-    J[:, 3, 1] = 0.0
-    J[:, 3, 2] = 0.0
-    J[:, 3, 3] = 1.0
-    J[:, 3, 4] = 1.0
-    J[:, 3, 5] = 0.0
-    J[:, 3, 6] = 0.0
-    return Mbar, Cbar_qdot, gbar, J
+    t6 = q[3] + q[4]
+    t7 = sin(t6)
+    t8 = t1*t5 + t2*t4
+    t9 = cos(t6)
+    t10 = -t1*t2 + t4*t5
+    t11 = k[7]*t10
+    t12 = k[6]*t4 + t11
+    t13 = t12*t7
+    t14 = k[7]*t8
+    t15 = k[6]*t1 + t14
+    t16 = t15*t9
+    t17 = t14*t9
+    t18 = t9*(k[8]*t4 + k[9]*t10)
+    t19 = t15*t7
+    t20 = t14*t7
+    t21 = k[0]*t4 + k[1]*t10
+    t22 = k[10]*(t21*t21) + k[11]*(t4*t4)
+    t23 = k[13] + t22
+    t24 = k[16]*t5 + k[17]
+    t25 = qdot[3]*t7
+    t26 = k[25]*t8
+    t27 = qdot[6]*t26
+    t28 = qdot[4]*t7
+    t29 = k[24]*t9
+    t30 = qdot[5]*qdot[6]
+    t31 = t10*t30
+    t32 = (qdot[6]*qdot[6])
+    t33 = t11*t32
+    t34 = (qdot[3]*qdot[3])
+    t35 = t12*t9
+    t36 = (qdot[4]*qdot[4])
+    t37 = (qdot[5]*qdot[5])
+    t38 = k[9]*t8
+    t39 = k[8]*t1 + t38
+    t40 = 2.0*qdot[5]
+    t41 = t39*t40
+    t42 = qdot[3]*qdot[4]
+    t43 = 2.0*t42
+    t44 = qdot[6]*t8
+    t45 = t29*t44
+    t46 = t16*t40
+    t47 = k[24]*t21*t44
+    t48 = t1*t4
+    t49 = t21*(k[18]*t1 + k[19]*t8)
+    t50 = qdot[5]*(k[10]*t49 + k[26]*t48)
+    t51 = qdot[3] + qdot[4]
+    t52 = t51*(t47 + t50)
+    t53 = k[11]*t48 + k[22]*t49
+    t54 = t21*t38
+    t55 = k[32]*t10
+    t56 = -t21*t7
+    t57 = k[3]*t8
+    t58 = k[2]*t1 + t57
+    t59 = t21*t9
+    t60 = k[3]*t10
+    t61 = t27 + t41
+    t62 = t34 + t36
+    t63 = t37 + t43 + t62
+    Mbar = np.zeros((7, 7, count))
+    Mbar[0, 0] = k[5]
+    Mbar[0, 3] = t13
+    Mbar[0, 4] = t13
+    Mbar[0, 5] = t16
+    Mbar[0, 6] = t17
+    Mbar[1, 1] = k[5]
+    Mbar[1, 3] = t18
+    Mbar[1, 4] = t18
+    Mbar[1, 5] = t19
+    Mbar[1, 6] = t20
+    Mbar[2, 2] = k[5]
+    Mbar[2, 5] = t12
+    Mbar[2, 6] = t11
+    Mbar[3, 0] = t13
+    Mbar[3, 1] = t18
+    Mbar[3, 3] = k[12] + t22
+    Mbar[3, 4] = t23
+    Mbar[4, 0] = t13
+    Mbar[4, 1] = t18
+    Mbar[4, 3] = t23
+    Mbar[4, 4] = t23
+    Mbar[5, 0] = t16
+    Mbar[5, 1] = t19
+    Mbar[5, 2] = t12
+    Mbar[5, 5] = k[14]*t5 + k[15]
+    Mbar[5, 6] = t24
+    Mbar[6, 0] = t17
+    Mbar[6, 1] = t20
+    Mbar[6, 2] = t11
+    Mbar[6, 5] = t24
+    Mbar[6, 6] = k[17]
+    Cbar_qdot = np.zeros((7, count))
+    Cbar_qdot[0] = t29*t31 + t33*t9 + t35*t63 + t61*(t25 + t28)
+    Cbar_qdot[1] = t13*t63 + t51*(t45 + t46) + t7*(k[24]*t31 + t33)
+    Cbar_qdot[2] = t26*t30 + t32*t38 + t37*t39
+    Cbar_qdot[3] = t52
+    Cbar_qdot[4] = t52
+    Cbar_qdot[5] = t2*(k[23]*t32 + k[29]*t30) + t42*(k[27]*t49 + k[28]*t48) + t53*t62
+    Cbar_qdot[6] = k[16]*t2*t37 + t21*t26*t42 + t54*t62
+    gbar = np.zeros((7, count))
+    gbar[2] = k[30]
+    gbar[5] = k[31]*t4 + t55
+    gbar[6] = t55
+    J = np.zeros((4, 7, count))
+    J[0, 0] = t3
+    J[0, 1] = -t0
+    J[0, 3] = t56
+    J[0, 4] = t56
+    J[0, 5] = t58*t9
+    J[0, 6] = t57*t9
+    J[1, 0] = t0
+    J[1, 1] = t3
+    J[1, 3] = t59
+    J[1, 4] = t59
+    J[1, 5] = t58*t7
+    J[1, 6] = t57*t7
+    J[2, 2] = 1.0
+    J[2, 5] = k[2]*t4 + t60
+    J[2, 6] = t60
+    J[3, 3] = 1.0
+    J[3, 4] = 1.0
+    return _batch_output(Mbar), _batch_output(Cbar_qdot), _batch_output(gbar), _batch_output(J)

@@ -190,6 +190,11 @@ def _batch_input(x, name, count=None):
     return x.T
 
 
+def _batch_output(x):
+    """Entries computed as contiguous rows over the batch, returned with the batch axis first."""
+    return np.ascontiguousarray(np.moveaxis(x, -1, 0))
+
+
 def prepare(params=None):
     """Validate parameters (defaults for those not given) and compute the prepared constants.
 
@@ -372,7 +377,7 @@ def task_pose(q, pp):
     """End-effector pose xi = [position; planar orientation] (paper eq. 5-8).
 
     xi: (4,) task pose
-    23 operations (11 add, 6 mul, 3 sin, 3 cos), 7 temporaries.
+    20 operations (8 add, 6 mul, 3 sin, 3 cos), 9 temporaries.
     A batch of N states (numpy arrays of shape (N, 7)) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -381,45 +386,52 @@ def task_pose(q, pp):
     k = pp.k
     t0 = sin(q[5])
     t1 = cos(q[5])
-    t2 = sin(q[3] + q[4])
-    t3 = sin(q[5] + q[6])
-    t4 = cos(q[3] + q[4])
-    t5 = cos(q[5] + q[6])
-    t6 = k[0]*t0 + k[1]*t3
+    t2 = q[3] + q[4]
+    t3 = sin(t2)
+    t4 = q[5] + q[6]
+    t5 = sin(t4)
+    t6 = cos(t2)
+    t7 = cos(t4)
+    t8 = k[0]*t0 + k[1]*t5
     xi = np.zeros(4)
-    xi[0] = q[0] + t4*t6
-    xi[1] = q[1] + t2*t6
-    xi[2] = k[2]*t1 + k[3]*t5 + k[4] + q[2]
-    xi[3] = q[3] + q[4]
+    xi[0] = q[0] + t6*t8
+    xi[1] = q[1] + t3*t8
+    xi[2] = k[2]*t1 + k[3]*t7 + k[4] + q[2]
+    xi[3] = t2
     return xi
 
 
 def _task_pose_batch(q, pp):
-    """task_pose at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """task_pose at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     k = pp.k
     t0 = sin(q[5])
     t1 = cos(q[5])
-    t2 = sin(q[3] + q[4])
-    t3 = sin(q[5] + q[6])
-    t4 = cos(q[3] + q[4])
-    t5 = cos(q[5] + q[6])
-    t6 = k[0]*t0 + k[1]*t3
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t4*t6
-    xi[:, 1] = q[1] + t2*t6
-    xi[:, 2] = k[2]*t1 + k[3]*t5 + k[4] + q[2]
-    xi[:, 3] = q[3] + q[4]
-    return xi
+    t2 = q[3] + q[4]
+    t3 = sin(t2)
+    t4 = q[5] + q[6]
+    t5 = sin(t4)
+    t6 = cos(t2)
+    t7 = cos(t4)
+    t8 = k[0]*t0 + k[1]*t5
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t6*t8
+    xi[1] = q[1] + t3*t8
+    xi[2] = k[2]*t1 + k[3]*t7 + k[4] + q[2]
+    xi[3] = t2
+    return _batch_output(xi)
 
 
 def task_jacobian(q, pp):
     """Task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
 
     J: (4, 7) Jacobian, row-major
-    24 operations (6 add, 10 mul, 4 sin, 4 cos), 14 temporaries.
+    22 operations (4 add, 10 mul, 4 sin, 4 cos), 16 temporaries.
     A batch of N states (numpy arrays of shape (N, 7)) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -430,38 +442,40 @@ def task_jacobian(q, pp):
     t1 = sin(q[5])
     t2 = cos(q[3])
     t3 = cos(q[5])
-    t4 = sin(q[3] + q[4])
-    t5 = sin(q[5] + q[6])
-    t6 = cos(q[3] + q[4])
-    t7 = cos(q[5] + q[6])
-    t8 = k[1]*t5
-    t9 = k[0]*t1 + t8
-    t10 = -t4*t9
-    t11 = k[1]*t7
-    t12 = k[0]*t3 + t11
-    t13 = t6*t9
+    t4 = q[3] + q[4]
+    t5 = sin(t4)
+    t6 = q[5] + q[6]
+    t7 = sin(t6)
+    t8 = cos(t4)
+    t9 = cos(t6)
+    t10 = k[1]*t7
+    t11 = k[0]*t1 + t10
+    t12 = -t11*t5
+    t13 = k[1]*t9
+    t14 = k[0]*t3 + t13
+    t15 = t11*t8
     J = np.zeros((4, 7))
     J[0, 0] = t2
     J[0, 1] = -t0
     J[0, 2] = 0.0
-    J[0, 3] = t10
-    J[0, 4] = t10
-    J[0, 5] = t12*t6
-    J[0, 6] = t11*t6
+    J[0, 3] = t12
+    J[0, 4] = t12
+    J[0, 5] = t14*t8
+    J[0, 6] = t13*t8
     J[1, 0] = t0
     J[1, 1] = t2
     J[1, 2] = 0.0
-    J[1, 3] = t13
-    J[1, 4] = t13
-    J[1, 5] = t12*t4
-    J[1, 6] = t11*t4
+    J[1, 3] = t15
+    J[1, 4] = t15
+    J[1, 5] = t14*t5
+    J[1, 6] = t13*t5
     J[2, 0] = 0.0
     J[2, 1] = 0.0
     J[2, 2] = 1.0
     J[2, 3] = 0.0
     J[2, 4] = 0.0
-    J[2, 5] = t9
-    J[2, 6] = t8
+    J[2, 5] = t11
+    J[2, 6] = t10
     J[3, 0] = 0.0
     J[3, 1] = 0.0
     J[3, 2] = 0.0
@@ -473,7 +487,10 @@ def task_jacobian(q, pp):
 
 
 def _task_jacobian_batch(q, pp):
-    """task_jacobian at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """task_jacobian at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -482,46 +499,37 @@ def _task_jacobian_batch(q, pp):
     t1 = sin(q[5])
     t2 = cos(q[3])
     t3 = cos(q[5])
-    t4 = sin(q[3] + q[4])
-    t5 = sin(q[5] + q[6])
-    t6 = cos(q[3] + q[4])
-    t7 = cos(q[5] + q[6])
-    t8 = k[1]*t5
-    t9 = k[0]*t1 + t8
-    t10 = -t4*t9
-    t11 = k[1]*t7
-    t12 = k[0]*t3 + t11
-    t13 = t6*t9
-    J = np.zeros((count, 4, 7))
-    J[:, 0, 0] = t2
-    J[:, 0, 1] = -t0
-    J[:, 0, 2] = 0.0
-    J[:, 0, 3] = t10
-    J[:, 0, 4] = t10
-    J[:, 0, 5] = t12*t6
-    J[:, 0, 6] = t11*t6
-    J[:, 1, 0] = t0
-    J[:, 1, 1] = t2
-    J[:, 1, 2] = 0.0
-    J[:, 1, 3] = t13
-    J[:, 1, 4] = t13
-    J[:, 1, 5] = t12*t4
-    J[:, 1, 6] = t11*t4
-    J[:, 2, 0] = 0.0
-    J[:, 2, 1] = 0.0
-    J[:, 2, 2] = 1.0
-    J[:, 2, 3] = 0.0
-    J[:, 2, 4] = 0.0
-    J[:, 2, 5] = t9
-    J[:, 2, 6] = t8
-    J[:, 3, 0] = 0.0
-    J[:, 3, 1] = 0.0
-    J[:, 3, 2] = 0.0
-    J[:, 3, 3] = 1.0
-    J[:, 3, 4] = 1.0
-    J[:, 3, 5] = 0.0
-    J[:, 3, 6] = 0.0
-    return J
+    t4 = q[3] + q[4]
+    t5 = sin(t4)
+    t6 = q[5] + q[6]
+    t7 = sin(t6)
+    t8 = cos(t4)
+    t9 = cos(t6)
+    t10 = k[1]*t7
+    t11 = k[0]*t1 + t10
+    t12 = -t11*t5
+    t13 = k[1]*t9
+    t14 = k[0]*t3 + t13
+    t15 = t11*t8
+    J = np.zeros((4, 7, count))
+    J[0, 0] = t2
+    J[0, 1] = -t0
+    J[0, 3] = t12
+    J[0, 4] = t12
+    J[0, 5] = t14*t8
+    J[0, 6] = t13*t8
+    J[1, 0] = t0
+    J[1, 1] = t2
+    J[1, 3] = t15
+    J[1, 4] = t15
+    J[1, 5] = t14*t5
+    J[1, 6] = t13*t5
+    J[2, 2] = 1.0
+    J[2, 5] = t11
+    J[2, 6] = t10
+    J[3, 3] = 1.0
+    J[3, 4] = 1.0
+    return _batch_output(J)
 
 
 def velocity_transform(q, pp):
@@ -550,23 +558,26 @@ def velocity_transform(q, pp):
 
 
 def _velocity_transform_batch(q, pp):
-    """velocity_transform at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """velocity_transform at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    T = np.zeros((count, 7, 7))
-    T[:, 0, 0] = t1
-    T[:, 0, 1] = -t0
-    T[:, 1, 0] = t0
-    T[:, 1, 1] = t1
-    T[:, 2, 2] = 1.0
-    T[:, 3, 3] = 1.0
-    T[:, 4, 4] = 1.0
-    T[:, 5, 5] = 1.0
-    T[:, 6, 6] = 1.0
-    return T
+    T = np.zeros((7, 7, count))
+    T[0, 0] = t1
+    T[0, 1] = -t0
+    T[1, 0] = t0
+    T[1, 1] = t1
+    T[2, 2] = 1.0
+    T[3, 3] = 1.0
+    T[4, 4] = 1.0
+    T[5, 5] = 1.0
+    T[6, 6] = 1.0
+    return _batch_output(T)
 
 
 def velocity_transform_dot(q, mu, pp):
@@ -592,7 +603,10 @@ def velocity_transform_dot(q, mu, pp):
 
 
 def _velocity_transform_dot_batch(q, mu, pp):
-    """velocity_transform_dot at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """velocity_transform_dot at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -601,12 +615,12 @@ def _velocity_transform_dot_batch(q, mu, pp):
     t1 = cos(q[3])
     t2 = -mu[3]*t0
     t3 = mu[3]*t1
-    T_dot = np.zeros((count, 7, 7))
-    T_dot[:, 0, 0] = t2
-    T_dot[:, 0, 1] = -t3
-    T_dot[:, 1, 0] = t3
-    T_dot[:, 1, 1] = t2
-    return T_dot
+    T_dot = np.zeros((7, 7, count))
+    T_dot[0, 0] = t2
+    T_dot[0, 1] = -t3
+    T_dot[1, 0] = t3
+    T_dot[1, 1] = t2
+    return _batch_output(T_dot)
 
 
 def coordinate_rates(q, mu, pp):
@@ -633,29 +647,32 @@ def coordinate_rates(q, mu, pp):
 
 
 def _coordinate_rates_batch(q, mu, pp):
-    """coordinate_rates at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """coordinate_rates at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    q_dot = np.zeros((count, 7))
-    q_dot[:, 0] = mu[0]*t1 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t1
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    return q_dot
+    q_dot = np.zeros((7, count))
+    q_dot[0] = mu[0]*t1 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t1
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    return _batch_output(q_dot)
 
 
 def mass_matrix_bar(q, pp):
     """Joint-space inertia matrix Mbar (paper eq. 24, 31).
 
     Mbar: (7, 7) symmetric, row-major
-    43 operations (13 add, 24 mul, 3 sin, 3 cos), 22 temporaries.
+    42 operations (12 add, 24 mul, 3 sin, 3 cos), 23 temporaries.
     A batch of N states (numpy arrays of shape (N, 7)) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -665,80 +682,84 @@ def mass_matrix_bar(q, pp):
     t0 = sin(q[5])
     t1 = cos(q[5])
     t2 = cos(q[6])
-    t3 = sin(q[3] + q[4])
-    t4 = sin(q[6])
-    t5 = t0*t2 + t1*t4
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t4 + t1*t2
-    t8 = t3*(k[6]*t0 + k[7]*t5)
-    t9 = k[9]*t7
-    t10 = k[8]*t1 + t9
-    t11 = t10*t6
-    t12 = t6*t9
-    t13 = k[9]*t5
-    t14 = k[8]*t0 + t13
-    t15 = t14*t6
-    t16 = t10*t3
-    t17 = t3*t9
-    t18 = k[0]*t0 + k[1]*t5
-    t19 = k[10]*(t18*t18) + k[11]*(t0*t0)
-    t20 = k[13] + t19
-    t21 = k[16]*t2 + k[17]
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = sin(q[6])
+    t6 = t0*t2 + t1*t5
+    t7 = cos(t3)
+    t8 = -t0*t5 + t1*t2
+    t9 = t4*(k[6]*t0 + k[7]*t6)
+    t10 = k[9]*t8
+    t11 = k[8]*t1 + t10
+    t12 = t11*t7
+    t13 = t10*t7
+    t14 = k[9]*t6
+    t15 = k[8]*t0 + t14
+    t16 = t15*t7
+    t17 = t11*t4
+    t18 = t10*t4
+    t19 = k[0]*t0 + k[1]*t6
+    t20 = k[10]*(t19*t19) + k[11]*(t0*t0)
+    t21 = k[13] + t20
+    t22 = k[16]*t2 + k[17]
     Mbar = np.zeros((7, 7))
     Mbar[0, 0] = k[5]
     Mbar[0, 1] = 0.0
     Mbar[0, 2] = 0.0
-    Mbar[0, 3] = t8
-    Mbar[0, 4] = t8
-    Mbar[0, 5] = t11
-    Mbar[0, 6] = t12
+    Mbar[0, 3] = t9
+    Mbar[0, 4] = t9
+    Mbar[0, 5] = t12
+    Mbar[0, 6] = t13
     Mbar[1, 0] = 0.0
     Mbar[1, 1] = k[5]
     Mbar[1, 2] = 0.0
-    Mbar[1, 3] = t15
-    Mbar[1, 4] = t15
-    Mbar[1, 5] = t16
-    Mbar[1, 6] = t17
+    Mbar[1, 3] = t16
+    Mbar[1, 4] = t16
+    Mbar[1, 5] = t17
+    Mbar[1, 6] = t18
     Mbar[2, 0] = 0.0
     Mbar[2, 1] = 0.0
     Mbar[2, 2] = k[5]
     Mbar[2, 3] = 0.0
     Mbar[2, 4] = 0.0
-    Mbar[2, 5] = t14
-    Mbar[2, 6] = t13
-    Mbar[3, 0] = t8
-    Mbar[3, 1] = t15
+    Mbar[2, 5] = t15
+    Mbar[2, 6] = t14
+    Mbar[3, 0] = t9
+    Mbar[3, 1] = t16
     Mbar[3, 2] = 0.0
-    Mbar[3, 3] = k[12] + t19
-    Mbar[3, 4] = t20
+    Mbar[3, 3] = k[12] + t20
+    Mbar[3, 4] = t21
     Mbar[3, 5] = 0.0
     Mbar[3, 6] = 0.0
-    Mbar[4, 0] = t8
-    Mbar[4, 1] = t15
+    Mbar[4, 0] = t9
+    Mbar[4, 1] = t16
     Mbar[4, 2] = 0.0
-    Mbar[4, 3] = t20
-    Mbar[4, 4] = t20
+    Mbar[4, 3] = t21
+    Mbar[4, 4] = t21
     Mbar[4, 5] = 0.0
     Mbar[4, 6] = 0.0
-    Mbar[5, 0] = t11
-    Mbar[5, 1] = t16
-    Mbar[5, 2] = t14
+    Mbar[5, 0] = t12
+    Mbar[5, 1] = t17
+    Mbar[5, 2] = t15
     Mbar[5, 3] = 0.0
     Mbar[5, 4] = 0.0
     Mbar[5, 5] = k[14]*t2 + k[15]
-    Mbar[5, 6] = t21
-    Mbar[6, 0] = t12
-    Mbar[6, 1] = t17
-    Mbar[6, 2] = t13
+    Mbar[5, 6] = t22
+    Mbar[6, 0] = t13
+    Mbar[6, 1] = t18
+    Mbar[6, 2] = t14
     Mbar[6, 3] = 0.0
     Mbar[6, 4] = 0.0
-    Mbar[6, 5] = t21
+    Mbar[6, 5] = t22
     Mbar[6, 6] = k[17]
     return Mbar
 
 
 def _mass_matrix_bar_batch(q, pp):
-    """mass_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """mass_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -746,83 +767,66 @@ def _mass_matrix_bar_batch(q, pp):
     t0 = sin(q[5])
     t1 = cos(q[5])
     t2 = cos(q[6])
-    t3 = sin(q[3] + q[4])
-    t4 = sin(q[6])
-    t5 = t0*t2 + t1*t4
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t4 + t1*t2
-    t8 = t3*(k[6]*t0 + k[7]*t5)
-    t9 = k[9]*t7
-    t10 = k[8]*t1 + t9
-    t11 = t10*t6
-    t12 = t6*t9
-    t13 = k[9]*t5
-    t14 = k[8]*t0 + t13
-    t15 = t14*t6
-    t16 = t10*t3
-    t17 = t3*t9
-    t18 = k[0]*t0 + k[1]*t5
-    t19 = k[10]*(t18*t18) + k[11]*(t0*t0)
-    t20 = k[13] + t19
-    t21 = k[16]*t2 + k[17]
-    Mbar = np.zeros((count, 7, 7))
-    Mbar[:, 0, 0] = k[5]
-    Mbar[:, 0, 1] = 0.0
-    Mbar[:, 0, 2] = 0.0
-    Mbar[:, 0, 3] = t8
-    Mbar[:, 0, 4] = t8
-    Mbar[:, 0, 5] = t11
-    Mbar[:, 0, 6] = t12
-    Mbar[:, 1, 0] = 0.0
-    Mbar[:, 1, 1] = k[5]
-    Mbar[:, 1, 2] = 0.0
-    Mbar[:, 1, 3] = t15
-    Mbar[:, 1, 4] = t15
-    Mbar[:, 1, 5] = t16
-    Mbar[:, 1, 6] = t17
-    Mbar[:, 2, 0] = 0.0
-    Mbar[:, 2, 1] = 0.0
-    Mbar[:, 2, 2] = k[5]
-    Mbar[:, 2, 3] = 0.0
-    Mbar[:, 2, 4] = 0.0
-    Mbar[:, 2, 5] = t14
-    Mbar[:, 2, 6] = t13
-    Mbar[:, 3, 0] = t8
-    Mbar[:, 3, 1] = t15
-    Mbar[:, 3, 2] = 0.0
-    Mbar[:, 3, 3] = k[12] + t19
-    Mbar[:, 3, 4] = t20
-    Mbar[:, 3, 5] = 0.0
-    Mbar[:, 3, 6] = 0.0
-    Mbar[:, 4, 0] = t8
-    Mbar[:, 4, 1] = t15
-    Mbar[:, 4, 2] = 0.0
-    Mbar[:, 4, 3] = t20
-    Mbar[:, 4, 4] = t20
-    Mbar[:, 4, 5] = 0.0
-    Mbar[:, 4, 6] = 0.0
-    Mbar[:, 5, 0] = t11
-    Mbar[:, 5, 1] = t16
-    Mbar[:, 5, 2] = t14
-    Mbar[:, 5, 3] = 0.0
-    Mbar[:, 5, 4] = 0.0
-    Mbar[:, 5, 5] = k[14]*t2 + k[15]
-    Mbar[:, 5, 6] = t21
-    Mbar[:, 6, 0] = t12
-    Mbar[:, 6, 1] = t17
-    Mbar[:, 6, 2] = t13
-    Mbar[:, 6, 3] = 0.0
-    Mbar[:, 6, 4] = 0.0
-    Mbar[:, 6, 5] = t21
-    Mbar[:, 6, 6] = k[17]
-    return Mbar
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = sin(q[6])
+    t6 = t0*t2 + t1*t5
+    t7 = cos(t3)
+    t8 = -t0*t5 + t1*t2
+    t9 = t4*(k[6]*t0 + k[7]*t6)
+    t10 = k[9]*t8
+    t11 = k[8]*t1 + t10
+    t12 = t11*t7
+    t13 = t10*t7
+    t14 = k[9]*t6
+    t15 = k[8]*t0 + t14
+    t16 = t15*t7
+    t17 = t11*t4
+    t18 = t10*t4
+    t19 = k[0]*t0 + k[1]*t6
+    t20 = k[10]*(t19*t19) + k[11]*(t0*t0)
+    t21 = k[13] + t20
+    t22 = k[16]*t2 + k[17]
+    Mbar = np.zeros((7, 7, count))
+    Mbar[0, 0] = k[5]
+    Mbar[0, 3] = t9
+    Mbar[0, 4] = t9
+    Mbar[0, 5] = t12
+    Mbar[0, 6] = t13
+    Mbar[1, 1] = k[5]
+    Mbar[1, 3] = t16
+    Mbar[1, 4] = t16
+    Mbar[1, 5] = t17
+    Mbar[1, 6] = t18
+    Mbar[2, 2] = k[5]
+    Mbar[2, 5] = t15
+    Mbar[2, 6] = t14
+    Mbar[3, 0] = t9
+    Mbar[3, 1] = t16
+    Mbar[3, 3] = k[12] + t20
+    Mbar[3, 4] = t21
+    Mbar[4, 0] = t9
+    Mbar[4, 1] = t16
+    Mbar[4, 3] = t21
+    Mbar[4, 4] = t21
+    Mbar[5, 0] = t12
+    Mbar[5, 1] = t17
+    Mbar[5, 2] = t15
+    Mbar[5, 5] = k[14]*t2 + k[15]
+    Mbar[5, 6] = t22
+    Mbar[6, 0] = t13
+    Mbar[6, 1] = t18
+    Mbar[6, 2] = t14
+    Mbar[6, 5] = t22
+    Mbar[6, 6] = k[17]
+    return _batch_output(Mbar)
 
 
 def coriolis_matrix_bar(q, qdot, pp):
     """Joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
 
     Cbar: (7, 7) row-major
-    102 operations (37 add, 59 mul, 3 sin, 3 cos), 41 temporaries.
+    91 operations (26 add, 59 mul, 3 sin, 3 cos), 44 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -832,99 +836,105 @@ def coriolis_matrix_bar(q, qdot, pp):
     t0 = sin(q[5])
     t1 = sin(q[6])
     t2 = cos(q[5])
-    t3 = sin(q[3] + q[4])
-    t4 = cos(q[6])
-    t5 = t0*t4 + t1*t2
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t1 + t2*t4
-    t8 = k[7]*t7
-    t9 = t3*t8
-    t10 = t3*(k[6]*t2 + t8)
-    t11 = k[7]*t5
-    t12 = k[6]*t0 + t11
-    t13 = t12*t6
-    t14 = qdot[5]*t10 + qdot[6]*t9 + t13*(qdot[3] + qdot[4])
-    t15 = t11*t6
-    t16 = qdot[6]*t15
-    t17 = k[9]*t7
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = cos(q[6])
+    t6 = t0*t5 + t1*t2
+    t7 = cos(t3)
+    t8 = -t0*t1 + t2*t5
+    t9 = k[7]*t8
+    t10 = t4*t9
+    t11 = t4*(k[6]*t2 + t9)
+    t12 = k[7]*t6
+    t13 = k[6]*t0 + t12
+    t14 = t13*t7
+    t15 = qdot[3] + qdot[4]
+    t16 = qdot[5]*t11 + qdot[6]*t10 + t14*t15
+    t17 = t12*t7
     t18 = qdot[6]*t17
-    t19 = t12*t3
-    t20 = k[8]*t2 + t17
-    t21 = qdot[5]*t20
-    t22 = t19*(qdot[3] + qdot[4]) + t6*(t18 + t21)
-    t23 = t11*t3
-    t24 = qdot[6]*t23
-    t25 = t20*t6
-    t26 = t17*t6
-    t27 = k[0]*t0 + k[1]*t5
-    t28 = t0*t2
-    t29 = t27*(k[18]*t2 + k[19]*t7)
-    t30 = k[11]*t28 + k[20]*t29
-    t31 = qdot[5]*t30 + t18*t27
-    t32 = t30*(qdot[3] + qdot[4])
-    t33 = t17*t27
-    t34 = t33*(qdot[3] + qdot[4])
-    t35 = k[21]*t29 + k[22]*t28
-    t36 = t35*(qdot[3] + qdot[4])
-    t37 = k[23]*t1
-    t38 = qdot[6]*t37
-    t39 = t27*t8
-    t40 = t39*(qdot[3] + qdot[4])
+    t19 = k[9]*t8
+    t20 = qdot[6]*t19
+    t21 = t13*t4
+    t22 = k[8]*t2 + t19
+    t23 = qdot[5]*t22
+    t24 = t20 + t23
+    t25 = t15*t21 + t24*t7
+    t26 = t12*t4
+    t27 = qdot[6]*t26
+    t28 = t22*t7
+    t29 = t19*t7
+    t30 = k[0]*t0 + k[1]*t6
+    t31 = t0*t2
+    t32 = t30*(k[18]*t2 + k[19]*t8)
+    t33 = k[11]*t31 + k[20]*t32
+    t34 = qdot[5]*t33 + t20*t30
+    t35 = t15*t33
+    t36 = t19*t30
+    t37 = t15*t36
+    t38 = k[21]*t32 + k[22]*t31
+    t39 = t15*t38
+    t40 = k[23]*t1
+    t41 = qdot[6]*t40
+    t42 = t30*t9
+    t43 = t15*t42
     Cbar = np.zeros((7, 7))
     Cbar[0, 0] = 0.0
     Cbar[0, 1] = 0.0
     Cbar[0, 2] = 0.0
-    Cbar[0, 3] = t14
-    Cbar[0, 4] = t14
-    Cbar[0, 5] = qdot[5]*t13 + t10*(qdot[3] + qdot[4]) + t16
-    Cbar[0, 6] = qdot[5]*t15 + t16 + t9*(qdot[3] + qdot[4])
+    Cbar[0, 3] = t16
+    Cbar[0, 4] = t16
+    Cbar[0, 5] = qdot[5]*t14 + t11*t15 + t18
+    Cbar[0, 6] = qdot[5]*t17 + t10*t15 + t18
     Cbar[1, 0] = 0.0
     Cbar[1, 1] = 0.0
     Cbar[1, 2] = 0.0
-    Cbar[1, 3] = t22
-    Cbar[1, 4] = t22
-    Cbar[1, 5] = qdot[5]*t19 + t24 + t25*(qdot[3] + qdot[4])
-    Cbar[1, 6] = qdot[5]*t23 + t24 + t26*(qdot[3] + qdot[4])
+    Cbar[1, 3] = t25
+    Cbar[1, 4] = t25
+    Cbar[1, 5] = qdot[5]*t21 + t15*t28 + t27
+    Cbar[1, 6] = qdot[5]*t26 + t15*t29 + t27
     Cbar[2, 0] = 0.0
     Cbar[2, 1] = 0.0
     Cbar[2, 2] = 0.0
     Cbar[2, 3] = 0.0
     Cbar[2, 4] = 0.0
-    Cbar[2, 5] = t18 + t21
-    Cbar[2, 6] = qdot[5]*t17 + t18
+    Cbar[2, 5] = t24
+    Cbar[2, 6] = qdot[5]*t19 + t20
     Cbar[3, 0] = 0.0
     Cbar[3, 1] = 0.0
     Cbar[3, 2] = 0.0
-    Cbar[3, 3] = t31
-    Cbar[3, 4] = t31
-    Cbar[3, 5] = t32
-    Cbar[3, 6] = t34
+    Cbar[3, 3] = t34
+    Cbar[3, 4] = t34
+    Cbar[3, 5] = t35
+    Cbar[3, 6] = t37
     Cbar[4, 0] = 0.0
     Cbar[4, 1] = 0.0
     Cbar[4, 2] = 0.0
-    Cbar[4, 3] = t31
-    Cbar[4, 4] = t31
-    Cbar[4, 5] = t32
-    Cbar[4, 6] = t34
+    Cbar[4, 3] = t34
+    Cbar[4, 4] = t34
+    Cbar[4, 5] = t35
+    Cbar[4, 6] = t37
     Cbar[5, 0] = 0.0
     Cbar[5, 1] = 0.0
     Cbar[5, 2] = 0.0
-    Cbar[5, 3] = t36
-    Cbar[5, 4] = t36
-    Cbar[5, 5] = t38
-    Cbar[5, 6] = qdot[5]*t37 + t38
+    Cbar[5, 3] = t39
+    Cbar[5, 4] = t39
+    Cbar[5, 5] = t41
+    Cbar[5, 6] = qdot[5]*t40 + t41
     Cbar[6, 0] = 0.0
     Cbar[6, 1] = 0.0
     Cbar[6, 2] = 0.0
-    Cbar[6, 3] = t40
-    Cbar[6, 4] = t40
+    Cbar[6, 3] = t43
+    Cbar[6, 4] = t43
     Cbar[6, 5] = k[16]*qdot[5]*t1
     Cbar[6, 6] = 0.0
     return Cbar
 
 
 def _coriolis_matrix_bar_batch(q, qdot, pp):
-    """coriolis_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """coriolis_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
     count = q.shape[1]
@@ -933,102 +943,81 @@ def _coriolis_matrix_bar_batch(q, qdot, pp):
     t0 = sin(q[5])
     t1 = sin(q[6])
     t2 = cos(q[5])
-    t3 = sin(q[3] + q[4])
-    t4 = cos(q[6])
-    t5 = t0*t4 + t1*t2
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t1 + t2*t4
-    t8 = k[7]*t7
-    t9 = t3*t8
-    t10 = t3*(k[6]*t2 + t8)
-    t11 = k[7]*t5
-    t12 = k[6]*t0 + t11
-    t13 = t12*t6
-    t14 = qdot[5]*t10 + qdot[6]*t9 + t13*(qdot[3] + qdot[4])
-    t15 = t11*t6
-    t16 = qdot[6]*t15
-    t17 = k[9]*t7
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = cos(q[6])
+    t6 = t0*t5 + t1*t2
+    t7 = cos(t3)
+    t8 = -t0*t1 + t2*t5
+    t9 = k[7]*t8
+    t10 = t4*t9
+    t11 = t4*(k[6]*t2 + t9)
+    t12 = k[7]*t6
+    t13 = k[6]*t0 + t12
+    t14 = t13*t7
+    t15 = qdot[3] + qdot[4]
+    t16 = qdot[5]*t11 + qdot[6]*t10 + t14*t15
+    t17 = t12*t7
     t18 = qdot[6]*t17
-    t19 = t12*t3
-    t20 = k[8]*t2 + t17
-    t21 = qdot[5]*t20
-    t22 = t19*(qdot[3] + qdot[4]) + t6*(t18 + t21)
-    t23 = t11*t3
-    t24 = qdot[6]*t23
-    t25 = t20*t6
-    t26 = t17*t6
-    t27 = k[0]*t0 + k[1]*t5
-    t28 = t0*t2
-    t29 = t27*(k[18]*t2 + k[19]*t7)
-    t30 = k[11]*t28 + k[20]*t29
-    t31 = qdot[5]*t30 + t18*t27
-    t32 = t30*(qdot[3] + qdot[4])
-    t33 = t17*t27
-    t34 = t33*(qdot[3] + qdot[4])
-    t35 = k[21]*t29 + k[22]*t28
-    t36 = t35*(qdot[3] + qdot[4])
-    t37 = k[23]*t1
-    t38 = qdot[6]*t37
-    t39 = t27*t8
-    t40 = t39*(qdot[3] + qdot[4])
-    Cbar = np.zeros((count, 7, 7))
-    Cbar[:, 0, 0] = 0.0
-    Cbar[:, 0, 1] = 0.0
-    Cbar[:, 0, 2] = 0.0
-    Cbar[:, 0, 3] = t14
-    Cbar[:, 0, 4] = t14
-    Cbar[:, 0, 5] = qdot[5]*t13 + t10*(qdot[3] + qdot[4]) + t16
-    Cbar[:, 0, 6] = qdot[5]*t15 + t16 + t9*(qdot[3] + qdot[4])
-    Cbar[:, 1, 0] = 0.0
-    Cbar[:, 1, 1] = 0.0
-    Cbar[:, 1, 2] = 0.0
-    Cbar[:, 1, 3] = t22
-    Cbar[:, 1, 4] = t22
-    Cbar[:, 1, 5] = qdot[5]*t19 + t24 + t25*(qdot[3] + qdot[4])
-    Cbar[:, 1, 6] = qdot[5]*t23 + t24 + t26*(qdot[3] + qdot[4])
-    Cbar[:, 2, 0] = 0.0
-    Cbar[:, 2, 1] = 0.0
-    Cbar[:, 2, 2] = 0.0
-    Cbar[:, 2, 3] = 0.0
-    Cbar[:, 2, 4] = 0.0
-    Cbar[:, 2, 5] = t18 + t21
-    Cbar[:, 2, 6] = qdot[5]*t17 + t18
-    Cbar[:, 3, 0] = 0.0
-    Cbar[:, 3, 1] = 0.0
-    Cbar[:, 3, 2] = 0.0
-    Cbar[:, 3, 3] = t31
-    Cbar[:, 3, 4] = t31
-    Cbar[:, 3, 5] = t32
-    Cbar[:, 3, 6] = t34
-    Cbar[:, 4, 0] = 0.0
-    Cbar[:, 4, 1] = 0.0
-    Cbar[:, 4, 2] = 0.0
-    Cbar[:, 4, 3] = t31
-    Cbar[:, 4, 4] = t31
-    Cbar[:, 4, 5] = t32
-    Cbar[:, 4, 6] = t34
-    Cbar[:, 5, 0] = 0.0
-    Cbar[:, 5, 1] = 0.0
-    Cbar[:, 5, 2] = 0.0
-    Cbar[:, 5, 3] = t36
-    Cbar[:, 5, 4] = t36
-    Cbar[:, 5, 5] = t38
-    Cbar[:, 5, 6] = qdot[5]*t37 + t38
-    Cbar[:, 6, 0] = 0.0
-    Cbar[:, 6, 1] = 0.0
-    Cbar[:, 6, 2] = 0.0
-    Cbar[:, 6, 3] = t40
-    Cbar[:, 6, 4] = t40
-    Cbar[:, 6, 5] = k[16]*qdot[5]*t1
-    Cbar[:, 6, 6] = 0.0
-    return Cbar
+    t19 = k[9]*t8
+    t20 = qdot[6]*t19
+    t21 = t13*t4
+    t22 = k[8]*t2 + t19
+    t23 = qdot[5]*t22
+    t24 = t20 + t23
+    t25 = t15*t21 + t24*t7
+    t26 = t12*t4
+    t27 = qdot[6]*t26
+    t28 = t22*t7
+    t29 = t19*t7
+    t30 = k[0]*t0 + k[1]*t6
+    t31 = t0*t2
+    t32 = t30*(k[18]*t2 + k[19]*t8)
+    t33 = k[11]*t31 + k[20]*t32
+    t34 = qdot[5]*t33 + t20*t30
+    t35 = t15*t33
+    t36 = t19*t30
+    t37 = t15*t36
+    t38 = k[21]*t32 + k[22]*t31
+    t39 = t15*t38
+    t40 = k[23]*t1
+    t41 = qdot[6]*t40
+    t42 = t30*t9
+    t43 = t15*t42
+    Cbar = np.zeros((7, 7, count))
+    Cbar[0, 3] = t16
+    Cbar[0, 4] = t16
+    Cbar[0, 5] = qdot[5]*t14 + t11*t15 + t18
+    Cbar[0, 6] = qdot[5]*t17 + t10*t15 + t18
+    Cbar[1, 3] = t25
+    Cbar[1, 4] = t25
+    Cbar[1, 5] = qdot[5]*t21 + t15*t28 + t27
+    Cbar[1, 6] = qdot[5]*t26 + t15*t29 + t27
+    Cbar[2, 5] = t24
+    Cbar[2, 6] = qdot[5]*t19 + t20
+    Cbar[3, 3] = t34
+    Cbar[3, 4] = t34
+    Cbar[3, 5] = t35
+    Cbar[3, 6] = t37
+    Cbar[4, 3] = t34
+    Cbar[4, 4] = t34
+    Cbar[4, 5] = t35
+    Cbar[4, 6] = t37
+    Cbar[5, 3] = t39
+    Cbar[5, 4] = t39
+    Cbar[5, 5] = t41
+    Cbar[5, 6] = qdot[5]*t40 + t41
+    Cbar[6, 3] = t43
+    Cbar[6, 4] = t43
+    Cbar[6, 5] = k[16]*qdot[5]*t1
+    return _batch_output(Cbar)
 
 
 def coriolis_bar_qdot(q, qdot, pp):
     """Cbar(q, q_dot) q_dot (paper eq. 31).
 
     Cbar_qdot: (7,) Coriolis and centripetal forces
-    119 operations (42 add, 71 mul, 3 sin, 3 cos), 43 temporaries.
+    106 operations (32 add, 68 mul, 3 sin, 3 cos), 50 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -1038,59 +1027,69 @@ def coriolis_bar_qdot(q, qdot, pp):
     t0 = sin(q[5])
     t1 = sin(q[6])
     t2 = cos(q[5])
-    t3 = sin(q[3] + q[4])
-    t4 = cos(q[6])
-    t5 = t0*t4 + t1*t2
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t1 + t2*t4
-    t8 = qdot[3]*t3
-    t9 = k[24]*t7
-    t10 = qdot[6]*t9
-    t11 = qdot[4]*t3
-    t12 = qdot[5]*qdot[6]
-    t13 = k[24]*t12*t5
-    t14 = (qdot[6]*qdot[6])
-    t15 = k[7]*t5
-    t16 = t14*t15
-    t17 = (qdot[3]*qdot[3])
-    t18 = k[6]*t0 + t15
-    t19 = t18*t6
-    t20 = (qdot[4]*qdot[4])
-    t21 = (qdot[5]*qdot[5])
-    t22 = k[7]*t7
-    t23 = 2.0*qdot[5]
-    t24 = t23*(k[6]*t2 + t22)
-    t25 = qdot[3]*qdot[4]
-    t26 = 2.0*t25
-    t27 = qdot[3]*t6
-    t28 = k[25]*t7
-    t29 = qdot[6]*t28
-    t30 = qdot[4]*t6
-    t31 = t18*t3
-    t32 = k[9]*t7
-    t33 = k[8]*t2 + t32
-    t34 = t23*t33
-    t35 = k[0]*t0 + k[1]*t5
-    t36 = t29*t35
-    t37 = t0*t2
-    t38 = t35*(k[18]*t2 + k[19]*t7)
-    t39 = qdot[5]*(k[10]*t38 + k[26]*t37)
-    t40 = t36*(qdot[3] + qdot[4]) + t39*(qdot[3] + qdot[4])
-    t41 = k[21]*t38 + k[22]*t37
-    t42 = t22*t35
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = cos(q[6])
+    t6 = t0*t5 + t1*t2
+    t7 = cos(t3)
+    t8 = -t0*t1 + t2*t5
+    t9 = qdot[3]*t4
+    t10 = k[24]*t8
+    t11 = qdot[6]*t10
+    t12 = qdot[4]*t4
+    t13 = qdot[5]*qdot[6]
+    t14 = k[24]*t13*t6
+    t15 = (qdot[6]*qdot[6])
+    t16 = k[7]*t6
+    t17 = t15*t16
+    t18 = (qdot[3]*qdot[3])
+    t19 = k[6]*t0 + t16
+    t20 = t19*t7
+    t21 = (qdot[4]*qdot[4])
+    t22 = (qdot[5]*qdot[5])
+    t23 = k[7]*t8
+    t24 = 2.0*qdot[5]
+    t25 = t24*(k[6]*t2 + t23)
+    t26 = qdot[3]*qdot[4]
+    t27 = 2.0*t26
+    t28 = qdot[3]*t7
+    t29 = k[25]*t8
+    t30 = qdot[6]*t29
+    t31 = qdot[4]*t7
+    t32 = t19*t4
+    t33 = k[9]*t8
+    t34 = k[8]*t2 + t33
+    t35 = t24*t34
+    t36 = k[0]*t0 + k[1]*t6
+    t37 = t30*t36
+    t38 = t0*t2
+    t39 = t36*(k[18]*t2 + k[19]*t8)
+    t40 = qdot[5]*(k[10]*t39 + k[26]*t38)
+    t41 = qdot[3] + qdot[4]
+    t42 = t41*(t37 + t40)
+    t43 = k[21]*t39 + k[22]*t38
+    t44 = t23*t36
+    t45 = t11 + t25
+    t46 = t14 + t17
+    t47 = t18 + t21
+    t48 = t22 + t27 + t47
+    t49 = t30 + t35
     Cbar_qdot = np.zeros(7)
-    Cbar_qdot[0] = t11*(t10 + t24) + t19*(t17 + t20 + t21 + t26) + t6*(t13 + t16) + t8*(t10 + t24)
-    Cbar_qdot[1] = t27*(t29 + t34) + t3*(t13 + t16) + t30*(t29 + t34) + t31*(t17 + t20 + t21 + t26)
-    Cbar_qdot[2] = t12*t28 + t14*t32 + t21*t33
-    Cbar_qdot[3] = t40
-    Cbar_qdot[4] = t40
-    Cbar_qdot[5] = t1*(k[23]*t14 + k[29]*t12) + t25*(k[27]*t38 + k[28]*t37) + t41*(t17 + t20)
-    Cbar_qdot[6] = k[16]*t1*t21 + t25*t35*t9 + t42*(t17 + t20)
+    Cbar_qdot[0] = t20*t48 + t45*(t12 + t9) + t46*t7
+    Cbar_qdot[1] = t32*t48 + t4*t46 + t49*(t28 + t31)
+    Cbar_qdot[2] = t13*t29 + t15*t33 + t22*t34
+    Cbar_qdot[3] = t42
+    Cbar_qdot[4] = t42
+    Cbar_qdot[5] = t1*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t38) + t43*t47
+    Cbar_qdot[6] = k[16]*t1*t22 + t10*t26*t36 + t44*t47
     return Cbar_qdot
 
 
 def _coriolis_bar_qdot_batch(q, qdot, pp):
-    """coriolis_bar_qdot at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """coriolis_bar_qdot at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
     count = q.shape[1]
@@ -1099,55 +1098,62 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t0 = sin(q[5])
     t1 = sin(q[6])
     t2 = cos(q[5])
-    t3 = sin(q[3] + q[4])
-    t4 = cos(q[6])
-    t5 = t0*t4 + t1*t2
-    t6 = cos(q[3] + q[4])
-    t7 = -t0*t1 + t2*t4
-    t8 = qdot[3]*t3
-    t9 = k[24]*t7
-    t10 = qdot[6]*t9
-    t11 = qdot[4]*t3
-    t12 = qdot[5]*qdot[6]
-    t13 = k[24]*t12*t5
-    t14 = (qdot[6]*qdot[6])
-    t15 = k[7]*t5
-    t16 = t14*t15
-    t17 = (qdot[3]*qdot[3])
-    t18 = k[6]*t0 + t15
-    t19 = t18*t6
-    t20 = (qdot[4]*qdot[4])
-    t21 = (qdot[5]*qdot[5])
-    t22 = k[7]*t7
-    t23 = 2.0*qdot[5]
-    t24 = t23*(k[6]*t2 + t22)
-    t25 = qdot[3]*qdot[4]
-    t26 = 2.0*t25
-    t27 = qdot[3]*t6
-    t28 = k[25]*t7
-    t29 = qdot[6]*t28
-    t30 = qdot[4]*t6
-    t31 = t18*t3
-    t32 = k[9]*t7
-    t33 = k[8]*t2 + t32
-    t34 = t23*t33
-    t35 = k[0]*t0 + k[1]*t5
-    t36 = t29*t35
-    t37 = t0*t2
-    t38 = t35*(k[18]*t2 + k[19]*t7)
-    t39 = qdot[5]*(k[10]*t38 + k[26]*t37)
-    t40 = t36*(qdot[3] + qdot[4]) + t39*(qdot[3] + qdot[4])
-    t41 = k[21]*t38 + k[22]*t37
-    t42 = t22*t35
-    Cbar_qdot = np.zeros((count, 7))
-    Cbar_qdot[:, 0] = t11*(t10 + t24) + t19*(t17 + t20 + t21 + t26) + t6*(t13 + t16) + t8*(t10 + t24)
-    Cbar_qdot[:, 1] = t27*(t29 + t34) + t3*(t13 + t16) + t30*(t29 + t34) + t31*(t17 + t20 + t21 + t26)
-    Cbar_qdot[:, 2] = t12*t28 + t14*t32 + t21*t33
-    Cbar_qdot[:, 3] = t40
-    Cbar_qdot[:, 4] = t40
-    Cbar_qdot[:, 5] = t1*(k[23]*t14 + k[29]*t12) + t25*(k[27]*t38 + k[28]*t37) + t41*(t17 + t20)
-    Cbar_qdot[:, 6] = k[16]*t1*t21 + t25*t35*t9 + t42*(t17 + t20)
-    return Cbar_qdot
+    t3 = q[3] + q[4]
+    t4 = sin(t3)
+    t5 = cos(q[6])
+    t6 = t0*t5 + t1*t2
+    t7 = cos(t3)
+    t8 = -t0*t1 + t2*t5
+    t9 = qdot[3]*t4
+    t10 = k[24]*t8
+    t11 = qdot[6]*t10
+    t12 = qdot[4]*t4
+    t13 = qdot[5]*qdot[6]
+    t14 = k[24]*t13*t6
+    t15 = (qdot[6]*qdot[6])
+    t16 = k[7]*t6
+    t17 = t15*t16
+    t18 = (qdot[3]*qdot[3])
+    t19 = k[6]*t0 + t16
+    t20 = t19*t7
+    t21 = (qdot[4]*qdot[4])
+    t22 = (qdot[5]*qdot[5])
+    t23 = k[7]*t8
+    t24 = 2.0*qdot[5]
+    t25 = t24*(k[6]*t2 + t23)
+    t26 = qdot[3]*qdot[4]
+    t27 = 2.0*t26
+    t28 = qdot[3]*t7
+    t29 = k[25]*t8
+    t30 = qdot[6]*t29
+    t31 = qdot[4]*t7
+    t32 = t19*t4
+    t33 = k[9]*t8
+    t34 = k[8]*t2 + t33
+    t35 = t24*t34
+    t36 = k[0]*t0 + k[1]*t6
+    t37 = t30*t36
+    t38 = t0*t2
+    t39 = t36*(k[18]*t2 + k[19]*t8)
+    t40 = qdot[5]*(k[10]*t39 + k[26]*t38)
+    t41 = qdot[3] + qdot[4]
+    t42 = t41*(t37 + t40)
+    t43 = k[21]*t39 + k[22]*t38
+    t44 = t23*t36
+    t45 = t11 + t25
+    t46 = t14 + t17
+    t47 = t18 + t21
+    t48 = t22 + t27 + t47
+    t49 = t30 + t35
+    Cbar_qdot = np.zeros((7, count))
+    Cbar_qdot[0] = t20*t48 + t45*(t12 + t9) + t46*t7
+    Cbar_qdot[1] = t32*t48 + t4*t46 + t49*(t28 + t31)
+    Cbar_qdot[2] = t13*t29 + t15*t33 + t22*t34
+    Cbar_qdot[3] = t42
+    Cbar_qdot[4] = t42
+    Cbar_qdot[5] = t1*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t38) + t43*t47
+    Cbar_qdot[6] = k[16]*t1*t22 + t10*t26*t36 + t44*t47
+    return _batch_output(Cbar_qdot)
 
 
 def gravity_bar(q, pp):
@@ -1172,7 +1178,10 @@ def gravity_bar(q, pp):
 
 
 def _gravity_bar_batch(q, pp):
-    """gravity_bar at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """gravity_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -1180,11 +1189,11 @@ def _gravity_bar_batch(q, pp):
     t0 = sin(q[5])
     t1 = sin(q[5] + q[6])
     t2 = k[32]*t1
-    gbar = np.zeros((count, 7))
-    gbar[:, 2] = k[30]
-    gbar[:, 5] = k[31]*t0 + t2
-    gbar[:, 6] = t2
-    return gbar
+    gbar = np.zeros((7, count))
+    gbar[2] = k[30]
+    gbar[5] = k[31]*t0 + t2
+    gbar[6] = t2
+    return _batch_output(gbar)
 
 
 def mass_matrix(q, pp):
@@ -1274,7 +1283,10 @@ def mass_matrix(q, pp):
 
 
 def _mass_matrix_batch(q, pp):
-    """mass_matrix at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """mass_matrix at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
@@ -1301,64 +1313,46 @@ def _mass_matrix_batch(q, pp):
     t19 = k[10]*(t18*t18) + k[11]*(t1*t1)
     t20 = k[13] + t19
     t21 = k[16]*t4 + k[17]
-    M = np.zeros((count, 7, 7))
-    M[:, 0, 0] = k[33]
-    M[:, 0, 1] = 0.0
-    M[:, 0, 2] = 0.0
-    M[:, 0, 3] = t9
-    M[:, 0, 4] = t9
-    M[:, 0, 5] = k[34]*t11
-    M[:, 0, 6] = k[35]*t12
-    M[:, 1, 0] = 0.0
-    M[:, 1, 1] = k[36]
-    M[:, 1, 2] = 0.0
-    M[:, 1, 3] = t15
-    M[:, 1, 4] = t15
-    M[:, 1, 5] = k[37]*t16
-    M[:, 1, 6] = k[38]*t17
-    M[:, 2, 0] = 0.0
-    M[:, 2, 1] = 0.0
-    M[:, 2, 2] = k[39]
-    M[:, 2, 3] = 0.0
-    M[:, 2, 4] = 0.0
-    M[:, 2, 5] = k[40]*t13
-    M[:, 2, 6] = k[41]*t6
-    M[:, 3, 0] = k[42]*t8
-    M[:, 3, 1] = k[42]*t14
-    M[:, 3, 2] = 0.0
-    M[:, 3, 3] = k[42]*(k[43] + t19)
-    M[:, 3, 4] = k[42]*t20
-    M[:, 3, 5] = 0.0
-    M[:, 3, 6] = 0.0
-    M[:, 4, 0] = k[44]*t8
-    M[:, 4, 1] = k[44]*t14
-    M[:, 4, 2] = 0.0
-    M[:, 4, 3] = k[44]*t20
-    M[:, 4, 4] = k[44]*(k[45] + t19)
-    M[:, 4, 5] = 0.0
-    M[:, 4, 6] = 0.0
-    M[:, 5, 0] = k[46]*t11
-    M[:, 5, 1] = k[46]*t16
-    M[:, 5, 2] = k[46]*t13
-    M[:, 5, 3] = 0.0
-    M[:, 5, 4] = 0.0
-    M[:, 5, 5] = k[46]*(k[14]*t4 + k[47])
-    M[:, 5, 6] = k[46]*t21
-    M[:, 6, 0] = k[48]*t12
-    M[:, 6, 1] = k[48]*t17
-    M[:, 6, 2] = k[48]*t6
-    M[:, 6, 3] = 0.0
-    M[:, 6, 4] = 0.0
-    M[:, 6, 5] = k[49]*t21
-    M[:, 6, 6] = k[50]
-    return M
+    M = np.zeros((7, 7, count))
+    M[0, 0] = k[33]
+    M[0, 3] = t9
+    M[0, 4] = t9
+    M[0, 5] = k[34]*t11
+    M[0, 6] = k[35]*t12
+    M[1, 1] = k[36]
+    M[1, 3] = t15
+    M[1, 4] = t15
+    M[1, 5] = k[37]*t16
+    M[1, 6] = k[38]*t17
+    M[2, 2] = k[39]
+    M[2, 5] = k[40]*t13
+    M[2, 6] = k[41]*t6
+    M[3, 0] = k[42]*t8
+    M[3, 1] = k[42]*t14
+    M[3, 3] = k[42]*(k[43] + t19)
+    M[3, 4] = k[42]*t20
+    M[4, 0] = k[44]*t8
+    M[4, 1] = k[44]*t14
+    M[4, 3] = k[44]*t20
+    M[4, 4] = k[44]*(k[45] + t19)
+    M[5, 0] = k[46]*t11
+    M[5, 1] = k[46]*t16
+    M[5, 2] = k[46]*t13
+    M[5, 5] = k[46]*(k[14]*t4 + k[47])
+    M[5, 6] = k[46]*t21
+    M[6, 0] = k[48]*t12
+    M[6, 1] = k[48]*t17
+    M[6, 2] = k[48]*t6
+    M[6, 5] = k[49]*t21
+    M[6, 6] = k[50]
+    return _batch_output(M)
 
 
 def coriolis_matrix(q, mu, pp):
     """Reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
 
     C: (7, 7) row-major
-    144 operations (39 add, 99 mul, 3 sin, 3 cos), 46 temporaries.
+    136 operations (31 add, 99 mul, 3 sin, 3 cos), 48 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -1379,93 +1373,98 @@ def coriolis_matrix(q, mu, pp):
     t11 = k[7]*t6
     t12 = k[6]*t1 + t11
     t13 = t12*t3
-    t14 = k[34]*(mu[5]*t10 + mu[6]*t9 + t13*(mu[3] + mu[4]))
-    t15 = t11*t3
-    t16 = mu[6]*t15
-    t17 = k[9]*t7
-    t18 = mu[6]*t17
-    t19 = t0*t12
-    t20 = mu[3]*t19
-    t21 = k[8]*t4 + t17
-    t22 = mu[5]*t21
-    t23 = k[37]*(mu[4]*t19 + t20 + t3*(t18 + t22))
-    t24 = t0*t11
-    t25 = mu[6]*t24
-    t26 = t21*t3
-    t27 = mu[3]*t26
-    t28 = t17*t3
-    t29 = mu[3]*t3
-    t30 = t29*(k[8]*t1 + k[9]*t6)
-    t31 = k[0]*t1 + k[1]*t6
-    t32 = t1*t4
-    t33 = t31*(k[18]*t4 + k[19]*t7)
-    t34 = k[11]*t32 + k[20]*t33
-    t35 = mu[5]*t34 + t18*t31
-    t36 = t34*(mu[3] + mu[4])
-    t37 = t17*t31
-    t38 = t37*(mu[3] + mu[4])
-    t39 = mu[3]*t0
-    t40 = k[21]*t33 + k[22]*t32
-    t41 = k[46]*t40*(mu[3] + mu[4])
-    t42 = k[23]*t2
-    t43 = mu[6]*t42
-    t44 = t31*t8
-    t45 = k[49]*t44*(mu[3] + mu[4])
+    t14 = mu[3] + mu[4]
+    t15 = k[34]*(mu[5]*t10 + mu[6]*t9 + t13*t14)
+    t16 = t11*t3
+    t17 = mu[6]*t16
+    t18 = k[9]*t7
+    t19 = mu[6]*t18
+    t20 = t0*t12
+    t21 = mu[3]*t20
+    t22 = k[8]*t4 + t18
+    t23 = mu[5]*t22
+    t24 = t19 + t23
+    t25 = k[37]*(mu[4]*t20 + t21 + t24*t3)
+    t26 = t0*t11
+    t27 = mu[6]*t26
+    t28 = t22*t3
+    t29 = mu[3]*t28
+    t30 = t18*t3
+    t31 = mu[3]*t3
+    t32 = t31*(k[8]*t1 + k[9]*t6)
+    t33 = k[0]*t1 + k[1]*t6
+    t34 = t1*t4
+    t35 = t33*(k[18]*t4 + k[19]*t7)
+    t36 = k[11]*t34 + k[20]*t35
+    t37 = mu[5]*t36 + t19*t33
+    t38 = t14*t36
+    t39 = t18*t33
+    t40 = t14*t39
+    t41 = mu[3]*t0
+    t42 = k[21]*t35 + k[22]*t34
+    t43 = k[46]*t14*t42
+    t44 = k[23]*t2
+    t45 = mu[6]*t44
+    t46 = t33*t8
+    t47 = k[49]*t14*t46
     C = np.zeros((7, 7))
     C[0, 0] = k[51]
     C[0, 1] = k[52]*mu[3]
     C[0, 2] = 0.0
-    C[0, 3] = t14
-    C[0, 4] = t14
-    C[0, 5] = k[34]*(mu[5]*t13 + t10*(mu[3] + mu[4]) + t16)
-    C[0, 6] = k[34]*(mu[5]*t15 + t16 + t9*(mu[3] + mu[4]))
+    C[0, 3] = t15
+    C[0, 4] = t15
+    C[0, 5] = k[34]*(mu[5]*t13 + t10*t14 + t17)
+    C[0, 6] = k[34]*(mu[5]*t16 + t14*t9 + t17)
     C[1, 0] = k[53]*mu[3]
     C[1, 1] = k[54]
     C[1, 2] = 0.0
-    C[1, 3] = t23
-    C[1, 4] = t23
-    C[1, 5] = k[37]*(mu[4]*t26 + mu[5]*t19 + t25 + t27)
-    C[1, 6] = k[37]*(mu[5]*t24 + t25 + t28*(mu[3] + mu[4]))
+    C[1, 3] = t25
+    C[1, 4] = t25
+    C[1, 5] = k[37]*(mu[4]*t28 + mu[5]*t20 + t27 + t29)
+    C[1, 6] = k[37]*(mu[5]*t26 + t14*t30 + t27)
     C[2, 0] = 0.0
     C[2, 1] = 0.0
     C[2, 2] = k[55]
     C[2, 3] = 0.0
     C[2, 4] = 0.0
-    C[2, 5] = k[40]*(t18 + t22)
-    C[2, 6] = k[40]*(mu[5]*t17 + t18)
-    C[3, 0] = k[42]*t30
-    C[3, 1] = k[56]*t20
+    C[2, 5] = k[40]*t24
+    C[2, 6] = k[40]*(mu[5]*t18 + t19)
+    C[3, 0] = k[42]*t32
+    C[3, 1] = k[56]*t21
     C[3, 2] = 0.0
-    C[3, 3] = k[42]*(k[57] + t35)
-    C[3, 4] = k[42]*t35
-    C[3, 5] = k[42]*t36
-    C[3, 6] = k[42]*t38
-    C[4, 0] = k[44]*t30
-    C[4, 1] = k[58]*t20
+    C[3, 3] = k[42]*(k[57] + t37)
+    C[3, 4] = k[42]*t37
+    C[3, 5] = k[42]*t38
+    C[3, 6] = k[42]*t40
+    C[4, 0] = k[44]*t32
+    C[4, 1] = k[58]*t21
     C[4, 2] = 0.0
-    C[4, 3] = k[44]*t35
-    C[4, 4] = k[44]*(k[59] + t35)
-    C[4, 5] = k[44]*t36
-    C[4, 6] = k[44]*t38
-    C[5, 0] = k[46]*t21*t39
-    C[5, 1] = k[60]*t27
+    C[4, 3] = k[44]*t37
+    C[4, 4] = k[44]*(k[59] + t37)
+    C[4, 5] = k[44]*t38
+    C[4, 6] = k[44]*t40
+    C[5, 0] = k[46]*t22*t41
+    C[5, 1] = k[60]*t29
     C[5, 2] = 0.0
-    C[5, 3] = t41
-    C[5, 4] = t41
-    C[5, 5] = k[46]*(k[61] + t43)
-    C[5, 6] = k[46]*(mu[5]*t42 + t43)
-    C[6, 0] = k[48]*t39*t7
-    C[6, 1] = k[62]*t29*t7
+    C[5, 3] = t43
+    C[5, 4] = t43
+    C[5, 5] = k[46]*(k[61] + t45)
+    C[5, 6] = k[46]*(mu[5]*t44 + t45)
+    C[6, 0] = k[48]*t41*t7
+    C[6, 1] = k[62]*t31*t7
     C[6, 2] = 0.0
-    C[6, 3] = t45
-    C[6, 4] = t45
+    C[6, 3] = t47
+    C[6, 4] = t47
     C[6, 5] = k[63]*mu[5]*t2
     C[6, 6] = k[64]
     return C
 
 
 def _coriolis_matrix_batch(q, mu, pp):
-    """coriolis_matrix at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """coriolis_matrix at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -1485,96 +1484,88 @@ def _coriolis_matrix_batch(q, mu, pp):
     t11 = k[7]*t6
     t12 = k[6]*t1 + t11
     t13 = t12*t3
-    t14 = k[34]*(mu[5]*t10 + mu[6]*t9 + t13*(mu[3] + mu[4]))
-    t15 = t11*t3
-    t16 = mu[6]*t15
-    t17 = k[9]*t7
-    t18 = mu[6]*t17
-    t19 = t0*t12
-    t20 = mu[3]*t19
-    t21 = k[8]*t4 + t17
-    t22 = mu[5]*t21
-    t23 = k[37]*(mu[4]*t19 + t20 + t3*(t18 + t22))
-    t24 = t0*t11
-    t25 = mu[6]*t24
-    t26 = t21*t3
-    t27 = mu[3]*t26
-    t28 = t17*t3
-    t29 = mu[3]*t3
-    t30 = t29*(k[8]*t1 + k[9]*t6)
-    t31 = k[0]*t1 + k[1]*t6
-    t32 = t1*t4
-    t33 = t31*(k[18]*t4 + k[19]*t7)
-    t34 = k[11]*t32 + k[20]*t33
-    t35 = mu[5]*t34 + t18*t31
-    t36 = t34*(mu[3] + mu[4])
-    t37 = t17*t31
-    t38 = t37*(mu[3] + mu[4])
-    t39 = mu[3]*t0
-    t40 = k[21]*t33 + k[22]*t32
-    t41 = k[46]*t40*(mu[3] + mu[4])
-    t42 = k[23]*t2
-    t43 = mu[6]*t42
-    t44 = t31*t8
-    t45 = k[49]*t44*(mu[3] + mu[4])
-    C = np.zeros((count, 7, 7))
-    C[:, 0, 0] = k[51]
-    C[:, 0, 1] = k[52]*mu[3]
-    C[:, 0, 2] = 0.0
-    C[:, 0, 3] = t14
-    C[:, 0, 4] = t14
-    C[:, 0, 5] = k[34]*(mu[5]*t13 + t10*(mu[3] + mu[4]) + t16)
-    C[:, 0, 6] = k[34]*(mu[5]*t15 + t16 + t9*(mu[3] + mu[4]))
-    C[:, 1, 0] = k[53]*mu[3]
-    C[:, 1, 1] = k[54]
-    C[:, 1, 2] = 0.0
-    C[:, 1, 3] = t23
-    C[:, 1, 4] = t23
-    C[:, 1, 5] = k[37]*(mu[4]*t26 + mu[5]*t19 + t25 + t27)
-    C[:, 1, 6] = k[37]*(mu[5]*t24 + t25 + t28*(mu[3] + mu[4]))
-    C[:, 2, 0] = 0.0
-    C[:, 2, 1] = 0.0
-    C[:, 2, 2] = k[55]
-    C[:, 2, 3] = 0.0
-    C[:, 2, 4] = 0.0
-    C[:, 2, 5] = k[40]*(t18 + t22)
-    C[:, 2, 6] = k[40]*(mu[5]*t17 + t18)
-    C[:, 3, 0] = k[42]*t30
-    C[:, 3, 1] = k[56]*t20
-    C[:, 3, 2] = 0.0
-    C[:, 3, 3] = k[42]*(k[57] + t35)
-    C[:, 3, 4] = k[42]*t35
-    C[:, 3, 5] = k[42]*t36
-    C[:, 3, 6] = k[42]*t38
-    C[:, 4, 0] = k[44]*t30
-    C[:, 4, 1] = k[58]*t20
-    C[:, 4, 2] = 0.0
-    C[:, 4, 3] = k[44]*t35
-    C[:, 4, 4] = k[44]*(k[59] + t35)
-    C[:, 4, 5] = k[44]*t36
-    C[:, 4, 6] = k[44]*t38
-    C[:, 5, 0] = k[46]*t21*t39
-    C[:, 5, 1] = k[60]*t27
-    C[:, 5, 2] = 0.0
-    C[:, 5, 3] = t41
-    C[:, 5, 4] = t41
-    C[:, 5, 5] = k[46]*(k[61] + t43)
-    C[:, 5, 6] = k[46]*(mu[5]*t42 + t43)
-    C[:, 6, 0] = k[48]*t39*t7
-    C[:, 6, 1] = k[62]*t29*t7
-    C[:, 6, 2] = 0.0
-    C[:, 6, 3] = t45
-    C[:, 6, 4] = t45
-    C[:, 6, 5] = k[63]*mu[5]*t2
-    C[:, 6, 6] = k[64]
-    return C
+    t14 = mu[3] + mu[4]
+    t15 = k[34]*(mu[5]*t10 + mu[6]*t9 + t13*t14)
+    t16 = t11*t3
+    t17 = mu[6]*t16
+    t18 = k[9]*t7
+    t19 = mu[6]*t18
+    t20 = t0*t12
+    t21 = mu[3]*t20
+    t22 = k[8]*t4 + t18
+    t23 = mu[5]*t22
+    t24 = t19 + t23
+    t25 = k[37]*(mu[4]*t20 + t21 + t24*t3)
+    t26 = t0*t11
+    t27 = mu[6]*t26
+    t28 = t22*t3
+    t29 = mu[3]*t28
+    t30 = t18*t3
+    t31 = mu[3]*t3
+    t32 = t31*(k[8]*t1 + k[9]*t6)
+    t33 = k[0]*t1 + k[1]*t6
+    t34 = t1*t4
+    t35 = t33*(k[18]*t4 + k[19]*t7)
+    t36 = k[11]*t34 + k[20]*t35
+    t37 = mu[5]*t36 + t19*t33
+    t38 = t14*t36
+    t39 = t18*t33
+    t40 = t14*t39
+    t41 = mu[3]*t0
+    t42 = k[21]*t35 + k[22]*t34
+    t43 = k[46]*t14*t42
+    t44 = k[23]*t2
+    t45 = mu[6]*t44
+    t46 = t33*t8
+    t47 = k[49]*t14*t46
+    C = np.zeros((7, 7, count))
+    C[0, 0] = k[51]
+    C[0, 1] = k[52]*mu[3]
+    C[0, 3] = t15
+    C[0, 4] = t15
+    C[0, 5] = k[34]*(mu[5]*t13 + t10*t14 + t17)
+    C[0, 6] = k[34]*(mu[5]*t16 + t14*t9 + t17)
+    C[1, 0] = k[53]*mu[3]
+    C[1, 1] = k[54]
+    C[1, 3] = t25
+    C[1, 4] = t25
+    C[1, 5] = k[37]*(mu[4]*t28 + mu[5]*t20 + t27 + t29)
+    C[1, 6] = k[37]*(mu[5]*t26 + t14*t30 + t27)
+    C[2, 2] = k[55]
+    C[2, 5] = k[40]*t24
+    C[2, 6] = k[40]*(mu[5]*t18 + t19)
+    C[3, 0] = k[42]*t32
+    C[3, 1] = k[56]*t21
+    C[3, 3] = k[42]*(k[57] + t37)
+    C[3, 4] = k[42]*t37
+    C[3, 5] = k[42]*t38
+    C[3, 6] = k[42]*t40
+    C[4, 0] = k[44]*t32
+    C[4, 1] = k[58]*t21
+    C[4, 3] = k[44]*t37
+    C[4, 4] = k[44]*(k[59] + t37)
+    C[4, 5] = k[44]*t38
+    C[4, 6] = k[44]*t40
+    C[5, 0] = k[46]*t22*t41
+    C[5, 1] = k[60]*t29
+    C[5, 3] = t43
+    C[5, 4] = t43
+    C[5, 5] = k[46]*(k[61] + t45)
+    C[5, 6] = k[46]*(mu[5]*t44 + t45)
+    C[6, 0] = k[48]*t41*t7
+    C[6, 1] = k[62]*t31*t7
+    C[6, 3] = t47
+    C[6, 4] = t47
+    C[6, 5] = k[63]*mu[5]*t2
+    C[6, 6] = k[64]
+    return _batch_output(C)
 
 
 def coriolis_mu(q, mu, pp):
     """C(q, mu) mu (paper eq. 49).
 
     C_mu: (7,) velocity-dependent terms
-    162 operations (56 add, 100 mul, 3 sin, 3 cos), 46 temporaries.
+    149 operations (46 add, 97 mul, 3 sin, 3 cos), 51 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -1623,26 +1614,32 @@ def coriolis_mu(q, mu, pp):
     t39 = t38*(k[18]*t4 + k[19]*t7)
     t40 = mu[5]*(k[10]*t39 + k[26]*t37)
     t41 = t30*t38
-    t42 = t28*t3*(k[8]*t1 + k[9]*t6) - t32*t8 + t40*(mu[3] + mu[4]) + t41*(mu[3] + mu[4])
-    t43 = t0*t28
-    t44 = k[21]*t39 + k[22]*t37
-    t45 = t23*t38
+    t42 = mu[3] + mu[4]
+    t43 = t28*t3*(k[8]*t1 + k[9]*t6) - t32*t8 + t42*(t40 + t41)
+    t44 = t0*t28
+    t45 = k[21]*t39 + k[22]*t37
+    t46 = t23*t38
+    t47 = t11 + t25
+    t48 = t14 + t17
+    t49 = t18 + t21
+    t50 = t22 + t27 + t49
     C_mu = np.zeros(7)
-    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t8 + t12*(t11 + t25) + t20*(t18 + t21 + t22 + t27)
-         + t3*(t14 + t17) + t9*(t11 + t25)))
-    C_mu[1] = (k[37]*(k[5]*t28 + k[67]*mu[1] + t0*(t14 + t17) + t31*(mu[3] + mu[4])
-         + t32*(t18 + t21 + t22 + t27) + t36*(mu[3] + mu[4])))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t20*t50 + t3*t48 + t47*(t12 + t9))
+    C_mu[1] = k[37]*(k[5]*t28 + k[67]*mu[1] + t0*t48 + t32*t50 + t42*(t31 + t36))
     C_mu[2] = k[40]*(k[68]*mu[2] + t13*t29 + t15*t33 + t22*t34)
-    C_mu[3] = k[42]*(k[57]*mu[3] + t42)
-    C_mu[4] = k[44]*(k[59]*mu[4] + t42)
-    C_mu[5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t37) + t34*t43
-         - t35*t8 + t44*(t18 + t21)))
-    C_mu[6] = k[49]*(k[16]*t2*t22 + k[69]*mu[6] + t10*t26*t38 + t23*t3*t8 + t33*t43 + t45*(t18 + t21))
+    C_mu[3] = k[42]*(k[57]*mu[3] + t43)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t43)
+    C_mu[5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t37) + t34*t44
+         - t35*t8 + t45*t49))
+    C_mu[6] = k[49]*(k[16]*t2*t22 + k[69]*mu[6] + t10*t26*t38 + t23*t3*t8 + t33*t44 + t46*t49)
     return C_mu
 
 
 def _coriolis_mu_batch(q, mu, pp):
-    """coriolis_mu at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """coriolis_mu at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -1690,22 +1687,25 @@ def _coriolis_mu_batch(q, mu, pp):
     t39 = t38*(k[18]*t4 + k[19]*t7)
     t40 = mu[5]*(k[10]*t39 + k[26]*t37)
     t41 = t30*t38
-    t42 = t28*t3*(k[8]*t1 + k[9]*t6) - t32*t8 + t40*(mu[3] + mu[4]) + t41*(mu[3] + mu[4])
-    t43 = t0*t28
-    t44 = k[21]*t39 + k[22]*t37
-    t45 = t23*t38
-    C_mu = np.zeros((count, 7))
-    C_mu[:, 0] = (k[34]*(k[65]*mu[0] + k[66]*t8 + t12*(t11 + t25) + t20*(t18 + t21 + t22 + t27)
-         + t3*(t14 + t17) + t9*(t11 + t25)))
-    C_mu[:, 1] = (k[37]*(k[5]*t28 + k[67]*mu[1] + t0*(t14 + t17) + t31*(mu[3] + mu[4])
-         + t32*(t18 + t21 + t22 + t27) + t36*(mu[3] + mu[4])))
-    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t13*t29 + t15*t33 + t22*t34)
-    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t42)
-    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t42)
-    C_mu[:, 5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t37) + t34*t43
-         - t35*t8 + t44*(t18 + t21)))
-    C_mu[:, 6] = k[49]*(k[16]*t2*t22 + k[69]*mu[6] + t10*t26*t38 + t23*t3*t8 + t33*t43 + t45*(t18 + t21))
-    return C_mu
+    t42 = mu[3] + mu[4]
+    t43 = t28*t3*(k[8]*t1 + k[9]*t6) - t32*t8 + t42*(t40 + t41)
+    t44 = t0*t28
+    t45 = k[21]*t39 + k[22]*t37
+    t46 = t23*t38
+    t47 = t11 + t25
+    t48 = t14 + t17
+    t49 = t18 + t21
+    t50 = t22 + t27 + t49
+    C_mu = np.zeros((7, count))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t20*t50 + t3*t48 + t47*(t12 + t9))
+    C_mu[1] = k[37]*(k[5]*t28 + k[67]*mu[1] + t0*t48 + t32*t50 + t42*(t31 + t36))
+    C_mu[2] = k[40]*(k[68]*mu[2] + t13*t29 + t15*t33 + t22*t34)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t43)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t43)
+    C_mu[5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t37) + t34*t44
+         - t35*t8 + t45*t49))
+    C_mu[6] = k[49]*(k[16]*t2*t22 + k[69]*mu[6] + t10*t26*t38 + t23*t3*t8 + t33*t44 + t46*t49)
+    return _batch_output(C_mu)
 
 
 def gravity(q, pp):
@@ -1729,25 +1729,28 @@ def gravity(q, pp):
 
 
 def _gravity_batch(q, pp):
-    """gravity at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """gravity at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     k = pp.k
     t0 = sin(q[5])
     t1 = sin(q[5] + q[6])
-    g = np.zeros((count, 7))
-    g[:, 2] = k[70]
-    g[:, 5] = k[46]*(k[31]*t0 + k[32]*t1)
-    g[:, 6] = k[71]*t1
-    return g
+    g = np.zeros((7, count))
+    g[2] = k[70]
+    g[5] = k[46]*(k[31]*t0 + k[32]*t1)
+    g[6] = k[71]*t1
+    return _batch_output(g)
 
 
 def regressor(q, mu, mu_dot, pp):
     """Identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
 
     Y: (7, 48) row-major, block-sparse
-    378 operations (176 add, 196 mul, 3 sin, 3 cos), 100 temporaries.
+    281 operations (109 add, 166 mul, 3 sin, 3 cos), 149 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -1760,168 +1763,210 @@ def regressor(q, mu, mu_dot, pp):
     t4 = cos(q[5])
     t5 = cos(q[6])
     t6 = t1*t5
-    t7 = t0*t6
-    t8 = t2*t4
-    t9 = t0*t8
-    t10 = mu_dot[5]*t1
-    t11 = t2*t3
-    t12 = t1*t3
-    t13 = mu_dot[6]*t2
-    t14 = (mu[3]*mu[3])
-    t15 = t3*t6
-    t16 = (mu[4]*mu[4])
-    t17 = (mu[5]*mu[5])
-    t18 = (mu[6]*mu[6])
-    t19 = t3*t8
-    t20 = t17*t4
-    t21 = mu[3]*mu[5]
-    t22 = t4*t5
-    t23 = t0*t22
-    t24 = 2.0*t23
-    t25 = 2.0*mu[3]
-    t26 = mu[6]*t25
-    t27 = mu[4]*mu[5]
-    t28 = 2.0*mu[6]
-    t29 = mu[4]*t28
-    t30 = mu[4]*t25
-    t31 = mu[5]*t28
-    t32 = t0*t1
-    t33 = t0*t4
-    t34 = 2.0*t33
-    t35 = mu[1]*mu[3]
-    t36 = t0*t2
-    t37 = 2.0*t2
-    t38 = t21*t37
-    t39 = mu[6]*t37
-    t40 = mu[3]*t39
-    t41 = mu[4]*mu[5]*t37
-    t42 = mu[4]*t39
-    t43 = t3*t4
-    t44 = 2.0*t43
-    t45 = mu[0]*mu[3]
-    t46 = mu[5]*t39
-    t47 = t18*t2
-    t48 = (t15*(mu_dot[1] + t45) + t19*(mu_dot[1] + t45) + t7*(-mu_dot[0] + t35)
-         + t9*(-mu_dot[0] + t35))
-    t49 = (t5*t5)
-    t50 = mu_dot[3]*t49
-    t51 = mu_dot[4]*t49
-    t52 = t1*t4
-    t53 = 2.0*t5
-    t54 = t2*t53
-    t55 = mu[6]*t54
-    t56 = 2.0*t8
-    t57 = t56*t6
-    t58 = (t4*t4)
-    t59 = 2.0*t58
-    t60 = 4.0*t21
-    t61 = t49*t52
-    t62 = 4.0*t61
-    t63 = mu[6]*t62
-    t64 = 4.0*t58
-    t65 = t2*t64
-    t66 = t21*t65
-    t67 = mu[3]*t2
-    t68 = mu[6]*t5*t64
-    t69 = t27*t65
-    t70 = mu[4]*t2
-    t71 = (-t21*t54 + t27*(-t54 + t62) + t5*(t66 + t69) + t50 + t51 + t52*(-t26 - t29)
-         + t55*(-mu[3] - mu[4]) + t57*(mu_dot[3] + mu_dot[4]) + t59*(-t50 - t51) + t60*t61
-         + t63*(mu[3] + mu[4]) + t68*(t67 + t70))
-    t72 = t1*t56
-    t73 = mu_dot[3]*t58
-    t74 = mu_dot[4]*t58
-    t75 = t4*t6
-    t76 = 4.0*t75
-    t77 = mu[6]*t59
-    t78 = (t27*t76 - t38 - t40 - t41 - t42 + t53*(mu_dot[3] + mu_dot[4] - t73 - t74) + t66 + t69
-         + t72*(mu_dot[3] + mu_dot[4]) + t75*(t26 + t29 + t60) + t77*(t67 + t70))
-    t79 = t12*(mu_dot[1] + t45) + t32*(-mu_dot[0] + t35)
-    t80 = 2.0*t52
-    t81 = -t73 - t74 + t80*(t21 + t27)
-    t82 = t22*t3
-    t83 = t2*t32
-    t84 = t12*t2
-    t85 = (mu_dot[0]*(t82 - t84) + mu_dot[2]*(t6 + t8) + t23*(mu_dot[1] + t45) + t35*(-t82 + t84)
-         + t83*(-mu_dot[1] - t45))
-    t86 = mu[3]*mu[4]
-    t87 = mu[4]*t67
-    t88 = t64*t87
-    t89 = t14*t52
-    t90 = 2.0*t49
-    t91 = t16*t52
-    t92 = t14*t2*t58
-    t93 = t16*t2*t58
-    t94 = t5*(t2*(-2.0*mu[3]*mu[4] - t14 - t16) + t88) + t53*(t92 + t93) + t62*t86 + t90*(t89 + t91)
-    t95 = t6 + t8
-    t96 = t14*t75
-    t97 = t16*t75
-    t98 = t2*(-2.0*mu[3]*mu[4] - t14 - t16)
-    t99 = t30*t52
+    t7 = t6
+    t8 = t0*t7
+    t9 = t2*t4
+    t10 = t0*t9
+    t11 = mu_dot[5]*t1
+    t12 = t2*t3
+    t13 = t1*t3
+    t14 = mu_dot[6]*t2
+    t15 = (mu[3]*mu[3])
+    t16 = t3*t7
+    t17 = (mu[4]*mu[4])
+    t18 = (mu[5]*mu[5])
+    t19 = (mu[6]*mu[6])
+    t20 = t3*t9
+    t21 = t18*t4
+    t22 = mu[3]*mu[5]
+    t23 = t4*t5
+    t24 = t23
+    t25 = t0*t24
+    t26 = 2.0*t25
+    t27 = 2.0*mu[3]
+    t28 = t27
+    t29 = mu[6]*t28
+    t30 = mu[4]*mu[5]
+    t31 = t30
+    t32 = 2.0*mu[6]
+    t33 = t32
+    t34 = mu[4]*t33
+    t35 = mu[4]*t28
+    t36 = mu[5]*t33
+    t37 = t0*t1
+    t38 = t37
+    t39 = t0*t4
+    t40 = t39
+    t41 = 2.0*t40
+    t42 = mu[1]*mu[3]
+    t43 = t0*t2
+    t44 = 2.0*t2
+    t45 = t22*t44
+    t46 = mu[6]*t44
+    t47 = mu[3]*t46
+    t48 = t30*t44
+    t49 = mu[4]*t46
+    t50 = t3*t4
+    t51 = t50
+    t52 = 2.0*t51
+    t53 = mu[0]*mu[3]
+    t54 = mu[5]*t46
+    t55 = t19*t2
+    t56 = mu_dot[1] + t53
+    t57 = -mu_dot[0] + t42
+    t58 = t57
+    t59 = t10 + t8
+    t60 = t56*(t16 + t20) + t58*t59
+    t61 = (t5*t5)
+    t62 = mu_dot[3]*t61
+    t63 = mu_dot[4]*t61
+    t64 = t1*t4
+    t65 = 2.0*t5
+    t66 = t2*t65
+    t67 = mu[6]*t66
+    t68 = 2.0*t9
+    t69 = t68*t7
+    t70 = (t4*t4)
+    t71 = 2.0*t70
+    t72 = 4.0*t22
+    t73 = t61*t64
+    t74 = 4.0*t73
+    t75 = mu[6]*t74
+    t76 = 4.0*t70
+    t77 = t2*t76
+    t78 = t22*t77
+    t79 = mu[3]*t2
+    t80 = mu[6]*t5*t76
+    t81 = t31*t77
+    t82 = mu[4]*t2
+    t83 = t29 + t34
+    t84 = -t83
+    t85 = mu[3] + mu[4]
+    t86 = t85
+    t87 = mu_dot[3] + mu_dot[4]
+    t88 = t87
+    t89 = t62 + t63
+    t90 = t79 + t82
+    t91 = t78 + t81
+    t92 = (-t22*t66 + t31*(-t66 + t74) + t5*t91 + t64*t84 + t69*t88 - t71*t89 + t72*t73 + t80*t90
+         + t86*(-t67 + t75) + t89)
+    t93 = t1*t68
+    t94 = mu_dot[3]*t70
+    t95 = mu_dot[4]*t70
+    t96 = t4*t7
+    t97 = 4.0*t96
+    t98 = mu[6]*t71
+    t99 = t94 + t95
+    t100 = -t99
+    t101 = (t31*t97 - t45 - t47 - t48 - t49 + t65*(t100 + t87) + t88*t93 + t90*t98 + t91
+         + t96*(t72 + t83))
+    t102 = t13*t56 + t38*t58
+    t103 = 2.0*t64
+    t104 = t22 + t31
+    t105 = t100 + t103*t104
+    t106 = t24*t3
+    t107 = t2*t38
+    t108 = t13*t2
+    t109 = t7 + t9
+    t110 = t106 - t108
+    t111 = mu_dot[2]*t109 - t110*t57 + t56*(-t107 + t25)
+    t112 = mu[3]*mu[4]
+    t113 = mu[4]*t79
+    t114 = t113*t76
+    t115 = t15*t64
+    t116 = 2.0*t61
+    t117 = t17*t64
+    t118 = t2*t70
+    t119 = t118*t15
+    t120 = t118*t17
+    t121 = t119 + t120
+    t122 = t115 + t117
+    t123 = t15 + t17
+    t124 = t2*(-mu[4]*t27 - t123)
+    t125 = t112*t74 + t116*t122 + t121*t65 + t5*(t114 + t124)
+    t126 = t109
+    t127 = t15*t96
+    t128 = t17*t96
+    t129 = t124
+    t130 = t35*t64
+    t131 = mu_dot[5] + mu_dot[6]
+    t132 = t131*t23
+    t133 = -t88
+    t134 = -t104
+    t135 = t11 + t21
+    t136 = -t135
+    t137 = t19 + t36
+    t138 = t123 + t35
+    t139 = -t137 - t138
+    t140 = t138 + t18
+    t141 = -t137 - t140
+    t142 = 2.0*mu[5] + t32
+    t143 = t142*t85
+    t144 = -t140
+    t145 = t18*t2
+    t146 = t54 + t55
+    t147 = -t125
+    t148 = t122 + t130
     Y = np.zeros((7, 48))
     Y[0, 0] = mu[0]
-    Y[0, 1] = (t0*t1*t2*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6])) + t11*(-t10 - t20)
-         - t12*t13 + t15*(-t14 - t16 - t17 - t18 - t30 - t31) + t19*(-t14 - t16 - t18 - t30 - t31)
-         + t23*(-t26 - t29) + t24*(-t21 - t27) + t3*t4*t5*(mu_dot[5] + mu_dot[6])
-         + t7*(-mu_dot[3] - mu_dot[4]) + t9*(-mu_dot[3] - mu_dot[4]))
-    Y[0, 2] = (mu_dot[5]*t3*t4 + t12*(-t14 - t16 - t17 - t30) + t32*(-mu_dot[3] - mu_dot[4])
-         + t34*(-t21 - t27))
-    Y[0, 3] = -t35
+    Y[0, 1] = (t12*t136 - t13*t14 + t132*t3 + t133*t59 + t134*t26 + t139*t20 + t141*t16 + t143*t2*t37
+         + t25*t84)
+    Y[0, 2] = mu_dot[5]*t50 + t13*t144 + t133*t38 + t134*t41
+    Y[0, 3] = -t42
     Y[0, 4] = mu_dot[0]
     Y[1, 5] = mu[1]
-    Y[1, 6] = (t0*t4*t5*(mu_dot[5] + mu_dot[6]) + t12*(-t38 - t40 - t41 - t42) - t13*t32
-         + t3*(t1*t5*(mu_dot[3] + mu_dot[4]) + t4*(t2*(mu_dot[3] + mu_dot[4]) + t5*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6]))))
-         + t36*(-t10 - t20) + t7*(-t14 - t16 - t17 - t18 - t30 - t31)
-         + t9*(-t14 - t16 - t18 - t30 - t31))
-    Y[1, 7] = (mu_dot[5]*t0*t4 + t12*(mu_dot[3] + mu_dot[4]) + t32*(-t14 - t16 - t17 - t30)
-         + t44*(t21 + t27))
-    Y[1, 8] = t45
+    Y[1, 6] = (t0*t132 + t10*t139 + t13*(-t45 - t47 - t48 - t49) + t136*t43 - t14*t38 + t141*t8
+         + t3*(t4*(t143*t5 + t2*t88) + t6*t88))
+    Y[1, 7] = mu_dot[5]*t39 + t104*t52 + t13*t88 + t144*t38
+    Y[1, 8] = t53
     Y[1, 9] = mu_dot[1]
     Y[2, 10] = mu[2]
-    Y[2, 11] = (mu_dot[6]*t6 + t1*(-t17*t2 - t46 - t47) + t22*(t18 + t31) + t5*(t10 + t20)
-         + t8*(mu_dot[5] + mu_dot[6]))
-    Y[2, 12] = t10 + t20
+    Y[2, 11] = mu_dot[6]*t7 + t1*(-t145 - t146) + t131*t9 + t135*t5 + t137*t24
+    Y[2, 12] = t135
     Y[2, 13] = 1.0
     Y[2, 14] = mu_dot[2]
     Y[3, 15] = mu[3]
-    Y[3, 16] = t48
-    Y[3, 17] = t71
-    Y[3, 18] = t78
-    Y[3, 19] = t79
+    Y[3, 16] = t60
+    Y[3, 17] = t92
+    Y[3, 18] = t101
+    Y[3, 19] = t102
     Y[3, 20] = mu_dot[4]
-    Y[3, 21] = t81
+    Y[3, 21] = t105
     Y[3, 22] = mu_dot[3]
     Y[4, 23] = mu[4]
-    Y[4, 24] = t48
-    Y[4, 25] = t71
-    Y[4, 26] = t78
-    Y[4, 27] = t79
+    Y[4, 24] = t60
+    Y[4, 25] = t92
+    Y[4, 26] = t101
+    Y[4, 27] = t102
     Y[4, 28] = mu_dot[3]
-    Y[4, 29] = t81
+    Y[4, 29] = t105
     Y[4, 30] = mu_dot[4]
     Y[5, 31] = mu[5]
-    Y[5, 32] = t85
-    Y[5, 33] = -t94
-    Y[5, 34] = t95
-    Y[5, 35] = (-t46 - t47 + t5*(2.0*mu_dot[5] + mu_dot[6]) - t76*t86 - t88 - 2.0*t92 - 2.0*t93 - 2.0*t96
-         - 2.0*t97 - t98)
+    Y[5, 32] = t111
+    Y[5, 33] = t147
+    Y[5, 34] = t126
+    Y[5, 35] = (-t112*t97 - t114 - 2.0*t119 - 2.0*t120 - 2.0*t127 - 2.0*t128 - t129 - t146
+         + t5*(2.0*mu_dot[5] + mu_dot[6]))
     Y[5, 36] = mu_dot[6]
-    Y[5, 37] = mu_dot[2]*t1 + t33*(mu_dot[1] + t45) + t43*(mu_dot[0] - t35)
+    Y[5, 37] = mu_dot[2]*t1 + t40*t56 - t51*t58
     Y[5, 38] = t1
-    Y[5, 39] = -t89 - t91 - t99
+    Y[5, 39] = -t148
     Y[5, 40] = mu_dot[5]
     Y[6, 41] = mu[6]
-    Y[6, 42] = t85
-    Y[6, 43] = t89 + t91 - t94 + t99
-    Y[6, 44] = t95
-    Y[6, 45] = mu_dot[5]*t5 + t17*t2 - t30*t75 - t59*t87 - t92 - t93 - t96 - t97 - t98
+    Y[6, 42] = t111
+    Y[6, 43] = t147 + t148
+    Y[6, 44] = t126
+    Y[6, 45] = mu_dot[5]*t5 - t113*t71 - t121 - t127 - t128 - t129 + t145 - t35*t96
     Y[6, 46] = mu_dot[5]
     Y[6, 47] = mu_dot[6]
     return Y
 
 
 def _regressor_batch(q, mu, mu_dot, pp):
-    """regressor at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """regressor at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     mu_dot = _batch_input(mu_dot, "mu_dot", q.shape[1])
@@ -1934,164 +1979,203 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t4 = cos(q[5])
     t5 = cos(q[6])
     t6 = t1*t5
-    t7 = t0*t6
-    t8 = t2*t4
-    t9 = t0*t8
-    t10 = mu_dot[5]*t1
-    t11 = t2*t3
-    t12 = t1*t3
-    t13 = mu_dot[6]*t2
-    t14 = (mu[3]*mu[3])
-    t15 = t3*t6
-    t16 = (mu[4]*mu[4])
-    t17 = (mu[5]*mu[5])
-    t18 = (mu[6]*mu[6])
-    t19 = t3*t8
-    t20 = t17*t4
-    t21 = mu[3]*mu[5]
-    t22 = t4*t5
-    t23 = t0*t22
-    t24 = 2.0*t23
-    t25 = 2.0*mu[3]
-    t26 = mu[6]*t25
-    t27 = mu[4]*mu[5]
-    t28 = 2.0*mu[6]
-    t29 = mu[4]*t28
-    t30 = mu[4]*t25
-    t31 = mu[5]*t28
-    t32 = t0*t1
-    t33 = t0*t4
-    t34 = 2.0*t33
-    t35 = mu[1]*mu[3]
-    t36 = t0*t2
-    t37 = 2.0*t2
-    t38 = t21*t37
-    t39 = mu[6]*t37
-    t40 = mu[3]*t39
-    t41 = mu[4]*mu[5]*t37
-    t42 = mu[4]*t39
-    t43 = t3*t4
-    t44 = 2.0*t43
-    t45 = mu[0]*mu[3]
-    t46 = mu[5]*t39
-    t47 = t18*t2
-    t48 = (t15*(mu_dot[1] + t45) + t19*(mu_dot[1] + t45) + t7*(-mu_dot[0] + t35)
-         + t9*(-mu_dot[0] + t35))
-    t49 = (t5*t5)
-    t50 = mu_dot[3]*t49
-    t51 = mu_dot[4]*t49
-    t52 = t1*t4
-    t53 = 2.0*t5
-    t54 = t2*t53
-    t55 = mu[6]*t54
-    t56 = 2.0*t8
-    t57 = t56*t6
-    t58 = (t4*t4)
-    t59 = 2.0*t58
-    t60 = 4.0*t21
-    t61 = t49*t52
-    t62 = 4.0*t61
-    t63 = mu[6]*t62
-    t64 = 4.0*t58
-    t65 = t2*t64
-    t66 = t21*t65
-    t67 = mu[3]*t2
-    t68 = mu[6]*t5*t64
-    t69 = t27*t65
-    t70 = mu[4]*t2
-    t71 = (-t21*t54 + t27*(-t54 + t62) + t5*(t66 + t69) + t50 + t51 + t52*(-t26 - t29)
-         + t55*(-mu[3] - mu[4]) + t57*(mu_dot[3] + mu_dot[4]) + t59*(-t50 - t51) + t60*t61
-         + t63*(mu[3] + mu[4]) + t68*(t67 + t70))
-    t72 = t1*t56
-    t73 = mu_dot[3]*t58
-    t74 = mu_dot[4]*t58
-    t75 = t4*t6
-    t76 = 4.0*t75
-    t77 = mu[6]*t59
-    t78 = (t27*t76 - t38 - t40 - t41 - t42 + t53*(mu_dot[3] + mu_dot[4] - t73 - t74) + t66 + t69
-         + t72*(mu_dot[3] + mu_dot[4]) + t75*(t26 + t29 + t60) + t77*(t67 + t70))
-    t79 = t12*(mu_dot[1] + t45) + t32*(-mu_dot[0] + t35)
-    t80 = 2.0*t52
-    t81 = -t73 - t74 + t80*(t21 + t27)
-    t82 = t22*t3
-    t83 = t2*t32
-    t84 = t12*t2
-    t85 = (mu_dot[0]*(t82 - t84) + mu_dot[2]*(t6 + t8) + t23*(mu_dot[1] + t45) + t35*(-t82 + t84)
-         + t83*(-mu_dot[1] - t45))
-    t86 = mu[3]*mu[4]
-    t87 = mu[4]*t67
-    t88 = t64*t87
-    t89 = t14*t52
-    t90 = 2.0*t49
-    t91 = t16*t52
-    t92 = t14*t2*t58
-    t93 = t16*t2*t58
-    t94 = t5*(t2*(-2.0*mu[3]*mu[4] - t14 - t16) + t88) + t53*(t92 + t93) + t62*t86 + t90*(t89 + t91)
-    t95 = t6 + t8
-    t96 = t14*t75
-    t97 = t16*t75
-    t98 = t2*(-2.0*mu[3]*mu[4] - t14 - t16)
-    t99 = t30*t52
-    Y = np.zeros((count, 7, 48))
-    Y[:, 0, 0] = mu[0]
-    Y[:, 0, 1] = (t0*t1*t2*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6])) + t11*(-t10 - t20)
-         - t12*t13 + t15*(-t14 - t16 - t17 - t18 - t30 - t31) + t19*(-t14 - t16 - t18 - t30 - t31)
-         + t23*(-t26 - t29) + t24*(-t21 - t27) + t3*t4*t5*(mu_dot[5] + mu_dot[6])
-         + t7*(-mu_dot[3] - mu_dot[4]) + t9*(-mu_dot[3] - mu_dot[4]))
-    Y[:, 0, 2] = (mu_dot[5]*t3*t4 + t12*(-t14 - t16 - t17 - t30) + t32*(-mu_dot[3] - mu_dot[4])
-         + t34*(-t21 - t27))
-    Y[:, 0, 3] = -t35
-    Y[:, 0, 4] = mu_dot[0]
-    Y[:, 1, 5] = mu[1]
-    Y[:, 1, 6] = (t0*t4*t5*(mu_dot[5] + mu_dot[6]) + t12*(-t38 - t40 - t41 - t42) - t13*t32
-         + t3*(t1*t5*(mu_dot[3] + mu_dot[4]) + t4*(t2*(mu_dot[3] + mu_dot[4]) + t5*(mu[3]*(2.0*mu[5] + 2.0*mu[6]) + mu[4]*(2.0*mu[5] + 2.0*mu[6]))))
-         + t36*(-t10 - t20) + t7*(-t14 - t16 - t17 - t18 - t30 - t31)
-         + t9*(-t14 - t16 - t18 - t30 - t31))
-    Y[:, 1, 7] = (mu_dot[5]*t0*t4 + t12*(mu_dot[3] + mu_dot[4]) + t32*(-t14 - t16 - t17 - t30)
-         + t44*(t21 + t27))
-    Y[:, 1, 8] = t45
-    Y[:, 1, 9] = mu_dot[1]
-    Y[:, 2, 10] = mu[2]
-    Y[:, 2, 11] = (mu_dot[6]*t6 + t1*(-t17*t2 - t46 - t47) + t22*(t18 + t31) + t5*(t10 + t20)
-         + t8*(mu_dot[5] + mu_dot[6]))
-    Y[:, 2, 12] = t10 + t20
-    Y[:, 2, 13] = 1.0
-    Y[:, 2, 14] = mu_dot[2]
-    Y[:, 3, 15] = mu[3]
-    Y[:, 3, 16] = t48
-    Y[:, 3, 17] = t71
-    Y[:, 3, 18] = t78
-    Y[:, 3, 19] = t79
-    Y[:, 3, 20] = mu_dot[4]
-    Y[:, 3, 21] = t81
-    Y[:, 3, 22] = mu_dot[3]
-    Y[:, 4, 23] = mu[4]
-    Y[:, 4, 24] = t48
-    Y[:, 4, 25] = t71
-    Y[:, 4, 26] = t78
-    Y[:, 4, 27] = t79
-    Y[:, 4, 28] = mu_dot[3]
-    Y[:, 4, 29] = t81
-    Y[:, 4, 30] = mu_dot[4]
-    Y[:, 5, 31] = mu[5]
-    Y[:, 5, 32] = t85
-    Y[:, 5, 33] = -t94
-    Y[:, 5, 34] = t95
-    Y[:, 5, 35] = (-t46 - t47 + t5*(2.0*mu_dot[5] + mu_dot[6]) - t76*t86 - t88 - 2.0*t92 - 2.0*t93 - 2.0*t96
-         - 2.0*t97 - t98)
-    Y[:, 5, 36] = mu_dot[6]
-    Y[:, 5, 37] = mu_dot[2]*t1 + t33*(mu_dot[1] + t45) + t43*(mu_dot[0] - t35)
-    Y[:, 5, 38] = t1
-    Y[:, 5, 39] = -t89 - t91 - t99
-    Y[:, 5, 40] = mu_dot[5]
-    Y[:, 6, 41] = mu[6]
-    Y[:, 6, 42] = t85
-    Y[:, 6, 43] = t89 + t91 - t94 + t99
-    Y[:, 6, 44] = t95
-    Y[:, 6, 45] = mu_dot[5]*t5 + t17*t2 - t30*t75 - t59*t87 - t92 - t93 - t96 - t97 - t98
-    Y[:, 6, 46] = mu_dot[5]
-    Y[:, 6, 47] = mu_dot[6]
-    return Y
+    t7 = t6
+    t8 = t0*t7
+    t9 = t2*t4
+    t10 = t0*t9
+    t11 = mu_dot[5]*t1
+    t12 = t2*t3
+    t13 = t1*t3
+    t14 = mu_dot[6]*t2
+    t15 = (mu[3]*mu[3])
+    t16 = t3*t7
+    t17 = (mu[4]*mu[4])
+    t18 = (mu[5]*mu[5])
+    t19 = (mu[6]*mu[6])
+    t20 = t3*t9
+    t21 = t18*t4
+    t22 = mu[3]*mu[5]
+    t23 = t4*t5
+    t24 = t23
+    t25 = t0*t24
+    t26 = 2.0*t25
+    t27 = 2.0*mu[3]
+    t28 = t27
+    t29 = mu[6]*t28
+    t30 = mu[4]*mu[5]
+    t31 = t30
+    t32 = 2.0*mu[6]
+    t33 = t32
+    t34 = mu[4]*t33
+    t35 = mu[4]*t28
+    t36 = mu[5]*t33
+    t37 = t0*t1
+    t38 = t37
+    t39 = t0*t4
+    t40 = t39
+    t41 = 2.0*t40
+    t42 = mu[1]*mu[3]
+    t43 = t0*t2
+    t44 = 2.0*t2
+    t45 = t22*t44
+    t46 = mu[6]*t44
+    t47 = mu[3]*t46
+    t48 = t30*t44
+    t49 = mu[4]*t46
+    t50 = t3*t4
+    t51 = t50
+    t52 = 2.0*t51
+    t53 = mu[0]*mu[3]
+    t54 = mu[5]*t46
+    t55 = t19*t2
+    t56 = mu_dot[1] + t53
+    t57 = -mu_dot[0] + t42
+    t58 = t57
+    t59 = t10 + t8
+    t60 = t56*(t16 + t20) + t58*t59
+    t61 = (t5*t5)
+    t62 = mu_dot[3]*t61
+    t63 = mu_dot[4]*t61
+    t64 = t1*t4
+    t65 = 2.0*t5
+    t66 = t2*t65
+    t67 = mu[6]*t66
+    t68 = 2.0*t9
+    t69 = t68*t7
+    t70 = (t4*t4)
+    t71 = 2.0*t70
+    t72 = 4.0*t22
+    t73 = t61*t64
+    t74 = 4.0*t73
+    t75 = mu[6]*t74
+    t76 = 4.0*t70
+    t77 = t2*t76
+    t78 = t22*t77
+    t79 = mu[3]*t2
+    t80 = mu[6]*t5*t76
+    t81 = t31*t77
+    t82 = mu[4]*t2
+    t83 = t29 + t34
+    t84 = -t83
+    t85 = mu[3] + mu[4]
+    t86 = t85
+    t87 = mu_dot[3] + mu_dot[4]
+    t88 = t87
+    t89 = t62 + t63
+    t90 = t79 + t82
+    t91 = t78 + t81
+    t92 = (-t22*t66 + t31*(-t66 + t74) + t5*t91 + t64*t84 + t69*t88 - t71*t89 + t72*t73 + t80*t90
+         + t86*(-t67 + t75) + t89)
+    t93 = t1*t68
+    t94 = mu_dot[3]*t70
+    t95 = mu_dot[4]*t70
+    t96 = t4*t7
+    t97 = 4.0*t96
+    t98 = mu[6]*t71
+    t99 = t94 + t95
+    t100 = -t99
+    t101 = (t31*t97 - t45 - t47 - t48 - t49 + t65*(t100 + t87) + t88*t93 + t90*t98 + t91
+         + t96*(t72 + t83))
+    t102 = t13*t56 + t38*t58
+    t103 = 2.0*t64
+    t104 = t22 + t31
+    t105 = t100 + t103*t104
+    t106 = t24*t3
+    t107 = t2*t38
+    t108 = t13*t2
+    t109 = t7 + t9
+    t110 = t106 - t108
+    t111 = mu_dot[2]*t109 - t110*t57 + t56*(-t107 + t25)
+    t112 = mu[3]*mu[4]
+    t113 = mu[4]*t79
+    t114 = t113*t76
+    t115 = t15*t64
+    t116 = 2.0*t61
+    t117 = t17*t64
+    t118 = t2*t70
+    t119 = t118*t15
+    t120 = t118*t17
+    t121 = t119 + t120
+    t122 = t115 + t117
+    t123 = t15 + t17
+    t124 = t2*(-mu[4]*t27 - t123)
+    t125 = t112*t74 + t116*t122 + t121*t65 + t5*(t114 + t124)
+    t126 = t109
+    t127 = t15*t96
+    t128 = t17*t96
+    t129 = t124
+    t130 = t35*t64
+    t131 = mu_dot[5] + mu_dot[6]
+    t132 = t131*t23
+    t133 = -t88
+    t134 = -t104
+    t135 = t11 + t21
+    t136 = -t135
+    t137 = t19 + t36
+    t138 = t123 + t35
+    t139 = -t137 - t138
+    t140 = t138 + t18
+    t141 = -t137 - t140
+    t142 = 2.0*mu[5] + t32
+    t143 = t142*t85
+    t144 = -t140
+    t145 = t18*t2
+    t146 = t54 + t55
+    t147 = -t125
+    t148 = t122 + t130
+    Y = np.zeros((7, 48, count))
+    Y[0, 0] = mu[0]
+    Y[0, 1] = (t12*t136 - t13*t14 + t132*t3 + t133*t59 + t134*t26 + t139*t20 + t141*t16 + t143*t2*t37
+         + t25*t84)
+    Y[0, 2] = mu_dot[5]*t50 + t13*t144 + t133*t38 + t134*t41
+    Y[0, 3] = -t42
+    Y[0, 4] = mu_dot[0]
+    Y[1, 5] = mu[1]
+    Y[1, 6] = (t0*t132 + t10*t139 + t13*(-t45 - t47 - t48 - t49) + t136*t43 - t14*t38 + t141*t8
+         + t3*(t4*(t143*t5 + t2*t88) + t6*t88))
+    Y[1, 7] = mu_dot[5]*t39 + t104*t52 + t13*t88 + t144*t38
+    Y[1, 8] = t53
+    Y[1, 9] = mu_dot[1]
+    Y[2, 10] = mu[2]
+    Y[2, 11] = mu_dot[6]*t7 + t1*(-t145 - t146) + t131*t9 + t135*t5 + t137*t24
+    Y[2, 12] = t135
+    Y[2, 13] = 1.0
+    Y[2, 14] = mu_dot[2]
+    Y[3, 15] = mu[3]
+    Y[3, 16] = t60
+    Y[3, 17] = t92
+    Y[3, 18] = t101
+    Y[3, 19] = t102
+    Y[3, 20] = mu_dot[4]
+    Y[3, 21] = t105
+    Y[3, 22] = mu_dot[3]
+    Y[4, 23] = mu[4]
+    Y[4, 24] = t60
+    Y[4, 25] = t92
+    Y[4, 26] = t101
+    Y[4, 27] = t102
+    Y[4, 28] = mu_dot[3]
+    Y[4, 29] = t105
+    Y[4, 30] = mu_dot[4]
+    Y[5, 31] = mu[5]
+    Y[5, 32] = t111
+    Y[5, 33] = t147
+    Y[5, 34] = t126
+    Y[5, 35] = (-t112*t97 - t114 - 2.0*t119 - 2.0*t120 - 2.0*t127 - 2.0*t128 - t129 - t146
+         + t5*(2.0*mu_dot[5] + mu_dot[6]))
+    Y[5, 36] = mu_dot[6]
+    Y[5, 37] = mu_dot[2]*t1 + t40*t56 - t51*t58
+    Y[5, 38] = t1
+    Y[5, 39] = -t148
+    Y[5, 40] = mu_dot[5]
+    Y[6, 41] = mu[6]
+    Y[6, 42] = t111
+    Y[6, 43] = t147 + t148
+    Y[6, 44] = t126
+    Y[6, 45] = mu_dot[5]*t5 - t113*t71 - t121 - t127 - t128 - t129 + t145 - t35*t96
+    Y[6, 46] = mu_dot[5]
+    Y[6, 47] = mu_dot[6]
+    return _batch_output(Y)
 
 
 def base_parameters(pp):
@@ -2162,7 +2246,7 @@ def fused_terms(q, mu, pp):
     C_mu: (7,) C(q, mu) mu
     g: (7,) g(q)
     q_dot: (7,) T(q) mu
-    238 operations (74 add, 156 mul, 4 sin, 4 cos), 64 temporaries.
+    229 operations (65 add, 156 mul, 4 sin, 4 cos), 69 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -2230,9 +2314,14 @@ def fused_terms(q, mu, pp):
     t58 = t13*(k[18]*t6 + k[19]*t11)
     t59 = mu[5]*(k[10]*t58 + k[26]*t57)
     t60 = t13*t56
-    t61 = -t21*t35 + t28*t54 + t59*(mu[3] + mu[4]) + t60*(t36 + t38)
-    t62 = k[21]*t58 + k[22]*t57
-    t63 = t13*t49
+    t61 = t36 + t38
+    t62 = -t21*t35 + t28*t54 + t59*(mu[3] + mu[4]) + t60*t61
+    t63 = k[21]*t58 + k[22]*t57
+    t64 = t13*t49
+    t65 = t48 + t51
+    t66 = t40 + t42
+    t67 = t43 + t45
+    t68 = t46 + t53 + t67
     xi = np.zeros(4)
     xi[0] = q[0] + t14
     xi[1] = q[1] + t15
@@ -2318,17 +2407,14 @@ def fused_terms(q, mu, pp):
     M[6, 5] = k[49]*t34
     M[6, 6] = k[50]
     C_mu = np.zeros(7)
-    C_mu[0] = (k[34]*(k[65]*mu[0] + k[66]*t35 + t37*(t36 + t38) + t44*(t43 + t45 + t46 + t53)
-         + t5*(t40 + t42) + t50*(t48 + t51)))
-    C_mu[1] = (k[37]*(k[5]*t54 + k[67]*mu[1] + t1*(t40 + t42) + t21*(t43 + t45 + t46 + t53)
-         + t25*(t48 + t51) + t55*(t36 + t38)))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t35 + t37*t61 + t44*t68 + t5*t66 + t50*t65)
+    C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t66 + t21*t68 + t25*t65 + t55*t61)
     C_mu[2] = k[40]*(k[68]*mu[2] + t23*t41 + t24*t46 + t39*t56)
-    C_mu[3] = k[42]*(k[57]*mu[3] + t61)
-    C_mu[4] = k[44]*(k[59]*mu[4] + t61)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t62)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t62)
     C_mu[5] = (k[46]*(k[61]*mu[5] - t25*t35 + t3*(k[23]*t41 + k[29]*t39) + t30*t54
-         + t52*(k[27]*t58 + k[28]*t57) + t62*(t43 + t45)))
-    C_mu[6] = (k[49]*(k[16]*t3*t46 + k[24]*t11*t13*t52 + k[69]*mu[6] + t1*t23*t54 + t35*t49*t5
-         + t63*(t43 + t45)))
+         + t52*(k[27]*t58 + k[28]*t57) + t63*t67))
+    C_mu[6] = k[49]*(k[16]*t3*t46 + k[24]*t11*t13*t52 + k[69]*mu[6] + t1*t23*t54 + t35*t49*t5 + t64*t67)
     g = np.zeros(7)
     g[2] = k[70]
     g[5] = k[46]*(k[31]*t2 + k[32]*t9)
@@ -2345,7 +2431,10 @@ def fused_terms(q, mu, pp):
 
 
 def _fused_terms_batch(q, mu, pp):
-    """fused_terms at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """fused_terms at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
     count = q.shape[1]
@@ -2412,118 +2501,91 @@ def _fused_terms_batch(q, mu, pp):
     t58 = t13*(k[18]*t6 + k[19]*t11)
     t59 = mu[5]*(k[10]*t58 + k[26]*t57)
     t60 = t13*t56
-    t61 = -t21*t35 + t28*t54 + t59*(mu[3] + mu[4]) + t60*(t36 + t38)
-    t62 = k[21]*t58 + k[22]*t57
-    t63 = t13*t49
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t14
-    xi[:, 1] = q[1] + t15
-    xi[:, 2] = k[2]*t6 + k[3]*t11 + k[4] + q[2]
-    xi[:, 3] = q[3] + q[4]
-    J = np.zeros((count, 4, 7))
-    J[:, 0, 0] = t4
-    J[:, 0, 1] = -t0
-    J[:, 0, 2] = 0.0
-    J[:, 0, 3] = t16
-    J[:, 0, 4] = t16
-    J[:, 0, 5] = t10*t18
-    J[:, 0, 6] = t10*t17
-    J[:, 1, 0] = t0
-    J[:, 1, 1] = t4
-    J[:, 1, 2] = 0.0
-    J[:, 1, 3] = t14
-    J[:, 1, 4] = t14
-    J[:, 1, 5] = t18*t8
-    J[:, 1, 6] = t17*t8
-    J[:, 2, 0] = 0.0
-    J[:, 2, 1] = 0.0
-    J[:, 2, 2] = 1.0
-    J[:, 2, 3] = 0.0
-    J[:, 2, 4] = 0.0
-    J[:, 2, 5] = t13
-    J[:, 2, 6] = t12
-    J[:, 3, 0] = 0.0
-    J[:, 3, 1] = 0.0
-    J[:, 3, 2] = 0.0
-    J[:, 3, 3] = 1.0
-    J[:, 3, 4] = 1.0
-    J[:, 3, 5] = 0.0
-    J[:, 3, 6] = 0.0
-    M = np.zeros((count, 7, 7))
-    M[:, 0, 0] = k[33]
-    M[:, 0, 1] = 0.0
-    M[:, 0, 2] = 0.0
-    M[:, 0, 3] = t22
-    M[:, 0, 4] = t22
-    M[:, 0, 5] = k[34]*t25
-    M[:, 0, 6] = k[35]*t26
-    M[:, 1, 0] = 0.0
-    M[:, 1, 1] = k[36]
-    M[:, 1, 2] = 0.0
-    M[:, 1, 3] = t29
-    M[:, 1, 4] = t29
-    M[:, 1, 5] = k[37]*t30
-    M[:, 1, 6] = k[38]*t31
-    M[:, 2, 0] = 0.0
-    M[:, 2, 1] = 0.0
-    M[:, 2, 2] = k[39]
-    M[:, 2, 3] = 0.0
-    M[:, 2, 4] = 0.0
-    M[:, 2, 5] = k[40]*t27
-    M[:, 2, 6] = k[41]*t9
-    M[:, 3, 0] = k[42]*t21
-    M[:, 3, 1] = k[42]*t28
-    M[:, 3, 2] = 0.0
-    M[:, 3, 3] = k[42]*(k[43] + t32)
-    M[:, 3, 4] = k[42]*t33
-    M[:, 3, 5] = 0.0
-    M[:, 3, 6] = 0.0
-    M[:, 4, 0] = k[44]*t21
-    M[:, 4, 1] = k[44]*t28
-    M[:, 4, 2] = 0.0
-    M[:, 4, 3] = k[44]*t33
-    M[:, 4, 4] = k[44]*(k[45] + t32)
-    M[:, 4, 5] = 0.0
-    M[:, 4, 6] = 0.0
-    M[:, 5, 0] = k[46]*t25
-    M[:, 5, 1] = k[46]*t30
-    M[:, 5, 2] = k[46]*t27
-    M[:, 5, 3] = 0.0
-    M[:, 5, 4] = 0.0
-    M[:, 5, 5] = k[46]*(k[14]*t7 + k[47])
-    M[:, 5, 6] = k[46]*t34
-    M[:, 6, 0] = k[48]*t26
-    M[:, 6, 1] = k[48]*t31
-    M[:, 6, 2] = k[48]*t9
-    M[:, 6, 3] = 0.0
-    M[:, 6, 4] = 0.0
-    M[:, 6, 5] = k[49]*t34
-    M[:, 6, 6] = k[50]
-    C_mu = np.zeros((count, 7))
-    C_mu[:, 0] = (k[34]*(k[65]*mu[0] + k[66]*t35 + t37*(t36 + t38) + t44*(t43 + t45 + t46 + t53)
-         + t5*(t40 + t42) + t50*(t48 + t51)))
-    C_mu[:, 1] = (k[37]*(k[5]*t54 + k[67]*mu[1] + t1*(t40 + t42) + t21*(t43 + t45 + t46 + t53)
-         + t25*(t48 + t51) + t55*(t36 + t38)))
-    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t23*t41 + t24*t46 + t39*t56)
-    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t61)
-    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t61)
-    C_mu[:, 5] = (k[46]*(k[61]*mu[5] - t25*t35 + t3*(k[23]*t41 + k[29]*t39) + t30*t54
-         + t52*(k[27]*t58 + k[28]*t57) + t62*(t43 + t45)))
-    C_mu[:, 6] = (k[49]*(k[16]*t3*t46 + k[24]*t11*t13*t52 + k[69]*mu[6] + t1*t23*t54 + t35*t49*t5
-         + t63*(t43 + t45)))
-    g = np.zeros((count, 7))
-    g[:, 2] = k[70]
-    g[:, 5] = k[46]*(k[31]*t2 + k[32]*t9)
-    g[:, 6] = k[71]*t9
-    q_dot = np.zeros((count, 7))
-    q_dot[:, 0] = mu[0]*t4 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t4
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    return xi, J, M, C_mu, g, q_dot
+    t61 = t36 + t38
+    t62 = -t21*t35 + t28*t54 + t59*(mu[3] + mu[4]) + t60*t61
+    t63 = k[21]*t58 + k[22]*t57
+    t64 = t13*t49
+    t65 = t48 + t51
+    t66 = t40 + t42
+    t67 = t43 + t45
+    t68 = t46 + t53 + t67
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t14
+    xi[1] = q[1] + t15
+    xi[2] = k[2]*t6 + k[3]*t11 + k[4] + q[2]
+    xi[3] = q[3] + q[4]
+    J = np.zeros((4, 7, count))
+    J[0, 0] = t4
+    J[0, 1] = -t0
+    J[0, 3] = t16
+    J[0, 4] = t16
+    J[0, 5] = t10*t18
+    J[0, 6] = t10*t17
+    J[1, 0] = t0
+    J[1, 1] = t4
+    J[1, 3] = t14
+    J[1, 4] = t14
+    J[1, 5] = t18*t8
+    J[1, 6] = t17*t8
+    J[2, 2] = 1.0
+    J[2, 5] = t13
+    J[2, 6] = t12
+    J[3, 3] = 1.0
+    J[3, 4] = 1.0
+    M = np.zeros((7, 7, count))
+    M[0, 0] = k[33]
+    M[0, 3] = t22
+    M[0, 4] = t22
+    M[0, 5] = k[34]*t25
+    M[0, 6] = k[35]*t26
+    M[1, 1] = k[36]
+    M[1, 3] = t29
+    M[1, 4] = t29
+    M[1, 5] = k[37]*t30
+    M[1, 6] = k[38]*t31
+    M[2, 2] = k[39]
+    M[2, 5] = k[40]*t27
+    M[2, 6] = k[41]*t9
+    M[3, 0] = k[42]*t21
+    M[3, 1] = k[42]*t28
+    M[3, 3] = k[42]*(k[43] + t32)
+    M[3, 4] = k[42]*t33
+    M[4, 0] = k[44]*t21
+    M[4, 1] = k[44]*t28
+    M[4, 3] = k[44]*t33
+    M[4, 4] = k[44]*(k[45] + t32)
+    M[5, 0] = k[46]*t25
+    M[5, 1] = k[46]*t30
+    M[5, 2] = k[46]*t27
+    M[5, 5] = k[46]*(k[14]*t7 + k[47])
+    M[5, 6] = k[46]*t34
+    M[6, 0] = k[48]*t26
+    M[6, 1] = k[48]*t31
+    M[6, 2] = k[48]*t9
+    M[6, 5] = k[49]*t34
+    M[6, 6] = k[50]
+    C_mu = np.zeros((7, count))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t35 + t37*t61 + t44*t68 + t5*t66 + t50*t65)
+    C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t66 + t21*t68 + t25*t65 + t55*t61)
+    C_mu[2] = k[40]*(k[68]*mu[2] + t23*t41 + t24*t46 + t39*t56)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t62)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t62)
+    C_mu[5] = (k[46]*(k[61]*mu[5] - t25*t35 + t3*(k[23]*t41 + k[29]*t39) + t30*t54
+         + t52*(k[27]*t58 + k[28]*t57) + t63*t67))
+    C_mu[6] = k[49]*(k[16]*t3*t46 + k[24]*t11*t13*t52 + k[69]*mu[6] + t1*t23*t54 + t35*t49*t5 + t64*t67)
+    g = np.zeros((7, count))
+    g[2] = k[70]
+    g[5] = k[46]*(k[31]*t2 + k[32]*t9)
+    g[6] = k[71]*t9
+    q_dot = np.zeros((7, count))
+    q_dot[0] = mu[0]*t4 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t4
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    return _batch_output(xi), _batch_output(J), _batch_output(M), _batch_output(C_mu), _batch_output(g), _batch_output(q_dot)
 
 
 def joint_space_terms(q, qdot, pp):
@@ -2533,7 +2595,7 @@ def joint_space_terms(q, qdot, pp):
     Cbar_qdot: (7,) Cbar(q, q_dot) q_dot
     gbar: (7,) gravity forces
     J: (4, 7) Jacobian, row-major
-    151 operations (50 add, 93 mul, 4 sin, 4 cos), 60 temporaries.
+    137 operations (39 add, 90 mul, 4 sin, 4 cos), 66 temporaries.
     A batch of N states (numpy arrays of shape (N, 7), all with the same N) gives every output
     with a leading axis N, computed by the same expressions vectorized over the batch.
     """
@@ -2546,145 +2608,150 @@ def joint_space_terms(q, qdot, pp):
     t3 = cos(q[3])
     t4 = cos(q[5])
     t5 = cos(q[6])
-    t6 = sin(q[3] + q[4])
-    t7 = t1*t5 + t2*t4
-    t8 = cos(q[3] + q[4])
-    t9 = -t1*t2 + t4*t5
-    t10 = k[7]*t7
-    t11 = k[6]*t1 + t10
-    t12 = t11*t6
-    t13 = k[9]*t9
-    t14 = k[8]*t4 + t13
-    t15 = t14*t8
-    t16 = t13*t8
-    t17 = k[9]*t7
-    t18 = k[8]*t1 + t17
-    t19 = t18*t8
-    t20 = t14*t6
-    t21 = t13*t6
-    t22 = k[1]*t7
-    t23 = k[0]*t1 + t22
-    t24 = k[10]*(t23*t23) + k[11]*(t1*t1)
-    t25 = k[13] + t24
-    t26 = k[16]*t5 + k[17]
-    t27 = qdot[3]*t6
-    t28 = k[24]*t9
-    t29 = qdot[6]*t28
-    t30 = qdot[4]*t6
-    t31 = qdot[5]*qdot[6]
-    t32 = k[24]*t31*t7
-    t33 = (qdot[6]*qdot[6])
-    t34 = t10*t33
-    t35 = (qdot[3]*qdot[3])
-    t36 = t11*t8
-    t37 = (qdot[4]*qdot[4])
-    t38 = (qdot[5]*qdot[5])
-    t39 = k[7]*t9
-    t40 = 2.0*qdot[5]
-    t41 = t40*(k[6]*t4 + t39)
-    t42 = qdot[3]*qdot[4]
-    t43 = 2.0*t42
-    t44 = k[25]*t9
-    t45 = qdot[6]*t44
-    t46 = t45*t8
-    t47 = t15*t40
-    t48 = t23*t45
-    t49 = t1*t4
-    t50 = t23*(k[18]*t4 + k[19]*t9)
-    t51 = qdot[5]*(k[10]*t50 + k[26]*t49)
-    t52 = t48*(qdot[3] + qdot[4]) + t51*(qdot[3] + qdot[4])
-    t53 = k[21]*t50 + k[22]*t49
-    t54 = t23*t39
-    t55 = k[32]*t7
-    t56 = -t23*t6
-    t57 = k[1]*t9
-    t58 = k[0]*t4 + t57
-    t59 = t23*t8
+    t6 = q[3] + q[4]
+    t7 = sin(t6)
+    t8 = t1*t5 + t2*t4
+    t9 = cos(t6)
+    t10 = -t1*t2 + t4*t5
+    t11 = k[7]*t8
+    t12 = k[6]*t1 + t11
+    t13 = t12*t7
+    t14 = k[9]*t10
+    t15 = k[8]*t4 + t14
+    t16 = t15*t9
+    t17 = t14*t9
+    t18 = k[9]*t8
+    t19 = k[8]*t1 + t18
+    t20 = t19*t9
+    t21 = t15*t7
+    t22 = t14*t7
+    t23 = k[1]*t8
+    t24 = k[0]*t1 + t23
+    t25 = k[10]*(t24*t24) + k[11]*(t1*t1)
+    t26 = k[13] + t25
+    t27 = k[16]*t5 + k[17]
+    t28 = qdot[3]*t7
+    t29 = k[24]*t10
+    t30 = qdot[6]*t29
+    t31 = qdot[4]*t7
+    t32 = qdot[5]*qdot[6]
+    t33 = k[24]*t32*t8
+    t34 = (qdot[6]*qdot[6])
+    t35 = t11*t34
+    t36 = (qdot[3]*qdot[3])
+    t37 = t12*t9
+    t38 = (qdot[4]*qdot[4])
+    t39 = (qdot[5]*qdot[5])
+    t40 = k[7]*t10
+    t41 = 2.0*qdot[5]
+    t42 = t41*(k[6]*t4 + t40)
+    t43 = qdot[3]*qdot[4]
+    t44 = 2.0*t43
+    t45 = k[25]*t10
+    t46 = qdot[6]*t45
+    t47 = t46*t9
+    t48 = t16*t41
+    t49 = t24*t46
+    t50 = t1*t4
+    t51 = t24*(k[18]*t4 + k[19]*t10)
+    t52 = qdot[5]*(k[10]*t51 + k[26]*t50)
+    t53 = qdot[3] + qdot[4]
+    t54 = t53*(t49 + t52)
+    t55 = k[21]*t51 + k[22]*t50
+    t56 = t24*t40
+    t57 = k[32]*t8
+    t58 = -t24*t7
+    t59 = k[1]*t10
+    t60 = k[0]*t4 + t59
+    t61 = t24*t9
+    t62 = t30 + t42
+    t63 = t33 + t35
+    t64 = t36 + t38
+    t65 = t39 + t44 + t64
     Mbar = np.zeros((7, 7))
     Mbar[0, 0] = k[5]
     Mbar[0, 1] = 0.0
     Mbar[0, 2] = 0.0
-    Mbar[0, 3] = t12
-    Mbar[0, 4] = t12
-    Mbar[0, 5] = t15
-    Mbar[0, 6] = t16
+    Mbar[0, 3] = t13
+    Mbar[0, 4] = t13
+    Mbar[0, 5] = t16
+    Mbar[0, 6] = t17
     Mbar[1, 0] = 0.0
     Mbar[1, 1] = k[5]
     Mbar[1, 2] = 0.0
-    Mbar[1, 3] = t19
-    Mbar[1, 4] = t19
-    Mbar[1, 5] = t20
-    Mbar[1, 6] = t21
+    Mbar[1, 3] = t20
+    Mbar[1, 4] = t20
+    Mbar[1, 5] = t21
+    Mbar[1, 6] = t22
     Mbar[2, 0] = 0.0
     Mbar[2, 1] = 0.0
     Mbar[2, 2] = k[5]
     Mbar[2, 3] = 0.0
     Mbar[2, 4] = 0.0
-    Mbar[2, 5] = t18
-    Mbar[2, 6] = t17
-    Mbar[3, 0] = t12
-    Mbar[3, 1] = t19
+    Mbar[2, 5] = t19
+    Mbar[2, 6] = t18
+    Mbar[3, 0] = t13
+    Mbar[3, 1] = t20
     Mbar[3, 2] = 0.0
-    Mbar[3, 3] = k[12] + t24
-    Mbar[3, 4] = t25
+    Mbar[3, 3] = k[12] + t25
+    Mbar[3, 4] = t26
     Mbar[3, 5] = 0.0
     Mbar[3, 6] = 0.0
-    Mbar[4, 0] = t12
-    Mbar[4, 1] = t19
+    Mbar[4, 0] = t13
+    Mbar[4, 1] = t20
     Mbar[4, 2] = 0.0
-    Mbar[4, 3] = t25
-    Mbar[4, 4] = t25
+    Mbar[4, 3] = t26
+    Mbar[4, 4] = t26
     Mbar[4, 5] = 0.0
     Mbar[4, 6] = 0.0
-    Mbar[5, 0] = t15
-    Mbar[5, 1] = t20
-    Mbar[5, 2] = t18
+    Mbar[5, 0] = t16
+    Mbar[5, 1] = t21
+    Mbar[5, 2] = t19
     Mbar[5, 3] = 0.0
     Mbar[5, 4] = 0.0
     Mbar[5, 5] = k[14]*t5 + k[15]
-    Mbar[5, 6] = t26
-    Mbar[6, 0] = t16
-    Mbar[6, 1] = t21
-    Mbar[6, 2] = t17
+    Mbar[5, 6] = t27
+    Mbar[6, 0] = t17
+    Mbar[6, 1] = t22
+    Mbar[6, 2] = t18
     Mbar[6, 3] = 0.0
     Mbar[6, 4] = 0.0
-    Mbar[6, 5] = t26
+    Mbar[6, 5] = t27
     Mbar[6, 6] = k[17]
     Cbar_qdot = np.zeros(7)
-    Cbar_qdot[0] = t27*(t29 + t41) + t30*(t29 + t41) + t36*(t35 + t37 + t38 + t43) + t8*(t32 + t34)
-    Cbar_qdot[1] = (t12*(t35 + t37 + t38 + t43) + t46*(qdot[3] + qdot[4]) + t47*(qdot[3] + qdot[4])
-         + t6*(t32 + t34))
-    Cbar_qdot[2] = t13*t33 + t14*t38 + t31*t44
-    Cbar_qdot[3] = t52
-    Cbar_qdot[4] = t52
-    Cbar_qdot[5] = t2*(k[23]*t33 + k[29]*t31) + t42*(k[27]*t50 + k[28]*t49) + t53*(t35 + t37)
-    Cbar_qdot[6] = k[16]*t2*t38 + t23*t28*t42 + t54*(t35 + t37)
+    Cbar_qdot[0] = t37*t65 + t62*(t28 + t31) + t63*t9
+    Cbar_qdot[1] = t13*t65 + t53*(t47 + t48) + t63*t7
+    Cbar_qdot[2] = t14*t34 + t15*t39 + t32*t45
+    Cbar_qdot[3] = t54
+    Cbar_qdot[4] = t54
+    Cbar_qdot[5] = t2*(k[23]*t34 + k[29]*t32) + t43*(k[27]*t51 + k[28]*t50) + t55*t64
+    Cbar_qdot[6] = k[16]*t2*t39 + t24*t29*t43 + t56*t64
     gbar = np.zeros(7)
     gbar[2] = k[30]
-    gbar[5] = k[31]*t1 + t55
-    gbar[6] = t55
+    gbar[5] = k[31]*t1 + t57
+    gbar[6] = t57
     J = np.zeros((4, 7))
     J[0, 0] = t3
     J[0, 1] = -t0
     J[0, 2] = 0.0
-    J[0, 3] = t56
-    J[0, 4] = t56
-    J[0, 5] = t58*t8
-    J[0, 6] = t57*t8
+    J[0, 3] = t58
+    J[0, 4] = t58
+    J[0, 5] = t60*t9
+    J[0, 6] = t59*t9
     J[1, 0] = t0
     J[1, 1] = t3
     J[1, 2] = 0.0
-    J[1, 3] = t59
-    J[1, 4] = t59
-    J[1, 5] = t58*t6
-    J[1, 6] = t57*t6
+    J[1, 3] = t61
+    J[1, 4] = t61
+    J[1, 5] = t60*t7
+    J[1, 6] = t59*t7
     J[2, 0] = 0.0
     J[2, 1] = 0.0
     J[2, 2] = 1.0
     J[2, 3] = 0.0
     J[2, 4] = 0.0
-    J[2, 5] = t23
-    J[2, 6] = t22
+    J[2, 5] = t24
+    J[2, 6] = t23
     J[3, 0] = 0.0
     J[3, 1] = 0.0
     J[3, 2] = 0.0
@@ -2696,7 +2763,10 @@ def joint_space_terms(q, qdot, pp):
 
 
 def _joint_space_terms_batch(q, qdot, pp):
-    """joint_space_terms at a batch of states: each input (N, 7), outputs with a leading axis N."""
+    """joint_space_terms at a batch of states: each input (N, 7), outputs with a leading axis N.
+
+    Entry by entry the same arithmetic as the single-state code, elementwise over the batch.
+    """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
     count = q.shape[1]
@@ -2708,150 +2778,126 @@ def _joint_space_terms_batch(q, qdot, pp):
     t3 = cos(q[3])
     t4 = cos(q[5])
     t5 = cos(q[6])
-    t6 = sin(q[3] + q[4])
-    t7 = t1*t5 + t2*t4
-    t8 = cos(q[3] + q[4])
-    t9 = -t1*t2 + t4*t5
-    t10 = k[7]*t7
-    t11 = k[6]*t1 + t10
-    t12 = t11*t6
-    t13 = k[9]*t9
-    t14 = k[8]*t4 + t13
-    t15 = t14*t8
-    t16 = t13*t8
-    t17 = k[9]*t7
-    t18 = k[8]*t1 + t17
-    t19 = t18*t8
-    t20 = t14*t6
-    t21 = t13*t6
-    t22 = k[1]*t7
-    t23 = k[0]*t1 + t22
-    t24 = k[10]*(t23*t23) + k[11]*(t1*t1)
-    t25 = k[13] + t24
-    t26 = k[16]*t5 + k[17]
-    t27 = qdot[3]*t6
-    t28 = k[24]*t9
-    t29 = qdot[6]*t28
-    t30 = qdot[4]*t6
-    t31 = qdot[5]*qdot[6]
-    t32 = k[24]*t31*t7
-    t33 = (qdot[6]*qdot[6])
-    t34 = t10*t33
-    t35 = (qdot[3]*qdot[3])
-    t36 = t11*t8
-    t37 = (qdot[4]*qdot[4])
-    t38 = (qdot[5]*qdot[5])
-    t39 = k[7]*t9
-    t40 = 2.0*qdot[5]
-    t41 = t40*(k[6]*t4 + t39)
-    t42 = qdot[3]*qdot[4]
-    t43 = 2.0*t42
-    t44 = k[25]*t9
-    t45 = qdot[6]*t44
-    t46 = t45*t8
-    t47 = t15*t40
-    t48 = t23*t45
-    t49 = t1*t4
-    t50 = t23*(k[18]*t4 + k[19]*t9)
-    t51 = qdot[5]*(k[10]*t50 + k[26]*t49)
-    t52 = t48*(qdot[3] + qdot[4]) + t51*(qdot[3] + qdot[4])
-    t53 = k[21]*t50 + k[22]*t49
-    t54 = t23*t39
-    t55 = k[32]*t7
-    t56 = -t23*t6
-    t57 = k[1]*t9
-    t58 = k[0]*t4 + t57
-    t59 = t23*t8
-    Mbar = np.zeros((count, 7, 7))
-    Mbar[:, 0, 0] = k[5]
-    Mbar[:, 0, 1] = 0.0
-    Mbar[:, 0, 2] = 0.0
-    Mbar[:, 0, 3] = t12
-    Mbar[:, 0, 4] = t12
-    Mbar[:, 0, 5] = t15
-    Mbar[:, 0, 6] = t16
-    Mbar[:, 1, 0] = 0.0
-    Mbar[:, 1, 1] = k[5]
-    Mbar[:, 1, 2] = 0.0
-    Mbar[:, 1, 3] = t19
-    Mbar[:, 1, 4] = t19
-    Mbar[:, 1, 5] = t20
-    Mbar[:, 1, 6] = t21
-    Mbar[:, 2, 0] = 0.0
-    Mbar[:, 2, 1] = 0.0
-    Mbar[:, 2, 2] = k[5]
-    Mbar[:, 2, 3] = 0.0
-    Mbar[:, 2, 4] = 0.0
-    Mbar[:, 2, 5] = t18
-    Mbar[:, 2, 6] = t17
-    Mbar[:, 3, 0] = t12
-    Mbar[:, 3, 1] = t19
-    Mbar[:, 3, 2] = 0.0
-    Mbar[:, 3, 3] = k[12] + t24
-    Mbar[:, 3, 4] = t25
-    Mbar[:, 3, 5] = 0.0
-    Mbar[:, 3, 6] = 0.0
-    Mbar[:, 4, 0] = t12
-    Mbar[:, 4, 1] = t19
-    Mbar[:, 4, 2] = 0.0
-    Mbar[:, 4, 3] = t25
-    Mbar[:, 4, 4] = t25
-    Mbar[:, 4, 5] = 0.0
-    Mbar[:, 4, 6] = 0.0
-    Mbar[:, 5, 0] = t15
-    Mbar[:, 5, 1] = t20
-    Mbar[:, 5, 2] = t18
-    Mbar[:, 5, 3] = 0.0
-    Mbar[:, 5, 4] = 0.0
-    Mbar[:, 5, 5] = k[14]*t5 + k[15]
-    Mbar[:, 5, 6] = t26
-    Mbar[:, 6, 0] = t16
-    Mbar[:, 6, 1] = t21
-    Mbar[:, 6, 2] = t17
-    Mbar[:, 6, 3] = 0.0
-    Mbar[:, 6, 4] = 0.0
-    Mbar[:, 6, 5] = t26
-    Mbar[:, 6, 6] = k[17]
-    Cbar_qdot = np.zeros((count, 7))
-    Cbar_qdot[:, 0] = t27*(t29 + t41) + t30*(t29 + t41) + t36*(t35 + t37 + t38 + t43) + t8*(t32 + t34)
-    Cbar_qdot[:, 1] = (t12*(t35 + t37 + t38 + t43) + t46*(qdot[3] + qdot[4]) + t47*(qdot[3] + qdot[4])
-         + t6*(t32 + t34))
-    Cbar_qdot[:, 2] = t13*t33 + t14*t38 + t31*t44
-    Cbar_qdot[:, 3] = t52
-    Cbar_qdot[:, 4] = t52
-    Cbar_qdot[:, 5] = t2*(k[23]*t33 + k[29]*t31) + t42*(k[27]*t50 + k[28]*t49) + t53*(t35 + t37)
-    Cbar_qdot[:, 6] = k[16]*t2*t38 + t23*t28*t42 + t54*(t35 + t37)
-    gbar = np.zeros((count, 7))
-    gbar[:, 2] = k[30]
-    gbar[:, 5] = k[31]*t1 + t55
-    gbar[:, 6] = t55
-    J = np.zeros((count, 4, 7))
-    J[:, 0, 0] = t3
-    J[:, 0, 1] = -t0
-    J[:, 0, 2] = 0.0
-    J[:, 0, 3] = t56
-    J[:, 0, 4] = t56
-    J[:, 0, 5] = t58*t8
-    J[:, 0, 6] = t57*t8
-    J[:, 1, 0] = t0
-    J[:, 1, 1] = t3
-    J[:, 1, 2] = 0.0
-    J[:, 1, 3] = t59
-    J[:, 1, 4] = t59
-    J[:, 1, 5] = t58*t6
-    J[:, 1, 6] = t57*t6
-    J[:, 2, 0] = 0.0
-    J[:, 2, 1] = 0.0
-    J[:, 2, 2] = 1.0
-    J[:, 2, 3] = 0.0
-    J[:, 2, 4] = 0.0
-    J[:, 2, 5] = t23
-    J[:, 2, 6] = t22
-    J[:, 3, 0] = 0.0
-    J[:, 3, 1] = 0.0
-    J[:, 3, 2] = 0.0
-    J[:, 3, 3] = 1.0
-    J[:, 3, 4] = 1.0
-    J[:, 3, 5] = 0.0
-    J[:, 3, 6] = 0.0
-    return Mbar, Cbar_qdot, gbar, J
+    t6 = q[3] + q[4]
+    t7 = sin(t6)
+    t8 = t1*t5 + t2*t4
+    t9 = cos(t6)
+    t10 = -t1*t2 + t4*t5
+    t11 = k[7]*t8
+    t12 = k[6]*t1 + t11
+    t13 = t12*t7
+    t14 = k[9]*t10
+    t15 = k[8]*t4 + t14
+    t16 = t15*t9
+    t17 = t14*t9
+    t18 = k[9]*t8
+    t19 = k[8]*t1 + t18
+    t20 = t19*t9
+    t21 = t15*t7
+    t22 = t14*t7
+    t23 = k[1]*t8
+    t24 = k[0]*t1 + t23
+    t25 = k[10]*(t24*t24) + k[11]*(t1*t1)
+    t26 = k[13] + t25
+    t27 = k[16]*t5 + k[17]
+    t28 = qdot[3]*t7
+    t29 = k[24]*t10
+    t30 = qdot[6]*t29
+    t31 = qdot[4]*t7
+    t32 = qdot[5]*qdot[6]
+    t33 = k[24]*t32*t8
+    t34 = (qdot[6]*qdot[6])
+    t35 = t11*t34
+    t36 = (qdot[3]*qdot[3])
+    t37 = t12*t9
+    t38 = (qdot[4]*qdot[4])
+    t39 = (qdot[5]*qdot[5])
+    t40 = k[7]*t10
+    t41 = 2.0*qdot[5]
+    t42 = t41*(k[6]*t4 + t40)
+    t43 = qdot[3]*qdot[4]
+    t44 = 2.0*t43
+    t45 = k[25]*t10
+    t46 = qdot[6]*t45
+    t47 = t46*t9
+    t48 = t16*t41
+    t49 = t24*t46
+    t50 = t1*t4
+    t51 = t24*(k[18]*t4 + k[19]*t10)
+    t52 = qdot[5]*(k[10]*t51 + k[26]*t50)
+    t53 = qdot[3] + qdot[4]
+    t54 = t53*(t49 + t52)
+    t55 = k[21]*t51 + k[22]*t50
+    t56 = t24*t40
+    t57 = k[32]*t8
+    t58 = -t24*t7
+    t59 = k[1]*t10
+    t60 = k[0]*t4 + t59
+    t61 = t24*t9
+    t62 = t30 + t42
+    t63 = t33 + t35
+    t64 = t36 + t38
+    t65 = t39 + t44 + t64
+    Mbar = np.zeros((7, 7, count))
+    Mbar[0, 0] = k[5]
+    Mbar[0, 3] = t13
+    Mbar[0, 4] = t13
+    Mbar[0, 5] = t16
+    Mbar[0, 6] = t17
+    Mbar[1, 1] = k[5]
+    Mbar[1, 3] = t20
+    Mbar[1, 4] = t20
+    Mbar[1, 5] = t21
+    Mbar[1, 6] = t22
+    Mbar[2, 2] = k[5]
+    Mbar[2, 5] = t19
+    Mbar[2, 6] = t18
+    Mbar[3, 0] = t13
+    Mbar[3, 1] = t20
+    Mbar[3, 3] = k[12] + t25
+    Mbar[3, 4] = t26
+    Mbar[4, 0] = t13
+    Mbar[4, 1] = t20
+    Mbar[4, 3] = t26
+    Mbar[4, 4] = t26
+    Mbar[5, 0] = t16
+    Mbar[5, 1] = t21
+    Mbar[5, 2] = t19
+    Mbar[5, 5] = k[14]*t5 + k[15]
+    Mbar[5, 6] = t27
+    Mbar[6, 0] = t17
+    Mbar[6, 1] = t22
+    Mbar[6, 2] = t18
+    Mbar[6, 5] = t27
+    Mbar[6, 6] = k[17]
+    Cbar_qdot = np.zeros((7, count))
+    Cbar_qdot[0] = t37*t65 + t62*(t28 + t31) + t63*t9
+    Cbar_qdot[1] = t13*t65 + t53*(t47 + t48) + t63*t7
+    Cbar_qdot[2] = t14*t34 + t15*t39 + t32*t45
+    Cbar_qdot[3] = t54
+    Cbar_qdot[4] = t54
+    Cbar_qdot[5] = t2*(k[23]*t34 + k[29]*t32) + t43*(k[27]*t51 + k[28]*t50) + t55*t64
+    Cbar_qdot[6] = k[16]*t2*t39 + t24*t29*t43 + t56*t64
+    gbar = np.zeros((7, count))
+    gbar[2] = k[30]
+    gbar[5] = k[31]*t1 + t57
+    gbar[6] = t57
+    J = np.zeros((4, 7, count))
+    J[0, 0] = t3
+    J[0, 1] = -t0
+    J[0, 3] = t58
+    J[0, 4] = t58
+    J[0, 5] = t60*t9
+    J[0, 6] = t59*t9
+    J[1, 0] = t0
+    J[1, 1] = t3
+    J[1, 3] = t61
+    J[1, 4] = t61
+    J[1, 5] = t60*t7
+    J[1, 6] = t59*t7
+    J[2, 2] = 1.0
+    J[2, 5] = t24
+    J[2, 6] = t23
+    J[3, 3] = 1.0
+    J[3, 4] = 1.0
+    return _batch_output(Mbar), _batch_output(Cbar_qdot), _batch_output(gbar), _batch_output(J)
