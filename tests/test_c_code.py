@@ -43,8 +43,11 @@ def test_static_analysis_is_clean():
     """cppcheck (warning, style, portability, performance) on the generated C and c_runtime/."""
     if shutil.which("cppcheck") is None:
         pytest.fail("cppcheck is not installed (.ci/run installs it)")
+    # ctuArrayIndex: cppcheck's cross-file analysis sizes q[NQ] in bytes of a float am_real (the
+    # AM_USE_FLOAT configuration) and indexes it in bytes of a double ("buffer size is 28,
+    # accessed at offset 40" for q[5] of q[7]): a false positive, suppressed by name only.
     result = subprocess.run(["cppcheck", "--enable=warning,style,portability,performance", "--std=c99", "--quiet",
-                             "--error-exitcode=1", f"-I{GENERATED / 'c'}", f"-I{RUNTIME}", str(GENERATED / "c"),
+                             "--suppress=ctuArrayIndex", "--error-exitcode=1", f"-I{GENERATED / 'c'}", f"-I{RUNTIME}", str(GENERATED / "c"),
                              str(RUNTIME)], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
 

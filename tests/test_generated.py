@@ -10,6 +10,7 @@ import pytest
 import amgen
 from amgen import resources
 from amgen.codegen.emit import diff_tree, generate_tree, render_tree, write_tree
+from amgen.codegen.manifest import FUNCTIONS
 
 GENERATED = resources.generated()
 from amgen.derive import derive_model
@@ -63,9 +64,10 @@ def test_generated_files_are_marked_and_readable(rendered):
 
 def test_every_function_documents_equation_and_op_count(rendered):
     text = rendered["c/am_paper.c"]
-    functions = re.findall(r"\nvoid (am_paper_\w+)\(", text)
+    functions = [f for f in re.findall(r"\nvoid (am_paper_\w+)\(", text)
+                 if not f.endswith("_batch")]  # a batch entry point loops over its function
     comments = re.findall(r"/\* [^\n]*\(paper eq\. [0-9, -]+\); \d+ operations \(", text)
-    assert len(functions) == 16 and len(comments) == len(functions)
+    assert len(functions) == len(FUNCTIONS) and len(comments) == len(functions)
 
 
 def test_c_has_no_pow_and_uses_macros_for_math(rendered):

@@ -83,8 +83,8 @@ FUNCTIONS = (
        ("xi", "m", "task pose"), ("J", "mn", "Jacobian, row-major"), ("M", "nn", "row-major"),
        ("C_mu", "n", "C(q, mu) mu"), ("g", "n", "g(q)"), ("q_dot", "n", "T(q) mu")),
     _f("joint_space_terms",
-       "the joint-space model and the Jacobian at one state (inverse dynamics, joint-space "
-       "simulation), sharing all subexpressions", "3-5, 24-33", ("q", "qdot"),
+       "the joint-space model and J at one state, sharing all subexpressions",
+       "3-5, 24-33", ("q", "qdot"),
        ("Mbar", "nn", "symmetric, row-major"), ("Cbar_qdot", "n", "Cbar(q, q_dot) q_dot"),
        ("gbar", "n", "gravity forces"), ("J", "mn", "Jacobian, row-major")),
 )

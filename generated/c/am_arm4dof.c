@@ -2834,7 +2834,7 @@ void am_arm4dof_fused_terms_batch(long count, const am_real *q, const am_real *m
     }
 }
 
-/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33); 657 operations (238 add, 409 mul, 5 sin, 5 cos). */
+/* the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33); 657 operations (238 add, 409 mul, 5 sin, 5 cos). */
 void am_arm4dof_joint_space_terms(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Mbar[64], am_real Cbar_qdot[8], am_real gbar[8], am_real J[32])

@@ -316,7 +316,7 @@ void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
 void am_arm4dof_fused_terms_batch(long count, const am_real *q, const am_real *mu, const am_arm4dof_prepared *pp,
     am_real *xi, am_real *J, am_real *M, am_real *C_mu, am_real *g, am_real *q_dot);
 
-/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33).
+/* the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33).
  *   Mbar[64] (8 x 8): symmetric, row-major; may be NULL
  *   Cbar_qdot[8]: Cbar(q, q_dot) q_dot; may be NULL
  *   gbar[8]: gravity forces; may be NULL

@@ -1366,7 +1366,7 @@ void am_hexacopter_flight_fused_terms_batch(long count, const am_real *q, const 
     }
 }
 
-/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33); 143 operations (41 add, 94 mul, 4 sin, 4 cos). */
+/* the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33); 143 operations (41 add, 94 mul, 4 sin, 4 cos). */
 void am_hexacopter_flight_joint_space_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real qdot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Mbar[49], am_real Cbar_qdot[7], am_real gbar[7], am_real J[28])

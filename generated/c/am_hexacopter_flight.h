@@ -248,7 +248,7 @@ void am_hexacopter_flight_fused_terms(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], 
 void am_hexacopter_flight_fused_terms_batch(long count, const am_real *q, const am_real *mu, const am_hexacopter_flight_prepared *pp,
     am_real *xi, am_real *J, am_real *M, am_real *C_mu, am_real *g, am_real *q_dot);
 
-/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33).
+/* the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33).
  *   Mbar[49] (7 x 7): symmetric, row-major; may be NULL
  *   Cbar_qdot[7]: Cbar(q, q_dot) q_dot; may be NULL
  *   gbar[7]: gravity forces; may be NULL

@@ -1374,7 +1374,7 @@ void am_paper_fused_terms_batch(long count, const am_real *q, const am_real *mu,
     }
 }
 
-/* the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33); 137 operations (39 add, 90 mul, 4 sin, 4 cos). */
+/* the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33); 137 operations (39 add, 90 mul, 4 sin, 4 cos). */
 void am_paper_joint_space_terms(const am_real q[AM_PAPER_NQ], const am_real qdot[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real Mbar[49], am_real Cbar_qdot[7], am_real gbar[7], am_real J[28])

@@ -1374,7 +1374,7 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     q_dot(6, 0) = mu[6];
 }
 
-// the joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33); 143 operations (41 add, 94 mul, 4 sin, 4 cos).
+// the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33); 143 operations (41 add, 94 mul, 4 sin, 4 cos).
 template <typename Scalar>
 void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
     Matrix<Scalar>& Mbar, Vector<Scalar>& Cbar_qdot, Vector<Scalar>& gbar, TaskJacobian<Scalar>& J) {

@@ -5364,7 +5364,7 @@ def _fused_terms_batch(q, mu, pp):
 
 
 def joint_space_terms(q, qdot, pp):
-    """The joint-space model and the Jacobian at one state (inverse dynamics, joint-space simulation), sharing all subexpressions (paper eq. 3-5, 24-33).
+    """The joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33).
 
     Mbar: (8, 8) symmetric, row-major
     Cbar_qdot: (8,) Cbar(q, q_dot) q_dot
