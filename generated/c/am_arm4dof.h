@@ -239,14 +239,14 @@ int am_arm4dof_prepare(const am_arm4dof_params *params, am_arm4dof_prepared *pp)
 
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8).
  *   xi[4]: task pose
- * 26 operations (10 add, 8 mul, 4 sin, 4 cos), 3 temporaries. */
+ * 26 operations (10 add, 8 mul, 4 sin, 4 cos), 11 temporaries. */
 void am_arm4dof_task_pose(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real xi[4]);
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
  *   J[32] (4 x 8): Jacobian, row-major
- * 29 operations (7 add, 14 mul, 4 sin, 4 cos), 14 temporaries. */
+ * 29 operations (7 add, 14 mul, 4 sin, 4 cos), 16 temporaries. */
 void am_arm4dof_task_jacobian(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real J[32]);
@@ -260,7 +260,7 @@ void am_arm4dof_velocity_transform(const am_real q[AM_ARM4DOF_NQ],
 
 /* time derivative of T along q_dot = T mu (paper eq. 34).
  *   T_dot[64] (8 x 8): row-major
- * 4 operations (2 mul, 1 sin, 1 cos), 2 temporaries. */
+ * 4 operations (2 mul, 1 sin, 1 cos), 4 temporaries. */
 void am_arm4dof_velocity_transform_dot(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real T_dot[64]);
@@ -274,63 +274,63 @@ void am_arm4dof_coordinate_rates(const am_real q[AM_ARM4DOF_NQ], const am_real m
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[64] (8 x 8): symmetric, row-major
- * 189 operations (63 add, 112 mul, 7 sin, 7 cos), 67 temporaries. */
+ * 181 operations (63 add, 108 mul, 5 sin, 5 cos), 69 temporaries. */
 void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Mbar[64]);
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
  *   Cbar[64] (8 x 8): row-major
- * 523 operations (200 add, 309 mul, 7 sin, 7 cos), 144 temporaries. */
+ * 464 operations (174 add, 280 mul, 5 sin, 5 cos), 151 temporaries. */
 void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Cbar[64]);
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[8]: Coriolis and centripetal forces
- * 587 operations (215 add, 358 mul, 7 sin, 7 cos), 146 temporaries. */
+ * 517 operations (191 add, 316 mul, 5 sin, 5 cos), 161 temporaries. */
 void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Cbar_qdot[8]);
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33).
  *   gbar[8]: gravity forces
- * 17 operations (4 add, 7 mul, 3 sin, 3 cos), 3 temporaries. */
+ * 17 operations (4 add, 7 mul, 3 sin, 3 cos), 8 temporaries. */
 void am_arm4dof_gravity_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real gbar[8]);
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
  *   M[64] (8 x 8): row-major
- * 223 operations (63 add, 150 mul, 5 sin, 5 cos), 62 temporaries. */
+ * 215 operations (62 add, 145 mul, 4 sin, 4 cos), 63 temporaries. */
 void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real M[64]);
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
  *   C[64] (8 x 8): row-major
- * 579 operations (206 add, 363 mul, 5 sin, 5 cos), 149 temporaries. */
+ * 523 operations (182 add, 333 mul, 4 sin, 4 cos), 155 temporaries. */
 void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real C[64]);
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[8]: velocity-dependent terms
- * 643 operations (239 add, 394 mul, 5 sin, 5 cos), 150 temporaries. */
+ * 568 operations (215 add, 345 mul, 4 sin, 4 cos), 164 temporaries. */
 void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real C_mu[8]);
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50).
  *   g[8]: hover offset
- * 19 operations (4 add, 9 mul, 3 sin, 3 cos), 3 temporaries. */
+ * 19 operations (4 add, 9 mul, 3 sin, 3 cos), 8 temporaries. */
 void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real g[8]);
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[944] (8 x 118): row-major, block-sparse
- * 1984 operations (655 add, 1321 mul, 4 sin, 4 cos), 326 temporaries. */
+ * 1124 operations (446 add, 670 mul, 4 sin, 4 cos), 471 temporaries. */
 void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_dot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Y[944]);
@@ -348,10 +348,32 @@ void am_arm4dof_base_parameters(const am_arm4dof_prepared *pp,
  *   C_mu[8]: C(q, mu) mu; may be NULL
  *   g[8]: g(q); may be NULL
  *   q_dot[8]: T(q) mu; may be NULL
- * 828 operations (298 add, 516 mul, 7 sin, 7 cos), 194 temporaries. */
+ * 755 operations (276 add, 469 mul, 5 sin, 5 cos), 209 temporaries. */
 void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real xi[4], am_real J[32], am_real M[64], am_real C_mu[8], am_real g[8], am_real q_dot[8]);
+
+/* am_arm4dof_fused_terms at count states: q, mu hold count rows of AM_ARM4DOF_NQ values
+ * (contiguous, row-major); each output holds count consecutive blocks of its size; NULL outputs
+ * are skipped. Each state gives exactly what am_arm4dof_fused_terms gives. */
+void am_arm4dof_fused_terms_batch(long count, const am_real *q, const am_real *mu, const am_arm4dof_prepared *pp,
+    am_real *xi, am_real *J, am_real *M, am_real *C_mu, am_real *g, am_real *q_dot);
+
+/* the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33).
+ *   Mbar[64] (8 x 8): symmetric, row-major; may be NULL
+ *   Cbar_qdot[8]: Cbar(q, q_dot) q_dot; may be NULL
+ *   gbar[8]: gravity forces; may be NULL
+ *   J[32] (4 x 8): Jacobian, row-major; may be NULL
+ * 660 operations (248 add, 402 mul, 5 sin, 5 cos), 211 temporaries. */
+void am_arm4dof_joint_space_terms(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
+    am_real Mbar[64], am_real Cbar_qdot[8], am_real gbar[8], am_real J[32]);
+
+/* am_arm4dof_joint_space_terms at count states: q, qdot hold count rows of AM_ARM4DOF_NQ values
+ * (contiguous, row-major); each output holds count consecutive blocks of its size; NULL outputs
+ * are skipped. Each state gives exactly what am_arm4dof_joint_space_terms gives. */
+void am_arm4dof_joint_space_terms_batch(long count, const am_real *q, const am_real *qdot, const am_arm4dof_prepared *pp,
+    am_real *Mbar, am_real *Cbar_qdot, am_real *gbar, am_real *J);
 
 #ifdef __cplusplus
 }

@@ -340,59 +340,66 @@ int am_borinot_prepare(const am_borinot_params *p, am_borinot_prepared *pp)
     return AM_OK;
 }
 
-/* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 31 operations (13 add, 12 mul, 3 sin, 3 cos). */
+/* end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 26 operations (12 add, 8 mul, 3 sin, 3 cos). */
 void am_borinot_task_pose(const am_real q[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real xi[4])
 {
     const am_real *k = pp->k;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = AM_SIN(q[3]);
-    const am_real t2 = q[4] + q[5];
-    const am_real t3 = k[3]*AM_SIN(q[4]) + k[4]*AM_SIN(t2);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_COS(q[3]);
+    const am_real t3 = AM_COS(q[4]);
+    const am_real t4 = q[4] + q[5];
+    const am_real t5 = AM_SIN(t4);
+    const am_real t6 = AM_COS(t4);
+    const am_real t7 = k[3]*t1 + k[4]*t5;
+    const am_real t8 = k[0] - t7;
     if (xi != 0) {
-        xi[0] = k[0]*t0 + k[1]*t1 + k[2]*t1 + q[0] - t0*t3;
-        xi[1] = k[0]*t1 + k[5]*t0 + k[6]*t0 + q[1] - t1*t3;
-        xi[2] = k[3]*AM_COS(q[4]) + k[4]*AM_COS(t2) + k[7] + q[2];
+        xi[0] = q[0] + t0*(k[1] + k[2]) + t2*t8;
+        xi[1] = q[1] + t0*t8 + t2*(k[5] + k[6]);
+        xi[2] = k[3]*t3 + k[4]*t6 + k[7] + q[2];
         xi[3] = q[3];
     }
 }
 
-/* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 35 operations (10 add, 19 mul, 3 sin, 3 cos). */
+/* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 30 operations (9 add, 15 mul, 3 sin, 3 cos). */
 void am_borinot_task_jacobian(const am_real q[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real J[24])
 {
     const am_real *k = pp->k;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = AM_SIN(q[3]);
-    const am_real t2 = AM_SIN(q[4]);
-    const am_real t3 = q[4] + q[5];
-    const am_real t4 = AM_SIN(t3);
-    const am_real t5 = k[3]*t2 + k[4]*t4;
-    const am_real t6 = AM_COS(t3);
-    const am_real t7 = k[3]*AM_COS(q[4]) + k[4]*t6;
-    const am_real t8 = k[9]*t6;
-    const am_real t9 = k[9]*t4;
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_COS(q[3]);
+    const am_real t3 = AM_COS(q[4]);
+    const am_real t4 = q[4] + q[5];
+    const am_real t5 = AM_SIN(t4);
+    const am_real t6 = AM_COS(t4);
+    const am_real t7 = k[3]*t1 + k[4]*t5;
+    const am_real t8 = k[3]*t3 + k[4]*t6;
+    const am_real t9 = k[9]*t6;
+    const am_real t10 = k[9]*t5;
+    const am_real t11 = k[1] + k[2];
     if (J != 0) {
-        J[0] = t0; /* (0, 0) */
-        J[1] = -t1; /* (0, 1) */
+        J[0] = t2; /* (0, 0) */
+        J[1] = -t0; /* (0, 1) */
         J[2] = AM_REAL(0.0); /* (0, 2) */
-        J[3] = k[1]*t0 + k[2]*t0 + k[8]*t1 + t1*t5; /* (0, 3) */
-        J[4] = -t0*t7; /* (0, 4) */
-        J[5] = t0*t8; /* (0, 5) */
-        J[6] = t1; /* (1, 0) */
-        J[7] = t0; /* (1, 1) */
+        J[3] = t0*(k[8] + t7) + t11*t2; /* (0, 3) */
+        J[4] = -t2*t8; /* (0, 4) */
+        J[5] = t2*t9; /* (0, 5) */
+        J[6] = t0; /* (1, 0) */
+        J[7] = t2; /* (1, 1) */
         J[8] = AM_REAL(0.0); /* (1, 2) */
-        J[9] = k[0]*t0 + k[1]*t1 + k[2]*t1 - t0*t5; /* (1, 3) */
-        J[10] = -t1*t7; /* (1, 4) */
-        J[11] = t1*t8; /* (1, 5) */
+        J[9] = t0*t11 + t2*(k[0] - t7); /* (1, 3) */
+        J[10] = -t0*t8; /* (1, 4) */
+        J[11] = t0*t9; /* (1, 5) */
         J[12] = AM_REAL(0.0); /* (2, 0) */
         J[13] = AM_REAL(0.0); /* (2, 1) */
         J[14] = AM_REAL(1.0); /* (2, 2) */
         J[15] = AM_REAL(0.0); /* (2, 3) */
-        J[16] = k[10]*t2 + t9; /* (2, 4) */
-        J[17] = t9; /* (2, 5) */
+        J[16] = k[10]*t1 + t10; /* (2, 4) */
+        J[17] = t10; /* (2, 5) */
         J[18] = AM_REAL(0.0); /* (3, 0) */
         J[19] = AM_REAL(0.0); /* (3, 1) */
         J[20] = AM_REAL(0.0); /* (3, 2) */
@@ -408,17 +415,17 @@ void am_borinot_velocity_transform(const am_real q[AM_BORINOT_NQ],
     am_real T[36])
 {
     (void)pp;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = AM_SIN(q[3]);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_COS(q[3]);
     if (T != 0) {
         int i;
         for (i = 0; i < 36; ++i) {
             T[i] = AM_REAL(0.0);
         }
-        T[0] = t0; /* (0, 0) */
-        T[1] = -t1; /* (0, 1) */
-        T[6] = t1; /* (1, 0) */
-        T[7] = t0; /* (1, 1) */
+        T[0] = t1; /* (0, 0) */
+        T[1] = -t0; /* (0, 1) */
+        T[6] = t0; /* (1, 0) */
+        T[7] = t1; /* (1, 1) */
         T[14] = AM_REAL(1.0); /* (2, 2) */
         T[21] = AM_REAL(1.0); /* (3, 3) */
         T[28] = AM_REAL(1.0); /* (4, 4) */
@@ -432,17 +439,19 @@ void am_borinot_velocity_transform_dot(const am_real q[AM_BORINOT_NQ], const am_
     am_real T_dot[36])
 {
     (void)pp;
-    const am_real t0 = -mu[3]*AM_SIN(q[3]);
-    const am_real t1 = mu[3]*AM_COS(q[3]);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_COS(q[3]);
+    const am_real t2 = -mu[3]*t0;
+    const am_real t3 = mu[3]*t1;
     if (T_dot != 0) {
         int i;
         for (i = 0; i < 36; ++i) {
             T_dot[i] = AM_REAL(0.0);
         }
-        T_dot[0] = t0; /* (0, 0) */
-        T_dot[1] = -t1; /* (0, 1) */
-        T_dot[6] = t1; /* (1, 0) */
-        T_dot[7] = t0; /* (1, 1) */
+        T_dot[0] = t2; /* (0, 0) */
+        T_dot[1] = -t3; /* (0, 1) */
+        T_dot[6] = t3; /* (1, 0) */
+        T_dot[7] = t2; /* (1, 1) */
     }
 }
 
@@ -452,11 +461,11 @@ void am_borinot_coordinate_rates(const am_real q[AM_BORINOT_NQ], const am_real m
     am_real q_dot[6])
 {
     (void)pp;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = AM_SIN(q[3]);
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_COS(q[3]);
     if (q_dot != 0) {
-        q_dot[0] = mu[0]*t0 - mu[1]*t1;
-        q_dot[1] = mu[0]*t1 + mu[1]*t0;
+        q_dot[0] = mu[0]*t1 - mu[1]*t0;
+        q_dot[1] = mu[0]*t0 + mu[1]*t1;
         q_dot[2] = mu[2];
         q_dot[3] = mu[3];
         q_dot[4] = mu[4];
@@ -464,198 +473,204 @@ void am_borinot_coordinate_rates(const am_real q[AM_BORINOT_NQ], const am_real m
     }
 }
 
-/* joint-space inertia matrix Mbar (paper eq. 24, 31); 70 operations (24 add, 39 mul, 3 sin, 4 cos). */
+/* joint-space inertia matrix Mbar (paper eq. 24, 31); 64 operations (23 add, 35 mul, 3 sin, 3 cos). */
 void am_borinot_mass_matrix_bar(const am_real q[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real Mbar[36])
 {
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[3]);
-    const am_real t1 = AM_COS(q[3]);
-    const am_real t2 = AM_SIN(q[4]);
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_COS(q[3]);
     const am_real t3 = AM_COS(q[4]);
-    const am_real t4 = q[4] + q[5];
-    const am_real t5 = AM_SIN(t4);
-    const am_real t6 = k[12]*t0 + k[13]*t1 + k[14]*t0*t2 + k[15]*t0*t3 + k[16]*t0*t5;
-    const am_real t7 = AM_COS(t4);
-    const am_real t8 = k[18]*t7;
-    const am_real t9 = k[15]*t2 + k[17]*t3 + t8;
-    const am_real t10 = t1*t9;
-    const am_real t11 = t1*t8;
-    const am_real t12 = k[17]*t2;
-    const am_real t13 = k[20]*t3;
-    const am_real t14 = k[18]*t5;
-    const am_real t15 = k[13]*t0 + k[19]*t1 + t1*t12 + t1*t13 + t1*t14;
-    const am_real t16 = t0*t9;
-    const am_real t17 = t0*t8;
-    const am_real t18 = t12 + t13 + t14;
-    const am_real t19 = k[30]*t7;
-    const am_real t20 = k[29]*t2 + k[31]*t3 + t19;
-    const am_real t21 = AM_COS(q[5]);
-    const am_real t22 = k[33]*t21 + k[34];
+    const am_real t4 = AM_COS(q[5]);
+    const am_real t5 = AM_SIN(q[5]);
+    const am_real t6 = t1*t4 + t3*t5;
+    const am_real t7 = -t1*t5 + t3*t4;
+    const am_real t8 = k[13]*t2 + t0*(k[12] + k[14]*t1 + k[15]*t3 + k[16]*t6);
+    const am_real t9 = k[18]*t7;
+    const am_real t10 = k[15]*t1 + k[17]*t3 + t9;
+    const am_real t11 = t10*t2;
+    const am_real t12 = t2*t9;
+    const am_real t13 = k[17]*t1;
+    const am_real t14 = k[20]*t3;
+    const am_real t15 = k[18]*t6;
+    const am_real t16 = t13 + t14 + t15;
+    const am_real t17 = k[13]*t0 + t2*(k[19] + t16);
+    const am_real t18 = t0*t10;
+    const am_real t19 = t0*t9;
+    const am_real t20 = t16;
+    const am_real t21 = k[30]*t7;
+    const am_real t22 = k[29]*t1 + k[31]*t3 + t21;
+    const am_real t23 = k[33]*t4 + k[34];
     if (Mbar != 0) {
         Mbar[0] = k[11]; /* (0, 0) */
         Mbar[1] = AM_REAL(0.0); /* (0, 1) */
         Mbar[2] = AM_REAL(0.0); /* (0, 2) */
-        Mbar[3] = t6; /* (0, 3) */
-        Mbar[4] = t10; /* (0, 4) */
-        Mbar[5] = t11; /* (0, 5) */
+        Mbar[3] = t8; /* (0, 3) */
+        Mbar[4] = t11; /* (0, 4) */
+        Mbar[5] = t12; /* (0, 5) */
         Mbar[6] = AM_REAL(0.0); /* (1, 0) */
         Mbar[7] = k[11]; /* (1, 1) */
         Mbar[8] = AM_REAL(0.0); /* (1, 2) */
-        Mbar[9] = t15; /* (1, 3) */
-        Mbar[10] = t16; /* (1, 4) */
-        Mbar[11] = t17; /* (1, 5) */
+        Mbar[9] = t17; /* (1, 3) */
+        Mbar[10] = t18; /* (1, 4) */
+        Mbar[11] = t19; /* (1, 5) */
         Mbar[12] = AM_REAL(0.0); /* (2, 0) */
         Mbar[13] = AM_REAL(0.0); /* (2, 1) */
         Mbar[14] = k[11]; /* (2, 2) */
         Mbar[15] = AM_REAL(0.0); /* (2, 3) */
-        Mbar[16] = t18; /* (2, 4) */
-        Mbar[17] = t14; /* (2, 5) */
-        Mbar[18] = t6; /* (3, 0) */
-        Mbar[19] = t15; /* (3, 1) */
+        Mbar[16] = t20; /* (2, 4) */
+        Mbar[17] = t15; /* (2, 5) */
+        Mbar[18] = t8; /* (3, 0) */
+        Mbar[19] = t17; /* (3, 1) */
         Mbar[20] = AM_REAL(0.0); /* (3, 2) */
-        Mbar[21] = k[21]*(t3*t3) + k[22]*(t7*t7) + k[23]*t2 + k[24]*t3 + k[25]*t5 + k[26]*t2*t3
-            + k[27]*t2*t5 + k[28]; /* (3, 3) */
-        Mbar[22] = t20; /* (3, 4) */
-        Mbar[23] = t19; /* (3, 5) */
-        Mbar[24] = t10; /* (4, 0) */
-        Mbar[25] = t16; /* (4, 1) */
-        Mbar[26] = t18; /* (4, 2) */
-        Mbar[27] = t20; /* (4, 3) */
-        Mbar[28] = k[27]*t21 + k[32]; /* (4, 4) */
-        Mbar[29] = t22; /* (4, 5) */
-        Mbar[30] = t11; /* (5, 0) */
-        Mbar[31] = t17; /* (5, 1) */
-        Mbar[32] = t14; /* (5, 2) */
-        Mbar[33] = t19; /* (5, 3) */
-        Mbar[34] = t22; /* (5, 4) */
+        Mbar[21] = k[21]*(t3*t3) + k[22]*(t7*t7) + k[24]*t3 + k[25]*t6 + k[28]
+            + t1*(k[23] + k[26]*t3 + k[27]*t6); /* (3, 3) */
+        Mbar[22] = t22; /* (3, 4) */
+        Mbar[23] = t21; /* (3, 5) */
+        Mbar[24] = t11; /* (4, 0) */
+        Mbar[25] = t18; /* (4, 1) */
+        Mbar[26] = t20; /* (4, 2) */
+        Mbar[27] = t22; /* (4, 3) */
+        Mbar[28] = k[27]*t4 + k[32]; /* (4, 4) */
+        Mbar[29] = t23; /* (4, 5) */
+        Mbar[30] = t12; /* (5, 0) */
+        Mbar[31] = t19; /* (5, 1) */
+        Mbar[32] = t15; /* (5, 2) */
+        Mbar[33] = t21; /* (5, 3) */
+        Mbar[34] = t23; /* (5, 4) */
         Mbar[35] = k[34]; /* (5, 5) */
     }
 }
 
-/* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 151 operations (57 add, 87 mul, 4 sin, 3 cos). */
+/* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 136 operations (50 add, 80 mul, 3 sin, 3 cos). */
 void am_borinot_coriolis_matrix_bar(const am_real q[AM_BORINOT_NQ], const am_real qdot[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real Cbar[36])
 {
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[3]);
-    const am_real t1 = q[4] + q[5];
-    const am_real t2 = AM_COS(t1);
-    const am_real t3 = k[16]*t2;
-    const am_real t4 = t0*t3;
-    const am_real t5 = AM_COS(q[4]);
-    const am_real t6 = AM_SIN(q[4]);
-    const am_real t7 = t0*(k[14]*t5 + k[20]*t6 + t3);
-    const am_real t8 = AM_COS(q[3]);
-    const am_real t9 = k[14]*t6;
-    const am_real t10 = k[15]*t5;
-    const am_real t11 = AM_SIN(t1);
-    const am_real t12 = k[16]*t11;
-    const am_real t13 = t12*t8;
-    const am_real t14 = qdot[5]*t13;
-    const am_real t15 = qdot[4]*(t10 + t12 + t9);
-    const am_real t16 = k[18]*t2;
-    const am_real t17 = qdot[5]*t16;
-    const am_real t18 = k[15]*t6 + k[17]*t5 + t16;
-    const am_real t19 = qdot[4]*t18;
-    const am_real t20 = t0*t12;
-    const am_real t21 = qdot[5]*t20;
-    const am_real t22 = qdot[3]*t8;
-    const am_real t23 = k[33]*t6;
-    const am_real t24 = k[37]*t11;
-    const am_real t25 = t2*(k[42] + t23 + t24);
-    const am_real t26 = (t5*t5);
-    const am_real t27 = (t6*t6);
-    const am_real t28 = t5*t6;
-    const am_real t29 = t11*t5;
-    const am_real t30 = k[33]*t29 + k[36]*t5 + k[38]*t28 + k[39]*t26 + k[40]*t6 + k[41]*t27 + k[42]*t2 + t2*t23
-        + t2*t24;
-    const am_real t31 = k[43]*t11;
-    const am_real t32 = qdot[5]*t31;
-    const am_real t33 = k[48]*t6;
-    const am_real t34 = k[22]*t11;
-    const am_real t35 = AM_SIN(q[5]);
-    const am_real t36 = k[48]*t35;
-    const am_real t37 = qdot[5]*t36;
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_SIN(q[5]);
+    const am_real t3 = AM_COS(q[3]);
+    const am_real t4 = AM_COS(q[4]);
+    const am_real t5 = AM_COS(q[5]);
+    const am_real t6 = t1*t5 + t2*t4;
+    const am_real t7 = -t1*t2 + t4*t5;
+    const am_real t8 = k[16]*t7;
+    const am_real t9 = t0*t8;
+    const am_real t10 = t0*(k[14]*t4 + k[20]*t1 + t8);
+    const am_real t11 = k[14]*t1;
+    const am_real t12 = k[15]*t4;
+    const am_real t13 = k[16]*t6;
+    const am_real t14 = t13*t3;
+    const am_real t15 = qdot[5]*t14;
+    const am_real t16 = t11 + t12;
+    const am_real t17 = qdot[4]*(t13 + t16);
+    const am_real t18 = k[18]*t7;
+    const am_real t19 = qdot[5]*t18;
+    const am_real t20 = k[15]*t1 + k[17]*t4 + t18;
+    const am_real t21 = qdot[4]*t20;
+    const am_real t22 = t0*t13;
+    const am_real t23 = qdot[5]*t22;
+    const am_real t24 = qdot[3]*t3;
+    const am_real t25 = k[33]*t1;
+    const am_real t26 = k[37]*t6;
+    const am_real t27 = t7*(k[42] + t25 + t26);
+    const am_real t28 = t27;
+    const am_real t29 = t1*t4;
+    const am_real t30 = t4*t6;
+    const am_real t31 = (t1*t1);
+    const am_real t32 = (t4*t4);
+    const am_real t33 = k[33]*t30 + k[36]*t4 + k[38]*t29 + k[39]*t32 + k[40]*t1 + k[41]*t31 + t27;
+    const am_real t34 = k[43]*t6;
+    const am_real t35 = qdot[5]*t34;
+    const am_real t36 = k[48]*t1;
+    const am_real t37 = k[22]*t6;
+    const am_real t38 = k[48]*t2;
+    const am_real t39 = qdot[5]*t38;
+    const am_real t40 = k[12] + t16;
+    const am_real t41 = t19 + t21;
+    const am_real t42 = t7*(k[46] + t36 + t37);
     if (Cbar != 0) {
         int i;
         for (i = 0; i < 36; ++i) {
             Cbar[i] = AM_REAL(0.0);
         }
-        Cbar[3] = qdot[3]*(k[12]*t8 + k[35]*t0 + t10*t8 + t13 + t8*t9) + qdot[4]*t7 + qdot[5]*t4; /* (0, 3) */
-        Cbar[4] = qdot[3]*t7 + t14 + t15*t8; /* (0, 4) */
-        Cbar[5] = qdot[3]*t4 + qdot[4]*t13 + t14; /* (0, 5) */
-        Cbar[9] = qdot[3]*(k[12]*t0 + k[13]*t8 + t0*t10 + t0*t9 + t20) + t17*t8 + t19*t8; /* (1, 3) */
-        Cbar[10] = t0*t15 + t18*t22 + t21; /* (1, 4) */
-        Cbar[11] = qdot[4]*t20 + t16*t22 + t21; /* (1, 5) */
-        Cbar[16] = t17 + t19; /* (2, 4) */
-        Cbar[17] = qdot[4]*t16 + t17; /* (2, 5) */
-        Cbar[21] = qdot[4]*t30 + qdot[5]*t25; /* (3, 3) */
-        Cbar[22] = qdot[3]*t30 + qdot[4]*(k[29]*t5 + k[44]*t6 + t31) + t32; /* (3, 4) */
-        Cbar[23] = qdot[3]*t25 + qdot[4]*t31 + t32; /* (3, 5) */
-        Cbar[27] = qdot[3]*(k[21]*t28 + k[39]*t27 + k[41]*t26 + k[45]*t5 + k[46]*t2 + k[47]*t6 + k[48]*t29
-            + t2*t33 + t2*t34); /* (4, 3) */
-        Cbar[28] = t37; /* (4, 4) */
-        Cbar[29] = qdot[4]*t36 + t37; /* (4, 5) */
-        Cbar[33] = qdot[3]*t2*(k[46] + t33 + t34); /* (5, 3) */
-        Cbar[34] = k[33]*qdot[4]*t35; /* (5, 4) */
+        Cbar[3] = qdot[3]*(k[35]*t0 + t14 + t3*t40) + qdot[4]*t10 + qdot[5]*t9; /* (0, 3) */
+        Cbar[4] = qdot[3]*t10 + t15 + t17*t3; /* (0, 4) */
+        Cbar[5] = qdot[3]*t9 + qdot[4]*t14 + t15; /* (0, 5) */
+        Cbar[9] = qdot[3]*(k[13]*t3 + t0*t40 + t22) + t3*t41; /* (1, 3) */
+        Cbar[10] = t0*t17 + t20*t24 + t23; /* (1, 4) */
+        Cbar[11] = qdot[4]*t22 + t18*t24 + t23; /* (1, 5) */
+        Cbar[16] = t41; /* (2, 4) */
+        Cbar[17] = qdot[4]*t18 + t19; /* (2, 5) */
+        Cbar[21] = qdot[4]*t33 + qdot[5]*t28; /* (3, 3) */
+        Cbar[22] = qdot[3]*t33 + qdot[4]*(k[29]*t4 + k[44]*t1 + t34) + t35; /* (3, 4) */
+        Cbar[23] = qdot[3]*t28 + qdot[4]*t34 + t35; /* (3, 5) */
+        Cbar[27] = qdot[3]*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t42); /* (4, 3) */
+        Cbar[28] = t39; /* (4, 4) */
+        Cbar[29] = qdot[4]*t38 + t39; /* (4, 5) */
+        Cbar[33] = qdot[3]*t42; /* (5, 3) */
+        Cbar[34] = k[33]*qdot[4]*t2; /* (5, 4) */
     }
 }
 
-/* Cbar(q, q_dot) q_dot (paper eq. 31); 159 operations (56 add, 96 mul, 4 sin, 3 cos). */
+/* Cbar(q, q_dot) q_dot (paper eq. 31); 146 operations (52 add, 88 mul, 3 sin, 3 cos). */
 void am_borinot_coriolis_bar_qdot(const am_real q[AM_BORINOT_NQ], const am_real qdot[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real Cbar_qdot[6])
 {
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[3]);
-    const am_real t1 = k[49]*t0;
-    const am_real t2 = q[4] + q[5];
-    const am_real t3 = AM_COS(t2);
-    const am_real t4 = qdot[3]*qdot[5];
-    const am_real t5 = t3*t4;
-    const am_real t6 = AM_COS(q[3]);
-    const am_real t7 = AM_SIN(t2);
-    const am_real t8 = qdot[4]*qdot[5];
-    const am_real t9 = t7*t8;
-    const am_real t10 = (qdot[5]*qdot[5]);
-    const am_real t11 = k[16]*t7;
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_SIN(q[5]);
+    const am_real t3 = AM_COS(q[3]);
+    const am_real t4 = AM_COS(q[4]);
+    const am_real t5 = AM_COS(q[5]);
+    const am_real t6 = t1*t5 + t2*t4;
+    const am_real t7 = -t1*t2 + t4*t5;
+    const am_real t8 = k[49]*t0;
+    const am_real t9 = qdot[3]*qdot[5];
+    const am_real t10 = t7*t9;
+    const am_real t11 = qdot[4]*qdot[5];
     const am_real t12 = t11*t6;
-    const am_real t13 = (qdot[4]*qdot[4]);
-    const am_real t14 = AM_SIN(q[4]);
-    const am_real t15 = k[14]*t14;
-    const am_real t16 = AM_COS(q[4]);
-    const am_real t17 = k[15]*t16;
-    const am_real t18 = t13*(t11 + t15 + t17);
-    const am_real t19 = qdot[3]*qdot[4];
-    const am_real t20 = AM_REAL(2.0)*t19;
-    const am_real t21 = (qdot[3]*qdot[3]);
-    const am_real t22 = k[50]*t3;
-    const am_real t23 = t0*t11;
-    const am_real t24 = k[18]*t3;
-    const am_real t25 = k[15]*t14 + k[17]*t16 + t24;
-    const am_real t26 = k[43]*t7;
-    const am_real t27 = (t16*t16);
-    const am_real t28 = (t14*t14);
-    const am_real t29 = t14*t16;
-    const am_real t30 = t16*t7;
-    const am_real t31 = AM_SIN(q[5]);
-    const am_real t32 = k[48]*t14;
-    const am_real t33 = k[22]*t7;
+    const am_real t13 = (qdot[5]*qdot[5]);
+    const am_real t14 = k[16]*t6;
+    const am_real t15 = t14*t3;
+    const am_real t16 = (qdot[4]*qdot[4]);
+    const am_real t17 = k[14]*t1;
+    const am_real t18 = k[15]*t4;
+    const am_real t19 = t17 + t18;
+    const am_real t20 = t16*(t14 + t19);
+    const am_real t21 = qdot[3]*qdot[4];
+    const am_real t22 = AM_REAL(2.0)*t21;
+    const am_real t23 = (qdot[3]*qdot[3]);
+    const am_real t24 = k[50]*t7;
+    const am_real t25 = t0*t14;
+    const am_real t26 = k[18]*t7;
+    const am_real t27 = k[15]*t1 + k[17]*t4 + t26;
+    const am_real t28 = k[43]*t6;
+    const am_real t29 = t1*t4;
+    const am_real t30 = t4*t6;
+    const am_real t31 = (t1*t1);
+    const am_real t32 = (t4*t4);
+    const am_real t33 = k[48]*t1;
+    const am_real t34 = k[22]*t6;
+    const am_real t35 = k[12] + t19;
+    const am_real t36 = t7*(k[46] + t33 + t34);
     if (Cbar_qdot != 0) {
-        Cbar_qdot[0] = k[49]*t6*t9 + t0*t20*(k[14]*t16 + k[16]*t3 + k[20]*t14) + t1*t5 + t10*t12 + t18*t6
-            + t21*(k[12]*t6 + k[35]*t0 + t12 + t15*t6 + t17*t6);
-        Cbar_qdot[1] = t0*t18 + t1*t9 + t10*t23 + t20*t25*t6
-            + t21*(k[12]*t0 + k[13]*t6 + t0*t15 + t0*t17 + t23) + t22*t4*t6;
-        Cbar_qdot[2] = t10*t24 + t13*t25 + t22*t8;
-        Cbar_qdot[3] = k[55]*t9 + t10*t26 + t13*(k[29]*t16 + k[44]*t14 + t26)
-            + t19*(k[23]*t16 + k[25]*t3 + k[26]*t27 + k[27]*t14*t3 + k[27]*t30 + k[51]*t3*t7 + k[52]*t29 + k[53]*t28 + k[54]*t14)
-            + AM_REAL(2.0)*t5*(k[33]*t14 + k[37]*t7 + k[42]);
-        Cbar_qdot[4] = k[48]*t10*t31 + k[56]*t31*t8
-            + t21*(k[21]*t29 + k[39]*t28 + k[41]*t27 + k[45]*t16 + k[46]*t3 + k[47]*t14 + k[48]*t30 + t3*t32 + t3*t33);
-        Cbar_qdot[5] = k[33]*t13*t31 + t21*t3*(k[46] + t32 + t33);
+        Cbar_qdot[0] = t0*t22*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t10*t8 + t13*t15
+            + t23*(k[35]*t0 + t15 + t3*t35) + t3*(k[49]*t12 + t20);
+        Cbar_qdot[1] = t0*t20 + t12*t8 + t13*t25 + t23*(k[13]*t3 + t0*t35 + t25) + t3*(t22*t27 + t24*t9);
+        Cbar_qdot[2] = t11*t24 + t13*t26 + t16*t27;
+        Cbar_qdot[3] = k[55]*t12 + AM_REAL(2.0)*t10*(k[33]*t1 + k[37]*t6 + k[42]) + t13*t28
+            + t16*(k[29]*t4 + k[44]*t1 + t28)
+            + t21*(k[23]*t4 + k[26]*t32 + k[27]*t30 + k[52]*t29 + k[53]*t31 + k[54]*t1 + t7*(k[25] + k[27]*t1 + k[51]*t6));
+        Cbar_qdot[4] = t2*(k[48]*t13 + k[56]*t11)
+            + t23*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t36);
+        Cbar_qdot[5] = k[33]*t16*t2 + t23*t36;
     }
 }
 
@@ -665,18 +680,21 @@ void am_borinot_gravity_bar(const am_real q[AM_BORINOT_NQ],
     am_real gbar[6])
 {
     const am_real *k = pp->k;
-    const am_real t0 = k[60]*AM_SIN(q[4] + q[5]);
+    const am_real t0 = AM_SIN(q[4]);
+    const am_real t1 = AM_COS(q[4]);
+    const am_real t2 = AM_SIN(q[4] + q[5]);
+    const am_real t3 = k[60]*t2;
     if (gbar != 0) {
         gbar[0] = AM_REAL(0.0);
         gbar[1] = AM_REAL(0.0);
         gbar[2] = k[57];
         gbar[3] = AM_REAL(0.0);
-        gbar[4] = k[58]*AM_SIN(q[4]) + k[59]*AM_COS(q[4]) + t0;
-        gbar[5] = t0;
+        gbar[4] = k[58]*t0 + k[59]*t1 + t3;
+        gbar[5] = t3;
     }
 }
 
-/* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 62 operations (17 add, 40 mul, 2 sin, 3 cos). */
+/* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 64 operations (18 add, 42 mul, 2 sin, 2 cos). */
 void am_borinot_mass_matrix(const am_real q[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real M[36])
@@ -684,177 +702,181 @@ void am_borinot_mass_matrix(const am_real q[AM_BORINOT_NQ],
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[4]);
     const am_real t1 = AM_COS(q[4]);
-    const am_real t2 = q[4] + q[5];
-    const am_real t3 = AM_COS(t2);
-    const am_real t4 = k[15]*t0 + k[17]*t1 + k[18]*t3;
-    const am_real t5 = AM_SIN(t2);
-    const am_real t6 = k[17]*t0 + k[18]*t5 + k[20]*t1;
-    const am_real t7 = k[19] + t6;
-    const am_real t8 = k[29]*t0 + k[30]*t3 + k[31]*t1;
-    const am_real t9 = AM_COS(q[5]);
-    const am_real t10 = k[33]*t9 + k[34];
+    const am_real t2 = AM_COS(q[5]);
+    const am_real t3 = AM_SIN(q[5]);
+    const am_real t4 = t0*t2 + t1*t3;
+    const am_real t5 = -t0*t3 + t1*t2;
+    const am_real t6 = k[15]*t0 + k[17]*t1 + k[18]*t5;
+    const am_real t7 = k[17]*t0 + k[18]*t4 + k[20]*t1;
+    const am_real t8 = k[19] + t7;
+    const am_real t9 = k[29]*t0 + k[30]*t5 + k[31]*t1;
+    const am_real t10 = k[33]*t2 + k[34];
     if (M != 0) {
         M[0] = k[61]; /* (0, 0) */
         M[1] = AM_REAL(0.0); /* (0, 1) */
         M[2] = AM_REAL(0.0); /* (0, 2) */
         M[3] = k[62]; /* (0, 3) */
-        M[4] = k[63]*t4; /* (0, 4) */
-        M[5] = k[64]*t3; /* (0, 5) */
+        M[4] = k[63]*t6; /* (0, 4) */
+        M[5] = k[64]*t5; /* (0, 5) */
         M[6] = AM_REAL(0.0); /* (1, 0) */
         M[7] = k[65]; /* (1, 1) */
         M[8] = AM_REAL(0.0); /* (1, 2) */
-        M[9] = k[66]*t7; /* (1, 3) */
+        M[9] = k[66]*t8; /* (1, 3) */
         M[10] = AM_REAL(0.0); /* (1, 4) */
         M[11] = AM_REAL(0.0); /* (1, 5) */
         M[12] = AM_REAL(0.0); /* (2, 0) */
         M[13] = AM_REAL(0.0); /* (2, 1) */
         M[14] = k[67]; /* (2, 2) */
         M[15] = AM_REAL(0.0); /* (2, 3) */
-        M[16] = k[68]*t6; /* (2, 4) */
-        M[17] = k[69]*t5; /* (2, 5) */
+        M[16] = k[68]*t7; /* (2, 4) */
+        M[17] = k[69]*t4; /* (2, 5) */
         M[18] = k[70]; /* (3, 0) */
-        M[19] = k[71]*t7; /* (3, 1) */
+        M[19] = k[71]*t8; /* (3, 1) */
         M[20] = AM_REAL(0.0); /* (3, 2) */
-        M[21] = k[71]*(k[21]*(t1*t1) + k[22]*(t3*t3) + k[23]*t0 + k[24]*t1 + k[25]*t5 + k[26]*t0*t1
-            + k[27]*t0*t5 + k[72]); /* (3, 3) */
-        M[22] = k[71]*t8; /* (3, 4) */
-        M[23] = k[73]*t3; /* (3, 5) */
-        M[24] = k[74]*t4; /* (4, 0) */
+        M[21] = k[71]*(k[21]*(t1*t1) + k[22]*(t5*t5) + k[24]*t1 + k[25]*t4 + k[72]
+            + t0*(k[23] + k[26]*t1 + k[27]*t4)); /* (3, 3) */
+        M[22] = k[71]*t9; /* (3, 4) */
+        M[23] = k[73]*t5; /* (3, 5) */
+        M[24] = k[74]*t6; /* (4, 0) */
         M[25] = AM_REAL(0.0); /* (4, 1) */
-        M[26] = k[74]*t6; /* (4, 2) */
-        M[27] = k[74]*t8; /* (4, 3) */
-        M[28] = k[74]*(k[27]*t9 + k[75]); /* (4, 4) */
+        M[26] = k[74]*t7; /* (4, 2) */
+        M[27] = k[74]*t9; /* (4, 3) */
+        M[28] = k[74]*(k[27]*t2 + k[75]); /* (4, 4) */
         M[29] = k[74]*t10; /* (4, 5) */
-        M[30] = k[76]*t3; /* (5, 0) */
+        M[30] = k[76]*t5; /* (5, 0) */
         M[31] = AM_REAL(0.0); /* (5, 1) */
-        M[32] = k[76]*t5; /* (5, 2) */
-        M[33] = k[77]*t3; /* (5, 3) */
+        M[32] = k[76]*t4; /* (5, 2) */
+        M[33] = k[77]*t5; /* (5, 3) */
         M[34] = k[78]*t10; /* (5, 4) */
         M[35] = k[79]; /* (5, 5) */
     }
 }
 
-/* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 134 operations (44 add, 85 mul, 3 sin, 2 cos). */
+/* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 130 operations (41 add, 85 mul, 2 sin, 2 cos). */
 void am_borinot_coriolis_matrix(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real C[36])
 {
     const am_real *k = pp->k;
     const am_real t0 = AM_SIN(q[4]);
-    const am_real t1 = AM_COS(q[4]);
-    const am_real t2 = q[4] + q[5];
-    const am_real t3 = AM_SIN(t2);
-    const am_real t4 = k[16]*t3;
-    const am_real t5 = k[14]*t0 + k[15]*t1 + t4;
-    const am_real t6 = mu[5]*t4;
-    const am_real t7 = AM_COS(t2);
-    const am_real t8 = k[18]*t7;
-    const am_real t9 = mu[5]*t8;
-    const am_real t10 = k[15]*t0 + k[17]*t1 + t8;
-    const am_real t11 = mu[4]*t10 + t9;
-    const am_real t12 = mu[3]*t10;
-    const am_real t13 = mu[3]*t7;
-    const am_real t14 = k[33]*t0;
-    const am_real t15 = k[37]*t3;
-    const am_real t16 = k[42] + t14 + t15;
-    const am_real t17 = (t1*t1);
-    const am_real t18 = (t0*t0);
-    const am_real t19 = t0*t1;
-    const am_real t20 = t1*t3;
-    const am_real t21 = k[33]*t20 + k[36]*t1 + k[38]*t19 + k[39]*t17 + k[40]*t0 + k[41]*t18 + k[42]*t7 + t14*t7
-        + t15*t7;
-    const am_real t22 = k[43]*t3;
-    const am_real t23 = mu[5]*t22;
-    const am_real t24 = k[48]*t0;
-    const am_real t25 = k[22]*t3;
-    const am_real t26 = AM_SIN(q[5]);
-    const am_real t27 = k[48]*t26;
-    const am_real t28 = mu[5]*t27;
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_COS(q[4]);
+    const am_real t3 = AM_COS(q[5]);
+    const am_real t4 = t0*t3 + t1*t2;
+    const am_real t5 = -t0*t1 + t2*t3;
+    const am_real t6 = k[16]*t4;
+    const am_real t7 = k[14]*t0 + k[15]*t2 + t6;
+    const am_real t8 = mu[5]*t6;
+    const am_real t9 = k[18]*t5;
+    const am_real t10 = mu[5]*t9;
+    const am_real t11 = k[15]*t0 + k[17]*t2 + t9;
+    const am_real t12 = mu[4]*t11 + t10;
+    const am_real t13 = mu[3]*t11;
+    const am_real t14 = mu[3]*t5;
+    const am_real t15 = k[33]*t0;
+    const am_real t16 = k[37]*t4;
+    const am_real t17 = k[42] + t15 + t16;
+    const am_real t18 = t17;
+    const am_real t19 = t0*t2;
+    const am_real t20 = t2*t4;
+    const am_real t21 = (t0*t0);
+    const am_real t22 = (t2*t2);
+    const am_real t23 = k[33]*t20 + k[36]*t2 + k[38]*t19 + k[39]*t22 + k[40]*t0 + k[41]*t21 + t17*t5;
+    const am_real t24 = k[43]*t4;
+    const am_real t25 = mu[5]*t24;
+    const am_real t26 = k[48]*t0;
+    const am_real t27 = k[22]*t4;
+    const am_real t28 = k[48]*t1;
+    const am_real t29 = mu[5]*t28;
+    const am_real t30 = k[46] + t26 + t27;
     if (C != 0) {
         C[0] = k[80]; /* (0, 0) */
         C[1] = k[81]*mu[3]; /* (0, 1) */
         C[2] = AM_REAL(0.0); /* (0, 2) */
-        C[3] = k[63]*mu[3]*(k[12] + t5); /* (0, 3) */
-        C[4] = k[63]*(mu[4]*t5 + t6); /* (0, 4) */
-        C[5] = k[63]*(mu[4]*t4 + t6); /* (0, 5) */
+        C[3] = k[63]*mu[3]*(k[12] + t7); /* (0, 3) */
+        C[4] = k[63]*(mu[4]*t7 + t8); /* (0, 4) */
+        C[5] = k[63]*(mu[4]*t6 + t8); /* (0, 5) */
         C[6] = k[82]*mu[3]; /* (1, 0) */
         C[7] = k[83]; /* (1, 1) */
         C[8] = AM_REAL(0.0); /* (1, 2) */
-        C[9] = k[66]*(k[13]*mu[3] + t11); /* (1, 3) */
-        C[10] = k[66]*t12; /* (1, 4) */
-        C[11] = k[84]*t13; /* (1, 5) */
+        C[9] = k[66]*(k[13]*mu[3] + t12); /* (1, 3) */
+        C[10] = k[66]*t13; /* (1, 4) */
+        C[11] = k[84]*t14; /* (1, 5) */
         C[12] = AM_REAL(0.0); /* (2, 0) */
         C[13] = AM_REAL(0.0); /* (2, 1) */
         C[14] = k[85]; /* (2, 2) */
         C[15] = AM_REAL(0.0); /* (2, 3) */
-        C[16] = k[68]*t11; /* (2, 4) */
-        C[17] = k[68]*(mu[4]*t8 + t9); /* (2, 5) */
-        C[18] = k[71]*mu[3]*(k[17]*t0 + k[18]*t3 + k[19] + k[20]*t1); /* (3, 0) */
+        C[16] = k[68]*t12; /* (2, 4) */
+        C[17] = k[68]*(mu[4]*t9 + t10); /* (2, 5) */
+        C[18] = k[71]*mu[3]*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2); /* (3, 0) */
         C[19] = k[86]*mu[3]; /* (3, 1) */
         C[20] = AM_REAL(0.0); /* (3, 2) */
-        C[21] = k[71]*(k[87] + mu[4]*t21 + mu[5]*t16*t7); /* (3, 3) */
-        C[22] = k[71]*(mu[3]*t21 + mu[4]*(k[29]*t1 + k[44]*t0 + t22) + t23); /* (3, 4) */
-        C[23] = k[71]*(mu[4]*t22 + t13*t16 + t23); /* (3, 5) */
+        C[21] = k[71]*(k[87] + mu[4]*t23 + mu[5]*t18*t5); /* (3, 3) */
+        C[22] = k[71]*(mu[3]*t23 + mu[4]*(k[29]*t2 + k[44]*t0 + t24) + t25); /* (3, 4) */
+        C[23] = k[71]*(mu[4]*t24 + t14*t18 + t25); /* (3, 5) */
         C[24] = AM_REAL(0.0); /* (4, 0) */
-        C[25] = k[88]*t12; /* (4, 1) */
+        C[25] = k[88]*t13; /* (4, 1) */
         C[26] = AM_REAL(0.0); /* (4, 2) */
-        C[27] = k[74]*mu[3]*(k[21]*t19 + k[39]*t18 + k[41]*t17 + k[45]*t1 + k[46]*t7 + k[47]*t0
-            + k[48]*t20 + t24*t7 + t25*t7); /* (4, 3) */
-        C[28] = k[74]*(k[89] + t28); /* (4, 4) */
-        C[29] = k[74]*(mu[4]*t27 + t28); /* (4, 5) */
+        C[27] = k[74]*mu[3]*(k[21]*t19 + k[39]*t21 + k[41]*t22 + k[45]*t2 + k[47]*t0 + k[48]*t20
+            + t30*t5); /* (4, 3) */
+        C[28] = k[74]*(k[89] + t29); /* (4, 4) */
+        C[29] = k[74]*(mu[4]*t28 + t29); /* (4, 5) */
         C[30] = AM_REAL(0.0); /* (5, 0) */
-        C[31] = k[90]*t13; /* (5, 1) */
+        C[31] = k[90]*t14; /* (5, 1) */
         C[32] = AM_REAL(0.0); /* (5, 2) */
-        C[33] = k[78]*t13*(k[46] + t24 + t25); /* (5, 3) */
-        C[34] = k[91]*mu[4]*t26; /* (5, 4) */
+        C[33] = k[78]*t14*t30; /* (5, 3) */
+        C[34] = k[91]*mu[4]*t1; /* (5, 4) */
         C[35] = k[92]; /* (5, 5) */
     }
 }
 
-/* C(q, mu) mu (paper eq. 49); 158 operations (57 add, 96 mul, 3 sin, 2 cos). */
+/* C(q, mu) mu (paper eq. 49); 154 operations (56 add, 94 mul, 2 sin, 2 cos). */
 void am_borinot_coriolis_mu(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real C_mu[6])
 {
     const am_real *k = pp->k;
-    const am_real t0 = mu[1]*mu[3];
-    const am_real t1 = q[4] + q[5];
-    const am_real t2 = AM_SIN(t1);
-    const am_real t3 = mu[4]*mu[5];
-    const am_real t4 = t2*t3;
-    const am_real t5 = (mu[5]*mu[5]);
-    const am_real t6 = k[16]*t2;
-    const am_real t7 = (mu[4]*mu[4]);
-    const am_real t8 = AM_SIN(q[4]);
-    const am_real t9 = AM_COS(q[4]);
-    const am_real t10 = k[14]*t8 + k[15]*t9 + t6;
-    const am_real t11 = (mu[3]*mu[3]);
-    const am_real t12 = mu[0]*mu[3];
-    const am_real t13 = AM_COS(t1);
-    const am_real t14 = k[50]*t13;
-    const am_real t15 = mu[3]*mu[5];
-    const am_real t16 = k[18]*t13;
-    const am_real t17 = k[15]*t8 + k[17]*t9 + t16;
-    const am_real t18 = mu[3]*mu[4];
-    const am_real t19 = k[43]*t2;
-    const am_real t20 = (t9*t9);
-    const am_real t21 = (t8*t8);
-    const am_real t22 = t8*t9;
-    const am_real t23 = t2*t9;
-    const am_real t24 = AM_SIN(q[5]);
-    const am_real t25 = k[48]*t8;
-    const am_real t26 = k[22]*t2;
+    const am_real t0 = AM_SIN(q[4]);
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_COS(q[4]);
+    const am_real t3 = AM_COS(q[5]);
+    const am_real t4 = t0*t3 + t1*t2;
+    const am_real t5 = -t0*t1 + t2*t3;
+    const am_real t6 = mu[1]*mu[3];
+    const am_real t7 = mu[4]*mu[5];
+    const am_real t8 = t4*t7;
+    const am_real t9 = (mu[5]*mu[5]);
+    const am_real t10 = k[16]*t4;
+    const am_real t11 = (mu[4]*mu[4]);
+    const am_real t12 = k[14]*t0 + k[15]*t2 + t10;
+    const am_real t13 = (mu[3]*mu[3]);
+    const am_real t14 = mu[0]*mu[3];
+    const am_real t15 = k[50]*t5;
+    const am_real t16 = mu[3]*mu[5];
+    const am_real t17 = k[18]*t5;
+    const am_real t18 = k[15]*t0 + k[17]*t2 + t17;
+    const am_real t19 = mu[3]*mu[4];
+    const am_real t20 = k[43]*t4;
+    const am_real t21 = t0*t2;
+    const am_real t22 = t2*t4;
+    const am_real t23 = (t0*t0);
+    const am_real t24 = (t2*t2);
+    const am_real t25 = k[48]*t0;
+    const am_real t26 = k[22]*t4;
+    const am_real t27 = k[46] + t25 + t26;
     if (C_mu != 0) {
-        C_mu[0] = k[63]*(k[49]*t4 + k[93]*mu[0] + k[94]*t0 + t10*t7 + t11*(k[12] + t10) + t5*t6);
-        C_mu[1] = k[66]*(k[11]*t12 + k[13]*t11 + k[95]*mu[1] + t14*t15 + AM_REAL(2.0)*t17*t18);
-        C_mu[2] = k[68]*(k[96]*mu[2] + t14*t3 + t16*t5 + t17*t7);
-        C_mu[3] = k[71]*(k[35]*t0 + k[55]*t4 + k[87]*mu[3] + t12*(k[17]*t8 + k[18]*t2 + k[19] + k[20]*t9)
-            + AM_REAL(2.0)*t13*t15*(k[33]*t8 + k[37]*t2 + k[42])
-            + t18*(k[23]*t9 + k[25]*t13 + k[26]*t20 + k[27]*t13*t8 + k[27]*t23 + k[51]*t13*t2 + k[52]*t22 + k[53]*t21 + k[54]*t8)
-            + t19*t5 + t7*(k[29]*t9 + k[44]*t8 + t19));
-        C_mu[4] = k[74]*(k[48]*t24*t5 + k[56]*t24*t3 + k[89]*mu[4] - t0*t17
-            + t11*(k[21]*t22 + k[39]*t21 + k[41]*t20 + k[45]*t9 + k[46]*t13 + k[47]*t8 + k[48]*t23 + t13*t25 + t13*t26));
-        C_mu[5] = k[78]*(k[16]*t0*t13 + k[33]*t24*t7 + k[97]*mu[5] + t11*t13*(k[46] + t25 + t26));
+        C_mu[0] = k[63]*(k[49]*t8 + k[93]*mu[0] + k[94]*t6 + t10*t9 + t11*t12 + t13*(k[12] + t12));
+        C_mu[1] = k[66]*(k[11]*t14 + k[13]*t13 + k[95]*mu[1] + t15*t16 + AM_REAL(2.0)*t18*t19);
+        C_mu[2] = k[68]*(k[96]*mu[2] + t11*t18 + t15*t7 + t17*t9);
+        C_mu[3] = k[71]*(k[35]*t6 + k[55]*t8 + k[87]*mu[3] + t11*(k[29]*t2 + k[44]*t0 + t20)
+            + t14*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2)
+            + AM_REAL(2.0)*t16*t5*(k[33]*t0 + k[37]*t4 + k[42])
+            + t19*(k[23]*t2 + k[26]*t24 + k[27]*t22 + k[52]*t21 + k[53]*t23 + k[54]*t0 + t5*(k[25] + k[27]*t0 + k[51]*t4))
+            + t20*t9);
+        C_mu[4] = k[74]*(k[89]*mu[4] + t1*(k[48]*t9 + k[56]*t7)
+            + t13*(k[21]*t21 + k[39]*t23 + k[41]*t24 + k[45]*t2 + k[47]*t0 + k[48]*t22 + t27*t5)
+            - t18*t6);
+        C_mu[5] = k[78]*(k[33]*t1*t11 + k[97]*mu[5] + t5*(k[16]*t6 + t13*t27));
     }
 }
 
@@ -864,169 +886,182 @@ void am_borinot_gravity(const am_real q[AM_BORINOT_NQ],
     am_real g[6])
 {
     const am_real *k = pp->k;
-    const am_real t0 = AM_SIN(q[4] + q[5]);
+    const am_real t0 = AM_SIN(q[4]);
+    const am_real t1 = AM_COS(q[4]);
+    const am_real t2 = AM_SIN(q[4] + q[5]);
     if (g != 0) {
         g[0] = AM_REAL(0.0);
         g[1] = AM_REAL(0.0);
         g[2] = k[98];
         g[3] = AM_REAL(0.0);
-        g[4] = k[74]*(k[58]*AM_SIN(q[4]) + k[59]*AM_COS(q[4]) + k[60]*t0);
-        g[5] = k[99]*t0;
+        g[4] = k[74]*(k[58]*t0 + k[59]*t1 + k[60]*t2);
+        g[5] = k[99]*t2;
     }
 }
 
-/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 248 operations (88 add, 156 mul, 2 sin, 2 cos). */
+/* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 207 operations (80 add, 123 mul, 2 sin, 2 cos). */
 void am_borinot_regressor(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BORINOT_NQ], const am_real mu_dot[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real Y[402])
 {
     (void)pp;
-    const am_real t0 = AM_COS(q[4]);
-    const am_real t1 = (mu[3]*mu[3]);
-    const am_real t2 = t0*t1;
-    const am_real t3 = AM_SIN(q[4]);
-    const am_real t4 = mu_dot[4]*t3;
-    const am_real t5 = (mu[4]*mu[4]);
-    const am_real t6 = t0*t5;
-    const am_real t7 = t4 + t6;
-    const am_real t8 = AM_SIN(q[5]);
-    const am_real t9 = AM_COS(q[5]);
-    const am_real t10 = t1*t3;
-    const am_real t11 = t3*t8;
-    const am_real t12 = mu_dot[4]*t0;
-    const am_real t13 = mu_dot[5]*t9;
-    const am_real t14 = t3*t5;
-    const am_real t15 = (mu[5]*mu[5]);
-    const am_real t16 = t3*t9;
-    const am_real t17 = t15*t8;
-    const am_real t18 = AM_REAL(2.0)*mu[5];
-    const am_real t19 = mu[4]*t18;
-    const am_real t20 = t0*t8;
-    const am_real t21 = mu_dot[5]*t11 - t0*t13 + t0*t17 - t12*t9 + t14*t9 + t15*t16 + t16*t19 + t19*t20 + t4*t8
-        + t6*t8;
-    const am_real t22 = -t12 + t14;
-    const am_real t23 = -t1;
-    const am_real t24 = mu[1]*mu[3];
-    const am_real t25 = mu_dot[3]*t0;
-    const am_real t26 = mu[3]*mu[4];
-    const am_real t27 = AM_REAL(2.0)*t26;
-    const am_real t28 = t27*t3;
-    const am_real t29 = t25*t8;
-    const am_real t30 = mu_dot[3]*t3;
-    const am_real t31 = t30*t9;
-    const am_real t32 = t0*t9;
-    const am_real t33 = mu[3]*t18;
-    const am_real t34 = -AM_REAL(2.0)*mu[3]*mu[4]*t3*t8 - AM_REAL(2.0)*mu[3]*mu[5]*t3*t8 + t27*t32 + t32*t33;
-    const am_real t35 = t0*t27;
-    const am_real t36 = mu[0]*mu[3];
-    const am_real t37 = -t7;
-    const am_real t38 = mu_dot[1]*t0;
-    const am_real t39 = mu_dot[1]*t3;
-    const am_real t40 = AM_REAL(2.0)*t25;
-    const am_real t41 = (t0*t0);
-    const am_real t42 = AM_REAL(4.0)*t26;
-    const am_real t43 = t41*t42;
-    const am_real t44 = AM_REAL(2.0)*t29;
-    const am_real t45 = AM_REAL(2.0)*t9;
-    const am_real t46 = t27*t8;
-    const am_real t47 = t18*t8;
-    const am_real t48 = mu_dot[3]*t41;
-    const am_real t49 = t43*t8;
-    const am_real t50 = AM_REAL(2.0)*t41;
-    const am_real t51 = mu[3]*mu[5];
-    const am_real t52 = t51*t8;
-    const am_real t53 = t0*t42;
-    const am_real t54 = t0*t33;
-    const am_real t55 = (t9*t9);
-    const am_real t56 = mu_dot[3]*t55;
-    const am_real t57 = t3*t55;
-    const am_real t58 = mu_dot[2]*t0;
-    const am_real t59 = mu_dot[0]*t0;
-    const am_real t60 = mu[1]*mu[3]*t0*t9 + mu_dot[0]*t3*t8 - mu_dot[2]*t16 - t11*t24 - t58*t8 - t59*t9;
-    const am_real t61 = t0*t1*t9 - t10*t8;
-    const am_real t62 = t1*t8;
-    const am_real t63 = t16*t2;
-    const am_real t64 = -t16 - t20;
-    const am_real t65 = t2*t3;
-    const am_real t66 = t41*t62;
-    const am_real t67 = -t1*t8*t9 + t45*t66 + AM_REAL(2.0)*t55*t65;
-    const am_real t68 = mu_dot[3]*t0*t9 - t30*t8;
-    const am_real t69 = -t65;
+    const am_real t0 = AM_SIN(q[4]);
+    const am_real t1 = AM_SIN(q[5]);
+    const am_real t2 = AM_COS(q[4]);
+    const am_real t3 = AM_COS(q[5]);
+    const am_real t4 = (mu[3]*mu[3]);
+    const am_real t5 = t2*t4;
+    const am_real t6 = t5;
+    const am_real t7 = mu_dot[4]*t0;
+    const am_real t8 = (mu[4]*mu[4]);
+    const am_real t9 = t2*t8;
+    const am_real t10 = t7 + t9;
+    const am_real t11 = t10;
+    const am_real t12 = t0*t4;
+    const am_real t13 = t0*t1;
+    const am_real t14 = t13;
+    const am_real t15 = mu_dot[4]*t2;
+    const am_real t16 = mu_dot[5]*t3;
+    const am_real t17 = t0*t8;
+    const am_real t18 = (mu[5]*mu[5]);
+    const am_real t19 = t0*t3;
+    const am_real t20 = t1*t18;
+    const am_real t21 = AM_REAL(2.0)*mu[5];
+    const am_real t22 = t21;
+    const am_real t23 = mu[4]*t22;
+    const am_real t24 = t1*t2;
+    const am_real t25 = t18 + t23;
+    const am_real t26 = -t15 + t17;
+    const am_real t27 = mu_dot[5]*t14 + t1*t10 + t19*t25 + t2*(-t16 + t20) + t23*t24 + t26*t3;
+    const am_real t28 = t26;
+    const am_real t29 = -t4;
+    const am_real t30 = mu[1]*mu[3];
+    const am_real t31 = t30;
+    const am_real t32 = mu_dot[3]*t2;
+    const am_real t33 = mu[3]*mu[4];
+    const am_real t34 = AM_REAL(2.0)*t33;
+    const am_real t35 = t0*t34;
+    const am_real t36 = mu_dot[3]*t0;
+    const am_real t37 = t3*t36;
+    const am_real t38 = t1*t32;
+    const am_real t39 = t2*t3;
+    const am_real t40 = mu[3]*t22;
+    const am_real t41 = mu[3]*t13*(-AM_REAL(2.0)*mu[4] - t21) + t39*(t34 + t40);
+    const am_real t42 = t2*t34;
+    const am_real t43 = mu[0]*mu[3];
+    const am_real t44 = -t11;
+    const am_real t45 = mu_dot[1]*t2;
+    const am_real t46 = mu_dot[1]*t0;
+    const am_real t47 = AM_REAL(2.0)*t32;
+    const am_real t48 = (t2*t2);
+    const am_real t49 = AM_REAL(4.0)*t33;
+    const am_real t50 = t48*t49;
+    const am_real t51 = AM_REAL(2.0)*t38;
+    const am_real t52 = AM_REAL(2.0)*t3;
+    const am_real t53 = t1*t34;
+    const am_real t54 = t1*t22;
+    const am_real t55 = mu_dot[3]*t48;
+    const am_real t56 = t2*t49;
+    const am_real t57 = t2*t40;
+    const am_real t58 = t1*t50;
+    const am_real t59 = AM_REAL(2.0)*t48;
+    const am_real t60 = mu[3]*mu[5];
+    const am_real t61 = t1*t60;
+    const am_real t62 = (t3*t3);
+    const am_real t63 = mu_dot[3]*t62;
+    const am_real t64 = t0*t62;
+    const am_real t65 = mu_dot[2]*t2;
+    const am_real t66 = mu_dot[0]*t2;
+    const am_real t67 = -t2*t30 + t66;
+    const am_real t68 = -mu_dot[2]*t19 + t1*(mu_dot[0]*t0 - t65) - t14*t31 - t3*t67;
+    const am_real t69 = -t1*t12 + t3*t5;
+    const am_real t70 = t19*t6;
+    const am_real t71 = t1*t4;
+    const am_real t72 = t71;
+    const am_real t73 = -t19 - t24;
+    const am_real t74 = t73;
+    const am_real t75 = t0*t6;
+    const am_real t76 = t48*t72;
+    const am_real t77 = -t3*t71 + t52*t76 + AM_REAL(2.0)*t62*t75;
+    const am_real t78 = mu_dot[3]*t2*t3 - t1*t36;
+    const am_real t79 = -t75;
+    const am_real t80 = -mu_dot[3];
+    const am_real t81 = -t53 + t58;
+    const am_real t82 = -mu_dot[0] + t31;
     if (Y != 0) {
         int i;
         for (i = 0; i < 402; ++i) {
             Y[i] = AM_REAL(0.0);
         }
         Y[0] = mu[0]; /* (0, 0) */
-        Y[1] = t2 + t7; /* (0, 1) */
-        Y[2] = t10*t9 + t2*t8 + t21; /* (0, 2) */
-        Y[3] = t10 + t22; /* (0, 3) */
-        Y[4] = t23; /* (0, 4) */
-        Y[5] = -t24; /* (0, 5) */
+        Y[1] = t11 + t6; /* (0, 1) */
+        Y[2] = t1*t6 + t12*t3 + t27; /* (0, 2) */
+        Y[3] = t12 + t28; /* (0, 3) */
+        Y[4] = t29; /* (0, 4) */
+        Y[5] = -t31; /* (0, 5) */
         Y[6] = mu_dot[0]; /* (0, 6) */
-        Y[7] = -mu_dot[3]; /* (0, 7) */
+        Y[7] = t80; /* (0, 7) */
         Y[75] = mu[1]; /* (1, 8) */
-        Y[76] = -t25 + t28; /* (1, 9) */
-        Y[77] = -t29 - t31 - t34; /* (1, 10) */
-        Y[78] = -t30 - t35; /* (1, 11) */
+        Y[76] = -t32 + t35; /* (1, 9) */
+        Y[77] = -t37 - t38 - t41; /* (1, 10) */
+        Y[78] = -t36 - t42; /* (1, 11) */
         Y[79] = mu_dot[3]; /* (1, 12) */
-        Y[80] = t36; /* (1, 13) */
+        Y[80] = t43; /* (1, 13) */
         Y[81] = mu_dot[1]; /* (1, 14) */
-        Y[82] = t23; /* (1, 15) */
+        Y[82] = t29; /* (1, 15) */
         Y[150] = mu[2]; /* (2, 16) */
-        Y[151] = t22; /* (2, 17) */
-        Y[152] = AM_REAL(2.0)*mu[4]*mu[5]*t3*t8 - mu_dot[5]*t20 - t12*t8 - t13*t3 + t15*t3*t8 - t15*t32
-            - t19*t32 + t3*t5*t8 - t4*t9 - t6*t9; /* (2, 18) */
-        Y[153] = t37; /* (2, 19) */
+        Y[151] = t28; /* (2, 17) */
+        Y[152] = -mu_dot[5]*t24 + t0*(t1*(mu[4]*t21 + t18 + t8) - t16) - t1*t15 - t10*t3 - t25*t39; /* (2, 18) */
+        Y[153] = t44; /* (2, 19) */
         Y[154] = AM_REAL(1.0); /* (2, 20) */
         Y[155] = mu_dot[2]; /* (2, 21) */
         Y[223] = mu[3]; /* (3, 22) */
-        Y[224] = -t0*t36 - t38; /* (3, 23) */
-        Y[225] = -t16*t36 - t20*t36 - t38*t8 - t39*t9; /* (3, 24) */
-        Y[226] = -t27 + t3*t40 + t43; /* (3, 25) */
-        Y[227] = t28 - t40; /* (3, 26) */
-        Y[228] = -AM_REAL(2.0)*t31 - t34 - t44; /* (3, 27) */
-        Y[229] = -mu[3]*t47 + mu_dot[3]*t45 + t11*t40 + t16*t53 + t16*t54 - t45*t48 - t46 + t49 + t50*t52; /* (3, 28) */
-        Y[230] = -t3*t36 - t39; /* (3, 29) */
-        Y[231] = mu_dot[1] + t36; /* (3, 30) */
-        Y[232] = t37; /* (3, 31) */
-        Y[233] = -AM_REAL(2.0)*t30 - t35; /* (3, 32) */
-        Y[234] = AM_REAL(4.0)*t0*t51*t57 + t16*t44 - t3*t54 + AM_REAL(4.0)*t41*t52*t9 - t45*t52 - t46*t9
-            + t49*t9 - t50*t56 + t53*t57 + t56; /* (3, 33) */
-        Y[235] = -t21; /* (3, 34) */
-        Y[236] = -t22; /* (3, 35) */
-        Y[237] = -mu_dot[0] + t24; /* (3, 36) */
-        Y[238] = t0*t28 - t48; /* (3, 37) */
+        Y[224] = -t2*t43 - t45; /* (3, 23) */
+        Y[225] = -t1*t45 - t3*t46 + t43*t73; /* (3, 24) */
+        Y[226] = t0*t47 - t34 + t50; /* (3, 25) */
+        Y[227] = t35 - t47; /* (3, 26) */
+        Y[228] = -AM_REAL(2.0)*t37 - t41 - t51; /* (3, 27) */
+        Y[229] = -mu[3]*t54 + t14*t47 + t19*(t56 + t57) + t52*(-t55 - t80) + t59*t61 + t81; /* (3, 28) */
+        Y[230] = -t0*t43 - t46; /* (3, 29) */
+        Y[231] = mu_dot[1] + t43; /* (3, 30) */
+        Y[232] = t44; /* (3, 31) */
+        Y[233] = -AM_REAL(2.0)*t36 - t42; /* (3, 32) */
+        Y[234] = -t0*t57 + t19*t51 + t3*(AM_REAL(4.0)*t48*t61 + t81) - t52*t61 - t59*t63 + t63
+            + t64*(AM_REAL(4.0)*t2*t60 + t56); /* (3, 33) */
+        Y[235] = -t27; /* (3, 34) */
+        Y[236] = -t28; /* (3, 35) */
+        Y[237] = t82; /* (3, 36) */
+        Y[238] = t2*t35 - t55; /* (3, 37) */
         Y[239] = mu_dot[3]; /* (3, 38) */
         Y[307] = mu[4]; /* (4, 39) */
-        Y[308] = mu_dot[0]*t3 - t24*t3 - t58; /* (4, 40) */
-        Y[309] = t60; /* (4, 41) */
-        Y[310] = -t1*t50 - t23; /* (4, 42) */
-        Y[311] = -t10; /* (4, 43) */
-        Y[312] = -t0; /* (4, 44) */
-        Y[313] = t61; /* (4, 45) */
-        Y[314] = -mu[4]*t47 + AM_REAL(2.0)*mu_dot[4]*t9 + mu_dot[5]*t9 + t1*t8 - t17 - t50*t62
-            - AM_REAL(2.0)*t63; /* (4, 46) */
-        Y[315] = t64; /* (4, 47) */
+        Y[308] = -t0*t82 - t65; /* (4, 40) */
+        Y[309] = t68; /* (4, 41) */
+        Y[310] = -t29 - t4*t59; /* (4, 42) */
+        Y[311] = -t12; /* (4, 43) */
+        Y[312] = -t2; /* (4, 44) */
+        Y[313] = t69; /* (4, 45) */
+        Y[314] = -mu[4]*t54 + t1*t4 - t20 + t3*(AM_REAL(2.0)*mu_dot[4] + mu_dot[5]) - t59*t72
+            - AM_REAL(2.0)*t70; /* (4, 46) */
+        Y[315] = t74; /* (4, 47) */
         Y[316] = mu_dot[5]; /* (4, 48) */
-        Y[317] = mu[1]*mu[3]*t0 - mu_dot[2]*t3 - t59; /* (4, 49) */
-        Y[318] = -t30; /* (4, 50) */
-        Y[319] = t2; /* (4, 51) */
-        Y[320] = -t3; /* (4, 52) */
-        Y[321] = -t67; /* (4, 53) */
-        Y[322] = t68; /* (4, 54) */
-        Y[323] = t25; /* (4, 55) */
+        Y[317] = -mu_dot[2]*t0 - t67; /* (4, 49) */
+        Y[318] = -t36; /* (4, 50) */
+        Y[319] = t6; /* (4, 51) */
+        Y[320] = -t0; /* (4, 52) */
+        Y[321] = -t77; /* (4, 53) */
+        Y[322] = t78; /* (4, 54) */
+        Y[323] = t32; /* (4, 55) */
         Y[324] = mu_dot[4]; /* (4, 56) */
-        Y[325] = t69; /* (4, 57) */
+        Y[325] = t79; /* (4, 57) */
         Y[393] = mu[5]; /* (5, 58) */
-        Y[394] = t60; /* (5, 59) */
-        Y[395] = t61; /* (5, 60) */
-        Y[396] = mu_dot[4]*t9 + t5*t8 + t62 - t63 - t66; /* (5, 61) */
-        Y[397] = t64; /* (5, 62) */
+        Y[394] = t68; /* (5, 59) */
+        Y[395] = t69; /* (5, 60) */
+        Y[396] = mu_dot[4]*t3 + t1*t8 - t70 + t72 - t76; /* (5, 61) */
+        Y[397] = t74; /* (5, 62) */
         Y[398] = mu_dot[4]; /* (5, 63) */
         Y[399] = mu_dot[5]; /* (5, 64) */
-        Y[400] = -t67 - t69; /* (5, 65) */
-        Y[401] = t68; /* (5, 66) */
+        Y[400] = -t77 - t79; /* (5, 65) */
+        Y[401] = t78; /* (5, 66) */
     }
 }
 
@@ -1106,77 +1141,80 @@ void am_borinot_base_parameters(const am_borinot_prepared *pp,
     }
 }
 
-/* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 255 operations (88 add, 159 mul, 4 sin, 4 cos). */
+/* everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 242 operations (85 add, 151 mul, 3 sin, 3 cos). */
 void am_borinot_fused_terms(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real xi[4], am_real J[24], am_real M[36], am_real C_mu[6], am_real g[6], am_real q_dot[6])
 {
     const am_real *k = pp->k;
-    const am_real t0 = AM_COS(q[3]);
-    const am_real t1 = AM_SIN(q[3]);
-    const am_real t2 = AM_SIN(q[4]);
-    const am_real t3 = q[4] + q[5];
-    const am_real t4 = AM_SIN(t3);
-    const am_real t5 = k[3]*t2 + k[4]*t4;
-    const am_real t6 = k[0]*t0 + k[1]*t1 + k[2]*t1 - t0*t5;
-    const am_real t7 = t1*t5;
-    const am_real t8 = AM_COS(q[4]);
-    const am_real t9 = AM_COS(t3);
-    const am_real t10 = k[3]*t8 + k[4]*t9;
-    const am_real t11 = k[9]*t9;
-    const am_real t12 = k[9]*t4;
-    const am_real t13 = k[18]*t9;
-    const am_real t14 = k[15]*t2 + k[17]*t8 + t13;
-    const am_real t15 = k[17]*t2 + k[18]*t4 + k[20]*t8;
-    const am_real t16 = k[19] + t15;
-    const am_real t17 = (t8*t8);
-    const am_real t18 = t2*t8;
-    const am_real t19 = k[27]*t4;
-    const am_real t20 = k[29]*t2 + k[30]*t9 + k[31]*t8;
-    const am_real t21 = AM_COS(q[5]);
-    const am_real t22 = k[33]*t21 + k[34];
-    const am_real t23 = mu[1]*mu[3];
-    const am_real t24 = mu[4]*mu[5];
-    const am_real t25 = t24*t4;
-    const am_real t26 = (mu[5]*mu[5]);
-    const am_real t27 = k[16]*t4;
-    const am_real t28 = (mu[4]*mu[4]);
-    const am_real t29 = k[14]*t2 + k[15]*t8 + t27;
-    const am_real t30 = (mu[3]*mu[3]);
-    const am_real t31 = mu[0]*mu[3];
-    const am_real t32 = k[50]*t9;
-    const am_real t33 = mu[3]*mu[5];
-    const am_real t34 = mu[3]*mu[4];
-    const am_real t35 = k[43]*t4;
-    const am_real t36 = (t2*t2);
-    const am_real t37 = AM_SIN(q[5]);
-    const am_real t38 = k[48]*t2;
-    const am_real t39 = k[22]*t4;
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_SIN(q[5]);
+    const am_real t3 = AM_COS(q[3]);
+    const am_real t4 = AM_COS(q[4]);
+    const am_real t5 = AM_COS(q[5]);
+    const am_real t6 = t1*t5 + t2*t4;
+    const am_real t7 = -t1*t2 + t4*t5;
+    const am_real t8 = k[3]*t1 + k[4]*t6;
+    const am_real t9 = k[1] + k[2];
+    const am_real t10 = t0*t9 + t3*(k[0] - t8);
+    const am_real t11 = t0*t8;
+    const am_real t12 = k[3]*t4 + k[4]*t7;
+    const am_real t13 = k[9]*t7;
+    const am_real t14 = k[9]*t6;
+    const am_real t15 = k[18]*t7;
+    const am_real t16 = k[15]*t1 + k[17]*t4 + t15;
+    const am_real t17 = k[17]*t1 + k[18]*t6 + k[20]*t4;
+    const am_real t18 = k[19] + t17;
+    const am_real t19 = t1*t4;
+    const am_real t20 = k[27]*t1;
+    const am_real t21 = (t4*t4);
+    const am_real t22 = k[29]*t1 + k[30]*t7 + k[31]*t4;
+    const am_real t23 = k[33]*t5 + k[34];
+    const am_real t24 = mu[1]*mu[3];
+    const am_real t25 = mu[4]*mu[5];
+    const am_real t26 = t25*t6;
+    const am_real t27 = (mu[5]*mu[5]);
+    const am_real t28 = k[16]*t6;
+    const am_real t29 = (mu[4]*mu[4]);
+    const am_real t30 = k[14]*t1 + k[15]*t4 + t28;
+    const am_real t31 = (mu[3]*mu[3]);
+    const am_real t32 = mu[0]*mu[3];
+    const am_real t33 = k[50]*t7;
+    const am_real t34 = mu[3]*mu[5];
+    const am_real t35 = mu[3]*mu[4];
+    const am_real t36 = k[43]*t6;
+    const am_real t37 = t4*t6;
+    const am_real t38 = (t1*t1);
+    const am_real t39 = k[48]*t1;
+    const am_real t40 = k[22]*t6;
+    const am_real t41 = k[25] + t20;
+    const am_real t42 = k[46] + t39 + t40;
     if (xi != 0) {
-        xi[0] = q[0] + t6;
-        xi[1] = k[0]*t1 + k[5]*t0 + k[6]*t0 + q[1] - t7;
-        xi[2] = k[7] + q[2] + t10;
+        xi[0] = q[0] + t10;
+        xi[1] = k[0]*t0 + q[1] - t11 + t3*(k[5] + k[6]);
+        xi[2] = k[7] + q[2] + t12;
         xi[3] = q[3];
     }
     if (J != 0) {
-        J[0] = t0; /* (0, 0) */
-        J[1] = -t1; /* (0, 1) */
+        J[0] = t3; /* (0, 0) */
+        J[1] = -t0; /* (0, 1) */
         J[2] = AM_REAL(0.0); /* (0, 2) */
-        J[3] = k[1]*t0 + k[2]*t0 + k[8]*t1 + t7; /* (0, 3) */
-        J[4] = -t0*t10; /* (0, 4) */
-        J[5] = t0*t11; /* (0, 5) */
-        J[6] = t1; /* (1, 0) */
-        J[7] = t0; /* (1, 1) */
+        J[3] = k[8]*t0 + t11 + t3*t9; /* (0, 3) */
+        J[4] = -t12*t3; /* (0, 4) */
+        J[5] = t13*t3; /* (0, 5) */
+        J[6] = t0; /* (1, 0) */
+        J[7] = t3; /* (1, 1) */
         J[8] = AM_REAL(0.0); /* (1, 2) */
-        J[9] = t6; /* (1, 3) */
-        J[10] = -t1*t10; /* (1, 4) */
-        J[11] = t1*t11; /* (1, 5) */
+        J[9] = t10; /* (1, 3) */
+        J[10] = -t0*t12; /* (1, 4) */
+        J[11] = t0*t13; /* (1, 5) */
         J[12] = AM_REAL(0.0); /* (2, 0) */
         J[13] = AM_REAL(0.0); /* (2, 1) */
         J[14] = AM_REAL(1.0); /* (2, 2) */
         J[15] = AM_REAL(0.0); /* (2, 3) */
-        J[16] = k[10]*t2 + t12; /* (2, 4) */
-        J[17] = t12; /* (2, 5) */
+        J[16] = k[10]*t1 + t14; /* (2, 4) */
+        J[17] = t14; /* (2, 5) */
         J[18] = AM_REAL(0.0); /* (3, 0) */
         J[19] = AM_REAL(0.0); /* (3, 1) */
         J[20] = AM_REAL(0.0); /* (3, 2) */
@@ -1189,66 +1227,244 @@ void am_borinot_fused_terms(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_
         M[1] = AM_REAL(0.0); /* (0, 1) */
         M[2] = AM_REAL(0.0); /* (0, 2) */
         M[3] = k[62]; /* (0, 3) */
-        M[4] = k[63]*t14; /* (0, 4) */
-        M[5] = k[64]*t9; /* (0, 5) */
+        M[4] = k[63]*t16; /* (0, 4) */
+        M[5] = k[64]*t7; /* (0, 5) */
         M[6] = AM_REAL(0.0); /* (1, 0) */
         M[7] = k[65]; /* (1, 1) */
         M[8] = AM_REAL(0.0); /* (1, 2) */
-        M[9] = k[66]*t16; /* (1, 3) */
+        M[9] = k[66]*t18; /* (1, 3) */
         M[10] = AM_REAL(0.0); /* (1, 4) */
         M[11] = AM_REAL(0.0); /* (1, 5) */
         M[12] = AM_REAL(0.0); /* (2, 0) */
         M[13] = AM_REAL(0.0); /* (2, 1) */
         M[14] = k[67]; /* (2, 2) */
         M[15] = AM_REAL(0.0); /* (2, 3) */
-        M[16] = k[68]*t15; /* (2, 4) */
-        M[17] = k[69]*t4; /* (2, 5) */
+        M[16] = k[68]*t17; /* (2, 4) */
+        M[17] = k[69]*t6; /* (2, 5) */
         M[18] = k[70]; /* (3, 0) */
-        M[19] = k[71]*t16; /* (3, 1) */
+        M[19] = k[71]*t18; /* (3, 1) */
         M[20] = AM_REAL(0.0); /* (3, 2) */
-        M[21] = k[71]*(k[21]*t17 + k[22]*(t9*t9) + k[23]*t2 + k[24]*t8 + k[25]*t4 + k[26]*t18 + k[72]
-            + t19*t2); /* (3, 3) */
-        M[22] = k[71]*t20; /* (3, 4) */
-        M[23] = k[73]*t9; /* (3, 5) */
-        M[24] = k[74]*t14; /* (4, 0) */
+        M[21] = k[71]*(k[21]*t21 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t19 + k[72] + t41*t6); /* (3, 3) */
+        M[22] = k[71]*t22; /* (3, 4) */
+        M[23] = k[73]*t7; /* (3, 5) */
+        M[24] = k[74]*t16; /* (4, 0) */
         M[25] = AM_REAL(0.0); /* (4, 1) */
-        M[26] = k[74]*t15; /* (4, 2) */
-        M[27] = k[74]*t20; /* (4, 3) */
-        M[28] = k[74]*(k[27]*t21 + k[75]); /* (4, 4) */
-        M[29] = k[74]*t22; /* (4, 5) */
-        M[30] = k[76]*t9; /* (5, 0) */
+        M[26] = k[74]*t17; /* (4, 2) */
+        M[27] = k[74]*t22; /* (4, 3) */
+        M[28] = k[74]*(k[27]*t5 + k[75]); /* (4, 4) */
+        M[29] = k[74]*t23; /* (4, 5) */
+        M[30] = k[76]*t7; /* (5, 0) */
         M[31] = AM_REAL(0.0); /* (5, 1) */
-        M[32] = k[76]*t4; /* (5, 2) */
-        M[33] = k[77]*t9; /* (5, 3) */
-        M[34] = k[78]*t22; /* (5, 4) */
+        M[32] = k[76]*t6; /* (5, 2) */
+        M[33] = k[77]*t7; /* (5, 3) */
+        M[34] = k[78]*t23; /* (5, 4) */
         M[35] = k[79]; /* (5, 5) */
     }
     if (C_mu != 0) {
-        C_mu[0] = k[63]*(k[49]*t25 + k[93]*mu[0] + k[94]*t23 + t26*t27 + t28*t29 + t30*(k[12] + t29));
-        C_mu[1] = k[66]*(k[11]*t31 + k[13]*t30 + k[95]*mu[1] + AM_REAL(2.0)*t14*t34 + t32*t33);
-        C_mu[2] = k[68]*(k[96]*mu[2] + t13*t26 + t14*t28 + t24*t32);
-        C_mu[3] = k[71]*(k[35]*t23 + k[55]*t25 + k[87]*mu[3] + t16*t31 + t26*t35
-            + t28*(k[29]*t8 + k[44]*t2 + t35) + AM_REAL(2.0)*t33*t9*(k[33]*t2 + k[37]*t4 + k[42])
-            + t34*(k[23]*t8 + k[25]*t9 + k[26]*t17 + k[27]*t2*t9 + k[51]*t4*t9 + k[52]*t18 + k[53]*t36 + k[54]*t2 + t19*t8));
-        C_mu[4] = k[74]*(k[48]*t26*t37 + k[56]*t24*t37 + k[89]*mu[4] - t14*t23
-            + t30*(k[21]*t18 + k[39]*t36 + k[41]*t17 + k[45]*t8 + k[46]*t9 + k[47]*t2 + k[48]*t4*t8 + t38*t9 + t39*t9));
-        C_mu[5] = k[78]*(k[16]*t23*t9 + k[33]*t28*t37 + k[97]*mu[5] + t30*t9*(k[46] + t38 + t39));
+        C_mu[0] = k[63]*(k[49]*t26 + k[93]*mu[0] + k[94]*t24 + t27*t28 + t29*t30 + t31*(k[12] + t30));
+        C_mu[1] = k[66]*(k[11]*t32 + k[13]*t31 + k[95]*mu[1] + AM_REAL(2.0)*t16*t35 + t33*t34);
+        C_mu[2] = k[68]*(k[96]*mu[2] + t15*t27 + t16*t29 + t25*t33);
+        C_mu[3] = k[71]*(k[35]*t24 + k[55]*t26 + k[87]*mu[3] + t18*t32 + t27*t36
+            + t29*(k[29]*t4 + k[44]*t1 + t36) + AM_REAL(2.0)*t34*t7*(k[33]*t1 + k[37]*t6 + k[42])
+            + t35*(k[23]*t4 + k[26]*t21 + k[27]*t37 + k[52]*t19 + k[53]*t38 + k[54]*t1 + t7*(k[51]*t6 + t41)));
+        C_mu[4] = k[74]*(k[89]*mu[4] - t16*t24 + t2*(k[48]*t27 + k[56]*t25)
+            + t31*(k[21]*t19 + k[39]*t38 + k[41]*t21 + k[45]*t4 + k[47]*t1 + k[48]*t37 + t42*t7));
+        C_mu[5] = k[78]*(k[33]*t2*t29 + k[97]*mu[5] + t7*(k[16]*t24 + t31*t42));
     }
     if (g != 0) {
         g[0] = AM_REAL(0.0);
         g[1] = AM_REAL(0.0);
         g[2] = k[98];
         g[3] = AM_REAL(0.0);
-        g[4] = k[74]*(k[58]*t2 + k[59]*t8 + k[60]*t4);
-        g[5] = k[99]*t4;
+        g[4] = k[74]*(k[58]*t1 + k[59]*t4 + k[60]*t6);
+        g[5] = k[99]*t6;
     }
     if (q_dot != 0) {
-        q_dot[0] = mu[0]*t0 - mu[1]*t1;
-        q_dot[1] = mu[0]*t1 + mu[1]*t0;
+        q_dot[0] = mu[0]*t3 - mu[1]*t0;
+        q_dot[1] = mu[0]*t0 + mu[1]*t3;
         q_dot[2] = mu[2];
         q_dot[3] = mu[3];
         q_dot[4] = mu[4];
         q_dot[5] = mu[5];
+    }
+}
+
+void am_borinot_fused_terms_batch(long count, const am_real *q, const am_real *mu, const am_borinot_prepared *pp,
+    am_real *xi, am_real *J, am_real *M, am_real *C_mu, am_real *g, am_real *q_dot)
+{
+    long s;
+    for (s = 0; s < count; ++s) {
+        am_borinot_fused_terms(q + s*AM_BORINOT_NQ, mu + s*AM_BORINOT_NQ, pp,
+            xi != 0 ? xi + s*4 : 0, 
+            J != 0 ? J + s*24 : 0, 
+            M != 0 ? M + s*36 : 0, 
+            C_mu != 0 ? C_mu + s*6 : 0, 
+            g != 0 ? g + s*6 : 0, 
+            q_dot != 0 ? q_dot + s*6 : 0);
+    }
+}
+
+/* the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33); 209 operations (76 add, 127 mul, 3 sin, 3 cos). */
+void am_borinot_joint_space_terms(const am_real q[AM_BORINOT_NQ], const am_real qdot[AM_BORINOT_NQ],
+    const am_borinot_prepared *pp,
+    am_real Mbar[36], am_real Cbar_qdot[6], am_real gbar[6], am_real J[24])
+{
+    const am_real *k = pp->k;
+    const am_real t0 = AM_SIN(q[3]);
+    const am_real t1 = AM_SIN(q[4]);
+    const am_real t2 = AM_SIN(q[5]);
+    const am_real t3 = AM_COS(q[3]);
+    const am_real t4 = AM_COS(q[4]);
+    const am_real t5 = AM_COS(q[5]);
+    const am_real t6 = t1*t5 + t2*t4;
+    const am_real t7 = -t1*t2 + t4*t5;
+    const am_real t8 = k[14]*t1;
+    const am_real t9 = k[15]*t4;
+    const am_real t10 = k[16]*t6;
+    const am_real t11 = t0*t10;
+    const am_real t12 = t8 + t9;
+    const am_real t13 = k[12] + t12;
+    const am_real t14 = k[13]*t3 + t0*t13 + t11;
+    const am_real t15 = k[18]*t7;
+    const am_real t16 = k[15]*t1 + k[17]*t4 + t15;
+    const am_real t17 = t16*t3;
+    const am_real t18 = t15*t3;
+    const am_real t19 = k[17]*t1;
+    const am_real t20 = k[20]*t4;
+    const am_real t21 = k[18]*t6;
+    const am_real t22 = t19 + t20 + t21;
+    const am_real t23 = k[13]*t0 + t3*(k[19] + t22);
+    const am_real t24 = t0*t16;
+    const am_real t25 = t0*t15;
+    const am_real t26 = t22;
+    const am_real t27 = t1*t4;
+    const am_real t28 = k[27]*t1;
+    const am_real t29 = (t4*t4);
+    const am_real t30 = k[30]*t7;
+    const am_real t31 = k[29]*t1 + k[31]*t4 + t30;
+    const am_real t32 = k[33]*t5 + k[34];
+    const am_real t33 = k[49]*t0;
+    const am_real t34 = qdot[3]*qdot[5];
+    const am_real t35 = t34*t7;
+    const am_real t36 = qdot[4]*qdot[5];
+    const am_real t37 = t36*t6;
+    const am_real t38 = (qdot[5]*qdot[5]);
+    const am_real t39 = t10*t3;
+    const am_real t40 = (qdot[4]*qdot[4]);
+    const am_real t41 = t40*(t10 + t12);
+    const am_real t42 = qdot[3]*qdot[4];
+    const am_real t43 = AM_REAL(2.0)*t42;
+    const am_real t44 = (qdot[3]*qdot[3]);
+    const am_real t45 = k[50]*t7;
+    const am_real t46 = k[43]*t6;
+    const am_real t47 = t4*t6;
+    const am_real t48 = (t1*t1);
+    const am_real t49 = k[48]*t1;
+    const am_real t50 = k[22]*t6;
+    const am_real t51 = k[60]*t6;
+    const am_real t52 = k[3]*t1 + k[4]*t6;
+    const am_real t53 = k[3]*t4 + k[4]*t7;
+    const am_real t54 = k[9]*t7;
+    const am_real t55 = k[9]*t6;
+    const am_real t56 = k[25] + t28;
+    const am_real t57 = t7*(k[46] + t49 + t50);
+    const am_real t58 = k[1] + k[2];
+    if (Mbar != 0) {
+        Mbar[0] = k[11]; /* (0, 0) */
+        Mbar[1] = AM_REAL(0.0); /* (0, 1) */
+        Mbar[2] = AM_REAL(0.0); /* (0, 2) */
+        Mbar[3] = t14; /* (0, 3) */
+        Mbar[4] = t17; /* (0, 4) */
+        Mbar[5] = t18; /* (0, 5) */
+        Mbar[6] = AM_REAL(0.0); /* (1, 0) */
+        Mbar[7] = k[11]; /* (1, 1) */
+        Mbar[8] = AM_REAL(0.0); /* (1, 2) */
+        Mbar[9] = t23; /* (1, 3) */
+        Mbar[10] = t24; /* (1, 4) */
+        Mbar[11] = t25; /* (1, 5) */
+        Mbar[12] = AM_REAL(0.0); /* (2, 0) */
+        Mbar[13] = AM_REAL(0.0); /* (2, 1) */
+        Mbar[14] = k[11]; /* (2, 2) */
+        Mbar[15] = AM_REAL(0.0); /* (2, 3) */
+        Mbar[16] = t26; /* (2, 4) */
+        Mbar[17] = t21; /* (2, 5) */
+        Mbar[18] = t14; /* (3, 0) */
+        Mbar[19] = t23; /* (3, 1) */
+        Mbar[20] = AM_REAL(0.0); /* (3, 2) */
+        Mbar[21] = k[21]*t29 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t27 + k[28] + t56*t6; /* (3, 3) */
+        Mbar[22] = t31; /* (3, 4) */
+        Mbar[23] = t30; /* (3, 5) */
+        Mbar[24] = t17; /* (4, 0) */
+        Mbar[25] = t24; /* (4, 1) */
+        Mbar[26] = t26; /* (4, 2) */
+        Mbar[27] = t31; /* (4, 3) */
+        Mbar[28] = k[27]*t5 + k[32]; /* (4, 4) */
+        Mbar[29] = t32; /* (4, 5) */
+        Mbar[30] = t18; /* (5, 0) */
+        Mbar[31] = t25; /* (5, 1) */
+        Mbar[32] = t21; /* (5, 2) */
+        Mbar[33] = t30; /* (5, 3) */
+        Mbar[34] = t32; /* (5, 4) */
+        Mbar[35] = k[34]; /* (5, 5) */
+    }
+    if (Cbar_qdot != 0) {
+        Cbar_qdot[0] = t0*t43*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t3*(k[49]*t37 + t41) + t33*t35 + t38*t39
+            + t44*(k[35]*t0 + t13*t3 + t39);
+        Cbar_qdot[1] = t0*t41 + t11*t38 + t14*t44 + t17*t43 + t3*t34*t45 + t33*t37;
+        Cbar_qdot[2] = t15*t38 + t16*t40 + t36*t45;
+        Cbar_qdot[3] = k[55]*t37 + AM_REAL(2.0)*t35*(k[33]*t1 + k[37]*t6 + k[42]) + t38*t46
+            + t40*(k[29]*t4 + k[44]*t1 + t46)
+            + t42*(k[23]*t4 + k[26]*t29 + k[27]*t47 + k[52]*t27 + k[53]*t48 + k[54]*t1 + t7*(k[51]*t6 + t56));
+        Cbar_qdot[4] = t2*(k[48]*t38 + k[56]*t36)
+            + t44*(k[21]*t27 + k[39]*t48 + k[41]*t29 + k[45]*t4 + k[47]*t1 + k[48]*t47 + t57);
+        Cbar_qdot[5] = k[33]*t2*t40 + t44*t57;
+    }
+    if (gbar != 0) {
+        gbar[0] = AM_REAL(0.0);
+        gbar[1] = AM_REAL(0.0);
+        gbar[2] = k[57];
+        gbar[3] = AM_REAL(0.0);
+        gbar[4] = k[58]*t1 + k[59]*t4 + t51;
+        gbar[5] = t51;
+    }
+    if (J != 0) {
+        J[0] = t3; /* (0, 0) */
+        J[1] = -t0; /* (0, 1) */
+        J[2] = AM_REAL(0.0); /* (0, 2) */
+        J[3] = t0*(k[8] + t52) + t3*t58; /* (0, 3) */
+        J[4] = -t3*t53; /* (0, 4) */
+        J[5] = t3*t54; /* (0, 5) */
+        J[6] = t0; /* (1, 0) */
+        J[7] = t3; /* (1, 1) */
+        J[8] = AM_REAL(0.0); /* (1, 2) */
+        J[9] = t0*t58 + t3*(k[0] - t52); /* (1, 3) */
+        J[10] = -t0*t53; /* (1, 4) */
+        J[11] = t0*t54; /* (1, 5) */
+        J[12] = AM_REAL(0.0); /* (2, 0) */
+        J[13] = AM_REAL(0.0); /* (2, 1) */
+        J[14] = AM_REAL(1.0); /* (2, 2) */
+        J[15] = AM_REAL(0.0); /* (2, 3) */
+        J[16] = k[10]*t1 + t55; /* (2, 4) */
+        J[17] = t55; /* (2, 5) */
+        J[18] = AM_REAL(0.0); /* (3, 0) */
+        J[19] = AM_REAL(0.0); /* (3, 1) */
+        J[20] = AM_REAL(0.0); /* (3, 2) */
+        J[21] = AM_REAL(1.0); /* (3, 3) */
+        J[22] = AM_REAL(0.0); /* (3, 4) */
+        J[23] = AM_REAL(0.0); /* (3, 5) */
+    }
+}
+
+void am_borinot_joint_space_terms_batch(long count, const am_real *q, const am_real *qdot, const am_borinot_prepared *pp,
+    am_real *Mbar, am_real *Cbar_qdot, am_real *gbar, am_real *J)
+{
+    long s;
+    for (s = 0; s < count; ++s) {
+        am_borinot_joint_space_terms(q + s*AM_BORINOT_NQ, qdot + s*AM_BORINOT_NQ, pp,
+            Mbar != 0 ? Mbar + s*36 : 0, 
+            Cbar_qdot != 0 ? Cbar_qdot + s*6 : 0, 
+            gbar != 0 ? gbar + s*6 : 0, 
+            J != 0 ? J + s*24 : 0);
     }
 }
 

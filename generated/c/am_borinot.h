@@ -183,14 +183,14 @@ int am_borinot_prepare(const am_borinot_params *params, am_borinot_prepared *pp)
 
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8).
  *   xi[4]: task pose
- * 31 operations (13 add, 12 mul, 3 sin, 3 cos), 4 temporaries. */
+ * 26 operations (12 add, 8 mul, 3 sin, 3 cos), 9 temporaries. */
 void am_borinot_task_pose(const am_real q[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real xi[4]);
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
  *   J[24] (4 x 6): Jacobian, row-major
- * 35 operations (10 add, 19 mul, 3 sin, 3 cos), 10 temporaries. */
+ * 30 operations (9 add, 15 mul, 3 sin, 3 cos), 12 temporaries. */
 void am_borinot_task_jacobian(const am_real q[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real J[24]);
@@ -204,7 +204,7 @@ void am_borinot_velocity_transform(const am_real q[AM_BORINOT_NQ],
 
 /* time derivative of T along q_dot = T mu (paper eq. 34).
  *   T_dot[36] (6 x 6): row-major
- * 4 operations (2 mul, 1 sin, 1 cos), 2 temporaries. */
+ * 4 operations (2 mul, 1 sin, 1 cos), 4 temporaries. */
 void am_borinot_velocity_transform_dot(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real T_dot[36]);
@@ -218,63 +218,63 @@ void am_borinot_coordinate_rates(const am_real q[AM_BORINOT_NQ], const am_real m
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[36] (6 x 6): symmetric, row-major
- * 70 operations (24 add, 39 mul, 3 sin, 4 cos), 23 temporaries. */
+ * 64 operations (23 add, 35 mul, 3 sin, 3 cos), 24 temporaries. */
 void am_borinot_mass_matrix_bar(const am_real q[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real Mbar[36]);
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
  *   Cbar[36] (6 x 6): row-major
- * 151 operations (57 add, 87 mul, 4 sin, 3 cos), 38 temporaries. */
+ * 136 operations (50 add, 80 mul, 3 sin, 3 cos), 43 temporaries. */
 void am_borinot_coriolis_matrix_bar(const am_real q[AM_BORINOT_NQ], const am_real qdot[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real Cbar[36]);
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[6]: Coriolis and centripetal forces
- * 159 operations (56 add, 96 mul, 4 sin, 3 cos), 34 temporaries. */
+ * 146 operations (52 add, 88 mul, 3 sin, 3 cos), 37 temporaries. */
 void am_borinot_coriolis_bar_qdot(const am_real q[AM_BORINOT_NQ], const am_real qdot[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real Cbar_qdot[6]);
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33).
  *   gbar[6]: gravity forces
- * 9 operations (3 add, 3 mul, 2 sin, 1 cos), 1 temporaries. */
+ * 9 operations (3 add, 3 mul, 2 sin, 1 cos), 4 temporaries. */
 void am_borinot_gravity_bar(const am_real q[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real gbar[6]);
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
  *   M[36] (6 x 6): row-major
- * 62 operations (17 add, 40 mul, 2 sin, 3 cos), 11 temporaries. */
+ * 64 operations (18 add, 42 mul, 2 sin, 2 cos), 11 temporaries. */
 void am_borinot_mass_matrix(const am_real q[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real M[36]);
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
  *   C[36] (6 x 6): row-major
- * 134 operations (44 add, 85 mul, 3 sin, 2 cos), 29 temporaries. */
+ * 130 operations (41 add, 85 mul, 2 sin, 2 cos), 31 temporaries. */
 void am_borinot_coriolis_matrix(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real C[36]);
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[6]: velocity-dependent terms
- * 158 operations (57 add, 96 mul, 3 sin, 2 cos), 27 temporaries. */
+ * 154 operations (56 add, 94 mul, 2 sin, 2 cos), 28 temporaries. */
 void am_borinot_coriolis_mu(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real C_mu[6]);
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50).
  *   g[6]: hover offset
- * 11 operations (3 add, 5 mul, 2 sin, 1 cos), 1 temporaries. */
+ * 11 operations (3 add, 5 mul, 2 sin, 1 cos), 3 temporaries. */
 void am_borinot_gravity(const am_real q[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real g[6]);
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[402] (6 x 67): row-major, block-sparse
- * 248 operations (88 add, 156 mul, 2 sin, 2 cos), 70 temporaries. */
+ * 207 operations (80 add, 123 mul, 2 sin, 2 cos), 83 temporaries. */
 void am_borinot_regressor(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BORINOT_NQ], const am_real mu_dot[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real Y[402]);
@@ -292,10 +292,32 @@ void am_borinot_base_parameters(const am_borinot_prepared *pp,
  *   C_mu[6]: C(q, mu) mu; may be NULL
  *   g[6]: g(q); may be NULL
  *   q_dot[6]: T(q) mu; may be NULL
- * 255 operations (88 add, 159 mul, 4 sin, 4 cos), 40 temporaries. */
+ * 242 operations (85 add, 151 mul, 3 sin, 3 cos), 43 temporaries. */
 void am_borinot_fused_terms(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real xi[4], am_real J[24], am_real M[36], am_real C_mu[6], am_real g[6], am_real q_dot[6]);
+
+/* am_borinot_fused_terms at count states: q, mu hold count rows of AM_BORINOT_NQ values
+ * (contiguous, row-major); each output holds count consecutive blocks of its size; NULL outputs
+ * are skipped. Each state gives exactly what am_borinot_fused_terms gives. */
+void am_borinot_fused_terms_batch(long count, const am_real *q, const am_real *mu, const am_borinot_prepared *pp,
+    am_real *xi, am_real *J, am_real *M, am_real *C_mu, am_real *g, am_real *q_dot);
+
+/* the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33).
+ *   Mbar[36] (6 x 6): symmetric, row-major; may be NULL
+ *   Cbar_qdot[6]: Cbar(q, q_dot) q_dot; may be NULL
+ *   gbar[6]: gravity forces; may be NULL
+ *   J[24] (4 x 6): Jacobian, row-major; may be NULL
+ * 209 operations (76 add, 127 mul, 3 sin, 3 cos), 59 temporaries. */
+void am_borinot_joint_space_terms(const am_real q[AM_BORINOT_NQ], const am_real qdot[AM_BORINOT_NQ],
+    const am_borinot_prepared *pp,
+    am_real Mbar[36], am_real Cbar_qdot[6], am_real gbar[6], am_real J[24]);
+
+/* am_borinot_joint_space_terms at count states: q, qdot hold count rows of AM_BORINOT_NQ values
+ * (contiguous, row-major); each output holds count consecutive blocks of its size; NULL outputs
+ * are skipped. Each state gives exactly what am_borinot_joint_space_terms gives. */
+void am_borinot_joint_space_terms_batch(long count, const am_real *q, const am_real *qdot, const am_borinot_prepared *pp,
+    am_real *Mbar, am_real *Cbar_qdot, am_real *gbar, am_real *J);
 
 #ifdef __cplusplus
 }

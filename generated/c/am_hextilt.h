@@ -420,14 +420,14 @@ int am_hextilt_prepare(const am_hextilt_params *params, am_hextilt_prepared *pp)
 
 /* end-effector pose xi = [position; planar orientation] (paper eq. 5-8).
  *   xi[4]: task pose
- * 43 operations (17 add, 16 mul, 5 sin, 5 cos), 11 temporaries. */
+ * 40 operations (16 add, 14 mul, 5 sin, 5 cos), 16 temporaries. */
 void am_hextilt_task_pose(const am_real q[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real xi[4]);
 
 /* task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5).
  *   J[36] (4 x 9): Jacobian, row-major
- * 63 operations (19 add, 34 mul, 5 sin, 5 cos), 20 temporaries. */
+ * 58 operations (18 add, 30 mul, 5 sin, 5 cos), 24 temporaries. */
 void am_hextilt_task_jacobian(const am_real q[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real J[36]);
@@ -441,7 +441,7 @@ void am_hextilt_velocity_transform(const am_real q[AM_HEXTILT_NQ],
 
 /* time derivative of T along q_dot = T mu (paper eq. 34).
  *   T_dot[81] (9 x 9): row-major
- * 4 operations (2 mul, 1 sin, 1 cos), 2 temporaries. */
+ * 4 operations (2 mul, 1 sin, 1 cos), 4 temporaries. */
 void am_hextilt_velocity_transform_dot(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real T_dot[81]);
@@ -455,63 +455,63 @@ void am_hextilt_coordinate_rates(const am_real q[AM_HEXTILT_NQ], const am_real m
 
 /* joint-space inertia matrix Mbar (paper eq. 24, 31).
  *   Mbar[81] (9 x 9): symmetric, row-major
- * 295 operations (107 add, 172 mul, 8 sin, 8 cos), 85 temporaries. */
+ * 253 operations (100 add, 137 mul, 8 sin, 8 cos), 93 temporaries. */
 void am_hextilt_mass_matrix_bar(const am_real q[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real Mbar[81]);
 
 /* joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32).
  *   Cbar[81] (9 x 9): row-major
- * 868 operations (359 add, 493 mul, 8 sin, 8 cos), 216 temporaries. */
+ * 722 operations (300 add, 406 mul, 8 sin, 8 cos), 241 temporaries. */
 void am_hextilt_coriolis_matrix_bar(const am_real q[AM_HEXTILT_NQ], const am_real qdot[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real Cbar[81]);
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[9]: Coriolis and centripetal forces
- * 919 operations (366 add, 537 mul, 8 sin, 8 cos), 220 temporaries. */
+ * 786 operations (319 add, 451 mul, 8 sin, 8 cos), 247 temporaries. */
 void am_hextilt_coriolis_bar_qdot(const am_real q[AM_HEXTILT_NQ], const am_real qdot[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real Cbar_qdot[9]);
 
 /* joint-space gravity vector gbar = dU/dq (paper eq. 25, 33).
  *   gbar[9]: gravity forces
- * 26 operations (8 add, 10 mul, 4 sin, 4 cos), 6 temporaries. */
+ * 25 operations (8 add, 9 mul, 4 sin, 4 cos), 12 temporaries. */
 void am_hextilt_gravity_bar(const am_real q[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real gbar[9]);
 
 /* reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50).
  *   M[81] (9 x 9): row-major
- * 287 operations (91 add, 182 mul, 7 sin, 7 cos), 62 temporaries. */
+ * 261 operations (87 add, 160 mul, 7 sin, 7 cos), 67 temporaries. */
 void am_hextilt_mass_matrix(const am_real q[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real M[81]);
 
 /* reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50).
  *   C[81] (9 x 9): row-major
- * 831 operations (324 add, 493 mul, 7 sin, 7 cos), 188 temporaries. */
+ * 716 operations (276 add, 426 mul, 7 sin, 7 cos), 207 temporaries. */
 void am_hextilt_coriolis_matrix(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real C[81]);
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[9]: velocity-dependent terms
- * 879 operations (353 add, 512 mul, 7 sin, 7 cos), 194 temporaries. */
+ * 779 operations (318 add, 447 mul, 7 sin, 7 cos), 216 temporaries. */
 void am_hextilt_coriolis_mu(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real C_mu[9]);
 
 /* reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50).
  *   g[9]: hover offset
- * 29 operations (8 add, 13 mul, 4 sin, 4 cos), 6 temporaries. */
+ * 28 operations (8 add, 12 mul, 4 sin, 4 cos), 12 temporaries. */
 void am_hextilt_gravity(const am_real q[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real g[9]);
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[1854] (9 x 206): row-major, block-sparse
- * 7385 operations (2146 add, 5229 mul, 5 sin, 5 cos), 866 temporaries. */
+ * 2923 operations (1294 add, 1619 mul, 5 sin, 5 cos), 1192 temporaries. */
 void am_hextilt_regressor(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ], const am_real mu_dot[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real Y[1854]);
@@ -529,10 +529,32 @@ void am_hextilt_base_parameters(const am_hextilt_prepared *pp,
  *   C_mu[9]: C(q, mu) mu; may be NULL
  *   g[9]: g(q); may be NULL
  *   q_dot[9]: T(q) mu; may be NULL
- * 1170 operations (456 add, 698 mul, 8 sin, 8 cos), 239 temporaries. */
+ * 1040 operations (416 add, 608 mul, 8 sin, 8 cos), 262 temporaries. */
 void am_hextilt_fused_terms(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real xi[4], am_real J[36], am_real M[81], am_real C_mu[9], am_real g[9], am_real q_dot[9]);
+
+/* am_hextilt_fused_terms at count states: q, mu hold count rows of AM_HEXTILT_NQ values
+ * (contiguous, row-major); each output holds count consecutive blocks of its size; NULL outputs
+ * are skipped. Each state gives exactly what am_hextilt_fused_terms gives. */
+void am_hextilt_fused_terms_batch(long count, const am_real *q, const am_real *mu, const am_hextilt_prepared *pp,
+    am_real *xi, am_real *J, am_real *M, am_real *C_mu, am_real *g, am_real *q_dot);
+
+/* the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33).
+ *   Mbar[81] (9 x 9): symmetric, row-major; may be NULL
+ *   Cbar_qdot[9]: Cbar(q, q_dot) q_dot; may be NULL
+ *   gbar[9]: gravity forces; may be NULL
+ *   J[36] (4 x 9): Jacobian, row-major; may be NULL
+ * 1009 operations (419 add, 574 mul, 8 sin, 8 cos), 310 temporaries. */
+void am_hextilt_joint_space_terms(const am_real q[AM_HEXTILT_NQ], const am_real qdot[AM_HEXTILT_NQ],
+    const am_hextilt_prepared *pp,
+    am_real Mbar[81], am_real Cbar_qdot[9], am_real gbar[9], am_real J[36]);
+
+/* am_hextilt_joint_space_terms at count states: q, qdot hold count rows of AM_HEXTILT_NQ values
+ * (contiguous, row-major); each output holds count consecutive blocks of its size; NULL outputs
+ * are skipped. Each state gives exactly what am_hextilt_joint_space_terms gives. */
+void am_hextilt_joint_space_terms_batch(long count, const am_real *q, const am_real *qdot, const am_hextilt_prepared *pp,
+    am_real *Mbar, am_real *Cbar_qdot, am_real *gbar, am_real *J);
 
 #ifdef __cplusplus
 }

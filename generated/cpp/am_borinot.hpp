@@ -383,7 +383,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     return pp;
 }
 
-// end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 31 operations (13 add, 12 mul, 3 sin, 3 cos).
+// end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 26 operations (12 add, 8 mul, 3 sin, 3 cos).
 template <typename Scalar>
 void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     TaskVector<Scalar>& xi) {
@@ -391,17 +391,22 @@ void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
-    const Scalar t2 = q[4] + q[5];
-    const Scalar t3 = k[3]*sin(q[4]) + k[4]*sin(t2);
-    xi(0, 0) = k[0]*t0 + k[1]*t1 + k[2]*t1 + q[0] - t0*t3;
-    xi(1, 0) = k[0]*t1 + k[5]*t0 + k[6]*t0 + q[1] - t1*t3;
-    xi(2, 0) = k[3]*cos(q[4]) + k[4]*cos(t2) + k[7] + q[2];
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = cos(q[3]);
+    const Scalar t3 = cos(q[4]);
+    const Scalar t4 = q[4] + q[5];
+    const Scalar t5 = sin(t4);
+    const Scalar t6 = cos(t4);
+    const Scalar t7 = k[3]*t1 + k[4]*t5;
+    const Scalar t8 = k[0] - t7;
+    xi(0, 0) = q[0] + t0*(k[1] + k[2]) + t2*t8;
+    xi(1, 0) = q[1] + t0*t8 + t2*(k[5] + k[6]);
+    xi(2, 0) = k[3]*t3 + k[4]*t6 + k[7] + q[2];
     xi(3, 0) = q[3];
 }
 
-// task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 35 operations (10 add, 19 mul, 3 sin, 3 cos).
+// task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 30 operations (9 add, 15 mul, 3 sin, 3 cos).
 template <typename Scalar>
 void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     TaskJacobian<Scalar>& J) {
@@ -409,34 +414,36 @@ void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
-    const Scalar t2 = sin(q[4]);
-    const Scalar t3 = q[4] + q[5];
-    const Scalar t4 = sin(t3);
-    const Scalar t5 = k[3]*t2 + k[4]*t4;
-    const Scalar t6 = cos(t3);
-    const Scalar t7 = k[3]*cos(q[4]) + k[4]*t6;
-    const Scalar t8 = k[9]*t6;
-    const Scalar t9 = k[9]*t4;
-    J(0, 0) = t0;
-    J(0, 1) = -t1;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = cos(q[3]);
+    const Scalar t3 = cos(q[4]);
+    const Scalar t4 = q[4] + q[5];
+    const Scalar t5 = sin(t4);
+    const Scalar t6 = cos(t4);
+    const Scalar t7 = k[3]*t1 + k[4]*t5;
+    const Scalar t8 = k[3]*t3 + k[4]*t6;
+    const Scalar t9 = k[9]*t6;
+    const Scalar t10 = k[9]*t5;
+    const Scalar t11 = k[1] + k[2];
+    J(0, 0) = t2;
+    J(0, 1) = -t0;
     J(0, 2) = Scalar(0.0);
-    J(0, 3) = k[1]*t0 + k[2]*t0 + k[8]*t1 + t1*t5;
-    J(0, 4) = -t0*t7;
-    J(0, 5) = t0*t8;
-    J(1, 0) = t1;
-    J(1, 1) = t0;
+    J(0, 3) = t0*(k[8] + t7) + t11*t2;
+    J(0, 4) = -t2*t8;
+    J(0, 5) = t2*t9;
+    J(1, 0) = t0;
+    J(1, 1) = t2;
     J(1, 2) = Scalar(0.0);
-    J(1, 3) = k[0]*t0 + k[1]*t1 + k[2]*t1 - t0*t5;
-    J(1, 4) = -t1*t7;
-    J(1, 5) = t1*t8;
+    J(1, 3) = t0*t11 + t2*(k[0] - t7);
+    J(1, 4) = -t0*t8;
+    J(1, 5) = t0*t9;
     J(2, 0) = Scalar(0.0);
     J(2, 1) = Scalar(0.0);
     J(2, 2) = Scalar(1.0);
     J(2, 3) = Scalar(0.0);
-    J(2, 4) = k[10]*t2 + t9;
-    J(2, 5) = t9;
+    J(2, 4) = k[10]*t1 + t10;
+    J(2, 5) = t10;
     J(3, 0) = Scalar(0.0);
     J(3, 1) = Scalar(0.0);
     J(3, 2) = Scalar(0.0);
@@ -453,13 +460,13 @@ void velocity_transform(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = cos(q[3]);
     T.setZero();
-    T(0, 0) = t0;
-    T(0, 1) = -t1;
-    T(1, 0) = t1;
-    T(1, 1) = t0;
+    T(0, 0) = t1;
+    T(0, 1) = -t0;
+    T(1, 0) = t0;
+    T(1, 1) = t1;
     T(2, 2) = Scalar(1.0);
     T(3, 3) = Scalar(1.0);
     T(4, 4) = Scalar(1.0);
@@ -474,13 +481,15 @@ void velocity_transform_dot(const Vector<Scalar>& q, const Vector<Scalar>& mu, c
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = -mu[3]*sin(q[3]);
-    const Scalar t1 = mu[3]*cos(q[3]);
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = cos(q[3]);
+    const Scalar t2 = -mu[3]*t0;
+    const Scalar t3 = mu[3]*t1;
     T_dot.setZero();
-    T_dot(0, 0) = t0;
-    T_dot(0, 1) = -t1;
-    T_dot(1, 0) = t1;
-    T_dot(1, 1) = t0;
+    T_dot(0, 0) = t2;
+    T_dot(0, 1) = -t3;
+    T_dot(1, 0) = t3;
+    T_dot(1, 1) = t2;
 }
 
 // q_dot = T(q) mu (paper eq. 4); 8 operations (2 add, 4 mul, 1 sin, 1 cos).
@@ -491,17 +500,17 @@ void coordinate_rates(const Vector<Scalar>& q, const Vector<Scalar>& mu, const P
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
-    q_dot(0, 0) = mu[0]*t0 - mu[1]*t1;
-    q_dot(1, 0) = mu[0]*t1 + mu[1]*t0;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = cos(q[3]);
+    q_dot(0, 0) = mu[0]*t1 - mu[1]*t0;
+    q_dot(1, 0) = mu[0]*t0 + mu[1]*t1;
     q_dot(2, 0) = mu[2];
     q_dot(3, 0) = mu[3];
     q_dot(4, 0) = mu[4];
     q_dot(5, 0) = mu[5];
 }
 
-// joint-space inertia matrix Mbar (paper eq. 24, 31); 70 operations (24 add, 39 mul, 3 sin, 4 cos).
+// joint-space inertia matrix Mbar (paper eq. 24, 31); 64 operations (23 add, 35 mul, 3 sin, 3 cos).
 template <typename Scalar>
 void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Matrix<Scalar>& Mbar) {
@@ -510,68 +519,69 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sqrt;
     const auto& k = pp.k;
     const Scalar t0 = sin(q[3]);
-    const Scalar t1 = cos(q[3]);
-    const Scalar t2 = sin(q[4]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = cos(q[3]);
     const Scalar t3 = cos(q[4]);
-    const Scalar t4 = q[4] + q[5];
-    const Scalar t5 = sin(t4);
-    const Scalar t6 = k[12]*t0 + k[13]*t1 + k[14]*t0*t2 + k[15]*t0*t3 + k[16]*t0*t5;
-    const Scalar t7 = cos(t4);
-    const Scalar t8 = k[18]*t7;
-    const Scalar t9 = k[15]*t2 + k[17]*t3 + t8;
-    const Scalar t10 = t1*t9;
-    const Scalar t11 = t1*t8;
-    const Scalar t12 = k[17]*t2;
-    const Scalar t13 = k[20]*t3;
-    const Scalar t14 = k[18]*t5;
-    const Scalar t15 = k[13]*t0 + k[19]*t1 + t1*t12 + t1*t13 + t1*t14;
-    const Scalar t16 = t0*t9;
-    const Scalar t17 = t0*t8;
-    const Scalar t18 = t12 + t13 + t14;
-    const Scalar t19 = k[30]*t7;
-    const Scalar t20 = k[29]*t2 + k[31]*t3 + t19;
-    const Scalar t21 = cos(q[5]);
-    const Scalar t22 = k[33]*t21 + k[34];
+    const Scalar t4 = cos(q[5]);
+    const Scalar t5 = sin(q[5]);
+    const Scalar t6 = t1*t4 + t3*t5;
+    const Scalar t7 = -t1*t5 + t3*t4;
+    const Scalar t8 = k[13]*t2 + t0*(k[12] + k[14]*t1 + k[15]*t3 + k[16]*t6);
+    const Scalar t9 = k[18]*t7;
+    const Scalar t10 = k[15]*t1 + k[17]*t3 + t9;
+    const Scalar t11 = t10*t2;
+    const Scalar t12 = t2*t9;
+    const Scalar t13 = k[17]*t1;
+    const Scalar t14 = k[20]*t3;
+    const Scalar t15 = k[18]*t6;
+    const Scalar t16 = t13 + t14 + t15;
+    const Scalar t17 = k[13]*t0 + t2*(k[19] + t16);
+    const Scalar t18 = t0*t10;
+    const Scalar t19 = t0*t9;
+    const Scalar t20 = t16;
+    const Scalar t21 = k[30]*t7;
+    const Scalar t22 = k[29]*t1 + k[31]*t3 + t21;
+    const Scalar t23 = k[33]*t4 + k[34];
     Mbar(0, 0) = k[11];
     Mbar(0, 1) = Scalar(0.0);
     Mbar(0, 2) = Scalar(0.0);
-    Mbar(0, 3) = t6;
-    Mbar(0, 4) = t10;
-    Mbar(0, 5) = t11;
+    Mbar(0, 3) = t8;
+    Mbar(0, 4) = t11;
+    Mbar(0, 5) = t12;
     Mbar(1, 0) = Scalar(0.0);
     Mbar(1, 1) = k[11];
     Mbar(1, 2) = Scalar(0.0);
-    Mbar(1, 3) = t15;
-    Mbar(1, 4) = t16;
-    Mbar(1, 5) = t17;
+    Mbar(1, 3) = t17;
+    Mbar(1, 4) = t18;
+    Mbar(1, 5) = t19;
     Mbar(2, 0) = Scalar(0.0);
     Mbar(2, 1) = Scalar(0.0);
     Mbar(2, 2) = k[11];
     Mbar(2, 3) = Scalar(0.0);
-    Mbar(2, 4) = t18;
-    Mbar(2, 5) = t14;
-    Mbar(3, 0) = t6;
-    Mbar(3, 1) = t15;
+    Mbar(2, 4) = t20;
+    Mbar(2, 5) = t15;
+    Mbar(3, 0) = t8;
+    Mbar(3, 1) = t17;
     Mbar(3, 2) = Scalar(0.0);
-    Mbar(3, 3) = k[21]*(t3*t3) + k[22]*(t7*t7) + k[23]*t2 + k[24]*t3 + k[25]*t5 + k[26]*t2*t3 + k[27]*t2*t5
-        + k[28];
-    Mbar(3, 4) = t20;
-    Mbar(3, 5) = t19;
-    Mbar(4, 0) = t10;
-    Mbar(4, 1) = t16;
-    Mbar(4, 2) = t18;
-    Mbar(4, 3) = t20;
-    Mbar(4, 4) = k[27]*t21 + k[32];
-    Mbar(4, 5) = t22;
-    Mbar(5, 0) = t11;
-    Mbar(5, 1) = t17;
-    Mbar(5, 2) = t14;
-    Mbar(5, 3) = t19;
-    Mbar(5, 4) = t22;
+    Mbar(3, 3) = k[21]*(t3*t3) + k[22]*(t7*t7) + k[24]*t3 + k[25]*t6 + k[28]
+        + t1*(k[23] + k[26]*t3 + k[27]*t6);
+    Mbar(3, 4) = t22;
+    Mbar(3, 5) = t21;
+    Mbar(4, 0) = t11;
+    Mbar(4, 1) = t18;
+    Mbar(4, 2) = t20;
+    Mbar(4, 3) = t22;
+    Mbar(4, 4) = k[27]*t4 + k[32];
+    Mbar(4, 5) = t23;
+    Mbar(5, 0) = t12;
+    Mbar(5, 1) = t19;
+    Mbar(5, 2) = t15;
+    Mbar(5, 3) = t21;
+    Mbar(5, 4) = t23;
     Mbar(5, 5) = k[34];
 }
 
-// joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 151 operations (57 add, 87 mul, 4 sin, 3 cos).
+// joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 136 operations (50 add, 80 mul, 3 sin, 3 cos).
 template <typename Scalar>
 void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
     Matrix<Scalar>& Cbar) {
@@ -580,65 +590,68 @@ void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, co
     using std::sqrt;
     const auto& k = pp.k;
     const Scalar t0 = sin(q[3]);
-    const Scalar t1 = q[4] + q[5];
-    const Scalar t2 = cos(t1);
-    const Scalar t3 = k[16]*t2;
-    const Scalar t4 = t0*t3;
-    const Scalar t5 = cos(q[4]);
-    const Scalar t6 = sin(q[4]);
-    const Scalar t7 = t0*(k[14]*t5 + k[20]*t6 + t3);
-    const Scalar t8 = cos(q[3]);
-    const Scalar t9 = k[14]*t6;
-    const Scalar t10 = k[15]*t5;
-    const Scalar t11 = sin(t1);
-    const Scalar t12 = k[16]*t11;
-    const Scalar t13 = t12*t8;
-    const Scalar t14 = qdot[5]*t13;
-    const Scalar t15 = qdot[4]*(t10 + t12 + t9);
-    const Scalar t16 = k[18]*t2;
-    const Scalar t17 = qdot[5]*t16;
-    const Scalar t18 = k[15]*t6 + k[17]*t5 + t16;
-    const Scalar t19 = qdot[4]*t18;
-    const Scalar t20 = t0*t12;
-    const Scalar t21 = qdot[5]*t20;
-    const Scalar t22 = qdot[3]*t8;
-    const Scalar t23 = k[33]*t6;
-    const Scalar t24 = k[37]*t11;
-    const Scalar t25 = t2*(k[42] + t23 + t24);
-    const Scalar t26 = (t5*t5);
-    const Scalar t27 = (t6*t6);
-    const Scalar t28 = t5*t6;
-    const Scalar t29 = t11*t5;
-    const Scalar t30 = k[33]*t29 + k[36]*t5 + k[38]*t28 + k[39]*t26 + k[40]*t6 + k[41]*t27 + k[42]*t2 + t2*t23
-        + t2*t24;
-    const Scalar t31 = k[43]*t11;
-    const Scalar t32 = qdot[5]*t31;
-    const Scalar t33 = k[48]*t6;
-    const Scalar t34 = k[22]*t11;
-    const Scalar t35 = sin(q[5]);
-    const Scalar t36 = k[48]*t35;
-    const Scalar t37 = qdot[5]*t36;
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[5]);
+    const Scalar t3 = cos(q[3]);
+    const Scalar t4 = cos(q[4]);
+    const Scalar t5 = cos(q[5]);
+    const Scalar t6 = t1*t5 + t2*t4;
+    const Scalar t7 = -t1*t2 + t4*t5;
+    const Scalar t8 = k[16]*t7;
+    const Scalar t9 = t0*t8;
+    const Scalar t10 = t0*(k[14]*t4 + k[20]*t1 + t8);
+    const Scalar t11 = k[14]*t1;
+    const Scalar t12 = k[15]*t4;
+    const Scalar t13 = k[16]*t6;
+    const Scalar t14 = t13*t3;
+    const Scalar t15 = qdot[5]*t14;
+    const Scalar t16 = t11 + t12;
+    const Scalar t17 = qdot[4]*(t13 + t16);
+    const Scalar t18 = k[18]*t7;
+    const Scalar t19 = qdot[5]*t18;
+    const Scalar t20 = k[15]*t1 + k[17]*t4 + t18;
+    const Scalar t21 = qdot[4]*t20;
+    const Scalar t22 = t0*t13;
+    const Scalar t23 = qdot[5]*t22;
+    const Scalar t24 = qdot[3]*t3;
+    const Scalar t25 = k[33]*t1;
+    const Scalar t26 = k[37]*t6;
+    const Scalar t27 = t7*(k[42] + t25 + t26);
+    const Scalar t28 = t27;
+    const Scalar t29 = t1*t4;
+    const Scalar t30 = t4*t6;
+    const Scalar t31 = (t1*t1);
+    const Scalar t32 = (t4*t4);
+    const Scalar t33 = k[33]*t30 + k[36]*t4 + k[38]*t29 + k[39]*t32 + k[40]*t1 + k[41]*t31 + t27;
+    const Scalar t34 = k[43]*t6;
+    const Scalar t35 = qdot[5]*t34;
+    const Scalar t36 = k[48]*t1;
+    const Scalar t37 = k[22]*t6;
+    const Scalar t38 = k[48]*t2;
+    const Scalar t39 = qdot[5]*t38;
+    const Scalar t40 = k[12] + t16;
+    const Scalar t41 = t19 + t21;
+    const Scalar t42 = t7*(k[46] + t36 + t37);
     Cbar.setZero();
-    Cbar(0, 3) = qdot[3]*(k[12]*t8 + k[35]*t0 + t10*t8 + t13 + t8*t9) + qdot[4]*t7 + qdot[5]*t4;
-    Cbar(0, 4) = qdot[3]*t7 + t14 + t15*t8;
-    Cbar(0, 5) = qdot[3]*t4 + qdot[4]*t13 + t14;
-    Cbar(1, 3) = qdot[3]*(k[12]*t0 + k[13]*t8 + t0*t10 + t0*t9 + t20) + t17*t8 + t19*t8;
-    Cbar(1, 4) = t0*t15 + t18*t22 + t21;
-    Cbar(1, 5) = qdot[4]*t20 + t16*t22 + t21;
-    Cbar(2, 4) = t17 + t19;
-    Cbar(2, 5) = qdot[4]*t16 + t17;
-    Cbar(3, 3) = qdot[4]*t30 + qdot[5]*t25;
-    Cbar(3, 4) = qdot[3]*t30 + qdot[4]*(k[29]*t5 + k[44]*t6 + t31) + t32;
-    Cbar(3, 5) = qdot[3]*t25 + qdot[4]*t31 + t32;
-    Cbar(4, 3) = qdot[3]*(k[21]*t28 + k[39]*t27 + k[41]*t26 + k[45]*t5 + k[46]*t2 + k[47]*t6 + k[48]*t29
-        + t2*t33 + t2*t34);
-    Cbar(4, 4) = t37;
-    Cbar(4, 5) = qdot[4]*t36 + t37;
-    Cbar(5, 3) = qdot[3]*t2*(k[46] + t33 + t34);
-    Cbar(5, 4) = k[33]*qdot[4]*t35;
+    Cbar(0, 3) = qdot[3]*(k[35]*t0 + t14 + t3*t40) + qdot[4]*t10 + qdot[5]*t9;
+    Cbar(0, 4) = qdot[3]*t10 + t15 + t17*t3;
+    Cbar(0, 5) = qdot[3]*t9 + qdot[4]*t14 + t15;
+    Cbar(1, 3) = qdot[3]*(k[13]*t3 + t0*t40 + t22) + t3*t41;
+    Cbar(1, 4) = t0*t17 + t20*t24 + t23;
+    Cbar(1, 5) = qdot[4]*t22 + t18*t24 + t23;
+    Cbar(2, 4) = t41;
+    Cbar(2, 5) = qdot[4]*t18 + t19;
+    Cbar(3, 3) = qdot[4]*t33 + qdot[5]*t28;
+    Cbar(3, 4) = qdot[3]*t33 + qdot[4]*(k[29]*t4 + k[44]*t1 + t34) + t35;
+    Cbar(3, 5) = qdot[3]*t28 + qdot[4]*t34 + t35;
+    Cbar(4, 3) = qdot[3]*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t42);
+    Cbar(4, 4) = t39;
+    Cbar(4, 5) = qdot[4]*t38 + t39;
+    Cbar(5, 3) = qdot[3]*t42;
+    Cbar(5, 4) = k[33]*qdot[4]*t2;
 }
 
-// Cbar(q, q_dot) q_dot (paper eq. 31); 159 operations (56 add, 96 mul, 4 sin, 3 cos).
+// Cbar(q, q_dot) q_dot (paper eq. 31); 146 operations (52 add, 88 mul, 3 sin, 3 cos).
 template <typename Scalar>
 void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
     Vector<Scalar>& Cbar_qdot) {
@@ -647,50 +660,52 @@ void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     using std::sqrt;
     const auto& k = pp.k;
     const Scalar t0 = sin(q[3]);
-    const Scalar t1 = k[49]*t0;
-    const Scalar t2 = q[4] + q[5];
-    const Scalar t3 = cos(t2);
-    const Scalar t4 = qdot[3]*qdot[5];
-    const Scalar t5 = t3*t4;
-    const Scalar t6 = cos(q[3]);
-    const Scalar t7 = sin(t2);
-    const Scalar t8 = qdot[4]*qdot[5];
-    const Scalar t9 = t7*t8;
-    const Scalar t10 = (qdot[5]*qdot[5]);
-    const Scalar t11 = k[16]*t7;
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[5]);
+    const Scalar t3 = cos(q[3]);
+    const Scalar t4 = cos(q[4]);
+    const Scalar t5 = cos(q[5]);
+    const Scalar t6 = t1*t5 + t2*t4;
+    const Scalar t7 = -t1*t2 + t4*t5;
+    const Scalar t8 = k[49]*t0;
+    const Scalar t9 = qdot[3]*qdot[5];
+    const Scalar t10 = t7*t9;
+    const Scalar t11 = qdot[4]*qdot[5];
     const Scalar t12 = t11*t6;
-    const Scalar t13 = (qdot[4]*qdot[4]);
-    const Scalar t14 = sin(q[4]);
-    const Scalar t15 = k[14]*t14;
-    const Scalar t16 = cos(q[4]);
-    const Scalar t17 = k[15]*t16;
-    const Scalar t18 = t13*(t11 + t15 + t17);
-    const Scalar t19 = qdot[3]*qdot[4];
-    const Scalar t20 = Scalar(2.0)*t19;
-    const Scalar t21 = (qdot[3]*qdot[3]);
-    const Scalar t22 = k[50]*t3;
-    const Scalar t23 = t0*t11;
-    const Scalar t24 = k[18]*t3;
-    const Scalar t25 = k[15]*t14 + k[17]*t16 + t24;
-    const Scalar t26 = k[43]*t7;
-    const Scalar t27 = (t16*t16);
-    const Scalar t28 = (t14*t14);
-    const Scalar t29 = t14*t16;
-    const Scalar t30 = t16*t7;
-    const Scalar t31 = sin(q[5]);
-    const Scalar t32 = k[48]*t14;
-    const Scalar t33 = k[22]*t7;
-    Cbar_qdot(0, 0) = k[49]*t6*t9 + t0*t20*(k[14]*t16 + k[16]*t3 + k[20]*t14) + t1*t5 + t10*t12 + t18*t6
-        + t21*(k[12]*t6 + k[35]*t0 + t12 + t15*t6 + t17*t6);
-    Cbar_qdot(1, 0) = t0*t18 + t1*t9 + t10*t23 + t20*t25*t6 + t21*(k[12]*t0 + k[13]*t6 + t0*t15 + t0*t17 + t23)
-        + t22*t4*t6;
-    Cbar_qdot(2, 0) = t10*t24 + t13*t25 + t22*t8;
-    Cbar_qdot(3, 0) = k[55]*t9 + t10*t26 + t13*(k[29]*t16 + k[44]*t14 + t26)
-        + t19*(k[23]*t16 + k[25]*t3 + k[26]*t27 + k[27]*t14*t3 + k[27]*t30 + k[51]*t3*t7 + k[52]*t29 + k[53]*t28 + k[54]*t14)
-        + Scalar(2.0)*t5*(k[33]*t14 + k[37]*t7 + k[42]);
-    Cbar_qdot(4, 0) = k[48]*t10*t31 + k[56]*t31*t8
-        + t21*(k[21]*t29 + k[39]*t28 + k[41]*t27 + k[45]*t16 + k[46]*t3 + k[47]*t14 + k[48]*t30 + t3*t32 + t3*t33);
-    Cbar_qdot(5, 0) = k[33]*t13*t31 + t21*t3*(k[46] + t32 + t33);
+    const Scalar t13 = (qdot[5]*qdot[5]);
+    const Scalar t14 = k[16]*t6;
+    const Scalar t15 = t14*t3;
+    const Scalar t16 = (qdot[4]*qdot[4]);
+    const Scalar t17 = k[14]*t1;
+    const Scalar t18 = k[15]*t4;
+    const Scalar t19 = t17 + t18;
+    const Scalar t20 = t16*(t14 + t19);
+    const Scalar t21 = qdot[3]*qdot[4];
+    const Scalar t22 = Scalar(2.0)*t21;
+    const Scalar t23 = (qdot[3]*qdot[3]);
+    const Scalar t24 = k[50]*t7;
+    const Scalar t25 = t0*t14;
+    const Scalar t26 = k[18]*t7;
+    const Scalar t27 = k[15]*t1 + k[17]*t4 + t26;
+    const Scalar t28 = k[43]*t6;
+    const Scalar t29 = t1*t4;
+    const Scalar t30 = t4*t6;
+    const Scalar t31 = (t1*t1);
+    const Scalar t32 = (t4*t4);
+    const Scalar t33 = k[48]*t1;
+    const Scalar t34 = k[22]*t6;
+    const Scalar t35 = k[12] + t19;
+    const Scalar t36 = t7*(k[46] + t33 + t34);
+    Cbar_qdot(0, 0) = t0*t22*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t10*t8 + t13*t15 + t23*(k[35]*t0 + t15 + t3*t35)
+        + t3*(k[49]*t12 + t20);
+    Cbar_qdot(1, 0) = t0*t20 + t12*t8 + t13*t25 + t23*(k[13]*t3 + t0*t35 + t25) + t3*(t22*t27 + t24*t9);
+    Cbar_qdot(2, 0) = t11*t24 + t13*t26 + t16*t27;
+    Cbar_qdot(3, 0) = k[55]*t12 + Scalar(2.0)*t10*(k[33]*t1 + k[37]*t6 + k[42]) + t13*t28
+        + t16*(k[29]*t4 + k[44]*t1 + t28)
+        + t21*(k[23]*t4 + k[26]*t32 + k[27]*t30 + k[52]*t29 + k[53]*t31 + k[54]*t1 + t7*(k[25] + k[27]*t1 + k[51]*t6));
+    Cbar_qdot(4, 0) = t2*(k[48]*t13 + k[56]*t11)
+        + t23*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t36);
+    Cbar_qdot(5, 0) = k[33]*t16*t2 + t23*t36;
 }
 
 // joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 9 operations (3 add, 3 mul, 2 sin, 1 cos).
@@ -701,16 +716,19 @@ void gravity_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = k[60]*sin(q[4] + q[5]);
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = cos(q[4]);
+    const Scalar t2 = sin(q[4] + q[5]);
+    const Scalar t3 = k[60]*t2;
     gbar(0, 0) = Scalar(0.0);
     gbar(1, 0) = Scalar(0.0);
     gbar(2, 0) = k[57];
     gbar(3, 0) = Scalar(0.0);
-    gbar(4, 0) = k[58]*sin(q[4]) + k[59]*cos(q[4]) + t0;
-    gbar(5, 0) = t0;
+    gbar(4, 0) = k[58]*t0 + k[59]*t1 + t3;
+    gbar(5, 0) = t3;
 }
 
-// reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 62 operations (17 add, 40 mul, 2 sin, 3 cos).
+// reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 64 operations (18 add, 42 mul, 2 sin, 2 cos).
 template <typename Scalar>
 void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Matrix<Scalar>& M) {
@@ -720,55 +738,55 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     const auto& k = pp.k;
     const Scalar t0 = sin(q[4]);
     const Scalar t1 = cos(q[4]);
-    const Scalar t2 = q[4] + q[5];
-    const Scalar t3 = cos(t2);
-    const Scalar t4 = k[15]*t0 + k[17]*t1 + k[18]*t3;
-    const Scalar t5 = sin(t2);
-    const Scalar t6 = k[17]*t0 + k[18]*t5 + k[20]*t1;
-    const Scalar t7 = k[19] + t6;
-    const Scalar t8 = k[29]*t0 + k[30]*t3 + k[31]*t1;
-    const Scalar t9 = cos(q[5]);
-    const Scalar t10 = k[33]*t9 + k[34];
+    const Scalar t2 = cos(q[5]);
+    const Scalar t3 = sin(q[5]);
+    const Scalar t4 = t0*t2 + t1*t3;
+    const Scalar t5 = -t0*t3 + t1*t2;
+    const Scalar t6 = k[15]*t0 + k[17]*t1 + k[18]*t5;
+    const Scalar t7 = k[17]*t0 + k[18]*t4 + k[20]*t1;
+    const Scalar t8 = k[19] + t7;
+    const Scalar t9 = k[29]*t0 + k[30]*t5 + k[31]*t1;
+    const Scalar t10 = k[33]*t2 + k[34];
     M(0, 0) = k[61];
     M(0, 1) = Scalar(0.0);
     M(0, 2) = Scalar(0.0);
     M(0, 3) = k[62];
-    M(0, 4) = k[63]*t4;
-    M(0, 5) = k[64]*t3;
+    M(0, 4) = k[63]*t6;
+    M(0, 5) = k[64]*t5;
     M(1, 0) = Scalar(0.0);
     M(1, 1) = k[65];
     M(1, 2) = Scalar(0.0);
-    M(1, 3) = k[66]*t7;
+    M(1, 3) = k[66]*t8;
     M(1, 4) = Scalar(0.0);
     M(1, 5) = Scalar(0.0);
     M(2, 0) = Scalar(0.0);
     M(2, 1) = Scalar(0.0);
     M(2, 2) = k[67];
     M(2, 3) = Scalar(0.0);
-    M(2, 4) = k[68]*t6;
-    M(2, 5) = k[69]*t5;
+    M(2, 4) = k[68]*t7;
+    M(2, 5) = k[69]*t4;
     M(3, 0) = k[70];
-    M(3, 1) = k[71]*t7;
+    M(3, 1) = k[71]*t8;
     M(3, 2) = Scalar(0.0);
-    M(3, 3) = k[71]*(k[21]*(t1*t1) + k[22]*(t3*t3) + k[23]*t0 + k[24]*t1 + k[25]*t5 + k[26]*t0*t1
-        + k[27]*t0*t5 + k[72]);
-    M(3, 4) = k[71]*t8;
-    M(3, 5) = k[73]*t3;
-    M(4, 0) = k[74]*t4;
+    M(3, 3) = k[71]*(k[21]*(t1*t1) + k[22]*(t5*t5) + k[24]*t1 + k[25]*t4 + k[72]
+        + t0*(k[23] + k[26]*t1 + k[27]*t4));
+    M(3, 4) = k[71]*t9;
+    M(3, 5) = k[73]*t5;
+    M(4, 0) = k[74]*t6;
     M(4, 1) = Scalar(0.0);
-    M(4, 2) = k[74]*t6;
-    M(4, 3) = k[74]*t8;
-    M(4, 4) = k[74]*(k[27]*t9 + k[75]);
+    M(4, 2) = k[74]*t7;
+    M(4, 3) = k[74]*t9;
+    M(4, 4) = k[74]*(k[27]*t2 + k[75]);
     M(4, 5) = k[74]*t10;
-    M(5, 0) = k[76]*t3;
+    M(5, 0) = k[76]*t5;
     M(5, 1) = Scalar(0.0);
-    M(5, 2) = k[76]*t5;
-    M(5, 3) = k[77]*t3;
+    M(5, 2) = k[76]*t4;
+    M(5, 3) = k[77]*t5;
     M(5, 4) = k[78]*t10;
     M(5, 5) = k[79];
 }
 
-// reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 134 operations (44 add, 85 mul, 3 sin, 2 cos).
+// reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 130 operations (41 add, 85 mul, 2 sin, 2 cos).
 template <typename Scalar>
 void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
     Matrix<Scalar>& C) {
@@ -777,75 +795,75 @@ void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Pr
     using std::sqrt;
     const auto& k = pp.k;
     const Scalar t0 = sin(q[4]);
-    const Scalar t1 = cos(q[4]);
-    const Scalar t2 = q[4] + q[5];
-    const Scalar t3 = sin(t2);
-    const Scalar t4 = k[16]*t3;
-    const Scalar t5 = k[14]*t0 + k[15]*t1 + t4;
-    const Scalar t6 = mu[5]*t4;
-    const Scalar t7 = cos(t2);
-    const Scalar t8 = k[18]*t7;
-    const Scalar t9 = mu[5]*t8;
-    const Scalar t10 = k[15]*t0 + k[17]*t1 + t8;
-    const Scalar t11 = mu[4]*t10 + t9;
-    const Scalar t12 = mu[3]*t10;
-    const Scalar t13 = mu[3]*t7;
-    const Scalar t14 = k[33]*t0;
-    const Scalar t15 = k[37]*t3;
-    const Scalar t16 = k[42] + t14 + t15;
-    const Scalar t17 = (t1*t1);
-    const Scalar t18 = (t0*t0);
-    const Scalar t19 = t0*t1;
-    const Scalar t20 = t1*t3;
-    const Scalar t21 = k[33]*t20 + k[36]*t1 + k[38]*t19 + k[39]*t17 + k[40]*t0 + k[41]*t18 + k[42]*t7 + t14*t7
-        + t15*t7;
-    const Scalar t22 = k[43]*t3;
-    const Scalar t23 = mu[5]*t22;
-    const Scalar t24 = k[48]*t0;
-    const Scalar t25 = k[22]*t3;
-    const Scalar t26 = sin(q[5]);
-    const Scalar t27 = k[48]*t26;
-    const Scalar t28 = mu[5]*t27;
+    const Scalar t1 = sin(q[5]);
+    const Scalar t2 = cos(q[4]);
+    const Scalar t3 = cos(q[5]);
+    const Scalar t4 = t0*t3 + t1*t2;
+    const Scalar t5 = -t0*t1 + t2*t3;
+    const Scalar t6 = k[16]*t4;
+    const Scalar t7 = k[14]*t0 + k[15]*t2 + t6;
+    const Scalar t8 = mu[5]*t6;
+    const Scalar t9 = k[18]*t5;
+    const Scalar t10 = mu[5]*t9;
+    const Scalar t11 = k[15]*t0 + k[17]*t2 + t9;
+    const Scalar t12 = mu[4]*t11 + t10;
+    const Scalar t13 = mu[3]*t11;
+    const Scalar t14 = mu[3]*t5;
+    const Scalar t15 = k[33]*t0;
+    const Scalar t16 = k[37]*t4;
+    const Scalar t17 = k[42] + t15 + t16;
+    const Scalar t18 = t17;
+    const Scalar t19 = t0*t2;
+    const Scalar t20 = t2*t4;
+    const Scalar t21 = (t0*t0);
+    const Scalar t22 = (t2*t2);
+    const Scalar t23 = k[33]*t20 + k[36]*t2 + k[38]*t19 + k[39]*t22 + k[40]*t0 + k[41]*t21 + t17*t5;
+    const Scalar t24 = k[43]*t4;
+    const Scalar t25 = mu[5]*t24;
+    const Scalar t26 = k[48]*t0;
+    const Scalar t27 = k[22]*t4;
+    const Scalar t28 = k[48]*t1;
+    const Scalar t29 = mu[5]*t28;
+    const Scalar t30 = k[46] + t26 + t27;
     C(0, 0) = k[80];
     C(0, 1) = k[81]*mu[3];
     C(0, 2) = Scalar(0.0);
-    C(0, 3) = k[63]*mu[3]*(k[12] + t5);
-    C(0, 4) = k[63]*(mu[4]*t5 + t6);
-    C(0, 5) = k[63]*(mu[4]*t4 + t6);
+    C(0, 3) = k[63]*mu[3]*(k[12] + t7);
+    C(0, 4) = k[63]*(mu[4]*t7 + t8);
+    C(0, 5) = k[63]*(mu[4]*t6 + t8);
     C(1, 0) = k[82]*mu[3];
     C(1, 1) = k[83];
     C(1, 2) = Scalar(0.0);
-    C(1, 3) = k[66]*(k[13]*mu[3] + t11);
-    C(1, 4) = k[66]*t12;
-    C(1, 5) = k[84]*t13;
+    C(1, 3) = k[66]*(k[13]*mu[3] + t12);
+    C(1, 4) = k[66]*t13;
+    C(1, 5) = k[84]*t14;
     C(2, 0) = Scalar(0.0);
     C(2, 1) = Scalar(0.0);
     C(2, 2) = k[85];
     C(2, 3) = Scalar(0.0);
-    C(2, 4) = k[68]*t11;
-    C(2, 5) = k[68]*(mu[4]*t8 + t9);
-    C(3, 0) = k[71]*mu[3]*(k[17]*t0 + k[18]*t3 + k[19] + k[20]*t1);
+    C(2, 4) = k[68]*t12;
+    C(2, 5) = k[68]*(mu[4]*t9 + t10);
+    C(3, 0) = k[71]*mu[3]*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2);
     C(3, 1) = k[86]*mu[3];
     C(3, 2) = Scalar(0.0);
-    C(3, 3) = k[71]*(k[87] + mu[4]*t21 + mu[5]*t16*t7);
-    C(3, 4) = k[71]*(mu[3]*t21 + mu[4]*(k[29]*t1 + k[44]*t0 + t22) + t23);
-    C(3, 5) = k[71]*(mu[4]*t22 + t13*t16 + t23);
+    C(3, 3) = k[71]*(k[87] + mu[4]*t23 + mu[5]*t18*t5);
+    C(3, 4) = k[71]*(mu[3]*t23 + mu[4]*(k[29]*t2 + k[44]*t0 + t24) + t25);
+    C(3, 5) = k[71]*(mu[4]*t24 + t14*t18 + t25);
     C(4, 0) = Scalar(0.0);
-    C(4, 1) = k[88]*t12;
+    C(4, 1) = k[88]*t13;
     C(4, 2) = Scalar(0.0);
-    C(4, 3) = k[74]*mu[3]*(k[21]*t19 + k[39]*t18 + k[41]*t17 + k[45]*t1 + k[46]*t7 + k[47]*t0 + k[48]*t20
-        + t24*t7 + t25*t7);
-    C(4, 4) = k[74]*(k[89] + t28);
-    C(4, 5) = k[74]*(mu[4]*t27 + t28);
+    C(4, 3) = k[74]*mu[3]*(k[21]*t19 + k[39]*t21 + k[41]*t22 + k[45]*t2 + k[47]*t0 + k[48]*t20 + t30*t5);
+    C(4, 4) = k[74]*(k[89] + t29);
+    C(4, 5) = k[74]*(mu[4]*t28 + t29);
     C(5, 0) = Scalar(0.0);
-    C(5, 1) = k[90]*t13;
+    C(5, 1) = k[90]*t14;
     C(5, 2) = Scalar(0.0);
-    C(5, 3) = k[78]*t13*(k[46] + t24 + t25);
-    C(5, 4) = k[91]*mu[4]*t26;
+    C(5, 3) = k[78]*t14*t30;
+    C(5, 4) = k[91]*mu[4]*t1;
     C(5, 5) = k[92];
 }
 
-// C(q, mu) mu (paper eq. 49); 158 operations (57 add, 96 mul, 3 sin, 2 cos).
+// C(q, mu) mu (paper eq. 49); 154 operations (56 add, 94 mul, 2 sin, 2 cos).
 template <typename Scalar>
 void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
     Vector<Scalar>& C_mu) {
@@ -853,43 +871,46 @@ void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = mu[1]*mu[3];
-    const Scalar t1 = q[4] + q[5];
-    const Scalar t2 = sin(t1);
-    const Scalar t3 = mu[4]*mu[5];
-    const Scalar t4 = t2*t3;
-    const Scalar t5 = (mu[5]*mu[5]);
-    const Scalar t6 = k[16]*t2;
-    const Scalar t7 = (mu[4]*mu[4]);
-    const Scalar t8 = sin(q[4]);
-    const Scalar t9 = cos(q[4]);
-    const Scalar t10 = k[14]*t8 + k[15]*t9 + t6;
-    const Scalar t11 = (mu[3]*mu[3]);
-    const Scalar t12 = mu[0]*mu[3];
-    const Scalar t13 = cos(t1);
-    const Scalar t14 = k[50]*t13;
-    const Scalar t15 = mu[3]*mu[5];
-    const Scalar t16 = k[18]*t13;
-    const Scalar t17 = k[15]*t8 + k[17]*t9 + t16;
-    const Scalar t18 = mu[3]*mu[4];
-    const Scalar t19 = k[43]*t2;
-    const Scalar t20 = (t9*t9);
-    const Scalar t21 = (t8*t8);
-    const Scalar t22 = t8*t9;
-    const Scalar t23 = t2*t9;
-    const Scalar t24 = sin(q[5]);
-    const Scalar t25 = k[48]*t8;
-    const Scalar t26 = k[22]*t2;
-    C_mu(0, 0) = k[63]*(k[49]*t4 + k[93]*mu[0] + k[94]*t0 + t10*t7 + t11*(k[12] + t10) + t5*t6);
-    C_mu(1, 0) = k[66]*(k[11]*t12 + k[13]*t11 + k[95]*mu[1] + t14*t15 + Scalar(2.0)*t17*t18);
-    C_mu(2, 0) = k[68]*(k[96]*mu[2] + t14*t3 + t16*t5 + t17*t7);
-    C_mu(3, 0) = k[71]*(k[35]*t0 + k[55]*t4 + k[87]*mu[3] + t12*(k[17]*t8 + k[18]*t2 + k[19] + k[20]*t9)
-        + Scalar(2.0)*t13*t15*(k[33]*t8 + k[37]*t2 + k[42])
-        + t18*(k[23]*t9 + k[25]*t13 + k[26]*t20 + k[27]*t13*t8 + k[27]*t23 + k[51]*t13*t2 + k[52]*t22 + k[53]*t21 + k[54]*t8)
-        + t19*t5 + t7*(k[29]*t9 + k[44]*t8 + t19));
-    C_mu(4, 0) = k[74]*(k[48]*t24*t5 + k[56]*t24*t3 + k[89]*mu[4] - t0*t17
-        + t11*(k[21]*t22 + k[39]*t21 + k[41]*t20 + k[45]*t9 + k[46]*t13 + k[47]*t8 + k[48]*t23 + t13*t25 + t13*t26));
-    C_mu(5, 0) = k[78]*(k[16]*t0*t13 + k[33]*t24*t7 + k[97]*mu[5] + t11*t13*(k[46] + t25 + t26));
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = sin(q[5]);
+    const Scalar t2 = cos(q[4]);
+    const Scalar t3 = cos(q[5]);
+    const Scalar t4 = t0*t3 + t1*t2;
+    const Scalar t5 = -t0*t1 + t2*t3;
+    const Scalar t6 = mu[1]*mu[3];
+    const Scalar t7 = mu[4]*mu[5];
+    const Scalar t8 = t4*t7;
+    const Scalar t9 = (mu[5]*mu[5]);
+    const Scalar t10 = k[16]*t4;
+    const Scalar t11 = (mu[4]*mu[4]);
+    const Scalar t12 = k[14]*t0 + k[15]*t2 + t10;
+    const Scalar t13 = (mu[3]*mu[3]);
+    const Scalar t14 = mu[0]*mu[3];
+    const Scalar t15 = k[50]*t5;
+    const Scalar t16 = mu[3]*mu[5];
+    const Scalar t17 = k[18]*t5;
+    const Scalar t18 = k[15]*t0 + k[17]*t2 + t17;
+    const Scalar t19 = mu[3]*mu[4];
+    const Scalar t20 = k[43]*t4;
+    const Scalar t21 = t0*t2;
+    const Scalar t22 = t2*t4;
+    const Scalar t23 = (t0*t0);
+    const Scalar t24 = (t2*t2);
+    const Scalar t25 = k[48]*t0;
+    const Scalar t26 = k[22]*t4;
+    const Scalar t27 = k[46] + t25 + t26;
+    C_mu(0, 0) = k[63]*(k[49]*t8 + k[93]*mu[0] + k[94]*t6 + t10*t9 + t11*t12 + t13*(k[12] + t12));
+    C_mu(1, 0) = k[66]*(k[11]*t14 + k[13]*t13 + k[95]*mu[1] + t15*t16 + Scalar(2.0)*t18*t19);
+    C_mu(2, 0) = k[68]*(k[96]*mu[2] + t11*t18 + t15*t7 + t17*t9);
+    C_mu(3, 0) = k[71]*(k[35]*t6 + k[55]*t8 + k[87]*mu[3] + t11*(k[29]*t2 + k[44]*t0 + t20)
+        + t14*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2)
+        + Scalar(2.0)*t16*t5*(k[33]*t0 + k[37]*t4 + k[42])
+        + t19*(k[23]*t2 + k[26]*t24 + k[27]*t22 + k[52]*t21 + k[53]*t23 + k[54]*t0 + t5*(k[25] + k[27]*t0 + k[51]*t4))
+        + t20*t9);
+    C_mu(4, 0) = k[74]*(k[89]*mu[4] + t1*(k[48]*t9 + k[56]*t7)
+        + t13*(k[21]*t21 + k[39]*t23 + k[41]*t24 + k[45]*t2 + k[47]*t0 + k[48]*t22 + t27*t5)
+        - t18*t6);
+    C_mu(5, 0) = k[78]*(k[33]*t1*t11 + k[97]*mu[5] + t5*(k[16]*t6 + t13*t27));
 }
 
 // reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 11 operations (3 add, 5 mul, 2 sin, 1 cos).
@@ -900,16 +921,18 @@ void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = sin(q[4] + q[5]);
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = cos(q[4]);
+    const Scalar t2 = sin(q[4] + q[5]);
     g(0, 0) = Scalar(0.0);
     g(1, 0) = Scalar(0.0);
     g(2, 0) = k[98];
     g(3, 0) = Scalar(0.0);
-    g(4, 0) = k[74]*(k[58]*sin(q[4]) + k[59]*cos(q[4]) + k[60]*t0);
-    g(5, 0) = k[99]*t0;
+    g(4, 0) = k[74]*(k[58]*t0 + k[59]*t1 + k[60]*t2);
+    g(5, 0) = k[99]*t2;
 }
 
-// identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 248 operations (88 add, 156 mul, 2 sin, 2 cos).
+// identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 207 operations (80 add, 123 mul, 2 sin, 2 cos).
 template <typename Scalar>
 void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<Scalar>& mu_dot, const Prepared<Scalar>& pp,
     Eigen::Matrix<Scalar, 6, 67>& Y) {
@@ -917,148 +940,159 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = cos(q[4]);
-    const Scalar t1 = (mu[3]*mu[3]);
-    const Scalar t2 = t0*t1;
-    const Scalar t3 = sin(q[4]);
-    const Scalar t4 = mu_dot[4]*t3;
-    const Scalar t5 = (mu[4]*mu[4]);
-    const Scalar t6 = t0*t5;
-    const Scalar t7 = t4 + t6;
-    const Scalar t8 = sin(q[5]);
-    const Scalar t9 = cos(q[5]);
-    const Scalar t10 = t1*t3;
-    const Scalar t11 = t3*t8;
-    const Scalar t12 = mu_dot[4]*t0;
-    const Scalar t13 = mu_dot[5]*t9;
-    const Scalar t14 = t3*t5;
-    const Scalar t15 = (mu[5]*mu[5]);
-    const Scalar t16 = t3*t9;
-    const Scalar t17 = t15*t8;
-    const Scalar t18 = Scalar(2.0)*mu[5];
-    const Scalar t19 = mu[4]*t18;
-    const Scalar t20 = t0*t8;
-    const Scalar t21 = mu_dot[5]*t11 - t0*t13 + t0*t17 - t12*t9 + t14*t9 + t15*t16 + t16*t19 + t19*t20 + t4*t8
-        + t6*t8;
-    const Scalar t22 = -t12 + t14;
-    const Scalar t23 = -t1;
-    const Scalar t24 = mu[1]*mu[3];
-    const Scalar t25 = mu_dot[3]*t0;
-    const Scalar t26 = mu[3]*mu[4];
-    const Scalar t27 = Scalar(2.0)*t26;
-    const Scalar t28 = t27*t3;
-    const Scalar t29 = t25*t8;
-    const Scalar t30 = mu_dot[3]*t3;
-    const Scalar t31 = t30*t9;
-    const Scalar t32 = t0*t9;
-    const Scalar t33 = mu[3]*t18;
-    const Scalar t34 = -Scalar(2.0)*mu[3]*mu[4]*t3*t8 - Scalar(2.0)*mu[3]*mu[5]*t3*t8 + t27*t32 + t32*t33;
-    const Scalar t35 = t0*t27;
-    const Scalar t36 = mu[0]*mu[3];
-    const Scalar t37 = -t7;
-    const Scalar t38 = mu_dot[1]*t0;
-    const Scalar t39 = mu_dot[1]*t3;
-    const Scalar t40 = Scalar(2.0)*t25;
-    const Scalar t41 = (t0*t0);
-    const Scalar t42 = Scalar(4.0)*t26;
-    const Scalar t43 = t41*t42;
-    const Scalar t44 = Scalar(2.0)*t29;
-    const Scalar t45 = Scalar(2.0)*t9;
-    const Scalar t46 = t27*t8;
-    const Scalar t47 = t18*t8;
-    const Scalar t48 = mu_dot[3]*t41;
-    const Scalar t49 = t43*t8;
-    const Scalar t50 = Scalar(2.0)*t41;
-    const Scalar t51 = mu[3]*mu[5];
-    const Scalar t52 = t51*t8;
-    const Scalar t53 = t0*t42;
-    const Scalar t54 = t0*t33;
-    const Scalar t55 = (t9*t9);
-    const Scalar t56 = mu_dot[3]*t55;
-    const Scalar t57 = t3*t55;
-    const Scalar t58 = mu_dot[2]*t0;
-    const Scalar t59 = mu_dot[0]*t0;
-    const Scalar t60 = mu[1]*mu[3]*t0*t9 + mu_dot[0]*t3*t8 - mu_dot[2]*t16 - t11*t24 - t58*t8 - t59*t9;
-    const Scalar t61 = t0*t1*t9 - t10*t8;
-    const Scalar t62 = t1*t8;
-    const Scalar t63 = t16*t2;
-    const Scalar t64 = -t16 - t20;
-    const Scalar t65 = t2*t3;
-    const Scalar t66 = t41*t62;
-    const Scalar t67 = -t1*t8*t9 + t45*t66 + Scalar(2.0)*t55*t65;
-    const Scalar t68 = mu_dot[3]*t0*t9 - t30*t8;
-    const Scalar t69 = -t65;
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = sin(q[5]);
+    const Scalar t2 = cos(q[4]);
+    const Scalar t3 = cos(q[5]);
+    const Scalar t4 = (mu[3]*mu[3]);
+    const Scalar t5 = t2*t4;
+    const Scalar t6 = t5;
+    const Scalar t7 = mu_dot[4]*t0;
+    const Scalar t8 = (mu[4]*mu[4]);
+    const Scalar t9 = t2*t8;
+    const Scalar t10 = t7 + t9;
+    const Scalar t11 = t10;
+    const Scalar t12 = t0*t4;
+    const Scalar t13 = t0*t1;
+    const Scalar t14 = t13;
+    const Scalar t15 = mu_dot[4]*t2;
+    const Scalar t16 = mu_dot[5]*t3;
+    const Scalar t17 = t0*t8;
+    const Scalar t18 = (mu[5]*mu[5]);
+    const Scalar t19 = t0*t3;
+    const Scalar t20 = t1*t18;
+    const Scalar t21 = Scalar(2.0)*mu[5];
+    const Scalar t22 = t21;
+    const Scalar t23 = mu[4]*t22;
+    const Scalar t24 = t1*t2;
+    const Scalar t25 = t18 + t23;
+    const Scalar t26 = -t15 + t17;
+    const Scalar t27 = mu_dot[5]*t14 + t1*t10 + t19*t25 + t2*(-t16 + t20) + t23*t24 + t26*t3;
+    const Scalar t28 = t26;
+    const Scalar t29 = -t4;
+    const Scalar t30 = mu[1]*mu[3];
+    const Scalar t31 = t30;
+    const Scalar t32 = mu_dot[3]*t2;
+    const Scalar t33 = mu[3]*mu[4];
+    const Scalar t34 = Scalar(2.0)*t33;
+    const Scalar t35 = t0*t34;
+    const Scalar t36 = mu_dot[3]*t0;
+    const Scalar t37 = t3*t36;
+    const Scalar t38 = t1*t32;
+    const Scalar t39 = t2*t3;
+    const Scalar t40 = mu[3]*t22;
+    const Scalar t41 = mu[3]*t13*(-Scalar(2.0)*mu[4] - t21) + t39*(t34 + t40);
+    const Scalar t42 = t2*t34;
+    const Scalar t43 = mu[0]*mu[3];
+    const Scalar t44 = -t11;
+    const Scalar t45 = mu_dot[1]*t2;
+    const Scalar t46 = mu_dot[1]*t0;
+    const Scalar t47 = Scalar(2.0)*t32;
+    const Scalar t48 = (t2*t2);
+    const Scalar t49 = Scalar(4.0)*t33;
+    const Scalar t50 = t48*t49;
+    const Scalar t51 = Scalar(2.0)*t38;
+    const Scalar t52 = Scalar(2.0)*t3;
+    const Scalar t53 = t1*t34;
+    const Scalar t54 = t1*t22;
+    const Scalar t55 = mu_dot[3]*t48;
+    const Scalar t56 = t2*t49;
+    const Scalar t57 = t2*t40;
+    const Scalar t58 = t1*t50;
+    const Scalar t59 = Scalar(2.0)*t48;
+    const Scalar t60 = mu[3]*mu[5];
+    const Scalar t61 = t1*t60;
+    const Scalar t62 = (t3*t3);
+    const Scalar t63 = mu_dot[3]*t62;
+    const Scalar t64 = t0*t62;
+    const Scalar t65 = mu_dot[2]*t2;
+    const Scalar t66 = mu_dot[0]*t2;
+    const Scalar t67 = -t2*t30 + t66;
+    const Scalar t68 = -mu_dot[2]*t19 + t1*(mu_dot[0]*t0 - t65) - t14*t31 - t3*t67;
+    const Scalar t69 = -t1*t12 + t3*t5;
+    const Scalar t70 = t19*t6;
+    const Scalar t71 = t1*t4;
+    const Scalar t72 = t71;
+    const Scalar t73 = -t19 - t24;
+    const Scalar t74 = t73;
+    const Scalar t75 = t0*t6;
+    const Scalar t76 = t48*t72;
+    const Scalar t77 = -t3*t71 + t52*t76 + Scalar(2.0)*t62*t75;
+    const Scalar t78 = mu_dot[3]*t2*t3 - t1*t36;
+    const Scalar t79 = -t75;
+    const Scalar t80 = -mu_dot[3];
+    const Scalar t81 = -t53 + t58;
+    const Scalar t82 = -mu_dot[0] + t31;
     Y.setZero();
     Y(0, 0) = mu[0];
-    Y(0, 1) = t2 + t7;
-    Y(0, 2) = t10*t9 + t2*t8 + t21;
-    Y(0, 3) = t10 + t22;
-    Y(0, 4) = t23;
-    Y(0, 5) = -t24;
+    Y(0, 1) = t11 + t6;
+    Y(0, 2) = t1*t6 + t12*t3 + t27;
+    Y(0, 3) = t12 + t28;
+    Y(0, 4) = t29;
+    Y(0, 5) = -t31;
     Y(0, 6) = mu_dot[0];
-    Y(0, 7) = -mu_dot[3];
+    Y(0, 7) = t80;
     Y(1, 8) = mu[1];
-    Y(1, 9) = -t25 + t28;
-    Y(1, 10) = -t29 - t31 - t34;
-    Y(1, 11) = -t30 - t35;
+    Y(1, 9) = -t32 + t35;
+    Y(1, 10) = -t37 - t38 - t41;
+    Y(1, 11) = -t36 - t42;
     Y(1, 12) = mu_dot[3];
-    Y(1, 13) = t36;
+    Y(1, 13) = t43;
     Y(1, 14) = mu_dot[1];
-    Y(1, 15) = t23;
+    Y(1, 15) = t29;
     Y(2, 16) = mu[2];
-    Y(2, 17) = t22;
-    Y(2, 18) = Scalar(2.0)*mu[4]*mu[5]*t3*t8 - mu_dot[5]*t20 - t12*t8 - t13*t3 + t15*t3*t8 - t15*t32
-        - t19*t32 + t3*t5*t8 - t4*t9 - t6*t9;
-    Y(2, 19) = t37;
+    Y(2, 17) = t28;
+    Y(2, 18) = -mu_dot[5]*t24 + t0*(t1*(mu[4]*t21 + t18 + t8) - t16) - t1*t15 - t10*t3 - t25*t39;
+    Y(2, 19) = t44;
     Y(2, 20) = Scalar(1.0);
     Y(2, 21) = mu_dot[2];
     Y(3, 22) = mu[3];
-    Y(3, 23) = -t0*t36 - t38;
-    Y(3, 24) = -t16*t36 - t20*t36 - t38*t8 - t39*t9;
-    Y(3, 25) = -t27 + t3*t40 + t43;
-    Y(3, 26) = t28 - t40;
-    Y(3, 27) = -Scalar(2.0)*t31 - t34 - t44;
-    Y(3, 28) = -mu[3]*t47 + mu_dot[3]*t45 + t11*t40 + t16*t53 + t16*t54 - t45*t48 - t46 + t49 + t50*t52;
-    Y(3, 29) = -t3*t36 - t39;
-    Y(3, 30) = mu_dot[1] + t36;
-    Y(3, 31) = t37;
-    Y(3, 32) = -Scalar(2.0)*t30 - t35;
-    Y(3, 33) = Scalar(4.0)*t0*t51*t57 + t16*t44 - t3*t54 + Scalar(4.0)*t41*t52*t9 - t45*t52 - t46*t9
-        + t49*t9 - t50*t56 + t53*t57 + t56;
-    Y(3, 34) = -t21;
-    Y(3, 35) = -t22;
-    Y(3, 36) = -mu_dot[0] + t24;
-    Y(3, 37) = t0*t28 - t48;
+    Y(3, 23) = -t2*t43 - t45;
+    Y(3, 24) = -t1*t45 - t3*t46 + t43*t73;
+    Y(3, 25) = t0*t47 - t34 + t50;
+    Y(3, 26) = t35 - t47;
+    Y(3, 27) = -Scalar(2.0)*t37 - t41 - t51;
+    Y(3, 28) = -mu[3]*t54 + t14*t47 + t19*(t56 + t57) + t52*(-t55 - t80) + t59*t61 + t81;
+    Y(3, 29) = -t0*t43 - t46;
+    Y(3, 30) = mu_dot[1] + t43;
+    Y(3, 31) = t44;
+    Y(3, 32) = -Scalar(2.0)*t36 - t42;
+    Y(3, 33) = -t0*t57 + t19*t51 + t3*(Scalar(4.0)*t48*t61 + t81) - t52*t61 - t59*t63 + t63
+        + t64*(Scalar(4.0)*t2*t60 + t56);
+    Y(3, 34) = -t27;
+    Y(3, 35) = -t28;
+    Y(3, 36) = t82;
+    Y(3, 37) = t2*t35 - t55;
     Y(3, 38) = mu_dot[3];
     Y(4, 39) = mu[4];
-    Y(4, 40) = mu_dot[0]*t3 - t24*t3 - t58;
-    Y(4, 41) = t60;
-    Y(4, 42) = -t1*t50 - t23;
-    Y(4, 43) = -t10;
-    Y(4, 44) = -t0;
-    Y(4, 45) = t61;
-    Y(4, 46) = -mu[4]*t47 + Scalar(2.0)*mu_dot[4]*t9 + mu_dot[5]*t9 + t1*t8 - t17 - t50*t62
-        - Scalar(2.0)*t63;
-    Y(4, 47) = t64;
+    Y(4, 40) = -t0*t82 - t65;
+    Y(4, 41) = t68;
+    Y(4, 42) = -t29 - t4*t59;
+    Y(4, 43) = -t12;
+    Y(4, 44) = -t2;
+    Y(4, 45) = t69;
+    Y(4, 46) = -mu[4]*t54 + t1*t4 - t20 + t3*(Scalar(2.0)*mu_dot[4] + mu_dot[5]) - t59*t72
+        - Scalar(2.0)*t70;
+    Y(4, 47) = t74;
     Y(4, 48) = mu_dot[5];
-    Y(4, 49) = mu[1]*mu[3]*t0 - mu_dot[2]*t3 - t59;
-    Y(4, 50) = -t30;
-    Y(4, 51) = t2;
-    Y(4, 52) = -t3;
-    Y(4, 53) = -t67;
-    Y(4, 54) = t68;
-    Y(4, 55) = t25;
+    Y(4, 49) = -mu_dot[2]*t0 - t67;
+    Y(4, 50) = -t36;
+    Y(4, 51) = t6;
+    Y(4, 52) = -t0;
+    Y(4, 53) = -t77;
+    Y(4, 54) = t78;
+    Y(4, 55) = t32;
     Y(4, 56) = mu_dot[4];
-    Y(4, 57) = t69;
+    Y(4, 57) = t79;
     Y(5, 58) = mu[5];
-    Y(5, 59) = t60;
-    Y(5, 60) = t61;
-    Y(5, 61) = mu_dot[4]*t9 + t5*t8 + t62 - t63 - t66;
-    Y(5, 62) = t64;
+    Y(5, 59) = t68;
+    Y(5, 60) = t69;
+    Y(5, 61) = mu_dot[4]*t3 + t1*t8 - t70 + t72 - t76;
+    Y(5, 62) = t74;
     Y(5, 63) = mu_dot[4];
     Y(5, 64) = mu_dot[5];
-    Y(5, 65) = -t67 - t69;
-    Y(5, 66) = t68;
+    Y(5, 65) = -t77 - t79;
+    Y(5, 66) = t78;
 }
 
 // the base parameters theta of the regressor (row i divided by Gp_i) (paper eq. 51-53); 0 operations (none).
@@ -1138,7 +1172,7 @@ void base_parameters(const Prepared<Scalar>& pp,
     theta(66, 0) = k[77];
 }
 
-// everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 255 operations (88 add, 159 mul, 4 sin, 4 cos).
+// everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 242 operations (85 add, 151 mul, 3 sin, 3 cos).
 template <typename Scalar>
 void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
     TaskVector<Scalar>& xi, TaskJacobian<Scalar>& J, Matrix<Scalar>& M, Vector<Scalar>& C_mu, Vector<Scalar>& g, Vector<Scalar>& q_dot) {
@@ -1146,68 +1180,71 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
-    const Scalar t2 = sin(q[4]);
-    const Scalar t3 = q[4] + q[5];
-    const Scalar t4 = sin(t3);
-    const Scalar t5 = k[3]*t2 + k[4]*t4;
-    const Scalar t6 = k[0]*t0 + k[1]*t1 + k[2]*t1 - t0*t5;
-    const Scalar t7 = t1*t5;
-    const Scalar t8 = cos(q[4]);
-    const Scalar t9 = cos(t3);
-    const Scalar t10 = k[3]*t8 + k[4]*t9;
-    const Scalar t11 = k[9]*t9;
-    const Scalar t12 = k[9]*t4;
-    const Scalar t13 = k[18]*t9;
-    const Scalar t14 = k[15]*t2 + k[17]*t8 + t13;
-    const Scalar t15 = k[17]*t2 + k[18]*t4 + k[20]*t8;
-    const Scalar t16 = k[19] + t15;
-    const Scalar t17 = (t8*t8);
-    const Scalar t18 = t2*t8;
-    const Scalar t19 = k[27]*t4;
-    const Scalar t20 = k[29]*t2 + k[30]*t9 + k[31]*t8;
-    const Scalar t21 = cos(q[5]);
-    const Scalar t22 = k[33]*t21 + k[34];
-    const Scalar t23 = mu[1]*mu[3];
-    const Scalar t24 = mu[4]*mu[5];
-    const Scalar t25 = t24*t4;
-    const Scalar t26 = (mu[5]*mu[5]);
-    const Scalar t27 = k[16]*t4;
-    const Scalar t28 = (mu[4]*mu[4]);
-    const Scalar t29 = k[14]*t2 + k[15]*t8 + t27;
-    const Scalar t30 = (mu[3]*mu[3]);
-    const Scalar t31 = mu[0]*mu[3];
-    const Scalar t32 = k[50]*t9;
-    const Scalar t33 = mu[3]*mu[5];
-    const Scalar t34 = mu[3]*mu[4];
-    const Scalar t35 = k[43]*t4;
-    const Scalar t36 = (t2*t2);
-    const Scalar t37 = sin(q[5]);
-    const Scalar t38 = k[48]*t2;
-    const Scalar t39 = k[22]*t4;
-    xi(0, 0) = q[0] + t6;
-    xi(1, 0) = k[0]*t1 + k[5]*t0 + k[6]*t0 + q[1] - t7;
-    xi(2, 0) = k[7] + q[2] + t10;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[5]);
+    const Scalar t3 = cos(q[3]);
+    const Scalar t4 = cos(q[4]);
+    const Scalar t5 = cos(q[5]);
+    const Scalar t6 = t1*t5 + t2*t4;
+    const Scalar t7 = -t1*t2 + t4*t5;
+    const Scalar t8 = k[3]*t1 + k[4]*t6;
+    const Scalar t9 = k[1] + k[2];
+    const Scalar t10 = t0*t9 + t3*(k[0] - t8);
+    const Scalar t11 = t0*t8;
+    const Scalar t12 = k[3]*t4 + k[4]*t7;
+    const Scalar t13 = k[9]*t7;
+    const Scalar t14 = k[9]*t6;
+    const Scalar t15 = k[18]*t7;
+    const Scalar t16 = k[15]*t1 + k[17]*t4 + t15;
+    const Scalar t17 = k[17]*t1 + k[18]*t6 + k[20]*t4;
+    const Scalar t18 = k[19] + t17;
+    const Scalar t19 = t1*t4;
+    const Scalar t20 = k[27]*t1;
+    const Scalar t21 = (t4*t4);
+    const Scalar t22 = k[29]*t1 + k[30]*t7 + k[31]*t4;
+    const Scalar t23 = k[33]*t5 + k[34];
+    const Scalar t24 = mu[1]*mu[3];
+    const Scalar t25 = mu[4]*mu[5];
+    const Scalar t26 = t25*t6;
+    const Scalar t27 = (mu[5]*mu[5]);
+    const Scalar t28 = k[16]*t6;
+    const Scalar t29 = (mu[4]*mu[4]);
+    const Scalar t30 = k[14]*t1 + k[15]*t4 + t28;
+    const Scalar t31 = (mu[3]*mu[3]);
+    const Scalar t32 = mu[0]*mu[3];
+    const Scalar t33 = k[50]*t7;
+    const Scalar t34 = mu[3]*mu[5];
+    const Scalar t35 = mu[3]*mu[4];
+    const Scalar t36 = k[43]*t6;
+    const Scalar t37 = t4*t6;
+    const Scalar t38 = (t1*t1);
+    const Scalar t39 = k[48]*t1;
+    const Scalar t40 = k[22]*t6;
+    const Scalar t41 = k[25] + t20;
+    const Scalar t42 = k[46] + t39 + t40;
+    xi(0, 0) = q[0] + t10;
+    xi(1, 0) = k[0]*t0 + q[1] - t11 + t3*(k[5] + k[6]);
+    xi(2, 0) = k[7] + q[2] + t12;
     xi(3, 0) = q[3];
-    J(0, 0) = t0;
-    J(0, 1) = -t1;
+    J(0, 0) = t3;
+    J(0, 1) = -t0;
     J(0, 2) = Scalar(0.0);
-    J(0, 3) = k[1]*t0 + k[2]*t0 + k[8]*t1 + t7;
-    J(0, 4) = -t0*t10;
-    J(0, 5) = t0*t11;
-    J(1, 0) = t1;
-    J(1, 1) = t0;
+    J(0, 3) = k[8]*t0 + t11 + t3*t9;
+    J(0, 4) = -t12*t3;
+    J(0, 5) = t13*t3;
+    J(1, 0) = t0;
+    J(1, 1) = t3;
     J(1, 2) = Scalar(0.0);
-    J(1, 3) = t6;
-    J(1, 4) = -t1*t10;
-    J(1, 5) = t1*t11;
+    J(1, 3) = t10;
+    J(1, 4) = -t0*t12;
+    J(1, 5) = t0*t13;
     J(2, 0) = Scalar(0.0);
     J(2, 1) = Scalar(0.0);
     J(2, 2) = Scalar(1.0);
     J(2, 3) = Scalar(0.0);
-    J(2, 4) = k[10]*t2 + t12;
-    J(2, 5) = t12;
+    J(2, 4) = k[10]*t1 + t14;
+    J(2, 5) = t14;
     J(3, 0) = Scalar(0.0);
     J(3, 1) = Scalar(0.0);
     J(3, 2) = Scalar(0.0);
@@ -1218,60 +1255,204 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     M(0, 1) = Scalar(0.0);
     M(0, 2) = Scalar(0.0);
     M(0, 3) = k[62];
-    M(0, 4) = k[63]*t14;
-    M(0, 5) = k[64]*t9;
+    M(0, 4) = k[63]*t16;
+    M(0, 5) = k[64]*t7;
     M(1, 0) = Scalar(0.0);
     M(1, 1) = k[65];
     M(1, 2) = Scalar(0.0);
-    M(1, 3) = k[66]*t16;
+    M(1, 3) = k[66]*t18;
     M(1, 4) = Scalar(0.0);
     M(1, 5) = Scalar(0.0);
     M(2, 0) = Scalar(0.0);
     M(2, 1) = Scalar(0.0);
     M(2, 2) = k[67];
     M(2, 3) = Scalar(0.0);
-    M(2, 4) = k[68]*t15;
-    M(2, 5) = k[69]*t4;
+    M(2, 4) = k[68]*t17;
+    M(2, 5) = k[69]*t6;
     M(3, 0) = k[70];
-    M(3, 1) = k[71]*t16;
+    M(3, 1) = k[71]*t18;
     M(3, 2) = Scalar(0.0);
-    M(3, 3) = k[71]*(k[21]*t17 + k[22]*(t9*t9) + k[23]*t2 + k[24]*t8 + k[25]*t4 + k[26]*t18 + k[72]
-        + t19*t2);
-    M(3, 4) = k[71]*t20;
-    M(3, 5) = k[73]*t9;
-    M(4, 0) = k[74]*t14;
+    M(3, 3) = k[71]*(k[21]*t21 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t19 + k[72] + t41*t6);
+    M(3, 4) = k[71]*t22;
+    M(3, 5) = k[73]*t7;
+    M(4, 0) = k[74]*t16;
     M(4, 1) = Scalar(0.0);
-    M(4, 2) = k[74]*t15;
-    M(4, 3) = k[74]*t20;
-    M(4, 4) = k[74]*(k[27]*t21 + k[75]);
-    M(4, 5) = k[74]*t22;
-    M(5, 0) = k[76]*t9;
+    M(4, 2) = k[74]*t17;
+    M(4, 3) = k[74]*t22;
+    M(4, 4) = k[74]*(k[27]*t5 + k[75]);
+    M(4, 5) = k[74]*t23;
+    M(5, 0) = k[76]*t7;
     M(5, 1) = Scalar(0.0);
-    M(5, 2) = k[76]*t4;
-    M(5, 3) = k[77]*t9;
-    M(5, 4) = k[78]*t22;
+    M(5, 2) = k[76]*t6;
+    M(5, 3) = k[77]*t7;
+    M(5, 4) = k[78]*t23;
     M(5, 5) = k[79];
-    C_mu(0, 0) = k[63]*(k[49]*t25 + k[93]*mu[0] + k[94]*t23 + t26*t27 + t28*t29 + t30*(k[12] + t29));
-    C_mu(1, 0) = k[66]*(k[11]*t31 + k[13]*t30 + k[95]*mu[1] + Scalar(2.0)*t14*t34 + t32*t33);
-    C_mu(2, 0) = k[68]*(k[96]*mu[2] + t13*t26 + t14*t28 + t24*t32);
-    C_mu(3, 0) = k[71]*(k[35]*t23 + k[55]*t25 + k[87]*mu[3] + t16*t31 + t26*t35
-        + t28*(k[29]*t8 + k[44]*t2 + t35) + Scalar(2.0)*t33*t9*(k[33]*t2 + k[37]*t4 + k[42])
-        + t34*(k[23]*t8 + k[25]*t9 + k[26]*t17 + k[27]*t2*t9 + k[51]*t4*t9 + k[52]*t18 + k[53]*t36 + k[54]*t2 + t19*t8));
-    C_mu(4, 0) = k[74]*(k[48]*t26*t37 + k[56]*t24*t37 + k[89]*mu[4] - t14*t23
-        + t30*(k[21]*t18 + k[39]*t36 + k[41]*t17 + k[45]*t8 + k[46]*t9 + k[47]*t2 + k[48]*t4*t8 + t38*t9 + t39*t9));
-    C_mu(5, 0) = k[78]*(k[16]*t23*t9 + k[33]*t28*t37 + k[97]*mu[5] + t30*t9*(k[46] + t38 + t39));
+    C_mu(0, 0) = k[63]*(k[49]*t26 + k[93]*mu[0] + k[94]*t24 + t27*t28 + t29*t30 + t31*(k[12] + t30));
+    C_mu(1, 0) = k[66]*(k[11]*t32 + k[13]*t31 + k[95]*mu[1] + Scalar(2.0)*t16*t35 + t33*t34);
+    C_mu(2, 0) = k[68]*(k[96]*mu[2] + t15*t27 + t16*t29 + t25*t33);
+    C_mu(3, 0) = k[71]*(k[35]*t24 + k[55]*t26 + k[87]*mu[3] + t18*t32 + t27*t36
+        + t29*(k[29]*t4 + k[44]*t1 + t36) + Scalar(2.0)*t34*t7*(k[33]*t1 + k[37]*t6 + k[42])
+        + t35*(k[23]*t4 + k[26]*t21 + k[27]*t37 + k[52]*t19 + k[53]*t38 + k[54]*t1 + t7*(k[51]*t6 + t41)));
+    C_mu(4, 0) = k[74]*(k[89]*mu[4] - t16*t24 + t2*(k[48]*t27 + k[56]*t25)
+        + t31*(k[21]*t19 + k[39]*t38 + k[41]*t21 + k[45]*t4 + k[47]*t1 + k[48]*t37 + t42*t7));
+    C_mu(5, 0) = k[78]*(k[33]*t2*t29 + k[97]*mu[5] + t7*(k[16]*t24 + t31*t42));
     g(0, 0) = Scalar(0.0);
     g(1, 0) = Scalar(0.0);
     g(2, 0) = k[98];
     g(3, 0) = Scalar(0.0);
-    g(4, 0) = k[74]*(k[58]*t2 + k[59]*t8 + k[60]*t4);
-    g(5, 0) = k[99]*t4;
-    q_dot(0, 0) = mu[0]*t0 - mu[1]*t1;
-    q_dot(1, 0) = mu[0]*t1 + mu[1]*t0;
+    g(4, 0) = k[74]*(k[58]*t1 + k[59]*t4 + k[60]*t6);
+    g(5, 0) = k[99]*t6;
+    q_dot(0, 0) = mu[0]*t3 - mu[1]*t0;
+    q_dot(1, 0) = mu[0]*t0 + mu[1]*t3;
     q_dot(2, 0) = mu[2];
     q_dot(3, 0) = mu[3];
     q_dot(4, 0) = mu[4];
     q_dot(5, 0) = mu[5];
+}
+
+// the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33); 209 operations (76 add, 127 mul, 3 sin, 3 cos).
+template <typename Scalar>
+void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& Mbar, Vector<Scalar>& Cbar_qdot, Vector<Scalar>& gbar, TaskJacobian<Scalar>& J) {
+    using std::cos;
+    using std::sin;
+    using std::sqrt;
+    const auto& k = pp.k;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[5]);
+    const Scalar t3 = cos(q[3]);
+    const Scalar t4 = cos(q[4]);
+    const Scalar t5 = cos(q[5]);
+    const Scalar t6 = t1*t5 + t2*t4;
+    const Scalar t7 = -t1*t2 + t4*t5;
+    const Scalar t8 = k[14]*t1;
+    const Scalar t9 = k[15]*t4;
+    const Scalar t10 = k[16]*t6;
+    const Scalar t11 = t0*t10;
+    const Scalar t12 = t8 + t9;
+    const Scalar t13 = k[12] + t12;
+    const Scalar t14 = k[13]*t3 + t0*t13 + t11;
+    const Scalar t15 = k[18]*t7;
+    const Scalar t16 = k[15]*t1 + k[17]*t4 + t15;
+    const Scalar t17 = t16*t3;
+    const Scalar t18 = t15*t3;
+    const Scalar t19 = k[17]*t1;
+    const Scalar t20 = k[20]*t4;
+    const Scalar t21 = k[18]*t6;
+    const Scalar t22 = t19 + t20 + t21;
+    const Scalar t23 = k[13]*t0 + t3*(k[19] + t22);
+    const Scalar t24 = t0*t16;
+    const Scalar t25 = t0*t15;
+    const Scalar t26 = t22;
+    const Scalar t27 = t1*t4;
+    const Scalar t28 = k[27]*t1;
+    const Scalar t29 = (t4*t4);
+    const Scalar t30 = k[30]*t7;
+    const Scalar t31 = k[29]*t1 + k[31]*t4 + t30;
+    const Scalar t32 = k[33]*t5 + k[34];
+    const Scalar t33 = k[49]*t0;
+    const Scalar t34 = qdot[3]*qdot[5];
+    const Scalar t35 = t34*t7;
+    const Scalar t36 = qdot[4]*qdot[5];
+    const Scalar t37 = t36*t6;
+    const Scalar t38 = (qdot[5]*qdot[5]);
+    const Scalar t39 = t10*t3;
+    const Scalar t40 = (qdot[4]*qdot[4]);
+    const Scalar t41 = t40*(t10 + t12);
+    const Scalar t42 = qdot[3]*qdot[4];
+    const Scalar t43 = Scalar(2.0)*t42;
+    const Scalar t44 = (qdot[3]*qdot[3]);
+    const Scalar t45 = k[50]*t7;
+    const Scalar t46 = k[43]*t6;
+    const Scalar t47 = t4*t6;
+    const Scalar t48 = (t1*t1);
+    const Scalar t49 = k[48]*t1;
+    const Scalar t50 = k[22]*t6;
+    const Scalar t51 = k[60]*t6;
+    const Scalar t52 = k[3]*t1 + k[4]*t6;
+    const Scalar t53 = k[3]*t4 + k[4]*t7;
+    const Scalar t54 = k[9]*t7;
+    const Scalar t55 = k[9]*t6;
+    const Scalar t56 = k[25] + t28;
+    const Scalar t57 = t7*(k[46] + t49 + t50);
+    const Scalar t58 = k[1] + k[2];
+    Mbar(0, 0) = k[11];
+    Mbar(0, 1) = Scalar(0.0);
+    Mbar(0, 2) = Scalar(0.0);
+    Mbar(0, 3) = t14;
+    Mbar(0, 4) = t17;
+    Mbar(0, 5) = t18;
+    Mbar(1, 0) = Scalar(0.0);
+    Mbar(1, 1) = k[11];
+    Mbar(1, 2) = Scalar(0.0);
+    Mbar(1, 3) = t23;
+    Mbar(1, 4) = t24;
+    Mbar(1, 5) = t25;
+    Mbar(2, 0) = Scalar(0.0);
+    Mbar(2, 1) = Scalar(0.0);
+    Mbar(2, 2) = k[11];
+    Mbar(2, 3) = Scalar(0.0);
+    Mbar(2, 4) = t26;
+    Mbar(2, 5) = t21;
+    Mbar(3, 0) = t14;
+    Mbar(3, 1) = t23;
+    Mbar(3, 2) = Scalar(0.0);
+    Mbar(3, 3) = k[21]*t29 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t27 + k[28] + t56*t6;
+    Mbar(3, 4) = t31;
+    Mbar(3, 5) = t30;
+    Mbar(4, 0) = t17;
+    Mbar(4, 1) = t24;
+    Mbar(4, 2) = t26;
+    Mbar(4, 3) = t31;
+    Mbar(4, 4) = k[27]*t5 + k[32];
+    Mbar(4, 5) = t32;
+    Mbar(5, 0) = t18;
+    Mbar(5, 1) = t25;
+    Mbar(5, 2) = t21;
+    Mbar(5, 3) = t30;
+    Mbar(5, 4) = t32;
+    Mbar(5, 5) = k[34];
+    Cbar_qdot(0, 0) = t0*t43*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t3*(k[49]*t37 + t41) + t33*t35 + t38*t39
+        + t44*(k[35]*t0 + t13*t3 + t39);
+    Cbar_qdot(1, 0) = t0*t41 + t11*t38 + t14*t44 + t17*t43 + t3*t34*t45 + t33*t37;
+    Cbar_qdot(2, 0) = t15*t38 + t16*t40 + t36*t45;
+    Cbar_qdot(3, 0) = k[55]*t37 + Scalar(2.0)*t35*(k[33]*t1 + k[37]*t6 + k[42]) + t38*t46
+        + t40*(k[29]*t4 + k[44]*t1 + t46)
+        + t42*(k[23]*t4 + k[26]*t29 + k[27]*t47 + k[52]*t27 + k[53]*t48 + k[54]*t1 + t7*(k[51]*t6 + t56));
+    Cbar_qdot(4, 0) = t2*(k[48]*t38 + k[56]*t36)
+        + t44*(k[21]*t27 + k[39]*t48 + k[41]*t29 + k[45]*t4 + k[47]*t1 + k[48]*t47 + t57);
+    Cbar_qdot(5, 0) = k[33]*t2*t40 + t44*t57;
+    gbar(0, 0) = Scalar(0.0);
+    gbar(1, 0) = Scalar(0.0);
+    gbar(2, 0) = k[57];
+    gbar(3, 0) = Scalar(0.0);
+    gbar(4, 0) = k[58]*t1 + k[59]*t4 + t51;
+    gbar(5, 0) = t51;
+    J(0, 0) = t3;
+    J(0, 1) = -t0;
+    J(0, 2) = Scalar(0.0);
+    J(0, 3) = t0*(k[8] + t52) + t3*t58;
+    J(0, 4) = -t3*t53;
+    J(0, 5) = t3*t54;
+    J(1, 0) = t0;
+    J(1, 1) = t3;
+    J(1, 2) = Scalar(0.0);
+    J(1, 3) = t0*t58 + t3*(k[0] - t52);
+    J(1, 4) = -t0*t53;
+    J(1, 5) = t0*t54;
+    J(2, 0) = Scalar(0.0);
+    J(2, 1) = Scalar(0.0);
+    J(2, 2) = Scalar(1.0);
+    J(2, 3) = Scalar(0.0);
+    J(2, 4) = k[10]*t1 + t55;
+    J(2, 5) = t55;
+    J(3, 0) = Scalar(0.0);
+    J(3, 1) = Scalar(0.0);
+    J(3, 2) = Scalar(0.0);
+    J(3, 3) = Scalar(1.0);
+    J(3, 4) = Scalar(0.0);
+    J(3, 5) = Scalar(0.0);
 }
 
 }  // namespace borinot

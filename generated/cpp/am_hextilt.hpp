@@ -833,7 +833,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     return pp;
 }
 
-// end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 43 operations (17 add, 16 mul, 5 sin, 5 cos).
+// end-effector pose xi = [position; planar orientation] (paper eq. 5-8); 40 operations (16 add, 14 mul, 5 sin, 5 cos).
 template <typename Scalar>
 void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     TaskVector<Scalar>& xi) {
@@ -842,23 +842,28 @@ void task_pose(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sqrt;
     const auto& k = pp.k;
     const Scalar t0 = sin(q[3]);
-    const Scalar t1 = sin(q[7]);
-    const Scalar t2 = k[0]*t1 + k[1]*t1 + k[2];
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[7]);
     const Scalar t3 = cos(q[3]);
-    const Scalar t4 = q[4] + q[5];
-    const Scalar t5 = q[6] + t4;
-    const Scalar t6 = cos(t5);
-    const Scalar t7 = sin(t5);
-    const Scalar t8 = cos(q[7]);
-    const Scalar t9 = k[0]*t8 + k[1]*t8;
-    const Scalar t10 = k[3]*t6 + k[4]*sin(q[4]) + k[5]*sin(t4) - t7*t9;
-    xi(0, 0) = q[0] + t0*t2 - t10*t3;
-    xi(1, 0) = q[1] - t0*t10 - t2*t3;
-    xi(2, 0) = k[4]*cos(q[4]) + k[5]*cos(t4) + k[6]*t7 + k[7] + q[2] - t6*t9;
+    const Scalar t4 = cos(q[4]);
+    const Scalar t5 = cos(q[7]);
+    const Scalar t6 = q[4] + q[5];
+    const Scalar t7 = sin(t6);
+    const Scalar t8 = cos(t6);
+    const Scalar t9 = q[6] + t6;
+    const Scalar t10 = sin(t9);
+    const Scalar t11 = cos(t9);
+    const Scalar t12 = k[0] + k[1];
+    const Scalar t13 = k[2] + t12*t2;
+    const Scalar t14 = t12*t5;
+    const Scalar t15 = k[3]*t11 + k[4]*t1 + k[5]*t7 - t10*t14;
+    xi(0, 0) = q[0] + t0*t13 - t15*t3;
+    xi(1, 0) = q[1] - t0*t15 - t13*t3;
+    xi(2, 0) = k[4]*t4 + k[5]*t8 + k[6]*t10 + k[7] + q[2] - t11*t14;
     xi(3, 0) = q[3];
 }
 
-// task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 63 operations (19 add, 34 mul, 5 sin, 5 cos).
+// task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5); 58 operations (18 add, 30 mul, 5 sin, 5 cos).
 template <typename Scalar>
 void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     TaskJacobian<Scalar>& J) {
@@ -866,52 +871,56 @@ void task_jacobian(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
     const Scalar t2 = sin(q[7]);
-    const Scalar t3 = k[0]*t2 + k[1]*t2 + k[2];
-    const Scalar t4 = sin(q[4]);
-    const Scalar t5 = q[4] + q[5];
-    const Scalar t6 = sin(t5);
-    const Scalar t7 = q[6] + t5;
-    const Scalar t8 = cos(t7);
-    const Scalar t9 = sin(t7);
-    const Scalar t10 = cos(q[7]);
-    const Scalar t11 = k[0]*t10 + k[1]*t10;
-    const Scalar t12 = t11*t9;
-    const Scalar t13 = k[3]*t8 + k[4]*t4 + k[5]*t6 - t12;
-    const Scalar t14 = k[6]*t9 - t11*t8;
-    const Scalar t15 = k[5]*cos(t5) + t14;
-    const Scalar t16 = k[4]*cos(q[4]) + t15;
-    const Scalar t17 = k[8]*t2 + k[9]*t2;
-    const Scalar t18 = k[6]*t8 + t12;
-    const Scalar t19 = k[11]*t6 + t18;
-    J(0, 0) = t0;
-    J(0, 1) = -t1;
+    const Scalar t3 = cos(q[3]);
+    const Scalar t4 = cos(q[4]);
+    const Scalar t5 = cos(q[7]);
+    const Scalar t6 = q[4] + q[5];
+    const Scalar t7 = sin(t6);
+    const Scalar t8 = cos(t6);
+    const Scalar t9 = q[6] + t6;
+    const Scalar t10 = sin(t9);
+    const Scalar t11 = cos(t9);
+    const Scalar t12 = k[0] + k[1];
+    const Scalar t13 = k[2] + t12*t2;
+    const Scalar t14 = t12*t5;
+    const Scalar t15 = t10*t14;
+    const Scalar t16 = k[3]*t11 + k[4]*t1 + k[5]*t7 - t15;
+    const Scalar t17 = k[6]*t10 - t11*t14;
+    const Scalar t18 = k[5]*t8 + t17;
+    const Scalar t19 = k[4]*t4 + t18;
+    const Scalar t20 = t2*(k[8] + k[9]);
+    const Scalar t21 = t10*t20;
+    const Scalar t22 = k[6]*t11 + t15;
+    const Scalar t23 = k[11]*t7 + t22;
+    J(0, 0) = t3;
+    J(0, 1) = -t0;
     J(0, 2) = Scalar(0.0);
-    J(0, 3) = t0*t3 + t1*t13;
-    J(0, 4) = -t0*t16;
-    J(0, 5) = -t0*t15;
-    J(0, 6) = -t0*t14;
-    J(0, 7) = t0*t17*t9 + t1*t11;
+    J(0, 3) = t0*t16 + t13*t3;
+    J(0, 4) = -t19*t3;
+    J(0, 5) = -t18*t3;
+    J(0, 6) = -t17*t3;
+    J(0, 7) = t0*t14 + t21*t3;
     J(0, 8) = Scalar(0.0);
-    J(1, 0) = t1;
-    J(1, 1) = t0;
+    J(1, 0) = t0;
+    J(1, 1) = t3;
     J(1, 2) = Scalar(0.0);
-    J(1, 3) = -t0*t13 + t1*t3;
-    J(1, 4) = -t1*t16;
-    J(1, 5) = -t1*t15;
-    J(1, 6) = -t1*t14;
-    J(1, 7) = -t0*t11 + t1*t17*t9;
+    J(1, 3) = t0*t13 - t16*t3;
+    J(1, 4) = -t0*t19;
+    J(1, 5) = -t0*t18;
+    J(1, 6) = -t0*t17;
+    J(1, 7) = t0*t21 - t14*t3;
     J(1, 8) = Scalar(0.0);
     J(2, 0) = Scalar(0.0);
     J(2, 1) = Scalar(0.0);
     J(2, 2) = Scalar(1.0);
     J(2, 3) = Scalar(0.0);
-    J(2, 4) = k[10]*t4 + t19;
-    J(2, 5) = t19;
-    J(2, 6) = t18;
-    J(2, 7) = -t17*t8;
+    J(2, 4) = k[10]*t1 + t23;
+    J(2, 5) = t23;
+    J(2, 6) = t22;
+    J(2, 7) = -t11*t20;
     J(2, 8) = Scalar(0.0);
     J(3, 0) = Scalar(0.0);
     J(3, 1) = Scalar(0.0);
@@ -932,13 +941,13 @@ void velocity_transform(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = cos(q[3]);
     T.setZero();
-    T(0, 0) = t0;
-    T(0, 1) = -t1;
-    T(1, 0) = t1;
-    T(1, 1) = t0;
+    T(0, 0) = t1;
+    T(0, 1) = -t0;
+    T(1, 0) = t0;
+    T(1, 1) = t1;
     T(2, 2) = Scalar(1.0);
     T(3, 3) = Scalar(1.0);
     T(4, 4) = Scalar(1.0);
@@ -956,13 +965,15 @@ void velocity_transform_dot(const Vector<Scalar>& q, const Vector<Scalar>& mu, c
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = -mu[3]*sin(q[3]);
-    const Scalar t1 = mu[3]*cos(q[3]);
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = cos(q[3]);
+    const Scalar t2 = -mu[3]*t0;
+    const Scalar t3 = mu[3]*t1;
     T_dot.setZero();
-    T_dot(0, 0) = t0;
-    T_dot(0, 1) = -t1;
-    T_dot(1, 0) = t1;
-    T_dot(1, 1) = t0;
+    T_dot(0, 0) = t2;
+    T_dot(0, 1) = -t3;
+    T_dot(1, 0) = t3;
+    T_dot(1, 1) = t2;
 }
 
 // q_dot = T(q) mu (paper eq. 4); 8 operations (2 add, 4 mul, 1 sin, 1 cos).
@@ -973,10 +984,10 @@ void coordinate_rates(const Vector<Scalar>& q, const Vector<Scalar>& mu, const P
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
-    q_dot(0, 0) = mu[0]*t0 - mu[1]*t1;
-    q_dot(1, 0) = mu[0]*t1 + mu[1]*t0;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = cos(q[3]);
+    q_dot(0, 0) = mu[0]*t1 - mu[1]*t0;
+    q_dot(1, 0) = mu[0]*t0 + mu[1]*t1;
     q_dot(2, 0) = mu[2];
     q_dot(3, 0) = mu[3];
     q_dot(4, 0) = mu[4];
@@ -986,7 +997,7 @@ void coordinate_rates(const Vector<Scalar>& q, const Vector<Scalar>& mu, const P
     q_dot(8, 0) = mu[8];
 }
 
-// joint-space inertia matrix Mbar (paper eq. 24, 31); 295 operations (107 add, 172 mul, 8 sin, 8 cos).
+// joint-space inertia matrix Mbar (paper eq. 24, 31); 253 operations (100 add, 137 mul, 8 sin, 8 cos).
 template <typename Scalar>
 void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Matrix<Scalar>& Mbar) {
@@ -994,183 +1005,187 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = sin(q[3]);
-    const Scalar t2 = sin(q[7]);
-    const Scalar t3 = k[14]*t2;
-    const Scalar t4 = sin(q[4]);
-    const Scalar t5 = cos(q[4]);
-    const Scalar t6 = q[4] + q[5];
-    const Scalar t7 = sin(t6);
-    const Scalar t8 = cos(t6);
-    const Scalar t9 = q[6] + t6;
-    const Scalar t10 = cos(t9);
-    const Scalar t11 = sin(t9);
-    const Scalar t12 = t1*t11;
-    const Scalar t13 = cos(q[7]);
-    const Scalar t14 = k[13]*t0 + k[15]*t1*t10 + k[16]*t1*t7 + k[17]*t1*t4 + k[18]*t1 + k[19]*t12*t13 + k[20]*t1*t5
-        + k[21]*t1*t8 + k[22]*t12 + t0*t3;
-    const Scalar t15 = k[14]*t13;
-    const Scalar t16 = k[15]*t11 + k[25]*t10 + t10*t15;
-    const Scalar t17 = k[21]*t7 + k[23]*t8 + t16;
-    const Scalar t18 = k[20]*t4 + k[24]*t5 + t17;
-    const Scalar t19 = t0*t18;
-    const Scalar t20 = t0*t17;
-    const Scalar t21 = t0*t16;
-    const Scalar t22 = t11*t2;
-    const Scalar t23 = k[19]*t0*t22 + t1*t15;
-    const Scalar t24 = k[24]*t4;
-    const Scalar t25 = k[28]*t5;
-    const Scalar t26 = k[23]*t7;
-    const Scalar t27 = k[29]*t8;
-    const Scalar t28 = k[25]*t11;
-    const Scalar t29 = k[27]*t10;
-    const Scalar t30 = t0*t13;
-    const Scalar t31 = k[13]*t1 + k[14]*t11*t30 + k[26]*t0 + t0*t24 + t0*t25 + t0*t26 + t0*t27 + t0*t28 + t0*t29
-        + t1*t3;
-    const Scalar t32 = t1*t18;
-    const Scalar t33 = t1*t17;
-    const Scalar t34 = t1*t16;
-    const Scalar t35 = k[19]*(t12*t2 + t30);
-    const Scalar t36 = t11*t15 + t28 + t29;
-    const Scalar t37 = t26 + t27 + t36;
-    const Scalar t38 = t24 + t25 + t37;
-    const Scalar t39 = t10*t3;
-    const Scalar t40 = cos(q[8]);
-    const Scalar t41 = (t40*t40);
-    const Scalar t42 = k[31]*t41;
-    const Scalar t43 = (t10*t10);
-    const Scalar t44 = t11*t4;
-    const Scalar t45 = t11*t7;
-    const Scalar t46 = t10*t11;
-    const Scalar t47 = (t13*t13);
-    const Scalar t48 = t43*t47;
-    const Scalar t49 = t2*t46;
-    const Scalar t50 = t40*sin(q[8]);
-    const Scalar t51 = t10*t13;
-    const Scalar t52 = t11*t13;
-    const Scalar t53 = t2*t51;
-    const Scalar t54 = k[64]*t41;
-    const Scalar t55 = k[31]*t50*t52 + k[53]*t10 + k[54]*t11 + k[59]*t51 + k[60]*t22 + k[61]*t52 + k[62]*t53
-        + t53*t54;
-    const Scalar t56 = k[52]*t7 + k[55]*t8 + k[58]*t2*t8 + t55;
-    const Scalar t57 = k[56]*t5 + k[57]*t2*t5 + k[63]*t4 + t56;
-    const Scalar t58 = t10*t2;
-    const Scalar t59 = k[64]*t50;
-    const Scalar t60 = k[60]*t51 + k[65]*t11 + k[66]*t58 + k[67]*t13*t4 + k[68]*t13*t7 + k[69]*t22 + t11*t54
-        + t58*t59;
-    const Scalar t61 = k[70]*t51;
-    const Scalar t62 = q[5] + q[6];
-    const Scalar t63 = cos(t62);
-    const Scalar t64 = sin(t62);
-    const Scalar t65 = cos(q[6]);
-    const Scalar t66 = t63*t65;
-    const Scalar t67 = sin(q[6]);
-    const Scalar t68 = t64*t67;
-    const Scalar t69 = t13*t63;
-    const Scalar t70 = t63*t67;
-    const Scalar t71 = t64*t65;
-    const Scalar t72 = t13*t65;
-    const Scalar t73 = k[62]*t47 + t47*t54;
-    const Scalar t74 = k[43]*t72 + k[49]*t65 + k[72]*t67 + t73;
-    const Scalar t75 = k[80] + t74;
-    const Scalar t76 = k[57]*t69 + k[75]*t64 + k[77]*t63;
-    const Scalar t77 = k[76]*t66 + k[76]*t68 + k[78]*t70 + k[79]*t71 + t75 + t76;
-    const Scalar t78 = k[83] + t73;
-    const Scalar t79 = k[58]*t72 + k[81]*t67 + k[82]*t65 + t78;
-    const Scalar t80 = t76 + t79;
-    const Scalar t81 = k[66]*t13 + k[84]*t2 + t13*t59;
-    const Scalar t82 = k[68]*t2*t67 + t81;
-    const Scalar t83 = k[67]*t2*t64 + t82;
-    const Scalar t84 = k[85]*t2;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[6]);
+    const Scalar t3 = sin(q[7]);
+    const Scalar t4 = sin(q[8]);
+    const Scalar t5 = cos(q[3]);
+    const Scalar t6 = cos(q[4]);
+    const Scalar t7 = cos(q[6]);
+    const Scalar t8 = cos(q[7]);
+    const Scalar t9 = cos(q[8]);
+    const Scalar t10 = q[4] + q[5];
+    const Scalar t11 = sin(t10);
+    const Scalar t12 = q[5] + q[6];
+    const Scalar t13 = sin(t12);
+    const Scalar t14 = cos(t10);
+    const Scalar t15 = cos(t12);
+    const Scalar t16 = q[6] + t10;
+    const Scalar t17 = sin(t16);
+    const Scalar t18 = cos(t16);
+    const Scalar t19 = t0*t17;
+    const Scalar t20 = k[14]*t3;
+    const Scalar t21 = k[13] + t20;
+    const Scalar t22 = t0*(k[15]*t18 + k[16]*t11 + k[17]*t1 + k[18] + k[20]*t6 + k[21]*t14)
+        + t19*(k[19]*t8 + k[22]) + t21*t5;
+    const Scalar t23 = k[14]*t8;
+    const Scalar t24 = k[15]*t17 + t18*(k[25] + t23);
+    const Scalar t25 = k[21]*t11 + k[23]*t14 + t24;
+    const Scalar t26 = k[20]*t1 + k[24]*t6 + t25;
+    const Scalar t27 = t26*t5;
+    const Scalar t28 = t25*t5;
+    const Scalar t29 = t24*t5;
+    const Scalar t30 = t17*t3;
+    const Scalar t31 = k[19]*t30*t5 + t0*t23;
+    const Scalar t32 = k[24]*t1;
+    const Scalar t33 = k[23]*t11;
+    const Scalar t34 = k[29]*t14;
+    const Scalar t35 = k[25]*t17;
+    const Scalar t36 = k[27]*t18;
+    const Scalar t37 = k[28]*t6;
+    const Scalar t38 = t5*t8;
+    const Scalar t39 = t35 + t36;
+    const Scalar t40 = t33 + t34;
+    const Scalar t41 = t32 + t37;
+    const Scalar t42 = k[14]*t17*t38 + t0*t21 + t5*(k[26] + t39 + t40 + t41);
+    const Scalar t43 = t0*t26;
+    const Scalar t44 = t0*t25;
+    const Scalar t45 = t0*t24;
+    const Scalar t46 = k[19]*(t19*t3 + t38);
+    const Scalar t47 = t17*t23 + t39;
+    const Scalar t48 = t40 + t47;
+    const Scalar t49 = t41 + t48;
+    const Scalar t50 = t18*t20;
+    const Scalar t51 = t1*t17;
+    const Scalar t52 = t11*t17;
+    const Scalar t53 = t17*t18;
+    const Scalar t54 = (t18*t18);
+    const Scalar t55 = (t9*t9);
+    const Scalar t56 = k[31]*t55;
+    const Scalar t57 = t3*t53;
+    const Scalar t58 = t4*t9;
+    const Scalar t59 = (t8*t8);
+    const Scalar t60 = t54*t59;
+    const Scalar t61 = t17*t8;
+    const Scalar t62 = t18*t8;
+    const Scalar t63 = t3*t62;
+    const Scalar t64 = k[64]*t55;
+    const Scalar t65 = k[62] + t64;
+    const Scalar t66 = k[53]*t18 + k[54]*t17 + k[59]*t62 + k[60]*t30 + t61*(k[31]*t58 + k[61]) + t63*t65;
+    const Scalar t67 = k[52]*t11 + t14*(k[55] + k[58]*t3) + t66;
+    const Scalar t68 = k[63]*t1 + t6*(k[56] + k[57]*t3) + t67;
+    const Scalar t69 = t18*t3;
+    const Scalar t70 = k[64]*t58;
+    const Scalar t71 = k[66] + t70;
+    const Scalar t72 = k[60]*t62 + k[69]*t30 + t17*(k[65] + t64) + t69*t71 + t8*(k[67]*t1 + k[68]*t11);
+    const Scalar t73 = k[70]*t62;
+    const Scalar t74 = t13*t2;
+    const Scalar t75 = t13*t7;
+    const Scalar t76 = t15*t2;
+    const Scalar t77 = t15*t7;
+    const Scalar t78 = t15*t8;
+    const Scalar t79 = t7*t8;
+    const Scalar t80 = t59*t65;
+    const Scalar t81 = k[43]*t79 + k[49]*t7 + k[72]*t2 + t80;
+    const Scalar t82 = k[80] + t81;
+    const Scalar t83 = k[57]*t78 + k[75]*t13 + k[77]*t15;
+    const Scalar t84 = t74 + t77;
+    const Scalar t85 = k[76]*t84 + k[78]*t76 + k[79]*t75 + t82 + t83;
+    const Scalar t86 = k[83] + t80;
+    const Scalar t87 = k[58]*t79 + k[81]*t2 + k[82]*t7 + t86;
+    const Scalar t88 = t83 + t87;
+    const Scalar t89 = k[84]*t3 + t71*t8;
+    const Scalar t90 = k[68]*t2*t3 + t89;
+    const Scalar t91 = k[67]*t13*t3 + t90;
+    const Scalar t92 = k[85]*t3;
     Mbar(0, 0) = k[12];
     Mbar(0, 1) = Scalar(0.0);
     Mbar(0, 2) = Scalar(0.0);
-    Mbar(0, 3) = t14;
-    Mbar(0, 4) = t19;
-    Mbar(0, 5) = t20;
-    Mbar(0, 6) = t21;
-    Mbar(0, 7) = t23;
+    Mbar(0, 3) = t22;
+    Mbar(0, 4) = t27;
+    Mbar(0, 5) = t28;
+    Mbar(0, 6) = t29;
+    Mbar(0, 7) = t31;
     Mbar(0, 8) = Scalar(0.0);
     Mbar(1, 0) = Scalar(0.0);
     Mbar(1, 1) = k[12];
     Mbar(1, 2) = Scalar(0.0);
-    Mbar(1, 3) = t31;
-    Mbar(1, 4) = t32;
-    Mbar(1, 5) = t33;
-    Mbar(1, 6) = t34;
-    Mbar(1, 7) = t35;
+    Mbar(1, 3) = t42;
+    Mbar(1, 4) = t43;
+    Mbar(1, 5) = t44;
+    Mbar(1, 6) = t45;
+    Mbar(1, 7) = t46;
     Mbar(1, 8) = Scalar(0.0);
     Mbar(2, 0) = Scalar(0.0);
     Mbar(2, 1) = Scalar(0.0);
     Mbar(2, 2) = k[12];
     Mbar(2, 3) = Scalar(0.0);
-    Mbar(2, 4) = t38;
-    Mbar(2, 5) = t37;
-    Mbar(2, 6) = t36;
-    Mbar(2, 7) = t39;
+    Mbar(2, 4) = t49;
+    Mbar(2, 5) = t48;
+    Mbar(2, 6) = t47;
+    Mbar(2, 7) = t50;
     Mbar(2, 8) = Scalar(0.0);
-    Mbar(3, 0) = t14;
-    Mbar(3, 1) = t31;
+    Mbar(3, 0) = t22;
+    Mbar(3, 1) = t42;
     Mbar(3, 2) = Scalar(0.0);
-    Mbar(3, 3) = k[30]*(t5*t5) + k[32]*(t8*t8) + k[33]*t43 + k[34]*t2 + k[35]*t48 + k[36]*t41*t43
-        + k[37]*t7*t8 + k[38]*t46 + k[39]*t10*t4 + k[40]*t10*t7 + k[41]*t4*t7 + k[42]*t13*t44
-        + k[43]*t13*t45 + k[44]*t13*t46 + k[45]*t49 + k[46]*t4*t5 + k[47]*t4*t8 + k[48]*t44
-        + k[49]*t45 + k[50]*t49*t50 + k[51] + t42*t48 + t42;
-    Mbar(3, 4) = t57;
-    Mbar(3, 5) = t56;
-    Mbar(3, 6) = t55;
-    Mbar(3, 7) = t60;
-    Mbar(3, 8) = t61;
-    Mbar(4, 0) = t19;
-    Mbar(4, 1) = t32;
-    Mbar(4, 2) = t38;
-    Mbar(4, 3) = t57;
-    Mbar(4, 4) = k[41]*t66 + k[41]*t68 + k[42]*t69 + k[47]*t70 + k[48]*t63 + k[71]*t64 + k[73]*t71 + k[74]
-        + t74;
-    Mbar(4, 5) = t77;
-    Mbar(4, 6) = t80;
-    Mbar(4, 7) = t83;
-    Mbar(4, 8) = t84;
-    Mbar(5, 0) = t20;
-    Mbar(5, 1) = t33;
-    Mbar(5, 2) = t37;
-    Mbar(5, 3) = t56;
-    Mbar(5, 4) = t77;
-    Mbar(5, 5) = t75;
-    Mbar(5, 6) = t79;
-    Mbar(5, 7) = t82;
-    Mbar(5, 8) = t84;
-    Mbar(6, 0) = t21;
-    Mbar(6, 1) = t34;
-    Mbar(6, 2) = t36;
-    Mbar(6, 3) = t55;
-    Mbar(6, 4) = t80;
-    Mbar(6, 5) = t79;
-    Mbar(6, 6) = t78;
-    Mbar(6, 7) = t81;
-    Mbar(6, 8) = t84;
-    Mbar(7, 0) = t23;
-    Mbar(7, 1) = t35;
-    Mbar(7, 2) = t39;
-    Mbar(7, 3) = t60;
-    Mbar(7, 4) = t83;
-    Mbar(7, 5) = t82;
-    Mbar(7, 6) = t81;
-    Mbar(7, 7) = k[86] + t42;
+    Mbar(3, 3) = k[30]*(t6*t6) + k[32]*(t14*t14) + k[34]*t3 + k[38]*t53 + k[48]*t51 + k[49]*t52 + k[51]
+        + t1*(k[39]*t18 + k[41]*t11 + k[46]*t6 + k[47]*t14) + t11*(k[37]*t14 + k[40]*t18)
+        + t54*(k[33] + k[36]*t55) + t56 + t57*(k[45] + k[50]*t58) + t60*(k[35] + t56)
+        + t8*(k[42]*t51 + k[43]*t52 + k[44]*t53);
+    Mbar(3, 4) = t68;
+    Mbar(3, 5) = t67;
+    Mbar(3, 6) = t66;
+    Mbar(3, 7) = t72;
+    Mbar(3, 8) = t73;
+    Mbar(4, 0) = t27;
+    Mbar(4, 1) = t43;
+    Mbar(4, 2) = t49;
+    Mbar(4, 3) = t68;
+    Mbar(4, 4) = k[41]*t84 + k[42]*t78 + k[47]*t76 + k[48]*t15 + k[71]*t13 + k[73]*t75 + k[74] + t81;
+    Mbar(4, 5) = t85;
+    Mbar(4, 6) = t88;
+    Mbar(4, 7) = t91;
+    Mbar(4, 8) = t92;
+    Mbar(5, 0) = t28;
+    Mbar(5, 1) = t44;
+    Mbar(5, 2) = t48;
+    Mbar(5, 3) = t67;
+    Mbar(5, 4) = t85;
+    Mbar(5, 5) = t82;
+    Mbar(5, 6) = t87;
+    Mbar(5, 7) = t90;
+    Mbar(5, 8) = t92;
+    Mbar(6, 0) = t29;
+    Mbar(6, 1) = t45;
+    Mbar(6, 2) = t47;
+    Mbar(6, 3) = t66;
+    Mbar(6, 4) = t88;
+    Mbar(6, 5) = t87;
+    Mbar(6, 6) = t86;
+    Mbar(6, 7) = t89;
+    Mbar(6, 8) = t92;
+    Mbar(7, 0) = t31;
+    Mbar(7, 1) = t46;
+    Mbar(7, 2) = t50;
+    Mbar(7, 3) = t72;
+    Mbar(7, 4) = t91;
+    Mbar(7, 5) = t90;
+    Mbar(7, 6) = t89;
+    Mbar(7, 7) = k[86] + t56;
     Mbar(7, 8) = Scalar(0.0);
     Mbar(8, 0) = Scalar(0.0);
     Mbar(8, 1) = Scalar(0.0);
     Mbar(8, 2) = Scalar(0.0);
-    Mbar(8, 3) = t61;
-    Mbar(8, 4) = t84;
-    Mbar(8, 5) = t84;
-    Mbar(8, 6) = t84;
+    Mbar(8, 3) = t73;
+    Mbar(8, 4) = t92;
+    Mbar(8, 5) = t92;
+    Mbar(8, 6) = t92;
     Mbar(8, 7) = Scalar(0.0);
     Mbar(8, 8) = k[85];
 }
 
-// joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 868 operations (359 add, 493 mul, 8 sin, 8 cos).
+// joint-space Coriolis matrix Cbar (Christoffel symbols) (paper eq. 31-32); 722 operations (300 add, 406 mul, 8 sin, 8 cos).
 template <typename Scalar>
 void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
     Matrix<Scalar>& Cbar) {
@@ -1178,321 +1193,340 @@ void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, co
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = cos(q[3]);
-    const Scalar t1 = cos(q[7]);
-    const Scalar t2 = t0*t1;
-    const Scalar t3 = q[4] + q[5];
-    const Scalar t4 = q[6] + t3;
-    const Scalar t5 = sin(t4);
-    const Scalar t6 = sin(q[3]);
-    const Scalar t7 = sin(q[7]);
-    const Scalar t8 = t6*t7;
-    const Scalar t9 = k[14]*(t2 + t5*t8);
-    const Scalar t10 = cos(t4);
-    const Scalar t11 = k[19]*t1;
-    const Scalar t12 = k[22]*t10 + k[27]*t5 + t10*t11;
-    const Scalar t13 = t12*t6;
-    const Scalar t14 = cos(t3);
-    const Scalar t15 = sin(t3);
-    const Scalar t16 = k[16]*t14 + k[29]*t15 + t12;
-    const Scalar t17 = t16*t6;
-    const Scalar t18 = cos(q[4]);
-    const Scalar t19 = sin(q[4]);
-    const Scalar t20 = t6*(k[17]*t18 + k[28]*t19 + t16);
-    const Scalar t21 = k[17]*t19;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[6]);
+    const Scalar t3 = sin(q[7]);
+    const Scalar t4 = sin(q[8]);
+    const Scalar t5 = cos(q[3]);
+    const Scalar t6 = cos(q[4]);
+    const Scalar t7 = cos(q[6]);
+    const Scalar t8 = cos(q[7]);
+    const Scalar t9 = cos(q[8]);
+    const Scalar t10 = q[4] + q[5];
+    const Scalar t11 = sin(t10);
+    const Scalar t12 = q[5] + q[6];
+    const Scalar t13 = sin(t12);
+    const Scalar t14 = cos(t10);
+    const Scalar t15 = cos(t12);
+    const Scalar t16 = q[6] + t10;
+    const Scalar t17 = sin(t16);
+    const Scalar t18 = cos(t16);
+    const Scalar t19 = t5*t8;
+    const Scalar t20 = t0*t3;
+    const Scalar t21 = k[14]*(t17*t20 + t19);
     const Scalar t22 = k[19]*t8;
-    const Scalar t23 = k[20]*t18;
-    const Scalar t24 = k[16]*t15;
-    const Scalar t25 = k[21]*t14;
-    const Scalar t26 = k[15]*t10;
-    const Scalar t27 = k[22]*t5;
-    const Scalar t28 = t2*t5;
-    const Scalar t29 = t11*t5;
-    const Scalar t30 = t26 + t27 + t29;
-    const Scalar t31 = t24 + t25 + t30;
-    const Scalar t32 = t21 + t23 + t31;
-    const Scalar t33 = qdot[4]*t0;
-    const Scalar t34 = qdot[5]*t0;
-    const Scalar t35 = qdot[6]*t30;
-    const Scalar t36 = k[19]*qdot[7];
-    const Scalar t37 = t0*t7;
-    const Scalar t38 = t10*t37;
-    const Scalar t39 = t0*t35 + t36*t38;
-    const Scalar t40 = t31*t34 + t39;
-    const Scalar t41 = k[19]*t38;
-    const Scalar t42 = k[14]*t1;
-    const Scalar t43 = k[19]*t5;
-    const Scalar t44 = t37*t43 + t42*t6;
-    const Scalar t45 = t10*t42;
-    const Scalar t46 = k[15]*t5 + k[25]*t10 + t45;
-    const Scalar t47 = qdot[6]*t46;
-    const Scalar t48 = k[21]*t15 + k[23]*t14 + t46;
-    const Scalar t49 = qdot[5]*t48;
-    const Scalar t50 = k[20]*t19 + k[24]*t18 + t48;
-    const Scalar t51 = qdot[4]*t50;
-    const Scalar t52 = qdot[3]*t0;
-    const Scalar t53 = qdot[4]*t6;
-    const Scalar t54 = qdot[5]*t6;
-    const Scalar t55 = t10*t22;
-    const Scalar t56 = qdot[7]*t55 + t35*t6;
-    const Scalar t57 = t31*t54 + t56;
-    const Scalar t58 = t1*t5;
-    const Scalar t59 = t5*t7;
-    const Scalar t60 = t36*t59 + t47;
-    const Scalar t61 = t49 + t60;
-    const Scalar t62 = qdot[4]*t7;
-    const Scalar t63 = qdot[5]*t7;
-    const Scalar t64 = qdot[6]*t7;
-    const Scalar t65 = cos(q[8]);
-    const Scalar t66 = sin(q[8]);
-    const Scalar t67 = t65*t66;
-    const Scalar t68 = k[64]*t67;
-    const Scalar t69 = (t10*t10);
-    const Scalar t70 = t67*t69;
-    const Scalar t71 = (t1*t1);
-    const Scalar t72 = t69*t71;
-    const Scalar t73 = (t65*t65);
-    const Scalar t74 = k[31]*t73;
-    const Scalar t75 = t10*t5;
-    const Scalar t76 = t7*t75;
-    const Scalar t77 = (t66*t66);
-    const Scalar t78 = t76*t77;
-    const Scalar t79 = k[50]*t70 + k[64]*t78 + t68*t72 + t68 + t74*t76;
-    const Scalar t80 = t19*t5;
-    const Scalar t81 = t7*t80;
-    const Scalar t82 = k[62]*t1;
-    const Scalar t83 = t69*t7;
-    const Scalar t84 = t15*t5;
-    const Scalar t85 = t7*t84;
-    const Scalar t86 = t10*t58;
-    const Scalar t87 = k[64]*t73;
-    const Scalar t88 = t1*t87;
-    const Scalar t89 = k[31]*t67;
-    const Scalar t90 = k[59]*t1 + k[60]*t76 + k[61]*t86 + k[67]*t81 + k[68]*t85 + t82*t83 + t83*t88 + t86*t89;
-    const Scalar t91 = (t5*t5);
-    const Scalar t92 = t10*t19;
-    const Scalar t93 = k[60]*t1;
-    const Scalar t94 = k[61]*t7;
-    const Scalar t95 = k[66]*t7;
-    const Scalar t96 = t10*t15;
-    const Scalar t97 = k[84]*t1;
-    const Scalar t98 = k[57]*t1;
-    const Scalar t99 = k[58]*t1;
-    const Scalar t100 = t73*t75;
-    const Scalar t101 = t71*t75;
-    const Scalar t102 = k[50]*t100 + k[62]*t101 + k[75]*t80 + k[77]*t92 + k[81]*t84 + k[82]*t96 + k[89]*t69
-        + k[91]*t91 + k[96]*t75 + t101*t87 + t68*t7*t91 + t69*t94 + t69*t97 + t83*t89 + t91*t93
-        + t91*t95 + t92*t98 + t96*t99;
-    const Scalar t103 = (t14*t14);
-    const Scalar t104 = (t15*t15);
-    const Scalar t105 = t14*t19;
-    const Scalar t106 = t15*t19;
-    const Scalar t107 = t14*t5;
-    const Scalar t108 = t10*t14;
-    const Scalar t109 = t14*t15;
-    const Scalar t110 = t14*t58;
-    const Scalar t111 = k[58]*t110 + k[76]*t105 + k[79]*t106 + k[82]*t107 + k[88]*t103 + k[90]*t104 + k[93]*t108
-        + k[94]*t109 + t102;
-    const Scalar t112 = (t18*t18);
-    const Scalar t113 = (t19*t19);
-    const Scalar t114 = t15*t18;
-    const Scalar t115 = t18*t5;
-    const Scalar t116 = t14*t18;
-    const Scalar t117 = t10*t18;
-    const Scalar t118 = t18*t19;
-    const Scalar t119 = t18*t58;
-    const Scalar t120 = k[57]*t119 + k[76]*t114 + k[77]*t115 + k[78]*t116 + k[92]*t117 + k[95]*t118 + k[97]*t112
-        + k[98]*t113 + t111;
-    const Scalar t121 = t19*t7;
-    const Scalar t122 = t15*t7;
-    const Scalar t123 = t10*t7;
-    const Scalar t124 = t1*t10;
-    const Scalar t125 = k[69]*t1;
-    const Scalar t126 = t125*t5;
-    const Scalar t127 = k[35]*t1;
-    const Scalar t128 = k[54]*t10 + k[60]*t123 + k[61]*t124 + k[99]*t5 + t124*t89 + t126 + t127*t59 + t58*t7*t74;
-    const Scalar t129 = k[100]*t15 + k[52]*t14 + k[68]*t122 + t128;
-    const Scalar t130 = k[102]*t71;
-    const Scalar t131 = k[103]*t73;
-    const Scalar t132 = (t7*t7);
-    const Scalar t133 = k[104]*t132;
-    const Scalar t134 = t131*t71;
-    const Scalar t135 = k[105]*t73;
-    const Scalar t136 = t132*t135;
-    const Scalar t137 = t10*(k[106] + k[69]*t7 + t130 + t131 + t133 + t134 + t136);
-    const Scalar t138 = k[107]*t5;
-    const Scalar t139 = k[103]*t77;
-    const Scalar t140 = t123*t89 + t135*t5 + t139*t5;
-    const Scalar t141 = t1*(t138 + t140);
-    const Scalar t142 = qdot[6]*t128 + qdot[7]*t137 + qdot[8]*t141;
-    const Scalar t143 = qdot[5]*t129 + t142;
-    const Scalar t144 = k[107]*t123;
-    const Scalar t145 = k[105]*t77;
-    const Scalar t146 = t123*t131 + t123*t145 + t5*t89;
-    const Scalar t147 = t144 + t146;
-    const Scalar t148 = k[112]*t5 + t140;
-    const Scalar t149 = qdot[8]*t1;
-    const Scalar t150 = t148*t149;
-    const Scalar t151 = t10*t135;
-    const Scalar t152 = k[111]*t10 + k[60]*t58 + t10*t130 + t10*t133 + t10*t134 + t10*t136 + t151 + t5*t95 + t59*t68;
-    const Scalar t153 = t14*t99 + t152;
-    const Scalar t154 = t153 + t18*t98;
-    const Scalar t155 = k[67]*t1;
-    const Scalar t156 = k[68]*t1;
-    const Scalar t157 = t7*t89;
-    const Scalar t158 = k[109]*t92 + k[110]*t96 + k[33]*t75 + k[35]*t101 + k[36]*t100 + k[89]*t91 + k[91]*t69
-        + k[92]*t80 + k[93]*t84 + t101*t74 + t155*t92 + t156*t96 + t157*t91 + t68*t83 + t69*t93
-        + t69*t95 + t91*t94 + t91*t97;
-    const Scalar t159 = k[108]*t105 + k[110]*t107 + k[32]*t109 + k[68]*t110 + k[78]*t106 + k[81]*t108 + k[88]*t104
-        + k[90]*t103 + t158;
-    const Scalar t160 = q[5] + q[6];
-    const Scalar t161 = sin(t160);
-    const Scalar t162 = cos(q[6]);
-    const Scalar t163 = t161*t162;
-    const Scalar t164 = cos(t160);
-    const Scalar t165 = sin(q[6]);
-    const Scalar t166 = t164*t165;
-    const Scalar t167 = t162*t164;
-    const Scalar t168 = t161*t165;
-    const Scalar t169 = t155*t161;
-    const Scalar t170 = k[109]*t161 + k[75]*t164 + t169;
-    const Scalar t171 = k[108]*t163 + k[76]*t166 + k[79]*t167 + k[79]*t168 + t170;
-    const Scalar t172 = t71*t89;
-    const Scalar t173 = qdot[8]*t172;
-    const Scalar t174 = t156*t165;
-    const Scalar t175 = k[110]*t165 + k[81]*t162 + t174;
-    const Scalar t176 = t170 + t175;
-    const Scalar t177 = t1*t74;
-    const Scalar t178 = k[68]*t162 + t127 + t177;
-    const Scalar t179 = t7*(k[67]*t164 + t178);
-    const Scalar t180 = qdot[6]*t176 + qdot[7]*t179 + t173;
-    const Scalar t181 = qdot[5]*t171 + t180;
-    const Scalar t182 = t131 + t145;
-    const Scalar t183 = k[107] + t182;
-    const Scalar t184 = t149*t183;
-    const Scalar t185 = t157 + t94 + t97;
-    const Scalar t186 = t174 + t185;
-    const Scalar t187 = qdot[7]*t1;
-    const Scalar t188 = qdot[3]*t1;
-    const Scalar t189 = qdot[4]*t172 + qdot[5]*t172 + qdot[6]*t172 + t148*t188 + t183*t187;
-    const Scalar t190 = k[77]*t161 + k[92]*t164 + t161*t98;
-    const Scalar t191 = t178*t7;
-    const Scalar t192 = qdot[6]*t175 + qdot[7]*t191 + t173;
-    const Scalar t193 = k[82]*t165 + k[93]*t162 + t165*t99;
-    const Scalar t194 = k[35] + t74;
-    const Scalar t195 = t173 + t187*t194*t7;
-    const Scalar t196 = qdot[5]*t193 + t195;
-    const Scalar t197 = t1*t194;
-    const Scalar t198 = k[112]*t123 + t146;
-    const Scalar t199 = t10*t132;
-    const Scalar t200 = k[102]*t199 + k[104]*t10*t71 + k[106]*t10 + t10*t131 + t131*t199 + t151*t71 + t5*t94
-        + t5*t97 + t59*t89;
-    const Scalar t201 = t14*t156 + t200;
-    const Scalar t202 = t155*t18 + t201;
-    const Scalar t203 = k[58]*t162 + t82 + t88;
-    const Scalar t204 = k[112] + t182;
-    const Scalar t205 = t1*(k[62] + t87);
-    const Scalar t206 = t149*t204 + t205*t64;
-    const Scalar t207 = t203*t63 + t206;
-    const Scalar t208 = t1*t204;
-    const Scalar t209 = t123*t68 + t131*t5 + t138 + t145*t5;
-    const Scalar t210 = t1*t209;
-    const Scalar t211 = t123*t135 + t123*t139 + t144 + t5*t68;
-    const Scalar t212 = t68*t71;
-    const Scalar t213 = k[107] + t135 + t139;
-    const Scalar t214 = qdot[4]*t212 + qdot[5]*t212 + qdot[6]*t212 + t187*t213 + t188*t209;
-    const Scalar t215 = t1*t213;
+    const Scalar t23 = k[27]*t17 + t18*(k[22] + t22);
+    const Scalar t24 = t0*t23;
+    const Scalar t25 = k[16]*t14 + k[29]*t11 + t23;
+    const Scalar t26 = t0*t25;
+    const Scalar t27 = t0*(k[17]*t6 + k[28]*t1 + t25);
+    const Scalar t28 = k[19]*t20;
+    const Scalar t29 = k[17]*t1;
+    const Scalar t30 = k[16]*t11;
+    const Scalar t31 = k[21]*t14;
+    const Scalar t32 = k[22]*t17;
+    const Scalar t33 = k[15]*t18;
+    const Scalar t34 = k[20]*t6;
+    const Scalar t35 = t17*t19;
+    const Scalar t36 = t17*t22;
+    const Scalar t37 = t32 + t33;
+    const Scalar t38 = t36 + t37;
+    const Scalar t39 = t38;
+    const Scalar t40 = t30 + t31;
+    const Scalar t41 = t39 + t40;
+    const Scalar t42 = t29 + t34;
+    const Scalar t43 = t41 + t42;
+    const Scalar t44 = qdot[4]*t5;
+    const Scalar t45 = qdot[5]*t5;
+    const Scalar t46 = qdot[6]*t39;
+    const Scalar t47 = k[19]*qdot[7];
+    const Scalar t48 = t3*t5;
+    const Scalar t49 = t18*t48;
+    const Scalar t50 = t46*t5 + t47*t49;
+    const Scalar t51 = t41*t45 + t50;
+    const Scalar t52 = k[19]*t49;
+    const Scalar t53 = k[14]*t8;
+    const Scalar t54 = k[19]*t17;
+    const Scalar t55 = t0*t53 + t48*t54;
+    const Scalar t56 = t18*t53;
+    const Scalar t57 = k[15]*t17 + k[25]*t18 + t56;
+    const Scalar t58 = qdot[6]*t57;
+    const Scalar t59 = k[21]*t11 + k[23]*t14 + t57;
+    const Scalar t60 = qdot[5]*t59;
+    const Scalar t61 = k[20]*t1 + k[24]*t6 + t59;
+    const Scalar t62 = qdot[4]*t61;
+    const Scalar t63 = qdot[4]*t0;
+    const Scalar t64 = qdot[3]*t5;
+    const Scalar t65 = qdot[5]*t0;
+    const Scalar t66 = t18*t28;
+    const Scalar t67 = qdot[7]*t66 + t0*t46;
+    const Scalar t68 = t41*t65 + t67;
+    const Scalar t69 = t17*t8;
+    const Scalar t70 = t17*t3;
+    const Scalar t71 = t47*t70 + t58;
+    const Scalar t72 = t60 + t71;
+    const Scalar t73 = qdot[4]*t3;
+    const Scalar t74 = qdot[5]*t3;
+    const Scalar t75 = qdot[6]*t3;
+    const Scalar t76 = t4*t9;
+    const Scalar t77 = k[64]*t76;
+    const Scalar t78 = (t18*t18);
+    const Scalar t79 = t76*t78;
+    const Scalar t80 = (t4*t4);
+    const Scalar t81 = t17*t18;
+    const Scalar t82 = t3*t81;
+    const Scalar t83 = t80*t82;
+    const Scalar t84 = (t9*t9);
+    const Scalar t85 = k[31]*t84;
+    const Scalar t86 = (t8*t8);
+    const Scalar t87 = t78*t86;
+    const Scalar t88 = k[50]*t79 + k[64]*t83 + t77*t87 + t77 + t82*t85;
+    const Scalar t89 = t1*t17;
+    const Scalar t90 = t3*t89;
+    const Scalar t91 = t11*t17;
+    const Scalar t92 = t3*t91;
+    const Scalar t93 = t18*t69;
+    const Scalar t94 = k[62]*t8;
+    const Scalar t95 = t3*t78;
+    const Scalar t96 = k[31]*t76;
+    const Scalar t97 = k[64]*t84;
+    const Scalar t98 = t8*t97;
+    const Scalar t99 = k[61] + t96;
+    const Scalar t100 = t94 + t98;
+    const Scalar t101 = k[59]*t8 + k[60]*t82 + k[67]*t90 + k[68]*t92 + t100*t95 + t93*t99;
+    const Scalar t102 = t1*t18;
+    const Scalar t103 = t11*t18;
+    const Scalar t104 = (t17*t17);
+    const Scalar t105 = k[57]*t8;
+    const Scalar t106 = k[58]*t8;
+    const Scalar t107 = k[66]*t3;
+    const Scalar t108 = k[60]*t8;
+    const Scalar t109 = k[61]*t3;
+    const Scalar t110 = k[84]*t8;
+    const Scalar t111 = t81*t86;
+    const Scalar t112 = t81*t84;
+    const Scalar t113 = k[77] + t105;
+    const Scalar t114 = k[82] + t106;
+    const Scalar t115 = k[62] + t97;
+    const Scalar t116 = t109 + t110;
+    const Scalar t117 = k[89] + t116;
+    const Scalar t118 = k[91] + t107 + t108;
+    const Scalar t119 = k[50]*t112 + k[75]*t89 + k[81]*t91 + k[96]*t81 + t102*t113 + t103*t114
+        + t104*(t118 + t3*t77) + t111*t115 + t117*t78 + t95*t96;
+    const Scalar t120 = (t14*t14);
+    const Scalar t121 = (t11*t11);
+    const Scalar t122 = t1*t11;
+    const Scalar t123 = t1*t14;
+    const Scalar t124 = t11*t14;
+    const Scalar t125 = t14*t17;
+    const Scalar t126 = t14*t18;
+    const Scalar t127 = t14*t69;
+    const Scalar t128 = k[58]*t127 + k[76]*t123 + k[79]*t122 + k[82]*t125 + k[88]*t120 + k[90]*t121 + k[93]*t126
+        + k[94]*t124 + t119;
+    const Scalar t129 = (t6*t6);
+    const Scalar t130 = (t1*t1);
+    const Scalar t131 = t1*t6;
+    const Scalar t132 = t11*t6;
+    const Scalar t133 = t14*t6;
+    const Scalar t134 = t17*t6;
+    const Scalar t135 = t18*t6;
+    const Scalar t136 = t6*t69;
+    const Scalar t137 = k[57]*t136 + k[76]*t132 + k[77]*t134 + k[78]*t133 + k[92]*t135 + k[95]*t131 + k[97]*t129
+        + k[98]*t130 + t128;
+    const Scalar t138 = t1*t3;
+    const Scalar t139 = t11*t3;
+    const Scalar t140 = k[69]*t8;
+    const Scalar t141 = t140*t17;
+    const Scalar t142 = t18*t3;
+    const Scalar t143 = t18*t8;
+    const Scalar t144 = k[35]*t8;
+    const Scalar t145 = k[54]*t18 + k[60]*t142 + k[99]*t17 + t141 + t143*t99 + t144*t70 + t3*t69*t85;
+    const Scalar t146 = k[100]*t11 + k[52]*t14 + k[68]*t139 + t145;
+    const Scalar t147 = (t3*t3);
+    const Scalar t148 = k[104]*t147;
+    const Scalar t149 = k[102]*t86;
+    const Scalar t150 = k[103]*t84;
+    const Scalar t151 = k[105]*t84;
+    const Scalar t152 = t147*t151;
+    const Scalar t153 = t150*t86;
+    const Scalar t154 = k[106] + t150;
+    const Scalar t155 = t148 + t149 + t152 + t153;
+    const Scalar t156 = t18*(k[69]*t3 + t154 + t155);
+    const Scalar t157 = k[107]*t17;
+    const Scalar t158 = k[103]*t80;
+    const Scalar t159 = t151 + t158;
+    const Scalar t160 = t142*t96 + t159*t17;
+    const Scalar t161 = t8*(t157 + t160);
+    const Scalar t162 = qdot[6]*t145 + qdot[7]*t156 + qdot[8]*t161;
+    const Scalar t163 = qdot[5]*t146 + t162;
+    const Scalar t164 = k[107]*t142;
+    const Scalar t165 = k[105]*t80;
+    const Scalar t166 = t150 + t165;
+    const Scalar t167 = t142*t166 + t17*t96;
+    const Scalar t168 = t164 + t167;
+    const Scalar t169 = k[112]*t17 + t160;
+    const Scalar t170 = qdot[8]*t8;
+    const Scalar t171 = t169*t170;
+    const Scalar t172 = t151*t18;
+    const Scalar t173 = k[60]*t69 + t107*t17 + t172 + t18*(k[111] + t155) + t70*t77;
+    const Scalar t174 = t106*t14 + t173;
+    const Scalar t175 = t105*t6 + t174;
+    const Scalar t176 = k[67]*t8;
+    const Scalar t177 = k[68]*t8;
+    const Scalar t178 = t3*t96;
+    const Scalar t179 = k[35] + t85;
+    const Scalar t180 = k[33]*t81 + k[36]*t112 + k[92]*t89 + k[93]*t91 + t102*(k[109] + t176) + t103*(k[110] + t177)
+        + t104*(t117 + t178) + t111*t179 + t118*t78 + t77*t95;
+    const Scalar t181 = k[108]*t123 + k[110]*t125 + k[32]*t124 + k[68]*t127 + k[78]*t122 + k[81]*t126 + k[88]*t121
+        + k[90]*t120 + t180;
+    const Scalar t182 = t13*t2;
+    const Scalar t183 = t13*t7;
+    const Scalar t184 = t15*t2;
+    const Scalar t185 = t15*t7;
+    const Scalar t186 = t13*t176;
+    const Scalar t187 = k[109]*t13 + k[75]*t15 + t186;
+    const Scalar t188 = t182 + t185;
+    const Scalar t189 = k[108]*t183 + k[76]*t184 + k[79]*t188 + t187;
+    const Scalar t190 = t86*t96;
+    const Scalar t191 = qdot[8]*t190;
+    const Scalar t192 = t177*t2;
+    const Scalar t193 = k[110]*t2 + k[81]*t7 + t192;
+    const Scalar t194 = t187 + t193;
+    const Scalar t195 = t8*t85;
+    const Scalar t196 = t144 + t195;
+    const Scalar t197 = k[68]*t7 + t196;
+    const Scalar t198 = t3*(k[67]*t15 + t197);
+    const Scalar t199 = qdot[6]*t194 + qdot[7]*t198 + t191;
+    const Scalar t200 = qdot[5]*t189 + t199;
+    const Scalar t201 = t166;
+    const Scalar t202 = k[107] + t201;
+    const Scalar t203 = t170*t202;
+    const Scalar t204 = t116 + t178;
+    const Scalar t205 = t192 + t204;
+    const Scalar t206 = qdot[7]*t8;
+    const Scalar t207 = qdot[3]*t8;
+    const Scalar t208 = qdot[4] + qdot[5];
+    const Scalar t209 = qdot[6] + t208;
+    const Scalar t210 = t169*t207 + t190*t209 + t202*t206;
+    const Scalar t211 = k[92]*t15 + t113*t13;
+    const Scalar t212 = t197*t3;
+    const Scalar t213 = qdot[6]*t193 + qdot[7]*t212 + t191;
+    const Scalar t214 = k[93]*t7 + t114*t2;
+    const Scalar t215 = t179;
+    const Scalar t216 = t191 + t206*t215*t3;
+    const Scalar t217 = qdot[5]*t214 + t216;
+    const Scalar t218 = t215*t8;
+    const Scalar t219 = k[112]*t142 + t167;
+    const Scalar t220 = t147*t18;
+    const Scalar t221 = t116*t17 + t172*t86 + t18*(k[104]*t86 + t154) + t220*(k[102] + t150) + t70*t96;
+    const Scalar t222 = t14*t177 + t221;
+    const Scalar t223 = t176*t6 + t222;
+    const Scalar t224 = k[58]*t7 + t100;
+    const Scalar t225 = k[112] + t201;
+    const Scalar t226 = t115*t8;
+    const Scalar t227 = t170*t225 + t226*t75;
+    const Scalar t228 = t224*t74 + t227;
+    const Scalar t229 = t225*t8;
+    const Scalar t230 = t142*t77 + t157 + t166*t17;
+    const Scalar t231 = t230*t8;
+    const Scalar t232 = t142*t159 + t164 + t17*t77;
+    const Scalar t233 = t77*t86;
+    const Scalar t234 = k[107] + t159;
+    const Scalar t235 = t206*t234 + t207*t230 + t209*t233;
+    const Scalar t236 = t234*t8;
+    const Scalar t237 = k[18] + t40 + t42;
+    const Scalar t238 = t73 + t74;
+    const Scalar t239 = t238 + t75;
+    const Scalar t240 = k[66] + t77;
     Cbar(0, 0) = Scalar(0.0);
     Cbar(0, 1) = Scalar(0.0);
     Cbar(0, 2) = Scalar(0.0);
-    Cbar(0, 3) = qdot[3]*(k[18]*t0 + k[19]*t28 + k[87]*t6 + t0*t21 + t0*t23 + t0*t24 + t0*t25 + t0*t26 + t0*t27 + t22)
-        + qdot[4]*t20 + qdot[5]*t17 + qdot[6]*t13 + qdot[7]*t9;
-    Cbar(0, 4) = qdot[3]*t20 + t32*t33 + t40;
-    Cbar(0, 5) = qdot[3]*t17 + t31*t33 + t40;
-    Cbar(0, 6) = qdot[3]*t13 + t30*t33 + t30*t34 + t39;
-    Cbar(0, 7) = qdot[3]*t9 + qdot[4]*t41 + qdot[5]*t41 + qdot[6]*t41 + t36*(t28 + t8);
+    Cbar(0, 3) = qdot[3]*(k[19]*t35 + k[87]*t0 + t28 + t5*(t237 + t37)) + qdot[4]*t27 + qdot[5]*t26
+        + qdot[6]*t24 + qdot[7]*t21;
+    Cbar(0, 4) = qdot[3]*t27 + t43*t44 + t51;
+    Cbar(0, 5) = qdot[3]*t26 + t41*t44 + t51;
+    Cbar(0, 6) = qdot[3]*t24 + t39*(t44 + t45) + t50;
+    Cbar(0, 7) = qdot[3]*t21 + t209*t52 + t47*(t20 + t35);
     Cbar(0, 8) = Scalar(0.0);
     Cbar(1, 0) = Scalar(0.0);
     Cbar(1, 1) = Scalar(0.0);
     Cbar(1, 2) = Scalar(0.0);
-    Cbar(1, 3) = qdot[3]*(k[13]*t0 + k[14]*t37 + k[18]*t6 + t21*t6 + t23*t6 + t24*t6 + t25*t6 + t26*t6 + t27*t6 + t29*t6)
-        + qdot[7]*t44 + t0*t47 + t0*t49 + t0*t51;
-    Cbar(1, 4) = t32*t53 + t50*t52 + t57;
-    Cbar(1, 5) = t31*t53 + t48*t52 + t57;
-    Cbar(1, 6) = t30*t53 + t30*t54 + t46*t52 + t56;
-    Cbar(1, 7) = qdot[3]*t44 + qdot[4]*t55 + qdot[5]*t55 + qdot[6]*t55 + t36*(-t37 + t58*t6);
+    Cbar(1, 3) = qdot[3]*(k[13]*t5 + k[14]*t48 + t0*(t237 + t38)) + qdot[7]*t55 + t5*(t58 + t60 + t62);
+    Cbar(1, 4) = t43*t63 + t61*t64 + t68;
+    Cbar(1, 5) = t41*t63 + t59*t64 + t68;
+    Cbar(1, 6) = t39*(t63 + t65) + t57*t64 + t67;
+    Cbar(1, 7) = qdot[3]*t55 + t209*t66 + t47*(t0*t69 - t48);
     Cbar(1, 8) = Scalar(0.0);
     Cbar(2, 0) = Scalar(0.0);
     Cbar(2, 1) = Scalar(0.0);
     Cbar(2, 2) = Scalar(0.0);
     Cbar(2, 3) = Scalar(0.0);
-    Cbar(2, 4) = t51 + t61;
-    Cbar(2, 5) = qdot[4]*t48 + t61;
-    Cbar(2, 6) = qdot[4]*t46 + qdot[5]*t46 + t60;
-    Cbar(2, 7) = qdot[7]*t45 + t43*t62 + t43*t63 + t43*t64;
+    Cbar(2, 4) = t62 + t72;
+    Cbar(2, 5) = qdot[4]*t59 + t72;
+    Cbar(2, 6) = t208*t57 + t71;
+    Cbar(2, 7) = qdot[7]*t56 + t239*t54;
     Cbar(2, 8) = Scalar(0.0);
     Cbar(3, 0) = Scalar(0.0);
     Cbar(3, 1) = Scalar(0.0);
     Cbar(3, 2) = Scalar(0.0);
-    Cbar(3, 3) = qdot[4]*t120 + qdot[5]*t111 + qdot[6]*t102 + qdot[7]*t90 + qdot[8]*t79;
-    Cbar(3, 4) = qdot[3]*t120 + qdot[4]*(k[101]*t19 + k[63]*t18 + k[67]*t121 + t129) + t143;
-    Cbar(3, 5) = qdot[3]*t111 + qdot[4]*t129 + t143;
-    Cbar(3, 6) = qdot[3]*t102 + qdot[4]*t128 + qdot[5]*t128 + t142;
-    Cbar(3, 7) = qdot[3]*t90 + qdot[4]*t137 + qdot[5]*t137 + qdot[6]*t137
-        + qdot[7]*(k[57]*t121 + k[58]*t122 + k[66]*t124 + k[84]*t123 + t124*t68 + t126)
-        + qdot[8]*t147;
-    Cbar(3, 8) = qdot[3]*t79 + qdot[4]*t141 + qdot[5]*t141 + qdot[6]*t141 + qdot[7]*t147;
+    Cbar(3, 3) = qdot[4]*t137 + qdot[5]*t128 + qdot[6]*t119 + qdot[7]*t101 + qdot[8]*t88;
+    Cbar(3, 4) = qdot[3]*t137 + qdot[4]*(k[101]*t1 + k[63]*t6 + k[67]*t138 + t146) + t163;
+    Cbar(3, 5) = qdot[3]*t128 + qdot[4]*t146 + t163;
+    Cbar(3, 6) = qdot[3]*t119 + t145*t208 + t162;
+    Cbar(3, 7) = qdot[3]*t101 + qdot[7]*(k[57]*t138 + k[58]*t139 + k[84]*t142 + t141 + t143*t240)
+        + qdot[8]*t168 + t156*t209;
+    Cbar(3, 8) = qdot[3]*t88 + qdot[7]*t168 + t161*t209;
     Cbar(4, 0) = Scalar(0.0);
     Cbar(4, 1) = Scalar(0.0);
     Cbar(4, 2) = Scalar(0.0);
-    Cbar(4, 3) = qdot[3]*(k[108]*t114 + k[109]*t115 + k[30]*t118 + k[67]*t119 + k[75]*t117 + k[79]*t116 + k[97]*t113 + k[98]*t112 + t159)
-        + qdot[7]*t154 + t150;
-    Cbar(4, 4) = t181;
-    Cbar(4, 5) = qdot[4]*t171 + t181;
-    Cbar(4, 6) = qdot[4]*t176 + qdot[5]*t176 + t180;
-    Cbar(4, 7) = qdot[3]*t154 + qdot[4]*t179 + qdot[5]*t179 + qdot[6]*t179 + qdot[7]*(t169 + t186) + t184;
-    Cbar(4, 8) = t189;
+    Cbar(4, 3) = qdot[3]*(k[108]*t132 + k[109]*t134 + k[30]*t131 + k[67]*t136 + k[75]*t135 + k[79]*t133 + k[97]*t130 + k[98]*t129 + t181)
+        + qdot[7]*t175 + t171;
+    Cbar(4, 4) = t200;
+    Cbar(4, 5) = qdot[4]*t189 + t200;
+    Cbar(4, 6) = t194*t208 + t199;
+    Cbar(4, 7) = qdot[3]*t175 + qdot[7]*(t186 + t205) + t198*t209 + t203;
+    Cbar(4, 8) = t210;
     Cbar(5, 0) = Scalar(0.0);
     Cbar(5, 1) = Scalar(0.0);
     Cbar(5, 2) = Scalar(0.0);
-    Cbar(5, 3) = qdot[3]*t159 + qdot[7]*t153 + t150;
-    Cbar(5, 4) = qdot[4]*(k[108]*t166 + k[76]*t163 + k[78]*t167 + k[78]*t168 + t190) + t192;
-    Cbar(5, 5) = t192;
-    Cbar(5, 6) = qdot[4]*t175 + qdot[5]*t175 + t192;
-    Cbar(5, 7) = qdot[3]*t153 + qdot[4]*t191 + qdot[5]*t191 + qdot[6]*t191 + qdot[7]*t186 + t184;
-    Cbar(5, 8) = t189;
+    Cbar(5, 3) = qdot[3]*t181 + qdot[7]*t174 + t171;
+    Cbar(5, 4) = qdot[4]*(k[108]*t184 + k[76]*t183 + k[78]*t188 + t211) + t213;
+    Cbar(5, 5) = t213;
+    Cbar(5, 6) = t193*t208 + t213;
+    Cbar(5, 7) = qdot[3]*t174 + qdot[7]*t205 + t203 + t209*t212;
+    Cbar(5, 8) = t210;
     Cbar(6, 0) = Scalar(0.0);
     Cbar(6, 1) = Scalar(0.0);
     Cbar(6, 2) = Scalar(0.0);
-    Cbar(6, 3) = qdot[3]*t158 + qdot[7]*t152 + t150;
-    Cbar(6, 4) = qdot[4]*(t190 + t193) + t196;
-    Cbar(6, 5) = qdot[4]*t193 + t196;
-    Cbar(6, 6) = t195;
-    Cbar(6, 7) = qdot[3]*t152 + qdot[7]*t185 + t184 + t197*t62 + t197*t63 + t197*t64;
-    Cbar(6, 8) = t189;
+    Cbar(6, 3) = qdot[3]*t180 + qdot[7]*t173 + t171;
+    Cbar(6, 4) = qdot[4]*(t211 + t214) + t217;
+    Cbar(6, 5) = qdot[4]*t214 + t217;
+    Cbar(6, 6) = t216;
+    Cbar(6, 7) = qdot[3]*t173 + qdot[7]*t204 + t203 + t218*t239;
+    Cbar(6, 8) = t210;
     Cbar(7, 0) = Scalar(0.0);
     Cbar(7, 1) = Scalar(0.0);
     Cbar(7, 2) = Scalar(0.0);
-    Cbar(7, 3) = qdot[3]*(k[57]*t81 + k[58]*t85 + k[66]*t86 + k[84]*t76 + t125 + t127*t83 + t177*t83 + t68*t86)
-        + qdot[4]*t202 + qdot[5]*t201 + qdot[6]*t200 + qdot[8]*t198;
-    Cbar(7, 4) = qdot[3]*t202 + t207 + t62*(k[57]*t164 + t203);
-    Cbar(7, 5) = qdot[3]*t201 + t203*t62 + t207;
-    Cbar(7, 6) = qdot[3]*t200 + t205*t62 + t205*t63 + t206;
-    Cbar(7, 7) = qdot[8]*t68;
-    Cbar(7, 8) = qdot[3]*t198 + qdot[4]*t208 + qdot[5]*t208 + qdot[6]*t208 + qdot[7]*t68;
+    Cbar(7, 3) = qdot[3]*(k[57]*t90 + k[58]*t92 + k[84]*t82 + t140 + t196*t95 + t240*t93) + qdot[4]*t223
+        + qdot[5]*t222 + qdot[6]*t221 + qdot[8]*t219;
+    Cbar(7, 4) = qdot[3]*t223 + t228 + t73*(k[57]*t15 + t224);
+    Cbar(7, 5) = qdot[3]*t222 + t224*t73 + t228;
+    Cbar(7, 6) = qdot[3]*t221 + t226*t238 + t227;
+    Cbar(7, 7) = qdot[8]*t77;
+    Cbar(7, 8) = qdot[3]*t219 + qdot[7]*t77 + t209*t229;
     Cbar(8, 0) = Scalar(0.0);
     Cbar(8, 1) = Scalar(0.0);
     Cbar(8, 2) = Scalar(0.0);
-    Cbar(8, 3) = qdot[3]*(k[31]*t78 + k[36]*t70 + t72*t89 + t76*t87 + t89) + qdot[4]*t210 + qdot[5]*t210
-        + qdot[6]*t210 + qdot[7]*t211;
-    Cbar(8, 4) = t214;
-    Cbar(8, 5) = t214;
-    Cbar(8, 6) = t214;
-    Cbar(8, 7) = qdot[3]*t211 + qdot[4]*t215 + qdot[5]*t215 + qdot[6]*t215 + qdot[7]*t89;
+    Cbar(8, 3) = qdot[3]*(k[31]*t83 + k[36]*t79 + t82*t97 + t87*t96 + t96) + qdot[7]*t232 + t209*t231;
+    Cbar(8, 4) = t235;
+    Cbar(8, 5) = t235;
+    Cbar(8, 6) = t235;
+    Cbar(8, 7) = qdot[3]*t232 + qdot[7]*t96 + t209*t236;
     Cbar(8, 8) = Scalar(0.0);
 }
 
-// Cbar(q, q_dot) q_dot (paper eq. 31); 919 operations (366 add, 537 mul, 8 sin, 8 cos).
+// Cbar(q, q_dot) q_dot (paper eq. 31); 786 operations (319 add, 451 mul, 8 sin, 8 cos).
 template <typename Scalar>
 void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
     Vector<Scalar>& Cbar_qdot) {
@@ -1500,274 +1534,290 @@ void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = qdot[4]*qdot[7];
-    const Scalar t1 = q[4] + q[5];
-    const Scalar t2 = q[6] + t1;
-    const Scalar t3 = cos(t2);
-    const Scalar t4 = sin(q[7]);
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[6]);
+    const Scalar t3 = sin(q[7]);
+    const Scalar t4 = sin(q[8]);
     const Scalar t5 = cos(q[3]);
-    const Scalar t6 = t4*t5;
-    const Scalar t7 = k[114]*t6;
-    const Scalar t8 = t3*t7;
-    const Scalar t9 = qdot[5]*qdot[7];
-    const Scalar t10 = qdot[6]*qdot[7];
-    const Scalar t11 = cos(q[7]);
-    const Scalar t12 = t11*t5;
-    const Scalar t13 = sin(t2);
-    const Scalar t14 = sin(q[3]);
-    const Scalar t15 = t14*t4;
-    const Scalar t16 = qdot[3]*qdot[7];
-    const Scalar t17 = t12*t13;
-    const Scalar t18 = (qdot[7]*qdot[7]);
-    const Scalar t19 = k[19]*t18;
-    const Scalar t20 = (qdot[6]*qdot[6]);
-    const Scalar t21 = k[15]*t3;
-    const Scalar t22 = k[22]*t13;
-    const Scalar t23 = k[19]*t11;
-    const Scalar t24 = t13*t23;
-    const Scalar t25 = t21 + t22 + t24;
-    const Scalar t26 = t20*t25;
-    const Scalar t27 = k[22]*t3 + k[27]*t13 + t23*t3;
-    const Scalar t28 = qdot[3]*qdot[6];
-    const Scalar t29 = Scalar(2.0)*t14;
-    const Scalar t30 = Scalar(2.0)*t5;
-    const Scalar t31 = qdot[6]*t25;
-    const Scalar t32 = t30*t31;
-    const Scalar t33 = (qdot[5]*qdot[5]);
-    const Scalar t34 = sin(t1);
-    const Scalar t35 = k[16]*t34;
-    const Scalar t36 = cos(t1);
-    const Scalar t37 = k[21]*t36;
-    const Scalar t38 = t25 + t35 + t37;
-    const Scalar t39 = t33*t38;
-    const Scalar t40 = k[16]*t36 + k[29]*t34 + t27;
-    const Scalar t41 = qdot[3]*qdot[5];
-    const Scalar t42 = qdot[4]*qdot[5];
-    const Scalar t43 = t38*t42;
-    const Scalar t44 = (qdot[4]*qdot[4]);
-    const Scalar t45 = sin(q[4]);
-    const Scalar t46 = k[17]*t45;
-    const Scalar t47 = cos(q[4]);
-    const Scalar t48 = k[20]*t47;
-    const Scalar t49 = t44*(t38 + t46 + t48);
-    const Scalar t50 = qdot[3]*qdot[4];
-    const Scalar t51 = (qdot[3]*qdot[3]);
-    const Scalar t52 = k[114]*t15*t3;
-    const Scalar t53 = t11*t14;
-    const Scalar t54 = t11*t3;
-    const Scalar t55 = k[14]*t54;
-    const Scalar t56 = k[15]*t13 + k[25]*t3 + t55;
-    const Scalar t57 = t29*t31;
-    const Scalar t58 = k[21]*t34 + k[23]*t36 + t56;
-    const Scalar t59 = k[20]*t45 + k[24]*t47 + t58;
-    const Scalar t60 = t13*t4;
-    const Scalar t61 = k[114]*t60;
-    const Scalar t62 = qdot[7]*t61;
-    const Scalar t63 = k[113]*t54 + k[115]*t13 + k[118]*t3;
-    const Scalar t64 = qdot[6]*t63;
-    const Scalar t65 = qdot[4]*qdot[8];
-    const Scalar t66 = k[107]*t13;
-    const Scalar t67 = sin(q[8]);
-    const Scalar t68 = (t67*t67);
-    const Scalar t69 = k[103]*t68;
-    const Scalar t70 = cos(q[8]);
-    const Scalar t71 = (t70*t70);
-    const Scalar t72 = k[105]*t71;
-    const Scalar t73 = t3*t4;
-    const Scalar t74 = t67*t70;
-    const Scalar t75 = k[31]*t74;
-    const Scalar t76 = t13*t69 + t13*t72 + t73*t75;
-    const Scalar t77 = Scalar(2.0)*t11;
-    const Scalar t78 = t77*(t66 + t76);
-    const Scalar t79 = qdot[8]*t78;
-    const Scalar t80 = k[85]*t73;
-    const Scalar t81 = t68*t73;
-    const Scalar t82 = k[31]*t81;
-    const Scalar t83 = k[50]*t74;
-    const Scalar t84 = t13*t83;
-    const Scalar t85 = k[64]*t71;
-    const Scalar t86 = t73*t85;
-    const Scalar t87 = t82 + t84 + t86;
-    const Scalar t88 = qdot[7]*qdot[8];
-    const Scalar t89 = Scalar(2.0)*t0;
-    const Scalar t90 = (t11*t11);
-    const Scalar t91 = k[103]*t71;
-    const Scalar t92 = (t4*t4);
-    const Scalar t93 = t3*(k[102]*t90 + k[104]*t92 + k[106] + k[69]*t4 + t72*t92 + t90*t91 + t91);
-    const Scalar t94 = Scalar(2.0)*qdot[7];
-    const Scalar t95 = t93*t94;
-    const Scalar t96 = t4*t45;
-    const Scalar t97 = k[57]*t96;
-    const Scalar t98 = t34*t4;
-    const Scalar t99 = k[58]*t98;
-    const Scalar t100 = k[66]*t54;
-    const Scalar t101 = k[69]*t11;
-    const Scalar t102 = t101*t13;
-    const Scalar t103 = k[84]*t73;
-    const Scalar t104 = k[64]*t74;
-    const Scalar t105 = t104*t54;
-    const Scalar t106 = k[36]*t74;
-    const Scalar t107 = (t3*t3);
-    const Scalar t108 = t106*t107;
-    const Scalar t109 = k[50]*t71;
-    const Scalar t110 = qdot[3]*qdot[8];
-    const Scalar t111 = k[122]*t73;
-    const Scalar t112 = t11*t13;
-    const Scalar t113 = k[45]*t54;
-    const Scalar t114 = t112*t4;
-    const Scalar t115 = k[131]*t13 + k[134]*t3 + k[135]*t112 + k[136]*t114 + t109*t114 + t111 + t113 + t54*t83;
-    const Scalar t116 = qdot[6]*t115;
-    const Scalar t117 = k[35]*t11;
-    const Scalar t118 = k[31]*t71;
-    const Scalar t119 = k[54]*t3 + k[60]*t73 + k[61]*t54 + k[99]*t13 + t102 + t114*t118 + t117*t60 + t54*t75;
-    const Scalar t120 = k[130]*t98;
-    const Scalar t121 = k[100]*t34 + k[52]*t36 + k[68]*t98 + t119;
-    const Scalar t122 = t107*t11;
-    const Scalar t123 = t122*t4;
-    const Scalar t124 = k[36]*t71;
-    const Scalar t125 = (t13*t13);
-    const Scalar t126 = t3*t45;
-    const Scalar t127 = t13*t45;
-    const Scalar t128 = k[121]*t4;
-    const Scalar t129 = k[122]*t11;
-    const Scalar t130 = t107*t4;
-    const Scalar t131 = t3*t34;
-    const Scalar t132 = t13*t34;
-    const Scalar t133 = t45*t54;
-    const Scalar t134 = t13*t3;
-    const Scalar t135 = t34*t54;
-    const Scalar t136 = t134*t90;
-    const Scalar t137 = t134*t71;
-    const Scalar t138 = k[120]*t125 + k[125]*t134 + k[127]*t136 + k[128]*t137 + k[38]*t107 + k[42]*t133 + k[43]*t135
-        + k[44]*t122 + k[45]*t130 + k[48]*t126 + k[49]*t131 + k[71]*t127 + k[72]*t132 + t106*t125*t4
-        + t124*t136 + t125*t128 + t125*t129 + t130*t83;
-    const Scalar t139 = (t34*t34);
-    const Scalar t140 = (t36*t36);
-    const Scalar t141 = t34*t36;
-    const Scalar t142 = t3*t36;
-    const Scalar t143 = t36*t45;
-    const Scalar t144 = t13*t36;
-    const Scalar t145 = t34*t45;
-    const Scalar t146 = t11*t144;
-    const Scalar t147 = k[119]*t139 + k[123]*t141 + k[37]*t140 + k[40]*t142 + k[41]*t143 + k[43]*t146 + k[49]*t144
-        + k[73]*t145 + t138;
-    const Scalar t148 = (t45*t45);
-    const Scalar t149 = (t47*t47);
-    const Scalar t150 = t45*t47;
-    const Scalar t151 = t3*t47;
-    const Scalar t152 = t34*t47;
-    const Scalar t153 = t36*t47;
-    const Scalar t154 = t13*t47;
-    const Scalar t155 = t11*t154;
-    const Scalar t156 = k[61]*t4;
-    const Scalar t157 = k[84]*t11;
-    const Scalar t158 = t4*t75;
-    const Scalar t159 = k[109]*t126 + k[110]*t131 + k[33]*t134 + k[35]*t136 + k[36]*t137 + k[60]*t122 + k[66]*t130
-        + k[67]*t133 + k[68]*t135 + k[89]*t125 + k[91]*t107 + k[92]*t127 + k[93]*t132 + t104*t130
-        + t118*t136 + t125*t156 + t125*t157 + t125*t158;
-    const Scalar t160 = k[108]*t143 + k[110]*t144 + k[32]*t141 + k[68]*t146 + k[78]*t145 + k[81]*t142 + k[88]*t139
-        + k[90]*t140 + t159;
-    const Scalar t161 = q[5] + q[6];
-    const Scalar t162 = sin(t161);
-    const Scalar t163 = cos(q[6]);
-    const Scalar t164 = t162*t163;
-    const Scalar t165 = cos(t161);
-    const Scalar t166 = sin(q[6]);
-    const Scalar t167 = t165*t166;
-    const Scalar t168 = t163*t165;
-    const Scalar t169 = t162*t166;
-    const Scalar t170 = t11*t162;
-    const Scalar t171 = k[67]*t170;
-    const Scalar t172 = k[109]*t162 + k[75]*t165 + t171;
-    const Scalar t173 = t11*t166;
-    const Scalar t174 = k[68]*t173;
-    const Scalar t175 = k[110]*t166 + k[81]*t163 + t174;
-    const Scalar t176 = t156 + t157 + t158;
-    const Scalar t177 = t174 + t176;
-    const Scalar t178 = t11*t47;
-    const Scalar t179 = t11*t36;
-    const Scalar t180 = t118*t3;
-    const Scalar t181 = k[35]*t3;
-    const Scalar t182 = k[62]*t3;
-    const Scalar t183 = t3*t85;
-    const Scalar t184 = k[86]*t3 + t106*t60 + t128*t13 + t129*t13 + t180*t92 + t180 + t181*t92 + t182*t90 + t183*t90;
-    const Scalar t185 = k[43]*t179 + t184;
-    const Scalar t186 = k[129]*t170 + k[138]*t162 + k[71]*t165;
-    const Scalar t187 = k[130]*t173 + k[139]*t166 + k[72]*t163;
-    const Scalar t188 = qdot[6]*(t186 + t187);
-    const Scalar t189 = k[68]*t163 + t11*t118 + t117;
-    const Scalar t190 = t4*(k[67]*t165 + t189);
-    const Scalar t191 = t190*t94;
-    const Scalar t192 = k[105]*t68;
-    const Scalar t193 = t192 + t91;
-    const Scalar t194 = t83*t90;
-    const Scalar t195 = qdot[8]*t194;
-    const Scalar t196 = qdot[5]*t195 + qdot[6]*t195 + t110*t77*(k[112]*t13 + t76) + t194*t65
-        + t77*t88*(k[107] + t193);
-    const Scalar t197 = k[57]*t170 + k[77]*t162 + k[92]*t165;
-    const Scalar t198 = qdot[6]*t187;
-    const Scalar t199 = t189*t4;
-    const Scalar t200 = t199*t94;
-    const Scalar t201 = k[58]*t173 + k[82]*t166 + k[93]*t163;
-    const Scalar t202 = t11*t4;
-    const Scalar t203 = t202*(k[35] + t118);
-    const Scalar t204 = t203*t94;
-    const Scalar t205 = t202*(k[62] + t85);
-    const Scalar t206 = qdot[4]*qdot[6];
-    const Scalar t207 = Scalar(2.0)*t205;
-    const Scalar t208 = qdot[5]*qdot[6];
-    const Scalar t209 = t77*(k[112] + t193);
-    const Scalar t210 = qdot[8]*t209;
-    const Scalar t211 = k[58]*t163 + k[62]*t11 + t11*t85;
-    const Scalar t212 = t211*t4;
-    const Scalar t213 = k[44]*t112 + k[45]*t60 + k[65]*t3 + t180*t90 + t181*t90 + t182*t92 + t183*t92 + t183
-        + t60*t83;
-    const Scalar t214 = k[130]*t179 + t213;
-    const Scalar t215 = t106*t90;
-    const Scalar t216 = t104*t90;
-    const Scalar t217 = k[107] + t69 + t72;
-    const Scalar t218 = t217*t77;
-    const Scalar t219 = t77*(t104*t73 + t13*t192 + t13*t91 + t66);
-    Cbar_qdot(0, 0) = k[113]*t16*(t12 + t13*t15) + qdot[4]*t32 + qdot[5]*t32 + t0*t8 + t10*t8 + t19*(t15 + t17)
-        + t26*t5 + t27*t28*t29 + t29*t40*t41 + t29*t50*(k[17]*t47 + k[28]*t45 + t40) + t30*t43
-        + t39*t5 + t49*t5
-        + t51*(k[18]*t5 + k[19]*t15 + k[19]*t17 + k[87]*t14 + t21*t5 + t22*t5 + t35*t5 + t37*t5 + t46*t5 + t48*t5)
-        + t8*t9;
-    Cbar_qdot(1, 0) = qdot[4]*t57 + qdot[5]*t57 + t0*t52 + t10*t52 + t14*t26 + t14*t39 + t14*t49
-        + t16*(k[113]*t53 + t13*t7) + t19*(t13*t53 - t6) + t28*t30*t56 + t29*t43 + t30*t41*t58
-        + t30*t50*t59
-        + t51*(k[13]*t5 + k[14]*t6 + k[18]*t14 + t14*t21 + t14*t22 + t14*t24 + t14*t35 + t14*t37 + t14*t46 + t14*t48)
-        + t52*t9;
-    Cbar_qdot(2, 0) = qdot[4]*t64 + qdot[5]*t62 + qdot[5]*t64 + qdot[6]*t62 + t0*t61 + t18*t55 + t20*t56 + t33*t58
-        + t42*(k[116]*t36 + k[117]*t34 + t63) + t44*t59;
-    Cbar_qdot(3, 0) = qdot[4]*t116 + qdot[5]*t116 + qdot[5]*t79 + qdot[5]*t95 + qdot[6]*t79 + qdot[6]*t95
-        + t110*(k[128]*t107*t74 + k[36]*t13*t81 + t106 + t108*t90 + t109*t13*t73) + t119*t20
-        + t121*t33 + t138*t28 + t147*t41
-        + t16*(k[127]*t123 + k[129]*t13*t96 + k[34]*t11 + t111*t13 + t113*t13 + t120*t13 + t123*t124 + t54*t84)
-        + t18*(t100 + t102 + t103 + t105 + t97 + t99) + t42*(k[132]*t34 + k[133]*t36 + t115 + t120)
-        + t44*(k[101]*t45 + k[63]*t47 + k[67]*t96 + t121)
-        + t50*(k[124]*t150 + k[126]*t148 + k[39]*t151 + k[41]*t152 + k[42]*t155 + k[46]*t149 + k[47]*t153 + k[48]*t154 + t147)
-        + t65*t78 + t88*(t80 + t87) + t89*t93;
-    Cbar_qdot(4, 0) = qdot[4]*t188 + qdot[5]*t188 + qdot[5]*t191 + qdot[6]*t191 + t16*(k[42]*t178 + t185)
-        + t18*(t171 + t177) + t190*t89 + t196 + t20*(t172 + t175)
-        + t33*(k[108]*t164 + k[76]*t167 + k[79]*t168 + k[79]*t169 + t172)
-        + t42*(k[137]*t164 + k[41]*t167 + k[73]*t168 + k[73]*t169 + t186)
-        + t51*(k[108]*t152 + k[109]*t154 + k[30]*t150 + k[67]*t155 + k[75]*t151 + k[79]*t153 + k[97]*t148 + k[98]*t149 + t160);
-    Cbar_qdot(5, 0) = qdot[4]*t198 + qdot[5]*t198 + qdot[5]*t200 + qdot[6]*t200 + t16*t185 + t160*t51 + t175*t20
-        + t177*t18 + t196 + t199*t89
-        + t44*(k[108]*t167 + k[76]*t164 + k[78]*t168 + k[78]*t169 + t197);
-    Cbar_qdot(6, 0) = qdot[5]*t204 + qdot[6]*t204 + t159*t51 + t16*t184 + t176*t18 + t196 + t201*t33 + t203*t89
-        + t42*(k[40]*t163 + k[43]*t173 + k[49]*t166) + t44*(t197 + t201);
-    Cbar_qdot(7, 0) = qdot[5]*t210 + qdot[6]*t210 + t106*t88 + t110*(k[70]*t73 + t87) + t20*t205 + t206*t207
-        + t207*t208 + t209*t65 + t212*t33 + Scalar(2.0)*t212*t42 + t213*t28 + t214*t41
-        + t4*t44*(k[57]*t165 + t211) + t50*(k[129]*t178 + t214)
-        + t51*(t100*t13 + t101 + t103*t13 + t105*t13 + t117*t130 + t118*t123 + t13*t97 + t13*t99);
-    Cbar_qdot(8, 0) = t10*t218 + t11*t217*t89 + t16*(k[64]*t81 + t106*t13 + t118*t73 + t80) + t18*t75 + t20*t216
-        + t206*t215 + t208*t215 + t215*t42 + t216*t33 + t216*t44 + t218*t9 + t219*t28 + t219*t41
-        + t219*t50 + t51*(t107*t75*t90 + t108 + t13*t82 + t13*t86 + t75);
+    const Scalar t6 = cos(q[4]);
+    const Scalar t7 = cos(q[6]);
+    const Scalar t8 = cos(q[7]);
+    const Scalar t9 = cos(q[8]);
+    const Scalar t10 = q[4] + q[5];
+    const Scalar t11 = sin(t10);
+    const Scalar t12 = q[5] + q[6];
+    const Scalar t13 = sin(t12);
+    const Scalar t14 = cos(t10);
+    const Scalar t15 = cos(t12);
+    const Scalar t16 = q[6] + t10;
+    const Scalar t17 = sin(t16);
+    const Scalar t18 = cos(t16);
+    const Scalar t19 = qdot[4]*qdot[7];
+    const Scalar t20 = t3*t5;
+    const Scalar t21 = k[114]*t20;
+    const Scalar t22 = t18*t21;
+    const Scalar t23 = qdot[7]*t22;
+    const Scalar t24 = t5*t8;
+    const Scalar t25 = t0*t3;
+    const Scalar t26 = qdot[3]*qdot[7];
+    const Scalar t27 = t17*t24;
+    const Scalar t28 = (qdot[7]*qdot[7]);
+    const Scalar t29 = k[19]*t28;
+    const Scalar t30 = (qdot[6]*qdot[6]);
+    const Scalar t31 = k[22]*t17;
+    const Scalar t32 = k[15]*t18;
+    const Scalar t33 = k[19]*t8;
+    const Scalar t34 = t17*t33;
+    const Scalar t35 = t31 + t32;
+    const Scalar t36 = t34 + t35;
+    const Scalar t37 = t36;
+    const Scalar t38 = t30*t37;
+    const Scalar t39 = k[27]*t17 + t18*(k[22] + t33);
+    const Scalar t40 = qdot[3]*qdot[6];
+    const Scalar t41 = Scalar(2.0)*t0;
+    const Scalar t42 = Scalar(2.0)*t5;
+    const Scalar t43 = qdot[6]*t37;
+    const Scalar t44 = t42*t43;
+    const Scalar t45 = (qdot[5]*qdot[5]);
+    const Scalar t46 = k[16]*t11;
+    const Scalar t47 = k[21]*t14;
+    const Scalar t48 = t46 + t47;
+    const Scalar t49 = t37 + t48;
+    const Scalar t50 = t45*t49;
+    const Scalar t51 = k[16]*t14 + k[29]*t11 + t39;
+    const Scalar t52 = qdot[3]*qdot[5];
+    const Scalar t53 = qdot[4]*qdot[5];
+    const Scalar t54 = t49*t53;
+    const Scalar t55 = (qdot[4]*qdot[4]);
+    const Scalar t56 = k[17]*t1;
+    const Scalar t57 = k[20]*t6;
+    const Scalar t58 = t56 + t57;
+    const Scalar t59 = t55*(t49 + t58);
+    const Scalar t60 = qdot[3]*qdot[4];
+    const Scalar t61 = (qdot[3]*qdot[3]);
+    const Scalar t62 = k[114]*t18*t25;
+    const Scalar t63 = qdot[7]*t62;
+    const Scalar t64 = t0*t8;
+    const Scalar t65 = t41*t43;
+    const Scalar t66 = t18*t8;
+    const Scalar t67 = k[14]*t66;
+    const Scalar t68 = k[15]*t17 + k[25]*t18 + t67;
+    const Scalar t69 = k[21]*t11 + k[23]*t14 + t68;
+    const Scalar t70 = k[20]*t1 + k[24]*t6 + t69;
+    const Scalar t71 = t17*t3;
+    const Scalar t72 = k[114]*t71;
+    const Scalar t73 = qdot[7]*t72;
+    const Scalar t74 = k[113]*t66 + k[115]*t17 + k[118]*t18;
+    const Scalar t75 = qdot[6]*t74;
+    const Scalar t76 = t18*t3;
+    const Scalar t77 = k[85]*t76;
+    const Scalar t78 = t4*t9;
+    const Scalar t79 = k[50]*t78;
+    const Scalar t80 = t17*t79;
+    const Scalar t81 = (t4*t4);
+    const Scalar t82 = t76*t81;
+    const Scalar t83 = k[31]*t82;
+    const Scalar t84 = (t9*t9);
+    const Scalar t85 = k[64]*t84;
+    const Scalar t86 = t76*t85;
+    const Scalar t87 = t83 + t86;
+    const Scalar t88 = t80 + t87;
+    const Scalar t89 = qdot[7]*qdot[8];
+    const Scalar t90 = k[107]*t17;
+    const Scalar t91 = k[103]*t81;
+    const Scalar t92 = k[105]*t84;
+    const Scalar t93 = k[31]*t78;
+    const Scalar t94 = t91 + t92;
+    const Scalar t95 = t17*t94 + t76*t93;
+    const Scalar t96 = t90 + t95;
+    const Scalar t97 = Scalar(2.0)*t8;
+    const Scalar t98 = qdot[4]*qdot[8];
+    const Scalar t99 = t97*t98;
+    const Scalar t100 = Scalar(2.0)*qdot[5];
+    const Scalar t101 = qdot[8]*t8;
+    const Scalar t102 = t101*t96;
+    const Scalar t103 = Scalar(2.0)*qdot[6];
+    const Scalar t104 = t1*t3;
+    const Scalar t105 = k[57]*t104;
+    const Scalar t106 = t11*t3;
+    const Scalar t107 = k[58]*t106;
+    const Scalar t108 = k[69]*t8;
+    const Scalar t109 = t108*t17;
+    const Scalar t110 = k[84]*t76;
+    const Scalar t111 = k[66]*t66;
+    const Scalar t112 = k[64]*t78;
+    const Scalar t113 = t112*t66;
+    const Scalar t114 = k[36]*t78;
+    const Scalar t115 = (t18*t18);
+    const Scalar t116 = k[50]*t84;
+    const Scalar t117 = (t8*t8);
+    const Scalar t118 = t114*t115;
+    const Scalar t119 = qdot[3]*qdot[8];
+    const Scalar t120 = t17*t8;
+    const Scalar t121 = k[122]*t76;
+    const Scalar t122 = k[45]*t66;
+    const Scalar t123 = t120*t3;
+    const Scalar t124 = t121 + t122;
+    const Scalar t125 = k[131]*t17 + k[134]*t18 + k[135]*t120 + t123*(k[136] + t116) + t124 + t66*t79;
+    const Scalar t126 = qdot[6]*t125;
+    const Scalar t127 = Scalar(2.0)*t19;
+    const Scalar t128 = (t3*t3);
+    const Scalar t129 = k[103]*t84;
+    const Scalar t130 = t18*(k[106] + k[69]*t3 + t117*(k[102] + t129) + t128*(k[104] + t92) + t129);
+    const Scalar t131 = qdot[7]*t130;
+    const Scalar t132 = k[35]*t8;
+    const Scalar t133 = k[31]*t84;
+    const Scalar t134 = k[54]*t18 + k[60]*t76 + k[99]*t17 + t109 + t123*t133 + t132*t71 + t66*(k[61] + t93);
+    const Scalar t135 = k[130]*t106;
+    const Scalar t136 = t115*t3;
+    const Scalar t137 = t136*t8;
+    const Scalar t138 = k[36]*t84;
+    const Scalar t139 = k[100]*t11 + k[52]*t14 + k[68]*t106 + t134;
+    const Scalar t140 = t1*t17;
+    const Scalar t141 = t1*t18;
+    const Scalar t142 = t11*t17;
+    const Scalar t143 = t11*t18;
+    const Scalar t144 = t17*t18;
+    const Scalar t145 = (t17*t17);
+    const Scalar t146 = t1*t66;
+    const Scalar t147 = t11*t66;
+    const Scalar t148 = k[121]*t3;
+    const Scalar t149 = k[122]*t8;
+    const Scalar t150 = t115*t8;
+    const Scalar t151 = t117*t144;
+    const Scalar t152 = t144*t84;
+    const Scalar t153 = k[45] + t79;
+    const Scalar t154 = k[127] + t138;
+    const Scalar t155 = t148 + t149;
+    const Scalar t156 = k[125]*t144 + k[128]*t152 + k[38]*t115 + k[42]*t146 + k[43]*t147 + k[44]*t150 + k[48]*t141
+        + k[49]*t143 + k[71]*t140 + k[72]*t142 + t136*t153 + t145*(k[120] + t114*t3 + t155)
+        + t151*t154;
+    const Scalar t157 = (t11*t11);
+    const Scalar t158 = (t14*t14);
+    const Scalar t159 = t1*t11;
+    const Scalar t160 = t1*t14;
+    const Scalar t161 = t11*t14;
+    const Scalar t162 = t14*t17;
+    const Scalar t163 = t14*t18;
+    const Scalar t164 = t162*t8;
+    const Scalar t165 = k[119]*t157 + k[123]*t161 + k[37]*t158 + k[40]*t163 + k[41]*t160 + k[43]*t164 + k[49]*t162
+        + k[73]*t159 + t156;
+    const Scalar t166 = (t1*t1);
+    const Scalar t167 = (t6*t6);
+    const Scalar t168 = t1*t6;
+    const Scalar t169 = t11*t6;
+    const Scalar t170 = t14*t6;
+    const Scalar t171 = t17*t6;
+    const Scalar t172 = t18*t6;
+    const Scalar t173 = t171*t8;
+    const Scalar t174 = k[61]*t3;
+    const Scalar t175 = k[84]*t8;
+    const Scalar t176 = t3*t93;
+    const Scalar t177 = k[35] + t133;
+    const Scalar t178 = t174 + t175 + t176;
+    const Scalar t179 = k[109]*t141 + k[110]*t143 + k[33]*t144 + k[36]*t152 + k[60]*t150 + k[67]*t146 + k[68]*t147
+        + k[91]*t115 + k[92]*t140 + k[93]*t142 + t136*(k[66] + t112) + t145*(k[89] + t178)
+        + t151*t177;
+    const Scalar t180 = k[108]*t160 + k[110]*t162 + k[32]*t161 + k[68]*t164 + k[78]*t159 + k[81]*t163 + k[88]*t157
+        + k[90]*t158 + t179;
+    const Scalar t181 = t13*t2;
+    const Scalar t182 = t13*t7;
+    const Scalar t183 = t15*t2;
+    const Scalar t184 = t15*t7;
+    const Scalar t185 = t13*t8;
+    const Scalar t186 = k[67]*t185;
+    const Scalar t187 = k[109]*t13 + k[75]*t15 + t186;
+    const Scalar t188 = t2*t8;
+    const Scalar t189 = k[68]*t188;
+    const Scalar t190 = k[110]*t2 + k[81]*t7 + t189;
+    const Scalar t191 = t178;
+    const Scalar t192 = t189 + t191;
+    const Scalar t193 = t6*t8;
+    const Scalar t194 = t14*t8;
+    const Scalar t195 = k[35]*t18;
+    const Scalar t196 = k[62]*t18;
+    const Scalar t197 = t133*t18;
+    const Scalar t198 = t18*t85;
+    const Scalar t199 = t195 + t197;
+    const Scalar t200 = t196 + t198;
+    const Scalar t201 = k[86]*t18 + t114*t71 + t117*t200 + t128*t199 + t155*t17 + t197;
+    const Scalar t202 = k[43]*t194 + t201;
+    const Scalar t203 = k[129]*t185 + k[138]*t13 + k[71]*t15;
+    const Scalar t204 = k[130]*t188 + k[139]*t2 + k[72]*t7;
+    const Scalar t205 = qdot[6]*(t203 + t204);
+    const Scalar t206 = t133*t8;
+    const Scalar t207 = t132 + t206;
+    const Scalar t208 = k[68]*t7 + t207;
+    const Scalar t209 = t3*(k[67]*t15 + t208);
+    const Scalar t210 = qdot[7]*t209;
+    const Scalar t211 = k[105]*t81;
+    const Scalar t212 = t129 + t211;
+    const Scalar t213 = t212;
+    const Scalar t214 = t117*t79;
+    const Scalar t215 = qdot[8]*t214;
+    const Scalar t216 = qdot[5] + qdot[6];
+    const Scalar t217 = t214*t98 + t215*t216 + t97*(t119*(k[112]*t17 + t95) + t89*(k[107] + t213));
+    const Scalar t218 = k[57]*t185 + k[77]*t13 + k[92]*t15;
+    const Scalar t219 = qdot[6]*t204;
+    const Scalar t220 = t208*t3;
+    const Scalar t221 = qdot[7]*t220;
+    const Scalar t222 = k[58]*t188 + k[82]*t2 + k[93]*t7;
+    const Scalar t223 = t3*t8;
+    const Scalar t224 = t177*t223;
+    const Scalar t225 = qdot[7]*t224;
+    const Scalar t226 = k[62] + t85;
+    const Scalar t227 = t223*t226;
+    const Scalar t228 = k[112] + t213;
+    const Scalar t229 = t101*t228;
+    const Scalar t230 = k[58]*t7 + t226*t8;
+    const Scalar t231 = t230*t3;
+    const Scalar t232 = k[44]*t120 + k[65]*t18 + t117*t199 + t128*t200 + t153*t71 + t198;
+    const Scalar t233 = k[130]*t194 + t232;
+    const Scalar t234 = t114*t117;
+    const Scalar t235 = qdot[6]*t234;
+    const Scalar t236 = t112*t117;
+    const Scalar t237 = t8*(k[107] + t94);
+    const Scalar t238 = qdot[7]*t237;
+    const Scalar t239 = t97*(t112*t76 + t17*t212 + t90);
+    const Scalar t240 = t25 + t27;
+    const Scalar t241 = qdot[4] + qdot[5];
+    const Scalar t242 = t38 + t50 + t59;
+    const Scalar t243 = k[18] + t48 + t58;
+    const Scalar t244 = t100 + t103;
+    const Scalar t245 = t105 + t107 + t110 + t111 + t113;
+    const Scalar t246 = t181 + t184;
+    Cbar_qdot(0, 0) = k[113]*t26*(t17*t25 + t24) + t19*t22 + t216*t23 + t240*t29 + t241*t44 + t242*t5
+        + t41*(t39*t40 + t51*t52 + t60*(k[17]*t6 + k[28]*t1 + t51)) + t42*t54
+        + t61*(k[19]*t240 + k[87]*t0 + t5*(t243 + t35));
+    Cbar_qdot(1, 0) = t0*t242 + t19*t62 + t216*t63 + t241*t65 + t26*(k[113]*t64 + t17*t21) + t29*(t17*t64 - t20)
+        + t41*t54 + t42*(t40*t68 + t52*t69 + t60*t70) + t61*(k[13]*t5 + k[14]*t20 + t0*(t243 + t36));
+    Cbar_qdot(2, 0) = t19*t72 + t216*t73 + t241*t75 + t28*t67 + t30*t68 + t45*t69
+        + t53*(k[116]*t14 + k[117]*t11 + t74) + t55*t70;
+    Cbar_qdot(3, 0) = t119*(k[128]*t115*t78 + t114 + t117*t118 + t17*(k[36]*t82 + t116*t76)) + t126*t241
+        + t127*t130 + t134*t30 + t139*t45 + t156*t40 + t165*t52 + t244*(t102 + t131)
+        + t26*(k[34]*t8 + t137*t154 + t17*(k[129]*t104 + t124 + t135) + t66*t80) + t28*(t109 + t245)
+        + t53*(k[132]*t11 + k[133]*t14 + t125 + t135)
+        + t55*(k[101]*t1 + k[63]*t6 + k[67]*t104 + t139)
+        + t60*(k[124]*t168 + k[126]*t166 + k[39]*t172 + k[41]*t169 + k[42]*t173 + k[46]*t167 + k[47]*t170 + k[48]*t171 + t165)
+        + t89*(t77 + t88) + t96*t99;
+    Cbar_qdot(4, 0) = t127*t209 + t205*t241 + t210*t244 + t217 + t26*(k[42]*t193 + t202) + t28*(t186 + t192)
+        + t30*(t187 + t190) + t45*(k[108]*t182 + k[76]*t183 + k[79]*t246 + t187)
+        + t53*(k[137]*t182 + k[41]*t183 + k[73]*t246 + t203)
+        + t61*(k[108]*t169 + k[109]*t171 + k[30]*t168 + k[67]*t173 + k[75]*t172 + k[79]*t170 + k[97]*t166 + k[98]*t167 + t180);
+    Cbar_qdot(5, 0) = t127*t220 + t180*t61 + t190*t30 + t192*t28 + t202*t26 + t217 + t219*t241 + t221*t244
+        + t55*(k[108]*t183 + k[76]*t182 + k[78]*t246 + t218);
+    Cbar_qdot(6, 0) = t127*t224 + t179*t61 + t191*t28 + t201*t26 + t217 + t222*t45 + t225*t244
+        + t53*(k[40]*t7 + k[43]*t188 + k[49]*t2) + t55*(t218 + t222);
+    Cbar_qdot(7, 0) = t114*t89 + t119*(k[70]*t76 + t88) + t227*(qdot[4]*t103 + qdot[6]*t100 + t30) + t228*t99
+        + t229*t244 + t231*(t45 + Scalar(2.0)*t53) + t232*t40 + t233*t52 + t3*t55*(k[57]*t15 + t230)
+        + t60*(k[129]*t193 + t233) + t61*(t108 + t136*t207 + t17*t245);
+    Cbar_qdot(8, 0) = t127*t237 + t234*t53 + t235*t241 + t236*(t30 + t45 + t55) + t238*t244
+        + t239*(t40 + t52 + t60) + t26*(k[64]*t82 + t114*t17 + t133*t76 + t77) + t28*t93
+        + t61*(t115*t117*t93 + t118 + t17*t87 + t93);
 }
 
-// joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 26 operations (8 add, 10 mul, 4 sin, 4 cos).
+// joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 25 operations (8 add, 9 mul, 4 sin, 4 cos).
 template <typename Scalar>
 void gravity_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Vector<Scalar>& gbar) {
@@ -1775,24 +1825,30 @@ void gravity_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = q[4] + q[5];
-    const Scalar t1 = q[6] + t0;
-    const Scalar t2 = cos(t1);
-    const Scalar t3 = sin(t1);
-    const Scalar t4 = k[141]*t2 + k[144]*t3*cos(q[7]) + k[147]*t3;
-    const Scalar t5 = k[142]*sin(t0) + k[146]*cos(t0) + t4;
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = sin(q[7]);
+    const Scalar t2 = cos(q[4]);
+    const Scalar t3 = cos(q[7]);
+    const Scalar t4 = q[4] + q[5];
+    const Scalar t5 = sin(t4);
+    const Scalar t6 = cos(t4);
+    const Scalar t7 = q[6] + t4;
+    const Scalar t8 = sin(t7);
+    const Scalar t9 = cos(t7);
+    const Scalar t10 = k[141]*t9 + t8*(k[144]*t3 + k[147]);
+    const Scalar t11 = k[142]*t5 + k[146]*t6 + t10;
     gbar(0, 0) = Scalar(0.0);
     gbar(1, 0) = Scalar(0.0);
     gbar(2, 0) = k[140];
     gbar(3, 0) = Scalar(0.0);
-    gbar(4, 0) = k[143]*sin(q[4]) + k[145]*cos(q[4]) + t5;
-    gbar(5, 0) = t5;
-    gbar(6, 0) = t4;
-    gbar(7, 0) = k[144]*t2*sin(q[7]);
+    gbar(4, 0) = k[143]*t0 + k[145]*t2 + t11;
+    gbar(5, 0) = t11;
+    gbar(6, 0) = t10;
+    gbar(7, 0) = k[144]*t1*t9;
     gbar(8, 0) = Scalar(0.0);
 }
 
-// reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 287 operations (91 add, 182 mul, 7 sin, 7 cos).
+// reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd) (paper eq. 48-50); 261 operations (87 add, 160 mul, 7 sin, 7 cos).
 template <typename Scalar>
 void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Matrix<Scalar>& M) {
@@ -1800,158 +1856,161 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = sin(q[7]);
-    const Scalar t1 = k[13] + k[14]*t0;
-    const Scalar t2 = sin(q[4]);
-    const Scalar t3 = cos(q[4]);
-    const Scalar t4 = q[4] + q[5];
-    const Scalar t5 = sin(t4);
-    const Scalar t6 = cos(t4);
-    const Scalar t7 = q[6] + t4;
-    const Scalar t8 = sin(t7);
-    const Scalar t9 = cos(t7);
-    const Scalar t10 = cos(q[7]);
-    const Scalar t11 = k[14]*t10;
-    const Scalar t12 = k[15]*t8 + k[25]*t9 + t11*t9;
-    const Scalar t13 = k[21]*t5 + k[23]*t6 + t12;
-    const Scalar t14 = k[20]*t2 + k[24]*t3 + t13;
-    const Scalar t15 = t0*t8;
-    const Scalar t16 = k[25]*t8 + k[27]*t9 + t11*t8;
-    const Scalar t17 = k[23]*t5 + k[29]*t6 + t16;
-    const Scalar t18 = k[24]*t2 + k[28]*t3 + t17;
-    const Scalar t19 = k[26] + t18;
-    const Scalar t20 = t0*t9;
-    const Scalar t21 = cos(q[8]);
-    const Scalar t22 = (t21*t21);
-    const Scalar t23 = k[31]*t22;
-    const Scalar t24 = (t9*t9);
-    const Scalar t25 = t2*t8;
-    const Scalar t26 = t5*t8;
-    const Scalar t27 = t8*t9;
-    const Scalar t28 = (t10*t10);
-    const Scalar t29 = t24*t28;
-    const Scalar t30 = t15*t9;
-    const Scalar t31 = t21*sin(q[8]);
-    const Scalar t32 = t10*t9;
-    const Scalar t33 = t10*t8;
-    const Scalar t34 = t10*t20;
-    const Scalar t35 = k[64]*t22;
-    const Scalar t36 = k[31]*t31*t33 + k[53]*t9 + k[54]*t8 + k[59]*t32 + k[60]*t15 + k[61]*t33 + k[62]*t34
-        + t34*t35;
-    const Scalar t37 = k[52]*t5 + k[55]*t6 + k[58]*t0*t6 + t36;
-    const Scalar t38 = k[56]*t3 + k[57]*t0*t3 + k[63]*t2 + t37;
-    const Scalar t39 = k[64]*t31;
-    const Scalar t40 = k[60]*t32 + k[65]*t8 + k[66]*t20 + k[67]*t10*t2 + k[68]*t10*t5 + k[69]*t15 + t20*t39
-        + t35*t8;
-    const Scalar t41 = q[5] + q[6];
-    const Scalar t42 = cos(t41);
-    const Scalar t43 = sin(t41);
-    const Scalar t44 = cos(q[6]);
-    const Scalar t45 = t42*t44;
-    const Scalar t46 = sin(q[6]);
-    const Scalar t47 = t43*t46;
-    const Scalar t48 = t10*t42;
-    const Scalar t49 = t42*t46;
-    const Scalar t50 = t43*t44;
-    const Scalar t51 = t10*t44;
-    const Scalar t52 = k[62]*t28 + t28*t35;
-    const Scalar t53 = k[43]*t51 + k[49]*t44 + k[72]*t46 + t52;
-    const Scalar t54 = k[57]*t48 + k[75]*t43 + k[77]*t42;
-    const Scalar t55 = k[76]*t45 + k[76]*t47 + k[78]*t49 + k[79]*t50 + k[80] + t53 + t54;
-    const Scalar t56 = k[58]*t51 + k[81]*t46 + k[82]*t44 + k[83] + t52;
-    const Scalar t57 = t54 + t56;
-    const Scalar t58 = k[66]*t10 + k[84]*t0 + t10*t39;
-    const Scalar t59 = k[68]*t0*t46 + t58;
-    const Scalar t60 = k[67]*t0*t43 + t59;
-    const Scalar t61 = k[174]*t0;
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = sin(q[6]);
+    const Scalar t2 = sin(q[7]);
+    const Scalar t3 = sin(q[8]);
+    const Scalar t4 = cos(q[4]);
+    const Scalar t5 = cos(q[6]);
+    const Scalar t6 = cos(q[7]);
+    const Scalar t7 = cos(q[8]);
+    const Scalar t8 = q[4] + q[5];
+    const Scalar t9 = sin(t8);
+    const Scalar t10 = q[5] + q[6];
+    const Scalar t11 = sin(t10);
+    const Scalar t12 = cos(t8);
+    const Scalar t13 = cos(t10);
+    const Scalar t14 = q[6] + t8;
+    const Scalar t15 = sin(t14);
+    const Scalar t16 = cos(t14);
+    const Scalar t17 = k[13] + k[14]*t2;
+    const Scalar t18 = k[14]*t6;
+    const Scalar t19 = k[25] + t18;
+    const Scalar t20 = k[15]*t15 + t16*t19;
+    const Scalar t21 = k[21]*t9 + k[23]*t12 + t20;
+    const Scalar t22 = k[20]*t0 + k[24]*t4 + t21;
+    const Scalar t23 = t15*t2;
+    const Scalar t24 = k[27]*t16 + t15*t19;
+    const Scalar t25 = k[23]*t9 + k[29]*t12 + t24;
+    const Scalar t26 = k[24]*t0 + k[28]*t4 + t25;
+    const Scalar t27 = k[26] + t26;
+    const Scalar t28 = t16*t2;
+    const Scalar t29 = t0*t15;
+    const Scalar t30 = t15*t16;
+    const Scalar t31 = t15*t9;
+    const Scalar t32 = (t16*t16);
+    const Scalar t33 = (t7*t7);
+    const Scalar t34 = k[31]*t33;
+    const Scalar t35 = t16*t23;
+    const Scalar t36 = t3*t7;
+    const Scalar t37 = (t6*t6);
+    const Scalar t38 = t32*t37;
+    const Scalar t39 = t15*t6;
+    const Scalar t40 = t16*t6;
+    const Scalar t41 = t28*t6;
+    const Scalar t42 = k[64]*t33;
+    const Scalar t43 = k[62] + t42;
+    const Scalar t44 = k[53]*t16 + k[54]*t15 + k[59]*t40 + k[60]*t23 + t39*(k[31]*t36 + k[61]) + t41*t43;
+    const Scalar t45 = k[52]*t9 + t12*(k[55] + k[58]*t2) + t44;
+    const Scalar t46 = k[63]*t0 + t4*(k[56] + k[57]*t2) + t45;
+    const Scalar t47 = k[64]*t36;
+    const Scalar t48 = k[66] + t47;
+    const Scalar t49 = k[60]*t40 + k[69]*t23 + t15*(k[65] + t42) + t28*t48 + t6*(k[67]*t0 + k[68]*t9);
+    const Scalar t50 = t1*t13;
+    const Scalar t51 = t1*t11;
+    const Scalar t52 = t13*t5;
+    const Scalar t53 = t13*t6;
+    const Scalar t54 = t11*t5;
+    const Scalar t55 = t5*t6;
+    const Scalar t56 = t37*t43;
+    const Scalar t57 = k[43]*t55 + k[49]*t5 + k[72]*t1 + t56;
+    const Scalar t58 = k[57]*t53 + k[75]*t11 + k[77]*t13;
+    const Scalar t59 = t51 + t52;
+    const Scalar t60 = k[76]*t59 + k[78]*t50 + k[79]*t54 + k[80] + t57 + t58;
+    const Scalar t61 = k[58]*t55 + k[81]*t1 + k[82]*t5 + k[83] + t56;
+    const Scalar t62 = t58 + t61;
+    const Scalar t63 = k[84]*t2 + t48*t6;
+    const Scalar t64 = k[68]*t1*t2 + t63;
+    const Scalar t65 = k[67]*t11*t2 + t64;
+    const Scalar t66 = k[174]*t2;
     M(0, 0) = k[148];
     M(0, 1) = Scalar(0.0);
     M(0, 2) = Scalar(0.0);
-    M(0, 3) = k[149]*t1;
-    M(0, 4) = k[149]*t14;
-    M(0, 5) = k[149]*t13;
-    M(0, 6) = k[149]*t12;
-    M(0, 7) = k[150]*t15;
+    M(0, 3) = k[149]*t17;
+    M(0, 4) = k[149]*t22;
+    M(0, 5) = k[149]*t21;
+    M(0, 6) = k[149]*t20;
+    M(0, 7) = k[150]*t23;
     M(0, 8) = Scalar(0.0);
     M(1, 0) = Scalar(0.0);
     M(1, 1) = k[151];
     M(1, 2) = Scalar(0.0);
-    M(1, 3) = k[152]*t19;
+    M(1, 3) = k[152]*t27;
     M(1, 4) = Scalar(0.0);
     M(1, 5) = Scalar(0.0);
     M(1, 6) = Scalar(0.0);
-    M(1, 7) = k[153]*t10;
+    M(1, 7) = k[153]*t6;
     M(1, 8) = Scalar(0.0);
     M(2, 0) = Scalar(0.0);
     M(2, 1) = Scalar(0.0);
     M(2, 2) = k[154];
     M(2, 3) = Scalar(0.0);
-    M(2, 4) = k[155]*t18;
-    M(2, 5) = k[155]*t17;
-    M(2, 6) = k[155]*t16;
-    M(2, 7) = k[156]*t20;
+    M(2, 4) = k[155]*t26;
+    M(2, 5) = k[155]*t25;
+    M(2, 6) = k[155]*t24;
+    M(2, 7) = k[156]*t28;
     M(2, 8) = Scalar(0.0);
-    M(3, 0) = k[157]*t1;
-    M(3, 1) = k[157]*t19;
+    M(3, 0) = k[157]*t17;
+    M(3, 1) = k[157]*t27;
     M(3, 2) = Scalar(0.0);
-    M(3, 3) = k[157]*(k[158] + k[30]*(t3*t3) + k[32]*(t6*t6) + k[33]*t24 + k[34]*t0 + k[35]*t29
-        + k[36]*t22*t24 + k[37]*t5*t6 + k[38]*t27 + k[39]*t2*t9 + k[40]*t5*t9 + k[41]*t2*t5
-        + k[42]*t10*t25 + k[43]*t10*t26 + k[44]*t10*t27 + k[45]*t30 + k[46]*t2*t3 + k[47]*t2*t6
-        + k[48]*t25 + k[49]*t26 + k[50]*t30*t31 + t23*t29 + t23);
-    M(3, 4) = k[157]*t38;
-    M(3, 5) = k[157]*t37;
-    M(3, 6) = k[157]*t36;
-    M(3, 7) = k[157]*t40;
-    M(3, 8) = k[159]*t32;
-    M(4, 0) = k[160]*t14;
+    M(3, 3) = k[157]*(k[158] + k[30]*(t4*t4) + k[32]*(t12*t12) + k[34]*t2 + k[38]*t30 + k[48]*t29
+        + k[49]*t31 + t0*(k[39]*t16 + k[41]*t9 + k[46]*t4 + k[47]*t12) + t32*(k[33] + k[36]*t33)
+        + t34 + t35*(k[45] + k[50]*t36) + t38*(k[35] + t34) + t6*(k[42]*t29 + k[43]*t31 + k[44]*t30)
+        + t9*(k[37]*t12 + k[40]*t16));
+    M(3, 4) = k[157]*t46;
+    M(3, 5) = k[157]*t45;
+    M(3, 6) = k[157]*t44;
+    M(3, 7) = k[157]*t49;
+    M(3, 8) = k[159]*t40;
+    M(4, 0) = k[160]*t22;
     M(4, 1) = Scalar(0.0);
-    M(4, 2) = k[160]*t18;
-    M(4, 3) = k[160]*t38;
-    M(4, 4) = k[160]*(k[161] + k[41]*t45 + k[41]*t47 + k[42]*t48 + k[47]*t49 + k[48]*t42 + k[71]*t43
-        + k[73]*t50 + t53);
-    M(4, 5) = k[160]*t55;
-    M(4, 6) = k[160]*t57;
-    M(4, 7) = k[160]*t60;
-    M(4, 8) = k[162]*t0;
-    M(5, 0) = k[163]*t13;
+    M(4, 2) = k[160]*t26;
+    M(4, 3) = k[160]*t46;
+    M(4, 4) = k[160]*(k[161] + k[41]*t59 + k[42]*t53 + k[47]*t50 + k[48]*t13 + k[71]*t11 + k[73]*t54
+        + t57);
+    M(4, 5) = k[160]*t60;
+    M(4, 6) = k[160]*t62;
+    M(4, 7) = k[160]*t65;
+    M(4, 8) = k[162]*t2;
+    M(5, 0) = k[163]*t21;
     M(5, 1) = Scalar(0.0);
-    M(5, 2) = k[163]*t17;
-    M(5, 3) = k[163]*t37;
-    M(5, 4) = k[163]*t55;
-    M(5, 5) = k[163]*(k[164] + t53);
-    M(5, 6) = k[163]*t56;
-    M(5, 7) = k[163]*t59;
-    M(5, 8) = k[165]*t0;
-    M(6, 0) = k[166]*t12;
+    M(5, 2) = k[163]*t25;
+    M(5, 3) = k[163]*t45;
+    M(5, 4) = k[163]*t60;
+    M(5, 5) = k[163]*(k[164] + t57);
+    M(5, 6) = k[163]*t61;
+    M(5, 7) = k[163]*t64;
+    M(5, 8) = k[165]*t2;
+    M(6, 0) = k[166]*t20;
     M(6, 1) = Scalar(0.0);
-    M(6, 2) = k[166]*t16;
-    M(6, 3) = k[166]*t36;
-    M(6, 4) = k[166]*t57;
-    M(6, 5) = k[166]*t56;
-    M(6, 6) = k[166]*(k[167] + t52);
-    M(6, 7) = k[166]*t58;
-    M(6, 8) = k[168]*t0;
-    M(7, 0) = k[169]*t15;
-    M(7, 1) = k[169]*t10;
-    M(7, 2) = k[170]*t20;
-    M(7, 3) = k[171]*t40;
-    M(7, 4) = k[171]*t60;
-    M(7, 5) = k[171]*t59;
-    M(7, 6) = k[171]*t58;
-    M(7, 7) = k[171]*(k[172] + t23);
+    M(6, 2) = k[166]*t24;
+    M(6, 3) = k[166]*t44;
+    M(6, 4) = k[166]*t62;
+    M(6, 5) = k[166]*t61;
+    M(6, 6) = k[166]*(k[167] + t56);
+    M(6, 7) = k[166]*t63;
+    M(6, 8) = k[168]*t2;
+    M(7, 0) = k[169]*t23;
+    M(7, 1) = k[169]*t6;
+    M(7, 2) = k[170]*t28;
+    M(7, 3) = k[171]*t49;
+    M(7, 4) = k[171]*t65;
+    M(7, 5) = k[171]*t64;
+    M(7, 6) = k[171]*t63;
+    M(7, 7) = k[171]*(k[172] + t34);
     M(7, 8) = Scalar(0.0);
     M(8, 0) = Scalar(0.0);
     M(8, 1) = Scalar(0.0);
     M(8, 2) = Scalar(0.0);
-    M(8, 3) = k[173]*t32;
-    M(8, 4) = t61;
-    M(8, 5) = t61;
-    M(8, 6) = t61;
+    M(8, 3) = k[173]*t40;
+    M(8, 4) = t66;
+    M(8, 5) = t66;
+    M(8, 6) = t66;
     M(8, 7) = Scalar(0.0);
     M(8, 8) = k[175];
 }
 
-// reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 831 operations (324 add, 493 mul, 7 sin, 7 cos).
+// reference-velocity C = Gp^-1 (T^T (Cbar T + Mbar T_dot) + Gb) (paper eq. 48-50); 716 operations (276 add, 426 mul, 7 sin, 7 cos).
 template <typename Scalar>
 void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
     Matrix<Scalar>& C) {
@@ -1959,291 +2018,306 @@ void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Pr
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = cos(q[7]);
-    const Scalar t1 = k[14]*t0;
-    const Scalar t2 = mu[7]*t1;
-    const Scalar t3 = sin(q[4]);
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = sin(q[6]);
+    const Scalar t2 = sin(q[7]);
+    const Scalar t3 = sin(q[8]);
     const Scalar t4 = cos(q[4]);
-    const Scalar t5 = q[4] + q[5];
-    const Scalar t6 = sin(t5);
-    const Scalar t7 = cos(t5);
-    const Scalar t8 = q[6] + t5;
-    const Scalar t9 = cos(t8);
-    const Scalar t10 = sin(t8);
-    const Scalar t11 = t0*t10;
-    const Scalar t12 = k[19]*t11;
-    const Scalar t13 = k[15]*t9 + k[22]*t10 + t12;
-    const Scalar t14 = k[16]*t6 + k[21]*t7 + t13;
-    const Scalar t15 = k[17]*t3 + k[20]*t4 + t14;
-    const Scalar t16 = sin(q[7]);
-    const Scalar t17 = t16*t9;
-    const Scalar t18 = k[19]*t17;
-    const Scalar t19 = mu[6]*t13 + mu[7]*t18;
-    const Scalar t20 = mu[5]*t14 + t19;
-    const Scalar t21 = k[14]*t16;
-    const Scalar t22 = mu[3]*(k[13] + t21);
-    const Scalar t23 = k[15]*t10 + k[25]*t9 + t1*t9;
-    const Scalar t24 = k[21]*t6 + k[23]*t7 + t23;
-    const Scalar t25 = k[20]*t3 + k[24]*t4 + t24;
-    const Scalar t26 = k[19]*t10;
-    const Scalar t27 = t16*t26;
-    const Scalar t28 = mu[6]*t23 + mu[7]*t27;
-    const Scalar t29 = mu[5]*t24 + t28;
-    const Scalar t30 = mu[4]*t25 + t29;
-    const Scalar t31 = k[152]*mu[3];
-    const Scalar t32 = mu[4]*t16;
-    const Scalar t33 = mu[5]*t16;
-    const Scalar t34 = cos(q[8]);
-    const Scalar t35 = sin(q[8]);
-    const Scalar t36 = t34*t35;
-    const Scalar t37 = k[64]*t36;
-    const Scalar t38 = (t9*t9);
-    const Scalar t39 = t36*t38;
-    const Scalar t40 = (t0*t0);
-    const Scalar t41 = t38*t40;
-    const Scalar t42 = (t34*t34);
-    const Scalar t43 = k[31]*t42;
-    const Scalar t44 = t10*t9;
-    const Scalar t45 = t16*t44;
-    const Scalar t46 = (t35*t35);
-    const Scalar t47 = t45*t46;
-    const Scalar t48 = k[50]*t39 + k[64]*t47 + t37*t41 + t37 + t43*t45;
-    const Scalar t49 = t10*t3;
-    const Scalar t50 = t16*t49;
-    const Scalar t51 = k[62]*t0;
-    const Scalar t52 = t16*t38;
-    const Scalar t53 = t10*t6;
-    const Scalar t54 = t16*t53;
-    const Scalar t55 = t11*t9;
-    const Scalar t56 = k[64]*t42;
-    const Scalar t57 = t0*t56;
-    const Scalar t58 = k[31]*t36;
-    const Scalar t59 = k[59]*t0 + k[60]*t45 + k[61]*t55 + k[67]*t50 + k[68]*t54 + t51*t52 + t52*t57 + t55*t58;
-    const Scalar t60 = (t10*t10);
-    const Scalar t61 = t3*t9;
-    const Scalar t62 = k[60]*t0;
-    const Scalar t63 = k[61]*t16;
-    const Scalar t64 = k[66]*t16;
-    const Scalar t65 = t6*t9;
-    const Scalar t66 = k[84]*t0;
-    const Scalar t67 = k[57]*t0;
-    const Scalar t68 = k[58]*t0;
-    const Scalar t69 = t42*t44;
-    const Scalar t70 = t40*t44;
-    const Scalar t71 = k[50]*t69 + k[62]*t70 + k[75]*t49 + k[77]*t61 + k[81]*t53 + k[82]*t65 + k[89]*t38
-        + k[91]*t60 + k[96]*t44 + t16*t37*t60 + t38*t63 + t38*t66 + t52*t58 + t56*t70 + t60*t62
-        + t60*t64 + t61*t67 + t65*t68;
-    const Scalar t72 = (t7*t7);
-    const Scalar t73 = (t6*t6);
-    const Scalar t74 = t3*t7;
-    const Scalar t75 = t3*t6;
-    const Scalar t76 = t10*t7;
-    const Scalar t77 = t7*t9;
-    const Scalar t78 = t6*t7;
-    const Scalar t79 = t11*t7;
-    const Scalar t80 = k[58]*t79 + k[76]*t74 + k[79]*t75 + k[82]*t76 + k[88]*t72 + k[90]*t73 + k[93]*t77
-        + k[94]*t78 + t71;
-    const Scalar t81 = (t4*t4);
-    const Scalar t82 = (t3*t3);
-    const Scalar t83 = t4*t6;
-    const Scalar t84 = t10*t4;
-    const Scalar t85 = t4*t7;
-    const Scalar t86 = t4*t9;
-    const Scalar t87 = t3*t4;
-    const Scalar t88 = t11*t4;
-    const Scalar t89 = k[57]*t88 + k[76]*t83 + k[77]*t84 + k[78]*t85 + k[92]*t86 + k[95]*t87 + k[97]*t81
-        + k[98]*t82 + t80;
-    const Scalar t90 = t16*t3;
-    const Scalar t91 = t16*t6;
-    const Scalar t92 = t0*t9;
-    const Scalar t93 = k[69]*t0;
-    const Scalar t94 = t10*t93;
-    const Scalar t95 = k[35]*t0;
-    const Scalar t96 = t10*t16;
-    const Scalar t97 = k[54]*t9 + k[60]*t17 + k[61]*t92 + k[99]*t10 + t11*t16*t43 + t58*t92 + t94 + t95*t96;
-    const Scalar t98 = k[100]*t6 + k[52]*t7 + k[68]*t91 + t97;
-    const Scalar t99 = k[102]*t40;
-    const Scalar t100 = k[103]*t42;
-    const Scalar t101 = (t16*t16);
-    const Scalar t102 = k[104]*t101;
-    const Scalar t103 = t100*t40;
-    const Scalar t104 = k[105]*t42;
-    const Scalar t105 = t101*t104;
-    const Scalar t106 = t9*(k[106] + k[69]*t16 + t100 + t102 + t103 + t105 + t99);
-    const Scalar t107 = k[107]*t10;
-    const Scalar t108 = k[103]*t46;
-    const Scalar t109 = t10*t104 + t10*t108 + t17*t58;
-    const Scalar t110 = t0*(t107 + t109);
-    const Scalar t111 = mu[6]*t97 + mu[7]*t106 + mu[8]*t110;
-    const Scalar t112 = mu[5]*t98 + t111;
-    const Scalar t113 = k[107]*t17;
-    const Scalar t114 = k[105]*t46;
-    const Scalar t115 = t10*t58 + t100*t17 + t114*t17;
-    const Scalar t116 = t113 + t115;
-    const Scalar t117 = k[112]*t10 + t109;
-    const Scalar t118 = mu[8]*t0;
-    const Scalar t119 = t117*t118;
-    const Scalar t120 = t104*t9;
-    const Scalar t121 = k[111]*t9 + k[60]*t11 + t10*t64 + t102*t9 + t103*t9 + t105*t9 + t120 + t37*t96 + t9*t99;
-    const Scalar t122 = t121 + t68*t7;
-    const Scalar t123 = t122 + t4*t67;
-    const Scalar t124 = k[67]*t0;
-    const Scalar t125 = k[68]*t0;
-    const Scalar t126 = t16*t58;
-    const Scalar t127 = k[109]*t61 + k[110]*t65 + k[33]*t44 + k[35]*t70 + k[36]*t69 + k[89]*t60 + k[91]*t38
-        + k[92]*t49 + k[93]*t53 + t124*t61 + t125*t65 + t126*t60 + t37*t52 + t38*t62 + t38*t64
-        + t43*t70 + t60*t63 + t60*t66;
-    const Scalar t128 = k[108]*t74 + k[110]*t76 + k[32]*t78 + k[68]*t79 + k[78]*t75 + k[81]*t77 + k[88]*t73
-        + k[90]*t72 + t127;
-    const Scalar t129 = q[5] + q[6];
-    const Scalar t130 = sin(t129);
-    const Scalar t131 = cos(q[6]);
-    const Scalar t132 = t130*t131;
-    const Scalar t133 = cos(t129);
-    const Scalar t134 = sin(q[6]);
-    const Scalar t135 = t133*t134;
-    const Scalar t136 = t131*t133;
-    const Scalar t137 = t130*t134;
-    const Scalar t138 = t124*t130;
-    const Scalar t139 = k[109]*t130 + k[75]*t133 + t138;
-    const Scalar t140 = k[108]*t132 + k[76]*t135 + k[79]*t136 + k[79]*t137 + t139;
-    const Scalar t141 = t40*t58;
-    const Scalar t142 = mu[8]*t141;
-    const Scalar t143 = t125*t134;
-    const Scalar t144 = k[110]*t134 + k[81]*t131 + t143;
-    const Scalar t145 = t139 + t144;
-    const Scalar t146 = t0*t43;
-    const Scalar t147 = k[68]*t131 + t146 + t95;
-    const Scalar t148 = t16*(k[67]*t133 + t147);
-    const Scalar t149 = mu[6]*t145 + mu[7]*t148 + t142;
-    const Scalar t150 = mu[5]*t140 + t149;
-    const Scalar t151 = t100 + t114;
-    const Scalar t152 = k[107] + t151;
-    const Scalar t153 = t118*t152;
-    const Scalar t154 = t126 + t63 + t66;
-    const Scalar t155 = t143 + t154;
-    const Scalar t156 = mu[7]*t0;
-    const Scalar t157 = mu[3]*t0;
-    const Scalar t158 = mu[4]*t141 + mu[5]*t141 + mu[6]*t141 + t117*t157 + t152*t156;
-    const Scalar t159 = k[77]*t130 + k[92]*t133 + t130*t67;
-    const Scalar t160 = t147*t16;
-    const Scalar t161 = mu[6]*t144 + mu[7]*t160 + t142;
-    const Scalar t162 = k[82]*t134 + k[93]*t131 + t134*t68;
-    const Scalar t163 = k[35] + t43;
-    const Scalar t164 = t16*t163;
-    const Scalar t165 = t142 + t156*t164;
-    const Scalar t166 = mu[5]*t162 + t165;
-    const Scalar t167 = t0*t163;
-    const Scalar t168 = mu[6]*t0;
-    const Scalar t169 = k[112]*t17 + t115;
-    const Scalar t170 = t101*t9;
-    const Scalar t171 = k[102]*t170 + k[104]*t40*t9 + k[106]*t9 + t10*t63 + t10*t66 + t100*t170 + t100*t9 + t120*t40
-        + t58*t96;
-    const Scalar t172 = t125*t7 + t171;
-    const Scalar t173 = t124*t4 + t172;
-    const Scalar t174 = k[58]*t131 + t51 + t57;
-    const Scalar t175 = k[112] + t151;
-    const Scalar t176 = k[62] + t56;
-    const Scalar t177 = t118*t175 + t16*t168*t176;
-    const Scalar t178 = t174*t33 + t177;
-    const Scalar t179 = t0*t176;
-    const Scalar t180 = t0*t175;
-    const Scalar t181 = t10*t100 + t10*t114 + t107 + t17*t37;
-    const Scalar t182 = t0*t181;
-    const Scalar t183 = t10*t37 + t104*t17 + t108*t17 + t113;
-    const Scalar t184 = t37*t40;
-    const Scalar t185 = k[107] + t104 + t108;
-    const Scalar t186 = k[191]*(mu[4]*t184 + mu[5]*t184 + mu[6]*t184 + t156*t185 + t157*t181);
-    const Scalar t187 = t0*t185;
+    const Scalar t5 = cos(q[6]);
+    const Scalar t6 = cos(q[7]);
+    const Scalar t7 = cos(q[8]);
+    const Scalar t8 = q[4] + q[5];
+    const Scalar t9 = sin(t8);
+    const Scalar t10 = q[5] + q[6];
+    const Scalar t11 = sin(t10);
+    const Scalar t12 = cos(t8);
+    const Scalar t13 = cos(t10);
+    const Scalar t14 = q[6] + t8;
+    const Scalar t15 = sin(t14);
+    const Scalar t16 = cos(t14);
+    const Scalar t17 = k[14]*t6;
+    const Scalar t18 = mu[7]*t17;
+    const Scalar t19 = t15*t6;
+    const Scalar t20 = k[19]*t19;
+    const Scalar t21 = k[15]*t16 + k[22]*t15 + t20;
+    const Scalar t22 = k[16]*t9 + k[21]*t12 + t21;
+    const Scalar t23 = k[17]*t0 + k[20]*t4 + t22;
+    const Scalar t24 = t16*t2;
+    const Scalar t25 = k[19]*t24;
+    const Scalar t26 = mu[6]*t21 + mu[7]*t25;
+    const Scalar t27 = mu[5]*t22 + t26;
+    const Scalar t28 = k[14]*t2;
+    const Scalar t29 = mu[3]*(k[13] + t28);
+    const Scalar t30 = k[15]*t15 + t16*(k[25] + t17);
+    const Scalar t31 = k[21]*t9 + k[23]*t12 + t30;
+    const Scalar t32 = k[20]*t0 + k[24]*t4 + t31;
+    const Scalar t33 = k[19]*t15;
+    const Scalar t34 = t2*t33;
+    const Scalar t35 = mu[6]*t30 + mu[7]*t34;
+    const Scalar t36 = mu[5]*t31 + t35;
+    const Scalar t37 = mu[4]*t32 + t36;
+    const Scalar t38 = k[152]*mu[3];
+    const Scalar t39 = mu[4]*t2;
+    const Scalar t40 = mu[5]*t2;
+    const Scalar t41 = t3*t7;
+    const Scalar t42 = k[64]*t41;
+    const Scalar t43 = (t16*t16);
+    const Scalar t44 = t41*t43;
+    const Scalar t45 = (t3*t3);
+    const Scalar t46 = t15*t16;
+    const Scalar t47 = t2*t46;
+    const Scalar t48 = t45*t47;
+    const Scalar t49 = (t7*t7);
+    const Scalar t50 = k[31]*t49;
+    const Scalar t51 = (t6*t6);
+    const Scalar t52 = t43*t51;
+    const Scalar t53 = k[50]*t44 + k[64]*t48 + t42*t52 + t42 + t47*t50;
+    const Scalar t54 = t0*t15;
+    const Scalar t55 = t2*t54;
+    const Scalar t56 = t16*t19;
+    const Scalar t57 = t15*t9;
+    const Scalar t58 = t2*t57;
+    const Scalar t59 = k[62]*t6;
+    const Scalar t60 = t2*t43;
+    const Scalar t61 = k[31]*t41;
+    const Scalar t62 = k[64]*t49;
+    const Scalar t63 = t6*t62;
+    const Scalar t64 = k[61] + t61;
+    const Scalar t65 = t59 + t63;
+    const Scalar t66 = k[59]*t6 + k[60]*t47 + k[67]*t55 + k[68]*t58 + t56*t64 + t60*t65;
+    const Scalar t67 = t0*t16;
+    const Scalar t68 = t16*t9;
+    const Scalar t69 = (t15*t15);
+    const Scalar t70 = k[57]*t6;
+    const Scalar t71 = k[58]*t6;
+    const Scalar t72 = k[66]*t2;
+    const Scalar t73 = k[60]*t6;
+    const Scalar t74 = k[61]*t2;
+    const Scalar t75 = k[84]*t6;
+    const Scalar t76 = t46*t51;
+    const Scalar t77 = t46*t49;
+    const Scalar t78 = k[77] + t70;
+    const Scalar t79 = k[82] + t71;
+    const Scalar t80 = k[62] + t62;
+    const Scalar t81 = t74 + t75;
+    const Scalar t82 = k[89] + t81;
+    const Scalar t83 = k[91] + t72 + t73;
+    const Scalar t84 = k[50]*t77 + k[75]*t54 + k[81]*t57 + k[96]*t46 + t43*t82 + t60*t61 + t67*t78 + t68*t79
+        + t69*(t2*t42 + t83) + t76*t80;
+    const Scalar t85 = (t12*t12);
+    const Scalar t86 = (t9*t9);
+    const Scalar t87 = t0*t12;
+    const Scalar t88 = t0*t9;
+    const Scalar t89 = t12*t15;
+    const Scalar t90 = t12*t16;
+    const Scalar t91 = t12*t9;
+    const Scalar t92 = t12*t19;
+    const Scalar t93 = k[58]*t92 + k[76]*t87 + k[79]*t88 + k[82]*t89 + k[88]*t85 + k[90]*t86 + k[93]*t90
+        + k[94]*t91 + t84;
+    const Scalar t94 = (t4*t4);
+    const Scalar t95 = (t0*t0);
+    const Scalar t96 = t0*t4;
+    const Scalar t97 = t12*t4;
+    const Scalar t98 = t15*t4;
+    const Scalar t99 = t16*t4;
+    const Scalar t100 = t4*t9;
+    const Scalar t101 = t19*t4;
+    const Scalar t102 = k[57]*t101 + k[76]*t100 + k[77]*t98 + k[78]*t97 + k[92]*t99 + k[95]*t96 + k[97]*t94
+        + k[98]*t95 + t93;
+    const Scalar t103 = t0*t2;
+    const Scalar t104 = t2*t9;
+    const Scalar t105 = k[69]*t6;
+    const Scalar t106 = t105*t15;
+    const Scalar t107 = t16*t6;
+    const Scalar t108 = k[35]*t6;
+    const Scalar t109 = t15*t2;
+    const Scalar t110 = k[54]*t16 + k[60]*t24 + k[99]*t15 + t106 + t107*t64 + t108*t109 + t19*t2*t50;
+    const Scalar t111 = k[100]*t9 + k[52]*t12 + k[68]*t104 + t110;
+    const Scalar t112 = (t2*t2);
+    const Scalar t113 = k[104]*t112;
+    const Scalar t114 = k[102]*t51;
+    const Scalar t115 = k[103]*t49;
+    const Scalar t116 = k[105]*t49;
+    const Scalar t117 = t112*t116;
+    const Scalar t118 = t115*t51;
+    const Scalar t119 = k[106] + t115;
+    const Scalar t120 = t113 + t114 + t117 + t118;
+    const Scalar t121 = t16*(k[69]*t2 + t119 + t120);
+    const Scalar t122 = k[107]*t15;
+    const Scalar t123 = k[103]*t45;
+    const Scalar t124 = t116 + t123;
+    const Scalar t125 = t124*t15 + t24*t61;
+    const Scalar t126 = t6*(t122 + t125);
+    const Scalar t127 = mu[6]*t110 + mu[7]*t121 + mu[8]*t126;
+    const Scalar t128 = mu[5]*t111 + t127;
+    const Scalar t129 = k[107]*t24;
+    const Scalar t130 = k[105]*t45;
+    const Scalar t131 = t115 + t130;
+    const Scalar t132 = t131*t24 + t15*t61;
+    const Scalar t133 = t129 + t132;
+    const Scalar t134 = k[112]*t15 + t125;
+    const Scalar t135 = mu[8]*t6;
+    const Scalar t136 = t134*t135;
+    const Scalar t137 = t116*t16;
+    const Scalar t138 = k[60]*t19 + t109*t42 + t137 + t15*t72 + t16*(k[111] + t120);
+    const Scalar t139 = t12*t71 + t138;
+    const Scalar t140 = t139 + t4*t70;
+    const Scalar t141 = k[67]*t6;
+    const Scalar t142 = k[68]*t6;
+    const Scalar t143 = t2*t61;
+    const Scalar t144 = k[35] + t50;
+    const Scalar t145 = k[33]*t46 + k[36]*t77 + k[92]*t54 + k[93]*t57 + t144*t76 + t42*t60 + t43*t83
+        + t67*(k[109] + t141) + t68*(k[110] + t142) + t69*(t143 + t82);
+    const Scalar t146 = k[108]*t87 + k[110]*t89 + k[32]*t91 + k[68]*t92 + k[78]*t88 + k[81]*t90 + k[88]*t86
+        + k[90]*t85 + t145;
+    const Scalar t147 = t1*t13;
+    const Scalar t148 = t1*t11;
+    const Scalar t149 = t13*t5;
+    const Scalar t150 = t11*t5;
+    const Scalar t151 = t11*t141;
+    const Scalar t152 = k[109]*t11 + k[75]*t13 + t151;
+    const Scalar t153 = t148 + t149;
+    const Scalar t154 = k[108]*t150 + k[76]*t147 + k[79]*t153 + t152;
+    const Scalar t155 = t51*t61;
+    const Scalar t156 = mu[8]*t155;
+    const Scalar t157 = t1*t142;
+    const Scalar t158 = k[110]*t1 + k[81]*t5 + t157;
+    const Scalar t159 = t152 + t158;
+    const Scalar t160 = t50*t6;
+    const Scalar t161 = t108 + t160;
+    const Scalar t162 = k[68]*t5 + t161;
+    const Scalar t163 = t2*(k[67]*t13 + t162);
+    const Scalar t164 = mu[6]*t159 + mu[7]*t163 + t156;
+    const Scalar t165 = mu[5]*t154 + t164;
+    const Scalar t166 = t131;
+    const Scalar t167 = k[107] + t166;
+    const Scalar t168 = t135*t167;
+    const Scalar t169 = t143 + t81;
+    const Scalar t170 = t157 + t169;
+    const Scalar t171 = mu[7]*t6;
+    const Scalar t172 = mu[3]*t6;
+    const Scalar t173 = mu[4] + mu[5];
+    const Scalar t174 = mu[6] + t173;
+    const Scalar t175 = t134*t172 + t155*t174 + t167*t171;
+    const Scalar t176 = k[92]*t13 + t11*t78;
+    const Scalar t177 = t162*t2;
+    const Scalar t178 = mu[6]*t158 + mu[7]*t177 + t156;
+    const Scalar t179 = k[93]*t5 + t1*t79;
+    const Scalar t180 = t144;
+    const Scalar t181 = t180*t2;
+    const Scalar t182 = t156 + t171*t181;
+    const Scalar t183 = mu[5]*t179 + t182;
+    const Scalar t184 = t180*t6;
+    const Scalar t185 = mu[6]*t6;
+    const Scalar t186 = k[112]*t24 + t132;
+    const Scalar t187 = t112*t16;
+    const Scalar t188 = t109*t61 + t137*t51 + t15*t81 + t16*(k[104]*t51 + t119) + t187*(k[102] + t115);
+    const Scalar t189 = t12*t142 + t188;
+    const Scalar t190 = t141*t4 + t189;
+    const Scalar t191 = k[58]*t5 + t65;
+    const Scalar t192 = k[112] + t166;
+    const Scalar t193 = t80;
+    const Scalar t194 = t135*t192 + t185*t193*t2;
+    const Scalar t195 = t191*t40 + t194;
+    const Scalar t196 = t193*t6;
+    const Scalar t197 = t192*t6;
+    const Scalar t198 = t122 + t131*t15 + t24*t42;
+    const Scalar t199 = t198*t6;
+    const Scalar t200 = t124*t24 + t129 + t15*t42;
+    const Scalar t201 = t42*t51;
+    const Scalar t202 = k[107] + t124;
+    const Scalar t203 = k[191]*(t171*t202 + t172*t198 + t174*t201);
+    const Scalar t204 = t202*t6;
+    const Scalar t205 = t39 + t40;
+    const Scalar t206 = k[66] + t42;
     C(0, 0) = k[176];
     C(0, 1) = k[177]*mu[3];
     C(0, 2) = Scalar(0.0);
-    C(0, 3) = k[149]*(mu[3]*(k[18] + t15) + t2);
-    C(0, 4) = k[149]*(mu[4]*t15 + t20);
-    C(0, 5) = k[149]*(mu[4]*t14 + t20);
-    C(0, 6) = k[149]*(mu[4]*t13 + mu[5]*t13 + t19);
-    C(0, 7) = k[149]*(mu[3]*t1 + mu[4]*t18 + mu[5]*t18 + mu[6]*t18 + mu[7]*t12);
+    C(0, 3) = k[149]*(mu[3]*(k[18] + t23) + t18);
+    C(0, 4) = k[149]*(mu[4]*t23 + t27);
+    C(0, 5) = k[149]*(mu[4]*t22 + t27);
+    C(0, 6) = k[149]*(t173*t21 + t26);
+    C(0, 7) = k[149]*(mu[3]*t17 + mu[7]*t20 + t174*t25);
     C(0, 8) = Scalar(0.0);
     C(1, 0) = k[178]*mu[3];
     C(1, 1) = k[179];
     C(1, 2) = Scalar(0.0);
-    C(1, 3) = k[152]*(t22 + t30);
-    C(1, 4) = t25*t31;
-    C(1, 5) = t24*t31;
-    C(1, 6) = t23*t31;
-    C(1, 7) = k[152]*(mu[3]*t27 + mu[7]*t21);
+    C(1, 3) = k[152]*(t29 + t37);
+    C(1, 4) = t32*t38;
+    C(1, 5) = t31*t38;
+    C(1, 6) = t30*t38;
+    C(1, 7) = k[152]*(mu[3]*t34 + mu[7]*t28);
     C(1, 8) = Scalar(0.0);
     C(2, 0) = Scalar(0.0);
     C(2, 1) = Scalar(0.0);
     C(2, 2) = k[180];
     C(2, 3) = Scalar(0.0);
-    C(2, 4) = k[155]*t30;
-    C(2, 5) = k[155]*(mu[4]*t24 + t29);
-    C(2, 6) = k[155]*(mu[4]*t23 + mu[5]*t23 + t28);
-    C(2, 7) = k[155]*(mu[6]*t27 + t2*t9 + t26*t32 + t26*t33);
+    C(2, 4) = k[155]*t37;
+    C(2, 5) = k[155]*(mu[4]*t31 + t36);
+    C(2, 6) = k[155]*(t173*t30 + t35);
+    C(2, 7) = k[155]*(mu[6]*t34 + t16*t18 + t205*t33);
     C(2, 8) = Scalar(0.0);
-    C(3, 0) = k[157]*mu[3]*(k[14]*t11 + k[23]*t6 + k[24]*t3 + k[25]*t10 + k[26] + k[27]*t9 + k[28]*t4
-        + k[29]*t7);
-    C(3, 1) = k[181]*t22;
+    C(3, 0) = k[157]*mu[3]*(k[14]*t19 + k[23]*t9 + k[24]*t0 + k[25]*t15 + k[26] + k[27]*t16 + k[28]*t4
+        + k[29]*t12);
+    C(3, 1) = k[181]*t29;
     C(3, 2) = Scalar(0.0);
-    C(3, 3) = k[157]*(k[182] + mu[4]*t89 + mu[5]*t80 + mu[6]*t71 + mu[7]*t59 + mu[8]*t48);
-    C(3, 4) = k[157]*(mu[3]*t89 + mu[4]*(k[101]*t3 + k[63]*t4 + k[67]*t90 + t98) + t112);
-    C(3, 5) = k[157]*(mu[3]*t80 + mu[4]*t98 + t112);
-    C(3, 6) = k[157]*(mu[3]*t71 + mu[4]*t97 + mu[5]*t97 + t111);
-    C(3, 7) = k[157]*(mu[3]*t59 + mu[4]*t106 + mu[5]*t106 + mu[6]*t106
-        + mu[7]*(k[57]*t90 + k[58]*t91 + k[66]*t92 + k[84]*t17 + t37*t92 + t94) + mu[8]*t116);
-    C(3, 8) = k[157]*(mu[3]*t48 + mu[4]*t110 + mu[5]*t110 + mu[6]*t110 + mu[7]*t116);
+    C(3, 3) = k[157]*(k[182] + mu[4]*t102 + mu[5]*t93 + mu[6]*t84 + mu[7]*t66 + mu[8]*t53);
+    C(3, 4) = k[157]*(mu[3]*t102 + mu[4]*(k[101]*t0 + k[63]*t4 + k[67]*t103 + t111) + t128);
+    C(3, 5) = k[157]*(mu[3]*t93 + mu[4]*t111 + t128);
+    C(3, 6) = k[157]*(mu[3]*t84 + t110*t173 + t127);
+    C(3, 7) = k[157]*(mu[3]*t66 + mu[7]*(k[57]*t103 + k[58]*t104 + k[84]*t24 + t106 + t107*t206)
+        + mu[8]*t133 + t121*t174);
+    C(3, 8) = k[157]*(mu[3]*t53 + mu[7]*t133 + t126*t174);
     C(4, 0) = Scalar(0.0);
-    C(4, 1) = k[183]*mu[3]*t25;
+    C(4, 1) = k[183]*mu[3]*t32;
     C(4, 2) = Scalar(0.0);
-    C(4, 3) = k[160]*(mu[3]*(k[108]*t83 + k[109]*t84 + k[30]*t87 + k[67]*t88 + k[75]*t86 + k[79]*t85 + k[97]*t82 + k[98]*t81 + t128)
-        + mu[7]*t123 + t119);
-    C(4, 4) = k[160]*(k[184] + t150);
-    C(4, 5) = k[160]*(mu[4]*t140 + t150);
-    C(4, 6) = k[160]*(mu[4]*t145 + mu[5]*t145 + t149);
-    C(4, 7) = k[160]*(mu[3]*t123 + mu[4]*t148 + mu[5]*t148 + mu[6]*t148 + mu[7]*(t138 + t155) + t153);
-    C(4, 8) = k[160]*t158;
+    C(4, 3) = k[160]*(mu[3]*(k[108]*t100 + k[109]*t98 + k[30]*t96 + k[67]*t101 + k[75]*t99 + k[79]*t97 + k[97]*t95 + k[98]*t94 + t146)
+        + mu[7]*t140 + t136);
+    C(4, 4) = k[160]*(k[184] + t165);
+    C(4, 5) = k[160]*(mu[4]*t154 + t165);
+    C(4, 6) = k[160]*(t159*t173 + t164);
+    C(4, 7) = k[160]*(mu[3]*t140 + mu[7]*(t151 + t170) + t163*t174 + t168);
+    C(4, 8) = k[160]*t175;
     C(5, 0) = Scalar(0.0);
-    C(5, 1) = k[185]*mu[3]*t24;
+    C(5, 1) = k[185]*mu[3]*t31;
     C(5, 2) = Scalar(0.0);
-    C(5, 3) = k[163]*(mu[3]*t128 + mu[7]*t122 + t119);
-    C(5, 4) = k[163]*(mu[4]*(k[108]*t135 + k[76]*t132 + k[78]*t136 + k[78]*t137 + t159) + t161);
-    C(5, 5) = k[163]*(k[186] + t161);
-    C(5, 6) = k[163]*(mu[4]*t144 + mu[5]*t144 + t161);
-    C(5, 7) = k[163]*(mu[3]*t122 + mu[4]*t160 + mu[5]*t160 + mu[6]*t160 + mu[7]*t155 + t153);
-    C(5, 8) = k[163]*t158;
+    C(5, 3) = k[163]*(mu[3]*t146 + mu[7]*t139 + t136);
+    C(5, 4) = k[163]*(mu[4]*(k[108]*t147 + k[76]*t150 + k[78]*t153 + t176) + t178);
+    C(5, 5) = k[163]*(k[186] + t178);
+    C(5, 6) = k[163]*(t158*t173 + t178);
+    C(5, 7) = k[163]*(mu[3]*t139 + mu[7]*t170 + t168 + t174*t177);
+    C(5, 8) = k[163]*t175;
     C(6, 0) = Scalar(0.0);
-    C(6, 1) = k[187]*mu[3]*t23;
+    C(6, 1) = k[187]*mu[3]*t30;
     C(6, 2) = Scalar(0.0);
-    C(6, 3) = k[166]*(mu[3]*t127 + mu[7]*t121 + t119);
-    C(6, 4) = k[166]*(mu[4]*(t159 + t162) + t166);
-    C(6, 5) = k[166]*(mu[4]*t162 + t166);
-    C(6, 6) = k[166]*(k[188] + t165);
-    C(6, 7) = k[166]*(mu[3]*t121 + mu[7]*t154 + t153 + t164*t168 + t167*t32 + t167*t33);
-    C(6, 8) = k[166]*t158;
-    C(7, 0) = k[169]*t157;
-    C(7, 1) = k[189]*mu[3]*t96;
+    C(6, 3) = k[166]*(mu[3]*t145 + mu[7]*t138 + t136);
+    C(6, 4) = k[166]*(mu[4]*(t176 + t179) + t183);
+    C(6, 5) = k[166]*(mu[4]*t179 + t183);
+    C(6, 6) = k[166]*(k[188] + t182);
+    C(6, 7) = k[166]*(mu[3]*t138 + mu[7]*t169 + t168 + t181*t185 + t184*t205);
+    C(6, 8) = k[166]*t175;
+    C(7, 0) = k[169]*t172;
+    C(7, 1) = k[189]*mu[3]*t109;
     C(7, 2) = Scalar(0.0);
-    C(7, 3) = k[171]*(mu[3]*(k[57]*t50 + k[58]*t54 + k[66]*t55 + k[84]*t45 + t146*t52 + t37*t55 + t52*t95 + t93)
-        + mu[4]*t173 + mu[5]*t172 + mu[6]*t171 + mu[8]*t169);
-    C(7, 4) = k[171]*(mu[3]*t173 + t178 + t32*(k[57]*t133 + t174));
-    C(7, 5) = k[171]*(mu[3]*t172 + t174*t32 + t178);
-    C(7, 6) = k[171]*(mu[3]*t171 + t177 + t179*t32 + t179*t33);
-    C(7, 7) = k[171]*(k[190] + mu[8]*t37);
-    C(7, 8) = k[171]*(mu[3]*t169 + mu[4]*t180 + mu[5]*t180 + mu[6]*t180 + mu[7]*t37);
+    C(7, 3) = k[171]*(mu[3]*(k[57]*t55 + k[58]*t58 + k[84]*t47 + t105 + t161*t60 + t206*t56) + mu[4]*t190
+        + mu[5]*t189 + mu[6]*t188 + mu[8]*t186);
+    C(7, 4) = k[171]*(mu[3]*t190 + t195 + t39*(k[57]*t13 + t191));
+    C(7, 5) = k[171]*(mu[3]*t189 + t191*t39 + t195);
+    C(7, 6) = k[171]*(mu[3]*t188 + t194 + t196*t205);
+    C(7, 7) = k[171]*(k[190] + mu[8]*t42);
+    C(7, 8) = k[171]*(mu[3]*t186 + mu[7]*t42 + t174*t197);
     C(8, 0) = Scalar(0.0);
     C(8, 1) = Scalar(0.0);
     C(8, 2) = Scalar(0.0);
-    C(8, 3) = k[191]*(mu[3]*(k[31]*t47 + k[36]*t39 + t41*t58 + t45*t56 + t58) + mu[4]*t182 + mu[5]*t182
-        + mu[6]*t182 + mu[7]*t183);
-    C(8, 4) = t186;
-    C(8, 5) = t186;
-    C(8, 6) = t186;
-    C(8, 7) = k[191]*(mu[3]*t183 + mu[4]*t187 + mu[5]*t187 + mu[6]*t187 + mu[7]*t58);
+    C(8, 3) = k[191]*(mu[3]*(k[31]*t48 + k[36]*t44 + t47*t62 + t52*t61 + t61) + mu[7]*t200 + t174*t199);
+    C(8, 4) = t203;
+    C(8, 5) = t203;
+    C(8, 6) = t203;
+    C(8, 7) = k[191]*(mu[3]*t200 + mu[7]*t61 + t174*t204);
     C(8, 8) = k[192];
 }
 
-// C(q, mu) mu (paper eq. 49); 879 operations (353 add, 512 mul, 7 sin, 7 cos).
+// C(q, mu) mu (paper eq. 49); 779 operations (318 add, 447 mul, 7 sin, 7 cos).
 template <typename Scalar>
 void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
     Vector<Scalar>& C_mu) {
@@ -2251,245 +2325,260 @@ void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = mu[1]*mu[3];
-    const Scalar t1 = cos(q[7]);
-    const Scalar t2 = mu[3]*mu[7];
-    const Scalar t3 = q[4] + q[5];
-    const Scalar t4 = q[6] + t3;
-    const Scalar t5 = cos(t4);
-    const Scalar t6 = sin(q[7]);
-    const Scalar t7 = t5*t6;
-    const Scalar t8 = k[114]*mu[7];
-    const Scalar t9 = t7*t8;
-    const Scalar t10 = (mu[7]*mu[7]);
-    const Scalar t11 = sin(t4);
-    const Scalar t12 = t1*t11;
-    const Scalar t13 = k[19]*t12;
-    const Scalar t14 = (mu[6]*mu[6]);
-    const Scalar t15 = k[15]*t5 + k[22]*t11 + t13;
-    const Scalar t16 = Scalar(2.0)*mu[4];
-    const Scalar t17 = mu[6]*t15;
-    const Scalar t18 = Scalar(2.0)*mu[5];
-    const Scalar t19 = (mu[5]*mu[5]);
-    const Scalar t20 = sin(t3);
-    const Scalar t21 = cos(t3);
-    const Scalar t22 = k[16]*t20 + k[21]*t21 + t15;
-    const Scalar t23 = mu[4]*mu[5];
-    const Scalar t24 = Scalar(2.0)*t23;
-    const Scalar t25 = (mu[4]*mu[4]);
-    const Scalar t26 = sin(q[4]);
-    const Scalar t27 = cos(q[4]);
-    const Scalar t28 = k[17]*t26 + k[20]*t27 + t22;
-    const Scalar t29 = (mu[3]*mu[3]);
-    const Scalar t30 = mu[0]*mu[3];
-    const Scalar t31 = k[14]*t6;
-    const Scalar t32 = k[13] + t31;
-    const Scalar t33 = t11*t6;
-    const Scalar t34 = t1*t5;
-    const Scalar t35 = k[14]*t34;
-    const Scalar t36 = k[15]*t11 + k[25]*t5 + t35;
-    const Scalar t37 = mu[3]*mu[6];
-    const Scalar t38 = Scalar(2.0)*t37;
-    const Scalar t39 = k[21]*t20 + k[23]*t21 + t36;
-    const Scalar t40 = mu[3]*mu[5];
-    const Scalar t41 = Scalar(2.0)*t40;
-    const Scalar t42 = k[20]*t26 + k[24]*t27 + t39;
-    const Scalar t43 = mu[3]*mu[4];
-    const Scalar t44 = Scalar(2.0)*t43;
-    const Scalar t45 = t33*t8;
-    const Scalar t46 = k[113]*t34 + k[115]*t11 + k[118]*t5;
-    const Scalar t47 = mu[6]*t46;
-    const Scalar t48 = k[107]*t11;
-    const Scalar t49 = sin(q[8]);
-    const Scalar t50 = (t49*t49);
-    const Scalar t51 = k[103]*t50;
-    const Scalar t52 = cos(q[8]);
-    const Scalar t53 = (t52*t52);
-    const Scalar t54 = k[105]*t53;
-    const Scalar t55 = t49*t52;
-    const Scalar t56 = k[31]*t55;
-    const Scalar t57 = t11*t51 + t11*t54 + t56*t7;
-    const Scalar t58 = mu[8]*t1;
-    const Scalar t59 = t58*(t48 + t57);
-    const Scalar t60 = Scalar(2.0)*mu[6];
-    const Scalar t61 = k[85]*t7;
-    const Scalar t62 = t50*t7;
-    const Scalar t63 = k[31]*t62;
-    const Scalar t64 = k[50]*t55;
-    const Scalar t65 = k[64]*t53;
-    const Scalar t66 = t65*t7;
-    const Scalar t67 = t11*t64 + t63 + t66;
-    const Scalar t68 = mu[7]*mu[8];
-    const Scalar t69 = mu[7]*t16;
-    const Scalar t70 = (t1*t1);
-    const Scalar t71 = k[103]*t53;
-    const Scalar t72 = (t6*t6);
-    const Scalar t73 = t5*(k[102]*t70 + k[104]*t72 + k[106] + k[69]*t6 + t54*t72 + t70*t71 + t71);
-    const Scalar t74 = mu[7]*t73;
-    const Scalar t75 = t26*t6;
-    const Scalar t76 = k[57]*t75;
-    const Scalar t77 = t20*t6;
-    const Scalar t78 = k[58]*t77;
-    const Scalar t79 = k[69]*t1;
-    const Scalar t80 = t11*t79;
-    const Scalar t81 = k[84]*t7;
-    const Scalar t82 = k[64]*t55;
-    const Scalar t83 = k[36]*t55;
-    const Scalar t84 = (t5*t5);
-    const Scalar t85 = t83*t84;
-    const Scalar t86 = k[50]*t53;
-    const Scalar t87 = mu[3]*mu[8];
-    const Scalar t88 = k[122]*t7;
-    const Scalar t89 = t12*t6;
-    const Scalar t90 = k[131]*t11 + k[134]*t5 + k[135]*t12 + k[136]*t89 + k[45]*t34 + t34*t64 + t86*t89 + t88;
-    const Scalar t91 = mu[6]*t90;
-    const Scalar t92 = k[35]*t1;
-    const Scalar t93 = k[31]*t53;
-    const Scalar t94 = k[54]*t5 + k[60]*t7 + k[61]*t34 + k[99]*t11 + t33*t92 + t34*t56 + t80 + t89*t93;
-    const Scalar t95 = k[130]*t77;
-    const Scalar t96 = k[100]*t20 + k[52]*t21 + k[68]*t77 + t94;
-    const Scalar t97 = t1*t84;
-    const Scalar t98 = t6*t97;
-    const Scalar t99 = t12*t5;
-    const Scalar t100 = k[36]*t53;
-    const Scalar t101 = (t11*t11);
-    const Scalar t102 = t26*t5;
-    const Scalar t103 = t11*t26;
-    const Scalar t104 = k[121]*t6;
-    const Scalar t105 = t6*t84;
-    const Scalar t106 = t20*t5;
-    const Scalar t107 = t11*t20;
-    const Scalar t108 = t26*t34;
-    const Scalar t109 = t11*t5;
-    const Scalar t110 = t20*t34;
-    const Scalar t111 = t109*t70;
-    const Scalar t112 = t109*t53;
-    const Scalar t113 = k[120]*t101 + k[122]*t1*t101 + k[125]*t109 + k[127]*t111 + k[128]*t112 + k[38]*t84
-        + k[42]*t108 + k[43]*t110 + k[44]*t97 + k[45]*t105 + k[48]*t102 + k[49]*t106 + k[71]*t103
-        + k[72]*t107 + t100*t111 + t101*t104 + t101*t6*t83 + t105*t64;
-    const Scalar t114 = (t20*t20);
-    const Scalar t115 = (t21*t21);
-    const Scalar t116 = t20*t21;
-    const Scalar t117 = t21*t5;
-    const Scalar t118 = t21*t26;
-    const Scalar t119 = t11*t21;
-    const Scalar t120 = t20*t26;
-    const Scalar t121 = t12*t21;
-    const Scalar t122 = k[119]*t114 + k[123]*t116 + k[37]*t115 + k[40]*t117 + k[41]*t118 + k[43]*t121 + k[49]*t119
-        + k[73]*t120 + t113;
-    const Scalar t123 = (t26*t26);
-    const Scalar t124 = (t27*t27);
-    const Scalar t125 = t26*t27;
-    const Scalar t126 = t27*t5;
-    const Scalar t127 = t20*t27;
-    const Scalar t128 = t21*t27;
-    const Scalar t129 = t11*t27;
-    const Scalar t130 = t12*t27;
-    const Scalar t131 = k[61]*t6;
-    const Scalar t132 = k[84]*t1;
-    const Scalar t133 = t56*t6;
-    const Scalar t134 = k[109]*t102 + k[110]*t106 + k[33]*t109 + k[35]*t111 + k[36]*t112 + k[60]*t97 + k[66]*t105
-        + k[67]*t108 + k[68]*t110 + k[89]*t101 + k[91]*t84 + k[92]*t103 + k[93]*t107 + t101*t131
-        + t101*t132 + t101*t133 + t105*t82 + t111*t93;
-    const Scalar t135 = k[108]*t118 + k[110]*t119 + k[32]*t116 + k[68]*t121 + k[78]*t120 + k[81]*t117 + k[88]*t114
-        + k[90]*t115 + t134;
-    const Scalar t136 = q[5] + q[6];
-    const Scalar t137 = sin(t136);
-    const Scalar t138 = cos(q[6]);
-    const Scalar t139 = t137*t138;
-    const Scalar t140 = cos(t136);
-    const Scalar t141 = sin(q[6]);
-    const Scalar t142 = t140*t141;
-    const Scalar t143 = t138*t140;
-    const Scalar t144 = t137*t141;
-    const Scalar t145 = t1*t137;
-    const Scalar t146 = k[67]*t145;
-    const Scalar t147 = k[109]*t137 + k[75]*t140 + t146;
-    const Scalar t148 = t1*t141;
-    const Scalar t149 = k[68]*t148;
-    const Scalar t150 = k[110]*t141 + k[81]*t138 + t149;
-    const Scalar t151 = t131 + t132 + t133;
-    const Scalar t152 = t149 + t151;
-    const Scalar t153 = t1*t27;
-    const Scalar t154 = t1*t21;
-    const Scalar t155 = t5*t93;
-    const Scalar t156 = k[35]*t5;
-    const Scalar t157 = k[62]*t5;
-    const Scalar t158 = t5*t65;
-    const Scalar t159 = k[122]*t12 + k[86]*t5 + t104*t11 + t155*t72 + t155 + t156*t72 + t157*t70 + t158*t70
-        + t33*t83;
-    const Scalar t160 = k[43]*t154 + t159;
-    const Scalar t161 = k[129]*t145 + k[138]*t137 + k[71]*t140;
-    const Scalar t162 = k[130]*t148 + k[139]*t141 + k[72]*t138;
-    const Scalar t163 = mu[6]*(t161 + t162);
-    const Scalar t164 = k[68]*t138 + t1*t93 + t92;
-    const Scalar t165 = t6*(k[67]*t140 + t164);
-    const Scalar t166 = mu[7]*t165;
-    const Scalar t167 = Scalar(2.0)*t1;
-    const Scalar t168 = k[105]*t50;
-    const Scalar t169 = t168 + t71;
-    const Scalar t170 = mu[4]*t70;
-    const Scalar t171 = mu[8]*t64;
-    const Scalar t172 = t171*t70;
-    const Scalar t173 = mu[5]*t172 + mu[6]*t172 + t167*t68*(k[107] + t169) + t167*t87*(k[112]*t11 + t57) + t170*t171;
-    const Scalar t174 = k[57]*t145 + k[77]*t137 + k[92]*t140;
-    const Scalar t175 = mu[6]*t162;
-    const Scalar t176 = t164*t6;
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = sin(q[6]);
+    const Scalar t2 = sin(q[7]);
+    const Scalar t3 = sin(q[8]);
+    const Scalar t4 = cos(q[4]);
+    const Scalar t5 = cos(q[6]);
+    const Scalar t6 = cos(q[7]);
+    const Scalar t7 = cos(q[8]);
+    const Scalar t8 = q[4] + q[5];
+    const Scalar t9 = sin(t8);
+    const Scalar t10 = q[5] + q[6];
+    const Scalar t11 = sin(t10);
+    const Scalar t12 = cos(t8);
+    const Scalar t13 = cos(t10);
+    const Scalar t14 = q[6] + t8;
+    const Scalar t15 = sin(t14);
+    const Scalar t16 = cos(t14);
+    const Scalar t17 = mu[1]*mu[3];
+    const Scalar t18 = mu[3]*mu[7];
+    const Scalar t19 = t16*t2;
+    const Scalar t20 = k[114]*mu[7];
+    const Scalar t21 = t19*t20;
+    const Scalar t22 = (mu[7]*mu[7]);
+    const Scalar t23 = t15*t6;
+    const Scalar t24 = k[19]*t23;
+    const Scalar t25 = (mu[6]*mu[6]);
+    const Scalar t26 = k[15]*t16 + k[22]*t15 + t24;
+    const Scalar t27 = Scalar(2.0)*mu[4];
+    const Scalar t28 = mu[6]*t26;
+    const Scalar t29 = Scalar(2.0)*mu[5];
+    const Scalar t30 = (mu[5]*mu[5]);
+    const Scalar t31 = k[16]*t9 + k[21]*t12 + t26;
+    const Scalar t32 = mu[4]*mu[5];
+    const Scalar t33 = Scalar(2.0)*t32;
+    const Scalar t34 = (mu[4]*mu[4]);
+    const Scalar t35 = k[17]*t0 + k[20]*t4 + t31;
+    const Scalar t36 = (mu[3]*mu[3]);
+    const Scalar t37 = mu[0]*mu[3];
+    const Scalar t38 = k[14]*t2;
+    const Scalar t39 = t15*t2;
+    const Scalar t40 = k[13] + t38;
+    const Scalar t41 = t16*t6;
+    const Scalar t42 = k[14]*t41;
+    const Scalar t43 = k[15]*t15 + k[25]*t16 + t42;
+    const Scalar t44 = mu[3]*mu[6];
+    const Scalar t45 = Scalar(2.0)*t44;
+    const Scalar t46 = k[21]*t9 + k[23]*t12 + t43;
+    const Scalar t47 = mu[3]*mu[5];
+    const Scalar t48 = Scalar(2.0)*t47;
+    const Scalar t49 = k[20]*t0 + k[24]*t4 + t46;
+    const Scalar t50 = mu[3]*mu[4];
+    const Scalar t51 = Scalar(2.0)*t50;
+    const Scalar t52 = t20*t39;
+    const Scalar t53 = k[113]*t41 + k[115]*t15 + k[118]*t16;
+    const Scalar t54 = mu[6]*t53;
+    const Scalar t55 = k[85]*t19;
+    const Scalar t56 = t3*t7;
+    const Scalar t57 = k[50]*t56;
+    const Scalar t58 = (t3*t3);
+    const Scalar t59 = t19*t58;
+    const Scalar t60 = k[31]*t59;
+    const Scalar t61 = (t7*t7);
+    const Scalar t62 = k[64]*t61;
+    const Scalar t63 = t19*t62;
+    const Scalar t64 = t60 + t63;
+    const Scalar t65 = t15*t57 + t64;
+    const Scalar t66 = mu[7]*mu[8];
+    const Scalar t67 = k[107]*t15;
+    const Scalar t68 = k[103]*t58;
+    const Scalar t69 = k[105]*t61;
+    const Scalar t70 = k[31]*t56;
+    const Scalar t71 = t68 + t69;
+    const Scalar t72 = t15*t71 + t19*t70;
+    const Scalar t73 = mu[8]*t6;
+    const Scalar t74 = t73*(t67 + t72);
+    const Scalar t75 = Scalar(2.0)*mu[6];
+    const Scalar t76 = t0*t2;
+    const Scalar t77 = k[57]*t76;
+    const Scalar t78 = k[69]*t6;
+    const Scalar t79 = t15*t78;
+    const Scalar t80 = k[84]*t19;
+    const Scalar t81 = t2*t9;
+    const Scalar t82 = k[58]*t81;
+    const Scalar t83 = k[64]*t56;
+    const Scalar t84 = k[36]*t56;
+    const Scalar t85 = (t16*t16);
+    const Scalar t86 = k[50]*t61;
+    const Scalar t87 = (t6*t6);
+    const Scalar t88 = t84*t85;
+    const Scalar t89 = mu[3]*mu[8];
+    const Scalar t90 = k[122]*t19;
+    const Scalar t91 = t2*t23;
+    const Scalar t92 = k[45] + t57;
+    const Scalar t93 = k[131]*t15 + k[134]*t16 + k[135]*t23 + t41*t92 + t90 + t91*(k[136] + t86);
+    const Scalar t94 = mu[6]*t93;
+    const Scalar t95 = mu[7]*t27;
+    const Scalar t96 = (t2*t2);
+    const Scalar t97 = k[103]*t61;
+    const Scalar t98 = t16*(k[106] + k[69]*t2 + t87*(k[102] + t97) + t96*(k[104] + t69) + t97);
+    const Scalar t99 = mu[7]*t98;
+    const Scalar t100 = k[35]*t6;
+    const Scalar t101 = k[31]*t61;
+    const Scalar t102 = k[54]*t16 + k[60]*t19 + k[99]*t15 + t100*t39 + t101*t91 + t41*(k[61] + t70) + t79;
+    const Scalar t103 = t16*t23;
+    const Scalar t104 = k[130]*t81;
+    const Scalar t105 = t2*t85;
+    const Scalar t106 = t105*t6;
+    const Scalar t107 = k[36]*t61;
+    const Scalar t108 = k[100]*t9 + k[52]*t12 + k[68]*t81 + t102;
+    const Scalar t109 = t0*t15;
+    const Scalar t110 = t0*t16;
+    const Scalar t111 = t15*t16;
+    const Scalar t112 = t15*t9;
+    const Scalar t113 = t16*t9;
+    const Scalar t114 = (t15*t15);
+    const Scalar t115 = t0*t41;
+    const Scalar t116 = t41*t9;
+    const Scalar t117 = k[121]*t2;
+    const Scalar t118 = t6*t85;
+    const Scalar t119 = t111*t87;
+    const Scalar t120 = t111*t61;
+    const Scalar t121 = k[127] + t107;
+    const Scalar t122 = k[125]*t111 + k[128]*t120 + k[38]*t85 + k[42]*t115 + k[43]*t116 + k[44]*t118 + k[48]*t110
+        + k[49]*t113 + k[71]*t109 + k[72]*t112 + t105*t92
+        + t114*(k[120] + k[122]*t6 + t117 + t2*t84) + t119*t121;
+    const Scalar t123 = (t9*t9);
+    const Scalar t124 = (t12*t12);
+    const Scalar t125 = t0*t12;
+    const Scalar t126 = t0*t9;
+    const Scalar t127 = t12*t15;
+    const Scalar t128 = t12*t16;
+    const Scalar t129 = t12*t9;
+    const Scalar t130 = t12*t23;
+    const Scalar t131 = k[119]*t123 + k[123]*t129 + k[37]*t124 + k[40]*t128 + k[41]*t125 + k[43]*t130 + k[49]*t127
+        + k[73]*t126 + t122;
+    const Scalar t132 = (t0*t0);
+    const Scalar t133 = (t4*t4);
+    const Scalar t134 = t0*t4;
+    const Scalar t135 = t12*t4;
+    const Scalar t136 = t15*t4;
+    const Scalar t137 = t16*t4;
+    const Scalar t138 = t4*t9;
+    const Scalar t139 = t23*t4;
+    const Scalar t140 = k[61]*t2;
+    const Scalar t141 = k[84]*t6;
+    const Scalar t142 = t2*t70;
+    const Scalar t143 = k[66] + t83;
+    const Scalar t144 = k[35] + t101;
+    const Scalar t145 = t140 + t141 + t142;
+    const Scalar t146 = k[109]*t110 + k[110]*t113 + k[33]*t111 + k[36]*t120 + k[60]*t118 + k[67]*t115 + k[68]*t116
+        + k[91]*t85 + k[92]*t109 + k[93]*t112 + t105*t143 + t114*(k[89] + t145) + t119*t144;
+    const Scalar t147 = k[108]*t125 + k[110]*t127 + k[32]*t129 + k[68]*t130 + k[78]*t126 + k[81]*t128 + k[88]*t123
+        + k[90]*t124 + t146;
+    const Scalar t148 = t1*t13;
+    const Scalar t149 = t1*t11;
+    const Scalar t150 = t13*t5;
+    const Scalar t151 = t11*t5;
+    const Scalar t152 = t11*t6;
+    const Scalar t153 = k[67]*t152;
+    const Scalar t154 = k[109]*t11 + k[75]*t13 + t153;
+    const Scalar t155 = t1*t6;
+    const Scalar t156 = k[68]*t155;
+    const Scalar t157 = k[110]*t1 + k[81]*t5 + t156;
+    const Scalar t158 = t145;
+    const Scalar t159 = t156 + t158;
+    const Scalar t160 = t4*t6;
+    const Scalar t161 = t12*t6;
+    const Scalar t162 = k[35]*t16;
+    const Scalar t163 = k[62]*t16;
+    const Scalar t164 = t101*t16;
+    const Scalar t165 = t16*t62;
+    const Scalar t166 = t163 + t165;
+    const Scalar t167 = t162 + t164;
+    const Scalar t168 = k[122]*t23 + k[86]*t16 + t117*t15 + t164 + t166*t87 + t167*t96 + t39*t84;
+    const Scalar t169 = k[43]*t161 + t168;
+    const Scalar t170 = k[129]*t152 + k[138]*t11 + k[71]*t13;
+    const Scalar t171 = k[130]*t155 + k[139]*t1 + k[72]*t5;
+    const Scalar t172 = mu[6]*(t170 + t171);
+    const Scalar t173 = t101*t6;
+    const Scalar t174 = t100 + t173;
+    const Scalar t175 = k[68]*t5 + t174;
+    const Scalar t176 = t2*(k[67]*t13 + t175);
     const Scalar t177 = mu[7]*t176;
-    const Scalar t178 = k[58]*t148 + k[82]*t141 + k[93]*t138;
-    const Scalar t179 = t1*t6;
-    const Scalar t180 = t179*(k[35] + t93);
-    const Scalar t181 = mu[7]*t180;
-    const Scalar t182 = t179*(k[62] + t65);
-    const Scalar t183 = mu[6]*t182;
-    const Scalar t184 = t58*(k[112] + t169);
-    const Scalar t185 = k[58]*t138 + k[62]*t1 + t1*t65;
-    const Scalar t186 = t185*t6;
-    const Scalar t187 = k[44]*t12 + k[45]*t33 + k[65]*t5 + t155*t70 + t156*t70 + t157*t72 + t158*t72 + t158
-        + t33*t64;
-    const Scalar t188 = k[130]*t154 + t187;
-    const Scalar t189 = t70*t83;
-    const Scalar t190 = t70*t82;
-    const Scalar t191 = t1*(k[107] + t51 + t54);
-    const Scalar t192 = mu[7]*t191;
-    const Scalar t193 = t1*(t11*t168 + t11*t71 + t48 + t7*t82);
-    C_mu(0, 0) = k[149]*(k[113]*t1*t2 + k[193]*mu[0] + k[194]*t0 + mu[4]*t9 + mu[5]*t9 + mu[6]*t9 + t10*t13
-        + t14*t15 + t16*t17 + t17*t18 + t19*t22 + t22*t24 + t25*t28 + t29*(k[18] + t28));
-    C_mu(1, 0) = k[152]*(k[114]*t2*t33 + k[12]*t30 + k[195]*mu[1] + t10*t31 + t29*t32 + t36*t38 + t39*t41
-        + t42*t44);
-    C_mu(2, 0) = k[155]*(k[196]*mu[2] + mu[4]*t45 + mu[4]*t47 + mu[5]*t45 + mu[5]*t47 + mu[6]*t45 + t10*t35
-        + t14*t36 + t19*t39 + t23*(k[116]*t21 + k[117]*t20 + t46) + t25*t42);
-    C_mu(3, 0) = k[157]*(k[182]*mu[3] + mu[4]*t91 + mu[5]*t91 - t0*t32
-        + t10*(k[66]*t34 + t34*t82 + t76 + t78 + t80 + t81) + t113*t37 + t122*t40 + t14*t94
-        + t16*t59 + t18*t59 + t18*t74 + t19*t96
-        + t2*(k[127]*t98 + k[129]*t11*t75 + k[34]*t1 + k[45]*t99 + t100*t98 + t11*t88 + t11*t95 + t64*t99)
-        + t23*(k[132]*t20 + k[133]*t21 + t90 + t95) + t25*(k[101]*t26 + k[63]*t27 + k[67]*t75 + t96)
-        + t30*(k[14]*t12 + k[23]*t20 + k[24]*t26 + k[25]*t11 + k[26] + k[27]*t5 + k[28]*t27 + k[29]*t21)
-        + t43*(k[124]*t125 + k[126]*t123 + k[39]*t126 + k[41]*t127 + k[42]*t130 + k[46]*t124 + k[47]*t128 + k[48]*t129 + t122)
-        + t59*t60 + t60*t74 + t68*(t61 + t67) + t69*t73
-        + t87*(k[128]*t55*t84 + k[36]*t11*t62 + t11*t7*t86 + t70*t85 + t83));
-    C_mu(4, 0) = k[160]*(k[184]*mu[4] + mu[4]*t163 + mu[5]*t163 - t0*t42 + t10*(t146 + t152)
-        + t14*(t147 + t150) + t165*t69 + t166*t18 + t166*t60 + t173
-        + t19*(k[108]*t139 + k[76]*t142 + k[79]*t143 + k[79]*t144 + t147) + t2*(k[42]*t153 + t160)
-        + t23*(k[137]*t139 + k[41]*t142 + k[73]*t143 + k[73]*t144 + t161)
-        + t29*(k[108]*t127 + k[109]*t129 + k[30]*t125 + k[67]*t130 + k[75]*t126 + k[79]*t128 + k[97]*t123 + k[98]*t124 + t135));
-    C_mu(5, 0) = k[163]*(k[186]*mu[5] + mu[4]*t175 + mu[5]*t175 - t0*t39 + t10*t152 + t135*t29 + t14*t150
-        + t160*t2 + t173 + t176*t69 + t177*t18 + t177*t60
-        + t25*(k[108]*t142 + k[76]*t139 + k[78]*t143 + k[78]*t144 + t174));
-    C_mu(6, 0) = k[166]*(k[188]*mu[6] - t0*t36 + t10*t151 + t134*t29 + t159*t2 + t173 + t178*t19 + t18*t181
-        + t180*t69 + t181*t60 + t23*(k[40]*t138 + k[43]*t148 + k[49]*t141) + t25*(t174 + t178));
-    C_mu(7, 0) = k[171]*(k[190]*mu[7] + k[19]*t1*t30 + t0*t11*t31 + t14*t182 + t16*t183 + t16*t184 + t18*t183
-        + t18*t184 + t184*t60 + t186*t19 + t186*t24 + t187*t37 + t188*t40
-        + t25*t6*(k[57]*t140 + t185)
-        + t29*(k[66]*t99 + t105*t92 + t11*t76 + t11*t78 + t11*t81 + t79 + t82*t99 + t93*t98)
-        + t43*(k[129]*t153 + t188) + t68*t83 + t87*(k[70]*t7 + t67));
-    C_mu(8, 0) = k[191]*(k[197]*mu[8] + mu[5]*mu[6]*t189 + mu[6]*t170*t83 + t10*t56 + t14*t190 + t18*t192
-        + t189*t23 + t19*t190 + t190*t25 + t191*t69 + t192*t60 + t193*t38 + t193*t41 + t193*t44
-        + t2*(k[64]*t62 + t11*t83 + t61 + t7*t93)
-        + t29*(t11*t63 + t11*t66 + t56*t70*t84 + t56 + t85));
+    const Scalar t178 = Scalar(2.0)*t6;
+    const Scalar t179 = k[105]*t58;
+    const Scalar t180 = t179 + t97;
+    const Scalar t181 = t180;
+    const Scalar t182 = mu[4]*t87;
+    const Scalar t183 = mu[8]*t57;
+    const Scalar t184 = t183*t87;
+    const Scalar t185 = mu[5] + mu[6];
+    const Scalar t186 = t178*(t66*(k[107] + t181) + t89*(k[112]*t15 + t72)) + t182*t183 + t184*t185;
+    const Scalar t187 = k[57]*t152 + k[77]*t11 + k[92]*t13;
+    const Scalar t188 = mu[6]*t171;
+    const Scalar t189 = t175*t2;
+    const Scalar t190 = mu[7]*t189;
+    const Scalar t191 = k[58]*t155 + k[82]*t1 + k[93]*t5;
+    const Scalar t192 = t2*t6;
+    const Scalar t193 = t144*t192;
+    const Scalar t194 = mu[7]*t193;
+    const Scalar t195 = k[62] + t62;
+    const Scalar t196 = t192*t195;
+    const Scalar t197 = mu[6]*t196;
+    const Scalar t198 = t73*(k[112] + t181);
+    const Scalar t199 = k[58]*t5 + t195*t6;
+    const Scalar t200 = t199*t2;
+    const Scalar t201 = k[44]*t23 + k[65]*t16 + t165 + t166*t96 + t167*t87 + t39*t92;
+    const Scalar t202 = k[130]*t161 + t201;
+    const Scalar t203 = t84*t87;
+    const Scalar t204 = t83*t87;
+    const Scalar t205 = t6*(k[107] + t71);
+    const Scalar t206 = mu[7]*t205;
+    const Scalar t207 = t6*(t15*t180 + t19*t83 + t67);
+    const Scalar t208 = t27 + t29;
+    const Scalar t209 = t30 + t33;
+    const Scalar t210 = mu[4] + t185;
+    const Scalar t211 = mu[4] + mu[5];
+    const Scalar t212 = t29 + t75;
+    const Scalar t213 = t208 + t75;
+    const Scalar t214 = t77 + t80 + t82;
+    const Scalar t215 = t149 + t150;
+    C_mu(0, 0) = k[149]*(k[113]*t18*t6 + k[193]*mu[0] + k[194]*t17 + t208*t28 + t209*t31 + t21*t210 + t22*t24
+        + t25*t26 + t34*t35 + t36*(k[18] + t35));
+    C_mu(1, 0) = k[152]*(k[114]*t18*t39 + k[12]*t37 + k[195]*mu[1] + t22*t38 + t36*t40 + t43*t45 + t46*t48
+        + t49*t51);
+    C_mu(2, 0) = k[155]*(k[196]*mu[2] + t210*t52 + t211*t54 + t22*t42 + t25*t43 + t30*t46
+        + t32*(k[116]*t12 + k[117]*t9 + t53) + t34*t49);
+    C_mu(3, 0) = k[157]*(k[182]*mu[3] + t102*t25 + t108*t30 + t122*t44 + t131*t47 - t17*t40
+        + t18*(k[34]*t6 + t103*t92 + t106*t121 + t15*(k[129]*t76 + t104 + t90)) + t211*t94
+        + t212*t99 + t213*t74 + t22*(t143*t41 + t214 + t79)
+        + t32*(k[132]*t9 + k[133]*t12 + t104 + t93) + t34*(k[101]*t0 + k[63]*t4 + k[67]*t76 + t108)
+        + t37*(k[14]*t23 + k[23]*t9 + k[24]*t0 + k[25]*t15 + k[26] + k[27]*t16 + k[28]*t4 + k[29]*t12)
+        + t50*(k[124]*t134 + k[126]*t132 + k[39]*t137 + k[41]*t138 + k[42]*t139 + k[46]*t133 + k[47]*t135 + k[48]*t136 + t131)
+        + t66*(t55 + t65) + t89*(k[128]*t56*t85 + t15*(k[36]*t59 + t19*t86) + t84 + t87*t88)
+        + t95*t98);
+    C_mu(4, 0) = k[160]*(k[184]*mu[4] - t17*t49 + t172*t211 + t176*t95 + t177*t212 + t18*(k[42]*t160 + t169)
+        + t186 + t22*(t153 + t159) + t25*(t154 + t157)
+        + t30*(k[108]*t151 + k[76]*t148 + k[79]*t215 + t154)
+        + t32*(k[137]*t151 + k[41]*t148 + k[73]*t215 + t170)
+        + t36*(k[108]*t138 + k[109]*t136 + k[30]*t134 + k[67]*t139 + k[75]*t137 + k[79]*t135 + k[97]*t132 + k[98]*t133 + t147));
+    C_mu(5, 0) = k[163]*(k[186]*mu[5] + t147*t36 + t157*t25 + t159*t22 + t169*t18 - t17*t46 + t186
+        + t188*t211 + t189*t95 + t190*t212 + t34*(k[108]*t148 + k[76]*t151 + k[78]*t215 + t187));
+    C_mu(6, 0) = k[166]*(k[188]*mu[6] + t146*t36 + t158*t22 + t168*t18 - t17*t43 + t186 + t191*t30 + t193*t95
+        + t194*t212 + t32*(k[40]*t5 + k[43]*t155 + k[49]*t1) + t34*(t187 + t191));
+    C_mu(7, 0) = k[171]*(k[190]*mu[7] + k[19]*t37*t6 + t15*t17*t38 + t196*t25 + t197*t208 + t198*t213
+        + t2*t34*(k[57]*t13 + t199) + t200*t209 + t201*t44 + t202*t47
+        + t36*(t103*t143 + t105*t174 + t15*t214 + t78) + t50*(k[129]*t160 + t202) + t66*t84
+        + t89*(k[70]*t19 + t65));
+    C_mu(8, 0) = k[191]*(k[197]*mu[8] + mu[6]*t182*t84 + t18*(k[64]*t59 + t101*t19 + t15*t84 + t55)
+        + t203*(mu[5]*mu[6] + t32) + t204*(t25 + t30 + t34) + t205*t95 + t206*t212
+        + t207*(t45 + t48 + t51) + t22*t70 + t36*(t15*t64 + t70*t85*t87 + t70 + t88));
 }
 
-// reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 29 operations (8 add, 13 mul, 4 sin, 4 cos).
+// reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 28 operations (8 add, 12 mul, 4 sin, 4 cos).
 template <typename Scalar>
 void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     Vector<Scalar>& g) {
@@ -2497,24 +2586,30 @@ void gravity(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     using std::sin;
     using std::sqrt;
     const auto& k = pp.k;
-    const Scalar t0 = q[4] + q[5];
-    const Scalar t1 = q[6] + t0;
-    const Scalar t2 = cos(t1);
-    const Scalar t3 = sin(t1);
-    const Scalar t4 = k[141]*t2 + k[144]*t3*cos(q[7]) + k[147]*t3;
-    const Scalar t5 = k[142]*sin(t0) + k[146]*cos(t0) + t4;
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = sin(q[7]);
+    const Scalar t2 = cos(q[4]);
+    const Scalar t3 = cos(q[7]);
+    const Scalar t4 = q[4] + q[5];
+    const Scalar t5 = sin(t4);
+    const Scalar t6 = cos(t4);
+    const Scalar t7 = q[6] + t4;
+    const Scalar t8 = sin(t7);
+    const Scalar t9 = cos(t7);
+    const Scalar t10 = k[141]*t9 + t8*(k[144]*t3 + k[147]);
+    const Scalar t11 = k[142]*t5 + k[146]*t6 + t10;
     g(0, 0) = Scalar(0.0);
     g(1, 0) = Scalar(0.0);
     g(2, 0) = k[198];
     g(3, 0) = Scalar(0.0);
-    g(4, 0) = k[160]*(k[143]*sin(q[4]) + k[145]*cos(q[4]) + t5);
-    g(5, 0) = k[163]*t5;
-    g(6, 0) = k[166]*t4;
-    g(7, 0) = k[199]*t2*sin(q[7]);
+    g(4, 0) = k[160]*(k[143]*t0 + k[145]*t2 + t11);
+    g(5, 0) = k[163]*t11;
+    g(6, 0) = k[166]*t10;
+    g(7, 0) = k[199]*t1*t9;
     g(8, 0) = Scalar(0.0);
 }
 
-// identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 7385 operations (2146 add, 5229 mul, 5 sin, 5 cos).
+// identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53); 2923 operations (1294 add, 1619 mul, 5 sin, 5 cos).
 template <typename Scalar>
 void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<Scalar>& mu_dot, const Prepared<Scalar>& pp,
     Eigen::Matrix<Scalar, 9, 206>& Y) {
@@ -2522,1532 +2617,1483 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     using std::sin;
     using std::sqrt;
     (void)pp;
-    const Scalar t0 = cos(q[4]);
-    const Scalar t1 = (mu[3]*mu[3]);
-    const Scalar t2 = t0*t1;
-    const Scalar t3 = sin(q[4]);
-    const Scalar t4 = mu_dot[4]*t3;
-    const Scalar t5 = (mu[4]*mu[4]);
-    const Scalar t6 = t0*t5;
-    const Scalar t7 = t4 + t6;
-    const Scalar t8 = cos(q[5]);
-    const Scalar t9 = t2*t8;
-    const Scalar t10 = sin(q[5]);
-    const Scalar t11 = t4*t8;
-    const Scalar t12 = mu_dot[4]*t0;
-    const Scalar t13 = t10*t12;
-    const Scalar t14 = mu_dot[5]*t8;
-    const Scalar t15 = t14*t3;
-    const Scalar t16 = mu_dot[5]*t10;
-    const Scalar t17 = t0*t16;
-    const Scalar t18 = t6*t8;
-    const Scalar t19 = (mu[5]*mu[5]);
-    const Scalar t20 = t19*t8;
-    const Scalar t21 = t0*t20;
-    const Scalar t22 = t10*t3;
-    const Scalar t23 = Scalar(2.0)*mu[4];
-    const Scalar t24 = mu[5]*t23;
-    const Scalar t25 = t0*t8;
-    const Scalar t26 = t3*t5;
-    const Scalar t27 = t10*t26;
-    const Scalar t28 = t11 + t13 + t15 + t17 + t18 - t19*t22 + t21 - t22*t24 + t24*t25 - t27;
-    const Scalar t29 = sin(q[6]);
-    const Scalar t30 = t29*t9;
-    const Scalar t31 = cos(q[6]);
-    const Scalar t32 = t10*t2;
-    const Scalar t33 = t31*t32;
-    const Scalar t34 = t1*t3;
-    const Scalar t35 = t34*t8;
-    const Scalar t36 = t31*t35;
-    const Scalar t37 = t10*t4;
-    const Scalar t38 = t31*t37;
-    const Scalar t39 = t11*t29;
-    const Scalar t40 = t13*t29;
-    const Scalar t41 = t16*t3;
-    const Scalar t42 = t31*t41;
-    const Scalar t43 = t15*t29;
-    const Scalar t44 = t17*t29;
-    const Scalar t45 = mu_dot[6]*t31;
-    const Scalar t46 = mu_dot[6]*t29;
-    const Scalar t47 = t3*t8;
-    const Scalar t48 = t46*t47;
-    const Scalar t49 = t0*t10;
-    const Scalar t50 = t46*t49;
-    const Scalar t51 = t12*t8;
-    const Scalar t52 = mu_dot[5]*t31;
-    const Scalar t53 = t26*t8;
-    const Scalar t54 = t31*t53;
-    const Scalar t55 = t10*t6;
-    const Scalar t56 = t31*t55;
-    const Scalar t57 = t18*t29;
-    const Scalar t58 = t20*t3;
-    const Scalar t59 = t31*t58;
-    const Scalar t60 = t10*t19;
-    const Scalar t61 = t0*t60;
-    const Scalar t62 = t31*t61;
-    const Scalar t63 = t21*t29;
-    const Scalar t64 = (mu[6]*mu[6]);
-    const Scalar t65 = t31*t64;
-    const Scalar t66 = t47*t65;
-    const Scalar t67 = t49*t65;
-    const Scalar t68 = t29*t64;
-    const Scalar t69 = t22*t29;
-    const Scalar t70 = t31*t47;
-    const Scalar t71 = t31*t49;
-    const Scalar t72 = t25*t29;
-    const Scalar t73 = mu[6]*t23;
-    const Scalar t74 = Scalar(2.0)*mu[5];
-    const Scalar t75 = mu[6]*t74;
-    const Scalar t76 = t19*t29;
-    const Scalar t77 = t22*t45 - t22*t68 - t22*t76 - t24*t69 + t24*t70 + t24*t71 + t24*t72 - t25*t45 - t25*t52
-        + t25*t68 - t27*t29 - t31*t51 + t38 + t39 + t40 + t42 + t43 + t44 + t48 + t50 + t54 + t56
-        + t57 + t59 + t62 + t63 + t66 + t67 - t69*t73 - t69*t75 + t70*t73 + t70*t75 + t71*t73
-        + t71*t75 + t72*t73 + t72*t75;
-    const Scalar t78 = -t1;
-    const Scalar t79 = t29*t37;
-    const Scalar t80 = t29*t41;
-    const Scalar t81 = t22*t46;
-    const Scalar t82 = t27*t31;
-    const Scalar t83 = t29*t53;
-    const Scalar t84 = t29*t55;
-    const Scalar t85 = t19*t31;
-    const Scalar t86 = t22*t85;
-    const Scalar t87 = t29*t58;
-    const Scalar t88 = t29*t61;
-    const Scalar t89 = t22*t65;
-    const Scalar t90 = t47*t68;
-    const Scalar t91 = t49*t68;
-    const Scalar t92 = t22*t31;
-    const Scalar t93 = t24*t92;
-    const Scalar t94 = t29*t47;
-    const Scalar t95 = t24*t94;
-    const Scalar t96 = t29*t49;
-    const Scalar t97 = t24*t96;
-    const Scalar t98 = t73*t92;
-    const Scalar t99 = t73*t94;
-    const Scalar t100 = t73*t96;
-    const Scalar t101 = t75*t92;
-    const Scalar t102 = t75*t94;
-    const Scalar t103 = t75*t96;
-    const Scalar t104 = -Scalar(2.0)*mu[4]*mu[5]*t0*t31*t8 - Scalar(2.0)*mu[4]*mu[6]*t0*t31*t8
-        - Scalar(2.0)*mu[5]*mu[6]*t0*t31*t8 - mu_dot[4]*t0*t10*t31 - mu_dot[4]*t0*t29*t8
-        - mu_dot[4]*t3*t31*t8 - mu_dot[5]*t0*t10*t31 - mu_dot[5]*t0*t29*t8 - mu_dot[5]*t3*t31*t8
-        - mu_dot[6]*t0*t10*t31 - mu_dot[6]*t0*t29*t8 - mu_dot[6]*t3*t31*t8 - t0*t19*t31*t8
-        - t0*t31*t5*t8 - t0*t31*t64*t8 + t100 + t101 + t102 + t103 + t79 + t80 + t81 + t82 + t83
-        + t84 + t86 + t87 + t88 + t89 + t90 + t91 + t93 + t95 + t97 + t98 + t99;
-    const Scalar t105 = sin(q[7]);
-    const Scalar t106 = cos(q[7]);
-    const Scalar t107 = t106*t45;
-    const Scalar t108 = t107*t22;
-    const Scalar t109 = mu_dot[7]*t105;
-    const Scalar t110 = t106*t68;
-    const Scalar t111 = t110*t25;
-    const Scalar t112 = (mu[7]*mu[7]);
-    const Scalar t113 = t106*t112;
-    const Scalar t114 = t106*t72;
-    const Scalar t115 = t106*t71;
-    const Scalar t116 = t106*t70;
-    const Scalar t117 = t25*t31;
-    const Scalar t118 = t105*t117;
-    const Scalar t119 = mu[7]*t118;
-    const Scalar t120 = mu[6]*mu[7];
-    const Scalar t121 = Scalar(2.0)*t120;
-    const Scalar t122 = -Scalar(2.0)*mu[3]*mu[7]*t106 - Scalar(2.0)*mu[4]*mu[5]*t10*t106*t29*t3
-        - Scalar(2.0)*mu[4]*mu[6]*t10*t106*t29*t3 - Scalar(2.0)*mu[4]*mu[7]*t0*t10*t105*t29
-        - Scalar(2.0)*mu[4]*mu[7]*t10*t105*t3*t31 - Scalar(2.0)*mu[4]*mu[7]*t105*t29*t3*t8
-        - Scalar(2.0)*mu[5]*mu[6]*t10*t106*t29*t3 - Scalar(2.0)*mu[5]*mu[7]*t0*t10*t105*t29
-        - Scalar(2.0)*mu[5]*mu[7]*t10*t105*t3*t31 - Scalar(2.0)*mu[5]*mu[7]*t105*t29*t3*t8
-        - Scalar(2.0)*mu[6]*mu[7]*t0*t10*t105*t29 - Scalar(2.0)*mu[6]*mu[7]*t10*t105*t3*t31
-        - Scalar(2.0)*mu[6]*mu[7]*t105*t29*t3*t8 - mu_dot[4]*t0*t106*t31*t8
-        - mu_dot[5]*t0*t106*t31*t8 - mu_dot[6]*t0*t106*t31*t8 - mu_dot[7]*t10*t105*t29*t3
-        - t10*t106*t112*t29*t3 - t10*t106*t19*t29*t3 - t10*t106*t29*t3*t5 - t10*t106*t29*t3*t64
-        + t106*t38 + t106*t39 + t106*t40 + t106*t42 + t106*t43 + t106*t44 + t106*t48 + t106*t50
-        + t106*t54 + t106*t56 + t106*t57 + t106*t59 + t106*t62 + t106*t63 + t106*t66 + t106*t67
-        + t108 + t109*t70 + t109*t71 + t109*t72 + t111 + t113*t70 + t113*t71 + t113*t72 + t114*t24
-        + t114*t73 + t114*t75 + t115*t24 + t115*t73 + t115*t75 + t116*t24 + t116*t73 + t116*t75
-        + t118*t121 + t119*t23 + t119*t74;
-    const Scalar t123 = t24*t47;
-    const Scalar t124 = t24*t49;
-    const Scalar t125 = -mu_dot[4]*t0*t8 - mu_dot[5]*t0*t8 + t123 + t124 + t37 + t41 + t53 + t55 + t58 + t61;
-    const Scalar t126 = -mu_dot[4]*t0 + t26;
-    const Scalar t127 = mu[1]*mu[3];
-    const Scalar t128 = Scalar(2.0)*mu[3];
-    const Scalar t129 = mu[4]*t128;
-    const Scalar t130 = t129*t3;
-    const Scalar t131 = mu[5]*t128;
-    const Scalar t132 = mu_dot[3]*t3;
-    const Scalar t133 = t10*t132;
-    const Scalar t134 = -mu_dot[3]*t0*t8 + t133;
-    const Scalar t135 = t133*t29;
-    const Scalar t136 = t132*t8;
-    const Scalar t137 = t136*t31;
-    const Scalar t138 = mu_dot[3]*t0;
-    const Scalar t139 = t10*t138;
-    const Scalar t140 = t139*t31;
-    const Scalar t141 = t138*t8;
-    const Scalar t142 = t141*t29;
-    const Scalar t143 = t129*t92;
-    const Scalar t144 = t129*t94;
-    const Scalar t145 = t129*t96;
-    const Scalar t146 = t131*t92;
-    const Scalar t147 = t131*t94;
-    const Scalar t148 = t131*t96;
-    const Scalar t149 = mu[6]*t128;
-    const Scalar t150 = t149*t92;
-    const Scalar t151 = t149*t94;
-    const Scalar t152 = t149*t96;
-    const Scalar t153 = t131*t69;
-    const Scalar t154 = t149*t69;
-    const Scalar t155 = t131*t72;
-    const Scalar t156 = t149*t72;
-    const Scalar t157 = t133*t31;
-    const Scalar t158 = t136*t29;
-    const Scalar t159 = t139*t29;
-    const Scalar t160 = t141*t31;
-    const Scalar t161 = t157 + t158 + t159 - t160;
-    const Scalar t162 = mu_dot[7]*t106;
-    const Scalar t163 = t1*t105;
-    const Scalar t164 = t105*t112;
-    const Scalar t165 = t106*t135;
-    const Scalar t166 = t106*t137;
-    const Scalar t167 = t106*t140;
-    const Scalar t168 = t106*t142;
-    const Scalar t169 = t106*t129;
-    const Scalar t170 = t106*t131;
-    const Scalar t171 = t106*t149;
-    const Scalar t172 = mu[7]*t105;
-    const Scalar t173 = t128*t172;
-    const Scalar t174 = t173*t69;
-    const Scalar t175 = t173*t70;
-    const Scalar t176 = t173*t71;
-    const Scalar t177 = t173*t72;
-    const Scalar t178 = t131*t22;
-    const Scalar t179 = t131*t25;
-    const Scalar t180 = t136 + t139;
-    const Scalar t181 = t0*t129;
-    const Scalar t182 = mu[0]*mu[3];
-    const Scalar t183 = -t126;
-    const Scalar t184 = -t125;
-    const Scalar t185 = -t104;
-    const Scalar t186 = t109*t96;
-    const Scalar t187 = t109*t94;
-    const Scalar t188 = t109*t92;
-    const Scalar t189 = t113*t96;
-    const Scalar t190 = t113*t94;
-    const Scalar t191 = t113*t92;
-    const Scalar t192 = t172*t23;
-    const Scalar t193 = t172*t74;
-    const Scalar t194 = t105*t121;
-    const Scalar t195 = t106*t29*t51;
-    const Scalar t196 = t106*t13*t31;
-    const Scalar t197 = t106*t11*t31;
-    const Scalar t198 = mu_dot[5]*t29;
-    const Scalar t199 = t106*t198*t25;
-    const Scalar t200 = t106*t17*t31;
-    const Scalar t201 = t106*t15*t31;
-    const Scalar t202 = t106*t25*t46;
-    const Scalar t203 = t107*t49;
-    const Scalar t204 = t107*t47;
-    const Scalar t205 = t106*t18*t31;
-    const Scalar t206 = t106*t21*t31;
-    const Scalar t207 = t106*t25*t65;
-    const Scalar t208 = t106*t117*t24;
-    const Scalar t209 = t106*t117*t73;
-    const Scalar t210 = t106*t117*t75;
-    const Scalar t211 = t100*t106 + t101*t106 + t102*t106 + t103*t106 + t106*t79 + t106*t80 + t106*t81 + t106*t82
-        + t106*t83 + t106*t84 + t106*t86 + t106*t87 + t106*t88 + t106*t89 + t106*t93 + t106*t95
-        + t106*t97 + t106*t98 + t106*t99 + t110*t47 + t110*t49 - t195 - t196 - t197 - t199 - t200
-        - t201 - t202 - t203 - t204 - t205 - t206 - t207 - t208 - t209 - t210;
-    const Scalar t212 = t105*t129;
-    const Scalar t213 = t105*t131;
-    const Scalar t214 = t105*t149;
-    const Scalar t215 = (t0*t0);
-    const Scalar t216 = Scalar(4.0)*mu[3];
-    const Scalar t217 = t215*t216;
-    const Scalar t218 = mu[4]*t217;
-    const Scalar t219 = t105*t218;
-    const Scalar t220 = (t8*t8);
-    const Scalar t221 = t216*t220;
-    const Scalar t222 = mu[4]*t221;
-    const Scalar t223 = t105*t222;
-    const Scalar t224 = (t31*t31);
-    const Scalar t225 = t216*t224;
-    const Scalar t226 = mu[4]*t225;
-    const Scalar t227 = t105*t226;
-    const Scalar t228 = mu[5]*t217;
-    const Scalar t229 = t105*t228;
-    const Scalar t230 = mu[5]*t221;
-    const Scalar t231 = t105*t230;
-    const Scalar t232 = mu[5]*t225;
-    const Scalar t233 = t105*t232;
-    const Scalar t234 = mu[6]*t216;
-    const Scalar t235 = t215*t234;
-    const Scalar t236 = t105*t235;
-    const Scalar t237 = t220*t234;
-    const Scalar t238 = t105*t237;
-    const Scalar t239 = mu[6]*t225;
-    const Scalar t240 = t105*t239;
-    const Scalar t241 = mu_dot[3]*t105;
-    const Scalar t242 = Scalar(2.0)*t241;
-    const Scalar t243 = t0*t3;
-    const Scalar t244 = t242*t243;
-    const Scalar t245 = t10*t8;
-    const Scalar t246 = t242*t245;
-    const Scalar t247 = t29*t31;
-    const Scalar t248 = t242*t247;
-    const Scalar t249 = mu[7]*t106;
-    const Scalar t250 = t128*t249;
-    const Scalar t251 = t243*t250;
-    const Scalar t252 = t245*t250;
-    const Scalar t253 = t247*t250;
-    const Scalar t254 = Scalar(4.0)*t215;
-    const Scalar t255 = t241*t254;
-    const Scalar t256 = Scalar(4.0)*t220;
-    const Scalar t257 = t0*t241*t3;
-    const Scalar t258 = t241*t247;
-    const Scalar t259 = Scalar(4.0)*t224;
-    const Scalar t260 = t241*t245;
-    const Scalar t261 = Scalar(8.0)*t215;
-    const Scalar t262 = mu[3]*mu[4];
-    const Scalar t263 = t220*t262;
-    const Scalar t264 = t261*t263;
-    const Scalar t265 = t224*t261;
-    const Scalar t266 = t262*t265;
-    const Scalar t267 = Scalar(8.0)*t224;
-    const Scalar t268 = t263*t267;
-    const Scalar t269 = mu[3]*mu[5];
-    const Scalar t270 = t220*t261;
-    const Scalar t271 = t269*t270;
-    const Scalar t272 = t265*t269;
-    const Scalar t273 = t220*t267;
-    const Scalar t274 = t269*t273;
-    const Scalar t275 = mu[3]*mu[6];
-    const Scalar t276 = t270*t275;
-    const Scalar t277 = t265*t275;
-    const Scalar t278 = t273*t275;
-    const Scalar t279 = Scalar(16.0)*t215;
-    const Scalar t280 = t224*t279;
-    const Scalar t281 = t263*t280;
-    const Scalar t282 = t105*t281;
-    const Scalar t283 = t220*t280;
-    const Scalar t284 = t269*t283;
-    const Scalar t285 = t105*t284;
-    const Scalar t286 = t275*t283;
-    const Scalar t287 = t105*t286;
-    const Scalar t288 = t258*t270;
-    const Scalar t289 = t260*t265;
-    const Scalar t290 = t257*t273;
-    const Scalar t291 = t217*t249;
-    const Scalar t292 = t221*t249;
-    const Scalar t293 = t225*t249;
-    const Scalar t294 = t22*t25;
-    const Scalar t295 = Scalar(8.0)*t294;
-    const Scalar t296 = t262*t295;
-    const Scalar t297 = t105*t296;
-    const Scalar t298 = Scalar(8.0)*t247;
-    const Scalar t299 = t243*t262*t298;
-    const Scalar t300 = t105*t299;
-    const Scalar t301 = t245*t298;
-    const Scalar t302 = t262*t301;
-    const Scalar t303 = t105*t302;
-    const Scalar t304 = t269*t295;
-    const Scalar t305 = t105*t304;
-    const Scalar t306 = t243*t298;
-    const Scalar t307 = t269*t306;
-    const Scalar t308 = t105*t307;
-    const Scalar t309 = mu[5]*t8;
-    const Scalar t310 = mu[3]*t309;
-    const Scalar t311 = t10*t310;
-    const Scalar t312 = t298*t311;
-    const Scalar t313 = t105*t312;
-    const Scalar t314 = Scalar(8.0)*t275*t294;
-    const Scalar t315 = t105*t314;
-    const Scalar t316 = t275*t306;
-    const Scalar t317 = t105*t316;
-    const Scalar t318 = t275*t301;
-    const Scalar t319 = t105*t318;
-    const Scalar t320 = mu[3]*t249;
-    const Scalar t321 = t247*t270*t320;
-    const Scalar t322 = t245*t265*t320;
-    const Scalar t323 = t243*t273*t320;
-    const Scalar t324 = t241*t72;
-    const Scalar t325 = Scalar(8.0)*t92;
-    const Scalar t326 = t247*t279;
-    const Scalar t327 = t245*t262*t326;
-    const Scalar t328 = Scalar(16.0)*t263;
-    const Scalar t329 = t243*t247;
-    const Scalar t330 = t328*t329;
-    const Scalar t331 = Scalar(16.0)*t224;
-    const Scalar t332 = t294*t331;
-    const Scalar t333 = t262*t332;
-    const Scalar t334 = t311*t326;
-    const Scalar t335 = t220*t269;
-    const Scalar t336 = Scalar(16.0)*t329;
-    const Scalar t337 = t335*t336;
-    const Scalar t338 = t269*t332;
-    const Scalar t339 = t245*t275*t326;
-    const Scalar t340 = t220*t275*t336;
-    const Scalar t341 = t275*t332;
-    const Scalar t342 = mu_dot[8]*t106;
-    const Scalar t343 = mu_dot[1]*t0;
-    const Scalar t344 = mu_dot[1]*t3;
-    const Scalar t345 = t10*t344;
-    const Scalar t346 = t344*t8;
-    const Scalar t347 = t31*t346;
-    const Scalar t348 = t10*t343;
-    const Scalar t349 = t31*t348;
-    const Scalar t350 = t343*t8;
-    const Scalar t351 = t29*t350;
-    const Scalar t352 = t29*t345;
-    const Scalar t353 = Scalar(2.0)*mu_dot[3];
-    const Scalar t354 = t10*t353;
-    const Scalar t355 = t129*t8;
-    const Scalar t356 = t131*t8;
-    const Scalar t357 = mu[4]*t216;
-    const Scalar t358 = t0*t357;
-    const Scalar t359 = t29*t354;
-    const Scalar t360 = t353*t8;
-    const Scalar t361 = t129*t31;
-    const Scalar t362 = t10*t361;
-    const Scalar t363 = t29*t355;
-    const Scalar t364 = t131*t31;
-    const Scalar t365 = t10*t364;
-    const Scalar t366 = t29*t356;
-    const Scalar t367 = t10*t31;
-    const Scalar t368 = t149*t367;
-    const Scalar t369 = t149*t29;
-    const Scalar t370 = t369*t8;
-    const Scalar t371 = mu_dot[3]*t215;
-    const Scalar t372 = Scalar(2.0)*t371;
-    const Scalar t373 = t10*t372;
-    const Scalar t374 = t31*t372*t8;
-    const Scalar t375 = Scalar(2.0)*t138;
-    const Scalar t376 = t218*t8;
-    const Scalar t377 = t215*t356;
-    const Scalar t378 = t3*t357;
-    const Scalar t379 = t117*t131;
-    const Scalar t380 = t117*t149;
-    const Scalar t381 = t3*t375;
-    const Scalar t382 = t29*t381;
-    const Scalar t383 = t359*t8;
-    const Scalar t384 = t218*t29;
-    const Scalar t385 = t222*t29;
-    const Scalar t386 = t228*t29;
-    const Scalar t387 = t230*t29;
-    const Scalar t388 = t215*t369;
-    const Scalar t389 = t243*t31;
-    const Scalar t390 = t357*t389;
-    const Scalar t391 = t367*t8;
-    const Scalar t392 = t357*t391;
-    const Scalar t393 = mu[5]*t216;
-    const Scalar t394 = t389*t393;
-    const Scalar t395 = t216*t309;
-    const Scalar t396 = t367*t395;
-    const Scalar t397 = t149*t31;
-    const Scalar t398 = mu_dot[3]*t220;
-    const Scalar t399 = t254*t398;
-    const Scalar t400 = t31*t399;
-    const Scalar t401 = t22*t72;
-    const Scalar t402 = Scalar(8.0)*t401;
-    const Scalar t403 = t247*t353;
-    const Scalar t404 = t138*t3;
-    const Scalar t405 = mu_dot[3]*t224;
-    const Scalar t406 = Scalar(4.0)*t245;
-    const Scalar t407 = Scalar(4.0)*t247;
-    const Scalar t408 = t371*t407;
-    const Scalar t409 = t273*t404;
-    const Scalar t410 = t245*t261;
-    const Scalar t411 = t405*t410;
-    const Scalar t412 = t247*t261;
-    const Scalar t413 = t398*t412;
-    const Scalar t414 = cos(q[8]);
-    const Scalar t415 = (t414*t414);
-    const Scalar t416 = mu_dot[3]*t415;
-    const Scalar t417 = sin(q[8]);
-    const Scalar t418 = t357*t415;
-    const Scalar t419 = t393*t415;
-    const Scalar t420 = t10*t395;
-    const Scalar t421 = t234*t415;
-    const Scalar t422 = t414*t417;
-    const Scalar t423 = mu[8]*t422;
-    const Scalar t424 = mu_dot[7]*t415;
-    const Scalar t425 = (t106*t106);
-    const Scalar t426 = t416*t425;
-    const Scalar t427 = t215*t426;
-    const Scalar t428 = mu[8]*t105;
-    const Scalar t429 = t221*t428;
-    const Scalar t430 = t225*t428;
-    const Scalar t431 = t243*t415;
-    const Scalar t432 = t216*t428;
-    const Scalar t433 = t217*t428;
-    const Scalar t434 = t415*t432;
-    const Scalar t435 = Scalar(2.0)*mu[7]*t423;
-    const Scalar t436 = t220*t254;
-    const Scalar t437 = t224*t416;
-    const Scalar t438 = mu[8]*t106;
-    const Scalar t439 = mu[4]*t438;
-    const Scalar t440 = Scalar(2.0)*t415;
-    const Scalar t441 = t439*t440;
-    const Scalar t442 = mu[5]*t438;
-    const Scalar t443 = t440*t442;
-    const Scalar t444 = mu[6]*t438;
-    const Scalar t445 = t440*t444;
-    const Scalar t446 = t105*t92;
-    const Scalar t447 = mu[7]*mu[8];
-    const Scalar t448 = t446*t447;
-    const Scalar t449 = t105*t94;
-    const Scalar t450 = t447*t449;
-    const Scalar t451 = t105*t96;
-    const Scalar t452 = t447*t451;
-    const Scalar t453 = t105*t106;
-    const Scalar t454 = t38*t453;
-    const Scalar t455 = t39*t453;
-    const Scalar t456 = t40*t453;
-    const Scalar t457 = t42*t453;
-    const Scalar t458 = t43*t453;
-    const Scalar t459 = t44*t453;
-    const Scalar t460 = t105*t108;
-    const Scalar t461 = t453*t48;
-    const Scalar t462 = t453*t50;
-    const Scalar t463 = mu[3]*t423;
-    const Scalar t464 = mu[7]*t23*t425;
-    const Scalar t465 = t464*t92;
-    const Scalar t466 = t464*t94;
-    const Scalar t467 = t464*t96;
-    const Scalar t468 = t453*t54;
-    const Scalar t469 = t453*t56;
-    const Scalar t470 = t453*t57;
-    const Scalar t471 = mu[7]*t425*t74;
-    const Scalar t472 = t471*t92;
-    const Scalar t473 = t471*t94;
-    const Scalar t474 = t471*t96;
-    const Scalar t475 = t453*t59;
-    const Scalar t476 = t453*t62;
-    const Scalar t477 = t453*t63;
-    const Scalar t478 = t120*t92;
-    const Scalar t479 = t425*t440;
-    const Scalar t480 = t120*t94;
-    const Scalar t481 = t120*t96;
-    const Scalar t482 = t453*t66;
-    const Scalar t483 = t453*t67;
-    const Scalar t484 = t105*t111;
-    const Scalar t485 = t24*t453;
-    const Scalar t486 = t415*t485;
-    const Scalar t487 = mu[6]*t453;
-    const Scalar t488 = t23*t487;
-    const Scalar t489 = t415*t488;
-    const Scalar t490 = t487*t74;
-    const Scalar t491 = t415*t490;
-    const Scalar t492 = mu[3]*mu[8];
-    const Scalar t493 = Scalar(8.0)*t72;
-    const Scalar t494 = Scalar(2.0)*t422;
-    const Scalar t495 = t118*t494;
-    const Scalar t496 = t141*t22;
-    const Scalar t497 = t220*t298;
-    const Scalar t498 = t247*t381;
-    const Scalar t499 = t425*t498;
-    const Scalar t500 = t245*t247;
-    const Scalar t501 = t222*t243;
-    const Scalar t502 = t425*t501;
-    const Scalar t503 = t226*t243;
-    const Scalar t504 = t425*t503;
-    const Scalar t505 = t218*t245;
-    const Scalar t506 = t425*t505;
-    const Scalar t507 = t226*t245;
-    const Scalar t508 = t425*t507;
-    const Scalar t509 = t326*t415;
-    const Scalar t510 = t218*t247;
-    const Scalar t511 = t425*t510;
-    const Scalar t512 = t222*t247;
-    const Scalar t513 = t425*t512;
-    const Scalar t514 = t230*t243;
-    const Scalar t515 = t425*t514;
-    const Scalar t516 = t232*t243;
-    const Scalar t517 = t425*t516;
-    const Scalar t518 = t228*t245;
-    const Scalar t519 = t425*t518;
-    const Scalar t520 = t232*t245;
-    const Scalar t521 = t425*t520;
-    const Scalar t522 = t228*t247;
-    const Scalar t523 = t425*t522;
-    const Scalar t524 = t230*t247;
-    const Scalar t525 = t425*t524;
-    const Scalar t526 = t220*t331*t431;
-    const Scalar t527 = t237*t243;
-    const Scalar t528 = t425*t527;
-    const Scalar t529 = t239*t243;
-    const Scalar t530 = t425*t529;
-    const Scalar t531 = t275*t415;
-    const Scalar t532 = t245*t280;
-    const Scalar t533 = t235*t245;
-    const Scalar t534 = t425*t533;
-    const Scalar t535 = t239*t245;
-    const Scalar t536 = t425*t535;
-    const Scalar t537 = t235*t247;
-    const Scalar t538 = t425*t537;
-    const Scalar t539 = t237*t247;
-    const Scalar t540 = t425*t539;
-    const Scalar t541 = mu[7]*t453;
-    const Scalar t542 = t215*t221;
-    const Scalar t543 = t541*t542;
-    const Scalar t544 = t225*t541;
-    const Scalar t545 = t215*t544;
-    const Scalar t546 = t220*t544;
-    const Scalar t547 = t422*t425;
-    const Scalar t548 = mu[8]*t547;
-    const Scalar t549 = t225*t548;
-    const Scalar t550 = mu[3]*t428;
-    const Scalar t551 = t224*t256;
-    const Scalar t552 = t262*t92;
-    const Scalar t553 = t493*t552;
-    const Scalar t554 = t425*t553;
-    const Scalar t555 = t269*t92;
-    const Scalar t556 = t493*t555;
-    const Scalar t557 = t425*t556;
-    const Scalar t558 = t275*t92;
-    const Scalar t559 = t493*t558;
-    const Scalar t560 = t425*t559;
-    const Scalar t561 = mu[3]*mu[7];
-    const Scalar t562 = t453*t561;
-    const Scalar t563 = t294*t562;
-    const Scalar t564 = t220*t306;
-    const Scalar t565 = t562*t564;
-    const Scalar t566 = mu[3]*t548;
-    const Scalar t567 = t245*t412;
-    const Scalar t568 = mu_dot[0]*t105;
-    const Scalar t569 = t105*t127;
-    const Scalar t570 = t106*t182;
-    const Scalar t571 = t31*t354;
-    const Scalar t572 = t129*t29;
-    const Scalar t573 = t131*t29;
-    const Scalar t574 = t10*t573;
-    const Scalar t575 = t397*t8;
-    const Scalar t576 = t29*t372;
-    const Scalar t577 = Scalar(2.0)*t398;
-    const Scalar t578 = t29*t357;
-    const Scalar t579 = t243*t29;
-    const Scalar t580 = t256*t404;
-    const Scalar t581 = Scalar(8.0)*t579;
-    const Scalar t582 = t10*t29;
-    const Scalar t583 = Scalar(8.0)*t25;
-    const Scalar t584 = t171*t29;
-    const Scalar t585 = t172*t31;
-    const Scalar t586 = t128*t585;
-    const Scalar t587 = t106*t69;
-    const Scalar t588 = t170*t69;
-    const Scalar t589 = t171*t69;
-    const Scalar t590 = mu[7]*t128;
-    const Scalar t591 = t172*t221;
-    const Scalar t592 = t172*t217;
-    const Scalar t593 = t245*t592;
-    const Scalar t594 = t114*t262;
-    const Scalar t595 = Scalar(8.0)*t22;
-    const Scalar t596 = t114*t269;
-    const Scalar t597 = t354*t8;
-    const Scalar t598 = t105*t85;
-    const Scalar t599 = t172*t225;
-    const Scalar t600 = t446*t561;
-    const Scalar t601 = t10*t131;
-    const Scalar t602 = t405*t425;
-    const Scalar t603 = Scalar(2.0)*t425;
-    const Scalar t604 = Scalar(2.0)*t496;
-    const Scalar t605 = t31*t383;
-    const Scalar t606 = Scalar(2.0)*t405;
-    const Scalar t607 = mu[4]*mu[7];
-    const Scalar t608 = mu[5]*mu[7];
-    const Scalar t609 = t163*t224;
-    const Scalar t610 = t22*t9;
-    const Scalar t611 = t267*t610;
-    const Scalar t612 = t105*t611;
-    const Scalar t613 = t2*t3;
-    const Scalar t614 = t105*t613;
-    const Scalar t615 = t497*t614;
-    const Scalar t616 = t10*t163;
-    const Scalar t617 = t616*t8;
-    const Scalar t618 = Scalar(4.0)*t0*t1*t10*t105*t3*t8 + Scalar(4.0)*t0*t1*t105*t29*t3*t31
-        + Scalar(4.0)*t1*t10*t105*t29*t31*t8 + Scalar(8.0)*t1*t105*t215*t220*t224
-        + Scalar(2.0)*t1*t105*t215 + Scalar(2.0)*t1*t105*t220 + Scalar(2.0)*t1*t105*t224 + t162
-        - t163*t436 - t163 - t164 + t165 - t166 - t167 - t168 - t174 + t175 + t176 + t177
-        - t254*t609 - t256*t609 - t412*t617 - t612 - t615;
-    const Scalar t619 = mu_dot[8]*t105;
-    const Scalar t620 = mu_dot[2]*t0;
-    const Scalar t621 = mu_dot[0]*t3;
-    const Scalar t622 = t620*t8;
-    const Scalar t623 = t621*t8;
-    const Scalar t624 = mu_dot[0]*t49;
-    const Scalar t625 = mu_dot[2]*t22;
-    const Scalar t626 = t127*t47 + t127*t49 + t622 - t623 - t624 - t625;
-    const Scalar t627 = mu_dot[0]*t117;
-    const Scalar t628 = mu_dot[2]*t70;
-    const Scalar t629 = t10*t620;
-    const Scalar t630 = t31*t629;
-    const Scalar t631 = t29*t622;
-    const Scalar t632 = t10*t621;
-    const Scalar t633 = t31*t632;
-    const Scalar t634 = t29*t623;
-    const Scalar t635 = t29*t624;
-    const Scalar t636 = t29*t625;
-    const Scalar t637 = t127*t92;
-    const Scalar t638 = t127*t94;
-    const Scalar t639 = t127*t96;
-    const Scalar t640 = t117*t127;
-    const Scalar t641 = t627 + t628 + t630 + t631 - t633 - t634 - t635 - t636 + t637 + t638 + t639 - t640;
-    const Scalar t642 = mu_dot[4]*t10;
-    const Scalar t643 = Scalar(2.0)*t642;
-    const Scalar t644 = t23*t309;
-    const Scalar t645 = t1*t8;
-    const Scalar t646 = t215*t645;
-    const Scalar t647 = t0*t8 - t22;
-    const Scalar t648 = t16*t29;
-    const Scalar t649 = t10*t46;
-    const Scalar t650 = t29*t643;
-    const Scalar t651 = t31*t60;
-    const Scalar t652 = t20*t29;
-    const Scalar t653 = t10*t65;
-    const Scalar t654 = t68*t8;
-    const Scalar t655 = t24*t367;
-    const Scalar t656 = t29*t644;
-    const Scalar t657 = mu[6]*t31;
-    const Scalar t658 = t23*t657;
-    const Scalar t659 = t10*t658;
-    const Scalar t660 = mu[6]*t29;
-    const Scalar t661 = t23*t660;
-    const Scalar t662 = t661*t8;
-    const Scalar t663 = t657*t74;
-    const Scalar t664 = t10*t663;
-    const Scalar t665 = Scalar(2.0)*t309;
-    const Scalar t666 = t660*t665;
-    const Scalar t667 = t1*t31;
-    const Scalar t668 = t10*t667;
-    const Scalar t669 = t215*t668;
-    const Scalar t670 = t29*t645;
-    const Scalar t671 = t215*t670;
-    const Scalar t672 = Scalar(2.0)*t671;
-    const Scalar t673 = t2*t70;
-    const Scalar t674 = mu_dot[4]*t31;
-    const Scalar t675 = t660*t74;
-    const Scalar t676 = t1*t29;
-    const Scalar t677 = t215*t676;
-    const Scalar t678 = Scalar(2.0)*t677;
-    const Scalar t679 = t220*t676;
-    const Scalar t680 = t31*t613;
-    const Scalar t681 = t31*t645;
-    const Scalar t682 = t10*t681;
-    const Scalar t683 = Scalar(4.0)*t9;
-    const Scalar t684 = -t254*t682 - t256*t677 - t256*t680 + t45 + Scalar(2.0)*t52 - t661 + Scalar(2.0)*t674 - t675
-        - t676 + t678 + Scalar(2.0)*t679 - t68 + Scalar(2.0)*t680 + Scalar(2.0)*t682 + t683*t69;
-    const Scalar t685 = -t69 + t70 + t71 + t72;
-    const Scalar t686 = t1*t224;
-    const Scalar t687 = t497*t613;
-    const Scalar t688 = Scalar(8.0)*t367*t671;
-    const Scalar t689 = -Scalar(4.0)*t0*t1*t29*t3*t31 - Scalar(4.0)*t1*t10*t29*t31*t8
-        - Scalar(8.0)*t1*t215*t220*t224 - Scalar(2.0)*t1*t224 + t254*t686 + t256*t686 + t611 + t687
-        + t688;
-    const Scalar t690 = -t689;
-    const Scalar t691 = t163*t422;
-    const Scalar t692 = t23*t541;
-    const Scalar t693 = t541*t74;
-    const Scalar t694 = t120*t453;
-    const Scalar t695 = t415*t590;
-    const Scalar t696 = t425*t613;
-    const Scalar t697 = t415*t696;
-    const Scalar t698 = t10*t645;
-    const Scalar t699 = t425*t698;
-    const Scalar t700 = t415*t699;
-    const Scalar t701 = t31*t676;
-    const Scalar t702 = t425*t701;
-    const Scalar t703 = t415*t702;
-    const Scalar t704 = t128*t415;
-    const Scalar t705 = t438*t704;
-    const Scalar t706 = t241*t92;
-    const Scalar t707 = t106*t706;
-    const Scalar t708 = t241*t94;
-    const Scalar t709 = t106*t708;
-    const Scalar t710 = t241*t96;
-    const Scalar t711 = t106*t710;
-    const Scalar t712 = t256*t415;
-    const Scalar t713 = t259*t415;
-    const Scalar t714 = t254*t415;
-    const Scalar t715 = t224*t254;
-    const Scalar t716 = t31*t9;
-    const Scalar t717 = t69*t716;
-    const Scalar t718 = Scalar(8.0)*t415*t717;
-    const Scalar t719 = Scalar(2.0)*mu[3]*mu[7]*t0*t10*t105*t31*t414*t417 + Scalar(2.0)*mu[3]*mu[7]*t0*t10*t29*t415
-        + Scalar(2.0)*mu[3]*mu[7]*t0*t105*t29*t414*t417*t8
-        + Scalar(2.0)*mu[3]*mu[7]*t0*t31*t415*t425*t8 + Scalar(2.0)*mu[3]*mu[7]*t10*t3*t31*t415
-        + Scalar(2.0)*mu[3]*mu[7]*t105*t3*t31*t414*t417*t8 + Scalar(2.0)*mu[3]*mu[7]*t29*t3*t415*t8
-        + Scalar(2.0)*mu[3]*mu[8]*t0*t10*t105*t106*t29*t414*t417
-        + Scalar(2.0)*mu[3]*mu[8]*t10*t105*t106*t3*t31*t414*t417
-        + Scalar(2.0)*mu[3]*mu[8]*t10*t106*t29*t3*t415
-        + Scalar(2.0)*mu[3]*mu[8]*t105*t106*t29*t3*t414*t417*t8 - Scalar(2.0)*mu[6]*t548
-        + Scalar(2.0)*mu[7]*mu[8]*t106*t415 + mu_dot[3]*t0*t105*t106*t31*t415*t8
-        + mu_dot[3]*t10*t106*t29*t3*t414*t417 + mu_dot[4]*t415*t425 + mu_dot[5]*t415*t425
-        + mu_dot[6]*t415*t425 + mu_dot[7]*t106*t414*t417
-        + Scalar(4.0)*t0*t1*t10*t105*t3*t414*t417*t8 + Scalar(4.0)*t0*t1*t10*t29*t3*t31*t415*t425*t8
-        + Scalar(4.0)*t0*t1*t105*t29*t3*t31*t414*t417 + Scalar(8.0)*t0*t1*t220*t224*t3*t415
-        + Scalar(2.0)*t0*t1*t220*t3*t415*t425 + Scalar(2.0)*t0*t1*t224*t3*t415*t425
-        + Scalar(2.0)*t0*t1*t3*t415 + Scalar(4.0)*t1*t10*t105*t29*t31*t414*t417*t8
-        + Scalar(8.0)*t1*t10*t215*t224*t415*t8 + Scalar(2.0)*t1*t10*t215*t415*t425*t8
-        + Scalar(2.0)*t1*t10*t224*t415*t425*t8 + Scalar(2.0)*t1*t10*t415*t8
-        + Scalar(8.0)*t1*t105*t215*t220*t224*t414*t417 + Scalar(2.0)*t1*t105*t215*t414*t417
-        + Scalar(2.0)*t1*t105*t220*t414*t417 + Scalar(2.0)*t1*t105*t224*t414*t417
-        + Scalar(8.0)*t1*t215*t220*t29*t31*t415 + Scalar(2.0)*t1*t215*t29*t31*t415*t425
-        + Scalar(2.0)*t1*t220*t29*t31*t415*t425 + Scalar(2.0)*t1*t29*t31*t415 - t117*t695
-        - t118*t128*t422*t438 - t164*t422 - t166*t422 - t167*t422 - t168*t422 - t174*t422 - t23*t548
-        - t415*t692 - t415*t693 - t415*t707 - t415*t709 - t415*t711 - t422*t612 - t422*t615
-        - t425*t695*t92 - t425*t695*t94 - t425*t695*t96 - t436*t691 - t436*t703 - t440*t694
-        - t548*t74 - t551*t691 - t551*t697 - t567*t691 - t613*t712 - t613*t713 - t691*t715 - t691
-        - t697 - t698*t713 - t698*t714 - t70*t705 - t700*t715 - t700 - t701*t712 - t701*t714 - t703
-        - t705*t71 - t705*t72 - t718;
-    const Scalar t720 = mu[3]*t438;
-    const Scalar t721 = mu[3]*mu[8]*t10*t106*t29*t3 + mu[7]*mu[8]*t106 - t70*t720 - t71*t720 - t72*t720;
-    const Scalar t722 = t31*t625;
-    const Scalar t723 = mu_dot[2]*t94;
-    const Scalar t724 = t29*t629;
-    const Scalar t725 = mu_dot[0]*t72 + t127*t69 - t127*t70 - t127*t71 - t127*t72 - t29*t632 - t31*t622 + t31*t623
-        + t31*t624 + t722 + t723 + t724;
-    const Scalar t726 = t106*t627 + t106*t628 + t106*t630 + t106*t631 - t106*t633 - t106*t634 - t106*t635
-        - t106*t636 + t106*t637 + t106*t638 + t106*t639 - t106*t640;
-    const Scalar t727 = mu_dot[4]*t8;
-    const Scalar t728 = t10*t676;
-    const Scalar t729 = t10*t24;
-    const Scalar t730 = t215*t728;
-    const Scalar t731 = Scalar(2.0)*t215*t681;
-    const Scalar t732 = t2*t92;
-    const Scalar t733 = t2*t94;
-    const Scalar t734 = mu_dot[4]*t29;
-    const Scalar t735 = t215*t667;
-    const Scalar t736 = t220*t667;
-    const Scalar t737 = t29*t613;
-    const Scalar t738 = t10*t670;
-    const Scalar t739 = Scalar(2.0)*t198 - t254*t738 + t256*t735 - t256*t737 + t46 + t65 + t658 + t663 + t667
-        - t683*t92 + Scalar(2.0)*t734 - Scalar(2.0)*t735 - Scalar(2.0)*t736 + Scalar(2.0)*t737
-        + Scalar(2.0)*t738;
-    const Scalar t740 = -t117 + t92 + t94 + t96;
-    const Scalar t741 = t109*t29;
-    const Scalar t742 = t113*t29;
-    const Scalar t743 = t23*t585;
-    const Scalar t744 = Scalar(2.0)*t172*t657;
-    const Scalar t745 = t106*t668;
-    const Scalar t746 = Scalar(2.0)*t215;
-    const Scalar t747 = t106*t670;
-    const Scalar t748 = t116*t2;
-    const Scalar t749 = t106*t676;
-    const Scalar t750 = t106*t680;
-    const Scalar t751 = t106*t682;
-    const Scalar t752 = Scalar(2.0)*mu[3]*mu[7]*t0*t106*t8 + mu_dot[3]*t0*t105*t8 + Scalar(2.0)*mu_dot[4]*t106*t31
-        + Scalar(2.0)*mu_dot[5]*t106*t31 + mu_dot[6]*t106*t31 + Scalar(4.0)*t0*t1*t10*t106*t29*t3*t8
-        + Scalar(2.0)*t0*t1*t106*t3*t31 + Scalar(2.0)*t1*t10*t106*t31*t8
-        + Scalar(2.0)*t1*t106*t215*t29 + Scalar(2.0)*t1*t106*t220*t29 - t106*t661 - t106*t675 - t110
-        - t22*t241 - t22*t250 - t254*t751 - t256*t750 - t436*t749 - t585*t74 - t741 - t742 - t743
-        - t744 - t749;
-    const Scalar t753 = t106*t157 + t106*t158 + t106*t159 - t106*t160;
-    const Scalar t754 = -t753;
-    const Scalar t755 = t114 + t115 + t116 - t587;
-    const Scalar t756 = Scalar(2.0)*t1;
-    const Scalar t757 = t220*t756;
-    const Scalar t758 = t1*t436;
-    const Scalar t759 = t22*t683;
-    const Scalar t760 = t757 - t758 + t759;
-    const Scalar t761 = -t135 + t137 + t140 + t142;
-    const Scalar t762 = t1*t106;
-    const Scalar t763 = Scalar(2.0)*t762;
-    const Scalar t764 = t224*t762;
-    const Scalar t765 = t220*t265;
-    const Scalar t766 = t106*t613;
-    const Scalar t767 = Scalar(4.0)*t367;
-    const Scalar t768 = -t241*t69 + t241*t70 + t241*t71 + t324;
-    const Scalar t769 = -t106*t611 + t106*t759 - t109 - t113 + t215*t763 + t220*t763 + t224*t763 - t250*t69
-        + t250*t70 + t250*t71 + t250*t72 - t254*t764 - t256*t764 - t261*t367*t747 + t407*t766
-        - t436*t762 - t497*t766 + t747*t767 + t762*t765 - t762 + t768;
-    const Scalar t770 = mu_dot[0]*t25 + mu_dot[2]*t47 + t127*t22 - t127*t25 + t629 - t632;
-    const Scalar t771 = t1*t10;
-    const Scalar t772 = t215*t771;
-    const Scalar t773 = t2*t47;
-    const Scalar t774 = t47 + t49;
-    const Scalar t775 = t215*t756;
-    const Scalar t776 = t775 + t78;
-    const Scalar t777 = -t134;
-    const Scalar t778 = mu[3]*mu[7]*t0*t31*t8 - t561*t92 - t561*t94 - t561*t96;
-    const Scalar t779 = t425*t590;
-    const Scalar t780 = Scalar(2.0)*mu[3]*mu[7]*t0*t31*t425*t8 + mu_dot[3]*t0*t105*t106*t31*t8 + mu_dot[4]*t425
-        + mu_dot[5]*t425 + mu_dot[6]*t425 + Scalar(4.0)*t0*t1*t10*t29*t3*t31*t425*t8
-        + Scalar(2.0)*t0*t1*t220*t3*t425 + Scalar(2.0)*t0*t1*t224*t3*t425
-        + Scalar(2.0)*t1*t10*t215*t425*t8 + Scalar(2.0)*t1*t10*t224*t425*t8
-        + Scalar(2.0)*t1*t215*t29*t31*t425 + Scalar(2.0)*t1*t220*t29*t31*t425 - t436*t702
-        - t551*t696 - t692 - t693 - Scalar(2.0)*t694 - t696 - t699*t715 - t699 - t702 - t707 - t709
-        - t711 - t779*t92 - t779*t94 - t779*t96;
-    const Scalar t781 = Scalar(2.0)*t224;
-    const Scalar t782 = Scalar(2.0)*t220;
-    const Scalar t783 = Scalar(4.0)*t717;
-    const Scalar t784 = -Scalar(4.0)*t0*t1*t220*t224*t3 - Scalar(4.0)*t1*t10*t215*t224*t8
-        - Scalar(4.0)*t1*t215*t220*t29*t31 - t1*t29*t31 + t613*t781 + t698*t781 + t701*t746
-        + t701*t782 + t783;
-    const Scalar t785 = -t784;
-    const Scalar t786 = -t1*t10*t8 + t613*t782 + t698*t746;
-    const Scalar t787 = t5*t8;
-    const Scalar t788 = t31*t727;
-    const Scalar t789 = t29*t642;
-    const Scalar t790 = t10*t5;
-    const Scalar t791 = t31*t790;
-    const Scalar t792 = t29*t787;
-    const Scalar t793 = t2*t69 + t668 - t669 + t670 - t671 - t673 + t788 - t789 + t791 + t792;
-    const Scalar t794 = mu_dot[4]*t10*t31 + mu_dot[4]*t29*t8 + t1*t10*t29 + t1*t215*t31*t8 + t10*t29*t5 - t31*t787
-        - t681 - t730 - t732 - t733;
-    const Scalar t795 = t106*t788 - t106*t789 + t106*t791 + t106*t792 + t2*t587 - t215*t745 - t215*t747 + t745
-        + t747 - t748;
-    const Scalar t796 = -t0*t1*t3 + t786;
-    const Scalar t797 = t29*t5;
-    const Scalar t798 = t24*t29;
-    const Scalar t799 = t10*t731;
-    const Scalar t800 = Scalar(2.0)*t9;
-    const Scalar t801 = t31*t5;
-    const Scalar t802 = t24*t31;
-    const Scalar t803 = t215*t749;
-    const Scalar t804 = t220*t749;
-    const Scalar t805 = t766*t782;
-    const Scalar t806 = t766*t781;
-    const Scalar t807 = t106*t698;
-    const Scalar t808 = t746*t807;
-    const Scalar t809 = t781*t807;
-    const Scalar t810 = Scalar(2.0)*t31*t803;
-    const Scalar t811 = Scalar(2.0)*t31*t804;
-    const Scalar t812 = Scalar(4.0)*t587*t716;
-    const Scalar t813 = t128*t423;
-    const Scalar t814 = t106*t163;
-    const Scalar t815 = t215*t814;
-    const Scalar t816 = t220*t814;
-    const Scalar t817 = t224*t814;
-    const Scalar t818 = t415*t817;
-    const Scalar t819 = mu[8]*t704;
-    const Scalar t820 = t212*t422;
-    const Scalar t821 = t213*t422;
-    const Scalar t822 = t214*t422;
-    const Scalar t823 = t117*t129;
-    const Scalar t824 = t453*t610;
-    const Scalar t825 = Scalar(2.0)*t163;
-    const Scalar t826 = t415*t825;
-    const Scalar t827 = t245*t826;
-    const Scalar t828 = t106*t247;
-    const Scalar t829 = t29*t616;
-    const Scalar t830 = t163*t31;
-    const Scalar t831 = t105*t737;
-    const Scalar t832 = t215*t825;
-    const Scalar t833 = t220*t832;
-    const Scalar t834 = t245*t832;
-    const Scalar t835 = t163*t247;
-    const Scalar t836 = t169*t72;
-    const Scalar t837 = t169*t71;
-    const Scalar t838 = t169*t70;
-    const Scalar t839 = t170*t72;
-    const Scalar t840 = t170*t71;
-    const Scalar t841 = t170*t70;
-    const Scalar t842 = t171*t72;
-    const Scalar t843 = t171*t71;
-    const Scalar t844 = t171*t70;
-    const Scalar t845 = t436*t835;
-    const Scalar t846 = t617*t715;
-    const Scalar t847 = t551*t614;
-    const Scalar t848 = mu_dot[4]*t105 + mu_dot[5]*t105 + mu_dot[6]*t105 + t753;
-    const Scalar t849 = t106*t224;
-    const Scalar t850 = t220*t825;
-    const Scalar t851 = Scalar(2.0)*t453;
-    const Scalar t852 = t247*t613;
-    const Scalar t853 = t1*t422;
-    const Scalar t854 = mu[4]*t249;
-    const Scalar t855 = mu[5]*t249;
-    const Scalar t856 = mu[6]*t249;
-    const Scalar t857 = t224*t756;
-    const Scalar t858 = t422*t590;
-    const Scalar t859 = t425*t853;
-    const Scalar t860 = t224*t859;
-    const Scalar t861 = t422*t453;
-    const Scalar t862 = t215*t547;
-    const Scalar t863 = Scalar(2.0)*t547;
-    const Scalar t864 = t247*t696;
-    const Scalar t865 = t367*t670;
+    const Scalar t0 = sin(q[4]);
+    const Scalar t1 = sin(q[5]);
+    const Scalar t2 = sin(q[6]);
+    const Scalar t3 = sin(q[7]);
+    const Scalar t4 = sin(q[8]);
+    const Scalar t5 = cos(q[4]);
+    const Scalar t6 = cos(q[5]);
+    const Scalar t7 = cos(q[6]);
+    const Scalar t8 = cos(q[7]);
+    const Scalar t9 = cos(q[8]);
+    const Scalar t10 = (mu[3]*mu[3]);
+    const Scalar t11 = t10*t5;
+    const Scalar t12 = t11;
+    const Scalar t13 = mu_dot[4]*t0;
+    const Scalar t14 = (mu[4]*mu[4]);
+    const Scalar t15 = t14*t5;
+    const Scalar t16 = t13 + t15;
+    const Scalar t17 = t12*t6;
+    const Scalar t18 = t13*t6;
+    const Scalar t19 = mu_dot[5]*t6;
+    const Scalar t20 = t0*t19;
+    const Scalar t21 = mu_dot[4]*t5;
+    const Scalar t22 = t21;
+    const Scalar t23 = t1*t22;
+    const Scalar t24 = mu_dot[5]*t1;
+    const Scalar t25 = t24*t5;
+    const Scalar t26 = t15*t6;
+    const Scalar t27 = (mu[5]*mu[5]);
+    const Scalar t28 = t27*t6;
+    const Scalar t29 = t28*t5;
+    const Scalar t30 = t0*t1;
+    const Scalar t31 = t30;
+    const Scalar t32 = t31;
+    const Scalar t33 = Scalar(2.0)*mu[4];
+    const Scalar t34 = t33;
+    const Scalar t35 = mu[5]*t34;
+    const Scalar t36 = t5*t6;
+    const Scalar t37 = t36;
+    const Scalar t38 = t37;
+    const Scalar t39 = t0*t14;
+    const Scalar t40 = t1*t39;
+    const Scalar t41 = t27 + t35;
+    const Scalar t42 = t18 + t20 + t23 + t25 + t26 + t29 - t32*t41 + t35*t38 - t40;
+    const Scalar t43 = t0*t10;
+    const Scalar t44 = t43*t6;
+    const Scalar t45 = t44*t7;
+    const Scalar t46 = t1*t12;
+    const Scalar t47 = t46*t7;
+    const Scalar t48 = t17*t2;
+    const Scalar t49 = t1*t13;
+    const Scalar t50 = t49*t7;
+    const Scalar t51 = t0*t24;
+    const Scalar t52 = t51*t7;
+    const Scalar t53 = mu_dot[6]*t7;
+    const Scalar t54 = t18*t2;
+    const Scalar t55 = t2*t20;
+    const Scalar t56 = mu_dot[6]*t2;
+    const Scalar t57 = t0*t6;
+    const Scalar t58 = t57;
+    const Scalar t59 = t56*t58;
+    const Scalar t60 = t2*t23;
+    const Scalar t61 = t2*t25;
+    const Scalar t62 = t1*t5;
+    const Scalar t63 = t62;
+    const Scalar t64 = t63;
+    const Scalar t65 = t56*t64;
+    const Scalar t66 = t22*t6;
+    const Scalar t67 = mu_dot[5]*t7;
+    const Scalar t68 = t39*t6;
+    const Scalar t69 = t68*t7;
+    const Scalar t70 = t0*t28;
+    const Scalar t71 = t7*t70;
+    const Scalar t72 = (mu[6]*mu[6]);
+    const Scalar t73 = t7*t72;
+    const Scalar t74 = t58*t73;
+    const Scalar t75 = t1*t15;
+    const Scalar t76 = t7*t75;
+    const Scalar t77 = t1*t27;
+    const Scalar t78 = t5*t77;
+    const Scalar t79 = t7*t78;
+    const Scalar t80 = t64*t73;
+    const Scalar t81 = t2*t26;
+    const Scalar t82 = t2*t29;
+    const Scalar t83 = t2*t72;
+    const Scalar t84 = t2*t32;
+    const Scalar t85 = mu[6]*t84;
+    const Scalar t86 = Scalar(2.0)*mu[5];
+    const Scalar t87 = t86;
+    const Scalar t88 = t58*t7;
+    const Scalar t89 = mu[6]*t88;
+    const Scalar t90 = t64*t7;
+    const Scalar t91 = mu[6]*t90;
+    const Scalar t92 = t2*t38;
+    const Scalar t93 = mu[6]*t92;
+    const Scalar t94 = t2*t27;
+    const Scalar t95 = t53 - t83;
+    const Scalar t96 = -t95;
+    const Scalar t97 = t89 + t91 + t93;
+    const Scalar t98 = -t85 + t97;
+    const Scalar t99 = -t84;
+    const Scalar t100 = t88 + t90;
+    const Scalar t101 = t100;
+    const Scalar t102 = t101 + t92;
+    const Scalar t103 = t102 + t99;
+    const Scalar t104 = t95;
+    const Scalar t105 = t50 + t52 + t54 + t55 + t59 + t60 + t61 + t65 + t69 + t71 + t74 + t76 + t79 + t80 + t81
+        + t82;
+    const Scalar t106 = t34 + t87;
+    const Scalar t107 = t103*t35 + t105 + t106*t98 - t2*t40 + t32*(-t94 - t96) + t38*(-t104 - t67) - t66*t7;
+    const Scalar t108 = -t10;
+    const Scalar t109 = t2*t49;
+    const Scalar t110 = t2*t51;
+    const Scalar t111 = t32*t56;
+    const Scalar t112 = t40*t7;
+    const Scalar t113 = t27*t7;
+    const Scalar t114 = t113*t32;
+    const Scalar t115 = t32*t73;
+    const Scalar t116 = t2*t68;
+    const Scalar t117 = t2*t70;
+    const Scalar t118 = t58*t83;
+    const Scalar t119 = t2*t75;
+    const Scalar t120 = t2*t78;
+    const Scalar t121 = t64*t83;
+    const Scalar t122 = t32*t7;
+    const Scalar t123 = t122*t35;
+    const Scalar t124 = mu[6]*t122;
+    const Scalar t125 = t124*t34;
+    const Scalar t126 = t124*t87;
+    const Scalar t127 = t2*t58;
+    const Scalar t128 = t127*t35;
+    const Scalar t129 = mu[6]*t127;
+    const Scalar t130 = t129*t34;
+    const Scalar t131 = t129*t87;
+    const Scalar t132 = t2*t64;
+    const Scalar t133 = t132*t35;
+    const Scalar t134 = mu[6]*t132;
+    const Scalar t135 = t134*t34;
+    const Scalar t136 = t134*t87;
+    const Scalar t137 = mu_dot[4] + mu_dot[5];
+    const Scalar t138 = mu_dot[6] + t137;
+    const Scalar t139 = -t138;
+    const Scalar t140 = t1*t7;
+    const Scalar t141 = Scalar(2.0)*mu[6];
+    const Scalar t142 = t141 + t86;
+    const Scalar t143 = t14 + t72;
+    const Scalar t144 = mu[6]*t86 + t143 + t27;
+    const Scalar t145 = mu[4]*t142 + t144;
+    const Scalar t146 = t145;
+    const Scalar t147 = t139*t7;
+    const Scalar t148 = t109 + t110 + t111 + t112 + t115 + t116 + t117 + t119 + t120;
+    const Scalar t149 = t118 + t121 + t148;
+    const Scalar t150 = t114 + t123 + t125 + t126 + t128 + t130 + t131 + t133 + t135 + t136;
+    const Scalar t151 = t147*t57 + t149 + t150 + t5*(t139*t140 + t6*(t139*t2 - t146*t7));
+    const Scalar t152 = t53*t8;
+    const Scalar t153 = t152*t32;
+    const Scalar t154 = mu_dot[7]*t3;
+    const Scalar t155 = (mu[7]*mu[7]);
+    const Scalar t156 = t155*t8;
+    const Scalar t157 = t156;
+    const Scalar t158 = t8*t83;
+    const Scalar t159 = t158*t38;
+    const Scalar t160 = t8*t88;
+    const Scalar t161 = mu[6]*t160;
+    const Scalar t162 = t8*t90;
+    const Scalar t163 = mu[6]*t162;
+    const Scalar t164 = t8*t92;
+    const Scalar t165 = mu[6]*t164;
+    const Scalar t166 = t38*t7;
+    const Scalar t167 = t166*t3;
+    const Scalar t168 = mu[7]*t167;
+    const Scalar t169 = Scalar(2.0)*mu[7];
+    const Scalar t170 = t169;
+    const Scalar t171 = t160 + t162;
+    const Scalar t172 = t164 + t171;
+    const Scalar t173 = t161 + t163 + t165 + t168;
+    const Scalar t174 = t2*t31;
+    const Scalar t175 = t142 + t33;
+    const Scalar t176 = -t175;
+    const Scalar t177 = t2*t63;
+    const Scalar t178 = t2*t6;
+    const Scalar t179 = mu[3]*t169;
+    const Scalar t180 = t154 + t157;
+    const Scalar t181 = t140 + t178;
+    const Scalar t182 = mu[6]*t167*t170 + t102*t180 + t106*t173 + t153 + t159 + t172*t35
+        + t3*(mu[7]*t176*(t0*t181 + t177) - mu_dot[7]*t174)
+        + t8*(t105 + t147*t37 + t174*(-t146 - t155) - t179);
+    const Scalar t183 = t35*t58;
+    const Scalar t184 = t35*t64;
+    const Scalar t185 = t183 + t184 + t49 + t51 + t68 + t70 + t75 + t78;
+    const Scalar t186 = -t185;
+    const Scalar t187 = -t137*t37 - t186;
+    const Scalar t188 = -t21 + t39;
+    const Scalar t189 = mu[1]*mu[3];
+    const Scalar t190 = t189;
+    const Scalar t191 = Scalar(2.0)*mu[3];
+    const Scalar t192 = mu[4]*t191;
+    const Scalar t193 = t0*t192;
+    const Scalar t194 = mu[5]*t191;
+    const Scalar t195 = mu_dot[3]*t0;
+    const Scalar t196 = t1*t195;
+    const Scalar t197 = mu_dot[3]*t37;
+    const Scalar t198 = t196 - t197;
+    const Scalar t199 = t196*t2;
+    const Scalar t200 = t195*t6;
+    const Scalar t201 = t200*t7;
+    const Scalar t202 = mu_dot[3]*t5;
+    const Scalar t203 = t202;
+    const Scalar t204 = t1*t203;
+    const Scalar t205 = t204*t7;
+    const Scalar t206 = t203*t6;
+    const Scalar t207 = t2*t206;
+    const Scalar t208 = t122*t192;
+    const Scalar t209 = t122*t194;
+    const Scalar t210 = mu[6]*t191;
+    const Scalar t211 = t122*t210;
+    const Scalar t212 = t127*t192;
+    const Scalar t213 = t127*t194;
+    const Scalar t214 = t127*t210;
+    const Scalar t215 = t132*t192;
+    const Scalar t216 = t132*t194;
+    const Scalar t217 = t132*t210;
+    const Scalar t218 = t194*t84;
+    const Scalar t219 = t210*t84;
+    const Scalar t220 = t194*t92;
+    const Scalar t221 = t210*t92;
+    const Scalar t222 = t196*t7;
+    const Scalar t223 = t2*t200;
+    const Scalar t224 = t2*t204;
+    const Scalar t225 = t206*t7;
+    const Scalar t226 = t222 + t223 + t224 - t225;
+    const Scalar t227 = t226;
+    const Scalar t228 = mu_dot[7]*t8;
+    const Scalar t229 = t10*t3;
+    const Scalar t230 = t155*t3;
+    const Scalar t231 = t199*t8;
+    const Scalar t232 = t201*t8;
+    const Scalar t233 = t205*t8;
+    const Scalar t234 = t207*t8;
+    const Scalar t235 = mu[7]*t3;
+    const Scalar t236 = t235;
+    const Scalar t237 = t191*t236;
+    const Scalar t238 = t237*t84;
+    const Scalar t239 = t192*t8;
+    const Scalar t240 = t194*t8;
+    const Scalar t241 = t210*t8;
+    const Scalar t242 = t237*t88;
+    const Scalar t243 = t237*t90;
+    const Scalar t244 = t237*t92;
+    const Scalar t245 = t194*t32;
+    const Scalar t246 = t194*t38;
+    const Scalar t247 = t200 + t204;
+    const Scalar t248 = t247;
+    const Scalar t249 = t192*t5;
+    const Scalar t250 = mu[0]*mu[3];
+    const Scalar t251 = t250;
+    const Scalar t252 = -t188;
+    const Scalar t253 = -t187;
+    const Scalar t254 = -t151;
+    const Scalar t255 = t254;
+    const Scalar t256 = t122*t154;
+    const Scalar t257 = t122*t157;
+    const Scalar t258 = t127*t154;
+    const Scalar t259 = t127*t157;
+    const Scalar t260 = t132*t154;
+    const Scalar t261 = t132*t157;
+    const Scalar t262 = t236*t88;
+    const Scalar t263 = Scalar(2.0)*t236;
+    const Scalar t264 = t236*t90;
+    const Scalar t265 = t236*t92;
+    const Scalar t266 = t7*t8;
+    const Scalar t267 = t18*t266;
+    const Scalar t268 = t20*t266;
+    const Scalar t269 = t152*t58;
+    const Scalar t270 = t23*t266;
+    const Scalar t271 = t25*t266;
+    const Scalar t272 = t152*t64;
+    const Scalar t273 = t2*t8;
+    const Scalar t274 = t273*t66;
+    const Scalar t275 = mu_dot[5]*t2;
+    const Scalar t276 = t38*t8;
+    const Scalar t277 = t275*t276;
+    const Scalar t278 = t276*t56;
+    const Scalar t279 = t26*t266;
+    const Scalar t280 = t266*t29;
+    const Scalar t281 = t276*t73;
+    const Scalar t282 = t166*t35*t8;
+    const Scalar t283 = mu[6]*t166;
+    const Scalar t284 = t283*t8;
+    const Scalar t285 = t284*t34;
+    const Scalar t286 = t284*t87;
+    const Scalar t287 = t58 + t64;
+    const Scalar t288 = t267 + t268 + t269 + t270 + t271 + t272 + t274 + t277 + t278 + t279 + t280 + t281 + t282
+        + t285 + t286;
+    const Scalar t289 = t158*t287 - t288 + t8*(t148 + t150);
+    const Scalar t290 = t192*t3;
+    const Scalar t291 = t194*t3;
+    const Scalar t292 = t210*t3;
+    const Scalar t293 = (t5*t5);
+    const Scalar t294 = Scalar(4.0)*mu[3];
+    const Scalar t295 = t294;
+    const Scalar t296 = t295;
+    const Scalar t297 = t293*t296;
+    const Scalar t298 = mu[4]*t297;
+    const Scalar t299 = t298*t3;
+    const Scalar t300 = (t6*t6);
+    const Scalar t301 = t296*t300;
+    const Scalar t302 = mu[4]*t301;
+    const Scalar t303 = t3*t302;
+    const Scalar t304 = (t7*t7);
+    const Scalar t305 = t296*t304;
+    const Scalar t306 = mu[4]*t305;
+    const Scalar t307 = t3*t306;
+    const Scalar t308 = mu[5]*t297;
+    const Scalar t309 = t3*t308;
+    const Scalar t310 = mu[5]*t301;
+    const Scalar t311 = t3*t310;
+    const Scalar t312 = mu[5]*t305;
+    const Scalar t313 = t3*t312;
+    const Scalar t314 = mu[6]*t296;
+    const Scalar t315 = t293*t314;
+    const Scalar t316 = t3*t315;
+    const Scalar t317 = t300*t314;
+    const Scalar t318 = t3*t317;
+    const Scalar t319 = mu[6]*t305;
+    const Scalar t320 = t3*t319;
+    const Scalar t321 = mu_dot[3]*t3;
+    const Scalar t322 = t321;
+    const Scalar t323 = Scalar(2.0)*t322;
+    const Scalar t324 = t0*t5;
+    const Scalar t325 = t324;
+    const Scalar t326 = t323*t325;
+    const Scalar t327 = t1*t6;
+    const Scalar t328 = t327;
+    const Scalar t329 = t323*t328;
+    const Scalar t330 = t2*t7;
+    const Scalar t331 = t330;
+    const Scalar t332 = t323*t331;
+    const Scalar t333 = mu[7]*t8;
+    const Scalar t334 = t333;
+    const Scalar t335 = t191*t334;
+    const Scalar t336 = t325*t335;
+    const Scalar t337 = t328*t335;
+    const Scalar t338 = t331*t335;
+    const Scalar t339 = Scalar(4.0)*t300;
+    const Scalar t340 = t339;
+    const Scalar t341 = t322*t324;
+    const Scalar t342 = Scalar(4.0)*t304;
+    const Scalar t343 = t342;
+    const Scalar t344 = Scalar(4.0)*t293;
+    const Scalar t345 = t344;
+    const Scalar t346 = t322*t328;
+    const Scalar t347 = t322*t331;
+    const Scalar t348 = Scalar(8.0)*t293;
+    const Scalar t349 = t348;
+    const Scalar t350 = mu[3]*mu[4];
+    const Scalar t351 = t300*t350;
+    const Scalar t352 = t349*t351;
+    const Scalar t353 = t304*t349;
+    const Scalar t354 = t350*t353;
+    const Scalar t355 = Scalar(8.0)*t304;
+    const Scalar t356 = t355;
+    const Scalar t357 = t351*t356;
+    const Scalar t358 = mu[3]*mu[5];
+    const Scalar t359 = t300*t349;
+    const Scalar t360 = t358*t359;
+    const Scalar t361 = t353*t358;
+    const Scalar t362 = t300*t356;
+    const Scalar t363 = t358*t362;
+    const Scalar t364 = mu[3]*mu[6];
+    const Scalar t365 = t359*t364;
+    const Scalar t366 = t353*t364;
+    const Scalar t367 = t362*t364;
+    const Scalar t368 = Scalar(16.0)*t304;
+    const Scalar t369 = t368;
+    const Scalar t370 = t293*t369;
+    const Scalar t371 = t351*t370;
+    const Scalar t372 = t3*t371;
+    const Scalar t373 = t300*t370;
+    const Scalar t374 = t358*t373;
+    const Scalar t375 = t3*t374;
+    const Scalar t376 = t364*t373;
+    const Scalar t377 = t3*t376;
+    const Scalar t378 = t341*t362;
+    const Scalar t379 = t346*t353;
+    const Scalar t380 = t347*t359;
+    const Scalar t381 = t325*t334;
+    const Scalar t382 = t328*t334;
+    const Scalar t383 = t331*t334;
+    const Scalar t384 = t32*t38;
+    const Scalar t385 = Scalar(8.0)*t350;
+    const Scalar t386 = t384*t385;
+    const Scalar t387 = t3*t386;
+    const Scalar t388 = Scalar(8.0)*t358;
+    const Scalar t389 = t384*t388;
+    const Scalar t390 = t3*t389;
+    const Scalar t391 = Scalar(8.0)*t364;
+    const Scalar t392 = t384*t391;
+    const Scalar t393 = t3*t392;
+    const Scalar t394 = t325*t331;
+    const Scalar t395 = t385*t394;
+    const Scalar t396 = t3*t395;
+    const Scalar t397 = t388*t394;
+    const Scalar t398 = t3*t397;
+    const Scalar t399 = t391*t394;
+    const Scalar t400 = t3*t399;
+    const Scalar t401 = mu[3]*t362*t381;
+    const Scalar t402 = t328*t331;
+    const Scalar t403 = t385*t402;
+    const Scalar t404 = t3*t403;
+    const Scalar t405 = mu[5]*t6;
+    const Scalar t406 = mu[3]*t405;
+    const Scalar t407 = t1*t406;
+    const Scalar t408 = Scalar(8.0)*t331;
+    const Scalar t409 = t407*t408;
+    const Scalar t410 = t3*t409;
+    const Scalar t411 = t391*t402;
+    const Scalar t412 = t3*t411;
+    const Scalar t413 = mu[3]*t353*t382;
+    const Scalar t414 = mu[3]*t359*t383;
+    const Scalar t415 = t322*t92;
+    const Scalar t416 = Scalar(8.0)*t122;
+    const Scalar t417 = t369*t384;
+    const Scalar t418 = t350*t417;
+    const Scalar t419 = t358*t417;
+    const Scalar t420 = t364*t417;
+    const Scalar t421 = Scalar(16.0)*t394;
+    const Scalar t422 = t351*t421;
+    const Scalar t423 = t300*t358;
+    const Scalar t424 = t421*t423;
+    const Scalar t425 = t300*t364;
+    const Scalar t426 = t421*t425;
+    const Scalar t427 = Scalar(16.0)*t293;
+    const Scalar t428 = t402*t427;
+    const Scalar t429 = t350*t428;
+    const Scalar t430 = t331*t407*t427;
+    const Scalar t431 = t364*t428;
+    const Scalar t432 = mu_dot[8]*t8;
+    const Scalar t433 = mu_dot[1]*t5;
+    const Scalar t434 = mu_dot[1]*t0;
+    const Scalar t435 = t1*t434;
+    const Scalar t436 = t434*t6;
+    const Scalar t437 = t436*t7;
+    const Scalar t438 = t1*t433;
+    const Scalar t439 = t438*t7;
+    const Scalar t440 = t433*t6;
+    const Scalar t441 = t2*t440;
+    const Scalar t442 = t2*t435;
+    const Scalar t443 = Scalar(2.0)*mu_dot[3];
+    const Scalar t444 = t443;
+    const Scalar t445 = t1*t444;
+    const Scalar t446 = t192*t6;
+    const Scalar t447 = t194*t6;
+    const Scalar t448 = mu[4]*t296;
+    const Scalar t449 = t448*t5;
+    const Scalar t450 = t2*t445;
+    const Scalar t451 = t444*t6;
+    const Scalar t452 = t192*t7;
+    const Scalar t453 = t1*t452;
+    const Scalar t454 = t194*t7;
+    const Scalar t455 = t1*t454;
+    const Scalar t456 = t140;
+    const Scalar t457 = t210*t456;
+    const Scalar t458 = t2*t446;
+    const Scalar t459 = t2*t447;
+    const Scalar t460 = t2*t210;
+    const Scalar t461 = t460*t6;
+    const Scalar t462 = Scalar(2.0)*t203;
+    const Scalar t463 = mu_dot[3]*t293;
+    const Scalar t464 = Scalar(2.0)*t463;
+    const Scalar t465 = t1*t464;
+    const Scalar t466 = t464*t6;
+    const Scalar t467 = t466*t7;
+    const Scalar t468 = t0*t448;
+    const Scalar t469 = t166*t194;
+    const Scalar t470 = t166*t210;
+    const Scalar t471 = t298*t6;
+    const Scalar t472 = t293*t447;
+    const Scalar t473 = t0*t462;
+    const Scalar t474 = t2*t473;
+    const Scalar t475 = t450*t6;
+    const Scalar t476 = t325*t7;
+    const Scalar t477 = t448*t476;
+    const Scalar t478 = mu[5]*t296;
+    const Scalar t479 = t476*t478;
+    const Scalar t480 = t210*t7;
+    const Scalar t481 = t456*t6;
+    const Scalar t482 = t448*t481;
+    const Scalar t483 = t296*t405;
+    const Scalar t484 = t456*t483;
+    const Scalar t485 = t2*t298;
+    const Scalar t486 = t2*t308;
+    const Scalar t487 = t293*t460;
+    const Scalar t488 = t2*t302;
+    const Scalar t489 = t2*t310;
+    const Scalar t490 = t32*t92;
+    const Scalar t491 = mu_dot[3]*t300;
+    const Scalar t492 = t345*t491;
+    const Scalar t493 = t492*t7;
+    const Scalar t494 = t331*t444;
+    const Scalar t495 = t0*t203;
+    const Scalar t496 = mu_dot[3]*t304;
+    const Scalar t497 = Scalar(4.0)*t328;
+    const Scalar t498 = Scalar(4.0)*t331;
+    const Scalar t499 = t362*t495;
+    const Scalar t500 = t328*t349;
+    const Scalar t501 = t496*t500;
+    const Scalar t502 = t331*t349;
+    const Scalar t503 = t491*t502;
+    const Scalar t504 = (t9*t9);
+    const Scalar t505 = mu_dot[3]*t504;
+    const Scalar t506 = mu_dot[7]*t504;
+    const Scalar t507 = t4*t9;
+    const Scalar t508 = t507;
+    const Scalar t509 = t325*t504;
+    const Scalar t510 = t328*t504;
+    const Scalar t511 = t1*t483;
+    const Scalar t512 = t331*t504;
+    const Scalar t513 = mu[8]*t508;
+    const Scalar t514 = t170*t513;
+    const Scalar t515 = mu[8]*t3;
+    const Scalar t516 = t515;
+    const Scalar t517 = t325*t516;
+    const Scalar t518 = t296*t516;
+    const Scalar t519 = t328*t516;
+    const Scalar t520 = t331*t516;
+    const Scalar t521 = t3*t8;
+    const Scalar t522 = t521;
+    const Scalar t523 = t50*t522;
+    const Scalar t524 = t52*t522;
+    const Scalar t525 = t153*t3;
+    const Scalar t526 = t522*t54;
+    const Scalar t527 = t522*t55;
+    const Scalar t528 = t522*t59;
+    const Scalar t529 = t522*t60;
+    const Scalar t530 = t522*t61;
+    const Scalar t531 = t522*t65;
+    const Scalar t532 = mu[3]*t513;
+    const Scalar t533 = Scalar(8.0)*t532;
+    const Scalar t534 = (t8*t8);
+    const Scalar t535 = t505*t534;
+    const Scalar t536 = t293*t535;
+    const Scalar t537 = Scalar(2.0)*t504;
+    const Scalar t538 = t122*t3;
+    const Scalar t539 = mu[7]*mu[8];
+    const Scalar t540 = t538*t539;
+    const Scalar t541 = t127*t3;
+    const Scalar t542 = t539*t541;
+    const Scalar t543 = mu[8]*t8;
+    const Scalar t544 = t543;
+    const Scalar t545 = mu[4]*t544;
+    const Scalar t546 = t537*t545;
+    const Scalar t547 = mu[5]*t544;
+    const Scalar t548 = t537*t547;
+    const Scalar t549 = mu[6]*t544;
+    const Scalar t550 = t537*t549;
+    const Scalar t551 = t132*t3;
+    const Scalar t552 = t539*t551;
+    const Scalar t553 = mu[3]*mu[8];
+    const Scalar t554 = Scalar(8.0)*t92;
+    const Scalar t555 = Scalar(2.0)*t508;
+    const Scalar t556 = t167*t555;
+    const Scalar t557 = t300*t345;
+    const Scalar t558 = t304*t505;
+    const Scalar t559 = t522*t69;
+    const Scalar t560 = t522*t71;
+    const Scalar t561 = t522*t74;
+    const Scalar t562 = t522*t76;
+    const Scalar t563 = t522*t79;
+    const Scalar t564 = t522*t80;
+    const Scalar t565 = t522*t81;
+    const Scalar t566 = t522*t82;
+    const Scalar t567 = t159*t3;
+    const Scalar t568 = t35*t522;
+    const Scalar t569 = t504*t568;
+    const Scalar t570 = mu[6]*t522;
+    const Scalar t571 = t34*t570;
+    const Scalar t572 = t504*t571;
+    const Scalar t573 = t570*t87;
+    const Scalar t574 = t504*t573;
+    const Scalar t575 = t206*t32;
+    const Scalar t576 = t534*t537;
+    const Scalar t577 = mu[7]*t122;
+    const Scalar t578 = t534*t577;
+    const Scalar t579 = t34*t578;
+    const Scalar t580 = t578*t87;
+    const Scalar t581 = mu[6]*t577;
+    const Scalar t582 = t512*t534;
+    const Scalar t583 = mu[7]*t127;
+    const Scalar t584 = t534*t583;
+    const Scalar t585 = t34*t584;
+    const Scalar t586 = t584*t87;
+    const Scalar t587 = mu[6]*t583;
+    const Scalar t588 = mu[7]*t132;
+    const Scalar t589 = t534*t588;
+    const Scalar t590 = t34*t589;
+    const Scalar t591 = t589*t87;
+    const Scalar t592 = mu[6]*t588;
+    const Scalar t593 = t369*t509;
+    const Scalar t594 = t509*t534;
+    const Scalar t595 = t370*t510;
+    const Scalar t596 = t510*t534;
+    const Scalar t597 = t427*t512;
+    const Scalar t598 = mu[7]*t522;
+    const Scalar t599 = t293*t301;
+    const Scalar t600 = t598*t599;
+    const Scalar t601 = t305*t598;
+    const Scalar t602 = t293*t601;
+    const Scalar t603 = t300*t601;
+    const Scalar t604 = t508*t534;
+    const Scalar t605 = mu[8]*t604;
+    const Scalar t606 = t305*t605;
+    const Scalar t607 = mu[3]*t516;
+    const Scalar t608 = t300*t607;
+    const Scalar t609 = t122*t350;
+    const Scalar t610 = t554*t609;
+    const Scalar t611 = t534*t610;
+    const Scalar t612 = t122*t358;
+    const Scalar t613 = t554*t612;
+    const Scalar t614 = t534*t613;
+    const Scalar t615 = t122*t364;
+    const Scalar t616 = t554*t615;
+    const Scalar t617 = t534*t616;
+    const Scalar t618 = mu[3]*t598;
+    const Scalar t619 = t356*t384;
+    const Scalar t620 = t618*t619;
+    const Scalar t621 = mu[3]*t605;
+    const Scalar t622 = t300*t408;
+    const Scalar t623 = Scalar(8.0)*t300;
+    const Scalar t624 = t394*t623;
+    const Scalar t625 = t331*t500;
+    const Scalar t626 = t625;
+    const Scalar t627 = t304*t340;
+    const Scalar t628 = mu_dot[0]*t3;
+    const Scalar t629 = t190*t3;
+    const Scalar t630 = t251*t8;
+    const Scalar t631 = t445*t7;
+    const Scalar t632 = t192*t2;
+    const Scalar t633 = t194*t2;
+    const Scalar t634 = t1*t633;
+    const Scalar t635 = t480*t6;
+    const Scalar t636 = t2*t464;
+    const Scalar t637 = Scalar(2.0)*t491;
+    const Scalar t638 = t2*t325;
+    const Scalar t639 = t2*t328;
+    const Scalar t640 = t340*t495;
+    const Scalar t641 = Scalar(8.0)*t38;
+    const Scalar t642 = Scalar(8.0)*t638;
+    const Scalar t643 = t1*t2;
+    const Scalar t644 = t643;
+    const Scalar t645 = t2*t241;
+    const Scalar t646 = t236*t7;
+    const Scalar t647 = t191*t646;
+    const Scalar t648 = t8*t84;
+    const Scalar t649 = t240*t84;
+    const Scalar t650 = t241*t84;
+    const Scalar t651 = mu[7]*t538;
+    const Scalar t652 = t164*t350;
+    const Scalar t653 = Scalar(8.0)*t32;
+    const Scalar t654 = t164*t358;
+    const Scalar t655 = t445*t6;
+    const Scalar t656 = t463*t497;
+    const Scalar t657 = t113*t3;
+    const Scalar t658 = mu[6]*t538;
+    const Scalar t659 = mu[6]*t541;
+    const Scalar t660 = mu[6]*t551;
+    const Scalar t661 = t236*t325;
+    const Scalar t662 = t236*t328;
+    const Scalar t663 = t236*t331;
+    const Scalar t664 = mu[3]*mu[7];
+    const Scalar t665 = t664;
+    const Scalar t666 = t538*t665;
+    const Scalar t667 = t1*t194;
+    const Scalar t668 = t496*t534;
+    const Scalar t669 = Scalar(2.0)*t575;
+    const Scalar t670 = Scalar(2.0)*t534;
+    const Scalar t671 = t670;
+    const Scalar t672 = t331*t473;
+    const Scalar t673 = t475*t7;
+    const Scalar t674 = t302*t325;
+    const Scalar t675 = t310*t325;
+    const Scalar t676 = t317*t325;
+    const Scalar t677 = t306*t325;
+    const Scalar t678 = t312*t325;
+    const Scalar t679 = t319*t325;
+    const Scalar t680 = t298*t328;
+    const Scalar t681 = t308*t328;
+    const Scalar t682 = t315*t328;
+    const Scalar t683 = t306*t328;
+    const Scalar t684 = t312*t328;
+    const Scalar t685 = t319*t328;
+    const Scalar t686 = t298*t331;
+    const Scalar t687 = t308*t331;
+    const Scalar t688 = t315*t331;
+    const Scalar t689 = t302*t331;
+    const Scalar t690 = t310*t331;
+    const Scalar t691 = t317*t331;
+    const Scalar t692 = Scalar(2.0)*t496;
+    const Scalar t693 = mu[7]*t166;
+    const Scalar t694 = t229*t304;
+    const Scalar t695 = t17*t32;
+    const Scalar t696 = t356*t695;
+    const Scalar t697 = t3*t696;
+    const Scalar t698 = t0*t12;
+    const Scalar t699 = t3*t698;
+    const Scalar t700 = t622*t699;
+    const Scalar t701 = t1*t229;
+    const Scalar t702 = t6*t701;
+    const Scalar t703 = t340 + t345;
+    const Scalar t704 = -t703;
+    const Scalar t705 = t704;
+    const Scalar t706 = Scalar(4.0)*t327;
+    const Scalar t707 = Scalar(4.0)*t330;
+    const Scalar t708 = t706 + t707;
+    const Scalar t709 = t304*t348;
+    const Scalar t710 = t300*t709;
+    const Scalar t711 = Scalar(2.0)*t293;
+    const Scalar t712 = Scalar(2.0)*t300;
+    const Scalar t713 = Scalar(2.0)*t304;
+    const Scalar t714 = t712 + t713;
+    const Scalar t715 = t330*t706 + t714;
+    const Scalar t716 = t710 + t711 + t715;
+    const Scalar t717 = t324*t708 + t716;
+    const Scalar t718 = t230 + t232 + t233 + t234 + t238;
+    const Scalar t719 = t697 + t700 + t718;
+    const Scalar t720 = t228 + t244;
+    const Scalar t721 = t229 - t231 - t242 - t243 - t720;
+    const Scalar t722 = t10*t3*t717 - t229*t557 - t502*t702 + t694*t705 - t719 - t721;
+    const Scalar t723 = mu_dot[8]*t3;
+    const Scalar t724 = mu_dot[2]*t5;
+    const Scalar t725 = mu_dot[0]*t0;
+    const Scalar t726 = mu_dot[2]*t32;
+    const Scalar t727 = t6*t725;
+    const Scalar t728 = mu_dot[0]*t64;
+    const Scalar t729 = t727 + t728;
+    const Scalar t730 = mu[1]*mu[3]*t0*t6 + t5*(mu_dot[2]*t6 + t1*t189) - t726 - t729;
+    const Scalar t731 = mu_dot[2]*t88;
+    const Scalar t732 = t1*t724;
+    const Scalar t733 = t7*t732;
+    const Scalar t734 = t6*t724;
+    const Scalar t735 = t2*t734;
+    const Scalar t736 = mu_dot[0]*t166;
+    const Scalar t737 = t2*t726;
+    const Scalar t738 = t1*t725;
+    const Scalar t739 = t7*t738;
+    const Scalar t740 = t2*t727;
+    const Scalar t741 = t2*t728;
+    const Scalar t742 = t122*t190;
+    const Scalar t743 = t127*t190;
+    const Scalar t744 = t132*t190;
+    const Scalar t745 = t166*t190;
+    const Scalar t746 = t731 + t733 + t735 + t736 - t737 - t739 - t740 - t741 + t742 + t743 + t744 - t745;
+    const Scalar t747 = t746;
+    const Scalar t748 = mu_dot[4]*t1;
+    const Scalar t749 = Scalar(2.0)*t748;
+    const Scalar t750 = t34*t405;
+    const Scalar t751 = t10*t6;
+    const Scalar t752 = t293*t751;
+    const Scalar t753 = -t32 + t5*t6;
+    const Scalar t754 = t2*t24;
+    const Scalar t755 = t1*t56;
+    const Scalar t756 = t2*t749;
+    const Scalar t757 = t7*t77;
+    const Scalar t758 = t1*t73;
+    const Scalar t759 = t2*t28;
+    const Scalar t760 = t6*t83;
+    const Scalar t761 = t35*t456;
+    const Scalar t762 = mu[6]*t7;
+    const Scalar t763 = t34*t762;
+    const Scalar t764 = t1*t763;
+    const Scalar t765 = t762*t87;
+    const Scalar t766 = t1*t765;
+    const Scalar t767 = t2*t750;
+    const Scalar t768 = mu[6]*t2;
+    const Scalar t769 = t34*t768;
+    const Scalar t770 = t6*t769;
+    const Scalar t771 = Scalar(2.0)*t405;
+    const Scalar t772 = t768*t771;
+    const Scalar t773 = t12*t88;
+    const Scalar t774 = t10*t7;
+    const Scalar t775 = t774;
+    const Scalar t776 = t1*t775;
+    const Scalar t777 = t293*t776;
+    const Scalar t778 = t2*t751;
+    const Scalar t779 = t293*t778;
+    const Scalar t780 = Scalar(2.0)*t779;
+    const Scalar t781 = mu_dot[4]*t7;
+    const Scalar t782 = t781;
+    const Scalar t783 = t768*t87;
+    const Scalar t784 = t10*t2;
+    const Scalar t785 = t784;
+    const Scalar t786 = t785;
+    const Scalar t787 = t698*t7;
+    const Scalar t788 = t7*t751;
+    const Scalar t789 = t1*t788;
+    const Scalar t790 = t293*t786;
+    const Scalar t791 = Scalar(2.0)*t790;
+    const Scalar t792 = t300*t786;
+    const Scalar t793 = Scalar(4.0)*t17;
+    const Scalar t794 = t787 + t790;
+    const Scalar t795 = t769 + t783;
+    const Scalar t796 = -t795;
+    const Scalar t797 = t104 - t340*t794 - t345*t789 + Scalar(2.0)*t67 + Scalar(2.0)*t782 - t786 + Scalar(2.0)*t787
+        + Scalar(2.0)*t789 + t791 + Scalar(2.0)*t792 + t793*t84 + t796;
+    const Scalar t798 = t103;
+    const Scalar t799 = t10*t304;
+    const Scalar t800 = t622*t698;
+    const Scalar t801 = Scalar(8.0)*t456*t779;
+    const Scalar t802 = t10*(t2*t7*(-Scalar(4.0)*t324 - t706) - t710 - t713) + t696 + t703*t799 + t800 + t801;
+    const Scalar t803 = -t802;
+    const Scalar t804 = t229*t508;
+    const Scalar t805 = t34*t598;
+    const Scalar t806 = t598*t87;
+    const Scalar t807 = mu[6]*t598;
+    const Scalar t808 = t191*t504;
+    const Scalar t809 = t122*t322;
+    const Scalar t810 = t8*t809;
+    const Scalar t811 = t127*t322;
+    const Scalar t812 = t8*t811;
+    const Scalar t813 = t132*t322;
+    const Scalar t814 = t8*t813;
+    const Scalar t815 = t544*t808;
+    const Scalar t816 = t191*t508;
+    const Scalar t817 = t534*t698;
+    const Scalar t818 = t504*t817;
+    const Scalar t819 = t1*t751;
+    const Scalar t820 = t534*t819;
+    const Scalar t821 = t504*t820;
+    const Scalar t822 = t7*t786;
+    const Scalar t823 = t534*t822;
+    const Scalar t824 = t504*t823;
+    const Scalar t825 = t504*t698;
+    const Scalar t826 = t504*t819;
+    const Scalar t827 = t504*t822;
+    const Scalar t828 = t304*t345;
+    const Scalar t829 = t17*t7;
+    const Scalar t830 = t829*t84;
+    const Scalar t831 = Scalar(8.0)*t504*t830;
+    const Scalar t832 = t106;
+    const Scalar t833 = -t102;
+    const Scalar t834 = t578 + t584 + t589;
+    const Scalar t835 = t557 + Scalar(1.0);
+    const Scalar t836 = t627 + t828;
+    const Scalar t837 = Scalar(2.0)*t543;
+    const Scalar t838 = t169*t7 + t2*t837;
+    const Scalar t839 = Scalar(2.0)*t140;
+    const Scalar t840 = Scalar(2.0)*t327;
+    const Scalar t841 = Scalar(2.0)*t330 + t840;
+    const Scalar t842 = t293*t841 + t324*t715 + t327*t713 + t330*t712;
+    const Scalar t843 = Scalar(2.0)*t5;
+    const Scalar t844 = t300*t355;
+    const Scalar t845 = t0*(t5*t844 + t843) + t293*(t327*t355 + t330*t623) + t841;
+    const Scalar t846 = mu[8]*t169;
+    const Scalar t847 = Scalar(2.0)*t178 + t839;
+    const Scalar t848 = Scalar(2.0)*t643;
+    const Scalar t849 = t6*t7;
+    const Scalar t850 = t805 + t806 + t810 + t812 + t814;
+    const Scalar t851 = t37*t7;
+    const Scalar t852 = -t167*t544*t816 + t340*(-t825 - t827) + t343*(-t825 - t826) + t345*(-t826 - t827)
+        + t504*(mu[3]*(mu[7]*(t0*t847 + t5*(t670*t849 + t848)) + t174*t837) + t10*(t534*t842 + t845) + t138*t534 + t8*(t321*t851 + t846) - t850)
+        + t507*(t3*(mu[3]*(t0*(t543*t839 + t6*t838) + t5*(t1*t838 + t169*t178)) + t10*t717) + t8*(mu_dot[3]*t174 + mu_dot[7]))
+        - t508*t719 - t537*t807 - t557*t824 + t605*(-t141 - t832) - t627*t818
+        + t804*(-t626 - t835 - t836) + t808*(-t693 - t834) + t815*t833 - t818 - t821*t828 - t821
+        - t824 - t831;
+    const Scalar t853 = mu[3]*t544;
+    const Scalar t854 = mu[3]*t2;
+    const Scalar t855 = t31*t854;
+    const Scalar t856 = t543*(mu[7] + t855) + t833*t853;
+    const Scalar t857 = t7*t726;
+    const Scalar t858 = mu_dot[2]*t127;
+    const Scalar t859 = t2*t732;
+    const Scalar t860 = t857 + t858 + t859;
+    const Scalar t861 = mu_dot[0]*t92 - t103*t190 - t2*t738 + t7*(t729 - t734) + t860;
+    const Scalar t862 = t746*t8;
+    const Scalar t863 = mu_dot[4]*t6;
+    const Scalar t864 = t1*t786;
+    const Scalar t865 = t1*t35;
+    const Scalar t866 = t12*t122;
+    const Scalar t867 = t12*t127;
+    const Scalar t868 = t293*t864;
+    const Scalar t869 = t711*t788;
+    const Scalar t870 = mu_dot[4]*t2;
+    const Scalar t871 = t870;
+    const Scalar t872 = t2*t698;
+    const Scalar t873 = t1*t778;
+    const Scalar t874 = t293*t775;
+    const Scalar t875 = t300*t775;
+    const Scalar t876 = t56 + t73 + t763;
+    const Scalar t877 = -t122*t793 + Scalar(2.0)*t275 + t340*(-t872 + t874) - t345*t873 + t765 + t775
+        + Scalar(2.0)*t871 + Scalar(2.0)*t872 + Scalar(2.0)*t873 - Scalar(2.0)*t874
+        - Scalar(2.0)*t875 + t876;
+    const Scalar t878 = t122 + t127;
+    const Scalar t879 = t132 + t878;
+    const Scalar t880 = -t879;
+    const Scalar t881 = -t166 - t880;
+    const Scalar t882 = t881;
+    const Scalar t883 = t154*t2;
+    const Scalar t884 = t157*t2;
+    const Scalar t885 = t34*t646;
+    const Scalar t886 = t263*t762;
+    const Scalar t887 = t12*t160;
+    const Scalar t888 = t776*t8;
+    const Scalar t889 = t711;
+    const Scalar t890 = t778*t8;
+    const Scalar t891 = t786*t8;
+    const Scalar t892 = t787*t8;
+    const Scalar t893 = t789*t8;
+    const Scalar t894 = Scalar(2.0)*t324;
+    const Scalar t895 = t31*t37;
+    const Scalar t896 = t711 + t712 + Scalar(4.0)*t895;
+    const Scalar t897 = Scalar(2.0)*mu_dot[4];
+    const Scalar t898 = t883 + t884 + t885 + t886;
+    const Scalar t899 = mu_dot[3]*t3*t5*t6 - t158 + t32*(-t322 - t335) - t340*t892 - t345*t893 - t557*t891
+        - t646*t87
+        + t8*(t10*(t2*t896 + t7*(t840 + t894)) + t179*t37 + t7*(Scalar(2.0)*mu_dot[5] + mu_dot[6] + t897) + t796)
+        - t891 - t898;
+    const Scalar t900 = t226*t8;
+    const Scalar t901 = -t900;
+    const Scalar t902 = -t648;
+    const Scalar t903 = t172 + t902;
+    const Scalar t904 = t903;
+    const Scalar t905 = Scalar(2.0)*t10;
+    const Scalar t906 = t300*t905;
+    const Scalar t907 = t32*t793;
+    const Scalar t908 = t10*t557;
+    const Scalar t909 = t906 + t907 - t908;
+    const Scalar t910 = -t199 + t201 + t205 + t207;
+    const Scalar t911 = t910;
+    const Scalar t912 = t911;
+    const Scalar t913 = t10*t8;
+    const Scalar t914 = Scalar(2.0)*t913;
+    const Scalar t915 = t304*t913;
+    const Scalar t916 = t300*t353;
+    const Scalar t917 = t698*t8;
+    const Scalar t918 = Scalar(4.0)*t456;
+    const Scalar t919 = t322*(t101 + t99) + t415;
+    const Scalar t920 = t293 + t300;
+    const Scalar t921 = t920;
+    const Scalar t922 = -t907;
+    const Scalar t923 = t835 - t916;
+    const Scalar t924 = t103*t335 - t154 - t157 + t705*t915 + t8*(-t696 - t922) + t890*(-t349*t456 + t918)
+        - t913*t923 + t914*(t304 + t921) + t917*(t498 - t622) + t919;
+    const Scalar t925 = t32 - t38;
+    const Scalar t926 = mu_dot[0]*t38 + mu_dot[2]*t58 + t190*t925 + t732 - t738;
+    const Scalar t927 = t12*t58;
+    const Scalar t928 = t1*t10;
+    const Scalar t929 = t928;
+    const Scalar t930 = t293*t929;
+    const Scalar t931 = t287;
+    const Scalar t932 = t293*t905;
+    const Scalar t933 = t108 + t932;
+    const Scalar t934 = -t198;
+    const Scalar t935 = t934;
+    const Scalar t936 = t577 + t583 + t588;
+    const Scalar t937 = mu[3]*(mu[7]*t5*t6*t7 - t936);
+    const Scalar t938 = t851;
+    const Scalar t939 = mu_dot[3]*t3*t5*t6*t7*t8 - t191*t834 + t534*(t10*t842 + t138 + t179*t938) - t557*t823
+        - t627*t817 - Scalar(2.0)*t807 - t817 - t820*t828 - t820 - t823 - t850;
+    const Scalar t940 = t713;
+    const Scalar t941 = t712;
+    const Scalar t942 = Scalar(4.0)*t830;
+    const Scalar t943 = t324*t339;
+    const Scalar t944 = t327*t342 + t330*t339;
+    const Scalar t945 = t293*t944;
+    const Scalar t946 = t10*(-t304*t943 - t330 - t945) + t822*(t889 + t941) + t940*(t698 + t819) + t942;
+    const Scalar t947 = -t946;
+    const Scalar t948 = -t10*t327 + t698*t941 + t819*t889;
+    const Scalar t949 = t14*t6;
+    const Scalar t950 = t949;
+    const Scalar t951 = t7*t863;
+    const Scalar t952 = t2*t748;
+    const Scalar t953 = t1*t14;
+    const Scalar t954 = t7*t953;
+    const Scalar t955 = t2*t950;
+    const Scalar t956 = t951 - t952 + t954 + t955;
+    const Scalar t957 = t12*t84 - t773 + t776 - t777 + t778 - t779 + t956;
+    const Scalar t958 = t1*(t2*(t10 + t14) + t781) + t6*(t293*t774 + t870) - t7*t950 - t788 - t866 - t867 - t868;
+    const Scalar t959 = t888 + t890;
+    const Scalar t960 = -t959;
+    const Scalar t961 = t12*t648 + t293*t960 + t8*t956 - t887 + t959;
+    const Scalar t962 = -t948;
+    const Scalar t963 = -t0*t11 - t962;
+    const Scalar t964 = t14*t2;
+    const Scalar t965 = t2*t35;
+    const Scalar t966 = Scalar(2.0)*t17;
+    const Scalar t967 = t1*t869;
+    const Scalar t968 = t14*t7;
+    const Scalar t969 = t35*t7;
+    const Scalar t970 = t293*t891;
+    const Scalar t971 = t300*t891;
+    const Scalar t972 = t917*t941;
+    const Scalar t973 = t917*t940;
+    const Scalar t974 = t8*t819;
+    const Scalar t975 = t889*t974;
+    const Scalar t976 = t940*t974;
+    const Scalar t977 = Scalar(2.0)*t7;
+    const Scalar t978 = t970*t977;
+    const Scalar t979 = t971*t977;
+    const Scalar t980 = Scalar(4.0)*t648*t829;
+    const Scalar t981 = t14*t522;
+    const Scalar t982 = t27*t522;
+    const Scalar t983 = t522*t72;
+    const Scalar t984 = t508*t917;
+    const Scalar t985 = t508*t974;
+    const Scalar t986 = t508*t7*t891;
+    const Scalar t987 = t191*t513;
+    const Scalar t988 = t208*t504;
+    const Scalar t989 = t209*t504;
+    const Scalar t990 = t211*t504;
+    const Scalar t991 = t212*t504;
+    const Scalar t992 = t213*t504;
+    const Scalar t993 = t214*t504;
+    const Scalar t994 = t215*t504;
+    const Scalar t995 = t216*t504;
+    const Scalar t996 = t217*t504;
+    const Scalar t997 = t166*t192;
+    const Scalar t998 = t504*t997;
+    const Scalar t999 = t469*t504;
+    const Scalar t1000 = t470*t504;
+    const Scalar t1001 = t290*t508;
+    const Scalar t1002 = t291*t508;
+    const Scalar t1003 = t292*t508;
+    const Scalar t1004 = mu[8]*t808;
+    const Scalar t1005 = t229*t8;
+    const Scalar t1006 = t1005*t293;
+    const Scalar t1007 = t1005*t300;
+    const Scalar t1008 = t1005*t304;
+    const Scalar t1009 = t1008*t504;
+    const Scalar t1010 = t522*t695;
+    const Scalar t1011 = Scalar(2.0)*t229;
+    const Scalar t1012 = t1011*t510;
+    const Scalar t1013 = t331*t8;
+    const Scalar t1014 = t1011*t293;
+    const Scalar t1015 = t1014*t300;
+    const Scalar t1016 = t1015*t8;
+    const Scalar t1017 = t304*t8;
+    const Scalar t1018 = t1014*t1017;
+    const Scalar t1019 = t1011*t300;
+    const Scalar t1020 = t1017*t1019;
+    const Scalar t1021 = t1010*t343;
+    const Scalar t1022 = t340*t522;
+    const Scalar t1023 = t345*t702;
+    const Scalar t1024 = t2*t701;
+    const Scalar t1025 = t229*t7;
+    const Scalar t1026 = t3*t872;
+    const Scalar t1027 = t229*t331;
+    const Scalar t1028 = t239*t88;
+    const Scalar t1029 = t240*t88;
+    const Scalar t1030 = t241*t88;
+    const Scalar t1031 = t239*t90;
+    const Scalar t1032 = t240*t90;
+    const Scalar t1033 = t241*t90;
+    const Scalar t1034 = t239*t92;
+    const Scalar t1035 = t240*t92;
+    const Scalar t1036 = t241*t92;
+    const Scalar t1037 = t627*t699;
+    const Scalar t1038 = t702*t828;
+    const Scalar t1039 = t1027*t557;
+    const Scalar t1040 = t138*t3 + t900;
+    const Scalar t1041 = Scalar(2.0)*t522;
+    const Scalar t1042 = t331*t698;
+    const Scalar t1043 = t1042;
+    const Scalar t1044 = t10*t508;
+    const Scalar t1045 = mu[4]*t334;
+    const Scalar t1046 = mu[5]*t334;
+    const Scalar t1047 = mu[6]*t334;
+    const Scalar t1048 = mu[6]*t604;
+    const Scalar t1049 = mu[7]*t816;
+    const Scalar t1050 = t304*t905;
+    const Scalar t1051 = t508*t522;
+    const Scalar t1052 = t1044*t534;
+    const Scalar t1053 = t1052*t304;
+    const Scalar t1054 = t504*t699;
+    const Scalar t1055 = t504*t702;
+    const Scalar t1056 = t1027*t504;
+    const Scalar t1057 = Scalar(2.0)*t604;
+    const Scalar t1058 = t331*t817;
+    const Scalar t1059 = t456*t778;
+    const Scalar t1060 = t293*t604;
+    const Scalar t1061 = -t30*t784 + t45 + t47 + t48;
+    const Scalar t1062 = t44 + t46;
+    const Scalar t1063 = -t287;
+    const Scalar t1064 = t209 + t211;
+    const Scalar t1065 = t1064 + t208 + t212 + t213 + t214 + t215 + t216 + t217;
+    const Scalar t1066 = t220 + t221;
+    const Scalar t1067 = t880;
+    const Scalar t1068 = t195 + t249;
+    const Scalar t1069 = -t262 - t264 - t265;
+    const Scalar t1070 = mu_dot[7]*t938;
+    const Scalar t1071 = mu[7]*t175;
+    const Scalar t1072 = t256 + t257 + t258 + t259 + t260 + t261;
+    const Scalar t1073 = t180;
+    const Scalar t1074 = t354 + t366;
+    const Scalar t1075 = t352 + t360;
+    const Scalar t1076 = t1075 + t365;
+    const Scalar t1077 = t357 + t363 + t367;
+    const Scalar t1078 = t1077 + t361 + t418 + t419 + t420 + t422 + t424 + t426 + t429 + t430 + t431;
+    const Scalar t1079 = t1072 + t299 + t303 + t307 + t309 + t311 + t313 + t316 + t318 + t320 + t326 + t329 + t332
+        + t336 + t337 + t338 + t372 + t375 + t377 + t378 + t379 + t380 + t387 + t390 + t393 + t396
+        + t398 + t400 + t401 + t404 + t410 + t412 + t413 + t414;
+    const Scalar t1080 = t437 + t439 + t441 - t442;
+    const Scalar t1081 = Scalar(4.0)*mu[4];
+    const Scalar t1082 = t446 + t447;
+    const Scalar t1083 = t1082;
+    const Scalar t1084 = t455 + t457 + t461;
+    const Scalar t1085 = t465 + t471 + t472;
+    const Scalar t1086 = t450 + t453 + t458 + t459 + t467;
+    const Scalar t1087 = Scalar(8.0)*mu[4] + Scalar(8.0)*mu[5];
+    const Scalar t1088 = Scalar(4.0)*mu[6] + t1087;
+    const Scalar t1089 = t1088*t300;
+    const Scalar t1090 = -mu[3]*(t1089*t324*t7 + t2*(t33 + t86) + t293*(t1088*t327*t7 + t1089*t2))
+        - mu_dot[3]*(t2*(t327*t344 + t943) + t7*t896) + t474 + t475 + t477 + t479 + t482 + t484
+        + t485 + t486 + t488 + t489 + t493;
+    const Scalar t1091 = -t317;
+    const Scalar t1092 = t463 + t491;
+    const Scalar t1093 = t1074 + t210;
+    const Scalar t1094 = t513 + t520;
+    const Scalar t1095 = t314 + t448 + t518;
+    const Scalar t1096 = t540 + t542 + t552;
+    const Scalar t1097 = t545 + t547 + t549;
+    const Scalar t1098 = t1097;
+    const Scalar t1099 = t350 + t364;
+    const Scalar t1100 = t624 + t626;
+    const Scalar t1101 = t581 + t587 + t592;
+    const Scalar t1102 = t351 + t423;
+    const Scalar t1103 = -t1102 - t425 - t608;
+    const Scalar t1104 = t1095 + t478;
+    const Scalar t1105 = t306 + t312 + t319;
+    const Scalar t1106 = t1105;
+    const Scalar t1107 = t302 + t310;
+    const Scalar t1108 = t1107 + t317;
+    const Scalar t1109 = t1106 + t1108;
+    const Scalar t1110 = t308 + t315;
+    const Scalar t1111 = t298 + t473;
+    const Scalar t1112 = t1110 + t1111;
+    const Scalar t1113 = t514 + t546 + t548 + t550 + t569 + t572 + t574;
+    const Scalar t1114 = -t1113;
+    const Scalar t1115 = t327*t330;
+    const Scalar t1116 = t293*t708 + t324*(Scalar(8.0)*t1115 + t339 + t342) + t944;
+    const Scalar t1117 = t145;
+    const Scalar t1118 = t1117 + t175*t515;
+    const Scalar t1119 = t138*t2;
+    const Scalar t1120 = t324*t330;
+    const Scalar t1121 = Scalar(8.0)*mu[6] + t1087;
+    const Scalar t1122 = t1121*t300;
+    const Scalar t1123 = t1121*t304;
+    const Scalar t1124 = Scalar(16.0)*mu[4] + Scalar(16.0)*mu[5] + Scalar(16.0)*mu[6];
+    const Scalar t1125 = t1124*t304*t895 + t175 + t293*(t1115*t1124 + t1122 + t1123) + t300*(t1120*t1124 + t1123);
+    const Scalar t1126 = Scalar(4.0)*mu_dot[3];
+    const Scalar t1127 = mu_dot[3]*t534;
+    const Scalar t1128 = t2*t5;
+    const Scalar t1129 = t175*t534;
+    const Scalar t1130 = t235*t8;
+    const Scalar t1131 = t1121 + Scalar(8.0)*t515;
+    const Scalar t1132 = t1129 + t1130*t707 + t1131*t304;
+    const Scalar t1133 = mu[7]*t844 + t169;
+    const Scalar t1134 = t1123*t534 + t1131;
+    const Scalar t1135 = t304*t670;
+    const Scalar t1136 = t523 + t524 + t525 + t526 + t527 + t528 + t529 + t530 + t531 + t559 + t560 + t561 + t562
+        + t563 + t564 + t565 + t566 + t567 + t579 + t580 + t585 + t586 + t590 + t591 + t600 + t602
+        + t603 + t611 + t614 + t617 + t620;
+    const Scalar t1137 = t436 + t438;
+    const Scalar t1138 = t609 + t612;
+    const Scalar t1139 = -t1075 + t1107 + t308 - t640;
+    const Scalar t1140 = -t645 - t647;
+    const Scalar t1141 = t0*t155;
+    const Scalar t1142 = t1081 + t142;
+    const Scalar t1143 = t652 + t654;
+    const Scalar t1144 = t386 + t389 + t655;
+    const Scalar t1145 = -t658 - t659 - t660;
+    const Scalar t1146 = t541 + t551;
+    const Scalar t1147 = t1146 + t538;
+    const Scalar t1148 = t138*t7;
+    const Scalar t1149 = t1148 + t155*t2;
+    const Scalar t1150 = mu_dot[0] - t190;
+    const Scalar t1151 = t669 + t674 + t675 + t680 + t681;
+    const Scalar t1152 = t672 + t673 + t676 + t677 + t678 + t679 + t682 + t683 + t684 + t685 + t686 + t687 + t688
+        + t689 + t690 + t691;
+    const Scalar t1153 = mu[7]*t295;
+    const Scalar t1154 = -t921;
+    const Scalar t1155 = -t693 + t936;
+    const Scalar t1156 = t24 + t28 + t749 + t750;
+    const Scalar t1157 = mu_dot[5] + t897;
+    const Scalar t1158 = -t6*(t7*(mu_dot[6] + t1157) + t785) + t754 + t755 + t756 + t757 + t758 + t759 + t760 + t761
+        + t764 + t766 + t767 + t770 + t772 - t928*(t2*t894 + t7);
+    const Scalar t1159 = t77 + t865;
+    const Scalar t1160 = -t748;
+    const Scalar t1161 = t863 + t953;
+    const Scalar t1162 = t67 + t782 + t94 + t964 + t965 - t967;
+    const Scalar t1163 = t892 + t970;
+    const Scalar t1164 = t809 + t811 + t813 + t972 + t973 + t975 + t976 + t978 + t979 + t980;
+    const Scalar t1165 = -t1006 - t1007 + t1016 + t1018 + t1020 + t1021 + t981 + t982 + t983;
+    const Scalar t1166 = -t1009 + t986;
+    const Scalar t1167 = t1001 + t1002 + t1003 + t987;
+    const Scalar t1168 = -t1167;
+    const Scalar t1169 = -t167;
+    const Scalar t1170 = t181;
+    const Scalar t1171 = t1028 + t1029 + t1030 + t1031 + t1032 + t1033 + t1034 + t1035 + t1036;
+    const Scalar t1172 = t1099 + t358;
+    const Scalar t1173 = -t1065;
+    const Scalar t1174 = t469 + t470;
+    const Scalar t1175 = -t1173 - t1174 - t997;
+    const Scalar t1176 = t1050 + t906;
+    const Scalar t1177 = t1045 + t1046 + t1047;
+    const Scalar t1178 = t171 + t902;
+    const Scalar t1179 = t36*t7;
+    const Scalar t1180 = mu[3]*t175;
+    const Scalar t1181 = t239 + t240;
+    const Scalar t1182 = t290 + t291 + t292;
+    const Scalar t1183 = t371 + t374 + t376 + t392 + t395 + t397 + t399 + t403 + t409 + t411 + t494 + t499 + t501
+        + t503;
+    const Scalar t1184 = t100 + t92;
+    const Scalar t1185 = -t511;
+    const Scalar t1186 = t138*t8;
+    const Scalar t1187 = t649 + t650;
+    const Scalar t1188 = mu[7]*t300;
+    const Scalar t1189 = t568 + t571 + t573;
+    const Scalar t1190 = t327 + t330;
+    const Scalar t1191 = -t1164;
     Y.setZero();
     Y(0, 0) = mu[0];
-    Y(0, 1) = -t2 - t7;
-    Y(0, 2) = t1*t10*t3 - t28 - t9;
-    Y(0, 3) = t1*t10*t29*t3 - t30 - t33 - t36 - t77;
-    Y(0, 4) = t78;
-    Y(0, 5) = t0*t1*t31*t8 - t10*t31*t34 - t104 - t29*t32 - t29*t35;
-    Y(0, 6) = mu_dot[3]*t105 + t1*t10*t106*t29*t3 - t106*t30 - t106*t33 - t106*t36 - t122;
-    Y(0, 7) = -t125 - t32 - t35;
-    Y(0, 8) = -t126 - t34;
-    Y(0, 9) = -t127;
+    Y(0, 1) = -t12 - t16;
+    Y(0, 2) = t0*t1*t10 - t17 - t42;
+    Y(0, 3) = -t1061 - t107;
+    Y(0, 4) = t108;
+    Y(0, 5) = -t1062*t2 + t254 + t7*(-t1*t43 + t11*t6);
+    Y(0, 6) = -t1061*t8 - t182 + t321;
+    Y(0, 7) = -t1062 - t187;
+    Y(0, 8) = -t188 - t43;
+    Y(0, 9) = -t190;
     Y(0, 10) = mu_dot[3];
     Y(0, 11) = mu_dot[0];
     Y(1, 12) = mu[1];
-    Y(1, 13) = mu_dot[3]*t0 - t130;
-    Y(1, 14) = -t129*t47 - t129*t49 - t131*t47 - t131*t49 - t134;
-    Y(1, 15) = Scalar(2.0)*mu[3]*mu[4]*t0*t31*t8 + Scalar(2.0)*mu[3]*mu[5]*t0*t31*t8
-        + Scalar(2.0)*mu[3]*mu[6]*t0*t31*t8 - t135 + t137 + t140 + t142 - t143 - t144 - t145 - t146
-        - t147 - t148 - t150 - t151 - t152;
+    Y(1, 13) = mu_dot[3]*t5 - t193;
+    Y(1, 14) = t1063*(t192 + t194) + t934;
+    Y(1, 15) = t1173 + t1179*t1180 + t910;
     Y(1, 16) = mu_dot[3];
-    Y(1, 17) = -t129*t69 + t129*t70 + t129*t71 + t129*t72 + t131*t70 + t131*t71 + t149*t70 + t149*t71
-        - t153 - t154 + t155 + t156 + t161;
-    Y(1, 18) = Scalar(2.0)*mu[3]*mu[4]*t0*t106*t31*t8 + Scalar(2.0)*mu[3]*mu[5]*t0*t106*t31*t8
-        + Scalar(2.0)*mu[3]*mu[6]*t0*t106*t31*t8 - t162 + t163 + t164 - t165 + t166 + t167 + t168
-        - t169*t92 - t169*t94 - t169*t96 - t170*t92 - t170*t94 - t170*t96 - t171*t92 - t171*t94
-        - t171*t96 + t174 - t175 - t176 - t177;
-    Y(1, 19) = -t129*t22 + t129*t25 - t178 + t179 + t180;
-    Y(1, 20) = t132 + t181;
-    Y(1, 21) = t182;
-    Y(1, 22) = t1;
+    Y(1, 17) = t101*(t194 + t210) + t103*t192 + t1066 - t218 - t219 + t227;
+    Y(1, 18) = t1067*(t1181 + t241) + t1180*t266*t37 + t718 + t721;
+    Y(1, 19) = -t192*t925 - t245 + t246 + t248;
+    Y(1, 20) = t1068;
+    Y(1, 21) = t251;
+    Y(1, 22) = t10;
     Y(1, 23) = mu_dot[1];
     Y(2, 24) = mu[2];
-    Y(2, 25) = t183;
-    Y(2, 26) = t184;
-    Y(2, 27) = t185;
-    Y(2, 28) = t77;
-    Y(2, 29) = Scalar(2.0)*mu[4]*mu[7]*t10*t105*t29*t3 + Scalar(2.0)*mu[5]*mu[7]*t10*t105*t29*t3
-        + Scalar(2.0)*mu[6]*mu[7]*t10*t105*t29*t3 + mu_dot[7]*t0*t105*t31*t8 + t0*t106*t112*t31*t8
-        - t186 - t187 - t188 - t189 - t190 - t191 - t192*t70 - t192*t71 - t192*t72 - t193*t70
-        - t193*t71 - t193*t72 - t194*t70 - t194*t71 - t194*t72 - t211;
-    Y(2, 30) = t28;
-    Y(2, 31) = t7;
+    Y(2, 25) = t252;
+    Y(2, 26) = t253;
+    Y(2, 27) = t255;
+    Y(2, 28) = t107;
+    Y(2, 29) = t106*t1069 - t1072 + t1179*t156 - t263*t97 - t289 + t3*(t1070 + t1071*t174);
+    Y(2, 30) = t42;
+    Y(2, 31) = t16;
     Y(2, 32) = Scalar(1.0);
     Y(2, 33) = mu_dot[2];
     Y(3, 34) = mu[3];
-    Y(3, 35) = t105*t264 + t105*t266 + t105*t268 + t105*t271 + t105*t272 + t105*t274 + t105*t276
-        + t105*t277 + t105*t278 + t105*t327 + t105*t330 + t105*t333 + t105*t334 + t105*t337
-        + t105*t338 + t105*t339 + t105*t340 + t105*t341 + t109*t117 + t113*t117 - t186 - t187 - t188
-        - t189 - t190 - t191 + t211 + t212 + t213 + t214 - t219 - t223 - t227 - t229 - t231 - t233
-        - t236 - t238 - t240 + t243*t292 + t243*t293 - t244 + t245*t255 + t245*t291 + t245*t293
-        - t246 + t247*t255 + t247*t291 + t247*t292 - t248 - t251 - t252 - t253 + t256*t257
-        + t256*t258 + t257*t259 + t259*t260 - t282 - t285 - t287 - t288 - t289 - t290 - t297 - t300
-        - t303 - t305 - t308 - t313 - t315 - t317 - t319 + t320*t325*t72 - t321 - t322 - t323
-        + t324*t325;
-    Y(3, 36) = -t117*t342 + t342*t92 + t342*t94 + t342*t96;
-    Y(3, 37) = t0*t182 + t343;
-    Y(3, 38) = mu[0]*mu[3]*t0*t8 + mu_dot[1]*t0*t8 - t182*t22 - t345;
-    Y(3, 39) = -t182*t69 + t182*t70 + t182*t71 + t182*t72 + t347 + t349 + t351 - t352;
-    Y(3, 40) = mu_dot[1] + t182;
-    Y(3, 41) = -t7;
-    Y(3, 42) = Scalar(4.0)*mu[3]*mu[4]*t215*t8 + Scalar(2.0)*mu[3]*mu[5]*t215*t8
-        + Scalar(2.0)*mu_dot[3]*t0*t3*t8 + Scalar(2.0)*mu_dot[3]*t10*t215 - t0*t178 - t22*t358
-        - t354 - t355 - t356;
-    Y(3, 43) = -t0*t153 - t0*t154 + t117*t378 + t215*t365 + t215*t368 + t215*t370 + t218*t367 + t29*t373
-        + t29*t376 + t29*t377 + t3*t379 + t3*t380 + t31*t360 - t358*t69 - t359 - t362 - t363 - t365
-        - t366 - t368 - t370 - t374 + t375*t92 + t375*t94;
-    Y(3, 44) = Scalar(8.0)*mu[3]*mu[4]*t0*t220*t3*t31 + Scalar(8.0)*mu[3]*mu[4]*t10*t215*t31*t8
-        + Scalar(8.0)*mu[3]*mu[4]*t215*t220*t29 + Scalar(2.0)*mu[3]*mu[4]*t29
-        + Scalar(8.0)*mu[3]*mu[5]*t0*t220*t3*t31 + Scalar(8.0)*mu[3]*mu[5]*t10*t215*t31*t8
-        + Scalar(8.0)*mu[3]*mu[5]*t215*t220*t29 + Scalar(2.0)*mu[3]*mu[5]*t29
-        + Scalar(4.0)*mu[3]*mu[6]*t0*t220*t3*t31 + Scalar(4.0)*mu[3]*mu[6]*t10*t215*t31*t8
-        + Scalar(4.0)*mu[3]*mu[6]*t215*t220*t29 + Scalar(4.0)*mu_dot[3]*t0*t10*t3*t31*t8
-        + Scalar(4.0)*mu_dot[3]*t0*t220*t29*t3 + Scalar(4.0)*mu_dot[3]*t10*t215*t29*t8
-        + Scalar(2.0)*mu_dot[3]*t215*t31 + Scalar(2.0)*mu_dot[3]*t220*t31 - t220*t369 - t234*t401
-        - t243*t397 - t262*t402 - t269*t402 - t368*t8 - t382 - t383 - t384 - t385 - t386 - t387
-        - t388 - t390 - t392 - t394 - t396 - t400;
-    Y(3, 45) = t28;
-    Y(3, 46) = t149 + Scalar(8.0)*t160*t69 - t226 - t232 - t235 - t237 - t239 + t259*t404 + t266 + t268
-        + t272 + t274 + t276 + t277 + t278 - t281 - t284 - t286 - t299 - t302 - t307 - t312 - t314
-        - t316 - t318 + t327 + t330 + t333 + t334 + t337 + t338 + t339 + t340 + t341 + t398*t407
-        - t403 + t405*t406 + t408 - t409 - t411 - t413;
-    Y(3, 47) = t77;
-    Y(3, 48) = Scalar(16.0)*mu[3]*mu[4]*t0*t10*t105*t224*t3*t414*t417*t8
-        + Scalar(16.0)*mu[3]*mu[4]*t0*t10*t29*t3*t31*t415*t8
-        + Scalar(16.0)*mu[3]*mu[4]*t0*t105*t220*t29*t3*t31*t414*t417
-        + Scalar(8.0)*mu[3]*mu[4]*t0*t220*t224*t3*t415*t425
-        + Scalar(8.0)*mu[3]*mu[4]*t0*t220*t3*t415 + Scalar(8.0)*mu[3]*mu[4]*t0*t224*t3*t415
-        + Scalar(2.0)*mu[3]*mu[4]*t0*t3*t415*t425
-        + Scalar(16.0)*mu[3]*mu[4]*t10*t105*t215*t29*t31*t414*t417*t8
-        + Scalar(8.0)*mu[3]*mu[4]*t10*t215*t224*t415*t425*t8
-        + Scalar(8.0)*mu[3]*mu[4]*t10*t215*t415*t8 + Scalar(8.0)*mu[3]*mu[4]*t10*t224*t415*t8
-        + Scalar(2.0)*mu[3]*mu[4]*t10*t415*t425*t8
-        + Scalar(8.0)*mu[3]*mu[4]*t105*t215*t220*t414*t417
-        + Scalar(8.0)*mu[3]*mu[4]*t105*t215*t224*t414*t417
-        + Scalar(8.0)*mu[3]*mu[4]*t105*t220*t224*t414*t417 + Scalar(2.0)*mu[3]*mu[4]*t105*t414*t417
-        + Scalar(8.0)*mu[3]*mu[4]*t215*t220*t29*t31*t415*t425
-        + Scalar(8.0)*mu[3]*mu[4]*t215*t29*t31*t415 + Scalar(8.0)*mu[3]*mu[4]*t220*t29*t31*t415
-        + Scalar(2.0)*mu[3]*mu[4]*t29*t31*t415*t425
-        + Scalar(16.0)*mu[3]*mu[5]*t0*t10*t105*t224*t3*t414*t417*t8
-        + Scalar(16.0)*mu[3]*mu[5]*t0*t10*t29*t3*t31*t415*t8
-        + Scalar(16.0)*mu[3]*mu[5]*t0*t105*t220*t29*t3*t31*t414*t417
-        + Scalar(8.0)*mu[3]*mu[5]*t0*t220*t224*t3*t415*t425
-        + Scalar(8.0)*mu[3]*mu[5]*t0*t220*t3*t415 + Scalar(8.0)*mu[3]*mu[5]*t0*t224*t3*t415
-        + Scalar(2.0)*mu[3]*mu[5]*t0*t3*t415*t425
-        + Scalar(16.0)*mu[3]*mu[5]*t10*t105*t215*t29*t31*t414*t417*t8
-        + Scalar(8.0)*mu[3]*mu[5]*t10*t215*t224*t415*t425*t8
-        + Scalar(8.0)*mu[3]*mu[5]*t10*t215*t415*t8 + Scalar(8.0)*mu[3]*mu[5]*t10*t224*t415*t8
-        + Scalar(2.0)*mu[3]*mu[5]*t10*t415*t425*t8
-        + Scalar(8.0)*mu[3]*mu[5]*t105*t215*t220*t414*t417
-        + Scalar(8.0)*mu[3]*mu[5]*t105*t215*t224*t414*t417
-        + Scalar(8.0)*mu[3]*mu[5]*t105*t220*t224*t414*t417 + Scalar(2.0)*mu[3]*mu[5]*t105*t414*t417
-        + Scalar(8.0)*mu[3]*mu[5]*t215*t220*t29*t31*t415*t425
-        + Scalar(8.0)*mu[3]*mu[5]*t215*t29*t31*t415 + Scalar(8.0)*mu[3]*mu[5]*t220*t29*t31*t415
-        + Scalar(2.0)*mu[3]*mu[5]*t29*t31*t415*t425
-        + Scalar(16.0)*mu[3]*mu[6]*t0*t10*t105*t224*t3*t414*t417*t8
-        + Scalar(16.0)*mu[3]*mu[6]*t0*t10*t29*t3*t31*t415*t8
-        + Scalar(16.0)*mu[3]*mu[6]*t0*t105*t220*t29*t3*t31*t414*t417
-        + Scalar(8.0)*mu[3]*mu[6]*t0*t220*t224*t3*t415*t425
-        + Scalar(8.0)*mu[3]*mu[6]*t0*t220*t3*t415 + Scalar(8.0)*mu[3]*mu[6]*t0*t224*t3*t415
-        + Scalar(2.0)*mu[3]*mu[6]*t0*t3*t415*t425
-        + Scalar(16.0)*mu[3]*mu[6]*t10*t105*t215*t29*t31*t414*t417*t8
-        + Scalar(8.0)*mu[3]*mu[6]*t10*t215*t224*t415*t425*t8
-        + Scalar(8.0)*mu[3]*mu[6]*t10*t215*t415*t8 + Scalar(8.0)*mu[3]*mu[6]*t10*t224*t415*t8
-        + Scalar(2.0)*mu[3]*mu[6]*t10*t415*t425*t8
-        + Scalar(8.0)*mu[3]*mu[6]*t105*t215*t220*t414*t417
-        + Scalar(8.0)*mu[3]*mu[6]*t105*t215*t224*t414*t417
-        + Scalar(8.0)*mu[3]*mu[6]*t105*t220*t224*t414*t417 + Scalar(2.0)*mu[3]*mu[6]*t105*t414*t417
-        + Scalar(8.0)*mu[3]*mu[6]*t215*t220*t29*t31*t415*t425
-        + Scalar(8.0)*mu[3]*mu[6]*t215*t29*t31*t415 + Scalar(8.0)*mu[3]*mu[6]*t220*t29*t31*t415
-        + Scalar(2.0)*mu[3]*mu[6]*t29*t31*t415*t425
-        + Scalar(4.0)*mu[3]*mu[7]*t0*t10*t105*t106*t3*t415*t8
-        + Scalar(8.0)*mu[3]*mu[7]*t0*t10*t106*t29*t3*t31*t414*t417*t8
-        + Scalar(4.0)*mu[3]*mu[7]*t0*t105*t106*t29*t3*t31*t415
-        + Scalar(4.0)*mu[3]*mu[7]*t0*t106*t220*t3*t414*t417
-        + Scalar(4.0)*mu[3]*mu[7]*t0*t106*t224*t3*t414*t417
-        + Scalar(4.0)*mu[3]*mu[7]*t10*t105*t106*t29*t31*t415*t8
-        + Scalar(4.0)*mu[3]*mu[7]*t10*t106*t215*t414*t417*t8
-        + Scalar(4.0)*mu[3]*mu[7]*t10*t106*t224*t414*t417*t8
-        + Scalar(8.0)*mu[3]*mu[7]*t105*t106*t215*t220*t224*t415
-        + Scalar(2.0)*mu[3]*mu[7]*t105*t106*t215*t415 + Scalar(2.0)*mu[3]*mu[7]*t105*t106*t220*t415
-        + Scalar(2.0)*mu[3]*mu[7]*t105*t106*t224*t415
-        + Scalar(4.0)*mu[3]*mu[7]*t106*t215*t29*t31*t414*t417
-        + Scalar(4.0)*mu[3]*mu[7]*t106*t220*t29*t31*t414*t417
-        + Scalar(16.0)*mu[3]*mu[8]*t0*t10*t105*t29*t3*t31*t415*t8
-        + Scalar(16.0)*mu[3]*mu[8]*t0*t10*t224*t3*t414*t417*t8
-        + Scalar(4.0)*mu[3]*mu[8]*t0*t10*t3*t414*t417*t425*t8
-        + Scalar(8.0)*mu[3]*mu[8]*t0*t105*t220*t224*t3
-        + Scalar(8.0)*mu[3]*mu[8]*t0*t105*t220*t3*t415
-        + Scalar(8.0)*mu[3]*mu[8]*t0*t105*t224*t3*t415 + Scalar(2.0)*mu[3]*mu[8]*t0*t105*t3
-        + Scalar(16.0)*mu[3]*mu[8]*t0*t220*t29*t3*t31*t414*t417
-        + Scalar(4.0)*mu[3]*mu[8]*t0*t29*t3*t31*t414*t417*t425
-        + Scalar(8.0)*mu[3]*mu[8]*t10*t105*t215*t224*t8
-        + Scalar(8.0)*mu[3]*mu[8]*t10*t105*t215*t415*t8
-        + Scalar(8.0)*mu[3]*mu[8]*t10*t105*t224*t415*t8 + Scalar(2.0)*mu[3]*mu[8]*t10*t105*t8
-        + Scalar(16.0)*mu[3]*mu[8]*t10*t215*t29*t31*t414*t417*t8
-        + Scalar(4.0)*mu[3]*mu[8]*t10*t29*t31*t414*t417*t425*t8
-        + Scalar(8.0)*mu[3]*mu[8]*t105*t215*t220*t29*t31
-        + Scalar(8.0)*mu[3]*mu[8]*t105*t215*t29*t31*t415
-        + Scalar(8.0)*mu[3]*mu[8]*t105*t220*t29*t31*t415 + Scalar(2.0)*mu[3]*mu[8]*t105*t29*t31
-        + Scalar(8.0)*mu[3]*mu[8]*t215*t220*t224*t414*t417*t425
-        + Scalar(8.0)*mu[3]*mu[8]*t215*t220*t414*t417 + Scalar(8.0)*mu[3]*mu[8]*t215*t224*t414*t417
-        + Scalar(2.0)*mu[3]*mu[8]*t215*t414*t417*t425 + Scalar(8.0)*mu[3]*mu[8]*t220*t224*t414*t417
-        + Scalar(2.0)*mu[3]*mu[8]*t220*t414*t417*t425 + Scalar(2.0)*mu[3]*mu[8]*t224*t414*t417*t425
-        + Scalar(2.0)*mu[3]*mu[8]*t414*t417 + Scalar(2.0)*mu[4]*mu[5]*t0*t10*t106*t29*t414*t417
-        + Scalar(2.0)*mu[4]*mu[5]*t10*t105*t106*t29*t3*t415
-        + Scalar(2.0)*mu[4]*mu[5]*t10*t106*t3*t31*t414*t417
-        + Scalar(2.0)*mu[4]*mu[5]*t106*t29*t3*t414*t417*t8
-        + Scalar(2.0)*mu[4]*mu[6]*t0*t10*t106*t29*t414*t417
-        + Scalar(2.0)*mu[4]*mu[6]*t10*t105*t106*t29*t3*t415
-        + Scalar(2.0)*mu[4]*mu[6]*t10*t106*t3*t31*t414*t417
-        + Scalar(2.0)*mu[4]*mu[6]*t106*t29*t3*t414*t417*t8
-        + Scalar(2.0)*mu[4]*mu[7]*t0*t31*t415*t425*t8
-        + Scalar(2.0)*mu[4]*mu[8]*t0*t10*t105*t106*t29*t414*t417
-        + Scalar(2.0)*mu[4]*mu[8]*t10*t105*t106*t3*t31*t414*t417
-        + Scalar(2.0)*mu[4]*mu[8]*t10*t106*t29*t3*t415
-        + Scalar(2.0)*mu[4]*mu[8]*t105*t106*t29*t3*t414*t417*t8
-        + Scalar(2.0)*mu[5]*mu[6]*t0*t10*t106*t29*t414*t417
-        + Scalar(2.0)*mu[5]*mu[6]*t10*t105*t106*t29*t3*t415
-        + Scalar(2.0)*mu[5]*mu[6]*t10*t106*t3*t31*t414*t417
-        + Scalar(2.0)*mu[5]*mu[6]*t106*t29*t3*t414*t417*t8
-        + Scalar(2.0)*mu[5]*mu[7]*t0*t31*t415*t425*t8
-        + Scalar(2.0)*mu[5]*mu[8]*t0*t10*t105*t106*t29*t414*t417
-        + Scalar(2.0)*mu[5]*mu[8]*t10*t105*t106*t3*t31*t414*t417
-        + Scalar(2.0)*mu[5]*mu[8]*t10*t106*t29*t3*t415
-        + Scalar(2.0)*mu[5]*mu[8]*t105*t106*t29*t3*t414*t417*t8
-        + Scalar(2.0)*mu[6]*mu[7]*t0*t31*t415*t425*t8
-        + Scalar(2.0)*mu[6]*mu[8]*t0*t10*t105*t106*t29*t414*t417
-        + Scalar(2.0)*mu[6]*mu[8]*t10*t105*t106*t3*t31*t414*t417
-        + Scalar(2.0)*mu[6]*mu[8]*t10*t106*t29*t3*t415
-        + Scalar(2.0)*mu[6]*mu[8]*t105*t106*t29*t3*t414*t417*t8
-        + Scalar(2.0)*mu[7]*mu[8]*t0*t105*t31*t415*t8 + Scalar(2.0)*mu[7]*mu[8]*t10*t29*t3*t414*t417
-        + Scalar(8.0)*mu_dot[3]*t0*t10*t105*t29*t3*t31*t414*t417*t8
-        + Scalar(4.0)*mu_dot[3]*t0*t10*t224*t3*t415*t425*t8
-        + Scalar(4.0)*mu_dot[3]*t0*t10*t3*t415*t8 + Scalar(4.0)*mu_dot[3]*t0*t105*t220*t3*t414*t417
-        + Scalar(4.0)*mu_dot[3]*t0*t105*t224*t3*t414*t417
-        + Scalar(4.0)*mu_dot[3]*t0*t220*t29*t3*t31*t415*t425
-        + Scalar(4.0)*mu_dot[3]*t0*t29*t3*t31*t415
-        + Scalar(4.0)*mu_dot[3]*t10*t105*t215*t414*t417*t8
-        + Scalar(4.0)*mu_dot[3]*t10*t105*t224*t414*t417*t8
-        + Scalar(4.0)*mu_dot[3]*t10*t215*t29*t31*t415*t425*t8
-        + Scalar(4.0)*mu_dot[3]*t10*t29*t31*t415*t8
-        + Scalar(4.0)*mu_dot[3]*t105*t215*t29*t31*t414*t417
-        + Scalar(4.0)*mu_dot[3]*t105*t220*t29*t31*t414*t417
-        + Scalar(8.0)*mu_dot[3]*t215*t220*t224*t415 + Scalar(2.0)*mu_dot[3]*t215*t220*t415*t425
-        + Scalar(2.0)*mu_dot[3]*t215*t224*t415*t425 + Scalar(2.0)*mu_dot[3]*t215*t415
-        + Scalar(2.0)*mu_dot[3]*t220*t224*t415*t425 + Scalar(2.0)*mu_dot[3]*t220*t415
-        + Scalar(2.0)*mu_dot[3]*t224*t415 + mu_dot[4]*t0*t105*t106*t31*t415*t8
-        + mu_dot[4]*t10*t106*t29*t3*t414*t417 + mu_dot[5]*t0*t105*t106*t31*t415*t8
-        + mu_dot[5]*t10*t106*t29*t3*t414*t417 + mu_dot[6]*t0*t105*t106*t31*t415*t8
-        + mu_dot[6]*t10*t106*t29*t3*t414*t417 + mu_dot[7]*t0*t10*t31*t415
-        + mu_dot[7]*t0*t105*t31*t414*t417*t8 + mu_dot[7]*t0*t29*t415*t8 + mu_dot[7]*t3*t31*t415*t8
-        + t0*t10*t106*t19*t29*t414*t417 + t0*t10*t106*t29*t414*t417*t5
-        + t0*t10*t106*t29*t414*t417*t64 + t0*t106*t112*t31*t414*t417*t8
-        + t10*t105*t106*t19*t29*t3*t415 + t10*t105*t106*t29*t3*t415*t5
-        + t10*t105*t106*t29*t3*t415*t64 + t10*t106*t19*t3*t31*t414*t417
-        + t10*t106*t3*t31*t414*t417*t5 + t10*t106*t3*t31*t414*t417*t64
-        + t106*t19*t29*t3*t414*t417*t8 + t106*t29*t3*t414*t417*t5*t8 + t106*t29*t3*t414*t417*t64*t8
-        - t186*t422 - t187*t422 - t188*t422 - t189*t422 - t190*t422 - t191*t422 - t195*t422
-        - t196*t422 - t197*t422 - t199*t422 - t200*t422 - t201*t422 - t202*t422 - t203*t422
-        - t204*t422 - t205*t422 - t206*t422 - t207*t422 - t208*t422 - t209*t422 - t210*t422
-        - t215*t549 - t217*t423 - t219*t422 - t220*t326*t531 - t220*t426 - t220*t509*t550
-        - t220*t549 - t221*t423 - t223*t422 - t224*t328*t431 - t224*t426 - t225*t423 - t227*t422
-        - t229*t422 - t231*t422 - t233*t422 - t236*t422 - t238*t422 - t240*t422 - t243*t418
-        - t243*t419 - t243*t421 - t243*t429 - t243*t430 - t244*t422 - t245*t262*t280*t415
-        - t245*t412*t415*t562 - t245*t412*t416 - t245*t418 - t245*t421 - t245*t430 - t245*t433
-        - t245*t434 - t246*t422 - t247*t418 - t247*t419 - t247*t421 - t247*t429 - t247*t433
-        - t247*t434 - t248*t422 - t251*t422 - t252*t422 - t253*t422 - t254*t437 - t256*t437
-        - t263*t509 - t267*t294*t566 - t267*t415*t496 - t267*t415*t563 - t275*t526 - t280*t311*t415
-        - t282*t422 - t283*t463 - t285*t422 - t287*t422 - t288*t422 - t289*t422 - t290*t422
-        - t295*t463 - t297*t422 - t300*t422 - t301*t463 - t303*t422 - t305*t422 - t306*t463
-        - t308*t422 - t313*t422 - t315*t422 - t317*t422 - t319*t422 - t321*t422 - t322*t422
-        - t323*t422 - t331*t335*t431 - t335*t509 - t404*t415*t497 - t415*t420 - t415*t454
-        - t415*t455 - t415*t456 - t415*t457 - t415*t458 - t415*t459 - t415*t460 - t415*t461
-        - t415*t462 - t415*t465 - t415*t466 - t415*t467 - t415*t468 - t415*t469 - t415*t470
-        - t415*t472 - t415*t473 - t415*t474 - t415*t475 - t415*t476 - t415*t477 - t415*t482
-        - t415*t483 - t415*t484 - t415*t499 - t415*t502 - t415*t504 - t415*t506 - t415*t508
-        - t415*t511 - t415*t513 - t415*t515 - t415*t517 - t415*t519 - t415*t521 - t415*t523
-        - t415*t525 - t415*t528 - t415*t530 - t415*t532*t550 - t415*t534 - t415*t536 - t415*t538
-        - t415*t540 - t415*t543 - t415*t545 - t415*t546 - t415*t554 - t415*t557 - t415*t560
-        - t415*t565 - Scalar(2.0)*t416*t425*t500 - t416*t436 - t416 - t424*t69 - t427*t551 - t427
-        - t431*t432 - t435*t70 - t435*t71 - t435*t72 - t439*t495 - t440*t448 - t440*t450 - t440*t452
-        - t441*t70 - t441*t71 - t441*t72 - t442*t495 - t443*t70 - t443*t71 - t443*t72 - t444*t495
-        - t445*t70 - t445*t71 - t445*t72 - t446*t492*t493 - t478*t479 - t479*t480 - t479*t481
-        - t479*t496 - t486*t70 - t486*t71 - t486*t72 - t489*t70 - t489*t71 - t489*t72 - t491*t70
-        - t491*t71 - t491*t72 - t526*t550 - t531*t532 - t542*t548 - t564*t566 - t566*t567;
-    Y(3, 49) = mu[7]*mu[8]*t0*t105*t31*t8 - t448 - t450 - t452;
-    Y(3, 50) = -t439*t69 + t439*t70 + t439*t71 + t439*t72 - t442*t69 + t442*t70 + t442*t71 + t442*t72
-        - t444*t69 + t444*t70 + t444*t71 + t444*t72;
-    Y(3, 51) = -t117*t182 + t182*t92 + t182*t94 + t182*t96 + t29*t346 + t29*t348 + t31*t345 - t31*t350;
-    Y(3, 52) = t106*t347 + t106*t349 + t106*t351 - t106*t352 + t568 - t569 - t570*t69 + t570*t70 + t570*t71
-        + t570*t72;
-    Y(3, 53) = t0*t146 + t0*t150 - t10*t369 + t10*t384 + t10*t388 - t10*t572 + t155*t3 + t156*t3
-        + t215*t574 - t215*t575 + t29*t360 + t31*t355 + t31*t356 - t31*t373 - t31*t376 - t31*t377
-        + t358*t92 + t375*t69 - t375*t70 + t378*t72 + t571 - t574 + t575 - t576*t8;
-    Y(3, 54) = Scalar(4.0)*t141*t69 + t215*t397 + t218*t31 - t220*t235*t31 + t220*t397 + t222*t31
-        + t228*t31 + t230*t31 + t234*t25*t92 + t237*t579 - t243*t369 - t243*t578 - t245*t369
-        - t245*t578 + t261*t310*t582 + t262*t29*t410 + t263*t581 - t264*t31 - t271*t31 - t29*t399
-        - t29*t420 + t29*t533 + t29*t577 + t31*t381 - t31*t580 + t335*t581 - t361 - t364
-        - Scalar(4.0)*t371*t391 - t393*t579 + t552*t583 + t555*t583 + t571*t8 + t576;
-    Y(3, 55) = Scalar(4.0)*mu[3]*mu[4]*t0*t106*t3*t31*t8 + Scalar(4.0)*mu[3]*mu[4]*t10*t106*t215*t31
-        + Scalar(4.0)*mu[3]*mu[4]*t106*t215*t29*t8 + Scalar(2.0)*mu[3]*mu[5]*t0*t106*t3*t31*t8
-        + Scalar(2.0)*mu[3]*mu[5]*t10*t106*t215*t31 + Scalar(2.0)*mu[3]*mu[5]*t106*t215*t29*t8
-        + Scalar(2.0)*mu[3]*mu[6]*t0*t106*t3*t31*t8 + Scalar(2.0)*mu[3]*mu[6]*t10*t106*t215*t31
-        + Scalar(2.0)*mu[3]*mu[6]*t106*t215*t29*t8 + Scalar(2.0)*mu[3]*mu[7]*t10*t105*t29
-        + Scalar(2.0)*mu[3]*mu[7]*t105*t215*t31*t8 + Scalar(2.0)*mu_dot[3]*t0*t10*t106*t3*t31
-        + Scalar(2.0)*mu_dot[3]*t0*t106*t29*t3*t8 + Scalar(2.0)*mu_dot[3]*t10*t106*t215*t29
-        + Scalar(2.0)*mu_dot[3]*t106*t31*t8 + mu_dot[4]*t0*t105 - t0*t446*t590 - t0*t588 - t0*t589
-        + t105*t112*t3 - t105*t26 - t106*t359 - t106*t362 - t106*t363 - t106*t365 - t106*t366
-        - t106*t374 - t162*t3 - t171*t367 - t173*t215*t582 - t177*t3 - t358*t587 - t584*t8 - t586*t8;
-    Y(3, 56) = Scalar(8.0)*mu[3]*mu[4]*t0*t106*t220*t3*t31 + Scalar(8.0)*mu[3]*mu[4]*t10*t106*t215*t31*t8
-        + Scalar(8.0)*mu[3]*mu[4]*t106*t215*t220*t29 + Scalar(2.0)*mu[3]*mu[4]*t106*t29
-        + Scalar(8.0)*mu[3]*mu[5]*t0*t106*t220*t3*t31 + Scalar(8.0)*mu[3]*mu[5]*t10*t106*t215*t31*t8
-        + Scalar(8.0)*mu[3]*mu[5]*t106*t215*t220*t29 + Scalar(2.0)*mu[3]*mu[5]*t106*t29
-        + Scalar(4.0)*mu[3]*mu[6]*t0*t106*t220*t3*t31 + Scalar(4.0)*mu[3]*mu[6]*t10*t106*t215*t31*t8
-        + Scalar(4.0)*mu[3]*mu[6]*t106*t215*t220*t29 + Scalar(2.0)*mu[3]*mu[7]*t0*t105*t29*t3
-        + Scalar(2.0)*mu[3]*mu[7]*t10*t105*t29*t8 + Scalar(4.0)*mu[3]*mu[7]*t105*t215*t220*t31
-        - mu[7]*t216*t25*t446 + Scalar(4.0)*mu_dot[3]*t0*t10*t106*t3*t31*t8
-        + Scalar(4.0)*mu_dot[3]*t0*t106*t220*t29*t3 + Scalar(4.0)*mu_dot[3]*t10*t106*t215*t29*t8
-        + Scalar(2.0)*mu_dot[3]*t106*t215*t31 + Scalar(2.0)*mu_dot[3]*t106*t220*t31
-        + mu_dot[4]*t0*t105*t8 + mu_dot[5]*t0*t105*t8 + t0*t10*t105*t112 + t105*t112*t3*t8
-        - t105*t123 - t105*t124 - t105*t37 - t105*t41 - t105*t53 - t105*t55 - t105*t58 - t105*t61
-        - t106*t382 - t106*t383 - t106*t384 - t106*t385 - t106*t386 - t106*t387 - t106*t390
-        - t106*t392 - t106*t394 - t106*t396 - t106*t400 - t114*t22*t234 - t162*t47 - t162*t49
-        - t171*t389 - t171*t391 - t215*t584 - t215*t586 - t220*t584 - t220*t586 - t29*t593
-        - t579*t591 - t594*t595 - t595*t596;
-    Y(3, 57) = Scalar(2.0)*mu_dot[3]*t105 - t122;
-    Y(3, 58) = -t131 + t222 + t228 + t230 - t264 - t271 + t296 + t304 - t371*t406 - t580 + t597;
-    Y(3, 59) = t185;
-    Y(3, 60) = Scalar(16.0)*mu[3]*mu[4]*t0*t10*t106*t224*t3*t8
-        + Scalar(16.0)*mu[3]*mu[4]*t0*t106*t220*t29*t3*t31
-        + Scalar(16.0)*mu[3]*mu[4]*t10*t106*t215*t29*t31*t8 + Scalar(8.0)*mu[3]*mu[4]*t106*t215*t220
-        + Scalar(8.0)*mu[3]*mu[4]*t106*t215*t224 + Scalar(8.0)*mu[3]*mu[4]*t106*t220*t224
-        + Scalar(2.0)*mu[3]*mu[4]*t106 + Scalar(16.0)*mu[3]*mu[5]*t0*t10*t106*t224*t3*t8
-        + Scalar(16.0)*mu[3]*mu[5]*t0*t106*t220*t29*t3*t31
-        + Scalar(16.0)*mu[3]*mu[5]*t10*t106*t215*t29*t31*t8 + Scalar(8.0)*mu[3]*mu[5]*t106*t215*t220
-        + Scalar(8.0)*mu[3]*mu[5]*t106*t215*t224 + Scalar(8.0)*mu[3]*mu[5]*t106*t220*t224
-        + Scalar(2.0)*mu[3]*mu[5]*t106 + Scalar(16.0)*mu[3]*mu[6]*t0*t10*t106*t224*t3*t8
-        + Scalar(16.0)*mu[3]*mu[6]*t0*t106*t220*t29*t3*t31
-        + Scalar(16.0)*mu[3]*mu[6]*t10*t106*t215*t29*t31*t8 + Scalar(8.0)*mu[3]*mu[6]*t106*t215*t220
-        + Scalar(8.0)*mu[3]*mu[6]*t106*t215*t224 + Scalar(8.0)*mu[3]*mu[6]*t106*t220*t224
-        + Scalar(2.0)*mu[3]*mu[6]*t106 + Scalar(8.0)*mu[3]*mu[7]*t0*t105*t220*t224*t3
-        + Scalar(2.0)*mu[3]*mu[7]*t0*t105*t3 + Scalar(8.0)*mu[3]*mu[7]*t10*t105*t215*t224*t8
-        + Scalar(2.0)*mu[3]*mu[7]*t10*t105*t8 + Scalar(8.0)*mu[3]*mu[7]*t105*t215*t220*t29*t31
-        + Scalar(2.0)*mu[3]*mu[7]*t105*t29*t31 + Scalar(2.0)*mu[4]*mu[5]*t0*t105*t31*t8
-        + Scalar(2.0)*mu[4]*mu[6]*t0*t105*t31*t8 + Scalar(2.0)*mu[5]*mu[6]*t0*t105*t31*t8
-        + Scalar(8.0)*mu_dot[3]*t0*t10*t106*t29*t3*t31*t8 + Scalar(4.0)*mu_dot[3]*t0*t106*t220*t3
-        + Scalar(4.0)*mu_dot[3]*t0*t106*t224*t3 + Scalar(4.0)*mu_dot[3]*t10*t106*t215*t8
-        + Scalar(4.0)*mu_dot[3]*t10*t106*t224*t8 + Scalar(4.0)*mu_dot[3]*t106*t215*t29*t31
-        + Scalar(4.0)*mu_dot[3]*t106*t220*t29*t31 + mu_dot[4]*t0*t10*t105*t31
-        + mu_dot[4]*t0*t105*t29*t8 + mu_dot[4]*t105*t3*t31*t8 + mu_dot[5]*t0*t10*t105*t31
-        + mu_dot[5]*t0*t105*t29*t8 + mu_dot[5]*t105*t3*t31*t8 + mu_dot[6]*t0*t10*t105*t31
-        + mu_dot[6]*t0*t105*t29*t8 + mu_dot[6]*t105*t3*t31*t8 + mu_dot[7]*t0*t106*t31*t8
-        + t0*t10*t105*t112*t29 + t0*t105*t19*t31*t8 + t0*t105*t31*t5*t8 + t0*t105*t31*t64*t8
-        + t10*t105*t112*t3*t31 + t105*t112*t29*t3*t8 - t105*t79 - t105*t80 - t105*t81 - t105*t82
-        - t105*t83 - t105*t84 - t105*t87 - t105*t88 - t105*t89 - t105*t90 - t105*t91 - t106*t218
-        - t106*t222 - t106*t226 - t106*t228 - t106*t230 - t106*t232 - t106*t235 - t106*t237
-        - t106*t239 - t106*t281 - t106*t284 - t106*t286 - t106*t296 - t106*t299 - t106*t302
-        - t106*t304 - t106*t307 - t106*t312 - t106*t314 - t106*t316 - t106*t318 - t106*t381
-        - t106*t403 - t106*t409 - t106*t411 - t106*t413 - t106*t597 - t117*t164 - t162*t92
-        - t162*t94 - t162*t96 - t22*t598 - t24*t446 - t24*t449 - t24*t451 - t243*t591 - t243*t599
-        - t245*t599 - t247*t591 - t247*t592 - t446*t73 - t446*t75 - t449*t73 - t449*t75 - t451*t73
-        - t451*t75 - t493*t600 - t593;
-    Y(3, 61) = t182*t47 + t182*t49 + t346 + t348;
-    Y(3, 62) = -t10*t129 + t10*t218 + t179*t3 + t215*t601 + t22*t375 + t25*t378 + t360 - t372*t8 - t601;
-    Y(3, 63) = -t129 + t218 + t381;
-    Y(3, 64) = t184;
-    Y(3, 65) = t182*t3 + t344;
-    Y(3, 66) = t183;
-    Y(3, 67) = mu_dot[7]*t10*t29*t3 - mu_dot[7]*t70 - mu_dot[7]*t71 - mu_dot[7]*t72;
-    Y(3, 68) = mu_dot[0] - t127;
-    Y(3, 69) = Scalar(8.0)*mu[3]*mu[4]*t0*t220*t224*t3*t425 + Scalar(2.0)*mu[3]*mu[4]*t0*t3*t425
-        + Scalar(8.0)*mu[3]*mu[4]*t10*t215*t224*t425*t8 + Scalar(2.0)*mu[3]*mu[4]*t10*t425*t8
-        + Scalar(8.0)*mu[3]*mu[4]*t215*t220*t29*t31*t425 + Scalar(2.0)*mu[3]*mu[4]*t29*t31*t425
-        + Scalar(8.0)*mu[3]*mu[5]*t0*t220*t224*t3*t425 + Scalar(2.0)*mu[3]*mu[5]*t0*t3*t425
-        + Scalar(8.0)*mu[3]*mu[5]*t10*t215*t224*t425*t8 + Scalar(2.0)*mu[3]*mu[5]*t10*t425*t8
-        + Scalar(8.0)*mu[3]*mu[5]*t215*t220*t29*t31*t425 + Scalar(2.0)*mu[3]*mu[5]*t29*t31*t425
-        + Scalar(8.0)*mu[3]*mu[6]*t0*t220*t224*t3*t425 + Scalar(2.0)*mu[3]*mu[6]*t0*t3*t425
-        + Scalar(8.0)*mu[3]*mu[6]*t10*t215*t224*t425*t8 + Scalar(2.0)*mu[3]*mu[6]*t10*t425*t8
-        + Scalar(8.0)*mu[3]*mu[6]*t215*t220*t29*t31*t425 + Scalar(2.0)*mu[3]*mu[6]*t29*t31*t425
-        + Scalar(4.0)*mu[3]*mu[7]*t0*t10*t105*t106*t3*t8
-        + Scalar(4.0)*mu[3]*mu[7]*t0*t105*t106*t29*t3*t31
-        + Scalar(4.0)*mu[3]*mu[7]*t10*t105*t106*t29*t31*t8
-        + Scalar(8.0)*mu[3]*mu[7]*t105*t106*t215*t220*t224 + Scalar(2.0)*mu[3]*mu[7]*t105*t106*t215
-        + Scalar(2.0)*mu[3]*mu[7]*t105*t106*t220 + Scalar(2.0)*mu[3]*mu[7]*t105*t106*t224
-        + Scalar(2.0)*mu[4]*mu[5]*t10*t105*t106*t29*t3
-        + Scalar(2.0)*mu[4]*mu[6]*t10*t105*t106*t29*t3 + Scalar(2.0)*mu[4]*mu[7]*t0*t31*t425*t8
-        + Scalar(2.0)*mu[5]*mu[6]*t10*t105*t106*t29*t3 + Scalar(2.0)*mu[5]*mu[7]*t0*t31*t425*t8
-        + Scalar(2.0)*mu[6]*mu[7]*t0*t31*t425*t8 + Scalar(4.0)*mu_dot[3]*t0*t10*t224*t3*t425*t8
-        + Scalar(4.0)*mu_dot[3]*t0*t220*t29*t3*t31*t425
-        + Scalar(4.0)*mu_dot[3]*t10*t215*t29*t31*t425*t8 + Scalar(2.0)*mu_dot[3]*t215*t220*t425
-        + Scalar(2.0)*mu_dot[3]*t215*t224*t425 + Scalar(2.0)*mu_dot[3]*t220*t224*t425
-        + mu_dot[4]*t0*t105*t106*t31*t8 + mu_dot[5]*t0*t105*t106*t31*t8
-        + mu_dot[6]*t0*t105*t106*t31*t8 + t10*t105*t106*t19*t29*t3 + t10*t105*t106*t29*t3*t5
-        + t10*t105*t106*t29*t3*t64 - t267*t563 - t371*t425 - t398*t425 - t425*t604 - t425*t605
-        - t436*t602 - t454 - t455 - t456 - t457 - t458 - t459 - t460 - t461 - t462 - t465 - t466
-        - t467 - t468 - t469 - t470 - t472 - t473 - t474 - t475 - t476 - t477 - t478*t603
-        - t480*t603 - t481*t603 - t482 - t483 - t484 - t485*t70 - t485*t71 - t485*t72 - t488*t70
-        - t488*t71 - t488*t72 - t490*t70 - t490*t71 - t490*t72 - t499 - t502 - t504 - t506 - t508
-        - t511 - t513 - t515 - t517 - t519 - t521 - t523 - t525 - t528 - t530 - t534 - t536 - t538
-        - t540 - t543 - t545 - t546 - t554 - t557 - t560 - t562*t567 - t565 - t602;
-    Y(3, 70) = -t149*t243 - t149*t245 - t149*t247 - t215*t606 - t220*t606 - t243*t268 - t243*t274
-        - t243*t278 - t245*t266 - t245*t277 - t245*t408 - t247*t264 - t247*t271 - t247*t276
-        - t247*t580 - t259*t496 - t265*t311 - t31*t572 - t31*t573 + t405*t436 + t405 + t498 + t503
-        + t507 + t510 + t512 + t516 + t520 + t522 + t524 + t527 + t529 + t533 + t535 + t537 + t539
-        + t553 + t556 + t559 + t605;
-    Y(3, 71) = -t117*t120 - t117*t607 - t117*t608 + t478 + t480 + t481 + t607*t92 + t607*t94 + t607*t96
-        + t608*t92 + t608*t94 + t608*t96;
-    Y(3, 72) = -t10*t355 - t10*t356 - t131*t243 - t215*t577 + t398 + t501 + t505 + t514 + t518 + t604;
+    Y(3, 35) = t1073*t166 - t1079 + t1182 + t289 + t297*(t382 + t383) + t3*(t1074 + t1076 + t1078)
+        + t301*(t381 + t383) + t305*(t381 + t382) + t340*(t341 + t347) + t343*(t341 + t346)
+        + t345*(t346 + t347) + t416*(mu[3]*t334*t92 + t415);
+    Y(3, 36) = t432*t881;
+    Y(3, 37) = t251*t5 + t433;
+    Y(3, 38) = -t251*t32 - t435 + t5*t6*(mu_dot[1] + t250);
+    Y(3, 39) = t103*t251 + t1080;
+    Y(3, 40) = mu_dot[1] + t251;
+    Y(3, 41) = -t16;
+    Y(3, 42) = -t1083 + t293*(mu[3]*t6*(t1081 + t86) + t1*t443) - t32*t449 - t445
+        + t5*(Scalar(2.0)*mu_dot[3]*t0*t6 - t245);
+    Y(3, 43) = t0*t1174 + t1084*t293 - t1084 + t1085*t2 - t1086 + t166*t468 + t298*t456 - t449*t84
+        + t451*t7 + t462*t878 + t5*(-t218 - t219);
+    Y(3, 44) = -t1090 - t300*t460 - t325*t480 - t457*t6 - t487 + t490*(-t314 - t385 - t388);
+    Y(3, 45) = t42;
+    Y(3, 46) = t1078 + t1091 + t1092*t498 + t1093 - t1105 - t1183 + Scalar(8.0)*t225*t84 - t315 + t343*t495
+        + t365 + t496*t497;
+    Y(3, 47) = t107;
+    Y(3, 48) = mu[3]*t515*t845 - t1095*t510 - t1096*t537 - t1098*t556 + t1103*(t593 + t597) - t1109*t594
+        + t1114*t1184 - t293*t606 + t297*(-t1094 - t519) + t300*(-t535 - t606)
+        + t301*(-t1094 - t517) - t304*t535 + t305*(-t513 - t517 - t519) - t373*t532
+        + t504*(mu[3]*(t1130*t714 + t1132*t327 + t293*(t1133*t521 + t1134*t327 + t330*(t1122*t534 + t1131)) + t324*(t1132 + t1134*t300 + t327*(Scalar(4.0)*t1130 + t330*(t1124 + Scalar(16.0)*t515))) + t330*(t1129 + t1131*t300)) + mu_dot[3]*(t1135*t300 + t293*(t1135 + t300*(t355 + t670) + Scalar(2.0)) + t714) + mu_dot[7]*t62*t7 + t0*(t1*(t273*(mu[8]*t175 + t1117*t3) + t37*(t1126 + t1127*t342)) + t7*(mu_dot[7]*t6 + t1128*(t1126 + t1127*t339))) - t1136 + t1185 - t356*t575 - t370*t407 + t6*(mu_dot[7]*t1128 + t7*(t5*(mu[7]*t1129 + t3*(t1186 + t846)) + t643*(t1126 + t1127*t344))))
+        + t505*(-t402*t670 - t625 - t835) - t506*t84
+        + t507*(mu[3]*(mu[8]*(t293*(Scalar(16.0)*t1115 + t355 + t623) + t300*(Scalar(16.0)*t1120 + t355) + t368*t895 + t534*t717 + Scalar(2.0)) + t1116*t333 + t1125*t3) + t174*t846 + t3*(mu_dot[3]*t1116 + t1070) + t8*(t0*(t1*(t1118*t7 + t1119) + t1118*t178) + t5*(t1118*t643 + t155*t849)))
+        + t508*(-t1079 - t288) + t509*(-t1104 - t618*t622) + t512*(-t1104 - t495*t623 - t500*t618)
+        + t533*(-t384 - t394 - t402) - t536*t627 - t536 - t538*t553*t554 + t558*t705
+        + t576*(-t1101 - t575) + t582*(-t1108 - t1112) + t595*(-t1099 - t607)
+        + t596*(-t1106 - t1110 - t298) - t599*t605 + t621*(-t1100 - t619);
+    Y(3, 49) = mu[7]*mu[8]*t3*t5*t6*t7 - t1096;
+    Y(3, 50) = t103*t1097;
+    Y(3, 51) = t1137*t2 + t251*t881 + t7*(t435 - t440);
+    Y(3, 52) = t103*t630 + t1080*t8 + t628 - t629;
+    Y(3, 53) = t0*t1066 + t1*(-t460 + t485 + t487 - t632) + t1064*t5 + t122*t449 + t2*t451
+        + t293*(t634 - t635) + t462*(t84 - t88) + t468*t92 - t6*t636 + t631 - t634 + t635
+        + t7*(t1082 - t1085);
+    Y(3, 54) = t1102*t642 + t1138*t641 + t122*t314*t38 + t2*(t1185 + t350*t500 - t492 + t637)
+        + Scalar(4.0)*t206*t84 + t349*t406*t644 - t452 - t454 + t460*(-t325 - t328)
+        - Scalar(4.0)*t463*t481 + t480*t921 + t6*t631 + t636 + t638*(-t1091 - t448 - t478)
+        + t639*(t315 - t448) + t7*(t1111 + t1139 - t300*t315);
+    Y(3, 55) = -t0*t720 + t1140*t6 - t237*t293*t644 - t241*t456
+        + t3*(t1141 + t21 - t39 + t664*(t711*t849 + t848)) - t449*t648 + t5*(-t1187 - t191*t651)
+        + t8*(mu[3]*t1142*(t0*t938 + t181*t293) + mu_dot[3]*(t324*t847 + t643*t711 + Scalar(2.0)*t849) - t1086 - t455);
+    Y(3, 56) = t1063*t228 - t1090*t8 + t1140*t920 - t1143*t653 - t164*t314*t32
+        + t236*(-t297*t639 - t301*t638) + t241*(-t476 - t481) - t296*t38*t651
+        + t3*(t1188*t293*t294*t7 + t186 + t5*(t0*t179*t2 + t1*t155 + t137*t6) + t6*(t1141 + t179*t643));
+    Y(3, 57) = Scalar(2.0)*mu_dot[3]*t3 - t182;
+    Y(3, 58) = t1139 + t1144 - t194 - t656;
+    Y(3, 59) = t255;
+    Y(3, 60) = t106*t1145 + t1067*t228 - t1147*t35 - t166*t230 + t297*(-t662 - t663)
+        + t3*(-t149 + t5*(mu[3]*t0*t1133 + t1*t1149 + t6*(t1117*t7 + t1119)) + t6*(mu[3]*t1*(mu[7]*t709 + t169) + t0*t1149) + t7*(t155*t31 + t854*(t1188*t348 + t169)))
+        + t301*(-t661 - t663) + t305*(-t661 - t662) - t32*t657 - t554*t666
+        + t8*(mu[3]*t1125 + mu_dot[3]*t1116 + mu_dot[7]*t5*t6*t7 - t1109 - t1112 - t1144 - t1183);
+    Y(3, 61) = t1137 + t251*t287;
+    Y(3, 62) = t0*t246 + t1*(-t192 + t298) + t293*t667 + t32*t462 + t38*t468 + t451 - t466 - t667;
+    Y(3, 63) = t1111 - t192;
+    Y(3, 64) = t253;
+    Y(3, 65) = t0*t251 + t434;
+    Y(3, 66) = t252;
+    Y(3, 67) = mu_dot[7]*(t0*t1*t2 - t102);
+    Y(3, 68) = t1150;
+    Y(3, 69) = -t1100*t618 - t1101*t671 - t1136 + t1189*t833
+        + t3*t8*(t0*(t1*(t1117*t2 + t1153*t37) + t1153*t330*t5) + t1148*t37 + t664*t716)
+        + t534*(mu[3]*(t1190*t175 + t293*(t1122*t330 + t1123*t327) + t324*(t1122*t304 + t175)) + mu[7]*t175*t5*t6*t7 + mu_dot[3]*(t293*t715 + t300*(t324*t707 + t713) + t342*t895) - t1092 - t1151 - t1152)
+        - t557*t668 - t668;
+    Y(3, 70) = -t1093*t328 + t1152 + t1154*t692 + t325*(-t1077 - t210) + t331*(-t1076 - t210 - t640 - t656)
+        - t343*t575 - t353*t407 + t496*t557 + t496 + t610 + t613 + t616 + t7*(-t632 - t633);
+    Y(3, 71) = -mu[6]*t693 + t1101 + t1155*(mu[4] + mu[5]);
+    Y(3, 72) = -t1*t1083 + t1151 - t194*t325 - t293*t637 + t491;
     Y(3, 73) = mu_dot[3];
-    Y(3, 74) = mu_dot[3]*t215 - t0*t130;
+    Y(3, 74) = mu_dot[3]*t293 - t193*t5;
     Y(4, 75) = mu[4];
-    Y(4, 76) = t618;
-    Y(4, 77) = t619;
-    Y(4, 78) = t127*t3 + t620 - t621;
-    Y(4, 79) = t626;
-    Y(4, 80) = t641;
-    Y(4, 81) = -t132;
-    Y(4, 82) = t0;
-    Y(4, 83) = Scalar(2.0)*t0*t1*t10*t3 + t1*t8 - t16 - t20 - t643 - t644 - Scalar(2.0)*t646;
-    Y(4, 84) = t647;
-    Y(4, 85) = Scalar(2.0)*mu_dot[4]*t31*t8 + mu_dot[5]*t31*t8 + mu_dot[6]*t31*t8
-        + Scalar(2.0)*t0*t1*t10*t29*t3 + t1*t10*t31 + t1*t29*t8 - t648 - t649 - t650 - t651 - t652
-        - t653 - t654 - t655 - t656 - t659 - t662 - t664 - t666 - Scalar(2.0)*t669 - t672
-        - Scalar(2.0)*t673;
-    Y(4, 86) = t684;
-    Y(4, 87) = t685;
-    Y(4, 88) = t180;
-    Y(4, 89) = t690;
-    Y(4, 90) = t161;
-    Y(4, 91) = t719;
-    Y(4, 92) = t721;
-    Y(4, 93) = t725;
-    Y(4, 94) = t726;
-    Y(4, 95) = t10*t45 - t10*t661 - t10*t675 - t10*t68 + t14*t29 + t16*t31 + t20*t31 - t29*t60
-        + Scalar(2.0)*t29*t727 - t29*t729 + t31*t643 + t31*t644 + t46*t8 + t65*t8 + t657*t665
-        + t658*t8 - t681 + t728 - Scalar(2.0)*t730 + t731 - Scalar(2.0)*t732 - Scalar(2.0)*t733;
-    Y(4, 96) = t739;
-    Y(4, 97) = t740;
-    Y(4, 98) = Scalar(2.0)*mu[3]*mu[7]*t0*t106 + Scalar(2.0)*mu[4]*mu[7]*t10*t105*t29
-        + Scalar(2.0)*mu[5]*mu[7]*t10*t105*t29 + Scalar(2.0)*mu[6]*mu[7]*t10*t105*t29
-        + mu_dot[3]*t0*t105 + Scalar(2.0)*mu_dot[4]*t106*t31*t8 + mu_dot[5]*t106*t31*t8
-        + mu_dot[6]*t106*t31*t8 + Scalar(2.0)*t0*t1*t10*t106*t29*t3 + t1*t10*t106*t31
-        + t1*t106*t29*t8 - t106*t648 - t106*t649 - t106*t650 - t106*t651 - t106*t652 - t106*t653
-        - t106*t654 - t106*t655 - t106*t656 - t106*t659 - t106*t662 - t106*t664 - t106*t666
-        - t109*t367 - t113*t367 - t585*t665 - t741*t8 - t742*t8 - t743*t8 - t744*t8 - t745*t746
-        - t746*t747 - Scalar(2.0)*t748;
-    Y(4, 99) = t752;
-    Y(4, 100) = t754;
-    Y(4, 101) = t755;
-    Y(4, 102) = -t760;
-    Y(4, 103) = t761;
-    Y(4, 104) = t769;
-    Y(4, 105) = t770;
-    Y(4, 106) = Scalar(2.0)*mu_dot[4]*t8 + mu_dot[5]*t8 + t1*t10 - t60 - t729 - Scalar(2.0)*t772
-        - Scalar(2.0)*t773;
-    Y(4, 107) = t774;
-    Y(4, 108) = -t776;
-    Y(4, 109) = t777;
-    Y(4, 110) = mu_dot[0]*t0 + mu_dot[2]*t3 - t0*t127;
-    Y(4, 111) = t3;
-    Y(4, 112) = t138;
-    Y(4, 113) = t778;
+    Y(4, 76) = t722;
+    Y(4, 77) = t723;
+    Y(4, 78) = t0*t190 + t724 - t725;
+    Y(4, 79) = t730;
+    Y(4, 80) = t747;
+    Y(4, 81) = -t195;
+    Y(4, 82) = t5;
+    Y(4, 83) = t10*(t31*t843 + t6) - t1156 - Scalar(2.0)*t752;
+    Y(4, 84) = t753;
+    Y(4, 85) = -t1158 - Scalar(2.0)*t773 - Scalar(2.0)*t777 - t780;
+    Y(4, 86) = t797;
+    Y(4, 87) = t798;
+    Y(4, 88) = t248;
+    Y(4, 89) = t803;
+    Y(4, 90) = t227;
+    Y(4, 91) = t852;
+    Y(4, 92) = t856;
+    Y(4, 93) = t861;
+    Y(4, 94) = t862;
+    Y(4, 95) = t1*(-t795 - t96) + t1156*t7 + t2*(-t1159 + t19 + Scalar(2.0)*t863) + t6*t876 + t762*t771
+        - t788 + t864 - Scalar(2.0)*t866 - Scalar(2.0)*t867 - Scalar(2.0)*t868 + t869;
+    Y(4, 96) = t877;
+    Y(4, 97) = t882;
+    Y(4, 98) = -t1073*t456 + t3*(t1071*t643 + t202) - t6*t898 - t646*t771
+        + t8*(Scalar(2.0)*mu[3]*mu[7]*t5 - t1158) - Scalar(2.0)*t887 + t889*t960;
+    Y(4, 99) = t899;
+    Y(4, 100) = t901;
+    Y(4, 101) = t904;
+    Y(4, 102) = -t909;
+    Y(4, 103) = t912;
+    Y(4, 104) = t924;
+    Y(4, 105) = t926;
+    Y(4, 106) = t1*t10 + t1157*t6 - t1159 - Scalar(2.0)*t927 - Scalar(2.0)*t930;
+    Y(4, 107) = t931;
+    Y(4, 108) = -t933;
+    Y(4, 109) = t935;
+    Y(4, 110) = mu_dot[2]*t0 + t1150*t5;
+    Y(4, 111) = t0;
+    Y(4, 112) = t203;
+    Y(4, 113) = t937;
     Y(4, 114) = mu_dot[6];
-    Y(4, 115) = t780;
-    Y(4, 116) = t785;
+    Y(4, 115) = t939;
+    Y(4, 116) = t947;
     Y(4, 117) = mu_dot[5];
-    Y(4, 118) = -t786;
+    Y(4, 118) = t962;
     Y(4, 119) = mu_dot[4];
-    Y(4, 120) = t613;
+    Y(4, 120) = t698;
     Y(5, 121) = mu[5];
-    Y(5, 122) = t618;
-    Y(5, 123) = t619;
-    Y(5, 124) = t626;
-    Y(5, 125) = t641;
-    Y(5, 126) = t2*t22 - t642 + t645 - t646 + t787;
-    Y(5, 127) = t647;
-    Y(5, 128) = t793;
-    Y(5, 129) = t684;
-    Y(5, 130) = t685;
-    Y(5, 131) = t180;
-    Y(5, 132) = t690;
-    Y(5, 133) = t161;
-    Y(5, 134) = t719;
-    Y(5, 135) = t721;
-    Y(5, 136) = t725;
-    Y(5, 137) = t726;
-    Y(5, 138) = t794;
-    Y(5, 139) = t739;
-    Y(5, 140) = t740;
-    Y(5, 141) = t795;
-    Y(5, 142) = t752;
-    Y(5, 143) = t754;
-    Y(5, 144) = t755;
-    Y(5, 145) = -t760 - t776;
-    Y(5, 146) = t761;
-    Y(5, 147) = t769;
-    Y(5, 148) = t770;
-    Y(5, 149) = t727 + t771 - t772 - t773 + t790;
-    Y(5, 150) = t774;
-    Y(5, 151) = t777;
-    Y(5, 152) = t778;
+    Y(5, 122) = t722;
+    Y(5, 123) = t723;
+    Y(5, 124) = t730;
+    Y(5, 125) = t747;
+    Y(5, 126) = t1160 + t12*t32 + t751 - t752 + t950;
+    Y(5, 127) = t753;
+    Y(5, 128) = t957;
+    Y(5, 129) = t797;
+    Y(5, 130) = t798;
+    Y(5, 131) = t248;
+    Y(5, 132) = t803;
+    Y(5, 133) = t227;
+    Y(5, 134) = t852;
+    Y(5, 135) = t856;
+    Y(5, 136) = t861;
+    Y(5, 137) = t862;
+    Y(5, 138) = t958;
+    Y(5, 139) = t877;
+    Y(5, 140) = t882;
+    Y(5, 141) = t961;
+    Y(5, 142) = t899;
+    Y(5, 143) = t901;
+    Y(5, 144) = t904;
+    Y(5, 145) = -t909 - t933;
+    Y(5, 146) = t912;
+    Y(5, 147) = t924;
+    Y(5, 148) = t926;
+    Y(5, 149) = t1161 - t927 + t929 - t930;
+    Y(5, 150) = t931;
+    Y(5, 151) = t935;
+    Y(5, 152) = t937;
     Y(5, 153) = mu_dot[6];
-    Y(5, 154) = t780;
-    Y(5, 155) = t785;
+    Y(5, 154) = t939;
+    Y(5, 155) = t947;
     Y(5, 156) = mu_dot[4];
     Y(5, 157) = mu_dot[5];
-    Y(5, 158) = -t796;
+    Y(5, 158) = -t963;
     Y(6, 159) = mu[6];
-    Y(6, 160) = t618;
-    Y(6, 161) = t619;
-    Y(6, 162) = t641;
-    Y(6, 163) = t793;
-    Y(6, 164) = -t220*t678 + t52 + t674 + t677 + t679 - t680*t782 + t680 + t682 + t69*t800 + t76 + t797
-        + t798 - t799;
-    Y(6, 165) = t685;
-    Y(6, 166) = -t1 - t689 + t757 - t758 + t759 + t775;
-    Y(6, 167) = t161;
-    Y(6, 168) = t719;
-    Y(6, 169) = t721;
-    Y(6, 170) = t725;
-    Y(6, 171) = t726;
-    Y(6, 172) = t794;
-    Y(6, 173) = mu_dot[4]*t29 + mu_dot[5]*t29 + t0*t1*t29*t3 + t1*t10*t29*t8 + Scalar(2.0)*t1*t215*t220*t31
-        - t10*t672 - t735 - t736 - t737*t782 - t800*t92 - t801 - t802 - t85;
-    Y(6, 174) = t740;
-    Y(6, 175) = t795;
-    Y(6, 176) = t106*t52 + t106*t674 + t106*t76 + t106*t797 + t106*t798 - t106*t799 + t587*t800 - t750*t782
-        + t750 + t751 - t782*t803 + t803 + t804;
-    Y(6, 177) = t754;
-    Y(6, 178) = t755;
-    Y(6, 179) = t761;
-    Y(6, 180) = t769;
-    Y(6, 181) = t778;
-    Y(6, 182) = mu_dot[4] + mu_dot[5];
+    Y(6, 160) = t722;
+    Y(6, 161) = t723;
+    Y(6, 162) = t747;
+    Y(6, 163) = t957;
+    Y(6, 164) = t1162 - t300*t791 - t787*t941 + t789 + t792 + t794 + t84*t966;
+    Y(6, 165) = t798;
+    Y(6, 166) = -t10 - t802 + t906 - t908 - t922 + t932;
+    Y(6, 167) = t227;
+    Y(6, 168) = t852;
+    Y(6, 169) = t856;
+    Y(6, 170) = t861;
+    Y(6, 171) = t862;
+    Y(6, 172) = t958;
+    Y(6, 173) = -t1*t780 + Scalar(2.0)*t10*t293*t300*t7 - t113 - t122*t966 + t2*(t10*(t324 + t327) + t137)
+        - t872*t941 - t874 - t875 - t968 - t969;
+    Y(6, 174) = t882;
+    Y(6, 175) = t961;
+    Y(6, 176) = t1162*t8 - t1163*t941 + t1163 + t648*t966 + t893 + t971;
+    Y(6, 177) = t901;
+    Y(6, 178) = t904;
+    Y(6, 179) = t912;
+    Y(6, 180) = t924;
+    Y(6, 181) = t937;
+    Y(6, 182) = t137;
     Y(6, 183) = mu_dot[6];
-    Y(6, 184) = t780;
-    Y(6, 185) = -t784 - t796;
+    Y(6, 184) = t939;
+    Y(6, 185) = -t946 - t963;
     Y(7, 186) = mu[7];
-    Y(7, 187) = Scalar(2.0)*mu[3]*mu[4]*t10*t105*t29*t3 + Scalar(2.0)*mu[3]*mu[5]*t10*t105*t29*t3
-        + Scalar(2.0)*mu[3]*mu[6]*t10*t105*t29*t3 + mu_dot[3]*t0*t105*t31*t8 + mu_dot[4]*t106
-        + mu_dot[5]*t106 + mu_dot[6]*t106 + Scalar(4.0)*t0*t1*t106*t220*t224*t3 + t0*t1*t106*t3
-        + Scalar(4.0)*t1*t10*t106*t215*t224*t8 + t1*t10*t106*t8
-        + Scalar(4.0)*t1*t106*t215*t220*t29*t31 + t1*t106*t29*t31 - t212*t70 - t212*t71 - t212*t72
-        - t213*t70 - t213*t71 - t213*t72 - t214*t70 - t214*t71 - t214*t72 - t706 - t708 - t710
-        - t805 - t806 - t808 - t809 - t810 - t811 - t812;
-    Y(7, 188) = Scalar(2.0)*mu[3]*mu[4]*t0*t10*t29*t415*t425 + Scalar(2.0)*mu[3]*mu[4]*t0*t31*t415*t8
-        + Scalar(2.0)*mu[3]*mu[4]*t10*t105*t29*t3*t414*t417
-        + Scalar(2.0)*mu[3]*mu[4]*t10*t3*t31*t415*t425 + Scalar(2.0)*mu[3]*mu[4]*t29*t3*t415*t425*t8
-        + Scalar(2.0)*mu[3]*mu[5]*t0*t10*t29*t415*t425 + Scalar(2.0)*mu[3]*mu[5]*t0*t31*t415*t8
-        + Scalar(2.0)*mu[3]*mu[5]*t10*t105*t29*t3*t414*t417
-        + Scalar(2.0)*mu[3]*mu[5]*t10*t3*t31*t415*t425 + Scalar(2.0)*mu[3]*mu[5]*t29*t3*t415*t425*t8
-        + Scalar(2.0)*mu[3]*mu[6]*t0*t10*t29*t415*t425 + Scalar(2.0)*mu[3]*mu[6]*t0*t31*t415*t8
-        + Scalar(2.0)*mu[3]*mu[6]*t10*t105*t29*t3*t414*t417
-        + Scalar(2.0)*mu[3]*mu[6]*t10*t3*t31*t415*t425 + Scalar(2.0)*mu[3]*mu[6]*t29*t3*t415*t425*t8
-        + Scalar(2.0)*mu[3]*mu[8]*t0*t105*t31*t415*t8 + Scalar(2.0)*mu[3]*mu[8]*t10*t29*t3*t414*t417
-        + Scalar(2.0)*mu[4]*mu[5]*t105*t106*t415 + Scalar(2.0)*mu[4]*mu[6]*t105*t106*t415
-        + Scalar(2.0)*mu[4]*mu[8]*t106*t415 + Scalar(2.0)*mu[5]*mu[6]*t105*t106*t415
-        + Scalar(2.0)*mu[5]*mu[8]*t106*t415 + Scalar(2.0)*mu[6]*mu[8]*t106*t415
-        + Scalar(2.0)*mu[7]*mu[8]*t414*t417 + mu_dot[3]*t0*t10*t31*t415
-        + mu_dot[3]*t0*t105*t31*t414*t417*t8 + mu_dot[3]*t0*t29*t415*t8 + mu_dot[3]*t3*t31*t415*t8
-        + mu_dot[4]*t106*t414*t417 + mu_dot[5]*t106*t414*t417 + mu_dot[6]*t106*t414*t417
-        + Scalar(4.0)*t0*t1*t10*t105*t106*t224*t3*t415*t8
-        + Scalar(4.0)*t0*t1*t105*t106*t220*t29*t3*t31*t415
-        + Scalar(4.0)*t0*t1*t106*t220*t224*t3*t414*t417 + t0*t1*t106*t3*t414*t417
-        + Scalar(4.0)*t1*t10*t105*t106*t215*t29*t31*t415*t8
-        + Scalar(4.0)*t1*t10*t106*t215*t224*t414*t417*t8 + t1*t10*t106*t414*t417*t8
-        + Scalar(2.0)*t1*t105*t106*t215*t220*t415 + Scalar(2.0)*t1*t105*t106*t215*t224*t415
-        + Scalar(2.0)*t1*t105*t106*t220*t224*t415 + Scalar(4.0)*t1*t106*t215*t220*t29*t31*t414*t417
-        + t1*t106*t29*t31*t414*t417 + t105*t106*t19*t415 + t105*t106*t415*t5 + t105*t106*t415*t64
-        - t135*t415 - t143*t415 - t144*t415 - t145*t415 - t146*t415 - t147*t415 - t148*t415
-        - t150*t415 - t151*t415 - t152*t415 - t247*t440*t453*t613 - t379*t415*t425 - t380*t415*t425
-        - t415*t425*t823 - t415*t815 - t415*t816 - t422*t706 - t422*t708 - t422*t710 - t422*t805
-        - t422*t806 - t422*t808 - t422*t809 - t422*t810 - t422*t811 - t422*t812 - t424 - t436*t818
-        - t440*t824 - t446*t819 - t449*t819 - t451*t819 - t70*t813 - t70*t820 - t70*t821 - t70*t822
-        - t71*t813 - t71*t820 - t71*t821 - t71*t822 - t72*t813 - t72*t820 - t72*t821 - t72*t822
-        - t818 - t827*t828;
-    Y(7, 189) = mu[3]*mu[8]*t0*t10*t105*t29 + mu[3]*mu[8]*t10*t105*t3*t31 + mu[3]*mu[8]*t105*t29*t3*t8
-        - t118*t492 - t439 - t442 - t444;
-    Y(7, 190) = mu[1]*mu[3]*t0*t10*t105*t31 + mu[1]*mu[3]*t0*t105*t29*t8 + mu[1]*mu[3]*t105*t3*t31*t8
-        + mu_dot[0]*t10*t105*t29*t3 - mu_dot[1]*t106 + mu_dot[2]*t0*t105*t31*t8 - t105*t722
-        - t105*t723 - t105*t724 - t568*t70 - t568*t71 - t568*t72 - t569*t69 - t570;
-    Y(7, 191) = t0*t1*t10*t105*t3*t31 + t0*t1*t105*t29*t3*t8 + t1*t10*t105*t215*t29 + t1*t105*t31*t8
-        - t105*t29*t727 - t105*t29*t790 + t105*t31*t5*t8 - t105*t31*t642 - t106*t132 - t106*t181
-        - t215*t8*t830 - t829;
-    Y(7, 192) = -t105*t198 - t105*t734 + t105*t801 + t105*t802 - t106*t136 - t106*t139 + t169*t22 - t169*t25
-        + t170*t22 - t170*t25 + t215*t830 + t220*t830 + t29*t834 - t31*t833 + t446*t800 + t598
-        + t782*t831 - t8*t829 - t831;
-    Y(7, 193) = -t762 - t768;
-    Y(7, 194) = t0*t105*t31*t8 - t446 - t449 - t451;
-    Y(7, 195) = Scalar(2.0)*mu[3]*mu[4]*t10*t106*t29*t3 + Scalar(2.0)*mu[3]*mu[5]*t10*t106*t29*t3
-        + Scalar(2.0)*mu[3]*mu[6]*t10*t106*t29*t3 + Scalar(4.0)*t0*t1*t10*t105*t29*t3*t31*t8
-        + Scalar(2.0)*t0*t1*t105*t220*t3 + Scalar(2.0)*t0*t1*t105*t224*t3
-        + Scalar(2.0)*t1*t10*t105*t215*t8 + Scalar(2.0)*t1*t10*t105*t224*t8
-        + Scalar(2.0)*t1*t105*t215*t29*t31 + Scalar(2.0)*t1*t105*t220*t29*t31 - t614 - t617 - t835
-        - t836 - t837 - t838 - t839 - t840 - t841 - t842 - t843 - t844 - t845 - t846 - t847 - t848;
-    Y(7, 196) = -t117*t262 - t117*t269 - t117*t275 + t262*t94 + t262*t96 + t269*t94 + t269*t96 + t275*t94
-        + t275*t96 + t552 + t555 + t558;
-    Y(7, 197) = -t761;
+    Y(7, 187) = t1182*t833 + t1191 + t3*(t175*t855 + t197*t7)
+        + t8*(t10*(t0*(t304*t339*t5 + t5) + t1190 + t945) + t138);
+    Y(7, 188) = t1000 + t1004*(-t1147 - t1169) - t1012*t1013 + t1113 + t1166*t557 + t1166 + t1167*t84
+        + t1168*t1184 + t504*(t1165 + t911) - t506 + t508*(t1186 + t1191 + t166*t322)
+        + t512*(t1022*t698 + t1023*t8)
+        + t534*(-t1000 + t988 + t989 + t990 + t991 + t992 + t993 + t994 + t995 + t996 - t998 - t999)
+        + t537*(-t1010 - t1042*t522) + t627*t984 + t828*t985 + t984 + t985 - t988 - t989 - t990
+        - t991 - t992 - t993 - t994 - t995 - t996 + t998 + t999;
+    Y(7, 189) = mu[3]*mu[8]*t3*(t0*t1170 + t177) - t1098 - t167*t553;
+    Y(7, 190) = -mu_dot[1]*t8
+        + t3*(t0*(mu_dot[0]*t643 + t189*t849) + t5*(t140*t189 + t6*(mu_dot[2]*t7 + t189*t2)) - t860)
+        + t628*t833 - t629*t84 - t630;
+    Y(7, 191) = -t1024 - t1025*t293*t6 - t1068*t8
+        + t3*(t10*(t1170*t324 + t293*t643 + t849) - t1161*t2 + t7*(t1160 + t949));
+    Y(7, 192) = t1014*t639 - t1015*t7 - t1024*t6 + t1025*t921 + t1026*t941 - t1026 + t1181*t925 - t247*t8
+        + t3*(-t275 - t871 + t968 + t969) + t538*t966 + t657;
+    Y(7, 193) = -t913 - t919;
+    Y(7, 194) = -t1147 + t3*t5*t6*t7;
+    Y(7, 195) = mu[3]*t0*t1*t175*t2*t8 + t10*t3*t842 - t1027 - t1037 - t1038 - t1039 - t1040 - t1171 - t699
+        - t702;
+    Y(7, 196) = t1138 + t1172*(t127 + t132 - t166) + t615;
+    Y(7, 197) = -t912;
     Y(7, 198) = mu_dot[7];
-    Y(7, 199) = -t106*t500*t825 + t106*t833 + t143*t425 + t144*t425 + t145*t425 + t146*t425 + t147*t425
-        + t148*t425 + t150*t425 + t151*t425 + t152*t425 + t19*t453 + t254*t617*t828 + t256*t453*t852
-        + t259*t824 - t379*t425 - t380*t425 - t425*t823 - t436*t817 + t453*t5 + t453*t64 + t485
-        + t488 + t490 - t610*t851 - t815 - t816 - t817 + t832*t849 + t849*t850 - t851*t852;
+    Y(7, 199) = -t1008*t557 - t1008 - t1011*t402*t8 + t1013*t1023 + t1022*t1043 + t1041*(-t1043 - t695)
+        + t1165 + t1175*t534 + t1189;
     Y(8, 200) = mu[8];
-    Y(8, 201) = t848;
+    Y(8, 201) = t1040;
     Y(8, 202) = mu_dot[8];
-    Y(8, 203) = -t105*t718 + t105*t783 - t112*t422 - t119*t704 - t143*t861 - t144*t861 - t145*t861
-        - t146*t861 - t147*t861 - t148*t861 - t150*t861 - t151*t861 - t152*t861 - t169*t415*t69
-        + t19*t547 - t215*t859 + t220*t547*t857 - t220*t859 + t224*t245*t825 + t24*t547 + t247*t826
-        + t247*t832 + t247*t850 + t254*t547*t865 + t256*t422*t864 + t259*t547*t610 + t265*t415*t617
-        + t270*t415*t835 + t273*t415*t614 + t379*t861 + t380*t861 + t407*t422*t613 - t415*t588
-        - t415*t589 + t415*t836 + t415*t837 + t415*t838 + t415*t839 + t415*t840 + t415*t841
-        + t415*t842 + t415*t843 + t415*t844 - t422*t611 + t422*t670*t767 - t422*t687 - t422*t688
-        + t422*t757 + t422*t759 + t422*t775 + t422*t857 - t436*t853 - t436*t860 + t440*t614
-        - t440*t854 - t440*t855 - t440*t856 + t446*t695 + t449*t695 + t451*t695 - t494*t864
-        + t5*t547 + t547*t64 + t547*t73 + t547*t75 - t551*t853 - t610*t863 - t614*t712 - t614*t713
-        + t614*t781 + t614*t782 - t614 - t617*t713 - t617*t714 - t617 - t69*t858 + t70*t858
-        + t71*t858 - t712*t835 - t714*t835 - t715*t853 + t72*t858 + t757*t862 + t765*t853
-        + t823*t861 + t827 + t834 - t835 - t845 - t846 - t847 - t853 + t857*t862 - t860 - t863*t865;
-    Y(8, 204) = t114*t275 + t115*t262 + t115*t269 + t115*t275 + t116*t262 + t116*t269 + t116*t275
-        - t262*t587 - t269*t587 - t275*t587 + t594 + t596;
-    Y(8, 205) = t118*t561 - t449*t561 - t451*t561 - t600 + t854 + t855 + t856;
+    Y(8, 203) = t1011*t512 + t1012 - t1027 + t103*t1049 - t1037 - t1038 - t1039 + t1044*(-t836 - t923)
+        + t1048*t832 - t1051*t1175 + t1052*t1154 - t1053*t557 - t1053 + t1054*(-t340 - t343 + t362)
+        + t1055*(-t343 - t345 + t353) + t1056*(t359 + t704) + t1057*(-t1059 - t695) - t1058*t555
+        + t1060*t1176 + t3*(-t831 + t942) + t328*(t1011*t304 + t1014) + t331*(t1014 + t1019)
+        + t504*(t1171 - t1187 - t239*t84)
+        + t508*(t1058*t340 + t1176 - t155 + t498*t698 - t696 + t778*t918 - t800 - t801 + t907 + t932)
+        + t537*(-t1177 + t699) + t604*(t1050*t300 + t1059*t345 + t143 + t343*t695 + t41)
+        + t699*(t940 + t941 + Scalar(-1.0)) - t702 + t808*(mu[7]*t1146 - t168 + t651);
+    Y(8, 204) = t1143 + t1178*(t350 + t358) + t364*t903;
+    Y(8, 205) = t1177 + t665*(-t1146 - t1169) - t666;
 }
 
 // the base parameters theta of the regressor (row i divided by Gp_i) (paper eq. 51-53); 0 operations (none).
@@ -4266,7 +4312,7 @@ void base_parameters(const Prepared<Scalar>& pp,
     theta(205, 0) = k[389];
 }
 
-// everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 1170 operations (456 add, 698 mul, 8 sin, 8 cos).
+// everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78); 1040 operations (416 add, 608 mul, 8 sin, 8 cos).
 template <typename Scalar>
 void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepared<Scalar>& pp,
     TaskVector<Scalar>& xi, TaskJacobian<Scalar>& J, Matrix<Scalar>& M, Vector<Scalar>& C_mu, Vector<Scalar>& g, Vector<Scalar>& q_dot) {
@@ -4275,283 +4321,301 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     using std::sqrt;
     const auto& k = pp.k;
     const Scalar t0 = sin(q[3]);
-    const Scalar t1 = sin(q[7]);
-    const Scalar t2 = k[0]*t1 + k[1]*t1 + k[2];
-    const Scalar t3 = cos(q[3]);
-    const Scalar t4 = sin(q[4]);
-    const Scalar t5 = q[4] + q[5];
-    const Scalar t6 = sin(t5);
-    const Scalar t7 = q[6] + t5;
-    const Scalar t8 = cos(t7);
-    const Scalar t9 = sin(t7);
-    const Scalar t10 = cos(q[7]);
-    const Scalar t11 = k[0]*t10 + k[1]*t10;
-    const Scalar t12 = t11*t9;
-    const Scalar t13 = k[3]*t8 + k[4]*t4 + k[5]*t6 - t12;
-    const Scalar t14 = t0*t2 - t13*t3;
-    const Scalar t15 = t0*t13 + t2*t3;
-    const Scalar t16 = cos(q[4]);
-    const Scalar t17 = cos(t5);
-    const Scalar t18 = k[6]*t9 - t11*t8;
-    const Scalar t19 = k[5]*t17 + t18;
-    const Scalar t20 = k[4]*t16 + t19;
-    const Scalar t21 = k[8]*t1 + k[9]*t1;
-    const Scalar t22 = k[6]*t8 + t12;
-    const Scalar t23 = k[11]*t6 + t22;
-    const Scalar t24 = k[14]*t1;
-    const Scalar t25 = k[13] + t24;
-    const Scalar t26 = k[14]*t10;
-    const Scalar t27 = t26*t8;
-    const Scalar t28 = k[15]*t9 + k[25]*t8 + t27;
-    const Scalar t29 = k[21]*t6 + k[23]*t17 + t28;
-    const Scalar t30 = k[20]*t4 + k[24]*t16 + t29;
-    const Scalar t31 = t1*t9;
-    const Scalar t32 = k[25]*t9 + k[27]*t8 + t26*t9;
-    const Scalar t33 = k[23]*t6 + k[29]*t17 + t32;
-    const Scalar t34 = k[24]*t4 + k[28]*t16 + t33;
-    const Scalar t35 = k[26] + t34;
-    const Scalar t36 = t1*t8;
-    const Scalar t37 = (t16*t16);
-    const Scalar t38 = cos(q[8]);
-    const Scalar t39 = (t38*t38);
-    const Scalar t40 = k[31]*t39;
-    const Scalar t41 = t16*t4;
-    const Scalar t42 = (t17*t17);
-    const Scalar t43 = k[41]*t6;
-    const Scalar t44 = t17*t4;
-    const Scalar t45 = (t8*t8);
-    const Scalar t46 = k[39]*t8;
-    const Scalar t47 = k[48]*t9;
-    const Scalar t48 = t17*t6;
-    const Scalar t49 = k[40]*t8;
-    const Scalar t50 = k[49]*t9;
-    const Scalar t51 = t10*t9;
-    const Scalar t52 = k[42]*t51;
-    const Scalar t53 = t8*t9;
-    const Scalar t54 = (t10*t10);
-    const Scalar t55 = k[35]*t54;
-    const Scalar t56 = k[36]*t39;
-    const Scalar t57 = t45*t56;
-    const Scalar t58 = k[43]*t51;
-    const Scalar t59 = t10*t53;
-    const Scalar t60 = k[45]*t31;
-    const Scalar t61 = t45*t54;
-    const Scalar t62 = t31*t8;
-    const Scalar t63 = sin(q[8]);
-    const Scalar t64 = t38*t63;
-    const Scalar t65 = k[50]*t64;
-    const Scalar t66 = k[57]*t1;
-    const Scalar t67 = k[58]*t1;
-    const Scalar t68 = t10*t8;
-    const Scalar t69 = k[62]*t10;
-    const Scalar t70 = k[31]*t64;
-    const Scalar t71 = k[64]*t39;
-    const Scalar t72 = t10*t71;
-    const Scalar t73 = k[53]*t8 + k[54]*t9 + k[59]*t68 + k[60]*t31 + k[61]*t51 + t36*t69 + t36*t72 + t51*t70;
-    const Scalar t74 = k[52]*t6 + k[55]*t17 + t17*t67 + t73;
-    const Scalar t75 = k[56]*t16 + k[63]*t4 + t16*t66 + t74;
-    const Scalar t76 = k[67]*t4;
-    const Scalar t77 = k[68]*t6;
-    const Scalar t78 = k[69]*t1;
-    const Scalar t79 = k[64]*t64;
-    const Scalar t80 = t36*t79;
-    const Scalar t81 = k[60]*t68 + k[65]*t9 + k[66]*t36 + t10*t76 + t10*t77 + t71*t9 + t78*t9 + t80;
-    const Scalar t82 = q[5] + q[6];
-    const Scalar t83 = cos(t82);
-    const Scalar t84 = sin(t82);
-    const Scalar t85 = cos(q[6]);
-    const Scalar t86 = t83*t85;
-    const Scalar t87 = sin(q[6]);
-    const Scalar t88 = t84*t87;
-    const Scalar t89 = k[42]*t10;
-    const Scalar t90 = t83*t87;
-    const Scalar t91 = t84*t85;
-    const Scalar t92 = k[43]*t10;
-    const Scalar t93 = k[62]*t54;
-    const Scalar t94 = t54*t71;
-    const Scalar t95 = t93 + t94;
-    const Scalar t96 = k[49]*t85 + k[72]*t87 + t85*t92 + t95;
-    const Scalar t97 = k[57]*t83;
-    const Scalar t98 = k[75]*t84 + k[77]*t83 + t10*t97;
-    const Scalar t99 = k[76]*t86 + k[76]*t88 + k[78]*t90 + k[79]*t91 + k[80] + t96 + t98;
-    const Scalar t100 = k[58]*t85;
-    const Scalar t101 = k[81]*t87 + k[82]*t85 + k[83] + t10*t100 + t95;
-    const Scalar t102 = t101 + t98;
-    const Scalar t103 = k[67]*t84;
-    const Scalar t104 = k[68]*t87;
-    const Scalar t105 = k[66]*t10;
-    const Scalar t106 = k[84]*t1;
-    const Scalar t107 = t10*t79 + t105 + t106;
-    const Scalar t108 = t1*t104 + t107;
-    const Scalar t109 = t1*t103 + t108;
-    const Scalar t110 = k[174]*t1;
-    const Scalar t111 = mu[1]*mu[3];
-    const Scalar t112 = mu[3]*mu[7];
-    const Scalar t113 = k[114]*mu[7];
-    const Scalar t114 = t113*t36;
-    const Scalar t115 = (mu[7]*mu[7]);
-    const Scalar t116 = k[19]*t51;
-    const Scalar t117 = (mu[6]*mu[6]);
-    const Scalar t118 = k[15]*t8 + k[22]*t9 + t116;
-    const Scalar t119 = Scalar(2.0)*mu[4];
-    const Scalar t120 = mu[6]*t118;
-    const Scalar t121 = Scalar(2.0)*mu[5];
-    const Scalar t122 = (mu[5]*mu[5]);
-    const Scalar t123 = k[16]*t6 + k[21]*t17 + t118;
-    const Scalar t124 = mu[4]*mu[5];
-    const Scalar t125 = Scalar(2.0)*t124;
-    const Scalar t126 = (mu[4]*mu[4]);
-    const Scalar t127 = k[17]*t4 + k[20]*t16 + t123;
-    const Scalar t128 = (mu[3]*mu[3]);
-    const Scalar t129 = mu[0]*mu[3];
-    const Scalar t130 = mu[3]*mu[6];
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[6]);
+    const Scalar t3 = sin(q[7]);
+    const Scalar t4 = sin(q[8]);
+    const Scalar t5 = cos(q[3]);
+    const Scalar t6 = cos(q[4]);
+    const Scalar t7 = cos(q[6]);
+    const Scalar t8 = cos(q[7]);
+    const Scalar t9 = cos(q[8]);
+    const Scalar t10 = q[4] + q[5];
+    const Scalar t11 = sin(t10);
+    const Scalar t12 = q[5] + q[6];
+    const Scalar t13 = sin(t12);
+    const Scalar t14 = cos(t10);
+    const Scalar t15 = cos(t12);
+    const Scalar t16 = q[6] + t10;
+    const Scalar t17 = sin(t16);
+    const Scalar t18 = cos(t16);
+    const Scalar t19 = k[0] + k[1];
+    const Scalar t20 = k[2] + t19*t3;
+    const Scalar t21 = t19*t8;
+    const Scalar t22 = t17*t21;
+    const Scalar t23 = k[3]*t18 + k[4]*t1 + k[5]*t11 - t22;
+    const Scalar t24 = t0*t20 - t23*t5;
+    const Scalar t25 = t0*t23 + t20*t5;
+    const Scalar t26 = k[6]*t17 - t18*t21;
+    const Scalar t27 = k[5]*t14 + t26;
+    const Scalar t28 = k[4]*t6 + t27;
+    const Scalar t29 = t3*(k[8] + k[9]);
+    const Scalar t30 = t17*t29;
+    const Scalar t31 = k[6]*t18 + t22;
+    const Scalar t32 = k[11]*t11 + t31;
+    const Scalar t33 = k[14]*t3;
+    const Scalar t34 = k[13] + t33;
+    const Scalar t35 = k[14]*t8;
+    const Scalar t36 = t18*t35;
+    const Scalar t37 = k[15]*t17 + k[25]*t18 + t36;
+    const Scalar t38 = k[21]*t11 + k[23]*t14 + t37;
+    const Scalar t39 = k[20]*t1 + k[24]*t6 + t38;
+    const Scalar t40 = t17*t3;
+    const Scalar t41 = k[27]*t18 + t17*(k[25] + t35);
+    const Scalar t42 = k[23]*t11 + k[29]*t14 + t41;
+    const Scalar t43 = k[24]*t1 + k[28]*t6 + t42;
+    const Scalar t44 = k[26] + t43;
+    const Scalar t45 = t18*t3;
+    const Scalar t46 = t1*t11;
+    const Scalar t47 = t1*t14;
+    const Scalar t48 = t1*t17;
+    const Scalar t49 = t1*t18;
+    const Scalar t50 = t1*t6;
+    const Scalar t51 = t11*t14;
+    const Scalar t52 = t11*t17;
+    const Scalar t53 = t11*t18;
+    const Scalar t54 = t17*t18;
+    const Scalar t55 = (t14*t14);
+    const Scalar t56 = (t18*t18);
+    const Scalar t57 = (t6*t6);
+    const Scalar t58 = (t9*t9);
+    const Scalar t59 = k[31]*t58;
+    const Scalar t60 = k[42]*t8;
+    const Scalar t61 = k[43]*t8;
+    const Scalar t62 = k[45]*t40;
+    const Scalar t63 = t54*t8;
+    const Scalar t64 = t18*t40;
+    const Scalar t65 = t4*t9;
+    const Scalar t66 = k[50]*t65;
+    const Scalar t67 = (t8*t8);
+    const Scalar t68 = k[35]*t67;
+    const Scalar t69 = k[36]*t58;
+    const Scalar t70 = t56*t69;
+    const Scalar t71 = t56*t67;
+    const Scalar t72 = k[57]*t3;
+    const Scalar t73 = k[58]*t3;
+    const Scalar t74 = t17*t8;
+    const Scalar t75 = t18*t8;
+    const Scalar t76 = k[62]*t8;
+    const Scalar t77 = k[31]*t65;
+    const Scalar t78 = k[64]*t58;
+    const Scalar t79 = t78*t8;
+    const Scalar t80 = t76 + t79;
+    const Scalar t81 = k[61] + t77;
+    const Scalar t82 = k[53]*t18 + k[54]*t17 + k[59]*t75 + k[60]*t40 + t45*t80 + t74*t81;
+    const Scalar t83 = k[52]*t11 + t14*(k[55] + t73) + t82;
+    const Scalar t84 = k[63]*t1 + t6*(k[56] + t72) + t83;
+    const Scalar t85 = k[67]*t1;
+    const Scalar t86 = k[68]*t11;
+    const Scalar t87 = k[69]*t3;
+    const Scalar t88 = k[64]*t65;
+    const Scalar t89 = t45*t88;
+    const Scalar t90 = k[60]*t75 + k[66]*t45 + t17*(k[65] + t78 + t87) + t8*(t85 + t86) + t89;
+    const Scalar t91 = t13*t2;
+    const Scalar t92 = t13*t7;
+    const Scalar t93 = t15*t2;
+    const Scalar t94 = t15*t7;
+    const Scalar t95 = k[62]*t67;
+    const Scalar t96 = t67*t78;
+    const Scalar t97 = t95 + t96;
+    const Scalar t98 = t97;
+    const Scalar t99 = k[49] + t61;
+    const Scalar t100 = k[72]*t2 + t7*t99 + t98;
+    const Scalar t101 = k[57]*t15;
+    const Scalar t102 = k[75]*t13 + k[77]*t15 + t101*t8;
+    const Scalar t103 = t91 + t94;
+    const Scalar t104 = k[76]*t103 + k[78]*t93 + k[79]*t92 + k[80] + t100 + t102;
+    const Scalar t105 = k[58]*t7;
+    const Scalar t106 = k[81]*t2 + k[82]*t7 + k[83] + t105*t8 + t98;
+    const Scalar t107 = t102 + t106;
+    const Scalar t108 = k[67]*t13;
+    const Scalar t109 = k[68]*t2;
+    const Scalar t110 = k[84]*t3;
+    const Scalar t111 = k[66]*t8;
+    const Scalar t112 = t110 + t111;
+    const Scalar t113 = t112 + t8*t88;
+    const Scalar t114 = t109*t3 + t113;
+    const Scalar t115 = t108*t3 + t114;
+    const Scalar t116 = k[174]*t3;
+    const Scalar t117 = mu[1]*mu[3];
+    const Scalar t118 = mu[3]*mu[7];
+    const Scalar t119 = k[114]*mu[7];
+    const Scalar t120 = t119*t45;
+    const Scalar t121 = (mu[7]*mu[7]);
+    const Scalar t122 = k[19]*t74;
+    const Scalar t123 = (mu[6]*mu[6]);
+    const Scalar t124 = k[15]*t18 + k[22]*t17 + t122;
+    const Scalar t125 = Scalar(2.0)*mu[4];
+    const Scalar t126 = mu[6]*t124;
+    const Scalar t127 = Scalar(2.0)*mu[5];
+    const Scalar t128 = (mu[5]*mu[5]);
+    const Scalar t129 = k[16]*t11 + k[21]*t14 + t124;
+    const Scalar t130 = mu[4]*mu[5];
     const Scalar t131 = Scalar(2.0)*t130;
-    const Scalar t132 = mu[3]*mu[5];
-    const Scalar t133 = Scalar(2.0)*t132;
-    const Scalar t134 = mu[3]*mu[4];
-    const Scalar t135 = Scalar(2.0)*t134;
-    const Scalar t136 = t113*t31;
-    const Scalar t137 = k[113]*t68 + k[115]*t9 + k[118]*t8;
-    const Scalar t138 = mu[6]*t137;
-    const Scalar t139 = k[107]*t9;
-    const Scalar t140 = (t63*t63);
-    const Scalar t141 = k[103]*t140;
-    const Scalar t142 = k[105]*t39;
-    const Scalar t143 = t141*t9 + t142*t9 + t36*t70;
-    const Scalar t144 = mu[8]*t10;
-    const Scalar t145 = t144*(t139 + t143);
-    const Scalar t146 = Scalar(2.0)*mu[6];
-    const Scalar t147 = k[85]*t36;
-    const Scalar t148 = t140*t36;
-    const Scalar t149 = k[31]*t148 + t36*t71 + t65*t9;
-    const Scalar t150 = mu[7]*mu[8];
-    const Scalar t151 = mu[7]*t119;
-    const Scalar t152 = k[103]*t39;
-    const Scalar t153 = (t1*t1);
-    const Scalar t154 = t8*(k[102]*t54 + k[104]*t153 + k[106] + t142*t153 + t152*t54 + t152 + t78);
-    const Scalar t155 = mu[7]*t154;
-    const Scalar t156 = k[69]*t10;
-    const Scalar t157 = t156*t9;
-    const Scalar t158 = k[36]*t64;
-    const Scalar t159 = t140*t62;
-    const Scalar t160 = k[50]*t39;
-    const Scalar t161 = mu[3]*mu[8];
-    const Scalar t162 = t10*t31;
-    const Scalar t163 = k[122]*t36 + k[131]*t9 + k[134]*t8 + k[135]*t51 + k[136]*t162 + k[45]*t68 + t160*t162
-        + t65*t68;
-    const Scalar t164 = mu[6]*t163;
-    const Scalar t165 = k[35]*t10;
-    const Scalar t166 = t10*t40;
-    const Scalar t167 = k[54]*t8 + k[60]*t36 + k[61]*t68 + k[99]*t9 + t157 + t165*t31 + t166*t31 + t68*t70;
-    const Scalar t168 = k[130]*t6;
-    const Scalar t169 = k[100]*t6 + k[52]*t17 + t1*t77 + t167;
-    const Scalar t170 = t31*t4;
-    const Scalar t171 = t10*t45;
-    const Scalar t172 = t1*t171;
-    const Scalar t173 = t1*t10;
-    const Scalar t174 = (t9*t9);
-    const Scalar t175 = t4*t8;
-    const Scalar t176 = t4*t9;
-    const Scalar t177 = t1*t174;
-    const Scalar t178 = t1*t45;
-    const Scalar t179 = t6*t8;
-    const Scalar t180 = t6*t9;
-    const Scalar t181 = t53*t54;
-    const Scalar t182 = k[120]*t174 + k[121]*t177 + k[122]*t10*t174 + k[125]*t53 + k[127]*t181 + k[128]*t39*t53
-        + k[38]*t45 + k[42]*t4*t68 + k[43]*t6*t68 + k[44]*t171 + k[45]*t178 + k[48]*t175
-        + k[49]*t179 + k[71]*t176 + k[72]*t180 + t158*t177 + t178*t65 + t181*t56;
-    const Scalar t183 = (t6*t6);
-    const Scalar t184 = t4*t6;
-    const Scalar t185 = k[119]*t183 + k[123]*t48 + k[37]*t42 + k[41]*t44 + k[73]*t184 + t17*t49 + t17*t50 + t17*t58
-        + t182;
-    const Scalar t186 = (t4*t4);
-    const Scalar t187 = t16*t17;
-    const Scalar t188 = k[61]*t1;
-    const Scalar t189 = k[84]*t10;
-    const Scalar t190 = k[109]*t175 + k[110]*t179 + k[33]*t53 + k[60]*t171 + k[66]*t178 + k[89]*t174 + k[91]*t45
-        + k[92]*t176 + k[93]*t180 + t174*t188 + t174*t189 + t177*t70 + t178*t79 + t181*t40 + t53*t55
-        + t53*t56 + t68*t76 + t68*t77;
-    const Scalar t191 = k[108]*t44 + k[110]*t17*t9 + k[32]*t48 + k[68]*t17*t51 + k[78]*t184 + k[81]*t17*t8
-        + k[88]*t183 + k[90]*t42 + t190;
-    const Scalar t192 = t10*t103;
-    const Scalar t193 = k[109]*t84 + k[75]*t83 + t192;
-    const Scalar t194 = t10*t104;
-    const Scalar t195 = k[110]*t87 + k[81]*t85 + t194;
-    const Scalar t196 = t1*t70 + t188 + t189;
-    const Scalar t197 = t194 + t196;
-    const Scalar t198 = t40*t8;
-    const Scalar t199 = t153*t8;
-    const Scalar t200 = k[121]*t31 + k[122]*t51 + k[35]*t199 + k[86]*t8 + t153*t198 + t158*t31 + t198 + t8*t93
-        + t8*t94;
-    const Scalar t201 = t17*t92 + t200;
-    const Scalar t202 = t10*t84;
-    const Scalar t203 = k[129]*t202 + k[138]*t84 + k[71]*t83;
-    const Scalar t204 = t10*t87;
-    const Scalar t205 = k[130]*t204 + k[139]*t87 + k[72]*t85;
-    const Scalar t206 = mu[6]*(t203 + t205);
-    const Scalar t207 = k[68]*t85 + t165 + t166;
-    const Scalar t208 = t1*(k[67]*t83 + t207);
-    const Scalar t209 = mu[7]*t208;
-    const Scalar t210 = Scalar(2.0)*t10;
-    const Scalar t211 = k[105]*t140;
-    const Scalar t212 = t152 + t211;
-    const Scalar t213 = mu[4]*t54;
-    const Scalar t214 = mu[8]*t65;
-    const Scalar t215 = t214*t54;
-    const Scalar t216 = mu[5]*t215 + mu[6]*t215 + t150*t210*(k[107] + t212) + t161*t210*(k[112]*t9 + t143)
-        + t213*t214;
-    const Scalar t217 = k[57]*t202 + k[77]*t84 + k[92]*t83;
-    const Scalar t218 = mu[6]*t205;
-    const Scalar t219 = t1*t207;
-    const Scalar t220 = mu[7]*t219;
-    const Scalar t221 = k[58]*t204 + k[82]*t87 + k[93]*t85;
-    const Scalar t222 = t173*(k[35] + t40);
+    const Scalar t132 = (mu[4]*mu[4]);
+    const Scalar t133 = k[17]*t1 + k[20]*t6 + t129;
+    const Scalar t134 = (mu[3]*mu[3]);
+    const Scalar t135 = mu[0]*mu[3];
+    const Scalar t136 = mu[3]*mu[6];
+    const Scalar t137 = Scalar(2.0)*t136;
+    const Scalar t138 = mu[3]*mu[5];
+    const Scalar t139 = Scalar(2.0)*t138;
+    const Scalar t140 = mu[3]*mu[4];
+    const Scalar t141 = Scalar(2.0)*t140;
+    const Scalar t142 = t119*t40;
+    const Scalar t143 = k[113]*t75 + k[115]*t17 + k[118]*t18;
+    const Scalar t144 = mu[6]*t143;
+    const Scalar t145 = k[85]*t45;
+    const Scalar t146 = (t4*t4);
+    const Scalar t147 = t146*t45;
+    const Scalar t148 = k[31]*t147 + t17*t66 + t45*t78;
+    const Scalar t149 = mu[7]*mu[8];
+    const Scalar t150 = k[107]*t17;
+    const Scalar t151 = k[103]*t146;
+    const Scalar t152 = k[105]*t58;
+    const Scalar t153 = t151 + t152;
+    const Scalar t154 = t153*t17 + t45*t77;
+    const Scalar t155 = mu[8]*t8;
+    const Scalar t156 = t155*(t150 + t154);
+    const Scalar t157 = Scalar(2.0)*mu[6];
+    const Scalar t158 = k[69]*t8;
+    const Scalar t159 = t158*t17;
+    const Scalar t160 = k[36]*t65;
+    const Scalar t161 = t146*t64;
+    const Scalar t162 = k[50]*t58;
+    const Scalar t163 = mu[3]*mu[8];
+    const Scalar t164 = t40*t8;
+    const Scalar t165 = k[45] + t66;
+    const Scalar t166 = k[122]*t45 + k[131]*t17 + k[134]*t18 + k[135]*t74 + t164*(k[136] + t162) + t165*t75;
+    const Scalar t167 = mu[6]*t166;
+    const Scalar t168 = mu[7]*t125;
+    const Scalar t169 = (t3*t3);
+    const Scalar t170 = k[103]*t58;
+    const Scalar t171 = t18*(k[106] + t169*(k[104] + t152) + t170 + t67*(k[102] + t170) + t87);
+    const Scalar t172 = mu[7]*t171;
+    const Scalar t173 = k[35]*t8;
+    const Scalar t174 = t59*t8;
+    const Scalar t175 = t173 + t174;
+    const Scalar t176 = k[54]*t18 + k[60]*t45 + k[99]*t17 + t159 + t175*t40 + t75*t81;
+    const Scalar t177 = t1*t40;
+    const Scalar t178 = k[130]*t11;
+    const Scalar t179 = t3*t56;
+    const Scalar t180 = t3*t8;
+    const Scalar t181 = k[100]*t11 + k[52]*t14 + t176 + t3*t86;
+    const Scalar t182 = (t17*t17);
+    const Scalar t183 = t182*t3;
+    const Scalar t184 = t56*t8;
+    const Scalar t185 = t54*t67;
+    const Scalar t186 = k[121] + t160;
+    const Scalar t187 = k[48] + t60;
+    const Scalar t188 = k[38]*t56 + k[44]*t184 + k[71]*t48 + k[72]*t52 + t165*t179 + t182*(k[120] + k[122]*t8)
+        + t183*t186 + t185*(k[127] + t69) + t187*t49 + t53*t99 + t54*(k[125] + k[128]*t58);
+    const Scalar t189 = (t11*t11);
+    const Scalar t190 = t14*t17;
+    const Scalar t191 = t14*t18;
+    const Scalar t192 = t14*t74;
+    const Scalar t193 = k[119]*t189 + k[123]*t51 + k[37]*t55 + k[40]*t191 + k[41]*t47 + k[43]*t192 + k[49]*t190
+        + k[73]*t46 + t188;
+    const Scalar t194 = (t1*t1);
+    const Scalar t195 = t11*t6;
+    const Scalar t196 = t14*t6;
+    const Scalar t197 = t17*t6;
+    const Scalar t198 = t18*t6;
+    const Scalar t199 = t6*t74;
+    const Scalar t200 = k[61]*t3;
+    const Scalar t201 = k[84]*t8;
+    const Scalar t202 = t200 + t201;
+    const Scalar t203 = k[33] + t68;
+    const Scalar t204 = k[60]*t184 + k[91]*t56 + k[92]*t48 + k[93]*t52 + t179*(k[66] + t88) + t182*(k[89] + t202)
+        + t183*t77 + t185*t59 + t49*(k[109] + k[67]*t8) + t53*(k[110] + k[68]*t8) + t54*(t203 + t69);
+    const Scalar t205 = k[108]*t47 + k[110]*t190 + k[32]*t51 + k[68]*t192 + k[78]*t46 + k[81]*t191 + k[88]*t189
+        + k[90]*t55 + t204;
+    const Scalar t206 = t108*t8;
+    const Scalar t207 = k[109]*t13 + k[75]*t15 + t206;
+    const Scalar t208 = t109*t8;
+    const Scalar t209 = k[110]*t2 + k[81]*t7 + t208;
+    const Scalar t210 = t202 + t3*t77;
+    const Scalar t211 = t208 + t210;
+    const Scalar t212 = t169*t18;
+    const Scalar t213 = t18*t59;
+    const Scalar t214 = k[122]*t74 + k[35]*t212 + t169*t213 + t18*(k[86] + t97) + t186*t40 + t213;
+    const Scalar t215 = t14*t61 + t214;
+    const Scalar t216 = t13*t8;
+    const Scalar t217 = k[129]*t216 + k[138]*t13 + k[71]*t15;
+    const Scalar t218 = t2*t8;
+    const Scalar t219 = k[130]*t218 + k[139]*t2 + k[72]*t7;
+    const Scalar t220 = mu[6]*(t217 + t219);
+    const Scalar t221 = k[68]*t7 + t175;
+    const Scalar t222 = t3*(k[67]*t15 + t221);
     const Scalar t223 = mu[7]*t222;
-    const Scalar t224 = t173*(k[62] + t71);
-    const Scalar t225 = mu[6]*t224;
-    const Scalar t226 = t144*(k[112] + t212);
-    const Scalar t227 = t100 + t69 + t72;
-    const Scalar t228 = t1*t227;
-    const Scalar t229 = t71*t8;
-    const Scalar t230 = k[44]*t51 + k[62]*t199 + k[65]*t8 + t198*t54 + t199*t71 + t229 + t31*t65 + t55*t8 + t60;
-    const Scalar t231 = k[130]*t10*t17 + t230;
-    const Scalar t232 = t158*t54;
-    const Scalar t233 = t54*t79;
-    const Scalar t234 = t10*(k[107] + t141 + t142);
-    const Scalar t235 = mu[7]*t234;
-    const Scalar t236 = t10*(t139 + t152*t9 + t211*t9 + t80);
-    const Scalar t237 = k[141]*t8 + k[144]*t51 + k[147]*t9;
-    const Scalar t238 = k[142]*t6 + k[146]*t17 + t237;
-    xi(0, 0) = q[0] + t14;
-    xi(1, 0) = q[1] - t15;
-    xi(2, 0) = k[7] + q[2] + t20;
+    const Scalar t224 = Scalar(2.0)*t8;
+    const Scalar t225 = k[105]*t146;
+    const Scalar t226 = t170 + t225;
+    const Scalar t227 = t226;
+    const Scalar t228 = mu[4]*t67;
+    const Scalar t229 = mu[8]*t66;
+    const Scalar t230 = t229*t67;
+    const Scalar t231 = mu[5] + mu[6];
+    const Scalar t232 = t224*(t149*(k[107] + t227) + t163*(k[112]*t17 + t154)) + t228*t229 + t230*t231;
+    const Scalar t233 = k[57]*t216 + k[77]*t13 + k[92]*t15;
+    const Scalar t234 = mu[6]*t219;
+    const Scalar t235 = t221*t3;
+    const Scalar t236 = mu[7]*t235;
+    const Scalar t237 = k[58]*t218 + k[82]*t2 + k[93]*t7;
+    const Scalar t238 = t180*(k[35] + t59);
+    const Scalar t239 = mu[7]*t238;
+    const Scalar t240 = k[62] + t78;
+    const Scalar t241 = t180*t240;
+    const Scalar t242 = mu[6]*t241;
+    const Scalar t243 = t155*(k[112] + t227);
+    const Scalar t244 = t105 + t80;
+    const Scalar t245 = t244*t3;
+    const Scalar t246 = t18*t78;
+    const Scalar t247 = k[44]*t74 + t18*(k[65] + t68) + t212*t240 + t213*t67 + t246 + t40*t66 + t62;
+    const Scalar t248 = k[130]*t14*t8 + t247;
+    const Scalar t249 = t160*t67;
+    const Scalar t250 = t67*t88;
+    const Scalar t251 = t8*(k[107] + t153);
+    const Scalar t252 = mu[7]*t251;
+    const Scalar t253 = t8*(t150 + t17*t226 + t89);
+    const Scalar t254 = k[141]*t18 + k[144]*t74 + k[147]*t17;
+    const Scalar t255 = k[142]*t11 + k[146]*t14 + t254;
+    const Scalar t256 = t125 + t127;
+    const Scalar t257 = t128 + t131;
+    const Scalar t258 = mu[4] + t231;
+    const Scalar t259 = mu[4] + mu[5];
+    const Scalar t260 = t127 + t157;
+    const Scalar t261 = t157 + t256;
+    xi(0, 0) = q[0] + t24;
+    xi(1, 0) = q[1] - t25;
+    xi(2, 0) = k[7] + q[2] + t28;
     xi(3, 0) = q[3];
-    J(0, 0) = t3;
+    J(0, 0) = t5;
     J(0, 1) = -t0;
     J(0, 2) = Scalar(0.0);
-    J(0, 3) = t15;
-    J(0, 4) = -t20*t3;
-    J(0, 5) = -t19*t3;
-    J(0, 6) = -t18*t3;
-    J(0, 7) = t0*t11 + t21*t3*t9;
+    J(0, 3) = t25;
+    J(0, 4) = -t28*t5;
+    J(0, 5) = -t27*t5;
+    J(0, 6) = -t26*t5;
+    J(0, 7) = t0*t21 + t30*t5;
     J(0, 8) = Scalar(0.0);
     J(1, 0) = t0;
-    J(1, 1) = t3;
+    J(1, 1) = t5;
     J(1, 2) = Scalar(0.0);
-    J(1, 3) = t14;
-    J(1, 4) = -t0*t20;
-    J(1, 5) = -t0*t19;
-    J(1, 6) = -t0*t18;
-    J(1, 7) = t0*t21*t9 - t11*t3;
+    J(1, 3) = t24;
+    J(1, 4) = -t0*t28;
+    J(1, 5) = -t0*t27;
+    J(1, 6) = -t0*t26;
+    J(1, 7) = t0*t30 - t21*t5;
     J(1, 8) = Scalar(0.0);
     J(2, 0) = Scalar(0.0);
     J(2, 1) = Scalar(0.0);
     J(2, 2) = Scalar(1.0);
     J(2, 3) = Scalar(0.0);
-    J(2, 4) = k[10]*t4 + t23;
-    J(2, 5) = t23;
-    J(2, 6) = t22;
-    J(2, 7) = -t21*t8;
+    J(2, 4) = k[10]*t1 + t32;
+    J(2, 5) = t32;
+    J(2, 6) = t31;
+    J(2, 7) = -t18*t29;
     J(2, 8) = Scalar(0.0);
     J(3, 0) = Scalar(0.0);
     J(3, 1) = Scalar(0.0);
@@ -4565,135 +4629,130 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     M(0, 0) = k[148];
     M(0, 1) = Scalar(0.0);
     M(0, 2) = Scalar(0.0);
-    M(0, 3) = k[149]*t25;
-    M(0, 4) = k[149]*t30;
-    M(0, 5) = k[149]*t29;
-    M(0, 6) = k[149]*t28;
-    M(0, 7) = k[150]*t31;
+    M(0, 3) = k[149]*t34;
+    M(0, 4) = k[149]*t39;
+    M(0, 5) = k[149]*t38;
+    M(0, 6) = k[149]*t37;
+    M(0, 7) = k[150]*t40;
     M(0, 8) = Scalar(0.0);
     M(1, 0) = Scalar(0.0);
     M(1, 1) = k[151];
     M(1, 2) = Scalar(0.0);
-    M(1, 3) = k[152]*t35;
+    M(1, 3) = k[152]*t44;
     M(1, 4) = Scalar(0.0);
     M(1, 5) = Scalar(0.0);
     M(1, 6) = Scalar(0.0);
-    M(1, 7) = k[153]*t10;
+    M(1, 7) = k[153]*t8;
     M(1, 8) = Scalar(0.0);
     M(2, 0) = Scalar(0.0);
     M(2, 1) = Scalar(0.0);
     M(2, 2) = k[154];
     M(2, 3) = Scalar(0.0);
-    M(2, 4) = k[155]*t34;
-    M(2, 5) = k[155]*t33;
-    M(2, 6) = k[155]*t32;
-    M(2, 7) = k[156]*t36;
+    M(2, 4) = k[155]*t43;
+    M(2, 5) = k[155]*t42;
+    M(2, 6) = k[155]*t41;
+    M(2, 7) = k[156]*t45;
     M(2, 8) = Scalar(0.0);
-    M(3, 0) = k[157]*t25;
-    M(3, 1) = k[157]*t35;
+    M(3, 0) = k[157]*t34;
+    M(3, 1) = k[157]*t44;
     M(3, 2) = Scalar(0.0);
-    M(3, 3) = k[157]*(k[158] + k[30]*t37 + k[32]*t42 + k[33]*t45 + k[34]*t1 + k[37]*t48 + k[38]*t53
-        + k[44]*t59 + k[46]*t41 + k[47]*t44 + t4*t43 + t4*t46 + t4*t47 + t4*t52 + t40*t61 + t40
-        + t45*t55 + t49*t6 + t50*t6 + t57 + t58*t6 + t60*t8 + t62*t65);
-    M(3, 4) = k[157]*t75;
-    M(3, 5) = k[157]*t74;
-    M(3, 6) = k[157]*t73;
-    M(3, 7) = k[157]*t81;
-    M(3, 8) = k[159]*t68;
-    M(4, 0) = k[160]*t30;
+    M(3, 3) = k[157]*(k[158] + k[30]*t57 + k[32]*t55 + k[34]*t3 + k[37]*t51 + k[38]*t54 + k[39]*t49
+        + k[40]*t53 + k[41]*t46 + k[44]*t63 + k[46]*t50 + k[47]*t47 + t18*t62 + t187*t48 + t203*t56
+        + t52*t99 + t59*t71 + t59 + t64*t66 + t70);
+    M(3, 4) = k[157]*t84;
+    M(3, 5) = k[157]*t83;
+    M(3, 6) = k[157]*t82;
+    M(3, 7) = k[157]*t90;
+    M(3, 8) = k[159]*t75;
+    M(4, 0) = k[160]*t39;
     M(4, 1) = Scalar(0.0);
-    M(4, 2) = k[160]*t34;
-    M(4, 3) = k[160]*t75;
-    M(4, 4) = k[160]*(k[161] + k[41]*t86 + k[41]*t88 + k[47]*t90 + k[48]*t83 + k[71]*t84 + k[73]*t91
-        + t83*t89 + t96);
-    M(4, 5) = k[160]*t99;
-    M(4, 6) = k[160]*t102;
-    M(4, 7) = k[160]*t109;
-    M(4, 8) = k[162]*t1;
-    M(5, 0) = k[163]*t29;
+    M(4, 2) = k[160]*t43;
+    M(4, 3) = k[160]*t84;
+    M(4, 4) = k[160]*(k[161] + k[41]*t103 + k[47]*t93 + k[71]*t13 + k[73]*t92 + t100 + t15*t187);
+    M(4, 5) = k[160]*t104;
+    M(4, 6) = k[160]*t107;
+    M(4, 7) = k[160]*t115;
+    M(4, 8) = k[162]*t3;
+    M(5, 0) = k[163]*t38;
     M(5, 1) = Scalar(0.0);
-    M(5, 2) = k[163]*t33;
-    M(5, 3) = k[163]*t74;
-    M(5, 4) = k[163]*t99;
-    M(5, 5) = k[163]*(k[164] + t96);
-    M(5, 6) = k[163]*t101;
-    M(5, 7) = k[163]*t108;
-    M(5, 8) = k[165]*t1;
-    M(6, 0) = k[166]*t28;
+    M(5, 2) = k[163]*t42;
+    M(5, 3) = k[163]*t83;
+    M(5, 4) = k[163]*t104;
+    M(5, 5) = k[163]*(k[164] + t100);
+    M(5, 6) = k[163]*t106;
+    M(5, 7) = k[163]*t114;
+    M(5, 8) = k[165]*t3;
+    M(6, 0) = k[166]*t37;
     M(6, 1) = Scalar(0.0);
-    M(6, 2) = k[166]*t32;
-    M(6, 3) = k[166]*t73;
-    M(6, 4) = k[166]*t102;
-    M(6, 5) = k[166]*t101;
-    M(6, 6) = k[166]*(k[167] + t95);
-    M(6, 7) = k[166]*t107;
-    M(6, 8) = k[168]*t1;
-    M(7, 0) = k[169]*t31;
-    M(7, 1) = k[169]*t10;
-    M(7, 2) = k[170]*t36;
-    M(7, 3) = k[171]*t81;
-    M(7, 4) = k[171]*t109;
-    M(7, 5) = k[171]*t108;
-    M(7, 6) = k[171]*t107;
-    M(7, 7) = k[171]*(k[172] + t40);
+    M(6, 2) = k[166]*t41;
+    M(6, 3) = k[166]*t82;
+    M(6, 4) = k[166]*t107;
+    M(6, 5) = k[166]*t106;
+    M(6, 6) = k[166]*(k[167] + t98);
+    M(6, 7) = k[166]*t113;
+    M(6, 8) = k[168]*t3;
+    M(7, 0) = k[169]*t40;
+    M(7, 1) = k[169]*t8;
+    M(7, 2) = k[170]*t45;
+    M(7, 3) = k[171]*t90;
+    M(7, 4) = k[171]*t115;
+    M(7, 5) = k[171]*t114;
+    M(7, 6) = k[171]*t113;
+    M(7, 7) = k[171]*(k[172] + t59);
     M(7, 8) = Scalar(0.0);
     M(8, 0) = Scalar(0.0);
     M(8, 1) = Scalar(0.0);
     M(8, 2) = Scalar(0.0);
-    M(8, 3) = k[173]*t68;
-    M(8, 4) = t110;
-    M(8, 5) = t110;
-    M(8, 6) = t110;
+    M(8, 3) = k[173]*t75;
+    M(8, 4) = t116;
+    M(8, 5) = t116;
+    M(8, 6) = t116;
     M(8, 7) = Scalar(0.0);
     M(8, 8) = k[175];
-    C_mu(0, 0) = k[149]*(k[113]*t10*t112 + k[193]*mu[0] + k[194]*t111 + mu[4]*t114 + mu[5]*t114 + mu[6]*t114
-        + t115*t116 + t117*t118 + t119*t120 + t120*t121 + t122*t123 + t123*t125 + t126*t127
-        + t128*(k[18] + t127));
-    C_mu(1, 0) = k[152]*(k[114]*t112*t31 + k[12]*t129 + k[195]*mu[1] + t115*t24 + t128*t25 + t131*t28
-        + t133*t29 + t135*t30);
-    C_mu(2, 0) = k[155]*(k[196]*mu[2] + mu[4]*t136 + mu[4]*t138 + mu[5]*t136 + mu[5]*t138 + mu[6]*t136
-        + t115*t27 + t117*t28 + t122*t29 + t124*(k[116]*t17 + k[117]*t6 + t137) + t126*t30);
-    C_mu(3, 0) = k[157]*(k[182]*mu[3] + mu[4]*t164 + mu[5]*t164 - t111*t25
-        + t112*(k[122]*t62 + k[127]*t172 + k[129]*t170 + k[34]*t10 + k[45]*t59 + t168*t31 + t173*t57 + t59*t65)
-        + t115*(t105*t8 + t106*t8 + t157 + t4*t66 + t6*t67 + t68*t79) + t117*t167 + t119*t145
-        + t121*t145 + t121*t155 + t122*t169 + t124*(k[132]*t6 + k[133]*t17 + t1*t168 + t163)
-        + t126*(k[101]*t4 + k[63]*t16 + t1*t76 + t169) + t129*t35 + t130*t182 + t132*t185
-        + t134*(k[124]*t41 + k[126]*t186 + k[46]*t37 + k[47]*t187 + t16*t43 + t16*t46 + t16*t47 + t16*t52 + t185)
-        + t145*t146 + t146*t155 + t150*(t147 + t149) + t151*t154
-        + t161*(k[128]*t45*t64 + k[36]*t159 + t158*t61 + t158 + t160*t62));
-    C_mu(4, 0) = k[160]*(k[184]*mu[4] + mu[4]*t206 + mu[5]*t206 - t111*t30 + t112*(t16*t89 + t201)
-        + t115*(t192 + t197) + t117*(t193 + t195) + t121*t209
-        + t122*(k[108]*t91 + k[76]*t90 + k[79]*t86 + k[79]*t88 + t193)
-        + t124*(k[137]*t91 + k[41]*t90 + k[73]*t86 + k[73]*t88 + t203)
-        + t128*(k[108]*t16*t6 + k[109]*t16*t9 + k[30]*t41 + k[67]*t16*t51 + k[75]*t16*t8 + k[79]*t187 + k[97]*t186 + k[98]*t37 + t191)
-        + t146*t209 + t151*t208 + t216);
-    C_mu(5, 0) = k[163]*(k[186]*mu[5] + mu[4]*t218 + mu[5]*t218 - t111*t29 + t112*t201 + t115*t197
-        + t117*t195 + t121*t220 + t126*(k[108]*t90 + k[76]*t91 + k[78]*t86 + k[78]*t88 + t217)
-        + t128*t191 + t146*t220 + t151*t219 + t216);
-    C_mu(6, 0) = k[166]*(k[188]*mu[6] - t111*t28 + t112*t200 + t115*t196 + t121*t223 + t122*t221
-        + t124*(k[40]*t85 + k[49]*t87 + t87*t92) + t126*(t217 + t221) + t128*t190 + t146*t223
-        + t151*t222 + t216);
-    C_mu(7, 0) = k[171]*(k[190]*mu[7] + k[19]*t10*t129 + t1*t126*(t227 + t97) + t111*t24*t9 + t117*t224
-        + t119*t225 + t119*t226 + t121*t225 + t121*t226 + t122*t228 + t125*t228
-        + t128*(k[57]*t170 + k[58]*t31*t6 + t105*t53 + t106*t53 + t156 + t165*t178 + t172*t40 + t59*t79)
-        + t130*t230 + t132*t231 + t134*(k[129]*t10*t16 + t231) + t146*t226 + t150*t158
-        + t161*(k[70]*t36 + t149));
-    C_mu(8, 0) = k[191]*(k[197]*mu[8] + mu[5]*mu[6]*t232 + mu[6]*t158*t213
-        + t112*(k[64]*t148 + t147 + t158*t9 + t36*t40) + t115*t70 + t117*t233 + t121*t235
-        + t122*t233 + t124*t232 + t126*t233
-        + t128*(k[31]*t159 + t158*t45 + t229*t31 + t61*t70 + t70) + t131*t236 + t133*t236
-        + t135*t236 + t146*t235 + t151*t234);
+    C_mu(0, 0) = k[149]*(k[113]*t118*t8 + k[193]*mu[0] + k[194]*t117 + t120*t258 + t121*t122 + t123*t124
+        + t126*t256 + t129*t257 + t132*t133 + t134*(k[18] + t133));
+    C_mu(1, 0) = k[152]*(k[114]*t118*t40 + k[12]*t135 + k[195]*mu[1] + t121*t33 + t134*t34 + t137*t37
+        + t139*t38 + t141*t39);
+    C_mu(2, 0) = k[155]*(k[196]*mu[2] + t121*t36 + t123*t37 + t128*t38
+        + t130*(k[116]*t14 + k[117]*t11 + t143) + t132*t39 + t142*t258 + t144*t259);
+    C_mu(3, 0) = k[157]*(k[182]*mu[3] - t117*t34
+        + t118*(k[122]*t64 + k[129]*t177 + t165*t63 + t178*t40 + t180*t70 + t8*(k[127]*t179 + k[34]))
+        + t121*(t1*t72 + t11*t73 + t112*t18 + t159 + t75*t88) + t123*t176 + t128*t181
+        + t130*(k[132]*t11 + k[133]*t14 + t166 + t178*t3)
+        + t132*(k[101]*t1 + k[63]*t6 + t181 + t3*t85) + t135*t44 + t136*t188 + t138*t193
+        + t140*(k[124]*t50 + k[126]*t194 + k[39]*t198 + k[41]*t195 + k[42]*t199 + k[46]*t57 + k[47]*t196 + k[48]*t197 + t193)
+        + t149*(t145 + t148) + t156*t261
+        + t163*(k[128]*t56*t65 + k[36]*t161 + t160*t71 + t160 + t162*t64) + t167*t259 + t168*t171
+        + t172*t260);
+    C_mu(4, 0) = k[160]*(k[184]*mu[4] - t117*t39 + t118*(t215 + t6*t60) + t121*(t206 + t211)
+        + t123*(t207 + t209) + t128*(k[108]*t92 + k[76]*t93 + k[79]*t103 + t207)
+        + t130*(k[137]*t92 + k[41]*t93 + k[73]*t103 + t217)
+        + t134*(k[108]*t195 + k[109]*t197 + k[30]*t50 + k[67]*t199 + k[75]*t198 + k[79]*t196 + k[97]*t194 + k[98]*t57 + t205)
+        + t168*t222 + t220*t259 + t223*t260 + t232);
+    C_mu(5, 0) = k[163]*(k[186]*mu[5] - t117*t38 + t118*t215 + t121*t211 + t123*t209
+        + t132*(k[108]*t93 + k[76]*t92 + k[78]*t103 + t233) + t134*t205 + t168*t235 + t232
+        + t234*t259 + t236*t260);
+    C_mu(6, 0) = k[166]*(k[188]*mu[6] - t117*t37 + t118*t214 + t121*t210 + t128*t237
+        + t130*(k[40]*t7 + t2*t99) + t132*(t233 + t237) + t134*t204 + t168*t238 + t232 + t239*t260);
+    C_mu(7, 0) = k[171]*(k[190]*mu[7] + k[19]*t135*t8 + t117*t17*t33 + t123*t241 + t132*t3*(t101 + t244)
+        + t134*(k[57]*t177 + k[58]*t11*t40 + t112*t54 + t158 + t175*t179 + t63*t88) + t136*t247
+        + t138*t248 + t140*(k[129]*t6*t8 + t248) + t149*t160 + t163*(k[70]*t45 + t148) + t242*t256
+        + t243*t261 + t245*t257);
+    C_mu(8, 0) = k[191]*(k[197]*mu[8] + mu[6]*t160*t228 + t118*(k[64]*t147 + t145 + t160*t17 + t45*t59)
+        + t121*t77 + t134*(k[31]*t161 + t160*t56 + t246*t40 + t71*t77 + t77) + t168*t251
+        + t249*(mu[5]*mu[6] + t130) + t250*(t123 + t128 + t132) + t252*t260
+        + t253*(t137 + t139 + t141));
     g(0, 0) = Scalar(0.0);
     g(1, 0) = Scalar(0.0);
     g(2, 0) = k[198];
     g(3, 0) = Scalar(0.0);
-    g(4, 0) = k[160]*(k[143]*t4 + k[145]*t16 + t238);
-    g(5, 0) = k[163]*t238;
-    g(6, 0) = k[166]*t237;
-    g(7, 0) = k[199]*t36;
+    g(4, 0) = k[160]*(k[143]*t1 + k[145]*t6 + t255);
+    g(5, 0) = k[163]*t255;
+    g(6, 0) = k[166]*t254;
+    g(7, 0) = k[199]*t45;
     g(8, 0) = Scalar(0.0);
-    q_dot(0, 0) = mu[0]*t3 - mu[1]*t0;
-    q_dot(1, 0) = mu[0]*t0 + mu[1]*t3;
+    q_dot(0, 0) = mu[0]*t5 - mu[1]*t0;
+    q_dot(1, 0) = mu[0]*t0 + mu[1]*t5;
     q_dot(2, 0) = mu[2];
     q_dot(3, 0) = mu[3];
     q_dot(4, 0) = mu[4];
@@ -4701,6 +4760,490 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     q_dot(6, 0) = mu[6];
     q_dot(7, 0) = mu[7];
     q_dot(8, 0) = mu[8];
+}
+
+// the joint-space model and J at one state, sharing all subexpressions (paper eq. 3-5, 24-33); 1009 operations (419 add, 574 mul, 8 sin, 8 cos).
+template <typename Scalar>
+void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, const Prepared<Scalar>& pp,
+    Matrix<Scalar>& Mbar, Vector<Scalar>& Cbar_qdot, Vector<Scalar>& gbar, TaskJacobian<Scalar>& J) {
+    using std::cos;
+    using std::sin;
+    using std::sqrt;
+    const auto& k = pp.k;
+    const Scalar t0 = sin(q[3]);
+    const Scalar t1 = sin(q[4]);
+    const Scalar t2 = sin(q[6]);
+    const Scalar t3 = sin(q[7]);
+    const Scalar t4 = sin(q[8]);
+    const Scalar t5 = cos(q[3]);
+    const Scalar t6 = cos(q[4]);
+    const Scalar t7 = cos(q[6]);
+    const Scalar t8 = cos(q[7]);
+    const Scalar t9 = cos(q[8]);
+    const Scalar t10 = q[4] + q[5];
+    const Scalar t11 = sin(t10);
+    const Scalar t12 = q[5] + q[6];
+    const Scalar t13 = sin(t12);
+    const Scalar t14 = cos(t10);
+    const Scalar t15 = cos(t12);
+    const Scalar t16 = q[6] + t10;
+    const Scalar t17 = sin(t16);
+    const Scalar t18 = cos(t16);
+    const Scalar t19 = k[17]*t1;
+    const Scalar t20 = k[16]*t11;
+    const Scalar t21 = k[21]*t14;
+    const Scalar t22 = k[22]*t17;
+    const Scalar t23 = k[15]*t18;
+    const Scalar t24 = k[20]*t6;
+    const Scalar t25 = t3*t5;
+    const Scalar t26 = t17*t8;
+    const Scalar t27 = k[19]*t26;
+    const Scalar t28 = t22 + t23;
+    const Scalar t29 = t27 + t28;
+    const Scalar t30 = t20 + t21;
+    const Scalar t31 = t19 + t24;
+    const Scalar t32 = k[18] + t30 + t31;
+    const Scalar t33 = k[13]*t5 + k[14]*t25 + t0*(t29 + t32);
+    const Scalar t34 = k[14]*t8;
+    const Scalar t35 = t18*t34;
+    const Scalar t36 = k[15]*t17 + k[25]*t18 + t35;
+    const Scalar t37 = k[21]*t11 + k[23]*t14 + t36;
+    const Scalar t38 = k[20]*t1 + k[24]*t6 + t37;
+    const Scalar t39 = t38*t5;
+    const Scalar t40 = t37*t5;
+    const Scalar t41 = t36*t5;
+    const Scalar t42 = t17*t25;
+    const Scalar t43 = k[19]*t42 + t0*t34;
+    const Scalar t44 = t0*t3;
+    const Scalar t45 = k[24]*t1;
+    const Scalar t46 = k[23]*t11;
+    const Scalar t47 = k[29]*t14;
+    const Scalar t48 = k[25]*t17;
+    const Scalar t49 = k[27]*t18;
+    const Scalar t50 = k[28]*t6;
+    const Scalar t51 = t5*t8;
+    const Scalar t52 = t17*t51;
+    const Scalar t53 = t44 + t52;
+    const Scalar t54 = t48 + t49;
+    const Scalar t55 = t46 + t47;
+    const Scalar t56 = t45 + t50;
+    const Scalar t57 = k[13]*t0 + k[14]*t53 + t5*(k[26] + t54 + t55 + t56);
+    const Scalar t58 = t0*t38;
+    const Scalar t59 = t0*t37;
+    const Scalar t60 = t0*t36;
+    const Scalar t61 = t17*t44 + t51;
+    const Scalar t62 = k[19]*t61;
+    const Scalar t63 = t17*t34 + t54;
+    const Scalar t64 = t55 + t63;
+    const Scalar t65 = t56 + t64;
+    const Scalar t66 = t18*t3;
+    const Scalar t67 = k[14]*t66;
+    const Scalar t68 = t1*t11;
+    const Scalar t69 = t1*t14;
+    const Scalar t70 = t1*t17;
+    const Scalar t71 = t1*t18;
+    const Scalar t72 = t1*t6;
+    const Scalar t73 = t11*t14;
+    const Scalar t74 = t11*t17;
+    const Scalar t75 = t11*t18;
+    const Scalar t76 = t17*t18;
+    const Scalar t77 = (t14*t14);
+    const Scalar t78 = (t18*t18);
+    const Scalar t79 = (t6*t6);
+    const Scalar t80 = (t9*t9);
+    const Scalar t81 = k[31]*t80;
+    const Scalar t82 = k[42]*t8;
+    const Scalar t83 = k[43]*t8;
+    const Scalar t84 = t17*t66;
+    const Scalar t85 = t76*t8;
+    const Scalar t86 = t4*t9;
+    const Scalar t87 = k[50]*t86;
+    const Scalar t88 = (t8*t8);
+    const Scalar t89 = k[35]*t88;
+    const Scalar t90 = k[36]*t80;
+    const Scalar t91 = t78*t90;
+    const Scalar t92 = t78*t88;
+    const Scalar t93 = k[57]*t3;
+    const Scalar t94 = k[58]*t3;
+    const Scalar t95 = t17*t3;
+    const Scalar t96 = t18*t8;
+    const Scalar t97 = k[62]*t8;
+    const Scalar t98 = k[31]*t86;
+    const Scalar t99 = k[64]*t80;
+    const Scalar t100 = t8*t99;
+    const Scalar t101 = t100 + t97;
+    const Scalar t102 = k[61] + t98;
+    const Scalar t103 = k[53]*t18 + k[54]*t17 + k[59]*t96 + k[60]*t95 + t101*t66 + t102*t26;
+    const Scalar t104 = k[52]*t11 + t103 + t14*(k[55] + t94);
+    const Scalar t105 = k[63]*t1 + t104 + t6*(k[56] + t93);
+    const Scalar t106 = k[67]*t1;
+    const Scalar t107 = k[68]*t11;
+    const Scalar t108 = k[69]*t3;
+    const Scalar t109 = t17*t99;
+    const Scalar t110 = k[64]*t86;
+    const Scalar t111 = t110*t66;
+    const Scalar t112 = k[60]*t96 + k[66]*t66 + t109 + t111 + t17*(k[65] + t108) + t8*(t106 + t107);
+    const Scalar t113 = k[70]*t96;
+    const Scalar t114 = t13*t2;
+    const Scalar t115 = t13*t7;
+    const Scalar t116 = t15*t2;
+    const Scalar t117 = t15*t7;
+    const Scalar t118 = k[62]*t88;
+    const Scalar t119 = t88*t99;
+    const Scalar t120 = t118 + t119;
+    const Scalar t121 = t120;
+    const Scalar t122 = k[49] + t83;
+    const Scalar t123 = k[72]*t2 + t121 + t122*t7;
+    const Scalar t124 = k[80] + t123;
+    const Scalar t125 = k[57]*t15;
+    const Scalar t126 = k[75]*t13 + k[77]*t15 + t125*t8;
+    const Scalar t127 = t114 + t117;
+    const Scalar t128 = k[76]*t127 + k[78]*t116 + k[79]*t115 + t124 + t126;
+    const Scalar t129 = k[58]*t7;
+    const Scalar t130 = k[83] + t121;
+    const Scalar t131 = k[81]*t2 + k[82]*t7 + t129*t8 + t130;
+    const Scalar t132 = t126 + t131;
+    const Scalar t133 = k[67]*t13;
+    const Scalar t134 = k[68]*t2;
+    const Scalar t135 = k[84]*t3;
+    const Scalar t136 = k[66]*t8;
+    const Scalar t137 = t135 + t136;
+    const Scalar t138 = t110*t8 + t137;
+    const Scalar t139 = t134*t3 + t138;
+    const Scalar t140 = t133*t3 + t139;
+    const Scalar t141 = k[85]*t3;
+    const Scalar t142 = qdot[4]*qdot[7];
+    const Scalar t143 = k[114]*t18;
+    const Scalar t144 = t143*t25;
+    const Scalar t145 = qdot[7]*t144;
+    const Scalar t146 = qdot[3]*qdot[7];
+    const Scalar t147 = (qdot[7]*qdot[7]);
+    const Scalar t148 = k[19]*t147;
+    const Scalar t149 = (qdot[6]*qdot[6]);
+    const Scalar t150 = t29;
+    const Scalar t151 = t149*t150;
+    const Scalar t152 = k[19]*t96 + k[22]*t18 + k[27]*t17;
+    const Scalar t153 = qdot[3]*qdot[6];
+    const Scalar t154 = Scalar(2.0)*t0;
+    const Scalar t155 = Scalar(2.0)*t5;
+    const Scalar t156 = qdot[6]*t150;
+    const Scalar t157 = t155*t156;
+    const Scalar t158 = (qdot[5]*qdot[5]);
+    const Scalar t159 = t150 + t30;
+    const Scalar t160 = t158*t159;
+    const Scalar t161 = k[16]*t14 + k[29]*t11 + t152;
+    const Scalar t162 = qdot[3]*qdot[5];
+    const Scalar t163 = qdot[4]*qdot[5];
+    const Scalar t164 = t159*t163;
+    const Scalar t165 = (qdot[4]*qdot[4]);
+    const Scalar t166 = t165*(t159 + t31);
+    const Scalar t167 = qdot[3]*qdot[4];
+    const Scalar t168 = (qdot[3]*qdot[3]);
+    const Scalar t169 = t143*t44;
+    const Scalar t170 = qdot[7]*t169;
+    const Scalar t171 = t154*t156;
+    const Scalar t172 = Scalar(2.0)*t153;
+    const Scalar t173 = Scalar(2.0)*t162;
+    const Scalar t174 = Scalar(2.0)*t167;
+    const Scalar t175 = k[114]*t95;
+    const Scalar t176 = qdot[7]*t175;
+    const Scalar t177 = k[113]*t96 + k[115]*t17 + k[118]*t18;
+    const Scalar t178 = qdot[6]*t177;
+    const Scalar t179 = t141*t18;
+    const Scalar t180 = (t4*t4);
+    const Scalar t181 = t180*t66;
+    const Scalar t182 = k[31]*t181 + t17*t87 + t66*t99;
+    const Scalar t183 = qdot[7]*qdot[8];
+    const Scalar t184 = k[107]*t17;
+    const Scalar t185 = k[103]*t180;
+    const Scalar t186 = k[105]*t80;
+    const Scalar t187 = t185 + t186;
+    const Scalar t188 = t17*t187 + t66*t98;
+    const Scalar t189 = t184 + t188;
+    const Scalar t190 = Scalar(2.0)*t8;
+    const Scalar t191 = qdot[4]*qdot[8];
+    const Scalar t192 = t190*t191;
+    const Scalar t193 = Scalar(2.0)*qdot[5];
+    const Scalar t194 = qdot[8]*t8;
+    const Scalar t195 = t189*t194;
+    const Scalar t196 = Scalar(2.0)*qdot[6];
+    const Scalar t197 = k[69]*t8;
+    const Scalar t198 = t17*t197;
+    const Scalar t199 = k[36]*t86;
+    const Scalar t200 = t180*t84;
+    const Scalar t201 = k[50]*t80;
+    const Scalar t202 = qdot[3]*qdot[8];
+    const Scalar t203 = k[122]*t66;
+    const Scalar t204 = t8*t95;
+    const Scalar t205 = k[45] + t87;
+    const Scalar t206 = k[131]*t17 + k[134]*t18 + k[135]*t26 + t203 + t204*(k[136] + t201) + t205*t96;
+    const Scalar t207 = qdot[6]*t206;
+    const Scalar t208 = Scalar(2.0)*t142;
+    const Scalar t209 = (t3*t3);
+    const Scalar t210 = k[103]*t80;
+    const Scalar t211 = t18*(k[106] + t108 + t209*(k[104] + t186) + t210 + t88*(k[102] + t210));
+    const Scalar t212 = qdot[7]*t211;
+    const Scalar t213 = k[35]*t8;
+    const Scalar t214 = t8*t81;
+    const Scalar t215 = t213 + t214;
+    const Scalar t216 = k[54]*t18 + k[60]*t66 + k[99]*t17 + t102*t96 + t198 + t215*t95;
+    const Scalar t217 = k[130]*t3;
+    const Scalar t218 = t3*t78;
+    const Scalar t219 = t3*t8;
+    const Scalar t220 = k[100]*t11 + k[52]*t14 + t107*t3 + t216;
+    const Scalar t221 = (t17*t17);
+    const Scalar t222 = t221*t3;
+    const Scalar t223 = t78*t8;
+    const Scalar t224 = t76*t88;
+    const Scalar t225 = k[121] + t199;
+    const Scalar t226 = k[48] + t82;
+    const Scalar t227 = k[38]*t78 + k[44]*t223 + k[71]*t70 + k[72]*t74 + t122*t75 + t205*t218
+        + t221*(k[120] + k[122]*t8) + t222*t225 + t224*(k[127] + t90) + t226*t71
+        + t76*(k[125] + k[128]*t80);
+    const Scalar t228 = (t11*t11);
+    const Scalar t229 = t14*t17;
+    const Scalar t230 = t14*t18;
+    const Scalar t231 = t14*t26;
+    const Scalar t232 = k[119]*t228 + k[123]*t73 + k[37]*t77 + k[40]*t230 + k[41]*t69 + k[43]*t231 + k[49]*t229
+        + k[73]*t68 + t227;
+    const Scalar t233 = (t1*t1);
+    const Scalar t234 = t11*t6;
+    const Scalar t235 = t14*t6;
+    const Scalar t236 = t17*t6;
+    const Scalar t237 = t18*t6;
+    const Scalar t238 = t26*t6;
+    const Scalar t239 = k[61]*t3;
+    const Scalar t240 = k[84]*t8;
+    const Scalar t241 = t239 + t240;
+    const Scalar t242 = k[33] + t89;
+    const Scalar t243 = k[60]*t223 + k[91]*t78 + k[92]*t70 + k[93]*t74 + t218*(k[66] + t110) + t221*(k[89] + t241)
+        + t222*t98 + t224*t81 + t71*(k[109] + k[67]*t8) + t75*(k[110] + k[68]*t8) + t76*(t242 + t90);
+    const Scalar t244 = k[108]*t69 + k[110]*t229 + k[32]*t73 + k[68]*t231 + k[78]*t68 + k[81]*t230 + k[88]*t228
+        + k[90]*t77 + t243;
+    const Scalar t245 = t133*t8;
+    const Scalar t246 = k[109]*t13 + k[75]*t15 + t245;
+    const Scalar t247 = t134*t8;
+    const Scalar t248 = k[110]*t2 + k[81]*t7 + t247;
+    const Scalar t249 = t241 + t3*t98;
+    const Scalar t250 = t247 + t249;
+    const Scalar t251 = t18*t209;
+    const Scalar t252 = t18*t81;
+    const Scalar t253 = k[122]*t26 + k[35]*t251 + t18*(k[86] + t120) + t209*t252 + t225*t95 + t252;
+    const Scalar t254 = t14*t83 + t253;
+    const Scalar t255 = t13*t8;
+    const Scalar t256 = k[129]*t255 + k[138]*t13 + k[71]*t15;
+    const Scalar t257 = t2*t8;
+    const Scalar t258 = k[130]*t257 + k[139]*t2 + k[72]*t7;
+    const Scalar t259 = qdot[6]*(t256 + t258);
+    const Scalar t260 = k[68]*t7 + t215;
+    const Scalar t261 = t3*(k[67]*t15 + t260);
+    const Scalar t262 = qdot[7]*t261;
+    const Scalar t263 = k[105]*t180;
+    const Scalar t264 = t210 + t263;
+    const Scalar t265 = t264;
+    const Scalar t266 = t87*t88;
+    const Scalar t267 = qdot[8]*t266;
+    const Scalar t268 = qdot[5] + qdot[6];
+    const Scalar t269 = t190*(t183*(k[107] + t265) + t202*(k[112]*t17 + t188)) + t191*t266 + t267*t268;
+    const Scalar t270 = k[57]*t255 + k[77]*t13 + k[92]*t15;
+    const Scalar t271 = qdot[6]*t258;
+    const Scalar t272 = t260*t3;
+    const Scalar t273 = qdot[7]*t272;
+    const Scalar t274 = k[58]*t257 + k[82]*t2 + k[93]*t7;
+    const Scalar t275 = t219*(k[35] + t81);
+    const Scalar t276 = qdot[7]*t275;
+    const Scalar t277 = k[62] + t99;
+    const Scalar t278 = t219*t277;
+    const Scalar t279 = k[112] + t265;
+    const Scalar t280 = t194*t279;
+    const Scalar t281 = t101 + t129;
+    const Scalar t282 = t281*t3;
+    const Scalar t283 = k[44]*t26 + t18*(k[65] + t89 + t99) + t205*t95 + t251*t277 + t252*t88;
+    const Scalar t284 = k[130]*t14*t8 + t283;
+    const Scalar t285 = t199*t88;
+    const Scalar t286 = qdot[6]*t285;
+    const Scalar t287 = t110*t88;
+    const Scalar t288 = t8*(k[107] + t187);
+    const Scalar t289 = qdot[7]*t288;
+    const Scalar t290 = t8*(t111 + t17*t264 + t184);
+    const Scalar t291 = k[141]*t18 + k[144]*t26 + k[147]*t17;
+    const Scalar t292 = k[142]*t11 + k[146]*t14 + t291;
+    const Scalar t293 = k[0] + k[1];
+    const Scalar t294 = k[2] + t293*t3;
+    const Scalar t295 = t293*t8;
+    const Scalar t296 = t17*t295;
+    const Scalar t297 = k[3]*t18 + k[4]*t1 + k[5]*t11 - t296;
+    const Scalar t298 = k[6]*t17 - t18*t295;
+    const Scalar t299 = k[5]*t14 + t298;
+    const Scalar t300 = k[4]*t6 + t299;
+    const Scalar t301 = t3*(k[8] + k[9]);
+    const Scalar t302 = t17*t301;
+    const Scalar t303 = k[6]*t18 + t296;
+    const Scalar t304 = k[11]*t11 + t303;
+    const Scalar t305 = qdot[4] + qdot[5];
+    const Scalar t306 = t151 + t160 + t166;
+    const Scalar t307 = t195 + t212;
+    const Scalar t308 = t193 + t196;
+    const Scalar t309 = t308;
+    Mbar(0, 0) = k[12];
+    Mbar(0, 1) = Scalar(0.0);
+    Mbar(0, 2) = Scalar(0.0);
+    Mbar(0, 3) = t33;
+    Mbar(0, 4) = t39;
+    Mbar(0, 5) = t40;
+    Mbar(0, 6) = t41;
+    Mbar(0, 7) = t43;
+    Mbar(0, 8) = Scalar(0.0);
+    Mbar(1, 0) = Scalar(0.0);
+    Mbar(1, 1) = k[12];
+    Mbar(1, 2) = Scalar(0.0);
+    Mbar(1, 3) = t57;
+    Mbar(1, 4) = t58;
+    Mbar(1, 5) = t59;
+    Mbar(1, 6) = t60;
+    Mbar(1, 7) = t62;
+    Mbar(1, 8) = Scalar(0.0);
+    Mbar(2, 0) = Scalar(0.0);
+    Mbar(2, 1) = Scalar(0.0);
+    Mbar(2, 2) = k[12];
+    Mbar(2, 3) = Scalar(0.0);
+    Mbar(2, 4) = t65;
+    Mbar(2, 5) = t64;
+    Mbar(2, 6) = t63;
+    Mbar(2, 7) = t67;
+    Mbar(2, 8) = Scalar(0.0);
+    Mbar(3, 0) = t33;
+    Mbar(3, 1) = t57;
+    Mbar(3, 2) = Scalar(0.0);
+    Mbar(3, 3) = k[30]*t79 + k[32]*t77 + k[34]*t3 + k[37]*t73 + k[38]*t76 + k[39]*t71 + k[40]*t75 + k[41]*t68
+        + k[44]*t85 + k[46]*t72 + k[47]*t69 + k[51] + t122*t74 + t205*t84 + t226*t70 + t242*t78
+        + t81*t92 + t81 + t91;
+    Mbar(3, 4) = t105;
+    Mbar(3, 5) = t104;
+    Mbar(3, 6) = t103;
+    Mbar(3, 7) = t112;
+    Mbar(3, 8) = t113;
+    Mbar(4, 0) = t39;
+    Mbar(4, 1) = t58;
+    Mbar(4, 2) = t65;
+    Mbar(4, 3) = t105;
+    Mbar(4, 4) = k[41]*t127 + k[47]*t116 + k[71]*t13 + k[73]*t115 + k[74] + t123 + t15*t226;
+    Mbar(4, 5) = t128;
+    Mbar(4, 6) = t132;
+    Mbar(4, 7) = t140;
+    Mbar(4, 8) = t141;
+    Mbar(5, 0) = t40;
+    Mbar(5, 1) = t59;
+    Mbar(5, 2) = t64;
+    Mbar(5, 3) = t104;
+    Mbar(5, 4) = t128;
+    Mbar(5, 5) = t124;
+    Mbar(5, 6) = t131;
+    Mbar(5, 7) = t139;
+    Mbar(5, 8) = t141;
+    Mbar(6, 0) = t41;
+    Mbar(6, 1) = t60;
+    Mbar(6, 2) = t63;
+    Mbar(6, 3) = t103;
+    Mbar(6, 4) = t132;
+    Mbar(6, 5) = t131;
+    Mbar(6, 6) = t130;
+    Mbar(6, 7) = t138;
+    Mbar(6, 8) = t141;
+    Mbar(7, 0) = t43;
+    Mbar(7, 1) = t62;
+    Mbar(7, 2) = t67;
+    Mbar(7, 3) = t112;
+    Mbar(7, 4) = t140;
+    Mbar(7, 5) = t139;
+    Mbar(7, 6) = t138;
+    Mbar(7, 7) = k[86] + t81;
+    Mbar(7, 8) = Scalar(0.0);
+    Mbar(8, 0) = Scalar(0.0);
+    Mbar(8, 1) = Scalar(0.0);
+    Mbar(8, 2) = Scalar(0.0);
+    Mbar(8, 3) = t113;
+    Mbar(8, 4) = t141;
+    Mbar(8, 5) = t141;
+    Mbar(8, 6) = t141;
+    Mbar(8, 7) = Scalar(0.0);
+    Mbar(8, 8) = k[85];
+    Cbar_qdot(0, 0) = k[113]*t146*t61 + t142*t144 + t145*t268 + t148*t53
+        + t154*(t152*t153 + t161*t162 + t167*(k[17]*t6 + k[28]*t1 + t161)) + t155*t164 + t157*t305
+        + t168*(k[19]*t53 + k[87]*t0 + t5*(t28 + t32)) + t306*t5;
+    Cbar_qdot(1, 0) = t0*t306 + t142*t169 + t146*(k[113]*t0*t8 + k[114]*t42) + t148*(t0*t26 - t25) + t154*t164
+        + t168*t33 + t170*t268 + t171*t305 + t172*t41 + t173*t40 + t174*t39;
+    Cbar_qdot(2, 0) = t142*t175 + t147*t35 + t149*t36 + t158*t37 + t163*(k[116]*t14 + k[117]*t11 + t177)
+        + t165*t38 + t176*t268 + t178*t305;
+    Cbar_qdot(3, 0) = t146*(k[129]*t3*t70 + t17*t203 + t205*t85 + t217*t74 + t219*t91 + t8*(k[127]*t218 + k[34]))
+        + t147*(t1*t93 + t11*t94 + t110*t96 + t137*t18 + t198) + t149*t216 + t153*t227 + t158*t220
+        + t162*t232 + t163*(k[133]*t14 + t11*(k[132] + t217) + t206)
+        + t165*(k[101]*t1 + k[63]*t6 + t106*t3 + t220)
+        + t167*(k[124]*t72 + k[126]*t233 + k[39]*t237 + k[41]*t234 + k[42]*t238 + k[46]*t79 + k[47]*t235 + k[48]*t236 + t232)
+        + t183*(t179 + t182) + t189*t192
+        + t202*(k[128]*t78*t86 + k[36]*t200 + t199*t92 + t199 + t201*t84) + t207*t305 + t208*t211
+        + t307*t308;
+    Cbar_qdot(4, 0) = t146*(t254 + t6*t82) + t147*(t245 + t250) + t149*(t246 + t248)
+        + t158*(k[108]*t115 + k[76]*t116 + k[79]*t127 + t246)
+        + t163*(k[137]*t115 + k[41]*t116 + k[73]*t127 + t256)
+        + t168*(k[108]*t234 + k[109]*t236 + k[30]*t72 + k[67]*t238 + k[75]*t237 + k[79]*t235 + k[97]*t233 + k[98]*t79 + t244)
+        + t208*t261 + t259*t305 + t262*t309 + t269;
+    Cbar_qdot(5, 0) = t146*t254 + t147*t250 + t149*t248 + t165*(k[108]*t116 + k[76]*t115 + k[78]*t127 + t270)
+        + t168*t244 + t208*t272 + t269 + t271*t305 + t273*t309;
+    Cbar_qdot(6, 0) = t146*t253 + t147*t249 + t158*t274 + t163*(k[40]*t7 + t122*t2) + t165*(t270 + t274)
+        + t168*t243 + t208*t275 + t269 + t276*t309;
+    Cbar_qdot(7, 0) = t153*t283 + t162*t284 + t165*t3*(t125 + t281) + t167*(k[129]*t6*t8 + t284)
+        + t168*(t110*t85 + t137*t76 + t197 + t215*t218 + t70*t93 + t74*t94) + t183*t199 + t192*t279
+        + t202*(k[70]*t66 + t182) + t278*(qdot[4]*t196 + qdot[6]*t193 + t149) + t280*t309
+        + t282*(t158 + Scalar(2.0)*t163);
+    Cbar_qdot(8, 0) = t146*(k[64]*t181 + t17*t199 + t179 + t66*t81) + t147*t98 + t163*t285
+        + t168*(k[31]*t200 + t109*t66 + t199*t78 + t92*t98 + t98) + t208*t288 + t286*t305
+        + t287*(t149 + t158 + t165) + t289*t309 + t290*(t172 + t173 + t174);
+    gbar(0, 0) = Scalar(0.0);
+    gbar(1, 0) = Scalar(0.0);
+    gbar(2, 0) = k[140];
+    gbar(3, 0) = Scalar(0.0);
+    gbar(4, 0) = k[143]*t1 + k[145]*t6 + t292;
+    gbar(5, 0) = t292;
+    gbar(6, 0) = t291;
+    gbar(7, 0) = k[144]*t66;
+    gbar(8, 0) = Scalar(0.0);
+    J(0, 0) = t5;
+    J(0, 1) = -t0;
+    J(0, 2) = Scalar(0.0);
+    J(0, 3) = t0*t297 + t294*t5;
+    J(0, 4) = -t300*t5;
+    J(0, 5) = -t299*t5;
+    J(0, 6) = -t298*t5;
+    J(0, 7) = t0*t295 + t302*t5;
+    J(0, 8) = Scalar(0.0);
+    J(1, 0) = t0;
+    J(1, 1) = t5;
+    J(1, 2) = Scalar(0.0);
+    J(1, 3) = t0*t294 - t297*t5;
+    J(1, 4) = -t0*t300;
+    J(1, 5) = -t0*t299;
+    J(1, 6) = -t0*t298;
+    J(1, 7) = t0*t302 - t295*t5;
+    J(1, 8) = Scalar(0.0);
+    J(2, 0) = Scalar(0.0);
+    J(2, 1) = Scalar(0.0);
+    J(2, 2) = Scalar(1.0);
+    J(2, 3) = Scalar(0.0);
+    J(2, 4) = k[10]*t1 + t304;
+    J(2, 5) = t304;
+    J(2, 6) = t303;
+    J(2, 7) = -t18*t301;
+    J(2, 8) = Scalar(0.0);
+    J(3, 0) = Scalar(0.0);
+    J(3, 1) = Scalar(0.0);
+    J(3, 2) = Scalar(0.0);
+    J(3, 3) = Scalar(1.0);
+    J(3, 4) = Scalar(0.0);
+    J(3, 5) = Scalar(0.0);
+    J(3, 6) = Scalar(0.0);
+    J(3, 7) = Scalar(0.0);
+    J(3, 8) = Scalar(0.0);
 }
 
 }  // namespace hextilt
