@@ -118,6 +118,22 @@ def cmd_experiments(args) -> int:
     return 0
 
 
+def cmd_montecarlo(args) -> int:
+    from amgen.control.montecarlo import run_study
+
+    out = Path(args.out or Path("out") / "montecarlo" / Path(args.scenario).stem)
+    summary = run_study(args.scenario, args.runs, out, robot=args.robot, seed=args.seed,
+                        vary_file=args.vary, compensation=args.compensation,
+                        scheduler=args.scheduler, workers=args.workers, quiet=args.quiet,
+                        duration=args.duration)
+    ex = summary["execution"]
+    checks = ", ".join(f"{label} {v['bound_check']['fraction_holds']:.1%}"
+                       for label, v in summary["variants"].items() if "bound_check" in v)
+    print(f"{summary['runs']} runs in {ex['wall_seconds']:.1f} s ({ex['runs_per_second']:.2f} "
+          f"runs/s); eq. 89 holds: {checks or '-'} -> {out / 'report.md'}")
+    return 0
+
+
 def cmd_manipulability(args) -> int:
     from amgen.control.manipulability import report
 
@@ -219,6 +235,27 @@ def parser() -> argparse.ArgumentParser:
     pil.add_argument("--params", metavar="PARAMS.toml", help="plant (and controller) parameters")
     pil.add_argument("--out", required=True, metavar="DIR")
     pil.set_defaults(run=cmd_pil)
+
+    mc = sub.add_parser("montecarlo",
+                        help="many runs under sampled uncertainty (Dask); checks eq. 89")
+    mc.add_argument("scenario", metavar="SCENARIO",
+                    help="a bundled scenario name or a scenario file")
+    mc.add_argument("--robot", metavar="FILE", help="robot (default: the scenario's)")
+    mc.add_argument("--runs", type=int, required=True, metavar="N")
+    mc.add_argument("--seed", type=int, default=1, help="seed of the study (default 1)")
+    mc.add_argument("--vary", metavar="FILE.toml",
+                    help="what to sample per run (default: scenarios/vary/realistic.toml)")
+    mc.add_argument("--compensation", metavar="LIST",
+                    help="comma list of on (eq. 78 as printed), current, off, switch:T "
+                         "(default on,current,off)")
+    mc.add_argument("--scheduler", metavar="ADDRESS",
+                    help="an existing Dask scheduler, tcp://HOST:PORT")
+    mc.add_argument("--workers", type=int, default=2, help="local Dask workers (default 2)")
+    mc.add_argument("--duration", type=float, metavar="S", help="shorten the scenario to S seconds")
+    mc.add_argument("--out", metavar="DIR",
+                    help="output directory (default out/montecarlo/<scenario>)")
+    mc.add_argument("--quiet", action="store_true", help="no progress bar")
+    mc.set_defaults(run=cmd_montecarlo)
 
     man = sub.add_parser("manipulability", help="arm configurations that maximize sqrt(det(J J^T)), for q_d")
     man.add_argument("--robot", metavar="FILE", help="a bundled name or a description file (default: paper)")

@@ -1,0 +1,551 @@
+"""``amgen montecarlo``: many closed-loop runs under sampled uncertainty, on Dask, with the paper's
+robustness bound (section 6.2.2, eq. 89) checked run by run.
+
+Each run ``r`` draws its plant parameters, wind, noise level and initial offsets (:mod:`vary`)
+from ``SeedSequence(seed, spawn_key=(r,))`` and runs the scenario's whole loop in generated C
+(``CLoopLibrary``) once per *variant*: ``on`` (eq. 78 as printed), ``current`` (the Omega term on
+``mu_K(k-1) - mu(k)``, README), ``off`` (kinematic controller alone) and ``switch:T``. A run's row
+depends on its index only, never on the batching, the number of workers or the scheduler.
+
+The bound, per run and per compensated variant (signals of the simulation itself; q, mu are the
+plant's true state, the log's reading minus the noise drawn):
+
+* velocity error ``mu~(k) = mu_K(k-1) - mu(k)``: what the command held on [t_k-1, t_k) left at
+  t_k. It is the paper's ``mu_K(k) - mu(k)`` with eq. 77's timing (the command acts before mu is
+  measured): under the zero-order hold the velocity that command k produces is mu(k+1);
+* ``delta(k)`` (eq. 81) = the law evaluated with the plant's true model at the true state minus
+  the command that the true model (eq. 77, forward Euler over the hold) needs for the velocity
+  step observed: ``M(q(k)) [mu_K(k) - mu_K(k-1) + Omega(k) e(k) - (mu(k+1) - mu(k))] / T0`` with
+  the variant's ``e(k)`` (``mu_K(k-1) - mu(k-1)`` printed, ``mu_K(k-1) - mu(k)`` current). It
+  gathers wind, the controller's model error, sensor noise, saturation and RK4-vs-Euler; C mu and
+  g cancel. For the current reading this makes eq. 82 an identity,
+  ``mu~(k+1) = (I - Omega(k)) mu~(k) + T0 M(k)^-1 delta(k)``, so eq. 89 must hold up to the decay
+  of the initial error; for the printed law eq. 82 does not hold (README: eq. 80 under a
+  zero-order hold) and the check says whether the bound survives anyway;
+* ``k_Omega = max_k lambda_max(I - Omega(k))``, ``k_M = max_k sigma_max(M(q(k))^-1)``,
+  ``k_delta = max_k ||delta(k)||``, bound ``T0 k_M k_delta / (1 - k_Omega)``, compared with
+  ``sup ||mu~(k)||`` over the second half. The constants are taken along the whole run (eq. 89 as
+  stated) and, sharper, over the second half only (``*_2h`` columns: the ultimate bound of the
+  second half, whose own transient ``k_Omega^j ||mu~(k0)||`` is included).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import json
+import math
+import sys
+import time
+import types
+from pathlib import Path
+
+import numpy as np
+
+from amgen.control import vary as vary_mod
+from amgen.control.scenario import load_scenario
+from amgen.control.simulate import (
+    CLoopLibrary,
+    Disturbances,
+    _orientation_error,
+    _sequences,
+    parse_compensation,
+)
+from amgen.errors import AmgenInputError
+from amgen.model.description import load_description
+from amgen.model.parameters import resolve_parameters
+from amgen.runtime import loader
+
+DEFAULT_VARIANTS = ("on", "current", "off")
+WORST_LOGS = 3
+
+# --------------------------------------------------------------------------------------------
+# The study's specification (a small picklable dict shipped to every task)
+
+
+def variant_label(v: str) -> str:
+    return v.replace("switch:", "switch").replace(".", "p")
+
+
+def parse_variants(text: str | None) -> tuple[str, ...]:
+    parts = tuple(p.strip() for p in (text or ",".join(DEFAULT_VARIANTS)).split(",") if p.strip())
+    if not parts:
+        raise AmgenInputError("--compensation: empty list")
+    for p in parts:
+        if p != "current":
+            parse_compensation(p)  # raises on anything else
+    if len(set(parts)) != len(parts):
+        raise AmgenInputError(f"--compensation: {text!r} lists a variant twice")
+    return parts
+
+
+def make_spec(scenario: str, robot: str | None, vary_file: str | None, seed: int,
+              variants: tuple[str, ...], duration: float | None) -> dict:
+    desc = load_description(robot) if robot else None
+    s = load_scenario(scenario, desc.n if desc else None)
+    desc = desc or load_description(s.robot)
+    if duration is not None and not (0 < duration <= s.duration):
+        raise AmgenInputError(f"--duration: must be in (0, {s.duration}] s, got {duration}")
+    vary_path = vary_file or str(vary_mod.bundled_vary())
+    vary = vary_mod.load_vary(vary_path, desc)
+    return {"scenario": scenario, "robot": robot, "seed": int(seed), "variants": list(variants),
+            "duration": float(duration or s.duration), "vary": vary, "scenario_name": s.name,
+            "robot_name": desc.name, "n": desc.n}
+
+
+# --------------------------------------------------------------------------------------------
+# Per worker process: the scenario, the description and the built C loop, loaded once
+
+_CACHE: dict = {}
+
+
+def _context(spec: dict):
+    key = (spec["scenario"], spec["robot"])
+    if key not in _CACHE:
+        desc = load_description(spec["robot"]) if spec["robot"] else None
+        s = load_scenario(spec["scenario"], desc.n if desc else None)
+        desc = desc or load_description(s.robot)
+        lib = CLoopLibrary(s, desc)
+        _CACHE[key] = (s, desc, lib, resolve_parameters(desc, None), _vector_mass_matrix(desc))
+    return _CACHE[key]
+
+
+class _ObjectNumpy:
+    """What the generated ``mass_matrix`` needs of numpy, with entries that may be arrays."""
+
+    @staticmethod
+    def zeros(shape):
+        return np.full(shape, 0.0, dtype=object)
+
+
+def _vector_mass_matrix(desc):
+    """The generated Python ``mass_matrix(q, pp)`` evaluated at many states at once: the same
+    straight-line code with numpy's sin/cos on rows of q (shape (n, K)). Returns (K, n, n)."""
+    module = loader.python_module(desc)
+    names = dict(vars(module), sin=np.sin, cos=np.cos, sqrt=np.sqrt, np=_ObjectNumpy)
+    fn = types.FunctionType(module.mass_matrix.__code__, names)
+
+    def evaluate(q: np.ndarray, pp) -> np.ndarray:
+        k = q.shape[1]
+        m = fn(q, pp)
+        out = np.empty((desc.n, desc.n, k))
+        for i in range(desc.n):
+            for j in range(desc.n):
+                out[i, j] = np.broadcast_to(np.asarray(m[i, j], dtype=float), (k,))
+        return out.transpose(2, 0, 1)
+
+    return evaluate, module.prepare
+
+
+def run_seeds(seed: int, run: int) -> tuple[np.random.Generator, int]:
+    """The generator of run ``run``'s draw and the seed of its disturbance sequences."""
+    draw = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(run, 0)))
+    words = np.random.SeedSequence(seed, spawn_key=(run, 1)).generate_state(2, np.uint32)
+    return draw, int(words[0]) << 32 | int(words[1])
+
+
+def _plant_parameters(nominal: dict, factors: dict) -> dict:
+    values = {k: (list(v) if isinstance(v, list) else v) for k, v in nominal.items()}
+    for name, f in factors.items():
+        if isinstance(f, list):
+            values[name] = [a * b for a, b in zip(values[name], f)]
+        else:
+            values[name] = values[name] * f
+    return values
+
+
+def simulate_run(spec: dict, run: int, keep_log: bool = False) -> tuple[dict, dict]:
+    """One run, every variant: (row, logs by variant label if ``keep_log``)."""
+    s, desc, lib, nominal, (mass_matrix, prepare) = _context(spec)
+    n, T0 = desc.n, s.T0
+    rng, dist_seed = run_seeds(spec["seed"], run)
+    draw = vary_mod.sample(spec["vary"], rng, nominal, n)
+    plant = resolve_parameters(desc, _plant_parameters(nominal, draw["factors"]))
+    noise = spec["vary"]["noise"]
+    scale = draw["noise_scale"]
+    dist = Disturbances(
+        wind_steady=draw["wind_steady"], gust_sigma=draw["gust_sigma"], gust_tau=draw["gust_tau"],
+        noise_q=tuple(scale * v for v in noise["base_q"]) if noise and scale > 0 else (),
+        noise_mu=tuple(scale * v for v in noise["base_mu"]) if noise and scale > 0 else (),
+        seed=dist_seed)
+    steps = int(round(spec["duration"] / T0)) + 1
+    wind, noise_q, noise_mu = _sequences(dist, steps, n, T0)
+    q0 = tuple(a + b for a, b in zip(s.q0, draw["q0_offset"]))
+    mu0 = tuple(a + b for a, b in zip(s.mu0, draw["mu0_offset"]))
+    row = {"run": run, **vary_mod.sampled_columns(draw, desc)}
+    logs = {}
+    plant_pp = prepare(plant)
+    for variant in spec["variants"]:
+        label = variant_label(variant)
+        scenario = dataclasses.replace(s, q0=q0, mu0=mu0, duration=spec["duration"],
+                                       current_error=variant == "current")
+        runner = copy.copy(lib)
+        runner.scenario = scenario
+        compensation = "on" if variant == "current" else variant
+        try:
+            log, true_xi, saturated = runner.simulate(compensation, plant, nominal, wind, noise_q,
+                                                      noise_mu, steps)
+        except RuntimeError as exc:  # a non-finite state: the run diverged
+            row[f"{label}_failed"] = str(exc)
+            continue
+        row[f"{label}_failed"] = ""
+        metrics = _metrics(log, true_xi, saturated, s, desc)
+        row.update({f"{label}_{k}": v for k, v in metrics.items()})
+        if variant in ("on", "current"):
+            q = log[:, 1:1 + n] - noise_q
+            mu = log[:, 1 + n:1 + 2 * n] - noise_mu
+            mu_K = log[:, 1 + 2 * n:1 + 3 * n]
+            M = mass_matrix(q.T, plant_pp)
+            bound = bound_check(mu, mu_K, M, np.array(s.Omega), np.array(s.sigma_mu), T0,
+                                variant == "current")
+            row.update({f"{label}_{k}": v for k, v in bound.items()})
+        if keep_log:
+            logs[label] = log
+    return row, logs
+
+
+def _metrics(log, true_xi, saturated, s, desc) -> dict:
+    xi_d = log[:, -4:]
+    position = np.linalg.norm(xi_d[:, :3] - true_xi[:, :3], axis=1)
+    orientation = _orientation_error(xi_d[:, 3], true_xi[:, 3])
+    n = desc.n
+    q_final = log[-1, 1:1 + n]
+    return {
+        "rmse_position": float(np.sqrt(np.mean(position ** 2))),
+        "rmse_orientation": float(np.sqrt(np.mean(orientation ** 2))),
+        "rmse_position_second_half": float(np.sqrt(np.mean(position[len(position) // 2:] ** 2))),
+        "final_position_error": float(position[-1]),
+        "final_orientation_error": float(abs(orientation[-1])),
+        "max_final_joint_error": float(np.max(np.abs(np.array(s.q_d) - q_final[4:]))),
+        "saturated_instants": int(np.sum(saturated)),
+    }
+
+
+def bound_check(mu, mu_K, M, Omega, sigma_mu, T0, current: bool) -> dict:
+    """Eq. 89 for one run (module docstring). Arrays: (K, n) signals, (K, n, n) M(q(k))."""
+    K = len(mu)
+    mu_Kp = np.vstack([mu_K[:1], mu_K[:-1]])  # mu_K(k-1), with mu_K(-1) = mu_K(0)
+    mu_p = np.vstack([mu[:1], mu[:-1]])  # mu(k-1), with mu(-1) = mu(0)
+    e_law = mu_Kp - (mu if current else mu_p)
+    omega = Omega / (sigma_mu + np.abs(e_law))  # diag Omega(k), (K, n)
+    step = mu_K - mu_Kp + omega * e_law  # what the law asks of mu(k+1) - mu(k)
+    need = (step[:-1] - (mu[1:] - mu[:-1])) / T0  # k = 0 .. K-2
+    delta = np.einsum("kij,kj->ki", M[:-1], need)
+    delta_norm = np.linalg.norm(delta, axis=1)
+    sigma_min = np.linalg.svd(M, compute_uv=False)[:, -1]  # sigma_max(M^-1) = 1 / sigma_min(M)
+    inv_norm = 1.0 / sigma_min
+    k_omega_k = np.max(1.0 - omega, axis=1)  # lambda_max(I - Omega(k)), Omega diagonal
+    err = np.linalg.norm(mu_Kp - mu, axis=1)  # ||mu~(k)||, mu~(k) = mu_K(k-1) - mu(k)
+    half = K // 2
+    out = {}
+    for suffix, lo in (("", 0), ("_2h", half)):
+        k_O = float(np.max(k_omega_k[lo:]))
+        k_M = float(np.max(inv_norm[lo:]))
+        k_d = float(np.max(delta_norm[lo:]))
+        bound = T0 * k_M * k_d / (1 - k_O) if k_O < 1 else math.inf
+        if suffix:  # the second half's own transient: k_O^j ||mu~(k0)|| + bound (1 - k_O^j)
+            j = np.arange(K - half)
+            envelope = k_O ** j * err[half] + bound * (1 - k_O ** j)
+            out["bound_holds_2h"] = bool(np.all(err[half:] <= envelope * (1 + 1e-9) + 1e-12))
+        out[f"k_Omega{suffix}"], out[f"k_M{suffix}"], out[f"k_delta{suffix}"] = k_O, k_M, k_d
+        out[f"bound{suffix}"] = bound
+    sup_k = half + int(np.argmax(err[half:]))
+    out["sup_error"] = float(err[sup_k])
+    out["sup_error_time"] = float(sup_k * T0)
+    out["sup_error_channel"] = int(np.argmax(np.abs(mu_Kp[sup_k] - mu[sup_k])))
+    out["delta_max_time"] = float(np.argmax(delta_norm) * T0)
+    out["delta_max_channel"] = int(np.argmax(np.abs(delta[np.argmax(delta_norm)])))
+    out["bound_holds"] = bool(out["sup_error"] <= out["bound"] * (1 + 1e-9))
+    return out
+
+
+def run_batch(spec: dict, start: int, stop: int) -> list[dict]:
+    """A Dask task: runs start .. stop-1 (rows in run order)."""
+    return [simulate_run(spec, r)[0] for r in range(start, stop)]
+
+
+# --------------------------------------------------------------------------------------------
+# The study: Dask tasks of batches, rows streamed to Parquet in run order
+
+
+def batch_size(runs: int, workers: int) -> int:
+    """Enough batches to keep every worker busy and the bar moving (about 8 per worker), at most
+    50 runs (a few seconds) per task so that the scheduler overhead stays negligible."""
+    return max(1, min(50, math.ceil(runs / (8 * max(1, workers)))))
+
+
+def _client(scheduler: str | None, workers: int):
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler, timeout="30s"), None
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address=None, host="127.0.0.1", silence_logs=40)
+    return Client(cluster), cluster
+
+
+def _progress(total: int, quiet: bool):
+    from tqdm import tqdm
+
+    enabled = not quiet and sys.stderr.isatty()
+    return tqdm(total=total, unit="run", desc="montecarlo", disable=not enabled, file=sys.stderr,
+                smoothing=0.1, dynamic_ncols=True)
+
+
+def _arrow_table(rows: list[dict], schema=None):
+    import pyarrow as pa
+
+    return pa.Table.from_pylist(rows, schema=schema)
+
+
+def run_study(scenario: str, runs: int, out: Path, robot: str | None = None, seed: int = 1,
+              vary_file: str | None = None, compensation: str | None = None,
+              scheduler: str | None = None, workers: int = 2, quiet: bool = False,
+              duration: float | None = None, worst: int = WORST_LOGS) -> dict:
+    """The whole study; returns the summary (also in ``out/summary.json``)."""
+    import pyarrow.parquet as pq
+
+    if runs < 1:
+        raise AmgenInputError("--runs must be at least 1")
+    if workers < 1:
+        raise AmgenInputError("--workers must be at least 1")
+    variants = parse_variants(compensation)
+    spec = make_spec(scenario, robot, vary_file, seed, variants, duration)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    if not scheduler:
+        _context(spec)  # build the loop once here, before the workers look for it in the cache
+    client, cluster = _client(scheduler, workers)
+    path, tmp = out / "runs.parquet", out / ".runs.parquet.tmp"
+    try:
+        n_workers = max(1, len(client.scheduler_info()["workers"])) if scheduler else workers
+        size = batch_size(runs, n_workers)
+        bounds = [(a, min(a + size, runs)) for a in range(0, runs, size)]
+        spec_future = client.scatter(spec, broadcast=True)
+        window = 4 * n_workers  # batches in flight: memory is bounded whatever N
+        writer, pending, done, submitted, schema = None, {}, {}, 0, None
+        from dask.distributed import as_completed
+
+        queue = as_completed()
+        futures = {}
+        while submitted < min(window, len(bounds)):
+            a, b = bounds[submitted]
+            f = client.submit(run_batch, spec_future, a, b, pure=False)
+            futures[f.key], pending[f.key] = submitted, f
+            queue.add(f)
+            submitted += 1
+        next_to_write = 0
+        with _progress(runs, quiet) as bar:
+            for f in queue:
+                index = futures.pop(f.key)
+                pending.pop(f.key)
+                done[index] = f.result()
+                bar.update(len(done[index]))
+                f.release()
+                while next_to_write in done:
+                    rows = done.pop(next_to_write)
+                    table = _arrow_table(rows, schema)
+                    if writer is None:
+                        schema = table.schema
+                        writer = pq.ParquetWriter(tmp, schema)
+                    writer.write_table(table)
+                    next_to_write += 1
+                if submitted < len(bounds):
+                    a, b = bounds[submitted]
+                    g = client.submit(run_batch, spec_future, a, b, pure=False)
+                    futures[g.key], pending[g.key] = submitted, g
+                    queue.add(g)
+                    submitted += 1
+        writer.close()
+        tmp.replace(path)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+    wall = time.perf_counter() - started
+    summary = summarize_study(path, spec, runs, wall, scheduler, n_workers, size)
+    write_worst_logs(spec, path, out, summary, worst)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    figures(path, spec, out)
+    (out / "report.md").write_text(report(summary, spec))
+    return summary
+
+
+# --------------------------------------------------------------------------------------------
+# After the runs: summary, worst runs' logs, figures, report (a few columns read back)
+
+QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99, 1.0)
+METRICS = ("rmse_position", "rmse_orientation", "rmse_position_second_half",
+           "final_position_error", "final_orientation_error", "max_final_joint_error",
+           "saturated_instants")
+BOUND_COLUMNS = ("sup_error", "bound", "bound_2h", "k_Omega", "k_M", "k_delta")
+
+
+def _columns(path: Path, names) -> dict:
+    import pyarrow.parquet as pq
+
+    present = set(pq.read_schema(path).names)
+    table = pq.read_table(path, columns=[c for c in names if c in present])
+    return {c: table.column(c).to_numpy(zero_copy_only=False) for c in table.column_names}
+
+
+def summarize_study(path: Path, spec: dict, runs: int, wall: float, scheduler, workers: int,
+                    size: int) -> dict:
+    labels = [variant_label(v) for v in spec["variants"]]
+    wanted = ["run"] + [f"{lb}_{c}" for lb in labels for c in
+                        METRICS + BOUND_COLUMNS + ("failed", "bound_holds", "bound_holds_2h",
+                                                   "sup_error_time", "sup_error_channel")]
+    cols = _columns(path, wanted)
+    variants = {}
+    for v, lb in zip(spec["variants"], labels):
+        failed = cols[f"{lb}_failed"] != ""
+        entry = {"failed_runs": int(failed.sum()), "quantiles": {}}
+        for c in METRICS + (BOUND_COLUMNS if f"{lb}_bound" in cols else ()):
+            x = cols[f"{lb}_{c}"][~failed].astype(float)
+            x = x[np.isfinite(x)]
+            if len(x):
+                entry["quantiles"][c] = {f"q{round(q * 100):02d}": float(np.quantile(x, q))
+                                         for q in QUANTILES}
+                entry["quantiles"][c]["mean"] = float(np.mean(x))
+        if f"{lb}_bound_holds" in cols:
+            holds = cols[f"{lb}_bound_holds"][~failed].astype(bool)
+            holds_2h = cols[f"{lb}_bound_holds_2h"][~failed].astype(bool)
+            ratio = (cols[f"{lb}_sup_error"] / cols[f"{lb}_bound"])[~failed]
+            bad = np.flatnonzero(~cols[f"{lb}_bound_holds_2h"].astype(bool) & ~failed)
+            entry["bound_check"] = {
+                "fraction_holds": float(holds.mean()) if len(holds) else math.nan,
+                "fraction_holds_second_half_constants": float(holds_2h.mean()) if len(holds) else
+                math.nan,
+                "sup_error_over_bound": {f"q{round(q * 100):02d}": float(np.quantile(ratio, q))
+                                         for q in QUANTILES} if len(ratio) else {},
+                "violations_second_half_constants": [
+                    {"run": int(cols["run"][i]), "sup_error": float(cols[f"{lb}_sup_error"][i]),
+                     "bound_2h": float(cols[f"{lb}_bound_2h"][i]),
+                     "at_time": float(cols[f"{lb}_sup_error_time"][i]),
+                     "channel": int(cols[f"{lb}_sup_error_channel"][i])} for i in bad[:10]],
+            }
+        variants[lb] = {"compensation": v, **entry}
+    order = f"{labels[0]}_rmse_position"
+    worst = np.argsort(-np.nan_to_num(cols[order].astype(float), nan=np.inf))[:WORST_LOGS]
+    return {
+        "scenario": spec["scenario_name"], "robot": spec["robot_name"], "runs": runs,
+        "seed": spec["seed"], "duration": spec["duration"], "vary": spec["vary"]["path"],
+        "variants": variants, "worst_runs": [int(cols["run"][i]) for i in worst],
+        "worst_by": order,
+        "execution": {"wall_seconds": wall, "runs_per_second": runs / wall,
+                      "scheduler": scheduler or "local", "workers": workers,
+                      "batch_size": size},
+    }
+
+
+def write_worst_logs(spec: dict, path: Path, out: Path, summary: dict, worst: int) -> None:
+    """Logs of the worst runs only, re-simulated here (a run depends on its index alone)."""
+    from amgen.control.simulate import run_columns
+    from amgen.logs import write_csv
+
+    directory = out / "worst"
+    for r in summary["worst_runs"][:worst]:
+        _, logs = simulate_run(spec, r, keep_log=True)
+        for label, log in logs.items():
+            target = directory / f"run{r:06d}-{label}.csv"
+            target.parent.mkdir(parents=True, exist_ok=True)
+            write_csv(target, run_columns(spec["n"]), log)
+
+
+def figures(path: Path, spec: dict, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [variant_label(v) for v in spec["variants"]]
+    cols = _columns(path, [f"{lb}_{c}" for lb in labels for c in
+                           ("rmse_position", "sup_error", "bound", "bound_2h", "failed")])
+    fig, ax = plt.subplots(figsize=(7, 4))
+    values = [cols[f"{lb}_rmse_position"][cols[f"{lb}_failed"] == ""] for lb in labels]
+    finite = np.concatenate([v[np.isfinite(v)] for v in values])
+    bins = np.geomspace(max(finite.min(), 1e-4), finite.max() * 1.01, 60) if len(finite) else 30
+    for lb, v in zip(labels, values):
+        ax.hist(v, bins=bins, alpha=0.55, label=f"compensation {lb}")
+    ax.set_xscale("log")
+    ax.set_xlabel("RMSE of the end-effector position [m]")
+    ax.set_ylabel("runs")
+    ax.set_title(f"{spec['scenario_name']}: {len(values[0])} runs")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "rmse_histogram.png", dpi=110)
+    plt.close(fig)
+    compensated = [lb for lb in labels if f"{lb}_bound" in cols]
+    if not compensated:
+        return
+    fig, axes = plt.subplots(1, len(compensated), figsize=(5.5 * len(compensated), 4.6),
+                             squeeze=False)
+    for ax, lb in zip(axes[0], compensated):
+        ok = cols[f"{lb}_failed"] == ""
+        sup, b, b2 = (cols[f"{lb}_{c}"][ok] for c in ("sup_error", "bound", "bound_2h"))
+        ax.scatter(b, sup, s=4, alpha=0.5, label="constants along the run")
+        ax.scatter(b2, sup, s=4, alpha=0.5, label="constants of the second half")
+        lim = [min(np.min(sup), np.min(b2)) * 0.8, max(np.max(sup), np.max(b)) * 1.2]
+        ax.plot(lim, lim, "k--", lw=1, label="sup = bound")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("eq. 89 bound  T0 k_M k_delta / (1 - k_Omega)  [velocity units]")
+        ax.set_ylabel("measured sup ||mu~|| over the second half")
+        ax.set_title(f"law: {'eq. 78 as printed' if lb == 'on' else lb}")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "bound_check.png", dpi=110)
+    plt.close(fig)
+
+
+def _q(entry, metric, key="q50"):
+    return entry["quantiles"].get(metric, {}).get(key, math.nan)
+
+
+def report(summary: dict, spec: dict) -> str:
+    ex = summary["execution"]
+    lines = [
+        f"# Monte-Carlo study: {summary['scenario']} ({summary['robot']})", "",
+        f"{summary['runs']} runs, seed {summary['seed']}, {summary['duration']} s each, "
+        f"variations `{summary['vary']}`; wall time {ex['wall_seconds']:.1f} s "
+        f"({ex['runs_per_second']:.2f} runs/s, {ex['workers']} workers, scheduler "
+        f"{ex['scheduler']}, {ex['batch_size']} runs per task). Rows: `runs.parquet`.", "",
+        "| compensation | failed | RMSE position median / q95 / max [m] | RMSE orientation "
+        "median [rad] | final position error median / q95 [m] | saturated instants median |",
+        "|---|---|---|---|---|---|",
+    ]
+    for lb, e in summary["variants"].items():
+        lines.append(
+            f"| {lb} | {e['failed_runs']} | {_q(e, 'rmse_position'):.4f} / "
+            f"{_q(e, 'rmse_position', 'q95'):.4f} / {_q(e, 'rmse_position', 'q100'):.4f} | "
+            f"{_q(e, 'rmse_orientation'):.4f} | {_q(e, 'final_position_error'):.4f} / "
+            f"{_q(e, 'final_position_error', 'q95'):.4f} | "
+            f"{_q(e, 'saturated_instants'):.0f} |")
+    lines += ["", "## The bound of eq. 89", "",
+              "`sup ||mu~||` over the second half against `T0 k_M k_delta / (1 - k_Omega)` "
+              "(amgen/control/montecarlo.py says how each term is computed).", "",
+              "| law | holds (constants along the run) | holds (second half's constants) | "
+              "sup / bound median, max | k_Omega median | k_M median | k_delta median |",
+              "|---|---|---|---|---|---|---|"]
+    for lb, e in summary["variants"].items():
+        b = e.get("bound_check")
+        if not b:
+            continue
+        r = b["sup_error_over_bound"]
+        lines.append(
+            f"| {'eq. 78 as printed' if lb == 'on' else lb} | {b['fraction_holds']:.1%} | "
+            f"{b['fraction_holds_second_half_constants']:.1%} | {r.get('q50', math.nan):.3f}, "
+            f"{r.get('q100', math.nan):.3f} | {_q(e, 'k_Omega'):.3f} | {_q(e, 'k_M'):.3g} | "
+            f"{_q(e, 'k_delta'):.3g} |")
+    for lb, e in summary["variants"].items():
+        b = e.get("bound_check")
+        if b and b["violations_second_half_constants"]:
+            lines += ["", f"Violations ({lb}, second half's constants; first "
+                      f"{len(b['violations_second_half_constants'])}):", ""]
+            lines += [f"- run {v['run']}: sup {v['sup_error']:.4g} > bound {v['bound_2h']:.4g} "
+                      f"at t = {v['at_time']:.1f} s, largest in channel {v['channel']}"
+                      for v in b["violations_second_half_constants"]]
+    lines += ["", "Figures: `rmse_histogram.png`, `bound_check.png`. Logs of the worst runs "
+              f"(by {summary['worst_by']}): `worst/` (runs {summary['worst_runs']}).", ""]
+    return "\n".join(lines)
