@@ -317,6 +317,7 @@ def run_study(scenario: str, runs: int, out: Path, robot: str | None = None, see
     if not scheduler:
         _context(spec)  # build the loop once here, before the workers look for it in the cache
     client, cluster = _client(scheduler, workers)
+    ready = time.perf_counter()
     path, tmp = out / "runs.parquet", out / ".runs.parquet.tmp"
     try:
         n_workers = max(1, len(client.scheduler_info()["workers"])) if scheduler else workers
@@ -359,12 +360,16 @@ def run_study(scenario: str, runs: int, out: Path, robot: str | None = None, see
                     submitted += 1
         writer.close()
         tmp.replace(path)
+        finished = time.perf_counter()
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
     wall = time.perf_counter() - started
     summary = summarize_study(path, spec, runs, wall, scheduler, n_workers, size)
+    summary["execution"].update({"startup_seconds": ready - started,
+                                 "runs_seconds": finished - ready,
+                                 "runs_per_second_excluding_startup": runs / (finished - ready)})
     write_worst_logs(spec, path, out, summary, worst)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     figures(path, spec, out)
@@ -509,7 +514,8 @@ def report(summary: dict, spec: dict) -> str:
         f"# Monte-Carlo study: {summary['scenario']} ({summary['robot']})", "",
         f"{summary['runs']} runs, seed {summary['seed']}, {summary['duration']} s each, "
         f"variations `{summary['vary']}`; wall time {ex['wall_seconds']:.1f} s "
-        f"({ex['runs_per_second']:.2f} runs/s, {ex['workers']} workers, scheduler "
+        f"({ex['runs_per_second']:.2f} runs/s; {ex.get('runs_seconds', math.nan):.1f} s "
+        f"without the cluster's start-up; {ex['workers']} workers, scheduler "
         f"{ex['scheduler']}, {ex['batch_size']} runs per task). Rows: `runs.parquet`.", "",
         "| compensation | failed | RMSE position median / q95 / max [m] | RMSE orientation "
         "median [rad] | final position error median / q95 [m] | saturated instants median |",

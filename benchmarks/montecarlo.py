@@ -1,0 +1,94 @@
+"""Throughput of ``amgen montecarlo`` versus workers (a benchmark, not a test: timings vary).
+
+    python benchmarks/montecarlo.py [--runs N] [--repeats R] [--compensation on] [--out DIR]
+
+Runs the same study (``paper-trajectory``, full 150 s, the bundled --vary) with 1 and 2 local
+Dask workers and on a cluster started from the ``dask scheduler`` / ``dask worker`` command lines
+on 127.0.0.1 (2 worker processes, 1 thread each), R times each; prints and writes
+``DIR/throughput.json`` with the wall times (the client's, cluster start-up included for the local
+cluster; the external cluster is started before the clock) and their medians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BIN = Path(sys.executable).parent
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def study(runs, out, compensation, extra):
+    start = time.perf_counter()
+    subprocess.run([str(BIN / "amgen"), "montecarlo", "paper-trajectory", "--runs", str(runs),
+                    "--compensation", compensation, "--quiet", "--out", str(out), *extra],
+                   check=True, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - start
+    summary = json.loads((out / "summary.json").read_text())
+    return wall, summary["execution"]["wall_seconds"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=200)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--compensation", default="on")
+    ap.add_argument("--out", default="out/bench-montecarlo")
+    args = ap.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    results = {"runs": args.runs, "compensation": args.compensation, "cpus": os.cpu_count(),
+               "load_average_before": os.getloadavg(), "configs": {}}
+    for label, extra in (("local, 1 worker", ["--workers", "1"]),
+                         ("local, 2 workers", ["--workers", "2"])):
+        walls = [study(args.runs, out / "study", args.compensation, extra) for _ in range(args.repeats)]
+        results["configs"][label] = walls
+        print(label, walls, flush=True)
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    with tempfile.TemporaryDirectory() as tmp:
+        scheduler = subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1",
+                                      "--port", str(port), "--dashboard-address", ":0"],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        worker = subprocess.Popen([str(BIN / "dask"), "worker", address, "--nworkers", "2",
+                                   "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard",
+                                   "--local-directory", tmp],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            from dask.distributed import Client
+
+            with Client(address, timeout="60s") as client:
+                client.wait_for_workers(2, timeout=120)
+            walls = [study(args.runs, out / "study", args.compensation, ["--scheduler", address])
+                     for _ in range(args.repeats)]
+            results["configs"]["dask scheduler + dask worker --nworkers 2"] = walls
+            print("cluster", walls, flush=True)
+        finally:
+            worker.terminate()
+            scheduler.terminate()
+            worker.wait(30)
+            scheduler.wait(30)
+    results["load_average_after"] = os.getloadavg()
+    for label, walls in results["configs"].items():
+        med = statistics.median(w for _, w in walls)
+        results.setdefault("median_study_seconds", {})[label] = med
+        results.setdefault("runs_per_second", {})[label] = args.runs / med
+    (out / "throughput.json").write_text(json.dumps(results, indent=2) + "\n")
+    print(json.dumps({k: results[k] for k in ("median_study_seconds", "runs_per_second")}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
