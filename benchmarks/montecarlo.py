@@ -5,8 +5,9 @@
 Runs the same study (``paper-trajectory``, full 150 s, the bundled --vary) with 1 and 2 local
 Dask workers and on a cluster started from the ``dask scheduler`` / ``dask worker`` command lines
 on 127.0.0.1 (2 worker processes, 1 thread each), R times each; prints and writes
-``DIR/throughput.json`` with the wall times (the client's, cluster start-up included for the local
-cluster; the external cluster is started before the clock) and their medians.
+``DIR/throughput.json`` with the wall times and their medians: ``process`` (the command),
+``study`` (its own clock: local cluster start-up included; the external cluster is started before
+the clock), ``runs`` (first task submitted to last row written: the throughput).
 """
 
 from __future__ import annotations
@@ -37,8 +38,8 @@ def study(runs, out, compensation, extra):
                     "--compensation", compensation, "--quiet", "--out", str(out), *extra],
                    check=True, stdout=subprocess.DEVNULL)
     wall = time.perf_counter() - start
-    summary = json.loads((out / "summary.json").read_text())
-    return wall, summary["execution"]["wall_seconds"]
+    ex = json.loads((out / "summary.json").read_text())["execution"]
+    return {"process": wall, "study": ex["wall_seconds"], "runs": ex["runs_seconds"]}
 
 
 def main() -> None:
@@ -54,7 +55,8 @@ def main() -> None:
                "load_average_before": os.getloadavg(), "configs": {}}
     for label, extra in (("local, 1 worker", ["--workers", "1"]),
                          ("local, 2 workers", ["--workers", "2"])):
-        walls = [study(args.runs, out / "study", args.compensation, extra) for _ in range(args.repeats)]
+        walls = [study(args.runs, out / "study", args.compensation, extra)
+                 for _ in range(args.repeats)]
         results["configs"][label] = walls
         print(label, walls, flush=True)
     port = free_port()
@@ -83,11 +85,13 @@ def main() -> None:
             scheduler.wait(30)
     results["load_average_after"] = os.getloadavg()
     for label, walls in results["configs"].items():
-        med = statistics.median(w for _, w in walls)
-        results.setdefault("median_study_seconds", {})[label] = med
-        results.setdefault("runs_per_second", {})[label] = args.runs / med
+        for key in ("study", "runs"):
+            med = statistics.median(w[key] for w in walls)
+            results.setdefault(f"median_{key}_seconds", {})[label] = med
+            results.setdefault(f"{key}_runs_per_second", {})[label] = args.runs / med
     (out / "throughput.json").write_text(json.dumps(results, indent=2) + "\n")
-    print(json.dumps({k: results[k] for k in ("median_study_seconds", "runs_per_second")}, indent=2))
+    keys = ("median_study_seconds", "median_runs_seconds", "runs_runs_per_second")
+    print(json.dumps({k: results[k] for k in keys}, indent=2))
 
 
 if __name__ == "__main__":

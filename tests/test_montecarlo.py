@@ -226,7 +226,8 @@ def test_progress_bar_on_a_terminal_and_quiet(tmp_path):
     args = ["montecarlo", "paper-trajectory", "--runs", "3", "--duration", "2",
             "--compensation", "on", "--workers", "1"]
     shown = _on_a_terminal([*args, "--out", str(tmp_path / "a")])
-    assert "montecarlo" in shown and "3/3" in shown and "run/s" in shown
+    assert "montecarlo" in shown and "3/3" in shown
+    assert "run/s" in shown or "s/run" in shown  # tqdm writes the rate either way
     assert _on_a_terminal([*args, "--quiet", "--out", str(tmp_path / "b")]) == ""
 
 

@@ -232,6 +232,7 @@ def bound_check(mu, mu_K, M, Omega, sigma_mu, T0, current: bool) -> dict:
     need = (step[:-1] - (mu[1:] - mu[:-1])) / T0  # k = 0 .. K-2
     delta = np.einsum("kij,kj->ki", M[:-1], need)
     delta_norm = np.linalg.norm(delta, axis=1)
+    minv_delta = np.linalg.norm(need, axis=1)  # ||M(k)^-1 delta(k)||: M^-1 delta = need exactly
     sigma_min = np.linalg.svd(M, compute_uv=False)[:, -1]  # sigma_max(M^-1) = 1 / sigma_min(M)
     inv_norm = 1.0 / sigma_min
     k_omega_k = np.max(1.0 - omega, axis=1)  # lambda_max(I - Omega(k)), Omega diagonal
@@ -249,6 +250,9 @@ def bound_check(mu, mu_K, M, Omega, sigma_mu, T0, current: bool) -> dict:
             out["bound_holds_2h"] = bool(np.all(err[half:] <= envelope * (1 + 1e-9) + 1e-12))
         out[f"k_Omega{suffix}"], out[f"k_M{suffix}"], out[f"k_delta{suffix}"] = k_O, k_M, k_d
         out[f"bound{suffix}"] = bound
+        # eq. 84 before its product of norms: the same bound with max ||M^-1 delta|| for k_M k_delta
+        out[f"bound_sharp{suffix}"] = T0 * float(np.max(minv_delta[lo:])) / (1 - k_O) if k_O < 1 \
+            else math.inf
     sup_k = half + int(np.argmax(err[half:]))
     out["sup_error"] = float(err[sup_k])
     out["sup_error_time"] = float(sup_k * T0)
@@ -384,7 +388,8 @@ QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99, 1.0)
 METRICS = ("rmse_position", "rmse_orientation", "rmse_position_second_half",
            "final_position_error", "final_orientation_error", "max_final_joint_error",
            "saturated_instants")
-BOUND_COLUMNS = ("sup_error", "bound", "bound_2h", "k_Omega", "k_M", "k_delta")
+BOUND_COLUMNS = ("sup_error", "bound", "bound_2h", "bound_sharp", "bound_sharp_2h", "k_Omega",
+                 "k_M", "k_delta")
 
 
 def _columns(path: Path, names) -> dict:
@@ -417,13 +422,16 @@ def summarize_study(path: Path, spec: dict, runs: int, wall: float, scheduler, w
             holds = cols[f"{lb}_bound_holds"][~failed].astype(bool)
             holds_2h = cols[f"{lb}_bound_holds_2h"][~failed].astype(bool)
             ratio = (cols[f"{lb}_sup_error"] / cols[f"{lb}_bound"])[~failed]
+            sharp = (cols[f"{lb}_sup_error"] / cols[f"{lb}_bound_sharp"])[~failed]
+            quantiles = lambda x: {f"q{round(q * 100):02d}": float(np.quantile(x, q))  # noqa: E731
+                                   for q in QUANTILES} if len(x) else {}
             bad = np.flatnonzero(~cols[f"{lb}_bound_holds_2h"].astype(bool) & ~failed)
             entry["bound_check"] = {
                 "fraction_holds": float(holds.mean()) if len(holds) else math.nan,
                 "fraction_holds_second_half_constants": float(holds_2h.mean()) if len(holds) else
                 math.nan,
-                "sup_error_over_bound": {f"q{round(q * 100):02d}": float(np.quantile(ratio, q))
-                                         for q in QUANTILES} if len(ratio) else {},
+                "sup_error_over_bound": quantiles(ratio),
+                "sup_error_over_sharp_bound": quantiles(sharp),
                 "violations_second_half_constants": [
                     {"run": int(cols["run"][i]), "sup_error": float(cols[f"{lb}_sup_error"][i]),
                      "bound_2h": float(cols[f"{lb}_bound_2h"][i]),
@@ -532,17 +540,19 @@ def report(summary: dict, spec: dict) -> str:
               "`sup ||mu~||` over the second half against `T0 k_M k_delta / (1 - k_Omega)` "
               "(amgen/control/montecarlo.py says how each term is computed).", "",
               "| law | holds (constants along the run) | holds (second half's constants) | "
-              "sup / bound median, max | k_Omega median | k_M median | k_delta median |",
-              "|---|---|---|---|---|---|---|"]
+              "sup / bound median, max | sup / sharp bound median, max | k_Omega median | "
+              "k_M median | k_delta median |",
+              "|---|---|---|---|---|---|---|---|"]
     for lb, e in summary["variants"].items():
         b = e.get("bound_check")
         if not b:
             continue
-        r = b["sup_error_over_bound"]
+        r, r2 = b["sup_error_over_bound"], b["sup_error_over_sharp_bound"]
         lines.append(
             f"| {'eq. 78 as printed' if lb == 'on' else lb} | {b['fraction_holds']:.1%} | "
             f"{b['fraction_holds_second_half_constants']:.1%} | {r.get('q50', math.nan):.3f}, "
-            f"{r.get('q100', math.nan):.3f} | {_q(e, 'k_Omega'):.3f} | {_q(e, 'k_M'):.3g} | "
+            f"{r.get('q100', math.nan):.3f} | {r2.get('q50', math.nan):.3f}, "
+            f"{r2.get('q100', math.nan):.3f} | {_q(e, 'k_Omega'):.3f} | {_q(e, 'k_M'):.3g} | "
             f"{_q(e, 'k_delta'):.3g} |")
     for lb, e in summary["variants"].items():
         b = e.get("bound_check")
@@ -552,6 +562,8 @@ def report(summary: dict, spec: dict) -> str:
             lines += [f"- run {v['run']}: sup {v['sup_error']:.4g} > bound {v['bound_2h']:.4g} "
                       f"at t = {v['at_time']:.1f} s, largest in channel {v['channel']}"
                       for v in b["violations_second_half_constants"]]
+    lines += ["", "Sharp bound: eq. 89 with `max ||M^-1 delta||` in place of `k_M k_delta` (eq. 84 "
+              "before the product of norms)."]
     lines += ["", "Figures: `rmse_histogram.png`, `bound_check.png`. Logs of the worst runs "
               f"(by {summary['worst_by']}): `worst/` (runs {summary['worst_runs']}).", ""]
     return "\n".join(lines)
