@@ -9,13 +9,16 @@ run is the same C and numpy arithmetic on the same inputs whatever process compu
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import pty
 import select
 import socket
+import struct
 import subprocess
 import sys
+import termios
 import time
 from pathlib import Path
 
@@ -201,6 +204,8 @@ def test_same_rows_on_an_external_dask_cluster(local_study, tmp_path):
 
 def _on_a_terminal(args) -> str:
     leader, follower = pty.openpty()
+    # a terminal of 100 x 30 characters (a fresh pty has 0 x 0, which no user's terminal has)
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
     proc = subprocess.Popen([AMGEN, *args], stdout=subprocess.DEVNULL, stderr=follower)
     os.close(follower)
     chunks = []

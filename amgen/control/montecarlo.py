@@ -283,8 +283,10 @@ def _client(scheduler: str | None, workers: int):
 
     if scheduler:
         return Client(scheduler, timeout="30s"), None
+    # dashboard_address ":0": the scheduler's HTTP server starts anyway; on a random port it never
+    # warns that 8787 is taken by another cluster
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None, host="127.0.0.1", silence_logs=40)
+                           dashboard_address=":0", host="127.0.0.1", silence_logs=40)
     return Client(cluster), cluster
 
 
