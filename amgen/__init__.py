@@ -7,6 +7,7 @@
     out = model.evaluate(q, mu)                         # {"M": ..., "C_mu": ..., "g": ...}
     run = amgen.simulate("paper-trajectory")            # closed loop, eqs. 63, 78, 90
     result = amgen.identify("log.csv", robot="hexacopter-flight")   # eqs. 51-53
+    study = amgen.montecarlo("paper-trajectory", 100, "out/mc")    # Dask; eq. 89 per run
 
 See :mod:`amgen.api`; the subpackages follow the pipeline: ``model`` (descriptions, parameters)
 -> ``derive`` (SymPy) -> ``codegen`` (IR, printers, templates) -> ``runtime`` (build, load) ->
@@ -15,6 +16,14 @@ See :mod:`amgen.api`; the subpackages follow the pipeline: ``model`` (descriptio
 
 __version__ = "0.2.0"
 
-from amgen.api import generate, identify, load_model, load_robot, simulate  # noqa: E402
+from amgen.api import (  # noqa: E402
+    generate,
+    identify,
+    load_model,
+    load_robot,
+    montecarlo,
+    simulate,
+)
 
-__all__ = ["__version__", "generate", "identify", "load_model", "load_robot", "simulate"]
+__all__ = ["__version__", "generate", "identify", "load_model", "load_robot", "montecarlo",
+           "simulate"]

@@ -60,3 +60,17 @@ def identify(log: str | Path, robot=None, method: str = "lsq", lam: float | None
 
     result, _ = identify_file(_robot(robot), log, method, lam, fraction)
     return result
+
+
+def montecarlo(scenario: str | Path, runs: int, out: str | Path, robot=None, seed: int = 1,
+               vary: str | Path | None = None, compensation: str | None = None,
+               scheduler: str | None = None, workers: int = 2, quiet: bool = True,
+               duration: float | None = None) -> dict:
+    """A Monte-Carlo study on Dask (``amgen montecarlo``): ``out/runs.parquet``, figures,
+    ``report.md``; returns the summary (quantiles, the check of eq. 89, wall times)."""
+    from amgen.control.montecarlo import run_study
+
+    robot = str(robot.path) if hasattr(robot, "path") else robot
+    return run_study(str(scenario), runs, Path(out), robot=robot, seed=seed,
+                     vary_file=None if vary is None else str(vary), compensation=compensation,
+                     scheduler=scheduler, workers=workers, quiet=quiet, duration=duration)

@@ -39,7 +39,8 @@ def study(runs, out, compensation, extra):
                    check=True, stdout=subprocess.DEVNULL)
     wall = time.perf_counter() - start
     ex = json.loads((out / "summary.json").read_text())["execution"]
-    return {"process": wall, "study": ex["wall_seconds"], "runs": ex["runs_seconds"]}
+    return {"process": wall, "study": ex["wall_seconds"], "runs": ex["runs_seconds"],
+            "cpu_per_run": ex["cpu_seconds_per_run"], "cpu_share": ex["cpu_share"]}
 
 
 def main() -> None:
@@ -85,12 +86,16 @@ def main() -> None:
             scheduler.wait(30)
     results["load_average_after"] = os.getloadavg()
     for label, walls in results["configs"].items():
+        for key in ("cpu_per_run", "cpu_share"):
+            med = statistics.median(w[key] for w in walls)
+            results.setdefault(f"median_{key}", {})[label] = med
         for key in ("study", "runs"):
             med = statistics.median(w[key] for w in walls)
             results.setdefault(f"median_{key}_seconds", {})[label] = med
             results.setdefault(f"{key}_runs_per_second", {})[label] = args.runs / med
     (out / "throughput.json").write_text(json.dumps(results, indent=2) + "\n")
-    keys = ("median_study_seconds", "median_runs_seconds", "runs_runs_per_second")
+    keys = ("median_study_seconds", "median_runs_seconds", "runs_runs_per_second",
+            "median_cpu_per_run", "median_cpu_share")
     print(json.dumps({k: results[k] for k in keys}, indent=2))
 
 

@@ -118,7 +118,7 @@ def test_bad_options_exit_2(tmp_path, capsys):
 
 def test_rows_do_not_depend_on_batching():
     spec = mc.make_spec("paper-trajectory", None, None, 7, ("on", "current"), 3.0)
-    batch = mc.run_batch(spec, 2, 5)
+    batch = mc.run_batch(spec, 2, 5)["rows"]
     single = [mc.simulate_run(spec, r)[0] for r in (4, 3, 2)][::-1]
     assert batch == single
     assert [r["run"] for r in batch] == [2, 3, 4]
@@ -278,3 +278,12 @@ def test_bound_holds_for_the_current_reading_in_every_run(local_study):
     assert all(r["current_bound_holds"] and r["current_bound_holds_2h"] for r in table)
     for r in table:
         assert 0 < r["on_k_Omega"] < 1 and r["on_k_M"] > 0 and r["on_bound"] > 0
+
+
+def test_python_api(tmp_path):
+    import amgen
+
+    summary = amgen.montecarlo("paper-trajectory", 2, tmp_path, duration=2.0, workers=1,
+                               compensation="current")
+    assert summary["runs"] == 2 and set(summary["variants"]) == {"current"}
+    assert [r["run"] for r in rows(tmp_path)] == [0, 1]

@@ -263,9 +263,12 @@ def bound_check(mu, mu_K, M, Omega, sigma_mu, T0, current: bool) -> dict:
     return out
 
 
-def run_batch(spec: dict, start: int, stop: int) -> list[dict]:
-    """A Dask task: runs start .. stop-1 (rows in run order)."""
-    return [simulate_run(spec, r)[0] for r in range(start, stop)]
+def run_batch(spec: dict, start: int, stop: int) -> dict:
+    """A Dask task: runs start .. stop-1 (rows in run order) and the CPU time they took in this
+    worker process (for the throughput report: CPU per run does not depend on the load)."""
+    cpu = time.process_time()
+    rows = [simulate_run(spec, r)[0] for r in range(start, stop)]
+    return {"rows": rows, "cpu_seconds": time.process_time() - cpu}
 
 
 # --------------------------------------------------------------------------------------------
@@ -326,12 +329,13 @@ def run_study(scenario: str, runs: int, out: Path, robot: str | None = None, see
     ready = time.perf_counter()
     path, tmp = out / "runs.parquet", out / ".runs.parquet.tmp"
     try:
-        n_workers = max(1, len(client.scheduler_info()["workers"])) if scheduler else workers
+        # every worker thread of the cluster (scheduler_info lists only the first few workers)
+        n_workers = max(1, sum(client.nthreads().values())) if scheduler else workers
         size = batch_size(runs, n_workers)
         bounds = [(a, min(a + size, runs)) for a in range(0, runs, size)]
         spec_future = client.scatter(spec, broadcast=True)
         window = 4 * n_workers  # batches in flight: memory is bounded whatever N
-        writer, pending, done, submitted, schema = None, {}, {}, 0, None
+        writer, pending, done, submitted, schema, task_cpu = None, {}, {}, 0, None, 0.0
         from dask.distributed import as_completed
 
         queue = as_completed()
@@ -347,7 +351,9 @@ def run_study(scenario: str, runs: int, out: Path, robot: str | None = None, see
             for f in queue:
                 index = futures.pop(f.key)
                 pending.pop(f.key)
-                done[index] = f.result()
+                result = f.result()
+                done[index] = result["rows"]
+                task_cpu += result["cpu_seconds"]
                 bar.update(len(done[index]))
                 f.release()
                 while next_to_write in done:
@@ -375,7 +381,10 @@ def run_study(scenario: str, runs: int, out: Path, robot: str | None = None, see
     summary = summarize_study(path, spec, runs, wall, scheduler, n_workers, size)
     summary["execution"].update({"startup_seconds": ready - started,
                                  "runs_seconds": finished - ready,
-                                 "runs_per_second_excluding_startup": runs / (finished - ready)})
+                                 "runs_per_second_excluding_startup": runs / (finished - ready),
+                                 "task_cpu_seconds": task_cpu,
+                                 "cpu_seconds_per_run": task_cpu / runs,
+                                 "cpu_share": task_cpu / ((finished - ready) * n_workers)})
     write_worst_logs(spec, path, out, summary, worst)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     figures(path, spec, out)
