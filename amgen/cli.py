@@ -96,7 +96,7 @@ def cmd_experiments(args) -> int:
     if args.workers < 1:
         raise AmgenInputError("--workers must be at least 1")
     out = Path(args.out)
-    results = run_experiments(out, args.scenario, args.workers)
+    results = run_experiments(out, args.scenario, args.workers, args.resume)
     agreement = results["backend_agreement"]["ideal"]
     print(f"{len(results['runs'])} runs; C/Python agreement {agreement:.1e} (ideal) "
           f"-> {out / 'report.md'}, {out / 'results.json'}")
@@ -221,17 +221,39 @@ def parser() -> argparse.ArgumentParser:
     exp.add_argument("--out", metavar="DIR", default="out/experiments")
     exp.add_argument("--scenario", action="append", metavar="NAME", help="only these scenarios (repeatable)")
     exp.add_argument("--workers", type=int, default=2, help="parallel processes (default 2)")
+    exp.add_argument("--resume", action="store_true",
+                     help="skip runs done with the same settings hash (after an interruption)")
     exp.set_defaults(run=cmd_experiments)
     return top
 
 
 def main(argv=None) -> int:
+    import warnings
+
     args = parser().parse_args(argv)
-    try:
-        return args.run(args)
-    except AmgenInputError as exc:
-        print(f"amgen: error: {exc}", file=sys.stderr)
-        return exc.exit_code
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            status = args.run(args)
+        except AmgenInputError as exc:
+            print(f"amgen: error: {exc}", file=sys.stderr)
+            status = exc.exit_code
+    _explain_warnings(caught)
+    return status
+
+
+def _explain_warnings(caught) -> None:
+    """A library warning never reaches the terminal raw: one note per distinct warning, saying
+    where it came from (a warning here is a bug to report: the input checks should prevent it)."""
+    seen = set()
+    for w in caught:
+        key = (w.category.__name__, str(w.message))
+        if key in seen:
+            continue
+        seen.add(key)
+        print(f"amgen: note: a library warned ({key[0]}: {key[1]}, {Path(w.filename).name}:"
+              f"{w.lineno}); the outputs were checked finite, please report this input",
+              file=sys.stderr)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,8 @@
 A log has a header row of column names and one row per sample; numbers are written with
 ``repr`` (they read back to the same double). The columns a log must have for identification are
 ``t, q0.., mu0.., mu_ref0..`` (others, such as the simulator's ``mu_K*``, ``xi*``, are ignored).
-Writes are atomic: a temporary file in the same directory, then a rename.
+Writes are atomic (:mod:`amgen.atomic`) and refuse non-finite numbers; reads are limited to
+MAX_LOG_BYTES and MAX_LOG_ROWS (:mod:`amgen.limits`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from amgen.atomic import open_atomic
 from amgen.errors import AmgenInputError
+from amgen.limits import MAX_LOG_BYTES, MAX_LOG_ROWS, check_size
 
 MIN_SAMPLES = 50
 
@@ -38,9 +41,14 @@ def read_log(path: str | Path, n: int) -> Log:
     """A CSV log with the columns t, q0.., mu0.., mu_ref0.. (others ignored); every problem: exit 2."""
     path = Path(path)
     try:
+        check_size(str(path), path.stat().st_size, MAX_LOG_BYTES, "the log")
         with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except (OSError, UnicodeDecodeError) as exc:
+            rows = []
+            for row in csv.reader(f):
+                rows.append(row)
+                if len(rows) > MAX_LOG_ROWS + 1:
+                    raise AmgenInputError(f"{path}: more than the limit of {MAX_LOG_ROWS} samples")
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise AmgenInputError(f"{path}: cannot read: {exc}") from None
     if not rows:
         raise AmgenInputError(f"{path}: empty file")
@@ -76,6 +84,16 @@ def read_log(path: str | Path, n: int) -> Log:
     return log
 
 
+def check_informative(log: Log) -> None:
+    """A log in which no channel moves carries no information: identification would fit 0
+    parameters (and write NaN). An error (exit 2) instead, naming what is constant."""
+    moving = [c for c in range(log.mu.shape[1])
+              if np.ptp(log.mu[:, c]) > 0 or np.ptp(log.mu_ref[:, c]) > 0]
+    if not moving:
+        raise AmgenInputError(f"{log.path}: every mu and mu_ref channel is constant: the log "
+                              "carries no information to identify (excite the robot: amgen excite)")
+
+
 def log_columns(n: int) -> list[str]:
     """The columns of a log of a robot with n coordinates: t, q0.., mu0.., mu_ref0.."""
     return ["t"] + [f"{p}{i}" for p in ("q", "mu", "mu_ref") for i in range(n)]
@@ -83,14 +101,15 @@ def log_columns(n: int) -> list[str]:
 
 def write_csv(path: Path, columns, rows) -> None:
     """A header and rows of numbers, atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as f:
+    rows = np.asarray(rows, dtype=float)
+    if rows.size and not np.all(np.isfinite(rows)):
+        r, c = np.argwhere(~np.isfinite(rows))[0]
+        raise AmgenInputError(f"{path}: row {r + 1}, column {columns[c]}: {rows[r, c]} is not "
+                              "finite (the run diverged); nothing written")
+    with open_atomic(path, "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(columns)
         writer.writerows([[repr(float(v)) for v in row] for row in rows])
-    tmp.replace(path)
 
 
 def write_log(log: Log, path: Path) -> None:

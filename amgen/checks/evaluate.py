@@ -8,11 +8,11 @@ matrices as row-major nested lists, Cbar evaluated at q_dot = T(q) mu and C at m
 
 from __future__ import annotations
 
-import json
 import math
 
 from amgen.checks.backends import EVAL_KEYS, backend
 from amgen.errors import AmgenInputError
+from amgen.limits import MAX_STATES, load_json
 from amgen.model.description import RobotDescription
 from amgen.model.parameters import resolve_parameters
 
@@ -22,9 +22,15 @@ def read_request(spec: str) -> tuple[str, str]:
     import sys
     from pathlib import Path
 
+    from amgen.limits import MAX_JSON_BYTES, check_size
+
     source = "<stdin>" if spec == "-" else spec
     try:
-        text = sys.stdin.read() if spec == "-" else Path(spec).read_text(encoding="utf-8")
+        if spec == "-":
+            text = sys.stdin.read(MAX_JSON_BYTES + 1)
+        else:
+            check_size(source, Path(spec).stat().st_size, MAX_JSON_BYTES, "the file")
+            text = Path(spec).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise AmgenInputError(f"{source}: cannot read: {exc}") from None
     return text, source
@@ -35,16 +41,10 @@ IDENTIFIED_NOTE = ("with identified parameters Mbar, Cbar and gbar are left out:
                    "joint-space model")
 
 
-def _reject_constant(name):
-    raise ValueError(f"{name} is not a number JSON allows")
-
-
 def parse_json(text: str, source: str):
-    """Strict JSON: no NaN/Infinity tokens; errors name the source and position."""
-    try:
-        return json.loads(text, parse_constant=_reject_constant)
-    except (json.JSONDecodeError, ValueError) as exc:
-        raise AmgenInputError(f"{source}: not valid JSON: {exc}") from None
+    """Strict JSON: no NaN/Infinity tokens, size and depth limits (amgen.limits); errors name
+    the source and position."""
+    return load_json(text, source)
 
 
 def _vector(value, n: int, where: str) -> list[float]:
@@ -69,6 +69,9 @@ def parse_request(data, desc: RobotDescription, source: str):
     states = data.get("states")
     if not isinstance(states, list) or not states:
         raise AmgenInputError(f"{source}: \"states\" must be a non-empty list of {{\"q\": [...], \"mu\": [...]}}")
+    if len(states) > MAX_STATES:
+        raise AmgenInputError(f"{source}: \"states\": {len(states)} states, more than the limit "
+                              f"of {MAX_STATES} per request")
     parsed = []
     for i, state in enumerate(states):
         where = f"{source}: states[{i}]"
@@ -86,7 +89,8 @@ def evaluate_request(text: str, desc: RobotDescription, backend_name: str, sourc
     """With ``identified`` parameters (a parameter file), the request's own params are applied on
     top of them and the joint-space quantities are left out (see ``amgen eval --params``)."""
     data = parse_json(text, source)
-    if identified is not None and isinstance(data, dict):
+    if (identified is not None and isinstance(data, dict)
+            and isinstance(data.get("params", {}), dict)):
         data = dict(data, params={**identified, **(data.get("params") or {})})
     values, states = parse_request(data, desc, source)
     engine = backend(backend_name, desc, values)

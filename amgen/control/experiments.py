@@ -3,6 +3,7 @@ without dynamic compensation; writes results.json, report.md and PNG figures (Fi
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from concurrent.futures import ProcessPoolExecutor
@@ -10,9 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
+from amgen import __version__, atomic
 from amgen.control.report import write_report
-from amgen.control.scenario import bundled_scenarios
+from amgen.control.scenario import bundled_scenarios, load_scenario, resolve_scenario
 from amgen.control.simulate import run_scenario, write_outputs
+from amgen.model.description import load_description, resolve_robot
+
+SEED = 1  # the seed of the realistic disturbances (run_scenario's default)
+SETTINGS_FILE = "settings.json"  # written last in a run directory: the run is complete
 
 SWITCH = {"paper-trajectory": "switch:75"}
 SETTINGS = {"ideal": None, "realistic": "realistic"}
@@ -29,20 +35,60 @@ def run_matrix(scenarios):
     return runs
 
 
+def run_directory(out, name, backend, setting, compensation) -> Path:
+    return Path(out) / "runs" / f"{name}-{setting}-{compensation.replace(':', '')}-{backend}"
+
+
+def settings_hash(name, backend, setting, compensation) -> str:
+    """SHA-256 of everything a run depends on: the scenario text, the robot description text, the
+    parameter values, the amgen version, the backend, the setting, the compensation and the seed."""
+    scenario_path = resolve_scenario(name)
+    robot = load_scenario(scenario_path).robot
+    desc = load_description(robot)
+    settings = {"scenario": scenario_path.read_text(encoding="utf-8"),
+                "robot": resolve_robot(robot).read_text(encoding="utf-8"),
+                "parameters": desc.defaults(), "version": __version__, "backend": backend,
+                "setting": setting, "compensation": compensation, "seed": SEED}
+    return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
+
+
 def _one(args):
-    name, backend, setting, compensation, out = args
-    run = run_scenario(name, None, backend, compensation, SETTINGS[setting])
-    directory = Path(out) / "runs" / f"{name}-{setting}-{compensation.replace(':', '')}-{backend}"
+    name, backend, setting, compensation, out, digest = args
+    run = run_scenario(name, None, backend, compensation, SETTINGS[setting], SEED)
+    directory = run_directory(out, name, backend, setting, compensation)
     write_outputs(run, directory)
+    atomic.write_json(directory / SETTINGS_FILE, {"settings_hash": digest})  # last: complete
     return run.summary, str(directory)
 
 
-def run_experiments(out: Path, scenarios=None, workers: int = 2) -> dict:
+def _finished(directory: Path, digest: str):
+    """The summary of a complete run with the same settings hash, else None."""
+    try:
+        stored = json.loads((directory / SETTINGS_FILE).read_text())
+        if stored.get("settings_hash") != digest or not (directory / "log.csv").is_file():
+            return None
+        return json.loads((directory / "summary.json").read_text())
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def run_experiments(out: Path, scenarios=None, workers: int = 2, resume: bool = False) -> dict:
+    """``resume``: skip runs whose directory holds log.csv, summary.json and a settings.json
+    with the same settings hash; redo the rest. The result is the same as a fresh run."""
     out.mkdir(parents=True, exist_ok=True)
     scenarios = scenarios or [name for name, _ in bundled_scenarios()]
-    jobs = [job + (str(out),) for job in run_matrix(scenarios)]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        done = list(pool.map(_one, jobs))
+    jobs = [job + (str(out), settings_hash(*job)) for job in run_matrix(scenarios)]
+    done = [None] * len(jobs)
+    if resume:
+        for i, job in enumerate(jobs):
+            directory = run_directory(out, *job[:4])
+            summary = _finished(directory, job[5])
+            done[i] = (summary, str(directory)) if summary is not None else None
+    todo = [i for i, d in enumerate(done) if d is None]
+    if todo:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for i, result in zip(todo, pool.map(_one, [jobs[i] for i in todo])):
+                done[i] = result
     runs = []
     for summary, directory in done:
         keys = ("scenario", "backend", "setting", "compensation", "rmse_position", "rmse_position_second_half",
@@ -53,7 +99,7 @@ def run_experiments(out: Path, scenarios=None, workers: int = 2) -> dict:
         entry["log"] = os.path.relpath(directory, out)
         runs.append(entry)
     results = {"runs": runs, "backend_agreement": backend_agreement(out, runs)}
-    (out / "results.json").write_text(json.dumps(results, indent=2) + "\n")
+    atomic.write_json(out / "results.json", results)
     write_report(out, results)
     return results
 

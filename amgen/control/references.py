@@ -33,6 +33,7 @@ FUNCTIONS = {  # name -> (SymPy function, number of arguments)
 DERIVATIVE_NAMES = ("dx", "dy", "dz")  # d p / ds (path) or d xi_d[0:3] / dt (trajectory orientation)
 MAX_EXPRESSION_LENGTH = 500
 MAX_EXPRESSION_NODES = 200
+MAX_EXPRESSION_DEPTH = 32  # nesting of the syntax tree (build() recurses over it)
 MAX_STEP_FACTOR = 5.0  # default max_step: this many times the s-advance of |v_p| T0 at the path's slowest point
 MAX_STEP_WINDOW_FRACTION = 1 / 20  # ... and at most this fraction of the initial scan window (a period)
 SCAN_SAMPLES = 2000  # samples of the coarse global scan on the first call
@@ -55,6 +56,16 @@ def symbol(name: str) -> sympy.Symbol:
 
 # --------------------------------------------------------------------------------------------
 # The expression parser
+
+
+def _tree_depth(tree) -> int:
+    """Depth of a syntax tree, iteratively."""
+    deepest, stack = 0, [(tree, 1)]
+    while stack:
+        node, d = stack.pop()
+        deepest = max(deepest, d)
+        stack.extend((child, d + 1) for child in ast.iter_child_nodes(node))
+    return deepest
 
 
 def parse_expression(text, variables: set[str], where: str) -> sympy.Expr:
@@ -97,6 +108,8 @@ def parse_expression(text, variables: set[str], where: str) -> sympy.Expr:
         fail_in("not a valid expression")
     if sum(1 for _ in ast.walk(tree)) > MAX_EXPRESSION_NODES:
         fail(f"expression with more than {MAX_EXPRESSION_NODES} syntax nodes")
+    if _tree_depth(tree) > MAX_EXPRESSION_DEPTH:
+        fail(f"expression nested deeper than {MAX_EXPRESSION_DEPTH} levels")
 
     def piece(node):
         return ast.get_source_segment(source, node) or source

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from amgen import atomic
+
 # The RMSE of the position error the paper measured in its experiments (section 7), off / on.
 PAPER_RMSE = {"paper-trajectory": {"off": 0.636, "on": 0.205},
               "paper-path": {"off": 0.4817, "on": 0.175}}
@@ -37,7 +39,7 @@ def figures(out: Path, runs) -> list[tuple[str, str]]:
 
     def save(fig, name, caption):
         fig.tight_layout()
-        fig.savefig(out / name, dpi=110)
+        atomic.save_figure(fig, out / name, dpi=110)
         plt.close(fig)
         made.append((name, caption))
 
@@ -140,4 +142,4 @@ def write_report(out: Path, results: dict) -> None:
     lines += ["", "## Figures", ""]
     for name, caption in figures(out, runs):
         lines += [f"![{caption}]({name})", "", f"*{caption}*", ""]
-    (out / "report.md").write_text("\n".join(lines) + "\n")
+    atomic.write_text(out / "report.md", "\n".join(lines) + "\n")

@@ -21,6 +21,7 @@ from pathlib import Path
 from amgen import resources
 from amgen.control.references import Reference, make_reference
 from amgen.errors import AmgenInputError
+from amgen.limits import MAX_SUBSTEPS, check_steps, read_toml
 from amgen.model.description import bundled_robots, load_description
 from amgen.model.hardware import default_limits
 from amgen.model.tomlcheck import ANGLE_HELP, TomlChecker, show
@@ -113,12 +114,7 @@ def load_scenario(spec: str | Path, n: int | None = None) -> Scenario:
     if n is not None and n < M + 1:
         raise ValueError(f"n must be at least {M + 1} (4 platform coordinates and one joint), got {n}")
     path = resolve_scenario(spec)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise AmgenInputError(f"{path}: cannot read file: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise AmgenInputError(f"{path}: not valid TOML: {exc}") from None
+    data = read_toml(path)  # size limit; RecursionError is an input error
     return _Parser(path, n).scenario(data)
 
 
@@ -180,11 +176,13 @@ class _Parser(TomlChecker):
         substeps = head.get("substeps", 10)
         if isinstance(substeps, bool) or not isinstance(substeps, int):
             self.fail("scenario.substeps", f"must be an integer, got {show(substeps)}")
-        if substeps < 1:
-            self.fail("scenario.substeps", f"must be >= 1, got {substeps}")
+        if not 1 <= substeps <= MAX_SUBSTEPS:
+            self.fail("scenario.substeps", f"must be in [1, {MAX_SUBSTEPS}], got {substeps}")
         duration = self.number(head["duration"], "scenario.duration")
         if duration <= 0:
             self.fail("scenario.duration", f"must be > 0, got {duration}")
+        # the number of steps is checked before anything is allocated (amgen.limits.MAX_STEPS)
+        check_steps(f"{self.path}: scenario.duration", duration, T0, substeps)
 
         initial = sections["initial"]
         q0 = self.coordinates(initial["q"], "initial.q")

@@ -17,13 +17,13 @@ reproducible to the last bit in each backend.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from amgen import atomic
 from amgen.control.scenario import Scenario, load_scenario
 from amgen.errors import AmgenInputError
 from amgen.logs import write_csv
@@ -304,9 +304,7 @@ def write_outputs(run: Run, out: Path) -> None:
     """DIR/log.csv and DIR/summary.json (each written to a temporary name, then renamed)."""
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "log.csv", run.columns, run.log)
-    summary_tmp = out / ".summary.json.tmp"
-    summary_tmp.write_text(json.dumps(run.summary, indent=2) + "\n")
-    summary_tmp.replace(out / "summary.json")
+    atomic.write_json(out / "summary.json", run.summary)
 
 
 def run_scenario(name: str, robot: str | None, backend: str, compensation: str, disturbance: str | None,

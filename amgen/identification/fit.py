@@ -39,9 +39,10 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import lsq_linear, minimize
 
+from amgen import atomic
 from amgen.errors import AmgenInputError
 from amgen.identification.baseline import fit_baseline
-from amgen.logs import MIN_SAMPLES, Log, read_log
+from amgen.logs import MIN_SAMPLES, Log, check_informative, read_log
 from amgen.model.description import RobotDescription
 from amgen.runtime import loader
 
@@ -268,6 +269,9 @@ def write_parameters(path: Path, desc: RobotDescription, result: Identification,
     """PARAMS.toml: [identification], [theta], [theta_std], [parameters]; and PARAMS.h, a C
     initializer of the generated parameter struct."""
     def number(v):
+        if not math.isfinite(float(v)):
+            raise AmgenInputError(f"{path}: refusing to write a non-finite value ({v}): the log "
+                                  "does not determine the parameters; nothing written")
         return repr(float(v))
 
     lines = [f"# Identified by `amgen identify` from {log_path}; robot {desc.name}.",
@@ -290,13 +294,13 @@ def write_parameters(path: Path, desc: RobotDescription, result: Identification,
     for p in desc.parameters:
         v = values[p.name]
         lines.append(f"{p.name} = " + ("[" + ", ".join(number(x) for x in v) + "]" if p.is_vector else number(v)))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n")
     initializer = ", ".join("{ " + ", ".join(f"AM_REAL({number(x)})" for x in values[p.name]) + " }" if p.is_vector
                             else f"AM_REAL({number(values[p.name])})" for p in desc.parameters)
-    path.with_suffix(".h").write_text(
+    header = (
         f"/* Identified parameters of robot {desc.name} (amgen identify, {result.method}), see {path.name}. */\n"
         f"#define AM_{desc.name.upper()}_IDENTIFIED_PARAMS {{ {initializer} }}\n")
+    atomic.write_text(path, "\n".join(lines) + "\n")
+    atomic.write_text(path.with_suffix(".h"), header)
 
 
 def identify_file(desc: RobotDescription, log_path: str | Path, method: str = "lsq",
@@ -306,6 +310,7 @@ def identify_file(desc: RobotDescription, log_path: str | Path, method: str = "l
     if not 0 < fraction <= 1:
         raise AmgenInputError("--fraction must be in (0, 1]")
     log = log.slice(0, round(fraction * len(log.t)))
+    check_informative(log)  # nothing excited: an error, not 0 parameters and NaN in the file
     if lam is not None and not lam > 0:
         raise AmgenInputError("--lambda must be > 0")
     return identify(desc, log, method, lam), log

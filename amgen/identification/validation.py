@@ -8,12 +8,12 @@ per channel, ``mu(k+1) = a mu(k) + b mu_ref(k)``, fitted by least squares on the
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from amgen import atomic
 from amgen.errors import AmgenInputError
 from amgen.identification.baseline import simulate_baseline
 from amgen.identification.fit import model_from_theta
@@ -40,7 +40,7 @@ def predict(desc: RobotDescription, values: dict, log: Log, theta=None, substeps
         h = (log.t[k + 1] - log.t[k]) / substeps
         q = log.q[k]
         for _ in range(substeps):  # RK4 in mu with q held over the period
-            def f(m):
+            def f(m, q=q, k=k):
                 M, C_mu, g = terms(q, m)
                 return np.linalg.solve(M, log.mu_ref[k] - C_mu - g)
             k1 = f(mu)
@@ -79,7 +79,7 @@ def plot_validation(path: Path, desc: RobotDescription, log: Log, model: np.ndar
     axes.flat[0].legend(fontsize=7, loc="upper right")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    atomic.save_figure(fig, path, dpi=100)
     plt.close(fig)
 
 
@@ -102,11 +102,10 @@ def validate(desc: RobotDescription, params: str | Path, log_path: str | Path, s
     base_fits = fit_percent(log.mu, base) if base is not None else [math.nan] * desc.n
     out.mkdir(parents=True, exist_ok=True)
     report = {"log": log.path, "params": str(params), "channels": list(desc.velocities),
-              "model_fit_percent": [float(v) for v in fits],
-              "baseline_fit_percent": [float(v) for v in base_fits]}
-    tmp = out / ".validation.json.tmp"
-    tmp.write_text(json.dumps(report, indent=2) + "\n")
-    tmp.replace(out / "validation.json")
+              "model_fit_percent": _finite_or_null(fits),
+              "baseline_fit_percent": _finite_or_null(base_fits)}
+    # null: no fit (no baseline, or a constant channel)
+    atomic.write_json(out / "validation.json", report)
     plot_validation(out / "validation.png", desc, log, model,
                     base if base is not None else model * math.nan,
                     f"{desc.name}: validation on {Path(log.path).name}")
@@ -124,9 +123,14 @@ def _theta(desc: RobotDescription, table, params) -> list[float] | None:
     return [float(table[n]) for n in names]
 
 
+def _finite_or_null(values) -> list:
+    return [float(v) if math.isfinite(float(v)) else None for v in values]
+
+
 def report_table(report: dict) -> list[str]:
     lines = [f"{'channel':10} {'model fit %':>12} {'baseline fit %':>15}"]
     for name, a, b in zip(report["channels"], report["model_fit_percent"],
                           report["baseline_fit_percent"]):
-        lines.append(f"{name:10} {a:12.1f} {b:15.1f}")
+        a, b = ("-" if a is None else f"{a:.1f}"), ("-" if b is None else f"{b:.1f}")
+        lines.append(f"{name:10} {a:>12} {b:>15}")
     return lines

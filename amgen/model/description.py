@@ -13,7 +13,6 @@ declared parameter names (``"-l2"``, ``"0.5*l3"``), parsed by a small regular gr
 from __future__ import annotations
 
 import re
-import tomllib
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -144,12 +143,9 @@ def resolve_robot(spec: str | None) -> Path:
 def load_description(spec: str | Path | None = None) -> RobotDescription:
     """Read and validate a description; raise :class:`DescriptionError` naming file and key."""
     path = resolve_robot(str(spec) if spec is not None else None)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DescriptionError(path, "", f"cannot read file: {exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise DescriptionError(path, "", f"not valid TOML: {exc}") from None
+    from amgen.limits import read_toml
+
+    data = read_toml(path, DescriptionError)  # size limit; RecursionError is an input error
     return _Parser(path).robot(data)
 
 

@@ -44,7 +44,8 @@ typedef struct am_hexacopter_flight_compensation_state {
 } am_hexacopter_flight_compensation_state;
 
 /* Kinematic controller (eq. 63) with the model in pp. mu_h (may be NULL) receives the null-space
- * part (I - J^+ J) mu_0. Returns AM_OK, AM_ERR_NONFINITE or AM_ERR_SINGULAR (J J^T not
+ * part (I - J^+ J) mu_0. Returns AM_OK, AM_ERR_NONFINITE (a non-finite input or gain, or a
+ * result that overflows), AM_ERR_DOMAIN (sigma_i <= 0 or damping < 0) or AM_ERR_SINGULAR (J J^T not
  * positive definite: use damping > 0 near singular configurations). */
 int am_hexacopter_flight_kinematic_control(const am_hexacopter_flight_prepared *pp, const am_hexacopter_flight_kinematic_gains *gains,
     const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real xi_d[AM_HEXACOPTER_FLIGHT_NXI], const am_real v_d[AM_HEXACOPTER_FLIGHT_NXI],

@@ -91,8 +91,15 @@ int am_paper_kinematic_control(const am_paper_prepared *pp, const am_paper_kinem
     if (pp == 0 || gains == 0 || q == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
         return AM_ERR_ARGUMENT;
     }
-    if (!all_finite(q, NQ) || !all_finite(xi_d, NXI) || !all_finite(v_d, NXI)) {
+    if (!all_finite(q, NQ) || !all_finite(xi_d, NXI) || !all_finite(v_d, NXI) || !all_finite(gains->Gamma, NXI)
+        || !all_finite(gains->sigma, NXI) || !all_finite(gains->K2, NQ) || !all_finite(gains->q_d, NQ - 4)
+        || !isfinite(gains->damping)) {
         return AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NXI; ++i) { /* Gamma_i / (sigma_i + |e_i|) needs sigma_i > 0 */
+        if (!(gains->sigma[i] > 0) || !(gains->damping >= 0)) {
+            return AM_ERR_DOMAIN;
+        }
     }
     am_paper_task_pose(q, pp, xi);
     am_paper_task_jacobian(q, pp, J);
@@ -110,6 +117,9 @@ int am_paper_kinematic_control(const am_paper_prepared *pp, const am_paper_kinem
     }
     if (mu_h != 0 && (status = project(J, gains->damping, zero, mu0, h)) != AM_OK) {
         return status;
+    }
+    if (!all_finite(out, NQ) || (mu_h != 0 && !all_finite(h, NQ))) {
+        return AM_ERR_NONFINITE; /* finite inputs that overflow (|xi_d - xi| beyond ~1e150) */
     }
     for (i = 0; i < NQ; ++i) {
         mu_K[i] = out[i];

@@ -1,0 +1,88 @@
+"""Atomic file writes: a temporary file in the same directory, flushed and fsynced, then renamed.
+
+An interrupted command (Ctrl-C, SIGTERM, a full disk) leaves either the old file or the new one,
+never a torn one. Every output file amgen writes goes through :func:`write_text`,
+:func:`write_bytes`, :func:`open_atomic` or :func:`save_figure`. Numbers meant for output are
+checked by :func:`finite_json` (no NaN/Infinity ever reaches a file).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+
+from amgen.errors import AmgenInputError
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+@contextlib.contextmanager
+def open_atomic(path, mode: str = "w", **kwargs):
+    """``with open_atomic(path) as f: ...``: f is a temporary file beside ``path``; on a normal
+    exit it replaces ``path``, on an exception (KeyboardInterrupt included) it is removed."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 -> the mode open() would give
+        with os.fdopen(fd, mode, **kwargs) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def write_text(path, text: str, encoding: str = "utf-8") -> None:
+    with open_atomic(path, "w", encoding=encoding, newline="") as f:
+        f.write(text)
+
+
+def write_bytes(path, data: bytes) -> None:
+    with open_atomic(path, "wb") as f:
+        f.write(data)
+
+
+def save_figure(fig, path, **kwargs) -> None:
+    """``fig.savefig`` through a temporary file (the format from ``path``'s suffix)."""
+    path = Path(path)
+    kwargs.setdefault("format", path.suffix.lstrip(".") or "png")
+    with open_atomic(path, "wb") as f:
+        fig.savefig(f, **kwargs)
+
+
+class NonFiniteOutput(AmgenInputError):
+    """A NaN or infinity on its way into an output file: nothing is written (exit 2)."""
+
+
+def _check_finite(value, where="$"):
+    if isinstance(value, float) and not math.isfinite(value):
+        raise NonFiniteOutput(f"{where}: {value} is not finite: refusing to write it "
+                              "(nothing written)")
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_finite(v, f"{where}.{k}")
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _check_finite(v, f"{where}[{i}]")
+
+
+def finite_json(value, **kwargs) -> str:
+    """``json.dumps`` that refuses NaN and Infinity (``allow_nan=False``), naming the key."""
+    _check_finite(value)
+    return json.dumps(value, allow_nan=False, **kwargs)
+
+
+def write_json(path, value, indent: int = 2) -> None:
+    write_text(path, finite_json(value, indent=indent) + "\n")

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Build and run the libFuzzer harnesses (tests/fuzz/harness.c, contracts in contract.h).
+#   tests/fuzz/fuzz.sh [RUNS] [FAMILY ...]      default: 1000000 runs of every family, robot paper
+# Environment: ROBOT (paper), SECONDS_EACH (instead of RUNS: -max_total_time), OUT (build/fuzz).
+# Each family starts from its committed seed corpus tests/fuzz/corpus/<family>/ (read only: new
+# inputs go to $OUT/corpus/<family>); a crash or broken contract leaves $OUT/crash-* and exit 1.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+RUNS=${1:-1000000}
+shift || true
+FAMILIES=(prepare model regressor kinematic compensation saturate plant)
+[ $# -gt 0 ] && FAMILIES=("$@")
+ROBOT=${ROBOT:-paper}
+UPPER=$(echo "$ROBOT" | tr a-z A-Z)
+OUT=${OUT:-build/fuzz}
+mkdir -p "$OUT"
+for family in "${FAMILIES[@]}"; do
+    index=-1
+    case $family in
+        prepare) index=0 ;; model) index=1 ;; regressor) index=2 ;; kinematic) index=3 ;;
+        compensation) index=4 ;; saturate) index=5 ;; plant) index=6 ;;
+        *) echo "unknown family $family" >&2; exit 2 ;;
+    esac
+    exe="$OUT/fuzz_${ROBOT}_$family"
+    clang -std=c99 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
+        -DAM_FUZZ_FAMILY=$index -DAM_HEADER="\"am_${ROBOT}_control.h\"" "-DAMR(x)=am_${ROBOT}_##x" \
+        "-DAMU(x)=AM_${UPPER}_##x" -Igenerated/c -Ic_runtime tests/fuzz/harness.c \
+        "generated/c/am_${ROBOT}.c" "generated/c/am_${ROBOT}_control.c" c_runtime/am_linalg.c \
+        c_runtime/am_integrate.c -lm -o "$exe"
+    mkdir -p "$OUT/corpus/$family"
+    if [ -n "${SECONDS_EACH:-}" ]; then limit=(-max_total_time="$SECONDS_EACH"); else limit=(-runs="$RUNS"); fi
+    "$exe" "${limit[@]}" -max_len=1024 -print_final_stats=1 -artifact_prefix="$OUT/crash-$family-" \
+        "$OUT/corpus/$family" "tests/fuzz/corpus/$family" 2>"$OUT/$family.log" || {
+        tail -30 "$OUT/$family.log" >&2; echo "fuzz $family: FAILED" >&2; exit 1; }
+    runs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$OUT/$family.log" | grep -o '[0-9]*$')
+    echo "fuzz $family: $runs executions, no finding"
+done

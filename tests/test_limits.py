@@ -1,0 +1,204 @@
+"""Issue 10, part 1: every limit is a clear error (exit 2) before anything is allocated or
+written; logs without information are refused; no NaN/Infinity in an output file; no raw library
+warning on the terminal."""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from amgen import atomic, limits
+from amgen.cli import main
+from amgen.control.references import MAX_EXPRESSION_DEPTH, parse_expression
+from amgen.control.scenario import load_scenario
+from amgen.errors import AmgenInputError
+from amgen.logs import log_columns, read_log, write_csv
+from amgen.resources import scenarios
+
+STATE = {"q": [0.1] * 7, "mu": [0.0] * 7}
+
+
+def run(argv, capsys):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_deeply_nested_json_is_an_input_error(tmp_path, capsys):
+    path = tmp_path / "deep.json"
+    path.write_text("[" * 200_000 + "]" * 200_000)
+    code, out, err = run(["eval", "--backend", "python", "--input", path], capsys)
+    assert code == 2 and out == ""
+    assert err.startswith("amgen: error: ") and "nested deeper than the limit" in err
+
+
+def test_json_depth_limit_counts_levels_outside_strings(capsys):
+    ok = json.dumps({"states": [STATE], "params": {}}) + " " * 10
+    assert limits.load_json(ok, "x")["states"][0]["q"][0] == 0.1
+    inside_string = json.dumps({"states": [STATE], "note": "[" * 1000})
+    with pytest.raises(AmgenInputError, match="unknown key"):  # parsed: brackets in a string
+        from amgen.checks.evaluate import parse_request
+        from amgen.model.description import load_description
+
+        parse_request(limits.load_json(inside_string, "x"), load_description("paper"), "x")
+    with pytest.raises(AmgenInputError, match="deeper"):
+        limits.load_json("[" * (limits.MAX_JSON_DEPTH + 1) + "]" * (limits.MAX_JSON_DEPTH + 1), "x")
+    limits.load_json("[" * limits.MAX_JSON_DEPTH + "]" * limits.MAX_JSON_DEPTH, "x")
+
+
+def test_json_size_and_state_count_limits(tmp_path, capsys, monkeypatch):
+    path = tmp_path / "in.json"
+    path.write_text(json.dumps({"states": [STATE] * 3}))
+    monkeypatch.setattr(limits, "MAX_JSON_BYTES", 100)
+    code, _, err = run(["eval", "--backend", "python", "--input", path], capsys)
+    assert code == 2 and "more than the limit of 100" in err
+    monkeypatch.setattr(limits, "MAX_JSON_BYTES", 10**6)
+    monkeypatch.setattr("amgen.checks.evaluate.MAX_STATES", 2)
+    code, _, err = run(["eval", "--backend", "python", "--input", path], capsys)
+    assert code == 2 and "3 states, more than the limit of 2" in err
+
+
+def _scenario(tmp_path, **changes):
+    text = (scenarios() / "paper-position-1.toml").read_text()
+    lines = []
+    for line in text.splitlines():
+        key = line.split("=")[0].strip()
+        lines.append(f"{key} = {changes.pop(key)}" if key in changes else line)
+    path = tmp_path / "s.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("changes,message", [
+    ({"duration": "1e12"}, "scenario.duration: duration / T0 = 1e+13 control instants"),
+    ({"duration": "1e300"}, "more than the limit of 1000000"),
+    ({"substeps": "100000"}, "scenario.substeps: must be in [1, 1000]"),
+    ({"duration": "90000.0", "substeps": "1000"}, "RK4 steps, more than the limit"),
+])
+def test_simulation_steps_are_limited_before_allocation(tmp_path, capsys, changes, message):
+    path = _scenario(tmp_path, **changes)
+    out = tmp_path / "out"
+    code, _, err = run(["simulate", path, "--backend", "python", "--out", out], capsys)
+    assert code == 2 and message in err, err
+    assert not out.exists()
+
+
+def test_the_step_limit_is_what_the_simulator_allocates():
+    s = load_scenario(scenarios() / "paper-position-1.toml")
+    assert limits.check_steps("x", s.duration, s.T0) == int(round(s.duration / s.T0)) + 1
+
+
+def test_expression_depth_and_length_limits():
+    nested_calls = "sin(" * 40 + "t" + ")" * 40  # 160 characters, 81 nodes, depth 81
+    for text, what in [(nested_calls, "nested deeper than 32 levels"),
+                       ("-" * 60 + "t", "nested deeper than 32 levels"),
+                       ("t+" * 300 + "t", "longer than 500 characters"),
+                       ("(" * 100_000, "longer than 500 characters"),
+                       ("+".join(["t"] * 150), "more than 200 syntax nodes")]:
+        with pytest.raises(AmgenInputError) as exc:
+            parse_expression(text, {"t"}, "f.toml: reference.xi_d[0]")
+        assert str(exc.value).startswith("f.toml: reference.xi_d[0]: ") and what in str(exc.value)
+    assert parse_expression("sin(" * 10 + "t" + ")" * 10, {"t"}, "x") is not None
+    assert parse_expression("(" * 200 + "t" + ")" * 200, {"t"}, "x") is not None  # no nodes
+
+
+def test_deeply_nested_toml_is_an_input_error(tmp_path, capsys):
+    path = tmp_path / "r.toml"
+    path.write_text("x = " + "[" * 100_000 + "]" * 100_000 + "\n")
+    code, _, err = run(["eval", "--robot", path, "--backend", "python", "--input", "-"], capsys)
+    assert code == 2 and err.startswith(f"amgen: error: {path}: ")
+
+
+def test_toml_size_limit(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(limits, "MAX_TOML_BYTES", 10)
+    code, _, err = run(["simulate", "paper-position-1", "--backend", "python", "--out", tmp_path / "o"],
+                       capsys)
+    assert code == 2 and "more than the limit of 10 for a TOML file" in err
+
+
+def _log(tmp_path, rows, name="log.csv"):
+    path = tmp_path / name
+    write_csv(path, log_columns(7), rows)
+    return path
+
+
+def test_log_row_and_size_limits(tmp_path, monkeypatch):
+    rows = np.zeros((60, 22))
+    rows[:, 0] = np.arange(60) * 0.1
+    path = _log(tmp_path, rows)
+    assert len(read_log(path, 7).t) == 60
+    monkeypatch.setattr("amgen.logs.MAX_LOG_ROWS", 59)
+    with pytest.raises(AmgenInputError, match="more than the limit of 59 samples"):
+        read_log(path, 7)
+    monkeypatch.setattr("amgen.logs.MAX_LOG_BYTES", 1000)
+    with pytest.raises(AmgenInputError, match="more than the limit of 1000"):
+        read_log(path, 7)
+
+
+def test_a_log_without_information_is_refused_and_nothing_written(tmp_path, capsys):
+    rows = np.zeros((200, 22))
+    rows[:, 0] = np.arange(200) * 0.1
+    rows[:, 1:8] = 0.3  # constant pose
+    path = _log(tmp_path, rows)
+    out = tmp_path / "id" / "params.toml"
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a library warning would fail here
+        code, _, err = run(["identify", path, "--out", out], capsys)
+    assert code == 2 and "every mu and mu_ref channel is constant" in err
+    assert "Warning" not in err and not out.parent.exists()
+
+
+def test_parameter_file_never_receives_nan(tmp_path):
+    from amgen.identification import fit
+
+    class Result:
+        method, lam, samples, seconds, notes = "lsq", 1.0, 10, 0.1, []
+        condition, names, theta, std, identified = {}, ["a"], [math.nan], [0.0], [False]
+
+    from amgen.model.description import load_description
+
+    desc = load_description("paper")
+    with pytest.raises(AmgenInputError, match="non-finite"):
+        fit.write_parameters(tmp_path / "p.toml", desc, Result(), "log", desc.defaults(), 0.0,
+                             [(0.5, 0.5)] * 7)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_outputs_refuse_nan_and_infinity(tmp_path):
+    with pytest.raises(AmgenInputError, match=r"\$.a\[1\]: nan is not finite"):
+        atomic.write_json(tmp_path / "x.json", {"a": [1.0, math.nan]})
+    with pytest.raises(AmgenInputError, match="column q0: inf is not finite"):
+        write_csv(tmp_path / "x.csv", ["t", "q0"], [[0.0, 1.0], [0.1, math.inf]])
+    assert list(tmp_path.iterdir()) == []
+    atomic.write_json(tmp_path / "x.json", {"a": [1.0, None]})
+    assert json.loads((tmp_path / "x.json").read_text()) == {"a": [1.0, None]}
+
+
+def test_library_warnings_become_one_explained_note(capsys, monkeypatch):
+    import amgen.cli as cli
+
+    def noisy(args):
+        for _ in range(3):
+            np.mean(np.array([]))  # RuntimeWarning: Mean of empty slice (three times)
+        return 0
+
+    parser = cli.parser
+
+    def patched():
+        top = parser()
+        top.set_defaults()
+        for action in top._subparsers._group_actions:
+            action.choices["manipulability"].set_defaults(run=noisy)
+        return top
+
+    monkeypatch.setattr(cli, "parser", patched)
+    code = cli.main(["manipulability"])
+    err = capsys.readouterr().err
+    assert code == 0
+    assert err.count("amgen: note: a library warned (RuntimeWarning: Mean of empty slice") == 1
+    lines = err.splitlines()  # two distinct warnings (empty mean, 0/0), each once: no raw text
+    assert len(lines) == 2 and all(line.startswith("amgen: note: a library warned") for line in lines)
