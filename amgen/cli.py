@@ -230,7 +230,13 @@ def parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     import warnings
 
+    import os
+    import signal
+
     args = parser().parse_args(argv)
+    if argv is None:  # the command line (not a test calling main): SIGTERM unwinds like Ctrl-C,
+        # so every atomic write in progress removes its temporary file
+        signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
@@ -238,6 +244,12 @@ def main(argv=None) -> int:
         except AmgenInputError as exc:
             print(f"amgen: error: {exc}", file=sys.stderr)
             status = exc.exit_code
+        except KeyboardInterrupt:
+            print("amgen: interrupted; files being written were left as they were", file=sys.stderr)
+            status = 130
+        except BrokenPipeError:  # `amgen eval ... | head`: the reader left
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            status = 141
     _explain_warnings(caught)
     return status
 

@@ -43,9 +43,12 @@ def read_log(path: str | Path, n: int) -> Log:
     try:
         check_size(str(path), path.stat().st_size, MAX_LOG_BYTES, "the log")
         with open(path, newline="", encoding="utf-8") as f:
-            rows = []
-            for row in csv.reader(f):
-                rows.append(row)
+            rows, lines = [], []
+            reader = csv.reader(f)
+            for row in reader:
+                if row:  # blank lines (a trailing newline too many) carry nothing
+                    rows.append(row)
+                    lines.append(reader.line_num)
                 if len(rows) > MAX_LOG_ROWS + 1:
                     raise AmgenInputError(f"{path}: more than the limit of {MAX_LOG_ROWS} samples")
     except (OSError, UnicodeDecodeError, csv.Error) as exc:
@@ -59,7 +62,7 @@ def read_log(path: str | Path, n: int) -> Log:
         raise AmgenInputError(f"{path}: missing columns {', '.join(missing)} (a log needs {', '.join(needed[:2])} ... mu_ref{n - 1})")
     index = [header.index(c) for c in needed]
     data = np.empty((len(rows) - 1, len(needed)))
-    for r, row in enumerate(rows[1:], start=2):
+    for k, (r, row) in enumerate(zip(lines[1:], rows[1:])):
         if len(row) != len(header):
             raise AmgenInputError(f"{path}: line {r}: {len(row)} fields, the header has {len(header)}")
         for j, i in enumerate(index):
@@ -69,14 +72,15 @@ def read_log(path: str | Path, n: int) -> Log:
                 raise AmgenInputError(f"{path}: line {r}, column {needed[j]}: not a number: {row[i]!r}") from None
             if not math.isfinite(value):
                 raise AmgenInputError(f"{path}: line {r}, column {needed[j]}: {row[i]} (not finite)")
-            data[r - 2, j] = value
+            data[k, j] = value
     if len(data) < MIN_SAMPLES:
         raise AmgenInputError(f"{path}: {len(data)} samples; identification needs at least {MIN_SAMPLES}")
     t = data[:, 0]
     steps = np.diff(t)
     if np.any(steps <= 0):
-        r = int(np.argmax(steps <= 0)) + 3
-        raise AmgenInputError(f"{path}: line {r}: time does not increase ({t[r - 3]} then {t[r - 2]})")
+        k = int(np.argmax(steps <= 0))
+        raise AmgenInputError(f"{path}: line {lines[k + 2]}: time does not increase ({t[k]} then "
+                              f"{t[k + 1]})")
     log = Log(str(path), t, data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n], data[:, 1 + 2 * n:1 + 3 * n])
     for c in range(n):
         if np.ptp(log.q[:, c]) == 0:

@@ -13,7 +13,7 @@ import pytest
 
 from amgen import atomic, limits
 from amgen.cli import main
-from amgen.control.references import MAX_EXPRESSION_DEPTH, parse_expression
+from amgen.control.references import parse_expression
 from amgen.control.scenario import load_scenario
 from amgen.errors import AmgenInputError
 from amgen.logs import log_columns, read_log, write_csv
@@ -115,8 +115,8 @@ def test_deeply_nested_toml_is_an_input_error(tmp_path, capsys):
 
 def test_toml_size_limit(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(limits, "MAX_TOML_BYTES", 10)
-    code, _, err = run(["simulate", "paper-position-1", "--backend", "python", "--out", tmp_path / "o"],
-                       capsys)
+    code, _, err = run(["simulate", "paper-position-1", "--backend", "python",
+                        "--out", tmp_path / "o"], capsys)
     assert code == 2 and "more than the limit of 10 for a TOML file" in err
 
 
@@ -201,4 +201,5 @@ def test_library_warnings_become_one_explained_note(capsys, monkeypatch):
     assert code == 0
     assert err.count("amgen: note: a library warned (RuntimeWarning: Mean of empty slice") == 1
     lines = err.splitlines()  # two distinct warnings (empty mean, 0/0), each once: no raw text
-    assert len(lines) == 2 and all(line.startswith("amgen: note: a library warned") for line in lines)
+    assert len(lines) == 2
+    assert all(line.startswith("amgen: note: a library warned") for line in lines)

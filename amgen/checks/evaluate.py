@@ -95,8 +95,15 @@ def evaluate_request(text: str, desc: RobotDescription, backend_name: str, sourc
     values, states = parse_request(data, desc, source)
     engine = backend(backend_name, desc, values)
     keys = EVAL_KEYS if identified is None else IDENTIFIED_KEYS
+    import numpy as np
+
     results = []
-    for q, mu in states:
-        out = engine.evaluate(q, mu)
+    for i, (q, mu) in enumerate(states):
+        with np.errstate(all="ignore"):  # overflow is checked below, per state
+            out = engine.evaluate(q, mu)
+        bad = [key for key in keys if not np.all(np.isfinite(out[key]))]
+        if bad:
+            raise AmgenInputError(f"{source}: states[{i}]: {bad[0]} is not finite at this state: the "
+                                  "values are too large for double precision (README: Limits)")
         results.append({key: out[key].tolist() for key in keys})
     return {"params": values, "results": results}
