@@ -14,19 +14,24 @@ ROBOT=${ROBOT:-paper}
 UPPER=$(echo "$ROBOT" | tr a-z A-Z)
 OUT=${OUT:-build/fuzz}
 mkdir -p "$OUT"
+FLAGS=(-std=c99 -g -O1 -fno-sanitize-recover=all -DAM_HEADER="\"am_${ROBOT}_control.h\""
+       "-DAMR(x)=am_${ROBOT}_##x" "-DAMU(x)=AM_${UPPER}_##x" -Igenerated/c -Ic_runtime)
+objects=()
+for source in "generated/c/am_${ROBOT}.c" "generated/c/am_${ROBOT}_control.c" c_runtime/am_linalg.c \
+              c_runtime/am_integrate.c; do  # compiled once, linked into every harness
+    object="$OUT/$(basename "$source" .c).o"
+    clang "${FLAGS[@]}" -fsanitize=fuzzer-no-link,address,undefined -c "$source" -o "$object"
+    objects+=("$object")
+done
 for family in "${FAMILIES[@]}"; do
-    index=-1
     case $family in
         prepare) index=0 ;; model) index=1 ;; regressor) index=2 ;; kinematic) index=3 ;;
         compensation) index=4 ;; saturate) index=5 ;; plant) index=6 ;;
         *) echo "unknown family $family" >&2; exit 2 ;;
     esac
     exe="$OUT/fuzz_${ROBOT}_$family"
-    clang -std=c99 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
-        -DAM_FUZZ_FAMILY=$index -DAM_HEADER="\"am_${ROBOT}_control.h\"" "-DAMR(x)=am_${ROBOT}_##x" \
-        "-DAMU(x)=AM_${UPPER}_##x" -Igenerated/c -Ic_runtime tests/fuzz/harness.c \
-        "generated/c/am_${ROBOT}.c" "generated/c/am_${ROBOT}_control.c" c_runtime/am_linalg.c \
-        c_runtime/am_integrate.c -lm -o "$exe"
+    clang "${FLAGS[@]}" -fsanitize=fuzzer,address,undefined -DAM_FUZZ_FAMILY=$index \
+        tests/fuzz/harness.c "${objects[@]}" -lm -o "$exe"
     mkdir -p "$OUT/corpus/$family"
     if [ -n "${SECONDS_EACH:-}" ]; then limit=(-max_total_time="$SECONDS_EACH"); else limit=(-runs="$RUNS"); fi
     "$exe" "${limit[@]}" -max_len=1024 -print_final_stats=1 -artifact_prefix="$OUT/crash-$family-" \

@@ -1,0 +1,111 @@
+"""Issue 10, parts 2 and 3: the generated C, c_runtime/ and the example built with
+-fsanitize=address,undefined -fno-sanitize-recover=all under gcc and clang, driven through every
+entry point by tests/fuzz/driver.c (the contracts of tests/fuzz/contract.h, on NaN, infinities,
+huge and subnormal values, NULL outputs); and each libFuzzer harness run briefly on its committed
+seed corpus. Zero findings: any sanitizer report or broken contract aborts the program."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+
+import pytest
+from conftest import require
+
+from amgen import resources
+from amgen.model.description import bundled_robots, load_description
+
+ROOT = resources.checkout()
+GENERATED, RUNTIME, FUZZ = ROOT / "generated" / "c", ROOT / "c_runtime", ROOT / "tests" / "fuzz"
+SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
+ROBOTS = [load_description(b).name for b in bundled_robots()]
+FAMILIES = ["prepare", "model", "regressor", "kinematic", "compensation", "saturate", "plant"]
+ENV = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1",
+           UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1")
+
+
+def robot_defines(name):
+    return [f'-DAM_HEADER="am_{name}_control.h"', f"-DAMR(x)=am_{name}_##x",
+            f"-DAMU(x)=AM_{name.upper()}_##x"]
+
+
+def sources(name):
+    return [GENERATED / f"am_{name}.c", GENERATED / f"am_{name}_control.c",
+            RUNTIME / "am_linalg.c", RUNTIME / "am_integrate.c"]
+
+
+def build(compiler, out, files, defines=()):
+    require(shutil.which(compiler) is not None, compiler)
+    command = [compiler, "-std=c99", "-g", "-O1", "-Wall", "-Wextra", "-Werror", *SANITIZE,
+               *defines, f"-I{GENERATED}", f"-I{RUNTIME}", *map(str, files), "-lm", "-o", str(out)]
+    result = subprocess.run(command, capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+def corpus():
+    return sorted(str(p) for p in (FUZZ / "corpus").rglob("*") if p.is_file())
+
+
+CASES = [(c, r, "double") for c in ("gcc", "clang") for r in ROBOTS]
+CASES += [(c, "paper", "float") for c in ("gcc", "clang")]
+
+
+@pytest.mark.parametrize("compiler,name,precision", CASES)
+def test_every_entry_point_is_sanitizer_clean(tmp_path, compiler, name, precision):
+    defines = robot_defines(name) + (["-DAM_USE_FLOAT"] if precision == "float" else [])
+    exe = build(compiler, tmp_path / "driver", [FUZZ / "driver.c", *sources(name)], defines)
+    result = subprocess.run([str(exe), "300", *corpus()], capture_output=True, text=True,
+                            env=ENV, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "runtime error" not in result.stderr and "ERROR: AddressSanitizer" not in result.stderr
+    counts = {line.split()[0]: (int(line.split()[1]), int(line.split()[2]))
+              for line in result.stdout.splitlines()}
+    assert sorted(counts) == sorted(FAMILIES)
+    for family, (tried, accepted) in counts.items():  # both halves of every contract reached
+        assert tried >= 300 and 0 < accepted < tried, (family, tried, accepted)
+
+
+def test_the_driver_catches_a_broken_contract(tmp_path):
+    """The driver is not a no-op: a controller that accepts a NaN gain (the finding the harness
+    made, fixed in templates/c/control.c.j2) aborts it."""
+    broken = tmp_path / "broken.c"
+    text = (GENERATED / "am_paper_control.c").read_text()
+    check = "|| !all_finite(gains->Gamma, NXI)"
+    assert check in text
+    broken.write_text(text.replace(check, "|| 0"))
+    files = [FUZZ / "driver.c", GENERATED / "am_paper.c", broken, *sources("paper")[2:]]
+    exe = build("gcc", tmp_path / "driver", files, robot_defines("paper"))
+    result = subprocess.run([str(exe), "300"], capture_output=True, text=True, env=ENV, timeout=600)
+    assert result.returncode != 0 and "contract broken: kinematic" in result.stderr
+
+
+@pytest.mark.parametrize("compiler", ["gcc", "clang"])
+def test_example_is_sanitizer_clean(tmp_path, compiler):
+    files = [ROOT / "examples" / "position_hold.c", *sources("paper")]
+    exe = build(compiler, tmp_path / "example", files)
+    result = subprocess.run([str(exe)], capture_output=True, text=True, env=ENV, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert float(result.stdout.split("position error")[1].split()[0]) < 0.01
+
+
+def test_fuzz_harnesses_on_the_seed_corpus(tmp_path):
+    """Every libFuzzer harness for 2 s from tests/fuzz/corpus (the README's command with
+    SECONDS_EACH; the long runs are tests/fuzz/fuzz.sh 1000000)."""
+    require(shutil.which("clang") is not None, "clang")
+    probe = tmp_path / "probe.c"
+    probe.write_text("#include <stdint.h>\n#include <stddef.h>\n"
+                     "int LLVMFuzzerTestOneInput(const uint8_t *d, size_t n);\n"
+                     "int LLVMFuzzerTestOneInput(const uint8_t *d, size_t n)"
+                     " { (void)d; (void)n; return 0; }\n")
+    linked = subprocess.run(["clang", "-fsanitize=fuzzer,address,undefined", str(probe), "-o",
+                             str(tmp_path / "probe")], capture_output=True, text=True)
+    require(linked.returncode == 0, "the libFuzzer runtime (clang -fsanitize=fuzzer)")
+    env = dict(ENV, OUT=str(tmp_path / "fuzz"), SECONDS_EACH="2")
+    result = subprocess.run(["bash", str(FUZZ / "fuzz.sh"), "0"], capture_output=True, text=True,
+                            env=env, cwd=ROOT, timeout=900)
+    assert result.returncode == 0, result.stderr[-3000:]
+    lines = [line for line in result.stdout.splitlines() if line.startswith("fuzz ")]
+    assert [line.split()[1].rstrip(":") for line in lines] == FAMILIES
+    assert all(int(line.split()[2]) > 100 for line in lines), lines
