@@ -1,0 +1,137 @@
+"""Issue 10, part 4: interrupted commands leave every output old or new, never torn; an
+interrupted `amgen experiments` followed by `--resume` gives the results of an uninterrupted run."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from amgen import atomic
+
+# A real `amgen` process whose CSV writer pauses half-way through the rows (so that the signal
+# lands mid-write, deterministically); everything else is the command as users run it.
+SLOW_WRITER = """
+import csv, sys, time
+original = csv.writer
+class Slow:
+    def __init__(self, f, *a, **k):
+        self.f, self.w = f, original(f, *a, **k)
+    def writerow(self, row):
+        self.w.writerow(row)
+    def writerows(self, rows):
+        rows = list(rows)
+        for i, row in enumerate(rows):
+            self.w.writerow(row)
+            if i == len(rows) // 2:
+                self.f.flush()
+                sys.stderr.write("HALF\\n"); sys.stderr.flush()
+                time.sleep(120)
+csv.writer = Slow
+sys.argv = ["amgen"] + sys.argv[1:]
+from amgen.cli import main
+sys.exit(main())
+"""
+
+
+def amgen(*args, **kwargs):
+    return subprocess.run([sys.executable, "-m", "amgen.cli", *map(str, args)], capture_output=True,
+                          text=True, **kwargs)
+
+
+def temporaries(folder: Path):
+    return sorted(p.name for p in folder.rglob(".*.tmp"))
+
+
+@pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_mid_write_leaves_the_old_file(tmp_path, signum, status):
+    out = tmp_path / "sim"
+    old = amgen("simulate", "paper-position-1", "--backend", "c", "--compensation", "off",
+                "--out", out)
+    assert old.returncode == 0, old.stderr
+    before = {name: (out / name).read_bytes() for name in ("log.csv", "summary.json")}
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_WRITER, "simulate", "paper-position-1",
+                             "--backend", "c", "--out", str(out)], stderr=subprocess.PIPE,
+                            text=True)
+    assert proc.stderr.readline().strip() == "HALF"  # half of the new log.csv is on disk ...
+    assert temporaries(out), "the new log is written beside the old one"
+    proc.send_signal(signum)  # ... and the command is interrupted
+    proc.wait(timeout=60)
+    assert proc.returncode == status
+    assert {name: (out / name).read_bytes() for name in before} == before
+    assert temporaries(out) == []
+
+
+def test_interrupting_at_any_time_gives_old_or_new(tmp_path):
+    """No pauses: SIGTERM at several moments of a real run; log.csv and summary.json are always
+    byte-identical to the old run's or to an uninterrupted new run's."""
+    args = ["simulate", "paper-position-1", "--backend", "c"]
+    new_out, out = tmp_path / "new", tmp_path / "sim"
+    assert amgen(*args, "--out", new_out).returncode == 0
+    assert amgen(*args, "--compensation", "off", "--out", out).returncode == 0
+    files = ("log.csv", "summary.json")
+    old = {f: (out / f).read_bytes() for f in files}
+    new = {f: (new_out / f).read_bytes() for f in files}
+    seen = set()
+    for delay in (0.5, 1.5, 3.0):
+        for f in files:  # back to the old state
+            atomic.write_bytes(out / f, old[f])
+        proc = subprocess.Popen([sys.executable, "-m", "amgen.cli", *args, "--out", str(out)],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=120)
+        for f in files:
+            content = (out / f).read_bytes()
+            assert content in (old[f], new[f]), (delay, f)
+            seen.add((f, content == new[f]))
+        assert temporaries(out) == []
+    assert ("log.csv", False) in seen  # the interruption did land before the write at least once
+
+
+def test_experiments_resume_equals_an_uninterrupted_run(tmp_path):
+    args = ["experiments", "--scenario", "paper-position-1", "--workers", "1"]
+    full = amgen(*args, "--out", tmp_path / "full")
+    assert full.returncode == 0, full.stderr
+    out = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "amgen.cli", *args, "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 600
+    while len(list(out.glob("runs/*/settings.json"))) < 2 and time.time() < deadline:
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)  # Ctrl-C: the command and its worker
+    proc.wait(timeout=120)
+    assert proc.returncode != 0 and not (out / "results.json").exists()
+    done = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("runs/*/settings.json")}
+    assert 2 <= len(done) < 8
+    resumed = amgen(*args, "--out", out, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert (out / "results.json").read_bytes() == (tmp_path / "full" / "results.json").read_bytes()
+    for name, mtime in done.items():  # the finished runs were skipped, not redone
+        assert (out / "runs" / name / "settings.json").stat().st_mtime_ns == mtime
+    assert len(list(out.glob("runs/*/settings.json"))) == 8
+
+
+def test_resume_redoes_a_run_whose_settings_changed(tmp_path):
+    from amgen.control import experiments
+
+    job = ("paper-position-1", "c", "ideal", "on")
+    digest = experiments.settings_hash(*job)
+    assert digest == experiments.settings_hash(*job)
+    assert digest != experiments.settings_hash("paper-position-1", "python", "ideal", "on")
+    directory = tmp_path / "run"
+    directory.mkdir()
+    (directory / "log.csv").write_text("t\n")
+    (directory / "summary.json").write_text(json.dumps({"rmse_position": 1.0}))
+    atomic.write_json(directory / "settings.json", {"settings_hash": digest})
+    assert experiments._finished(directory, digest) == {"rmse_position": 1.0}
+    assert experiments._finished(directory, "0" * 64) is None
+    (directory / "log.csv").unlink()
+    assert experiments._finished(directory, digest) is None
