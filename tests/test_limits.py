@@ -203,3 +203,22 @@ def test_library_warnings_become_one_explained_note(capsys, monkeypatch):
     lines = err.splitlines()  # two distinct warnings (empty mean, 0/0), each once: no raw text
     assert len(lines) == 2
     assert all(line.startswith("amgen: note: a library warned") for line in lines)
+
+
+def test_eval_refuses_a_state_whose_model_overflows(monkeypatch, paper):
+    """The JSON output stays finite: a backend result with an infinity is an input error naming
+    the state (here a backend that overflows on the second state)."""
+    from amgen.checks import evaluate
+    from amgen.checks.backends import EVAL_KEYS
+
+    class Overflowing:
+        def evaluate(self, q, mu):
+            value = np.inf if mu[0] > 1 else 1.0
+            return {key: np.full((2, 2), value) for key in EVAL_KEYS}
+
+    monkeypatch.setattr(evaluate, "backend", lambda *args: Overflowing())
+    request = json.dumps({"states": [STATE, {"q": [0.1] * 7, "mu": [1e300] * 7}]})
+    with pytest.raises(AmgenInputError, match=r"in.json: states\[1\]: xi is not finite"):
+        evaluate.evaluate_request(request, paper, "python", "in.json")
+    ok = evaluate.evaluate_request(json.dumps({"states": [STATE]}), paper, "python", "in.json")
+    assert ok["results"][0]["xi"] == [[1.0, 1.0], [1.0, 1.0]]
