@@ -44,6 +44,23 @@ def open_atomic(path, mode: str = "w", **kwargs):
         raise
 
 
+@contextlib.contextmanager
+def locked(directory):
+    """An exclusive lock on an output directory (``DIR/.lock``, flock): files written together
+    under it (a run's log.csv and summary.json) come from the same command when two commands
+    write to the same directory at once."""
+    import fcntl
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    with open(directory / ".lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield directory
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
 def write_text(path, text: str, encoding: str = "utf-8") -> None:
     with open_atomic(path, "w", encoding=encoding, newline="") as f:
         f.write(text)

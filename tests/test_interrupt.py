@@ -135,3 +135,31 @@ def test_resume_redoes_a_run_whose_settings_changed(tmp_path):
     assert experiments._finished(directory, "0" * 64) is None
     (directory / "log.csv").unlink()
     assert experiments._finished(directory, digest) is None
+
+
+def test_concurrent_writers_on_one_directory_keep_pairs_consistent(tmp_path):
+    """Two processes writing a (log, summary) pair into the same directory many times: under
+    atomic.locked every final pair, and every pair read under the lock, comes from one writer."""
+    script = (
+        "import sys\nfrom amgen import atomic\n"
+        "name, folder = sys.argv[1], sys.argv[2]\n"
+        "for i in range(40):\n"
+        "    with atomic.locked(folder):\n"
+        "        atomic.write_text(folder + '/log.csv', (name + '\\n') * 20000)\n"
+        "        atomic.write_text(folder + '/summary.json', name)\n")
+    folder = tmp_path / "out"
+    folder.mkdir()
+    procs = [subprocess.Popen([sys.executable, "-c", script, name, str(folder)])
+             for name in ("a", "b")]
+    mismatches = checks = 0
+    while any(p.poll() is None for p in procs):
+        with atomic.locked(folder):
+            if (folder / "summary.json").exists():
+                summary = (folder / "summary.json").read_text()
+                log = (folder / "log.csv").read_text()
+                checks += 1
+                mismatches += log != (summary + "\n") * 20000
+    assert all(p.wait() == 0 for p in procs)
+    assert mismatches == 0 and checks > 0
+    final = (folder / "summary.json").read_text()
+    assert (folder / "log.csv").read_text() == (final + "\n") * 20000

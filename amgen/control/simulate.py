@@ -302,9 +302,9 @@ def summarize(run: Run, desc: RobotDescription, plant: dict) -> dict:
 
 def write_outputs(run: Run, out: Path) -> None:
     """DIR/log.csv and DIR/summary.json (each written to a temporary name, then renamed)."""
-    out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "log.csv", run.columns, run.log)
-    atomic.write_json(out / "summary.json", run.summary)
+    with atomic.locked(out):  # a concurrent command on the same DIR: pairs stay consistent
+        write_csv(out / "log.csv", run.columns, run.log)
+        atomic.write_json(out / "summary.json", run.summary)
 
 
 def run_scenario(name: str, robot: str | None, backend: str, compensation: str, disturbance: str | None,
