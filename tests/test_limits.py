@@ -76,7 +76,7 @@ def _scenario(tmp_path, **changes):
 @pytest.mark.parametrize("changes,message", [
     ({"duration": "1e12"}, "scenario.duration: duration / T0 = 1e+13 control instants"),
     ({"duration": "1e300"}, "more than the limit of 1000000"),
-    ({"substeps": "100000"}, "scenario.substeps: must be in [1, 1000]"),
+    ({"substeps": "100000"}, "scenario.substeps: must be <= 1000 (the limit)"),
     ({"duration": "90000.0", "substeps": "1000"}, "RK4 steps, more than the limit"),
 ])
 def test_simulation_steps_are_limited_before_allocation(tmp_path, capsys, changes, message):

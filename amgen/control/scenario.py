@@ -176,8 +176,10 @@ class _Parser(TomlChecker):
         substeps = head.get("substeps", 10)
         if isinstance(substeps, bool) or not isinstance(substeps, int):
             self.fail("scenario.substeps", f"must be an integer, got {show(substeps)}")
-        if not 1 <= substeps <= MAX_SUBSTEPS:
-            self.fail("scenario.substeps", f"must be in [1, {MAX_SUBSTEPS}], got {substeps}")
+        if substeps < 1:
+            self.fail("scenario.substeps", f"must be >= 1, got {substeps}")
+        if substeps > MAX_SUBSTEPS:
+            self.fail("scenario.substeps", f"must be <= {MAX_SUBSTEPS} (the limit), got {substeps}")
         duration = self.number(head["duration"], "scenario.duration")
         if duration <= 0:
             self.fail("scenario.duration", f"must be > 0, got {duration}")
