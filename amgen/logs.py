@@ -3,7 +3,8 @@
 A log has a header row of column names and one row per sample; numbers are written with
 ``repr`` (they read back to the same double). The columns a log must have for identification are
 ``t, q0.., mu0.., mu_ref0..`` (others, such as the simulator's ``mu_K*``, ``xi*``, are ignored).
-Writes are atomic: a temporary file in the same directory, then a rename.
+Writes are atomic (:mod:`amgen.atomic`) and refuse non-finite numbers; reads are limited to
+MAX_LOG_BYTES and MAX_LOG_ROWS (:mod:`amgen.limits`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from amgen.atomic import open_atomic
 from amgen.errors import AmgenInputError
+from amgen.limits import MAX_LOG_BYTES, MAX_LOG_ROWS, check_size
 
 MIN_SAMPLES = 50
 
@@ -38,9 +41,17 @@ def read_log(path: str | Path, n: int) -> Log:
     """A CSV log with the columns t, q0.., mu0.., mu_ref0.. (others ignored); every problem: exit 2."""
     path = Path(path)
     try:
+        check_size(str(path), path.stat().st_size, MAX_LOG_BYTES, "the log")
         with open(path, newline="", encoding="utf-8") as f:
-            rows = list(csv.reader(f))
-    except (OSError, UnicodeDecodeError) as exc:
+            rows, lines = [], []
+            reader = csv.reader(f)
+            for row in reader:
+                if row:  # blank lines (a trailing newline too many) carry nothing
+                    rows.append(row)
+                    lines.append(reader.line_num)
+                if len(rows) > MAX_LOG_ROWS + 1:
+                    raise AmgenInputError(f"{path}: more than the limit of {MAX_LOG_ROWS} samples")
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
         raise AmgenInputError(f"{path}: cannot read: {exc}") from None
     if not rows:
         raise AmgenInputError(f"{path}: empty file")
@@ -51,7 +62,7 @@ def read_log(path: str | Path, n: int) -> Log:
         raise AmgenInputError(f"{path}: missing columns {', '.join(missing)} (a log needs {', '.join(needed[:2])} ... mu_ref{n - 1})")
     index = [header.index(c) for c in needed]
     data = np.empty((len(rows) - 1, len(needed)))
-    for r, row in enumerate(rows[1:], start=2):
+    for k, (r, row) in enumerate(zip(lines[1:], rows[1:])):
         if len(row) != len(header):
             raise AmgenInputError(f"{path}: line {r}: {len(row)} fields, the header has {len(header)}")
         for j, i in enumerate(index):
@@ -61,19 +72,30 @@ def read_log(path: str | Path, n: int) -> Log:
                 raise AmgenInputError(f"{path}: line {r}, column {needed[j]}: not a number: {row[i]!r}") from None
             if not math.isfinite(value):
                 raise AmgenInputError(f"{path}: line {r}, column {needed[j]}: {row[i]} (not finite)")
-            data[r - 2, j] = value
+            data[k, j] = value
     if len(data) < MIN_SAMPLES:
         raise AmgenInputError(f"{path}: {len(data)} samples; identification needs at least {MIN_SAMPLES}")
     t = data[:, 0]
     steps = np.diff(t)
     if np.any(steps <= 0):
-        r = int(np.argmax(steps <= 0)) + 3
-        raise AmgenInputError(f"{path}: line {r}: time does not increase ({t[r - 3]} then {t[r - 2]})")
+        k = int(np.argmax(steps <= 0))
+        raise AmgenInputError(f"{path}: line {lines[k + 2]}: time does not increase ({t[k]} then "
+                              f"{t[k + 1]})")
     log = Log(str(path), t, data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n], data[:, 1 + 2 * n:1 + 3 * n])
     for c in range(n):
         if np.ptp(log.q[:, c]) == 0:
             log.notes.append(f"q{c} is constant ({log.q[0, c]:g}): not recorded or not moved")
     return log
+
+
+def check_informative(log: Log) -> None:
+    """A log in which no channel moves carries no information: identification would fit 0
+    parameters (and write NaN). An error (exit 2) instead, naming what is constant."""
+    moving = [c for c in range(log.mu.shape[1])
+              if np.ptp(log.mu[:, c]) > 0 or np.ptp(log.mu_ref[:, c]) > 0]
+    if not moving:
+        raise AmgenInputError(f"{log.path}: every mu and mu_ref channel is constant: the log "
+                              "carries no information to identify (excite the robot: amgen excite)")
 
 
 def log_columns(n: int) -> list[str]:
@@ -83,14 +105,15 @@ def log_columns(n: int) -> list[str]:
 
 def write_csv(path: Path, columns, rows) -> None:
     """A header and rows of numbers, atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", newline="") as f:
+    rows = np.asarray(rows, dtype=float)
+    if rows.size and not np.all(np.isfinite(rows)):
+        r, c = np.argwhere(~np.isfinite(rows))[0]
+        raise AmgenInputError(f"{path}: row {r + 1}, column {columns[c]}: {rows[r, c]} is not "
+                              "finite (the run diverged); nothing written")
+    with open_atomic(path, "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(columns)
         writer.writerows([[repr(float(v)) for v in row] for row in rows])
-    tmp.replace(path)
 
 
 def write_log(log: Log, path: Path) -> None:

@@ -4,7 +4,6 @@ Each check compares against something that is not the CasADi derivation itself: 
 property of Lagrangian mechanics, a finite difference, or the paper's closed forms (eqs. 6-8).
 """
 
-import shutil
 import subprocess
 
 import numpy as np

@@ -1,7 +1,6 @@
 """The committed generated/ tree: reproducible byte for byte, deterministic, readable."""
 
 import re
-import shutil
 import subprocess
 import sys
 

@@ -21,7 +21,6 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import importlib.util
-import json
 import math
 import sys
 from dataclasses import asdict, dataclass, field
@@ -29,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from amgen import resources
+from amgen import atomic, resources
 from amgen.control.scenario import Scenario, load_scenario
 from amgen.errors import AmgenInputError
 from amgen.logs import write_csv
@@ -448,11 +447,9 @@ def summarize(run: Run, desc: RobotDescription, plant: dict, precision: str = "d
 
 def write_outputs(run: Run, out: Path) -> None:
     """DIR/log.csv and DIR/summary.json (each written to a temporary name, then renamed)."""
-    out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "log.csv", run.columns, run.log)
-    summary_tmp = out / ".summary.json.tmp"
-    summary_tmp.write_text(json.dumps(run.summary, indent=2) + "\n")
-    summary_tmp.replace(out / "summary.json")
+    with atomic.locked(out):  # a concurrent command on the same DIR: pairs stay consistent
+        write_csv(out / "log.csv", run.columns, run.log)
+        atomic.write_json(out / "summary.json", run.summary)
 
 
 def run_scenario(name: str, robot: str | None, backend: str, compensation: str, disturbance: str | None,

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import lsq_linear, minimize
 
+from amgen import atomic
 from amgen.errors import AmgenInputError
 from amgen.identification.baseline import fit_baseline
 from amgen.identification.methods import DEFAULT_MAX_DELAY, DEFAULT_METHOD, METHODS
@@ -43,7 +44,7 @@ from amgen.identification.structure import (
     delayed_held_filter,
     drop_placeholder,
 )
-from amgen.logs import MIN_SAMPLES, Log, read_log
+from amgen.logs import MIN_SAMPLES, Log, check_informative, read_log
 from amgen.model.description import RobotDescription
 from amgen.runtime import loader
 
@@ -517,6 +518,9 @@ def write_parameters(path: Path, desc: RobotDescription, result: Identification,
     PARAMS.h, a C
     initializer of the generated parameter struct."""
     def number(v):
+        if not math.isfinite(float(v)):
+            raise AmgenInputError(f"{path}: refusing to write a non-finite value ({v}): the log "
+                                  "does not determine the parameters; nothing written")
         return repr(float(v))
 
     lines = [f"# Identified by `amgen identify` from {log_path}; robot {desc.name}.",
@@ -550,13 +554,13 @@ def write_parameters(path: Path, desc: RobotDescription, result: Identification,
     for p in desc.parameters:
         v = values[p.name]
         lines.append(f"{p.name} = " + ("[" + ", ".join(number(x) for x in v) + "]" if p.is_vector else number(v)))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text("\n".join(lines) + "\n")
     initializer = ", ".join("{ " + ", ".join(f"AM_REAL({number(x)})" for x in values[p.name]) + " }" if p.is_vector
                             else f"AM_REAL({number(values[p.name])})" for p in desc.parameters)
-    path.with_suffix(".h").write_text(
+    header = (
         f"/* Identified parameters of robot {desc.name} (amgen identify, {result.method}), see {path.name}. */\n"
         f"#define AM_{desc.name.upper()}_IDENTIFIED_PARAMS {{ {initializer} }}\n")
+    atomic.write_text(path, "\n".join(lines) + "\n")
+    atomic.write_text(path.with_suffix(".h"), header)
 
 
 def identify_file(desc: RobotDescription, log_path: str | Path, method: str = DEFAULT_METHOD,
@@ -574,6 +578,7 @@ def identify_file(desc: RobotDescription, log_path: str | Path, method: str = DE
     if not 0 < fraction <= 1 - start + 1e-9:
         raise AmgenInputError("--fraction must be in (0, 1 - start]")
     log = log.slice(round(start * len(log.t)), round(min(start + fraction, 1.0) * len(log.t)))
+    check_informative(log)  # nothing excited: an error, not 0 parameters and NaN in the file
     if lam is not None and not lam > 0:
         raise AmgenInputError("--lambda must be > 0")
     return identify(desc, log, method, lam, options=options), log

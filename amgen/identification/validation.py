@@ -9,12 +9,12 @@ per channel, ``mu(k+1) = a mu(k) + b mu_ref(k)``, fitted by least squares on the
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
+from amgen import atomic
 from amgen.errors import AmgenInputError
 from amgen.identification.baseline import simulate_baseline
 from amgen.identification.simulation import Tensors, simulate, substep_commands
@@ -71,7 +71,7 @@ def plot_validation(path: Path, desc: RobotDescription, log: Log, model: np.ndar
     axes.flat[0].legend(fontsize=7, loc="upper right")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    atomic.save_figure(fig, path, dpi=100)
     plt.close(fig)
 
 
@@ -148,9 +148,7 @@ def validate(desc: RobotDescription, params: str | Path, log_paths, start: float
     for r, figure in zip(reports, figures):
         r["figure"] = figure
     report["logs"] = reports
-    tmp = out / ".validation.json.tmp"
-    tmp.write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
-    tmp.replace(out / "validation.json")
+    atomic.write_json(out / "validation.json", report)
     return report
 
 
