@@ -25,5 +25,12 @@ from amgen.api import (  # noqa: E402
     simulate,
 )
 
-__all__ = ["__version__", "generate", "identify", "load_model", "load_robot", "montecarlo",
-           "simulate"]
+__all__ = [
+    "__version__",
+    "generate",
+    "identify",
+    "load_model",
+    "load_robot",
+    "montecarlo",
+    "simulate",
+]

@@ -42,39 +42,80 @@ def load_model(robot=None, backend: str = "python", params: dict | None = None, 
     return make_backend(backend, desc, resolve_parameters(desc, params), **options)
 
 
-def simulate(scenario: str | Path, robot=None, backend: str = "c", compensation: str = "on",
-             disturbance: str | None = None, seed: int = 1, params: str | Path | None = None):
+def simulate(
+    scenario: str | Path,
+    robot=None,
+    backend: str = "c",
+    compensation: str = "on",
+    disturbance: str | None = None,
+    seed: int = 1,
+    params: str | Path | None = None,
+):
     """One closed-loop run (eqs. 63, 78, 90 on the plant of eq. 49) of a bundled scenario or a
     scenario file; ``run.summary`` has the errors, ``run.log`` every control instant."""
     from amgen.control.simulate import run_scenario
 
     robot = str(robot.path) if hasattr(robot, "path") else robot
-    return run_scenario(str(scenario), robot, backend, compensation, disturbance, seed,
-                        None if params is None else str(params))
+    return run_scenario(
+        str(scenario),
+        robot,
+        backend,
+        compensation,
+        disturbance,
+        seed,
+        None if params is None else str(params),
+    )
 
 
-def identify(log: str | Path, robot=None, method: str = "lsq", lam: float | None = None,
-             fraction: float | None = None, start: float = 0.0, delay: str = "auto",
-             loss: str = "huber"):
+def identify(
+    log: str | Path,
+    robot=None,
+    method: str = "lsq",
+    lam: float | None = None,
+    fraction: float | None = None,
+    start: float = 0.0,
+    delay: str = "auto",
+    loss: str = "huber",
+):
     """Identify the base parameters theta of ``mu_ref(t - d) = Y theta`` (eqs. 51-53) and the
     per-channel input delay d (``delay="none"``: the paper's model) from the part of a log from
     ``start`` over ``fraction`` of its samples."""
     from amgen.identification.fit import Options, identify_file
 
-    result, _ = identify_file(_robot(robot), log, method, lam, fraction, start,
-                              Options(delay=delay, loss=loss))
+    result, _ = identify_file(
+        _robot(robot), log, method, lam, fraction, start, Options(delay=delay, loss=loss)
+    )
     return result
 
 
-def montecarlo(scenario: str | Path, runs: int, out: str | Path, robot=None, seed: int = 1,
-               vary: str | Path | None = None, compensation: str | None = None,
-               scheduler: str | None = None, workers: int = 2, quiet: bool = True,
-               duration: float | None = None) -> dict:
+def montecarlo(
+    scenario: str | Path,
+    runs: int,
+    out: str | Path,
+    robot=None,
+    seed: int = 1,
+    vary: str | Path | None = None,
+    compensation: str | None = None,
+    scheduler: str | None = None,
+    workers: int = 2,
+    quiet: bool = True,
+    duration: float | None = None,
+) -> dict:
     """A Monte-Carlo study on Dask (``amgen montecarlo``): ``out/runs.parquet``, figures,
     ``report.md``; returns the summary (quantiles, the check of eq. 89, wall times)."""
     from amgen.control.montecarlo import run_study
 
     robot = str(robot.path) if hasattr(robot, "path") else robot
-    return run_study(str(scenario), runs, Path(out), robot=robot, seed=seed,
-                     vary_file=None if vary is None else str(vary), compensation=compensation,
-                     scheduler=scheduler, workers=workers, quiet=quiet, duration=duration)
+    return run_study(
+        str(scenario),
+        runs,
+        Path(out),
+        robot=robot,
+        seed=seed,
+        vary_file=None if vary is None else str(vary),
+        compensation=compensation,
+        scheduler=scheduler,
+        workers=workers,
+        quiet=quiet,
+        duration=duration,
+    )

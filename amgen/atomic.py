@@ -85,8 +85,9 @@ class NonFiniteOutput(AmgenInputError):
 
 def _check_finite(value, where="$"):
     if isinstance(value, float) and not math.isfinite(value):
-        raise NonFiniteOutput(f"{where}: {value} is not finite: refusing to write it "
-                              "(nothing written)")
+        raise NonFiniteOutput(
+            f"{where}: {value} is not finite: refusing to write it (nothing written)"
+        )
     if isinstance(value, dict):
         for k, v in value.items():
             _check_finite(v, f"{where}.{k}")

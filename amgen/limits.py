@@ -11,13 +11,13 @@ import json
 from amgen.errors import AmgenInputError
 
 MAX_JSON_BYTES = 64 * 1024 * 1024  # amgen eval --input
-MAX_JSON_DEPTH = 16                # the contract needs 4: {"states": [{"q": [...]}]}
-MAX_STATES = 100_000               # states of one amgen eval request
-MAX_TOML_BYTES = 1024 * 1024       # descriptions, scenarios, parameter files
+MAX_JSON_DEPTH = 16  # the contract needs 4: {"states": [{"q": [...]}]}
+MAX_STATES = 100_000  # states of one amgen eval request
+MAX_TOML_BYTES = 1024 * 1024  # descriptions, scenarios, parameter files
 MAX_LOG_BYTES = 1024 * 1024 * 1024  # a log CSV
-MAX_LOG_ROWS = 2_000_000           # samples of a log
-MAX_STEPS = 1_000_000              # control instants of a simulation / excitation (duration / T0)
-MAX_SUBSTEPS = 1_000               # RK4 substeps per control period
+MAX_LOG_ROWS = 2_000_000  # samples of a log
+MAX_STEPS = 1_000_000  # control instants of a simulation / excitation (duration / T0)
+MAX_SUBSTEPS = 1_000  # RK4 substeps per control period
 MAX_INTEGRATION_STEPS = 50_000_000  # instants x substeps of one run
 # expressions in scenarios: amgen.control.references.MAX_EXPRESSION_LENGTH (500 characters),
 # MAX_EXPRESSION_NODES (200 syntax nodes) and MAX_EXPRESSION_DEPTH (32 levels)
@@ -75,8 +75,9 @@ def load_json(text: str, source: str):
     MAX_JSON_DEPTH levels; every problem names the source."""
     check_size(source, len(text.encode("utf-8", "surrogatepass")), MAX_JSON_BYTES, "the JSON text")
     if _bracket_depth(text) > MAX_JSON_DEPTH:
-        raise AmgenInputError(f"{source}: JSON nested deeper than the limit of "
-                              f"{MAX_JSON_DEPTH} levels")
+        raise AmgenInputError(
+            f"{source}: JSON nested deeper than the limit of {MAX_JSON_DEPTH} levels"
+        )
     try:
         return json.loads(text, parse_constant=_reject_constant)
     except (json.JSONDecodeError, ValueError) as exc:
@@ -90,13 +91,17 @@ def check_steps(where: str, duration: float, T0: float, substeps: int = 1) -> in
     anything is allocated when it exceeds MAX_STEPS (or MAX_INTEGRATION_STEPS with substeps)."""
     ratio = duration / T0
     if not ratio < MAX_STEPS:
-        raise AmgenInputError(f"{where}: duration / T0 = {ratio:.3g} control instants, more than "
-                              f"the limit of {MAX_STEPS}")
+        raise AmgenInputError(
+            f"{where}: duration / T0 = {ratio:.3g} control instants, more than "
+            f"the limit of {MAX_STEPS}"
+        )
     steps = int(round(ratio)) + 1
     if steps * substeps > MAX_INTEGRATION_STEPS:
-        raise AmgenInputError(f"{where}: {steps} instants x {substeps} substeps = "
-                              f"{steps * substeps} RK4 steps, more than the limit of "
-                              f"{MAX_INTEGRATION_STEPS}")
+        raise AmgenInputError(
+            f"{where}: {steps} instants x {substeps} substeps = "
+            f"{steps * substeps} RK4 steps, more than the limit of "
+            f"{MAX_INTEGRATION_STEPS}"
+        )
     return steps
 
 

@@ -33,8 +33,14 @@ class Log:
     notes: list = field(default_factory=list)
 
     def slice(self, start: int, stop: int) -> Log:
-        return Log(f"{self.path}[{start}:{stop}]", self.t[start:stop], self.q[start:stop], self.mu[start:stop],
-                   self.mu_ref[start:stop], list(self.notes))
+        return Log(
+            f"{self.path}[{start}:{stop}]",
+            self.t[start:stop],
+            self.q[start:stop],
+            self.mu[start:stop],
+            self.mu_ref[start:stop],
+            list(self.notes),
+        )
 
 
 def read_log(path: str | Path, n: int) -> Log:
@@ -59,29 +65,42 @@ def read_log(path: str | Path, n: int) -> Log:
     needed = log_columns(n)
     missing = [c for c in needed if c not in header]
     if missing:
-        raise AmgenInputError(f"{path}: missing columns {', '.join(missing)} (a log needs {', '.join(needed[:2])} ... mu_ref{n - 1})")
+        raise AmgenInputError(
+            f"{path}: missing columns {', '.join(missing)} (a log needs {', '.join(needed[:2])} ... mu_ref{n - 1})"
+        )
     index = [header.index(c) for c in needed]
     data = np.empty((len(rows) - 1, len(needed)))
     for k, (r, row) in enumerate(zip(lines[1:], rows[1:])):
         if len(row) != len(header):
-            raise AmgenInputError(f"{path}: line {r}: {len(row)} fields, the header has {len(header)}")
+            raise AmgenInputError(
+                f"{path}: line {r}: {len(row)} fields, the header has {len(header)}"
+            )
         for j, i in enumerate(index):
             try:
                 value = float(row[i])
             except ValueError:
-                raise AmgenInputError(f"{path}: line {r}, column {needed[j]}: not a number: {row[i]!r}") from None
+                raise AmgenInputError(
+                    f"{path}: line {r}, column {needed[j]}: not a number: {row[i]!r}"
+                ) from None
             if not math.isfinite(value):
-                raise AmgenInputError(f"{path}: line {r}, column {needed[j]}: {row[i]} (not finite)")
+                raise AmgenInputError(
+                    f"{path}: line {r}, column {needed[j]}: {row[i]} (not finite)"
+                )
             data[k, j] = value
     if len(data) < MIN_SAMPLES:
-        raise AmgenInputError(f"{path}: {len(data)} samples; identification needs at least {MIN_SAMPLES}")
+        raise AmgenInputError(
+            f"{path}: {len(data)} samples; identification needs at least {MIN_SAMPLES}"
+        )
     t = data[:, 0]
     steps = np.diff(t)
     if np.any(steps <= 0):
         k = int(np.argmax(steps <= 0))
-        raise AmgenInputError(f"{path}: line {lines[k + 2]}: time does not increase ({t[k]} then "
-                              f"{t[k + 1]})")
-    log = Log(str(path), t, data[:, 1:1 + n], data[:, 1 + n:1 + 2 * n], data[:, 1 + 2 * n:1 + 3 * n])
+        raise AmgenInputError(
+            f"{path}: line {lines[k + 2]}: time does not increase ({t[k]} then {t[k + 1]})"
+        )
+    log = Log(
+        str(path), t, data[:, 1 : 1 + n], data[:, 1 + n : 1 + 2 * n], data[:, 1 + 2 * n : 1 + 3 * n]
+    )
     for c in range(n):
         if np.ptp(log.q[:, c]) == 0:
             log.notes.append(f"q{c} is constant ({log.q[0, c]:g}): not recorded or not moved")
@@ -91,11 +110,16 @@ def read_log(path: str | Path, n: int) -> Log:
 def check_informative(log: Log) -> None:
     """A log in which no channel moves carries no information: identification would fit 0
     parameters (and write NaN). An error (exit 2) instead, naming what is constant."""
-    moving = [c for c in range(log.mu.shape[1])
-              if np.ptp(log.mu[:, c]) > 0 or np.ptp(log.mu_ref[:, c]) > 0]
+    moving = [
+        c
+        for c in range(log.mu.shape[1])
+        if np.ptp(log.mu[:, c]) > 0 or np.ptp(log.mu_ref[:, c]) > 0
+    ]
     if not moving:
-        raise AmgenInputError(f"{log.path}: every mu and mu_ref channel is constant: the log "
-                              "carries no information to identify (excite the robot: amgen excite)")
+        raise AmgenInputError(
+            f"{log.path}: every mu and mu_ref channel is constant: the log "
+            "carries no information to identify (excite the robot: amgen excite)"
+        )
 
 
 def log_columns(n: int) -> list[str]:
@@ -108,8 +132,10 @@ def write_csv(path: Path, columns, rows) -> None:
     rows = np.asarray(rows, dtype=float)
     if rows.size and not np.all(np.isfinite(rows)):
         r, c = np.argwhere(~np.isfinite(rows))[0]
-        raise AmgenInputError(f"{path}: row {r + 1}, column {columns[c]}: {rows[r, c]} is not "
-                              "finite (the run diverged); nothing written")
+        raise AmgenInputError(
+            f"{path}: row {r + 1}, column {columns[c]}: {rows[r, c]} is not "
+            "finite (the run diverged); nothing written"
+        )
     with open_atomic(path, "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(columns)

@@ -81,8 +81,7 @@ BENCHES = (
     Bench("C", "coriolis_matrix", "coriolis_matrix", "mu", ("nn",)),
     Bench("g", "gravity", "gravity", None, ("n",)),
     Bench("fused", "fused_terms", "fused_terms", "mu", ("m", "mn", "nn", "n", "n", "n")),
-    Bench("joint-space", "joint_space_terms", "joint_space_terms", "qdot",
-          ("nn", "n", "n", "mn")),
+    Bench("joint-space", "joint_space_terms", "joint_space_terms", "qdot", ("nn", "n", "n", "mn")),
 )
 
 
@@ -152,10 +151,10 @@ static const casadi_real P[{len(p)}] = {_c_array(p)};
 static double Q[NSTATES][NQ], V[NSTATES][NQ];
 static am_{robot}_prepared pp;
 static double A[NOUT][BUF], B[NOUT][BUF], D[BUF]; /* amgen out, CasADi out, densified */
-static const casadi_real *arg[{work['arg']}];
-static casadi_real *res[{work['res']}];
-static casadi_int iw[{work['iw']}];
-static casadi_real w[{work['w']}];
+static const casadi_real *arg[{work["arg"]}];
+static casadi_real *res[{work["res"]}];
+static casadi_int iw[{work["iw"]}];
+static casadi_real w[{work["w"]}];
 static volatile double sink;
 
 static double now_ns(void)
@@ -269,10 +268,12 @@ def _harness_main(benches, calls: int, repeats: int) -> str:
     timed = "\n".join(
         f"        t = time_amgen_{x}(calls); if (t < best[{i}][0]) best[{i}][0] = t;\n"
         f"        t = time_casadi_{x}(calls); if (t < best[{i}][1]) best[{i}][1] = t;"
-        for i, x in enumerate(names))
+        for i, x in enumerate(names)
+    )
     report = "\n".join(
         f'    printf("TIME %s %.3f %.3f\\n", "{b.label}", best[{i}][0], best[{i}][1]);'
-        for i, b in enumerate(benches))
+        for i, b in enumerate(benches)
+    )
     return f"""
 int main(void)
 {{
@@ -298,8 +299,12 @@ def write_harness(robot: str, cas, calls: int, repeats: int, out: Path) -> Path:
     fns = cas.functions()
     n, m = cas.n, cas.m
     p = cas.parameter_vector(None)
-    work = {"arg": max(f.sz_arg() for f in fns.values()), "res": max(f.sz_res() for f in fns.values()),
-            "iw": max(1, *(f.sz_iw() for f in fns.values())), "w": max(1, *(f.sz_w() for f in fns.values()))}
+    work = {
+        "arg": max(f.sz_arg() for f in fns.values()),
+        "res": max(f.sz_res() for f in fns.values()),
+        "iw": max(1, *(f.sz_iw() for f in fns.values())),
+        "w": max(1, *(f.sz_w() for f in fns.values())),
+    }
     buf = max(n * n, m * n)
     code = _harness_prelude(robot, n, p, buf, work)
     code += "".join(_c_bench(robot, b, fns[b.casadi], n, m) for b in BENCHES)
@@ -314,11 +319,24 @@ def compile_and_run(robot: str, harness: Path, amgen_c: Path, casadi_c: Path, ti
     exe = harness.with_suffix("")
     from amgen import resources
 
-    cmd = ["gcc", "-O2", "-std=c99", f"-I{amgen_c}", f"-I{resources.c_runtime()}", f"-I{casadi_c}",
-           str(harness),
-           str(amgen_c / f"am_{robot}.c"), str(casadi_c / f"{robot}_cas.c"), "-lm", "-o", str(exe)]
+    cmd = [
+        "gcc",
+        "-O2",
+        "-std=c99",
+        f"-I{amgen_c}",
+        f"-I{resources.c_runtime()}",
+        f"-I{casadi_c}",
+        str(harness),
+        str(amgen_c / f"am_{robot}.c"),
+        str(casadi_c / f"{robot}_cas.c"),
+        "-lm",
+        "-o",
+        str(exe),
+    ]
     subprocess.run(cmd, check=True)
-    text = subprocess.run([str(exe)], check=True, capture_output=True, text=True, timeout=timeout).stdout
+    text = subprocess.run(
+        [str(exe)], check=True, capture_output=True, text=True, timeout=timeout
+    ).stdout
     checks, times, empty = {}, {}, None
     for line in text.splitlines():
         kind, *rest = line.split()
@@ -328,8 +346,12 @@ def compile_and_run(robot: str, harness: Path, amgen_c: Path, casadi_c: Path, ti
             times[rest[0]] = (float(rest[1]), float(rest[2]))
         elif kind == "EMPTY":
             empty = float(rest[0])
-    return " ".join(["gcc", "-O2", "-std=c99", "harness.c", f"am_{robot}.c", f"{robot}_cas.c", "-lm"]), \
-        checks, times, empty
+    return (
+        " ".join(["gcc", "-O2", "-std=c99", "harness.c", f"am_{robot}.c", f"{robot}_cas.c", "-lm"]),
+        checks,
+        times,
+        empty,
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -341,14 +363,27 @@ def sympy_expressions(model, b: Bench):
     import sympy as sp
 
     table = {
-        "mass_matrix_bar": model.dynamics.Mbar, "coriolis_bar_qdot": model.dynamics.Cbar_qdot,
-        "gravity_bar": model.dynamics.gbar, "task_jacobian": model.J,
-        "mass_matrix": model.reference.M, "coriolis_matrix": model.reference.C,
+        "mass_matrix_bar": model.dynamics.Mbar,
+        "coriolis_bar_qdot": model.dynamics.Cbar_qdot,
+        "gravity_bar": model.dynamics.gbar,
+        "task_jacobian": model.J,
+        "mass_matrix": model.reference.M,
+        "coriolis_matrix": model.reference.C,
         "gravity": model.reference.g,
-        "fused_terms": [model.xi, model.J, model.reference.M, model.reference.C_mu,
-                        model.reference.g, model.T * sp.Matrix(model.symbols.mu)],
-        "joint_space_terms": [model.dynamics.Mbar, model.dynamics.Cbar_qdot, model.dynamics.gbar,
-                              model.J],
+        "fused_terms": [
+            model.xi,
+            model.J,
+            model.reference.M,
+            model.reference.C_mu,
+            model.reference.g,
+            model.T * sp.Matrix(model.symbols.mu),
+        ],
+        "joint_space_terms": [
+            model.dynamics.Mbar,
+            model.dynamics.Cbar_qdot,
+            model.dynamics.gbar,
+            model.J,
+        ],
     }
     return table[b.amgen]
 
@@ -400,13 +435,21 @@ def python_timings(model, mod, calls: int, repeats: int) -> dict[str, tuple[floa
         mod_args = (q, v, pp) if b.velocity else (q, pp)
         lam_args = (q, v, p) if b.velocity else (q, p)
         rel = _max_rel(f_mod(*mod_args), f_lam(*lam_args))
-        out[b.label] = (best_ns(f_mod, mod_args, calls, repeats),
-                        best_ns(f_lam, lam_args, calls, repeats), rel)
+        out[b.label] = (
+            best_ns(f_mod, mod_args, calls, repeats),
+            best_ns(f_lam, lam_args, calls, repeats),
+            rel,
+        )
     return out
 
 
-BATCH_FUNCTIONS = ("fused_terms", "joint_space_terms", "mass_matrix", "coriolis_mu",
-                   "task_jacobian")
+BATCH_FUNCTIONS = (
+    "fused_terms",
+    "joint_space_terms",
+    "mass_matrix",
+    "coriolis_mu",
+    "task_jacobian",
+)
 
 
 def batch_timings(mod, n: int, count: int, repeats: int) -> dict[str, tuple[float, float, float]]:
@@ -415,8 +458,11 @@ def batch_timings(mod, n: int, count: int, repeats: int) -> dict[str, tuple[floa
     from amgen.codegen.manifest import FUNCTIONS
 
     rng = np.random.default_rng(0)
-    arrays = {"q": rng.uniform(-1.0, 1.0, (count, n)), "mu": rng.uniform(-1.0, 1.0, (count, n)),
-              "qdot": rng.uniform(-1.0, 1.0, (count, n))}
+    arrays = {
+        "q": rng.uniform(-1.0, 1.0, (count, n)),
+        "mu": rng.uniform(-1.0, 1.0, (count, n)),
+        "qdot": rng.uniform(-1.0, 1.0, (count, n)),
+    }
     pp = mod.prepare()
     out = {}
     for f in FUNCTIONS:
@@ -434,8 +480,10 @@ def batch_timings(mod, n: int, count: int, repeats: int) -> dict[str, tuple[floa
             batch = min(batch, (time.perf_counter_ns() - t0) / count)
         if len(f.outputs) == 1:
             single, batched = [[x] for x in single], [batched]
-        diff = max(float(np.max(np.abs(np.stack([s[i] for s in single]) - b)))
-                   for i, b in enumerate(batched))
+        diff = max(
+            float(np.max(np.abs(np.stack([s[i] for s in single]) - b)))
+            for i, b in enumerate(batched)
+        )
         out[f.name] = (per_state, batch, diff)
     return out
 
@@ -458,8 +506,9 @@ print(json.dumps({"robots": names, "files": len(files), "imports": t1 - t0, "gen
 
 def generation_time() -> dict:
     t0 = time.perf_counter()
-    text = subprocess.run([sys.executable, "-c", _GENERATION_SCRIPT], check=True,
-                          capture_output=True, text=True).stdout
+    text = subprocess.run(
+        [sys.executable, "-c", _GENERATION_SCRIPT], check=True, capture_output=True, text=True
+    ).stdout
     result = json.loads(text.strip().splitlines()[-1])
     result["wall"] = time.perf_counter() - t0
     return result
@@ -474,23 +523,29 @@ def _fmt(ns: float) -> str:
 
 
 def markdown_table(checks, c_times, py_times) -> str:
-    head = ("| function | amgen C [ns] | CasADi C [ns] | CasADi/amgen | C max abs diff | C max rel diff "
-            "| amgen Python [ns] | lambdify [ns] | lambdify/amgen Py |")
+    head = (
+        "| function | amgen C [ns] | CasADi C [ns] | CasADi/amgen | C max abs diff | C max rel diff "
+        "| amgen Python [ns] | lambdify [ns] | lambdify/amgen Py |"
+    )
     rows = [head, "|" + "---|" * (head.count("|") - 1)]
     for b in BENCHES:
         a, c = c_times[b.label]
         dabs, drel = checks[b.label]
         pm, pl, _ = py_times[b.label]
-        rows.append(f"| {b.label} | {_fmt(a)} | {_fmt(c)} | {c / a:.2f} | {dabs:.1e} | {drel:.1e} "
-                    f"| {_fmt(pm)} | {_fmt(pl)} | {pl / pm:.2f} |")
+        rows.append(
+            f"| {b.label} | {_fmt(a)} | {_fmt(c)} | {c / a:.2f} | {dabs:.1e} | {drel:.1e} "
+            f"| {_fmt(pm)} | {_fmt(pl)} | {pl / pm:.2f} |"
+        )
     return "\n".join(rows)
 
 
 def peer_table(peer, c_times) -> str:
     """The issue's table: amgen next to CasADi, SymForce and wrenfold (ns per call)."""
     if peer is None:
-        return ("(SymForce / wrenfold not installed: `pip install -e .[bench]` for the joint-space "
-                "peers.)")
+        return (
+            "(SymForce / wrenfold not installed: `pip install -e .[bench]` for the joint-space "
+            "peers.)"
+        )
     t = peer["time"]
     fastest = min(t["casadi"], t["symforce"], t["wrenfold"])
     lines = [
@@ -517,7 +572,9 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=5, help="timing repeats; the best is kept")
     ap.add_argument("--py-calls", type=int, default=2_000, help="Python calls per timing loop")
     ap.add_argument("--batch", type=int, default=10_000, help="states in the Python batch timing")
-    ap.add_argument("--workdir", help="keep the generated sources and harness here (default: a temp dir)")
+    ap.add_argument(
+        "--workdir", help="keep the generated sources and harness here (default: a temp dir)"
+    )
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
 
@@ -528,36 +585,49 @@ def main(argv=None) -> int:
         cas, t_casadi = generate_casadi(args.robot, tmp / "casadi")
         harness = write_harness(args.robot, cas, args.calls, args.repeats, tmp)
         cmd, checks, c_times, empty = compile_and_run(
-            args.robot, harness, tmp / "generated" / "c", tmp / "casadi", timeout=600)
+            args.robot, harness, tmp / "generated" / "c", tmp / "casadi", timeout=600
+        )
         import peers
 
-        peer = (peers.joint_space_table(args.robot, model, cas, tmp, args.calls, args.repeats)
-                if peers.available() else None)
+        peer = (
+            peers.joint_space_table(args.robot, model, cas, tmp, args.calls, args.repeats)
+            if peers.available()
+            else None
+        )
         mod = load_module(tmp / "generated" / "python" / f"am_{args.robot}.py")
         py_times = python_timings(model, mod, args.py_calls, args.repeats)
         batch = batch_timings(mod, model.description.n, args.batch, max(1, args.repeats // 2))
     gen = generation_time()
 
     print(f"## amgen benchmark: robot `{args.robot}`\n")
-    print(f"C: `{cmd}` ({subprocess.run(['gcc', '--version'], capture_output=True, text=True).stdout.splitlines()[0]}); "
-          f"best of {args.repeats} x {args.calls:,} calls; empty loop {empty:.2f} ns/iter (included).")
+    print(
+        f"C: `{cmd}` ({subprocess.run(['gcc', '--version'], capture_output=True, text=True).stdout.splitlines()[0]}); "
+        f"best of {args.repeats} x {args.calls:,} calls; empty loop {empty:.2f} ns/iter (included)."
+    )
     print(f"Python {sys.version.split()[0]}: best of {args.repeats} x {args.py_calls:,} calls.\n")
     print(markdown_table(checks, c_times, py_times))
     print()
     print(peer_table(peer, c_times))
     worst_py = max(v[2] for v in py_times.values())
     print(f"\nPython check: generated module vs lambdify, max rel diff {worst_py:.1e}.")
-    print(f"\nPython batches: N = {args.batch:,} random states, per-state calls in a Python loop "
-          "against one call with arrays of shape (N, n) (best of the repeats):\n")
-    print("| function | per-state calls [ns/state] | one batch call [ns/state] | speed-up "
-          "| max abs diff |\n|---|---|---|---|---|")
+    print(
+        f"\nPython batches: N = {args.batch:,} random states, per-state calls in a Python loop "
+        "against one call with arrays of shape (N, n) (best of the repeats):\n"
+    )
+    print(
+        "| function | per-state calls [ns/state] | one batch call [ns/state] | speed-up "
+        "| max abs diff |\n|---|---|---|---|---|"
+    )
     for name, (single, batched, diff) in batch.items():
-        print(f"| {name} | {_fmt(single)} | {_fmt(batched)} | {single / batched:.1f}x "
-              f"| {diff:.1e} |")
-    print(f"\nGeneration (fresh interpreter, robots {', '.join(gen['robots'])}; {gen['files']} files): "
-          f"derive + render {gen['generate']:.2f} s, imports {gen['imports']:.2f} s, "
-          f"subprocess wall {gen['wall']:.2f} s. (CasADi model build + generate_c for "
-          f"`{args.robot}`: {t_casadi:.2f} s.)")
+        print(
+            f"| {name} | {_fmt(single)} | {_fmt(batched)} | {single / batched:.1f}x | {diff:.1e} |"
+        )
+    print(
+        f"\nGeneration (fresh interpreter, robots {', '.join(gen['robots'])}; {gen['files']} files): "
+        f"derive + render {gen['generate']:.2f} s, imports {gen['imports']:.2f} s, "
+        f"subprocess wall {gen['wall']:.2f} s. (CasADi model build + generate_c for "
+        f"`{args.robot}`: {t_casadi:.2f} s.)"
+    )
     print(f"\nTotal benchmark run time: {time.perf_counter() - t_start:.1f} s")
 
     bad = [k for k, (_, rel) in checks.items() if not rel < REL_TOL]

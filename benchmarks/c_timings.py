@@ -49,10 +49,14 @@ def main() -> int:
             cas, _ = generate_casadi(robot, work / "casadi")
             harness = write_harness(robot, cas, args.calls, args.repeats, work)
             _, checks, times, empty = compile_and_run(
-                robot, harness, work / "generated" / "c", work / "casadi", timeout=900)
+                robot, harness, work / "generated" / "c", work / "casadi", timeout=900
+            )
             results[robot] = (times, checks, op_counts(work / "generated", robot), empty)
-    head = "| function | " + " | ".join(f"{r} ops | {r} amgen C [ns] | {r} CasADi C [ns]"
-                                        for r in robots) + " |"
+    head = (
+        "| function | "
+        + " | ".join(f"{r} ops | {r} amgen C [ns] | {r} CasADi C [ns]" for r in robots)
+        + " |"
+    )
     print(head)
     print("|" + "---|" * (head.count("|") - 1))
     for b in BENCHES:
@@ -63,8 +67,10 @@ def main() -> int:
             cells.append(f"{ops.get(b.amgen, '-')} | {a:.1f} | {c:.1f}")
         print(f"| {b.label} | " + " | ".join(cells) + " |")
     worst = max(rel for r in robots for _, rel in results[r][1].values())
-    print(f"\namgen vs CasADi C, max relative difference: {worst:.1e}; empty loop "
-          + ", ".join(f"{r} {results[r][3]:.1f} ns" for r in robots))
+    print(
+        f"\namgen vs CasADi C, max relative difference: {worst:.1e}; empty loop "
+        + ", ".join(f"{r} {results[r][3]:.1f} ns" for r in robots)
+    )
     return 0
 
 

@@ -43,7 +43,12 @@ from amgen.runtime import loader
 
 ROOT = Path(__file__).resolve().parent.parent
 FLIGHT_LOG = ROOT.parent / "shared" / "data" / "flight_ident_1.csv"
-SIMULATED = [(0.1, 120.0, False), (0.1, 120.0, True), (0.01, 60.0, False), (0.01, 60.0, True)]  # T0, duration, noise
+SIMULATED = [
+    (0.1, 120.0, False),
+    (0.1, 120.0, True),
+    (0.01, 60.0, False),
+    (0.01, 60.0, True),
+]  # T0, duration, noise
 REPEATS, STATES, SAME_COST = 3, 200, 1e-6
 PAPER = Options(delay="none", loss="linear")  # the paper's structure: no delay, plain squares
 
@@ -65,7 +70,7 @@ def simulated_log(desc, T0, duration, noise, seed=1):
 
 def cost(result):
     """sum over rows and samples of the squared residual (residual[i] is the RMS of row i)."""
-    return result.samples * sum(r ** 2 for r in result.residual.values())
+    return result.samples * sum(r**2 for r in result.residual.values())
 
 
 def model_errors(desc, log, theta, seed=0):
@@ -92,21 +97,37 @@ def compare(desc, log, label, truth=True):
     rng = np.random.default_rng(7)
     start = lsq.theta * (1 + 0.3 * rng.standard_normal(len(lsq.theta)))
     perturbed = identify(desc, log, "quasi-newton", start=start, options=PAPER)
-    mu_ref_rms = float(np.sqrt(np.mean(log.mu_ref ** 2)))
+    mu_ref_rms = float(np.sqrt(np.mean(log.mu_ref**2)))
     dtheta = np.max(np.abs(qn.theta - lsq.theta) * qn.column_rms) / mu_ref_rms
     dcost = abs(cost(perturbed) - cost(qn)) / cost(qn)
     rows = []
     for method, wall, result in (("lsq", wall_lsq, lsq), ("quasi-newton", wall_qn, qn)):
         errors = [f"{e:.1e}" for e in model_errors(desc, log, result.theta)] if truth else ["-"] * 3
-        extra = ["-", "-"] if method == "lsq" else [f"{dtheta:.1e}", f"{dcost:.1e} ({'yes' if dcost <= SAME_COST else 'no'})"]
+        extra = (
+            ["-", "-"]
+            if method == "lsq"
+            else [f"{dtheta:.1e}", f"{dcost:.1e} ({'yes' if dcost <= SAME_COST else 'no'})"]
+        )
         residual = np.mean(list(result.residual.values()))
-        rows.append([label, str(result.samples), method, f"{wall:.3f}", *errors, f"{residual:.3e}", *extra])
+        rows.append(
+            [label, str(result.samples), method, f"{wall:.3f}", *errors, f"{residual:.3e}", *extra]
+        )
     return rows
 
 
 def print_table(rows):
-    header = ["log", "samples", "method", "wall [s]", "err M", "err C mu", "err g", "RMS residual",
-              "dtheta vs lsq", "perturbed start: dcost (same?)"]
+    header = [
+        "log",
+        "samples",
+        "method",
+        "wall [s]",
+        "err M",
+        "err C mu",
+        "err g",
+        "RMS residual",
+        "dtheta vs lsq",
+        "perturbed start: dcost (same?)",
+    ]
     widths = [max(len(r[c]) for r in rows + [header]) for c in range(len(header))]
     line = lambda cells: "| " + " | ".join(c.ljust(w) for c, w in zip(cells, widths)) + " |"
     print(line(header))
@@ -125,7 +146,9 @@ def main():
     if FLIGHT_LOG.is_file():
         flight = load_description("hexacopter-flight")
         log = read_log(FLIGHT_LOG, flight.n)
-        rows += compare(flight, log.slice(0, int(0.7 * len(log.t))), "flight_ident_1 (first 70 %)", truth=False)
+        rows += compare(
+            flight, log.slice(0, int(0.7 * len(log.t))), "flight_ident_1 (first 70 %)", truth=False
+        )
     else:
         print(f"{FLIGHT_LOG}: not found; the real flight log is skipped")
     print_table(rows)

@@ -34,13 +34,32 @@ def free_port() -> int:
 
 def study(runs, out, compensation, extra):
     start = time.perf_counter()
-    subprocess.run([str(BIN / "amgen"), "montecarlo", "paper-trajectory", "--runs", str(runs),
-                    "--compensation", compensation, "--quiet", "--out", str(out), *extra],
-                   check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(
+        [
+            str(BIN / "amgen"),
+            "montecarlo",
+            "paper-trajectory",
+            "--runs",
+            str(runs),
+            "--compensation",
+            compensation,
+            "--quiet",
+            "--out",
+            str(out),
+            *extra,
+        ],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
     wall = time.perf_counter() - start
     ex = json.loads((out / "summary.json").read_text())["execution"]
-    return {"process": wall, "study": ex["wall_seconds"], "runs": ex["runs_seconds"],
-            "cpu_per_run": ex["cpu_seconds_per_run"], "cpu_share": ex["cpu_share"]}
+    return {
+        "process": wall,
+        "study": ex["wall_seconds"],
+        "runs": ex["runs_seconds"],
+        "cpu_per_run": ex["cpu_seconds_per_run"],
+        "cpu_share": ex["cpu_share"],
+    }
 
 
 def main() -> None:
@@ -52,31 +71,66 @@ def main() -> None:
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    results = {"runs": args.runs, "compensation": args.compensation, "cpus": os.cpu_count(),
-               "load_average_before": os.getloadavg(), "configs": {}}
-    for label, extra in (("local, 1 worker", ["--workers", "1"]),
-                         ("local, 2 workers", ["--workers", "2"])):
-        walls = [study(args.runs, out / "study", args.compensation, extra)
-                 for _ in range(args.repeats)]
+    results = {
+        "runs": args.runs,
+        "compensation": args.compensation,
+        "cpus": os.cpu_count(),
+        "load_average_before": os.getloadavg(),
+        "configs": {},
+    }
+    for label, extra in (
+        ("local, 1 worker", ["--workers", "1"]),
+        ("local, 2 workers", ["--workers", "2"]),
+    ):
+        walls = [
+            study(args.runs, out / "study", args.compensation, extra) for _ in range(args.repeats)
+        ]
         results["configs"][label] = walls
         print(label, walls, flush=True)
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
     with tempfile.TemporaryDirectory() as tmp:
-        scheduler = subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1",
-                                      "--port", str(port), "--dashboard-address", ":0"],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        worker = subprocess.Popen([str(BIN / "dask"), "worker", address, "--nworkers", "2",
-                                   "--nthreads", "1", "--host", "127.0.0.1", "--no-dashboard",
-                                   "--local-directory", tmp],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        scheduler = subprocess.Popen(
+            [
+                str(BIN / "dask"),
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(port),
+                "--dashboard-address",
+                ":0",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        worker = subprocess.Popen(
+            [
+                str(BIN / "dask"),
+                "worker",
+                address,
+                "--nworkers",
+                "2",
+                "--nthreads",
+                "1",
+                "--host",
+                "127.0.0.1",
+                "--no-dashboard",
+                "--local-directory",
+                tmp,
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         try:
             from dask.distributed import Client
 
             with Client(address, timeout="60s") as client:
                 client.wait_for_workers(2, timeout=120)
-            walls = [study(args.runs, out / "study", args.compensation, ["--scheduler", address])
-                     for _ in range(args.repeats)]
+            walls = [
+                study(args.runs, out / "study", args.compensation, ["--scheduler", address])
+                for _ in range(args.repeats)
+            ]
             results["configs"]["dask scheduler + dask worker --nworkers 2"] = walls
             print("cluster", walls, flush=True)
         finally:
@@ -94,8 +148,13 @@ def main() -> None:
             results.setdefault(f"median_{key}_seconds", {})[label] = med
             results.setdefault(f"{key}_runs_per_second", {})[label] = args.runs / med
     (out / "throughput.json").write_text(json.dumps(results, indent=2) + "\n")
-    keys = ("median_study_seconds", "median_runs_seconds", "runs_runs_per_second",
-            "median_cpu_per_run", "median_cpu_share")
+    keys = (
+        "median_study_seconds",
+        "median_runs_seconds",
+        "runs_runs_per_second",
+        "median_cpu_per_run",
+        "median_cpu_share",
+    )
     print(json.dumps({k: results[k] for k in keys}, indent=2))
 
 

@@ -58,8 +58,11 @@ def _symforce_header(model, out: Path, name: str) -> Path:
 
     exprs, q, qdot, params = _expressions(model)
     n = len(q)
-    sq, sqd, sp_ = sf.Matrix(n, 1).symbolic("q"), sf.Matrix(n, 1).symbolic("qdot"), \
-        sf.Matrix(len(params), 1).symbolic("p")
+    sq, sqd, sp_ = (
+        sf.Matrix(n, 1).symbolic("q"),
+        sf.Matrix(n, 1).symbolic("qdot"),
+        sf.Matrix(len(params), 1).symbolic("p"),
+    )
     import sympy
 
     safe, table = {}, {}
@@ -70,8 +73,9 @@ def _symforce_header(model, out: Path, name: str) -> Path:
 
     def convert(matrix):
         rows, cols = matrix.shape
-        return sf.Matrix(rows, cols, [symengine.sympify(str(e.xreplace(safe))).xreplace(table)
-                                      for e in matrix])
+        return sf.Matrix(
+            rows, cols, [symengine.sympify(str(e.xreplace(safe))).xreplace(table) for e in matrix]
+        )
 
     inputs = Values(q=sq, qdot=sqd, p=sp_)
     outputs = Values(**{k: convert(e) for k, e in zip(OUTPUTS, exprs)})
@@ -105,8 +109,16 @@ def _wrenfold_source(model, name: str) -> str:
     return cg.generate_function(joint_space, cg.CppGenerator(), name=name)
 
 
-def _harness(robot: str, n: int, m: int, p_amgen_cas: np.ndarray, p_peer: np.ndarray,
-             cas_work: dict, calls: int, repeats: int) -> str:
+def _harness(
+    robot: str,
+    n: int,
+    m: int,
+    p_amgen_cas: np.ndarray,
+    p_peer: np.ndarray,
+    cas_work: dict,
+    calls: int,
+    repeats: int,
+) -> str:
     from benchmark import base_state
 
     q0, v0 = base_state(n)
@@ -136,10 +148,10 @@ static Vp Pp;
 static am_{robot}_prepared pp;
 static double A[4][{n * n}], B[4][{n * n}];
 static Mnn sM; static Vq sc, sg; static Mmn sJ;
-static const casadi_real *arg[{cas_work['arg']}];
-static casadi_real *res[{cas_work['res']}];
-static casadi_int iw[{cas_work['iw']}];
-static casadi_real w[{cas_work['w']}];
+static const casadi_real *arg[{cas_work["arg"]}];
+static casadi_real *res[{cas_work["res"]}];
+static casadi_int iw[{cas_work["iw"]}];
+static casadi_real w[{cas_work["w"]}];
 static volatile double sink;
 
 static double now_ns() {{
@@ -234,47 +246,83 @@ def joint_space_table(robot: str, model, cas, tmp: Path, calls: int, repeats: in
     header = _symforce_header(model, out / "symforce", "sf_joint_space")
     prelude = "#pragma once\n#define WF_SPAN_EIGEN_SUPPORT\n#include <cmath>\n"
     (out / "wf_joint_space.h").write_text(
-        prelude + "#include <wrenfold/span.h>\n" + _wrenfold_source(model, "wf_joint_space"))
+        prelude + "#include <wrenfold/span.h>\n" + _wrenfold_source(model, "wf_joint_space")
+    )
     _, q, qdot, params = _expressions(model)
     desc = model.description
     values = dict(zip(model.symbols.parameters, parameter_vector(desc, desc.defaults())))
     p_peer = np.array([values[s] for s in params])
     n, m = desc.n, len(model.xi)
-    types = (f"typedef Eigen::Matrix<double, {n}, 1> Vq; typedef Eigen::Matrix<double, "
-             f"{len(p_peer)}, 1> Vp;\ntypedef Eigen::Matrix<double, {n}, {n}> Mnn; "
-             f"typedef Eigen::Matrix<double, {m}, {n}> Mmn;\n")
+    types = (
+        f"typedef Eigen::Matrix<double, {n}, 1> Vq; typedef Eigen::Matrix<double, "
+        f"{len(p_peer)}, 1> Vp;\ntypedef Eigen::Matrix<double, {n}, {n}> Mnn; "
+        f"typedef Eigen::Matrix<double, {m}, {n}> Mmn;\n"
+    )
     signature = "(const Vq &q, const Vq &qd, const Vp &p, Mnn *M, Vq *c, Vq *g, Mmn *J)"
     (out / "sf.cpp").write_text(
         f'#include <Eigen/Dense>\n#include "{header.name}"\n{types}'
-        f"void sf_call{signature} {{ sym::SfJointSpace<double>(q, qd, p, M, c, g, J); }}\n")
+        f"void sf_call{signature} {{ sym::SfJointSpace<double>(q, qd, p, M, c, g, J); }}\n"
+    )
     (out / "wf.cpp").write_text(
         f'#include <Eigen/Dense>\n#include "wf_joint_space.h"\n{types}'
-        f"void wf_call{signature} {{ wf_joint_space<double>(q, qd, p, *M, *c, *g, *J); }}\n")
+        f"void wf_call{signature} {{ wf_joint_space<double>(q, qd, p, *M, *c, *g, *J); }}\n"
+    )
     fns = cas.functions()
     f = fns["joint_space_terms"]
     work = {"arg": f.sz_arg(), "res": f.sz_res(), "iw": max(1, f.sz_iw()), "w": max(1, f.sz_w())}
-    (out / "harness.cpp").write_text(_harness(robot, n, m, cas.parameter_vector(None), p_peer,
-                                              work, calls, repeats))
+    (out / "harness.cpp").write_text(
+        _harness(robot, n, m, cas.parameter_vector(None), p_peer, work, calls, repeats)
+    )
     eigen = _eigen_include()
     wf_include = _wrenfold_include()
     objects = []
     for src in ("harness.cpp", "sf.cpp", "wf.cpp"):
         obj = out / (src + ".o")
-        subprocess.run(["g++", "-O2", "-std=c++17", "-DNDEBUG", f"-I{eigen}", f"-I{wf_include}",
-                        f"-I{header.parent}", f"-I{tmp / 'generated' / 'c'}", f"-I{tmp / 'casadi'}",
-                        f"-I{resources.c_runtime()}",
-                        "-c", str(out / src), "-o", str(obj)], check=True)
+        subprocess.run(
+            [
+                "g++",
+                "-O2",
+                "-std=c++17",
+                "-DNDEBUG",
+                f"-I{eigen}",
+                f"-I{wf_include}",
+                f"-I{header.parent}",
+                f"-I{tmp / 'generated' / 'c'}",
+                f"-I{tmp / 'casadi'}",
+                f"-I{resources.c_runtime()}",
+                "-c",
+                str(out / src),
+                "-o",
+                str(obj),
+            ],
+            check=True,
+        )
         objects.append(str(obj))
-    for src, inc in ((tmp / "generated" / "c" / f"am_{robot}.c", tmp / "generated" / "c"),
-                     (tmp / "casadi" / f"{robot}_cas.c", tmp / "casadi")):
+    for src, inc in (
+        (tmp / "generated" / "c" / f"am_{robot}.c", tmp / "generated" / "c"),
+        (tmp / "casadi" / f"{robot}_cas.c", tmp / "casadi"),
+    ):
         obj = out / (src.name + ".o")
-        subprocess.run(["gcc", "-O2", "-std=c99", f"-I{inc}", f"-I{resources.c_runtime()}", "-c",
-                        str(src), "-o", str(obj)], check=True)
+        subprocess.run(
+            [
+                "gcc",
+                "-O2",
+                "-std=c99",
+                f"-I{inc}",
+                f"-I{resources.c_runtime()}",
+                "-c",
+                str(src),
+                "-o",
+                str(obj),
+            ],
+            check=True,
+        )
         objects.append(str(obj))
     exe = out / "peers"
     subprocess.run(["g++", *objects, "-lm", "-o", str(exe)], check=True)
-    text = subprocess.run([str(exe)], check=True, capture_output=True, text=True,
-                          timeout=600).stdout
+    text = subprocess.run(
+        [str(exe)], check=True, capture_output=True, text=True, timeout=600
+    ).stdout
     result = {"check": {}, "time": {}}
     for line in text.splitlines():
         kind, name, value = line.split()

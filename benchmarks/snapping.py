@@ -27,8 +27,16 @@ URDF = {
     "borinot": ("borinot_flying_arm_2.urdf", "borinot__base_link", "flying_arm_2__ee"),
     "hextilt": ("hextilt_flying_arm_5.urdf", "hextilt__base_link", "flying_arm_5__gripper"),
 }
-FUNCTIONS = ("mass_matrix_bar", "coriolis_bar_qdot", "gravity_bar", "task_jacobian", "mass_matrix",
-             "coriolis_mu", "gravity", "fused_terms")
+FUNCTIONS = (
+    "mass_matrix_bar",
+    "coriolis_bar_qdot",
+    "gravity_bar",
+    "task_jacobian",
+    "mass_matrix",
+    "coriolis_mu",
+    "gravity",
+    "fused_terms",
+)
 
 
 def op_counts(tree: Path, robot: str) -> dict[str, int]:
@@ -54,8 +62,9 @@ def main() -> None:
         counts = {}
         for snap in (True, False):
             label = "snapped" if snap else "raw"
-            result = import_urdf(resources.robots() / "urdf" / urdf, base, tip, name=robot,
-                                 snap=snap)
+            result = import_urdf(
+                resources.robots() / "urdf" / urdf, base, tip, name=robot, snap=snap
+            )
             path = work / label / f"{robot}.toml"
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(result.text)
@@ -63,8 +72,11 @@ def main() -> None:
             files = generate_tree([load_description(path)])
             seconds = time.perf_counter() - start
             write_tree(files, work / label / f"{robot}-generated")
-            counts[label] = (op_counts(work / label / f"{robot}-generated", robot), seconds,
-                             len(result.snapped))
+            counts[label] = (
+                op_counts(work / label / f"{robot}-generated", robot),
+                seconds,
+                len(result.snapped),
+            )
         rows.append((robot, counts))
     print("| robot | function | ops snapped | ops without snapping | ratio |")
     print("|---|---|---|---|---|")
@@ -73,8 +85,10 @@ def main() -> None:
         for f in FUNCTIONS:
             ratio = raw[f] / max(snapped[f], 1)
             print(f"| {robot} | {f} | {snapped[f]} | {raw[f]} | {ratio:.2f} |")
-        print(f"| {robot} | derivation + generation [s] | {counts['snapped'][1]:.0f} | "
-              f"{counts['raw'][1]:.0f} | |")
+        print(
+            f"| {robot} | derivation + generation [s] | {counts['snapped'][1]:.0f} | "
+            f"{counts['raw'][1]:.0f} | |"
+        )
         print(f"| {robot} | values snapped | {counts['snapped'][2]} | 0 | |")
 
 

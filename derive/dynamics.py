@@ -58,20 +58,34 @@ def mass_matrix(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> 
     rotations = range(len(kin.chains))  # 0 = psi, i = joint i; coordinate index 3 + r
     for r in rotations:
         for t in range(3):
-            entry = sum((mass[m.name] * positions[m.name][t].diff(syms.q[3 + r])
-                         for m in kin.masses if m.link >= r), sp.Integer(0))
+            entry = sum(
+                (
+                    mass[m.name] * positions[m.name][t].diff(syms.q[3 + r])
+                    for m in kin.masses
+                    if m.link >= r
+                ),
+                sp.Integer(0),
+            )
             Mbar[t, 3 + r] = Mbar[3 + r, t] = cheapest(entry, state)
     link_rotations = inertia_rows(desc, syms, kin)
     for j in rotations:
         frame = kin.group_frame(j)
         for k in rotations[j:]:
-            entry = sum((mass[m.name] * kin.column(j, m, frame).dot(kin.column(k, m, frame))
-                         for m in kin.masses
-                         if m.link >= k and (m.link > 0 or not m.offset.is_zero_matrix)),
-                        sp.Integer(0))
-            entry += sum((inertia * row[j] * row[k] for inertia, row in link_rotations), sp.Integer(0))
-            entry += sum((body_rotation(kin, body, j, k) for body in kin.bodies if body.link >= k),
-                         sp.Integer(0))
+            entry = sum(
+                (
+                    mass[m.name] * kin.column(j, m, frame).dot(kin.column(k, m, frame))
+                    for m in kin.masses
+                    if m.link >= k and (m.link > 0 or not m.offset.is_zero_matrix)
+                ),
+                sp.Integer(0),
+            )
+            entry += sum(
+                (inertia * row[j] * row[k] for inertia, row in link_rotations), sp.Integer(0)
+            )
+            entry += sum(
+                (body_rotation(kin, body, j, k) for body in kin.bodies if body.link >= k),
+                sp.Integer(0),
+            )
             Mbar[3 + j, 3 + k] = Mbar[3 + k, 3 + j] = cheapest(entry, state, pythagorean=True)
     return Mbar
 
@@ -90,14 +104,21 @@ def inertia_rows(desc, syms, kin):
     """``(I_i, [a_j . a_i for each rotation j])``: omega_i . a_i = sum_j (a_j . a_i) theta_j_dot."""
     rows = []
     if desc.base_yaw_inertia is not None:
-        rows.append((syms.parameter(desc.base_yaw_inertia),
-                     [sp.Integer(1)] + [sp.Integer(0)] * len(desc.joints)))
+        rows.append(
+            (
+                syms.parameter(desc.base_yaw_inertia),
+                [sp.Integer(1)] + [sp.Integer(0)] * len(desc.joints),
+            )
+        )
     for i, joint in enumerate(desc.joints, start=1):
         if joint.inertia is None:
             continue
         frame = kin.parent_chain(i)
         axis_i = sp.Matrix(kin.axes[i])
-        row = [kin.axis_in(j, frame).dot(axis_i) if j <= i else sp.Integer(0) for j in range(len(kin.chains))]
+        row = [
+            kin.axis_in(j, frame).dot(axis_i) if j <= i else sp.Integer(0)
+            for j in range(len(kin.chains))
+        ]
         rows.append((syms.parameter(joint.inertia), row))
     return rows
 
@@ -111,7 +132,9 @@ def potential_energy(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics
     """U = g0 * sum m_i z_i over the platform and the link masses (eq. 25)."""
     p_u = sp.Matrix(syms.q[:3])
     g0 = syms.parameter(desc.gravity)
-    return g0 * sum((syms.parameter(m.name) * kin.position(m, p_u)[2] for m in kin.masses), sp.Integer(0))
+    return g0 * sum(
+        (syms.parameter(m.name) * kin.position(m, p_u)[2] for m in kin.masses), sp.Integer(0)
+    )
 
 
 def gravity_vector(U: sp.Expr, syms: ModelSymbols) -> sp.Matrix:
@@ -145,14 +168,23 @@ def _christoffel(c: dict, k: int, i: int, j: int):
 def coriolis_matrix(c: dict, n: int, qdot) -> sp.Matrix:
     """Cbar(q, q_dot) with ``Cbar_kj = sum_i c_kij q_dot_i`` (eq. 32, Christoffel form), so that
     ``Mbar_dot - 2 Cbar`` is skew-symmetric."""
-    return sp.Matrix(n, n, lambda k, j: sp.Add(*[_christoffel(c, k, i, j) * qdot[i] for i in range(n)]))
+    return sp.Matrix(
+        n, n, lambda k, j: sp.Add(*[_christoffel(c, k, i, j) * qdot[i] for i in range(n)])
+    )
 
 
 def coriolis_forces(c: dict, n: int, qdot) -> sp.Matrix:
     """Cbar(q, q_dot) q_dot as the quadratic form ``sum_i c_kii q_dot_i^2 + 2 sum_{i<j} c_kij q_dot_i q_dot_j``."""
+
     def entry(k):
-        return sp.Add(*[(1 if i == j else 2) * value * qdot[i] * qdot[j]
-                        for (kk, i, j), value in c.items() if kk == k])
+        return sp.Add(
+            *[
+                (1 if i == j else 2) * value * qdot[i] * qdot[j]
+                for (kk, i, j), value in c.items()
+                if kk == k
+            ]
+        )
+
     return sp.Matrix([entry(k) for k in range(n)])
 
 
@@ -167,5 +199,5 @@ def joint_space_dynamics(desc, syms, kin) -> JointSpaceDynamics:
         Mbar=Mbar,
         Cbar=coriolis_matrix(c, n, syms.qdot),
         Cbar_qdot=coriolis_forces(c, n, syms.qdot),
-        gbar=gravity_vector(U, syms))
-
+        gbar=gravity_vector(U, syms),
+    )

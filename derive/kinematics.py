@@ -45,7 +45,9 @@ class Kinematics:
     offsets: tuple[sp.Matrix, ...]  # d_0 = mount, d_i = next_i (i < n_a)
     masses: tuple[PointMass, ...]  # platform mass first, then one per link, then body masses
     end_effector: PointMass
-    groups: tuple[int, ...]  # for each rotation (psi, joints): last link turning about the same axis
+    groups: tuple[
+        int, ...
+    ]  # for each rotation (psi, joints): last link turning about the same axis
     frames: tuple[rot.Chain, ...] = ()  # world orientation of each joint frame (psi: the world)
     bodies: tuple[RigidBodyInertia, ...] = ()
 
@@ -134,18 +136,31 @@ def kinematics(desc: RobotDescription, syms: ModelSymbols) -> Kinematics:
         frames.append(rot.compose(chains[-1], fixed))
         angle = q + term_expr(joint.zero_angle, syms)
         chains.append(rot.compose(frames[-1], (rot.Factor(axis, angle),)))
-    offsets = [vector_expr(desc.mount, syms)] + [vector_expr(j.next, syms) for j in desc.joints[:-1]]
+    offsets = [vector_expr(desc.mount, syms)] + [
+        vector_expr(j.next, syms) for j in desc.joints[:-1]
+    ]
     masses = [PointMass(desc.base_mass, 0, sp.zeros(3, 1))] if desc.base_mass else []
-    masses += [PointMass(j.mass, i + 1, vector_expr(j.mass_offset, syms))
-               for i, j in enumerate(desc.joints) if j.mass]
+    masses += [
+        PointMass(j.mass, i + 1, vector_expr(j.mass_offset, syms))
+        for i, j in enumerate(desc.joints)
+        if j.mass
+    ]
     bodies = []
     for link, body in desc.bodies():
         masses.append(PointMass(body.mass, link, vector_expr(body.com, syms)))
         xx, yy, zz, xy, xz, yz = (term_expr(t, syms) for t in body.inertia)
         bodies.append(RigidBodyInertia(link, sp.Matrix([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])))
     ee = PointMass("end_effector", len(desc.joints), vector_expr(desc.end_effector, syms))
-    return Kinematics(tuple(chains), tuple(axes), tuple(offsets), tuple(masses), ee,
-                      _groups(axes, in_parent), tuple(frames), tuple(bodies))
+    return Kinematics(
+        tuple(chains),
+        tuple(axes),
+        tuple(offsets),
+        tuple(masses),
+        ee,
+        _groups(axes, in_parent),
+        tuple(frames),
+        tuple(bodies),
+    )
 
 
 def _groups(axes, in_parent) -> tuple[int, ...]:
@@ -154,8 +169,10 @@ def _groups(axes, in_parent) -> tuple[int, ...]:
     Rotation j + 1's axis, seen in the frame of link j (``in_parent``), is compared with axis j
     (which link j's own rotation leaves unchanged).
     """
+
     def parallel(a, b):
         return a == b or a == tuple(-c for c in b)
+
     ends = list(range(len(axes)))
     for j in reversed(range(len(axes) - 1)):
         if parallel(axes[j], in_parent[j + 1]):
@@ -171,8 +188,13 @@ def task_pose(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> sp
     """xi(q) = [end-effector position; planar orientation xi_o] (eq. 5 integrated)."""
     p_u = sp.Matrix(syms.q[:3])
     names = desc.coordinates
-    xi_o = sum((sp.Rational(c.numerator, c.denominator) * syms.q[names.index(n)] for n, c in desc.orientation),
-               sp.Integer(0))
+    xi_o = sum(
+        (
+            sp.Rational(c.numerator, c.denominator) * syms.q[names.index(n)]
+            for n, c in desc.orientation
+        ),
+        sp.Integer(0),
+    )
     return kin.position(kin.end_effector, p_u).col_join(sp.Matrix([xi_o]))
 
 
@@ -187,7 +209,9 @@ def velocity_transform(syms: ModelSymbols) -> sp.Matrix:
 
 def time_derivative(expr: sp.Matrix, syms: ModelSymbols, qdot) -> sp.Matrix:
     """d/dt of an expression in q along q_dot = ``qdot`` (a vector of expressions)."""
-    return sum((expr.diff(qi) * qd for qi, qd in zip(syms.q, qdot) if qd != 0), sp.zeros(*expr.shape))
+    return sum(
+        (expr.diff(qi) * qd for qi, qd in zip(syms.q, qdot) if qd != 0), sp.zeros(*expr.shape)
+    )
 
 
 def task_jacobian(xi: sp.Matrix, T: sp.Matrix, syms: ModelSymbols) -> sp.Matrix:

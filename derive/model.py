@@ -55,6 +55,15 @@ def derive_model(desc: RobotDescription | str | None = None) -> RobotModel:
     dyn = joint_space_dynamics(desc, syms, kin)
     ref = reference_velocity_model(syms, dyn, T, T_dot)
     return RobotModel(
-        description=desc, symbols=syms, kinematics=kin, positions=positions, xi=xi, T=T, T_dot=T_dot,
-        J=task_jacobian(xi, T, syms), dynamics=dyn, reference=ref,
-        regressor=regressor(syms, ref.M, ref.C_mu, ref.g))
+        description=desc,
+        symbols=syms,
+        kinematics=kin,
+        positions=positions,
+        xi=xi,
+        T=T,
+        T_dot=T_dot,
+        J=task_jacobian(xi, T, syms),
+        dynamics=dyn,
+        reference=ref,
+        regressor=regressor(syms, ref.M, ref.C_mu, ref.g),
+    )

@@ -33,8 +33,9 @@ class ReferenceVelocityModel:
     g: sp.Matrix
 
 
-def reference_velocity_model(syms: ModelSymbols, dyn: JointSpaceDynamics, T: sp.Matrix,
-                             T_dot: sp.Matrix) -> ReferenceVelocityModel:
+def reference_velocity_model(
+    syms: ModelSymbols, dyn: JointSpaceDynamics, T: sp.Matrix, T_dot: sp.Matrix
+) -> ReferenceVelocityModel:
     psi = syms.q[3]
     at_zero_yaw = {psi: 0}
     velocity = dict(zip(syms.qdot, syms.mu))  # q_dot = T(0) mu = mu at psi = 0
@@ -50,4 +51,5 @@ def reference_velocity_model(syms: ModelSymbols, dyn: JointSpaceDynamics, T: sp.
         M=inv_gp * (Mbar + Gd),
         C=inv_gp * (Cbar + Mbar * T_dot0 + Gb),
         C_mu=inv_gp * (Cbar_mu + Mbar * (T_dot0 * mu) + Gb * mu),
-        g=inv_gp * dyn.gbar.xreplace(at_zero_yaw))
+        g=inv_gp * dyn.gbar.xreplace(at_zero_yaw),
+    )

@@ -79,10 +79,15 @@ def identifiability(reg: Regressor, syms: ModelSymbols, values: list[float]) -> 
     ``syms.parameters`` order), the parameters that appear in no theta, and a basis of the
     parameter directions that leave theta unchanged (the unidentifiable combinations)."""
     params = syms.parameters
-    jac = np.array(sp.lambdify(params, reg.theta.jacobian(sp.Matrix(params)), "numpy")(*values), dtype=float)
+    jac = np.array(
+        sp.lambdify(params, reg.theta.jacobian(sp.Matrix(params)), "numpy")(*values), dtype=float
+    )
     scaled = jac * np.array([abs(v) if v else 1.0 for v in values])  # relative perturbations
     rank = int(np.linalg.matrix_rank(scaled, tol=1e-9 * np.abs(scaled).max()))
     _, _, vt = np.linalg.svd(scaled)
     absent = [p.name for p in params if all(p not in t.free_symbols for t in reg.theta)]
-    null = [{params[j].name: round(float(v), 3) for j, v in enumerate(row) if abs(v) > 1e-6} for row in vt[rank:]]
+    null = [
+        {params[j].name: round(float(v), 3) for j, v in enumerate(row) if abs(v) > 1e-6}
+        for row in vt[rank:]
+    ]
     return {"parameters": len(params), "rank": rank, "absent": absent, "null_directions": null}

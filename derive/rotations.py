@@ -33,7 +33,13 @@ def _merge(chain: list[Factor], factor: Factor) -> None:
     """Append ``factor`` to ``chain``, merging it with the last factor about a parallel axis."""
     if chain:
         last = chain[-1]
-        sign = 1 if factor.axis == last.axis else -1 if factor.axis == tuple(-c for c in last.axis) else 0
+        sign = (
+            1
+            if factor.axis == last.axis
+            else -1
+            if factor.axis == tuple(-c for c in last.axis)
+            else 0
+        )
         if sign:
             chain.pop()
             angle = last.angle + sign * factor.angle

@@ -59,14 +59,14 @@ def pull_common_factors(expr: sp.Expr) -> sp.Expr:
     common = {f: k for f, k in common.items() if not f.is_Number}
     if not common:
         return expr
-    shared = sp.Mul(*[f ** k for f, k in common.items()])
+    shared = sp.Mul(*[f**k for f, k in common.items()])
     return shared * sp.Add(*[_divide_factors(t, common) for t in terms])
 
 
 def _divide_factors(term: sp.Expr, common: dict) -> sp.Expr:
     remaining = Counter(sp.Mul.make_args(term))
     remaining.subtract(common)
-    return sp.Mul(*[f ** k for f, k in remaining.items() if k])
+    return sp.Mul(*[f**k for f, k in remaining.items() if k])
 
 
 def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
@@ -78,7 +78,7 @@ def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
 
     def rewrite(e):
         half, rest = divmod(int(e.exp), 2)
-        return (1 - sp.cos(e.base.args[0]) ** 2) ** half * e.base ** rest
+        return (1 - sp.cos(e.base.args[0]) ** 2) ** half * e.base**rest
 
     return sp.expand(expanded.replace(is_even_sine_power, rewrite))
 
@@ -96,4 +96,3 @@ def cheapest(expr: sp.Expr, state: frozenset, pythagorean: bool = False) -> sp.E
         candidates.append(collect_monomials(reduce_pythagorean(expr), state))
     costs = [(state_cost(e, state), state_cost(e, frozenset(e.free_symbols))) for e in candidates]
     return candidates[costs.index(min(costs))]
-

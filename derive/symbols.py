@@ -36,11 +36,18 @@ def model_symbols(desc: RobotDescription) -> ModelSymbols:
     real = dict(real=True)
     q = tuple(sp.Symbol(name, **real) for name in desc.coordinates)
     mu = tuple(sp.Symbol(name, **real) for name in desc.velocities)
-    qdot = tuple(sp.Symbol(f"{name}'", **real) for name in desc.coordinates)  # primes: never a parameter name
+    qdot = tuple(
+        sp.Symbol(f"{name}'", **real) for name in desc.coordinates
+    )  # primes: never a parameter name
     mu_dot = tuple(sp.Symbol(f"{name}'", **real) for name in desc.velocities)
     scalars = tuple(sp.Symbol(p.name, **real) for p in desc.parameters if not p.is_vector)
-    gains = {g: tuple(sp.Symbol(f"{g}_{i}", positive=True) if g == "Gp" else sp.Symbol(f"{g}_{i}", **real)
-                      for i in range(desc.n)) for g in GAIN_NAMES}
+    gains = {
+        g: tuple(
+            sp.Symbol(f"{g}_{i}", positive=True) if g == "Gp" else sp.Symbol(f"{g}_{i}", **real)
+            for i in range(desc.n)
+        )
+        for g in GAIN_NAMES
+    }
     return ModelSymbols(q, mu, qdot, mu_dot, scalars, gains)
 
 

@@ -29,13 +29,30 @@ def test_c_compiles_without_warnings(tmp_path, compiler, precision, name):
     if shutil.which(compiler) is None:
         pytest.fail(f"{compiler} is not installed (.ci/run installs it)")
     defines = ["-DAM_USE_FLOAT"] if precision == "float" else []
-    sources = [GENERATED / "c" / f"am_{name}.c", GENERATED / "c" / f"am_{name}_control.c",
-               RUNTIME / "am_linalg.c", RUNTIME / "am_integrate.c"]
+    sources = [
+        GENERATED / "c" / f"am_{name}.c",
+        GENERATED / "c" / f"am_{name}_control.c",
+        RUNTIME / "am_linalg.c",
+        RUNTIME / "am_integrate.c",
+    ]
     if name == "paper":
         sources.append(resources.checkout() / "examples" / "position_hold.c")
     for source in sources:
-        result = subprocess.run([compiler, *FLAGS, *defines, f"-I{GENERATED / 'c'}", f"-I{RUNTIME}", "-c", str(source),
-                                 "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+        result = subprocess.run(
+            [
+                compiler,
+                *FLAGS,
+                *defines,
+                f"-I{GENERATED / 'c'}",
+                f"-I{RUNTIME}",
+                "-c",
+                str(source),
+                "-o",
+                str(tmp_path / "x.o"),
+            ],
+            capture_output=True,
+            text=True,
+        )
         assert result.returncode == 0, result.stderr
 
 
@@ -46,9 +63,22 @@ def test_static_analysis_is_clean():
     # ctuArrayIndex: cppcheck's cross-file analysis sizes q[NQ] in bytes of a float am_real (the
     # AM_USE_FLOAT configuration) and indexes it in bytes of a double ("buffer size is 28,
     # accessed at offset 40" for q[5] of q[7]): a false positive, suppressed by name only.
-    result = subprocess.run(["cppcheck", "--enable=warning,style,portability,performance", "--std=c99", "--quiet",
-                             "--suppress=ctuArrayIndex", "--error-exitcode=1", f"-I{GENERATED / 'c'}", f"-I{RUNTIME}", str(GENERATED / "c"),
-                             str(RUNTIME)], capture_output=True, text=True)
+    result = subprocess.run(
+        [
+            "cppcheck",
+            "--enable=warning,style,portability,performance",
+            "--std=c99",
+            "--quiet",
+            "--suppress=ctuArrayIndex",
+            "--error-exitcode=1",
+            f"-I{GENERATED / 'c'}",
+            f"-I{RUNTIME}",
+            str(GENERATED / "c"),
+            str(RUNTIME),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
 
 
@@ -58,15 +88,34 @@ def test_header_is_valid_cxx_and_eigen_wrapper_compiles(tmp_path, name):
     prefix = eigen_prefix()
     include = [f"-I{prefix / 'include' / 'eigen3'}"] if prefix else ["-I/usr/include/eigen3"]
     main = tmp_path / "main.cpp"
-    main.write_text(f'#include "am_{name}.h"\n#include "am_{name}.hpp"\n'
-                    f"int main() {{ am::{name}::Params<float> pf; am::{name}::Params<double> pd;\n"
-                    f"  auto f = am::{name}::prepare(pf); auto d = am::{name}::prepare(pd);\n"
-                    f"  am::{name}::Matrix<float> M; am::{name}::mass_matrix(am::{name}::Vector<float>::Zero().eval(), f, M);\n"
-                    f"  am_{name}_params c = AM_{name.upper()}_DEFAULT_PARAMS; (void)c; (void)d; return M(0, 0) > 0 ? 0 : 1; }}\n")
-    result = subprocess.run(["g++", "-std=c++14", "-Wall", "-Wextra", "-Wpedantic", "-Wshadow", "-Werror", *include,
-                             f"-I{GENERATED / 'c'}", f"-I{RUNTIME}", f"-I{GENERATED / 'cpp'}", "-c", str(main),
-                             "-o", str(tmp_path / "m.o")],
-                            capture_output=True, text=True)
+    main.write_text(
+        f'#include "am_{name}.h"\n#include "am_{name}.hpp"\n'
+        f"int main() {{ am::{name}::Params<float> pf; am::{name}::Params<double> pd;\n"
+        f"  auto f = am::{name}::prepare(pf); auto d = am::{name}::prepare(pd);\n"
+        f"  am::{name}::Matrix<float> M; am::{name}::mass_matrix(am::{name}::Vector<float>::Zero().eval(), f, M);\n"
+        f"  am_{name}_params c = AM_{name.upper()}_DEFAULT_PARAMS; (void)c; (void)d; return M(0, 0) > 0 ? 0 : 1; }}\n"
+    )
+    result = subprocess.run(
+        [
+            "g++",
+            "-std=c++14",
+            "-Wall",
+            "-Wextra",
+            "-Wpedantic",
+            "-Wshadow",
+            "-Werror",
+            *include,
+            f"-I{GENERATED / 'c'}",
+            f"-I{RUNTIME}",
+            f"-I{GENERATED / 'cpp'}",
+            "-c",
+            str(main),
+            "-o",
+            str(tmp_path / "m.o"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
 
 
@@ -78,8 +127,10 @@ def c_paper():
     return CBackend(desc, desc.defaults())
 
 
-@pytest.mark.parametrize("field,value,status", [("m2", math.nan, 1), ("l3", math.inf, 1), ("m2", 0.0, 2),
-                                                 ("I1", -1e-3, 2), ("g0", -9.81, 2)])
+@pytest.mark.parametrize(
+    "field,value,status",
+    [("m2", math.nan, 1), ("l3", math.inf, 1), ("m2", 0.0, 2), ("I1", -1e-3, 2), ("g0", -9.81, 2)],
+)
 def test_prepare_rejects_bad_parameters_and_leaves_state(c_paper, field, value, status):
     good = c_paper.model.prepare(c_paper.values)
     before = bytes(good)
@@ -109,7 +160,16 @@ def test_null_outputs_are_skipped(c_paper):
     q, mu = np.full(7, 0.3), np.full(7, 0.2)
     M = np.zeros(49)
     ptr = ctypes.POINTER(ctypes.c_double)
-    c_paper.model.function("fused_terms")(q.ctypes.data_as(ptr), mu.ctypes.data_as(ptr), ctypes.byref(pp),
-                                         None, None, M.ctypes.data_as(ptr), None, None, None)
+    c_paper.model.function("fused_terms")(
+        q.ctypes.data_as(ptr),
+        mu.ctypes.data_as(ptr),
+        ctypes.byref(pp),
+        None,
+        None,
+        M.ctypes.data_as(ptr),
+        None,
+        None,
+        None,
+    )
     expected = c_paper.evaluate(q, mu)["fused_terms.M"]
     assert np.array_equal(M.reshape(7, 7), expected)

@@ -109,7 +109,9 @@ def test_transformation_and_task_jacobian_by_finite_differences(model):
         assert np.allclose((plus["T"] - minus["T"]) / (2 * H), r["T_dot"], atol=1e-8)
         assert np.allclose((plus["xi"] - minus["xi"]) / (2 * H), r["J"] @ mu, atol=1e-8)
         c, s = np.cos(q[3]), np.sin(q[3])
-        assert np.allclose(r["T"][:2, :2], [[c, -s], [s, c]]) and np.allclose(r["T"][2:, 2:], np.eye(5))
+        assert np.allclose(r["T"][:2, :2], [[c, -s], [s, c]]) and np.allclose(
+            r["T"][2:, 2:], np.eye(5)
+        )
 
 
 def test_end_effector_matches_paper_closed_form(model, desc):
@@ -118,8 +120,12 @@ def test_end_effector_matches_paper_closed_form(model, desc):
     for q, mu in random_states(model.n, count=10):
         x, y, z, psi, q1, q2, q3 = q
         reach = l2 * np.sin(q2) + l3 * np.sin(q2 + q3)
-        expected = [x + np.cos(psi + q1) * reach, y + np.sin(psi + q1) * reach,
-                    z - l1 - l2 * np.cos(q2) - l3 * np.cos(q2 + q3), psi + q1]
+        expected = [
+            x + np.cos(psi + q1) * reach,
+            y + np.sin(psi + q1) * reach,
+            z - l1 - l2 * np.cos(q2) - l3 * np.cos(q2 + q3),
+            psi + q1,
+        ]
         assert np.allclose(model.evaluate(q, mu, {})["xi"], expected, rtol=0, atol=1e-12)
 
 
@@ -129,10 +135,17 @@ def test_potential_energy_matches_paper_mass_points(model, desc):
     l1, l2, l3 = d["l1"], d["l2"], d["l3"]
     for q, mu in random_states(model.n):
         z, q2, q3 = q[2], q[5], q[6]
-        heights = [z, z - l1, z - l1 - l2 * np.cos(q2), z - l1 - l2 * np.cos(q2) - l3 * np.cos(q2 + q3)]
+        heights = [
+            z,
+            z - l1,
+            z - l1 - l2 * np.cos(q2),
+            z - l1 - l2 * np.cos(q2) - l3 * np.cos(q2 + q3),
+        ]
         masses = [d["m_u"], d["m1"], d["m2"], d["m3"]]
         r = model.evaluate(q, mu, {})
-        assert np.isclose(r["potential_energy"], d["g0"] * np.dot(masses, heights), rtol=0, atol=1e-12)
+        assert np.isclose(
+            r["potential_energy"], d["g0"] * np.dot(masses, heights), rtol=0, atol=1e-12
+        )
         assert np.allclose(r["gbar"][[0, 1, 3, 4]], 0, atol=1e-14)
         assert np.isclose(r["gbar"][2], d["g0"] * sum(masses))
 
@@ -145,7 +158,8 @@ def test_generated_c_compiles(model, tmp_path):
     for name in model.functions():
         assert f"paper_cas_{name}(" in text
     obj = tmp_path / "paper_cas.o"
-    result = subprocess.run(["gcc", "-c", "-O2", str(path), "-o", str(obj)],
-                            capture_output=True, text=True, timeout=60)
+    result = subprocess.run(
+        ["gcc", "-c", "-O2", str(path), "-o", str(obj)], capture_output=True, text=True, timeout=60
+    )
     assert result.returncode == 0, result.stderr
     assert obj.is_file()

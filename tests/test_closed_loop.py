@@ -48,7 +48,7 @@ def test_realistic_runs_are_seeded():
 def test_log_columns_are_the_contract():
     names = run_columns(7)
     assert names[:2] == ["t", "q0"] and names[-1] == "xi_d3" and len(names) == 1 + 4 * 7 + 2 * 4
-    assert names[1 + 7:1 + 7 + 2] == ["mu0", "mu1"] and "mu_K6" in names and "mu_ref0" in names
+    assert names[1 + 7 : 1 + 7 + 2] == ["mu0", "mu1"] and "mu_K6" in names and "mu_ref0" in names
 
 
 @pytest.mark.parametrize("name", [n for n in SCENARIOS if n.startswith("paper-position")])
@@ -91,14 +91,16 @@ def test_velocity_error_contracts_as_eq_80(paper):
     scenario = _fine("paper-position-4", T0=0.01, duration=3.0, current_error=True)
     run = simulate(scenario, paper, "python", "on")
     n = paper.n
-    mu = run.log[:, 1 + n:1 + 2 * n]
-    mu_K = run.log[:, 1 + 2 * n:1 + 3 * n]
+    mu = run.log[:, 1 + n : 1 + 2 * n]
+    mu_K = run.log[:, 1 + 2 * n : 1 + 3 * n]
     eps = mu_K[:-1] - mu[1:]  # eps[k] = mu_K(k) - mu(k+1), the error of the command of instant k
     for i in (0, 1):  # v_f, v_l
         free = _unsaturated(run, scenario, i)[1:-1]  # the analysis has no saturation
         omega = scenario.Omega[i] / (scenario.sigma_mu[i] + np.abs(eps[:-1, i]))
         residual = np.abs(eps[1:, i] - (1 - omega) * eps[:-1, i])[free]
-        assert free.sum() > 100 and np.max(np.abs(eps[1:, i][free])) > 0.01  # a real transient, checked
+        assert (
+            free.sum() > 100 and np.max(np.abs(eps[1:, i][free])) > 0.01
+        )  # a real transient, checked
         assert np.max(residual) <= 0.01 * np.max(np.abs(eps[:, i]))
 
 
@@ -108,12 +110,14 @@ def test_literal_eq_78_gives_a_second_order_error_recursion(paper):
     scenario = _fine("paper-position-4", T0=0.01, duration=3.0)
     run = simulate(scenario, paper, "python", "on")
     n = paper.n
-    e = run.log[:, 1 + 2 * n:1 + 3 * n] - run.log[:, 1 + n:1 + 2 * n]
-    mu_K = run.log[:, 1 + 2 * n:1 + 3 * n]
+    e = run.log[:, 1 + 2 * n : 1 + 3 * n] - run.log[:, 1 + n : 1 + 2 * n]
+    mu_K = run.log[:, 1 + 2 * n : 1 + 3 * n]
     for i in (0, 1):
         free = _unsaturated(run, scenario, i)[:-2] & _unsaturated(run, scenario, i)[1:-1]
         omega = scenario.Omega[i] / (scenario.sigma_mu[i] + np.abs(e[:-2, i]))
-        predicted = e[1:-1, i] - omega * e[:-2, i] + (mu_K[2:, i] - 2 * mu_K[1:-1, i] + mu_K[:-2, i])
+        predicted = (
+            e[1:-1, i] - omega * e[:-2, i] + (mu_K[2:, i] - 2 * mu_K[1:-1, i] + mu_K[:-2, i])
+        )
         assert free.sum() > 100
         assert np.max(np.abs(e[2:, i] - predicted)[free]) <= 0.01 * np.max(np.abs(e[:, i]))
 
@@ -154,7 +158,9 @@ def test_null_space_term_does_not_move_the_end_effector(control):
     rng = np.random.default_rng(5)
     for _ in range(100):
         q = np.concatenate([rng.uniform(-5, 5, 3), rng.uniform(-np.pi, np.pi, 4)])
-        _, mu_h = ctl.kinematic_control(pp, s.Gamma, s.sigma, s.K2, s.q_d, 0.0, q, np.zeros(4), np.zeros(4))
+        _, mu_h = ctl.kinematic_control(
+            pp, s.Gamma, s.sigma, s.K2, s.q_d, 0.0, q, np.zeros(4), np.zeros(4)
+        )
         assert np.linalg.norm(mu_h) > 1e-3  # a real secondary-task motion ...
         assert np.max(np.abs(model.task_jacobian(q, pp) @ mu_h)) < 1e-12  # ... invisible to xi
 
@@ -171,17 +177,37 @@ def test_c_controller_rejects_non_finite_and_keeps_state(paper):
     ptr = loop.c.pointer
     out = np.full(7, 7.0)
     status = loop.c.function("dynamic_compensation")(
-        ctypes.byref(loop.ctrl_pp), ctypes.byref(loop.comp_gains), ctypes.byref(loop.state),
-        ptr(bad), ptr(mu), ptr(mu_K), ptr(out))
+        ctypes.byref(loop.ctrl_pp),
+        ctypes.byref(loop.comp_gains),
+        ctypes.byref(loop.state),
+        ptr(bad),
+        ptr(mu),
+        ptr(mu_K),
+        ptr(out),
+    )
     assert status == 1 and bytes(loop.state) == before and np.all(out == 7.0)
     xi_d = np.array([2, 3, math.inf, 0.5])
-    status = loop.c.function("kinematic_control")(ctypes.byref(loop.ctrl_pp), ctypes.byref(loop.kin_gains), ptr(q),
-                                          ptr(xi_d), ptr(np.zeros(4)), ptr(out), None)
+    status = loop.c.function("kinematic_control")(
+        ctypes.byref(loop.ctrl_pp),
+        ctypes.byref(loop.kin_gains),
+        ptr(q),
+        ptr(xi_d),
+        ptr(np.zeros(4)),
+        ptr(out),
+        None,
+    )
     assert status == 1 and np.all(out == 7.0)
     q_plant, mu_plant = q.copy(), mu.copy()
     delta = np.zeros(7)
-    status = loop.c.function("plant_step")(ctypes.byref(loop.plant_pp), ptr(np.full(7, math.nan)), ptr(delta),
-                                   ctypes.c_double(0.1), ctypes.c_int(10), ptr(q_plant), ptr(mu_plant))
+    status = loop.c.function("plant_step")(
+        ctypes.byref(loop.plant_pp),
+        ptr(np.full(7, math.nan)),
+        ptr(delta),
+        ctypes.c_double(0.1),
+        ctypes.c_int(10),
+        ptr(q_plant),
+        ptr(mu_plant),
+    )
     assert status == 1 and np.array_equal(q_plant, q)
 
 
@@ -208,11 +234,15 @@ def test_firmware_style_c_loop_matches_the_simulator(tmp_path):
 
     root = resources.checkout()
     build_dir = tmp_path / "build"
-    for command in (["cmake", "-S", str(root), "-B", str(build_dir), "-DCMAKE_BUILD_TYPE=Release"],
-                    ["cmake", "--build", str(build_dir), "--target", "am_example_position_hold"]):
+    for command in (
+        ["cmake", "-S", str(root), "-B", str(build_dir), "-DCMAKE_BUILD_TYPE=Release"],
+        ["cmake", "--build", str(build_dir), "--target", "am_example_position_hold"],
+    ):
         subprocess.run(command, capture_output=True, text=True, check=True)
     executable = next(build_dir.rglob("am_example_position_hold"))
-    out = subprocess.run([str(executable)], capture_output=True, text=True, check=True).stdout.splitlines()
+    out = subprocess.run(
+        [str(executable)], capture_output=True, text=True, check=True
+    ).stdout.splitlines()
     xi = np.array([float(v) for v in out[0].split()])
     run = run_scenario("paper-position-4", None, "c", "on", None)
     assert np.array_equal(xi, run.true_xi[-1])

@@ -26,7 +26,9 @@ def _verifier(verifiers, robot):
 @pytest.mark.parametrize("check", list(verify.CHECKS))
 def test_check(verifiers, robot, check):
     result = verify.CHECKS[check](_verifier(verifiers, robot))
-    assert result.passed, f"{result.name}: {result.value:.3e} > {result.limit:.1e} ({result.detail})"
+    assert result.passed, (
+        f"{result.name}: {result.value:.3e} > {result.limit:.1e} ({result.detail})"
+    )
 
 
 def test_checks_detect_a_wrong_coriolis_matrix(verifiers, paper, monkeypatch):
@@ -34,9 +36,17 @@ def test_checks_detect_a_wrong_coriolis_matrix(verifiers, paper, monkeypatch):
     (A transposed Christoffel matrix would still pass the skew check: Cbar + Cbar^T = Mbar_dot.)"""
     v = verify.Verifier(paper, 20, seed=2)
     module = v.python.module
-    monkeypatch.setattr(module, "coriolis_matrix_bar", lambda q, qdot, pp, f=module.coriolis_matrix_bar: 1.01 * f(q, qdot, pp))
+    monkeypatch.setattr(
+        module,
+        "coriolis_matrix_bar",
+        lambda q, qdot, pp, f=module.coriolis_matrix_bar: 1.01 * f(q, qdot, pp),
+    )
     assert not v.skew_symmetry().passed
-    monkeypatch.setattr(module, "coriolis_bar_qdot", lambda q, qdot, pp, f=module.coriolis_bar_qdot: 1.01 * f(q, qdot, pp))
+    monkeypatch.setattr(
+        module,
+        "coriolis_bar_qdot",
+        lambda q, qdot, pp, f=module.coriolis_bar_qdot: 1.01 * f(q, qdot, pp),
+    )
     assert not v.energy_conservation("joint").passed
 
 

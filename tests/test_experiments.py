@@ -10,7 +10,9 @@ from amgen.control.experiments import run_experiments, run_matrix
 def short_scenario(tmp_path):
     text = (resources.scenarios() / "paper-position-1.toml").read_text()
     text = text.replace('name = "paper-position-1"', 'name = "paper-position-short"')
-    lines = [("duration = 3.0" if line.startswith("duration") else line) for line in text.splitlines()]
+    lines = [
+        ("duration = 3.0" if line.startswith("duration") else line) for line in text.splitlines()
+    ]
     path = tmp_path / "short.toml"
     path.write_text("\n".join(lines) + "\n")
     return path
@@ -23,7 +25,8 @@ def test_experiments_on_a_short_scenario(tmp_path):
     # 2 settings x 2 compensations x 2 backends, every log and summary on disk
     assert len(runs) == 8 == len(run_matrix(["paper-position-short"]))
     assert {(r["setting"], r["compensation"], r["backend"]) for r in runs} == {
-        (s, c, b) for s in ("ideal", "realistic") for c in ("off", "on") for b in ("python", "c")}
+        (s, c, b) for s in ("ideal", "realistic") for c in ("off", "on") for b in ("python", "c")
+    }
     for r in runs:
         assert (out / r["log"] / "log.csv").is_file() and r["scenario"] == "paper-position-short"
         assert len((out / r["log"] / "log.csv").read_text().splitlines()) == 1 + 31  # 3 s at 0.1 s
@@ -33,4 +36,3 @@ def test_experiments_on_a_short_scenario(tmp_path):
     report = (out / "report.md").read_text()
     assert report.count("| paper-position-short |") == 2 + 8  # the RMSE table, all runs
     assert "![" in report and (out / "fig10_position_paths.png").stat().st_size > 10_000
-

@@ -34,8 +34,14 @@ def compensation_status(loop, q, mu, mu_K):
     q, mu, mu_K = (c.array(v) for v in (q, mu, mu_K))
     mu_D = np.full(c.n, np.nan)
     status = c.function("dynamic_compensation")(
-        ctypes.byref(loop.ctrl_pp), ctypes.byref(loop.comp_gains), ctypes.byref(loop.state),
-        c.pointer(q), c.pointer(mu), c.pointer(mu_K), c.pointer(mu_D))
+        ctypes.byref(loop.ctrl_pp),
+        ctypes.byref(loop.comp_gains),
+        ctypes.byref(loop.state),
+        c.pointer(q),
+        c.pointer(mu),
+        c.pointer(mu_K),
+        c.pointer(mu_D),
+    )
     return status, mu_D
 
 
@@ -66,8 +72,13 @@ def closed_loop(loop, scenario, read=lambda k, q, mu: (q, mu), steps=None):
         q, mu = loop.plant(q, mu, mu_ref, np.zeros(n))
         poses.append(loop.task_pose(q))
         refs.append(xi_d)
-    return {"xi": np.array(poses), "xi_d": np.array(refs), "mu_ref": np.array(commands),
-            "held": held, "status": statuses}
+    return {
+        "xi": np.array(poses),
+        "xi_d": np.array(refs),
+        "mu_ref": np.array(commands),
+        "held": held,
+        "status": statuses,
+    }
 
 
 def position_error(run):
@@ -149,16 +160,22 @@ def test_nan_measured_velocity_is_an_error_and_the_last_command_is_held():
 
 def scaled(plant, factor, names):
     """The parameters starting with one of ``names`` in the controller's model times factor."""
-    return {k: (list(np.array(v) * factor) if isinstance(v, list) else v * factor)
-            if k.startswith(names) else v for k, v in plant.items()}
+    return {
+        k: (list(np.array(v) * factor) if isinstance(v, list) else v * factor)
+        if k.startswith(names)
+        else v
+        for k, v in plant.items()
+    }
 
 
 # (parameters scaled, bound on the final position error as a fraction of the initial one, and in
 # metres): with the inertial parameters off, the wrong gravity term leaves a steady offset of a
 # few cm; with the actuator terms Gb, Gd x2 as well the position runs are still 5-7 m away after
 # 300 s (bounded and approaching, not converged: README, "The controller under fault").
-CASES = {"inertial": (("m", "I"), 0.01, 0.1),
-         "inertial+actuator": (("m", "I", "Gb", "Gd"), 0.5, 10.0)}
+CASES = {
+    "inertial": (("m", "I"), 0.01, 0.1),
+    "inertial+actuator": (("m", "I", "Gb", "Gd"), 0.5, 10.0),
+}
 
 
 @pytest.mark.parametrize("what", sorted(CASES))
@@ -172,7 +189,7 @@ def test_model_parameters_off_by_a_factor_of_two_keep_the_loop_bounded(name, fac
     run = simulate(scenario, desc, "c", controller=scaled(plant, factor, names))
     error = np.linalg.norm(run.true_xi[:, :3] - run.xi_d[:, :3], axis=1)
     n = desc.n
-    commands = run.log[:, 1 + 3 * n:1 + 4 * n]
+    commands = run.log[:, 1 + 3 * n : 1 + 4 * n]
     assert np.all(np.isfinite(run.log))
     assert np.all(commands >= np.array(scenario.lower))
     assert np.all(commands <= np.array(scenario.upper))

@@ -58,8 +58,14 @@ def test_base_parameters_are_a_basis(name):
     pp = module.prepare()
     rng = np.random.default_rng(0)
     n = desc.n
-    samples = np.array([module.regressor(rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), pp)
-                        for _ in range(400)])
+    samples = np.array(
+        [
+            module.regressor(
+                rng.uniform(-3, 3, n), rng.uniform(-2, 2, n), rng.uniform(-2, 2, n), pp
+            )
+            for _ in range(400)
+        ]
+    )
     rows = np.array(module.THETA_ROWS)
     assert sorted(set(rows)) == list(range(n))
     for i in range(n):
@@ -123,7 +129,9 @@ def test_identified_model_compensates_like_the_true_one(paper, clean_logs):
     assert mismatch < 1e-3
     scenario = load_scenario("paper-trajectory")
     true = simulate(scenario, desc, "c", "on").summary["rmse_position"]
-    with_identified = simulate(scenario, desc, "c", "on", controller=values).summary["rmse_position"]
+    with_identified = simulate(scenario, desc, "c", "on", controller=values).summary[
+        "rmse_position"
+    ]
     assert abs(with_identified - true) < 0.02 * true
 
 
@@ -158,17 +166,39 @@ def _write(tmp_path, log, name="log.csv"):
     return path
 
 
-@pytest.mark.parametrize("edit,phrase", [
-    (lambda lines: [lines[0].replace(",mu_ref6", "")] + [l.rsplit(",", 1)[0] for l in lines[1:]], "missing columns mu_ref6"),
-    (lambda lines: lines[:5] + [lines[5].replace(lines[5].split(",")[3], "nan", 1)] + lines[6:], "not finite"),
-    (lambda lines: lines[:5] + [lines[6], lines[5]] + lines[7:], "time does not increase"),
-    (lambda lines: lines[:20], "identification needs at least"),
-    (lambda lines: lines[:5] + [lines[5].replace(lines[5].split(",")[3], "abc", 1)] + lines[6:], "not a number"),
-])
+@pytest.mark.parametrize(
+    "edit,phrase",
+    [
+        (
+            lambda lines: (
+                [lines[0].replace(",mu_ref6", "")] + [line.rsplit(",", 1)[0] for line in lines[1:]]
+            ),
+            "missing columns mu_ref6",
+        ),
+        (
+            lambda lines: (
+                lines[:5] + [lines[5].replace(lines[5].split(",")[3], "nan", 1)] + lines[6:]
+            ),
+            "not finite",
+        ),
+        (lambda lines: lines[:5] + [lines[6], lines[5]] + lines[7:], "time does not increase"),
+        (lambda lines: lines[:20], "identification needs at least"),
+        (
+            lambda lines: (
+                lines[:5] + [lines[5].replace(lines[5].split(",")[3], "abc", 1)] + lines[6:]
+            ),
+            "not a number",
+        ),
+    ],
+)
 def test_bad_logs_exit_2(tmp_path, paper, clean_logs, edit, phrase):
     path = _write(tmp_path, clean_logs[0.1])
     path.write_text("\n".join(edit(path.read_text().splitlines())) + "\n")
-    result = subprocess.run(CLI + ["identify", str(path), "--out", str(tmp_path / "p.toml")], capture_output=True, text=True)
+    result = subprocess.run(
+        CLI + ["identify", str(path), "--out", str(tmp_path / "p.toml")],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2, result.stderr
     assert phrase in result.stderr and "Traceback" not in result.stderr
     assert not (tmp_path / "p.toml").exists()
@@ -179,33 +209,72 @@ def test_rank_deficient_excitation_exit_2(tmp_path, paper):
     t, u = excitation(desc.n, 60.0, 0.1, "ident", seed=2)
     u[:, 4:] = 0.0  # the arm never moves: its inertial parameters cannot be seen
     path = _write(tmp_path, record(desc, t, u, desc.defaults()))
-    result = subprocess.run(CLI + ["identify", str(path), "--out", str(tmp_path / "p.toml")], capture_output=True, text=True)
+    result = subprocess.run(
+        CLI + ["identify", str(path), "--out", str(tmp_path / "p.toml")],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2 and "rank-deficient excitation" in result.stderr, result.stderr
 
 
 def test_parameter_file_feeds_simulate_eval_and_c(tmp_path, paper, clean_logs):
     path = _write(tmp_path, clean_logs[0.1])
     params = tmp_path / "p.toml"
-    subprocess.run(CLI + ["identify", str(path), "--out", str(params)], check=True, capture_output=True)
-    sim = subprocess.run(CLI + ["simulate", "paper-position-2", "--backend", "c", "--params", str(params),
-                                "--out", str(tmp_path / "run")], capture_output=True, text=True)
+    subprocess.run(
+        CLI + ["identify", str(path), "--out", str(params)], check=True, capture_output=True
+    )
+    sim = subprocess.run(
+        CLI
+        + [
+            "simulate",
+            "paper-position-2",
+            "--backend",
+            "c",
+            "--params",
+            str(params),
+            "--out",
+            str(tmp_path / "run"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert sim.returncode == 0, sim.stderr
     request = '{"states": [{"q": [0, 0, 0, 0, 0.1, 0.2, 0.3], "mu": [0, 0, 0, 0, 0, 0, 0]}]}'
-    ev = subprocess.run(CLI + ["eval", "--backend", "python", "--params", str(params), "--input", "-"],
-                        input=request, capture_output=True, text=True)
+    ev = subprocess.run(
+        CLI + ["eval", "--backend", "python", "--params", str(params), "--input", "-"],
+        input=request,
+        capture_output=True,
+        text=True,
+    )
     assert ev.returncode == 0, ev.stderr
     import json
 
     result = json.loads(ev.stdout)["results"][0]
     assert {"M", "C", "g"} <= set(result) and "Mbar" not in result and "left out" in ev.stderr
     source = tmp_path / "init.c"
-    source.write_text(f'#include "am_paper.h"\n#include "{params.with_suffix(".h")}"\n'
-                      "int main(void) { am_paper_params p = AM_PAPER_IDENTIFIED_PARAMS; am_paper_prepared pp;\n"
-                      "  return am_paper_prepare(&p, &pp); }\n")
+    source.write_text(
+        f'#include "am_paper.h"\n#include "{params.with_suffix(".h")}"\n'
+        "int main(void) { am_paper_params p = AM_PAPER_IDENTIFIED_PARAMS; am_paper_prepared pp;\n"
+        "  return am_paper_prepare(&p, &pp); }\n"
+    )
     generated = resources.generated() / "c"
-    compiled = subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", f"-I{generated}", f"-I{resources.c_runtime()}", str(source),
-                               str(generated / "am_paper.c"), "-lm", "-o", str(tmp_path / "init")],
-                              capture_output=True, text=True)
+    compiled = subprocess.run(
+        [
+            "gcc",
+            "-std=c99",
+            "-Wall",
+            "-Werror",
+            f"-I{generated}",
+            f"-I{resources.c_runtime()}",
+            str(source),
+            str(generated / "am_paper.c"),
+            "-lm",
+            "-o",
+            str(tmp_path / "init"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert compiled.returncode == 0, compiled.stderr
     assert subprocess.run([str(tmp_path / "init")]).returncode == 0  # AM_OK: a valid parameter set
 
@@ -213,12 +282,39 @@ def test_parameter_file_feeds_simulate_eval_and_c(tmp_path, paper, clean_logs):
 def test_real_flight_identifies_and_validates(tmp_path):
     require(REAL_LOG.is_file(), f"the real flight log {REAL_LOG} (shared/data)")
     params = tmp_path / "real.toml"
-    result = subprocess.run(CLI + ["identify", str(REAL_LOG), "--robot", "hexacopter-flight", "--fraction", "0.7",
-                                   "--out", str(params)], capture_output=True, text=True)
+    result = subprocess.run(
+        CLI
+        + [
+            "identify",
+            str(REAL_LOG),
+            "--robot",
+            "hexacopter-flight",
+            "--fraction",
+            "0.7",
+            "--out",
+            str(params),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     assert "q2 is constant" in result.stdout and "spike" in result.stdout
-    val = subprocess.run(CLI + ["validate", str(params), str(REAL_LOG), "--robot", "hexacopter-flight", "--start", "0.7",
-                                "--out", str(tmp_path / "v")], capture_output=True, text=True)
+    val = subprocess.run(
+        CLI
+        + [
+            "validate",
+            str(params),
+            str(REAL_LOG),
+            "--robot",
+            "hexacopter-flight",
+            "--start",
+            "0.7",
+            "--out",
+            str(tmp_path / "v"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert val.returncode == 0, val.stderr
     import json
 

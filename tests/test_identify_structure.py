@@ -161,7 +161,7 @@ def test_bursts_of_outliers_are_removed_and_reported(flight):
     log = record(flight, t, u, flight.defaults())
     mu = log.mu.copy()
     for k, sign in zip(range(60, 600, 90), [1, -1, 1, -1, 1, -1]):
-        mu[k:k + 3, 6] += 6.0 * sign
+        mu[k : k + 3, 6] += 6.0 * sign
     bad = Log("bursts", log.t, log.q, mu, log.mu_ref)
     result = identify(flight, bad, options=Options(delay="none"))
     assert any(n.startswith("mu6: 6 spike(s) or burst(s)") for n in result.notes), result.notes
@@ -181,22 +181,43 @@ def test_physical_method_reproduces_itself_in_the_plant(tmp_path, flight):
     file on that log is perfect up to the arm configuration held in validation."""
     t, u = excitation(flight.n, 40.0, 0.1, "ident", seed=9)
     log_path = tmp_path / "ident.csv"
-    write_log(record(flight, t, u, flight.defaults(), noise=True, seed=9, delay=PLATFORM_DELAY),
-              log_path)
+    write_log(
+        record(flight, t, u, flight.defaults(), noise=True, seed=9, delay=PLATFORM_DELAY), log_path
+    )
     params = tmp_path / "p.toml"
-    result = subprocess.run(CLI + ["identify", str(log_path), *ROBOT, "--method",
-                                   "physical", "--out", str(params)],
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        CLI + ["identify", str(log_path), *ROBOT, "--method", "physical", "--out", str(params)],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     mismatch = float(result.stdout.split("reproduce theta to ")[1].split()[0])
     assert mismatch < 1e-9
     sim_log = tmp_path / "replay.csv"
-    subprocess.run(CLI + ["excite", *ROBOT, "--kind", "steps", "--duration", "20",
-                          "--params", str(params), "--seed", "3", "--out", str(sim_log)],
-                   check=True,
-                   capture_output=True)
-    val = subprocess.run(CLI + ["validate", str(params), str(sim_log), *ROBOT,
-                                "--out", str(tmp_path / "v")], capture_output=True, text=True)
+    subprocess.run(
+        CLI
+        + [
+            "excite",
+            *ROBOT,
+            "--kind",
+            "steps",
+            "--duration",
+            "20",
+            "--params",
+            str(params),
+            "--seed",
+            "3",
+            "--out",
+            str(sim_log),
+        ],
+        check=True,
+        capture_output=True,
+    )
+    val = subprocess.run(
+        CLI + ["validate", str(params), str(sim_log), *ROBOT, "--out", str(tmp_path / "v")],
+        capture_output=True,
+        text=True,
+    )
     assert val.returncode == 0, val.stderr
     fits = json.loads((tmp_path / "v" / "validation.json").read_text())["model_fit_percent"]
     assert min(fits) > 99.9, fits
@@ -233,20 +254,25 @@ def two_logs(tmp_path_factory, flight):
         t, u = excitation(flight.n, 30.0, 0.1, kind, seed=seed)
         path = tmp / f"{kind}.csv"
         delay = [2 * d for d in PLATFORM_DELAY]
-        write_log(record(flight, t, u, flight.defaults(), noise=True, seed=seed, delay=delay),
-                  path)
+        write_log(record(flight, t, u, flight.defaults(), noise=True, seed=seed, delay=delay), path)
         paths.append(path)
     params = tmp / "p.toml"
-    subprocess.run(CLI + ["identify", str(paths[0]), *ROBOT, "--out", str(params)],
-                   check=True, capture_output=True)
+    subprocess.run(
+        CLI + ["identify", str(paths[0]), *ROBOT, "--out", str(params)],
+        check=True,
+        capture_output=True,
+    )
     return params, paths[1:]
 
 
 def test_validate_several_logs(tmp_path, two_logs):
     params, logs = two_logs
     out = tmp_path / "v"
-    result = subprocess.run(CLI + ["validate", str(params), *map(str, logs), *ROBOT,
-                                   "--out", str(out)], capture_output=True, text=True)
+    result = subprocess.run(
+        CLI + ["validate", str(params), *map(str, logs), *ROBOT, "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "validation.json").read_text())
     assert len(report["logs"]) == 2 and "mean over 2 logs" in result.stdout
@@ -255,8 +281,11 @@ def test_validate_several_logs(tmp_path, two_logs):
         mean = (first + second) / 2
         assert math.isclose(report["model_fit_percent"][c], mean, rel_tol=1e-12)
     assert (out / "validation.png").is_file() and (out / "validation_2.png").is_file()
-    single = subprocess.run(CLI + ["validate", str(params), str(logs[0]), *ROBOT,
-                                   "--out", str(tmp_path / "s")], capture_output=True, text=True)
+    single = subprocess.run(
+        CLI + ["validate", str(params), str(logs[0]), *ROBOT, "--out", str(tmp_path / "s")],
+        capture_output=True,
+        text=True,
+    )
     one = json.loads((tmp_path / "s" / "validation.json").read_text())
     assert {"model_fit_percent", "baseline_fit_percent", "channels", "log"} <= set(one)
     assert one["model_fit_percent"] == report["logs"][0]["model_fit_percent"]
@@ -268,9 +297,21 @@ def test_validate_bad_second_log_writes_nothing(tmp_path, two_logs):
     bad = tmp_path / "bad.csv"
     bad.write_text("t,q0\n0,1\n")
     out = tmp_path / "v"
-    result = subprocess.run(CLI + ["validate", str(params), str(logs[0]), str(bad), "--robot",
-                                   "hexacopter-flight", "--out", str(out)],
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        CLI
+        + [
+            "validate",
+            str(params),
+            str(logs[0]),
+            str(bad),
+            "--robot",
+            "hexacopter-flight",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2 and "missing columns" in result.stderr and not out.exists()
 
 
@@ -281,9 +322,22 @@ def test_bad_delay_in_parameter_file_exit_2(tmp_path, two_logs):
     broken = tmp_path / "p.toml"
     end = text.index("]", start) + 1
     broken.write_text(text[:start] + "delay = [0.1, -1, 0, 0, 0, 0, 0]" + text[end:])
-    result = subprocess.run(CLI + ["simulate", "paper-position-2", *ROBOT, "--backend",
-                                   "python", "--params", str(broken), "--out", str(tmp_path / "r")],
-                            capture_output=True, text=True)
+    result = subprocess.run(
+        CLI
+        + [
+            "simulate",
+            "paper-position-2",
+            *ROBOT,
+            "--backend",
+            "python",
+            "--params",
+            str(broken),
+            "--out",
+            str(tmp_path / "r"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 2 and "model.delay" in result.stderr
     assert not (tmp_path / "r").exists()
 
@@ -304,8 +358,10 @@ def test_closed_loop_with_a_delayed_plant(flight):
     assert runs["c"].summary["settings"]["plant_delay"] == pytest.approx(delay)
     assert plain.summary["final_position_error"] < 1e-6
     assert runs["c"].summary["final_position_error"] > 0.05
-    off = [simulate(scenario, flight, "c", "off", delay=d).summary["final_position_error"]
-           for d in (None, delay)]
+    off = [
+        simulate(scenario, flight, "c", "off", delay=d).summary["final_position_error"]
+        for d in (None, delay)
+    ]
     assert abs(off[0] - off[1]) < 1e-3 and off[0] > 0.05, off
 
 
@@ -313,20 +369,28 @@ def test_closed_loop_with_a_delayed_plant(flight):
 # The real flight: both cross-validation directions
 
 
-@pytest.mark.parametrize("ident,val", [(["--fraction", "0.7"], ["--start", "0.7"]),
-                                       (["--start", "0.3"], ["--stop", "0.3"])])
+@pytest.mark.parametrize(
+    "ident,val",
+    [(["--fraction", "0.7"], ["--start", "0.7"]), (["--start", "0.3"], ["--stop", "0.3"])],
+)
 def test_real_flight_beats_the_baseline_both_ways(tmp_path, ident, val):
     """The issue's check on the flight we have: fit on 70 %, validate on the other 30 %, each way;
     the mean over the channels above the first-order baseline (fitted on the same 70 %)."""
     require(REAL_LOG.is_file(), f"the real flight log {REAL_LOG} (shared/data)")
     params = tmp_path / "p.toml"
-    result = subprocess.run(CLI + ["identify", str(REAL_LOG), *ROBOT, *ident,
-                                   "--out", str(params)], capture_output=True, text=True)
+    result = subprocess.run(
+        CLI + ["identify", str(REAL_LOG), *ROBOT, *ident, "--out", str(params)],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     assert "first sample dropped" in result.stdout and "input delay" in result.stdout
     out = tmp_path / "v"
-    result = subprocess.run(CLI + ["validate", str(params), str(REAL_LOG), *ROBOT,
-                                   *val, "--out", str(out)], capture_output=True, text=True)
+    result = subprocess.run(
+        CLI + ["validate", str(params), str(REAL_LOG), *ROBOT, *val, "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "validation.json").read_text())
     assert report["model_mean_fit_percent"] > report["baseline_mean_fit_percent"] + 5, report

@@ -41,8 +41,12 @@ sys.exit(main())
 
 
 def amgen(*args, **kwargs):
-    return subprocess.run([sys.executable, "-m", "amgen.cli", *map(str, args)], capture_output=True,
-                          text=True, **kwargs)
+    return subprocess.run(
+        [sys.executable, "-m", "amgen.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        **kwargs,
+    )
 
 
 def temporaries(folder: Path):
@@ -52,13 +56,26 @@ def temporaries(folder: Path):
 @pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_mid_write_leaves_the_old_file(tmp_path, signum, status):
     out = tmp_path / "sim"
-    old = amgen("simulate", "paper-position-1", "--backend", "c", "--compensation", "off",
-                "--out", out)
+    old = amgen(
+        "simulate", "paper-position-1", "--backend", "c", "--compensation", "off", "--out", out
+    )
     assert old.returncode == 0, old.stderr
     before = {name: (out / name).read_bytes() for name in ("log.csv", "summary.json")}
-    proc = subprocess.Popen([sys.executable, "-c", SLOW_WRITER, "simulate", "paper-position-1",
-                             "--backend", "c", "--out", str(out)], stderr=subprocess.PIPE,
-                            text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            SLOW_WRITER,
+            "simulate",
+            "paper-position-1",
+            "--backend",
+            "c",
+            "--out",
+            str(out),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     assert proc.stderr.readline().strip() == "HALF"  # half of the new log.csv is on disk ...
     assert temporaries(out), "the new log is written beside the old one"
     proc.send_signal(signum)  # ... and the command is interrupted
@@ -82,8 +99,11 @@ def test_interrupting_at_any_time_gives_old_or_new(tmp_path):
     for delay in (0.5, 1.5, 3.0):
         for f in files:  # back to the old state
             atomic.write_bytes(out / f, old[f])
-        proc = subprocess.Popen([sys.executable, "-m", "amgen.cli", *args, "--out", str(out)],
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "amgen.cli", *args, "--out", str(out)],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
         time.sleep(delay)
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=120)
@@ -100,9 +120,12 @@ def test_experiments_resume_equals_an_uninterrupted_run(tmp_path):
     full = amgen(*args, "--out", tmp_path / "full")
     assert full.returncode == 0, full.stderr
     out = tmp_path / "cut"
-    proc = subprocess.Popen([sys.executable, "-m", "amgen.cli", *args, "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "amgen.cli", *args, "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
     deadline = time.time() + 600
     while len(list(out.glob("runs/*/settings.json"))) < 2 and time.time() < deadline:
         time.sleep(0.1)
@@ -146,11 +169,13 @@ def test_concurrent_writers_on_one_directory_keep_pairs_consistent(tmp_path):
         "for i in range(40):\n"
         "    with atomic.locked(folder):\n"
         "        atomic.write_text(folder + '/log.csv', (name + '\\n') * 20000)\n"
-        "        atomic.write_text(folder + '/summary.json', name)\n")
+        "        atomic.write_text(folder + '/summary.json', name)\n"
+    )
     folder = tmp_path / "out"
     folder.mkdir()
-    procs = [subprocess.Popen([sys.executable, "-c", script, name, str(folder)])
-             for name in ("a", "b")]
+    procs = [
+        subprocess.Popen([sys.executable, "-c", script, name, str(folder)]) for name in ("a", "b")
+    ]
     mismatches = checks = 0
     while any(p.poll() is None for p in procs):
         with atomic.locked(folder):

@@ -66,23 +66,26 @@ def test_lifting_shares_constants_and_keeps_the_structure():
     assert result.xreplace({kab: a * b, ksin: sp.sin(a)}) == expr
 
 
-@pytest.mark.parametrize("expr, expected", [
-    (x + y, {"add": 1}),
-    (a * x * y, {"mul": 2}),
-    (-x * y, {"mul": 1}),  # -x*y: the negation is free
-    (x - y, {"add": 1}),
-    (y / x, {"div": 1}),
-    (y / (a * x), {"div": 1, "mul": 1}),  # y/(a*x)
-    (a * y / x**2, {"mul": 2, "div": 1}),  # a*y/(x*x)
-    (-1 / x, {"div": 1}),  # -1.0/x
-    (1 / x**2, {"div": 1, "mul": 1}),  # 1.0/(x*x)
-    (sp.Rational(2, 3) * x, {"mul": 1}),  # 0.6666666666666666*x
-    (x**3, {"mul": 2}),
-    ((x + y) ** 2, {"add": 2, "mul": 1}),  # printed as (x + y)*(x + y): the base twice
-    (sp.sin(x) ** 2 * a, {"sin": 2, "mul": 2}),
-    (sp.sqrt(x + a), {"sqrt": 1, "add": 1}),
-    (1 / sp.sqrt(x), {"div": 1, "sqrt": 1}),
-])
+@pytest.mark.parametrize(
+    "expr, expected",
+    [
+        (x + y, {"add": 1}),
+        (a * x * y, {"mul": 2}),
+        (-x * y, {"mul": 1}),  # -x*y: the negation is free
+        (x - y, {"add": 1}),
+        (y / x, {"div": 1}),
+        (y / (a * x), {"div": 1, "mul": 1}),  # y/(a*x)
+        (a * y / x**2, {"mul": 2, "div": 1}),  # a*y/(x*x)
+        (-1 / x, {"div": 1}),  # -1.0/x
+        (1 / x**2, {"div": 1, "mul": 1}),  # 1.0/(x*x)
+        (sp.Rational(2, 3) * x, {"mul": 1}),  # 0.6666666666666666*x
+        (x**3, {"mul": 2}),
+        ((x + y) ** 2, {"add": 2, "mul": 1}),  # printed as (x + y)*(x + y): the base twice
+        (sp.sin(x) ** 2 * a, {"sin": 2, "mul": 2}),
+        (sp.sqrt(x + a), {"sqrt": 1, "add": 1}),
+        (1 / sp.sqrt(x), {"div": 1, "sqrt": 1}),
+    ],
+)
 def test_count_ops_counts_what_is_printed(expr, expected):
     assert count_ops([Assignment("", expr)]) == Counter(expected)
 
@@ -100,11 +103,18 @@ def test_compound_power_bases_get_a_temporary_each():
     assert outputs == [t[1] ** 2]
 
     # among existing temporaries: inserted before first use, then everything renumbered
-    existing = (Assignment("t0", x * y), Assignment("t1", (t[0] + a) ** 2),
-                Assignment("t2", t[1] * x))
+    existing = (
+        Assignment("t0", x * y),
+        Assignment("t1", (t[0] + a) ** 2),
+        Assignment("t2", t[1] * x),
+    )
     temporaries, outputs = name_power_bases(existing, [t[2], (t[0] + a) ** 3], "t")
-    assert temporaries == (Assignment("t0", x * y), Assignment("t1", t[0] + a),
-                           Assignment("t2", t[1] ** 2), Assignment("t3", t[2] * x))
+    assert temporaries == (
+        Assignment("t0", x * y),
+        Assignment("t1", t[0] + a),
+        Assignment("t2", t[1] ** 2),
+        Assignment("t3", t[2] * x),
+    )
     assert outputs == [t[3], t[1] ** 3]  # the same base shares the one temporary
 
 
@@ -126,7 +136,7 @@ def test_model_functions_use_only_state_prepared_constants_and_temporaries(paper
         for s in set().union(*(e.free_symbols for e in exprs)):
             assert s not in parameters, (fn.spec.name, s)
             assert s.name in names or s.name.split("[")[0] in ("q", "mu", "qdot", "mu_dot", "k"), s
-        outputs = [Assignment("", e) for e in exprs[len(names):]]
+        outputs = [Assignment("", e) for e in exprs[len(names) :]]
         assert fn.ops == count_ops(list(fn.temporaries) + outputs)
     for source in paper_ir.prepared.sources:
         assert source.free_symbols <= parameters and not source.is_Number, source
@@ -188,8 +198,9 @@ def test_factor_sums_pulls_out_the_most_shared_symbol():
     factored = factor_sums(expr)
     assert sp.expand(factored - expr) == 0
     assert factored == t1 * (a * t2 + t3 + 2 * t4) + t2 * t3
-    assert sum(count_ops([Assignment("", factored)]).values()) < \
-        sum(count_ops([Assignment("", expr)]).values())
+    assert sum(count_ops([Assignment("", factored)]).values()) < sum(
+        count_ops([Assignment("", expr)]).values()
+    )
     assert factor_sums(t1 + t2 * t3) == t1 + t2 * t3  # nothing shared: unchanged
 
 

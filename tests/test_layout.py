@@ -11,22 +11,29 @@ from amgen import resources
 
 # Layer of each part of the package; a module may import its own part and lower layers only.
 LAYERS = {
-    "errors": 0, "resources": 0,
+    "errors": 0,
+    "resources": 0,
     "model": 1,
     "derive": 2,
     "codegen": 3,
-    "runtime": 4, "logs": 4,
+    "runtime": 4,
+    "logs": 4,
     "checks": 5,
-    "control": 6, "identification": 6,
+    "control": 6,
+    "identification": 6,
     "api": 7,
     "cli": 8,
 }
+
+
 def sources():
     root = resources.checkout()
     if root is None:
         pytest.skip("not a checkout")
-    files = {p: "amgen." + ".".join(p.relative_to(root / "amgen").with_suffix("").parts)
-             for p in (root / "amgen").rglob("*.py")}
+    files = {
+        p: "amgen." + ".".join(p.relative_to(root / "amgen").with_suffix("").parts)
+        for p in (root / "amgen").rglob("*.py")
+    }
     files.update({p: "amgen.derive." + p.stem for p in (root / "derive").glob("*.py")})
     return files
 
@@ -50,7 +57,7 @@ def imports(path: Path, module: str):
         elif isinstance(node, ast.ImportFrom):
             target = node.module or ""
             if node.level:
-                base = package.split(".")[:len(package.split(".")) - node.level + 1]
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
                 target = ".".join(base + ([node.module] if node.module else []))
             if target in PACKAGES:  # `from amgen.runtime import build`: amgen.runtime.build
                 for alias in node.names:
@@ -59,8 +66,16 @@ def imports(path: Path, module: str):
                 yield target, node.lineno
 
 
-PACKAGES = {"amgen", "amgen.model", "amgen.codegen", "amgen.runtime", "amgen.checks",
-            "amgen.control", "amgen.identification", "amgen.derive"}
+PACKAGES = {
+    "amgen",
+    "amgen.model",
+    "amgen.codegen",
+    "amgen.runtime",
+    "amgen.checks",
+    "amgen.control",
+    "amgen.identification",
+    "amgen.derive",
+}
 
 
 def violations():

@@ -73,12 +73,15 @@ def _scenario(tmp_path, **changes):
     return path
 
 
-@pytest.mark.parametrize("changes,message", [
-    ({"duration": "1e12"}, "scenario.duration: duration / T0 = 1e+13 control instants"),
-    ({"duration": "1e300"}, "more than the limit of 1000000"),
-    ({"substeps": "100000"}, "scenario.substeps: must be <= 1000 (the limit)"),
-    ({"duration": "90000.0", "substeps": "1000"}, "RK4 steps, more than the limit"),
-])
+@pytest.mark.parametrize(
+    "changes,message",
+    [
+        ({"duration": "1e12"}, "scenario.duration: duration / T0 = 1e+13 control instants"),
+        ({"duration": "1e300"}, "more than the limit of 1000000"),
+        ({"substeps": "100000"}, "scenario.substeps: must be <= 1000 (the limit)"),
+        ({"duration": "90000.0", "substeps": "1000"}, "RK4 steps, more than the limit"),
+    ],
+)
 def test_simulation_steps_are_limited_before_allocation(tmp_path, capsys, changes, message):
     path = _scenario(tmp_path, **changes)
     out = tmp_path / "out"
@@ -94,11 +97,13 @@ def test_the_step_limit_is_what_the_simulator_allocates():
 
 def test_expression_depth_and_length_limits():
     nested_calls = "sin(" * 40 + "t" + ")" * 40  # 160 characters, 81 nodes, depth 81
-    for text, what in [(nested_calls, "nested deeper than 32 levels"),
-                       ("-" * 60 + "t", "nested deeper than 32 levels"),
-                       ("t+" * 300 + "t", "longer than 500 characters"),
-                       ("(" * 100_000, "longer than 500 characters"),
-                       ("+".join(["t"] * 150), "more than 200 syntax nodes")]:
+    for text, what in [
+        (nested_calls, "nested deeper than 32 levels"),
+        ("-" * 60 + "t", "nested deeper than 32 levels"),
+        ("t+" * 300 + "t", "longer than 500 characters"),
+        ("(" * 100_000, "longer than 500 characters"),
+        ("+".join(["t"] * 150), "more than 200 syntax nodes"),
+    ]:
         with pytest.raises(AmgenInputError) as exc:
             parse_expression(text, {"t"}, "f.toml: reference.xi_d[0]")
         assert str(exc.value).startswith("f.toml: reference.xi_d[0]: ") and what in str(exc.value)
@@ -115,8 +120,9 @@ def test_deeply_nested_toml_is_an_input_error(tmp_path, capsys):
 
 def test_toml_size_limit(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(limits, "MAX_TOML_BYTES", 10)
-    code, _, err = run(["simulate", "paper-position-1", "--backend", "python",
-                        "--out", tmp_path / "o"], capsys)
+    code, _, err = run(
+        ["simulate", "paper-position-1", "--backend", "python", "--out", tmp_path / "o"], capsys
+    )
     assert code == 2 and "more than the limit of 10 for a TOML file" in err
 
 
@@ -163,8 +169,9 @@ def test_parameter_file_never_receives_nan(tmp_path):
 
     desc = load_description("paper")
     with pytest.raises(AmgenInputError, match="non-finite"):
-        fit.write_parameters(tmp_path / "p.toml", desc, Result(), "log", desc.defaults(), 0.0,
-                             [(0.5, 0.5)] * 7)
+        fit.write_parameters(
+            tmp_path / "p.toml", desc, Result(), "log", desc.defaults(), 0.0, [(0.5, 0.5)] * 7
+        )
     assert list(tmp_path.iterdir()) == []
 
 

@@ -32,8 +32,17 @@ from amgen.control import montecarlo as mc
 BIN = Path(sys.executable).parent
 AMGEN = str(BIN / "amgen")
 DASK = str(BIN / "dask")
-STUDY = ["paper-trajectory", "--runs", "10", "--duration", "6", "--seed", "7",
-         "--compensation", "on,current,off"]
+STUDY = [
+    "paper-trajectory",
+    "--runs",
+    "10",
+    "--duration",
+    "6",
+    "--seed",
+    "7",
+    "--compensation",
+    "on,current,off",
+]
 
 
 def amgen(*args, **kwargs):
@@ -59,8 +68,11 @@ def local_study(tmp_path_factory):
 BAD_VARY = [
     ("[mismatch]\nm9 = { relative = 0.1 }\n", "mismatch.m9", "unknown parameter"),
     ("[mismatch]\nm3 = { relative = 1.5 }\n", "mismatch.m3.relative", "must be in [0, 1)"),
-    ("[mismatch]\nm3 = { relative = 0.1, distribution = 'cauchy' }\n",
-     "mismatch.m3.distribution", "uniform or normal"),
+    (
+        "[mismatch]\nm3 = { relative = 0.1, distribution = 'cauchy' }\n",
+        "mismatch.m3.distribution",
+        "uniform or normal",
+    ),
     ("[wind]\nspeed = { uniform = [0.3, 0.1] }\n", "wind.speed.uniform", "above upper bound"),
     ("[wind]\nspeed = { normal = [0.1, 0.1] }\n", "wind.speed", "must not be negative"),
     ("[wind]\ngusts = 0.1\n", "wind.gusts", "unknown key"),
@@ -78,8 +90,9 @@ def test_bad_vary_exits_2_naming_file_and_key(tmp_path, capsys, text, key, probl
     vary = tmp_path / "vary.toml"
     vary.write_text(text)
     out = tmp_path / "out"
-    status = main(["montecarlo", "paper-trajectory", "--runs", "2", "--vary", str(vary),
-                   "--out", str(out)])
+    status = main(
+        ["montecarlo", "paper-trajectory", "--runs", "2", "--vary", str(vary), "--out", str(out)]
+    )
     assert status == 2
     line = capsys.readouterr().err.strip()
     assert line.startswith(f"amgen: error: {vary}: {key}" if key else f"amgen: error: {vary}: ")
@@ -104,9 +117,12 @@ def test_bundled_vary_covers_the_realistic_setting():
 
 
 def test_bad_options_exit_2(tmp_path, capsys):
-    for args in (["--runs", "0"], ["--runs", "2", "--workers", "0"],
-                 ["--runs", "2", "--compensation", "maybe"],
-                 ["--runs", "2", "--duration", "1000"]):
+    for args in (
+        ["--runs", "0"],
+        ["--runs", "2", "--workers", "0"],
+        ["--runs", "2", "--compensation", "maybe"],
+        ["--runs", "2", "--duration", "1000"],
+    ):
         assert main(["montecarlo", "paper-trajectory", *args, "--out", str(tmp_path / "o")]) == 2
         assert capsys.readouterr().err.startswith("amgen: error: "), args
         assert not (tmp_path / "o").exists()
@@ -131,9 +147,19 @@ def test_study_outputs_and_no_progress_on_a_pipe(local_study):
     assert "10 runs in" in result.stdout
     table = rows(out)
     assert [r["run"] for r in table] == list(range(10))
-    for column in ("factor_m_u", "wind_x", "noise_scale", "q0_offset0", "on_rmse_position",
-                   "off_rmse_orientation", "current_final_position_error", "on_sup_error",
-                   "on_bound", "current_bound_holds", "on_saturated_instants"):
+    for column in (
+        "factor_m_u",
+        "wind_x",
+        "noise_scale",
+        "q0_offset0",
+        "on_rmse_position",
+        "off_rmse_orientation",
+        "current_final_position_error",
+        "on_sup_error",
+        "on_bound",
+        "current_bound_holds",
+        "on_saturated_instants",
+    ):
         assert column in table[0], column
     summary = json.loads((out / "summary.json").read_text())
     assert summary["runs"] == 10 and set(summary["variants"]) == {"on", "current", "off"}
@@ -165,13 +191,29 @@ def test_same_rows_on_an_external_dask_cluster(local_study, tmp_path):
     out, _ = local_study
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
-    scheduler = subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                                  "--no-dashboard"], stdout=subprocess.DEVNULL,
-                                 stderr=subprocess.DEVNULL)
-    worker = subprocess.Popen([DASK, "worker", address, "--nworkers", "1", "--nthreads", "1",
-                               "--host", "127.0.0.1", "--no-dashboard",
-                               "--local-directory", str(tmp_path / "worker")],
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    scheduler = subprocess.Popen(
+        [DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    worker = subprocess.Popen(
+        [
+            DASK,
+            "worker",
+            address,
+            "--nworkers",
+            "1",
+            "--nthreads",
+            "1",
+            "--host",
+            "127.0.0.1",
+            "--no-dashboard",
+            "--local-directory",
+            str(tmp_path / "worker"),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         from dask.distributed import Client
 
@@ -185,8 +227,9 @@ def test_same_rows_on_an_external_dask_cluster(local_study, tmp_path):
                 if time.monotonic() > deadline:
                     raise
                 time.sleep(0.5)
-        result = amgen("montecarlo", *STUDY, "--scheduler", address, "--out",
-                       str(tmp_path / "cluster"))
+        result = amgen(
+            "montecarlo", *STUDY, "--scheduler", address, "--out", str(tmp_path / "cluster")
+        )
         assert result.returncode == 0, result.stderr
         assert rows(tmp_path / "cluster") == rows(out)
         summary = json.loads((tmp_path / "cluster" / "summary.json").read_text())
@@ -228,8 +271,18 @@ def _on_a_terminal(args) -> str:
 
 
 def test_progress_bar_on_a_terminal_and_quiet(tmp_path):
-    args = ["montecarlo", "paper-trajectory", "--runs", "3", "--duration", "2",
-            "--compensation", "on", "--workers", "1"]
+    args = [
+        "montecarlo",
+        "paper-trajectory",
+        "--runs",
+        "3",
+        "--duration",
+        "2",
+        "--compensation",
+        "on",
+        "--workers",
+        "1",
+    ]
     shown = _on_a_terminal([*args, "--out", str(tmp_path / "a")])
     assert "montecarlo" in shown and "3/3" in shown
     assert "run/s" in shown or "s/run" in shown  # tqdm writes the rate either way
@@ -250,8 +303,9 @@ def test_vector_mass_matrix_is_the_generated_one():
     stacked = mass_matrix(q, pp)
     for i in range(40):  # the same operations; numpy's vectorised sin/cos may differ from
         # math's in the last bit, which the few products after them keep within 1e-14
-        np.testing.assert_allclose(stacked[i], module.mass_matrix(q[:, i], pp),
-                                   rtol=1e-14, atol=1e-300)
+        np.testing.assert_allclose(
+            stacked[i], module.mass_matrix(q[:, i], pp), rtol=1e-14, atol=1e-300
+        )
 
 
 def test_bound_check_recursion():
@@ -283,7 +337,8 @@ def test_bound_holds_for_the_current_reading_in_every_run(local_study):
 def test_python_api(tmp_path):
     import amgen
 
-    summary = amgen.montecarlo("paper-trajectory", 2, tmp_path, duration=2.0, workers=1,
-                               compensation="current")
+    summary = amgen.montecarlo(
+        "paper-trajectory", 2, tmp_path, duration=2.0, workers=1, compensation="current"
+    )
     assert summary["runs"] == 2 and set(summary["variants"]) == {"current"}
     assert [r["run"] for r in rows(tmp_path)] == [0, 1]

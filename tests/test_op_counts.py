@@ -20,17 +20,25 @@ import pytest
 
 from amgen import resources
 from amgen.codegen.manifest import FUNCTIONS
-
-GENERATED = resources.generated()
 from amgen.model.description import bundled_robots
 
+GENERATED = resources.generated()
+
 ROBOTS = [name.replace("-", "_") for name in bundled_robots()]
-CALLS = {"sin": "sin", "cos": "cos", "sqrt": "sqrt",
-         "AM_SIN": "sin", "AM_COS": "cos", "AM_SQRT": "sqrt"}
+CALLS = {
+    "sin": "sin",
+    "cos": "cos",
+    "sqrt": "sqrt",
+    "AM_SIN": "sin",
+    "AM_COS": "cos",
+    "AM_SQRT": "sqrt",
+}
 NUMBER = r"\d+\.\d*(?:e[+-]?\d+)?|\d+(?:e[+-]?\d+)?"
 LITERAL = re.compile(rf"\b(?:AM_REAL|Scalar)\((-?(?:{NUMBER}))\)")
-TOKEN = re.compile(rf"\s*(?:(?P<number>{NUMBER})|(?P<name>[A-Za-z_]\w*(?:(?:->|\.)[A-Za-z_]\w*)*)"
-                   r"|(?P<op>\*\*|[-+*/])|(?P<open>[(\[])|(?P<close>[)\]])|(?P<comma>,))")
+TOKEN = re.compile(
+    rf"\s*(?:(?P<number>{NUMBER})|(?P<name>[A-Za-z_]\w*(?:(?:->|\.)[A-Za-z_]\w*)*)"
+    r"|(?P<op>\*\*|[-+*/])|(?P<open>[(\[])|(?P<close>[)\]])|(?P<comma>,))"
+)
 
 
 def count_text(expr: str) -> Counter:
@@ -41,7 +49,7 @@ def count_text(expr: str) -> Counter:
     tokens = []
     while pos < len(text):
         m = TOKEN.match(text, pos)
-        assert m and m.end() > pos, f"cannot read {text[pos:pos + 30]!r} in {expr!r}"
+        assert m and m.end() > pos, f"cannot read {text[pos : pos + 30]!r} in {expr!r}"
         kind = m.lastgroup
         tokens.append((kind, m.group(kind)))
         pos = m.end()
@@ -58,8 +66,9 @@ def count_text(expr: str) -> Counter:
             assert value in CALLS, f"unexpected call {value}( in {expr!r}"
             ops[CALLS[value]] += 1
         if previous == "op":
-            assert kind in ("number", "name", "open") or value == "-", \
+            assert kind in ("number", "name", "open") or value == "-", (
                 f"operator without operand in {expr!r}"
+            )
         depth += kind == "open"
         depth -= kind == "close"
         assert depth >= 0, expr
@@ -85,20 +94,39 @@ def parse_ops(text: str) -> Counter:
 # ---------------------------------------------------------------------------------------------
 # Statements of the printed bodies, per backend
 
-C_ASSIGNMENT = re.compile(r"(?:const (?:am_real|Scalar) )?"
-                          r"(?:t\d+|c\d+|pp(?:->|\.)k\[\d+\]|\w+\[\d+\]|\w+\(\d+, \d+\))"
-                          r" = (?P<expr>.+)", re.DOTALL)
-C_BOILERPLATE = [re.compile(p) for p in (
-    r"const am_real \*k = pp->k;", r"const auto& k = pp\.k;", r"\(void\)\w+;", r"using std::\w+;",
-    r"if \(\w+ != 0\) \{", r"\{", r"\}", r"int i;", r"for \(i = 0; i < \d+; \+\+i\) \{",
-    r"\w+\[i\] = AM_REAL\(0\.0\);", r"\w+\.setZero\(\);", r"return pp;")]
+C_ASSIGNMENT = re.compile(
+    r"(?:const (?:am_real|Scalar) )?"
+    r"(?:t\d+|c\d+|pp(?:->|\.)k\[\d+\]|\w+\[\d+\]|\w+\(\d+, \d+\))"
+    r" = (?P<expr>.+)",
+    re.DOTALL,
+)
+C_BOILERPLATE = [
+    re.compile(p)
+    for p in (
+        r"const am_real \*k = pp->k;",
+        r"const auto& k = pp\.k;",
+        r"\(void\)\w+;",
+        r"using std::\w+;",
+        r"if \(\w+ != 0\) \{",
+        r"\{",
+        r"\}",
+        r"int i;",
+        r"for \(i = 0; i < \d+; \+\+i\) \{",
+        r"\w+\[i\] = AM_REAL\(0\.0\);",
+        r"\w+\.setZero\(\);",
+        r"return pp;",
+    )
+]
 
 
 def c_body_ops(body: str) -> Counter:
     """Operations of a C or C++ function body (its text between the braces)."""
     body = re.sub(r"/\*.*?\*/|//[^\n]*", "", body, flags=re.DOTALL)
-    kept = [line for line in body.splitlines()
-            if line.strip() and not any(p.fullmatch(line.strip()) for p in C_BOILERPLATE)]
+    kept = [
+        line
+        for line in body.splitlines()
+        if line.strip() and not any(p.fullmatch(line.strip()) for p in C_BOILERPLATE)
+    ]
     ops: Counter = Counter()
     statements = "\n".join(kept).split(";")
     assert statements[-1].strip() == "", f"statement without ';': {statements[-1]!r}"
@@ -118,9 +146,12 @@ class _Source:
     def __call__(self, node) -> str:
         first, last = node.lineno - 1, node.end_lineno - 1
         if first == last:
-            return self.lines[first][node.col_offset:node.end_col_offset]
-        return (self.lines[first][node.col_offset:] + "".join(self.lines[first + 1:last])
-                + self.lines[last][:node.end_col_offset])
+            return self.lines[first][node.col_offset : node.end_col_offset]
+        return (
+            self.lines[first][node.col_offset :]
+            + "".join(self.lines[first + 1 : last])
+            + self.lines[last][: node.end_col_offset]
+        )
 
 
 def python_function_ops(segment: _Source, fn: ast.FunctionDef, prepare: bool = False) -> Counter:
@@ -141,7 +172,10 @@ def python_function_ops(segment: _Source, fn: ast.FunctionDef, prepare: bool = F
         boilerplate = re.fullmatch(
             r"k = pp\.k|\w+ = np\.zeros\([(), \w]+\)|if getattr\(\w+, \"ndim\", 1\) == 2:.*"
             r"|\w+ = _batch_input\(.*\)|count = \w+\.shape\[1\]"
-            r"|sin, cos, sqrt = np\.sin, np\.cos, np\.sqrt.*", text, re.DOTALL)
+            r"|sin, cos, sqrt = np\.sin, np\.cos, np\.sqrt.*",
+            text,
+            re.DOTALL,
+        )
         if isinstance(statement, ast.Return) or boilerplate:
             continue
         assert isinstance(statement, ast.Assign) and len(statement.targets) == 1, text
@@ -160,17 +194,25 @@ def functions_c(robot: str, read=read):
     source = read(f"c/am_{robot}.c")
     header = read(f"c/am_{robot}.h")
     found = []
-    pattern = (r"\n/\* [^\n]*; (?P<ops>\d+ operations \([^\n]*\))\. \*/\nvoid (?P<name>am_\w+)\("
-               r"[^{]*\)\n\{\n(?P<body>.*?)\n\}\n")
+    pattern = (
+        r"\n/\* [^\n]*; (?P<ops>\d+ operations \([^\n]*\))\. \*/\nvoid (?P<name>am_\w+)\("
+        r"[^{]*\)\n\{\n(?P<body>.*?)\n\}\n"
+    )
     for m in re.finditer(pattern, source, re.DOTALL):
         found.append(("c", m["name"], parse_ops(m["ops"]), c_body_ops(m["body"])))
-        declared = re.search(r"\n \* (\d+ operations \([^\n]*\)), \d+ temporaries\. \*/\nvoid "
-                             + m["name"] + r"\(", header)
+        declared = re.search(
+            r"\n \* (\d+ operations \([^\n]*\)), \d+ temporaries\. \*/\nvoid " + m["name"] + r"\(",
+            header,
+        )
         assert declared, m["name"]
         found.append(("h", m["name"], parse_ops(declared[1]), found[-1][3]))
     prepared = re.search(r"compute the prepared constants \((\d+ operations \(.*?\))\)\.", header)
-    body = re.search(r"\nint am_\w+_prepare\(.*?\n    /\* field by field.*?\n    \}\n(.*?)"
-                     r"\n    return AM_OK;\n\}", source, re.DOTALL)
+    body = re.search(
+        r"\nint am_\w+_prepare\(.*?\n    /\* field by field.*?\n    \}\n(.*?)"
+        r"\n    return AM_OK;\n\}",
+        source,
+        re.DOTALL,
+    )
     found.append(("c", "prepare", parse_ops(prepared[1]), c_body_ops(body[1])))
     return found
 
@@ -178,14 +220,19 @@ def functions_c(robot: str, read=read):
 def functions_cpp(robot: str, read=read):
     source = read(f"cpp/am_{robot}.hpp")
     found = []
-    pattern = (r"\n// [^\n]*; (?P<ops>\d+ operations \([^\n]*\))\.\ntemplate <typename Scalar>\n"
-               r"void (?P<name>\w+)\([^{]*\) \{\n(?P<body>.*?)\n\}\n")
+    pattern = (
+        r"\n// [^\n]*; (?P<ops>\d+ operations \([^\n]*\))\.\ntemplate <typename Scalar>\n"
+        r"void (?P<name>\w+)\([^{]*\) \{\n(?P<body>.*?)\n\}\n"
+    )
     for m in re.finditer(pattern, source, re.DOTALL):
         found.append(("cpp", m["name"], parse_ops(m["ops"]), c_body_ops(m["body"])))
-    prepared = re.search(r"\n// Validate the parameters and compute the prepared constants "
-                         r"\((?P<ops>\d+ operations \(.*?\))\)\..*?\n    pp\.params = p;\n"
-                         r"(?P<body>.*?)\n\}\n",
-                         source, re.DOTALL)
+    prepared = re.search(
+        r"\n// Validate the parameters and compute the prepared constants "
+        r"\((?P<ops>\d+ operations \(.*?\))\)\..*?\n    pp\.params = p;\n"
+        r"(?P<body>.*?)\n\}\n",
+        source,
+        re.DOTALL,
+    )
     found.append(("cpp", "prepare", parse_ops(prepared["ops"]), c_body_ops(prepared["body"])))
     return found
 
@@ -195,8 +242,11 @@ def functions_python(robot: str, read=read):
     found, segment = [], _Source(source)
     said = {}
     for fn in ast.parse(source).body:
-        if not isinstance(fn, ast.FunctionDef) or fn.name in ("_check", "_batch_input",
-                                                             "_batch_output"):
+        if not isinstance(fn, ast.FunctionDef) or fn.name in (
+            "_check",
+            "_batch_input",
+            "_batch_output",
+        ):
             continue
         batch = re.fullmatch(r"_(\w+)_batch", fn.name)
         if batch:  # the batch path of a function: the same arithmetic, elementwise
@@ -206,8 +256,14 @@ def functions_python(robot: str, read=read):
         m = re.search(r"\n    (\d+ operations \(.*?\))[.,]", docstring)
         assert m, f"{robot}.{fn.name}: no operation count in the docstring"
         said[fn.name] = parse_ops(m[1])
-        found.append(("python", fn.name, said[fn.name],
-                      python_function_ops(segment, fn, prepare=fn.name == "prepare")))
+        found.append(
+            (
+                "python",
+                fn.name,
+                said[fn.name],
+                python_function_ops(segment, fn, prepare=fn.name == "prepare"),
+            )
+        )
     return found
 
 
@@ -222,19 +278,27 @@ def test_op_count_comments_match_printed_code(robot, backend):
     # the batch path of every function of a state
     count = len(FUNCTIONS)
     batches = sum(1 for f in FUNCTIONS if f.inputs)
-    assert len(found) == {"c": 2 * count + 1, "cpp": count + 1,
-                          "python": count + 1 + batches}[backend]
-    wrong = [f"{where} {name}: comment {dict(said)}, printed {dict(counted)}"
-             for where, name, said, counted in found if said != counted]
+    assert (
+        len(found) == {"c": 2 * count + 1, "cpp": count + 1, "python": count + 1 + batches}[backend]
+    )
+    wrong = [
+        f"{where} {name}: comment {dict(said)}, printed {dict(counted)}"
+        for where, name, said, counted in found
+        if said != counted
+    ]
     assert not wrong, "\n".join(wrong)
 
 
 def test_op_counts_agree_between_backends():
     for robot in ROBOTS:
-        counts = {backend: {name.removeprefix(f"am_{robot}_"): said
-                            for where, name, said, _ in fn(robot)
-                            if where != "h" and not name.startswith("_")}
-                  for backend, fn in BACKENDS.items()}
+        counts = {
+            backend: {
+                name.removeprefix(f"am_{robot}_"): said
+                for where, name, said, _ in fn(robot)
+                if where != "h" and not name.startswith("_")
+            }
+            for backend, fn in BACKENDS.items()
+        }
         assert counts["c"] == counts["cpp"] == counts["python"]
 
 
@@ -242,16 +306,19 @@ def test_op_counts_agree_between_backends():
 # The counter itself, on text counted by hand, and the check failing when a count is off
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("q[0] + t2*AM_COS(t0)", {"add": 1, "mul": 1, "cos": 1}),
-    ("-k[3]*t1 - t2/(t3*t3)", {"add": 1, "mul": 2, "div": 1}),  # leading minus is a negation
-    ("AM_REAL(-1.0)/AM_SQRT(t4) + AM_REAL(1e-05)", {"div": 1, "sqrt": 1, "add": 1}),
-    ("Scalar(0.5)*(q[1] - mu[2])", {"mul": 1, "add": 1}),
-    ("(-t1)*t2", {"mul": 1}),
-    ("k[0]*sin(q[5]) + k[1]*sin(t1)", {"add": 1, "mul": 2, "sin": 2}),
-    ("pp->k[2]", {}),
-    ("(0.25)*(a2*a2)*m2", {"mul": 3}),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("q[0] + t2*AM_COS(t0)", {"add": 1, "mul": 1, "cos": 1}),
+        ("-k[3]*t1 - t2/(t3*t3)", {"add": 1, "mul": 2, "div": 1}),  # leading minus is a negation
+        ("AM_REAL(-1.0)/AM_SQRT(t4) + AM_REAL(1e-05)", {"div": 1, "sqrt": 1, "add": 1}),
+        ("Scalar(0.5)*(q[1] - mu[2])", {"mul": 1, "add": 1}),
+        ("(-t1)*t2", {"mul": 1}),
+        ("k[0]*sin(q[5]) + k[1]*sin(t1)", {"add": 1, "mul": 2, "sin": 2}),
+        ("pp->k[2]", {}),
+        ("(0.25)*(a2*a2)*m2", {"mul": 3}),
+    ],
+)
 def test_text_counter_on_hand_counted_expressions(text, expected):
     assert count_text(text) == Counter(expected)
 
@@ -276,15 +343,17 @@ def test_check_fails_when_a_count_is_off():
     def off_by_one(path, text):
         def plus_one(m):
             return f"(paper eq. 24, 31); {int(m[1]) + 1} operations ({int(m[2]) + 1} add"
+
         return re.sub(r"\(paper eq\. 24, 31\); (\d+) operations \((\d+) add", plus_one, text)
+
     assert _mismatches("c", "paper", off_by_one) == ["am_paper_mass_matrix_bar"]
 
     def base_twice(path, text):  # the former output: t19 = k[0]*t0 + k[1]*t6 printed in place
         if path.endswith(".h"):
             return text
         assert "k[10]*(t19*t19)" in text, "the example moved; pick another"
-        return text.replace("k[10]*(t19*t19)",
-                            "k[10]*((k[0]*t0 + k[1]*t6)*(k[0]*t0 + k[1]*t6))", 1)
+        return text.replace("k[10]*(t19*t19)", "k[10]*((k[0]*t0 + k[1]*t6)*(k[0]*t0 + k[1]*t6))", 1)
+
     assert "am_paper_mass_matrix_bar" in _mismatches("c", "paper", base_twice)
     assert "mass_matrix_bar" in _mismatches("python", "paper", base_twice)
     assert "mass_matrix_bar" in _mismatches("cpp", "paper", base_twice)
@@ -292,6 +361,7 @@ def test_check_fails_when_a_count_is_off():
     def extra_operation(path, text):
         text = text.replace("xi[3] = t2", "xi[3] = t2 + q[4]", 1)
         return text.replace("xi(3, 0) = t2;", "xi(3, 0) = -t2;", 1)
+
     assert _mismatches("python", "paper", extra_operation) == ["task_pose"]
     assert _mismatches("cpp", "paper", extra_operation) == []  # a negation is free
 

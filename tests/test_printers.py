@@ -26,17 +26,20 @@ def py(e):
     return printer("python").doprint(e)
 
 
-@pytest.mark.parametrize("value, literal", [
-    (sp.Integer(2), "2.0"),
-    (sp.Integer(0), "0.0"),
-    (sp.Float(0.5), "0.5"),
-    (sp.Rational(1, 4), "0.25"),
-    (sp.Rational(1, 3), "0.3333333333333333"),  # the double nearest 1/3, 16 digits round-trip
-    (sp.Rational(2, 3), "0.6666666666666666"),
-    (sp.Float(1e-5), "1e-05"),
-    (sp.Float(9.81), "9.81"),
-    (sp.pi, "3.141592653589793"),
-])
+@pytest.mark.parametrize(
+    "value, literal",
+    [
+        (sp.Integer(2), "2.0"),
+        (sp.Integer(0), "0.0"),
+        (sp.Float(0.5), "0.5"),
+        (sp.Rational(1, 4), "0.25"),
+        (sp.Rational(1, 3), "0.3333333333333333"),  # the double nearest 1/3, 16 digits round-trip
+        (sp.Rational(2, 3), "0.6666666666666666"),
+        (sp.Float(1e-5), "1e-05"),
+        (sp.Float(9.81), "9.81"),
+        (sp.pi, "3.141592653589793"),
+    ],
+)
 def test_literals_are_round_trip_decimals_in_each_backend_spelling(value, literal):
     assert c(value) == f"AM_REAL({literal})"  # AM_REAL(x) is x##f under -DAM_USE_FLOAT
     assert cpp(value) == f"Scalar({literal})"
@@ -46,7 +49,7 @@ def test_literals_are_round_trip_decimals_in_each_backend_spelling(value, litera
 
 def test_float_literals_have_a_decimal_point_so_that_the_f_suffix_is_valid_c():
     for value in (sp.Integer(3), sp.Integer(-7), sp.Integer(10) ** 20):
-        text = c(value)[len("AM_REAL("):-1]
+        text = c(value)[len("AM_REAL(") : -1]
         assert "." in text or "e" in text, text  # "3f" would not be a C literal, "3.0f" is
 
 

@@ -21,9 +21,12 @@ from amgen.logs import read_log
 from amgen.model.description import load_description
 from amgen.resources import robots, scenarios
 
-SETTINGS = settings(max_examples=120, deadline=None, derandomize=True,
-                    suppress_health_check=[HealthCheck.function_scoped_fixture,
-                                           HealthCheck.too_slow])
+SETTINGS = settings(
+    max_examples=120,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 TRIED = {}  # property -> (inputs, accepted): printed by the last test of this module
 
 
@@ -46,7 +49,9 @@ def both_outcomes(*names):
             for name in names:
                 tried, ok = TRIED.get(name, (0, 0))
                 assert 0 < ok < tried, (name, tried, ok)
+
         return run
+
     return wrap
 
 
@@ -76,11 +81,20 @@ def toml_text(tree: dict) -> str:
     return "".join(f"{json.dumps(str(k))} = {toml_value(v)}\n" for k, v in tree.items())
 
 
-scalars = (st.booleans() | st.integers(-10**20, 10**20)
-           | st.floats(allow_nan=True, allow_infinity=True) | st.text(max_size=12)
-           | st.sampled_from(["-l2", "0.5*a3", "pi/2", "-pi", "m2", "q1", "", "1e400"]))
-values = st.recursive(scalars, lambda inner: st.lists(inner, max_size=5)
-                      | st.dictionaries(st.text(max_size=6), inner, max_size=4), max_leaves=12)
+scalars = (
+    st.booleans()
+    | st.integers(-(10**20), 10**20)
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.text(max_size=12)
+    | st.sampled_from(["-l2", "0.5*a3", "pi/2", "-pi", "m2", "q1", "", "1e400"])
+)
+values = st.recursive(
+    scalars,
+    lambda inner: (
+        st.lists(inner, max_size=5) | st.dictionaries(st.text(max_size=6), inner, max_size=4)
+    ),
+    max_leaves=12,
+)
 
 
 def paths(tree, prefix=()):
@@ -122,8 +136,9 @@ def mutated(draw, base):
         if not choices:
             break
         path = draw(st.sampled_from(choices))
-        value = draw(values | st.floats(-10, 10)
-                     | st.lists(st.floats(-10, 10), min_size=3, max_size=3))
+        value = draw(
+            values | st.floats(-10, 10) | st.lists(st.floats(-10, 10), min_size=3, max_size=3)
+        )
         tree = mutate(tree, path, draw(st.sampled_from(["replace", "delete", "add"])), value)
     return tree
 
@@ -154,8 +169,9 @@ def test_description_parser_on_mutated_descriptions(tmp_path_factory, tree):
 @given(text=st.text(max_size=300) | st.binary(max_size=300).map(lambda b: b.decode("latin-1")))
 def test_description_parser_on_arbitrary_text(tmp_path_factory, text):
     path = tmp_path_factory.mktemp("d") / "robot.toml"
-    path.write_text(text, encoding="utf-8", errors="surrogatepass") if "\ud800" not in text \
-        else path.write_bytes(text.encode("utf-8", "replace"))
+    path.write_text(
+        text, encoding="utf-8", errors="surrogatepass"
+    ) if "\ud800" not in text else path.write_bytes(text.encode("utf-8", "replace"))
     _load_or_error(load_description, path, "description (text)")
 
 
@@ -181,23 +197,72 @@ def test_scenario_parser_on_arbitrary_text(tmp_path_factory, text):
 
 # -- expressions ------------------------------------------------------------------------------
 
-atoms = st.sampled_from(["t", "s", "pi", "1", "0", "2.5", "1e308", "1e-320", "x", "__import__",
-                         "dx", "9", "0x1f", "1_000", "True", "None", "'a'"])
-expressions = st.recursive(atoms, lambda e: st.one_of(
-    st.tuples(e, st.sampled_from(["+", "-", "*", "/", "**", "^", "%", "//", "<", " and ", "@",
-                                  ","]), e)
-    .map(lambda x: f"({x[0]}{x[1]}{x[2]})"),
-    st.tuples(st.sampled_from(["sin", "cos", "tan", "atan", "atan2", "sqrt", "exp", "log", "eval",
-                               "abs", "sin.__class__", ""]), st.lists(e, max_size=3))
-    .map(lambda x: f"{x[0]}({', '.join(x[1])})"),
-    e.map(lambda x: f"-{x}"), e.map(lambda x: f"{x}[0]"), e.map(lambda x: f"lambda: {x}")),
-    max_leaves=10)
+atoms = st.sampled_from(
+    [
+        "t",
+        "s",
+        "pi",
+        "1",
+        "0",
+        "2.5",
+        "1e308",
+        "1e-320",
+        "x",
+        "__import__",
+        "dx",
+        "9",
+        "0x1f",
+        "1_000",
+        "True",
+        "None",
+        "'a'",
+    ]
+)
+expressions = st.recursive(
+    atoms,
+    lambda e: st.one_of(
+        st.tuples(
+            e,
+            st.sampled_from(["+", "-", "*", "/", "**", "^", "%", "//", "<", " and ", "@", ","]),
+            e,
+        ).map(lambda x: f"({x[0]}{x[1]}{x[2]})"),
+        st.tuples(
+            st.sampled_from(
+                [
+                    "sin",
+                    "cos",
+                    "tan",
+                    "atan",
+                    "atan2",
+                    "sqrt",
+                    "exp",
+                    "log",
+                    "eval",
+                    "abs",
+                    "sin.__class__",
+                    "",
+                ]
+            ),
+            st.lists(e, max_size=3),
+        ).map(lambda x: f"{x[0]}({', '.join(x[1])})"),
+        e.map(lambda x: f"-{x}"),
+        e.map(lambda x: f"{x}[0]"),
+        e.map(lambda x: f"lambda: {x}"),
+    ),
+    max_leaves=10,
+)
 
 
 @both_outcomes("expression")
 @settings(max_examples=400, deadline=None, derandomize=True)
-@given(text=expressions | st.text(max_size=80) | st.integers() | st.floats() | st.none()
-       | st.lists(st.integers(), max_size=2))
+@given(
+    text=expressions
+    | st.text(max_size=80)
+    | st.integers()
+    | st.floats()
+    | st.none()
+    | st.lists(st.integers(), max_size=2)
+)
 def test_expression_whitelist(text):
     try:
         expr = parse_expression(text, {"t", "s"}, "f.toml: reference.p[0]")
@@ -215,18 +280,28 @@ def test_expression_whitelist(text):
 # -- the JSON contract ------------------------------------------------------------------------
 
 json_values = st.recursive(
-    st.none() | st.booleans() | st.integers(-10**30, 10**30) | st.floats(allow_nan=False)
+    st.none()
+    | st.booleans()
+    | st.integers(-(10**30), 10**30)
+    | st.floats(allow_nan=False)
     | st.text(max_size=8),
-    lambda inner: st.lists(inner, max_size=8)
-    | st.dictionaries(st.text(max_size=6), inner, max_size=5),
-    max_leaves=30)
+    lambda inner: (
+        st.lists(inner, max_size=8) | st.dictionaries(st.text(max_size=6), inner, max_size=5)
+    ),
+    max_leaves=30,
+)
 numbers = st.floats(-1e3, 1e3) | st.integers(-5, 5) | st.sampled_from([1e308, -1e308, 5e-324, True])
 vectors = st.lists(numbers, min_size=7, max_size=7) | st.lists(numbers, min_size=6, max_size=8)
 states = st.fixed_dictionaries({"q": vectors, "mu": vectors})
-params = st.dictionaries(st.sampled_from(["m_u", "m2", "l3", "g0", "Gp", "zz", "I1"]),
-                         numbers | st.lists(numbers, min_size=6, max_size=8), max_size=3)
-requests = st.fixed_dictionaries({"states": st.lists(states, min_size=0, max_size=3)},
-                                 optional={"params": params, "extra": json_values})
+params = st.dictionaries(
+    st.sampled_from(["m_u", "m2", "l3", "g0", "Gp", "zz", "I1"]),
+    numbers | st.lists(numbers, min_size=6, max_size=8),
+    max_size=3,
+)
+requests = st.fixed_dictionaries(
+    {"states": st.lists(states, min_size=0, max_size=3)},
+    optional={"params": params, "extra": json_values},
+)
 
 
 @pytest.fixture(scope="module")
@@ -254,9 +329,18 @@ def test_json_contract_on_structures(paper, data):
 
 
 @SETTINGS
-@given(text=st.text(max_size=200) | st.sampled_from(
-    ['{"states": [{"q": [NaN]}]}', "[" * 50 + "]" * 50, '{"states": 1e999}', "\ufeff{}",
-     '{"a": 1, "a": 2}']))
+@given(
+    text=st.text(max_size=200)
+    | st.sampled_from(
+        [
+            '{"states": [{"q": [NaN]}]}',
+            "[" * 50 + "]" * 50,
+            '{"states": 1e999}',
+            "\ufeff{}",
+            '{"a": 1, "a": 2}',
+        ]
+    )
+)
 def test_json_contract_on_text(paper, text):
     _evaluate(text, paper)
 
@@ -264,22 +348,28 @@ def test_json_contract_on_text(paper, text):
 # -- the log reader ---------------------------------------------------------------------------
 
 HEADER = ["t"] + [f"{p}{i}" for p in ("q", "mu", "mu_ref") for i in range(7)]
-cells = (st.floats(allow_nan=True, allow_infinity=True).map(repr)
-         | st.sampled_from(["", "x", "1e999", " 1", "nan", "0x10"]))
+cells = st.floats(allow_nan=True, allow_infinity=True).map(repr) | st.sampled_from(
+    ["", "x", "1e999", " 1", "nan", "0x10"]
+)
 
 
 @st.composite
 def logs(draw):
-    header = draw(st.permutations(HEADER).map(list) | st.just(HEADER)
-                  | st.lists(st.sampled_from(HEADER)))
+    header = draw(
+        st.permutations(HEADER).map(list) | st.just(HEADER) | st.lists(st.sampled_from(HEADER))
+    )
     rows = draw(st.integers(0, 70) | st.integers(50, 70))
-    t = [0.1 * r for r in range(rows)] if draw(st.booleans()) else \
-        sorted(draw(st.lists(st.floats(0, 100), min_size=rows, max_size=rows)))
+    t = (
+        [0.1 * r for r in range(rows)]
+        if draw(st.booleans())
+        else sorted(draw(st.lists(st.floats(0, 100), min_size=rows, max_size=rows)))
+    )
     clean = draw(st.booleans())  # else: odd cells and short rows here and there
     body = []
     for r in range(rows):
-        row = [repr(t[r])] + [repr(0.1 * r) if clean or draw(st.integers(0, 30)) else draw(cells)
-                              for _ in header[1:]]
+        row = [repr(t[r])] + [
+            repr(0.1 * r) if clean or draw(st.integers(0, 30)) else draw(cells) for _ in header[1:]
+        ]
         if not clean and draw(st.integers(0, 40)) == 0:
             row = row[:-1]
         body.append(",".join(row))
@@ -302,8 +392,12 @@ def test_log_reader(tmp_path_factory, text):
     count("log reader", True)
 
 
-@settings(max_examples=25, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=25,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
 @given(text=st.text(max_size=100) | requests.map(json.dumps))
 def test_cli_exit_status_is_0_or_2(tmp_path_factory, capsys, text):
     folder = tmp_path_factory.mktemp("c")

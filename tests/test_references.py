@@ -17,11 +17,24 @@ from amgen.control.references import (
 from amgen.errors import AmgenInputError
 
 WHERE = "x.toml: reference.xi_d[0]"
-PAPER_TRAJECTORY = ["4*sin(0.35*t) + 2", "8*sin(0.175*t) - 1", "0.5*sin(0.525*t) + 7", "atan2(dy, dx)"]
-PAPER_PATH = {"kind": "path", "p": ["8*sin(12*s) + 3", "6*cos(12*s) + 12", "0.5*cos(60*s) + 10"],
-              "orientation": "atan2(dy, dx)", "speed": 1.5}
-FIGURE_EIGHT = {"kind": "path", "p": ["5*sin(s)", "5*sin(s)*cos(s)", "2"], "orientation": "atan2(dy, dx)",
-                "speed": 1.5}
+PAPER_TRAJECTORY = [
+    "4*sin(0.35*t) + 2",
+    "8*sin(0.175*t) - 1",
+    "0.5*sin(0.525*t) + 7",
+    "atan2(dy, dx)",
+]
+PAPER_PATH = {
+    "kind": "path",
+    "p": ["8*sin(12*s) + 3", "6*cos(12*s) + 12", "0.5*cos(60*s) + 10"],
+    "orientation": "atan2(dy, dx)",
+    "speed": 1.5,
+}
+FIGURE_EIGHT = {
+    "kind": "path",
+    "p": ["5*sin(s)", "5*sin(s)*cos(s)", "2"],
+    "orientation": "atan2(dy, dx)",
+    "speed": 1.5,
+}
 
 
 def wrap(angle):
@@ -100,8 +113,11 @@ def test_parser_accepts_the_papers_expressions():
         ("-pi/3", set(), -sympy.pi / 3),
         ("3*pi/4", set(), 3 * sympy.pi / 4),
         ("0.5*pi", set(), sympy.pi / 2),
-        ("sqrt(t**2 + 1) * exp(-t) + tan(t) - atan(+t)", {"t"},
-         sympy.sqrt(t**2 + 1) * sympy.exp(-t) + sympy.tan(t) - sympy.atan(t)),
+        (
+            "sqrt(t**2 + 1) * exp(-t) + tan(t) - atan(+t)",
+            {"t"},
+            sympy.sqrt(t**2 + 1) * sympy.exp(-t) + sympy.tan(t) - sympy.atan(t),
+        ),
         (7, set(), sympy.Integer(7)),
         (0.25, set(), sympy.Rational(1, 4)),
     ]
@@ -142,22 +158,34 @@ def test_trajectory_velocity_is_the_derivative():
         np.testing.assert_allclose(v_d, difference, atol=1e-6, rtol=0, err_msg=f"t = {t}")
     # the values themselves, and the heading is the direction of the trajectory's velocity
     xi_d, v_d = ref.at(2.0, np.zeros(4))
-    np.testing.assert_allclose(xi_d[:3], [4 * math.sin(0.7) + 2, 8 * math.sin(0.35) - 1, 0.5 * math.sin(1.05) + 7])
+    np.testing.assert_allclose(
+        xi_d[:3], [4 * math.sin(0.7) + 2, 8 * math.sin(0.35) - 1, 0.5 * math.sin(1.05) + 7]
+    )
     assert xi_d[3] == pytest.approx(math.atan2(v_d[1], v_d[0]))
 
 
 def test_trajectory_of_numbers_and_constants():
-    ref = make_reference({"kind": "trajectory", "xi_d": [1, "t", "t**2", "pi/2"]}, "x.toml: reference")
+    ref = make_reference(
+        {"kind": "trajectory", "xi_d": [1, "t", "t**2", "pi/2"]}, "x.toml: reference"
+    )
     xi_d, v_d = ref.at(3.0, np.zeros(4))
     np.testing.assert_allclose(xi_d, [1, 3, 9, math.pi / 2])
     np.testing.assert_allclose(v_d, [0, 1, 6, 0])
 
 
 def test_trajectory_that_cannot_be_evaluated():
-    with pytest.raises(AmgenInputError, match=r"^x\.toml: reference\.xi_d: cannot be evaluated at t = 0"):
-        make_reference({"kind": "trajectory", "xi_d": ["sqrt(t - 1)", 0, 0, 0]}, "x.toml: reference")
-    with pytest.raises(AmgenInputError, match=r"^x\.toml: reference\.xi_d\[0\]: .*unknown name 'dx'"):
-        make_reference({"kind": "trajectory", "xi_d": ["dx", 0, 0, 0]}, "x.toml: reference")  # only in xi_d[3]
+    with pytest.raises(
+        AmgenInputError, match=r"^x\.toml: reference\.xi_d: cannot be evaluated at t = 0"
+    ):
+        make_reference(
+            {"kind": "trajectory", "xi_d": ["sqrt(t - 1)", 0, 0, 0]}, "x.toml: reference"
+        )
+    with pytest.raises(
+        AmgenInputError, match=r"^x\.toml: reference\.xi_d\[0\]: .*unknown name 'dx'"
+    ):
+        make_reference(
+            {"kind": "trajectory", "xi_d": ["dx", 0, 0, 0]}, "x.toml: reference"
+        )  # only in xi_d[3]
     with pytest.raises(AmgenInputError, match=r"unknown name 's'"):
         make_reference({"kind": "trajectory", "xi_d": ["s", 0, 0, 0]}, "x.toml: reference")
 
@@ -199,7 +227,9 @@ def test_closest_point_is_a_local_minimiser(offset):
         np.testing.assert_allclose(xi_d[:3], p, atol=1e-8)
         d = np.linalg.norm(xi_d[:3] - x)
         for ds in (-1e-4, 1e-4, -1e-3, 1e-3):
-            assert np.linalg.norm(path_point(ref, ref.s + ds)[0] - x) >= d  # a minimum, not a maximum
+            assert (
+                np.linalg.norm(path_point(ref, ref.s + ds)[0] - x) >= d
+            )  # a minimum, not a maximum
 
 
 def test_path_velocity_is_tangent_with_the_desired_speed():
@@ -242,7 +272,9 @@ def test_walking_along_the_path_moves_s_continuously():
     reported = walk(ref, walked, noise=0.05)
     steps = np.abs(np.diff(reported))
     assert steps.max() <= ref.max_step * (1 + 1e-12)
-    np.testing.assert_allclose(reported, walked, atol=5 * 0.05 / 74)  # 5 sigma of the noise along the path
+    np.testing.assert_allclose(
+        reported, walked, atol=5 * 0.05 / 74
+    )  # 5 sigma of the noise along the path
     assert reported[-1] > math.pi / 6  # past one period: s keeps growing, no wrapping
 
 
@@ -300,13 +332,17 @@ def test_bracket_fallback_agrees_with_newton():
 
 def test_centre_of_a_circle_does_not_move_s():
     """Every point of the circle is closest to its centre: s must stay where it was."""
-    ref = make_reference({"kind": "path", "p": ["cos(s)", "sin(s)", 0], "orientation": "s", "speed": 1.0},
-                         "x.toml: reference")
+    ref = make_reference(
+        {"kind": "path", "p": ["cos(s)", "sin(s)", 0], "orientation": "s", "speed": 1.0},
+        "x.toml: reference",
+    )
     ref.reset(1.0)
     xi_d, v_d = ref.at(0.0, np.zeros(4))
     assert ref.s == pytest.approx(1.0, abs=1e-12)
     np.testing.assert_allclose(xi_d, [math.cos(1), math.sin(1), 0, 1.0])
-    np.testing.assert_allclose(v_d, [-math.sin(1), math.cos(1), 0, 1.0])  # xi_od = s: d/dt = s_dot = 1
+    np.testing.assert_allclose(
+        v_d, [-math.sin(1), math.cos(1), 0, 1.0]
+    )  # xi_od = s: d/dt = s_dot = 1
 
 
 def test_reset_forgets_the_state():
@@ -323,7 +359,9 @@ def test_reset_forgets_the_state():
 
 def test_non_periodic_path_needs_a_scan_window():
     spec = {"kind": "path", "p": ["s", "s**2", 0], "orientation": 0, "speed": 1.0}
-    with pytest.raises(AmgenInputError, match=r"^x\.toml: reference\.scan: the path is not periodic"):
+    with pytest.raises(
+        AmgenInputError, match=r"^x\.toml: reference\.scan: the path is not periodic"
+    ):
         make_reference(spec, "x.toml: reference")
     ref = make_reference({**spec, "scan": [-2, 2], "s0": -2}, "x.toml: reference")
     xi_d, v_d = ref.at(0.0, np.array([1.0, 0.5, 0.0, 0.0]))
@@ -337,9 +375,17 @@ BAD_SPECS = [
     ({"xi_d": [0, 0, 0, 0]}, "reference.kind", "missing required key"),
     ({"kind": "position", "xi_d": [0, 0, 0]}, "reference.xi_d", "list of 4 entries"),
     ({"kind": "position", "xi_d": [0, 0, 0, 0], "speed": 1}, "reference.speed", "unknown key"),
-    ({"kind": "position", "xi_d": [0, 0, 0, "pi/zero"]}, "reference.xi_d[3]", "unknown name 'zero'"),
+    (
+        {"kind": "position", "xi_d": [0, 0, 0, "pi/zero"]},
+        "reference.xi_d[3]",
+        "unknown name 'zero'",
+    ),
     ({"kind": "trajectory", "xi_d": ["t", "t", "t"]}, "reference.xi_d", "list of 4 entries"),
-    ({"kind": "trajectory", "xi_d": ["t", "t", "__import__('os')", 0]}, "reference.xi_d[2]", "not allowed"),
+    (
+        {"kind": "trajectory", "xi_d": ["t", "t", "__import__('os')", 0]},
+        "reference.xi_d[2]",
+        "not allowed",
+    ),
     ({**PAPER_PATH, "speed": 0}, "reference.speed", "must be > 0"),
     ({**PAPER_PATH, "speed": float("inf")}, "reference.speed", "must be finite"),
     ({**PAPER_PATH, "max_step": -1}, "reference.max_step", "must be > 0"),
@@ -348,7 +394,11 @@ BAD_SPECS = [
     ({**PAPER_PATH, "p": ["s", "t", "s"]}, "reference.p[1]", "unknown name 't'"),
     ({**PAPER_PATH, "p": [1, 2, 3]}, "reference.p", "does not depend on s"),
     ({**PAPER_PATH, "orientation": "atan2(dy)"}, "reference.orientation", "takes 2 arguments"),
-    ({k: v for k, v in PAPER_PATH.items() if k != "speed"}, "reference.speed", "missing required key"),
+    (
+        {k: v for k, v in PAPER_PATH.items() if k != "speed"},
+        "reference.speed",
+        "missing required key",
+    ),
 ]
 
 

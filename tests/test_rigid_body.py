@@ -79,17 +79,27 @@ def test_mass_matrix_by_hand(tmp_path):
     q1 = model.symbols.q[4]
     S, C = sp.sin(q1), sp.cos(q1)
     M = model.dynamics.Mbar
-    expected_psi = (s["Jxx"] * S**2 - 2 * s["Jxz"] * S * C + s["Jzz"] * C**2
-                    + s["m"] * s["l"]**2 * S**2 + s["I_zz"]
-                    + s["m_u"] * (s["c_x"]**2 + s["c_y"]**2))
+    expected_psi = (
+        s["Jxx"] * S**2
+        - 2 * s["Jxz"] * S * C
+        + s["Jzz"] * C**2
+        + s["m"] * s["l"] ** 2 * S**2
+        + s["I_zz"]
+        + s["m_u"] * (s["c_x"] ** 2 + s["c_y"] ** 2)
+    )
     assert _zero(M[3, 3] - expected_psi)
     assert _zero(M[3, 4] - (-s["Jxy"] * S + s["Jyz"] * C))
-    assert _zero(M[4, 4] - (s["Jyy"] + s["m"] * s["l"]**2))
+    assert _zero(M[4, 4] - (s["Jyy"] + s["m"] * s["l"] ** 2))
     assert _zero(model.dynamics.gbar[4] - s["m"] * s["g0"] * s["l"] * S)
     # translation-yaw coupling of the platform's off-centre mass: d/dpsi of m_u Rz(psi) c
     psi = model.symbols.q[3]
-    assert _zero(M[0, 3] - (-s["m_u"] * (s["c_x"] * sp.sin(psi) + s["c_y"] * sp.cos(psi))
-                            + s["m"] * s["l"] * S * sp.sin(psi)))
+    assert _zero(
+        M[0, 3]
+        - (
+            -s["m_u"] * (s["c_x"] * sp.sin(psi) + s["c_y"] * sp.cos(psi))
+            + s["m"] * s["l"] * S * sp.sin(psi)
+        )
+    )
 
 
 def test_rpy_turns_the_joint_frame(tmp_path):
@@ -105,28 +115,38 @@ def test_rpy_turns_the_joint_frame(tmp_path):
     assert list(xi[:3]) == [0, -length, 0]
 
 
-@pytest.mark.parametrize("change, key, problem", [
-    ('Jxy = 0.0001', "arm.joint[0].body.inertia", "not positive semi-definite"),
-    ('body = { mass = "m", com = [0, 0, "-l"], inertia = ["Jxx", "Jyy"] }',
-     "arm.joint[0].body.inertia", "must be a list of 6 entries"),
-    ('RPY', "arm.joint[0].rpy[2]", "is not an angle"),
-])
+@pytest.mark.parametrize(
+    "change, key, problem",
+    [
+        ("Jxy = 0.0001", "arm.joint[0].body.inertia", "not positive semi-definite"),
+        (
+            'body = { mass = "m", com = [0, 0, "-l"], inertia = ["Jxx", "Jyy"] }',
+            "arm.joint[0].body.inertia",
+            "must be a list of 6 entries",
+        ),
+        ("RPY", "arm.joint[0].rpy[2]", "is not an angle"),
+    ],
+)
 def test_bad_rigid_body_keys(tmp_path, change, key, problem):
     text = ROBOT
-    if change == 'Jxy = 0.0001':
+    if change == "Jxy = 0.0001":
         text = text.replace(change, "Jxy = 0.01")  # |Ixy| > sqrt(Ixx Iyy): not an inertia
     elif change == "RPY":
         text = text.replace("RPY", 'rpy = [0, 0, "quarter"]')
     else:
         full = '["Jxx", "Jyy", "Jzz", "Jxy", "Jxz", "Jyz"]'
-        text = text.replace(f'body = {{ mass = "m", com = [0, 0, "-l"], inertia = {full} }}',
-                            change)
+        text = text.replace(
+            f'body = {{ mass = "m", com = [0, 0, "-l"], inertia = {full} }}', change
+        )
         text = text.replace("Jzz = 0.001\nJxy = 0.0001\nJxz = -0.0002\nJyz = 0.0003\n", "")
     text = text.replace("RPY", "")
     path = tmp_path / "bad.toml"
     path.write_text(text)
-    run = subprocess.run([sys.executable, "-m", "amgen.cli", "verify", "--robot", str(path)],
-                         capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "amgen.cli", "verify", "--robot", str(path)],
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 2
     assert run.stderr.startswith(f"amgen: error: {path}: {key}: ")
     assert problem in run.stderr

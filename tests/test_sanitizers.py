@@ -21,24 +21,49 @@ GENERATED, RUNTIME, FUZZ = ROOT / "generated" / "c", ROOT / "c_runtime", ROOT / 
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
 ROBOTS = [load_description(b).name for b in bundled_robots()]
 FAMILIES = ["prepare", "model", "regressor", "kinematic", "compensation", "saturate", "plant"]
-ENV = dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=1",
-           UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1")
+ENV = dict(
+    os.environ,
+    ASAN_OPTIONS="detect_leaks=1:abort_on_error=1",
+    UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1",
+)
 
 
 def robot_defines(name):
-    return [f'-DAM_HEADER="am_{name}_control.h"', f"-DAMR(x)=am_{name}_##x",
-            f"-DAMU(x)=AM_{name.upper()}_##x"]
+    return [
+        f'-DAM_HEADER="am_{name}_control.h"',
+        f"-DAMR(x)=am_{name}_##x",
+        f"-DAMU(x)=AM_{name.upper()}_##x",
+    ]
 
 
 def sources(name):
-    return [GENERATED / f"am_{name}.c", GENERATED / f"am_{name}_control.c",
-            RUNTIME / "am_linalg.c", RUNTIME / "am_integrate.c"]
+    return [
+        GENERATED / f"am_{name}.c",
+        GENERATED / f"am_{name}_control.c",
+        RUNTIME / "am_linalg.c",
+        RUNTIME / "am_integrate.c",
+    ]
 
 
 def build(compiler, out, files, defines=()):
     require(shutil.which(compiler) is not None, compiler)
-    command = [compiler, "-std=c99", "-g", "-O1", "-Wall", "-Wextra", "-Werror", *SANITIZE,
-               *defines, f"-I{GENERATED}", f"-I{RUNTIME}", *map(str, files), "-lm", "-o", str(out)]
+    command = [
+        compiler,
+        "-std=c99",
+        "-g",
+        "-O1",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        *SANITIZE,
+        *defines,
+        f"-I{GENERATED}",
+        f"-I{RUNTIME}",
+        *map(str, files),
+        "-lm",
+        "-o",
+        str(out),
+    ]
     result = subprocess.run(command, capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
     return out
@@ -56,12 +81,15 @@ CASES += [(c, "paper", "float") for c in ("gcc", "clang")]
 def test_every_entry_point_is_sanitizer_clean(tmp_path, compiler, name, precision):
     defines = robot_defines(name) + (["-DAM_USE_FLOAT"] if precision == "float" else [])
     exe = build(compiler, tmp_path / "driver", [FUZZ / "driver.c", *sources(name)], defines)
-    result = subprocess.run([str(exe), "300", *corpus()], capture_output=True, text=True,
-                            env=ENV, timeout=600)
+    result = subprocess.run(
+        [str(exe), "300", *corpus()], capture_output=True, text=True, env=ENV, timeout=600
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     assert "runtime error" not in result.stderr and "ERROR: AddressSanitizer" not in result.stderr
-    counts = {line.split()[0]: (int(line.split()[1]), int(line.split()[2]))
-              for line in result.stdout.splitlines()}
+    counts = {
+        line.split()[0]: (int(line.split()[1]), int(line.split()[2]))
+        for line in result.stdout.splitlines()
+    }
     assert sorted(counts) == sorted(FAMILIES)
     for family, (tried, accepted) in counts.items():  # both halves of every contract reached
         assert tried >= 300 and 0 < accepted < tried, (family, tried, accepted)
@@ -95,16 +123,27 @@ def test_fuzz_harnesses_on_the_seed_corpus(tmp_path):
     SECONDS_EACH; the long runs are tests/fuzz/fuzz.sh 1000000)."""
     require(shutil.which("clang") is not None, "clang")
     probe = tmp_path / "probe.c"
-    probe.write_text("#include <stdint.h>\n#include <stddef.h>\n"
-                     "int LLVMFuzzerTestOneInput(const uint8_t *d, size_t n);\n"
-                     "int LLVMFuzzerTestOneInput(const uint8_t *d, size_t n)"
-                     " { (void)d; (void)n; return 0; }\n")
-    linked = subprocess.run(["clang", "-fsanitize=fuzzer,address,undefined", str(probe), "-o",
-                             str(tmp_path / "probe")], capture_output=True, text=True)
+    probe.write_text(
+        "#include <stdint.h>\n#include <stddef.h>\n"
+        "int LLVMFuzzerTestOneInput(const uint8_t *d, size_t n);\n"
+        "int LLVMFuzzerTestOneInput(const uint8_t *d, size_t n)"
+        " { (void)d; (void)n; return 0; }\n"
+    )
+    linked = subprocess.run(
+        ["clang", "-fsanitize=fuzzer,address,undefined", str(probe), "-o", str(tmp_path / "probe")],
+        capture_output=True,
+        text=True,
+    )
     require(linked.returncode == 0, "the libFuzzer runtime (clang -fsanitize=fuzzer)")
     env = dict(ENV, OUT=str(tmp_path / "fuzz"), SECONDS_EACH="2")
-    result = subprocess.run(["bash", str(FUZZ / "fuzz.sh"), "0"], capture_output=True, text=True,
-                            env=env, cwd=ROOT, timeout=900)
+    result = subprocess.run(
+        ["bash", str(FUZZ / "fuzz.sh"), "0"],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        timeout=900,
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     lines = [line for line in result.stdout.splitlines() if line.startswith("fuzz ")]
     assert [line.split()[1].rstrip(":") for line in lines] == FAMILIES

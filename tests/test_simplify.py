@@ -5,7 +5,6 @@ parameter-only factor or term is one prepared constant, so combining it costs on
 """
 
 import sympy as sp
-
 from amgen.derive.simplify import (
     cheapest,
     collect_monomials,
@@ -83,7 +82,11 @@ def test_cheapest_leaves_parameter_only_expressions_alone():
 def test_every_rewrite_is_exact():
     expr = (a * sp.sin(x) + b) * (sp.cos(y) - a * x) + a * sp.sin(x) ** 2 * y
     collected = collect_monomials(expr, STATE)
-    for form in (cheapest(expr, STATE), cheapest(expr, STATE, pythagorean=True),
-                 collected, pull_common_factors(collected)):
+    for form in (
+        cheapest(expr, STATE),
+        cheapest(expr, STATE, pythagorean=True),
+        collected,
+        pull_common_factors(collected),
+    ):
         values = {x: 0.3, y: -1.1, a: 2.5, b: 0.7}
         assert abs(float(form.subs(values)) - float(expr.subs(values))) < 1e-12

@@ -6,11 +6,11 @@ import pytest
 
 import amgen
 from amgen import resources
-from amgen.codegen.templating import sentence_case
 from amgen.codegen.manifest import FUNCTIONS
+from amgen.codegen.templating import sentence_case
+from amgen.model.description import bundled_robots
 
 GENERATED = resources.generated()
-from amgen.model.description import bundled_robots
 
 ROBOTS = [name.replace("-", "_") for name in bundled_robots()]
 FILES = sorted(p for p in GENERATED.rglob("*") if p.is_file() and "__pycache__" not in p.parts)
@@ -34,17 +34,22 @@ def test_every_undef_matches_a_define_in_the_same_file(path):
     assert len(undefined) == len(set(undefined)), path
 
 
-@pytest.mark.parametrize("text, expected", [
-    ("reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd)",
-     "Reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd)"),
-    ("task Jacobian J with xi_dot = J(q) mu", "Task Jacobian J with xi_dot = J(q) mu"),
-    ("q_dot = T(q) mu", "q_dot = T(q) mu"),  # a symbol stays as it is
-    ("T with q_dot = T(q) mu", "T with q_dot = T(q) mu"),
-    ("Cbar(q, q_dot) q_dot", "Cbar(q, q_dot) q_dot"),
-    ("g(q)", "g(q)"),
-    ("x = 1", "x = 1"),
-    ("", ""),
-])
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        (
+            "reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd)",
+            "Reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd)",
+        ),
+        ("task Jacobian J with xi_dot = J(q) mu", "Task Jacobian J with xi_dot = J(q) mu"),
+        ("q_dot = T(q) mu", "q_dot = T(q) mu"),  # a symbol stays as it is
+        ("T with q_dot = T(q) mu", "T with q_dot = T(q) mu"),
+        ("Cbar(q, q_dot) q_dot", "Cbar(q, q_dot) q_dot"),
+        ("g(q)", "g(q)"),
+        ("x = 1", "x = 1"),
+        ("", ""),
+    ],
+)
 def test_sentence_case_only_raises_an_initial_word(text, expected):
     assert sentence_case(text) == expected
 
@@ -53,10 +58,18 @@ def test_sentence_case_only_raises_an_initial_word(text, expected):
 def test_python_docstrings_keep_the_case_of_the_summaries(robot):
     c_text = (GENERATED / "c" / f"am_{robot}.c").read_text()
     py_text = (GENERATED / "python" / f"am_{robot}.py").read_text()
-    c_summaries = {name: summary for summary, name in re.findall(
-        r"\n/\* (.*) \(paper eq\. [^\n]*\*/\nvoid am_" + robot + r"_(\w+)\(", c_text)}
-    py_summaries = {name: summary for name, summary in re.findall(
-        r'\ndef (\w+)\([^\n]*\):\n    """(.*) \(paper eq\.', py_text)}
+    c_summaries = {
+        name: summary
+        for summary, name in re.findall(
+            r"\n/\* (.*) \(paper eq\. [^\n]*\*/\nvoid am_" + robot + r"_(\w+)\(", c_text
+        )
+    }
+    py_summaries = {
+        name: summary
+        for name, summary in re.findall(
+            r'\ndef (\w+)\([^\n]*\):\n    """(.*) \(paper eq\.', py_text
+        )
+    }
     assert len(c_summaries) == len(FUNCTIONS) and py_summaries.keys() == c_summaries.keys()
     for name, summary in c_summaries.items():
         assert py_summaries[name] == sentence_case(summary), name

@@ -55,9 +55,25 @@ def test_import_reproduces_the_bundled_description(name):
 def test_cli_writes_the_description_and_reports_snapping(tmp_path):
     urdf, base, tip = IMPORTED["borinot"]
     out = tmp_path / "b.toml"
-    run = subprocess.run([sys.executable, "-m", "amgen.cli", "import-urdf", str(URDF / urdf),
-                          "--base", base, "--tip", tip, "--name", "borinot", "--out", str(out)],
-                         capture_output=True, text=True)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "amgen.cli",
+            "import-urdf",
+            str(URDF / urdf),
+            "--base",
+            base,
+            "--tip",
+            tip,
+            "--name",
+            "borinot",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stderr
     assert out.read_text() == (resources.robots() / "borinot.toml").read_text()
     # 1.5708 in the URDF is pi/2 in the description, and the report says so
@@ -74,8 +90,10 @@ def test_snapping_removes_the_rounding_terms():
 
 
 def _write(tmp_path, body: str) -> Path:
-    link = '<link name="{0}"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0"' \
-           ' ixz="0" iyz="0"/></inertial></link>'
+    link = (
+        '<link name="{0}"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0"'
+        ' ixz="0" iyz="0"/></inertial></link>'
+    )
     links = "".join(link.format(n) for n in ("base", "a", "b", "c"))
     path = tmp_path / "r.urdf"
     path.write_text(f'<?xml version="1.0"?><robot name="r">{links}{body}</robot>')
@@ -83,28 +101,42 @@ def _write(tmp_path, body: str) -> Path:
 
 
 def _joint(name, kind, parent, child):
-    return (f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
-            '<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>')
+    return (
+        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+        '<axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+    )
 
 
 def test_prismatic_joint_on_the_path_is_an_error(tmp_path):
-    path = _write(tmp_path, _joint("j1", "revolute", "base", "a")
-                  + _joint("j2", "prismatic", "a", "b") + _joint("j3", "fixed", "base", "c"))
+    path = _write(
+        tmp_path,
+        _joint("j1", "revolute", "base", "a")
+        + _joint("j2", "prismatic", "a", "b")
+        + _joint("j3", "fixed", "base", "c"),
+    )
     with pytest.raises(FileError, match=r"joints\.j2\.type: prismatic joints are not supported"):
         import_urdf(path, "base", "b")
 
 
 def test_branch_is_dropped_with_a_warning(tmp_path):
-    path = _write(tmp_path, _joint("j1", "revolute", "base", "a")
-                  + _joint("j2", "revolute", "a", "b") + _joint("j3", "revolute", "a", "c"))
+    path = _write(
+        tmp_path,
+        _joint("j1", "revolute", "base", "a")
+        + _joint("j2", "revolute", "a", "b")
+        + _joint("j3", "revolute", "a", "c"),
+    )
     result = import_urdf(path, "base", "b")
     assert result.warnings == ["links off the base-to-tip path dropped: c"]
 
 
 def test_closed_chain_is_an_error(tmp_path):
-    path = _write(tmp_path, _joint("j1", "revolute", "base", "a")
-                  + _joint("j2", "revolute", "a", "b") + _joint("j3", "revolute", "base", "b")
-                  + _joint("j4", "fixed", "base", "c"))
+    path = _write(
+        tmp_path,
+        _joint("j1", "revolute", "base", "a")
+        + _joint("j2", "revolute", "a", "b")
+        + _joint("j3", "revolute", "base", "b")
+        + _joint("j4", "fixed", "base", "c"),
+    )
     with pytest.raises(FileError, match="closed chain"):
         import_urdf(path, "base", "b")
 
@@ -113,9 +145,23 @@ def test_bad_urdf_exits_2_and_writes_nothing(tmp_path):
     path = tmp_path / "bad.urdf"
     path.write_text("<robot name='x'><link name='a'/>")
     out = tmp_path / "out.toml"
-    run = subprocess.run([sys.executable, "-m", "amgen.cli", "import-urdf", str(path),
-                          "--base", "a", "--tip", "a", "--out", str(out)],
-                         capture_output=True, text=True)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "amgen.cli",
+            "import-urdf",
+            str(path),
+            "--base",
+            "a",
+            "--tip",
+            "a",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 2
     assert run.stderr.startswith(f"amgen: error: {path}: ")
     assert not out.exists()
@@ -188,9 +234,12 @@ def _compare(pin, model, desc, values, rng, states):
         model.gravity.linear = gravity
         pin.forwardKinematics(model, data, q)
         p_ee = data.oMi[model.njoints - 1].act(ee)
-        ours = {"Mbar": np.asarray(mod.mass_matrix_bar(q, pp)).reshape(n, n),
-                "Cbar_qdot": mod.coriolis_bar_qdot(q, qdot, pp), "gbar": mod.gravity_bar(q, pp),
-                "ee": mod.task_pose(q, pp)[:3]}
+        ours = {
+            "Mbar": np.asarray(mod.mass_matrix_bar(q, pp)).reshape(n, n),
+            "Cbar_qdot": mod.coriolis_bar_qdot(q, qdot, pp),
+            "gbar": mod.gravity_bar(q, pp),
+            "ee": mod.task_pose(q, pp)[:3],
+        }
         for key, theirs in (("Mbar", M), ("Cbar_qdot", c), ("gbar", g), ("ee", p_ee)):
             worst[key] = max(worst[key], _relative(ours[key], theirs))
     return worst
@@ -208,8 +257,10 @@ def test_matches_pinocchio_at_random_states_and_parameters(name):
     rng = np.random.default_rng(12)
     worst = dict.fromkeys(("Mbar", "Cbar_qdot", "gbar", "ee"), 0.0)
     for _ in range(10):
-        values = {k: (v if isinstance(v, list) else v * rng.uniform(0.5, 1.5))
-                  for k, v in desc.defaults().items()}
+        values = {
+            k: (v if isinstance(v, list) else v * rng.uniform(0.5, 1.5))
+            for k, v in desc.defaults().items()
+        }
         model = _set_parameters(pin, _pinocchio_model(pin, name), desc, values)
         assert model.nq == desc.n and model.nv == desc.n
         for key, err in _compare(pin, model, desc, values, rng, 100).items():

@@ -58,8 +58,11 @@ class Backend:
 
 def _by_function(outputs: dict) -> dict:
     """{key: array} from {function name: [outputs]} (manifest order)."""
-    return {f.key(o): np.asarray(v, float)
-            for f in STATE_FUNCTIONS for o, v in zip(f.outputs, outputs[f.name])}
+    return {
+        f.key(o): np.asarray(v, float)
+        for f in STATE_FUNCTIONS
+        for o, v in zip(f.outputs, outputs[f.name])
+    }
 
 
 class SympyBackend(Backend):
@@ -105,7 +108,6 @@ class PythonBackend(Backend):
             outputs[f.name] = list(result) if len(f.outputs) > 1 else [result]
         return _by_function(outputs)
 
-
     def evaluate_many(self, states) -> list[dict]:
         """All states in one batch call per function (the modules' vectorized path)."""
         states = list(states)
@@ -121,8 +123,10 @@ class PythonBackend(Backend):
         for f in STATE_FUNCTIONS:
             result = getattr(mod, f.name)(*[arrays[i] for i in f.inputs], pp)
             batched[f.name] = list(result) if len(f.outputs) > 1 else [result]
-        return [_by_function({name: [v[i] for v in values] for name, values in batched.items()})
-                for i in range(len(states))]
+        return [
+            _by_function({name: [v[i] for v in values] for name, values in batched.items()})
+            for i in range(len(states))
+        ]
 
 
 class CBackend(Backend):
@@ -137,8 +141,12 @@ class CBackend(Backend):
     def _evaluate(self, q, mu, qdot):
         pp = self.model.prepare(self.values)
         arrays = {"q": q, "mu": mu, "qdot": qdot}
-        return _by_function({f.name: self.model.call(f.name, [arrays[i] for i in f.inputs], pp)
-                             for f in STATE_FUNCTIONS})
+        return _by_function(
+            {
+                f.name: self.model.call(f.name, [arrays[i] for i in f.inputs], pp)
+                for f in STATE_FUNCTIONS
+            }
+        )
 
 
 class CppBackend(Backend):
@@ -157,14 +165,15 @@ class CppBackend(Backend):
         p = np.array(parameter_vector(self.desc, self.values), dtype=float)
         ptr = ctypes.POINTER(ctypes.c_double)
         args = [np.ascontiguousarray(x, dtype=float) for x in (p, q, mu, qdot)]
-        status = self.library.am_eigen_evaluate(*[a.ctypes.data_as(ptr) for a in args],
-                                                buffer.ctypes.data_as(ptr))
+        status = self.library.am_eigen_evaluate(
+            *[a.ctypes.data_as(ptr) for a in args], buffer.ctypes.data_as(ptr)
+        )
         if status != 0:
             raise ValueError("am::prepare rejected the parameters")
         out, i = {}, 0
         for _, _, key, shape in outputs:
             size = int(np.prod(shape))
-            out[key] = buffer[i:i + size].reshape(shape)
+            out[key] = buffer[i : i + size].reshape(shape)
             i += size
         return out
 
@@ -183,6 +192,11 @@ class CasadiBackend(Backend):
 
 
 def backend(name: str, desc: RobotDescription, values: dict, **options) -> Backend:
-    classes = {"sympy": SympyBackend, "python": PythonBackend, "c": CBackend, "cpp": CppBackend,
-               "casadi": CasadiBackend}
+    classes = {
+        "sympy": SympyBackend,
+        "python": PythonBackend,
+        "c": CBackend,
+        "cpp": CppBackend,
+        "casadi": CasadiBackend,
+    }
     return classes[name](desc, values, **options)

@@ -79,7 +79,9 @@ class CasadiModel:
         self.p = ca.SX.sym("p", n_p)
         self._sym = {p.name: self.p[i] for i, p in enumerate(self._scalars)}
         k = len(self._scalars)
-        self._gain = {g: self.p[k + j * self.n: k + (j + 1) * self.n] for j, g in enumerate(GAIN_NAMES)}
+        self._gain = {
+            g: self.p[k + j * self.n : k + (j + 1) * self.n] for j, g in enumerate(GAIN_NAMES)
+        }
 
         self._build()
         self.m = self.xi.numel()
@@ -118,7 +120,9 @@ class CasadiModel:
     def _build(self):
         """All SX expressions, in the order of the paper's derivation."""
         q, qdot, mu = self.q, self.qdot, self.mu
-        self.rotations, self.world_axes, self.origins, self.mass_points, self.ee = self._kinematics(q)
+        self.rotations, self.world_axes, self.origins, self.mass_points, self.ee = self._kinematics(
+            q
+        )
         self.xi = self._task_pose(q)
         self.T = self._transformation(q)
         self.T_dot = self._time_derivative(self.T, q, self.T @ mu)
@@ -166,8 +170,9 @@ class CasadiModel:
             R = R @ _rot_axis(axis, q[4 + i] + self._term(joint.zero_angle))
             rotations.append(R)
             origins.append(origin)
-            masses.append(None if joint.mass is None
-                          else origin + R @ self._vector(joint.mass_offset))
+            masses.append(
+                None if joint.mass is None else origin + R @ self._vector(joint.mass_offset)
+            )
             if joint.body is not None:
                 bodies.append((joint.body, origin + R @ self._vector(joint.body.com), R, i + 1))
             if joint.next is not None:
@@ -264,7 +269,9 @@ class CasadiModel:
         C = ca.SX(n, n)
         for k in range(n):
             for j in range(n):
-                C[k, j] = sum(0.5 * (d(k, j, i) + d(k, i, j) - d(i, j, k)) * qdot[i] for i in range(n))
+                C[k, j] = sum(
+                    0.5 * (d(k, j, i) + d(k, i, j) - d(i, j, k)) * qdot[i] for i in range(n)
+                )
         return C
 
     @staticmethod
@@ -295,9 +302,21 @@ class CasadiModel:
     def quantities(self) -> dict[str, ca.SX]:
         """Every output of the manifest, by name, as an expression in (q, mu, qdot, p)."""
         mu = self.mu
-        return {"xi": self.xi, "J": self.J, "T": self.T, "T_dot": self.T_dot, "q_dot": self.T @ mu,
-                "Mbar": self.Mbar, "Cbar": self.Cbar, "Cbar_qdot": self.Cbar @ self.qdot,
-                "gbar": self.gbar, "M": self.M, "C": self.C, "C_mu": self.C @ mu, "g": self.g}
+        return {
+            "xi": self.xi,
+            "J": self.J,
+            "T": self.T,
+            "T_dot": self.T_dot,
+            "q_dot": self.T @ mu,
+            "Mbar": self.Mbar,
+            "Cbar": self.Cbar,
+            "Cbar_qdot": self.Cbar @ self.qdot,
+            "gbar": self.gbar,
+            "M": self.M,
+            "C": self.C,
+            "C_mu": self.C @ mu,
+            "g": self.g,
+        }
 
     def _make_functions(self, prefix: str = "") -> dict[str, ca.Function]:
         """One Function per state function of the manifest, inputs as there plus p."""
@@ -307,8 +326,13 @@ class CasadiModel:
         for f in STATE_FUNCTIONS:
             inputs = (*f.inputs, "p")
             functions[f.name] = ca.Function(
-                prefix + f.name, [syms[i] for i in inputs], [exprs[o.name] for o in f.outputs],
-                list(inputs), [o.name for o in f.outputs], FUNCTION_OPTIONS)
+                prefix + f.name,
+                [syms[i] for i in inputs],
+                [exprs[o.name] for o in f.outputs],
+                list(inputs),
+                [o.name for o in f.outputs],
+                FUNCTION_OPTIONS,
+            )
         return functions
 
     def _make_evaluate(self) -> ca.Function:
@@ -316,14 +340,29 @@ class CasadiModel:
         at = ca.Function("at_T_mu", [self.q, self.qdot, self.p], [self.Cbar_qdot, self.K])
         Cbar_qdot, K = at(self.q, self.T @ self.mu, self.p)
         outputs = {
-            "xi": self.xi, "J": self.J, "T": self.T, "T_dot": self.T_dot, "Mbar": self.Mbar,
-            "Cbar": self.Cbar_mu, "gbar": self.gbar, "M": self.M, "C": self.C, "g": self.g,
-            "Cbar_qdot": Cbar_qdot, "C_mu": self.C @ self.mu, "kinetic_energy": K,
+            "xi": self.xi,
+            "J": self.J,
+            "T": self.T,
+            "T_dot": self.T_dot,
+            "Mbar": self.Mbar,
+            "Cbar": self.Cbar_mu,
+            "gbar": self.gbar,
+            "M": self.M,
+            "C": self.C,
+            "g": self.g,
+            "Cbar_qdot": Cbar_qdot,
+            "C_mu": self.C @ self.mu,
+            "kinetic_energy": K,
             "potential_energy": self.U,
         }
         self._evaluate_keys = list(outputs)
-        return ca.Function("evaluate", [self.q, self.mu, self.p], list(outputs.values()),
-                           ["q", "mu", "p"], self._evaluate_keys)
+        return ca.Function(
+            "evaluate",
+            [self.q, self.mu, self.p],
+            list(outputs.values()),
+            ["q", "mu", "p"],
+            self._evaluate_keys,
+        )
 
     def functions(self, prefix: str = "") -> dict[str, ca.Function]:
         """The CasADi Functions (inputs q[, qdot or mu], p) that :func:`generate_c` exports.
@@ -338,7 +377,11 @@ class CasadiModel:
         at (q, mu) and q_dot = T(q) mu."""
         p = self.parameter_vector(params)
         q, mu = np.asarray(q, float), np.asarray(mu, float)
-        arrays = {"q": q, "mu": mu, "qdot": np.array(self._functions["coordinate_rates"](q, mu, p)).ravel()}
+        arrays = {
+            "q": q,
+            "mu": mu,
+            "qdot": np.array(self._functions["coordinate_rates"](q, mu, p)).ravel(),
+        }
         out = {}
         for f in STATE_FUNCTIONS:
             values = self._functions[f.name](*[arrays[i] for i in f.inputs], p)
@@ -355,7 +398,11 @@ class CasadiModel:
         out = {}
         for key, value in zip(self._evaluate_keys, values):
             a = np.array(value.full())
-            out[key] = np.float64(a.item()) if key.endswith("_energy") else (a.reshape(-1) if a.shape[1] == 1 else a)
+            out[key] = (
+                np.float64(a.item())
+                if key.endswith("_energy")
+                else (a.reshape(-1) if a.shape[1] == 1 else a)
+            )
         return out
 
 
@@ -374,7 +421,9 @@ def generate_c(model: CasadiModel, directory, prefix: str) -> Path:
     since casadi 3.8's CodeGenerator has no such option.
     """
     if not _PREFIX.match(prefix):
-        raise ValueError(f"prefix {prefix!r}: letters, digits and single underscores, starting with a letter")
+        raise ValueError(
+            f"prefix {prefix!r}: letters, digits and single underscores, starting with a letter"
+        )
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     stem = prefix.rstrip("_")

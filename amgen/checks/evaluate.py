@@ -36,9 +36,11 @@ def read_request(spec: str) -> tuple[str, str]:
     return text, source
 
 
-IDENTIFIED_NOTE = ("with identified parameters Mbar, Cbar and gbar are left out: identification "
-                   "determines M, C, g (theta = c(p) / Gp), not the absolute scale of the "
-                   "joint-space model")
+IDENTIFIED_NOTE = (
+    "with identified parameters Mbar, Cbar and gbar are left out: identification "
+    "determines M, C, g (theta = c(p) / Gp), not the absolute scale of the "
+    "joint-space model"
+)
 
 
 def parse_json(text: str, source: str):
@@ -61,36 +63,52 @@ def _vector(value, n: int, where: str) -> list[float]:
 def parse_request(data, desc: RobotDescription, source: str):
     """Validated ``(parameter values, [(q, mu), ...])`` from a parsed request."""
     if not isinstance(data, dict):
-        raise AmgenInputError(f"{source}: must be a JSON object with \"states\" (and optional \"params\")")
+        raise AmgenInputError(
+            f'{source}: must be a JSON object with "states" (and optional "params")'
+        )
     unknown = sorted(set(data) - {"params", "states"})
     if unknown:
         raise AmgenInputError(f"{source}: unknown key {unknown[0]!r} (allowed: params, states)")
     values = resolve_parameters(desc, data.get("params", {}), f"{source}: params")
     states = data.get("states")
     if not isinstance(states, list) or not states:
-        raise AmgenInputError(f"{source}: \"states\" must be a non-empty list of {{\"q\": [...], \"mu\": [...]}}")
+        raise AmgenInputError(
+            f'{source}: "states" must be a non-empty list of {{"q": [...], "mu": [...]}}'
+        )
     if len(states) > MAX_STATES:
-        raise AmgenInputError(f"{source}: \"states\": {len(states)} states, more than the limit "
-                              f"of {MAX_STATES} per request")
+        raise AmgenInputError(
+            f'{source}: "states": {len(states)} states, more than the limit '
+            f"of {MAX_STATES} per request"
+        )
     parsed = []
     for i, state in enumerate(states):
         where = f"{source}: states[{i}]"
         if not isinstance(state, dict) or set(state) != {"q", "mu"}:
-            raise AmgenInputError(f"{where}: must be an object with exactly the keys \"q\" and \"mu\"")
-        parsed.append((_vector(state["q"], desc.n, f"{where}.q"), _vector(state["mu"], desc.n, f"{where}.mu")))
+            raise AmgenInputError(f'{where}: must be an object with exactly the keys "q" and "mu"')
+        parsed.append(
+            (_vector(state["q"], desc.n, f"{where}.q"), _vector(state["mu"], desc.n, f"{where}.mu"))
+        )
     return values, parsed
 
 
 IDENTIFIED_KEYS = tuple(k for k in EVAL_KEYS if k not in ("Mbar", "Cbar", "gbar"))
 
 
-def evaluate_request(text: str, desc: RobotDescription, backend_name: str, source: str = "input",
-                     identified: dict | None = None) -> dict:
+def evaluate_request(
+    text: str,
+    desc: RobotDescription,
+    backend_name: str,
+    source: str = "input",
+    identified: dict | None = None,
+) -> dict:
     """With ``identified`` parameters (a parameter file), the request's own params are applied on
     top of them and the joint-space quantities are left out (see ``amgen eval --params``)."""
     data = parse_json(text, source)
-    if (identified is not None and isinstance(data, dict)
-            and isinstance(data.get("params", {}), dict)):
+    if (
+        identified is not None
+        and isinstance(data, dict)
+        and isinstance(data.get("params", {}), dict)
+    ):
         data = dict(data, params={**identified, **(data.get("params") or {})})
     values, states = parse_request(data, desc, source)
     engine = backend(backend_name, desc, values)
@@ -103,7 +121,9 @@ def evaluate_request(text: str, desc: RobotDescription, backend_name: str, sourc
     for i, out in enumerate(outputs):
         bad = [key for key in keys if not np.all(np.isfinite(out[key]))]
         if bad:
-            raise AmgenInputError(f"{source}: states[{i}]: {bad[0]} is not finite at this state: the "
-                                  "values are too large for double precision (README: Limits)")
+            raise AmgenInputError(
+                f"{source}: states[{i}]: {bad[0]} is not finite at this state: the "
+                "values are too large for double precision (README: Limits)"
+            )
         results.append({key: out[key].tolist() for key in keys})
     return {"params": values, "results": results}

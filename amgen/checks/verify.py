@@ -27,7 +27,14 @@ from amgen.checks.backends import backend, coordinate_rates
 from amgen.model.description import RobotDescription
 from amgen.model.parameters import resolve_parameters
 
-LIMITS = {"double": 1e-12, "float": 1e-4, "casadi": 1e-10, "fd": 1e-6, "energy": 1e-8, "symmetry": 1e-14}
+LIMITS = {
+    "double": 1e-12,
+    "float": 1e-4,
+    "casadi": 1e-10,
+    "fd": 1e-6,
+    "energy": 1e-8,
+    "symmetry": 1e-14,
+}
 
 
 @dataclass(frozen=True)
@@ -52,7 +59,9 @@ def random_parameters(desc: RobotDescription, rng) -> dict:
 
 def random_states(desc: RobotDescription, count: int, rng):
     """q: platform position in [-10, 10] m, angles in [-pi, pi]; mu in [-2, 2]."""
-    q = np.concatenate([rng.uniform(-10, 10, (count, 3)), rng.uniform(-np.pi, np.pi, (count, desc.n - 3))], axis=1)
+    q = np.concatenate(
+        [rng.uniform(-10, 10, (count, 3)), rng.uniform(-np.pi, np.pi, (count, desc.n - 3))], axis=1
+    )
     mu = rng.uniform(-2, 2, (count, desc.n))
     return list(zip(q, mu))
 
@@ -111,12 +120,26 @@ class Verifier:
         return backend("python", self.desc, self.values)
 
     def mass_matrix_symmetric(self) -> CheckResult:
-        worst = max(float(np.max(np.abs(r["Mbar"] - r["Mbar"].T)) / np.max(np.abs(r["Mbar"]))) for r in self.reference)
-        return CheckResult("Mbar symmetric", worst, LIMITS["symmetry"], worst <= LIMITS["symmetry"], "max |Mbar - Mbar^T| / max |Mbar|")
+        worst = max(
+            float(np.max(np.abs(r["Mbar"] - r["Mbar"].T)) / np.max(np.abs(r["Mbar"])))
+            for r in self.reference
+        )
+        return CheckResult(
+            "Mbar symmetric",
+            worst,
+            LIMITS["symmetry"],
+            worst <= LIMITS["symmetry"],
+            "max |Mbar - Mbar^T| / max |Mbar|",
+        )
 
     def mass_matrix_positive_definite(self) -> CheckResult:
-        ratio = min(float(np.min(np.linalg.eigvalsh(r["Mbar"])) / np.max(np.linalg.eigvalsh(r["Mbar"]))) for r in self.reference)
-        return CheckResult("Mbar positive definite", ratio, 0.0, ratio > 0.0, "min eig / max eig, must be > 0")
+        ratio = min(
+            float(np.min(np.linalg.eigvalsh(r["Mbar"])) / np.max(np.linalg.eigvalsh(r["Mbar"])))
+            for r in self.reference
+        )
+        return CheckResult(
+            "Mbar positive definite", ratio, 0.0, ratio > 0.0, "min eig / max eig, must be > 0"
+        )
 
     def _derivative_along(self, function, q, direction, h=1e-6):
         return (function(q + h * direction) - function(q - h * direction)) / (2 * h)
@@ -125,12 +148,18 @@ class Verifier:
         """Mbar_dot - 2 Cbar skew-symmetric, Mbar_dot by central differences along q_dot."""
         mod, pp = self.python.module, self.python.module.prepare(self.values)
         worst = 0.0
-        for (q, mu) in self.states[:200]:
+        for q, mu in self.states[:200]:
             qdot = coordinate_rates(q, mu)
             Mdot = self._derivative_along(lambda x: mod.mass_matrix_bar(x, pp), q, qdot)
             N = Mdot - 2 * mod.coriolis_matrix_bar(q, qdot, pp)
             worst = max(worst, float(np.max(np.abs(N + N.T)) / np.max(np.abs(Mdot) + 1e-300)))
-        return CheckResult("Mbar_dot - 2 Cbar skew", worst, LIMITS["fd"], worst <= LIMITS["fd"], "max |N + N^T| / max |Mbar_dot|")
+        return CheckResult(
+            "Mbar_dot - 2 Cbar skew",
+            worst,
+            LIMITS["fd"],
+            worst <= LIMITS["fd"],
+            "max |N + N^T| / max |Mbar_dot|",
+        )
 
     def jacobian_finite_differences(self) -> CheckResult:
         """J mu = d/dt xi(q) along q_dot = T mu; and T_dot = d/dt T along the same direction."""
@@ -141,9 +170,21 @@ class Verifier:
             xi_dot = self._derivative_along(lambda x: mod.task_pose(x, pp), q, qdot)
             T_dot = self._derivative_along(lambda x: mod.velocity_transform(x, pp), q, qdot)
             J_mu = mod.task_jacobian(q, pp) @ mu
-            worst = max(worst, float(np.max(np.abs(J_mu - xi_dot)) / np.max(np.abs(xi_dot))),
-                        float(np.max(np.abs(mod.velocity_transform_dot(q, mu, pp) - T_dot)) / np.max(np.abs(T_dot))))
-        return CheckResult("J, T_dot vs finite differences", worst, LIMITS["fd"], worst <= LIMITS["fd"], "of xi(q), T(q) along T mu")
+            worst = max(
+                worst,
+                float(np.max(np.abs(J_mu - xi_dot)) / np.max(np.abs(xi_dot))),
+                float(
+                    np.max(np.abs(mod.velocity_transform_dot(q, mu, pp) - T_dot))
+                    / np.max(np.abs(T_dot))
+                ),
+            )
+        return CheckResult(
+            "J, T_dot vs finite differences",
+            worst,
+            LIMITS["fd"],
+            worst <= LIMITS["fd"],
+            "of xi(q), T(q) along T mu",
+        )
 
     def regressor(self) -> CheckResult:
         """Y(q, mu, mu_dot) theta = M mu_dot + C mu + g (the identification form, eqs. 49-53)."""
@@ -153,36 +194,79 @@ class Verifier:
         worst = 0.0
         for q, mu in self.states[:200]:
             mu_dot = rng.uniform(-2, 2, len(mu))
-            model = mod.mass_matrix(q, pp) @ mu_dot + mod.coriolis_mu(q, mu, pp) + mod.gravity(q, pp)
-            worst = max(worst, float(np.max(np.abs(mod.regressor(q, mu, mu_dot, pp) @ theta - model)) / np.max(np.abs(model))))
-        return CheckResult("regressor Y theta = M mu_dot + C mu + g", worst, LIMITS["double"], worst <= LIMITS["double"])
+            model = (
+                mod.mass_matrix(q, pp) @ mu_dot + mod.coriolis_mu(q, mu, pp) + mod.gravity(q, pp)
+            )
+            worst = max(
+                worst,
+                float(
+                    np.max(np.abs(mod.regressor(q, mu, mu_dot, pp) @ theta - model))
+                    / np.max(np.abs(model))
+                ),
+            )
+        return CheckResult(
+            "regressor Y theta = M mu_dot + C mu + g",
+            worst,
+            LIMITS["double"],
+            worst <= LIMITS["double"],
+        )
 
     def energy_conservation(self, space: str) -> CheckResult:
         """Passive dynamics (no gravity, Gb = Gd = 0, Gp = 1) conserve the kinetic energy."""
         desc = self.desc
-        passive = dict(self.values, **{desc.gravity: 0.0, "Gp": [1.0] * desc.n, "Gb": [0.0] * desc.n, "Gd": [0.0] * desc.n})
+        passive = dict(
+            self.values,
+            **{desc.gravity: 0.0, "Gp": [1.0] * desc.n, "Gb": [0.0] * desc.n, "Gd": [0.0] * desc.n},
+        )
         mod = self.python.module
         pp = mod.prepare(passive)
         worst = 0.0
         for q0, mu0 in self.states[:5]:
             if space == "joint":
                 x = np.concatenate([q0, coordinate_rates(q0, mu0)])
-                energy = lambda x: 0.5 * x[desc.n:] @ mod.mass_matrix_bar(x[:desc.n], pp) @ x[desc.n:]
+                energy = lambda x: (
+                    0.5 * x[desc.n :] @ mod.mass_matrix_bar(x[: desc.n], pp) @ x[desc.n :]
+                )
+
                 def rate(x):
-                    q, qd = x[:desc.n], x[desc.n:]
-                    return np.concatenate([qd, np.linalg.solve(mod.mass_matrix_bar(q, pp), -mod.coriolis_bar_qdot(q, qd, pp))])
+                    q, qd = x[: desc.n], x[desc.n :]
+                    return np.concatenate(
+                        [
+                            qd,
+                            np.linalg.solve(
+                                mod.mass_matrix_bar(q, pp), -mod.coriolis_bar_qdot(q, qd, pp)
+                            ),
+                        ]
+                    )
             else:
                 x = np.concatenate([q0, mu0])
-                energy = lambda x: 0.5 * x[desc.n:] @ mod.mass_matrix(x[:desc.n], pp) @ x[desc.n:]
+                energy = lambda x: (
+                    0.5 * x[desc.n :] @ mod.mass_matrix(x[: desc.n], pp) @ x[desc.n :]
+                )
+
                 def rate(x):
-                    q, mu = x[:desc.n], x[desc.n:]
-                    return np.concatenate([mod.coordinate_rates(q, mu, pp), np.linalg.solve(mod.mass_matrix(q, pp), -mod.coriolis_mu(q, mu, pp))])
+                    q, mu = x[: desc.n], x[desc.n :]
+                    return np.concatenate(
+                        [
+                            mod.coordinate_rates(q, mu, pp),
+                            np.linalg.solve(mod.mass_matrix(q, pp), -mod.coriolis_mu(q, mu, pp)),
+                        ]
+                    )
+
             e0 = energy(x)
             for _ in range(1000):
                 x = _rk4(rate, x, 1e-3)
             worst = max(worst, abs(energy(x) - e0) / e0)
-        label = "energy conserved (Mbar, Cbar)" if space == "joint" else "energy conserved (M, C, Gp=1)"
-        return CheckResult(label, worst, LIMITS["energy"], worst <= LIMITS["energy"], "relative drift over 1 s, RK4 at 1 ms")
+        label = (
+            "energy conserved (Mbar, Cbar)" if space == "joint" else "energy conserved (M, C, Gp=1)"
+        )
+        return CheckResult(
+            label,
+            worst,
+            LIMITS["energy"],
+            worst <= LIMITS["energy"],
+            "relative drift over 1 s, RK4 at 1 ms",
+        )
 
 
 def _rk4(f, x, dt):
@@ -215,11 +299,15 @@ def run(desc: RobotDescription, count: int = 1000, seed: int = 0, checks=None) -
 
 
 def format_table(desc: RobotDescription, results, count: int, seed: int) -> str:
-    lines = [f"amgen verify: robot {desc.name} ({desc.path.name}), {count} random states, random parameters, seed {seed}",
-             "", f"{'check':34} {'value':>10} {'limit':>10}  result  detail"]
+    lines = [
+        f"amgen verify: robot {desc.name} ({desc.path.name}), {count} random states, random parameters, seed {seed}",
+        "",
+        f"{'check':34} {'value':>10} {'limit':>10}  result  detail",
+    ]
     for r in results:
-        lines.append(f"{r.name:34} {r.value:10.2e} {r.limit:10.1e}  {'ok' if r.passed else 'FAIL':6}  {r.detail}")
+        lines.append(
+            f"{r.name:34} {r.value:10.2e} {r.limit:10.1e}  {'ok' if r.passed else 'FAIL':6}  {r.detail}"
+        )
     failed = sum(not r.passed for r in results)
     lines += ["", f"{len(results) - failed} passed, {failed} failed"]
     return "\n".join(lines)
-

@@ -44,7 +44,10 @@ def _printed_equations(model: RobotModel):
     x, y, z, psi, q1, q2, q3 = s.q
     xd, yd, zd, psid, q1d, q2d, q3d = s.qdot
     vf, vl, ve, w = s.mu[:4]
-    p = {name: s.parameter(name) for name in ("l1", "l2", "l3", "m_u", "m1", "m2", "m3", "I_u", "I1", "I2", "I3", "g0")}
+    p = {
+        name: s.parameter(name)
+        for name in ("l1", "l2", "l3", "m_u", "m1", "m2", "m3", "I_u", "I1", "I2", "I3", "g0")
+    }
     l1, l2, l3 = p["l1"], p["l2"], p["l3"]
     S, C = sp.sin, sp.cos
     s1, c1, s2, c2 = S(psi + q1), C(psi + q1), S(q2), C(q2)
@@ -53,43 +56,118 @@ def _printed_equations(model: RobotModel):
     pos = model.positions
     vel = {k: v.jacobian(qv) * qdv for k, v in pos.items()}
     jac = {k: v.jacobian(qv) for k, v in pos.items()}
-    rows = {i: sp.Matrix([[0, 0, 0] + r]) for i, (_, r) in enumerate(inertia_rows(model.description, s, model.kinematics))}
+    rows = {
+        i: sp.Matrix([[0, 0, 0] + r])
+        for i, (_, r) in enumerate(inertia_rows(model.description, s, model.kinematics))
+    }
     dyn, ref = model.dynamics, model.reference
 
-    yield "5", "xi_dot = J mu", sp.Matrix([
-        vf * C(psi) - vl * S(psi) - (w + s.mu[4]) * s1 * (l2 * s2 + l3 * s23) + s.mu[5] * c1 * (l2 * c2 + l3 * c23) + s.mu[6] * c1 * (l3 * c23),
-        vf * S(psi) + vl * C(psi) + (w + s.mu[4]) * c1 * (l2 * s2 + l3 * s23) + s.mu[5] * s1 * (l2 * c2 + l3 * c23) + s.mu[6] * s1 * (l3 * c23),
-        ve + s.mu[5] * l2 * s2 + (s.mu[5] + s.mu[6]) * l3 * s23,
-        w + s.mu[4]]), model.J * mu
+    yield (
+        "5",
+        "xi_dot = J mu",
+        sp.Matrix(
+            [
+                vf * C(psi)
+                - vl * S(psi)
+                - (w + s.mu[4]) * s1 * (l2 * s2 + l3 * s23)
+                + s.mu[5] * c1 * (l2 * c2 + l3 * c23)
+                + s.mu[6] * c1 * (l3 * c23),
+                vf * S(psi)
+                + vl * C(psi)
+                + (w + s.mu[4]) * c1 * (l2 * s2 + l3 * s23)
+                + s.mu[5] * s1 * (l2 * c2 + l3 * c23)
+                + s.mu[6] * s1 * (l3 * c23),
+                ve + s.mu[5] * l2 * s2 + (s.mu[5] + s.mu[6]) * l3 * s23,
+                w + s.mu[4],
+            ]
+        ),
+        model.J * mu,
+    )
     yield "6", "p1", sp.Matrix([x, y, z - l1]), pos["m1"]
     yield "6", "v1", sp.Matrix([xd, yd, zd]), vel["m1"]
     yield "7", "p2", sp.Matrix([x + l2 * c1 * s2, y + l2 * s1 * s2, z - l1 - l2 * c2]), pos["m2"]
-    yield "7", "v2", sp.Matrix([xd - l2 * s1 * s2 * (psid + q1d) + l2 * c1 * c2 * q2d,
-                                yd + l2 * c1 * s2 * (psid + q1d) + l2 * s1 * c2 * q2d,
-                                zd + l2 * s2 * q2d]), vel["m2"]
+    yield (
+        "7",
+        "v2",
+        sp.Matrix(
+            [
+                xd - l2 * s1 * s2 * (psid + q1d) + l2 * c1 * c2 * q2d,
+                yd + l2 * c1 * s2 * (psid + q1d) + l2 * s1 * c2 * q2d,
+                zd + l2 * s2 * q2d,
+            ]
+        ),
+        vel["m2"],
+    )
     arm = l2 * s2 + l3 * s23
     yield "8", "p3", sp.Matrix([x + c1 * arm, y + s1 * arm, z - l1 - l2 * c2 - l3 * c23]), pos["m3"]
-    yield "8", "v3", sp.Matrix([xd - s1 * arm * (psid + q1d) + c1 * ((l2 * c2 + l3 * c23) * q2d + l3 * c23 * q3d),
-                                yd + c1 * arm * (psid + q1d) + s1 * ((l2 * c2 + l3 * c23) * q2d + l3 * c23 * q3d),
-                                zd + arm * q2d + l3 * c23 * q3d]), vel["m3"]
+    yield (
+        "8",
+        "v3",
+        sp.Matrix(
+            [
+                xd - s1 * arm * (psid + q1d) + c1 * ((l2 * c2 + l3 * c23) * q2d + l3 * c23 * q3d),
+                yd + c1 * arm * (psid + q1d) + s1 * ((l2 * c2 + l3 * c23) * q2d + l3 * c23 * q3d),
+                zd + arm * q2d + l3 * c23 * q3d,
+            ]
+        ),
+        vel["m3"],
+    )
     yield "18", "Jw1", sp.Matrix([[0, 0, 0, 1, 1, 0, 0]]), rows[1]
-    yield "20", "Jv2", sp.Matrix([[1, 0, 0, -l2 * s1 * c2, -l2 * s1 * c2, -l2 * c1 * s2, 0],
-                                  [0, 1, 0, l2 * c1 * c2, l2 * c1 * c2, -l2 * s1 * s2, 0],
-                                  [0, 0, 1, 0, 0, l2 * c2, 0]]), jac["m2"]
+    yield (
+        "20",
+        "Jv2",
+        sp.Matrix(
+            [
+                [1, 0, 0, -l2 * s1 * c2, -l2 * s1 * c2, -l2 * c1 * s2, 0],
+                [0, 1, 0, l2 * c1 * c2, l2 * c1 * c2, -l2 * s1 * s2, 0],
+                [0, 0, 1, 0, 0, l2 * c2, 0],
+            ]
+        ),
+        jac["m2"],
+    )
     yield "20", "Jw2", sp.Matrix([[0, 0, 0, 0, 0, 1, 0]]), rows[2]
     reach = l2 * c2 + l3 * c23
-    yield "22", "Jv3", sp.Matrix([[1, 0, 0, -s1 * reach, -s1 * reach, -c1 * arm, -l3 * c1 * s23],
-                                  [0, 1, 0, c1 * reach, c1 * reach, -l2 * s1 * s2, -l3 * s1 * s23],
-                                  [0, 0, 1, 0, 0, reach, l3 * c23]]), jac["m3"]
+    yield (
+        "22",
+        "Jv3",
+        sp.Matrix(
+            [
+                [1, 0, 0, -s1 * reach, -s1 * reach, -c1 * arm, -l3 * c1 * s23],
+                [0, 1, 0, c1 * reach, c1 * reach, -l2 * s1 * s2, -l3 * s1 * s23],
+                [0, 0, 1, 0, 0, reach, l3 * c23],
+            ]
+        ),
+        jac["m3"],
+    )
     yield "22", "Jw3", sp.Matrix([[0, 0, 0, 0, 0, 1, 1]]), rows[3]
-    kinetic = (p["m_u"] * (xd**2 + yd**2 + zd**2) + p["I_u"] * psid**2 + p["I1"] * (psid + q1d) ** 2 + p["I2"] * q2d**2
-               + p["I3"] * (q2d + q3d) ** 2 + sum(p[m] * (vel[m].T * vel[m])[0] for m in ("m1", "m2", "m3"))) / 2
-    yield "16, 23-24", "K (with the derived v_i)", sp.Matrix([kinetic]), sp.Matrix([dyn.kinetic_energy])
+    kinetic = (
+        p["m_u"] * (xd**2 + yd**2 + zd**2)
+        + p["I_u"] * psid**2
+        + p["I1"] * (psid + q1d) ** 2
+        + p["I2"] * q2d**2
+        + p["I3"] * (q2d + q3d) ** 2
+        + sum(p[m] * (vel[m].T * vel[m])[0] for m in ("m1", "m2", "m3"))
+    ) / 2
+    yield (
+        "16, 23-24",
+        "K (with the derived v_i)",
+        sp.Matrix([kinetic]),
+        sp.Matrix([dyn.kinetic_energy]),
+    )
     potential = p["g0"] * (p["m_u"] * z + sum(p[m] * pos[m][2] for m in ("m1", "m2", "m3")))
     yield "25", "U", sp.Matrix([potential]), sp.Matrix([dyn.potential_energy])
     yield "33", "gbar = -dU/dq", -sp.Matrix([potential]).jacobian(qv).T, dyn.gbar
     Mdot = sum((dyn.Mbar.diff(qi) * qdi for qi, qdi in zip(s.q, s.qdot)), sp.zeros(7, 7))
-    c32 = Mdot - sp.Matrix([[sum(qdv[i] * dyn.Mbar[i, j].diff(s.q[k]) for i in range(7)) for j in range(7)] for k in range(7)]) / 2
+    c32 = (
+        Mdot
+        - sp.Matrix(
+            [
+                [sum(qdv[i] * dyn.Mbar[i, j].diff(s.q[k]) for i in range(7)) for j in range(7)]
+                for k in range(7)
+            ]
+        )
+        / 2
+    )
     yield "32", "Cbar q_dot", c32 * qdv, dyn.Cbar_qdot
     yield "32", "Cbar (matrix)", c32, dyn.Cbar
     T, Tdot = model.T, model.T_dot
@@ -103,36 +181,73 @@ def _printed_equations(model: RobotModel):
 
 def _actuator_equations():
     """(36)-(39): the servo torque from the motor model and its PD velocity loop."""
-    ka, ra, kb, kp, kd, qref, qd, qdd, v = sp.symbols("k_a r_a k_b k_p k_d qdot_ref qdot qddot v_t", real=True)
+    ka, ra, kb, kp, kd, qref, qd, qdd, v = sp.symbols(
+        "k_a r_a k_b k_p k_d qdot_ref qdot qddot v_t", real=True
+    )
     motor = ka / ra * (v - kb * qd)  # (36)
     torque = motor.subs(v, kp * (qref - qd) - kd * qdd)  # (37) in (36)
-    yield "38", "tau_i", sp.Matrix([ka / ra * (kp * qref - (kp - kb) * qd - kd * qdd)]), sp.Matrix([torque])
+    yield (
+        "38",
+        "tau_i",
+        sp.Matrix([ka / ra * (kp * qref - (kp - kb) * qd - kd * qdd)]),
+        sp.Matrix([torque]),
+    )
     Gp, Gb, Gd = ka * kp / ra, ka * kb / ra, ka * kd / ra
     yield "39", "tau_a", sp.Matrix([Gp * qref - (Gp + Gb) * qd - Gd * qdd]), sp.Matrix([torque])
 
 
 EXPLANATIONS = {
-    ("8", "v3", "2"): "typo: the q3_dot term of the vertical velocity is l3*sin(q2 + q3) q3_dot (the time "
-                      "derivative of -l3*cos(q2 + q3) in p3), printed with a cosine.",
-    ("20", "Jv2", "*"): "(20) is not the Jacobian of p2 in (7): its entries are those of a link angle measured "
-                        "from the horizontal (sin and cos of q2 swapped), the convention of the real robot's "
-                        "data; with (7)'s convention the columns are dp2/dq as derived.",
-    ("22", "Jv3", "*"): "like (20): sin and cos of q2, q2 + q3 swapped relative to p3 in (8); entry (1, 5) also "
-                        "drops the l3*sin(q2 + q3) term.",
-    ("33", "gbar = -dU/dq", "*"): "sign: with tau = Mbar q_ddot + Cbar q_dot + gbar (31), Euler-Lagrange gives "
-                                  "gbar = +dU/dq; (33) prints -dU/dq.",
-    ("32", "Cbar (matrix)", "*"): "(32) is a valid factorization of the Coriolis vector (the row above agrees) but "
-                                  "not the Christoffel matrix; with it Mbar_dot - 2 Cbar is not skew-symmetric, "
-                                  "which the stability analysis needs. We use the Christoffel form.",
-    ("48, 50", "C", "*"): "typo: the matrix that multiplies mu in f_tau (46) is G_fb (47), the whole coefficient "
-                          "of mu; (48)/(50) print G_fd there. Only the diagonal differs (by Gp^-1 (Gb - Gd)).",
-    ("38", "tau_i", "0"): "sign typo: substituting (37) into (36) gives -(k_p + k_b) qdot; (38) prints "
-                          "-(k_p - k_b). (39) is consistent with the corrected (38).",
+    (
+        "8",
+        "v3",
+        "2",
+    ): "typo: the q3_dot term of the vertical velocity is l3*sin(q2 + q3) q3_dot (the time "
+    "derivative of -l3*cos(q2 + q3) in p3), printed with a cosine.",
+    (
+        "20",
+        "Jv2",
+        "*",
+    ): "(20) is not the Jacobian of p2 in (7): its entries are those of a link angle measured "
+    "from the horizontal (sin and cos of q2 swapped), the convention of the real robot's "
+    "data; with (7)'s convention the columns are dp2/dq as derived.",
+    (
+        "22",
+        "Jv3",
+        "*",
+    ): "like (20): sin and cos of q2, q2 + q3 swapped relative to p3 in (8); entry (1, 5) also "
+    "drops the l3*sin(q2 + q3) term.",
+    (
+        "33",
+        "gbar = -dU/dq",
+        "*",
+    ): "sign: with tau = Mbar q_ddot + Cbar q_dot + gbar (31), Euler-Lagrange gives "
+    "gbar = +dU/dq; (33) prints -dU/dq.",
+    (
+        "32",
+        "Cbar (matrix)",
+        "*",
+    ): "(32) is a valid factorization of the Coriolis vector (the row above agrees) but "
+    "not the Christoffel matrix; with it Mbar_dot - 2 Cbar is not skew-symmetric, "
+    "which the stability analysis needs. We use the Christoffel form.",
+    (
+        "48, 50",
+        "C",
+        "*",
+    ): "typo: the matrix that multiplies mu in f_tau (46) is G_fb (47), the whole coefficient "
+    "of mu; (48)/(50) print G_fd there. Only the diagonal differs (by Gp^-1 (Gb - Gd)).",
+    (
+        "38",
+        "tau_i",
+        "0",
+    ): "sign typo: substituting (37) into (36) gives -(k_p + k_b) qdot; (38) prints "
+    "-(k_p - k_b). (39) is consistent with the corrected (38).",
 }
 
 
 def _explanation(equation, quantity, index) -> str:
-    return EXPLANATIONS.get((equation, quantity, index)) or EXPLANATIONS.get((equation, quantity, "*"), "")
+    return EXPLANATIONS.get((equation, quantity, index)) or EXPLANATIONS.get(
+        (equation, quantity, "*"), ""
+    )
 
 
 def _numeric(expr_matrix, symbols, points):
@@ -150,9 +265,21 @@ def audit(model: RobotModel, seed: int = 0) -> list[Entry]:
         for i in range(printed.rows):
             for j in range(printed.cols):
                 index = str(i) if printed.cols == 1 else f"{i}, {j}" if printed.rows > 1 else str(j)
-                agrees = all(abs(pa[i, j] - pb[i, j]) <= TOLERANCE * max(1.0, abs(pb[i, j])) for pa, pb in zip(a, b))
-                entries.append(Entry(equation, quantity, index, printed[i, j], derived[i, j], agrees,
-                                     "" if agrees else _explanation(equation, quantity, index)))
+                agrees = all(
+                    abs(pa[i, j] - pb[i, j]) <= TOLERANCE * max(1.0, abs(pb[i, j]))
+                    for pa, pb in zip(a, b)
+                )
+                entries.append(
+                    Entry(
+                        equation,
+                        quantity,
+                        index,
+                        printed[i, j],
+                        derived[i, j],
+                        agrees,
+                        "" if agrees else _explanation(equation, quantity, index),
+                    )
+                )
     return entries
 
 
@@ -161,16 +288,32 @@ def audit_context(model: RobotModel) -> dict:
     groups = {}
     for e in entries:
         groups.setdefault((e.equation, e.quantity), []).append(e)
-    summary = [dict(equation=eq, quantity=qty, total=len(es), disagree=sum(not e.agrees for e in es))
-               for (eq, qty), es in groups.items()]
+    summary = [
+        dict(equation=eq, quantity=qty, total=len(es), disagree=sum(not e.agrees for e in es))
+        for (eq, qty), es in groups.items()
+    ]
     disagreements = []
     for (equation, quantity), es in groups.items():
         wrong = [e for e in es if not e.agrees]
         for explanation in dict.fromkeys(e.explanation or "UNEXPLAINED" for e in wrong):
-            disagreements.append(dict(
-                equation=equation, quantity=quantity, explanation=explanation,
-                entries=[dict(index=e.index, printed=sp.sstr(e.printed), derived=sp.sstr(e.derived))
-                         for e in wrong if (e.explanation or "UNEXPLAINED") == explanation]))
-    return dict(robot=model.name, summary=summary, disagreements=disagreements,
-                total=sum(s["disagree"] for s in summary),
-                unexplained=sum(len(d["entries"]) for d in disagreements if d["explanation"] == "UNEXPLAINED"))
+            disagreements.append(
+                dict(
+                    equation=equation,
+                    quantity=quantity,
+                    explanation=explanation,
+                    entries=[
+                        dict(index=e.index, printed=sp.sstr(e.printed), derived=sp.sstr(e.derived))
+                        for e in wrong
+                        if (e.explanation or "UNEXPLAINED") == explanation
+                    ],
+                )
+            )
+    return dict(
+        robot=model.name,
+        summary=summary,
+        disagreements=disagreements,
+        total=sum(s["disagree"] for s in summary),
+        unexplained=sum(
+            len(d["entries"]) for d in disagreements if d["explanation"] == "UNEXPLAINED"
+        ),
+    )

@@ -27,8 +27,6 @@ from .printers import printer
 from .structs import CONTROL_STRUCTS
 from .templating import environment
 
-
-
 # --------------------------------------------------------------------------------------------
 # Template context
 
@@ -68,16 +66,35 @@ def _function_context(fn: FunctionIR, backend: str) -> dict:
     for out in fn.outputs:
         entries = [(i, divmod(i, out.cols), pr.doprint(e)) for i, e in enumerate(out.entries)]
         sparse = out.zero_count * 2 > len(out.entries)
-        outputs.append(dict(
-            name=out.name, rows=out.rows, cols=out.cols, size=out.rows * out.cols, is_vector=out.cols == 1,
-            sparse=sparse, entries=[(i, rc, text) for i, rc, text in entries if not (sparse and text in ZERO[backend])],
-            doc=next(o.doc for o in fn.spec.outputs if o.name == out.name)))
+        outputs.append(
+            dict(
+                name=out.name,
+                rows=out.rows,
+                cols=out.cols,
+                size=out.rows * out.cols,
+                is_vector=out.cols == 1,
+                sparse=sparse,
+                entries=[
+                    (i, rc, text)
+                    for i, rc, text in entries
+                    if not (sparse and text in ZERO[backend])
+                ],
+                doc=next(o.doc for o in fn.spec.outputs if o.name == out.name),
+            )
+        )
     return dict(
-        name=fn.spec.name, summary=fn.spec.summary, equations=fn.spec.equations, inputs=fn.spec.inputs,
-        ops=_ops_text(fn.ops), temporaries=[(a.target, pr.doprint(a.expr)) for a in fn.temporaries],
-        n_temporaries=len(fn.temporaries), outputs=outputs, uses_k=_uses_constants(fn),
+        name=fn.spec.name,
+        summary=fn.spec.summary,
+        equations=fn.spec.equations,
+        inputs=fn.spec.inputs,
+        ops=_ops_text(fn.ops),
+        temporaries=[(a.target, pr.doprint(a.expr)) for a in fn.temporaries],
+        n_temporaries=len(fn.temporaries),
+        outputs=outputs,
+        uses_k=_uses_constants(fn),
         batch=bool(fn.spec.inputs) and len(fn.spec.outputs) > 1,  # a C ..._batch entry point
-        unused_inputs=[name for name in fn.spec.inputs if not _uses(fn, name)])
+        unused_inputs=[name for name in fn.spec.inputs if not _uses(fn, name)],
+    )
 
 
 ZERO = {"c": ("AM_REAL(0.0)",), "cpp": ("Scalar(0.0)",), "python": ("0.0",)}
@@ -88,10 +105,15 @@ def _prepared_context(ir: ModelIR, backend: str) -> dict:
     rename = _parameter_names(backend, ir)
     source_printer = printer("python")
     return dict(
-        temporaries=[(a.target, pr.doprint(a.expr.xreplace(rename))) for a in ir.prepared.temporaries],
-        constants=[(pr.doprint(c.xreplace(rename)), source_printer.doprint(s))
-                   for c, s in zip(ir.prepared.constants, ir.prepared.sources)],
-        ops=_ops_text(ir.prepared.ops))
+        temporaries=[
+            (a.target, pr.doprint(a.expr.xreplace(rename))) for a in ir.prepared.temporaries
+        ],
+        constants=[
+            (pr.doprint(c.xreplace(rename)), source_printer.doprint(s))
+            for c, s in zip(ir.prepared.constants, ir.prepared.sources)
+        ],
+        ops=_ops_text(ir.prepared.ops),
+    )
 
 
 def _source_name(path: Path) -> str:
@@ -103,20 +125,43 @@ def _source_name(path: Path) -> str:
 def robot_context(ir: ModelIR, backend: str) -> dict:
     desc = ir.model.description
     rules = parameter_rules(desc)
-    params = [dict(name=p.name, unit=p.unit, doc=p.doc, rule=rules[p.name], is_vector=p.is_vector,
-                   default=list(p.default) if p.is_vector else p.default) for p in desc.parameters]
+    params = [
+        dict(
+            name=p.name,
+            unit=p.unit,
+            doc=p.doc,
+            rule=rules[p.name],
+            is_vector=p.is_vector,
+            default=list(p.default) if p.is_vector else p.default,
+        )
+        for p in desc.parameters
+    ]
     return dict(
         RULE_CODES={"finite": 0, ">= 0": 1, "> 0": 2},
-        robot=desc.name, prefix=f"am_{desc.name}", PREFIX=f"AM_{desc.name.upper()}",
-        summary=desc.summary, source=_source_name(desc.path),
-        n=desc.n, m=len(ir.model.xi), nk=len(ir.prepared.constants),
-        theta=[dict(name=name, row=row, source=printer("python").doprint(expr))
-               for name, row, expr in zip(ir.model.regressor.names, ir.model.regressor.rows, ir.model.regressor.theta)],
-        coordinates=desc.coordinates, velocities=desc.velocities, params=params,
-        scalar_params=[p for p in params if not p["is_vector"]], gains=[p for p in params if p["is_vector"]],
+        robot=desc.name,
+        prefix=f"am_{desc.name}",
+        PREFIX=f"AM_{desc.name.upper()}",
+        summary=desc.summary,
+        source=_source_name(desc.path),
+        n=desc.n,
+        m=len(ir.model.xi),
+        nk=len(ir.prepared.constants),
+        theta=[
+            dict(name=name, row=row, source=printer("python").doprint(expr))
+            for name, row, expr in zip(
+                ir.model.regressor.names, ir.model.regressor.rows, ir.model.regressor.theta
+            )
+        ],
+        coordinates=desc.coordinates,
+        velocities=desc.velocities,
+        params=params,
+        scalar_params=[p for p in params if not p["is_vector"]],
+        gains=[p for p in params if p["is_vector"]],
         prepared=_prepared_context(ir, backend),
         functions=[_function_context(fn, backend) for fn in ir.functions],
-        structs=CONTROL_STRUCTS, total_ops=sum(fn.op_total for fn in ir.functions))
+        structs=CONTROL_STRUCTS,
+        total_ops=sum(fn.op_total for fn in ir.functions),
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -139,7 +184,9 @@ def render_robot(ir: ModelIR, env: jinja2.Environment | None = None) -> dict[str
     files = {}
     for template, backend, target in ROBOT_FILES:
         context = robot_context(ir, backend)
-        files[target.format(robot=ir.model.name)] = env.get_template(template).render(template=template, **context)
+        files[target.format(robot=ir.model.name)] = env.get_template(template).render(
+            template=template, **context
+        )
     return files
 
 
@@ -154,7 +201,8 @@ def robot_files(model, env: jinja2.Environment | None = None) -> dict[str, str]:
     files[f"docs/identifiability_{model.name}.md"] = _identifiability(model, env)
     if audit.applies_to(model):
         files[f"docs/audit_{model.name}.md"] = env.get_template("docs/audit.md.j2").render(
-            template="docs/audit.md.j2", **audit.audit_context(model))
+            template="docs/audit.md.j2", **audit.audit_context(model)
+        )
     return files
 
 
@@ -165,11 +213,20 @@ def _identifiability(model, env) -> str:
 
     desc = model.description
     info = identifiability(model.regressor, model.symbols, parameter_vector(desc, desc.defaults()))
-    info["null_directions"] = [{k: v for k, v in d.items() if abs(v) >= 0.05} for d in info["null_directions"]]
-    theta = [dict(name=n, row=r, source=printer("python").doprint(t))
-             for n, r, t in zip(model.regressor.names, model.regressor.rows, model.regressor.theta)]
+    info["null_directions"] = [
+        {k: v for k, v in d.items() if abs(v) >= 0.05} for d in info["null_directions"]
+    ]
+    theta = [
+        dict(name=n, row=r, source=printer("python").doprint(t))
+        for n, r, t in zip(model.regressor.names, model.regressor.rows, model.regressor.theta)
+    ]
     return env.get_template("docs/identifiability.md.j2").render(
-        template="docs/identifiability.md.j2", robot=model.name, theta=theta, info=info, velocities=desc.velocities)
+        template="docs/identifiability.md.j2",
+        robot=model.name,
+        theta=theta,
+        info=info,
+        velocities=desc.velocities,
+    )
 
 
 def _tree(parts, names, env) -> dict[str, str]:
@@ -177,9 +234,11 @@ def _tree(parts, names, env) -> dict[str, str]:
     for part in parts:
         files.update(part)
     files["__init__.py"] = env.get_template("python/package_init.py.j2").render(
-        template="python/package_init.py.j2")
+        template="python/package_init.py.j2"
+    )
     files["CMakeLists.txt"] = env.get_template("cmake/CMakeLists.txt.j2").render(
-        template="cmake/CMakeLists.txt.j2", robots=sorted(names))
+        template="cmake/CMakeLists.txt.j2", robots=sorted(names)
+    )
     return dict(sorted(files.items()))
 
 
@@ -241,14 +300,26 @@ def write_tree(files: dict[str, str], out: Path) -> None:
 def diff_tree(files: dict[str, str], out: Path) -> str:
     """A unified diff from the tree on disk to ``files`` ('' when identical)."""
     out = Path(out)
-    on_disk = {p.relative_to(out).as_posix(): p for p in out.rglob("*")
-               if p.is_file() and "__pycache__" not in p.parts} if out.exists() else {}
+    on_disk = (
+        {
+            p.relative_to(out).as_posix(): p
+            for p in out.rglob("*")
+            if p.is_file() and "__pycache__" not in p.parts
+        }
+        if out.exists()
+        else {}
+    )
     chunks = []
     for rel in sorted(set(files) | set(on_disk)):
         old = on_disk[rel].read_text(encoding="utf-8") if rel in on_disk else ""
         new = files.get(rel, "")
         if old != new:
-            chunks.extend(difflib.unified_diff(old.splitlines(True), new.splitlines(True),
-                                               f"a/{rel}" if rel in on_disk else "/dev/null",
-                                               f"b/{rel}" if rel in files else "/dev/null"))
+            chunks.extend(
+                difflib.unified_diff(
+                    old.splitlines(True),
+                    new.splitlines(True),
+                    f"a/{rel}" if rel in on_disk else "/dev/null",
+                    f"b/{rel}" if rel in files else "/dev/null",
+                )
+            )
     return "".join(chunks)

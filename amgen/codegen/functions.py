@@ -39,16 +39,33 @@ def expressions(model: RobotModel) -> dict[str, sp.Matrix]:
     """Every output of the manifest, by name, as a derived matrix (vectors as columns)."""
     dyn, ref = model.dynamics, model.reference
     return {
-        "xi": model.xi, "J": model.J, "T": model.T, "T_dot": model.T_dot,
-        "q_dot": model.T * sp.Matrix(model.symbols.mu), "Mbar": dyn.Mbar, "Cbar": dyn.Cbar,
-        "Cbar_qdot": dyn.Cbar_qdot, "gbar": dyn.gbar, "M": ref.M, "C": ref.C, "C_mu": ref.C_mu,
-        "g": ref.g, "Y": model.regressor.Y, "theta": model.regressor.theta,
+        "xi": model.xi,
+        "J": model.J,
+        "T": model.T,
+        "T_dot": model.T_dot,
+        "q_dot": model.T * sp.Matrix(model.symbols.mu),
+        "Mbar": dyn.Mbar,
+        "Cbar": dyn.Cbar,
+        "Cbar_qdot": dyn.Cbar_qdot,
+        "gbar": dyn.gbar,
+        "M": ref.M,
+        "C": ref.C,
+        "C_mu": ref.C_mu,
+        "g": ref.g,
+        "Y": model.regressor.Y,
+        "theta": model.regressor.theta,
     }
 
 
 def function_specs(model: RobotModel) -> tuple[FunctionSpec, ...]:
     exprs = expressions(model)
     return tuple(
-        FunctionSpec(f.name, f.summary, f.equations, f.inputs,
-                     tuple(Output(o.name, exprs[o.name], o.doc) for o in f.outputs))
-        for f in FUNCTIONS)
+        FunctionSpec(
+            f.name,
+            f.summary,
+            f.equations,
+            f.inputs,
+            tuple(Output(o.name, exprs[o.name], o.doc) for o in f.outputs),
+        )
+        for f in FUNCTIONS
+    )

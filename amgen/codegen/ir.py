@@ -23,9 +23,8 @@ from collections import Counter
 from dataclasses import dataclass
 
 import sympy as sp
-from sympy.core.mul import _keep_coeff
-
 from amgen.derive import RobotModel
+from sympy.core.mul import _keep_coeff
 
 from .functions import FunctionSpec, function_specs
 
@@ -113,7 +112,8 @@ class _Lifter:
 
 OP_COUNT_RULE = (
     "operations = the arithmetic of the printed code: each binary +, - (add), * (mul) and / (div), "
-    "and each call of sin, cos or sqrt; a negation (unary minus) and a literal cost nothing")
+    "and each call of sin, cos or sqrt; a negation (unary minus) and a literal cost nothing"
+)
 
 
 def count_ops(assignments) -> Counter:
@@ -145,8 +145,11 @@ def _count(e, ops: Counter, times: int = 1) -> None:
         numerator, denominator = [], []
         for f in sp.Mul.make_args(e):
             if f.is_Pow and f.exp.is_Rational and f.exp.is_negative:
-                denominator.append(sp.Pow(f.base, -f.exp) if f.exp == -1 else
-                                   sp.Pow(f.base, -f.exp, evaluate=False))
+                denominator.append(
+                    sp.Pow(f.base, -f.exp)
+                    if f.exp == -1
+                    else sp.Pow(f.base, -f.exp, evaluate=False)
+                )
             else:
                 numerator.append(f)
         ops["mul"] += times * max(len(numerator) - 1, 0)
@@ -211,7 +214,12 @@ def _code_symbols(model: RobotModel) -> dict:
     """Rename state symbols to their array spelling in the generated code."""
     syms = model.symbols
     rename = {}
-    for array, symbols in (("q", syms.q), ("mu", syms.mu), ("qdot", syms.qdot), ("mu_dot", syms.mu_dot)):
+    for array, symbols in (
+        ("q", syms.q),
+        ("mu", syms.mu),
+        ("qdot", syms.qdot),
+        ("mu_dot", syms.mu_dot),
+    ):
         rename.update({s: sp.Symbol(f"{array}[{i}]", real=True) for i, s in enumerate(symbols)})
     return rename
 
@@ -284,8 +292,9 @@ def reduce_trigonometry(exprs):
         return [], list(exprs)
     angles = {a: _linear_angle(a.args[0]) for a in atoms}
     single = {angle[0][0] for angle in angles.values() if angle and len(angle) == 1}
-    independent = {angle for angle in angles.values()
-                   if angle and not all(x in single for x, _ in angle)}
+    independent = {
+        angle for angle in angles.values() if angle and not all(x in single for x, _ in angle)
+    }
     independent |= {((x, 1),) for x in single}
     trig = _Trigonometry(independent)
     replace = {}
@@ -366,8 +375,9 @@ def _cse(exprs, prefix: str, trigonometry: bool = False):
     definitions = []
     if trigonometry:
         definitions, exprs = reduce_trigonometry(exprs)
-    temporaries, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("_cse", real=True),
-                                  order="canonical")
+    temporaries, reduced = sp.cse(
+        exprs, symbols=sp.numbered_symbols("_cse", real=True), order="canonical"
+    )
     assignments = definitions + list(temporaries)
     if trigonometry:
         for _ in range(2):  # factoring exposes new common sums, sharing them new factors
@@ -385,7 +395,7 @@ def _function_ir(spec: FunctionSpec, lifted) -> FunctionIR:
     outputs, i = [], 0
     for out in spec.outputs:
         rows, cols = out.shape
-        outputs.append(OutputIR(out.name, rows, cols, tuple(reduced[i:i + rows * cols])))
+        outputs.append(OutputIR(out.name, rows, cols, tuple(reduced[i : i + rows * cols])))
         i += rows * cols
     ops = count_ops(list(temporaries) + [Assignment("", e) for e in reduced])
     return FunctionIR(spec, temporaries, tuple(outputs), ops)

@@ -39,7 +39,10 @@ class _ExpandedPowers:
     def _print_Pow(self, expr):
         base, exponent = expr.base, expr.exp
         if exponent.is_Integer and 1 <= abs(int(exponent)) <= MAX_EXPANDED_POWER:
-            product = "*".join([self.parenthesize(base, sp.printing.precedence.PRECEDENCE["Mul"] + 1)] * abs(int(exponent)))
+            product = "*".join(
+                [self.parenthesize(base, sp.printing.precedence.PRECEDENCE["Mul"] + 1)]
+                * abs(int(exponent))
+            )
             if int(exponent) < 0:
                 one = self._number(1)
                 return f"{one}/({product})" if abs(int(exponent)) > 1 else f"{one}/{product}"

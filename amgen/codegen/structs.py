@@ -30,28 +30,57 @@ class Struct:
 
 
 CONTROL_STRUCTS = (
-    Struct("kinematic_gains", "Gains of the kinematic controller (eqs. 57, 90).", (
-        Field("Gamma", "real", "NXI", ("Gamma(k) = diag(Gamma_i / (sigma_i + |xi~_i|)), eq. 57",)),
-        Field("sigma", "real", "NXI"),
-        Field("K2", "real", "NQ",
-              ("secondary task mu_0 = K2 tanh([0, 0, 0, 0, q_d - q_arm]), eq. 90",)),
-        Field("q_d", "real", "NQ - 4"),
-        Field("damping", "real", None,
-              ("0: J^+ = J^T (J J^T)^-1; > 0: damped least squares J^T (J J^T + damping^2 I)^-1",)),
-    )),
-    Struct("compensation_gains", "Gains of the dynamic compensation (eq. 78).", (
-        Field("Omega", "real", "NQ", ("Omega = diag(Omega_i / (sigma_i + |mu~_i(k-1)|))",)),
-        Field("sigma", "real", "NQ"),
-        Field("T0", "real", None, ("sampling period [s]",)),
-        Field("current_error", "int", None,
-              ("0: eq. 78 as printed, Omega (mu_K(k-1) - mu(k-1)); 1: Omega (mu_K(k-1) - mu(k)),",
-               "the reading under which eq. 80 holds with a zero-order hold (see README)")),
-    )),
-    Struct("compensation_state",
-           "mu_K(k-1) and mu(k-1); started = 0 before the first call (then mu_K(-1) = mu_K(0), "
-           "mu(-1) = mu(0)).", (
-               Field("mu_K_prev", "real", "NQ"),
-               Field("mu_prev", "real", "NQ"),
-               Field("started", "int"),
-           )),
+    Struct(
+        "kinematic_gains",
+        "Gains of the kinematic controller (eqs. 57, 90).",
+        (
+            Field(
+                "Gamma", "real", "NXI", ("Gamma(k) = diag(Gamma_i / (sigma_i + |xi~_i|)), eq. 57",)
+            ),
+            Field("sigma", "real", "NXI"),
+            Field(
+                "K2",
+                "real",
+                "NQ",
+                ("secondary task mu_0 = K2 tanh([0, 0, 0, 0, q_d - q_arm]), eq. 90",),
+            ),
+            Field("q_d", "real", "NQ - 4"),
+            Field(
+                "damping",
+                "real",
+                None,
+                (
+                    "0: J^+ = J^T (J J^T)^-1; > 0: damped least squares J^T (J J^T + damping^2 I)^-1",
+                ),
+            ),
+        ),
+    ),
+    Struct(
+        "compensation_gains",
+        "Gains of the dynamic compensation (eq. 78).",
+        (
+            Field("Omega", "real", "NQ", ("Omega = diag(Omega_i / (sigma_i + |mu~_i(k-1)|))",)),
+            Field("sigma", "real", "NQ"),
+            Field("T0", "real", None, ("sampling period [s]",)),
+            Field(
+                "current_error",
+                "int",
+                None,
+                (
+                    "0: eq. 78 as printed, Omega (mu_K(k-1) - mu(k-1)); 1: Omega (mu_K(k-1) - mu(k)),",
+                    "the reading under which eq. 80 holds with a zero-order hold (see README)",
+                ),
+            ),
+        ),
+    ),
+    Struct(
+        "compensation_state",
+        "mu_K(k-1) and mu(k-1); started = 0 before the first call (then mu_K(-1) = mu_K(0), "
+        "mu(-1) = mu(0)).",
+        (
+            Field("mu_K_prev", "real", "NQ"),
+            Field("mu_prev", "real", "NQ"),
+            Field("started", "int"),
+        ),
+    ),
 )

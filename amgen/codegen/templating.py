@@ -15,8 +15,13 @@ LINE_WIDTH = 100
 
 def environment() -> jinja2.Environment:
     env = jinja2.Environment(
-        loader=jinja2.FileSystemLoader(str(resources.templates())), undefined=jinja2.StrictUndefined,
-        trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True, autoescape=False)
+        loader=jinja2.FileSystemLoader(str(resources.templates())),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+        autoescape=False,
+    )
     env.filters["wrap"] = wrap_expression
     env.filters["short"] = short_comment
     env.filters["sentence"] = sentence_case
@@ -71,6 +76,4 @@ def sentence_case(text: str) -> str:
 
 
 def short_comment(text: str, width: int = 70) -> str:
-    return text if len(text) <= width else text[:width - 3] + "..."
-
-
+    return text if len(text) <= width else text[: width - 3] + "..."

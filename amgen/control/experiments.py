@@ -46,10 +46,16 @@ def settings_hash(name, backend, setting, compensation) -> str:
     scenario_path = resolve_scenario(name)
     robot = load_scenario(scenario_path).robot
     desc = load_description(robot)
-    settings = {"scenario": scenario_path.read_text(encoding="utf-8"),
-                "robot": resolve_robot(robot).read_text(encoding="utf-8"),
-                "parameters": desc.defaults(), "version": __version__, "backend": backend,
-                "setting": setting, "compensation": compensation, "seed": SEED}
+    settings = {
+        "scenario": scenario_path.read_text(encoding="utf-8"),
+        "robot": resolve_robot(robot).read_text(encoding="utf-8"),
+        "parameters": desc.defaults(),
+        "version": __version__,
+        "backend": backend,
+        "setting": setting,
+        "compensation": compensation,
+        "seed": SEED,
+    }
     return hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()
 
 
@@ -92,10 +98,21 @@ def run_experiments(out: Path, scenarios=None, workers: int = 2, resume: bool = 
                 done[i] = result
     runs = []
     for summary, directory in done:
-        keys = ("scenario", "backend", "setting", "compensation", "rmse_position", "rmse_position_second_half",
-                "rmse_orientation",
-                "final_position_error", "final_orientation_error", "max_final_joint_error",
-                "rmse_position_before_switch", "rmse_position_after_switch", "saturated_instants")
+        keys = (
+            "scenario",
+            "backend",
+            "setting",
+            "compensation",
+            "rmse_position",
+            "rmse_position_second_half",
+            "rmse_orientation",
+            "final_position_error",
+            "final_orientation_error",
+            "max_final_joint_error",
+            "rmse_position_before_switch",
+            "rmse_position_after_switch",
+            "saturated_instants",
+        )
         entry = {k: summary[k] for k in keys if k in summary}
         entry["log"] = os.path.relpath(directory, out)
         runs.append(entry)
@@ -110,7 +127,9 @@ def backend_agreement(out: Path, runs) -> dict:
     worst = {"ideal": 0.0, "realistic": 0.0}
     logs = {}
     for r in runs:
-        logs[(r["scenario"], r["setting"], r["compensation"], r["backend"])] = out / r["log"] / "log.csv"
+        logs[(r["scenario"], r["setting"], r["compensation"], r["backend"])] = (
+            out / r["log"] / "log.csv"
+        )
     for (scenario, setting, compensation, backend), path in logs.items():
         if backend != "c":
             continue

@@ -49,8 +49,14 @@ TARGETS = {
 }
 PIPE_IN, PIPE_OUT = "amgen-pil.in", "amgen-pil.out"
 REPEAT = 64  # calls per instruction measurement of one function
-RUNTIME = ("am_common.h", "am_mathf.h", "am_linalg.h", "am_linalg.c", "am_integrate.h",
-           "am_integrate.c")
+RUNTIME = (
+    "am_common.h",
+    "am_mathf.h",
+    "am_linalg.h",
+    "am_linalg.c",
+    "am_integrate.h",
+    "am_integrate.c",
+)
 BOARD = ("startup.c", "mps2.ld", "am_semihost.h", "am_semihost.c", "am_measure.h", "am_measure.c")
 PUBLIC = (
     "fused_terms",
@@ -175,8 +181,6 @@ def build_firmware(tree: Path) -> Path:
     if not elves:
         raise RuntimeError(f"no .elf in {tree / 'build'}")
     return elves[0]
-
-
 
 
 def host_library(scenario: Scenario, desc: RobotDescription, precision: str) -> Path:
@@ -433,5 +437,7 @@ def firmware_command(spec: str, robot: str | None, target: str, out: Path) -> st
     scenario, desc = load_case(spec, robot)
     files = firmware_files(scenario, desc, target)
     write_tree(files, Path(out))
-    return (f"wrote {len(files)} files to {out}; build: cmake -S {out} -B {out}/build "
-            f"-DCMAKE_TOOLCHAIN_FILE={out}/toolchain.cmake && cmake --build {out}/build")
+    return (
+        f"wrote {len(files)} files to {out}; build: cmake -S {out} -B {out}/build "
+        f"-DCMAKE_TOOLCHAIN_FILE={out}/toolchain.cmake && cmake --build {out}/build"
+    )

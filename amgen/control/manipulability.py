@@ -16,15 +16,23 @@ from amgen.model.description import RobotDescription
 from amgen.runtime import loader
 
 
-def manipulability(desc: RobotDescription, q_arm, values: dict | None = None, module=None, pp=None) -> float:
+def manipulability(
+    desc: RobotDescription, q_arm, values: dict | None = None, module=None, pp=None
+) -> float:
     module = module or loader.python_module(desc)
     pp = pp or module.prepare(values)
     J = module.task_jacobian(np.concatenate([np.zeros(4), q_arm]), pp)
     return float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
 
-def best_configurations(desc: RobotDescription, values: dict | None = None, bounds=None, starts: int = 20,
-                        seed: int = 0, keep: int = 3):
+def best_configurations(
+    desc: RobotDescription,
+    values: dict | None = None,
+    bounds=None,
+    starts: int = 20,
+    seed: int = 0,
+    keep: int = 3,
+):
     """The ``keep`` best distinct local maxima: [(q_arm, w), ...], best first."""
     module = loader.python_module(desc)
     pp = module.prepare(values)
@@ -34,7 +42,12 @@ def best_configurations(desc: RobotDescription, values: dict | None = None, boun
     found = []
     for _ in range(starts):
         x0 = np.array([rng.uniform(lo, hi) for lo, hi in bounds])
-        result = minimize(lambda x: -manipulability(desc, x, module=module, pp=pp), x0, method="L-BFGS-B", bounds=bounds)
+        result = minimize(
+            lambda x: -manipulability(desc, x, module=module, pp=pp),
+            x0,
+            method="L-BFGS-B",
+            bounds=bounds,
+        )
         q, w = result.x, -float(result.fun)
         if all(np.max(np.abs(q - other)) > 1e-3 for other, _ in found):
             found.append((q, w))
@@ -45,9 +58,13 @@ def report(desc: RobotDescription, starts: int = 20, seed: int = 0) -> list[str]
     """The lines ``amgen manipulability`` prints: the best configurations, and w at the q_d of
     every bundled scenario of this robot, for comparison."""
     joints = [j.name for j in desc.joints]
-    lines = [f"robot {desc.name}: arm configurations of maximal manipulability w = sqrt(det(J J^T))"]
+    lines = [
+        f"robot {desc.name}: arm configurations of maximal manipulability w = sqrt(det(J J^T))"
+    ]
     for q, w in best_configurations(desc, starts=starts, seed=seed):
-        lines.append(f"  w = {w:.5f}  at " + ", ".join(f"{n} = {v:+.4f}" for n, v in zip(joints, q)))
+        lines.append(
+            f"  w = {w:.5f}  at " + ", ".join(f"{n} = {v:+.4f}" for n, v in zip(joints, q))
+        )
     for name, _ in bundled_scenarios():
         scenario = load_scenario(name)
         if scenario.robot == desc.name:

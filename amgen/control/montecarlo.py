@@ -79,8 +79,14 @@ def parse_variants(text: str | None) -> tuple[str, ...]:
     return parts
 
 
-def make_spec(scenario: str, robot: str | None, vary_file: str | None, seed: int,
-              variants: tuple[str, ...], duration: float | None) -> dict:
+def make_spec(
+    scenario: str,
+    robot: str | None,
+    vary_file: str | None,
+    seed: int,
+    variants: tuple[str, ...],
+    duration: float | None,
+) -> dict:
     desc = load_description(robot) if robot else None
     s = load_scenario(scenario, desc.n if desc else None)
     desc = desc or load_description(s.robot)
@@ -88,9 +94,17 @@ def make_spec(scenario: str, robot: str | None, vary_file: str | None, seed: int
         raise AmgenInputError(f"--duration: must be in (0, {s.duration}] s, got {duration}")
     vary_path = vary_file or str(vary_mod.bundled_vary())
     vary = vary_mod.load_vary(vary_path, desc)
-    return {"scenario": scenario, "robot": robot, "seed": int(seed), "variants": list(variants),
-            "duration": float(duration or s.duration), "vary": vary, "scenario_name": s.name,
-            "robot_name": desc.name, "n": desc.n}
+    return {
+        "scenario": scenario,
+        "robot": robot,
+        "seed": int(seed),
+        "variants": list(variants),
+        "duration": float(duration or s.duration),
+        "vary": vary,
+        "scenario_name": s.name,
+        "robot_name": desc.name,
+        "n": desc.n,
+    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -164,10 +178,13 @@ def simulate_run(spec: dict, run: int, keep_log: bool = False) -> tuple[dict, di
     noise = spec["vary"]["noise"]
     scale = draw["noise_scale"]
     dist = Disturbances(
-        wind_steady=draw["wind_steady"], gust_sigma=draw["gust_sigma"], gust_tau=draw["gust_tau"],
+        wind_steady=draw["wind_steady"],
+        gust_sigma=draw["gust_sigma"],
+        gust_tau=draw["gust_tau"],
         noise_q=tuple(scale * v for v in noise["base_q"]) if noise and scale > 0 else (),
         noise_mu=tuple(scale * v for v in noise["base_mu"]) if noise and scale > 0 else (),
-        seed=dist_seed)
+        seed=dist_seed,
+    )
     steps = int(round(spec["duration"] / T0)) + 1
     wind, noise_q, noise_mu = _sequences(dist, steps, n, T0)
     q0 = tuple(a + b for a, b in zip(s.q0, draw["q0_offset"]))
@@ -177,14 +194,16 @@ def simulate_run(spec: dict, run: int, keep_log: bool = False) -> tuple[dict, di
     plant_pp = prepare(plant)
     for variant in spec["variants"]:
         label = variant_label(variant)
-        scenario = dataclasses.replace(s, q0=q0, mu0=mu0, duration=spec["duration"],
-                                       current_error=variant == "current")
+        scenario = dataclasses.replace(
+            s, q0=q0, mu0=mu0, duration=spec["duration"], current_error=variant == "current"
+        )
         runner = copy.copy(lib)
         runner.scenario = scenario
         compensation = "on" if variant == "current" else variant
         try:
-            log, true_xi, saturated = runner.simulate(compensation, plant, nominal, wind, noise_q,
-                                                      noise_mu, steps)
+            log, true_xi, saturated = runner.simulate(
+                compensation, plant, nominal, wind, noise_q, noise_mu, steps
+            )
         except RuntimeError as exc:  # a non-finite state: the run diverged
             row[f"{label}_failed"] = str(exc)
             continue
@@ -192,12 +211,13 @@ def simulate_run(spec: dict, run: int, keep_log: bool = False) -> tuple[dict, di
         metrics = _metrics(log, true_xi, saturated, s, desc)
         row.update({f"{label}_{k}": v for k, v in metrics.items()})
         if variant in ("on", "current"):
-            q = log[:, 1:1 + n] - noise_q
-            mu = log[:, 1 + n:1 + 2 * n] - noise_mu
-            mu_K = log[:, 1 + 2 * n:1 + 3 * n]
+            q = log[:, 1 : 1 + n] - noise_q
+            mu = log[:, 1 + n : 1 + 2 * n] - noise_mu
+            mu_K = log[:, 1 + 2 * n : 1 + 3 * n]
             M = mass_matrix(q.T, plant_pp)
-            bound = bound_check(mu, mu_K, M, np.array(s.Omega), np.array(s.sigma_mu), T0,
-                                variant == "current")
+            bound = bound_check(
+                mu, mu_K, M, np.array(s.Omega), np.array(s.sigma_mu), T0, variant == "current"
+            )
             row.update({f"{label}_{k}": v for k, v in bound.items()})
         if keep_log:
             logs[label] = log
@@ -209,11 +229,11 @@ def _metrics(log, true_xi, saturated, s, desc) -> dict:
     position = np.linalg.norm(xi_d[:, :3] - true_xi[:, :3], axis=1)
     orientation = _orientation_error(xi_d[:, 3], true_xi[:, 3])
     n = desc.n
-    q_final = log[-1, 1:1 + n]
+    q_final = log[-1, 1 : 1 + n]
     return {
-        "rmse_position": float(np.sqrt(np.mean(position ** 2))),
-        "rmse_orientation": float(np.sqrt(np.mean(orientation ** 2))),
-        "rmse_position_second_half": float(np.sqrt(np.mean(position[len(position) // 2:] ** 2))),
+        "rmse_position": float(np.sqrt(np.mean(position**2))),
+        "rmse_orientation": float(np.sqrt(np.mean(orientation**2))),
+        "rmse_position_second_half": float(np.sqrt(np.mean(position[len(position) // 2 :] ** 2))),
         "final_position_error": float(position[-1]),
         "final_orientation_error": float(abs(orientation[-1])),
         "max_final_joint_error": float(np.max(np.abs(np.array(s.q_d) - q_final[4:]))),
@@ -246,13 +266,14 @@ def bound_check(mu, mu_K, M, Omega, sigma_mu, T0, current: bool) -> dict:
         bound = T0 * k_M * k_d / (1 - k_O) if k_O < 1 else math.inf
         if suffix:  # the second half's own transient: k_O^j ||mu~(k0)|| + bound (1 - k_O^j)
             j = np.arange(K - half)
-            envelope = k_O ** j * err[half] + bound * (1 - k_O ** j)
+            envelope = k_O**j * err[half] + bound * (1 - k_O**j)
             out["bound_holds_2h"] = bool(np.all(err[half:] <= envelope * (1 + 1e-9) + 1e-12))
         out[f"k_Omega{suffix}"], out[f"k_M{suffix}"], out[f"k_delta{suffix}"] = k_O, k_M, k_d
         out[f"bound{suffix}"] = bound
         # eq. 84 before its product of norms: the same bound with max ||M^-1 delta|| for k_M k_delta
-        out[f"bound_sharp{suffix}"] = T0 * float(np.max(minv_delta[lo:])) / (1 - k_O) if k_O < 1 \
-            else math.inf
+        out[f"bound_sharp{suffix}"] = (
+            T0 * float(np.max(minv_delta[lo:])) / (1 - k_O) if k_O < 1 else math.inf
+        )
     sup_k = half + int(np.argmax(err[half:]))
     out["sup_error"] = float(err[sup_k])
     out["sup_error_time"] = float(sup_k * T0)
@@ -288,8 +309,14 @@ def _client(scheduler: str | None, workers: int):
         return Client(scheduler, timeout="30s"), None
     # dashboard_address ":0": the scheduler's HTTP server starts anyway; on a random port it never
     # warns that 8787 is taken by another cluster
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0", host="127.0.0.1", silence_logs=40)
+    cluster = LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=":0",
+        host="127.0.0.1",
+        silence_logs=40,
+    )
     return Client(cluster), cluster
 
 
@@ -297,8 +324,15 @@ def _progress(total: int, quiet: bool):
     from tqdm import tqdm
 
     enabled = not quiet and sys.stderr.isatty()
-    return tqdm(total=total, unit="run", desc="montecarlo", disable=not enabled, file=sys.stderr,
-                smoothing=0.1, dynamic_ncols=True)
+    return tqdm(
+        total=total,
+        unit="run",
+        desc="montecarlo",
+        disable=not enabled,
+        file=sys.stderr,
+        smoothing=0.1,
+        dynamic_ncols=True,
+    )
 
 
 def _arrow_table(rows: list[dict], schema=None):
@@ -307,10 +341,20 @@ def _arrow_table(rows: list[dict], schema=None):
     return pa.Table.from_pylist(rows, schema=schema)
 
 
-def run_study(scenario: str, runs: int, out: Path, robot: str | None = None, seed: int = 1,
-              vary_file: str | None = None, compensation: str | None = None,
-              scheduler: str | None = None, workers: int = 2, quiet: bool = False,
-              duration: float | None = None, worst: int = WORST_LOGS) -> dict:
+def run_study(
+    scenario: str,
+    runs: int,
+    out: Path,
+    robot: str | None = None,
+    seed: int = 1,
+    vary_file: str | None = None,
+    compensation: str | None = None,
+    scheduler: str | None = None,
+    workers: int = 2,
+    quiet: bool = False,
+    duration: float | None = None,
+    worst: int = WORST_LOGS,
+) -> dict:
     """The whole study; returns the summary (also in ``out/summary.json``)."""
     import pyarrow.parquet as pq
 
@@ -379,12 +423,16 @@ def run_study(scenario: str, runs: int, out: Path, robot: str | None = None, see
             cluster.close()
     wall = time.perf_counter() - started
     summary = summarize_study(path, spec, runs, wall, scheduler, n_workers, size)
-    summary["execution"].update({"startup_seconds": ready - started,
-                                 "runs_seconds": finished - ready,
-                                 "runs_per_second_excluding_startup": runs / (finished - ready),
-                                 "task_cpu_seconds": task_cpu,
-                                 "cpu_seconds_per_run": task_cpu / runs,
-                                 "cpu_share": task_cpu / ((finished - ready) * n_workers)})
+    summary["execution"].update(
+        {
+            "startup_seconds": ready - started,
+            "runs_seconds": finished - ready,
+            "runs_per_second_excluding_startup": runs / (finished - ready),
+            "task_cpu_seconds": task_cpu,
+            "cpu_seconds_per_run": task_cpu / runs,
+            "cpu_share": task_cpu / ((finished - ready) * n_workers),
+        }
+    )
     write_worst_logs(spec, path, out, summary, worst)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     figures(path, spec, out)
@@ -396,11 +444,25 @@ def run_study(scenario: str, runs: int, out: Path, robot: str | None = None, see
 # After the runs: summary, worst runs' logs, figures, report (a few columns read back)
 
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99, 1.0)
-METRICS = ("rmse_position", "rmse_orientation", "rmse_position_second_half",
-           "final_position_error", "final_orientation_error", "max_final_joint_error",
-           "saturated_instants")
-BOUND_COLUMNS = ("sup_error", "bound", "bound_2h", "bound_sharp", "bound_sharp_2h", "k_Omega",
-                 "k_M", "k_delta")
+METRICS = (
+    "rmse_position",
+    "rmse_orientation",
+    "rmse_position_second_half",
+    "final_position_error",
+    "final_orientation_error",
+    "max_final_joint_error",
+    "saturated_instants",
+)
+BOUND_COLUMNS = (
+    "sup_error",
+    "bound",
+    "bound_2h",
+    "bound_sharp",
+    "bound_sharp_2h",
+    "k_Omega",
+    "k_M",
+    "k_delta",
+)
 
 
 def _columns(path: Path, names) -> dict:
@@ -411,12 +473,17 @@ def _columns(path: Path, names) -> dict:
     return {c: table.column(c).to_numpy(zero_copy_only=False) for c in table.column_names}
 
 
-def summarize_study(path: Path, spec: dict, runs: int, wall: float, scheduler, workers: int,
-                    size: int) -> dict:
+def summarize_study(
+    path: Path, spec: dict, runs: int, wall: float, scheduler, workers: int, size: int
+) -> dict:
     labels = [variant_label(v) for v in spec["variants"]]
-    wanted = ["run"] + [f"{lb}_{c}" for lb in labels for c in
-                        METRICS + BOUND_COLUMNS + ("failed", "bound_holds", "bound_holds_2h",
-                                                   "sup_error_time", "sup_error_channel")]
+    wanted = ["run"] + [
+        f"{lb}_{c}"
+        for lb in labels
+        for c in METRICS
+        + BOUND_COLUMNS
+        + ("failed", "bound_holds", "bound_holds_2h", "sup_error_time", "sup_error_channel")
+    ]
     cols = _columns(path, wanted)
     variants = {}
     for v, lb in zip(spec["variants"], labels):
@@ -426,40 +493,62 @@ def summarize_study(path: Path, spec: dict, runs: int, wall: float, scheduler, w
             x = cols[f"{lb}_{c}"][~failed].astype(float)
             x = x[np.isfinite(x)]
             if len(x):
-                entry["quantiles"][c] = {f"q{round(q * 100):02d}": float(np.quantile(x, q))
-                                         for q in QUANTILES}
+                entry["quantiles"][c] = {
+                    f"q{round(q * 100):02d}": float(np.quantile(x, q)) for q in QUANTILES
+                }
                 entry["quantiles"][c]["mean"] = float(np.mean(x))
         if f"{lb}_bound_holds" in cols:
             holds = cols[f"{lb}_bound_holds"][~failed].astype(bool)
             holds_2h = cols[f"{lb}_bound_holds_2h"][~failed].astype(bool)
             ratio = (cols[f"{lb}_sup_error"] / cols[f"{lb}_bound"])[~failed]
             sharp = (cols[f"{lb}_sup_error"] / cols[f"{lb}_bound_sharp"])[~failed]
-            quantiles = lambda x: {f"q{round(q * 100):02d}": float(np.quantile(x, q))  # noqa: E731
-                                   for q in QUANTILES} if len(x) else {}
+            quantiles = lambda x: (
+                {
+                    f"q{round(q * 100):02d}": float(np.quantile(x, q))  # noqa: E731
+                    for q in QUANTILES
+                }
+                if len(x)
+                else {}
+            )
             bad = np.flatnonzero(~cols[f"{lb}_bound_holds_2h"].astype(bool) & ~failed)
             entry["bound_check"] = {
                 "fraction_holds": float(holds.mean()) if len(holds) else math.nan,
-                "fraction_holds_second_half_constants": float(holds_2h.mean()) if len(holds) else
-                math.nan,
+                "fraction_holds_second_half_constants": float(holds_2h.mean())
+                if len(holds)
+                else math.nan,
                 "sup_error_over_bound": quantiles(ratio),
                 "sup_error_over_sharp_bound": quantiles(sharp),
                 "violations_second_half_constants": [
-                    {"run": int(cols["run"][i]), "sup_error": float(cols[f"{lb}_sup_error"][i]),
-                     "bound_2h": float(cols[f"{lb}_bound_2h"][i]),
-                     "at_time": float(cols[f"{lb}_sup_error_time"][i]),
-                     "channel": int(cols[f"{lb}_sup_error_channel"][i])} for i in bad[:10]],
+                    {
+                        "run": int(cols["run"][i]),
+                        "sup_error": float(cols[f"{lb}_sup_error"][i]),
+                        "bound_2h": float(cols[f"{lb}_bound_2h"][i]),
+                        "at_time": float(cols[f"{lb}_sup_error_time"][i]),
+                        "channel": int(cols[f"{lb}_sup_error_channel"][i]),
+                    }
+                    for i in bad[:10]
+                ],
             }
         variants[lb] = {"compensation": v, **entry}
     order = f"{labels[0]}_rmse_position"
     worst = np.argsort(-np.nan_to_num(cols[order].astype(float), nan=np.inf))[:WORST_LOGS]
     return {
-        "scenario": spec["scenario_name"], "robot": spec["robot_name"], "runs": runs,
-        "seed": spec["seed"], "duration": spec["duration"], "vary": spec["vary"]["path"],
-        "variants": variants, "worst_runs": [int(cols["run"][i]) for i in worst],
+        "scenario": spec["scenario_name"],
+        "robot": spec["robot_name"],
+        "runs": runs,
+        "seed": spec["seed"],
+        "duration": spec["duration"],
+        "vary": spec["vary"]["path"],
+        "variants": variants,
+        "worst_runs": [int(cols["run"][i]) for i in worst],
         "worst_by": order,
-        "execution": {"wall_seconds": wall, "runs_per_second": runs / wall,
-                      "scheduler": scheduler or "local", "workers": workers,
-                      "batch_size": size},
+        "execution": {
+            "wall_seconds": wall,
+            "runs_per_second": runs / wall,
+            "scheduler": scheduler or "local",
+            "workers": workers,
+            "batch_size": size,
+        },
     }
 
 
@@ -484,8 +573,14 @@ def figures(path: Path, spec: dict, out: Path) -> None:
     import matplotlib.pyplot as plt
 
     labels = [variant_label(v) for v in spec["variants"]]
-    cols = _columns(path, [f"{lb}_{c}" for lb in labels for c in
-                           ("rmse_position", "sup_error", "bound", "bound_2h", "failed")])
+    cols = _columns(
+        path,
+        [
+            f"{lb}_{c}"
+            for lb in labels
+            for c in ("rmse_position", "sup_error", "bound", "bound_2h", "failed")
+        ],
+    )
     fig, ax = plt.subplots(figsize=(7, 4))
     values = [cols[f"{lb}_rmse_position"][cols[f"{lb}_failed"] == ""] for lb in labels]
     finite = np.concatenate([v[np.isfinite(v)] for v in values])
@@ -503,8 +598,9 @@ def figures(path: Path, spec: dict, out: Path) -> None:
     compensated = [lb for lb in labels if f"{lb}_bound" in cols]
     if not compensated:
         return
-    fig, axes = plt.subplots(1, len(compensated), figsize=(5.5 * len(compensated), 4.6),
-                             squeeze=False)
+    fig, axes = plt.subplots(
+        1, len(compensated), figsize=(5.5 * len(compensated), 4.6), squeeze=False
+    )
     for ax, lb in zip(axes[0], compensated):
         ok = cols[f"{lb}_failed"] == ""
         sup, b, b2 = (cols[f"{lb}_{c}"][ok] for c in ("sup_error", "bound", "bound_2h"))
@@ -530,12 +626,14 @@ def _q(entry, metric, key="q50"):
 def report(summary: dict, spec: dict) -> str:
     ex = summary["execution"]
     lines = [
-        f"# Monte-Carlo study: {summary['scenario']} ({summary['robot']})", "",
+        f"# Monte-Carlo study: {summary['scenario']} ({summary['robot']})",
+        "",
         f"{summary['runs']} runs, seed {summary['seed']}, {summary['duration']} s each, "
         f"variations `{summary['vary']}`; wall time {ex['wall_seconds']:.1f} s "
         f"({ex['runs_per_second']:.2f} runs/s; {ex.get('runs_seconds', math.nan):.1f} s "
         f"without the cluster's start-up; {ex['workers']} workers, scheduler "
-        f"{ex['scheduler']}, {ex['batch_size']} runs per task). Rows: `runs.parquet`.", "",
+        f"{ex['scheduler']}, {ex['batch_size']} runs per task). Rows: `runs.parquet`.",
+        "",
         "| compensation | failed | RMSE position median / q95 / max [m] | RMSE orientation "
         "median [rad] | final position error median / q95 [m] | saturated instants median |",
         "|---|---|---|---|---|---|",
@@ -546,14 +644,20 @@ def report(summary: dict, spec: dict) -> str:
             f"{_q(e, 'rmse_position', 'q95'):.4f} / {_q(e, 'rmse_position', 'q100'):.4f} | "
             f"{_q(e, 'rmse_orientation'):.4f} | {_q(e, 'final_position_error'):.4f} / "
             f"{_q(e, 'final_position_error', 'q95'):.4f} | "
-            f"{_q(e, 'saturated_instants'):.0f} |")
-    lines += ["", "## The bound of eq. 89", "",
-              "`sup ||mu~||` over the second half against `T0 k_M k_delta / (1 - k_Omega)` "
-              "(amgen/control/montecarlo.py says how each term is computed).", "",
-              "| law | holds (constants along the run) | holds (second half's constants) | "
-              "sup / bound median, max | sup / sharp bound median, max | k_Omega median | "
-              "k_M median | k_delta median |",
-              "|---|---|---|---|---|---|---|---|"]
+            f"{_q(e, 'saturated_instants'):.0f} |"
+        )
+    lines += [
+        "",
+        "## The bound of eq. 89",
+        "",
+        "`sup ||mu~||` over the second half against `T0 k_M k_delta / (1 - k_Omega)` "
+        "(amgen/control/montecarlo.py says how each term is computed).",
+        "",
+        "| law | holds (constants along the run) | holds (second half's constants) | "
+        "sup / bound median, max | sup / sharp bound median, max | k_Omega median | "
+        "k_M median | k_delta median |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for lb, e in summary["variants"].items():
         b = e.get("bound_check")
         if not b:
@@ -564,17 +668,31 @@ def report(summary: dict, spec: dict) -> str:
             f"{b['fraction_holds_second_half_constants']:.1%} | {r.get('q50', math.nan):.3f}, "
             f"{r.get('q100', math.nan):.3f} | {r2.get('q50', math.nan):.3f}, "
             f"{r2.get('q100', math.nan):.3f} | {_q(e, 'k_Omega'):.3f} | {_q(e, 'k_M'):.3g} | "
-            f"{_q(e, 'k_delta'):.3g} |")
+            f"{_q(e, 'k_delta'):.3g} |"
+        )
     for lb, e in summary["variants"].items():
         b = e.get("bound_check")
         if b and b["violations_second_half_constants"]:
-            lines += ["", f"Violations ({lb}, second half's constants; first "
-                      f"{len(b['violations_second_half_constants'])}):", ""]
-            lines += [f"- run {v['run']}: sup {v['sup_error']:.4g} > bound {v['bound_2h']:.4g} "
-                      f"at t = {v['at_time']:.1f} s, largest in channel {v['channel']}"
-                      for v in b["violations_second_half_constants"]]
-    lines += ["", "Sharp bound: eq. 89 with `max ||M^-1 delta||` in place of `k_M k_delta` (eq. 84 "
-              "before the product of norms)."]
-    lines += ["", "Figures: `rmse_histogram.png`, `bound_check.png`. Logs of the worst runs "
-              f"(by {summary['worst_by']}): `worst/` (runs {summary['worst_runs']}).", ""]
+            lines += [
+                "",
+                f"Violations ({lb}, second half's constants; first "
+                f"{len(b['violations_second_half_constants'])}):",
+                "",
+            ]
+            lines += [
+                f"- run {v['run']}: sup {v['sup_error']:.4g} > bound {v['bound_2h']:.4g} "
+                f"at t = {v['at_time']:.1f} s, largest in channel {v['channel']}"
+                for v in b["violations_second_half_constants"]
+            ]
+    lines += [
+        "",
+        "Sharp bound: eq. 89 with `max ||M^-1 delta||` in place of `k_M k_delta` (eq. 84 "
+        "before the product of norms).",
+    ]
+    lines += [
+        "",
+        "Figures: `rmse_histogram.png`, `bound_check.png`. Logs of the worst runs "
+        f"(by {summary['worst_by']}): `worst/` (runs {summary['worst_runs']}).",
+        "",
+    ]
     return "\n".join(lines)

@@ -365,8 +365,16 @@ def compare_logs(a: np.ndarray, b: np.ndarray, columns: list[str]) -> dict:
     return result
 
 
-def pil_command(spec: str, robot: str | None, target: str, out: Path, compensation: str = "on",
-                disturbance: str | None = None, seed: int = 1, params: str | None = None) -> str:
+def pil_command(
+    spec: str,
+    robot: str | None,
+    target: str,
+    out: Path,
+    compensation: str = "on",
+    disturbance: str | None = None,
+    seed: int = 1,
+    params: str | None = None,
+) -> str:
     """``amgen pil``: validate everything, run, write the outputs; a summary line."""
     from amgen.control.firmware import load_case
     from amgen.control.simulate import parse_disturbance
@@ -379,9 +387,11 @@ def pil_command(spec: str, robot: str | None, target: str, out: Path, compensati
     values = load_parameter_file(params, desc) if params else None
     run, report = run_pil(scenario, desc, target, Path(out), compensation, dist, values)
     s, ins = run.summary, report["instructions"]
-    return (f"{s['scenario']} (pil {target}, {s['precision']}): RMSE position "
-            f"{s['rmse_position']:.4f} m; control step {ins['control_step']:.0f} instructions "
-            f"(max in run {ins['control_step_max_in_run']:.0f}), stack "
-            f"{report['stack_bytes']['control_step']} B, model+controller+reference "
-            f"{report['size_bytes']['model_controller_reference_flash']} B flash -> {out}/log.csv, "
-            "summary.json, firmware.json")
+    return (
+        f"{s['scenario']} (pil {target}, {s['precision']}): RMSE position "
+        f"{s['rmse_position']:.4f} m; control step {ins['control_step']:.0f} instructions "
+        f"(max in run {ins['control_step_max_in_run']:.0f}), stack "
+        f"{report['stack_bytes']['control_step']} B, model+controller+reference "
+        f"{report['size_bytes']['model_controller_reference_flash']} B flash -> {out}/log.csv, "
+        "summary.json, firmware.json"
+    )

@@ -255,4 +255,3 @@ def scenario_files(scenario: Scenario, desc, backends=("c", "python")) -> dict[s
             template=template, **context
         )
     return files
-

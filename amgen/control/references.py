@@ -27,26 +27,51 @@ from amgen.errors import AmgenInputError
 
 KINDS = ("position", "trajectory", "path")
 FUNCTIONS = {  # name -> (SymPy function, number of arguments)
-    "sin": (sympy.sin, 1), "cos": (sympy.cos, 1), "tan": (sympy.tan, 1), "atan": (sympy.atan, 1),
-    "atan2": (sympy.atan2, 2), "sqrt": (sympy.sqrt, 1), "exp": (sympy.exp, 1),
+    "sin": (sympy.sin, 1),
+    "cos": (sympy.cos, 1),
+    "tan": (sympy.tan, 1),
+    "atan": (sympy.atan, 1),
+    "atan2": (sympy.atan2, 2),
+    "sqrt": (sympy.sqrt, 1),
+    "exp": (sympy.exp, 1),
 }
-DERIVATIVE_NAMES = ("dx", "dy", "dz")  # d p / ds (path) or d xi_d[0:3] / dt (trajectory orientation)
+DERIVATIVE_NAMES = (
+    "dx",
+    "dy",
+    "dz",
+)  # d p / ds (path) or d xi_d[0:3] / dt (trajectory orientation)
 MAX_EXPRESSION_LENGTH = 500
 MAX_EXPRESSION_NODES = 200
 MAX_EXPRESSION_DEPTH = 32  # nesting of the syntax tree (build() recurses over it)
-MAX_STEP_FACTOR = 5.0  # default max_step: this many times the s-advance of |v_p| T0 at the path's slowest point
-MAX_STEP_WINDOW_FRACTION = 1 / 20  # ... and at most this fraction of the initial scan window (a period)
+MAX_STEP_FACTOR = (
+    5.0  # default max_step: this many times the s-advance of |v_p| T0 at the path's slowest point
+)
+MAX_STEP_WINDOW_FRACTION = (
+    1 / 20
+)  # ... and at most this fraction of the initial scan window (a period)
 SCAN_SAMPLES = 2000  # samples of the coarse global scan on the first call
 POLISH_STEPS = 3  # final Newton steps on f' = 0 of the closest-point search
 
 _BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/", ast.Pow: "**"}
 _NODE_NAMES = {
-    ast.Attribute: "attribute access", ast.Subscript: "a subscript", ast.Lambda: "a lambda",
-    ast.Compare: "a comparison", ast.BoolOp: "a boolean operator", ast.IfExp: "a conditional",
-    ast.List: "a list", ast.Tuple: "a tuple", ast.Dict: "a dict", ast.Set: "a set",
-    ast.ListComp: "a comprehension", ast.GeneratorExp: "a comprehension", ast.NamedExpr: "an assignment",
-    ast.JoinedStr: "an f-string", ast.Starred: "a starred argument", ast.Slice: "a slice",
-    ast.Await: "await", ast.Yield: "yield",
+    ast.Attribute: "attribute access",
+    ast.Subscript: "a subscript",
+    ast.Lambda: "a lambda",
+    ast.Compare: "a comparison",
+    ast.BoolOp: "a boolean operator",
+    ast.IfExp: "a conditional",
+    ast.List: "a list",
+    ast.Tuple: "a tuple",
+    ast.Dict: "a dict",
+    ast.Set: "a set",
+    ast.ListComp: "a comprehension",
+    ast.GeneratorExp: "a comprehension",
+    ast.NamedExpr: "an assignment",
+    ast.JoinedStr: "an f-string",
+    ast.Starred: "a starred argument",
+    ast.Slice: "a slice",
+    ast.Await: "await",
+    ast.Yield: "yield",
 }
 
 
@@ -163,16 +188,20 @@ def parse_expression(text, variables: set[str], where: str) -> sympy.Expr:
                 if isinstance(value, complex) or not math.isfinite(value):
                     fail_in(f"{piece(node)!r} is not a finite real number")
                 return sympy.Float(value)
-            return left ** right
+            return left**right
         if isinstance(node, ast.Call):
             name = node.func.id if isinstance(node.func, ast.Name) else None
             if name not in FUNCTIONS:
-                fail_in(f"the call {piece(node)!r} is not allowed: only {', '.join(FUNCTIONS)} may be called")
+                fail_in(
+                    f"the call {piece(node)!r} is not allowed: only {', '.join(FUNCTIONS)} may be called"
+                )
             function, arity = FUNCTIONS[name]
             if node.keywords or any(isinstance(a, ast.Starred) for a in node.args):
                 fail_in(f"{name} takes plain arguments, no keywords or *args")
             if len(node.args) != arity:
-                fail_in(f"{name} takes {arity} argument{'s' if arity > 1 else ''}, got {len(node.args)}")
+                fail_in(
+                    f"{name} takes {arity} argument{'s' if arity > 1 else ''}, got {len(node.args)}"
+                )
             return function(*(build(a) for a in node.args))
         what = _NODE_NAMES.get(type(node), f"a {type(node).__name__} node")
         fail_in(f"{what} ({piece(node)}) is not allowed")
@@ -229,7 +258,9 @@ class TrajectoryReference(Reference):
 
     def __init__(self, xi_d: Sequence, where: str = "reference.xi_d"):
         if len(xi_d) != 4:
-            raise AmgenInputError(f"{where}: must be a list of 4 expressions in t, got {_show(xi_d)}")
+            raise AmgenInputError(
+                f"{where}: must be a list of 4 expressions in t, got {_show(xi_d)}"
+            )
         self.where = where
         t = symbol("t")
         position = [_expression(e, {"t"}, f"{where}[{i}]") for i, e in enumerate(xi_d[:3])]
@@ -276,11 +307,22 @@ class PathReference(Reference):
 
     kind = "path"
 
-    def __init__(self, p: Sequence, orientation, speed: float, s0: float = 0.0, max_step: float | None = None,
-                 scan: tuple[float, float] | None = None, where: str = "reference", T0: float = 0.1):
+    def __init__(
+        self,
+        p: Sequence,
+        orientation,
+        speed: float,
+        s0: float = 0.0,
+        max_step: float | None = None,
+        scan: tuple[float, float] | None = None,
+        where: str = "reference",
+        T0: float = 0.1,
+    ):
         self.where = where
         if len(p) != 3:
-            raise AmgenInputError(f"{where}.p: must be a list of 3 expressions in s, got {_show(p)}")
+            raise AmgenInputError(
+                f"{where}.p: must be a list of 3 expressions in s, got {_show(p)}"
+            )
         s = symbol("s")
         self.p = tuple(_expression(e, {"s"}, f"{where}.p[{i}]") for i, e in enumerate(p))
         dp = [sympy.diff(e, s) for e in self.p]
@@ -291,12 +333,16 @@ class PathReference(Reference):
         self.orientation = xi_od.subs(dict(zip(map(symbol, DERIVATIVE_NAMES), dp)))
         self.speed, self.s0 = float(speed), float(s0)
         self._geometry = sympy.lambdify(s, [*self.p, *dp, *ddp], modules="math")
-        self._orient = sympy.lambdify(s, [self.orientation, sympy.diff(self.orientation, s)], modules="math")
+        self._orient = sympy.lambdify(
+            s, [self.orientation, sympy.diff(self.orientation, s)], modules="math"
+        )
         if scan is None:
             period = _period(self.p, s)
             if period is None:
-                raise AmgenInputError(f"{where}.scan: the path is not periodic in s, so give the window "
-                                      "scan = [s_min, s_max] searched for the closest point on the first call")
+                raise AmgenInputError(
+                    f"{where}.scan: the path is not periodic in s, so give the window "
+                    "scan = [s_min, s_max] searched for the closest point on the first call"
+                )
             scan = (self.s0, self.s0 + period)
         self.scan = (float(scan[0]), float(scan[1]))
         samples = [(float(si), self._values(si)) for si in np.linspace(*self.scan, SCAN_SAMPLES)]
@@ -308,7 +354,9 @@ class PathReference(Reference):
             if slowest > 0:
                 max_step = min(max_step, MAX_STEP_FACTOR * self.speed * T0 / slowest)
         self.max_step = float(max_step)
-        _evaluate(self._orient, self.s0, f"{where}.orientation", "s")  # fails now, not in the first step
+        _evaluate(
+            self._orient, self.s0, f"{where}.orientation", "s"
+        )  # fails now, not in the first step
         self._s = None
 
     # -- state --------------------------------------------------------------------------------
@@ -344,9 +392,11 @@ class PathReference(Reference):
         s = self._s
         v = self._values(s)
         dp = v[3:6]
-        a = math.atan2(dp[1], dp[0])                                     # eq. 76
+        a = math.atan2(dp[1], dp[0])  # eq. 76
         b = math.atan2(dp[2], math.hypot(dp[0], dp[1]))
-        v_p = self.speed * np.array([math.cos(a) * math.cos(b), math.sin(a) * math.cos(b), math.sin(b)])  # eq. 75
+        v_p = self.speed * np.array(
+            [math.cos(a) * math.cos(b), math.sin(a) * math.cos(b), math.sin(b)]
+        )  # eq. 75
         norm = float(np.linalg.norm(dp))
         s_dot = self.speed / norm if norm > 0 else 0.0
         xi_od, dxi_od_ds = _evaluate(self._orient, s, self.where, "s")
@@ -441,6 +491,7 @@ def make_reference(spec: dict, where: str, *, T0: float = 0.1) -> Reference:
     - ``kind = "path"``: ``p = [3 expressions in s]``, ``orientation`` (in s, dx, dy, dz = dp/ds),
       ``speed`` (> 0, m/s), optional ``s0`` (default 0), ``max_step`` (> 0), ``scan = [lo, hi]``.
     """
+
     def fail(key, problem):
         raise AmgenInputError(f"{where}.{key}: {problem}")
 
@@ -451,8 +502,11 @@ def make_reference(spec: dict, where: str, *, T0: float = 0.1) -> Reference:
     kind = spec["kind"]
     if kind not in KINDS:
         fail("kind", f"unknown kind {kind!r} (allowed: {', '.join(KINDS)})")
-    required, optional = {"position": (("xi_d",), ()), "trajectory": (("xi_d",), ()),
-                          "path": (("p", "orientation", "speed"), ("s0", "max_step", "scan"))}[kind]
+    required, optional = {
+        "position": (("xi_d",), ()),
+        "trajectory": (("xi_d",), ()),
+        "path": (("p", "orientation", "speed"), ("s0", "max_step", "scan")),
+    }[kind]
     allowed = {"kind", *required, *optional}
     for key in spec:
         if key not in allowed:
@@ -478,7 +532,10 @@ def make_reference(spec: dict, where: str, *, T0: float = 0.1) -> Reference:
         return float(value)
 
     if kind == "position":
-        xi_d = [float(parse_expression(e, set(), f"{where}.xi_d[{i}]")) for i, e in enumerate(entries("xi_d", 4))]
+        xi_d = [
+            float(parse_expression(e, set(), f"{where}.xi_d[{i}]"))
+            for i, e in enumerate(entries("xi_d", 4))
+        ]
         return PositionReference(xi_d)
     if kind == "trajectory":
         return TrajectoryReference(entries("xi_d", 4), where=f"{where}.xi_d")
@@ -494,7 +551,9 @@ def make_reference(spec: dict, where: str, *, T0: float = 0.1) -> Reference:
                 fail(f"scan[{i}]", f"must be a finite number, got {_show(v)}")
         if not scan[0] < scan[1]:
             fail("scan", f"must be [s_min, s_max] with s_min < s_max, got {scan}")
-    return PathReference(p, spec["orientation"], speed, s0=s0, max_step=max_step, scan=scan, where=where, T0=T0)
+    return PathReference(
+        p, spec["orientation"], speed, s0=s0, max_step=max_step, scan=scan, where=where, T0=T0
+    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -525,7 +584,9 @@ def _period(expressions, s):
             continue
         try:
             period = periodicity(e, s)
-        except Exception:  # periodicity may give up (NotImplementedError, ...): treat as not periodic
+        except (
+            Exception
+        ):  # periodicity may give up (NotImplementedError, ...): treat as not periodic
             return None
         if period is None or period == 0:
             return None

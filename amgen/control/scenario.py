@@ -59,7 +59,9 @@ class Scenario:
     q_d: tuple[float, ...]  # (n - 4) desired arm joint angles of the secondary task
     Omega: tuple[float, ...]  # (n) eq. 78: Omega(k) = diag(Omega_i / (sigma_mu_i + |mu_err_i|))
     sigma_mu: tuple[float, ...]  # (n)
-    current_error: bool = False  # Omega acts on mu_K(k-1) - mu(k) instead of eq. 78's mu_K(k-1) - mu(k-1)
+    current_error: bool = (
+        False  # Omega acts on mu_K(k-1) - mu(k) instead of eq. 78's mu_K(k-1) - mu(k-1)
+    )
     damping: float = 0.0  # damped least squares lambda (0: the exact right pseudo-inverse)
     lower: tuple[float, ...]  # (n) command saturation limits
     upper: tuple[float, ...]  # (n)
@@ -112,7 +114,9 @@ def load_scenario(spec: str | Path, n: int | None = None) -> Scenario:
     (``scenarios/x.toml: kinematic.Gamma: must have 4 entries, got 3``).
     """
     if n is not None and n < M + 1:
-        raise ValueError(f"n must be at least {M + 1} (4 platform coordinates and one joint), got {n}")
+        raise ValueError(
+            f"n must be at least {M + 1} (4 platform coordinates and one joint), got {n}"
+        )
     path = resolve_scenario(spec)
     data = read_toml(path)  # size limit; RecursionError is an input error
     return _Parser(path, n).scenario(data)
@@ -149,17 +153,27 @@ class _Parser(TomlChecker):
     def coordinates(self, value, key):
         """n coordinates: positions x, y, z as numbers, the angles (psi, joints) also as strings."""
         if not isinstance(value, list):
-            self.fail(key, f"must be a list of {self.n} coordinates [x, y, z, psi, joints...], got {show(value)}")
+            self.fail(
+                key,
+                f"must be a list of {self.n} coordinates [x, y, z, psi, joints...], got {show(value)}",
+            )
         if len(value) != self.n:
-            self.fail(key, f"must have {self.n} entries ([x, y, z, psi, {self.n - M} joint angles]), got {len(value)}")
-        return tuple(self.number(v, f"{key}[{i}]") if i < 3 else self.angle(v, f"{key}[{i}]")
-                     for i, v in enumerate(value))
+            self.fail(
+                key,
+                f"must have {self.n} entries ([x, y, z, psi, {self.n - M} joint angles]), got {len(value)}",
+            )
+        return tuple(
+            self.number(v, f"{key}[{i}]") if i < 3 else self.angle(v, f"{key}[{i}]")
+            for i, v in enumerate(value)
+        )
 
     # -- the file -----------------------------------------------------------------------------
 
     def scenario(self, data):
         self.table(data, "", required=_REQUIRED_SECTIONS, optional=("limits",))
-        sections = {k: self.table(data[k], k, *_SECTIONS[k], closed=(k != "reference")) for k in data}
+        sections = {
+            k: self.table(data[k], k, *_SECTIONS[k], closed=(k != "reference")) for k in data
+        }
 
         head = sections["scenario"]
         name = self.string(head["name"], "scenario.name")
@@ -188,10 +202,16 @@ class _Parser(TomlChecker):
 
         initial = sections["initial"]
         q0 = self.coordinates(initial["q"], "initial.q")
-        mu0 = (self.vector(initial["mu"], "initial.mu", n, "velocities") if "mu" in initial else (0.0,) * n)
+        mu0 = (
+            self.vector(initial["mu"], "initial.mu", n, "velocities")
+            if "mu" in initial
+            else (0.0,) * n
+        )
 
         reference = sections["reference"]
-        make_reference(reference, f"{self.path}: reference", T0=T0)  # validates the table and expressions
+        make_reference(
+            reference, f"{self.path}: reference", T0=T0
+        )  # validates the table and expressions
 
         kin = sections["kinematic"]
         positive = {"check": lambda v: v > 0, "rule": "> 0"}
@@ -199,21 +219,44 @@ class _Parser(TomlChecker):
         sigma = self.vector(kin["sigma"], "kinematic.sigma", m, "task saturation rates", **positive)
         for i in range(m):
             if T0 * Gamma[i] / sigma[i] >= 1:
-                self.fail(f"kinematic.Gamma[{i}]", f"T0 * Gamma_i / sigma_i = {T0 * Gamma[i] / sigma[i]:g} must be < 1 "
-                                                   "for the error to converge (eq. 66: 0 < T0 Gamma_ii < 1)")
-        K2 = self.vector(kin["K2"], "kinematic.K2", n, "secondary-task gains", check=lambda v: v >= 0, rule=">= 0")
-        q_d = self.vector(kin["q_d"], "kinematic.q_d", n - M, "desired joint angles", entry=self.angle)
+                self.fail(
+                    f"kinematic.Gamma[{i}]",
+                    f"T0 * Gamma_i / sigma_i = {T0 * Gamma[i] / sigma[i]:g} must be < 1 "
+                    "for the error to converge (eq. 66: 0 < T0 Gamma_ii < 1)",
+                )
+        K2 = self.vector(
+            kin["K2"],
+            "kinematic.K2",
+            n,
+            "secondary-task gains",
+            check=lambda v: v >= 0,
+            rule=">= 0",
+        )
+        q_d = self.vector(
+            kin["q_d"], "kinematic.q_d", n - M, "desired joint angles", entry=self.angle
+        )
         damping = self.number(kin.get("damping", 0.0), "kinematic.damping")
         if damping < 0:
             self.fail("kinematic.damping", f"must be >= 0, got {damping}")
 
         comp = sections["compensation"]
-        Omega = self.vector(comp["Omega"], "compensation.Omega", n, "velocity-error gains",
-                            check=lambda v: 0 <= v < 1, rule="in [0, 1)")
-        sigma_mu = self.vector(comp["sigma_mu"], "compensation.sigma_mu", n, "velocity saturation rates", **positive)
+        Omega = self.vector(
+            comp["Omega"],
+            "compensation.Omega",
+            n,
+            "velocity-error gains",
+            check=lambda v: 0 <= v < 1,
+            rule="in [0, 1)",
+        )
+        sigma_mu = self.vector(
+            comp["sigma_mu"], "compensation.sigma_mu", n, "velocity saturation rates", **positive
+        )
         error = self.string(comp.get("error", "previous"), "compensation.error")
         if error not in ("previous", "current"):
-            self.fail("compensation.error", f"must be \"previous\" (eq. 78 as printed) or \"current\", got {error!r}")
+            self.fail(
+                "compensation.error",
+                f'must be "previous" (eq. 78 as printed) or "current", got {error!r}',
+            )
 
         lower, upper = default_limits(n)
         if "limits" in sections:
@@ -222,12 +265,33 @@ class _Parser(TomlChecker):
             upper = self.vector(lim["upper"], "limits.upper", n, "upper command limits")
             for i in range(n):
                 if not lower[i] < upper[i]:
-                    self.fail(f"limits.lower[{i}]", f"must be < limits.upper[{i}], got {lower[i]} >= {upper[i]}")
+                    self.fail(
+                        f"limits.lower[{i}]",
+                        f"must be < limits.upper[{i}], got {lower[i]} >= {upper[i]}",
+                    )
 
-        return Scenario(name=name, summary=summary, path=self.path, robot=robot, T0=T0, substeps=substeps,
-                        duration=duration, q0=q0, mu0=mu0, reference=_copy(reference), Gamma=Gamma, sigma=sigma,
-                        K2=K2, q_d=q_d, Omega=Omega, sigma_mu=sigma_mu, current_error=error == "current",
-                        damping=damping, lower=lower, upper=upper)
+        return Scenario(
+            name=name,
+            summary=summary,
+            path=self.path,
+            robot=robot,
+            T0=T0,
+            substeps=substeps,
+            duration=duration,
+            q0=q0,
+            mu0=mu0,
+            reference=_copy(reference),
+            Gamma=Gamma,
+            sigma=sigma,
+            K2=K2,
+            q_d=q_d,
+            Omega=Omega,
+            sigma_mu=sigma_mu,
+            current_error=error == "current",
+            damping=damping,
+            lower=lower,
+            upper=upper,
+        )
 
     def robot(self, value, key):
         """A bundled robot name, or a description file (relative to the scenario's folder)."""
@@ -238,8 +302,11 @@ class _Parser(TomlChecker):
         if not candidate.is_absolute():
             candidate = self.path.parent / candidate
         if candidate.suffix != ".toml" or not candidate.is_file():
-            self.fail(key, f"{value!r} is neither a bundled robot ({', '.join(bundled_robots())}) "
-                           "nor a robot description file (.toml, relative to this scenario's folder)")
+            self.fail(
+                key,
+                f"{value!r} is neither a bundled robot ({', '.join(bundled_robots())}) "
+                "nor a robot description file (.toml, relative to this scenario's folder)",
+            )
         return str(candidate.resolve())
 
 
@@ -249,4 +316,3 @@ def _copy(value):
     if isinstance(value, list):
         return [_copy(v) for v in value]
     return value
-

@@ -75,12 +75,20 @@ class Disturbances:
             gust_sigma=(0.1, 0.1, 0.04) if "wind" in components else (0.0, 0.0, 0.0),
             noise_q=noise_q if "noise" in components else (),
             noise_mu=noise_mu if "noise" in components else (),
-            mismatch={"mass": 1.15, "inertia": 0.8, "Gd": 1.2, "Gb": 0.9} if "mismatch" in components else {},
-            seed=seed)
+            mismatch={"mass": 1.15, "inertia": 0.8, "Gd": 1.2, "Gb": 0.9}
+            if "mismatch" in components
+            else {},
+            seed=seed,
+        )
 
     @property
     def is_ideal(self) -> bool:
-        return not any(self.wind_steady) and not any(self.gust_sigma) and not self.noise_q and not self.mismatch
+        return (
+            not any(self.wind_steady)
+            and not any(self.gust_sigma)
+            and not self.noise_q
+            and not self.mismatch
+        )
 
 
 def parse_disturbance(text: str | None, n: int, seed: int) -> Disturbances:
@@ -90,8 +98,10 @@ def parse_disturbance(text: str | None, n: int, seed: int) -> Disturbances:
     parts = COMPONENTS if text == "realistic" else tuple(p.strip() for p in text.split(","))
     unknown = [p for p in parts if p not in COMPONENTS]
     if unknown:
-        raise AmgenInputError(f"--disturbance: unknown component {unknown[0]!r} (none, realistic, or a comma list of "
-                              f"{', '.join(COMPONENTS)})")
+        raise AmgenInputError(
+            f"--disturbance: unknown component {unknown[0]!r} (none, realistic, or a comma list of "
+            f"{', '.join(COMPONENTS)})"
+        )
     return Disturbances.realistic(n, parts, seed)
 
 
@@ -108,7 +118,9 @@ def parse_compensation(text: str) -> float:
             value = math.nan
         if math.isfinite(value) and value >= 0:
             return value
-    raise AmgenInputError(f"--compensation: {text!r} is not on, off or switch:T (T in seconds, >= 0)")
+    raise AmgenInputError(
+        f"--compensation: {text!r} is not on, off or switch:T (T in seconds, >= 0)"
+    )
 
 
 def controller_parameters(desc: RobotDescription, plant: dict, mismatch: dict) -> dict:
@@ -147,13 +159,15 @@ class PythonLoop:
 
     def kinematic(self, q, xi_d, v_d):
         s = self.s
-        return self.control.kinematic_control(self.ctrl_pp, s.Gamma, s.sigma, s.K2, s.q_d,
-                                              s.damping, q, xi_d, v_d)
+        return self.control.kinematic_control(
+            self.ctrl_pp, s.Gamma, s.sigma, s.K2, s.q_d, s.damping, q, xi_d, v_d
+        )
 
     def compensation(self, q, mu, mu_K):
         s = self.s
-        return self.control.dynamic_compensation(self.ctrl_pp, s.Omega, s.sigma_mu, s.T0,
-                                                 self.state, q, mu, mu_K, s.current_error)
+        return self.control.dynamic_compensation(
+            self.ctrl_pp, s.Omega, s.sigma_mu, s.T0, self.state, q, mu, mu_K, s.current_error
+        )
 
     def saturate(self, command):
         return self.control.saturate(np.array(self.s.lower), np.array(self.s.upper), command)
@@ -171,10 +185,16 @@ class CLoop:
         self.model, self.c = loader.CModel(desc), loader.CControl(desc)
         self.plant_pp, self.ctrl_pp = self.model.prepare(plant), self.model.prepare(controller)
         s = scenario
-        self.kin_gains = self.c.struct("KinematicGains", Gamma=s.Gamma, sigma=s.sigma, K2=s.K2,
-                                       q_d=s.q_d, damping=s.damping)
-        self.comp_gains = self.c.struct("CompensationGains", Omega=s.Omega, sigma=s.sigma_mu,
-                                        T0=s.T0, current_error=int(s.current_error))
+        self.kin_gains = self.c.struct(
+            "KinematicGains", Gamma=s.Gamma, sigma=s.sigma, K2=s.K2, q_d=s.q_d, damping=s.damping
+        )
+        self.comp_gains = self.c.struct(
+            "CompensationGains",
+            Omega=s.Omega,
+            sigma=s.sigma_mu,
+            T0=s.T0,
+            current_error=int(s.current_error),
+        )
         self.state = self.c.struct("CompensationState")
 
     def task_pose(self, q):
@@ -235,13 +255,17 @@ class CLoopLibrary:
         from amgen.control.refcode import scenario_id
 
         if precision not in PRECISIONS:
-            raise AmgenInputError(f"--precision: {precision!r} is not one of {', '.join(PRECISIONS)}")
+            raise AmgenInputError(
+                f"--precision: {precision!r} is not one of {', '.join(PRECISIONS)}"
+            )
         self.scenario, self.desc, self.precision = scenario, desc, precision
         self.real = ctypes.c_float if precision == "float" else ctypes.c_double
         self.dtype = np.dtype("<f4") if precision == "float" else np.dtype("<f8")
         self.lib = ctypes.CDLL(str(host_library(scenario, desc, precision)))
         self.structs = loader.python_module(desc, "ctypes").structs(self.real)
-        self.config_type = reference_module(scenario, desc).loop_structs(self.structs, self.real)["Config"]
+        self.config_type = reference_module(scenario, desc).loop_structs(self.structs, self.real)[
+            "Config"
+        ]
         self.sid, self.rp = scenario_id(scenario), f"am_{desc.name}"
 
     def function(self, name: str):
@@ -253,7 +277,11 @@ class CLoopLibrary:
     def params(self, values: dict):
         p = self.structs["Params"]()
         for name, value in values.items():
-            setattr(p, name, (self.real * self.desc.n)(*value) if isinstance(value, (list, tuple)) else value)
+            setattr(
+                p,
+                name,
+                (self.real * self.desc.n)(*value) if isinstance(value, (list, tuple)) else value,
+            )
         return p
 
     def prepare(self, values: dict):
@@ -288,10 +316,17 @@ class CLoopLibrary:
         log, true_xi = np.zeros((steps, 1 + 4 * n + 8), dtype), np.zeros((steps, 4), dtype)
         masks, failed = np.zeros(steps, np.intc), ctypes.c_int(-1)
         status = self.function(f"am_{self.sid}_simulate")(
-            ctypes.byref(plant_pp), ctypes.byref(ctrl_pp), ctypes.byref(config),
-            ctypes.c_int(s.substeps), ctypes.c_int(steps), *(self.pointer(a) for a in arrays),
-            self.pointer(log), self.pointer(true_xi),
-            masks.ctypes.data_as(ctypes.POINTER(ctypes.c_int)), ctypes.byref(failed))
+            ctypes.byref(plant_pp),
+            ctypes.byref(ctrl_pp),
+            ctypes.byref(config),
+            ctypes.c_int(s.substeps),
+            ctypes.c_int(steps),
+            *(self.pointer(a) for a in arrays),
+            self.pointer(log),
+            self.pointer(true_xi),
+            masks.ctypes.data_as(ctypes.POINTER(ctypes.c_int)),
+            ctypes.byref(failed),
+        )
         if status != 0:
             raise RuntimeError(f"am_{self.sid}_simulate: status {status} at instant {failed.value}")
         saturated = np.array([[(int(v) >> i) & 1 for i in range(n)] for v in masks]).sum(axis=0)
@@ -335,15 +370,30 @@ def _sequences(dist: Disturbances, steps: int, n: int, T0: float):
     for k in range(1, steps):
         gusts[k] = a * gusts[k - 1] + math.sqrt(1 - a * a) * sigma * rng.standard_normal(3)
     wind = np.array(dist.wind_steady) + gusts
-    noise_q = rng.standard_normal((steps, n)) * np.array(dist.noise_q) if dist.noise_q else np.zeros((steps, n))
-    noise_mu = rng.standard_normal((steps, n)) * np.array(dist.noise_mu) if dist.noise_mu else np.zeros((steps, n))
+    noise_q = (
+        rng.standard_normal((steps, n)) * np.array(dist.noise_q)
+        if dist.noise_q
+        else np.zeros((steps, n))
+    )
+    noise_mu = (
+        rng.standard_normal((steps, n)) * np.array(dist.noise_mu)
+        if dist.noise_mu
+        else np.zeros((steps, n))
+    )
     return wind, noise_q, noise_mu
 
 
-def simulate(scenario: Scenario, desc: RobotDescription, backend: str = "python", compensation: str = "on",
-             disturbances: Disturbances | None = None, params: dict | None = None,
-             controller: dict | None = None, precision: str = "double",
-             delay=None) -> Run:
+def simulate(
+    scenario: Scenario,
+    desc: RobotDescription,
+    backend: str = "python",
+    compensation: str = "on",
+    disturbances: Disturbances | None = None,
+    params: dict | None = None,
+    controller: dict | None = None,
+    precision: str = "double",
+    delay=None,
+) -> Run:
     """``params``: the plant's parameters (default: the description's); ``controller``: the model
     the compensation uses (default: the plant's, or its mismatched copy in the realistic setting).
 
@@ -360,11 +410,17 @@ def simulate(scenario: Scenario, desc: RobotDescription, backend: str = "python"
     if precision not in PRECISIONS:
         raise AmgenInputError(f"--precision: {precision!r} is not one of {', '.join(PRECISIONS)}")
     if precision != "double" and backend != "c":
-        raise AmgenInputError("--precision float needs --backend c (the generated Python is double)")
+        raise AmgenInputError(
+            "--precision float needs --backend c (the generated Python is double)"
+        )
     dist = disturbances or Disturbances()
     switch_on = parse_compensation(compensation)
     plant = resolve_parameters(desc, params)
-    model = resolve_parameters(desc, controller) if controller else controller_parameters(desc, plant, dist.mismatch)
+    model = (
+        resolve_parameters(desc, controller)
+        if controller
+        else controller_parameters(desc, plant, dist.mismatch)
+    )
     n, T0 = desc.n, scenario.T0
     steps = int(round(scenario.duration / T0)) + 1
     wind, noise_q, noise_mu = _sequences(dist, steps, n, T0)
@@ -373,9 +429,19 @@ def simulate(scenario: Scenario, desc: RobotDescription, backend: str = "python"
         raise AmgenInputError("--precision float: a plant with an input delay runs in double only")
     if backend == "c" and not delayed:
         log, true_xi, saturated = CLoopLibrary(scenario, desc, precision).simulate(
-            compensation, plant, model, wind, noise_q, noise_mu, steps)
-        run = Run(scenario, backend, compensation, dist, run_columns(n), log, true_xi, log[:, -4:].copy(),
-                  saturated)
+            compensation, plant, model, wind, noise_q, noise_mu, steps
+        )
+        run = Run(
+            scenario,
+            backend,
+            compensation,
+            dist,
+            run_columns(n),
+            log,
+            true_xi,
+            log[:, -4:].copy(),
+            saturated,
+        )
         run.summary = summarize(run, desc, plant, precision)
         return run
     loop = (CLoop if backend == "c" else PythonLoop)(desc, scenario, plant, model)
@@ -399,11 +465,24 @@ def simulate(scenario: Scenario, desc: RobotDescription, backend: str = "python"
         if k + 1 < steps:
             delta = np.zeros(n)
             c, s = math.cos(q[3]), math.sin(q[3])
-            delta[0], delta[1], delta[2] = c * wind[k, 0] + s * wind[k, 1], -s * wind[k, 0] + c * wind[k, 1], wind[k, 2]
+            delta[0], delta[1], delta[2] = (
+                c * wind[k, 0] + s * wind[k, 1],
+                -s * wind[k, 0] + c * wind[k, 1],
+                wind[k, 2],
+            )
             for duration, substeps, command in line.pieces(mu_ref):
                 q, mu = loop.plant(q, mu, np.array(command), delta, duration, substeps)
-    run = Run(scenario, backend, compensation, dist, run_columns(n), np.array(rows), np.array(true_xi),
-              np.array(xi_ds), saturated)
+    run = Run(
+        scenario,
+        backend,
+        compensation,
+        dist,
+        run_columns(n),
+        np.array(rows),
+        np.array(true_xi),
+        np.array(xi_ds),
+        saturated,
+    )
     run.summary = summarize(run, desc, plant, precision)
     run.summary["settings"]["plant_delay"] = line.delays
     return run
@@ -419,29 +498,43 @@ def summarize(run: Run, desc: RobotDescription, plant: dict, precision: str = "d
     position = np.linalg.norm(run.xi_d[:, :3] - run.true_xi[:, :3], axis=1)
     orientation = _orientation_error(run.xi_d[:, 3], run.true_xi[:, 3])
     n = desc.n
-    q_final = run.log[-1, 1:1 + n]
+    q_final = run.log[-1, 1 : 1 + n]
     s = run.scenario
     phases = {}
     switch = parse_compensation(run.compensation)
-    if 0 < switch < s.duration:  # the paper's trajectory experiment: RMSE before and after switching on
+    if (
+        0 < switch < s.duration
+    ):  # the paper's trajectory experiment: RMSE before and after switching on
         after = run.log[:, 0] >= switch
-        phases = {"rmse_position_before_switch": float(np.sqrt(np.mean(position[~after] ** 2))),
-                  "rmse_position_after_switch": float(np.sqrt(np.mean(position[after] ** 2)))}
+        phases = {
+            "rmse_position_before_switch": float(np.sqrt(np.mean(position[~after] ** 2))),
+            "rmse_position_after_switch": float(np.sqrt(np.mean(position[after] ** 2))),
+        }
     return {
-        "scenario": s.name, "robot": desc.name, "backend": run.backend, "precision": precision,
-        "setting": "ideal" if run.disturbances.is_ideal else "realistic", "compensation": run.compensation,
-        "rmse_position": float(np.sqrt(np.mean(position ** 2))),
-        "rmse_orientation": float(np.sqrt(np.mean(orientation ** 2))),
-        "rmse_position_second_half": float(np.sqrt(np.mean(position[len(position) // 2:] ** 2))),
+        "scenario": s.name,
+        "robot": desc.name,
+        "backend": run.backend,
+        "precision": precision,
+        "setting": "ideal" if run.disturbances.is_ideal else "realistic",
+        "compensation": run.compensation,
+        "rmse_position": float(np.sqrt(np.mean(position**2))),
+        "rmse_orientation": float(np.sqrt(np.mean(orientation**2))),
+        "rmse_position_second_half": float(np.sqrt(np.mean(position[len(position) // 2 :] ** 2))),
         "final_position_error": float(position[-1]),
         **phases,
         "final_orientation_error": float(abs(orientation[-1])),
         "joint_errors": [float(v) for v in np.array(s.q_d) - q_final[4:]],
         "max_final_joint_error": float(np.max(np.abs(np.array(s.q_d) - q_final[4:]))),
         "saturated_instants": {desc.velocities[i]: int(v) for i, v in enumerate(run.saturated)},
-        "settings": {"T0": s.T0, "substeps": s.substeps, "duration": s.duration, "instants": len(run.log),
-                     "disturbances": asdict(run.disturbances), "plant_parameters": plant,
-                     "metrics_from": "the plant's true end-effector pose (log.csv holds what the controller read)"},
+        "settings": {
+            "T0": s.T0,
+            "substeps": s.substeps,
+            "duration": s.duration,
+            "instants": len(run.log),
+            "disturbances": asdict(run.disturbances),
+            "plant_parameters": plant,
+            "metrics_from": "the plant's true end-effector pose (log.csv holds what the controller read)",
+        },
     }
 
 
@@ -452,8 +545,16 @@ def write_outputs(run: Run, out: Path) -> None:
         atomic.write_json(out / "summary.json", run.summary)
 
 
-def run_scenario(name: str, robot: str | None, backend: str, compensation: str, disturbance: str | None,
-                 seed: int = 1, params: str | None = None, precision: str = "double") -> Run:
+def run_scenario(
+    name: str,
+    robot: str | None,
+    backend: str,
+    compensation: str,
+    disturbance: str | None,
+    seed: int = 1,
+    params: str | None = None,
+    precision: str = "double",
+) -> Run:
     """A scenario (bundled name or file) on its own robot, or on ``robot`` of the same size;
     ``params``: a parameter file (e.g. from ``amgen identify``) for the plant (and controller);
     its input delay (``[model] delay``), if any, acts on the plant only."""
@@ -463,8 +564,16 @@ def run_scenario(name: str, robot: str | None, backend: str, compensation: str, 
     values = load_parameter_file(params, desc) if params else None
     delay = load_delay(params, desc) if params else None
     disturbances = parse_disturbance(disturbance, desc.n, seed)
-    return simulate(scenario, desc, backend, compensation, disturbances, values,
-                    precision=precision, delay=delay)
+    return simulate(
+        scenario,
+        desc,
+        backend,
+        compensation,
+        disturbances,
+        values,
+        precision=precision,
+        delay=delay,
+    )
 
 
 def default_output(run: Run) -> Path:
@@ -473,8 +582,10 @@ def default_output(run: Run) -> Path:
 
 def summary_line(run: Run) -> str:
     s = run.summary
-    return (f"{s['scenario']} ({s['backend']}, {s['precision']}, {s['setting']}, compensation "
-            f"{s['compensation']}): "
-            f"RMSE position {s['rmse_position']:.4f} m, final position error "
-            f"{s['final_position_error']:.2e} m, max final joint error "
-            f"{s['max_final_joint_error']:.2e} rad")
+    return (
+        f"{s['scenario']} ({s['backend']}, {s['precision']}, {s['setting']}, compensation "
+        f"{s['compensation']}): "
+        f"RMSE position {s['rmse_position']:.4f} m, final position error "
+        f"{s['final_position_error']:.2e} m, max final joint error "
+        f"{s['max_final_joint_error']:.2e} rad"
+    )

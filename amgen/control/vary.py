@@ -51,8 +51,11 @@ class _Checker(TomlChecker):
         """A number -> ("fixed", v); {uniform = [lo, hi]} / {normal = [mean, std]}."""
         if isinstance(value, dict):
             if len(value) != 1 or next(iter(value)) not in ("uniform", "normal"):
-                self.fail(key, f"must be a number, {{ uniform = [lo, hi] }} or "
-                               f"{{ normal = [mean, std] }}, got {show(value)}")
+                self.fail(
+                    key,
+                    f"must be a number, {{ uniform = [lo, hi] }} or "
+                    f"{{ normal = [mean, std] }}, got {show(value)}",
+                )
             kind, pair = next(iter(value.items()))
             if not isinstance(pair, list) or len(pair) != 2:
                 self.fail(f"{key}.{kind}", f"must be a list of two numbers, got {show(pair)}")
@@ -85,8 +88,14 @@ def load_vary(path, desc) -> dict:
     c.table(data, "", optional=SECTIONS + ("summary",))
     if "summary" in data:
         c.string(data["summary"], "summary")
-    vary = {"path": str(path), "summary": data.get("summary", ""), "mismatch": {}, "wind": {},
-            "noise": {}, "initial": {}}
+    vary = {
+        "path": str(path),
+        "summary": data.get("summary", ""),
+        "mismatch": {},
+        "wind": {},
+        "noise": {},
+        "initial": {},
+    }
     n, nominal = desc.n, resolve_parameters(desc, None)
     names = set(nominal)
     for name, entry in c.table(data.get("mismatch", {}), "mismatch", closed=False).items():
@@ -118,8 +127,9 @@ def load_vary(path, desc) -> dict:
         if k in noise:
             values = noise[k]
             if not isinstance(values, list) or len(values) != n:
-                c.fail(f"noise.{k}", f"must be a list of {n} standard deviations, "
-                                     f"got {show(values)}")
+                c.fail(
+                    f"noise.{k}", f"must be a list of {n} standard deviations, got {show(values)}"
+                )
             base = tuple(c.number(v, f"noise.{k}[{i}]") for i, v in enumerate(values))
             if min(base) < 0:
                 c.fail(f"noise.{k}", "standard deviations must not be negative")
@@ -162,16 +172,24 @@ def sample(vary: dict, rng: np.random.Generator, nominal: dict, n: int) -> dict:
     gh = _draw(rng, w.get("gust_horizontal", ("fixed", 0.0, 0.0)))
     gv = _draw(rng, w.get("gust_vertical", ("fixed", 0.0, 0.0)))
     tau = _draw(rng, w.get("gust_tau", ("fixed", 3.0, 3.0)))
-    scale = _draw(rng, vary["noise"]["scale"]) if "scale" in vary["noise"] else (
-        1.0 if vary["noise"] else 0.0)
+    scale = (
+        _draw(rng, vary["noise"]["scale"])
+        if "scale" in vary["noise"]
+        else (1.0 if vary["noise"] else 0.0)
+    )
     offsets = {}
     for k in ("q", "mu"):
         specs = vary["initial"].get(k)
         offsets[k] = [_draw(rng, s) for s in specs] if specs else [0.0] * n
-    return {"factors": factors,
-            "wind_steady": (speed * math.cos(direction), speed * math.sin(direction), vertical),
-            "gust_sigma": (gh, gh, gv), "gust_tau": max(tau, 1e-3), "noise_scale": max(scale, 0.0),
-            "q0_offset": offsets["q"], "mu0_offset": offsets["mu"]}
+    return {
+        "factors": factors,
+        "wind_steady": (speed * math.cos(direction), speed * math.sin(direction), vertical),
+        "gust_sigma": (gh, gh, gv),
+        "gust_tau": max(tau, 1e-3),
+        "noise_scale": max(scale, 0.0),
+        "q0_offset": offsets["q"],
+        "mu0_offset": offsets["mu"],
+    }
 
 
 def sampled_columns(draw: dict, desc) -> dict:

@@ -28,7 +28,9 @@ JOINT_AMPLITUDE = 1.2
 KINDS = ("ident", "smooth", "steps")
 
 
-def excitation(n: int, duration: float, T0: float, kind: str = "ident", seed: int = 0) -> np.ndarray:
+def excitation(
+    n: int, duration: float, T0: float, kind: str = "ident", seed: int = 0
+) -> np.ndarray:
     """mu_ref(t_k) for k = 0 .. duration / T0 (rows), within the default limits."""
     if kind not in KINDS:
         raise AmgenInputError(f"--kind: {kind!r} is not one of {', '.join(KINDS)}")
@@ -46,14 +48,22 @@ def excitation(n: int, duration: float, T0: float, kind: str = "ident", seed: in
             while k < len(t):
                 hold = int(rng.uniform(2.0, 6.0) / T0)
                 level = rng.uniform(-1, 1) * (0.5 if kind == "ident" else 1.0)
-                u[k:k + hold, c] += level
+                u[k : k + hold, c] += level
                 k += hold
     lower, upper = default_limits(n)
     return t, np.clip(u * amplitude, lower, upper)
 
 
-def record(desc: RobotDescription, t: np.ndarray, mu_ref: np.ndarray, values: dict,
-           substeps: int = 10, noise: bool = False, seed: int = 0, delay=None) -> Log:
+def record(
+    desc: RobotDescription,
+    t: np.ndarray,
+    mu_ref: np.ndarray,
+    values: dict,
+    substeps: int = 10,
+    noise: bool = False,
+    seed: int = 0,
+    delay=None,
+) -> Log:
     """The plant's response to mu_ref (held over each period, delayed by ``delay`` per channel,
     :mod:`amgen.runtime.delay`), from rest at the origin; with ``noise``, the sensor noise of
     :func:`amgen.model.hardware.sensor_noise` and the servos' rate quantisation."""
@@ -67,8 +77,9 @@ def record(desc: RobotDescription, t: np.ndarray, mu_ref: np.ndarray, values: di
         mus.append(mu.copy())
         if k + 1 < len(t):
             for duration, steps, command in line.pieces(mu_ref[k]):
-                q, mu = plant.control.plant_step(plant.pp, np.array(command), np.zeros(desc.n),
-                                                 duration, steps, q, mu)
+                q, mu = plant.control.plant_step(
+                    plant.pp, np.array(command), np.zeros(desc.n), duration, steps, q, mu
+                )
     qs, mus = np.array(qs), np.array(mus)
     if noise:
         noise_q, noise_mu = sensor_noise(desc.n)
@@ -79,14 +90,23 @@ def record(desc: RobotDescription, t: np.ndarray, mu_ref: np.ndarray, values: di
     return Log("simulated", t, qs, mus, mu_ref)
 
 
-def excite(desc: RobotDescription, out: Path, kind: str = "ident", duration: float = 120.0,
-           dt: float = 0.1, seed: int = 0, noise: bool = False, values: dict | None = None,
-           delay=None) -> Log:
+def excite(
+    desc: RobotDescription,
+    out: Path,
+    kind: str = "ident",
+    duration: float = 120.0,
+    dt: float = 0.1,
+    seed: int = 0,
+    noise: bool = False,
+    values: dict | None = None,
+    delay=None,
+) -> Log:
     """``amgen excite``: record the plant's response to an excitation into ``out``."""
     if not duration > 0 or not dt > 0:
         raise AmgenInputError("--duration and --dt must be > 0")
     t, mu_ref = excitation(desc.n, duration, dt, kind, seed)
-    log = record(desc, t, mu_ref, resolve_parameters(desc, values), noise=noise, seed=seed,
-                 delay=delay)
+    log = record(
+        desc, t, mu_ref, resolve_parameters(desc, values), noise=noise, seed=seed, delay=delay
+    )
     write_log(log, out)
     return log

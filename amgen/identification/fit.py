@@ -51,8 +51,9 @@ from amgen.runtime import loader
 MAX_OUTLIER_RUN = 3  # samples: the longest burst replaced as an outlier
 
 
-def reject_spikes(x: np.ndarray, threshold: float = 8.0,
-                  max_run: int = MAX_OUTLIER_RUN) -> tuple[np.ndarray, int]:
+def reject_spikes(
+    x: np.ndarray, threshold: float = 8.0, max_run: int = MAX_OUTLIER_RUN
+) -> tuple[np.ndarray, int]:
     """Replace outliers, isolated spikes and bursts of up to ``max_run`` samples, by the straight
     line between their neighbours; return the count of replaced bursts.
 
@@ -67,21 +68,26 @@ def reject_spikes(x: np.ndarray, threshold: float = 8.0,
     steps = np.diff(x)
     values = np.unique(np.round(x, 12))
     quantum = float(np.min(np.diff(values))) if len(values) > 1 else 0.0
-    scale = max(threshold * 1.4826 * float(np.median(np.abs(steps - np.median(steps)))), 4 * quantum, 1e-9)
+    scale = max(
+        threshold * 1.4826 * float(np.median(np.abs(steps - np.median(steps)))), 4 * quantum, 1e-9
+    )
     count = 0
     for run in range(1, max_run + 1):
         for k in range(1, len(x) - run):
             before, after = x[k - 1], x[k + run]
             line = before + (after - before) * np.arange(1, run + 1) / (run + 1)
-            burst = x[k:k + run] - line
-            if (np.all(np.abs(burst) > max(scale, 2 * abs(after - before)))
-                    and (np.all(burst > 0) or np.all(burst < 0))):
-                x[k:k + run] = line
+            burst = x[k : k + run] - line
+            if np.all(np.abs(burst) > max(scale, 2 * abs(after - before))) and (
+                np.all(burst > 0) or np.all(burst < 0)
+            ):
+                x[k : k + run] = line
                 count += 1
     return x, count
 
 
-def first_order_filter(t: np.ndarray, x: np.ndarray, lam: float, held: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def first_order_filter(
+    t: np.ndarray, x: np.ndarray, lam: float, held: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """F(s) = lam / (s + lam) along the columns of x, integrated exactly between the samples for x
     linear between them (a measured signal) or, with ``held``, constant from one sample to the next
     (a command under a zero-order hold); returns (F[x], d/dt F[x] = lam (x - F[x]))."""
@@ -153,9 +159,11 @@ class _Problem:
         for c in range(n):
             mu[:, c], spikes = reject_spikes(mu[:, c])
             if spikes:
-                self.notes.append(f"mu{c}: {spikes} spike(s) or burst(s) of up to "
-                                  f"{MAX_OUTLIER_RUN} samples replaced by the line between their "
-                                  "neighbours")
+                self.notes.append(
+                    f"mu{c}: {spikes} spike(s) or burst(s) of up to "
+                    f"{MAX_OUTLIER_RUN} samples replaced by the line between their "
+                    "neighbours"
+                )
         self.mu_clean = mu
         self.T0 = float(np.median(np.diff(log.t)))
         # lambda: the filter no longer biases the fit (the regressor itself is filtered), so it only
@@ -172,17 +180,23 @@ class _Problem:
         self._transient = Q
         self.samples = int(self.keep.sum())
         if self.samples < MIN_SAMPLES:
-            raise AmgenInputError(f"{log.path}: {self.samples} samples after the filter start-up; too few")
+            raise AmgenInputError(
+                f"{log.path}: {self.samples} samples after the filter start-up; too few"
+            )
         self._commands = {}
         self.b = self.command(0.0)
         self.Y = self._filtered_regressor(log.t, log.q, mu)
         self.rows = [self.model.THETA_ROWS[j] for j in range(len(self.model.THETA_NAMES))]
         self.names = list(self.model.THETA_NAMES)
         self.theta0 = np.asarray(self.model.base_parameters(self.pp), float)
-        self.excited = [bool(np.ptp(log.mu_ref[:, i]) > 0 or np.ptp(log.mu[:, i]) > 0) for i in range(n)]
+        self.excited = [
+            bool(np.ptp(log.mu_ref[:, i]) > 0 or np.ptp(log.mu[:, i]) > 0) for i in range(n)
+        ]
         for i, ok in enumerate(self.excited):
             if not ok:
-                self.notes.append(f"row {i} ({desc.velocities[i]}): neither commanded nor moving; not identified")
+                self.notes.append(
+                    f"row {i} ({desc.velocities[i]}): neither commanded nor moving; not identified"
+                )
 
     def _filtered_regressor(self, t, q, mu) -> np.ndarray:
         """F^2[Y(q, mu, mu_dot)] at the kept samples, without differentiating mu.
@@ -207,10 +221,14 @@ class _Problem:
         W = np.empty_like(X)
         for k in range(N):
             a, b = max(k - 1, 0), min(k + 1, N - 1)
-            W[k] = (model.regressor(q[b], zero, mu[k], pp) - G[b]
-                    - model.regressor(q[a], zero, mu[k], pp) + G[a]) / (t[b] - t[a])
+            W[k] = (
+                model.regressor(q[b], zero, mu[k], pp)
+                - G[b]
+                - model.regressor(q[a], zero, mu[k], pp)
+                + G[a]
+            ) / (t[b] - t[a])
         shape = A.shape
-        flat = (lambda x: x.reshape(N, -1))
+        flat = lambda x: x.reshape(N, -1)
         lam = self.lam
         A1, _ = first_order_filter(t, flat(A), lam)
         A2, _ = first_order_filter(t, A1, lam)
@@ -233,7 +251,8 @@ class _Problem:
         if key not in self._commands:
             log = self.log
             self._commands[key] = self.project(
-                delayed_held_filter(log.t, log.mu_ref, self.lam, delay)[self.keep])
+                delayed_held_filter(log.t, log.mu_ref, self.lam, delay)[self.keep]
+            )
         return self._commands[key]
 
     def columns(self, i):
@@ -256,8 +275,11 @@ def _fit_row(A: np.ndarray, b: np.ndarray, loss: str, scale: float | None = None
         if scale is None:
             scale = 1.4826 * float(np.median(np.abs(r - np.median(r))))
         for _ in range(50):
-            w = (np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(r), 1e-300)) if scale > 0
-                 else np.ones(len(b)))
+            w = (
+                np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(r), 1e-300))
+                if scale > 0
+                else np.ones(len(b))
+            )
             sw = np.sqrt(w)
             x_new, *_ = np.linalg.lstsq(As * sw[:, None], b * sw, rcond=None)
             r = b - As @ x_new
@@ -266,7 +288,7 @@ def _fit_row(A: np.ndarray, b: np.ndarray, loss: str, scale: float | None = None
                 break
             x = x_new
         a = np.abs(r) / (HUBER_K * scale) if scale > 0 else np.zeros_like(r)
-        cost = float(np.sum(np.where(a <= 1, 0.5 * a ** 2, a - 0.5)))
+        cost = float(np.sum(np.where(a <= 1, 0.5 * a**2, a - 0.5)))
     else:
         r = b - As @ x
         cost = float(r @ r)
@@ -277,9 +299,13 @@ def _rank_check(problem: _Problem, i: int, cols, log_path: str):
     A = problem.Y[:, i, cols]
     scale = np.linalg.norm(A, axis=0)
     if np.any(scale == 0) or np.linalg.matrix_rank(A / np.where(scale > 0, scale, 1)) < len(cols):
-        dead = [problem.names[c] for c, s in zip(cols, scale) if s == 0] or [problem.names[c] for c in cols]
-        raise AmgenInputError(f"{log_path}: rank-deficient excitation in row {i} ({problem.desc.velocities[i]}): "
-                              f"the log does not excite {', '.join(dead[:6])}; excite more channels or longer")
+        dead = [problem.names[c] for c, s in zip(cols, scale) if s == 0] or [
+            problem.names[c] for c in cols
+        ]
+        raise AmgenInputError(
+            f"{log_path}: rank-deficient excitation in row {i} ({problem.desc.velocities[i]}): "
+            f"the log does not excite {', '.join(dead[:6])}; excite more channels or longer"
+        )
 
 
 def _lsq(problem: _Problem, log_path: str, delays: np.ndarray):
@@ -301,7 +327,7 @@ def _lsq(problem: _Problem, log_path: str, delays: np.ndarray):
         std[cols] = np.sqrt(np.diag(cov)) / scale
         identified[cols] = True
         condition[i] = float(np.linalg.cond(A / scale))
-        residual[i] = float(np.sqrt(np.mean(r ** 2)))
+        residual[i] = float(np.sqrt(np.mean(r**2)))
         downweighted[i] = int(np.sum(w < 1))
         weights[i] = w
     return theta, std, identified, condition, residual, downweighted, weights
@@ -311,8 +337,11 @@ def _quasi_newton(problem: _Problem, start: np.ndarray, delays: np.ndarray):
     """BFGS on sum_i ||A_i theta_i - b_i||^2 over all excited rows at once (column-scaled)."""
     active = [j for j, r in enumerate(problem.rows) if problem.excited[r]]
     scale = np.array([np.linalg.norm(problem.Y[:, problem.rows[j], j]) or 1.0 for j in active])
-    blocks = [(i, [active.index(j) for j in problem.columns(i)], problem.columns(i))
-              for i in range(problem.desc.n) if problem.excited[i]]
+    blocks = [
+        (i, [active.index(j) for j in problem.columns(i)], problem.columns(i))
+        for i in range(problem.desc.n)
+        if problem.excited[i]
+    ]
     targets = {i: problem.command(delays[i])[:, i] for i, _, _ in blocks}
 
     def cost(x):
@@ -324,15 +353,26 @@ def _quasi_newton(problem: _Problem, start: np.ndarray, delays: np.ndarray):
             grad[local] += 2 * A.T @ r
         return value, grad
 
-    result = minimize(cost, start[active] * scale, jac=True, method="BFGS", options={"gtol": 1e-10, "maxiter": 20000})
+    result = minimize(
+        cost,
+        start[active] * scale,
+        jac=True,
+        method="BFGS",
+        options={"gtol": 1e-10, "maxiter": 20000},
+    )
     theta = problem.theta0.copy()
     theta[active] = result.x / scale
     return theta, result
 
 
-def identify(desc: RobotDescription, log: Log, method: str = DEFAULT_METHOD,
-             lam: float | None = None,
-             start: np.ndarray | None = None, options: Options | None = None) -> Identification:
+def identify(
+    desc: RobotDescription,
+    log: Log,
+    method: str = DEFAULT_METHOD,
+    lam: float | None = None,
+    start: np.ndarray | None = None,
+    options: Options | None = None,
+) -> Identification:
     """Identify theta (and, with ``options.delay == "auto"``, the per-channel delays) from a log."""
     clock = time.perf_counter()
     options = options or Options()
@@ -366,8 +406,10 @@ def identify(desc: RobotDescription, log: Log, method: str = DEFAULT_METHOD,
     fitted = _lsq(problem, log.path, delays)
     theta, std, identified, condition, residual, downweighted, weights = fitted
     if options.loss == "huber":
-        notes = notes + ["Huber loss: samples down-weighted per row: " + ", ".join(
-            f"{desc.velocities[i]} {c}" for i, c in downweighted.items())]
+        notes = notes + [
+            "Huber loss: samples down-weighted per row: "
+            + ", ".join(f"{desc.velocities[i]} {c}" for i, c in downweighted.items())
+        ]
     physical = None
     if method == "quasi-newton":
         start = problem.theta0 if start is None else start
@@ -386,12 +428,30 @@ def identify(desc: RobotDescription, log: Log, method: str = DEFAULT_METHOD,
         for i in condition:
             cols = problem.columns(i)
             r = problem.command(delays[i])[:, i] - problem.Y[:, i, cols] @ theta[cols]
-            residual[i] = float(np.sqrt(np.mean(r ** 2)))
-    column_rms = np.array([np.sqrt(np.mean(problem.Y[:, r, j] ** 2)) for j, r in enumerate(problem.rows)])
-    return Identification(desc.name, method, problem.lam, problem.names, problem.rows, theta, std, identified,
-                          condition, residual, column_rms, problem.samples,
-                          time.perf_counter() - clock, notes, delays, options, physical,
-                          downweighted)
+            residual[i] = float(np.sqrt(np.mean(r**2)))
+    column_rms = np.array(
+        [np.sqrt(np.mean(problem.Y[:, r, j] ** 2)) for j, r in enumerate(problem.rows)]
+    )
+    return Identification(
+        desc.name,
+        method,
+        problem.lam,
+        problem.names,
+        problem.rows,
+        theta,
+        std,
+        identified,
+        condition,
+        residual,
+        column_rms,
+        problem.samples,
+        time.perf_counter() - clock,
+        notes,
+        delays,
+        options,
+        physical,
+        downweighted,
+    )
 
 
 def model_from_theta(module, pp, q, mu, theta):
@@ -421,16 +481,19 @@ class _ThetaMap:
         self.masses = set(desc.mass_parameters())
         self.inertias = set(desc.inertia_parameters())
         self.products = set(desc.product_of_inertia_parameters())  # products of inertia: any sign
-        self.unknowns = [(p.name, None) for p in desc.parameters
-                         if p.name in self.masses | self.inertias]
+        self.unknowns = [
+            (p.name, None) for p in desc.parameters if p.name in self.masses | self.inertias
+        ]
         self.unknowns += [(g, i) for g in ("Gb", "Gd") for i in range(desc.n)]
-        self.reference = np.array([self.base[name] if i is None else self.base[name][i]
-                                   for name, i in self.unknowns])
+        self.reference = np.array(
+            [self.base[name] if i is None else self.base[name][i] for name, i in self.unknowns]
+        )
         self.units = np.where(self.reference != 0, np.abs(self.reference), 1.0)
         self.theta0 = self.theta_of(self.base)
         eye = np.eye(len(self.unknowns))
-        self.A = np.column_stack([self.theta_of(self.values(eye[k])) - self.theta0
-                                  for k in range(len(self.unknowns))])
+        self.A = np.column_stack(
+            [self.theta_of(self.values(eye[k])) - self.theta0 for k in range(len(self.unknowns))]
+        )
 
     def values(self, steps) -> dict:
         values = {k: (list(v) if isinstance(v, list) else v) for k, v in self.base.items()}
@@ -449,8 +512,12 @@ class _ThetaMap:
         at most GAIN_RANGE Gp_i (a velocity loop whose damping exceeds that would follow less than
         1 % of its command, its acceleration gain a time constant above GAIN_RANGE s)."""
         floor = np.array([1e-6 if name in self.masses else 0.0 for name, _ in self.unknowns])
-        ceiling = np.array([GAIN_RANGE * self.base["Gp"][i] if i is not None and gain_ranges
-                            else np.inf for name, i in self.unknowns])
+        ceiling = np.array(
+            [
+                GAIN_RANGE * self.base["Gp"][i] if i is not None and gain_ranges else np.inf
+                for name, i in self.unknowns
+            ]
+        )
         lower = (floor - self.reference) / self.units
         lower[[name in self.products for name, _ in self.unknowns]] = -np.inf
         return lower, (ceiling - self.reference) / self.units
@@ -501,71 +568,130 @@ def physical_fit(desc: RobotDescription, problem: _Problem, delays, weights: dic
     norm = np.linalg.norm(system, axis=0)
     ridge = 1e-6 * max(float(np.max(norm)), 1e-300)
     lower, upper = tm.bounds(gain_ranges=True)
-    solution = lsq_linear(np.vstack([system, ridge * np.eye(len(tm.unknowns))]),
-                          np.concatenate([target, np.zeros(len(tm.unknowns))]),
-                          bounds=(lower, upper))
+    solution = lsq_linear(
+        np.vstack([system, ridge * np.eye(len(tm.unknowns))]),
+        np.concatenate([target, np.zeros(len(tm.unknowns))]),
+        bounds=(lower, upper),
+    )
     values = tm.values(solution.x)
-    active = [f"{name}" + ("" if i is None else f"[{i}]") for (name, i), a in
-              zip(tm.unknowns, solution.active_mask) if a != 0]
-    note = (f"physical: bounded least squares of {len(tm.unknowns)} masses, inertias and gains; "
-            f"at a bound: {', '.join(active) if active else 'none'}")
+    active = [
+        f"{name}" + ("" if i is None else f"[{i}]")
+        for (name, i), a in zip(tm.unknowns, solution.active_mask)
+        if a != 0
+    ]
+    note = (
+        f"physical: bounded least squares of {len(tm.unknowns)} masses, inertias and gains; "
+        f"at a bound: {', '.join(active) if active else 'none'}"
+    )
     return values, tm.theta_of(values), note
 
 
-def write_parameters(path: Path, desc: RobotDescription, result: Identification, log_path: str,
-                     values: dict, mismatch: float, baseline) -> None:
+def write_parameters(
+    path: Path,
+    desc: RobotDescription,
+    result: Identification,
+    log_path: str,
+    values: dict,
+    mismatch: float,
+    baseline,
+) -> None:
     """PARAMS.toml: [identification], [model], [theta], [theta_std], [baseline], [parameters]; and
     PARAMS.h, a C
     initializer of the generated parameter struct."""
+
     def number(v):
         if not math.isfinite(float(v)):
-            raise AmgenInputError(f"{path}: refusing to write a non-finite value ({v}): the log "
-                                  "does not determine the parameters; nothing written")
+            raise AmgenInputError(
+                f"{path}: refusing to write a non-finite value ({v}): the log "
+                "does not determine the parameters; nothing written"
+            )
         return repr(float(v))
 
-    lines = [f"# Identified by `amgen identify` from {log_path}; robot {desc.name}.",
-             "# [parameters] is what `amgen simulate --params`, `amgen eval --params` and the generated C",
-             "# (PARAMS.h beside this file) take; [theta] are the base parameters themselves.",
-             "", "[identification]", f'robot = "{desc.name}"', f'method = "{result.method}"',
-             f"lambda = {number(result.lam)}", f"samples = {result.samples}", f"seconds = {number(result.seconds)}",
-             f"theta_mismatch_of_parameters = {number(mismatch)}",
-             "notes = [" + ", ".join(json.dumps(n) for n in result.notes) + "]",
-             "condition = { " + ", ".join(f"row{i} = {number(c)}" for i, c in result.condition.items()) + " }"]
+    lines = [
+        f"# Identified by `amgen identify` from {log_path}; robot {desc.name}.",
+        "# [parameters] is what `amgen simulate --params`, `amgen eval --params` and the generated C",
+        "# (PARAMS.h beside this file) take; [theta] are the base parameters themselves.",
+        "",
+        "[identification]",
+        f'robot = "{desc.name}"',
+        f'method = "{result.method}"',
+        f"lambda = {number(result.lam)}",
+        f"samples = {result.samples}",
+        f"seconds = {number(result.seconds)}",
+        f"theta_mismatch_of_parameters = {number(mismatch)}",
+        "notes = [" + ", ".join(json.dumps(n) for n in result.notes) + "]",
+        "condition = { "
+        + ", ".join(f"row{i} = {number(c)}" for i, c in result.condition.items())
+        + " }",
+    ]
     options = result.options or Options()
     delay = result.delay if result.delay is not None else np.zeros(desc.n)
-    lines += ["", "# model structure: channel i responds to mu_ref_i(t - delay_i), delay in s;",
-              "# amgen validate applies it to the model, simulate/excite --params to the plant",
-              "[model]", "delay = [" + ", ".join(number(d) for d in delay) + "]",
-              f'delay_estimation = "{options.delay}"', f"max_delay = {number(options.max_delay)}",
-              f'loss = "{options.loss}"',
-              f"drop_placeholder = {str(options.drop_placeholder).lower()}"]
+    lines += [
+        "",
+        "# model structure: channel i responds to mu_ref_i(t - delay_i), delay in s;",
+        "# amgen validate applies it to the model, simulate/excite --params to the plant",
+        "[model]",
+        "delay = [" + ", ".join(number(d) for d in delay) + "]",
+        f'delay_estimation = "{options.delay}"',
+        f"max_delay = {number(options.max_delay)}",
+        f'loss = "{options.loss}"',
+        f"drop_placeholder = {str(options.drop_placeholder).lower()}",
+    ]
     if result.downweighted:
-        lines.append("huber_downweighted = { " + ", ".join(
-            f"row{i} = {c}" for i, c in result.downweighted.items()) + " }")
+        lines.append(
+            "huber_downweighted = { "
+            + ", ".join(f"row{i} = {c}" for i, c in result.downweighted.items())
+            + " }"
+        )
     lines += ["", "[theta]"]
-    lines += [f"{name} = {number(v)}" + ("" if ok else "  # not identified: description value")
-              for name, v, ok in zip(result.names, result.theta, result.identified)]
-    lines += ["", "[theta_std]"] + [f"{name} = {number(s)}" for name, s in zip(result.names, result.std)]
-    lines += ["", "# first-order baseline per channel, mu(k+1) = a mu(k) + b mu_ref(k), for validation", "[baseline]",
-              "a = [" + ", ".join(number(a) for a, _ in baseline) + "]",
-              "b = [" + ", ".join(number(b) for _, b in baseline) + "]"]
-    lines += ["", "# masses, inertias, Gb, Gd fitted to theta; lengths, g0 and Gp as in the description",
-              "[parameters]"]
+    lines += [
+        f"{name} = {number(v)}" + ("" if ok else "  # not identified: description value")
+        for name, v, ok in zip(result.names, result.theta, result.identified)
+    ]
+    lines += ["", "[theta_std]"] + [
+        f"{name} = {number(s)}" for name, s in zip(result.names, result.std)
+    ]
+    lines += [
+        "",
+        "# first-order baseline per channel, mu(k+1) = a mu(k) + b mu_ref(k), for validation",
+        "[baseline]",
+        "a = [" + ", ".join(number(a) for a, _ in baseline) + "]",
+        "b = [" + ", ".join(number(b) for _, b in baseline) + "]",
+    ]
+    lines += [
+        "",
+        "# masses, inertias, Gb, Gd fitted to theta; lengths, g0 and Gp as in the description",
+        "[parameters]",
+    ]
     for p in desc.parameters:
         v = values[p.name]
-        lines.append(f"{p.name} = " + ("[" + ", ".join(number(x) for x in v) + "]" if p.is_vector else number(v)))
-    initializer = ", ".join("{ " + ", ".join(f"AM_REAL({number(x)})" for x in values[p.name]) + " }" if p.is_vector
-                            else f"AM_REAL({number(values[p.name])})" for p in desc.parameters)
+        lines.append(
+            f"{p.name} = "
+            + ("[" + ", ".join(number(x) for x in v) + "]" if p.is_vector else number(v))
+        )
+    initializer = ", ".join(
+        "{ " + ", ".join(f"AM_REAL({number(x)})" for x in values[p.name]) + " }"
+        if p.is_vector
+        else f"AM_REAL({number(values[p.name])})"
+        for p in desc.parameters
+    )
     header = (
         f"/* Identified parameters of robot {desc.name} (amgen identify, {result.method}), see {path.name}. */\n"
-        f"#define AM_{desc.name.upper()}_IDENTIFIED_PARAMS {{ {initializer} }}\n")
+        f"#define AM_{desc.name.upper()}_IDENTIFIED_PARAMS {{ {initializer} }}\n"
+    )
     atomic.write_text(path, "\n".join(lines) + "\n")
     atomic.write_text(path.with_suffix(".h"), header)
 
 
-def identify_file(desc: RobotDescription, log_path: str | Path, method: str = DEFAULT_METHOD,
-                  lam: float | None = None, fraction: float | None = None, start: float = 0.0,
-                  options: Options | None = None) -> tuple[Identification, Log]:
+def identify_file(
+    desc: RobotDescription,
+    log_path: str | Path,
+    method: str = DEFAULT_METHOD,
+    lam: float | None = None,
+    fraction: float | None = None,
+    start: float = 0.0,
+    options: Options | None = None,
+) -> tuple[Identification, Log]:
     """:func:`identify` on the part of a log file from ``start`` (a fraction of its samples) over
     ``fraction`` of them (default: the rest), after a placeholder first sample is dropped."""
     options = options or Options()
@@ -584,8 +710,9 @@ def identify_file(desc: RobotDescription, log_path: str | Path, method: str = DE
     return identify(desc, log, method, lam, options=options), log
 
 
-def write_identification(out: Path, desc: RobotDescription, result: Identification,
-                         log: Log) -> float:
+def write_identification(
+    out: Path, desc: RobotDescription, result: Identification, log: Log
+) -> float:
     """PARAMS.toml and PARAMS.h with the physical parameters and the baseline; returns the RMS
     mismatch of the physical parameters against theta."""
     values, mismatch = physical_parameters(desc, result)
@@ -593,14 +720,21 @@ def write_identification(out: Path, desc: RobotDescription, result: Identificati
     return mismatch
 
 
-def summary_lines(desc: RobotDescription, result: Identification, mismatch: float,
-                  out: Path) -> list[str]:
-    lines = [f"{desc.name}: {len(result.theta)} base parameters ({int(result.identified.sum())} "
-             f"identified) from {result.samples} samples, {result.method}, lambda "
-             f"{result.lam:.3g} rad/s, {result.seconds:.3f} s"]
+def summary_lines(
+    desc: RobotDescription, result: Identification, mismatch: float, out: Path
+) -> list[str]:
+    lines = [
+        f"{desc.name}: {len(result.theta)} base parameters ({int(result.identified.sum())} "
+        f"identified) from {result.samples} samples, {result.method}, lambda "
+        f"{result.lam:.3g} rad/s, {result.seconds:.3f} s"
+    ]
     lines += [f"  note: {note}" for note in result.notes]
-    lines.append("  condition numbers (column-scaled): " + ", ".join(
-        f"{desc.velocities[i]} {c:.3g}" for i, c in result.condition.items()))
-    lines.append(f"  physical parameters reproduce theta to {mismatch:.2e} (mu_ref units) -> "
-                 f"{out}, {out.with_suffix('.h')}")
+    lines.append(
+        "  condition numbers (column-scaled): "
+        + ", ".join(f"{desc.velocities[i]} {c:.3g}" for i, c in result.condition.items())
+    )
+    lines.append(
+        f"  physical parameters reproduce theta to {mismatch:.2e} (mu_ref units) -> "
+        f"{out}, {out.with_suffix('.h')}"
+    )
     return lines

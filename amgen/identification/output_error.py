@@ -88,7 +88,7 @@ def estimate_delays(problem, theta: np.ndarray, fit_row) -> tuple[np.ndarray, st
         with np.errstate(all="ignore"):
             mu_hat, ok = simulate(tensors, np.array(thetas), log.t, np.array(Us), target[0])
         r = (mu_hat[:, :, channels] - target[None, :, channels]) / spread[channels]
-        cost = np.where(ok, np.sum(r ** 2, axis=(1, 2)), np.inf)
+        cost = np.where(ok, np.sum(r**2, axis=(1, 2)), np.inf)
         best = {}
         for (i, d), c in zip(trials, cost):
             if np.isfinite(c) and (i not in best or c < best[i][1]):
@@ -106,7 +106,8 @@ def estimate_delays(problem, theta: np.ndarray, fit_row) -> tuple[np.ndarray, st
     round_of({i: within(delays[i], T0 - step, 2) for i in excited})
     round_of({i: within(delays[i], step, 1) for i in excited})
     return delays, "input delay by simulation error (s): " + ", ".join(
-        f"{problem.desc.velocities[i]} {d:.3g}" for i, d in enumerate(delays))
+        f"{problem.desc.velocities[i]} {d:.3g}" for i, d in enumerate(delays)
+    )
 
 
 def refine(problem, theta: np.ndarray, identified: np.ndarray, delays) -> tuple[np.ndarray, str]:
@@ -131,10 +132,10 @@ def refine(problem, theta: np.ndarray, identified: np.ndarray, delays) -> tuple[
         res = np.empty((len(X), N * len(channels)))
         for s in range(0, len(X), batch):
             with np.errstate(all="ignore"):
-                mu_hat, ok = simulate(tensors, thetas_of(X[s:s + batch]), log.t, U, target[0])
+                mu_hat, ok = simulate(tensors, thetas_of(X[s : s + batch]), log.t, U, target[0])
             r = (mu_hat[:, :, channels] - target[None, :, channels]) / spread[channels]
             r[~ok] = PENALTY
-            res[s:s + batch] = r.reshape(len(r), -1)
+            res[s : s + batch] = r.reshape(len(r), -1)
         return res
 
     def fun(x):
@@ -151,18 +152,30 @@ def refine(problem, theta: np.ndarray, identified: np.ndarray, delays) -> tuple[
     f_scale = 1.0
     if loss == "huber":
         f_scale = max(HUBER_K * 1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 1e-6)
-    result = least_squares(fun, x0, jac=jac, method="trf", loss=loss, f_scale=f_scale,
-                           max_nfev=MAX_JACOBIANS, xtol=1e-8, ftol=1e-8, gtol=1e-8)
+    result = least_squares(
+        fun,
+        x0,
+        jac=jac,
+        method="trf",
+        loss=loss,
+        f_scale=f_scale,
+        max_nfev=MAX_JACOBIANS,
+        xtol=1e-8,
+        ftol=1e-8,
+        gtol=1e-8,
+    )
     before, after = _fit(r0, N, len(channels)), _fit(result.fun, N, len(channels))
     if not after >= before:  # never worse than the start on the fitted log's own metric
         return theta, f"output-error: no improvement on the lsq start ({before:.1f} %); lsq kept"
     out = theta.copy()
     out[active] = result.x / scale
-    return out, (f"output-error: {result.nfev} evaluations, mean fit on the identification log "
-                 f"{before:.1f} % (lsq) -> {after:.1f} %")
+    return out, (
+        f"output-error: {result.nfev} evaluations, mean fit on the identification log "
+        f"{before:.1f} % (lsq) -> {after:.1f} %"
+    )
 
 
 def _fit(r: np.ndarray, N: int, channels: int) -> float:
     """Mean fit % over the channels from the residual vector (spread-normalized)."""
     r = r.reshape(N, channels)
-    return float(np.mean(100 * (1 - np.sqrt(np.mean(r ** 2, axis=0)))))
+    return float(np.mean(100 * (1 - np.sqrt(np.mean(r**2, axis=0)))))

@@ -92,14 +92,15 @@ def substep_commands(t: np.ndarray, mu_ref: np.ndarray, delays) -> np.ndarray:
     times = t[:-1, None] + h[:, None] * np.arange(SUBSTEPS)[None, :]
     U = np.empty(times.shape + (mu_ref.shape[1],))
     for c, d in enumerate(delays):
-        s, values = delayed_command(t, mu_ref[:, c:c + 1], float(d))
+        s, values = delayed_command(t, mu_ref[:, c : c + 1], float(d))
         index = np.clip(np.searchsorted(s, times + 1e-9 * h[:, None], "right") - 1, 0, len(s) - 1)
         U[..., c] = values[index, 0]
     return U
 
 
-def simulate(tensors: Tensors, thetas: np.ndarray, t: np.ndarray, U: np.ndarray,
-             mu0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def simulate(
+    tensors: Tensors, thetas: np.ndarray, t: np.ndarray, U: np.ndarray, mu0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """mu_hat (B, N, n) for a batch of theta (B, P) from mu_hat(t_0) = mu0, and a flag per theta
     (False: singular M or a diverging simulation; its mu_hat is then not meaningful). ``U``: the
     substep commands (N - 1, SUBSTEPS, n), or one set per theta (B, N - 1, SUBSTEPS, n)."""

@@ -37,8 +37,10 @@ def drop_placeholder(log: Log) -> Log:
         return log
     out = log.slice(1, len(log.t))
     names = ", ".join(f"q{c}" for c in np.flatnonzero(jumped)[:3])
-    out.notes.append(f"first sample dropped: a placeholder of zeros ({names} jump from 0 by more "
-                     f"than the velocities allow in one period)")
+    out.notes.append(
+        f"first sample dropped: a placeholder of zeros ({names} jump from 0 by more "
+        f"than the velocities allow in one period)"
+    )
     return out
 
 
@@ -54,8 +56,9 @@ def delayed_command(t: np.ndarray, u: np.ndarray, delay: float) -> tuple[np.ndar
     earlier one)."""
     s = np.union1d(t, t + delay)
     s = s[s <= t[-1]]
-    index = np.clip(np.searchsorted(t, s - delay + 1e-12 * max(1.0, abs(t[-1])), "right") - 1,
-                    0, len(t) - 1)
+    index = np.clip(
+        np.searchsorted(t, s - delay + 1e-12 * max(1.0, abs(t[-1])), "right") - 1, 0, len(t) - 1
+    )
     return s, u[index]
 
 

@@ -50,7 +50,14 @@ def fit_percent(real: np.ndarray, model: np.ndarray) -> np.ndarray:
     return np.where(spread > 0, 100 * (1 - err / np.where(spread > 0, spread, 1)), math.nan)
 
 
-def plot_validation(path: Path, desc: RobotDescription, log: Log, model: np.ndarray, baseline: np.ndarray, title: str):
+def plot_validation(
+    path: Path,
+    desc: RobotDescription,
+    log: Log,
+    model: np.ndarray,
+    baseline: np.ndarray,
+    title: str,
+):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -85,8 +92,17 @@ def _mean(values) -> float | None:
     return float(np.mean(good)) if good else None
 
 
-def validate_log(desc: RobotDescription, params, values: dict, theta, delay, baseline,
-                 log_path, start: float, stop: float):
+def validate_log(
+    desc: RobotDescription,
+    params,
+    values: dict,
+    theta,
+    delay,
+    baseline,
+    log_path,
+    start: float,
+    stop: float,
+):
     """One log's report: fit % per channel of the model and of the stored baseline, on the log's
     part from ``start`` to ``stop`` (fractions, after a placeholder first sample is dropped);
     returns (report, a function that plots it into a file)."""
@@ -95,25 +111,44 @@ def validate_log(desc: RobotDescription, params, values: dict, theta, delay, bas
         raise AmgenInputError("--start and --stop must satisfy 0 <= start < stop <= 1")
     log = log.slice(round(start * len(log.t)), round(stop * len(log.t)))
     if len(log.t) < MIN_SAMPLES:
-        raise AmgenInputError(f"{log_path}: {len(log.t)} samples in the validated part; at least "
-                              f"{MIN_SAMPLES} needed")
+        raise AmgenInputError(
+            f"{log_path}: {len(log.t)} samples in the validated part; at least {MIN_SAMPLES} needed"
+        )
     model = predict(desc, values, log, theta, delay)
     base = simulate_baseline(log, baseline) if baseline else None
     fits = fit_percent(log.mu, model)
     base_fits = fit_percent(log.mu, base) if base is not None else [math.nan] * desc.n
 
     def plot(path):
-        plot_validation(path, desc, log, model, base if base is not None else model * math.nan,
-                        f"{desc.name}: validation on {Path(log.path).name}")
-    report = {"log": log.path, "samples": len(log.t), "model_fit_percent": _finite(fits),
-              "baseline_fit_percent": _finite(base_fits), "notes": list(log.notes)}
+        plot_validation(
+            path,
+            desc,
+            log,
+            model,
+            base if base is not None else model * math.nan,
+            f"{desc.name}: validation on {Path(log.path).name}",
+        )
+
+    report = {
+        "log": log.path,
+        "samples": len(log.t),
+        "model_fit_percent": _finite(fits),
+        "baseline_fit_percent": _finite(base_fits),
+        "notes": list(log.notes),
+    }
     report["model_mean_fit_percent"] = _mean(report["model_fit_percent"])
     report["baseline_mean_fit_percent"] = _mean(report["baseline_fit_percent"])
     return report, plot
 
 
-def validate(desc: RobotDescription, params: str | Path, log_paths, start: float, out: Path,
-             stop: float = 1.0) -> dict:
+def validate(
+    desc: RobotDescription,
+    params: str | Path,
+    log_paths,
+    start: float,
+    out: Path,
+    stop: float = 1.0,
+) -> dict:
     """``amgen validate``: the fit % of the identified model (its theta, or its physical
     parameters, with its input delay) and of the first-order baseline stored with it (fitted on
     the identification log) on each log from ``start`` to ``stop`` (fractions); writes
@@ -128,8 +163,10 @@ def validate(desc: RobotDescription, params: str | Path, log_paths, start: float
     theta = _theta(desc, data.get("theta"), params)
     baseline = data.get("baseline")
     baseline = list(zip(baseline["a"], baseline["b"])) if baseline else None
-    results = [validate_log(desc, params, values, theta, delay, baseline, path, start, stop)
-               for path in log_paths]  # every log read and checked before anything is written
+    results = [
+        validate_log(desc, params, values, theta, delay, baseline, path, start, stop)
+        for path in log_paths
+    ]  # every log read and checked before anything is written
     reports = [r for r, _ in results]
     out.mkdir(parents=True, exist_ok=True)
     figures = []
@@ -137,8 +174,13 @@ def validate(desc: RobotDescription, params: str | Path, log_paths, start: float
         figure = out / ("validation.png" if i == 0 else f"validation_{i + 1}.png")
         plot(figure)
         figures.append(str(figure))
-    report = {"params": str(params), "channels": list(desc.velocities), "delay": delay,
-              "start": start, "stop": stop}
+    report = {
+        "params": str(params),
+        "channels": list(desc.velocities),
+        "delay": delay,
+        "start": start,
+        "stop": stop,
+    }
     for key in ("model_fit_percent", "baseline_fit_percent"):
         report[key] = [_mean([r[key][c] for r in reports]) for c in range(desc.n)]
     report["model_mean_fit_percent"] = _mean(report["model_fit_percent"])
@@ -158,8 +200,9 @@ def _theta(desc: RobotDescription, table, params) -> list[float] | None:
     names = loader.python_module(desc).THETA_NAMES
     missing = [n for n in names if n not in table]
     if missing:
-        raise AmgenInputError(f"{params}: theta.{missing[0]}: missing (the file is not for robot "
-                              f"{desc.name}?)")
+        raise AmgenInputError(
+            f"{params}: theta.{missing[0]}: missing (the file is not for robot {desc.name}?)"
+        )
     return [float(table[n]) for n in names]
 
 
@@ -175,8 +218,10 @@ def report_table(report: dict) -> list[str]:
     if len(tables) > 1:
         tables.append((f"mean over {len(tables)} logs", report))
     for title, r in tables:
-        lines += [f"{title}:", f"  {'channel':10} {'model fit %':>12} {'baseline fit %':>15} "
-                  f"{'difference':>11}"]
+        lines += [
+            f"{title}:",
+            f"  {'channel':10} {'model fit %':>12} {'baseline fit %':>15} {'difference':>11}",
+        ]
         rows = list(zip(report["channels"], r["model_fit_percent"], r["baseline_fit_percent"]))
         rows.append(("mean", r["model_mean_fit_percent"], r["baseline_mean_fit_percent"]))
         for name, a, b in rows:

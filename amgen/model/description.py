@@ -29,14 +29,86 @@ _IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*\Z")
 _FACTOR = re.compile(rf"\s*(?:(?P<num>{NUMBER})|(?P<name>[A-Za-z][A-Za-z0-9_]*))\s*\Z")
 _RESERVED = {
     # C99 and C++ keywords, Python keywords and names the generated code uses itself.
-    "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else",
-    "enum", "extern", "float", "for", "goto", "if", "inline", "int", "long", "register",
-    "restrict", "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef",
-    "union", "unsigned", "void", "volatile", "while", "class", "namespace", "template",
-    "typename", "this", "new", "delete", "operator", "private", "public", "and", "or", "not",
-    "as", "assert", "def", "del", "elif", "except", "from", "global", "import", "in", "is",
-    "lambda", "nonlocal", "pass", "raise", "try", "with", "yield", "None", "True", "False",
-    "pi", "k", "q", "mu", "qdot", "pp", "out", "math", "np", "Scalar", "Eigen", "std",
+    "auto",
+    "break",
+    "case",
+    "char",
+    "const",
+    "continue",
+    "default",
+    "do",
+    "double",
+    "else",
+    "enum",
+    "extern",
+    "float",
+    "for",
+    "goto",
+    "if",
+    "inline",
+    "int",
+    "long",
+    "register",
+    "restrict",
+    "return",
+    "short",
+    "signed",
+    "sizeof",
+    "static",
+    "struct",
+    "switch",
+    "typedef",
+    "union",
+    "unsigned",
+    "void",
+    "volatile",
+    "while",
+    "class",
+    "namespace",
+    "template",
+    "typename",
+    "this",
+    "new",
+    "delete",
+    "operator",
+    "private",
+    "public",
+    "and",
+    "or",
+    "not",
+    "as",
+    "assert",
+    "def",
+    "del",
+    "elif",
+    "except",
+    "from",
+    "global",
+    "import",
+    "in",
+    "is",
+    "lambda",
+    "nonlocal",
+    "pass",
+    "raise",
+    "try",
+    "with",
+    "yield",
+    "None",
+    "True",
+    "False",
+    "pi",
+    "k",
+    "q",
+    "mu",
+    "qdot",
+    "pp",
+    "out",
+    "math",
+    "np",
+    "Scalar",
+    "Eigen",
+    "std",
 }
 
 
@@ -178,7 +250,9 @@ def resolve_robot(spec: str | None) -> Path:
         return path
     bundled = resources.robots() / f"{spec}.toml"
     if not bundled.is_file():
-        raise DescriptionError(spec, "", f"not a file and not a bundled robot ({', '.join(bundled_robots())})")
+        raise DescriptionError(
+            spec, "", f"not a file and not a bundled robot ({', '.join(bundled_robots())})"
+        )
     return bundled
 
 
@@ -204,8 +278,11 @@ class _Parser(TomlChecker):
     def identifier(self, value, key):
         self.string(value, key)
         if not _IDENTIFIER.match(value) or value.startswith("am_") or value in _RESERVED:
-            self.fail(key, f"{value!r} is not a usable name (letters, digits and _, starting with a "
-                           "letter; not a C/C++/Python keyword or a name the generated code uses)")
+            self.fail(
+                key,
+                f"{value!r} is not a usable name (letters, digits and _, starting with a "
+                "letter; not a C/C++/Python keyword or a name the generated code uses)",
+            )
         return value
 
     # -- sections ---------------------------------------------------------------------------
@@ -215,11 +292,14 @@ class _Parser(TomlChecker):
         head = self.table(data["robot"], "robot", required=("name",), optional=("summary",))
         name = self.identifier(head["name"], "robot.name")
         if name != name.lower():
-            self.fail("robot.name", f"must be lower case (it prefixes every C symbol), got {name!r}")
+            self.fail(
+                "robot.name", f"must be lower case (it prefixes every C symbol), got {name!r}"
+            )
         summary = self.string(head.get("summary", ""), "robot.summary")
         self.parameters(data["parameters"])
-        base = self.table(data["base"], "base", required=("gravity",),
-                          optional=("mass", "yaw_inertia", "body"))
+        base = self.table(
+            data["base"], "base", required=("gravity",), optional=("mass", "yaw_inertia", "body")
+        )
         base_body = self.body(base["body"], "base.body") if "body" in base else None
         if base_body is None or "mass" in base or "yaw_inertia" in base:
             for key in ("mass", "yaw_inertia"):
@@ -244,9 +324,19 @@ class _Parser(TomlChecker):
         if unused:
             self.fail(f"parameters.{unused[0]}", "declared but never used by the robot")
         desc = RobotDescription(
-            name=name, summary=summary, path=self.path, parameters=tuple(self.params.values()),
-            base_mass=base_mass, base_yaw_inertia=yaw_inertia, gravity=gravity, mount=mount,
-            joints=joints, end_effector=end_effector, orientation=orientation, base_body=base_body)
+            name=name,
+            summary=summary,
+            path=self.path,
+            parameters=tuple(self.params.values()),
+            base_mass=base_mass,
+            base_yaw_inertia=yaw_inertia,
+            gravity=gravity,
+            mount=mount,
+            joints=joints,
+            end_effector=end_effector,
+            orientation=orientation,
+            base_body=base_body,
+        )
         masses = desc.mass_parameters()
         twice = sorted({m for m in masses if masses.count(m) > 1})
         if twice:
@@ -282,7 +372,10 @@ class _Parser(TomlChecker):
     def gain(self, name, n):
         key = f"parameters.{name}"
         if name not in self.params:
-            self.fail(key, f"missing: the actuator gain {name} (eq. 46) is required, a list of {n} numbers")
+            self.fail(
+                key,
+                f"missing: the actuator gain {name} (eq. 46) is required, a list of {n} numbers",
+            )
         values = self.params[name].default
         if len(values) != n:
             self.fail(key, f"must have {n} entries (one per velocity), got {len(values)}")
@@ -299,9 +392,13 @@ class _Parser(TomlChecker):
         if param.is_vector:
             self.fail(key, f"parameter {name!r} is a list; a scalar is needed here")
         if positive and param.default <= 0:
-            self.fail(f"parameters.{name}", f"is a mass ({key}) and must be > 0, got {param.default}")
+            self.fail(
+                f"parameters.{name}", f"is a mass ({key}) and must be > 0, got {param.default}"
+            )
         if not positive and param.default < 0:
-            self.fail(f"parameters.{name}", f"is used as {key} and must be >= 0, got {param.default}")
+            self.fail(
+                f"parameters.{name}", f"is used as {key} and must be >= 0, got {param.default}"
+            )
         self.used.add(name)
         return name
 
@@ -318,7 +415,10 @@ class _Parser(TomlChecker):
         for part in text.split("*"):
             m = _FACTOR.match(part)
             if not m:
-                self.fail(key, f"{value!r} is not a number or a product of parameter names (e.g. \"-l2\", \"0.5*l3\")")
+                self.fail(
+                    key,
+                    f'{value!r} is not a number or a product of parameter names (e.g. "-l2", "0.5*l3")',
+                )
             if m["num"]:
                 coefficient *= Fraction(m["num"])
             else:
@@ -346,8 +446,10 @@ class _Parser(TomlChecker):
         com = self.vector(spec["com"], f"{key}.com")
         value = spec["inertia"]
         if not isinstance(value, list) or len(value) != 6:
-            self.fail(f"{key}.inertia", "must be a list of 6 entries [xx, yy, zz, xy, xz, yz], "
-                                        f"got {show(value)}")
+            self.fail(
+                f"{key}.inertia",
+                f"must be a list of 6 entries [xx, yy, zz, xy, xz, yz], got {show(value)}",
+            )
         inertia = tuple(self.term(v, f"{key}.inertia[{i}]") for i, v in enumerate(value))
         self.check_tensor(inertia, f"{key}.inertia")
         return Body(mass, com, inertia)
@@ -365,8 +467,11 @@ class _Parser(TomlChecker):
         tensor = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
         lowest = min(_symmetric_eigenvalues(tensor))
         if lowest < -1e-12 * max(abs(xx) + abs(yy) + abs(zz), 1e-300):
-            self.fail(key, f"is not positive semi-definite at the default values "
-                           f"(smallest eigenvalue {lowest:.6g})")
+            self.fail(
+                key,
+                f"is not positive semi-definite at the default values "
+                f"(smallest eigenvalue {lowest:.6g})",
+            )
 
     def joints(self, data):
         if not isinstance(data, list) or not data:
@@ -376,14 +481,20 @@ class _Parser(TomlChecker):
             key = f"arm.joint[{i}]"
             last = i == len(data) - 1
             point = ("mass", "mass_offset", "inertia")
-            self.table(spec, key, required=("name", "axis"),
-                       optional=point + ("zero_angle", "next", "rpy", "body"))
+            self.table(
+                spec,
+                key,
+                required=("name", "axis"),
+                optional=point + ("zero_angle", "next", "rpy", "body"),
+            )
             if "body" not in spec or any(k in spec for k in point):
                 for k in point:
                     if k not in spec:
                         self.fail(f"{key}.{k}", "missing required key (or give only a body)")
             if last and "next" in spec:
-                self.fail(f"{key}.next", "the last joint has no next joint (use end_effector.offset)")
+                self.fail(
+                    f"{key}.next", "the last joint has no next joint (use end_effector.offset)"
+                )
             if not last and "next" not in spec:
                 self.fail(f"{key}.next", "missing required key (the offset of the next joint)")
             name = self.identifier(spec["name"], f"{key}.name")
@@ -393,19 +504,31 @@ class _Parser(TomlChecker):
                 self.fail(f"{key}.name", f"its velocity name {name}_dot clashes with a parameter")
             names.add(name)
             has_point = "mass" in spec
-            joints.append(Joint(
-                name=name,
-                axis=self.axis(spec["axis"], f"{key}.axis"),
-                zero_angle=self.angle(spec.get("zero_angle", 0), f"{key}.zero_angle"),
-                next=None if last else self.vector(spec["next"], f"{key}.next"),
-                mass=(self.scalar_ref(spec["mass"], f"{key}.mass", positive=True)
-                      if has_point else None),
-                mass_offset=(self.vector(spec["mass_offset"], f"{key}.mass_offset")
-                             if has_point else None),
-                inertia=(self.scalar_ref(spec["inertia"], f"{key}.inertia", positive=False)
-                         if has_point else None),
-                rpy=self.rpy(spec.get("rpy", [0, 0, 0]), f"{key}.rpy"),
-                body=self.body(spec["body"], f"{key}.body") if "body" in spec else None))
+            joints.append(
+                Joint(
+                    name=name,
+                    axis=self.axis(spec["axis"], f"{key}.axis"),
+                    zero_angle=self.angle(spec.get("zero_angle", 0), f"{key}.zero_angle"),
+                    next=None if last else self.vector(spec["next"], f"{key}.next"),
+                    mass=(
+                        self.scalar_ref(spec["mass"], f"{key}.mass", positive=True)
+                        if has_point
+                        else None
+                    ),
+                    mass_offset=(
+                        self.vector(spec["mass_offset"], f"{key}.mass_offset")
+                        if has_point
+                        else None
+                    ),
+                    inertia=(
+                        self.scalar_ref(spec["inertia"], f"{key}.inertia", positive=False)
+                        if has_point
+                        else None
+                    ),
+                    rpy=self.rpy(spec.get("rpy", [0, 0, 0]), f"{key}.rpy"),
+                    body=self.body(spec["body"], f"{key}.body") if "body" in spec else None,
+                )
+            )
         return tuple(joints)
 
     def rpy(self, value, key):
@@ -426,13 +549,15 @@ class _Parser(TomlChecker):
         self.table(data, key, optional=coordinates)
         if not data:
             self.fail(key, "must name at least one coordinate, e.g. { psi = 1, q1 = 1 }")
-        return tuple((c, Fraction(str(self.number(data[c], f"{key}.{c}")))) for c in coordinates if c in data)
-
+        return tuple(
+            (c, Fraction(str(self.number(data[c], f"{key}.{c}")))) for c in coordinates if c in data
+        )
 
 
 def _symmetric_eigenvalues(a) -> list[float]:
     """Eigenvalues of a symmetric 3x3 matrix (closed form, no numpy import at load time)."""
     import math
+
     p1 = a[0][1] ** 2 + a[0][2] ** 2 + a[1][2] ** 2
     trace = a[0][0] + a[1][1] + a[2][2]
     if p1 == 0:
@@ -441,9 +566,11 @@ def _symmetric_eigenvalues(a) -> list[float]:
     p2 = sum((a[i][i] - q) ** 2 for i in range(3)) + 2 * p1
     p = math.sqrt(p2 / 6)
     b = [[(a[i][j] - (q if i == j else 0)) / p for j in range(3)] for i in range(3)]
-    det = (b[0][0] * (b[1][1] * b[2][2] - b[1][2] * b[2][1])
-           - b[0][1] * (b[1][0] * b[2][2] - b[1][2] * b[2][0])
-           + b[0][2] * (b[1][0] * b[2][1] - b[1][1] * b[2][0]))
+    det = (
+        b[0][0] * (b[1][1] * b[2][2] - b[1][2] * b[2][1])
+        - b[0][1] * (b[1][0] * b[2][2] - b[1][2] * b[2][0])
+        + b[0][2] * (b[1][0] * b[2][1] - b[1][1] * b[2][0])
+    )
     phi = math.acos(max(-1.0, min(1.0, det / 2))) / 3
     largest = q + 2 * p * math.cos(phi)
     smallest = q + 2 * p * math.cos(phi + 2 * math.pi / 3)

@@ -28,11 +28,11 @@ def load_parameter_file(path: str | Path, desc: RobotDescription) -> dict:
     if ident is not None and not isinstance(ident, dict):
         raise AmgenInputError(f"{path}: identification: must be a table")
     if ident is not None and ident.get("robot") not in (desc.name, None):
-        raise AmgenInputError(f"{path}: identification.robot: identified for {ident['robot']!r}, "
-                              f"not {desc.name!r}")
+        raise AmgenInputError(
+            f"{path}: identification.robot: identified for {ident['robot']!r}, not {desc.name!r}"
+        )
     table = {k: v for k, v in table.items() if not isinstance(v, dict)}
     return resolve_parameters(desc, table, f"{path}: parameters")
-
 
 
 def load_delay(path: str | Path, desc: RobotDescription) -> list[float]:
@@ -43,8 +43,11 @@ def load_delay(path: str | Path, desc: RobotDescription) -> list[float]:
     if not isinstance(table, dict) or "delay" not in table:
         return [0.0] * desc.n
     value = table["delay"]
-    if (not isinstance(value, list) or len(value) != desc.n
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+    if (
+        not isinstance(value, list)
+        or len(value) != desc.n
+        or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+    ):
         raise AmgenInputError(f"{path}: model.delay: must be a list of {desc.n} numbers (seconds)")
     if not all(math.isfinite(v) and 0 <= v <= 10 for v in value):
         raise AmgenInputError(f"{path}: model.delay: must be finite, in [0, 10] s, got {value!r}")

@@ -22,8 +22,12 @@ def parameter_rules(desc: RobotDescription) -> dict[str, str]:
     axial = [desc.base_yaw_inertia] + [j.inertia for j in desc.joints]
     # a body's principal moments: a diagonal entry that is one parameter (products of inertia and
     # entries written as products stay finite only: their sign is free)
-    diagonal = [t.factors[0] for _, b in desc.bodies() for t in b.inertia[:3]
-                if len(t.factors) == 1 and t.coefficient > 0]
+    diagonal = [
+        t.factors[0]
+        for _, b in desc.bodies()
+        for t in b.inertia[:3]
+        if len(t.factors) == 1 and t.coefficient > 0
+    ]
     products = desc.product_of_inertia_parameters()
     bounded = [n for n in axial + diagonal if n is not None and n not in products]
     for name in [desc.gravity] + bounded:
@@ -52,8 +56,10 @@ def resolve_parameters(desc: RobotDescription, given: dict | None, source: str =
     known = {p.name for p in desc.parameters}
     unknown = sorted(set(given) - known)
     if unknown:
-        raise AmgenInputError(f"{source}.{unknown[0]}: unknown parameter for robot {desc.name!r} "
-                              f"(known: {', '.join(p.name for p in desc.parameters)})")
+        raise AmgenInputError(
+            f"{source}.{unknown[0]}: unknown parameter for robot {desc.name!r} "
+            f"(known: {', '.join(p.name for p in desc.parameters)})"
+        )
     rules = parameter_rules(desc)
     values = desc.defaults()
     for name, value in given.items():
@@ -68,8 +74,11 @@ def resolve_parameters(desc: RobotDescription, given: dict | None, source: str =
         for i, v in enumerate(value if isinstance(value, list) else [value]):
             if not _satisfies(v, rules[name]):
                 label = f"{source}.{name}" + (f"[{i}]" if isinstance(value, list) else "")
-                raise AmgenInputError(f"{label}: must be finite and {rules[name]}, got {v!r}"
-                                      if rules[name] != FINITE else f"{label}: must be finite, got {v!r}")
+                raise AmgenInputError(
+                    f"{label}: must be finite and {rules[name]}, got {v!r}"
+                    if rules[name] != FINITE
+                    else f"{label}: must be finite, got {v!r}"
+                )
     return values
 
 

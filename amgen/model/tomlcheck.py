@@ -13,7 +13,9 @@ from fractions import Fraction
 from amgen.errors import FileError
 
 NUMBER = r"(?:\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?)"
-_PI_MULTIPLE = re.compile(rf"\s*(?P<sign>[+-]?)\s*(?:(?P<num>{NUMBER})\s*\*?\s*)?pi\s*(?:/\s*(?P<den>{NUMBER}))?\s*\Z")
+_PI_MULTIPLE = re.compile(
+    rf"\s*(?P<sign>[+-]?)\s*(?:(?P<num>{NUMBER})\s*\*?\s*)?pi\s*(?:/\s*(?P<den>{NUMBER}))?\s*\Z"
+)
 ANGLE_HELP = 'a number in rad, or a string like "pi/4", "-pi/6", "3*pi/4", "0.5*pi"'
 
 
@@ -43,7 +45,10 @@ class TomlChecker:
             allowed = set(required) | set(optional)
             for k in value:
                 if k not in allowed:
-                    self.fail(f"{key}.{k}" if key else k, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+                    self.fail(
+                        f"{key}.{k}" if key else k,
+                        f"unknown key (allowed: {', '.join(sorted(allowed))})",
+                    )
         return value
 
     def string(self, value, key):

@@ -204,8 +204,11 @@ class _Importer:
 def _rpy(R) -> tuple[float, float, float]:
     """URDF's roll, pitch, yaw of ``R = Rz(y) Ry(p) Rx(r)``."""
     if abs(R[2, 0]) < 1.0 - 1e-12:
-        return (math.atan2(R[2, 1], R[2, 2]), math.atan2(-R[2, 0], math.hypot(R[2, 1], R[2, 2])),
-                math.atan2(R[1, 0], R[0, 0]))
+        return (
+            math.atan2(R[2, 1], R[2, 2]),
+            math.atan2(-R[2, 0], math.hypot(R[2, 1], R[2, 2])),
+            math.atan2(R[1, 0], R[0, 0]),
+        )
     if R[2, 0] < 0:  # pitch = pi/2
         return math.atan2(R[0, 1], R[1, 1]), math.pi / 2, 0.0
     return math.atan2(-R[0, 1], R[1, 1]), -math.pi / 2, 0.0
@@ -238,8 +241,9 @@ class _Frame:
     p: np.ndarray
 
 
-def import_urdf(path, base: str, tip: str, name: str | None = None,
-                snap: bool = True) -> ImportResult:
+def import_urdf(
+    path, base: str, tip: str, name: str | None = None, snap: bool = True
+) -> ImportResult:
     """Read ``path`` and return the description text; raise :class:`UrdfError` on bad input.
 
     The text depends only on the file's content and name and on the options (deterministic), so
@@ -258,8 +262,13 @@ def import_urdf(path, base: str, tip: str, name: str | None = None,
     logger.addHandler(records)
     propagate, logger.propagate = logger.propagate, False
     try:
-        robot = yourdfpy.URDF.load(str(path), build_scene_graph=False, load_meshes=False,
-                                   build_collision_scene_graph=False, load_collision_meshes=False)
+        robot = yourdfpy.URDF.load(
+            str(path),
+            build_scene_graph=False,
+            load_meshes=False,
+            build_collision_scene_graph=False,
+            load_collision_meshes=False,
+        )
     except Exception as exc:  # noqa: BLE001 - the parser's own message, whatever its type
         raise UrdfError(path, "", f"cannot read URDF: {exc}") from None
     finally:
@@ -274,8 +283,11 @@ def import_urdf(path, base: str, tip: str, name: str | None = None,
     parent_joint: dict[str, object] = {}
     for j in joints:
         if j.child in parent_joint:
-            imp.fail(f"joints.{j.name}", f"closed chain: link {j.child!r} is the child of two "
-                                         f"joints ({parent_joint[j.child].name!r}, {j.name!r})")
+            imp.fail(
+                f"joints.{j.name}",
+                f"closed chain: link {j.child!r} is the child of two "
+                f"joints ({parent_joint[j.child].name!r}, {j.name!r})",
+            )
         parent_joint[j.child] = j
     for link_name, key in ((base, "--base"), (tip, "--tip")):
         if link_name not in links:
@@ -299,8 +311,11 @@ def import_urdf(path, base: str, tip: str, name: str | None = None,
     path_joints.reverse()
     for j in path_joints:
         if j.type not in MOVABLE + ("fixed",):
-            imp.fail(f"joints.{j.name}.type", f"{j.type} joints are not supported (only revolute, "
-                                              "continuous and fixed joints between base and tip)")
+            imp.fail(
+                f"joints.{j.name}.type",
+                f"{j.type} joints are not supported (only revolute, "
+                "continuous and fixed joints between base and tip)",
+            )
     movable = [j for j in path_joints if j.type in MOVABLE]
     if not movable:
         imp.fail("--tip", f"no revolute or continuous joint between {base!r} and {tip!r}")
@@ -338,8 +353,9 @@ def import_urdf(path, base: str, tip: str, name: str | None = None,
             stack.append(j.child)
     above = sorted(set(links) - set(order) - set(dropped))
     if dropped or above:
-        imp.warnings.append("links off the base-to-tip path dropped: "
-                            + ", ".join(sorted(dropped) + above))
+        imp.warnings.append(
+            "links off the base-to-tip path dropped: " + ", ".join(sorted(dropped) + above)
+        )
 
     bodies = [_Body() for _ in range(len(movable) + 1)]
     for link_name in order:
@@ -353,23 +369,31 @@ def import_urdf(path, base: str, tip: str, name: str | None = None,
         if not math.isfinite(mass) or mass < 0:
             imp.fail(f"{key}.mass", f"must be finite and >= 0, got {mass}")
         xyz, rpy = imp.origin(inertial.origin, f"{key}.origin")
-        tensor = imp.inertia(np.zeros((3, 3)) if inertial.inertia is None else inertial.inertia,
-                             f"{key}.inertia")
+        tensor = imp.inertia(
+            np.zeros((3, 3)) if inertial.inertia is None else inertial.inertia, f"{key}.inertia"
+        )
         frame = pose[link_name]
         R = frame.R @ _rotation(rpy)
         bodies[group[link_name]].add(mass, frame.p + frame.R @ xyz, R @ tensor @ R.T, link_name)
     for i, body in enumerate(bodies):
         if body.mass <= 0:
             what = "the platform" if i == 0 else f"arm link {i} ({movable[i - 1].name})"
-            imp.fail(f"links.{body.links[0]}.inertial",
-                     f"{what} has no mass (links {', '.join(body.links)})")
+            imp.fail(
+                f"links.{body.links[0]}.inertial",
+                f"{what} has no mass (links {', '.join(body.links)})",
+            )
     tip_frame = pose[tip]
     ee_group = group[tip]
     if ee_group != len(movable):
         imp.fail("--tip", "the tip must be below the last arm joint")
 
-    return ImportResult(_render(imp, path, robot, base, tip, name, movable, joint_frames, bodies,
-                                tip_frame, command), imp.snapped, imp.warnings)
+    return ImportResult(
+        _render(
+            imp, path, robot, base, tip, name, movable, joint_frames, bodies, tip_frame, command
+        ),
+        imp.snapped,
+        imp.warnings,
+    )
 
 
 class _Records(logging.Handler):
@@ -399,8 +423,9 @@ def _subtree(link: str, children) -> list[str]:
 def _render(imp, path, robot, base, tip, name, movable, joint_frames, bodies, tip_frame, command):
     name = name or re.sub(r"[^a-z0-9_]", "_", (robot.robot.name or path.stem).lower())
     if not re.fullmatch(r"[a-z][a-z0-9_]*", name):
-        imp.fail("--name", f"{name!r} is not usable as a robot name "
-                           "(lower case letters, digits, _)")
+        imp.fail(
+            "--name", f"{name!r} is not usable as a robot name (lower case letters, digits, _)"
+        )
     params: list[tuple[str, float, str, str]] = []
 
     def param(pname, value, unit, doc):
@@ -421,12 +446,16 @@ def _render(imp, path, robot, base, tip, name, movable, joint_frames, bodies, ti
         mass = param(f"m{suffix}", body.mass, "kg", f"{where}: mass")
         com = vector(f"c{suffix}", body.com, "m", f"{where}: centre of mass")
         entries = []
-        for (i, j), e in zip(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)),
-                             ("xx", "yy", "zz", "xy", "xz", "yz")):
+        for (i, j), e in zip(
+            ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)), ("xx", "yy", "zz", "xy", "xz", "yz")
+        ):
             v = float(tensor[i, j]) + 0.0
-            entries.append("0" if v == 0 else param(f"I{suffix}_{e}", v, "kg m^2",
-                                                    f"{where}: inertia I{e} about the CoM"))
-        return f'{{ mass = {mass}, com = {com}, inertia = [{", ".join(entries)}] }}'
+            entries.append(
+                "0"
+                if v == 0
+                else param(f"I{suffix}_{e}", v, "kg m^2", f"{where}: inertia I{e} about the CoM")
+            )
+        return f"{{ mass = {mass}, com = {com}, inertia = [{', '.join(entries)}] }}"
 
     links_doc = [", ".join(b.links) for b in bodies]
     base_body = body_table("_u", bodies[0], "platform")
@@ -442,13 +471,18 @@ def _render(imp, path, robot, base, tip, name, movable, joint_frames, bodies, ti
     for i, j in enumerate(movable, start=1):
         axis = imp.axis(j.axis if j.axis is not None else (1.0, 0.0, 0.0), f"joints.{j.name}.axis")
         rpy = offsets[i - 1][1]
-        block = [f"[[arm.joint]]  # URDF joint {j.name} ({j.type}), link {links_doc[i]}",
-                 f'name = "q{i}"', "axis = [" + ", ".join(_axis_number(a) for a in axis) + "]"]
+        block = [
+            f"[[arm.joint]]  # URDF joint {j.name} ({j.type}), link {links_doc[i]}",
+            f'name = "q{i}"',
+            "axis = [" + ", ".join(_axis_number(a) for a in axis) + "]",
+        ]
         if any(a.value != 0 or a.quarter not in (0, None) for a in rpy):
             block.append("rpy = [" + ", ".join(a.text() for a in rpy) + "]")
         if i < len(movable):
-            block.append("next = " + vector(f"d{i}", offsets[i][0], "m",
-                                            f"joint {i + 1} in the frame of link {i}"))
+            block.append(
+                "next = "
+                + vector(f"d{i}", offsets[i][0], "m", f"joint {i + 1} in the frame of link {i}")
+            )
         block.append(f"body = {body_table(str(i), bodies[i], f'link {i}')}")
         joint_blocks.append(block)
     ee = vector("e", tip_frame.p, "m", f"end-effector (link {tip}) in the frame of the last link")
@@ -459,22 +493,38 @@ def _render(imp, path, robot, base, tip, name, movable, joint_frames, bodies, ti
     gd = list(_GD) + [_GD_JOINT] * len(movable)
     orientation = _orientation(movable, joint_frames, imp)
 
-    out = [f"# Imported from {path.name} by `{command}`.",
-           "# Re-import instead of editing (tests/test_urdf.py checks it is reproduced byte for",
-           "# byte). Numbers are parameters with the URDF's values as defaults; exact zeros and",
-           "# rotations are structure.",
-           "[robot]", f'name = "{name}"',
-           f'summary = "imported from {path.name} (base {base}, tip {tip})"', "", "[parameters]"]
+    out = [
+        f"# Imported from {path.name} by `{command}`.",
+        "# Re-import instead of editing (tests/test_urdf.py checks it is reproduced byte for",
+        "# byte). Numbers are parameters with the URDF's values as defaults; exact zeros and",
+        "# rotations are structure.",
+        "[robot]",
+        f'name = "{name}"',
+        f'summary = "imported from {path.name} (base {base}, tip {tip})"',
+        "",
+        "[parameters]",
+    ]
     for pname, value, unit, doc in params:
         out.append(f'{pname} = {{ value = {_number(value)}, unit = "{unit}", doc = "{doc}" }}')
     for gain, values in (("Gp", gp), ("Gb", gp), ("Gd", gd)):
         out.append(f"{gain} = {{ value = [{', '.join(_number(v) for v in values)}] }}")
-    out += ["", "[base]  # links " + links_doc[0], 'gravity = "g0"', f"body = {base_body}", "",
-            "[arm]", f"mount = {mount}"]
+    out += [
+        "",
+        "[base]  # links " + links_doc[0],
+        'gravity = "g0"',
+        f"body = {base_body}",
+        "",
+        "[arm]",
+        f"mount = {mount}",
+    ]
     for block in joint_blocks:
         out += [""] + block
-    out += ["", "[end_effector]", f"offset = {ee}",
-            "orientation = { " + ", ".join(f"{c} = {v}" for c, v in orientation) + " }"]
+    out += [
+        "",
+        "[end_effector]",
+        f"offset = {ee}",
+        "orientation = { " + ", ".join(f"{c} = {v}" for c, v in orientation) + " }",
+    ]
     assert n == len(gp)
     return "\n".join(out) + "\n"
 

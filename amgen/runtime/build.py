@@ -48,23 +48,33 @@ def _project(tree: Path, bindings: bool) -> dict[str, str]:
     from amgen.codegen.templating import environment
 
     env = environment()
-    files = {"CMakeLists.txt": env.get_template("cmake/runtime.cmake.j2").render(
-        template="cmake/runtime.cmake.j2", tree=tree.as_posix(),
-        c_runtime=resources.c_runtime().as_posix(), bindings=bindings)}
+    files = {
+        "CMakeLists.txt": env.get_template("cmake/runtime.cmake.j2").render(
+            template="cmake/runtime.cmake.j2",
+            tree=tree.as_posix(),
+            c_runtime=resources.c_runtime().as_posix(),
+            bindings=bindings,
+        )
+    }
     if bindings:
         files["eigen_binding.cpp"] = env.get_template("cpp/binding.cpp.j2").render(
-            template="cpp/binding.cpp.j2", functions=STATE_FUNCTIONS, types=EIGEN_TYPES)
+            template="cpp/binding.cpp.j2", functions=STATE_FUNCTIONS, types=EIGEN_TYPES
+        )
     return files
 
 
-def build(tree: Path, precision: str = "double", compiler: str | None = None,
-          bindings: bool = False) -> Path:
+def build(
+    tree: Path, precision: str = "double", compiler: str | None = None, bindings: bool = False
+) -> Path:
     """Configure and build ``tree`` as shared libraries; return the build directory.
 
     ``bindings``: also the C ABI over the C++/Eigen headers (needs a C++ compiler and Eigen)."""
     tree = Path(tree).resolve()
-    options = ["-DBUILD_SHARED_LIBS=ON", "-DCMAKE_BUILD_TYPE=Release",
-               f"-DAMGEN_FLOAT={'ON' if precision == 'float' else 'OFF'}"]
+    options = [
+        "-DBUILD_SHARED_LIBS=ON",
+        "-DCMAKE_BUILD_TYPE=Release",
+        f"-DAMGEN_FLOAT={'ON' if precision == 'float' else 'OFF'}",
+    ]
     if compiler:
         options.append(f"-DCMAKE_C_COMPILER={compiler}")
     prefix = eigen_prefix() if bindings else None
@@ -92,14 +102,18 @@ def build(tree: Path, precision: str = "double", compiler: str | None = None,
 
 def _run(command):
     if shutil.which(command[0]) is None:
-        raise AmgenInputError(f"{command[0]} is not installed (needed to build the generated C code)")
+        raise AmgenInputError(
+            f"{command[0]} is not installed (needed to build the generated C code)"
+        )
     result = subprocess.run(command, capture_output=True, text=True)
     if result.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} failed:\n{result.stdout}\n{result.stderr}")
 
 
 def shared_library(directory: Path, target: str) -> Path:
-    matches = sorted(directory.rglob(f"lib{target}.so")) + sorted(directory.rglob(f"lib{target}.dylib"))
+    matches = sorted(directory.rglob(f"lib{target}.so")) + sorted(
+        directory.rglob(f"lib{target}.dylib")
+    )
     if not matches:
         raise RuntimeError(f"no library lib{target} in {directory}")
     return matches[0]

@@ -35,8 +35,9 @@ class DelayLine:
 
     @property
     def delays(self) -> list[float]:
-        return [(w * RESOLUTION + f) * self.T0 / RESOLUTION
-                for w, f in zip(self.whole, self.fraction)]
+        return [
+            (w * RESOLUTION + f) * self.T0 / RESOLUTION for w, f in zip(self.whole, self.fraction)
+        ]
 
     def pieces(self, command) -> list[tuple[float, int, list]]:
         """The pieces (duration, RK4 substeps, command) of the next period, given its command."""
@@ -57,8 +58,10 @@ class DelayLine:
         cuts = sorted({0, RESOLUTION} | {f for f in self.fraction if f})
         out = []
         for a, b in zip(cuts[:-1], cuts[1:]):
-            u = [at(k - m - (1 if a < f else 0), c)
-                 for c, (m, f) in enumerate(zip(self.whole, self.fraction))]
+            u = [
+                at(k - m - (1 if a < f else 0), c)
+                for c, (m, f) in enumerate(zip(self.whole, self.fraction))
+            ]
             substeps = max(1, int(round(self.substeps * (b - a) / RESOLUTION)))
             out.append((self.T0 * (b - a) / RESOLUTION, substeps, u))
         return out

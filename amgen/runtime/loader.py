@@ -28,8 +28,10 @@ PRECISIONS = ("double", "float")
 
 
 def _is_bundled(desc: RobotDescription) -> bool:
-    return (desc.path.resolve().parent == resources.robots()
-            and (resources.generated() / "c" / f"am_{desc.name}.c").is_file())
+    return (
+        desc.path.resolve().parent == resources.robots()
+        and (resources.generated() / "c" / f"am_{desc.name}.c").is_file()
+    )
 
 
 def generated_tree(desc: RobotDescription) -> Path:
@@ -146,25 +148,44 @@ class CControl(CLibrary):
     def kinematic_control(self, pp, gains, q, xi_d, v_d):
         q, xi_d, v_d = (self.array(v) for v in (q, xi_d, v_d))
         mu_K, mu_h = np.zeros(self.n, self.dtype), np.zeros(self.n, self.dtype)
-        self._status(self.function("kinematic_control")(
-            ctypes.byref(pp), ctypes.byref(gains), self.pointer(q), self.pointer(xi_d),
-            self.pointer(v_d), self.pointer(mu_K), self.pointer(mu_h)), "kinematic_control")
+        self._status(
+            self.function("kinematic_control")(
+                ctypes.byref(pp),
+                ctypes.byref(gains),
+                self.pointer(q),
+                self.pointer(xi_d),
+                self.pointer(v_d),
+                self.pointer(mu_K),
+                self.pointer(mu_h),
+            ),
+            "kinematic_control",
+        )
         return mu_K.astype(float), mu_h.astype(float)
 
     def dynamic_compensation(self, pp, gains, state, q, mu, mu_K):
         q, mu, mu_K = (self.array(v) for v in (q, mu, mu_K))
         mu_D = np.zeros(self.n, self.dtype)
-        self._status(self.function("dynamic_compensation")(
-            ctypes.byref(pp), ctypes.byref(gains), ctypes.byref(state), self.pointer(q),
-            self.pointer(mu), self.pointer(mu_K), self.pointer(mu_D)), "dynamic_compensation")
+        self._status(
+            self.function("dynamic_compensation")(
+                ctypes.byref(pp),
+                ctypes.byref(gains),
+                ctypes.byref(state),
+                self.pointer(q),
+                self.pointer(mu),
+                self.pointer(mu_K),
+                self.pointer(mu_D),
+            ),
+            "dynamic_compensation",
+        )
         return mu_D.astype(float)
 
     def saturate(self, lower, upper, command):
         """(clamped command, bit mask of the clamped channels)."""
         lower, upper, command = (self.array(v) for v in (lower, upper, command))
         out = np.zeros(self.n, self.dtype)
-        mask = self.function("saturate")(self.pointer(lower), self.pointer(upper),
-                                         self.pointer(command), self.pointer(out))
+        mask = self.function("saturate")(
+            self.pointer(lower), self.pointer(upper), self.pointer(command), self.pointer(out)
+        )
         if mask < 0:
             raise RuntimeError(f"{self.prefix}_saturate: non-finite command")
         return out.astype(float), mask
@@ -172,9 +193,18 @@ class CControl(CLibrary):
     def plant_step(self, pp, mu_ref, delta, T0: float, substeps: int, q, mu):
         """(q, mu) after one period T0 of eq. 49 under the held command mu_ref."""
         q, mu, mu_ref, delta = (self.array(v).copy() for v in (q, mu, mu_ref, delta))
-        self._status(self.function("plant_step")(
-            ctypes.byref(pp), self.pointer(mu_ref), self.pointer(delta), self.real(T0),
-            ctypes.c_int(substeps), self.pointer(q), self.pointer(mu)), "plant_step")
+        self._status(
+            self.function("plant_step")(
+                ctypes.byref(pp),
+                self.pointer(mu_ref),
+                self.pointer(delta),
+                self.real(T0),
+                ctypes.c_int(substeps),
+                self.pointer(q),
+                self.pointer(mu),
+            ),
+            "plant_step",
+        )
         return q.astype(float), mu.astype(float)
 
 
