@@ -44,7 +44,8 @@ class Log:
 
 
 def read_log(path: str | Path, n: int) -> Log:
-    """A CSV log with the columns t, q0.., mu0.., mu_ref0.. (others ignored); every problem: exit 2."""
+    """A CSV log with the columns t, q0.., mu0.., mu_ref0.. (others ignored); every problem: exit
+    2."""
     path = Path(path)
     try:
         check_size(str(path), path.stat().st_size, MAX_LOG_BYTES, "the log")
@@ -66,7 +67,8 @@ def read_log(path: str | Path, n: int) -> Log:
     missing = [c for c in needed if c not in header]
     if missing:
         raise AmgenInputError(
-            f"{path}: missing columns {', '.join(missing)} (a log needs {', '.join(needed[:2])} ... mu_ref{n - 1})"
+            f"{path}: missing columns {', '.join(missing)} (a log needs {', '.join(needed[:2])} "
+            f"... mu_ref{n - 1})"
         )
     index = [header.index(c) for c in needed]
     data = np.empty((len(rows) - 1, len(needed)))

@@ -8,7 +8,8 @@ Run from the project root::
 What is measured (one run, everything regenerated into a temporary directory):
 
 1. **C, amgen vs CasADi.** The amgen C99 tree (``render_tree``) and the CasADi C file
-   (``amgen.checks.casadi_model.generate_c``, SX Functions with ``cse=True``) are compiled together with
+   (``amgen.checks.casadi_model.generate_c``, SX Functions with ``cse=True``) are compiled together
+   with
    one generated harness, ``gcc -O2 -std=c99 ... -lm`` (same compiler, same flags). For every
    function the harness times ``--calls`` consecutive calls with ``clock_gettime(CLOCK_MONOTONIC)``
    and keeps the best of ``--repeats`` repeats; the repeats of all functions and of both
@@ -168,7 +169,10 @@ static void setup(void)
 {{
     am_{robot}_params params = AM_{R}_DEFAULT_PARAMS;
     int s, i;
-    if (am_{robot}_prepare(&params, &pp) != AM_OK) {{ fprintf(stderr, "prepare failed\\n"); exit(1); }}
+    if (am_{robot}_prepare(&params, &pp) != AM_OK) {{
+        fprintf(stderr, "prepare failed\\n");
+        exit(1);
+    }}
     for (s = 0; s < NSTATES; ++s)
         for (i = 0; i < NQ; ++i) {{
             Q[s][i] = Q0[i] + 0.01 * sin(0.7 * s + 1.3 * i);
@@ -524,7 +528,8 @@ def _fmt(ns: float) -> str:
 
 def markdown_table(checks, c_times, py_times) -> str:
     head = (
-        "| function | amgen C [ns] | CasADi C [ns] | CasADi/amgen | C max abs diff | C max rel diff "
+        "| function | amgen C [ns] | CasADi C [ns] | CasADi/amgen | C max abs diff | C max rel "
+        "diff "
         "| amgen Python [ns] | lambdify [ns] | lambdify/amgen Py |"
     )
     rows = [head, "|" + "---|" * (head.count("|") - 1)]
@@ -600,8 +605,9 @@ def main(argv=None) -> int:
     gen = generation_time()
 
     print(f"## amgen benchmark: robot `{args.robot}`\n")
+    compiler = subprocess.run(["gcc", "--version"], capture_output=True, text=True).stdout
     print(
-        f"C: `{cmd}` ({subprocess.run(['gcc', '--version'], capture_output=True, text=True).stdout.splitlines()[0]}); "
+        f"C: `{cmd}` ({compiler.splitlines()[0]}); "
         f"best of {args.repeats} x {args.calls:,} calls; empty loop {empty:.2f} ns/iter (included)."
     )
     print(f"Python {sys.version.split()[0]}: best of {args.repeats} x {args.py_calls:,} calls.\n")
@@ -623,7 +629,8 @@ def main(argv=None) -> int:
             f"| {name} | {_fmt(single)} | {_fmt(batched)} | {single / batched:.1f}x | {diff:.1e} |"
         )
     print(
-        f"\nGeneration (fresh interpreter, robots {', '.join(gen['robots'])}; {gen['files']} files): "
+        f"\nGeneration (fresh interpreter, robots {', '.join(gen['robots'])}; {gen['files']} "
+        f"files): "
         f"derive + render {gen['generate']:.2f} s, imports {gen['imports']:.2f} s, "
         f"subprocess wall {gen['wall']:.2f} s. (CasADi model build + generate_c for "
         f"`{args.robot}`: {t_casadi:.2f} s.)"

@@ -1,4 +1,5 @@
-"""Side-by-side comparison of the two identification methods of ``amgen.identification.fit``: ``lsq``
+"""Side-by-side comparison of the two identification methods of ``amgen.identification.fit``:
+``lsq``
 (linear least squares, row by row) and ``quasi-newton`` (BFGS on the same cost, all rows at once).
 
 Run from the project root::
@@ -7,7 +8,8 @@ Run from the project root::
 
 Logs (the same ones for both methods):
 
-- simulated with ``amgen.identification.excitation`` for the bundled robot ``paper`` (its default parameters are
+- simulated with ``amgen.identification.excitation`` for the bundled robot ``paper`` (its default
+parameters are
   the true model): T0 = 0.1 s (120 s) and T0 = 0.01 s (60 s), each noise-free and with the
   simulator's sensor noise and joint-rate quantisation;
 - the real flight log ``../shared/data/flight_ident_1.csv`` (robot ``hexacopter-flight``, first

@@ -174,7 +174,8 @@ def coriolis_matrix(c: dict, n: int, qdot) -> sp.Matrix:
 
 
 def coriolis_forces(c: dict, n: int, qdot) -> sp.Matrix:
-    """Cbar(q, q_dot) q_dot as the quadratic form ``sum_i c_kii q_dot_i^2 + 2 sum_{i<j} c_kij q_dot_i q_dot_j``."""
+    """Cbar(q, q_dot) q_dot as the quadratic form ``sum_i c_kii q_dot_i^2 + 2 sum_{i<j} c_kij
+    q_dot_i q_dot_j``."""
 
     def entry(k):
         return sp.Add(

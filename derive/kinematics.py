@@ -75,7 +75,8 @@ class Kinematics:
         return self.axis_in(j, frame).cross(self.vector_to(j, point, frame))
 
     def group_frame(self, j: int) -> rot.Chain:
-        """The frame at the end of rotation j's group of parallel axes (angles there are relative)."""
+        """The frame at the end of rotation j's group of parallel axes (angles there are
+        relative)."""
         return self.chains[self.groups[j]]
 
 

@@ -77,7 +77,8 @@ def factor_matrix(f: Factor) -> sp.Matrix:
 
 
 def rotate(chain: Chain, v: sp.Matrix) -> sp.Matrix:
-    """``R(chain) * v``, applying factors right to left and skipping those that leave v unchanged."""
+    """``R(chain) * v``, applying factors right to left and skipping those that leave v
+    unchanged."""
     v = sp.Matrix(v)
     for f in reversed(chain):
         if v.is_zero_matrix or sp.Matrix(f.axis).cross(v).applyfunc(sp.expand).is_zero_matrix:

@@ -92,8 +92,10 @@ def test_header_is_valid_cxx_and_eigen_wrapper_compiles(tmp_path, name):
         f'#include "am_{name}.h"\n#include "am_{name}.hpp"\n'
         f"int main() {{ am::{name}::Params<float> pf; am::{name}::Params<double> pd;\n"
         f"  auto f = am::{name}::prepare(pf); auto d = am::{name}::prepare(pd);\n"
-        f"  am::{name}::Matrix<float> M; am::{name}::mass_matrix(am::{name}::Vector<float>::Zero().eval(), f, M);\n"
-        f"  am_{name}_params c = AM_{name.upper()}_DEFAULT_PARAMS; (void)c; (void)d; return M(0, 0) > 0 ? 0 : 1; }}\n"
+        f"  am::{name}::Matrix<float> M; "
+        f"am::{name}::mass_matrix(am::{name}::Vector<float>::Zero().eval(), f, M);\n"
+        f"  am_{name}_params c = AM_{name.upper()}_DEFAULT_PARAMS; (void)c; (void)d; return M(0, "
+        f"0) > 0 ? 0 : 1; }}\n"
     )
     result = subprocess.run(
         [

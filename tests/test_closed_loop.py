@@ -53,7 +53,8 @@ def test_log_columns_are_the_contract():
 
 @pytest.mark.parametrize("name", [n for n in SCENARIOS if n.startswith("paper-position")])
 def test_position_control_converges_with_compensation(name):
-    """Table 4, ideal: the end-effector within 1 cm of xi_d, the arm at q_d through the null space."""
+    """Table 4, ideal: the end-effector within 1 cm of xi_d, the arm at q_d through the null
+    space."""
     run = run_scenario(name, None, "c", "on", None)
     assert run.summary["final_position_error"] < 0.01
     assert run.summary["final_orientation_error"] < 0.01
@@ -213,7 +214,8 @@ def test_c_controller_rejects_non_finite_and_keeps_state(paper):
 
 def test_damped_least_squares_trades_accuracy_for_a_smaller_command(control):
     """damping > 0: J^T (J J^T + damping^2 I)^-1 -- a smaller command that no longer solves J mu = r
-    exactly (for arms that can lose rank; the paper robot's platform columns keep J at full rank)."""
+    exactly (for arms that can lose rank; the paper robot's platform columns keep J at full
+    rank)."""
     model, ctl, pp = control
     s = load_scenario("paper-position-1")
     q = np.array(s.q0)

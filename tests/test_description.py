@@ -43,7 +43,8 @@ def _write(tmp_path, text, name="robot.toml"):
     return path
 
 
-# (what to replace in paper.toml, with what, the key the message must name, a phrase it must contain)
+# (what to replace in paper.toml, with what, the key the message must name, a phrase it must
+# contain)
 BROKEN = [
     ('name = "paper"', 'name = "paper"\ncolour = "red"', "robot.colour", "unknown key"),
     ("m2 = { value = 0.30,", "m2 = { value = -0.30,", "parameters.m2", "must be > 0"),
@@ -156,7 +157,8 @@ def test_cli_bad_description_exit_2_and_writes_nothing(tmp_path):
     assert result.returncode == 2
     assert (
         result.stderr.strip()
-        == f"amgen: error: {path}: parameters.m2: is a mass (arm.joint[1].mass) and must be > 0, got 0.0"
+        == f"amgen: error: {path}: parameters.m2: is a mass (arm.joint[1].mass) and must be > 0, "
+        f"got 0.0"
     )
     assert "Traceback" not in result.stderr
     assert not out.exists()

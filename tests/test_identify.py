@@ -1,4 +1,5 @@
-"""Identification (issue #4): regressor, accuracy on simulated logs, methods, bad logs, real data."""
+"""Identification (issue #4): regressor, accuracy on simulated logs, methods, bad logs, real
+data."""
 
 import subprocess
 import sys
@@ -86,7 +87,8 @@ def clean_logs(paper):
 
 def test_lsq_recovers_the_model_and_improves_with_finer_sampling(paper, clean_logs):
     """Noise-free: the filter's discretisation and its commutation with the slowly varying
-    regressor are the only errors, both shrinking with the sampling period (and lambda = 0.5 / T)."""
+    regressor are the only errors, both shrinking with the sampling period (and lambda = 0.5 /
+    T)."""
     desc, module, pp = paper
     coarse = model_errors(module, pp, identify(desc, clean_logs[0.1], options=PAPER).theta)
     fine = model_errors(module, pp, identify(desc, clean_logs[0.01], options=PAPER).theta)

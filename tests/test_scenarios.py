@@ -1,4 +1,5 @@
-"""Scenarios: the six bundled ones hold the paper's tables; invalid files stop with one clear message."""
+"""Scenarios: the six bundled ones hold the paper's tables; invalid files stop with one clear
+message."""
 
 import dataclasses
 import math
@@ -304,7 +305,8 @@ BROKEN = [
     (
         BASE,
         "sigma_mu = [1, 1, 1, 1, 1, 1, 1]",
-        "sigma_mu = [1, 1, 1, 1, 1, 1, 1]\n\n[limits]\nlower = [-1, -1, -1, -1, -1, 2, -1]\nupper = [1, 1, 1, 1, 1, 1, 1]",
+        "sigma_mu = [1, 1, 1, 1, 1, 1, 1]\n\n[limits]\nlower = [-1, -1, -1, -1, -1, 2, "
+        "-1]\nupper = [1, 1, 1, 1, 1, 1, 1]",
         "limits.lower[5]",
         "must be < limits.upper[5]",
     ),

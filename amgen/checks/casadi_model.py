@@ -1,7 +1,8 @@
 """An independent second derivation of the dynamics with CasADi (SX), to cross-check the SymPy one.
 
 Nothing here comes from ``amgen.derive`` (the code under test): the kinematics are rebuilt from
-the :class:`~amgen.model.description.RobotDescription` alone, and every derivative is taken by CasADi's
+the :class:`~amgen.model.description.RobotDescription` alone, and every derivative is taken by
+CasADi's
 automatic differentiation instead of symbolic differentiation.
 
 Conventions (paper, sections 2-4):

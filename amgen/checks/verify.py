@@ -47,7 +47,8 @@ class CheckResult:
 
 
 def random_parameters(desc: RobotDescription, rng) -> dict:
-    """Defaults each scaled by a random factor in [0.5, 1.5]: distinct values catch swapped names."""
+    """Defaults each scaled by a random factor in [0.5, 1.5]: distinct values catch swapped
+    names."""
     values = {}
     for p in desc.parameters:
         if p.is_vector:
@@ -300,13 +301,15 @@ def run(desc: RobotDescription, count: int = 1000, seed: int = 0, checks=None) -
 
 def format_table(desc: RobotDescription, results, count: int, seed: int) -> str:
     lines = [
-        f"amgen verify: robot {desc.name} ({desc.path.name}), {count} random states, random parameters, seed {seed}",
+        f"amgen verify: robot {desc.name} ({desc.path.name}), {count} random states, random "
+        f"parameters, seed {seed}",
         "",
         f"{'check':34} {'value':>10} {'limit':>10}  result  detail",
     ]
     for r in results:
         lines.append(
-            f"{r.name:34} {r.value:10.2e} {r.limit:10.1e}  {'ok' if r.passed else 'FAIL':6}  {r.detail}"
+            f"{r.name:34} {r.value:10.2e} {r.limit:10.1e}  {'ok' if r.passed else 'FAIL':6}  "
+            f"{r.detail}"
         )
     failed = sum(not r.passed for r in results)
     lines += ["", f"{len(results) - failed} passed, {failed} failed"]

@@ -50,7 +50,8 @@ CONTROL_STRUCTS = (
                 "real",
                 None,
                 (
-                    "0: J^+ = J^T (J J^T)^-1; > 0: damped least squares J^T (J J^T + damping^2 I)^-1",
+                    "0: J^+ = J^T (J J^T)^-1; > 0: damped least squares J^T (J J^T + damping^2 "
+                    "I)^-1",
                 ),
             ),
         ),
@@ -67,7 +68,8 @@ CONTROL_STRUCTS = (
                 "int",
                 None,
                 (
-                    "0: eq. 78 as printed, Omega (mu_K(k-1) - mu(k-1)); 1: Omega (mu_K(k-1) - mu(k)),",
+                    "0: eq. 78 as printed, Omega (mu_K(k-1) - mu(k-1)); 1: Omega (mu_K(k-1) - "
+                    "mu(k)),",
                     "the reading under which eq. 80 holds with a zero-order hold (see README)",
                 ),
             ),

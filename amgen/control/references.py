@@ -193,7 +193,8 @@ def parse_expression(text, variables: set[str], where: str) -> sympy.Expr:
             name = node.func.id if isinstance(node.func, ast.Name) else None
             if name not in FUNCTIONS:
                 fail_in(
-                    f"the call {piece(node)!r} is not allowed: only {', '.join(FUNCTIONS)} may be called"
+                    f"the call {piece(node)!r} is not allowed: only {', '.join(FUNCTIONS)} may "
+                    f"be called"
                 )
             function, arity = FUNCTIONS[name]
             if node.keywords or any(isinstance(a, ast.Starred) for a in node.args):
@@ -367,7 +368,8 @@ class PathReference(Reference):
         return self._s
 
     def reset(self, s: float | None = None) -> None:
-        """Start again: the next call scans globally (``s=None``) or searches locally around ``s``."""
+        """Start again: the next call scans globally (``s=None``) or searches locally around
+        ``s``."""
         self._s = None if s is None else float(s)
 
     # -- evaluation ---------------------------------------------------------------------------
@@ -414,7 +416,8 @@ class PathReference(Reference):
         return self._local(x, self._grid[i][0], lo, hi)
 
     def _local(self, x, s_start, lo, hi):
-        """A minimiser of |p(s) - x|^2 on [lo, hi] near s_start: projected Newton, bracket fallback."""
+        """A minimiser of |p(s) - x|^2 on [lo, hi] near s_start: projected Newton, bracket
+        fallback."""
         tol = 1e-13 * (1 + abs(s_start)) + 1e-15 * (hi - lo)
         s = min(max(s_start, lo), hi)
         f, g, h = self._fgh(s, x)

@@ -1,7 +1,8 @@
 """Scenarios: TOML files that set up one closed-loop run of the paper's controller (section 7).
 
 A scenario names the robot, the timing (control period T0, plant substeps per period, duration),
-the initial state, the reference (position, trajectory or path: :mod:`amgen.control.references`), the
+the initial state, the reference (position, trajectory or path: :mod:`amgen.control.references`),
+the
 gains of the kinematic controller (eqs. 57, 63 and the secondary task of eq. 90), of the dynamic
 compensation (eq. 78) and the command limits. The bundled ones in ``scenarios/`` reproduce the
 paper's Tables 4, 5 and 6; the format is documented by them and by :func:`load_scenario`.
@@ -41,7 +42,8 @@ _REQUIRED_SECTIONS = ("scenario", "initial", "reference", "kinematic", "compensa
 
 @dataclass(frozen=True, kw_only=True)
 class Scenario:
-    """A validated scenario. Vectors are tuples of floats; ``reference`` is the [reference] table."""
+    """A validated scenario. Vectors are tuples of floats; ``reference`` is the [reference]
+    table."""
 
     name: str
     summary: str
@@ -155,12 +157,14 @@ class _Parser(TomlChecker):
         if not isinstance(value, list):
             self.fail(
                 key,
-                f"must be a list of {self.n} coordinates [x, y, z, psi, joints...], got {show(value)}",
+                f"must be a list of {self.n} coordinates [x, y, z, psi, joints...], got "
+                f"{show(value)}",
             )
         if len(value) != self.n:
             self.fail(
                 key,
-                f"must have {self.n} entries ([x, y, z, psi, {self.n - M} joint angles]), got {len(value)}",
+                f"must have {self.n} entries ([x, y, z, psi, {self.n - M} joint angles]), got "
+                f"{len(value)}",
             )
         return tuple(
             self.number(v, f"{key}[{i}]") if i < 3 else self.angle(v, f"{key}[{i}]")

@@ -533,7 +533,8 @@ def summarize(run: Run, desc: RobotDescription, plant: dict, precision: str = "d
             "instants": len(run.log),
             "disturbances": asdict(run.disturbances),
             "plant_parameters": plant,
-            "metrics_from": "the plant's true end-effector pose (log.csv holds what the controller read)",
+            "metrics_from": "the plant's true end-effector pose (log.csv holds what the "
+            "controller read)",
         },
     }
 

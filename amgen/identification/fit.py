@@ -527,9 +527,11 @@ GAIN_RANGE = 100.0
 
 
 def physical_parameters(desc: RobotDescription, result: Identification) -> tuple[dict, float]:
-    """Masses, inertias, Gb, Gd that reproduce theta best, with the lengths, gravity and Gp (the scale
+    """Masses, inertias, Gb, Gd that reproduce theta best, with the lengths, gravity and Gp (the
+    scale
     that theta = c(p) / Gp cannot see) fixed at the description's values. theta is linear in these
-    unknowns. Each theta is weighted by its effect on mu_ref (its regressor column's RMS), masses are
+    unknowns. Each theta is weighted by its effect on mu_ref (its regressor column's RMS), masses
+    are
     kept > 0 and inertias and gains >= 0 (bounded least squares), and directions theta does not
     determine stay at the defaults (a small Tikhonov term in relative units). Returns (values, the
     RMS mismatch in mu_ref units, m/s or rad/s, of the model with these values against theta)."""
@@ -609,7 +611,8 @@ def write_parameters(
 
     lines = [
         f"# Identified by `amgen identify` from {log_path}; robot {desc.name}.",
-        "# [parameters] is what `amgen simulate --params`, `amgen eval --params` and the generated C",
+        "# [parameters] is what `amgen simulate --params`, `amgen eval --params` and the "
+        "generated C",
         "# (PARAMS.h beside this file) take; [theta] are the base parameters themselves.",
         "",
         "[identification]",
@@ -676,7 +679,8 @@ def write_parameters(
         for p in desc.parameters
     )
     header = (
-        f"/* Identified parameters of robot {desc.name} (amgen identify, {result.method}), see {path.name}. */\n"
+        f"/* Identified parameters of robot {desc.name} (amgen identify, {result.method}), see "
+        f"{path.name}. */\n"
         f"#define AM_{desc.name.upper()}_IDENTIFIED_PARAMS {{ {initializer} }}\n"
     )
     atomic.write_text(path, "\n".join(lines) + "\n")

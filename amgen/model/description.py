@@ -417,7 +417,8 @@ class _Parser(TomlChecker):
             if not m:
                 self.fail(
                     key,
-                    f'{value!r} is not a number or a product of parameter names (e.g. "-l2", "0.5*l3")',
+                    f"{value!r} is not a number or a product of parameter names "
+                    '(e.g. "-l2", "0.5*l3")',
                 )
             if m["num"]:
                 coefficient *= Fraction(m["num"])

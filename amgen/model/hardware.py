@@ -17,7 +17,8 @@ JOINT_SPEED = 4.71
 
 
 def default_limits(n: int = 7) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """(lower, upper) command limits for a platform with n - 4 arm joints (see the sources above)."""
+    """(lower, upper) command limits for a platform with n - 4 arm joints (see the sources
+    above)."""
     joints = n - len(PLATFORM_LOWER)
     return PLATFORM_LOWER + (-JOINT_SPEED,) * joints, PLATFORM_UPPER + (JOINT_SPEED,) * joints
 
