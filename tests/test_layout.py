@@ -13,16 +13,18 @@ from amgen import resources
 LAYERS = {
     "errors": 0,
     "resources": 0,
-    "model": 1,
-    "derive": 2,
-    "codegen": 3,
-    "runtime": 4,
-    "logs": 4,
-    "checks": 5,
-    "control": 6,
-    "identification": 6,
-    "api": 7,
-    "cli": 8,
+    "limits": 1,
+    "atomic": 1,
+    "model": 2,
+    "derive": 3,
+    "codegen": 4,
+    "runtime": 5,
+    "logs": 5,
+    "checks": 6,
+    "control": 7,
+    "identification": 7,
+    "api": 8,
+    "cli": 9,
 }
 
 
