@@ -164,6 +164,7 @@ def test_parameter_file_never_receives_nan(tmp_path):
     class Result:
         method, lam, samples, seconds, notes = "lsq", 1.0, 10, 0.1, []
         condition, names, theta, std, identified = {}, ["a"], [math.nan], [0.0], [False]
+        options, delay, downweighted = None, None, {}
 
     from amgen.model.description import load_description
 
@@ -222,6 +223,9 @@ def test_eval_refuses_a_state_whose_model_overflows(monkeypatch, paper):
         def evaluate(self, q, mu):
             value = np.inf if mu[0] > 1 else 1.0
             return {key: np.full((2, 2), value) for key in EVAL_KEYS}
+
+        def evaluate_many(self, states):
+            return [self.evaluate(q, mu) for q, mu in states]
 
     monkeypatch.setattr(evaluate, "backend", lambda *args: Overflowing())
     request = json.dumps({"states": [STATE, {"q": [0.1] * 7, "mu": [1e300] * 7}]})

@@ -35,7 +35,7 @@ def wrap_expression(text: str, indent: int, parenthesize: bool = False) -> str:
     ``parenthesize`` wraps a broken expression in parentheses (Python's continuation lines).
     """
     lines, current = [], ""
-    for piece in _split_terms(text):
+    for piece in _pieces(text, LINE_WIDTH - indent):
         if current and len(current) + len(piece) + indent > LINE_WIDTH:
             lines.append(current.rstrip())
             current = piece.lstrip()
@@ -45,6 +45,19 @@ def wrap_expression(text: str, indent: int, parenthesize: bool = False) -> str:
     if parenthesize and len(lines) > 1:
         return "(" + ("\n" + " " * (indent + 1)).join(lines) + ")"
     return ("\n" + " " * indent).join(lines)
+
+
+def _pieces(text: str, width: int) -> list[str]:
+    """:func:`_split_terms`, split again (one bracket level deeper) wherever a piece is still
+    wider than ``width``."""
+    out = []
+    for piece in _split_terms(text):
+        deeper = _split_terms(piece) if len(piece) > width else [piece]
+        if len(deeper) > 1:
+            out.extend(_pieces(piece, width))
+        else:
+            out.append(piece)
+    return out
 
 
 def _split_terms(text: str):

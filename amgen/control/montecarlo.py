@@ -37,7 +37,6 @@ import json
 import math
 import sys
 import time
-import types
 from pathlib import Path
 
 import numpy as np
@@ -124,29 +123,13 @@ def _context(spec: dict):
     return _CACHE[key]
 
 
-class _ObjectNumpy:
-    """What the generated ``mass_matrix`` needs of numpy, with entries that may be arrays."""
-
-    @staticmethod
-    def zeros(shape):
-        return np.full(shape, 0.0, dtype=object)
-
-
 def _vector_mass_matrix(desc):
-    """The generated Python ``mass_matrix(q, pp)`` evaluated at many states at once: the same
-    straight-line code with numpy's sin/cos on rows of q (shape (n, K)). Returns (K, n, n)."""
+    """The generated Python ``mass_matrix(q, pp)`` on many states at once (its batch form, the
+    same expressions vectorized): q of shape (n, K), one state per column; returns (K, n, n)."""
     module = loader.python_module(desc)
-    names = dict(vars(module), sin=np.sin, cos=np.cos, sqrt=np.sqrt, np=_ObjectNumpy)
-    fn = types.FunctionType(module.mass_matrix.__code__, names)
 
     def evaluate(q: np.ndarray, pp) -> np.ndarray:
-        k = q.shape[1]
-        m = fn(q, pp)
-        out = np.empty((desc.n, desc.n, k))
-        for i in range(desc.n):
-            for j in range(desc.n):
-                out[i, j] = np.broadcast_to(np.asarray(m[i, j], dtype=float), (k,))
-        return out.transpose(2, 0, 1)
+        return np.asarray(module.mass_matrix(np.ascontiguousarray(q.T), pp), dtype=float)
 
     return evaluate, module.prepare
 

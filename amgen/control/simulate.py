@@ -172,7 +172,9 @@ class PythonLoop:
     def saturate(self, command):
         return self.control.saturate(np.array(self.s.lower), np.array(self.s.upper), command)
 
-    def plant(self, q, mu, mu_ref, delta, duration, substeps):
+    def plant(self, q, mu, mu_ref, delta, duration=None, substeps=None):
+        """(q, mu) after ``duration`` (default T0) of the plant under the held mu_ref."""
+        duration, substeps = duration or self.s.T0, substeps or self.s.substeps
         return self.control.plant_step(self.plant_pp, mu_ref, delta, duration, substeps, q, mu)
 
 
@@ -213,7 +215,9 @@ class CLoop:
     def saturate(self, command):
         return self.c.saturate(self.s.lower, self.s.upper, command)
 
-    def plant(self, q, mu, mu_ref, delta, duration, substeps):
+    def plant(self, q, mu, mu_ref, delta, duration=None, substeps=None):
+        """(q, mu) after ``duration`` (default T0) of the plant under the held mu_ref."""
+        duration, substeps = duration or self.s.T0, substeps or self.s.substeps
         return self.c.plant_step(self.plant_pp, mu_ref, delta, duration, substeps, q, mu)
 
 

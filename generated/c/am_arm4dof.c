@@ -2159,10 +2159,10 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
     const am_real t333 = t319 + t322;
     const am_real t334 = mu[7]*t329;
     const am_real t335 = -t103*t321 - t194*t35 - t21*t295 - t245*t325 - t262*t318 - t284*t316 - t291*t6 + t298*t317
-        + t299*t324
-        + t3*(t193*t58 + t5*(t166*t2 + t305*t329 + t6*(mu[6]*t23 + t20 + t63)) + t6*(t1*t166 + t2*t334))
-        - t315*t326 - t323*t327 + t328*t333
-        + t7*(t230*(t168*t233*t331 + t249*t330) - t309 - t310 + t332 + t5*(mu_dot[7]*t6 + t1*t233*t330));
+        + t299*t324 + t3*(t193*t58 + t5*(t166*t2 + t305*t329 + t6*(mu[6]*t23 + t20 + t63))
+        + t6*(t1*t166 + t2*t334)) - t315*t326 - t323*t327 + t328*t333
+        + t7*(t230*(t168*t233*t331 + t249*t330) - t309 - t310 + t332
+        + t5*(mu_dot[7]*t6 + t1*t233*t330));
     const am_real t336 = mu_dot[0]*t84*t99 - t116*t219 - t213*t85
         + t78*(t121*t87 + t4*((AM_REAL(0.5))*mu_dot[1] + (AM_REAL(0.5))*t190));
     const am_real t337 = t2*t45;

@@ -666,8 +666,8 @@ void am_borinot_coriolis_bar_qdot(const am_real q[AM_BORINOT_NQ], const am_real 
         Cbar_qdot[1] = t0*t20 + t12*t8 + t13*t25 + t23*(k[13]*t3 + t0*t35 + t25) + t3*(t22*t27 + t24*t9);
         Cbar_qdot[2] = t11*t24 + t13*t26 + t16*t27;
         Cbar_qdot[3] = k[55]*t12 + AM_REAL(2.0)*t10*(k[33]*t1 + k[37]*t6 + k[42]) + t13*t28
-            + t16*(k[29]*t4 + k[44]*t1 + t28)
-            + t21*(k[23]*t4 + k[26]*t32 + k[27]*t30 + k[52]*t29 + k[53]*t31 + k[54]*t1 + t7*(k[25] + k[27]*t1 + k[51]*t6));
+            + t16*(k[29]*t4 + k[44]*t1 + t28) + t21*(k[23]*t4 + k[26]*t32 + k[27]*t30 + k[52]*t29
+            + k[53]*t31 + k[54]*t1 + t7*(k[25] + k[27]*t1 + k[51]*t6));
         Cbar_qdot[4] = t2*(k[48]*t13 + k[56]*t11)
             + t23*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t36);
         Cbar_qdot[5] = k[33]*t16*t2 + t23*t36;
@@ -870,8 +870,8 @@ void am_borinot_coriolis_mu(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_
         C_mu[2] = k[68]*(k[96]*mu[2] + t11*t18 + t15*t7 + t17*t9);
         C_mu[3] = k[71]*(k[35]*t6 + k[55]*t8 + k[87]*mu[3] + t11*(k[29]*t2 + k[44]*t0 + t20)
             + t14*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2)
-            + AM_REAL(2.0)*t16*t5*(k[33]*t0 + k[37]*t4 + k[42])
-            + t19*(k[23]*t2 + k[26]*t24 + k[27]*t22 + k[52]*t21 + k[53]*t23 + k[54]*t0 + t5*(k[25] + k[27]*t0 + k[51]*t4))
+            + AM_REAL(2.0)*t16*t5*(k[33]*t0 + k[37]*t4 + k[42]) + t19*(k[23]*t2 + k[26]*t24
+            + k[27]*t22 + k[52]*t21 + k[53]*t23 + k[54]*t0 + t5*(k[25] + k[27]*t0 + k[51]*t4))
             + t20*t9);
         C_mu[4] = k[74]*(k[89]*mu[4] + t1*(k[48]*t9 + k[56]*t7)
             + t13*(k[21]*t21 + k[39]*t23 + k[41]*t24 + k[45]*t2 + k[47]*t0 + k[48]*t22 + t27*t5)
@@ -1266,7 +1266,8 @@ void am_borinot_fused_terms(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_
         C_mu[2] = k[68]*(k[96]*mu[2] + t15*t27 + t16*t29 + t25*t33);
         C_mu[3] = k[71]*(k[35]*t24 + k[55]*t26 + k[87]*mu[3] + t18*t32 + t27*t36
             + t29*(k[29]*t4 + k[44]*t1 + t36) + AM_REAL(2.0)*t34*t7*(k[33]*t1 + k[37]*t6 + k[42])
-            + t35*(k[23]*t4 + k[26]*t21 + k[27]*t37 + k[52]*t19 + k[53]*t38 + k[54]*t1 + t7*(k[51]*t6 + t41)));
+            + t35*(k[23]*t4 + k[26]*t21 + k[27]*t37 + k[52]*t19 + k[53]*t38 + k[54]*t1
+            + t7*(k[51]*t6 + t41)));
         C_mu[4] = k[74]*(k[89]*mu[4] - t16*t24 + t2*(k[48]*t27 + k[56]*t25)
             + t31*(k[21]*t19 + k[39]*t38 + k[41]*t21 + k[45]*t4 + k[47]*t1 + k[48]*t37 + t42*t7));
         C_mu[5] = k[78]*(k[33]*t2*t29 + k[97]*mu[5] + t7*(k[16]*t24 + t31*t42));
@@ -1413,8 +1414,8 @@ void am_borinot_joint_space_terms(const am_real q[AM_BORINOT_NQ], const am_real 
         Cbar_qdot[1] = t0*t41 + t11*t38 + t14*t44 + t17*t43 + t3*t34*t45 + t33*t37;
         Cbar_qdot[2] = t15*t38 + t16*t40 + t36*t45;
         Cbar_qdot[3] = k[55]*t37 + AM_REAL(2.0)*t35*(k[33]*t1 + k[37]*t6 + k[42]) + t38*t46
-            + t40*(k[29]*t4 + k[44]*t1 + t46)
-            + t42*(k[23]*t4 + k[26]*t29 + k[27]*t47 + k[52]*t27 + k[53]*t48 + k[54]*t1 + t7*(k[51]*t6 + t56));
+            + t40*(k[29]*t4 + k[44]*t1 + t46) + t42*(k[23]*t4 + k[26]*t29 + k[27]*t47 + k[52]*t27
+            + k[53]*t48 + k[54]*t1 + t7*(k[51]*t6 + t56));
         Cbar_qdot[4] = t2*(k[48]*t38 + k[56]*t36)
             + t44*(k[21]*t27 + k[39]*t48 + k[41]*t29 + k[45]*t4 + k[47]*t1 + k[48]*t47 + t57);
         Cbar_qdot[5] = k[33]*t2*t40 + t44*t57;
