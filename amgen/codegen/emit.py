@@ -181,11 +181,11 @@ ROBOT_FILES = (
 
 def render_robot(ir: ModelIR, env: jinja2.Environment | None = None) -> dict[str, str]:
     env = env or environment()
+    contexts = {backend: robot_context(ir, backend) for backend in {b for _, b, _ in ROBOT_FILES}}
     files = {}
     for template, backend, target in ROBOT_FILES:
-        context = robot_context(ir, backend)
         files[target.format(robot=ir.model.name)] = env.get_template(template).render(
-            template=template, **context
+            template=template, **contexts[backend]
         )
     return files
 
