@@ -341,3 +341,37 @@ def test_firmware_cli_and_bad_input(tmp_path, capsys):
     readme = (tmp_path / "fw" / "README.md").read_text()
     assert "generated/am_paper_path_reference" in readme and (tmp_path / "fw" / "main.c").is_file()
     assert "control_tick" in (tmp_path / "fw" / "main.c").read_text()
+
+
+def test_pil_firmware_holds_the_last_safe_command_then_zero_velocity(tmp_path):
+    """Issue 10, part 5, in the firmware itself (main.c's control_tick, under QEMU): NaN measured
+    velocities make the step fail; the command sent is the last safe one for HOLD_SECONDS, then
+    zero velocity, and the loop recovers when the measurements do."""
+    from amgen.control.firmware import HOLD_SECONDS
+
+    require("arm-none-eabi-gcc", "qemu-system-arm", "cmake")
+    desc = load_description("paper")
+    scenario = short_scenario(tmp_path, KINDS["trajectory"], 6.0)
+    hold = round(HOLD_SECONDS / scenario.T0)
+    short, long = set(range(10, 10 + hold - 2)), set(range(20, 20 + hold + 4))
+
+    def nan_velocity(k, q, mu):
+        if k in short | long:
+            mu[2] = np.nan
+
+    run, report = run_pil(scenario, desc, "cortex-m4f", tmp_path / "pil", sensor_fault=nan_velocity)
+    faults = report["faults"]["instants_and_status"]
+    assert [k for k, _ in faults] == sorted(short | long)
+    assert {status for _, status in faults} == {1}  # AM_ERR_NONFINITE
+    n = desc.n
+    mu_ref = run.log[:, [run.columns.index(f"mu_ref{i}") for i in range(n)]]
+    for k in sorted(short):
+        assert np.array_equal(mu_ref[k], mu_ref[min(short) - 1])
+    held, zero = sorted(long)[:hold], sorted(long)[hold:]
+    for k in held:
+        assert np.array_equal(mu_ref[k], mu_ref[min(long) - 1])
+    assert zero and np.all(mu_ref[zero] == 0) and np.any(mu_ref[min(long) - 1] != 0)
+    # the same run without faults up to the first one: bit-identical (the float host simulation)
+    host = simulate(scenario, desc, "c", precision="float")
+    assert np.array_equal(run.log[: min(short)], host.log[: min(short)])
+    assert np.all(np.isfinite(run.log)) and len(mu_ref) > max(long) + 1  # recovered, logged

@@ -49,6 +49,7 @@ TARGETS = {
 }
 PIPE_IN, PIPE_OUT = "amgen-pil.in", "amgen-pil.out"
 REPEAT = 64  # calls per instruction measurement of one function
+HOLD_SECONDS = 0.5  # main.c holds the last safe command this long, then commands zero velocity
 RUNTIME = (
     "am_common.h",
     "am_mathf.h",
@@ -124,6 +125,8 @@ def firmware_files(scenario: Scenario, desc: RobotDescription, target: str) -> d
         pipe_in=PIPE_IN,
         pipe_out=PIPE_OUT,
         repeat=REPEAT,
+        hold_seconds=HOLD_SECONDS,
+        hold_limit=max(1, round(HOLD_SECONDS / scenario.T0)),
         source=scenario.path.name,
         robot_source=desc.path.name,
         files=sorted(files),

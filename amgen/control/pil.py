@@ -20,18 +20,20 @@ libraries (glibc on the host, newlib on the target) round alike; see :func:`comp
 from __future__ import annotations
 
 import ctypes
-import json
 import os
 import select
 import shutil
 import subprocess
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
+from amgen import atomic
 from amgen.control.firmware import (
+    HOLD_SECONDS,
     PIPE_IN,
     PIPE_OUT,
     REPEAT,
@@ -139,9 +141,15 @@ def run_pil(
     compensation: str = "on",
     disturbances: Disturbances | None = None,
     params: dict | None = None,
+    sensor_fault: Callable[[int, np.ndarray, np.ndarray], None] | None = None,
 ) -> tuple[Run, dict]:
     """Build the firmware into ``out/firmware``, run it in QEMU in closed loop with the host plant,
-    write ``out/log.csv``, ``out/summary.json`` and ``out/firmware.json``."""
+    write ``out/log.csv``, ``out/summary.json`` and ``out/firmware.json``.
+
+    ``sensor_fault(k, q_read, mu_read)`` may corrupt the measurement of instant k in place (fault
+    injection). A step the firmware rejects is not an error of the run: main.c holds the last
+    safe command (then zero velocity), and firmware.json lists the instants under "faults"; the
+    log holds no NaN, so a non-finite reading is logged as the last finite one."""
     spec = check_target(target)
     if shutil.which("qemu-system-arm") is None:
         raise AmgenInputError("qemu-system-arm is not installed (apt-get install qemu-system-arm)")
@@ -188,24 +196,25 @@ def run_pil(
                 raise RuntimeError(f"firmware: am_{desc.name}_prepare returned {status}")
             q, mu = np.array(scenario.q0, dtype), np.array(scenario.mu0, dtype)
             reply_size = 12 + dtype.itemsize * (8 + 2 * n)
-            rows, true_xi, ticks, masks = [], [], [], []
+            rows, true_xi, ticks, masks, faults = [], [], [], [], []
             for k in range(steps):
                 q_read, mu_read = q + noise_q[k], mu + noise_mu[k]
+                if sensor_fault is not None:
+                    sensor_fault(k, q_read, mu_read)
                 link.write(np.array([k], "<i4").tobytes() + q_read.tobytes() + mu_read.tobytes())
                 reply = link.read(reply_size)
                 status, mask = (int(v) for v in np.frombuffer(reply[:8], "<i4"))
                 if status != 0:
-                    raise RuntimeError(
-                        f"firmware: control step returned status {status} at instant {k}"
-                    )
+                    faults.append([k, status])
                 ticks.append(int(np.frombuffer(reply[8:12], "<u4")[0]))
                 values = np.frombuffer(reply[12:], dtype)
                 xi, xi_d, mu_K, mu_ref = values[:4], values[4:8], values[8 : 8 + n], values[8 + n :]
                 masks.append(mask)
                 t = dtype.type(k) * dtype.type(config.compensation.T0)
-                rows.append(
-                    np.concatenate([[t], q_read, mu_read, mu_K, mu_ref, xi, xi_d]).astype(float)
-                )
+                read = np.concatenate([q_read, mu_read]).astype(float)
+                if rows:  # a log holds no NaN: a non-finite reading is logged as the last one
+                    read = np.where(np.isfinite(read), read, rows[-1][1 : 1 + 2 * n])
+                rows.append(np.concatenate([[t], read, mu_K, mu_ref, xi, xi_d]).astype(float))
                 pose = np.zeros(4, dtype)
                 task_pose(q.ctypes.data_as(ptr), ctypes.byref(plant_pp), pose.ctypes.data_as(ptr))
                 true_xi.append(pose.astype(float))
@@ -248,8 +257,14 @@ def run_pil(
     )
     run.summary = summarize(run, desc, plant, precision)
     report = firmware_report(scenario, desc, target, tree, measured, ticks)
+    report["faults"] = {
+        "count": len(faults),
+        "instants_and_status": faults,
+        "handling": f"main.c sends the last safe command for up to {HOLD_SECONDS} s of "
+        "consecutive faulty steps, then zero velocity",
+    }
     write_outputs(run, out)
-    (out / "firmware.json").write_text(json.dumps(report, indent=2) + "\n")
+    atomic.write_json(out / "firmware.json", report)
     return run, report
 
 
