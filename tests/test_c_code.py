@@ -56,20 +56,20 @@ def test_c_compiles_without_warnings(tmp_path, compiler, precision, name):
         assert result.returncode == 0, result.stderr
 
 
-def test_static_analysis_is_clean():
-    """cppcheck (warning, style, portability, performance) on the generated C and c_runtime/."""
+@pytest.mark.parametrize("configuration", ["-UAM_USE_FLOAT", "-DAM_USE_FLOAT"])
+def test_static_analysis_is_clean(configuration):
+    """cppcheck (warning, style, portability, performance) on the generated C and c_runtime/, once
+    per precision: analysed together, its cross-file check sized q[NQ] in floats and indexed it
+    in doubles (a false ctuArrayIndex); one configuration at a time, nothing is suppressed."""
     if shutil.which("cppcheck") is None:
         pytest.fail("cppcheck is not installed (.ci/run installs it)")
-    # ctuArrayIndex: cppcheck's cross-file analysis sizes q[NQ] in bytes of a float am_real (the
-    # AM_USE_FLOAT configuration) and indexes it in bytes of a double ("buffer size is 28,
-    # accessed at offset 40" for q[5] of q[7]): a false positive, suppressed by name only.
     result = subprocess.run(
         [
             "cppcheck",
             "--enable=warning,style,portability,performance",
             "--std=c99",
             "--quiet",
-            "--suppress=ctuArrayIndex",
+            configuration,
             "--error-exitcode=1",
             f"-I{GENERATED / 'c'}",
             f"-I{RUNTIME}",

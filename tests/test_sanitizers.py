@@ -9,11 +9,15 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 from conftest import require
 
 from amgen import resources
+from amgen.control.refcode import scenario_files, scenario_id
+from amgen.control.scenario import bundled_scenarios, load_scenario
 from amgen.model.description import bundled_robots, load_description
 
 ROOT = resources.checkout()
@@ -21,6 +25,10 @@ GENERATED, RUNTIME, FUZZ = ROOT / "generated" / "c", ROOT / "c_runtime", ROOT / 
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
 ROBOTS = [load_description(b).name for b in bundled_robots()]
 FAMILIES = ["prepare", "model", "regressor", "kinematic", "compensation", "saturate", "plant"]
+# the firmware control step of each robot's first bundled scenario (robots without one: none)
+SCENARIOS = {}
+for _name, _ in bundled_scenarios():
+    SCENARIOS.setdefault(load_scenario(_name).robot, _name)
 ENV = dict(
     os.environ,
     ASAN_OPTIONS="detect_leaks=1:abort_on_error=1",
@@ -43,6 +51,24 @@ def sources(name):
         RUNTIME / "am_linalg.c",
         RUNTIME / "am_integrate.c",
     ]
+
+
+def step_family(name, directory: Path):
+    """(defines, sources) of the step family: the loop and reference C of the robot's scenario,
+    written into ``directory``; none for a robot without a bundled scenario."""
+    if name not in SCENARIOS:
+        return [], []
+    scenario = load_scenario(SCENARIOS[name])
+    sid = scenario_id(scenario)
+    for rel, text in scenario_files(scenario, load_description(name), backends=("c",)).items():
+        (directory / Path(rel).name).write_text(text, encoding="utf-8")
+    defines = [
+        f'-DAM_LOOP_HEADER="am_{sid}_loop.h"',
+        f"-DAMS(x)=am_{sid}_##x",
+        f"-DAMSU(x)=AM_{sid.upper()}_##x",
+        f"-I{directory}",
+    ]
+    return defines, [directory / f"am_{sid}_loop.c", directory / f"am_{sid}_reference.c"]
 
 
 def build(compiler, out, files, defines=()):
@@ -79,8 +105,12 @@ CASES += [(c, "paper", "float") for c in ("gcc", "clang")]
 
 @pytest.mark.parametrize("compiler,name,precision", CASES)
 def test_every_entry_point_is_sanitizer_clean(tmp_path, compiler, name, precision):
-    defines = robot_defines(name) + (["-DAM_USE_FLOAT"] if precision == "float" else [])
-    exe = build(compiler, tmp_path / "driver", [FUZZ / "driver.c", *sources(name)], defines)
+    step_defines, step_sources = step_family(name, tmp_path)
+    defines = (
+        robot_defines(name) + step_defines + (["-DAM_USE_FLOAT"] if precision == "float" else [])
+    )
+    files = [FUZZ / "driver.c", *sources(name), *step_sources]
+    exe = build(compiler, tmp_path / "driver", files, defines)
     result = subprocess.run(
         [str(exe), "300", *corpus()], capture_output=True, text=True, env=ENV, timeout=600
     )
@@ -90,7 +120,7 @@ def test_every_entry_point_is_sanitizer_clean(tmp_path, compiler, name, precisio
         line.split()[0]: (int(line.split()[1]), int(line.split()[2]))
         for line in result.stdout.splitlines()
     }
-    assert sorted(counts) == sorted(FAMILIES)
+    assert sorted(counts) == sorted(FAMILIES + (["step"] if name in SCENARIOS else []))
     for family, (tried, accepted) in counts.items():  # both halves of every contract reached
         assert tried >= 300 and 0 < accepted < tried, (family, tried, accepted)
 
@@ -135,7 +165,8 @@ def test_fuzz_harnesses_on_the_seed_corpus(tmp_path):
         text=True,
     )
     require(linked.returncode == 0, "the libFuzzer runtime (clang -fsanitize=fuzzer)")
-    env = dict(ENV, OUT=str(tmp_path / "fuzz"), SECONDS_EACH="2")
+    amgen = Path(sys.executable).with_name("amgen")  # writes the step family's scenario C
+    env = dict(ENV, OUT=str(tmp_path / "fuzz"), SECONDS_EACH="2", AMGEN=str(amgen))
     result = subprocess.run(
         ["bash", str(FUZZ / "fuzz.sh"), "0"],
         capture_output=True,
@@ -146,5 +177,60 @@ def test_fuzz_harnesses_on_the_seed_corpus(tmp_path):
     )
     assert result.returncode == 0, result.stderr[-3000:]
     lines = [line for line in result.stdout.splitlines() if line.startswith("fuzz ")]
-    assert [line.split()[1].rstrip(":") for line in lines] == FAMILIES
+    assert [line.split()[1].rstrip(":") for line in lines] == [*FAMILIES, "step"]
     assert all(int(line.split()[2]) > 100 for line in lines), lines
+
+
+EIGEN_CASES = [(c, r) for c in ("g++", "clang++") for r in ROBOTS]
+
+
+@pytest.mark.parametrize("compiler,name", EIGEN_CASES)
+def test_cpp_binding_is_sanitizer_clean(tmp_path, compiler, name):
+    """The C++/Eigen header through the native binding (what the cpp backend loads), driven by
+    tests/fuzz/driver_eigen.cpp on hostile states and parameters; the output buffer is exactly the
+    manifest's size, so an overrun is an ASan finding."""
+    import numpy as np
+
+    from amgen.checks.backends import parameter_vector, state_outputs
+    from amgen.model.parameters import resolve_parameters
+    from amgen.runtime import build as runtime_build
+
+    require(shutil.which(compiler) is not None, compiler)
+    prefix = runtime_build.eigen_prefix()
+    require(prefix is not None, "Eigen (the cmeel prefix of the pin package)")
+    desc = load_description(name)
+    (tmp_path / "eigen_binding.cpp").write_text(runtime_build.binding_source(), encoding="utf-8")
+    values = parameter_vector(desc, resolve_parameters(desc, None))
+    (tmp_path / "params.txt").write_text(" ".join(repr(float(v)) for v in values))
+    outputs = sum(int(np.prod(shape)) for *_, shape in state_outputs(desc.n, 4))  # 4 task outputs
+    command = [
+        compiler,
+        "-std=c++14",
+        "-g",
+        "-O1",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        *SANITIZE,
+        f'-DAM_ROBOT_HEADER="am_{name}.hpp"',
+        f"-DAM_ROBOT={name}",
+        f"-DAM_OUTPUTS={outputs}",
+        f"-I{tmp_path}",
+        f"-I{ROOT / 'generated' / 'cpp'}",
+        f"-I{prefix / 'include' / 'eigen3'}",
+        str(FUZZ / "driver_eigen.cpp"),
+        "-o",
+        str(tmp_path / "driver"),
+    ]
+    compiled = subprocess.run(command, capture_output=True, text=True)
+    assert compiled.returncode == 0, compiled.stderr[-3000:]
+    result = subprocess.run(
+        [str(tmp_path / "driver"), "2000", str(tmp_path / "params.txt")],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    runs, accepted = map(int, result.stdout.split())
+    assert runs == 2000 and 0 < accepted < runs  # both halves of the contract reached

@@ -57,10 +57,19 @@ def _project(tree: Path, bindings: bool) -> dict[str, str]:
         )
     }
     if bindings:
-        files["eigen_binding.cpp"] = env.get_template("cpp/binding.cpp.j2").render(
-            template="cpp/binding.cpp.j2", functions=STATE_FUNCTIONS, types=EIGEN_TYPES
-        )
+        files["eigen_binding.cpp"] = binding_source()
     return files
+
+
+def binding_source() -> str:
+    """The C ABI over a robot's C++/Eigen header (one source for every robot: -DAM_ROBOT=...)."""
+    from amgen.codegen.templating import environment
+
+    return (
+        environment()
+        .get_template("cpp/binding.cpp.j2")
+        .render(template="cpp/binding.cpp.j2", functions=STATE_FUNCTIONS, types=EIGEN_TYPES)
+    )
 
 
 def build(

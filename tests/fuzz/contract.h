@@ -20,8 +20,14 @@
  *   saturate     -1 iff an input is non-finite (out untouched); else out = clamp, mask exact
  *   plant        status != 0 -> q, mu untouched; status 0 -> q, mu finite
  *
- * Define AM_HEADER ("am_<robot>_control.h"), AMR(x) (am_<robot>_##x) and AMU(x) (AM_<ROBOT>_##x).
- * The firmware control step (templates/c/control.*, being written in parallel) has no family yet.
+ *   step         the firmware control step of a scenario (templates/c/loop.*): status in {0, 1, 2,
+ *                3}; non-finite q or mu -> 1 (with the scenario's gains; else rejected); rejected -> *state and *out untouched (the firmware
+ *                holds the last command); accepted -> finite xi_d, v_d, mu_K, mu_ref within
+ *                [lower, upper] (where lower <= upper), mask in range, compensation state = (mu_K, mu)
+ *
+ * Define AM_HEADER ("am_<robot>_control.h"), AMR(x) (am_<robot>_##x) and AMU(x) (AM_<ROBOT>_##x);
+ * for the step family also AM_LOOP_HEADER ("am_<scenario>_loop.h"), AMS(x) (am_<scenario>_##x) and
+ * AMSU(x) (AM_<SCENARIO>_##x), from the scenario's C (`amgen firmware SCENARIO --out DIR`).
  */
 #ifndef AM_FUZZ_CONTRACT_H
 #define AM_FUZZ_CONTRACT_H
@@ -429,6 +435,85 @@ static void check_plant(source *s)
     ++accepted;
 }
 
+/* ---- firmware control step -------------------------------------------------------------------- */
+
+#ifdef AM_LOOP_HEADER
+#include AM_LOOP_HEADER
+
+static void take_step_config(source *s, AMS(config) *config, uint8_t how)
+{
+    if (how & 1) {
+        take_n(s, config->lower, NQ);
+        take_n(s, config->upper, NQ);
+    }
+    if (how & 2) {
+        config->kinematic.damping = take(s);
+        config->compensation.T0 = take(s);
+        config->switch_on = take(s);
+    }
+    config->compensation_on = (how >> 2) & 1;
+}
+
+static void take_step_state(source *s, AMS(state) *state)
+{
+    take_n(s, state->compensation.mu_K_prev, NQ);
+    take_n(s, state->compensation.mu_prev, NQ);
+    state->compensation.started = take_byte(s) & 1;
+    state->reference.s = take(s);
+    state->reference.started = take_byte(s) & 1;
+}
+
+static void check_step(source *s)
+{
+    AMR(prepared) pp;
+    AMS(config) config = AMSU(CONFIG);
+    AMS(state) state = AMSU(STATE_INIT), before;
+    AMS(output) out, keep;
+    am_real q[NQ], mu[NQ], t;
+    uint8_t how = take_byte(s);
+    int i, status;
+    default_prepared(&pp);
+    take_step_config(s, &config, how);
+    if (how & 8) {
+        take_step_state(s, &state);
+    }
+    t = take(s);
+    take_n(s, q, NQ);
+    take_n(s, mu, NQ);
+    memset(&out, 0x5a, sizeof out);
+    memcpy(&keep, &out, sizeof out);
+    memcpy(&before, &state, sizeof state);
+    status = AMS(control_step)(&pp, &config, &state, t, q, mu, &out);
+    EXPECT(status >= AM_OK && status <= AM_ERR_SINGULAR, "step: a documented status");
+    if (!finite_n(q, NQ) || !finite_n(mu, NQ)) { /* with the scenario's gains; else a gain may decide */
+        EXPECT(how & 2 ? status != AM_OK : status == AM_ERR_NONFINITE,
+               "step: non-finite measurement -> AM_ERR_NONFINITE");
+    }
+    if (status != AM_OK) {
+        EXPECT(memcmp(&out, &keep, sizeof out) == 0 && memcmp(&state, &before, sizeof state) == 0,
+               "step: rejected input leaves *out and *state untouched");
+        return;
+    }
+    EXPECT(finite_n(out.xi_d, 4) && finite_n(out.v_d, 4) && finite_n(out.mu_K, NQ) && finite_n(out.mu_ref, NQ),
+           "step: accepted input gives a finite reference and command");
+    for (i = 0; i < NQ; ++i) {
+        if (config.lower[i] <= config.upper[i]) {
+            EXPECT(out.mu_ref[i] >= config.lower[i] && out.mu_ref[i] <= config.upper[i],
+                   "step: the command within the limits");
+        }
+    }
+    EXPECT(out.saturated >= 0 && out.saturated < (1 << NQ), "step: the mask names channels");
+    EXPECT(state.compensation.started == 1 && memcmp(state.compensation.mu_K_prev, out.mu_K, sizeof out.mu_K) == 0
+               && memcmp(state.compensation.mu_prev, mu, sizeof mu) == 0,
+           "step: compensation state = (mu_K, mu)");
+    EXPECT(AMS(control_step)(&pp, &config, &state, t, q, mu, 0) == AM_ERR_ARGUMENT, "step: NULL out");
+    ++accepted;
+}
+#define AM_FUZZ_STEP_FAMILY , {"step", check_step}
+#else
+#define AM_FUZZ_STEP_FAMILY /* no scenario: no step family */
+#endif
+
 typedef void (*family_fn)(source *);
 
 static const struct {
@@ -437,7 +522,7 @@ static const struct {
 } families[] = {{"prepare", check_prepare},           {"model", check_model},
                 {"regressor", check_regressor},       {"kinematic", check_kinematic},
                 {"compensation", check_compensation}, {"saturate", check_saturate},
-                {"plant", check_plant}};
+                {"plant", check_plant} AM_FUZZ_STEP_FAMILY};
 
 #define N_FAMILIES ((int)(sizeof families / sizeof families[0]))
 
