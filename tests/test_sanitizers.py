@@ -23,12 +23,13 @@ from amgen.model.description import bundled_robots, load_description
 ROOT = resources.checkout()
 GENERATED, RUNTIME, FUZZ = ROOT / "generated" / "c", ROOT / "c_runtime", ROOT / "tests" / "fuzz"
 SANITIZE = ["-fsanitize=address,undefined", "-fno-sanitize-recover=all", "-fno-omit-frame-pointer"]
-ROBOTS = [load_description(b).name for b in bundled_robots()]
+DESCRIPTIONS = {load_description(b).name: b for b in bundled_robots()}  # C name -> bundled
+ROBOTS = list(DESCRIPTIONS)
 FAMILIES = ["prepare", "model", "regressor", "kinematic", "compensation", "saturate", "plant"]
 # the firmware control step of each robot's first bundled scenario (robots without one: none)
 SCENARIOS = {}
 for _name, _ in bundled_scenarios():
-    SCENARIOS.setdefault(load_scenario(_name).robot, _name)
+    SCENARIOS.setdefault(load_description(load_scenario(_name).robot).name, _name)
 ENV = dict(
     os.environ,
     ASAN_OPTIONS="detect_leaks=1:abort_on_error=1",
@@ -60,7 +61,8 @@ def step_family(name, directory: Path):
         return [], []
     scenario = load_scenario(SCENARIOS[name])
     sid = scenario_id(scenario)
-    for rel, text in scenario_files(scenario, load_description(name), backends=("c",)).items():
+    desc = load_description(DESCRIPTIONS[name])
+    for rel, text in scenario_files(scenario, desc, backends=("c",)).items():
         (directory / Path(rel).name).write_text(text, encoding="utf-8")
     defines = [
         f'-DAM_LOOP_HEADER="am_{sid}_loop.h"',
@@ -198,7 +200,7 @@ def test_cpp_binding_is_sanitizer_clean(tmp_path, compiler, name):
     require(shutil.which(compiler) is not None, compiler)
     prefix = runtime_build.eigen_prefix()
     require(prefix is not None, "Eigen (the cmeel prefix of the pin package)")
-    desc = load_description(name)
+    desc = load_description(DESCRIPTIONS[name])
     (tmp_path / "eigen_binding.cpp").write_text(runtime_build.binding_source(), encoding="utf-8")
     values = parameter_vector(desc, resolve_parameters(desc, None))
     (tmp_path / "params.txt").write_text(" ".join(repr(float(v)) for v in values))

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Build and run the libFuzzer harnesses (tests/fuzz/harness.c, contracts in contract.h).
 #   tests/fuzz/fuzz.sh [RUNS] [FAMILY ...]      default: 1000000 runs of every family, robot paper
-# Environment: ROBOT (paper), SCENARIO (the step family's scenario, one of ROBOT's; paper-path for
+# Environment: ROBOT (paper), SCENARIO (the step family's scenario, one of ROBOT's; paper-trajectory for
 # the paper robot, else none and no step family), SECONDS_EACH (instead of RUNS:
 # -max_total_time), OUT (build/fuzz), AMGEN (the amgen command that writes the scenario's C).
 # Each family starts from its committed seed corpus tests/fuzz/corpus/<family>/ (read only: new
@@ -11,7 +11,7 @@ cd "$(dirname "$0")/../.."
 RUNS=${1:-1000000}
 shift || true
 ROBOT=${ROBOT:-paper}
-[ "$ROBOT" = paper ] && SCENARIO=${SCENARIO-paper-path}
+[ "$ROBOT" = paper ] && SCENARIO=${SCENARIO-paper-trajectory}
 FAMILIES=(prepare model regressor kinematic compensation saturate plant ${SCENARIO:+step})
 [ $# -gt 0 ] && FAMILIES=("$@")
 UPPER=$(echo "$ROBOT" | tr a-z A-Z)
