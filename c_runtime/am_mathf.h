@@ -43,7 +43,8 @@ static inline float am_reduce_(float x, int *quadrant)
     return ((x - k * 1.5703125f) - k * 4.83870506e-04f) - k * -4.37113883e-08f;
 }
 
-static inline float am_sinf(float x)
+/* sin(x + shift pi/2): the quadrant of the reduced argument picks the kernel and the sign */
+static inline float am_sin_shifted_(float x, int shift)
 {
     int quadrant;
     float r;
@@ -51,7 +52,7 @@ static inline float am_sinf(float x)
         return x - x;
     }
     r = am_reduce_(x, &quadrant);
-    switch (quadrant) {
+    switch ((quadrant + shift) & 3) {
     case 0: return am_sin_kernel_(r);
     case 1: return am_cos_kernel_(r);
     case 2: return -am_sin_kernel_(r);
@@ -59,20 +60,14 @@ static inline float am_sinf(float x)
     }
 }
 
+static inline float am_sinf(float x)
+{
+    return am_sin_shifted_(x, 0);
+}
+
 static inline float am_cosf(float x)
 {
-    int quadrant;
-    float r;
-    if (!(x - x == 0.0f)) {
-        return x - x;
-    }
-    r = am_reduce_(x, &quadrant);
-    switch (quadrant) {
-    case 0: return am_cos_kernel_(r);
-    case 1: return -am_sin_kernel_(r);
-    case 2: return -am_cos_kernel_(r);
-    default: return am_sin_kernel_(r);
-    }
+    return am_sin_shifted_(x, 1);
 }
 
 /* e^y for 0 <= y <= 20: y = k ln 2 + r, |r| <= ln 2 / 2, Taylor to r^8, times 2^k */

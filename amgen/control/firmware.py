@@ -59,17 +59,6 @@ RUNTIME = (
     "am_integrate.c",
 )
 BOARD = ("startup.c", "mps2.ld", "am_semihost.h", "am_semihost.c", "am_measure.h", "am_measure.c")
-PUBLIC = (
-    "fused_terms",
-    "kinematic_control",
-    "dynamic_compensation",
-    "saturate",
-    "task_pose",
-    "task_jacobian",
-    "prepare",
-    "reference",
-    "control_step",
-)
 
 
 def check_target(target: str) -> dict:

@@ -36,16 +36,16 @@ int am_semihost_open(const char *name, int mode)
     return call(SYS_OPEN, block);
 }
 
-int am_semihost_read(int handle, void *buffer, unsigned size)
+/* SYS_READ or SYS_WRITE of all `size` bytes at p (each call returns the bytes NOT transferred) */
+static int transfer(int operation, int handle, uintptr_t p, unsigned size)
 {
-    unsigned char *p = (unsigned char *)buffer;
     while (size > 0) {
         uintptr_t block[3];
         int left;
         block[0] = (uintptr_t)handle;
-        block[1] = (uintptr_t)p;
+        block[1] = p;
         block[2] = size;
-        left = call(SYS_READ, block); /* the number of bytes NOT read */
+        left = call(operation, block);
         if (left < 0 || (unsigned)left >= size) {
             return -1;
         }
@@ -55,23 +55,14 @@ int am_semihost_read(int handle, void *buffer, unsigned size)
     return 0;
 }
 
+int am_semihost_read(int handle, void *buffer, unsigned size)
+{
+    return transfer(SYS_READ, handle, (uintptr_t)buffer, size);
+}
+
 int am_semihost_write(int handle, const void *buffer, unsigned size)
 {
-    const unsigned char *p = (const unsigned char *)buffer;
-    while (size > 0) {
-        uintptr_t block[3];
-        int left;
-        block[0] = (uintptr_t)handle;
-        block[1] = (uintptr_t)p;
-        block[2] = size;
-        left = call(SYS_WRITE, block);
-        if (left < 0 || (unsigned)left >= size) {
-            return -1;
-        }
-        p += size - (unsigned)left;
-        size = (unsigned)left;
-    }
-    return 0;
+    return transfer(SYS_WRITE, handle, (uintptr_t)buffer, size);
 }
 
 void am_semihost_exit(int status)
