@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from amgen import __version__
+from amgen import __version__, progress
 from amgen.checks.backends import BACKENDS
 from amgen.errors import AmgenInputError
 from amgen.identification.methods import DEFAULT_MAX_DELAY, DEFAULT_METHOD, METHODS
@@ -15,6 +15,12 @@ from amgen.model.description import bundled_robots, load_description
 from amgen.model.parameter_file import load_delay, load_parameter_file
 
 UPDATE_COMMAND = "amgen generate"
+
+
+def _quiet_option(command: argparse.ArgumentParser) -> None:
+    """``--quiet`` of a long command: no progress bar (amgen/progress.py; drawn only when stderr
+    is a terminal)."""
+    command.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _robots(specs):
@@ -276,6 +282,7 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="change nothing; exit 1 with a diff if the tree is stale",
     )
+    _quiet_option(gen)
     gen.set_defaults(run=cmd_generate)
 
     imp = sub.add_parser("import-urdf", help="write a robot description from a URDF file")
@@ -380,6 +387,7 @@ def parser() -> argparse.ArgumentParser:
     pil.add_argument("--seed", type=int, default=1, help="seed of the disturbances (default 1)")
     pil.add_argument("--params", metavar="PARAMS.toml", help="plant (and controller) parameters")
     pil.add_argument("--out", required=True, metavar="DIR")
+    _quiet_option(pil)
     pil.set_defaults(run=cmd_pil)
 
     mc = sub.add_parser(
@@ -410,7 +418,7 @@ def parser() -> argparse.ArgumentParser:
     mc.add_argument(
         "--out", metavar="DIR", help="output directory (default out/montecarlo/<scenario>)"
     )
-    mc.add_argument("--quiet", action="store_true", help="no progress bar")
+    _quiet_option(mc)
     mc.set_defaults(run=cmd_montecarlo)
 
     man = sub.add_parser(
@@ -480,6 +488,7 @@ def parser() -> argparse.ArgumentParser:
         help="do not drop a placeholder first sample of zeros",
     )
     ide.add_argument("--out", metavar="PARAMS.toml", default="out/identify/params.toml")
+    _quiet_option(ide)
     ide.set_defaults(run=cmd_identify)
 
     exc = sub.add_parser(
@@ -526,6 +535,7 @@ def parser() -> argparse.ArgumentParser:
         action="store_true",
         help="skip runs done with the same settings hash (after an interruption)",
     )
+    _quiet_option(exp)
     exp.set_defaults(run=cmd_experiments)
     return top
 
@@ -536,6 +546,7 @@ def main(argv=None) -> int:
     import warnings
 
     args = parser().parse_args(argv)
+    progress.silence(getattr(args, "quiet", False))
     if argv is None:  # the command line (not a test calling main): SIGTERM unwinds like Ctrl-C,
         # so every atomic write in progress removes its temporary file
         signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))

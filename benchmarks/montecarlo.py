@@ -7,7 +7,8 @@ Dask workers and on a cluster started from the ``dask scheduler`` / ``dask worke
 on 127.0.0.1 (2 worker processes, 1 thread each), R times each; prints and writes
 ``DIR/throughput.json`` with the wall times and their medians: ``process`` (the command),
 ``study`` (its own clock: local cluster start-up included; the external cluster is started before
-the clock), ``runs`` (first task submitted to last row written: the throughput).
+the clock), ``runs`` (first task submitted to last row written: the throughput); then prints the
+README's table (runs/s, speed-up over one worker, CPU per run, CPU share per worker).
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     results = {
         "runs": args.runs,
+        "repeats": args.repeats,
         "compensation": args.compensation,
         "cpus": os.cpu_count(),
         "load_average_before": os.getloadavg(),
@@ -148,14 +150,28 @@ def main() -> None:
             results.setdefault(f"median_{key}_seconds", {})[label] = med
             results.setdefault(f"{key}_runs_per_second", {})[label] = args.runs / med
     (out / "throughput.json").write_text(json.dumps(results, indent=2) + "\n")
-    keys = (
-        "median_study_seconds",
-        "median_runs_seconds",
-        "runs_runs_per_second",
-        "median_cpu_per_run",
-        "median_cpu_share",
-    )
-    print(json.dumps({k: results[k] for k in keys}, indent=2))
+    print(table(results))
+
+
+def table(results: dict) -> str:
+    """The README's table: throughput per configuration, its speed-up over one local worker."""
+    rate = results["runs_runs_per_second"]
+    one = rate["local, 1 worker"]
+    lines = [
+        f"{results['runs']} runs of paper-trajectory (compensation {results['compensation']}), "
+        f"medians of {results['repeats']}; load average {results['load_average_before'][0]:.1f} "
+        f"before, {results['load_average_after'][0]:.1f} after",
+        "",
+        "| configuration | runs/s | speed-up over 1 worker | CPU per run [s] | CPU share |",
+        "|---|---|---|---|---|",
+    ]
+    for label in results["configs"]:
+        lines.append(
+            f"| {label} | {rate[label]:.2f} | {rate[label] / one:.2f} | "
+            f"{results['median_cpu_per_run'][label]:.4f} | "
+            f"{results['median_cpu_share'][label]:.2f} |"
+        )
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

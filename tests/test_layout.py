@@ -15,6 +15,7 @@ LAYERS = {
     "resources": 0,
     "limits": 1,
     "atomic": 1,
+    "progress": 1,
     "model": 2,
     "derive": 3,
     "codegen": 4,

@@ -9,22 +9,17 @@ run is the same C and numpy arithmetic on the same inputs whatever process compu
 
 from __future__ import annotations
 
-import fcntl
 import json
-import os
-import pty
-import select
 import socket
-import struct
 import subprocess
 import sys
-import termios
 import time
 from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from conftest import on_a_terminal
 
 from amgen.cli import main
 from amgen.control import montecarlo as mc
@@ -245,31 +240,6 @@ def test_same_rows_on_an_external_dask_cluster(local_study, tmp_path):
 # Progress on a terminal
 
 
-def _on_a_terminal(args) -> str:
-    leader, follower = pty.openpty()
-    # a terminal of 100 x 30 characters (a fresh pty has 0 x 0, which no user's terminal has)
-    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 30, 100, 0, 0))
-    proc = subprocess.Popen([AMGEN, *args], stdout=subprocess.DEVNULL, stderr=follower)
-    os.close(follower)
-    chunks = []
-    while True:
-        ready, _, _ = select.select([leader], [], [], 1.0)
-        if ready:
-            try:
-                data = os.read(leader, 4096)
-            except OSError:  # the other side closed
-                break
-            if not data:
-                break
-            chunks.append(data)
-        elif proc.poll() is not None:
-            break
-    proc.wait(600)
-    os.close(leader)
-    assert proc.returncode == 0
-    return b"".join(chunks).decode(errors="replace")
-
-
 def test_progress_bar_on_a_terminal_and_quiet(tmp_path):
     args = [
         "montecarlo",
@@ -283,10 +253,10 @@ def test_progress_bar_on_a_terminal_and_quiet(tmp_path):
         "--workers",
         "1",
     ]
-    shown = _on_a_terminal([*args, "--out", str(tmp_path / "a")])
+    shown = on_a_terminal([AMGEN, *args, "--out", str(tmp_path / "a")])
     assert "montecarlo" in shown and "3/3" in shown
     assert "run/s" in shown or "s/run" in shown  # tqdm writes the rate either way
-    assert _on_a_terminal([*args, "--quiet", "--out", str(tmp_path / "b")]) == ""
+    assert on_a_terminal([AMGEN, *args, "--quiet", "--out", str(tmp_path / "b")]) == ""
 
 
 # --------------------------------------------------------------------------------------------

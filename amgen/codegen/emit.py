@@ -18,7 +18,7 @@ from pathlib import Path
 import jinja2
 import sympy as sp
 
-from amgen import resources
+from amgen import progress, resources
 from amgen.model.description import GAIN_NAMES
 from amgen.model.parameters import parameter_rules
 
@@ -258,13 +258,22 @@ def _derive_and_render(path: str) -> dict[str, str]:
 
 def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
     """Like :func:`render_tree` from descriptions, deriving the robots in parallel processes."""
-    paths = [str(d.path) for d in descriptions]
+    paths, names = [str(d.path) for d in descriptions], [d.name for d in descriptions]
     if workers > 1 and len(paths) > 1:
         with ProcessPoolExecutor(max_workers=min(workers, len(paths))) as pool:
-            parts = list(pool.map(_derive_and_render, paths))
+            parts = _tracked(names, pool.map(_derive_and_render, paths))
     else:
-        parts = [_derive_and_render(p) for p in paths]
-    return _tree(parts, [d.name for d in descriptions], environment())
+        parts = _tracked(names, map(_derive_and_render, paths))
+    return _tree(parts, names, environment())
+
+
+def _tracked(names: list[str], parts) -> list:
+    """``parts`` (one per robot, in order) as they come, each a step of the ``generate`` bar that
+    names the robot just derived and rendered."""
+    done = progress.track(
+        zip(names, parts), len(names), "generate: derive, render", "robot", lambda item: item[0]
+    )
+    return [part for _, part in done]
 
 
 def default_output() -> Path:

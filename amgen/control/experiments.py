@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from amgen import __version__, atomic
+from amgen import __version__, atomic, progress
 from amgen.control.report import write_report
 from amgen.control.scenario import bundled_scenarios, load_scenario, resolve_scenario
 from amgen.control.simulate import run_scenario, write_outputs
@@ -94,7 +94,8 @@ def run_experiments(out: Path, scenarios=None, workers: int = 2, resume: bool = 
     todo = [i for i, d in enumerate(done) if d is None]
     if todo:
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            for i, result in zip(todo, pool.map(_one, [jobs[i] for i in todo])):
+            results = pool.map(_one, [jobs[i] for i in todo])
+            for i, result in zip(todo, progress.track(results, len(todo), "experiments", "run")):
                 done[i] = result
     runs = []
     for summary, directory in done:

@@ -35,12 +35,12 @@ import copy
 import dataclasses
 import json
 import math
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from amgen import progress
 from amgen.control import vary as vary_mod
 from amgen.control.scenario import load_scenario
 from amgen.control.simulate import (
@@ -236,8 +236,12 @@ def bound_check(mu, mu_K, M, Omega, sigma_mu, T0, current: bool) -> dict:
     delta = np.einsum("kij,kj->ki", M[:-1], need)
     delta_norm = np.linalg.norm(delta, axis=1)
     minv_delta = np.linalg.norm(need, axis=1)  # ||M(k)^-1 delta(k)||: M^-1 delta = need exactly
-    sigma_min = np.linalg.svd(M, compute_uv=False)[:, -1]  # sigma_max(M^-1) = 1 / sigma_min(M)
-    inv_norm = 1.0 / sigma_min
+    # sigma_max(M^-1) = 1 / sigma_min(M), sigma_min(M)^2 = lambda_min(M^T M): the symmetric
+    # eigensolver on the Gram matrices takes 2/3 of the time of the SVDs (batched, 1501 7x7) and
+    # squares the condition number: relative error ~ eps cond(M)^2 (measured 6e-14 on the paper
+    # robot, where cond(M) ~ 17)
+    gram = np.matmul(M.transpose(0, 2, 1), M)
+    inv_norm = 1.0 / np.sqrt(np.linalg.eigvalsh(gram)[:, 0])
     k_omega_k = np.max(1.0 - omega, axis=1)  # lambda_max(I - Omega(k)), Omega diagonal
     err = np.linalg.norm(mu_Kp - mu, axis=1)  # ||mu~(k)||, mu~(k) = mu_K(k-1) - mu(k)
     half = K // 2
@@ -303,21 +307,6 @@ def _client(scheduler: str | None, workers: int):
     return Client(cluster), cluster
 
 
-def _progress(total: int, quiet: bool):
-    from tqdm import tqdm
-
-    enabled = not quiet and sys.stderr.isatty()
-    return tqdm(
-        total=total,
-        unit="run",
-        desc="montecarlo",
-        disable=not enabled,
-        file=sys.stderr,
-        smoothing=0.1,
-        dynamic_ncols=True,
-    )
-
-
 def _arrow_table(rows: list[dict], schema=None):
     import pyarrow as pa
 
@@ -374,7 +363,7 @@ def run_study(
             queue.add(f)
             submitted += 1
         next_to_write = 0
-        with _progress(runs, quiet) as bar:
+        with progress.bar(runs, "montecarlo", "run", quiet) as bar:
             for f in queue:
                 index = futures.pop(f.key)
                 pending.pop(f.key)

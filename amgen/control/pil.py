@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from amgen import progress
 from amgen.control.firmware import (
     PIPE_IN,
     PIPE_OUT,
@@ -51,6 +52,7 @@ from amgen.control.simulate import (
     controller_parameters,
     parse_compensation,
     run_columns,
+    saturated_instants,
     summarize,
     write_outputs,
 )
@@ -189,7 +191,7 @@ def run_pil(
             q, mu = np.array(scenario.q0, dtype), np.array(scenario.mu0, dtype)
             reply_size = 12 + dtype.itemsize * (8 + 2 * n)
             rows, true_xi, ticks, masks = [], [], [], []
-            for k in range(steps):
+            for k in progress.track(range(steps), steps, "pil: control steps in QEMU"):
                 q_read, mu_read = q + noise_q[k], mu + noise_mu[k]
                 link.write(np.array([k], "<i4").tobytes() + q_read.tobytes() + mu_read.tobytes())
                 reply = link.read(reply_size)
@@ -234,7 +236,7 @@ def run_pil(
     if process.returncode != 0:
         raise RuntimeError(f"the firmware exited with status {process.returncode}")
     log = np.array(rows)
-    saturated = np.array([[(m >> i) & 1 for i in range(n)] for m in masks]).sum(axis=0)
+    saturated = saturated_instants(masks, n)
     run = Run(
         scenario,
         f"pil:{target}",

@@ -24,6 +24,7 @@ import importlib.util
 import math
 import sys
 from dataclasses import asdict, dataclass, field
+from itertools import accumulate
 from pathlib import Path
 
 import numpy as np
@@ -333,8 +334,12 @@ class CLoopLibrary:
         )
         if status != 0:
             raise RuntimeError(f"am_{self.sid}_simulate: status {status} at instant {failed.value}")
-        saturated = np.array([[(int(v) >> i) & 1 for i in range(n)] for v in masks]).sum(axis=0)
-        return log.astype(float), true_xi.astype(float), saturated
+        return log.astype(float), true_xi.astype(float), saturated_instants(masks, n)
+
+
+def saturated_instants(masks, n: int) -> np.ndarray:
+    """Per channel, the number of instants whose saturation mask (bit i: channel i) has it set."""
+    return ((np.asarray(masks, dtype=np.int64)[:, None] >> np.arange(n)) & 1).sum(axis=0)
 
 
 PRECISIONS = ("double", "float")
@@ -368,11 +373,13 @@ def run_columns(n: int, m: int = 4) -> list[str]:
 def _sequences(dist: Disturbances, steps: int, n: int, T0: float):
     """Wind (world frame, per period) and sensor noise, drawn once from the seed."""
     rng = np.random.default_rng(dist.seed)
-    gusts = np.zeros((steps, 3))
     a = math.exp(-T0 / dist.gust_tau)
-    sigma = np.array(dist.gust_sigma)
-    for k in range(1, steps):
-        gusts[k] = a * gusts[k - 1] + math.sqrt(1 - a * a) * sigma * rng.standard_normal(3)
+    innovations = (
+        math.sqrt(1 - a * a) * np.array(dist.gust_sigma) * rng.standard_normal((steps - 1, 3))
+    )
+    gusts = np.array(  # g(k) = a g(k-1) + innovation(k): the recursion in floats, axis by axis
+        [list(accumulate(axis, lambda g, x: a * g + x, initial=0.0)) for axis in innovations.T]
+    ).T
     wind = np.array(dist.wind_steady) + gusts
     noise_q = (
         rng.standard_normal((steps, n)) * np.array(dist.noise_q)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import least_squares
 
+from amgen import progress
 from amgen.identification.simulation import Tensors, simulate, substep_commands
 from amgen.identification.structure import HUBER_K
 
@@ -152,18 +153,24 @@ def refine(problem, theta: np.ndarray, identified: np.ndarray, delays) -> tuple[
     f_scale = 1.0
     if loss == "huber":
         f_scale = max(HUBER_K * 1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 1e-6)
-    result = least_squares(
-        fun,
-        x0,
-        jac=jac,
-        method="trf",
-        loss=loss,
-        f_scale=f_scale,
-        max_nfev=MAX_JACOBIANS,
-        xtol=1e-8,
-        ftol=1e-8,
-        gtol=1e-8,
-    )
+    with progress.bar(MAX_JACOBIANS, "identify: output-error", "evaluation") as bar:
+
+        def counted(x):  # one step of the bar per evaluation of least_squares (<= max_nfev)
+            bar.update(1)
+            return fun(x)
+
+        result = least_squares(
+            counted,
+            x0,
+            jac=jac,
+            method="trf",
+            loss=loss,
+            f_scale=f_scale,
+            max_nfev=MAX_JACOBIANS,
+            xtol=1e-8,
+            ftol=1e-8,
+            gtol=1e-8,
+        )
     before, after = _fit(r0, N, len(channels)), _fit(result.fun, N, len(channels))
     if not after >= before:  # never worse than the start on the fitted log's own metric
         return theta, f"output-error: no improvement on the lsq start ({before:.1f} %); lsq kept"
