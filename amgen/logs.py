@@ -141,7 +141,7 @@ def write_csv(path: Path, columns, rows) -> None:
     with open_atomic(path, "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(columns)
-        writer.writerows([[repr(float(v)) for v in row] for row in rows])
+        writer.writerows(rows.tolist())  # str(float) is repr(float): the shortest exact text
 
 
 def write_log(log: Log, path: Path) -> None:

@@ -21,14 +21,12 @@ operation for operation (scalar ``math``, same order), so both backends round id
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import sympy as sp
 
 from amgen.codegen.printers import CPrinter, PyPrinter
 from amgen.control.references import PathReference, PositionReference, TrajectoryReference, symbol
-from amgen.control.scenario import Scenario
+from amgen.control.scenario import Scenario, scenario_id
 
 # Fixed bounds of the closest-point search (path following); the Python reference has the same
 # loops unbounded or with these bounds (references.py: 50 Newton steps, 2000 scan samples).
@@ -40,11 +38,6 @@ PATH_BOUNDS = {
     "bracket_samples": 33,  # fallback: samples of the local interval ...
     "golden": 80,  # ... then golden-section iterations (0.618^80 ~ 2e-17)
 }
-
-
-def scenario_id(scenario: Scenario) -> str:
-    """The scenario name as a C identifier part (``paper-trajectory`` -> ``paper_trajectory``)."""
-    return re.sub(r"[^0-9a-zA-Z_]", "_", scenario.name).lower()
 
 
 class _RefC(CPrinter):

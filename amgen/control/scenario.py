@@ -15,12 +15,13 @@ Nothing in a file is evaluated: angles are numbers or strings like ``"-pi/6"`` o
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 from amgen import resources
-from amgen.control.references import Reference, make_reference
+from amgen.control import inputs
 from amgen.errors import AmgenInputError
 from amgen.limits import MAX_SUBSTEPS, check_steps, read_toml
 from amgen.model.description import bundled_robots, load_description
@@ -72,13 +73,20 @@ class Scenario:
     def n(self) -> int:
         return len(self.q0)
 
-    def make_reference(self) -> Reference:
+    def make_reference(self):
         """A fresh reference object for this scenario (errors name this file)."""
+        from amgen.control.references import make_reference
+
         return make_reference(self.reference, f"{self.path}: reference", T0=self.T0)
 
 
 # --------------------------------------------------------------------------------------------
 # Loading
+
+
+def scenario_id(scenario: Scenario) -> str:
+    """The scenario name as a C identifier part (``paper-trajectory`` -> ``paper_trajectory``)."""
+    return re.sub(r"[^0-9a-zA-Z_]", "_", scenario.name).lower()
 
 
 def bundled_scenarios() -> list[tuple[str, str]]:
@@ -152,6 +160,17 @@ class _Parser(TomlChecker):
                     self.fail(f"{key}[{i}]", f"must be {rule}, got {v}")
         return result
 
+    def check_reference(self, reference, T0: float) -> None:
+        """The [reference] table and its expressions, validated by building the reference
+        (SymPy), unless the same table with the same T0 was validated before by the same amgen
+        sources (:mod:`amgen.control.inputs`: a simulation of a bundled scenario needs no SymPy)."""
+        key = inputs.digest("reference table", repr(reference), repr(T0))
+        if inputs.lookup("valid-references", key) is None:
+            from amgen.control.references import make_reference
+
+            make_reference(reference, f"{self.path}: reference", T0=T0)  # raises if invalid
+            inputs.record("valid-references", key, "valid\n")
+
     def coordinates(self, value, key):
         """n coordinates: positions x, y, z as numbers, the angles (psi, joints) also as strings."""
         if not isinstance(value, list):
@@ -213,9 +232,7 @@ class _Parser(TomlChecker):
         )
 
         reference = sections["reference"]
-        make_reference(
-            reference, f"{self.path}: reference", T0=T0
-        )  # validates the table and expressions
+        self.check_reference(reference, T0)
 
         kin = sections["kinematic"]
         positive = {"check": lambda v: v > 0, "rule": "> 0"}

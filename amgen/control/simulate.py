@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from amgen import atomic, resources
-from amgen.control.scenario import Scenario, load_scenario
+from amgen.control import inputs
+from amgen.control.scenario import Scenario, load_scenario, scenario_id
 from amgen.errors import AmgenInputError
 from amgen.logs import write_csv
 from amgen.model.description import RobotDescription, load_description
@@ -226,10 +227,20 @@ class CLoop:
 # The C backend: the scenario's generated loop (amgen.control.refcode), one call
 
 
-def reference_module(scenario: Scenario, desc: RobotDescription):
-    """The scenario's generated Python reference (templates/python/reference.py.j2), rendered
-    into the cache once and imported under its own name."""
-    from amgen.control.refcode import scenario_files, scenario_id
+def _rendered(kind: str, scenario: Scenario, desc: RobotDescription, render, *variant) -> Path:
+    """The cached file that ``render()`` makes for this scenario and robot, found through the
+    inputs index (:mod:`amgen.control.inputs`: no rendering, no SymPy) when rendered before."""
+    key = inputs.digest(kind, repr(scenario), desc.path.read_bytes(), *variant)
+    found = inputs.lookup(kind, key)
+    if found is not None and Path(found).is_file():
+        return Path(found)
+    path = render()
+    inputs.record(kind, key, str(path))
+    return path
+
+
+def _render_reference(scenario: Scenario, desc: RobotDescription) -> Path:
+    from amgen.control.refcode import scenario_files
 
     sid = scenario_id(scenario)
     text = scenario_files(scenario, desc, backends=("python",))[f"python/am_{sid}_reference.py"]
@@ -237,9 +248,14 @@ def reference_module(scenario: Scenario, desc: RobotDescription):
     path = resources.cache_dir() / "references" / f"am_{sid}_reference_{digest}.py"
     if not path.is_file():
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{id(text)}.tmp")
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(path)
+        atomic.write_text(path, text)
+    return path
+
+
+def reference_module(scenario: Scenario, desc: RobotDescription):
+    """The scenario's generated Python reference (templates/python/reference.py.j2), rendered
+    into the cache once and imported under its own name."""
+    path = _rendered("reference-modules", scenario, desc, lambda: _render_reference(scenario, desc))
     if path.stem in sys.modules:
         return sys.modules[path.stem]
     spec = importlib.util.spec_from_file_location(path.stem, path)
@@ -256,9 +272,6 @@ class CLoopLibrary:
     module: both rendered from the same context as the C headers)."""
 
     def __init__(self, scenario: Scenario, desc: RobotDescription, precision: str = "double"):
-        from amgen.control.firmware import host_library
-        from amgen.control.refcode import scenario_id
-
         if precision not in PRECISIONS:
             raise AmgenInputError(
                 f"--precision: {precision!r} is not one of {', '.join(PRECISIONS)}"
@@ -266,12 +279,17 @@ class CLoopLibrary:
         self.scenario, self.desc, self.precision = scenario, desc, precision
         self.real = ctypes.c_float if precision == "float" else ctypes.c_double
         self.dtype = np.dtype("<f4") if precision == "float" else np.dtype("<f8")
-        self.lib = ctypes.CDLL(str(host_library(scenario, desc, precision)))
+        self.lib = ctypes.CDLL(str(_rendered("loops", scenario, desc, self._build, precision)))
         self.structs = loader.python_module(desc, "ctypes").structs(self.real)
         self.config_type = reference_module(scenario, desc).loop_structs(self.structs, self.real)[
             "Config"
         ]
         self.sid, self.rp = scenario_id(scenario), f"am_{desc.name}"
+
+    def _build(self) -> Path:
+        from amgen.control.firmware import host_library
+
+        return host_library(self.scenario, self.desc, self.precision)
 
     def function(self, name: str):
         return getattr(self.lib, name)

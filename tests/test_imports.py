@@ -1,0 +1,72 @@
+"""Import only what a command needs (issue 11): simulating a bundled scenario whose code was
+generated before imports neither SymPy, CasADi, matplotlib nor scipy (amgen/control/inputs.py
+finds the cached code by a digest of its inputs), and an edited scenario is rendered afresh."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from amgen import resources
+
+HEAVY = ("sympy", "casadi", "matplotlib", "scipy")
+PROBE = """
+import sys
+{before}
+from amgen.cli import main
+status = main(sys.argv[1:])
+print(" ".join(m for m in {heavy!r} if m in sys.modules))
+sys.exit(status)
+"""
+
+
+def heavy_modules(args, before: str = "") -> list[str]:
+    """The heavy modules in sys.modules after ``amgen ARGS`` ran in a fresh interpreter."""
+    result = subprocess.run(
+        [sys.executable, "-c", PROBE.format(before=before, heavy=HEAVY), *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert result.returncode == 0, result.stderr
+    return result.stdout.splitlines()[-1].split()
+
+
+def test_the_probe_sees_a_heavy_import(tmp_path):
+    args = ["simulate", "--list"]
+    assert heavy_modules(args, before="import scipy") == ["scipy"]
+
+
+def test_simulate_a_bundled_scenario_imports_no_heavy_library(tmp_path):
+    for backend in ("c", "python"):
+        args = ["simulate", "paper-position-1", "--backend", backend]
+        heavy_modules([*args, "--out", str(tmp_path / "first")])  # may render into the cache
+        assert heavy_modules([*args, "--out", str(tmp_path / backend)]) == [], backend
+
+
+def read_log(directory: Path) -> np.ndarray:
+    return np.loadtxt(directory / "log.csv", delimiter=",", skiprows=1)
+
+
+def test_an_edited_scenario_is_rendered_again(tmp_path):
+    """The C loop's reference is generated code: after an edit of its expression the C log must
+    follow the new expression, i.e. equal the Python backend's (bit-identical backends)."""
+    source = (resources.scenarios() / "paper-trajectory.toml").read_text()
+    scenario = tmp_path / "mine.toml"
+    amgen = [str(Path(sys.executable).parent / "amgen"), "simulate", str(scenario)]
+    logs = {}
+    for edit, text in (("before", source), ("after", source.replace("0.35*t", "0.3*t"))):
+        assert text != source or edit == "before"
+        scenario.write_text(text.replace("duration = 150.0", "duration = 5.0"))
+        for backend in ("c", "python"):
+            out = tmp_path / f"{edit}-{backend}"
+            subprocess.run(
+                [*amgen, "--backend", backend, "--out", str(out)], check=True, capture_output=True
+            )
+            logs[edit, backend] = read_log(out)
+    assert np.array_equal(logs["after", "c"], logs["after", "python"])
+    assert np.array_equal(logs["before", "c"], logs["before", "python"])
+    assert not np.array_equal(logs["before", "c"], logs["after", "c"])
