@@ -233,6 +233,7 @@ def run_pil(
             if process.poll() is None:
                 process.kill()
                 process.wait()
+            process.stderr.close()  # read only if QEMU dies (_Link._alive); closed: no warning
     if process.returncode != 0:
         raise RuntimeError(f"the firmware exited with status {process.returncode}")
     log = np.array(rows)
