@@ -4,12 +4,13 @@ pipe, nothing with --quiet. The helper is checked on a pseudo-terminal and a pip
 
 from __future__ import annotations
 
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from conftest import on_a_terminal
+from conftest import on_a_terminal, require
 
 from amgen.cli import parser
 
@@ -71,3 +72,15 @@ def test_generate_shows_the_robot_being_derived(tmp_path):
         [*args, "--out", str(tmp_path / "c")], capture_output=True, text=True, timeout=600
     )
     assert piped.returncode == 0 and piped.stderr == ""
+
+
+def test_pil_shows_the_control_steps_in_qemu(tmp_path):
+    require(shutil.which("qemu-system-arm") is not None, "qemu-system-arm")
+    args = [AMGEN, "pil", "paper-trajectory", "--target", "cortex-m4f"]
+    shown = on_a_terminal([*args, "--out", str(tmp_path / "a")])
+    assert "pil: control steps in QEMU" in shown and "1501/1501" in shown
+    assert on_a_terminal([*args, "--quiet", "--out", str(tmp_path / "b")]) == ""
+    piped = subprocess.run(
+        [*args, "--out", str(tmp_path / "c")], capture_output=True, text=True, timeout=900
+    )
+    assert piped.returncode == 0 and piped.stderr == ""  # and no ResourceWarning note either
