@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from amgen import atomic
+from amgen import atomic, progress
 from amgen.control.firmware import (
     HOLD_SECONDS,
     PIPE_IN,
@@ -53,6 +53,7 @@ from amgen.control.simulate import (
     controller_parameters,
     parse_compensation,
     run_columns,
+    saturated_instants,
     summarize,
     write_outputs,
 )
@@ -197,7 +198,7 @@ def run_pil(
             q, mu = np.array(scenario.q0, dtype), np.array(scenario.mu0, dtype)
             reply_size = 12 + dtype.itemsize * (8 + 2 * n)
             rows, true_xi, ticks, masks, faults = [], [], [], [], []
-            for k in range(steps):
+            for k in progress.track(range(steps), steps, "pil: control steps in QEMU"):
                 q_read, mu_read = q + noise_q[k], mu + noise_mu[k]
                 if sensor_fault is not None:
                     sensor_fault(k, q_read, mu_read)
@@ -240,10 +241,11 @@ def run_pil(
             if process.poll() is None:
                 process.kill()
                 process.wait()
+            process.stderr.close()  # read only if QEMU dies (_Link._alive); closed: no warning
     if process.returncode != 0:
         raise RuntimeError(f"the firmware exited with status {process.returncode}")
     log = np.array(rows)
-    saturated = np.array([[(m >> i) & 1 for i in range(n)] for m in masks]).sum(axis=0)
+    saturated = saturated_instants(masks, n)
     run = Run(
         scenario,
         f"pil:{target}",
