@@ -33,14 +33,13 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import json
 import math
 import time
 from pathlib import Path
 
 import numpy as np
 
-from amgen import progress
+from amgen import atomic, progress
 from amgen.control import vary as vary_mod
 from amgen.control.scenario import load_scenario
 from amgen.control.simulate import (
@@ -406,9 +405,9 @@ def run_study(
         }
     )
     write_worst_logs(spec, path, out, summary, worst)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    atomic.write_json(out / "summary.json", summary)
     figures(path, spec, out)
-    (out / "report.md").write_text(report(summary, spec))
+    atomic.write_text(out / "report.md", report(summary, spec))
     return summary
 
 
@@ -565,7 +564,7 @@ def figures(path: Path, spec: dict, out: Path) -> None:
     ax.set_title(f"{spec['scenario_name']}: {len(values[0])} runs")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(out / "rmse_histogram.png", dpi=110)
+    atomic.save_figure(fig, out / "rmse_histogram.png", dpi=110)
     plt.close(fig)
     compensated = [lb for lb in labels if f"{lb}_bound" in cols]
     if not compensated:
@@ -587,7 +586,7 @@ def figures(path: Path, spec: dict, out: Path) -> None:
         ax.set_title(f"law: {'eq. 78 as printed' if lb == 'on' else lb}")
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "bound_check.png", dpi=110)
+    atomic.save_figure(fig, out / "bound_check.png", dpi=110)
     plt.close(fig)
 
 
