@@ -15,12 +15,12 @@ from amgen.control.simulate import simulate
 from amgen.identification.excitation import excitation, record
 from amgen.identification.fit import (
     Options,
-    first_order_filter,
     identify,
     model_from_theta,
     physical_parameters,
     reject_spikes,
 )
+from amgen.identification.reconstruction import filter_cascade, hermite_nodes, secant_slopes
 from amgen.logs import Log, write_log
 from amgen.model.description import load_description
 from amgen.runtime import loader
@@ -138,11 +138,18 @@ def test_identified_model_compensates_like_the_true_one(paper, clean_logs):
 
 
 def test_filter_is_exact_for_a_ramp():
+    """The cascade of lam / (s + lam) over the reconstruction's nodes, against the closed-form
+    responses to 2 t from rest (exact for any polynomial of degree <= NODES per period; a ramp's
+    closed form is independent of the code; 1e-12: rounding over 200 periods)."""
     t = np.cumsum(np.r_[0, np.random.default_rng(0).uniform(0.05, 0.15, 200)])  # irregular sampling
     lam = 3.0
-    y, _ = first_order_filter(t, (2 * t)[:, None], lam)
-    exact = 2 * t - 2 / lam * (1 - np.exp(-lam * t))  # response of lam/(s + lam) to 2 t from rest
-    assert np.max(np.abs(y[:, 0] - exact)) < 1e-12
+    x = hermite_nodes(t, (2 * t)[:, None], *secant_slopes(t, (2 * t)[:, None]))
+    y1, y2 = filter_cascade(t, x, lam)
+    e = np.exp(-lam * t)
+    first = 2 * t - 2 / lam * (1 - e)  # lam/(s + lam) applied to 2 t
+    second = 2 * t - 4 / lam + (4 / lam + 2 * t) * e  # (lam/(s + lam))^2 applied to 2 t
+    assert np.max(np.abs(y1[:, 0] - first)) < 1e-12
+    assert np.max(np.abs(y2[:, 0] - second)) < 1e-12
 
 
 def test_a_three_sample_burst_is_removed_but_a_longer_pulse_kept():

@@ -100,18 +100,32 @@ def test_placeholder_first_sample_dropped_but_a_real_start_kept(flight):
 # Noise-free accuracy and the delay
 
 
-@pytest.mark.parametrize("seed", [21, 22])
-def test_noise_free_accuracy_at_10_ms(seed):
-    """Issue #9: M, C mu and g to 1e-4 from a noise-free 60 s log at 0.01 s (each seed its own
-    excitation), with lambda = 2 rad/s. The regressor is filtered itself (no commutation error of
-    the filter with the nonlinear model), so what is left is the reconstruction of the signals
-    between samples, second order in the period and multiplied by lambda in the acceleration
-    estimate: measured 3.9e-5 (seed 5); the default lambda of 5 rad/s gives 1.7e-4 on g."""
+@pytest.mark.parametrize(
+    "T0,duration,seed,limit,options",
+    [
+        (0.1, 120.0, 61, 1e-3, Options()),
+        (0.1, 120.0, 62, 1e-3, Options()),
+        (0.01, 60.0, 63, 1e-4, Options(delay="none")),
+    ],
+)
+def test_noise_free_accuracy(T0, duration, seed, limit, options):
+    """Issue #9, item 5: M, C mu and g of the paper robot to the issue's limits (1e-3 at 0.1 s,
+    1e-4 at 0.01 s) from noise-free `ident` logs, with the defaults of `amgen identify` (Huber
+    loss, lambda 5 rad/s; delay auto at 0.1 s; at 0.01 s `--delay none`, which the README
+    recommends for logs of a plant known to have none: the delay search over 6000 samples takes
+    minutes). Error: the max over 100 random states within the log's range of
+    max|A_hat - A| / max|A| (model_errors above). Seeds not used in development (1, 5, 23, 24
+    were). What is left after the reconstruction of mu between the samples with the model's
+    one-sided derivatives (the cubic per period, q linear between samples): measured 3e-5 to
+    2.3e-4 at 0.1 s and 3e-7 at 0.01 s (with straight lines between samples 3.5e-3 and 1.7e-4).
+    With delay auto the delay must come out as none (a grid step would bias the lag terms)."""
     desc = load_description("paper")
-    t, u = excitation(desc.n, 60.0, 0.01, "ident", seed=seed)
+    t, u = excitation(desc.n, duration, T0, "ident", seed=seed)
     log = record(desc, t, u, desc.defaults())
-    errors = model_errors(desc, log, identify(desc, log, lam=2.0, options=NO_DELAY).theta)
-    assert max(errors.values()) <= 1e-4, errors
+    result = identify(desc, log, options=options)
+    errors = model_errors(desc, log, result.theta)
+    assert max(errors.values()) <= limit, errors
+    assert not np.any(result.delay), result.delay
 
 
 def test_delay_is_recovered_and_none_is_found_without_one(flight):
@@ -156,7 +170,10 @@ def test_bursts_of_outliers_are_removed_and_reported(flight):
     """Bursts of 3 samples of +-6 rad/s on q3_dot at 6 instants of an otherwise noise-free log
     (mu enters the regressor, so a robust loss on the residual alone cannot undo them): all six
     are found, reported, and row q3_dot is identified as from the clean log (within a factor 2
-    plus 1e-3: the straight line across a burst is not the true signal)."""
+    plus 5e-3: the straight line across a burst is not the true signal, an absolute error of the
+    18 replaced samples of 600 that does not shrink with the clean fit's; measured M 1.8e-3,
+    C mu 6.9e-4, g 3.2e-3 against 5.3e-4, 1.9e-5, 1.0e-3 clean; before the reconstruction
+    between samples 5.6e-2, 1.5e-3, 7.6e-2 against 5.7e-2, 1.5e-3, 5.8e-2)."""
     t, u = excitation(flight.n, 60.0, 0.1, "ident", seed=8)
     log = record(flight, t, u, flight.defaults())
     mu = log.mu.copy()
@@ -168,7 +185,7 @@ def test_bursts_of_outliers_are_removed_and_reported(flight):
     robust = Options(delay="none")
     clean = model_errors(flight, log, identify(flight, log, options=robust).theta, row=6)
     errors = model_errors(flight, bad, result.theta, row=6)
-    assert all(errors[k] < 2 * clean[k] + 1e-3 for k in errors), (clean, errors)
+    assert all(errors[k] < 2 * clean[k] + 5e-3 for k in errors), (clean, errors)
 
 
 # ---------------------------------------------------------------------------------------------

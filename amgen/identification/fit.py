@@ -8,10 +8,12 @@ applied to both sides. Here the filter is applied, twice, to the command and to 
 itself*: ``F^2[mu_ref] = F^2[Y] theta`` holds identically for the nonlinear model, and F^2[Y] needs
 no differentiation of mu because Y is affine in mu_dot (:meth:`_Problem._filtered_regressor`).
 F^2 rather than F, so that the acceleration term lambda (F[X] - F^2[X]) is itself low-pass
-filtered (errors in variables). The filters are integrated between the real time stamps
-(commands held and delayed exactly, measured signals linear between samples), so irregular
-sampling is handled; the start-up transient is projected out and its first STARTUP / lambda
-seconds left out. lambda defaults to min(0.5 / T0, MAX_LAMBDA), see :class:`_Problem`.
+filtered (errors in variables). The filters are integrated exactly between the real time stamps
+(commands held and delayed; the measured signals along their reconstruction between samples,
+:mod:`amgen.identification.reconstruction`: straight lines for the first fit, then the model's
+cubic per period, :func:`_refined_lsq`), so irregular sampling is handled; the start-up
+transient is projected out and its first STARTUP / lambda seconds left out. lambda defaults to
+min(0.5 / T0, MAX_LAMBDA), see :class:`_Problem`.
 
 Robustness: spikes and bursts of up to MAX_OUTLIER_RUN samples (:func:`reject_spikes`) are
 replaced and counted; the Huber loss (default) down-weights large equation errors; a channel that
@@ -37,12 +39,14 @@ from scipy.optimize import lsq_linear, minimize
 
 from amgen import atomic
 from amgen.errors import AmgenInputError
+from amgen.identification import reconstruction
 from amgen.identification.baseline import fit_baseline
 from amgen.identification.methods import DEFAULT_MAX_DELAY, DEFAULT_METHOD, METHODS
 from amgen.identification.structure import (
     HUBER_K,
     delayed_held_filter,
     drop_placeholder,
+    held_commands_at_period_ends,
 )
 from amgen.logs import MIN_SAMPLES, Log, check_informative, read_log
 from amgen.model.description import RobotDescription
@@ -85,25 +89,6 @@ def reject_spikes(
     return x, count
 
 
-def first_order_filter(
-    t: np.ndarray, x: np.ndarray, lam: float, held: bool = False
-) -> tuple[np.ndarray, np.ndarray]:
-    """F(s) = lam / (s + lam) along the columns of x, integrated exactly between the samples for x
-    linear between them (a measured signal) or, with ``held``, constant from one sample to the next
-    (a command under a zero-order hold); returns (F[x], d/dt F[x] = lam (x - F[x]))."""
-    y = np.empty_like(x)
-    y[0] = x[0]
-    for k in range(1, len(t)):
-        dt = t[k] - t[k - 1]
-        a = math.exp(-lam * dt)
-        if held:
-            y[k] = x[k - 1] + (y[k - 1] - x[k - 1]) * a
-        else:
-            slope = (x[k] - x[k - 1]) / dt
-            y[k] = x[k] - slope / lam + (y[k - 1] - x[k - 1] + slope / lam) * a
-    return y, lam * (x - y)
-
-
 @dataclass
 class Options:
     """Model structure, each part optional (see :mod:`amgen.identification.structure`)."""
@@ -142,6 +127,10 @@ class Identification:
 # so the transient costs no data), and the first STARTUP / lam seconds are left out as well.
 STARTUP = 3.0
 MAX_LAMBDA = 5.0  # rad/s, see _Problem
+# Fits whose model reconstructs mu between the samples for the next (reconstruction module):
+# each pass multiplies the reconstruction error by about the model's relative error (measured on
+# noise-free logs: M 3.6e-3 -> 1.7e-4 -> 3e-5 at T0 = 0.1 s, 4e-5 -> 2e-8 at 0.01 s).
+REFINEMENTS = 2
 
 
 class _Problem:
@@ -170,8 +159,8 @@ class _Problem:
         # sets the bandwidth: high enough to keep the fastest dynamics in the data (servos with
         # time constants of ~0.1-0.2 s, 5-10 rad/s), below the sampling's Nyquist limit (0.5 / T0),
         # and no higher than needed: the acceleration estimate multiplies the reconstruction error
-        # between samples and the noise by lam. Noise-free logs at fine sampling fit best with a
-        # lower lambda (2 rad/s: see the README's accuracy table).
+        # between samples and the noise by lam (with the model's reconstruction between samples
+        # the default reaches the issue's noise-free accuracy: README, accuracy table).
         self.lam = lam if lam else min(0.5 / self.T0, MAX_LAMBDA)
         self.keep = log.t >= log.t[0] + STARTUP / self.lam
         tau = self.lam * (log.t[self.keep] - log.t[0])
@@ -184,9 +173,9 @@ class _Problem:
                 f"{log.path}: {self.samples} samples after the filter start-up; too few"
             )
         self._commands = {}
-        self.b = self.command(0.0)
-        self.Y = self._filtered_regressor(log.t, log.q, mu)
+        self.tensors = None  # for the simulation of candidate models, built when first needed
         self.rows = [self.model.THETA_ROWS[j] for j in range(len(self.model.THETA_NAMES))]
+        self.Y = self._filtered_regressor(*reconstruction.secant_slopes(log.t, mu))
         self.names = list(self.model.THETA_NAMES)
         self.theta0 = np.asarray(self.model.base_parameters(self.pp), float)
         self.excited = [
@@ -198,8 +187,10 @@ class _Problem:
                     f"row {i} ({desc.velocities[i]}): neither commanded nor moving; not identified"
                 )
 
-    def _filtered_regressor(self, t, q, mu) -> np.ndarray:
-        """F^2[Y(q, mu, mu_dot)] at the kept samples, without differentiating mu.
+    def _filtered_regressor(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """F^2[Y(q, mu, mu_dot)] at the kept samples, without differentiating mu, along the
+        reconstruction of q and mu between the samples whose mu has the one-sided derivatives
+        ``start`` and ``end`` in every period (:mod:`amgen.identification.reconstruction`).
 
         Y is affine in mu_dot: Y = Y(q, mu, 0) + X_dot - W with X = Y(q, 0, mu) - Y(q, 0, 0)
         (linear in its third argument) and W = d/dt of X at mu held, i.e. sum_j (d/dt B_j(q)) mu_j
@@ -210,34 +201,33 @@ class _Problem:
 
         Filtering the regressor itself, not its arguments, makes the fit exact for the nonlinear
         model (F^2[mu_ref] = F^2[Y] theta holds identically; filtering q and mu first and then
-        evaluating Y commutes with F only for a linear system at constant q). W by central
-        differences of B_j(q(t)) along the log (q is smooth: q_dot = T mu is continuous)."""
-        model, pp, n = self.model, self.pp, self.desc.n
-        zero = np.zeros(n)
-        N = len(t)
-        A = np.array([model.regressor(q[k], mu[k], zero, pp) for k in range(N)])
-        G = np.array([model.regressor(q[k], zero, zero, pp) for k in range(N)])
-        X = np.array([model.regressor(q[k], zero, mu[k], pp) for k in range(N)]) - G
-        W = np.empty_like(X)
-        for k in range(N):
-            a, b = max(k - 1, 0), min(k + 1, N - 1)
-            W[k] = (
-                model.regressor(q[b], zero, mu[k], pp)
-                - G[b]
-                - model.regressor(q[a], zero, mu[k], pp)
-                + G[a]
-            ) / (t[b] - t[a])
-        shape = A.shape
-        flat = lambda x: x.reshape(N, -1)
-        lam = self.lam
-        A1, _ = first_order_filter(t, flat(A), lam)
-        A2, _ = first_order_filter(t, A1, lam)
-        X1, _ = first_order_filter(t, flat(X), lam)
-        X2, _ = first_order_filter(t, X1, lam)
-        W1, _ = first_order_filter(t, flat(W), lam)
-        W2, _ = first_order_filter(t, W1, lam)
-        Y = (A2 + lam * (X1 - X2) - W2).reshape(shape)[self.keep]
+        evaluating Y commutes with F only for a linear system at constant q)."""
+        t, lam = self.log.t, self.lam
+        A, X, W = reconstruction.regressor_nodes(
+            self.model, self.pp, self.rows, t, self.log.q, self.mu_clean, start, end
+        )
+        _, A2 = reconstruction.filter_cascade(t, A, lam)
+        X1, X2 = reconstruction.filter_cascade(t, X, lam)
+        _, W2 = reconstruction.filter_cascade(t, W, lam)
+        picked = (A2 + lam * (X1 - X2) - W2)[self.keep]
+        Y = np.zeros((len(picked), self.desc.n, len(self.rows)))
+        Y[:, self.rows, np.arange(len(self.rows))] = picked
         return self.project(Y)
+
+    def reconstruct(self, theta: np.ndarray, delays: np.ndarray) -> None:
+        """The filtered regressor again, mu between the samples now with the one-sided derivatives
+        of the model theta (with the input delays) instead of the secants."""
+        log = self.log
+        start, end = reconstruction.model_slopes(
+            self.model,
+            self.pp,
+            theta,
+            log.t,
+            log.q,
+            self.mu_clean,
+            *held_commands_at_period_ends(log.t, log.mu_ref, delays),
+        )
+        self.Y = self._filtered_regressor(start, end)
 
     def project(self, x: np.ndarray) -> np.ndarray:
         """x without its component along the filters' start-up transient (along the samples)."""
@@ -295,10 +285,18 @@ def _fit_row(A: np.ndarray, b: np.ndarray, loss: str, scale: float | None = None
     return x / norm, w, scale, cost
 
 
+# Smallest singular value of a row's unit-norm regressor columns, relative to the largest, below
+# which the excitation counts as rank-deficient: a combination of parameters seen 1e9 times
+# weaker than the best-seen one is below the reconstruction error of the filtered signals (a
+# static arm left condition numbers of 4e12 in the platform-driven arm rows, measured).
+RANK_TOLERANCE = 1e-9
+
+
 def _rank_check(problem: _Problem, i: int, cols, log_path: str):
     A = problem.Y[:, i, cols]
     scale = np.linalg.norm(A, axis=0)
-    if np.any(scale == 0) or np.linalg.matrix_rank(A / np.where(scale > 0, scale, 1)) < len(cols):
+    unit = A / np.where(scale > 0, scale, 1)
+    if np.any(scale == 0) or np.linalg.matrix_rank(unit, rtol=RANK_TOLERANCE) < len(cols):
         dead = [problem.names[c] for c, s in zip(cols, scale) if s == 0] or [
             problem.names[c] for c in cols
         ]
@@ -331,6 +329,33 @@ def _lsq(problem: _Problem, log_path: str, delays: np.ndarray):
         downweighted[i] = int(np.sum(w < 1))
         weights[i] = w
     return theta, std, identified, condition, residual, downweighted, weights
+
+
+def _refined_lsq(problem: _Problem, log_path: str, delays: np.ndarray):
+    """:func:`_lsq`, then REFINEMENTS times again with mu between the samples reconstructed by the
+    model just fitted (:meth:`_Problem.reconstruct`); returns (the fit, a note). Of these fits the
+    one with the smallest
+    simulation error on the identification log is kept (the validation metric, the one the
+    delays are chosen by; all simulated in one batch): on noise-free logs every pass improves it,
+    on a real log the model's derivatives can be a worse guess than the secants (measured on the
+    flight's last 70 %)."""
+    from amgen.identification.output_error import simulation_costs
+    from amgen.identification.simulation import substep_commands
+
+    passes = [(_lsq(problem, log_path, delays), problem.Y)]
+    for _ in range(REFINEMENTS):
+        problem.reconstruct(passes[-1][0][0], delays)
+        passes.append((_lsq(problem, log_path, delays), problem.Y))
+    U = substep_commands(problem.log.t, problem.log.mu_ref, delays)
+    costs = simulation_costs(problem, np.array([fitted[0] for fitted, _ in passes]), U)
+    best = int(np.argmin(costs)) if np.any(np.isfinite(costs)) else 0
+    fitted, problem.Y = passes[best]
+    note = "mu between the samples: " + (
+        f"the model's cubic per period (refinement {best} of {REFINEMENTS})"
+        if best
+        else "straight lines (no model-based refinement lowered the simulation error)"
+    )
+    return fitted, note
 
 
 def _quasi_newton(problem: _Problem, start: np.ndarray, delays: np.ndarray):
@@ -392,18 +417,19 @@ def identify(
             _rank_check(problem, i, problem.columns(i), log.path)
     delays = np.zeros(desc.n)
     notes = problem.notes
+    fitted, reconstructed = _refined_lsq(problem, log.path, delays)
     if options.delay == "auto":
         from amgen.identification.output_error import estimate_delays
-
-        start_theta = _lsq(problem, log.path, delays)[0]
 
         def fit_row(i, d):
             cols = problem.columns(i)
             return cols, _fit_row(problem.Y[:, i, cols], problem.command(d)[:, i], options.loss)[0]
 
-        delays, message = estimate_delays(problem, start_theta, fit_row)
+        delays, message = estimate_delays(problem, fitted[0], fit_row)
         notes = notes + [message]
-    fitted = _lsq(problem, log.path, delays)
+        if np.any(delays):
+            fitted, reconstructed = _refined_lsq(problem, log.path, delays)
+    notes = notes + [reconstructed]
     theta, std, identified, condition, residual, downweighted, weights = fitted
     if options.loss == "huber":
         notes = notes + [

@@ -30,6 +30,22 @@ PENALTY = 1e3  # residual of a diverged simulation, in spreads
 BATCH_BUDGET = 2e7  # floats per batched contraction
 
 
+def simulation_costs(problem, thetas: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """Per theta (rows of ``thetas``; ``U`` the substep commands, one set or one per theta) the
+    sum over the channels of the squared simulation error on the identification log relative to
+    each channel's spread (the validation metric's); inf where the simulation diverges or M is
+    singular."""
+    target = problem.mu_clean
+    if problem.tensors is None:
+        problem.tensors = Tensors(problem.model, problem.pp, problem.log.q)
+    spread = np.sqrt(np.mean((target - target.mean(axis=0)) ** 2, axis=0))
+    channels = np.flatnonzero(spread > 0)
+    with np.errstate(all="ignore"):
+        mu_hat, ok = simulate(problem.tensors, thetas, problem.log.t, U, target[0])
+    r = (mu_hat[:, :, channels] - target[None, :, channels]) / spread[channels]
+    return np.where(ok, np.sum(r**2, axis=(1, 2)), np.inf)
+
+
 def estimate_delays(problem, theta: np.ndarray, fit_row) -> tuple[np.ndarray, str]:
     """Per-channel input delays by the simulation error on the identification log.
 
@@ -48,10 +64,6 @@ def estimate_delays(problem, theta: np.ndarray, fit_row) -> tuple[np.ndarray, st
     from amgen.identification.structure import DELAY_STEPS, delay_grid
 
     log, n, T0 = problem.log, problem.desc.n, problem.T0
-    target = problem.mu_clean
-    tensors = Tensors(problem.model, problem.pp, log.q)
-    spread = np.sqrt(np.mean((target - target.mean(axis=0)) ** 2, axis=0))
-    channels = np.flatnonzero(spread > 0)
     excited = [i for i in range(n) if problem.excited[i]]
     delays = np.zeros(n)
     grid = delay_grid(T0, problem.options.max_delay)
@@ -85,10 +97,7 @@ def estimate_delays(problem, theta: np.ndarray, fit_row) -> tuple[np.ndarray, st
                 trials.append((i, d))
                 thetas.append(th)
                 Us.append(substep_commands(log.t, log.mu_ref, trial))
-        with np.errstate(all="ignore"):
-            mu_hat, ok = simulate(tensors, np.array(thetas), log.t, np.array(Us), target[0])
-        r = (mu_hat[:, :, channels] - target[None, :, channels]) / spread[channels]
-        cost = np.where(ok, np.sum(r**2, axis=(1, 2)), np.inf)
+        cost = simulation_costs(problem, np.array(thetas), np.array(Us))
         best = {}
         for (i, d), c in zip(trials, cost):
             if np.isfinite(c) and (i not in best or c < best[i][1]):

@@ -62,6 +62,20 @@ def delayed_command(t: np.ndarray, u: np.ndarray, delay: float) -> tuple[np.ndar
     return s, u[index]
 
 
+def held_commands_at_period_ends(
+    t: np.ndarray, u: np.ndarray, delays
+) -> tuple[np.ndarray, np.ndarray]:
+    """The delayed held command u_c(. - d_c) acting just after t_k and just before t_k+1, for
+    every period k: (periods, channels) each. Without a delay both are u(t_k); a fractional delay
+    switches the command within the period (between the two)."""
+    h = np.diff(t)
+    start, end = np.empty((len(h), u.shape[1])), np.empty((len(h), u.shape[1]))
+    for c, d in enumerate(delays):
+        for out, times in ((start, t[:-1] - d + 1e-9 * h), (end, t[1:] - d - 1e-9 * h)):
+            out[:, c] = u[np.clip(np.searchsorted(t, times, "right") - 1, 0, len(t) - 1), c]
+    return start, end
+
+
 def delayed_held_filter(t: np.ndarray, u: np.ndarray, lam: float, delay: float) -> np.ndarray:
     """F^2[u(. - delay)] at the samples t for a held command u (columns), F = lam / (s + lam),
     integrated exactly over the pieces of the delayed command (from rest at u(t0)): over a piece
