@@ -110,6 +110,7 @@ def cmd_simulate(args) -> int:
         args.seed,
         args.params,
         args.precision,
+        args.delay_compensation,
     )
     out = Path(args.out) if args.out else default_output(run)
     write_outputs(run, out)
@@ -345,6 +346,13 @@ def parser() -> argparse.ArgumentParser:
         default="double",
         metavar="{double,float}",
         help="arithmetic of the C loop (default double; float: a single-precision FPU)",
+    )
+    sim.add_argument(
+        "--delay-compensation",
+        default="ignore",
+        metavar="{ignore,predict}",
+        help="with a plant delay from --params: the controller ignores it (default) or acts on "
+        "the state its model predicts over the dead time",
     )
     sim.add_argument(
         "--out", metavar="DIR", help="output directory (default out/simulate/<scenario>-<backend>)"

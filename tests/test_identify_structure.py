@@ -1,6 +1,7 @@
 """Identification beyond the paper (issue #9): input delay, outliers, placeholder sample, the
 exactly filtered regressor, methods, validation on several logs, the delay in simulate."""
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -13,6 +14,7 @@ from conftest import require
 
 from amgen.control.scenario import load_scenario
 from amgen.control.simulate import simulate
+from amgen.errors import AmgenInputError
 from amgen.identification.excitation import excitation, record
 from amgen.identification.fit import Options, identify, model_from_theta
 from amgen.identification.structure import delayed_held_filter, drop_placeholder
@@ -380,6 +382,46 @@ def test_closed_loop_with_a_delayed_plant(flight):
         for d in (None, delay)
     ]
     assert abs(off[0] - off[1]) < 1e-3 and off[0] > 0.05, off
+
+
+@pytest.mark.parametrize("dead_time", [0.1, 0.3])
+def test_delay_compensation_ignore_or_predict(flight, dead_time):
+    """Issue #9, item 4: both options for the controller on a plant with a dead time of 0.1 /
+    0.3 s on the platform channels (paper-position-2, compensation on, the exact model). Ignored,
+    the compensation's velocity-error feedback acts on stale data and the loop oscillates around
+    the target: over the last 10 s the position error stays above 0.04 m (measured 0.048-0.092 m
+    at 0.1 s, 0.44-0.49 m at 0.3 s). Predicted (the controller acts on the state its model
+    reaches over the dead time with the commands still in the delay line), the loop settles as
+    without delay: below 1e-6 m over the last 10 s (measured 4e-10 to 1.2e-9: the model is exact,
+    so the prediction is too; the limit leaves room for the RK4 rounding of the two runs)."""
+    scenario = load_scenario("paper-position-2", flight.n)
+    delay = [dead_time] * 4 + [0.0] * 3
+    last = int(round(10.0 / scenario.T0))
+    errors = {}
+    for option in ("ignore", "predict"):
+        run = simulate(scenario, flight, "c", "on", delay=delay, delay_compensation=option)
+        assert run.summary["settings"]["delay_compensation"] == option
+        error = np.linalg.norm(run.log[:, -8:-5] - run.log[:, -4:-1], axis=1)[-last:]
+        errors[option] = (float(error.min()), float(error.max()))
+    assert errors["ignore"][0] > 0.04, errors
+    assert errors["predict"][1] < 1e-6, errors
+
+
+def test_delay_prediction_is_the_same_in_both_backends(flight):
+    """The predictor steps the controller's model with the generated plant step of each backend,
+    bit-identical like the rest of the loop (20 s of paper-position-2); an unknown option is
+    refused."""
+    scenario = dataclasses.replace(load_scenario("paper-position-2", flight.n), duration=20.0)
+    delay = [0.2, 0.2, 0.2, 0.2, 0.0, 0.0, 0.0]
+    runs = [
+        simulate(scenario, flight, b, "on", delay=delay, delay_compensation="predict")
+        for b in ("python", "c")
+    ]
+    assert np.array_equal(runs[0].log, runs[1].log)
+    ignored = simulate(scenario, flight, "c", "on", delay=delay)
+    assert not np.array_equal(ignored.log, runs[1].log)
+    with pytest.raises(AmgenInputError, match="delay-compensation"):
+        simulate(scenario, flight, "c", "on", delay=delay, delay_compensation="smith")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -18,6 +18,7 @@ reproducible to the last bit in each backend.
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import hashlib
 import importlib.util
@@ -177,6 +178,11 @@ class PythonLoop:
         duration, substeps = duration or self.s.T0, substeps or self.s.substeps
         return self.control.plant_step(self.plant_pp, mu_ref, delta, duration, substeps, q, mu)
 
+    def predict(self, q, mu, mu_ref, duration, substeps):
+        """(q, mu) after ``duration`` of the controller's model under the held mu_ref."""
+        zero = np.zeros(len(q))
+        return self.control.plant_step(self.ctrl_pp, mu_ref, zero, duration, substeps, q, mu)
+
 
 class CLoop:
     """Controllers and plant from the generated C (am_<robot>_control), function by function (the
@@ -219,6 +225,11 @@ class CLoop:
         """(q, mu) after ``duration`` (default T0) of the plant under the held mu_ref."""
         duration, substeps = duration or self.s.T0, substeps or self.s.substeps
         return self.c.plant_step(self.plant_pp, mu_ref, delta, duration, substeps, q, mu)
+
+    def predict(self, q, mu, mu_ref, duration, substeps):
+        """(q, mu) after ``duration`` of the controller's model under the held mu_ref."""
+        zero = np.zeros(len(q))
+        return self.c.plant_step(self.ctrl_pp, mu_ref, zero, duration, substeps, q, mu)
 
 
 # --------------------------------------------------------------------------------------------
@@ -387,6 +398,28 @@ def _sequences(dist: Disturbances, steps: int, n: int, T0: float):
     return wind, noise_q, noise_mu
 
 
+DELAY_COMPENSATIONS = ("ignore", "predict")
+
+
+def predict_over_delay(loop, line: DelayLine, q, mu, guess):
+    """Delay compensation ``predict``: the state the controller's model reaches over the dead time
+    H = max_c d_c from the measured (q, mu), driven by the commands already sent that are still
+    in the plant's delay line (a copy of it: the controller knows what it sent), a Smith
+    predictor on the state. Channel c's command of the instants from now on, which would act
+    within H when d_c < H, is not known yet: the last command sent (``guess``) stands for it."""
+    left = max(line.delays)
+    ahead = copy.deepcopy(line)
+    while left > 1e-12 * line.T0:
+        for duration, substeps, command in ahead.pieces(guess):
+            piece = min(duration, left)
+            if piece <= 1e-12 * line.T0:
+                break
+            steps = max(1, int(round(substeps * piece / duration)))
+            q, mu = loop.predict(q, mu, np.array(command), piece, steps)
+            left -= piece
+    return q, mu
+
+
 def simulate(
     scenario: Scenario,
     desc: RobotDescription,
@@ -397,6 +430,7 @@ def simulate(
     controller: dict | None = None,
     precision: str = "double",
     delay=None,
+    delay_compensation: str = "ignore",
 ) -> Run:
     """``params``: the plant's parameters (default: the description's); ``controller``: the model
     the compensation uses (default: the plant's, or its mismatched copy in the realistic setting).
@@ -406,11 +440,18 @@ def simulate(
     single-precision FPU runs); ``"python"``: the generated Python modules step by step (double),
     with the reference from the scenario's generated Python.
 
-    ``delay``: the plant's input delay per channel (s; :mod:`amgen.runtime.delay`). The controller
-    ignores the delay: the compensation (eq. 78) uses the model without it. With a delay the C
-    backend runs the generated C controllers and plant step by step (double), as the Python
-    backend does, since the plant's delay line lives on the host.
+    ``delay``: the plant's input delay per channel (s; :mod:`amgen.runtime.delay`). With
+    ``delay_compensation="ignore"`` the controller ignores it (the kinematic controller and the
+    compensation, eq. 78, act on the measured state); ``"predict"``: on the state its model
+    predicts over the dead time (:func:`predict_over_delay`). With a delay the C backend runs the
+    generated C controllers and plant step by step (double), as the Python backend does, since
+    the plant's delay line lives on the host.
     """
+    if delay_compensation not in DELAY_COMPENSATIONS:
+        raise AmgenInputError(
+            f"--delay-compensation: {delay_compensation!r} is not one of "
+            f"{', '.join(DELAY_COMPENSATIONS)}"
+        )
     if precision not in PRECISIONS:
         raise AmgenInputError(f"--precision: {precision!r} is not one of {', '.join(PRECISIONS)}")
     if precision != "double" and backend != "c":
@@ -454,13 +495,19 @@ def simulate(
     q, mu = np.array(scenario.q0, float), np.array(scenario.mu0, float)
     line = DelayLine(delay if delay is not None else [0.0] * n, T0, scenario.substeps)
     rows, true_xi, xi_ds, saturated = [], [], [], np.zeros(n, dtype=int)
+    mu_ref = np.array(scenario.mu0, float)  # the prediction's guess before the first command
+    predicting = delay_compensation == "predict" and delayed
     for k in range(steps):
         t = k * T0
         q_read, mu_read = q + noise_q[k], mu + noise_mu[k]
+        q_c, mu_c = q_read, mu_read  # the state the controllers act on
+        if predicting:
+            q_c, mu_c = predict_over_delay(loop, line, q_read, mu_read, mu_ref)
         xi = loop.task_pose(q_read)
-        xi_d, v_d = (np.array(v, float) for v in ref.reference(ref_state, t, list(xi)))
-        mu_K, _ = loop.kinematic(q_read, xi_d, v_d)
-        mu_D = loop.compensation(q_read, mu_read, mu_K)  # always: keeps mu_K(k-1), mu(k-1) current
+        xi_c = loop.task_pose(q_c) if q_c is not q_read else xi
+        xi_d, v_d = (np.array(v, float) for v in ref.reference(ref_state, t, list(xi_c)))
+        mu_K, _ = loop.kinematic(q_c, xi_d, v_d)
+        mu_D = loop.compensation(q_c, mu_c, mu_K)  # always: keeps mu_K(k-1), mu(k-1) current
         mu_ref, mask = loop.saturate(mu_D if t >= switch_on else mu_K)
         saturated += [(mask >> i) & 1 for i in range(n)]
         rows.append(np.concatenate([[t], q_read, mu_read, mu_K, mu_ref, xi, xi_d]))
@@ -489,6 +536,7 @@ def simulate(
     )
     run.summary = summarize(run, desc, plant, precision)
     run.summary["settings"]["plant_delay"] = line.delays
+    run.summary["settings"]["delay_compensation"] = delay_compensation
     return run
 
 
@@ -559,10 +607,12 @@ def run_scenario(
     seed: int = 1,
     params: str | None = None,
     precision: str = "double",
+    delay_compensation: str = "ignore",
 ) -> Run:
     """A scenario (bundled name or file) on its own robot, or on ``robot`` of the same size;
     ``params``: a parameter file (e.g. from ``amgen identify``) for the plant (and controller);
-    its input delay (``[model] delay``), if any, acts on the plant only."""
+    its input delay (``[model] delay``), if any, acts on the plant; the controller ignores it or
+    predicts over it (``delay_compensation``, :func:`simulate`)."""
     desc = load_description(robot) if robot else None
     scenario = load_scenario(name, desc.n if desc else None)
     desc = desc or load_description(scenario.robot)
@@ -578,6 +628,7 @@ def run_scenario(
         values,
         precision=precision,
         delay=delay,
+        delay_compensation=delay_compensation,
     )
 
 
