@@ -7,12 +7,12 @@ mu_dot and quadratic in mu (C(q, mu) mu is quadratic, Gb mu linear), so at each 
 
     Y(q_k, mu, mu_dot) = G_k + sum_i mu_i L_ki + sum_{i<=j} mu_i mu_j Q_kij + sum_j mu_dot_j B_kj
 
-exactly; the tensors are built once per log from 1 + n + 2n + n(n-1)/2 regressor evaluations per
-sample (polarization) and contracted with theta per simulation, which is then a handful of small
-array operations per RK4 stage. Many theta (the columns of a finite-difference Jacobian) are
+exactly; the tensors are built once per log from 1 + n + 2n + n(n-1)/2 batched regressor evaluations
+over the samples (polarization) and contracted with theta per simulation, which is then a handful of
+small array operations per RK4 stage. Many theta (the columns of a finite-difference Jacobian) are
 simulated at once along a batch axis. Each column of Y belongs to one row of the model (row j of
-theta), so the tensors are stored per column: G (N, P), B (N, n, P), L (N, n, P), Q (N, pairs, P)
-(and as a symmetric form on mu mu^T, (N, n * n, P), for the simulation).
+theta), so the tensors are stored per column: G (N, P), B (N, n, P), L (N, n, P), Q (N, pairs + n,
+P) (the products mu_i mu_j, i < j, then the squares).
 """
 
 from __future__ import annotations
@@ -40,43 +40,34 @@ class Tensors:
         self.B = np.empty((N, n, P))
         self.L = np.empty((N, n, P))
         self.Q = np.empty((N, len(self.I), P))  # off-diagonal pairs, then the squares
-        zero, eye = np.zeros(n), np.eye(n)
-        pick = (rows, np.arange(P))
+        zero, eye, cols = np.zeros(n), np.eye(n), np.arange(P)
 
-        def y(qk, m, md):
-            return module.regressor(qk, m, md, pp)[pick]
+        def y(m, md):  # the regressor at every sample, each column in its own row
+            return module.regressor(q, np.tile(m, (N, 1)), np.tile(md, (N, 1)), pp)[:, rows, cols]
 
-        for k, qk in enumerate(q):
-            g = y(qk, zero, zero)
-            self.G[k] = g
-            plus = [y(qk, eye[i], zero) - g for i in range(n)]
-            minus = [y(qk, -eye[i], zero) - g for i in range(n)]
-            for i in range(n):
-                self.B[k, i] = y(qk, zero, eye[i]) - g
-                self.L[k, i] = 0.5 * (plus[i] - minus[i])
-                self.Q[k, len(self.pairs) + i] = 0.5 * (plus[i] + minus[i])
-            for p, (i, j) in enumerate(self.pairs):
-                both = y(qk, eye[i] + eye[j], zero) - g
-                self.Q[k, p] = both - plus[i] - plus[j]
-        # the quadratic terms as a full n x n form on the outer product mu mu^T (symmetric halves)
-        self.Qfull = np.zeros((N, n * n, P))
-        for p, (i, j) in enumerate(self.pairs):
-            self.Qfull[:, i * n + j] = self.Qfull[:, j * n + i] = 0.5 * self.Q[:, p]
+        g = y(zero, zero)
+        self.G[:] = g
+        plus = [y(eye[i], zero) - g for i in range(n)]
+        minus = [y(-eye[i], zero) - g for i in range(n)]
         for i in range(n):
-            self.Qfull[:, i * n + i] = self.Q[:, len(self.pairs) + i]
+            self.B[:, i] = y(zero, eye[i]) - g
+            self.L[:, i] = 0.5 * (plus[i] - minus[i])
+            self.Q[:, len(self.pairs) + i] = 0.5 * (plus[i] + minus[i])
+        for p, (i, j) in enumerate(self.pairs):
+            self.Q[:, p] = y(eye[i] + eye[j], zero) - g - plus[i] - plus[j]
 
     def contract(self, thetas: np.ndarray):
         """For a batch of theta (B, P): g (B, N, n), M^-1 (B, N, n, n), L (B, N, n, n) with
-        L[..., r, i] the coefficient of mu_i in row r, Q (B, N, n, n * n) on mu mu^T; and a flag
-        per theta,
-        False where M is singular or not finite."""
+        L[..., r, i] the coefficient of mu_i in row r, Q (B, N, n, pairs + n) the coefficients of
+        the products mu_I mu_J (``self.I``, ``self.J``: the pairs i < j, then the squares); and a
+        flag per theta, False where M is singular or not finite."""
         Bn, P = thetas.shape
         R = np.zeros((Bn, P, self.n))
         R[:, np.arange(P), self.rows] = thetas
-        g = np.einsum("kp,bpr->bkr", self.G, R)
-        M = np.einsum("kjp,bpr->bkrj", self.B, R)
-        L = np.einsum("kip,bpr->bkri", self.L, R)
-        Q = np.einsum("kap,bpr->bkra", self.Qfull, R)
+        g = np.einsum("kp,bpr->bkr", self.G, R, optimize=True)
+        M = np.einsum("kjp,bpr->bkrj", self.B, R, optimize=True)
+        L = np.einsum("kip,bpr->bkri", self.L, R, optimize=True)
+        Q = np.einsum("kap,bpr->bkra", self.Q, R, optimize=True)
         ok = np.all(np.isfinite(M), axis=(1, 2, 3))
         det = np.linalg.det(np.where(np.isfinite(M), M, 0.0))
         ok &= np.all(np.abs(det) > 1e-300, axis=1)
@@ -107,13 +98,14 @@ def simulate(
     thetas = np.atleast_2d(thetas)
     g, Minv, L, Q, ok = tensors.contract(thetas)
     Bn, N, n = g.shape
-    # mu_dot = V - A z with z = [mu, mu mu^T], A = M^-1 [L | Q], V = M^-1 (u - g)
-    A = np.matmul(Minv, np.concatenate([L, Q], axis=3))  # (B, N, n, n + pairs)
+    # mu_dot = V - A z with z = [mu, mu_I mu_J], A = M^-1 [L | Q], V = M^-1 (u - g)
+    A = np.matmul(Minv, np.concatenate([L, Q], axis=3))  # (B, N, n, n + pairs + n)
     Ub = np.broadcast_to(U, (Bn,) + U.shape) if U.ndim == 3 else U
     # V: (B, N - 1, S, n)
     V = np.matmul(Minv[:, :-1, None], (Ub - g[:, :-1, None, :])[..., None])[..., 0]
     mu = np.broadcast_to(mu0, (Bn, n)).astype(float).copy()
     out = np.empty((Bn, N, n))
+    left, right = tensors.I, tensors.J  # z = [mu, mu_left mu_right]
     out[:, 0] = mu
 
     for k in range(N - 1):
@@ -121,7 +113,7 @@ def simulate(
         Ak, Vk = A[:, k], V[:, k]
 
         def f(m, v, Ak=Ak):
-            z = np.concatenate([m, (m[:, :, None] * m[:, None, :]).reshape(Bn, n * n)], axis=1)
+            z = np.concatenate([m, m[:, left] * m[:, right]], axis=1)
             return v - np.matmul(Ak, z[..., None])[..., 0]
 
         for s in range(SUBSTEPS):
