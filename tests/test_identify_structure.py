@@ -361,6 +361,28 @@ def test_bad_delay_in_parameter_file_exit_2(tmp_path, two_logs):
     assert not (tmp_path / "r").exists()
 
 
+def test_simulate_delay_compensation_option(tmp_path, two_logs):
+    """The command line: --delay-compensation predict with an identified delay is recorded in
+    the summary; an unknown value is one error line, exit 2, nothing written."""
+    params, _ = two_logs
+    base = CLI + ["simulate", "paper-position-2", *ROBOT, "--backend", "c", "--params", str(params)]
+    bad = subprocess.run(
+        base + ["--delay-compensation", "smith", "--out", str(tmp_path / "bad")],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and bad.stderr.startswith("amgen: error: --delay-compensation")
+    assert not (tmp_path / "bad").exists()
+    good = subprocess.run(
+        base + ["--delay-compensation", "predict", "--out", str(tmp_path / "good")],
+        capture_output=True,
+        text=True,
+    )
+    assert good.returncode == 0, good.stderr
+    settings = json.loads((tmp_path / "good" / "summary.json").read_text())["settings"]
+    assert settings["delay_compensation"] == "predict" and max(settings["plant_delay"]) > 0
+
+
 def test_closed_loop_with_a_delayed_plant(flight):
     """simulate --params applies the delay to the plant only (the controller ignores it): both
     backends stay bit-identical and the run differs from the undelayed one. Measured behaviour,
