@@ -10,7 +10,9 @@ error of the identification (M to 3.5e-3 at T0 = 0.1 s, against 4e-5 with the ex
 one-sided derivatives; measured, README). Here each period k gets its own cubic Hermite
 interpolant of mu through mu(t_k) and mu(t_k+1) with the one-sided derivatives at both ends, the
 *slopes* (:func:`model_slopes`: the model's mu_dot with the command acting in the period; the
-secant, i.e. the straight line, before a model is known). q, whose derivative T(q) mu is
+secant, i.e. the straight line, before a model is known). A fractional input delay switches the
+command within a period: mu then has a kink inside the period, which the cubic does not follow
+(the derivatives at both ends are still the one-sided ones). q, whose derivative T(q) mu is
 continuous and which enters the model only through slowly varying sines and cosines, is
 reconstructed linearly (a cubic in q changed the error by less than 1 %, measured).
 
@@ -30,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 NODES = 3  # a cubic per period: NODES + 1 equispaced points, both samples included
-QUADRATURE = 16  # Gauss-Legendre points for the weights (lam h <= 0.5: exact to rounding)
+QUADRATURE = 16  # Gauss-Legendre points of the weights: exact to rounding for lam h up to ~8
 DIRECTIONAL_STEP = 1e-4  # fraction of a period for W's central difference along q (O(step^2))
 
 
