@@ -334,11 +334,10 @@ def _lsq(problem: _Problem, log_path: str, delays: np.ndarray):
 def _refined_lsq(problem: _Problem, log_path: str, delays: np.ndarray):
     """:func:`_lsq`, then REFINEMENTS times again with mu between the samples reconstructed by the
     model just fitted (:meth:`_Problem.reconstruct`); returns (the fit, a note). Of these fits the
-    one with the smallest
-    simulation error on the identification log is kept (the validation metric, the one the
-    delays are chosen by; all simulated in one batch): on noise-free logs every pass improves it,
-    on a real log the model's derivatives can be a worse guess than the secants (measured on the
-    flight's last 70 %)."""
+    one with the smallest simulation error on the identification log is kept (the validation
+    metric, the one the delays are chosen by; all simulated in one batch): on noise-free logs
+    every pass improves it, on a real log the model's derivatives can be a worse guess than the
+    secants (measured on the flight's last 70 %)."""
     from amgen.identification.output_error import simulation_costs
     from amgen.identification.simulation import substep_commands
 
