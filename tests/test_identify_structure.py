@@ -1,6 +1,7 @@
 """Identification beyond the paper (issue #9): input delay, outliers, placeholder sample, the
 exactly filtered regressor, methods, validation on several logs, the delay in simulate."""
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -13,6 +14,7 @@ from conftest import require
 
 from amgen.control.scenario import load_scenario
 from amgen.control.simulate import simulate
+from amgen.errors import AmgenInputError
 from amgen.identification.excitation import excitation, record
 from amgen.identification.fit import Options, identify, model_from_theta
 from amgen.identification.structure import delayed_held_filter, drop_placeholder
@@ -100,18 +102,32 @@ def test_placeholder_first_sample_dropped_but_a_real_start_kept(flight):
 # Noise-free accuracy and the delay
 
 
-@pytest.mark.parametrize("seed", [21, 22])
-def test_noise_free_accuracy_at_10_ms(seed):
-    """Issue #9: M, C mu and g to 1e-4 from a noise-free 60 s log at 0.01 s (each seed its own
-    excitation), with lambda = 2 rad/s. The regressor is filtered itself (no commutation error of
-    the filter with the nonlinear model), so what is left is the reconstruction of the signals
-    between samples, second order in the period and multiplied by lambda in the acceleration
-    estimate: measured 3.9e-5 (seed 5); the default lambda of 5 rad/s gives 1.7e-4 on g."""
+@pytest.mark.parametrize(
+    "T0,duration,seed,limit,options",
+    [
+        (0.1, 120.0, 61, 1e-3, Options()),
+        (0.1, 120.0, 62, 1e-3, Options()),
+        (0.01, 60.0, 63, 1e-4, Options(delay="none")),
+    ],
+)
+def test_noise_free_accuracy(T0, duration, seed, limit, options):
+    """Issue #9, item 5: M, C mu and g of the paper robot to the issue's limits (1e-3 at 0.1 s,
+    1e-4 at 0.01 s) from noise-free `ident` logs, with the defaults of `amgen identify` (Huber
+    loss, lambda 5 rad/s; delay auto at 0.1 s; at 0.01 s `--delay none`, which the README
+    recommends for logs of a plant known to have none: the delay search over 6000 samples takes
+    minutes). Error: the max over 100 random states within the log's range of
+    max|A_hat - A| / max|A| (model_errors above). Seeds not used in development (1, 5, 23, 24
+    were). What is left after the reconstruction of mu between the samples with the model's
+    one-sided derivatives (the cubic per period, q linear between samples): measured 3e-5 to
+    2.3e-4 at 0.1 s and 3e-7 at 0.01 s (with straight lines between samples 3.5e-3 and 1.7e-4).
+    With delay auto the delay must come out as none (a grid step would bias the lag terms)."""
     desc = load_description("paper")
-    t, u = excitation(desc.n, 60.0, 0.01, "ident", seed=seed)
+    t, u = excitation(desc.n, duration, T0, "ident", seed=seed)
     log = record(desc, t, u, desc.defaults())
-    errors = model_errors(desc, log, identify(desc, log, lam=2.0, options=NO_DELAY).theta)
-    assert max(errors.values()) <= 1e-4, errors
+    result = identify(desc, log, options=options)
+    errors = model_errors(desc, log, result.theta)
+    assert max(errors.values()) <= limit, errors
+    assert not np.any(result.delay), result.delay
 
 
 def test_delay_is_recovered_and_none_is_found_without_one(flight):
@@ -156,7 +172,10 @@ def test_bursts_of_outliers_are_removed_and_reported(flight):
     """Bursts of 3 samples of +-6 rad/s on q3_dot at 6 instants of an otherwise noise-free log
     (mu enters the regressor, so a robust loss on the residual alone cannot undo them): all six
     are found, reported, and row q3_dot is identified as from the clean log (within a factor 2
-    plus 1e-3: the straight line across a burst is not the true signal)."""
+    plus 5e-3: the straight line across a burst is not the true signal, an absolute error of the
+    18 replaced samples of 600 that does not shrink with the clean fit's; measured M 1.8e-3,
+    C mu 6.9e-4, g 3.2e-3 against 5.3e-4, 1.9e-5, 1.0e-3 clean; before the reconstruction
+    between samples 5.6e-2, 1.5e-3, 7.6e-2 against 5.7e-2, 1.5e-3, 5.8e-2)."""
     t, u = excitation(flight.n, 60.0, 0.1, "ident", seed=8)
     log = record(flight, t, u, flight.defaults())
     mu = log.mu.copy()
@@ -168,7 +187,7 @@ def test_bursts_of_outliers_are_removed_and_reported(flight):
     robust = Options(delay="none")
     clean = model_errors(flight, log, identify(flight, log, options=robust).theta, row=6)
     errors = model_errors(flight, bad, result.theta, row=6)
-    assert all(errors[k] < 2 * clean[k] + 1e-3 for k in errors), (clean, errors)
+    assert all(errors[k] < 2 * clean[k] + 5e-3 for k in errors), (clean, errors)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -342,6 +361,28 @@ def test_bad_delay_in_parameter_file_exit_2(tmp_path, two_logs):
     assert not (tmp_path / "r").exists()
 
 
+def test_simulate_delay_compensation_option(tmp_path, two_logs):
+    """The command line: --delay-compensation predict with an identified delay is recorded in
+    the summary; an unknown value is one error line, exit 2, nothing written."""
+    params, _ = two_logs
+    base = CLI + ["simulate", "paper-position-2", *ROBOT, "--backend", "c", "--params", str(params)]
+    bad = subprocess.run(
+        base + ["--delay-compensation", "smith", "--out", str(tmp_path / "bad")],
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2 and bad.stderr.startswith("amgen: error: --delay-compensation")
+    assert not (tmp_path / "bad").exists()
+    good = subprocess.run(
+        base + ["--delay-compensation", "predict", "--out", str(tmp_path / "good")],
+        capture_output=True,
+        text=True,
+    )
+    assert good.returncode == 0, good.stderr
+    settings = json.loads((tmp_path / "good" / "summary.json").read_text())["settings"]
+    assert settings["delay_compensation"] == "predict" and max(settings["plant_delay"]) > 0
+
+
 def test_closed_loop_with_a_delayed_plant(flight):
     """simulate --params applies the delay to the plant only (the controller ignores it): both
     backends stay bit-identical and the run differs from the undelayed one. Measured behaviour,
@@ -363,6 +404,46 @@ def test_closed_loop_with_a_delayed_plant(flight):
         for d in (None, delay)
     ]
     assert abs(off[0] - off[1]) < 1e-3 and off[0] > 0.05, off
+
+
+@pytest.mark.parametrize("dead_time", [0.1, 0.3])
+def test_delay_compensation_ignore_or_predict(flight, dead_time):
+    """Issue #9, item 4: both options for the controller on a plant with a dead time of 0.1 /
+    0.3 s on the platform channels (paper-position-2, compensation on, the exact model). Ignored,
+    the compensation's velocity-error feedback acts on stale data and the loop oscillates around
+    the target: over the last 10 s the position error stays above 0.04 m (measured 0.048-0.092 m
+    at 0.1 s, 0.44-0.49 m at 0.3 s). Predicted (the controller acts on the state its model
+    reaches over the dead time with the commands still in the delay line), the loop settles as
+    without delay: below 1e-6 m over the last 10 s (measured 4e-10 to 1.2e-9: the model is exact,
+    so the prediction is too; the limit leaves room for the RK4 rounding of the two runs)."""
+    scenario = load_scenario("paper-position-2", flight.n)
+    delay = [dead_time] * 4 + [0.0] * 3
+    last = int(round(10.0 / scenario.T0))
+    errors = {}
+    for option in ("ignore", "predict"):
+        run = simulate(scenario, flight, "c", "on", delay=delay, delay_compensation=option)
+        assert run.summary["settings"]["delay_compensation"] == option
+        error = np.linalg.norm(run.log[:, -8:-5] - run.log[:, -4:-1], axis=1)[-last:]
+        errors[option] = (float(error.min()), float(error.max()))
+    assert errors["ignore"][0] > 0.04, errors
+    assert errors["predict"][1] < 1e-6, errors
+
+
+def test_delay_prediction_is_the_same_in_both_backends(flight):
+    """The predictor steps the controller's model with the generated plant step of each backend,
+    bit-identical like the rest of the loop (20 s of paper-position-2); an unknown option is
+    refused."""
+    scenario = dataclasses.replace(load_scenario("paper-position-2", flight.n), duration=20.0)
+    delay = [0.2, 0.2, 0.2, 0.2, 0.0, 0.0, 0.0]
+    runs = [
+        simulate(scenario, flight, b, "on", delay=delay, delay_compensation="predict")
+        for b in ("python", "c")
+    ]
+    assert np.array_equal(runs[0].log, runs[1].log)
+    ignored = simulate(scenario, flight, "c", "on", delay=delay)
+    assert not np.array_equal(ignored.log, runs[1].log)
+    with pytest.raises(AmgenInputError, match="delay-compensation"):
+        simulate(scenario, flight, "c", "on", delay=delay, delay_compensation="smith")
 
 
 # ---------------------------------------------------------------------------------------------
