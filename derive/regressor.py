@@ -19,8 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
+from sympy.polys.domains import EX, QQ
+from sympy.polys.rings import PolyRing
 
-from .simplify import reduce_pythagorean, split_coefficient
+from .simplify import depends_on
 from .symbols import ModelSymbols
 
 
@@ -32,9 +34,57 @@ class Regressor:
     names: tuple[str, ...]  # theta_<row>_<k>
 
 
-def _canonical(expr: sp.Expr) -> sp.Expr:
-    """Expand trigonometric sums and keep at most one power of each sine (sin^2 = 1 - cos^2)."""
-    return reduce_pythagorean(sp.expand_trig(expr))
+def _row_polynomial(row: sp.Expr, state: frozenset) -> dict:
+    """The canonical form of ``row``: ``{state monomial: its coefficient}``.
+
+    Each sine and cosine is expanded on its own into sines and cosines of single coordinates
+    (``expand_trig``), and the product out of all terms is formed in a sparse polynomial ring
+    over those, the state symbols and the parameters (``sympy.polys.rings``): the same result as
+    expanding the expression tree, without building the intermediate trees. Then
+    ``sin^2 = 1 - cos^2`` leaves at most one power of each sine per term (:func:`_reduce_sines`).
+    """
+    trig = row.atoms(sp.sin, sp.cos)
+    row = row.xreplace({f: sp.expand_trig(f) for f in trig})
+    angles = sorted({f.args[0] for f in row.atoms(sp.sin, sp.cos)}, key=sp.default_sort_key)
+    inverses = sorted(
+        {p for p in row.atoms(sp.Pow) if p.exp.is_negative and p.base.is_Symbol},
+        key=sp.default_sort_key,
+    )
+    symbols = sorted(row.free_symbols, key=sp.default_sort_key)
+    gens = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles] + inverses + symbols
+    try:
+        ring = PolyRing(gens, QQ)
+        poly = ring.from_expr(row)
+    except ValueError:  # not rational (sqrt(2), floats): SymPy numbers as coefficients, exact
+        ring = PolyRing(gens, EX)
+        poly = ring.from_expr(row)
+    poly = _reduce_sines(poly, len(angles))
+    varies = [depends_on(g, state) for g in gens]
+    coefficients: dict = {}
+    for exponents, number in poly.terms():
+        monomial = sp.Mul(*[g**e for g, e, v in zip(gens, exponents, varies) if v and e])
+        part = sp.Mul(
+            ring.domain.to_sympy(number),
+            *[g**e for g, e, v in zip(gens, exponents, varies) if not v and e],
+        )
+        coefficients.setdefault(monomial, []).append(part)
+    return {monomial: sp.Add(*parts) for monomial, parts in coefficients.items()}
+
+
+def _reduce_sines(poly, k: int):
+    """``sin^(2h + r) = (1 - cos^2)^h sin^r`` for each angle (generator i its sine, k + i its
+    cosine): the remainder of the division by the ``sin^2 + cos^2 - 1``, term by term."""
+    ring = poly.ring
+    for i in range(k):
+        parts: dict = {}  # h -> the terms with sin^(2h + r), as sin^r
+        for exponents, number in poly.items():
+            h, r = divmod(exponents[i], 2)
+            parts.setdefault(h, {})[exponents[:i] + (r,) + exponents[i + 1 :]] = number
+        one_minus_cos2 = 1 - ring.gens[k + i] ** 2
+        poly = sum(
+            (ring.from_dict(terms) * one_minus_cos2**h for h, terms in parts.items()), ring.zero
+        )
+    return poly
 
 
 def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
@@ -51,22 +101,20 @@ def regressor(syms: ModelSymbols, M: sp.Matrix, C_mu: sp.Matrix, g: sp.Matrix) -
     mu_dot = sp.Matrix(syms.mu_dot)
     columns, thetas, rows, names = [], [], [], []
     n = len(syms.q)
+    inertial = M * mu_dot
     for i in range(n):
         Gp = syms.gains["Gp"][i]
-        row = _canonical(sp.expand(Gp * ((M * mu_dot)[i] + C_mu[i] + g[i])))
-        coefficients: dict = {}  # monomial -> its whole coefficient
-        for term in sp.Add.make_args(row):
-            coefficient, monomial = split_coefficient(term, state)
-            coefficients[monomial] = coefficients.get(monomial, 0) + coefficient
-        groups: dict = {}  # normalized coefficient -> its regressor column
+        coefficients = _row_polynomial(inertial[i] + C_mu[i] + g[i], state)
+        groups: dict = {}  # normalized coefficient -> the terms of its regressor column
         for monomial, coefficient in coefficients.items():
+            coefficient = Gp * coefficient
             if sp.expand(coefficient) == 0:
                 continue
             scale, primitive = _normalized(coefficient)
-            groups[primitive] = groups.get(primitive, 0) + scale * monomial
+            groups.setdefault(primitive, []).append(scale * monomial)
         for k, primitive in enumerate(sorted(groups, key=sp.default_sort_key)):
             column = sp.zeros(n, 1)
-            column[i] = groups[primitive]
+            column[i] = sp.Add(*groups[primitive])
             columns.append(column)
             thetas.append(primitive / Gp)
             rows.append(i)

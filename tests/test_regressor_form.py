@@ -1,0 +1,57 @@
+"""The regressor's canonical form (``derive/regressor.py``), on expressions small enough to
+expand by hand: sines and cosines of single coordinates, at most one power of each sine per
+term, parameter-only coefficients (eqs. 51-53).
+
+State symbols x, y, v (an angle pair and a velocity); parameters a, b; G the Gp-like gain
+that appears as ``1/G``.
+"""
+
+import sympy as sp
+from amgen.derive.regressor import _row_polynomial
+from amgen.derive.simplify import reduce_pythagorean, split_coefficient
+
+x, y, v = sp.symbols("x y v", real=True)
+a, b = sp.symbols("a b", real=True)
+G = sp.Symbol("G", positive=True)
+STATE = frozenset({x, y, v})
+
+
+def _as_expr(form: dict) -> sp.Expr:
+    return sp.Add(*[c * m for m, c in form.items()])
+
+
+def test_sum_of_angles_and_sine_squares_by_hand():
+    # sin(x + y) = sin x cos y + cos x sin y; a sin(x)^2 v = a v - a cos(x)^2 v
+    row = b * sp.sin(x + y) + a * sp.sin(x) ** 2 * v
+    form = _row_polynomial(row, STATE)
+    assert form == {
+        sp.sin(x) * sp.cos(y): b,
+        sp.cos(x) * sp.sin(y): b,
+        v: a,
+        sp.cos(x) ** 2 * v: -a,
+    }
+
+
+def test_inverse_gain_stays_in_the_coefficient():
+    row = (a * v * sp.cos(x) + b * v) / G
+    assert _row_polynomial(row, STATE) == {v * sp.cos(x): a / G, v: b / G}
+
+
+def test_irrational_numbers_fall_back_to_exact_coefficients():
+    row = sp.sqrt(2) * a * sp.cos(x + sp.pi / 4)  # = a (cos x - sin x)
+    assert _row_polynomial(row, STATE) == {sp.cos(x): a, sp.sin(x): -a}
+
+
+def test_same_form_as_expanding_the_expression_tree():
+    """The polynomial-ring route against the expression-tree route it replaced."""
+    row = (a * sp.sin(x) + b * sp.cos(x + y) * v) * (sp.sin(x - y) * v + a) ** 2 / G
+    tree = reduce_pythagorean(sp.expand_trig(sp.expand(row)))
+    expected: dict = {}
+    for term in sp.Add.make_args(tree):
+        coefficient, monomial = split_coefficient(term, STATE)
+        expected[monomial] = expected.get(monomial, 0) + coefficient
+    form = _row_polynomial(row, STATE)
+    assert {m: sp.expand(c) for m, c in form.items()} == {
+        m: sp.expand(c) for m, c in expected.items() if sp.expand(c) != 0
+    }
+    assert sp.expand(_as_expr(form) - tree) == 0
