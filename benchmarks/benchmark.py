@@ -4,6 +4,7 @@ Run from the project root::
 
     python benchmarks/benchmark.py [--robot paper] [--calls N] [--repeats R] [--py-calls N]
                                    [--workdir DIR]   # keep the generated harness and sources
+                                   [--no-scaling]    # skip the chain-arm table (minutes)
 
 What is measured (one run, everything regenerated into a temporary directory):
 
@@ -36,6 +37,9 @@ What is measured (one run, everything regenerated into a temporary directory):
    process per robot, 2 workers) in a fresh
    interpreter: the wall time of the whole subprocess and, measured inside it, of the imports
    and of derivation + rendering.
+4. **Cost growth with the robot's size** (``benchmarks/scaling.py``, skipped with
+   ``--no-scaling``): chain arms of 2..7 joints through ``amgen generate``, seconds, op counts
+   of ``fused_terms`` next to CasADi's from the energies, peak memory.
 """
 
 from __future__ import annotations
@@ -580,6 +584,9 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--workdir", help="keep the generated sources and harness here (default: a temp dir)"
     )
+    ap.add_argument(
+        "--no-scaling", action="store_true", help="skip the chain-arm table (scaling.py; minutes)"
+    )
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
 
@@ -635,6 +642,10 @@ def main(argv=None) -> int:
         f"subprocess wall {gen['wall']:.2f} s. (CasADi model build + generate_c for "
         f"`{args.robot}`: {t_casadi:.2f} s.)"
     )
+    if not args.no_scaling:
+        import scaling
+
+        print("\n" + scaling.scaling_table())
     print(f"\nTotal benchmark run time: {time.perf_counter() - t_start:.1f} s")
 
     bad = [k for k, (_, rel) in checks.items() if not rel < REL_TOL]

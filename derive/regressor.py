@@ -122,13 +122,24 @@ def regressor(syms: ModelSymbols, M: sp.Matrix, C_mu: sp.Matrix, g: sp.Matrix) -
     return Regressor(sp.Matrix.hstack(*columns), sp.Matrix(thetas), tuple(rows), tuple(names))
 
 
+def _parameter_jacobian(theta: sp.Matrix, params) -> sp.Matrix:
+    """``theta.jacobian(params)``, differentiating each entry only by the parameters it contains
+    (each theta entry holds a few of them: the other derivatives are zeros)."""
+    column = {p: j for j, p in enumerate(params)}
+    jac = sp.zeros(len(theta), len(params))
+    for i, entry in enumerate(theta):
+        for p in entry.free_symbols & column.keys():
+            jac[i, column[p]] = entry.diff(p)
+    return jac
+
+
 def identifiability(reg: Regressor, syms: ModelSymbols, values: list[float]) -> dict:
     """Which physical parameters theta determines: the rank of d theta / d p at ``values`` (in
     ``syms.parameters`` order), the parameters that appear in no theta, and a basis of the
     parameter directions that leave theta unchanged (the unidentifiable combinations)."""
     params = syms.parameters
     jac = np.array(
-        sp.lambdify(params, reg.theta.jacobian(sp.Matrix(params)), "numpy")(*values), dtype=float
+        sp.lambdify(params, _parameter_jacobian(reg.theta, params), "numpy")(*values), dtype=float
     )
     scaled = jac * np.array([abs(v) if v else 1.0 for v in values])  # relative perturbations
     rank = int(np.linalg.matrix_rank(scaled, tol=1e-9 * np.abs(scaled).max()))

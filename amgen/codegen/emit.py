@@ -256,9 +256,16 @@ def _derive_and_render(path: str) -> dict[str, str]:
     return robot_files(derive_model(load_description(path)))
 
 
+def _expected_cost(desc) -> tuple[int, int]:
+    """A size for ordering the work: derivation cost grows with the joints and rigid bodies."""
+    return len(desc.joints), len(desc.bodies())
+
+
 def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
-    """Like :func:`render_tree` from descriptions, deriving the robots in parallel processes."""
-    paths = [str(d.path) for d in descriptions]
+    """Like :func:`render_tree` from descriptions, deriving the robots in parallel processes,
+    the biggest first (so that the longest job does not start last); the tree is the same in
+    any order."""
+    paths = [str(d.path) for d in sorted(descriptions, key=_expected_cost, reverse=True)]
     if workers > 1 and len(paths) > 1:
         with ProcessPoolExecutor(max_workers=min(workers, len(paths))) as pool:
             parts = list(pool.map(_derive_and_render, paths))

@@ -77,15 +77,42 @@ class ModelIR:
     functions: tuple[FunctionIR, ...]
 
 
+def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
+    """``[e.xreplace(rule) for e in exprs]``, rebuilding each distinct subexpression once:
+    derived and CSE'd trees share many subtrees, which ``xreplace`` walks once per path.
+    ``memo`` (starting as a copy of ``rule``) may be shared between calls with the same rule."""
+    memo = dict(rule) if memo is None else memo
+
+    def walk(e):
+        if e not in memo:
+            args = tuple(walk(a) for a in e.args)
+            memo[e] = e.func(*args) if any(n is not a for n, a in zip(args, e.args)) else e
+        return memo[e]
+
+    return [walk(e) for e in exprs]
+
+
 class _Lifter:
-    """Replaces parameter-only subexpressions by prepared-constant symbols ``k[i]``."""
+    """Replaces parameter-only subexpressions by prepared-constant symbols ``k[i]``.
+
+    Whether a subexpression depends on the state, and its lifted form, are remembered per
+    subexpression (the derived trees share many), so each is examined once.
+    """
 
     def __init__(self, state: frozenset):
         self.state = state
         self.constants: dict[sp.Expr, sp.Symbol] = {}
+        self._varies: dict[sp.Expr, bool] = {}
+        self._lifted: dict[sp.Expr, sp.Expr] = {}
 
     def varies(self, e):
-        return not e.free_symbols.isdisjoint(self.state)
+        if e not in self._varies:
+            self._varies[e] = (
+                not e.free_symbols.isdisjoint(self.state)
+                if e.is_Atom
+                else any(self.varies(a) for a in e.args)
+            )
+        return self._varies[e]
 
     def constant(self, e):
         if e.is_Number:
@@ -95,6 +122,11 @@ class _Lifter:
         return self.constants[e]
 
     def lift(self, e):
+        if e not in self._lifted:
+            self._lifted[e] = self._lift(e)
+        return self._lifted[e]
+
+    def _lift(self, e):
         if not self.varies(e):
             return self.constant(e)
         if e.is_Symbol:
@@ -306,7 +338,7 @@ def reduce_trigonometry(exprs):
             angle = ((atom.args[0], 1),)
             trig.independent.add(angle)
         replace[atom] = trig.value(angle, kind)
-    return trig.definitions, [e.xreplace(replace) for e in exprs]
+    return trig.definitions, substitute(exprs, replace)
 
 
 def factor_sums(e):
@@ -354,10 +386,11 @@ def _recse(assignments, reduced):
         return assignments, reduced
     count = len(assignments)
     position = {}
+    uses = [e.free_symbols for e in exprs]
+    found_uses = [(u, e.free_symbols) for u, e in found]
     for symbol, _ in reversed(found):
-        users = [i for i, e in enumerate(exprs) if symbol in e.free_symbols]
-        users = [min(i, count) for i in users]  # an output: after every assignment
-        users += [position[u] for u, e in found if u in position and symbol in e.free_symbols]
+        users = [min(i, count) for i, s in enumerate(uses) if symbol in s]  # an output: last
+        users += [position[u] for u, s in found_uses if u in position and symbol in s]
         position[symbol] = min(users) if users else count
     order = sorted(range(len(found)), key=lambda j: (position[found[j][0]], j))
     new = [(found[j][0], found[j][1], position[found[j][0]]) for j in order]
@@ -385,8 +418,12 @@ def _cse(exprs, prefix: str, trigonometry: bool = False):
             reduced = [factor_sums(e) for e in reduced]
             assignments, reduced = _recse(assignments, reduced)
     rename = {s: sp.Symbol(f"{prefix}{i}", real=True) for i, (s, _) in enumerate(assignments)}
-    temporaries = tuple(Assignment(str(rename[s]), e.xreplace(rename)) for s, e in assignments)
-    return name_power_bases(temporaries, [e.xreplace(rename) for e in reduced], prefix)
+    memo = dict(rename)
+    temporaries = tuple(
+        Assignment(str(rename[s]), e)
+        for (s, _), e in zip(assignments, substitute([e for _, e in assignments], rename, memo))
+    )
+    return name_power_bases(temporaries, substitute(reduced, rename, memo), prefix)
 
 
 def _function_ir(spec: FunctionSpec, lifted) -> FunctionIR:
@@ -413,9 +450,9 @@ def model_ir(model: RobotModel) -> ModelIR:
     specs = function_specs(model)
     rename = _code_symbols(model)
     lifter = _Lifter(frozenset(rename.values()))
-    lifted = {}
+    lifted, memo = {}, dict(rename)
     for spec in specs:
         for out in spec.outputs:
-            lifted[id(out)] = [lifter.lift(e.xreplace(rename)) for e in out.matrix]
+            lifted[id(out)] = [lifter.lift(e) for e in substitute(out.matrix, rename, memo)]
     functions = tuple(_function_ir(spec, lifted) for spec in specs)
     return ModelIR(model, _prepared_ir(model, lifter), functions)

@@ -1,0 +1,206 @@
+"""Cost growth with the robot's size: chain arms of 2..7 joints through ``amgen generate``.
+
+Run from the project root::
+
+    python benchmarks/scaling.py [--joints 2 3 4 5 6 7] [--workdir DIR] [--timeout S]
+
+The chain descriptions are written by this script (:func:`chain_description`) into a temporary
+directory (or ``--workdir``, to keep them): a platform with mass and yaw inertia and an arm of
+``N`` joints whose axes cycle z, y, y, x, y, z, y, each link a point mass half-way along it and an
+inertia about its own joint axis (the paper robot's kind of description, only longer). Per arm,
+in one run:
+
+* **derive + generate [s]**: the wall time of ``amgen generate --robot chainN.toml --out DIR`` in a
+  fresh process (interpreter start and imports included), ``time.perf_counter``;
+* **fused_terms ops**: the operation count that the generated C states for
+  ``am_chainN_fused_terms`` (the rule of ``amgen.codegen.ir.OP_COUNT_RULE``; prepared
+  parameters excluded, as the generated code computes them once per parameter set);
+* **CasADi ops**: CasADi's SX Function of the same six outputs built from the energies by AD
+  (``amgen.checks.casadi_model.CasadiModel``, ``cse=True``), counted as its arithmetic
+  instructions: every instruction except inputs, outputs, constants, copies and negations (a
+  negation is free in amgen's rule too);
+* **peak memory [MB]**: the maximum resident set size of that ``amgen generate`` process
+  (``os.wait4``'s ``ru_maxrss``).
+
+Timings are of this machine at the time of the run (say how loaded it was when you quote them);
+nothing here is asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+JOINTS = (2, 3, 4, 5, 6, 7)
+AXES = ([0, 0, 1], [0, 1, 0], [0, 1, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 1, 0])
+
+
+def chain_description(joints: int) -> str:
+    """The TOML description of a chain arm with ``joints`` joints (axes cycling :data:`AXES`)."""
+    n = 4 + joints
+    lines = [
+        f"# A chain arm of {joints} joints for benchmarks/scaling.py (written by the script).",
+        "[robot]",
+        f'name = "chain{joints}"',
+        f'summary = "a {joints}-joint chain arm (axes z, y, y, x, y, z, y cycling)"',
+        "",
+        "[parameters]",
+        'm_u = { value = 4.0, unit = "kg", doc = "platform mass" }',
+        'I_u = { value = 0.1, unit = "kg m^2", doc = "platform yaw inertia" }',
+        'l0 = { value = 0.1, unit = "m", doc = "mount below the platform" }',
+        'g0 = { value = 9.81, unit = "m/s^2", doc = "gravity" }',
+    ]
+    for i in range(1, joints + 1):
+        lines += [
+            f'm{i} = {{ value = {0.3 / i:.3f}, unit = "kg", doc = "link {i} mass" }}',
+            f'I{i} = {{ value = 0.001, unit = "kg m^2", doc = "link {i} axial inertia" }}',
+            f'l{i} = {{ value = 0.2, unit = "m", doc = "link {i} length" }}',
+        ]
+    gains = {
+        "Gp": [1e4] * 3 + [100.0] + [1e3] * joints,
+        "Gb": [1e4] * 3 + [100.0] + [1e3] * joints,
+        "Gd": [1.5e4, 1.5e4, 2.5e3, 15.0] + [100.0] * joints,
+    }
+    lines += [f"{name} = {{ value = {values} }}" for name, values in gains.items()]
+    assert all(len(v) == n for v in gains.values())
+    lines += [
+        "",
+        "[base]",
+        'mass = "m_u"',
+        'yaw_inertia = "I_u"',
+        'gravity = "g0"',
+        "",
+        "[arm]",
+        'mount = [0, 0, "-l0"]',
+    ]
+    for i in range(1, joints + 1):
+        lines += ["", "[[arm.joint]]", f'name = "q{i}"', f"axis = {AXES[(i - 1) % len(AXES)]}"]
+        if i < joints:
+            lines.append(f'next = [0, 0, "-l{i}"]')
+        lines += [f'mass = "m{i}"', f'mass_offset = [0, 0, "-0.5*l{i}"]', f'inertia = "I{i}"']
+    lines += ["", "[end_effector]", f'offset = [0, 0, "-l{joints}"]', "orientation = { psi = 1 }"]
+    return "\n".join(lines) + "\n"
+
+
+def _amgen() -> list[str]:
+    """The ``amgen`` command of this interpreter's environment."""
+    return [sys.executable, "-c", "import sys; from amgen.cli import main; sys.exit(main())"]
+
+
+def timed_generate(description: Path, out: Path, timeout: float) -> tuple[float, float]:
+    """``amgen generate --robot description --out out`` in a fresh process: (seconds, peak MB)."""
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(
+        [*_amgen(), "generate", "--robot", str(description), "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+    )
+    deadline = t0 + timeout
+    while True:
+        pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+        if pid:
+            break
+        if time.perf_counter() > deadline:
+            proc.kill()
+            os.wait4(proc.pid, 0)
+            raise TimeoutError(f"{description.name}: more than {timeout:.0f} s")
+        time.sleep(0.05)
+    seconds = time.perf_counter() - t0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise RuntimeError(f"amgen generate failed for {description.name} ({proc.returncode})")
+    return seconds, usage.ru_maxrss / 1024  # ru_maxrss is in KiB on Linux
+
+
+def fused_ops(out: Path, robot: str) -> int:
+    """The op count the generated C states for ``am_<robot>_fused_terms``."""
+    text = (out / "c" / f"am_{robot}.c").read_text(encoding="utf-8")
+    m = re.search(rf"(\d+) operations[^\n]*\*/\nvoid am_{robot}_fused_terms\(", text)
+    return int(m.group(1))
+
+
+def casadi_ops(description: Path) -> int:
+    """Arithmetic instructions of CasADi's fused_terms (AD from the energies, ``cse=True``)."""
+    import casadi as ca
+
+    from amgen.checks.casadi_model import CasadiModel
+    from amgen.model.description import load_description
+
+    f = CasadiModel(load_description(description)).functions()["fused_terms"]
+    free = {ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_ASSIGN, ca.OP_NEG}
+    return sum(1 for k in range(f.n_instructions()) if f.instruction_id(k) not in free)
+
+
+def scaling_rows(joints, workdir: Path, timeout: float) -> list[dict]:
+    rows = []
+    for count in joints:
+        description = workdir / f"chain{count}.toml"
+        description.write_text(chain_description(count), encoding="utf-8")
+        out = workdir / f"chain{count}-generated"
+        try:
+            seconds, peak = timed_generate(description, out, timeout)
+            ops = fused_ops(out, f"chain{count}")
+        except TimeoutError:
+            seconds, peak, ops = None, None, None
+        rows.append(
+            dict(
+                joints=count,
+                n=4 + count,
+                seconds=seconds,
+                fused_ops=ops,
+                casadi_ops=casadi_ops(description),
+                peak_mb=peak,
+            )
+        )
+        print(f"scaling: {rows[-1]}", file=sys.stderr, flush=True)
+    return rows
+
+
+def _cell(value, fmt: str) -> str:
+    return "timeout" if value is None else format(value, fmt)
+
+
+def markdown_table(rows) -> str:
+    head = "| arm joints (n) | " + " | ".join(f"{r['joints']} ({r['n']})" for r in rows) + " |"
+    lines = [head, "|" + "---|" * (len(rows) + 1)]
+    for label, key, fmt in (
+        ("derive + generate [s]", "seconds", ".1f"),
+        ("`fused_terms` ops", "fused_ops", "d"),
+        ("CasADi from the energies (AD), same outputs, ops", "casadi_ops", "d"),
+        ("peak memory [MB]", "peak_mb", ".0f"),
+    ):
+        lines.append(f"| {label} | " + " | ".join(_cell(r[key], fmt) for r in rows) + " |")
+    return "\n".join(lines)
+
+
+def scaling_table(joints=JOINTS, workdir: str | None = None, timeout: float = 900.0) -> str:
+    """The table of one run, with its heading (descriptions written into ``workdir`` or a
+    temporary directory)."""
+    with tempfile.TemporaryDirectory(prefix="amgen-scaling-") as tmp:
+        path = Path(workdir or tmp)
+        path.mkdir(parents=True, exist_ok=True)
+        rows = scaling_rows(joints, path, timeout)
+    return (
+        "Chain arms (point masses, axial inertias, axes z, y, y, x, y, z, y), "
+        "`amgen generate --robot chainN.toml --out DIR`, one fresh process each:\n\n"
+        + markdown_table(rows)
+    )
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--joints", type=int, nargs="+", default=list(JOINTS))
+    ap.add_argument("--workdir", help="keep the descriptions and trees here (default: temp dir)")
+    ap.add_argument("--timeout", type=float, default=900.0, help="seconds per arm (default 900)")
+    args = ap.parse_args(argv)
+    print(scaling_table(args.joints, args.workdir, args.timeout))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
