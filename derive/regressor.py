@@ -19,10 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import sympy as sp
-from sympy.polys.domains import EX, QQ
-from sympy.polys.rings import PolyRing
 
-from .simplify import depends_on
+from .simplify import leaves, monomial_coefficients, ring_polynomial
 from .symbols import ModelSymbols
 
 
@@ -46,29 +44,10 @@ def _row_polynomial(row: sp.Expr, state: frozenset) -> dict:
     trig = row.atoms(sp.sin, sp.cos)
     row = row.xreplace({f: sp.expand_trig(f) for f in trig})
     angles = sorted({f.args[0] for f in row.atoms(sp.sin, sp.cos)}, key=sp.default_sort_key)
-    inverses = sorted(
-        {p for p in row.atoms(sp.Pow) if p.exp.is_negative and p.base.is_Symbol},
-        key=sp.default_sort_key,
-    )
-    symbols = sorted(row.free_symbols, key=sp.default_sort_key)
-    gens = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles] + inverses + symbols
-    try:
-        ring = PolyRing(gens, QQ)
-        poly = ring.from_expr(row)
-    except ValueError:  # not rational (sqrt(2), floats): SymPy numbers as coefficients, exact
-        ring = PolyRing(gens, EX)
-        poly = ring.from_expr(row)
-    poly = _reduce_sines(poly, len(angles))
-    varies = [depends_on(g, state) for g in gens]
-    coefficients: dict = {}
-    for exponents, number in poly.terms():
-        monomial = sp.Mul(*[g**e for g, e, v in zip(gens, exponents, varies) if v and e])
-        part = sp.Mul(
-            ring.domain.to_sympy(number),
-            *[g**e for g, e, v in zip(gens, exponents, varies) if not v and e],
-        )
-        coefficients.setdefault(monomial, []).append(part)
-    return {monomial: sp.Add(*parts) for monomial, parts in coefficients.items()}
+    pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
+    gens = pairs + [g for g in leaves(row) if g not in frozenset(pairs)]
+    poly = _reduce_sines(ring_polynomial(row, gens), len(angles))
+    return monomial_coefficients(poly, state)
 
 
 def _reduce_sines(poly, k: int):

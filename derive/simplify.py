@@ -11,6 +11,8 @@ from __future__ import annotations
 from collections import Counter
 
 import sympy as sp
+from sympy.polys.domains import EX, QQ
+from sympy.polys.rings import PolyRing
 
 
 def depends_on(expr: sp.Expr, state: frozenset) -> bool:
@@ -39,12 +41,58 @@ def split_coefficient(term: sp.Expr, state: frozenset) -> tuple[sp.Expr, sp.Expr
     return coefficient, monomial
 
 
+def leaves(expr: sp.Expr) -> list:
+    """The leaves of ``expr``'s polynomial skeleton (sums, products, positive integer powers):
+    symbols, sines, cosines, other powers; in SymPy's canonical order. Numbers are
+    coefficients."""
+    found, seen = set(), set()
+
+    def walk(e):
+        if e in seen:
+            return
+        seen.add(e)
+        if e.is_Add or e.is_Mul:
+            for a in e.args:
+                walk(a)
+        elif e.is_Pow and e.exp.is_Integer and e.exp > 0:
+            walk(e.base)
+        elif not e.is_Number:
+            found.add(e)
+
+    walk(expr)
+    return sorted(found, key=sp.default_sort_key)
+
+
+def ring_polynomial(expr: sp.Expr, gens):
+    """``expr`` (a polynomial in ``gens``) in a sparse polynomial ring (``sympy.polys.rings``):
+    expanding there is much faster than expanding the expression tree. Rational coefficients,
+    or exact SymPy numbers (``EX``) when ``expr`` has floating-point ones."""
+    ring = PolyRing(gens, EX if expr.has(sp.Float) else QQ)
+    return ring.from_expr(expr)
+
+
+def monomial_coefficients(poly, state: frozenset) -> dict:
+    """``{monomial(state): coefficient(params)}`` of a ring polynomial (its terms grouped by
+    their state part)."""
+    gens = poly.ring.symbols
+    on_state = [i for i, g in enumerate(gens) if depends_on(g, state)]
+    on_parameters = [i for i, g in enumerate(gens) if not depends_on(g, state)]
+    parts: dict = {}  # exponents of the state generators -> the parameter terms
+    for exponents, number in poly.terms():
+        part = sp.Mul(
+            poly.ring.domain.to_sympy(number),
+            *[gens[i] ** exponents[i] for i in on_parameters if exponents[i]],
+        )
+        parts.setdefault(tuple(exponents[i] for i in on_state), []).append(part)
+    return {
+        sp.Mul(*[gens[i] ** e for i, e in zip(on_state, key) if e]): sp.Add(*terms)
+        for key, terms in parts.items()
+    }
+
+
 def collect_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
     """An expanded expression as ``sum(coefficient(params) * monomial(state))``."""
-    terms: dict = {}
-    for term in sp.Add.make_args(sp.expand(expr)):
-        coefficient, monomial = split_coefficient(term, state)
-        terms[monomial] = terms.get(monomial, 0) + coefficient
+    terms = monomial_coefficients(ring_polynomial(expr, leaves(expr)), state)
     return sp.Add(*[c * m for m, c in terms.items() if c != 0])
 
 

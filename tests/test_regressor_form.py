@@ -37,7 +37,7 @@ def test_inverse_gain_stays_in_the_coefficient():
     assert _row_polynomial(row, STATE) == {v * sp.cos(x): a / G, v: b / G}
 
 
-def test_irrational_numbers_fall_back_to_exact_coefficients():
+def test_irrational_numbers_stay_exact():
     row = sp.sqrt(2) * a * sp.cos(x + sp.pi / 4)  # = a (cos x - sin x)
     assert _row_polynomial(row, STATE) == {sp.cos(x): a, sp.sin(x): -a}
 

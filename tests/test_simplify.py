@@ -79,6 +79,13 @@ def test_cheapest_leaves_parameter_only_expressions_alone():
     assert cheapest(expr, STATE) is expr
 
 
+def test_collect_monomials_keeps_floating_point_numbers_as_they_are():
+    # a rational ring would turn 0.3 into 3/10; the expansion must keep the float
+    collected = collect_monomials(sp.Float(0.3) * a * (x + 1) ** 2, STATE)
+    assert collected == sp.Float(0.3) * a * x**2 + sp.Float(0.6) * a * x + sp.Float(0.3) * a
+    assert collected.has(sp.Float) and not collected.has(sp.Rational(3, 10))
+
+
 def test_every_rewrite_is_exact():
     expr = (a * sp.sin(x) + b) * (sp.cos(y) - a * x) + a * sp.sin(x) ** 2 * y
     collected = collect_monomials(expr, STATE)
