@@ -11,7 +11,8 @@ inertia about its own joint axis (the paper robot's kind of description, only lo
 in one run:
 
 * **derive + generate [s]**: the wall time of ``amgen generate --robot chainN.toml --out DIR`` in a
-  fresh process (interpreter start and imports included), ``time.perf_counter``;
+  fresh process (interpreter start and imports included), ``time.perf_counter``, and its CPU time
+  (user + system, ``os.wait4``): on a shared machine the wall time includes the waiting;
 * **fused_terms ops**: the operation count that the generated C states for
   ``am_chainN_fused_terms`` (the rule of ``amgen.codegen.ir.OP_COUNT_RULE``; prepared
   parameters excluded, as the generated code computes them once per parameter set);
@@ -93,8 +94,9 @@ def _amgen() -> list[str]:
     return [sys.executable, "-c", "import sys; from amgen.cli import main; sys.exit(main())"]
 
 
-def timed_generate(description: Path, out: Path, timeout: float) -> tuple[float, float]:
-    """``amgen generate --robot description --out out`` in a fresh process: (seconds, peak MB)."""
+def timed_generate(description: Path, out: Path, timeout: float) -> tuple[float, float, float]:
+    """``amgen generate --robot description --out out`` in a fresh process: (wall seconds, CPU
+    seconds, peak MB)."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(
         [*_amgen(), "generate", "--robot", str(description), "--out", str(out)],
@@ -114,7 +116,8 @@ def timed_generate(description: Path, out: Path, timeout: float) -> tuple[float,
     proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode != 0:
         raise RuntimeError(f"amgen generate failed for {description.name} ({proc.returncode})")
-    return seconds, usage.ru_maxrss / 1024  # ru_maxrss is in KiB on Linux
+    cpu = usage.ru_utime + usage.ru_stime
+    return seconds, cpu, usage.ru_maxrss / 1024  # ru_maxrss is in KiB on Linux
 
 
 def fused_ops(out: Path, robot: str) -> int:
@@ -143,15 +146,16 @@ def scaling_rows(joints, workdir: Path, timeout: float) -> list[dict]:
         description.write_text(chain_description(count), encoding="utf-8")
         out = workdir / f"chain{count}-generated"
         try:
-            seconds, peak = timed_generate(description, out, timeout)
+            seconds, cpu, peak = timed_generate(description, out, timeout)
             ops = fused_ops(out, f"chain{count}")
         except TimeoutError:
-            seconds, peak, ops = None, None, None
+            seconds, cpu, peak, ops = None, None, None, None
         rows.append(
             dict(
                 joints=count,
                 n=4 + count,
                 seconds=seconds,
+                cpu=cpu,
                 fused_ops=ops,
                 casadi_ops=casadi_ops(description),
                 peak_mb=peak,
@@ -170,6 +174,7 @@ def markdown_table(rows) -> str:
     lines = [head, "|" + "---|" * (len(rows) + 1)]
     for label, key, fmt in (
         ("derive + generate [s]", "seconds", ".1f"),
+        ("of which CPU [s]", "cpu", ".1f"),
         ("`fused_terms` ops", "fused_ops", "d"),
         ("CasADi from the energies (AD), same outputs, ops", "casadi_ops", "d"),
         ("peak memory [MB]", "peak_mb", ".0f"),
