@@ -33,14 +33,6 @@ def state_cost(expr: sp.Expr, state: frozenset) -> int:
     return 1 + sum(state_cost(a, state) for a in expr.args)
 
 
-def split_coefficient(term: sp.Expr, state: frozenset) -> tuple[sp.Expr, sp.Expr]:
-    """``term = coefficient * monomial`` with a parameter-only coefficient."""
-    factors = sp.Mul.make_args(term)
-    coefficient = sp.Mul(*[f for f in factors if not depends_on(f, state)])
-    monomial = sp.Mul(*[f for f in factors if depends_on(f, state)])
-    return coefficient, monomial
-
-
 def leaves(expr: sp.Expr) -> list:
     """The leaves of ``expr``'s polynomial skeleton (sums, products, positive integer powers):
     symbols, sines, cosines, other powers; in SymPy's canonical order. Numbers are

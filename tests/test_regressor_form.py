@@ -8,7 +8,7 @@ that appears as ``1/G``.
 
 import sympy as sp
 from amgen.derive.regressor import _row_polynomial
-from amgen.derive.simplify import reduce_pythagorean, split_coefficient
+from amgen.derive.simplify import reduce_pythagorean
 
 x, y, v = sp.symbols("x y v", real=True)
 a, b = sp.symbols("a b", real=True)
@@ -48,7 +48,9 @@ def test_same_form_as_expanding_the_expression_tree():
     tree = reduce_pythagorean(sp.expand_trig(sp.expand(row)))
     expected: dict = {}
     for term in sp.Add.make_args(tree):
-        coefficient, monomial = split_coefficient(term, STATE)
+        factors = sp.Mul.make_args(term)
+        monomial = sp.Mul(*[f for f in factors if f.free_symbols & STATE])
+        coefficient = sp.Mul(*[f for f in factors if not f.free_symbols & STATE])
         expected[monomial] = expected.get(monomial, 0) + coefficient
     form = _row_polynomial(row, STATE)
     assert {m: sp.expand(c) for m, c in form.items()} == {

@@ -10,7 +10,6 @@ from amgen.derive.simplify import (
     collect_monomials,
     pull_common_factors,
     reduce_pythagorean,
-    split_coefficient,
     state_cost,
 )
 
@@ -36,8 +35,8 @@ def test_state_cost_counted_by_hand():
     assert state_cost(a * sp.sin(x + y), STATE) == 3  # k*sin(x + y)
 
 
-def test_split_coefficient_and_collect_monomials():
-    assert split_coefficient(3 * a * b * x * y**2, STATE) == (3 * a * b, x * y**2)
+def test_collect_monomials():
+    assert collect_monomials(3 * a * b * x * y**2, STATE) == 3 * a * b * x * y**2
     collected = collect_monomials((a + x) * (b + x), STATE)  # a*b + (a + b)*x + x**2
     assert sp.expand(collected - (a * b + (a + b) * x + x**2)) == 0
     assert set(sp.Add.make_args(collected)) == {a * b, (a + b) * x, x**2}
