@@ -10,7 +10,6 @@ from amgen.derive.simplify import (
     collect_monomials,
     pull_common_factors,
     reduce_pythagorean,
-    split_coefficient,
     state_cost,
 )
 
@@ -36,8 +35,8 @@ def test_state_cost_counted_by_hand():
     assert state_cost(a * sp.sin(x + y), STATE) == 3  # k*sin(x + y)
 
 
-def test_split_coefficient_and_collect_monomials():
-    assert split_coefficient(3 * a * b * x * y**2, STATE) == (3 * a * b, x * y**2)
+def test_collect_monomials():
+    assert collect_monomials(3 * a * b * x * y**2, STATE) == 3 * a * b * x * y**2
     collected = collect_monomials((a + x) * (b + x), STATE)  # a*b + (a + b)*x + x**2
     assert sp.expand(collected - (a * b + (a + b) * x + x**2)) == 0
     assert set(sp.Add.make_args(collected)) == {a * b, (a + b) * x, x**2}
@@ -77,6 +76,13 @@ def test_cheapest_uses_the_pythagorean_identity_only_when_asked():
 def test_cheapest_leaves_parameter_only_expressions_alone():
     expr = a * (a + b)
     assert cheapest(expr, STATE) is expr
+
+
+def test_collect_monomials_keeps_floating_point_numbers_as_they_are():
+    # a rational ring would turn 0.3 into 3/10; the expansion must keep the float
+    collected = collect_monomials(sp.Float(0.3) * a * (x + 1) ** 2, STATE)
+    assert collected == sp.Float(0.3) * a * x**2 + sp.Float(0.6) * a * x + sp.Float(0.3) * a
+    assert collected.has(sp.Float) and not collected.has(sp.Rational(3, 10))
 
 
 def test_every_rewrite_is_exact():
