@@ -34,7 +34,9 @@ def load_model(robot=None, backend: str = "python", params: dict | None = None, 
     """The robot's generated model (``backend``: ``python``, ``c``, ``cpp``, ``sympy`` or
     ``casadi``), with parameter values over the description's defaults. Its
     ``evaluate(q, mu)`` returns every quantity by name: xi, J, T, T_dot, q_dot, Mbar, Cbar,
-    Cbar_qdot, gbar (eqs. 3-33), M, C, C_mu, g (eqs. 48-50) and ``fused_terms.<name>``."""
+    Cbar_qdot, gbar (eqs. 3-33), M, C, C_mu, g (eqs. 48-50), ``fused_terms.<name>`` and mu_dot
+    (eq. 49 solved for the acceleration at the command of ``evaluate(q, mu, mu_ref)``, zero if
+    left out)."""
     from amgen.checks.backends import backend as make_backend
     from amgen.model.parameters import resolve_parameters
 

@@ -135,7 +135,8 @@ def test_model_functions_use_only_state_prepared_constants_and_temporaries(paper
         exprs = [a.expr for a in fn.temporaries] + [e for o in fn.outputs for e in o.entries]
         for s in set().union(*(e.free_symbols for e in exprs)):
             assert s not in parameters, (fn.spec.name, s)
-            assert s.name in names or s.name.split("[")[0] in ("q", "mu", "qdot", "mu_dot", "k"), s
+            arrays = ("q", "mu", "qdot", "mu_dot", "mu_ref", "k")
+            assert s.name in names or s.name.split("[")[0] in arrays, s
         outputs = [Assignment("", e) for e in exprs[len(names) :]]
         assert fn.ops == count_ops(list(fn.temporaries) + outputs)
     for source in paper_ir.prepared.sources:

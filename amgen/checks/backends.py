@@ -6,10 +6,11 @@
 * ``cpp``: the generated header-only C++/Eigen code through a generated C ABI;
 * ``casadi``: an independent derivation with CasADi (:mod:`amgen.checks.casadi_model`).
 
-``evaluate(q, mu)`` returns every output of the manifest's state functions
+``evaluate(q, mu, mu_ref)`` returns every output of the manifest's state functions
 (:data:`amgen.codegen.manifest.STATE_FUNCTIONS`) by key, with Cbar evaluated at
 ``q_dot = T(q) mu`` and C at ``mu`` (the ``amgen eval`` contract); the fused function's outputs
-are ``fused_terms.<name>``.
+are ``fused_terms.<name>``. ``mu_dot`` (forward dynamics, eq. 49) is at the command ``mu_ref``,
+zero unless given.
 """
 
 from __future__ import annotations
@@ -39,7 +40,7 @@ def coordinate_rates(q, mu) -> np.ndarray:
 
 
 class Backend:
-    """Base: subclasses implement ``_evaluate(q, mu, qdot) -> dict``."""
+    """Base: subclasses implement ``_evaluate(arrays) -> dict`` (arrays: q, mu, qdot, mu_ref)."""
 
     name = ""
 
@@ -47,13 +48,19 @@ class Backend:
         self.desc, self.values = desc, values
         self.n, self.m = desc.n, 4
 
-    def evaluate(self, q, mu) -> dict:
-        q, mu = np.asarray(q, float), np.asarray(mu, float)
-        return self._evaluate(q, mu, coordinate_rates(q, mu))
+    def evaluate(self, q, mu, mu_ref=None) -> dict:
+        return self._evaluate(_arrays(q, mu, mu_ref))
 
     def evaluate_many(self, states) -> list[dict]:
-        """:meth:`evaluate` at each ``(q, mu)`` of ``states``."""
-        return [self.evaluate(q, mu) for q, mu in states]
+        """:meth:`evaluate` at each ``(q, mu)`` or ``(q, mu, mu_ref)`` of ``states``."""
+        return [self.evaluate(*state) for state in states]
+
+
+def _arrays(q, mu, mu_ref=None) -> dict:
+    """The inputs of the state functions: q, mu, q_dot = T(q) mu and mu_ref (zero if None)."""
+    q, mu = np.asarray(q, float), np.asarray(mu, float)
+    mu_ref = np.zeros_like(mu) if mu_ref is None else np.asarray(mu_ref, float)
+    return {"q": q, "mu": mu, "qdot": coordinate_rates(q, mu), "mu_ref": mu_ref}
 
 
 def _by_function(outputs: dict) -> dict:
@@ -73,21 +80,26 @@ class SympyBackend(Backend):
         import sympy as sp
         from amgen.derive import derive_model
 
-        from amgen.codegen.functions import expressions
+        from amgen.codegen.functions import command_symbols, expressions
 
         model = derive_model(self.desc)
         s = model.symbols
         exprs = expressions(model)
-        args = (s.q, s.mu, s.qdot, s.parameters)
-        names = {o.name for f in STATE_FUNCTIONS for o in f.outputs}
+        system = exprs.pop("mu_dot")  # forward dynamics: solved numerically, see _evaluate
+        exprs.update(A=system.A, b=system.b)
+        args = (s.q, s.mu, s.qdot, command_symbols(self.n), s.parameters)
+        names = {o.name for f in STATE_FUNCTIONS for o in f.outputs} - {"mu_dot"} | {"A", "b"}
         return {k: sp.lambdify(args, exprs[k], modules="numpy", cse=True) for k in sorted(names)}
 
-    def _evaluate(self, q, mu, qdot):
+    def _evaluate(self, arrays):
         p = parameter_vector(self.desc, self.values)
+        inputs = [arrays[i] for i in ("q", "mu", "qdot", "mu_ref")]
         values = {}
         for name, f in self._functions.items():
-            v = np.array(f(q, mu, qdot, p), dtype=float)
+            v = np.array(f(*inputs, p), dtype=float)
             values[name] = v.reshape(-1) if v.ndim == 2 and v.shape[1] == 1 else v
+        # eq. 49 from the derived Gp M and Gp (mu_ref - C mu - g) by LAPACK's LU with pivoting
+        values["mu_dot"] = np.linalg.solve(values.pop("A"), values.pop("b"))
         return _by_function({f.name: [values[o.name] for o in f.outputs] for f in STATE_FUNCTIONS})
 
 
@@ -98,10 +110,9 @@ class PythonBackend(Backend):
     def module(self):
         return loader.python_module(self.desc)
 
-    def _evaluate(self, q, mu, qdot):
+    def _evaluate(self, arrays):
         mod = self.module
         pp = mod.prepare(self.values)
-        arrays = {"q": q, "mu": mu, "qdot": qdot}
         outputs = {}
         for f in STATE_FUNCTIONS:
             result = getattr(mod, f.name)(*[arrays[i] for i in f.inputs], pp)
@@ -115,10 +126,11 @@ class PythonBackend(Backend):
             return []
         mod = self.module
         pp = mod.prepare(self.values)
-        q = np.array([s[0] for s in states], dtype=float).reshape(len(states), self.n)
-        mu = np.array([s[1] for s in states], dtype=float).reshape(len(states), self.n)
-        qdot = coordinate_rates(q, mu)
-        arrays = {"q": q, "mu": mu, "qdot": qdot}
+        columns = [
+            np.array([s[i] if len(s) > i else np.zeros(self.n) for s in states], dtype=float)
+            for i in range(3)
+        ]
+        arrays = _arrays(*[c.reshape(len(states), self.n) for c in columns])
         batched = {}
         for f in STATE_FUNCTIONS:
             result = getattr(mod, f.name)(*[arrays[i] for i in f.inputs], pp)
@@ -138,9 +150,8 @@ class CBackend(Backend):
         super().__init__(desc, values)
         self.model = loader.CModel(desc, precision)
 
-    def _evaluate(self, q, mu, qdot):
+    def _evaluate(self, arrays):
         pp = self.model.prepare(self.values)
-        arrays = {"q": q, "mu": mu, "qdot": qdot}
         return _by_function(
             {
                 f.name: self.model.call(f.name, [arrays[i] for i in f.inputs], pp)
@@ -159,12 +170,13 @@ class CppBackend(Backend):
         lib.am_eigen_evaluate.restype = ctypes.c_int
         return lib
 
-    def _evaluate(self, q, mu, qdot):
+    def _evaluate(self, arrays):
         outputs = state_outputs(self.n, self.m)
         buffer = np.zeros(sum(int(np.prod(shape)) for *_, shape in outputs))
         p = np.array(parameter_vector(self.desc, self.values), dtype=float)
         ptr = ctypes.POINTER(ctypes.c_double)
-        args = [np.ascontiguousarray(x, dtype=float) for x in (p, q, mu, qdot)]
+        inputs = [arrays[i] for i in ("q", "mu", "qdot", "mu_ref")]
+        args = [np.ascontiguousarray(x, dtype=float) for x in (p, *inputs)]
         status = self.library.am_eigen_evaluate(
             *[a.ctypes.data_as(ptr) for a in args], buffer.ctypes.data_as(ptr)
         )
@@ -187,8 +199,9 @@ class CasadiBackend(Backend):
 
         return CasadiModel(self.desc)
 
-    def _evaluate(self, q, mu, qdot):
-        return self.model.evaluate_manifest(q, mu, self.values)
+    def _evaluate(self, arrays):
+        q, mu, mu_ref = arrays["q"], arrays["mu"], arrays["mu_ref"]
+        return self.model.evaluate_manifest(q, mu, self.values, mu_ref)
 
 
 def backend(name: str, desc: RobotDescription, values: dict, **options) -> Backend:

@@ -77,6 +77,7 @@ class CasadiModel:
         self.q = ca.SX.sym("q", self.n)
         self.qdot = ca.SX.sym("qdot", self.n)
         self.mu = ca.SX.sym("mu", self.n)
+        self.mu_ref = ca.SX.sym("mu_ref", self.n)
         self.p = ca.SX.sym("p", n_p)
         self._sym = {p.name: self.p[i] for i, p in enumerate(self._scalars)}
         k = len(self._scalars)
@@ -138,6 +139,7 @@ class CasadiModel:
         # sums of its derivatives can be taken with T mu in place of q_dot directly.
         self.Cbar_mu = self._christoffel_matrix(self.Mbar, q, self.T @ mu)
         self.M, self.C, self.g = self._reference_velocity_model()
+        self.mu_dot = self._forward_dynamics()
 
     def _fixed_rotation(self, rpy) -> ca.DM:
         """URDF's fixed ``rpy``: ``Rz(yaw) Ry(pitch) Rx(roll)``, as numbers."""
@@ -298,6 +300,11 @@ class CasadiModel:
         g = Gp_inv @ (Tt @ self.gbar)
         return M, C, g
 
+    def _forward_dynamics(self):
+        """Eq. 49 solved for mu_dot with CasADi's own linear solve of the literal M (not Gp M):
+        ``solve(M, mu_ref - C mu - g)`` on SX (a symbolic QR factorization)."""
+        return ca.solve(self.M, self.mu_ref - self.C @ self.mu - self.g)
+
     # -- Functions ------------------------------------------------------------------------
 
     def quantities(self) -> dict[str, ca.SX]:
@@ -317,11 +324,12 @@ class CasadiModel:
             "C": self.C,
             "C_mu": self.C @ mu,
             "g": self.g,
+            "mu_dot": self.mu_dot,
         }
 
     def _make_functions(self, prefix: str = "") -> dict[str, ca.Function]:
         """One Function per state function of the manifest, inputs as there plus p."""
-        syms = {"q": self.q, "qdot": self.qdot, "mu": self.mu, "p": self.p}
+        syms = {"q": self.q, "qdot": self.qdot, "mu": self.mu, "mu_ref": self.mu_ref, "p": self.p}
         exprs = self.quantities()
         functions = {}
         for f in STATE_FUNCTIONS:
@@ -373,15 +381,18 @@ class CasadiModel:
         """
         return dict(self._functions) if not prefix else self._make_functions(prefix)
 
-    def evaluate_manifest(self, q, mu, params: dict | None = None) -> dict[str, np.ndarray]:
+    def evaluate_manifest(
+        self, q, mu, params: dict | None = None, mu_ref=None
+    ) -> dict[str, np.ndarray]:
         """Every output of the manifest's state functions by key (as the backends give them),
-        at (q, mu) and q_dot = T(q) mu."""
+        at (q, mu), q_dot = T(q) mu and the command mu_ref (zero if None)."""
         p = self.parameter_vector(params)
         q, mu = np.asarray(q, float), np.asarray(mu, float)
         arrays = {
             "q": q,
             "mu": mu,
             "qdot": np.array(self._functions["coordinate_rates"](q, mu, p)).ravel(),
+            "mu_ref": np.zeros(self.n) if mu_ref is None else np.asarray(mu_ref, float),
         }
         out = {}
         for f in STATE_FUNCTIONS:

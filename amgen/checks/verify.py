@@ -88,16 +88,18 @@ class Verifier:
         rng = np.random.default_rng(seed)
         self.values = random_parameters(desc, rng)
         self.states = random_states(desc, count, rng)
+        # commands for the forward dynamics (eq. 49), drawn after the states: same states as before
+        self.commands = rng.uniform(-2, 2, (count, desc.n))
 
     @cached_property
     def reference(self):
         engine = backend("sympy", self.desc, self.values)
-        return [engine.evaluate(q, mu) for q, mu in self.states]
+        return [engine.evaluate(q, mu, r) for (q, mu), r in zip(self.states, self.commands)]
 
     def _agreement(self, name, engine, reference, limit):
         worst, where = 0.0, ""
-        for (q, mu), ref in zip(self.states, reference):
-            err, key = relative_error(engine.evaluate(q, mu), ref)
+        for (q, mu), r, ref in zip(self.states, self.commands, reference):
+            err, key = relative_error(engine.evaluate(q, mu, r), ref)
             if err > worst:
                 worst, where = err, key
         return CheckResult(name, worst, limit, worst <= limit, f"worst in {where}" if where else "")
@@ -111,7 +113,7 @@ class Verifier:
     def casadi_agreement(self) -> CheckResult:
         generated = backend("python", self.desc, self.values)
         casadi = backend("casadi", self.desc, self.values)
-        reference = [casadi.evaluate(q, mu) for q, mu in self.states]
+        reference = [casadi.evaluate(q, mu, r) for (q, mu), r in zip(self.states, self.commands)]
         return self._agreement("casadi vs generated python", generated, reference, LIMITS["casadi"])
 
     # -- physics -------------------------------------------------------------------------------

@@ -12,9 +12,23 @@ from .manifest import FUNCTIONS
 
 
 @dataclass(frozen=True)
+class LinearSystem:
+    """The solution x of ``A x = b``, A symmetric positive definite (given by its derived
+    entries, so its structural zeros are known): the IR unrolls the solve
+    (:mod:`amgen.codegen.solve`)."""
+
+    A: sp.Matrix
+    b: sp.Matrix
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.b.shape
+
+
+@dataclass(frozen=True)
 class Output:
     name: str  # argument / variable name in the generated code
-    matrix: sp.Matrix
+    matrix: sp.Matrix | LinearSystem
     doc: str
 
     @property
@@ -31,12 +45,28 @@ class FunctionSpec:
     name: str
     summary: str
     equations: str  # paper equation numbers
-    inputs: tuple[str, ...]  # from "q", "mu", "qdot", "mu_dot" (arrays of the generated code)
+    inputs: tuple[str, ...]  # from "q", "mu", "qdot", "mu_dot", "mu_ref" (arrays of the code)
     outputs: tuple[Output, ...]
 
 
-def expressions(model: RobotModel) -> dict[str, sp.Matrix]:
-    """Every output of the manifest, by name, as a derived matrix (vectors as columns)."""
+def command_symbols(n: int) -> tuple[sp.Symbol, ...]:
+    """The command mu_ref of eq. 49, spelled as in the generated code (``mu_ref[i]``)."""
+    return tuple(sp.Symbol(f"mu_ref[{i}]", real=True) for i in range(n))
+
+
+def forward_dynamics(model: RobotModel) -> LinearSystem:
+    """Eq. 49 solved for mu_dot, as ``(Gp M) mu_dot = Gp (mu_ref - C mu - g)``: ``Gp M = T^T Mbar
+    T + Gd`` is symmetric positive definite (Mbar is, Gd >= 0), M itself is not unless Gp is a
+    multiple of I. ``Gp_i`` cancels against the ``Gp_i^-1`` of each row (eq. 50)."""
+    ref = model.reference
+    Gp = sp.diag(*model.symbols.gains["Gp"])
+    mu_ref = sp.Matrix(command_symbols(len(model.symbols.q)))
+    return LinearSystem(Gp * ref.M, Gp * mu_ref - Gp * ref.C_mu - Gp * ref.g)
+
+
+def expressions(model: RobotModel) -> dict[str, sp.Matrix | LinearSystem]:
+    """Every output of the manifest, by name, as a derived matrix (vectors as columns) or, for
+    forward dynamics, the linear system it solves."""
     dyn, ref = model.dynamics, model.reference
     return {
         "xi": model.xi,
@@ -52,6 +82,7 @@ def expressions(model: RobotModel) -> dict[str, sp.Matrix]:
         "C": ref.C,
         "C_mu": ref.C_mu,
         "g": ref.g,
+        "mu_dot": forward_dynamics(model),
         "Y": model.regressor.Y,
         "theta": model.regressor.theta,
     }

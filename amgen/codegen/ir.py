@@ -11,6 +11,9 @@
 4. Integer powers are printed as repeated products (``t3*t3``), so the base of such a power is
    a temporary of its own unless it is a symbol: a compound base is never printed twice.
 5. Operation counts are those of the printed code, see :func:`count_ops`.
+6. A function whose output solves a linear system (forward dynamics, eq. 49) gets the CSE of the
+   system's entries followed by the unrolled sparse LDL^T of :mod:`amgen.codegen.solve`, in
+   the same straight-line code (pivots of parameters only are prepared reciprocals).
 
 Symbols are renamed to the spelling of the generated code (``q[3]``, ``k[5]``), so the printers
 only deal with arithmetic. Everything is deterministic for a pinned SymPy.
@@ -26,7 +29,8 @@ import sympy as sp
 from amgen.derive import RobotModel
 from sympy.core.mul import _keep_coeff
 
-from .functions import FunctionSpec, function_specs
+from .functions import FunctionSpec, LinearSystem, command_symbols, function_specs
+from .solve import ldl_solve
 
 
 @dataclass(frozen=True)
@@ -93,6 +97,13 @@ class _Lifter:
         if e not in self.constants:
             self.constants[e] = sp.Symbol(f"k[{len(self.constants)}]", real=True)
         return self.constants[e]
+
+    def fold(self, e):
+        """An expression of prepared constants as one prepared constant; others unchanged."""
+        if e.is_Atom or not all(s.name.startswith("k[") for s in e.free_symbols):
+            return e
+        sources = {symbol: source for source, symbol in self.constants.items()}
+        return self.constant(e.xreplace(sources))
 
     def lift(self, e):
         if not self.varies(e):
@@ -221,6 +232,7 @@ def _code_symbols(model: RobotModel) -> dict:
         ("mu_dot", syms.mu_dot),
     ):
         rename.update({s: sp.Symbol(f"{array}[{i}]", real=True) for i, s in enumerate(symbols)})
+    rename.update({s: s for s in command_symbols(len(syms.q))})  # spelled so already
     return rename
 
 
@@ -389,9 +401,11 @@ def _cse(exprs, prefix: str, trigonometry: bool = False):
     return name_power_bases(temporaries, [e.xreplace(rename) for e in reduced], prefix)
 
 
-def _function_ir(spec: FunctionSpec, lifted) -> FunctionIR:
+def _function_ir(spec: FunctionSpec, lifted, lifter: _Lifter) -> FunctionIR:
     flat = [e for out in spec.outputs for e in lifted[id(out)]]
     temporaries, reduced = _cse(flat, "t", trigonometry=True)
+    if isinstance(spec.outputs[0].matrix, LinearSystem):
+        temporaries, reduced = _solved(spec.outputs[0].matrix, temporaries, reduced, lifter)
     outputs, i = [], 0
     for out in spec.outputs:
         rows, cols = out.shape
@@ -399,6 +413,30 @@ def _function_ir(spec: FunctionSpec, lifted) -> FunctionIR:
         i += rows * cols
     ops = count_ops(list(temporaries) + [Assignment("", e) for e in reduced])
     return FunctionIR(spec, temporaries, tuple(outputs), ops)
+
+
+def _lower_nonzeros(system: LinearSystem) -> list[tuple[int, int]]:
+    """The structural nonzeros (i, j), i >= j, of a linear system's symmetric matrix."""
+    n = system.A.shape[0]
+    return [(i, j) for i in range(n) for j in range(i + 1) if system.A[i, j] != 0]
+
+
+def _system_entries(system: LinearSystem) -> list:
+    """A linear system's entries as the IR sees them: A's lower nonzeros, then b."""
+    return [system.A[i, j] for i, j in _lower_nonzeros(system)] + list(system.b)
+
+
+def _solved(system: LinearSystem, temporaries, reduced, lifter: _Lifter):
+    """The entries of A and b (after the function's CSE) followed by the unrolled LDL^T solve
+    (:func:`amgen.codegen.solve.ldl_solve`), as temporaries ``t<i>`` and the solution x."""
+    assert system.A == system.A.T, "the unrolled LDL^T reads the lower triangle only"
+    keys = _lower_nonzeros(system)
+    A = dict(zip(keys, reduced[: len(keys)]))
+    code, x = ldl_solve(A, reduced[len(keys) :], lifter.fold)
+    offset = len(temporaries)
+    rename = {s: sp.Symbol(f"t{offset + i}", real=True) for i, (s, _) in enumerate(code)}
+    solve = tuple(Assignment(str(rename[s]), e.xreplace(rename)) for s, e in code)
+    return tuple(temporaries) + solve, [v.xreplace(rename) for v in x]
 
 
 def _prepared_ir(model: RobotModel, lifter: _Lifter) -> PreparedIR:
@@ -416,6 +454,8 @@ def model_ir(model: RobotModel) -> ModelIR:
     lifted = {}
     for spec in specs:
         for out in spec.outputs:
-            lifted[id(out)] = [lifter.lift(e.xreplace(rename)) for e in out.matrix]
-    functions = tuple(_function_ir(spec, lifted) for spec in specs)
+            system = isinstance(out.matrix, LinearSystem)
+            entries = _system_entries(out.matrix) if system else out.matrix
+            lifted[id(out)] = [lifter.lift(e.xreplace(rename)) for e in entries]
+    functions = tuple(_function_ir(spec, lifted, lifter) for spec in specs)
     return ModelIR(model, _prepared_ir(model, lifter), functions)

@@ -34,13 +34,13 @@ class Function:
     name: str
     summary: str
     equations: str  # paper equation numbers
-    inputs: tuple[str, ...]  # from "q", "mu", "qdot", "mu_dot" (arrays of the generated code)
+    inputs: tuple[str, ...]  # from "q", "mu", "qdot", "mu_dot", "mu_ref" (arrays of the code)
     outputs: tuple[Output, ...]
 
     @property
     def of_state(self) -> bool:
-        """Evaluated by the backends at a state (q, mu, and q_dot = T mu)."""
-        return bool(self.inputs) and set(self.inputs) <= {"q", "mu", "qdot"}
+        """Evaluated by the backends at a state (q, mu, q_dot = T mu and a command mu_ref)."""
+        return bool(self.inputs) and set(self.inputs) <= {"q", "mu", "qdot", "mu_ref"}
 
     def key(self, output: Output) -> str:
         """The name backends give an output: its own for a single-output function, else
@@ -173,6 +173,13 @@ FUNCTIONS = (
         ("Cbar_qdot", "n", "Cbar(q, q_dot) q_dot"),
         ("gbar", "n", "gravity forces"),
         ("J", "mn", "Jacobian, row-major"),
+    ),
+    _f(
+        "forward_dynamics",
+        "mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M",
+        "49",
+        ("q", "mu", "mu_ref"),
+        ("mu_dot", "n", "accelerations of the reference-velocity model"),
     ),
 )
 

@@ -25,7 +25,7 @@ extern "C" {
 
 #define AM_ARM4DOF_NQ 8  /* generalized coordinates = velocities */
 #define AM_ARM4DOF_NXI 4 /* task outputs (xi) */
-#define AM_ARM4DOF_NK 244 /* prepared parameter-only constants */
+#define AM_ARM4DOF_NK 274 /* prepared parameter-only constants */
 #define AM_ARM4DOF_NTHETA 118 /* base parameters of the regressor, mu_ref = Y theta:
  *   theta[0] (row 0) = Gb_0/Gp_0
  *   theta[1] (row 0) = cb2_x*mb2/Gp_0
@@ -232,7 +232,7 @@ typedef struct am_arm4dof_prepared {
     am_real k[AM_ARM4DOF_NK];
 } am_arm4dof_prepared;
 
-/* Validate the parameters and compute the prepared constants (410 operations (132 add, 270 mul, 8 div)).
+/* Validate the parameters and compute the prepared constants (413 operations (132 add, 270 mul, 11 div)).
  * Returns AM_OK, AM_ERR_NONFINITE, AM_ERR_DOMAIN (a value out of its range) or
  * AM_ERR_ARGUMENT (NULL pointer); on error *pp is left unchanged. */
 int am_arm4dof_prepare(const am_arm4dof_params *params, am_arm4dof_prepared *pp);
@@ -374,6 +374,13 @@ void am_arm4dof_joint_space_terms(const am_real q[AM_ARM4DOF_NQ], const am_real 
  * are skipped. Each state gives exactly what am_arm4dof_joint_space_terms gives. */
 void am_arm4dof_joint_space_terms_batch(long count, const am_real *q, const am_real *qdot, const am_arm4dof_prepared *pp,
     am_real *Mbar, am_real *Cbar_qdot, am_real *gbar, am_real *J);
+
+/* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49).
+ *   mu_dot[8]: accelerations of the reference-velocity model
+ * 925 operations (377 add, 535 mul, 5 div, 4 sin, 4 cos), 323 temporaries. */
+void am_arm4dof_forward_dynamics(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_ref[AM_ARM4DOF_NQ],
+    const am_arm4dof_prepared *pp,
+    am_real mu_dot[8]);
 
 #ifdef __cplusplus
 }

@@ -25,7 +25,7 @@ extern "C" {
 
 #define AM_BORINOT_NQ 6  /* generalized coordinates = velocities */
 #define AM_BORINOT_NXI 4 /* task outputs (xi) */
-#define AM_BORINOT_NK 154 /* prepared parameter-only constants */
+#define AM_BORINOT_NK 179 /* prepared parameter-only constants */
 #define AM_BORINOT_NTHETA 67 /* base parameters of the regressor, mu_ref = Y theta:
  *   theta[0] (row 0) = Gb_0/Gp_0
  *   theta[1] (row 0) = c1_x*m1/Gp_0
@@ -176,7 +176,7 @@ typedef struct am_borinot_prepared {
     am_real k[AM_BORINOT_NK];
 } am_borinot_prepared;
 
-/* Validate the parameters and compute the prepared constants (223 operations (65 add, 152 mul, 6 div)).
+/* Validate the parameters and compute the prepared constants (227 operations (65 add, 153 mul, 9 div)).
  * Returns AM_OK, AM_ERR_NONFINITE, AM_ERR_DOMAIN (a value out of its range) or
  * AM_ERR_ARGUMENT (NULL pointer); on error *pp is left unchanged. */
 int am_borinot_prepare(const am_borinot_params *params, am_borinot_prepared *pp);
@@ -318,6 +318,13 @@ void am_borinot_joint_space_terms(const am_real q[AM_BORINOT_NQ], const am_real 
  * are skipped. Each state gives exactly what am_borinot_joint_space_terms gives. */
 void am_borinot_joint_space_terms_batch(long count, const am_real *q, const am_real *qdot, const am_borinot_prepared *pp,
     am_real *Mbar, am_real *Cbar_qdot, am_real *gbar, am_real *J);
+
+/* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49).
+ *   mu_dot[6]: accelerations of the reference-velocity model
+ * 272 operations (109 add, 156 mul, 3 div, 2 sin, 2 cos), 83 temporaries. */
+void am_borinot_forward_dynamics(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BORINOT_NQ], const am_real mu_ref[AM_BORINOT_NQ],
+    const am_borinot_prepared *pp,
+    am_real mu_dot[6]);
 
 #ifdef __cplusplus
 }

@@ -25,7 +25,7 @@ extern "C" {
 
 #define AM_HEXTILT_NQ 9  /* generalized coordinates = velocities */
 #define AM_HEXTILT_NXI 4 /* task outputs (xi) */
-#define AM_HEXTILT_NK 390 /* prepared parameter-only constants */
+#define AM_HEXTILT_NK 424 /* prepared parameter-only constants */
 #define AM_HEXTILT_NTHETA 206 /* base parameters of the regressor, mu_ref = Y theta:
  *   theta[0] (row 0) = Gb_0/Gp_0
  *   theta[1] (row 0) = c1_y*m1/Gp_0
@@ -413,7 +413,7 @@ typedef struct am_hextilt_prepared {
     am_real k[AM_HEXTILT_NK];
 } am_hextilt_prepared;
 
-/* Validate the parameters and compute the prepared constants (700 operations (228 add, 463 mul, 9 div)).
+/* Validate the parameters and compute the prepared constants (704 operations (228 add, 463 mul, 13 div)).
  * Returns AM_OK, AM_ERR_NONFINITE, AM_ERR_DOMAIN (a value out of its range) or
  * AM_ERR_ARGUMENT (NULL pointer); on error *pp is left unchanged. */
 int am_hextilt_prepare(const am_hextilt_params *params, am_hextilt_prepared *pp);
@@ -555,6 +555,13 @@ void am_hextilt_joint_space_terms(const am_real q[AM_HEXTILT_NQ], const am_real 
  * are skipped. Each state gives exactly what am_hextilt_joint_space_terms gives. */
 void am_hextilt_joint_space_terms_batch(long count, const am_real *q, const am_real *qdot, const am_hextilt_prepared *pp,
     am_real *Mbar, am_real *Cbar_qdot, am_real *gbar, am_real *J);
+
+/* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49).
+ *   mu_dot[9]: accelerations of the reference-velocity model
+ * 1208 operations (518 add, 671 mul, 5 div, 7 sin, 7 cos), 391 temporaries. */
+void am_hextilt_forward_dynamics(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ], const am_real mu_ref[AM_HEXTILT_NQ],
+    const am_hextilt_prepared *pp,
+    am_real mu_dot[9]);
 
 #ifdef __cplusplus
 }

@@ -190,32 +190,18 @@ int am_hextilt_saturate(const am_real lower[NQ], const am_real upper[NQ], const 
 
 struct plant_input {
     const am_hextilt_prepared *pp;
-    const am_real *mu_ref;
-    const am_real *delta;
+    am_real command[NQ]; /* mu_ref + delta, held over the period */
 };
 
-/* x = [q, mu]: q_dot = T(q) mu, mu_dot = M^-1 (mu_ref + delta - C mu - g), solved as
- * (Gp M) mu_dot = Gp (...), where Gp M = T^T Mbar T + Gd is symmetric positive definite. */
+/* x = [q, mu]: q_dot = T(q) mu, mu_dot from eq. 49 under the command mu_ref + delta
+ * (am_hextilt_forward_dynamics: the unrolled sparse LDL^T of Gp M = T^T Mbar T + Gd, which is
+ * symmetric positive definite). */
 static int plant_derivative(void *context, const am_real *x, am_real *dx)
 {
     const struct plant_input *in = (const struct plant_input *)context;
-    const am_real *Gp = in->pp->params.Gp;
-    am_real M[NQ * NQ], C_mu[NQ], g[NQ], b[NQ];
-    int i, j, status;
-    am_hextilt_fused_terms(x, x + NQ, in->pp, 0, 0, M, C_mu, g, dx);
-    for (i = 0; i < NQ; ++i) {
-        b[i] = Gp[i] * (in->mu_ref[i] + in->delta[i] - C_mu[i] - g[i]);
-        for (j = 0; j < NQ; ++j) {
-            M[i * NQ + j] *= Gp[i];
-        }
-    }
-    if ((status = am_cholesky_solve(NQ, M, b)) != AM_OK) {
-        return status;
-    }
-    for (i = 0; i < NQ; ++i) {
-        dx[NQ + i] = b[i];
-    }
-    return AM_OK;
+    am_hextilt_coordinate_rates(x, x + NQ, in->pp, dx);
+    am_hextilt_forward_dynamics(x, x + NQ, in->command, in->pp, dx + NQ);
+    return all_finite(dx + NQ, NQ) ? AM_OK : AM_ERR_NONFINITE;
 }
 
 int am_hextilt_plant_step(const am_hextilt_prepared *pp, const am_real mu_ref[NQ], const am_real delta[NQ],
@@ -231,9 +217,8 @@ int am_hextilt_plant_step(const am_hextilt_prepared *pp, const am_real mu_ref[NQ
         return AM_ERR_NONFINITE;
     }
     in.pp = pp;
-    in.mu_ref = mu_ref;
-    in.delta = delta;
     for (i = 0; i < NQ; ++i) {
+        in.command[i] = mu_ref[i] + delta[i];
         x[i] = q[i];
         x[NQ + i] = mu[i];
     }

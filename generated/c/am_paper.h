@@ -25,7 +25,7 @@ extern "C" {
 
 #define AM_PAPER_NQ 7  /* generalized coordinates = velocities */
 #define AM_PAPER_NXI 4 /* task outputs (xi) */
-#define AM_PAPER_NK 105 /* prepared parameter-only constants */
+#define AM_PAPER_NK 127 /* prepared parameter-only constants */
 #define AM_PAPER_NTHETA 48 /* base parameters of the regressor, mu_ref = Y theta:
  *   theta[0] (row 0) = Gb_0/Gp_0
  *   theta[1] (row 0) = l3*m3/Gp_0
@@ -121,7 +121,7 @@ typedef struct am_paper_prepared {
     am_real k[AM_PAPER_NK];
 } am_paper_prepared;
 
-/* Validate the parameters and compute the prepared constants (103 operations (24 add, 72 mul, 7 div)).
+/* Validate the parameters and compute the prepared constants (104 operations (24 add, 72 mul, 8 div)).
  * Returns AM_OK, AM_ERR_NONFINITE, AM_ERR_DOMAIN (a value out of its range) or
  * AM_ERR_ARGUMENT (NULL pointer); on error *pp is left unchanged. */
 int am_paper_prepare(const am_paper_params *params, am_paper_prepared *pp);
@@ -263,6 +263,13 @@ void am_paper_joint_space_terms(const am_real q[AM_PAPER_NQ], const am_real qdot
  * are skipped. Each state gives exactly what am_paper_joint_space_terms gives. */
 void am_paper_joint_space_terms_batch(long count, const am_real *q, const am_real *qdot, const am_paper_prepared *pp,
     am_real *Mbar, am_real *Cbar_qdot, am_real *gbar, am_real *J);
+
+/* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49).
+ *   mu_dot[7]: accelerations of the reference-velocity model
+ * 295 operations (109 add, 174 mul, 6 div, 3 sin, 3 cos), 128 temporaries. */
+void am_paper_forward_dynamics(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_real mu_ref[AM_PAPER_NQ],
+    const am_paper_prepared *pp,
+    am_real mu_dot[7]);
 
 #ifdef __cplusplus
 }

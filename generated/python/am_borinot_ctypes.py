@@ -9,7 +9,7 @@ import ctypes
 
 NQ = 6
 NXI = 4
-NK = 154
+NK = 179
 
 
 def structs(real=ctypes.c_double):

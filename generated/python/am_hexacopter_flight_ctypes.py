@@ -9,7 +9,7 @@ import ctypes
 
 NQ = 7
 NXI = 4
-NK = 109
+NK = 131
 
 
 def structs(real=ctypes.c_double):

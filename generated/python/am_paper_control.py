@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from am_paper import NQ, NXI, fused_terms, task_jacobian, task_pose
+from am_paper import NQ, NXI, coordinate_rates, forward_dynamics, fused_terms, task_jacobian, task_pose
 
 
 def wrap_angle(a):
@@ -140,27 +140,22 @@ def saturate(lower, upper, command):
     return out, mask
 
 
-def _plant_derivative(pp, mu_ref, delta, x):
-    """x = [q, mu]: [T(q) mu, M^-1 (mu_ref + delta - C mu - g)], solved as (Gp M) mu_dot = Gp (...)."""
-    Gp = pp.params["Gp"]
-    _, _, M, C_mu, g, q_dot = fused_terms(x[:NQ], x[NQ:], pp)
-    A = M.tolist()
-    b = []
-    for i in range(NQ):
-        b.append(Gp[i] * (mu_ref[i] + delta[i] - C_mu[i] - g[i]))
-        row = A[i]
-        for j in range(NQ):
-            row[j] *= Gp[i]
-    return np.concatenate([q_dot, cholesky_solve(A, b)])
+def _plant_derivative(pp, command, x):
+    """x = [q, mu]: [T(q) mu, mu_dot of eq. 49 under the command] (forward_dynamics' LDL^T)."""
+    q, mu = x[:NQ].tolist(), x[NQ:].tolist()  # floats: the scalar arithmetic of the C code
+    mu_dot = forward_dynamics(q, mu, command, pp)
+    if not _finite(mu_dot):  # the C plant's AM_ERR_NONFINITE
+        raise ValueError("plant_step: non-finite acceleration")
+    return np.concatenate([coordinate_rates(q, mu, pp), mu_dot])
 
 
 def plant_step(pp, mu_ref, delta, T0, substeps, q, mu):
     """Advance eq. 49 (q_dot = T mu) by T0 with mu_ref, delta held: `substeps` RK4 steps; (q, mu)."""
     x = np.concatenate([q, mu]).astype(float)
-    mu_ref, delta = [float(v) for v in mu_ref], [float(v) for v in delta]
+    command = [float(r) + float(d) for r, d in zip(mu_ref, delta)]
     h = T0 / substeps
     half, sixth = h / 2.0, h / 6.0
-    f = lambda y: _plant_derivative(pp, mu_ref, delta, y)
+    f = lambda y: _plant_derivative(pp, command, y)
     for _ in range(substeps):
         k1 = f(x)
         k2 = f(x + half * k1)

@@ -1,0 +1,199 @@
+"""The generated forward dynamics (eq. 49 solved for mu_dot by an unrolled sparse LDL^T of Gp M)
+and the plant built on it.
+
+References are independent of the code under test: SymPy's exact LU solve for the unrolled
+elimination, LAPACK's LU with partial pivoting (numpy.linalg.solve) on the generated M, C mu and
+g for the generated function, and a plain RK4 over that LAPACK solve for the plant.
+"""
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from amgen.codegen.solve import elimination_order, ldl_solve
+from amgen.runtime import loader
+
+EPS = np.finfo(float).eps
+
+
+def _no_fold(e):
+    return e
+
+
+def _solve_symbolically(A, b):
+    """ldl_solve's code evaluated by substitution, in order: x as expressions of A's entries."""
+    n = len(b)
+    entries = {(i, j): A[i, j] for i in range(n) for j in range(i + 1) if A[i, j] != 0}
+    code, x = ldl_solve(entries, list(b), _no_fold)
+    values = {}
+    for symbol, expr in code:
+        values[symbol] = expr.xreplace(values)
+    return [sp.simplify(v.xreplace(values)) for v in x], code
+
+
+def test_unrolled_ldl_solves_exactly_and_touches_only_structural_nonzeros():
+    """An arrow matrix with its hub first (index 0 couples to all, the others to 0 only): the
+    minimum fill order eliminates the leaves first, so the factorization creates no entry that is
+    zero in A (eliminating the hub first would fill the whole matrix), and x equals SymPy's exact
+    LU solution."""
+    n = 4
+    a = sp.symbols("a0:4", positive=True)
+    c = sp.symbols("c1:4", real=True)
+    b = sp.symbols("b0:4", real=True)
+    A = sp.zeros(n)
+    for i in range(n):
+        A[i, i] = a[i]
+    for i in range(1, n):
+        A[i, 0] = A[0, i] = c[i - 1]
+    x, code = _solve_symbolically(A, b)
+    expected = A.LUsolve(sp.Matrix(b))
+    assert all(sp.simplify(xi - ei) == 0 for xi, ei in zip(x, expected))
+    # leaves first (the hub only once at most one leaf is left): one division per pivot, no
+    # product of two leaves' couplings (that would be fill-in)
+    pattern = {(i, j) for i in range(n) for j in range(n) if i != j and A[i, j] != 0}
+    assert elimination_order(pattern, n, set())[:2] == [1, 2]
+    for _, expr in code:
+        assert not (expr.free_symbols >= {c[0], c[1]}), expr  # no fill between two leaves
+    assert sum(1 for _, e in code if e.is_Pow and e.exp == -1) == n
+
+
+def test_constant_pivots_cost_no_division():
+    """A diagonal entry that depends on parameters only (the platform's translational mass plus
+    Gd) is a prepared constant: its reciprocal is folded (here by a fold that marks them), so the
+    code divides only by the state-dependent pivots."""
+    m, s = sp.Symbol("k[0]", real=True), sp.Symbol("s", real=True)
+    A = {(0, 0): m, (1, 0): s, (1, 1): s * s + 2}
+    folded = []
+
+    def fold(e):
+        if not e.is_Atom and all(v.name.startswith("k[") for v in e.free_symbols):
+            folded.append(e)
+            return sp.Symbol(f"k[{len(folded)}]", real=True)
+        return e
+
+    code, _ = ldl_solve(A, [sp.Symbol("b0"), sp.Symbol("b1")], fold)
+    assert 1 / m in folded
+    divisions = [e for _, e in code if e.is_Pow and e.exp == -1]
+    assert len(divisions) == 1 and divisions[0].base != m
+
+
+@pytest.fixture(scope="module")
+def paper_python():
+    from amgen.model.description import load_description
+
+    return loader.python_module(load_description("paper"))
+
+
+def _edge_states(n, rng, count=200):
+    """Angles at and near +-pi (the edges of random_states' domain, where the arm is folded or
+    stretched), platform far away, velocities up to 10x the hardware limits (18 m/s, 4.71 rad/s)
+    and commands of the same size."""
+    q = np.concatenate(
+        [rng.uniform(-100, 100, (count, 3)), rng.choice([-np.pi, np.pi, 0.0], (count, n - 3))],
+        axis=1,
+    )
+    q[count // 2 :, 3:] += rng.uniform(-1e-3, 1e-3, (count - count // 2, n - 3))
+    scale = np.array([180.0, 180.0, 180.0, 26.0] + [47.1] * (n - 4))
+    mu = rng.uniform(-1, 1, (count, n)) * scale
+    mu_ref = rng.uniform(-1, 1, (count, n)) * scale
+    return q, mu, mu_ref
+
+
+@pytest.mark.parametrize("name", ["paper", "arm4dof", "borinot"])
+def test_gp_m_is_symmetric_positive_definite_so_ldl_needs_no_pivoting(name):
+    """The factorization's premise, numerically at the domain's edges and at random states: Gp M
+    is symmetric (to rounding, 1e-14 relative: M's entries are a few products of O(1) values) and
+    its smallest eigenvalue is positive; so is every pivot of the elimination (a Schur
+    complement's smallest eigenvalue is at least A's), so no row exchange is ever needed. M
+    itself is not symmetric (Gp is not a multiple of I)."""
+    from amgen.model.description import load_description
+
+    desc = load_description(name)
+    mod = loader.python_module(desc)
+    pp = mod.prepare()
+    Gp = np.array(pp.params["Gp"])
+    q, _, _ = _edge_states(desc.n, np.random.default_rng(0))
+    M = mod.mass_matrix(q, pp)
+    A = Gp[None, :, None] * M
+    assert np.max(np.abs(M - np.swapaxes(M, 1, 2))) > 1e-6 * np.max(np.abs(M))
+    assert np.max(np.abs(A - np.swapaxes(A, 1, 2))) <= 1e-14 * np.max(np.abs(A))
+    symmetric = (A + np.swapaxes(A, 1, 2)) / 2
+    assert np.min(np.linalg.eigvalsh(symmetric)) > 0
+
+
+@pytest.mark.parametrize("name", ["paper", "arm4dof", "borinot"])
+def test_forward_dynamics_solves_eq_49_at_the_edges_of_the_domain(name):
+    """mu_dot satisfies mu_ref = M mu_dot + C mu + g against LAPACK's pivoted LU on the generated
+    M, C mu and g, at folded/stretched arms and velocities 10x the limits. Tolerance: a backward
+    stable solve of A x = b errs by at most ~n eps cond(A) relative to |x| plus the rounding of b
+    itself (eps times the largest term it sums, |Gp mu_ref| + |Gp C mu| + |Gp g|, times |A^-1|);
+    factor 100 over that bound for the unrolled arithmetic (measured: the error stays below 4e-4
+    of the bound without the factor; cond(Gp M) ~ 1e3, set by Gd; a wrong term errs by O(1))."""
+    from amgen.model.description import load_description
+
+    desc = load_description(name)
+    mod = loader.python_module(desc)
+    pp = mod.prepare()
+    n, Gp = desc.n, np.array(pp.params["Gp"])
+    q, mu, mu_ref = _edge_states(n, np.random.default_rng(1))
+    mu_dot = mod.forward_dynamics(q, mu, mu_ref, pp)
+    M, C_mu, g = mod.mass_matrix(q, pp), mod.coriolis_mu(q, mu, pp), mod.gravity(q, pp)
+    for i in range(len(q)):
+        A, b = Gp[:, None] * M[i], Gp * (mu_ref[i] - C_mu[i] - g[i])
+        expected = np.linalg.solve(A, b)
+        inverse = np.linalg.norm(np.linalg.inv(A), 2)
+        terms = np.linalg.norm(Gp * (np.abs(mu_ref[i]) + np.abs(C_mu[i]) + np.abs(g[i])))
+        bound = 100 * EPS * (n * np.linalg.cond(A) * np.linalg.norm(expected) + inverse * terms)
+        assert np.linalg.norm(mu_dot[i] - expected) <= bound, (i, q[i])
+
+
+def test_forward_dynamics_batch_equals_single_states(paper_python):
+    """The batch path is the same arithmetic elementwise: identical to the last bit."""
+    mod = paper_python
+    pp = mod.prepare()
+    q, mu, mu_ref = _edge_states(7, np.random.default_rng(2), count=20)
+    batch = mod.forward_dynamics(q, mu, mu_ref, pp)
+    for i in range(len(q)):
+        assert np.array_equal(batch[i], mod.forward_dynamics(q[i], mu[i], mu_ref[i], pp))
+
+
+def _rk4_reference(mod, pp, q, mu, command, T0, substeps):
+    """The plant as it was before the generated solve: RK4 over numpy's LU solve of eq. 49."""
+    n = len(q)
+
+    def f(x):
+        _, _, M, C_mu, g, q_dot = mod.fused_terms(x[:n], x[n:], pp)
+        return np.concatenate([q_dot, np.linalg.solve(M, command - C_mu - g)])
+
+    x, h = np.concatenate([q, mu]), T0 / substeps
+    for _ in range(substeps):
+        k1 = f(x)
+        k2 = f(x + h / 2 * k1)
+        k3 = f(x + h / 2 * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x[:n], x[n:]
+
+
+def test_c_and_python_plants_match_an_independent_rk4(paper, paper_python):
+    """One period of the C plant and of the Python plant (both on forward_dynamics) against RK4
+    over LAPACK's solve, at states near the edges: the two generated plants agree to the last bit
+    (same operations in the same order); against the reference the difference is rounding
+    propagated through 4 x 10 evaluations, bounded by 1e-11 relative to the state (each solve
+    errs by ~cond(A) eps ~ 1e-13 here, cond(Gp M) ~ 1e3)."""
+    mod = paper_python
+    pp = mod.prepare()
+    control = loader.CControl(paper)
+    cpp = loader.CModel(paper).prepare(paper.defaults())
+    python_control = loader.python_module(paper, "control")
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        q = np.concatenate([rng.uniform(-10, 10, 3), rng.uniform(-np.pi, np.pi, 4)])
+        mu = rng.uniform(-1, 1, 7) * np.array([18, 18, 5, 2.6, 4.71, 4.71, 4.71])
+        mu_ref, delta = rng.uniform(-1, 1, 7), rng.uniform(-0.1, 0.1, 7)
+        qc, muc = control.plant_step(cpp, mu_ref, delta, 0.1, 10, q, mu)
+        qp, mup = python_control.plant_step(pp, mu_ref, delta, 0.1, 10, q, mu)
+        assert np.array_equal(qc, qp) and np.array_equal(muc, mup)
+        qr, mur = _rk4_reference(mod, pp, q, mu, mu_ref + delta, 0.1, 10)
+        scale = np.max(np.abs(np.concatenate([qr, mur])))
+        assert np.max(np.abs(np.concatenate([qc - qr, muc - mur]))) <= 1e-11 * scale
