@@ -26,6 +26,14 @@ What is measured (one run, everything regenerated into a temporary directory):
    into dense row-major arrays and prints the max abs difference and the relative one
    (``max|a - c| / max|a|`` over the function's outputs). The script exits with status 1 if a
    relative difference reaches 1e-9 (a correctness check; timings are never asserted).
+   **Forward dynamics** (eq. 49 solved for mu_dot at a command mu_ref that cycles like the
+   state): amgen's ``forward_dynamics`` (the unrolled sparse LDL^T) against amgen's
+   ``fused_terms`` (M, C mu, g) followed by the runtime's ``am_cholesky_solve`` of Gp M (what
+   the plant did before) and against CasADi's generated C of the same quantity in each
+   documented way of writing a linear solve that code-generates (SX ``solve`` of M, SX
+   ``solve`` of the symmetric Gp M, MX ``solve`` with the ``qr`` and the ``ldl`` linear-solver
+   plugins over the SX Gp M and right-hand side); the fastest CasADi variant is the peer.
+   All are checked against amgen's output at the 64 states before timing.
 2. **Python.** ``sympy.lambdify(..., "numpy")`` of the same SymPy expressions
    (``derive_model``: ``dynamics.Mbar``, ``dynamics.Cbar_qdot``, ``dynamics.gbar``, ``J``,
    ``reference.M/C/g``; fused: ``xi, J, M, C_mu, g, T mu``) with the parameter values as
@@ -121,6 +129,39 @@ def generate_casadi(robot: str, out: Path):
     return cas, time.perf_counter() - t0
 
 
+def casadi_forward_dynamics(cas, out: Path, robot: str) -> dict:
+    """CasADi's C of mu_dot (eq. 49) in each documented way of writing the solve that
+    code-generates, into ``out/<robot>_casfd.c``; returns {label: Function}, the C symbol is the
+    Function's name. Inputs (q, mu, mu_ref, p): the manifest's function's plus p."""
+    import casadi as ca
+
+    from amgen.checks.casadi_model import CODEGEN_OPTIONS, FUNCTION_OPTIONS
+
+    gp = cas.p[-3 * cas.n : -2 * cas.n]  # the parameter vector ends with Gp, Gb, Gd
+    A = ca.diag(gp) @ cas.M  # symmetric positive definite
+    b = gp * (cas.mu_ref - cas.C @ cas.mu - cas.g)
+    inputs = [cas.q, cas.mu, cas.mu_ref, cas.p]
+    system = ca.Function("system", inputs, [A, b], FUNCTION_OPTIONS)
+    mx = [ca.MX.sym(f"x{i}", x.sparsity()) for i, x in enumerate(inputs)]
+    A_mx, b_mx = system(*mx)
+    prefix = f"{robot}_casfd_"
+    variants = {
+        "SX solve(M, b)": ca.Function(prefix + "sx_m", inputs, [cas.mu_dot], FUNCTION_OPTIONS),
+        "SX solve(Gp M, Gp b)": ca.Function(
+            prefix + "sx_gpm", inputs, [ca.solve(A, b)], FUNCTION_OPTIONS
+        ),
+        "MX solve, qr plugin": ca.Function(prefix + "mx_qr", mx, [ca.solve(A_mx, b_mx, "qr", {})]),
+        "MX solve, ldl plugin": ca.Function(
+            prefix + "mx_ldl", mx, [ca.solve(A_mx, b_mx, "ldl", {})]
+        ),
+    }
+    gen = ca.CodeGenerator(f"{robot}_casfd.c", CODEGEN_OPTIONS)
+    for f in variants.values():
+        gen.add(f)
+    gen.generate(str(out) + "/")
+    return variants
+
+
 # --------------------------------------------------------------------------------------------
 # The C harness
 
@@ -139,7 +180,9 @@ def _harness_prelude(robot: str, n: int, p: np.ndarray, buf: int, work: dict) ->
 #include <stdlib.h>
 #include <time.h>
 #include "am_{robot}.h"
+#include "am_linalg.h"
 #include "{robot}_cas.h"
+#include "{robot}_casfd.h"
 
 #define NQ {n}
 #define NSTATES {NSTATES}
@@ -149,7 +192,7 @@ def _harness_prelude(robot: str, n: int, p: np.ndarray, buf: int, work: dict) ->
 static const double Q0[NQ] = {_c_array(q0)};
 static const double V0[NQ] = {_c_array(v0)};
 static const casadi_real P[{len(p)}] = {_c_array(p)};
-static double Q[NSTATES][NQ], V[NSTATES][NQ];
+static double Q[NSTATES][NQ], V[NSTATES][NQ], R[NSTATES][NQ]; /* R: commands mu_ref */
 static am_{robot}_prepared pp;
 static double A[NOUT][BUF], B[NOUT][BUF], D[BUF]; /* amgen out, CasADi out, densified */
 static const casadi_real *arg[{work["arg"]}];
@@ -177,6 +220,7 @@ static void setup(void)
         for (i = 0; i < NQ; ++i) {{
             Q[s][i] = Q0[i] + 0.01 * sin(0.7 * s + 1.3 * i);
             V[s][i] = V0[i] + 0.01 * cos(0.9 * s + 0.4 * i);
+            R[s][i] = 0.5 * V0[i] + 0.01 * sin(0.5 * s + 0.8 * i);
         }}
 }}
 
@@ -265,7 +309,64 @@ static void check_{name}(void)
     return code
 
 
-def _harness_main(benches, calls: int, repeats: int) -> str:
+def _fd_contenders(robot: str, variants: dict) -> list[tuple[str, str]]:
+    """(label, statements at state s writing mu_dot into F[i]) of every forward-dynamics
+    contender: amgen's function, amgen's M, C mu, g + the runtime's Cholesky, CasADi's variants."""
+    cholesky = (
+        f"double M[NQ * NQ], C_mu[NQ], g[NQ]; int i, j; "
+        f"am_{robot}_fused_terms(Q[s], V[s], &pp, 0, 0, M, C_mu, g, 0); "
+        "for (i = 0; i < NQ; ++i) { F[1][i] = pp.params.Gp[i] * (R[s][i] - C_mu[i] - g[i]); "
+        "for (j = 0; j < NQ; ++j) M[i * NQ + j] *= pp.params.Gp[i]; } "
+        "am_cholesky_solve(NQ, M, F[1]);"
+    )
+    out = [
+        ("amgen forward_dynamics", f"am_{robot}_forward_dynamics(Q[s], V[s], R[s], &pp, F[0]);"),
+        ("amgen fused_terms + am_cholesky_solve", cholesky),
+    ]
+    for i, (label, f) in enumerate(variants.items(), start=2):
+        out.append(
+            (
+                f"CasADi {label}",
+                "arg[0] = Q[s]; arg[1] = V[s]; arg[2] = R[s]; arg[3] = P; "
+                f"res[0] = F[{i}]; {f.name()}(arg, res, iw, w, 0);",
+            )
+        )
+    return out
+
+
+def _fd_code(contenders) -> str:
+    """call/time/check functions of the forward-dynamics contenders (checked against F[0])."""
+    code = f"\nstatic double F[{len(contenders)}][NQ];\n"
+    for i, (_, body) in enumerate(contenders):
+        code += f"""
+static void fd_{i}(int s) {{ {body} }}
+static double time_fd_{i}(long n)
+{{
+    long i;
+    double t0 = now_ns();
+    for (i = 0; i < n; ++i) {{ fd_{i}((int)(i & (NSTATES - 1))); sink += F[{i}][0]; }}
+    return (now_ns() - t0) / (double)n;
+}}
+"""
+    code += "static void check_fd(void)\n{\n    double diff, scale;\n    int s, k;\n"
+    for i, (label, _) in enumerate(contenders):
+        code += f"""    diff = 0.0;
+    scale = 0.0;
+    for (s = 0; s < NSTATES; ++s) {{
+        fd_0(s);
+        fd_{i}(s);
+        for (k = 0; k < NQ; ++k) {{
+            double d = fabs(F[0][k] - F[{i}][k]);
+            if (d > diff || d != d) diff = d;
+            if (fabs(F[0][k]) > scale) scale = fabs(F[0][k]);
+        }}
+    }}
+    printf("FDCHECK %s|%.3e\\n", "{label}", scale > 0.0 ? diff / scale : diff);
+"""
+    return code + "}\n"
+
+
+def _harness_main(benches, calls: int, repeats: int, contenders=()) -> str:
     names = [b.amgen for b in benches]
     checks = "\n".join(f"    check_{x}();" for x in names)
     warm = "\n".join(f"    time_amgen_{x}(warm); time_casadi_{x}(warm);" for x in names)
@@ -278,15 +379,26 @@ def _harness_main(benches, calls: int, repeats: int) -> str:
         f'    printf("TIME %s %.3f %.3f\\n", "{b.label}", best[{i}][0], best[{i}][1]);'
         for i, b in enumerate(benches)
     )
+    k = len(contenders)
+    timed += "".join(
+        f"\n        t = time_fd_{i}(calls); if (t < fdbest[{i}]) fdbest[{i}] = t;" for i in range(k)
+    )
+    warm += "".join(f"\n    time_fd_{i}(warm);" for i in range(k))
+    report += "".join(
+        f'\n    printf("FDTIME %s|%.3f\\n", "{label}", fdbest[{i}]);'
+        for i, (label, _) in enumerate(contenders)
+    )
     return f"""
 int main(void)
 {{
     const long calls = {calls}, warm = calls / 10 + 1;
-    double best[{len(names)}][2], empty = 1e300, t;
+    double best[{len(names)}][2], fdbest[{max(k, 1)}], empty = 1e300, t;
     int r, i;
     setup();
 {checks}
+    check_fd();
     for (i = 0; i < {len(names)}; ++i) best[i][0] = best[i][1] = 1e300;
+    for (i = 0; i < {max(k, 1)}; ++i) fdbest[i] = 1e300;
 {warm}
     for (r = 0; r < {repeats}; ++r) {{
         t = time_empty(calls); if (t < empty) empty = t;
@@ -299,20 +411,23 @@ int main(void)
 """
 
 
-def write_harness(robot: str, cas, calls: int, repeats: int, out: Path) -> Path:
+def write_harness(robot: str, cas, variants: dict, calls: int, repeats: int, out: Path) -> Path:
     fns = cas.functions()
     n, m = cas.n, cas.m
     p = cas.parameter_vector(None)
+    every = list(fns.values()) + list(variants.values())
     work = {
-        "arg": max(f.sz_arg() for f in fns.values()),
-        "res": max(f.sz_res() for f in fns.values()),
-        "iw": max(1, *(f.sz_iw() for f in fns.values())),
-        "w": max(1, *(f.sz_w() for f in fns.values())),
+        "arg": max(f.sz_arg() for f in every),
+        "res": max(f.sz_res() for f in every),
+        "iw": max(1, *(f.sz_iw() for f in every)),
+        "w": max(1, *(f.sz_w() for f in every)),
     }
     buf = max(n * n, m * n)
+    contenders = _fd_contenders(robot, variants)
     code = _harness_prelude(robot, n, p, buf, work)
     code += "".join(_c_bench(robot, b, fns[b.casadi], n, m) for b in BENCHES)
-    code += _harness_main(BENCHES, calls, repeats)
+    code += _fd_code(contenders)
+    code += _harness_main(BENCHES, calls, repeats, contenders)
     path = out / "harness.c"
     path.write_text(code)
     return path
@@ -332,7 +447,9 @@ def compile_and_run(robot: str, harness: Path, amgen_c: Path, casadi_c: Path, ti
         f"-I{casadi_c}",
         str(harness),
         str(amgen_c / f"am_{robot}.c"),
+        str(resources.c_runtime() / "am_linalg.c"),
         str(casadi_c / f"{robot}_cas.c"),
+        str(casadi_c / f"{robot}_casfd.c"),
         "-lm",
         "-o",
         str(exe),
@@ -342,20 +459,22 @@ def compile_and_run(robot: str, harness: Path, amgen_c: Path, casadi_c: Path, ti
         [str(exe)], check=True, capture_output=True, text=True, timeout=timeout
     ).stdout
     checks, times, empty = {}, {}, None
+    fd = {}
     for line in text.splitlines():
-        kind, *rest = line.split()
+        kind, _, rest_text = line.partition(" ")
+        if kind in ("FDCHECK", "FDTIME"):
+            label, value = rest_text.split("|")
+            fd.setdefault(label, {})["rel" if kind == "FDCHECK" else "ns"] = float(value)
+            continue
+        rest = rest_text.split()
         if kind == "CHECK":
             checks[rest[0]] = (float(rest[1]), float(rest[2]))
         elif kind == "TIME":
             times[rest[0]] = (float(rest[1]), float(rest[2]))
         elif kind == "EMPTY":
             empty = float(rest[0])
-    return (
-        " ".join(["gcc", "-O2", "-std=c99", "harness.c", f"am_{robot}.c", f"{robot}_cas.c", "-lm"]),
-        checks,
-        times,
-        empty,
-    )
+    files = ["harness.c", f"am_{robot}.c", "am_linalg.c", f"{robot}_cas.c", f"{robot}_casfd.c"]
+    return " ".join(["gcc", "-O2", "-std=c99", *files, "-lm"]), checks, times, empty, fd
 
 
 # --------------------------------------------------------------------------------------------
@@ -544,6 +663,24 @@ def markdown_table(checks, c_times, py_times) -> str:
     return "\n".join(rows)
 
 
+def fd_table(fd) -> str:
+    """Forward dynamics (eq. 49 solved for mu_dot): every contender, ratio to amgen's function."""
+    ours = fd["amgen forward_dynamics"]["ns"]
+    casadi = min(v["ns"] for k, v in fd.items() if k.startswith("CasADi"))
+    lines = [
+        "mu_dot from (q, mu, mu_ref), eq. 49 (same harness, same states; rel diff to amgen's "
+        "forward_dynamics at the 64 states):\n",
+        "| implementation | ns/call | / amgen forward_dynamics | rel diff |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {label} | {_fmt(v['ns'])} | {v['ns'] / ours:.2f} | {v['rel']:.1e} |"
+        for label, v in fd.items()
+    ]
+    lines.append(f"\nfastest CasADi / amgen: {casadi / ours:.2f}")
+    return "\n".join(lines)
+
+
 def peer_table(peer, c_times) -> str:
     """The issue's table: amgen next to CasADi, SymForce and wrenfold (ns per call)."""
     if peer is None:
@@ -580,6 +717,11 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--workdir", help="keep the generated sources and harness here (default: a temp dir)"
     )
+    ap.add_argument(
+        "--no-generation-time",
+        action="store_true",
+        help="skip timing the generation of every bundled robot (minutes on a loaded machine)",
+    )
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
 
@@ -588,8 +730,9 @@ def main(argv=None) -> int:
         tmp.mkdir(parents=True, exist_ok=True)
         model = generate_amgen(args.robot, tmp / "generated")
         cas, t_casadi = generate_casadi(args.robot, tmp / "casadi")
-        harness = write_harness(args.robot, cas, args.calls, args.repeats, tmp)
-        cmd, checks, c_times, empty = compile_and_run(
+        variants = casadi_forward_dynamics(cas, tmp / "casadi", args.robot)
+        harness = write_harness(args.robot, cas, variants, args.calls, args.repeats, tmp)
+        cmd, checks, c_times, empty, fd = compile_and_run(
             args.robot, harness, tmp / "generated" / "c", tmp / "casadi", timeout=600
         )
         import peers
@@ -602,7 +745,7 @@ def main(argv=None) -> int:
         mod = load_module(tmp / "generated" / "python" / f"am_{args.robot}.py")
         py_times = python_timings(model, mod, args.py_calls, args.repeats)
         batch = batch_timings(mod, model.description.n, args.batch, max(1, args.repeats // 2))
-    gen = generation_time()
+    gen = None if args.no_generation_time else generation_time()
 
     print(f"## amgen benchmark: robot `{args.robot}`\n")
     compiler = subprocess.run(["gcc", "--version"], capture_output=True, text=True).stdout
@@ -612,6 +755,8 @@ def main(argv=None) -> int:
     )
     print(f"Python {sys.version.split()[0]}: best of {args.repeats} x {args.py_calls:,} calls.\n")
     print(markdown_table(checks, c_times, py_times))
+    print()
+    print(fd_table(fd))
     print()
     print(peer_table(peer, c_times))
     worst_py = max(v[2] for v in py_times.values())
@@ -628,16 +773,18 @@ def main(argv=None) -> int:
         print(
             f"| {name} | {_fmt(single)} | {_fmt(batched)} | {single / batched:.1f}x | {diff:.1e} |"
         )
-    print(
-        f"\nGeneration (fresh interpreter, robots {', '.join(gen['robots'])}; {gen['files']} "
-        f"files): "
-        f"derive + render {gen['generate']:.2f} s, imports {gen['imports']:.2f} s, "
-        f"subprocess wall {gen['wall']:.2f} s. (CasADi model build + generate_c for "
-        f"`{args.robot}`: {t_casadi:.2f} s.)"
-    )
+    if gen is not None:
+        print(
+            f"\nGeneration (fresh interpreter, robots {', '.join(gen['robots'])}; {gen['files']} "
+            f"files): "
+            f"derive + render {gen['generate']:.2f} s, imports {gen['imports']:.2f} s, "
+            f"subprocess wall {gen['wall']:.2f} s. (CasADi model build + generate_c for "
+            f"`{args.robot}`: {t_casadi:.2f} s.)"
+        )
     print(f"\nTotal benchmark run time: {time.perf_counter() - t_start:.1f} s")
 
     bad = [k for k, (_, rel) in checks.items() if not rel < REL_TOL]
+    bad += [k for k, v in fd.items() if not v["rel"] < REL_TOL]
     if peer is not None:
         bad += [k for k, rel in peer["check"].items() if not rel < REL_TOL]
     if bad:

@@ -1,0 +1,82 @@
+"""Cost of the closed loop in C: the whole loop of a scenario (``am_<sid>_simulate``, built for
+the host by ``amgen simulate --backend c``) timed around one ctypes call.
+
+Run from the project root::
+
+    python benchmarks/closed_loop.py [--scenario paper-trajectory] [--steps 1000] [--repeats 7]
+
+What is measured (best of ``--repeats``, ideal setting, compensation on, double):
+
+1. ``steps`` control steps with the scenario's plant substeps (RK4 x 10 for the bundled ones):
+   the CPU time of the process over the one call (``time.process_time``: on a shared machine
+   the wall time also counts the time other jobs hold the cores; it is printed too) and the
+   ctypes overhead, about a microsecond, included;
+2. the same with 1 substep, so that per control instant ``t(substeps) = c + substeps * w``: the
+   control step (reference, kinematic controller, compensation, saturation) plus the loop's own
+   bookkeeping (sensor noise added, the log row, the plant's task pose) is ``c``, one RK4 step
+   of the plant (four ``forward_dynamics`` and ``coordinate_rates``) is ``w``. The control step
+   alone is at most ``c``.
+
+Timings are printed, never asserted; on a shared machine they vary by tens of percent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+import numpy as np
+
+
+def best_seconds(library, scenario, plant, steps: int, repeats: int) -> tuple[float, float]:
+    """(best CPU time, best wall time) of one ``am_<sid>_simulate`` call over ``steps``."""
+    n = len(scenario.q0)
+    zeros = (np.zeros((steps, 3)), np.zeros((steps, n)), np.zeros((steps, n)))
+    cpu = wall = float("inf")
+    for _ in range(repeats):
+        c0, t0 = time.process_time(), time.perf_counter()
+        library.simulate("on", plant, plant, *zeros, steps)
+        cpu, wall = min(cpu, time.process_time() - c0), min(wall, time.perf_counter() - t0)
+    return cpu, wall
+
+
+def main(argv=None) -> int:
+    from dataclasses import replace
+
+    from amgen.control.scenario import load_scenario
+    from amgen.control.simulate import CLoopLibrary
+    from amgen.model.description import load_description
+    from amgen.model.parameters import resolve_parameters
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="paper-trajectory")
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--repeats", type=int, default=7)
+    args = ap.parse_args(argv)
+    scenario = load_scenario(args.scenario)
+    desc = load_description(scenario.robot)
+    plant = resolve_parameters(desc, None)
+    library = CLoopLibrary(scenario, desc)
+    substeps = scenario.substeps
+    full = best_seconds(library, scenario, plant, args.steps, args.repeats)
+    single = replace(scenario, substeps=1)
+    one = best_seconds(CLoopLibrary(single, desc), single, plant, args.steps, args.repeats)
+    rk4 = [(f - o) / (substeps - 1) / args.steps for f, o in zip(full, one)]
+    control = [o / args.steps - w for o, w in zip(one, rk4)]
+    print(f"## closed loop in C: scenario `{args.scenario}`, robot `{desc.name}`\n")
+    print(f"best of {args.repeats}; {args.steps} control steps, RK4 x {substeps} per step\n")
+    print("| quantity | CPU | wall | goal (issue #11) |\n|---|---|---|---|")
+    rows = (
+        (f"{args.steps} control steps, RK4 x {substeps}", full, 1e3, "ms", "<= 5 ms"),
+        (f"{args.steps} control steps, RK4 x 1", one, 1e3, "ms", ""),
+        ("one control step + loop bookkeeping (c)", control, 1e9, "ns", "<= 1 us"),
+        ("one RK4 step of the plant (w)", rk4, 1e9, "ns", ""),
+    )
+    for label, (cpu, wall), scale, unit, goal in rows:
+        print(f"| {label} | {cpu * scale:,.3f} {unit} | {wall * scale:,.3f} {unit} | {goal} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
