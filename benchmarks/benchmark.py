@@ -28,8 +28,9 @@ What is measured (one run, everything regenerated into a temporary directory):
    relative difference reaches 1e-9 (a correctness check; timings are never asserted).
    **Forward dynamics** (eq. 49 solved for mu_dot at a command mu_ref that cycles like the
    state): amgen's ``forward_dynamics`` (the unrolled sparse LDL^T) against amgen's
-   ``fused_terms`` (M, C mu, g) followed by the runtime's ``am_cholesky_solve`` of Gp M (what
-   the plant did before) and against CasADi's generated C of the same quantity in each
+   ``fused_terms`` (M, C mu, g; what the plant did before) and against its three functions
+   ``mass_matrix``, ``coriolis_mu``, ``gravity``, each followed by the runtime's
+   ``am_cholesky_solve`` of Gp M, and against CasADi's generated C of the same quantity in each
    documented way of writing a linear solve that code-generates (SX ``solve`` of M, SX
    ``solve`` of the symmetric Gp M, MX ``solve`` with the ``qr`` and the ``ldl`` linear-solver
    plugins over the SX Gp M and right-hand side); the fastest CasADi variant is the peer.
@@ -312,18 +313,29 @@ static void check_{name}(void)
 def _fd_contenders(robot: str, variants: dict) -> list[tuple[str, str]]:
     """(label, statements at state s writing mu_dot into F[i]) of every forward-dynamics
     contender: amgen's function, amgen's M, C mu, g + the runtime's Cholesky, CasADi's variants."""
-    cholesky = (
-        f"double M[NQ * NQ], C_mu[NQ], g[NQ]; int i, j; "
-        f"am_{robot}_fused_terms(Q[s], V[s], &pp, 0, 0, M, C_mu, g, 0); "
-        "for (i = 0; i < NQ; ++i) { F[1][i] = pp.params.Gp[i] * (R[s][i] - C_mu[i] - g[i]); "
-        "for (j = 0; j < NQ; ++j) M[i * NQ + j] *= pp.params.Gp[i]; } "
-        "am_cholesky_solve(NQ, M, F[1]);"
+
+    def cholesky(k: int, terms: str) -> str:
+        """M, C mu, g by ``terms``, then (Gp M) F[k] = Gp (mu_ref - C mu - g) by Cholesky."""
+        return (
+            f"double M[NQ * NQ], C_mu[NQ], g[NQ]; int i, j; {terms} for (i = 0; i < NQ; ++i) "
+            f"{{ F[{k}][i] = pp.params.Gp[i] * (R[s][i] - C_mu[i] - g[i]); "
+            "for (j = 0; j < NQ; ++j) M[i * NQ + j] *= pp.params.Gp[i]; } "
+            f"am_cholesky_solve(NQ, M, F[{k}]);"
+        )
+
+    separate = (
+        f"am_{robot}_mass_matrix(Q[s], &pp, M); am_{robot}_coriolis_mu(Q[s], V[s], &pp, C_mu); "
+        f"am_{robot}_gravity(Q[s], &pp, g);"
     )
     out = [
         ("amgen forward_dynamics", f"am_{robot}_forward_dynamics(Q[s], V[s], R[s], &pp, F[0]);"),
-        ("amgen fused_terms + am_cholesky_solve", cholesky),
+        (
+            "amgen fused_terms (M, C mu, g) + am_cholesky_solve",
+            cholesky(1, f"am_{robot}_fused_terms(Q[s], V[s], &pp, 0, 0, M, C_mu, g, 0);"),
+        ),
+        ("amgen mass_matrix, coriolis_mu, gravity + am_cholesky_solve", cholesky(2, separate)),
     ]
-    for i, (label, f) in enumerate(variants.items(), start=2):
+    for i, (label, f) in enumerate(variants.items(), start=len(out)):
         out.append(
             (
                 f"CasADi {label}",

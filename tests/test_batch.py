@@ -25,7 +25,8 @@ def module(name):
 
 def states(n, count=COUNT, seed=1):
     rng = np.random.default_rng(seed)
-    return {key: rng.uniform(-1.5, 1.5, (count, n)) for key in ("q", "mu", "qdot", "mu_dot")}
+    keys = ("q", "mu", "qdot", "mu_dot", "mu_ref")
+    return {key: rng.uniform(-1.5, 1.5, (count, n)) for key in keys}
 
 
 def as_tuple(result):
