@@ -1,7 +1,8 @@
 /* am_linalg.h - fixed-size dense linear algebra for amgen's controllers and plant (hand-written).
  *
  * Small symmetric positive definite systems (n <= AM_LINALG_MAX_N): the 4x4 J J^T of the
- * pseudo-inverse (eq. 60) and the n x n Gp M of the plant. No allocation, no globals; matrices
+ * pseudo-inverse (eq. 60). (The plant's n x n Gp M is solved by the generated, structure-aware
+ * am_<robot>_forward_dynamics instead.) No allocation, no globals; matrices
  * row-major, A[i * n + j].
  */
 #ifndef AM_LINALG_H
