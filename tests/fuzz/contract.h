@@ -9,7 +9,8 @@
  *                (else 1 or 2: the first offending field decides); accepted -> every constant finite when each
  *                |field| <= AM_FUZZ_PARAM_MAX and every positive field >= 1 / AM_FUZZ_PARAM_MAX
  *   model        every model function and the fused one: finite inputs with |q|, |mu| <=
- *                AM_FUZZ_STATE_MAX give finite outputs; fused_terms (any outputs NULL) agrees with
+ *                AM_FUZZ_STATE_MAX give finite outputs (forward dynamics: |mu|, |mu_ref| <= AM_FUZZ_RATE_MAX; its
+ *                eq. 49 residual within rounding on |values| <= 100); fused_terms (any outputs NULL) agrees with
  *                the single functions to 1e-12 relative (|q|, |mu| <= 100); non-finite inputs: no undefined behaviour
  *   regressor    Y finite on the same domain; Y theta = M mu_dot + C mu + g (relative 1e-9 on
  *                |values| <= 100)
@@ -48,9 +49,11 @@
 #ifdef AM_USE_FLOAT
 #define AM_FUZZ_PARAM_MAX 1e6
 #define AM_FUZZ_STATE_MAX 1e6
+#define AM_FUZZ_RATE_MAX 1e9 /* velocities whose squares times the parameters stay below FLT_MAX */
 #else
 #define AM_FUZZ_PARAM_MAX 1e30
 #define AM_FUZZ_STATE_MAX 1e100
+#define AM_FUZZ_RATE_MAX 1e100
 #endif
 
 #define EXPECT(cond, what)                                                                   \
@@ -151,6 +154,32 @@ static int close_n(const am_real *a, const am_real *b, int n)
     return 1;
 }
 
+/* the residual of eq. 49 within rounding of its terms: |M mu_dot + C mu + g - mu_ref|_i <= tol (1 +
+ * sum of the magnitudes of the terms of row i), which a backward-stable solve meets whatever the
+ * condition of M */
+static int solves_eq49(const am_real *M, const am_real *Cmu, const am_real *g, const am_real *mu_ref,
+                       const am_real *mu_dot)
+{
+    int i, j;
+#ifdef AM_USE_FLOAT
+    const double tol = 1e-3;
+#else
+    const double tol = 1e-10;
+#endif
+    for (i = 0; i < NQ; ++i) {
+        double r = (double)Cmu[i] + (double)g[i] - (double)mu_ref[i];
+        double scale = 1 + fabs((double)Cmu[i]) + fabs((double)g[i]) + fabs((double)mu_ref[i]);
+        for (j = 0; j < NQ; ++j) {
+            r += (double)M[i * NQ + j] * (double)mu_dot[j];
+            scale += fabs((double)M[i * NQ + j] * (double)mu_dot[j]);
+        }
+        if (!(fabs(r) <= tol * scale)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 static void default_prepared(AMR(prepared) *pp)
 {
     AMR(params) p = AMU(DEFAULT_PARAMS);
@@ -206,13 +235,15 @@ static void check_model(source *s)
 {
     AMR(prepared) pp;
     am_real q[NQ], mu[NQ], qdot[NQ], xi[NXI], J[NXI * NQ], T[NQ * NQ], Td[NQ * NQ], Mb[NQ * NQ],
-        Cb[NQ * NQ], Cbq[NQ], gb[NQ], M[NQ * NQ], C[NQ * NQ], Cmu[NQ], g[NQ], theta[NTH];
+        Cb[NQ * NQ], Cbq[NQ], gb[NQ], M[NQ * NQ], C[NQ * NQ], Cmu[NQ], g[NQ], theta[NTH], mu_ref[NQ],
+        mu_dot[NQ];
     am_real fxi[NXI], fJ[NXI * NQ], fM[NQ * NQ], fCmu[NQ], fg[NQ], fqd[NQ];
     uint8_t nulls;
     int domain;
     default_prepared(&pp);
     take_n(s, q, NQ);
     take_n(s, mu, NQ);
+    take_n(s, mu_ref, NQ);
     nulls = take_byte(s);
     domain = bounded_n(q, NQ, AM_FUZZ_STATE_MAX) && bounded_n(mu, NQ, AM_FUZZ_STATE_MAX);
     AMR(task_pose)(q, &pp, xi);
@@ -229,6 +260,7 @@ static void check_model(source *s)
     AMR(coriolis_mu)(q, mu, &pp, Cmu);
     AMR(gravity)(q, &pp, g);
     AMR(base_parameters)(&pp, theta);
+    AMR(forward_dynamics)(q, mu, mu_ref, &pp, mu_dot);
     AMR(fused_terms)(q, mu, &pp, nulls & 1 ? 0 : fxi, nulls & 2 ? 0 : fJ, nulls & 4 ? 0 : fM,
                      nulls & 8 ? 0 : fCmu, nulls & 16 ? 0 : fg, nulls & 32 ? 0 : fqd);
     EXPECT(finite_n(theta, NTH), "base_parameters finite");
@@ -239,13 +271,18 @@ static void check_model(source *s)
     EXPECT(finite_n(T, NQ * NQ) && finite_n(Td, NQ * NQ) && finite_n(qdot, NQ), "T, T_dot, q_dot finite");
     EXPECT(finite_n(Mb, NQ * NQ) && finite_n(gb, NQ) && finite_n(M, NQ * NQ) && finite_n(g, NQ),
            "mass matrices and gravity finite");
-    if (bounded_n(mu, NQ, 1e100)) {
+    if (bounded_n(mu, NQ, AM_FUZZ_RATE_MAX)) {
         EXPECT(finite_n(Cb, NQ * NQ) && finite_n(Cbq, NQ) && finite_n(C, NQ * NQ) && finite_n(Cmu, NQ),
                "Coriolis terms finite");
+        if (bounded_n(mu_ref, NQ, AM_FUZZ_RATE_MAX)) {
+            EXPECT(finite_n(mu_dot, NQ), "forward dynamics finite");
+        }
     }
     if (!bounded_n(q, NQ, 100) || !bounded_n(mu, NQ, 100)) {
         return;
     }
+    EXPECT(!bounded_n(mu_ref, NQ, 100) || solves_eq49(M, Cmu, g, mu_ref, mu_dot),
+           "forward dynamics: M mu_dot + C mu + g = mu_ref (eq. 49, backward error)");
 #define SAME(a, b, n) close_n((a), (b), (n))
     EXPECT((nulls & 1 || SAME(fxi, xi, NXI)) && (nulls & 2 || SAME(fJ, J, NXI * NQ)) &&
                (nulls & 4 || SAME(fM, M, NQ * NQ)) && (nulls & 8 || SAME(fCmu, Cmu, NQ)) &&
@@ -267,7 +304,8 @@ static void check_regressor(source *s)
     take_n(s, mu, NQ);
     take_n(s, mu_dot, NQ);
     AMR(regressor)(q, mu, mu_dot, &pp, Y);
-    if (!bounded_n(q, NQ, AM_FUZZ_STATE_MAX) || !bounded_n(mu, NQ, 1e100) || !bounded_n(mu_dot, NQ, 1e100)) {
+    if (!bounded_n(q, NQ, AM_FUZZ_STATE_MAX) || !bounded_n(mu, NQ, AM_FUZZ_RATE_MAX)
+        || !bounded_n(mu_dot, NQ, AM_FUZZ_RATE_MAX)) {
         return;
     }
     EXPECT(finite_n(Y, NQ * NTH), "regressor finite");
