@@ -175,9 +175,9 @@ def test_c_controller_rejects_non_finite_and_keeps_state(paper):
     before = bytes(loop.state)
     bad = q.copy()
     bad[2] = math.nan
-    ptr = loop.c.pointer
+    ptr = loop.control.pointer
     out = np.full(7, 7.0)
-    status = loop.c.function("dynamic_compensation")(
+    status = loop.control.function("dynamic_compensation")(
         ctypes.byref(loop.ctrl_pp),
         ctypes.byref(loop.comp_gains),
         ctypes.byref(loop.state),
@@ -188,7 +188,7 @@ def test_c_controller_rejects_non_finite_and_keeps_state(paper):
     )
     assert status == 1 and bytes(loop.state) == before and np.all(out == 7.0)
     xi_d = np.array([2, 3, math.inf, 0.5])
-    status = loop.c.function("kinematic_control")(
+    status = loop.control.function("kinematic_control")(
         ctypes.byref(loop.ctrl_pp),
         ctypes.byref(loop.kin_gains),
         ptr(q),
@@ -200,7 +200,7 @@ def test_c_controller_rejects_non_finite_and_keeps_state(paper):
     assert status == 1 and np.all(out == 7.0)
     q_plant, mu_plant = q.copy(), mu.copy()
     delta = np.zeros(7)
-    status = loop.c.function("plant_step")(
+    status = loop.control.function("plant_step")(
         ctypes.byref(loop.plant_pp),
         ptr(np.full(7, math.nan)),
         ptr(delta),

@@ -30,7 +30,7 @@ def setup(name="paper-position-1", damping=None):
 
 def compensation_status(loop, q, mu, mu_K):
     """The raw C call: (status, mu_D), mu_D untouched (NaN-filled) on error."""
-    c = loop.c
+    c = loop.control
     q, mu, mu_K = (c.array(v) for v in (q, mu, mu_K))
     mu_D = np.full(c.n, np.nan)
     status = c.function("dynamic_compensation")(

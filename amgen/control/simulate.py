@@ -143,7 +143,22 @@ def controller_parameters(desc: RobotDescription, plant: dict, mismatch: dict) -
 # The two backends of the loop
 
 
-class PythonLoop:
+class _StepLoop:
+    """What the two step loops share: the plant and the controller's prediction over a dead time,
+    both one ``plant_step`` of the backend's generated controls (``self.control``)."""
+
+    def plant(self, q, mu, mu_ref, delta, duration=None, substeps=None):
+        """(q, mu) after ``duration`` (default T0) of the plant under the held mu_ref."""
+        duration, substeps = duration or self.s.T0, substeps or self.s.substeps
+        return self.control.plant_step(self.plant_pp, mu_ref, delta, duration, substeps, q, mu)
+
+    def predict(self, q, mu, mu_ref, duration, substeps):
+        """(q, mu) after ``duration`` of the controller's model under the held mu_ref."""
+        zero = np.zeros(len(q))
+        return self.control.plant_step(self.ctrl_pp, mu_ref, zero, duration, substeps, q, mu)
+
+
+class PythonLoop(_StepLoop):
     """Controllers and plant from the generated Python modules."""
 
     def __init__(self, desc, scenario: Scenario, plant: dict, controller: dict):
@@ -175,37 +190,27 @@ class PythonLoop:
     def saturate(self, command):
         return self.control.saturate(np.array(self.s.lower), np.array(self.s.upper), command)
 
-    def plant(self, q, mu, mu_ref, delta, duration=None, substeps=None):
-        """(q, mu) after ``duration`` (default T0) of the plant under the held mu_ref."""
-        duration, substeps = duration or self.s.T0, substeps or self.s.substeps
-        return self.control.plant_step(self.plant_pp, mu_ref, delta, duration, substeps, q, mu)
 
-    def predict(self, q, mu, mu_ref, duration, substeps):
-        """(q, mu) after ``duration`` of the controller's model under the held mu_ref."""
-        zero = np.zeros(len(q))
-        return self.control.plant_step(self.ctrl_pp, mu_ref, zero, duration, substeps, q, mu)
-
-
-class CLoop:
+class CLoop(_StepLoop):
     """Controllers and plant from the generated C (am_<robot>_control), function by function (the
     checks of the C controllers; ``simulate`` runs the scenario's whole generated loop instead)."""
 
     def __init__(self, desc, scenario: Scenario, plant: dict, controller: dict):
         self.s = scenario
-        self.model, self.c = loader.CModel(desc), loader.CControl(desc)
+        self.model, self.control = loader.CModel(desc), loader.CControl(desc)
         self.plant_pp, self.ctrl_pp = self.model.prepare(plant), self.model.prepare(controller)
         s = scenario
-        self.kin_gains = self.c.struct(
+        self.kin_gains = self.control.struct(
             "KinematicGains", Gamma=s.Gamma, sigma=s.sigma, K2=s.K2, q_d=s.q_d, damping=s.damping
         )
-        self.comp_gains = self.c.struct(
+        self.comp_gains = self.control.struct(
             "CompensationGains",
             Omega=s.Omega,
             sigma=s.sigma_mu,
             T0=s.T0,
             current_error=int(s.current_error),
         )
-        self.state = self.c.struct("CompensationState")
+        self.state = self.control.struct("CompensationState")
 
     def task_pose(self, q):
         """The pose the controller computes (its own model, as am_<sid>_control_step)."""
@@ -215,23 +220,15 @@ class CLoop:
         return self.model.call("task_pose", (q,), self.plant_pp)[0]
 
     def kinematic(self, q, xi_d, v_d):
-        return self.c.kinematic_control(self.ctrl_pp, self.kin_gains, q, xi_d, v_d)
+        return self.control.kinematic_control(self.ctrl_pp, self.kin_gains, q, xi_d, v_d)
 
     def compensation(self, q, mu, mu_K):
-        return self.c.dynamic_compensation(self.ctrl_pp, self.comp_gains, self.state, q, mu, mu_K)
+        return self.control.dynamic_compensation(
+            self.ctrl_pp, self.comp_gains, self.state, q, mu, mu_K
+        )
 
     def saturate(self, command):
-        return self.c.saturate(self.s.lower, self.s.upper, command)
-
-    def plant(self, q, mu, mu_ref, delta, duration=None, substeps=None):
-        """(q, mu) after ``duration`` (default T0) of the plant under the held mu_ref."""
-        duration, substeps = duration or self.s.T0, substeps or self.s.substeps
-        return self.c.plant_step(self.plant_pp, mu_ref, delta, duration, substeps, q, mu)
-
-    def predict(self, q, mu, mu_ref, duration, substeps):
-        """(q, mu) after ``duration`` of the controller's model under the held mu_ref."""
-        zero = np.zeros(len(q))
-        return self.c.plant_step(self.ctrl_pp, mu_ref, zero, duration, substeps, q, mu)
+        return self.control.saturate(self.s.lower, self.s.upper, command)
 
 
 # --------------------------------------------------------------------------------------------
