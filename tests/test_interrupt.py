@@ -49,6 +49,13 @@ def amgen(*args, **kwargs):
     )
 
 
+def default_sigint():
+    """The child's SIGINT as a terminal gives it: a process started with SIGINT ignored keeps
+    it ignored (Python installs KeyboardInterrupt only over SIG_DFL), and a test runner's worker
+    may have inherited SIG_IGN (it did in CI, from another test in the same worker)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def temporaries(folder: Path):
     return sorted(p.name for p in folder.rglob(".*.tmp"))
 
@@ -75,6 +82,7 @@ def test_a_signal_mid_write_leaves_the_old_file(tmp_path, signum, status):
         ],
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=default_sigint,
     )
     assert proc.stderr.readline().strip() == "HALF"  # half of the new log.csv is on disk ...
     assert temporaries(out), "the new log is written beside the old one"
@@ -125,6 +133,7 @@ def test_experiments_resume_equals_an_uninterrupted_run(tmp_path):
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         start_new_session=True,
+        preexec_fn=default_sigint,
     )
     deadline = time.time() + 600
     while len(list(out.glob("runs/*/settings.json"))) < 2 and time.time() < deadline:

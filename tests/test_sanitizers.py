@@ -193,7 +193,8 @@ def test_cpp_binding_is_sanitizer_clean(tmp_path, compiler, name):
     manifest's size, so an overrun is an ASan finding."""
     import numpy as np
 
-    from amgen.checks.backends import parameter_vector, state_outputs
+    from amgen.checks.backends import parameter_vector
+    from amgen.codegen.manifest import state_outputs
     from amgen.model.parameters import resolve_parameters
     from amgen.runtime import build as runtime_build
 

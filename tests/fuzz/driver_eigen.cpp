@@ -65,14 +65,15 @@ int main(int argc, char** argv) {
         std::vector<double> params = defaults;
         const bool hostile_state = next() % 4 == 0, hostile_params = next() % 4 == 0;
         if (hostile_params) params[next() % params.size()] = next() % 2 ? hostile() : -moderate();
-        double q[model::NQ], mu[model::NQ], qdot[model::NQ];
+        double q[model::NQ], mu[model::NQ], qdot[model::NQ], mu_ref[model::NQ];
         for (int i = 0; i < model::NQ; ++i) {
             q[i] = hostile_state && next() % 3 == 0 ? hostile() : moderate();
             mu[i] = hostile_state && next() % 3 == 0 ? hostile() : moderate();
             qdot[i] = hostile_state && next() % 3 == 0 ? hostile() : moderate();
+            mu_ref[i] = hostile_state && next() % 3 == 0 ? hostile() : moderate();
         }
         double* out = new double[AM_OUTPUTS];
-        const int status = am_eigen_evaluate(params.data(), q, mu, qdot, out);
+        const int status = am_eigen_evaluate(params.data(), q, mu, qdot, mu_ref, out);
         expect(status == 0 || status == 1, "status 0 or 1");
         if (!hostile_params && !hostile_state) {
             expect(status == 0, "the default parameters are accepted");
