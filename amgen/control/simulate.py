@@ -494,31 +494,39 @@ def simulate(
     delayed = delay is not None and any(delay)
     if delayed and precision != "double":
         raise AmgenInputError("--precision float: a plant with an input delay runs in double only")
-    if backend == "c" and not delayed:
+    line = DelayLine(delay if delay is not None else [0.0] * n, T0, scenario.substeps)
+    stepped = backend != "c" or delayed  # the host's delay line needs the step-by-step loop
+    if not stepped:
         log, true_xi, saturated = CLoopLibrary(scenario, desc, precision).simulate(
             compensation, plant, model, wind, noise_q, noise_mu, steps
         )
-        run = Run(
-            scenario,
-            backend,
-            compensation,
-            dist,
-            run_columns(n),
-            log,
-            true_xi,
-            log[:, -4:].copy(),
-            saturated,
+        xi_d = log[:, -4:].copy()
+    else:
+        loop = (CLoop if backend == "c" else PythonLoop)(desc, scenario, plant, model)
+        predicting = delay_compensation == "predict" and delayed
+        log, true_xi, xi_d, saturated = _step_loop(
+            loop, scenario, desc, line, switch_on, predicting, (wind, noise_q, noise_mu)
         )
-        run.summary = summarize(run, desc, plant, precision)
-        return run
-    loop = (CLoop if backend == "c" else PythonLoop)(desc, scenario, plant, model)
+    run = Run(scenario, backend, compensation, dist, run_columns(n), log, true_xi, xi_d, saturated)
+    run.summary = summarize(run, desc, plant, precision)
+    if stepped:
+        run.summary["settings"]["plant_delay"] = line.delays
+        run.summary["settings"]["delay_compensation"] = delay_compensation
+    return run
+
+
+def _step_loop(loop, scenario, desc, line, switch_on, predicting, sequences):
+    """The closed loop one control instant at a time (the controllers and the plant of ``loop``,
+    the reference from the scenario's generated Python; the plant's delay line ``line``):
+    (log rows, true poses, references, saturated instants per channel)."""
+    wind, noise_q, noise_mu = sequences
+    n, T0 = desc.n, scenario.T0
+    steps = len(wind)
     ref = reference_module(scenario, desc)
     ref_state = ref.ReferenceState()
     q, mu = np.array(scenario.q0, float), np.array(scenario.mu0, float)
-    line = DelayLine(delay if delay is not None else [0.0] * n, T0, scenario.substeps)
     rows, true_xi, xi_ds, saturated = [], [], [], np.zeros(n, dtype=int)
     mu_ref = np.array(scenario.mu0, float)  # the prediction's guess before the first command
-    predicting = delay_compensation == "predict" and delayed
     for k in range(steps):
         t = k * T0
         q_read, mu_read = q + noise_q[k], mu + noise_mu[k]
@@ -545,21 +553,7 @@ def simulate(
             )
             for duration, substeps, command in line.pieces(mu_ref):
                 q, mu = loop.plant(q, mu, np.array(command), delta, duration, substeps)
-    run = Run(
-        scenario,
-        backend,
-        compensation,
-        dist,
-        run_columns(n),
-        np.array(rows),
-        np.array(true_xi),
-        np.array(xi_ds),
-        saturated,
-    )
-    run.summary = summarize(run, desc, plant, precision)
-    run.summary["settings"]["plant_delay"] = line.delays
-    run.summary["settings"]["delay_compensation"] = delay_compensation
-    return run
+    return np.array(rows), np.array(true_xi), np.array(xi_ds), saturated
 
 
 def _orientation_error(xi_d, xi):
