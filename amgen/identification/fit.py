@@ -47,6 +47,8 @@ from amgen.identification.structure import (
     delayed_held_filter,
     drop_placeholder,
     held_commands_at_period_ends,
+    huber_weights,
+    robust_scale,
 )
 from amgen.logs import MIN_SAMPLES, Log, check_informative, read_log
 from amgen.model.description import RobotDescription
@@ -263,13 +265,9 @@ def _fit_row(A: np.ndarray, b: np.ndarray, loss: str, scale: float | None = None
     if loss == "huber":
         r = b - As @ x
         if scale is None:
-            scale = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+            scale = robust_scale(r)
         for _ in range(50):
-            w = (
-                np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(r), 1e-300))
-                if scale > 0
-                else np.ones(len(b))
-            )
+            w = huber_weights(r, scale)
             sw = np.sqrt(w)
             x_new, *_ = np.linalg.lstsq(As * sw[:, None], b * sw, rcond=None)
             r = b - As @ x_new

@@ -24,7 +24,7 @@ from scipy.optimize import least_squares
 
 from amgen import progress
 from amgen.identification.simulation import Tensors, simulate, substep_commands
-from amgen.identification.structure import HUBER_K
+from amgen.identification.structure import HUBER_K, robust_scale
 
 MAX_JACOBIANS = 30
 PENALTY = 1e3  # residual of a diverged simulation, in spreads
@@ -161,7 +161,7 @@ def refine(problem, theta: np.ndarray, identified: np.ndarray, delays) -> tuple[
     loss = problem.options.loss
     f_scale = 1.0
     if loss == "huber":
-        f_scale = max(HUBER_K * 1.4826 * float(np.median(np.abs(r0 - np.median(r0)))), 1e-6)
+        f_scale = max(HUBER_K * robust_scale(r0), 1e-6)
     with progress.bar(MAX_JACOBIANS, "identify: output-error", "evaluation") as bar:
 
         def counted(x):  # one step of the bar per evaluation of least_squares (<= max_nfev)

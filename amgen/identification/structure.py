@@ -95,10 +95,14 @@ def delayed_held_filter(t: np.ndarray, u: np.ndarray, lam: float, delay: float) 
     return y2[np.searchsorted(s, t)]
 
 
-def huber_weights(r: np.ndarray, k: float = HUBER_K) -> tuple[np.ndarray, float]:
-    """IRLS weights of the Huber loss for residuals r, with the robust scale 1.4826 MAD."""
-    scale = 1.4826 * float(np.median(np.abs(r - np.median(r))))
+def robust_scale(r: np.ndarray) -> float:
+    """1.4826 MAD of the residuals r: their standard deviation if Gaussian, blind to outliers."""
+    return 1.4826 * float(np.median(np.abs(r - np.median(r))))
+
+
+def huber_weights(r: np.ndarray, scale: float, k: float = HUBER_K) -> np.ndarray:
+    """IRLS weights of the Huber loss for residuals r at the robust scale ``scale``: 1 where
+    |r| <= k scale, k scale / |r| beyond (all 1 when the scale is 0)."""
     if not scale > 0:
-        return np.ones_like(r), 0.0
-    a = np.abs(r) / (k * scale)
-    return np.where(a > 1, 1 / np.maximum(a, 1e-300), 1.0), scale
+        return np.ones(len(r))
+    return np.minimum(1.0, k * scale / np.maximum(np.abs(r), 1e-300))
