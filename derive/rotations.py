@@ -85,10 +85,3 @@ def rotate(chain: Chain, v: sp.Matrix) -> sp.Matrix:
             continue
         v = factor_matrix(f) * v
     return v
-
-
-def to_matrix(chain: Chain) -> sp.Matrix:
-    out = sp.eye(3)
-    for f in chain:
-        out = out * factor_matrix(f)
-    return out
