@@ -104,7 +104,7 @@ def test_interrupting_at_any_time_gives_old_or_new(tmp_path):
     old = {f: (out / f).read_bytes() for f in files}
     new = {f: (new_out / f).read_bytes() for f in files}
     seen = set()
-    for delay in (0.5, 1.5, 3.0):
+    for delay in (0.02, 0.1, 0.3, 1.5):  # the whole command takes ~0.3 s (issue 11)
         for f in files:  # back to the old state
             atomic.write_bytes(out / f, old[f])
         proc = subprocess.Popen(
