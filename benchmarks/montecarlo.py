@@ -9,6 +9,12 @@ on 127.0.0.1 (2 worker processes, 1 thread each), R times each; prints and write
 ``study`` (its own clock: local cluster start-up included; the external cluster is started before
 the clock), ``runs`` (first task submitted to last row written: the throughput); then prints the
 README's table (runs/s, speed-up over one worker, CPU per run, CPU share per worker).
+
+Also the machine's own ceiling, without Dask: the same rows computed by one plain Python process,
+then by two started together (each the whole study, as a worker's tasks compute it). On a machine
+whose two cores share more than they look (caches, memory, a hypervisor's scheduling), two
+processes do not run at twice the rate of one; the ratio of Dask's speed-up to that one is what
+the scheduling costs.
 """
 
 from __future__ import annotations
@@ -61,6 +67,31 @@ def study(runs, out, compensation, extra):
         "cpu_per_run": ex["cpu_seconds_per_run"],
         "cpu_share": ex["cpu_share"],
     }
+
+
+CEILING = """
+import sys, time
+from amgen.control import montecarlo as mc
+spec = mc.make_spec("paper-trajectory", None, None, 1, mc.parse_variants(sys.argv[2]), None)
+mc.simulate_runs(spec, range(4))  # load the built loop first
+start = time.perf_counter()
+mc.simulate_runs(spec, range(int(sys.argv[1])))
+print(time.perf_counter() - start)
+"""
+
+
+def processes_side_by_side(runs: int, compensation: str, count: int) -> float:
+    """Wall time of ``count`` plain processes computing the study's rows at once (the slowest)."""
+    command = [sys.executable, "-c", CEILING, str(runs), compensation]
+    started = [subprocess.Popen(command, stdout=subprocess.PIPE, text=True) for _ in range(count)]
+    return max(float(p.communicate()[0]) for p in started)
+
+
+def machine_ceiling(runs: int, compensation: str, repeats: int) -> dict:
+    """Two plain processes against one, without Dask: the speed-up this machine allows."""
+    one = statistics.median(processes_side_by_side(runs, compensation, 1) for _ in range(repeats))
+    two = statistics.median(processes_side_by_side(runs, compensation, 2) for _ in range(repeats))
+    return {"one_process_seconds": one, "two_processes_seconds": two, "speed_up": 2 * one / two}
 
 
 def main() -> None:
@@ -140,6 +171,8 @@ def main() -> None:
             scheduler.terminate()
             worker.wait(30)
             scheduler.wait(30)
+    results["machine_ceiling"] = machine_ceiling(args.runs, args.compensation, args.repeats)
+    print("without Dask", results["machine_ceiling"], flush=True)
     results["load_average_after"] = os.getloadavg()
     for label, walls in results["configs"].items():
         for key in ("cpu_per_run", "cpu_share"):
@@ -171,6 +204,15 @@ def table(results: dict) -> str:
             f"{results['median_cpu_per_run'][label]:.4f} | "
             f"{results['median_cpu_share'][label]:.2f} |"
         )
+    ceiling = results["machine_ceiling"]
+    two = rate["local, 2 workers"] / one
+    lines += [
+        "",
+        f"Without Dask, two plain processes side by side ran {ceiling['speed_up']:.2f}x the rate "
+        f"of one ({ceiling['one_process_seconds']:.2f} s alone, "
+        f"{ceiling['two_processes_seconds']:.2f} s side by side): 2 local workers reach "
+        f"{two / ceiling['speed_up']:.0%} of that.",
+    ]
     return "\n".join(lines)
 
 

@@ -23,7 +23,7 @@ from amgen.model.description import GAIN_NAMES
 from amgen.model.parameters import parameter_rules
 
 from .ir import FunctionIR, ModelIR, model_ir
-from .manifest import FLOAT_FORMS
+from .manifest import FLOAT_FORMS, LANE_FUNCTIONS
 from .printers import Spellings, printer
 from .structs import CONTROL_STRUCTS
 from .templating import environment
@@ -167,6 +167,7 @@ def robot_context(ir: ModelIR, backend: str, spellings: Spellings) -> dict:
         functions=[_function_context(fn, backend, spellings) for fn in ir.functions],
         structs=CONTROL_STRUCTS,
         float_forms=FLOAT_FORMS,
+        lane_functions=LANE_FUNCTIONS,
         total_ops=sum(fn.op_total for fn in ir.functions),
     )
 
@@ -179,6 +180,7 @@ ROBOT_FILES = (
     ("c/robot.c.j2", "c", "c/am_{robot}.c"),
     ("cpp/robot.hpp.j2", "cpp", "cpp/am_{robot}.hpp"),
     ("python/robot.py.j2", "python", "python/am_{robot}.py"),
+    ("c/lanes.h.j2", "c", "c/am_{robot}_lanes.h"),
     ("c/control.h.j2", "c", "c/am_{robot}_control.h"),
     ("c/control.c.j2", "c", "c/am_{robot}_control.c"),
     ("python/control.py.j2", "python", "python/am_{robot}_control.py"),

@@ -189,6 +189,10 @@ STATE_FUNCTIONS = tuple(f for f in FUNCTIONS if f.of_state)
 # form ``_<name>(..., k)`` (the same expressions on floats, no arrays) beside its numpy one.
 FLOAT_FORMS = ("coordinate_rates", "forward_dynamics", "fused_terms", "task_jacobian", "task_pose")
 
+# The plant's functions (eqs. 4, 49) in AM_LANES-wide form (generated/c/am_<robot>_lanes.h): the
+# host simulates that many closed loops at once (amgen montecarlo).
+LANE_FUNCTIONS = ("coordinate_rates", "forward_dynamics")
+
 
 def shape_of(output: Output, n: int, m: int = 4) -> tuple[int, ...]:
     """The numpy shape of a state function's output."""

@@ -26,6 +26,7 @@ def environment() -> jinja2.Environment:
     env.filters["listing"] = list_literal
     env.filters["short"] = short_comment
     env.filters["sentence"] = sentence_case
+    env.filters["lane_value"] = lane_value
     env.globals["amgen_version"] = __version__  # named in every banner; no time stamps
     return env
 
@@ -46,6 +47,15 @@ def wrap_expression(text: str, indent: int, parenthesize: bool = False) -> str:
     if parenthesize and len(lines) > 1:
         return "(" + ("\n" + " " * (indent + 1)).join(lines) + ")"
     return ("\n" + " " * indent).join(lines)
+
+
+_LITERAL = re.compile(r"-?AM_REAL\([0-9.e+-]+\)")
+
+
+def lane_value(text: str) -> str:
+    """A C expression as a value of every lane (templates/c/lanes.h.j2): a bare literal is
+    broadcast, anything else already is a lane vector (scalars mix with vectors lane-wise)."""
+    return f"am_lanes_broadcast({text})" if _LITERAL.fullmatch(text) else text
 
 
 def list_literal(items, indent: int, used: int = 0) -> str:

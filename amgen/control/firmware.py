@@ -55,6 +55,7 @@ RUNTIME = (
     "am_mathf.h",
     "am_linalg.h",
     "am_linalg.c",
+    "am_lanes.h",  # the host build's simulate_lanes only
 )
 BOARD = ("startup.c", "mps2.ld", "am_semihost.h", "am_semihost.c", "am_measure.h", "am_measure.c")
 
@@ -81,6 +82,7 @@ def firmware_files(scenario: Scenario, desc: RobotDescription, target: str) -> d
         f"am_{desc.name}.c",
         f"am_{desc.name}_control.h",
         f"am_{desc.name}_control.c",
+        f"am_{desc.name}_lanes.h",
     ):
         files[f"generated/{name}"] = (tree / "c" / name).read_text(encoding="utf-8")
     for rel, text in scenario_files(scenario, desc).items():

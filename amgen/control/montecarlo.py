@@ -4,8 +4,12 @@ robustness bound (section 6.2.2, eq. 89) checked run by run.
 Each run ``r`` draws its plant parameters, wind, noise level and initial offsets (:mod:`vary`)
 from ``SeedSequence(seed, spawn_key=(r,))`` and runs the scenario's whole loop in generated C
 (``CLoopLibrary``) once per *variant*: ``on`` (eq. 78 as printed), ``current`` (the Omega term on
-``mu_K(k-1) - mu(k)``, README), ``off`` (kinematic controller alone) and ``switch:T``. A run's row
-depends on its index only, never on the batching, the number of workers or the scheduler.
+``mu_K(k-1) - mu(k)``, README), ``off`` (kinematic controller alone) and ``switch:T``. The loops
+go through ``am_<sid>_simulate_lanes`` four at a time, whichever runs they belong to: the control
+steps are the firmware's C, loop by loop, and the plants advance side by side in one vector
+register (sin and cos within an ulp of libm's, so a run agrees with ``am_<sid>_simulate`` to
+rounding, ~1e-13, not bit for bit). A run's row depends on its index only, never on the
+batching, its lane, the number of workers or the scheduler.
 
 The bound, per run and per compensated variant (signals of the simulation itself; q, mu are the
 plant's true state, the log's reading minus the noise drawn):
@@ -173,14 +177,24 @@ def _plant_parameters(nominal: dict, factors: dict) -> dict:
     return values
 
 
-def simulate_run(spec: dict, run: int, keep_log: bool = False) -> tuple[dict, dict]:
-    """One run, every variant: (row, logs by variant label if ``keep_log``)."""
-    c = _context(spec)
-    s, desc = c.scenario, c.desc
-    n, T0 = desc.n, s.T0
+@dataclasses.dataclass
+class _RunInputs:
+    """What one run simulates: its sampled columns, the plant (prepared for the C loop and for
+    the generated Python), the noise drawn, and its loops, one per variant, as
+    ``CLoopLibrary.run_lanes`` takes them."""
+
+    row: dict
+    plant_pp: object
+    noise_q: np.ndarray
+    noise_mu: np.ndarray
+    loops: list
+
+
+def _run_inputs(c: _Context, spec: dict, run: int, steps: int) -> _RunInputs:
+    s, n = c.scenario, c.desc.n
     rng, dist_seed = run_seeds(spec["seed"], run)
     draw = vary_mod.sample(spec["vary"], rng, c.nominal, n)
-    plant = resolve_parameters(desc, _plant_parameters(c.nominal, draw["factors"]))
+    plant = resolve_parameters(c.desc, _plant_parameters(c.nominal, draw["factors"]))
     noise = spec["vary"]["noise"]
     scale = draw["noise_scale"]
     dist = Disturbances(
@@ -191,35 +205,66 @@ def simulate_run(spec: dict, run: int, keep_log: bool = False) -> tuple[dict, di
         noise_mu=tuple(scale * v for v in noise["base_mu"]) if noise and scale > 0 else (),
         seed=dist_seed,
     )
-    steps = int(round(spec["duration"] / T0)) + 1
-    sequences = [np.ascontiguousarray(a) for a in _sequences(dist, steps, n, T0)]
-    noise_q, noise_mu = sequences[1:]
+    sequences = [np.ascontiguousarray(a) for a in _sequences(dist, steps, n, s.T0)]
     initial = (
         tuple(a + b for a, b in zip(s.q0, draw["q0_offset"])),
         tuple(a + b for a, b in zip(s.mu0, draw["mu0_offset"])),
     )
-    row = {"run": run, **vary_mod.sampled_columns(draw, desc)}
-    logs = {}
-    plant_c, plant_pp = c.lib.prepare(plant)[1], c.prepare(plant)
-    for variant in spec["variants"]:
+    plant_c = c.lib.prepare(plant)[1]
+    return _RunInputs(
+        row={"run": run, **vary_mod.sampled_columns(draw, c.desc)},
+        plant_pp=c.prepare(plant),
+        noise_q=sequences[1],
+        noise_mu=sequences[2],
+        loops=[(c.config(v), plant_c, c.controller, initial, sequences) for v in spec["variants"]],
+    )
+
+
+def simulate_runs(spec: dict, runs, keep_log: bool = False) -> list[tuple[dict, dict]]:
+    """The runs, every variant of each: per run (row, logs by variant label if ``keep_log``).
+    The loops go through the C loop ``lane_count`` at a time, whichever runs they belong to (a
+    loop's result depends on its own inputs only), a few runs at a time so that memory stays
+    bounded."""
+    c = _context(spec)
+    steps = int(round(spec["duration"] / c.scenario.T0)) + 1
+    lanes, runs, out = c.lib.lane_count, list(runs), []
+    for first in range(0, len(runs), lanes):
+        inputs = [_run_inputs(c, spec, r, steps) for r in runs[first : first + lanes]]
+        loops = [loop for i in inputs for loop in i.loops]
+        results = []
+        for j in range(0, len(loops), lanes):
+            results += c.lib.run_lanes(loops[j : j + lanes], steps)
+        for i, chunk in enumerate(inputs):
+            mine = results[i * len(spec["variants"]) : (i + 1) * len(spec["variants"])]
+            out.append(_row(c, spec, chunk, mine, keep_log))
+    return out
+
+
+def simulate_run(spec: dict, run: int, keep_log: bool = False) -> tuple[dict, dict]:
+    """One run, every variant: (row, logs by variant label if ``keep_log``)."""
+    return simulate_runs(spec, [run], keep_log)[0]
+
+
+def _row(c: _Context, spec: dict, inputs: _RunInputs, results: list, keep_log: bool):
+    """A run's row (and logs) from its loops' results, variant by variant."""
+    s, n = c.scenario, c.desc.n
+    row, logs = dict(inputs.row), {}
+    for variant, result in zip(spec["variants"], results):
         label = variant_label(variant)
-        try:
-            log, true_xi, saturated = c.lib.run(
-                c.config(variant), plant_c, c.controller, initial, sequences, steps
-            )
-        except RuntimeError as exc:  # a non-finite state: the run diverged
-            row[f"{label}_failed"] = str(exc)
+        if isinstance(result, RuntimeError):  # a non-finite state: the run diverged
+            row[f"{label}_failed"] = str(result)
             continue
+        log, true_xi, saturated = result
         row[f"{label}_failed"] = ""
-        metrics = _metrics(log, true_xi, saturated, s, desc)
+        metrics = _metrics(log, true_xi, saturated, s, c.desc)
         row.update({f"{label}_{k}": v for k, v in metrics.items()})
         if variant in ("on", "current"):
-            q = log[:, 1 : 1 + n] - noise_q
-            mu = log[:, 1 + n : 1 + 2 * n] - noise_mu
+            q = log[:, 1 : 1 + n] - inputs.noise_q
+            mu = log[:, 1 + n : 1 + 2 * n] - inputs.noise_mu
             mu_K = log[:, 1 + 2 * n : 1 + 3 * n]
-            M = c.mass_matrix(q.T, plant_pp)
+            M = c.mass_matrix(q.T, inputs.plant_pp)
             bound = bound_check(
-                mu, mu_K, M, np.array(s.Omega), np.array(s.sigma_mu), T0, variant == "current"
+                mu, mu_K, M, np.array(s.Omega), np.array(s.sigma_mu), s.T0, variant == "current"
             )
             row.update({f"{label}_{k}": v for k, v in bound.items()})
         if keep_log:
@@ -388,7 +433,7 @@ def run_batch(spec: dict, start: int, stop: int) -> dict:
     """A Dask task: runs start .. stop-1 (rows in run order) and the CPU time they took in this
     worker process (for the throughput report: CPU per run does not depend on the load)."""
     cpu = time.process_time()
-    rows = [simulate_run(spec, r)[0] for r in range(start, stop)]
+    rows = [row for row, _ in simulate_runs(spec, range(start, stop))]
     return {"rows": rows, "cpu_seconds": time.process_time() - cpu}
 
 

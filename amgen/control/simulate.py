@@ -352,33 +352,100 @@ class CLoopLibrary:
             steps,
         )
 
-    def run(self, config, plant_pp, ctrl_pp, initial, sequences, steps):
-        """``am_<sid>_simulate`` from a config and prepared structs (a Monte-Carlo run prepares
-        them once for all its variants), the initial (q0, mu0) and the sequences (wind,
-        noise_q, noise_mu; contiguous arrays of this precision are passed without a copy)."""
+    def _loop_arrays(self, initial, sequences, steps):
+        """The inputs (contiguous arrays of this precision, passed without a copy when they
+        already are) and the zeroed outputs (log, true_xi, saturation masks) of one loop."""
         n, dtype = self.desc.n, self.dtype
-        arrays = [np.ascontiguousarray(a, dtype) for a in (*initial, *sequences)]
-        log, true_xi = np.zeros((steps, 1 + 4 * n + 8), dtype), np.zeros((steps, 4), dtype)
-        masks, failed = np.zeros(steps, np.intc), ctypes.c_int(-1)
+        inputs = [np.ascontiguousarray(a, dtype) for a in (*initial, *sequences)]
+        outputs = (
+            np.zeros((steps, 1 + 4 * n + 8), dtype),
+            np.zeros((steps, 4), dtype),
+            np.zeros(steps, np.intc),
+        )
+        return inputs, outputs
+
+    def _results(self, outputs):
+        log, true_xi, masks = outputs
+        return (
+            log.astype(float, copy=False),
+            true_xi.astype(float, copy=False),
+            saturated_instants(masks, self.desc.n),
+        )
+
+    def run(self, config, plant_pp, ctrl_pp, initial, sequences, steps):
+        """``am_<sid>_simulate`` from a config and prepared structs, the initial (q0, mu0) and
+        the sequences (wind, noise_q, noise_mu): (log, true_xi, saturated instants per
+        channel); RuntimeError if the loop stops (a non-finite state: the run diverged)."""
+        inputs, outputs = self._loop_arrays(initial, sequences, steps)
+        failed = ctypes.c_int(-1)
         status = self.function(f"am_{self.sid}_simulate")(
             ctypes.byref(plant_pp),
             ctypes.byref(ctrl_pp),
             ctypes.byref(config),
             ctypes.c_int(self.scenario.substeps),
             ctypes.c_int(steps),
-            *(self.pointer(a) for a in arrays),
-            self.pointer(log),
-            self.pointer(true_xi),
-            masks.ctypes.data_as(ctypes.POINTER(ctypes.c_int)),
+            *(self.pointer(a) for a in inputs),
+            self.pointer(outputs[0]),
+            self.pointer(outputs[1]),
+            outputs[2].ctypes.data_as(ctypes.POINTER(ctypes.c_int)),
             ctypes.byref(failed),
         )
         if status != 0:
             raise RuntimeError(f"am_{self.sid}_simulate: status {status} at instant {failed.value}")
-        return (
-            log.astype(float, copy=False),
-            true_xi.astype(float, copy=False),
-            saturated_instants(masks, n),
+        return self._results(outputs)
+
+    @property
+    def lane_count(self) -> int:
+        """How many loops ``run_lanes`` runs at once (AM_LANES of the host build)."""
+        return ctypes.c_int.in_dll(self.lib, f"am_{self.sid}_lane_count").value
+
+    def run_lanes(self, loops, steps):
+        """``am_<sid>_simulate_lanes``: up to ``lane_count`` loops at once, each ``(config,
+        plant_pp, ctrl_pp, initial, sequences)`` as :meth:`run` takes them. The control steps
+        are the same C; the plants advance side by side, with sin and cos from c_runtime/
+        am_lanes.h (within about an ulp of libm's, so a loop agrees with :meth:`run` to rounding,
+        not bit for bit); a loop's result depends on its own inputs only. Returns, per loop,
+        :meth:`run`'s result or the RuntimeError of a loop that stopped."""
+        if not 1 <= len(loops) <= self.lane_count:
+            raise ValueError(f"run_lanes: 1 to {self.lane_count} loops, got {len(loops)}")
+        count, real_p = len(loops), ctypes.POINTER(self.real)
+        arrays = [self._loop_arrays(initial, sequences, steps) for *_, initial, sequences in loops]
+
+        def pointers(kind, values):
+            return (kind * count)(*values)
+
+        structs = [
+            pointers(ctypes.c_void_p, [ctypes.addressof(loop[j]) for loop in loops])
+            for j in (1, 2, 0)  # plant, controller, config
+        ]
+        inputs = [pointers(real_p, [self.pointer(a[0][j]) for a in arrays]) for j in range(5)]
+        outputs = [pointers(real_p, [self.pointer(a[1][j]) for a in arrays]) for j in (0, 1)]
+        masks = pointers(
+            ctypes.POINTER(ctypes.c_int),
+            [a[1][2].ctypes.data_as(ctypes.POINTER(ctypes.c_int)) for a in arrays],
         )
+        failed, status = (ctypes.c_int * count)(), (ctypes.c_int * count)()
+        code = self.function(f"am_{self.sid}_simulate_lanes")(
+            ctypes.c_int(count),
+            *structs,
+            ctypes.c_int(self.scenario.substeps),
+            ctypes.c_int(steps),
+            *inputs,
+            *outputs,
+            masks,
+            failed,
+            status,
+        )
+        if code != 0:
+            raise RuntimeError(f"am_{self.sid}_simulate_lanes: status {code}")
+        return [
+            self._results(a[1])
+            if status[j] == 0
+            else RuntimeError(
+                f"am_{self.sid}_simulate_lanes: loop {j}: status {status[j]} at instant {failed[j]}"
+            )
+            for j, a in enumerate(arrays)
+        ]
 
 
 def saturated_instants(masks, n: int) -> np.ndarray:
