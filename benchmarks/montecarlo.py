@@ -4,7 +4,7 @@
 
 Runs the same study (``paper-trajectory``, full 150 s, the bundled --vary) with 1 and 2 local
 Dask workers and on a cluster started from the ``dask scheduler`` / ``dask worker`` command lines
-on 127.0.0.1 (2 worker processes, 1 thread each), R times each; prints and writes
+on 127.0.0.1 (2 worker processes, 1 thread each), R times each, interleaved; prints and writes
 ``DIR/throughput.json`` with the wall times and their medians: ``process`` (the command),
 ``study`` (its own clock: local cluster start-up included; the external cluster is started before
 the clock), ``runs`` (first task submitted to last row written: the throughput); then prints the
@@ -20,6 +20,7 @@ the scheduling costs.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import socket
@@ -37,6 +38,34 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+@contextlib.contextmanager
+def external_cluster(port: int, directory: Path):
+    """A cluster started as a user would: ``dask scheduler`` and ``dask worker --nworkers 2``."""
+    address = f"tcp://127.0.0.1:{port}"
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    scheduler = subprocess.Popen(
+        [str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", str(port)]
+        + ["--dashboard-address", ":0"],
+        **quiet,
+    )
+    worker = subprocess.Popen(
+        [str(BIN / "dask"), "worker", address, "--nworkers", "2", "--nthreads", "1"]
+        + ["--host", "127.0.0.1", "--no-dashboard", "--local-directory", str(directory)],
+        **quiet,
+    )
+    try:
+        from dask.distributed import Client
+
+        with Client(address, timeout="60s") as client:
+            client.wait_for_workers(2, timeout=120)
+        yield address
+    finally:
+        worker.terminate()
+        scheduler.terminate()
+        worker.wait(30)
+        scheduler.wait(30)
 
 
 def study(runs, out, compensation, extra):
@@ -87,13 +116,6 @@ def processes_side_by_side(runs: int, compensation: str, count: int) -> float:
     return max(float(p.communicate()[0]) for p in started)
 
 
-def machine_ceiling(runs: int, compensation: str, repeats: int) -> dict:
-    """Two plain processes against one, without Dask: the speed-up this machine allows."""
-    one = statistics.median(processes_side_by_side(runs, compensation, 1) for _ in range(repeats))
-    two = statistics.median(processes_side_by_side(runs, compensation, 2) for _ in range(repeats))
-    return {"one_process_seconds": one, "two_processes_seconds": two, "speed_up": 2 * one / two}
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=200)
@@ -111,68 +133,30 @@ def main() -> None:
         "load_average_before": os.getloadavg(),
         "configs": {},
     }
-    for label, extra in (
-        ("local, 1 worker", ["--workers", "1"]),
-        ("local, 2 workers", ["--workers", "2"]),
-    ):
-        walls = [
-            study(args.runs, out / "study", args.compensation, extra) for _ in range(args.repeats)
-        ]
-        results["configs"][label] = walls
-        print(label, walls, flush=True)
     port = free_port()
     address = f"tcp://127.0.0.1:{port}"
-    with tempfile.TemporaryDirectory() as tmp:
-        scheduler = subprocess.Popen(
-            [
-                str(BIN / "dask"),
-                "scheduler",
-                "--host",
-                "127.0.0.1",
-                "--port",
-                str(port),
-                "--dashboard-address",
-                ":0",
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        worker = subprocess.Popen(
-            [
-                str(BIN / "dask"),
-                "worker",
-                address,
-                "--nworkers",
-                "2",
-                "--nthreads",
-                "1",
-                "--host",
-                "127.0.0.1",
-                "--no-dashboard",
-                "--local-directory",
-                tmp,
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        try:
-            from dask.distributed import Client
-
-            with Client(address, timeout="60s") as client:
-                client.wait_for_workers(2, timeout=120)
-            walls = [
-                study(args.runs, out / "study", args.compensation, ["--scheduler", address])
-                for _ in range(args.repeats)
-            ]
-            results["configs"]["dask scheduler + dask worker --nworkers 2"] = walls
-            print("cluster", walls, flush=True)
-        finally:
-            worker.terminate()
-            scheduler.terminate()
-            worker.wait(30)
-            scheduler.wait(30)
-    results["machine_ceiling"] = machine_ceiling(args.runs, args.compensation, args.repeats)
-    print("without Dask", results["machine_ceiling"], flush=True)
+    configs = {
+        "local, 1 worker": ["--workers", "1"],
+        "local, 2 workers": ["--workers", "2"],
+        "dask scheduler + dask worker --nworkers 2": ["--scheduler", address],
+    }
+    results["configs"] = {label: [] for label in configs}
+    ceiling = {"one": [], "two": []}
+    with tempfile.TemporaryDirectory() as tmp, external_cluster(port, Path(tmp)):
+        for repeat in range(args.repeats):  # interleaved: a host whose speed drifts hits all alike
+            for label, extra in configs.items():
+                wall = study(args.runs, out / "study", args.compensation, extra)
+                results["configs"][label].append(wall)
+                print(repeat, label, wall, flush=True)
+            for key, count in (("one", 1), ("two", 2)):
+                ceiling[key].append(processes_side_by_side(args.runs, args.compensation, count))
+            print(repeat, "without Dask", ceiling, flush=True)
+    one, two = (statistics.median(ceiling[k]) for k in ("one", "two"))
+    results["machine_ceiling"] = {
+        "one_process_seconds": one,
+        "two_processes_seconds": two,
+        "speed_up": 2 * one / two,
+    }
     results["load_average_after"] = os.getloadavg()
     for label, walls in results["configs"].items():
         for key in ("cpu_per_run", "cpu_share"):

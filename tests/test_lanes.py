@@ -16,7 +16,7 @@ import pytest
 
 from amgen import resources
 from amgen.control.scenario import bundled_scenarios, load_scenario
-from amgen.control.simulate import CLoopLibrary, Disturbances, _sequences
+from amgen.control.simulate import LANE_COUNT, CLoopLibrary, Disturbances, _sequences
 from amgen.model.description import bundled_robots, load_description
 from amgen.model.parameters import resolve_parameters
 
@@ -190,7 +190,7 @@ def test_a_loop_that_stops_stops_alone_at_the_scalar_loops_instant():
 
 def test_lane_count_and_bad_arguments():
     lib, loops, steps = realistic_loops("paper-trajectory", seed=1, variants=("on",))
-    assert lib.lane_count == 4
+    assert lib.lane_count == LANE_COUNT == 4  # the built library's AM_LANES, and the header's
     for count in (0, 5):
         with pytest.raises(ValueError, match="1 to 4 loops"):
             lib.run_lanes(loops * count, steps)

@@ -136,15 +136,17 @@ def test_rows_do_not_depend_on_batching():
     assert batch[0]["factor_m3"] != batch[1]["factor_m3"]  # independent draws per run
 
 
-@pytest.mark.parametrize("runs, workers", [(10000, 2), (1000, 1), (37, 4), (1, 2)])
-def test_batches_cover_every_run_once_and_shrink_at_the_end(runs, workers):
-    bounds = mc.batches(runs, workers)
+@pytest.mark.parametrize("group", [1, 4])
+@pytest.mark.parametrize("runs, workers", [(10000, 2), (1000, 1), (37, 4), (1, 2), (402, 2)])
+def test_batches_cover_every_run_once_and_shrink_at_the_end(runs, workers, group):
+    bounds = mc.batches(runs, workers, group)
     assert bounds[0][0] == 0 and bounds[-1][1] == runs
     assert all(a[1] == b[0] for a, b in zip(bounds, bounds[1:]))  # contiguous, in run order
     sizes = [b - a for a, b in bounds]
     assert min(sizes) >= 1 and max(sizes) == sizes[0] <= 50
     assert sizes == sorted(sizes, reverse=True)
-    assert sizes[-1] == 1  # the last task is a single run: the workers finish together
+    assert all(n % group == 0 for n in sizes[:-1])  # whole groups of lanes but the last task
+    assert sizes[-1] == min(group, runs) or sizes[-1] == runs % group  # the workers finish together
 
 
 def test_study_outputs_and_no_progress_on_a_pipe(local_study):

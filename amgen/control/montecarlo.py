@@ -46,6 +46,7 @@ from amgen import atomic, progress
 from amgen.control import vary as vary_mod
 from amgen.control.scenario import load_scenario
 from amgen.control.simulate import (
+    LANE_COUNT,
     CLoopLibrary,
     Disturbances,
     _orientation_error,
@@ -441,19 +442,23 @@ def run_batch(spec: dict, start: int, stop: int) -> dict:
 # The study: Dask tasks of batches, rows streamed to Parquet in run order
 
 
-def batch_size(runs: int, workers: int) -> int:
+def batch_size(runs: int, workers: int, group: int = 1) -> int:
     """Enough batches to keep every worker busy and the bar moving (about 8 per worker), at most
-    50 runs (a few seconds) per task so that the scheduler overhead stays negligible."""
-    return max(1, min(50, math.ceil(runs / (8 * max(1, workers)))))
+    50 runs (a few seconds) per task so that the scheduler overhead stays negligible; whole
+    groups of ``group`` runs (the C loop's lanes: a task's last group fills them with fewer)."""
+    size = max(1, min(50, math.ceil(runs / (8 * max(1, workers)))))
+    return max(group, size // group * group)
 
 
-def batches(runs: int, workers: int) -> list[tuple[int, int]]:
+def batches(runs: int, workers: int, group: int = 1) -> list[tuple[int, int]]:
     """(start, stop) of every task: ``batch_size`` runs each, then shrinking towards the end
-    (at most an eighth of what is left per worker, down to 1 run) so that the workers finish
-    together instead of one idling while another works through its last full batch."""
-    size, bounds, start = batch_size(runs, workers), [], 0
+    (at most an eighth of what is left per worker, down to one group of runs) so that the
+    workers finish together instead of one idling while another works through its last full
+    batch. Every task but the last holds whole groups."""
+    size, bounds, start = batch_size(runs, workers, group), [], 0
     while start < runs:
-        n = max(1, min(size, (runs - start) // (8 * max(1, workers))))
+        share = (runs - start) // (8 * max(1, workers)) // group * group
+        n = min(max(group, min(size, share)), runs - start)
         bounds.append((start, start + n))
         start += n
     return bounds
@@ -517,7 +522,7 @@ def run_study(
     try:
         # every worker thread of the cluster (scheduler_info lists only the first few workers)
         n_workers = max(1, sum(client.nthreads().values())) if scheduler else workers
-        bounds = batches(runs, n_workers)
+        bounds = batches(runs, n_workers, LANE_COUNT)
         size = bounds[0][1] - bounds[0][0]  # the largest
         spec_future = client.scatter(spec, broadcast=True)
         window = 4 * n_workers  # batches in flight: memory is bounded whatever N

@@ -23,6 +23,7 @@ import ctypes
 import hashlib
 import importlib.util
 import math
+import re
 import sys
 from dataclasses import asdict, dataclass, field
 from itertools import accumulate
@@ -271,6 +272,16 @@ def reference_module(scenario: Scenario, desc: RobotDescription):
     spec.loader.exec_module(module)
     sys.modules[path.stem] = module
     return module
+
+
+def _lane_count() -> int:
+    """AM_LANES of c_runtime/am_lanes.h: how many loops ``am_<sid>_simulate_lanes`` runs at once
+    (read from the header, so that a client that builds nothing knows it too)."""
+    text = (resources.c_runtime() / "am_lanes.h").read_text(encoding="utf-8")
+    return int(re.search(r"^#define AM_LANES (\d+)$", text, re.MULTILINE).group(1))
+
+
+LANE_COUNT = _lane_count()
 
 
 class CLoopLibrary:
