@@ -362,9 +362,10 @@ def _batch_input(x, name, count=None):
 
 
 def _batch_output(x):
-    """A dense matrix computed as contiguous rows over the batch (entry-major), returned with the
-    batch axis first: one transposed copy."""
-    return np.ascontiguousarray(np.moveaxis(x, -1, 0))
+    """An output computed entry by entry as contiguous rows over the batch (entry-major memory),
+    returned with the batch axis first as a view, not a copy: the writes stay contiguous and a
+    zero entry's pages are never touched (``np.ascontiguousarray`` gives the C layout)."""
+    return np.moveaxis(x, -1, 0)
 
 
 def prepare(params=None):
@@ -873,7 +874,7 @@ def _task_pose_batch(q, pp):
     """task_pose at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -890,12 +891,12 @@ def _task_pose_batch(q, pp):
     t8 = cos(t4)
     t9 = cos(t6)
     t10 = k[1]*t3 + k[2]*t9
-    xi = np.zeros((count, 4))
-    xi[:, 0] = k[0]*t2 + q[0] + t10*t8
-    xi[:, 1] = k[0]*t0 + q[1] + t10*t5
-    xi[:, 2] = k[3]*t7 + k[4]*t1 + k[5] + q[2]
-    xi[:, 3] = t4
-    return xi
+    xi = np.zeros((4, count))
+    xi[0] = k[0]*t2 + q[0] + t10*t8
+    xi[1] = k[0]*t0 + q[1] + t10*t5
+    xi[2] = k[3]*t7 + k[4]*t1 + k[5] + q[2]
+    xi[3] = t4
+    return _batch_output(xi)
 
 
 def task_jacobian(q, pp):
@@ -993,7 +994,7 @@ def _task_jacobian_batch(q, pp):
     """task_jacobian at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1066,25 +1067,25 @@ def _velocity_transform_batch(q, pp):
     """velocity_transform at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    T = np.zeros((count, 8, 8))
-    T[:, 0, 0] = t1
-    T[:, 0, 1] = -t0
-    T[:, 1, 0] = t0
-    T[:, 1, 1] = t1
-    T[:, 2, 2] = 1.0
-    T[:, 3, 3] = 1.0
-    T[:, 4, 4] = 1.0
-    T[:, 5, 5] = 1.0
-    T[:, 6, 6] = 1.0
-    T[:, 7, 7] = 1.0
-    return T
+    T = np.zeros((8, 8, count))
+    T[0, 0] = t1
+    T[0, 1] = -t0
+    T[1, 0] = t0
+    T[1, 1] = t1
+    T[2, 2] = 1.0
+    T[3, 3] = 1.0
+    T[4, 4] = 1.0
+    T[5, 5] = 1.0
+    T[6, 6] = 1.0
+    T[7, 7] = 1.0
+    return _batch_output(T)
 
 
 def velocity_transform_dot(q, mu, pp):
@@ -1113,7 +1114,7 @@ def _velocity_transform_dot_batch(q, mu, pp):
     """velocity_transform_dot at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -1123,12 +1124,12 @@ def _velocity_transform_dot_batch(q, mu, pp):
     t1 = cos(q[3])
     t2 = -mu[3]*t0
     t3 = mu[3]*t1
-    T_dot = np.zeros((count, 8, 8))
-    T_dot[:, 0, 0] = t2
-    T_dot[:, 0, 1] = -t3
-    T_dot[:, 1, 0] = t3
-    T_dot[:, 1, 1] = t2
-    return T_dot
+    T_dot = np.zeros((8, 8, count))
+    T_dot[0, 0] = t2
+    T_dot[0, 1] = -t3
+    T_dot[1, 0] = t3
+    T_dot[1, 1] = t2
+    return _batch_output(T_dot)
 
 
 def coordinate_rates(q, mu, pp):
@@ -1168,7 +1169,7 @@ def _coordinate_rates_batch(q, mu, pp):
     """coordinate_rates at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -1176,16 +1177,16 @@ def _coordinate_rates_batch(q, mu, pp):
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    q_dot = np.zeros((count, 8))
-    q_dot[:, 0] = mu[0]*t1 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t1
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    q_dot[:, 7] = mu[7]
-    return q_dot
+    q_dot = np.zeros((8, count))
+    q_dot[0] = mu[0]*t1 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t1
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    q_dot[7] = mu[7]
+    return _batch_output(q_dot)
 
 
 def mass_matrix_bar(q, pp):
@@ -1341,7 +1342,7 @@ def _mass_matrix_bar_batch(q, pp):
     """mass_matrix_bar at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1709,7 +1710,7 @@ def _coriolis_matrix_bar_batch(q, qdot, pp):
     """coriolis_matrix_bar at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -2108,7 +2109,7 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     """coriolis_bar_qdot at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -2276,28 +2277,28 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t158 = t97 + t99
     t159 = t123 + t125 + t126
     t160 = t130 + t132
-    Cbar_qdot = np.zeros((count, 8))
-    Cbar_qdot[:, 0] = (k[14]*t37*(t34 - t38) + t12*t153 + t149*(t25 + t29) + t151*t36 + t152*t17 + t31*t32
+    Cbar_qdot = np.zeros((8, count))
+    Cbar_qdot[0] = (k[14]*t37*(t34 - t38) + t12*t153 + t149*(t25 + t29) + t151*t36 + t152*t17 + t31*t32
          + t49*(k[72]*t34 + k[73]*t38 + t12*t154) + t50*t52 + t53*(k[8]*t5 + t52))
-    Cbar_qdot[:, 1] = (t10*t153 + t151*t57 + t152*t54 + t155*(t58 + t62) + t24*t31 + t37*t63
+    Cbar_qdot[1] = (t10*t153 + t151*t57 + t152*t54 + t155*(t58 + t62) + t24*t31 + t37*t63
          + t49*(t10*t154 + t11*t56 + t15) + t50*t65 + t53*(k[8]*t0 + t65))
-    Cbar_qdot[:, 2] = t18*t27 + t26*t37 + t30*(k[74]*t11 + t13*t55) + t39*t44 + t67*(t66 + t68)
-    Cbar_qdot[:, 3] = (t150*t156 + t152*t75 + t18*(k[45]*t90*(k[0]*t1 + k[43]*t4) + k[46]*t83)
+    Cbar_qdot[2] = t18*t27 + t26*t37 + t30*(k[74]*t11 + t13*t55) + t39*t44 + t67*(t66 + t68)
+    Cbar_qdot[3] = (t150*t156 + t152*t75 + t18*(k[45]*t90*(k[0]*t1 + k[43]*t4) + k[46]*t83)
          + t30*(k[24]*t13*t4 + t79*t82 + t85) + t37*(t157 + t81)
          + t39*(t100*t4 + t101 + t158 + t80 + t89) + t49*(k[76]*t87 + k[77]*t86 + t85 + t88)
          + t50*(t81 + t89))
-    Cbar_qdot[:, 4] = (t119*(t120 + 2.0*t30*t4) + t121*t152 + t150*t159 + t157*t37
+    Cbar_qdot[4] = (t119*(t120 + 2.0*t30*t4) + t121*t152 + t150*t159 + t157*t37
          + t39*(k[12]*t4*(k[4]*t7 + t90) + t101)
          + t53*(k[31]*t83 + k[32]*t87 + k[33]*t86 + k[35]*t84 + t124))
-    Cbar_qdot[:, 5] = (t128*(k[39] + t127) + t131*t160 + t136*t151 + t18*(k[56]*t3 + t127*t9)
+    Cbar_qdot[5] = (t128*(k[39] + t127) + t131*t160 + t136*t151 + t18*(k[56]*t3 + t127*t9)
          + t30*(k[80]*t3 + t129*t8)
          + t49*(k[20]*t113 + k[21]*t114 + k[28]*t137 + k[78]*t112 + k[86]*t115 + t138)
          + t50*(t139 + t140) + t53*(k[32]*t110 + k[52]*t111 + t140 + t141))
-    Cbar_qdot[:, 6] = (k[39]*t128 + t138*t49 + t139*t50 + t141*t53 + t142*t160 + t143*t151
+    Cbar_qdot[6] = (k[39]*t128 + t138*t49 + t139*t50 + t141*t53 + t142*t160 + t143*t151
          + t39*(k[50]*t3 + k[59]*t8*t9))
-    Cbar_qdot[:, 7] = (k[45]*t39*t4*(k[67]*t9 + k[68]*t3) + t145*(2.0*t49 + t50) + t151*(t147 + t148)
+    Cbar_qdot[7] = (k[45]*t39*t4*(k[67]*t9 + k[68]*t3) + t145*(2.0*t49 + t50) + t151*(t147 + t148)
          + t53*(k[35]*t91 + t11*(t124 + t158) + t144*t4) + t9*(k[48]*t120 + t30*t82))
-    return Cbar_qdot
+    return _batch_output(Cbar_qdot)
 
 
 def gravity_bar(q, pp):
@@ -2335,7 +2336,7 @@ def _gravity_bar_batch(q, pp):
     """gravity_bar at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -2349,12 +2350,12 @@ def _gravity_bar_batch(q, pp):
     t5 = sin(t4)
     t6 = cos(t4)
     t7 = k[91]*t6 + k[94]*t3*t5
-    gbar = np.zeros((count, 8))
-    gbar[:, 2] = k[90]
-    gbar[:, 5] = k[92]*t2 + k[93]*t0 + t7
-    gbar[:, 6] = t7
-    gbar[:, 7] = k[94]*t1*t6
-    return gbar
+    gbar = np.zeros((8, count))
+    gbar[2] = k[90]
+    gbar[5] = k[92]*t2 + k[93]*t0 + t7
+    gbar[6] = t7
+    gbar[7] = k[94]*t1*t6
+    return _batch_output(gbar)
 
 
 def mass_matrix(q, pp):
@@ -2503,7 +2504,7 @@ def _mass_matrix_batch(q, pp):
     """mass_matrix at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -2868,7 +2869,7 @@ def _coriolis_matrix_batch(q, mu, pp):
     """coriolis_matrix at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -3294,7 +3295,7 @@ def _coriolis_mu_batch(q, mu, pp):
     """coriolis_mu at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -3465,32 +3466,32 @@ def _coriolis_mu_batch(q, mu, pp):
     t161 = t124 + t126 + t127
     t162 = t131 + t133
     t163 = t134 - t135
-    C_mu = np.zeros((count, 8))
-    C_mu[:, 0] = (k[96]*(k[132]*mu[0] + k[133]*t10 + k[14]*t35*(t31 - t36) + t14*t154 + t152*(t22 + t26)
+    C_mu = np.zeros((8, count))
+    C_mu[0] = (k[96]*(k[132]*mu[0] + k[133]*t10 + k[14]*t35*(t31 - t36) + t14*t154 + t152*(t22 + t26)
          + t153*t34 + t155*t4 + t28*t29 + t47*(k[72]*t31 + k[73]*t36 + t156*t4) + t48*t50
          + t51*(k[8] + t50)))
-    C_mu[:, 1] = (k[98]*(k[134]*mu[1] + k[7]*t52 + t0*t155 + t153*t56 + t154*t53 + t157*(t57 + t61) + t21*t28
+    C_mu[1] = (k[98]*(k[134]*mu[1] + k[7]*t52 + t0*t155 + t153*t56 + t154*t53 + t157*(t57 + t61) + t21*t28
          + t35*t63 + t47*(t0*t156 + t12 + t55*t8) + t66*(t48 + t51)))
-    C_mu[:, 2] = (k[101]*(k[135]*mu[2] + t15*t24 + t23*t35 + t27*(k[74]*t8 + t54*t9) + t37*t42
+    C_mu[2] = (k[101]*(k[135]*mu[2] + t15*t24 + t23*t35 + t27*(k[74]*t8 + t54*t9) + t37*t42
          + t68*(t67 + t69)))
-    C_mu[:, 3] = (k[103]*(mu[3]*(k[123] + t158) + mu[4]*t158
+    C_mu[3] = (k[103]*(mu[3]*(k[123] + t158) + mu[4]*t158
          + t15*(k[45]*t89*(k[0]*t0 + k[43]*t3) + k[46]*t83) + t154*t75
          + t27*(k[24]*t3*t9 + t78*t82 + t84) + t35*(t159 + t81)
          + t37*(t103*t3 + t104 + t160 + t80 + t88) + t47*(k[76]*t86 + k[77]*t85 + t84 + t87)
          + t48*(t81 + t88) + t52*(k[15] + t92) + t93))
-    C_mu[:, 4] = (k[105]*(mu[3]*t161 + mu[4]*(k[125] + t161) + t120*(t121 + 2.0*t27*t3) + t122*t154 + t159*t35
+    C_mu[4] = (k[105]*(mu[3]*t161 + mu[4]*(k[125] + t161) + t120*(t121 + 2.0*t27*t3) + t122*t154 + t159*t35
          + t37*(k[12]*t3*(k[4]*t5 + t89) + t104)
          + t51*(k[31]*t83 + k[32]*t86 + k[33]*t85 + k[35]*t79 + t125) + t52*t92 + t93))
-    C_mu[:, 5] = (k[107]*(k[127]*mu[5] + t129*(k[39] + t128) + t132*t162 + t139*t153
+    C_mu[5] = (k[107]*(k[127]*mu[5] + t129*(k[39] + t128) + t132*t162 + t139*t153
          + t15*(k[56]*t2 + t128*t7) + t163*t64 + t27*(k[80]*t2 + t130*t6)
          + t47*(k[20]*t114 + k[21]*t116 + k[28]*t140 + k[78]*t113 + k[86]*t115 + t141)
          + t48*(t142 + t143) + t51*(k[32]*t90 + k[52]*t91 + t143 + t144)))
-    C_mu[:, 6] = (k[109]*(k[129]*mu[6] + k[39]*t129 + t141*t47 + t142*t48 + t144*t51 + t145*t162 + t146*t153
+    C_mu[6] = (k[109]*(k[129]*mu[6] + k[39]*t129 + t141*t47 + t142*t48 + t144*t51 + t145*t162 + t146*t153
          + t163*t59 + t37*(k[50]*t2 + k[59]*t6*t7)))
-    C_mu[:, 7] = (k[112]*(k[136]*mu[7] - k[14]*t32*t52 + k[45]*t3*t37*(k[67]*t7 + k[68]*t2)
+    C_mu[7] = (k[112]*(k[136]*mu[7] - k[14]*t32*t52 + k[45]*t3*t37*(k[67]*t7 + k[68]*t2)
          - t10*(t0*t17 + t62*t8) + t148*(2.0*t47 + t48) + t153*(t150 + t151)
          + t51*(k[35]*t94 + t147*t3 + t8*(t125 + t160)) + t7*(k[48]*t121 + t27*t82)))
-    return C_mu
+    return _batch_output(C_mu)
 
 
 def gravity(q, pp):
@@ -3528,7 +3529,7 @@ def _gravity_batch(q, pp):
     """gravity at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -3542,12 +3543,12 @@ def _gravity_batch(q, pp):
     t5 = sin(t4)
     t6 = cos(t4)
     t7 = k[91]*t6 + k[94]*t3*t5
-    g = np.zeros((count, 8))
-    g[:, 2] = k[137]
-    g[:, 5] = k[107]*(k[92]*t2 + k[93]*t0 + t7)
-    g[:, 6] = k[109]*t7
-    g[:, 7] = k[138]*t1*t6
-    return g
+    g = np.zeros((8, count))
+    g[2] = k[137]
+    g[5] = k[107]*(k[92]*t2 + k[93]*t0 + t7)
+    g[6] = k[109]*t7
+    g[7] = k[138]*t1*t6
+    return _batch_output(g)
 
 
 def regressor(q, mu, mu_dot, pp):
@@ -4183,7 +4184,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     """regressor at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -4678,135 +4679,135 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t468 = -t452
     t469 = t199 + t202
     t470 = -t461
-    Y = np.zeros((count, 8, 118))
-    Y[:, 0, 0] = mu[0]
-    Y[:, 0, 1] = mu_dot[5]*t4*t5 - t445 - t446
-    Y[:, 0, 2] = (t0*(t1*t2*t332*t7 + t3*(t334*t453 + t420 + t451 + t58) - t35 - t43*t48) - t155*t76
+    Y = np.zeros((8, 118, count))
+    Y[0, 0] = mu[0]
+    Y[0, 1] = mu_dot[5]*t4*t5 - t445 - t446
+    Y[0, 2] = (t0*(t1*t2*t332*t7 + t3*(t334*t453 + t420 + t451 + t58) - t35 - t43*t48) - t155*t76
          - t16*t450 + t298*t72 + t299*t39 + t36*(-t159 - t326) + t4*(mu[7]*t163*t193*t3 + t166*t449)
          - t42*t445 - t43*t46 + t447*t51 + t57*(-t158 - t448) - t69*t70)
-    Y[:, 0, 3] = (t102*t156 + t104*t184 - t110*t114 - t116*t70 + t117*t421 + t16*t467 + t6*(t101*t327 + t468)
+    Y[0, 3] = (t102*t156 + t104*t184 - t110*t114 - t116*t70 + t117*t421 + t16*t467 + t6*(t101*t327 + t468)
          + t85*(-t4*t94 + t444 + t446) - t96*t97)
-    Y[:, 0, 4] = mu[5]*t327*t98 + t421*t96 + t468
-    Y[:, 0, 5] = t119
-    Y[:, 0, 6] = -t122
-    Y[:, 0, 7] = mu_dot[0]
-    Y[:, 1, 8] = mu[1]
-    Y[:, 1, 9] = t123 - t124 + t133
-    Y[:, 1, 10] = mu_dot[3]*t4*t454*t7 - t135 - t138 - t170
-    Y[:, 1, 11] = -t172 + t173 - t174 - t187
-    Y[:, 1, 12] = (0.5)*mu_dot[3]*t4*t5 - t188 - t189
-    Y[:, 1, 13] = mu_dot[3]
-    Y[:, 1, 14] = t191
-    Y[:, 1, 15] = mu_dot[1]
-    Y[:, 2, 16] = mu[2]
-    Y[:, 2, 17] = -t192
-    Y[:, 2, 18] = (mu_dot[6]*t389 + t158*t194 - t160*t5 + t198*t284 - t205*t74 + t283*t43 + t42*t447
+    Y[0, 4] = mu[5]*t327*t98 + t421*t96 + t468
+    Y[0, 5] = t119
+    Y[0, 6] = -t122
+    Y[0, 7] = mu_dot[0]
+    Y[1, 8] = mu[1]
+    Y[1, 9] = t123 - t124 + t133
+    Y[1, 10] = mu_dot[3]*t4*t454*t7 - t135 - t138 - t170
+    Y[1, 11] = -t172 + t173 - t174 - t187
+    Y[1, 12] = (0.5)*mu_dot[3]*t4*t5 - t188 - t189
+    Y[1, 13] = mu_dot[3]
+    Y[1, 14] = t191
+    Y[1, 15] = mu_dot[1]
+    Y[2, 16] = mu[2]
+    Y[2, 17] = -t192
+    Y[2, 18] = (mu_dot[6]*t389 + t158*t194 - t160*t5 + t198*t284 - t205*t74 + t283*t43 + t42*t447
          + t455*t469)
-    Y[:, 2, 19] = -mu_dot[6]*t116 + t113*t56 + t154*t85 + t194*t92 + t196*(t113 + t186) + t2*t63*t95 + t456*t6
-    Y[:, 2, 20] = t456
-    Y[:, 2, 21] = 1.0
-    Y[:, 2, 22] = mu_dot[2]
-    Y[:, 3, 23] = mu[3]
-    Y[:, 3, 24] = t208
-    Y[:, 3, 25] = t192
-    Y[:, 3, 26] = t215
-    Y[:, 3, 27] = t221
-    Y[:, 3, 28] = t290
-    Y[:, 3, 29] = t303
-    Y[:, 3, 30] = 2.0*t123 + t133
-    Y[:, 3, 31] = mu_dot[3]*t4*t7*(2.0*t195 + 2.0*t55) - 2.0*t135 - t170
-    Y[:, 3, 32] = t304
-    Y[:, 3, 33] = t308
-    Y[:, 3, 34] = t312
-    Y[:, 3, 35] = t335
-    Y[:, 3, 36] = t336
-    Y[:, 3, 37] = t344
-    Y[:, 3, 38] = mu_dot[3]*t4*t5*t6 - t123*t2 - t187
-    Y[:, 3, 39] = t345
-    Y[:, 3, 40] = mu_dot[3]*t4*t5 - t189
-    Y[:, 3, 41] = t353
-    Y[:, 3, 42] = t220
-    Y[:, 3, 43] = t349
-    Y[:, 3, 44] = t355
-    Y[:, 3, 45] = t347
-    Y[:, 4, 46] = mu[4]
-    Y[:, 4, 47] = t208
-    Y[:, 4, 48] = t192
-    Y[:, 4, 49] = t215
-    Y[:, 4, 50] = t221
-    Y[:, 4, 51] = t290
-    Y[:, 4, 52] = t303
-    Y[:, 4, 53] = t123 + t124
-    Y[:, 4, 54] = t123*t42 - t135 + t138 + t356*t43
-    Y[:, 4, 55] = t304
-    Y[:, 4, 56] = t308
-    Y[:, 4, 57] = t312
-    Y[:, 4, 58] = t335
-    Y[:, 4, 59] = t336
-    Y[:, 4, 60] = t344
-    Y[:, 4, 61] = t172 - t173 - t174
-    Y[:, 4, 62] = t345
-    Y[:, 4, 63] = t188 + (0.5)*t356
-    Y[:, 4, 64] = t353
-    Y[:, 4, 65] = t347
-    Y[:, 4, 66] = t349
-    Y[:, 4, 67] = t355
-    Y[:, 5, 68] = mu[5]
-    Y[:, 5, 69] = t362
-    Y[:, 5, 70] = t311
-    Y[:, 5, 71] = t457
-    Y[:, 5, 72] = mu_dot[0]*t110 + t220*t27 - t364 - t365
-    Y[:, 5, 73] = t370
-    Y[:, 5, 74] = t382
-    Y[:, 5, 75] = (-t295*t469 + t32*(-t271*t318 + t292) + t327*t384 + t33*t42 + t379 + 2.0*t383 + t385*t448
+    Y[2, 19] = -mu_dot[6]*t116 + t113*t56 + t154*t85 + t194*t92 + t196*(t113 + t186) + t2*t63*t95 + t456*t6
+    Y[2, 20] = t456
+    Y[2, 21] = 1.0
+    Y[2, 22] = mu_dot[2]
+    Y[3, 23] = mu[3]
+    Y[3, 24] = t208
+    Y[3, 25] = t192
+    Y[3, 26] = t215
+    Y[3, 27] = t221
+    Y[3, 28] = t290
+    Y[3, 29] = t303
+    Y[3, 30] = 2.0*t123 + t133
+    Y[3, 31] = mu_dot[3]*t4*t7*(2.0*t195 + 2.0*t55) - 2.0*t135 - t170
+    Y[3, 32] = t304
+    Y[3, 33] = t308
+    Y[3, 34] = t312
+    Y[3, 35] = t335
+    Y[3, 36] = t336
+    Y[3, 37] = t344
+    Y[3, 38] = mu_dot[3]*t4*t5*t6 - t123*t2 - t187
+    Y[3, 39] = t345
+    Y[3, 40] = mu_dot[3]*t4*t5 - t189
+    Y[3, 41] = t353
+    Y[3, 42] = t220
+    Y[3, 43] = t349
+    Y[3, 44] = t355
+    Y[3, 45] = t347
+    Y[4, 46] = mu[4]
+    Y[4, 47] = t208
+    Y[4, 48] = t192
+    Y[4, 49] = t215
+    Y[4, 50] = t221
+    Y[4, 51] = t290
+    Y[4, 52] = t303
+    Y[4, 53] = t123 + t124
+    Y[4, 54] = t123*t42 - t135 + t138 + t356*t43
+    Y[4, 55] = t304
+    Y[4, 56] = t308
+    Y[4, 57] = t312
+    Y[4, 58] = t335
+    Y[4, 59] = t336
+    Y[4, 60] = t344
+    Y[4, 61] = t172 - t173 - t174
+    Y[4, 62] = t345
+    Y[4, 63] = t188 + (0.5)*t356
+    Y[4, 64] = t353
+    Y[4, 65] = t347
+    Y[4, 66] = t349
+    Y[4, 67] = t355
+    Y[5, 68] = mu[5]
+    Y[5, 69] = t362
+    Y[5, 70] = t311
+    Y[5, 71] = t457
+    Y[5, 72] = mu_dot[0]*t110 + t220*t27 - t364 - t365
+    Y[5, 73] = t370
+    Y[5, 74] = t382
+    Y[5, 75] = (-t295*t469 + t32*(-t271*t318 + t292) + t327*t384 + t33*t42 + t379 + 2.0*t383 + t385*t448
          - 2.0*t386 - 2.0*t387 + t450)
-    Y[:, 5, 76] = -t110*t13 + t46
-    Y[:, 5, 77] = -t1
-    Y[:, 5, 78] = t388
-    Y[:, 5, 79] = t390
-    Y[:, 5, 80] = -t119 + t18 + t253*t421 - t391 + t451
-    Y[:, 5, 81] = t400
-    Y[:, 5, 82] = t405
-    Y[:, 5, 83] = t339*t458 - t418 + t459 - t467
-    Y[:, 5, 84] = t413
-    Y[:, 5, 85] = t414
-    Y[:, 5, 86] = -mu_dot[2]*t95 - 0.5*t368 - t404
-    Y[:, 5, 87] = (0.5)*t1*t13*t4 - t412
-    Y[:, 5, 88] = -t95
-    Y[:, 5, 89] = t415
-    Y[:, 5, 90] = t422
-    Y[:, 5, 91] = t460
-    Y[:, 5, 92] = t427
-    Y[:, 6, 93] = mu[6]
-    Y[:, 6, 94] = t362
-    Y[:, 6, 95] = t370
-    Y[:, 6, 96] = t382
-    Y[:, 6, 97] = t1*t33*t69 - t20*t42 - t271*t392 + t383 - t386 - t387 + t428*t448
-    Y[:, 6, 98] = t388
-    Y[:, 6, 99] = t390
-    Y[:, 6, 100] = t400
-    Y[:, 6, 101] = t405
-    Y[:, 6, 102] = t20*t85 + t230*t419 + t32*t343 + (0.5)*t406 + t420*t429
-    Y[:, 6, 103] = t413
-    Y[:, 6, 104] = t414
-    Y[:, 6, 105] = t427
-    Y[:, 6, 106] = t422 - t460
-    Y[:, 6, 107] = t415
-    Y[:, 7, 108] = mu[7]
-    Y[:, 7, 109] = t1*(-t269 - t275) + t168*t307*t77 + t470
-    Y[:, 7, 110] = (mu_dot[2]*(t1*t2*t3 - t432) - t196*t462 - t367*t433
+    Y[5, 76] = -t110*t13 + t46
+    Y[5, 77] = -t1
+    Y[5, 78] = t388
+    Y[5, 79] = t390
+    Y[5, 80] = -t119 + t18 + t253*t421 - t391 + t451
+    Y[5, 81] = t400
+    Y[5, 82] = t405
+    Y[5, 83] = t339*t458 - t418 + t459 - t467
+    Y[5, 84] = t413
+    Y[5, 85] = t414
+    Y[5, 86] = -mu_dot[2]*t95 - 0.5*t368 - t404
+    Y[5, 87] = (0.5)*t1*t13*t4 - t412
+    Y[5, 88] = -t95
+    Y[5, 89] = t415
+    Y[5, 90] = t422
+    Y[5, 91] = t460
+    Y[5, 92] = t427
+    Y[6, 93] = mu[6]
+    Y[6, 94] = t362
+    Y[6, 95] = t370
+    Y[6, 96] = t382
+    Y[6, 97] = t1*t33*t69 - t20*t42 - t271*t392 + t383 - t386 - t387 + t428*t448
+    Y[6, 98] = t388
+    Y[6, 99] = t390
+    Y[6, 100] = t400
+    Y[6, 101] = t405
+    Y[6, 102] = t20*t85 + t230*t419 + t32*t343 + (0.5)*t406 + t420*t429
+    Y[6, 103] = t413
+    Y[6, 104] = t414
+    Y[6, 105] = t427
+    Y[6, 106] = t422 - t460
+    Y[6, 107] = t415
+    Y[7, 108] = mu[7]
+    Y[7, 109] = t1*(-t269 - t275) + t168*t307*t77 + t470
+    Y[7, 110] = (mu_dot[2]*(t1*t2*t3 - t432) - t196*t462 - t367*t433
          + t4*(mu[3]*(mu[0]*t7 + mu[1]*t3*t454) + mu_dot[1]*t7) + t56*(-t217 - t462)
          + t7*(mu[1]*mu[3]*t0 - t219))
-    Y[:, 7, 111] = (t129*t463 + t2*t441*t448 + t225*(t20 - t233*t391 + t253*t32 + t284) + t230*(t435 + t436)
+    Y[7, 111] = (t129*t463 + t2*t441*t448 + t225*(t20 - t233*t391 + t253*t32 + t284) + t230*(t435 + t436)
          + t233*t434 + t239*(t156*t79 + t470) - t253*t464 + t261*t32 - t434 - t435 - t436 + t464)
-    Y[:, 7, 112] = t1*t300*t7 + t20*t295 + t294*t458 + t3*t459 + t325
-    Y[:, 7, 113] = mu_dot[3]*t38 - t134*t337 + t136*t56 + t137 + t433*(t17 - t9)
-    Y[:, 7, 114] = t316 - t432
-    Y[:, 7, 115] = t341 + t457*t6
-    Y[:, 7, 116] = (t129*t389 + t298*t396 + t3*(t166 + t466*(t230*t249 + t233*t241)) + t326*t449 - t43*t457
+    Y[7, 112] = t1*t300*t7 + t20*t295 + t294*t458 + t3*t459 + t325
+    Y[7, 113] = mu_dot[3]*t38 - t134*t337 + t136*t56 + t137 + t433*(t17 - t9)
+    Y[7, 114] = t316 - t432
+    Y[7, 115] = t341 + t457*t6
+    Y[7, 116] = (t129*t389 + t298*t396 + t3*(t166 + t466*(t230*t249 + t233*t241)) + t326*t449 - t43*t457
          + t465*(t442 + t443))
-    Y[:, 7, 117] = mu_dot[7]
-    return Y
+    Y[7, 117] = mu_dot[7]
+    return _batch_output(Y)
 
 
 def base_parameters(pp):
@@ -5589,7 +5590,7 @@ def _fused_terms_batch(q, mu, pp):
     """fused_terms at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -5805,11 +5806,11 @@ def _fused_terms_batch(q, mu, pp):
     t206 = t174*t4
     t207 = t175 + t177 + t178
     t208 = t181 - t182
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t16
-    xi[:, 1] = k[0]*t0 + q[1] + t17
-    xi[:, 2] = k[5] + q[2] + t19
-    xi[:, 3] = q[3] + q[4]
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t16
+    xi[1] = k[0]*t0 + q[1] + t17
+    xi[2] = k[5] + q[2] + t19
+    xi[3] = q[3] + q[4]
     J = np.zeros((4, 8, count))
     J[0, 0] = t5
     J[0, 1] = -t0
@@ -5883,46 +5884,46 @@ def _fused_terms_batch(q, mu, pp):
     M[7, 5] = k[112]*t92
     M[7, 6] = k[115]*t4
     M[7, 7] = k[116]
-    C_mu = np.zeros((count, 8))
-    C_mu[:, 0] = (k[96]*(k[132]*mu[0] + k[133]*t94 + k[14]*t113*(t40 - t46) + t109*t110 + t112*t201
+    C_mu = np.zeros((8, count))
+    C_mu[0] = (k[96]*(k[132]*mu[0] + k[133]*t94 + k[14]*t113*(t40 - t46) + t109*t110 + t112*t201
          + t118*(k[69]*t41 + k[70]*t43 + k[71]*t42 + k[72]*t40 + k[73]*t46) + t119*t120
          + t121*(k[8] + t120) + t199*t97 + t200*(t103 + t107) + t202*t6))
-    C_mu[:, 1] = (k[98]*(k[134]*mu[1] + k[7]*t122 + t1*t202 + t102*t109 + t113*t30
+    C_mu[1] = (k[98]*(k[134]*mu[1] + k[7]*t122 + t1*t202 + t102*t109 + t113*t30
          + t118*(k[69]*t132 + k[70]*t71 + k[71]*t70 + k[73]*t133 + t126) + t123*t203 + t127*t201
          + t204*(t128 + t130) + t33*(t119 + t121)))
-    C_mu[:, 2] = (k[101]*(k[135]*mu[2] + t100*t105 + t104*t113 + t108*(k[73]*t35 + k[74]*t11) + t114*t116
+    C_mu[2] = (k[101]*(k[135]*mu[2] + t100*t105 + t104*t113 + t108*(k[73]*t35 + k[74]*t11) + t114*t116
          + t134*(t95 + t98)))
-    C_mu[:, 3] = (k[103]*(mu[3]*(k[123] + t205) + mu[4]*t205 + t100*(k[46]*t132 + t79*(t149 + t21))
+    C_mu[3] = (k[103]*(mu[3]*(k[123] + t205) + mu[4]*t205 + t100*(k[46]*t132 + t79*(t149 + t21))
          + t108*(k[24]*t55 + t144*t145 + t146) + t113*(t143 + t206)
          + t114*(t142 + t148 + t153 + t155 + t170*t4) + t118*(k[76]*t71 + k[77]*t70 + t146 + t147)
          + t119*(t143 + t148) + t122*t48 + t139*t203 + t150))
-    C_mu[:, 4] = (k[105]*(mu[3]*t207 + mu[4]*(k[125] + t207) + t113*t206 + t114*(t155 + t26*(t149 + t22))
+    C_mu[4] = (k[105]*(mu[3]*t207 + mu[4]*(k[125] + t207) + t113*t206 + t114*(t155 + t26*(t149 + t22))
          + t121*(k[31]*t132 + k[32]*t71 + k[33]*t70 + k[35]*t133 + t176) + t122*t47 + t150
          + t171*(2.0*t108*t4 + t172) + t173*t203))
-    C_mu[:, 5] = (k[107]*(k[127]*mu[5] + t100*(k[56]*t3 + t9*t90) + t108*(k[80]*t3 + t62*t8)
+    C_mu[5] = (k[107]*(k[127]*mu[5] + t100*(k[56]*t3 + t9*t90) + t108*(k[80]*t3 + t62*t8)
          + t118*(k[20]*t165 + k[21]*t166 + k[78]*t56 + k[86]*t59 + t11*t183 + t187)
          + t119*(t188 + t189) + t121*(k[32]*t42 + k[52]*t43 + t189 + t190) + t179*t91 + t180*t199
          + t186*t201 + t208*t37))
-    C_mu[:, 6] = (k[109]*(k[129]*mu[6] + k[39]*t179 + t114*(k[50]*t3 + k[59]*t8*t9) + t118*t187 + t119*t188
+    C_mu[6] = (k[109]*(k[129]*mu[6] + k[39]*t179 + t114*(k[50]*t3 + k[59]*t8*t9) + t118*t187 + t119*t188
          + t121*t190 + t191*t199 + t192*t201 + t208*t36))
-    C_mu[:, 7] = (k[112]*(k[136]*mu[7] + k[14]*t122*t52 + k[45]*t114*t4*(k[67]*t9 + k[68]*t3)
+    C_mu[7] = (k[112]*(k[136]*mu[7] + k[14]*t122*t52 + k[45]*t114*t4*(k[67]*t9 + k[68]*t3)
          + t121*(k[35]*t124 + t11*(t153 + t176) + t193*t4 + t55*t72) + t194*(2.0*t118 + t119)
          + t201*(t196 + t197) - t39*t94 + t9*(k[48]*t172 + t108*t145)))
-    g = np.zeros((count, 8))
-    g[:, 2] = k[137]
-    g[:, 5] = k[107]*(k[92]*t7 + k[93]*t2 + t198)
-    g[:, 6] = k[109]*t198
-    g[:, 7] = k[138]*t55
-    q_dot = np.zeros((count, 8))
-    q_dot[:, 0] = mu[0]*t5 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t5
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    q_dot[:, 7] = mu[7]
-    return xi, _batch_output(J), _batch_output(M), C_mu, g, q_dot
+    g = np.zeros((8, count))
+    g[2] = k[137]
+    g[5] = k[107]*(k[92]*t7 + k[93]*t2 + t198)
+    g[6] = k[109]*t198
+    g[7] = k[138]*t55
+    q_dot = np.zeros((8, count))
+    q_dot[0] = mu[0]*t5 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t5
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    q_dot[7] = mu[7]
+    return _batch_output(xi), _batch_output(J), _batch_output(M), _batch_output(C_mu), _batch_output(g), _batch_output(q_dot)
 
 
 def joint_space_terms(q, qdot, pp):
@@ -6288,7 +6289,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     """joint_space_terms at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -6561,35 +6562,35 @@ def _joint_space_terms_batch(q, qdot, pp):
     Mbar[7, 5] = t93
     Mbar[7, 6] = t94
     Mbar[7, 7] = k[47]
-    Cbar_qdot = np.zeros((count, 8))
-    Cbar_qdot[:, 0] = (k[14]*t111*(t32 - t37) + t110*t204
+    Cbar_qdot = np.zeros((8, count))
+    Cbar_qdot[0] = (k[14]*t111*(t32 - t37) + t110*t204
          + t116*(k[69]*t33 + k[70]*t35 + k[71]*t34 + k[72]*t32 + k[73]*t37) + t117*t118
          + t119*(k[8]*t5 + t118) + t12*(2.0*t108 + t205) + t201*t97 + t202*(t102 + t106))
-    Cbar_qdot[:, 1] = (t10*t205 + t101*t108 + t111*t21
+    Cbar_qdot[1] = (t10*t205 + t101*t108 + t111*t21
          + t116*(t10*(k[69]*t13 + k[70]*t7 + k[71]*t2) + t11*t121 + t122) + t117*t24 + t119*t25
          + t120*t201 + t123*t204 + t206*t210)
-    Cbar_qdot[:, 2] = t103*t111 + t104*t99 + t107*(k[73]*t26 + k[74]*t11) + t112*t114 + t129*(t128 + t130)
-    Cbar_qdot[:, 3] = (t107*(k[24]*t141 + t142*t51 + t144) + t111*(t140 + t208)
+    Cbar_qdot[2] = t103*t111 + t104*t99 + t107*(k[73]*t26 + k[74]*t11) + t112*t114 + t129*(t128 + t130)
+    Cbar_qdot[3] = (t107*(k[24]*t141 + t142*t51 + t144) + t111*(t140 + t208)
          + t112*(t13*t94 + t139 + t146 + t153 + t154*t4 + t155)
          + t116*(k[76]*t70 + k[77]*t69 + t144 + t145) + t117*(t140 + t146) + t134*t201 + t203*t207
          + t99*(k[46]*t143 + t148*t79))
-    Cbar_qdot[:, 4] = (t111*t208 + t112*(t155 + t17*(t148 + t173))
+    Cbar_qdot[4] = (t111*t208 + t112*(t155 + t17*(t148 + t173))
          + t119*(k[31]*t143 + k[32]*t70 + k[33]*t69 + k[35]*t138 + t174) + t168*(2.0*t107*t4 + t169)
          + t170*t201 + t172*t210 + t204*(t175 + t176))
-    Cbar_qdot[:, 5] = (t107*(k[80]*t3 + t59*t8)
+    Cbar_qdot[5] = (t107*(k[80]*t3 + t59*t8)
          + t116*(k[20]*t163 + k[21]*t164 + k[78]*t53 + k[86]*t56 + t11*t181 + t185)
          + t117*(t186 + t187) + t119*(k[32]*t49 + k[52]*t50 + t187 + t188) + t177*t92 + t179*t209
          + t184*t204 + t99*(k[56]*t3 + t9*t91))
-    Cbar_qdot[:, 6] = (k[39]*t177 + t112*(k[50]*t3 + k[59]*t8*t9) + t116*t185 + t117*t186 + t119*t188 + t189*t209
+    Cbar_qdot[6] = (k[39]*t177 + t112*(k[50]*t3 + k[59]*t8*t9) + t116*t185 + t117*t186 + t119*t188 + t189*t209
          + t190*t204)
-    Cbar_qdot[:, 7] = (k[45]*t112*t4*(k[67]*t9 + k[68]*t3)
+    Cbar_qdot[7] = (k[45]*t112*t4*(k[67]*t9 + k[68]*t3)
          + t119*(k[35]*t149 + t11*(t153 + t174) + t13*t72 + t191*t4) + t192*(2.0*t116 + t117)
          + t204*(t194 + t195) + t9*(k[48]*t169 + t107*t142))
-    gbar = np.zeros((count, 8))
-    gbar[:, 2] = k[90]
-    gbar[:, 5] = k[92]*t7 + k[93]*t2 + t196
-    gbar[:, 6] = t196
-    gbar[:, 7] = k[94]*t141
+    gbar = np.zeros((8, count))
+    gbar[2] = k[90]
+    gbar[5] = k[92]*t7 + k[93]*t2 + t196
+    gbar[6] = t196
+    gbar[7] = k[94]*t141
     J = np.zeros((4, 8, count))
     J[0, 0] = t5
     J[0, 1] = -t0
@@ -6608,7 +6609,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     J[2, 6] = t147
     J[3, 3] = 1.0
     J[3, 4] = 1.0
-    return _batch_output(Mbar), Cbar_qdot, gbar, _batch_output(J)
+    return _batch_output(Mbar), _batch_output(Cbar_qdot), _batch_output(gbar), _batch_output(J)
 
 
 def forward_dynamics(q, mu, mu_ref, pp):
@@ -7341,7 +7342,7 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     """forward_dynamics at a batch of states: each input (N, 8), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -7697,13 +7698,13 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t327 = k[273]*t203 - t263*t324 - t264*t323 - t265*t322
     t328 = k[272]*t202 - t238*t326 - t239*t325 - t240*t324 - t241*t323 - t242*t322
     t329 = k[271]*t201 - t209*t325 - t209*t326 - t210*t324 - t211*t323 - t212*t322
-    mu_dot = np.zeros((count, 8))
-    mu_dot[:, 0] = t329
-    mu_dot[:, 1] = t328
-    mu_dot[:, 2] = t327
-    mu_dot[:, 3] = t326
-    mu_dot[:, 4] = t325
-    mu_dot[:, 5] = t324
-    mu_dot[:, 6] = t323
-    mu_dot[:, 7] = t322
-    return mu_dot
+    mu_dot = np.zeros((8, count))
+    mu_dot[0] = t329
+    mu_dot[1] = t328
+    mu_dot[2] = t327
+    mu_dot[3] = t326
+    mu_dot[4] = t325
+    mu_dot[5] = t324
+    mu_dot[6] = t323
+    mu_dot[7] = t322
+    return _batch_output(mu_dot)

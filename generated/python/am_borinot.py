@@ -260,9 +260,10 @@ def _batch_input(x, name, count=None):
 
 
 def _batch_output(x):
-    """A dense matrix computed as contiguous rows over the batch (entry-major), returned with the
-    batch axis first: one transposed copy."""
-    return np.ascontiguousarray(np.moveaxis(x, -1, 0))
+    """An output computed entry by entry as contiguous rows over the batch (entry-major memory),
+    returned with the batch axis first as a view, not a copy: the writes stay contiguous and a
+    zero entry's pages are never touched (``np.ascontiguousarray`` gives the C layout)."""
+    return np.moveaxis(x, -1, 0)
 
 
 def prepare(params=None):
@@ -624,7 +625,7 @@ def _task_pose_batch(q, pp):
     """task_pose at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -639,12 +640,12 @@ def _task_pose_batch(q, pp):
     t6 = cos(t4)
     t7 = k[3]*t1 + k[4]*t5
     t8 = k[0] - t7
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t0*(k[1] + k[2]) + t2*t8
-    xi[:, 1] = q[1] + t0*t8 + t2*(k[5] + k[6])
-    xi[:, 2] = k[3]*t3 + k[4]*t6 + k[7] + q[2]
-    xi[:, 3] = q[3]
-    return xi
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t0*(k[1] + k[2]) + t2*t8
+    xi[1] = q[1] + t0*t8 + t2*(k[5] + k[6])
+    xi[2] = k[3]*t3 + k[4]*t6 + k[7] + q[2]
+    xi[3] = q[3]
+    return _batch_output(xi)
 
 
 def task_jacobian(q, pp):
@@ -726,7 +727,7 @@ def _task_jacobian_batch(q, pp):
     """task_jacobian at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -790,23 +791,23 @@ def _velocity_transform_batch(q, pp):
     """velocity_transform at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    T = np.zeros((count, 6, 6))
-    T[:, 0, 0] = t1
-    T[:, 0, 1] = -t0
-    T[:, 1, 0] = t0
-    T[:, 1, 1] = t1
-    T[:, 2, 2] = 1.0
-    T[:, 3, 3] = 1.0
-    T[:, 4, 4] = 1.0
-    T[:, 5, 5] = 1.0
-    return T
+    T = np.zeros((6, 6, count))
+    T[0, 0] = t1
+    T[0, 1] = -t0
+    T[1, 0] = t0
+    T[1, 1] = t1
+    T[2, 2] = 1.0
+    T[3, 3] = 1.0
+    T[4, 4] = 1.0
+    T[5, 5] = 1.0
+    return _batch_output(T)
 
 
 def velocity_transform_dot(q, mu, pp):
@@ -835,7 +836,7 @@ def _velocity_transform_dot_batch(q, mu, pp):
     """velocity_transform_dot at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -845,12 +846,12 @@ def _velocity_transform_dot_batch(q, mu, pp):
     t1 = cos(q[3])
     t2 = -mu[3]*t0
     t3 = mu[3]*t1
-    T_dot = np.zeros((count, 6, 6))
-    T_dot[:, 0, 0] = t2
-    T_dot[:, 0, 1] = -t3
-    T_dot[:, 1, 0] = t3
-    T_dot[:, 1, 1] = t2
-    return T_dot
+    T_dot = np.zeros((6, 6, count))
+    T_dot[0, 0] = t2
+    T_dot[0, 1] = -t3
+    T_dot[1, 0] = t3
+    T_dot[1, 1] = t2
+    return _batch_output(T_dot)
 
 
 def coordinate_rates(q, mu, pp):
@@ -888,7 +889,7 @@ def _coordinate_rates_batch(q, mu, pp):
     """coordinate_rates at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -896,14 +897,14 @@ def _coordinate_rates_batch(q, mu, pp):
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    q_dot = np.zeros((count, 6))
-    q_dot[:, 0] = mu[0]*t1 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t1
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    return q_dot
+    q_dot = np.zeros((6, count))
+    q_dot[0] = mu[0]*t1 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t1
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    return _batch_output(q_dot)
 
 
 def mass_matrix_bar(q, pp):
@@ -986,7 +987,7 @@ def _mass_matrix_bar_batch(q, pp):
     """mass_matrix_bar at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1127,7 +1128,7 @@ def _coriolis_matrix_bar_batch(q, qdot, pp):
     """coriolis_matrix_bar at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -1177,24 +1178,24 @@ def _coriolis_matrix_bar_batch(q, qdot, pp):
     t40 = k[12] + t16
     t41 = t19 + t21
     t42 = t7*(k[46] + t36 + t37)
-    Cbar = np.zeros((count, 6, 6))
-    Cbar[:, 0, 3] = qdot[3]*(k[35]*t0 + t14 + t3*t40) + qdot[4]*t10 + qdot[5]*t9
-    Cbar[:, 0, 4] = qdot[3]*t10 + t15 + t17*t3
-    Cbar[:, 0, 5] = qdot[3]*t9 + qdot[4]*t14 + t15
-    Cbar[:, 1, 3] = qdot[3]*(k[13]*t3 + t0*t40 + t22) + t3*t41
-    Cbar[:, 1, 4] = t0*t17 + t20*t24 + t23
-    Cbar[:, 1, 5] = qdot[4]*t22 + t18*t24 + t23
-    Cbar[:, 2, 4] = t41
-    Cbar[:, 2, 5] = qdot[4]*t18 + t19
-    Cbar[:, 3, 3] = qdot[4]*t33 + qdot[5]*t28
-    Cbar[:, 3, 4] = qdot[3]*t33 + qdot[4]*(k[29]*t4 + k[44]*t1 + t34) + t35
-    Cbar[:, 3, 5] = qdot[3]*t28 + qdot[4]*t34 + t35
-    Cbar[:, 4, 3] = qdot[3]*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t42)
-    Cbar[:, 4, 4] = t39
-    Cbar[:, 4, 5] = qdot[4]*t38 + t39
-    Cbar[:, 5, 3] = qdot[3]*t42
-    Cbar[:, 5, 4] = k[33]*qdot[4]*t2
-    return Cbar
+    Cbar = np.zeros((6, 6, count))
+    Cbar[0, 3] = qdot[3]*(k[35]*t0 + t14 + t3*t40) + qdot[4]*t10 + qdot[5]*t9
+    Cbar[0, 4] = qdot[3]*t10 + t15 + t17*t3
+    Cbar[0, 5] = qdot[3]*t9 + qdot[4]*t14 + t15
+    Cbar[1, 3] = qdot[3]*(k[13]*t3 + t0*t40 + t22) + t3*t41
+    Cbar[1, 4] = t0*t17 + t20*t24 + t23
+    Cbar[1, 5] = qdot[4]*t22 + t18*t24 + t23
+    Cbar[2, 4] = t41
+    Cbar[2, 5] = qdot[4]*t18 + t19
+    Cbar[3, 3] = qdot[4]*t33 + qdot[5]*t28
+    Cbar[3, 4] = qdot[3]*t33 + qdot[4]*(k[29]*t4 + k[44]*t1 + t34) + t35
+    Cbar[3, 5] = qdot[3]*t28 + qdot[4]*t34 + t35
+    Cbar[4, 3] = qdot[3]*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t42)
+    Cbar[4, 4] = t39
+    Cbar[4, 5] = qdot[4]*t38 + t39
+    Cbar[5, 3] = qdot[3]*t42
+    Cbar[5, 4] = k[33]*qdot[4]*t2
+    return _batch_output(Cbar)
 
 
 def coriolis_bar_qdot(q, qdot, pp):
@@ -1263,7 +1264,7 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     """coriolis_bar_qdot at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -1307,18 +1308,18 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t34 = k[22]*t6
     t35 = k[12] + t19
     t36 = t7*(k[46] + t33 + t34)
-    Cbar_qdot = np.zeros((count, 6))
-    Cbar_qdot[:, 0] = (t0*t22*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t10*t8 + t13*t15 + t23*(k[35]*t0 + t15 + t3*t35)
+    Cbar_qdot = np.zeros((6, count))
+    Cbar_qdot[0] = (t0*t22*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t10*t8 + t13*t15 + t23*(k[35]*t0 + t15 + t3*t35)
          + t3*(k[49]*t12 + t20))
-    Cbar_qdot[:, 1] = t0*t20 + t12*t8 + t13*t25 + t23*(k[13]*t3 + t0*t35 + t25) + t3*(t22*t27 + t24*t9)
-    Cbar_qdot[:, 2] = t11*t24 + t13*t26 + t16*t27
-    Cbar_qdot[:, 3] = (k[55]*t12 + 2.0*t10*(k[33]*t1 + k[37]*t6 + k[42]) + t13*t28
+    Cbar_qdot[1] = t0*t20 + t12*t8 + t13*t25 + t23*(k[13]*t3 + t0*t35 + t25) + t3*(t22*t27 + t24*t9)
+    Cbar_qdot[2] = t11*t24 + t13*t26 + t16*t27
+    Cbar_qdot[3] = (k[55]*t12 + 2.0*t10*(k[33]*t1 + k[37]*t6 + k[42]) + t13*t28
          + t16*(k[29]*t4 + k[44]*t1 + t28) + t21*(k[23]*t4 + k[26]*t32 + k[27]*t30 + k[52]*t29
          + k[53]*t31 + k[54]*t1 + t7*(k[25] + k[27]*t1 + k[51]*t6)))
-    Cbar_qdot[:, 4] = (t2*(k[48]*t13 + k[56]*t11)
+    Cbar_qdot[4] = (t2*(k[48]*t13 + k[56]*t11)
          + t23*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t36))
-    Cbar_qdot[:, 5] = k[33]*t16*t2 + t23*t36
-    return Cbar_qdot
+    Cbar_qdot[5] = k[33]*t16*t2 + t23*t36
+    return _batch_output(Cbar_qdot)
 
 
 def gravity_bar(q, pp):
@@ -1350,7 +1351,7 @@ def _gravity_bar_batch(q, pp):
     """gravity_bar at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1360,11 +1361,11 @@ def _gravity_bar_batch(q, pp):
     t1 = cos(q[4])
     t2 = sin(q[4] + q[5])
     t3 = k[60]*t2
-    gbar = np.zeros((count, 6))
-    gbar[:, 2] = k[57]
-    gbar[:, 4] = k[58]*t0 + k[59]*t1 + t3
-    gbar[:, 5] = t3
-    return gbar
+    gbar = np.zeros((6, count))
+    gbar[2] = k[57]
+    gbar[4] = k[58]*t0 + k[59]*t1 + t3
+    gbar[5] = t3
+    return _batch_output(gbar)
 
 
 def mass_matrix(q, pp):
@@ -1434,7 +1435,7 @@ def _mass_matrix_batch(q, pp):
     """mass_matrix at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1566,7 +1567,7 @@ def _coriolis_matrix_batch(q, mu, pp):
     """coriolis_matrix at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -1692,7 +1693,7 @@ def _coriolis_mu_batch(q, mu, pp):
     """coriolis_mu at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -1727,19 +1728,19 @@ def _coriolis_mu_batch(q, mu, pp):
     t25 = k[48]*t0
     t26 = k[22]*t4
     t27 = k[46] + t25 + t26
-    C_mu = np.zeros((count, 6))
-    C_mu[:, 0] = k[63]*(k[49]*t8 + k[93]*mu[0] + k[94]*t6 + t10*t9 + t11*t12 + t13*(k[12] + t12))
-    C_mu[:, 1] = k[66]*(k[11]*t14 + k[13]*t13 + k[95]*mu[1] + t15*t16 + 2.0*t18*t19)
-    C_mu[:, 2] = k[68]*(k[96]*mu[2] + t11*t18 + t15*t7 + t17*t9)
-    C_mu[:, 3] = (k[71]*(k[35]*t6 + k[55]*t8 + k[87]*mu[3] + t11*(k[29]*t2 + k[44]*t0 + t20)
+    C_mu = np.zeros((6, count))
+    C_mu[0] = k[63]*(k[49]*t8 + k[93]*mu[0] + k[94]*t6 + t10*t9 + t11*t12 + t13*(k[12] + t12))
+    C_mu[1] = k[66]*(k[11]*t14 + k[13]*t13 + k[95]*mu[1] + t15*t16 + 2.0*t18*t19)
+    C_mu[2] = k[68]*(k[96]*mu[2] + t11*t18 + t15*t7 + t17*t9)
+    C_mu[3] = (k[71]*(k[35]*t6 + k[55]*t8 + k[87]*mu[3] + t11*(k[29]*t2 + k[44]*t0 + t20)
          + t14*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2) + 2.0*t16*t5*(k[33]*t0 + k[37]*t4 + k[42])
          + t19*(k[23]*t2 + k[26]*t24 + k[27]*t22 + k[52]*t21 + k[53]*t23 + k[54]*t0
          + t5*(k[25] + k[27]*t0 + k[51]*t4)) + t20*t9))
-    C_mu[:, 4] = (k[74]*(k[89]*mu[4] + t1*(k[48]*t9 + k[56]*t7)
+    C_mu[4] = (k[74]*(k[89]*mu[4] + t1*(k[48]*t9 + k[56]*t7)
          + t13*(k[21]*t21 + k[39]*t23 + k[41]*t24 + k[45]*t2 + k[47]*t0 + k[48]*t22 + t27*t5)
          - t18*t6))
-    C_mu[:, 5] = k[78]*(k[33]*t1*t11 + k[97]*mu[5] + t5*(k[16]*t6 + t13*t27))
-    return C_mu
+    C_mu[5] = k[78]*(k[33]*t1*t11 + k[97]*mu[5] + t5*(k[16]*t6 + t13*t27))
+    return _batch_output(C_mu)
 
 
 def gravity(q, pp):
@@ -1770,7 +1771,7 @@ def _gravity_batch(q, pp):
     """gravity at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1779,11 +1780,11 @@ def _gravity_batch(q, pp):
     t0 = sin(q[4])
     t1 = cos(q[4])
     t2 = sin(q[4] + q[5])
-    g = np.zeros((count, 6))
-    g[:, 2] = k[98]
-    g[:, 4] = k[74]*(k[58]*t0 + k[59]*t1 + k[60]*t2)
-    g[:, 5] = k[99]*t2
-    return g
+    g = np.zeros((6, count))
+    g[2] = k[98]
+    g[4] = k[74]*(k[58]*t0 + k[59]*t1 + k[60]*t2)
+    g[5] = k[99]*t2
+    return _batch_output(g)
 
 
 def regressor(q, mu, mu_dot, pp):
@@ -1955,7 +1956,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     """regressor at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -2045,76 +2046,76 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t80 = -mu_dot[3]
     t81 = -t53 + t58
     t82 = -mu_dot[0] + t31
-    Y = np.zeros((count, 6, 67))
-    Y[:, 0, 0] = mu[0]
-    Y[:, 0, 1] = t11 + t6
-    Y[:, 0, 2] = t1*t6 + t12*t3 + t27
-    Y[:, 0, 3] = t12 + t28
-    Y[:, 0, 4] = t29
-    Y[:, 0, 5] = -t31
-    Y[:, 0, 6] = mu_dot[0]
-    Y[:, 0, 7] = t80
-    Y[:, 1, 8] = mu[1]
-    Y[:, 1, 9] = -t32 + t35
-    Y[:, 1, 10] = -t37 - t38 - t41
-    Y[:, 1, 11] = -t36 - t42
-    Y[:, 1, 12] = mu_dot[3]
-    Y[:, 1, 13] = t43
-    Y[:, 1, 14] = mu_dot[1]
-    Y[:, 1, 15] = t29
-    Y[:, 2, 16] = mu[2]
-    Y[:, 2, 17] = t28
-    Y[:, 2, 18] = -mu_dot[5]*t24 + t0*(t1*(mu[4]*t21 + t18 + t8) - t16) - t1*t15 - t10*t3 - t25*t39
-    Y[:, 2, 19] = t44
-    Y[:, 2, 20] = 1.0
-    Y[:, 2, 21] = mu_dot[2]
-    Y[:, 3, 22] = mu[3]
-    Y[:, 3, 23] = -t2*t43 - t45
-    Y[:, 3, 24] = -t1*t45 - t3*t46 + t43*t73
-    Y[:, 3, 25] = t0*t47 - t34 + t50
-    Y[:, 3, 26] = t35 - t47
-    Y[:, 3, 27] = -2.0*t37 - t41 - t51
-    Y[:, 3, 28] = -mu[3]*t54 + t14*t47 + t19*(t56 + t57) + t52*(-t55 - t80) + t59*t61 + t81
-    Y[:, 3, 29] = -t0*t43 - t46
-    Y[:, 3, 30] = mu_dot[1] + t43
-    Y[:, 3, 31] = t44
-    Y[:, 3, 32] = -2.0*t36 - t42
-    Y[:, 3, 33] = (-t0*t57 + t19*t51 + t3*(4.0*t48*t61 + t81) - t52*t61 - t59*t63 + t63
+    Y = np.zeros((6, 67, count))
+    Y[0, 0] = mu[0]
+    Y[0, 1] = t11 + t6
+    Y[0, 2] = t1*t6 + t12*t3 + t27
+    Y[0, 3] = t12 + t28
+    Y[0, 4] = t29
+    Y[0, 5] = -t31
+    Y[0, 6] = mu_dot[0]
+    Y[0, 7] = t80
+    Y[1, 8] = mu[1]
+    Y[1, 9] = -t32 + t35
+    Y[1, 10] = -t37 - t38 - t41
+    Y[1, 11] = -t36 - t42
+    Y[1, 12] = mu_dot[3]
+    Y[1, 13] = t43
+    Y[1, 14] = mu_dot[1]
+    Y[1, 15] = t29
+    Y[2, 16] = mu[2]
+    Y[2, 17] = t28
+    Y[2, 18] = -mu_dot[5]*t24 + t0*(t1*(mu[4]*t21 + t18 + t8) - t16) - t1*t15 - t10*t3 - t25*t39
+    Y[2, 19] = t44
+    Y[2, 20] = 1.0
+    Y[2, 21] = mu_dot[2]
+    Y[3, 22] = mu[3]
+    Y[3, 23] = -t2*t43 - t45
+    Y[3, 24] = -t1*t45 - t3*t46 + t43*t73
+    Y[3, 25] = t0*t47 - t34 + t50
+    Y[3, 26] = t35 - t47
+    Y[3, 27] = -2.0*t37 - t41 - t51
+    Y[3, 28] = -mu[3]*t54 + t14*t47 + t19*(t56 + t57) + t52*(-t55 - t80) + t59*t61 + t81
+    Y[3, 29] = -t0*t43 - t46
+    Y[3, 30] = mu_dot[1] + t43
+    Y[3, 31] = t44
+    Y[3, 32] = -2.0*t36 - t42
+    Y[3, 33] = (-t0*t57 + t19*t51 + t3*(4.0*t48*t61 + t81) - t52*t61 - t59*t63 + t63
          + t64*(4.0*t2*t60 + t56))
-    Y[:, 3, 34] = -t27
-    Y[:, 3, 35] = -t28
-    Y[:, 3, 36] = t82
-    Y[:, 3, 37] = t2*t35 - t55
-    Y[:, 3, 38] = mu_dot[3]
-    Y[:, 4, 39] = mu[4]
-    Y[:, 4, 40] = -t0*t82 - t65
-    Y[:, 4, 41] = t68
-    Y[:, 4, 42] = -t29 - t4*t59
-    Y[:, 4, 43] = -t12
-    Y[:, 4, 44] = -t2
-    Y[:, 4, 45] = t69
-    Y[:, 4, 46] = -mu[4]*t54 + t1*t4 - t20 + t3*(2.0*mu_dot[4] + mu_dot[5]) - t59*t72 - 2.0*t70
-    Y[:, 4, 47] = t74
-    Y[:, 4, 48] = mu_dot[5]
-    Y[:, 4, 49] = -mu_dot[2]*t0 - t67
-    Y[:, 4, 50] = -t36
-    Y[:, 4, 51] = t6
-    Y[:, 4, 52] = -t0
-    Y[:, 4, 53] = -t77
-    Y[:, 4, 54] = t78
-    Y[:, 4, 55] = t32
-    Y[:, 4, 56] = mu_dot[4]
-    Y[:, 4, 57] = t79
-    Y[:, 5, 58] = mu[5]
-    Y[:, 5, 59] = t68
-    Y[:, 5, 60] = t69
-    Y[:, 5, 61] = mu_dot[4]*t3 + t1*t8 - t70 + t72 - t76
-    Y[:, 5, 62] = t74
-    Y[:, 5, 63] = mu_dot[4]
-    Y[:, 5, 64] = mu_dot[5]
-    Y[:, 5, 65] = -t77 - t79
-    Y[:, 5, 66] = t78
-    return Y
+    Y[3, 34] = -t27
+    Y[3, 35] = -t28
+    Y[3, 36] = t82
+    Y[3, 37] = t2*t35 - t55
+    Y[3, 38] = mu_dot[3]
+    Y[4, 39] = mu[4]
+    Y[4, 40] = -t0*t82 - t65
+    Y[4, 41] = t68
+    Y[4, 42] = -t29 - t4*t59
+    Y[4, 43] = -t12
+    Y[4, 44] = -t2
+    Y[4, 45] = t69
+    Y[4, 46] = -mu[4]*t54 + t1*t4 - t20 + t3*(2.0*mu_dot[4] + mu_dot[5]) - t59*t72 - 2.0*t70
+    Y[4, 47] = t74
+    Y[4, 48] = mu_dot[5]
+    Y[4, 49] = -mu_dot[2]*t0 - t67
+    Y[4, 50] = -t36
+    Y[4, 51] = t6
+    Y[4, 52] = -t0
+    Y[4, 53] = -t77
+    Y[4, 54] = t78
+    Y[4, 55] = t32
+    Y[4, 56] = mu_dot[4]
+    Y[4, 57] = t79
+    Y[5, 58] = mu[5]
+    Y[5, 59] = t68
+    Y[5, 60] = t69
+    Y[5, 61] = mu_dot[4]*t3 + t1*t8 - t70 + t72 - t76
+    Y[5, 62] = t74
+    Y[5, 63] = mu_dot[4]
+    Y[5, 64] = mu_dot[5]
+    Y[5, 65] = -t77 - t79
+    Y[5, 66] = t78
+    return _batch_output(Y)
 
 
 def base_parameters(pp):
@@ -2433,7 +2434,7 @@ def _fused_terms_batch(q, mu, pp):
     """fused_terms at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -2483,11 +2484,11 @@ def _fused_terms_batch(q, mu, pp):
     t40 = k[22]*t6
     t41 = k[25] + t20
     t42 = k[46] + t39 + t40
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t10
-    xi[:, 1] = k[0]*t0 + q[1] - t11 + t3*(k[5] + k[6])
-    xi[:, 2] = k[7] + q[2] + t12
-    xi[:, 3] = q[3]
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t10
+    xi[1] = k[0]*t0 + q[1] - t11 + t3*(k[5] + k[6])
+    xi[2] = k[7] + q[2] + t12
+    xi[3] = q[3]
     J = np.zeros((4, 6, count))
     J[0, 0] = t3
     J[0, 1] = -t0
@@ -2528,28 +2529,28 @@ def _fused_terms_batch(q, mu, pp):
     M[5, 3] = k[77]*t7
     M[5, 4] = k[78]*t23
     M[5, 5] = k[79]
-    C_mu = np.zeros((count, 6))
-    C_mu[:, 0] = k[63]*(k[49]*t26 + k[93]*mu[0] + k[94]*t24 + t27*t28 + t29*t30 + t31*(k[12] + t30))
-    C_mu[:, 1] = k[66]*(k[11]*t32 + k[13]*t31 + k[95]*mu[1] + 2.0*t16*t35 + t33*t34)
-    C_mu[:, 2] = k[68]*(k[96]*mu[2] + t15*t27 + t16*t29 + t25*t33)
-    C_mu[:, 3] = (k[71]*(k[35]*t24 + k[55]*t26 + k[87]*mu[3] + t18*t32 + t27*t36
+    C_mu = np.zeros((6, count))
+    C_mu[0] = k[63]*(k[49]*t26 + k[93]*mu[0] + k[94]*t24 + t27*t28 + t29*t30 + t31*(k[12] + t30))
+    C_mu[1] = k[66]*(k[11]*t32 + k[13]*t31 + k[95]*mu[1] + 2.0*t16*t35 + t33*t34)
+    C_mu[2] = k[68]*(k[96]*mu[2] + t15*t27 + t16*t29 + t25*t33)
+    C_mu[3] = (k[71]*(k[35]*t24 + k[55]*t26 + k[87]*mu[3] + t18*t32 + t27*t36
          + t29*(k[29]*t4 + k[44]*t1 + t36) + 2.0*t34*t7*(k[33]*t1 + k[37]*t6 + k[42]) + t35*(k[23]*t4
          + k[26]*t21 + k[27]*t37 + k[52]*t19 + k[53]*t38 + k[54]*t1 + t7*(k[51]*t6 + t41))))
-    C_mu[:, 4] = (k[74]*(k[89]*mu[4] - t16*t24 + t2*(k[48]*t27 + k[56]*t25)
+    C_mu[4] = (k[74]*(k[89]*mu[4] - t16*t24 + t2*(k[48]*t27 + k[56]*t25)
          + t31*(k[21]*t19 + k[39]*t38 + k[41]*t21 + k[45]*t4 + k[47]*t1 + k[48]*t37 + t42*t7)))
-    C_mu[:, 5] = k[78]*(k[33]*t2*t29 + k[97]*mu[5] + t7*(k[16]*t24 + t31*t42))
-    g = np.zeros((count, 6))
-    g[:, 2] = k[98]
-    g[:, 4] = k[74]*(k[58]*t1 + k[59]*t4 + k[60]*t6)
-    g[:, 5] = k[99]*t6
-    q_dot = np.zeros((count, 6))
-    q_dot[:, 0] = mu[0]*t3 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t3
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    return xi, _batch_output(J), _batch_output(M), C_mu, g, q_dot
+    C_mu[5] = k[78]*(k[33]*t2*t29 + k[97]*mu[5] + t7*(k[16]*t24 + t31*t42))
+    g = np.zeros((6, count))
+    g[2] = k[98]
+    g[4] = k[74]*(k[58]*t1 + k[59]*t4 + k[60]*t6)
+    g[5] = k[99]*t6
+    q_dot = np.zeros((6, count))
+    q_dot[0] = mu[0]*t3 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t3
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    return _batch_output(xi), _batch_output(J), _batch_output(M), _batch_output(C_mu), _batch_output(g), _batch_output(q_dot)
 
 
 def joint_space_terms(q, qdot, pp):
@@ -2712,7 +2713,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     """joint_space_terms at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -2807,21 +2808,21 @@ def _joint_space_terms_batch(q, qdot, pp):
     Mbar[5, 3] = t30
     Mbar[5, 4] = t32
     Mbar[5, 5] = k[34]
-    Cbar_qdot = np.zeros((count, 6))
-    Cbar_qdot[:, 0] = (t0*t43*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t3*(k[49]*t37 + t41) + t33*t35 + t38*t39
+    Cbar_qdot = np.zeros((6, count))
+    Cbar_qdot[0] = (t0*t43*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t3*(k[49]*t37 + t41) + t33*t35 + t38*t39
          + t44*(k[35]*t0 + t13*t3 + t39))
-    Cbar_qdot[:, 1] = t0*t41 + t11*t38 + t14*t44 + t17*t43 + t3*t34*t45 + t33*t37
-    Cbar_qdot[:, 2] = t15*t38 + t16*t40 + t36*t45
-    Cbar_qdot[:, 3] = (k[55]*t37 + 2.0*t35*(k[33]*t1 + k[37]*t6 + k[42]) + t38*t46
+    Cbar_qdot[1] = t0*t41 + t11*t38 + t14*t44 + t17*t43 + t3*t34*t45 + t33*t37
+    Cbar_qdot[2] = t15*t38 + t16*t40 + t36*t45
+    Cbar_qdot[3] = (k[55]*t37 + 2.0*t35*(k[33]*t1 + k[37]*t6 + k[42]) + t38*t46
          + t40*(k[29]*t4 + k[44]*t1 + t46) + t42*(k[23]*t4 + k[26]*t29 + k[27]*t47 + k[52]*t27
          + k[53]*t48 + k[54]*t1 + t7*(k[51]*t6 + t56)))
-    Cbar_qdot[:, 4] = (t2*(k[48]*t38 + k[56]*t36)
+    Cbar_qdot[4] = (t2*(k[48]*t38 + k[56]*t36)
          + t44*(k[21]*t27 + k[39]*t48 + k[41]*t29 + k[45]*t4 + k[47]*t1 + k[48]*t47 + t57))
-    Cbar_qdot[:, 5] = k[33]*t2*t40 + t44*t57
-    gbar = np.zeros((count, 6))
-    gbar[:, 2] = k[57]
-    gbar[:, 4] = k[58]*t1 + k[59]*t4 + t51
-    gbar[:, 5] = t51
+    Cbar_qdot[5] = k[33]*t2*t40 + t44*t57
+    gbar = np.zeros((6, count))
+    gbar[2] = k[57]
+    gbar[4] = k[58]*t1 + k[59]*t4 + t51
+    gbar[5] = t51
     J = np.zeros((4, 6, count))
     J[0, 0] = t3
     J[0, 1] = -t0
@@ -2837,7 +2838,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     J[2, 4] = k[10]*t1 + t55
     J[2, 5] = t55
     J[3, 3] = 1.0
-    return _batch_output(Mbar), Cbar_qdot, gbar, _batch_output(J)
+    return _batch_output(Mbar), _batch_output(Cbar_qdot), _batch_output(gbar), _batch_output(J)
 
 
 def forward_dynamics(q, mu, mu_ref, pp):
@@ -3052,7 +3053,7 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     """forward_dynamics at a batch of states: each input (N, 6), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -3150,11 +3151,11 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t81 = k[178]*t39 - t57*t79 - t58*t78
     t82 = k[177]*t38 - t54*t80
     t83 = k[175]*t37 - k[176]*t80 - t43*t79 - t44*t78
-    mu_dot = np.zeros((count, 6))
-    mu_dot[:, 0] = t83
-    mu_dot[:, 1] = t82
-    mu_dot[:, 2] = t81
-    mu_dot[:, 3] = t80
-    mu_dot[:, 4] = t79
-    mu_dot[:, 5] = t78
-    return mu_dot
+    mu_dot = np.zeros((6, count))
+    mu_dot[0] = t83
+    mu_dot[1] = t82
+    mu_dot[2] = t81
+    mu_dot[3] = t80
+    mu_dot[4] = t79
+    mu_dot[5] = t78
+    return _batch_output(mu_dot)

@@ -191,9 +191,10 @@ def _batch_input(x, name, count=None):
 
 
 def _batch_output(x):
-    """A dense matrix computed as contiguous rows over the batch (entry-major), returned with the
-    batch axis first: one transposed copy."""
-    return np.ascontiguousarray(np.moveaxis(x, -1, 0))
+    """An output computed entry by entry as contiguous rows over the batch (entry-major memory),
+    returned with the batch axis first as a view, not a copy: the writes stay contiguous and a
+    zero entry's pages are never touched (``np.ascontiguousarray`` gives the C layout)."""
+    return np.moveaxis(x, -1, 0)
 
 
 def prepare(params=None):
@@ -456,7 +457,7 @@ def _task_pose_batch(q, pp):
     """task_pose at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -471,12 +472,12 @@ def _task_pose_batch(q, pp):
     t6 = cos(t2)
     t7 = cos(t4)
     t8 = k[0]*t1 + k[1]*t7
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t6*t8
-    xi[:, 1] = q[1] + t3*t8
-    xi[:, 2] = k[2]*t0 + k[3]*t5 + k[4] + q[2]
-    xi[:, 3] = t2
-    return xi
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t6*t8
+    xi[1] = q[1] + t3*t8
+    xi[2] = k[2]*t0 + k[3]*t5 + k[4] + q[2]
+    xi[3] = t2
+    return _batch_output(xi)
 
 
 def task_jacobian(q, pp):
@@ -570,7 +571,7 @@ def _task_jacobian_batch(q, pp):
     """task_jacobian at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -642,24 +643,24 @@ def _velocity_transform_batch(q, pp):
     """velocity_transform at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    T = np.zeros((count, 7, 7))
-    T[:, 0, 0] = t1
-    T[:, 0, 1] = -t0
-    T[:, 1, 0] = t0
-    T[:, 1, 1] = t1
-    T[:, 2, 2] = 1.0
-    T[:, 3, 3] = 1.0
-    T[:, 4, 4] = 1.0
-    T[:, 5, 5] = 1.0
-    T[:, 6, 6] = 1.0
-    return T
+    T = np.zeros((7, 7, count))
+    T[0, 0] = t1
+    T[0, 1] = -t0
+    T[1, 0] = t0
+    T[1, 1] = t1
+    T[2, 2] = 1.0
+    T[3, 3] = 1.0
+    T[4, 4] = 1.0
+    T[5, 5] = 1.0
+    T[6, 6] = 1.0
+    return _batch_output(T)
 
 
 def velocity_transform_dot(q, mu, pp):
@@ -688,7 +689,7 @@ def _velocity_transform_dot_batch(q, mu, pp):
     """velocity_transform_dot at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -698,12 +699,12 @@ def _velocity_transform_dot_batch(q, mu, pp):
     t1 = cos(q[3])
     t2 = -mu[3]*t0
     t3 = mu[3]*t1
-    T_dot = np.zeros((count, 7, 7))
-    T_dot[:, 0, 0] = t2
-    T_dot[:, 0, 1] = -t3
-    T_dot[:, 1, 0] = t3
-    T_dot[:, 1, 1] = t2
-    return T_dot
+    T_dot = np.zeros((7, 7, count))
+    T_dot[0, 0] = t2
+    T_dot[0, 1] = -t3
+    T_dot[1, 0] = t3
+    T_dot[1, 1] = t2
+    return _batch_output(T_dot)
 
 
 def coordinate_rates(q, mu, pp):
@@ -742,7 +743,7 @@ def _coordinate_rates_batch(q, mu, pp):
     """coordinate_rates at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -750,15 +751,15 @@ def _coordinate_rates_batch(q, mu, pp):
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    q_dot = np.zeros((count, 7))
-    q_dot[:, 0] = mu[0]*t1 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t1
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    return q_dot
+    q_dot = np.zeros((7, count))
+    q_dot[0] = mu[0]*t1 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t1
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    return _batch_output(q_dot)
 
 
 def mass_matrix_bar(q, pp):
@@ -852,7 +853,7 @@ def _mass_matrix_bar_batch(q, pp):
     """mass_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1028,7 +1029,7 @@ def _coriolis_matrix_bar_batch(q, qdot, pp):
     """coriolis_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -1180,7 +1181,7 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     """coriolis_bar_qdot at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -1233,15 +1234,15 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t43 = t11 + t27
     t44 = t19 + t22
     t45 = t23 + t29 + t44
-    Cbar_qdot = np.zeros((count, 7))
-    Cbar_qdot[:, 0] = t13*t15 + t18*t7 + t21*t45 + t43*(t12 + t9)
-    Cbar_qdot[:, 1] = t32*t45 + t39*(t31 + t33) + t4*(k[24]*t15 + t18)
-    Cbar_qdot[:, 2] = t10*t14 + t16*t24 + t23*t25
-    Cbar_qdot[:, 3] = t40
-    Cbar_qdot[:, 4] = t40
-    Cbar_qdot[:, 5] = t1*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t37 + k[28]*t36) + t41*t44
-    Cbar_qdot[:, 6] = k[16]*t1*t23 + t10*t28*t34 + t42*t44
-    return Cbar_qdot
+    Cbar_qdot = np.zeros((7, count))
+    Cbar_qdot[0] = t13*t15 + t18*t7 + t21*t45 + t43*(t12 + t9)
+    Cbar_qdot[1] = t32*t45 + t39*(t31 + t33) + t4*(k[24]*t15 + t18)
+    Cbar_qdot[2] = t10*t14 + t16*t24 + t23*t25
+    Cbar_qdot[3] = t40
+    Cbar_qdot[4] = t40
+    Cbar_qdot[5] = t1*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t37 + k[28]*t36) + t41*t44
+    Cbar_qdot[6] = k[16]*t1*t23 + t10*t28*t34 + t42*t44
+    return _batch_output(Cbar_qdot)
 
 
 def gravity_bar(q, pp):
@@ -1269,7 +1270,7 @@ def _gravity_bar_batch(q, pp):
     """gravity_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1278,11 +1279,11 @@ def _gravity_bar_batch(q, pp):
     t0 = cos(q[5])
     t1 = cos(q[5] + q[6])
     t2 = k[32]*t1
-    gbar = np.zeros((count, 7))
-    gbar[:, 2] = k[30]
-    gbar[:, 5] = k[31]*t0 + t2
-    gbar[:, 6] = t2
-    return gbar
+    gbar = np.zeros((7, count))
+    gbar[2] = k[30]
+    gbar[5] = k[31]*t0 + t2
+    gbar[6] = t2
+    return _batch_output(gbar)
 
 
 def mass_matrix(q, pp):
@@ -1375,7 +1376,7 @@ def _mass_matrix_batch(q, pp):
     """mass_matrix at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1555,7 +1556,7 @@ def _coriolis_matrix_batch(q, mu, pp):
     """coriolis_matrix at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -1732,7 +1733,7 @@ def _coriolis_mu_batch(q, mu, pp):
     """coriolis_mu at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -1790,16 +1791,16 @@ def _coriolis_mu_batch(q, mu, pp):
     t48 = t11 + t27
     t49 = t19 + t22
     t50 = t23 + t29 + t49
-    C_mu = np.zeros((count, 7))
-    C_mu[:, 0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t13*t15 + t18*t3 + t21*t50 + t48*(t12 + t9))
-    C_mu[:, 1] = k[37]*(k[5]*t30 + k[67]*mu[1] + t0*(k[24]*t15 + t18) + t33*t50 + t43*(t32 + t37))
-    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t10*t14 + t16*t24 + t23*t25)
-    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t44)
-    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t44)
-    C_mu[:, 5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t40 + k[28]*t38) + t35*t45
+    C_mu = np.zeros((7, count))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t13*t15 + t18*t3 + t21*t50 + t48*(t12 + t9))
+    C_mu[1] = k[37]*(k[5]*t30 + k[67]*mu[1] + t0*(k[24]*t15 + t18) + t33*t50 + t43*(t32 + t37))
+    C_mu[2] = k[40]*(k[68]*mu[2] + t10*t14 + t16*t24 + t23*t25)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t44)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t44)
+    C_mu[5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t16 + k[29]*t14) + t28*(k[27]*t40 + k[28]*t38) + t35*t45
          - t36*t8 + t46*t49))
-    C_mu[:, 6] = k[49]*(k[16]*t2*t23 + k[69]*mu[6] + t10*t28*t39 + t24*t3*t8 + t34*t45 + t47*t49)
-    return C_mu
+    C_mu[6] = k[49]*(k[16]*t2*t23 + k[69]*mu[6] + t10*t28*t39 + t24*t3*t8 + t34*t45 + t47*t49)
+    return _batch_output(C_mu)
 
 
 def gravity(q, pp):
@@ -1826,7 +1827,7 @@ def _gravity_batch(q, pp):
     """gravity at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1834,11 +1835,11 @@ def _gravity_batch(q, pp):
     k = pp.k
     t0 = cos(q[5])
     t1 = cos(q[5] + q[6])
-    g = np.zeros((count, 7))
-    g[:, 2] = k[70]
-    g[:, 5] = k[46]*(k[31]*t0 + k[32]*t1)
-    g[:, 6] = k[71]*t1
-    return g
+    g = np.zeros((7, count))
+    g[2] = k[70]
+    g[5] = k[46]*(k[31]*t0 + k[32]*t1)
+    g[6] = k[71]*t1
+    return _batch_output(g)
 
 
 def regressor(q, mu, mu_dot, pp):
@@ -2049,7 +2050,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     """regressor at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -2195,59 +2196,59 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t133 = -t131
     t134 = -t124
     t135 = t116 + t123
-    Y = np.zeros((count, 7, 48))
-    Y[:, 0, 0] = mu[0]
-    Y[:, 0, 1] = (t10*t87 + t100*t40 + t124*(t31 + t34) + t125*t35 + t126*t17 + t13*t130 + t132*t47 - t19*t20
+    Y = np.zeros((7, 48, count))
+    Y[0, 0] = mu[0]
+    Y[0, 1] = (t10*t87 + t100*t40 + t124*(t31 + t34) + t125*t35 + t126*t17 + t13*t130 + t132*t47 - t19*t20
          + t22*(t127 + t129) + t7*t85)
-    Y[:, 0, 2] = mu[5]*t51*t89 + t133*t19 - t3*t48 + t35*t87
-    Y[:, 0, 3] = -t50
-    Y[:, 0, 4] = mu_dot[0]
-    Y[:, 1, 5] = mu[1]
-    Y[:, 1, 6] = (t0*t2*(t1*(mu[4]*t27 + t128 + t24 + t26 + t45) - t15) + t10*t132 + t101*t57 - t125*t19
+    Y[0, 2] = mu[5]*t51*t89 + t133*t19 - t3*t48 + t35*t87
+    Y[0, 3] = -t50
+    Y[0, 4] = mu_dot[0]
+    Y[1, 5] = mu[1]
+    Y[1, 6] = (t0*t2*(t1*(mu[4]*t27 + t128 + t24 + t26 + t45) - t15) + t10*t132 + t101*t57 - t125*t19
          + t130*t52 + t134*(t54 + t55) - t20*t35 + t22*t87 + t3*t8*t85)
-    Y[:, 1, 7] = -t0*t48 + t101*t58 + t133*t35 + t18*t85
-    Y[:, 1, 8] = t60
-    Y[:, 1, 9] = mu_dot[1]
-    Y[:, 2, 10] = mu[2]
-    Y[:, 2, 11] = -mu_dot[6]*t9 + t126*t5 + t127*t29 + t4*(t61 + t62 + t63) + t6*(mu_dot[5] + mu_dot[6])
-    Y[:, 2, 12] = t126
-    Y[:, 2, 13] = 1.0
-    Y[:, 2, 14] = mu_dot[2]
-    Y[:, 3, 15] = mu[3]
-    Y[:, 3, 16] = t66
-    Y[:, 3, 17] = t93
-    Y[:, 3, 18] = t102
-    Y[:, 3, 19] = mu_dot[4]
-    Y[:, 3, 20] = t103
-    Y[:, 3, 21] = t104
-    Y[:, 3, 22] = mu_dot[3]
-    Y[:, 4, 23] = mu[4]
-    Y[:, 4, 24] = t66
-    Y[:, 4, 25] = t93
-    Y[:, 4, 26] = t102
-    Y[:, 4, 27] = mu_dot[3]
-    Y[:, 4, 28] = t103
-    Y[:, 4, 29] = mu_dot[4]
-    Y[:, 4, 30] = t104
-    Y[:, 5, 31] = mu[5]
-    Y[:, 5, 32] = t105
-    Y[:, 5, 33] = t117
-    Y[:, 5, 34] = t118
-    Y[:, 5, 35] = (mu[4]*t74*t95 - t106 - t107 - t109 + 2.0*t11 + t112 + 2.0*t119 + 2.0*t120 + 2.0*t121
+    Y[1, 7] = -t0*t48 + t101*t58 + t133*t35 + t18*t85
+    Y[1, 8] = t60
+    Y[1, 9] = mu_dot[1]
+    Y[2, 10] = mu[2]
+    Y[2, 11] = -mu_dot[6]*t9 + t126*t5 + t127*t29 + t4*(t61 + t62 + t63) + t6*(mu_dot[5] + mu_dot[6])
+    Y[2, 12] = t126
+    Y[2, 13] = 1.0
+    Y[2, 14] = mu_dot[2]
+    Y[3, 15] = mu[3]
+    Y[3, 16] = t66
+    Y[3, 17] = t93
+    Y[3, 18] = t102
+    Y[3, 19] = mu_dot[4]
+    Y[3, 20] = t103
+    Y[3, 21] = t104
+    Y[3, 22] = mu_dot[3]
+    Y[4, 23] = mu[4]
+    Y[4, 24] = t66
+    Y[4, 25] = t93
+    Y[4, 26] = t102
+    Y[4, 27] = mu_dot[3]
+    Y[4, 28] = t103
+    Y[4, 29] = mu_dot[4]
+    Y[4, 30] = t104
+    Y[5, 31] = mu[5]
+    Y[5, 32] = t105
+    Y[5, 33] = t117
+    Y[5, 34] = t118
+    Y[5, 35] = (mu[4]*t74*t95 - t106 - t107 - t109 + 2.0*t11 + t112 + 2.0*t119 + 2.0*t120 + 2.0*t121
          + 2.0*t122 + t14 - t62 - t63)
-    Y[:, 5, 36] = mu_dot[6]
-    Y[:, 5, 37] = -mu_dot[0]*t13 - mu_dot[2]*t4 + t12*t49 + t52*t65
-    Y[:, 5, 38] = -t4
-    Y[:, 5, 39] = t135
-    Y[:, 5, 40] = mu_dot[5]
-    Y[:, 6, 41] = mu[6]
-    Y[:, 6, 42] = t105
-    Y[:, 6, 43] = t117 - t135
-    Y[:, 6, 44] = t118
-    Y[:, 6, 45] = t11 + t111*t99 + t119 + t120 + t121 + t122 + t43*t95 + t61
-    Y[:, 6, 46] = mu_dot[5]
-    Y[:, 6, 47] = mu_dot[6]
-    return Y
+    Y[5, 36] = mu_dot[6]
+    Y[5, 37] = -mu_dot[0]*t13 - mu_dot[2]*t4 + t12*t49 + t52*t65
+    Y[5, 38] = -t4
+    Y[5, 39] = t135
+    Y[5, 40] = mu_dot[5]
+    Y[6, 41] = mu[6]
+    Y[6, 42] = t105
+    Y[6, 43] = t117 - t135
+    Y[6, 44] = t118
+    Y[6, 45] = t11 + t111*t99 + t119 + t120 + t121 + t122 + t43*t95 + t61
+    Y[6, 46] = mu_dot[5]
+    Y[6, 47] = mu_dot[6]
+    return _batch_output(Y)
 
 
 def base_parameters(pp):
@@ -2608,7 +2609,7 @@ def _fused_terms_batch(q, mu, pp):
     """fused_terms at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -2684,11 +2685,11 @@ def _fused_terms_batch(q, mu, pp):
     t66 = t39 + t41
     t67 = t42 + t44
     t68 = t45 + t53 + t67
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t13
-    xi[:, 1] = q[1] + t14
-    xi[:, 2] = k[4] + q[2] + t16
-    xi[:, 3] = q[3] + q[4]
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t13
+    xi[1] = q[1] + t14
+    xi[2] = k[4] + q[2] + t16
+    xi[3] = q[3] + q[4]
     J = np.zeros((4, 7, count))
     J[0, 0] = t4
     J[0, 1] = -t0
@@ -2739,28 +2740,28 @@ def _fused_terms_batch(q, mu, pp):
     M[6, 2] = k[48]*t11
     M[6, 5] = k[49]*t33
     M[6, 6] = k[50]
-    C_mu = np.zeros((count, 7))
-    C_mu[:, 0] = k[34]*(k[65]*mu[0] + k[66]*t34 + t36*t61 + t43*t68 + t5*t66 + t50*t65)
-    C_mu[:, 1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t66 + t21*t68 + t25*t65 + t55*t61)
-    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t38*t56 + t40*t48 + t45*t49)
-    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t62)
-    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t62)
-    C_mu[:, 5] = (k[46]*(k[61]*mu[5] - t25*t34 + t29*t54 + t3*(k[23]*t40 + k[29]*t38)
+    C_mu = np.zeros((7, count))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t34 + t36*t61 + t43*t68 + t5*t66 + t50*t65)
+    C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t66 + t21*t68 + t25*t65 + t55*t61)
+    C_mu[2] = k[40]*(k[68]*mu[2] + t38*t56 + t40*t48 + t45*t49)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t62)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t62)
+    C_mu[5] = (k[46]*(k[61]*mu[5] - t25*t34 + t29*t54 + t3*(k[23]*t40 + k[29]*t38)
          + t52*(k[27]*t58 + k[28]*t57) + t63*t67))
-    C_mu[:, 6] = k[49]*(k[16]*t3*t45 + k[69]*mu[6] + t1*t23*t54 + t12*t52*t56 + t34*t48*t5 + t64*t67)
-    g = np.zeros((count, 7))
-    g[:, 2] = k[70]
-    g[:, 5] = k[46]*(k[31]*t6 + k[32]*t11)
-    g[:, 6] = k[71]*t11
-    q_dot = np.zeros((count, 7))
-    q_dot[:, 0] = mu[0]*t4 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t4
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    return xi, _batch_output(J), _batch_output(M), C_mu, g, q_dot
+    C_mu[6] = k[49]*(k[16]*t3*t45 + k[69]*mu[6] + t1*t23*t54 + t12*t52*t56 + t34*t48*t5 + t64*t67)
+    g = np.zeros((7, count))
+    g[2] = k[70]
+    g[5] = k[46]*(k[31]*t6 + k[32]*t11)
+    g[6] = k[71]*t11
+    q_dot = np.zeros((7, count))
+    q_dot[0] = mu[0]*t4 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t4
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    return _batch_output(xi), _batch_output(J), _batch_output(M), _batch_output(C_mu), _batch_output(g), _batch_output(q_dot)
 
 
 def joint_space_terms(q, qdot, pp):
@@ -2939,7 +2940,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     """joint_space_terms at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -3042,18 +3043,18 @@ def _joint_space_terms_batch(q, qdot, pp):
     Mbar[6, 2] = t11
     Mbar[6, 5] = t24
     Mbar[6, 6] = k[17]
-    Cbar_qdot = np.zeros((count, 7))
-    Cbar_qdot[:, 0] = t29*t31 + t33*t9 + t35*t63 + t61*(t25 + t28)
-    Cbar_qdot[:, 1] = t13*t63 + t51*(t45 + t46) + t7*(k[24]*t31 + t33)
-    Cbar_qdot[:, 2] = t26*t30 + t32*t38 + t37*t39
-    Cbar_qdot[:, 3] = t52
-    Cbar_qdot[:, 4] = t52
-    Cbar_qdot[:, 5] = t2*(k[23]*t32 + k[29]*t30) + t42*(k[27]*t49 + k[28]*t48) + t53*t62
-    Cbar_qdot[:, 6] = k[16]*t2*t37 + t21*t26*t42 + t54*t62
-    gbar = np.zeros((count, 7))
-    gbar[:, 2] = k[30]
-    gbar[:, 5] = k[31]*t4 + t55
-    gbar[:, 6] = t55
+    Cbar_qdot = np.zeros((7, count))
+    Cbar_qdot[0] = t29*t31 + t33*t9 + t35*t63 + t61*(t25 + t28)
+    Cbar_qdot[1] = t13*t63 + t51*(t45 + t46) + t7*(k[24]*t31 + t33)
+    Cbar_qdot[2] = t26*t30 + t32*t38 + t37*t39
+    Cbar_qdot[3] = t52
+    Cbar_qdot[4] = t52
+    Cbar_qdot[5] = t2*(k[23]*t32 + k[29]*t30) + t42*(k[27]*t49 + k[28]*t48) + t53*t62
+    Cbar_qdot[6] = k[16]*t2*t37 + t21*t26*t42 + t54*t62
+    gbar = np.zeros((7, count))
+    gbar[2] = k[30]
+    gbar[5] = k[31]*t4 + t55
+    gbar[6] = t55
     J = np.zeros((4, 7, count))
     J[0, 0] = t3
     J[0, 1] = -t0
@@ -3072,7 +3073,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     J[2, 6] = t60
     J[3, 3] = 1.0
     J[3, 4] = 1.0
-    return _batch_output(Mbar), Cbar_qdot, gbar, _batch_output(J)
+    return _batch_output(Mbar), _batch_output(Cbar_qdot), _batch_output(gbar), _batch_output(J)
 
 
 def forward_dynamics(q, mu, mu_ref, pp):
@@ -3382,7 +3383,7 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     """forward_dynamics at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -3527,12 +3528,12 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t131 = -t127*t93 - t128*t92 + t80*t84
     t132 = -t127*t83 - t128*t82 - t131*t81 + t66*t77
     t133 = k[130]*t65 - t129*t71 - t130*t70
-    mu_dot = np.zeros((count, 7))
-    mu_dot[:, 0] = t128
-    mu_dot[:, 1] = t127
-    mu_dot[:, 2] = t133
-    mu_dot[:, 3] = t132
-    mu_dot[:, 4] = t131
-    mu_dot[:, 5] = t130
-    mu_dot[:, 6] = t129
-    return mu_dot
+    mu_dot = np.zeros((7, count))
+    mu_dot[0] = t128
+    mu_dot[1] = t127
+    mu_dot[2] = t133
+    mu_dot[3] = t132
+    mu_dot[4] = t131
+    mu_dot[5] = t130
+    mu_dot[6] = t129
+    return _batch_output(mu_dot)

@@ -609,9 +609,10 @@ def _batch_input(x, name, count=None):
 
 
 def _batch_output(x):
-    """A dense matrix computed as contiguous rows over the batch (entry-major), returned with the
-    batch axis first: one transposed copy."""
-    return np.ascontiguousarray(np.moveaxis(x, -1, 0))
+    """An output computed entry by entry as contiguous rows over the batch (entry-major memory),
+    returned with the batch axis first as a view, not a copy: the writes stay contiguous and a
+    zero entry's pages are never touched (``np.ascontiguousarray`` gives the C layout)."""
+    return np.moveaxis(x, -1, 0)
 
 
 def prepare(params=None):
@@ -1378,7 +1379,7 @@ def _task_pose_batch(q, pp):
     """task_pose at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1400,12 +1401,12 @@ def _task_pose_batch(q, pp):
     t13 = k[2] + t12*t2
     t14 = t12*t5
     t15 = k[3]*t11 + k[4]*t1 + k[5]*t7 - t10*t14
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t0*t13 - t15*t3
-    xi[:, 1] = q[1] - t0*t15 - t13*t3
-    xi[:, 2] = k[4]*t4 + k[5]*t8 + k[6]*t10 + k[7] + q[2] - t11*t14
-    xi[:, 3] = q[3]
-    return xi
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t0*t13 - t15*t3
+    xi[1] = q[1] - t0*t15 - t13*t3
+    xi[2] = k[4]*t4 + k[5]*t8 + k[6]*t10 + k[7] + q[2] - t11*t14
+    xi[3] = q[3]
+    return _batch_output(xi)
 
 
 def task_jacobian(q, pp):
@@ -1523,7 +1524,7 @@ def _task_jacobian_batch(q, pp):
     """task_jacobian at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1608,26 +1609,26 @@ def _velocity_transform_batch(q, pp):
     """velocity_transform at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    T = np.zeros((count, 9, 9))
-    T[:, 0, 0] = t1
-    T[:, 0, 1] = -t0
-    T[:, 1, 0] = t0
-    T[:, 1, 1] = t1
-    T[:, 2, 2] = 1.0
-    T[:, 3, 3] = 1.0
-    T[:, 4, 4] = 1.0
-    T[:, 5, 5] = 1.0
-    T[:, 6, 6] = 1.0
-    T[:, 7, 7] = 1.0
-    T[:, 8, 8] = 1.0
-    return T
+    T = np.zeros((9, 9, count))
+    T[0, 0] = t1
+    T[0, 1] = -t0
+    T[1, 0] = t0
+    T[1, 1] = t1
+    T[2, 2] = 1.0
+    T[3, 3] = 1.0
+    T[4, 4] = 1.0
+    T[5, 5] = 1.0
+    T[6, 6] = 1.0
+    T[7, 7] = 1.0
+    T[8, 8] = 1.0
+    return _batch_output(T)
 
 
 def velocity_transform_dot(q, mu, pp):
@@ -1656,7 +1657,7 @@ def _velocity_transform_dot_batch(q, mu, pp):
     """velocity_transform_dot at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -1666,12 +1667,12 @@ def _velocity_transform_dot_batch(q, mu, pp):
     t1 = cos(q[3])
     t2 = -mu[3]*t0
     t3 = mu[3]*t1
-    T_dot = np.zeros((count, 9, 9))
-    T_dot[:, 0, 0] = t2
-    T_dot[:, 0, 1] = -t3
-    T_dot[:, 1, 0] = t3
-    T_dot[:, 1, 1] = t2
-    return T_dot
+    T_dot = np.zeros((9, 9, count))
+    T_dot[0, 0] = t2
+    T_dot[0, 1] = -t3
+    T_dot[1, 0] = t3
+    T_dot[1, 1] = t2
+    return _batch_output(T_dot)
 
 
 def coordinate_rates(q, mu, pp):
@@ -1714,7 +1715,7 @@ def _coordinate_rates_batch(q, mu, pp):
     """coordinate_rates at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -1722,17 +1723,17 @@ def _coordinate_rates_batch(q, mu, pp):
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    q_dot = np.zeros((count, 9))
-    q_dot[:, 0] = mu[0]*t1 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t1
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    q_dot[:, 7] = mu[7]
-    q_dot[:, 8] = mu[8]
-    return q_dot
+    q_dot = np.zeros((9, count))
+    q_dot[0] = mu[0]*t1 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t1
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    q_dot[7] = mu[7]
+    q_dot[8] = mu[8]
+    return _batch_output(q_dot)
 
 
 def mass_matrix_bar(q, pp):
@@ -1932,7 +1933,7 @@ def _mass_matrix_bar_batch(q, pp):
     """mass_matrix_bar at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -2454,7 +2455,7 @@ def _coriolis_matrix_bar_batch(q, qdot, pp):
     """coriolis_matrix_bar at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -3064,7 +3065,7 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     """coriolis_bar_qdot at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -3324,36 +3325,36 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t244 = t100 + t103
     t245 = t105 + t107 + t110 + t111 + t113
     t246 = t181 + t184
-    Cbar_qdot = np.zeros((count, 9))
-    Cbar_qdot[:, 0] = (k[113]*t26*(t17*t25 + t24) + t19*t22 + t216*t23 + t240*t29 + t241*t44 + t242*t5
+    Cbar_qdot = np.zeros((9, count))
+    Cbar_qdot[0] = (k[113]*t26*(t17*t25 + t24) + t19*t22 + t216*t23 + t240*t29 + t241*t44 + t242*t5
          + t41*(t39*t40 + t51*t52 + t60*(k[17]*t6 + k[28]*t1 + t51)) + t42*t54
          + t61*(k[19]*t240 + k[87]*t0 + t5*(t243 + t35)))
-    Cbar_qdot[:, 1] = (t0*t242 + t19*t62 + t216*t63 + t241*t65 + t26*(k[113]*t64 + t17*t21) + t29*(t17*t64 - t20)
+    Cbar_qdot[1] = (t0*t242 + t19*t62 + t216*t63 + t241*t65 + t26*(k[113]*t64 + t17*t21) + t29*(t17*t64 - t20)
          + t41*t54 + t42*(t40*t68 + t52*t69 + t60*t70) + t61*(k[13]*t5 + k[14]*t20 + t0*(t243 + t36)))
-    Cbar_qdot[:, 2] = (t19*t72 + t216*t73 + t241*t75 + t28*t67 + t30*t68 + t45*t69
+    Cbar_qdot[2] = (t19*t72 + t216*t73 + t241*t75 + t28*t67 + t30*t68 + t45*t69
          + t53*(k[116]*t14 + k[117]*t11 + t74) + t55*t70)
-    Cbar_qdot[:, 3] = (t119*(k[128]*t115*t78 + t114 + t117*t118 + t17*(k[36]*t82 + t116*t76)) + t126*t241
+    Cbar_qdot[3] = (t119*(k[128]*t115*t78 + t114 + t117*t118 + t17*(k[36]*t82 + t116*t76)) + t126*t241
          + t127*t130 + t134*t30 + t139*t45 + t156*t40 + t165*t52 + t244*(t102 + t131)
          + t26*(k[34]*t8 + t137*t154 + t17*(k[129]*t104 + t124 + t135) + t66*t80) + t28*(t109 + t245)
          + t53*(k[132]*t11 + k[133]*t14 + t125 + t135)
          + t55*(k[101]*t1 + k[63]*t6 + k[67]*t104 + t139) + t60*(k[124]*t168 + k[126]*t166
          + k[39]*t172 + k[41]*t169 + k[42]*t173 + k[46]*t167 + k[47]*t170 + k[48]*t171 + t165)
          + t89*(t77 + t88) + t96*t99)
-    Cbar_qdot[:, 4] = (t127*t209 + t205*t241 + t210*t244 + t217 + t26*(k[42]*t193 + t202) + t28*(t186 + t192)
+    Cbar_qdot[4] = (t127*t209 + t205*t241 + t210*t244 + t217 + t26*(k[42]*t193 + t202) + t28*(t186 + t192)
          + t30*(t187 + t190) + t45*(k[108]*t182 + k[76]*t183 + k[79]*t246 + t187)
          + t53*(k[137]*t182 + k[41]*t183 + k[73]*t246 + t203) + t61*(k[108]*t169 + k[109]*t171
          + k[30]*t168 + k[67]*t173 + k[75]*t172 + k[79]*t170 + k[97]*t166 + k[98]*t167 + t180))
-    Cbar_qdot[:, 5] = (t127*t220 + t180*t61 + t190*t30 + t192*t28 + t202*t26 + t217 + t219*t241 + t221*t244
+    Cbar_qdot[5] = (t127*t220 + t180*t61 + t190*t30 + t192*t28 + t202*t26 + t217 + t219*t241 + t221*t244
          + t55*(k[108]*t183 + k[76]*t182 + k[78]*t246 + t218))
-    Cbar_qdot[:, 6] = (t127*t224 + t179*t61 + t191*t28 + t201*t26 + t217 + t222*t45 + t225*t244
+    Cbar_qdot[6] = (t127*t224 + t179*t61 + t191*t28 + t201*t26 + t217 + t222*t45 + t225*t244
          + t53*(k[40]*t7 + k[43]*t188 + k[49]*t2) + t55*(t218 + t222))
-    Cbar_qdot[:, 7] = (t114*t89 + t119*(k[70]*t76 + t88) + t227*(qdot[4]*t103 + qdot[6]*t100 + t30) + t228*t99
+    Cbar_qdot[7] = (t114*t89 + t119*(k[70]*t76 + t88) + t227*(qdot[4]*t103 + qdot[6]*t100 + t30) + t228*t99
          + t229*t244 + t231*(t45 + 2.0*t53) + t232*t40 + t233*t52 + t3*t55*(k[57]*t15 + t230)
          + t60*(k[129]*t193 + t233) + t61*(t108 + t136*t207 + t17*t245))
-    Cbar_qdot[:, 8] = (t127*t237 + t234*t53 + t235*t241 + t236*(t30 + t45 + t55) + t238*t244
+    Cbar_qdot[8] = (t127*t237 + t234*t53 + t235*t241 + t236*(t30 + t45 + t55) + t238*t244
          + t239*(t40 + t52 + t60) + t26*(k[64]*t82 + t114*t17 + t133*t76 + t77) + t28*t93
          + t61*(t115*t117*t93 + t118 + t17*t87 + t93))
-    return Cbar_qdot
+    return _batch_output(Cbar_qdot)
 
 
 def gravity_bar(q, pp):
@@ -3396,7 +3397,7 @@ def _gravity_bar_batch(q, pp):
     """gravity_bar at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -3414,13 +3415,13 @@ def _gravity_bar_batch(q, pp):
     t9 = cos(t7)
     t10 = k[141]*t9 + t8*(k[144]*t3 + k[147])
     t11 = k[142]*t5 + k[146]*t6 + t10
-    gbar = np.zeros((count, 9))
-    gbar[:, 2] = k[140]
-    gbar[:, 4] = k[143]*t0 + k[145]*t2 + t11
-    gbar[:, 5] = t11
-    gbar[:, 6] = t10
-    gbar[:, 7] = k[144]*t1*t9
-    return gbar
+    gbar = np.zeros((9, count))
+    gbar[2] = k[140]
+    gbar[4] = k[143]*t0 + k[145]*t2 + t11
+    gbar[5] = t11
+    gbar[6] = t10
+    gbar[7] = k[144]*t1*t9
+    return _batch_output(gbar)
 
 
 def mass_matrix(q, pp):
@@ -3594,7 +3595,7 @@ def _mass_matrix_batch(q, pp):
     """mass_matrix at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -4050,7 +4051,7 @@ def _coriolis_matrix_batch(q, mu, pp):
     """coriolis_matrix at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -4609,7 +4610,7 @@ def _coriolis_mu_batch(q, mu, pp):
     """coriolis_mu at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -4837,14 +4838,14 @@ def _coriolis_mu_batch(q, mu, pp):
     t213 = t208 + t75
     t214 = t77 + t80 + t82
     t215 = t149 + t150
-    C_mu = np.zeros((count, 9))
-    C_mu[:, 0] = (k[149]*(k[113]*t18*t6 + k[193]*mu[0] + k[194]*t17 + t208*t28 + t209*t31 + t21*t210 + t22*t24
+    C_mu = np.zeros((9, count))
+    C_mu[0] = (k[149]*(k[113]*t18*t6 + k[193]*mu[0] + k[194]*t17 + t208*t28 + t209*t31 + t21*t210 + t22*t24
          + t25*t26 + t34*t35 + t36*(k[18] + t35)))
-    C_mu[:, 1] = (k[152]*(k[114]*t18*t39 + k[12]*t37 + k[195]*mu[1] + t22*t38 + t36*t40 + t43*t45 + t46*t48
+    C_mu[1] = (k[152]*(k[114]*t18*t39 + k[12]*t37 + k[195]*mu[1] + t22*t38 + t36*t40 + t43*t45 + t46*t48
          + t49*t51))
-    C_mu[:, 2] = (k[155]*(k[196]*mu[2] + t210*t52 + t211*t54 + t22*t42 + t25*t43 + t30*t46
+    C_mu[2] = (k[155]*(k[196]*mu[2] + t210*t52 + t211*t54 + t22*t42 + t25*t43 + t30*t46
          + t32*(k[116]*t12 + k[117]*t9 + t53) + t34*t49))
-    C_mu[:, 3] = (k[157]*(k[182]*mu[3] + t102*t25 + t108*t30 + t122*t44 + t131*t47 - t17*t40
+    C_mu[3] = (k[157]*(k[182]*mu[3] + t102*t25 + t108*t30 + t122*t44 + t131*t47 - t17*t40
          + t18*(k[34]*t6 + t103*t92 + t106*t121 + t15*(k[129]*t76 + t104 + t90)) + t211*t94
          + t212*t99 + t213*t74 + t22*(t143*t41 + t214 + t79)
          + t32*(k[132]*t9 + k[133]*t12 + t104 + t93) + t34*(k[101]*t0 + k[63]*t4 + k[67]*t76 + t108)
@@ -4852,23 +4853,23 @@ def _coriolis_mu_batch(q, mu, pp):
          + k[29]*t12) + t50*(k[124]*t134 + k[126]*t132 + k[39]*t137 + k[41]*t138 + k[42]*t139
          + k[46]*t133 + k[47]*t135 + k[48]*t136 + t131) + t66*(t55 + t65)
          + t89*(k[128]*t56*t85 + t15*(k[36]*t59 + t19*t86) + t84 + t87*t88) + t95*t98))
-    C_mu[:, 4] = (k[160]*(k[184]*mu[4] - t17*t49 + t172*t211 + t176*t95 + t177*t212 + t18*(k[42]*t160 + t169)
+    C_mu[4] = (k[160]*(k[184]*mu[4] - t17*t49 + t172*t211 + t176*t95 + t177*t212 + t18*(k[42]*t160 + t169)
          + t186 + t22*(t153 + t159) + t25*(t154 + t157)
          + t30*(k[108]*t151 + k[76]*t148 + k[79]*t215 + t154)
          + t32*(k[137]*t151 + k[41]*t148 + k[73]*t215 + t170) + t36*(k[108]*t138 + k[109]*t136
          + k[30]*t134 + k[67]*t139 + k[75]*t137 + k[79]*t135 + k[97]*t132 + k[98]*t133 + t147)))
-    C_mu[:, 5] = (k[163]*(k[186]*mu[5] + t147*t36 + t157*t25 + t159*t22 + t169*t18 - t17*t46 + t186
+    C_mu[5] = (k[163]*(k[186]*mu[5] + t147*t36 + t157*t25 + t159*t22 + t169*t18 - t17*t46 + t186
          + t188*t211 + t189*t95 + t190*t212 + t34*(k[108]*t148 + k[76]*t151 + k[78]*t215 + t187)))
-    C_mu[:, 6] = (k[166]*(k[188]*mu[6] + t146*t36 + t158*t22 + t168*t18 - t17*t43 + t186 + t191*t30 + t193*t95
+    C_mu[6] = (k[166]*(k[188]*mu[6] + t146*t36 + t158*t22 + t168*t18 - t17*t43 + t186 + t191*t30 + t193*t95
          + t194*t212 + t32*(k[40]*t5 + k[43]*t155 + k[49]*t1) + t34*(t187 + t191)))
-    C_mu[:, 7] = (k[171]*(k[190]*mu[7] + k[19]*t37*t6 + t15*t17*t38 + t196*t25 + t197*t208 + t198*t213
+    C_mu[7] = (k[171]*(k[190]*mu[7] + k[19]*t37*t6 + t15*t17*t38 + t196*t25 + t197*t208 + t198*t213
          + t2*t34*(k[57]*t13 + t199) + t200*t209 + t201*t44 + t202*t47
          + t36*(t103*t143 + t105*t174 + t15*t214 + t78) + t50*(k[129]*t160 + t202) + t66*t84
          + t89*(k[70]*t19 + t65)))
-    C_mu[:, 8] = (k[191]*(k[197]*mu[8] + mu[6]*t182*t84 + t18*(k[64]*t59 + t101*t19 + t15*t84 + t55)
+    C_mu[8] = (k[191]*(k[197]*mu[8] + mu[6]*t182*t84 + t18*(k[64]*t59 + t101*t19 + t15*t84 + t55)
          + t203*(mu[5]*mu[6] + t32) + t204*(t25 + t30 + t34) + t205*t95 + t206*t212
          + t207*(t45 + t48 + t51) + t22*t70 + t36*(t15*t64 + t70*t85*t87 + t70 + t88)))
-    return C_mu
+    return _batch_output(C_mu)
 
 
 def gravity(q, pp):
@@ -4911,7 +4912,7 @@ def _gravity_batch(q, pp):
     """gravity at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -4929,13 +4930,13 @@ def _gravity_batch(q, pp):
     t9 = cos(t7)
     t10 = k[141]*t9 + t8*(k[144]*t3 + k[147])
     t11 = k[142]*t5 + k[146]*t6 + t10
-    g = np.zeros((count, 9))
-    g[:, 2] = k[198]
-    g[:, 4] = k[160]*(k[143]*t0 + k[145]*t2 + t11)
-    g[:, 5] = k[163]*t11
-    g[:, 6] = k[166]*t10
-    g[:, 7] = k[199]*t1*t9
-    return g
+    g = np.zeros((9, count))
+    g[2] = k[198]
+    g[4] = k[160]*(k[143]*t0 + k[145]*t2 + t11)
+    g[5] = k[163]*t11
+    g[6] = k[166]*t10
+    g[7] = k[199]*t1*t9
+    return _batch_output(g)
 
 
 def regressor(q, mu, mu_dot, pp):
@@ -6443,7 +6444,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     """regressor at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -7667,61 +7668,61 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t1189 = t568 + t571 + t573
     t1190 = t327 + t330
     t1191 = -t1164
-    Y = np.zeros((count, 9, 206))
-    Y[:, 0, 0] = mu[0]
-    Y[:, 0, 1] = -t12 - t16
-    Y[:, 0, 2] = t0*t1*t10 - t17 - t42
-    Y[:, 0, 3] = -t1061 - t107
-    Y[:, 0, 4] = t108
-    Y[:, 0, 5] = -t1062*t2 + t254 + t7*(-t1*t43 + t11*t6)
-    Y[:, 0, 6] = -t1061*t8 - t182 + t321
-    Y[:, 0, 7] = -t1062 - t187
-    Y[:, 0, 8] = -t188 - t43
-    Y[:, 0, 9] = -t190
-    Y[:, 0, 10] = mu_dot[3]
-    Y[:, 0, 11] = mu_dot[0]
-    Y[:, 1, 12] = mu[1]
-    Y[:, 1, 13] = mu_dot[3]*t5 - t193
-    Y[:, 1, 14] = t1063*(t192 + t194) + t934
-    Y[:, 1, 15] = t1173 + t1179*t1180 + t910
-    Y[:, 1, 16] = mu_dot[3]
-    Y[:, 1, 17] = t101*(t194 + t210) + t103*t192 + t1066 - t218 - t219 + t227
-    Y[:, 1, 18] = t1067*(t1181 + t241) + t1180*t266*t37 + t718 + t721
-    Y[:, 1, 19] = -t192*t925 - t245 + t246 + t248
-    Y[:, 1, 20] = t1068
-    Y[:, 1, 21] = t251
-    Y[:, 1, 22] = t10
-    Y[:, 1, 23] = mu_dot[1]
-    Y[:, 2, 24] = mu[2]
-    Y[:, 2, 25] = t252
-    Y[:, 2, 26] = t253
-    Y[:, 2, 27] = t255
-    Y[:, 2, 28] = t107
-    Y[:, 2, 29] = t106*t1069 - t1072 + t1179*t156 - t263*t97 - t289 + t3*(t1070 + t1071*t174)
-    Y[:, 2, 30] = t42
-    Y[:, 2, 31] = t16
-    Y[:, 2, 32] = 1.0
-    Y[:, 2, 33] = mu_dot[2]
-    Y[:, 3, 34] = mu[3]
-    Y[:, 3, 35] = (t1073*t166 - t1079 + t1182 + t289 + t297*(t382 + t383) + t3*(t1074 + t1076 + t1078)
+    Y = np.zeros((9, 206, count))
+    Y[0, 0] = mu[0]
+    Y[0, 1] = -t12 - t16
+    Y[0, 2] = t0*t1*t10 - t17 - t42
+    Y[0, 3] = -t1061 - t107
+    Y[0, 4] = t108
+    Y[0, 5] = -t1062*t2 + t254 + t7*(-t1*t43 + t11*t6)
+    Y[0, 6] = -t1061*t8 - t182 + t321
+    Y[0, 7] = -t1062 - t187
+    Y[0, 8] = -t188 - t43
+    Y[0, 9] = -t190
+    Y[0, 10] = mu_dot[3]
+    Y[0, 11] = mu_dot[0]
+    Y[1, 12] = mu[1]
+    Y[1, 13] = mu_dot[3]*t5 - t193
+    Y[1, 14] = t1063*(t192 + t194) + t934
+    Y[1, 15] = t1173 + t1179*t1180 + t910
+    Y[1, 16] = mu_dot[3]
+    Y[1, 17] = t101*(t194 + t210) + t103*t192 + t1066 - t218 - t219 + t227
+    Y[1, 18] = t1067*(t1181 + t241) + t1180*t266*t37 + t718 + t721
+    Y[1, 19] = -t192*t925 - t245 + t246 + t248
+    Y[1, 20] = t1068
+    Y[1, 21] = t251
+    Y[1, 22] = t10
+    Y[1, 23] = mu_dot[1]
+    Y[2, 24] = mu[2]
+    Y[2, 25] = t252
+    Y[2, 26] = t253
+    Y[2, 27] = t255
+    Y[2, 28] = t107
+    Y[2, 29] = t106*t1069 - t1072 + t1179*t156 - t263*t97 - t289 + t3*(t1070 + t1071*t174)
+    Y[2, 30] = t42
+    Y[2, 31] = t16
+    Y[2, 32] = 1.0
+    Y[2, 33] = mu_dot[2]
+    Y[3, 34] = mu[3]
+    Y[3, 35] = (t1073*t166 - t1079 + t1182 + t289 + t297*(t382 + t383) + t3*(t1074 + t1076 + t1078)
          + t301*(t381 + t383) + t305*(t381 + t382) + t340*(t341 + t347) + t343*(t341 + t346)
          + t345*(t346 + t347) + t416*(mu[3]*t334*t92 + t415))
-    Y[:, 3, 36] = t432*t881
-    Y[:, 3, 37] = t251*t5 + t433
-    Y[:, 3, 38] = -t251*t32 - t435 + t5*t6*(mu_dot[1] + t250)
-    Y[:, 3, 39] = t103*t251 + t1080
-    Y[:, 3, 40] = mu_dot[1] + t251
-    Y[:, 3, 41] = -t16
-    Y[:, 3, 42] = (-t1083 + t293*(mu[3]*t6*(t1081 + t86) + t1*t443) - t32*t449 - t445
+    Y[3, 36] = t432*t881
+    Y[3, 37] = t251*t5 + t433
+    Y[3, 38] = -t251*t32 - t435 + t5*t6*(mu_dot[1] + t250)
+    Y[3, 39] = t103*t251 + t1080
+    Y[3, 40] = mu_dot[1] + t251
+    Y[3, 41] = -t16
+    Y[3, 42] = (-t1083 + t293*(mu[3]*t6*(t1081 + t86) + t1*t443) - t32*t449 - t445
          + t5*(2.0*mu_dot[3]*t0*t6 - t245))
-    Y[:, 3, 43] = (t0*t1174 + t1084*t293 - t1084 + t1085*t2 - t1086 + t166*t468 + t298*t456 - t449*t84
+    Y[3, 43] = (t0*t1174 + t1084*t293 - t1084 + t1085*t2 - t1086 + t166*t468 + t298*t456 - t449*t84
          + t451*t7 + t462*t878 + t5*(-t218 - t219))
-    Y[:, 3, 44] = -t1090 - t300*t460 - t325*t480 - t457*t6 - t487 + t490*(-t314 - t385 - t388)
-    Y[:, 3, 45] = t42
-    Y[:, 3, 46] = (t1078 + t1091 + t1092*t498 + t1093 - t1105 - t1183 + 8.0*t225*t84 - t315 + t343*t495 + t365
+    Y[3, 44] = -t1090 - t300*t460 - t325*t480 - t457*t6 - t487 + t490*(-t314 - t385 - t388)
+    Y[3, 45] = t42
+    Y[3, 46] = (t1078 + t1091 + t1092*t498 + t1093 - t1105 - t1183 + 8.0*t225*t84 - t315 + t343*t495 + t365
          + t496*t497)
-    Y[:, 3, 47] = t107
-    Y[:, 3, 48] = (mu[3]*t515*t845 - t1095*t510 - t1096*t537 - t1098*t556 + t1103*(t593 + t597) - t1109*t594
+    Y[3, 47] = t107
+    Y[3, 48] = (mu[3]*t515*t845 - t1095*t510 - t1096*t537 - t1098*t556 + t1103*(t593 + t597) - t1109*t594
          + t1114*t1184 - t293*t606 + t297*(-t1094 - t519) + t300*(-t535 - t606)
          + t301*(-t1094 - t517) - t304*t535 + t305*(-t513 - t517 - t519) - t373*t532
          + t504*(mu[3]*(t1130*t714 + t1132*t327
@@ -7741,194 +7742,194 @@ def _regressor_batch(q, mu, mu_dot, pp):
          + t533*(-t384 - t394 - t402) - t536*t627 - t536 - t538*t553*t554 + t558*t705
          + t576*(-t1101 - t575) + t582*(-t1108 - t1112) + t595*(-t1099 - t607)
          + t596*(-t1106 - t1110 - t298) - t599*t605 + t621*(-t1100 - t619))
-    Y[:, 3, 49] = mu[7]*mu[8]*t3*t5*t6*t7 - t1096
-    Y[:, 3, 50] = t103*t1097
-    Y[:, 3, 51] = t1137*t2 + t251*t881 + t7*(t435 - t440)
-    Y[:, 3, 52] = t103*t630 + t1080*t8 + t628 - t629
-    Y[:, 3, 53] = (t0*t1066 + t1*(-t460 + t485 + t487 - t632) + t1064*t5 + t122*t449 + t2*t451
+    Y[3, 49] = mu[7]*mu[8]*t3*t5*t6*t7 - t1096
+    Y[3, 50] = t103*t1097
+    Y[3, 51] = t1137*t2 + t251*t881 + t7*(t435 - t440)
+    Y[3, 52] = t103*t630 + t1080*t8 + t628 - t629
+    Y[3, 53] = (t0*t1066 + t1*(-t460 + t485 + t487 - t632) + t1064*t5 + t122*t449 + t2*t451
          + t293*(t634 - t635) + t462*(t84 - t88) + t468*t92 - t6*t636 + t631 - t634 + t635
          + t7*(t1082 - t1085))
-    Y[:, 3, 54] = (t1102*t642 + t1138*t641 + t122*t314*t38 + t2*(t1185 + t350*t500 - t492 + t637)
+    Y[3, 54] = (t1102*t642 + t1138*t641 + t122*t314*t38 + t2*(t1185 + t350*t500 - t492 + t637)
          + 4.0*t206*t84 + t349*t406*t644 - t452 - t454 + t460*(-t325 - t328) - 4.0*t463*t481
          + t480*t921 + t6*t631 + t636 + t638*(-t1091 - t448 - t478) + t639*(t315 - t448)
          + t7*(t1111 + t1139 - t300*t315))
-    Y[:, 3, 55] = (-t0*t720 + t1140*t6 - t237*t293*t644 - t241*t456
+    Y[3, 55] = (-t0*t720 + t1140*t6 - t237*t293*t644 - t241*t456
          + t3*(t1141 + t21 - t39 + t664*(t711*t849 + t848)) - t449*t648 + t5*(-t1187 - t191*t651)
          + t8*(mu[3]*t1142*(t0*t938 + t181*t293) + mu_dot[3]*(t324*t847 + t643*t711 + 2.0*t849)
          - t1086 - t455))
-    Y[:, 3, 56] = (t1063*t228 - t1090*t8 + t1140*t920 - t1143*t653 - t164*t314*t32
+    Y[3, 56] = (t1063*t228 - t1090*t8 + t1140*t920 - t1143*t653 - t164*t314*t32
          + t236*(-t297*t639 - t301*t638) + t241*(-t476 - t481) - t296*t38*t651
          + t3*(t1188*t293*t294*t7 + t186 + t5*(t0*t179*t2 + t1*t155 + t137*t6)
          + t6*(t1141 + t179*t643)))
-    Y[:, 3, 57] = 2.0*mu_dot[3]*t3 - t182
-    Y[:, 3, 58] = t1139 + t1144 - t194 - t656
-    Y[:, 3, 59] = t255
-    Y[:, 3, 60] = (t106*t1145 + t1067*t228 - t1147*t35 - t166*t230 + t297*(-t662 - t663) + t3*(-t149
+    Y[3, 57] = 2.0*mu_dot[3]*t3 - t182
+    Y[3, 58] = t1139 + t1144 - t194 - t656
+    Y[3, 59] = t255
+    Y[3, 60] = (t106*t1145 + t1067*t228 - t1147*t35 - t166*t230 + t297*(-t662 - t663) + t3*(-t149
          + t5*(mu[3]*t0*t1133 + t1*t1149 + t6*(t1117*t7 + t1119))
          + t6*(mu[3]*t1*(mu[7]*t709 + t169) + t0*t1149) + t7*(t155*t31 + t854*(t1188*t348 + t169)))
          + t301*(-t661 - t663) + t305*(-t661 - t662) - t32*t657 - t554*t666
          + t8*(mu[3]*t1125 + mu_dot[3]*t1116 + mu_dot[7]*t5*t6*t7 - t1109 - t1112 - t1144 - t1183))
-    Y[:, 3, 61] = t1137 + t251*t287
-    Y[:, 3, 62] = t0*t246 + t1*(-t192 + t298) + t293*t667 + t32*t462 + t38*t468 + t451 - t466 - t667
-    Y[:, 3, 63] = t1111 - t192
-    Y[:, 3, 64] = t253
-    Y[:, 3, 65] = t0*t251 + t434
-    Y[:, 3, 66] = t252
-    Y[:, 3, 67] = mu_dot[7]*(t0*t1*t2 - t102)
-    Y[:, 3, 68] = t1150
-    Y[:, 3, 69] = (-t1100*t618 - t1101*t671 - t1136 + t1189*t833
+    Y[3, 61] = t1137 + t251*t287
+    Y[3, 62] = t0*t246 + t1*(-t192 + t298) + t293*t667 + t32*t462 + t38*t468 + t451 - t466 - t667
+    Y[3, 63] = t1111 - t192
+    Y[3, 64] = t253
+    Y[3, 65] = t0*t251 + t434
+    Y[3, 66] = t252
+    Y[3, 67] = mu_dot[7]*(t0*t1*t2 - t102)
+    Y[3, 68] = t1150
+    Y[3, 69] = (-t1100*t618 - t1101*t671 - t1136 + t1189*t833
          + t3*t8*(t0*(t1*(t1117*t2 + t1153*t37) + t1153*t330*t5) + t1148*t37 + t664*t716)
          + t534*(mu[3]*(t1190*t175 + t293*(t1122*t330 + t1123*t327) + t324*(t1122*t304 + t175))
          + mu[7]*t175*t5*t6*t7 + mu_dot[3]*(t293*t715 + t300*(t324*t707 + t713) + t342*t895) - t1092
          - t1151 - t1152) - t557*t668 - t668)
-    Y[:, 3, 70] = (-t1093*t328 + t1152 + t1154*t692 + t325*(-t1077 - t210) + t331*(-t1076 - t210 - t640 - t656)
+    Y[3, 70] = (-t1093*t328 + t1152 + t1154*t692 + t325*(-t1077 - t210) + t331*(-t1076 - t210 - t640 - t656)
          - t343*t575 - t353*t407 + t496*t557 + t496 + t610 + t613 + t616 + t7*(-t632 - t633))
-    Y[:, 3, 71] = -mu[6]*t693 + t1101 + t1155*(mu[4] + mu[5])
-    Y[:, 3, 72] = -t1*t1083 + t1151 - t194*t325 - t293*t637 + t491
-    Y[:, 3, 73] = mu_dot[3]
-    Y[:, 3, 74] = mu_dot[3]*t293 - t193*t5
-    Y[:, 4, 75] = mu[4]
-    Y[:, 4, 76] = t722
-    Y[:, 4, 77] = t723
-    Y[:, 4, 78] = t0*t190 + t724 - t725
-    Y[:, 4, 79] = t730
-    Y[:, 4, 80] = t747
-    Y[:, 4, 81] = -t195
-    Y[:, 4, 82] = t5
-    Y[:, 4, 83] = t10*(t31*t843 + t6) - t1156 - 2.0*t752
-    Y[:, 4, 84] = t753
-    Y[:, 4, 85] = -t1158 - 2.0*t773 - 2.0*t777 - t780
-    Y[:, 4, 86] = t797
-    Y[:, 4, 87] = t798
-    Y[:, 4, 88] = t248
-    Y[:, 4, 89] = t803
-    Y[:, 4, 90] = t227
-    Y[:, 4, 91] = t852
-    Y[:, 4, 92] = t856
-    Y[:, 4, 93] = t861
-    Y[:, 4, 94] = t862
-    Y[:, 4, 95] = (t1*(-t795 - t96) + t1156*t7 + t2*(-t1159 + t19 + 2.0*t863) + t6*t876 + t762*t771 - t788
+    Y[3, 71] = -mu[6]*t693 + t1101 + t1155*(mu[4] + mu[5])
+    Y[3, 72] = -t1*t1083 + t1151 - t194*t325 - t293*t637 + t491
+    Y[3, 73] = mu_dot[3]
+    Y[3, 74] = mu_dot[3]*t293 - t193*t5
+    Y[4, 75] = mu[4]
+    Y[4, 76] = t722
+    Y[4, 77] = t723
+    Y[4, 78] = t0*t190 + t724 - t725
+    Y[4, 79] = t730
+    Y[4, 80] = t747
+    Y[4, 81] = -t195
+    Y[4, 82] = t5
+    Y[4, 83] = t10*(t31*t843 + t6) - t1156 - 2.0*t752
+    Y[4, 84] = t753
+    Y[4, 85] = -t1158 - 2.0*t773 - 2.0*t777 - t780
+    Y[4, 86] = t797
+    Y[4, 87] = t798
+    Y[4, 88] = t248
+    Y[4, 89] = t803
+    Y[4, 90] = t227
+    Y[4, 91] = t852
+    Y[4, 92] = t856
+    Y[4, 93] = t861
+    Y[4, 94] = t862
+    Y[4, 95] = (t1*(-t795 - t96) + t1156*t7 + t2*(-t1159 + t19 + 2.0*t863) + t6*t876 + t762*t771 - t788
          + t864 - 2.0*t866 - 2.0*t867 - 2.0*t868 + t869)
-    Y[:, 4, 96] = t877
-    Y[:, 4, 97] = t882
-    Y[:, 4, 98] = (-t1073*t456 + t3*(t1071*t643 + t202) - t6*t898 - t646*t771 + t8*(2.0*mu[3]*mu[7]*t5 - t1158)
+    Y[4, 96] = t877
+    Y[4, 97] = t882
+    Y[4, 98] = (-t1073*t456 + t3*(t1071*t643 + t202) - t6*t898 - t646*t771 + t8*(2.0*mu[3]*mu[7]*t5 - t1158)
          - 2.0*t887 + t889*t960)
-    Y[:, 4, 99] = t899
-    Y[:, 4, 100] = t901
-    Y[:, 4, 101] = t904
-    Y[:, 4, 102] = -t909
-    Y[:, 4, 103] = t912
-    Y[:, 4, 104] = t924
-    Y[:, 4, 105] = t926
-    Y[:, 4, 106] = t1*t10 + t1157*t6 - t1159 - 2.0*t927 - 2.0*t930
-    Y[:, 4, 107] = t931
-    Y[:, 4, 108] = -t933
-    Y[:, 4, 109] = t935
-    Y[:, 4, 110] = mu_dot[2]*t0 + t1150*t5
-    Y[:, 4, 111] = t0
-    Y[:, 4, 112] = t203
-    Y[:, 4, 113] = t937
-    Y[:, 4, 114] = mu_dot[6]
-    Y[:, 4, 115] = t939
-    Y[:, 4, 116] = t947
-    Y[:, 4, 117] = mu_dot[5]
-    Y[:, 4, 118] = t962
-    Y[:, 4, 119] = mu_dot[4]
-    Y[:, 4, 120] = t698
-    Y[:, 5, 121] = mu[5]
-    Y[:, 5, 122] = t722
-    Y[:, 5, 123] = t723
-    Y[:, 5, 124] = t730
-    Y[:, 5, 125] = t747
-    Y[:, 5, 126] = t1160 + t12*t32 + t751 - t752 + t950
-    Y[:, 5, 127] = t753
-    Y[:, 5, 128] = t957
-    Y[:, 5, 129] = t797
-    Y[:, 5, 130] = t798
-    Y[:, 5, 131] = t248
-    Y[:, 5, 132] = t803
-    Y[:, 5, 133] = t227
-    Y[:, 5, 134] = t852
-    Y[:, 5, 135] = t856
-    Y[:, 5, 136] = t861
-    Y[:, 5, 137] = t862
-    Y[:, 5, 138] = t958
-    Y[:, 5, 139] = t877
-    Y[:, 5, 140] = t882
-    Y[:, 5, 141] = t961
-    Y[:, 5, 142] = t899
-    Y[:, 5, 143] = t901
-    Y[:, 5, 144] = t904
-    Y[:, 5, 145] = -t909 - t933
-    Y[:, 5, 146] = t912
-    Y[:, 5, 147] = t924
-    Y[:, 5, 148] = t926
-    Y[:, 5, 149] = t1161 - t927 + t929 - t930
-    Y[:, 5, 150] = t931
-    Y[:, 5, 151] = t935
-    Y[:, 5, 152] = t937
-    Y[:, 5, 153] = mu_dot[6]
-    Y[:, 5, 154] = t939
-    Y[:, 5, 155] = t947
-    Y[:, 5, 156] = mu_dot[4]
-    Y[:, 5, 157] = mu_dot[5]
-    Y[:, 5, 158] = -t963
-    Y[:, 6, 159] = mu[6]
-    Y[:, 6, 160] = t722
-    Y[:, 6, 161] = t723
-    Y[:, 6, 162] = t747
-    Y[:, 6, 163] = t957
-    Y[:, 6, 164] = t1162 - t300*t791 - t787*t941 + t789 + t792 + t794 + t84*t966
-    Y[:, 6, 165] = t798
-    Y[:, 6, 166] = -t10 - t802 + t906 - t908 - t922 + t932
-    Y[:, 6, 167] = t227
-    Y[:, 6, 168] = t852
-    Y[:, 6, 169] = t856
-    Y[:, 6, 170] = t861
-    Y[:, 6, 171] = t862
-    Y[:, 6, 172] = t958
-    Y[:, 6, 173] = (-t1*t780 + 2.0*t10*t293*t300*t7 - t113 - t122*t966 + t2*(t10*(t324 + t327) + t137)
+    Y[4, 99] = t899
+    Y[4, 100] = t901
+    Y[4, 101] = t904
+    Y[4, 102] = -t909
+    Y[4, 103] = t912
+    Y[4, 104] = t924
+    Y[4, 105] = t926
+    Y[4, 106] = t1*t10 + t1157*t6 - t1159 - 2.0*t927 - 2.0*t930
+    Y[4, 107] = t931
+    Y[4, 108] = -t933
+    Y[4, 109] = t935
+    Y[4, 110] = mu_dot[2]*t0 + t1150*t5
+    Y[4, 111] = t0
+    Y[4, 112] = t203
+    Y[4, 113] = t937
+    Y[4, 114] = mu_dot[6]
+    Y[4, 115] = t939
+    Y[4, 116] = t947
+    Y[4, 117] = mu_dot[5]
+    Y[4, 118] = t962
+    Y[4, 119] = mu_dot[4]
+    Y[4, 120] = t698
+    Y[5, 121] = mu[5]
+    Y[5, 122] = t722
+    Y[5, 123] = t723
+    Y[5, 124] = t730
+    Y[5, 125] = t747
+    Y[5, 126] = t1160 + t12*t32 + t751 - t752 + t950
+    Y[5, 127] = t753
+    Y[5, 128] = t957
+    Y[5, 129] = t797
+    Y[5, 130] = t798
+    Y[5, 131] = t248
+    Y[5, 132] = t803
+    Y[5, 133] = t227
+    Y[5, 134] = t852
+    Y[5, 135] = t856
+    Y[5, 136] = t861
+    Y[5, 137] = t862
+    Y[5, 138] = t958
+    Y[5, 139] = t877
+    Y[5, 140] = t882
+    Y[5, 141] = t961
+    Y[5, 142] = t899
+    Y[5, 143] = t901
+    Y[5, 144] = t904
+    Y[5, 145] = -t909 - t933
+    Y[5, 146] = t912
+    Y[5, 147] = t924
+    Y[5, 148] = t926
+    Y[5, 149] = t1161 - t927 + t929 - t930
+    Y[5, 150] = t931
+    Y[5, 151] = t935
+    Y[5, 152] = t937
+    Y[5, 153] = mu_dot[6]
+    Y[5, 154] = t939
+    Y[5, 155] = t947
+    Y[5, 156] = mu_dot[4]
+    Y[5, 157] = mu_dot[5]
+    Y[5, 158] = -t963
+    Y[6, 159] = mu[6]
+    Y[6, 160] = t722
+    Y[6, 161] = t723
+    Y[6, 162] = t747
+    Y[6, 163] = t957
+    Y[6, 164] = t1162 - t300*t791 - t787*t941 + t789 + t792 + t794 + t84*t966
+    Y[6, 165] = t798
+    Y[6, 166] = -t10 - t802 + t906 - t908 - t922 + t932
+    Y[6, 167] = t227
+    Y[6, 168] = t852
+    Y[6, 169] = t856
+    Y[6, 170] = t861
+    Y[6, 171] = t862
+    Y[6, 172] = t958
+    Y[6, 173] = (-t1*t780 + 2.0*t10*t293*t300*t7 - t113 - t122*t966 + t2*(t10*(t324 + t327) + t137)
          - t872*t941 - t874 - t875 - t968 - t969)
-    Y[:, 6, 174] = t882
-    Y[:, 6, 175] = t961
-    Y[:, 6, 176] = t1162*t8 - t1163*t941 + t1163 + t648*t966 + t893 + t971
-    Y[:, 6, 177] = t901
-    Y[:, 6, 178] = t904
-    Y[:, 6, 179] = t912
-    Y[:, 6, 180] = t924
-    Y[:, 6, 181] = t937
-    Y[:, 6, 182] = t137
-    Y[:, 6, 183] = mu_dot[6]
-    Y[:, 6, 184] = t939
-    Y[:, 6, 185] = -t946 - t963
-    Y[:, 7, 186] = mu[7]
-    Y[:, 7, 187] = (t1182*t833 + t1191 + t3*(t175*t855 + t197*t7)
+    Y[6, 174] = t882
+    Y[6, 175] = t961
+    Y[6, 176] = t1162*t8 - t1163*t941 + t1163 + t648*t966 + t893 + t971
+    Y[6, 177] = t901
+    Y[6, 178] = t904
+    Y[6, 179] = t912
+    Y[6, 180] = t924
+    Y[6, 181] = t937
+    Y[6, 182] = t137
+    Y[6, 183] = mu_dot[6]
+    Y[6, 184] = t939
+    Y[6, 185] = -t946 - t963
+    Y[7, 186] = mu[7]
+    Y[7, 187] = (t1182*t833 + t1191 + t3*(t175*t855 + t197*t7)
          + t8*(t10*(t0*(t304*t339*t5 + t5) + t1190 + t945) + t138))
-    Y[:, 7, 188] = (t1000 + t1004*(-t1147 - t1169) - t1012*t1013 + t1113 + t1166*t557 + t1166 + t1167*t84
+    Y[7, 188] = (t1000 + t1004*(-t1147 - t1169) - t1012*t1013 + t1113 + t1166*t557 + t1166 + t1167*t84
          + t1168*t1184 + t504*(t1165 + t911) - t506 + t508*(t1186 + t1191 + t166*t322)
          + t512*(t1022*t698 + t1023*t8) + t534*(-t1000 + t988 + t989 + t990 + t991 + t992 + t993
          + t994 + t995 + t996 - t998 - t999) + t537*(-t1010 - t1042*t522) + t627*t984 + t828*t985
          + t984 + t985 - t988 - t989 - t990 - t991 - t992 - t993 - t994 - t995 - t996 + t998 + t999)
-    Y[:, 7, 189] = mu[3]*mu[8]*t3*(t0*t1170 + t177) - t1098 - t167*t553
-    Y[:, 7, 190] = (-mu_dot[1]*t8 + t3*(t0*(mu_dot[0]*t643 + t189*t849)
+    Y[7, 189] = mu[3]*mu[8]*t3*(t0*t1170 + t177) - t1098 - t167*t553
+    Y[7, 190] = (-mu_dot[1]*t8 + t3*(t0*(mu_dot[0]*t643 + t189*t849)
          + t5*(t140*t189 + t6*(mu_dot[2]*t7 + t189*t2)) - t860) + t628*t833 - t629*t84 - t630)
-    Y[:, 7, 191] = (-t1024 - t1025*t293*t6 - t1068*t8
+    Y[7, 191] = (-t1024 - t1025*t293*t6 - t1068*t8
          + t3*(t10*(t1170*t324 + t293*t643 + t849) - t1161*t2 + t7*(t1160 + t949)))
-    Y[:, 7, 192] = (t1014*t639 - t1015*t7 - t1024*t6 + t1025*t921 + t1026*t941 - t1026 + t1181*t925 - t247*t8
+    Y[7, 192] = (t1014*t639 - t1015*t7 - t1024*t6 + t1025*t921 + t1026*t941 - t1026 + t1181*t925 - t247*t8
          + t3*(-t275 - t871 + t968 + t969) + t538*t966 + t657)
-    Y[:, 7, 193] = -t913 - t919
-    Y[:, 7, 194] = -t1147 + t3*t5*t6*t7
-    Y[:, 7, 195] = (mu[3]*t0*t1*t175*t2*t8 + t10*t3*t842 - t1027 - t1037 - t1038 - t1039 - t1040 - t1171 - t699
+    Y[7, 193] = -t913 - t919
+    Y[7, 194] = -t1147 + t3*t5*t6*t7
+    Y[7, 195] = (mu[3]*t0*t1*t175*t2*t8 + t10*t3*t842 - t1027 - t1037 - t1038 - t1039 - t1040 - t1171 - t699
          - t702)
-    Y[:, 7, 196] = t1138 + t1172*(t127 + t132 - t166) + t615
-    Y[:, 7, 197] = -t912
-    Y[:, 7, 198] = mu_dot[7]
-    Y[:, 7, 199] = (-t1008*t557 - t1008 - t1011*t402*t8 + t1013*t1023 + t1022*t1043 + t1041*(-t1043 - t695)
+    Y[7, 196] = t1138 + t1172*(t127 + t132 - t166) + t615
+    Y[7, 197] = -t912
+    Y[7, 198] = mu_dot[7]
+    Y[7, 199] = (-t1008*t557 - t1008 - t1011*t402*t8 + t1013*t1023 + t1022*t1043 + t1041*(-t1043 - t695)
          + t1165 + t1175*t534 + t1189)
-    Y[:, 8, 200] = mu[8]
-    Y[:, 8, 201] = t1040
-    Y[:, 8, 202] = mu_dot[8]
-    Y[:, 8, 203] = (t1011*t512 + t1012 - t1027 + t103*t1049 - t1037 - t1038 - t1039 + t1044*(-t836 - t923)
+    Y[8, 200] = mu[8]
+    Y[8, 201] = t1040
+    Y[8, 202] = mu_dot[8]
+    Y[8, 203] = (t1011*t512 + t1012 - t1027 + t103*t1049 - t1037 - t1038 - t1039 + t1044*(-t836 - t923)
          + t1048*t832 - t1051*t1175 + t1052*t1154 - t1053*t557 - t1053 + t1054*(-t340 - t343 + t362)
          + t1055*(-t343 - t345 + t353) + t1056*(t359 + t704) + t1057*(-t1059 - t695) - t1058*t555
          + t1060*t1176 + t3*(-t831 + t942) + t328*(t1011*t304 + t1014) + t331*(t1014 + t1019)
@@ -7936,9 +7937,9 @@ def _regressor_batch(q, mu, mu_dot, pp):
          + t778*t918 - t800 - t801 + t907 + t932) + t537*(-t1177 + t699)
          + t604*(t1050*t300 + t1059*t345 + t143 + t343*t695 + t41) + t699*(t940 + t941 - 1.0) - t702
          + t808*(mu[7]*t1146 - t168 + t651))
-    Y[:, 8, 204] = t1143 + t1178*(t350 + t358) + t364*t903
-    Y[:, 8, 205] = t1177 + t665*(-t1146 - t1169) - t666
-    return Y
+    Y[8, 204] = t1143 + t1178*(t350 + t358) + t364*t903
+    Y[8, 205] = t1177 + t665*(-t1146 - t1169) - t666
+    return _batch_output(Y)
 
 
 def base_parameters(pp):
@@ -8976,7 +8977,7 @@ def _fused_terms_batch(q, mu, pp):
     """fused_terms at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -9249,11 +9250,11 @@ def _fused_terms_batch(q, mu, pp):
     t259 = mu[4] + mu[5]
     t260 = t127 + t157
     t261 = t157 + t256
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t24
-    xi[:, 1] = q[1] - t25
-    xi[:, 2] = k[7] + q[2] + t28
-    xi[:, 3] = q[3]
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t24
+    xi[1] = q[1] - t25
+    xi[2] = k[7] + q[2] + t28
+    xi[3] = q[3]
     J = np.zeros((4, 9, count))
     J[0, 0] = t5
     J[0, 1] = -t0
@@ -9337,14 +9338,14 @@ def _fused_terms_batch(q, mu, pp):
     M[8, 5] = t116
     M[8, 6] = t116
     M[8, 8] = k[175]
-    C_mu = np.zeros((count, 9))
-    C_mu[:, 0] = (k[149]*(k[113]*t118*t8 + k[193]*mu[0] + k[194]*t117 + t120*t258 + t121*t122 + t123*t124
+    C_mu = np.zeros((9, count))
+    C_mu[0] = (k[149]*(k[113]*t118*t8 + k[193]*mu[0] + k[194]*t117 + t120*t258 + t121*t122 + t123*t124
          + t126*t256 + t129*t257 + t132*t133 + t134*(k[18] + t133)))
-    C_mu[:, 1] = (k[152]*(k[114]*t118*t40 + k[12]*t135 + k[195]*mu[1] + t121*t33 + t134*t34 + t137*t37
+    C_mu[1] = (k[152]*(k[114]*t118*t40 + k[12]*t135 + k[195]*mu[1] + t121*t33 + t134*t34 + t137*t37
          + t139*t38 + t141*t39))
-    C_mu[:, 2] = (k[155]*(k[196]*mu[2] + t121*t36 + t123*t37 + t128*t38
+    C_mu[2] = (k[155]*(k[196]*mu[2] + t121*t36 + t123*t37 + t128*t38
          + t130*(k[116]*t14 + k[117]*t11 + t143) + t132*t39 + t142*t258 + t144*t259))
-    C_mu[:, 3] = (k[157]*(k[182]*mu[3] - t117*t34 + t118*(k[122]*t64 + k[129]*t177 + t165*t63 + t178*t40
+    C_mu[3] = (k[157]*(k[182]*mu[3] - t117*t34 + t118*(k[122]*t64 + k[129]*t177 + t165*t63 + t178*t40
          + t180*t70 + t8*(k[127]*t179 + k[34])) + t121*(t1*t72 + t11*t73 + t112*t18 + t159 + t75*t88)
          + t123*t176 + t128*t181 + t130*(k[132]*t11 + k[133]*t14 + t166 + t178*t3)
          + t132*(k[101]*t1 + k[63]*t6 + t181 + t3*t85) + t135*t44 + t136*t188 + t138*t193
@@ -9352,41 +9353,41 @@ def _fused_terms_batch(q, mu, pp):
          + k[47]*t196 + k[48]*t197 + t193) + t149*(t145 + t148) + t156*t261
          + t163*(k[128]*t56*t65 + k[36]*t161 + t160*t71 + t160 + t162*t64) + t167*t259 + t168*t171
          + t172*t260))
-    C_mu[:, 4] = (k[160]*(k[184]*mu[4] - t117*t39 + t118*(t215 + t6*t60) + t121*(t206 + t211)
+    C_mu[4] = (k[160]*(k[184]*mu[4] - t117*t39 + t118*(t215 + t6*t60) + t121*(t206 + t211)
          + t123*(t207 + t209) + t128*(k[108]*t92 + k[76]*t93 + k[79]*t103 + t207)
          + t130*(k[137]*t92 + k[41]*t93 + k[73]*t103 + t217) + t134*(k[108]*t195 + k[109]*t197
          + k[30]*t50 + k[67]*t199 + k[75]*t198 + k[79]*t196 + k[97]*t194 + k[98]*t57 + t205)
          + t168*t222 + t220*t259 + t223*t260 + t232))
-    C_mu[:, 5] = (k[163]*(k[186]*mu[5] - t117*t38 + t118*t215 + t121*t211 + t123*t209
+    C_mu[5] = (k[163]*(k[186]*mu[5] - t117*t38 + t118*t215 + t121*t211 + t123*t209
          + t132*(k[108]*t93 + k[76]*t92 + k[78]*t103 + t233) + t134*t205 + t168*t235 + t232
          + t234*t259 + t236*t260))
-    C_mu[:, 6] = (k[166]*(k[188]*mu[6] - t117*t37 + t118*t214 + t121*t210 + t128*t237
+    C_mu[6] = (k[166]*(k[188]*mu[6] - t117*t37 + t118*t214 + t121*t210 + t128*t237
          + t130*(k[40]*t7 + t2*t99) + t132*(t233 + t237) + t134*t204 + t168*t238 + t232 + t239*t260))
-    C_mu[:, 7] = (k[171]*(k[190]*mu[7] + k[19]*t135*t8 + t117*t17*t33 + t123*t241 + t132*t3*(t101 + t244)
+    C_mu[7] = (k[171]*(k[190]*mu[7] + k[19]*t135*t8 + t117*t17*t33 + t123*t241 + t132*t3*(t101 + t244)
          + t134*(k[57]*t177 + k[58]*t11*t40 + t112*t54 + t158 + t175*t179 + t63*t88) + t136*t247
          + t138*t248 + t140*(k[129]*t6*t8 + t248) + t149*t160 + t163*(k[70]*t45 + t148) + t242*t256
          + t243*t261 + t245*t257))
-    C_mu[:, 8] = (k[191]*(k[197]*mu[8] + mu[6]*t160*t228 + t118*(k[64]*t147 + t145 + t160*t17 + t45*t59)
+    C_mu[8] = (k[191]*(k[197]*mu[8] + mu[6]*t160*t228 + t118*(k[64]*t147 + t145 + t160*t17 + t45*t59)
          + t121*t77 + t134*(k[31]*t161 + t160*t56 + t246*t40 + t71*t77 + t77) + t168*t251
          + t249*(mu[5]*mu[6] + t130) + t250*(t123 + t128 + t132) + t252*t260
          + t253*(t137 + t139 + t141)))
-    g = np.zeros((count, 9))
-    g[:, 2] = k[198]
-    g[:, 4] = k[160]*(k[143]*t1 + k[145]*t6 + t255)
-    g[:, 5] = k[163]*t255
-    g[:, 6] = k[166]*t254
-    g[:, 7] = k[199]*t45
-    q_dot = np.zeros((count, 9))
-    q_dot[:, 0] = mu[0]*t5 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t5
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    q_dot[:, 7] = mu[7]
-    q_dot[:, 8] = mu[8]
-    return xi, _batch_output(J), _batch_output(M), C_mu, g, q_dot
+    g = np.zeros((9, count))
+    g[2] = k[198]
+    g[4] = k[160]*(k[143]*t1 + k[145]*t6 + t255)
+    g[5] = k[163]*t255
+    g[6] = k[166]*t254
+    g[7] = k[199]*t45
+    q_dot = np.zeros((9, count))
+    q_dot[0] = mu[0]*t5 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t5
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    q_dot[7] = mu[7]
+    q_dot[8] = mu[8]
+    return _batch_output(xi), _batch_output(J), _batch_output(M), _batch_output(C_mu), _batch_output(g), _batch_output(q_dot)
 
 
 def joint_space_terms(q, qdot, pp):
@@ -9887,7 +9888,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     """joint_space_terms at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -10277,43 +10278,43 @@ def _joint_space_terms_batch(q, qdot, pp):
     Mbar[8, 5] = t141
     Mbar[8, 6] = t141
     Mbar[8, 8] = k[85]
-    Cbar_qdot = np.zeros((count, 9))
-    Cbar_qdot[:, 0] = (k[113]*t146*t61 + t142*t144 + t145*t268 + t148*t53
+    Cbar_qdot = np.zeros((9, count))
+    Cbar_qdot[0] = (k[113]*t146*t61 + t142*t144 + t145*t268 + t148*t53
          + t154*(t152*t153 + t161*t162 + t167*(k[17]*t6 + k[28]*t1 + t161)) + t155*t164 + t157*t305
          + t168*(k[19]*t53 + k[87]*t0 + t5*(t28 + t32)) + t306*t5)
-    Cbar_qdot[:, 1] = (t0*t306 + t142*t169 + t146*(k[113]*t0*t8 + k[114]*t42) + t148*(t0*t26 - t25) + t154*t164
+    Cbar_qdot[1] = (t0*t306 + t142*t169 + t146*(k[113]*t0*t8 + k[114]*t42) + t148*(t0*t26 - t25) + t154*t164
          + t168*t33 + t170*t268 + t171*t305 + t172*t41 + t173*t40 + t174*t39)
-    Cbar_qdot[:, 2] = (t142*t175 + t147*t35 + t149*t36 + t158*t37 + t163*(k[116]*t14 + k[117]*t11 + t177)
+    Cbar_qdot[2] = (t142*t175 + t147*t35 + t149*t36 + t158*t37 + t163*(k[116]*t14 + k[117]*t11 + t177)
          + t165*t38 + t176*t268 + t178*t305)
-    Cbar_qdot[:, 3] = (t146*(k[129]*t3*t70 + t17*t203 + t205*t85 + t217*t74 + t219*t91 + t8*(k[127]*t218 + k[34]))
+    Cbar_qdot[3] = (t146*(k[129]*t3*t70 + t17*t203 + t205*t85 + t217*t74 + t219*t91 + t8*(k[127]*t218 + k[34]))
          + t147*(t1*t93 + t11*t94 + t110*t96 + t137*t18 + t198) + t149*t216 + t153*t227 + t158*t220
          + t162*t232 + t163*(k[133]*t14 + t11*(k[132] + t217) + t206)
          + t165*(k[101]*t1 + k[63]*t6 + t106*t3 + t220) + t167*(k[124]*t72 + k[126]*t233 + k[39]*t237
          + k[41]*t234 + k[42]*t238 + k[46]*t79 + k[47]*t235 + k[48]*t236 + t232) + t183*(t179 + t182)
          + t189*t192 + t202*(k[128]*t78*t86 + k[36]*t200 + t199*t92 + t199 + t201*t84) + t207*t305
          + t208*t211 + t307*t308)
-    Cbar_qdot[:, 4] = (t146*(t254 + t6*t82) + t147*(t245 + t250) + t149*(t246 + t248)
+    Cbar_qdot[4] = (t146*(t254 + t6*t82) + t147*(t245 + t250) + t149*(t246 + t248)
          + t158*(k[108]*t115 + k[76]*t116 + k[79]*t127 + t246)
          + t163*(k[137]*t115 + k[41]*t116 + k[73]*t127 + t256) + t168*(k[108]*t234 + k[109]*t236
          + k[30]*t72 + k[67]*t238 + k[75]*t237 + k[79]*t235 + k[97]*t233 + k[98]*t79 + t244)
          + t208*t261 + t259*t305 + t262*t309 + t269)
-    Cbar_qdot[:, 5] = (t146*t254 + t147*t250 + t149*t248 + t165*(k[108]*t116 + k[76]*t115 + k[78]*t127 + t270)
+    Cbar_qdot[5] = (t146*t254 + t147*t250 + t149*t248 + t165*(k[108]*t116 + k[76]*t115 + k[78]*t127 + t270)
          + t168*t244 + t208*t272 + t269 + t271*t305 + t273*t309)
-    Cbar_qdot[:, 6] = (t146*t253 + t147*t249 + t158*t274 + t163*(k[40]*t7 + t122*t2) + t165*(t270 + t274)
+    Cbar_qdot[6] = (t146*t253 + t147*t249 + t158*t274 + t163*(k[40]*t7 + t122*t2) + t165*(t270 + t274)
          + t168*t243 + t208*t275 + t269 + t276*t309)
-    Cbar_qdot[:, 7] = (t153*t283 + t162*t284 + t165*t3*(t125 + t281) + t167*(k[129]*t6*t8 + t284)
+    Cbar_qdot[7] = (t153*t283 + t162*t284 + t165*t3*(t125 + t281) + t167*(k[129]*t6*t8 + t284)
          + t168*(t110*t85 + t137*t76 + t197 + t215*t218 + t70*t93 + t74*t94) + t183*t199 + t192*t279
          + t202*(k[70]*t66 + t182) + t278*(qdot[4]*t196 + qdot[6]*t193 + t149) + t280*t309
          + t282*(t158 + 2.0*t163))
-    Cbar_qdot[:, 8] = (t146*(k[64]*t181 + t17*t199 + t179 + t66*t81) + t147*t98 + t163*t285
+    Cbar_qdot[8] = (t146*(k[64]*t181 + t17*t199 + t179 + t66*t81) + t147*t98 + t163*t285
          + t168*(k[31]*t200 + t109*t66 + t199*t78 + t92*t98 + t98) + t208*t288 + t286*t305
          + t287*(t149 + t158 + t165) + t289*t309 + t290*(t172 + t173 + t174))
-    gbar = np.zeros((count, 9))
-    gbar[:, 2] = k[140]
-    gbar[:, 4] = k[143]*t1 + k[145]*t6 + t292
-    gbar[:, 5] = t292
-    gbar[:, 6] = t291
-    gbar[:, 7] = k[144]*t66
+    gbar = np.zeros((9, count))
+    gbar[2] = k[140]
+    gbar[4] = k[143]*t1 + k[145]*t6 + t292
+    gbar[5] = t292
+    gbar[6] = t291
+    gbar[7] = k[144]*t66
     J = np.zeros((4, 9, count))
     J[0, 0] = t5
     J[0, 1] = -t0
@@ -10335,7 +10336,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     J[2, 6] = t303
     J[2, 7] = -t18*t301
     J[3, 3] = 1.0
-    return _batch_output(Mbar), Cbar_qdot, gbar, _batch_output(J)
+    return _batch_output(Mbar), _batch_output(Cbar_qdot), _batch_output(gbar), _batch_output(J)
 
 
 def forward_dynamics(q, mu, mu_ref, pp):
@@ -11231,7 +11232,7 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     """forward_dynamics at a batch of states: each input (N, 9), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -11668,14 +11669,14 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t394 = k[422]*t264 - t304*t391 - t305*t390 - t306*t389 - t307*t388
     t395 = k[421]*t263 - t297*t392 - t298*t388
     t396 = k[420]*t262 - t272*t392 - t273*t391 - t274*t390 - t275*t389 - t276*t388
-    mu_dot = np.zeros((count, 9))
-    mu_dot[:, 0] = t396
-    mu_dot[:, 1] = t395
-    mu_dot[:, 2] = t394
-    mu_dot[:, 3] = t392
-    mu_dot[:, 4] = t391
-    mu_dot[:, 5] = t390
-    mu_dot[:, 6] = t389
-    mu_dot[:, 7] = t388
-    mu_dot[:, 8] = t393
-    return mu_dot
+    mu_dot = np.zeros((9, count))
+    mu_dot[0] = t396
+    mu_dot[1] = t395
+    mu_dot[2] = t394
+    mu_dot[3] = t392
+    mu_dot[4] = t391
+    mu_dot[5] = t390
+    mu_dot[6] = t389
+    mu_dot[7] = t388
+    mu_dot[8] = t393
+    return _batch_output(mu_dot)

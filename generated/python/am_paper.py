@@ -191,9 +191,10 @@ def _batch_input(x, name, count=None):
 
 
 def _batch_output(x):
-    """A dense matrix computed as contiguous rows over the batch (entry-major), returned with the
-    batch axis first: one transposed copy."""
-    return np.ascontiguousarray(np.moveaxis(x, -1, 0))
+    """An output computed entry by entry as contiguous rows over the batch (entry-major memory),
+    returned with the batch axis first as a view, not a copy: the writes stay contiguous and a
+    zero entry's pages are never touched (``np.ascontiguousarray`` gives the C layout)."""
+    return np.moveaxis(x, -1, 0)
 
 
 def prepare(params=None):
@@ -448,7 +449,7 @@ def _task_pose_batch(q, pp):
     """task_pose at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -463,12 +464,12 @@ def _task_pose_batch(q, pp):
     t6 = cos(t2)
     t7 = cos(t4)
     t8 = k[0]*t0 + k[1]*t5
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t6*t8
-    xi[:, 1] = q[1] + t3*t8
-    xi[:, 2] = k[2]*t1 + k[3]*t7 + k[4] + q[2]
-    xi[:, 3] = t2
-    return xi
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t6*t8
+    xi[1] = q[1] + t3*t8
+    xi[2] = k[2]*t1 + k[3]*t7 + k[4] + q[2]
+    xi[3] = t2
+    return _batch_output(xi)
 
 
 def task_jacobian(q, pp):
@@ -562,7 +563,7 @@ def _task_jacobian_batch(q, pp):
     """task_jacobian at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -634,24 +635,24 @@ def _velocity_transform_batch(q, pp):
     """velocity_transform at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    T = np.zeros((count, 7, 7))
-    T[:, 0, 0] = t1
-    T[:, 0, 1] = -t0
-    T[:, 1, 0] = t0
-    T[:, 1, 1] = t1
-    T[:, 2, 2] = 1.0
-    T[:, 3, 3] = 1.0
-    T[:, 4, 4] = 1.0
-    T[:, 5, 5] = 1.0
-    T[:, 6, 6] = 1.0
-    return T
+    T = np.zeros((7, 7, count))
+    T[0, 0] = t1
+    T[0, 1] = -t0
+    T[1, 0] = t0
+    T[1, 1] = t1
+    T[2, 2] = 1.0
+    T[3, 3] = 1.0
+    T[4, 4] = 1.0
+    T[5, 5] = 1.0
+    T[6, 6] = 1.0
+    return _batch_output(T)
 
 
 def velocity_transform_dot(q, mu, pp):
@@ -680,7 +681,7 @@ def _velocity_transform_dot_batch(q, mu, pp):
     """velocity_transform_dot at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -690,12 +691,12 @@ def _velocity_transform_dot_batch(q, mu, pp):
     t1 = cos(q[3])
     t2 = -mu[3]*t0
     t3 = mu[3]*t1
-    T_dot = np.zeros((count, 7, 7))
-    T_dot[:, 0, 0] = t2
-    T_dot[:, 0, 1] = -t3
-    T_dot[:, 1, 0] = t3
-    T_dot[:, 1, 1] = t2
-    return T_dot
+    T_dot = np.zeros((7, 7, count))
+    T_dot[0, 0] = t2
+    T_dot[0, 1] = -t3
+    T_dot[1, 0] = t3
+    T_dot[1, 1] = t2
+    return _batch_output(T_dot)
 
 
 def coordinate_rates(q, mu, pp):
@@ -734,7 +735,7 @@ def _coordinate_rates_batch(q, mu, pp):
     """coordinate_rates at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -742,15 +743,15 @@ def _coordinate_rates_batch(q, mu, pp):
     sin, cos, sqrt = np.sin, np.cos, np.sqrt  # noqa: F841 (elementwise over the batch)
     t0 = sin(q[3])
     t1 = cos(q[3])
-    q_dot = np.zeros((count, 7))
-    q_dot[:, 0] = mu[0]*t1 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t1
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    return q_dot
+    q_dot = np.zeros((7, count))
+    q_dot[0] = mu[0]*t1 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t1
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    return _batch_output(q_dot)
 
 
 def mass_matrix_bar(q, pp):
@@ -844,7 +845,7 @@ def _mass_matrix_bar_batch(q, pp):
     """mass_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1020,7 +1021,7 @@ def _coriolis_matrix_bar_batch(q, qdot, pp):
     """coriolis_matrix_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -1176,7 +1177,7 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     """coriolis_bar_qdot at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -1233,15 +1234,15 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t47 = t18 + t21
     t48 = t22 + t27 + t47
     t49 = t30 + t35
-    Cbar_qdot = np.zeros((count, 7))
-    Cbar_qdot[:, 0] = t20*t48 + t45*(t12 + t9) + t46*t7
-    Cbar_qdot[:, 1] = t32*t48 + t4*t46 + t49*(t28 + t31)
-    Cbar_qdot[:, 2] = t13*t29 + t15*t33 + t22*t34
-    Cbar_qdot[:, 3] = t42
-    Cbar_qdot[:, 4] = t42
-    Cbar_qdot[:, 5] = t1*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t38) + t43*t47
-    Cbar_qdot[:, 6] = k[16]*t1*t22 + t10*t26*t36 + t44*t47
-    return Cbar_qdot
+    Cbar_qdot = np.zeros((7, count))
+    Cbar_qdot[0] = t20*t48 + t45*(t12 + t9) + t46*t7
+    Cbar_qdot[1] = t32*t48 + t4*t46 + t49*(t28 + t31)
+    Cbar_qdot[2] = t13*t29 + t15*t33 + t22*t34
+    Cbar_qdot[3] = t42
+    Cbar_qdot[4] = t42
+    Cbar_qdot[5] = t1*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t38) + t43*t47
+    Cbar_qdot[6] = k[16]*t1*t22 + t10*t26*t36 + t44*t47
+    return _batch_output(Cbar_qdot)
 
 
 def gravity_bar(q, pp):
@@ -1269,7 +1270,7 @@ def _gravity_bar_batch(q, pp):
     """gravity_bar at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1278,11 +1279,11 @@ def _gravity_bar_batch(q, pp):
     t0 = sin(q[5])
     t1 = sin(q[5] + q[6])
     t2 = k[32]*t1
-    gbar = np.zeros((count, 7))
-    gbar[:, 2] = k[30]
-    gbar[:, 5] = k[31]*t0 + t2
-    gbar[:, 6] = t2
-    return gbar
+    gbar = np.zeros((7, count))
+    gbar[2] = k[30]
+    gbar[5] = k[31]*t0 + t2
+    gbar[6] = t2
+    return _batch_output(gbar)
 
 
 def mass_matrix(q, pp):
@@ -1375,7 +1376,7 @@ def _mass_matrix_batch(q, pp):
     """mass_matrix at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1554,7 +1555,7 @@ def _coriolis_matrix_batch(q, mu, pp):
     """coriolis_matrix at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -1730,7 +1731,7 @@ def _coriolis_mu_batch(q, mu, pp):
     """coriolis_mu at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -1788,16 +1789,16 @@ def _coriolis_mu_batch(q, mu, pp):
     t48 = t14 + t17
     t49 = t18 + t21
     t50 = t22 + t27 + t49
-    C_mu = np.zeros((count, 7))
-    C_mu[:, 0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t20*t50 + t3*t48 + t47*(t12 + t9))
-    C_mu[:, 1] = k[37]*(k[5]*t28 + k[67]*mu[1] + t0*t48 + t32*t50 + t42*(t31 + t36))
-    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t13*t29 + t15*t33 + t22*t34)
-    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t43)
-    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t43)
-    C_mu[:, 5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t37) + t34*t44
+    C_mu = np.zeros((7, count))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t8 + t20*t50 + t3*t48 + t47*(t12 + t9))
+    C_mu[1] = k[37]*(k[5]*t28 + k[67]*mu[1] + t0*t48 + t32*t50 + t42*(t31 + t36))
+    C_mu[2] = k[40]*(k[68]*mu[2] + t13*t29 + t15*t33 + t22*t34)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t43)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t43)
+    C_mu[5] = (k[46]*(k[61]*mu[5] + t2*(k[23]*t15 + k[29]*t13) + t26*(k[27]*t39 + k[28]*t37) + t34*t44
          - t35*t8 + t45*t49))
-    C_mu[:, 6] = k[49]*(k[16]*t2*t22 + k[69]*mu[6] + t10*t26*t38 + t23*t3*t8 + t33*t44 + t46*t49)
-    return C_mu
+    C_mu[6] = k[49]*(k[16]*t2*t22 + k[69]*mu[6] + t10*t26*t38 + t23*t3*t8 + t33*t44 + t46*t49)
+    return _batch_output(C_mu)
 
 
 def gravity(q, pp):
@@ -1824,7 +1825,7 @@ def _gravity_batch(q, pp):
     """gravity at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     count = q.shape[1]
@@ -1832,11 +1833,11 @@ def _gravity_batch(q, pp):
     k = pp.k
     t0 = sin(q[5])
     t1 = sin(q[5] + q[6])
-    g = np.zeros((count, 7))
-    g[:, 2] = k[70]
-    g[:, 5] = k[46]*(k[31]*t0 + k[32]*t1)
-    g[:, 6] = k[71]*t1
-    return g
+    g = np.zeros((7, count))
+    g[2] = k[70]
+    g[5] = k[46]*(k[31]*t0 + k[32]*t1)
+    g[6] = k[71]*t1
+    return _batch_output(g)
 
 
 def regressor(q, mu, mu_dot, pp):
@@ -2059,7 +2060,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     """regressor at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -2217,59 +2218,59 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t146 = t54 + t55
     t147 = -t125
     t148 = t122 + t130
-    Y = np.zeros((count, 7, 48))
-    Y[:, 0, 0] = mu[0]
-    Y[:, 0, 1] = (t12*t136 - t13*t14 + t132*t3 + t133*t59 + t134*t26 + t139*t20 + t141*t16 + t143*t2*t37
+    Y = np.zeros((7, 48, count))
+    Y[0, 0] = mu[0]
+    Y[0, 1] = (t12*t136 - t13*t14 + t132*t3 + t133*t59 + t134*t26 + t139*t20 + t141*t16 + t143*t2*t37
          + t25*t84)
-    Y[:, 0, 2] = mu_dot[5]*t50 + t13*t144 + t133*t38 + t134*t41
-    Y[:, 0, 3] = -t42
-    Y[:, 0, 4] = mu_dot[0]
-    Y[:, 1, 5] = mu[1]
-    Y[:, 1, 6] = (t0*t132 + t10*t139 + t13*(-t45 - t47 - t48 - t49) + t136*t43 - t14*t38 + t141*t8
+    Y[0, 2] = mu_dot[5]*t50 + t13*t144 + t133*t38 + t134*t41
+    Y[0, 3] = -t42
+    Y[0, 4] = mu_dot[0]
+    Y[1, 5] = mu[1]
+    Y[1, 6] = (t0*t132 + t10*t139 + t13*(-t45 - t47 - t48 - t49) + t136*t43 - t14*t38 + t141*t8
          + t3*(t4*(t143*t5 + t2*t88) + t6*t88))
-    Y[:, 1, 7] = mu_dot[5]*t39 + t104*t52 + t13*t88 + t144*t38
-    Y[:, 1, 8] = t53
-    Y[:, 1, 9] = mu_dot[1]
-    Y[:, 2, 10] = mu[2]
-    Y[:, 2, 11] = mu_dot[6]*t7 + t1*(-t145 - t146) + t131*t9 + t135*t5 + t137*t24
-    Y[:, 2, 12] = t135
-    Y[:, 2, 13] = 1.0
-    Y[:, 2, 14] = mu_dot[2]
-    Y[:, 3, 15] = mu[3]
-    Y[:, 3, 16] = t60
-    Y[:, 3, 17] = t92
-    Y[:, 3, 18] = t101
-    Y[:, 3, 19] = t102
-    Y[:, 3, 20] = mu_dot[4]
-    Y[:, 3, 21] = t105
-    Y[:, 3, 22] = mu_dot[3]
-    Y[:, 4, 23] = mu[4]
-    Y[:, 4, 24] = t60
-    Y[:, 4, 25] = t92
-    Y[:, 4, 26] = t101
-    Y[:, 4, 27] = t102
-    Y[:, 4, 28] = mu_dot[3]
-    Y[:, 4, 29] = t105
-    Y[:, 4, 30] = mu_dot[4]
-    Y[:, 5, 31] = mu[5]
-    Y[:, 5, 32] = t111
-    Y[:, 5, 33] = t147
-    Y[:, 5, 34] = t126
-    Y[:, 5, 35] = (-t112*t97 - t114 - 2.0*t119 - 2.0*t120 - 2.0*t127 - 2.0*t128 - t129 - t146
+    Y[1, 7] = mu_dot[5]*t39 + t104*t52 + t13*t88 + t144*t38
+    Y[1, 8] = t53
+    Y[1, 9] = mu_dot[1]
+    Y[2, 10] = mu[2]
+    Y[2, 11] = mu_dot[6]*t7 + t1*(-t145 - t146) + t131*t9 + t135*t5 + t137*t24
+    Y[2, 12] = t135
+    Y[2, 13] = 1.0
+    Y[2, 14] = mu_dot[2]
+    Y[3, 15] = mu[3]
+    Y[3, 16] = t60
+    Y[3, 17] = t92
+    Y[3, 18] = t101
+    Y[3, 19] = t102
+    Y[3, 20] = mu_dot[4]
+    Y[3, 21] = t105
+    Y[3, 22] = mu_dot[3]
+    Y[4, 23] = mu[4]
+    Y[4, 24] = t60
+    Y[4, 25] = t92
+    Y[4, 26] = t101
+    Y[4, 27] = t102
+    Y[4, 28] = mu_dot[3]
+    Y[4, 29] = t105
+    Y[4, 30] = mu_dot[4]
+    Y[5, 31] = mu[5]
+    Y[5, 32] = t111
+    Y[5, 33] = t147
+    Y[5, 34] = t126
+    Y[5, 35] = (-t112*t97 - t114 - 2.0*t119 - 2.0*t120 - 2.0*t127 - 2.0*t128 - t129 - t146
          + t5*(2.0*mu_dot[5] + mu_dot[6]))
-    Y[:, 5, 36] = mu_dot[6]
-    Y[:, 5, 37] = mu_dot[2]*t1 + t40*t56 - t51*t58
-    Y[:, 5, 38] = t1
-    Y[:, 5, 39] = -t148
-    Y[:, 5, 40] = mu_dot[5]
-    Y[:, 6, 41] = mu[6]
-    Y[:, 6, 42] = t111
-    Y[:, 6, 43] = t147 + t148
-    Y[:, 6, 44] = t126
-    Y[:, 6, 45] = mu_dot[5]*t5 - t113*t71 - t121 - t127 - t128 - t129 + t145 - t35*t96
-    Y[:, 6, 46] = mu_dot[5]
-    Y[:, 6, 47] = mu_dot[6]
-    return Y
+    Y[5, 36] = mu_dot[6]
+    Y[5, 37] = mu_dot[2]*t1 + t40*t56 - t51*t58
+    Y[5, 38] = t1
+    Y[5, 39] = -t148
+    Y[5, 40] = mu_dot[5]
+    Y[6, 41] = mu[6]
+    Y[6, 42] = t111
+    Y[6, 43] = t147 + t148
+    Y[6, 44] = t126
+    Y[6, 45] = mu_dot[5]*t5 - t113*t71 - t121 - t127 - t128 - t129 + t145 - t35*t96
+    Y[6, 46] = mu_dot[5]
+    Y[6, 47] = mu_dot[6]
+    return _batch_output(Y)
 
 
 def base_parameters(pp):
@@ -2630,7 +2631,7 @@ def _fused_terms_batch(q, mu, pp):
     """fused_terms at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -2706,11 +2707,11 @@ def _fused_terms_batch(q, mu, pp):
     t66 = t40 + t42
     t67 = t43 + t45
     t68 = t46 + t53 + t67
-    xi = np.zeros((count, 4))
-    xi[:, 0] = q[0] + t14
-    xi[:, 1] = q[1] + t15
-    xi[:, 2] = k[2]*t6 + k[3]*t11 + k[4] + q[2]
-    xi[:, 3] = q[3] + q[4]
+    xi = np.zeros((4, count))
+    xi[0] = q[0] + t14
+    xi[1] = q[1] + t15
+    xi[2] = k[2]*t6 + k[3]*t11 + k[4] + q[2]
+    xi[3] = q[3] + q[4]
     J = np.zeros((4, 7, count))
     J[0, 0] = t4
     J[0, 1] = -t0
@@ -2761,28 +2762,28 @@ def _fused_terms_batch(q, mu, pp):
     M[6, 2] = k[48]*t9
     M[6, 5] = k[49]*t34
     M[6, 6] = k[50]
-    C_mu = np.zeros((count, 7))
-    C_mu[:, 0] = k[34]*(k[65]*mu[0] + k[66]*t35 + t37*t61 + t44*t68 + t5*t66 + t50*t65)
-    C_mu[:, 1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t66 + t21*t68 + t25*t65 + t55*t61)
-    C_mu[:, 2] = k[40]*(k[68]*mu[2] + t23*t41 + t24*t46 + t39*t56)
-    C_mu[:, 3] = k[42]*(k[57]*mu[3] + t62)
-    C_mu[:, 4] = k[44]*(k[59]*mu[4] + t62)
-    C_mu[:, 5] = (k[46]*(k[61]*mu[5] - t25*t35 + t3*(k[23]*t41 + k[29]*t39) + t30*t54
+    C_mu = np.zeros((7, count))
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t35 + t37*t61 + t44*t68 + t5*t66 + t50*t65)
+    C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t66 + t21*t68 + t25*t65 + t55*t61)
+    C_mu[2] = k[40]*(k[68]*mu[2] + t23*t41 + t24*t46 + t39*t56)
+    C_mu[3] = k[42]*(k[57]*mu[3] + t62)
+    C_mu[4] = k[44]*(k[59]*mu[4] + t62)
+    C_mu[5] = (k[46]*(k[61]*mu[5] - t25*t35 + t3*(k[23]*t41 + k[29]*t39) + t30*t54
          + t52*(k[27]*t58 + k[28]*t57) + t63*t67))
-    C_mu[:, 6] = k[49]*(k[16]*t3*t46 + k[24]*t11*t13*t52 + k[69]*mu[6] + t1*t23*t54 + t35*t49*t5 + t64*t67)
-    g = np.zeros((count, 7))
-    g[:, 2] = k[70]
-    g[:, 5] = k[46]*(k[31]*t2 + k[32]*t9)
-    g[:, 6] = k[71]*t9
-    q_dot = np.zeros((count, 7))
-    q_dot[:, 0] = mu[0]*t4 - mu[1]*t0
-    q_dot[:, 1] = mu[0]*t0 + mu[1]*t4
-    q_dot[:, 2] = mu[2]
-    q_dot[:, 3] = mu[3]
-    q_dot[:, 4] = mu[4]
-    q_dot[:, 5] = mu[5]
-    q_dot[:, 6] = mu[6]
-    return xi, _batch_output(J), _batch_output(M), C_mu, g, q_dot
+    C_mu[6] = k[49]*(k[16]*t3*t46 + k[24]*t11*t13*t52 + k[69]*mu[6] + t1*t23*t54 + t35*t49*t5 + t64*t67)
+    g = np.zeros((7, count))
+    g[2] = k[70]
+    g[5] = k[46]*(k[31]*t2 + k[32]*t9)
+    g[6] = k[71]*t9
+    q_dot = np.zeros((7, count))
+    q_dot[0] = mu[0]*t4 - mu[1]*t0
+    q_dot[1] = mu[0]*t0 + mu[1]*t4
+    q_dot[2] = mu[2]
+    q_dot[3] = mu[3]
+    q_dot[4] = mu[4]
+    q_dot[5] = mu[5]
+    q_dot[6] = mu[6]
+    return _batch_output(xi), _batch_output(J), _batch_output(M), _batch_output(C_mu), _batch_output(g), _batch_output(q_dot)
 
 
 def joint_space_terms(q, qdot, pp):
@@ -2963,7 +2964,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     """joint_space_terms at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     qdot = _batch_input(qdot, "qdot", q.shape[1])
@@ -3068,18 +3069,18 @@ def _joint_space_terms_batch(q, qdot, pp):
     Mbar[6, 2] = t18
     Mbar[6, 5] = t27
     Mbar[6, 6] = k[17]
-    Cbar_qdot = np.zeros((count, 7))
-    Cbar_qdot[:, 0] = t37*t65 + t62*(t28 + t31) + t63*t9
-    Cbar_qdot[:, 1] = t13*t65 + t53*(t47 + t48) + t63*t7
-    Cbar_qdot[:, 2] = t14*t34 + t15*t39 + t32*t45
-    Cbar_qdot[:, 3] = t54
-    Cbar_qdot[:, 4] = t54
-    Cbar_qdot[:, 5] = t2*(k[23]*t34 + k[29]*t32) + t43*(k[27]*t51 + k[28]*t50) + t55*t64
-    Cbar_qdot[:, 6] = k[16]*t2*t39 + t24*t29*t43 + t56*t64
-    gbar = np.zeros((count, 7))
-    gbar[:, 2] = k[30]
-    gbar[:, 5] = k[31]*t1 + t57
-    gbar[:, 6] = t57
+    Cbar_qdot = np.zeros((7, count))
+    Cbar_qdot[0] = t37*t65 + t62*(t28 + t31) + t63*t9
+    Cbar_qdot[1] = t13*t65 + t53*(t47 + t48) + t63*t7
+    Cbar_qdot[2] = t14*t34 + t15*t39 + t32*t45
+    Cbar_qdot[3] = t54
+    Cbar_qdot[4] = t54
+    Cbar_qdot[5] = t2*(k[23]*t34 + k[29]*t32) + t43*(k[27]*t51 + k[28]*t50) + t55*t64
+    Cbar_qdot[6] = k[16]*t2*t39 + t24*t29*t43 + t56*t64
+    gbar = np.zeros((7, count))
+    gbar[2] = k[30]
+    gbar[5] = k[31]*t1 + t57
+    gbar[6] = t57
     J = np.zeros((4, 7, count))
     J[0, 0] = t3
     J[0, 1] = -t0
@@ -3098,7 +3099,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     J[2, 6] = t23
     J[3, 3] = 1.0
     J[3, 4] = 1.0
-    return _batch_output(Mbar), Cbar_qdot, gbar, _batch_output(J)
+    return _batch_output(Mbar), _batch_output(Cbar_qdot), _batch_output(gbar), _batch_output(J)
 
 
 def forward_dynamics(q, mu, mu_ref, pp):
@@ -3406,7 +3407,7 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     """forward_dynamics at a batch of states: each input (N, 7), outputs with a leading axis N.
 
     Entry by entry the same arithmetic as the single-state code, elementwise over the batch;
-    each entry is written straight into its place in the output (no transposed copy).
+    each output is a view with the batch axis first (see ``_batch_output``).
     """
     q = _batch_input(q, "q")
     mu = _batch_input(mu, "mu", q.shape[1])
@@ -3550,12 +3551,12 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t131 = -t127*t93 - t128*t92 + t80*t84
     t132 = -t127*t83 - t128*t82 - t131*t81 + t66*t77
     t133 = k[126]*t65 - t129*t71 - t130*t70
-    mu_dot = np.zeros((count, 7))
-    mu_dot[:, 0] = t128
-    mu_dot[:, 1] = t127
-    mu_dot[:, 2] = t133
-    mu_dot[:, 3] = t132
-    mu_dot[:, 4] = t131
-    mu_dot[:, 5] = t130
-    mu_dot[:, 6] = t129
-    return mu_dot
+    mu_dot = np.zeros((7, count))
+    mu_dot[0] = t128
+    mu_dot[1] = t127
+    mu_dot[2] = t133
+    mu_dot[3] = t132
+    mu_dot[4] = t131
+    mu_dot[5] = t130
+    mu_dot[6] = t129
+    return _batch_output(mu_dot)
