@@ -96,6 +96,16 @@ AM_LANES_INLINE am_lanes am_lanes_trig(am_lanes x, int cosine)
     return out;
 }
 
+/* sqrt of every lane (libm's, lane by lane: the scalar code's value). */
+AM_LANES_INLINE am_lanes am_lanes_sqrt(am_lanes x)
+{
+    int i;
+    for (i = 0; i < AM_LANES; ++i) {
+        x[i] = sqrt(x[i]);
+    }
+    return x;
+}
+
 AM_LANES_INLINE am_lanes am_lanes_sin(am_lanes x)
 {
     return am_lanes_trig(x, 0);

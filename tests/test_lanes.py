@@ -231,3 +231,12 @@ def test_every_robots_lanes_header_compiles_without_warnings(tmp_path, compiler,
         text=True,
     )
     assert result.returncode == 0, result.stderr
+
+
+def test_lanes_are_double_only():
+    """A float build has no lanes (am_lanes.h is double only): a clear error, not a missing
+    symbol."""
+    scenario = load_scenario("paper-trajectory")
+    lib = CLoopLibrary(scenario, load_description(scenario.robot), "float")
+    with pytest.raises(ValueError, match="double precision only"):
+        lib.run_lanes([], 10)

@@ -417,6 +417,8 @@ class CLoopLibrary:
         am_lanes.h (within about an ulp of libm's, so a loop agrees with :meth:`run` to rounding,
         not bit for bit); a loop's result depends on its own inputs only. Returns, per loop,
         :meth:`run`'s result or the RuntimeError of a loop that stopped."""
+        if self.precision != "double":
+            raise ValueError("run_lanes: the lanes are built in double precision only")
         if not 1 <= len(loops) <= self.lane_count:
             raise ValueError(f"run_lanes: 1 to {self.lane_count} loops, got {len(loops)}")
         count, real_p = len(loops), ctypes.POINTER(self.real)

@@ -16,10 +16,13 @@
 
 #pragma push_macro("AM_SIN")
 #pragma push_macro("AM_COS")
+#pragma push_macro("AM_SQRT")
 #undef AM_SIN
 #undef AM_COS
+#undef AM_SQRT
 #define AM_SIN am_lanes_sin
 #define AM_COS am_lanes_cos
+#define AM_SQRT am_lanes_sqrt
 
 /* The prepared constants of every lane (am_arm4dof_prepared.k, lane by lane). */
 typedef struct am_arm4dof_prepared_lanes {
@@ -423,8 +426,10 @@ AM_LANES_INLINE void am_arm4dof_forward_dynamics_lanes(const am_lanes q[AM_ARM4D
 
 #undef AM_SIN
 #undef AM_COS
+#undef AM_SQRT
 #pragma pop_macro("AM_SIN")
 #pragma pop_macro("AM_COS")
+#pragma pop_macro("AM_SQRT")
 
 /* All-ones in the lanes where v[0 .. count-1] are all finite. */
 AM_LANES_INLINE am_lanes_mask am_arm4dof_all_finite_lanes(const am_lanes *v, int count)

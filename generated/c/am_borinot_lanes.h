@@ -16,10 +16,13 @@
 
 #pragma push_macro("AM_SIN")
 #pragma push_macro("AM_COS")
+#pragma push_macro("AM_SQRT")
 #undef AM_SIN
 #undef AM_COS
+#undef AM_SQRT
 #define AM_SIN am_lanes_sin
 #define AM_COS am_lanes_cos
+#define AM_SQRT am_lanes_sqrt
 
 /* The prepared constants of every lane (am_borinot_prepared.k, lane by lane). */
 typedef struct am_borinot_prepared_lanes {
@@ -160,8 +163,10 @@ AM_LANES_INLINE void am_borinot_forward_dynamics_lanes(const am_lanes q[AM_BORIN
 
 #undef AM_SIN
 #undef AM_COS
+#undef AM_SQRT
 #pragma pop_macro("AM_SIN")
 #pragma pop_macro("AM_COS")
+#pragma pop_macro("AM_SQRT")
 
 /* All-ones in the lanes where v[0 .. count-1] are all finite. */
 AM_LANES_INLINE am_lanes_mask am_borinot_all_finite_lanes(const am_lanes *v, int count)
