@@ -190,7 +190,8 @@ def test_a_loop_that_stops_stops_alone_at_the_scalar_loops_instant():
 
 def test_lane_count_and_bad_arguments():
     lib, loops, steps = realistic_loops("paper-trajectory", seed=1, variants=("on",))
-    assert lib.lane_count == LANE_COUNT == 4  # the built library's AM_LANES, and the header's
+    built = ctypes.c_int.in_dll(lib.lib, f"am_{lib.sid}_lane_count").value
+    assert built == LANE_COUNT == 4  # the built library's AM_LANES, and the header's
     for count in (0, 5):
         with pytest.raises(ValueError, match="1 to 4 loops"):
             lib.run_lanes(loops * count, steps)

@@ -223,21 +223,22 @@ def _run_inputs(c: _Context, spec: dict, run: int, steps: int) -> _RunInputs:
 
 def simulate_runs(spec: dict, runs, keep_log: bool = False) -> list[tuple[dict, dict]]:
     """The runs, every variant of each: per run (row, logs by variant label if ``keep_log``).
-    The loops go through the C loop ``lane_count`` at a time, whichever runs they belong to (a
+    The loops go through the C loop ``LANE_COUNT`` at a time, whichever runs they belong to (a
     loop's result depends on its own inputs only), a few runs at a time so that memory stays
     bounded."""
     c = _context(spec)
     steps = int(round(spec["duration"] / c.scenario.T0)) + 1
-    lanes, runs, out = c.lib.lane_count, list(runs), []
-    for first in range(0, len(runs), lanes):
-        inputs = [_run_inputs(c, spec, r, steps) for r in runs[first : first + lanes]]
+    runs, out = list(runs), []
+    for first in range(0, len(runs), LANE_COUNT):
+        inputs = [_run_inputs(c, spec, r, steps) for r in runs[first : first + LANE_COUNT]]
         loops = [loop for i in inputs for loop in i.loops]
         results = []
-        for j in range(0, len(loops), lanes):
-            results += c.lib.run_lanes(loops[j : j + lanes], steps)
-        for i, chunk in enumerate(inputs):
-            mine = results[i * len(spec["variants"]) : (i + 1) * len(spec["variants"])]
-            out.append(_row(c, spec, chunk, mine, keep_log))
+        for j in range(0, len(loops), LANE_COUNT):
+            results += c.lib.run_lanes(loops[j : j + LANE_COUNT], steps)
+        variants = len(spec["variants"])
+        for i, run in enumerate(inputs):
+            mine = results[i * variants : (i + 1) * variants]
+            out.append(_row(c, spec, run, mine, keep_log))
     return out
 
 

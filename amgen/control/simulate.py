@@ -405,13 +405,8 @@ class CLoopLibrary:
             raise RuntimeError(f"am_{self.sid}_simulate: status {status} at instant {failed.value}")
         return self._results(outputs)
 
-    @property
-    def lane_count(self) -> int:
-        """How many loops ``run_lanes`` runs at once (AM_LANES of the host build)."""
-        return ctypes.c_int.in_dll(self.lib, f"am_{self.sid}_lane_count").value
-
     def run_lanes(self, loops, steps):
-        """``am_<sid>_simulate_lanes``: up to ``lane_count`` loops at once, each ``(config,
+        """``am_<sid>_simulate_lanes``: up to ``LANE_COUNT`` loops at once, each ``(config,
         plant_pp, ctrl_pp, initial, sequences)`` as :meth:`run` takes them. The control steps
         are the same C; the plants advance side by side, with sin and cos from c_runtime/
         am_lanes.h (within about an ulp of libm's, so a loop agrees with :meth:`run` to rounding,
@@ -419,8 +414,8 @@ class CLoopLibrary:
         :meth:`run`'s result or the RuntimeError of a loop that stopped."""
         if self.precision != "double":
             raise ValueError("run_lanes: the lanes are built in double precision only")
-        if not 1 <= len(loops) <= self.lane_count:
-            raise ValueError(f"run_lanes: 1 to {self.lane_count} loops, got {len(loops)}")
+        if not 1 <= len(loops) <= LANE_COUNT:
+            raise ValueError(f"run_lanes: 1 to {LANE_COUNT} loops, got {len(loops)}")
         count, real_p = len(loops), ctypes.POINTER(self.real)
         arrays = [self._loop_arrays(initial, sequences, steps) for *_, initial, sequences in loops]
 
