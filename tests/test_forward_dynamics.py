@@ -6,6 +6,8 @@ elimination, LAPACK's LU with partial pivoting (numpy.linalg.solve) on the gener
 g for the generated function, and a plain RK4 over that LAPACK solve for the plant.
 """
 
+import math
+
 import numpy as np
 import pytest
 import sympy as sp
@@ -259,5 +261,74 @@ def test_c_and_python_plants_match_an_independent_rk4(paper, paper_python):
         qp, mup = python_control.plant_step(pp, mu_ref, delta, 0.1, 10, q, mu)
         assert np.array_equal(qc, qp) and np.array_equal(muc, mup)
         qr, mur = _rk4_reference(mod, pp, q, mu, mu_ref + delta, 0.1, 10)
+        scale = np.max(np.abs(np.concatenate([qr, mur])))
+        assert np.max(np.abs(np.concatenate([qc - qr, muc - mur]))) <= 1e-11 * scale
+
+
+def _stage_trig(control, n, angles, x, d):
+    """The plant's sines and cosines at a stage ``x + d`` (angles only), from its step's at x."""
+    x0 = [0.0] * (2 * n)
+    k = [0.0] * (2 * n)
+    for i, xi, di in zip(angles, x, d):
+        x0[i], k[i] = xi, di
+    _, sc = control._stage(x0, control._angle_trig(x0), 1.0, k)
+    return [sc[i] for i in angles], [sc[n + i] for i in angles]
+
+
+def test_plant_stage_trigonometry_is_that_of_the_exact_angle(paper):
+    """The RK4 stages' sines and cosines (angle-addition identities on the step's libm values,
+    with the Taylor series of sin d and 1 - cos d for increments |d| <= 1/32) against those of the
+    exact sum x + d (mpmath, 120 bits), at 8,000 random angles in [-10, 10] and increments over
+    the whole range and near 0: within 3 ulps of the value where |value| > 1/32 (2.0 measured:
+    libm's ulp on the step's values plus two roundings) and within 2.5e-16 absolute everywhere
+    (1.1e-16 measured; near a zero the step's value's own ulp dominates). libm at the rounded
+    stage angle, the plant's trigonometry before, is up to 8.9e-16 away from the exact sum's
+    here, as the angle's rounding moves it (so this bound also shows that the identities are
+    used). A larger increment takes libm at the stage angle, bit for bit."""
+    import mpmath
+
+    mpmath.mp.prec = 120
+    loader.python_module(paper)  # the control module imports the model module
+    control = loader.python_module(paper, "control")
+    n, angles = paper.n, list(range(3, paper.n))  # psi and the joints: the plant's angles
+    rng = np.random.default_rng(5)
+    worst_ulps = worst_abs = 0.0
+    for t in range(2000):
+        x = rng.uniform(-10, 10, len(angles))
+        shrink = rng.uniform(0, 1, len(angles)) ** 6 if t % 2 else 1.0  # also near 0
+        d = rng.uniform(-1, 1, len(angles)) / 32 * shrink
+        sines, cosines = _stage_trig(control, n, angles, x, d)
+        for xi, di, s, c in zip(x, d, sines, cosines):
+            exact = mpmath.mpf(float(xi)) + mpmath.mpf(float(di))
+            for value, reference in ((s, mpmath.sin(exact)), (c, mpmath.cos(exact))):
+                error, size = float(abs(mpmath.mpf(value) - reference)), abs(float(reference))
+                worst_abs = max(worst_abs, error)
+                if size > 1 / 32:
+                    worst_ulps = max(worst_ulps, error / np.spacing(size))
+    assert worst_ulps <= 3 and worst_abs <= 2.5e-16, (worst_ulps, worst_abs)
+    x, d = [0.5, -2.0, 3.0, 7.0], [0.01, -0.02, 0.03125000000000001, -0.5]
+    sines, cosines = _stage_trig(control, n, angles, x, d)
+    stage = [xi + di for xi, di in zip(x, d)]
+    assert sines[2:] == [math.sin(a) for a in stage[2:]]  # past the limit: libm, bit for bit
+    assert cosines[2:] == [math.cos(a) for a in stage[2:]]
+
+
+def test_c_and_python_plants_agree_to_the_bit_on_both_sides_of_the_angle_step(paper):
+    """The C plant and its Python twin, slow (every stage by the identities) and fast (every
+    angle's stage increments past 1/32 rad, by libm): the same bits, and both solve eq. 49 as the
+    independent RK4 does (1e-11 relative, as above)."""
+    mod = loader.python_module(paper)
+    pp = mod.prepare()
+    control = loader.CControl(paper)
+    cpp = loader.CModel(paper).prepare(paper.defaults())
+    python_control = loader.python_module(paper, "control")
+    q = np.array([0.3, -0.2, 1.0, 0.4, -0.3, 0.6, -0.9])
+    mu_ref = np.array([0.1, -0.2, 0.3, 0.05, -0.1, 0.2, 0.1])
+    for rate in (0.5, 20.0):  # h = 0.01 s: increments 0.0025-0.005 rad, then 0.1-0.2 rad
+        mu = np.array([0.2, 0.1, -0.1, rate, -rate, rate, -rate])
+        qc, muc = control.plant_step(cpp, mu_ref, np.zeros(7), 0.1, 10, q, mu)
+        qp, mup = python_control.plant_step(pp, mu_ref, np.zeros(7), 0.1, 10, q, mu)
+        assert np.array_equal(qc, qp) and np.array_equal(muc, mup)
+        qr, mur = _rk4_reference(mod, pp, q, mu, mu_ref, 0.1, 10)
         scale = np.max(np.abs(np.concatenate([qr, mur])))
         assert np.max(np.abs(np.concatenate([qc - qr, muc - mur]))) <= 1e-11 * scale

@@ -19,7 +19,7 @@ from collections import Counter
 import pytest
 
 from amgen import resources
-from amgen.codegen.manifest import FUNCTIONS
+from amgen.codegen.manifest import FUNCTIONS, PLANT_FUNCTIONS
 from amgen.model.description import bundled_robots
 
 GENERATED = resources.generated()
@@ -217,6 +217,13 @@ def functions_c(robot: str, read=read):
         re.DOTALL,
     )
     found.append(("c", "prepare", parse_ops(prepared[1]), c_body_ops(body[1])))
+    control = read(f"c/am_{robot}_control.c")  # the plant's forms of its functions
+    pattern = (
+        r"\n \* sin and cos of q\[[\d, ]*\] read from sc; (?P<ops>\d+ operations \([^\n]*\))\. \*/"
+        r"\nstatic void (?P<name>plant_\w+)\([^{]*\)\n\{\n(?P<body>.*?)\n\}\n"
+    )
+    for m in re.finditer(pattern, control, re.DOTALL):
+        found.append(("c", m["name"], parse_ops(m["ops"]), c_body_ops(m["body"])))
     return found
 
 
@@ -254,11 +261,12 @@ def functions_python(robot: str, read=read):
         # the batch path of a function (the same arithmetic, elementwise) and its float form (the
         # same arithmetic on floats, for the step-by-step controllers and plant)
         form = re.fullmatch(r"_(\w+?)(_batch)?", fn.name)
-        if form and form[1] in said:
-            found.append(("python", fn.name, said[form[1]], python_function_ops(segment, fn)))
-            continue
         docstring = ast.get_docstring(fn, clean=False) or ""
         m = re.search(r"\n    (\d+ operations \(.*?\))[.,]", docstring)
+        if form and form[1] in said:  # the plant's float forms state their own count
+            ops = parse_ops(m[1]) if m else said[form[1]]
+            found.append(("python", fn.name, ops, python_function_ops(segment, fn)))
+            continue
         assert m, f"{robot}.{fn.name}: no operation count in the docstring"
         said[fn.name] = parse_ops(m[1])
         found.append(
@@ -285,7 +293,8 @@ def test_op_count_comments_match_printed_code(robot, backend):
     batches = sum(1 for f in FUNCTIONS if f.inputs)
     floats = len(re.findall(r"\ndef _(?!batch_)\w+\(.*, k\):", read(f"python/am_{robot}.py")))
     python = count + 1 + batches + floats
-    assert len(found) == {"c": 2 * count + 1, "cpp": count + 1, "python": python}[backend]
+    c = 2 * count + 1 + len(PLANT_FUNCTIONS)
+    assert len(found) == {"c": c, "cpp": count + 1, "python": python}[backend]
     wrong = [
         f"{where} {name}: comment {dict(said)}, printed {dict(counted)}"
         for where, name, said, counted in found
@@ -300,7 +309,7 @@ def test_op_counts_agree_between_backends():
             backend: {
                 name.removeprefix(f"am_{robot}_"): said
                 for where, name, said, _ in fn(robot)
-                if where != "h" and not name.startswith("_")
+                if where != "h" and not name.startswith(("_", "plant_"))
             }
             for backend, fn in BACKENDS.items()
         }
@@ -354,7 +363,7 @@ def test_check_fails_when_a_count_is_off():
     assert _mismatches("c", "paper", off_by_one) == ["am_paper_mass_matrix_bar"]
 
     def base_twice(path, text):  # the former output: t19 = k[0]*t0 + k[1]*t6 printed in place
-        if path.endswith(".h"):
+        if path.endswith((".h", "_control.c")):
             return text
         assert "k[10]*(t19*t19)" in text, "the example moved; pick another"
         return text.replace("k[10]*(t19*t19)", "k[10]*((k[0]*t0 + k[1]*t6)*(k[0]*t0 + k[1]*t6))", 1)
@@ -369,6 +378,13 @@ def test_check_fails_when_a_count_is_off():
 
     assert _mismatches("python", "paper", extra_operation) == ["task_pose"]
     assert _mismatches("cpp", "paper", extra_operation) == []  # a negation is free
+
+    def plant_extra(path, text):
+        if not path.endswith("_control.c"):
+            return text
+        return text.replace("q_dot[2] = mu[2];", "q_dot[2] = mu[2] + t0;", 1)
+
+    assert _mismatches("c", "paper", plant_extra) == ["plant_coordinate_rates"]
 
     with pytest.raises(AssertionError, match="unaccounted statement"):
         c_body_ops("    x[0] = t0;\n    y = helper(t0);")

@@ -189,9 +189,11 @@ STATE_FUNCTIONS = tuple(f for f in FUNCTIONS if f.of_state)
 # form ``_<name>(..., k)`` (the same expressions on floats, no arrays) beside its numpy one.
 FLOAT_FORMS = ("coordinate_rates", "forward_dynamics", "fused_terms", "task_jacobian", "task_pose")
 
-# The plant's functions (eqs. 4, 49) in AM_LANES-wide form (generated/c/am_<robot>_lanes.h): the
-# host simulates that many closed loops at once (amgen montecarlo).
-LANE_FUNCTIONS = ("coordinate_rates", "forward_dynamics")
+# The plant's functions (eqs. 4, 49). The plant's RK4 (templates/c/control.c.j2 and its Python
+# twin) calls forms of them that read the sines and cosines of the coordinates instead of
+# computing them; generated/c/am_<robot>_lanes.h holds them AM_LANES wide, for simulating that
+# many closed loops at once on the host (amgen montecarlo).
+PLANT_FUNCTIONS = ("coordinate_rates", "forward_dynamics")
 
 
 def shape_of(output: Output, n: int, m: int = 4) -> tuple[int, ...]:

@@ -13,18 +13,24 @@
 #define NXI AM_ARM4DOF_NXI
 
 #if defined(AM_USE_FLOAT) && defined(AM_PORTABLE_MATH)
-#include "am_mathf.h" /* bit-identical float tanh on every target (see there) */
+#include "am_mathf.h" /* bit-identical float sin, cos, tanh on every target (see there) */
 #define AM_FABS fabsf
 #define AM_TANH am_tanhf
 #define AM_CEIL ceilf
+#define AM_SIN am_sinf
+#define AM_COS am_cosf
 #elif defined(AM_USE_FLOAT)
 #define AM_FABS fabsf
 #define AM_TANH tanhf
 #define AM_CEIL ceilf
+#define AM_SIN sinf
+#define AM_COS cosf
 #else
 #define AM_FABS fabs
 #define AM_TANH tanh
 #define AM_CEIL ceil
+#define AM_SIN sin
+#define AM_COS cos
 #endif
 
 static int all_finite(const am_real *v, int n)
@@ -200,47 +206,482 @@ int am_arm4dof_saturate(const am_real lower[NQ], const am_real upper[NQ], const 
     return mask;
 }
 
-/* x = [q, mu]: dx = [q_dot = T(q) mu (eq. 4), mu_dot from eq. 49 under the command mu_ref + delta]
- * (am_arm4dof_forward_dynamics: the unrolled sparse LDL^T of Gp M = T^T Mbar T + Gd, which is
- * symmetric positive definite); AM_ERR_NONFINITE for a non-finite acceleration. */
-static int plant_derivative(const am_arm4dof_prepared *pp, const am_real command[NQ], const am_real x[2 * NQ],
-    am_real dx[2 * NQ])
+/* The plant's functions (manifest.PLANT_FUNCTIONS): am_arm4dof_coordinate_rates and
+ * am_arm4dof_forward_dynamics, the same code but for the sines and cosines of the coordinates,
+ * which they read from sc (sc[i] = sin q_i, sc[NQ + i] = cos q_i) instead of computing them. */
+
+/* q_dot = T(q) mu (paper eq. 4);
+ * sin and cos of q[3] read from sc; 6 operations (2 add, 4 mul). */
+static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
+    const am_real sc[2 * NQ], const am_arm4dof_prepared *pp, am_real q_dot[8])
 {
-    am_arm4dof_coordinate_rates(x, x + NQ, pp, dx);
-    am_arm4dof_forward_dynamics(x, x + NQ, command, pp, dx + NQ);
+    (void)pp;
+    (void)q;
+    const am_real t0 = sc[3];
+    const am_real t1 = sc[11];
+    q_dot[0] = mu[0]*t1 - mu[1]*t0;
+    q_dot[1] = mu[0]*t0 + mu[1]*t1;
+    q_dot[2] = mu[2];
+    q_dot[3] = mu[3];
+    q_dot[4] = mu[4];
+    q_dot[5] = mu[5];
+    q_dot[6] = mu[6];
+    q_dot[7] = mu[7];
+}
+
+/* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49);
+ * sin and cos of q[4, 5, 6, 7] read from sc; 915 operations (377 add, 533 mul, 5 div). */
+static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], const am_real mu_ref[NQ],
+    const am_real sc[2 * NQ], const am_arm4dof_prepared *pp, am_real mu_dot[8])
+{
+    const am_real *k = pp->k;
+    (void)q;
+    const am_real t0 = sc[4];
+    const am_real t1 = sc[5];
+    const am_real t2 = sc[6];
+    const am_real t3 = sc[7];
+    const am_real t4 = sc[12];
+    const am_real t5 = sc[13];
+    const am_real t6 = sc[14];
+    const am_real t7 = sc[15];
+    const am_real t8 = t1*t6 + t2*t5;
+    const am_real t9 = -t1*t2 + t5*t6;
+    const am_real t10 = k[11]*t1;
+    const am_real t11 = k[10]*t5;
+    const am_real t12 = k[9]*t9;
+    const am_real t13 = k[12]*t3;
+    const am_real t14 = t13*t4;
+    const am_real t15 = k[12]*t7;
+    const am_real t16 = t15*t8;
+    const am_real t17 = t0*t16 + t14;
+    const am_real t18 = t10 + t11;
+    const am_real t19 = t12 + t18;
+    const am_real t20 = t0*t19 + t17;
+    const am_real t21 = t0*t3;
+    const am_real t22 = t1*t4;
+    const am_real t23 = t4*t5;
+    const am_real t24 = t4*t9;
+    const am_real t25 = t4*t7;
+    const am_real t26 = t25;
+    const am_real t27 = t26*t8;
+    const am_real t28 = k[12]*t21 + k[13]*t22 + k[14]*t27 + k[16]*t24 + k[17]*t23;
+    const am_real t29 = k[15] + t28;
+    const am_real t30 = (t5*t5);
+    const am_real t31 = (t9*t9);
+    const am_real t32 = t1*t5;
+    const am_real t33 = k[21]*t9;
+    const am_real t34 = (t7*t7);
+    const am_real t35 = k[25]*t34;
+    const am_real t36 = t7*t8;
+    const am_real t37 = t36;
+    const am_real t38 = k[28]*t5;
+    const am_real t39 = t7*t9;
+    const am_real t40 = k[19] + t35;
+    const am_real t41 = k[18]*t30 + k[20]*t32 + k[24]*t39*t8 + t31*t40 + t33*t5 + t37*t38;
+    const am_real t42 = k[34]*t21;
+    const am_real t43 = k[35]*t26;
+    const am_real t44 = k[14]*t39;
+    const am_real t45 = k[9]*t8 + t44;
+    const am_real t46 = k[10]*t1 + k[13]*t5 + t45;
+    const am_real t47 = t4*t46;
+    const am_real t48 = t47;
+    const am_real t49 = t0*t46;
+    const am_real t50 = t12 + t16;
+    const am_real t51 = t18 + t50;
+    const am_real t52 = t0*t1;
+    const am_real t53 = t0*t5;
+    const am_real t54 = t0*t8;
+    const am_real t55 = k[42]*t3;
+    const am_real t56 = k[39]*t8;
+    const am_real t57 = t3*t56;
+    const am_real t58 = k[25]*t39;
+    const am_real t59 = k[37]*t5 + k[38]*t1;
+    const am_real t60 = k[3]*t8 + k[44]*t39;
+    const am_real t61 = t2*t7;
+    const am_real t62 = k[48]*t34;
+    const am_real t63 = t4*t45;
+    const am_real t64 = t0*t45;
+    const am_real t65 = k[45]*(k[0]*t0 + k[43]*t3);
+    const am_real t66 = t0*t15 + t14*t8;
+    const am_real t67 = t21*t8 - t25;
+    const am_real t68 = -t67;
+    const am_real t69 = k[42]*t5;
+    const am_real t70 = k[39]*t9;
+    const am_real t71 = k[47]*t8 + t7*(t69 + t70);
+    const am_real t72 = k[42]*t6;
+    const am_real t73 = k[39] + t72;
+    const am_real t74 = k[39]*t3;
+    const am_real t75 = (mu[6]*mu[6]);
+    const am_real t76 = t50*t75;
+    const am_real t77 = AM_REAL(2.0)*t0;
+    const am_real t78 = mu[3]*t77;
+    const am_real t79 = k[12]*t39 + k[16]*t8;
+    const am_real t80 = mu[6]*t79;
+    const am_real t81 = mu[4]*t77;
+    const am_real t82 = mu[5]*mu[6];
+    const am_real t83 = t50*t82;
+    const am_real t84 = (mu[7]*mu[7]);
+    const am_real t85 = (mu[5]*mu[5]);
+    const am_real t86 = t51*t85;
+    const am_real t87 = k[11]*t5 + k[17]*t1 + t79;
+    const am_real t88 = mu[5]*t87;
+    const am_real t89 = mu[3]*mu[4];
+    const am_real t90 = (mu[4]*mu[4]);
+    const am_real t91 = k[12]*t27 + k[14]*t21 + t19*t4;
+    const am_real t92 = (mu[3]*mu[3]);
+    const am_real t93 = t0*t7;
+    const am_real t94 = t3*t4;
+    const am_real t95 = k[73]*t94;
+    const am_real t96 = mu[7]*(k[73]*t93 + t8*t95);
+    const am_real t97 = AM_REAL(2.0)*mu[3];
+    const am_real t98 = mu[6]*t63;
+    const am_real t99 = AM_REAL(2.0)*mu[4];
+    const am_real t100 = mu[5]*t48;
+    const am_real t101 = t0*t9;
+    const am_real t102 = t54*t7;
+    const am_real t103 = k[73]*mu[7];
+    const am_real t104 = t103*t8;
+    const am_real t105 = mu[5]*mu[7];
+    const am_real t106 = (t3*t3);
+    const am_real t107 = k[61]*t106 + k[62]*t34 + k[63];
+    const am_real t108 = AM_REAL(2.0)*t9;
+    const am_real t109 = t108*(t107 + t42);
+    const am_real t110 = mu[6]*mu[7];
+    const am_real t111 = k[59]*t5;
+    const am_real t112 = k[55]*t9;
+    const am_real t113 = k[34]*t102;
+    const am_real t114 = k[34]*t94 + t113;
+    const am_real t115 = t3*t9;
+    const am_real t116 = t115;
+    const am_real t117 = k[83]*t3;
+    const am_real t118 = k[26]*t102 + k[75]*t101;
+    const am_real t119 = k[26]*t94;
+    const am_real t120 = k[40]*t101 + k[41]*t53 + k[52]*t52;
+    const am_real t121 = k[3]*t9 + k[43]*t37;
+    const am_real t122 = mu[0]*mu[3];
+    const am_real t123 = t122;
+    const am_real t124 = mu[1]*mu[3];
+    const am_real t125 = -t124*t20;
+    const am_real t126 = t5*t8;
+    const am_real t127 = t8*t9;
+    const am_real t128 = t31*t7;
+    const am_real t129 = mu[7]*(k[26]*t93 + t117*t128 + t119*t8 + t3*(k[79]*t127 + k[84]*t126));
+    const am_real t130 = t5*t55;
+    const am_real t131 = k[48]*t37;
+    const am_real t132 = k[38]*t5 + k[60]*t1;
+    const am_real t133 = t4*t8;
+    const am_real t134 = t26*t9;
+    const am_real t135 = t7*(t8*t8);
+    const am_real t136 = t127*t34;
+    const am_real t137 = k[24]*t128 + k[79]*t135 + k[80]*t126 + k[81]*t127 + k[83]*t136 + t38*t39;
+    const am_real t138 = k[29]*t134 + k[75]*t133 + t137;
+    const am_real t139 = mu[6]*t138;
+    const am_real t140 = (t1*t1);
+    const am_real t141 = t1*t9;
+    const am_real t142 = k[84]*t1;
+    const am_real t143 = k[20]*t30 + k[78]*t140 + k[80]*t141 + k[82]*t32 + t142*t37;
+    const am_real t144 = mu[5]*(k[27]*t23 + k[76]*t22 + t138 + t143);
+    const am_real t145 = t131 + t70;
+    const am_real t146 = t3*t75;
+    const am_real t147 = t3*t82;
+    const am_real t148 = t107*t108;
+    const am_real t149 = t111 + t112;
+    const am_real t150 = mu[7]*t3;
+    const am_real t151 = t150*(k[48]*t128 + t149*t8);
+    const am_real t152 = k[35]*t94;
+    const am_real t153 = mu[6]*t137;
+    const am_real t154 = mu[5]*(t137 + t143);
+    const am_real t155 = t7*t84;
+    const am_real t156 = k[28]*t7;
+    const am_real t157 = k[65]*t7 + k[66]*t2;
+    const am_real t158 = t106*t9;
+    const am_real t159 = k[24]*t37 + k[48]*t158 + t9*(k[88] + t35);
+    const am_real t160 = mu[7]*(t1*t156 + t159);
+    const am_real t161 = t1*t37;
+    const am_real t162 = k[21]*t126 + k[24]*t135 + k[79]*t128 + k[84]*t39*t5 + k[85]*t127 + k[87]*t136;
+    const am_real t163 = k[39]*t135 + k[50]*t126 + k[55]*t128 + t111*t39 + t127*t40;
+    const am_real t164 = k[18]*t32 + k[42]*t161 + k[50]*t141 + k[53]*t140 + k[54]*t30;
+    const am_real t165 = k[31]*t133 + k[34]*t134 + t163;
+    const am_real t166 = t117*t7;
+    const am_real t167 = t124;
+    const am_real t168 = mu[7]*t159;
+    const am_real t169 = k[25]*t128;
+    const am_real t170 = t3*(t169 + t56*t9 + t69*t8);
+    const am_real t171 = k[25]*t158 + k[79]*t37 + t9*(k[47] + t62);
+    const am_real t172 = mu[6]*t171;
+    const am_real t173 = mu[5]*(t142*t7 + t171);
+    const am_real t174 = mu[3] + mu[4];
+    const am_real t175 = -t80 - t88;
+    const am_real t176 = mu[5] + mu[6];
+    const am_real t177 = -k[72]*mu[7]*t115*t176 + t76 + t86;
+    const am_real t178 = -t174;
+    const am_real t179 = -t100 - t98;
+    const am_real t180 = t149*t3;
+    const am_real t181 = t105 + t110;
+    const am_real t182 = -t181;
+    const am_real t183 = t129 + t139 + t144;
+    const am_real t184 = t153 + t154;
+    const am_real t185 = k[261]*t9;
+    const am_real t186 = t97 + t99;
+    const am_real t187 = k[104] + k[22]*t24 + k[23]*t23 + k[26]*t21 + k[27]*t22 + k[29]*t27 + t41;
+    const am_real t188 = k[31]*t24 + k[32]*t23 + k[33]*t22 + k[36] + t41 + t42 + t43*t8;
+    const am_real t189 = k[106] + t41;
+    const am_real t190 = k[33]*t53 + k[35]*t0*t39 + k[40]*t54 + k[41]*t52 + t1*t55 + t3*t58 + t57 + t59;
+    const am_real t191 = t13*(k[4]*t1 + t60) + t59;
+    const am_real t192 = k[108] + k[21]*t6 + k[28]*t61 + t62;
+    const am_real t193 = k[46]*t54 + t60*t65;
+    const am_real t194 = t3*(t56 + t58);
+    const am_real t195 = k[42]*t61 + k[50]*t6 + k[51] + t62;
+    const am_real t196 = k[110] + t62;
+    const am_real t197 = k[14]*t68;
+    const am_real t198 = t13*t9;
+    const am_real t199 = t42*t8 + t43 + t71;
+    const am_real t200 = t3*t73;
+    const am_real t201 = k[12]*t84*(t21 - t27) + k[248]*mu_ref[0] + k[249]*mu[0] + k[7]*t124 + t103*t174*t67
+        + t175*(t78 + t81) - t4*(t177 + AM_REAL(2.0)*t83)
+        - t89*(k[69]*t24 + k[70]*t23 + k[71]*t22 + k[72]*t21 + k[73]*t27) - t90*t91
+        - t92*(k[8] + t91);
+    const am_real t202 = k[133]*t122 + k[250]*mu_ref[1] + k[251]*mu[1] - t0*t177 - t17*t84 + t178*t96 + t179*t186
+        - t20*(t90 + t92) - t77*t83 - t89*(k[69]*t101 + k[70]*t53 + k[71]*t52 + k[73]*t102 + t95);
+    const am_real t203 = k[252]*mu_ref[2] + k[253]*mu[2] + k[254] + t104*t176*t3 + t44*t84 - t75*t79
+        - t82*(k[73]*t39 + k[74]*t8) - t85*t87;
+    const am_real t204 = k[255]*mu_ref[3] + mu[3]*(k[256] - t183) - mu[4]*t183 + t109*t182 - t123*t29 - t125
+        - t75*(k[46]*t101 + t121*t65) - t82*(k[24]*t116 + t117*t37 + t118) - t84*(t114 + t180)
+        - t85*(t113 + t120 + t130 + t131*t3 + t132 + t74*t9)
+        - t89*(k[76]*t53 + k[77]*t52 + t118 + t119) - t90*(t114 + t120);
+    const am_real t205 = k[257]*mu_ref[4] - mu[3]*t184 + mu[4]*(k[258] - t184) - t123*t28 - t125
+        - t145*(t146 + AM_REAL(2.0)*t147) + t148*t182 - t151*t186 - t180*t84
+        - t85*(t13*(k[4]*t5 + t121) + t132)
+        - t92*(k[31]*t101 + k[32]*t53 + k[33]*t52 + k[35]*t102 + t152);
+    const am_real t206 = k[259]*mu_ref[5] + k[260]*mu[5] + k[262]*t5 + k[263]*t1 + k[264]*t36 + k[265]*t150*t157*t176
+        - t123*t49 + t124*t47 - t155*t73 + t160*t178 + t185 - t75*(k[56]*t2 + t7*t72)
+        - t82*(k[80]*t2 + t156*t6)
+        - t89*(k[20]*t140 + k[28]*t161 + k[78]*t30 + k[86]*t32 + t1*t33 + t162) - t90*(t163 + t164)
+        - t92*(k[32]*t22 + k[52]*t23 + t164 + t165);
+    const am_real t207 = k[264]*t37 + k[266]*mu_ref[6] + k[267]*mu[6] + k[55]*t155 - t123*t64 - t162*t89 - t163*t90
+        - t165*t92 + t166*t181 + t167*t63 + t168*t178 + t185 - t85*(k[50]*t2 + k[59]*t6*t7);
+    const am_real t208 = k[12]*t123*t68 + k[264]*t116 + k[268]*mu_ref[7] + k[269]*mu[7]
+        + k[270]*t3*t85*(k[67]*t7 + k[68]*t2) + t167*t66 - t170*(AM_REAL(2.0)*t89 + t90)
+        + t178*(t172 + t173) + t7*(k[25]*t146 + k[87]*t147)
+        - t92*(k[35]*t93 + t169*t3 + t57*t9 + t8*(t130 + t152));
+    const am_real t209 = k[271]*t20;
+    const am_real t210 = k[271]*t48;
+    const am_real t211 = k[271]*t63;
+    const am_real t212 = k[271]*t66;
+    const am_real t213 = -t20*t209;
+    const am_real t214 = t187 + t213;
+    const am_real t215 = t201*t209;
+    const am_real t216 = t204 - t215;
+    const am_real t217 = t188 + t213;
+    const am_real t218 = t189 + t213;
+    const am_real t219 = t205 - t215;
+    const am_real t220 = t20*t210;
+    const am_real t221 = t190 - t220;
+    const am_real t222 = t191 - t220;
+    const am_real t223 = t192 - t210*t48;
+    const am_real t224 = -t201*t210 + t206;
+    const am_real t225 = t20*t211;
+    const am_real t226 = t193 - t225;
+    const am_real t227 = t194 - t225;
+    const am_real t228 = t195 - t211*t48;
+    const am_real t229 = t196 - t211*t63;
+    const am_real t230 = -t201*t211 + t207;
+    const am_real t231 = t20*t212;
+    const am_real t232 = t199 - t231;
+    const am_real t233 = -t231 + t71;
+    const am_real t234 = t200 - t212*t48;
+    const am_real t235 = -t212*t63 + t74;
+    const am_real t236 = k[247] - t212*t66;
+    const am_real t237 = -t201*t212 + t208;
+    const am_real t238 = k[272]*t29;
+    const am_real t239 = k[272]*t28;
+    const am_real t240 = k[272]*t49;
+    const am_real t241 = k[272]*t64;
+    const am_real t242 = k[272]*t197;
+    const am_real t243 = t214 - t238*t29;
+    const am_real t244 = -t202*t238 + t216;
+    const am_real t245 = t217 - t239*t29;
+    const am_real t246 = t218 - t239*t28;
+    const am_real t247 = -t202*t239 + t219;
+    const am_real t248 = t221 - t240*t29;
+    const am_real t249 = t222 - t240*t28;
+    const am_real t250 = t223 - t240*t49;
+    const am_real t251 = -t202*t240 + t224;
+    const am_real t252 = t226 - t241*t29;
+    const am_real t253 = t227 - t241*t28;
+    const am_real t254 = t228 - t241*t49;
+    const am_real t255 = t229 - t241*t64;
+    const am_real t256 = -t202*t241 + t230;
+    const am_real t257 = t232 - t242*t29;
+    const am_real t258 = t233 - t242*t28;
+    const am_real t259 = t234 - t242*t49;
+    const am_real t260 = t235 - t242*t64;
+    const am_real t261 = -t197*t242 + t236;
+    const am_real t262 = -t202*t242 + t237;
+    const am_real t263 = k[273]*t51;
+    const am_real t264 = k[273]*t50;
+    const am_real t265 = k[273]*t198;
+    const am_real t266 = t250 - t263*t51;
+    const am_real t267 = -t203*t263 + t251;
+    const am_real t268 = t254 - t264*t51;
+    const am_real t269 = t255 - t264*t50;
+    const am_real t270 = -t203*t264 + t256;
+    const am_real t271 = t259 - t265*t51;
+    const am_real t272 = t260 - t265*t50;
+    const am_real t273 = -t198*t265 + t261;
+    const am_real t274 = -t203*t265 + t262;
+    const am_real t275 = AM_REAL(1.0)/t243;
+    const am_real t276 = t243*t246 - (t245*t245);
+    const am_real t277 = AM_REAL(1.0)/t276;
+    const am_real t278 = t243*t277;
+    const am_real t279 = t245*t275;
+    const am_real t280 = t248*t275;
+    const am_real t281 = t252*t275;
+    const am_real t282 = t257*t275;
+    const am_real t283 = -t244*t279 + t247;
+    const am_real t284 = -t245*t280 + t249;
+    const am_real t285 = -t248*t280 + t266;
+    const am_real t286 = -t244*t280 + t267;
+    const am_real t287 = -t245*t281 + t253;
+    const am_real t288 = -t248*t281 + t268;
+    const am_real t289 = -t252*t281 + t269;
+    const am_real t290 = -t244*t281 + t270;
+    const am_real t291 = -t245*t282 + t258;
+    const am_real t292 = -t248*t282 + t271;
+    const am_real t293 = -t252*t282 + t272;
+    const am_real t294 = -t257*t282 + t273;
+    const am_real t295 = -t244*t282 + t274;
+    const am_real t296 = t278*t284;
+    const am_real t297 = t278*t287;
+    const am_real t298 = t278*t291;
+    const am_real t299 = -t284*t296 + t285;
+    const am_real t300 = -t283*t296 + t286;
+    const am_real t301 = -t284*t297 + t288;
+    const am_real t302 = -t287*t297 + t289;
+    const am_real t303 = -t283*t297 + t290;
+    const am_real t304 = -t284*t298 + t292;
+    const am_real t305 = -t287*t298 + t293;
+    const am_real t306 = -t291*t298 + t294;
+    const am_real t307 = -t283*t298 + t295;
+    const am_real t308 = AM_REAL(1.0)/t299;
+    const am_real t309 = t299*t302 - (t301*t301);
+    const am_real t310 = AM_REAL(1.0)/t309;
+    const am_real t311 = t299*t310;
+    const am_real t312 = t301*t308;
+    const am_real t313 = t304*t308;
+    const am_real t314 = -t300*t312 + t303;
+    const am_real t315 = -t301*t313 + t305;
+    const am_real t316 = -t304*t313 + t306;
+    const am_real t317 = -t300*t313 + t307;
+    const am_real t318 = t311*t315;
+    const am_real t319 = -t315*t318 + t316;
+    const am_real t320 = -t314*t318 + t317;
+    const am_real t321 = AM_REAL(1.0)/t319;
+    const am_real t322 = t320*t321;
+    const am_real t323 = t311*t314 - t318*t322;
+    const am_real t324 = t300*t308 - t312*t323 - t313*t322;
+    const am_real t325 = t278*t283 - t296*t324 - t297*t323 - t298*t322;
+    const am_real t326 = t244*t275 - t279*t325 - t280*t324 - t281*t323 - t282*t322;
+    const am_real t327 = k[273]*t203 - t263*t324 - t264*t323 - t265*t322;
+    const am_real t328 = k[272]*t202 - t238*t326 - t239*t325 - t240*t324 - t241*t323 - t242*t322;
+    const am_real t329 = k[271]*t201 - t209*t325 - t209*t326 - t210*t324 - t211*t323 - t212*t322;
+    mu_dot[0] = t329;
+    mu_dot[1] = t328;
+    mu_dot[2] = t327;
+    mu_dot[3] = t326;
+    mu_dot[4] = t325;
+    mu_dot[5] = t324;
+    mu_dot[6] = t323;
+    mu_dot[7] = t322;
+}
+
+/* x = [q, mu]: dx = [q_dot = T(q) mu (eq. 4), mu_dot from eq. 49 under the command mu_ref + delta]
+ * (the unrolled sparse LDL^T of Gp M = T^T Mbar T + Gd, which is symmetric positive definite),
+ * with sc the sines and cosines at x; AM_ERR_NONFINITE for a non-finite acceleration. */
+static int plant_derivative(const am_arm4dof_prepared *pp, const am_real command[NQ], const am_real x[2 * NQ],
+    const am_real sc[2 * NQ], am_real dx[2 * NQ])
+{
+    plant_coordinate_rates(x, x + NQ, sc, pp, dx);
+    plant_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
     return all_finite(dx + NQ, NQ) ? AM_OK : AM_ERR_NONFINITE;
 }
 
-/* y = x + h k */
-static void stage_state(const am_real x[2 * NQ], am_real h, const am_real k[2 * NQ], am_real y[2 * NQ])
+/* The coordinates whose sine and cosine the plant's functions read (the angles). */
+#define NA 5
+static const int plant_angle[NA] = { 3, 4, 5, 6, 7 };
+
+/* sc at x: the sines and cosines of the angles, by libm (AM_SIN, AM_COS). */
+static void angle_trig(const am_real x[2 * NQ], am_real sc[2 * NQ])
 {
-    int i;
+    int a;
+    for (a = 0; a < NA; ++a) {
+        const int i = plant_angle[a];
+        sc[i] = AM_SIN(x[i]);
+        sc[NQ + i] = AM_COS(x[i]);
+    }
+}
+
+/* The largest angle increment d (rad) of an RK4 stage whose sine and cosine come from the step's
+ * by the identities below; a larger one costs a call. */
+#define AM_ANGLE_STEP AM_REAL(0.03125)
+
+/* y = x + h k, and sc at y from sc0 at x. For each angle with an increment d = h k_i of at most
+ * AM_ANGLE_STEP, by the angle-addition identities
+ *     sin(x_i + d) = s + (c sin d - s ver d),  cos(x_i + d) = c - (s sin d + c ver d)
+ * with s, c = sc0 at x_i and ver d = 1 - cos d, both by their Taylor series (to d^7 and d^8: the
+ * first term left out is below 1e-18 of the value for |d| <= 1/32), so within about an ulp of the
+ * sine and cosine of the exact sum x_i + d; for a larger d, by libm at y_i. Exactly the operations
+ * of the Python twin (_stage), so that the two plants agree to the last bit. */
+static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h, const am_real k[2 * NQ],
+    am_real y[2 * NQ], am_real sc[2 * NQ])
+{
+    static const am_real s3 = AM_REAL(-1.0) / AM_REAL(6.0), s5 = AM_REAL(1.0) / AM_REAL(120.0),
+                         s7 = AM_REAL(-1.0) / AM_REAL(5040.0);
+    static const am_real v2 = AM_REAL(0.5), v4 = AM_REAL(-1.0) / AM_REAL(24.0), v6 = AM_REAL(1.0) / AM_REAL(720.0),
+                         v8 = AM_REAL(-1.0) / AM_REAL(40320.0);
+    int i, a;
     for (i = 0; i < 2 * NQ; ++i) {
         y[i] = x[i] + h * k[i];
+    }
+    for (a = 0; a < NA; ++a) {
+        const am_real d = h * k[plant_angle[a]];
+        i = plant_angle[a];
+        if (AM_FABS(d) <= AM_ANGLE_STEP) {
+            const am_real s = sc0[i], c = sc0[NQ + i], z = d * d;
+            const am_real sin_d = d + d * z * (s3 + z * (s5 + z * s7));
+            const am_real ver_d = z * (v2 + z * (v4 + z * (v6 + z * v8)));
+            sc[i] = s + (c * sin_d - s * ver_d);
+            sc[NQ + i] = c - (s * sin_d + c * ver_d);
+        } else {
+            sc[i] = AM_SIN(y[i]);
+            sc[NQ + i] = AM_COS(y[i]);
+        }
     }
 }
 
 /* One classical RK4 step of length h of the plant, x updated in place (specialized to this plant:
- * direct calls, fixed size). On an error (a non-finite acceleration at a stage, or a non-finite
- * result) x is unchanged and AM_ERR_NONFINITE is returned. */
+ * direct calls, fixed size; libm's sine and cosine at x only, see stage). On an error (a
+ * non-finite acceleration at a stage, or a non-finite result) x is unchanged and
+ * AM_ERR_NONFINITE is returned. */
 static int plant_rk4(const am_arm4dof_prepared *pp, const am_real command[NQ], am_real x[2 * NQ], am_real h)
 {
-    am_real k1[2 * NQ], k2[2 * NQ], k3[2 * NQ], k4[2 * NQ], y[2 * NQ];
+    am_real k1[2 * NQ], k2[2 * NQ], k3[2 * NQ], k4[2 * NQ], y[2 * NQ], sc0[2 * NQ], sc[2 * NQ];
     const am_real half = h / AM_REAL(2.0), sixth = h / AM_REAL(6.0);
     int i, status;
-    if ((status = plant_derivative(pp, command, x, k1)) != AM_OK) {
+    angle_trig(x, sc0);
+    if ((status = plant_derivative(pp, command, x, sc0, k1)) != AM_OK) {
         return status;
     }
-    stage_state(x, half, k1, y);
-    if ((status = plant_derivative(pp, command, y, k2)) != AM_OK) {
+    stage(x, sc0, half, k1, y, sc);
+    if ((status = plant_derivative(pp, command, y, sc, k2)) != AM_OK) {
         return status;
     }
-    stage_state(x, half, k2, y);
-    if ((status = plant_derivative(pp, command, y, k3)) != AM_OK) {
+    stage(x, sc0, half, k2, y, sc);
+    if ((status = plant_derivative(pp, command, y, sc, k3)) != AM_OK) {
         return status;
     }
-    stage_state(x, h, k3, y);
-    if ((status = plant_derivative(pp, command, y, k4)) != AM_OK) {
+    stage(x, sc0, h, k3, y, sc);
+    if ((status = plant_derivative(pp, command, y, sc, k4)) != AM_OK) {
         return status;
     }
     for (i = 0; i < 2 * NQ; ++i) {
@@ -286,6 +727,10 @@ int am_arm4dof_plant_step(const am_arm4dof_prepared *pp, const am_real mu_ref[NQ
 
 #undef NQ
 #undef NXI
+#undef NA
+#undef AM_ANGLE_STEP
 #undef AM_FABS
 #undef AM_TANH
 #undef AM_CEIL
+#undef AM_SIN
+#undef AM_COS

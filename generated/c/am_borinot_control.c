@@ -13,18 +13,24 @@
 #define NXI AM_BORINOT_NXI
 
 #if defined(AM_USE_FLOAT) && defined(AM_PORTABLE_MATH)
-#include "am_mathf.h" /* bit-identical float tanh on every target (see there) */
+#include "am_mathf.h" /* bit-identical float sin, cos, tanh on every target (see there) */
 #define AM_FABS fabsf
 #define AM_TANH am_tanhf
 #define AM_CEIL ceilf
+#define AM_SIN am_sinf
+#define AM_COS am_cosf
 #elif defined(AM_USE_FLOAT)
 #define AM_FABS fabsf
 #define AM_TANH tanhf
 #define AM_CEIL ceilf
+#define AM_SIN sinf
+#define AM_COS cosf
 #else
 #define AM_FABS fabs
 #define AM_TANH tanh
 #define AM_CEIL ceil
+#define AM_SIN sin
+#define AM_COS cos
 #endif
 
 static int all_finite(const am_real *v, int n)
@@ -200,47 +206,219 @@ int am_borinot_saturate(const am_real lower[NQ], const am_real upper[NQ], const 
     return mask;
 }
 
-/* x = [q, mu]: dx = [q_dot = T(q) mu (eq. 4), mu_dot from eq. 49 under the command mu_ref + delta]
- * (am_borinot_forward_dynamics: the unrolled sparse LDL^T of Gp M = T^T Mbar T + Gd, which is
- * symmetric positive definite); AM_ERR_NONFINITE for a non-finite acceleration. */
-static int plant_derivative(const am_borinot_prepared *pp, const am_real command[NQ], const am_real x[2 * NQ],
-    am_real dx[2 * NQ])
+/* The plant's functions (manifest.PLANT_FUNCTIONS): am_borinot_coordinate_rates and
+ * am_borinot_forward_dynamics, the same code but for the sines and cosines of the coordinates,
+ * which they read from sc (sc[i] = sin q_i, sc[NQ + i] = cos q_i) instead of computing them. */
+
+/* q_dot = T(q) mu (paper eq. 4);
+ * sin and cos of q[3] read from sc; 6 operations (2 add, 4 mul). */
+static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
+    const am_real sc[2 * NQ], const am_borinot_prepared *pp, am_real q_dot[6])
 {
-    am_borinot_coordinate_rates(x, x + NQ, pp, dx);
-    am_borinot_forward_dynamics(x, x + NQ, command, pp, dx + NQ);
+    (void)pp;
+    (void)q;
+    const am_real t0 = sc[3];
+    const am_real t1 = sc[9];
+    q_dot[0] = mu[0]*t1 - mu[1]*t0;
+    q_dot[1] = mu[0]*t0 + mu[1]*t1;
+    q_dot[2] = mu[2];
+    q_dot[3] = mu[3];
+    q_dot[4] = mu[4];
+    q_dot[5] = mu[5];
+}
+
+/* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49);
+ * sin and cos of q[4, 5] read from sc; 270 operations (109 add, 158 mul, 3 div). */
+static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], const am_real mu_ref[NQ],
+    const am_real sc[2 * NQ], const am_borinot_prepared *pp, am_real mu_dot[6])
+{
+    const am_real *k = pp->k;
+    (void)q;
+    const am_real t0 = sc[4];
+    const am_real t1 = sc[5];
+    const am_real t2 = sc[10];
+    const am_real t3 = sc[11];
+    const am_real t4 = t0*t3 + t1*t2;
+    const am_real t5 = -t0*t1 + t2*t3;
+    const am_real t6 = k[18]*t4;
+    const am_real t7 = k[17]*t0 + k[20]*t2 + t6;
+    const am_real t8 = k[19] + t7;
+    const am_real t9 = t0*t2;
+    const am_real t10 = k[27]*t0;
+    const am_real t11 = (t2*t2);
+    const am_real t12 = k[18]*t5;
+    const am_real t13 = k[15]*t0 + k[17]*t2 + t12;
+    const am_real t14 = k[30]*t5;
+    const am_real t15 = mu[1]*mu[3];
+    const am_real t16 = mu[4]*mu[5];
+    const am_real t17 = t16*t4;
+    const am_real t18 = (mu[5]*mu[5]);
+    const am_real t19 = (mu[4]*mu[4]);
+    const am_real t20 = k[14]*t0 + k[15]*t2 + k[16]*t4;
+    const am_real t21 = (mu[3]*mu[3]);
+    const am_real t22 = mu[0]*mu[3];
+    const am_real t23 = k[49]*t5;
+    const am_real t24 = mu[3]*mu[5];
+    const am_real t25 = mu[3]*mu[4];
+    const am_real t26 = t2*t4;
+    const am_real t27 = (t0*t0);
+    const am_real t28 = k[172]*t4;
+    const am_real t29 = k[48]*t0;
+    const am_real t30 = k[22]*t4;
+    const am_real t31 = k[25] + t10;
+    const am_real t32 = t5*(k[46] + t29 + t30);
+    const am_real t33 = k[21]*t11 + k[22]*(t5*t5) + k[23]*t0 + k[24]*t2 + k[26]*t9 + k[72] + t31*t4;
+    const am_real t34 = k[29]*t0 + k[31]*t2 + t14;
+    const am_real t35 = k[27]*t3 + k[75];
+    const am_real t36 = k[33]*t3 + k[34];
+    const am_real t37 = k[11]*t15 + k[158]*mu_ref[0] + k[159]*mu[0] + k[50]*t17 + t18*t6 - t19*t20
+        - t21*(k[12] + t20);
+    const am_real t38 = k[160]*mu_ref[1] + k[161]*mu[1] + k[35]*t21 + k[94]*t22 - AM_REAL(2.0)*t13*t25 + t23*t24;
+    const am_real t39 = k[162]*mu_ref[2] + k[163]*mu[2] + k[164] + k[16]*t18*t5 - t13*t19 + t16*t23;
+    const am_real t40 = k[13]*t15 + k[165]*mu_ref[3] + k[166]*mu[3] + k[167]*t17 + k[30]*t18*t4
+        - t19*(k[29]*t2 + k[43]*t4 + k[44]*t0) - t22*t8
+        - AM_REAL(2.0)*t24*t5*(k[33]*t0 + k[37]*t4 + k[42]) - t25*(k[23]*t2 + k[26]*t11 + k[27]*t26
+        + k[52]*t9 + k[53]*t27 + k[54]*t0 + t5*(k[51]*t4 + t31));
+    const am_real t41 = k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*t0 + k[171]*t2 + t1*(k[27]*t16 + k[33]*t18)
+        + t13*t15 - t21*(k[21]*t9 + k[39]*t27 + k[41]*t11 + k[45]*t2 + k[47]*t0 + k[48]*t26 + t32)
+        + t28;
+    const am_real t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*t1*t19 + t12*t15 - t21*t32 + t28;
+    const am_real t43 = k[175]*t13;
+    const am_real t44 = k[175]*t12;
+    const am_real t45 = -k[13]*k[176] + t33;
+    const am_real t46 = -k[176]*t37 + t40;
+    const am_real t47 = -k[13]*t43 + t34;
+    const am_real t48 = -t13*t43 + t35;
+    const am_real t49 = -t37*t43 + t41;
+    const am_real t50 = -k[13]*t44 + t14;
+    const am_real t51 = -t13*t44 + t36;
+    const am_real t52 = k[157] - t12*t44;
+    const am_real t53 = -t37*t44 + t42;
+    const am_real t54 = k[177]*t8;
+    const am_real t55 = t45 - t54*t8;
+    const am_real t56 = -t38*t54 + t46;
+    const am_real t57 = k[178]*t7;
+    const am_real t58 = k[178]*t6;
+    const am_real t59 = t48 - t57*t7;
+    const am_real t60 = -t39*t57 + t49;
+    const am_real t61 = t51 - t58*t7;
+    const am_real t62 = t52 - t58*t6;
+    const am_real t63 = -t39*t58 + t53;
+    const am_real t64 = AM_REAL(1.0)/t55;
+    const am_real t65 = -(t47*t47) + t55*t59;
+    const am_real t66 = AM_REAL(1.0)/t65;
+    const am_real t67 = t55*t66;
+    const am_real t68 = t47*t64;
+    const am_real t69 = t50*t64;
+    const am_real t70 = -t56*t68 + t60;
+    const am_real t71 = -t47*t69 + t61;
+    const am_real t72 = -t50*t69 + t62;
+    const am_real t73 = -t56*t69 + t63;
+    const am_real t74 = t67*t71;
+    const am_real t75 = -t71*t74 + t72;
+    const am_real t76 = -t70*t74 + t73;
+    const am_real t77 = AM_REAL(1.0)/t75;
+    const am_real t78 = t76*t77;
+    const am_real t79 = t67*t70 - t74*t78;
+    const am_real t80 = t56*t64 - t68*t79 - t69*t78;
+    const am_real t81 = k[178]*t39 - t57*t79 - t58*t78;
+    const am_real t82 = k[177]*t38 - t54*t80;
+    const am_real t83 = k[175]*t37 - k[176]*t80 - t43*t79 - t44*t78;
+    mu_dot[0] = t83;
+    mu_dot[1] = t82;
+    mu_dot[2] = t81;
+    mu_dot[3] = t80;
+    mu_dot[4] = t79;
+    mu_dot[5] = t78;
+}
+
+/* x = [q, mu]: dx = [q_dot = T(q) mu (eq. 4), mu_dot from eq. 49 under the command mu_ref + delta]
+ * (the unrolled sparse LDL^T of Gp M = T^T Mbar T + Gd, which is symmetric positive definite),
+ * with sc the sines and cosines at x; AM_ERR_NONFINITE for a non-finite acceleration. */
+static int plant_derivative(const am_borinot_prepared *pp, const am_real command[NQ], const am_real x[2 * NQ],
+    const am_real sc[2 * NQ], am_real dx[2 * NQ])
+{
+    plant_coordinate_rates(x, x + NQ, sc, pp, dx);
+    plant_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
     return all_finite(dx + NQ, NQ) ? AM_OK : AM_ERR_NONFINITE;
 }
 
-/* y = x + h k */
-static void stage_state(const am_real x[2 * NQ], am_real h, const am_real k[2 * NQ], am_real y[2 * NQ])
+/* The coordinates whose sine and cosine the plant's functions read (the angles). */
+#define NA 3
+static const int plant_angle[NA] = { 3, 4, 5 };
+
+/* sc at x: the sines and cosines of the angles, by libm (AM_SIN, AM_COS). */
+static void angle_trig(const am_real x[2 * NQ], am_real sc[2 * NQ])
 {
-    int i;
+    int a;
+    for (a = 0; a < NA; ++a) {
+        const int i = plant_angle[a];
+        sc[i] = AM_SIN(x[i]);
+        sc[NQ + i] = AM_COS(x[i]);
+    }
+}
+
+/* The largest angle increment d (rad) of an RK4 stage whose sine and cosine come from the step's
+ * by the identities below; a larger one costs a call. */
+#define AM_ANGLE_STEP AM_REAL(0.03125)
+
+/* y = x + h k, and sc at y from sc0 at x. For each angle with an increment d = h k_i of at most
+ * AM_ANGLE_STEP, by the angle-addition identities
+ *     sin(x_i + d) = s + (c sin d - s ver d),  cos(x_i + d) = c - (s sin d + c ver d)
+ * with s, c = sc0 at x_i and ver d = 1 - cos d, both by their Taylor series (to d^7 and d^8: the
+ * first term left out is below 1e-18 of the value for |d| <= 1/32), so within about an ulp of the
+ * sine and cosine of the exact sum x_i + d; for a larger d, by libm at y_i. Exactly the operations
+ * of the Python twin (_stage), so that the two plants agree to the last bit. */
+static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h, const am_real k[2 * NQ],
+    am_real y[2 * NQ], am_real sc[2 * NQ])
+{
+    static const am_real s3 = AM_REAL(-1.0) / AM_REAL(6.0), s5 = AM_REAL(1.0) / AM_REAL(120.0),
+                         s7 = AM_REAL(-1.0) / AM_REAL(5040.0);
+    static const am_real v2 = AM_REAL(0.5), v4 = AM_REAL(-1.0) / AM_REAL(24.0), v6 = AM_REAL(1.0) / AM_REAL(720.0),
+                         v8 = AM_REAL(-1.0) / AM_REAL(40320.0);
+    int i, a;
     for (i = 0; i < 2 * NQ; ++i) {
         y[i] = x[i] + h * k[i];
+    }
+    for (a = 0; a < NA; ++a) {
+        const am_real d = h * k[plant_angle[a]];
+        i = plant_angle[a];
+        if (AM_FABS(d) <= AM_ANGLE_STEP) {
+            const am_real s = sc0[i], c = sc0[NQ + i], z = d * d;
+            const am_real sin_d = d + d * z * (s3 + z * (s5 + z * s7));
+            const am_real ver_d = z * (v2 + z * (v4 + z * (v6 + z * v8)));
+            sc[i] = s + (c * sin_d - s * ver_d);
+            sc[NQ + i] = c - (s * sin_d + c * ver_d);
+        } else {
+            sc[i] = AM_SIN(y[i]);
+            sc[NQ + i] = AM_COS(y[i]);
+        }
     }
 }
 
 /* One classical RK4 step of length h of the plant, x updated in place (specialized to this plant:
- * direct calls, fixed size). On an error (a non-finite acceleration at a stage, or a non-finite
- * result) x is unchanged and AM_ERR_NONFINITE is returned. */
+ * direct calls, fixed size; libm's sine and cosine at x only, see stage). On an error (a
+ * non-finite acceleration at a stage, or a non-finite result) x is unchanged and
+ * AM_ERR_NONFINITE is returned. */
 static int plant_rk4(const am_borinot_prepared *pp, const am_real command[NQ], am_real x[2 * NQ], am_real h)
 {
-    am_real k1[2 * NQ], k2[2 * NQ], k3[2 * NQ], k4[2 * NQ], y[2 * NQ];
+    am_real k1[2 * NQ], k2[2 * NQ], k3[2 * NQ], k4[2 * NQ], y[2 * NQ], sc0[2 * NQ], sc[2 * NQ];
     const am_real half = h / AM_REAL(2.0), sixth = h / AM_REAL(6.0);
     int i, status;
-    if ((status = plant_derivative(pp, command, x, k1)) != AM_OK) {
+    angle_trig(x, sc0);
+    if ((status = plant_derivative(pp, command, x, sc0, k1)) != AM_OK) {
         return status;
     }
-    stage_state(x, half, k1, y);
-    if ((status = plant_derivative(pp, command, y, k2)) != AM_OK) {
+    stage(x, sc0, half, k1, y, sc);
+    if ((status = plant_derivative(pp, command, y, sc, k2)) != AM_OK) {
         return status;
     }
-    stage_state(x, half, k2, y);
-    if ((status = plant_derivative(pp, command, y, k3)) != AM_OK) {
+    stage(x, sc0, half, k2, y, sc);
+    if ((status = plant_derivative(pp, command, y, sc, k3)) != AM_OK) {
         return status;
     }
-    stage_state(x, h, k3, y);
-    if ((status = plant_derivative(pp, command, y, k4)) != AM_OK) {
+    stage(x, sc0, h, k3, y, sc);
+    if ((status = plant_derivative(pp, command, y, sc, k4)) != AM_OK) {
         return status;
     }
     for (i = 0; i < 2 * NQ; ++i) {
@@ -286,6 +464,10 @@ int am_borinot_plant_step(const am_borinot_prepared *pp, const am_real mu_ref[NQ
 
 #undef NQ
 #undef NXI
+#undef NA
+#undef AM_ANGLE_STEP
 #undef AM_FABS
 #undef AM_TANH
 #undef AM_CEIL
+#undef AM_SIN
+#undef AM_COS

@@ -5,8 +5,9 @@
  * for simulating that many loops at once on the host (am_<scenario>_simulate_lanes, amgen
  * montecarlo). Host simulation only, double only, GNU C vector extensions; flight firmware
  * never includes it. Each lane computes what am_borinot_plant_step computes, with the same
- * expressions and operations in the same order, except sin and cos (am_lanes_sin/cos, within
- * about 1 ulp of libm; see there): a lane's result depends on its own inputs only.
+ * expressions and operations in the same order, except sin and cos: am_lanes_sin/cos (within
+ * about 1 ulp of libm; see there) at every RK4 stage, where the scalar plant takes libm's at the
+ * step's start and the identities at its stages. A lane's result depends on its own inputs only.
  */
 #ifndef AM_BORINOT_LANES_H
 #define AM_BORINOT_LANES_H

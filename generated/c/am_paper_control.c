@@ -13,18 +13,24 @@
 #define NXI AM_PAPER_NXI
 
 #if defined(AM_USE_FLOAT) && defined(AM_PORTABLE_MATH)
-#include "am_mathf.h" /* bit-identical float tanh on every target (see there) */
+#include "am_mathf.h" /* bit-identical float sin, cos, tanh on every target (see there) */
 #define AM_FABS fabsf
 #define AM_TANH am_tanhf
 #define AM_CEIL ceilf
+#define AM_SIN am_sinf
+#define AM_COS am_cosf
 #elif defined(AM_USE_FLOAT)
 #define AM_FABS fabsf
 #define AM_TANH tanhf
 #define AM_CEIL ceilf
+#define AM_SIN sinf
+#define AM_COS cosf
 #else
 #define AM_FABS fabs
 #define AM_TANH tanh
 #define AM_CEIL ceil
+#define AM_SIN sin
+#define AM_COS cos
 #endif
 
 static int all_finite(const am_real *v, int n)
@@ -200,47 +206,267 @@ int am_paper_saturate(const am_real lower[NQ], const am_real upper[NQ], const am
     return mask;
 }
 
-/* x = [q, mu]: dx = [q_dot = T(q) mu (eq. 4), mu_dot from eq. 49 under the command mu_ref + delta]
- * (am_paper_forward_dynamics: the unrolled sparse LDL^T of Gp M = T^T Mbar T + Gd, which is
- * symmetric positive definite); AM_ERR_NONFINITE for a non-finite acceleration. */
-static int plant_derivative(const am_paper_prepared *pp, const am_real command[NQ], const am_real x[2 * NQ],
-    am_real dx[2 * NQ])
+/* The plant's functions (manifest.PLANT_FUNCTIONS): am_paper_coordinate_rates and
+ * am_paper_forward_dynamics, the same code but for the sines and cosines of the coordinates,
+ * which they read from sc (sc[i] = sin q_i, sc[NQ + i] = cos q_i) instead of computing them. */
+
+/* q_dot = T(q) mu (paper eq. 4);
+ * sin and cos of q[3] read from sc; 6 operations (2 add, 4 mul). */
+static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
+    const am_real sc[2 * NQ], const am_paper_prepared *pp, am_real q_dot[7])
 {
-    am_paper_coordinate_rates(x, x + NQ, pp, dx);
-    am_paper_forward_dynamics(x, x + NQ, command, pp, dx + NQ);
+    (void)pp;
+    (void)q;
+    const am_real t0 = sc[3];
+    const am_real t1 = sc[10];
+    q_dot[0] = mu[0]*t1 - mu[1]*t0;
+    q_dot[1] = mu[0]*t0 + mu[1]*t1;
+    q_dot[2] = mu[2];
+    q_dot[3] = mu[3];
+    q_dot[4] = mu[4];
+    q_dot[5] = mu[5];
+    q_dot[6] = mu[6];
+}
+
+/* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49);
+ * sin and cos of q[4, 5, 6] read from sc; 299 operations (110 add, 183 mul, 6 div). */
+static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], const am_real mu_ref[NQ],
+    const am_real sc[2 * NQ], const am_paper_prepared *pp, am_real mu_dot[7])
+{
+    const am_real *k = pp->k;
+    (void)q;
+    const am_real t0 = sc[4];
+    const am_real t1 = sc[5];
+    const am_real t2 = sc[6];
+    const am_real t3 = sc[11];
+    const am_real t4 = sc[12];
+    const am_real t5 = sc[13];
+    const am_real t6 = t1*t5 + t2*t4;
+    const am_real t7 = -t1*t2 + t4*t5;
+    const am_real t8 = k[6]*t1 + k[7]*t6;
+    const am_real t9 = t0*t8;
+    const am_real t10 = k[9]*t6;
+    const am_real t11 = k[8]*t1 + t10;
+    const am_real t12 = t11*t3;
+    const am_real t13 = k[0]*t1 + k[1]*t6;
+    const am_real t14 = k[10]*(t13*t13) + k[11]*(t1*t1);
+    const am_real t15 = k[9]*t7;
+    const am_real t16 = k[8]*t4 + t15;
+    const am_real t17 = t16*t3;
+    const am_real t18 = t0*t16;
+    const am_real t19 = t15*t3;
+    const am_real t20 = mu[1]*mu[3];
+    const am_real t21 = mu[3]*t0;
+    const am_real t22 = k[25]*t7;
+    const am_real t23 = mu[6]*t22;
+    const am_real t24 = mu[4]*t0;
+    const am_real t25 = mu[5]*mu[6];
+    const am_real t26 = k[25]*t25*t6;
+    const am_real t27 = (mu[6]*mu[6]);
+    const am_real t28 = t10*t27;
+    const am_real t29 = k[7]*t7;
+    const am_real t30 = AM_REAL(2.0)*mu[5];
+    const am_real t31 = t30*(k[6]*t4 + t29);
+    const am_real t32 = t3*t8;
+    const am_real t33 = mu[3]*mu[4];
+    const am_real t34 = AM_REAL(2.0)*t33;
+    const am_real t35 = (mu[3]*mu[3]);
+    const am_real t36 = (mu[4]*mu[4]);
+    const am_real t37 = (mu[5]*mu[5]);
+    const am_real t38 = mu[0]*mu[3];
+    const am_real t39 = k[24]*t7;
+    const am_real t40 = mu[6]*t39;
+    const am_real t41 = t3*t40;
+    const am_real t42 = t17*t30;
+    const am_real t43 = t1*t4;
+    const am_real t44 = t13*(k[18]*t4 + k[19]*t7);
+    const am_real t45 = mu[5]*(k[10]*t44 + k[26]*t43);
+    const am_real t46 = t13*t40;
+    const am_real t47 = mu[3] + mu[4];
+    const am_real t48 = -t47;
+    const am_real t49 = -t12*t38 + t20*t9 + t45*t48 + t46*t47;
+    const am_real t50 = k[123]*t6;
+    const am_real t51 = k[21]*t44 + k[22]*t43;
+    const am_real t52 = t13*t15;
+    const am_real t53 = t26 + t28;
+    const am_real t54 = t23 - t31;
+    const am_real t55 = t35 + t36;
+    const am_real t56 = -t34 - t37 - t55;
+    const am_real t57 = k[43] + t14;
+    const am_real t58 = k[13] + t14;
+    const am_real t59 = k[45] + t14;
+    const am_real t60 = k[14]*t5 + k[47];
+    const am_real t61 = t0*t15;
+    const am_real t62 = k[16]*t5 + k[17];
+    const am_real t63 = k[109]*mu_ref[0] + k[110]*mu[0] + k[5]*t20 + t3*t53 + t32*t56 + t54*(t21 + t24);
+    const am_real t64 = k[111]*mu_ref[1] + k[112]*mu[1] + k[66]*t38 + t0*t53 + t41*t47 + t42*t48 + t56*t9;
+    const am_real t65 = k[113]*mu_ref[2] + k[114]*mu[2] + k[115] - t16*t37 + t25*t39 + t27*t29;
+    const am_real t66 = k[116]*mu_ref[3] + k[117]*mu[3] + t49;
+    const am_real t67 = k[118]*mu_ref[4] + k[119]*mu[4] + t49;
+    const am_real t68 = k[120]*mu_ref[5] + k[121]*mu[5] + k[122]*t1 + t17*t20 - t18*t38 + t2*(k[14]*t25 + k[16]*t27)
+        - t33*(k[27]*t44 + k[28]*t43) + t50 - t51*t55;
+    const am_real t69 = k[124]*mu_ref[6] + k[125]*mu[6] + k[23]*t2*t37 + t0*t29*t38 + t13*t22*t33 + t19*t20 + t50
+        + t52*t55;
+    const am_real t70 = k[126]*t11;
+    const am_real t71 = k[126]*t10;
+    const am_real t72 = -t11*t70 + t60;
+    const am_real t73 = -t65*t70 + t68;
+    const am_real t74 = -t11*t71 + t62;
+    const am_real t75 = k[108] - t10*t71;
+    const am_real t76 = -t65*t71 + t69;
+    const am_real t77 = AM_REAL(1.0)/t57;
+    const am_real t78 = t57*t59 - (t58*t58);
+    const am_real t79 = AM_REAL(1.0)/t78;
+    const am_real t80 = t57*t79;
+    const am_real t81 = t58*t77;
+    const am_real t82 = t77*t9;
+    const am_real t83 = t12*t77;
+    const am_real t84 = -t66*t81 + t67;
+    const am_real t85 = -t58*t82 + t9;
+    const am_real t86 = k[105] - t82*t9;
+    const am_real t87 = t63 - t66*t82;
+    const am_real t88 = t12 - t58*t83;
+    const am_real t89 = -t83*t9;
+    const am_real t90 = k[106] - t12*t83;
+    const am_real t91 = t64 - t66*t83;
+    const am_real t92 = t80*t85;
+    const am_real t93 = t80*t88;
+    const am_real t94 = -t85*t92 + t86;
+    const am_real t95 = -t84*t92 + t87;
+    const am_real t96 = -t85*t93 + t89;
+    const am_real t97 = -t88*t93 + t90;
+    const am_real t98 = -t84*t93 + t91;
+    const am_real t99 = AM_REAL(1.0)/t72;
+    const am_real t100 = t72*t75 - (t74*t74);
+    const am_real t101 = AM_REAL(1.0)/t100;
+    const am_real t102 = t101*t72;
+    const am_real t103 = t74*t99;
+    const am_real t104 = t17*t99;
+    const am_real t105 = t18*t99;
+    const am_real t106 = -t103*t73 + t76;
+    const am_real t107 = -t104*t74 + t19;
+    const am_real t108 = -t104*t17 + t94;
+    const am_real t109 = -t104*t73 + t95;
+    const am_real t110 = -t105*t74 + t61;
+    const am_real t111 = -t105*t17 + t96;
+    const am_real t112 = -t105*t18 + t97;
+    const am_real t113 = -t105*t73 + t98;
+    const am_real t114 = t102*t107;
+    const am_real t115 = t102*t110;
+    const am_real t116 = -t107*t114 + t108;
+    const am_real t117 = -t106*t114 + t109;
+    const am_real t118 = -t107*t115 + t111;
+    const am_real t119 = -t110*t115 + t112;
+    const am_real t120 = -t106*t115 + t113;
+    const am_real t121 = AM_REAL(1.0)/t116;
+    const am_real t122 = t116*t119 - (t118*t118);
+    const am_real t123 = AM_REAL(1.0)/t122;
+    const am_real t124 = t116*t123;
+    const am_real t125 = t118*t121;
+    const am_real t126 = -t117*t125 + t120;
+    const am_real t127 = t124*t126;
+    const am_real t128 = t117*t121 - t125*t127;
+    const am_real t129 = t102*t106 - t114*t128 - t115*t127;
+    const am_real t130 = -t103*t129 - t104*t128 - t105*t127 + t73*t99;
+    const am_real t131 = -t127*t93 - t128*t92 + t80*t84;
+    const am_real t132 = -t127*t83 - t128*t82 - t131*t81 + t66*t77;
+    const am_real t133 = k[126]*t65 - t129*t71 - t130*t70;
+    mu_dot[0] = t128;
+    mu_dot[1] = t127;
+    mu_dot[2] = t133;
+    mu_dot[3] = t132;
+    mu_dot[4] = t131;
+    mu_dot[5] = t130;
+    mu_dot[6] = t129;
+}
+
+/* x = [q, mu]: dx = [q_dot = T(q) mu (eq. 4), mu_dot from eq. 49 under the command mu_ref + delta]
+ * (the unrolled sparse LDL^T of Gp M = T^T Mbar T + Gd, which is symmetric positive definite),
+ * with sc the sines and cosines at x; AM_ERR_NONFINITE for a non-finite acceleration. */
+static int plant_derivative(const am_paper_prepared *pp, const am_real command[NQ], const am_real x[2 * NQ],
+    const am_real sc[2 * NQ], am_real dx[2 * NQ])
+{
+    plant_coordinate_rates(x, x + NQ, sc, pp, dx);
+    plant_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
     return all_finite(dx + NQ, NQ) ? AM_OK : AM_ERR_NONFINITE;
 }
 
-/* y = x + h k */
-static void stage_state(const am_real x[2 * NQ], am_real h, const am_real k[2 * NQ], am_real y[2 * NQ])
+/* The coordinates whose sine and cosine the plant's functions read (the angles). */
+#define NA 4
+static const int plant_angle[NA] = { 3, 4, 5, 6 };
+
+/* sc at x: the sines and cosines of the angles, by libm (AM_SIN, AM_COS). */
+static void angle_trig(const am_real x[2 * NQ], am_real sc[2 * NQ])
 {
-    int i;
+    int a;
+    for (a = 0; a < NA; ++a) {
+        const int i = plant_angle[a];
+        sc[i] = AM_SIN(x[i]);
+        sc[NQ + i] = AM_COS(x[i]);
+    }
+}
+
+/* The largest angle increment d (rad) of an RK4 stage whose sine and cosine come from the step's
+ * by the identities below; a larger one costs a call. */
+#define AM_ANGLE_STEP AM_REAL(0.03125)
+
+/* y = x + h k, and sc at y from sc0 at x. For each angle with an increment d = h k_i of at most
+ * AM_ANGLE_STEP, by the angle-addition identities
+ *     sin(x_i + d) = s + (c sin d - s ver d),  cos(x_i + d) = c - (s sin d + c ver d)
+ * with s, c = sc0 at x_i and ver d = 1 - cos d, both by their Taylor series (to d^7 and d^8: the
+ * first term left out is below 1e-18 of the value for |d| <= 1/32), so within about an ulp of the
+ * sine and cosine of the exact sum x_i + d; for a larger d, by libm at y_i. Exactly the operations
+ * of the Python twin (_stage), so that the two plants agree to the last bit. */
+static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h, const am_real k[2 * NQ],
+    am_real y[2 * NQ], am_real sc[2 * NQ])
+{
+    static const am_real s3 = AM_REAL(-1.0) / AM_REAL(6.0), s5 = AM_REAL(1.0) / AM_REAL(120.0),
+                         s7 = AM_REAL(-1.0) / AM_REAL(5040.0);
+    static const am_real v2 = AM_REAL(0.5), v4 = AM_REAL(-1.0) / AM_REAL(24.0), v6 = AM_REAL(1.0) / AM_REAL(720.0),
+                         v8 = AM_REAL(-1.0) / AM_REAL(40320.0);
+    int i, a;
     for (i = 0; i < 2 * NQ; ++i) {
         y[i] = x[i] + h * k[i];
+    }
+    for (a = 0; a < NA; ++a) {
+        const am_real d = h * k[plant_angle[a]];
+        i = plant_angle[a];
+        if (AM_FABS(d) <= AM_ANGLE_STEP) {
+            const am_real s = sc0[i], c = sc0[NQ + i], z = d * d;
+            const am_real sin_d = d + d * z * (s3 + z * (s5 + z * s7));
+            const am_real ver_d = z * (v2 + z * (v4 + z * (v6 + z * v8)));
+            sc[i] = s + (c * sin_d - s * ver_d);
+            sc[NQ + i] = c - (s * sin_d + c * ver_d);
+        } else {
+            sc[i] = AM_SIN(y[i]);
+            sc[NQ + i] = AM_COS(y[i]);
+        }
     }
 }
 
 /* One classical RK4 step of length h of the plant, x updated in place (specialized to this plant:
- * direct calls, fixed size). On an error (a non-finite acceleration at a stage, or a non-finite
- * result) x is unchanged and AM_ERR_NONFINITE is returned. */
+ * direct calls, fixed size; libm's sine and cosine at x only, see stage). On an error (a
+ * non-finite acceleration at a stage, or a non-finite result) x is unchanged and
+ * AM_ERR_NONFINITE is returned. */
 static int plant_rk4(const am_paper_prepared *pp, const am_real command[NQ], am_real x[2 * NQ], am_real h)
 {
-    am_real k1[2 * NQ], k2[2 * NQ], k3[2 * NQ], k4[2 * NQ], y[2 * NQ];
+    am_real k1[2 * NQ], k2[2 * NQ], k3[2 * NQ], k4[2 * NQ], y[2 * NQ], sc0[2 * NQ], sc[2 * NQ];
     const am_real half = h / AM_REAL(2.0), sixth = h / AM_REAL(6.0);
     int i, status;
-    if ((status = plant_derivative(pp, command, x, k1)) != AM_OK) {
+    angle_trig(x, sc0);
+    if ((status = plant_derivative(pp, command, x, sc0, k1)) != AM_OK) {
         return status;
     }
-    stage_state(x, half, k1, y);
-    if ((status = plant_derivative(pp, command, y, k2)) != AM_OK) {
+    stage(x, sc0, half, k1, y, sc);
+    if ((status = plant_derivative(pp, command, y, sc, k2)) != AM_OK) {
         return status;
     }
-    stage_state(x, half, k2, y);
-    if ((status = plant_derivative(pp, command, y, k3)) != AM_OK) {
+    stage(x, sc0, half, k2, y, sc);
+    if ((status = plant_derivative(pp, command, y, sc, k3)) != AM_OK) {
         return status;
     }
-    stage_state(x, h, k3, y);
-    if ((status = plant_derivative(pp, command, y, k4)) != AM_OK) {
+    stage(x, sc0, h, k3, y, sc);
+    if ((status = plant_derivative(pp, command, y, sc, k4)) != AM_OK) {
         return status;
     }
     for (i = 0; i < 2 * NQ; ++i) {
@@ -286,6 +512,10 @@ int am_paper_plant_step(const am_paper_prepared *pp, const am_real mu_ref[NQ], c
 
 #undef NQ
 #undef NXI
+#undef NA
+#undef AM_ANGLE_STEP
 #undef AM_FABS
 #undef AM_TANH
 #undef AM_CEIL
+#undef AM_SIN
+#undef AM_COS

@@ -438,8 +438,8 @@ def task_pose(q, pp):
 
 
 def _task_pose(q, k):
-    """task_pose in floats, with no arrays (for the step-by-step controllers and plant): each
-    output a list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
+    """task_pose in floats, with no arrays (for the step-by-step controllers): each output a
+    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
     t0 = sin(q[5])
     t1 = cos(q[5])
     t2 = q[3] + q[4]
@@ -540,8 +540,8 @@ def task_jacobian(q, pp):
 
 
 def _task_jacobian(q, k):
-    """task_jacobian in floats, with no arrays (for the step-by-step controllers and plant): each
-    output a list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
+    """task_jacobian in floats, with no arrays (for the step-by-step controllers): each output a
+    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
     t0 = sin(q[3])
     t1 = sin(q[5])
     t2 = cos(q[3])
@@ -730,11 +730,15 @@ def coordinate_rates(q, mu, pp):
     return q_dot
 
 
-def _coordinate_rates(q, mu, k):
-    """coordinate_rates in floats, with no arrays (for the step-by-step controllers and plant): each
-    output a list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = cos(q[3])
+def _coordinate_rates(q, mu, sc, k):
+    """coordinate_rates in floats, with no arrays, for the plant; each output a list.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 7 + i, read for q[3] (the plant's RK4 has
+    them); ``k``: the prepared constants ``pp.k``.
+    6 operations (2 add, 4 mul).
+    """
+    t0 = sc[3]
+    t1 = sc[10]
     q_dot = [mu[0]*t1 - mu[1]*t0, mu[0]*t0 + mu[1]*t1, mu[2], mu[3], mu[4], mu[5], mu[6]]
     return q_dot
 
@@ -2504,8 +2508,8 @@ def fused_terms(q, mu, pp):
 
 
 def _fused_terms(q, mu, k):
-    """fused_terms in floats, with no arrays (for the step-by-step controllers and plant): each
-    output a list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
+    """fused_terms in floats, with no arrays (for the step-by-step controllers): each output a
+    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
     t0 = sin(q[3])
     t1 = sin(q[4])
     t2 = sin(q[5])
@@ -3235,15 +3239,19 @@ def forward_dynamics(q, mu, mu_ref, pp):
     return mu_dot
 
 
-def _forward_dynamics(q, mu, mu_ref, k):
-    """forward_dynamics in floats, with no arrays (for the step-by-step controllers and plant): each
-    output a list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[4])
-    t1 = sin(q[5])
-    t2 = sin(q[6])
-    t3 = cos(q[4])
-    t4 = cos(q[5])
-    t5 = cos(q[6])
+def _forward_dynamics(q, mu, mu_ref, sc, k):
+    """forward_dynamics in floats, with no arrays, for the plant; each output a list.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 7 + i, read for q[4, 5, 6] (the plant's RK4 has
+    them); ``k``: the prepared constants ``pp.k``.
+    302 operations (111 add, 185 mul, 6 div).
+    """
+    t0 = sc[4]
+    t1 = sc[5]
+    t2 = sc[6]
+    t3 = sc[11]
+    t4 = sc[12]
+    t5 = sc[13]
     t6 = t1*t5 + t2*t4
     t7 = -t1*t2 + t4*t5
     t8 = k[7]*t7

@@ -1350,8 +1350,8 @@ def task_pose(q, pp):
 
 
 def _task_pose(q, k):
-    """task_pose in floats, with no arrays (for the step-by-step controllers and plant): each
-    output a list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
+    """task_pose in floats, with no arrays (for the step-by-step controllers): each output a
+    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
     t0 = sin(q[3])
     t1 = sin(q[4])
     t2 = sin(q[7])
@@ -1485,8 +1485,8 @@ def task_jacobian(q, pp):
 
 
 def _task_jacobian(q, k):
-    """task_jacobian in floats, with no arrays (for the step-by-step controllers and plant): each
-    output a list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
+    """task_jacobian in floats, with no arrays (for the step-by-step controllers): each output a
+    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
     t0 = sin(q[3])
     t1 = sin(q[4])
     t2 = sin(q[7])
@@ -1700,11 +1700,15 @@ def coordinate_rates(q, mu, pp):
     return q_dot
 
 
-def _coordinate_rates(q, mu, k):
-    """coordinate_rates in floats, with no arrays (for the step-by-step controllers and plant): each
-    output a list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = cos(q[3])
+def _coordinate_rates(q, mu, sc, k):
+    """coordinate_rates in floats, with no arrays, for the plant; each output a list.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 9 + i, read for q[3] (the plant's RK4 has
+    them); ``k``: the prepared constants ``pp.k``.
+    6 operations (2 add, 4 mul).
+    """
+    t0 = sc[3]
+    t1 = sc[12]
     q_dot = [
         mu[0]*t1 - mu[1]*t0, mu[0]*t0 + mu[1]*t1, mu[2], mu[3], mu[4], mu[5], mu[6], mu[7], mu[8],
     ]
@@ -8624,8 +8628,8 @@ def fused_terms(q, mu, pp):
 
 
 def _fused_terms(q, mu, k):
-    """fused_terms in floats, with no arrays (for the step-by-step controllers and plant): each
-    output a list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
+    """fused_terms in floats, with no arrays (for the step-by-step controllers): each output a
+    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
     t0 = sin(q[3])
     t1 = sin(q[4])
     t2 = sin(q[6])
@@ -10792,17 +10796,21 @@ def forward_dynamics(q, mu, mu_ref, pp):
     return mu_dot
 
 
-def _forward_dynamics(q, mu, mu_ref, k):
-    """forward_dynamics in floats, with no arrays (for the step-by-step controllers and plant): each
-    output a list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[4])
-    t1 = sin(q[6])
-    t2 = sin(q[7])
-    t3 = sin(q[8])
-    t4 = cos(q[4])
-    t5 = cos(q[6])
-    t6 = cos(q[7])
-    t7 = cos(q[8])
+def _forward_dynamics(q, mu, mu_ref, sc, k):
+    """forward_dynamics in floats, with no arrays, for the plant; each output a list.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 9 + i, read for q[4, 6, 7, 8] (the plant's RK4 has
+    them); ``k``: the prepared constants ``pp.k``.
+    1192 operations (517 add, 664 mul, 5 div, 3 sin, 3 cos).
+    """
+    t0 = sc[4]
+    t1 = sc[6]
+    t2 = sc[7]
+    t3 = sc[8]
+    t4 = sc[13]
+    t5 = sc[15]
+    t6 = sc[16]
+    t7 = sc[17]
     t8 = q[4] + q[5]
     t9 = sin(t8)
     t10 = q[5] + q[6]

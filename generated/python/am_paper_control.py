@@ -7,8 +7,7 @@ the plant simulator (eq. 49): the same algorithms, in the same order of operatio
 """
 
 import math
-from itertools import chain, repeat
-from operator import add, mul
+from itertools import chain
 
 import numpy as np
 
@@ -182,30 +181,74 @@ def saturate(lower, upper, command):
     return np.array(out, dtype=float), mask
 
 
-def _plant_derivative(k, command, x):
-    """x = [q, mu]: [T(q) mu, mu_dot of eq. 49 under the command] (forward_dynamics' LDL^T)."""
+def _plant_derivative(k, command, x, sc):
+    """x = [q, mu]: [T(q) mu, mu_dot of eq. 49 under the command] (forward_dynamics' LDL^T), with
+    sc the sines and cosines at x (the C control code's plant_derivative)."""
     q, mu = x[:NQ], x[NQ:]
-    mu_dot = _forward_dynamics(q, mu, command, k)
+    mu_dot = _forward_dynamics(q, mu, command, sc, k)
     if not all(map(math.isfinite, mu_dot)):  # the C plant's AM_ERR_NONFINITE
         raise ValueError("plant_step: non-finite acceleration")
-    return _coordinate_rates(q, mu, k) + mu_dot
+    return _coordinate_rates(q, mu, sc, k) + mu_dot
 
 
-def _axpy(x, h, v):
-    """[x_i + h v_i] (the C control code's stage_state), elementwise without a Python loop."""
-    return list(map(add, x, map(mul, repeat(h), v)))
+def _angle_trig(x):
+    """sc at x: sc[i] = sin(x[i]), sc[NQ + i] = cos(x[i]) for the plant's angles (angle_trig)."""
+    s3, c3 = math.sin(x[3]), math.cos(x[3])
+    s4, c4 = math.sin(x[4]), math.cos(x[4])
+    s5, c5 = math.sin(x[5]), math.cos(x[5])
+    s6, c6 = math.sin(x[6]), math.cos(x[6])
+    return [0.0, 0.0, 0.0, s3, s4, s5, s6, 0.0, 0.0, 0.0, c3, c4, c5, c6]
+
+
+def _stage(x, sc0, h, k):
+    """(y = x + h k, sc at y) from sc0 at x: the C code's stage, operation for operation, unrolled
+    over the angles; for an increment d = h k_i up to 0.03125 (AM_ANGLE_STEP) the angle-addition
+    identities with the Taylor series of sin d and ver d = 1 - cos d, else libm at y_i."""
+    y = [x_i + h * k_i for x_i, k_i in zip(x, k)]
+    d = h * k[3]
+    if -0.03125 <= d <= 0.03125:
+        s, c, z = sc0[3], sc0[10], d * d
+        sin_d = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
+        ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
+        s3, c3 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
+    else:
+        s3, c3 = math.sin(y[3]), math.cos(y[3])
+    d = h * k[4]
+    if -0.03125 <= d <= 0.03125:
+        s, c, z = sc0[4], sc0[11], d * d
+        sin_d = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
+        ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
+        s4, c4 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
+    else:
+        s4, c4 = math.sin(y[4]), math.cos(y[4])
+    d = h * k[5]
+    if -0.03125 <= d <= 0.03125:
+        s, c, z = sc0[5], sc0[12], d * d
+        sin_d = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
+        ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
+        s5, c5 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
+    else:
+        s5, c5 = math.sin(y[5]), math.cos(y[5])
+    d = h * k[6]
+    if -0.03125 <= d <= 0.03125:
+        s, c, z = sc0[6], sc0[13], d * d
+        sin_d = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
+        ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
+        s6, c6 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
+    else:
+        s6, c6 = math.sin(y[6]), math.cos(y[6])
+    return y, [0.0, 0.0, 0.0, s3, s4, s5, s6, 0.0, 0.0, 0.0, c3, c4, c5, c6]
 
 
 def _rk4_step(k, command, x, h):
     """x after one classical RK4 step of length h (the C control code's plant_rk4, same order)."""
     half, sixth = h / 2.0, h / 6.0
-    k1 = _plant_derivative(k, command, x)
-    k2 = _plant_derivative(k, command, _axpy(x, half, k1))
-    k3 = _plant_derivative(k, command, _axpy(x, half, k2))
-    k4 = _plant_derivative(k, command, _axpy(x, h, k3))
-    two = repeat(2.0)
-    slope = map(add, map(add, map(add, k1, map(mul, two, k2)), map(mul, two, k3)), k4)
-    y = _axpy(x, sixth, slope)  # x + sixth (k1 + 2 k2 + 2 k3 + k4), summed left to right
+    sc0 = _angle_trig(x)
+    k1 = _plant_derivative(k, command, x, sc0)
+    k2 = _plant_derivative(k, command, *_stage(x, sc0, half, k1))
+    k3 = _plant_derivative(k, command, *_stage(x, sc0, half, k2))
+    k4 = _plant_derivative(k, command, *_stage(x, sc0, h, k3))
+    y = [x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(2 * NQ)]
     if not all(map(math.isfinite, y)):
         raise ValueError("plant_step: non-finite state")
     return y
