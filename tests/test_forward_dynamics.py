@@ -315,14 +315,15 @@ def test_plant_stage_trigonometry_is_that_of_the_exact_angle(paper):
 
 def test_c_and_python_plants_agree_to_the_bit_on_both_sides_of_the_angle_step(paper):
     """The C plant and its Python twin, slow (every stage by the identities) and fast (every
-    angle's stage increments past 1/32 rad, by libm): the same bits, and both solve eq. 49 as the
-    independent RK4 does (1e-11 relative, as above)."""
+    angle's stage increments past 1/32 rad, by libm), at a yaw of 64 pi where the two branches'
+    values differ in the last bits: the same bits, and both solve eq. 49 as the independent RK4
+    does (1e-11 relative, as above)."""
     mod = loader.python_module(paper)
     pp = mod.prepare()
     control = loader.CControl(paper)
     cpp = loader.CModel(paper).prepare(paper.defaults())
     python_control = loader.python_module(paper, "control")
-    q = np.array([0.3, -0.2, 1.0, 0.4, -0.3, 0.6, -0.9])
+    q = np.array([0.3, -0.2, 1.0, 0.4 + 64 * np.pi, -0.3, 0.6, -0.9])  # libm's rounding shows
     mu_ref = np.array([0.1, -0.2, 0.3, 0.05, -0.1, 0.2, 0.1])
     for rate in (0.5, 20.0):  # h = 0.01 s: increments 0.0025-0.005 rad, then 0.1-0.2 rad
         mu = np.array([0.2, 0.1, -0.1, rate, -rate, rate, -rate])

@@ -1,9 +1,8 @@
 """Several closed loops at once (issue #13): ``am_<sid>_simulate_lanes`` and c_runtime/am_lanes.h.
 
-The lanes run the same control-step C as ``am_<sid>_simulate`` and the same plant expressions;
-only sin and cos differ (am_lanes.h's polynomials, not libm). So: the trigonometry is checked
-against libm in ulps, the loops against the scalar loop to a tolerance that those ulps explain,
-and a loop's independence of its lane and of its neighbours bit for bit.
+The lanes run the same control-step C as ``am_<sid>_simulate`` and the same plant operations,
+with libm's sin, cos and sqrt lane by lane. So: every loop equals the scalar loop bit for bit, and
+a loop does not depend on its lane or on its neighbours.
 """
 
 import ctypes
@@ -21,100 +20,6 @@ from amgen.model.description import bundled_robots, load_description
 from amgen.model.parameters import resolve_parameters
 
 FLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion"]
-TRIG_DRIVER = r"""
-#include "am_lanes.h"
-void lanes_trig(long n, const double *x, double *s, double *c)
-{
-    long i;
-    int l;
-    for (i = 0; i + AM_LANES <= n; i += AM_LANES) {
-        am_lanes v, a, b;
-        for (l = 0; l < AM_LANES; ++l) {
-            v[l] = x[i + l];
-        }
-        a = am_lanes_sin(v);
-        b = am_lanes_cos(v);
-        for (l = 0; l < AM_LANES; ++l) {
-            s[i + l] = a[l];
-            c[i + l] = b[l];
-        }
-    }
-}
-"""
-
-
-@pytest.fixture(scope="module")
-def lanes_trig(tmp_path_factory):
-    """am_lanes_sin / am_lanes_cos on an array (a driver built here with gcc, -Werror)."""
-    if shutil.which("gcc") is None:
-        pytest.fail("gcc is not installed (.ci/run installs it)")
-    directory = tmp_path_factory.mktemp("lanes")
-    (directory / "driver.c").write_text(TRIG_DRIVER)
-    library = directory / "libdriver.so"
-    result = subprocess.run(
-        ["gcc", *FLAGS, "-Werror", "-fPIC", "-shared", f"-I{resources.c_runtime()}"]
-        + [str(directory / "driver.c"), "-o", str(library), "-lm"],
-        capture_output=True,
-        text=True,
-    )
-    assert result.returncode == 0, result.stderr
-    lib = ctypes.CDLL(str(library))
-
-    def evaluate(x):
-        x = np.ascontiguousarray(x, float)
-        assert len(x) % 4 == 0
-        s, c = np.empty_like(x), np.empty_like(x)
-        pointer = ctypes.POINTER(ctypes.c_double)
-        lib.lanes_trig(ctypes.c_long(len(x)), *(a.ctypes.data_as(pointer) for a in (x, s, c)))
-        return s, c
-
-    return evaluate
-
-
-def ulps(got: np.ndarray, exact: np.ndarray) -> np.ndarray:
-    """|got - exact| in units of the last place of exact (of the smallest normal near zero)."""
-    spacing = np.spacing(np.maximum(np.abs(exact), np.finfo(float).tiny))
-    return np.abs(got - exact) / spacing
-
-
-def test_lane_sin_and_cos_are_within_about_an_ulp_of_libm(lanes_trig):
-    """Over the angles a plant reaches (|x| <= 100) and far beyond (up to the reduction limit),
-    against math.sin / math.cos (the C library's, which the scalar loop calls). The kernels are
-    fdlibm's (< 1 ulp from the exact value), libm's are within 1 ulp too: 2 ulps between the two.
-    Near a zero of sin or cos the reduction's absolute error (~1e-16 |x| / 2^52 at most) counts
-    against a tiny value, so there the difference is checked in absolute terms."""
-    rng = np.random.default_rng(3)
-    x = np.concatenate(
-        [
-            rng.uniform(-4, 4, 40000),
-            rng.uniform(-100, 100, 40000),
-            rng.uniform(-8e5, 8e5, 20000),
-            np.arange(-64, 64) * (math.pi / 4),  # the quadrant boundaries and their neighbours
-            np.nextafter(np.arange(-64, 64) * (math.pi / 4), np.inf),
-            [0.0, -0.0, 1e-300, -1e-300, 5e-324, 1e-8, math.pi, -math.pi],
-        ]
-    )
-    x = x[: len(x) // 4 * 4]
-    s, c = lanes_trig(x)
-    exact_s, exact_c = np.array([math.sin(v) for v in x]), np.array([math.cos(v) for v in x])
-    for got, exact in ((s, exact_s), (c, exact_c)):
-        away = np.abs(exact) > 1e-3
-        assert np.max(ulps(got[away], exact[away])) <= 2
-        assert np.max(np.abs(got - exact) / np.maximum(1.0, np.abs(x))) <= 4e-16
-    assert np.signbit(s[x == 0]).tolist() == np.signbit(x[x == 0]).tolist()  # sin(-0) = -0
-
-
-def test_lanes_outside_the_reduction_limit_or_not_finite_get_libm(lanes_trig):
-    """Per lane: a lane beyond AM_LANES_TRIG_LIMIT, infinite or NaN gets libm's value, bit for
-    bit, whatever its neighbours are."""
-    x = np.array([1.0, 823550.0, math.inf, 2.0, math.nan, -1e300, 3.0, -math.inf])
-    s, c = lanes_trig(x)
-    for i in (1, 5):
-        assert s[i] == math.sin(x[i]) and c[i] == math.cos(x[i])
-    assert np.all(np.isnan(s[[2, 4, 7]])) and np.all(np.isnan(c[[2, 4, 7]]))
-    inside = lanes_trig(np.array([1.0, 0.5, 0.25, 2.0, 0.5, 0.5, 3.0, 0.5]))
-    for i in (0, 3, 6):
-        assert s[i] == inside[0][i] and c[i] == inside[1][i]
 
 
 def realistic_loops(name: str, seed: int, variants=("on", "current", "off")):
@@ -137,20 +42,36 @@ SCENARIOS = [name for name, _ in bundled_scenarios()]
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_lanes_agree_with_the_scalar_loop(name):
+def test_lanes_are_the_scalar_loop_to_the_last_bit(name):
     """Every bundled scenario, realistic wind and noise, compensation on, current and off, 30 s:
-    each lane against ``am_<sid>_simulate`` of the same loop. Only sin and cos of the plant
-    differ (<= 2 ulps, above); the closed loop does not amplify them much: 1e-13 measured on
-    the paper trajectory's log, whose entries reach ~10. The tolerance, 1e-9 absolute, keeps a
-    4-digit margin; a wrong expression, RK4 stage or log column shows up at 1e-3 or more. The
-    saturation masks are equal."""
+    each lane against ``am_<sid>_simulate`` of the same loop, bit for bit (the same control step,
+    the same plant operations in the same order, libm's sin, cos and sqrt lane by lane), and the
+    same saturation masks."""
     lib, loops, steps = realistic_loops(name, seed=5)
     lanes = lib.run_lanes(loops, steps)
     for loop, got in zip(loops, lanes):
         log, true_xi, saturated = lib.run(*loop, steps)
-        assert np.max(np.abs(got[0] - log)) <= 1e-9
-        assert np.max(np.abs(got[1] - true_xi)) <= 1e-9
+        assert np.array_equal(got[0], log)
+        assert np.array_equal(got[1], true_xi)
         assert np.array_equal(got[2], saturated)
+
+
+def test_fast_angles_take_libm_in_their_lane_only():
+    """Lanes whose angles move faster than 1/32 rad per RK4 stage take libm's values at the
+    stage (the scalar plant's branch), lane by lane: a paper-trajectory loop started spinning
+    (yaw and joint rates of 5 rad/s: increments up to 0.05 rad at h = 0.01 s) at a yaw of 64 pi
+    (where libm at the rounded stage angle and the identities at the exact one differ in the
+    last bits), beside unchanged loops, is the scalar loop's to the last bit, and so are they."""
+    lib, loops, steps = realistic_loops("paper-trajectory", seed=9)
+    config, plant, controller, (q0, mu0), sequences = loops[0]
+    start = (
+        np.array(q0) + [0, 0, 0, 64 * math.pi, 0, 0, 0],
+        np.array(mu0) + [0, 0, 0, 5, 5, -5, 5],
+    )
+    mixed = [loops[1], (config, plant, controller, start, sequences), loops[2]]
+    for loop, got in zip(mixed, lib.run_lanes(mixed, steps)):
+        log, true_xi, _ = lib.run(*loop, steps)
+        assert np.array_equal(got[0], log) and np.array_equal(got[1], true_xi)
 
 
 def test_a_loop_does_not_depend_on_its_lane_or_its_neighbours():

@@ -7,9 +7,9 @@ from ``SeedSequence(seed, spawn_key=(r,))`` and runs the scenario's whole loop i
 ``mu_K(k-1) - mu(k)``, README), ``off`` (kinematic controller alone) and ``switch:T``. The loops
 go through ``am_<sid>_simulate_lanes`` four at a time, whichever runs they belong to: the control
 steps are the firmware's C, loop by loop, and the plants advance side by side in one vector
-register (sin and cos within an ulp of libm's, so a run agrees with ``am_<sid>_simulate`` to
-rounding, ~1e-13, not bit for bit). A run's row depends on its index only, never on the
-batching, its lane, the number of workers or the scheduler.
+register (the same operations, libm's sin and cos lane by lane: a loop is ``am_<sid>_simulate``'s
+to the last bit). A run's row depends on its index only, never on the batching, its lane, the
+number of workers or the scheduler.
 
 The bound, per run and per compensated variant (signals of the simulation itself; q, mu are the
 plant's true state, the log's reading minus the noise drawn):

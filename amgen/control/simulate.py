@@ -408,9 +408,9 @@ class CLoopLibrary:
     def run_lanes(self, loops, steps):
         """``am_<sid>_simulate_lanes``: up to ``LANE_COUNT`` loops at once, each ``(config,
         plant_pp, ctrl_pp, initial, sequences)`` as :meth:`run` takes them. The control steps
-        are the same C; the plants advance side by side, with sin and cos from c_runtime/
-        am_lanes.h (within about an ulp of libm's, so a loop agrees with :meth:`run` to rounding,
-        not bit for bit); a loop's result depends on its own inputs only. Returns, per loop,
+        are the same C; the plants advance side by side, the same operations with libm's sin,
+        cos and sqrt lane by lane, so a loop's result is :meth:`run`'s to the last bit and depends
+        on its own inputs only. Returns, per loop,
         :meth:`run`'s result or the RuntimeError of a loop that stopped."""
         if self.precision != "double":
             raise ValueError("run_lanes: the lanes are built in double precision only")

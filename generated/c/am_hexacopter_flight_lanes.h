@@ -5,9 +5,8 @@
  * for simulating that many loops at once on the host (am_<scenario>_simulate_lanes, amgen
  * montecarlo). Host simulation only, double only, GNU C vector extensions; flight firmware
  * never includes it. Each lane computes what am_hexacopter_flight_plant_step computes, with the same
- * expressions and operations in the same order, except sin and cos: am_lanes_sin/cos (within
- * about 1 ulp of libm; see there) at every RK4 stage, where the scalar plant takes libm's at the
- * step's start and the identities at its stages. A lane's result depends on its own inputs only.
+ * expressions and operations in the same order and libm's sin, cos and sqrt lane by lane: its
+ * result is the scalar plant's to the last bit, and depends on its own inputs only.
  */
 #ifndef AM_HEXACOPTER_FLIGHT_LANES_H
 #define AM_HEXACOPTER_FLIGHT_LANES_H
@@ -41,14 +40,16 @@ AM_LANES_INLINE void am_hexacopter_flight_prepared_lanes_set(am_hexacopter_fligh
 }
 
 /* q_dot = T(q) mu
- * (paper eq. 4), lane by lane; 8 operations (2 add, 4 mul, 1 sin, 1 cos) per lane. */
+ * (paper eq. 4), lane by lane, sin and cos of q[3] read from sc (as
+ * am_hexacopter_flight_control.c's plant_coordinate_rates); 6 operations (2 add, 4 mul) per lane. */
 AM_LANES_INLINE void am_hexacopter_flight_coordinate_rates_lanes(const am_lanes q[AM_HEXACOPTER_FLIGHT_NQ], const am_lanes mu[AM_HEXACOPTER_FLIGHT_NQ],
-    const am_hexacopter_flight_prepared_lanes *pp,
+    const am_lanes sc[2 * AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared_lanes *pp,
     am_lanes q_dot[7])
 {
     (void)pp;
-    const am_lanes t0 = AM_SIN(q[3]);
-    const am_lanes t1 = AM_COS(q[3]);
+    (void)q;
+    const am_lanes t0 = sc[3];
+    const am_lanes t1 = sc[10];
     q_dot[0] = mu[0]*t1 - mu[1]*t0;
     q_dot[1] = mu[0]*t0 + mu[1]*t1;
     q_dot[2] = mu[2];
@@ -59,18 +60,20 @@ AM_LANES_INLINE void am_hexacopter_flight_coordinate_rates_lanes(const am_lanes 
 }
 
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M
- * (paper eq. 49), lane by lane; 308 operations (111 add, 185 mul, 6 div, 3 sin, 3 cos) per lane. */
+ * (paper eq. 49), lane by lane, sin and cos of q[4, 5, 6] read from sc (as
+ * am_hexacopter_flight_control.c's plant_forward_dynamics); 302 operations (111 add, 185 mul, 6 div) per lane. */
 AM_LANES_INLINE void am_hexacopter_flight_forward_dynamics_lanes(const am_lanes q[AM_HEXACOPTER_FLIGHT_NQ], const am_lanes mu[AM_HEXACOPTER_FLIGHT_NQ], const am_lanes mu_ref[AM_HEXACOPTER_FLIGHT_NQ],
-    const am_hexacopter_flight_prepared_lanes *pp,
+    const am_lanes sc[2 * AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared_lanes *pp,
     am_lanes mu_dot[7])
 {
     const am_lanes *k = pp->k;
-    const am_lanes t0 = AM_SIN(q[4]);
-    const am_lanes t1 = AM_SIN(q[5]);
-    const am_lanes t2 = AM_SIN(q[6]);
-    const am_lanes t3 = AM_COS(q[4]);
-    const am_lanes t4 = AM_COS(q[5]);
-    const am_lanes t5 = AM_COS(q[6]);
+    (void)q;
+    const am_lanes t0 = sc[4];
+    const am_lanes t1 = sc[5];
+    const am_lanes t2 = sc[6];
+    const am_lanes t3 = sc[11];
+    const am_lanes t4 = sc[12];
+    const am_lanes t5 = sc[13];
     const am_lanes t6 = t1*t5 + t2*t4;
     const am_lanes t7 = -t1*t2 + t4*t5;
     const am_lanes t8 = k[7]*t7;
@@ -229,15 +232,103 @@ AM_LANES_INLINE am_lanes_mask am_hexacopter_flight_all_finite_lanes(const am_lan
     return ok;
 }
 
-/* x = [q, mu]: dx = [q_dot (eq. 4), mu_dot (eq. 49)] under the command; all-ones in the lanes
- * whose acceleration is finite. */
+/* x = [q, mu]: dx = [q_dot (eq. 4), mu_dot (eq. 49)] under the command, with sc the sines and
+ * cosines at x; all-ones in the lanes whose acceleration is finite. */
 AM_LANES_INLINE am_lanes_mask am_hexacopter_flight_plant_derivative_lanes(const am_hexacopter_flight_prepared_lanes *pp,
     const am_lanes command[AM_HEXACOPTER_FLIGHT_NQ], const am_lanes x[2 * AM_HEXACOPTER_FLIGHT_NQ],
-    am_lanes dx[2 * AM_HEXACOPTER_FLIGHT_NQ])
+    const am_lanes sc[2 * AM_HEXACOPTER_FLIGHT_NQ], am_lanes dx[2 * AM_HEXACOPTER_FLIGHT_NQ])
 {
-    am_hexacopter_flight_coordinate_rates_lanes(x, x + AM_HEXACOPTER_FLIGHT_NQ, pp, dx);
-    am_hexacopter_flight_forward_dynamics_lanes(x, x + AM_HEXACOPTER_FLIGHT_NQ, command, pp, dx + AM_HEXACOPTER_FLIGHT_NQ);
+    am_hexacopter_flight_coordinate_rates_lanes(x, x + AM_HEXACOPTER_FLIGHT_NQ, sc, pp, dx);
+    am_hexacopter_flight_forward_dynamics_lanes(x, x + AM_HEXACOPTER_FLIGHT_NQ, command, sc, pp, dx + AM_HEXACOPTER_FLIGHT_NQ);
     return am_hexacopter_flight_all_finite_lanes(dx + AM_HEXACOPTER_FLIGHT_NQ, AM_HEXACOPTER_FLIGHT_NQ);
+}
+
+/* sc at x, lane by lane: libm's sines and cosines of the plant's angles (plant_angle in
+ * am_hexacopter_flight_control.c: q[3, 4, 5, 6]). */
+AM_LANES_INLINE void am_hexacopter_flight_angle_trig_lanes(const am_lanes x[2 * AM_HEXACOPTER_FLIGHT_NQ], am_lanes sc[2 * AM_HEXACOPTER_FLIGHT_NQ])
+{
+    int l;
+    for (l = 0; l < AM_LANES; ++l) {
+        sc[3][l] = sin(x[3][l]);
+        sc[10][l] = cos(x[3][l]);
+        sc[4][l] = sin(x[4][l]);
+        sc[11][l] = cos(x[4][l]);
+        sc[5][l] = sin(x[5][l]);
+        sc[12][l] = cos(x[5][l]);
+        sc[6][l] = sin(x[6][l]);
+        sc[13][l] = cos(x[6][l]);
+    }
+}
+
+/* y = x + h k and sc at y from sc0 at x, every lane as am_hexacopter_flight_control.c's stage: the
+ * angle-addition identities with the Taylor series of sin d and 1 - cos d of the increment
+ * d = h k_i, and libm's values at y_i in the lanes where |d| > 1/32 (or d is not finite). */
+AM_LANES_INLINE void am_hexacopter_flight_stage_lanes(const am_lanes x[2 * AM_HEXACOPTER_FLIGHT_NQ], const am_lanes sc0[2 * AM_HEXACOPTER_FLIGHT_NQ],
+    am_lanes h, const am_lanes k[2 * AM_HEXACOPTER_FLIGHT_NQ], am_lanes y[2 * AM_HEXACOPTER_FLIGHT_NQ], am_lanes sc[2 * AM_HEXACOPTER_FLIGHT_NQ])
+{
+    const double s3 = -1.0 / 6.0, s5 = 1.0 / 120.0, s7 = -1.0 / 5040.0;
+    const double v2 = 0.5, v4 = -1.0 / 24.0, v6 = 1.0 / 720.0, v8 = -1.0 / 40320.0;
+    const am_lanes step = am_lanes_broadcast(0.03125);
+    int i, l;
+    for (i = 0; i < 2 * AM_HEXACOPTER_FLIGHT_NQ; ++i) {
+        y[i] = x[i] + h * k[i];
+    }
+    {
+        const am_lanes d = h * k[3], s = sc0[3], c = sc0[10], z = d * d;
+        const am_lanes sin_d = d + d * z * (s3 + z * (s5 + z * s7));
+        const am_lanes ver_d = z * (v2 + z * (v4 + z * (v6 + z * v8)));
+        const am_lanes_mask near = (d <= step) & (d >= -step); /* |d| <= 1/32, false for NaN */
+        sc[3] = s + (c * sin_d - s * ver_d);
+        sc[10] = c - (s * sin_d + c * ver_d);
+        for (l = 0; l < AM_LANES; ++l) {
+            if (!near[l]) {
+                sc[3][l] = sin(y[3][l]);
+                sc[10][l] = cos(y[3][l]);
+            }
+        }
+    }
+    {
+        const am_lanes d = h * k[4], s = sc0[4], c = sc0[11], z = d * d;
+        const am_lanes sin_d = d + d * z * (s3 + z * (s5 + z * s7));
+        const am_lanes ver_d = z * (v2 + z * (v4 + z * (v6 + z * v8)));
+        const am_lanes_mask near = (d <= step) & (d >= -step); /* |d| <= 1/32, false for NaN */
+        sc[4] = s + (c * sin_d - s * ver_d);
+        sc[11] = c - (s * sin_d + c * ver_d);
+        for (l = 0; l < AM_LANES; ++l) {
+            if (!near[l]) {
+                sc[4][l] = sin(y[4][l]);
+                sc[11][l] = cos(y[4][l]);
+            }
+        }
+    }
+    {
+        const am_lanes d = h * k[5], s = sc0[5], c = sc0[12], z = d * d;
+        const am_lanes sin_d = d + d * z * (s3 + z * (s5 + z * s7));
+        const am_lanes ver_d = z * (v2 + z * (v4 + z * (v6 + z * v8)));
+        const am_lanes_mask near = (d <= step) & (d >= -step); /* |d| <= 1/32, false for NaN */
+        sc[5] = s + (c * sin_d - s * ver_d);
+        sc[12] = c - (s * sin_d + c * ver_d);
+        for (l = 0; l < AM_LANES; ++l) {
+            if (!near[l]) {
+                sc[5][l] = sin(y[5][l]);
+                sc[12][l] = cos(y[5][l]);
+            }
+        }
+    }
+    {
+        const am_lanes d = h * k[6], s = sc0[6], c = sc0[13], z = d * d;
+        const am_lanes sin_d = d + d * z * (s3 + z * (s5 + z * s7));
+        const am_lanes ver_d = z * (v2 + z * (v4 + z * (v6 + z * v8)));
+        const am_lanes_mask near = (d <= step) & (d >= -step); /* |d| <= 1/32, false for NaN */
+        sc[6] = s + (c * sin_d - s * ver_d);
+        sc[13] = c - (s * sin_d + c * ver_d);
+        for (l = 0; l < AM_LANES; ++l) {
+            if (!near[l]) {
+                sc[6][l] = sin(y[6][l]);
+                sc[13][l] = cos(y[6][l]);
+            }
+        }
+    }
 }
 
 /* One classical RK4 step of length h (per lane) of every lane, as am_hexacopter_flight_control.c's
@@ -247,23 +338,18 @@ AM_LANES_INLINE am_lanes_mask am_hexacopter_flight_plant_rk4_lanes(const am_hexa
     const am_lanes command[AM_HEXACOPTER_FLIGHT_NQ], am_lanes x[2 * AM_HEXACOPTER_FLIGHT_NQ], am_lanes h)
 {
     am_lanes k1[2 * AM_HEXACOPTER_FLIGHT_NQ], k2[2 * AM_HEXACOPTER_FLIGHT_NQ], k3[2 * AM_HEXACOPTER_FLIGHT_NQ], k4[2 * AM_HEXACOPTER_FLIGHT_NQ],
-        y[2 * AM_HEXACOPTER_FLIGHT_NQ];
+        y[2 * AM_HEXACOPTER_FLIGHT_NQ], sc0[2 * AM_HEXACOPTER_FLIGHT_NQ], sc[2 * AM_HEXACOPTER_FLIGHT_NQ];
     const am_lanes half = h / 2.0, sixth = h / 6.0;
     am_lanes_mask ok;
     int i;
-    ok = am_hexacopter_flight_plant_derivative_lanes(pp, command, x, k1);
-    for (i = 0; i < 2 * AM_HEXACOPTER_FLIGHT_NQ; ++i) {
-        y[i] = x[i] + half * k1[i];
-    }
-    ok &= am_hexacopter_flight_plant_derivative_lanes(pp, command, y, k2);
-    for (i = 0; i < 2 * AM_HEXACOPTER_FLIGHT_NQ; ++i) {
-        y[i] = x[i] + half * k2[i];
-    }
-    ok &= am_hexacopter_flight_plant_derivative_lanes(pp, command, y, k3);
-    for (i = 0; i < 2 * AM_HEXACOPTER_FLIGHT_NQ; ++i) {
-        y[i] = x[i] + h * k3[i];
-    }
-    ok &= am_hexacopter_flight_plant_derivative_lanes(pp, command, y, k4);
+    am_hexacopter_flight_angle_trig_lanes(x, sc0);
+    ok = am_hexacopter_flight_plant_derivative_lanes(pp, command, x, sc0, k1);
+    am_hexacopter_flight_stage_lanes(x, sc0, half, k1, y, sc);
+    ok &= am_hexacopter_flight_plant_derivative_lanes(pp, command, y, sc, k2);
+    am_hexacopter_flight_stage_lanes(x, sc0, half, k2, y, sc);
+    ok &= am_hexacopter_flight_plant_derivative_lanes(pp, command, y, sc, k3);
+    am_hexacopter_flight_stage_lanes(x, sc0, h, k3, y, sc);
+    ok &= am_hexacopter_flight_plant_derivative_lanes(pp, command, y, sc, k4);
     for (i = 0; i < 2 * AM_HEXACOPTER_FLIGHT_NQ; ++i) {
         y[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
     }
