@@ -313,22 +313,25 @@ def test_plant_stage_trigonometry_is_that_of_the_exact_angle(paper):
     assert cosines[2:] == [math.cos(a) for a in stage[2:]]
 
 
-def test_c_and_python_plants_agree_to_the_bit_on_both_sides_of_the_angle_step(paper):
-    """The C plant and its Python twin, slow (every stage by the identities) and fast (every
-    angle's stage increments past 1/32 rad, by libm), at a yaw of 64 pi where the two branches'
-    values differ in the last bits: the same bits, and both solve eq. 49 as the independent RK4
-    does (1e-11 relative, as above)."""
-    mod = loader.python_module(paper)
+def test_c_and_python_plants_agree_to_the_bit_on_both_sides_of_the_angle_step(robot):
+    """Every bundled robot's C plant and its Python twin, slow (every stage by the identities)
+    and fast (every angle's stage increments past 1/32 rad, by libm), at a yaw of 64 pi where
+    the two branches' values differ in the last bits: the same bits, and both solve eq. 49 as
+    the independent RK4 does (1e-11 relative, as above). hextilt's plant forms the sines and
+    cosines of sums of joint angles by the identities too."""
+    mod = loader.python_module(robot)
     pp = mod.prepare()
-    control = loader.CControl(paper)
-    cpp = loader.CModel(paper).prepare(paper.defaults())
-    python_control = loader.python_module(paper, "control")
-    q = np.array([0.3, -0.2, 1.0, 0.4 + 64 * np.pi, -0.3, 0.6, -0.9])  # libm's rounding shows
-    mu_ref = np.array([0.1, -0.2, 0.3, 0.05, -0.1, 0.2, 0.1])
+    control = loader.CControl(robot)
+    cpp = loader.CModel(robot).prepare(robot.defaults())
+    python_control = loader.python_module(robot, "control")
+    n = robot.n
+    rng = np.random.default_rng(11)
+    q = np.concatenate([rng.uniform(-1, 1, 3), [0.4 + 64 * np.pi], rng.uniform(-1, 1, n - 4)])
+    mu_ref = rng.uniform(-0.3, 0.3, n)
     for rate in (0.5, 20.0):  # h = 0.01 s: increments 0.0025-0.005 rad, then 0.1-0.2 rad
-        mu = np.array([0.2, 0.1, -0.1, rate, -rate, rate, -rate])
-        qc, muc = control.plant_step(cpp, mu_ref, np.zeros(7), 0.1, 10, q, mu)
-        qp, mup = python_control.plant_step(pp, mu_ref, np.zeros(7), 0.1, 10, q, mu)
+        mu = np.concatenate([[0.2, 0.1, -0.1], rate * np.sign(rng.uniform(-1, 1, n - 3))])
+        qc, muc = control.plant_step(cpp, mu_ref, np.zeros(n), 0.1, 10, q, mu)
+        qp, mup = python_control.plant_step(pp, mu_ref, np.zeros(n), 0.1, 10, q, mu)
         assert np.array_equal(qc, qp) and np.array_equal(muc, mup)
         qr, mur = _rk4_reference(mod, pp, q, mu, mu_ref, 0.1, 10)
         scale = np.max(np.abs(np.concatenate([qr, mur])))

@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import difflib
 import os
-import re
 import shutil
 import tempfile
-from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -24,7 +22,7 @@ from amgen import progress, resources
 from amgen.model.description import GAIN_NAMES
 from amgen.model.parameters import parameter_rules
 
-from .ir import FunctionIR, ModelIR, model_ir
+from .ir import FunctionIR, ModelIR, model_ir, plant_form
 from .manifest import FLOAT_FORMS, PLANT_FUNCTIONS
 from .printers import Spellings, printer
 from .structs import CONTROL_STRUCTS
@@ -63,35 +61,28 @@ def _uses(fn: FunctionIR, array: str) -> bool:
     return any(s.name.startswith(array + "[") for e in exprs for s in e.free_symbols)
 
 
-_COORDINATE = re.compile(r"q\[(\d+)\]")
-
-
-def _coordinate_trig(expr: sp.Expr, n: int) -> tuple[int, sp.Symbol] | None:
-    """``(i, sc[i])`` for ``sin(q[i])``, ``(i, sc[n + i])`` for ``cos(q[i])``: the plant's form
-    of a function reads the sine and cosine of a coordinate from ``sc``; None for anything else."""
-    if not (isinstance(expr, (sp.sin, sp.cos)) and expr.args[0].is_Symbol):
-        return None
-    match = _COORDINATE.fullmatch(expr.args[0].name)
-    if match is None:
-        return None
-    i = int(match.group(1))
-    return i, sp.Symbol(f"sc[{i if isinstance(expr, sp.sin) else n + i}]", real=True)
-
-
-def _plant_form(fn: FunctionIR, n: int, backend: str, spellings: Spellings) -> dict:
-    """A plant function's temporaries with the sines and cosines of single coordinates read
-    from ``sc`` (the plant's RK4 updates them from stage to stage, see templates/c/control.c.j2),
-    the coordinates it reads there, and its operation count without those calls."""
-    reads = {a.target: _coordinate_trig(a.expr, n) for a in fn.temporaries}
-    saved = Counter(type(a.expr).__name__.lower() for a in fn.temporaries if reads[a.target])
-    exprs = [reads[a.target][1] if reads[a.target] else a.expr for a in fn.temporaries]
-    used = {s.name.split("[")[0] for e in exprs for s in e.free_symbols}
-    used |= {s.name.split("[")[0] for o in fn.outputs for e in o.entries for s in e.free_symbols}
+def _plant_context(fn: FunctionIR, n: int, backend: str, spellings: Spellings) -> dict:
+    """The plant's form of a plant function (:func:`amgen.codegen.ir.plant_form`): its
+    temporaries and outputs as printed, the coordinates it reads from ``sc``, the inputs it
+    leaves unused, and its operation count."""
+    form = plant_form(fn, n)
+    used = {
+        s.name.split("[")[0]
+        for e in [a.expr for a in form.function.temporaries]
+        + [e for o in form.function.outputs for e in o.entries]
+        for s in e.free_symbols
+    }
     return dict(
-        temporaries=[(a.target, spellings.text(e, backend)) for a, e in zip(fn.temporaries, exprs)],
-        angles=sorted({read[0] for read in reads.values() if read}),
+        temporaries=[
+            (a.target, spellings.text(a.expr, backend)) for a in form.function.temporaries
+        ],
+        outputs=[
+            dict(name=o.name, entries=[spellings.text(e, backend) for e in o.entries])
+            for o in form.function.outputs
+        ],
+        angles=list(form.angles),
         unused_inputs=[name for name in fn.spec.inputs + ("sc",) if name not in used],
-        ops=_ops_text(Counter(fn.ops) - saved),
+        ops=_ops_text(form.function.ops),
     )
 
 
@@ -131,7 +122,9 @@ def _function_context(fn: FunctionIR, n: int, backend: str, spellings: Spellings
         uses_k=_uses_constants(fn),
         batch=bool(fn.spec.inputs) and len(fn.spec.outputs) > 1,  # a C ..._batch entry point
         unused_inputs=[name for name in fn.spec.inputs if not _uses(fn, name)],
-        plant=_plant_form(fn, n, backend, spellings) if fn.spec.name in PLANT_FUNCTIONS else None,
+        plant=_plant_context(fn, n, backend, spellings)
+        if fn.spec.name in PLANT_FUNCTIONS
+        else None,
     )
 
 

@@ -353,6 +353,104 @@ def reduce_trigonometry(exprs):
     return trig.definitions, substitute(exprs, replace)
 
 
+@dataclass(frozen=True)
+class PlantForm:
+    """A plant function (``manifest.PLANT_FUNCTIONS``) as the plant's RK4 evaluates it: the sines
+    and cosines of the coordinates read from ``sc`` (``sc[i] = sin q_i``, ``sc[n + i] = cos q_i``)
+    instead of computed, those of sums of coordinates from them by the angle-addition identities.
+    """
+
+    function: FunctionIR
+    angles: tuple[int, ...]  # the coordinates whose sine and cosine are read from sc
+
+
+def _coordinate_index(symbol) -> int | None:
+    match = re.fullmatch(r"q\[(\d+)\]", symbol.name) if symbol.is_Symbol else None
+    return int(match.group(1)) if match else None
+
+
+def _linear_in_coordinates(e, definitions: dict):
+    """``e`` (through the temporaries it names) as ``{coordinate index: integer coefficient}``,
+    or None if it is not an integer combination of coordinates."""
+    if e.is_Symbol:
+        if e in definitions:
+            return _linear_in_coordinates(definitions[e], definitions)
+        i = _coordinate_index(e)
+        return None if i is None else {i: 1}
+    if e.is_Add:
+        total: Counter = Counter()
+        for a in e.args:
+            part = _linear_in_coordinates(a, definitions)
+            if part is None:
+                return None
+            total.update(part)
+        return {i: c for i, c in total.items() if c}
+    coefficient, rest = e.as_coeff_Mul()
+    if e.is_Mul and coefficient.is_Integer:
+        part = _linear_in_coordinates(rest, definitions)
+        return None if part is None else {i: int(coefficient) * c for i, c in part.items()}
+    return None
+
+
+def plant_form(fn: FunctionIR, n: int) -> PlantForm:
+    """``fn`` with every sine and cosine of an integer combination of coordinates taken from
+    ``sc``: of a coordinate, read; of a combination, by the angle-addition identities on those
+    (:class:`_Trigonometry`, new temporaries numbered after the function's); temporaries left
+    unused are dropped."""
+    definitions = {sp.Symbol(a.target, real=True): a.expr for a in fn.temporaries}
+    trig, coordinates, rename, temporaries = _Trigonometry(set()), {}, {}, []
+    for a in fn.temporaries:
+        expr = a.expr.xreplace(rename)
+        trigonometric = isinstance(expr, (sp.sin, sp.cos))
+        angle = _linear_in_coordinates(expr.args[0], definitions) if trigonometric else None
+        if not angle:
+            temporaries.append(Assignment(a.target, expr))
+            continue
+        known = len(trig.definitions)
+        key = _read_from_sc(trig, coordinates, angle, n)
+        rename[sp.Symbol(a.target, real=True)] = trig.value(key, type(expr).__name__)
+        temporaries += [Assignment(str(s), e) for s, e in trig.definitions[known:]]
+    first = 1 + max((int(a.target[1:]) for a in fn.temporaries), default=-1)
+    names = {s: sp.Symbol(f"t{first + i}", real=True) for i, (s, _) in enumerate(trig.definitions)}
+    temporaries = [
+        Assignment(str(names.get(s, s)), e.xreplace(names))
+        for s, e in ((sp.Symbol(t.target, real=True), t.expr) for t in temporaries)
+    ]
+    outputs = tuple(
+        OutputIR(
+            o.name, o.rows, o.cols, tuple(e.xreplace(rename).xreplace(names) for e in o.entries)
+        )
+        for o in fn.outputs
+    )
+    temporaries = _live(temporaries, outputs)
+    ops = count_ops(temporaries + [Assignment("", e) for o in outputs for e in o.entries])
+    return PlantForm(
+        FunctionIR(fn.spec, tuple(temporaries), outputs, ops), tuple(sorted(coordinates))
+    )
+
+
+def _read_from_sc(trig: _Trigonometry, coordinates: dict, angle: dict, n: int) -> tuple:
+    """The key of ``angle`` (``{coordinate index: coefficient}``) for ``trig``, whose values of
+    each coordinate it involves are ``sc``'s (``coordinates``: the index's symbol, once each)."""
+    for i in angle:
+        if i not in coordinates:
+            coordinates[i] = x = sp.Symbol(f"q[{i}]", real=True)
+            trig.values[((x, 1),), "sin"] = sp.Symbol(f"sc[{i}]", real=True)
+            trig.values[((x, 1),), "cos"] = sp.Symbol(f"sc[{n + i}]", real=True)
+    return tuple((coordinates[i], c) for i, c in sorted(angle.items()))
+
+
+def _live(temporaries: list[Assignment], outputs) -> list[Assignment]:
+    """The temporaries that the outputs need, directly or through other temporaries."""
+    needed = {s.name for o in outputs for e in o.entries for s in e.free_symbols}
+    kept = []
+    for a in reversed(temporaries):
+        if a.target in needed:
+            kept.append(a)
+            needed |= {s.name for s in a.expr.free_symbols}
+    return kept[::-1]
+
+
 def factor_sums(e):
     """Pull symbols shared by several terms of a sum out of them, greedily (the symbol shared by
     most terms first): ``a*x + a*y + b*z -> a*(x + y) + b*z``, one product saved per term moved

@@ -208,7 +208,8 @@ int am_paper_saturate(const am_real lower[NQ], const am_real upper[NQ], const am
 
 /* The plant's functions (manifest.PLANT_FUNCTIONS): am_paper_coordinate_rates and
  * am_paper_forward_dynamics, the same code but for the sines and cosines of the coordinates,
- * which they read from sc (sc[i] = sin q_i, sc[NQ + i] = cos q_i) instead of computing them. */
+ * which they read from sc (sc[i] = sin q_i, sc[NQ + i] = cos q_i) instead of computing them, and
+ * those of sums of coordinates, which they form from sc by the angle-addition identities. */
 
 /* q_dot = T(q) mu (paper eq. 4);
  * sin and cos of q[3] read from sc; 6 operations (2 add, 4 mul). */
@@ -217,10 +218,8 @@ static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
 {
     (void)pp;
     (void)q;
-    const am_real t0 = sc[3];
-    const am_real t1 = sc[10];
-    q_dot[0] = mu[0]*t1 - mu[1]*t0;
-    q_dot[1] = mu[0]*t0 + mu[1]*t1;
+    q_dot[0] = mu[0]*sc[10] - mu[1]*sc[3];
+    q_dot[1] = mu[0]*sc[3] + mu[1]*sc[10];
     q_dot[2] = mu[2];
     q_dot[3] = mu[3];
     q_dot[4] = mu[4];
@@ -235,39 +234,33 @@ static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], co
 {
     const am_real *k = pp->k;
     (void)q;
-    const am_real t0 = sc[4];
-    const am_real t1 = sc[5];
-    const am_real t2 = sc[6];
-    const am_real t3 = sc[11];
-    const am_real t4 = sc[12];
-    const am_real t5 = sc[13];
-    const am_real t6 = t1*t5 + t2*t4;
-    const am_real t7 = -t1*t2 + t4*t5;
-    const am_real t8 = k[6]*t1 + k[7]*t6;
-    const am_real t9 = t0*t8;
+    const am_real t6 = sc[12]*sc[6] + sc[13]*sc[5];
+    const am_real t7 = sc[12]*sc[13] - sc[5]*sc[6];
+    const am_real t8 = k[6]*sc[5] + k[7]*t6;
+    const am_real t9 = sc[4]*t8;
     const am_real t10 = k[9]*t6;
-    const am_real t11 = k[8]*t1 + t10;
-    const am_real t12 = t11*t3;
-    const am_real t13 = k[0]*t1 + k[1]*t6;
-    const am_real t14 = k[10]*(t13*t13) + k[11]*(t1*t1);
+    const am_real t11 = k[8]*sc[5] + t10;
+    const am_real t12 = sc[11]*t11;
+    const am_real t13 = k[0]*sc[5] + k[1]*t6;
+    const am_real t14 = k[10]*(t13*t13) + k[11]*(sc[5]*sc[5]);
     const am_real t15 = k[9]*t7;
-    const am_real t16 = k[8]*t4 + t15;
-    const am_real t17 = t16*t3;
-    const am_real t18 = t0*t16;
-    const am_real t19 = t15*t3;
+    const am_real t16 = k[8]*sc[12] + t15;
+    const am_real t17 = sc[11]*t16;
+    const am_real t18 = sc[4]*t16;
+    const am_real t19 = sc[11]*t15;
     const am_real t20 = mu[1]*mu[3];
-    const am_real t21 = mu[3]*t0;
+    const am_real t21 = mu[3]*sc[4];
     const am_real t22 = k[25]*t7;
     const am_real t23 = mu[6]*t22;
-    const am_real t24 = mu[4]*t0;
+    const am_real t24 = mu[4]*sc[4];
     const am_real t25 = mu[5]*mu[6];
     const am_real t26 = k[25]*t25*t6;
     const am_real t27 = (mu[6]*mu[6]);
     const am_real t28 = t10*t27;
     const am_real t29 = k[7]*t7;
     const am_real t30 = AM_REAL(2.0)*mu[5];
-    const am_real t31 = t30*(k[6]*t4 + t29);
-    const am_real t32 = t3*t8;
+    const am_real t31 = t30*(k[6]*sc[12] + t29);
+    const am_real t32 = sc[11]*t8;
     const am_real t33 = mu[3]*mu[4];
     const am_real t34 = AM_REAL(2.0)*t33;
     const am_real t35 = (mu[3]*mu[3]);
@@ -276,10 +269,10 @@ static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], co
     const am_real t38 = mu[0]*mu[3];
     const am_real t39 = k[24]*t7;
     const am_real t40 = mu[6]*t39;
-    const am_real t41 = t3*t40;
+    const am_real t41 = sc[11]*t40;
     const am_real t42 = t17*t30;
-    const am_real t43 = t1*t4;
-    const am_real t44 = t13*(k[18]*t4 + k[19]*t7);
+    const am_real t43 = sc[12]*sc[5];
+    const am_real t44 = t13*(k[18]*sc[12] + k[19]*t7);
     const am_real t45 = mu[5]*(k[10]*t44 + k[26]*t43);
     const am_real t46 = t13*t40;
     const am_real t47 = mu[3] + mu[4];
@@ -295,18 +288,18 @@ static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], co
     const am_real t57 = k[43] + t14;
     const am_real t58 = k[13] + t14;
     const am_real t59 = k[45] + t14;
-    const am_real t60 = k[14]*t5 + k[47];
-    const am_real t61 = t0*t15;
-    const am_real t62 = k[16]*t5 + k[17];
-    const am_real t63 = k[109]*mu_ref[0] + k[110]*mu[0] + k[5]*t20 + t3*t53 + t32*t56 + t54*(t21 + t24);
-    const am_real t64 = k[111]*mu_ref[1] + k[112]*mu[1] + k[66]*t38 + t0*t53 + t41*t47 + t42*t48 + t56*t9;
+    const am_real t60 = k[14]*sc[13] + k[47];
+    const am_real t61 = sc[4]*t15;
+    const am_real t62 = k[16]*sc[13] + k[17];
+    const am_real t63 = k[109]*mu_ref[0] + k[110]*mu[0] + k[5]*t20 + sc[11]*t53 + t32*t56 + t54*(t21 + t24);
+    const am_real t64 = k[111]*mu_ref[1] + k[112]*mu[1] + k[66]*t38 + sc[4]*t53 + t41*t47 + t42*t48 + t56*t9;
     const am_real t65 = k[113]*mu_ref[2] + k[114]*mu[2] + k[115] - t16*t37 + t25*t39 + t27*t29;
     const am_real t66 = k[116]*mu_ref[3] + k[117]*mu[3] + t49;
     const am_real t67 = k[118]*mu_ref[4] + k[119]*mu[4] + t49;
-    const am_real t68 = k[120]*mu_ref[5] + k[121]*mu[5] + k[122]*t1 + t17*t20 - t18*t38 + t2*(k[14]*t25 + k[16]*t27)
-        - t33*(k[27]*t44 + k[28]*t43) + t50 - t51*t55;
-    const am_real t69 = k[124]*mu_ref[6] + k[125]*mu[6] + k[23]*t2*t37 + t0*t29*t38 + t13*t22*t33 + t19*t20 + t50
-        + t52*t55;
+    const am_real t68 = k[120]*mu_ref[5] + k[121]*mu[5] + k[122]*sc[5] + sc[6]*(k[14]*t25 + k[16]*t27) + t17*t20
+        - t18*t38 - t33*(k[27]*t44 + k[28]*t43) + t50 - t51*t55;
+    const am_real t69 = k[124]*mu_ref[6] + k[125]*mu[6] + k[23]*sc[6]*t37 + sc[4]*t29*t38 + t13*t22*t33 + t19*t20
+        + t50 + t52*t55;
     const am_real t70 = k[126]*t11;
     const am_real t71 = k[126]*t10;
     const am_real t72 = -t11*t70 + t60;

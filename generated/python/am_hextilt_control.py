@@ -195,10 +195,11 @@ def _angle_trig(x):
     """sc at x: sc[i] = sin(x[i]), sc[NQ + i] = cos(x[i]) for the plant's angles (angle_trig)."""
     s3, c3 = math.sin(x[3]), math.cos(x[3])
     s4, c4 = math.sin(x[4]), math.cos(x[4])
+    s5, c5 = math.sin(x[5]), math.cos(x[5])
     s6, c6 = math.sin(x[6]), math.cos(x[6])
     s7, c7 = math.sin(x[7]), math.cos(x[7])
     s8, c8 = math.sin(x[8]), math.cos(x[8])
-    return [0.0, 0.0, 0.0, s3, s4, 0.0, s6, s7, s8, 0.0, 0.0, 0.0, c3, c4, 0.0, c6, c7, c8]
+    return [0.0, 0.0, 0.0, s3, s4, s5, s6, s7, s8, 0.0, 0.0, 0.0, c3, c4, c5, c6, c7, c8]
 
 
 def _stage(x, sc0, h, k):
@@ -222,6 +223,14 @@ def _stage(x, sc0, h, k):
         s4, c4 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
     else:
         s4, c4 = math.sin(y[4]), math.cos(y[4])
+    d = h * k[5]
+    if -0.03125 <= d <= 0.03125:
+        s, c, z = sc0[5], sc0[14], d * d
+        sin_d = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
+        ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
+        s5, c5 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
+    else:
+        s5, c5 = math.sin(y[5]), math.cos(y[5])
     d = h * k[6]
     if -0.03125 <= d <= 0.03125:
         s, c, z = sc0[6], sc0[15], d * d
@@ -246,7 +255,7 @@ def _stage(x, sc0, h, k):
         s8, c8 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
     else:
         s8, c8 = math.sin(y[8]), math.cos(y[8])
-    return y, [0.0, 0.0, 0.0, s3, s4, 0.0, s6, s7, s8, 0.0, 0.0, 0.0, c3, c4, 0.0, c6, c7, c8]
+    return y, [0.0, 0.0, 0.0, s3, s4, s5, s6, s7, s8, 0.0, 0.0, 0.0, c3, c4, c5, c6, c7, c8]
 
 
 def _rk4_step(k, command, x, h):
