@@ -394,12 +394,16 @@ def _linear_in_coordinates(e, definitions: dict):
 
 def plant_form(fn: FunctionIR, n: int) -> PlantForm:
     """``fn`` with every sine and cosine of an integer combination of coordinates taken from
-    ``sc``: of a coordinate, read; of a combination, by the angle-addition identities on those
-    (:class:`_Trigonometry`, new temporaries numbered after the function's); temporaries left
-    unused are dropped."""
+    ``sc``: of a coordinate, read once into a temporary (first, as they depend on sc only); of a
+    combination, by the angle-addition identities on those (:class:`_Trigonometry`). New
+    temporaries are numbered after the function's; temporaries left unused are dropped."""
     definitions = {sp.Symbol(a.target, real=True): a.expr for a in fn.temporaries}
-    trig, coordinates, rename, temporaries = _Trigonometry(set()), {}, {}, []
+    first = 1 + max((int(a.target[1:]) for a in fn.temporaries), default=-1)
+    reads = _ScReads(n, fn.temporaries, first)
+    trig, rename, temporaries = _Trigonometry(set()), {}, []
     for a in fn.temporaries:
+        if a.target in reads.targets:
+            continue
         expr = a.expr.xreplace(rename)
         trigonometric = isinstance(expr, (sp.sin, sp.cos))
         angle = _linear_in_coordinates(expr.args[0], definitions) if trigonometric else None
@@ -407,15 +411,13 @@ def plant_form(fn: FunctionIR, n: int) -> PlantForm:
             temporaries.append(Assignment(a.target, expr))
             continue
         known = len(trig.definitions)
-        key = _read_from_sc(trig, coordinates, angle, n)
+        key = reads.seed(trig, angle)
         rename[sp.Symbol(a.target, real=True)] = trig.value(key, type(expr).__name__)
         temporaries += [Assignment(str(s), e) for s, e in trig.definitions[known:]]
-    first = 1 + max((int(a.target[1:]) for a in fn.temporaries), default=-1)
+    first += len(reads.created)
     names = {s: sp.Symbol(f"t{first + i}", real=True) for i, (s, _) in enumerate(trig.definitions)}
-    temporaries = [
-        Assignment(str(names.get(s, s)), e.xreplace(names))
-        for s, e in ((sp.Symbol(t.target, real=True), t.expr) for t in temporaries)
-    ]
+    renamed = [(sp.Symbol(t.target, real=True), t.expr.xreplace(names)) for t in temporaries]
+    temporaries = reads.assignments + [Assignment(str(names.get(t, t)), e) for t, e in renamed]
     outputs = tuple(
         OutputIR(
             o.name, o.rows, o.cols, tuple(e.xreplace(rename).xreplace(names) for e in o.entries)
@@ -424,20 +426,48 @@ def plant_form(fn: FunctionIR, n: int) -> PlantForm:
     )
     temporaries = _live(temporaries, outputs)
     ops = count_ops(temporaries + [Assignment("", e) for o in outputs for e in o.entries])
-    return PlantForm(
-        FunctionIR(fn.spec, tuple(temporaries), outputs, ops), tuple(sorted(coordinates))
-    )
+    return PlantForm(FunctionIR(fn.spec, tuple(temporaries), outputs, ops), reads.angles())
 
 
-def _read_from_sc(trig: _Trigonometry, coordinates: dict, angle: dict, n: int) -> tuple:
-    """The key of ``angle`` (``{coordinate index: coefficient}``) for ``trig``, whose values of
-    each coordinate it involves are ``sc``'s (``coordinates``: the index's symbol, once each)."""
-    for i in angle:
-        if i not in coordinates:
-            coordinates[i] = x = sp.Symbol(f"q[{i}]", real=True)
-            trig.values[((x, 1),), "sin"] = sp.Symbol(f"sc[{i}]", real=True)
-            trig.values[((x, 1),), "cos"] = sp.Symbol(f"sc[{n + i}]", real=True)
-    return tuple((coordinates[i], c) for i, c in sorted(angle.items()))
+class _ScReads:
+    """The temporaries that read ``sc`` in a plant form: a function's own ``t = sin(q[i])`` (and
+    cos) become ``t = sc[i]``; a coordinate that only appears in sums gets new ones, numbered from
+    ``first``. They seed the identities of :class:`_Trigonometry`."""
+
+    def __init__(self, n: int, temporaries, first: int):
+        self.n, self.first = n, first
+        self.symbols: dict = {}  # (coordinate index, "sin" | "cos") -> the temporary's symbol
+        self.assignments: list[Assignment] = []
+        self.created: list[str] = []
+        for a in temporaries:
+            if isinstance(a.expr, (sp.sin, sp.cos)) and a.expr.args[0].is_Symbol:
+                i = _coordinate_index(a.expr.args[0])
+                if i is not None:
+                    self._add(i, type(a.expr).__name__, a.target)
+        self.targets = {a.target for a in self.assignments}
+
+    def _add(self, i: int, kind: str, target: str) -> None:
+        self.symbols[i, kind] = sp.Symbol(target, real=True)
+        slot = i if kind == "sin" else self.n + i
+        self.assignments.append(Assignment(target, sp.Symbol(f"sc[{slot}]", real=True)))
+
+    def seed(self, trig: _Trigonometry, angle: dict) -> tuple:
+        """The key of ``angle`` (``{coordinate index: coefficient}``) for ``trig``, each of its
+        coordinates' sine and cosine seeded with their reads."""
+        for i in angle:
+            for kind in ("sin", "cos"):
+                if (i, kind) not in self.symbols:
+                    self.created.append(f"t{self.first + len(self.created)}")
+                    self._add(i, kind, self.created[-1])
+                trig.values[((_coordinate(i), 1),), kind] = self.symbols[i, kind]
+        return tuple((_coordinate(i), c) for i, c in sorted(angle.items()))
+
+    def angles(self) -> tuple[int, ...]:
+        return tuple(sorted({i for i, _ in self.symbols}))
+
+
+def _coordinate(i: int) -> sp.Symbol:
+    return sp.Symbol(f"q[{i}]", real=True)
 
 
 def _live(temporaries: list[Assignment], outputs) -> list[Assignment]:

@@ -48,8 +48,10 @@ AM_LANES_INLINE void am_arm4dof_coordinate_rates_lanes(const am_lanes q[AM_ARM4D
 {
     (void)pp;
     (void)q;
-    q_dot[0] = mu[0]*sc[11] - mu[1]*sc[3];
-    q_dot[1] = mu[0]*sc[3] + mu[1]*sc[11];
+    const am_lanes t0 = sc[3];
+    const am_lanes t1 = sc[11];
+    q_dot[0] = mu[0]*t1 - mu[1]*t0;
+    q_dot[1] = mu[0]*t0 + mu[1]*t1;
     q_dot[2] = mu[2];
     q_dot[3] = mu[3];
     q_dot[4] = mu[4];
@@ -67,76 +69,84 @@ AM_LANES_INLINE void am_arm4dof_forward_dynamics_lanes(const am_lanes q[AM_ARM4D
 {
     const am_lanes *k = pp->k;
     (void)q;
-    const am_lanes t8 = sc[13]*sc[6] + sc[14]*sc[5];
-    const am_lanes t9 = sc[13]*sc[14] - sc[5]*sc[6];
-    const am_lanes t10 = k[11]*sc[5];
-    const am_lanes t11 = k[10]*sc[13];
+    const am_lanes t0 = sc[4];
+    const am_lanes t1 = sc[5];
+    const am_lanes t2 = sc[6];
+    const am_lanes t3 = sc[7];
+    const am_lanes t4 = sc[12];
+    const am_lanes t5 = sc[13];
+    const am_lanes t6 = sc[14];
+    const am_lanes t7 = sc[15];
+    const am_lanes t8 = t1*t6 + t2*t5;
+    const am_lanes t9 = -t1*t2 + t5*t6;
+    const am_lanes t10 = k[11]*t1;
+    const am_lanes t11 = k[10]*t5;
     const am_lanes t12 = k[9]*t9;
-    const am_lanes t13 = k[12]*sc[7];
-    const am_lanes t14 = sc[12]*t13;
-    const am_lanes t15 = k[12]*sc[15];
+    const am_lanes t13 = k[12]*t3;
+    const am_lanes t14 = t13*t4;
+    const am_lanes t15 = k[12]*t7;
     const am_lanes t16 = t15*t8;
-    const am_lanes t17 = sc[4]*t16 + t14;
+    const am_lanes t17 = t0*t16 + t14;
     const am_lanes t18 = t10 + t11;
     const am_lanes t19 = t12 + t18;
-    const am_lanes t20 = sc[4]*t19 + t17;
-    const am_lanes t21 = sc[4]*sc[7];
-    const am_lanes t22 = sc[12]*sc[5];
-    const am_lanes t23 = sc[12]*sc[13];
-    const am_lanes t24 = sc[12]*t9;
-    const am_lanes t25 = sc[12]*sc[15];
+    const am_lanes t20 = t0*t19 + t17;
+    const am_lanes t21 = t0*t3;
+    const am_lanes t22 = t1*t4;
+    const am_lanes t23 = t4*t5;
+    const am_lanes t24 = t4*t9;
+    const am_lanes t25 = t4*t7;
     const am_lanes t26 = t25;
     const am_lanes t27 = t26*t8;
     const am_lanes t28 = k[12]*t21 + k[13]*t22 + k[14]*t27 + k[16]*t24 + k[17]*t23;
     const am_lanes t29 = k[15] + t28;
-    const am_lanes t30 = (sc[13]*sc[13]);
+    const am_lanes t30 = (t5*t5);
     const am_lanes t31 = (t9*t9);
-    const am_lanes t32 = sc[13]*sc[5];
+    const am_lanes t32 = t1*t5;
     const am_lanes t33 = k[21]*t9;
-    const am_lanes t34 = (sc[15]*sc[15]);
+    const am_lanes t34 = (t7*t7);
     const am_lanes t35 = k[25]*t34;
-    const am_lanes t36 = sc[15]*t8;
+    const am_lanes t36 = t7*t8;
     const am_lanes t37 = t36;
-    const am_lanes t38 = k[28]*sc[13];
-    const am_lanes t39 = sc[15]*t9;
+    const am_lanes t38 = k[28]*t5;
+    const am_lanes t39 = t7*t9;
     const am_lanes t40 = k[19] + t35;
-    const am_lanes t41 = k[18]*t30 + k[20]*t32 + k[24]*t39*t8 + sc[13]*t33 + t31*t40 + t37*t38;
+    const am_lanes t41 = k[18]*t30 + k[20]*t32 + k[24]*t39*t8 + t31*t40 + t33*t5 + t37*t38;
     const am_lanes t42 = k[34]*t21;
     const am_lanes t43 = k[35]*t26;
     const am_lanes t44 = k[14]*t39;
     const am_lanes t45 = k[9]*t8 + t44;
-    const am_lanes t46 = k[10]*sc[5] + k[13]*sc[13] + t45;
-    const am_lanes t47 = sc[12]*t46;
+    const am_lanes t46 = k[10]*t1 + k[13]*t5 + t45;
+    const am_lanes t47 = t4*t46;
     const am_lanes t48 = t47;
-    const am_lanes t49 = sc[4]*t46;
+    const am_lanes t49 = t0*t46;
     const am_lanes t50 = t12 + t16;
     const am_lanes t51 = t18 + t50;
-    const am_lanes t52 = sc[4]*sc[5];
-    const am_lanes t53 = sc[13]*sc[4];
-    const am_lanes t54 = sc[4]*t8;
-    const am_lanes t55 = k[42]*sc[7];
+    const am_lanes t52 = t0*t1;
+    const am_lanes t53 = t0*t5;
+    const am_lanes t54 = t0*t8;
+    const am_lanes t55 = k[42]*t3;
     const am_lanes t56 = k[39]*t8;
-    const am_lanes t57 = sc[7]*t56;
+    const am_lanes t57 = t3*t56;
     const am_lanes t58 = k[25]*t39;
-    const am_lanes t59 = k[37]*sc[13] + k[38]*sc[5];
+    const am_lanes t59 = k[37]*t5 + k[38]*t1;
     const am_lanes t60 = k[3]*t8 + k[44]*t39;
-    const am_lanes t61 = sc[15]*sc[6];
+    const am_lanes t61 = t2*t7;
     const am_lanes t62 = k[48]*t34;
-    const am_lanes t63 = sc[12]*t45;
-    const am_lanes t64 = sc[4]*t45;
-    const am_lanes t65 = k[45]*(k[0]*sc[4] + k[43]*sc[7]);
-    const am_lanes t66 = sc[4]*t15 + t14*t8;
+    const am_lanes t63 = t4*t45;
+    const am_lanes t64 = t0*t45;
+    const am_lanes t65 = k[45]*(k[0]*t0 + k[43]*t3);
+    const am_lanes t66 = t0*t15 + t14*t8;
     const am_lanes t67 = t21*t8 - t25;
     const am_lanes t68 = -t67;
-    const am_lanes t69 = k[42]*sc[13];
+    const am_lanes t69 = k[42]*t5;
     const am_lanes t70 = k[39]*t9;
-    const am_lanes t71 = k[47]*t8 + sc[15]*(t69 + t70);
-    const am_lanes t72 = k[42]*sc[14];
+    const am_lanes t71 = k[47]*t8 + t7*(t69 + t70);
+    const am_lanes t72 = k[42]*t6;
     const am_lanes t73 = k[39] + t72;
-    const am_lanes t74 = k[39]*sc[7];
+    const am_lanes t74 = k[39]*t3;
     const am_lanes t75 = (mu[6]*mu[6]);
     const am_lanes t76 = t50*t75;
-    const am_lanes t77 = AM_REAL(2.0)*sc[4];
+    const am_lanes t77 = AM_REAL(2.0)*t0;
     const am_lanes t78 = mu[3]*t77;
     const am_lanes t79 = k[12]*t39 + k[16]*t8;
     const am_lanes t80 = mu[6]*t79;
@@ -146,37 +156,37 @@ AM_LANES_INLINE void am_arm4dof_forward_dynamics_lanes(const am_lanes q[AM_ARM4D
     const am_lanes t84 = (mu[7]*mu[7]);
     const am_lanes t85 = (mu[5]*mu[5]);
     const am_lanes t86 = t51*t85;
-    const am_lanes t87 = k[11]*sc[13] + k[17]*sc[5] + t79;
+    const am_lanes t87 = k[11]*t5 + k[17]*t1 + t79;
     const am_lanes t88 = mu[5]*t87;
     const am_lanes t89 = mu[3]*mu[4];
     const am_lanes t90 = (mu[4]*mu[4]);
-    const am_lanes t91 = k[12]*t27 + k[14]*t21 + sc[12]*t19;
+    const am_lanes t91 = k[12]*t27 + k[14]*t21 + t19*t4;
     const am_lanes t92 = (mu[3]*mu[3]);
-    const am_lanes t93 = sc[15]*sc[4];
-    const am_lanes t94 = sc[12]*sc[7];
+    const am_lanes t93 = t0*t7;
+    const am_lanes t94 = t3*t4;
     const am_lanes t95 = k[73]*t94;
     const am_lanes t96 = mu[7]*(k[73]*t93 + t8*t95);
     const am_lanes t97 = AM_REAL(2.0)*mu[3];
     const am_lanes t98 = mu[6]*t63;
     const am_lanes t99 = AM_REAL(2.0)*mu[4];
     const am_lanes t100 = mu[5]*t48;
-    const am_lanes t101 = sc[4]*t9;
-    const am_lanes t102 = sc[15]*t54;
+    const am_lanes t101 = t0*t9;
+    const am_lanes t102 = t54*t7;
     const am_lanes t103 = k[73]*mu[7];
     const am_lanes t104 = t103*t8;
     const am_lanes t105 = mu[5]*mu[7];
-    const am_lanes t106 = (sc[7]*sc[7]);
+    const am_lanes t106 = (t3*t3);
     const am_lanes t107 = k[61]*t106 + k[62]*t34 + k[63];
     const am_lanes t108 = AM_REAL(2.0)*t9;
     const am_lanes t109 = t108*(t107 + t42);
     const am_lanes t110 = mu[6]*mu[7];
-    const am_lanes t111 = k[59]*sc[13];
+    const am_lanes t111 = k[59]*t5;
     const am_lanes t112 = k[55]*t9;
     const am_lanes t113 = k[34]*t102;
     const am_lanes t114 = k[34]*t94 + t113;
-    const am_lanes t115 = sc[7]*t9;
+    const am_lanes t115 = t3*t9;
     const am_lanes t116 = t115;
-    const am_lanes t117 = k[83]*sc[7];
+    const am_lanes t117 = k[83]*t3;
     const am_lanes t118 = k[26]*t102 + k[75]*t101;
     const am_lanes t119 = k[26]*t94;
     const am_lanes t120 = k[40]*t101 + k[41]*t53 + k[52]*t52;
@@ -185,61 +195,61 @@ AM_LANES_INLINE void am_arm4dof_forward_dynamics_lanes(const am_lanes q[AM_ARM4D
     const am_lanes t123 = t122;
     const am_lanes t124 = mu[1]*mu[3];
     const am_lanes t125 = -t124*t20;
-    const am_lanes t126 = sc[13]*t8;
+    const am_lanes t126 = t5*t8;
     const am_lanes t127 = t8*t9;
-    const am_lanes t128 = sc[15]*t31;
-    const am_lanes t129 = mu[7]*(k[26]*t93 + sc[7]*(k[79]*t127 + k[84]*t126) + t117*t128 + t119*t8);
-    const am_lanes t130 = sc[13]*t55;
+    const am_lanes t128 = t31*t7;
+    const am_lanes t129 = mu[7]*(k[26]*t93 + t117*t128 + t119*t8 + t3*(k[79]*t127 + k[84]*t126));
+    const am_lanes t130 = t5*t55;
     const am_lanes t131 = k[48]*t37;
-    const am_lanes t132 = k[38]*sc[13] + k[60]*sc[5];
-    const am_lanes t133 = sc[12]*t8;
+    const am_lanes t132 = k[38]*t5 + k[60]*t1;
+    const am_lanes t133 = t4*t8;
     const am_lanes t134 = t26*t9;
-    const am_lanes t135 = sc[15]*(t8*t8);
+    const am_lanes t135 = t7*(t8*t8);
     const am_lanes t136 = t127*t34;
     const am_lanes t137 = k[24]*t128 + k[79]*t135 + k[80]*t126 + k[81]*t127 + k[83]*t136 + t38*t39;
     const am_lanes t138 = k[29]*t134 + k[75]*t133 + t137;
     const am_lanes t139 = mu[6]*t138;
-    const am_lanes t140 = (sc[5]*sc[5]);
-    const am_lanes t141 = sc[5]*t9;
-    const am_lanes t142 = k[84]*sc[5];
+    const am_lanes t140 = (t1*t1);
+    const am_lanes t141 = t1*t9;
+    const am_lanes t142 = k[84]*t1;
     const am_lanes t143 = k[20]*t30 + k[78]*t140 + k[80]*t141 + k[82]*t32 + t142*t37;
     const am_lanes t144 = mu[5]*(k[27]*t23 + k[76]*t22 + t138 + t143);
     const am_lanes t145 = t131 + t70;
-    const am_lanes t146 = sc[7]*t75;
-    const am_lanes t147 = sc[7]*t82;
+    const am_lanes t146 = t3*t75;
+    const am_lanes t147 = t3*t82;
     const am_lanes t148 = t107*t108;
     const am_lanes t149 = t111 + t112;
-    const am_lanes t150 = mu[7]*sc[7];
+    const am_lanes t150 = mu[7]*t3;
     const am_lanes t151 = t150*(k[48]*t128 + t149*t8);
     const am_lanes t152 = k[35]*t94;
     const am_lanes t153 = mu[6]*t137;
     const am_lanes t154 = mu[5]*(t137 + t143);
-    const am_lanes t155 = sc[15]*t84;
-    const am_lanes t156 = k[28]*sc[15];
-    const am_lanes t157 = k[65]*sc[15] + k[66]*sc[6];
+    const am_lanes t155 = t7*t84;
+    const am_lanes t156 = k[28]*t7;
+    const am_lanes t157 = k[65]*t7 + k[66]*t2;
     const am_lanes t158 = t106*t9;
     const am_lanes t159 = k[24]*t37 + k[48]*t158 + t9*(k[88] + t35);
-    const am_lanes t160 = mu[7]*(sc[5]*t156 + t159);
-    const am_lanes t161 = sc[5]*t37;
-    const am_lanes t162 = k[21]*t126 + k[24]*t135 + k[79]*t128 + k[84]*sc[13]*t39 + k[85]*t127 + k[87]*t136;
+    const am_lanes t160 = mu[7]*(t1*t156 + t159);
+    const am_lanes t161 = t1*t37;
+    const am_lanes t162 = k[21]*t126 + k[24]*t135 + k[79]*t128 + k[84]*t39*t5 + k[85]*t127 + k[87]*t136;
     const am_lanes t163 = k[39]*t135 + k[50]*t126 + k[55]*t128 + t111*t39 + t127*t40;
     const am_lanes t164 = k[18]*t32 + k[42]*t161 + k[50]*t141 + k[53]*t140 + k[54]*t30;
     const am_lanes t165 = k[31]*t133 + k[34]*t134 + t163;
-    const am_lanes t166 = sc[15]*t117;
+    const am_lanes t166 = t117*t7;
     const am_lanes t167 = t124;
     const am_lanes t168 = mu[7]*t159;
     const am_lanes t169 = k[25]*t128;
-    const am_lanes t170 = sc[7]*(t169 + t56*t9 + t69*t8);
+    const am_lanes t170 = t3*(t169 + t56*t9 + t69*t8);
     const am_lanes t171 = k[25]*t158 + k[79]*t37 + t9*(k[47] + t62);
     const am_lanes t172 = mu[6]*t171;
-    const am_lanes t173 = mu[5]*(sc[15]*t142 + t171);
+    const am_lanes t173 = mu[5]*(t142*t7 + t171);
     const am_lanes t174 = mu[3] + mu[4];
     const am_lanes t175 = -t80 - t88;
     const am_lanes t176 = mu[5] + mu[6];
     const am_lanes t177 = -k[72]*mu[7]*t115*t176 + t76 + t86;
     const am_lanes t178 = -t174;
     const am_lanes t179 = -t100 - t98;
-    const am_lanes t180 = sc[7]*t149;
+    const am_lanes t180 = t149*t3;
     const am_lanes t181 = t105 + t110;
     const am_lanes t182 = -t181;
     const am_lanes t183 = t129 + t139 + t144;
@@ -249,45 +259,44 @@ AM_LANES_INLINE void am_arm4dof_forward_dynamics_lanes(const am_lanes q[AM_ARM4D
     const am_lanes t187 = k[104] + k[22]*t24 + k[23]*t23 + k[26]*t21 + k[27]*t22 + k[29]*t27 + t41;
     const am_lanes t188 = k[31]*t24 + k[32]*t23 + k[33]*t22 + k[36] + t41 + t42 + t43*t8;
     const am_lanes t189 = k[106] + t41;
-    const am_lanes t190 = k[33]*t53 + k[35]*sc[4]*t39 + k[40]*t54 + k[41]*t52 + sc[5]*t55 + sc[7]*t58 + t57 + t59;
-    const am_lanes t191 = t13*(k[4]*sc[5] + t60) + t59;
-    const am_lanes t192 = k[108] + k[21]*sc[14] + k[28]*t61 + t62;
+    const am_lanes t190 = k[33]*t53 + k[35]*t0*t39 + k[40]*t54 + k[41]*t52 + t1*t55 + t3*t58 + t57 + t59;
+    const am_lanes t191 = t13*(k[4]*t1 + t60) + t59;
+    const am_lanes t192 = k[108] + k[21]*t6 + k[28]*t61 + t62;
     const am_lanes t193 = k[46]*t54 + t60*t65;
-    const am_lanes t194 = sc[7]*(t56 + t58);
-    const am_lanes t195 = k[42]*t61 + k[50]*sc[14] + k[51] + t62;
+    const am_lanes t194 = t3*(t56 + t58);
+    const am_lanes t195 = k[42]*t61 + k[50]*t6 + k[51] + t62;
     const am_lanes t196 = k[110] + t62;
     const am_lanes t197 = k[14]*t68;
     const am_lanes t198 = t13*t9;
     const am_lanes t199 = t42*t8 + t43 + t71;
-    const am_lanes t200 = sc[7]*t73;
-    const am_lanes t201 = k[12]*t84*(t21 - t27) + k[248]*mu_ref[0] + k[249]*mu[0] + k[7]*t124
-         - sc[12]*(t177 + AM_REAL(2.0)*t83) + t103*t174*t67 + t175*(t78 + t81)
+    const am_lanes t200 = t3*t73;
+    const am_lanes t201 = k[12]*t84*(t21 - t27) + k[248]*mu_ref[0] + k[249]*mu[0] + k[7]*t124 + t103*t174*t67
+         + t175*(t78 + t81) - t4*(t177 + AM_REAL(2.0)*t83)
          - t89*(k[69]*t24 + k[70]*t23 + k[71]*t22 + k[72]*t21 + k[73]*t27) - t90*t91
          - t92*(k[8] + t91);
-    const am_lanes t202 = k[133]*t122 + k[250]*mu_ref[1] + k[251]*mu[1] - sc[4]*t177 - t17*t84 + t178*t96 + t179*t186
+    const am_lanes t202 = k[133]*t122 + k[250]*mu_ref[1] + k[251]*mu[1] - t0*t177 - t17*t84 + t178*t96 + t179*t186
          - t20*(t90 + t92) - t77*t83 - t89*(k[69]*t101 + k[70]*t53 + k[71]*t52 + k[73]*t102 + t95);
-    const am_lanes t203 = k[252]*mu_ref[2] + k[253]*mu[2] + k[254] + sc[7]*t104*t176 + t44*t84 - t75*t79
+    const am_lanes t203 = k[252]*mu_ref[2] + k[253]*mu[2] + k[254] + t104*t176*t3 + t44*t84 - t75*t79
          - t82*(k[73]*t39 + k[74]*t8) - t85*t87;
     const am_lanes t204 = k[255]*mu_ref[3] + mu[3]*(k[256] - t183) - mu[4]*t183 + t109*t182 - t123*t29 - t125
          - t75*(k[46]*t101 + t121*t65) - t82*(k[24]*t116 + t117*t37 + t118) - t84*(t114 + t180)
-         - t85*(sc[7]*t131 + t113 + t120 + t130 + t132 + t74*t9)
+         - t85*(t113 + t120 + t130 + t131*t3 + t132 + t74*t9)
          - t89*(k[76]*t53 + k[77]*t52 + t118 + t119) - t90*(t114 + t120);
     const am_lanes t205 = k[257]*mu_ref[4] - mu[3]*t184 + mu[4]*(k[258] - t184) - t123*t28 - t125
          - t145*(t146 + AM_REAL(2.0)*t147) + t148*t182 - t151*t186 - t180*t84
-         - t85*(t13*(k[4]*sc[13] + t121) + t132)
+         - t85*(t13*(k[4]*t5 + t121) + t132)
          - t92*(k[31]*t101 + k[32]*t53 + k[33]*t52 + k[35]*t102 + t152);
-    const am_lanes t206 = k[259]*mu_ref[5] + k[260]*mu[5] + k[262]*sc[13] + k[263]*sc[5] + k[264]*t36
+    const am_lanes t206 = k[259]*mu_ref[5] + k[260]*mu[5] + k[262]*t5 + k[263]*t1 + k[264]*t36
          + k[265]*t150*t157*t176 - t123*t49 + t124*t47 - t155*t73 + t160*t178 + t185
-         - t75*(k[56]*sc[6] + sc[15]*t72) - t82*(k[80]*sc[6] + sc[14]*t156)
-         - t89*(k[20]*t140 + k[28]*t161 + k[78]*t30 + k[86]*t32 + sc[5]*t33 + t162)
-         - t90*(t163 + t164) - t92*(k[32]*t22 + k[52]*t23 + t164 + t165);
+         - t75*(k[56]*t2 + t7*t72) - t82*(k[80]*t2 + t156*t6)
+         - t89*(k[20]*t140 + k[28]*t161 + k[78]*t30 + k[86]*t32 + t1*t33 + t162) - t90*(t163 + t164)
+         - t92*(k[32]*t22 + k[52]*t23 + t164 + t165);
     const am_lanes t207 = k[264]*t37 + k[266]*mu_ref[6] + k[267]*mu[6] + k[55]*t155 - t123*t64 - t162*t89 - t163*t90
-         - t165*t92 + t166*t181 + t167*t63 + t168*t178 + t185
-         - t85*(k[50]*sc[6] + k[59]*sc[14]*sc[15]);
+         - t165*t92 + t166*t181 + t167*t63 + t168*t178 + t185 - t85*(k[50]*t2 + k[59]*t6*t7);
     const am_lanes t208 = k[12]*t123*t68 + k[264]*t116 + k[268]*mu_ref[7] + k[269]*mu[7]
-         + k[270]*sc[7]*t85*(k[67]*sc[15] + k[68]*sc[6]) + sc[15]*(k[25]*t146 + k[87]*t147)
-         + t167*t66 - t170*(AM_REAL(2.0)*t89 + t90) + t178*(t172 + t173)
-         - t92*(k[35]*t93 + sc[7]*t169 + t57*t9 + t8*(t130 + t152));
+         + k[270]*t3*t85*(k[67]*t7 + k[68]*t2) + t167*t66 - t170*(AM_REAL(2.0)*t89 + t90)
+         + t178*(t172 + t173) + t7*(k[25]*t146 + k[87]*t147)
+         - t92*(k[35]*t93 + t169*t3 + t57*t9 + t8*(t130 + t152));
     const am_lanes t209 = k[271]*t20;
     const am_lanes t210 = k[271]*t48;
     const am_lanes t211 = k[271]*t63;

@@ -48,8 +48,10 @@ AM_LANES_INLINE void am_borinot_coordinate_rates_lanes(const am_lanes q[AM_BORIN
 {
     (void)pp;
     (void)q;
-    q_dot[0] = mu[0]*sc[9] - mu[1]*sc[3];
-    q_dot[1] = mu[0]*sc[3] + mu[1]*sc[9];
+    const am_lanes t0 = sc[3];
+    const am_lanes t1 = sc[9];
+    q_dot[0] = mu[0]*t1 - mu[1]*t0;
+    q_dot[1] = mu[0]*t0 + mu[1]*t1;
     q_dot[2] = mu[2];
     q_dot[3] = mu[3];
     q_dot[4] = mu[4];
@@ -65,52 +67,55 @@ AM_LANES_INLINE void am_borinot_forward_dynamics_lanes(const am_lanes q[AM_BORIN
 {
     const am_lanes *k = pp->k;
     (void)q;
-    const am_lanes t4 = sc[10]*sc[5] + sc[11]*sc[4];
-    const am_lanes t5 = sc[10]*sc[11] - sc[4]*sc[5];
+    const am_lanes t0 = sc[4];
+    const am_lanes t1 = sc[5];
+    const am_lanes t2 = sc[10];
+    const am_lanes t3 = sc[11];
+    const am_lanes t4 = t0*t3 + t1*t2;
+    const am_lanes t5 = -t0*t1 + t2*t3;
     const am_lanes t6 = k[18]*t4;
-    const am_lanes t7 = k[17]*sc[4] + k[20]*sc[10] + t6;
+    const am_lanes t7 = k[17]*t0 + k[20]*t2 + t6;
     const am_lanes t8 = k[19] + t7;
-    const am_lanes t9 = sc[10]*sc[4];
-    const am_lanes t10 = k[27]*sc[4];
-    const am_lanes t11 = (sc[10]*sc[10]);
+    const am_lanes t9 = t0*t2;
+    const am_lanes t10 = k[27]*t0;
+    const am_lanes t11 = (t2*t2);
     const am_lanes t12 = k[18]*t5;
-    const am_lanes t13 = k[15]*sc[4] + k[17]*sc[10] + t12;
+    const am_lanes t13 = k[15]*t0 + k[17]*t2 + t12;
     const am_lanes t14 = k[30]*t5;
     const am_lanes t15 = mu[1]*mu[3];
     const am_lanes t16 = mu[4]*mu[5];
     const am_lanes t17 = t16*t4;
     const am_lanes t18 = (mu[5]*mu[5]);
     const am_lanes t19 = (mu[4]*mu[4]);
-    const am_lanes t20 = k[14]*sc[4] + k[15]*sc[10] + k[16]*t4;
+    const am_lanes t20 = k[14]*t0 + k[15]*t2 + k[16]*t4;
     const am_lanes t21 = (mu[3]*mu[3]);
     const am_lanes t22 = mu[0]*mu[3];
     const am_lanes t23 = k[49]*t5;
     const am_lanes t24 = mu[3]*mu[5];
     const am_lanes t25 = mu[3]*mu[4];
-    const am_lanes t26 = sc[10]*t4;
-    const am_lanes t27 = (sc[4]*sc[4]);
+    const am_lanes t26 = t2*t4;
+    const am_lanes t27 = (t0*t0);
     const am_lanes t28 = k[172]*t4;
-    const am_lanes t29 = k[48]*sc[4];
+    const am_lanes t29 = k[48]*t0;
     const am_lanes t30 = k[22]*t4;
     const am_lanes t31 = k[25] + t10;
     const am_lanes t32 = t5*(k[46] + t29 + t30);
-    const am_lanes t33 = k[21]*t11 + k[22]*(t5*t5) + k[23]*sc[4] + k[24]*sc[10] + k[26]*t9 + k[72] + t31*t4;
-    const am_lanes t34 = k[29]*sc[4] + k[31]*sc[10] + t14;
-    const am_lanes t35 = k[27]*sc[11] + k[75];
-    const am_lanes t36 = k[33]*sc[11] + k[34];
+    const am_lanes t33 = k[21]*t11 + k[22]*(t5*t5) + k[23]*t0 + k[24]*t2 + k[26]*t9 + k[72] + t31*t4;
+    const am_lanes t34 = k[29]*t0 + k[31]*t2 + t14;
+    const am_lanes t35 = k[27]*t3 + k[75];
+    const am_lanes t36 = k[33]*t3 + k[34];
     const am_lanes t37 = k[11]*t15 + k[158]*mu_ref[0] + k[159]*mu[0] + k[50]*t17 + t18*t6 - t19*t20
          - t21*(k[12] + t20);
     const am_lanes t38 = k[160]*mu_ref[1] + k[161]*mu[1] + k[35]*t21 + k[94]*t22 - AM_REAL(2.0)*t13*t25 + t23*t24;
     const am_lanes t39 = k[162]*mu_ref[2] + k[163]*mu[2] + k[164] + k[16]*t18*t5 - t13*t19 + t16*t23;
     const am_lanes t40 = k[13]*t15 + k[165]*mu_ref[3] + k[166]*mu[3] + k[167]*t17 + k[30]*t18*t4
-         - t19*(k[29]*sc[10] + k[43]*t4 + k[44]*sc[4]) - t22*t8
-         - AM_REAL(2.0)*t24*t5*(k[33]*sc[4] + k[37]*t4 + k[42]) - t25*(k[23]*sc[10] + k[26]*t11
-         + k[27]*t26 + k[52]*t9 + k[53]*t27 + k[54]*sc[4] + t5*(k[51]*t4 + t31));
-    const am_lanes t41 = k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*sc[4] + k[171]*sc[10]
-         + sc[5]*(k[27]*t16 + k[33]*t18) + t13*t15
-         - t21*(k[21]*t9 + k[39]*t27 + k[41]*t11 + k[45]*sc[10] + k[47]*sc[4] + k[48]*t26 + t32)
+         - t19*(k[29]*t2 + k[43]*t4 + k[44]*t0) - t22*t8
+         - AM_REAL(2.0)*t24*t5*(k[33]*t0 + k[37]*t4 + k[42]) - t25*(k[23]*t2 + k[26]*t11 + k[27]*t26
+         + k[52]*t9 + k[53]*t27 + k[54]*t0 + t5*(k[51]*t4 + t31));
+    const am_lanes t41 = k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*t0 + k[171]*t2 + t1*(k[27]*t16 + k[33]*t18)
+         + t13*t15 - t21*(k[21]*t9 + k[39]*t27 + k[41]*t11 + k[45]*t2 + k[47]*t0 + k[48]*t26 + t32)
          + t28;
-    const am_lanes t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*sc[5]*t19 + t12*t15 - t21*t32 + t28;
+    const am_lanes t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*t1*t19 + t12*t15 - t21*t32 + t28;
     const am_lanes t43 = k[175]*t13;
     const am_lanes t44 = k[175]*t12;
     const am_lanes t45 = -k[13]*k[176] + t33;

@@ -218,8 +218,10 @@ static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
 {
     (void)pp;
     (void)q;
-    q_dot[0] = mu[0]*sc[10] - mu[1]*sc[3];
-    q_dot[1] = mu[0]*sc[3] + mu[1]*sc[10];
+    const am_real t0 = sc[3];
+    const am_real t1 = sc[10];
+    q_dot[0] = mu[0]*t1 - mu[1]*t0;
+    q_dot[1] = mu[0]*t0 + mu[1]*t1;
     q_dot[2] = mu[2];
     q_dot[3] = mu[3];
     q_dot[4] = mu[4];
@@ -234,35 +236,41 @@ static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], co
 {
     const am_real *k = pp->k;
     (void)q;
-    const am_real t6 = sc[12]*sc[6] + sc[13]*sc[5];
-    const am_real t7 = sc[12]*sc[13] - sc[5]*sc[6];
+    const am_real t0 = sc[4];
+    const am_real t1 = sc[5];
+    const am_real t2 = sc[6];
+    const am_real t3 = sc[11];
+    const am_real t4 = sc[12];
+    const am_real t5 = sc[13];
+    const am_real t6 = t1*t5 + t2*t4;
+    const am_real t7 = -t1*t2 + t4*t5;
     const am_real t8 = k[7]*t7;
-    const am_real t9 = k[6]*sc[12] + t8;
-    const am_real t10 = sc[4]*t9;
+    const am_real t9 = k[6]*t4 + t8;
+    const am_real t10 = t0*t9;
     const am_real t11 = k[9]*t7;
-    const am_real t12 = sc[11]*(k[8]*sc[12] + t11);
-    const am_real t13 = k[0]*sc[12] + k[1]*t7;
-    const am_real t14 = k[10]*(t13*t13) + k[11]*(sc[12]*sc[12]);
+    const am_real t12 = t3*(k[8]*t4 + t11);
+    const am_real t13 = k[0]*t4 + k[1]*t7;
+    const am_real t14 = k[10]*(t13*t13) + k[11]*(t4*t4);
     const am_real t15 = k[7]*t6;
-    const am_real t16 = k[6]*sc[5] + t15;
-    const am_real t17 = sc[11]*t16;
-    const am_real t18 = sc[4]*t16;
-    const am_real t19 = sc[11]*t15;
+    const am_real t16 = k[6]*t1 + t15;
+    const am_real t17 = t16*t3;
+    const am_real t18 = t0*t16;
+    const am_real t19 = t15*t3;
     const am_real t20 = mu[1]*mu[3];
-    const am_real t21 = mu[3]*sc[4];
+    const am_real t21 = mu[3]*t0;
     const am_real t22 = k[24]*t6;
     const am_real t23 = mu[6]*t22;
-    const am_real t24 = mu[4]*sc[4];
-    const am_real t25 = k[25]*sc[11];
+    const am_real t24 = mu[4]*t0;
+    const am_real t25 = k[25]*t3;
     const am_real t26 = mu[5]*mu[6];
     const am_real t27 = t26*t7;
     const am_real t28 = (mu[6]*mu[6]);
     const am_real t29 = t11*t28;
     const am_real t30 = k[9]*t6;
-    const am_real t31 = k[8]*sc[5] + t30;
+    const am_real t31 = k[8]*t1 + t30;
     const am_real t32 = AM_REAL(2.0)*mu[5];
     const am_real t33 = t31*t32;
-    const am_real t34 = sc[11]*t9;
+    const am_real t34 = t3*t9;
     const am_real t35 = mu[3]*mu[4];
     const am_real t36 = AM_REAL(2.0)*t35;
     const am_real t37 = (mu[3]*mu[3]);
@@ -272,8 +280,8 @@ static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], co
     const am_real t41 = mu[6]*t6;
     const am_real t42 = t25*t41;
     const am_real t43 = t17*t32;
-    const am_real t44 = sc[12]*sc[5];
-    const am_real t45 = t13*(k[18]*sc[5] + k[19]*t6);
+    const am_real t44 = t1*t4;
+    const am_real t45 = t13*(k[18]*t1 + k[19]*t6);
     const am_real t46 = mu[5]*(k[10]*t45 + k[26]*t44);
     const am_real t47 = k[25]*t13*t41;
     const am_real t48 = mu[3] + mu[4];
@@ -288,20 +296,19 @@ static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], co
     const am_real t57 = k[43] + t14;
     const am_real t58 = k[13] + t14;
     const am_real t59 = k[45] + t14;
-    const am_real t60 = k[14]*sc[13] + k[47];
-    const am_real t61 = sc[4]*t15;
-    const am_real t62 = k[16]*sc[13] + k[17];
-    const am_real t63 = k[113]*mu_ref[0] + k[114]*mu[0] + k[5]*t20 + sc[11]*t29 + t25*t27 + t34*t56
-        + t54*(t21 + t24);
-    const am_real t64 = k[115]*mu_ref[1] + k[116]*mu[1] + k[66]*t40 + sc[4]*(k[25]*t27 + t29) + t10*t56 + t42*t48
+    const am_real t60 = k[14]*t5 + k[47];
+    const am_real t61 = t0*t15;
+    const am_real t62 = k[16]*t5 + k[17];
+    const am_real t63 = k[113]*mu_ref[0] + k[114]*mu[0] + k[5]*t20 + t25*t27 + t29*t3 + t34*t56 + t54*(t21 + t24);
+    const am_real t64 = k[115]*mu_ref[1] + k[116]*mu[1] + k[66]*t40 + t0*(k[25]*t27 + t29) + t10*t56 + t42*t48
         + t43*t49;
     const am_real t65 = k[117]*mu_ref[2] + k[118]*mu[2] + k[119] + t15*t28 + t22*t26 - t31*t39;
     const am_real t66 = k[120]*mu_ref[3] + k[121]*mu[3] + t50;
     const am_real t67 = k[122]*mu_ref[4] + k[123]*mu[4] + t50;
-    const am_real t68 = k[124]*mu_ref[5] + k[125]*mu[5] + k[126]*sc[12] + sc[6]*(k[14]*t26 + k[16]*t28) + t17*t20
-        - t18*t40 - t35*(k[27]*t45 + k[28]*t44) + t51 - t52*t55;
-    const am_real t69 = k[128]*mu_ref[6] + k[129]*mu[6] + k[23]*sc[6]*t39 + sc[4]*t30*t40 + t13*t22*t35 + t19*t20
-        + t51 + t53*t55;
+    const am_real t68 = k[124]*mu_ref[5] + k[125]*mu[5] + k[126]*t4 + t17*t20 - t18*t40 + t2*(k[14]*t26 + k[16]*t28)
+        - t35*(k[27]*t45 + k[28]*t44) + t51 - t52*t55;
+    const am_real t69 = k[128]*mu_ref[6] + k[129]*mu[6] + k[23]*t2*t39 + t0*t30*t40 + t13*t22*t35 + t19*t20 + t51
+        + t53*t55;
     const am_real t70 = k[130]*t9;
     const am_real t71 = k[130]*t8;
     const am_real t72 = t60 - t70*t9;

@@ -48,8 +48,10 @@ AM_LANES_INLINE void am_hexacopter_flight_coordinate_rates_lanes(const am_lanes 
 {
     (void)pp;
     (void)q;
-    q_dot[0] = mu[0]*sc[10] - mu[1]*sc[3];
-    q_dot[1] = mu[0]*sc[3] + mu[1]*sc[10];
+    const am_lanes t0 = sc[3];
+    const am_lanes t1 = sc[10];
+    q_dot[0] = mu[0]*t1 - mu[1]*t0;
+    q_dot[1] = mu[0]*t0 + mu[1]*t1;
     q_dot[2] = mu[2];
     q_dot[3] = mu[3];
     q_dot[4] = mu[4];
@@ -66,35 +68,41 @@ AM_LANES_INLINE void am_hexacopter_flight_forward_dynamics_lanes(const am_lanes 
 {
     const am_lanes *k = pp->k;
     (void)q;
-    const am_lanes t6 = sc[12]*sc[6] + sc[13]*sc[5];
-    const am_lanes t7 = sc[12]*sc[13] - sc[5]*sc[6];
+    const am_lanes t0 = sc[4];
+    const am_lanes t1 = sc[5];
+    const am_lanes t2 = sc[6];
+    const am_lanes t3 = sc[11];
+    const am_lanes t4 = sc[12];
+    const am_lanes t5 = sc[13];
+    const am_lanes t6 = t1*t5 + t2*t4;
+    const am_lanes t7 = -t1*t2 + t4*t5;
     const am_lanes t8 = k[7]*t7;
-    const am_lanes t9 = k[6]*sc[12] + t8;
-    const am_lanes t10 = sc[4]*t9;
+    const am_lanes t9 = k[6]*t4 + t8;
+    const am_lanes t10 = t0*t9;
     const am_lanes t11 = k[9]*t7;
-    const am_lanes t12 = sc[11]*(k[8]*sc[12] + t11);
-    const am_lanes t13 = k[0]*sc[12] + k[1]*t7;
-    const am_lanes t14 = k[10]*(t13*t13) + k[11]*(sc[12]*sc[12]);
+    const am_lanes t12 = t3*(k[8]*t4 + t11);
+    const am_lanes t13 = k[0]*t4 + k[1]*t7;
+    const am_lanes t14 = k[10]*(t13*t13) + k[11]*(t4*t4);
     const am_lanes t15 = k[7]*t6;
-    const am_lanes t16 = k[6]*sc[5] + t15;
-    const am_lanes t17 = sc[11]*t16;
-    const am_lanes t18 = sc[4]*t16;
-    const am_lanes t19 = sc[11]*t15;
+    const am_lanes t16 = k[6]*t1 + t15;
+    const am_lanes t17 = t16*t3;
+    const am_lanes t18 = t0*t16;
+    const am_lanes t19 = t15*t3;
     const am_lanes t20 = mu[1]*mu[3];
-    const am_lanes t21 = mu[3]*sc[4];
+    const am_lanes t21 = mu[3]*t0;
     const am_lanes t22 = k[24]*t6;
     const am_lanes t23 = mu[6]*t22;
-    const am_lanes t24 = mu[4]*sc[4];
-    const am_lanes t25 = k[25]*sc[11];
+    const am_lanes t24 = mu[4]*t0;
+    const am_lanes t25 = k[25]*t3;
     const am_lanes t26 = mu[5]*mu[6];
     const am_lanes t27 = t26*t7;
     const am_lanes t28 = (mu[6]*mu[6]);
     const am_lanes t29 = t11*t28;
     const am_lanes t30 = k[9]*t6;
-    const am_lanes t31 = k[8]*sc[5] + t30;
+    const am_lanes t31 = k[8]*t1 + t30;
     const am_lanes t32 = AM_REAL(2.0)*mu[5];
     const am_lanes t33 = t31*t32;
-    const am_lanes t34 = sc[11]*t9;
+    const am_lanes t34 = t3*t9;
     const am_lanes t35 = mu[3]*mu[4];
     const am_lanes t36 = AM_REAL(2.0)*t35;
     const am_lanes t37 = (mu[3]*mu[3]);
@@ -104,8 +112,8 @@ AM_LANES_INLINE void am_hexacopter_flight_forward_dynamics_lanes(const am_lanes 
     const am_lanes t41 = mu[6]*t6;
     const am_lanes t42 = t25*t41;
     const am_lanes t43 = t17*t32;
-    const am_lanes t44 = sc[12]*sc[5];
-    const am_lanes t45 = t13*(k[18]*sc[5] + k[19]*t6);
+    const am_lanes t44 = t1*t4;
+    const am_lanes t45 = t13*(k[18]*t1 + k[19]*t6);
     const am_lanes t46 = mu[5]*(k[10]*t45 + k[26]*t44);
     const am_lanes t47 = k[25]*t13*t41;
     const am_lanes t48 = mu[3] + mu[4];
@@ -120,20 +128,19 @@ AM_LANES_INLINE void am_hexacopter_flight_forward_dynamics_lanes(const am_lanes 
     const am_lanes t57 = k[43] + t14;
     const am_lanes t58 = k[13] + t14;
     const am_lanes t59 = k[45] + t14;
-    const am_lanes t60 = k[14]*sc[13] + k[47];
-    const am_lanes t61 = sc[4]*t15;
-    const am_lanes t62 = k[16]*sc[13] + k[17];
-    const am_lanes t63 = k[113]*mu_ref[0] + k[114]*mu[0] + k[5]*t20 + sc[11]*t29 + t25*t27 + t34*t56
-         + t54*(t21 + t24);
-    const am_lanes t64 = k[115]*mu_ref[1] + k[116]*mu[1] + k[66]*t40 + sc[4]*(k[25]*t27 + t29) + t10*t56 + t42*t48
+    const am_lanes t60 = k[14]*t5 + k[47];
+    const am_lanes t61 = t0*t15;
+    const am_lanes t62 = k[16]*t5 + k[17];
+    const am_lanes t63 = k[113]*mu_ref[0] + k[114]*mu[0] + k[5]*t20 + t25*t27 + t29*t3 + t34*t56 + t54*(t21 + t24);
+    const am_lanes t64 = k[115]*mu_ref[1] + k[116]*mu[1] + k[66]*t40 + t0*(k[25]*t27 + t29) + t10*t56 + t42*t48
          + t43*t49;
     const am_lanes t65 = k[117]*mu_ref[2] + k[118]*mu[2] + k[119] + t15*t28 + t22*t26 - t31*t39;
     const am_lanes t66 = k[120]*mu_ref[3] + k[121]*mu[3] + t50;
     const am_lanes t67 = k[122]*mu_ref[4] + k[123]*mu[4] + t50;
-    const am_lanes t68 = k[124]*mu_ref[5] + k[125]*mu[5] + k[126]*sc[12] + sc[6]*(k[14]*t26 + k[16]*t28) + t17*t20
-         - t18*t40 - t35*(k[27]*t45 + k[28]*t44) + t51 - t52*t55;
-    const am_lanes t69 = k[128]*mu_ref[6] + k[129]*mu[6] + k[23]*sc[6]*t39 + sc[4]*t30*t40 + t13*t22*t35 + t19*t20
-         + t51 + t53*t55;
+    const am_lanes t68 = k[124]*mu_ref[5] + k[125]*mu[5] + k[126]*t4 + t17*t20 - t18*t40
+         + t2*(k[14]*t26 + k[16]*t28) - t35*(k[27]*t45 + k[28]*t44) + t51 - t52*t55;
+    const am_lanes t69 = k[128]*mu_ref[6] + k[129]*mu[6] + k[23]*t2*t39 + t0*t30*t40 + t13*t22*t35 + t19*t20 + t51
+         + t53*t55;
     const am_lanes t70 = k[130]*t9;
     const am_lanes t71 = k[130]*t8;
     const am_lanes t72 = t60 - t70*t9;

@@ -48,8 +48,10 @@ AM_LANES_INLINE void am_hextilt_coordinate_rates_lanes(const am_lanes q[AM_HEXTI
 {
     (void)pp;
     (void)q;
-    q_dot[0] = mu[0]*sc[12] - mu[1]*sc[3];
-    q_dot[1] = mu[0]*sc[3] + mu[1]*sc[12];
+    const am_lanes t0 = sc[3];
+    const am_lanes t1 = sc[12];
+    q_dot[0] = mu[0]*t1 - mu[1]*t0;
+    q_dot[1] = mu[0]*t0 + mu[1]*t1;
     q_dot[2] = mu[2];
     q_dot[3] = mu[3];
     q_dot[4] = mu[4];
@@ -68,92 +70,102 @@ AM_LANES_INLINE void am_hextilt_forward_dynamics_lanes(const am_lanes q[AM_HEXTI
 {
     const am_lanes *k = pp->k;
     (void)q;
-    const am_lanes t397 = sc[13]*sc[5] + sc[14]*sc[4];
-    const am_lanes t398 = sc[14]*sc[6] + sc[15]*sc[5];
-    const am_lanes t399 = sc[13]*sc[14] - sc[4]*sc[5];
-    const am_lanes t400 = sc[14]*sc[15] - sc[5]*sc[6];
-    const am_lanes t401 = sc[15]*t397 + sc[6]*t399;
-    const am_lanes t402 = sc[15]*t399 - sc[6]*t397;
-    const am_lanes t17 = k[14]*sc[7];
+    const am_lanes t0 = sc[4];
+    const am_lanes t1 = sc[6];
+    const am_lanes t2 = sc[7];
+    const am_lanes t3 = sc[8];
+    const am_lanes t4 = sc[13];
+    const am_lanes t5 = sc[15];
+    const am_lanes t6 = sc[16];
+    const am_lanes t7 = sc[17];
+    const am_lanes t397 = sc[5];
+    const am_lanes t398 = sc[14];
+    const am_lanes t399 = t0*t398 + t397*t4;
+    const am_lanes t400 = t1*t398 + t397*t5;
+    const am_lanes t401 = -t0*t397 + t398*t4;
+    const am_lanes t402 = -t1*t397 + t398*t5;
+    const am_lanes t403 = t1*t401 + t399*t5;
+    const am_lanes t404 = -t1*t399 + t401*t5;
+    const am_lanes t17 = k[14]*t2;
     const am_lanes t18 = k[13] + t17;
-    const am_lanes t19 = k[14]*sc[16];
+    const am_lanes t19 = k[14]*t6;
     const am_lanes t20 = t19;
-    const am_lanes t21 = t20*t401;
-    const am_lanes t22 = k[25]*t401 + k[27]*t402 + t21;
-    const am_lanes t23 = k[23]*t397 + k[29]*t399 + t22;
-    const am_lanes t24 = k[24]*sc[4] + k[28]*sc[13] + t23;
+    const am_lanes t21 = t20*t403;
+    const am_lanes t22 = k[25]*t403 + k[27]*t404 + t21;
+    const am_lanes t23 = k[23]*t399 + k[29]*t401 + t22;
+    const am_lanes t24 = k[24]*t0 + k[28]*t4 + t23;
     const am_lanes t25 = k[26] + t24;
-    const am_lanes t26 = sc[4]*t399;
-    const am_lanes t27 = sc[4]*t401;
-    const am_lanes t28 = sc[4]*t402;
-    const am_lanes t29 = sc[13]*sc[4];
-    const am_lanes t30 = sc[4]*t397;
-    const am_lanes t31 = t397*t399;
-    const am_lanes t32 = t401*t402;
-    const am_lanes t33 = k[49]*t401;
-    const am_lanes t34 = k[40]*t402;
-    const am_lanes t35 = (t399*t399);
-    const am_lanes t36 = (t402*t402);
-    const am_lanes t37 = (sc[13]*sc[13]);
-    const am_lanes t38 = (sc[17]*sc[17]);
+    const am_lanes t26 = t0*t401;
+    const am_lanes t27 = t0*t403;
+    const am_lanes t28 = t0*t404;
+    const am_lanes t29 = t0*t4;
+    const am_lanes t30 = t0*t399;
+    const am_lanes t31 = t399*t401;
+    const am_lanes t32 = t403*t404;
+    const am_lanes t33 = k[49]*t403;
+    const am_lanes t34 = k[40]*t404;
+    const am_lanes t35 = (t401*t401);
+    const am_lanes t36 = (t404*t404);
+    const am_lanes t37 = (t4*t4);
+    const am_lanes t38 = (t7*t7);
     const am_lanes t39 = k[31]*t38;
-    const am_lanes t40 = k[42]*sc[16];
-    const am_lanes t41 = sc[7]*t32;
-    const am_lanes t42 = sc[16]*t32;
-    const am_lanes t43 = k[43]*sc[16];
-    const am_lanes t44 = t397*t401;
-    const am_lanes t45 = sc[17]*sc[8];
+    const am_lanes t40 = k[42]*t6;
+    const am_lanes t41 = t2*t32;
+    const am_lanes t42 = t32*t6;
+    const am_lanes t43 = k[43]*t6;
+    const am_lanes t44 = t399*t403;
+    const am_lanes t45 = t3*t7;
     const am_lanes t46 = t45;
     const am_lanes t47 = k[50]*t46;
-    const am_lanes t48 = (sc[16]*sc[16]);
+    const am_lanes t48 = (t6*t6);
     const am_lanes t49 = k[35]*t48;
     const am_lanes t50 = k[36]*t38;
     const am_lanes t51 = t36*t50;
     const am_lanes t52 = t36*t48;
-    const am_lanes t53 = k[15]*t401 + t402*(k[25] + t20);
-    const am_lanes t54 = k[21]*t397 + k[23]*t399 + t53;
-    const am_lanes t55 = k[20]*sc[4] + k[24]*sc[13] + t54;
-    const am_lanes t56 = k[57]*sc[7];
-    const am_lanes t57 = k[58]*sc[7];
-    const am_lanes t58 = sc[7]*t401;
-    const am_lanes t59 = k[61]*sc[16];
-    const am_lanes t60 = sc[16]*t402;
-    const am_lanes t61 = k[62]*sc[16];
-    const am_lanes t62 = sc[7]*t402;
-    const am_lanes t63 = sc[16]*t401;
+    const am_lanes t53 = k[15]*t403 + t404*(k[25] + t20);
+    const am_lanes t54 = k[21]*t399 + k[23]*t401 + t53;
+    const am_lanes t55 = k[20]*t0 + k[24]*t4 + t54;
+    const am_lanes t56 = k[57]*t2;
+    const am_lanes t57 = k[58]*t2;
+    const am_lanes t58 = t2*t403;
+    const am_lanes t59 = k[61]*t6;
+    const am_lanes t60 = t404*t6;
+    const am_lanes t61 = k[62]*t6;
+    const am_lanes t62 = t2*t404;
+    const am_lanes t63 = t403*t6;
     const am_lanes t64 = k[31]*t46;
     const am_lanes t65 = k[64]*t38;
     const am_lanes t66 = k[54] + t59;
-    const am_lanes t67 = k[53]*t402 + k[60]*t58 + t401*t66 + t60*(k[59] + sc[7]*t65) + t61*t62 + t63*t64;
-    const am_lanes t68 = k[52]*t397 + t399*(k[55] + t57) + t67;
-    const am_lanes t69 = sc[6]*t400;
-    const am_lanes t70 = sc[6]*t398;
-    const am_lanes t71 = sc[15]*t400;
-    const am_lanes t72 = sc[15]*t398;
+    const am_lanes t67 = k[53]*t404 + k[60]*t58 + t403*t66 + t60*(k[59] + t2*t65) + t61*t62 + t63*t64;
+    const am_lanes t68 = k[52]*t399 + t401*(k[55] + t57) + t67;
+    const am_lanes t69 = t1*t402;
+    const am_lanes t70 = t1*t400;
+    const am_lanes t71 = t402*t5;
+    const am_lanes t72 = t400*t5;
     const am_lanes t73 = k[62]*t48;
     const am_lanes t74 = t48*t65;
     const am_lanes t75 = t73 + t74;
     const am_lanes t76 = t75;
     const am_lanes t77 = k[49] + t43;
-    const am_lanes t78 = k[72]*sc[6] + sc[15]*t77 + t76;
-    const am_lanes t79 = k[57]*t400;
-    const am_lanes t80 = k[75]*t398 + k[77]*t400 + sc[16]*t79;
-    const am_lanes t81 = k[58]*sc[15];
-    const am_lanes t82 = k[81]*sc[6] + k[82]*sc[15] + k[83] + sc[16]*t81 + t76;
-    const am_lanes t83 = k[19]*sc[16];
-    const am_lanes t84 = k[67]*sc[4];
-    const am_lanes t85 = k[69]*sc[7];
-    const am_lanes t86 = k[68]*t397;
+    const am_lanes t78 = k[72]*t1 + t5*t77 + t76;
+    const am_lanes t79 = k[57]*t402;
+    const am_lanes t80 = k[75]*t400 + k[77]*t402 + t6*t79;
+    const am_lanes t81 = k[58]*t5;
+    const am_lanes t82 = k[81]*t1 + k[82]*t5 + k[83] + t6*t81 + t76;
+    const am_lanes t83 = k[19]*t6;
+    const am_lanes t84 = k[67]*t0;
+    const am_lanes t85 = k[69]*t2;
+    const am_lanes t86 = k[68]*t399;
     const am_lanes t87 = k[64]*t46;
     const am_lanes t88 = t62*t87;
-    const am_lanes t89 = k[67]*t398;
-    const am_lanes t90 = k[68]*sc[6];
-    const am_lanes t91 = k[84]*sc[7];
-    const am_lanes t92 = k[66]*sc[16];
+    const am_lanes t89 = k[67]*t400;
+    const am_lanes t90 = k[68]*t1;
+    const am_lanes t91 = k[84]*t2;
+    const am_lanes t92 = k[66]*t6;
     const am_lanes t93 = t91 + t92;
-    const am_lanes t94 = sc[16]*t87 + t93;
-    const am_lanes t95 = sc[7]*t90 + t94;
-    const am_lanes t96 = k[85]*sc[7];
+    const am_lanes t94 = t6*t87 + t93;
+    const am_lanes t95 = t2*t90 + t94;
+    const am_lanes t96 = k[85]*t2;
     const am_lanes t97 = mu[1]*mu[3];
     const am_lanes t98 = t97;
     const am_lanes t99 = mu[3]*mu[7];
@@ -161,16 +173,16 @@ AM_LANES_INLINE void am_hextilt_forward_dynamics_lanes(const am_lanes q[AM_HEXTI
     const am_lanes t101 = t100*t62;
     const am_lanes t102 = (mu[7]*mu[7]);
     const am_lanes t103 = AM_REAL(2.0)*mu[4];
-    const am_lanes t104 = k[15]*t402 + t401*(k[22] + t83);
+    const am_lanes t104 = k[15]*t404 + t403*(k[22] + t83);
     const am_lanes t105 = mu[6]*t104;
     const am_lanes t106 = AM_REAL(2.0)*mu[5];
     const am_lanes t107 = (mu[6]*mu[6]);
-    const am_lanes t108 = k[16]*t397 + k[21]*t399 + t104;
+    const am_lanes t108 = k[16]*t399 + k[21]*t401 + t104;
     const am_lanes t109 = mu[4]*mu[5];
     const am_lanes t110 = AM_REAL(2.0)*t109;
     const am_lanes t111 = (mu[5]*mu[5]);
     const am_lanes t112 = (mu[4]*mu[4]);
-    const am_lanes t113 = k[17]*sc[4] + k[20]*sc[13] + t108;
+    const am_lanes t113 = k[17]*t0 + k[20]*t4 + t108;
     const am_lanes t114 = (mu[3]*mu[3]);
     const am_lanes t115 = mu[0]*mu[3];
     const am_lanes t116 = t115;
@@ -181,128 +193,128 @@ AM_LANES_INLINE void am_hextilt_forward_dynamics_lanes(const am_lanes q[AM_HEXTI
     const am_lanes t121 = mu[3]*mu[4];
     const am_lanes t122 = AM_REAL(2.0)*t121;
     const am_lanes t123 = t100*t58;
-    const am_lanes t124 = k[113]*t60 + k[115]*t401 + k[118]*t402;
+    const am_lanes t124 = k[113]*t60 + k[115]*t403 + k[118]*t404;
     const am_lanes t125 = mu[6]*t124;
-    const am_lanes t126 = t402*t96;
-    const am_lanes t127 = (sc[8]*sc[8]);
+    const am_lanes t126 = t404*t96;
+    const am_lanes t127 = (t3*t3);
     const am_lanes t128 = t127*t62;
-    const am_lanes t129 = k[31]*t128 + t401*t47 + t62*t65;
+    const am_lanes t129 = k[31]*t128 + t403*t47 + t62*t65;
     const am_lanes t130 = mu[7]*mu[8];
-    const am_lanes t131 = k[107]*t401;
+    const am_lanes t131 = k[107]*t403;
     const am_lanes t132 = k[103]*t127;
     const am_lanes t133 = k[105]*t38;
     const am_lanes t134 = t132 + t133;
-    const am_lanes t135 = t134*t401 + t62*t64;
-    const am_lanes t136 = mu[8]*sc[16];
+    const am_lanes t135 = t134*t403 + t62*t64;
+    const am_lanes t136 = mu[8]*t6;
     const am_lanes t137 = t136*(t131 + t135);
     const am_lanes t138 = AM_REAL(2.0)*mu[6];
-    const am_lanes t139 = k[69]*sc[16];
-    const am_lanes t140 = t139*t401;
-    const am_lanes t141 = t397*t57;
+    const am_lanes t139 = k[69]*t6;
+    const am_lanes t140 = t139*t403;
+    const am_lanes t141 = t399*t57;
     const am_lanes t142 = k[36]*t46;
     const am_lanes t143 = t127*t41;
     const am_lanes t144 = k[50]*t38;
     const am_lanes t145 = mu[3]*mu[8];
-    const am_lanes t146 = sc[16]*t58;
+    const am_lanes t146 = t58*t6;
     const am_lanes t147 = k[45] + t47;
-    const am_lanes t148 = k[122]*t62 + k[131]*t401 + k[134]*t402 + k[135]*t63 + t146*(k[136] + t144) + t147*t60;
+    const am_lanes t148 = k[122]*t62 + k[131]*t403 + k[134]*t404 + k[135]*t63 + t146*(k[136] + t144) + t147*t60;
     const am_lanes t149 = mu[6]*t148;
     const am_lanes t150 = mu[7]*t103;
-    const am_lanes t151 = (sc[7]*sc[7]);
+    const am_lanes t151 = (t2*t2);
     const am_lanes t152 = k[103]*t38;
-    const am_lanes t153 = t402*(k[106] + t151*(k[104] + t133) + t152 + t48*(k[102] + t152) + t85);
+    const am_lanes t153 = t404*(k[106] + t151*(k[104] + t133) + t152 + t48*(k[102] + t152) + t85);
     const am_lanes t154 = mu[7]*t153;
-    const am_lanes t155 = k[35]*sc[16];
-    const am_lanes t156 = sc[16]*t39;
+    const am_lanes t155 = k[35]*t6;
+    const am_lanes t156 = t39*t6;
     const am_lanes t157 = t155 + t156;
-    const am_lanes t158 = k[60]*t62 + k[99]*t401 + t140 + t157*t58 + t402*t66 + t60*t64;
-    const am_lanes t159 = k[130]*t397;
-    const am_lanes t160 = sc[7]*t36;
-    const am_lanes t161 = sc[16]*sc[7];
-    const am_lanes t162 = k[100]*t397 + k[52]*t399 + sc[7]*t86 + t158;
-    const am_lanes t163 = t397*t402;
-    const am_lanes t164 = (t401*t401);
-    const am_lanes t165 = sc[7]*t164;
-    const am_lanes t166 = k[122]*sc[16];
-    const am_lanes t167 = sc[16]*t36;
+    const am_lanes t158 = k[60]*t62 + k[99]*t403 + t140 + t157*t58 + t404*t66 + t60*t64;
+    const am_lanes t159 = k[130]*t399;
+    const am_lanes t160 = t2*t36;
+    const am_lanes t161 = t2*t6;
+    const am_lanes t162 = k[100]*t399 + k[52]*t401 + t158 + t2*t86;
+    const am_lanes t163 = t399*t404;
+    const am_lanes t164 = (t403*t403);
+    const am_lanes t165 = t164*t2;
+    const am_lanes t166 = k[122]*t6;
+    const am_lanes t167 = t36*t6;
     const am_lanes t168 = t32*t48;
     const am_lanes t169 = k[48] + t40;
     const am_lanes t170 = k[121] + t142;
-    const am_lanes t171 = k[38]*t36 + k[43]*t397*t60 + k[44]*t167 + k[49]*t163 + k[71]*t27 + k[72]*t44 + t147*t160
+    const am_lanes t171 = k[38]*t36 + k[43]*t399*t60 + k[44]*t167 + k[49]*t163 + k[71]*t27 + k[72]*t44 + t147*t160
          + t164*(k[120] + t166) + t165*t170 + t168*(k[127] + t50) + t169*t28
          + t32*(k[125] + k[128]*t38);
-    const am_lanes t172 = (t397*t397);
-    const am_lanes t173 = t399*t401;
+    const am_lanes t172 = (t399*t399);
+    const am_lanes t173 = t401*t403;
     const am_lanes t174 = t33 + t34;
-    const am_lanes t175 = k[119]*t172 + k[123]*t31 + k[37]*t35 + k[41]*t26 + k[73]*t30 + t171 + t173*t43 + t174*t399;
-    const am_lanes t176 = (sc[4]*sc[4]);
-    const am_lanes t177 = sc[13]*t399;
-    const am_lanes t178 = sc[13]*t401;
-    const am_lanes t179 = sc[13]*t402;
-    const am_lanes t180 = sc[13]*t397;
+    const am_lanes t175 = k[119]*t172 + k[123]*t31 + k[37]*t35 + k[41]*t26 + k[73]*t30 + t171 + t173*t43 + t174*t401;
+    const am_lanes t176 = (t0*t0);
+    const am_lanes t177 = t4*t401;
+    const am_lanes t178 = t4*t403;
+    const am_lanes t179 = t4*t404;
+    const am_lanes t180 = t399*t4;
     const am_lanes t181 = mu[4]*t48;
     const am_lanes t182 = mu[8]*t142;
     const am_lanes t183 = t182*t48;
     const am_lanes t184 = k[105]*t127;
     const am_lanes t185 = t152 + t184;
     const am_lanes t186 = t185;
-    const am_lanes t187 = AM_REAL(2.0)*sc[16];
+    const am_lanes t187 = AM_REAL(2.0)*t6;
     const am_lanes t188 = t130*t187*(k[107] + t186);
-    const am_lanes t189 = k[68]*sc[15] + t157;
-    const am_lanes t190 = sc[7]*(k[67]*t400 + t189);
+    const am_lanes t189 = k[68]*t5 + t157;
+    const am_lanes t190 = t2*(k[67]*t402 + t189);
     const am_lanes t191 = mu[7]*t190;
-    const am_lanes t192 = sc[16]*t89;
-    const am_lanes t193 = sc[16]*t90;
-    const am_lanes t194 = k[61]*sc[7];
-    const am_lanes t195 = k[84]*sc[16];
+    const am_lanes t192 = t6*t89;
+    const am_lanes t193 = t6*t90;
+    const am_lanes t194 = k[61]*t2;
+    const am_lanes t195 = k[84]*t6;
     const am_lanes t196 = t194 + t195;
-    const am_lanes t197 = sc[7]*t64 + t196;
+    const am_lanes t197 = t196 + t2*t64;
     const am_lanes t198 = t193 + t197;
-    const am_lanes t199 = sc[16]*sc[6];
-    const am_lanes t200 = k[130]*t199 + k[139]*sc[6] + k[72]*sc[15];
-    const am_lanes t201 = sc[16]*t398;
-    const am_lanes t202 = k[129]*t201 + k[138]*t398 + k[71]*t400;
+    const am_lanes t199 = t1*t6;
+    const am_lanes t200 = k[130]*t199 + k[139]*t1 + k[72]*t5;
+    const am_lanes t201 = t400*t6;
+    const am_lanes t202 = k[129]*t201 + k[138]*t400 + k[71]*t402;
     const am_lanes t203 = mu[6]*(t200 + t202);
-    const am_lanes t204 = k[110]*sc[6] + k[81]*sc[15] + t193;
-    const am_lanes t205 = k[109]*t398 + k[75]*t400 + t192;
-    const am_lanes t206 = t145*t187*(k[112]*t401 + t135);
-    const am_lanes t207 = t151*t402;
-    const am_lanes t208 = t39*t402;
-    const am_lanes t209 = k[35]*t207 + t151*t208 + t166*t401 + t170*t58 + t208 + t402*(k[86] + t75);
-    const am_lanes t210 = t209 + t399*t43;
-    const am_lanes t211 = k[67]*sc[16];
+    const am_lanes t204 = k[110]*t1 + k[81]*t5 + t193;
+    const am_lanes t205 = k[109]*t400 + k[75]*t402 + t192;
+    const am_lanes t206 = t145*t187*(k[112]*t403 + t135);
+    const am_lanes t207 = t151*t404;
+    const am_lanes t208 = t39*t404;
+    const am_lanes t209 = k[35]*t207 + t151*t208 + t166*t403 + t170*t58 + t208 + t404*(k[86] + t75);
+    const am_lanes t210 = t209 + t401*t43;
+    const am_lanes t211 = k[67]*t6;
     const am_lanes t212 = k[109] + t211;
     const am_lanes t213 = k[33] + t49;
     const am_lanes t214 = k[110]*t163 + k[60]*t167 + k[91]*t36 + k[92]*t27 + k[93]*t44 + t160*(k[66] + t87)
          + t164*(k[89] + t196) + t165*t64 + t168*t39 + t212*t28 + t32*(t213 + t50) + t60*t86;
     const am_lanes t215 = k[108]*t26 + k[110]*t173 + k[32]*t31 + k[78]*t30 + k[88]*t172 + k[90]*t35 + t214
-         + t399*(k[68]*t63 + k[81]*t402);
-    const am_lanes t216 = k[57]*t201 + k[77]*t398 + k[92]*t400;
+         + t401*(k[68]*t63 + k[81]*t404);
+    const am_lanes t216 = k[57]*t201 + k[77]*t400 + k[92]*t402;
     const am_lanes t217 = mu[6]*t200;
-    const am_lanes t218 = sc[7]*t189;
+    const am_lanes t218 = t189*t2;
     const am_lanes t219 = mu[7]*t218;
-    const am_lanes t220 = k[405]*t402;
+    const am_lanes t220 = k[405]*t404;
     const am_lanes t221 = mu[4] + mu[5];
     const am_lanes t222 = mu[6] + t221;
     const am_lanes t223 = mu[8]*t45;
-    const am_lanes t224 = -k[36]*t222*t223*t48 + t188 + t206 - t220 + t401*(-k[408]*sc[16] - k[411]);
-    const am_lanes t225 = k[58]*t199 + k[82]*sc[6] + k[93]*sc[15];
+    const am_lanes t224 = -k[36]*t222*t223*t48 + t188 + t206 - t220 + t403*(-k[408]*t6 - k[411]);
+    const am_lanes t225 = k[58]*t199 + k[82]*t1 + k[93]*t5;
     const am_lanes t226 = t161*(k[35] + t39);
     const am_lanes t227 = mu[7]*t226;
     const am_lanes t228 = k[62] + t65;
     const am_lanes t229 = t161*t228;
     const am_lanes t230 = mu[6]*t229;
     const am_lanes t231 = t136*(k[112] + t186);
-    const am_lanes t232 = sc[16]*t65 + t61 + t81;
-    const am_lanes t233 = sc[7]*t232;
+    const am_lanes t232 = t6*t65 + t61 + t81;
+    const am_lanes t233 = t2*t232;
     const am_lanes t234 = k[65] + t65;
-    const am_lanes t235 = k[44]*t63 + t147*t58 + t207*t228 + t208*t48 + t402*(t234 + t49);
-    const am_lanes t236 = k[130]*sc[16]*t399 + t235;
+    const am_lanes t235 = k[44]*t63 + t147*t58 + t207*t228 + t208*t48 + t404*(t234 + t49);
+    const am_lanes t236 = k[130]*t401*t6 + t235;
     const am_lanes t237 = t47*t48;
     const am_lanes t238 = t48*t64;
-    const am_lanes t239 = sc[16]*(k[107] + t134);
+    const am_lanes t239 = t6*(k[107] + t134);
     const am_lanes t240 = mu[7]*t239;
-    const am_lanes t241 = sc[16]*(t131 + t185*t401 + t88);
+    const am_lanes t241 = t6*(t131 + t185*t403 + t88);
     const am_lanes t242 = t70 + t71;
     const am_lanes t243 = t103 + t106;
     const am_lanes t244 = -t243;
@@ -310,59 +322,57 @@ AM_LANES_INLINE void am_hextilt_forward_dynamics_lanes(const am_lanes q[AM_HEXTI
     const am_lanes t246 = -t221;
     const am_lanes t247 = -t106 - t138;
     const am_lanes t248 = -t138 - t243;
-    const am_lanes t249 = k[158] + k[30]*t37 + k[32]*t35 + k[34]*sc[7] + k[37]*t31 + k[38]*t32 + k[39]*t28
-         + k[41]*t30 + k[44]*t42 + k[46]*t29 + k[47]*t26 + t147*t41 + t169*t27 + t174*t397
-         + t213*t36 + t39*t52 + t39 + t43*t44 + t51;
-    const am_lanes t250 = k[63]*sc[4] + sc[13]*(k[56] + t56) + t68;
-    const am_lanes t251 = k[161] + k[41]*t242 + k[47]*t69 + k[71]*t398 + k[73]*t72 + t169*t400 + t78;
+    const am_lanes t249 = k[158] + k[30]*t37 + k[32]*t35 + k[34]*t2 + k[37]*t31 + k[38]*t32 + k[39]*t28 + k[41]*t30
+         + k[44]*t42 + k[46]*t29 + k[47]*t26 + t147*t41 + t169*t27 + t174*t399 + t213*t36 + t39*t52
+         + t39 + t43*t44 + t51;
+    const am_lanes t250 = k[63]*t0 + t4*(k[56] + t56) + t68;
+    const am_lanes t251 = k[161] + k[41]*t242 + k[47]*t69 + k[71]*t400 + k[73]*t72 + t169*t402 + t78;
     const am_lanes t252 = k[76]*t242 + k[78]*t69 + k[79]*t72 + k[80] + t78 + t80;
     const am_lanes t253 = k[164] + t78;
     const am_lanes t254 = t80 + t82;
     const am_lanes t255 = k[167] + t76;
     const am_lanes t256 = k[19]*t58;
-    const am_lanes t257 = t17*t402;
-    const am_lanes t258 = k[60]*t60 + k[66]*t62 + sc[16]*(t84 + t86) + t401*(t234 + t85) + t88;
-    const am_lanes t259 = sc[7]*t89 + t95;
+    const am_lanes t257 = t17*t404;
+    const am_lanes t258 = k[60]*t60 + k[66]*t62 + t403*(t234 + t85) + t6*(t84 + t86) + t88;
+    const am_lanes t259 = t2*t89 + t95;
     const am_lanes t260 = k[172] + t39;
     const am_lanes t261 = k[70]*t60;
-    const am_lanes t262 = k[114]*sc[16]*t99 + k[12]*t98 + k[394]*mu_ref[0] + k[395]*mu[0] + t101*t222 + t102*t21
+    const am_lanes t262 = k[114]*t6*t99 + k[12]*t98 + k[394]*mu_ref[0] + k[395]*mu[0] + t101*t222 + t102*t21
          - t104*t107 + t105*t244 + t108*t245 - t112*t113 - t114*(k[18] + t113);
-    const am_lanes t263 = k[113]*t58*t99 + k[194]*t116 + k[19]*sc[7]*t102 + k[396]*mu_ref[1] + k[397]*mu[1]
-         - t114*t18 - t118*t53 - t120*t54 - t122*t55;
-    const am_lanes t264 = k[398]*mu_ref[2] + k[399]*mu[2] + k[400] + t102*t402*t83 - t107*t53
-         - t109*(k[116]*t399 + k[117]*t397 + t124) - t111*t54 - t112*t55 + t123*t222 + t125*t246;
+    const am_lanes t263 = k[113]*t58*t99 + k[194]*t116 + k[19]*t102*t2 + k[396]*mu_ref[1] + k[397]*mu[1] - t114*t18
+         - t118*t53 - t120*t54 - t122*t55;
+    const am_lanes t264 = k[398]*mu_ref[2] + k[399]*mu[2] + k[400] + t102*t404*t83 - t107*t53
+         - t109*(k[116]*t401 + k[117]*t399 + t124) - t111*t54 - t112*t55 + t123*t222 + t125*t246;
     const am_lanes t265 = k[401]*mu_ref[3] + mu[3]*(k[402] + mu[1]*t18)
-         - t102*(sc[4]*t56 + t140 + t141 + t402*t93 + t60*t87) - t107*t158
-         - t109*(k[132]*t397 + k[133]*t399 + sc[7]*t159 + t148) - t111*t162
-         - t112*(k[101]*sc[4] + k[63]*sc[13] + sc[7]*t84 + t162) - t116*t25 - t117*t171 - t119*t175
+         - t102*(t0*t56 + t140 + t141 + t404*t93 + t60*t87) - t107*t158
+         - t109*(k[132]*t399 + k[133]*t401 + t148 + t159*t2) - t111*t162
+         - t112*(k[101]*t0 + k[63]*t4 + t162 + t2*t84) - t116*t25 - t117*t171 - t119*t175
          - t121*(k[124]*t29 + k[126]*t176 + k[39]*t179 + k[41]*t180 + k[46]*t37 + k[47]*t177
          + t169*t178 + t175) - t130*(t126 + t129) + t137*t248
          - t145*(k[128]*t36*t46 + k[36]*t143 + t142*t52 + t142 + t144*t41) + t149*t246 - t150*t153
-         + t154*t247 - t99*(k[122]*t41 + k[129]*sc[7]*t27 + sc[16]*(k[127]*t160 + k[34]) + t147*t42
-         + t159*t58 + t161*t51);
-    const am_lanes t266 = k[406]*t397 + k[410]*t399;
-    const am_lanes t267 = k[403]*mu_ref[4] + k[404]*mu[4] + k[407]*sc[4] + k[408]*t63 + k[409]*sc[13] + k[411]*t401
+         + t154*t247 - t99*(k[122]*t41 + k[129]*t2*t27 + t147*t42 + t159*t58 + t161*t51
+         + t6*(k[127]*t160 + k[34]));
+    const am_lanes t266 = k[406]*t399 + k[410]*t401;
+    const am_lanes t267 = k[403]*mu_ref[4] + k[404]*mu[4] + k[407]*t0 + k[408]*t63 + k[409]*t4 + k[411]*t403
          - t102*(t192 + t198) - t107*(t204 + t205)
          - t109*(k[137]*t72 + k[41]*t69 + k[73]*t242 + t202)
          - t111*(k[108]*t72 + k[76]*t69 + k[79]*t242 + t205) - t114*(k[108]*t180 + k[30]*t29
          + k[75]*t179 + k[79]*t177 + k[97]*t176 + k[98]*t37 + t178*t212 + t215) - t150*t190
          + t181*t182 + t183*(mu[5] + mu[6]) - t188 + t191*t247 + t203*t246 - t206 + t220 + t266
-         + t55*t98 - t99*(sc[13]*t40 + t210);
+         + t55*t98 - t99*(t210 + t4*t40);
     const am_lanes t268 = k[412]*mu_ref[5] + k[413]*mu[5] + mu[1]*mu[3]*t54 - t102*t198 - t107*t204
          - t112*(k[108]*t69 + k[76]*t72 + k[78]*t242 + t216) - t114*t215 - t150*t218 - t210*t99
          + t217*t246 + t219*t247 - t224 + t266;
-    const am_lanes t269 = k[414]*mu_ref[6] + k[415]*mu[6] + mu[1]*mu[3]*t53 - t102*t197
-         - t109*(k[40]*sc[15] + sc[6]*t77) - t111*t225 - t112*(t216 + t225) - t114*t214 - t150*t226
-         - t209*t99 - t224 + t227*t247;
-    const am_lanes t270 = k[416]*mu_ref[7] + mu[7]*(k[417] + k[50]*t223)
-         + sc[7]*(k[19]*t401*t97 + k[408]*t402 - t112*(t232 + t79)) - t107*t229
-         - t114*(t139 + t141*t401 + t157*t160 + t27*t56 + t32*t93 + t42*t87) + t115*t19 - t117*t235
-         - t119*t236 - t121*(k[129]*sc[13]*sc[16] + t236) - t145*(k[70]*t62 + t129) + t230*t244
-         + t231*t248 + t233*t245;
+    const am_lanes t269 = k[414]*mu_ref[6] + k[415]*mu[6] + mu[1]*mu[3]*t53 - t102*t197 - t109*(k[40]*t5 + t1*t77)
+         - t111*t225 - t112*(t216 + t225) - t114*t214 - t150*t226 - t209*t99 - t224 + t227*t247;
+    const am_lanes t270 = k[416]*mu_ref[7] + mu[7]*(k[417] + k[50]*t223) - t107*t229
+         - t114*(t139 + t141*t403 + t157*t160 + t27*t56 + t32*t93 + t42*t87) + t115*t19 - t117*t235
+         - t119*t236 - t121*(k[129]*t4*t6 + t236) - t145*(k[70]*t62 + t129)
+         + t2*(k[19]*t403*t97 + k[408]*t404 - t112*(t232 + t79)) + t230*t244 + t231*t248 + t233*t245;
     const am_lanes t271 = k[418]*mu_ref[8] + k[419]*mu[8] + mu[6]*t181*t47 + t102*t87
          - t114*(k[31]*t143 + t142*t36 + t41*t65 + t52*t64 + t64) - t150*t239
          + t237*(mu[5]*mu[6] + t109) + t238*(t107 + t111 + t112) + t240*t247
-         - t241*(t118 + t120 + t122) - t99*(k[64]*t128 + t126 + t142*t401 + t39*t62);
+         - t241*(t118 + t120 + t122) - t99*(k[64]*t128 + t126 + t142*t403 + t39*t62);
     const am_lanes t272 = k[420]*t18;
     const am_lanes t273 = k[420]*t55;
     const am_lanes t274 = k[420]*t54;

@@ -883,7 +883,9 @@ def _coordinate_rates(q, mu, sc, k):
     them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
     6 operations (2 add, 4 mul).
     """
-    q_dot = [mu[0]*sc[9] - mu[1]*sc[3], mu[0]*sc[3] + mu[1]*sc[9], mu[2], mu[3], mu[4], mu[5]]
+    t0 = sc[3]
+    t1 = sc[9]
+    q_dot = [mu[0]*t1 - mu[1]*t0, mu[0]*t0 + mu[1]*t1, mu[2], mu[3], mu[4], mu[5]]
     return q_dot
 
 
@@ -2961,52 +2963,55 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
     270 operations (109 add, 158 mul, 3 div).
     """
-    t4 = sc[10]*sc[5] + sc[11]*sc[4]
-    t5 = sc[10]*sc[11] - sc[4]*sc[5]
+    t0 = sc[4]
+    t1 = sc[5]
+    t2 = sc[10]
+    t3 = sc[11]
+    t4 = t0*t3 + t1*t2
+    t5 = -t0*t1 + t2*t3
     t6 = k[18]*t4
-    t7 = k[17]*sc[4] + k[20]*sc[10] + t6
+    t7 = k[17]*t0 + k[20]*t2 + t6
     t8 = k[19] + t7
-    t9 = sc[10]*sc[4]
-    t10 = k[27]*sc[4]
-    t11 = (sc[10]*sc[10])
+    t9 = t0*t2
+    t10 = k[27]*t0
+    t11 = (t2*t2)
     t12 = k[18]*t5
-    t13 = k[15]*sc[4] + k[17]*sc[10] + t12
+    t13 = k[15]*t0 + k[17]*t2 + t12
     t14 = k[30]*t5
     t15 = mu[1]*mu[3]
     t16 = mu[4]*mu[5]
     t17 = t16*t4
     t18 = (mu[5]*mu[5])
     t19 = (mu[4]*mu[4])
-    t20 = k[14]*sc[4] + k[15]*sc[10] + k[16]*t4
+    t20 = k[14]*t0 + k[15]*t2 + k[16]*t4
     t21 = (mu[3]*mu[3])
     t22 = mu[0]*mu[3]
     t23 = k[49]*t5
     t24 = mu[3]*mu[5]
     t25 = mu[3]*mu[4]
-    t26 = sc[10]*t4
-    t27 = (sc[4]*sc[4])
+    t26 = t2*t4
+    t27 = (t0*t0)
     t28 = k[172]*t4
-    t29 = k[48]*sc[4]
+    t29 = k[48]*t0
     t30 = k[22]*t4
     t31 = k[25] + t10
     t32 = t5*(k[46] + t29 + t30)
-    t33 = k[21]*t11 + k[22]*(t5*t5) + k[23]*sc[4] + k[24]*sc[10] + k[26]*t9 + k[72] + t31*t4
-    t34 = k[29]*sc[4] + k[31]*sc[10] + t14
-    t35 = k[27]*sc[11] + k[75]
-    t36 = k[33]*sc[11] + k[34]
+    t33 = k[21]*t11 + k[22]*(t5*t5) + k[23]*t0 + k[24]*t2 + k[26]*t9 + k[72] + t31*t4
+    t34 = k[29]*t0 + k[31]*t2 + t14
+    t35 = k[27]*t3 + k[75]
+    t36 = k[33]*t3 + k[34]
     t37 = (k[11]*t15 + k[158]*mu_ref[0] + k[159]*mu[0] + k[50]*t17 + t18*t6 - t19*t20
          - t21*(k[12] + t20))
     t38 = k[160]*mu_ref[1] + k[161]*mu[1] + k[35]*t21 + k[94]*t22 - 2.0*t13*t25 + t23*t24
     t39 = k[162]*mu_ref[2] + k[163]*mu[2] + k[164] + k[16]*t18*t5 - t13*t19 + t16*t23
     t40 = (k[13]*t15 + k[165]*mu_ref[3] + k[166]*mu[3] + k[167]*t17 + k[30]*t18*t4
-         - t19*(k[29]*sc[10] + k[43]*t4 + k[44]*sc[4]) - t22*t8
-         - 2.0*t24*t5*(k[33]*sc[4] + k[37]*t4 + k[42]) - t25*(k[23]*sc[10] + k[26]*t11 + k[27]*t26
-         + k[52]*t9 + k[53]*t27 + k[54]*sc[4] + t5*(k[51]*t4 + t31)))
-    t41 = (k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*sc[4] + k[171]*sc[10]
-         + sc[5]*(k[27]*t16 + k[33]*t18) + t13*t15
-         - t21*(k[21]*t9 + k[39]*t27 + k[41]*t11 + k[45]*sc[10] + k[47]*sc[4] + k[48]*t26 + t32)
+         - t19*(k[29]*t2 + k[43]*t4 + k[44]*t0) - t22*t8 - 2.0*t24*t5*(k[33]*t0 + k[37]*t4 + k[42])
+         - t25*(k[23]*t2 + k[26]*t11 + k[27]*t26 + k[52]*t9 + k[53]*t27 + k[54]*t0
+         + t5*(k[51]*t4 + t31)))
+    t41 = (k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*t0 + k[171]*t2 + t1*(k[27]*t16 + k[33]*t18)
+         + t13*t15 - t21*(k[21]*t9 + k[39]*t27 + k[41]*t11 + k[45]*t2 + k[47]*t0 + k[48]*t26 + t32)
          + t28)
-    t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*sc[5]*t19 + t12*t15 - t21*t32 + t28
+    t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*t1*t19 + t12*t15 - t21*t32 + t28
     t43 = k[175]*t13
     t44 = k[175]*t12
     t45 = -k[13]*k[176] + t33

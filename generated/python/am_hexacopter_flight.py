@@ -737,9 +737,9 @@ def _coordinate_rates(q, mu, sc, k):
     them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
     6 operations (2 add, 4 mul).
     """
-    q_dot = [
-        mu[0]*sc[10] - mu[1]*sc[3], mu[0]*sc[3] + mu[1]*sc[10], mu[2], mu[3], mu[4], mu[5], mu[6],
-    ]
+    t0 = sc[3]
+    t1 = sc[10]
+    q_dot = [mu[0]*t1 - mu[1]*t0, mu[0]*t0 + mu[1]*t1, mu[2], mu[3], mu[4], mu[5], mu[6]]
     return q_dot
 
 
@@ -3246,35 +3246,41 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
     302 operations (111 add, 185 mul, 6 div).
     """
-    t6 = sc[12]*sc[6] + sc[13]*sc[5]
-    t7 = sc[12]*sc[13] - sc[5]*sc[6]
+    t0 = sc[4]
+    t1 = sc[5]
+    t2 = sc[6]
+    t3 = sc[11]
+    t4 = sc[12]
+    t5 = sc[13]
+    t6 = t1*t5 + t2*t4
+    t7 = -t1*t2 + t4*t5
     t8 = k[7]*t7
-    t9 = k[6]*sc[12] + t8
-    t10 = sc[4]*t9
+    t9 = k[6]*t4 + t8
+    t10 = t0*t9
     t11 = k[9]*t7
-    t12 = sc[11]*(k[8]*sc[12] + t11)
-    t13 = k[0]*sc[12] + k[1]*t7
-    t14 = k[10]*(t13*t13) + k[11]*(sc[12]*sc[12])
+    t12 = t3*(k[8]*t4 + t11)
+    t13 = k[0]*t4 + k[1]*t7
+    t14 = k[10]*(t13*t13) + k[11]*(t4*t4)
     t15 = k[7]*t6
-    t16 = k[6]*sc[5] + t15
-    t17 = sc[11]*t16
-    t18 = sc[4]*t16
-    t19 = sc[11]*t15
+    t16 = k[6]*t1 + t15
+    t17 = t16*t3
+    t18 = t0*t16
+    t19 = t15*t3
     t20 = mu[1]*mu[3]
-    t21 = mu[3]*sc[4]
+    t21 = mu[3]*t0
     t22 = k[24]*t6
     t23 = mu[6]*t22
-    t24 = mu[4]*sc[4]
-    t25 = k[25]*sc[11]
+    t24 = mu[4]*t0
+    t25 = k[25]*t3
     t26 = mu[5]*mu[6]
     t27 = t26*t7
     t28 = (mu[6]*mu[6])
     t29 = t11*t28
     t30 = k[9]*t6
-    t31 = k[8]*sc[5] + t30
+    t31 = k[8]*t1 + t30
     t32 = 2.0*mu[5]
     t33 = t31*t32
-    t34 = sc[11]*t9
+    t34 = t3*t9
     t35 = mu[3]*mu[4]
     t36 = 2.0*t35
     t37 = (mu[3]*mu[3])
@@ -3284,8 +3290,8 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t41 = mu[6]*t6
     t42 = t25*t41
     t43 = t17*t32
-    t44 = sc[12]*sc[5]
-    t45 = t13*(k[18]*sc[5] + k[19]*t6)
+    t44 = t1*t4
+    t45 = t13*(k[18]*t1 + k[19]*t6)
     t46 = mu[5]*(k[10]*t45 + k[26]*t44)
     t47 = k[25]*t13*t41
     t48 = mu[3] + mu[4]
@@ -3300,20 +3306,19 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t57 = k[43] + t14
     t58 = k[13] + t14
     t59 = k[45] + t14
-    t60 = k[14]*sc[13] + k[47]
-    t61 = sc[4]*t15
-    t62 = k[16]*sc[13] + k[17]
-    t63 = (k[113]*mu_ref[0] + k[114]*mu[0] + k[5]*t20 + sc[11]*t29 + t25*t27 + t34*t56
-         + t54*(t21 + t24))
-    t64 = (k[115]*mu_ref[1] + k[116]*mu[1] + k[66]*t40 + sc[4]*(k[25]*t27 + t29) + t10*t56 + t42*t48
+    t60 = k[14]*t5 + k[47]
+    t61 = t0*t15
+    t62 = k[16]*t5 + k[17]
+    t63 = k[113]*mu_ref[0] + k[114]*mu[0] + k[5]*t20 + t25*t27 + t29*t3 + t34*t56 + t54*(t21 + t24)
+    t64 = (k[115]*mu_ref[1] + k[116]*mu[1] + k[66]*t40 + t0*(k[25]*t27 + t29) + t10*t56 + t42*t48
          + t43*t49)
     t65 = k[117]*mu_ref[2] + k[118]*mu[2] + k[119] + t15*t28 + t22*t26 - t31*t39
     t66 = k[120]*mu_ref[3] + k[121]*mu[3] + t50
     t67 = k[122]*mu_ref[4] + k[123]*mu[4] + t50
-    t68 = (k[124]*mu_ref[5] + k[125]*mu[5] + k[126]*sc[12] + sc[6]*(k[14]*t26 + k[16]*t28) + t17*t20
-         - t18*t40 - t35*(k[27]*t45 + k[28]*t44) + t51 - t52*t55)
-    t69 = (k[128]*mu_ref[6] + k[129]*mu[6] + k[23]*sc[6]*t39 + sc[4]*t30*t40 + t13*t22*t35 + t19*t20
-         + t51 + t53*t55)
+    t68 = (k[124]*mu_ref[5] + k[125]*mu[5] + k[126]*t4 + t17*t20 - t18*t40 + t2*(k[14]*t26 + k[16]*t28)
+         - t35*(k[27]*t45 + k[28]*t44) + t51 - t52*t55)
+    t69 = (k[128]*mu_ref[6] + k[129]*mu[6] + k[23]*t2*t39 + t0*t30*t40 + t13*t22*t35 + t19*t20 + t51
+         + t53*t55)
     t70 = k[130]*t9
     t71 = k[130]*t8
     t72 = t60 - t70*t9

@@ -729,9 +729,9 @@ def _coordinate_rates(q, mu, sc, k):
     them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
     6 operations (2 add, 4 mul).
     """
-    q_dot = [
-        mu[0]*sc[10] - mu[1]*sc[3], mu[0]*sc[3] + mu[1]*sc[10], mu[2], mu[3], mu[4], mu[5], mu[6],
-    ]
+    t0 = sc[3]
+    t1 = sc[10]
+    q_dot = [mu[0]*t1 - mu[1]*t0, mu[0]*t0 + mu[1]*t1, mu[2], mu[3], mu[4], mu[5], mu[6]]
     return q_dot
 
 
@@ -3271,33 +3271,39 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
     299 operations (110 add, 183 mul, 6 div).
     """
-    t6 = sc[12]*sc[6] + sc[13]*sc[5]
-    t7 = sc[12]*sc[13] - sc[5]*sc[6]
-    t8 = k[6]*sc[5] + k[7]*t6
-    t9 = sc[4]*t8
+    t0 = sc[4]
+    t1 = sc[5]
+    t2 = sc[6]
+    t3 = sc[11]
+    t4 = sc[12]
+    t5 = sc[13]
+    t6 = t1*t5 + t2*t4
+    t7 = -t1*t2 + t4*t5
+    t8 = k[6]*t1 + k[7]*t6
+    t9 = t0*t8
     t10 = k[9]*t6
-    t11 = k[8]*sc[5] + t10
-    t12 = sc[11]*t11
-    t13 = k[0]*sc[5] + k[1]*t6
-    t14 = k[10]*(t13*t13) + k[11]*(sc[5]*sc[5])
+    t11 = k[8]*t1 + t10
+    t12 = t11*t3
+    t13 = k[0]*t1 + k[1]*t6
+    t14 = k[10]*(t13*t13) + k[11]*(t1*t1)
     t15 = k[9]*t7
-    t16 = k[8]*sc[12] + t15
-    t17 = sc[11]*t16
-    t18 = sc[4]*t16
-    t19 = sc[11]*t15
+    t16 = k[8]*t4 + t15
+    t17 = t16*t3
+    t18 = t0*t16
+    t19 = t15*t3
     t20 = mu[1]*mu[3]
-    t21 = mu[3]*sc[4]
+    t21 = mu[3]*t0
     t22 = k[25]*t7
     t23 = mu[6]*t22
-    t24 = mu[4]*sc[4]
+    t24 = mu[4]*t0
     t25 = mu[5]*mu[6]
     t26 = k[25]*t25*t6
     t27 = (mu[6]*mu[6])
     t28 = t10*t27
     t29 = k[7]*t7
     t30 = 2.0*mu[5]
-    t31 = t30*(k[6]*sc[12] + t29)
-    t32 = sc[11]*t8
+    t31 = t30*(k[6]*t4 + t29)
+    t32 = t3*t8
     t33 = mu[3]*mu[4]
     t34 = 2.0*t33
     t35 = (mu[3]*mu[3])
@@ -3306,10 +3312,10 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t38 = mu[0]*mu[3]
     t39 = k[24]*t7
     t40 = mu[6]*t39
-    t41 = sc[11]*t40
+    t41 = t3*t40
     t42 = t17*t30
-    t43 = sc[12]*sc[5]
-    t44 = t13*(k[18]*sc[12] + k[19]*t7)
+    t43 = t1*t4
+    t44 = t13*(k[18]*t4 + k[19]*t7)
     t45 = mu[5]*(k[10]*t44 + k[26]*t43)
     t46 = t13*t40
     t47 = mu[3] + mu[4]
@@ -3325,18 +3331,18 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t57 = k[43] + t14
     t58 = k[13] + t14
     t59 = k[45] + t14
-    t60 = k[14]*sc[13] + k[47]
-    t61 = sc[4]*t15
-    t62 = k[16]*sc[13] + k[17]
-    t63 = k[109]*mu_ref[0] + k[110]*mu[0] + k[5]*t20 + sc[11]*t53 + t32*t56 + t54*(t21 + t24)
-    t64 = k[111]*mu_ref[1] + k[112]*mu[1] + k[66]*t38 + sc[4]*t53 + t41*t47 + t42*t48 + t56*t9
+    t60 = k[14]*t5 + k[47]
+    t61 = t0*t15
+    t62 = k[16]*t5 + k[17]
+    t63 = k[109]*mu_ref[0] + k[110]*mu[0] + k[5]*t20 + t3*t53 + t32*t56 + t54*(t21 + t24)
+    t64 = k[111]*mu_ref[1] + k[112]*mu[1] + k[66]*t38 + t0*t53 + t41*t47 + t42*t48 + t56*t9
     t65 = k[113]*mu_ref[2] + k[114]*mu[2] + k[115] - t16*t37 + t25*t39 + t27*t29
     t66 = k[116]*mu_ref[3] + k[117]*mu[3] + t49
     t67 = k[118]*mu_ref[4] + k[119]*mu[4] + t49
-    t68 = (k[120]*mu_ref[5] + k[121]*mu[5] + k[122]*sc[5] + sc[6]*(k[14]*t25 + k[16]*t27) + t17*t20
-         - t18*t38 - t33*(k[27]*t44 + k[28]*t43) + t50 - t51*t55)
-    t69 = (k[124]*mu_ref[6] + k[125]*mu[6] + k[23]*sc[6]*t37 + sc[4]*t29*t38 + t13*t22*t33 + t19*t20
-         + t50 + t52*t55)
+    t68 = (k[120]*mu_ref[5] + k[121]*mu[5] + k[122]*t1 + t17*t20 - t18*t38 + t2*(k[14]*t25 + k[16]*t27)
+         - t33*(k[27]*t44 + k[28]*t43) + t50 - t51*t55)
+    t69 = (k[124]*mu_ref[6] + k[125]*mu[6] + k[23]*t2*t37 + t0*t29*t38 + t13*t22*t33 + t19*t20 + t50
+         + t52*t55)
     t70 = k[126]*t11
     t71 = k[126]*t10
     t72 = -t11*t70 + t60
