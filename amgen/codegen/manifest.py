@@ -186,7 +186,8 @@ FUNCTIONS = (
 STATE_FUNCTIONS = tuple(f for f in FUNCTIONS if f.of_state)
 
 # The functions the generated Python controllers and plant call step by step: each gets a float
-# form ``_<name>(..., k)`` (the same expressions on floats, no arrays) beside its numpy one.
+# form ``_<name>(..., k)`` (the same expressions on floats, no arrays) beside its numpy one; for
+# the plant's functions (PLANT_FUNCTIONS) it is their plant form, ``_<name>(..., sc, k)``.
 FLOAT_FORMS = ("coordinate_rates", "forward_dynamics", "fused_terms", "task_jacobian", "task_pose")
 
 # The plant's functions (eqs. 4, 49). The plant's RK4 (templates/c/control.c.j2 and its Python
