@@ -257,7 +257,7 @@ def _rk4_step(k, command, x, h):
     k2 = _plant_derivative(k, command, *_stage(x, sc0, half, k1))
     k3 = _plant_derivative(k, command, *_stage(x, sc0, half, k2))
     k4 = _plant_derivative(k, command, *_stage(x, sc0, h, k3))
-    y = [x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(2 * NQ)]
+    y = [x_i + sixth * (a + 2.0 * b + 2.0 * c + d) for x_i, a, b, c, d in zip(x, k1, k2, k3, k4)]
     if not all(map(math.isfinite, y)):
         raise ValueError("plant_step: non-finite state")
     return y
