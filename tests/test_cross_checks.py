@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from amgen.checks import verify
+from amgen.checks.backends import backend
 
 STATES = 1000
 
@@ -53,3 +54,24 @@ def test_checks_detect_a_wrong_coriolis_matrix(verifiers, paper, monkeypatch):
 def test_relative_error_sees_every_quantity():
     ref = {"M": np.eye(2), "g": np.zeros(2)}
     assert verify.relative_error({"M": np.eye(2), "g": np.array([0.0, 1e-3])}, ref) == (1e-3, "g")
+
+
+def test_generated_python_c_and_cpp_agree_to_the_last_bit(robot):
+    """The three generated backends print the same expressions in the same order of operations,
+    ``prepare`` included (its parameters are placeholders shared by the backends while SymPy
+    orders the terms), so at random parameters and 50 random states every output of every
+    function is equal bit for bit. (Before the shared placeholders, C's ``p->I1`` and Python's
+    ``I1`` sorted differently against the temporaries: hextilt had 30 of its 424 prepared
+    constants off by an ulp, and the backends differed in the last bits.)"""
+    rng = np.random.default_rng(4)
+    values = verify.random_parameters(robot, rng)
+    engines = {name: backend(name, robot, values) for name in ("python", "c", "cpp")}
+    for q, mu in verify.random_states(robot, 50, rng):
+        command = rng.uniform(-1, 1, robot.n)
+        outputs = {name: engine.evaluate(q, mu, command) for name, engine in engines.items()}
+        for key, value in outputs["python"].items():
+            for other in ("c", "cpp"):
+                assert np.array_equal(np.asarray(value), np.asarray(outputs[other][key])), (
+                    other,
+                    key,
+                )

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import difflib
 import os
+import re
 import shutil
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
@@ -39,16 +40,20 @@ def _ops_text(ops) -> str:
     return f"{sum(ops.values())} operations ({', '.join(parts) or 'none'})"
 
 
-def _parameter_names(backend: str, ir: ModelIR) -> dict:
-    """How each parameter symbol is spelled inside ``prepare``."""
+_PLACEHOLDER = re.compile(r"_P\d{4}")
+
+
+def _parameter_placeholders(backend: str, ir: ModelIR) -> tuple[dict, dict]:
+    """``({parameter symbol: placeholder symbol}, {placeholder name: its spelling in prepare})``.
+    The placeholders (``_P0000``, ...) are the same in every backend, so SymPy orders the terms
+    of ``prepare``'s sums and products alike in all of them and the constants round alike."""
     spell = {"c": "p->{}", "cpp": "p.{}", "python": "{}"}[backend]
-    out = {}
-    for sym in ir.model.symbols.scalars:
-        out[sym] = sp.Symbol(spell.format(sym.name), real=True)
+    names = [(sym, sym.name) for sym in ir.model.symbols.scalars]
     for gain in GAIN_NAMES:
-        for i, sym in enumerate(ir.model.symbols.gains[gain]):
-            out[sym] = sp.Symbol(spell.format(f"{gain}[{i}]"), real=True)
-    return out
+        names += [(sym, f"{gain}[{i}]") for i, sym in enumerate(ir.model.symbols.gains[gain])]
+    placeholders = {sym: sp.Symbol(f"_P{i:04d}", real=True) for i, (sym, _) in enumerate(names)}
+    spelled = {f"_P{i:04d}": spell.format(name) for i, (_, name) in enumerate(names)}
+    return placeholders, spelled
 
 
 def _uses_constants(fn: FunctionIR) -> bool:
@@ -132,16 +137,19 @@ ZERO = {"c": ("AM_REAL(0.0)",), "cpp": ("Scalar(0.0)",), "python": ("0.0",)}
 
 
 def _prepared_context(ir: ModelIR, backend: str, spellings: Spellings) -> dict:
-    """``prepare``'s code, printed per backend: the parameters' spelling differs, and so may the
-    order of the terms that SymPy sorts by name."""
+    """``prepare``'s code, printed per backend with the parameters as placeholders that every
+    backend shares (:func:`_parameter_placeholders`), then spelled: the same order of operations,
+    so the C, C++ and Python constants are equal to the last bit."""
     pr = printer(backend)
-    rename = _parameter_names(backend, ir)
+    placeholders, spelled = _parameter_placeholders(backend, ir)
+
+    def text(e):
+        return _PLACEHOLDER.sub(lambda m: spelled[m.group(0)], pr.doprint(e.xreplace(placeholders)))
+
     return dict(
-        temporaries=[
-            (a.target, pr.doprint(a.expr.xreplace(rename))) for a in ir.prepared.temporaries
-        ],
+        temporaries=[(a.target, text(a.expr)) for a in ir.prepared.temporaries],
         constants=[
-            (pr.doprint(c.xreplace(rename)), spellings.text(s, "python"))
+            (text(c), spellings.text(s, "python"))
             for c, s in zip(ir.prepared.constants, ir.prepared.sources)
         ],
         ops=_ops_text(ir.prepared.ops),
