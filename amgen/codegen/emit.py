@@ -71,12 +71,6 @@ def _plant_context(fn: FunctionIR, n: int, backend: str, spellings: Spellings) -
     temporaries and outputs as printed, the coordinates it reads from ``sc``, the inputs it
     leaves unused, and its operation count."""
     form = plant_form(fn, n)
-    used = {
-        s.name.split("[")[0]
-        for e in [a.expr for a in form.function.temporaries]
-        + [e for o in form.function.outputs for e in o.entries]
-        for s in e.free_symbols
-    }
     return dict(
         temporaries=[
             (a.target, spellings.text(a.expr, backend)) for a in form.function.temporaries
@@ -86,7 +80,7 @@ def _plant_context(fn: FunctionIR, n: int, backend: str, spellings: Spellings) -
             for o in form.function.outputs
         ],
         angles=list(form.angles),
-        unused_inputs=[name for name in fn.spec.inputs + ("sc",) if name not in used],
+        unused_inputs=[name for name in fn.spec.inputs + ("sc",) if not _uses(form.function, name)],
         ops=_ops_text(form.function.ops),
     )
 

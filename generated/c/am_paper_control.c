@@ -33,17 +33,6 @@
 #define AM_COS cos
 #endif
 
-static int all_finite(const am_real *v, int n)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 /* a wrapped to (-pi, pi] */
 static am_real wrap_angle(am_real a)
 {
@@ -115,9 +104,9 @@ int am_paper_kinematic_control_at(const am_paper_prepared *pp, const am_paper_ki
     if (pp == 0 || gains == 0 || q == 0 || xi == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
         return AM_ERR_ARGUMENT;
     }
-    if (!all_finite(q, NQ) || !all_finite(xi, NXI) || !all_finite(xi_d, NXI) || !all_finite(v_d, NXI)
-        || !all_finite(gains->Gamma, NXI) || !all_finite(gains->sigma, NXI) || !all_finite(gains->K2, NQ)
-        || !all_finite(gains->q_d, NQ - 4) || !isfinite(gains->damping)) {
+    if (!am_all_finite(q, NQ) || !am_all_finite(xi, NXI) || !am_all_finite(xi_d, NXI) || !am_all_finite(v_d, NXI)
+        || !am_all_finite(gains->Gamma, NXI) || !am_all_finite(gains->sigma, NXI) || !am_all_finite(gains->K2, NQ)
+        || !am_all_finite(gains->q_d, NQ - 4) || !isfinite(gains->damping)) {
         return AM_ERR_NONFINITE;
     }
     for (i = 0; i < NXI; ++i) { /* Gamma_i / (sigma_i + |e_i|) needs sigma_i > 0 */
@@ -141,7 +130,7 @@ int am_paper_kinematic_control_at(const am_paper_prepared *pp, const am_paper_ki
     if (mu_h != 0 && (status = project(J, gains->damping, zero, mu0, h)) != AM_OK) {
         return status;
     }
-    if (!all_finite(out, NQ) || (mu_h != 0 && !all_finite(h, NQ))) {
+    if (!am_all_finite(out, NQ) || (mu_h != 0 && !am_all_finite(h, NQ))) {
         return AM_ERR_NONFINITE; /* finite inputs that overflow (|xi_d - xi| beyond ~1e150) */
     }
     for (i = 0; i < NQ; ++i) {
@@ -163,7 +152,7 @@ int am_paper_dynamic_compensation(const am_paper_prepared *pp, const am_paper_co
     if (pp == 0 || gains == 0 || state == 0 || q == 0 || mu == 0 || mu_K == 0 || mu_D == 0) {
         return AM_ERR_ARGUMENT;
     }
-    if (!all_finite(q, NQ) || !all_finite(mu, NQ) || !all_finite(mu_K, NQ)) {
+    if (!am_all_finite(q, NQ) || !am_all_finite(mu, NQ) || !am_all_finite(mu_K, NQ)) {
         return AM_ERR_NONFINITE;
     }
     mu_K_prev = state->started ? state->mu_K_prev : mu_K; /* mu_K(-1) = mu_K(0), mu(-1) = mu(0) */
@@ -180,7 +169,7 @@ int am_paper_dynamic_compensation(const am_paper_prepared *pp, const am_paper_co
         }
         out[i] = s;
     }
-    if (!all_finite(out, NQ)) {
+    if (!am_all_finite(out, NQ)) {
         return AM_ERR_NONFINITE;
     }
     for (i = 0; i < NQ; ++i) {
@@ -195,7 +184,7 @@ int am_paper_dynamic_compensation(const am_paper_prepared *pp, const am_paper_co
 int am_paper_saturate(const am_real lower[NQ], const am_real upper[NQ], const am_real in[NQ], am_real out[NQ])
 {
     int i, mask = 0;
-    if (!all_finite(in, NQ)) {
+    if (!am_all_finite(in, NQ)) {
         return -AM_ERR_NONFINITE;
     }
     for (i = 0; i < NQ; ++i) {
@@ -389,7 +378,7 @@ static int plant_derivative(const am_paper_prepared *pp, const am_real command[N
 {
     plant_coordinate_rates(x, x + NQ, sc, pp, dx);
     plant_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
-    return all_finite(dx + NQ, NQ) ? AM_OK : AM_ERR_NONFINITE;
+    return am_all_finite(dx + NQ, NQ) ? AM_OK : AM_ERR_NONFINITE;
 }
 
 /* The coordinates whose sine and cosine the plant's functions read (the angles). */
@@ -490,7 +479,7 @@ int am_paper_plant_step(const am_paper_prepared *pp, const am_real mu_ref[NQ], c
     if (pp == 0 || mu_ref == 0 || delta == 0 || q == 0 || mu == 0 || substeps < 1 || !(T0 > 0)) {
         return AM_ERR_ARGUMENT;
     }
-    if (!all_finite(mu_ref, NQ) || !all_finite(delta, NQ) || !all_finite(q, NQ) || !all_finite(mu, NQ)) {
+    if (!am_all_finite(mu_ref, NQ) || !am_all_finite(delta, NQ) || !am_all_finite(q, NQ) || !am_all_finite(mu, NQ)) {
         return AM_ERR_NONFINITE;
     }
     for (i = 0; i < NQ; ++i) {
