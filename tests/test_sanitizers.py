@@ -131,7 +131,7 @@ def test_the_driver_catches_a_broken_contract(tmp_path):
     made, fixed in templates/c/control.c.j2) aborts it."""
     broken = tmp_path / "broken.c"
     text = (GENERATED / "am_paper_control.c").read_text()
-    check = "|| !all_finite(gains->Gamma, NXI)"
+    check = "|| !am_all_finite(gains->Gamma, NXI)"
     assert check in text
     broken.write_text(text.replace(check, "|| 0"))
     files = [FUZZ / "driver.c", GENERATED / "am_paper.c", broken, *sources("paper")[2:]]
