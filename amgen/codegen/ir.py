@@ -324,6 +324,20 @@ class _Trigonometry:
         return symbol
 
 
+def _trigonometric_atoms(exprs) -> set:
+    """The sines and cosines in ``exprs``, each distinct subexpression visited once (``atoms``
+    walks a shared subtree once per path to it)."""
+    found, seen, stack = set(), set(), list(exprs)
+    while stack:
+        e = stack.pop()
+        if e not in seen:
+            seen.add(e)
+            if isinstance(e, (sp.sin, sp.cos)):
+                found.add(e)
+            stack.extend(e.args)
+    return found
+
+
 def reduce_trigonometry(exprs):
     """Replace every sin and cos in ``exprs`` by a temporary. An angle is *independent* (one call
     of sin and/or cos) unless it is an integer combination of angles that are themselves
@@ -331,7 +345,7 @@ def reduce_trigonometry(exprs):
     angle-addition identities (``sin(a + b) = sin a cos b + cos a sin b``), so no sum of angles
     costs a call when its parts are evaluated anyway. Returns ``(definitions, exprs)``, the
     definitions as ``(symbol, expression)`` in evaluation order."""
-    atoms = sorted(set().union(*[e.atoms(sp.sin, sp.cos) for e in exprs]), key=sp.default_sort_key)
+    atoms = sorted(_trigonometric_atoms(exprs), key=sp.default_sort_key)
     if not atoms:
         return [], list(exprs)
     angles = {a: _linear_angle(a.args[0]) for a in atoms}
@@ -481,16 +495,20 @@ def _live(temporaries: list[Assignment], outputs) -> list[Assignment]:
     return kept[::-1]
 
 
-def factor_sums(e):
+def factor_sums(e, memo: dict | None = None):
     """Pull symbols shared by several terms of a sum out of them, greedily (the symbol shared by
     most terms first): ``a*x + a*y + b*z -> a*(x + y) + b*z``, one product saved per term moved
-    in but one. Exact; applied after the CSE, where the shared factors are temporaries."""
+    in but one. Exact; applied after the CSE, where the shared factors are temporaries.
+    ``memo`` (subexpression -> its factored form) may be shared between calls: each distinct
+    subexpression is then factored once."""
+    memo = {} if memo is None else memo
     if e.is_Atom:
         return e
-    args = tuple(factor_sums(a) for a in e.args)
-    if args != e.args:
-        e = e.func(*args)
-    return _factor_terms(list(sp.Add.make_args(e))) if e.is_Add else e
+    if e not in memo:
+        args = tuple(factor_sums(a, memo) for a in e.args)
+        f = e.func(*args) if args != e.args else e
+        memo[e] = _factor_terms(list(sp.Add.make_args(f))) if f.is_Add else f
+    return memo[e]
 
 
 def _factor_terms(terms):
@@ -525,13 +543,15 @@ def _recse(assignments, reduced):
     if not found:
         return assignments, reduced
     count = len(assignments)
-    position = {}
-    uses = [e.free_symbols for e in exprs]
-    found_uses = [(u, e.free_symbols) for u, e in found]
-    for symbol, _ in reversed(found):
-        users = [min(i, count) for i, s in enumerate(uses) if symbol in s]  # an output: last
-        users += [position[u] for u, s in found_uses if u in position and symbol in s]
-        position[symbol] = min(users) if users else count
+    first_use = {}  # a found symbol -> the first expression (an output: count) that uses it
+    for i, e in enumerate(exprs):
+        for s in e.free_symbols:
+            first_use.setdefault(s, min(i, count))
+    position = {symbol: first_use.get(symbol, count) for symbol, _ in found}
+    for symbol, e in reversed(found):  # a temporary uses earlier ones only: go latest first
+        for s in e.free_symbols:
+            if s in position:
+                position[s] = min(position[s], position[symbol])
     order = sorted(range(len(found)), key=lambda j: (position[found[j][0]], j))
     new = [(found[j][0], found[j][1], position[found[j][0]]) for j in order]
     out, k = [], 0
@@ -554,8 +574,9 @@ def _cse(exprs, prefix: str, trigonometry: bool = False):
     assignments = definitions + list(temporaries)
     if trigonometry:
         for _ in range(2):  # factoring exposes new common sums, sharing them new factors
-            assignments = [(s, factor_sums(e)) for s, e in assignments]
-            reduced = [factor_sums(e) for e in reduced]
+            memo: dict = {}
+            assignments = [(s, factor_sums(e, memo)) for s, e in assignments]
+            reduced = [factor_sums(e, memo) for e in reduced]
             assignments, reduced = _recse(assignments, reduced)
     rename = {s: sp.Symbol(f"{prefix}{i}", real=True) for i, (s, _) in enumerate(assignments)}
     memo = dict(rename)
