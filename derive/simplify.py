@@ -33,6 +33,35 @@ def state_cost(expr: sp.Expr, state: frozenset) -> int:
     return 1 + sum(state_cost(a, state) for a in expr.args)
 
 
+def shared_state_cost(exprs, state: frozenset) -> int:
+    """:func:`state_cost` of ``exprs`` with each distinct subexpression counted once, as a common
+    subexpression elimination would compute it (a lower bound of the code's operations before
+    the CSE finds more)."""
+    seen: set = set()
+    varying: dict = {}
+
+    def depends(e) -> bool:
+        if e not in varying:
+            varying[e] = depends_on(e, state) if e.is_Atom else any(depends(a) for a in e.args)
+        return varying[e]
+
+    def cost(e) -> int:
+        if e in seen or e.is_Atom or not depends(e):
+            return 0
+        seen.add(e)
+        if e.is_Pow and e.exp.is_Integer:
+            exponent = int(e.exp)
+            return abs(exponent) - 1 + (exponent < 0) + cost(e.base)
+        moving = [a for a in e.args if depends(a)]
+        if e.is_Add or e.is_Mul:
+            own = len(moving) - 1 + (len(moving) < len(e.args))
+        else:
+            own = 1
+        return own + sum(cost(a) for a in moving)
+
+    return sum(cost(e) for e in exprs)
+
+
 def leaves(expr: sp.Expr) -> list:
     """The leaves of ``expr``'s polynomial skeleton (sums, products, positive integer powers):
     symbols, sines, cosines, other powers; in SymPy's canonical order. Numbers are

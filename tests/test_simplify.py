@@ -10,6 +10,7 @@ from amgen.derive.simplify import (
     collect_monomials,
     pull_common_factors,
     reduce_pythagorean,
+    shared_state_cost,
     state_cost,
 )
 
@@ -33,6 +34,15 @@ def test_state_cost_counted_by_hand():
     assert state_cost(sp.sin(x), STATE) == 1
     assert state_cost(sp.sin(x) ** 2, STATE) == 2  # s = sin(x); s*s
     assert state_cost(a * sp.sin(x + y), STATE) == 3  # k*sin(x + y)
+
+
+def test_shared_state_cost_counts_a_repeated_subexpression_once():
+    s = sp.sin(x + y)
+    assert state_cost(a * s + b * s * x, STATE) == 8  # both sines and both sums counted
+    assert shared_state_cost([a * s + b * s * x], STATE) == 6  # x + y and its sine once
+    assert shared_state_cost([a * s, b * s], STATE) == 4  # shared between expressions too
+    assert shared_state_cost([a * b, x], STATE) == 0
+    assert shared_state_cost([x**-2 + y**2], STATE) == 4  # 1/(x*x) + y*y
 
 
 def test_collect_monomials():
