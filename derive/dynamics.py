@@ -14,10 +14,9 @@
 Each Christoffel symbol (a function of q and the parameters) is simplified on its own; Cbar and
 Cbar q_dot are then sums of those times the velocities, a form that is cheap for short arms.
 Its size grows with the product of the chain's rotations, expanded. So Cbar q_dot is also formed
-from the energy's terms without expanding them (:func:`velocity_product_forces`, the velocity
-product terms of a recursive Newton-Euler pass, here as nested expressions), and the cheaper of
+by a recursive Newton-Euler pass, nothing expanded (:func:`recursive_forces`), and the cheaper of
 the two forms is kept (:func:`cheapest_forces`): the Christoffel form for the paper robot, the
-nested one for long arms.
+recursive one for arm4dof, hextilt and long chain arms.
 """
 
 from __future__ import annotations
@@ -29,6 +28,7 @@ import sympy as sp
 from amgen.model.description import RobotDescription
 
 from .kinematics import Kinematics
+from .newton_euler import axial_inertia_forces, newton_euler_forces
 from .simplify import cheapest, shared_state_cost
 from .symbols import ModelSymbols
 
@@ -208,83 +208,29 @@ def coriolis_forces(c: dict, n: int, qdot) -> sp.Matrix:
     return sp.Matrix([entry(k) for k in range(n)])
 
 
-@dataclass(frozen=True)
-class EnergyTerm:
-    """One term ``1/2 (A q_dot)^T W (A q_dot)`` of the kinetic energy (eq. 24): a point mass
-    (A the Jacobian of its world position, W = m I), a link's rotation about its own axis (A
-    the row ``a_j . a_i``, W = I_i) or a rigid body's rotation (A the rows ``w_j``, its joints'
-    axes in the link frame, W its tensor)."""
-
-    rates: sp.Matrix  # A (k x n), functions of q
-    weight: sp.Matrix  # W (k x k), parameters
-    integrable: bool  # A is the Jacobian of a position (A q_dot is a velocity)
+def recursive_forces(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> sp.Matrix:
+    """Cbar q_dot without expanding anything: the recursive Newton-Euler pass over the point
+    masses and rigid bodies, plus the links' axial inertias (:mod:`derive.newton_euler`)."""
+    rows = inertia_rows(desc, syms, kin)
+    return newton_euler_forces(kin, syms) + axial_inertia_forces(rows, syms)
 
 
-def energy_terms(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> list:
-    """The terms whose sum is ``K = 1/2 q_dot^T Mbar q_dot`` (:func:`mass_matrix`'s pieces)."""
-    n = len(syms.q)
-    p_u = sp.Matrix(syms.q[:3])
-    terms = [
-        EnergyTerm(kin.position(m, p_u).jacobian(syms.q), syms.parameter(m.name) * sp.eye(3), True)
-        for m in kin.masses
-    ]
-    rotations = len(kin.chains)
-    for inertia, row in inertia_rows(desc, syms, kin):
-        terms.append(
-            EnergyTerm(sp.Matrix([[0] * (n - rotations) + row]), sp.Matrix([inertia]), False)
-        )
-    for body in kin.bodies:
-        frame = kin.chains[body.link]
-        axes = [
-            kin.axis_in(j, frame) if j <= body.link else sp.zeros(3, 1) for j in range(rotations)
-        ]
-        rates = sp.Matrix.hstack(sp.zeros(3, n - rotations), *axes)
-        terms.append(EnergyTerm(rates, body.tensor, False))
-    return terms
+RECURSIVE_MARGIN = 0.7
 
 
-def velocity_product_forces(terms, syms: ModelSymbols) -> sp.Matrix:
-    """Cbar(q, q_dot) q_dot from the energy's terms, nothing expanded (eq. 31 with q_ddot = 0).
-
-    For a term with ``u = A q_dot`` and ``A_dot = sum_k dA/dq_k q_dot_k``, Lagrange's equation
-    gives ``A^T W A_dot q_dot + A_dot^T W u - (du/dq)^T W u``. When u is a velocity (A a
-    Jacobian) the last two cancel (the Hessian of a position is symmetric), leaving
-    ``m J^T a``, ``a`` the mass's acceleration at q_ddot = 0: the velocity product terms that a
-    recursive Newton-Euler pass propagates. Equal to :func:`coriolis_forces` (tests)."""
-    q, qdot = syms.q, sp.Matrix(syms.qdot)
-    forces = sp.zeros(len(q), 1)
-    for term in terms:
-        u = term.rates * qdot
-        moving = [k for k in range(len(q)) if term.rates.has(q[k])]
-        du = {k: u.diff(q[k]) for k in moving}
-        u_dot = sum((du[k] * qdot[k] for k in moving), sp.zeros(*u.shape))
-        forces += term.rates.T * (term.weight * u_dot)
-        if not term.integrable:
-            rates_dot = sum(
-                (term.rates.diff(q[k]) * qdot[k] for k in moving), sp.zeros(*term.rates.shape)
-            )
-            Wu = term.weight * u
-            forces += rates_dot.T * Wu
-            for k in moving:
-                forces[k] -= (du[k].T * Wu)[0, 0]
-    return forces
-
-
-NESTED_MARGIN = 0.85
-
-
-def cheapest_forces(christoffel: sp.Matrix, nested: sp.Matrix, state: frozenset) -> sp.Matrix:
-    """The nested form of Cbar q_dot if its operations on the state, each distinct subexpression
-    counted once as the CSE will share it (:func:`shared_state_cost`), are below
-    ``NESTED_MARGIN`` times the Christoffel form's; else the Christoffel form.
+def cheapest_forces(christoffel: sp.Matrix, recursive: sp.Matrix, state: frozenset) -> sp.Matrix:
+    """The recursive form of Cbar q_dot if its operations on the state, each distinct
+    subexpression counted once as the CSE will share it (:func:`shared_state_cost`), are below
+    ``RECURSIVE_MARGIN`` times the Christoffel form's; else the Christoffel form.
 
     The margin: the CSE finds more in the expanded Christoffel sums (monomials common to several
-    entries, and to Mbar in the fused functions) than this count sees. Measured on chain arms
-    and the bundled robots, at a count ratio of 0.88-0.92 (arm4dof, a 6-joint chain) the two
-    forms' generated code is within 5 % either way; at 0.72 (a 5-joint chain) the nested form's
-    is 14-27 % smaller; at 0.29 (7 joints) 46-61 %."""
-    costs = [shared_state_cost(list(c), state) for c in (christoffel, nested)]
-    return nested if costs[1] < NESTED_MARGIN * costs[0] else christoffel
+    entries, and to Mbar in the fused functions) than this count sees. Measured (count ratio:
+    generated ``fused_terms`` / ``joint_space_terms`` ops, recursive against Christoffel): paper
+    0.73: 232 / 155 against 229 / 137; hexacopter-flight 0.75 and a 3-joint chain 0.76: within
+    8 % either way; a 2-joint chain 0.64: 121 / 66 against 128 / 66; arm4dof 0.47: 593 / 494
+    against 755 / 660; a 5-joint chain 0.30: 744 / 624 against 1175 / 1043."""
+    costs = [shared_state_cost(list(c), state) for c in (christoffel, recursive)]
+    return recursive if costs[1] < RECURSIVE_MARGIN * costs[0] else christoffel
 
 
 def joint_space_dynamics(desc, syms, kin) -> JointSpaceDynamics:
@@ -293,12 +239,12 @@ def joint_space_dynamics(desc, syms, kin) -> JointSpaceDynamics:
     c = christoffel_symbols(Mbar, syms)
     n = len(syms.q)
     christoffel = coriolis_forces(c, n, syms.qdot)
-    nested = velocity_product_forces(energy_terms(desc, syms, kin), syms)
+    recursive = recursive_forces(desc, syms, kin)
     return JointSpaceDynamics(
         kinetic_energy=kinetic_energy(Mbar, syms.qdot),
         potential_energy=U,
         Mbar=Mbar,
         Cbar=coriolis_matrix(c, n, syms.qdot),
-        Cbar_qdot=cheapest_forces(christoffel, nested, frozenset(syms.state())),
+        Cbar_qdot=cheapest_forces(christoffel, recursive, frozenset(syms.state())),
         gbar=gravity_vector(U, syms),
     )

@@ -54,6 +54,8 @@ def derive_model(desc: RobotDescription | str | None = None) -> RobotModel:
     T_dot = time_derivative(T, syms, T * sp.Matrix(syms.mu))
     dyn = joint_space_dynamics(desc, syms, kin)
     ref = reference_velocity_model(syms, dyn, T, T_dot)
+    # The regressor's canonical form expands its rows: C mu from the Christoffel matrix C, whose
+    # entries are expanded already, rather than ref.C_mu, which may be the nested recursive form.
     return RobotModel(
         description=desc,
         symbols=syms,
@@ -65,5 +67,5 @@ def derive_model(desc: RobotDescription | str | None = None) -> RobotModel:
         J=task_jacobian(xi, T, syms),
         dynamics=dyn,
         reference=ref,
-        regressor=regressor(syms, ref.M, ref.C_mu, ref.g),
+        regressor=regressor(syms, ref.M, ref.C * sp.Matrix(syms.mu), ref.g),
     )

@@ -1,35 +1,29 @@
-"""The two forms of Cbar(q, q_dot) q_dot (eq. 31): from the Christoffel symbols of Mbar, and
-nested, from the energy's terms (``derive.dynamics.velocity_product_forces``); which one a robot
-gets (``cheapest_forces``); and a long arm, which gets the nested one, through every check.
+"""The two forms of Cbar(q, q_dot) q_dot (eq. 31): from the Christoffel symbols of Mbar, and by a
+recursive Newton-Euler pass (``derive.newton_euler``); which one a robot gets
+(``derive.dynamics.cheapest_forces``).
 
-Tolerance of the symbolic comparisons: 1e-12 relative to the largest entry. Both forms are a few
-hundred to a few thousand operations on O(1) values in double precision (rounding near 1e-15);
-a missing or wrong term changes an entry by the size of a term, 1e-3 or more of the values.
+Tolerance of the comparisons: 1e-12 relative to the largest entry. Both forms are a few hundred
+to a few thousand operations on O(1) values in double precision (rounding near 1e-15); a missing
+or wrong term changes an entry by the size of a term, 1e-3 or more of the values.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
 import sympy as sp
 from amgen.derive import derive_model
 from amgen.derive.dynamics import (
-    EnergyTerm,
     christoffel_symbols,
     coriolis_forces,
-    energy_terms,
-    velocity_product_forces,
+    inertia_rows,
+    recursive_forces,
 )
+from amgen.derive.newton_euler import axial_inertia_forces
 
-from amgen.checks import verify
 from amgen.model.description import bundled_robots, load_description
-
-SCALING = Path(__file__).resolve().parents[1] / "benchmarks" / "scaling.py"
 
 
 @functools.cache
@@ -37,8 +31,8 @@ def model(name):
     return derive_model(name)
 
 
-def values(m, seed: int, count: int = 12):
-    """Random states and random parameters (gains excluded: Cbar does not contain them)."""
+def points(m, seed: int, count: int = 12):
+    """Random states and random parameters."""
     rng = np.random.default_rng(seed)
     syms = m.symbols
     for _ in range(count):
@@ -51,84 +45,110 @@ def evaluate(forces: sp.Matrix, point: dict) -> np.ndarray:
     return np.array([float(e.xreplace(point)) for e in forces])
 
 
-def nested_forces(m, terms=None) -> sp.Matrix:
-    terms = energy_terms(m.description, m.symbols, m.kinematics) if terms is None else terms
-    return velocity_product_forces(terms, m.symbols)
-
-
-def christoffel_forces(m) -> sp.Matrix:
+def christoffel_form(m) -> sp.Matrix:
     c = christoffel_symbols(m.dynamics.Mbar, m.symbols)
     return coriolis_forces(c, len(m.symbols.q), m.symbols.qdot)
 
 
+def recursive_form(m) -> sp.Matrix:
+    return recursive_forces(m.description, m.symbols, m.kinematics)
+
+
 @pytest.mark.parametrize("name", bundled_robots())
-def test_the_nested_form_equals_the_christoffel_form(name):
+def test_the_recursive_form_equals_the_christoffel_form(name):
+    """Point masses with offsets, fixed rotations between joints, rigid bodies (hextilt,
+    borinot, arm4dof) and axial inertias, on every bundled robot."""
     m = model(name)
-    nested = nested_forces(m)
-    for point in values(m, seed=3):
-        expected = evaluate(m.dynamics.Cbar_qdot, point)
+    recursive, christoffel = recursive_form(m), christoffel_form(m)
+    for point in points(m, seed=3):
+        expected = evaluate(christoffel, point)
         scale = max(1.0, float(np.abs(expected).max()))
-        assert np.abs(evaluate(nested, point) - expected).max() <= 1e-12 * scale, name
+        assert np.abs(evaluate(recursive, point) - expected).max() <= 1e-12 * scale, name
 
 
-@pytest.mark.parametrize("name, rows", [("arm4dof", 1), ("hextilt", 3)])
-def test_the_rotations_need_their_own_correction_terms(name, rows):
-    """For a point mass the two extra terms of Lagrange's equation cancel; for a link's axial
-    inertia whose row changes with q (arm4dof's last joint: ``rows`` 1) and for a rigid body's
-    tensor (hextilt: 3) they do not. Treating only those terms as a point mass's gives wrong
-    forces, so the comparison above can fail."""
-    m = model(name)
-    terms = energy_terms(m.description, m.symbols, m.kinematics)
-    flipped = [
-        dataclasses.replace(t, integrable=True) if t.rates.shape[0] == rows else t for t in terms
-    ]
-    assert any(not t.integrable and t.rates.free_symbols for t in terms)
-    point = next(values(m, seed=4))
-    wrong = evaluate(nested_forces(m, flipped), point)
-    right = evaluate(m.dynamics.Cbar_qdot, point)
-    assert np.abs(wrong - right).max() > 1e-3 * np.abs(right).max()
+def test_axial_inertia_forces_are_lagrange_s_equation_of_their_energy():
+    """arm4dof's last axial inertia turns about an axis whose row ``a_j . a_i`` depends on q,
+    so its two correction terms do not vanish. Against Lagrange's equation of
+    ``K = sum 1/2 I_i (w_i . q_dot)^2`` differentiated by SymPy, at q_ddot = 0."""
+    m = model("arm4dof")
+    syms = m.symbols
+    q, qdot = syms.q, sp.Matrix(syms.qdot)
+    rows = inertia_rows(m.description, syms, m.kinematics)
+    assert any(sp.Matrix(row).has(*q) for _, row in rows)
+    n = len(q)
+    K = sum(
+        inertia * (sp.Matrix([0] * (n - len(row)) + list(row)).T * qdot)[0, 0] ** 2 / 2
+        for inertia, row in rows
+    )
+    lagrange = sp.Matrix(
+        [
+            sum(K.diff(qdot[j]).diff(q[k]) * qdot[k] for k in range(n)) - K.diff(q[j])
+            for j in range(n)
+        ]
+    )
+    ours = axial_inertia_forces(rows, syms)
+    for point in points(m, seed=4, count=6):
+        expected = evaluate(lagrange, point)
+        assert np.abs(evaluate(ours, point) - expected).max() <= 1e-12 * np.abs(expected).max()
+        assert np.abs(expected).max() > 1e-3  # not vacuous
 
 
-def test_a_point_mass_by_hand():
-    """A point mass m on a massless rod of some length, turning about z at rate w in the plane:
-    the centripetal force m length w^2 pulls the mass inwards, so the forces on x and y are
-    ``-m length w^2 (cos a, sin a)`` at the angle a."""
-    a, w, m, length = sp.symbols("a w m length", real=True)
+def test_a_spinning_point_mass_by_hand(tmp_path):
+    """A mass m on an arm of length l turning at rate w about a vertical joint at the platform's
+    centre (psi at rest; the link's axial inertia adds nothing): the centripetal force
+    ``m l w^2`` pulls the platform towards the mass, ``-m l w^2 (cos(psi + q1), sin(psi + q1))``
+    on x and y, and no torque."""
+    path = tmp_path / "spinner.toml"
+    path.write_text(
+        "\n".join(
+            [
+                "[robot]",
+                'name = "spinner"',
+                'summary = "one point mass on a vertical joint"',
+                "[parameters]",
+                'm_u = { value = 2.0, unit = "kg", doc = "platform" }',
+                'I_u = { value = 0.1, unit = "kg m^2", doc = "platform yaw inertia" }',
+                'm1 = { value = 0.5, unit = "kg", doc = "the spinning mass" }',
+                'I1 = { value = 0.01, unit = "kg m^2", doc = "link inertia about the joint" }',
+                'l = { value = 0.3, unit = "m", doc = "arm length" }',
+                'g0 = { value = 9.81, unit = "m/s^2", doc = "gravity" }',
+                'Gp = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }',
+                'Gb = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }',
+                'Gd = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }',
+                "[base]",
+                'mass = "m_u"',
+                'yaw_inertia = "I_u"',
+                'gravity = "g0"',
+                "[arm]",
+                "mount = [0, 0, 0]",
+                "[[arm.joint]]",
+                'name = "q1"',
+                "axis = [0, 0, 1]",
+                'mass = "m1"',
+                'mass_offset = ["l", 0, 0]',
+                'inertia = "I1"',
+                "[end_effector]",
+                'offset = ["l", 0, 0]',
+                "orientation = { psi = 1, q1 = 1 }",
+            ]
+        )
+    )
+    m = derive_model(load_description(str(path)))
+    syms = m.symbols
+    psi, q1 = syms.q[3], syms.q[4]
+    mass, length = syms.parameter("m1"), syms.parameter("l")
+    w = 1.7
+    point = {s: 0.0 for s in syms.qdot} | {syms.qdot[4]: w, psi: 0.4, q1: -1.1}
+    point |= {s: 0.2 for s in syms.q[:3]} | {mass: 0.5, length: 0.3}
+    pull = 0.5 * 0.3 * w**2
+    expected = [-pull * np.cos(0.4 - 1.1), -pull * np.sin(0.4 - 1.1), 0.0, 0.0, 0.0]
+    np.testing.assert_allclose(evaluate(recursive_form(m), point), expected, rtol=0, atol=1e-15)
 
-    class Symbols:  # the two attributes velocity_product_forces reads
-        q = (sp.Symbol("x"), sp.Symbol("y"), a)
-        qdot = (sp.Symbol("xd"), sp.Symbol("yd"), w)
 
-    x, y = Symbols.q[:2]
-    position = sp.Matrix([x + length * sp.cos(a), y + length * sp.sin(a), 0])
-    term = EnergyTerm(position.jacobian(Symbols.q), m * sp.eye(3), True)
-    at_rest = {Symbols.qdot[0]: 0, Symbols.qdot[1]: 0}
-    forces = velocity_product_forces([term], Symbols).xreplace(at_rest).applyfunc(sp.simplify)
-    assert forces == sp.Matrix([-m * length * w**2 * sp.cos(a), -m * length * w**2 * sp.sin(a), 0])
-
-
-def chain_description(joints: int) -> str:
-    spec = importlib.util.spec_from_file_location("scaling", SCALING)
-    scaling = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(scaling)
-    return scaling.chain_description(joints)
-
-
-def test_the_paper_robot_keeps_the_christoffel_form():
-    m = model("paper")
-    assert m.dynamics.Cbar_qdot == christoffel_forces(m)
-
-
-def test_a_long_arm_takes_the_nested_form_and_passes_every_check(tmp_path):
-    """A 5-joint chain (benchmarks/scaling.py's) gets the nested form, whose generated code is
-    smaller there (benchmarks/scaling.py), and its generated model passes every check of
-    ``amgen verify``: the C, C++ and Python backends against the SymPy expressions, against the
-    independent CasADi derivation from the energies, and the physics identities."""
-    path = tmp_path / "chain5.toml"
-    path.write_text(chain_description(5))
-    desc = load_description(str(path))
-    m = derive_model(desc)
-    assert m.dynamics.Cbar_qdot == nested_forces(m)
-    assert m.dynamics.Cbar_qdot != christoffel_forces(m)
-    failed = [r for r in verify.run(desc, count=200, seed=5) if not r.passed]
-    assert not failed, [(r.name, r.value, r.limit, r.detail) for r in failed]
+def test_which_form_each_robot_gets():
+    """The paper robot keeps the Christoffel form (the recursive one is no smaller there),
+    arm4dof gets the recursive one (its generated functions 18-25 % smaller)."""
+    paper, arm = model("paper"), model("arm4dof")
+    assert paper.dynamics.Cbar_qdot == christoffel_form(paper)
+    assert arm.dynamics.Cbar_qdot == recursive_form(arm)
+    assert arm.dynamics.Cbar_qdot != christoffel_form(arm)

@@ -25,7 +25,7 @@ extern "C" {
 
 #define AM_ARM4DOF_NQ 8  /* generalized coordinates = velocities */
 #define AM_ARM4DOF_NXI 4 /* task outputs (xi) */
-#define AM_ARM4DOF_NK 274 /* prepared parameter-only constants */
+#define AM_ARM4DOF_NK 288 /* prepared parameter-only constants */
 #define AM_ARM4DOF_NTHETA 118 /* base parameters of the regressor, mu_ref = Y theta:
  *   theta[0] (row 0) = Gb_0/Gp_0
  *   theta[1] (row 0) = cb2_x*mb2/Gp_0
@@ -232,7 +232,7 @@ typedef struct am_arm4dof_prepared {
     am_real k[AM_ARM4DOF_NK];
 } am_arm4dof_prepared;
 
-/* Validate the parameters and compute the prepared constants (413 operations (132 add, 270 mul, 11 div)).
+/* Validate the parameters and compute the prepared constants (390 operations (122 add, 257 mul, 11 div)).
  * Returns AM_OK, AM_ERR_NONFINITE, AM_ERR_DOMAIN (a value out of its range) or
  * AM_ERR_ARGUMENT (NULL pointer); on error *pp is left unchanged. */
 int am_arm4dof_prepare(const am_arm4dof_params *params, am_arm4dof_prepared *pp);
@@ -288,7 +288,7 @@ void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_rea
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[8]: Coriolis and centripetal forces
- * 517 operations (191 add, 316 mul, 5 sin, 5 cos), 161 temporaries. */
+ * 305 operations (115 add, 180 mul, 5 sin, 5 cos), 97 temporaries. */
 void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Cbar_qdot[8]);
@@ -316,7 +316,7 @@ void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[8]: velocity-dependent terms
- * 568 operations (215 add, 345 mul, 4 sin, 4 cos), 164 temporaries. */
+ * 383 operations (145 add, 230 mul, 4 sin, 4 cos), 106 temporaries. */
 void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real C_mu[8]);
@@ -348,7 +348,7 @@ void am_arm4dof_base_parameters(const am_arm4dof_prepared *pp,
  *   C_mu[8]: C(q, mu) mu; may be NULL
  *   g[8]: g(q); may be NULL
  *   q_dot[8]: T(q) mu; may be NULL
- * 755 operations (276 add, 469 mul, 5 sin, 5 cos), 209 temporaries. */
+ * 594 operations (208 add, 376 mul, 5 sin, 5 cos), 170 temporaries. */
 void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real xi[4], am_real J[32], am_real M[64], am_real C_mu[8], am_real g[8], am_real q_dot[8]);
@@ -364,7 +364,7 @@ void am_arm4dof_fused_terms_batch(long count, const am_real *q, const am_real *m
  *   Cbar_qdot[8]: Cbar(q, q_dot) q_dot; may be NULL
  *   gbar[8]: gravity forces; may be NULL
  *   J[32] (4 x 8): Jacobian, row-major; may be NULL
- * 660 operations (248 add, 402 mul, 5 sin, 5 cos), 211 temporaries. */
+ * 495 operations (183 add, 302 mul, 5 sin, 5 cos), 167 temporaries. */
 void am_arm4dof_joint_space_terms(const am_real q[AM_ARM4DOF_NQ], const am_real qdot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Mbar[64], am_real Cbar_qdot[8], am_real gbar[8], am_real J[32]);
@@ -377,7 +377,7 @@ void am_arm4dof_joint_space_terms_batch(long count, const am_real *q, const am_r
 
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49).
  *   mu_dot[8]: accelerations of the reference-velocity model
- * 923 operations (377 add, 533 mul, 5 div, 4 sin, 4 cos), 330 temporaries. */
+ * 754 operations (307 add, 434 mul, 5 div, 4 sin, 4 cos), 290 temporaries. */
 void am_arm4dof_forward_dynamics(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_ref[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real mu_dot[8]);

@@ -25,7 +25,7 @@ extern "C" {
 
 #define AM_HEXTILT_NQ 9  /* generalized coordinates = velocities */
 #define AM_HEXTILT_NXI 4 /* task outputs (xi) */
-#define AM_HEXTILT_NK 424 /* prepared parameter-only constants */
+#define AM_HEXTILT_NK 487 /* prepared parameter-only constants */
 #define AM_HEXTILT_NTHETA 206 /* base parameters of the regressor, mu_ref = Y theta:
  *   theta[0] (row 0) = Gb_0/Gp_0
  *   theta[1] (row 0) = c1_y*m1/Gp_0
@@ -413,7 +413,7 @@ typedef struct am_hextilt_prepared {
     am_real k[AM_HEXTILT_NK];
 } am_hextilt_prepared;
 
-/* Validate the parameters and compute the prepared constants (704 operations (228 add, 463 mul, 13 div)).
+/* Validate the parameters and compute the prepared constants (609 operations (186 add, 410 mul, 13 div)).
  * Returns AM_OK, AM_ERR_NONFINITE, AM_ERR_DOMAIN (a value out of its range) or
  * AM_ERR_ARGUMENT (NULL pointer); on error *pp is left unchanged. */
 int am_hextilt_prepare(const am_hextilt_params *params, am_hextilt_prepared *pp);
@@ -469,7 +469,7 @@ void am_hextilt_coriolis_matrix_bar(const am_real q[AM_HEXTILT_NQ], const am_rea
 
 /* Cbar(q, q_dot) q_dot (paper eq. 31).
  *   Cbar_qdot[9]: Coriolis and centripetal forces
- * 786 operations (319 add, 451 mul, 8 sin, 8 cos), 247 temporaries. */
+ * 620 operations (260 add, 348 mul, 6 sin, 6 cos), 147 temporaries. */
 void am_hextilt_coriolis_bar_qdot(const am_real q[AM_HEXTILT_NQ], const am_real qdot[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real Cbar_qdot[9]);
@@ -497,7 +497,7 @@ void am_hextilt_coriolis_matrix(const am_real q[AM_HEXTILT_NQ], const am_real mu
 
 /* C(q, mu) mu (paper eq. 49).
  *   C_mu[9]: velocity-dependent terms
- * 779 operations (318 add, 447 mul, 7 sin, 7 cos), 216 temporaries. */
+ * 700 operations (293 add, 397 mul, 5 sin, 5 cos), 155 temporaries. */
 void am_hextilt_coriolis_mu(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real C_mu[9]);
@@ -529,7 +529,7 @@ void am_hextilt_base_parameters(const am_hextilt_prepared *pp,
  *   C_mu[9]: C(q, mu) mu; may be NULL
  *   g[9]: g(q); may be NULL
  *   q_dot[9]: T(q) mu; may be NULL
- * 1040 operations (416 add, 608 mul, 8 sin, 8 cos), 262 temporaries. */
+ * 998 operations (394 add, 592 mul, 6 sin, 6 cos), 220 temporaries. */
 void am_hextilt_fused_terms(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real xi[4], am_real J[36], am_real M[81], am_real C_mu[9], am_real g[9], am_real q_dot[9]);
@@ -545,7 +545,7 @@ void am_hextilt_fused_terms_batch(long count, const am_real *q, const am_real *m
  *   Cbar_qdot[9]: Cbar(q, q_dot) q_dot; may be NULL
  *   gbar[9]: gravity forces; may be NULL
  *   J[36] (4 x 9): Jacobian, row-major; may be NULL
- * 1009 operations (419 add, 574 mul, 8 sin, 8 cos), 310 temporaries. */
+ * 932 operations (385 add, 535 mul, 6 sin, 6 cos), 240 temporaries. */
 void am_hextilt_joint_space_terms(const am_real q[AM_HEXTILT_NQ], const am_real qdot[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real Mbar[81], am_real Cbar_qdot[9], am_real gbar[9], am_real J[36]);
@@ -558,7 +558,7 @@ void am_hextilt_joint_space_terms_batch(long count, const am_real *q, const am_r
 
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49).
  *   mu_dot[9]: accelerations of the reference-velocity model
- * 1200 operations (517 add, 664 mul, 5 div, 7 sin, 7 cos), 397 temporaries. */
+ * 1133 operations (483 add, 635 mul, 5 div, 5 sin, 5 cos), 340 temporaries. */
 void am_hextilt_forward_dynamics(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ], const am_real mu_ref[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real mu_dot[9]);

@@ -9,7 +9,7 @@ import ctypes
 
 NQ = 8
 NXI = 4
-NK = 274
+NK = 288
 
 
 def structs(real=ctypes.c_double):

@@ -9,7 +9,7 @@ import ctypes
 
 NQ = 9
 NXI = 4
-NK = 424
+NK = 487
 
 
 def structs(real=ctypes.c_double):
