@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from benchmark import (  # noqa: E402
     BENCHES,
+    casadi_forward_dynamics,
     compile_and_run,
     generate_casadi,
     write_harness,
@@ -47,8 +48,9 @@ def main() -> int:
             shutil.copytree(resources.generated(), work / "generated")
             shutil.copy(resources.c_runtime() / "am_common.h", work / "generated" / "c")
             cas, _ = generate_casadi(robot, work / "casadi")
-            harness = write_harness(robot, cas, args.calls, args.repeats, work)
-            _, checks, times, empty = compile_and_run(
+            variants = casadi_forward_dynamics(cas, work / "casadi", robot)
+            harness = write_harness(robot, cas, variants, args.calls, args.repeats, work)
+            _, checks, times, empty, _ = compile_and_run(
                 robot, harness, work / "generated" / "c", work / "casadi", timeout=900
             )
             results[robot] = (times, checks, op_counts(work / "generated", robot), empty)
