@@ -26,9 +26,14 @@ RUNS = {
     ),
     "c_timings.py": (["--robot", "paper", "--calls", "10", "--repeats", "1"], "| fused |"),
     "closed_loop.py": (["--steps", "20", "--repeats", "1"], "fixed cost of one call"),
+    "fd_revisions.py": (
+        ["--against", "HEAD", "--robot", "paper", "--calls", "100", "--repeats", "1"],
+        "| paper |",
+    ),
     "python_speed.py": (["--steps", "20", "--repeats", "1", "--batch", "50"], "| fused_terms |"),
     "stages.py": (["paper"], "| derivation |"),
     "scaling.py": (["--joints", "2"], "`fused_terms` ops"),
+    "snapping.py": (["--robot", "borinot"], "| borinot | fused_terms |"),
 }  # fmt: skip
 
 
