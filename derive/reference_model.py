@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from .dynamics import JointSpaceDynamics
+from .simplify import substitute
 from .symbols import ModelSymbols
 
 
@@ -41,7 +42,8 @@ def reference_velocity_model(
     velocity = dict(zip(syms.qdot, syms.mu))  # q_dot = T(0) mu = mu at psi = 0
     Mbar = dyn.Mbar.xreplace(at_zero_yaw)
     Cbar = dyn.Cbar.xreplace(at_zero_yaw).xreplace(velocity)
-    Cbar_mu = dyn.Cbar_qdot.xreplace(at_zero_yaw).xreplace(velocity)
+    # Cbar q_dot may be the recursive form, nested: each shared subtree substituted once
+    Cbar_mu = sp.Matrix(substitute(list(dyn.Cbar_qdot), at_zero_yaw | velocity))
     T_dot0 = T_dot.xreplace(at_zero_yaw)
     assert T.xreplace(at_zero_yaw) == sp.eye(len(syms.q))
     inv_gp = sp.diag(*[1 / g for g in syms.gains["Gp"]])

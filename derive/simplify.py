@@ -15,6 +15,21 @@ from sympy.polys.domains import EX, QQ
 from sympy.polys.rings import PolyRing
 
 
+def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
+    """``[e.xreplace(rule) for e in exprs]``, rebuilding each distinct subexpression once:
+    derived and CSE'd trees share many subtrees, which ``xreplace`` walks once per path.
+    ``memo`` (starting as a copy of ``rule``) may be shared between calls with the same rule."""
+    memo = dict(rule) if memo is None else memo
+
+    def walk(e):
+        if e not in memo:
+            args = tuple(walk(a) for a in e.args)
+            memo[e] = e.func(*args) if any(n is not a for n, a in zip(args, e.args)) else e
+        return memo[e]
+
+    return [walk(e) for e in exprs]
+
+
 def depends_on(expr: sp.Expr, state: frozenset) -> bool:
     return not expr.free_symbols.isdisjoint(state)
 

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 from amgen.derive import RobotModel
+from amgen.derive.simplify import substitute
 from sympy.core.mul import _keep_coeff
 
 from .functions import FunctionSpec, LinearSystem, command_symbols, function_specs
@@ -79,21 +80,6 @@ class ModelIR:
     model: RobotModel
     prepared: PreparedIR
     functions: tuple[FunctionIR, ...]
-
-
-def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
-    """``[e.xreplace(rule) for e in exprs]``, rebuilding each distinct subexpression once:
-    derived and CSE'd trees share many subtrees, which ``xreplace`` walks once per path.
-    ``memo`` (starting as a copy of ``rule``) may be shared between calls with the same rule."""
-    memo = dict(rule) if memo is None else memo
-
-    def walk(e):
-        if e not in memo:
-            args = tuple(walk(a) for a in e.args)
-            memo[e] = e.func(*args) if any(n is not a for n, a in zip(args, e.args)) else e
-        return memo[e]
-
-    return [walk(e) for e in exprs]
 
 
 class _Lifter:
