@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from amgen.model.description import RobotDescription
+from amgen.parallel import forked_map
 
 from .kinematics import Kinematics
 from .newton_euler import axial_inertia_forces, newton_euler_forces
@@ -162,22 +163,28 @@ def gravity_vector(U: sp.Expr, syms: ModelSymbols) -> sp.Matrix:
     return sp.Matrix([cheapest(U.diff(qi), state) for qi in syms.q])
 
 
-def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols) -> dict:
+def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1) -> dict:
     """Christoffel symbols of the first kind, ``c[k, i, j] = c[k, j, i]`` for ``i <= j``:
 
     ``c_kij = 1/2 (dMbar_kj/dq_i + dMbar_ki/dq_j - dMbar_ij/dq_k)``. Only the nonzero ones.
+    Each k's symbols are simplified on their own, in ``workers`` processes
+    (:func:`amgen.parallel.forked_map`; the same result).
     """
     n = len(syms.q)
     dM = [Mbar.diff(qi) for qi in syms.q]
     state = frozenset(syms.state())
-    symbols = {}
-    for k in range(n):
+
+    def of(k: int) -> dict:
+        symbols = {}
         for i in range(n):
             for j in range(i, n):
                 c = (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) / 2
                 if c != 0:
                     symbols[k, i, j] = cheapest(c, state)
-    return symbols
+        return symbols
+
+    rows, _ = forked_map(of, range(n), workers)
+    return {key: value for row in rows for key, value in row.items()}
 
 
 def _christoffel(c: dict, k: int, i: int, j: int):
@@ -233,10 +240,10 @@ def cheapest_forces(christoffel: sp.Matrix, recursive: sp.Matrix, state: frozens
     return recursive if costs[1] < RECURSIVE_MARGIN * costs[0] else christoffel
 
 
-def joint_space_dynamics(desc, syms, kin) -> JointSpaceDynamics:
+def joint_space_dynamics(desc, syms, kin, workers: int = 1) -> JointSpaceDynamics:
     Mbar = mass_matrix(desc, syms, kin)
     U = potential_energy(desc, syms, kin)
-    c = christoffel_symbols(Mbar, syms)
+    c = christoffel_symbols(Mbar, syms, workers)
     n = len(syms.q)
     christoffel = coriolis_forces(c, n, syms.qdot)
     recursive = recursive_forces(desc, syms, kin)

@@ -41,8 +41,9 @@ class RobotModel:
         return self.description.name
 
 
-def derive_model(desc: RobotDescription | str | None = None) -> RobotModel:
-    """Derive every quantity of a robot (a description, a bundled name or a path)."""
+def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -> RobotModel:
+    """Derive every quantity of a robot (a description, a bundled name or a path); the
+    Christoffel symbols and the regressor's rows in ``workers`` processes (the same result)."""
     if not isinstance(desc, RobotDescription):
         desc = load_description(desc)
     syms = model_symbols(desc)
@@ -52,7 +53,7 @@ def derive_model(desc: RobotDescription | str | None = None) -> RobotModel:
     xi = task_pose(desc, syms, kin)
     T = velocity_transform(syms)
     T_dot = time_derivative(T, syms, T * sp.Matrix(syms.mu))
-    dyn = joint_space_dynamics(desc, syms, kin)
+    dyn = joint_space_dynamics(desc, syms, kin, workers)
     ref = reference_velocity_model(syms, dyn, T, T_dot)
     # The regressor's canonical form expands its rows: C mu from the Christoffel matrix C, whose
     # entries are expanded already, rather than ref.C_mu, which may be the nested recursive form.
@@ -67,5 +68,5 @@ def derive_model(desc: RobotDescription | str | None = None) -> RobotModel:
         J=task_jacobian(xi, T, syms),
         dynamics=dyn,
         reference=ref,
-        regressor=regressor(syms, ref.M, ref.C * sp.Matrix(syms.mu), ref.g),
+        regressor=regressor(syms, ref.M, ref.C * sp.Matrix(syms.mu), ref.g, workers),
     )

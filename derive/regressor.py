@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 
+from amgen.parallel import forked_map
+
 from .simplify import leaves, monomial_coefficients, ring_polynomial
 from .symbols import ModelSymbols
 
@@ -76,31 +78,43 @@ def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
     return scale, primitive
 
 
-def regressor(syms: ModelSymbols, M: sp.Matrix, C_mu: sp.Matrix, g: sp.Matrix) -> Regressor:
-    """Y and theta from the reference-velocity model (M, C mu, g as derived, each row / Gp_i)."""
+def regressor(
+    syms: ModelSymbols, M: sp.Matrix, C_mu: sp.Matrix, g: sp.Matrix, workers: int = 1
+) -> Regressor:
+    """Y and theta from the reference-velocity model (M, C mu, g as derived, each row / Gp_i);
+    the rows' canonical forms in ``workers`` processes (:func:`amgen.parallel.forked_map`)."""
     state = frozenset(syms.state())
-    mu_dot = sp.Matrix(syms.mu_dot)
-    columns, thetas, rows, names = [], [], [], []
+    inertial = M * sp.Matrix(syms.mu_dot)
     n = len(syms.q)
-    inertial = M * mu_dot
-    for i in range(n):
-        Gp = syms.gains["Gp"][i]
-        coefficients = _row_polynomial(inertial[i] + C_mu[i] + g[i], state)
-        groups: dict = {}  # normalized coefficient -> the terms of its regressor column
-        for monomial, coefficient in coefficients.items():
-            coefficient = sp.expand(Gp * coefficient)
-            if coefficient == 0:
-                continue
-            scale, primitive = _normalized(coefficient)
-            groups.setdefault(primitive, []).append(scale * monomial)
-        for k, primitive in enumerate(sorted(groups, key=sp.default_sort_key)):
+
+    def of(i: int) -> list:
+        return _row_columns(inertial[i] + C_mu[i] + g[i], syms.gains["Gp"][i], state)
+
+    groups, _ = forked_map(of, range(n), workers)
+    columns, thetas, rows, names = [], [], [], []
+    for i, row in enumerate(groups):
+        for k, (primitive, entry) in enumerate(row):
             column = sp.zeros(n, 1)
-            column[i] = sp.Add(*groups[primitive])
+            column[i] = entry
             columns.append(column)
-            thetas.append(primitive / Gp)
+            thetas.append(primitive / syms.gains["Gp"][i])
             rows.append(i)
             names.append(f"theta_{i}_{k}")
     return Regressor(sp.Matrix.hstack(*columns), sp.Matrix(thetas), tuple(rows), tuple(names))
+
+
+def _row_columns(row: sp.Expr, Gp: sp.Symbol, state: frozenset) -> list:
+    """``[(primitive coefficient, its regressor entry)]`` of one row of eq. 49 (times ``Gp``),
+    ordered by the coefficient: monomials whose coefficients are equal up to a rational factor
+    share one entry."""
+    groups: dict = {}  # normalized coefficient -> the terms of its regressor column
+    for monomial, coefficient in _row_polynomial(row, state).items():
+        coefficient = sp.expand(Gp * coefficient)
+        if coefficient == 0:
+            continue
+        scale, primitive = _normalized(coefficient)
+        groups.setdefault(primitive, []).append(scale * monomial)
+    return [(p, sp.Add(*groups[p])) for p in sorted(groups, key=sp.default_sort_key)]
 
 
 def parameter_jacobian(theta: sp.Matrix, params, values) -> np.ndarray:

@@ -16,6 +16,7 @@ LAYERS = {
     "limits": 1,
     "atomic": 1,
     "progress": 1,
+    "parallel": 1,
     "model": 2,
     "derive": 3,
     "codegen": 4,

@@ -232,13 +232,13 @@ def render_robot(ir: ModelIR, env: jinja2.Environment, spellings: Spellings) -> 
     return files
 
 
-def robot_files(model, env: jinja2.Environment | None = None) -> dict[str, str]:
+def robot_files(model, env: jinja2.Environment | None = None, workers: int = 1) -> dict[str, str]:
     """The files of one robot, its identifiability report and, for the robot whose equations the
-    paper prints, the derivation audit."""
+    paper prints, the derivation audit (the functions' CSE in ``workers`` processes)."""
     from amgen.codegen import audit
 
     env = env or environment()
-    ir = model_ir(model)
+    ir = model_ir(model, workers)
     spellings = Spellings()  # theta is printed in the code and in the report
     files = render_robot(ir, env, spellings)
     files[f"docs/identifiability_{model.name}.md"] = _identifiability(model, env, spellings)
@@ -291,12 +291,12 @@ def render_tree(models) -> dict[str, str]:
     return _tree([robot_files(m, env) for m in models], [m.name for m in models], env)
 
 
-def _derive_and_render(path: str) -> dict[str, str]:
+def _derive_and_render(path: str, workers: int = 1) -> dict[str, str]:
     from amgen.derive import derive_model
 
     from amgen.model.description import load_description
 
-    return robot_files(derive_model(load_description(path)))
+    return robot_files(derive_model(load_description(path), workers), workers=workers)
 
 
 def _expected_cost(desc) -> tuple[int, int]:
@@ -307,14 +307,14 @@ def _expected_cost(desc) -> tuple[int, int]:
 def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
     """Like :func:`render_tree` from descriptions, deriving the robots in parallel processes,
     the biggest first (so that the longest job does not start last); the tree is the same in
-    any order."""
+    any order. One robot alone gets the workers for its functions' CSE instead."""
     ordered = sorted(descriptions, key=_expected_cost, reverse=True)
     paths, names = [str(d.path) for d in ordered], [d.name for d in ordered]
     if workers > 1 and len(paths) > 1:
         with ProcessPoolExecutor(max_workers=min(workers, len(paths))) as pool:
             parts = _tracked(names, pool.map(_derive_and_render, paths))
     else:
-        parts = _tracked(names, map(_derive_and_render, paths))
+        parts = _tracked(names, (_derive_and_render(path, workers) for path in paths))
     return _tree(parts, names, environment())
 
 

@@ -30,6 +30,8 @@ from amgen.derive import RobotModel
 from amgen.derive.simplify import substitute
 from sympy.core.mul import _keep_coeff
 
+from amgen.parallel import forked_map
+
 from .functions import FunctionSpec, LinearSystem, command_symbols, function_specs
 from .solve import ldl_solve
 
@@ -619,7 +621,9 @@ def _prepared_ir(model: RobotModel, lifter: _Lifter) -> PreparedIR:
     return PreparedIR(params, temporaries, tuple(reduced), sources, ops)
 
 
-def model_ir(model: RobotModel) -> ModelIR:
+def model_ir(model: RobotModel, workers: int = 1) -> ModelIR:
+    """The IR of every generated function of ``model``; with ``workers`` > 1 the functions'
+    CSE runs in that many processes (:func:`_functions_ir`), with the same result."""
     specs = function_specs(model)
     rename = _code_symbols(model)
     lifter = _Lifter(frozenset(rename.values()))
@@ -629,5 +633,28 @@ def model_ir(model: RobotModel) -> ModelIR:
             system = isinstance(out.matrix, LinearSystem)
             entries = _system_entries(out.matrix) if system else out.matrix
             lifted[id(out)] = [lifter.lift(e) for e in substitute(entries, rename, memo)]
-    functions = tuple(_function_ir(spec, lifted, lifter) for spec in specs)
+    functions = _functions_ir(specs, lifted, lifter, workers)
     return ModelIR(model, _prepared_ir(model, lifter), functions)
+
+
+def _functions_ir(specs, lifted, lifter: _Lifter, workers: int) -> tuple[FunctionIR, ...]:
+    """``_function_ir`` of every spec, in order. With ``workers`` > 1 the functions without a
+    linear system go to forked processes (:func:`amgen.parallel.forked_map`), the largest
+    first, while this process does those with one: their solve may add prepared constants to
+    ``lifter``, which must stay this process's. Each function's IR depends only on its own
+    expressions, so the result is the serial one."""
+    here = [i for i, s in enumerate(specs) if isinstance(s.outputs[0].matrix, LinearSystem)]
+    away = sorted(
+        (i for i in range(len(specs)) if i not in here),
+        key=lambda i: -sum(len(lifted[id(out)]) for out in specs[i].outputs),
+    )
+
+    def forked(i):
+        fn = _function_ir(specs[i], lifted, lifter)
+        return fn.temporaries, fn.outputs, fn.ops
+
+    parts, done = forked_map(
+        forked, away, workers, lambda: {i: _function_ir(specs[i], lifted, lifter) for i in here}
+    )
+    done |= {i: FunctionIR(specs[i], *part) for i, part in zip(away, parts)}
+    return tuple(done[i] for i in range(len(specs)))
