@@ -5,7 +5,8 @@
 function and the (large, symbolic) data it refers to are inherited by the fork instead of being
 pickled; only the items (small keys) and the results travel. The results are those of the serial
 loop, in order, so what the callers build does not depend on ``workers``. Serial when
-``workers`` is 1, when there is one item, or where ``fork`` does not exist.
+``workers`` is 1, when there is one item, where ``fork`` does not exist, and in a daemon process
+(a pool's worker, which may not start processes of its own).
 
 ``amgen generate`` of several robots runs them in parallel processes and keeps each robot's work
 serial; one robot alone gets the workers here (``codegen.emit.generate_tree``).
@@ -31,7 +32,12 @@ def forked_map(
     process while the workers compute, for work that must stay here (it may change state the
     caller keeps). Items are handed out in the order given: put the largest first."""
     global _TASK
-    if workers <= 1 or len(items) <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+    if (
+        workers <= 1
+        or len(items) <= 1
+        or "fork" not in multiprocessing.get_all_start_methods()
+        or multiprocessing.current_process().daemon  # a daemon may not start processes
+    ):
         return [function(x) for x in items], meanwhile() if meanwhile else None
     _TASK = (function,)
     try:

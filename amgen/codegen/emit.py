@@ -312,7 +312,9 @@ def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
     paths, names = [str(d.path) for d in ordered], [d.name for d in ordered]
     if workers > 1 and len(paths) > 1:
         with ProcessPoolExecutor(max_workers=min(workers, len(paths))) as pool:
-            parts = _tracked(names, pool.map(_derive_and_render, paths))
+            # the biggest robot also splits its own work: it sets the wall time
+            shares = [workers] + [1] * (len(paths) - 1)
+            parts = _tracked(names, pool.map(_derive_and_render, paths, shares))
     else:
         parts = _tracked(names, (_derive_and_render(path, workers) for path in paths))
     return _tree(parts, names, environment())
