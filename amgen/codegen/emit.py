@@ -234,7 +234,8 @@ def render_robot(ir: ModelIR, env: jinja2.Environment, spellings: Spellings) -> 
 
 def robot_files(model, env: jinja2.Environment | None = None, workers: int = 1) -> dict[str, str]:
     """The files of one robot, its identifiability report and, for the robot whose equations the
-    paper prints, the derivation audit (the functions' CSE in ``workers`` processes)."""
+    paper prints, the derivation audit (the functions' CSE in ``workers`` processes, the same
+    files)."""
     from amgen.codegen import audit
 
     env = env or environment()
@@ -307,7 +308,8 @@ def _expected_cost(desc) -> tuple[int, int]:
 def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
     """Like :func:`render_tree` from descriptions, deriving the robots in parallel processes,
     the biggest first (so that the longest job does not start last); the tree is the same in
-    any order. One robot alone gets the workers for its functions' CSE instead."""
+    any order. The biggest robot, or one alone, also splits its own derivation and CSE between
+    ``workers`` processes (:func:`amgen.parallel.forked_map`; the same files)."""
     ordered = sorted(descriptions, key=_expected_cost, reverse=True)
     paths, names = [str(d.path) for d in ordered], [d.name for d in ordered]
     if workers > 1 and len(paths) > 1:

@@ -562,9 +562,9 @@ def _cse(exprs, prefix: str, trigonometry: bool = False):
     assignments = definitions + list(temporaries)
     if trigonometry:
         for _ in range(2):  # factoring exposes new common sums, sharing them new factors
-            memo: dict = {}
-            assignments = [(s, factor_sums(e, memo)) for s, e in assignments]
-            reduced = [factor_sums(e, memo) for e in reduced]
+            factored: dict = {}
+            assignments = [(s, factor_sums(e, factored)) for s, e in assignments]
+            reduced = [factor_sums(e, factored) for e in reduced]
             assignments, reduced = _recse(assignments, reduced)
     rename = {s: sp.Symbol(f"{prefix}{i}", real=True) for i, (s, _) in enumerate(assignments)}
     memo = dict(rename)
