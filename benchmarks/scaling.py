@@ -20,8 +20,9 @@ in one run:
   (``amgen.checks.casadi_model.CasadiModel``, ``cse=True``), counted as its arithmetic
   instructions: every instruction except inputs, outputs, constants, copies and negations (a
   negation is free in amgen's rule too);
-* **peak memory [MB]**: the maximum resident set size of that ``amgen generate`` process
-  (``os.wait4``'s ``ru_maxrss``).
+* **peak memory [MB]**: the largest resident memory of that ``amgen generate`` process and its
+  workers together, sampled every 50 ms (:func:`timed_generate`; pages shared after a fork
+  counted in each process, so an upper bound).
 
 Timings are of this machine at the time of the run (say how loaded it was when you quote them);
 nothing here is asserted.
@@ -94,16 +95,37 @@ def _amgen() -> list[str]:
     return [sys.executable, "-c", "import sys; from amgen.cli import main; sys.exit(main())"]
 
 
+def _tree_rss_kib(pid: int) -> int:
+    """The resident memory of ``pid`` and its descendants (``/proc``, Linux), KiB: each
+    process's VmRSS, so pages shared after a fork are counted once per process (an upper bound
+    of the memory in use). 0 for a process that has just exited."""
+    total, pending = 0, [pid]
+    while pending:
+        p = pending.pop()
+        try:
+            with open(f"/proc/{p}/status") as status:
+                total += next((int(x.split()[1]) for x in status if x.startswith("VmRSS:")), 0)
+            with open(f"/proc/{p}/task/{p}/children") as children:
+                pending += [int(c) for c in children.read().split()]
+        except (FileNotFoundError, ProcessLookupError):
+            continue
+    return total
+
+
 def timed_generate(description: Path, out: Path, timeout: float) -> tuple[float, float, float]:
     """``amgen generate --robot description --out out`` in a fresh process: (wall seconds, CPU
-    seconds, peak MB)."""
+    seconds of it and its workers, peak MB of its process tree, sampled every 50 ms).
+
+    Not ``ru_maxrss``: Linux carries a process's peak across ``exec`` from the process that
+    started it, so a child of a large benchmark process would report that process's size."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(
         [*_amgen(), "generate", "--robot", str(description), "--out", str(out)],
         stdout=subprocess.DEVNULL,
     )
-    deadline = t0 + timeout
+    deadline, peak = t0 + timeout, 0
     while True:
+        peak = max(peak, _tree_rss_kib(proc.pid))
         pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
         if pid:
             break
@@ -117,7 +139,7 @@ def timed_generate(description: Path, out: Path, timeout: float) -> tuple[float,
     if proc.returncode != 0:
         raise RuntimeError(f"amgen generate failed for {description.name} ({proc.returncode})")
     cpu = usage.ru_utime + usage.ru_stime
-    return seconds, cpu, usage.ru_maxrss / 1024  # ru_maxrss is in KiB on Linux
+    return seconds, cpu, peak / 1024
 
 
 def fused_ops(out: Path, robot: str) -> int:
