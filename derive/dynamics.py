@@ -44,38 +44,39 @@ class JointSpaceDynamics:
     gbar: sp.Matrix
 
 
-def mass_matrix(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> sp.Matrix:
+def mass_matrix(
+    desc: RobotDescription, syms: ModelSymbols, kin: Kinematics, workers: int = 1
+) -> sp.Matrix:
     """Mbar(q) (eq. 24), block by block in the frames where each block is simplest.
 
     Translation-translation: ``(m_u + sum m_i) I``. Translation-rotation: the world-frame velocity
     columns ``dp_i/dq_j``. Rotation-rotation: dot products of the velocity columns of rotations j
     and k, both expressed in the frame at the end of j's group of parallel axes, where only
-    relative angles appear, plus the link inertia terms.
+    relative angles appear, plus the link inertia terms. The entries of each rotation j (its
+    column of the translation block, its row of the rotation block) are formed in ``workers``
+    processes (:func:`amgen.parallel.forked_map`; the same result).
     """
     n = len(syms.q)
     p_u = sp.Matrix(syms.q[:3])
     state = frozenset(syms.state())
-    Mbar = sp.zeros(n, n)
     mass = {m.name: syms.parameter(m.name) for m in kin.masses}
-    total = sum(mass.values(), sp.Integer(0))
-    for t in range(3):
-        Mbar[t, t] = total
     positions = {m.name: kin.position(m, p_u) for m in kin.masses}
     rotations = range(len(kin.chains))  # 0 = psi, i = joint i; coordinate index 3 + r
-    for r in rotations:
+    link_rotations = inertia_rows(desc, syms, kin)
+    column = _velocity_columns(kin)
+
+    def entries_of(j: int) -> dict:
+        entries = {}
         for t in range(3):
             entry = sum(
                 (
-                    mass[m.name] * positions[m.name][t].diff(syms.q[3 + r])
+                    mass[m.name] * positions[m.name][t].diff(syms.q[3 + j])
                     for m in kin.masses
-                    if m.link >= r
+                    if m.link >= j
                 ),
                 sp.Integer(0),
             )
-            Mbar[t, 3 + r] = Mbar[3 + r, t] = cheapest(entry, state)
-    link_rotations = inertia_rows(desc, syms, kin)
-    column = _velocity_columns(kin)
-    for j in rotations:
+            entries[t, 3 + j] = cheapest(entry, state)
         frame = kin.group_frame(j)
         for k in rotations[j:]:
             entry = sum(
@@ -93,7 +94,17 @@ def mass_matrix(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> 
                 (body_rotation(kin, body, j, k) for body in kin.bodies if body.link >= k),
                 sp.Integer(0),
             )
-            Mbar[3 + j, 3 + k] = Mbar[3 + k, 3 + j] = cheapest(entry, state, pythagorean=True)
+            entries[3 + j, 3 + k] = cheapest(entry, state, pythagorean=True)
+        return entries
+
+    Mbar = sp.zeros(n, n)
+    total = sum(mass.values(), sp.Integer(0))
+    for t in range(3):
+        Mbar[t, t] = total
+    parts, _ = forked_map(entries_of, list(rotations), workers)
+    for entries in parts:
+        for (a, b), entry in entries.items():
+            Mbar[a, b] = Mbar[b, a] = entry
     return Mbar
 
 
@@ -241,7 +252,7 @@ def cheapest_forces(christoffel: sp.Matrix, recursive: sp.Matrix, state: frozens
 
 
 def joint_space_dynamics(desc, syms, kin, workers: int = 1) -> JointSpaceDynamics:
-    Mbar = mass_matrix(desc, syms, kin)
+    Mbar = mass_matrix(desc, syms, kin, workers)
     U = potential_energy(desc, syms, kin)
     c = christoffel_symbols(Mbar, syms, workers)
     n = len(syms.q)
