@@ -42,8 +42,9 @@ class RobotModel:
 
 
 def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -> RobotModel:
-    """Derive every quantity of a robot (a description, a bundled name or a path); the
-    Christoffel symbols and the regressor's rows in ``workers`` processes (the same result)."""
+    """Derive every quantity of a robot (a description, a bundled name or a path); Mbar's
+    entries, the Christoffel symbols and the regressor's rows in ``workers`` processes (the same
+    result)."""
     if not isinstance(desc, RobotDescription):
         desc = load_description(desc)
     syms = model_symbols(desc)
@@ -55,8 +56,6 @@ def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -
     T_dot = time_derivative(T, syms, T * sp.Matrix(syms.mu))
     dyn = joint_space_dynamics(desc, syms, kin, workers)
     ref = reference_velocity_model(syms, dyn, T, T_dot)
-    # The regressor's canonical form expands its rows: C mu from the Christoffel matrix C, whose
-    # entries are expanded already, rather than ref.C_mu, which may be the nested recursive form.
     return RobotModel(
         description=desc,
         symbols=syms,
@@ -68,5 +67,7 @@ def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -
         J=task_jacobian(xi, T, syms),
         dynamics=dyn,
         reference=ref,
+        # its canonical form expands the rows: C mu from the Christoffel matrix C, expanded
+        # already, not ref.C_mu, which may be the nested recursive form
         regressor=regressor(syms, ref.M, ref.C * sp.Matrix(syms.mu), ref.g, workers),
     )

@@ -25,19 +25,6 @@ from .kinematics import Kinematics
 from .symbols import ModelSymbols
 
 
-def _rotate(chain: rot.Chain, v: sp.Matrix) -> sp.Matrix:
-    """``R(chain) v`` for a vector of nested expressions: the factors applied right to left,
-    none expanded (``rotations.rotate`` expands to skip a factor that leaves v unchanged, which
-    is cheap for the kinematics' constant-length vectors only); a factor about a coordinate axis
-    is skipped when v has nothing off that axis."""
-    for f in reversed(chain):
-        off_axis = [k for k in range(3) if f.axis[k] == 0]
-        if len(off_axis) == 2 and all(v[k] == 0 for k in off_axis):
-            continue
-        v = rot.factor_matrix(f) * v
-    return v
-
-
 def _outward(kin: Kinematics, syms: ModelSymbols) -> list[tuple[sp.Matrix, ...]]:
     """``(w_i, dw_i, a_i)`` of every link, each in the link's own frame (a_i: the acceleration
     of the link's origin o_i at q_ddot = 0)."""
@@ -50,10 +37,9 @@ def _outward(kin: Kinematics, syms: ModelSymbols) -> list[tuple[sp.Matrix, ...]]
         d = kin.offsets[i - 1]  # o_i - o_{i-1} in link i-1's frame
         a = a + dw.cross(d) + w.cross(w.cross(d))
         axis_rate = sp.Matrix(kin.axes[i]) * rates[i]
-        w_in = _rotate(back, w)
-        links.append(
-            (w_in + axis_rate, _rotate(back, dw) + w_in.cross(axis_rate), _rotate(back, a))
-        )
+        w_in = rot.rotate_nested(back, w)
+        dw = rot.rotate_nested(back, dw) + w_in.cross(axis_rate)
+        links.append((w_in + axis_rate, dw, rot.rotate_nested(back, a)))
     return links
 
 
@@ -77,11 +63,11 @@ def newton_euler_forces(kin: Kinematics, syms: ModelSymbols) -> sp.Matrix:
     for i in reversed(range(count)):
         if i + 1 < count:
             to_parent = rot.relative(kin.chains[i], kin.chains[i + 1])
-            f_child = _rotate(to_parent, force[i + 1])
+            f_child = rot.rotate_nested(to_parent, force[i + 1])
             force[i] += f_child
-            moment[i] += _rotate(to_parent, moment[i + 1]) + kin.offsets[i].cross(f_child)
+            moment[i] += rot.rotate_nested(to_parent, moment[i + 1]) + kin.offsets[i].cross(f_child)
         torques[i] = (sp.Matrix(kin.axes[i]).T * moment[i])[0, 0]
-    platform = _rotate(kin.chains[0], force[0])
+    platform = rot.rotate_nested(kin.chains[0], force[0])
     return sp.Matrix(list(platform) + torques)
 
 

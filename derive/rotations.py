@@ -92,3 +92,16 @@ def _rotated(chain: Chain, entries: tuple) -> tuple:
             continue
         v = factor_matrix(f) * v
     return tuple(v)
+
+
+def rotate_nested(chain: Chain, v: sp.Matrix) -> sp.Matrix:
+    """``R(chain) v`` for a vector of nested expressions (the Newton-Euler pass's): the factors
+    applied right to left, nothing expanded and nothing cached. :func:`rotate`'s test for a
+    factor that leaves v unchanged expands, which is cheap for the kinematics' vectors only;
+    here a factor about a coordinate axis is skipped when v has nothing off that axis."""
+    for f in reversed(chain):
+        off_axis = [k for k in range(3) if f.axis[k] == 0]
+        if len(off_axis) == 2 and all(v[k] == 0 for k in off_axis):
+            continue
+        v = factor_matrix(f) * v
+    return v

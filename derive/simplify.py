@@ -34,18 +34,27 @@ def depends_on(expr: sp.Expr, state: frozenset) -> bool:
     return not expr.free_symbols.isdisjoint(state)
 
 
+def _node_cost(e: sp.Expr, depends) -> tuple[int, list]:
+    """The operations of node ``e`` itself, and its arguments whose cost comes on top, with
+    ``depends(a)`` telling whether ``a`` depends on the state: a sum or product costs one
+    operation per state-dependent argument beyond the first, plus one to combine them with a
+    prepared constant; an integer power its repeated products (one division if negative); a
+    function one call."""
+    if e.is_Pow and e.exp.is_Integer:
+        exponent = int(e.exp)
+        return abs(exponent) - 1 + (exponent < 0), [e.base]
+    varying = [a for a in e.args if depends(a)]
+    if e.is_Add or e.is_Mul:
+        return len(varying) - 1 + (len(varying) < len(e.args)), varying
+    return 1, varying
+
+
 def state_cost(expr: sp.Expr, state: frozenset) -> int:
     """Operations on the state, counting parameter-only subexpressions as free (prepared)."""
     if not depends_on(expr, state) or expr.is_Symbol:
         return 0
-    if expr.is_Add or expr.is_Mul:
-        varying = [a for a in expr.args if depends_on(a, state)]
-        glue = len(varying) - 1 + (len(varying) < len(expr.args))
-        return glue + sum(state_cost(a, state) for a in varying)
-    if expr.is_Pow and expr.exp.is_Integer:
-        exponent = int(expr.exp)
-        return abs(exponent) - 1 + (exponent < 0) + state_cost(expr.base, state)
-    return 1 + sum(state_cost(a, state) for a in expr.args)
+    own, below = _node_cost(expr, lambda a: depends_on(a, state))
+    return own + sum(state_cost(a, state) for a in below)
 
 
 def shared_state_cost(exprs, state: frozenset) -> int:
@@ -64,15 +73,8 @@ def shared_state_cost(exprs, state: frozenset) -> int:
         if e in seen or e.is_Atom or not depends(e):
             return 0
         seen.add(e)
-        if e.is_Pow and e.exp.is_Integer:
-            exponent = int(e.exp)
-            return abs(exponent) - 1 + (exponent < 0) + cost(e.base)
-        moving = [a for a in e.args if depends(a)]
-        if e.is_Add or e.is_Mul:
-            own = len(moving) - 1 + (len(moving) < len(e.args))
-        else:
-            own = 1
-        return own + sum(cost(a) for a in moving)
+        own, below = _node_cost(e, depends)
+        return own + sum(cost(a) for a in below)
 
     return sum(cost(e) for e in exprs)
 
