@@ -1,5 +1,6 @@
 """The committed generated/ tree: reproducible byte for byte, deterministic, readable."""
 
+import os
 import re
 import subprocess
 import sys
@@ -29,6 +30,33 @@ def test_generated_tree_is_up_to_date(rendered):
 def test_rendering_is_deterministic_and_parallel_rendering_equal(rendered):
     again = generate_tree([load_description(name) for name in bundled_robots()], workers=2)
     assert again == rendered
+
+
+@pytest.mark.parametrize("seed", ["0", "4242"])
+def test_generation_does_not_depend_on_the_hash_seed(tmp_path, seed):
+    """The CSE visits sums and products in SymPy's argument order (``ir.CSE_ORDER``), which
+    must not follow the set and dict hashes: arm4dof (nested Newton-Euler forms, four joints)
+    generated under two fixed hash seeds equals the committed files."""
+    out = tmp_path / "tree"
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "amgen.cli",
+            "generate",
+            "--quiet",
+            "--robot",
+            "arm4dof",
+            "--out",
+            str(out),
+        ],
+        check=True,
+        env={**os.environ, "PYTHONHASHSEED": seed},
+    )
+    files = sorted(p.relative_to(out) for p in out.rglob("*arm4dof*"))
+    assert len(files) == 10
+    for name in files:
+        assert (out / name).read_bytes() == (GENERATED / name).read_bytes(), name
 
 
 def test_check_command_reports_stale_tree(tmp_path, rendered):

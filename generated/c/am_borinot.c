@@ -589,58 +589,58 @@ void am_borinot_coriolis_matrix_bar(const am_real q[AM_BORINOT_NQ], const am_rea
     const am_real t5 = AM_COS(q[5]);
     const am_real t6 = t1*t5 + t2*t4;
     const am_real t7 = -t1*t2 + t4*t5;
-    const am_real t8 = k[16]*t7;
-    const am_real t9 = t0*t8;
-    const am_real t10 = t0*(k[14]*t4 + k[20]*t1 + t8);
-    const am_real t11 = k[14]*t1;
-    const am_real t12 = k[15]*t4;
-    const am_real t13 = k[16]*t6;
-    const am_real t14 = t13*t3;
-    const am_real t15 = qdot[5]*t14;
-    const am_real t16 = t11 + t12;
-    const am_real t17 = qdot[4]*(t13 + t16);
-    const am_real t18 = k[18]*t7;
-    const am_real t19 = qdot[5]*t18;
-    const am_real t20 = k[15]*t1 + k[17]*t4 + t18;
+    const am_real t8 = k[14]*t1;
+    const am_real t9 = k[15]*t4;
+    const am_real t10 = k[16]*t6;
+    const am_real t11 = t10*t3;
+    const am_real t12 = k[16]*t7;
+    const am_real t13 = t0*(k[14]*t4 + k[20]*t1 + t12);
+    const am_real t14 = t0*t12;
+    const am_real t15 = t8 + t9;
+    const am_real t16 = qdot[4]*(t10 + t15);
+    const am_real t17 = qdot[5]*t11;
+    const am_real t18 = t0*t10;
+    const am_real t19 = k[18]*t7;
+    const am_real t20 = k[15]*t1 + k[17]*t4 + t19;
     const am_real t21 = qdot[4]*t20;
-    const am_real t22 = t0*t13;
-    const am_real t23 = qdot[5]*t22;
-    const am_real t24 = qdot[3]*t3;
-    const am_real t25 = k[33]*t1;
-    const am_real t26 = k[37]*t6;
-    const am_real t27 = t7*(k[42] + t25 + t26);
-    const am_real t28 = t27;
-    const am_real t29 = t1*t4;
-    const am_real t30 = t4*t6;
-    const am_real t31 = (t1*t1);
-    const am_real t32 = (t4*t4);
-    const am_real t33 = k[33]*t30 + k[36]*t4 + k[38]*t29 + k[39]*t32 + k[40]*t1 + k[41]*t31 + t27;
+    const am_real t22 = qdot[5]*t19;
+    const am_real t23 = qdot[3]*t3;
+    const am_real t24 = qdot[5]*t18;
+    const am_real t25 = (t4*t4);
+    const am_real t26 = (t1*t1);
+    const am_real t27 = t1*t4;
+    const am_real t28 = k[33]*t1;
+    const am_real t29 = t4*t6;
+    const am_real t30 = k[37]*t6;
+    const am_real t31 = t7*(k[42] + t28 + t30);
+    const am_real t32 = k[33]*t29 + k[36]*t4 + k[38]*t27 + k[39]*t25 + k[40]*t1 + k[41]*t26 + t31;
+    const am_real t33 = t31;
     const am_real t34 = k[43]*t6;
     const am_real t35 = qdot[5]*t34;
     const am_real t36 = k[48]*t1;
     const am_real t37 = k[22]*t6;
     const am_real t38 = k[48]*t2;
     const am_real t39 = qdot[5]*t38;
-    const am_real t40 = k[12] + t16;
-    const am_real t41 = t19 + t21;
+    const am_real t40 = k[12] + t15;
+    const am_real t41 = t21 + t22;
     const am_real t42 = t7*(k[46] + t36 + t37);
     if (Cbar != 0) {
         int i;
         for (i = 0; i < 36; ++i) {
             Cbar[i] = AM_REAL(0.0);
         }
-        Cbar[3] = qdot[3]*(k[35]*t0 + t14 + t3*t40) + qdot[4]*t10 + qdot[5]*t9; /* (0, 3) */
-        Cbar[4] = qdot[3]*t10 + t15 + t17*t3; /* (0, 4) */
-        Cbar[5] = qdot[3]*t9 + qdot[4]*t14 + t15; /* (0, 5) */
-        Cbar[9] = qdot[3]*(k[13]*t3 + t0*t40 + t22) + t3*t41; /* (1, 3) */
-        Cbar[10] = t0*t17 + t20*t24 + t23; /* (1, 4) */
-        Cbar[11] = qdot[4]*t22 + t18*t24 + t23; /* (1, 5) */
+        Cbar[3] = qdot[3]*(k[35]*t0 + t11 + t3*t40) + qdot[4]*t13 + qdot[5]*t14; /* (0, 3) */
+        Cbar[4] = qdot[3]*t13 + t16*t3 + t17; /* (0, 4) */
+        Cbar[5] = qdot[3]*t14 + qdot[4]*t11 + t17; /* (0, 5) */
+        Cbar[9] = qdot[3]*(k[13]*t3 + t0*t40 + t18) + t3*t41; /* (1, 3) */
+        Cbar[10] = t0*t16 + t20*t23 + t24; /* (1, 4) */
+        Cbar[11] = qdot[4]*t18 + t19*t23 + t24; /* (1, 5) */
         Cbar[16] = t41; /* (2, 4) */
-        Cbar[17] = qdot[4]*t18 + t19; /* (2, 5) */
-        Cbar[21] = qdot[4]*t33 + qdot[5]*t28; /* (3, 3) */
-        Cbar[22] = qdot[3]*t33 + qdot[4]*(k[29]*t4 + k[44]*t1 + t34) + t35; /* (3, 4) */
-        Cbar[23] = qdot[3]*t28 + qdot[4]*t34 + t35; /* (3, 5) */
-        Cbar[27] = qdot[3]*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t42); /* (4, 3) */
+        Cbar[17] = qdot[4]*t19 + t22; /* (2, 5) */
+        Cbar[21] = qdot[4]*t32 + qdot[5]*t33; /* (3, 3) */
+        Cbar[22] = qdot[3]*t32 + qdot[4]*(k[29]*t4 + k[44]*t1 + t34) + t35; /* (3, 4) */
+        Cbar[23] = qdot[3]*t33 + qdot[4]*t34 + t35; /* (3, 5) */
+        Cbar[27] = qdot[3]*(k[21]*t27 + k[39]*t26 + k[41]*t25 + k[45]*t4 + k[47]*t1 + k[48]*t29 + t42); /* (4, 3) */
         Cbar[28] = t39; /* (4, 4) */
         Cbar[29] = qdot[4]*t38 + t39; /* (4, 5) */
         Cbar[33] = qdot[3]*t42; /* (5, 3) */
@@ -662,46 +662,46 @@ void am_borinot_coriolis_bar_qdot(const am_real q[AM_BORINOT_NQ], const am_real 
     const am_real t5 = AM_COS(q[5]);
     const am_real t6 = t1*t5 + t2*t4;
     const am_real t7 = -t1*t2 + t4*t5;
-    const am_real t8 = k[49]*t0;
-    const am_real t9 = qdot[3]*qdot[5];
-    const am_real t10 = t7*t9;
-    const am_real t11 = qdot[4]*qdot[5];
-    const am_real t12 = t11*t6;
-    const am_real t13 = (qdot[5]*qdot[5]);
-    const am_real t14 = k[16]*t6;
-    const am_real t15 = t14*t3;
-    const am_real t16 = (qdot[4]*qdot[4]);
-    const am_real t17 = k[14]*t1;
-    const am_real t18 = k[15]*t4;
-    const am_real t19 = t17 + t18;
-    const am_real t20 = t16*(t14 + t19);
-    const am_real t21 = qdot[3]*qdot[4];
-    const am_real t22 = AM_REAL(2.0)*t21;
-    const am_real t23 = (qdot[3]*qdot[3]);
-    const am_real t24 = k[50]*t7;
-    const am_real t25 = t0*t14;
-    const am_real t26 = k[18]*t7;
-    const am_real t27 = k[15]*t1 + k[17]*t4 + t26;
+    const am_real t8 = (qdot[3]*qdot[3]);
+    const am_real t9 = k[14]*t1;
+    const am_real t10 = k[15]*t4;
+    const am_real t11 = k[16]*t6;
+    const am_real t12 = t11*t3;
+    const am_real t13 = (qdot[4]*qdot[4]);
+    const am_real t14 = t10 + t9;
+    const am_real t15 = t13*(t11 + t14);
+    const am_real t16 = (qdot[5]*qdot[5]);
+    const am_real t17 = qdot[3]*qdot[4];
+    const am_real t18 = AM_REAL(2.0)*t17;
+    const am_real t19 = k[49]*t0;
+    const am_real t20 = qdot[3]*qdot[5];
+    const am_real t21 = t20*t7;
+    const am_real t22 = qdot[4]*qdot[5];
+    const am_real t23 = t22*t6;
+    const am_real t24 = t0*t11;
+    const am_real t25 = k[18]*t7;
+    const am_real t26 = k[15]*t1 + k[17]*t4 + t25;
+    const am_real t27 = k[50]*t7;
     const am_real t28 = k[43]*t6;
-    const am_real t29 = t1*t4;
-    const am_real t30 = t4*t6;
-    const am_real t31 = (t1*t1);
-    const am_real t32 = (t4*t4);
+    const am_real t29 = (t4*t4);
+    const am_real t30 = (t1*t1);
+    const am_real t31 = t1*t4;
+    const am_real t32 = t4*t6;
     const am_real t33 = k[48]*t1;
     const am_real t34 = k[22]*t6;
-    const am_real t35 = k[12] + t19;
+    const am_real t35 = k[12] + t14;
     const am_real t36 = t7*(k[46] + t33 + t34);
     if (Cbar_qdot != 0) {
-        Cbar_qdot[0] = t0*t22*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t10*t8 + t13*t15
-            + t23*(k[35]*t0 + t15 + t3*t35) + t3*(k[49]*t12 + t20);
-        Cbar_qdot[1] = t0*t20 + t12*t8 + t13*t25 + t23*(k[13]*t3 + t0*t35 + t25) + t3*(t22*t27 + t24*t9);
-        Cbar_qdot[2] = t11*t24 + t13*t26 + t16*t27;
-        Cbar_qdot[3] = k[55]*t12 + AM_REAL(2.0)*t10*(k[33]*t1 + k[37]*t6 + k[42]) + t13*t28
-            + t16*(k[29]*t4 + k[44]*t1 + t28) + t21*(k[23]*t4 + k[26]*t32 + k[27]*t30 + k[52]*t29
-            + k[53]*t31 + k[54]*t1 + t7*(k[25] + k[27]*t1 + k[51]*t6));
-        Cbar_qdot[4] = t2*(k[48]*t13 + k[56]*t11)
-            + t23*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t36);
-        Cbar_qdot[5] = k[33]*t16*t2 + t23*t36;
+        Cbar_qdot[0] = t0*t18*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t12*t16 + t19*t21 + t3*(k[49]*t23 + t15)
+            + t8*(k[35]*t0 + t12 + t3*t35);
+        Cbar_qdot[1] = t0*t15 + t16*t24 + t19*t23 + t3*(t18*t26 + t20*t27) + t8*(k[13]*t3 + t0*t35 + t24);
+        Cbar_qdot[2] = t13*t26 + t16*t25 + t22*t27;
+        Cbar_qdot[3] = k[55]*t23 + t13*(k[29]*t4 + k[44]*t1 + t28) + t16*t28 + t17*(k[23]*t4 + k[26]*t29
+            + k[27]*t32 + k[52]*t31 + k[53]*t30 + k[54]*t1 + t7*(k[25] + k[27]*t1 + k[51]*t6))
+            + AM_REAL(2.0)*t21*(k[33]*t1 + k[37]*t6 + k[42]);
+        Cbar_qdot[4] = t2*(k[48]*t16 + k[56]*t22)
+            + t8*(k[21]*t31 + k[39]*t30 + k[41]*t29 + k[45]*t4 + k[47]*t1 + k[48]*t32 + t36);
+        Cbar_qdot[5] = k[33]*t13*t2 + t36*t8;
     }
 }
 
@@ -799,20 +799,20 @@ void am_borinot_coriolis_matrix(const am_real q[AM_BORINOT_NQ], const am_real mu
     const am_real t7 = k[14]*t0 + k[15]*t2 + t6;
     const am_real t8 = mu[5]*t6;
     const am_real t9 = k[18]*t5;
-    const am_real t10 = mu[5]*t9;
-    const am_real t11 = k[15]*t0 + k[17]*t2 + t9;
-    const am_real t12 = mu[4]*t11 + t10;
-    const am_real t13 = mu[3]*t11;
+    const am_real t10 = k[15]*t0 + k[17]*t2 + t9;
+    const am_real t11 = mu[5]*t9;
+    const am_real t12 = mu[4]*t10 + t11;
+    const am_real t13 = mu[3]*t10;
     const am_real t14 = mu[3]*t5;
-    const am_real t15 = k[33]*t0;
-    const am_real t16 = k[37]*t4;
-    const am_real t17 = k[42] + t15 + t16;
-    const am_real t18 = t17;
-    const am_real t19 = t0*t2;
-    const am_real t20 = t2*t4;
-    const am_real t21 = (t0*t0);
-    const am_real t22 = (t2*t2);
-    const am_real t23 = k[33]*t20 + k[36]*t2 + k[38]*t19 + k[39]*t22 + k[40]*t0 + k[41]*t21 + t17*t5;
+    const am_real t15 = (t2*t2);
+    const am_real t16 = (t0*t0);
+    const am_real t17 = t0*t2;
+    const am_real t18 = k[33]*t0;
+    const am_real t19 = t2*t4;
+    const am_real t20 = k[37]*t4;
+    const am_real t21 = k[42] + t18 + t20;
+    const am_real t22 = k[33]*t19 + k[36]*t2 + k[38]*t17 + k[39]*t15 + k[40]*t0 + k[41]*t16 + t21*t5;
+    const am_real t23 = t21;
     const am_real t24 = k[43]*t4;
     const am_real t25 = mu[5]*t24;
     const am_real t26 = k[48]*t0;
@@ -838,17 +838,17 @@ void am_borinot_coriolis_matrix(const am_real q[AM_BORINOT_NQ], const am_real mu
         C[14] = k[85]; /* (2, 2) */
         C[15] = AM_REAL(0.0); /* (2, 3) */
         C[16] = k[68]*t12; /* (2, 4) */
-        C[17] = k[68]*(mu[4]*t9 + t10); /* (2, 5) */
+        C[17] = k[68]*(mu[4]*t9 + t11); /* (2, 5) */
         C[18] = k[71]*mu[3]*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2); /* (3, 0) */
         C[19] = k[86]*mu[3]; /* (3, 1) */
         C[20] = AM_REAL(0.0); /* (3, 2) */
-        C[21] = k[71]*(k[87] + mu[4]*t23 + mu[5]*t18*t5); /* (3, 3) */
-        C[22] = k[71]*(mu[3]*t23 + mu[4]*(k[29]*t2 + k[44]*t0 + t24) + t25); /* (3, 4) */
-        C[23] = k[71]*(mu[4]*t24 + t14*t18 + t25); /* (3, 5) */
+        C[21] = k[71]*(k[87] + mu[4]*t22 + mu[5]*t23*t5); /* (3, 3) */
+        C[22] = k[71]*(mu[3]*t22 + mu[4]*(k[29]*t2 + k[44]*t0 + t24) + t25); /* (3, 4) */
+        C[23] = k[71]*(mu[4]*t24 + t14*t23 + t25); /* (3, 5) */
         C[24] = AM_REAL(0.0); /* (4, 0) */
         C[25] = k[88]*t13; /* (4, 1) */
         C[26] = AM_REAL(0.0); /* (4, 2) */
-        C[27] = k[74]*mu[3]*(k[21]*t19 + k[39]*t21 + k[41]*t22 + k[45]*t2 + k[47]*t0 + k[48]*t20
+        C[27] = k[74]*mu[3]*(k[21]*t17 + k[39]*t16 + k[41]*t15 + k[45]*t2 + k[47]*t0 + k[48]*t19
             + t30*t5); /* (4, 3) */
         C[28] = k[74]*(k[89] + t29); /* (4, 4) */
         C[29] = k[74]*(mu[4]*t28 + t29); /* (4, 5) */
@@ -873,41 +873,39 @@ void am_borinot_coriolis_mu(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_
     const am_real t3 = AM_COS(q[5]);
     const am_real t4 = t0*t3 + t1*t2;
     const am_real t5 = -t0*t1 + t2*t3;
-    const am_real t6 = mu[1]*mu[3];
-    const am_real t7 = mu[4]*mu[5];
-    const am_real t8 = t4*t7;
-    const am_real t9 = (mu[5]*mu[5]);
-    const am_real t10 = k[16]*t4;
-    const am_real t11 = (mu[4]*mu[4]);
-    const am_real t12 = k[14]*t0 + k[15]*t2 + t10;
-    const am_real t13 = (mu[3]*mu[3]);
+    const am_real t6 = (mu[3]*mu[3]);
+    const am_real t7 = k[16]*t4;
+    const am_real t8 = k[14]*t0 + k[15]*t2 + t7;
+    const am_real t9 = (mu[4]*mu[4]);
+    const am_real t10 = (mu[5]*mu[5]);
+    const am_real t11 = mu[1]*mu[3];
+    const am_real t12 = mu[4]*mu[5];
+    const am_real t13 = t12*t4;
     const am_real t14 = mu[0]*mu[3];
-    const am_real t15 = k[50]*t5;
-    const am_real t16 = mu[3]*mu[5];
-    const am_real t17 = k[18]*t5;
-    const am_real t18 = k[15]*t0 + k[17]*t2 + t17;
-    const am_real t19 = mu[3]*mu[4];
+    const am_real t15 = k[18]*t5;
+    const am_real t16 = k[15]*t0 + k[17]*t2 + t15;
+    const am_real t17 = mu[3]*mu[4];
+    const am_real t18 = k[50]*t5;
+    const am_real t19 = mu[3]*mu[5];
     const am_real t20 = k[43]*t4;
-    const am_real t21 = t0*t2;
-    const am_real t22 = t2*t4;
-    const am_real t23 = (t0*t0);
-    const am_real t24 = (t2*t2);
+    const am_real t21 = (t2*t2);
+    const am_real t22 = (t0*t0);
+    const am_real t23 = t0*t2;
+    const am_real t24 = t2*t4;
     const am_real t25 = k[48]*t0;
     const am_real t26 = k[22]*t4;
     const am_real t27 = k[46] + t25 + t26;
     if (C_mu != 0) {
-        C_mu[0] = k[63]*(k[49]*t8 + k[93]*mu[0] + k[94]*t6 + t10*t9 + t11*t12 + t13*(k[12] + t12));
-        C_mu[1] = k[66]*(k[11]*t14 + k[13]*t13 + k[95]*mu[1] + t15*t16 + AM_REAL(2.0)*t18*t19);
-        C_mu[2] = k[68]*(k[96]*mu[2] + t11*t18 + t15*t7 + t17*t9);
-        C_mu[3] = k[71]*(k[35]*t6 + k[55]*t8 + k[87]*mu[3] + t11*(k[29]*t2 + k[44]*t0 + t20)
-            + t14*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2)
-            + AM_REAL(2.0)*t16*t5*(k[33]*t0 + k[37]*t4 + k[42]) + t19*(k[23]*t2 + k[26]*t24
-            + k[27]*t22 + k[52]*t21 + k[53]*t23 + k[54]*t0 + t5*(k[25] + k[27]*t0 + k[51]*t4))
-            + t20*t9);
-        C_mu[4] = k[74]*(k[89]*mu[4] + t1*(k[48]*t9 + k[56]*t7)
-            + t13*(k[21]*t21 + k[39]*t23 + k[41]*t24 + k[45]*t2 + k[47]*t0 + k[48]*t22 + t27*t5)
-            - t18*t6);
-        C_mu[5] = k[78]*(k[33]*t1*t11 + k[97]*mu[5] + t5*(k[16]*t6 + t13*t27));
+        C_mu[0] = k[63]*(k[49]*t13 + k[93]*mu[0] + k[94]*t11 + t10*t7 + t6*(k[12] + t8) + t8*t9);
+        C_mu[1] = k[66]*(k[11]*t14 + k[13]*t6 + k[95]*mu[1] + AM_REAL(2.0)*t16*t17 + t18*t19);
+        C_mu[2] = k[68]*(k[96]*mu[2] + t10*t15 + t12*t18 + t16*t9);
+        C_mu[3] = k[71]*(k[35]*t11 + k[55]*t13 + k[87]*mu[3] + t10*t20
+            + t14*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2) + t17*(k[23]*t2 + k[26]*t21 + k[27]*t24
+            + k[52]*t23 + k[53]*t22 + k[54]*t0 + t5*(k[25] + k[27]*t0 + k[51]*t4))
+            + AM_REAL(2.0)*t19*t5*(k[33]*t0 + k[37]*t4 + k[42]) + t9*(k[29]*t2 + k[44]*t0 + t20));
+        C_mu[4] = k[74]*(k[89]*mu[4] + t1*(k[48]*t10 + k[56]*t12) - t11*t16
+            + t6*(k[21]*t23 + k[39]*t22 + k[41]*t21 + k[45]*t2 + k[47]*t0 + k[48]*t24 + t27*t5));
+        C_mu[5] = k[78]*(k[33]*t1*t9 + k[97]*mu[5] + t5*(k[16]*t11 + t27*t6));
     }
 }
 
@@ -951,19 +949,19 @@ void am_borinot_regressor(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BO
     const am_real t12 = t0*t4;
     const am_real t13 = t0*t1;
     const am_real t14 = t13;
-    const am_real t15 = mu_dot[4]*t2;
-    const am_real t16 = mu_dot[5]*t3;
-    const am_real t17 = t0*t8;
-    const am_real t18 = (mu[5]*mu[5]);
-    const am_real t19 = t0*t3;
-    const am_real t20 = t1*t18;
+    const am_real t15 = t0*t8;
+    const am_real t16 = (mu[5]*mu[5]);
+    const am_real t17 = t0*t3;
+    const am_real t18 = t1*t16;
+    const am_real t19 = mu_dot[4]*t2;
+    const am_real t20 = mu_dot[5]*t3;
     const am_real t21 = AM_REAL(2.0)*mu[5];
     const am_real t22 = t21;
     const am_real t23 = mu[4]*t22;
     const am_real t24 = t1*t2;
-    const am_real t25 = t18 + t23;
-    const am_real t26 = -t15 + t17;
-    const am_real t27 = mu_dot[5]*t14 + t1*t10 + t19*t25 + t2*(-t16 + t20) + t23*t24 + t26*t3;
+    const am_real t25 = t16 + t23;
+    const am_real t26 = t15 - t19;
+    const am_real t27 = mu_dot[5]*t14 + t1*t10 + t17*t25 + t2*(t18 - t20) + t23*t24 + t26*t3;
     const am_real t28 = t26;
     const am_real t29 = -t4;
     const am_real t30 = mu[1]*mu[3];
@@ -992,32 +990,32 @@ void am_borinot_regressor(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BO
     const am_real t53 = t1*t34;
     const am_real t54 = t1*t22;
     const am_real t55 = mu_dot[3]*t48;
-    const am_real t56 = t2*t49;
-    const am_real t57 = t2*t40;
-    const am_real t58 = t1*t50;
-    const am_real t59 = AM_REAL(2.0)*t48;
-    const am_real t60 = mu[3]*mu[5];
-    const am_real t61 = t1*t60;
+    const am_real t56 = AM_REAL(2.0)*t48;
+    const am_real t57 = mu[3]*mu[5];
+    const am_real t58 = t1*t57;
+    const am_real t59 = t1*t50;
+    const am_real t60 = t2*t40;
+    const am_real t61 = t2*t49;
     const am_real t62 = (t3*t3);
     const am_real t63 = mu_dot[3]*t62;
     const am_real t64 = t0*t62;
     const am_real t65 = mu_dot[2]*t2;
     const am_real t66 = mu_dot[0]*t2;
     const am_real t67 = -t2*t30 + t66;
-    const am_real t68 = -mu_dot[2]*t19 + t1*(mu_dot[0]*t0 - t65) - t14*t31 - t3*t67;
+    const am_real t68 = -mu_dot[2]*t17 + t1*(mu_dot[0]*t0 - t65) - t14*t31 - t3*t67;
     const am_real t69 = -t1*t12 + t3*t5;
-    const am_real t70 = t19*t6;
-    const am_real t71 = t1*t4;
-    const am_real t72 = t71;
-    const am_real t73 = -t19 - t24;
+    const am_real t70 = t1*t4;
+    const am_real t71 = t70;
+    const am_real t72 = t17*t6;
+    const am_real t73 = -t17 - t24;
     const am_real t74 = t73;
     const am_real t75 = t0*t6;
-    const am_real t76 = t48*t72;
-    const am_real t77 = -t3*t71 + t52*t76 + AM_REAL(2.0)*t62*t75;
+    const am_real t76 = t48*t71;
+    const am_real t77 = -t3*t70 + t52*t76 + AM_REAL(2.0)*t62*t75;
     const am_real t78 = mu_dot[3]*t2*t3 - t1*t36;
     const am_real t79 = -t75;
     const am_real t80 = -mu_dot[3];
-    const am_real t81 = -t53 + t58;
+    const am_real t81 = -t53 + t59;
     const am_real t82 = -mu_dot[0] + t31;
     if (Y != 0) {
         int i;
@@ -1042,7 +1040,7 @@ void am_borinot_regressor(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BO
         Y[82] = t29; /* (1, 15) */
         Y[150] = mu[2]; /* (2, 16) */
         Y[151] = t28; /* (2, 17) */
-        Y[152] = -mu_dot[5]*t24 + t0*(t1*(mu[4]*t21 + t18 + t8) - t16) - t1*t15 - t10*t3 - t25*t39; /* (2, 18) */
+        Y[152] = -mu_dot[5]*t24 + t0*(t1*(mu[4]*t21 + t16 + t8) - t20) - t1*t19 - t10*t3 - t25*t39; /* (2, 18) */
         Y[153] = t44; /* (2, 19) */
         Y[154] = AM_REAL(1.0); /* (2, 20) */
         Y[155] = mu_dot[2]; /* (2, 21) */
@@ -1052,13 +1050,13 @@ void am_borinot_regressor(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BO
         Y[226] = t0*t47 - t34 + t50; /* (3, 25) */
         Y[227] = t35 - t47; /* (3, 26) */
         Y[228] = -AM_REAL(2.0)*t37 - t41 - t51; /* (3, 27) */
-        Y[229] = -mu[3]*t54 + t14*t47 + t19*(t56 + t57) + t52*(-t55 - t80) + t59*t61 + t81; /* (3, 28) */
+        Y[229] = -mu[3]*t54 + t14*t47 + t17*(t60 + t61) + t52*(-t55 - t80) + t56*t58 + t81; /* (3, 28) */
         Y[230] = -t0*t43 - t46; /* (3, 29) */
         Y[231] = mu_dot[1] + t43; /* (3, 30) */
         Y[232] = t44; /* (3, 31) */
         Y[233] = -AM_REAL(2.0)*t36 - t42; /* (3, 32) */
-        Y[234] = -t0*t57 + t19*t51 + t3*(AM_REAL(4.0)*t48*t61 + t81) - t52*t61 - t59*t63 + t63
-            + t64*(AM_REAL(4.0)*t2*t60 + t56); /* (3, 33) */
+        Y[234] = -t0*t60 + t17*t51 + t3*(AM_REAL(4.0)*t48*t58 + t81) - t52*t58 - t56*t63 + t63
+            + t64*(AM_REAL(4.0)*t2*t57 + t61); /* (3, 33) */
         Y[235] = -t27; /* (3, 34) */
         Y[236] = -t28; /* (3, 35) */
         Y[237] = t82; /* (3, 36) */
@@ -1067,12 +1065,12 @@ void am_borinot_regressor(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BO
         Y[307] = mu[4]; /* (4, 39) */
         Y[308] = -t0*t82 - t65; /* (4, 40) */
         Y[309] = t68; /* (4, 41) */
-        Y[310] = -t29 - t4*t59; /* (4, 42) */
+        Y[310] = -t29 - t4*t56; /* (4, 42) */
         Y[311] = -t12; /* (4, 43) */
         Y[312] = -t2; /* (4, 44) */
         Y[313] = t69; /* (4, 45) */
-        Y[314] = -mu[4]*t54 + t1*t4 - t20 + t3*(AM_REAL(2.0)*mu_dot[4] + mu_dot[5]) - t59*t72
-            - AM_REAL(2.0)*t70; /* (4, 46) */
+        Y[314] = -mu[4]*t54 + t1*t4 - t18 + t3*(AM_REAL(2.0)*mu_dot[4] + mu_dot[5]) - t56*t71
+            - AM_REAL(2.0)*t72; /* (4, 46) */
         Y[315] = t74; /* (4, 47) */
         Y[316] = mu_dot[5]; /* (4, 48) */
         Y[317] = -mu_dot[2]*t0 - t67; /* (4, 49) */
@@ -1087,7 +1085,7 @@ void am_borinot_regressor(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BO
         Y[393] = mu[5]; /* (5, 58) */
         Y[394] = t68; /* (5, 59) */
         Y[395] = t69; /* (5, 60) */
-        Y[396] = mu_dot[4]*t3 + t1*t8 - t70 + t72 - t76; /* (5, 61) */
+        Y[396] = mu_dot[4]*t3 + t1*t8 + t71 - t72 - t76; /* (5, 61) */
         Y[397] = t74; /* (5, 62) */
         Y[398] = mu_dot[4]; /* (5, 63) */
         Y[399] = mu_dot[5]; /* (5, 64) */
@@ -1197,29 +1195,29 @@ void am_borinot_fused_terms(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_
     const am_real t16 = k[15]*t1 + k[17]*t4 + t15;
     const am_real t17 = k[17]*t1 + k[18]*t6 + k[20]*t4;
     const am_real t18 = k[19] + t17;
-    const am_real t19 = t1*t4;
-    const am_real t20 = k[27]*t1;
-    const am_real t21 = (t4*t4);
+    const am_real t19 = (t4*t4);
+    const am_real t20 = t1*t4;
+    const am_real t21 = k[27]*t1;
     const am_real t22 = k[29]*t1 + k[30]*t7 + k[31]*t4;
     const am_real t23 = k[33]*t5 + k[34];
-    const am_real t24 = mu[1]*mu[3];
-    const am_real t25 = mu[4]*mu[5];
-    const am_real t26 = t25*t6;
-    const am_real t27 = (mu[5]*mu[5]);
-    const am_real t28 = k[16]*t6;
-    const am_real t29 = (mu[4]*mu[4]);
-    const am_real t30 = k[14]*t1 + k[15]*t4 + t28;
-    const am_real t31 = (mu[3]*mu[3]);
+    const am_real t24 = (mu[3]*mu[3]);
+    const am_real t25 = k[16]*t6;
+    const am_real t26 = k[14]*t1 + k[15]*t4 + t25;
+    const am_real t27 = (mu[4]*mu[4]);
+    const am_real t28 = (mu[5]*mu[5]);
+    const am_real t29 = mu[1]*mu[3];
+    const am_real t30 = mu[4]*mu[5];
+    const am_real t31 = t30*t6;
     const am_real t32 = mu[0]*mu[3];
-    const am_real t33 = k[50]*t7;
-    const am_real t34 = mu[3]*mu[5];
-    const am_real t35 = mu[3]*mu[4];
+    const am_real t33 = mu[3]*mu[4];
+    const am_real t34 = k[50]*t7;
+    const am_real t35 = mu[3]*mu[5];
     const am_real t36 = k[43]*t6;
-    const am_real t37 = t4*t6;
-    const am_real t38 = (t1*t1);
+    const am_real t37 = (t1*t1);
+    const am_real t38 = t4*t6;
     const am_real t39 = k[48]*t1;
     const am_real t40 = k[22]*t6;
-    const am_real t41 = k[25] + t20;
+    const am_real t41 = k[25] + t21;
     const am_real t42 = k[46] + t39 + t40;
     if (xi != 0) {
         xi[0] = q[0] + t10;
@@ -1275,7 +1273,7 @@ void am_borinot_fused_terms(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_
         M[18] = k[70]; /* (3, 0) */
         M[19] = k[71]*t18; /* (3, 1) */
         M[20] = AM_REAL(0.0); /* (3, 2) */
-        M[21] = k[71]*(k[21]*t21 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t19 + k[72] + t41*t6); /* (3, 3) */
+        M[21] = k[71]*(k[21]*t19 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t20 + k[72] + t41*t6); /* (3, 3) */
         M[22] = k[71]*t22; /* (3, 4) */
         M[23] = k[73]*t7; /* (3, 5) */
         M[24] = k[74]*t16; /* (4, 0) */
@@ -1292,16 +1290,15 @@ void am_borinot_fused_terms(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_
         M[35] = k[79]; /* (5, 5) */
     }
     if (C_mu != 0) {
-        C_mu[0] = k[63]*(k[49]*t26 + k[93]*mu[0] + k[94]*t24 + t27*t28 + t29*t30 + t31*(k[12] + t30));
-        C_mu[1] = k[66]*(k[11]*t32 + k[13]*t31 + k[95]*mu[1] + AM_REAL(2.0)*t16*t35 + t33*t34);
-        C_mu[2] = k[68]*(k[96]*mu[2] + t15*t27 + t16*t29 + t25*t33);
-        C_mu[3] = k[71]*(k[35]*t24 + k[55]*t26 + k[87]*mu[3] + t18*t32 + t27*t36
-            + t29*(k[29]*t4 + k[44]*t1 + t36) + AM_REAL(2.0)*t34*t7*(k[33]*t1 + k[37]*t6 + k[42])
-            + t35*(k[23]*t4 + k[26]*t21 + k[27]*t37 + k[52]*t19 + k[53]*t38 + k[54]*t1
-            + t7*(k[51]*t6 + t41)));
-        C_mu[4] = k[74]*(k[89]*mu[4] - t16*t24 + t2*(k[48]*t27 + k[56]*t25)
-            + t31*(k[21]*t19 + k[39]*t38 + k[41]*t21 + k[45]*t4 + k[47]*t1 + k[48]*t37 + t42*t7));
-        C_mu[5] = k[78]*(k[33]*t2*t29 + k[97]*mu[5] + t7*(k[16]*t24 + t31*t42));
+        C_mu[0] = k[63]*(k[49]*t31 + k[93]*mu[0] + k[94]*t29 + t24*(k[12] + t26) + t25*t28 + t26*t27);
+        C_mu[1] = k[66]*(k[11]*t32 + k[13]*t24 + k[95]*mu[1] + AM_REAL(2.0)*t16*t33 + t34*t35);
+        C_mu[2] = k[68]*(k[96]*mu[2] + t15*t28 + t16*t27 + t30*t34);
+        C_mu[3] = k[71]*(k[35]*t29 + k[55]*t31 + k[87]*mu[3] + t18*t32 + t27*(k[29]*t4 + k[44]*t1 + t36)
+            + t28*t36 + t33*(k[23]*t4 + k[26]*t19 + k[27]*t38 + k[52]*t20 + k[53]*t37 + k[54]*t1
+            + t7*(k[51]*t6 + t41)) + AM_REAL(2.0)*t35*t7*(k[33]*t1 + k[37]*t6 + k[42]));
+        C_mu[4] = k[74]*(k[89]*mu[4] - t16*t29 + t2*(k[48]*t28 + k[56]*t30)
+            + t24*(k[21]*t20 + k[39]*t37 + k[41]*t19 + k[45]*t4 + k[47]*t1 + k[48]*t38 + t42*t7));
+        C_mu[5] = k[78]*(k[33]*t2*t27 + k[97]*mu[5] + t7*(k[16]*t29 + t24*t42));
     }
     if (g != 0) {
         g[0] = AM_REAL(0.0);
@@ -1369,28 +1366,28 @@ void am_borinot_joint_space_terms(const am_real q[AM_BORINOT_NQ], const am_real 
     const am_real t24 = t0*t16;
     const am_real t25 = t0*t15;
     const am_real t26 = t22;
-    const am_real t27 = t1*t4;
-    const am_real t28 = k[27]*t1;
-    const am_real t29 = (t4*t4);
+    const am_real t27 = (t4*t4);
+    const am_real t28 = t1*t4;
+    const am_real t29 = k[27]*t1;
     const am_real t30 = k[30]*t7;
     const am_real t31 = k[29]*t1 + k[31]*t4 + t30;
     const am_real t32 = k[33]*t5 + k[34];
-    const am_real t33 = k[49]*t0;
-    const am_real t34 = qdot[3]*qdot[5];
-    const am_real t35 = t34*t7;
-    const am_real t36 = qdot[4]*qdot[5];
-    const am_real t37 = t36*t6;
-    const am_real t38 = (qdot[5]*qdot[5]);
-    const am_real t39 = t10*t3;
-    const am_real t40 = (qdot[4]*qdot[4]);
-    const am_real t41 = t40*(t10 + t12);
-    const am_real t42 = qdot[3]*qdot[4];
-    const am_real t43 = AM_REAL(2.0)*t42;
-    const am_real t44 = (qdot[3]*qdot[3]);
+    const am_real t33 = (qdot[3]*qdot[3]);
+    const am_real t34 = t10*t3;
+    const am_real t35 = (qdot[4]*qdot[4]);
+    const am_real t36 = t35*(t10 + t12);
+    const am_real t37 = (qdot[5]*qdot[5]);
+    const am_real t38 = qdot[3]*qdot[4];
+    const am_real t39 = AM_REAL(2.0)*t38;
+    const am_real t40 = k[49]*t0;
+    const am_real t41 = qdot[3]*qdot[5];
+    const am_real t42 = t41*t7;
+    const am_real t43 = qdot[4]*qdot[5];
+    const am_real t44 = t43*t6;
     const am_real t45 = k[50]*t7;
     const am_real t46 = k[43]*t6;
-    const am_real t47 = t4*t6;
-    const am_real t48 = (t1*t1);
+    const am_real t47 = (t1*t1);
+    const am_real t48 = t4*t6;
     const am_real t49 = k[48]*t1;
     const am_real t50 = k[22]*t6;
     const am_real t51 = k[60]*t6;
@@ -1398,7 +1395,7 @@ void am_borinot_joint_space_terms(const am_real q[AM_BORINOT_NQ], const am_real 
     const am_real t53 = k[3]*t4 + k[4]*t7;
     const am_real t54 = k[9]*t7;
     const am_real t55 = k[9]*t6;
-    const am_real t56 = k[25] + t28;
+    const am_real t56 = k[25] + t29;
     const am_real t57 = t7*(k[46] + t49 + t50);
     const am_real t58 = k[1] + k[2];
     if (Mbar != 0) {
@@ -1423,7 +1420,7 @@ void am_borinot_joint_space_terms(const am_real q[AM_BORINOT_NQ], const am_real 
         Mbar[18] = t14; /* (3, 0) */
         Mbar[19] = t23; /* (3, 1) */
         Mbar[20] = AM_REAL(0.0); /* (3, 2) */
-        Mbar[21] = k[21]*t29 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t27 + k[28] + t56*t6; /* (3, 3) */
+        Mbar[21] = k[21]*t27 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t28 + k[28] + t56*t6; /* (3, 3) */
         Mbar[22] = t31; /* (3, 4) */
         Mbar[23] = t30; /* (3, 5) */
         Mbar[24] = t17; /* (4, 0) */
@@ -1440,16 +1437,16 @@ void am_borinot_joint_space_terms(const am_real q[AM_BORINOT_NQ], const am_real 
         Mbar[35] = k[34]; /* (5, 5) */
     }
     if (Cbar_qdot != 0) {
-        Cbar_qdot[0] = t0*t43*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t3*(k[49]*t37 + t41) + t33*t35 + t38*t39
-            + t44*(k[35]*t0 + t13*t3 + t39);
-        Cbar_qdot[1] = t0*t41 + t11*t38 + t14*t44 + t17*t43 + t3*t34*t45 + t33*t37;
-        Cbar_qdot[2] = t15*t38 + t16*t40 + t36*t45;
-        Cbar_qdot[3] = k[55]*t37 + AM_REAL(2.0)*t35*(k[33]*t1 + k[37]*t6 + k[42]) + t38*t46
-            + t40*(k[29]*t4 + k[44]*t1 + t46) + t42*(k[23]*t4 + k[26]*t29 + k[27]*t47 + k[52]*t27
-            + k[53]*t48 + k[54]*t1 + t7*(k[51]*t6 + t56));
-        Cbar_qdot[4] = t2*(k[48]*t38 + k[56]*t36)
-            + t44*(k[21]*t27 + k[39]*t48 + k[41]*t29 + k[45]*t4 + k[47]*t1 + k[48]*t47 + t57);
-        Cbar_qdot[5] = k[33]*t2*t40 + t44*t57;
+        Cbar_qdot[0] = t0*t39*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t3*(k[49]*t44 + t36)
+            + t33*(k[35]*t0 + t13*t3 + t34) + t34*t37 + t40*t42;
+        Cbar_qdot[1] = t0*t36 + t11*t37 + t14*t33 + t17*t39 + t3*t41*t45 + t40*t44;
+        Cbar_qdot[2] = t15*t37 + t16*t35 + t43*t45;
+        Cbar_qdot[3] = k[55]*t44 + t35*(k[29]*t4 + k[44]*t1 + t46) + t37*t46 + t38*(k[23]*t4 + k[26]*t27
+            + k[27]*t48 + k[52]*t28 + k[53]*t47 + k[54]*t1 + t7*(k[51]*t6 + t56))
+            + AM_REAL(2.0)*t42*(k[33]*t1 + k[37]*t6 + k[42]);
+        Cbar_qdot[4] = t2*(k[48]*t37 + k[56]*t43)
+            + t33*(k[21]*t28 + k[39]*t47 + k[41]*t27 + k[45]*t4 + k[47]*t1 + k[48]*t48 + t57);
+        Cbar_qdot[5] = k[33]*t2*t35 + t33*t57;
     }
     if (gbar != 0) {
         gbar[0] = AM_REAL(0.0);
@@ -1515,46 +1512,46 @@ void am_borinot_forward_dynamics(const am_real q[AM_BORINOT_NQ], const am_real m
     const am_real t6 = k[18]*t4;
     const am_real t7 = k[17]*t0 + k[20]*t2 + t6;
     const am_real t8 = k[19] + t7;
-    const am_real t9 = t0*t2;
-    const am_real t10 = k[27]*t0;
-    const am_real t11 = (t2*t2);
+    const am_real t9 = (t2*t2);
+    const am_real t10 = t0*t2;
+    const am_real t11 = k[27]*t0;
     const am_real t12 = k[18]*t5;
     const am_real t13 = k[15]*t0 + k[17]*t2 + t12;
     const am_real t14 = k[30]*t5;
-    const am_real t15 = mu[1]*mu[3];
-    const am_real t16 = mu[4]*mu[5];
-    const am_real t17 = t16*t4;
+    const am_real t15 = (mu[3]*mu[3]);
+    const am_real t16 = k[14]*t0 + k[15]*t2 + k[16]*t4;
+    const am_real t17 = (mu[4]*mu[4]);
     const am_real t18 = (mu[5]*mu[5]);
-    const am_real t19 = (mu[4]*mu[4]);
-    const am_real t20 = k[14]*t0 + k[15]*t2 + k[16]*t4;
-    const am_real t21 = (mu[3]*mu[3]);
+    const am_real t19 = mu[1]*mu[3];
+    const am_real t20 = mu[4]*mu[5];
+    const am_real t21 = t20*t4;
     const am_real t22 = mu[0]*mu[3];
-    const am_real t23 = k[49]*t5;
-    const am_real t24 = mu[3]*mu[5];
-    const am_real t25 = mu[3]*mu[4];
-    const am_real t26 = t2*t4;
-    const am_real t27 = (t0*t0);
+    const am_real t23 = mu[3]*mu[4];
+    const am_real t24 = k[49]*t5;
+    const am_real t25 = mu[3]*mu[5];
+    const am_real t26 = (t0*t0);
+    const am_real t27 = t2*t4;
     const am_real t28 = k[172]*t4;
     const am_real t29 = k[48]*t0;
     const am_real t30 = k[22]*t4;
-    const am_real t31 = k[25] + t10;
+    const am_real t31 = k[25] + t11;
     const am_real t32 = t5*(k[46] + t29 + t30);
-    const am_real t33 = k[21]*t11 + k[22]*(t5*t5) + k[23]*t0 + k[24]*t2 + k[26]*t9 + k[72] + t31*t4;
+    const am_real t33 = k[21]*t9 + k[22]*(t5*t5) + k[23]*t0 + k[24]*t2 + k[26]*t10 + k[72] + t31*t4;
     const am_real t34 = k[29]*t0 + k[31]*t2 + t14;
     const am_real t35 = k[27]*t3 + k[75];
     const am_real t36 = k[33]*t3 + k[34];
-    const am_real t37 = k[11]*t15 + k[158]*mu_ref[0] + k[159]*mu[0] + k[50]*t17 + t18*t6 - t19*t20
-        - t21*(k[12] + t20);
-    const am_real t38 = k[160]*mu_ref[1] + k[161]*mu[1] + k[35]*t21 + k[94]*t22 - AM_REAL(2.0)*t13*t25 + t23*t24;
-    const am_real t39 = k[162]*mu_ref[2] + k[163]*mu[2] + k[164] + k[16]*t18*t5 - t13*t19 + t16*t23;
-    const am_real t40 = k[13]*t15 + k[165]*mu_ref[3] + k[166]*mu[3] + k[167]*t17 + k[30]*t18*t4
-        - t19*(k[29]*t2 + k[43]*t4 + k[44]*t0) - t22*t8
-        - AM_REAL(2.0)*t24*t5*(k[33]*t0 + k[37]*t4 + k[42]) - t25*(k[23]*t2 + k[26]*t11 + k[27]*t26
-        + k[52]*t9 + k[53]*t27 + k[54]*t0 + t5*(k[51]*t4 + t31));
-    const am_real t41 = k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*t0 + k[171]*t2 + t1*(k[27]*t16 + k[33]*t18)
-        + t13*t15 - t21*(k[21]*t9 + k[39]*t27 + k[41]*t11 + k[45]*t2 + k[47]*t0 + k[48]*t26 + t32)
+    const am_real t37 = k[11]*t19 + k[158]*mu_ref[0] + k[159]*mu[0] + k[50]*t21 - t15*(k[12] + t16) - t16*t17
+        + t18*t6;
+    const am_real t38 = k[160]*mu_ref[1] + k[161]*mu[1] + k[35]*t15 + k[94]*t22 - AM_REAL(2.0)*t13*t23 + t24*t25;
+    const am_real t39 = k[162]*mu_ref[2] + k[163]*mu[2] + k[164] + k[16]*t18*t5 - t13*t17 + t20*t24;
+    const am_real t40 = k[13]*t19 + k[165]*mu_ref[3] + k[166]*mu[3] + k[167]*t21 + k[30]*t18*t4
+        - t17*(k[29]*t2 + k[43]*t4 + k[44]*t0) - t22*t8 - t23*(k[23]*t2 + k[26]*t9 + k[27]*t27
+        + k[52]*t10 + k[53]*t26 + k[54]*t0 + t5*(k[51]*t4 + t31))
+        - AM_REAL(2.0)*t25*t5*(k[33]*t0 + k[37]*t4 + k[42]);
+    const am_real t41 = k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*t0 + k[171]*t2 + t1*(k[27]*t20 + k[33]*t18)
+        + t13*t19 - t15*(k[21]*t10 + k[39]*t26 + k[41]*t9 + k[45]*t2 + k[47]*t0 + k[48]*t27 + t32)
         + t28;
-    const am_real t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*t1*t19 + t12*t15 - t21*t32 + t28;
+    const am_real t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*t1*t17 + t12*t19 - t15*t32 + t28;
     const am_real t43 = k[175]*t13;
     const am_real t44 = k[175]*t12;
     const am_real t45 = -k[13]*k[176] + t33;

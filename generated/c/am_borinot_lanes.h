@@ -76,46 +76,46 @@ AM_LANES_INLINE void am_borinot_forward_dynamics_lanes(const am_lanes q[AM_BORIN
     const am_lanes t6 = k[18]*t4;
     const am_lanes t7 = k[17]*t0 + k[20]*t2 + t6;
     const am_lanes t8 = k[19] + t7;
-    const am_lanes t9 = t0*t2;
-    const am_lanes t10 = k[27]*t0;
-    const am_lanes t11 = (t2*t2);
+    const am_lanes t9 = (t2*t2);
+    const am_lanes t10 = t0*t2;
+    const am_lanes t11 = k[27]*t0;
     const am_lanes t12 = k[18]*t5;
     const am_lanes t13 = k[15]*t0 + k[17]*t2 + t12;
     const am_lanes t14 = k[30]*t5;
-    const am_lanes t15 = mu[1]*mu[3];
-    const am_lanes t16 = mu[4]*mu[5];
-    const am_lanes t17 = t16*t4;
+    const am_lanes t15 = (mu[3]*mu[3]);
+    const am_lanes t16 = k[14]*t0 + k[15]*t2 + k[16]*t4;
+    const am_lanes t17 = (mu[4]*mu[4]);
     const am_lanes t18 = (mu[5]*mu[5]);
-    const am_lanes t19 = (mu[4]*mu[4]);
-    const am_lanes t20 = k[14]*t0 + k[15]*t2 + k[16]*t4;
-    const am_lanes t21 = (mu[3]*mu[3]);
+    const am_lanes t19 = mu[1]*mu[3];
+    const am_lanes t20 = mu[4]*mu[5];
+    const am_lanes t21 = t20*t4;
     const am_lanes t22 = mu[0]*mu[3];
-    const am_lanes t23 = k[49]*t5;
-    const am_lanes t24 = mu[3]*mu[5];
-    const am_lanes t25 = mu[3]*mu[4];
-    const am_lanes t26 = t2*t4;
-    const am_lanes t27 = (t0*t0);
+    const am_lanes t23 = mu[3]*mu[4];
+    const am_lanes t24 = k[49]*t5;
+    const am_lanes t25 = mu[3]*mu[5];
+    const am_lanes t26 = (t0*t0);
+    const am_lanes t27 = t2*t4;
     const am_lanes t28 = k[172]*t4;
     const am_lanes t29 = k[48]*t0;
     const am_lanes t30 = k[22]*t4;
-    const am_lanes t31 = k[25] + t10;
+    const am_lanes t31 = k[25] + t11;
     const am_lanes t32 = t5*(k[46] + t29 + t30);
-    const am_lanes t33 = k[21]*t11 + k[22]*(t5*t5) + k[23]*t0 + k[24]*t2 + k[26]*t9 + k[72] + t31*t4;
+    const am_lanes t33 = k[21]*t9 + k[22]*(t5*t5) + k[23]*t0 + k[24]*t2 + k[26]*t10 + k[72] + t31*t4;
     const am_lanes t34 = k[29]*t0 + k[31]*t2 + t14;
     const am_lanes t35 = k[27]*t3 + k[75];
     const am_lanes t36 = k[33]*t3 + k[34];
-    const am_lanes t37 = k[11]*t15 + k[158]*mu_ref[0] + k[159]*mu[0] + k[50]*t17 + t18*t6 - t19*t20
-         - t21*(k[12] + t20);
-    const am_lanes t38 = k[160]*mu_ref[1] + k[161]*mu[1] + k[35]*t21 + k[94]*t22 - AM_REAL(2.0)*t13*t25 + t23*t24;
-    const am_lanes t39 = k[162]*mu_ref[2] + k[163]*mu[2] + k[164] + k[16]*t18*t5 - t13*t19 + t16*t23;
-    const am_lanes t40 = k[13]*t15 + k[165]*mu_ref[3] + k[166]*mu[3] + k[167]*t17 + k[30]*t18*t4
-         - t19*(k[29]*t2 + k[43]*t4 + k[44]*t0) - t22*t8
-         - AM_REAL(2.0)*t24*t5*(k[33]*t0 + k[37]*t4 + k[42]) - t25*(k[23]*t2 + k[26]*t11 + k[27]*t26
-         + k[52]*t9 + k[53]*t27 + k[54]*t0 + t5*(k[51]*t4 + t31));
-    const am_lanes t41 = k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*t0 + k[171]*t2 + t1*(k[27]*t16 + k[33]*t18)
-         + t13*t15 - t21*(k[21]*t9 + k[39]*t27 + k[41]*t11 + k[45]*t2 + k[47]*t0 + k[48]*t26 + t32)
+    const am_lanes t37 = k[11]*t19 + k[158]*mu_ref[0] + k[159]*mu[0] + k[50]*t21 - t15*(k[12] + t16) - t16*t17
+         + t18*t6;
+    const am_lanes t38 = k[160]*mu_ref[1] + k[161]*mu[1] + k[35]*t15 + k[94]*t22 - AM_REAL(2.0)*t13*t23 + t24*t25;
+    const am_lanes t39 = k[162]*mu_ref[2] + k[163]*mu[2] + k[164] + k[16]*t18*t5 - t13*t17 + t20*t24;
+    const am_lanes t40 = k[13]*t19 + k[165]*mu_ref[3] + k[166]*mu[3] + k[167]*t21 + k[30]*t18*t4
+         - t17*(k[29]*t2 + k[43]*t4 + k[44]*t0) - t22*t8 - t23*(k[23]*t2 + k[26]*t9 + k[27]*t27
+         + k[52]*t10 + k[53]*t26 + k[54]*t0 + t5*(k[51]*t4 + t31))
+         - AM_REAL(2.0)*t25*t5*(k[33]*t0 + k[37]*t4 + k[42]);
+    const am_lanes t41 = k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*t0 + k[171]*t2 + t1*(k[27]*t20 + k[33]*t18)
+         + t13*t19 - t15*(k[21]*t10 + k[39]*t26 + k[41]*t9 + k[45]*t2 + k[47]*t0 + k[48]*t27 + t32)
          + t28;
-    const am_lanes t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*t1*t19 + t12*t15 - t21*t32 + t28;
+    const am_lanes t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*t1*t17 + t12*t19 - t15*t32 + t28;
     const am_lanes t43 = k[175]*t13;
     const am_lanes t44 = k[175]*t12;
     const am_lanes t45 = -k[13]*k[176] + t33;

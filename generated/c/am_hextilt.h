@@ -511,7 +511,7 @@ void am_hextilt_gravity(const am_real q[AM_HEXTILT_NQ],
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[1854] (9 x 206): row-major, block-sparse
- * 2923 operations (1294 add, 1619 mul, 5 sin, 5 cos), 1192 temporaries. */
+ * 2924 operations (1295 add, 1619 mul, 5 sin, 5 cos), 1191 temporaries. */
 void am_hextilt_regressor(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ], const am_real mu_dot[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real Y[1854]);
@@ -558,7 +558,7 @@ void am_hextilt_joint_space_terms_batch(long count, const am_real *q, const am_r
 
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49).
  *   mu_dot[9]: accelerations of the reference-velocity model
- * 1133 operations (483 add, 635 mul, 5 div, 5 sin, 5 cos), 340 temporaries. */
+ * 1135 operations (484 add, 636 mul, 5 div, 5 sin, 5 cos), 339 temporaries. */
 void am_hextilt_forward_dynamics(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ], const am_real mu_ref[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real mu_dot[9]);

@@ -628,54 +628,54 @@ void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, co
     const Scalar t5 = cos(q[5]);
     const Scalar t6 = t1*t5 + t2*t4;
     const Scalar t7 = -t1*t2 + t4*t5;
-    const Scalar t8 = k[16]*t7;
-    const Scalar t9 = t0*t8;
-    const Scalar t10 = t0*(k[14]*t4 + k[20]*t1 + t8);
-    const Scalar t11 = k[14]*t1;
-    const Scalar t12 = k[15]*t4;
-    const Scalar t13 = k[16]*t6;
-    const Scalar t14 = t13*t3;
-    const Scalar t15 = qdot[5]*t14;
-    const Scalar t16 = t11 + t12;
-    const Scalar t17 = qdot[4]*(t13 + t16);
-    const Scalar t18 = k[18]*t7;
-    const Scalar t19 = qdot[5]*t18;
-    const Scalar t20 = k[15]*t1 + k[17]*t4 + t18;
+    const Scalar t8 = k[14]*t1;
+    const Scalar t9 = k[15]*t4;
+    const Scalar t10 = k[16]*t6;
+    const Scalar t11 = t10*t3;
+    const Scalar t12 = k[16]*t7;
+    const Scalar t13 = t0*(k[14]*t4 + k[20]*t1 + t12);
+    const Scalar t14 = t0*t12;
+    const Scalar t15 = t8 + t9;
+    const Scalar t16 = qdot[4]*(t10 + t15);
+    const Scalar t17 = qdot[5]*t11;
+    const Scalar t18 = t0*t10;
+    const Scalar t19 = k[18]*t7;
+    const Scalar t20 = k[15]*t1 + k[17]*t4 + t19;
     const Scalar t21 = qdot[4]*t20;
-    const Scalar t22 = t0*t13;
-    const Scalar t23 = qdot[5]*t22;
-    const Scalar t24 = qdot[3]*t3;
-    const Scalar t25 = k[33]*t1;
-    const Scalar t26 = k[37]*t6;
-    const Scalar t27 = t7*(k[42] + t25 + t26);
-    const Scalar t28 = t27;
-    const Scalar t29 = t1*t4;
-    const Scalar t30 = t4*t6;
-    const Scalar t31 = (t1*t1);
-    const Scalar t32 = (t4*t4);
-    const Scalar t33 = k[33]*t30 + k[36]*t4 + k[38]*t29 + k[39]*t32 + k[40]*t1 + k[41]*t31 + t27;
+    const Scalar t22 = qdot[5]*t19;
+    const Scalar t23 = qdot[3]*t3;
+    const Scalar t24 = qdot[5]*t18;
+    const Scalar t25 = (t4*t4);
+    const Scalar t26 = (t1*t1);
+    const Scalar t27 = t1*t4;
+    const Scalar t28 = k[33]*t1;
+    const Scalar t29 = t4*t6;
+    const Scalar t30 = k[37]*t6;
+    const Scalar t31 = t7*(k[42] + t28 + t30);
+    const Scalar t32 = k[33]*t29 + k[36]*t4 + k[38]*t27 + k[39]*t25 + k[40]*t1 + k[41]*t26 + t31;
+    const Scalar t33 = t31;
     const Scalar t34 = k[43]*t6;
     const Scalar t35 = qdot[5]*t34;
     const Scalar t36 = k[48]*t1;
     const Scalar t37 = k[22]*t6;
     const Scalar t38 = k[48]*t2;
     const Scalar t39 = qdot[5]*t38;
-    const Scalar t40 = k[12] + t16;
-    const Scalar t41 = t19 + t21;
+    const Scalar t40 = k[12] + t15;
+    const Scalar t41 = t21 + t22;
     const Scalar t42 = t7*(k[46] + t36 + t37);
     Cbar.setZero();
-    Cbar(0, 3) = qdot[3]*(k[35]*t0 + t14 + t3*t40) + qdot[4]*t10 + qdot[5]*t9;
-    Cbar(0, 4) = qdot[3]*t10 + t15 + t17*t3;
-    Cbar(0, 5) = qdot[3]*t9 + qdot[4]*t14 + t15;
-    Cbar(1, 3) = qdot[3]*(k[13]*t3 + t0*t40 + t22) + t3*t41;
-    Cbar(1, 4) = t0*t17 + t20*t24 + t23;
-    Cbar(1, 5) = qdot[4]*t22 + t18*t24 + t23;
+    Cbar(0, 3) = qdot[3]*(k[35]*t0 + t11 + t3*t40) + qdot[4]*t13 + qdot[5]*t14;
+    Cbar(0, 4) = qdot[3]*t13 + t16*t3 + t17;
+    Cbar(0, 5) = qdot[3]*t14 + qdot[4]*t11 + t17;
+    Cbar(1, 3) = qdot[3]*(k[13]*t3 + t0*t40 + t18) + t3*t41;
+    Cbar(1, 4) = t0*t16 + t20*t23 + t24;
+    Cbar(1, 5) = qdot[4]*t18 + t19*t23 + t24;
     Cbar(2, 4) = t41;
-    Cbar(2, 5) = qdot[4]*t18 + t19;
-    Cbar(3, 3) = qdot[4]*t33 + qdot[5]*t28;
-    Cbar(3, 4) = qdot[3]*t33 + qdot[4]*(k[29]*t4 + k[44]*t1 + t34) + t35;
-    Cbar(3, 5) = qdot[3]*t28 + qdot[4]*t34 + t35;
-    Cbar(4, 3) = qdot[3]*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t42);
+    Cbar(2, 5) = qdot[4]*t19 + t22;
+    Cbar(3, 3) = qdot[4]*t32 + qdot[5]*t33;
+    Cbar(3, 4) = qdot[3]*t32 + qdot[4]*(k[29]*t4 + k[44]*t1 + t34) + t35;
+    Cbar(3, 5) = qdot[3]*t33 + qdot[4]*t34 + t35;
+    Cbar(4, 3) = qdot[3]*(k[21]*t27 + k[39]*t26 + k[41]*t25 + k[45]*t4 + k[47]*t1 + k[48]*t29 + t42);
     Cbar(4, 4) = t39;
     Cbar(4, 5) = qdot[4]*t38 + t39;
     Cbar(5, 3) = qdot[3]*t42;
@@ -698,45 +698,45 @@ void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     const Scalar t5 = cos(q[5]);
     const Scalar t6 = t1*t5 + t2*t4;
     const Scalar t7 = -t1*t2 + t4*t5;
-    const Scalar t8 = k[49]*t0;
-    const Scalar t9 = qdot[3]*qdot[5];
-    const Scalar t10 = t7*t9;
-    const Scalar t11 = qdot[4]*qdot[5];
-    const Scalar t12 = t11*t6;
-    const Scalar t13 = (qdot[5]*qdot[5]);
-    const Scalar t14 = k[16]*t6;
-    const Scalar t15 = t14*t3;
-    const Scalar t16 = (qdot[4]*qdot[4]);
-    const Scalar t17 = k[14]*t1;
-    const Scalar t18 = k[15]*t4;
-    const Scalar t19 = t17 + t18;
-    const Scalar t20 = t16*(t14 + t19);
-    const Scalar t21 = qdot[3]*qdot[4];
-    const Scalar t22 = Scalar(2.0)*t21;
-    const Scalar t23 = (qdot[3]*qdot[3]);
-    const Scalar t24 = k[50]*t7;
-    const Scalar t25 = t0*t14;
-    const Scalar t26 = k[18]*t7;
-    const Scalar t27 = k[15]*t1 + k[17]*t4 + t26;
+    const Scalar t8 = (qdot[3]*qdot[3]);
+    const Scalar t9 = k[14]*t1;
+    const Scalar t10 = k[15]*t4;
+    const Scalar t11 = k[16]*t6;
+    const Scalar t12 = t11*t3;
+    const Scalar t13 = (qdot[4]*qdot[4]);
+    const Scalar t14 = t10 + t9;
+    const Scalar t15 = t13*(t11 + t14);
+    const Scalar t16 = (qdot[5]*qdot[5]);
+    const Scalar t17 = qdot[3]*qdot[4];
+    const Scalar t18 = Scalar(2.0)*t17;
+    const Scalar t19 = k[49]*t0;
+    const Scalar t20 = qdot[3]*qdot[5];
+    const Scalar t21 = t20*t7;
+    const Scalar t22 = qdot[4]*qdot[5];
+    const Scalar t23 = t22*t6;
+    const Scalar t24 = t0*t11;
+    const Scalar t25 = k[18]*t7;
+    const Scalar t26 = k[15]*t1 + k[17]*t4 + t25;
+    const Scalar t27 = k[50]*t7;
     const Scalar t28 = k[43]*t6;
-    const Scalar t29 = t1*t4;
-    const Scalar t30 = t4*t6;
-    const Scalar t31 = (t1*t1);
-    const Scalar t32 = (t4*t4);
+    const Scalar t29 = (t4*t4);
+    const Scalar t30 = (t1*t1);
+    const Scalar t31 = t1*t4;
+    const Scalar t32 = t4*t6;
     const Scalar t33 = k[48]*t1;
     const Scalar t34 = k[22]*t6;
-    const Scalar t35 = k[12] + t19;
+    const Scalar t35 = k[12] + t14;
     const Scalar t36 = t7*(k[46] + t33 + t34);
-    Cbar_qdot(0, 0) = t0*t22*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t10*t8 + t13*t15 + t23*(k[35]*t0 + t15 + t3*t35)
-        + t3*(k[49]*t12 + t20);
-    Cbar_qdot(1, 0) = t0*t20 + t12*t8 + t13*t25 + t23*(k[13]*t3 + t0*t35 + t25) + t3*(t22*t27 + t24*t9);
-    Cbar_qdot(2, 0) = t11*t24 + t13*t26 + t16*t27;
-    Cbar_qdot(3, 0) = k[55]*t12 + Scalar(2.0)*t10*(k[33]*t1 + k[37]*t6 + k[42]) + t13*t28
-        + t16*(k[29]*t4 + k[44]*t1 + t28) + t21*(k[23]*t4 + k[26]*t32 + k[27]*t30 + k[52]*t29
-        + k[53]*t31 + k[54]*t1 + t7*(k[25] + k[27]*t1 + k[51]*t6));
-    Cbar_qdot(4, 0) = t2*(k[48]*t13 + k[56]*t11)
-        + t23*(k[21]*t29 + k[39]*t31 + k[41]*t32 + k[45]*t4 + k[47]*t1 + k[48]*t30 + t36);
-    Cbar_qdot(5, 0) = k[33]*t16*t2 + t23*t36;
+    Cbar_qdot(0, 0) = t0*t18*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t12*t16 + t19*t21 + t3*(k[49]*t23 + t15)
+        + t8*(k[35]*t0 + t12 + t3*t35);
+    Cbar_qdot(1, 0) = t0*t15 + t16*t24 + t19*t23 + t3*(t18*t26 + t20*t27) + t8*(k[13]*t3 + t0*t35 + t24);
+    Cbar_qdot(2, 0) = t13*t26 + t16*t25 + t22*t27;
+    Cbar_qdot(3, 0) = k[55]*t23 + t13*(k[29]*t4 + k[44]*t1 + t28) + t16*t28 + t17*(k[23]*t4 + k[26]*t29
+        + k[27]*t32 + k[52]*t31 + k[53]*t30 + k[54]*t1 + t7*(k[25] + k[27]*t1 + k[51]*t6))
+        + Scalar(2.0)*t21*(k[33]*t1 + k[37]*t6 + k[42]);
+    Cbar_qdot(4, 0) = t2*(k[48]*t16 + k[56]*t22)
+        + t8*(k[21]*t31 + k[39]*t30 + k[41]*t29 + k[45]*t4 + k[47]*t1 + k[48]*t32 + t36);
+    Cbar_qdot(5, 0) = k[33]*t13*t2 + t36*t8;
 }
 
 // joint-space gravity vector gbar = dU/dq (paper eq. 25, 33); 9 operations (3 add, 3 mul, 2 sin, 1 cos).
@@ -835,20 +835,20 @@ void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Pr
     const Scalar t7 = k[14]*t0 + k[15]*t2 + t6;
     const Scalar t8 = mu[5]*t6;
     const Scalar t9 = k[18]*t5;
-    const Scalar t10 = mu[5]*t9;
-    const Scalar t11 = k[15]*t0 + k[17]*t2 + t9;
-    const Scalar t12 = mu[4]*t11 + t10;
-    const Scalar t13 = mu[3]*t11;
+    const Scalar t10 = k[15]*t0 + k[17]*t2 + t9;
+    const Scalar t11 = mu[5]*t9;
+    const Scalar t12 = mu[4]*t10 + t11;
+    const Scalar t13 = mu[3]*t10;
     const Scalar t14 = mu[3]*t5;
-    const Scalar t15 = k[33]*t0;
-    const Scalar t16 = k[37]*t4;
-    const Scalar t17 = k[42] + t15 + t16;
-    const Scalar t18 = t17;
-    const Scalar t19 = t0*t2;
-    const Scalar t20 = t2*t4;
-    const Scalar t21 = (t0*t0);
-    const Scalar t22 = (t2*t2);
-    const Scalar t23 = k[33]*t20 + k[36]*t2 + k[38]*t19 + k[39]*t22 + k[40]*t0 + k[41]*t21 + t17*t5;
+    const Scalar t15 = (t2*t2);
+    const Scalar t16 = (t0*t0);
+    const Scalar t17 = t0*t2;
+    const Scalar t18 = k[33]*t0;
+    const Scalar t19 = t2*t4;
+    const Scalar t20 = k[37]*t4;
+    const Scalar t21 = k[42] + t18 + t20;
+    const Scalar t22 = k[33]*t19 + k[36]*t2 + k[38]*t17 + k[39]*t15 + k[40]*t0 + k[41]*t16 + t21*t5;
+    const Scalar t23 = t21;
     const Scalar t24 = k[43]*t4;
     const Scalar t25 = mu[5]*t24;
     const Scalar t26 = k[48]*t0;
@@ -873,17 +873,17 @@ void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Pr
     C(2, 2) = k[85];
     C(2, 3) = Scalar(0.0);
     C(2, 4) = k[68]*t12;
-    C(2, 5) = k[68]*(mu[4]*t9 + t10);
+    C(2, 5) = k[68]*(mu[4]*t9 + t11);
     C(3, 0) = k[71]*mu[3]*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2);
     C(3, 1) = k[86]*mu[3];
     C(3, 2) = Scalar(0.0);
-    C(3, 3) = k[71]*(k[87] + mu[4]*t23 + mu[5]*t18*t5);
-    C(3, 4) = k[71]*(mu[3]*t23 + mu[4]*(k[29]*t2 + k[44]*t0 + t24) + t25);
-    C(3, 5) = k[71]*(mu[4]*t24 + t14*t18 + t25);
+    C(3, 3) = k[71]*(k[87] + mu[4]*t22 + mu[5]*t23*t5);
+    C(3, 4) = k[71]*(mu[3]*t22 + mu[4]*(k[29]*t2 + k[44]*t0 + t24) + t25);
+    C(3, 5) = k[71]*(mu[4]*t24 + t14*t23 + t25);
     C(4, 0) = Scalar(0.0);
     C(4, 1) = k[88]*t13;
     C(4, 2) = Scalar(0.0);
-    C(4, 3) = k[74]*mu[3]*(k[21]*t19 + k[39]*t21 + k[41]*t22 + k[45]*t2 + k[47]*t0 + k[48]*t20 + t30*t5);
+    C(4, 3) = k[74]*mu[3]*(k[21]*t17 + k[39]*t16 + k[41]*t15 + k[45]*t2 + k[47]*t0 + k[48]*t19 + t30*t5);
     C(4, 4) = k[74]*(k[89] + t29);
     C(4, 5) = k[74]*(mu[4]*t28 + t29);
     C(5, 0) = Scalar(0.0);
@@ -908,39 +908,38 @@ void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     const Scalar t3 = cos(q[5]);
     const Scalar t4 = t0*t3 + t1*t2;
     const Scalar t5 = -t0*t1 + t2*t3;
-    const Scalar t6 = mu[1]*mu[3];
-    const Scalar t7 = mu[4]*mu[5];
-    const Scalar t8 = t4*t7;
-    const Scalar t9 = (mu[5]*mu[5]);
-    const Scalar t10 = k[16]*t4;
-    const Scalar t11 = (mu[4]*mu[4]);
-    const Scalar t12 = k[14]*t0 + k[15]*t2 + t10;
-    const Scalar t13 = (mu[3]*mu[3]);
+    const Scalar t6 = (mu[3]*mu[3]);
+    const Scalar t7 = k[16]*t4;
+    const Scalar t8 = k[14]*t0 + k[15]*t2 + t7;
+    const Scalar t9 = (mu[4]*mu[4]);
+    const Scalar t10 = (mu[5]*mu[5]);
+    const Scalar t11 = mu[1]*mu[3];
+    const Scalar t12 = mu[4]*mu[5];
+    const Scalar t13 = t12*t4;
     const Scalar t14 = mu[0]*mu[3];
-    const Scalar t15 = k[50]*t5;
-    const Scalar t16 = mu[3]*mu[5];
-    const Scalar t17 = k[18]*t5;
-    const Scalar t18 = k[15]*t0 + k[17]*t2 + t17;
-    const Scalar t19 = mu[3]*mu[4];
+    const Scalar t15 = k[18]*t5;
+    const Scalar t16 = k[15]*t0 + k[17]*t2 + t15;
+    const Scalar t17 = mu[3]*mu[4];
+    const Scalar t18 = k[50]*t5;
+    const Scalar t19 = mu[3]*mu[5];
     const Scalar t20 = k[43]*t4;
-    const Scalar t21 = t0*t2;
-    const Scalar t22 = t2*t4;
-    const Scalar t23 = (t0*t0);
-    const Scalar t24 = (t2*t2);
+    const Scalar t21 = (t2*t2);
+    const Scalar t22 = (t0*t0);
+    const Scalar t23 = t0*t2;
+    const Scalar t24 = t2*t4;
     const Scalar t25 = k[48]*t0;
     const Scalar t26 = k[22]*t4;
     const Scalar t27 = k[46] + t25 + t26;
-    C_mu(0, 0) = k[63]*(k[49]*t8 + k[93]*mu[0] + k[94]*t6 + t10*t9 + t11*t12 + t13*(k[12] + t12));
-    C_mu(1, 0) = k[66]*(k[11]*t14 + k[13]*t13 + k[95]*mu[1] + t15*t16 + Scalar(2.0)*t18*t19);
-    C_mu(2, 0) = k[68]*(k[96]*mu[2] + t11*t18 + t15*t7 + t17*t9);
-    C_mu(3, 0) = k[71]*(k[35]*t6 + k[55]*t8 + k[87]*mu[3] + t11*(k[29]*t2 + k[44]*t0 + t20)
-        + t14*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2)
-        + Scalar(2.0)*t16*t5*(k[33]*t0 + k[37]*t4 + k[42]) + t19*(k[23]*t2 + k[26]*t24 + k[27]*t22
-        + k[52]*t21 + k[53]*t23 + k[54]*t0 + t5*(k[25] + k[27]*t0 + k[51]*t4)) + t20*t9);
-    C_mu(4, 0) = k[74]*(k[89]*mu[4] + t1*(k[48]*t9 + k[56]*t7)
-        + t13*(k[21]*t21 + k[39]*t23 + k[41]*t24 + k[45]*t2 + k[47]*t0 + k[48]*t22 + t27*t5)
-        - t18*t6);
-    C_mu(5, 0) = k[78]*(k[33]*t1*t11 + k[97]*mu[5] + t5*(k[16]*t6 + t13*t27));
+    C_mu(0, 0) = k[63]*(k[49]*t13 + k[93]*mu[0] + k[94]*t11 + t10*t7 + t6*(k[12] + t8) + t8*t9);
+    C_mu(1, 0) = k[66]*(k[11]*t14 + k[13]*t6 + k[95]*mu[1] + Scalar(2.0)*t16*t17 + t18*t19);
+    C_mu(2, 0) = k[68]*(k[96]*mu[2] + t10*t15 + t12*t18 + t16*t9);
+    C_mu(3, 0) = k[71]*(k[35]*t11 + k[55]*t13 + k[87]*mu[3] + t10*t20
+        + t14*(k[17]*t0 + k[18]*t4 + k[19] + k[20]*t2) + t17*(k[23]*t2 + k[26]*t21 + k[27]*t24
+        + k[52]*t23 + k[53]*t22 + k[54]*t0 + t5*(k[25] + k[27]*t0 + k[51]*t4))
+        + Scalar(2.0)*t19*t5*(k[33]*t0 + k[37]*t4 + k[42]) + t9*(k[29]*t2 + k[44]*t0 + t20));
+    C_mu(4, 0) = k[74]*(k[89]*mu[4] + t1*(k[48]*t10 + k[56]*t12) - t11*t16
+        + t6*(k[21]*t23 + k[39]*t22 + k[41]*t21 + k[45]*t2 + k[47]*t0 + k[48]*t24 + t27*t5));
+    C_mu(5, 0) = k[78]*(k[33]*t1*t9 + k[97]*mu[5] + t5*(k[16]*t11 + t27*t6));
 }
 
 // reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 11 operations (3 add, 5 mul, 2 sin, 1 cos).
@@ -985,19 +984,19 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     const Scalar t12 = t0*t4;
     const Scalar t13 = t0*t1;
     const Scalar t14 = t13;
-    const Scalar t15 = mu_dot[4]*t2;
-    const Scalar t16 = mu_dot[5]*t3;
-    const Scalar t17 = t0*t8;
-    const Scalar t18 = (mu[5]*mu[5]);
-    const Scalar t19 = t0*t3;
-    const Scalar t20 = t1*t18;
+    const Scalar t15 = t0*t8;
+    const Scalar t16 = (mu[5]*mu[5]);
+    const Scalar t17 = t0*t3;
+    const Scalar t18 = t1*t16;
+    const Scalar t19 = mu_dot[4]*t2;
+    const Scalar t20 = mu_dot[5]*t3;
     const Scalar t21 = Scalar(2.0)*mu[5];
     const Scalar t22 = t21;
     const Scalar t23 = mu[4]*t22;
     const Scalar t24 = t1*t2;
-    const Scalar t25 = t18 + t23;
-    const Scalar t26 = -t15 + t17;
-    const Scalar t27 = mu_dot[5]*t14 + t1*t10 + t19*t25 + t2*(-t16 + t20) + t23*t24 + t26*t3;
+    const Scalar t25 = t16 + t23;
+    const Scalar t26 = t15 - t19;
+    const Scalar t27 = mu_dot[5]*t14 + t1*t10 + t17*t25 + t2*(t18 - t20) + t23*t24 + t26*t3;
     const Scalar t28 = t26;
     const Scalar t29 = -t4;
     const Scalar t30 = mu[1]*mu[3];
@@ -1026,32 +1025,32 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     const Scalar t53 = t1*t34;
     const Scalar t54 = t1*t22;
     const Scalar t55 = mu_dot[3]*t48;
-    const Scalar t56 = t2*t49;
-    const Scalar t57 = t2*t40;
-    const Scalar t58 = t1*t50;
-    const Scalar t59 = Scalar(2.0)*t48;
-    const Scalar t60 = mu[3]*mu[5];
-    const Scalar t61 = t1*t60;
+    const Scalar t56 = Scalar(2.0)*t48;
+    const Scalar t57 = mu[3]*mu[5];
+    const Scalar t58 = t1*t57;
+    const Scalar t59 = t1*t50;
+    const Scalar t60 = t2*t40;
+    const Scalar t61 = t2*t49;
     const Scalar t62 = (t3*t3);
     const Scalar t63 = mu_dot[3]*t62;
     const Scalar t64 = t0*t62;
     const Scalar t65 = mu_dot[2]*t2;
     const Scalar t66 = mu_dot[0]*t2;
     const Scalar t67 = -t2*t30 + t66;
-    const Scalar t68 = -mu_dot[2]*t19 + t1*(mu_dot[0]*t0 - t65) - t14*t31 - t3*t67;
+    const Scalar t68 = -mu_dot[2]*t17 + t1*(mu_dot[0]*t0 - t65) - t14*t31 - t3*t67;
     const Scalar t69 = -t1*t12 + t3*t5;
-    const Scalar t70 = t19*t6;
-    const Scalar t71 = t1*t4;
-    const Scalar t72 = t71;
-    const Scalar t73 = -t19 - t24;
+    const Scalar t70 = t1*t4;
+    const Scalar t71 = t70;
+    const Scalar t72 = t17*t6;
+    const Scalar t73 = -t17 - t24;
     const Scalar t74 = t73;
     const Scalar t75 = t0*t6;
-    const Scalar t76 = t48*t72;
-    const Scalar t77 = -t3*t71 + t52*t76 + Scalar(2.0)*t62*t75;
+    const Scalar t76 = t48*t71;
+    const Scalar t77 = -t3*t70 + t52*t76 + Scalar(2.0)*t62*t75;
     const Scalar t78 = mu_dot[3]*t2*t3 - t1*t36;
     const Scalar t79 = -t75;
     const Scalar t80 = -mu_dot[3];
-    const Scalar t81 = -t53 + t58;
+    const Scalar t81 = -t53 + t59;
     const Scalar t82 = -mu_dot[0] + t31;
     Y.setZero();
     Y(0, 0) = mu[0];
@@ -1072,7 +1071,7 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     Y(1, 15) = t29;
     Y(2, 16) = mu[2];
     Y(2, 17) = t28;
-    Y(2, 18) = -mu_dot[5]*t24 + t0*(t1*(mu[4]*t21 + t18 + t8) - t16) - t1*t15 - t10*t3 - t25*t39;
+    Y(2, 18) = -mu_dot[5]*t24 + t0*(t1*(mu[4]*t21 + t16 + t8) - t20) - t1*t19 - t10*t3 - t25*t39;
     Y(2, 19) = t44;
     Y(2, 20) = Scalar(1.0);
     Y(2, 21) = mu_dot[2];
@@ -1082,13 +1081,13 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     Y(3, 25) = t0*t47 - t34 + t50;
     Y(3, 26) = t35 - t47;
     Y(3, 27) = -Scalar(2.0)*t37 - t41 - t51;
-    Y(3, 28) = -mu[3]*t54 + t14*t47 + t19*(t56 + t57) + t52*(-t55 - t80) + t59*t61 + t81;
+    Y(3, 28) = -mu[3]*t54 + t14*t47 + t17*(t60 + t61) + t52*(-t55 - t80) + t56*t58 + t81;
     Y(3, 29) = -t0*t43 - t46;
     Y(3, 30) = mu_dot[1] + t43;
     Y(3, 31) = t44;
     Y(3, 32) = -Scalar(2.0)*t36 - t42;
-    Y(3, 33) = -t0*t57 + t19*t51 + t3*(Scalar(4.0)*t48*t61 + t81) - t52*t61 - t59*t63 + t63
-        + t64*(Scalar(4.0)*t2*t60 + t56);
+    Y(3, 33) = -t0*t60 + t17*t51 + t3*(Scalar(4.0)*t48*t58 + t81) - t52*t58 - t56*t63 + t63
+        + t64*(Scalar(4.0)*t2*t57 + t61);
     Y(3, 34) = -t27;
     Y(3, 35) = -t28;
     Y(3, 36) = t82;
@@ -1097,12 +1096,12 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     Y(4, 39) = mu[4];
     Y(4, 40) = -t0*t82 - t65;
     Y(4, 41) = t68;
-    Y(4, 42) = -t29 - t4*t59;
+    Y(4, 42) = -t29 - t4*t56;
     Y(4, 43) = -t12;
     Y(4, 44) = -t2;
     Y(4, 45) = t69;
-    Y(4, 46) = -mu[4]*t54 + t1*t4 - t20 + t3*(Scalar(2.0)*mu_dot[4] + mu_dot[5]) - t59*t72
-        - Scalar(2.0)*t70;
+    Y(4, 46) = -mu[4]*t54 + t1*t4 - t18 + t3*(Scalar(2.0)*mu_dot[4] + mu_dot[5]) - t56*t71
+        - Scalar(2.0)*t72;
     Y(4, 47) = t74;
     Y(4, 48) = mu_dot[5];
     Y(4, 49) = -mu_dot[2]*t0 - t67;
@@ -1117,7 +1116,7 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     Y(5, 58) = mu[5];
     Y(5, 59) = t68;
     Y(5, 60) = t69;
-    Y(5, 61) = mu_dot[4]*t3 + t1*t8 - t70 + t72 - t76;
+    Y(5, 61) = mu_dot[4]*t3 + t1*t8 + t71 - t72 - t76;
     Y(5, 62) = t74;
     Y(5, 63) = mu_dot[4];
     Y(5, 64) = mu_dot[5];
@@ -1229,29 +1228,29 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     const Scalar t16 = k[15]*t1 + k[17]*t4 + t15;
     const Scalar t17 = k[17]*t1 + k[18]*t6 + k[20]*t4;
     const Scalar t18 = k[19] + t17;
-    const Scalar t19 = t1*t4;
-    const Scalar t20 = k[27]*t1;
-    const Scalar t21 = (t4*t4);
+    const Scalar t19 = (t4*t4);
+    const Scalar t20 = t1*t4;
+    const Scalar t21 = k[27]*t1;
     const Scalar t22 = k[29]*t1 + k[30]*t7 + k[31]*t4;
     const Scalar t23 = k[33]*t5 + k[34];
-    const Scalar t24 = mu[1]*mu[3];
-    const Scalar t25 = mu[4]*mu[5];
-    const Scalar t26 = t25*t6;
-    const Scalar t27 = (mu[5]*mu[5]);
-    const Scalar t28 = k[16]*t6;
-    const Scalar t29 = (mu[4]*mu[4]);
-    const Scalar t30 = k[14]*t1 + k[15]*t4 + t28;
-    const Scalar t31 = (mu[3]*mu[3]);
+    const Scalar t24 = (mu[3]*mu[3]);
+    const Scalar t25 = k[16]*t6;
+    const Scalar t26 = k[14]*t1 + k[15]*t4 + t25;
+    const Scalar t27 = (mu[4]*mu[4]);
+    const Scalar t28 = (mu[5]*mu[5]);
+    const Scalar t29 = mu[1]*mu[3];
+    const Scalar t30 = mu[4]*mu[5];
+    const Scalar t31 = t30*t6;
     const Scalar t32 = mu[0]*mu[3];
-    const Scalar t33 = k[50]*t7;
-    const Scalar t34 = mu[3]*mu[5];
-    const Scalar t35 = mu[3]*mu[4];
+    const Scalar t33 = mu[3]*mu[4];
+    const Scalar t34 = k[50]*t7;
+    const Scalar t35 = mu[3]*mu[5];
     const Scalar t36 = k[43]*t6;
-    const Scalar t37 = t4*t6;
-    const Scalar t38 = (t1*t1);
+    const Scalar t37 = (t1*t1);
+    const Scalar t38 = t4*t6;
     const Scalar t39 = k[48]*t1;
     const Scalar t40 = k[22]*t6;
-    const Scalar t41 = k[25] + t20;
+    const Scalar t41 = k[25] + t21;
     const Scalar t42 = k[46] + t39 + t40;
     xi(0, 0) = q[0] + t10;
     xi(1, 0) = k[0]*t0 + q[1] - t11 + t3*(k[5] + k[6]);
@@ -1302,7 +1301,7 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     M(3, 0) = k[70];
     M(3, 1) = k[71]*t18;
     M(3, 2) = Scalar(0.0);
-    M(3, 3) = k[71]*(k[21]*t21 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t19 + k[72] + t41*t6);
+    M(3, 3) = k[71]*(k[21]*t19 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t20 + k[72] + t41*t6);
     M(3, 4) = k[71]*t22;
     M(3, 5) = k[73]*t7;
     M(4, 0) = k[74]*t16;
@@ -1317,16 +1316,15 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     M(5, 3) = k[77]*t7;
     M(5, 4) = k[78]*t23;
     M(5, 5) = k[79];
-    C_mu(0, 0) = k[63]*(k[49]*t26 + k[93]*mu[0] + k[94]*t24 + t27*t28 + t29*t30 + t31*(k[12] + t30));
-    C_mu(1, 0) = k[66]*(k[11]*t32 + k[13]*t31 + k[95]*mu[1] + Scalar(2.0)*t16*t35 + t33*t34);
-    C_mu(2, 0) = k[68]*(k[96]*mu[2] + t15*t27 + t16*t29 + t25*t33);
-    C_mu(3, 0) = k[71]*(k[35]*t24 + k[55]*t26 + k[87]*mu[3] + t18*t32 + t27*t36
-        + t29*(k[29]*t4 + k[44]*t1 + t36) + Scalar(2.0)*t34*t7*(k[33]*t1 + k[37]*t6 + k[42])
-        + t35*(k[23]*t4 + k[26]*t21 + k[27]*t37 + k[52]*t19 + k[53]*t38 + k[54]*t1
-        + t7*(k[51]*t6 + t41)));
-    C_mu(4, 0) = k[74]*(k[89]*mu[4] - t16*t24 + t2*(k[48]*t27 + k[56]*t25)
-        + t31*(k[21]*t19 + k[39]*t38 + k[41]*t21 + k[45]*t4 + k[47]*t1 + k[48]*t37 + t42*t7));
-    C_mu(5, 0) = k[78]*(k[33]*t2*t29 + k[97]*mu[5] + t7*(k[16]*t24 + t31*t42));
+    C_mu(0, 0) = k[63]*(k[49]*t31 + k[93]*mu[0] + k[94]*t29 + t24*(k[12] + t26) + t25*t28 + t26*t27);
+    C_mu(1, 0) = k[66]*(k[11]*t32 + k[13]*t24 + k[95]*mu[1] + Scalar(2.0)*t16*t33 + t34*t35);
+    C_mu(2, 0) = k[68]*(k[96]*mu[2] + t15*t28 + t16*t27 + t30*t34);
+    C_mu(3, 0) = k[71]*(k[35]*t29 + k[55]*t31 + k[87]*mu[3] + t18*t32 + t27*(k[29]*t4 + k[44]*t1 + t36)
+        + t28*t36 + t33*(k[23]*t4 + k[26]*t19 + k[27]*t38 + k[52]*t20 + k[53]*t37 + k[54]*t1
+        + t7*(k[51]*t6 + t41)) + Scalar(2.0)*t35*t7*(k[33]*t1 + k[37]*t6 + k[42]));
+    C_mu(4, 0) = k[74]*(k[89]*mu[4] - t16*t29 + t2*(k[48]*t28 + k[56]*t30)
+        + t24*(k[21]*t20 + k[39]*t37 + k[41]*t19 + k[45]*t4 + k[47]*t1 + k[48]*t38 + t42*t7));
+    C_mu(5, 0) = k[78]*(k[33]*t2*t27 + k[97]*mu[5] + t7*(k[16]*t29 + t24*t42));
     g(0, 0) = Scalar(0.0);
     g(1, 0) = Scalar(0.0);
     g(2, 0) = k[98];
@@ -1376,28 +1374,28 @@ void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     const Scalar t24 = t0*t16;
     const Scalar t25 = t0*t15;
     const Scalar t26 = t22;
-    const Scalar t27 = t1*t4;
-    const Scalar t28 = k[27]*t1;
-    const Scalar t29 = (t4*t4);
+    const Scalar t27 = (t4*t4);
+    const Scalar t28 = t1*t4;
+    const Scalar t29 = k[27]*t1;
     const Scalar t30 = k[30]*t7;
     const Scalar t31 = k[29]*t1 + k[31]*t4 + t30;
     const Scalar t32 = k[33]*t5 + k[34];
-    const Scalar t33 = k[49]*t0;
-    const Scalar t34 = qdot[3]*qdot[5];
-    const Scalar t35 = t34*t7;
-    const Scalar t36 = qdot[4]*qdot[5];
-    const Scalar t37 = t36*t6;
-    const Scalar t38 = (qdot[5]*qdot[5]);
-    const Scalar t39 = t10*t3;
-    const Scalar t40 = (qdot[4]*qdot[4]);
-    const Scalar t41 = t40*(t10 + t12);
-    const Scalar t42 = qdot[3]*qdot[4];
-    const Scalar t43 = Scalar(2.0)*t42;
-    const Scalar t44 = (qdot[3]*qdot[3]);
+    const Scalar t33 = (qdot[3]*qdot[3]);
+    const Scalar t34 = t10*t3;
+    const Scalar t35 = (qdot[4]*qdot[4]);
+    const Scalar t36 = t35*(t10 + t12);
+    const Scalar t37 = (qdot[5]*qdot[5]);
+    const Scalar t38 = qdot[3]*qdot[4];
+    const Scalar t39 = Scalar(2.0)*t38;
+    const Scalar t40 = k[49]*t0;
+    const Scalar t41 = qdot[3]*qdot[5];
+    const Scalar t42 = t41*t7;
+    const Scalar t43 = qdot[4]*qdot[5];
+    const Scalar t44 = t43*t6;
     const Scalar t45 = k[50]*t7;
     const Scalar t46 = k[43]*t6;
-    const Scalar t47 = t4*t6;
-    const Scalar t48 = (t1*t1);
+    const Scalar t47 = (t1*t1);
+    const Scalar t48 = t4*t6;
     const Scalar t49 = k[48]*t1;
     const Scalar t50 = k[22]*t6;
     const Scalar t51 = k[60]*t6;
@@ -1405,7 +1403,7 @@ void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     const Scalar t53 = k[3]*t4 + k[4]*t7;
     const Scalar t54 = k[9]*t7;
     const Scalar t55 = k[9]*t6;
-    const Scalar t56 = k[25] + t28;
+    const Scalar t56 = k[25] + t29;
     const Scalar t57 = t7*(k[46] + t49 + t50);
     const Scalar t58 = k[1] + k[2];
     Mbar(0, 0) = k[11];
@@ -1429,7 +1427,7 @@ void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     Mbar(3, 0) = t14;
     Mbar(3, 1) = t23;
     Mbar(3, 2) = Scalar(0.0);
-    Mbar(3, 3) = k[21]*t29 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t27 + k[28] + t56*t6;
+    Mbar(3, 3) = k[21]*t27 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t28 + k[28] + t56*t6;
     Mbar(3, 4) = t31;
     Mbar(3, 5) = t30;
     Mbar(4, 0) = t17;
@@ -1444,16 +1442,16 @@ void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     Mbar(5, 3) = t30;
     Mbar(5, 4) = t32;
     Mbar(5, 5) = k[34];
-    Cbar_qdot(0, 0) = t0*t43*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t3*(k[49]*t37 + t41) + t33*t35 + t38*t39
-        + t44*(k[35]*t0 + t13*t3 + t39);
-    Cbar_qdot(1, 0) = t0*t41 + t11*t38 + t14*t44 + t17*t43 + t3*t34*t45 + t33*t37;
-    Cbar_qdot(2, 0) = t15*t38 + t16*t40 + t36*t45;
-    Cbar_qdot(3, 0) = k[55]*t37 + Scalar(2.0)*t35*(k[33]*t1 + k[37]*t6 + k[42]) + t38*t46
-        + t40*(k[29]*t4 + k[44]*t1 + t46) + t42*(k[23]*t4 + k[26]*t29 + k[27]*t47 + k[52]*t27
-        + k[53]*t48 + k[54]*t1 + t7*(k[51]*t6 + t56));
-    Cbar_qdot(4, 0) = t2*(k[48]*t38 + k[56]*t36)
-        + t44*(k[21]*t27 + k[39]*t48 + k[41]*t29 + k[45]*t4 + k[47]*t1 + k[48]*t47 + t57);
-    Cbar_qdot(5, 0) = k[33]*t2*t40 + t44*t57;
+    Cbar_qdot(0, 0) = t0*t39*(k[14]*t4 + k[16]*t7 + k[20]*t1) + t3*(k[49]*t44 + t36)
+        + t33*(k[35]*t0 + t13*t3 + t34) + t34*t37 + t40*t42;
+    Cbar_qdot(1, 0) = t0*t36 + t11*t37 + t14*t33 + t17*t39 + t3*t41*t45 + t40*t44;
+    Cbar_qdot(2, 0) = t15*t37 + t16*t35 + t43*t45;
+    Cbar_qdot(3, 0) = k[55]*t44 + t35*(k[29]*t4 + k[44]*t1 + t46) + t37*t46 + t38*(k[23]*t4 + k[26]*t27
+        + k[27]*t48 + k[52]*t28 + k[53]*t47 + k[54]*t1 + t7*(k[51]*t6 + t56))
+        + Scalar(2.0)*t42*(k[33]*t1 + k[37]*t6 + k[42]);
+    Cbar_qdot(4, 0) = t2*(k[48]*t37 + k[56]*t43)
+        + t33*(k[21]*t28 + k[39]*t47 + k[41]*t27 + k[45]*t4 + k[47]*t1 + k[48]*t48 + t57);
+    Cbar_qdot(5, 0) = k[33]*t2*t35 + t33*t57;
     gbar(0, 0) = Scalar(0.0);
     gbar(1, 0) = Scalar(0.0);
     gbar(2, 0) = k[57];
@@ -1503,46 +1501,46 @@ void forward_dynamics(const Vector<Scalar>& q, const Vector<Scalar>& mu, const V
     const Scalar t6 = k[18]*t4;
     const Scalar t7 = k[17]*t0 + k[20]*t2 + t6;
     const Scalar t8 = k[19] + t7;
-    const Scalar t9 = t0*t2;
-    const Scalar t10 = k[27]*t0;
-    const Scalar t11 = (t2*t2);
+    const Scalar t9 = (t2*t2);
+    const Scalar t10 = t0*t2;
+    const Scalar t11 = k[27]*t0;
     const Scalar t12 = k[18]*t5;
     const Scalar t13 = k[15]*t0 + k[17]*t2 + t12;
     const Scalar t14 = k[30]*t5;
-    const Scalar t15 = mu[1]*mu[3];
-    const Scalar t16 = mu[4]*mu[5];
-    const Scalar t17 = t16*t4;
+    const Scalar t15 = (mu[3]*mu[3]);
+    const Scalar t16 = k[14]*t0 + k[15]*t2 + k[16]*t4;
+    const Scalar t17 = (mu[4]*mu[4]);
     const Scalar t18 = (mu[5]*mu[5]);
-    const Scalar t19 = (mu[4]*mu[4]);
-    const Scalar t20 = k[14]*t0 + k[15]*t2 + k[16]*t4;
-    const Scalar t21 = (mu[3]*mu[3]);
+    const Scalar t19 = mu[1]*mu[3];
+    const Scalar t20 = mu[4]*mu[5];
+    const Scalar t21 = t20*t4;
     const Scalar t22 = mu[0]*mu[3];
-    const Scalar t23 = k[49]*t5;
-    const Scalar t24 = mu[3]*mu[5];
-    const Scalar t25 = mu[3]*mu[4];
-    const Scalar t26 = t2*t4;
-    const Scalar t27 = (t0*t0);
+    const Scalar t23 = mu[3]*mu[4];
+    const Scalar t24 = k[49]*t5;
+    const Scalar t25 = mu[3]*mu[5];
+    const Scalar t26 = (t0*t0);
+    const Scalar t27 = t2*t4;
     const Scalar t28 = k[172]*t4;
     const Scalar t29 = k[48]*t0;
     const Scalar t30 = k[22]*t4;
-    const Scalar t31 = k[25] + t10;
+    const Scalar t31 = k[25] + t11;
     const Scalar t32 = t5*(k[46] + t29 + t30);
-    const Scalar t33 = k[21]*t11 + k[22]*(t5*t5) + k[23]*t0 + k[24]*t2 + k[26]*t9 + k[72] + t31*t4;
+    const Scalar t33 = k[21]*t9 + k[22]*(t5*t5) + k[23]*t0 + k[24]*t2 + k[26]*t10 + k[72] + t31*t4;
     const Scalar t34 = k[29]*t0 + k[31]*t2 + t14;
     const Scalar t35 = k[27]*t3 + k[75];
     const Scalar t36 = k[33]*t3 + k[34];
-    const Scalar t37 = k[11]*t15 + k[158]*mu_ref[0] + k[159]*mu[0] + k[50]*t17 + t18*t6 - t19*t20
-        - t21*(k[12] + t20);
-    const Scalar t38 = k[160]*mu_ref[1] + k[161]*mu[1] + k[35]*t21 + k[94]*t22 - Scalar(2.0)*t13*t25 + t23*t24;
-    const Scalar t39 = k[162]*mu_ref[2] + k[163]*mu[2] + k[164] + k[16]*t18*t5 - t13*t19 + t16*t23;
-    const Scalar t40 = k[13]*t15 + k[165]*mu_ref[3] + k[166]*mu[3] + k[167]*t17 + k[30]*t18*t4
-        - t19*(k[29]*t2 + k[43]*t4 + k[44]*t0) - t22*t8
-        - Scalar(2.0)*t24*t5*(k[33]*t0 + k[37]*t4 + k[42]) - t25*(k[23]*t2 + k[26]*t11 + k[27]*t26
-        + k[52]*t9 + k[53]*t27 + k[54]*t0 + t5*(k[51]*t4 + t31));
-    const Scalar t41 = k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*t0 + k[171]*t2 + t1*(k[27]*t16 + k[33]*t18)
-        + t13*t15 - t21*(k[21]*t9 + k[39]*t27 + k[41]*t11 + k[45]*t2 + k[47]*t0 + k[48]*t26 + t32)
+    const Scalar t37 = k[11]*t19 + k[158]*mu_ref[0] + k[159]*mu[0] + k[50]*t21 - t15*(k[12] + t16) - t16*t17
+        + t18*t6;
+    const Scalar t38 = k[160]*mu_ref[1] + k[161]*mu[1] + k[35]*t15 + k[94]*t22 - Scalar(2.0)*t13*t23 + t24*t25;
+    const Scalar t39 = k[162]*mu_ref[2] + k[163]*mu[2] + k[164] + k[16]*t18*t5 - t13*t17 + t20*t24;
+    const Scalar t40 = k[13]*t19 + k[165]*mu_ref[3] + k[166]*mu[3] + k[167]*t21 + k[30]*t18*t4
+        - t17*(k[29]*t2 + k[43]*t4 + k[44]*t0) - t22*t8 - t23*(k[23]*t2 + k[26]*t9 + k[27]*t27
+        + k[52]*t10 + k[53]*t26 + k[54]*t0 + t5*(k[51]*t4 + t31))
+        - Scalar(2.0)*t25*t5*(k[33]*t0 + k[37]*t4 + k[42]);
+    const Scalar t41 = k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*t0 + k[171]*t2 + t1*(k[27]*t20 + k[33]*t18)
+        + t13*t19 - t15*(k[21]*t10 + k[39]*t26 + k[41]*t9 + k[45]*t2 + k[47]*t0 + k[48]*t27 + t32)
         + t28;
-    const Scalar t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*t1*t19 + t12*t15 - t21*t32 + t28;
+    const Scalar t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*t1*t17 + t12*t19 - t15*t32 + t28;
     const Scalar t43 = k[175]*t13;
     const Scalar t44 = k[175]*t12;
     const Scalar t45 = -k[13]*k[176] + t33;
