@@ -28,6 +28,7 @@ import sympy as sp
 from amgen.model.description import RobotDescription
 from amgen.parallel import forked_map
 
+from .calculus import derivative, matrix_derivative, product
 from .kinematics import Kinematics
 from .newton_euler import axial_inertia_forces, newton_euler_forces
 from .simplify import cheapest, shared_state_cost
@@ -70,7 +71,7 @@ def mass_matrix(
         for t in range(3):
             entry = sum(
                 (
-                    mass[m.name] * positions[m.name][t].diff(syms.q[3 + j])
+                    mass[m.name] * derivative(positions[m.name][t], syms.q[3 + j])
                     for m in kin.masses
                     if m.link >= j
                 ),
@@ -156,7 +157,7 @@ def inertia_rows(desc, syms, kin):
 
 def kinetic_energy(Mbar: sp.Matrix, qdot) -> sp.Expr:
     v = sp.Matrix(qdot)
-    return (v.T * Mbar * v)[0, 0] / 2
+    return product(product(v.T, Mbar), v)[0, 0] / 2
 
 
 def potential_energy(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics) -> sp.Expr:
@@ -171,7 +172,7 @@ def potential_energy(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics
 def gravity_vector(U: sp.Expr, syms: ModelSymbols) -> sp.Matrix:
     """gbar(q) = dU/dq (eq. 33 up to its sign typo)."""
     state = frozenset(syms.state())
-    return sp.Matrix([cheapest(U.diff(qi), state) for qi in syms.q])
+    return sp.Matrix([cheapest(derivative(U, qi), state) for qi in syms.q])
 
 
 def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1) -> dict:
@@ -182,7 +183,7 @@ def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1) -
     (:func:`amgen.parallel.forked_map`; the same result).
     """
     n = len(syms.q)
-    dM = [Mbar.diff(qi) for qi in syms.q]
+    dM = [matrix_derivative(Mbar, qi) for qi in syms.q]
     state = frozenset(syms.state())
 
     def of(k: int) -> dict:

@@ -8,6 +8,7 @@ import sympy as sp
 
 from amgen.model.description import RobotDescription, load_description
 
+from .calculus import product
 from .dynamics import JointSpaceDynamics, joint_space_dynamics
 from .kinematics import (
     Kinematics,
@@ -69,5 +70,5 @@ def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -
         reference=ref,
         # its canonical form expands the rows: C mu from the Christoffel matrix C, expanded
         # already, not ref.C_mu, which may be the nested recursive form
-        regressor=regressor(syms, ref.M, ref.C * sp.Matrix(syms.mu), ref.g, workers),
+        regressor=regressor(syms, ref.M, product(ref.C, sp.Matrix(syms.mu)), ref.g, workers),
     )

@@ -21,6 +21,7 @@ from __future__ import annotations
 import sympy as sp
 
 from . import rotations as rot
+from .calculus import cross, matrix_derivative, product
 from .kinematics import Kinematics
 from .symbols import ModelSymbols
 
@@ -35,10 +36,10 @@ def _outward(kin: Kinematics, syms: ModelSymbols) -> list[tuple[sp.Matrix, ...]]
         w, dw, a = links[-1]
         back = rot.inverse(rot.relative(kin.chains[i - 1], kin.chains[i]))
         d = kin.offsets[i - 1]  # o_i - o_{i-1} in link i-1's frame
-        a = a + dw.cross(d) + w.cross(w.cross(d))
+        a = a + cross(dw, d) + cross(w, cross(w, d))
         axis_rate = sp.Matrix(kin.axes[i]) * rates[i]
         w_in = rot.rotate_nested(back, w)
-        dw = rot.rotate_nested(back, dw) + w_in.cross(axis_rate)
+        dw = rot.rotate_nested(back, dw) + cross(w_in, axis_rate)
         links.append((w_in + axis_rate, dw, rot.rotate_nested(back, a)))
     return links
 
@@ -53,20 +54,22 @@ def newton_euler_forces(kin: Kinematics, syms: ModelSymbols) -> sp.Matrix:
     for m in kin.masses:
         w, dw, a = links[m.link]
         r = m.offset
-        f = syms.parameter(m.name) * (a + dw.cross(r) + w.cross(w.cross(r)))
+        f = syms.parameter(m.name) * (a + cross(dw, r) + cross(w, cross(w, r)))
         force[m.link] += f
-        moment[m.link] += r.cross(f)
+        moment[m.link] += cross(r, f)
     for body in kin.bodies:
         w, dw, _ = links[body.link]
-        moment[body.link] += body.tensor * dw + w.cross(body.tensor * w)
+        moment[body.link] += product(body.tensor, dw) + cross(w, product(body.tensor, w))
     torques = [sp.Integer(0)] * count
     for i in reversed(range(count)):
         if i + 1 < count:
             to_parent = rot.relative(kin.chains[i], kin.chains[i + 1])
             f_child = rot.rotate_nested(to_parent, force[i + 1])
             force[i] += f_child
-            moment[i] += rot.rotate_nested(to_parent, moment[i + 1]) + kin.offsets[i].cross(f_child)
-        torques[i] = (sp.Matrix(kin.axes[i]).T * moment[i])[0, 0]
+            moment[i] += rot.rotate_nested(to_parent, moment[i + 1]) + cross(
+                kin.offsets[i], f_child
+            )
+        torques[i] = product(sp.Matrix(kin.axes[i]).T, moment[i])[0, 0]
     platform = rot.rotate_nested(kin.chains[0], force[0])
     return sp.Matrix(list(platform) + torques)
 
@@ -88,10 +91,10 @@ def axial_inertia_forces(rows, syms: ModelSymbols) -> sp.Matrix:
         moving = [k for k in range(n) if w.has(q[k])]
         if not moving:
             continue
-        s = (w.T * qdot)[0, 0]
-        dw = {k: w.diff(q[k]) for k in moving}
+        s = product(w.T, qdot)[0, 0]
+        dw = {k: matrix_derivative(w, q[k]) for k in moving}
         w_dot = sum((dw[k] * qdot[k] for k in moving), sp.zeros(n, 1))
-        forces += inertia * ((w_dot.T * qdot)[0, 0] * w + s * w_dot)
+        forces += inertia * (product(w_dot.T, qdot)[0, 0] * w + s * w_dot)
         for k in moving:
-            forces[k] -= inertia * s * (dw[k].T * qdot)[0, 0]
+            forces[k] -= inertia * s * product(dw[k].T, qdot)[0, 0]
     return forces

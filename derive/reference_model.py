@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from .calculus import product
 from .dynamics import JointSpaceDynamics
 from .simplify import substitute
 from .symbols import ModelSymbols
@@ -40,18 +41,23 @@ def reference_velocity_model(
     psi = syms.q[3]
     at_zero_yaw = {psi: 0}
     velocity = dict(zip(syms.qdot, syms.mu))  # q_dot = T(0) mu = mu at psi = 0
-    Mbar = dyn.Mbar.xreplace(at_zero_yaw)
-    Cbar = dyn.Cbar.xreplace(at_zero_yaw).xreplace(velocity)
-    # Cbar q_dot may be the recursive form, nested: each shared subtree substituted once
-    Cbar_mu = sp.Matrix(substitute(list(dyn.Cbar_qdot), at_zero_yaw | velocity))
-    T_dot0 = T_dot.xreplace(at_zero_yaw)
-    assert T.xreplace(at_zero_yaw) == sp.eye(len(syms.q))
+    n = len(syms.q)
+
+    def at_zero(M: sp.Matrix, rule: dict) -> sp.Matrix:
+        # Cbar q_dot may be the recursive form, nested: each shared subtree substituted once
+        return sp.Matrix(M.rows, M.cols, substitute(list(M), rule))
+
+    Mbar = at_zero(dyn.Mbar, at_zero_yaw)
+    Cbar = at_zero(dyn.Cbar, at_zero_yaw | velocity)
+    Cbar_mu = at_zero(dyn.Cbar_qdot, at_zero_yaw | velocity)
+    T_dot0 = at_zero(T_dot, at_zero_yaw)
+    assert T.xreplace(at_zero_yaw) == sp.eye(n)
     inv_gp = sp.diag(*[1 / g for g in syms.gains["Gp"]])
     Gb, Gd = sp.diag(*syms.gains["Gb"]), sp.diag(*syms.gains["Gd"])
     mu = sp.Matrix(syms.mu)
     return ReferenceVelocityModel(
-        M=inv_gp * (Mbar + Gd),
-        C=inv_gp * (Cbar + Mbar * T_dot0 + Gb),
-        C_mu=inv_gp * (Cbar_mu + Mbar * (T_dot0 * mu) + Gb * mu),
-        g=inv_gp * dyn.gbar.xreplace(at_zero_yaw),
+        M=product(inv_gp, Mbar + Gd),
+        C=product(inv_gp, Cbar + product(Mbar, T_dot0) + Gb),
+        C_mu=product(inv_gp, Cbar_mu + product(Mbar, product(T_dot0, mu)) + product(Gb, mu)),
+        g=product(inv_gp, at_zero(dyn.gbar, at_zero_yaw)),
     )

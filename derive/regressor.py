@@ -23,6 +23,7 @@ import sympy as sp
 
 from amgen.parallel import forked_map
 
+from .calculus import product
 from .simplify import leaves, monomial_coefficients, ring_polynomial
 from .symbols import ModelSymbols
 
@@ -84,7 +85,7 @@ def regressor(
     """Y and theta from the reference-velocity model (M, C mu, g as derived, each row / Gp_i);
     the rows' canonical forms in ``workers`` processes (:func:`amgen.parallel.forked_map`)."""
     state = frozenset(syms.state())
-    inertial = M * sp.Matrix(syms.mu_dot)
+    inertial = product(M, sp.Matrix(syms.mu_dot))
     n = len(syms.q)
 
     def of(i: int) -> list:

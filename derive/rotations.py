@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from .calculus import product
+
 
 @dataclass(frozen=True)
 class Factor:
@@ -103,5 +105,5 @@ def rotate_nested(chain: Chain, v: sp.Matrix) -> sp.Matrix:
         off_axis = [k for k in range(3) if f.axis[k] == 0]
         if len(off_axis) == 2 and all(v[k] == 0 for k in off_axis):
             continue
-        v = factor_matrix(f) * v
+        v = product(factor_matrix(f), v)
     return v

@@ -24,7 +24,12 @@ def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
     def walk(e):
         if e not in memo:
             args = tuple(walk(a) for a in e.args)
-            memo[e] = e.func(*args) if any(n is not a for n, a in zip(args, e.args)) else e
+            if not any(n is not a for n, a in zip(args, e.args)):
+                memo[e] = e
+            elif e.is_Mul and any(a == 0 for a in args):
+                memo[e] = sp.Integer(0)  # exact for finite factors; SymPy asks each is_finite
+            else:
+                memo[e] = e.func(*args)
         return memo[e]
 
     return [walk(e) for e in exprs]
