@@ -592,9 +592,12 @@ BATCH_FUNCTIONS = (
 )
 
 
-def batch_timings(mod, n: int, count: int, repeats: int) -> dict[str, tuple[float, float, float]]:
-    """name -> (ns per state calling per state, ns per state in one batch call, max abs diff)
-    at ``count`` random states (same states for both)."""
+def batch_timings(mod, n: int, count: int, repeats: int) -> dict[str, tuple[float, ...]]:
+    """name -> (ns per state calling per state, ns per state in one batch call right after the
+    per-state calls, in a batch call repeated right after the first, max abs diff) at ``count``
+    random states (same states for all). The first batch call touches fresh memory, whose pages
+    the kernel zeroes (a batch of 7 x 7 matrices: 3.9 MB); the repeated one reuses them, as a
+    loop over batches does and as the per-state calls are measured."""
     from amgen.codegen.manifest import FUNCTIONS
 
     rng = np.random.default_rng(0)
@@ -610,7 +613,7 @@ def batch_timings(mod, n: int, count: int, repeats: int) -> dict[str, tuple[floa
             continue
         fn, inputs = getattr(mod, f.name), [arrays[i] for i in f.inputs]
         rows = [[x[s] for x in inputs] for s in range(count)]
-        per_state, batch = float("inf"), float("inf")
+        per_state, batch, repeated = float("inf"), float("inf"), float("inf")
         for _ in range(repeats):
             t0 = time.perf_counter_ns()
             single = [fn(*r, pp) for r in rows]
@@ -618,13 +621,16 @@ def batch_timings(mod, n: int, count: int, repeats: int) -> dict[str, tuple[floa
             t0 = time.perf_counter_ns()
             batched = fn(*inputs, pp)
             batch = min(batch, (time.perf_counter_ns() - t0) / count)
+            t0 = time.perf_counter_ns()
+            fn(*inputs, pp)
+            repeated = min(repeated, (time.perf_counter_ns() - t0) / count)
         if len(f.outputs) == 1:
             single, batched = [[x] for x in single], [batched]
         diff = max(
             float(np.max(np.abs(np.stack([s[i] for s in single]) - b)))
             for i, b in enumerate(batched)
         )
-        out[f.name] = (per_state, batch, diff)
+        out[f.name] = (per_state, batch, repeated, diff)
     return out
 
 
@@ -783,15 +789,18 @@ def main(argv=None) -> int:
     print(f"\nPython check: generated module vs lambdify, max rel diff {worst_py:.1e}.")
     print(
         f"\nPython batches: N = {args.batch:,} random states, per-state calls in a Python loop "
-        "against one call with arrays of shape (N, n) (best of the repeats):\n"
+        "against one call with arrays of shape (N, n), the first after the per-state calls and "
+        "the next one (best of the repeats):\n"
     )
     print(
         "| function | per-state calls [ns/state] | one batch call [ns/state] | speed-up "
-        "| max abs diff |\n|---|---|---|---|---|"
+        "| batch call repeated [ns/state] | speed-up, repeated | max abs diff |"
+        "\n|---|---|---|---|---|---|---|"
     )
-    for name, (single, batched, diff) in batch.items():
+    for name, (single, batched, repeated, diff) in batch.items():
         print(
-            f"| {name} | {_fmt(single)} | {_fmt(batched)} | {single / batched:.1f}x | {diff:.1e} |"
+            f"| {name} | {_fmt(single)} | {_fmt(batched)} | {single / batched:.1f}x "
+            f"| {_fmt(repeated)} | {single / repeated:.1f}x | {diff:.1e} |"
         )
     if gen is not None:
         print(

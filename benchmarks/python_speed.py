@@ -14,7 +14,11 @@ time also counts the time other jobs hold the cores; median and best of ``--repe
    substeps, the log rows) without the start-up (imports, parameters, the summary);
 2. batches: for every generated function of a state, ``--batch`` random states evaluated one call
    per state (inputs of shape (n,)) and in one call (inputs of shape (N, n)); ns per state and
-   the speed-up, with the largest difference between the two (0: bit-identical).
+   the speed-up, with the largest difference between the two (0: bit-identical). The batch call
+   is timed twice: once right after the per-state calls (its first touch of fresh memory: the
+   kernel zeroes the pages of its outputs and temporaries, e.g. 3.9 MB for a batch of 7 x 7
+   matrices), and repeated, as the median of the next 3 calls (the same pages reused, as in a
+   loop over batches and as the per-state calls are measured).
 
 ``--baseline REF``: the same with the generated Python of git revision REF (its
 ``generated/python/am_<robot>*.py``, run by this checkout's loop), timed in the same run,
@@ -86,8 +90,9 @@ def loop_seconds(modules: dict, scenario, desc) -> float:
     return time.process_time() - c0
 
 
-def batch_seconds(model, name: str, inputs: list, count: int) -> tuple[float, float, float]:
-    """(CPU s per state calling per state, CPU s per state in one batch call, max abs diff)."""
+def batch_seconds(model, name: str, inputs: list, count: int) -> tuple[float, float, float, float]:
+    """(CPU s per state calling per state, CPU s per state of one batch call right after the
+    per-state calls, of the batch call repeated: the median of the next 3, max abs diff)."""
     fn, pp = getattr(model, name), model.prepare()
     rows = [[x[s] for x in inputs] for s in range(count)]
     c0 = time.process_time()
@@ -95,12 +100,17 @@ def batch_seconds(model, name: str, inputs: list, count: int) -> tuple[float, fl
     c1 = time.process_time()
     batched = fn(*inputs, pp)
     c2 = time.process_time()
+    again = []
+    for _ in range(3):
+        c3 = time.process_time()
+        fn(*inputs, pp)
+        again.append(time.process_time() - c3)
     if not isinstance(batched, tuple):
         single, batched = [(x,) for x in single], (batched,)
     diff = max(
         float(np.max(np.abs(np.stack([s[i] for s in single]) - b))) for i, b in enumerate(batched)
     )
-    return (c1 - c0) / count, (c2 - c1) / count, diff
+    return (c1 - c0) / count, (c2 - c1) / count, statistics.median(again) / count, diff
 
 
 def _stats(values) -> str:
@@ -161,30 +171,34 @@ def main(argv=None) -> int:
             }
             print(
                 f"Batches: N = {args.batch:,} random states, one call per state against one call "
-                "with arrays of shape (N, n); ns per state:\n"
+                "with arrays of shape (N, n), the first after the per-state calls and repeated "
+                "(median of the next 3); ns per state:\n"
             )
             labels = list(trees)
             head = "| function | " + " | ".join(
-                f"{lab}: per state | {lab}: batch | {lab}: speed-up" for lab in labels
+                f"{lab}: per state | {lab}: batch | {lab}: speed-up | {lab}: batch, repeated "
+                f"| {lab}: speed-up, repeated"
+                for lab in labels
             )
-            print(head + " | max abs diff |\n|---|" + "---|---|---|" * len(labels) + "---|")
+            print(head + " | max abs diff |\n|---|" + "---|---|---|---|---|" * len(labels) + "---|")
             for f in FUNCTIONS:
                 if not f.inputs:
                     continue
                 inputs = [arrays[i] for i in f.inputs]
-                single = {label: [] for label in labels}
-                batch = {label: [] for label in labels}
+                times = {label: ([], [], []) for label in labels}
                 diff = 0.0
                 for _ in range(args.repeats):
                     for label in labels:
-                        s, b, d = batch_seconds(trees[label]["model"], f.name, inputs, args.batch)
-                        single[label].append(s * 1e9)
-                        batch[label].append(b * 1e9)
+                        *seconds, d = batch_seconds(
+                            trees[label]["model"], f.name, inputs, args.batch
+                        )
+                        for values, value in zip(times[label], seconds):
+                            values.append(value * 1e9)
                         diff = max(diff, d)
                 cells = []
                 for label in labels:
-                    s, b = statistics.median(single[label]), statistics.median(batch[label])
-                    cells.append(f"{s:,.0f} | {b:,.0f} | {s / b:.1f}x")
+                    s, b, r = (statistics.median(values) for values in times[label])
+                    cells.append(f"{s:,.0f} | {b:,.0f} | {s / b:.1f}x | {r:,.0f} | {s / r:.1f}x")
                 print(f"| {f.name} | " + " | ".join(cells) + f" | {diff:.1e} |")
     return 0
 
