@@ -10,19 +10,55 @@ loop, in order, so what the callers build does not depend on ``workers``. Serial
 
 ``amgen generate`` of several robots runs them in parallel processes and keeps each robot's work
 serial; one robot alone gets the workers here (``codegen.emit.generate_tree``).
+
+The results come back pickled with SymPy's sums, products and powers rebuilt from their
+arguments as they are (:func:`_rebuilt`): the default unpickling calls their constructors, which
+canonicalize the arguments all over again (0.73 of a 6-joint chain's 2.5 s of functions' CSE
+wall time went to unpickling; 0.18 s this way). The rebuilt expressions are equal to the sent.
 """
 
 from __future__ import annotations
 
+import io
 import multiprocessing
+import pickle
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 
 _TASK: tuple = ()  # (function,) of the running map, read by the forked workers
 
 
-def _run(item):
-    return _TASK[0](item)
+def _run(item) -> bytes:
+    buffer = io.BytesIO()
+    _ResultPickler(buffer).dump(_TASK[0](item))
+    return buffer.getvalue()
+
+
+def _rebuilt(cls, args):
+    """A SymPy sum or product with these arguments, already canonical: not canonicalized again."""
+    return cls._from_args(args)
+
+
+def _power(base, exponent):
+    import sympy as sp
+
+    return sp.Pow(base, exponent, evaluate=False)
+
+
+class _ResultPickler(pickle.Pickler):
+    def __init__(self, file):
+        import sympy as sp  # loaded already: only the symbolic work is forked
+
+        super().__init__(file, protocol=pickle.HIGHEST_PROTOCOL)
+        self._assoc, self._pow = (sp.Add, sp.Mul), sp.Pow
+
+    def reducer_override(self, obj):
+        kind = type(obj)
+        if kind in self._assoc:
+            return _rebuilt, (kind, obj.args)
+        if kind is self._pow:
+            return _power, obj.args
+        return NotImplemented
 
 
 def forked_map(
@@ -45,6 +81,6 @@ def forked_map(
         with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
             futures = [pool.submit(_run, x) for x in items]
             here = meanwhile() if meanwhile else None
-            return [f.result() for f in futures], here
+            return [pickle.loads(f.result()) for f in futures], here
     finally:
         _TASK = ()
