@@ -232,6 +232,15 @@ def render_robot(ir: ModelIR, env: jinja2.Environment, spellings: Spellings) -> 
     return files
 
 
+def _printed(ir: ModelIR) -> list:
+    """The expressions that every backend prints of the functions: temporaries and outputs."""
+    return [
+        e
+        for fn in ir.functions
+        for e in [a.expr for a in fn.temporaries] + [e for out in fn.outputs for e in out.entries]
+    ]
+
+
 def robot_files(model, env: jinja2.Environment | None = None, workers: int = 1) -> dict[str, str]:
     """The files of one robot, its identifiability report and, for the robot whose equations the
     paper prints, the derivation audit (the functions' CSE in ``workers`` processes, the same
@@ -241,6 +250,8 @@ def robot_files(model, env: jinja2.Environment | None = None, workers: int = 1) 
     env = env or environment()
     ir = model_ir(model, workers)
     spellings = Spellings()  # theta is printed in the code and in the report
+    if workers > 1:
+        spellings.print_ahead(_printed(ir), workers)
     files = render_robot(ir, env, spellings)
     files[f"docs/identifiability_{model.name}.md"] = _identifiability(model, env, spellings)
     if audit.applies_to(model):

@@ -21,6 +21,8 @@ from sympy.printing.c import C99CodePrinter
 from sympy.printing.cxx import CXX11CodePrinter
 from sympy.printing.pycode import PythonCodePrinter
 
+from amgen.parallel import forked_map
+
 MAX_EXPANDED_POWER = 4
 
 
@@ -152,6 +154,18 @@ class Spellings:
         if expr not in self._texts:
             self._texts[expr] = self._print(expr)
         return self._texts[expr][backend]
+
+    def print_ahead(self, exprs, workers: int) -> None:
+        """Print ``exprs`` now, shared out between ``workers`` forked processes (in strides, so
+        that each gets large and small ones): :meth:`text` then finds them printed. Each text
+        depends on its expression only, so the files are the same."""
+        todo = [e for e in dict.fromkeys(exprs) if e not in self._texts]
+        parts = min(workers, len(todo))
+        texts, _ = forked_map(
+            lambda i: [self._print(e) for e in todo[i::parts]], range(parts), parts
+        )
+        for i, part in enumerate(texts):
+            self._texts.update(zip(todo[i::parts], part))
 
     def _print(self, expr: sp.Expr) -> dict[str, str]:
         try:
