@@ -2,7 +2,7 @@
 
 SymPy's ``diff`` asks ``is_zero`` of every intermediate derivative, and a product with a zero
 factor asks ``is_finite`` of all the other factors; each query walks the whole subtree. On the
-derivation's large trees (mass matrices, Newton-Euler vectors) these queries were about 40 % of
+derivation's large trees (mass matrices, Newton-Euler vectors) these queries were about a third of
 the derivation time of a 6-joint chain. The functions here build the same expressions (the
 product rule, the chain rule and the canonical constructors in SymPy's own order, so the
 results are equal to SymPy's, tests/test_calculus.py) and leave the zero terms out instead of
