@@ -39,6 +39,19 @@ def depends_on(expr: sp.Expr, state: frozenset) -> bool:
     return not expr.free_symbols.isdisjoint(state)
 
 
+def dependence(state: frozenset):
+    """``depends_on(e, state)`` remembered per subexpression, each distinct one examined once
+    (the derived trees share many subtrees, which ``free_symbols`` walks once per path)."""
+    known: dict = {}
+
+    def depends(e) -> bool:
+        if e not in known:
+            known[e] = depends_on(e, state) if e.is_Atom else any(depends(a) for a in e.args)
+        return known[e]
+
+    return depends
+
+
 def _node_cost(e: sp.Expr, depends) -> tuple[int, list]:
     """The operations of node ``e`` itself, and its arguments whose cost comes on top, with
     ``depends(a)`` telling whether ``a`` depends on the state: a sum or product costs one
@@ -67,12 +80,7 @@ def shared_state_cost(exprs, state: frozenset) -> int:
     subexpression elimination would compute it (a lower bound of the code's operations before
     the CSE finds more)."""
     seen: set = set()
-    varying: dict = {}
-
-    def depends(e) -> bool:
-        if e not in varying:
-            varying[e] = depends_on(e, state) if e.is_Atom else any(depends(a) for a in e.args)
-        return varying[e]
+    depends = dependence(state)
 
     def cost(e) -> int:
         if e in seen or e.is_Atom or not depends(e):

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 from amgen.derive import RobotModel
-from amgen.derive.simplify import substitute
+from amgen.derive.simplify import dependence, substitute
 from sympy.core.mul import _keep_coeff
 
 from amgen.parallel import forked_map
@@ -92,19 +92,9 @@ class _Lifter:
     """
 
     def __init__(self, state: frozenset):
-        self.state = state
+        self.varies = dependence(state)
         self.constants: dict[sp.Expr, sp.Symbol] = {}
-        self._varies: dict[sp.Expr, bool] = {}
         self._lifted: dict[sp.Expr, sp.Expr] = {}
-
-    def varies(self, e):
-        if e not in self._varies:
-            self._varies[e] = (
-                not e.free_symbols.isdisjoint(self.state)
-                if e.is_Atom
-                else any(self.varies(a) for a in e.args)
-            )
-        return self._varies[e]
 
     def constant(self, e):
         if e.is_Number:
