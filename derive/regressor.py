@@ -11,6 +11,10 @@ their monomials). Dividing row i by its own Gp_i makes the model linear in
     theta = [coefficient / Gp_i for each row i and each distinct coefficient of that row],
 
 the *base parameters*; Y (n x p) is block-sparse, row i using only row i's entries of theta.
+Each entry of Y, a sum of such monomials, is kept with the factors its monomials share pulled
+out (a multivariate Horner form, :func:`.simplify.factored_sum`): the same function,
+in far fewer operations than the expanded sum (a 7-joint chain's regressor 17919 -> 7338
+operations after the CSE) and a far smaller tree for code generation to work on.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import sympy as sp
 from amgen.parallel import forked_map
 
 from .calculus import product
-from .simplify import leaves, monomial_coefficients, ring_polynomial
+from .simplify import factored_sum, leaves, monomial_coefficients, ring_polynomial
 from .symbols import ModelSymbols
 
 
@@ -107,7 +111,7 @@ def regressor(
 def _row_columns(row: sp.Expr, Gp: sp.Symbol, state: frozenset) -> list:
     """``[(primitive coefficient, its regressor entry)]`` of one row of eq. 49 (times ``Gp``),
     ordered by the coefficient: monomials whose coefficients are equal up to a rational factor
-    share one entry."""
+    share one entry, factored (:func:`.simplify.factored_sum`)."""
     groups: dict = {}  # normalized coefficient -> the terms of its regressor column
     for monomial, coefficient in _row_polynomial(row, state).items():
         coefficient = sp.expand(Gp * coefficient)
@@ -115,7 +119,7 @@ def _row_columns(row: sp.Expr, Gp: sp.Symbol, state: frozenset) -> list:
             continue
         scale, primitive = _normalized(coefficient)
         groups.setdefault(primitive, []).append(scale * monomial)
-    return [(p, sp.Add(*groups[p])) for p in sorted(groups, key=sp.default_sort_key)]
+    return [(p, factored_sum(groups[p])) for p in sorted(groups, key=sp.default_sort_key)]
 
 
 def parameter_jacobian(theta: sp.Matrix, params, values) -> np.ndarray:

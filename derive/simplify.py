@@ -147,6 +147,49 @@ def collect_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
     return sp.Add(*[c * m for m, c in terms.items() if c != 0])
 
 
+def factored_sum(terms, shareable=lambda factor: True) -> sp.Expr:
+    """The sum of ``terms`` (products) with the factors they share pulled out, greedily:
+    ``a*x + a*y + b*z -> a*(x + y) + b*z``, one product saved per term moved in but one. While a
+    factor (one for which ``shareable`` holds; a power counts as a factor of its own) is in
+    several products with two or more factors that are not numbers, the one in most (ties: the
+    first in SymPy's order) is pulled out of every term that has it, and their rest is factored
+    in turn. Exact; of a polynomial, a multivariate Horner form. One sum is built at the end
+    (building it level by level is quadratic in the terms)."""
+    return _factored([(t, *t.as_coeff_mul()) for t in terms], shareable)
+
+
+def _factored(monomials, shareable) -> sp.Expr:
+    """:func:`factored_sum` of ``(term or None, number, non-number factors)``."""
+
+    def eligible(factors) -> list:
+        return [f for f in factors if shareable(f)] if len(factors) >= 2 else []
+
+    lists = [eligible(factors) for _, _, factors in monomials]
+    counts = Counter(f for factors in lists for f in factors)
+    pieces = []
+    while monomials:
+        most = max((c for c in counts.values() if c >= 2), default=0)
+        if not most:
+            break
+        factor = min((f for f, c in counts.items() if c == most), key=sp.default_sort_key)
+        inside, outside, rest = [], [], []
+        for monomial, factors in zip(monomials, lists):
+            _, number, all_factors = monomial
+            if factor in all_factors:  # also a term it does not count in: -x gives -1
+                inside.append((None, number, tuple(f for f in all_factors if f != factor)))
+                counts.subtract(factors)
+            else:
+                outside.append(monomial)
+                rest.append(factors)
+        pieces.append(factor * _factored(inside, shareable))
+        monomials, lists = outside, rest
+    leaves = (
+        term if term is not None else sp.Mul(number, *factors)
+        for term, number, factors in monomials
+    )
+    return sp.Add(*pieces, *leaves)
+
+
 def pull_common_factors(expr: sp.Expr) -> sp.Expr:
     """``a*x*y + b*x*z -> x*(a*y + b*z)``: factors shared by every term of a sum, pulled out."""
     terms = sp.Add.make_args(expr)

@@ -8,6 +8,7 @@ import sympy as sp
 from amgen.derive.simplify import (
     cheapest,
     collect_monomials,
+    factored_sum,
     pull_common_factors,
     reduce_pythagorean,
     shared_state_cost,
@@ -106,3 +107,38 @@ def test_every_rewrite_is_exact():
     ):
         values = {x: 0.3, y: -1.1, a: 2.5, b: 0.7}
         assert abs(float(form.subs(values)) - float(expr.subs(values))) < 1e-12
+
+
+def test_factored_sum_pulls_out_the_most_shared_factor_first_by_hand():
+    s, c = sp.sin(x), sp.cos(x)
+    terms = [a * s * y, 3 * s * c**2, s * y * c, y * c**2, x]
+    factored = factored_sum(terms)
+    # y is in three products of two or more factors, s in three, c**2 in two (a power is a factor
+    # of its own): a tie between s and y goes to the first in SymPy's order, then y, then c**2
+    first = min((s, y), key=sp.default_sort_key)
+    assert first == y
+    assert factored == y * (c**2 + s * (a + c)) + 3 * s * c**2 + x
+    assert sp.expand(factored - sp.Add(*terms)) == 0
+
+
+def test_factored_sum_keeps_products_with_a_single_factor_and_unshareable_factors():
+    assert factored_sum([2 * x, 3 * x]) == 5 * x  # no product to save
+    assert factored_sum([x * y, x * sp.sin(y)], lambda f: f.is_Symbol) == x * (y + sp.sin(y))
+    assert factored_sum([x * sp.sin(y), y * sp.sin(y)], lambda f: f.is_Symbol) == (
+        x * sp.sin(y) + y * sp.sin(y)
+    )
+    assert factored_sum([]) == 0
+
+
+def test_factored_sum_is_exact_and_cheaper_on_a_random_polynomial():
+    import random
+
+    rng = random.Random(7)
+    leaves_ = [x, y, sp.sin(x), sp.cos(y), a]
+    terms = {
+        sp.Mul(*rng.sample(leaves_, rng.randint(1, 4))) * rng.randint(-3, 3) for _ in range(40)
+    }
+    expanded = sp.Add(*terms)
+    factored = factored_sum(sp.Add.make_args(expanded))
+    assert sp.expand(factored - expanded) == 0
+    assert sp.count_ops(factored) < sp.count_ops(expanded)  # each factor pulled out saves one

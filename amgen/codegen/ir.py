@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 from amgen.derive import RobotModel
-from amgen.derive.simplify import dependence, substitute
+from amgen.derive.simplify import dependence, factored_sum, substitute
 from sympy.core.mul import _keep_coeff
 
 from amgen.parallel import forked_map
@@ -492,45 +492,13 @@ def factor_sums(e, memo: dict | None = None):
     if e not in memo:
         args = tuple(factor_sums(a, memo) for a in e.args)
         f = e.func(*args) if args != e.args else e
-        memo[e] = _factor_terms(list(sp.Add.make_args(f))) if f.is_Add else f
+        memo[e] = factored_sum(sp.Add.make_args(f), _symbol_or_sum) if f.is_Add else f
     return memo[e]
 
 
-def _factor_terms(terms):
-    """The terms of one sum with their shared factors pulled out (:func:`factor_sums`): while a
-    symbol or sum is a factor of several products, the one shared by most (ties: the first in
-    SymPy's order) is pulled out of every term that has it, their rest factored in turn; one
-    sum built at the end (building it level by level made this quadratic in the terms)."""
-    eligible = [_shareable_factors(term) for term in terms]
-    counts = Counter(f for factors in eligible for f in factors)
-    pieces = []
-    while terms:
-        most = max((c for c in counts.values() if c >= 2), default=0)
-        if not most:
-            break
-        factor = min((f for f, c in counts.items() if c == most), key=sp.default_sort_key)
-        inside, outside, rest = [], [], []
-        for term, factors in zip(terms, eligible):
-            remaining = list(sp.Mul.make_args(term))
-            if factor in remaining:  # also a term it does not count in: -x gives -1
-                remaining.remove(factor)
-                inside.append(sp.Mul(*remaining))
-                counts.subtract(factors)
-            else:
-                outside.append(term)
-                rest.append(factors)
-        pieces.append(factor * _factor_terms(inside))
-        terms, eligible = outside, rest
-    return sp.Add(*pieces, *terms)
-
-
-def _shareable_factors(term) -> set:
-    """The factors of a product that may be pulled out of a sum (symbols and sums), if it has
-    two or more that are not numbers: otherwise there is no product to save."""
-    factors = sp.Mul.make_args(term)
-    if sum(1 for f in factors if not f.is_Number) < 2:
-        return set()
-    return {f for f in factors if f.is_Symbol or f.is_Add}
+def _symbol_or_sum(factor) -> bool:
+    """What :func:`factor_sums` pulls out: temporaries, inputs and sums (not calls or powers)."""
+    return factor.is_Symbol or factor.is_Add
 
 
 def _recse(assignments, reduced):

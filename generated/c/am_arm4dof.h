@@ -330,7 +330,7 @@ void am_arm4dof_gravity(const am_real q[AM_ARM4DOF_NQ],
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[944] (8 x 118): row-major, block-sparse
- * 1124 operations (446 add, 670 mul, 4 sin, 4 cos), 471 temporaries. */
+ * 744 operations (284 add, 452 mul, 4 sin, 4 cos), 229 temporaries. */
 void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_dot[AM_ARM4DOF_NQ],
     const am_arm4dof_prepared *pp,
     am_real Y[944]);

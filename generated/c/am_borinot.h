@@ -274,7 +274,7 @@ void am_borinot_gravity(const am_real q[AM_BORINOT_NQ],
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[402] (6 x 67): row-major, block-sparse
- * 207 operations (80 add, 123 mul, 2 sin, 2 cos), 83 temporaries. */
+ * 183 operations (66 add, 113 mul, 2 sin, 2 cos), 64 temporaries. */
 void am_borinot_regressor(const am_real q[AM_BORINOT_NQ], const am_real mu[AM_BORINOT_NQ], const am_real mu_dot[AM_BORINOT_NQ],
     const am_borinot_prepared *pp,
     am_real Y[402]);

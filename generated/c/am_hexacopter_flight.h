@@ -219,7 +219,7 @@ void am_hexacopter_flight_gravity(const am_real q[AM_HEXACOPTER_FLIGHT_NQ],
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[336] (7 x 48): row-major, block-sparse
- * 313 operations (123 add, 184 mul, 3 sin, 3 cos), 135 temporaries. */
+ * 205 operations (74 add, 125 mul, 3 sin, 3 cos), 63 temporaries. */
 void am_hexacopter_flight_regressor(const am_real q[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu[AM_HEXACOPTER_FLIGHT_NQ], const am_real mu_dot[AM_HEXACOPTER_FLIGHT_NQ],
     const am_hexacopter_flight_prepared *pp,
     am_real Y[336]);

@@ -511,7 +511,7 @@ void am_hextilt_gravity(const am_real q[AM_HEXTILT_NQ],
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[1854] (9 x 206): row-major, block-sparse
- * 2924 operations (1295 add, 1619 mul, 5 sin, 5 cos), 1191 temporaries. */
+ * 1383 operations (559 add, 814 mul, 5 sin, 5 cos), 423 temporaries. */
 void am_hextilt_regressor(const am_real q[AM_HEXTILT_NQ], const am_real mu[AM_HEXTILT_NQ], const am_real mu_dot[AM_HEXTILT_NQ],
     const am_hextilt_prepared *pp,
     am_real Y[1854]);

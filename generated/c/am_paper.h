@@ -219,7 +219,7 @@ void am_paper_gravity(const am_real q[AM_PAPER_NQ],
 
 /* identification regressor Y with mu_ref = Y(q, mu, mu_dot) theta (paper eq. 49, 51-53).
  *   Y[336] (7 x 48): row-major, block-sparse
- * 281 operations (109 add, 166 mul, 3 sin, 3 cos), 149 temporaries. */
+ * 197 operations (71 add, 120 mul, 3 sin, 3 cos), 69 temporaries. */
 void am_paper_regressor(const am_real q[AM_PAPER_NQ], const am_real mu[AM_PAPER_NQ], const am_real mu_dot[AM_PAPER_NQ],
     const am_paper_prepared *pp,
     am_real Y[336]);
