@@ -15,8 +15,11 @@ Each Christoffel symbol (a function of q and the parameters) is simplified on it
 Cbar q_dot are then sums of those times the velocities, a form that is cheap for short arms.
 Its size grows with the product of the chain's rotations, expanded. So Cbar q_dot is also formed
 by a recursive Newton-Euler pass, nothing expanded (:func:`recursive_forces`), and the cheaper of
-the two forms is kept (:func:`cheapest_forces`): the Christoffel form for the paper robot, the
-recursive one for arm4dof, hextilt and long chain arms.
+the two forms is kept (:func:`cheaper_nested`): the Christoffel form for the paper robot, the
+recursive one for arm4dof, hextilt and long chain arms. Mbar likewise: the expanded form
+(:func:`mass_matrix`) gives the Christoffel symbols and the energy; the code gets either it or
+the composite-rigid-body form (:mod:`derive.composite`), which only long chain arms (7 joints)
+take.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from amgen.model.description import RobotDescription
 from amgen.parallel import forked_map
 
 from .calculus import derivative, matrix_derivative, product
+from .composite import composite_mass_matrix
 from .kinematics import Kinematics
 from .newton_euler import axial_inertia_forces, newton_euler_forces
 from .simplify import cheapest, shared_state_cost
@@ -234,22 +238,37 @@ def recursive_forces(desc: RobotDescription, syms: ModelSymbols, kin: Kinematics
     return newton_euler_forces(kin, syms) + axial_inertia_forces(rows, syms)
 
 
-RECURSIVE_MARGIN = 0.7
+NESTED_MARGIN = 0.7
 
 
-def cheapest_forces(christoffel: sp.Matrix, recursive: sp.Matrix, state: frozenset) -> sp.Matrix:
-    """The recursive form of Cbar q_dot if its operations on the state, each distinct
+def cheaper_nested(expanded: sp.Matrix, nested: sp.Matrix, state: frozenset) -> sp.Matrix:
+    """The nested (recursive) form of a matrix if its operations on the state, each distinct
     subexpression counted once as the CSE will share it (:func:`shared_state_cost`), are below
-    ``RECURSIVE_MARGIN`` times the Christoffel form's; else the Christoffel form.
+    ``NESTED_MARGIN`` times the expanded form's; else the expanded form.
 
-    The margin: the CSE finds more in the expanded Christoffel sums (monomials common to several
-    entries, and to Mbar in the fused functions) than this count sees. Measured (count ratio:
-    generated ``fused_terms`` / ``joint_space_terms`` ops, recursive against Christoffel): paper
-    0.73: 232 / 155 against 229 / 137; hexacopter-flight 0.75 and a 3-joint chain 0.76: within
-    8 % either way; a 2-joint chain 0.64: 121 / 66 against 128 / 66; arm4dof 0.47: 593 / 494
-    against 755 / 660; a 5-joint chain 0.30: 744 / 624 against 1175 / 1043."""
-    costs = [shared_state_cost(list(c), state) for c in (christoffel, recursive)]
-    return recursive if costs[1] < RECURSIVE_MARGIN * costs[0] else christoffel
+    The margin: the CSE finds more in the expanded sums (monomials common to several entries,
+    and to other outputs in the fused functions) than this count sees. Measured (count ratio:
+    generated ops, nested against expanded):
+
+    * Cbar q_dot, recursive Newton-Euler against Christoffel (``fused_terms`` /
+      ``joint_space_terms``): paper 0.73: 232 / 155 against 229 / 137; hexacopter-flight 0.75
+      and a 3-joint chain 0.76: within 8 % either way; a 2-joint chain 0.64: 121 / 66 against
+      128 / 66; arm4dof 0.47: 593 / 494 against 755 / 660; a 5-joint chain 0.30: 744 / 624
+      against 1175 / 1043.
+    * Mbar, composite-rigid-body against expanded (``mass_matrix_bar``): paper 1.9: 74 against
+      42; arm4dof 0.96: 187 / 181; hextilt 0.99: 307 / 253; a 5-joint chain 0.88: 250 / 265; a
+      6-joint chain 0.92: 279 / 257; a 7-joint chain 0.43: 539 / 885 (its ``fused_terms``
+      1456 against 1760)."""
+    costs = [shared_state_cost(list(m), state) for m in (expanded, nested)]
+    return nested if costs[1] < NESTED_MARGIN * costs[0] else expanded
+
+
+def structural_zeros(nested: sp.Matrix, expanded: sp.Matrix) -> sp.Matrix:
+    """``nested`` with a zero wherever ``expanded``, the same function, is identically zero
+    (the nested form may not show it: the forward dynamics' solve relies on the zeros)."""
+    return sp.Matrix(
+        nested.rows, nested.cols, lambda i, j: 0 if expanded[i, j] == 0 else nested[i, j]
+    )
 
 
 def joint_space_dynamics(desc, syms, kin, workers: int = 1) -> JointSpaceDynamics:
@@ -259,11 +278,13 @@ def joint_space_dynamics(desc, syms, kin, workers: int = 1) -> JointSpaceDynamic
     n = len(syms.q)
     christoffel = coriolis_forces(c, n, syms.qdot)
     recursive = recursive_forces(desc, syms, kin)
+    state = frozenset(syms.state())
+    composite = composite_mass_matrix(syms, kin, inertia_rows(desc, syms, kin))
     return JointSpaceDynamics(
         kinetic_energy=kinetic_energy(Mbar, syms.qdot),
         potential_energy=U,
-        Mbar=Mbar,
+        Mbar=cheaper_nested(Mbar, structural_zeros(composite, Mbar), state),
         Cbar=coriolis_matrix(c, n, syms.qdot),
-        Cbar_qdot=cheapest_forces(christoffel, recursive, frozenset(syms.state())),
+        Cbar_qdot=cheaper_nested(christoffel, recursive, state),
         gbar=gravity_vector(U, syms),
     )

@@ -1,6 +1,6 @@
 """The two forms of Cbar(q, q_dot) q_dot (eq. 31): from the Christoffel symbols of Mbar, and by a
 recursive Newton-Euler pass (``derive.newton_euler``); which one a robot gets
-(``derive.dynamics.cheapest_forces``).
+(``derive.dynamics.cheaper_nested``).
 
 Tolerance of the comparisons: 1e-12 relative to the largest entry. Both forms are a few hundred
 to a few thousand operations on O(1) values in double precision (rounding near 1e-15); a missing
