@@ -68,11 +68,20 @@ def _node_cost(e: sp.Expr, depends) -> tuple[int, list]:
 
 
 def state_cost(expr: sp.Expr, state: frozenset) -> int:
-    """Operations on the state, counting parameter-only subexpressions as free (prepared)."""
-    if not depends_on(expr, state) or expr.is_Symbol:
-        return 0
-    own, below = _node_cost(expr, lambda a: depends_on(a, state))
-    return own + sum(state_cost(a, state) for a in below)
+    """Operations on the state, counting parameter-only subexpressions as free (prepared); a
+    subexpression is counted each time it occurs (:func:`shared_state_cost` counts it once)."""
+    depends = dependence(state)
+    known: dict = {}  # a subexpression's cost, the same wherever it occurs
+
+    def cost(e) -> int:
+        if e.is_Symbol or not depends(e):
+            return 0
+        if e not in known:
+            own, below = _node_cost(e, depends)
+            known[e] = own + sum(cost(a) for a in below)
+        return known[e]
+
+    return cost(expr)
 
 
 def shared_state_cost(exprs, state: frozenset) -> int:
