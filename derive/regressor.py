@@ -19,6 +19,7 @@ operations after the CSE) and a far smaller tree for code generation to work on.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -28,7 +29,14 @@ import sympy as sp
 from amgen.parallel import forked_map
 
 from .calculus import product
-from .simplify import factored_sum, leaves, monomial_coefficients, ring_polynomial
+from .simplify import (
+    factored_products,
+    leaves,
+    monomial_terms,
+    ring_polynomial,
+    substitute,
+    trigonometric_atoms,
+)
 from .symbols import ModelSymbols
 
 
@@ -40,8 +48,8 @@ class Regressor:
     names: tuple[str, ...]  # theta_<row>_<k>
 
 
-def _row_polynomial(row: sp.Expr, state: frozenset) -> dict:
-    """The canonical form of ``row``: ``{state monomial: its coefficient}``.
+def _row_polynomial(row: sp.Expr, state: frozenset) -> list:
+    """The canonical form of ``row``: ``[(state monomial's factors, its coefficient)]``.
 
     Each sine and cosine is expanded on its own into sines and cosines of single coordinates
     (``expand_trig``), and the product out of all terms is formed in a sparse polynomial ring
@@ -49,29 +57,34 @@ def _row_polynomial(row: sp.Expr, state: frozenset) -> dict:
     expanding the expression tree, without building the intermediate trees. Then
     ``sin^2 = 1 - cos^2`` leaves at most one power of each sine per term (:func:`_reduce_sines`).
     """
-    trig = row.atoms(sp.sin, sp.cos)
-    row = row.xreplace({f: sp.expand_trig(f) for f in trig})
-    angles = sorted({f.args[0] for f in row.atoms(sp.sin, sp.cos)}, key=sp.default_sort_key)
+    row = substitute([row], {f: sp.expand_trig(f) for f in trigonometric_atoms([row])})[0]
+    angles = sorted({f.args[0] for f in trigonometric_atoms([row])}, key=sp.default_sort_key)
     pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
     gens = pairs + [g for g in leaves(row) if g not in frozenset(pairs)]
     poly = _reduce_sines(ring_polynomial(row, gens), len(angles))
-    return monomial_coefficients(poly, state)
+    return monomial_terms(poly, state)
 
 
 def _reduce_sines(poly, k: int):
     """``sin^(2h + r) = (1 - cos^2)^h sin^r`` for each angle (generator i its sine, k + i its
-    cosine): the remainder of the division by the ``sin^2 + cos^2 - 1``, term by term."""
+    cosine), term by term: the remainder of the division by the ``sin^2 + cos^2 - 1``."""
     ring = poly.ring
-    for i in range(k):
-        parts: dict = {}  # h -> the terms with sin^(2h + r), as sin^r
-        for exponents, number in poly.items():
-            h, r = divmod(exponents[i], 2)
-            parts.setdefault(h, {})[exponents[:i] + (r,) + exponents[i + 1 :]] = number
-        one_minus_cos2 = 1 - ring.gens[k + i] ** 2
-        poly = sum(
-            (ring.from_dict(terms) * one_minus_cos2**h for h, terms in parts.items()), ring.zero
-        )
-    return poly
+    reduced: dict = {}
+    for exponents, number in poly.items():
+        halves = [exponents[i] // 2 for i in range(k)]
+        base = list(exponents)
+        for i in range(k):
+            base[i] -= 2 * halves[i]
+        # (1 - c^2)^h = sum_t C(h, t) (-1)^t c^(2t), for every angle with h > 0
+        for choice in itertools.product(*[range(h + 1) for h in halves]):
+            term = list(base)
+            weight = 1
+            for i, (h, t) in enumerate(zip(halves, choice)):
+                term[k + i] += 2 * t
+                weight *= (-1) ** t * math.comb(h, t)
+            key = tuple(term)
+            reduced[key] = reduced.get(key, ring.domain.zero) + number * ring.domain.convert(weight)
+    return ring.from_dict({e: c for e, c in reduced.items() if c})
 
 
 def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
@@ -111,15 +124,18 @@ def regressor(
 def _row_columns(row: sp.Expr, Gp: sp.Symbol, state: frozenset) -> list:
     """``[(primitive coefficient, its regressor entry)]`` of one row of eq. 49 (times ``Gp``),
     ordered by the coefficient: monomials whose coefficients are equal up to a rational factor
-    share one entry, factored (:func:`.simplify.factored_sum`)."""
+    share one entry, factored (:func:`.simplify.factored_products`)."""
     groups: dict = {}  # normalized coefficient -> the terms of its regressor column
-    for monomial, coefficient in _row_polynomial(row, state).items():
-        coefficient = sp.expand(Gp * coefficient)
-        if coefficient == 0:
+    normalized: dict = {}  # many monomials share a coefficient: each normalized once
+    for monomial, coefficient in _row_polynomial(row, state):
+        if coefficient not in normalized:
+            times_gain = sp.expand(Gp * coefficient)
+            normalized[coefficient] = _normalized(times_gain) if times_gain != 0 else None
+        if normalized[coefficient] is None:
             continue
-        scale, primitive = _normalized(coefficient)
-        groups.setdefault(primitive, []).append(scale * monomial)
-    return [(p, factored_sum(groups[p])) for p in sorted(groups, key=sp.default_sort_key)]
+        scale, primitive = normalized[coefficient]
+        groups.setdefault(primitive, []).append((scale, monomial))
+    return [(p, factored_products(groups[p])) for p in sorted(groups, key=sp.default_sort_key)]
 
 
 def parameter_jacobian(theta: sp.Matrix, params, values) -> np.ndarray:

@@ -8,10 +8,13 @@ state cost. No blanket ``simplify``: it is slow and its result depends on heuris
 
 from __future__ import annotations
 
+import functools
+import operator
 from collections import Counter
 
 import sympy as sp
 from sympy.polys.domains import EX, QQ
+from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing
 
 
@@ -33,6 +36,20 @@ def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
         return memo[e]
 
     return [walk(e) for e in exprs]
+
+
+def trigonometric_atoms(exprs) -> set:
+    """The sines and cosines in ``exprs``, each distinct subexpression visited once (``atoms``
+    walks a shared subtree once per path to it)."""
+    found, seen, stack = set(), set(), list(exprs)
+    while stack:
+        e = stack.pop()
+        if e not in seen:
+            seen.add(e)
+            if isinstance(e, (sp.sin, sp.cos)):
+                found.add(e)
+            stack.extend(e.args)
+    return found
 
 
 def depends_on(expr: sp.Expr, state: frozenset) -> bool:
@@ -128,26 +145,73 @@ def ring_polynomial(expr: sp.Expr, gens):
     expanding there is much faster than expanding the expression tree. Rational coefficients,
     or exact SymPy numbers (``EX``) when ``expr`` has floating-point ones."""
     ring = PolyRing(gens, EX if expr.has(sp.Float) else QQ)
-    return ring.from_expr(expr)
+    generators = dict(zip(ring.symbols, ring.gens))
+    memo: dict = {}  # ``ring.from_expr`` converts a shared subtree once per path to it
+
+    def convert(e):
+        if e not in memo:
+            if e in generators:
+                memo[e] = generators[e]
+            elif e.is_Add:
+                memo[e] = functools.reduce(operator.add, map(convert, e.args))
+            elif e.is_Mul:
+                memo[e] = functools.reduce(operator.mul, map(convert, e.args))
+            else:
+                base, exponent = e.as_base_exp()
+                if exponent.is_Integer and exponent > 1:
+                    memo[e] = convert(base) ** int(exponent)
+                else:
+                    memo[e] = ring.ground_new(ring.domain.convert(e))
+        return memo[e]
+
+    try:
+        return convert(expr)
+    except CoercionFailed as error:
+        raise ValueError(f"not a polynomial in {gens}: {expr}") from error
 
 
 def monomial_coefficients(poly, state: frozenset) -> dict:
     """``{monomial(state): coefficient(params)}`` of a ring polynomial (its terms grouped by
     their state part)."""
+    return {sp.Mul(*factors): c for factors, c in monomial_terms(poly, state)}
+
+
+def monomial_terms(poly, state: frozenset) -> list:
+    """:func:`monomial_coefficients` as ``[(the monomial's factors, coefficient)]``, the
+    monomials not multiplied out. Many monomials share a coefficient, and every one a few
+    powers: each distinct one is built once."""
     gens = poly.ring.symbols
     on_state = [i for i, g in enumerate(gens) if depends_on(g, state)]
     on_parameters = [i for i, g in enumerate(gens) if not depends_on(g, state)]
     parts: dict = {}  # exponents of the state generators -> the parameter terms
     for exponents, number in poly.terms():
-        part = sp.Mul(
-            poly.ring.domain.to_sympy(number),
-            *[gens[i] ** exponents[i] for i in on_parameters if exponents[i]],
-        )
-        parts.setdefault(tuple(exponents[i] for i in on_state), []).append(part)
-    return {
-        sp.Mul(*[gens[i] ** e for i, e in zip(on_state, key) if e]): sp.Add(*terms)
+        key = tuple(exponents[i] for i in on_state)
+        parts.setdefault(key, []).append((tuple(exponents[i] for i in on_parameters), number))
+    built: dict = {}
+
+    def power(i: int, e: int) -> sp.Expr:
+        if (i, e) not in built:
+            built[i, e] = gens[i] ** e
+        return built[i, e]
+
+    def coefficient(terms) -> sp.Expr:
+        key = frozenset(terms)
+        if key not in built:
+            built[key] = sp.Add(
+                *[
+                    sp.Mul(
+                        poly.ring.domain.to_sympy(number),
+                        *[power(i, e) for i, e in zip(on_parameters, exponents) if e],
+                    )
+                    for exponents, number in terms
+                ]
+            )
+        return built[key]
+
+    return [
+        (tuple(power(i, e) for i, e in zip(on_state, key) if e), coefficient(terms))
         for key, terms in parts.items()
-    }
+    ]
 
 
 def collect_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
@@ -164,11 +228,22 @@ def factored_sum(terms, shareable=lambda factor: True) -> sp.Expr:
     first in SymPy's order) is pulled out of every term that has it, and their rest is factored
     in turn. Exact; of a polynomial, a multivariate Horner form. One sum is built at the end
     (building it level by level is quadratic in the terms)."""
-    return _factored([(t, *t.as_coeff_mul()) for t in terms], shareable)
+    monomials = []
+    for t in terms:
+        number, factors = t.as_coeff_mul()
+        monomials.append((t, number, frozenset(factors)))
+    return _factored(monomials, shareable)
+
+
+def factored_products(products, shareable=lambda factor: True) -> sp.Expr:
+    """:func:`factored_sum` of the products ``(number, (non-number factors))``, not multiplied
+    out first."""
+    return _factored([(None, n, frozenset(factors)) for n, factors in products], shareable)
 
 
 def _factored(monomials, shareable) -> sp.Expr:
-    """:func:`factored_sum` of ``(term or None, number, non-number factors)``."""
+    """:func:`factored_sum` of ``(term or None, number, its other factors as a set)`` (a
+    product's factors are distinct)."""
 
     def eligible(factors) -> list:
         return [f for f in factors if shareable(f)] if len(factors) >= 2 else []
@@ -185,7 +260,7 @@ def _factored(monomials, shareable) -> sp.Expr:
         for monomial, factors in zip(monomials, lists):
             _, number, all_factors = monomial
             if factor in all_factors:  # also a term it does not count in: -x gives -1
-                inside.append((None, number, tuple(f for f in all_factors if f != factor)))
+                inside.append((None, number, all_factors - {factor}))
                 counts.subtract(factors)
             else:
                 outside.append(monomial)

@@ -21,10 +21,17 @@ def _as_expr(form: dict) -> sp.Expr:
     return sp.Add(*[c * m for m, c in form.items()])
 
 
+def canonical_form(row: sp.Expr) -> dict:
+    """``{state monomial: coefficient}`` of a row's canonical form."""
+    form = {sp.Mul(*factors): c for factors, c in _row_polynomial(row, STATE)}
+    assert len(form) == len(_row_polynomial(row, STATE))  # each monomial once
+    return form
+
+
 def test_sum_of_angles_and_sine_squares_by_hand():
     # sin(x + y) = sin x cos y + cos x sin y; a sin(x)^2 v = a v - a cos(x)^2 v
     row = b * sp.sin(x + y) + a * sp.sin(x) ** 2 * v
-    form = _row_polynomial(row, STATE)
+    form = canonical_form(row)
     assert form == {
         sp.sin(x) * sp.cos(y): b,
         sp.cos(x) * sp.sin(y): b,
@@ -35,12 +42,12 @@ def test_sum_of_angles_and_sine_squares_by_hand():
 
 def test_inverse_gain_stays_in_the_coefficient():
     row = (a * v * sp.cos(x) + b * v) / G
-    assert _row_polynomial(row, STATE) == {v * sp.cos(x): a / G, v: b / G}
+    assert canonical_form(row) == {v * sp.cos(x): a / G, v: b / G}
 
 
 def test_irrational_numbers_stay_exact():
     row = sp.sqrt(2) * a * sp.cos(x + sp.pi / 4)  # = a (cos x - sin x)
-    assert _row_polynomial(row, STATE) == {sp.cos(x): a, sp.sin(x): -a}
+    assert canonical_form(row) == {sp.cos(x): a, sp.sin(x): -a}
 
 
 def test_same_form_as_expanding_the_expression_tree():
@@ -53,7 +60,7 @@ def test_same_form_as_expanding_the_expression_tree():
         monomial = sp.Mul(*[f for f in factors if f.free_symbols & STATE])
         coefficient = sp.Mul(*[f for f in factors if not f.free_symbols & STATE])
         expected[monomial] = expected.get(monomial, 0) + coefficient
-    form = _row_polynomial(row, STATE)
+    form = canonical_form(row)
     assert {m: sp.expand(c) for m, c in form.items()} == {
         m: sp.expand(c) for m, c in expected.items() if sp.expand(c) != 0
     }

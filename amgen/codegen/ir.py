@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 from amgen.derive import RobotModel
-from amgen.derive.simplify import dependence, factored_sum, substitute
+from amgen.derive.simplify import dependence, factored_sum, substitute, trigonometric_atoms
 from sympy.core.mul import _keep_coeff
 
 from amgen.parallel import forked_map
@@ -309,20 +309,6 @@ class _Trigonometry:
         return symbol
 
 
-def _trigonometric_atoms(exprs) -> set:
-    """The sines and cosines in ``exprs``, each distinct subexpression visited once (``atoms``
-    walks a shared subtree once per path to it)."""
-    found, seen, stack = set(), set(), list(exprs)
-    while stack:
-        e = stack.pop()
-        if e not in seen:
-            seen.add(e)
-            if isinstance(e, (sp.sin, sp.cos)):
-                found.add(e)
-            stack.extend(e.args)
-    return found
-
-
 def reduce_trigonometry(exprs):
     """Replace every sin and cos in ``exprs`` by a temporary. An angle is *independent* (one call
     of sin and/or cos) unless it is an integer combination of angles that are themselves
@@ -330,7 +316,7 @@ def reduce_trigonometry(exprs):
     angle-addition identities (``sin(a + b) = sin a cos b + cos a sin b``), so no sum of angles
     costs a call when its parts are evaluated anyway. Returns ``(definitions, exprs)``, the
     definitions as ``(symbol, expression)`` in evaluation order."""
-    atoms = sorted(_trigonometric_atoms(exprs), key=sp.default_sort_key)
+    atoms = sorted(trigonometric_atoms(exprs), key=sp.default_sort_key)
     if not atoms:
         return [], list(exprs)
     angles = {a: _linear_angle(a.args[0]) for a in atoms}
