@@ -16,7 +16,7 @@ o_k``). Both follow from composite body k + 1's by one relative rotation R and t
           - d (R h_{k+1})^T - (R h_{k+1}) d^T
 
 A unit rate of rotation k moves composite body k with the linear momentum ``f = a_k x h_k``
-and the angular momentum about o_k ``n = K_k a_k``. Carried inward to link l's frame (``f``
+and the angular momentum about o_k ``n = K_k a_k``. Carried inward to link j's frame (``f``
 rotated, ``n`` rotated plus ``d_j x f``), ``Mbar_jk = a_j . n`` for every rotation j <= k, and
 the translation-rotation block is ``f`` of each rotation in the world frame. The links' axial
 inertias (the paper's simplified rotational energy, eqs. 11-24) add ``I_i (a_j . a_i) (a_k .

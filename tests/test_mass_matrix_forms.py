@@ -10,7 +10,7 @@ term changes an entry by the size of a term, 1e-2 or more of the values here.
 from __future__ import annotations
 
 import functools
-import sys
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -24,8 +24,14 @@ from amgen.derive.symbols import model_symbols
 
 from amgen.model.description import bundled_robots, load_description
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from scaling import chain_description  # noqa: E402
+
+def chain_description(joints: int) -> str:
+    """The chain arms of ``benchmarks/scaling.py`` (the script that writes them)."""
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "scaling.py"
+    spec = importlib.util.spec_from_file_location("amgen_benchmarks_scaling", path)
+    scaling = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(scaling)
+    return scaling.chain_description(joints)
 
 
 @functools.cache
