@@ -1,5 +1,6 @@
-"""Shared fixtures: every test that takes ``robot`` runs on every bundled robot; a command's
-stderr on a pseudo-terminal (progress bars)."""
+"""Shared fixtures: every test that takes ``robot`` runs on every bundled robot; a robot small
+enough to work out by hand (``spinner``); a command's stderr on a pseudo-terminal (progress
+bars)."""
 
 import fcntl
 import os
@@ -22,6 +23,47 @@ def robot(request):
 @pytest.fixture
 def paper():
     return load_description("paper")
+
+
+SPINNER = """
+[robot]
+name = "spinner"
+summary = "one point mass on a vertical joint"
+[parameters]
+m_u = { value = 2.0, unit = "kg", doc = "platform" }
+I_u = { value = 0.1, unit = "kg m^2", doc = "platform yaw inertia" }
+m1 = { value = 0.5, unit = "kg", doc = "the spinning mass" }
+I1 = { value = 0.01, unit = "kg m^2", doc = "link inertia about the joint" }
+l = { value = 0.3, unit = "m", doc = "arm length" }
+g0 = { value = 9.81, unit = "m/s^2", doc = "gravity" }
+Gp = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }
+Gb = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }
+Gd = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }
+[base]
+mass = "m_u"
+yaw_inertia = "I_u"
+gravity = "g0"
+[arm]
+mount = [0, 0, 0]
+[[arm.joint]]
+name = "q1"
+axis = [0, 0, 1]
+mass = "m1"
+mass_offset = ["l", 0, 0]
+inertia = "I1"
+[end_effector]
+offset = ["l", 0, 0]
+orientation = { psi = 1, q1 = 1 }
+"""
+
+
+@pytest.fixture
+def spinner(tmp_path):
+    """A mass m1 on an arm of length l about a vertical joint at the platform's centre, with the
+    platform's yaw inertia I_u and the link's axial inertia I1."""
+    path = tmp_path / "spinner.toml"
+    path.write_text(SPINNER, encoding="utf-8")
+    return load_description(str(path))
 
 
 def require(available: bool, what: str) -> None:

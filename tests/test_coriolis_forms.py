@@ -23,7 +23,7 @@ from amgen.derive.dynamics import (
 )
 from amgen.derive.newton_euler import axial_inertia_forces
 
-from amgen.model.description import bundled_robots, load_description
+from amgen.model.description import bundled_robots
 
 
 @functools.cache
@@ -93,47 +93,12 @@ def test_axial_inertia_forces_are_lagrange_s_equation_of_their_energy():
         assert np.abs(expected).max() > 1e-3  # not vacuous
 
 
-def test_a_spinning_point_mass_by_hand(tmp_path):
+def test_a_spinning_point_mass_by_hand(spinner):
     """A mass m on an arm of length l turning at rate w about a vertical joint at the platform's
     centre (psi at rest; the link's axial inertia adds nothing): the centripetal force
     ``m l w^2`` pulls the platform towards the mass, ``-m l w^2 (cos(psi + q1), sin(psi + q1))``
     on x and y, and no torque."""
-    path = tmp_path / "spinner.toml"
-    path.write_text(
-        "\n".join(
-            [
-                "[robot]",
-                'name = "spinner"',
-                'summary = "one point mass on a vertical joint"',
-                "[parameters]",
-                'm_u = { value = 2.0, unit = "kg", doc = "platform" }',
-                'I_u = { value = 0.1, unit = "kg m^2", doc = "platform yaw inertia" }',
-                'm1 = { value = 0.5, unit = "kg", doc = "the spinning mass" }',
-                'I1 = { value = 0.01, unit = "kg m^2", doc = "link inertia about the joint" }',
-                'l = { value = 0.3, unit = "m", doc = "arm length" }',
-                'g0 = { value = 9.81, unit = "m/s^2", doc = "gravity" }',
-                'Gp = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }',
-                'Gb = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }',
-                'Gd = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }',
-                "[base]",
-                'mass = "m_u"',
-                'yaw_inertia = "I_u"',
-                'gravity = "g0"',
-                "[arm]",
-                "mount = [0, 0, 0]",
-                "[[arm.joint]]",
-                'name = "q1"',
-                "axis = [0, 0, 1]",
-                'mass = "m1"',
-                'mass_offset = ["l", 0, 0]',
-                'inertia = "I1"',
-                "[end_effector]",
-                'offset = ["l", 0, 0]',
-                "orientation = { psi = 1, q1 = 1 }",
-            ]
-        )
-    )
-    m = derive_model(load_description(str(path)))
+    m = derive_model(spinner)
     syms = m.symbols
     psi, q1 = syms.q[3], syms.q[4]
     mass, length = syms.parameter("m1"), syms.parameter("l")

@@ -66,14 +66,12 @@ def test_the_composite_form_equals_the_expanded_form(name):
         assert np.abs(values(composite, point) - expected).max() <= 1e-12 * np.abs(expected).max()
 
 
-def test_a_spinning_point_mass_by_hand(tmp_path):
+def test_a_spinning_point_mass_by_hand(spinner):
     """A mass m on an arm of length l about a vertical joint at the platform's centre, the
     platform's yaw inertia I_u and the link's axial inertia I1: the rotation block is ``[[I_u +
     m l^2 + I1, m l^2 + I1], [m l^2 + I1, m l^2 + I1]]``, and a unit rate of either rotation
     moves the mass by ``l (-sin(psi + q1), cos(psi + q1), 0)``."""
-    path = tmp_path / "spinner.toml"
-    path.write_text(SPINNER, encoding="utf-8")
-    syms, _, composite = forms(str(path))
+    syms, _, composite = forms(str(spinner.path))
     psi, q1 = syms.q[3], syms.q[4]
     m, length, I_u, I1, m_u = (syms.parameter(p) for p in ("m1", "l", "I_u", "I1", "m_u"))
     arm = m * length**2 + I1
@@ -91,40 +89,6 @@ def test_a_spinning_point_mass_by_hand(tmp_path):
         np.testing.assert_allclose(
             values(composite, point), values(expected, point), rtol=1e-14, atol=1e-15
         )
-
-
-SPINNER = "\n".join(
-    [
-        "[robot]",
-        'name = "spinner"',
-        'summary = "one point mass on a vertical joint"',
-        "[parameters]",
-        'm_u = { value = 2.0, unit = "kg", doc = "platform" }',
-        'I_u = { value = 0.1, unit = "kg m^2", doc = "platform yaw inertia" }',
-        'm1 = { value = 0.5, unit = "kg", doc = "the spinning mass" }',
-        'I1 = { value = 0.01, unit = "kg m^2", doc = "link inertia about the joint" }',
-        'l = { value = 0.3, unit = "m", doc = "arm length" }',
-        'g0 = { value = 9.81, unit = "m/s^2", doc = "gravity" }',
-        'Gp = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }',
-        'Gb = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }',
-        'Gd = { value = [1.0, 1.0, 1.0, 1.0, 1.0], doc = "gains" }',
-        "[base]",
-        'mass = "m_u"',
-        'yaw_inertia = "I_u"',
-        'gravity = "g0"',
-        "[arm]",
-        "mount = [0, 0, 0]",
-        "[[arm.joint]]",
-        'name = "q1"',
-        "axis = [0, 0, 1]",
-        'mass = "m1"',
-        'mass_offset = ["l", 0, 0]',
-        'inertia = "I1"',
-        "[end_effector]",
-        'offset = ["l", 0, 0]',
-        "orientation = { psi = 1, q1 = 1 }",
-    ]
-)
 
 
 def test_structural_zeros_come_from_the_expanded_form():
