@@ -97,7 +97,8 @@ def _rotated(chain: Chain, entries: tuple) -> tuple:
 
 
 def rotate_nested(chain: Chain, v: sp.Matrix) -> sp.Matrix:
-    """``R(chain) v`` for a vector of nested expressions (the Newton-Euler pass's): the factors
+    """``R(chain) v`` for a vector of nested expressions (the Newton-Euler pass's, the composite
+    bodies'): the factors
     applied right to left, nothing expanded and nothing cached. :func:`rotate`'s test for a
     factor that leaves v unchanged expands, which is cheap for the kinematics' vectors only;
     here a factor about a coordinate axis is skipped when v has nothing off that axis."""

@@ -187,17 +187,18 @@ def monomial_terms(poly, state: frozenset) -> list:
     for exponents, number in poly.terms():
         key = tuple(exponents[i] for i in on_state)
         parts.setdefault(key, []).append((tuple(exponents[i] for i in on_parameters), number))
-    built: dict = {}
+    powers: dict = {}  # (generator, exponent) -> its power
+    coefficients: dict = {}  # a coefficient's parameter terms -> the coefficient
 
     def power(i: int, e: int) -> sp.Expr:
-        if (i, e) not in built:
-            built[i, e] = gens[i] ** e
-        return built[i, e]
+        if (i, e) not in powers:
+            powers[i, e] = gens[i] ** e
+        return powers[i, e]
 
     def coefficient(terms) -> sp.Expr:
         key = frozenset(terms)
-        if key not in built:
-            built[key] = sp.Add(
+        if key not in coefficients:
+            coefficients[key] = sp.Add(
                 *[
                     sp.Mul(
                         poly.ring.domain.to_sympy(number),
@@ -206,7 +207,7 @@ def monomial_terms(poly, state: frozenset) -> list:
                     for exponents, number in terms
                 ]
             )
-        return built[key]
+        return coefficients[key]
 
     return [
         (tuple(power(i, e) for i, e in zip(on_state, key) if e), coefficient(terms))
