@@ -19,7 +19,6 @@ operations after the CSE) and a far smaller tree for code generation to work on.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass
 
@@ -33,6 +32,7 @@ from .simplify import (
     factored_products,
     leaves,
     monomial_terms,
+    reduce_sines,
     ring_polynomial,
     substitute,
     trigonometric_atoms,
@@ -55,36 +55,15 @@ def _row_polynomial(row: sp.Expr, state: frozenset) -> list:
     (``expand_trig``), and the product out of all terms is formed in a sparse polynomial ring
     over those, the state symbols and the parameters (``sympy.polys.rings``): the same result as
     expanding the expression tree, without building the intermediate trees. Then
-    ``sin^2 = 1 - cos^2`` leaves at most one power of each sine per term (:func:`_reduce_sines`).
+    ``sin^2 = 1 - cos^2`` leaves at most one power of each sine per term
+    (:func:`.simplify.reduce_sines`).
     """
     row = substitute([row], {f: sp.expand_trig(f) for f in trigonometric_atoms([row])})[0]
     angles = sorted({f.args[0] for f in trigonometric_atoms([row])}, key=sp.default_sort_key)
     pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
     gens = pairs + [g for g in leaves(row) if g not in frozenset(pairs)]
-    poly = _reduce_sines(ring_polynomial(row, gens), len(angles))
+    poly = reduce_sines(ring_polynomial(row, gens), len(angles))
     return monomial_terms(poly, state)
-
-
-def _reduce_sines(poly, k: int):
-    """``sin^(2h + r) = (1 - cos^2)^h sin^r`` for each angle (generator i its sine, k + i its
-    cosine), term by term: the remainder of the division by the ``sin^2 + cos^2 - 1``."""
-    ring = poly.ring
-    reduced: dict = {}
-    for exponents, number in poly.items():
-        halves = [exponents[i] // 2 for i in range(k)]
-        base = list(exponents)
-        for i in range(k):
-            base[i] -= 2 * halves[i]
-        # (1 - c^2)^h = sum_t C(h, t) (-1)^t c^(2t), for every angle with h > 0
-        for choice in itertools.product(*[range(h + 1) for h in halves]):
-            term = list(base)
-            weight = 1
-            for i, (h, t) in enumerate(zip(halves, choice)):
-                term[k + i] += 2 * t
-                weight *= (-1) ** t * math.comb(h, t)
-            key = tuple(term)
-            reduced[key] = reduced.get(key, ring.domain.zero) + number * ring.domain.convert(weight)
-    return ring.from_dict({e: c for e, c in reduced.items() if c})
 
 
 def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:

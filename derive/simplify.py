@@ -9,6 +9,8 @@ state cost. No blanket ``simplify``: it is slow and its result depends on heuris
 from __future__ import annotations
 
 import functools
+import itertools
+import math
 import operator
 from collections import Counter
 
@@ -297,7 +299,8 @@ def _divide_factors(term: sp.Expr, common: dict) -> sp.Expr:
 
 
 def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
-    """Expand and replace ``sin(a)**2`` by ``1 - cos(a)**2`` (exact), so that such pairs cancel."""
+    """Expand and replace ``sin(a)**2`` by ``1 - cos(a)**2`` (exact), so that such pairs cancel.
+    On the expression tree; :func:`pythagorean_monomials` gives the same collected in a ring."""
     expanded = sp.expand(expr)
 
     def is_even_sine_power(e):
@@ -310,6 +313,40 @@ def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
     return sp.expand(expanded.replace(is_even_sine_power, rewrite))
 
 
+def pythagorean_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
+    """``collect_monomials(reduce_pythagorean(expr), state)``, expanded and reduced in a sparse
+    polynomial ring instead of the expression tree (:func:`reduce_sines`): the same polynomial,
+    without building the expanded tree twice (for a 6-joint arm's Mbar, 24 s -> 1 s)."""
+    found = leaves(expr)
+    angles = sorted({f.args[0] for f in found if isinstance(f, sp.sin)}, key=sp.default_sort_key)
+    pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
+    gens = pairs + [g for g in found if g not in frozenset(pairs)]
+    terms = monomial_coefficients(reduce_sines(ring_polynomial(expr, gens), len(angles)), state)
+    return sp.Add(*[c * m for m, c in terms.items() if c != 0])
+
+
+def reduce_sines(poly, k: int):
+    """``sin^(2h + r) = (1 - cos^2)^h sin^r`` for each angle (generator i its sine, k + i its
+    cosine), term by term: the remainder of the division by the ``sin^2 + cos^2 - 1``."""
+    ring = poly.ring
+    reduced: dict = {}
+    for exponents, number in poly.items():
+        halves = [exponents[i] // 2 for i in range(k)]
+        base = list(exponents)
+        for i in range(k):
+            base[i] -= 2 * halves[i]
+        # (1 - c^2)^h = sum_t C(h, t) (-1)^t c^(2t), for every angle with h > 0
+        for choice in itertools.product(*[range(h + 1) for h in halves]):
+            term = list(base)
+            weight = 1
+            for i, (h, t) in enumerate(zip(halves, choice)):
+                term[k + i] += 2 * t
+                weight *= (-1) ** t * math.comb(h, t)
+            key = tuple(term)
+            reduced[key] = reduced.get(key, ring.domain.zero) + number * ring.domain.convert(weight)
+    return ring.from_dict({e: c for e, c in reduced.items() if c})
+
+
 def cheapest(expr: sp.Expr, state: frozenset, pythagorean: bool = False) -> sp.Expr:
     """The cheapest of: the expression as built, its collected expansion (also with the factors
     common to all terms pulled out) and, if asked, its Pythagorean reduction. Ties in state
@@ -320,6 +357,6 @@ def cheapest(expr: sp.Expr, state: frozenset, pythagorean: bool = False) -> sp.E
     collected = collect_monomials(expr, state)
     candidates = [collected, pull_common_factors(collected), expr]
     if pythagorean:
-        candidates.append(collect_monomials(reduce_pythagorean(expr), state))
+        candidates.append(pythagorean_monomials(expr, state))
     costs = [(state_cost(e, state), state_cost(e, frozenset(e.free_symbols))) for e in candidates]
     return candidates[costs.index(min(costs))]

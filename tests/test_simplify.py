@@ -10,6 +10,7 @@ from amgen.derive.simplify import (
     collect_monomials,
     factored_sum,
     pull_common_factors,
+    pythagorean_monomials,
     reduce_pythagorean,
     shared_state_cost,
     state_cost,
@@ -82,6 +83,22 @@ def test_cheapest_uses_the_pythagorean_identity_only_when_asked():
     assert state_cost(plain, STATE) == 9 and sp.expand(plain - expr) == 0
     assert reduce_pythagorean(expr) == a + b * x
     assert cheapest(expr, STATE, pythagorean=True) == a + b * x
+
+
+def test_pythagorean_monomials_in_the_ring_equal_the_tree_route():
+    """The ring route of ``cheapest``'s Pythagorean candidate against the expression-tree route
+    (expand, rewrite each even sine power, expand again, collect): the same expression, term for
+    term, on odd and even sine powers, a sine whose cosine is absent, a sine of a sum, floats."""
+    s, c = sp.sin(x), sp.cos(x)
+    for expr in (
+        a * s**2 + a * c**2 + b * x,
+        (a * s + b * c) ** 4 * y + s**3 * sp.cos(y),
+        a * sp.sin(y) ** 2 * (x + b),  # cos(y) appears only after the rewrite
+        (sp.sin(x + y) * a + b) ** 3 - a * sp.cos(x + y) ** 2 * s**5,
+        sp.Float(0.3) * a * (s * y + c) ** 2,
+    ):
+        tree = collect_monomials(reduce_pythagorean(expr), STATE)
+        assert pythagorean_monomials(expr, STATE) == tree, expr
 
 
 def test_cheapest_leaves_parameter_only_expressions_alone():
