@@ -2,13 +2,17 @@
 
 Run from the project root::
 
-    python benchmarks/scaling.py [--joints 2 3 4 5 6 7] [--workdir DIR] [--timeout S]
+    python benchmarks/scaling.py [--joints 2 3 4 5 6 7] [--axes zyyxyzy] [--workdir DIR]
+        [--timeout S]
 
 The chain descriptions are written by this script (:func:`chain_description`) into a temporary
 directory (or ``--workdir``, to keep them): a platform with mass and yaw inertia and an arm of
-``N`` joints whose axes cycle z, y, y, x, y, z, y, each link a point mass half-way along it and an
-inertia about its own joint axis (the paper robot's kind of description, only longer). Per arm,
-in one run:
+``N`` joints whose axes cycle z, y, y, x, y, z, y (issue #11's arms; ``--axes`` another cycle),
+each link a point mass half-way along it and an inertia about its own joint axis (the paper
+robot's kind of description, only longer). Every link hangs along -z, so a joint about z spins
+the masses on its own axis: the 6-joint arm's 6th joint moves no mass, and the 6-joint arm costs
+about what the 5-joint one does. ``--axes yx`` (y, x alternating, each joint moving every mass
+below it) gives arms with no such joint. Per arm, in one run:
 
 * **derive + generate [s]**: the wall time of ``amgen generate --robot chainN.toml --out DIR`` in a
   fresh process (interpreter start and imports included), ``time.perf_counter``, and its CPU time
@@ -40,17 +44,20 @@ import time
 from pathlib import Path
 
 JOINTS = (2, 3, 4, 5, 6, 7)
-AXES = ([0, 0, 1], [0, 1, 0], [0, 1, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 1, 0])
+AXES = "zyyxyzy"  # issue #11's cycle
+UNIT_AXES = {"x": [1, 0, 0], "y": [0, 1, 0], "z": [0, 0, 1]}
 
 
-def chain_description(joints: int) -> str:
-    """The TOML description of a chain arm with ``joints`` joints (axes cycling :data:`AXES`)."""
+def chain_description(joints: int, axes: str = AXES) -> str:
+    """The TOML description of a chain arm with ``joints`` joints, their axes cycling ``axes``
+    (letters x, y, z)."""
     n = 4 + joints
+    cycle = ", ".join(axes)
     lines = [
         f"# A chain arm of {joints} joints for benchmarks/scaling.py (written by the script).",
         "[robot]",
         f'name = "chain{joints}"',
-        f'summary = "a {joints}-joint chain arm (axes z, y, y, x, y, z, y cycling)"',
+        f'summary = "a {joints}-joint chain arm (axes {cycle} cycling)"',
         "",
         "[parameters]",
         'm_u = { value = 4.0, unit = "kg", doc = "platform mass" }',
@@ -82,7 +89,8 @@ def chain_description(joints: int) -> str:
         'mount = [0, 0, "-l0"]',
     ]
     for i in range(1, joints + 1):
-        lines += ["", "[[arm.joint]]", f'name = "q{i}"', f"axis = {AXES[(i - 1) % len(AXES)]}"]
+        axis = UNIT_AXES[axes[(i - 1) % len(axes)]]
+        lines += ["", "[[arm.joint]]", f'name = "q{i}"', f"axis = {axis}"]
         if i < joints:
             lines.append(f'next = [0, 0, "-l{i}"]')
         lines += [f'mass = "m{i}"', f'mass_offset = [0, 0, "-0.5*l{i}"]', f'inertia = "I{i}"']
@@ -161,11 +169,11 @@ def casadi_ops(description: Path) -> int:
     return sum(1 for k in range(f.n_instructions()) if f.instruction_id(k) not in free)
 
 
-def scaling_rows(joints, workdir: Path, timeout: float) -> list[dict]:
+def scaling_rows(joints, workdir: Path, timeout: float, axes: str = AXES) -> list[dict]:
     rows = []
     for count in joints:
         description = workdir / f"chain{count}.toml"
-        description.write_text(chain_description(count), encoding="utf-8")
+        description.write_text(chain_description(count, axes), encoding="utf-8")
         out = workdir / f"chain{count}-generated"
         try:
             seconds, cpu, peak = timed_generate(description, out, timeout)
@@ -205,27 +213,41 @@ def markdown_table(rows) -> str:
     return "\n".join(lines)
 
 
-def scaling_table(joints=JOINTS, workdir: str | None = None, timeout: float = 900.0) -> str:
+def scaling_table(
+    joints=JOINTS, workdir: str | None = None, timeout: float = 900.0, axes: str = AXES
+) -> str:
     """The table of one run, with its heading (descriptions written into ``workdir`` or a
     temporary directory)."""
     with tempfile.TemporaryDirectory(prefix="amgen-scaling-") as tmp:
         path = Path(workdir or tmp)
         path.mkdir(parents=True, exist_ok=True)
-        rows = scaling_rows(joints, path, timeout)
+        rows = scaling_rows(joints, path, timeout, axes)
     return (
-        "Chain arms (point masses, axial inertias, axes z, y, y, x, y, z, y), "
+        f"Chain arms (point masses, axial inertias, axes {', '.join(axes)} cycling), "
         "`amgen generate --robot chainN.toml --out DIR`, one fresh process each:\n\n"
         + markdown_table(rows)
     )
 
 
+def _axes(text: str) -> str:
+    if not text or set(text) - set(UNIT_AXES):
+        raise argparse.ArgumentTypeError(f"axes are letters x, y, z (such as {AXES}), not {text!r}")
+    return text
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--joints", type=int, nargs="+", default=list(JOINTS))
+    ap.add_argument(
+        "--axes",
+        type=_axes,
+        default=AXES,
+        help=f"the joint axes' cycle, letters x, y, z (default {AXES}: issue #11's arms)",
+    )
     ap.add_argument("--workdir", help="keep the descriptions and trees here (default: temp dir)")
     ap.add_argument("--timeout", type=float, default=900.0, help="seconds per arm (default 900)")
     args = ap.parse_args(argv)
-    print(scaling_table(args.joints, args.workdir, args.timeout))
+    print(scaling_table(args.joints, args.workdir, args.timeout, args.axes))
     return 0
 
 
