@@ -10,7 +10,11 @@ its own translation unit, the 64 cycling states and the ``volatile`` sink of ``b
 * SymForce's C++ (``codegen.Codegen`` with ``CppConfig``) and wrenfold's C++ (``CppGenerator``)
   of the same four outputs, built from amgen's SymPy expressions (``Mbar``, ``Cbar q_dot``,
   ``gbar``, ``J``: the derived, already simplified ones, so the peers start from amgen's own
-  simplification) with each library's own CSE, the parameters as a vector input.
+  simplification) with each library's own CSE, the parameters as a vector input;
+* the trigonometric floor: only the sines and cosines that amgen's function computes (the same
+  angles, each pair merged by gcc into one libm ``sincos``), written to memory and nothing else
+  (:func:`trigonometric_floor`): a lower bound of any implementation that evaluates these
+  angles with libm, as every one here does.
 
 Before timing, every implementation is evaluated at the 64 states and compared with amgen's
 (max relative difference printed; the script fails at >= 1e-9).
@@ -109,6 +113,26 @@ def _wrenfold_source(model, name: str) -> str:
     return cg.generate_function(joint_space, cg.CppGenerator(), name=name)
 
 
+def trigonometric_floor(model) -> list[str]:
+    """The C expressions of the sines and cosines that amgen's ``joint_space_terms`` computes,
+    their arguments written out in the inputs (``AM_SIN(q[3] + q[4])``), in the function's order."""
+    import sympy as sp
+
+    from amgen.codegen.ir import model_ir
+    from amgen.codegen.printers import printer
+
+    fn = next(f for f in model_ir(model).functions if f.spec.name == "joint_space_terms")
+    definitions = {sp.Symbol(a.target, real=True): a.expr for a in fn.temporaries}
+    calls = []
+    for a in fn.temporaries:
+        if isinstance(a.expr, (sp.sin, sp.cos)):
+            angle = a.expr.args[0]
+            while angle.free_symbols & definitions.keys():
+                angle = angle.xreplace(definitions)
+            calls.append(printer("c").doprint(a.expr.func(angle)))
+    return calls
+
+
 def _harness(
     robot: str,
     n: int,
@@ -118,12 +142,14 @@ def _harness(
     cas_work: dict,
     calls: int,
     repeats: int,
+    trigonometry: list[str],
 ) -> str:
     from benchmark import base_state
 
     q0, v0 = base_state(n)
     R = robot.upper()
     arr = lambda v: "{" + ", ".join(repr(float(x)) for x in v) + "}"
+    floor = "\n".join(f"    A[0][{i}] = {call};" for i, call in enumerate(trigonometry))
     return f"""\
 #include <Eigen/Dense>
 #include <chrono>
@@ -134,6 +160,8 @@ extern "C" {{
 #include "am_{robot}.h"
 #include "{robot}_cas.h"
 }}
+#define AM_SIN std::sin
+#define AM_COS std::cos
 typedef Eigen::Matrix<double, {n}, 1> Vq;
 typedef Eigen::Matrix<double, {len(p_peer)}, 1> Vp;
 typedef Eigen::Matrix<double, {n}, {n}> Mnn;
@@ -171,6 +199,10 @@ static void casadi_fused(int s) {{
     arg[0] = Q[s]; arg[1] = V[s]; arg[2] = P0;
     res[0] = B[0]; res[1] = B[1]; res[2] = B[2]; res[3] = B[3];
     {robot}_cas_joint_space_terms(arg, res, iw, w, 0);
+}}
+static void trigonometric_floor(int s) {{
+    const double *q = Q[s];
+{floor}
 }}
 static void symforce_fused(int s) {{ sf_call(Qe[s], Ve[s], Pp, &sM, &sc, &sg, &sJ); }}
 static void wrenfold_fused(int s) {{ wf_call(Qe[s], Ve[s], Pp, &sM, &sc, &sg, &sJ); }}
@@ -219,17 +251,19 @@ int main() {{
         }}
     std::printf("CHECK symforce %.3e\\n", check(symforce_fused, 1));
     std::printf("CHECK wrenfold %.3e\\n", check(wrenfold_fused, 1));
-    const char *names[] = {{"amgen", "amgen4", "casadi", "symforce", "wrenfold"}};
-    fn_t fns[] = {{amgen_fused, amgen_four, casadi_fused, symforce_fused, wrenfold_fused}};
-    const double *outs[] = {{&A[0][0], &A[0][0], &B[0][0], &sM(0, 0), &sM(0, 0)}};
-    double best[5];
-    for (int k = 0; k < 5; ++k) {{ best[k] = 1e300; time_fn(fns[k], {calls} / 10, outs[k]); }}
+    const char *names[] = {{"amgen", "amgen4", "casadi", "symforce", "wrenfold", "floor"}};
+    fn_t fns[] = {{
+        amgen_fused, amgen_four, casadi_fused, symforce_fused, wrenfold_fused, trigonometric_floor
+    }};
+    const double *outs[] = {{&A[0][0], &A[0][0], &B[0][0], &sM(0, 0), &sM(0, 0), &A[0][0]}};
+    double best[6];
+    for (int k = 0; k < 6; ++k) {{ best[k] = 1e300; time_fn(fns[k], {calls} / 10, outs[k]); }}
     for (int r = 0; r < {repeats}; ++r)
-        for (int k = 0; k < 5; ++k) {{
+        for (int k = 0; k < 6; ++k) {{
             double t = time_fn(fns[k], {calls}, outs[k]);
             if (t < best[k]) best[k] = t;
         }}
-    for (int k = 0; k < 5; ++k) std::printf("TIME %s %.3f\\n", names[k], best[k]);
+    for (int k = 0; k < 6; ++k) std::printf("TIME %s %.3f\\n", names[k], best[k]);
     return 0;
 }}
 """
@@ -267,11 +301,22 @@ def joint_space_table(robot: str, model, cas, tmp: Path, calls: int, repeats: in
         f'#include <Eigen/Dense>\n#include "wf_joint_space.h"\n{types}'
         f"void wf_call{signature} {{ wf_joint_space<double>(q, qd, p, *M, *c, *g, *J); }}\n"
     )
+    trigonometry = trigonometric_floor(model)
     fns = cas.functions()
     f = fns["joint_space_terms"]
     work = {"arg": f.sz_arg(), "res": f.sz_res(), "iw": max(1, f.sz_iw()), "w": max(1, f.sz_w())}
     (out / "harness.cpp").write_text(
-        _harness(robot, n, m, cas.parameter_vector(None), p_peer, work, calls, repeats)
+        _harness(
+            robot,
+            n,
+            m,
+            cas.parameter_vector(None),
+            p_peer,
+            work,
+            calls,
+            repeats,
+            trigonometry,
+        )
     )
     eigen = _eigen_include()
     wf_include = _wrenfold_include()
@@ -323,7 +368,7 @@ def joint_space_table(robot: str, model, cas, tmp: Path, calls: int, repeats: in
     text = subprocess.run(
         [str(exe)], check=True, capture_output=True, text=True, timeout=600
     ).stdout
-    result = {"check": {}, "time": {}}
+    result = {"check": {}, "time": {}, "trigonometry": len(trigonometry)}
     for line in text.splitlines():
         kind, name, value = line.split()
         result["check" if kind == "CHECK" else "time"][name] = float(value)
