@@ -58,14 +58,18 @@ def depends_on(expr: sp.Expr, state: frozenset) -> bool:
     return not expr.free_symbols.isdisjoint(state)
 
 
-def dependence(state: frozenset):
+def dependence(state: frozenset | None):
     """``depends_on(e, state)`` remembered per subexpression, each distinct one examined once
-    (the derived trees share many subtrees, which ``free_symbols`` walks once per path)."""
+    (the derived trees share many subtrees, which ``free_symbols`` walks once per path).
+    ``state=None``: whether ``e`` depends on any symbol at all."""
     known: dict = {}
+
+    def on(atom) -> bool:
+        return bool(atom.free_symbols) if state is None else depends_on(atom, state)
 
     def depends(e) -> bool:
         if e not in known:
-            known[e] = depends_on(e, state) if e.is_Atom else any(depends(a) for a in e.args)
+            known[e] = on(e) if e.is_Atom else any(depends(a) for a in e.args)
         return known[e]
 
     return depends
@@ -86,11 +90,18 @@ def _node_cost(e: sp.Expr, depends) -> tuple[int, list]:
     return 1, varying
 
 
-def state_cost(expr: sp.Expr, state: frozenset) -> int:
+def state_cost(expr: sp.Expr, state: frozenset | None) -> int:
     """Operations on the state, counting parameter-only subexpressions as free (prepared); a
-    subexpression is counted each time it occurs (:func:`shared_state_cost` counts it once)."""
-    depends = dependence(state)
-    known: dict = {}  # a subexpression's cost, the same wherever it occurs
+    subexpression is counted each time it occurs (:func:`shared_state_cost` counts it once).
+    ``state=None``: every operation, the parameters' too."""
+    return state_costs(dependence(state))(expr)
+
+
+def state_costs(depends):
+    """:func:`state_cost` as a function of the expression, for the state that ``depends`` (a
+    :func:`dependence`) tells, remembering what each subexpression costs: candidate forms of one
+    expression share many subtrees, and a subexpression costs the same wherever it occurs."""
+    known: dict = {}
 
     def cost(e) -> int:
         if e.is_Symbol or not depends(e):
@@ -100,7 +111,7 @@ def state_cost(expr: sp.Expr, state: frozenset) -> int:
             known[e] = own + sum(cost(a) for a in below)
         return known[e]
 
-    return cost(expr)
+    return cost
 
 
 def shared_state_cost(exprs, state: frozenset) -> int:
@@ -172,16 +183,10 @@ def ring_polynomial(expr: sp.Expr, gens):
         raise ValueError(f"not a polynomial in {gens}: {expr}") from error
 
 
-def monomial_coefficients(poly, state: frozenset) -> dict:
-    """``{monomial(state): coefficient(params)}`` of a ring polynomial (its terms grouped by
-    their state part)."""
-    return {sp.Mul(*factors): c for factors, c in monomial_terms(poly, state)}
-
-
 def monomial_terms(poly, state: frozenset) -> list:
-    """:func:`monomial_coefficients` as ``[(the monomial's factors, coefficient)]``, the
-    monomials not multiplied out. Many monomials share a coefficient, and every one a few
-    powers: each distinct one is built once."""
+    """A ring polynomial's terms grouped by their state part: ``[(the state monomial's factors,
+    its coefficient (parameters))]``, the monomials not multiplied out. Many monomials share a
+    coefficient, and every one a few powers: each distinct one is built once."""
     gens = poly.ring.symbols
     on_state = [i for i, g in enumerate(gens) if depends_on(g, state)]
     on_parameters = [i for i, g in enumerate(gens) if not depends_on(g, state)]
@@ -219,8 +224,8 @@ def monomial_terms(poly, state: frozenset) -> list:
 
 def collect_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
     """An expanded expression as ``sum(coefficient(params) * monomial(state))``."""
-    terms = monomial_coefficients(ring_polynomial(expr, leaves(expr)), state)
-    return sp.Add(*[c * m for m, c in terms.items() if c != 0])
+    terms = monomial_terms(ring_polynomial(expr, leaves(expr)), state)
+    return sp.Add(*[sp.Mul(c, *factors) for factors, c in terms if c != 0])
 
 
 def factored_sum(terms, shareable=lambda factor: True) -> sp.Expr:
@@ -321,8 +326,8 @@ def pythagorean_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
     angles = sorted({f.args[0] for f in found if isinstance(f, sp.sin)}, key=sp.default_sort_key)
     pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
     gens = pairs + [g for g in found if g not in frozenset(pairs)]
-    terms = monomial_coefficients(reduce_sines(ring_polynomial(expr, gens), len(angles)), state)
-    return sp.Add(*[c * m for m, c in terms.items() if c != 0])
+    terms = monomial_terms(reduce_sines(ring_polynomial(expr, gens), len(angles)), state)
+    return sp.Add(*[sp.Mul(c, *factors) for factors, c in terms if c != 0])
 
 
 def reduce_sines(poly, k: int):
@@ -352,11 +357,14 @@ def cheapest(expr: sp.Expr, state: frozenset, pythagorean: bool = False) -> sp.E
     common to all terms pulled out) and, if asked, its Pythagorean reduction. Ties in state
     cost go to the form with fewer operations in all (parameters included), then to the
     canonical collected form, which gives the CSE pass the most to share."""
-    if not depends_on(expr, state):
+    on_state = dependence(state)
+    if not on_state(expr):
         return expr
     collected = collect_monomials(expr, state)
     candidates = [collected, pull_common_factors(collected), expr]
     if pythagorean:
         candidates.append(pythagorean_monomials(expr, state))
-    costs = [(state_cost(e, state), state_cost(e, frozenset(e.free_symbols))) for e in candidates]
+    # the candidates share subtrees: each costs once, on the state and in all
+    cost, total = state_costs(on_state), state_costs(dependence(None))
+    costs = [(cost(e), total(e)) for e in candidates]
     return candidates[costs.index(min(costs))]
