@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib.util
+import mmap
 import statistics
 import sys
 import tempfile
@@ -111,6 +112,28 @@ def batch_seconds(model, name: str, inputs: list, count: int) -> tuple[float, fl
         float(np.max(np.abs(np.stack([s[i] for s in single]) - b))) for i, b in enumerate(batched)
     )
     return (c1 - c0) / count, (c2 - c1) / count, statistics.median(again) / count, diff
+
+
+def page_microseconds(megabytes: int = 1, repeats: int = 5) -> tuple[float, float]:
+    """(us per 4 KiB page to fill a fresh anonymous mapping of ``megabytes`` through numpy, us per
+    page to fill it again), the best of ``repeats``: what a batch's first touch of new memory for
+    its outputs and temporaries costs per page here, against memory already mapped. (A fresh
+    ``mmap`` each time: numpy's freed arrays may come back from the C heap, already mapped.)"""
+    size = megabytes * 2**20
+    fresh, again = [], []
+    for _ in range(repeats):
+        with mmap.mmap(-1, size) as memory:
+            a = np.frombuffer(memory, dtype=np.float64)
+            t0 = time.perf_counter()
+            a.fill(1.0)
+            t1 = time.perf_counter()
+            a.fill(2.0)
+            t2 = time.perf_counter()
+            del a
+        fresh.append(t1 - t0)
+        again.append(t2 - t1)
+    pages = size / 4096
+    return min(fresh) * 1e6 / pages, min(again) * 1e6 / pages
 
 
 def _stats(values) -> str:
@@ -200,6 +223,11 @@ def main(argv=None) -> int:
                     s, b, r = (statistics.median(values) for values in times[label])
                     cells.append(f"{s:,.0f} | {b:,.0f} | {s / b:.1f}x | {r:,.0f} | {s / r:.1f}x")
                 print(f"| {f.name} | " + " | ".join(cells) + f" | {diff:.1e} |")
+            fresh, again = page_microseconds()
+            print(
+                f"\nMemory here: filling a fresh 1 MB array costs {fresh:.2f} us per 4 KiB page "
+                f"(the kernel maps and zeroes it on first touch), filling it again {again:.2f} us."
+            )
     return 0
 
 

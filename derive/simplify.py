@@ -332,24 +332,37 @@ def pythagorean_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
 
 def reduce_sines(poly, k: int):
     """``sin^(2h + r) = (1 - cos^2)^h sin^r`` for each angle (generator i its sine, k + i its
-    cosine), term by term: the remainder of the division by the ``sin^2 + cos^2 - 1``."""
+    cosine), term by term: the remainder of the division by the ``sin^2 + cos^2 - 1``. A term
+    without an even power of a sine stays as it is; the others' expansions are formed once per
+    combination of powers (a regressor row has ~10^5 terms and a few dozen combinations)."""
     ring = poly.ring
     reduced: dict = {}
+    expansions: dict = {}  # halves -> [(exponent added to each cosine, weight)]
     for exponents, number in poly.items():
-        halves = [exponents[i] // 2 for i in range(k)]
+        halves = tuple(exponents[i] // 2 for i in range(k))
+        if not any(halves):
+            reduced[exponents] = reduced[exponents] + number if exponents in reduced else number
+            continue
+        if halves not in expansions:
+            expansions[halves] = _sine_expansion(halves, ring.domain)
         base = list(exponents)
         for i in range(k):
             base[i] -= 2 * halves[i]
-        # (1 - c^2)^h = sum_t C(h, t) (-1)^t c^(2t), for every angle with h > 0
-        for choice in itertools.product(*[range(h + 1) for h in halves]):
-            term = list(base)
-            weight = 1
-            for i, (h, t) in enumerate(zip(halves, choice)):
-                term[k + i] += 2 * t
-                weight *= (-1) ** t * math.comb(h, t)
-            key = tuple(term)
-            reduced[key] = reduced.get(key, ring.domain.zero) + number * ring.domain.convert(weight)
+        for raised, weight in expansions[halves]:
+            key = tuple(base[:k]) + tuple(e + r for e, r in zip(base[k : 2 * k], raised))
+            key += tuple(base[2 * k :])
+            reduced[key] = reduced.get(key, ring.domain.zero) + number * weight
     return ring.from_dict({e: c for e, c in reduced.items() if c})
+
+
+def _sine_expansion(halves: tuple, domain) -> list:
+    """``prod_i (1 - c_i^2)^h_i = sum_t prod_i C(h_i, t_i) (-1)^t_i c_i^(2 t_i)`` as
+    ``[((2 t_i for each i), the weight in ``domain``)]``."""
+    terms = []
+    for choice in itertools.product(*[range(h + 1) for h in halves]):
+        weight = math.prod((-1) ** t * math.comb(h, t) for h, t in zip(halves, choice))
+        terms.append((tuple(2 * t for t in choice), domain.convert(weight)))
+    return terms
 
 
 def cheapest(expr: sp.Expr, state: frozenset, pythagorean: bool = False) -> sp.Expr:
