@@ -13,8 +13,8 @@ its own translation unit, the 64 cycling states and the ``volatile`` sink of ``b
   simplification) with each library's own CSE, the parameters as a vector input;
 * the trigonometric floor: only the sines and cosines that amgen's function computes (the same
   angles, each pair merged by gcc into one libm ``sincos``), written to memory and nothing else
-  (:func:`trigonometric_floor`): a lower bound of any implementation that evaluates these
-  angles with libm, as every one here does.
+  (:func:`trigonometric_floor`): a lower bound of any implementation that evaluates the sines
+  and cosines of these angles with libm.
 
 Before timing, every implementation is evaluated at the 64 states and compared with amgen's
 (max relative difference printed; the script fails at >= 1e-9).

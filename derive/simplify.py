@@ -303,25 +303,13 @@ def _divide_factors(term: sp.Expr, common: dict) -> sp.Expr:
     return sp.Mul(*[f**k for f, k in remaining.items() if k])
 
 
-def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
-    """Expand and replace ``sin(a)**2`` by ``1 - cos(a)**2`` (exact), so that such pairs cancel.
-    On the expression tree; :func:`pythagorean_monomials` gives the same collected in a ring."""
-    expanded = sp.expand(expr)
-
-    def is_even_sine_power(e):
-        return e.is_Pow and isinstance(e.base, sp.sin) and e.exp.is_Integer and e.exp >= 2
-
-    def rewrite(e):
-        half, rest = divmod(int(e.exp), 2)
-        return (1 - sp.cos(e.base.args[0]) ** 2) ** half * e.base**rest
-
-    return sp.expand(expanded.replace(is_even_sine_power, rewrite))
-
-
 def pythagorean_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
-    """``collect_monomials(reduce_pythagorean(expr), state)``, expanded and reduced in a sparse
-    polynomial ring instead of the expression tree (:func:`reduce_sines`): the same polynomial,
-    without building the expanded tree twice (for a 6-joint arm's Mbar, 24 s -> 1 s)."""
+    """``expr`` expanded, with ``sin(a)**2 = 1 - cos(a)**2`` applied until no sine is left at an
+    even power (exact; such pairs cancel), as ``sum(coefficient(params) * monomial(state))``.
+    Formed in a sparse polynomial ring (:func:`reduce_sines`), not on the expression tree:
+    expanding the tree, rewriting and expanding again took 23.7 of a 6-joint arm's 32.7 s of Mbar
+    (CPU under the profiler; 8.2 s in all after). ``tests/conftest.py`` keeps the tree route as
+    the reference."""
     found = leaves(expr)
     angles = sorted({f.args[0] for f in found if isinstance(f, sp.sin)}, key=sp.default_sort_key)
     pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]

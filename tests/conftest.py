@@ -11,6 +11,7 @@ import subprocess
 import termios
 
 import pytest
+import sympy as sp
 
 from amgen.model.description import bundled_robots, load_description
 
@@ -64,6 +65,22 @@ def spinner(tmp_path):
     path = tmp_path / "spinner.toml"
     path.write_text(SPINNER, encoding="utf-8")
     return load_description(str(path))
+
+
+def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
+    """The expression-tree route of the Pythagorean reduction, the reference of the polynomial-ring
+    one (``simplify.pythagorean_monomials``, ``simplify.reduce_sines``): expand, replace each
+    ``sin(a)**k``, k >= 2, by ``(1 - cos(a)**2)**(k // 2) * sin(a)**(k % 2)``, expand again."""
+    expanded = sp.expand(expr)
+
+    def is_even_sine_power(e):
+        return e.is_Pow and isinstance(e.base, sp.sin) and e.exp.is_Integer and e.exp >= 2
+
+    def rewrite(e):
+        half, rest = divmod(int(e.exp), 2)
+        return (1 - sp.cos(e.base.args[0]) ** 2) ** half * e.base**rest
+
+    return sp.expand(expanded.replace(is_even_sine_power, rewrite))
 
 
 def require(available: bool, what: str) -> None:

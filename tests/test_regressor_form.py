@@ -9,7 +9,7 @@ that appears as ``1/G``.
 import numpy as np
 import sympy as sp
 from amgen.derive.regressor import _row_polynomial
-from amgen.derive.simplify import reduce_pythagorean
+from conftest import reduce_pythagorean
 
 x, y, v = sp.symbols("x y v", real=True)
 a, b = sp.symbols("a b", real=True)

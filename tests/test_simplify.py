@@ -11,10 +11,10 @@ from amgen.derive.simplify import (
     factored_sum,
     pull_common_factors,
     pythagorean_monomials,
-    reduce_pythagorean,
     shared_state_cost,
     state_cost,
 )
+from conftest import reduce_pythagorean
 
 x, y = sp.symbols("x y", real=True)
 a, b = sp.symbols("a b", real=True)
