@@ -4,6 +4,7 @@ finds the cached code by a digest of its inputs), and an edited scenario is rend
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -70,3 +71,18 @@ def test_an_edited_scenario_is_rendered_again(tmp_path):
     assert np.array_equal(logs["after", "c"], logs["after", "python"])
     assert np.array_equal(logs["before", "c"], logs["before", "python"])
     assert not np.array_equal(logs["before", "c"], logs["after", "c"])
+
+
+def _sympy_cache_size(environment: dict) -> str:
+    """SymPy's cache size in a fresh interpreter that imports amgen, then SymPy."""
+    probe = "import amgen, sympy.core.cache as cache; print(cache.SYMPY_CACHE_SIZE)"
+    result = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, env=environment, check=True
+    )
+    return result.stdout.strip()
+
+
+def test_importing_amgen_enlarges_sympys_cache_unless_the_user_sized_it():
+    environment = {k: v for k, v in os.environ.items() if k != "SYMPY_CACHE_SIZE"}
+    assert _sympy_cache_size(environment) == "100000"  # SymPy's own default is 1000
+    assert _sympy_cache_size({**environment, "SYMPY_CACHE_SIZE": "500"}) == "500"
