@@ -20,7 +20,7 @@ __version__ = "0.2.0"
 
 # SymPy remembers the results of its constructors in an LRU cache, sized when SymPy is first
 # imported (1000 entries by default). The derivation and its CSE rebuild the same subexpressions
-# far more often than that: 100,000 entries take 6-10 % off `amgen generate`'s CPU and add ~20 MB
+# far more often than that: 100,000 entries take 6-10 % off `amgen generate`'s CPU and add 5-21 MB
 # (README, Derivation). A SYMPY_CACHE_SIZE of the user's own is left as it is.
 os.environ.setdefault("SYMPY_CACHE_SIZE", "100000")
 
