@@ -30,10 +30,8 @@ from amgen.parallel import forked_map
 from .calculus import product
 from .simplify import (
     factored_products,
-    leaves,
     monomial_terms,
-    reduce_sines,
-    ring_polynomial,
+    pythagorean_polynomial,
     substitute,
     trigonometric_atoms,
 )
@@ -56,14 +54,10 @@ def _row_polynomial(row: sp.Expr, state: frozenset) -> list:
     over those, the state symbols and the parameters (``sympy.polys.rings``): the same result as
     expanding the expression tree, without building the intermediate trees. Then
     ``sin^2 = 1 - cos^2`` leaves at most one power of each sine per term
-    (:func:`.simplify.reduce_sines`).
+    (:func:`.simplify.pythagorean_polynomial`).
     """
     row = substitute([row], {f: sp.expand_trig(f) for f in trigonometric_atoms([row])})[0]
-    angles = sorted({f.args[0] for f in trigonometric_atoms([row])}, key=sp.default_sort_key)
-    pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
-    gens = pairs + [g for g in leaves(row) if g not in frozenset(pairs)]
-    poly = reduce_sines(ring_polynomial(row, gens), len(angles))
-    return monomial_terms(poly, state)
+    return monomial_terms(pythagorean_polynomial(row), state)
 
 
 def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:

@@ -224,7 +224,11 @@ def monomial_terms(poly, state: frozenset) -> list:
 
 def collect_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
     """An expanded expression as ``sum(coefficient(params) * monomial(state))``."""
-    terms = monomial_terms(ring_polynomial(expr, leaves(expr)), state)
+    return monomial_sum(monomial_terms(ring_polynomial(expr, leaves(expr)), state))
+
+
+def monomial_sum(terms) -> sp.Expr:
+    """The sum of :func:`monomial_terms`' ``(factors, coefficient)``, each term one product."""
     return sp.Add(*[sp.Mul(c, *factors) for factors, c in terms if c != 0])
 
 
@@ -310,12 +314,17 @@ def pythagorean_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
     expanding the tree, rewriting and expanding again took 23.7 of a 6-joint arm's 32.7 s of Mbar
     (CPU under the profiler; 8.2 s in all after). ``tests/conftest.py`` keeps the tree route as
     the reference."""
-    found = leaves(expr)
-    angles = sorted({f.args[0] for f in found if isinstance(f, sp.sin)}, key=sp.default_sort_key)
+    return monomial_sum(monomial_terms(pythagorean_polynomial(expr), state))
+
+
+def pythagorean_polynomial(expr: sp.Expr):
+    """``expr`` (a polynomial in sines, cosines and other leaves) in a ring over the sine and the
+    cosine of each of its angles, then its other leaves, with at most one power of each sine per
+    term (:func:`reduce_sines`)."""
+    angles = sorted({f.args[0] for f in trigonometric_atoms([expr])}, key=sp.default_sort_key)
     pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
-    gens = pairs + [g for g in found if g not in frozenset(pairs)]
-    terms = monomial_terms(reduce_sines(ring_polynomial(expr, gens), len(angles)), state)
-    return sp.Add(*[sp.Mul(c, *factors) for factors, c in terms if c != 0])
+    gens = pairs + [g for g in leaves(expr) if g not in frozenset(pairs)]
+    return reduce_sines(ring_polynomial(expr, gens), len(angles))
 
 
 def reduce_sines(poly, k: int):

@@ -68,9 +68,9 @@ def spinner(tmp_path):
 
 
 def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
-    """The expression-tree route of the Pythagorean reduction, the reference of the polynomial-ring
-    one (``simplify.pythagorean_monomials``, ``simplify.reduce_sines``): expand, replace each
-    ``sin(a)**k``, k >= 2, by ``(1 - cos(a)**2)**(k // 2) * sin(a)**(k % 2)``, expand again."""
+    """The expression-tree route of the Pythagorean reduction, the reference of the ring route
+    (``simplify.pythagorean_monomials``, ``simplify.pythagorean_polynomial``): expand, replace
+    each ``sin(a)**k``, k >= 2, by ``(1 - cos(a)**2)**(k // 2) * sin(a)**(k % 2)``, expand again."""
     expanded = sp.expand(expr)
 
     def is_even_sine_power(e):
