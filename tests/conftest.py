@@ -1,14 +1,17 @@
 """Shared fixtures: every test that takes ``robot`` runs on every bundled robot; a robot small
 enough to work out by hand (``spinner``); a command's stderr on a pseudo-terminal (progress
-bars)."""
+bars); the Pythagorean reduction's tree route and the benchmark scripts, for the tests that
+compare with them."""
 
 import fcntl
+import importlib.util
 import os
 import pty
 import select
 import struct
 import subprocess
 import termios
+from pathlib import Path
 
 import pytest
 import sympy as sp
@@ -81,6 +84,15 @@ def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
         return (1 - sp.cos(e.base.args[0]) ** 2) ** half * e.base**rest
 
     return sp.expand(expanded.replace(is_even_sine_power, rewrite))
+
+
+def benchmark_script(name: str):
+    """``benchmarks/<name>.py`` as a module, loaded by path (``benchmarks/`` is not a package)."""
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"amgen_benchmarks_{name}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def require(available: bool, what: str) -> None:

@@ -8,12 +8,12 @@ timings are never a pass/fail criterion. A script whose helpers changed under it
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from conftest import benchmark_script
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -52,22 +52,13 @@ def test_benchmark_runs(script, tmp_path):
     assert marker in done.stdout, done.stdout[-3000:]
 
 
-def _script(name: str):
-    """A benchmark script as a module, loaded by path (``benchmarks/`` is not a package)."""
-    path = ROOT / "benchmarks" / f"{name}.py"
-    spec = importlib.util.spec_from_file_location(f"amgen_benchmarks_{name}", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_trigonometric_floor_is_the_paper_robots_four_angles():
     """The floor beside the peers times the sines and cosines that joint_space_terms needs: for
     the paper robot those of psi, psi + q1 (yaw and the first joint turn about the same z axis,
     so their rotations merge), q2 and q3, each once (q = x, y, z, psi, q1, q2, q3)."""
     from amgen.derive import derive_model
 
-    calls = _script("peers").trigonometric_floor(derive_model("paper"))
+    calls = benchmark_script("peers").trigonometric_floor(derive_model("paper"))
     angles = {"q[3]", "q[3] + q[4]", "q[5]", "q[6]"}
     assert sorted(calls) == sorted(f"{f}({a})" for f in ("AM_SIN", "AM_COS") for a in angles)
 
@@ -76,7 +67,7 @@ def test_scaling_writes_the_cycle_of_axes_it_is_given(tmp_path):
     from amgen.model.description import load_description
 
     path = tmp_path / "chain3.toml"
-    path.write_text(_script("scaling").chain_description(3, "yx"), encoding="utf-8")
+    path.write_text(benchmark_script("scaling").chain_description(3, "yx"), encoding="utf-8")
     desc = load_description(path)
     assert [list(j.axis) for j in desc.joints] == [[0, 1, 0], [1, 0, 0], [0, 1, 0]]
     done = subprocess.run(

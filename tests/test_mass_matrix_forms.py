@@ -10,8 +10,6 @@ term changes an entry by the size of a term, 1e-2 or more of the values here.
 from __future__ import annotations
 
 import functools
-import importlib.util
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,17 +19,9 @@ from amgen.derive.composite import composite_mass_matrix
 from amgen.derive.dynamics import cheaper_nested, inertia_rows, mass_matrix, structural_zeros
 from amgen.derive.kinematics import kinematics
 from amgen.derive.symbols import model_symbols
+from conftest import benchmark_script
 
 from amgen.model.description import bundled_robots, load_description
-
-
-def chain_description(joints: int) -> str:
-    """The chain arms of ``benchmarks/scaling.py`` (the script that writes them)."""
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "scaling.py"
-    spec = importlib.util.spec_from_file_location("amgen_benchmarks_scaling", path)
-    scaling = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(scaling)
-    return scaling.chain_description(joints)
 
 
 @functools.cache
@@ -115,7 +105,7 @@ def test_which_form_each_robot_gets(tmp_path):
     for name in ("paper", "arm4dof"):
         assert derive_model(name).dynamics.Mbar == forms(name)[1]
     path = tmp_path / "chain7.toml"
-    path.write_text(chain_description(7), encoding="utf-8")
+    path.write_text(benchmark_script("scaling").chain_description(7), encoding="utf-8")
     syms, expanded, composite = forms(str(path))
     state = frozenset(syms.state())
     chosen = cheaper_nested(expanded, structural_zeros(composite, expanded), state)
