@@ -725,6 +725,8 @@ def peer_table(peer, c_times) -> str:
         f"| the same as four amgen calls | {_fmt(t['amgen4'])} | | | | |",
         f"| their sines and cosines alone (trigonometric floor, {peer['trigonometry']} calls) "
         f"| {_fmt(t['floor'])} | | | | {fastest / t['floor']:.2f} |",
+        f"| those and the {peer['stores']} output entries stored, no other arithmetic (output "
+        f"floor) | {_fmt(t['stores'])} | | | | {fastest / t['stores']:.2f} |",
         f"| xi, J, M, C mu, g, T mu: `fused_terms` (C harness above) | "
         f"{_fmt(c_times['fused'][0])} | {_fmt(c_times['fused'][1])} | | "
         f"| {c_times['fused'][1] / c_times['fused'][0]:.2f} (CasADi) |",

@@ -14,7 +14,11 @@ its own translation unit, the 64 cycling states and the ``volatile`` sink of ``b
 * the trigonometric floor: only the sines and cosines that amgen's function computes (the same
   angles, each pair merged by gcc into one libm ``sincos``), written to memory and nothing else
   (:func:`trigonometric_floor`): a lower bound of any implementation that evaluates the sines
-  and cosines of these angles with libm.
+  and cosines of these angles with libm;
+* the output floor: the same sines and cosines, then every entry of the four outputs written as
+  amgen's function writes them (its zeros as zeros, each other entry one of the sines and
+  cosines, no other arithmetic; :func:`output_stores`): a lower bound of any implementation that
+  also fills the four dense outputs, as amgen and the three peers do.
 
 Before timing, every implementation is evaluated at the 64 states and compared with amgen's
 (max relative difference printed; the script fails at >= 1e-9).
@@ -113,15 +117,20 @@ def _wrenfold_source(model, name: str) -> str:
     return cg.generate_function(joint_space, cg.CppGenerator(), name=name)
 
 
+def _joint_space_ir(model):
+    from amgen.codegen.ir import model_ir
+
+    return next(f for f in model_ir(model).functions if f.spec.name == "joint_space_terms")
+
+
 def trigonometric_floor(model) -> list[str]:
     """The C expressions of the sines and cosines that amgen's ``joint_space_terms`` computes,
     their arguments written out in the inputs (``AM_SIN(q[3] + q[4])``), in the function's order."""
     import sympy as sp
 
-    from amgen.codegen.ir import model_ir
     from amgen.codegen.printers import printer
 
-    fn = next(f for f in model_ir(model).functions if f.spec.name == "joint_space_terms")
+    fn = _joint_space_ir(model)
     definitions = {sp.Symbol(a.target, real=True): a.expr for a in fn.temporaries}
     calls = []
     for a in fn.temporaries:
@@ -131,6 +140,25 @@ def trigonometric_floor(model) -> list[str]:
                 angle = angle.xreplace(definitions)
             calls.append(printer("c").doprint(a.expr.func(angle)))
     return calls
+
+
+def output_stores(model) -> list[list[bool]]:
+    """Per output of amgen's ``joint_space_terms`` (in ``OUTPUTS`` order), whether each entry
+    (row-major) is a structural zero: the stores of the output floor."""
+    outputs = {o.name: o for o in _joint_space_ir(model).outputs}
+    return [[e == 0 for e in outputs[name].entries] for name in OUTPUTS]
+
+
+def _output_floor(trigonometry: list[str], stores: list[list[bool]]) -> str:
+    """The body of the output floor: the sines and cosines as locals, then every output entry
+    stored, a zero as 0.0 and any other entry one of the locals in turn."""
+    lines = [f"    const double f{i} = {call};" for i, call in enumerate(trigonometry)]
+    turn = 0
+    for a, zeros in enumerate(stores):
+        for i, zero in enumerate(zeros):
+            lines.append(f"    A[{a}][{i}] = {'0.0' if zero else f'f{turn % len(trigonometry)}'};")
+            turn += 0 if zero else 1
+    return "\n".join(lines)
 
 
 def _harness(
@@ -143,6 +171,7 @@ def _harness(
     calls: int,
     repeats: int,
     trigonometry: list[str],
+    stores: list[list[bool]],
 ) -> str:
     from benchmark import base_state
 
@@ -204,6 +233,10 @@ static void trigonometric_floor(int s) {{
     const double *q = Q[s];
 {floor}
 }}
+static void output_floor(int s) {{
+    const double *q = Q[s];
+{_output_floor(trigonometry, stores)}
+}}
 static void symforce_fused(int s) {{ sf_call(Qe[s], Ve[s], Pp, &sM, &sc, &sg, &sJ); }}
 static void wrenfold_fused(int s) {{ wf_call(Qe[s], Ve[s], Pp, &sM, &sc, &sg, &sJ); }}
 typedef void (*fn_t)(int);
@@ -251,19 +284,25 @@ int main() {{
         }}
     std::printf("CHECK symforce %.3e\\n", check(symforce_fused, 1));
     std::printf("CHECK wrenfold %.3e\\n", check(wrenfold_fused, 1));
-    const char *names[] = {{"amgen", "amgen4", "casadi", "symforce", "wrenfold", "floor"}};
-    fn_t fns[] = {{
-        amgen_fused, amgen_four, casadi_fused, symforce_fused, wrenfold_fused, trigonometric_floor
+    const char *names[] = {{
+        "amgen", "amgen4", "casadi", "symforce", "wrenfold", "floor", "stores"
     }};
-    const double *outs[] = {{&A[0][0], &A[0][0], &B[0][0], &sM(0, 0), &sM(0, 0), &A[0][0]}};
-    double best[6];
-    for (int k = 0; k < 6; ++k) {{ best[k] = 1e300; time_fn(fns[k], {calls} / 10, outs[k]); }}
+    fn_t fns[] = {{
+        amgen_fused, amgen_four, casadi_fused, symforce_fused, wrenfold_fused, trigonometric_floor,
+        output_floor
+    }};
+    const double *outs[] = {{
+        &A[0][0], &A[0][0], &B[0][0], &sM(0, 0), &sM(0, 0), &A[0][0], &A[0][0]
+    }};
+    const int count = sizeof(fns) / sizeof(fns[0]);
+    double best[sizeof(fns) / sizeof(fns[0])];
+    for (int k = 0; k < count; ++k) {{ best[k] = 1e300; time_fn(fns[k], {calls} / 10, outs[k]); }}
     for (int r = 0; r < {repeats}; ++r)
-        for (int k = 0; k < 6; ++k) {{
+        for (int k = 0; k < count; ++k) {{
             double t = time_fn(fns[k], {calls}, outs[k]);
             if (t < best[k]) best[k] = t;
         }}
-    for (int k = 0; k < 6; ++k) std::printf("TIME %s %.3f\\n", names[k], best[k]);
+    for (int k = 0; k < count; ++k) std::printf("TIME %s %.3f\\n", names[k], best[k]);
     return 0;
 }}
 """
@@ -301,7 +340,7 @@ def joint_space_table(robot: str, model, cas, tmp: Path, calls: int, repeats: in
         f'#include <Eigen/Dense>\n#include "wf_joint_space.h"\n{types}'
         f"void wf_call{signature} {{ wf_joint_space<double>(q, qd, p, *M, *c, *g, *J); }}\n"
     )
-    trigonometry = trigonometric_floor(model)
+    trigonometry, stores = trigonometric_floor(model), output_stores(model)
     fns = cas.functions()
     f = fns["joint_space_terms"]
     work = {"arg": f.sz_arg(), "res": f.sz_res(), "iw": max(1, f.sz_iw()), "w": max(1, f.sz_w())}
@@ -316,6 +355,7 @@ def joint_space_table(robot: str, model, cas, tmp: Path, calls: int, repeats: in
             calls,
             repeats,
             trigonometry,
+            stores,
         )
     )
     eigen = _eigen_include()
@@ -368,7 +408,12 @@ def joint_space_table(robot: str, model, cas, tmp: Path, calls: int, repeats: in
     text = subprocess.run(
         [str(exe)], check=True, capture_output=True, text=True, timeout=600
     ).stdout
-    result = {"check": {}, "time": {}, "trigonometry": len(trigonometry)}
+    result = {
+        "check": {},
+        "time": {},
+        "trigonometry": len(trigonometry),
+        "stores": sum(len(zeros) for zeros in stores),
+    }
     for line in text.splitlines():
         kind, name, value = line.split()
         result["check" if kind == "CHECK" else "time"][name] = float(value)

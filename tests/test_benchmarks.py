@@ -63,6 +63,21 @@ def test_trigonometric_floor_is_the_paper_robots_four_angles():
     assert sorted(calls) == sorted(f"{f}({a})" for f in ("AM_SIN", "AM_COS") for a in angles)
 
 
+def test_output_floor_stores_the_four_outputs_with_their_zeros():
+    """The output floor writes every entry of Mbar (7 x 7), Cbar q_dot, gbar (7) and J (4 x 7)
+    of the paper robot, a zero where the physics has one: gravity does no work along x, y, the
+    yaw or the first joint (all about or across the vertical), only along z and the two pitch
+    joints; the translations x, y, z do not couple with one another in Mbar."""
+    from amgen.derive import derive_model
+
+    stores = benchmark_script("peers").output_stores(derive_model("paper"))
+    assert [len(zeros) for zeros in stores] == [49, 7, 7, 28]
+    mbar, _, gbar, _ = stores
+    assert gbar == [True, True, False, True, True, False, False]
+    assert all(mbar[7 * i + j] for i in range(3) for j in range(3) if i != j)
+    assert not any(mbar[8 * i] for i in range(7))  # the diagonal
+
+
 def test_scaling_writes_the_cycle_of_axes_it_is_given(tmp_path):
     from amgen.model.description import load_description
 
