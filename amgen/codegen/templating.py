@@ -4,6 +4,7 @@ runtime renders its build files with it too."""
 
 from __future__ import annotations
 
+import functools
 import re
 
 import jinja2
@@ -13,7 +14,11 @@ from amgen import __version__, resources
 LINE_WIDTH = 100
 
 
+@functools.cache
 def environment() -> jinja2.Environment:
+    """The one environment of this process: jinja2 compiles each template once in it (about
+    0.2 s for a robot's eleven; a worker of ``amgen generate`` renders several robots). It
+    reloads a template whose file changed (jinja2's ``auto_reload``)."""
     env = jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(resources.templates())),
         undefined=jinja2.StrictUndefined,
@@ -36,6 +41,8 @@ def wrap_expression(text: str, indent: int, parenthesize: bool = False) -> str:
 
     ``parenthesize`` wraps a broken expression in parentheses (Python's continuation lines).
     """
+    if indent + len(text) <= LINE_WIDTH:  # most do: no piece would start a line
+        return text
     lines, current = [], ""
     for piece in _pieces(text, LINE_WIDTH - indent):
         if current and len(current) + len(piece) + indent > LINE_WIDTH:
