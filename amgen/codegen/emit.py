@@ -25,7 +25,7 @@ from amgen.model.parameters import parameter_rules
 
 from .ir import FunctionIR, ModelIR, model_ir, plant_form
 from .manifest import FLOAT_FORMS, PLANT_FUNCTIONS
-from .printers import Spellings, printer
+from .printers import Spellings
 from .structs import CONTROL_STRUCTS
 from .templating import environment
 
@@ -131,14 +131,15 @@ ZERO = {"c": ("AM_REAL(0.0)",), "cpp": ("Scalar(0.0)",), "python": ("0.0",)}
 
 
 def _prepared_context(ir: ModelIR, backend: str, spellings: Spellings) -> dict:
-    """``prepare``'s code, printed per backend with the parameters as placeholders that every
-    backend shares (:func:`_parameter_placeholders`), then spelled: the same order of operations,
-    so the C, C++ and Python constants are equal to the last bit."""
-    pr = printer(backend)
+    """``prepare``'s code with the parameters as placeholders that every backend shares
+    (:func:`_parameter_placeholders`), printed once for all backends (``spellings``), then
+    spelled: the same order of operations, so the C, C++ and Python constants are equal to the
+    last bit."""
     placeholders, spelled = _parameter_placeholders(backend, ir)
 
     def text(e):
-        return _PLACEHOLDER.sub(lambda m: spelled[m.group(0)], pr.doprint(e.xreplace(placeholders)))
+        printed = spellings.text(e.xreplace(placeholders), backend)
+        return _PLACEHOLDER.sub(lambda m: spelled[m.group(0)], printed)
 
     return dict(
         temporaries=[(a.target, text(a.expr)) for a in ir.prepared.temporaries],
