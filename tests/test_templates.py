@@ -7,7 +7,7 @@ import pytest
 import amgen
 from amgen import resources
 from amgen.codegen.manifest import FUNCTIONS
-from amgen.codegen.templating import sentence_case
+from amgen.codegen.templating import LINE_WIDTH, environment, sentence_case, wrap_expression
 from amgen.model.description import bundled_robots
 
 GENERATED = resources.generated()
@@ -75,3 +75,30 @@ def test_python_docstrings_keep_the_case_of_the_summaries(robot):
         assert py_summaries[name] == sentence_case(summary), name
         assert py_summaries[name][1:] == summary[1:], name  # only the first letter may change
     assert py_summaries["mass_matrix"] == "Reference-velocity inertia M = Gp^-1 (T^T Mbar T + Gd)"
+
+
+def test_an_expression_that_fits_stays_on_its_line():
+    text = "t1*t5 + t2*t4 - " + "x" * 70  # 86 characters
+    assert wrap_expression(text, LINE_WIDTH - len(text)) == text
+    assert (
+        wrap_expression(text, LINE_WIDTH - len(text) + 1)
+        == "t1*t5 + t2*t4\n" + " " * (LINE_WIDTH - len(text) + 1) + "- " + "x" * 70
+    )
+
+
+def test_a_long_sum_breaks_at_its_top_level_signs_within_the_width():
+    terms = [f"k[{i}]*(q[{i}] + mu[{i}])" for i in range(12)]
+    text = " + ".join(terms)
+    wrapped = wrap_expression(text, 8, parenthesize=True)
+    lines = wrapped.split("\n")
+    assert len(lines) > 1 and wrapped.startswith("(") and wrapped.endswith(")")
+    assert 8 + len(lines[0]) <= LINE_WIDTH  # the first line starts at the indent
+    assert all(len(line) <= LINE_WIDTH for line in lines[1:])  # the others hold it
+    assert " ".join(line.strip() for line in lines)[1:-1] == text  # nothing lost, same order
+    assert all(line.strip().startswith(("(k[", "+ k[")) for line in lines)  # not inside brackets
+
+
+def test_the_environment_is_one_per_process_and_rereads_changed_templates():
+    env = environment()
+    assert environment() is env  # templates compiled once per process
+    assert env.auto_reload  # jinja2 checks each template's file for changes when it is used
