@@ -23,7 +23,7 @@ RUNS = {
             "--calls", "100", "--repeats", "1", "--py-calls", "10", "--batch", "50",
             "--no-scaling", "--no-generation-time",
         ],
-        "mu_dot from (q, mu, mu_ref)",
+        "(output floor) |",  # the last table but one: the peers (SymForce, wrenfold) ran
     ),
     "c_timings.py": (["--robot", "paper", "--calls", "10", "--repeats", "1"], "| fused |"),
     "closed_loop.py": (["--steps", "20", "--repeats", "1"], "fixed cost of one call"),
