@@ -427,8 +427,12 @@ def _eigen_include() -> str:
 
 
 def _wrenfold_include() -> str:
-    import sysconfig
+    """The folder that holds ``wrenfold/span.h``, found among the files pip installed for wrenfold
+    (``include/site/python3.X`` in a virtual environment, ``include/python3.X`` outside one)."""
+    from importlib import metadata
 
-    base = Path(sysconfig.get_paths()["data"]) / "include" / "site"
-    hits = sorted(base.glob("python*/wrenfold/span.h"))
-    return str(hits[0].parent.parent)
+    dist = metadata.distribution("wrenfold")
+    headers = [f for f in dist.files or () if f.name == "span.h" and f.parent.name == "wrenfold"]
+    if not headers:
+        raise RuntimeError("wrenfold is installed without its C++ headers (wrenfold/span.h)")
+    return str(Path(dist.locate_file(headers[0])).resolve().parent.parent)
