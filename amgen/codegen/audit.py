@@ -174,9 +174,10 @@ def _printed_equations(model: RobotModel):
     T, Tdot = model.T, model.T_dot
     Gp, Gb, Gd = (sp.diag(*s.gains[g]) for g in ("Gp", "Gb", "Gd"))
     Cbar_mu = dyn.Cbar.xreplace(dict(zip(s.qdot, T * mu)))
-    yield "48, 50", "M", Gp.inv() * (T.inv() * dyn.Mbar * T + Gd), ref.M
-    yield "48, 50", "C", Gp.inv() * (T.inv() * Cbar_mu * T + T.inv() * dyn.Mbar * Tdot + Gd), ref.C
-    yield "48, 50", "g", Gp.inv() * T.inv() * dyn.gbar, ref.g
+    Gp_inv, T_inv = Gp.inv(), T.inv()  # each inverted once
+    yield "48, 50", "M", Gp_inv * (T_inv * dyn.Mbar * T + Gd), ref.M
+    yield "48, 50", "C", Gp_inv * (T_inv * Cbar_mu * T + T_inv * dyn.Mbar * Tdot + Gd), ref.C
+    yield "48, 50", "g", Gp_inv * T_inv * dyn.gbar, ref.g
     yield from _actuator_equations()
 
 
