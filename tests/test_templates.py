@@ -98,7 +98,7 @@ def test_a_long_sum_breaks_at_its_top_level_signs_within_the_width():
     assert all(line.strip().startswith(("(k[", "+ k[")) for line in lines)  # not inside brackets
 
 
-def test_the_environment_is_one_per_process_and_rereads_changed_templates():
+def test_the_environment_is_one_per_process_and_checks_its_templates_for_changes():
     env = environment()
     assert environment() is env  # templates compiled once per process
     assert env.auto_reload  # jinja2 checks each template's file for changes when it is used
