@@ -16,10 +16,12 @@ Cbar q_dot are then sums of those times the velocities, a form that is cheap for
 Its size grows with the product of the chain's rotations, expanded. So Cbar q_dot is also formed
 by a recursive Newton-Euler pass, nothing expanded (:func:`recursive_forces`), and the cheaper of
 the two forms is kept (:func:`cheaper_nested`): the Christoffel form for the paper robot, the
-recursive one for arm4dof, hextilt and long chain arms. Mbar likewise: the expanded form
-(:func:`mass_matrix`) gives the Christoffel symbols and the energy; the code gets either it or
-the composite-rigid-body form (:mod:`derive.composite`), which only long chain arms (7 joints)
-take.
+recursive one for arm4dof, hextilt and long chain arms. Cbar likewise: the Christoffel matrix is
+also half the velocity Jacobian of the recursive forces (:func:`coriolis_matrix_of_forces`),
+nested as they are, which chain arms of 4 joints or more take (:func:`cheaper_nested`). And
+Mbar: the expanded form (:func:`mass_matrix`) gives the Christoffel symbols and the energy; the
+code gets either it or the composite-rigid-body form (:mod:`derive.composite`), which only long
+chain arms (7 joints) take.
 """
 
 from __future__ import annotations
@@ -44,9 +46,10 @@ class JointSpaceDynamics:
     kinetic_energy: sp.Expr
     potential_energy: sp.Expr
     Mbar: sp.Matrix
-    Cbar: sp.Matrix
+    Cbar: sp.Matrix  # the Christoffel matrix, in the cheaper of its two forms
     Cbar_qdot: sp.Matrix  # Cbar(q, q_dot) q_dot, simplified as a vector
     gbar: sp.Matrix
+    Cbar_expanded: sp.Matrix  # its Christoffel-symbol form, always: the regressor expands it
 
 
 def mass_matrix(
@@ -215,6 +218,16 @@ def coriolis_matrix(c: dict, n: int, qdot) -> sp.Matrix:
     )
 
 
+def coriolis_matrix_of_forces(forces: sp.Matrix, qdot) -> sp.Matrix:
+    """The Christoffel matrix Cbar from any form of Cbar q_dot: ``Cbar_kj = 1/2 d(Cbar q_dot)_k /
+    d q_dot_j``, since ``(Cbar q_dot)_k = sum_ij c_kij q_dot_i q_dot_j`` with ``c_kij = c_kji``
+    (the derivative is ``sum_i (c_kij + c_kji) q_dot_i = 2 Cbar_kj``). Of the recursive forces,
+    the derivative keeps their nesting (each shared subtree differentiated once per q_dot_j)."""
+    n = len(qdot)
+    memos = [{} for _ in range(n)]
+    return sp.Matrix(n, n, lambda k, j: derivative(forces[k], qdot[j], memos[j]) / 2)
+
+
 def coriolis_forces(c: dict, n: int, qdot) -> sp.Matrix:
     """Cbar(q, q_dot) q_dot as the quadratic form ``sum_i c_kii q_dot_i^2 + 2 sum_{i<j} c_kij
     q_dot_i q_dot_j``."""
@@ -255,6 +268,10 @@ def cheaper_nested(expanded: sp.Matrix, nested: sp.Matrix, state: frozenset) -> 
       and a 3-joint chain 0.76: within 8 % either way; a 2-joint chain 0.64: 121 / 66 against
       128 / 66; arm4dof 0.47: 593 / 494 against 755 / 660; a 5-joint chain 0.30: 744 / 624
       against 1175 / 1043.
+    * Cbar, half the velocity Jacobian of the recursive forces against the Christoffel matrix
+      (``coriolis_matrix_bar``): paper 1.76, arm4dof 1.41, hextilt 1.96 (Christoffel kept);
+      chain arms of 4, 5 and 6 joints whose every joint moves mass 0.54, 0.34 and 0.19: 1759
+      against 3375 and 2729 against 7596 generated ops at 5 and 6 joints.
     * Mbar, composite-rigid-body against expanded (``mass_matrix_bar``): paper 1.9: 74 against
       42; arm4dof 0.96: 187 / 181; hextilt 0.99: 307 / 253; a 5-joint chain 0.88: 250 / 265; a
       6-joint chain 0.92: 279 / 257; a 7-joint chain 0.43: 539 / 885 (its ``fused_terms``
@@ -280,11 +297,14 @@ def joint_space_dynamics(desc, syms, kin, workers: int = 1) -> JointSpaceDynamic
     recursive = recursive_forces(desc, syms, kin)
     state = frozenset(syms.state())
     composite = composite_mass_matrix(syms, kin, inertia_rows(desc, syms, kin))
+    Cbar = coriolis_matrix(c, n, syms.qdot)
+    nested_Cbar = structural_zeros(coriolis_matrix_of_forces(recursive, syms.qdot), Cbar)
     return JointSpaceDynamics(
         kinetic_energy=kinetic_energy(Mbar, syms.qdot),
         potential_energy=U,
         Mbar=cheaper_nested(Mbar, structural_zeros(composite, Mbar), state),
-        Cbar=coriolis_matrix(c, n, syms.qdot),
+        Cbar=cheaper_nested(Cbar, nested_Cbar, state),
         Cbar_qdot=cheaper_nested(christoffel, recursive, state),
         gbar=gravity_vector(U, syms),
+        Cbar_expanded=Cbar,
     )

@@ -69,6 +69,8 @@ def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -
         dynamics=dyn,
         reference=ref,
         # its canonical form expands the rows: C mu from the Christoffel matrix C, expanded
-        # already, not ref.C_mu, which may be the nested recursive form
-        regressor=regressor(syms, ref.M, product(ref.C, sp.Matrix(syms.mu)), ref.g, workers),
+        # already, not ref.C_mu nor ref.C, which may be nested recursive forms
+        regressor=regressor(
+            syms, ref.M, product(ref.C_expanded, sp.Matrix(syms.mu)), ref.g, workers
+        ),
     )

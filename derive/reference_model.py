@@ -33,6 +33,7 @@ class ReferenceVelocityModel:
     C: sp.Matrix
     C_mu: sp.Matrix  # C(q, mu) mu, simplified as a vector
     g: sp.Matrix
+    C_expanded: sp.Matrix  # C from the Christoffel-symbol form of Cbar: the regressor expands it
 
 
 def reference_velocity_model(
@@ -48,16 +49,22 @@ def reference_velocity_model(
         return sp.Matrix(M.rows, M.cols, substitute(list(M), rule))
 
     Mbar = at_zero(dyn.Mbar, at_zero_yaw)
-    Cbar = at_zero(dyn.Cbar, at_zero_yaw | velocity)
     Cbar_mu = at_zero(dyn.Cbar_qdot, at_zero_yaw | velocity)
     T_dot0 = at_zero(T_dot, at_zero_yaw)
     assert T.xreplace(at_zero_yaw) == sp.eye(n)
     inv_gp = sp.diag(*[1 / g for g in syms.gains["Gp"]])
     Gb, Gd = sp.diag(*syms.gains["Gb"]), sp.diag(*syms.gains["Gd"])
     mu = sp.Matrix(syms.mu)
+
+    def C(Cbar: sp.Matrix) -> sp.Matrix:
+        Cbar = at_zero(Cbar, at_zero_yaw | velocity)
+        return product(inv_gp, Cbar + product(Mbar, T_dot0) + Gb)
+
+    C_expanded = C(dyn.Cbar_expanded)
     return ReferenceVelocityModel(
         M=product(inv_gp, Mbar + Gd),
-        C=product(inv_gp, Cbar + product(Mbar, T_dot0) + Gb),
+        C=C_expanded if dyn.Cbar is dyn.Cbar_expanded else C(dyn.Cbar),
         C_mu=product(inv_gp, Cbar_mu + product(Mbar, product(T_dot0, mu)) + product(Gb, mu)),
         g=product(inv_gp, at_zero(dyn.gbar, at_zero_yaw)),
+        C_expanded=C_expanded,
     )

@@ -1,5 +1,6 @@
 """The two forms of Cbar(q, q_dot) q_dot (eq. 31): from the Christoffel symbols of Mbar, and by a
-recursive Newton-Euler pass (``derive.newton_euler``); which one a robot gets
+recursive Newton-Euler pass (``derive.newton_euler``); the two forms of the matrix Cbar: the
+Christoffel one and half the velocity Jacobian of the recursive forces; which one a robot gets
 (``derive.dynamics.cheaper_nested``).
 
 Tolerance of the comparisons: 1e-12 relative to the largest entry. Both forms are a few hundred
@@ -10,6 +11,9 @@ or wrong term changes an entry by the size of a term, 1e-3 or more of the values
 from __future__ import annotations
 
 import functools
+import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -18,6 +22,8 @@ from amgen.derive import derive_model
 from amgen.derive.dynamics import (
     christoffel_symbols,
     coriolis_forces,
+    coriolis_matrix,
+    coriolis_matrix_of_forces,
     inertia_rows,
     recursive_forces,
 )
@@ -117,3 +123,56 @@ def test_which_form_each_robot_gets():
     assert paper.dynamics.Cbar_qdot == christoffel_form(paper)
     assert arm.dynamics.Cbar_qdot == recursive_form(arm)
     assert arm.dynamics.Cbar_qdot != christoffel_form(arm)
+
+
+def christoffel_matrix(m) -> sp.Matrix:
+    c = christoffel_symbols(m.dynamics.Mbar, m.symbols)
+    return coriolis_matrix(c, len(m.symbols.q), m.symbols.qdot)
+
+
+@pytest.mark.parametrize("name", ["paper", "hextilt"])
+def test_half_the_velocity_jacobian_of_the_forces_is_the_christoffel_matrix(name):
+    """Cbar_kj = sum_i c_kij q_dot_i = 1/2 d(Cbar q_dot)_k / d q_dot_j, from the recursive forces
+    (hextilt: rigid bodies and fixed rotations between joints)."""
+    m = model(name)
+    nested = coriolis_matrix_of_forces(recursive_form(m), m.symbols.qdot)
+    expanded = christoffel_matrix(m)
+    for point in points(m, seed=5, count=6):
+        expected = evaluate(expanded, point)
+        scale = max(1.0, float(np.abs(expected).max()))
+        assert np.abs(evaluate(nested, point) - expected).max() <= 1e-12 * scale, name
+        assert np.abs(expected).max() > 1e-3  # not vacuous
+
+
+def test_a_long_chain_gets_the_nested_coriolis_matrix(tmp_path):
+    """A 4-joint chain whose every joint moves the masses below it (axes y, x, y, x): the nested
+    matrix is below the margin (0.54 of the Christoffel one's cost) and is the code's Cbar; the
+    regressor still starts from the Christoffel form. The bundled robots keep the Christoffel
+    matrix (1.4-2.0 times cheaper there)."""
+    from conftest import benchmark_script
+
+    path = tmp_path / "chain4.toml"
+    path.write_text(benchmark_script("scaling").chain_description(4, "yx"), encoding="utf-8")
+    m = derive_model(str(path))
+    assert m.dynamics.Cbar != m.dynamics.Cbar_expanded
+    for point in points(m, seed=6, count=4):
+        expected = evaluate(m.dynamics.Cbar_expanded, point)
+        scale = max(1.0, float(np.abs(expected).max()))
+        assert np.abs(evaluate(m.dynamics.Cbar, point) - expected).max() <= 1e-12 * scale
+        point |= {s: 0.7 for s in m.symbols.mu}
+        point |= {s: 1.3 for gains in m.symbols.gains.values() for s in gains}
+        ref_expected = evaluate(m.reference.C_expanded, point)
+        scale = max(1.0, float(np.abs(ref_expected).max()))
+        assert np.abs(evaluate(m.reference.C, point) - ref_expected).max() <= 1e-12 * scale
+    for name in ("paper", "arm4dof", "hextilt"):
+        assert model(name).dynamics.Cbar is model(name).dynamics.Cbar_expanded, name
+    # its generated code (C, C++, Python) against SymPy and the independent CasADi derivation,
+    # the skew symmetry of Mbar_dot - 2 Cbar and the energy balance
+    done = subprocess.run(
+        [sys.executable, "-m", "amgen.cli", "verify", "--robot", str(path), "--states", "30"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr[-2000:]
+    assert re.search(r"Mbar_dot - 2 Cbar skew .* ok", done.stdout), done.stdout
