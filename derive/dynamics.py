@@ -270,8 +270,9 @@ def cheaper_nested(expanded: sp.Matrix, nested: sp.Matrix, state: frozenset) -> 
       against 1175 / 1043.
     * Cbar, half the velocity Jacobian of the recursive forces against the Christoffel matrix
       (``coriolis_matrix_bar``): paper 1.76, arm4dof 1.41, hextilt 1.96 (Christoffel kept);
-      chain arms of 4, 5 and 6 joints whose every joint moves mass 0.54, 0.34 and 0.19: 1759
-      against 3375 and 2729 against 7596 generated ops at 5 and 6 joints.
+      chain arms of 4, 5 and 6 joints whose every joint moves mass 0.54, 0.34, 0.19: 1049 /
+      1467, 1759 / 3375, 2729 / 7596 (7 joints: 3945 / 13563); issue #11's 7-joint arm 2259 /
+      3899 (its shorter arms keep the Christoffel matrix).
     * Mbar, composite-rigid-body against expanded (``mass_matrix_bar``): paper 1.9: 74 against
       42; arm4dof 0.96: 187 / 181; hextilt 0.99: 307 / 253; a 5-joint chain 0.88: 250 / 265; a
       6-joint chain 0.92: 279 / 257; a 7-joint chain 0.43: 539 / 885 (its ``fused_terms``
