@@ -18,10 +18,10 @@ by a recursive Newton-Euler pass, nothing expanded (:func:`recursive_forces`), a
 the two forms is kept (:func:`cheaper_nested`): the Christoffel form for the paper robot, the
 recursive one for arm4dof, hextilt and long chain arms. Cbar likewise: the Christoffel matrix is
 also half the velocity Jacobian of the recursive forces (:func:`coriolis_matrix_of_forces`),
-nested as they are, which chain arms of 4 joints or more take (:func:`cheaper_nested`). And
-Mbar: the expanded form (:func:`mass_matrix`) gives the Christoffel symbols and the energy; the
-code gets either it or the composite-rigid-body form (:mod:`derive.composite`), which only long
-chain arms (7 joints) take.
+nested as they are, which long chain arms take (:func:`cheaper_nested`: from 4 joints when
+every joint moves mass). And Mbar: the expanded form (:func:`mass_matrix`) gives the
+Christoffel symbols and the energy; the code gets either it or the composite-rigid-body form
+(:mod:`derive.composite`), which only long chain arms (7 joints) take.
 """
 
 from __future__ import annotations
