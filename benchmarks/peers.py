@@ -117,20 +117,21 @@ def _wrenfold_source(model, name: str) -> str:
     return cg.generate_function(joint_space, cg.CppGenerator(), name=name)
 
 
-def _joint_space_ir(model):
+def joint_space_ir(model):
+    """amgen's IR of ``joint_space_terms`` (:class:`amgen.codegen.ir.FunctionIR`), which both
+    floors read."""
     from amgen.codegen.ir import model_ir
 
     return next(f for f in model_ir(model).functions if f.spec.name == "joint_space_terms")
 
 
-def trigonometric_floor(model) -> list[str]:
-    """The C expressions of the sines and cosines that amgen's ``joint_space_terms`` computes,
-    their arguments written out in the inputs (``AM_SIN(q[3] + q[4])``), in the function's order."""
+def trigonometric_floor(fn) -> list[str]:
+    """The C expressions of the sines and cosines that amgen's ``joint_space_terms`` (``fn``, from
+    :func:`joint_space_ir`) computes, their arguments written out in the inputs (``AM_SIN(q[3] + q[4])``), in the function's order."""
     import sympy as sp
 
     from amgen.codegen.printers import printer
 
-    fn = _joint_space_ir(model)
     definitions = {sp.Symbol(a.target, real=True): a.expr for a in fn.temporaries}
     calls = []
     for a in fn.temporaries:
@@ -142,10 +143,11 @@ def trigonometric_floor(model) -> list[str]:
     return calls
 
 
-def output_stores(model) -> list[list[bool]]:
-    """Per output of amgen's ``joint_space_terms`` (in ``OUTPUTS`` order), whether each entry
+def output_stores(fn) -> list[list[bool]]:
+    """Per output of amgen's ``joint_space_terms`` (``fn``, from :func:`joint_space_ir`; in
+    ``OUTPUTS`` order), whether each entry
     (row-major) is a structural zero: the stores of the output floor."""
-    outputs = {o.name: o for o in _joint_space_ir(model).outputs}
+    outputs = {o.name: o for o in fn.outputs}
     return [[e == 0 for e in outputs[name].entries] for name in OUTPUTS]
 
 
@@ -340,7 +342,8 @@ def joint_space_table(robot: str, model, cas, tmp: Path, calls: int, repeats: in
         f'#include <Eigen/Dense>\n#include "wf_joint_space.h"\n{types}'
         f"void wf_call{signature} {{ wf_joint_space<double>(q, qd, p, *M, *c, *g, *J); }}\n"
     )
-    trigonometry, stores = trigonometric_floor(model), output_stores(model)
+    fn = joint_space_ir(model)  # once: the floors both read it
+    trigonometry, stores = trigonometric_floor(fn), output_stores(fn)
     fns = cas.functions()
     f = fns["joint_space_terms"]
     work = {"arg": f.sz_arg(), "res": f.sz_res(), "iw": max(1, f.sz_iw()), "w": max(1, f.sz_w())}

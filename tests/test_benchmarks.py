@@ -58,7 +58,8 @@ def test_trigonometric_floor_is_the_paper_robots_four_angles():
     so their rotations merge), q2 and q3, each once (q = x, y, z, psi, q1, q2, q3)."""
     from amgen.derive import derive_model
 
-    calls = benchmark_script("peers").trigonometric_floor(derive_model("paper"))
+    peers = benchmark_script("peers")
+    calls = peers.trigonometric_floor(peers.joint_space_ir(derive_model("paper")))
     angles = {"q[3]", "q[3] + q[4]", "q[5]", "q[6]"}
     assert sorted(calls) == sorted(f"{f}({a})" for f in ("AM_SIN", "AM_COS") for a in angles)
 
@@ -70,7 +71,8 @@ def test_output_floor_stores_the_four_outputs_with_their_zeros():
     joints; the translations x, y, z do not couple with one another in Mbar."""
     from amgen.derive import derive_model
 
-    stores = benchmark_script("peers").output_stores(derive_model("paper"))
+    peers = benchmark_script("peers")
+    stores = peers.output_stores(peers.joint_space_ir(derive_model("paper")))
     assert [len(zeros) for zeros in stores] == [49, 7, 7, 28]
     mbar, _, gbar, _ = stores
     assert gbar == [True, True, False, True, True, False, False]
