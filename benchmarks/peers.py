@@ -127,7 +127,8 @@ def joint_space_ir(model):
 
 def trigonometric_floor(fn) -> list[str]:
     """The C expressions of the sines and cosines that amgen's ``joint_space_terms`` (``fn``, from
-    :func:`joint_space_ir`) computes, their arguments written out in the inputs (``AM_SIN(q[3] + q[4])``), in the function's order."""
+    :func:`joint_space_ir`) computes, their arguments written out in the inputs
+    (``AM_SIN(q[3] + q[4])``), in the function's order."""
     import sympy as sp
 
     from amgen.codegen.printers import printer
