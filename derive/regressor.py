@@ -161,9 +161,10 @@ def identifiability(reg: Regressor, syms: ModelSymbols, values: list[float]) -> 
     params = syms.parameters
     jac = parameter_jacobian(reg.theta, params, values)
     scaled = jac * np.array([abs(v) if v else 1.0 for v in values])  # relative perturbations
-    rank = int(np.linalg.matrix_rank(scaled, tol=1e-9 * np.abs(scaled).max()))
-    _, _, vt = np.linalg.svd(scaled)
-    absent = [p.name for p in params if all(p not in t.free_symbols for t in reg.theta)]
+    _, singular, vt = np.linalg.svd(scaled)  # the rank as numpy's matrix_rank counts it
+    rank = int(np.count_nonzero(singular > 1e-9 * np.abs(scaled).max()))
+    present = set().union(*(t.free_symbols for t in reg.theta))
+    absent = [p.name for p in params if p not in present]
     null = [
         {params[j].name: _rounded(v) for j, v in enumerate(row) if abs(v) > 1e-6}
         for row in canonical_basis(vt[rank:])
