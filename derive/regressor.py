@@ -46,18 +46,47 @@ class Regressor:
     names: tuple[str, ...]  # theta_<row>_<k>
 
 
-def _row_polynomial(row: sp.Expr, state: frozenset) -> list:
-    """The canonical form of ``row``: ``[(state monomial's factors, its coefficient)]``.
+def _row_polynomial(row: sp.Expr, state: frozenset, gain: sp.Expr = sp.S.One) -> list:
+    """The canonical form of ``gain * row``: ``[(state monomial's factors, its coefficient)]``.
 
     Each sine and cosine is expanded on its own into sines and cosines of single coordinates
     (``expand_trig``), and the product out of all terms is formed in a sparse polynomial ring
     over those, the state symbols and the parameters (``sympy.polys.rings``): the same result as
     expanding the expression tree, without building the intermediate trees. Then
     ``sin^2 = 1 - cos^2`` leaves at most one power of each sine per term
-    (:func:`.simplify.pythagorean_polynomial`).
+    (:func:`.simplify.pythagorean_polynomial`). A row of eq. 49 divided by its gain has
+    ``1/gain`` once in every term: multiplying by the gain drops it there, in the ring
+    (:func:`_times_gain`); otherwise each distinct coefficient is multiplied out.
     """
     row = substitute([row], {f: sp.expand_trig(f) for f in trigonometric_atoms([row])})[0]
-    return monomial_terms(pythagorean_polynomial(row), state)
+    poly = pythagorean_polynomial(row)
+    divided = _times_gain(poly, gain)
+    if divided is not None:
+        return monomial_terms(divided, state)
+    times: dict = {}  # many monomials share a coefficient: each multiplied out once
+
+    def times_gain(coefficient):
+        if coefficient not in times:
+            times[coefficient] = sp.expand(gain * coefficient)
+        return times[coefficient]
+
+    return [(m, times_gain(c)) for m, c in monomial_terms(poly, state)]
+
+
+def _times_gain(poly, gain: sp.Expr):
+    """``gain * poly`` in ``poly``'s ring if ``1/gain`` is one of its generators and every term
+    has it at the first power (that generator is then at power 0), else None."""
+    if gain == 1:
+        return poly
+    generators = poly.ring.symbols
+    if 1 / gain not in generators:
+        return None
+    j = generators.index(1 / gain)
+    if any(exponents[j] != 1 for exponents in poly.keys()):
+        return None
+    return poly.ring.from_dict(
+        {exponents[:j] + (0,) + exponents[j + 1 :]: c for exponents, c in poly.items()}
+    )
 
 
 def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
@@ -100,10 +129,9 @@ def _row_columns(row: sp.Expr, Gp: sp.Symbol, state: frozenset) -> list:
     share one entry, factored (:func:`.simplify.factored_products`)."""
     groups: dict = {}  # normalized coefficient -> the terms of its regressor column
     normalized: dict = {}  # many monomials share a coefficient: each normalized once
-    for monomial, coefficient in _row_polynomial(row, state):
+    for monomial, coefficient in _row_polynomial(row, state, Gp):
         if coefficient not in normalized:
-            times_gain = sp.expand(Gp * coefficient)
-            normalized[coefficient] = _normalized(times_gain) if times_gain != 0 else None
+            normalized[coefficient] = _normalized(coefficient) if coefficient != 0 else None
         if normalized[coefficient] is None:
             continue
         scale, primitive = normalized[coefficient]

@@ -45,6 +45,19 @@ def test_inverse_gain_stays_in_the_coefficient():
     assert canonical_form(row) == {v * sp.cos(x): a / G, v: b / G}
 
 
+def test_times_the_gain_by_hand():
+    """``_row_polynomial(row, state, G)`` is the form of ``G * row``: in the ring when every
+    term has ``1/G`` once (a row of eq. 49 divided by its gain), multiplied out otherwise."""
+    divided = (a * v * sp.cos(x) + b * v) / G
+    assert _times_form(divided) == {v * sp.cos(x): a, v: b}
+    mixed = a * v * sp.cos(x) / G + b * v + a * b / G**2  # terms with 1/G at power 0 and 2
+    assert _times_form(mixed) == {v * sp.cos(x): a, v: b * G, 1: a * b / G}
+
+
+def _times_form(row: sp.Expr) -> dict:
+    return {sp.Mul(*factors): c for factors, c in _row_polynomial(row, STATE, G)}
+
+
 def test_irrational_numbers_stay_exact():
     row = sp.sqrt(2) * a * sp.cos(x + sp.pi / 4)  # = a (cos x - sin x)
     assert canonical_form(row) == {sp.cos(x): a, sp.sin(x): -a}
