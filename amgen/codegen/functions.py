@@ -58,10 +58,11 @@ def forward_dynamics(model: RobotModel) -> LinearSystem:
     """Eq. 49 solved for mu_dot, as ``(Gp M) mu_dot = Gp (mu_ref - C mu - g)``: ``Gp M = T^T Mbar
     T + Gd`` is symmetric positive definite (Mbar is, Gd >= 0), M itself is not unless Gp is a
     multiple of I. ``Gp_i`` cancels against the ``Gp_i^-1`` of each row (eq. 50)."""
-    ref = model.reference
-    Gp = sp.diag(*model.symbols.gains["Gp"])
-    mu_ref = sp.Matrix(command_symbols(len(model.symbols.q)))
-    return LinearSystem(Gp * ref.M, Gp * mu_ref - Gp * ref.C_mu - Gp * ref.g)
+    ref, Gp = model.reference, model.symbols.gains["Gp"]
+    n, mu_ref = len(Gp), command_symbols(len(Gp))
+    scaled = sp.Matrix(n, n, lambda i, j: Gp[i] * ref.M[i, j])  # row i times Gp_i
+    rhs = [Gp[i] * mu_ref[i] - Gp[i] * ref.C_mu[i] - Gp[i] * ref.g[i] for i in range(n)]
+    return LinearSystem(scaled, sp.Matrix(rhs))
 
 
 def expressions(model: RobotModel) -> dict[str, sp.Matrix | LinearSystem]:
