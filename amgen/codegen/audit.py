@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sp
 from amgen.derive import RobotModel
+from amgen.derive.calculus import matrix_derivative
 from amgen.derive.dynamics import inertia_rows
 
 TOLERANCE = 1e-9
@@ -158,14 +159,12 @@ def _printed_equations(model: RobotModel):
     potential = p["g0"] * (p["m_u"] * z + sum(p[m] * pos[m][2] for m in ("m1", "m2", "m3")))
     yield "25", "U", sp.Matrix([potential]), sp.Matrix([dyn.potential_energy])
     yield "33", "gbar = -dU/dq", -sp.Matrix([potential]).jacobian(qv).T, dyn.gbar
-    Mdot = sum((dyn.Mbar.diff(qi) * qdi for qi, qdi in zip(s.q, s.qdot)), sp.zeros(7, 7))
+    dMbar = [matrix_derivative(dyn.Mbar, qk) for qk in s.q]  # dMbar/dq_k, as Mbar.diff(q_k)
+    Mdot = sum((dM * qdk for dM, qdk in zip(dMbar, s.qdot)), sp.zeros(7, 7))
     c32 = (
         Mdot
         - sp.Matrix(
-            [
-                [sum(qdv[i] * dyn.Mbar[i, j].diff(s.q[k]) for i in range(7)) for j in range(7)]
-                for k in range(7)
-            ]
+            [[sum(qdv[i] * dMbar[k][i, j] for i in range(7)) for j in range(7)] for k in range(7)]
         )
         / 2
     )
