@@ -7,8 +7,10 @@ are repeated products, 1/x and sqrt are spelled out, the functions are the backe
 
 import pytest
 import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from amgen.codegen.printers import BACKENDS, MAX_EXPANDED_POWER, Spellings, printer
+from amgen.codegen.printers import BACKENDS, MAX_EXPANDED_POWER, Spellings, ordered_terms, printer
 
 x, y, z = (sp.Symbol(n, real=True) for n in ("x", "y", "z"))
 q3 = sp.Symbol("q[3]", real=True)  # the IR names state symbols by their array spelling
@@ -135,3 +137,30 @@ def test_spellings_print_each_backend_as_its_own_printer(expr):
 def test_spellings_refuse_what_the_printers_refuse():
     with pytest.raises(ValueError):
         Spellings().text(x**5, "c")
+
+
+_NAMES = ("t0", "t1", "t10", "t2", "k[3]", "k[12]", "q[1]", "mu[0]", "a", "_x")
+_symbols = st.sampled_from([sp.Symbol(n, real=True) for n in _NAMES])
+_numbers = st.one_of(
+    st.integers(-3, 3).map(sp.Integer),
+    st.tuples(st.integers(-5, 5), st.integers(1, 4)).map(lambda p: sp.Rational(*p)),
+    st.sampled_from([sp.Float(0.5), sp.Float(-2.25), sp.sqrt(2), sp.pi]),
+)
+_factors = st.one_of(
+    _symbols,
+    st.tuples(_symbols, st.integers(-3, 4)).map(lambda p: p[0] ** p[1]),
+    st.tuples(_symbols, _symbols).map(lambda p: p[0] + p[1]),  # sums pulled out as factors
+    _symbols.map(sp.sin),
+    _symbols.map(sp.sqrt),
+)
+_terms = st.tuples(_numbers, st.lists(_factors, max_size=3)).map(lambda p: sp.Mul(p[0], *p[1]))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(_terms, min_size=2, max_size=6))
+def test_ordered_terms_is_sympys_order_of_a_sum(terms):
+    """The printers' fast order of a sum's terms (``ordered_terms``) is SymPy's
+    ``as_ordered_terms``, which fixes the text of every generated sum."""
+    expr = sp.Add(*terms)
+    if expr.is_Add:
+        assert ordered_terms(expr) == expr.as_ordered_terms()
