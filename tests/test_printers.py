@@ -7,7 +7,7 @@ are repeated products, 1/x and sqrt are spelled out, the functions are the backe
 
 import pytest
 import sympy as sp
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from amgen.codegen.printers import BACKENDS, MAX_EXPANDED_POWER, Spellings, ordered_terms, printer
@@ -162,5 +162,5 @@ def test_ordered_terms_is_sympys_order_of_a_sum(terms):
     """The printers' fast order of a sum's terms (``ordered_terms``) is SymPy's
     ``as_ordered_terms``, which fixes the text of every generated sum."""
     expr = sp.Add(*terms)
-    if expr.is_Add:
-        assert ordered_terms(expr) == expr.as_ordered_terms()
+    assume(expr.is_Add)  # the terms may collect into one
+    assert ordered_terms(expr) == expr.as_ordered_terms()
