@@ -227,9 +227,35 @@ def collect_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
     return monomial_sum(monomial_terms(ring_polynomial(expr, leaves(expr)), state))
 
 
+_ARGS_ORDER = functools.cmp_to_key(sp.Basic.compare)  # the order of a canonical product's factors
+
+
 def monomial_sum(terms) -> sp.Expr:
-    """The sum of :func:`monomial_terms`' ``(factors, coefficient)``, each term one product."""
-    return sp.Add(*[sp.Mul(c, *factors) for factors, c in terms if c != 0])
+    """The sum of :func:`monomial_terms`' ``(factors, coefficient)``, each term one product
+    (:func:`_canonical_product`, with the ranks of all their factors in SymPy's order)."""
+    terms = [(factors, c) for factors, c in terms if c != 0]
+    factors = {f for fs, c in terms for f in (*fs, *(c.args if c.is_Mul else (c,)))}
+    order = sorted((f for f in factors if not f.is_Number), key=_ARGS_ORDER)
+    rank = {f: i for i, f in enumerate(order)}
+    return sp.Add(*[_canonical_product(c, fs, rank) for fs, c in terms])
+
+
+def _canonical_product(coefficient: sp.Expr, factors: tuple, rank: dict) -> sp.Expr:
+    """``sp.Mul(coefficient, *factors)`` for a monomial's parameter coefficient and its distinct
+    state powers, built as SymPy's constructor builds it: the number first, then the other
+    factors sorted as ``Mul.flatten`` sorts them (``rank``), without its search for bases to
+    combine: the coefficient is canonical and the state powers depend on the state, so only a
+    base shared between them could combine. A product SymPy would rewrite (a shared base, a
+    number times one sum) goes to ``sp.Mul``."""
+    args = [*(coefficient.args if coefficient.is_Mul else (coefficient,)), *factors]
+    number = args.pop(0) if args[0].is_Number else sp.S.One
+    bases = {a.as_base_exp()[0] for a in args}
+    if len(bases) < len(args) or (number is not sp.S.One and len(args) == 1 and args[0].is_Add):
+        return sp.Mul(coefficient, *factors)
+    args.sort(key=rank.__getitem__)
+    if number is not sp.S.One or not args:
+        args.insert(0, number)
+    return args[0] if len(args) == 1 else sp.Mul._from_args(args, is_commutative=True)
 
 
 def factored_sum(terms, shareable=lambda factor: True) -> sp.Expr:

@@ -9,12 +9,15 @@ from amgen.derive.simplify import (
     cheapest,
     collect_monomials,
     factored_sum,
+    monomial_sum,
     pull_common_factors,
     pythagorean_monomials,
     shared_state_cost,
     state_cost,
 )
 from conftest import reduce_pythagorean
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 x, y = sp.symbols("x y", real=True)
 a, b = sp.symbols("a b", real=True)
@@ -159,3 +162,41 @@ def test_factored_sum_is_exact_and_cheaper_on_a_random_polynomial():
     factored = factored_sum(sp.Add.make_args(expanded))
     assert sp.expand(factored - expanded) == 0
     assert sp.count_ops(factored) < sp.count_ops(expanded)  # each factor pulled out saves one
+
+
+_PARAMETERS = [sp.Symbol(n, real=True) for n in ("m1", "l2", "I3_xx", "Gp_0", "_c")]
+_X_DOT = sp.Symbol("x_dot", real=True)
+# leaves as the ring gives them, and two it does not (to reach the products SymPy rewrites): a sum,
+# and a power of a base that another leaf has too
+_STATE_LEAVES = [sp.sin(x), sp.cos(x), sp.cos(y), y, _X_DOT, x + y, 1 / _X_DOT]
+_number = st.one_of(
+    st.integers(-3, 3).map(sp.Integer),
+    st.tuples(st.integers(-5, 5), st.integers(1, 4)).map(lambda p: sp.Rational(*p)),
+    st.sampled_from([sp.Float(1.0), sp.Float(-0.25), sp.sqrt(2)]),
+)
+_parameter_power = st.tuples(st.sampled_from(_PARAMETERS), st.integers(-2, 3)).map(
+    lambda p: p[0] ** p[1]
+)
+_parameter_term = st.tuples(_number, st.lists(_parameter_power, max_size=3)).map(
+    lambda p: sp.Mul(p[0], *p[1])
+)
+_coefficient = st.lists(_parameter_term, min_size=1, max_size=3).map(lambda ts: sp.Add(*ts))
+_state_powers = st.lists(
+    st.tuples(st.sampled_from(_STATE_LEAVES), st.integers(1, 3)),
+    max_size=4,
+    unique_by=lambda p: p[0],
+).map(lambda ps: tuple(b**e for b, e in ps))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(_state_powers, _coefficient), max_size=6, unique_by=lambda t: t[0]))
+def test_monomial_sum_builds_what_sympys_constructors_build(terms):
+    """The collected sums are built without ``Mul.flatten`` (``simplify._canonical_product``):
+    the very expressions SymPy builds, their arguments in its order (products sharing a base, with
+    ``sqrt(2)`` or a number times one sum go to SymPy)."""
+    built = monomial_sum(terms)
+    reference = sp.Add(*[sp.Mul(c, *factors) for factors, c in terms if c != 0])
+    assert built == reference
+    assert [t.args for t in sp.Add.make_args(built)] == [
+        t.args for t in sp.Add.make_args(reference)
+    ]
