@@ -192,8 +192,8 @@ _state_powers = st.lists(
 @given(st.lists(st.tuples(_state_powers, _coefficient), max_size=6, unique_by=lambda t: t[0]))
 def test_monomial_sum_builds_what_sympys_constructors_build(terms):
     """The collected sums are built without ``Mul.flatten`` (``simplify._canonical_product``):
-    the very expressions SymPy builds, their arguments in its order (products sharing a base, with
-    ``sqrt(2)`` or a number times one sum go to SymPy)."""
+    the very expressions SymPy builds, their arguments in its order (a product with a shared base
+    or a number times one sum goes to SymPy; a ``sqrt(2)`` in a coefficient is one more factor)."""
     built = monomial_sum(terms)
     reference = sp.Add(*[sp.Mul(c, *factors) for factors, c in terms if c != 0])
     assert built == reference
