@@ -78,10 +78,10 @@ def _times_gain(poly, gain: sp.Expr):
     has it at the first power (that generator is then at power 0), else None."""
     if gain == 1:
         return poly
-    generators = poly.ring.symbols
-    if 1 / gain not in generators:
+    generators, inverse = poly.ring.symbols, 1 / gain
+    if inverse not in generators:
         return None
-    j = generators.index(1 / gain)
+    j = generators.index(inverse)
     if any(exponents[j] != 1 for exponents in poly.keys()):
         return None
     return poly.ring.from_dict(
