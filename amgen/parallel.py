@@ -8,9 +8,8 @@ loop, in order, so what the callers build does not depend on ``workers``. Serial
 ``workers`` is 1, when there is one item, where ``fork`` does not exist, and in a daemon process
 (a pool's worker, which may not start processes of its own).
 
-``amgen generate`` of several robots runs them in parallel processes, the biggest of them also
-splitting its own work here; one robot alone gets all the workers here
-(``codegen.emit.generate_tree``).
+``amgen generate`` of several robots runs them in parallel processes, one robot alone gets all the
+workers here (``codegen.emit.generate_tree``).
 
 The results come back pickled with SymPy's sums, products and powers rebuilt from their
 arguments as they are (:func:`_rebuilt`): the default unpickling calls their constructors, which

@@ -34,8 +34,8 @@ def test_rendering_is_deterministic_and_parallel_rendering_equal(rendered):
 
 @pytest.mark.parametrize("seed", ["0", "4242"])
 def test_generation_does_not_depend_on_the_hash_seed(tmp_path, seed):
-    """The CSE visits sums and products in SymPy's argument order (``ir.CSE_ORDER``), which
-    must not follow the set and dict hashes: arm4dof (nested Newton-Euler forms, four joints)
+    """The CSE visits sums and products in SymPy's argument order (``amgen.codegen.cse.ORDER``),
+    which must not follow the set and dict hashes: arm4dof (nested Newton-Euler forms, four joints)
     generated under two fixed hash seeds equals the committed files."""
     out = tmp_path / "tree"
     subprocess.run(

@@ -318,17 +318,17 @@ def _expected_cost(desc) -> tuple[int, int]:
 
 
 def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
-    """Like :func:`render_tree` from descriptions, deriving the robots in parallel processes,
-    the biggest first (so that the longest job does not start last); the tree is the same in
-    any order. The biggest robot, or one alone, also splits its own derivation and CSE between
-    ``workers`` processes (:func:`amgen.parallel.forked_map`; the same files)."""
+    """Like :func:`render_tree` from descriptions, deriving the robots in ``workers`` parallel
+    processes, the biggest first (so that the longest job does not start last); the tree is the
+    same in any order. One robot alone splits its own derivation and CSE between ``workers``
+    processes (:func:`amgen.parallel.forked_map`; the same files). With several, each robot stays
+    in one process: splitting the biggest as well ran three processes on two cores, 0.3 s slower
+    for the bundled five."""
     ordered = sorted(descriptions, key=_expected_cost, reverse=True)
     paths, names = [str(d.path) for d in ordered], [d.name for d in ordered]
     if workers > 1 and len(paths) > 1:
         with ProcessPoolExecutor(max_workers=min(workers, len(paths))) as pool:
-            # the biggest robot also splits its own work: it sets the wall time
-            shares = [workers] + [1] * (len(paths) - 1)
-            parts = _tracked(names, pool.map(_derive_and_render, paths, shares))
+            parts = _tracked(names, pool.map(_derive_and_render, paths))
     else:
         parts = _tracked(names, (_derive_and_render(path, workers) for path in paths))
     return _tree(parts, names, environment())

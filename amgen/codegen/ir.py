@@ -6,8 +6,8 @@
    are called once per independent angle (a sin/cos pair of the same angle, which compilers
    fuse into one ``sincos``, still counts as two operations), and the sine and cosine of a sum
    of angles whose parts are evaluated anyway come from the angle-addition identities.
-3. Each function's outputs go through one common-subexpression elimination pass (SymPy ``cse``,
-   see :data:`CSE_ORDER`); temporaries are ``t0, t1, ...``.
+3. Each function's outputs go through one common-subexpression elimination pass (SymPy's
+   ``cse``, :mod:`amgen.codegen.cse`); temporaries are ``t0, t1, ...``.
 4. Integer powers are printed as repeated products (``t3*t3``), so the base of such a power is
    a temporary of its own unless it is a symbol: a compound base is never printed twice.
 5. Operation counts are those of the printed code, see :func:`count_ops`.
@@ -32,6 +32,7 @@ from sympy.core.mul import _keep_coeff
 
 from amgen.parallel import forked_map
 
+from .cse import cse
 from .functions import FunctionSpec, LinearSystem, command_symbols, function_specs
 from .solve import ldl_solve
 
@@ -130,13 +131,6 @@ class _Lifter:
             return sp.Pow(self.lift(e.base), e.exp if not self.varies(e.exp) else self.lift(e.exp))
         return e.func(*[self.lift(a) for a in e.args])
 
-
-# SymPy's cse visits the arguments of each sum and product in their own order, which SymPy keeps
-# sorted by ``Basic.compare`` (names and structure, not hashes); its "canonical" order re-sorts
-# them at every node by their tree size counted without sharing, which took a third of the CSE
-# time of nested expressions (hextilt's IR 8.1 -> 4.9 s of CPU) for the same subexpressions. The
-# output is the same for any PYTHONHASHSEED (tests/test_generated.py).
-CSE_ORDER = "none"
 
 OP_COUNT_RULE = (
     "operations = the arithmetic of the printed code: each binary +, - (add), * (mul) and / (div), "
@@ -491,7 +485,7 @@ def _recse(assignments, reduced):
     """A second CSE pass over straight-line code: each new temporary goes right before the first
     assignment that needs it (its operands are defined there already)."""
     exprs = [e for _, e in assignments] + list(reduced)
-    found, exprs = sp.cse(exprs, symbols=sp.numbered_symbols("_re", real=True), order=CSE_ORDER)
+    found, exprs = cse(exprs, sp.numbered_symbols("_re", real=True))
     if not found:
         return assignments, reduced
     count = len(assignments)
@@ -520,9 +514,7 @@ def _cse(exprs, prefix: str, trigonometry: bool = False):
     definitions = []
     if trigonometry:
         definitions, exprs = reduce_trigonometry(exprs)
-    temporaries, reduced = sp.cse(
-        exprs, symbols=sp.numbered_symbols("_cse", real=True), order=CSE_ORDER
-    )
+    temporaries, reduced = cse(exprs, sp.numbered_symbols("_cse", real=True))
     assignments = definitions + list(temporaries)
     if trigonometry:
         for _ in range(2):  # factoring exposes new common sums, sharing them new factors

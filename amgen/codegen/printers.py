@@ -23,6 +23,8 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from amgen.parallel import forked_map
 
+from .order import ordered_terms
+
 MAX_EXPANDED_POWER = 4
 
 
@@ -149,42 +151,6 @@ class _NeutralPrinter(CPrinter):
 
     def _handle_UnevaluatedExpr(self, expr):
         return expr  # SymPy's walks the tree for ``re(x)`` of real x: the IR has none
-
-
-def ordered_terms(expr: sp.Add) -> list:
-    """``expr.as_ordered_terms()``, the order in which SymPy's printers write a sum, in a fraction
-    of its time for the sums of generated code: terms that are a number times integer powers of
-    non-numbers (symbols, sums, calls). SymPy's key is the terms' exponents over those bases (in
-    ``default_sort_key`` order), decreasing lexicographically, then the coefficient (which it
-    evaluates with ``evalf``). Two such terms of a canonical sum never have the same exponents
-    (they would have been collected), so the coefficient never decides. Any other sum goes to
-    SymPy."""
-    args = expr.args
-    # SymPy returns ``Number + Number*x`` (the first positive, the second negative) as it is
-    if len(args) == 2:
-        number, other = sorted(args, key=lambda a: not isinstance(a, (sp.Number, sp.NumberSymbol)))
-        if isinstance(number, (sp.Number, sp.NumberSymbol)) and isinstance(other, sp.Mul):
-            factors = sorted(other.args, key=lambda a: not isinstance(a, sp.Number))
-            if (
-                len(factors) == 2
-                and isinstance(factors[0], sp.Number)
-                and number.is_positive
-                and factors[0].is_negative
-            ):
-                return [number, other]
-    terms, bases = [], set()
-    for term in args:
-        powers = {}
-        rest = term.as_coeff_Mul()[1]
-        for factor in sp.Mul.make_args(rest) if rest is not sp.S.One else ():
-            base, exponent = factor.as_base_exp()
-            if factor.is_number or not exponent.is_Integer:
-                return expr.as_ordered_terms()
-            powers[base] = int(exponent)
-        bases.update(powers)
-        terms.append((term, powers))
-    order = sorted(bases, key=sp.default_sort_key)
-    return [term for term, _ in sorted(terms, key=lambda t: [-t[1].get(b, 0) for b in order])]
 
 
 class Spellings:

@@ -1,0 +1,189 @@
+"""SymPy's common-subexpression elimination, with the same result, for amgen's expressions.
+
+``cse(exprs, symbols)`` is ``sympy.cse(exprs, symbols=symbols, order="none")`` for a list of
+scalar expressions (no matrices, no ``optimizations``), argument for argument. SymPy's ``cse``
+runs ``opt_cse`` (the sums and products to pull a -1 out of, the powers to write as reciprocals,
+the arguments that sums and products share) and then ``tree_cse`` (the subexpressions met twice
+become temporaries, and every tree is rebuilt). The matching of shared arguments is SymPy's own
+``match_common_args``, called as it is; the rest is written again here, the same algorithm with
+three shortcuts that do not change its result:
+
+* *Whether a -1 can be pulled out* (``could_extract_minus_sign``). SymPy's method on a product
+  first compares the product with its negation (``self == -self``, true only for infinite or
+  zero coefficients), so it builds the negation of every product of every tree. For a product
+  whose coefficient is a finite nonzero number the answer is the coefficient's sign; without a
+  number in front it is False (:func:`_extracts_minus`). A sum with as many terms with a minus as
+  without is decided by its first term (:func:`amgen.codegen.order.minus_leads`).
+* *The commutative part of each product.* SymPy rebuilds each product from its commutative
+  factors (``Mul(*c)``), which for a commutative product is the product itself; the products are
+  taken as they are.
+* *The rebuilt trees.* SymPy calls the constructor of every node again; a node whose arguments
+  come back unchanged is kept, and a sum or product whose changed arguments are temporaries or
+  of the type they were is sorted as its constructor sorts (:func:`_rebuilt`).
+
+Anything else (a product of non-commutative factors, a sum or product of one argument, an
+infinite coefficient) goes to SymPy's ``cse`` whole. ``tests/test_cse.py`` compares the two on
+random expressions; the generated files are the same byte for byte.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import sympy as sp
+from sympy.core.containers import OrderedSet
+from sympy.simplify.cse_main import Unevaluated, match_common_args
+
+from .order import minus_leads
+
+# SymPy's cse visits the arguments of each sum and product in their own order, which SymPy keeps
+# sorted by ``Basic.compare`` (names and structure, not hashes); its "canonical" order re-sorts
+# them at every node by their tree size counted without sharing, which took a third of the CSE
+# time of nested expressions (hextilt's IR 8.1 -> 4.9 s of CPU) for the same subexpressions. The
+# output is the same for any PYTHONHASHSEED (tests/test_generated.py).
+ORDER = "none"
+
+
+class _SymPysCase(Exception):
+    """An expression this module leaves to SymPy's ``cse``."""
+
+
+def cse(exprs, symbols):
+    """``sympy.cse(exprs, symbols=symbols, order="none")``: (replacements, reduced exprs)."""
+    exprs = list(exprs)
+    try:
+        opt_subs = _opt_cse(exprs)
+    except _SymPysCase:
+        return sp.cse(exprs, symbols=symbols, order=ORDER)
+    return _tree_cse(exprs, iter(symbols), opt_subs)
+
+
+def _extracts_minus(e) -> bool:
+    """``e.could_extract_minus_sign()`` without building ``-e`` for a product."""
+    if e.is_Mul:
+        c = e.args[0]
+        if not c.is_Number:
+            return False
+        if c.is_zero or not c.is_finite:
+            raise _SymPysCase
+        return bool(c.is_extended_negative)
+    if e.is_Add:
+        negative = sum(1 for a in e.args if _extracts_minus(a))
+        if 2 * negative != len(e.args):
+            return 2 * negative > len(e.args)
+        leads = minus_leads(e)  # a tie: SymPy compares the sort keys of e and -e
+        return e.could_extract_minus_sign() if leads is None else leads
+    return e.could_extract_minus_sign()
+
+
+def _opt_cse(exprs) -> dict:
+    """``sympy.simplify.cse_main.opt_cse(exprs, "none")`` for amgen's expressions."""
+    opt_subs: dict = {}
+    adds: dict = {}  # insertion-ordered sets, as SymPy's OrderedSet
+    muls: dict = {}
+    seen: set = set()
+
+    def find(expr):
+        if expr.is_Atom or expr in seen:
+            return
+        seen.add(expr)
+        for a in expr.args:
+            find(a)
+        if _extracts_minus(expr):
+            negated = sp.Add(*(-a for a in expr.args)) if expr.is_Add else -expr
+            if not negated.is_Atom:
+                opt_subs[expr] = Unevaluated(sp.Mul, (sp.S.NegativeOne, negated))
+                seen.add(negated)
+                expr = negated
+        if expr.is_Mul or expr.is_Add:
+            if len(expr.args) == 1 or not expr.is_commutative:
+                raise _SymPysCase
+            (muls if expr.is_Mul else adds)[expr] = None
+        elif expr.is_Pow and _extracts_minus(expr.exp):
+            opt_subs[expr] = Unevaluated(sp.Pow, (sp.Pow(expr.base, -expr.exp), -1))
+
+    for e in exprs:
+        if not isinstance(e, sp.Expr) or e.is_Order or e.is_Matrix:
+            raise _SymPysCase
+        find(e)
+    match_common_args(sp.Add, OrderedSet(adds), opt_subs)
+    match_common_args(sp.Mul, OrderedSet(muls), opt_subs)
+    return opt_subs
+
+
+def _tree_cse(exprs, symbols, opt_subs: dict):
+    """``sympy.simplify.cse_main.tree_cse(exprs, symbols, opt_subs, "none")`` for amgen's
+    expressions: the subexpressions met twice become ``symbols``, in the order in which their
+    rebuilt trees are finished (:func:`_rebuilt`)."""
+    repeated, seen, excluded = set(), set(), set()
+
+    def find_repeated(expr):
+        if not isinstance(expr, (sp.Basic, Unevaluated)):
+            return  # the -1 of an Unevaluated reciprocal
+        if isinstance(expr, sp.Basic) and expr.is_Atom:
+            if expr.is_Symbol:
+                excluded.add(expr.name)
+            return
+        if expr in seen:
+            repeated.add(expr)
+            return
+        seen.add(expr)
+        for a in opt_subs.get(expr, expr).args:
+            find_repeated(a)
+
+    for e in exprs:
+        find_repeated(e)
+    fresh = (s for s in symbols if s.name not in excluded)
+    replacements, subs = [], {}
+
+    def rebuild(expr):
+        if not isinstance(expr, (sp.Basic, Unevaluated)) or not expr.args:
+            return expr
+        if expr in subs:
+            return subs[expr]
+        node = opt_subs.get(expr, expr)
+        args = tuple(rebuild(a) for a in node.args)
+        if isinstance(node, Unevaluated):
+            new = node.func(*args)
+        else:
+            new = _rebuilt(node, args)
+        if expr in repeated:
+            symbol = next(fresh)
+            subs[expr] = symbol
+            replacements.append((symbol, new))
+            return symbol
+        return new
+
+    return replacements, [rebuild(e) for e in exprs]
+
+
+_ARGS_ORDER = functools.cmp_to_key(sp.Basic.compare)  # how Add and Mul sort their arguments
+
+
+def _rebuilt(node, args):
+    """``node.func(*args)`` for a canonical ``node`` and its rebuilt ``args``. Unchanged
+    arguments give ``node`` back. A sum or product whose changed arguments are symbols (for
+    subexpressions that are not numbers) or of the type they were is ``node``'s structure with
+    the arguments sorted anew, the number first: that is what ``Add.flatten`` and ``Mul.flatten``
+    return when no two arguments combine, which would need two terms with the same product of
+    non-numbers or two factors with the same base (both checked)."""
+    old = node.args
+    if all(a is b for a, b in zip(args, old)):
+        return node
+    if not (node.is_Add or node.is_Mul) or not all(
+        a is b or a.is_Symbol or type(a) is type(b) for a, b in zip(args, old)
+    ):
+        return node.func(*args)
+    keys = {_like_key(a) for a in args} if node.is_Add else {a.as_base_exp()[0] for a in args}
+    if len(keys) < len(args):
+        return node.func(*args)
+    number = [args[0]] if args[0].is_Number else []
+    rest = sorted(args[len(number) :], key=_ARGS_ORDER)
+    return node.func._from_args(number + rest, is_commutative=node.is_commutative)
+
+
+def _like_key(term) -> tuple:
+    """What ``Add.flatten`` collects a term by (its factors but the number), as a tuple."""
+    if term.is_Mul and term.args[0].is_Number:
+        return term.args[1:]
+    return (term,)

@@ -1,0 +1,138 @@
+"""amgen's CSE (``amgen.codegen.cse``) is SymPy's ``cse(order="none")``, argument for argument.
+
+The generated files depend on every detail of SymPy's result: which subexpressions become
+temporaries, in which order, and the order of each sum's and product's arguments. So each
+comparison is of the trees with their arguments in order (``srepr`` would sort them), not of
+values, on random expressions built to exercise what the shortcuts replace: products with
+negative, rational and float coefficients, sums with as many terms with a minus as without
+(SymPy then compares sort keys), reciprocals, sines and cosines, and subexpressions shared
+within and between expressions.
+"""
+
+import sympy as sp
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from amgen.codegen.cse import cse
+from amgen.codegen.order import minus_leads
+
+_SYMBOLS = sp.symbols("q0 q1 q2 k0 k1", real=True)
+_NUMBERS = st.one_of(
+    st.integers(-3, 3).map(sp.Integer),
+    st.tuples(st.integers(-5, 5), st.integers(2, 4)).map(lambda p: sp.Rational(*p)),
+    st.sampled_from([sp.Float(0.5), sp.Float(-1.25)]),
+)
+_LEAVES = st.one_of(st.sampled_from(_SYMBOLS), _NUMBERS)
+
+
+def _combined(children):
+    pair = st.tuples(children, children)
+    return st.one_of(
+        pair.map(lambda p: p[0] + p[1]),
+        pair.map(lambda p: p[0] - p[1]),
+        pair.map(lambda p: p[0] * p[1]),
+        st.tuples(children, st.integers(-2, 3)).map(lambda p: p[0] ** p[1]),
+        children.map(sp.sin),
+        children.map(sp.cos),
+        children.map(lambda e: -e),
+    )
+
+
+_EXPRESSIONS = st.recursive(_LEAVES, _combined, max_leaves=12)
+
+
+@st.composite
+def _sharing(draw):
+    """Expressions built from a few common parts, so that some parts repeat."""
+    parts = draw(st.lists(_EXPRESSIONS, min_size=1, max_size=4))
+    part = st.sampled_from(parts)
+    term = st.tuples(_NUMBERS, part, part).map(lambda t: t[0] * t[1] * t[2])
+    sums = st.lists(term, min_size=1, max_size=4).map(lambda ts: sp.Add(*ts))
+    return draw(st.lists(st.one_of(part, sums), min_size=1, max_size=4))
+
+
+def _temporaries():
+    """Named as amgen names them: before the inputs in SymPy's order, so that a subexpression
+    that becomes a temporary moves within its sum or product."""
+    return sp.numbered_symbols("_cse", real=True)
+
+
+def _sympys(exprs):
+    return sp.cse(exprs, symbols=_temporaries(), order="none")
+
+
+def _ours(exprs):
+    return cse(exprs, _temporaries())
+
+
+def _tree(e):
+    """The structure of ``e`` with its arguments in their order (``srepr`` sorts them)."""
+    return (type(e).__name__, tuple(map(_tree, e.args))) if e.args else sp.srepr(e)
+
+
+def _same(result, reference):
+    (found, reduced), (found_ref, reduced_ref) = result, reference
+    assert [(str(s), _tree(e)) for s, e in found] == [(str(s), _tree(e)) for s, e in found_ref]
+    assert [_tree(e) for e in reduced] == [_tree(e) for e in reduced_ref]
+
+
+@settings(max_examples=400, deadline=None)
+@given(_sharing())
+def test_cse_is_sympys_argument_for_argument(exprs):
+    _same(_ours(exprs), _sympys(exprs))
+
+
+_POSITIVE = st.one_of(
+    st.integers(1, 3).map(sp.Integer),
+    st.tuples(st.integers(1, 5), st.integers(2, 4)).map(lambda p: sp.Rational(*p)),
+    st.just(sp.Float(0.5)),
+)
+_FACTOR = st.one_of(
+    st.tuples(st.sampled_from(_SYMBOLS), st.integers(-1, 2)).map(lambda p: p[0] ** p[1]),
+    st.sampled_from(_SYMBOLS).map(sp.sin),
+    st.sampled_from(_SYMBOLS[:2]).map(lambda q: sp.cos(q + 1)),
+)
+_MONOMIAL = st.lists(_FACTOR, min_size=1, max_size=3).map(lambda fs: sp.Mul(*fs))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.tuples(_POSITIVE, _MONOMIAL), min_size=1, max_size=3), st.data())
+def test_minus_leads_is_sympys_choice_between_a_sum_and_its_negation(positive, data):
+    """On a tie of terms with and without a minus, ``Add.could_extract_minus_sign`` compares
+    the sort keys of the sum and of its negation; ``minus_leads`` reads the first term."""
+    negative = data.draw(
+        st.lists(st.tuples(_POSITIVE, _MONOMIAL), min_size=len(positive), max_size=len(positive))
+    )
+    expr = sp.Add(*[c * m for c, m in positive], *[-c * m for c, m in negative])
+    assume(expr.is_Add)
+    minus = sum(1 for a in expr.args if a.could_extract_minus_sign())
+    assume(2 * minus == len(expr.args))
+    leads = minus_leads(expr)
+    assume(leads is not None)
+    assert leads == expr.could_extract_minus_sign()
+
+
+def test_the_shortcuts_by_hand():
+    q0, q1, q2, k0, _ = _SYMBOLS
+    tie = q0 - q1  # one term with a minus, one without: SymPy's sort keys decide
+    assert minus_leads(tie) is False and minus_leads(q1 - q0) is True
+    assert minus_leads(q0 - 1) is None  # two terms with a number: SymPy's own order
+    exprs = [
+        -2 * q0 * q1 + k0 * (q1 - q2),  # a negative coefficient
+        (q1 - q2) * sp.sin(q0) / (q0 * q1 - 3),  # a reciprocal, the sum again
+        q2 - q1 + sp.cos(q0) * q1 - k0,  # a tie: two terms with a minus of four
+        sp.sin(q0) * (q0 * q1 - 3) ** 2,
+        k0 * (q0 - q1) ** 3 * (q1 - q0) ** 2,  # both powers become powers of one temporary
+        sp.sin(q0 - q1),
+        k0 * q0 * (q2 - q1),  # -(q1 - q2): a product again, its minus goes to the front
+        sp.cos(q1 - q2),
+    ]
+    _same(_ours(exprs), _sympys(exprs))
+
+
+def test_what_it_leaves_to_sympy_gets_sympys_result():
+    """A product of non-commuting factors, or with an infinite coefficient, goes to SymPy."""
+    a, b = sp.symbols("a b", commutative=False)
+    q0 = _SYMBOLS[0]
+    for exprs in ([a * b + q0, (a * b + q0) * a], [sp.zoo * q0 + 1, sp.sin(sp.zoo * q0 + 1)]):
+        _same(_ours(exprs), _sympys(exprs))
