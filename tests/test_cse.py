@@ -95,6 +95,21 @@ _FACTOR = st.one_of(
 _MONOMIAL = st.lists(_FACTOR, min_size=1, max_size=3).map(lambda fs: sp.Mul(*fs))
 
 
+_ARGUMENTS = st.sampled_from([*_SYMBOLS, sp.sin(_SYMBOLS[0]), 2 * _SYMBOLS[1], _SYMBOLS[2] ** 2])
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(st.sets(_ARGUMENTS, min_size=2, max_size=6), min_size=2, max_size=8),
+    st.booleans(),
+)
+def test_shared_arguments_are_sympys(argument_sets, products):
+    """Many sums (or products) sharing subsets of their arguments: SymPy's matching of shared
+    arguments, the smallest matches first, each shared part once."""
+    combine = sp.Mul if products else sp.Add
+    _same(*(f([combine(*args) for args in argument_sets]) for f in (_ours, _sympys)))
+
+
 @settings(max_examples=300, deadline=None)
 @given(st.lists(st.tuples(_POSITIVE, _MONOMIAL), min_size=1, max_size=3), st.data())
 def test_minus_leads_is_sympys_choice_between_a_sum_and_its_negation(positive, data):

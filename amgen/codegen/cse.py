@@ -31,8 +31,7 @@ from __future__ import annotations
 import functools
 
 import sympy as sp
-from sympy.core.containers import OrderedSet
-from sympy.simplify.cse_main import Unevaluated, match_common_args
+from sympy.simplify.cse_main import Unevaluated
 
 from .order import minus_leads
 
@@ -106,9 +105,92 @@ def _opt_cse(exprs) -> dict:
         if not isinstance(e, sp.Expr) or e.is_Order or e.is_Matrix:
             raise _SymPysCase
         find(e)
-    match_common_args(sp.Add, OrderedSet(adds), opt_subs)
-    match_common_args(sp.Mul, OrderedSet(muls), opt_subs)
+    _match_common_args(sp.Add, adds, opt_subs)
+    _match_common_args(sp.Mul, muls, opt_subs)
     return opt_subs
+
+
+def _match_common_args(func_class, funcs, opt_subs: dict) -> None:
+    """``sympy.simplify.cse_main.match_common_args``: the arguments that several sums (or
+    products) share become one unevaluated sum of them in each (``opt_subs``), the smallest
+    matches first. SymPy's ``FuncArgTracker`` keeps its sets in ``OrderedSet``, a Python class
+    over an ``OrderedDict``; here they are plain dicts (insertion-ordered, as those are) used
+    the same way, so every step visits the same functions in the same order."""
+    funcs = sorted(funcs, key=lambda f: len(f.args))
+    numbers: dict = {}  # an argument (or a shared part) -> its value number
+    values: list = []  # value number -> the argument
+    holders: list[dict] = []  # value number -> the functions that have it
+    argsets: list[dict] = []  # function -> its arguments' value numbers
+
+    def number(value) -> int:
+        n = numbers.setdefault(value, len(values))
+        if n == len(values):
+            values.append(value)
+            holders.append({})
+        return n
+
+    for i, f in enumerate(funcs):
+        argsets.append(dict.fromkeys(number(a) for a in f.args))
+        for n in argsets[i]:
+            holders[n][i] = None
+
+    def update(i, new_args) -> None:
+        new, old = dict.fromkeys(new_args), argsets[i]
+        for n in [n for n in old if n not in new]:
+            del holders[n][i]
+        for n in [n for n in new if n not in old]:
+            holders[n][i] = None
+        old.clear()
+        old.update(new)
+
+    changed = set()
+    for i in range(len(funcs)):
+        counts = _shared_counts(argsets[i], holders, i + 1)
+        candidates = dict.fromkeys(sorted(counts, key=lambda k: (counts[k], k)))
+        while candidates:
+            j = next(iter(candidates))
+            del candidates[j]
+            common = dict.fromkeys(n for n in argsets[i] if n in argsets[j])
+            if len(common) <= 1:
+                continue
+            rest = [n for n in argsets[i] if n not in common]
+            if rest:
+                shared = number(Unevaluated(func_class, [values[n] for n in sorted(common)]))
+                update(i, [*rest, shared])
+                changed.add(i)
+            else:
+                shared = number(funcs[i])
+            update(j, [*(n for n in argsets[j] if n not in common), shared])
+            changed.add(j)
+            first, *others = common  # the candidates left that have all of them, too
+            for k in [
+                k
+                for k in holders[first]
+                if k in candidates and all(k in holders[n] for n in others)
+            ]:
+                update(k, [*(n for n in argsets[k] if n not in common), shared])
+                changed.add(k)
+        if i in changed:
+            opt_subs[funcs[i]] = Unevaluated(func_class, [values[n] for n in sorted(argsets[i])])
+        for n in argsets[i]:
+            del holders[n][i]
+
+
+def _shared_counts(argset, holders, first: int) -> dict:
+    """For each function from ``first`` on: how many of ``argset``'s arguments it has, where
+    that is at least two (``FuncArgTracker.get_common_arg_candidates``; the functions that have
+    the most common argument are only looked up)."""
+    sets = [holders[n] for n in argset]
+    if not sets:
+        return {}
+    largest = max(sets, key=len)
+    counts: dict = {}
+    for held in sets:
+        if held is not largest:
+            for f in held:
+                if f >= first:
+                    counts[f] = counts.get(f, 0) + 1
+    return {f: c + (f in largest) for f, c in counts.items() if c + (f in largest) >= 2}
 
 
 def _tree_cse(exprs, symbols, opt_subs: dict):
