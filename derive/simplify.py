@@ -19,17 +19,23 @@ from sympy.polys.domains import EX, QQ
 from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing
 
+_ARGS_ORDER = functools.cmp_to_key(sp.Basic.compare)  # how Add and Mul sort their arguments
+
 
 def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
     """``[e.xreplace(rule) for e in exprs]``, rebuilding each distinct subexpression once:
     derived and CSE'd trees share many subtrees, which ``xreplace`` walks once per path.
-    ``memo`` (starting as a copy of ``rule``) may be shared between calls with the same rule."""
+    ``memo`` (starting as a copy of ``rule``) may be shared between calls with the same rule.
+    A renaming (every value of ``rule`` a symbol) rebuilds by sorting (:func:`rebuilt`)."""
     memo = dict(rule) if memo is None else memo
+    renaming = all(isinstance(v, sp.Symbol) for v in rule.values())
 
     def walk(e):
         if e not in memo:
             args = tuple(walk(a) for a in e.args)
-            if not any(n is not a for n, a in zip(args, e.args)):
+            if renaming:
+                memo[e] = rebuilt(e, args)
+            elif not any(n is not a for n, a in zip(args, e.args)):
                 memo[e] = e
             elif e.is_Mul and any(a == 0 for a in args):
                 memo[e] = sp.Integer(0)  # exact for finite factors; SymPy asks each is_finite
@@ -38,6 +44,36 @@ def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
         return memo[e]
 
     return [walk(e) for e in exprs]
+
+
+def rebuilt(node: sp.Expr, args: tuple) -> sp.Expr:
+    """``node.func(*args)`` for a canonical ``node`` and its arguments with symbols put in for
+    some subexpressions (a renaming, a CSE's temporaries), each in place of one only.
+    Unchanged arguments give ``node`` back. A sum or product whose changed arguments are
+    symbols or of the type they were is ``node``'s structure with the arguments sorted anew,
+    the number first: that is what ``Add.flatten`` and ``Mul.flatten`` return when no two
+    arguments combine, which would take two terms with the same product of non-numbers or two
+    factors with the same base (both checked). Anything else goes to the constructor."""
+    old = node.args
+    if all(a is b for a, b in zip(args, old)):
+        return node
+    if not (node.is_Add or node.is_Mul) or not all(
+        a is b or a.is_Symbol or type(a) is type(b) for a, b in zip(args, old)
+    ):
+        return node.func(*args)
+    keys = {_like_key(a) for a in args} if node.is_Add else {a.as_base_exp()[0] for a in args}
+    if len(keys) < len(args):
+        return node.func(*args)
+    number = [args[0]] if args[0].is_Number else []
+    rest = sorted(args[len(number) :], key=_ARGS_ORDER)
+    return node.func._from_args(number + rest, is_commutative=node.is_commutative)
+
+
+def _like_key(term) -> tuple:
+    """What ``Add.flatten`` collects a term by (its factors but the number), as a tuple."""
+    if term.is_Mul and term.args[0].is_Number:
+        return term.args[1:]
+    return (term,)
 
 
 def trigonometric_atoms(exprs) -> set:
@@ -225,9 +261,6 @@ def monomial_terms(poly, state: frozenset) -> list:
 def collect_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
     """An expanded expression as ``sum(coefficient(params) * monomial(state))``."""
     return monomial_sum(monomial_terms(ring_polynomial(expr, leaves(expr)), state))
-
-
-_ARGS_ORDER = functools.cmp_to_key(sp.Basic.compare)  # the order of a canonical product's factors
 
 
 def monomial_sum(terms) -> sp.Expr:

@@ -10,6 +10,7 @@ within and between expressions.
 """
 
 import sympy as sp
+from amgen.derive.simplify import substitute
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -151,3 +152,17 @@ def test_what_it_leaves_to_sympy_gets_sympys_result():
     q0 = _SYMBOLS[0]
     for exprs in ([a * b + q0, (a * b + q0) * a], [sp.zoo * q0 + 1, sp.sin(sp.zoo * q0 + 1)]):
         _same(_ours(exprs), _sympys(exprs))
+
+
+_NAMES = st.sampled_from(["_t0", "_t1", "a", "k1", "q1", "z"])
+
+
+@settings(max_examples=300, deadline=None)
+@given(_sharing(), st.lists(_NAMES, min_size=len(_SYMBOLS), max_size=len(_SYMBOLS)))
+def test_a_renaming_rebuilds_what_the_constructors_build(exprs, names):
+    """``substitute`` with symbols for values sorts the sums and products it rebuilds
+    (``simplify.rebuilt``, shared with the CSE) instead of calling their constructors: the same
+    trees as ``xreplace``, names before and after the old ones in SymPy's order, and two symbols
+    renamed to one (whose terms and powers then combine) included."""
+    rule = {q: sp.Symbol(n, real=True) for q, n in zip(_SYMBOLS, names)}
+    assert [_tree(e) for e in substitute(exprs, rule)] == [_tree(e.xreplace(rule)) for e in exprs]

@@ -19,7 +19,8 @@ three shortcuts that do not change its result:
   taken as they are.
 * *The rebuilt trees.* SymPy calls the constructor of every node again; a node whose arguments
   come back unchanged is kept, and a sum or product whose changed arguments are temporaries or
-  of the type they were is sorted as its constructor sorts (:func:`_rebuilt`).
+  of the type they were is sorted as its constructor sorts
+  (:func:`amgen.derive.simplify.rebuilt`, which renamings use too).
 
 Anything else (a product of non-commutative factors, a sum or product of one argument, an
 infinite coefficient) goes to SymPy's ``cse`` whole. ``tests/test_cse.py`` compares the two on
@@ -28,9 +29,8 @@ random expressions; the generated files are the same byte for byte.
 
 from __future__ import annotations
 
-import functools
-
 import sympy as sp
+from amgen.derive.simplify import rebuilt
 from sympy.simplify.cse_main import Unevaluated
 
 from .order import minus_leads
@@ -196,7 +196,7 @@ def _shared_counts(argset, holders, first: int) -> dict:
 def _tree_cse(exprs, symbols, opt_subs: dict):
     """``sympy.simplify.cse_main.tree_cse(exprs, symbols, opt_subs, "none")`` for amgen's
     expressions: the subexpressions met twice become ``symbols``, in the order in which their
-    rebuilt trees are finished (:func:`_rebuilt`)."""
+    rebuilt trees are finished (:func:`amgen.derive.simplify.rebuilt`)."""
     repeated, seen, excluded = set(), set(), set()
 
     def find_repeated(expr):
@@ -228,7 +228,7 @@ def _tree_cse(exprs, symbols, opt_subs: dict):
         if isinstance(node, Unevaluated):
             new = node.func(*args)
         else:
-            new = _rebuilt(node, args)
+            new = rebuilt(node, args)
         if expr in repeated:
             symbol = next(fresh)
             subs[expr] = symbol
@@ -237,35 +237,3 @@ def _tree_cse(exprs, symbols, opt_subs: dict):
         return new
 
     return replacements, [rebuild(e) for e in exprs]
-
-
-_ARGS_ORDER = functools.cmp_to_key(sp.Basic.compare)  # how Add and Mul sort their arguments
-
-
-def _rebuilt(node, args):
-    """``node.func(*args)`` for a canonical ``node`` and its rebuilt ``args``. Unchanged
-    arguments give ``node`` back. A sum or product whose changed arguments are symbols (for
-    subexpressions that are not numbers) or of the type they were is ``node``'s structure with
-    the arguments sorted anew, the number first: that is what ``Add.flatten`` and ``Mul.flatten``
-    return when no two arguments combine, which would need two terms with the same product of
-    non-numbers or two factors with the same base (both checked)."""
-    old = node.args
-    if all(a is b for a, b in zip(args, old)):
-        return node
-    if not (node.is_Add or node.is_Mul) or not all(
-        a is b or a.is_Symbol or type(a) is type(b) for a, b in zip(args, old)
-    ):
-        return node.func(*args)
-    keys = {_like_key(a) for a in args} if node.is_Add else {a.as_base_exp()[0] for a in args}
-    if len(keys) < len(args):
-        return node.func(*args)
-    number = [args[0]] if args[0].is_Number else []
-    rest = sorted(args[len(number) :], key=_ARGS_ORDER)
-    return node.func._from_args(number + rest, is_commutative=node.is_commutative)
-
-
-def _like_key(term) -> tuple:
-    """What ``Add.flatten`` collects a term by (its factors but the number), as a tuple."""
-    if term.is_Mul and term.args[0].is_Number:
-        return term.args[1:]
-    return (term,)
