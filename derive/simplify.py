@@ -20,6 +20,9 @@ from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing
 
 _ARGS_ORDER = functools.cmp_to_key(sp.Basic.compare)  # how Add and Mul sort their arguments
+# where SymPy's sums and products are not what their constructors make of their arguments
+# (``zoo*q + zoo*q`` is ``2*zoo*q``, which the constructor makes ``zoo*q``)
+NOT_FINITE = frozenset({sp.zoo, sp.oo, -sp.oo, sp.nan})
 
 
 def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
@@ -53,12 +56,17 @@ def rebuilt(node: sp.Expr, args: tuple) -> sp.Expr:
     symbols or of the type they were is ``node``'s structure with the arguments sorted anew,
     the number first: that is what ``Add.flatten`` and ``Mul.flatten`` return when no two
     arguments combine, which would take two terms with the same product of non-numbers or two
-    factors with the same base (both checked). Anything else goes to the constructor."""
+    factors with the same base (both checked). Anything else goes to the constructor, and so
+    do the sums and products with an infinite number, which need not be canonical, and those of
+    non-commuting factors, whose order is theirs."""
     old = node.args
     if all(a is b for a, b in zip(args, old)):
         return node
-    if not (node.is_Add or node.is_Mul) or not all(
-        a is b or a.is_Symbol or type(a) is type(b) for a, b in zip(args, old)
+    if (
+        not (node.is_Add or node.is_Mul)
+        or not node.is_commutative
+        or not all(a is b or a.is_Symbol or type(a) is type(b) for a, b in zip(args, old))
+        or any(a in NOT_FINITE for a in args)
     ):
         return node.func(*args)
     keys = {_like_key(a) for a in args} if node.is_Add else {a.as_base_exp()[0] for a in args}
@@ -66,14 +74,14 @@ def rebuilt(node: sp.Expr, args: tuple) -> sp.Expr:
         return node.func(*args)
     number = [args[0]] if args[0].is_Number else []
     rest = sorted(args[len(number) :], key=_ARGS_ORDER)
-    return node.func._from_args(number + rest, is_commutative=node.is_commutative)
+    return node.func._from_args(number + rest, is_commutative=True)
 
 
 def _like_key(term) -> tuple:
-    """What ``Add.flatten`` collects a term by (its factors but the number), as a tuple."""
-    if term.is_Mul and term.args[0].is_Number:
-        return term.args[1:]
-    return (term,)
+    """What ``Add.flatten`` collects a term by: its factors but the number."""
+    if not term.is_Mul:
+        return (term,)
+    return term.args[1:] if term.args[0].is_Number else term.args
 
 
 def trigonometric_atoms(exprs) -> set:

@@ -142,15 +142,30 @@ def test_the_shortcuts_by_hand():
         sp.sin(q0 - q1),
         k0 * q0 * (q2 - q1),  # -(q1 - q2): a product again, its minus goes to the front
         sp.cos(q1 - q2),
+        q0 * (-2 * q0 - 2 * q1) + q0 * (2 * q0 + 2 * q1),  # x*t - x*t: the two terms cancel
     ]
     _same(_ours(exprs), _sympys(exprs))
 
 
-def test_what_it_leaves_to_sympy_gets_sympys_result():
-    """A product of non-commuting factors, or with an infinite coefficient, goes to SymPy."""
+def test_a_renaming_keeps_the_order_of_non_commuting_factors():
     a, b = sp.symbols("a b", commutative=False)
     q0 = _SYMBOLS[0]
-    for exprs in ([a * b + q0, (a * b + q0) * a], [sp.zoo * q0 + 1, sp.sin(sp.zoo * q0 + 1)]):
+    rule = {q0: sp.Symbol("_t", real=True), a: sp.Symbol("z", commutative=False)}
+    exprs = [q0 * a * b, b * a * q0 + q0]
+    assert [_tree(e) for e in substitute(exprs, rule)] == [_tree(e.xreplace(rule)) for e in exprs]
+
+
+def test_what_it_leaves_to_sympy_gets_sympys_result():
+    """A product of non-commuting factors, or with an infinite number in it, goes to SymPy.
+    (SymPy's sum ``zoo*q0 + zoo*q0`` is the product ``2*zoo*q0``, whose constructor drops the 2
+    when it is rebuilt.)"""
+    a, b = sp.symbols("a b", commutative=False)
+    q0 = _SYMBOLS[0]
+    for exprs in (
+        [a * b + q0, (a * b + q0) * a],
+        [sp.zoo * q0 + 1, sp.sin(sp.zoo * q0 + 1)],
+        [sp.zoo * q0 + sp.zoo * q0, sp.zoo * q0 + sp.zoo * q0 - 2 * q0],
+    ):
         _same(_ours(exprs), _sympys(exprs))
 
 
@@ -165,4 +180,5 @@ def test_a_renaming_rebuilds_what_the_constructors_build(exprs, names):
     trees as ``xreplace``, names before and after the old ones in SymPy's order, and two symbols
     renamed to one (whose terms and powers then combine) included."""
     rule = {q: sp.Symbol(n, real=True) for q, n in zip(_SYMBOLS, names)}
+    exprs += [sp.zoo * _SYMBOLS[0] + sp.zoo * _SYMBOLS[0]]  # 2*zoo*q0: see the CSE's test above
     assert [_tree(e) for e in substitute(exprs, rule)] == [_tree(e.xreplace(rule)) for e in exprs]

@@ -23,14 +23,15 @@ three shortcuts that do not change its result:
   (:func:`amgen.derive.simplify.rebuilt`, which renamings use too).
 
 Anything else (a product of non-commutative factors, a sum or product of one argument, an
-infinite coefficient) goes to SymPy's ``cse`` whole. ``tests/test_cse.py`` compares the two on
+infinite number, where SymPy's constructors do not give back what they made) goes to SymPy's
+``cse`` whole. ``tests/test_cse.py`` compares the two on
 random expressions; the generated files are the same byte for byte.
 """
 
 from __future__ import annotations
 
 import sympy as sp
-from amgen.derive.simplify import rebuilt
+from amgen.derive.simplify import NOT_FINITE, rebuilt
 from sympy.simplify.cse_main import Unevaluated
 
 from .order import minus_leads
@@ -83,7 +84,11 @@ def _opt_cse(exprs) -> dict:
     seen: set = set()
 
     def find(expr):
-        if expr.is_Atom or expr in seen:
+        if expr.is_Atom:
+            if expr in NOT_FINITE:
+                raise _SymPysCase  # SymPy's sums and products with these need not be canonical
+            return
+        if expr in seen:
             return
         seen.add(expr)
         for a in expr.args:
