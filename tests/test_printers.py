@@ -10,7 +10,8 @@ import sympy as sp
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from amgen.codegen.printers import BACKENDS, MAX_EXPANDED_POWER, Spellings, ordered_terms, printer
+from amgen.codegen.order import ordered_terms
+from amgen.codegen.printers import BACKENDS, MAX_EXPANDED_POWER, Spellings, printer
 
 x, y, z = (sp.Symbol(n, real=True) for n in ("x", "y", "z"))
 q3 = sp.Symbol("q[3]", real=True)  # the IR names state symbols by their array spelling

@@ -4,27 +4,28 @@
 scalar expressions (no matrices, no ``optimizations``), argument for argument. SymPy's ``cse``
 runs ``opt_cse`` (the sums and products to pull a -1 out of, the powers to write as reciprocals,
 the arguments that sums and products share) and then ``tree_cse`` (the subexpressions met twice
-become temporaries, and every tree is rebuilt). The matching of shared arguments is SymPy's own
-``match_common_args``, called as it is; the rest is written again here, the same algorithm with
-three shortcuts that do not change its result:
+become temporaries, and every tree is rebuilt). Both are written again here: the same algorithm,
+step for step, with four shortcuts that do not change its result:
 
 * *Whether a -1 can be pulled out* (``could_extract_minus_sign``). SymPy's method on a product
   first compares the product with its negation (``self == -self``, true only for infinite or
   zero coefficients), so it builds the negation of every product of every tree. For a product
-  whose coefficient is a finite nonzero number the answer is the coefficient's sign; without a
+  whose coefficient is a (finite, nonzero) number the answer is the coefficient's sign; without a
   number in front it is False (:func:`_extracts_minus`). A sum with as many terms with a minus as
   without is decided by its first term (:func:`amgen.codegen.order.minus_leads`).
 * *The commutative part of each product.* SymPy rebuilds each product from its commutative
   factors (``Mul(*c)``), which for a commutative product is the product itself; the products are
   taken as they are.
+* *The matching of shared arguments* (``match_common_args``) keeps its sets in plain dicts, not
+  in SymPy's ``OrderedSet`` (a Python class over an ``OrderedDict``).
 * *The rebuilt trees.* SymPy calls the constructor of every node again; a node whose arguments
   come back unchanged is kept, and a sum or product whose changed arguments are temporaries or
   of the type they were is sorted as its constructor sorts
   (:func:`amgen.derive.simplify.rebuilt`, which renamings use too).
 
-Anything else (a product of non-commutative factors, a sum or product of one argument, an
-infinite number, where SymPy's constructors do not give back what they made) goes to SymPy's
-``cse`` whole. ``tests/test_cse.py`` compares the two on
+Anything else goes to SymPy's ``cse`` whole: a product of non-commuting factors, a sum or product
+of one argument, and any tree with ``zoo``, ``oo`` or ``nan``, whose sums and products need not
+be what SymPy's constructors make of their arguments. ``tests/test_cse.py`` compares the two on
 random expressions; the generated files are the same byte for byte.
 """
 
@@ -61,12 +62,8 @@ def cse(exprs, symbols):
 def _extracts_minus(e) -> bool:
     """``e.could_extract_minus_sign()`` without building ``-e`` for a product."""
     if e.is_Mul:
-        c = e.args[0]
-        if not c.is_Number:
-            return False
-        if c.is_zero or not c.is_finite:
-            raise _SymPysCase
-        return bool(c.is_extended_negative)
+        c = e.args[0]  # finite and nonzero: trees with zoo, oo, nan go to SymPy
+        return bool(c.is_Number and c.is_extended_negative)
     if e.is_Add:
         negative = sum(1 for a in e.args if _extracts_minus(a))
         if 2 * negative != len(e.args):
