@@ -25,6 +25,14 @@ _ARGS_ORDER = functools.cmp_to_key(sp.Basic.compare)  # how Add and Mul sort the
 NOT_FINITE = frozenset({sp.zoo, sp.oo, -sp.oo, sp.nan})
 
 
+@functools.lru_cache(maxsize=100_000)  # the size amgen gives SymPy's own cache (amgen/__init__.py)
+def _assembled(cls, args: tuple) -> sp.Expr:
+    """The sum or product of ``args`` in the order given, one object for equal arguments, as
+    SymPy's cached constructors give: equal expressions built twice are then the same object,
+    which dictionaries and sets compare without walking the trees."""
+    return cls._from_args(args, is_commutative=True)
+
+
 def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
     """``[e.xreplace(rule) for e in exprs]``, rebuilding each distinct subexpression once:
     derived and CSE'd trees share many subtrees, which ``xreplace`` walks once per path.
@@ -74,7 +82,7 @@ def rebuilt(node: sp.Expr, args: tuple) -> sp.Expr:
         return node.func(*args)
     number = [args[0]] if args[0].is_Number else []
     rest = sorted(args[len(number) :], key=_ARGS_ORDER)
-    return node.func._from_args(number + rest, is_commutative=True)
+    return _assembled(node.func, (*number, *rest))
 
 
 def _like_key(term) -> tuple:
@@ -296,7 +304,7 @@ def _canonical_product(coefficient: sp.Expr, factors: tuple, rank: dict) -> sp.E
     args.sort(key=rank.__getitem__)
     if number is not sp.S.One or not args:
         args.insert(0, number)
-    return args[0] if len(args) == 1 else sp.Mul._from_args(args, is_commutative=True)
+    return args[0] if len(args) == 1 else _assembled(sp.Mul, tuple(args))
 
 
 def factored_sum(terms, shareable=lambda factor: True) -> sp.Expr:
