@@ -143,6 +143,7 @@ def test_the_shortcuts_by_hand():
         k0 * q0 * (q2 - q1),  # -(q1 - q2): a product again, its minus goes to the front
         sp.cos(q1 - q2),
         q0 * (-2 * q0 - 2 * q1) + q0 * (2 * q0 + 2 * q1),  # x*t - x*t: the two terms cancel
+        k0 / (q0 + q2) ** 2 + q1 * (q0 + q2) ** 2,  # 1/u**2 is 1/(u**2): u**2 is shared
     ]
     _same(_ours(exprs), _sympys(exprs))
 
@@ -156,13 +157,15 @@ def test_a_renaming_keeps_the_order_of_non_commuting_factors():
 
 
 def test_what_it_leaves_to_sympy_gets_sympys_result():
-    """A product of non-commuting factors, or with an infinite number in it, goes to SymPy.
+    """A product of non-commuting factors or a tree with an infinite number in it goes to SymPy.
     (SymPy's sum ``zoo*q0 + zoo*q0`` is the product ``2*zoo*q0``, whose constructor drops the 2
     when it is rebuilt.)"""
     a, b = sp.symbols("a b", commutative=False)
     q0 = _SYMBOLS[0]
+    q1 = _SYMBOLS[1]
     for exprs in (
         [a * b + q0, (a * b + q0) * a],
+        [q0 * q1 * a * b, q0 * q1 * _SYMBOLS[3], q0 * q1 * a + 1],
         [sp.zoo * q0 + 1, sp.sin(sp.zoo * q0 + 1)],
         [sp.zoo * q0 + sp.zoo * q0, sp.zoo * q0 + sp.zoo * q0 - 2 * q0],
     ):

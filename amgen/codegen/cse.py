@@ -23,10 +23,11 @@ step for step, with four shortcuts that do not change its result:
   of the type they were is sorted as its constructor sorts
   (:func:`amgen.derive.simplify.rebuilt`, which renamings use too).
 
-Anything else goes to SymPy's ``cse`` whole: a product of non-commuting factors, a sum or product
-of one argument, and any tree with ``zoo``, ``oo`` or ``nan``, whose sums and products need not
-be what SymPy's constructors make of their arguments. ``tests/test_cse.py`` compares the two on
-random expressions; the generated files are the same byte for byte.
+The expressions are SymPy's canonical ones, as its constructors build them (so no sum or product
+of one argument, which SymPy's ``opt_cse`` would collapse). A product of non-commuting factors
+and any tree with ``zoo``, ``oo`` or ``nan`` (whose sums and products need not be what SymPy's
+constructors make of their arguments) go to SymPy's ``cse`` whole. ``tests/test_cse.py``
+compares the two on random expressions; the generated files are the same byte for byte.
 """
 
 from __future__ import annotations
@@ -97,7 +98,7 @@ def _opt_cse(exprs) -> dict:
                 seen.add(negated)
                 expr = negated
         if expr.is_Mul or expr.is_Add:
-            if len(expr.args) == 1 or not expr.is_commutative:
+            if not expr.is_commutative:
                 raise _SymPysCase
             (muls if expr.is_Mul else adds)[expr] = None
         elif expr.is_Pow and _extracts_minus(expr.exp):
