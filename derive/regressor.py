@@ -30,8 +30,10 @@ from amgen.parallel import forked_map
 from .calculus import product
 from .simplify import (
     factored_products,
+    leaves,
     monomial_terms,
     pythagorean_polynomial,
+    ring_polynomial,
     substitute,
     trigonometric_atoms,
 )
@@ -140,23 +142,34 @@ def _row_columns(row: sp.Expr, Gp: sp.Symbol, state: frozenset) -> list:
 
 
 def parameter_jacobian(theta: sp.Matrix, params, values) -> np.ndarray:
-    """``d theta / d p`` at ``values`` (in ``params`` order), from the terms of each expanded theta
-    entry, each a number times powers of the parameters (``1/Gp_i`` among them): the derivative
-    of ``c * prod p_j^k_j`` by ``p_j`` is ``c * k_j * p_j^(k_j - 1) * prod_{l != j} p_l^k_l``."""
+    """``d theta / d p`` at ``values`` (in ``params`` order), from the terms of each theta entry
+    expanded in a polynomial ring (:func:`amgen.derive.simplify.ring_polynomial`), each a number
+    times powers of its leaves (the parameters, ``1/Gp_i`` among them): the derivative of
+    ``c * prod p_j^k_j`` by ``p_j`` is ``c * k_j * p_j^(k_j - 1) * prod_{l != j} p_l^k_l``. Each
+    entry of the Jacobian is summed exactly rounded (``math.fsum``), whatever the terms' order."""
     value = dict(zip(params, (float(v) for v in values)))
     column = {p: j for j, p in enumerate(params)}
     jac = np.zeros((len(theta), len(params)))
     for i, entry in enumerate(theta):
-        for term in sp.Add.make_args(sp.expand(entry)):
-            number, factors = term.as_coeff_mul()
-            powers = [f.as_base_exp() for f in factors]
-            constant = float(number) * math.prod(
-                float(base**k) for base, k in powers if base not in column
+        gens = leaves(entry)
+        if not gens:
+            continue  # a number: no derivative
+        bases = [g.as_base_exp() for g in gens]
+        poly = ring_polynomial(entry, gens)
+        parts: dict = {}  # column -> the terms of its derivative
+        for exponents, number in poly.terms():
+            powers = [(b, k * e) for (b, k), e in zip(bases, exponents) if e]
+            constant = float(poly.ring.domain.to_sympy(number)) * math.prod(
+                float(b**k) for b, k in powers if b not in column
             )
-            powers = [(base, int(k)) for base, k in powers if base in column]
+            powers = [(b, int(k)) for b, k in powers if b in column]
             for j, (base, k) in enumerate(powers):
                 others = math.prod(value[b] ** e for b, e in powers[:j] + powers[j + 1 :])
-                jac[i, column[base]] += constant * k * value[base] ** (k - 1) * others
+                parts.setdefault(column[base], []).append(
+                    constant * k * value[base] ** (k - 1) * others
+                )
+        for j, terms in parts.items():
+            jac[i, j] = math.fsum(terms)
     return jac
 
 
