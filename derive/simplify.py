@@ -60,29 +60,45 @@ def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
 def rebuilt(node: sp.Expr, args: tuple) -> sp.Expr:
     """``node.func(*args)`` for a canonical ``node`` and its arguments with symbols put in for
     some subexpressions (a renaming, a CSE's temporaries), each in place of one only.
-    Unchanged arguments give ``node`` back. A sum or product whose changed arguments are
-    symbols or of the type they were is ``node``'s structure with the arguments sorted anew,
-    the number first: that is what ``Add.flatten`` and ``Mul.flatten`` return when no two
-    arguments combine, which would take two terms with the same product of non-numbers or two
-    factors with the same base (both checked). Anything else goes to the constructor, and so
-    do the sums and products with an infinite number, which need not be canonical, and those of
-    non-commuting factors, whose order is theirs."""
+    Unchanged arguments give ``node`` back; a sum or product whose changed arguments are
+    symbols or of the type they were is :func:`assembled`; anything else goes to the
+    constructor."""
     old = node.args
     if all(a is b for a, b in zip(args, old)):
         return node
-    if (
-        not (node.is_Add or node.is_Mul)
-        or not node.is_commutative
-        or not all(a is b or a.is_Symbol or type(a) is type(b) for a, b in zip(args, old))
-        or any(a in NOT_FINITE for a in args)
+    if (node.is_Add or node.is_Mul) and all(
+        a is b or a.is_Symbol or type(a) is type(b) for a, b in zip(args, old)
     ):
-        return node.func(*args)
-    keys = {_like_key(a) for a in args} if node.is_Add else {a.as_base_exp()[0] for a in args}
+        return assembled(node.func, args)
+    return node.func(*args)
+
+
+def assembled(cls, args) -> sp.Expr:
+    """``cls(*args)`` (``sp.Add`` or ``sp.Mul``) for canonical ``args``, built by sorting them
+    as the constructor sorts, the number first: that is what ``Add.flatten`` and
+    ``Mul.flatten`` return when none of them combine. They would combine, and go to the
+    constructor, with two terms of the same product of non-numbers or two factors of the same
+    base (both checked), an argument of ``cls`` itself, two numbers or the neutral one, another
+    number than the coefficient (``sqrt(2)``), a number times one sum (which ``Mul``
+    distributes), an infinite number (whose sums and products need not be canonical) or
+    non-commuting factors (whose order is theirs)."""
+    args = tuple(args)
+    numbers = [a for a in args if a.is_Number]
+    neutral = sp.S.Zero if cls is sp.Add else sp.S.One
+    if (
+        len(args) < 2
+        or len(numbers) > 1
+        or (numbers and (numbers[0] is neutral or numbers[0] is sp.S.Zero))
+        or any(type(a) is cls or a in NOT_FINITE or not a.is_commutative for a in args)
+        or any(a.is_number and not a.is_Number for a in args)
+        or (cls is sp.Mul and numbers and len(args) == 2 and any(a.is_Add for a in args))
+    ):
+        return cls(*args)
+    keys = {_like_key(a) for a in args} if cls is sp.Add else {a.as_base_exp()[0] for a in args}
     if len(keys) < len(args):
-        return node.func(*args)
-    number = [args[0]] if args[0].is_Number else []
-    rest = sorted(args[len(number) :], key=_ARGS_ORDER)
-    return _assembled(node.func, (*number, *rest))
+        return cls(*args)
+    rest = sorted((a for a in args if not a.is_Number), key=_ARGS_ORDER)
+    return _assembled(cls, (*numbers, *rest))
 
 
 def _like_key(term) -> tuple:

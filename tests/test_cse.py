@@ -10,7 +10,7 @@ within and between expressions.
 """
 
 import sympy as sp
-from amgen.derive.simplify import substitute
+from amgen.derive.simplify import assembled, substitute
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -185,3 +185,38 @@ def test_a_renaming_rebuilds_what_the_constructors_build(exprs, names):
     rule = {q: sp.Symbol(n, real=True) for q, n in zip(_SYMBOLS, names)}
     exprs += [sp.zoo * _SYMBOLS[0] + sp.zoo * _SYMBOLS[0]]  # 2*zoo*q0: see the CSE's test above
     assert [_tree(e) for e in substitute(exprs, rule)] == [_tree(e.xreplace(rule)) for e in exprs]
+
+
+_ARGUMENT = st.one_of(
+    _EXPRESSIONS,
+    _NUMBERS,
+    st.sampled_from([sp.sqrt(2), sp.sqrt(3), sp.S.One, sp.S.Zero, sp.S.NegativeOne, sp.zoo]),
+)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.lists(_ARGUMENT, max_size=5), st.booleans())
+def test_assembled_is_the_constructors_sum_or_product(args, products):
+    """``simplify.assembled`` (sorting instead of ``Add.flatten`` / ``Mul.flatten`` where no
+    argument combines; the lifting of prepared constants and ``rebuilt`` use it) builds what the
+    constructor builds: arguments that combine, repeat, nest, distribute or are numbers
+    included."""
+    cls = sp.Mul if products else sp.Add
+    assert _tree(assembled(cls, args)) == _tree(cls(*args))
+
+
+def test_assembled_by_hand():
+    q0, q1, q2, k0, _ = _SYMBOLS
+    one, two, three = sp.S.One, sp.Integer(2), sp.Integer(3)
+    for cls, args in [
+        (sp.Mul, [two, q0 + q1]),  # distributed: 2*q0 + 2*q1
+        (sp.Mul, [-one, q0 - q1]),
+        (sp.Mul, [sp.sqrt(2), sp.sqrt(3), q0]),  # sqrt(6)*q0
+        (sp.Mul, [q0, q0**-1, k0]),
+        (sp.Mul, [k0, q0 * q1]),  # flattened
+        (sp.Add, [q0, two * q0, k0]),  # collected
+        (sp.Add, [one, sp.sqrt(2), q0]),
+        (sp.Add, [q2 * q1, k0, -three]),  # only sorted
+        (sp.Mul, [q2, sp.sin(q1), k0, sp.Rational(-1, 2)]),
+    ]:
+        assert _tree(assembled(cls, args)) == _tree(cls(*args)), (cls, args)

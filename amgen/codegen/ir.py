@@ -27,7 +27,13 @@ from dataclasses import dataclass
 
 import sympy as sp
 from amgen.derive import RobotModel
-from amgen.derive.simplify import dependence, factored_sum, substitute, trigonometric_atoms
+from amgen.derive.simplify import (
+    assembled,
+    dependence,
+    factored_sum,
+    substitute,
+    trigonometric_atoms,
+)
 from sympy.core.mul import _keep_coeff
 
 from amgen.parallel import forked_map
@@ -125,8 +131,8 @@ class _Lifter:
             fixed = [a for a in e.args if not self.varies(a)]
             varying = [self.lift(a) for a in e.args if self.varies(a)]
             if fixed:
-                varying.insert(0, self.constant(e.func(*fixed)))
-            return e.func(*varying)
+                varying.insert(0, self.constant(assembled(e.func, fixed)))
+            return assembled(e.func, varying)
         if e.is_Pow:
             return sp.Pow(self.lift(e.base), e.exp if not self.varies(e.exp) else self.lift(e.exp))
         return e.func(*[self.lift(a) for a in e.args])
