@@ -73,15 +73,16 @@ def rebuilt(node: sp.Expr, args: tuple) -> sp.Expr:
     return node.func(*args)
 
 
-def assembled(cls, args) -> sp.Expr:
+def assembled(cls, args, key=_ARGS_ORDER) -> sp.Expr:
     """``cls(*args)`` (``sp.Add`` or ``sp.Mul``) for canonical ``args``, built by sorting them
     as the constructor sorts, the number first: that is what ``Add.flatten`` and
     ``Mul.flatten`` return when none of them combine. They would combine, and go to the
     constructor, with two terms of the same product of non-numbers or two factors of the same
-    base (both checked), an argument of ``cls`` itself, two numbers or the neutral one, another
-    number than the coefficient (``sqrt(2)``), a number times one sum (which ``Mul``
+    base (both checked), an argument of ``cls`` itself, two numbers or the neutral one, a power
+    of a number (``sqrt(2) * sqrt(3)`` is ``sqrt(6)``), a number times one sum (which ``Mul``
     distributes), an infinite number (whose sums and products need not be canonical) or
-    non-commuting factors (whose order is theirs)."""
+    non-commuting factors (whose order is theirs). ``key`` sorts the arguments but the number
+    (SymPy's order, or ranks in it)."""
     args = tuple(args)
     numbers = [a for a in args if a.is_Number]
     neutral = sp.S.Zero if cls is sp.Add else sp.S.One
@@ -90,14 +91,14 @@ def assembled(cls, args) -> sp.Expr:
         or len(numbers) > 1
         or (numbers and (numbers[0] is neutral or numbers[0] is sp.S.Zero))
         or any(type(a) is cls or a in NOT_FINITE or not a.is_commutative for a in args)
-        or any(a.is_number and not a.is_Number for a in args)
+        or any(a.is_Pow and a.base.is_number for a in args)
         or (cls is sp.Mul and numbers and len(args) == 2 and any(a.is_Add for a in args))
     ):
         return cls(*args)
     keys = {_like_key(a) for a in args} if cls is sp.Add else {a.as_base_exp()[0] for a in args}
     if len(keys) < len(args):
         return cls(*args)
-    rest = sorted((a for a in args if not a.is_Number), key=_ARGS_ORDER)
+    rest = sorted((a for a in args if not a.is_Number), key=key)
     return _assembled(cls, (*numbers, *rest))
 
 
@@ -307,20 +308,10 @@ def monomial_sum(terms) -> sp.Expr:
 
 def _canonical_product(coefficient: sp.Expr, factors: tuple, rank: dict) -> sp.Expr:
     """``sp.Mul(coefficient, *factors)`` for a monomial's parameter coefficient and its distinct
-    state powers, built as SymPy's constructor builds it: the number first, then the other
-    factors sorted as ``Mul.flatten`` sorts them (``rank``), without its search for bases to
-    combine: the coefficient is canonical and the state powers depend on the state, so only a
-    base shared between them could combine. A product SymPy would rewrite (a shared base, a
-    number times one sum) goes to ``sp.Mul``."""
+    state powers (:func:`assembled`, sorted by ``rank``: the order of all the factors of one
+    sum, found once for the sum)."""
     args = [*(coefficient.args if coefficient.is_Mul else (coefficient,)), *factors]
-    number = args.pop(0) if args[0].is_Number else sp.S.One
-    bases = {a.as_base_exp()[0] for a in args}
-    if len(bases) < len(args) or (number is not sp.S.One and len(args) == 1 and args[0].is_Add):
-        return sp.Mul(coefficient, *factors)
-    args.sort(key=rank.__getitem__)
-    if number is not sp.S.One or not args:
-        args.insert(0, number)
-    return args[0] if len(args) == 1 else _assembled(sp.Mul, tuple(args))
+    return assembled(sp.Mul, args, rank.__getitem__)
 
 
 def factored_sum(terms, shareable=lambda factor: True) -> sp.Expr:
