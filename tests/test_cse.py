@@ -187,7 +187,7 @@ def test_a_renaming_rebuilds_what_the_constructors_build(exprs, names):
     assert [_tree(e) for e in substitute(exprs, rule)] == [_tree(e.xreplace(rule)) for e in exprs]
 
 
-_ARGUMENT = st.one_of(
+_ANY_ARGUMENT = st.one_of(
     _EXPRESSIONS,
     _NUMBERS,
     st.sampled_from([sp.sqrt(2), sp.sqrt(3), sp.S.One, sp.S.Zero, sp.S.NegativeOne, sp.zoo]),
@@ -195,7 +195,7 @@ _ARGUMENT = st.one_of(
 
 
 @settings(max_examples=500, deadline=None)
-@given(st.lists(_ARGUMENT, max_size=5), st.booleans())
+@given(st.lists(_ANY_ARGUMENT, max_size=5), st.booleans())
 def test_assembled_is_the_constructors_sum_or_product(args, products):
     """``simplify.assembled`` (sorting instead of ``Add.flatten`` / ``Mul.flatten`` where no
     argument combines; the lifting of prepared constants and ``rebuilt`` use it) builds what the
