@@ -165,3 +165,124 @@ def test_ordered_terms_is_sympys_order_of_a_sum(terms):
     expr = sp.Add(*terms)
     assume(expr.is_Add)  # the terms may collect into one
     assert ordered_terms(expr) == expr.as_ordered_terms()
+
+
+# --- the direct neutral text (printers._NeutralText) against SymPy's neutral printer -----------
+
+_IR_SYMBOLS = [sp.Symbol(n, real=True) for n in ("t0", "t1", "t12", "k[3]", "k[12]", "q[1]")]
+_IR_NUMBERS = st.one_of(
+    st.integers(-3, 3).map(sp.Integer),
+    st.tuples(st.integers(-5, 5), st.integers(2, 4)).map(lambda p: sp.Rational(*p)),
+    st.sampled_from([sp.Float(0.5), sp.Float(-2.25), sp.Float(1.0), sp.Float(-1.0), sp.pi]),
+)
+
+
+def _ir_combined(children):
+    pair = st.tuples(children, children)
+    return st.one_of(
+        pair.map(lambda p: p[0] + p[1]),
+        pair.map(lambda p: p[0] - p[1]),
+        pair.map(lambda p: p[0] * p[1]),
+        pair.map(lambda p: p[0] / p[1]),
+        st.tuples(children, st.sampled_from([-4, -3, -2, -1, 2, 3, 4])).map(lambda p: p[0] ** p[1]),
+        children.map(sp.sqrt),
+        children.map(lambda e: 1 / sp.sqrt(e)),
+        children.map(sp.sin),
+        children.map(sp.cos),
+        children.map(lambda e: -e),
+    )
+
+
+_IR_TREES = st.recursive(
+    st.one_of(st.sampled_from(_IR_SYMBOLS), _IR_NUMBERS), _ir_combined, max_leaves=10
+)
+
+
+def _sympys_neutral_text(expr):
+    """SymPy's neutral text, or the exception it raises."""
+    from amgen.codegen.printers import _MathMacro, _NeutralPrinter
+
+    try:
+        return _NeutralPrinter({"strict": True}).doprint(expr)
+    except (_MathMacro, ValueError) as refused:
+        return type(refused)
+
+
+@settings(max_examples=1500, deadline=None)
+@given(_IR_TREES)
+def test_the_direct_neutral_text_is_sympys(expr):
+    """What the direct printer writes is SymPy's text to the character (the generated files
+    depend on every bracket and sign); what it does not know, it hands to SymPy."""
+    from amgen.codegen.printers import _NeutralPrinter, _NeutralText, _Unprintable
+
+    direct = _NeutralText(_NeutralPrinter().math_macros)
+    try:
+        text = direct(expr)
+    except _Unprintable:
+        return
+    assert text == _sympys_neutral_text(expr)
+
+
+@pytest.mark.parametrize(
+    "expr",
+    [
+        x / 2,  # SymPy brackets a positive rational coefficient: (0.5)*x
+        sp.Float(0.5) * x,  # but not a float one
+        -x / 2,
+        -1 / (2 * x),  # a lone bracketed coefficient: -(0.5)/x
+        -(x**-2) / 3,
+        -x,
+        -2 * x * y,
+        1 / x,
+        -1 / x,
+        y / x**2,
+        -y / (x * z),
+        y / sp.sqrt(x),
+        -1 / sp.sqrt(x),
+        (x + y) * z,
+        -(x + y) * z,
+        x * (y - z) / (x + z),
+        sp.sin(x) ** 2 * sp.cos(q3),
+        sp.Rational(-1, 3) * x / (y * z),
+        sp.pi * x,
+        x - 1,
+        1 - x,
+        -1 + x * y,
+        (-x) ** 3,
+        (x - y) ** 2,
+        sp.sqrt(x + y),
+        sp.Float(-1.0) * x * y,
+    ],
+)
+def test_the_direct_neutral_text_prints_the_forms_of_generated_code_itself(expr):
+    from amgen.codegen.printers import _NeutralPrinter, _NeutralText
+
+    assert _NeutralText(_NeutralPrinter().math_macros)(expr) == _sympys_neutral_text(expr)
+
+
+@pytest.mark.parametrize(
+    "expr",
+    [
+        sp.sqrt(2) / 2,  # C's M_SQRT1_2
+        sp.Dummy("d") * x,  # SymPy prints a Dummy with a leading underscore
+        sp.exp(x),
+        x**5,
+        x ** sp.Rational(1, 3),
+        sp.oo * x,
+        sp.Symbol("A", commutative=False) * sp.Symbol("B", commutative=False),
+    ],
+)
+def test_the_direct_neutral_text_hands_other_forms_to_sympy(expr):
+    from amgen.codegen.printers import _NeutralPrinter, _NeutralText, _Unprintable
+
+    with pytest.raises(_Unprintable):
+        _NeutralText(_NeutralPrinter().math_macros)(expr)
+
+
+@settings(max_examples=1000, deadline=None)
+@given(_IR_TREES)
+def test_sort_key_is_sympys(expr):
+    """``order.sort_key`` (the printers' order of a product's factors) is SymPy's key."""
+    from amgen.codegen.order import sort_key
+
+    assert sort_key(expr) == sp.default_sort_key(expr)

@@ -4,10 +4,12 @@ SymPy's key for a sum's terms (``as_ordered_terms``: the order its printers writ
 part of the sort key that decides which of ``e`` and ``-e`` is written with the minus) is the
 terms' exponents over their bases, then their coefficients, which it evaluates to ``complex``
 with ``evalf`` for each term. :func:`ordered_terms` uses the exponents alone where they decide,
-:func:`minus_leads` the sign of the first term.
+:func:`minus_leads` the sign of the first term, :func:`sort_key` both for the sums inside a key.
 """
 
 from __future__ import annotations
+
+import functools
 
 import sympy as sp
 
@@ -49,7 +51,7 @@ def _by_exponents(expr: sp.Add) -> list | None:
             powers[base] = int(exponent)
         bases.update(powers)
         terms.append((term, powers))
-    order = sorted(bases, key=sp.default_sort_key)
+    order = sorted(bases, key=sort_key)
     return [term for term, _ in sorted(terms, key=lambda t: [-t[1].get(b, 0) for b in order])]
 
 
@@ -65,3 +67,28 @@ def minus_leads(expr: sp.Add) -> bool | None:
         return None
     terms = _by_exponents(expr)
     return None if terms is None else bool(terms[0].as_coeff_Mul()[0].is_extended_negative)
+
+
+@functools.lru_cache(maxsize=100_000)  # SymPy's cache size; factors and bases repeat
+def sort_key(expr):
+    """``default_sort_key(expr)``, SymPy's order of a product's factors and of a sum's bases,
+    with the sums inside ``expr`` ordered by :func:`ordered_terms` (``Expr.sort_key`` orders them
+    by ``as_ordered_terms``). Classes with their own ``sort_key`` (numbers, symbols) keep it."""
+    if not isinstance(expr, sp.Expr) or type(expr).sort_key is not sp.Expr.sort_key:
+        return sp.default_sort_key(expr)
+    coefficient, rest = expr.as_coeff_Mul()
+    exponent = sp.S.One
+    if rest.is_Pow:
+        rest, exponent = rest.as_base_exp()
+        if rest is sp.E:
+            return expr.sort_key()  # SymPy keys E**x as exp(x)
+    if rest.is_Dummy:
+        args = (rest.sort_key(),)
+    elif rest.is_Atom:
+        args = (str(rest),)
+    elif rest.is_Mul and not rest.is_commutative:
+        return expr.sort_key()
+    else:
+        parts = ordered_terms(rest) if rest.is_Add else rest.args
+        args = tuple(sort_key(a) for a in (sorted(parts, key=sort_key) if rest.is_Mul else parts))
+    return rest.class_key(), (len(args), args), exponent.sort_key(), coefficient

@@ -11,7 +11,9 @@ names them ``q[3]``, ``k[5]``, ``t0``).
 * Python: ``math`` functions on scalars.
 
 :class:`Spellings` prints an expression once for all three backends (the printers differ only in
-how they spell literals and functions) and remembers the texts.
+how they spell literals and functions) and remembers the texts. It writes the text of the nodes
+of generated code itself (:class:`_NeutralText`: SymPy's rules, without its printers' dispatch)
+and asks SymPy's printers for anything else.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from amgen.parallel import forked_map
 
-from .order import ordered_terms
+from .order import ordered_terms, sort_key
 
 MAX_EXPANDED_POWER = 4
 
@@ -153,6 +155,133 @@ class _NeutralPrinter(CPrinter):
         return expr  # SymPy's walks the tree for ``re(x)`` of real x: the IR has none
 
 
+class _Unprintable(Exception):
+    """An expression outside what :class:`_NeutralText` prints: SymPy's printer prints it."""
+
+
+# precedences of SymPy's ``precedence`` (sympy/printing/precedence.py) for the IR's nodes
+_ADD, _MUL, _POW, _FUNC, _ATOM = 40, 50, 60, 70, 1000
+_UNARY_MINUS = 0.5 * (_POW + _MUL)  # CodePrinter._print_Mul's level for a lone negated factor
+_ONE = _LITERAL_OPEN + _literal(1) + _LITERAL_CLOSE
+_FUNCTIONS = {sp.sin: _SIN, sp.cos: _COS}
+
+
+class _NeutralText:
+    """:class:`_NeutralPrinter`'s text, written directly for the nodes of generated code: sums
+    (StrPrinter._print_Add), products (CodePrinter._print_Mul), the mixin's powers, literals,
+    symbols, sin and cos. The same text in a fraction of the time: SymPy's printers look each
+    node's method up along its class's MRO, its precedence likewise, and build the product
+    without its sign (``_keep_coeff``) to print it. Anything else raises :class:`_Unprintable`:
+    math macros, symbols of other classes, infinities, other functions, non-canonical nesting.
+    ``tests/test_printers.py`` compares the two on random trees."""
+
+    def __init__(self, math_macros):
+        self._macros = math_macros
+
+    def __call__(self, expr) -> str:
+        if not isinstance(expr, sp.Basic):
+            raise _Unprintable(expr)
+        return self._text(expr)
+
+    def _text(self, e) -> str:
+        if e.is_Symbol:
+            if type(e) is not sp.Symbol or not e.is_commutative:
+                raise _Unprintable(e)
+            return e.name
+        if e.is_Add:
+            return self._sum(e)
+        if e.is_Mul:
+            return self._product(e)
+        if e.is_Pow:
+            return self._power(e.base, e.exp)
+        if isinstance(e, (sp.Rational, sp.Float)) or e is sp.pi:
+            return _LITERAL_OPEN + _literal(e) + _LITERAL_CLOSE
+        name = _FUNCTIONS.get(type(e))
+        if name is None:
+            raise _Unprintable(e)
+        return f"{name}({self._text(e.args[0])})"
+
+    def _precedence(self, e) -> float:
+        if e.is_Add:
+            return _ADD
+        if e.is_Mul:
+            return _ADD if _negative(e.args[0]) else _MUL
+        if e.is_Pow:
+            return _POW
+        if isinstance(e, sp.Rational) and e.q != 1:
+            return _ADD if e.p < 0 else _MUL
+        if isinstance(e, (sp.Rational, sp.Float)):
+            return _ADD if e < 0 else _ATOM
+        return _FUNC if type(e) in _FUNCTIONS else _ATOM
+
+    def _parenthesized(self, e, level: float) -> str:
+        text = self._text(e)
+        return f"({text})" if self._precedence(e) <= level else text
+
+    def _sum(self, e) -> str:
+        parts = []
+        for term in ordered_terms(e):
+            if term.is_Add:
+                raise _Unprintable(e)
+            text = self._text(term)
+            negative = text.startswith("-")
+            parts.append(("-", text[1:]) if negative else ("+", text))
+        head = ("-" if parts[0][0] == "-" else "") + parts[0][1]
+        return head + "".join(f" {sign} {text}" for sign, text in parts[1:])
+
+    def _product(self, e) -> str:
+        if e in self._macros:
+            raise _Unprintable(e)
+        args = e.args
+        negative = _negative(args[0])
+        if negative:
+            coefficient = -args[0]
+            factors = list(args[1:]) if coefficient is sp.S.One else [coefficient, *args[1:]]
+        else:
+            factors = list(args)
+        if any(f.is_Pow and f.base.is_Number for f in factors):
+            raise _Unprintable(e)  # SymPy's printer multiplies the coefficient back in first
+        factors.sort(key=sort_key)
+        level = _ADD if negative else _MUL
+        numerator, denominator = [], []
+        for f in factors:
+            if not (f.is_Pow and f.exp.is_Rational and f.exp.is_negative):
+                numerator.append(f)
+            elif f.exp is sp.S.NegativeOne:
+                if f.base.is_Mul:
+                    raise _Unprintable(e)  # SymPy brackets these twice
+                denominator.append(self._parenthesized(f.base, level))
+            else:
+                denominator.append(self._power(f.base, -f.exp))
+        if len(numerator) == 1 and negative:
+            top = [self._parenthesized(numerator[0], _UNARY_MINUS)]
+        else:
+            top = [self._parenthesized(f, level) for f in numerator] or [_ONE]
+        text = ("-" if negative else "") + "*".join(top)
+        if len(denominator) > 1:
+            return f"{text}/({'*'.join(denominator)})"
+        return f"{text}/{denominator[0]}" if denominator else text
+
+    def _power(self, base, exponent) -> str:
+        if exponent.is_Integer and 1 <= abs(int(exponent)) <= MAX_EXPANDED_POWER:
+            n = int(exponent)
+            product = "*".join([self._parenthesized(base, _MUL + 1)] * abs(n))
+            if n < 0:
+                return f"{_ONE}/({product})" if n < -1 else f"{_ONE}/{product}"
+            return product if n == 1 else f"({product})"
+        if exponent is sp.S.Half:
+            return f"{_SQRT}({self._text(base)})"
+        if exponent == -sp.S.Half:
+            return f"{_ONE}/{_SQRT}({self._text(base)})"
+        raise _Unprintable(exponent)  # SymPy's printer refuses it with its message
+
+
+def _negative(coefficient) -> bool:
+    """Whether a product whose first argument is ``coefficient`` prints with a minus
+    (``Mul.could_extract_minus_sign`` for finite coefficients)."""
+    return coefficient.is_Number and coefficient.is_extended_negative
+
+
 class Spellings:
     """The code text of expressions in every backend, each expression printed once (strictly,
     as the Python printer does) and spelled per backend; an expression with a C math macro is
@@ -160,6 +289,7 @@ class Spellings:
 
     def __init__(self):
         self._neutral = _NeutralPrinter({"strict": True})
+        self._fast = _NeutralText(self._neutral.math_macros)
         self._texts: dict[sp.Expr, dict[str, str]] = {}
 
     def text(self, expr: sp.Expr, backend: str) -> str:
@@ -181,9 +311,12 @@ class Spellings:
 
     def _print(self, expr: sp.Expr) -> dict[str, str]:
         try:
-            neutral = self._neutral.doprint(expr)
-        except _MathMacro:
-            return {backend: printer(backend).doprint(expr) for backend in BACKENDS}
+            neutral = self._fast(expr)
+        except _Unprintable:
+            try:
+                neutral = self._neutral.doprint(expr)
+            except _MathMacro:
+                return {backend: printer(backend).doprint(expr) for backend in BACKENDS}
         return {backend: _spelled(neutral, backend) for backend in BACKENDS}
 
 
