@@ -171,9 +171,11 @@ def _printed_equations(model: RobotModel):
     yield "32", "Cbar q_dot", c32 * qdv, dyn.Cbar_qdot
     yield "32", "Cbar (matrix)", c32, dyn.Cbar
     T, Tdot = model.T, model.T_dot
-    Gp, Gb, Gd = (sp.diag(*s.gains[g]) for g in ("Gp", "Gb", "Gd"))
+    Gd = sp.diag(*s.gains["Gd"])
     Cbar_mu = dyn.Cbar.xreplace(dict(zip(s.qdot, T * mu)))
-    Gp_inv, T_inv = Gp.inv(), T.inv()  # each inverted once
+    # Gp is diagonal; T (eq. 4) rotates the planar velocities by psi, so its inverse is its
+    # transpose (SymPy's Gauss-Jordan inverse leaves 1/cos(psi) - sin(psi)**2/cos(psi))
+    Gp_inv, T_inv = sp.diag(*[1 / g for g in s.gains["Gp"]]), T.T
     yield "48, 50", "M", Gp_inv * (T_inv * dyn.Mbar * T + Gd), ref.M
     yield "48, 50", "C", Gp_inv * (T_inv * Cbar_mu * T + T_inv * dyn.Mbar * Tdot + Gd), ref.C
     yield "48, 50", "g", Gp_inv * T_inv * dyn.gbar, ref.g
