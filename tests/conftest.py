@@ -134,3 +134,25 @@ def on_a_terminal(command: list[str]) -> str:
     os.close(leader)
     assert proc.returncode == 0
     return b"".join(chunks).decode(errors="replace")
+
+
+def expression_trees(leaves, exponents, *operations, max_leaves: int = 12):
+    """A hypothesis strategy of random SymPy trees over ``leaves``: sums, differences, products,
+    powers (exponents drawn from ``exponents``), sines, cosines, negations, and ``operations``
+    (each a function of the children's strategy to a strategy of trees)."""
+    from hypothesis import strategies as st
+
+    def combined(children):
+        pair = st.tuples(children, children)
+        return st.one_of(
+            pair.map(lambda p: p[0] + p[1]),
+            pair.map(lambda p: p[0] - p[1]),
+            pair.map(lambda p: p[0] * p[1]),
+            st.tuples(children, exponents).map(lambda p: p[0] ** p[1]),
+            children.map(sp.sin),
+            children.map(sp.cos),
+            children.map(lambda e: -e),
+            *(operation(children) for operation in operations),
+        )
+
+    return st.recursive(leaves, combined, max_leaves=max_leaves)

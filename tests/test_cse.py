@@ -11,6 +11,7 @@ within and between expressions.
 
 import sympy as sp
 from amgen.derive.simplify import assembled, substitute
+from conftest import expression_trees
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -24,22 +25,7 @@ _NUMBERS = st.one_of(
     st.sampled_from([sp.Float(0.5), sp.Float(-1.25)]),
 )
 _LEAVES = st.one_of(st.sampled_from(_SYMBOLS), _NUMBERS)
-
-
-def _combined(children):
-    pair = st.tuples(children, children)
-    return st.one_of(
-        pair.map(lambda p: p[0] + p[1]),
-        pair.map(lambda p: p[0] - p[1]),
-        pair.map(lambda p: p[0] * p[1]),
-        st.tuples(children, st.integers(-2, 3)).map(lambda p: p[0] ** p[1]),
-        children.map(sp.sin),
-        children.map(sp.cos),
-        children.map(lambda e: -e),
-    )
-
-
-_EXPRESSIONS = st.recursive(_LEAVES, _combined, max_leaves=12)
+_EXPRESSIONS = expression_trees(_LEAVES, st.integers(-2, 3))
 
 
 @st.composite

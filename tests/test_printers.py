@@ -7,6 +7,7 @@ are repeated products, 1/x and sqrt are spelled out, the functions are the backe
 
 import pytest
 import sympy as sp
+from conftest import expression_trees
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -177,24 +178,13 @@ _IR_NUMBERS = st.one_of(
 )
 
 
-def _ir_combined(children):
-    pair = st.tuples(children, children)
-    return st.one_of(
-        pair.map(lambda p: p[0] + p[1]),
-        pair.map(lambda p: p[0] - p[1]),
-        pair.map(lambda p: p[0] * p[1]),
-        pair.map(lambda p: p[0] / p[1]),
-        st.tuples(children, st.sampled_from([-4, -3, -2, -1, 2, 3, 4])).map(lambda p: p[0] ** p[1]),
-        children.map(sp.sqrt),
-        children.map(lambda e: 1 / sp.sqrt(e)),
-        children.map(sp.sin),
-        children.map(sp.cos),
-        children.map(lambda e: -e),
-    )
-
-
-_IR_TREES = st.recursive(
-    st.one_of(st.sampled_from(_IR_SYMBOLS), _IR_NUMBERS), _ir_combined, max_leaves=10
+_IR_TREES = expression_trees(
+    st.one_of(st.sampled_from(_IR_SYMBOLS), _IR_NUMBERS),
+    st.sampled_from([-4, -3, -2, -1, 2, 3, 4]),
+    lambda children: st.tuples(children, children).map(lambda p: p[0] / p[1]),
+    lambda children: children.map(sp.sqrt),
+    lambda children: children.map(lambda e: 1 / sp.sqrt(e)),
+    max_leaves=10,
 )
 
 
