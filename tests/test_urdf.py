@@ -296,3 +296,21 @@ def test_defaults_match_the_urdf_in_pinocchio(name):
         worst["ee"] = max(worst["ee"], error)
     print(name, worst)
     assert max(worst.values()) <= 1e-3, worst
+
+
+def test_the_importers_products_do_not_depend_on_the_order_of_their_sums():
+    """The numbers written into a description come from ``urdf._matmul``, whose entries are
+    exactly rounded sums: the same bits whatever the order of the terms, as on any machine
+    (BLAS's kernels, chosen per CPU, sum and fuse in their own orders; the bundled hextilt
+    description once differed by an ulp between two hosts)."""
+    from amgen.model.urdf import _matmul
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        a = rng.normal(size=(3, 3)) * 10.0 ** rng.integers(-8, 9, size=(3, 3))
+        b = rng.normal(size=(3, 3)) * 10.0 ** rng.integers(-8, 9, size=(3, 3))
+        v = rng.normal(size=3)
+        for order in ([1, 2, 0], [2, 0, 1], [2, 1, 0]):
+            assert np.array_equal(_matmul(a[:, order], b[order]), _matmul(a, b))
+            assert np.array_equal(_matmul(a[:, order], v[order]), _matmul(a, v))
+    assert _matmul([[1e16, 1.0, -1e16]], [1.0, 1.0, 1.0]) == [1.0]  # summed left to right: 0

@@ -55,6 +55,19 @@ _GD = (1.5e4, 1.5e4, 2.5e3, 15.0)
 _GP_JOINT, _GD_JOINT = 1e3, 100.0
 
 
+def _matmul(a, b) -> np.ndarray:
+    """``a @ b`` (matrices, or a matrix and a vector), each entry the exactly rounded sum of its
+    products (``math.fsum``): the same bits on every machine. BLAS, which numpy's ``@`` calls,
+    picks its kernels by CPU and orders and fuses their multiply-adds differently, and the
+    importer's numbers are written into the description."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    columns = b[:, None] if b.ndim == 1 else b
+    out = np.array(
+        [[math.fsum(a[i] * columns[:, j]) for j in range(columns.shape[1])] for i in range(len(a))]
+    )
+    return out[:, 0] if b.ndim == 1 else out
+
+
 class UrdfError(FileError):
     """An unusable URDF file or import option."""
 
@@ -102,7 +115,7 @@ class _Body:
         inertia_about_c = np.zeros((3, 3))
         for m, r, tensor in ((self.mass, self.com, self.inertia), (mass, com, inertia)):
             d = r - c
-            inertia_about_c += tensor + m * (d @ d * np.eye(3) - np.outer(d, d))
+            inertia_about_c += tensor + m * (math.fsum(d * d) * np.eye(3) - np.outer(d, d))
         self.mass, self.com, self.inertia = total, c, inertia_about_c
 
 
@@ -219,7 +232,7 @@ def _rotation(rpy: list[_Angle]) -> np.ndarray:
     Rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
     Ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
     Rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    return Rz @ Ry @ Rx
+    return _matmul(_matmul(Rz, Ry), Rx)
 
 
 def _exact_rpy(R: np.ndarray) -> list[_Angle] | None:
@@ -336,8 +349,8 @@ def import_urdf(
         for j in sorted(children.get(parent, []), key=lambda j: j.name):
             key = f"joints.{j.name}.origin"
             xyz, rpy = imp.origin(j.origin, key)
-            R = pose[parent].R @ _rotation(rpy)
-            p = pose[parent].p + pose[parent].R @ xyz
+            R = _matmul(pose[parent].R, _rotation(rpy))
+            p = pose[parent].p + _matmul(pose[parent].R, xyz)
             if j.type == "fixed":
                 group[j.child] = group[parent]
                 pose[j.child] = _Frame(R, p)
@@ -373,8 +386,9 @@ def import_urdf(
             np.zeros((3, 3)) if inertial.inertia is None else inertial.inertia, f"{key}.inertia"
         )
         frame = pose[link_name]
-        R = frame.R @ _rotation(rpy)
-        bodies[group[link_name]].add(mass, frame.p + frame.R @ xyz, R @ tensor @ R.T, link_name)
+        R = _matmul(frame.R, _rotation(rpy))
+        rotated = _matmul(_matmul(R, tensor), R.T)
+        bodies[group[link_name]].add(mass, frame.p + _matmul(frame.R, xyz), rotated, link_name)
     for i, body in enumerate(bodies):
         if body.mass <= 0:
             what = "the platform" if i == 0 else f"arm link {i} ({movable[i - 1].name})"
@@ -535,7 +549,7 @@ def _orientation(movable, joint_frames, imp):
     for i, j in enumerate(movable, start=1):
         _, R, _, _ = joint_frames[j.name]
         a = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), float)
-        world = R @ (a / np.linalg.norm(a))
+        world = _matmul(R, a / np.linalg.norm(a))
         if not np.allclose(np.abs(world), (0, 0, 1), atol=1e-12):
             break
         out.append((f"q{i}", int(round(world[2]))))

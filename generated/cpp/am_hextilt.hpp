@@ -35,7 +35,7 @@ template <typename Scalar> struct Params {
     Scalar c_u_y = Scalar(0.003217510511804054);  // [m] platform: centre of mass, y (finite)
     Scalar c_u_z = Scalar(-0.016990969277131614);  // [m] platform: centre of mass, z (finite)
     Scalar I_u_xx = Scalar(0.0020155623092789738);  // [kg m^2] platform: inertia Ixx about the CoM (>= 0)
-    Scalar I_u_yy = Scalar(0.0020019343761100736);  // [kg m^2] platform: inertia Iyy about the CoM (>= 0)
+    Scalar I_u_yy = Scalar(0.002001934376110073);  // [kg m^2] platform: inertia Iyy about the CoM (>= 0)
     Scalar I_u_zz = Scalar(0.0030294066809686687);  // [kg m^2] platform: inertia Izz about the CoM (>= 0)
     Scalar I_u_xy = Scalar(1.0857821760673217e-06);  // [kg m^2] platform: inertia Ixy about the CoM (finite)
     Scalar I_u_xz = Scalar(4.5739781813471035e-05);  // [kg m^2] platform: inertia Ixz about the CoM (finite)

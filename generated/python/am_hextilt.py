@@ -27,7 +27,7 @@ DEFAULT_PARAMETERS = {
     "c_u_y": 0.003217510511804054,  # [m] platform: centre of mass, y
     "c_u_z": -0.016990969277131614,  # [m] platform: centre of mass, z
     "I_u_xx": 0.0020155623092789738,  # [kg m^2] platform: inertia Ixx about the CoM
-    "I_u_yy": 0.0020019343761100736,  # [kg m^2] platform: inertia Iyy about the CoM
+    "I_u_yy": 0.002001934376110073,  # [kg m^2] platform: inertia Iyy about the CoM
     "I_u_zz": 0.0030294066809686687,  # [kg m^2] platform: inertia Izz about the CoM
     "I_u_xy": 1.0857821760673217e-06,  # [kg m^2] platform: inertia Ixy about the CoM
     "I_u_xz": 4.5739781813471035e-05,  # [kg m^2] platform: inertia Ixz about the CoM
