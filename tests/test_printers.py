@@ -276,3 +276,21 @@ def test_sort_key_is_sympys(expr):
     from amgen.codegen.order import sort_key
 
     assert sort_key(expr) == sp.default_sort_key(expr)
+
+
+@pytest.mark.parametrize(
+    "expr",
+    [
+        sp.Symbol("A", commutative=False) * sp.Symbol("B", commutative=False) * x,
+        sp.Dummy("d") ** 2,
+        sp.exp(x),  # SymPy keys E**x as exp(x)
+        sp.E ** (x + 1),
+        3 * (x + y) ** 2,
+        sp.sin(x + y) * sp.cos(z),
+        sp.Rational(-1, 2) / (x + y),
+    ],
+)
+def test_sort_key_is_sympys_on_other_forms(expr):
+    from amgen.codegen.order import sort_key
+
+    assert sort_key(expr) == sp.default_sort_key(expr)

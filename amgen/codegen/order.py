@@ -86,8 +86,8 @@ def sort_key(expr):
         args = (rest.sort_key(),)
     elif rest.is_Atom:
         args = (str(rest),)
-    elif rest.is_Mul and not rest.is_commutative:
-        return expr.sort_key()
+    elif not rest.is_commutative:
+        return expr.sort_key()  # the order of non-commuting factors is theirs
     else:
         parts = ordered_terms(rest) if rest.is_Add else rest.args
         args = tuple(sort_key(a) for a in (sorted(parts, key=sort_key) if rest.is_Mul else parts))
