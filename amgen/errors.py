@@ -22,3 +22,9 @@ class FileError(AmgenInputError):
 
 class DescriptionError(FileError):
     """An invalid robot description file."""
+
+
+class DerivationTooLarge(AmgenInputError):
+    """A robot whose symbolic derivation outgrows :func:`amgen.limits.polynomial_terms`
+    (typically rotations that are almost, but not exactly, right angles): refused before it
+    exhausts the memory."""

@@ -7,6 +7,7 @@ The values are documented in the README (section "Limits"); tests check each one
 from __future__ import annotations
 
 import json
+import os
 
 from amgen.errors import AmgenInputError
 
@@ -19,8 +20,28 @@ MAX_LOG_ROWS = 2_000_000  # samples of a log
 MAX_STEPS = 1_000_000  # control instants of a simulation / excitation (duration / T0)
 MAX_SUBSTEPS = 1_000  # RK4 substeps per control period
 MAX_INTEGRATION_STEPS = 50_000_000  # instants x substeps of one run
+# terms of the polynomials one expansion of the derivation holds (its intermediate ones included),
+# and term pairs of one product or power: 4x what the largest chain arm measured needs (7 joints,
+# axes y, x: 509,804 terms held, 17,338 pairs, 310 MB peak). Floating-point coefficients weigh
+# about 1 kB a term: hextilt imported with --no-snap is refused at 2.0 GB peak (after 237 s). A
+# chain of 10 joints needs more (refused after 189 s at 1.2 GB; 447 s and 3.0 GB unlimited): the
+# environment variable raises the limit (polynomial_terms)
+MAX_POLYNOMIAL_TERMS = 2_000_000
+POLYNOMIAL_TERMS_VARIABLE = "AMGEN_MAX_POLYNOMIAL_TERMS"
 # expressions in scenarios: amgen.control.references.MAX_EXPRESSION_LENGTH (500 characters),
 # MAX_EXPRESSION_NODES (200 syntax nodes) and MAX_EXPRESSION_DEPTH (32 levels)
+
+
+def polynomial_terms() -> int:
+    """:data:`MAX_POLYNOMIAL_TERMS`, or the positive integer in ``$AMGEN_MAX_POLYNOMIAL_TERMS``."""
+    text = os.environ.get(POLYNOMIAL_TERMS_VARIABLE)
+    if text is None:
+        return MAX_POLYNOMIAL_TERMS
+    if not text.strip().isdecimal() or int(text) < 1:
+        raise AmgenInputError(
+            f"{POLYNOMIAL_TERMS_VARIABLE}={text!r}: must be a positive integer (a number of terms)"
+        )
+    return int(text)
 
 
 def check_size(source: str, size: int, limit: int, what: str) -> None:

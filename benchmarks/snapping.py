@@ -7,7 +7,9 @@ Run from the project root::
 Each bundled URDF robot is imported twice (default snapping, ``--no-snap``), generated into a
 temporary tree (``amgen generate --robot FILE --out DIR``) and the operation counts that the
 generated code states per function (state operations after CSE, parameter-only subexpressions
-prepared) are printed side by side. Counts are deterministic; nothing is timed.
+prepared) are printed side by side; a robot whose derivation is refused as too large
+(``amgen.limits.MAX_POLYNOMIAL_TERMS``) has none. Counts are deterministic; the seconds are
+information only.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from pathlib import Path
 
 from amgen import resources
 from amgen.codegen.emit import generate_tree, write_tree
+from amgen.errors import DerivationTooLarge
 from amgen.model.description import load_description
 from amgen.model.urdf import import_urdf
 
@@ -69,11 +72,15 @@ def main() -> None:
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(result.text)
             start = time.perf_counter()
-            files = generate_tree([load_description(path)])
+            try:
+                files = generate_tree([load_description(path)])
+            except DerivationTooLarge:  # amgen.limits.MAX_POLYNOMIAL_TERMS: no counts
+                files = None
             seconds = time.perf_counter() - start
-            write_tree(files, work / label / f"{robot}-generated")
+            if files is not None:
+                write_tree(files, work / label / f"{robot}-generated")
             counts[label] = (
-                op_counts(work / label / f"{robot}-generated", robot),
+                op_counts(work / label / f"{robot}-generated", robot) if files else {},
                 seconds,
                 len(result.snapped),
             )
@@ -83,8 +90,11 @@ def main() -> None:
     for robot, counts in rows:
         snapped, raw = counts["snapped"][0], counts["raw"][0]
         for f in FUNCTIONS:
-            ratio = raw[f] / max(snapped[f], 1)
-            print(f"| {robot} | {f} | {snapped[f]} | {raw[f]} | {ratio:.2f} |")
+            if f in raw:
+                ratio = f"{raw[f] / max(snapped[f], 1):.2f}"
+                print(f"| {robot} | {f} | {snapped[f]} | {raw[f]} | {ratio} |")
+            else:
+                print(f"| {robot} | {f} | {snapped[f]} | refused (too large) | |")
         print(
             f"| {robot} | derivation + generation [s] | {counts['snapped'][1]:.0f} | "
             f"{counts['raw'][1]:.0f} | |"

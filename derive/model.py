@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from amgen import limits
+from amgen.errors import DerivationTooLarge
 from amgen.model.description import RobotDescription, load_description
 
 from .calculus import product
@@ -48,6 +50,20 @@ def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -
     result)."""
     if not isinstance(desc, RobotDescription):
         desc = load_description(desc)
+    limits.polynomial_terms()  # a bad $AMGEN_MAX_POLYNOMIAL_TERMS: an error before any work
+    try:
+        return _derived(desc, workers)
+    except DerivationTooLarge as error:
+        raise DerivationTooLarge(
+            f"{desc.path}: robot {desc.name!r}: its derivation is too large: {error}. Angles "
+            "close to but not exactly multiples of pi/2 and tiny products of inertia make every "
+            "term after them a sum: import the URDF with snapping (without --no-snap) or round "
+            "such values in the description. A larger robot may need more: raise the limit "
+            "(about 0.6 kB of memory a term, 1 kB with floating-point numbers)"
+        ) from None
+
+
+def _derived(desc: RobotDescription, workers: int) -> RobotModel:
     syms = model_symbols(desc)
     kin = kinematics(desc, syms)
     p_u = sp.Matrix(syms.q[:3])

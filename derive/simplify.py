@@ -19,6 +19,9 @@ from sympy.polys.domains import EX, QQ
 from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing
 
+from amgen import limits
+from amgen.errors import DerivationTooLarge
+
 _ARGS_ORDER = functools.cmp_to_key(sp.Basic.compare)  # how Add and Mul sort their arguments
 # where SymPy's sums and products are not what their constructors make of their arguments
 # (``zoo*q + zoo*q`` is ``2*zoo*q``, which the constructor makes ``zoo*q``)
@@ -225,31 +228,57 @@ def leaves(expr: sp.Expr) -> list:
 def ring_polynomial(expr: sp.Expr, gens):
     """``expr`` (a polynomial in ``gens``) in a sparse polynomial ring (``sympy.polys.rings``):
     expanding there is much faster than expanding the expression tree. Rational coefficients,
-    or exact SymPy numbers (``EX``) when ``expr`` has floating-point ones."""
+    or exact SymPy numbers (``EX``) when ``expr`` has floating-point ones.
+
+    The polynomials of every subtree are kept (a subtree shared by several paths is converted
+    once); more terms held than :func:`amgen.limits.polynomial_terms`, or more term pairs in one
+    product or power, is :class:`~amgen.errors.DerivationTooLarge`, before the memory runs out."""
     ring = PolyRing(gens, EX if expr.has(sp.Float) else QQ)
     generators = dict(zip(ring.symbols, ring.gens))
     memo: dict = {}  # ``ring.from_expr`` converts a shared subtree once per path to it
+    limit, held = limits.polynomial_terms(), 0
+
+    def times(a, b):
+        if len(a) * len(b) > limit:
+            raise _too_large(f"a product of {len(a)} by {len(b)} terms", limit)
+        return a * b
+
+    def power(a, n: int):
+        if math.comb(len(a) + n - 1, n) > limit:  # the monomials of degree n in len(a) terms
+            raise _too_large(f"the power {n} of {len(a)} terms", limit)
+        return a**n
 
     def convert(e):
+        nonlocal held
         if e not in memo:
             if e in generators:
                 memo[e] = generators[e]
             elif e.is_Add:
                 memo[e] = functools.reduce(operator.add, map(convert, e.args))
             elif e.is_Mul:
-                memo[e] = functools.reduce(operator.mul, map(convert, e.args))
+                memo[e] = functools.reduce(times, map(convert, e.args))
             else:
                 base, exponent = e.as_base_exp()
                 if exponent.is_Integer and exponent > 1:
-                    memo[e] = convert(base) ** int(exponent)
+                    memo[e] = power(convert(base), int(exponent))
                 else:
                     memo[e] = ring.ground_new(ring.domain.convert(e))
+            held += len(memo[e])
+            if held > limit:
+                raise _too_large(f"{held} terms in the polynomials of one expansion", limit)
         return memo[e]
 
     try:
         return convert(expr)
     except CoercionFailed as error:
         raise ValueError(f"not a polynomial in {gens}: {expr}") from error
+
+
+def _too_large(what: str, limit: int) -> DerivationTooLarge:
+    return DerivationTooLarge(
+        f"{what}, more than the limit of {limit} (${limits.POLYNOMIAL_TERMS_VARIABLE}, default "
+        f"{limits.MAX_POLYNOMIAL_TERMS})"
+    )
 
 
 def monomial_terms(poly, state: frozenset) -> list:

@@ -10,12 +10,14 @@ import warnings
 
 import numpy as np
 import pytest
+import sympy as sp
+from amgen.derive.simplify import ring_polynomial
 
 from amgen import atomic, limits
 from amgen.cli import main
 from amgen.control.references import parse_expression
 from amgen.control.scenario import load_scenario
-from amgen.errors import AmgenInputError
+from amgen.errors import AmgenInputError, DerivationTooLarge
 from amgen.logs import log_columns, read_log, write_csv
 from amgen.resources import scenarios
 
@@ -233,3 +235,90 @@ def test_eval_refuses_a_state_whose_model_overflows(monkeypatch, paper):
         evaluate.evaluate_request(request, paper, "python", "in.json")
     ok = evaluate.evaluate_request(json.dumps({"states": [STATE]}), paper, "python", "in.json")
     assert ok["results"][0]["xi"] == [[1.0, 1.0], [1.0, 1.0]]
+
+
+@pytest.fixture
+def default_limit(monkeypatch):
+    """The limit of amgen.limits, whatever the environment running the tests holds."""
+    monkeypatch.delenv("AMGEN_MAX_POLYNOMIAL_TERMS", raising=False)
+    return monkeypatch
+
+
+def _two_sums():
+    """x0 + ... + x9 and y0 + ... + y9, and their 20 generators."""
+    x, y = sp.Add(*sp.symbols("x0:10")), sp.Add(*sp.symbols("y0:10"))
+    return x, y, sorted(x.args + y.args, key=sp.default_sort_key)
+
+
+@pytest.mark.parametrize(
+    "limit,message",
+    [
+        (99, "a product of 10 by 10 terms, more than the limit of 99"),
+        (139, "140 terms in the polynomials of one expansion, more than the limit of 139"),
+        (140, None),
+    ],
+)
+def test_a_product_is_refused_before_it_is_formed(default_limit, limit, message):
+    """x (10 terms) * y (10 terms): its 100 term pairs are checked before the product is formed;
+    then the terms held, 140: the 20 generators, the two sums and the product's 100."""
+    x, y, gens = _two_sums()
+    default_limit.setattr(limits, "MAX_POLYNOMIAL_TERMS", limit)
+    if message is None:
+        assert len(ring_polynomial(x * y, gens)) == 100
+    else:
+        with pytest.raises(DerivationTooLarge, match=message):
+            ring_polynomial(x * y, gens)
+
+
+@pytest.mark.parametrize(
+    "limit,message",
+    [
+        (219, "the power 3 of 10 terms, more than the limit of 219"),
+        (239, "240 terms in the polynomials"),
+        (240, None),
+    ],
+)
+def test_a_power_is_refused_before_it_is_formed(default_limit, limit, message):
+    """(x0 + ... + x9)^3 has C(12, 3) = 220 terms: the bound checked before the power is exact for
+    a sum of distinct generators; 240 held with the generators and the sum."""
+    gens = sp.symbols("x0:10")
+    x = sp.Add(*gens)
+    default_limit.setattr(limits, "MAX_POLYNOMIAL_TERMS", limit)
+    if message is None:
+        assert len(ring_polynomial(x**3, gens)) == 220
+    else:
+        with pytest.raises(DerivationTooLarge, match=message):
+            ring_polynomial(x**3, gens)
+
+
+def test_a_derivation_too_large_is_an_input_error_and_nothing_is_written(
+    tmp_path, capsys, default_limit
+):
+    """Through ``amgen generate``: the paper robot alone splits its derivation between forked
+    processes, so the error crosses them; it names the file and says what to do."""
+    default_limit.setattr(limits, "MAX_POLYNOMIAL_TERMS", 300)
+    out = tmp_path / "generated"
+    code, _, err = run(["generate", "--robot", "paper", "--out", out, "--quiet"], capsys)
+    assert code == 2
+    assert err.startswith("amgen: error: ") and "paper.toml: robot 'paper'" in err
+    assert "more than the limit of 300" in err and "snapping" in err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_the_environment_raises_the_polynomial_limit(monkeypatch):
+    x, y, gens = _two_sums()
+    monkeypatch.setenv("AMGEN_MAX_POLYNOMIAL_TERMS", "139")
+    with pytest.raises(DerivationTooLarge, match=r"limit of 139 \(\$AMGEN_MAX_POLYNOMIAL_TERMS, "):
+        ring_polynomial(x * y, gens)
+    monkeypatch.setenv("AMGEN_MAX_POLYNOMIAL_TERMS", "140")
+    assert len(ring_polynomial(x * y, gens)) == 100
+
+
+@pytest.mark.parametrize("value", ["", "0", "-5", "1e6", "2_000_000", "many"])
+def test_a_bad_polynomial_limit_is_an_error_before_any_work(tmp_path, capsys, monkeypatch, value):
+    monkeypatch.setenv("AMGEN_MAX_POLYNOMIAL_TERMS", value)
+    out = tmp_path / "generated"
+    code, _, err = run(["generate", "--robot", "paper", "--out", out, "--quiet"], capsys)
+    assert code == 2 and not out.exists()
+    problem = "must be a positive integer (a number of terms)"
+    assert err == f"amgen: error: AMGEN_MAX_POLYNOMIAL_TERMS={value!r}: {problem}\n"
