@@ -15,7 +15,7 @@ import operator
 from collections import Counter
 
 import sympy as sp
-from sympy.polys.domains import EX, QQ
+from sympy.polys.domains import EXRAW, QQ
 from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing
 
@@ -228,12 +228,13 @@ def leaves(expr: sp.Expr) -> list:
 def ring_polynomial(expr: sp.Expr, gens):
     """``expr`` (a polynomial in ``gens``) in a sparse polynomial ring (``sympy.polys.rings``):
     expanding there is much faster than expanding the expression tree. Rational coefficients,
-    or exact SymPy numbers (``EX``) when ``expr`` has floating-point ones.
+    or SymPy's numbers as they are (``EXRAW``) when ``expr`` has floating-point ones: ``EX``
+    forms the same numbers but cancels, expands and asks the assumptions about each one.
 
     The polynomials of every subtree are kept (a subtree shared by several paths is converted
     once); more terms held than :func:`amgen.limits.polynomial_terms`, or more term pairs in one
     product or power, is :class:`~amgen.errors.DerivationTooLarge`, before the memory runs out."""
-    ring = PolyRing(gens, EX if expr.has(sp.Float) else QQ)
+    ring = PolyRing(gens, EXRAW if expr.has(sp.Float) else QQ)
     generators = dict(zip(ring.symbols, ring.gens))
     memo: dict = {}  # ``ring.from_expr`` converts a shared subtree once per path to it
     limit, held = limits.polynomial_terms(), 0

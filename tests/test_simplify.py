@@ -4,7 +4,9 @@ State symbols x, y; parameters a, b. ``state_cost`` counts operations on the sta
 parameter-only factor or term is one prepared constant, so combining it costs one operation.
 """
 
+import pytest
 import sympy as sp
+from amgen.derive import simplify
 from amgen.derive.simplify import (
     cheapest,
     collect_monomials,
@@ -12,12 +14,15 @@ from amgen.derive.simplify import (
     monomial_sum,
     pull_common_factors,
     pythagorean_monomials,
+    ring_polynomial,
     shared_state_cost,
     state_cost,
 )
-from conftest import reduce_pythagorean
+from conftest import expression_trees, reduce_pythagorean
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from sympy.polys.domains import EX, QQ
+from sympy.polys.rings import PolyRing
 
 x, y = sp.symbols("x y", real=True)
 a, b = sp.symbols("a b", real=True)
@@ -114,6 +119,37 @@ def test_collect_monomials_keeps_floating_point_numbers_as_they_are():
     collected = collect_monomials(sp.Float(0.3) * a * (x + 1) ** 2, STATE)
     assert collected == sp.Float(0.3) * a * x**2 + sp.Float(0.6) * a * x + sp.Float(0.3) * a
     assert collected.has(sp.Float) and not collected.has(sp.Rational(3, 10))
+
+
+def test_floating_point_coefficients_keep_exact_rational_terms_exact():
+    poly = ring_polynomial(sp.Float(0.5) * x * (x + 1) + y / 3, [x, y])
+    coefficients = {m: poly.ring.domain.to_sympy(c) for m, c in poly.terms()}
+    assert coefficients == {(2, 0): sp.Float(0.5), (1, 0): sp.Float(0.5), (0, 1): sp.Rational(1, 3)}
+
+
+_number_leaves = st.one_of(
+    st.floats(-4, 4, allow_nan=False, width=32).map(sp.Float),
+    st.tuples(st.integers(-5, 5), st.integers(1, 4)).map(lambda p: sp.Rational(*p)),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(expression_trees(st.one_of(st.sampled_from([x, y, a]), _number_leaves), st.integers(2, 3)))
+def test_floating_point_coefficients_are_those_of_sympys_expression_domain(expr):
+    """With a Float in the expression the ring's coefficients are raw SymPy numbers (``EXRAW``):
+    the same numbers, bit for bit, as SymPy's ``EX`` domain, which cancels, expands and asks the
+    assumptions about every coefficient it forms (hextilt imported unsnapped reached
+    the polynomial limit in 524 s over EX, in 237 s over EXRAW)."""
+    gens = simplify.leaves(expr)
+    with pytest.MonkeyPatch.context() as patch:  # the same conversion, over EX
+        patch.setattr(
+            simplify, "PolyRing", lambda g, domain: PolyRing(g, QQ if domain == QQ else EX)
+        )
+        reference = ring_polynomial(expr, gens)
+    poly = ring_polynomial(expr, gens)
+    assert {m: poly.ring.domain.to_sympy(c) for m, c in poly.terms()} == {
+        m: reference.ring.domain.to_sympy(c) for m, c in reference.terms()
+    }
 
 
 def test_every_rewrite_is_exact():
