@@ -1,7 +1,8 @@
 """Independent pieces of one robot's derivation and code generation in forked processes.
 
 ``forked_map(function, items, workers)`` is ``[function(x) for x in items]`` run by a
-``concurrent.futures.ProcessPoolExecutor`` of ``workers`` processes started by ``fork``: the
+``concurrent.futures.ProcessPoolExecutor`` of ``workers`` processes started by ``fork``
+(:func:`process_pool`: an error or an interruption ends them at once): the
 function and the (large, symbolic) data it refers to are inherited by the fork instead of being
 pickled; only the items (small keys) and the results travel. The results are those of the serial
 loop, in order, so what the callers build does not depend on ``workers``. Serial when
@@ -19,6 +20,7 @@ wall time went to unpickling; 0.18 s this way). The rebuilt expressions are equa
 
 from __future__ import annotations
 
+import contextlib
 import io
 import multiprocessing
 import pickle
@@ -77,10 +79,29 @@ def forked_map(
         return [function(x) for x in items], meanwhile() if meanwhile else None
     _TASK = (function,)
     try:
-        context = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        with process_pool(workers, multiprocessing.get_context("fork")) as pool:
             futures = [pool.submit(_run, x) for x in items]
             here = meanwhile() if meanwhile else None
             return [pickle.loads(f.result()) for f in futures], here
     finally:
         _TASK = ()
+
+
+@contextlib.contextmanager
+def process_pool(workers: int, context=None):
+    """A ``ProcessPoolExecutor`` for workers that only compute (they write nothing): leaving the
+    block by an exception (an error, Ctrl-C, SIGTERM, a worker's error) kills the workers and
+    drops the tasks not started. The executor's own exit would wait for every task submitted,
+    minutes for a large robot: ``timeout 420 amgen generate`` of a 14-joint arm kept computing
+    after its SIGTERM until killed."""
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    try:
+        yield pool
+    except BaseException:
+        # Python 3.14 has ``terminate_workers``; before it, the executor's processes. Their
+        # deaths break the pool: its thread then reaps them and ends, which shutdown waits for
+        for process in list(pool._processes.values()):
+            process.kill()
+        pool.shutdown(cancel_futures=True)
+        raise
+    pool.shutdown()

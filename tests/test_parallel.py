@@ -3,12 +3,15 @@ files as the serial run, byte for byte."""
 
 from __future__ import annotations
 
+import multiprocessing
 import os
+import time
 
+import pytest
 import sympy as sp
 
 from amgen.codegen.emit import _derive_and_render
-from amgen.parallel import forked_map
+from amgen.parallel import forked_map, process_pool
 
 
 def test_forked_map_keeps_the_order_and_runs_meanwhile_here():
@@ -51,3 +54,36 @@ def test_a_robot_in_two_processes_gives_the_serial_files():
     """borinot: rigid bodies, fixed rotations, the Christoffel form; its Christoffel symbols,
     regressor rows and functions' CSE are then split between processes."""
     assert _derive_and_render("borinot", 2) == _derive_and_render("borinot", 1)
+
+
+def _interrupt_after_a_second():
+    time.sleep(1)  # the workers are in their tasks by now
+    raise KeyboardInterrupt  # as Ctrl-C, or SIGTERM's exit (amgen.cli)
+
+
+def test_an_interruption_ends_forked_workers_at_once():
+    """Tasks of ten minutes, interrupted here after a second: the map raises at once and no
+    worker is left, where the executor's own exit waited for every task. (60 s only bounds the
+    test: the old wait was 600 s and more.)"""
+    started = time.monotonic()
+    with pytest.raises(KeyboardInterrupt):
+        forked_map(lambda x: time.sleep(600), [1, 2, 3], 2, _interrupt_after_a_second)
+    assert time.monotonic() - started < 60
+    assert multiprocessing.active_children() == []
+
+
+def test_a_pool_left_by_an_exception_kills_its_workers():
+    """As ``amgen generate`` of several robots uses it (``pool.map``, results as they come)."""
+    started = time.monotonic()
+    with pytest.raises(KeyboardInterrupt), process_pool(2) as pool:
+        results = pool.map(time.sleep, [600, 600, 600])
+        _interrupt_after_a_second()
+        list(results)
+    assert time.monotonic() - started < 60
+    assert multiprocessing.active_children() == []
+
+
+def test_a_pool_left_normally_waits_for_its_results():
+    with process_pool(2) as pool:
+        assert list(pool.map(abs, [-1, -2, 3])) == [1, 2, 3]
+    assert multiprocessing.active_children() == []

@@ -13,7 +13,6 @@ import os
 import re
 import shutil
 import tempfile
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import jinja2
@@ -22,6 +21,7 @@ import sympy as sp
 from amgen import progress, resources
 from amgen.model.description import GAIN_NAMES
 from amgen.model.parameters import parameter_rules
+from amgen.parallel import process_pool
 
 from .ir import FunctionIR, ModelIR, model_ir, plant_form
 from .manifest import FLOAT_FORMS, PLANT_FUNCTIONS
@@ -327,7 +327,7 @@ def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
     ordered = sorted(descriptions, key=_expected_cost, reverse=True)
     paths, names = [str(d.path) for d in ordered], [d.name for d in ordered]
     if workers > 1 and len(paths) > 1:
-        with ProcessPoolExecutor(max_workers=min(workers, len(paths))) as pool:
+        with process_pool(min(workers, len(paths))) as pool:
             parts = _tracked(names, pool.map(_derive_and_render, paths))
     else:
         parts = _tracked(names, (_derive_and_render(path, workers) for path in paths))
