@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import sympy as sp
 
 from amgen import limits
+from amgen.collector import symbolic_work
 from amgen.errors import DerivationTooLarge
 from amgen.model.description import RobotDescription, load_description
 
@@ -44,6 +45,7 @@ class RobotModel:
         return self.description.name
 
 
+@symbolic_work()
 def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -> RobotModel:
     """Derive every quantity of a robot (a description, a bundled name or a path); Mbar's
     entries, the Christoffel symbols and the regressor's rows in ``workers`` processes (the same

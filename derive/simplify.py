@@ -273,6 +273,8 @@ def ring_polynomial(expr: sp.Expr, gens):
         return convert(expr)
     except CoercionFailed as error:
         raise ValueError(f"not a polynomial in {gens}: {expr}") from error
+    finally:
+        memo.clear()  # ``convert`` refers to itself: the garbage collector would free it later
 
 
 def _too_large(what: str, limit: int) -> DerivationTooLarge:

@@ -17,6 +17,7 @@ LAYERS = {
     "atomic": 1,
     "progress": 1,
     "parallel": 1,
+    "collector": 1,
     "model": 2,
     "derive": 3,
     "codegen": 4,

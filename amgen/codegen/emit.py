@@ -19,6 +19,7 @@ import jinja2
 import sympy as sp
 
 from amgen import progress, resources
+from amgen.collector import symbolic_work
 from amgen.model.description import GAIN_NAMES
 from amgen.model.parameters import parameter_rules
 from amgen.parallel import process_pool
@@ -242,6 +243,7 @@ def _printed(ir: ModelIR) -> list:
     ]
 
 
+@symbolic_work()
 def robot_files(model, env: jinja2.Environment | None = None, workers: int = 1) -> dict[str, str]:
     """The files of one robot, its identifiability report and, for the robot whose equations the
     paper prints, the derivation audit (the functions' CSE in ``workers`` processes, the same
