@@ -11,8 +11,10 @@ import math
 import numpy as np
 import pytest
 import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from amgen.codegen.solve import ldl_solve, next_block
+from amgen.codegen.solve import _nothing_in_common, common_factors_pulled, ldl_solve, next_block
 from amgen.runtime import loader
 
 EPS = np.finfo(float).eps
@@ -336,3 +338,41 @@ def test_c_and_python_plants_agree_to_the_bit_on_both_sides_of_the_angle_step(ro
         qr, mur = _rk4_reference(mod, pp, q, mu, mu_ref, 0.1, 10)
         scale = np.max(np.abs(np.concatenate([qr, mur])))
         assert np.max(np.abs(np.concatenate([qc - qr, muc - mur]))) <= 1e-11 * scale
+
+
+T = sp.symbols("t0:4", real=True)
+_factors = st.one_of(
+    st.tuples(st.sampled_from(T), st.sampled_from([1, 1, 2, 3, -1])).map(lambda p: p[0] ** p[1]),
+    st.sampled_from([sp.sin(T[0]), T[1] + T[2], 2 * T[3] + 2, sp.sqrt(2)]),
+)
+_terms = st.tuples(
+    st.sampled_from([1, 1, 1, -1, 2, -2, 3, 4, -6, sp.Rational(1, 2), sp.Float(0.25)]),
+    st.lists(_factors, max_size=3),
+).map(lambda p: sp.Mul(p[0], *p[1]))
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.lists(_terms, min_size=1, max_size=5).map(lambda terms: sp.Add(*terms)))
+def test_common_factors_are_pulled_as_factor_terms_pulls_them(e):
+    """The shortcut for sums with nothing in common gives ``sp.factor_terms``'s result on random
+    sums of products (symbols at powers, denominators, nested sums, functions, surds, rational
+    and floating-point coefficients), those it decides itself and those it hands over; anything
+    but a sum stays as it is."""
+    assert common_factors_pulled(e) == (sp.factor_terms(e) if e.is_Add else e)
+
+
+@pytest.mark.parametrize(
+    "e,alone",
+    [
+        (T[0] * T[1] + T[2], True),
+        (2 * T[0] - 3 * T[1] ** 2 + 1, True),
+        (-T[0] - T[1], False),  # a common sign
+        (2 * T[0] + 4 * T[1], False),  # a common integer
+        (T[0] * T[1] + T[0] * T[2], False),  # a common symbol
+        (T[0] / T[1] + T[2], False),  # a denominator (handed over; factor_terms keeps this one)
+        (T[0] * (T[1] + T[2]) + T[3], False),  # a nested sum
+    ],
+)
+def test_only_sums_with_provably_nothing_in_common_skip_factor_terms(e, alone):
+    assert _nothing_in_common(e.args) is alone
+    assert common_factors_pulled(e) == sp.factor_terms(e)

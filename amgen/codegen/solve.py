@@ -37,6 +37,7 @@ of the domain, against the bound of a backward stable solve).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import sympy as sp
@@ -80,7 +81,7 @@ def ldl_solve(
     named: dict[sp.Expr, sp.Symbol] = {}  # equal entries (x and y often couple alike): once
 
     def atom(e):
-        e = fold(sp.factor_terms(e) if e.is_Add else e)
+        e = fold(common_factors_pulled(e))
         if e.is_Atom:
             return e
         if e not in named:  # named by position, not Dummies: they sort by creation count
@@ -117,6 +118,37 @@ def ldl_solve(
         later = [i for (i, kk) in multipliers if kk == k]
         x[k] = atom(y[k] * reciprocals[k] - sp.Add(*[multipliers[i, k] * x[i] for i in later]))
     return code, [x[k] for k in range(n)]
+
+
+def common_factors_pulled(e: sp.Expr) -> sp.Expr:
+    """``sp.factor_terms(e)`` for a sum ``e`` (its common factors, common sign and common
+    denominator pulled out), anything else as it is. The entries here, sums of the function's
+    temporaries after its CSE, seldom have any (once in the bundled robots and the issue's chain
+    arms), and ``factor_terms`` took about a millisecond for each, 3.6% of ``amgen generate``'s
+    CPU: a sum that provably has none is returned as it is (:func:`_nothing_in_common`)."""
+    if not e.is_Add or _nothing_in_common(e.args):
+        return e
+    return sp.factor_terms(e)
+
+
+def _nothing_in_common(terms) -> bool:
+    """Whether ``factor_terms`` leaves a sum of these terms as it is: each an integer times
+    symbols at positive integer powers (no denominator, no nested sum or function for it to
+    factor), the integers coprime and not all negative, no symbol in every term."""
+    coefficients, shared = [], None
+    for term in terms:
+        coefficient, rest = term.as_coeff_Mul()
+        if not coefficient.is_Integer:
+            return False
+        bases = set()
+        for factor in sp.Mul.make_args(rest) if rest is not sp.S.One else ():
+            base, exponent = factor.as_base_exp()
+            if not (base.is_Symbol and exponent.is_Integer and exponent > 0):
+                return False
+            bases.add(base)
+        coefficients.append(int(coefficient))
+        shared = bases if shared is None else shared & bases
+    return not shared and math.gcd(*coefficients) == 1 and any(c > 0 for c in coefficients)
 
 
 def _reciprocals(block, a: dict, atom) -> list[sp.Expr]:
