@@ -314,9 +314,14 @@ def _derive_and_render(path: str, workers: int = 1) -> dict[str, str]:
     return robot_files(derive_model(load_description(path), workers), workers=workers)
 
 
-def _expected_cost(desc) -> tuple[int, int]:
-    """A size for ordering the work: derivation cost grows with the joints and rigid bodies."""
-    return len(desc.joints), len(desc.bodies())
+def _expected_cost(desc) -> tuple[int, bool]:
+    """A size for ordering the work: the derivation's cost grows with the joints and the rigid
+    bodies, and the paper robot's audit adds to it (the bundled robots in a worker on
+    2026-12-22: hextilt 4.6 s, arm4dof 2.4, paper 0.95, borinot 0.75, hexacopter-flight 0.7).
+    With the smallest last, the two processes of ``generate`` end close together."""
+    from amgen.codegen.audit import AUDITED_ROBOT
+
+    return len(desc.joints) + len(desc.bodies()), desc.name == AUDITED_ROBOT
 
 
 def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
