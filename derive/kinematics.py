@@ -16,6 +16,7 @@ import sympy as sp
 from amgen.model.description import RobotDescription
 
 from . import rotations as rot
+from .calculus import derivative, product
 from .symbols import ModelSymbols, term_expr, vector_expr
 
 Z_AXIS = (sp.Integer(0), sp.Integer(0), sp.Integer(1))
@@ -63,7 +64,7 @@ class Kinematics:
 
     def position(self, point: PointMass, p_u: sp.Matrix) -> sp.Matrix:
         """World position of a point (eqs. 6-8)."""
-        if point.link == 0 and point.offset.is_zero_matrix:
+        if point.link == 0 and rot.is_zero(point.offset):
             return p_u
         return p_u + self.vector_to(0, point, ())
 
@@ -82,7 +83,7 @@ class Kinematics:
 
 def _strip_invariant(chain: rot.Chain, v: sp.Matrix) -> rot.Chain:
     """Drop trailing factors whose axis is parallel to v (they leave v unchanged)."""
-    while chain and sp.Matrix(chain[-1].axis).cross(v).applyfunc(sp.expand).is_zero_matrix:
+    while chain and rot.leaves_unchanged(chain[-1], v):
         chain = chain[:-1]
     return chain
 
@@ -96,7 +97,7 @@ def offset_sum(frame: rot.Chain, terms) -> sp.Matrix:
     groups: dict = {}
     total = sp.zeros(3, 1)
     for chain, v in terms:
-        if v.is_zero_matrix:
+        if rot.is_zero(v):
             continue
         relative = _strip_invariant(rot.relative(frame, chain), v)
         if not relative:
@@ -216,5 +217,9 @@ def time_derivative(expr: sp.Matrix, syms: ModelSymbols, qdot) -> sp.Matrix:
 
 
 def task_jacobian(xi: sp.Matrix, T: sp.Matrix, syms: ModelSymbols) -> sp.Matrix:
-    """J(q) = d xi / dq * T(q) (eqs. 3-4), so that xi_dot = J mu."""
-    return xi.jacobian(sp.Matrix(syms.q)) * T
+    """J(q) = d xi / dq * T(q) (eqs. 3-4), so that xi_dot = J mu (``derive/calculus.py``'s
+    derivatives and product: SymPy's ``jacobian`` and ``*`` build the same expressions, asking
+    the assumptions about every intermediate one)."""
+    memos: dict = {x: {} for x in syms.q}
+    d_xi = sp.Matrix([[derivative(e, x, memos[x]) for x in syms.q] for e in xi])
+    return product(d_xi, T)

@@ -71,12 +71,27 @@ def relative(frame: Chain, chain: Chain) -> Chain:
     return compose(inverse(frame), chain)
 
 
-def factor_matrix(f: Factor) -> sp.Matrix:
+def is_zero(v) -> bool:
+    """Whether every entry of ``v`` (SymPy numbers and expressions) is a zero number (``0``,
+    ``0.0``). SymPy's ``is_zero_matrix`` asks the assumptions about each entry (``is_zero``), a
+    walk of its tree, 1-2% of ``amgen generate``'s CPU in the kinematics; the vectors asked
+    about here are expanded or built exactly, so a zero entry is a number."""
+    return all(e.is_Number and e.is_zero for e in v)
+
+
+def leaves_unchanged(f: Factor, v) -> bool:
+    """Whether rotating ``v`` by ``f`` leaves it as it is: ``v`` parallel to the axis (``a x
+    v``, expanded, is zero)."""
+    return is_zero(sp.expand(e) for e in sp.Matrix(f.axis).cross(sp.Matrix(v)))
+
+
+@functools.cache
+def factor_matrix(f: Factor) -> sp.ImmutableMatrix:
     """Rodrigues' formula ``R = cI + s[a]x + (1 - c) a a^T``; exact zeros for coordinate axes."""
     a = sp.Matrix(f.axis)
     c, s = sp.cos(f.angle), sp.sin(f.angle)
     skew = sp.Matrix([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return (c * sp.eye(3) + s * skew + (1 - c) * a * a.T).applyfunc(sp.expand)
+    return sp.ImmutableMatrix((c * sp.eye(3) + s * skew + (1 - c) * a * a.T).applyfunc(sp.expand))
 
 
 def rotate(chain: Chain, v: sp.Matrix) -> sp.Matrix:
@@ -90,7 +105,7 @@ def rotate(chain: Chain, v: sp.Matrix) -> sp.Matrix:
 def _rotated(chain: Chain, entries: tuple) -> tuple:
     v = sp.Matrix(entries)
     for f in reversed(chain):
-        if v.is_zero_matrix or sp.Matrix(f.axis).cross(v).applyfunc(sp.expand).is_zero_matrix:
+        if is_zero(v) or leaves_unchanged(f, v):
             continue
         v = factor_matrix(f) * v
     return tuple(v)
