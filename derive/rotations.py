@@ -74,8 +74,10 @@ def relative(frame: Chain, chain: Chain) -> Chain:
 def is_zero(v) -> bool:
     """Whether every entry of ``v`` (SymPy numbers and expressions) is a zero number (``0``,
     ``0.0``). SymPy's ``is_zero_matrix`` asks the assumptions about each entry (``is_zero``), a
-    walk of its tree, 1-2% of ``amgen generate``'s CPU in the kinematics; the vectors asked
-    about here are expanded or built exactly, so a zero entry is a number."""
+    walk of its tree, 1-2% of ``amgen generate``'s CPU in the kinematics. The vectors asked
+    about here are built exactly (and expanded, for :func:`leaves_unchanged`); one whose zero
+    only an expansion would show counts as nonzero, and the rotation it would have skipped is
+    applied: the same vector, exactly."""
     return all(e.is_Number and e.is_zero for e in v)
 
 

@@ -31,6 +31,7 @@ RUNS = {
         ["--against", "HEAD", "--robot", "paper", "--calls", "100", "--repeats", "1"],
         "| paper |",
     ),
+    "generate_speed.py": (["--baseline", "HEAD", "--repeats", "1"], "| HEAD |"),
     "python_speed.py": (["--steps", "20", "--repeats", "1", "--batch", "50"], "| fused_terms |"),
     "stages.py": (["paper"], "| derivation |"),
     "scaling.py": (["--joints", "2"], "`fused_terms` ops"),

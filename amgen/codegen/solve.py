@@ -123,9 +123,10 @@ def ldl_solve(
 def common_factors_pulled(e: sp.Expr) -> sp.Expr:
     """``sp.factor_terms(e)`` for a sum ``e`` (its common factors, common sign and common
     denominator pulled out), anything else as it is. The entries here, sums of the function's
-    temporaries after its CSE, seldom have any (once in the bundled robots and the issue's chain
-    arms), and ``factor_terms`` took about a millisecond for each, 3.6% of ``amgen generate``'s
-    CPU: a sum that provably has none is returned as it is (:func:`_nothing_in_common`)."""
+    temporaries after its CSE, seldom have any (one entry of all the robots measured, a common
+    sign in the ``yx`` 4-joint chain arm), and ``factor_terms`` took about a millisecond for
+    each, 3.6% of ``amgen generate``'s CPU: a sum that provably has none is returned as it is
+    (:func:`_nothing_in_common`)."""
     if not e.is_Add or _nothing_in_common(e.args):
         return e
     return sp.factor_terms(e)

@@ -1,0 +1,109 @@
+"""Wall and CPU time of ``amgen generate`` (every bundled robot, a fresh process each run) for this
+tree and, alternating with it in the same run, for the tree of another git revision.
+
+Run from the project root::
+
+    python benchmarks/generate_speed.py [--baseline REV] [--repeats 10]
+
+Each tree runs from an overlay in a temporary directory (``PYTHONPATH`` set to it): ``amgen/``
+whose entries link to the tree's, plus the folders ``pyproject.toml`` maps into the package
+(``amgen/derive`` -> ``derive/``, ...), so that neither tree borrows a module of the other from
+the editable install. The baseline is ``git archive REV``; this tree is the working tree as it
+is. Every run writes a fresh generated tree, and the two revisions' trees must be equal byte
+for byte: if not, they do different work and the script says so and exits 1. Printed per tree:
+minimum and median of the wall time, of the CPU time (user + system of the command and its
+worker processes, ``os.wait4``) and of the peak memory of its largest process. Timings vary by
+tens of percent with the host's load; nothing is asserted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import filecmp
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+COMMAND = "import sys; from amgen.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+def overlay(tree: Path, where: Path) -> Path:
+    """A directory to put on ``PYTHONPATH`` that imports amgen from ``tree`` only."""
+    package = where / "amgen"
+    package.mkdir(parents=True)
+    for entry in (tree / "amgen").iterdir():
+        (package / entry.name).symlink_to(entry)
+    mapping = tomllib.loads((tree / "pyproject.toml").read_text())["tool"]["setuptools"]
+    for name, folder in mapping["package-dir"].items():
+        if name != "amgen":
+            (package / name.removeprefix("amgen.")).symlink_to(tree / folder)
+    return where
+
+
+def baseline_tree(revision: str, where: Path) -> Path:
+    where.mkdir()
+    archive = subprocess.run(
+        ["git", "-C", str(ROOT), "archive", revision], check=True, capture_output=True
+    ).stdout
+    subprocess.run(["tar", "-x", "-C", str(where)], input=archive, check=True)
+    return where
+
+
+def run(path: Path, out: Path) -> tuple[float, float, float]:
+    """(wall s, CPU s, peak MB of the largest process) of one ``amgen generate --out out``."""
+    env = dict(os.environ, PYTHONPATH=str(path))
+    command = [sys.executable, "-c", COMMAND, "generate", "--quiet", "--out", str(out)]
+    clock = time.perf_counter()
+    process = subprocess.Popen(command, env=env, cwd=path, stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(process.pid, 0)
+    wall = time.perf_counter() - clock
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"amgen generate failed from {path}")
+    return wall, usage.ru_utime + usage.ru_stime, usage.ru_maxrss / 1024
+
+
+def same_files(a: Path, b: Path) -> bool:
+    files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
+    if files != sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file()):
+        return False
+    return all(filecmp.cmp(a / f, b / f, shallow=False) for f in files)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--baseline", metavar="REV", help="a git revision, timed alongside")
+    parser.add_argument("--repeats", type=int, default=10)
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        trees = {"this tree": overlay(ROOT, work / "this")}
+        if args.baseline:
+            source = baseline_tree(args.baseline, work / "baseline-src")
+            trees[args.baseline] = overlay(source, work / "baseline")
+        results: dict = {name: [] for name in trees}
+        for k in range(args.repeats):
+            for i, (name, path) in enumerate(trees.items()):
+                results[name].append(run(path, work / "out" / f"{i}-{k}"))
+        if args.baseline and not same_files(work / "out" / "0-0", work / "out" / "1-0"):
+            print(f"the generated trees of this tree and {args.baseline} differ: not comparable")
+            return 1
+    print(f"`amgen generate` of every bundled robot, {args.repeats} runs per tree, alternating\n")
+    print("| tree | wall min [s] | wall median [s] | CPU min [s] | CPU median [s] | peak [MB] |")
+    print("|---|---|---|---|---|---|")
+    for name, rows in results.items():
+        wall, cpu, peak = zip(*rows)
+        print(
+            f"| {name} | {min(wall):.2f} | {statistics.median(wall):.2f} | {min(cpu):.2f} "
+            f"| {statistics.median(cpu):.2f} | {max(peak):.0f} |"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
