@@ -5,10 +5,9 @@ Run from the project root::
 
     python benchmarks/generate_speed.py [--baseline REV] [--repeats 10]
 
-Each tree runs from an overlay in a temporary directory (``PYTHONPATH`` set to it): ``amgen/``
-whose entries link to the tree's, plus the folders ``pyproject.toml`` maps into the package
-(``amgen/derive`` -> ``derive/``, ...), so that neither tree borrows a module of the other from
-the editable install. The baseline is ``git archive REV``; this tree is the working tree as it
+Each tree runs from an overlay in a temporary directory (``PYTHONPATH`` set to it,
+``revisions.overlay``), so that neither tree borrows a module of the other from the editable
+install. The baseline is ``git archive REV``; this tree is the working tree as it
 is. Every run writes a fresh generated tree, and the two revisions' trees must be equal byte
 for byte: if not, they do different work and the script says so and exits 1. Printed per tree:
 minimum and median of the wall time, of the CPU time (user + system of the command and its
@@ -26,33 +25,11 @@ import subprocess
 import sys
 import tempfile
 import time
-import tomllib
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from revisions import ROOT, overlay, tree_at
+
 COMMAND = "import sys; from amgen.cli import main; sys.exit(main(sys.argv[1:]))"
-
-
-def overlay(tree: Path, where: Path) -> Path:
-    """A directory to put on ``PYTHONPATH`` that imports amgen from ``tree`` only."""
-    package = where / "amgen"
-    package.mkdir(parents=True)
-    for entry in (tree / "amgen").iterdir():
-        (package / entry.name).symlink_to(entry)
-    mapping = tomllib.loads((tree / "pyproject.toml").read_text())["tool"]["setuptools"]
-    for name, folder in mapping["package-dir"].items():
-        if name != "amgen":
-            (package / name.removeprefix("amgen.")).symlink_to(tree / folder)
-    return where
-
-
-def baseline_tree(revision: str, where: Path) -> Path:
-    where.mkdir()
-    archive = subprocess.run(
-        ["git", "-C", str(ROOT), "archive", revision], check=True, capture_output=True
-    ).stdout
-    subprocess.run(["tar", "-x", "-C", str(where)], input=archive, check=True)
-    return where
 
 
 def run(path: Path, out: Path) -> tuple[float, float, float]:
@@ -84,7 +61,7 @@ def main() -> int:
         work = Path(tmp)
         trees = {"this tree": overlay(ROOT, work / "this")}
         if args.baseline:
-            source = baseline_tree(args.baseline, work / "baseline-src")
+            source = tree_at(args.baseline, work / "baseline-src")
             trees[args.baseline] = overlay(source, work / "baseline")
         results: dict = {name: [] for name in trees}
         for k in range(args.repeats):

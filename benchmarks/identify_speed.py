@@ -6,13 +6,15 @@ Run from the project root::
 
     python benchmarks/identify_speed.py [--baseline-src DIR] [--repeats 3]
 
-Each command runs in a fresh interpreter (``python -m amgen.cli identify ...`` with ``PYTHONPATH``
-set to the tree), the trees alternate within every repeat, and the best of the repeats is printed
-per tree and half, together with the identify time the command itself reports (without the
-interpreter's start-up and imports) and the delays it found, so that a faster tree can be seen
-to find the same delays. The log, ``../shared/data/flight_ident_1.csv``, is not part of the
-project: without it the script says so and exits 1. Timings are informative only (on a loaded
-machine they vary by tens of percent between runs); nothing is asserted.
+Each command runs in a fresh interpreter (``python -m amgen.cli identify ...`` with
+``PYTHONPATH`` set to an overlay of the tree, ``revisions.overlay``: the tree alone would take
+the generated code, robots and derivation of this checkout's editable install), the trees
+alternate within every repeat, and the best of the repeats is printed per tree and half,
+together with the identify time the command itself reports (without the interpreter's start-up
+and imports) and the delays it found, so that a faster tree can be seen to find the same
+delays. The log, ``../shared/data/flight_ident_1.csv``, is not part of the project: without it
+the script says so and exits 1. Timings are informative only (on a loaded machine they vary by
+tens of percent between runs); nothing is asserted.
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from revisions import ROOT, overlay
+
 LOG = ROOT.parent / "shared" / "data" / "flight_ident_1.csv"
 HALVES = {"first 70 %": ["--fraction", "0.7"], "last 70 %": ["--start", "0.3"]}
 
@@ -52,11 +55,11 @@ def main() -> int:
     if not LOG.is_file():
         print(f"the real flight log {LOG} is absent (shared/data); nothing timed")
         return 1
-    trees = {"this tree": ROOT}
-    if args.baseline_src:
-        trees["baseline"] = args.baseline_src.resolve()
     best = {}
     with tempfile.TemporaryDirectory() as tmp:
+        trees = {"this tree": overlay(ROOT, Path(tmp) / "this")}
+        if args.baseline_src:
+            trees["baseline"] = overlay(args.baseline_src.resolve(), Path(tmp) / "baseline")
         for _ in range(args.repeats):
             for label, tree in trees.items():
                 for half, flags in HALVES.items():
