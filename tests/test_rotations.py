@@ -39,5 +39,4 @@ def test_rotating_through_a_chain_is_the_product_of_its_matrices(chain, entries)
     full = sp.eye(3)
     for f in chain:
         full = full * rot.factor_matrix(f)
-    difference = (rot.rotate(chain, v) - full * v).applyfunc(sp.expand)
-    assert rot.is_zero(difference)
+    assert (rot.rotate(chain, v) - full * v).applyfunc(sp.expand) == sp.zeros(3, 1)
