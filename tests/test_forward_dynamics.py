@@ -315,6 +315,32 @@ def test_plant_stage_trigonometry_is_that_of_the_exact_angle(paper):
     assert cosines[2:] == [math.cos(a) for a in stage[2:]]
 
 
+def test_plant_substeps_carry_sines_and_cosines_close_to_libm(paper):
+    """A plant step takes libm's sines and cosines at its start only; each RK4 substep hands its
+    result's, from the identities of its final increment, to the next. After each of 10 substeps
+    they stay within 1e-15 of libm's at the substep's state: each identity is within 2.5e-16 of
+    the exact sum's value (the test above) and the state's rounding moves the angle by at most
+    half an ulp (2.2e-16 for |angle| < 4, the states here), so the drift over 10 carries is
+    bounded by 10 x 4.7e-16 = 4.7e-15 (9.4e-16 measured). A carry of a wrong increment (h instead
+    of h / 6) is off by 0.14."""
+    loader.python_module(paper)  # the control module imports the model module
+    control = loader.python_module(paper, "control")
+    pp = loader.python_module(paper).prepare()
+    n, angles = paper.n, range(3, paper.n)
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(20):
+        x = [*rng.uniform(-10, 10, 3), *rng.uniform(-np.pi, np.pi, 4)]
+        x += list(rng.uniform(-1, 1, n) * np.array([18, 18, 5, 2.6, 4.71, 4.71, 4.71]))
+        command = list(rng.uniform(-1, 1, n))
+        sc = control._angle_trig(x)
+        for _ in range(10):
+            x, sc = control._rk4_step(pp.k, command, x, sc, 0.01, True)
+            for i in angles:
+                worst = max(worst, abs(sc[i] - math.sin(x[i])), abs(sc[n + i] - math.cos(x[i])))
+    assert worst <= 4.7e-15, worst
+
+
 def test_c_and_python_plants_agree_to_the_bit_on_both_sides_of_the_angle_step(robot):
     """Every bundled robot's C plant and its Python twin, slow (every stage by the identities)
     and fast (every angle's stage increments past 1/32 rad, by libm), at a yaw of 64 pi where

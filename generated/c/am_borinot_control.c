@@ -386,16 +386,17 @@ static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h,
     }
 }
 
-/* One classical RK4 step of length h of the plant, x updated in place (specialized to this plant:
- * direct calls, fixed size; libm's sine and cosine at x only, see stage). On an error (a
- * non-finite acceleration at a stage, or a non-finite result) x is unchanged and
- * AM_ERR_NONFINITE is returned. */
-static int plant_rk4(const am_borinot_prepared *pp, const am_real command[NQ], am_real x[2 * NQ], am_real h)
+/* One classical RK4 step of length h of the plant, x updated in place, and sc0 (the sines and
+ * cosines at x) with it if `carry` (specialized to this plant: direct calls, fixed size). The
+ * stages' sines and cosines, and those at the result, come from sc0 by stage: libm is called only
+ * for a large increment. On an error (a non-finite acceleration at a stage, or a non-finite
+ * result) x and sc0 are unchanged and AM_ERR_NONFINITE is returned. */
+static int plant_rk4(const am_borinot_prepared *pp, const am_real command[NQ], am_real x[2 * NQ],
+    am_real sc0[2 * NQ], am_real h, int carry)
 {
-    am_real k1[2 * NQ], k2[2 * NQ], k3[2 * NQ], k4[2 * NQ], y[2 * NQ], sc0[2 * NQ], sc[2 * NQ];
+    am_real k1[2 * NQ], k2[2 * NQ], k3[2 * NQ], k4[2 * NQ], y[2 * NQ], sc[2 * NQ];
     const am_real half = h / AM_REAL(2.0), sixth = h / AM_REAL(6.0);
     int i, status;
-    angle_trig(x, sc0);
     if ((status = plant_derivative(pp, command, x, sc0, k1)) != AM_OK) {
         return status;
     }
@@ -412,7 +413,16 @@ static int plant_rk4(const am_borinot_prepared *pp, const am_real command[NQ], a
         return status;
     }
     for (i = 0; i < 2 * NQ; ++i) {
-        y[i] = x[i] + sixth * (k1[i] + AM_REAL(2.0) * k2[i] + AM_REAL(2.0) * k3[i] + k4[i]);
+        k1[i] = k1[i] + AM_REAL(2.0) * k2[i] + AM_REAL(2.0) * k3[i] + k4[i];
+    }
+    if (carry) {
+        stage(x, sc0, sixth, k1, y, sc); /* y = x + h/6 (k1 + 2 k2 + 2 k3 + k4) */
+    } else {
+        for (i = 0; i < 2 * NQ; ++i) {
+            y[i] = x[i] + sixth * k1[i];
+        }
+    }
+    for (i = 0; i < 2 * NQ; ++i) {
         if (!isfinite(y[i])) {
             return AM_ERR_NONFINITE;
         }
@@ -420,13 +430,17 @@ static int plant_rk4(const am_borinot_prepared *pp, const am_real command[NQ], a
     for (i = 0; i < 2 * NQ; ++i) {
         x[i] = y[i];
     }
+    for (i = 0; i < NA && carry; ++i) {
+        sc0[plant_angle[i]] = sc[plant_angle[i]];
+        sc0[NQ + plant_angle[i]] = sc[NQ + plant_angle[i]];
+    }
     return AM_OK;
 }
 
 int am_borinot_plant_step(const am_borinot_prepared *pp, const am_real mu_ref[NQ], const am_real delta[NQ],
     am_real T0, int substeps, am_real q[NQ], am_real mu[NQ])
 {
-    am_real command[NQ], x[2 * NQ];
+    am_real command[NQ], x[2 * NQ], sc[2 * NQ];
     int i, status = AM_OK;
     if (pp == 0 || mu_ref == 0 || delta == 0 || q == 0 || mu == 0 || substeps < 1 || !(T0 > 0)) {
         return AM_ERR_ARGUMENT;
@@ -439,8 +453,9 @@ int am_borinot_plant_step(const am_borinot_prepared *pp, const am_real mu_ref[NQ
         x[i] = q[i];
         x[NQ + i] = mu[i];
     }
+    angle_trig(x, sc); /* libm's, once per call: the substeps carry them on (plant_rk4) */
     for (i = 0; i < substeps && status == AM_OK; ++i) {
-        status = plant_rk4(pp, command, x, T0 / (am_real)substeps);
+        status = plant_rk4(pp, command, x, sc, T0 / (am_real)substeps, i + 1 < substeps);
     }
     if (status != AM_OK) {
         return status;

@@ -267,17 +267,18 @@ AM_LANES_INLINE void am_borinot_stage_lanes(const am_lanes x[2 * AM_BORINOT_NQ],
 }
 
 /* One classical RK4 step of length h (per lane) of every lane, as am_borinot_control.c's
- * plant_rk4: x changes in the lanes returned (all-ones) only, those where every stage's
- * acceleration and the result are finite; the others keep x, as plant_rk4 does on an error. */
+ * plant_rk4: x, and sc0 (the sines and cosines at x) if `carry`, change in the lanes returned
+ * (all-ones) only, those where every stage's acceleration and the result are finite; the others
+ * keep them, as plant_rk4 does on an error. */
 AM_LANES_INLINE am_lanes_mask am_borinot_plant_rk4_lanes(const am_borinot_prepared_lanes *pp,
-    const am_lanes command[AM_BORINOT_NQ], am_lanes x[2 * AM_BORINOT_NQ], am_lanes h)
+    const am_lanes command[AM_BORINOT_NQ], am_lanes x[2 * AM_BORINOT_NQ], am_lanes sc0[2 * AM_BORINOT_NQ],
+    am_lanes h, int carry)
 {
     am_lanes k1[2 * AM_BORINOT_NQ], k2[2 * AM_BORINOT_NQ], k3[2 * AM_BORINOT_NQ], k4[2 * AM_BORINOT_NQ],
-        y[2 * AM_BORINOT_NQ], sc0[2 * AM_BORINOT_NQ], sc[2 * AM_BORINOT_NQ];
+        y[2 * AM_BORINOT_NQ], sc[2 * AM_BORINOT_NQ];
     const am_lanes half = h / 2.0, sixth = h / 6.0;
     am_lanes_mask ok;
     int i;
-    am_borinot_angle_trig_lanes(x, sc0);
     ok = am_borinot_plant_derivative_lanes(pp, command, x, sc0, k1);
     am_borinot_stage_lanes(x, sc0, half, k1, y, sc);
     ok &= am_borinot_plant_derivative_lanes(pp, command, y, sc, k2);
@@ -286,12 +287,29 @@ AM_LANES_INLINE am_lanes_mask am_borinot_plant_rk4_lanes(const am_borinot_prepar
     am_borinot_stage_lanes(x, sc0, h, k3, y, sc);
     ok &= am_borinot_plant_derivative_lanes(pp, command, y, sc, k4);
     for (i = 0; i < 2 * AM_BORINOT_NQ; ++i) {
-        y[i] = x[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        k1[i] = k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i];
     }
+    if (!carry) {
+        for (i = 0; i < 2 * AM_BORINOT_NQ; ++i) {
+            y[i] = x[i] + sixth * k1[i];
+        }
+        ok &= am_borinot_all_finite_lanes(y, 2 * AM_BORINOT_NQ);
+        for (i = 0; i < 2 * AM_BORINOT_NQ; ++i) {
+            x[i] = am_lanes_select(ok, y[i], x[i]);
+        }
+        return ok;
+    }
+    am_borinot_stage_lanes(x, sc0, sixth, k1, y, sc); /* y = x + h/6 (k1 + 2 k2 + 2 k3 + k4) */
     ok &= am_borinot_all_finite_lanes(y, 2 * AM_BORINOT_NQ);
     for (i = 0; i < 2 * AM_BORINOT_NQ; ++i) {
         x[i] = am_lanes_select(ok, y[i], x[i]);
     }
+    sc0[3] = am_lanes_select(ok, sc[3], sc0[3]);
+    sc0[9] = am_lanes_select(ok, sc[9], sc0[9]);
+    sc0[4] = am_lanes_select(ok, sc[4], sc0[4]);
+    sc0[10] = am_lanes_select(ok, sc[10], sc0[10]);
+    sc0[5] = am_lanes_select(ok, sc[5], sc0[5]);
+    sc0[11] = am_lanes_select(ok, sc[11], sc0[11]);
     return ok;
 }
 
@@ -302,15 +320,16 @@ AM_LANES_INLINE am_lanes_mask am_borinot_plant_step_lanes(const am_borinot_prepa
     const am_lanes command[AM_BORINOT_NQ], am_lanes h, int substeps, am_lanes q[AM_BORINOT_NQ],
     am_lanes mu[AM_BORINOT_NQ])
 {
-    am_lanes x[2 * AM_BORINOT_NQ];
+    am_lanes x[2 * AM_BORINOT_NQ], sc[2 * AM_BORINOT_NQ];
     am_lanes_mask ok = am_lanes_finite(h);
     int i;
     for (i = 0; i < AM_BORINOT_NQ; ++i) {
         x[i] = q[i];
         x[AM_BORINOT_NQ + i] = mu[i];
     }
+    am_borinot_angle_trig_lanes(x, sc);
     for (i = 0; i < substeps; ++i) {
-        ok &= am_borinot_plant_rk4_lanes(pp, command, x, h);
+        ok &= am_borinot_plant_rk4_lanes(pp, command, x, sc, h, i + 1 < substeps);
     }
     for (i = 0; i < AM_BORINOT_NQ; ++i) {
         q[i] = am_lanes_select(ok, x[i], q[i]);

@@ -203,10 +203,15 @@ def _angle_trig(x):
 
 
 def _stage(x, sc0, h, k):
-    """(y = x + h k, sc at y) from sc0 at x: the C code's stage, operation for operation, unrolled
+    """(y = x + h k, sc at y) from sc0 at x: the C code's stage."""
+    y = [x_i + h * k_i for x_i, k_i in zip(x, k)]
+    return y, _trig_at(y, sc0, h, k)
+
+
+def _trig_at(y, sc0, h, k):
+    """sc at y = x + h k from sc0 at x: the C code's stage, operation for operation, unrolled
     over the angles; for an increment d = h k_i up to 0.03125 (AM_ANGLE_STEP) the angle-addition
     identities with the Taylor series of sin d and ver d = 1 - cos d, else libm at y_i."""
-    y = [x_i + h * k_i for x_i, k_i in zip(x, k)]
     d = h * k[3]
     if -0.03125 <= d <= 0.03125:
         s, c, z = sc0[3], sc0[12], d * d
@@ -255,21 +260,22 @@ def _stage(x, sc0, h, k):
         s8, c8 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
     else:
         s8, c8 = math.sin(y[8]), math.cos(y[8])
-    return y, [0.0, 0.0, 0.0, s3, s4, s5, s6, s7, s8, 0.0, 0.0, 0.0, c3, c4, c5, c6, c7, c8]
+    return [0.0, 0.0, 0.0, s3, s4, s5, s6, s7, s8, 0.0, 0.0, 0.0, c3, c4, c5, c6, c7, c8]
 
 
-def _rk4_step(k, command, x, h):
-    """x after one classical RK4 step of length h (the C control code's plant_rk4, same order)."""
+def _rk4_step(k, command, x, sc0, h, carry):
+    """(x, sc at x if carry else None) after one classical RK4 step of length h from x and sc0,
+    the sines and cosines at x (the C control code's plant_rk4, same order)."""
     half, sixth = h / 2.0, h / 6.0
-    sc0 = _angle_trig(x)
     k1 = _plant_derivative(k, command, x, sc0)
     k2 = _plant_derivative(k, command, *_stage(x, sc0, half, k1))
     k3 = _plant_derivative(k, command, *_stage(x, sc0, half, k2))
     k4 = _plant_derivative(k, command, *_stage(x, sc0, h, k3))
-    y = [x_i + sixth * (a + 2.0 * b + 2.0 * c + d) for x_i, a, b, c, d in zip(x, k1, k2, k3, k4)]
+    kc = [a + 2.0 * b + 2.0 * c + d for a, b, c, d in zip(k1, k2, k3, k4)]
+    y = [x_i + sixth * c for x_i, c in zip(x, kc)]
     if not all(map(math.isfinite, y)):
         raise ValueError("plant_step: non-finite state")
-    return y
+    return y, _trig_at(y, sc0, sixth, kc) if carry else None
 
 
 def plant_step(pp, mu_ref, delta, T0, substeps, q, mu):
@@ -281,6 +287,7 @@ def plant_step(pp, mu_ref, delta, T0, substeps, q, mu):
         raise ValueError("plant_step: non-finite input")
     command = [r + d for r, d in zip(mu_ref, delta)]
     x = q + mu
-    for _ in range(substeps):
-        x = _rk4_step(pp.k, command, x, T0 / substeps)
+    sc = _angle_trig(x)  # libm's, once per call: the substeps carry them on
+    for i in range(substeps):
+        x, sc = _rk4_step(pp.k, command, x, sc, T0 / substeps, i + 1 < substeps)
     return np.array(x[:NQ]), np.array(x[NQ:])
