@@ -186,7 +186,9 @@ def _plant_derivative(k, command, x, sc):
     sc the sines and cosines at x (the C control code's plant_derivative)."""
     q, mu = x[:NQ], x[NQ:]
     mu_dot = _forward_dynamics(q, mu, command, sc, k)
-    if not all(map(math.isfinite, mu_dot)):  # the C plant's AM_ERR_NONFINITE
+    # the C plant's AM_ERR_NONFINITE; a finite sum has finite terms (an overflowing sum of finite
+    # ones goes on to the term-by-term test)
+    if not (math.isfinite(sum(mu_dot)) or all(map(math.isfinite, mu_dot))):
         raise ValueError("plant_step: non-finite acceleration")
     return _coordinate_rates(q, mu, sc, k) + mu_dot
 
@@ -246,7 +248,7 @@ def _rk4_step(k, command, x, sc0, h, carry):
     k4 = _plant_derivative(k, command, *_stage(x, sc0, h, k3))
     kc = [a + 2.0 * b + 2.0 * c + d for a, b, c, d in zip(k1, k2, k3, k4)]
     y = [x_i + sixth * c for x_i, c in zip(x, kc)]
-    if not all(map(math.isfinite, y)):
+    if not (math.isfinite(sum(y)) or all(map(math.isfinite, y))):  # as in _plant_derivative
         raise ValueError("plant_step: non-finite state")
     return y, _trig_at(y, sc0, sixth, kc) if carry else None
 
