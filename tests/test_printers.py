@@ -5,6 +5,8 @@ literals are round-trip decimals (C: inside ``AM_REAL``, C++: ``Scalar(...)``), 
 are repeated products, 1/x and sqrt are spelled out, the functions are the backend's.
 """
 
+import math
+
 import pytest
 import sympy as sp
 from conftest import expression_trees
@@ -166,6 +168,39 @@ def test_ordered_terms_is_sympys_order_of_a_sum(terms):
     expr = sp.Add(*terms)
     assume(expr.is_Add)  # the terms may collect into one
     assert ordered_terms(expr) == expr.as_ordered_terms()
+
+
+_VALUES = st.floats(-1e6, 1e6, allow_nan=False, allow_subnormal=False)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.lists(_terms, min_size=2, max_size=6), st.lists(_VALUES, min_size=8, max_size=8))
+def test_printed_order_of_a_sum_keeps_its_value_to_the_bit(terms, values):
+    """The printers write a sum in SymPy's order but for a leading product with a minus, which
+    trades places with a second term without one (``b - a*c`` for ``-a*c + b``). Evaluated by
+    Python, the printed sum is the sum of SymPy's order, term after term, to the last bit."""
+    from amgen.codegen.printers import printed_terms
+
+    expr = sp.Add(*terms)
+    assume(expr.is_Add)
+    names = sorted(expr.free_symbols, key=str)
+    assume(len(names) <= len(values))
+    plain = {n: sp.Symbol(f"v{i}", real=True) for i, n in enumerate(names)}  # valid identifiers
+    scope = {"sin": math.sin, "sqrt": math.sqrt, "cos": math.cos}
+    scope |= {f"v{i}": abs(v) + 0.5 for i, v in enumerate(values)}  # sqrt of positives only
+    try:
+        printed = py(expr.xreplace(plain))
+        in_order = " + ".join(f"({py(t.xreplace(plain))})" for t in ordered_terms(expr))
+    except ValueError:  # a form generated code never has (x**(3/2))
+        assume(False)
+    try:
+        expected = eval(in_order, scope)  # noqa: S307 - the test's own text
+    except (ZeroDivisionError, OverflowError):
+        assume(False)
+    assert eval(printed, scope) == expected or expected != expected  # noqa: S307
+    first, second = ordered_terms(expr)[:2]
+    if first.is_Mul and first.could_extract_minus_sign() and not second.could_extract_minus_sign():
+        assert not printed.startswith("-") and printed_terms(expr)[:2] == [second, first]
 
 
 # --- the direct neutral text (printers._NeutralText) against SymPy's neutral printer -----------

@@ -30,6 +30,24 @@ from .order import ordered_terms, sort_key
 MAX_EXPANDED_POWER = 4
 
 
+def printed_terms(expr: sp.Add) -> list:
+    """The terms of a sum in the order the printers write them: SymPy's (:func:`ordered_terms`),
+    but a first term that is a product with a minus swaps with a second that has none
+    (``t4*t5 - t1*t2``, not ``-t1*t2 + t4*t5``). The sum is evaluated left to right, and
+    ``(-a) + b`` is ``b - a`` to the last bit (one rounding of the same exact value), so the value
+    is the same in every backend; the generated Python saves the negation, which C compilers
+    fold anyway."""
+    terms = ordered_terms(expr)
+    if len(terms) > 1 and _minus_product(terms[0]) and not _minus_product(terms[1]):
+        if not _negative(terms[1]):  # a negative literal keeps its place
+            terms[0], terms[1] = terms[1], terms[0]
+    return terms
+
+
+def _minus_product(term) -> bool:
+    return term.is_Mul and _negative(term.args[0])
+
+
 def _literal(value) -> str:
     text = repr(float(value))
     return text if ("." in text or "e" in text or "inf" in text or "nan" in text) else text + ".0"
@@ -41,6 +59,13 @@ class _ExpandedPowers:
 
     function_names = {"sin": "sin", "cos": "cos", "sqrt": "sqrt"}
     literal = "{}"
+
+    def _as_ordered_terms(self, expr, order=None):
+        return (
+            printed_terms(expr)
+            if (order or self.order) is None
+            else super()._as_ordered_terms(expr, order)
+        )
 
     def _number(self, value) -> str:
         return self.literal.format(_literal(value))
@@ -144,13 +169,6 @@ class _NeutralPrinter(CPrinter):
             raise _MathMacro(expr)
         return super()._print_Mul(expr, **kwargs)
 
-    def _as_ordered_terms(self, expr, order=None):
-        return (
-            ordered_terms(expr)
-            if (order or self.order) is None
-            else super()._as_ordered_terms(expr, order)
-        )
-
     def _handle_UnevaluatedExpr(self, expr):
         return expr  # SymPy's walks the tree for ``re(x)`` of real x: the IR has none
 
@@ -220,7 +238,7 @@ class _NeutralText:
 
     def _sum(self, e) -> str:
         parts = []
-        for term in ordered_terms(e):
+        for term in printed_terms(e):
             if term.is_Add:
                 raise _Unprintable(e)
             text = self._text(term)

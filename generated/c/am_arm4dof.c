@@ -178,7 +178,7 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
         const am_real c67 = p->I3 + c36;
         const am_real c68 = p->I2 + p->Ib2_yy + c22 + c28 + c67;
         const am_real c69 = p->a2*c8 + p->a2*c9 + c10*c13;
-        const am_real c70 = -p->cb2_x*c17 + p->Ib2_xz;
+        const am_real c70 = p->Ib2_xz - p->cb2_x*c17;
         const am_real c71 = (AM_REAL(0.5))*c49;
         const am_real c72 = (AM_REAL(0.5))*p->I4 + c71;
         const am_real c73 = p->a2*p->e4;
@@ -190,7 +190,7 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
         const am_real c79 = p->g0*c13;
         const am_real c80 = p->g0*c14;
         const am_real c81 = p->m2*p->g0;
-        const am_real c82 = -p->mb2*p->cb2_z*p->g0 + c15*c81 + c79 + c80;
+        const am_real c82 = c15*c81 - p->mb2*p->cb2_z*p->g0 + c79 + c80;
         const am_real c83 = p->g0*c20;
         const am_real c84 = p->g0*c21;
         const am_real c85 = AM_REAL(1.0)/p->Gp[0];
@@ -219,7 +219,7 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
         const am_real c108 = AM_REAL(4.0)*c33;
         const am_real c109 = AM_REAL(8.0)*p->a4*c8;
         const am_real c110 = c107 + c108 + c109 + c34;
-        const am_real c111 = -c106 + c110;
+        const am_real c111 = c110 - c106;
         const am_real c112 = AM_REAL(4.0)*p->Ib2_zz;
         const am_real c113 = AM_REAL(4.0)*c22;
         const am_real c114 = AM_REAL(4.0)*p->I1 + c110 + c112 + c113 + AM_REAL(4.0)*c49;
@@ -246,7 +246,7 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
         pp->k[16] = c12; /* (0.5)*a3*m3 + a3*m4 + a4*m4 */
         pp->k[17] = c19; /* (0.5)*a2*m2 + a2*m3 + a2*m4 - cb2_z*mb2 */
         pp->k[18] = c29; /* Ib2_xx - Ib2_zz + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 - (cb... */
-        pp->k[19] = c37; /* -I4 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4 */
+        pp->k[19] = c37; /* (0.25)*(a3*a3)*m3 - I4 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4 */
         pp->k[20] = AM_REAL(2.0)*p->Ib2_xz - c17*c38; /* 2.0*Ib2_xz - 2.0*cb2_x*cb2_z*mb2 */
         pp->k[21] = c40; /* a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4 */
         pp->k[22] = c43; /* a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4 */
@@ -281,11 +281,11 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
         pp->k[51] = c67; /* I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4 */
         pp->k[52] = -c65; /* -cb2_x*d_x*mb2 */
         pp->k[53] = c70; /* Ib2_xz - cb2_x*cb2_z*mb2 */
-        pp->k[54] = -c70; /* -Ib2_xz + cb2_x*cb2_z*mb2 */
+        pp->k[54] = -c70; /* cb2_x*cb2_z*mb2 - Ib2_xz */
         pp->k[55] = -c66; /* -a3*e4*m4 - a4*e4*m4 */
         pp->k[56] = -c69; /* -0.5*a2*a3*m3 - a2*a3*m4 - a2*a4*m4 */
         pp->k[57] = -c37; /* I4 - 0.25*(a3*a3)*m3 - (a3*a3)*m4 - 2.0*a3*a4*m4 - (a4*a4)*m4 */
-        pp->k[58] = -c29; /* -Ib2_xx + Ib2_zz - 0.25*(a2*a2)*m2 - (a2*a2)*m3 - (a2*a2)*m4 + (cb2... */
+        pp->k[58] = -c29; /* Ib2_zz - Ib2_xx - 0.25*(a2*a2)*m2 - (a2*a2)*m3 - (a2*a2)*m4 + (cb2_... */
         pp->k[59] = -c52; /* -a2*e4*m4 */
         pp->k[60] = -p->Ib2_xy; /* -Ib2_xy */
         pp->k[61] = c71; /* (0.5)*(e4*e4)*m4 */
@@ -414,7 +414,7 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
         pp->k[184] = c43*c92; /* (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_3 */
         pp->k[185] = c104*c92; /* (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_3 */
         pp->k[186] = c45*c92; /* (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_3 */
-        pp->k[187] = c111*c92; /* (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)... */
+        pp->k[187] = c111*c92; /* ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*... */
         pp->k[188] = c7*c92; /* (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4 + d_x*mb2)/Gp_3 */
         pp->k[189] = c114*c92; /* (4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 +... */
         pp->k[190] = c116*c92; /* (4.0*I4 + 4.0*Ib2_xx - 4.0*Ib2_zz + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4... */
@@ -438,7 +438,7 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
         pp->k[207] = c43*c93; /* (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_4 */
         pp->k[208] = c104*c93; /* (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_4 */
         pp->k[209] = c45*c93; /* (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_4 */
-        pp->k[210] = c111*c93; /* (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)... */
+        pp->k[210] = c111*c93; /* ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*... */
         pp->k[211] = c114*c93; /* (4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 +... */
         pp->k[212] = c93*(AM_REAL(4.0)*p->Gd[4] + c114); /* (4.0*Gd_4 + 4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0... */
         pp->k[213] = c116*c93; /* (4.0*I4 + 4.0*Ib2_xx - 4.0*Ib2_zz + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4... */
@@ -464,7 +464,7 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
         pp->k[233] = c45*c94; /* (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_5 */
         pp->k[234] = c94*(p->g0*c103 - AM_REAL(2.0)*p->g0*c17 + AM_REAL(2.0)*c79 + AM_REAL(2.0)*c80); /* (a2*g0*m2 + 2.0*a2*g0*m3 + 2.0*a2*g0*m4 - 2.0*cb2_z*g0*mb2)/Gp_5 */
         pp->k[235] = c118*c94; /* (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*... */
-        pp->k[236] = c111*c94; /* (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)... */
+        pp->k[236] = c111*c94; /* ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*... */
         pp->k[237] = c116*c94; /* (4.0*I4 + 4.0*Ib2_xx - 4.0*Ib2_zz + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4... */
         pp->k[238] = c94*(AM_REAL(4.0)*p->I2 + AM_REAL(4.0)*p->Ib2_yy + AM_REAL(4.0)*p->Gd[5] + c113 + c115
             + c118); /* (4.0*Gd_5 + 4.0*I2 + 4.0*I3 + 4.0*Ib2_yy + (a2*a2)*m2 + 4.0*(a2*a2)... */
@@ -480,7 +480,7 @@ int am_arm4dof_prepare(const am_arm4dof_params *p, am_arm4dof_prepared *pp)
         pp->k[248] = c43*c95; /* (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_6 */
         pp->k[249] = c117*c95; /* (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_6 */
         pp->k[250] = c118*c95; /* (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*... */
-        pp->k[251] = c111*c95; /* (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)... */
+        pp->k[251] = c111*c95; /* ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*... */
         pp->k[252] = c95*(AM_REAL(4.0)*p->Gd[6] + c118); /* (4.0*Gd_6 + 4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4... */
         pp->k[253] = p->I4*c96; /* I4/Gp_7 */
         pp->k[254] = c49*c96; /* (e4*e4)*m4/Gp_7 */
@@ -690,8 +690,8 @@ void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_real t9 = AM_COS(q[7]);
     const am_real t10 = t0*t6 + t1*t5;
     const am_real t11 = t2*t8 + t3*t7;
-    const am_real t12 = -t0*t1 + t5*t6;
-    const am_real t13 = -t2*t3 + t7*t8;
+    const am_real t12 = t5*t6 - t0*t1;
+    const am_real t13 = t7*t8 - t2*t3;
     const am_real t14 = k[9]*t13;
     const am_real t15 = k[11]*t2;
     const am_real t16 = k[10]*t7;
@@ -713,7 +713,7 @@ void am_arm4dof_mass_matrix_bar(const am_real q[AM_ARM4DOF_NQ],
     const am_real t32 = t10*t26;
     const am_real t33 = t10*t25;
     const am_real t34 = t11*t4;
-    const am_real t35 = k[14]*(-t10*t34 + t12*t9);
+    const am_real t35 = k[14]*(t12*t9 - t10*t34);
     const am_real t36 = t11*t19 + t14;
     const am_real t37 = t21 + t36;
     const am_real t38 = t13*t17;
@@ -834,8 +834,8 @@ void am_arm4dof_coriolis_matrix_bar(const am_real q[AM_ARM4DOF_NQ], const am_rea
     const am_real t9 = AM_COS(q[7]);
     const am_real t10 = t0*t6 + t1*t5;
     const am_real t11 = t2*t8 + t3*t7;
-    const am_real t12 = -t0*t1 + t5*t6;
-    const am_real t13 = -t2*t3 + t7*t8;
+    const am_real t12 = t5*t6 - t0*t1;
+    const am_real t13 = t7*t8 - t2*t3;
     const am_real t14 = t10*t4;
     const am_real t15 = k[9]*t13;
     const am_real t16 = k[11]*t2;
@@ -1058,7 +1058,7 @@ void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real 
     const am_real t8 = AM_COS(q[6]);
     const am_real t9 = AM_COS(q[7]);
     const am_real t10 = t2*t8 + t3*t7;
-    const am_real t11 = -t2*t3 + t7*t8;
+    const am_real t11 = t7*t8 - t2*t3;
     const am_real t12 = (qdot[3]*qdot[3]);
     const am_real t13 = t12*t6;
     const am_real t14 = k[6]*t13*t2;
@@ -1101,7 +1101,7 @@ void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real 
     const am_real t51 = k[43]*t37 + k[77]*t50 + k[78]*t41 + t36*t43 + t49;
     const am_real t52 = k[45]*t51 + k[76]*(k[75]*t50 + t49);
     const am_real t53 = t30*t35;
-    const am_real t54 = -t3*t48 + t44*t8;
+    const am_real t54 = t44*t8 - t3*t48;
     const am_real t55 = k[79]*t53 + t54;
     const am_real t56 = t30*t33;
     const am_real t57 = t1*t12;
@@ -1131,7 +1131,7 @@ void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real 
     const am_real t80 = k[76]*t77 + t79;
     const am_real t81 = k[70]*t74 + k[74]*t76 + k[88]*t57 + t80;
     const am_real t82 = t1*t73 + t6*t81;
-    const am_real t83 = -t1*t81 + t6*t73;
+    const am_real t83 = t6*t73 - t1*t81;
     const am_real t84 = k[12]*t51 + k[92]*t65;
     const am_real t85 = k[77]*t79 + k[93]*t77 + k[94]*t78 - t4*t84;
     const am_real t86 = k[37]*qdot[5] + k[90]*t22 + k[91]*t21;
@@ -1149,7 +1149,7 @@ void am_arm4dof_coriolis_bar_qdot(const am_real q[AM_ARM4DOF_NQ], const am_real 
         + t8*t85);
     const am_real t96 = k[102]*t11*t15*t94 + k[104]*t55 + k[80]*t67 + k[94]*t64 + t84*t9;
     if (Cbar_qdot != 0) {
-        Cbar_qdot[0] = -t0*t82 + t5*t83;
+        Cbar_qdot[0] = t5*t83 - t0*t82;
         Cbar_qdot[1] = t0*t83 + t5*t82;
         Cbar_qdot[2] = t2*t72 + t7*t70;
         Cbar_qdot[3] = k[0]*t82 + t95;
@@ -1202,7 +1202,7 @@ void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ],
     const am_real t6 = AM_COS(q[6]);
     const am_real t7 = AM_COS(q[7]);
     const am_real t8 = t1*t6 + t2*t5;
-    const am_real t9 = -t1*t2 + t5*t6;
+    const am_real t9 = t5*t6 - t1*t2;
     const am_real t10 = k[11]*t1;
     const am_real t11 = k[10]*t5;
     const am_real t12 = k[9]*t9;
@@ -1228,7 +1228,7 @@ void am_arm4dof_mass_matrix(const am_real q[AM_ARM4DOF_NQ],
     const am_real t32 = k[113]*t0;
     const am_real t33 = t0*t3;
     const am_real t34 = t33*t8;
-    const am_real t35 = -t34 + t4*t7;
+    const am_real t35 = t4*t7 - t34;
     const am_real t36 = t12 + t15*t8;
     const am_real t37 = t17 + t36;
     const am_real t38 = t3*t9;
@@ -1339,7 +1339,7 @@ void am_arm4dof_coriolis_matrix(const am_real q[AM_ARM4DOF_NQ], const am_real mu
     const am_real t6 = AM_COS(q[6]);
     const am_real t7 = AM_COS(q[7]);
     const am_real t8 = t1*t6 + t2*t5;
-    const am_real t9 = -t1*t2 + t5*t6;
+    const am_real t9 = t5*t6 - t1*t2;
     const am_real t10 = t0*t3;
     const am_real t11 = k[11]*t1;
     const am_real t12 = k[10]*t5;
@@ -1569,7 +1569,7 @@ void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
     const am_real t6 = AM_COS(q[6]);
     const am_real t7 = AM_COS(q[7]);
     const am_real t8 = t1*t6 + t2*t5;
-    const am_real t9 = -t1*t2 + t5*t6;
+    const am_real t9 = t5*t6 - t1*t2;
     const am_real t10 = (mu[3]*mu[3]);
     const am_real t11 = t10*t4;
     const am_real t12 = k[6]*t1*t11;
@@ -1598,7 +1598,7 @@ void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
     const am_real t35 = -mu[7]*t34 - t29*t3;
     const am_real t36 = (t31*t31);
     const am_real t37 = (t33*t33);
-    const am_real t38 = -t3*t33 + t31*t7;
+    const am_real t38 = t31*t7 - t3*t33;
     const am_real t39 = (t38*t38);
     const am_real t40 = mu[7] + t28;
     const am_real t41 = k[44]*t40 + k[78]*t34;
@@ -1612,7 +1612,7 @@ void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
     const am_real t49 = k[43]*t35 + k[77]*t48 + k[78]*t39 + t34*t41 + t47;
     const am_real t50 = k[45]*t49 + k[76]*(k[75]*t48 + t47);
     const am_real t51 = t28*t33;
-    const am_real t52 = -t2*t46 + t42*t6;
+    const am_real t52 = t42*t6 - t2*t46;
     const am_real t53 = k[79]*t51 + t52;
     const am_real t54 = t28*t31;
     const am_real t55 = t0*t10;
@@ -1679,7 +1679,7 @@ void am_arm4dof_coriolis_mu(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
         C_mu[5] = k[122]*(k[101]*t22 + k[103]*t17 + k[11]*t69 + k[142]*mu[5] + k[4]*t67 + k[60]*t57
             + t101*t105 + t104 + t19*t88 + t20*(t91 - t93));
         C_mu[6] = k[124]*(k[144]*mu[6] + t100*t105 + t104);
-        C_mu[7] = k[127]*(k[14]*t81*(-t0*t3*t8 + t4*t7) + k[151]*mu[7] + k[89]*t95 - t80*(t8*t97 + t98)
+        C_mu[7] = k[127]*(k[14]*t81*(t4*t7 - t0*t3*t8) + k[151]*mu[7] + k[89]*t95 - t80*(t8*t97 + t98)
             + t90);
     }
 }
@@ -1753,7 +1753,7 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
     const am_real t34 = t5*t6;
     const am_real t35 = t34;
     const am_real t36 = t1*t2;
-    const am_real t37 = -AM_REAL(2.0)*t35 + AM_REAL(2.0)*t36;
+    const am_real t37 = AM_REAL(2.0)*t36 - AM_REAL(2.0)*t35;
     const am_real t38 = mu[5] + mu[6];
     const am_real t39 = t37*t38;
     const am_real t40 = AM_REAL(2.0)*mu[5];
@@ -1816,7 +1816,7 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
     const am_real t97 = mu[0]*mu[3];
     const am_real t98 = mu_dot[5]*t1;
     const am_real t99 = t12*t5 + t98;
-    const am_real t100 = -t35 + t36;
+    const am_real t100 = t36 - t35;
     const am_real t101 = t22 + t54;
     const am_real t102 = t50*t6;
     const am_real t103 = mu_dot[5]*t5 - t1*t12;
@@ -1825,10 +1825,10 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
     const am_real t106 = mu[0]*t4;
     const am_real t107 = mu_dot[0]*t0;
     const am_real t108 = mu[3]*(t105 + t106) + t104;
-    const am_real t109 = -t107 + t108;
+    const am_real t109 = t108 - t107;
     const am_real t110 = t1*t109;
     const am_real t111 = mu[0]*t0;
-    const am_real t112 = -mu[1]*t4 + t111;
+    const am_real t112 = t111 - mu[1]*t4;
     const am_real t113 = mu_dot[1]*t0;
     const am_real t114 = mu_dot[0]*t4;
     const am_real t115 = t113 + t114;
@@ -1852,12 +1852,12 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
     const am_real t133 = t132 + AM_REAL(-2.0);
     const am_real t134 = AM_REAL(2.0)*t128;
     const am_real t135 = AM_REAL(4.0)*t128;
-    const am_real t136 = -t120*t135 + t134;
+    const am_real t136 = t134 - t120*t135;
     const am_real t137 = -t133 - t136;
     const am_real t138 = t3*t7;
     const am_real t139 = mu[7]*t43;
     const am_real t140 = t119*(-mu_dot[3] - mu_dot[4] + t1*(t127*t42 + t5*(t123*t43 + t125*t126)) + t120*t9
-        + t128*(-t120*t125 + t9) + t6*(t129*t2*t43 + t130*t5))
+        + t128*(t9 - t120*t125) + t6*(t129*t2*t43 + t130*t5))
         + t138*(t1*(t2*t49 + t54*t6) + t137*t139 + t5*(t102 + t2*t54));
     const am_real t141 = t12 - t22;
     const am_real t142 = -t134*t2 - t31*t5;
@@ -1879,13 +1879,13 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
     const am_real t157 = t141 + t53;
     const am_real t158 = -t147;
     const am_real t159 = AM_REAL(4.0)*mu_dot[3] + AM_REAL(4.0)*mu_dot[4];
-    const am_real t160 = -AM_REAL(8.0)*t120*t128 + AM_REAL(4.0)*t120 + AM_REAL(8.0)*t131 + t135 + AM_REAL(-2.0);
+    const am_real t160 = AM_REAL(4.0)*t120 - AM_REAL(8.0)*t120*t128 + AM_REAL(8.0)*t131 + t135 + AM_REAL(-2.0);
     const am_real t161 = -t160;
     const am_real t162 = t161*t38;
     const am_real t163 = t3*(t1*(mu[7]*t5*(t120*t158 + t19) - t157*t2 + t56) + t26*t49
-        + t6*(t127*(t128*t158 + t19) + t157*t5)) + t7*(t1*(-mu_dot[7]*t2 + t5*(t120*t159 - t125))
-        + t162*t43 + t6*(t145 + t2*(-t125 + t128*t159)));
-    const am_real t164 = -AM_REAL(0.5)*t34 + (AM_REAL(0.5))*t36;
+        + t6*(t127*(t128*t158 + t19) + t157*t5)) + t7*(t1*(t5*(t120*t159 - t125) - mu_dot[7]*t2)
+        + t162*t43 + t6*(t145 + t2*(t128*t159 - t125)));
+    const am_real t164 = (AM_REAL(0.5))*t36 - AM_REAL(0.5)*t34;
     const am_real t165 = -t164;
     const am_real t166 = t107*t164 + t108*t165;
     const am_real t167 = -mu[6] - t40;
@@ -1900,7 +1900,7 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
     const am_real t175 = (AM_REAL(0.5))*mu[3] + (AM_REAL(0.5))*mu[4];
     const am_real t176 = t144*t175;
     const am_real t177 = mu[6]*t176 + t120*(t128*t61 + t144*t92 - t172 - t173) + t126*(t144*t64 + t174*t43);
-    const am_real t178 = -mu[5]*t176 + t128*(t172 + t173);
+    const am_real t178 = t128*(t172 + t173) - mu[5]*t176;
     const am_real t179 = t0*t11;
     const am_real t180 = mu_dot[3]*t4;
     const am_real t181 = t179 + t180;
@@ -1933,10 +1933,10 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
     const am_real t208 = mu[7]*t32;
     const am_real t209 = t3*(mu_dot[7] + t205) + t7*(mu[3]*(mu[4]*t160 + t208) + mu[7]*t33 + t206*t207 + t22);
     const am_real t210 = mu[3]*((AM_REAL(0.5))*mu[1]*t4 - AM_REAL(0.5)*t111) - AM_REAL(0.5)*t113 - AM_REAL(0.5)*t114;
-    const am_real t211 = t1*((AM_REAL(0.5))*t192 + t210*t6) + t5*(-AM_REAL(0.5)*t190 + t2*t210);
+    const am_real t211 = t1*((AM_REAL(0.5))*t192 + t210*t6) + t5*(t2*t210 - AM_REAL(0.5)*t190);
     const am_real t212 = mu_dot[5] + t144*t196;
     const am_real t213 = (AM_REAL(0.5))*t25 + (AM_REAL(0.5))*t26;
-    const am_real t214 = t213*(-t183 + t202);
+    const am_real t214 = t213*(t202 - t183);
     const am_real t215 = (AM_REAL(0.5))*t5;
     const am_real t216 = (AM_REAL(0.25))*mu_dot[6];
     const am_real t217 = (AM_REAL(0.25))*t11 + (AM_REAL(0.25))*t13 + (AM_REAL(0.5))*t70;
@@ -1959,9 +1959,9 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
         Y[0] = mu[0]; /* (0, 0) */
         Y[1] = t1*(t0*t10 + t17*t4) + t5*(t18 + t20*t21); /* (0, 1) */
         Y[2] = t3*(mu[7]*(t0*(mu[3]*t32 + t33) + t39*t4) + t0*t24 + t30*t4)
-            + t7*(t0*(-mu_dot[7] + t1*(t10*t6 + t2*t44) + t48*t5) + t4*t58); /* (0, 2) */
+            + t7*(t0*(t1*(t10*t6 + t2*t44) - mu_dot[7] + t48*t5) + t4*t58); /* (0, 2) */
         Y[3] = t0*(t1*(t2*t61 + t6*t63) + t5*(t2*t63 + t6*t64)) + t4*t81; /* (0, 3) */
-        Y[4] = t1*(-AM_REAL(0.5)*t18 + t21*t82) + t5*(t0*t64 + t4*t84); /* (0, 4) */
+        Y[4] = t1*(t21*t82 - AM_REAL(0.5)*t18) + t5*(t0*t64 + t4*t84); /* (0, 4) */
         Y[5] = -t11; /* (0, 5) */
         Y[6] = -mu[1]*mu[3]; /* (0, 6) */
         Y[7] = mu_dot[0]; /* (0, 7) */
@@ -1975,7 +1975,7 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
         Y[133] = mu_dot[1]; /* (1, 15) */
         Y[252] = mu[2]; /* (2, 16) */
         Y[253] = -t99; /* (2, 17) */
-        Y[254] = t3*(mu_dot[7]*t100 + t208*t38) + t7*(t1*(t101*t2 + t102) + t5*(-t101*t6 + t51)); /* (2, 18) */
+        Y[254] = t3*(mu_dot[7]*t100 + t208*t38) + t7*(t1*(t101*t2 + t102) + t5*(t51 - t101*t6)); /* (2, 18) */
         Y[255] = t1*(t2*t76 + t6*t67) + t5*(t2*t67 + t78); /* (2, 19) */
         Y[256] = t1*t65 - t5*t74; /* (2, 20) */
         Y[257] = AM_REAL(1.0); /* (2, 21) */
@@ -1987,7 +1987,7 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
         Y[381] = t118; /* (3, 27) */
         Y[382] = t140; /* (3, 28) */
         Y[383] = t150; /* (3, 29) */
-        Y[384] = t1*(-t0*t16 + t151*t4) + t85; /* (3, 30) */
+        Y[384] = t1*(t151*t4 - t0*t16) + t85; /* (3, 30) */
         Y[385] = t3*(t0*(-t151 - t29) - t23*t4 + t87)
             + t7*(t0*(t1*(t152*t6 + t51) + t5*(t152*t2 + t56) + t57)
             + t4*(mu_dot[7] + t1*(t151*t6 + t88) + t5*(t151*t2 + t90))); /* (3, 31) */
@@ -1998,9 +1998,9 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
         Y[390] = t166; /* (3, 36) */
         Y[391] = t168; /* (3, 37) */
         Y[392] = t0*(t1*(t169*t2 + t78) + t5*(-t169*t6 - t80))
-            + t4*(t1*(-t170*t2 + t93) + t5*(t170*t6 + t94)); /* (3, 38) */
+            + t4*(t1*(t93 - t170*t2) + t5*(t170*t6 + t94)); /* (3, 38) */
         Y[393] = t171; /* (3, 39) */
-        Y[394] = t5*(-t0*t83 + t170*t4) + t96; /* (3, 40) */
+        Y[394] = t5*(t170*t4 - t0*t83) + t96; /* (3, 40) */
         Y[395] = t177; /* (3, 41) */
         Y[396] = mu_dot[1] + t97; /* (3, 42) */
         Y[397] = t173; /* (3, 43) */
@@ -2032,7 +2032,7 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
         Y[659] = t186; /* (5, 69) */
         Y[660] = t187; /* (5, 70) */
         Y[661] = t188; /* (5, 71) */
-        Y[662] = -mu_dot[2]*t1 + t189*t5; /* (5, 72) */
+        Y[662] = t189*t5 - mu_dot[2]*t1; /* (5, 72) */
         Y[663] = t193; /* (5, 73) */
         Y[664] = t201; /* (5, 74) */
         Y[665] = t3*(mu_dot[7]*t6 + t130*t2 + t188) + t7*(t1*(t194*t26 + t198)
@@ -2047,8 +2047,8 @@ void am_arm4dof_regressor(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_AR
         Y[673] = t2*(t225 - t66 - t72) + t6*(t212 + t75); /* (5, 83) */
         Y[674] = t214; /* (5, 84) */
         Y[675] = t164; /* (5, 85) */
-        Y[676] = -mu_dot[2]*t215 + t1*t210; /* (5, 86) */
-        Y[677] = t1*(-t0*t59 + t4*t68); /* (5, 87) */
+        Y[676] = t1*t210 - mu_dot[2]*t215; /* (5, 86) */
+        Y[677] = t1*(t4*t68 - t0*t59); /* (5, 87) */
         Y[678] = -t215; /* (5, 88) */
         Y[679] = t216; /* (5, 89) */
         Y[680] = t120*t226 + t220; /* (5, 90) */
@@ -2227,8 +2227,8 @@ void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
     const am_real t9 = AM_COS(q[7]);
     const am_real t10 = t0*t6 + t1*t5;
     const am_real t11 = t2*t8 + t3*t7;
-    const am_real t12 = -t0*t1 + t5*t6;
-    const am_real t13 = -t2*t3 + t7*t8;
+    const am_real t12 = t5*t6 - t0*t1;
+    const am_real t13 = t7*t8 - t2*t3;
     const am_real t14 = k[1]*t7 + k[2]*t13;
     const am_real t15 = t12*t14;
     const am_real t16 = k[0]*t5 + t15;
@@ -2263,7 +2263,7 @@ void am_arm4dof_fused_terms(const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_
     const am_real t45 = k[113]*t1;
     const am_real t46 = t1*t4;
     const am_real t47 = t11*t46;
-    const am_real t48 = -t47 + t6*t9;
+    const am_real t48 = t6*t9 - t47;
     const am_real t49 = t11*t28 + t23;
     const am_real t50 = t30 + t49;
     const am_real t51 = t13*t4;
@@ -2561,8 +2561,8 @@ void am_arm4dof_joint_space_terms(const am_real q[AM_ARM4DOF_NQ], const am_real 
     const am_real t9 = AM_COS(q[7]);
     const am_real t10 = t0*t6 + t1*t5;
     const am_real t11 = t2*t8 + t3*t7;
-    const am_real t12 = -t0*t1 + t5*t6;
-    const am_real t13 = -t2*t3 + t7*t8;
+    const am_real t12 = t5*t6 - t0*t1;
+    const am_real t13 = t7*t8 - t2*t3;
     const am_real t14 = k[9]*t13;
     const am_real t15 = k[11]*t2;
     const am_real t16 = k[10]*t7;
@@ -2585,7 +2585,7 @@ void am_arm4dof_joint_space_terms(const am_real q[AM_ARM4DOF_NQ], const am_real 
     const am_real t33 = t10*t26;
     const am_real t34 = t10*t25;
     const am_real t35 = t11*t4;
-    const am_real t36 = k[14]*(-t10*t35 + t12*t9);
+    const am_real t36 = k[14]*(t12*t9 - t10*t35);
     const am_real t37 = t11*t19 + t14;
     const am_real t38 = t21 + t37;
     const am_real t39 = t13*t17;
@@ -2654,7 +2654,7 @@ void am_arm4dof_joint_space_terms(const am_real q[AM_ARM4DOF_NQ], const am_real 
     const am_real t102 = -qdot[7]*t101 - t4*t95;
     const am_real t103 = (t97*t97);
     const am_real t104 = (t100*t100);
-    const am_real t105 = -t100*t4 + t9*t97;
+    const am_real t105 = t9*t97 - t100*t4;
     const am_real t106 = (t105*t105);
     const am_real t107 = qdot[7] + t94;
     const am_real t108 = k[44]*t107 + k[78]*t101;
@@ -2697,7 +2697,7 @@ void am_arm4dof_joint_space_terms(const am_real q[AM_ARM4DOF_NQ], const am_real 
     const am_real t144 = k[76]*t141 + t143;
     const am_real t145 = k[70]*t138 + k[74]*t140 + k[88]*t1*t78 + t144;
     const am_real t146 = t1*t137 + t145*t6;
-    const am_real t147 = -t1*t145 + t137*t6;
+    const am_real t147 = t137*t6 - t1*t145;
     const am_real t148 = k[12]*t116 + k[92]*t129;
     const am_real t149 = k[77]*t143 + k[93]*t141 + k[94]*t142 - t148*t4;
     const am_real t150 = k[37]*qdot[5] + k[90]*t86 + k[91]*t85;
@@ -2787,7 +2787,7 @@ void am_arm4dof_joint_space_terms(const am_real q[AM_ARM4DOF_NQ], const am_real 
         Mbar[63] = k[47]; /* (7, 7) */
     }
     if (Cbar_qdot != 0) {
-        Cbar_qdot[0] = -t0*t146 + t147*t5;
+        Cbar_qdot[0] = t147*t5 - t0*t146;
         Cbar_qdot[1] = t0*t147 + t146*t5;
         Cbar_qdot[2] = t134*t7 + t136*t2;
         Cbar_qdot[3] = k[0]*t146 + t159;
@@ -2871,7 +2871,7 @@ void am_arm4dof_forward_dynamics(const am_real q[AM_ARM4DOF_NQ], const am_real m
     const am_real t6 = AM_COS(q[6]);
     const am_real t7 = AM_COS(q[7]);
     const am_real t8 = t1*t6 + t2*t5;
-    const am_real t9 = -t1*t2 + t5*t6;
+    const am_real t9 = t5*t6 - t1*t2;
     const am_real t10 = k[11]*t1;
     const am_real t11 = k[10]*t5;
     const am_real t12 = k[9]*t9;
@@ -2919,7 +2919,7 @@ void am_arm4dof_forward_dynamics(const am_real q[AM_ARM4DOF_NQ], const am_real m
     const am_real t54 = t0*t37;
     const am_real t55 = k[0]*t0;
     const am_real t56 = t0*t15 + t14*t8;
-    const am_real t57 = -t27*t8 + t4*t7;
+    const am_real t57 = t4*t7 - t27*t8;
     const am_real t58 = k[39]*t33 + k[42]*t32 + k[47]*t8;
     const am_real t59 = (mu[3]*mu[3]);
     const am_real t60 = t55*t59;
@@ -2956,9 +2956,9 @@ void am_arm4dof_forward_dynamics(const am_real q[AM_ARM4DOF_NQ], const am_real m
     const am_real t91 = k[0]*t21*t59;
     const am_real t92 = t89 + t90;
     const am_real t93 = k[1]*t92 + t91;
-    const am_real t94 = -t2*t93 + t6*t88;
+    const am_real t94 = t6*t88 - t2*t93;
     const am_real t95 = k[80]*t85 + t94;
-    const am_real t96 = -t3*t84 + t7*t77;
+    const am_real t96 = t7*t77 - t3*t84;
     const am_real t97 = (t96*t96);
     const am_real t98 = t3*t77 + t7*t84;
     const am_real t99 = -mu[7]*t98 - t3*t75;
@@ -3053,57 +3053,57 @@ void am_arm4dof_forward_dynamics(const am_real q[AM_ARM4DOF_NQ], const am_real m
     const am_real t181 = t149 - t180;
     const am_real t182 = t150 - t180;
     const am_real t183 = t151 - t170*t39;
-    const am_real t184 = -t161*t170 + t166;
+    const am_real t184 = t166 - t161*t170;
     const am_real t185 = t171*t19;
     const am_real t186 = t152 - t185;
     const am_real t187 = t153 - t185;
     const am_real t188 = t154 - t171*t39;
     const am_real t189 = t155 - t171*t53;
-    const am_real t190 = -t161*t171 + t167;
+    const am_real t190 = t167 - t161*t171;
     const am_real t191 = t172*t19;
     const am_real t192 = t158 - t191;
-    const am_real t193 = -t191 + t58;
+    const am_real t193 = t58 - t191;
     const am_real t194 = t159 - t172*t39;
     const am_real t195 = t160 - t172*t53;
     const am_real t196 = k[262] - t172*t56;
-    const am_real t197 = -t161*t172 + t168;
+    const am_real t197 = t168 - t161*t172;
     const am_real t198 = k[286]*t26;
     const am_real t199 = k[286]*t25;
     const am_real t200 = k[286]*t40;
     const am_real t201 = k[286]*t54;
     const am_real t202 = k[286]*t156;
     const am_real t203 = t174 - t198*t26;
-    const am_real t204 = -t162*t198 + t176;
+    const am_real t204 = t176 - t162*t198;
     const am_real t205 = t177 - t199*t26;
     const am_real t206 = t178 - t199*t25;
-    const am_real t207 = -t162*t199 + t179;
+    const am_real t207 = t179 - t162*t199;
     const am_real t208 = t181 - t200*t26;
     const am_real t209 = t182 - t200*t25;
     const am_real t210 = t183 - t200*t40;
-    const am_real t211 = -t162*t200 + t184;
+    const am_real t211 = t184 - t162*t200;
     const am_real t212 = t186 - t201*t26;
     const am_real t213 = t187 - t201*t25;
     const am_real t214 = t188 - t201*t40;
     const am_real t215 = t189 - t201*t54;
-    const am_real t216 = -t162*t201 + t190;
+    const am_real t216 = t190 - t162*t201;
     const am_real t217 = t192 - t202*t26;
     const am_real t218 = t193 - t202*t25;
     const am_real t219 = t194 - t202*t40;
     const am_real t220 = t195 - t202*t54;
-    const am_real t221 = -t156*t202 + t196;
-    const am_real t222 = -t162*t202 + t197;
+    const am_real t221 = t196 - t156*t202;
+    const am_real t222 = t197 - t162*t202;
     const am_real t223 = k[287]*t148;
     const am_real t224 = k[287]*t41;
     const am_real t225 = k[287]*t157;
-    const am_real t226 = -t148*t223 + t210;
-    const am_real t227 = -t163*t223 + t211;
-    const am_real t228 = -t148*t224 + t214;
+    const am_real t226 = t210 - t148*t223;
+    const am_real t227 = t211 - t163*t223;
+    const am_real t228 = t214 - t148*t224;
     const am_real t229 = t215 - t224*t41;
-    const am_real t230 = -t163*t224 + t216;
-    const am_real t231 = -t148*t225 + t219;
+    const am_real t230 = t216 - t163*t224;
+    const am_real t231 = t219 - t148*t225;
     const am_real t232 = t220 - t225*t41;
-    const am_real t233 = -t157*t225 + t221;
-    const am_real t234 = -t163*t225 + t222;
+    const am_real t233 = t221 - t157*t225;
+    const am_real t234 = t222 - t163*t225;
     const am_real t235 = AM_REAL(1.0)/t203;
     const am_real t236 = t203*t206 - (t205*t205);
     const am_real t237 = AM_REAL(1.0)/t236;
@@ -3112,44 +3112,44 @@ void am_arm4dof_forward_dynamics(const am_real q[AM_ARM4DOF_NQ], const am_real m
     const am_real t240 = t208*t235;
     const am_real t241 = t212*t235;
     const am_real t242 = t217*t235;
-    const am_real t243 = -t204*t239 + t207;
-    const am_real t244 = -t205*t240 + t209;
-    const am_real t245 = -t208*t240 + t226;
-    const am_real t246 = -t204*t240 + t227;
-    const am_real t247 = -t205*t241 + t213;
-    const am_real t248 = -t208*t241 + t228;
-    const am_real t249 = -t212*t241 + t229;
-    const am_real t250 = -t204*t241 + t230;
-    const am_real t251 = -t205*t242 + t218;
-    const am_real t252 = -t208*t242 + t231;
-    const am_real t253 = -t212*t242 + t232;
-    const am_real t254 = -t217*t242 + t233;
-    const am_real t255 = -t204*t242 + t234;
+    const am_real t243 = t207 - t204*t239;
+    const am_real t244 = t209 - t205*t240;
+    const am_real t245 = t226 - t208*t240;
+    const am_real t246 = t227 - t204*t240;
+    const am_real t247 = t213 - t205*t241;
+    const am_real t248 = t228 - t208*t241;
+    const am_real t249 = t229 - t212*t241;
+    const am_real t250 = t230 - t204*t241;
+    const am_real t251 = t218 - t205*t242;
+    const am_real t252 = t231 - t208*t242;
+    const am_real t253 = t232 - t212*t242;
+    const am_real t254 = t233 - t217*t242;
+    const am_real t255 = t234 - t204*t242;
     const am_real t256 = t238*t244;
     const am_real t257 = t238*t247;
     const am_real t258 = t238*t251;
-    const am_real t259 = -t244*t256 + t245;
-    const am_real t260 = -t243*t256 + t246;
-    const am_real t261 = -t244*t257 + t248;
-    const am_real t262 = -t247*t257 + t249;
-    const am_real t263 = -t243*t257 + t250;
-    const am_real t264 = -t244*t258 + t252;
-    const am_real t265 = -t247*t258 + t253;
-    const am_real t266 = -t251*t258 + t254;
-    const am_real t267 = -t243*t258 + t255;
+    const am_real t259 = t245 - t244*t256;
+    const am_real t260 = t246 - t243*t256;
+    const am_real t261 = t248 - t244*t257;
+    const am_real t262 = t249 - t247*t257;
+    const am_real t263 = t250 - t243*t257;
+    const am_real t264 = t252 - t244*t258;
+    const am_real t265 = t253 - t247*t258;
+    const am_real t266 = t254 - t251*t258;
+    const am_real t267 = t255 - t243*t258;
     const am_real t268 = AM_REAL(1.0)/t259;
     const am_real t269 = t259*t262 - (t261*t261);
     const am_real t270 = AM_REAL(1.0)/t269;
     const am_real t271 = t259*t270;
     const am_real t272 = t261*t268;
     const am_real t273 = t264*t268;
-    const am_real t274 = -t260*t272 + t263;
-    const am_real t275 = -t261*t273 + t265;
-    const am_real t276 = -t264*t273 + t266;
-    const am_real t277 = -t260*t273 + t267;
+    const am_real t274 = t263 - t260*t272;
+    const am_real t275 = t265 - t261*t273;
+    const am_real t276 = t266 - t264*t273;
+    const am_real t277 = t267 - t260*t273;
     const am_real t278 = t271*t275;
-    const am_real t279 = -t275*t278 + t276;
-    const am_real t280 = -t274*t278 + t277;
+    const am_real t279 = t276 - t275*t278;
+    const am_real t280 = t277 - t274*t278;
     const am_real t281 = AM_REAL(1.0)/t279;
     const am_real t282 = t280*t281;
     const am_real t283 = t271*t274 - t278*t282;

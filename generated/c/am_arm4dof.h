@@ -68,7 +68,7 @@ extern "C" {
  *   theta[38] (row 3) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_3
  *   theta[39] (row 3) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_3
  *   theta[40] (row 3) = (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_3
- *   theta[41] (row 3) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_3
+ *   theta[41] (row 3) = ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_3
  *   theta[42] (row 3) = (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4 + d_x*mb2)/Gp_3
  *   theta[43] (row 3) = (4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4
       + 4.0*(cb2_x*cb2_x)*mb2 + 4.0*(e4*e4)*m4)/Gp_3
@@ -96,7 +96,7 @@ extern "C" {
  *   theta[61] (row 4) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_4
  *   theta[62] (row 4) = (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_4
  *   theta[63] (row 4) = (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_4
- *   theta[64] (row 4) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_4
+ *   theta[64] (row 4) = ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_4
  *   theta[65] (row 4) = (4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4
       + 4.0*(cb2_x*cb2_x)*mb2 + 4.0*(e4*e4)*m4)/Gp_4
  *   theta[66] (row 4) = (4.0*Gd_4 + 4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4
@@ -126,7 +126,7 @@ extern "C" {
  *   theta[87] (row 5) = (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_5
  *   theta[88] (row 5) = (a2*g0*m2 + 2.0*a2*g0*m3 + 2.0*a2*g0*m4 - 2.0*cb2_z*g0*mb2)/Gp_5
  *   theta[89] (row 5) = (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
- *   theta[90] (row 5) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
+ *   theta[90] (row 5) = ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_5
  *   theta[91] (row 5) = (4.0*I4 + 4.0*Ib2_xx - 4.0*Ib2_zz + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4.0*(a2*a2)*m4 - (a3*a3)*m3
       - 4.0*(a3*a3)*m4 - 8.0*a3*a4*m4 - 4.0*(a4*a4)*m4 - 4.0*(cb2_x*cb2_x)*mb2
       + 4.0*(cb2_z*cb2_z)*mb2)/Gp_5
@@ -146,7 +146,7 @@ extern "C" {
  *   theta[103] (row 6) = (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_6
  *   theta[104] (row 6) = (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_6
  *   theta[105] (row 6) = (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_6
- *   theta[106] (row 6) = (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_6
+ *   theta[106] (row 6) = ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_6
  *   theta[107] (row 6) = (4.0*Gd_6 + 4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*m4)/Gp_6
  *   theta[108] (row 7) = Gb_7/Gp_7
  *   theta[109] (row 7) = I4/Gp_7

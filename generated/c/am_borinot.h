@@ -62,7 +62,7 @@ extern "C" {
  *   theta[32] (row 3) = (c1_y*d0_x*m1 + d0_x*d1_y*m2)/Gp_3
  *   theta[33] (row 3) = (I2_xx - I2_yy + (c2_y*c2_y)*m2)/Gp_3
  *   theta[34] (row 3) = (c2_y*c2_z*m2 + c2_y*d0_y*m2 + c2_y*d1_z*m2)/Gp_3
- *   theta[35] (row 3) = (-I1_yz + c1_y*c1_z*m1 + c1_y*d0_y*m1 + c2_z*d1_y*m2 + d0_y*d1_y*m2 + d1_y*d1_z*m2)/Gp_3
+ *   theta[35] (row 3) = (c1_y*c1_z*m1 - I1_yz + c1_y*d0_y*m1 + c2_z*d1_y*m2 + d0_y*d1_y*m2 + d1_y*d1_z*m2)/Gp_3
  *   theta[36] (row 3) = (c1_z*m1 + c2_z*m2 + c_u_y*m_u + d0_y*m1 + d0_y*m2 + d1_z*m2)/Gp_3
  *   theta[37] (row 3) = (I1_xx - I1_yy - I2_xx + I2_yy - (c1_x*c1_x)*m1 + (c1_y*c1_y)*m1 - (c2_y*c2_y)*m2
       + (d1_y*d1_y)*m2)/Gp_3
@@ -86,7 +86,7 @@ extern "C" {
  *   theta[52] (row 4) = (c1_y*g0*m1 + d1_y*g0*m2)/Gp_4
  *   theta[53] (row 4) = (I2_xx - I2_yy + (c2_y*c2_y)*m2)/Gp_4
  *   theta[54] (row 4) = (c2_y*c2_z*m2 + c2_y*d0_y*m2 + c2_y*d1_z*m2)/Gp_4
- *   theta[55] (row 4) = (-I1_yz + c1_y*c1_z*m1 + c1_y*d0_y*m1 + c2_z*d1_y*m2 + d0_y*d1_y*m2 + d1_y*d1_z*m2)/Gp_4
+ *   theta[55] (row 4) = (c1_y*c1_z*m1 - I1_yz + c1_y*d0_y*m1 + c2_z*d1_y*m2 + d0_y*d1_y*m2 + d1_y*d1_z*m2)/Gp_4
  *   theta[56] (row 4) = (Gd_4 + I1_zz + I2_zz + (c1_x*c1_x)*m1 + (c1_y*c1_y)*m1 + (c2_y*c2_y)*m2
       + (d1_y*d1_y)*m2)/Gp_4
  *   theta[57] (row 4) = (I1_xx - I1_yy - I2_xx + I2_yy - (c1_x*c1_x)*m1 + (c1_y*c1_y)*m1 - (c2_y*c2_y)*m2

@@ -32,7 +32,7 @@ extern "C" {
  *   theta[2] (row 0) = c2_y*m2/Gp_0
  *   theta[3] (row 0) = c3_x*m3/Gp_0
  *   theta[4] (row 0) = c_u_x*m_u/Gp_0
- *   theta[5] (row 0) = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_0
+ *   theta[5] (row 0) = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_0
  *   theta[6] (row 0) = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_0
  *   theta[7] (row 0) = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_0
  *   theta[8] (row 0) = (c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_0
@@ -44,7 +44,7 @@ extern "C" {
  *   theta[14] (row 1) = c2_y*m2/Gp_1
  *   theta[15] (row 1) = c3_x*m3/Gp_1
  *   theta[16] (row 1) = c_u_x*m_u/Gp_1
- *   theta[17] (row 1) = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_1
+ *   theta[17] (row 1) = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_1
  *   theta[18] (row 1) = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_1
  *   theta[19] (row 1) = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_1
  *   theta[20] (row 1) = (c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_1
@@ -55,7 +55,7 @@ extern "C" {
  *   theta[25] (row 2) = c1_y*m1/Gp_2
  *   theta[26] (row 2) = c2_y*m2/Gp_2
  *   theta[27] (row 2) = c3_x*m3/Gp_2
- *   theta[28] (row 2) = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_2
+ *   theta[28] (row 2) = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_2
  *   theta[29] (row 2) = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_2
  *   theta[30] (row 2) = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_2
  *   theta[31] (row 2) = (c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_2
@@ -76,33 +76,33 @@ extern "C" {
  *   theta[46] (row 3) = (I3_xy - c3_x*c3_y*m3)/Gp_3
  *   theta[47] (row 3) = (I3_xz - c3_x*c3_z*m3)/Gp_3
  *   theta[48] (row 3) = (I5_xx - I5_yy)/Gp_3
- *   theta[49] (row 3) = (-I5_xx + I5_yy + I5_zz)/Gp_3
+ *   theta[49] (row 3) = (I5_yy - I5_xx + I5_zz)/Gp_3
  *   theta[50] (row 3) = (I5_xx - I5_yy + I5_zz)/Gp_3
- *   theta[51] (row 3) = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_3
+ *   theta[51] (row 3) = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_3
  *   theta[52] (row 3) = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_3
- *   theta[53] (row 3) = (-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_3
- *   theta[54] (row 3) = (-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_3
+ *   theta[53] (row 3) = (c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_3
+ *   theta[54] (row 3) = (c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_3
  *   theta[55] (row 3) = (c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_3
  *   theta[56] (row 3) = (c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_3
  *   theta[57] (row 3) = (c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_3
  *   theta[58] (row 3) = (I2_xy - I3_xy - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_3
  *   theta[59] (row 3) = (I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_3
- *   theta[60] (row 3) = (-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_3
+ *   theta[60] (row 3) = (c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_3
  *   theta[61] (row 3) = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_3
  *   theta[62] (row 3) = (c2_x*d1_x*m2 + d1_x*d2_x*m3 + d1_x*d2_x*m4 + d1_x*d2_x*m5)/Gp_3
  *   theta[63] (row 3) = (I2_xy - I3_xy + c1_x*c1_y*m1 - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_3
- *   theta[64] (row 3) = (-I2_xz + c2_x*c2_z*m2 + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_3
+ *   theta[64] (row 3) = (c2_x*c2_z*m2 - I2_xz + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_3
  *   theta[65] (row 3) = (c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_3
- *   theta[66] (row 3) = (-I1_xz + c1_x*c1_z*m1 + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 + d1_x*d3_z*m5)/Gp_3
+ *   theta[66] (row 3) = (c1_x*c1_z*m1 - I1_xz + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 + d1_x*d3_z*m5)/Gp_3
  *   theta[67] (row 3) = (I4_zz + I5_xx + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_3
  *   theta[68] (row 3) = (c1_z*m1 + c2_z*m2 + c3_z*m3 - c_u_y*m_u + d3_z*m4 + d3_z*m5)/Gp_3
- *   theta[69] (row 3) = (-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5
+ *   theta[69] (row 3) = (I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5
       + (d4_x*d4_x)*m5)/Gp_3
  *   theta[70] (row 3) = (I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3
       + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_3
- *   theta[71] (row 3) = (-I4_xx + I4_yy + I4_zz + I5_xx + I5_yy - I5_zz + 2.0*(c4_x*c4_x)*m4 + 2.0*(c5_z*c5_z)*m5
+ *   theta[71] (row 3) = (I4_yy - I4_xx + I4_zz + I5_xx + I5_yy - I5_zz + 2.0*(c4_x*c4_x)*m4 + 2.0*(c5_z*c5_z)*m5
       + 4.0*c5_z*d4_x*m5 + 2.0*(d4_x*d4_x)*m5)/Gp_3
- *   theta[72] (row 3) = (-I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2
+ *   theta[72] (row 3) = (I2_yy - I2_xx + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2
       - (c2_y*c2_y)*m2 - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3
       + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_3
  *   theta[73] (row 3) = (Gd_3 + I1_yy + I2_xx + I3_yy + I4_zz + I5_xx + I_u_zz + (c1_x*c1_x)*m1 + (c1_z*c1_z)*m1
@@ -131,38 +131,38 @@ extern "C" {
  *   theta[89] (row 4) = (I3_xy - c3_x*c3_y*m3)/Gp_4
  *   theta[90] (row 4) = (I3_xz - c3_x*c3_z*m3)/Gp_4
  *   theta[91] (row 4) = (I5_xx - I5_yy)/Gp_4
- *   theta[92] (row 4) = (-I5_xx + I5_yy + I5_zz)/Gp_4
- *   theta[93] (row 4) = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_4
+ *   theta[92] (row 4) = (I5_yy - I5_xx + I5_zz)/Gp_4
+ *   theta[93] (row 4) = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_4
  *   theta[94] (row 4) = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_4
- *   theta[95] (row 4) = (-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_4
- *   theta[96] (row 4) = (-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_4
- *   theta[97] (row 4) = (-c3_y*g0*m3 + c4_z*g0*m4 + d4_z*g0*m5)/Gp_4
+ *   theta[95] (row 4) = (c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_4
+ *   theta[96] (row 4) = (c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_4
+ *   theta[97] (row 4) = (c4_z*g0*m4 - c3_y*g0*m3 + d4_z*g0*m5)/Gp_4
  *   theta[98] (row 4) = (c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_4
  *   theta[99] (row 4) = (c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_4
  *   theta[100] (row 4) = (c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_4
  *   theta[101] (row 4) = (c4_x*g0*m4 + c5_z*g0*m5 + d4_x*g0*m5)/Gp_4
  *   theta[102] (row 4) = (I2_xy - I3_xy - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_4
  *   theta[103] (row 4) = (I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_4
- *   theta[104] (row 4) = (-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_4
+ *   theta[104] (row 4) = (c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_4
  *   theta[105] (row 4) = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_4
  *   theta[106] (row 4) = (c2_x*d1_x*m2 + d1_x*d2_x*m3 + d1_x*d2_x*m4 + d1_x*d2_x*m5)/Gp_4
  *   theta[107] (row 4) = (c2_x*g0*m2 + d2_x*g0*m3 + d2_x*g0*m4 + d2_x*g0*m5)/Gp_4
  *   theta[108] (row 4) = (I2_xy - I3_xy + c1_x*c1_y*m1 - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_4
- *   theta[109] (row 4) = (-I2_xz + c2_x*c2_z*m2 + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_4
+ *   theta[109] (row 4) = (c2_x*c2_z*m2 - I2_xz + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_4
  *   theta[110] (row 4) = (c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_4
  *   theta[111] (row 4) = (c1_x*g0*m1 + d1_x*g0*m2 + d1_x*g0*m3 + d1_x*g0*m4 + d1_x*g0*m5)/Gp_4
- *   theta[112] (row 4) = (-I1_xz + c1_x*c1_z*m1 + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 + d1_x*d3_z*m5)/Gp_4
+ *   theta[112] (row 4) = (c1_x*c1_z*m1 - I1_xz + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 + d1_x*d3_z*m5)/Gp_4
  *   theta[113] (row 4) = (I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_4
  *   theta[114] (row 4) = (I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4
       + (d4_z*d4_z)*m5)/Gp_4
- *   theta[115] (row 4) = (-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5
+ *   theta[115] (row 4) = (I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5
       + (d4_x*d4_x)*m5)/Gp_4
  *   theta[116] (row 4) = (I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3
       + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_4
  *   theta[117] (row 4) = (I2_zz + I3_zz + I4_xx + I5_zz + (c2_x*c2_x)*m2 + (c2_y*c2_y)*m2 + (c3_x*c3_x)*m3
       + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5
       + (d4_z*d4_z)*m5)/Gp_4
- *   theta[118] (row 4) = (-I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2
+ *   theta[118] (row 4) = (I2_yy - I2_xx + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2
       - (c2_y*c2_y)*m2 - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3
       + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_4
  *   theta[119] (row 4) = (Gd_4 + I1_zz + I2_zz + I3_zz + I4_xx + I5_zz + (c1_x*c1_x)*m1 + (c1_y*c1_y)*m1
@@ -187,27 +187,27 @@ extern "C" {
  *   theta[132] (row 5) = (I3_xy - c3_x*c3_y*m3)/Gp_5
  *   theta[133] (row 5) = (I3_xz - c3_x*c3_z*m3)/Gp_5
  *   theta[134] (row 5) = (I5_xx - I5_yy)/Gp_5
- *   theta[135] (row 5) = (-I5_xx + I5_yy + I5_zz)/Gp_5
- *   theta[136] (row 5) = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_5
+ *   theta[135] (row 5) = (I5_yy - I5_xx + I5_zz)/Gp_5
+ *   theta[136] (row 5) = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_5
  *   theta[137] (row 5) = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_5
- *   theta[138] (row 5) = (-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_5
- *   theta[139] (row 5) = (-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_5
- *   theta[140] (row 5) = (-c3_y*g0*m3 + c4_z*g0*m4 + d4_z*g0*m5)/Gp_5
+ *   theta[138] (row 5) = (c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_5
+ *   theta[139] (row 5) = (c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_5
+ *   theta[140] (row 5) = (c4_z*g0*m4 - c3_y*g0*m3 + d4_z*g0*m5)/Gp_5
  *   theta[141] (row 5) = (c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_5
  *   theta[142] (row 5) = (c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_5
  *   theta[143] (row 5) = (c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_5
  *   theta[144] (row 5) = (c4_x*g0*m4 + c5_z*g0*m5 + d4_x*g0*m5)/Gp_5
  *   theta[145] (row 5) = (I2_xy - I3_xy - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_5
  *   theta[146] (row 5) = (I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_5
- *   theta[147] (row 5) = (-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_5
+ *   theta[147] (row 5) = (c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_5
  *   theta[148] (row 5) = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_5
  *   theta[149] (row 5) = (c2_x*d1_x*m2 + d1_x*d2_x*m3 + d1_x*d2_x*m4 + d1_x*d2_x*m5)/Gp_5
  *   theta[150] (row 5) = (c2_x*g0*m2 + d2_x*g0*m3 + d2_x*g0*m4 + d2_x*g0*m5)/Gp_5
- *   theta[151] (row 5) = (-I2_xz + c2_x*c2_z*m2 + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_5
+ *   theta[151] (row 5) = (c2_x*c2_z*m2 - I2_xz + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_5
  *   theta[152] (row 5) = (I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_5
  *   theta[153] (row 5) = (I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4
       + (d4_z*d4_z)*m5)/Gp_5
- *   theta[154] (row 5) = (-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5
+ *   theta[154] (row 5) = (I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5
       + (d4_x*d4_x)*m5)/Gp_5
  *   theta[155] (row 5) = (I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3
       + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_5
@@ -217,7 +217,7 @@ extern "C" {
  *   theta[157] (row 5) = (Gd_5 + I2_zz + I3_zz + I4_xx + I5_zz + (c2_x*c2_x)*m2 + (c2_y*c2_y)*m2 + (c3_x*c3_x)*m3
       + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5
       + (d4_z*d4_z)*m5)/Gp_5
- *   theta[158] (row 5) = (-I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2
+ *   theta[158] (row 5) = (I2_yy - I2_xx + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2
       - (c2_y*c2_y)*m2 - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3
       + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_5
  *   theta[159] (row 6) = Gb_6/Gp_6
@@ -230,24 +230,24 @@ extern "C" {
  *   theta[166] (row 6) = (I3_xy - c3_x*c3_y*m3)/Gp_6
  *   theta[167] (row 6) = (I3_xz - c3_x*c3_z*m3)/Gp_6
  *   theta[168] (row 6) = (I5_xx - I5_yy)/Gp_6
- *   theta[169] (row 6) = (-I5_xx + I5_yy + I5_zz)/Gp_6
- *   theta[170] (row 6) = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_6
+ *   theta[169] (row 6) = (I5_yy - I5_xx + I5_zz)/Gp_6
+ *   theta[170] (row 6) = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_6
  *   theta[171] (row 6) = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_6
- *   theta[172] (row 6) = (-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_6
- *   theta[173] (row 6) = (-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_6
- *   theta[174] (row 6) = (-c3_y*g0*m3 + c4_z*g0*m4 + d4_z*g0*m5)/Gp_6
+ *   theta[172] (row 6) = (c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_6
+ *   theta[173] (row 6) = (c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_6
+ *   theta[174] (row 6) = (c4_z*g0*m4 - c3_y*g0*m3 + d4_z*g0*m5)/Gp_6
  *   theta[175] (row 6) = (c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_6
  *   theta[176] (row 6) = (c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_6
  *   theta[177] (row 6) = (c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_6
  *   theta[178] (row 6) = (c4_x*g0*m4 + c5_z*g0*m5 + d4_x*g0*m5)/Gp_6
  *   theta[179] (row 6) = (I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_6
- *   theta[180] (row 6) = (-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_6
+ *   theta[180] (row 6) = (c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_6
  *   theta[181] (row 6) = (I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_6
  *   theta[182] (row 6) = (I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4
       + (d4_z*d4_z)*m5)/Gp_6
  *   theta[183] (row 6) = (Gd_6 + I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4
       + (d4_z*d4_z)*m5)/Gp_6
- *   theta[184] (row 6) = (-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5
+ *   theta[184] (row 6) = (I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5
       + (d4_x*d4_x)*m5)/Gp_6
  *   theta[185] (row 6) = (I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3
       + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_6
@@ -260,18 +260,18 @@ extern "C" {
  *   theta[192] (row 7) = (c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_7
  *   theta[193] (row 7) = (c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_7
  *   theta[194] (row 7) = (c4_x*g0*m4 + c5_z*g0*m5 + d4_x*g0*m5)/Gp_7
- *   theta[195] (row 7) = (-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_7
+ *   theta[195] (row 7) = (c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_7
  *   theta[196] (row 7) = (I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_7
  *   theta[197] (row 7) = (I4_zz + I5_xx + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_7
  *   theta[198] (row 7) = (Gd_7 + I4_zz + I5_xx + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5
       + (d4_x*d4_x)*m5)/Gp_7
- *   theta[199] (row 7) = (-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5
+ *   theta[199] (row 7) = (I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5
       + (d4_x*d4_x)*m5)/Gp_7
  *   theta[200] (row 8) = Gb_8/Gp_8
  *   theta[201] (row 8) = I5_zz/Gp_8
  *   theta[202] (row 8) = (Gd_8 + I5_zz)/Gp_8
  *   theta[203] (row 8) = (I5_xx - I5_yy)/Gp_8
- *   theta[204] (row 8) = (-I5_xx + I5_yy + I5_zz)/Gp_8
+ *   theta[204] (row 8) = (I5_yy - I5_xx + I5_zz)/Gp_8
  *   theta[205] (row 8) = (I5_xx - I5_yy + I5_zz)/Gp_8
  */
 

@@ -221,7 +221,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     const Scalar c67 = p.I3 + c36;
     const Scalar c68 = p.I2 + p.Ib2_yy + c22 + c28 + c67;
     const Scalar c69 = p.a2*c8 + p.a2*c9 + c10*c13;
-    const Scalar c70 = -p.cb2_x*c17 + p.Ib2_xz;
+    const Scalar c70 = p.Ib2_xz - p.cb2_x*c17;
     const Scalar c71 = (Scalar(0.5))*c49;
     const Scalar c72 = (Scalar(0.5))*p.I4 + c71;
     const Scalar c73 = p.a2*p.e4;
@@ -233,7 +233,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     const Scalar c79 = p.g0*c13;
     const Scalar c80 = p.g0*c14;
     const Scalar c81 = p.m2*p.g0;
-    const Scalar c82 = -p.mb2*p.cb2_z*p.g0 + c15*c81 + c79 + c80;
+    const Scalar c82 = c15*c81 - p.mb2*p.cb2_z*p.g0 + c79 + c80;
     const Scalar c83 = p.g0*c20;
     const Scalar c84 = p.g0*c21;
     const Scalar c85 = Scalar(1.0)/p.Gp[0];
@@ -262,7 +262,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     const Scalar c108 = Scalar(4.0)*c33;
     const Scalar c109 = Scalar(8.0)*p.a4*c8;
     const Scalar c110 = c107 + c108 + c109 + c34;
-    const Scalar c111 = -c106 + c110;
+    const Scalar c111 = c110 - c106;
     const Scalar c112 = Scalar(4.0)*p.Ib2_zz;
     const Scalar c113 = Scalar(4.0)*c22;
     const Scalar c114 = Scalar(4.0)*p.I1 + c110 + c112 + c113 + Scalar(4.0)*c49;
@@ -289,7 +289,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[16] = c12;  // (0.5)*a3*m3 + a3*m4 + a4*m4
     pp.k[17] = c19;  // (0.5)*a2*m2 + a2*m3 + a2*m4 - cb2_z*mb2
     pp.k[18] = c29;  // Ib2_xx - Ib2_zz + (0.25)*(a2*a2)*m2 + (a2*a2)*m3 + (a2*a2)*m4 - (cb...
-    pp.k[19] = c37;  // -I4 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
+    pp.k[19] = c37;  // (0.25)*(a3*a3)*m3 - I4 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
     pp.k[20] = Scalar(2.0)*p.Ib2_xz - c17*c38;  // 2.0*Ib2_xz - 2.0*cb2_x*cb2_z*mb2
     pp.k[21] = c40;  // a2*a3*m3 + 2.0*a2*a3*m4 + 2.0*a2*a4*m4
     pp.k[22] = c43;  // a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4
@@ -324,11 +324,11 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[51] = c67;  // I3 + (0.25)*(a3*a3)*m3 + (a3*a3)*m4 + 2.0*a3*a4*m4 + (a4*a4)*m4
     pp.k[52] = -c65;  // -cb2_x*d_x*mb2
     pp.k[53] = c70;  // Ib2_xz - cb2_x*cb2_z*mb2
-    pp.k[54] = -c70;  // -Ib2_xz + cb2_x*cb2_z*mb2
+    pp.k[54] = -c70;  // cb2_x*cb2_z*mb2 - Ib2_xz
     pp.k[55] = -c66;  // -a3*e4*m4 - a4*e4*m4
     pp.k[56] = -c69;  // -0.5*a2*a3*m3 - a2*a3*m4 - a2*a4*m4
     pp.k[57] = -c37;  // I4 - 0.25*(a3*a3)*m3 - (a3*a3)*m4 - 2.0*a3*a4*m4 - (a4*a4)*m4
-    pp.k[58] = -c29;  // -Ib2_xx + Ib2_zz - 0.25*(a2*a2)*m2 - (a2*a2)*m3 - (a2*a2)*m4 + (cb2...
+    pp.k[58] = -c29;  // Ib2_zz - Ib2_xx - 0.25*(a2*a2)*m2 - (a2*a2)*m3 - (a2*a2)*m4 + (cb2_...
     pp.k[59] = -c52;  // -a2*e4*m4
     pp.k[60] = -p.Ib2_xy;  // -Ib2_xy
     pp.k[61] = c71;  // (0.5)*(e4*e4)*m4
@@ -457,7 +457,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[184] = c43*c92;  // (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_3
     pp.k[185] = c104*c92;  // (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_3
     pp.k[186] = c45*c92;  // (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_3
-    pp.k[187] = c111*c92;  // (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)...
+    pp.k[187] = c111*c92;  // ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*...
     pp.k[188] = c7*c92;  // (d_x*m1 + d_x*m2 + d_x*m3 + d_x*m4 + d_x*mb2)/Gp_3
     pp.k[189] = c114*c92;  // (4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 +...
     pp.k[190] = c116*c92;  // (4.0*I4 + 4.0*Ib2_xx - 4.0*Ib2_zz + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4...
@@ -481,7 +481,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[207] = c43*c93;  // (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_4
     pp.k[208] = c104*c93;  // (a2*m2 + 2.0*a2*m3 + 2.0*a2*m4 - 2.0*cb2_z*mb2)/Gp_4
     pp.k[209] = c45*c93;  // (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_4
-    pp.k[210] = c111*c93;  // (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)...
+    pp.k[210] = c111*c93;  // ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*...
     pp.k[211] = c114*c93;  // (4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 +...
     pp.k[212] = c93*(Scalar(4.0)*p.Gd[4] + c114);  // (4.0*Gd_4 + 4.0*I1 + 4.0*Ib2_zz + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0...
     pp.k[213] = c116*c93;  // (4.0*I4 + 4.0*Ib2_xx - 4.0*Ib2_zz + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4...
@@ -507,7 +507,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[233] = c45*c94;  // (a2*d_x*m2 + 2.0*a2*d_x*m3 + 2.0*a2*d_x*m4 - 2.0*cb2_z*d_x*mb2)/Gp_5
     pp.k[234] = c94*(p.g0*c103 - Scalar(2.0)*p.g0*c17 + Scalar(2.0)*c79 + Scalar(2.0)*c80);  // (a2*g0*m2 + 2.0*a2*g0*m3 + 2.0*a2*g0*m4 - 2.0*cb2_z*g0*mb2)/Gp_5
     pp.k[235] = c118*c94;  // (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*...
-    pp.k[236] = c111*c94;  // (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)...
+    pp.k[236] = c111*c94;  // ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*...
     pp.k[237] = c116*c94;  // (4.0*I4 + 4.0*Ib2_xx - 4.0*Ib2_zz + (a2*a2)*m2 + 4.0*(a2*a2)*m3 + 4...
     pp.k[238] = c94*(Scalar(4.0)*p.I2 + Scalar(4.0)*p.Ib2_yy + Scalar(4.0)*p.Gd[5] + c113 + c115 + c118);  // (4.0*Gd_5 + 4.0*I2 + 4.0*I3 + 4.0*Ib2_yy + (a2*a2)*m2 + 4.0*(a2*a2)...
     pp.k[239] = p.Gb[6]*c95;  // Gb_6/Gp_6
@@ -522,7 +522,7 @@ template <typename Scalar> Prepared<Scalar> prepare(const Params<Scalar>& p) {
     pp.k[248] = c43*c95;  // (a3*d_x*m3 + 2.0*a3*d_x*m4 + 2.0*a4*d_x*m4)/Gp_6
     pp.k[249] = c117*c95;  // (a3*g0*m3 + 2.0*a3*g0*m4 + 2.0*a4*g0*m4)/Gp_6
     pp.k[250] = c118*c95;  // (4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*...
-    pp.k[251] = c111*c95;  // (-4.0*I4 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)...
+    pp.k[251] = c111*c95;  // ((a3*a3)*m3 - 4.0*I4 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4.0*(a4*a4)*...
     pp.k[252] = c95*(Scalar(4.0)*p.Gd[6] + c118);  // (4.0*Gd_6 + 4.0*I3 + (a3*a3)*m3 + 4.0*(a3*a3)*m4 + 8.0*a3*a4*m4 + 4...
     pp.k[253] = p.I4*c96;  // I4/Gp_7
     pp.k[254] = c49*c96;  // (e4*e4)*m4/Gp_7
@@ -727,8 +727,8 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     const Scalar t9 = cos(q[7]);
     const Scalar t10 = t0*t6 + t1*t5;
     const Scalar t11 = t2*t8 + t3*t7;
-    const Scalar t12 = -t0*t1 + t5*t6;
-    const Scalar t13 = -t2*t3 + t7*t8;
+    const Scalar t12 = t5*t6 - t0*t1;
+    const Scalar t13 = t7*t8 - t2*t3;
     const Scalar t14 = k[9]*t13;
     const Scalar t15 = k[11]*t2;
     const Scalar t16 = k[10]*t7;
@@ -750,7 +750,7 @@ void mass_matrix_bar(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     const Scalar t32 = t10*t26;
     const Scalar t33 = t10*t25;
     const Scalar t34 = t11*t4;
-    const Scalar t35 = k[14]*(-t10*t34 + t12*t9);
+    const Scalar t35 = k[14]*(t12*t9 - t10*t34);
     const Scalar t36 = t11*t19 + t14;
     const Scalar t37 = t21 + t36;
     const Scalar t38 = t13*t17;
@@ -871,8 +871,8 @@ void coriolis_matrix_bar(const Vector<Scalar>& q, const Vector<Scalar>& qdot, co
     const Scalar t9 = cos(q[7]);
     const Scalar t10 = t0*t6 + t1*t5;
     const Scalar t11 = t2*t8 + t3*t7;
-    const Scalar t12 = -t0*t1 + t5*t6;
-    const Scalar t13 = -t2*t3 + t7*t8;
+    const Scalar t12 = t5*t6 - t0*t1;
+    const Scalar t13 = t7*t8 - t2*t3;
     const Scalar t14 = t10*t4;
     const Scalar t15 = k[9]*t13;
     const Scalar t16 = k[11]*t2;
@@ -1095,7 +1095,7 @@ void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     const Scalar t8 = cos(q[6]);
     const Scalar t9 = cos(q[7]);
     const Scalar t10 = t2*t8 + t3*t7;
-    const Scalar t11 = -t2*t3 + t7*t8;
+    const Scalar t11 = t7*t8 - t2*t3;
     const Scalar t12 = (qdot[3]*qdot[3]);
     const Scalar t13 = t12*t6;
     const Scalar t14 = k[6]*t13*t2;
@@ -1138,7 +1138,7 @@ void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     const Scalar t51 = k[43]*t37 + k[77]*t50 + k[78]*t41 + t36*t43 + t49;
     const Scalar t52 = k[45]*t51 + k[76]*(k[75]*t50 + t49);
     const Scalar t53 = t30*t35;
-    const Scalar t54 = -t3*t48 + t44*t8;
+    const Scalar t54 = t44*t8 - t3*t48;
     const Scalar t55 = k[79]*t53 + t54;
     const Scalar t56 = t30*t33;
     const Scalar t57 = t1*t12;
@@ -1168,7 +1168,7 @@ void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     const Scalar t80 = k[76]*t77 + t79;
     const Scalar t81 = k[70]*t74 + k[74]*t76 + k[88]*t57 + t80;
     const Scalar t82 = t1*t73 + t6*t81;
-    const Scalar t83 = -t1*t81 + t6*t73;
+    const Scalar t83 = t6*t73 - t1*t81;
     const Scalar t84 = k[12]*t51 + k[92]*t65;
     const Scalar t85 = k[77]*t79 + k[93]*t77 + k[94]*t78 - t4*t84;
     const Scalar t86 = k[37]*qdot[5] + k[90]*t22 + k[91]*t21;
@@ -1185,7 +1185,7 @@ void coriolis_bar_qdot(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
         + t7*(k[100]*t59 + k[1]*t80 + k[98]*t74 + k[99]*t76 + qdot[5]*(t90 + t91) - t21*t87 + t3*t88
         + t8*t85);
     const Scalar t96 = k[102]*t11*t15*t94 + k[104]*t55 + k[80]*t67 + k[94]*t64 + t84*t9;
-    Cbar_qdot(0, 0) = -t0*t82 + t5*t83;
+    Cbar_qdot(0, 0) = t5*t83 - t0*t82;
     Cbar_qdot(1, 0) = t0*t83 + t5*t82;
     Cbar_qdot(2, 0) = t2*t72 + t7*t70;
     Cbar_qdot(3, 0) = k[0]*t82 + t95;
@@ -1238,7 +1238,7 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     const Scalar t6 = cos(q[6]);
     const Scalar t7 = cos(q[7]);
     const Scalar t8 = t1*t6 + t2*t5;
-    const Scalar t9 = -t1*t2 + t5*t6;
+    const Scalar t9 = t5*t6 - t1*t2;
     const Scalar t10 = k[11]*t1;
     const Scalar t11 = k[10]*t5;
     const Scalar t12 = k[9]*t9;
@@ -1264,7 +1264,7 @@ void mass_matrix(const Vector<Scalar>& q, const Prepared<Scalar>& pp,
     const Scalar t32 = k[113]*t0;
     const Scalar t33 = t0*t3;
     const Scalar t34 = t33*t8;
-    const Scalar t35 = -t34 + t4*t7;
+    const Scalar t35 = t4*t7 - t34;
     const Scalar t36 = t12 + t15*t8;
     const Scalar t37 = t17 + t36;
     const Scalar t38 = t3*t9;
@@ -1375,7 +1375,7 @@ void coriolis_matrix(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Pr
     const Scalar t6 = cos(q[6]);
     const Scalar t7 = cos(q[7]);
     const Scalar t8 = t1*t6 + t2*t5;
-    const Scalar t9 = -t1*t2 + t5*t6;
+    const Scalar t9 = t5*t6 - t1*t2;
     const Scalar t10 = t0*t3;
     const Scalar t11 = k[11]*t1;
     const Scalar t12 = k[10]*t5;
@@ -1604,7 +1604,7 @@ void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     const Scalar t6 = cos(q[6]);
     const Scalar t7 = cos(q[7]);
     const Scalar t8 = t1*t6 + t2*t5;
-    const Scalar t9 = -t1*t2 + t5*t6;
+    const Scalar t9 = t5*t6 - t1*t2;
     const Scalar t10 = (mu[3]*mu[3]);
     const Scalar t11 = t10*t4;
     const Scalar t12 = k[6]*t1*t11;
@@ -1633,7 +1633,7 @@ void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     const Scalar t35 = -mu[7]*t34 - t29*t3;
     const Scalar t36 = (t31*t31);
     const Scalar t37 = (t33*t33);
-    const Scalar t38 = -t3*t33 + t31*t7;
+    const Scalar t38 = t31*t7 - t3*t33;
     const Scalar t39 = (t38*t38);
     const Scalar t40 = mu[7] + t28;
     const Scalar t41 = k[44]*t40 + k[78]*t34;
@@ -1647,7 +1647,7 @@ void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     const Scalar t49 = k[43]*t35 + k[77]*t48 + k[78]*t39 + t34*t41 + t47;
     const Scalar t50 = k[45]*t49 + k[76]*(k[75]*t48 + t47);
     const Scalar t51 = t28*t33;
-    const Scalar t52 = -t2*t46 + t42*t6;
+    const Scalar t52 = t42*t6 - t2*t46;
     const Scalar t53 = k[79]*t51 + t52;
     const Scalar t54 = t28*t31;
     const Scalar t55 = t0*t10;
@@ -1713,7 +1713,7 @@ void coriolis_mu(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     C_mu(5, 0) = k[122]*(k[101]*t22 + k[103]*t17 + k[11]*t69 + k[142]*mu[5] + k[4]*t67 + k[60]*t57
         + t101*t105 + t104 + t19*t88 + t20*(t91 - t93));
     C_mu(6, 0) = k[124]*(k[144]*mu[6] + t100*t105 + t104);
-    C_mu(7, 0) = k[127]*(k[14]*t81*(-t0*t3*t8 + t4*t7) + k[151]*mu[7] + k[89]*t95 - t80*(t8*t97 + t98) + t90);
+    C_mu(7, 0) = k[127]*(k[14]*t81*(t4*t7 - t0*t3*t8) + k[151]*mu[7] + k[89]*t95 - t80*(t8*t97 + t98) + t90);
 }
 
 // reference-velocity gravity g = Gp^-1 T^T gbar (paper eq. 48-50); 19 operations (4 add, 9 mul, 3 sin, 3 cos).
@@ -1787,7 +1787,7 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     const Scalar t34 = t5*t6;
     const Scalar t35 = t34;
     const Scalar t36 = t1*t2;
-    const Scalar t37 = -Scalar(2.0)*t35 + Scalar(2.0)*t36;
+    const Scalar t37 = Scalar(2.0)*t36 - Scalar(2.0)*t35;
     const Scalar t38 = mu[5] + mu[6];
     const Scalar t39 = t37*t38;
     const Scalar t40 = Scalar(2.0)*mu[5];
@@ -1850,7 +1850,7 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     const Scalar t97 = mu[0]*mu[3];
     const Scalar t98 = mu_dot[5]*t1;
     const Scalar t99 = t12*t5 + t98;
-    const Scalar t100 = -t35 + t36;
+    const Scalar t100 = t36 - t35;
     const Scalar t101 = t22 + t54;
     const Scalar t102 = t50*t6;
     const Scalar t103 = mu_dot[5]*t5 - t1*t12;
@@ -1859,10 +1859,10 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     const Scalar t106 = mu[0]*t4;
     const Scalar t107 = mu_dot[0]*t0;
     const Scalar t108 = mu[3]*(t105 + t106) + t104;
-    const Scalar t109 = -t107 + t108;
+    const Scalar t109 = t108 - t107;
     const Scalar t110 = t1*t109;
     const Scalar t111 = mu[0]*t0;
-    const Scalar t112 = -mu[1]*t4 + t111;
+    const Scalar t112 = t111 - mu[1]*t4;
     const Scalar t113 = mu_dot[1]*t0;
     const Scalar t114 = mu_dot[0]*t4;
     const Scalar t115 = t113 + t114;
@@ -1886,12 +1886,12 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     const Scalar t133 = t132 + Scalar(-2.0);
     const Scalar t134 = Scalar(2.0)*t128;
     const Scalar t135 = Scalar(4.0)*t128;
-    const Scalar t136 = -t120*t135 + t134;
+    const Scalar t136 = t134 - t120*t135;
     const Scalar t137 = -t133 - t136;
     const Scalar t138 = t3*t7;
     const Scalar t139 = mu[7]*t43;
     const Scalar t140 = t119*(-mu_dot[3] - mu_dot[4] + t1*(t127*t42 + t5*(t123*t43 + t125*t126)) + t120*t9
-        + t128*(-t120*t125 + t9) + t6*(t129*t2*t43 + t130*t5))
+        + t128*(t9 - t120*t125) + t6*(t129*t2*t43 + t130*t5))
         + t138*(t1*(t2*t49 + t54*t6) + t137*t139 + t5*(t102 + t2*t54));
     const Scalar t141 = t12 - t22;
     const Scalar t142 = -t134*t2 - t31*t5;
@@ -1913,13 +1913,13 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     const Scalar t157 = t141 + t53;
     const Scalar t158 = -t147;
     const Scalar t159 = Scalar(4.0)*mu_dot[3] + Scalar(4.0)*mu_dot[4];
-    const Scalar t160 = -Scalar(8.0)*t120*t128 + Scalar(4.0)*t120 + Scalar(8.0)*t131 + t135 + Scalar(-2.0);
+    const Scalar t160 = Scalar(4.0)*t120 - Scalar(8.0)*t120*t128 + Scalar(8.0)*t131 + t135 + Scalar(-2.0);
     const Scalar t161 = -t160;
     const Scalar t162 = t161*t38;
     const Scalar t163 = t3*(t1*(mu[7]*t5*(t120*t158 + t19) - t157*t2 + t56) + t26*t49
-        + t6*(t127*(t128*t158 + t19) + t157*t5)) + t7*(t1*(-mu_dot[7]*t2 + t5*(t120*t159 - t125))
-        + t162*t43 + t6*(t145 + t2*(-t125 + t128*t159)));
-    const Scalar t164 = -Scalar(0.5)*t34 + (Scalar(0.5))*t36;
+        + t6*(t127*(t128*t158 + t19) + t157*t5)) + t7*(t1*(t5*(t120*t159 - t125) - mu_dot[7]*t2)
+        + t162*t43 + t6*(t145 + t2*(t128*t159 - t125)));
+    const Scalar t164 = (Scalar(0.5))*t36 - Scalar(0.5)*t34;
     const Scalar t165 = -t164;
     const Scalar t166 = t107*t164 + t108*t165;
     const Scalar t167 = -mu[6] - t40;
@@ -1933,7 +1933,7 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     const Scalar t175 = (Scalar(0.5))*mu[3] + (Scalar(0.5))*mu[4];
     const Scalar t176 = t144*t175;
     const Scalar t177 = mu[6]*t176 + t120*(t128*t61 + t144*t92 - t172 - t173) + t126*(t144*t64 + t174*t43);
-    const Scalar t178 = -mu[5]*t176 + t128*(t172 + t173);
+    const Scalar t178 = t128*(t172 + t173) - mu[5]*t176;
     const Scalar t179 = t0*t11;
     const Scalar t180 = mu_dot[3]*t4;
     const Scalar t181 = t179 + t180;
@@ -1966,10 +1966,10 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     const Scalar t208 = mu[7]*t32;
     const Scalar t209 = t3*(mu_dot[7] + t205) + t7*(mu[3]*(mu[4]*t160 + t208) + mu[7]*t33 + t206*t207 + t22);
     const Scalar t210 = mu[3]*((Scalar(0.5))*mu[1]*t4 - Scalar(0.5)*t111) - Scalar(0.5)*t113 - Scalar(0.5)*t114;
-    const Scalar t211 = t1*((Scalar(0.5))*t192 + t210*t6) + t5*(-Scalar(0.5)*t190 + t2*t210);
+    const Scalar t211 = t1*((Scalar(0.5))*t192 + t210*t6) + t5*(t2*t210 - Scalar(0.5)*t190);
     const Scalar t212 = mu_dot[5] + t144*t196;
     const Scalar t213 = (Scalar(0.5))*t25 + (Scalar(0.5))*t26;
-    const Scalar t214 = t213*(-t183 + t202);
+    const Scalar t214 = t213*(t202 - t183);
     const Scalar t215 = (Scalar(0.5))*t5;
     const Scalar t216 = (Scalar(0.25))*mu_dot[6];
     const Scalar t217 = (Scalar(0.25))*t11 + (Scalar(0.25))*t13 + (Scalar(0.5))*t70;
@@ -1988,9 +1988,9 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     Y(0, 0) = mu[0];
     Y(0, 1) = t1*(t0*t10 + t17*t4) + t5*(t18 + t20*t21);
     Y(0, 2) = t3*(mu[7]*(t0*(mu[3]*t32 + t33) + t39*t4) + t0*t24 + t30*t4)
-        + t7*(t0*(-mu_dot[7] + t1*(t10*t6 + t2*t44) + t48*t5) + t4*t58);
+        + t7*(t0*(t1*(t10*t6 + t2*t44) - mu_dot[7] + t48*t5) + t4*t58);
     Y(0, 3) = t0*(t1*(t2*t61 + t6*t63) + t5*(t2*t63 + t6*t64)) + t4*t81;
-    Y(0, 4) = t1*(-Scalar(0.5)*t18 + t21*t82) + t5*(t0*t64 + t4*t84);
+    Y(0, 4) = t1*(t21*t82 - Scalar(0.5)*t18) + t5*(t0*t64 + t4*t84);
     Y(0, 5) = -t11;
     Y(0, 6) = -mu[1]*mu[3];
     Y(0, 7) = mu_dot[0];
@@ -2004,7 +2004,7 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     Y(1, 15) = mu_dot[1];
     Y(2, 16) = mu[2];
     Y(2, 17) = -t99;
-    Y(2, 18) = t3*(mu_dot[7]*t100 + t208*t38) + t7*(t1*(t101*t2 + t102) + t5*(-t101*t6 + t51));
+    Y(2, 18) = t3*(mu_dot[7]*t100 + t208*t38) + t7*(t1*(t101*t2 + t102) + t5*(t51 - t101*t6));
     Y(2, 19) = t1*(t2*t76 + t6*t67) + t5*(t2*t67 + t78);
     Y(2, 20) = t1*t65 - t5*t74;
     Y(2, 21) = Scalar(1.0);
@@ -2016,7 +2016,7 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     Y(3, 27) = t118;
     Y(3, 28) = t140;
     Y(3, 29) = t150;
-    Y(3, 30) = t1*(-t0*t16 + t151*t4) + t85;
+    Y(3, 30) = t1*(t151*t4 - t0*t16) + t85;
     Y(3, 31) = t3*(t0*(-t151 - t29) - t23*t4 + t87)
         + t7*(t0*(t1*(t152*t6 + t51) + t5*(t152*t2 + t56) + t57)
         + t4*(mu_dot[7] + t1*(t151*t6 + t88) + t5*(t151*t2 + t90)));
@@ -2026,10 +2026,9 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     Y(3, 35) = t163;
     Y(3, 36) = t166;
     Y(3, 37) = t168;
-    Y(3, 38) = t0*(t1*(t169*t2 + t78) + t5*(-t169*t6 - t80))
-        + t4*(t1*(-t170*t2 + t93) + t5*(t170*t6 + t94));
+    Y(3, 38) = t0*(t1*(t169*t2 + t78) + t5*(-t169*t6 - t80)) + t4*(t1*(t93 - t170*t2) + t5*(t170*t6 + t94));
     Y(3, 39) = t171;
-    Y(3, 40) = t5*(-t0*t83 + t170*t4) + t96;
+    Y(3, 40) = t5*(t170*t4 - t0*t83) + t96;
     Y(3, 41) = t177;
     Y(3, 42) = mu_dot[1] + t97;
     Y(3, 43) = t173;
@@ -2061,7 +2060,7 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     Y(5, 69) = t186;
     Y(5, 70) = t187;
     Y(5, 71) = t188;
-    Y(5, 72) = -mu_dot[2]*t1 + t189*t5;
+    Y(5, 72) = t189*t5 - mu_dot[2]*t1;
     Y(5, 73) = t193;
     Y(5, 74) = t201;
     Y(5, 75) = t3*(mu_dot[7]*t6 + t130*t2 + t188) + t7*(t1*(t194*t26 + t198)
@@ -2076,8 +2075,8 @@ void regressor(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Vector<S
     Y(5, 83) = t2*(t225 - t66 - t72) + t6*(t212 + t75);
     Y(5, 84) = t214;
     Y(5, 85) = t164;
-    Y(5, 86) = -mu_dot[2]*t215 + t1*t210;
-    Y(5, 87) = t1*(-t0*t59 + t4*t68);
+    Y(5, 86) = t1*t210 - mu_dot[2]*t215;
+    Y(5, 87) = t1*(t4*t68 - t0*t59);
     Y(5, 88) = -t215;
     Y(5, 89) = t216;
     Y(5, 90) = t120*t226 + t220;
@@ -2258,8 +2257,8 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     const Scalar t9 = cos(q[7]);
     const Scalar t10 = t0*t6 + t1*t5;
     const Scalar t11 = t2*t8 + t3*t7;
-    const Scalar t12 = -t0*t1 + t5*t6;
-    const Scalar t13 = -t2*t3 + t7*t8;
+    const Scalar t12 = t5*t6 - t0*t1;
+    const Scalar t13 = t7*t8 - t2*t3;
     const Scalar t14 = k[1]*t7 + k[2]*t13;
     const Scalar t15 = t12*t14;
     const Scalar t16 = k[0]*t5 + t15;
@@ -2294,7 +2293,7 @@ void fused_terms(const Vector<Scalar>& q, const Vector<Scalar>& mu, const Prepar
     const Scalar t45 = k[113]*t1;
     const Scalar t46 = t1*t4;
     const Scalar t47 = t11*t46;
-    const Scalar t48 = -t47 + t6*t9;
+    const Scalar t48 = t6*t9 - t47;
     const Scalar t49 = t11*t28 + t23;
     const Scalar t50 = t30 + t49;
     const Scalar t51 = t13*t4;
@@ -2567,8 +2566,8 @@ void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     const Scalar t9 = cos(q[7]);
     const Scalar t10 = t0*t6 + t1*t5;
     const Scalar t11 = t2*t8 + t3*t7;
-    const Scalar t12 = -t0*t1 + t5*t6;
-    const Scalar t13 = -t2*t3 + t7*t8;
+    const Scalar t12 = t5*t6 - t0*t1;
+    const Scalar t13 = t7*t8 - t2*t3;
     const Scalar t14 = k[9]*t13;
     const Scalar t15 = k[11]*t2;
     const Scalar t16 = k[10]*t7;
@@ -2591,7 +2590,7 @@ void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     const Scalar t33 = t10*t26;
     const Scalar t34 = t10*t25;
     const Scalar t35 = t11*t4;
-    const Scalar t36 = k[14]*(-t10*t35 + t12*t9);
+    const Scalar t36 = k[14]*(t12*t9 - t10*t35);
     const Scalar t37 = t11*t19 + t14;
     const Scalar t38 = t21 + t37;
     const Scalar t39 = t13*t17;
@@ -2660,7 +2659,7 @@ void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     const Scalar t102 = -qdot[7]*t101 - t4*t95;
     const Scalar t103 = (t97*t97);
     const Scalar t104 = (t100*t100);
-    const Scalar t105 = -t100*t4 + t9*t97;
+    const Scalar t105 = t9*t97 - t100*t4;
     const Scalar t106 = (t105*t105);
     const Scalar t107 = qdot[7] + t94;
     const Scalar t108 = k[44]*t107 + k[78]*t101;
@@ -2703,7 +2702,7 @@ void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     const Scalar t144 = k[76]*t141 + t143;
     const Scalar t145 = k[70]*t138 + k[74]*t140 + k[88]*t1*t78 + t144;
     const Scalar t146 = t1*t137 + t145*t6;
-    const Scalar t147 = -t1*t145 + t137*t6;
+    const Scalar t147 = t137*t6 - t1*t145;
     const Scalar t148 = k[12]*t116 + k[92]*t129;
     const Scalar t149 = k[77]*t143 + k[93]*t141 + k[94]*t142 - t148*t4;
     const Scalar t150 = k[37]*qdot[5] + k[90]*t86 + k[91]*t85;
@@ -2790,7 +2789,7 @@ void joint_space_terms(const Vector<Scalar>& q, const Vector<Scalar>& qdot, cons
     Mbar(7, 5) = t76;
     Mbar(7, 6) = t77;
     Mbar(7, 7) = k[47];
-    Cbar_qdot(0, 0) = -t0*t146 + t147*t5;
+    Cbar_qdot(0, 0) = t147*t5 - t0*t146;
     Cbar_qdot(1, 0) = t0*t147 + t146*t5;
     Cbar_qdot(2, 0) = t134*t7 + t136*t2;
     Cbar_qdot(3, 0) = k[0]*t146 + t159;
@@ -2858,7 +2857,7 @@ void forward_dynamics(const Vector<Scalar>& q, const Vector<Scalar>& mu, const V
     const Scalar t6 = cos(q[6]);
     const Scalar t7 = cos(q[7]);
     const Scalar t8 = t1*t6 + t2*t5;
-    const Scalar t9 = -t1*t2 + t5*t6;
+    const Scalar t9 = t5*t6 - t1*t2;
     const Scalar t10 = k[11]*t1;
     const Scalar t11 = k[10]*t5;
     const Scalar t12 = k[9]*t9;
@@ -2906,7 +2905,7 @@ void forward_dynamics(const Vector<Scalar>& q, const Vector<Scalar>& mu, const V
     const Scalar t54 = t0*t37;
     const Scalar t55 = k[0]*t0;
     const Scalar t56 = t0*t15 + t14*t8;
-    const Scalar t57 = -t27*t8 + t4*t7;
+    const Scalar t57 = t4*t7 - t27*t8;
     const Scalar t58 = k[39]*t33 + k[42]*t32 + k[47]*t8;
     const Scalar t59 = (mu[3]*mu[3]);
     const Scalar t60 = t55*t59;
@@ -2943,9 +2942,9 @@ void forward_dynamics(const Vector<Scalar>& q, const Vector<Scalar>& mu, const V
     const Scalar t91 = k[0]*t21*t59;
     const Scalar t92 = t89 + t90;
     const Scalar t93 = k[1]*t92 + t91;
-    const Scalar t94 = -t2*t93 + t6*t88;
+    const Scalar t94 = t6*t88 - t2*t93;
     const Scalar t95 = k[80]*t85 + t94;
-    const Scalar t96 = -t3*t84 + t7*t77;
+    const Scalar t96 = t7*t77 - t3*t84;
     const Scalar t97 = (t96*t96);
     const Scalar t98 = t3*t77 + t7*t84;
     const Scalar t99 = -mu[7]*t98 - t3*t75;
@@ -3040,57 +3039,57 @@ void forward_dynamics(const Vector<Scalar>& q, const Vector<Scalar>& mu, const V
     const Scalar t181 = t149 - t180;
     const Scalar t182 = t150 - t180;
     const Scalar t183 = t151 - t170*t39;
-    const Scalar t184 = -t161*t170 + t166;
+    const Scalar t184 = t166 - t161*t170;
     const Scalar t185 = t171*t19;
     const Scalar t186 = t152 - t185;
     const Scalar t187 = t153 - t185;
     const Scalar t188 = t154 - t171*t39;
     const Scalar t189 = t155 - t171*t53;
-    const Scalar t190 = -t161*t171 + t167;
+    const Scalar t190 = t167 - t161*t171;
     const Scalar t191 = t172*t19;
     const Scalar t192 = t158 - t191;
-    const Scalar t193 = -t191 + t58;
+    const Scalar t193 = t58 - t191;
     const Scalar t194 = t159 - t172*t39;
     const Scalar t195 = t160 - t172*t53;
     const Scalar t196 = k[262] - t172*t56;
-    const Scalar t197 = -t161*t172 + t168;
+    const Scalar t197 = t168 - t161*t172;
     const Scalar t198 = k[286]*t26;
     const Scalar t199 = k[286]*t25;
     const Scalar t200 = k[286]*t40;
     const Scalar t201 = k[286]*t54;
     const Scalar t202 = k[286]*t156;
     const Scalar t203 = t174 - t198*t26;
-    const Scalar t204 = -t162*t198 + t176;
+    const Scalar t204 = t176 - t162*t198;
     const Scalar t205 = t177 - t199*t26;
     const Scalar t206 = t178 - t199*t25;
-    const Scalar t207 = -t162*t199 + t179;
+    const Scalar t207 = t179 - t162*t199;
     const Scalar t208 = t181 - t200*t26;
     const Scalar t209 = t182 - t200*t25;
     const Scalar t210 = t183 - t200*t40;
-    const Scalar t211 = -t162*t200 + t184;
+    const Scalar t211 = t184 - t162*t200;
     const Scalar t212 = t186 - t201*t26;
     const Scalar t213 = t187 - t201*t25;
     const Scalar t214 = t188 - t201*t40;
     const Scalar t215 = t189 - t201*t54;
-    const Scalar t216 = -t162*t201 + t190;
+    const Scalar t216 = t190 - t162*t201;
     const Scalar t217 = t192 - t202*t26;
     const Scalar t218 = t193 - t202*t25;
     const Scalar t219 = t194 - t202*t40;
     const Scalar t220 = t195 - t202*t54;
-    const Scalar t221 = -t156*t202 + t196;
-    const Scalar t222 = -t162*t202 + t197;
+    const Scalar t221 = t196 - t156*t202;
+    const Scalar t222 = t197 - t162*t202;
     const Scalar t223 = k[287]*t148;
     const Scalar t224 = k[287]*t41;
     const Scalar t225 = k[287]*t157;
-    const Scalar t226 = -t148*t223 + t210;
-    const Scalar t227 = -t163*t223 + t211;
-    const Scalar t228 = -t148*t224 + t214;
+    const Scalar t226 = t210 - t148*t223;
+    const Scalar t227 = t211 - t163*t223;
+    const Scalar t228 = t214 - t148*t224;
     const Scalar t229 = t215 - t224*t41;
-    const Scalar t230 = -t163*t224 + t216;
-    const Scalar t231 = -t148*t225 + t219;
+    const Scalar t230 = t216 - t163*t224;
+    const Scalar t231 = t219 - t148*t225;
     const Scalar t232 = t220 - t225*t41;
-    const Scalar t233 = -t157*t225 + t221;
-    const Scalar t234 = -t163*t225 + t222;
+    const Scalar t233 = t221 - t157*t225;
+    const Scalar t234 = t222 - t163*t225;
     const Scalar t235 = Scalar(1.0)/t203;
     const Scalar t236 = t203*t206 - (t205*t205);
     const Scalar t237 = Scalar(1.0)/t236;
@@ -3099,44 +3098,44 @@ void forward_dynamics(const Vector<Scalar>& q, const Vector<Scalar>& mu, const V
     const Scalar t240 = t208*t235;
     const Scalar t241 = t212*t235;
     const Scalar t242 = t217*t235;
-    const Scalar t243 = -t204*t239 + t207;
-    const Scalar t244 = -t205*t240 + t209;
-    const Scalar t245 = -t208*t240 + t226;
-    const Scalar t246 = -t204*t240 + t227;
-    const Scalar t247 = -t205*t241 + t213;
-    const Scalar t248 = -t208*t241 + t228;
-    const Scalar t249 = -t212*t241 + t229;
-    const Scalar t250 = -t204*t241 + t230;
-    const Scalar t251 = -t205*t242 + t218;
-    const Scalar t252 = -t208*t242 + t231;
-    const Scalar t253 = -t212*t242 + t232;
-    const Scalar t254 = -t217*t242 + t233;
-    const Scalar t255 = -t204*t242 + t234;
+    const Scalar t243 = t207 - t204*t239;
+    const Scalar t244 = t209 - t205*t240;
+    const Scalar t245 = t226 - t208*t240;
+    const Scalar t246 = t227 - t204*t240;
+    const Scalar t247 = t213 - t205*t241;
+    const Scalar t248 = t228 - t208*t241;
+    const Scalar t249 = t229 - t212*t241;
+    const Scalar t250 = t230 - t204*t241;
+    const Scalar t251 = t218 - t205*t242;
+    const Scalar t252 = t231 - t208*t242;
+    const Scalar t253 = t232 - t212*t242;
+    const Scalar t254 = t233 - t217*t242;
+    const Scalar t255 = t234 - t204*t242;
     const Scalar t256 = t238*t244;
     const Scalar t257 = t238*t247;
     const Scalar t258 = t238*t251;
-    const Scalar t259 = -t244*t256 + t245;
-    const Scalar t260 = -t243*t256 + t246;
-    const Scalar t261 = -t244*t257 + t248;
-    const Scalar t262 = -t247*t257 + t249;
-    const Scalar t263 = -t243*t257 + t250;
-    const Scalar t264 = -t244*t258 + t252;
-    const Scalar t265 = -t247*t258 + t253;
-    const Scalar t266 = -t251*t258 + t254;
-    const Scalar t267 = -t243*t258 + t255;
+    const Scalar t259 = t245 - t244*t256;
+    const Scalar t260 = t246 - t243*t256;
+    const Scalar t261 = t248 - t244*t257;
+    const Scalar t262 = t249 - t247*t257;
+    const Scalar t263 = t250 - t243*t257;
+    const Scalar t264 = t252 - t244*t258;
+    const Scalar t265 = t253 - t247*t258;
+    const Scalar t266 = t254 - t251*t258;
+    const Scalar t267 = t255 - t243*t258;
     const Scalar t268 = Scalar(1.0)/t259;
     const Scalar t269 = t259*t262 - (t261*t261);
     const Scalar t270 = Scalar(1.0)/t269;
     const Scalar t271 = t259*t270;
     const Scalar t272 = t261*t268;
     const Scalar t273 = t264*t268;
-    const Scalar t274 = -t260*t272 + t263;
-    const Scalar t275 = -t261*t273 + t265;
-    const Scalar t276 = -t264*t273 + t266;
-    const Scalar t277 = -t260*t273 + t267;
+    const Scalar t274 = t263 - t260*t272;
+    const Scalar t275 = t265 - t261*t273;
+    const Scalar t276 = t266 - t264*t273;
+    const Scalar t277 = t267 - t260*t273;
     const Scalar t278 = t271*t275;
-    const Scalar t279 = -t275*t278 + t276;
-    const Scalar t280 = -t274*t278 + t277;
+    const Scalar t279 = t276 - t275*t278;
+    const Scalar t280 = t277 - t274*t278;
     const Scalar t281 = Scalar(1.0)/t279;
     const Scalar t282 = t280*t281;
     const Scalar t283 = t271*t274 - t278*t282;

@@ -313,7 +313,7 @@ THETA_MEANINGS = (
     "c2_y*m2/Gp_0",
     "c3_x*m3/Gp_0",
     "c_u_x*m_u/Gp_0",
-    "(-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_0",
+    "(c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_0",
     "(c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_0",
     "(c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_0",
     "(c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_0",
@@ -325,7 +325,7 @@ THETA_MEANINGS = (
     "c2_y*m2/Gp_1",
     "c3_x*m3/Gp_1",
     "c_u_x*m_u/Gp_1",
-    "(-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_1",
+    "(c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_1",
     "(c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_1",
     "(c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_1",
     "(c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_1",
@@ -336,7 +336,7 @@ THETA_MEANINGS = (
     "c1_y*m1/Gp_2",
     "c2_y*m2/Gp_2",
     "c3_x*m3/Gp_2",
-    "(-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_2",
+    "(c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_2",
     "(c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_2",
     "(c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_2",
     "(c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_2",
@@ -357,30 +357,30 @@ THETA_MEANINGS = (
     "(I3_xy - c3_x*c3_y*m3)/Gp_3",
     "(I3_xz - c3_x*c3_z*m3)/Gp_3",
     "(I5_xx - I5_yy)/Gp_3",
-    "(-I5_xx + I5_yy + I5_zz)/Gp_3",
+    "(I5_yy - I5_xx + I5_zz)/Gp_3",
     "(I5_xx - I5_yy + I5_zz)/Gp_3",
-    "(-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_3",
+    "(c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_3",
     "(c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_3",
-    "(-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_3",
-    "(-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_3",
+    "(c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_3",
+    "(c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_3",
     "(c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_3",
     "(c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_3",
     "(c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_3",
     "(I2_xy - I3_xy - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_3",
     "(I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_3",
-    "(-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_3",
+    "(c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_3",
     "(c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_3",
     "(c2_x*d1_x*m2 + d1_x*d2_x*m3 + d1_x*d2_x*m4 + d1_x*d2_x*m5)/Gp_3",
     "(I2_xy - I3_xy + c1_x*c1_y*m1 - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_3",
-    "(-I2_xz + c2_x*c2_z*m2 + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_3",
+    "(c2_x*c2_z*m2 - I2_xz + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_3",
     "(c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_3",
-    "(-I1_xz + c1_x*c1_z*m1 + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 + d1_x*d3_z*m5)/Gp_3",
+    "(c1_x*c1_z*m1 - I1_xz + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 + d1_x*d3_z*m5)/Gp_3",
     "(I4_zz + I5_xx + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_3",
     "(c1_z*m1 + c2_z*m2 + c3_z*m3 - c_u_y*m_u + d3_z*m4 + d3_z*m5)/Gp_3",
-    "(-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_3",
+    "(I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_3",
     "(I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_3",
-    "(-I4_xx + I4_yy + I4_zz + I5_xx + I5_yy - I5_zz + 2.0*(c4_x*c4_x)*m4 + 2.0*(c5_z*c5_z)*m5 + 4.0*c5_z*d4_x*m5 + 2.0*(d4_x*d4_x)*m5)/Gp_3",
-    "(-I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2 - (c2_y*c2_y)*m2 - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_3",
+    "(I4_yy - I4_xx + I4_zz + I5_xx + I5_yy - I5_zz + 2.0*(c4_x*c4_x)*m4 + 2.0*(c5_z*c5_z)*m5 + 4.0*c5_z*d4_x*m5 + 2.0*(d4_x*d4_x)*m5)/Gp_3",
+    "(I2_yy - I2_xx + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2 - (c2_y*c2_y)*m2 - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_3",
     "(Gd_3 + I1_yy + I2_xx + I3_yy + I4_zz + I5_xx + I_u_zz + (c1_x*c1_x)*m1 + (c1_z*c1_z)*m1 + (c2_y*c2_y)*m2 + (c2_z*c2_z)*m2 + (c3_x*c3_x)*m3 + (c3_z*c3_z)*m3 + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (c_u_x*c_u_x)*m_u + (c_u_y*c_u_y)*m_u + (d1_x*d1_x)*m2 + (d1_x*d1_x)*m3 + (d1_x*d1_x)*m4 + (d1_x*d1_x)*m5 + (d3_z*d3_z)*m4 + (d3_z*d3_z)*m5 + (d4_x*d4_x)*m5)/Gp_3",
     "(I1_xx - I1_yy - I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c1_x*c1_x)*m1 + (c1_y*c1_y)*m1 + (c2_x*c2_x)*m2 - (c2_y*c2_y)*m2 - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 - (d1_x*d1_x)*m2 - (d1_x*d1_x)*m3 - (d1_x*d1_x)*m4 - (d1_x*d1_x)*m5 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_3",
     "Gb_4/Gp_4",
@@ -400,33 +400,33 @@ THETA_MEANINGS = (
     "(I3_xy - c3_x*c3_y*m3)/Gp_4",
     "(I3_xz - c3_x*c3_z*m3)/Gp_4",
     "(I5_xx - I5_yy)/Gp_4",
-    "(-I5_xx + I5_yy + I5_zz)/Gp_4",
-    "(-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_4",
+    "(I5_yy - I5_xx + I5_zz)/Gp_4",
+    "(c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_4",
     "(c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_4",
-    "(-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_4",
-    "(-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_4",
-    "(-c3_y*g0*m3 + c4_z*g0*m4 + d4_z*g0*m5)/Gp_4",
+    "(c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_4",
+    "(c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_4",
+    "(c4_z*g0*m4 - c3_y*g0*m3 + d4_z*g0*m5)/Gp_4",
     "(c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_4",
     "(c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_4",
     "(c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_4",
     "(c4_x*g0*m4 + c5_z*g0*m5 + d4_x*g0*m5)/Gp_4",
     "(I2_xy - I3_xy - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_4",
     "(I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_4",
-    "(-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_4",
+    "(c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_4",
     "(c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_4",
     "(c2_x*d1_x*m2 + d1_x*d2_x*m3 + d1_x*d2_x*m4 + d1_x*d2_x*m5)/Gp_4",
     "(c2_x*g0*m2 + d2_x*g0*m3 + d2_x*g0*m4 + d2_x*g0*m5)/Gp_4",
     "(I2_xy - I3_xy + c1_x*c1_y*m1 - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_4",
-    "(-I2_xz + c2_x*c2_z*m2 + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_4",
+    "(c2_x*c2_z*m2 - I2_xz + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_4",
     "(c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_4",
     "(c1_x*g0*m1 + d1_x*g0*m2 + d1_x*g0*m3 + d1_x*g0*m4 + d1_x*g0*m5)/Gp_4",
-    "(-I1_xz + c1_x*c1_z*m1 + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 + d1_x*d3_z*m5)/Gp_4",
+    "(c1_x*c1_z*m1 - I1_xz + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 + d1_x*d3_z*m5)/Gp_4",
     "(I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_4",
     "(I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_4",
-    "(-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_4",
+    "(I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_4",
     "(I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_4",
     "(I2_zz + I3_zz + I4_xx + I5_zz + (c2_x*c2_x)*m2 + (c2_y*c2_y)*m2 + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_4",
-    "(-I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2 - (c2_y*c2_y)*m2 - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_4",
+    "(I2_yy - I2_xx + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2 - (c2_y*c2_y)*m2 - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_4",
     "(Gd_4 + I1_zz + I2_zz + I3_zz + I4_xx + I5_zz + (c1_x*c1_x)*m1 + (c1_y*c1_y)*m1 + (c2_x*c2_x)*m2 + (c2_y*c2_y)*m2 + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d1_x*d1_x)*m2 + (d1_x*d1_x)*m3 + (d1_x*d1_x)*m4 + (d1_x*d1_x)*m5 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_4",
     "(I1_xx - I1_yy - I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c1_x*c1_x)*m1 + (c1_y*c1_y)*m1 + (c2_x*c2_x)*m2 - (c2_y*c2_y)*m2 - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 - (d1_x*d1_x)*m2 - (d1_x*d1_x)*m3 - (d1_x*d1_x)*m4 - (d1_x*d1_x)*m5 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_4",
     "Gb_5/Gp_5",
@@ -443,30 +443,30 @@ THETA_MEANINGS = (
     "(I3_xy - c3_x*c3_y*m3)/Gp_5",
     "(I3_xz - c3_x*c3_z*m3)/Gp_5",
     "(I5_xx - I5_yy)/Gp_5",
-    "(-I5_xx + I5_yy + I5_zz)/Gp_5",
-    "(-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_5",
+    "(I5_yy - I5_xx + I5_zz)/Gp_5",
+    "(c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_5",
     "(c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_5",
-    "(-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_5",
-    "(-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_5",
-    "(-c3_y*g0*m3 + c4_z*g0*m4 + d4_z*g0*m5)/Gp_5",
+    "(c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_5",
+    "(c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_5",
+    "(c4_z*g0*m4 - c3_y*g0*m3 + d4_z*g0*m5)/Gp_5",
     "(c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_5",
     "(c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_5",
     "(c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_5",
     "(c4_x*g0*m4 + c5_z*g0*m5 + d4_x*g0*m5)/Gp_5",
     "(I2_xy - I3_xy - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_5",
     "(I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_5",
-    "(-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_5",
+    "(c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_5",
     "(c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_5",
     "(c2_x*d1_x*m2 + d1_x*d2_x*m3 + d1_x*d2_x*m4 + d1_x*d2_x*m5)/Gp_5",
     "(c2_x*g0*m2 + d2_x*g0*m3 + d2_x*g0*m4 + d2_x*g0*m5)/Gp_5",
-    "(-I2_xz + c2_x*c2_z*m2 + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_5",
+    "(c2_x*c2_z*m2 - I2_xz + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)/Gp_5",
     "(I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_5",
     "(I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_5",
-    "(-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_5",
+    "(I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_5",
     "(I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_5",
     "(I2_zz + I3_zz + I4_xx + I5_zz + (c2_x*c2_x)*m2 + (c2_y*c2_y)*m2 + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_5",
     "(Gd_5 + I2_zz + I3_zz + I4_xx + I5_zz + (c2_x*c2_x)*m2 + (c2_y*c2_y)*m2 + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_5",
-    "(-I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2 - (c2_y*c2_y)*m2 - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_5",
+    "(I2_yy - I2_xx + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c2_x*c2_x)*m2 - (c2_y*c2_y)*m2 - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d2_x*d2_x)*m3 + (d2_x*d2_x)*m4 + (d2_x*d2_x)*m5 + (d4_z*d4_z)*m5)/Gp_5",
     "Gb_6/Gp_6",
     "I4_yz/Gp_6",
     "I5_zz/Gp_6",
@@ -477,22 +477,22 @@ THETA_MEANINGS = (
     "(I3_xy - c3_x*c3_y*m3)/Gp_6",
     "(I3_xz - c3_x*c3_z*m3)/Gp_6",
     "(I5_xx - I5_yy)/Gp_6",
-    "(-I5_xx + I5_yy + I5_zz)/Gp_6",
-    "(-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_6",
+    "(I5_yy - I5_xx + I5_zz)/Gp_6",
+    "(c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_6",
     "(c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_6",
-    "(-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_6",
-    "(-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_6",
-    "(-c3_y*g0*m3 + c4_z*g0*m4 + d4_z*g0*m5)/Gp_6",
+    "(c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_6",
+    "(c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_6",
+    "(c4_z*g0*m4 - c3_y*g0*m3 + d4_z*g0*m5)/Gp_6",
     "(c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_6",
     "(c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_6",
     "(c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_6",
     "(c4_x*g0*m4 + c5_z*g0*m5 + d4_x*g0*m5)/Gp_6",
     "(I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_6",
-    "(-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_6",
+    "(c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_6",
     "(I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_6",
     "(I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_6",
     "(Gd_6 + I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_6",
-    "(-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_6",
+    "(I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_6",
     "(I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_z)*m4 + (d4_z*d4_z)*m5)/Gp_6",
     "Gb_7/Gp_7",
     "I4_yz/Gp_7",
@@ -503,16 +503,16 @@ THETA_MEANINGS = (
     "(c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_7",
     "(c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_7",
     "(c4_x*g0*m4 + c5_z*g0*m5 + d4_x*g0*m5)/Gp_7",
-    "(-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_7",
+    "(c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_7",
     "(I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_7",
     "(I4_zz + I5_xx + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_7",
     "(Gd_7 + I4_zz + I5_xx + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_7",
-    "(-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_7",
+    "(I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 + (d4_x*d4_x)*m5)/Gp_7",
     "Gb_8/Gp_8",
     "I5_zz/Gp_8",
     "(Gd_8 + I5_zz)/Gp_8",
     "(I5_xx - I5_yy)/Gp_8",
-    "(-I5_xx + I5_yy + I5_zz)/Gp_8",
+    "(I5_yy - I5_xx + I5_zz)/Gp_8",
     "(I5_xx - I5_yy + I5_zz)/Gp_8",
 )
 PARAMETER_RULES = {
@@ -739,7 +739,7 @@ def prepare(params=None):
     c41 = m5*c37
     c42 = c36 + c38 + c39 + c40 + c41
     c43 = I1_yy + c42
-    c44 = -m1*c35 + c34 + c43
+    c44 = c34 - m1*c35 + c43
     c45 = -I5_yy
     c46 = I5_xx + c45
     c47 = m2*(c2_y*c2_y)
@@ -762,14 +762,14 @@ def prepare(params=None):
     c64 = d4_x*c10
     c65 = c61 + c62 + c63 + 2.0*c64
     c66 = -I5_zz
-    c67 = -I4_xx + I4_yy + I5_yy + c66
+    c67 = I4_yy - I4_xx + I5_yy + c66
     c68 = c65 + c67
     c69 = 2.0*I5_xx - 2.0*I5_yy
     c70 = 2.0*d1_x
-    c71 = -2.0*d1_x*m3*c3_y + c13*c70 + c14*c70
+    c71 = c13*c70 - 2.0*d1_x*m3*c3_y + c14*c70
     c72 = d2_x*c13
     c73 = d2_x*c14
-    c74 = -2.0*d2_x*m3*c3_y + 2.0*c72 + 2.0*c73
+    c74 = 2.0*c72 - 2.0*d2_x*m3*c3_y + 2.0*c73
     c75 = d2_x*c9
     c76 = d2_x*c10
     c77 = d2_x*c11
@@ -786,9 +786,9 @@ def prepare(params=None):
     c88 = c65 + c87
     c89 = (m_u*(c_u_x*c_u_x) + m_u*(c_u_y*c_u_y) + I_u_zz + m1*(c1_z*c1_z) + m2*(c2_z*c2_z)
          + m3*(c3_z*c3_z) + I3_yy + m4*c86 + m5*c86 + c43 + c53 + c88)
-    c90 = -c2_y*c2 + I2_yz
-    c91 = -m3*c3_x*c3_z + I3_xz
-    c92 = -c3_y*c3 + I3_yz + d4_z*c5 + c4_z*c4
+    c90 = I2_yz - c2_y*c2
+    c91 = I3_xz - m3*c3_x*c3_z
+    c92 = I3_yz - c3_y*c3 + d4_z*c5 + c4_z*c4
     c93 = -I2_xz
     c94 = d2_x*c3 + d2_x*c4 + d2_x*c5 + c2_x*c2 + c93
     c95 = -I1_xz
@@ -805,20 +805,20 @@ def prepare(params=None):
     c106 = I1_zz + c103 + c105 + c42
     c107 = d1_x*c13 + d1_x*c14 - d1_x*c15
     c108 = d1_x*c18 + d1_x*c19 + d1_x*c20 + d1_x*c21
-    c109 = -d2_x*c15 + c72 + c73
-    c110 = -c2_y*c18 + I2_xy
-    c111 = -m3*c3_x*c3_y + I3_xy
+    c109 = c72 - d2_x*c15 + c73
+    c110 = I2_xy - c2_y*c18
+    c111 = I3_xy - m3*c3_x*c3_y
     c112 = (0.5)*I5_yy
     c113 = (0.5)*I5_zz
     c114 = -c113
     c115 = (0.5)*c61 + (0.5)*c62 + (0.5)*c63 + c64
-    c116 = -0.5*I4_xx + (0.5)*I4_yy + c112 + c114 + c115
+    c116 = (0.5)*I4_yy - 0.5*I4_xx + c112 + c114 + c115
     c117 = (0.5)*I5_xx
-    c118 = -c112 + c117
+    c118 = c117 - c112
     c119 = (0.5)*I4_zz + c115 + c117
     c120 = -I1_yy
     c121 = g0*c0
-    c122 = -m3*c3_y*g0 + g0*c13 + g0*c14
+    c122 = g0*c13 - m3*c3_y*g0 + g0*c14
     c123 = g0*c18 + g0*c19 + g0*c20 + g0*c21
     c124 = g0*c23 + g0*c24 + g0*c25 + g0*c26 + g0*c27
     c125 = g0*c10 + g0*c11 + g0*c9
@@ -870,7 +870,7 @@ def prepare(params=None):
         c0,  # k[12] = m1 + m2 + m3 + m4 + m5 + m_u
         c8,  # k[13] = c1_z*m1 + c2_z*m2 + c3_z*m3 - c_u_y*m_u + d3_z*m4 + d3_z*m5
         c12,  # k[14] = c4_x*m4 + c5_z*m5 + d4_x*m5
-        c17,  # k[15] = -c3_y*m3 + c4_z*m4 + d4_z*m5
+        c17,  # k[15] = c4_z*m4 - c3_y*m3 + d4_z*m5
         -c22,  # k[16] = -c2_x*m2 - d2_x*m3 - d2_x*m4 - d2_x*m5
         -c28,  # k[17] = -c1_x*m1 - d1_x*m2 - d1_x*m3 - d1_x*m4 - d1_x*m5
         -c29,  # k[18] = -c_u_x*m_u
@@ -886,14 +886,14 @@ def prepare(params=None):
         c31,  # k[28] = c1_y*m1
         c32,  # k[29] = c2_y*m2
         -c44,  # k[30] = I1_xx - I1_yy - (c1_x*c1_x)*m1 + (c1_y*c1_y)*m1 - (d1_x*d1_x)*m2 - ...
-        -c46,  # k[31] = -I5_xx + I5_yy
+        -c46,  # k[31] = I5_yy - I5_xx
         -c51,  # k[32] = I2_xx - I2_yy - (c2_x*c2_x)*m2 + (c2_y*c2_y)*m2 - (d2_x*d2_x)*m3 - ...
         c57,  # k[33] = I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (c...
         2.0*c58 + 2.0*c59 + 2.0*c60,  # k[34] = 2.0*c4_x*d3_z*m4 + 2.0*c5_z*d3_z*m5 + 2.0*d3_z*d4_x*m5
         -c68,  # k[35] = I4_xx - I4_yy - I5_yy + I5_zz - (c4_x*c4_x)*m4 - (c5_z*c5_z)*m5 - 2...
         c69,  # k[36] = 2.0*I5_xx - 2.0*I5_yy
-        2.0*m2*c2_x*c2_y - 2.0*I2_xy,  # k[37] = -2.0*I2_xy + 2.0*c2_x*c2_y*m2
-        2.0*m3*c3_x*c3_y - 2.0*I3_xy,  # k[38] = -2.0*I3_xy + 2.0*c3_x*c3_y*m3
+        2.0*m2*c2_x*c2_y - 2.0*I2_xy,  # k[37] = 2.0*c2_x*c2_y*m2 - 2.0*I2_xy
+        2.0*m3*c3_x*c3_y - 2.0*I3_xy,  # k[38] = 2.0*c3_x*c3_y*m3 - 2.0*I3_xy
         -c71,  # k[39] = 2.0*c3_y*d1_x*m3 - 2.0*c4_z*d1_x*m4 - 2.0*d1_x*d4_z*m5
         -c74,  # k[40] = 2.0*c3_y*d2_x*m3 - 2.0*c4_z*d2_x*m4 - 2.0*d2_x*d4_z*m5
         c18*c70 + c19*c70 + c20*c70 + c21*c70,  # k[41] = 2.0*c2_x*d1_x*m2 + 2.0*d1_x*d2_x*m3 + 2.0*d1_x*d2_x*m4 + 2.0*d1_x*d...
@@ -905,19 +905,19 @@ def prepare(params=None):
         c83,  # k[47] = 2.0*c2_y*d1_x*m2
         2.0*c84,  # k[48] = 2.0*c3_x*d1_x*m3
         2.0*c85,  # k[49] = 2.0*c3_x*d2_x*m3
-        -c69,  # k[50] = -2.0*I5_xx + 2.0*I5_yy
+        -c69,  # k[50] = 2.0*I5_yy - 2.0*I5_xx
         c50 + c89,  # k[51] = I1_yy + I2_yy + I3_yy + I4_zz + I5_xx + I_u_zz + (c1_x*c1_x)*m1 + (...
         c90,  # k[52] = I2_yz - c2_y*c2_z*m2
-        -c91,  # k[53] = -I3_xz + c3_x*c3_z*m3
+        -c91,  # k[53] = c3_x*c3_z*m3 - I3_xz
         c92,  # k[54] = I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5
-        c94,  # k[55] = -I2_xz + c2_x*c2_z*m2 + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5
-        c96,  # k[56] = -I1_xz + c1_x*c1_z*m1 + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 ...
+        c94,  # k[55] = c2_x*c2_z*m2 - I2_xz + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5
+        c96,  # k[56] = c1_x*c1_z*m1 - I1_xz + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 +...
         c97,  # k[57] = c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5
         c98,  # k[58] = c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5
         c99,  # k[59] = c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5
-        c101,  # k[60] = -I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5
+        c101,  # k[60] = c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5
         -I4_yz,  # k[61] = -I4_yz
-        c68,  # k[62] = -I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + ...
+        c68,  # k[62] = I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2...
         -c102,  # k[63] = -c1_y*c1_z*m1
         c46,  # k[64] = I5_xx - I5_yy
         -c88,  # k[65] = -I4_zz - I5_xx - (c4_x*c4_x)*m4 - (c5_z*c5_z)*m5 - 2.0*c5_z*d4_x*m5...
@@ -926,41 +926,41 @@ def prepare(params=None):
         -c98,  # k[68] = -c4_x*d2_x*m4 - c5_z*d2_x*m5 - d2_x*d4_x*m5
         -c99,  # k[69] = -c4_x*d3_z*m4 - c5_z*d3_z*m5 - d3_z*d4_x*m5
         c66,  # k[70] = -I5_zz
-        c71,  # k[71] = -2.0*c3_y*d1_x*m3 + 2.0*c4_z*d1_x*m4 + 2.0*d1_x*d4_z*m5
-        c74,  # k[72] = -2.0*c3_y*d2_x*m3 + 2.0*c4_z*d2_x*m4 + 2.0*d2_x*d4_z*m5
+        c71,  # k[71] = 2.0*c4_z*d1_x*m4 - 2.0*c3_y*d1_x*m3 + 2.0*d1_x*d4_z*m5
+        c74,  # k[72] = 2.0*c4_z*d2_x*m4 - 2.0*c3_y*d2_x*m3 + 2.0*d2_x*d4_z*m5
         -c83,  # k[73] = -2.0*c2_y*d1_x*m2
         c106,  # k[74] = I1_zz + I2_zz + I3_zz + I4_xx + I5_zz + (c1_x*c1_x)*m1 + (c1_y*c1_y...
-        c107,  # k[75] = -c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5
+        c107,  # k[75] = c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5
         c108,  # k[76] = c2_x*d1_x*m2 + d1_x*d2_x*m3 + d1_x*d2_x*m4 + d1_x*d2_x*m5
         c84,  # k[77] = c3_x*d1_x*m3
         c82,  # k[78] = c2_y*d1_x*m2
         -c82,  # k[79] = -c2_y*d1_x*m2
         c105,  # k[80] = I2_zz + I3_zz + I4_xx + I5_zz + (c2_x*c2_x)*m2 + (c2_y*c2_y)*m2 + (...
-        c109,  # k[81] = -c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5
+        c109,  # k[81] = c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5
         c85,  # k[82] = c3_x*d2_x*m3
         c104,  # k[83] = I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4_...
         -c101,  # k[84] = I4_xz - c4_x*c4_z*m4 - c5_z*d4_z*m5 - d4_x*d4_z*m5
         I5_zz,  # k[85] = I5_zz
         c88,  # k[86] = I4_zz + I5_xx + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5 ...
         -c8,  # k[87] = -c1_z*m1 - c2_z*m2 - c3_z*m3 + c_u_y*m_u - d3_z*m4 - d3_z*m5
-        -c110,  # k[88] = -I2_xy + c2_x*c2_y*m2
-        -c111,  # k[89] = -I3_xy + c3_x*c3_y*m3
+        -c110,  # k[88] = c2_x*c2_y*m2 - I2_xy
+        -c111,  # k[89] = c3_x*c3_y*m3 - I3_xy
         c110,  # k[90] = I2_xy - c2_x*c2_y*m2
         c111,  # k[91] = I3_xy - c3_x*c3_y*m3
         -c107,  # k[92] = c3_y*d1_x*m3 - c4_z*d1_x*m4 - d1_x*d4_z*m5
         -c109,  # k[93] = c3_y*d2_x*m3 - c4_z*d2_x*m4 - d2_x*d4_z*m5
-        c51,  # k[94] = -I2_xx + I2_yy + (c2_x*c2_x)*m2 - (c2_y*c2_y)*m2 + (d2_x*d2_x)*m3 +...
-        c44,  # k[95] = -I1_xx + I1_yy + (c1_x*c1_x)*m1 - (c1_y*c1_y)*m1 + (d1_x*d1_x)*m2 +...
-        -c57,  # k[96] = -I3_xx + I3_yy - I4_yy + I4_zz + I5_xx - I5_yy + (c3_x*c3_x)*m3 - (...
+        c51,  # k[94] = I2_yy - I2_xx + (c2_x*c2_x)*m2 - (c2_y*c2_y)*m2 + (d2_x*d2_x)*m3 + ...
+        c44,  # k[95] = I1_yy - I1_xx + (c1_x*c1_x)*m1 - (c1_y*c1_y)*m1 + (d1_x*d1_x)*m2 + ...
+        -c57,  # k[96] = I3_yy - I3_xx - I4_yy + I4_zz + I5_xx - I5_yy + (c3_x*c3_x)*m3 - (c...
         c81,  # k[97] = c1_x*c1_y*m1
         -c81,  # k[98] = -c1_x*c1_y*m1
         c91,  # k[99] = I3_xz - c3_x*c3_z*m3
         -c94,  # k[100] = I2_xz - c2_x*c2_z*m2 - c3_z*d2_x*m3 - d2_x*d3_z*m4 - d2_x*d3_z*m5
         -c96,  # k[101] = I1_xz - c1_x*c1_z*m1 - c2_z*d1_x*m2 - c3_z*d1_x*m3 - d1_x*d3_z*m4 -...
-        c116,  # k[102] = -0.5*I4_xx + (0.5)*I4_yy + (0.5)*I5_yy - 0.5*I5_zz + (0.5)*(c4_x*c4...
+        c116,  # k[102] = (0.5)*I4_yy - 0.5*I4_xx + (0.5)*I5_yy - 0.5*I5_zz + (0.5)*(c4_x*c4_...
         c118,  # k[103] = (0.5)*I5_xx - 0.5*I5_yy
         -c116,  # k[104] = (0.5)*I4_xx - 0.5*I4_yy - 0.5*I5_yy + (0.5)*I5_zz - 0.5*(c4_x*c4_x)...
-        -c118,  # k[105] = -0.5*I5_xx + (0.5)*I5_yy
+        -c118,  # k[105] = (0.5)*I5_yy - 0.5*I5_xx
         -c119,  # k[106] = -0.5*I4_zz - 0.5*I5_xx - 0.5*(c4_x*c4_x)*m4 - 0.5*(c5_z*c5_z)*m5 - ...
         c113,  # k[107] = (0.5)*I5_zz
         -c108,  # k[108] = -c2_x*d1_x*m2 - d1_x*d2_x*m3 - d1_x*d2_x*m4 - d1_x*d2_x*m5
@@ -1117,7 +1117,7 @@ def prepare(params=None):
         c129*c32,  # k[259] = c2_y*m2/Gp_0
         c129*c33,  # k[260] = c3_x*m3/Gp_0
         c129*c29,  # k[261] = c_u_x*m_u/Gp_0
-        c129*c17,  # k[262] = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_0
+        c129*c17,  # k[262] = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_0
         c12*c129,  # k[263] = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_0
         c129*c22,  # k[264] = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_0
         c129*c28,  # k[265] = (c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_0
@@ -1127,7 +1127,7 @@ def prepare(params=None):
         c131*c32,  # k[269] = c2_y*m2/Gp_1
         c131*c33,  # k[270] = c3_x*m3/Gp_1
         c131*c29,  # k[271] = c_u_x*m_u/Gp_1
-        c131*c17,  # k[272] = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_1
+        c131*c17,  # k[272] = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_1
         c12*c131,  # k[273] = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_1
         c131*c22,  # k[274] = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_1
         c131*c28,  # k[275] = (c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_1
@@ -1135,7 +1135,7 @@ def prepare(params=None):
         c133*c31,  # k[277] = c1_y*m1/Gp_2
         c133*c32,  # k[278] = c2_y*m2/Gp_2
         c133*c33,  # k[279] = c3_x*m3/Gp_2
-        c133*c17,  # k[280] = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_2
+        c133*c17,  # k[280] = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_2
         c133*c22,  # k[281] = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_2
         c133*c28,  # k[282] = (c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_2
         c133*(m_u*g0 + m1*g0 + m2*g0 + m3*g0 + m4*g0 + m5*g0),  # k[283] = (g0*m1 + g0*m2 + g0*m3 + g0*m4 + g0*m5 + g0*m_u)/Gp_2
@@ -1154,30 +1154,30 @@ def prepare(params=None):
         c111*c135,  # k[296] = (I3_xy - c3_x*c3_y*m3)/Gp_3
         c135*c91,  # k[297] = (I3_xz - c3_x*c3_z*m3)/Gp_3
         c135*c46,  # k[298] = (I5_xx - I5_yy)/Gp_3
-        c135*c151,  # k[299] = (-I5_xx + I5_yy + I5_zz)/Gp_3
+        c135*c151,  # k[299] = (I5_yy - I5_xx + I5_zz)/Gp_3
         c135*c152,  # k[300] = (I5_xx - I5_yy + I5_zz)/Gp_3
-        c135*c17,  # k[301] = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_3
+        c135*c17,  # k[301] = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_3
         c12*c135,  # k[302] = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_3
-        c107*c135,  # k[303] = (-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_3
-        c109*c135,  # k[304] = (-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_3
+        c107*c135,  # k[303] = (c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_3
+        c109*c135,  # k[304] = (c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_3
         c135*c97,  # k[305] = (c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_3
         c135*c98,  # k[306] = (c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_3
         c135*c99,  # k[307] = (c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_3
         c135*c153,  # k[308] = (I2_xy - I3_xy - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_3
         c135*c92,  # k[309] = (I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_3
-        c101*c135,  # k[310] = (-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_3
+        c101*c135,  # k[310] = (c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_3
         c135*c22,  # k[311] = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_3
         c108*c135,  # k[312] = (c2_x*d1_x*m2 + d1_x*d2_x*m3 + d1_x*d2_x*m4 + d1_x*d2_x*m5)/Gp_3
         c135*c154,  # k[313] = (I2_xy - I3_xy + c1_x*c1_y*m1 - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_3
-        c135*c94,  # k[314] = (-I2_xz + c2_x*c2_z*m2 + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5...
+        c135*c94,  # k[314] = (c2_x*c2_z*m2 - I2_xz + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)...
         c135*c28,  # k[315] = (c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_3
-        c135*c96,  # k[316] = (-I1_xz + c1_x*c1_z*m1 + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4...
+        c135*c96,  # k[316] = (c1_x*c1_z*m1 - I1_xz + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 ...
         c135*c88,  # k[317] = (I4_zz + I5_xx + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5...
         c135*c8,  # k[318] = (c1_z*m1 + c2_z*m2 + c3_z*m3 - c_u_y*m_u + d3_z*m4 + d3_z*m5)/Gp_3
-        c135*c68,  # k[319] = (-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 +...
+        c135*c68,  # k[319] = (I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + ...
         c135*c57,  # k[320] = (I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (...
-        c135*(2.0*c61 + 2.0*c62 + 2.0*c63 + 4.0*c64 + c67 + c87),  # k[321] = (-I4_xx + I4_yy + I4_zz + I5_xx + I5_yy - I5_zz + 2.0*(c4_x*c4_x)*m...
-        c135*c155,  # k[322] = (-I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (...
+        c135*(2.0*c61 + 2.0*c62 + 2.0*c63 + 4.0*c64 + c67 + c87),  # k[321] = (I4_yy - I4_xx + I4_zz + I5_xx + I5_yy - I5_zz + 2.0*(c4_x*c4_x)*m4...
+        c135*c155,  # k[322] = (I2_yy - I2_xx + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c...
         c135*(I2_xx + c136 + c47),  # k[323] = (Gd_3 + I1_yy + I2_xx + I3_yy + I4_zz + I5_xx + I_u_zz + (c1_x*c1_x...
         c135*c156,  # k[324] = (I1_xx - I1_yy - I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5...
         Gb[4]*c138,  # k[325] = Gb_4/Gp_4
@@ -1196,33 +1196,33 @@ def prepare(params=None):
         c111*c138,  # k[338] = (I3_xy - c3_x*c3_y*m3)/Gp_4
         c138*c91,  # k[339] = (I3_xz - c3_x*c3_z*m3)/Gp_4
         c138*c46,  # k[340] = (I5_xx - I5_yy)/Gp_4
-        c138*c151,  # k[341] = (-I5_xx + I5_yy + I5_zz)/Gp_4
-        c138*c17,  # k[342] = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_4
+        c138*c151,  # k[341] = (I5_yy - I5_xx + I5_zz)/Gp_4
+        c138*c17,  # k[342] = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_4
         c12*c138,  # k[343] = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_4
-        c107*c138,  # k[344] = (-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_4
-        c109*c138,  # k[345] = (-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_4
-        c122*c138,  # k[346] = (-c3_y*g0*m3 + c4_z*g0*m4 + d4_z*g0*m5)/Gp_4
+        c107*c138,  # k[344] = (c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_4
+        c109*c138,  # k[345] = (c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_4
+        c122*c138,  # k[346] = (c4_z*g0*m4 - c3_y*g0*m3 + d4_z*g0*m5)/Gp_4
         c138*c97,  # k[347] = (c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_4
         c138*c98,  # k[348] = (c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_4
         c138*c99,  # k[349] = (c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_4
         c125*c138,  # k[350] = (c4_x*g0*m4 + c5_z*g0*m5 + d4_x*g0*m5)/Gp_4
         c138*c153,  # k[351] = (I2_xy - I3_xy - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_4
         c138*c92,  # k[352] = (I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_4
-        c101*c138,  # k[353] = (-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_4
+        c101*c138,  # k[353] = (c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_4
         c138*c22,  # k[354] = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_4
         c108*c138,  # k[355] = (c2_x*d1_x*m2 + d1_x*d2_x*m3 + d1_x*d2_x*m4 + d1_x*d2_x*m5)/Gp_4
         c123*c138,  # k[356] = (c2_x*g0*m2 + d2_x*g0*m3 + d2_x*g0*m4 + d2_x*g0*m5)/Gp_4
         c138*c154,  # k[357] = (I2_xy - I3_xy + c1_x*c1_y*m1 - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_4
-        c138*c94,  # k[358] = (-I2_xz + c2_x*c2_z*m2 + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5...
+        c138*c94,  # k[358] = (c2_x*c2_z*m2 - I2_xz + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)...
         c138*c28,  # k[359] = (c1_x*m1 + d1_x*m2 + d1_x*m3 + d1_x*m4 + d1_x*m5)/Gp_4
         c124*c138,  # k[360] = (c1_x*g0*m1 + d1_x*g0*m2 + d1_x*g0*m3 + d1_x*g0*m4 + d1_x*g0*m5)/Gp_4
-        c138*c96,  # k[361] = (-I1_xz + c1_x*c1_z*m1 + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4...
+        c138*c96,  # k[361] = (c1_x*c1_z*m1 - I1_xz + c2_z*d1_x*m2 + c3_z*d1_x*m3 + d1_x*d3_z*m4 ...
         c138*c157,  # k[362] = (I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_4
         c104*c138,  # k[363] = (I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4...
-        c138*c68,  # k[364] = (-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 +...
+        c138*c68,  # k[364] = (I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + ...
         c138*c57,  # k[365] = (I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (...
         c105*c138,  # k[366] = (I2_zz + I3_zz + I4_xx + I5_zz + (c2_x*c2_x)*m2 + (c2_y*c2_y)*m2 + ...
-        c138*c155,  # k[367] = (-I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (...
+        c138*c155,  # k[367] = (I2_yy - I2_xx + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c...
         c138*c139,  # k[368] = (Gd_4 + I1_zz + I2_zz + I3_zz + I4_xx + I5_zz + (c1_x*c1_x)*m1 + (c...
         c138*c156,  # k[369] = (I1_xx - I1_yy - I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5...
         Gb[5]*c140,  # k[370] = Gb_5/Gp_5
@@ -1238,30 +1238,30 @@ def prepare(params=None):
         c111*c140,  # k[380] = (I3_xy - c3_x*c3_y*m3)/Gp_5
         c140*c91,  # k[381] = (I3_xz - c3_x*c3_z*m3)/Gp_5
         c140*c46,  # k[382] = (I5_xx - I5_yy)/Gp_5
-        c140*c151,  # k[383] = (-I5_xx + I5_yy + I5_zz)/Gp_5
-        c140*c17,  # k[384] = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_5
+        c140*c151,  # k[383] = (I5_yy - I5_xx + I5_zz)/Gp_5
+        c140*c17,  # k[384] = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_5
         c12*c140,  # k[385] = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_5
-        c107*c140,  # k[386] = (-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_5
-        c109*c140,  # k[387] = (-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_5
-        c122*c140,  # k[388] = (-c3_y*g0*m3 + c4_z*g0*m4 + d4_z*g0*m5)/Gp_5
+        c107*c140,  # k[386] = (c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_5
+        c109*c140,  # k[387] = (c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_5
+        c122*c140,  # k[388] = (c4_z*g0*m4 - c3_y*g0*m3 + d4_z*g0*m5)/Gp_5
         c140*c97,  # k[389] = (c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_5
         c140*c98,  # k[390] = (c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_5
         c140*c99,  # k[391] = (c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_5
         c125*c140,  # k[392] = (c4_x*g0*m4 + c5_z*g0*m5 + d4_x*g0*m5)/Gp_5
         c140*c153,  # k[393] = (I2_xy - I3_xy - c2_x*c2_y*m2 + c3_x*c3_y*m3)/Gp_5
         c140*c92,  # k[394] = (I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_5
-        c101*c140,  # k[395] = (-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_5
+        c101*c140,  # k[395] = (c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_5
         c140*c22,  # k[396] = (c2_x*m2 + d2_x*m3 + d2_x*m4 + d2_x*m5)/Gp_5
         c108*c140,  # k[397] = (c2_x*d1_x*m2 + d1_x*d2_x*m3 + d1_x*d2_x*m4 + d1_x*d2_x*m5)/Gp_5
         c123*c140,  # k[398] = (c2_x*g0*m2 + d2_x*g0*m3 + d2_x*g0*m4 + d2_x*g0*m5)/Gp_5
-        c140*c94,  # k[399] = (-I2_xz + c2_x*c2_z*m2 + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5...
+        c140*c94,  # k[399] = (c2_x*c2_z*m2 - I2_xz + c3_z*d2_x*m3 + d2_x*d3_z*m4 + d2_x*d3_z*m5)...
         c140*c157,  # k[400] = (I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_5
         c104*c140,  # k[401] = (I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4...
-        c140*c68,  # k[402] = (-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 +...
+        c140*c68,  # k[402] = (I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + ...
         c140*c57,  # k[403] = (I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (...
         c105*c140,  # k[404] = (I2_zz + I3_zz + I4_xx + I5_zz + (c2_x*c2_x)*m2 + (c2_y*c2_y)*m2 + ...
         c140*c141,  # k[405] = (Gd_5 + I2_zz + I3_zz + I4_xx + I5_zz + (c2_x*c2_x)*m2 + (c2_y*c2_y...
-        c140*c155,  # k[406] = (-I2_xx + I2_yy + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (...
+        c140*c155,  # k[406] = (I2_yy - I2_xx + I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy + (c...
         Gb[6]*c142,  # k[407] = Gb_6/Gp_6
         I4_yz*c142,  # k[408] = I4_yz/Gp_6
         c142*c33,  # k[409] = c3_x*m3/Gp_6
@@ -1271,22 +1271,22 @@ def prepare(params=None):
         c111*c142,  # k[413] = (I3_xy - c3_x*c3_y*m3)/Gp_6
         c142*c91,  # k[414] = (I3_xz - c3_x*c3_z*m3)/Gp_6
         c142*c46,  # k[415] = (I5_xx - I5_yy)/Gp_6
-        c142*c151,  # k[416] = (-I5_xx + I5_yy + I5_zz)/Gp_6
-        c142*c17,  # k[417] = (-c3_y*m3 + c4_z*m4 + d4_z*m5)/Gp_6
+        c142*c151,  # k[416] = (I5_yy - I5_xx + I5_zz)/Gp_6
+        c142*c17,  # k[417] = (c4_z*m4 - c3_y*m3 + d4_z*m5)/Gp_6
         c12*c142,  # k[418] = (c4_x*m4 + c5_z*m5 + d4_x*m5)/Gp_6
-        c107*c142,  # k[419] = (-c3_y*d1_x*m3 + c4_z*d1_x*m4 + d1_x*d4_z*m5)/Gp_6
-        c109*c142,  # k[420] = (-c3_y*d2_x*m3 + c4_z*d2_x*m4 + d2_x*d4_z*m5)/Gp_6
-        c122*c142,  # k[421] = (-c3_y*g0*m3 + c4_z*g0*m4 + d4_z*g0*m5)/Gp_6
+        c107*c142,  # k[419] = (c4_z*d1_x*m4 - c3_y*d1_x*m3 + d1_x*d4_z*m5)/Gp_6
+        c109*c142,  # k[420] = (c4_z*d2_x*m4 - c3_y*d2_x*m3 + d2_x*d4_z*m5)/Gp_6
+        c122*c142,  # k[421] = (c4_z*g0*m4 - c3_y*g0*m3 + d4_z*g0*m5)/Gp_6
         c142*c97,  # k[422] = (c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_6
         c142*c98,  # k[423] = (c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_6
         c142*c99,  # k[424] = (c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_6
         c125*c142,  # k[425] = (c4_x*g0*m4 + c5_z*g0*m5 + d4_x*g0*m5)/Gp_6
         c142*c92,  # k[426] = (I3_yz - c3_y*c3_z*m3 + c4_z*d3_z*m4 + d3_z*d4_z*m5)/Gp_6
-        c101*c142,  # k[427] = (-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_6
+        c101*c142,  # k[427] = (c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_6
         c142*c157,  # k[428] = (I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_6
         c104*c142,  # k[429] = (I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (c4_z*c4...
         c142*c143,  # k[430] = (Gd_6 + I3_zz + I4_xx + I5_zz + (c3_x*c3_x)*m3 + (c3_y*c3_y)*m3 + (...
-        c142*c68,  # k[431] = (-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 +...
+        c142*c68,  # k[431] = (I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + ...
         c142*c57,  # k[432] = (I3_xx - I3_yy + I4_yy - I4_zz - I5_xx + I5_yy - (c3_x*c3_x)*m3 + (...
         Gb[7]*c144,  # k[433] = Gb_7/Gp_7
         I4_yz*c144,  # k[434] = I4_yz/Gp_7
@@ -1295,13 +1295,13 @@ def prepare(params=None):
         c144*c97,  # k[437] = (c4_x*d1_x*m4 + c5_z*d1_x*m5 + d1_x*d4_x*m5)/Gp_7
         c144*c98,  # k[438] = (c4_x*d2_x*m4 + c5_z*d2_x*m5 + d2_x*d4_x*m5)/Gp_7
         c144*c99,  # k[439] = (c4_x*d3_z*m4 + c5_z*d3_z*m5 + d3_z*d4_x*m5)/Gp_7
-        c101*c144,  # k[440] = (-I4_xz + c4_x*c4_z*m4 + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_7
+        c101*c144,  # k[440] = (c4_x*c4_z*m4 - I4_xz + c5_z*d4_z*m5 + d4_x*d4_z*m5)/Gp_7
         c144*c157,  # k[441] = (I4_xx - I4_yy + I4_zz + I5_xx - I5_yy + I5_zz)/Gp_7
         c144*c88,  # k[442] = (I4_zz + I5_xx + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*d4_x*m5...
         c144*c146,  # k[443] = (Gd_7 + I4_zz + I5_xx + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + 2.0*c5_z*...
-        c144*c68,  # k[444] = (-I4_xx + I4_yy + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 +...
+        c144*c68,  # k[444] = (I4_yy - I4_xx + I5_yy - I5_zz + (c4_x*c4_x)*m4 + (c5_z*c5_z)*m5 + ...
         c147*c46,  # k[445] = (I5_xx - I5_yy)/Gp_8
-        c147*c151,  # k[446] = (-I5_xx + I5_yy + I5_zz)/Gp_8
+        c147*c151,  # k[446] = (I5_yy - I5_xx + I5_zz)/Gp_8
         c147*c152,  # k[447] = (I5_xx - I5_yy + I5_zz)/Gp_8
         c130,  # k[448] = Gd_0 + m1 + m2 + m3 + m4 + m5 + m_u
         c132,  # k[449] = Gd_1 + m1 + m2 + m3 + m4 + m5 + m_u
@@ -1323,7 +1323,7 @@ def prepare(params=None):
         -I2_yz,  # k[465] = -I2_yz
         -I3_xz,  # k[466] = -I3_xz
         -I3_yz,  # k[467] = -I3_yz
-        c122,  # k[468] = -c3_y*g0*m3 + c4_z*g0*m4 + d4_z*g0*m5
+        c122,  # k[468] = c4_z*g0*m4 - c3_y*g0*m3 + d4_z*g0*m5
         -c123,  # k[469] = -c2_x*g0*m2 - d2_x*g0*m3 - d2_x*g0*m4 - d2_x*g0*m5
         -c124,  # k[470] = -c1_x*g0*m1 - d1_x*g0*m2 - d1_x*g0*m3 - d1_x*g0*m4 - d1_x*g0*m5
         -c125,  # k[471] = -c4_x*g0*m4 - c5_z*g0*m5 - d4_x*g0*m5
@@ -2838,14 +2838,14 @@ def coriolis_bar_qdot(q, qdot, pp):
     t23 = t22
     t24 = qdot[4]*t22 + qdot[5]*t23
     t25 = t12*t2
-    t26 = -t14*t8 + t25
+    t26 = t25 - t14*t8
     t27 = qdot[4]*(qdot[3]*t7*t8 - t25) - qdot[5]*t26
     t28 = qdot[4] + qdot[5]
     t29 = k[121]*t28 + k[122]*t26
     t30 = k[118]*t23 + k[143]*t28
     t31 = k[132]*t18
     t32 = k[119]*t24 + k[120]*t27 - t23*t30 + t26*t29 + t31
-    t33 = -t23*t9 + t26*t3
+    t33 = t26*t3 - t23*t9
     t34 = -t33
     t35 = qdot[6]*t34 + t24*t9 + t27*t3
     t36 = t23*t3 + t26*t9
@@ -2869,7 +2869,7 @@ def coriolis_bar_qdot(q, qdot, pp):
     t54 = k[4]*(qdot[4]*qdot[4]) + (t1*t1)*t53
     t55 = t1*t7
     t56 = t53*t55
-    t57 = -t2*t54 + t56*t8
+    t57 = t56*t8 - t2*t54
     t58 = t23*t42 + t57
     t59 = t2*t56 + t54*t8
     t60 = k[5]*((t23*t23) + (t28*t28)) + t59
@@ -2887,7 +2887,7 @@ def coriolis_bar_qdot(q, qdot, pp):
     t72 = k[131]*t34*t39 + k[2]*t35 + t70 - t71
     t73 = k[6]*t67 + k[8]*t68 + t50*t69 + t72
     t74 = t11*t46 + t48*t5
-    t75 = -qdot[8]*t74 + t11*t37 - t5*t68
+    t75 = t11*t37 - qdot[8]*t74 - t5*t68
     t76 = qdot[8] + t50
     t77 = k[139]*t76
     t78 = k[139]*t75 + t11*t66 + t5*t73 + t74*t77
@@ -2964,7 +2964,7 @@ def coriolis_bar_qdot(q, qdot, pp):
     t145 = k[159]*t35 + k[160]*t38 + k[196]*t95 + k[25]*t100 + t10*t127 + t120*t4 + t128*t36 - t132*t34
     t146 = k[11]*t109 + k[154]*t24 + k[155]*t27 + k[195]*t108 + k[21]*t99 + t137*t26 - t140*t23 + t145
     Cbar_qdot = np.zeros(9)
-    Cbar_qdot[0] = -t0*t93 + t115*t6
+    Cbar_qdot[0] = t115*t6 - t0*t93
     Cbar_qdot[1] = t0*t115 + t6*t93
     Cbar_qdot[2] = t1*t114 - t111*t7
     Cbar_qdot[3] = (t1*(k[186]*t107 + k[189]*t19 + k[190]*t18 + k[4]*(k[123]*t32 + t139) + qdot[4]*t143
@@ -3015,14 +3015,14 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t23 = t22
     t24 = qdot[4]*t22 + qdot[5]*t23
     t25 = t12*t2
-    t26 = -t14*t8 + t25
+    t26 = t25 - t14*t8
     t27 = qdot[4]*(qdot[3]*t7*t8 - t25) - qdot[5]*t26
     t28 = qdot[4] + qdot[5]
     t29 = k[121]*t28 + k[122]*t26
     t30 = k[118]*t23 + k[143]*t28
     t31 = k[132]*t18
     t32 = k[119]*t24 + k[120]*t27 - t23*t30 + t26*t29 + t31
-    t33 = -t23*t9 + t26*t3
+    t33 = t26*t3 - t23*t9
     t34 = -t33
     t35 = qdot[6]*t34 + t24*t9 + t27*t3
     t36 = t23*t3 + t26*t9
@@ -3046,7 +3046,7 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t54 = k[4]*(qdot[4]*qdot[4]) + (t1*t1)*t53
     t55 = t1*t7
     t56 = t53*t55
-    t57 = -t2*t54 + t56*t8
+    t57 = t56*t8 - t2*t54
     t58 = t23*t42 + t57
     t59 = t2*t56 + t54*t8
     t60 = k[5]*((t23*t23) + (t28*t28)) + t59
@@ -3064,7 +3064,7 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t72 = k[131]*t34*t39 + k[2]*t35 + t70 - t71
     t73 = k[6]*t67 + k[8]*t68 + t50*t69 + t72
     t74 = t11*t46 + t48*t5
-    t75 = -qdot[8]*t74 + t11*t37 - t5*t68
+    t75 = t11*t37 - qdot[8]*t74 - t5*t68
     t76 = qdot[8] + t50
     t77 = k[139]*t76
     t78 = k[139]*t75 + t11*t66 + t5*t73 + t74*t77
@@ -3141,7 +3141,7 @@ def _coriolis_bar_qdot_batch(q, qdot, pp):
     t145 = k[159]*t35 + k[160]*t38 + k[196]*t95 + k[25]*t100 + t10*t127 + t120*t4 + t128*t36 - t132*t34
     t146 = k[11]*t109 + k[154]*t24 + k[155]*t27 + k[195]*t108 + k[21]*t99 + t137*t26 - t140*t23 + t145
     Cbar_qdot = np.zeros((9, count))
-    Cbar_qdot[0] = -t0*t93 + t115*t6
+    Cbar_qdot[0] = t115*t6 - t0*t93
     Cbar_qdot[1] = t0*t115 + t6*t93
     Cbar_qdot[2] = t1*t114 - t111*t7
     Cbar_qdot[3] = (t1*(k[186]*t107 + k[189]*t19 + k[190]*t18 + k[4]*(k[123]*t32 + t139) + qdot[4]*t143
@@ -4160,9 +4160,9 @@ def coriolis_mu(q, mu, pp):
     t8 = cos(q[7])
     t9 = cos(q[8])
     t10 = t0*t6 + t1*t5
-    t11 = -t0*t1 + t5*t6
+    t11 = t5*t6 - t0*t1
     t12 = t10*t7 + t11*t2
-    t13 = -t10*t2 + t11*t7
+    t13 = t11*t7 - t10*t2
     t14 = mu[3]*t0
     t15 = t1*t14
     t16 = mu[3]*t5
@@ -4197,7 +4197,7 @@ def coriolis_mu(q, mu, pp):
     t45 = k[4]*(mu[4]*mu[4]) + (t0*t0)*t44
     t46 = t0*t5
     t47 = t44*t46
-    t48 = -t1*t45 + t47*t6
+    t48 = t47*t6 - t1*t45
     t49 = t22*t36 + t48
     t50 = t1*t47 + t45*t6
     t51 = k[5]*((t22*t22) + (t27*t27)) + t50
@@ -4206,7 +4206,7 @@ def coriolis_mu(q, mu, pp):
     t54 = t3*t40 + t53*t8
     t55 = k[130]*t31 + k[133]*t33 - t34*t35 + t54
     t56 = t32*t9 + t34*t4
-    t57 = -t32*t4 + t34*t9
+    t57 = t34*t9 - t32*t4
     t58 = k[0]*t34 + k[6]*t30
     t59 = k[137]*((t56*t56) + (t57*t57)) + k[3]*t31 + k[8]*t33 - t34*t58 + t54
     t60 = k[136]*t55 + k[138]*t59
@@ -4216,7 +4216,7 @@ def coriolis_mu(q, mu, pp):
     t64 = mu[7]*t32 + t26*t8
     t65 = t32*t34
     t66 = t30*t32
-    t67 = -t3*t53 + t40*t8
+    t67 = t40*t8 - t3*t53
     t68 = t41 + t66
     t69 = k[130]*t65 + k[134]*t68 + k[135]*t64 + t67
     t70 = t2*t51
@@ -4350,9 +4350,9 @@ def _coriolis_mu_batch(q, mu, pp):
     t8 = cos(q[7])
     t9 = cos(q[8])
     t10 = t0*t6 + t1*t5
-    t11 = -t0*t1 + t5*t6
+    t11 = t5*t6 - t0*t1
     t12 = t10*t7 + t11*t2
-    t13 = -t10*t2 + t11*t7
+    t13 = t11*t7 - t10*t2
     t14 = mu[3]*t0
     t15 = t1*t14
     t16 = mu[3]*t5
@@ -4387,7 +4387,7 @@ def _coriolis_mu_batch(q, mu, pp):
     t45 = k[4]*(mu[4]*mu[4]) + (t0*t0)*t44
     t46 = t0*t5
     t47 = t44*t46
-    t48 = -t1*t45 + t47*t6
+    t48 = t47*t6 - t1*t45
     t49 = t22*t36 + t48
     t50 = t1*t47 + t45*t6
     t51 = k[5]*((t22*t22) + (t27*t27)) + t50
@@ -4396,7 +4396,7 @@ def _coriolis_mu_batch(q, mu, pp):
     t54 = t3*t40 + t53*t8
     t55 = k[130]*t31 + k[133]*t33 - t34*t35 + t54
     t56 = t32*t9 + t34*t4
-    t57 = -t32*t4 + t34*t9
+    t57 = t34*t9 - t32*t4
     t58 = k[0]*t34 + k[6]*t30
     t59 = k[137]*((t56*t56) + (t57*t57)) + k[3]*t31 + k[8]*t33 - t34*t58 + t54
     t60 = k[136]*t55 + k[138]*t59
@@ -4406,7 +4406,7 @@ def _coriolis_mu_batch(q, mu, pp):
     t64 = mu[7]*t32 + t26*t8
     t65 = t32*t34
     t66 = t30*t32
-    t67 = -t3*t53 + t40*t8
+    t67 = t40*t8 - t3*t53
     t68 = t41 + t66
     t69 = k[130]*t65 + k[134]*t68 + k[135]*t64 + t67
     t70 = t2*t51
@@ -4807,7 +4807,7 @@ def regressor(q, mu, mu_dot, pp):
     t208 = 2.0*t7
     t209 = t208
     t210 = t131*t206 + t149*t209 + t207
-    t211 = -t131*t209 + t149*t206 + t209
+    t211 = t149*t206 - t131*t209 + t209
     t212 = t211*t6
     t213 = mu[3]*(t1*(t201*t7 + t202*t203) + t205*t6) + mu_dot[3]*(t1*t210 + t212)
     t214 = t136 + t141
@@ -4838,7 +4838,7 @@ def regressor(q, mu, mu_dot, pp):
     t239 = -t238
     t240 = -4.0*t6
     t241 = 8.0*t6
-    t242 = t0*(-t162*t5 + 4.0*t5) + t1*(-t131*t241 - t240)
+    t242 = t0*(4.0*t5 - t162*t5) + t1*(-t131*t241 - t240)
     t243 = (t9*t9)
     t244 = t112*t6
     t245 = t114*t5
@@ -4868,13 +4868,13 @@ def regressor(q, mu, mu_dot, pp):
     t269 = t133*t264 + t143 + t268 + t3*(4.0*t147*t257 - t267)
     t270 = -t268
     t271 = 2.0*t133
-    t272 = -t133*t160 + t230 + t271
+    t272 = t230 - t133*t160 + t271
     t273 = -t165
     t274 = t175
     t275 = t149*t273 + t274
     t276 = 16.0*t133
     t277 = -t167*t6 - t240
-    t278 = t2*(-t162*t7 + 4.0*t7)
+    t278 = t2*(4.0*t7 - t162*t7)
     t279 = t149*(t1*t277 + t278)
     t280 = t131*t273
     t281 = 4.0*t138 + t272
@@ -4896,11 +4896,11 @@ def regressor(q, mu, mu_dot, pp):
     t296 = t294*t51
     t297 = t0*(t294*t56 + t295*t53) + t296*t5
     t298 = mu[8]*t8
-    t299 = -mu_dot[0] + t72
+    t299 = t72 - mu_dot[0]
     t300 = -t299
     t301 = -t210
     t302 = -t47
-    t303 = -t16 + t302
+    t303 = t302 - t16
     t304 = -t222
     t305 = -t225
     t306 = t1*t305
@@ -4919,7 +4919,7 @@ def regressor(q, mu, mu_dot, pp):
     t319 = t234 - 1.0
     t320 = -t319
     t321 = t0*t296 + t5*(t294*t53 + t295*t56)
-    t322 = -t132*t229 + t132 + t199*t95
+    t322 = t132 - t132*t229 + t199*t95
     t323 = mu[7]*(t0*t283 + t5*t91)
     t324 = t11*t288
     t325 = t183 + t324
@@ -4955,7 +4955,7 @@ def regressor(q, mu, mu_dot, pp):
     t355 = t354
     t356 = 2.0*mu_dot[5] + mu_dot[6] + t342
     t357 = t11*(t2*t319 + t308) + t356*t7
-    t358 = -t2*t355 + t357
+    t358 = t357 - t2*t355
     t359 = t11*(t133*t239 + t147*t242)
     t360 = mu[7]*t55
     t361 = mu_dot[3]*t122
@@ -4964,11 +4964,11 @@ def regressor(q, mu, mu_dot, pp):
     t364 = t209*t259 + t286
     t365 = 1.0 - t229
     t366 = t131*t161 - t271 + t365
-    t367 = -t230 + t231 + t365
+    t367 = t231 - t230 + t365
     t368 = t144*t366 + t147*t367 - t149*t285
     t369 = -t368
     t370 = t259*t55
-    t371 = (t243*(mu[3]*(mu[7]*(t0*(-t1*t364 + t2*(-t223*t259 - t224))
+    t371 = (t243*(mu[3]*(mu[7]*(t0*(t2*(-t223*t259 - t224) - t1*t364)
          + t5*(t1*(-t206*t259 - t207) + t364*t6)) + t290*t8) + t11*(t259*t369 + t275) + t259*t33
          + t8*(t362 + t363))
          + t255*(mu[8]*t370 + t3*(mu[3]*(t298*(t0*t91 + t5*t90) + t323) + t325) + t328))
@@ -4979,7 +4979,7 @@ def regressor(q, mu, mu_dot, pp):
     t376 = t320*t7
     t377 = t11*(t2*t307 + t376) + t2*t356 + t354*t7
     t378 = -t350 - t65
-    t379 = t3*(-mu_dot[7]*t2 + t360*t7 + t79) + t8*(t2*(-t355 - t65) + t357 + t68*t98)
+    t379 = t3*(t360*t7 - mu_dot[7]*t2 + t79) + t8*(t2*(-t355 - t65) + t357 + t68*t98)
     t380 = t361*t8
     t381 = t8*t84
     t382 = t85 + t94
@@ -4992,7 +4992,7 @@ def regressor(q, mu, mu_dot, pp):
     t389 = t316 - t6
     t390 = -t389
     t391 = t132*t221
-    t392 = -t131*t7 + t203 + t7
+    t392 = t203 - t131*t7 + t7
     t393 = t131*t2 - t2 + t204
     t394 = -t393
     t395 = mu_dot[4]*t83 + t11*(t1*t392 + t394*t6) + t12*t60
@@ -5025,7 +5025,7 @@ def regressor(q, mu, mu_dot, pp):
     t422 = t403*t7
     Y = np.zeros((9, 206))
     Y[0, 0] = mu[0]
-    Y[0, 1] = -t10 + t14*t5
+    Y[0, 1] = t14*t5 - t10
     Y[0, 2] = t0*(t1*t18 + t20*t6) + t23*t5
     Y[0, 3] = t0*(t1*(t2*t32 + t36) + t41*t6) + t44*t5
     Y[0, 4] = t45
@@ -5068,7 +5068,7 @@ def regressor(q, mu, mu_dot, pp):
     Y[3, 39] = t193
     Y[3, 40] = t192
     Y[3, 41] = -t130
-    Y[3, 42] = mu[3]*(-t194*t197 + t196*t6) + mu_dot[3]*(t131*t198 - t198 + 2.0*t314)
+    Y[3, 42] = mu[3]*(t196*t6 - t194*t197) + mu_dot[3]*(t131*t198 - t198 + 2.0*t314)
     Y[3, 43] = t213
     Y[3, 44] = t236
     Y[3, 45] = t129
@@ -5077,13 +5077,13 @@ def regressor(q, mu, mu_dot, pp):
     Y[3, 47] = t120
     Y[3, 48] = (mu[3]*(t243*(t131*(t144*t263 + t147*(t132*t261 + t264) + t188*t266) + t144*t269
          + t147*(t132*t264 - t151 - t267*t3 - t270)
-         + t149*(t132*t263 + t144*(t147*(t155*t259 + t260) + t265*(-t167*t8 + 4.0*t8)) + t269)
-         + t266*t272) + t247*t275 + t255*(mu[8]*(t131*(-t132*t276 + 16.0*t138 + t162 + t167 - 4.0)
-         + t149*(t1*(-t241 + t276*t6) + t2*(16.0*t132*t7 - t256)) - t164 + t188 + t259*(t279 + t282))
+         + t149*(t132*t263 + t144*(t147*(t155*t259 + t260) + t265*(4.0*t8 - t167*t8)) + t269)
+         + t266*t272) + t247*t275 + t255*(mu[8]*(t131*(16.0*t138 - t132*t276 + t162 + t167 - 4.0)
+         + t149*(t1*(t276*t6 - t241) + t2*(16.0*t132*t7 - t256)) - t164 + t188 + t259*(t279 + t282))
          + t159*t3 + t177*t258))
          + t243*(mu[7]*(t247*t284 + t259*t82) + mu_dot[3]*t289 + mu_dot[7]*t84)
          + t255*(mu[7]*t290 + t178*t3) + t8*(t243*(mu[8]*t121 + t3*(t0*(t1*t119 + t244) + t245))
-         + t255*(t0*(t1*(t253*t7 + t46) + t254*t6) + t5*(t1*t254 + t6*(-t252*t7 + t37)))))
+         + t255*(t0*(t1*(t253*t7 + t46) + t254*t6) + t5*(t1*t254 + t6*(t37 - t252*t7)))))
     Y[3, 49] = t291*t292
     Y[3, 50] = t297*t298
     Y[3, 51] = t191*t87
@@ -5091,7 +5091,7 @@ def regressor(q, mu, mu_dot, pp):
     Y[3, 53] = mu[3]*(t1*t205 + t6*(t200*t203 + t7*(t131*t202 + t48))) + mu_dot[3]*(t1*t211 + t301*t6)
     Y[3, 54] = (mu[3]*(t2*t220 + t7*(t131*(t132*t218 + t215) + t214*t219 + t235 + t303))
          + mu_dot[3]*(t2*t234 + t308))
-    Y[3, 55] = t3*(-t0*t184 + t68*(t1*t301 - t212) + t71) + t8*(-mu_dot[7]*t0 + t213)
+    Y[3, 55] = t3*(t68*(t1*t301 - t212) - t0*t184 + t71) + t8*(t213 - mu_dot[7]*t0)
     Y[3, 56] = (t3*(t0*(t21 + t304*t310 + t6*(-4.0*t180*t49 - t309)) + t1*(t305*t310 - t309*t5)
          - t233*t68*t7 + t5*t70) + t8*(mu_dot[7]*t311 + t236))
     Y[3, 57] = t3*(2.0*mu_dot[3] + t64) + t8*(t0*(t1*(t128*t2 + t36) + t125*t6) + t127*t5 + t69)
@@ -5124,7 +5124,7 @@ def regressor(q, mu, mu_dot, pp):
     Y[4, 80] = t341
     Y[4, 81] = -t101
     Y[4, 82] = t5
-    Y[4, 83] = -t1*t343 + t345*t6
+    Y[4, 83] = t345*t6 - t1*t343
     Y[4, 84] = t78
     Y[4, 85] = t1*(t348 + t351*t7) + t353*t6
     Y[4, 86] = t358
@@ -5160,7 +5160,7 @@ def regressor(q, mu, mu_dot, pp):
     Y[4, 115] = t387
     Y[4, 116] = t388
     Y[4, 117] = mu_dot[5]
-    Y[4, 118] = t11*(-t0*t391 + t400)
+    Y[4, 118] = t11*(t400 - t0*t391)
     Y[4, 119] = mu_dot[4]
     Y[4, 120] = t11*t149
     Y[5, 121] = mu[5]
@@ -5168,7 +5168,7 @@ def regressor(q, mu, mu_dot, pp):
     Y[5, 123] = t330
     Y[5, 124] = t333
     Y[5, 125] = t341
-    Y[5, 126] = -mu_dot[4]*t1 + t11*(-t131*t6 + t197 + t6) + t12*t6
+    Y[5, 126] = t11*(t197 - t131*t6 + t6) - mu_dot[4]*t1 + t12*t6
     Y[5, 127] = t78
     Y[5, 128] = t395
     Y[5, 129] = t358
@@ -5191,7 +5191,7 @@ def regressor(q, mu, mu_dot, pp):
     Y[5, 146] = t85
     Y[5, 147] = t383
     Y[5, 148] = t384
-    Y[5, 149] = mu_dot[4]*t6 + t1*t12 + t11*(-t1*t131 + t1 - t315)
+    Y[5, 149] = mu_dot[4]*t6 + t1*t12 + t11*(t1 - t1*t131 - t315)
     Y[5, 150] = t99
     Y[5, 151] = t79
     Y[5, 152] = t385
@@ -5233,10 +5233,10 @@ def regressor(q, mu, mu_dot, pp):
     Y[7, 188] = (t243*(mu[3]*(t0*t410*t51 + t5*(t410*t53 + t56*(t370 + t409))) + t382
          + t8*(mu[8]*t48 + t408)) + t255*(mu[3]*(t121*t3 + t290) + t3*t361 + t363 + t407))
     Y[7, 189] = mu[8]*(mu[3]*t3*t87 + t295*t8)
-    Y[7, 190] = -t192*t8 + t3*(t0*(t1*t373 + t335*t6) + t338*t5)
-    Y[7, 191] = -t102*t8 + t3*(mu_dot[4]*t61 + t11*(t1*t393 + t396) + t12*t83)
+    Y[7, 190] = t3*(t0*(t1*t373 + t335*t6) + t338*t5) - t192*t8
+    Y[7, 191] = t3*(mu_dot[4]*t61 + t11*(t1*t393 + t396) + t12*t83) - t102*t8
     Y[7, 192] = t3*(t105*t7 + t11*(t2*(t1*t389 + t401) + t422) + t2*t20) + t8*(mu_dot[3]*t311 + t419*t97)
-    Y[7, 193] = -t11*t8 + t3*t327
+    Y[7, 193] = t3*t327 - t11*t8
     Y[7, 194] = t291
     Y[7, 195] = t3*(t34 + t386) + t406*t8
     Y[7, 196] = mu[3]*t321
@@ -5246,7 +5246,7 @@ def regressor(q, mu, mu_dot, pp):
     Y[8, 200] = mu[8]
     Y[8, 201] = t3*t33 + t8*t88
     Y[8, 202] = mu_dot[8]
-    Y[8, 203] = (mu[3]*(mu[7]*(t0*(-t1*t417 + t418*t6) + t5*(t1*t418 + t417*t6))
+    Y[8, 203] = (mu[3]*(mu[7]*(t0*(t418*t6 - t1*t417) + t5*(t1*t418 + t417*t6))
          + t8*(t0*(t1*(t411*t55 + t413*t7) + t415*t6) + t5*(t1*t415 + t6*(t411*t48 + t412*t414))))
          + t11*(t255*t289 + t3*(t243*t275 + t369)) + t243*t360*t8 + t255*(t115*t259 + t183))
     Y[8, 204] = mu[3]*t297*t8
@@ -5477,7 +5477,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t208 = 2.0*t7
     t209 = t208
     t210 = t131*t206 + t149*t209 + t207
-    t211 = -t131*t209 + t149*t206 + t209
+    t211 = t149*t206 - t131*t209 + t209
     t212 = t211*t6
     t213 = mu[3]*(t1*(t201*t7 + t202*t203) + t205*t6) + mu_dot[3]*(t1*t210 + t212)
     t214 = t136 + t141
@@ -5508,7 +5508,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t239 = -t238
     t240 = -4.0*t6
     t241 = 8.0*t6
-    t242 = t0*(-t162*t5 + 4.0*t5) + t1*(-t131*t241 - t240)
+    t242 = t0*(4.0*t5 - t162*t5) + t1*(-t131*t241 - t240)
     t243 = (t9*t9)
     t244 = t112*t6
     t245 = t114*t5
@@ -5538,13 +5538,13 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t269 = t133*t264 + t143 + t268 + t3*(4.0*t147*t257 - t267)
     t270 = -t268
     t271 = 2.0*t133
-    t272 = -t133*t160 + t230 + t271
+    t272 = t230 - t133*t160 + t271
     t273 = -t165
     t274 = t175
     t275 = t149*t273 + t274
     t276 = 16.0*t133
     t277 = -t167*t6 - t240
-    t278 = t2*(-t162*t7 + 4.0*t7)
+    t278 = t2*(4.0*t7 - t162*t7)
     t279 = t149*(t1*t277 + t278)
     t280 = t131*t273
     t281 = 4.0*t138 + t272
@@ -5566,11 +5566,11 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t296 = t294*t51
     t297 = t0*(t294*t56 + t295*t53) + t296*t5
     t298 = mu[8]*t8
-    t299 = -mu_dot[0] + t72
+    t299 = t72 - mu_dot[0]
     t300 = -t299
     t301 = -t210
     t302 = -t47
-    t303 = -t16 + t302
+    t303 = t302 - t16
     t304 = -t222
     t305 = -t225
     t306 = t1*t305
@@ -5589,7 +5589,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t319 = t234 - 1.0
     t320 = -t319
     t321 = t0*t296 + t5*(t294*t53 + t295*t56)
-    t322 = -t132*t229 + t132 + t199*t95
+    t322 = t132 - t132*t229 + t199*t95
     t323 = mu[7]*(t0*t283 + t5*t91)
     t324 = t11*t288
     t325 = t183 + t324
@@ -5625,7 +5625,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t355 = t354
     t356 = 2.0*mu_dot[5] + mu_dot[6] + t342
     t357 = t11*(t2*t319 + t308) + t356*t7
-    t358 = -t2*t355 + t357
+    t358 = t357 - t2*t355
     t359 = t11*(t133*t239 + t147*t242)
     t360 = mu[7]*t55
     t361 = mu_dot[3]*t122
@@ -5634,11 +5634,11 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t364 = t209*t259 + t286
     t365 = 1.0 - t229
     t366 = t131*t161 - t271 + t365
-    t367 = -t230 + t231 + t365
+    t367 = t231 - t230 + t365
     t368 = t144*t366 + t147*t367 - t149*t285
     t369 = -t368
     t370 = t259*t55
-    t371 = (t243*(mu[3]*(mu[7]*(t0*(-t1*t364 + t2*(-t223*t259 - t224))
+    t371 = (t243*(mu[3]*(mu[7]*(t0*(t2*(-t223*t259 - t224) - t1*t364)
          + t5*(t1*(-t206*t259 - t207) + t364*t6)) + t290*t8) + t11*(t259*t369 + t275) + t259*t33
          + t8*(t362 + t363))
          + t255*(mu[8]*t370 + t3*(mu[3]*(t298*(t0*t91 + t5*t90) + t323) + t325) + t328))
@@ -5649,7 +5649,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t376 = t320*t7
     t377 = t11*(t2*t307 + t376) + t2*t356 + t354*t7
     t378 = -t350 - t65
-    t379 = t3*(-mu_dot[7]*t2 + t360*t7 + t79) + t8*(t2*(-t355 - t65) + t357 + t68*t98)
+    t379 = t3*(t360*t7 - mu_dot[7]*t2 + t79) + t8*(t2*(-t355 - t65) + t357 + t68*t98)
     t380 = t361*t8
     t381 = t8*t84
     t382 = t85 + t94
@@ -5662,7 +5662,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t389 = t316 - t6
     t390 = -t389
     t391 = t132*t221
-    t392 = -t131*t7 + t203 + t7
+    t392 = t203 - t131*t7 + t7
     t393 = t131*t2 - t2 + t204
     t394 = -t393
     t395 = mu_dot[4]*t83 + t11*(t1*t392 + t394*t6) + t12*t60
@@ -5695,7 +5695,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     t422 = t403*t7
     Y = np.zeros((9, 206, count))
     Y[0, 0] = mu[0]
-    Y[0, 1] = -t10 + t14*t5
+    Y[0, 1] = t14*t5 - t10
     Y[0, 2] = t0*(t1*t18 + t20*t6) + t23*t5
     Y[0, 3] = t0*(t1*(t2*t32 + t36) + t41*t6) + t44*t5
     Y[0, 4] = t45
@@ -5738,7 +5738,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     Y[3, 39] = t193
     Y[3, 40] = t192
     Y[3, 41] = -t130
-    Y[3, 42] = mu[3]*(-t194*t197 + t196*t6) + mu_dot[3]*(t131*t198 - t198 + 2.0*t314)
+    Y[3, 42] = mu[3]*(t196*t6 - t194*t197) + mu_dot[3]*(t131*t198 - t198 + 2.0*t314)
     Y[3, 43] = t213
     Y[3, 44] = t236
     Y[3, 45] = t129
@@ -5747,13 +5747,13 @@ def _regressor_batch(q, mu, mu_dot, pp):
     Y[3, 47] = t120
     Y[3, 48] = (mu[3]*(t243*(t131*(t144*t263 + t147*(t132*t261 + t264) + t188*t266) + t144*t269
          + t147*(t132*t264 - t151 - t267*t3 - t270)
-         + t149*(t132*t263 + t144*(t147*(t155*t259 + t260) + t265*(-t167*t8 + 4.0*t8)) + t269)
-         + t266*t272) + t247*t275 + t255*(mu[8]*(t131*(-t132*t276 + 16.0*t138 + t162 + t167 - 4.0)
-         + t149*(t1*(-t241 + t276*t6) + t2*(16.0*t132*t7 - t256)) - t164 + t188 + t259*(t279 + t282))
+         + t149*(t132*t263 + t144*(t147*(t155*t259 + t260) + t265*(4.0*t8 - t167*t8)) + t269)
+         + t266*t272) + t247*t275 + t255*(mu[8]*(t131*(16.0*t138 - t132*t276 + t162 + t167 - 4.0)
+         + t149*(t1*(t276*t6 - t241) + t2*(16.0*t132*t7 - t256)) - t164 + t188 + t259*(t279 + t282))
          + t159*t3 + t177*t258))
          + t243*(mu[7]*(t247*t284 + t259*t82) + mu_dot[3]*t289 + mu_dot[7]*t84)
          + t255*(mu[7]*t290 + t178*t3) + t8*(t243*(mu[8]*t121 + t3*(t0*(t1*t119 + t244) + t245))
-         + t255*(t0*(t1*(t253*t7 + t46) + t254*t6) + t5*(t1*t254 + t6*(-t252*t7 + t37)))))
+         + t255*(t0*(t1*(t253*t7 + t46) + t254*t6) + t5*(t1*t254 + t6*(t37 - t252*t7)))))
     Y[3, 49] = t291*t292
     Y[3, 50] = t297*t298
     Y[3, 51] = t191*t87
@@ -5761,7 +5761,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     Y[3, 53] = mu[3]*(t1*t205 + t6*(t200*t203 + t7*(t131*t202 + t48))) + mu_dot[3]*(t1*t211 + t301*t6)
     Y[3, 54] = (mu[3]*(t2*t220 + t7*(t131*(t132*t218 + t215) + t214*t219 + t235 + t303))
          + mu_dot[3]*(t2*t234 + t308))
-    Y[3, 55] = t3*(-t0*t184 + t68*(t1*t301 - t212) + t71) + t8*(-mu_dot[7]*t0 + t213)
+    Y[3, 55] = t3*(t68*(t1*t301 - t212) - t0*t184 + t71) + t8*(t213 - mu_dot[7]*t0)
     Y[3, 56] = (t3*(t0*(t21 + t304*t310 + t6*(-4.0*t180*t49 - t309)) + t1*(t305*t310 - t309*t5)
          - t233*t68*t7 + t5*t70) + t8*(mu_dot[7]*t311 + t236))
     Y[3, 57] = t3*(2.0*mu_dot[3] + t64) + t8*(t0*(t1*(t128*t2 + t36) + t125*t6) + t127*t5 + t69)
@@ -5794,7 +5794,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     Y[4, 80] = t341
     Y[4, 81] = -t101
     Y[4, 82] = t5
-    Y[4, 83] = -t1*t343 + t345*t6
+    Y[4, 83] = t345*t6 - t1*t343
     Y[4, 84] = t78
     Y[4, 85] = t1*(t348 + t351*t7) + t353*t6
     Y[4, 86] = t358
@@ -5830,7 +5830,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     Y[4, 115] = t387
     Y[4, 116] = t388
     Y[4, 117] = mu_dot[5]
-    Y[4, 118] = t11*(-t0*t391 + t400)
+    Y[4, 118] = t11*(t400 - t0*t391)
     Y[4, 119] = mu_dot[4]
     Y[4, 120] = t11*t149
     Y[5, 121] = mu[5]
@@ -5838,7 +5838,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     Y[5, 123] = t330
     Y[5, 124] = t333
     Y[5, 125] = t341
-    Y[5, 126] = -mu_dot[4]*t1 + t11*(-t131*t6 + t197 + t6) + t12*t6
+    Y[5, 126] = t11*(t197 - t131*t6 + t6) - mu_dot[4]*t1 + t12*t6
     Y[5, 127] = t78
     Y[5, 128] = t395
     Y[5, 129] = t358
@@ -5861,7 +5861,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     Y[5, 146] = t85
     Y[5, 147] = t383
     Y[5, 148] = t384
-    Y[5, 149] = mu_dot[4]*t6 + t1*t12 + t11*(-t1*t131 + t1 - t315)
+    Y[5, 149] = mu_dot[4]*t6 + t1*t12 + t11*(t1 - t1*t131 - t315)
     Y[5, 150] = t99
     Y[5, 151] = t79
     Y[5, 152] = t385
@@ -5903,10 +5903,10 @@ def _regressor_batch(q, mu, mu_dot, pp):
     Y[7, 188] = (t243*(mu[3]*(t0*t410*t51 + t5*(t410*t53 + t56*(t370 + t409))) + t382
          + t8*(mu[8]*t48 + t408)) + t255*(mu[3]*(t121*t3 + t290) + t3*t361 + t363 + t407))
     Y[7, 189] = mu[8]*(mu[3]*t3*t87 + t295*t8)
-    Y[7, 190] = -t192*t8 + t3*(t0*(t1*t373 + t335*t6) + t338*t5)
-    Y[7, 191] = -t102*t8 + t3*(mu_dot[4]*t61 + t11*(t1*t393 + t396) + t12*t83)
+    Y[7, 190] = t3*(t0*(t1*t373 + t335*t6) + t338*t5) - t192*t8
+    Y[7, 191] = t3*(mu_dot[4]*t61 + t11*(t1*t393 + t396) + t12*t83) - t102*t8
     Y[7, 192] = t3*(t105*t7 + t11*(t2*(t1*t389 + t401) + t422) + t2*t20) + t8*(mu_dot[3]*t311 + t419*t97)
-    Y[7, 193] = -t11*t8 + t3*t327
+    Y[7, 193] = t3*t327 - t11*t8
     Y[7, 194] = t291
     Y[7, 195] = t3*(t34 + t386) + t406*t8
     Y[7, 196] = mu[3]*t321
@@ -5916,7 +5916,7 @@ def _regressor_batch(q, mu, mu_dot, pp):
     Y[8, 200] = mu[8]
     Y[8, 201] = t3*t33 + t8*t88
     Y[8, 202] = mu_dot[8]
-    Y[8, 203] = (mu[3]*(mu[7]*(t0*(-t1*t417 + t418*t6) + t5*(t1*t418 + t417*t6))
+    Y[8, 203] = (mu[3]*(mu[7]*(t0*(t418*t6 - t1*t417) + t5*(t1*t418 + t417*t6))
          + t8*(t0*(t1*(t411*t55 + t413*t7) + t415*t6) + t5*(t1*t415 + t6*(t411*t48 + t412*t414))))
          + t11*(t255*t289 + t3*(t243*t275 + t369)) + t243*t360*t8 + t255*(t115*t259 + t183))
     Y[8, 204] = mu[3]*t297*t8
@@ -6171,10 +6171,10 @@ def fused_terms(q, mu, pp):
     t11 = cos(q[8])
     t12 = t1*t8 + t2*t7
     t13 = t2*t9 + t3*t8
-    t14 = -t1*t2 + t7*t8
-    t15 = -t2*t3 + t8*t9
+    t14 = t7*t8 - t1*t2
+    t15 = t8*t9 - t2*t3
     t16 = t12*t9 + t14*t3
-    t17 = -t12*t3 + t14*t9
+    t17 = t14*t9 - t12*t3
     t18 = k[0] + k[1]
     t19 = k[2] + t18*t4
     t20 = k[4]*t1
@@ -6250,7 +6250,7 @@ def fused_terms(q, mu, pp):
     t90 = t89
     t91 = mu[4]*t89 + mu[5]*t90
     t92 = t2*t85
-    t93 = -t8*t87 + t92
+    t93 = t92 - t8*t87
     t94 = t3*t90 + t9*t93
     t95 = mu[4]*(mu[3]*t7*t8 - t92) - mu[5]*t93
     t96 = mu[6]*t94 + t3*t91 - t9*t95
@@ -6265,7 +6265,7 @@ def fused_terms(q, mu, pp):
     t105 = (mu[3]*mu[3])
     t106 = k[4]*((mu[4]*mu[4]) + (t1*t1)*t105)
     t107 = t105*t20*t7
-    t108 = -t106*t2 + t107*t8
+    t108 = t107*t8 - t106*t2
     t109 = t104*t90 + t108
     t110 = t106*t8 + t107*t2
     t111 = k[5]*((t101*t101) + (t90*t90)) + t110
@@ -6301,7 +6301,7 @@ def fused_terms(q, mu, pp):
     t141 = t109*t9
     t142 = k[131]*t102*t99 + k[2]*t114 + t140 - t141
     t143 = k[6]*t118 + k[8]*t116 + t115*t130 + t142
-    t144 = -mu[8]*t128 + t11*t96 - t116*t5
+    t144 = t11*t96 - mu[8]*t128 - t116*t5
     t145 = mu[8] + t115
     t146 = k[139]*t145
     t147 = k[139]*t144 + t11*t139 + t128*t146 + t143*t5
@@ -6567,10 +6567,10 @@ def _fused_terms(q, mu, k):
     t11 = cos(q[8])
     t12 = t1*t8 + t2*t7
     t13 = t2*t9 + t3*t8
-    t14 = -t1*t2 + t7*t8
-    t15 = -t2*t3 + t8*t9
+    t14 = t7*t8 - t1*t2
+    t15 = t8*t9 - t2*t3
     t16 = t12*t9 + t14*t3
-    t17 = -t12*t3 + t14*t9
+    t17 = t14*t9 - t12*t3
     t18 = k[0] + k[1]
     t19 = k[2] + t18*t4
     t20 = k[4]*t1
@@ -6646,7 +6646,7 @@ def _fused_terms(q, mu, k):
     t90 = t89
     t91 = mu[4]*t89 + mu[5]*t90
     t92 = t2*t85
-    t93 = -t8*t87 + t92
+    t93 = t92 - t8*t87
     t94 = t3*t90 + t9*t93
     t95 = mu[4]*(mu[3]*t7*t8 - t92) - mu[5]*t93
     t96 = mu[6]*t94 + t3*t91 - t9*t95
@@ -6661,7 +6661,7 @@ def _fused_terms(q, mu, k):
     t105 = (mu[3]*mu[3])
     t106 = k[4]*((mu[4]*mu[4]) + (t1*t1)*t105)
     t107 = t105*t20*t7
-    t108 = -t106*t2 + t107*t8
+    t108 = t107*t8 - t106*t2
     t109 = t104*t90 + t108
     t110 = t106*t8 + t107*t2
     t111 = k[5]*((t101*t101) + (t90*t90)) + t110
@@ -6697,7 +6697,7 @@ def _fused_terms(q, mu, k):
     t141 = t109*t9
     t142 = k[131]*t102*t99 + k[2]*t114 + t140 - t141
     t143 = k[6]*t118 + k[8]*t116 + t115*t130 + t142
-    t144 = -mu[8]*t128 + t11*t96 - t116*t5
+    t144 = t11*t96 - mu[8]*t128 - t116*t5
     t145 = mu[8] + t115
     t146 = k[139]*t145
     t147 = k[139]*t144 + t11*t139 + t128*t146 + t143*t5
@@ -6869,10 +6869,10 @@ def _fused_terms_batch(q, mu, pp):
     t11 = cos(q[8])
     t12 = t1*t8 + t2*t7
     t13 = t2*t9 + t3*t8
-    t14 = -t1*t2 + t7*t8
-    t15 = -t2*t3 + t8*t9
+    t14 = t7*t8 - t1*t2
+    t15 = t8*t9 - t2*t3
     t16 = t12*t9 + t14*t3
-    t17 = -t12*t3 + t14*t9
+    t17 = t14*t9 - t12*t3
     t18 = k[0] + k[1]
     t19 = k[2] + t18*t4
     t20 = k[4]*t1
@@ -6948,7 +6948,7 @@ def _fused_terms_batch(q, mu, pp):
     t90 = t89
     t91 = mu[4]*t89 + mu[5]*t90
     t92 = t2*t85
-    t93 = -t8*t87 + t92
+    t93 = t92 - t8*t87
     t94 = t3*t90 + t9*t93
     t95 = mu[4]*(mu[3]*t7*t8 - t92) - mu[5]*t93
     t96 = mu[6]*t94 + t3*t91 - t9*t95
@@ -6963,7 +6963,7 @@ def _fused_terms_batch(q, mu, pp):
     t105 = (mu[3]*mu[3])
     t106 = k[4]*((mu[4]*mu[4]) + (t1*t1)*t105)
     t107 = t105*t20*t7
-    t108 = -t106*t2 + t107*t8
+    t108 = t107*t8 - t106*t2
     t109 = t104*t90 + t108
     t110 = t106*t8 + t107*t2
     t111 = k[5]*((t101*t101) + (t90*t90)) + t110
@@ -6999,7 +6999,7 @@ def _fused_terms_batch(q, mu, pp):
     t141 = t109*t9
     t142 = k[131]*t102*t99 + k[2]*t114 + t140 - t141
     t143 = k[6]*t118 + k[8]*t116 + t115*t130 + t142
-    t144 = -mu[8]*t128 + t11*t96 - t116*t5
+    t144 = t11*t96 - mu[8]*t128 - t116*t5
     t145 = mu[8] + t115
     t146 = k[139]*t145
     t147 = k[139]*t144 + t11*t139 + t128*t146 + t143*t5
@@ -7234,10 +7234,10 @@ def joint_space_terms(q, qdot, pp):
     t11 = cos(q[8])
     t12 = t1*t8 + t2*t7
     t13 = t2*t9 + t3*t8
-    t14 = -t1*t2 + t7*t8
-    t15 = -t2*t3 + t8*t9
+    t14 = t7*t8 - t1*t2
+    t15 = t8*t9 - t2*t3
     t16 = t12*t9 + t14*t3
-    t17 = -t12*t3 + t14*t9
+    t17 = t14*t9 - t12*t3
     t18 = t0*t16
     t19 = k[14]*t4
     t20 = k[13] + t19
@@ -7335,7 +7335,7 @@ def joint_space_terms(q, qdot, pp):
     t111 = k[118]*t104 + k[143]*t109
     t112 = k[132]*t99
     t113 = k[119]*t105 + k[120]*t108 - t104*t111 + t107*t110 + t112
-    t114 = -t104*t9 + t107*t3
+    t114 = t107*t3 - t104*t9
     t115 = -t114
     t116 = qdot[6]*t115 + t105*t9 + t108*t3
     t117 = t104*t3 + t107*t9
@@ -7358,7 +7358,7 @@ def joint_space_terms(q, qdot, pp):
     t134 = k[4]*((qdot[4]*qdot[4]) + (t1*t1)*t126)
     t135 = k[4]*t1
     t136 = t126*t135*t7
-    t137 = -t134*t2 + t136*t8
+    t137 = t136*t8 - t134*t2
     t138 = t104*t123 + t137
     t139 = t134*t8 + t136*t2
     t140 = k[5]*((t104*t104) + (t109*t109)) + t139
@@ -7376,7 +7376,7 @@ def joint_space_terms(q, qdot, pp):
     t152 = k[131]*t115*t120 + k[2]*t116 + t150 - t151
     t153 = k[6]*t147 + k[8]*t148 + t131*t149 + t152
     t154 = t11*t127 + t129*t5
-    t155 = -qdot[8]*t154 + t11*t118 - t148*t5
+    t155 = t11*t118 - qdot[8]*t154 - t148*t5
     t156 = qdot[8] + t131
     t157 = k[139]*t156
     t158 = k[139]*t155 + t11*t146 + t153*t5 + t154*t157
@@ -7555,7 +7555,7 @@ def joint_space_terms(q, qdot, pp):
     Mbar[8, 7] = 0.0
     Mbar[8, 8] = k[85]
     Cbar_qdot = np.zeros(9)
-    Cbar_qdot[0] = -t0*t173 + t195*t6
+    Cbar_qdot[0] = t195*t6 - t0*t173
     Cbar_qdot[1] = t0*t195 + t173*t6
     Cbar_qdot[2] = t1*t194 - t191*t7
     Cbar_qdot[3] = (t1*(k[186]*t187 + k[189]*t100 + k[190]*t99 + k[4]*(k[123]*t113 + t219) + qdot[4]*t223
@@ -7641,10 +7641,10 @@ def _joint_space_terms_batch(q, qdot, pp):
     t11 = cos(q[8])
     t12 = t1*t8 + t2*t7
     t13 = t2*t9 + t3*t8
-    t14 = -t1*t2 + t7*t8
-    t15 = -t2*t3 + t8*t9
+    t14 = t7*t8 - t1*t2
+    t15 = t8*t9 - t2*t3
     t16 = t12*t9 + t14*t3
-    t17 = -t12*t3 + t14*t9
+    t17 = t14*t9 - t12*t3
     t18 = t0*t16
     t19 = k[14]*t4
     t20 = k[13] + t19
@@ -7742,7 +7742,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     t111 = k[118]*t104 + k[143]*t109
     t112 = k[132]*t99
     t113 = k[119]*t105 + k[120]*t108 - t104*t111 + t107*t110 + t112
-    t114 = -t104*t9 + t107*t3
+    t114 = t107*t3 - t104*t9
     t115 = -t114
     t116 = qdot[6]*t115 + t105*t9 + t108*t3
     t117 = t104*t3 + t107*t9
@@ -7765,7 +7765,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     t134 = k[4]*((qdot[4]*qdot[4]) + (t1*t1)*t126)
     t135 = k[4]*t1
     t136 = t126*t135*t7
-    t137 = -t134*t2 + t136*t8
+    t137 = t136*t8 - t134*t2
     t138 = t104*t123 + t137
     t139 = t134*t8 + t136*t2
     t140 = k[5]*((t104*t104) + (t109*t109)) + t139
@@ -7783,7 +7783,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     t152 = k[131]*t115*t120 + k[2]*t116 + t150 - t151
     t153 = k[6]*t147 + k[8]*t148 + t131*t149 + t152
     t154 = t11*t127 + t129*t5
-    t155 = -qdot[8]*t154 + t11*t118 - t148*t5
+    t155 = t11*t118 - qdot[8]*t154 - t148*t5
     t156 = qdot[8] + t131
     t157 = k[139]*t156
     t158 = k[139]*t155 + t11*t146 + t153*t5 + t154*t157
@@ -7946,7 +7946,7 @@ def _joint_space_terms_batch(q, qdot, pp):
     Mbar[8, 6] = t92
     Mbar[8, 8] = k[85]
     Cbar_qdot = np.zeros((9, count))
-    Cbar_qdot[0] = -t0*t173 + t195*t6
+    Cbar_qdot[0] = t195*t6 - t0*t173
     Cbar_qdot[1] = t0*t195 + t173*t6
     Cbar_qdot[2] = t1*t194 - t191*t7
     Cbar_qdot[3] = (t1*(k[186]*t187 + k[189]*t100 + k[190]*t99 + k[4]*(k[123]*t113 + t219) + qdot[4]*t223
@@ -8010,10 +8010,10 @@ def forward_dynamics(q, mu, mu_ref, pp):
     t9 = cos(q[8])
     t10 = t0*t6 + t1*t5
     t11 = t1*t7 + t2*t6
-    t12 = -t0*t1 + t5*t6
-    t13 = -t1*t2 + t6*t7
+    t12 = t5*t6 - t0*t1
+    t13 = t6*t7 - t1*t2
     t14 = t10*t7 + t12*t2
-    t15 = -t10*t2 + t12*t7
+    t15 = t12*t7 - t10*t2
     t16 = k[14]*t3
     t17 = k[13] + t16
     t18 = k[14]*t8
@@ -8065,7 +8065,7 @@ def forward_dynamics(q, mu, mu_ref, pp):
     t64 = mu[3]*t0
     t65 = t1*t64
     t66 = mu[3]*t5
-    t67 = -t6*t66 + t65
+    t67 = t65 - t6*t66
     t68 = mu[4]*(mu[3]*t5*t6 - t65) - mu[5]*t67
     t69 = t6*t64
     t70 = t1*t66
@@ -8080,7 +8080,7 @@ def forward_dynamics(q, mu, mu_ref, pp):
     t79 = t2*t72 + t67*t7
     t80 = t3*t78 + t79*t8
     t81 = -mu[7]*t80 - t3*t76
-    t82 = -t3*t79 + t78*t8
+    t82 = t78*t8 - t3*t79
     t83 = (t82*t82)
     t84 = mu[7] + t74
     t85 = k[134]*t84 + k[135]*t80
@@ -8094,7 +8094,7 @@ def forward_dynamics(q, mu, mu_ref, pp):
     t93 = k[4]*t63
     t94 = k[4]*(mu[4]*mu[4]) + (t0*t0)*t93
     t95 = t28*t93
-    t96 = -t1*t94 + t6*t95
+    t96 = t6*t95 - t1*t94
     t97 = t72*t86 + t96
     t98 = t1*t95 + t6*t94
     t99 = k[5]*((t72*t72) + (t77*t77)) + t98
@@ -8103,7 +8103,7 @@ def forward_dynamics(q, mu, mu_ref, pp):
     t102 = t101*t8 + t3*t90
     t103 = k[130]*t81 + k[133]*t83 + t102 - t84*t85
     t104 = t4*t84 + t82*t9
-    t105 = -t4*t82 + t84*t9
+    t105 = t84*t9 - t4*t82
     t106 = k[0]*t84 + k[6]*t80
     t107 = k[137]*((t104*t104) + (t105*t105)) + k[3]*t81 + k[8]*t83 + t102 - t106*t84
     t108 = k[136]*t103 + k[138]*t107
@@ -8113,7 +8113,7 @@ def forward_dynamics(q, mu, mu_ref, pp):
     t112 = mu[7]*t82 + t76*t8
     t113 = t82*t84
     t114 = t80*t82
-    t115 = -t101*t3 + t8*t90
+    t115 = t8*t90 - t101*t3
     t116 = t114 + t91
     t117 = k[130]*t113 + k[134]*t116 + k[135]*t112 + t115
     t118 = t2*t99
@@ -8231,55 +8231,55 @@ def forward_dynamics(q, mu, mu_ref, pp):
     t216 = k[483]*t36
     t217 = k[483]*t35
     t218 = k[483]*t56
-    t219 = -t17*t214 + t192
-    t220 = -t205*t214 + t208
-    t221 = -t17*t215 + t193
+    t219 = t192 - t17*t214
+    t220 = t208 - t205*t214
+    t221 = t193 - t17*t215
     t222 = t194 - t215*t37
-    t223 = -t205*t215 + t209
-    t224 = -t17*t216 + t45
+    t223 = t209 - t205*t215
+    t224 = t45 - t17*t216
     t225 = t195 - t216*t37
     t226 = t196 - t216*t36
-    t227 = -t205*t216 + t210
-    t228 = -t17*t217 + t44
+    t227 = t210 - t205*t216
+    t228 = t44 - t17*t217
     t229 = t197 - t217*t37
-    t230 = -t217*t36 + t55
+    t230 = t55 - t217*t36
     t231 = t198 - t217*t35
-    t232 = -t205*t217 + t211
-    t233 = -t17*t218 + t201
+    t232 = t211 - t205*t217
+    t233 = t201 - t17*t218
     t234 = t202 - t218*t37
-    t235 = -t218*t36 + t61
-    t236 = -t218*t35 + t60
+    t235 = t61 - t218*t36
+    t236 = t60 - t218*t35
     t237 = t203 - t218*t56
-    t238 = -t205*t218 + t212
+    t238 = t212 - t205*t218
     t239 = k[484]*t23
     t240 = k[484]*t199
     t241 = t219 - t23*t239
-    t242 = -t206*t239 + t220
-    t243 = -t23*t240 + t233
-    t244 = -t199*t240 + t237
-    t245 = -t206*t240 + t238
+    t242 = t220 - t206*t239
+    t243 = t233 - t23*t240
+    t244 = t237 - t199*t240
+    t245 = t238 - t206*t240
     t246 = k[485]*t22
     t247 = k[485]*t21
     t248 = k[485]*t20
     t249 = k[485]*t200
-    t250 = -t22*t246 + t222
-    t251 = -t207*t246 + t223
-    t252 = -t22*t247 + t225
-    t253 = -t21*t247 + t226
-    t254 = -t207*t247 + t227
-    t255 = -t22*t248 + t229
-    t256 = -t21*t248 + t230
-    t257 = -t20*t248 + t231
-    t258 = -t207*t248 + t232
-    t259 = -t22*t249 + t234
-    t260 = -t21*t249 + t235
-    t261 = -t20*t249 + t236
-    t262 = -t200*t249 + t244
-    t263 = -t207*t249 + t245
+    t250 = t222 - t22*t246
+    t251 = t223 - t207*t246
+    t252 = t225 - t22*t247
+    t253 = t226 - t21*t247
+    t254 = t227 - t207*t247
+    t255 = t229 - t22*t248
+    t256 = t230 - t21*t248
+    t257 = t231 - t20*t248
+    t258 = t232 - t207*t248
+    t259 = t234 - t22*t249
+    t260 = t235 - t21*t249
+    t261 = t236 - t20*t249
+    t262 = t244 - t200*t249
+    t263 = t245 - t207*t249
     t264 = k[486]*t204
     t265 = k[486]*t62
-    t266 = -t204*t264 + t241
-    t267 = -t213*t264 + t242
+    t266 = t241 - t204*t264
+    t267 = t242 - t213*t264
     t268 = t204*t265
     t269 = t221 - t268
     t270 = -t265*t62
@@ -8303,44 +8303,44 @@ def forward_dynamics(q, mu, mu_ref, pp):
     t288 = t274*t283
     t289 = t278*t283
     t290 = t243*t283
-    t291 = -t267*t287 + t273
-    t292 = -t269*t288 + t275
-    t293 = -t274*t288 + t276
-    t294 = -t267*t288 + t277
-    t295 = -t269*t289 + t279
-    t296 = -t274*t289 + t280
-    t297 = -t278*t289 + t281
-    t298 = -t267*t289 + t282
+    t291 = t273 - t267*t287
+    t292 = t275 - t269*t288
+    t293 = t276 - t274*t288
+    t294 = t277 - t267*t288
+    t295 = t279 - t269*t289
+    t296 = t280 - t274*t289
+    t297 = t281 - t278*t289
+    t298 = t282 - t267*t289
     t299 = t259 - t269*t290
     t300 = t260 - t274*t290
     t301 = t261 - t278*t290
-    t302 = -t243*t290 + t262
+    t302 = t262 - t243*t290
     t303 = t263 - t267*t290
     t304 = t286*t292
     t305 = t286*t295
     t306 = t286*t299
-    t307 = -t292*t304 + t293
-    t308 = -t291*t304 + t294
-    t309 = -t292*t305 + t296
-    t310 = -t295*t305 + t297
-    t311 = -t291*t305 + t298
-    t312 = -t292*t306 + t300
-    t313 = -t295*t306 + t301
-    t314 = -t299*t306 + t302
-    t315 = -t291*t306 + t303
+    t307 = t293 - t292*t304
+    t308 = t294 - t291*t304
+    t309 = t296 - t292*t305
+    t310 = t297 - t295*t305
+    t311 = t298 - t291*t305
+    t312 = t300 - t292*t306
+    t313 = t301 - t295*t306
+    t314 = t302 - t299*t306
+    t315 = t303 - t291*t306
     t316 = 1.0/t307
     t317 = t307*t310 - (t309*t309)
     t318 = 1.0/t317
     t319 = t307*t318
     t320 = t309*t316
     t321 = t312*t316
-    t322 = -t308*t320 + t311
-    t323 = -t309*t321 + t313
-    t324 = -t312*t321 + t314
-    t325 = -t308*t321 + t315
+    t322 = t311 - t308*t320
+    t323 = t313 - t309*t321
+    t324 = t314 - t312*t321
+    t325 = t315 - t308*t321
     t326 = t319*t323
-    t327 = -t323*t326 + t324
-    t328 = -t322*t326 + t325
+    t327 = t324 - t323*t326
+    t328 = t325 - t322*t326
     t329 = 1.0/t327
     t330 = t328*t329
     t331 = t319*t322 - t326*t330
@@ -8383,10 +8383,10 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t9 = sc[17]
     t10 = t0*t6 + t1*t5
     t11 = t1*t7 + t2*t6
-    t12 = -t0*t1 + t5*t6
-    t13 = -t1*t2 + t6*t7
+    t12 = t5*t6 - t0*t1
+    t13 = t6*t7 - t1*t2
     t14 = t10*t7 + t12*t2
-    t15 = -t10*t2 + t12*t7
+    t15 = t12*t7 - t10*t2
     t16 = k[14]*t3
     t17 = k[13] + t16
     t18 = k[14]*t8
@@ -8438,7 +8438,7 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t64 = mu[3]*t0
     t65 = t1*t64
     t66 = mu[3]*t5
-    t67 = -t6*t66 + t65
+    t67 = t65 - t6*t66
     t68 = mu[4]*(mu[3]*t5*t6 - t65) - mu[5]*t67
     t69 = t6*t64
     t70 = t1*t66
@@ -8453,7 +8453,7 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t79 = t2*t72 + t67*t7
     t80 = t3*t78 + t79*t8
     t81 = -mu[7]*t80 - t3*t76
-    t82 = -t3*t79 + t78*t8
+    t82 = t78*t8 - t3*t79
     t83 = (t82*t82)
     t84 = mu[7] + t74
     t85 = k[134]*t84 + k[135]*t80
@@ -8467,7 +8467,7 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t93 = k[4]*t63
     t94 = k[4]*(mu[4]*mu[4]) + (t0*t0)*t93
     t95 = t28*t93
-    t96 = -t1*t94 + t6*t95
+    t96 = t6*t95 - t1*t94
     t97 = t72*t86 + t96
     t98 = t1*t95 + t6*t94
     t99 = k[5]*((t72*t72) + (t77*t77)) + t98
@@ -8476,7 +8476,7 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t102 = t101*t8 + t3*t90
     t103 = k[130]*t81 + k[133]*t83 + t102 - t84*t85
     t104 = t4*t84 + t82*t9
-    t105 = -t4*t82 + t84*t9
+    t105 = t84*t9 - t4*t82
     t106 = k[0]*t84 + k[6]*t80
     t107 = k[137]*((t104*t104) + (t105*t105)) + k[3]*t81 + k[8]*t83 + t102 - t106*t84
     t108 = k[136]*t103 + k[138]*t107
@@ -8486,7 +8486,7 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t112 = mu[7]*t82 + t76*t8
     t113 = t82*t84
     t114 = t80*t82
-    t115 = -t101*t3 + t8*t90
+    t115 = t8*t90 - t101*t3
     t116 = t114 + t91
     t117 = k[130]*t113 + k[134]*t116 + k[135]*t112 + t115
     t118 = t2*t99
@@ -8604,55 +8604,55 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t216 = k[483]*t36
     t217 = k[483]*t35
     t218 = k[483]*t56
-    t219 = -t17*t214 + t192
-    t220 = -t205*t214 + t208
-    t221 = -t17*t215 + t193
+    t219 = t192 - t17*t214
+    t220 = t208 - t205*t214
+    t221 = t193 - t17*t215
     t222 = t194 - t215*t37
-    t223 = -t205*t215 + t209
-    t224 = -t17*t216 + t45
+    t223 = t209 - t205*t215
+    t224 = t45 - t17*t216
     t225 = t195 - t216*t37
     t226 = t196 - t216*t36
-    t227 = -t205*t216 + t210
-    t228 = -t17*t217 + t44
+    t227 = t210 - t205*t216
+    t228 = t44 - t17*t217
     t229 = t197 - t217*t37
-    t230 = -t217*t36 + t55
+    t230 = t55 - t217*t36
     t231 = t198 - t217*t35
-    t232 = -t205*t217 + t211
-    t233 = -t17*t218 + t201
+    t232 = t211 - t205*t217
+    t233 = t201 - t17*t218
     t234 = t202 - t218*t37
-    t235 = -t218*t36 + t61
-    t236 = -t218*t35 + t60
+    t235 = t61 - t218*t36
+    t236 = t60 - t218*t35
     t237 = t203 - t218*t56
-    t238 = -t205*t218 + t212
+    t238 = t212 - t205*t218
     t239 = k[484]*t23
     t240 = k[484]*t199
     t241 = t219 - t23*t239
-    t242 = -t206*t239 + t220
-    t243 = -t23*t240 + t233
-    t244 = -t199*t240 + t237
-    t245 = -t206*t240 + t238
+    t242 = t220 - t206*t239
+    t243 = t233 - t23*t240
+    t244 = t237 - t199*t240
+    t245 = t238 - t206*t240
     t246 = k[485]*t22
     t247 = k[485]*t21
     t248 = k[485]*t20
     t249 = k[485]*t200
-    t250 = -t22*t246 + t222
-    t251 = -t207*t246 + t223
-    t252 = -t22*t247 + t225
-    t253 = -t21*t247 + t226
-    t254 = -t207*t247 + t227
-    t255 = -t22*t248 + t229
-    t256 = -t21*t248 + t230
-    t257 = -t20*t248 + t231
-    t258 = -t207*t248 + t232
-    t259 = -t22*t249 + t234
-    t260 = -t21*t249 + t235
-    t261 = -t20*t249 + t236
-    t262 = -t200*t249 + t244
-    t263 = -t207*t249 + t245
+    t250 = t222 - t22*t246
+    t251 = t223 - t207*t246
+    t252 = t225 - t22*t247
+    t253 = t226 - t21*t247
+    t254 = t227 - t207*t247
+    t255 = t229 - t22*t248
+    t256 = t230 - t21*t248
+    t257 = t231 - t20*t248
+    t258 = t232 - t207*t248
+    t259 = t234 - t22*t249
+    t260 = t235 - t21*t249
+    t261 = t236 - t20*t249
+    t262 = t244 - t200*t249
+    t263 = t245 - t207*t249
     t264 = k[486]*t204
     t265 = k[486]*t62
-    t266 = -t204*t264 + t241
-    t267 = -t213*t264 + t242
+    t266 = t241 - t204*t264
+    t267 = t242 - t213*t264
     t268 = t204*t265
     t269 = t221 - t268
     t270 = -t265*t62
@@ -8676,44 +8676,44 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t288 = t274*t283
     t289 = t278*t283
     t290 = t243*t283
-    t291 = -t267*t287 + t273
-    t292 = -t269*t288 + t275
-    t293 = -t274*t288 + t276
-    t294 = -t267*t288 + t277
-    t295 = -t269*t289 + t279
-    t296 = -t274*t289 + t280
-    t297 = -t278*t289 + t281
-    t298 = -t267*t289 + t282
+    t291 = t273 - t267*t287
+    t292 = t275 - t269*t288
+    t293 = t276 - t274*t288
+    t294 = t277 - t267*t288
+    t295 = t279 - t269*t289
+    t296 = t280 - t274*t289
+    t297 = t281 - t278*t289
+    t298 = t282 - t267*t289
     t299 = t259 - t269*t290
     t300 = t260 - t274*t290
     t301 = t261 - t278*t290
-    t302 = -t243*t290 + t262
+    t302 = t262 - t243*t290
     t303 = t263 - t267*t290
     t304 = t286*t292
     t305 = t286*t295
     t306 = t286*t299
-    t307 = -t292*t304 + t293
-    t308 = -t291*t304 + t294
-    t309 = -t292*t305 + t296
-    t310 = -t295*t305 + t297
-    t311 = -t291*t305 + t298
-    t312 = -t292*t306 + t300
-    t313 = -t295*t306 + t301
-    t314 = -t299*t306 + t302
-    t315 = -t291*t306 + t303
+    t307 = t293 - t292*t304
+    t308 = t294 - t291*t304
+    t309 = t296 - t292*t305
+    t310 = t297 - t295*t305
+    t311 = t298 - t291*t305
+    t312 = t300 - t292*t306
+    t313 = t301 - t295*t306
+    t314 = t302 - t299*t306
+    t315 = t303 - t291*t306
     t316 = 1.0/t307
     t317 = t307*t310 - (t309*t309)
     t318 = 1.0/t317
     t319 = t307*t318
     t320 = t309*t316
     t321 = t312*t316
-    t322 = -t308*t320 + t311
-    t323 = -t309*t321 + t313
-    t324 = -t312*t321 + t314
-    t325 = -t308*t321 + t315
+    t322 = t311 - t308*t320
+    t323 = t313 - t309*t321
+    t324 = t314 - t312*t321
+    t325 = t315 - t308*t321
     t326 = t319*t323
-    t327 = -t323*t326 + t324
-    t328 = -t322*t326 + t325
+    t327 = t324 - t323*t326
+    t328 = t325 - t322*t326
     t329 = 1.0/t327
     t330 = t328*t329
     t331 = t319*t322 - t326*t330
@@ -8752,10 +8752,10 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t9 = cos(q[8])
     t10 = t0*t6 + t1*t5
     t11 = t1*t7 + t2*t6
-    t12 = -t0*t1 + t5*t6
-    t13 = -t1*t2 + t6*t7
+    t12 = t5*t6 - t0*t1
+    t13 = t6*t7 - t1*t2
     t14 = t10*t7 + t12*t2
-    t15 = -t10*t2 + t12*t7
+    t15 = t12*t7 - t10*t2
     t16 = k[14]*t3
     t17 = k[13] + t16
     t18 = k[14]*t8
@@ -8807,7 +8807,7 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t64 = mu[3]*t0
     t65 = t1*t64
     t66 = mu[3]*t5
-    t67 = -t6*t66 + t65
+    t67 = t65 - t6*t66
     t68 = mu[4]*(mu[3]*t5*t6 - t65) - mu[5]*t67
     t69 = t6*t64
     t70 = t1*t66
@@ -8822,7 +8822,7 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t79 = t2*t72 + t67*t7
     t80 = t3*t78 + t79*t8
     t81 = -mu[7]*t80 - t3*t76
-    t82 = -t3*t79 + t78*t8
+    t82 = t78*t8 - t3*t79
     t83 = (t82*t82)
     t84 = mu[7] + t74
     t85 = k[134]*t84 + k[135]*t80
@@ -8836,7 +8836,7 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t93 = k[4]*t63
     t94 = k[4]*(mu[4]*mu[4]) + (t0*t0)*t93
     t95 = t28*t93
-    t96 = -t1*t94 + t6*t95
+    t96 = t6*t95 - t1*t94
     t97 = t72*t86 + t96
     t98 = t1*t95 + t6*t94
     t99 = k[5]*((t72*t72) + (t77*t77)) + t98
@@ -8845,7 +8845,7 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t102 = t101*t8 + t3*t90
     t103 = k[130]*t81 + k[133]*t83 + t102 - t84*t85
     t104 = t4*t84 + t82*t9
-    t105 = -t4*t82 + t84*t9
+    t105 = t84*t9 - t4*t82
     t106 = k[0]*t84 + k[6]*t80
     t107 = k[137]*((t104*t104) + (t105*t105)) + k[3]*t81 + k[8]*t83 + t102 - t106*t84
     t108 = k[136]*t103 + k[138]*t107
@@ -8855,7 +8855,7 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t112 = mu[7]*t82 + t76*t8
     t113 = t82*t84
     t114 = t80*t82
-    t115 = -t101*t3 + t8*t90
+    t115 = t8*t90 - t101*t3
     t116 = t114 + t91
     t117 = k[130]*t113 + k[134]*t116 + k[135]*t112 + t115
     t118 = t2*t99
@@ -8973,55 +8973,55 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t216 = k[483]*t36
     t217 = k[483]*t35
     t218 = k[483]*t56
-    t219 = -t17*t214 + t192
-    t220 = -t205*t214 + t208
-    t221 = -t17*t215 + t193
+    t219 = t192 - t17*t214
+    t220 = t208 - t205*t214
+    t221 = t193 - t17*t215
     t222 = t194 - t215*t37
-    t223 = -t205*t215 + t209
-    t224 = -t17*t216 + t45
+    t223 = t209 - t205*t215
+    t224 = t45 - t17*t216
     t225 = t195 - t216*t37
     t226 = t196 - t216*t36
-    t227 = -t205*t216 + t210
-    t228 = -t17*t217 + t44
+    t227 = t210 - t205*t216
+    t228 = t44 - t17*t217
     t229 = t197 - t217*t37
-    t230 = -t217*t36 + t55
+    t230 = t55 - t217*t36
     t231 = t198 - t217*t35
-    t232 = -t205*t217 + t211
-    t233 = -t17*t218 + t201
+    t232 = t211 - t205*t217
+    t233 = t201 - t17*t218
     t234 = t202 - t218*t37
-    t235 = -t218*t36 + t61
-    t236 = -t218*t35 + t60
+    t235 = t61 - t218*t36
+    t236 = t60 - t218*t35
     t237 = t203 - t218*t56
-    t238 = -t205*t218 + t212
+    t238 = t212 - t205*t218
     t239 = k[484]*t23
     t240 = k[484]*t199
     t241 = t219 - t23*t239
-    t242 = -t206*t239 + t220
-    t243 = -t23*t240 + t233
-    t244 = -t199*t240 + t237
-    t245 = -t206*t240 + t238
+    t242 = t220 - t206*t239
+    t243 = t233 - t23*t240
+    t244 = t237 - t199*t240
+    t245 = t238 - t206*t240
     t246 = k[485]*t22
     t247 = k[485]*t21
     t248 = k[485]*t20
     t249 = k[485]*t200
-    t250 = -t22*t246 + t222
-    t251 = -t207*t246 + t223
-    t252 = -t22*t247 + t225
-    t253 = -t21*t247 + t226
-    t254 = -t207*t247 + t227
-    t255 = -t22*t248 + t229
-    t256 = -t21*t248 + t230
-    t257 = -t20*t248 + t231
-    t258 = -t207*t248 + t232
-    t259 = -t22*t249 + t234
-    t260 = -t21*t249 + t235
-    t261 = -t20*t249 + t236
-    t262 = -t200*t249 + t244
-    t263 = -t207*t249 + t245
+    t250 = t222 - t22*t246
+    t251 = t223 - t207*t246
+    t252 = t225 - t22*t247
+    t253 = t226 - t21*t247
+    t254 = t227 - t207*t247
+    t255 = t229 - t22*t248
+    t256 = t230 - t21*t248
+    t257 = t231 - t20*t248
+    t258 = t232 - t207*t248
+    t259 = t234 - t22*t249
+    t260 = t235 - t21*t249
+    t261 = t236 - t20*t249
+    t262 = t244 - t200*t249
+    t263 = t245 - t207*t249
     t264 = k[486]*t204
     t265 = k[486]*t62
-    t266 = -t204*t264 + t241
-    t267 = -t213*t264 + t242
+    t266 = t241 - t204*t264
+    t267 = t242 - t213*t264
     t268 = t204*t265
     t269 = t221 - t268
     t270 = -t265*t62
@@ -9045,44 +9045,44 @@ def _forward_dynamics_batch(q, mu, mu_ref, pp):
     t288 = t274*t283
     t289 = t278*t283
     t290 = t243*t283
-    t291 = -t267*t287 + t273
-    t292 = -t269*t288 + t275
-    t293 = -t274*t288 + t276
-    t294 = -t267*t288 + t277
-    t295 = -t269*t289 + t279
-    t296 = -t274*t289 + t280
-    t297 = -t278*t289 + t281
-    t298 = -t267*t289 + t282
+    t291 = t273 - t267*t287
+    t292 = t275 - t269*t288
+    t293 = t276 - t274*t288
+    t294 = t277 - t267*t288
+    t295 = t279 - t269*t289
+    t296 = t280 - t274*t289
+    t297 = t281 - t278*t289
+    t298 = t282 - t267*t289
     t299 = t259 - t269*t290
     t300 = t260 - t274*t290
     t301 = t261 - t278*t290
-    t302 = -t243*t290 + t262
+    t302 = t262 - t243*t290
     t303 = t263 - t267*t290
     t304 = t286*t292
     t305 = t286*t295
     t306 = t286*t299
-    t307 = -t292*t304 + t293
-    t308 = -t291*t304 + t294
-    t309 = -t292*t305 + t296
-    t310 = -t295*t305 + t297
-    t311 = -t291*t305 + t298
-    t312 = -t292*t306 + t300
-    t313 = -t295*t306 + t301
-    t314 = -t299*t306 + t302
-    t315 = -t291*t306 + t303
+    t307 = t293 - t292*t304
+    t308 = t294 - t291*t304
+    t309 = t296 - t292*t305
+    t310 = t297 - t295*t305
+    t311 = t298 - t291*t305
+    t312 = t300 - t292*t306
+    t313 = t301 - t295*t306
+    t314 = t302 - t299*t306
+    t315 = t303 - t291*t306
     t316 = 1.0/t307
     t317 = t307*t310 - (t309*t309)
     t318 = 1.0/t317
     t319 = t307*t318
     t320 = t309*t316
     t321 = t312*t316
-    t322 = -t308*t320 + t311
-    t323 = -t309*t321 + t313
-    t324 = -t312*t321 + t314
-    t325 = -t308*t321 + t315
+    t322 = t311 - t308*t320
+    t323 = t313 - t309*t321
+    t324 = t314 - t312*t321
+    t325 = t315 - t308*t321
     t326 = t319*t323
-    t327 = -t323*t326 + t324
-    t328 = -t322*t326 + t325
+    t327 = t324 - t323*t326
+    t328 = t325 - t322*t326
     t329 = 1.0/t327
     t330 = t328*t329
     t331 = t319*t322 - t326*t330
