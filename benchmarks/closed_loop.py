@@ -13,7 +13,8 @@ What is measured (best of ``--repeats``, ideal setting, compensation on, double)
    ctypes overhead, about a microsecond, included;
 2. the same with 1 substep, so that per control instant ``t(substeps) = c + substeps * w``: the
    control step (reference, kinematic controller, compensation, saturation) plus the loop's own
-   bookkeeping (sensor noise added, the log row, the plant's task pose) is ``c``, one RK4 step
+   bookkeeping (sensor noise added, the log row, the plant's task pose, and the plant's libm
+   sines and cosines at the period's start, which its substeps carry on) is ``c``, one RK4 step
    of the plant (four ``forward_dynamics`` and ``coordinate_rates``) is ``w``. The control step
    alone is at most ``c``;
 3. one call of 1 step (no plant step): the fixed cost of a call (the Python side's prepare,
