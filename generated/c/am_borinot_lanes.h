@@ -276,6 +276,7 @@ AM_LANES_INLINE am_lanes_mask am_borinot_plant_rk4_lanes(const am_borinot_prepar
 {
     am_lanes k1[2 * AM_BORINOT_NQ], k2[2 * AM_BORINOT_NQ], k3[2 * AM_BORINOT_NQ], k4[2 * AM_BORINOT_NQ],
         y[2 * AM_BORINOT_NQ], sc[2 * AM_BORINOT_NQ];
+    am_lanes *const kc = k1; /* k1 + 2 k2 + 2 k3 + k4, in k1's place once the stages are done */
     const am_lanes half = h / 2.0, sixth = h / 6.0;
     am_lanes_mask ok;
     int i;
@@ -287,29 +288,27 @@ AM_LANES_INLINE am_lanes_mask am_borinot_plant_rk4_lanes(const am_borinot_prepar
     am_borinot_stage_lanes(x, sc0, h, k3, y, sc);
     ok &= am_borinot_plant_derivative_lanes(pp, command, y, sc, k4);
     for (i = 0; i < 2 * AM_BORINOT_NQ; ++i) {
-        k1[i] = k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i];
+        kc[i] = k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i];
     }
-    if (!carry) {
+    if (carry) {
+        am_borinot_stage_lanes(x, sc0, sixth, kc, y, sc); /* y = x + h/6 kc, and sc at y */
+    } else {
         for (i = 0; i < 2 * AM_BORINOT_NQ; ++i) {
-            y[i] = x[i] + sixth * k1[i];
+            y[i] = x[i] + sixth * kc[i];
         }
-        ok &= am_borinot_all_finite_lanes(y, 2 * AM_BORINOT_NQ);
-        for (i = 0; i < 2 * AM_BORINOT_NQ; ++i) {
-            x[i] = am_lanes_select(ok, y[i], x[i]);
-        }
-        return ok;
     }
-    am_borinot_stage_lanes(x, sc0, sixth, k1, y, sc); /* y = x + h/6 (k1 + 2 k2 + 2 k3 + k4) */
     ok &= am_borinot_all_finite_lanes(y, 2 * AM_BORINOT_NQ);
     for (i = 0; i < 2 * AM_BORINOT_NQ; ++i) {
         x[i] = am_lanes_select(ok, y[i], x[i]);
     }
-    sc0[3] = am_lanes_select(ok, sc[3], sc0[3]);
-    sc0[9] = am_lanes_select(ok, sc[9], sc0[9]);
-    sc0[4] = am_lanes_select(ok, sc[4], sc0[4]);
-    sc0[10] = am_lanes_select(ok, sc[10], sc0[10]);
-    sc0[5] = am_lanes_select(ok, sc[5], sc0[5]);
-    sc0[11] = am_lanes_select(ok, sc[11], sc0[11]);
+    if (carry) {
+        sc0[3] = am_lanes_select(ok, sc[3], sc0[3]);
+        sc0[9] = am_lanes_select(ok, sc[9], sc0[9]);
+        sc0[4] = am_lanes_select(ok, sc[4], sc0[4]);
+        sc0[10] = am_lanes_select(ok, sc[10], sc0[10]);
+        sc0[5] = am_lanes_select(ok, sc[5], sc0[5]);
+        sc0[11] = am_lanes_select(ok, sc[11], sc0[11]);
+    }
     return ok;
 }
 

@@ -444,6 +444,7 @@ static int plant_rk4(const am_hexacopter_flight_prepared *pp, const am_real comm
     am_real sc0[2 * NQ], am_real h, int carry)
 {
     am_real k1[2 * NQ], k2[2 * NQ], k3[2 * NQ], k4[2 * NQ], y[2 * NQ], sc[2 * NQ];
+    am_real *const kc = k1; /* k1 + 2 k2 + 2 k3 + k4, in k1's place once the stages are done */
     const am_real half = h / AM_REAL(2.0), sixth = h / AM_REAL(6.0);
     int i, status;
     if ((status = plant_derivative(pp, command, x, sc0, k1)) != AM_OK) {
@@ -462,13 +463,13 @@ static int plant_rk4(const am_hexacopter_flight_prepared *pp, const am_real comm
         return status;
     }
     for (i = 0; i < 2 * NQ; ++i) {
-        k1[i] = k1[i] + AM_REAL(2.0) * k2[i] + AM_REAL(2.0) * k3[i] + k4[i];
+        kc[i] = k1[i] + AM_REAL(2.0) * k2[i] + AM_REAL(2.0) * k3[i] + k4[i];
     }
     if (carry) {
-        stage(x, sc0, sixth, k1, y, sc); /* y = x + h/6 (k1 + 2 k2 + 2 k3 + k4) */
+        stage(x, sc0, sixth, kc, y, sc); /* y = x + h/6 kc, and sc at y */
     } else {
         for (i = 0; i < 2 * NQ; ++i) {
-            y[i] = x[i] + sixth * k1[i];
+            y[i] = x[i] + sixth * kc[i];
         }
     }
     for (i = 0; i < 2 * NQ; ++i) {

@@ -594,6 +594,7 @@ AM_LANES_INLINE am_lanes_mask am_hextilt_plant_rk4_lanes(const am_hextilt_prepar
 {
     am_lanes k1[2 * AM_HEXTILT_NQ], k2[2 * AM_HEXTILT_NQ], k3[2 * AM_HEXTILT_NQ], k4[2 * AM_HEXTILT_NQ],
         y[2 * AM_HEXTILT_NQ], sc[2 * AM_HEXTILT_NQ];
+    am_lanes *const kc = k1; /* k1 + 2 k2 + 2 k3 + k4, in k1's place once the stages are done */
     const am_lanes half = h / 2.0, sixth = h / 6.0;
     am_lanes_mask ok;
     int i;
@@ -605,35 +606,33 @@ AM_LANES_INLINE am_lanes_mask am_hextilt_plant_rk4_lanes(const am_hextilt_prepar
     am_hextilt_stage_lanes(x, sc0, h, k3, y, sc);
     ok &= am_hextilt_plant_derivative_lanes(pp, command, y, sc, k4);
     for (i = 0; i < 2 * AM_HEXTILT_NQ; ++i) {
-        k1[i] = k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i];
+        kc[i] = k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i];
     }
-    if (!carry) {
+    if (carry) {
+        am_hextilt_stage_lanes(x, sc0, sixth, kc, y, sc); /* y = x + h/6 kc, and sc at y */
+    } else {
         for (i = 0; i < 2 * AM_HEXTILT_NQ; ++i) {
-            y[i] = x[i] + sixth * k1[i];
+            y[i] = x[i] + sixth * kc[i];
         }
-        ok &= am_hextilt_all_finite_lanes(y, 2 * AM_HEXTILT_NQ);
-        for (i = 0; i < 2 * AM_HEXTILT_NQ; ++i) {
-            x[i] = am_lanes_select(ok, y[i], x[i]);
-        }
-        return ok;
     }
-    am_hextilt_stage_lanes(x, sc0, sixth, k1, y, sc); /* y = x + h/6 (k1 + 2 k2 + 2 k3 + k4) */
     ok &= am_hextilt_all_finite_lanes(y, 2 * AM_HEXTILT_NQ);
     for (i = 0; i < 2 * AM_HEXTILT_NQ; ++i) {
         x[i] = am_lanes_select(ok, y[i], x[i]);
     }
-    sc0[3] = am_lanes_select(ok, sc[3], sc0[3]);
-    sc0[12] = am_lanes_select(ok, sc[12], sc0[12]);
-    sc0[4] = am_lanes_select(ok, sc[4], sc0[4]);
-    sc0[13] = am_lanes_select(ok, sc[13], sc0[13]);
-    sc0[5] = am_lanes_select(ok, sc[5], sc0[5]);
-    sc0[14] = am_lanes_select(ok, sc[14], sc0[14]);
-    sc0[6] = am_lanes_select(ok, sc[6], sc0[6]);
-    sc0[15] = am_lanes_select(ok, sc[15], sc0[15]);
-    sc0[7] = am_lanes_select(ok, sc[7], sc0[7]);
-    sc0[16] = am_lanes_select(ok, sc[16], sc0[16]);
-    sc0[8] = am_lanes_select(ok, sc[8], sc0[8]);
-    sc0[17] = am_lanes_select(ok, sc[17], sc0[17]);
+    if (carry) {
+        sc0[3] = am_lanes_select(ok, sc[3], sc0[3]);
+        sc0[12] = am_lanes_select(ok, sc[12], sc0[12]);
+        sc0[4] = am_lanes_select(ok, sc[4], sc0[4]);
+        sc0[13] = am_lanes_select(ok, sc[13], sc0[13]);
+        sc0[5] = am_lanes_select(ok, sc[5], sc0[5]);
+        sc0[14] = am_lanes_select(ok, sc[14], sc0[14]);
+        sc0[6] = am_lanes_select(ok, sc[6], sc0[6]);
+        sc0[15] = am_lanes_select(ok, sc[15], sc0[15]);
+        sc0[7] = am_lanes_select(ok, sc[7], sc0[7]);
+        sc0[16] = am_lanes_select(ok, sc[16], sc0[16]);
+        sc0[8] = am_lanes_select(ok, sc[8], sc0[8]);
+        sc0[17] = am_lanes_select(ok, sc[17], sc0[17]);
+    }
     return ok;
 }
 

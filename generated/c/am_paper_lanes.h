@@ -340,6 +340,7 @@ AM_LANES_INLINE am_lanes_mask am_paper_plant_rk4_lanes(const am_paper_prepared_l
 {
     am_lanes k1[2 * AM_PAPER_NQ], k2[2 * AM_PAPER_NQ], k3[2 * AM_PAPER_NQ], k4[2 * AM_PAPER_NQ],
         y[2 * AM_PAPER_NQ], sc[2 * AM_PAPER_NQ];
+    am_lanes *const kc = k1; /* k1 + 2 k2 + 2 k3 + k4, in k1's place once the stages are done */
     const am_lanes half = h / 2.0, sixth = h / 6.0;
     am_lanes_mask ok;
     int i;
@@ -351,31 +352,29 @@ AM_LANES_INLINE am_lanes_mask am_paper_plant_rk4_lanes(const am_paper_prepared_l
     am_paper_stage_lanes(x, sc0, h, k3, y, sc);
     ok &= am_paper_plant_derivative_lanes(pp, command, y, sc, k4);
     for (i = 0; i < 2 * AM_PAPER_NQ; ++i) {
-        k1[i] = k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i];
+        kc[i] = k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i];
     }
-    if (!carry) {
+    if (carry) {
+        am_paper_stage_lanes(x, sc0, sixth, kc, y, sc); /* y = x + h/6 kc, and sc at y */
+    } else {
         for (i = 0; i < 2 * AM_PAPER_NQ; ++i) {
-            y[i] = x[i] + sixth * k1[i];
+            y[i] = x[i] + sixth * kc[i];
         }
-        ok &= am_paper_all_finite_lanes(y, 2 * AM_PAPER_NQ);
-        for (i = 0; i < 2 * AM_PAPER_NQ; ++i) {
-            x[i] = am_lanes_select(ok, y[i], x[i]);
-        }
-        return ok;
     }
-    am_paper_stage_lanes(x, sc0, sixth, k1, y, sc); /* y = x + h/6 (k1 + 2 k2 + 2 k3 + k4) */
     ok &= am_paper_all_finite_lanes(y, 2 * AM_PAPER_NQ);
     for (i = 0; i < 2 * AM_PAPER_NQ; ++i) {
         x[i] = am_lanes_select(ok, y[i], x[i]);
     }
-    sc0[3] = am_lanes_select(ok, sc[3], sc0[3]);
-    sc0[10] = am_lanes_select(ok, sc[10], sc0[10]);
-    sc0[4] = am_lanes_select(ok, sc[4], sc0[4]);
-    sc0[11] = am_lanes_select(ok, sc[11], sc0[11]);
-    sc0[5] = am_lanes_select(ok, sc[5], sc0[5]);
-    sc0[12] = am_lanes_select(ok, sc[12], sc0[12]);
-    sc0[6] = am_lanes_select(ok, sc[6], sc0[6]);
-    sc0[13] = am_lanes_select(ok, sc[13], sc0[13]);
+    if (carry) {
+        sc0[3] = am_lanes_select(ok, sc[3], sc0[3]);
+        sc0[10] = am_lanes_select(ok, sc[10], sc0[10]);
+        sc0[4] = am_lanes_select(ok, sc[4], sc0[4]);
+        sc0[11] = am_lanes_select(ok, sc[11], sc0[11]);
+        sc0[5] = am_lanes_select(ok, sc[5], sc0[5]);
+        sc0[12] = am_lanes_select(ok, sc[12], sc0[12]);
+        sc0[6] = am_lanes_select(ok, sc[6], sc0[6]);
+        sc0[13] = am_lanes_select(ok, sc[13], sc0[13]);
+    }
     return ok;
 }
 
