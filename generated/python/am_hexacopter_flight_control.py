@@ -184,13 +184,13 @@ def saturate(lower, upper, command):
 def _plant_derivative(k, command, x, sc):
     """x = [q, mu]: [T(q) mu, mu_dot of eq. 49 under the command] (forward_dynamics' LDL^T), with
     sc the sines and cosines at x (the C control code's plant_derivative)."""
-    q, mu = x[:NQ], x[NQ:]
-    mu_dot = _forward_dynamics(q, mu, command, sc, k)
+    mu = x[NQ:]  # and x itself as q: the forms read q[i] for i < NQ only
+    mu_dot = _forward_dynamics(x, mu, command, sc, k)
     # the C plant's AM_ERR_NONFINITE; a finite sum has finite terms (an overflowing sum of finite
     # ones goes on to the term-by-term test)
     if not (math.isfinite(sum(mu_dot)) or all(map(math.isfinite, mu_dot))):
         raise ValueError("plant_step: non-finite acceleration")
-    return _coordinate_rates(q, mu, sc, k) + mu_dot
+    return _coordinate_rates(x, mu, sc, k) + mu_dot
 
 
 def _angle_trig(x):
@@ -203,8 +203,13 @@ def _angle_trig(x):
 
 
 def _stage(x, sc0, h, k):
-    """(y = x + h k, sc at y) from sc0 at x: the C code's stage."""
-    y = [x_i + h * k_i for x_i, k_i in zip(x, k)]
+    """(y = x + h k, sc at y) from sc0 at x: the C code's stage (y written out: a list display
+    costs CPython less than a comprehension over zip)."""
+    y = [
+        x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3], x[4] + h * k[4],
+        x[5] + h * k[5], x[6] + h * k[6], x[7] + h * k[7], x[8] + h * k[8], x[9] + h * k[9],
+        x[10] + h * k[10], x[11] + h * k[11], x[12] + h * k[12], x[13] + h * k[13],
+    ]
     return y, _trig_at(y, sc0, h, k)
 
 
@@ -255,8 +260,23 @@ def _rk4_step(k, command, x, sc0, h, carry):
     k2 = _plant_derivative(k, command, *_stage(x, sc0, half, k1))
     k3 = _plant_derivative(k, command, *_stage(x, sc0, half, k2))
     k4 = _plant_derivative(k, command, *_stage(x, sc0, h, k3))
-    kc = [a + 2.0 * b + 2.0 * c + d for a, b, c, d in zip(k1, k2, k3, k4)]
-    y = [x_i + sixth * c for x_i, c in zip(x, kc)]
+    kc = [
+        k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0], k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1],
+        k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2], k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3],
+        k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4], k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5],
+        k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6], k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7],
+        k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8], k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9],
+        k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10],
+        k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11],
+        k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12],
+        k1[13] + 2.0 * k2[13] + 2.0 * k3[13] + k4[13],
+    ]
+    y = [
+        x[0] + sixth * kc[0], x[1] + sixth * kc[1], x[2] + sixth * kc[2], x[3] + sixth * kc[3],
+        x[4] + sixth * kc[4], x[5] + sixth * kc[5], x[6] + sixth * kc[6], x[7] + sixth * kc[7],
+        x[8] + sixth * kc[8], x[9] + sixth * kc[9], x[10] + sixth * kc[10], x[11] + sixth * kc[11],
+        x[12] + sixth * kc[12], x[13] + sixth * kc[13],
+    ]
     if not (math.isfinite(sum(y)) or all(map(math.isfinite, y))):  # as in _plant_derivative
         raise ValueError("plant_step: non-finite state")
     return y, _trig_at(y, sc0, sixth, kc) if carry else None
