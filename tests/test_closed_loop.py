@@ -266,6 +266,40 @@ def test_damped_least_squares_trades_accuracy_for_a_smaller_command(control):
     assert np.linalg.norm(J @ damped - J @ exact) > 1e-3
 
 
+def test_python_projection_is_the_damped_least_squares_of_numpy(control):
+    """The generated Python's written-out Gram factor and projection (the C code's gram, project
+    and am_cholesky_solve, operation for operation) against numpy's dense algebra at random
+    Jacobians: L L^T = J J^T + damping^2 I and v - J^T (J J^T + damping^2 I)^-1 (J v - r), within
+    1e-12 of the largest entry. The Gram matrices here have a condition number below 200, so the
+    Cholesky solve (backward stable) and numpy's are each off by a few times 200 x 4 x 2.2e-16 =
+    1.8e-13 at most (measured: 4e-16 and 3.5e-15); a term dropped or a wrong index is off by far
+    more. A Gram matrix that is not
+    positive definite, or not finite, raises as the C code returns an error."""
+    _, ctl, _ = control
+    rng = np.random.default_rng(5)
+    for damping in (0.0, 0.3):
+        for _ in range(20):
+            J = rng.uniform(-1, 1, (4, 7))
+            r, v = rng.uniform(-1, 1, 4), rng.uniform(-1, 1, 7)
+            A = J @ J.T + damping**2 * np.eye(4)
+            assert np.linalg.cond(A) < 200
+            flat = ctl._gram_factor(J.tolist(), damping)
+            L = np.zeros((4, 4))
+            L[np.tril_indices(4)] = flat
+            assert np.max(np.abs(L @ L.T - A)) <= 1e-12 * np.max(np.abs(A))
+            out = np.array(ctl._project(J.tolist(), flat, r.tolist(), v.tolist()))
+            expected = v - J.T @ np.linalg.solve(A, J @ v - r)
+            assert np.max(np.abs(out - expected)) <= 1e-12 * np.max(np.abs(expected))
+    rank_deficient = np.zeros((4, 7))
+    rank_deficient[:3, :3] = np.eye(3)
+    with pytest.raises(ValueError, match="not positive definite"):
+        ctl._gram_factor(rank_deficient.tolist(), 0.0)
+    assert ctl._gram_factor(rank_deficient.tolist(), 0.5)[-1] == 0.5  # damping^2 on the diagonal
+    rank_deficient[3, 0] = math.inf
+    with pytest.raises(ValueError, match="non-finite matrix"):
+        ctl._gram_factor(rank_deficient.tolist(), 0.0)
+
+
 def test_firmware_style_c_loop_matches_the_simulator(tmp_path):
     """examples/position_hold.c runs the cascade in C alone; its final pose is the simulator's
     (the same functions, the same order: equal to the last bit). Built with the repository's

@@ -28,78 +28,92 @@ def wrap_angle(a):
 
 
 # The linear algebra below repeats c_runtime/ and the C template operation for operation, in the
-# same order (no BLAS): with the same libm the two backends then round identically.
+# same order (no BLAS): with the same libm the two backends then round identically. It is written
+# out for this robot's NXI x NQ Jacobian (each sum left to right, as the C loops add): CPython
+# spends more on loops over zip than on the arithmetic itself.
 
 
-def cholesky_factor(A):
-    """A = L L^T for A symmetric positive definite (a list of rows): L overwrites the lower
-    triangle, which is all that is read (the upper one is left as it is)."""
-    n = len(A)
-    for j in range(n):
-        row_j = A[j]
-        d = row_j[j]
-        for k in range(j):
-            d -= row_j[k] * row_j[k]
-        if not math.isfinite(d):
-            raise ValueError("cholesky_factor: non-finite matrix")
-        if not d > 0:
-            raise ValueError("cholesky_factor: matrix not positive definite")
-        d = math.sqrt(d)
-        row_j[j] = d
-        for i in range(j + 1, n):
-            row_i = A[i]
-            s = row_i[j]
-            for k in range(j):
-                s -= row_i[k] * row_j[k]
-            row_i[j] = s / d
-    return A
-
-
-def cholesky_substitute(L, b):
-    """x with L L^T x = b (L from cholesky_factor): am_cholesky_solve after its factorization."""
-    n = len(b)
-    y = [0.0] * n
-    for i in range(n):
-        s = b[i]
-        for k in range(i):
-            s -= L[i][k] * y[k]
-        y[i] = s / L[i][i]
-    for i in range(n - 1, -1, -1):
-        s = y[i]
-        for k in range(i + 1, n):
-            s -= L[k][i] * y[k]
-        y[i] = s / L[i][i]
-    return y
+def _pivot(d):
+    """The diagonal entry of L from d = A_jj - sum_k L_jk^2 (am_cholesky_solve's checks)."""
+    if not math.isfinite(d):
+        raise ValueError("cholesky_factor: non-finite matrix")
+    if not d > 0:
+        raise ValueError("cholesky_factor: matrix not positive definite")
+    return math.sqrt(d)
 
 
 def _gram_factor(J, damping):
-    """The Cholesky factor of J J^T + damping^2 I: the C code's gram and factorization, its lower
-    triangle (all that the factorization reads) computed once for both projections."""
-    A = [[0.0] * NXI for _ in range(NXI)]
-    for i in range(NXI):
-        for j in range(i + 1):
-            s = damping * damping if i == j else 0.0
-            for a, b in zip(J[i], J[j]):
-                s += a * b
-            A[i][j] = s
-    return cholesky_factor(A)
+    """L with L L^T = J J^T + damping^2 I (the C code's gram, then am_cholesky_solve's
+    factorization, column by column), computed once for both projections: its lower triangle
+    by rows, (L_00, L_10, L_11, L_20, ...)."""
+    J0, J1, J2, J3 = J
+    d2 = damping * damping
+    a0_0 = (d2 + J0[0] * J0[0] + J0[1] * J0[1] + J0[2] * J0[2] + J0[3] * J0[3] + J0[4] * J0[4]
+            + J0[5] * J0[5] + J0[6] * J0[6] + J0[7] * J0[7] + J0[8] * J0[8])
+    a1_0 = (0.0 + J1[0] * J0[0] + J1[1] * J0[1] + J1[2] * J0[2] + J1[3] * J0[3] + J1[4] * J0[4]
+            + J1[5] * J0[5] + J1[6] * J0[6] + J1[7] * J0[7] + J1[8] * J0[8])
+    a1_1 = (d2 + J1[0] * J1[0] + J1[1] * J1[1] + J1[2] * J1[2] + J1[3] * J1[3] + J1[4] * J1[4]
+            + J1[5] * J1[5] + J1[6] * J1[6] + J1[7] * J1[7] + J1[8] * J1[8])
+    a2_0 = (0.0 + J2[0] * J0[0] + J2[1] * J0[1] + J2[2] * J0[2] + J2[3] * J0[3] + J2[4] * J0[4]
+            + J2[5] * J0[5] + J2[6] * J0[6] + J2[7] * J0[7] + J2[8] * J0[8])
+    a2_1 = (0.0 + J2[0] * J1[0] + J2[1] * J1[1] + J2[2] * J1[2] + J2[3] * J1[3] + J2[4] * J1[4]
+            + J2[5] * J1[5] + J2[6] * J1[6] + J2[7] * J1[7] + J2[8] * J1[8])
+    a2_2 = (d2 + J2[0] * J2[0] + J2[1] * J2[1] + J2[2] * J2[2] + J2[3] * J2[3] + J2[4] * J2[4]
+            + J2[5] * J2[5] + J2[6] * J2[6] + J2[7] * J2[7] + J2[8] * J2[8])
+    a3_0 = (0.0 + J3[0] * J0[0] + J3[1] * J0[1] + J3[2] * J0[2] + J3[3] * J0[3] + J3[4] * J0[4]
+            + J3[5] * J0[5] + J3[6] * J0[6] + J3[7] * J0[7] + J3[8] * J0[8])
+    a3_1 = (0.0 + J3[0] * J1[0] + J3[1] * J1[1] + J3[2] * J1[2] + J3[3] * J1[3] + J3[4] * J1[4]
+            + J3[5] * J1[5] + J3[6] * J1[6] + J3[7] * J1[7] + J3[8] * J1[8])
+    a3_2 = (0.0 + J3[0] * J2[0] + J3[1] * J2[1] + J3[2] * J2[2] + J3[3] * J2[3] + J3[4] * J2[4]
+            + J3[5] * J2[5] + J3[6] * J2[6] + J3[7] * J2[7] + J3[8] * J2[8])
+    a3_3 = (d2 + J3[0] * J3[0] + J3[1] * J3[1] + J3[2] * J3[2] + J3[3] * J3[3] + J3[4] * J3[4]
+            + J3[5] * J3[5] + J3[6] * J3[6] + J3[7] * J3[7] + J3[8] * J3[8])
+    l0_0 = _pivot(a0_0)
+    l1_0 = a1_0 / l0_0
+    l2_0 = a2_0 / l0_0
+    l3_0 = a3_0 / l0_0
+    l1_1 = _pivot(a1_1 - l1_0 * l1_0)
+    l2_1 = (a2_1 - l2_0 * l1_0) / l1_1
+    l3_1 = (a3_1 - l3_0 * l1_0) / l1_1
+    l2_2 = _pivot(a2_2 - l2_0 * l2_0 - l2_1 * l2_1)
+    l3_2 = (a3_2 - l3_0 * l2_0 - l3_1 * l2_1) / l2_2
+    l3_3 = _pivot(a3_3 - l3_0 * l3_0 - l3_1 * l3_1 - l3_2 * l3_2)
+    return [l0_0, l1_0, l1_1, l2_0, l2_1, l2_2, l3_0, l3_1, l3_2, l3_3]
 
 
 def _project(J, L, r, v):
-    """v - J^T (J J^T + damping^2 I)^-1 (J v - r), L the factor from _gram_factor; with r = 0 the
-    null-space projection of v."""
-    y = []
-    for row, s in zip(J, r):
-        for a, b in zip(row, v):
-            s -= a * b
-        y.append(s)
-    y = cholesky_substitute(L, y)
-    out = []
-    for s, column in zip(v, zip(*J)):
-        for a, b in zip(column, y):
-            s += a * b
-        out.append(s)
-    return out
+    """v - J^T (J J^T + damping^2 I)^-1 (J v - r), L from _gram_factor (the C code's project and
+    am_cholesky_solve's substitutions); with r = 0 the null-space projection of v."""
+    J0, J1, J2, J3 = J
+    [l0_0, l1_0, l1_1, l2_0, l2_1, l2_2, l3_0, l3_1, l3_2, l3_3] = L
+    y0 = (r[0] - J0[0] * v[0] - J0[1] * v[1] - J0[2] * v[2] - J0[3] * v[3] - J0[4] * v[4]
+          - J0[5] * v[5] - J0[6] * v[6] - J0[7] * v[7] - J0[8] * v[8])
+    y1 = (r[1] - J1[0] * v[0] - J1[1] * v[1] - J1[2] * v[2] - J1[3] * v[3] - J1[4] * v[4]
+          - J1[5] * v[5] - J1[6] * v[6] - J1[7] * v[7] - J1[8] * v[8])
+    y2 = (r[2] - J2[0] * v[0] - J2[1] * v[1] - J2[2] * v[2] - J2[3] * v[3] - J2[4] * v[4]
+          - J2[5] * v[5] - J2[6] * v[6] - J2[7] * v[7] - J2[8] * v[8])
+    y3 = (r[3] - J3[0] * v[0] - J3[1] * v[1] - J3[2] * v[2] - J3[3] * v[3] - J3[4] * v[4]
+          - J3[5] * v[5] - J3[6] * v[6] - J3[7] * v[7] - J3[8] * v[8])
+    # L y = b, then L^T x = y
+    y0 = y0 / l0_0
+    y1 = (y1 - l1_0 * y0) / l1_1
+    y2 = (y2 - l2_0 * y0 - l2_1 * y1) / l2_2
+    y3 = (y3 - l3_0 * y0 - l3_1 * y1 - l3_2 * y2) / l3_3
+    y3 = y3 / l3_3
+    y2 = (y2 - l3_2 * y3) / l2_2
+    y1 = (y1 - l2_1 * y2 - l3_1 * y3) / l1_1
+    y0 = (y0 - l1_0 * y1 - l2_0 * y2 - l3_0 * y3) / l0_0
+    return [
+        v[0] + J0[0] * y0 + J1[0] * y1 + J2[0] * y2 + J3[0] * y3,
+        v[1] + J0[1] * y0 + J1[1] * y1 + J2[1] * y2 + J3[1] * y3,
+        v[2] + J0[2] * y0 + J1[2] * y1 + J2[2] * y2 + J3[2] * y3,
+        v[3] + J0[3] * y0 + J1[3] * y1 + J2[3] * y2 + J3[3] * y3,
+        v[4] + J0[4] * y0 + J1[4] * y1 + J2[4] * y2 + J3[4] * y3,
+        v[5] + J0[5] * y0 + J1[5] * y1 + J2[5] * y2 + J3[5] * y3,
+        v[6] + J0[6] * y0 + J1[6] * y1 + J2[6] * y2 + J3[6] * y3,
+        v[7] + J0[7] * y0 + J1[7] * y1 + J2[7] * y2 + J3[7] * y3,
+        v[8] + J0[8] * y0 + J1[8] * y1 + J2[8] * y2 + J3[8] * y3,
+    ]
 
 
 # The step-by-step loop keeps its vectors as lists of floats (the generated model's float forms,
