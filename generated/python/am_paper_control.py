@@ -119,7 +119,13 @@ def _project(J, L, r, v):
 
 
 def _floats(v):
+    """v as a list of floats (a vector of doubles by tolist: the same numbers, 8x faster)."""
+    if type(v) is np.ndarray and v.dtype == _DOUBLE and v.ndim == 1:
+        return v.tolist()
     return list(map(float, v))
+
+
+_DOUBLE = np.dtype(np.float64)
 
 
 def _finite(*vectors):
@@ -167,12 +173,24 @@ def dynamic_compensation(pp, Omega, sigma, T0, state, q, mu, mu_K, current_error
     for i in range(NQ):
         e = mu_K_prev[i] - (mu[i] if current_error else mu_prev[i])
         a.append((mu_K[i] + Omega[i] / (sigma[i] + abs(e)) * e - mu_K_prev[i]) / T0)
-    out = []
-    for row, c, g_i in zip(M, C_mu, g):
-        s = c + g_i
-        for m, a_j in zip(row, a):
-            s += m * a_j
-        out.append(s)
+    M0, M1, M2, M3, M4, M5, M6 = M
+    # M a + C mu + g, each row summed as the C loop does
+    out = [
+        C_mu[0] + g[0] + M0[0] * a[0] + M0[1] * a[1] + M0[2] * a[2] + M0[3] * a[3] + M0[4] * a[4]
+        + M0[5] * a[5] + M0[6] * a[6],
+        C_mu[1] + g[1] + M1[0] * a[0] + M1[1] * a[1] + M1[2] * a[2] + M1[3] * a[3] + M1[4] * a[4]
+        + M1[5] * a[5] + M1[6] * a[6],
+        C_mu[2] + g[2] + M2[0] * a[0] + M2[1] * a[1] + M2[2] * a[2] + M2[3] * a[3] + M2[4] * a[4]
+        + M2[5] * a[5] + M2[6] * a[6],
+        C_mu[3] + g[3] + M3[0] * a[0] + M3[1] * a[1] + M3[2] * a[2] + M3[3] * a[3] + M3[4] * a[4]
+        + M3[5] * a[5] + M3[6] * a[6],
+        C_mu[4] + g[4] + M4[0] * a[0] + M4[1] * a[1] + M4[2] * a[2] + M4[3] * a[3] + M4[4] * a[4]
+        + M4[5] * a[5] + M4[6] * a[6],
+        C_mu[5] + g[5] + M5[0] * a[0] + M5[1] * a[1] + M5[2] * a[2] + M5[3] * a[3] + M5[4] * a[4]
+        + M5[5] * a[5] + M5[6] * a[6],
+        C_mu[6] + g[6] + M6[0] * a[0] + M6[1] * a[1] + M6[2] * a[2] + M6[3] * a[3] + M6[4] * a[4]
+        + M6[5] * a[5] + M6[6] * a[6],
+    ]
     if not _finite(out):
         raise ValueError("dynamic_compensation: non-finite result")
     state.mu_K_prev, state.mu_prev = mu_K, mu
