@@ -273,8 +273,8 @@ def test_python_projection_is_the_damped_least_squares_of_numpy(control):
     1e-12 of the largest entry. The Gram matrices here have a condition number below 200, so the
     Cholesky solve (backward stable) and numpy's are each off by a few times 200 x 4 x 2.2e-16 =
     1.8e-13 at most (measured: 4e-16 and 3.5e-15); a term dropped or a wrong index is off by far
-    more. A Gram matrix that is not
-    positive definite, or not finite, raises as the C code returns an error."""
+    more. A Gram matrix that is not positive definite, or not finite, raises as the C code
+    returns an error."""
     _, ctl, _ = control
     rng = np.random.default_rng(5)
     for damping in (0.0, 0.3):
