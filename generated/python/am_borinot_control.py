@@ -117,14 +117,14 @@ def _project(J, L, r, v):
 # ``_task_pose`` and the like): numpy arrays of 7 numbers cost more than the arithmetic on them.
 
 
+_DOUBLE = np.dtype(np.float64)
+
+
 def _floats(v):
     """v as a list of floats (a vector of doubles by tolist: the same numbers, 8x faster)."""
     if type(v) is np.ndarray and v.dtype == _DOUBLE and v.ndim == 1:
         return v.tolist()
     return list(map(float, v))
-
-
-_DOUBLE = np.dtype(np.float64)
 
 
 def _finite(*vectors):
