@@ -318,7 +318,7 @@ def test_plant_stage_trigonometry_is_that_of_the_exact_angle(paper):
 def test_plant_substeps_carry_sines_and_cosines_close_to_libm(paper):
     """A plant step takes libm's sines and cosines at its start only; each RK4 substep hands its
     result's, from the identities of its final increment, to the next. After each of 10 substeps
-    they stay within 1e-15 of libm's at the substep's state: each identity is within 2.5e-16 of
+    they stay within 4.7e-15 of libm's at the substep's state: each identity is within 2.5e-16 of
     the exact sum's value (the test above) and the state's rounding moves the angle by at most
     half an ulp (2.2e-16 for |angle| < 4, the states here), so the drift over 10 carries is
     bounded by 10 x 4.7e-16 = 4.7e-15 (9.4e-16 measured). A carry of a wrong increment (h instead
