@@ -10,7 +10,7 @@ import pytest
 from amgen import resources
 from amgen.control.scenario import bundled_scenarios, load_scenario
 from amgen.control.simulate import CLoop, run_columns, run_scenario, simulate
-from amgen.model.description import load_description
+from amgen.model.description import bundled_robots, load_description
 from amgen.runtime import loader
 
 SCENARIOS = [name for name, _ in bundled_scenarios()]
@@ -138,6 +138,43 @@ def test_literal_eq_78_gives_a_second_order_error_recursion(paper):
 def control(paper):
     model = loader.python_module(paper)
     return model, loader.python_module(paper, "control"), model.prepare()
+
+
+ROBOTS = bundled_robots()
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_controllers_sc_forms_are_the_model_functions_to_rounding(robot):
+    """The control step's sc forms (the sines and cosines of angle_trig, sums of angles by the
+    angle-addition identities) against the model's functions (libm at each rounded sum): xi, J
+    and the compensation's M, C mu, g at 500 random states, angles within 2 pi.
+
+    The bound: libm's sine of a rounded sum of two angles within 4 pi is off the exact one by at
+    most half an ulp of the sum (8.9e-16); the identity's products and sum by two ulps (4.4e-16).
+    The entries are sums of a few such products with the robot's lengths and masses, so 1e-14 of
+    1 + max |entry| bounds the difference with a factor ~10 to spare (3.3e-16 measured). A wrong
+    identity (sin(a - b) for sin(a + b)) is off by order 1."""
+    desc = load_description(robot)
+    model, control = loader.python_module(desc), loader.python_module(desc, "control")
+    pp = model.prepare()
+    rng = np.random.default_rng(11)
+    for _ in range(500):
+        q = np.concatenate([rng.uniform(-5, 5, 3), rng.uniform(-2 * np.pi, 2 * np.pi, desc.n - 3)])
+        mu = rng.uniform(-2, 2, desc.n)
+        sc = control.angle_trig(q)
+        n = desc.n  # sc: libm's sine and cosine of each angle (the yaw q[3] at least), else 0
+        assert sc[3] == math.sin(q[3]) and sc[n + 3] == math.cos(q[3])
+        pairs = zip(sc, sc[n:], q)
+        assert all(s in (0.0, math.sin(v)) and c in (0.0, math.cos(v)) for s, c, v in pairs)
+        fused = model.fused_terms(q, mu, pp)
+        pairs = [
+            (control.task_pose_sc(q, sc, pp), model.task_pose(q, pp)),
+            (model._task_jacobian(q.tolist(), sc, pp.k), model.task_jacobian(q, pp)),
+            *zip(model._fused_terms(q.tolist(), mu.tolist(), sc, pp.k), fused[2:5]),
+        ]
+        for got, want in pairs:
+            scale = 1 + np.max(np.abs(want))
+            assert np.max(np.abs(np.array(got) - want)) <= 1e-14 * scale
 
 
 def test_task_error_contracts_as_eq_66(control):

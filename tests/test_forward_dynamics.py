@@ -273,7 +273,7 @@ def _stage_trig(control, n, angles, x, d):
     k = [0.0] * (2 * n)
     for i, xi, di in zip(angles, x, d):
         x0[i], k[i] = xi, di
-    _, sc = control._stage(x0, control._angle_trig(x0), 1.0, k)
+    _, sc = control._stage(x0, control.angle_trig(x0), 1.0, k)
     return [sc[i] for i in angles], [sc[n + i] for i in angles]
 
 
@@ -333,7 +333,7 @@ def test_plant_substeps_carry_sines_and_cosines_close_to_libm(paper):
         x = [*rng.uniform(-10, 10, 3), *rng.uniform(-np.pi, np.pi, 4)]
         x += list(rng.uniform(-1, 1, n) * np.array([18, 18, 5, 2.6, 4.71, 4.71, 4.71]))
         command = list(rng.uniform(-1, 1, n))
-        sc = control._angle_trig(x)
+        sc = control.angle_trig(x)
         for _ in range(10):
             x, sc = control._rk4_step(pp.k, command, x, sc, 0.01, True)
             for i in angles:

@@ -19,7 +19,7 @@ from collections import Counter
 import pytest
 
 from amgen import resources
-from amgen.codegen.manifest import FUNCTIONS, PLANT_FUNCTIONS
+from amgen.codegen.manifest import FUNCTIONS, SC_FORMS
 from amgen.model.description import bundled_robots
 
 GENERATED = resources.generated()
@@ -217,10 +217,10 @@ def functions_c(robot: str, read=read):
         re.DOTALL,
     )
     found.append(("c", "prepare", parse_ops(prepared[1]), c_body_ops(body[1])))
-    control = read(f"c/am_{robot}_control.c")  # the plant's forms of its functions
+    control = read(f"c/am_{robot}_control.c")  # the sc forms of the functions
     pattern = (
         r"\n \* sin and cos of q\[[\d, ]*\] read from sc; (?P<ops>\d+ operations \([^\n]*\))\. \*/"
-        r"\nstatic void (?P<name>plant_\w+)\([^{]*\)\n\{\n(?P<body>.*?)\n\}\n"
+        r"\nstatic void (?P<name>sc_\w+)\([^{]*\)\n\{\n(?P<body>.*?)\n\}\n"
     )
     for m in re.finditer(pattern, control, re.DOTALL):
         found.append(("c", m["name"], parse_ops(m["ops"]), c_body_ops(m["body"])))
@@ -293,7 +293,7 @@ def test_op_count_comments_match_printed_code(robot, backend):
     batches = sum(1 for f in FUNCTIONS if f.inputs)
     floats = len(re.findall(r"\ndef _(?!batch_)\w+\(.*, k\):", read(f"python/am_{robot}.py")))
     python = count + 1 + batches + floats
-    c = 2 * count + 1 + len(PLANT_FUNCTIONS)
+    c = 2 * count + 1 + len(SC_FORMS)
     assert len(found) == {"c": c, "cpp": count + 1, "python": python}[backend]
     wrong = [
         f"{where} {name}: comment {dict(said)}, printed {dict(counted)}"
@@ -309,11 +309,21 @@ def test_op_counts_agree_between_backends():
             backend: {
                 name.removeprefix(f"am_{robot}_"): said
                 for where, name, said, _ in fn(robot)
-                if where != "h" and not name.startswith(("_", "plant_"))
+                if where != "h" and not name.startswith(("_", "sc_"))
             }
             for backend, fn in BACKENDS.items()
         }
         assert counts["c"] == counts["cpp"] == counts["python"]
+        # the sc forms: C's static sc_<name>, Python's float form _<name>
+        forms = {
+            backend: {
+                name.removeprefix(prefix): said
+                for _, name, said, _ in BACKENDS[backend](robot)
+                if name.removeprefix(prefix) in SC_FORMS
+            }
+            for backend, prefix in (("c", "sc_"), ("python", "_"))
+        }
+        assert forms["c"] == forms["python"] and set(forms["c"]) == set(SC_FORMS)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -384,7 +394,7 @@ def test_check_fails_when_a_count_is_off():
             return text
         return text.replace("q_dot[2] = mu[2];", "q_dot[2] = mu[2] + t0;", 1)
 
-    assert _mismatches("c", "paper", plant_extra) == ["plant_coordinate_rates"]
+    assert _mismatches("c", "paper", plant_extra) == ["sc_coordinate_rates"]
 
     with pytest.raises(AssertionError, match="unaccounted statement"):
         c_body_ops("    x[0] = t0;\n    y = helper(t0);")

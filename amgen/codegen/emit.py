@@ -24,8 +24,8 @@ from amgen.model.description import GAIN_NAMES
 from amgen.model.parameters import parameter_rules
 from amgen.parallel import process_pool
 
-from .ir import FunctionIR, ModelIR, model_ir, plant_form
-from .manifest import FLOAT_FORMS, PLANT_FUNCTIONS
+from .ir import FunctionIR, ModelIR, ScForm, model_ir, sc_form
+from .manifest import PLANT_FUNCTIONS, SC_FORMS
 from .printers import Spellings
 from .structs import CONTROL_STRUCTS
 from .templating import environment
@@ -67,26 +67,31 @@ def _uses(fn: FunctionIR, array: str) -> bool:
     return any(s.name.startswith(array + "[") for e in exprs for s in e.free_symbols)
 
 
-def _plant_context(fn: FunctionIR, n: int, backend: str, spellings: Spellings) -> dict:
-    """The plant's form of a plant function (:func:`amgen.codegen.ir.plant_form`): its
+def _sc_context(form: ScForm, backend: str, spellings: Spellings) -> dict:
+    """A function's sc form (``manifest.SC_FORMS``, :func:`amgen.codegen.ir.sc_form`): its
     temporaries and outputs as printed, the coordinates it reads from ``sc``, the inputs it
     leaves unused, and its operation count."""
-    form = plant_form(fn, n)
+    fn = form.function
     return dict(
-        temporaries=[
-            (a.target, spellings.text(a.expr, backend)) for a in form.function.temporaries
-        ],
+        temporaries=[(a.target, spellings.text(a.expr, backend)) for a in fn.temporaries],
         outputs=[
-            dict(name=o.name, entries=[spellings.text(e, backend) for e in o.entries])
-            for o in form.function.outputs
+            dict(
+                name=o.name,
+                size=o.rows * o.cols,
+                cols=o.cols,
+                entries=[spellings.text(e, backend) for e in o.entries],
+            )
+            for o in fn.outputs
         ],
         angles=list(form.angles),
-        unused_inputs=[name for name in fn.spec.inputs + ("sc",) if not _uses(form.function, name)],
-        ops=_ops_text(form.function.ops),
+        unused_inputs=[name for name in fn.spec.inputs + ("sc",) if not _uses(fn, name)],
+        ops=_ops_text(fn.ops),
     )
 
 
-def _function_context(fn: FunctionIR, n: int, backend: str, spellings: Spellings) -> dict:
+def _function_context(
+    fn: FunctionIR, form: ScForm | None, backend: str, spellings: Spellings
+) -> dict:
     outputs = []
     for out in fn.outputs:
         entries = [
@@ -122,9 +127,7 @@ def _function_context(fn: FunctionIR, n: int, backend: str, spellings: Spellings
         uses_k=_uses_constants(fn),
         batch=bool(fn.spec.inputs) and len(fn.spec.outputs) > 1,  # a C ..._batch entry point
         unused_inputs=[name for name in fn.spec.inputs if not _uses(fn, name)],
-        plant=_plant_context(fn, n, backend, spellings)
-        if fn.spec.name in PLANT_FUNCTIONS
-        else None,
+        sc=_sc_context(form, backend, spellings) if form else None,
     )
 
 
@@ -158,9 +161,11 @@ def _source_name(path: Path) -> str:
     return f"robots/{path.name}" if bundled else path.name
 
 
-def robot_context(ir: ModelIR, backend: str, spellings: Spellings) -> dict:
+def robot_context(
+    ir: ModelIR, backend: str, spellings: Spellings, forms: dict[str, ScForm]
+) -> dict:
     """The template context of one robot in one backend (``spellings``, shared between the
-    backends, prints each expression once)."""
+    backends, prints each expression once; ``forms``: the sc forms, :func:`sc_forms`)."""
     desc = ir.model.description
     rules = parameter_rules(desc)
     params = [
@@ -174,7 +179,9 @@ def robot_context(ir: ModelIR, backend: str, spellings: Spellings) -> dict:
         )
         for p in desc.parameters
     ]
-    functions = [_function_context(fn, desc.n, backend, spellings) for fn in ir.functions]
+    functions = [
+        _function_context(fn, forms.get(fn.spec.name), backend, spellings) for fn in ir.functions
+    ]
     return dict(
         RULE_CODES={"finite": 0, ">= 0": 1, "> 0": 2},
         robot=desc.name,
@@ -198,9 +205,9 @@ def robot_context(ir: ModelIR, backend: str, spellings: Spellings) -> dict:
         gains=[p for p in params if p["is_vector"]],
         prepared=_prepared_context(ir, backend, spellings),
         functions=functions,
-        plant_angles=sorted({i for f in functions if f["plant"] for i in f["plant"]["angles"]}),
+        sc_angles=sorted({i for f in functions if f["sc"] for i in f["sc"]["angles"]}),
         structs=CONTROL_STRUCTS,
-        float_forms=FLOAT_FORMS,
+        sc_forms=list(SC_FORMS),
         plant_functions=PLANT_FUNCTIONS,
         total_ops=sum(fn.op_total for fn in ir.functions),
     )
@@ -222,9 +229,21 @@ ROBOT_FILES = (
 )
 
 
+def sc_forms(ir: ModelIR) -> dict[str, ScForm]:
+    """The sc forms of the robot's functions (``manifest.SC_FORMS``), shared by the backends."""
+    n = ir.model.description.n
+    return {
+        fn.spec.name: sc_form(fn, n, SC_FORMS[fn.spec.name])
+        for fn in ir.functions
+        if fn.spec.name in SC_FORMS
+    }
+
+
 def render_robot(ir: ModelIR, env: jinja2.Environment, spellings: Spellings) -> dict[str, str]:
+    forms = sc_forms(ir)
     contexts = {
-        backend: robot_context(ir, backend, spellings) for backend in {b for _, b, _ in ROBOT_FILES}
+        backend: robot_context(ir, backend, spellings, forms)
+        for backend in {b for _, b, _ in ROBOT_FILES}
     }
     files = {}
     for template, backend, target in ROBOT_FILES:

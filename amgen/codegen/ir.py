@@ -339,10 +339,11 @@ def reduce_trigonometry(exprs):
 
 
 @dataclass(frozen=True)
-class PlantForm:
-    """A plant function (``manifest.PLANT_FUNCTIONS``) as the plant's RK4 evaluates it: the sines
-    and cosines of the coordinates read from ``sc`` (``sc[i] = sin q_i``, ``sc[n + i] = cos q_i``)
-    instead of computed, those of sums of coordinates from them by the angle-addition identities.
+class ScForm:
+    """A function as the control step and the plant's RK4 evaluate it (``manifest.SC_FORMS``):
+    the sines and cosines of the coordinates read from ``sc`` (``sc[i] = sin q_i``,
+    ``sc[n + i] = cos q_i``) instead of computed, those of sums of coordinates from them by the
+    angle-addition identities.
     """
 
     function: FunctionIR
@@ -377,11 +378,12 @@ def _linear_in_coordinates(e, definitions: dict):
     return None
 
 
-def plant_form(fn: FunctionIR, n: int) -> PlantForm:
+def sc_form(fn: FunctionIR, n: int, only: tuple[str, ...] | None = None) -> ScForm:
     """``fn`` with every sine and cosine of an integer combination of coordinates taken from
     ``sc``: of a coordinate, read once into a temporary (first, as they depend on sc only); of a
-    combination, by the angle-addition identities on those (:class:`_Trigonometry`). New
-    temporaries are numbered after the function's; temporaries left unused are dropped."""
+    combination, by the angle-addition identities on those (:class:`_Trigonometry`); the
+    outputs named in ``only`` (all if None). New temporaries are numbered after the function's;
+    temporaries left unused are dropped."""
     definitions = {sp.Symbol(a.target, real=True): a.expr for a in fn.temporaries}
     first = 1 + max((int(a.target[1:]) for a in fn.temporaries), default=-1)
     reads = _ScReads(n, fn.temporaries, first)
@@ -408,10 +410,18 @@ def plant_form(fn: FunctionIR, n: int) -> PlantForm:
             o.name, o.rows, o.cols, tuple(e.xreplace(rename).xreplace(names) for e in o.entries)
         )
         for o in fn.outputs
+        if only is None or o.name in only
     )
     temporaries = _live(temporaries, outputs)
     ops = count_ops(temporaries + [Assignment("", e) for o in outputs for e in o.entries])
-    return PlantForm(FunctionIR(fn.spec, tuple(temporaries), outputs, ops), reads.angles())
+    return ScForm(FunctionIR(fn.spec, tuple(temporaries), outputs, ops), _sc_angles(temporaries, n))
+
+
+def _sc_angles(temporaries: list[Assignment], n: int) -> tuple[int, ...]:
+    """The coordinates whose sine or cosine ``temporaries`` read from sc."""
+    symbols = {s.name for a in temporaries for s in a.expr.free_symbols}
+    slots = {int(name[3:-1]) for name in symbols if name.startswith("sc[")}
+    return tuple(sorted({slot % n for slot in slots}))
 
 
 class _ScReads:
@@ -446,9 +456,6 @@ class _ScReads:
                     self._add(i, kind, self.created[-1])
                 trig.values[((_coordinate(i), 1),), kind] = self.symbols[i, kind]
         return tuple((_coordinate(i), c) for i, c in sorted(angle.items()))
-
-    def angles(self) -> tuple[int, ...]:
-        return tuple(sorted({i for i, _ in self.symbols}))
 
 
 def _coordinate(i: int) -> sp.Symbol:

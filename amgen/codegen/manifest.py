@@ -185,15 +185,24 @@ FUNCTIONS = (
 
 STATE_FUNCTIONS = tuple(f for f in FUNCTIONS if f.of_state)
 
-# The functions the generated Python controllers and plant call step by step: each gets a float
-# form ``_<name>(..., k)`` (the same expressions on floats, no arrays) beside its numpy one; for
-# the plant's functions (PLANT_FUNCTIONS) it is their plant form, ``_<name>(..., sc, k)``.
-FLOAT_FORMS = ("coordinate_rates", "forward_dynamics", "fused_terms", "task_jacobian", "task_pose")
+# The sc forms: functions as the control step and the plant's RK4 evaluate them, reading the
+# sines and cosines of the coordinates from ``sc`` (sc[i] = sin q_i, sc[n + i] = cos q_i) instead
+# of computing them, those of sums of coordinates by the angle-addition identities
+# (:func:`amgen.codegen.ir.sc_form`). Each control period computes sc once for the controllers and
+# once for the plant, whose RK4 substeps carry it on. Name -> the outputs the form computes (None:
+# all). In C they are the static ``sc_<name>`` of am_<robot>_control.c; in Python the float forms
+# ``_<name>(..., sc, k)`` of am_<robot>.py (plain floats, no arrays: the step-by-step loop).
+SC_FORMS = {
+    "coordinate_rates": None,  # the plant: q_dot = T(q) mu (eq. 4)
+    "forward_dynamics": None,  # the plant: mu_dot of eq. 49
+    "task_pose": None,  # the kinematic controller's xi (eqs. 5-8)
+    "task_jacobian": None,  # and J (eq. 63)
+    "fused_terms": ("M", "C_mu", "g"),  # the dynamic compensation (eq. 78)
+}
 
-# The plant's functions (eqs. 4, 49). The plant's RK4 (templates/c/control.c.j2 and its Python
-# twin) calls forms of them that read the sines and cosines of the coordinates instead of
-# computing them; generated/c/am_<robot>_lanes.h holds them AM_LANES wide, for simulating that
-# many closed loops at once on the host (amgen montecarlo).
+# The plant's functions (eqs. 4, 49): the plant's RK4 (templates/c/control.c.j2 and its Python
+# twin) calls their sc forms; generated/c/am_<robot>_lanes.h holds them AM_LANES wide, for
+# simulating that many closed loops at once on the host (amgen montecarlo).
 PLANT_FUNCTIONS = ("coordinate_rates", "forward_dynamics")
 
 

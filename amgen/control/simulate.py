@@ -171,7 +171,7 @@ class PythonLoop(_StepLoop):
 
     def task_pose(self, q):
         """The pose the controller computes (its own model, as am_<sid>_control_step)."""
-        return self.model.task_pose(q, self.ctrl_pp)
+        return self.control.task_pose_sc(q, self.control.angle_trig(q), self.ctrl_pp)
 
     def plant_pose(self, q):
         return self.model.task_pose(q, self.plant_pp)
@@ -215,7 +215,7 @@ class CLoop(_StepLoop):
 
     def task_pose(self, q):
         """The pose the controller computes (its own model, as am_<sid>_control_step)."""
-        return self.model.call("task_pose", (q,), self.ctrl_pp)[0]
+        return self.control.controller_pose(self.ctrl_pp, q)
 
     def plant_pose(self, q):
         return self.model.call("task_pose", (q,), self.plant_pp)[0]

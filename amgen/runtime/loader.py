@@ -145,6 +145,17 @@ class CControl(CLibrary):
         if status != 0:
             raise RuntimeError(f"{self.prefix}_{what} returned status {status}")
 
+    def controller_pose(self, pp, q):
+        """The controllers' pose at q, as a control step computes it: ``task_pose_sc`` with the
+        sines and cosines of ``angle_trig``."""
+        q = self.array(q)
+        sc, xi = np.zeros(2 * self.n, self.dtype), np.zeros(4, self.dtype)
+        self.function("angle_trig")(self.pointer(q), self.pointer(sc))
+        self.function("task_pose_sc")(
+            self.pointer(q), self.pointer(sc), ctypes.byref(pp), self.pointer(xi)
+        )
+        return xi.astype(float)
+
     def kinematic_control(self, pp, gains, q, xi_d, v_d):
         q, xi_d, v_d = (self.array(v) for v in (q, xi_d, v_d))
         mu_K, mu_h = np.zeros(self.n, self.dtype), np.zeros(self.n, self.dtype)

@@ -84,125 +84,99 @@ static int project(const am_real J[NXI * NQ], am_real damping, const am_real r[N
     return AM_OK;
 }
 
-int am_arm4dof_kinematic_control(const am_arm4dof_prepared *pp, const am_arm4dof_kinematic_gains *gains,
-    const am_real q[NQ], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+/* The sc forms (manifest.SC_FORMS): the model's functions as the control step and the plant
+ * evaluate them. They read the sines and cosines of the coordinates from sc (sc[i] = sin q_i,
+ * sc[NQ + i] = cos q_i: am_arm4dof_angle_trig) instead of computing them, and form those of sums
+ * of coordinates by the angle-addition identities; so a control step calls libm once per angle. */
+
+/* End-effector pose xi = [position; planar orientation] (paper eq. 5-8);
+ * sin and cos of q[3, 4, 5, 6] read from sc; 29 operations (13 add, 16 mul). */
+static void sc_task_pose(const am_real q[NQ],
+    const am_real sc[2 * NQ], const am_arm4dof_prepared *pp, am_real xi[4])
 {
-    am_real xi[NXI];
-    if (pp == 0 || gains == 0 || q == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    am_arm4dof_task_pose(q, pp, xi); /* eqs. 5-8; a non-finite q is rejected below */
-    return am_arm4dof_kinematic_control_at(pp, gains, q, xi, xi_d, v_d, mu_K, mu_h);
+    const am_real *k = pp->k;
+    const am_real t0 = sc[3];
+    const am_real t1 = sc[5];
+    const am_real t2 = sc[11];
+    const am_real t3 = sc[13];
+    const am_real t11 = sc[4];
+    const am_real t12 = sc[12];
+    const am_real t13 = sc[6];
+    const am_real t14 = sc[14];
+    const am_real t4 = q[3] + q[4];
+    const am_real t15 = t0*t12 + t11*t2;
+    const am_real t16 = t1*t14 + t13*t3;
+    const am_real t17 = t12*t2 - t0*t11;
+    const am_real t18 = t14*t3 - t1*t13;
+    const am_real t10 = k[1]*t3 + k[2]*t18;
+    xi[0] = k[0]*t2 + q[0] + t10*t17;
+    xi[1] = k[0]*t0 + q[1] + t10*t15;
+    xi[2] = k[3]*t16 + k[4]*t1 + k[5] + q[2];
+    xi[3] = t4;
 }
 
-int am_arm4dof_kinematic_control_at(const am_arm4dof_prepared *pp, const am_arm4dof_kinematic_gains *gains,
-    const am_real q[NQ], const am_real xi[NXI], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ],
-    am_real mu_h[NQ])
+/* Task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5);
+ * sin and cos of q[3, 4, 5, 6] read from sc; 31 operations (9 add, 22 mul). */
+static void sc_task_jacobian(const am_real q[NQ],
+    const am_real sc[2 * NQ], const am_arm4dof_prepared *pp, am_real J[32])
 {
-    am_real J[NXI * NQ], r[NXI], zero[NXI], mu0[NQ], out[NQ], h[NQ];
-    int i, status;
-    if (pp == 0 || gains == 0 || q == 0 || xi == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    if (!am_all_finite(q, NQ) || !am_all_finite(xi, NXI) || !am_all_finite(xi_d, NXI) || !am_all_finite(v_d, NXI)
-        || !am_all_finite(gains->Gamma, NXI) || !am_all_finite(gains->sigma, NXI) || !am_all_finite(gains->K2, NQ)
-        || !am_all_finite(gains->q_d, NQ - 4) || !isfinite(gains->damping)) {
-        return AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NXI; ++i) { /* Gamma_i / (sigma_i + |e_i|) needs sigma_i > 0 */
-        if (!(gains->sigma[i] > 0) || !(gains->damping >= 0)) {
-            return AM_ERR_DOMAIN;
-        }
-    }
-    am_arm4dof_task_jacobian(q, pp, J);
-    for (i = 0; i < NXI; ++i) { /* r = v_d + Gamma(k) (xi_d - xi), eqs. 57 and 61 */
-        const am_real e = i == NXI - 1 ? wrap_angle(xi_d[i] - xi[i]) : xi_d[i] - xi[i];
-        r[i] = v_d[i] + gains->Gamma[i] / (gains->sigma[i] + AM_FABS(e)) * e;
-        zero[i] = AM_REAL(0.0);
-    }
-    for (i = 0; i < NQ; ++i) { /* mu_0 = K2 tanh([0 0 0 0, q_d - q_arm]), eq. 90 */
-        mu0[i] = i < 4 ? AM_REAL(0.0) : gains->K2[i] * AM_TANH(gains->q_d[i - 4] - q[i]);
-    }
-    /* mu_K = J^+ r + (I - J^+ J) mu_0 = mu_0 + J^+ (r - J mu_0), eq. 63 */
-    if ((status = project(J, gains->damping, r, mu0, out)) != AM_OK) {
-        return status;
-    }
-    if (mu_h != 0 && (status = project(J, gains->damping, zero, mu0, h)) != AM_OK) {
-        return status;
-    }
-    if (!am_all_finite(out, NQ) || (mu_h != 0 && !am_all_finite(h, NQ))) {
-        return AM_ERR_NONFINITE; /* finite inputs that overflow (|xi_d - xi| beyond ~1e150) */
-    }
-    for (i = 0; i < NQ; ++i) {
-        mu_K[i] = out[i];
-        if (mu_h != 0) {
-            mu_h[i] = h[i];
-        }
-    }
-    return AM_OK;
+    const am_real *k = pp->k;
+    (void)q;
+    const am_real t0 = sc[3];
+    const am_real t1 = sc[5];
+    const am_real t2 = sc[11];
+    const am_real t3 = sc[13];
+    const am_real t16 = sc[4];
+    const am_real t17 = sc[12];
+    const am_real t18 = sc[6];
+    const am_real t19 = sc[14];
+    const am_real t20 = t0*t17 + t16*t2;
+    const am_real t21 = t1*t19 + t18*t3;
+    const am_real t22 = t17*t2 - t0*t16;
+    const am_real t23 = t19*t3 - t1*t18;
+    const am_real t10 = k[1]*t3 + k[2]*t23;
+    const am_real t11 = -t10*t20;
+    const am_real t12 = k[3]*t21;
+    const am_real t13 = k[4]*t1 + t12;
+    const am_real t14 = t10*t22;
+    const am_real t15 = k[3]*t23;
+    J[0] = t2;
+    J[1] = -t0;
+    J[2] = AM_REAL(0.0);
+    J[3] = k[6]*t0 + t11;
+    J[4] = t11;
+    J[5] = t13*t22;
+    J[6] = t12*t22;
+    J[7] = AM_REAL(0.0);
+    J[8] = t0;
+    J[9] = t2;
+    J[10] = AM_REAL(0.0);
+    J[11] = k[0]*t2 + t14;
+    J[12] = t14;
+    J[13] = t13*t20;
+    J[14] = t12*t20;
+    J[15] = AM_REAL(0.0);
+    J[16] = AM_REAL(0.0);
+    J[17] = AM_REAL(0.0);
+    J[18] = AM_REAL(1.0);
+    J[19] = AM_REAL(0.0);
+    J[20] = AM_REAL(0.0);
+    J[21] = k[4]*t3 + t15;
+    J[22] = t15;
+    J[23] = AM_REAL(0.0);
+    J[24] = AM_REAL(0.0);
+    J[25] = AM_REAL(0.0);
+    J[26] = AM_REAL(0.0);
+    J[27] = AM_REAL(1.0);
+    J[28] = AM_REAL(1.0);
+    J[29] = AM_REAL(0.0);
+    J[30] = AM_REAL(0.0);
+    J[31] = AM_REAL(0.0);
 }
-
-int am_arm4dof_dynamic_compensation(const am_arm4dof_prepared *pp, const am_arm4dof_compensation_gains *gains,
-    am_arm4dof_compensation_state *state, const am_real q[NQ], const am_real mu[NQ], const am_real mu_K[NQ],
-    am_real mu_D[NQ])
-{
-    am_real M[NQ * NQ], C_mu[NQ], g[NQ], a[NQ], out[NQ];
-    const am_real *mu_K_prev, *mu_prev;
-    int i, j;
-    if (pp == 0 || gains == 0 || state == 0 || q == 0 || mu == 0 || mu_K == 0 || mu_D == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    if (!am_all_finite(q, NQ) || !am_all_finite(mu, NQ) || !am_all_finite(mu_K, NQ)) {
-        return AM_ERR_NONFINITE;
-    }
-    mu_K_prev = state->started ? state->mu_K_prev : mu_K; /* mu_K(-1) = mu_K(0), mu(-1) = mu(0) */
-    mu_prev = state->started ? state->mu_prev : mu;
-    am_arm4dof_fused_terms(q, mu, pp, 0, 0, M, C_mu, g, 0);
-    for (i = 0; i < NQ; ++i) { /* the desired acceleration of eq. 78 */
-        const am_real e = mu_K_prev[i] - (gains->current_error ? mu[i] : mu_prev[i]);
-        a[i] = (mu_K[i] + gains->Omega[i] / (gains->sigma[i] + AM_FABS(e)) * e - mu_K_prev[i]) / gains->T0;
-    }
-    for (i = 0; i < NQ; ++i) {
-        am_real s = C_mu[i] + g[i];
-        for (j = 0; j < NQ; ++j) {
-            s += M[i * NQ + j] * a[j];
-        }
-        out[i] = s;
-    }
-    if (!am_all_finite(out, NQ)) {
-        return AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NQ; ++i) {
-        mu_D[i] = out[i];
-        state->mu_K_prev[i] = mu_K[i];
-        state->mu_prev[i] = mu[i];
-    }
-    state->started = 1;
-    return AM_OK;
-}
-
-int am_arm4dof_saturate(const am_real lower[NQ], const am_real upper[NQ], const am_real in[NQ], am_real out[NQ])
-{
-    int i, mask = 0;
-    if (!am_all_finite(in, NQ)) {
-        return -AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NQ; ++i) {
-        const am_real v = in[i] < lower[i] ? lower[i] : in[i] > upper[i] ? upper[i] : in[i];
-        mask |= (v != in[i]) << i;
-        out[i] = v;
-    }
-    return mask;
-}
-
-/* The plant's functions (manifest.PLANT_FUNCTIONS): am_arm4dof_coordinate_rates and
- * am_arm4dof_forward_dynamics, the same code but for the sines and cosines of the coordinates,
- * which they read from sc (sc[i] = sin q_i, sc[NQ + i] = cos q_i) instead of computing them, and
- * those of sums of coordinates, which they form from sc by the angle-addition identities. */
 
 /* q_dot = T(q) mu (paper eq. 4);
  * sin and cos of q[3] read from sc; 6 operations (2 add, 4 mul). */
-static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
+static void sc_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
     const am_real sc[2 * NQ], const am_arm4dof_prepared *pp, am_real q_dot[8])
 {
     (void)pp;
@@ -219,9 +193,263 @@ static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
     q_dot[7] = mu[7];
 }
 
+/* Everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78): M, C_mu, g only;
+ * sin and cos of q[4, 5, 6, 7] read from sc; 549 operations (194 add, 355 mul). */
+static void sc_fused_terms(const am_real q[NQ], const am_real mu[NQ],
+    const am_real sc[2 * NQ], const am_arm4dof_prepared *pp, am_real M[64], am_real C_mu[8], am_real g[8])
+{
+    const am_real *k = pp->k;
+    (void)q;
+    const am_real t1 = sc[4];
+    const am_real t2 = sc[5];
+    const am_real t3 = sc[6];
+    const am_real t4 = sc[7];
+    const am_real t6 = sc[12];
+    const am_real t7 = sc[13];
+    const am_real t8 = sc[14];
+    const am_real t9 = sc[15];
+    const am_real t11 = t2*t8 + t3*t7;
+    const am_real t13 = t7*t8 - t2*t3;
+    const am_real t18 = k[3]*t11;
+    const am_real t19 = k[4]*t2;
+    const am_real t20 = t18 + t19;
+    const am_real t23 = k[9]*t13;
+    const am_real t24 = k[11]*t2;
+    const am_real t25 = k[10]*t7;
+    const am_real t26 = k[12]*t4;
+    const am_real t27 = t26*t6;
+    const am_real t28 = k[12]*t9;
+    const am_real t29 = t1*t28;
+    const am_real t30 = t24 + t25;
+    const am_real t31 = t1*(t23 + t30) + t11*t29 + t27;
+    const am_real t32 = k[111]*t31;
+    const am_real t33 = t13*t9;
+    const am_real t34 = k[14]*t33 + k[9]*t11;
+    const am_real t35 = k[10]*t2 + k[13]*t7 + t34;
+    const am_real t36 = k[111]*t6;
+    const am_real t37 = t11*t27 + t29;
+    const am_real t38 = t13*t6;
+    const am_real t39 = t2*t6;
+    const am_real t40 = t6*t7;
+    const am_real t41 = t6*t9;
+    const am_real t42 = t11*t41;
+    const am_real t43 = k[13]*t39 + k[14]*t42 + k[16]*t38 + k[17]*t40 + t1*t26;
+    const am_real t44 = k[15] + t43;
+    const am_real t45 = k[113]*t1;
+    const am_real t46 = t1*t4;
+    const am_real t47 = t11*t46;
+    const am_real t48 = t6*t9 - t47;
+    const am_real t49 = t11*t28 + t23;
+    const am_real t50 = t30 + t49;
+    const am_real t51 = t13*t4;
+    const am_real t52 = (t7*t7);
+    const am_real t53 = (t13*t13);
+    const am_real t54 = t2*t7;
+    const am_real t55 = (t9*t9);
+    const am_real t56 = k[28]*t9;
+    const am_real t57 = k[18]*t52 + k[20]*t54 + k[21]*t13*t7 + t11*(k[24]*t33 + t56*t7) + t53*(k[19] + k[25]*t55);
+    const am_real t58 = k[35]*t41;
+    const am_real t59 = k[31]*t38 + k[32]*t40 + k[33]*t39 + k[34]*t46 + k[36] + t11*t58 + t57;
+    const am_real t60 = t1*t11;
+    const am_real t61 = k[39]*t11;
+    const am_real t62 = k[25]*t33;
+    const am_real t63 = k[38]*t2;
+    const am_real t64 = k[37]*t7;
+    const am_real t65 = t63 + t64;
+    const am_real t66 = t65;
+    const am_real t67 = t61 + t62;
+    const am_real t68 = k[40]*t60 + t1*(k[33]*t7 + k[35]*t33 + k[41]*t2) + t4*(k[42]*t2 + t67) + t66;
+    const am_real t69 = k[0]*t1;
+    const am_real t70 = k[44]*t33;
+    const am_real t71 = k[45]*(t18 + t70)*(k[43]*t4 + t69) + k[46]*t60;
+    const am_real t72 = k[42]*t9;
+    const am_real t73 = k[39]*t33 + k[47]*t11 + t7*t72;
+    const am_real t74 = k[34]*t47 + t58 + t73;
+    const am_real t75 = t26*(t20 + t70) + t66;
+    const am_real t76 = t4*t67;
+    const am_real t77 = k[122]*t35;
+    const am_real t78 = k[48]*t55;
+    const am_real t79 = k[50]*t8 + k[51] + t3*t72 + t78;
+    const am_real t80 = t4*(k[39] + k[42]*t8);
+    const am_real t81 = k[124]*t34;
+    const am_real t82 = (mu[3]*mu[3]);
+    const am_real t83 = k[6]*t39*t82;
+    const am_real t84 = mu[3] + mu[4];
+    const am_real t85 = t84;
+    const am_real t86 = (t85*t85);
+    const am_real t87 = k[69]*t54*t86 + t83;
+    const am_real t88 = (mu[5]*mu[5]);
+    const am_real t89 = t2*t85;
+    const am_real t90 = t7*t85;
+    const am_real t91 = k[72]*t89 + k[73]*t90;
+    const am_real t92 = k[71]*t88 + t83 - t89*t91;
+    const am_real t93 = t8*t85;
+    const am_real t94 = t2*t93;
+    const am_real t95 = t3*t85;
+    const am_real t96 = t7*t95;
+    const am_real t97 = t94 + t96;
+    const am_real t98 = t97;
+    const am_real t99 = -mu[5]*t97 - mu[6]*t98;
+    const am_real t100 = mu[5] + mu[6];
+    const am_real t101 = t100;
+    const am_real t102 = t2*t95;
+    const am_real t103 = -t102;
+    const am_real t104 = t103 + t7*t8*t85;
+    const am_real t105 = t101*t4 + t104*t9;
+    const am_real t106 = -mu[7]*t105 - t4*t99;
+    const am_real t107 = (t101*t101);
+    const am_real t108 = (t104*t104);
+    const am_real t109 = t101*t9 - t104*t4;
+    const am_real t110 = (t109*t109);
+    const am_real t111 = mu[7] + t98;
+    const am_real t112 = k[44]*t111 + k[78]*t105;
+    const am_real t113 = t19*t7*t86 + t83;
+    const am_real t114 = t52*t86;
+    const am_real t115 = k[0]*t40*t82;
+    const am_real t116 = t114 + t88;
+    const am_real t117 = k[1]*t116 + t115;
+    const am_real t118 = t113*t3 + t117*t8;
+    const am_real t119 = t107 + t108;
+    const am_real t120 = k[43]*t106 + k[77]*t119 + k[78]*t110 + t105*t112 + t118;
+    const am_real t121 = k[45]*t120 + k[76]*(k[75]*t119 + t118);
+    const am_real t122 = t104*t98;
+    const am_real t123 = t113*t8 - t117*t3;
+    const am_real t124 = k[79]*t122 + t123;
+    const am_real t125 = t101*t98;
+    const am_real t126 = t69*t82;
+    const am_real t127 = mu[5]*t89;
+    const am_real t128 = k[81]*t127 + t126;
+    const am_real t129 = k[77]*t99 + k[80]*t125 + t128;
+    const am_real t130 = k[80]*t122 + t123;
+    const am_real t131 = k[44]*(mu[5]*(t103 + t7*t93) + mu[6]*t104) + k[78]*(mu[7]*t109 + t9*t99)
+        + t109*(k[44]*t105 + k[82]*t111) + t129*t9 - t130*t4;
+    const am_real t132 = t131*t4;
+    const am_real t133 = k[43]*t110 + k[82]*t106 - t111*t112 + t129*t4 + t130*t9;
+    const am_real t134 = k[45]*t133;
+    const am_real t135 = k[83]*t132 + t134*t9;
+    const am_real t136 = k[76]*t124 + t135;
+    const am_real t137 = t121*t3 + t136*t8;
+    const am_real t138 = k[70]*t87 + k[74]*t92 + t137;
+    const am_real t139 = k[73]*t88 + t115 + t90*t91;
+    const am_real t140 = k[70]*(k[84]*t116 + t115) + k[74]*t139 + t121*t8 - t136*t3;
+    const am_real t141 = k[85]*t6*t82 + t138*t2 - t140*t7;
+    const am_real t142 = mu[5]*t19*t85 + t126;
+    const am_real t143 = mu[5]*t90;
+    const am_real t144 = k[86]*t143 + k[87]*t127 + t126;
+    const am_real t145 = k[75]*t99 + k[79]*t125 + t128;
+    const am_real t146 = t131*t9;
+    const am_real t147 = k[45]*t146 + t134*t4;
+    const am_real t148 = k[76]*t145 + t147;
+    const am_real t149 = k[70]*t142 + k[74]*t144 + k[88]*t1*t82 + t148;
+    const am_real t150 = mu[1]*mu[3];
+    const am_real t151 = mu[0]*mu[3];
+    const am_real t152 = t1*t141 + t149*t6;
+    const am_real t153 = k[12]*t120 + k[92]*t133;
+    const am_real t154 = k[77]*t147 + k[93]*t145 + k[94]*t146 - t153*t4;
+    const am_real t155 = k[37]*mu[5] + k[90]*t90 + k[91]*t89;
+    const am_real t156 = k[95]*mu[5] + t65*t85;
+    const am_real t157 = k[14]*t131;
+    const am_real t158 = k[38]*mu[5];
+    const am_real t159 = k[91]*t90;
+    const am_real t160 = k[96]*t89 + t158 + t159;
+    const am_real t161 = t100*t13;
+    const am_real t162 = t161*t84;
+    const am_real t163 = mu[7] + t11*t84;
+    const am_real t164 = k[89]*(t11*t162 + t161*t163) - t150*t31
+        + t2*(k[13]*t144 + k[96]*t143 + k[97]*t127 - mu[5]*t155 - t154*t3 + t156*t90 + t157*t8)
+        + t7*(k[100]*t127 + k[1]*t148 + k[98]*t142 + k[99]*t144 + mu[5]*(t159 + t160) + t154*t8
+        - t156*t89 + t157*t3);
+    const am_real t165 = t1*t151;
+    const am_real t166 = t150*t6;
+    const am_real t167 = k[102]*t13*t163*t84 + k[104]*t124 + k[80]*t135 + k[94]*t132 + t153*t9;
+    const am_real t168 = k[106]*t13 + k[109]*t11*t9;
+    const am_real t169 = t165 - t166;
+    M[0] = k[110];
+    M[1] = AM_REAL(0.0);
+    M[2] = AM_REAL(0.0);
+    M[3] = t32;
+    M[4] = t32;
+    M[5] = t35*t36;
+    M[6] = t34*t36;
+    M[7] = k[111]*t37;
+    M[8] = AM_REAL(0.0);
+    M[9] = k[112];
+    M[10] = AM_REAL(0.0);
+    M[11] = k[113]*t44;
+    M[12] = k[113]*t43;
+    M[13] = t35*t45;
+    M[14] = t34*t45;
+    M[15] = k[114]*t48;
+    M[16] = AM_REAL(0.0);
+    M[17] = AM_REAL(0.0);
+    M[18] = k[115];
+    M[19] = AM_REAL(0.0);
+    M[20] = AM_REAL(0.0);
+    M[21] = k[116]*t50;
+    M[22] = k[116]*t49;
+    M[23] = k[117]*t51;
+    M[24] = k[118]*t31;
+    M[25] = k[118]*t44;
+    M[26] = AM_REAL(0.0);
+    M[27] = k[118]*(k[119] + k[22]*t38 + k[23]*t40 + k[26]*t46 + k[27]*t39 + k[29]*t42 + t57);
+    M[28] = k[118]*t59;
+    M[29] = k[118]*t68;
+    M[30] = k[118]*t71;
+    M[31] = k[118]*t74;
+    M[32] = k[120]*t31;
+    M[33] = k[120]*t43;
+    M[34] = AM_REAL(0.0);
+    M[35] = k[120]*t59;
+    M[36] = k[120]*(k[121] + t57);
+    M[37] = k[120]*t75;
+    M[38] = k[120]*t76;
+    M[39] = k[120]*t73;
+    M[40] = t6*t77;
+    M[41] = t1*t77;
+    M[42] = k[122]*t50;
+    M[43] = k[122]*t68;
+    M[44] = k[122]*t75;
+    M[45] = k[122]*(k[123] + k[21]*t8 + t3*t56 + t78);
+    M[46] = k[122]*t79;
+    M[47] = k[122]*t80;
+    M[48] = t6*t81;
+    M[49] = t1*t81;
+    M[50] = k[124]*t49;
+    M[51] = k[124]*t71;
+    M[52] = k[124]*t76;
+    M[53] = k[124]*t79;
+    M[54] = k[124]*(k[125] + t78);
+    M[55] = k[126]*t4;
+    M[56] = k[127]*t37;
+    M[57] = k[128]*t48;
+    M[58] = k[129]*t51;
+    M[59] = k[127]*t74;
+    M[60] = k[127]*t73;
+    M[61] = k[127]*t80;
+    M[62] = k[130]*t4;
+    M[63] = k[131];
+    C_mu[0] = k[111]*(k[147]*mu[0] + k[148]*t150 - t1*t149 + t141*t6);
+    C_mu[1] = k[113]*(k[149]*mu[1] + k[7]*t151 + t152);
+    C_mu[2] = k[116]*(k[150]*mu[2] + t138*t7 + t140*t2);
+    C_mu[3] = k[118]*(k[0]*t152 + k[138]*mu[3] + t151*t44 + t164);
+    C_mu[4] = k[120]*(k[140]*mu[4] + t151*t43 + t164);
+    C_mu[5] = k[122]*(k[101]*t92 + k[103]*t87 + k[11]*t139 + k[142]*mu[5] + k[4]*t137 + k[60]*t127
+        + t155*t89 + t167 + t169*t35 + t90*(t158 - t160));
+    C_mu[6] = k[124]*(k[144]*mu[6] + t167 + t169*t34);
+    C_mu[7] = k[127]*(k[14]*t151*t48 + k[151]*mu[7] + k[89]*t162 - t150*t37 + t157);
+    g[0] = AM_REAL(0.0);
+    g[1] = AM_REAL(0.0);
+    g[2] = k[152];
+    g[3] = AM_REAL(0.0);
+    g[4] = AM_REAL(0.0);
+    g[5] = k[122]*(k[107]*t7 + k[108]*t2 + t168);
+    g[6] = k[124]*t168;
+    g[7] = k[153]*t51;
+}
+
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49);
  * sin and cos of q[4, 5, 6, 7] read from sc; 746 operations (307 add, 434 mul, 5 div). */
-static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], const am_real mu_ref[NQ],
+static void sc_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], const am_real mu_ref[NQ],
     const am_real sc[2 * NQ], const am_arm4dof_prepared *pp, am_real mu_dot[8])
 {
     const am_real *k = pp->k;
@@ -533,30 +761,174 @@ static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], co
     mu_dot[7] = t282;
 }
 
+/* The coordinates whose sine and cosine the sc forms read (the angles). */
+#define NA 5
+static const int sc_angle[NA] = { 3, 4, 5, 6, 7 };
+
+void am_arm4dof_angle_trig(const am_real q[NQ], am_real sc[2 * NQ])
+{
+    int i, a;
+    for (i = 0; i < 2 * NQ; ++i) {
+        sc[i] = AM_REAL(0.0);
+    }
+    for (a = 0; a < NA; ++a) {
+        const am_real angle = q[sc_angle[a]]; /* read once: one sincos call (sc may alias q) */
+        sc[sc_angle[a]] = AM_SIN(angle);
+        sc[NQ + sc_angle[a]] = AM_COS(angle);
+    }
+}
+
+void am_arm4dof_task_pose_sc(const am_real q[NQ], const am_real sc[2 * NQ], const am_arm4dof_prepared *pp,
+    am_real xi[NXI])
+{
+    sc_task_pose(q, sc, pp, xi);
+}
+
+int am_arm4dof_kinematic_control(const am_arm4dof_prepared *pp, const am_arm4dof_kinematic_gains *gains,
+    const am_real q[NQ], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+{
+    am_real sc[2 * NQ], xi[NXI];
+    if (pp == 0 || gains == 0 || q == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_arm4dof_angle_trig(q, sc);
+    sc_task_pose(q, sc, pp, xi); /* eqs. 5-8; a non-finite q is rejected below */
+    return am_arm4dof_kinematic_control_sc(pp, gains, q, sc, xi, xi_d, v_d, mu_K, mu_h);
+}
+
+int am_arm4dof_kinematic_control_at(const am_arm4dof_prepared *pp, const am_arm4dof_kinematic_gains *gains,
+    const am_real q[NQ], const am_real xi[NXI], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ],
+    am_real mu_h[NQ])
+{
+    am_real sc[2 * NQ];
+    if (q == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_arm4dof_angle_trig(q, sc);
+    return am_arm4dof_kinematic_control_sc(pp, gains, q, sc, xi, xi_d, v_d, mu_K, mu_h);
+}
+
+int am_arm4dof_kinematic_control_sc(const am_arm4dof_prepared *pp, const am_arm4dof_kinematic_gains *gains,
+    const am_real q[NQ], const am_real sc[2 * NQ], const am_real xi[NXI], const am_real xi_d[NXI],
+    const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+{
+    am_real J[NXI * NQ], r[NXI], zero[NXI], mu0[NQ], out[NQ], h[NQ];
+    int i, status;
+    if (pp == 0 || gains == 0 || q == 0 || sc == 0 || xi == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    if (!am_all_finite(q, NQ) || !am_all_finite(sc, 2 * NQ) || !am_all_finite(xi, NXI) || !am_all_finite(xi_d, NXI)
+        || !am_all_finite(v_d, NXI) || !am_all_finite(gains->Gamma, NXI) || !am_all_finite(gains->sigma, NXI)
+        || !am_all_finite(gains->K2, NQ) || !am_all_finite(gains->q_d, NQ - 4) || !isfinite(gains->damping)) {
+        return AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NXI; ++i) { /* Gamma_i / (sigma_i + |e_i|) needs sigma_i > 0 */
+        if (!(gains->sigma[i] > 0) || !(gains->damping >= 0)) {
+            return AM_ERR_DOMAIN;
+        }
+    }
+    sc_task_jacobian(q, sc, pp, J);
+    for (i = 0; i < NXI; ++i) { /* r = v_d + Gamma(k) (xi_d - xi), eqs. 57 and 61 */
+        const am_real e = i == NXI - 1 ? wrap_angle(xi_d[i] - xi[i]) : xi_d[i] - xi[i];
+        r[i] = v_d[i] + gains->Gamma[i] / (gains->sigma[i] + AM_FABS(e)) * e;
+        zero[i] = AM_REAL(0.0);
+    }
+    for (i = 0; i < NQ; ++i) { /* mu_0 = K2 tanh([0 0 0 0, q_d - q_arm]), eq. 90 */
+        mu0[i] = i < 4 ? AM_REAL(0.0) : gains->K2[i] * AM_TANH(gains->q_d[i - 4] - q[i]);
+    }
+    /* mu_K = J^+ r + (I - J^+ J) mu_0 = mu_0 + J^+ (r - J mu_0), eq. 63 */
+    if ((status = project(J, gains->damping, r, mu0, out)) != AM_OK) {
+        return status;
+    }
+    if (mu_h != 0 && (status = project(J, gains->damping, zero, mu0, h)) != AM_OK) {
+        return status;
+    }
+    if (!am_all_finite(out, NQ) || (mu_h != 0 && !am_all_finite(h, NQ))) {
+        return AM_ERR_NONFINITE; /* finite inputs that overflow (|xi_d - xi| beyond ~1e150) */
+    }
+    for (i = 0; i < NQ; ++i) {
+        mu_K[i] = out[i];
+        if (mu_h != 0) {
+            mu_h[i] = h[i];
+        }
+    }
+    return AM_OK;
+}
+
+int am_arm4dof_dynamic_compensation(const am_arm4dof_prepared *pp, const am_arm4dof_compensation_gains *gains,
+    am_arm4dof_compensation_state *state, const am_real q[NQ], const am_real mu[NQ], const am_real mu_K[NQ],
+    am_real mu_D[NQ])
+{
+    am_real sc[2 * NQ];
+    if (q == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_arm4dof_angle_trig(q, sc);
+    return am_arm4dof_dynamic_compensation_sc(pp, gains, state, q, sc, mu, mu_K, mu_D);
+}
+
+int am_arm4dof_dynamic_compensation_sc(const am_arm4dof_prepared *pp, const am_arm4dof_compensation_gains *gains,
+    am_arm4dof_compensation_state *state, const am_real q[NQ], const am_real sc[2 * NQ], const am_real mu[NQ],
+    const am_real mu_K[NQ], am_real mu_D[NQ])
+{
+    am_real M[NQ * NQ], C_mu[NQ], g[NQ], a[NQ], out[NQ];
+    const am_real *mu_K_prev, *mu_prev;
+    int i, j;
+    if (pp == 0 || gains == 0 || state == 0 || q == 0 || sc == 0 || mu == 0 || mu_K == 0 || mu_D == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    if (!am_all_finite(q, NQ) || !am_all_finite(sc, 2 * NQ) || !am_all_finite(mu, NQ) || !am_all_finite(mu_K, NQ)) {
+        return AM_ERR_NONFINITE;
+    }
+    mu_K_prev = state->started ? state->mu_K_prev : mu_K; /* mu_K(-1) = mu_K(0), mu(-1) = mu(0) */
+    mu_prev = state->started ? state->mu_prev : mu;
+    sc_fused_terms(q, mu, sc, pp, M, C_mu, g);
+    for (i = 0; i < NQ; ++i) { /* the desired acceleration of eq. 78 */
+        const am_real e = mu_K_prev[i] - (gains->current_error ? mu[i] : mu_prev[i]);
+        a[i] = (mu_K[i] + gains->Omega[i] / (gains->sigma[i] + AM_FABS(e)) * e - mu_K_prev[i]) / gains->T0;
+    }
+    for (i = 0; i < NQ; ++i) {
+        am_real s = C_mu[i] + g[i];
+        for (j = 0; j < NQ; ++j) {
+            s += M[i * NQ + j] * a[j];
+        }
+        out[i] = s;
+    }
+    if (!am_all_finite(out, NQ)) {
+        return AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NQ; ++i) {
+        mu_D[i] = out[i];
+        state->mu_K_prev[i] = mu_K[i];
+        state->mu_prev[i] = mu[i];
+    }
+    state->started = 1;
+    return AM_OK;
+}
+
+int am_arm4dof_saturate(const am_real lower[NQ], const am_real upper[NQ], const am_real in[NQ], am_real out[NQ])
+{
+    int i, mask = 0;
+    if (!am_all_finite(in, NQ)) {
+        return -AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NQ; ++i) {
+        const am_real v = in[i] < lower[i] ? lower[i] : in[i] > upper[i] ? upper[i] : in[i];
+        mask |= (v != in[i]) << i;
+        out[i] = v;
+    }
+    return mask;
+}
+
 /* x = [q, mu]: dx = [q_dot = T(q) mu (eq. 4), mu_dot from eq. 49 under the command mu_ref + delta]
  * (the unrolled sparse LDL^T of Gp M = T^T Mbar T + Gd, which is symmetric positive definite),
  * with sc the sines and cosines at x; AM_ERR_NONFINITE for a non-finite acceleration. */
 static int plant_derivative(const am_arm4dof_prepared *pp, const am_real command[NQ], const am_real x[2 * NQ],
     const am_real sc[2 * NQ], am_real dx[2 * NQ])
 {
-    plant_coordinate_rates(x, x + NQ, sc, pp, dx);
-    plant_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
+    sc_coordinate_rates(x, x + NQ, sc, pp, dx);
+    sc_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
     return am_all_finite(dx + NQ, NQ) ? AM_OK : AM_ERR_NONFINITE;
-}
-
-/* The coordinates whose sine and cosine the plant's functions read (the angles). */
-#define NA 5
-static const int plant_angle[NA] = { 3, 4, 5, 6, 7 };
-
-/* sc at x: the sines and cosines of the angles, by libm (AM_SIN, AM_COS). */
-static void angle_trig(const am_real x[2 * NQ], am_real sc[2 * NQ])
-{
-    int a;
-    for (a = 0; a < NA; ++a) {
-        const int i = plant_angle[a];
-        sc[i] = AM_SIN(x[i]);
-        sc[NQ + i] = AM_COS(x[i]);
-    }
 }
 
 /* The largest angle increment d (rad) of an RK4 stage whose sine and cosine come from the step's
@@ -582,8 +954,8 @@ static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h,
         y[i] = x[i] + h * k[i];
     }
     for (a = 0; a < NA; ++a) {
-        const am_real d = h * k[plant_angle[a]];
-        i = plant_angle[a];
+        const am_real d = h * k[sc_angle[a]];
+        i = sc_angle[a];
         if (AM_FABS(d) <= AM_ANGLE_STEP) {
             const am_real s = sc0[i], c = sc0[NQ + i], z = d * d;
             const am_real sin_d = d + d * z * (s3 + z * (s5 + z * s7));
@@ -591,8 +963,9 @@ static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h,
             sc[i] = s + (c * sin_d - s * ver_d);
             sc[NQ + i] = c - (s * sin_d + c * ver_d);
         } else {
-            sc[i] = AM_SIN(y[i]);
-            sc[NQ + i] = AM_COS(y[i]);
+            const am_real angle = y[i]; /* read once: one sincos call (sc may alias y) */
+            sc[i] = AM_SIN(angle);
+            sc[NQ + i] = AM_COS(angle);
         }
     }
 }
@@ -643,8 +1016,8 @@ static int plant_rk4(const am_arm4dof_prepared *pp, const am_real command[NQ], a
         x[i] = y[i];
     }
     for (i = 0; i < NA && carry; ++i) {
-        sc0[plant_angle[i]] = sc[plant_angle[i]];
-        sc0[NQ + plant_angle[i]] = sc[NQ + plant_angle[i]];
+        sc0[sc_angle[i]] = sc[sc_angle[i]];
+        sc0[NQ + sc_angle[i]] = sc[NQ + sc_angle[i]];
     }
     return AM_OK;
 }
@@ -665,7 +1038,7 @@ int am_arm4dof_plant_step(const am_arm4dof_prepared *pp, const am_real mu_ref[NQ
         x[i] = q[i];
         x[NQ + i] = mu[i];
     }
-    angle_trig(x, sc); /* libm's, once per call: the substeps carry them on (plant_rk4) */
+    am_arm4dof_angle_trig(x, sc); /* libm's, once per call: the substeps carry them on (plant_rk4) */
     for (i = 0; i < substeps && status == AM_OK; ++i) {
         status = plant_rk4(pp, command, x, sc, T0 / (am_real)substeps, i + 1 < substeps);
     }

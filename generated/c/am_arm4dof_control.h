@@ -7,8 +7,12 @@
  *   am_arm4dof_dynamic_compensation mu_D = M (mu_K + Omega (mu_K' - mu') - mu_K') / T0 + C mu + g (eq. 78)
  *   am_arm4dof_saturate             clamp a command to the velocity limits
  *   am_arm4dof_plant_step           integrate mu_dot = M^-1 (mu_ref + delta - C mu - g), q_dot = T mu
- * Needs c_runtime/ (am_linalg). No allocation, no globals; every input is
- * checked: a non-finite value returns AM_ERR_NONFINITE and leaves outputs and state unchanged.
+ * and, for a control step that calls libm once per angle: am_arm4dof_angle_trig (the sines and
+ * cosines of q's angles), then am_arm4dof_task_pose_sc, am_arm4dof_kinematic_control_sc and
+ * am_arm4dof_dynamic_compensation_sc, which share them.
+ * Needs c_runtime/ (am_linalg). No allocation, no globals; every input of the controllers and the
+ * plant is checked: a non-finite value returns AM_ERR_NONFINITE and leaves outputs and state
+ * unchanged.
  */
 #ifndef AM_ARM4DOF_CONTROL_H
 #define AM_ARM4DOF_CONTROL_H
@@ -44,6 +48,18 @@ typedef struct am_arm4dof_compensation_state {
     int started;
 } am_arm4dof_compensation_state;
 
+/* sc at q: sc[i] = sin q_i and sc[NQ + i] = cos q_i for the coordinates that are angles
+ * (q[3, 4, 5, 6, 7]), 0 elsewhere: the one set of libm calls of a control step, which the _sc
+ * functions below share (they form the sines and cosines of sums of angles by the angle-addition
+ * identities). */
+void am_arm4dof_angle_trig(const am_real q[AM_ARM4DOF_NQ], am_real sc[2 * AM_ARM4DOF_NQ]);
+
+/* The task pose xi (eqs. 5-8) from q and sc = am_arm4dof_angle_trig(q): the pose the
+ * controllers compute. am_arm4dof_task_pose (libm on sums of angles) agrees with it to rounding:
+ * within a few units in the last place for angles of order 1. */
+void am_arm4dof_task_pose_sc(const am_real q[AM_ARM4DOF_NQ], const am_real sc[2 * AM_ARM4DOF_NQ], const am_arm4dof_prepared *pp,
+    am_real xi[AM_ARM4DOF_NXI]);
+
 /* Kinematic controller (eq. 63) with the model in pp. mu_h (may be NULL) receives the null-space
  * part (I - J^+ J) mu_0. Returns AM_OK, AM_ERR_NONFINITE (a non-finite input or gain, or a
  * result that overflows), AM_ERR_DOMAIN (sigma_i <= 0 or damping < 0) or AM_ERR_SINGULAR (J J^T not
@@ -52,18 +68,32 @@ int am_arm4dof_kinematic_control(const am_arm4dof_prepared *pp, const am_arm4dof
     const am_real q[AM_ARM4DOF_NQ], const am_real xi_d[AM_ARM4DOF_NXI], const am_real v_d[AM_ARM4DOF_NXI],
     am_real mu_K[AM_ARM4DOF_NQ], am_real mu_h[AM_ARM4DOF_NQ]);
 
-/* am_arm4dof_kinematic_control with the pose xi = am_arm4dof_task_pose(q, pp) given (a control
- * step that already has it, for the reference, saves computing it again): the same result, to the
- * bit, and the same statuses (a non-finite xi: AM_ERR_NONFINITE). */
+/* am_arm4dof_kinematic_control with the pose xi given (a control step that already has it, for
+ * the reference, saves computing it again): the same result, to the bit, and the same statuses
+ * (a non-finite xi: AM_ERR_NONFINITE) when xi is the controller's pose, am_arm4dof_task_pose_sc. */
 int am_arm4dof_kinematic_control_at(const am_arm4dof_prepared *pp, const am_arm4dof_kinematic_gains *gains,
     const am_real q[AM_ARM4DOF_NQ], const am_real xi[AM_ARM4DOF_NXI], const am_real xi_d[AM_ARM4DOF_NXI],
     const am_real v_d[AM_ARM4DOF_NXI], am_real mu_K[AM_ARM4DOF_NQ], am_real mu_h[AM_ARM4DOF_NQ]);
+
+/* am_arm4dof_kinematic_control_at with sc = am_arm4dof_angle_trig(q) given as well (the control
+ * step's, shared with the compensation): the same result, to the bit (a non-finite sc:
+ * AM_ERR_NONFINITE). */
+int am_arm4dof_kinematic_control_sc(const am_arm4dof_prepared *pp, const am_arm4dof_kinematic_gains *gains,
+    const am_real q[AM_ARM4DOF_NQ], const am_real sc[2 * AM_ARM4DOF_NQ], const am_real xi[AM_ARM4DOF_NXI],
+    const am_real xi_d[AM_ARM4DOF_NXI], const am_real v_d[AM_ARM4DOF_NXI], am_real mu_K[AM_ARM4DOF_NQ], am_real mu_h[AM_ARM4DOF_NQ]);
 
 /* Dynamic compensation (eq. 78) with the controller's model pp (it may differ from the plant's).
  * Updates state to (mu_K, mu) on success only. */
 int am_arm4dof_dynamic_compensation(const am_arm4dof_prepared *pp, const am_arm4dof_compensation_gains *gains,
     am_arm4dof_compensation_state *state, const am_real q[AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ],
     const am_real mu_K[AM_ARM4DOF_NQ], am_real mu_D[AM_ARM4DOF_NQ]);
+
+/* am_arm4dof_dynamic_compensation with sc = am_arm4dof_angle_trig(q) given: the same result, to
+ * the bit (a non-finite sc: AM_ERR_NONFINITE). */
+int am_arm4dof_dynamic_compensation_sc(const am_arm4dof_prepared *pp,
+    const am_arm4dof_compensation_gains *gains, am_arm4dof_compensation_state *state, const am_real q[AM_ARM4DOF_NQ],
+    const am_real sc[2 * AM_ARM4DOF_NQ], const am_real mu[AM_ARM4DOF_NQ], const am_real mu_K[AM_ARM4DOF_NQ],
+    am_real mu_D[AM_ARM4DOF_NQ]);
 
 /* out = clamp(in, lower, upper) channel by channel; returns a bit mask of the clamped channels
  * (bit i: channel i), or -AM_ERR_NONFINITE for a non-finite input. */

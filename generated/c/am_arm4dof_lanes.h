@@ -41,7 +41,7 @@ AM_LANES_INLINE void am_arm4dof_prepared_lanes_set(am_arm4dof_prepared_lanes *ou
 
 /* q_dot = T(q) mu
  * (paper eq. 4), lane by lane, sin and cos of q[3] read from sc (as
- * am_arm4dof_control.c's plant_coordinate_rates); 6 operations (2 add, 4 mul) per lane. */
+ * am_arm4dof_control.c's sc_coordinate_rates); 6 operations (2 add, 4 mul) per lane. */
 AM_LANES_INLINE void am_arm4dof_coordinate_rates_lanes(const am_lanes q[AM_ARM4DOF_NQ], const am_lanes mu[AM_ARM4DOF_NQ],
     const am_lanes sc[2 * AM_ARM4DOF_NQ], const am_arm4dof_prepared_lanes *pp,
     am_lanes q_dot[8])
@@ -62,7 +62,7 @@ AM_LANES_INLINE void am_arm4dof_coordinate_rates_lanes(const am_lanes q[AM_ARM4D
 
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M
  * (paper eq. 49), lane by lane, sin and cos of q[4, 5, 6, 7] read from sc (as
- * am_arm4dof_control.c's plant_forward_dynamics); 746 operations (307 add, 434 mul, 5 div) per lane. */
+ * am_arm4dof_control.c's sc_forward_dynamics); 746 operations (307 add, 434 mul, 5 div) per lane. */
 AM_LANES_INLINE void am_arm4dof_forward_dynamics_lanes(const am_lanes q[AM_ARM4DOF_NQ], const am_lanes mu[AM_ARM4DOF_NQ], const am_lanes mu_ref[AM_ARM4DOF_NQ],
     const am_lanes sc[2 * AM_ARM4DOF_NQ], const am_arm4dof_prepared_lanes *pp,
     am_lanes mu_dot[8])
@@ -405,22 +405,27 @@ AM_LANES_INLINE am_lanes_mask am_arm4dof_plant_derivative_lanes(const am_arm4dof
     return am_arm4dof_all_finite_lanes(dx + AM_ARM4DOF_NQ, AM_ARM4DOF_NQ);
 }
 
-/* sc at x, lane by lane: libm's sines and cosines of the plant's angles (plant_angle in
+/* sc at x, lane by lane: libm's sines and cosines of the angles (sc_angle in
  * am_arm4dof_control.c: q[3, 4, 5, 6, 7]). */
 AM_LANES_INLINE void am_arm4dof_angle_trig_lanes(const am_lanes x[2 * AM_ARM4DOF_NQ], am_lanes sc[2 * AM_ARM4DOF_NQ])
 {
     int l;
-    for (l = 0; l < AM_LANES; ++l) {
-        sc[3][l] = sin(x[3][l]);
-        sc[11][l] = cos(x[3][l]);
-        sc[4][l] = sin(x[4][l]);
-        sc[12][l] = cos(x[4][l]);
-        sc[5][l] = sin(x[5][l]);
-        sc[13][l] = cos(x[5][l]);
-        sc[6][l] = sin(x[6][l]);
-        sc[14][l] = cos(x[6][l]);
-        sc[7][l] = sin(x[7][l]);
-        sc[15][l] = cos(x[7][l]);
+    for (l = 0; l < AM_LANES; ++l) { /* each angle read once: one sincos call (sc may alias x) */
+        const double a3 = x[3][l];
+        const double a4 = x[4][l];
+        const double a5 = x[5][l];
+        const double a6 = x[6][l];
+        const double a7 = x[7][l];
+        sc[3][l] = sin(a3);
+        sc[11][l] = cos(a3);
+        sc[4][l] = sin(a4);
+        sc[12][l] = cos(a4);
+        sc[5][l] = sin(a5);
+        sc[13][l] = cos(a5);
+        sc[6][l] = sin(a6);
+        sc[14][l] = cos(a6);
+        sc[7][l] = sin(a7);
+        sc[15][l] = cos(a7);
     }
 }
 
@@ -446,8 +451,9 @@ AM_LANES_INLINE void am_arm4dof_stage_lanes(const am_lanes x[2 * AM_ARM4DOF_NQ],
         sc[11] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[3][l] = sin(y[3][l]);
-                sc[11][l] = cos(y[3][l]);
+                const double angle = y[3][l]; /* read once: one sincos call */
+                sc[3][l] = sin(angle);
+                sc[11][l] = cos(angle);
             }
         }
     }
@@ -460,8 +466,9 @@ AM_LANES_INLINE void am_arm4dof_stage_lanes(const am_lanes x[2 * AM_ARM4DOF_NQ],
         sc[12] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[4][l] = sin(y[4][l]);
-                sc[12][l] = cos(y[4][l]);
+                const double angle = y[4][l]; /* read once: one sincos call */
+                sc[4][l] = sin(angle);
+                sc[12][l] = cos(angle);
             }
         }
     }
@@ -474,8 +481,9 @@ AM_LANES_INLINE void am_arm4dof_stage_lanes(const am_lanes x[2 * AM_ARM4DOF_NQ],
         sc[13] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[5][l] = sin(y[5][l]);
-                sc[13][l] = cos(y[5][l]);
+                const double angle = y[5][l]; /* read once: one sincos call */
+                sc[5][l] = sin(angle);
+                sc[13][l] = cos(angle);
             }
         }
     }
@@ -488,8 +496,9 @@ AM_LANES_INLINE void am_arm4dof_stage_lanes(const am_lanes x[2 * AM_ARM4DOF_NQ],
         sc[14] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[6][l] = sin(y[6][l]);
-                sc[14][l] = cos(y[6][l]);
+                const double angle = y[6][l]; /* read once: one sincos call */
+                sc[6][l] = sin(angle);
+                sc[14][l] = cos(angle);
             }
         }
     }
@@ -502,8 +511,9 @@ AM_LANES_INLINE void am_arm4dof_stage_lanes(const am_lanes x[2 * AM_ARM4DOF_NQ],
         sc[15] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[7][l] = sin(y[7][l]);
-                sc[15][l] = cos(y[7][l]);
+                const double angle = y[7][l]; /* read once: one sincos call */
+                sc[7][l] = sin(angle);
+                sc[15][l] = cos(angle);
             }
         }
     }

@@ -84,125 +84,82 @@ static int project(const am_real J[NXI * NQ], am_real damping, const am_real r[N
     return AM_OK;
 }
 
-int am_borinot_kinematic_control(const am_borinot_prepared *pp, const am_borinot_kinematic_gains *gains,
-    const am_real q[NQ], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+/* The sc forms (manifest.SC_FORMS): the model's functions as the control step and the plant
+ * evaluate them. They read the sines and cosines of the coordinates from sc (sc[i] = sin q_i,
+ * sc[NQ + i] = cos q_i: am_borinot_angle_trig) instead of computing them, and form those of sums
+ * of coordinates by the angle-addition identities; so a control step calls libm once per angle. */
+
+/* End-effector pose xi = [position; planar orientation] (paper eq. 5-8);
+ * sin and cos of q[3, 4, 5] read from sc; 25 operations (13 add, 12 mul). */
+static void sc_task_pose(const am_real q[NQ],
+    const am_real sc[2 * NQ], const am_borinot_prepared *pp, am_real xi[4])
 {
-    am_real xi[NXI];
-    if (pp == 0 || gains == 0 || q == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    am_borinot_task_pose(q, pp, xi); /* eqs. 5-8; a non-finite q is rejected below */
-    return am_borinot_kinematic_control_at(pp, gains, q, xi, xi_d, v_d, mu_K, mu_h);
+    const am_real *k = pp->k;
+    const am_real t0 = sc[3];
+    const am_real t1 = sc[4];
+    const am_real t2 = sc[9];
+    const am_real t3 = sc[10];
+    const am_real t9 = sc[5];
+    const am_real t10 = sc[11];
+    const am_real t11 = t1*t10 + t3*t9;
+    const am_real t12 = t10*t3 - t1*t9;
+    const am_real t7 = k[3]*t1 + k[4]*t11;
+    const am_real t8 = k[0] - t7;
+    xi[0] = q[0] + t0*(k[1] + k[2]) + t2*t8;
+    xi[1] = q[1] + t0*t8 + t2*(k[5] + k[6]);
+    xi[2] = k[3]*t3 + k[4]*t12 + k[7] + q[2];
+    xi[3] = q[3];
 }
 
-int am_borinot_kinematic_control_at(const am_borinot_prepared *pp, const am_borinot_kinematic_gains *gains,
-    const am_real q[NQ], const am_real xi[NXI], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ],
-    am_real mu_h[NQ])
+/* Task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5);
+ * sin and cos of q[3, 4, 5] read from sc; 29 operations (10 add, 19 mul). */
+static void sc_task_jacobian(const am_real q[NQ],
+    const am_real sc[2 * NQ], const am_borinot_prepared *pp, am_real J[24])
 {
-    am_real J[NXI * NQ], r[NXI], zero[NXI], mu0[NQ], out[NQ], h[NQ];
-    int i, status;
-    if (pp == 0 || gains == 0 || q == 0 || xi == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    if (!am_all_finite(q, NQ) || !am_all_finite(xi, NXI) || !am_all_finite(xi_d, NXI) || !am_all_finite(v_d, NXI)
-        || !am_all_finite(gains->Gamma, NXI) || !am_all_finite(gains->sigma, NXI) || !am_all_finite(gains->K2, NQ)
-        || !am_all_finite(gains->q_d, NQ - 4) || !isfinite(gains->damping)) {
-        return AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NXI; ++i) { /* Gamma_i / (sigma_i + |e_i|) needs sigma_i > 0 */
-        if (!(gains->sigma[i] > 0) || !(gains->damping >= 0)) {
-            return AM_ERR_DOMAIN;
-        }
-    }
-    am_borinot_task_jacobian(q, pp, J);
-    for (i = 0; i < NXI; ++i) { /* r = v_d + Gamma(k) (xi_d - xi), eqs. 57 and 61 */
-        const am_real e = i == NXI - 1 ? wrap_angle(xi_d[i] - xi[i]) : xi_d[i] - xi[i];
-        r[i] = v_d[i] + gains->Gamma[i] / (gains->sigma[i] + AM_FABS(e)) * e;
-        zero[i] = AM_REAL(0.0);
-    }
-    for (i = 0; i < NQ; ++i) { /* mu_0 = K2 tanh([0 0 0 0, q_d - q_arm]), eq. 90 */
-        mu0[i] = i < 4 ? AM_REAL(0.0) : gains->K2[i] * AM_TANH(gains->q_d[i - 4] - q[i]);
-    }
-    /* mu_K = J^+ r + (I - J^+ J) mu_0 = mu_0 + J^+ (r - J mu_0), eq. 63 */
-    if ((status = project(J, gains->damping, r, mu0, out)) != AM_OK) {
-        return status;
-    }
-    if (mu_h != 0 && (status = project(J, gains->damping, zero, mu0, h)) != AM_OK) {
-        return status;
-    }
-    if (!am_all_finite(out, NQ) || (mu_h != 0 && !am_all_finite(h, NQ))) {
-        return AM_ERR_NONFINITE; /* finite inputs that overflow (|xi_d - xi| beyond ~1e150) */
-    }
-    for (i = 0; i < NQ; ++i) {
-        mu_K[i] = out[i];
-        if (mu_h != 0) {
-            mu_h[i] = h[i];
-        }
-    }
-    return AM_OK;
+    const am_real *k = pp->k;
+    (void)q;
+    const am_real t0 = sc[3];
+    const am_real t1 = sc[4];
+    const am_real t2 = sc[9];
+    const am_real t3 = sc[10];
+    const am_real t12 = sc[5];
+    const am_real t13 = sc[11];
+    const am_real t14 = t1*t13 + t12*t3;
+    const am_real t15 = t13*t3 - t1*t12;
+    const am_real t7 = k[3]*t1 + k[4]*t14;
+    const am_real t8 = k[3]*t3 + k[4]*t15;
+    const am_real t9 = k[9]*t15;
+    const am_real t10 = k[9]*t14;
+    const am_real t11 = k[1] + k[2];
+    J[0] = t2;
+    J[1] = -t0;
+    J[2] = AM_REAL(0.0);
+    J[3] = t0*(k[8] + t7) + t11*t2;
+    J[4] = -t2*t8;
+    J[5] = t2*t9;
+    J[6] = t0;
+    J[7] = t2;
+    J[8] = AM_REAL(0.0);
+    J[9] = t0*t11 + t2*(k[0] - t7);
+    J[10] = -t0*t8;
+    J[11] = t0*t9;
+    J[12] = AM_REAL(0.0);
+    J[13] = AM_REAL(0.0);
+    J[14] = AM_REAL(1.0);
+    J[15] = AM_REAL(0.0);
+    J[16] = k[10]*t1 + t10;
+    J[17] = t10;
+    J[18] = AM_REAL(0.0);
+    J[19] = AM_REAL(0.0);
+    J[20] = AM_REAL(0.0);
+    J[21] = AM_REAL(1.0);
+    J[22] = AM_REAL(0.0);
+    J[23] = AM_REAL(0.0);
 }
-
-int am_borinot_dynamic_compensation(const am_borinot_prepared *pp, const am_borinot_compensation_gains *gains,
-    am_borinot_compensation_state *state, const am_real q[NQ], const am_real mu[NQ], const am_real mu_K[NQ],
-    am_real mu_D[NQ])
-{
-    am_real M[NQ * NQ], C_mu[NQ], g[NQ], a[NQ], out[NQ];
-    const am_real *mu_K_prev, *mu_prev;
-    int i, j;
-    if (pp == 0 || gains == 0 || state == 0 || q == 0 || mu == 0 || mu_K == 0 || mu_D == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    if (!am_all_finite(q, NQ) || !am_all_finite(mu, NQ) || !am_all_finite(mu_K, NQ)) {
-        return AM_ERR_NONFINITE;
-    }
-    mu_K_prev = state->started ? state->mu_K_prev : mu_K; /* mu_K(-1) = mu_K(0), mu(-1) = mu(0) */
-    mu_prev = state->started ? state->mu_prev : mu;
-    am_borinot_fused_terms(q, mu, pp, 0, 0, M, C_mu, g, 0);
-    for (i = 0; i < NQ; ++i) { /* the desired acceleration of eq. 78 */
-        const am_real e = mu_K_prev[i] - (gains->current_error ? mu[i] : mu_prev[i]);
-        a[i] = (mu_K[i] + gains->Omega[i] / (gains->sigma[i] + AM_FABS(e)) * e - mu_K_prev[i]) / gains->T0;
-    }
-    for (i = 0; i < NQ; ++i) {
-        am_real s = C_mu[i] + g[i];
-        for (j = 0; j < NQ; ++j) {
-            s += M[i * NQ + j] * a[j];
-        }
-        out[i] = s;
-    }
-    if (!am_all_finite(out, NQ)) {
-        return AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NQ; ++i) {
-        mu_D[i] = out[i];
-        state->mu_K_prev[i] = mu_K[i];
-        state->mu_prev[i] = mu[i];
-    }
-    state->started = 1;
-    return AM_OK;
-}
-
-int am_borinot_saturate(const am_real lower[NQ], const am_real upper[NQ], const am_real in[NQ], am_real out[NQ])
-{
-    int i, mask = 0;
-    if (!am_all_finite(in, NQ)) {
-        return -AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NQ; ++i) {
-        const am_real v = in[i] < lower[i] ? lower[i] : in[i] > upper[i] ? upper[i] : in[i];
-        mask |= (v != in[i]) << i;
-        out[i] = v;
-    }
-    return mask;
-}
-
-/* The plant's functions (manifest.PLANT_FUNCTIONS): am_borinot_coordinate_rates and
- * am_borinot_forward_dynamics, the same code but for the sines and cosines of the coordinates,
- * which they read from sc (sc[i] = sin q_i, sc[NQ + i] = cos q_i) instead of computing them, and
- * those of sums of coordinates, which they form from sc by the angle-addition identities. */
 
 /* q_dot = T(q) mu (paper eq. 4);
  * sin and cos of q[3] read from sc; 6 operations (2 add, 4 mul). */
-static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
+static void sc_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
     const am_real sc[2 * NQ], const am_borinot_prepared *pp, am_real q_dot[6])
 {
     (void)pp;
@@ -217,9 +174,103 @@ static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
     q_dot[5] = mu[5];
 }
 
+/* Everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78): M, C_mu, g only;
+ * sin and cos of q[4, 5] read from sc; 197 operations (68 add, 129 mul). */
+static void sc_fused_terms(const am_real q[NQ], const am_real mu[NQ],
+    const am_real sc[2 * NQ], const am_borinot_prepared *pp, am_real M[36], am_real C_mu[6], am_real g[6])
+{
+    const am_real *k = pp->k;
+    (void)q;
+    const am_real t1 = sc[4];
+    const am_real t2 = sc[5];
+    const am_real t4 = sc[10];
+    const am_real t5 = sc[11];
+    const am_real t6 = t1*t5 + t2*t4;
+    const am_real t7 = t4*t5 - t1*t2;
+    const am_real t15 = k[18]*t7;
+    const am_real t16 = k[15]*t1 + k[17]*t4 + t15;
+    const am_real t17 = k[17]*t1 + k[18]*t6 + k[20]*t4;
+    const am_real t18 = k[19] + t17;
+    const am_real t19 = (t4*t4);
+    const am_real t20 = t1*t4;
+    const am_real t21 = k[27]*t1;
+    const am_real t22 = k[29]*t1 + k[30]*t7 + k[31]*t4;
+    const am_real t23 = k[33]*t5 + k[34];
+    const am_real t24 = (mu[3]*mu[3]);
+    const am_real t25 = k[16]*t6;
+    const am_real t26 = k[14]*t1 + k[15]*t4 + t25;
+    const am_real t27 = (mu[4]*mu[4]);
+    const am_real t28 = (mu[5]*mu[5]);
+    const am_real t29 = mu[1]*mu[3];
+    const am_real t30 = mu[4]*mu[5];
+    const am_real t31 = t30*t6;
+    const am_real t32 = mu[0]*mu[3];
+    const am_real t33 = mu[3]*mu[4];
+    const am_real t34 = k[50]*t7;
+    const am_real t35 = mu[3]*mu[5];
+    const am_real t36 = k[43]*t6;
+    const am_real t37 = (t1*t1);
+    const am_real t38 = t4*t6;
+    const am_real t39 = k[48]*t1;
+    const am_real t40 = k[22]*t6;
+    const am_real t41 = k[25] + t21;
+    const am_real t42 = k[46] + t39 + t40;
+    M[0] = k[61];
+    M[1] = AM_REAL(0.0);
+    M[2] = AM_REAL(0.0);
+    M[3] = k[62];
+    M[4] = k[63]*t16;
+    M[5] = k[64]*t7;
+    M[6] = AM_REAL(0.0);
+    M[7] = k[65];
+    M[8] = AM_REAL(0.0);
+    M[9] = k[66]*t18;
+    M[10] = AM_REAL(0.0);
+    M[11] = AM_REAL(0.0);
+    M[12] = AM_REAL(0.0);
+    M[13] = AM_REAL(0.0);
+    M[14] = k[67];
+    M[15] = AM_REAL(0.0);
+    M[16] = k[68]*t17;
+    M[17] = k[69]*t6;
+    M[18] = k[70];
+    M[19] = k[71]*t18;
+    M[20] = AM_REAL(0.0);
+    M[21] = k[71]*(k[21]*t19 + k[22]*(t7*t7) + k[23]*t1 + k[24]*t4 + k[26]*t20 + k[72] + t41*t6);
+    M[22] = k[71]*t22;
+    M[23] = k[73]*t7;
+    M[24] = k[74]*t16;
+    M[25] = AM_REAL(0.0);
+    M[26] = k[74]*t17;
+    M[27] = k[74]*t22;
+    M[28] = k[74]*(k[27]*t5 + k[75]);
+    M[29] = k[74]*t23;
+    M[30] = k[76]*t7;
+    M[31] = AM_REAL(0.0);
+    M[32] = k[76]*t6;
+    M[33] = k[77]*t7;
+    M[34] = k[78]*t23;
+    M[35] = k[79];
+    C_mu[0] = k[63]*(k[49]*t31 + k[93]*mu[0] + k[94]*t29 + t24*(k[12] + t26) + t25*t28 + t26*t27);
+    C_mu[1] = k[66]*(k[11]*t32 + k[13]*t24 + k[95]*mu[1] + AM_REAL(2.0)*t16*t33 + t34*t35);
+    C_mu[2] = k[68]*(k[96]*mu[2] + t15*t28 + t16*t27 + t30*t34);
+    C_mu[3] = k[71]*(k[35]*t29 + k[55]*t31 + k[87]*mu[3] + t18*t32 + t27*(k[29]*t4 + k[44]*t1 + t36)
+        + t28*t36 + t33*(k[23]*t4 + k[26]*t19 + k[27]*t38 + k[52]*t20 + k[53]*t37 + k[54]*t1
+        + t7*(k[51]*t6 + t41)) + AM_REAL(2.0)*t35*t7*(k[33]*t1 + k[37]*t6 + k[42]));
+    C_mu[4] = k[74]*(k[89]*mu[4] - t16*t29 + t2*(k[48]*t28 + k[56]*t30)
+        + t24*(k[21]*t20 + k[39]*t37 + k[41]*t19 + k[45]*t4 + k[47]*t1 + k[48]*t38 + t42*t7));
+    C_mu[5] = k[78]*(k[33]*t2*t27 + k[97]*mu[5] + t7*(k[16]*t29 + t24*t42));
+    g[0] = AM_REAL(0.0);
+    g[1] = AM_REAL(0.0);
+    g[2] = k[98];
+    g[3] = AM_REAL(0.0);
+    g[4] = k[74]*(k[58]*t1 + k[59]*t4 + k[60]*t6);
+    g[5] = k[99]*t6;
+}
+
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49);
  * sin and cos of q[4, 5] read from sc; 270 operations (109 add, 158 mul, 3 div). */
-static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], const am_real mu_ref[NQ],
+static void sc_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], const am_real mu_ref[NQ],
     const am_real sc[2 * NQ], const am_borinot_prepared *pp, am_real mu_dot[6])
 {
     const am_real *k = pp->k;
@@ -322,30 +373,174 @@ static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], co
     mu_dot[5] = t78;
 }
 
+/* The coordinates whose sine and cosine the sc forms read (the angles). */
+#define NA 3
+static const int sc_angle[NA] = { 3, 4, 5 };
+
+void am_borinot_angle_trig(const am_real q[NQ], am_real sc[2 * NQ])
+{
+    int i, a;
+    for (i = 0; i < 2 * NQ; ++i) {
+        sc[i] = AM_REAL(0.0);
+    }
+    for (a = 0; a < NA; ++a) {
+        const am_real angle = q[sc_angle[a]]; /* read once: one sincos call (sc may alias q) */
+        sc[sc_angle[a]] = AM_SIN(angle);
+        sc[NQ + sc_angle[a]] = AM_COS(angle);
+    }
+}
+
+void am_borinot_task_pose_sc(const am_real q[NQ], const am_real sc[2 * NQ], const am_borinot_prepared *pp,
+    am_real xi[NXI])
+{
+    sc_task_pose(q, sc, pp, xi);
+}
+
+int am_borinot_kinematic_control(const am_borinot_prepared *pp, const am_borinot_kinematic_gains *gains,
+    const am_real q[NQ], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+{
+    am_real sc[2 * NQ], xi[NXI];
+    if (pp == 0 || gains == 0 || q == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_borinot_angle_trig(q, sc);
+    sc_task_pose(q, sc, pp, xi); /* eqs. 5-8; a non-finite q is rejected below */
+    return am_borinot_kinematic_control_sc(pp, gains, q, sc, xi, xi_d, v_d, mu_K, mu_h);
+}
+
+int am_borinot_kinematic_control_at(const am_borinot_prepared *pp, const am_borinot_kinematic_gains *gains,
+    const am_real q[NQ], const am_real xi[NXI], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ],
+    am_real mu_h[NQ])
+{
+    am_real sc[2 * NQ];
+    if (q == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_borinot_angle_trig(q, sc);
+    return am_borinot_kinematic_control_sc(pp, gains, q, sc, xi, xi_d, v_d, mu_K, mu_h);
+}
+
+int am_borinot_kinematic_control_sc(const am_borinot_prepared *pp, const am_borinot_kinematic_gains *gains,
+    const am_real q[NQ], const am_real sc[2 * NQ], const am_real xi[NXI], const am_real xi_d[NXI],
+    const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+{
+    am_real J[NXI * NQ], r[NXI], zero[NXI], mu0[NQ], out[NQ], h[NQ];
+    int i, status;
+    if (pp == 0 || gains == 0 || q == 0 || sc == 0 || xi == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    if (!am_all_finite(q, NQ) || !am_all_finite(sc, 2 * NQ) || !am_all_finite(xi, NXI) || !am_all_finite(xi_d, NXI)
+        || !am_all_finite(v_d, NXI) || !am_all_finite(gains->Gamma, NXI) || !am_all_finite(gains->sigma, NXI)
+        || !am_all_finite(gains->K2, NQ) || !am_all_finite(gains->q_d, NQ - 4) || !isfinite(gains->damping)) {
+        return AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NXI; ++i) { /* Gamma_i / (sigma_i + |e_i|) needs sigma_i > 0 */
+        if (!(gains->sigma[i] > 0) || !(gains->damping >= 0)) {
+            return AM_ERR_DOMAIN;
+        }
+    }
+    sc_task_jacobian(q, sc, pp, J);
+    for (i = 0; i < NXI; ++i) { /* r = v_d + Gamma(k) (xi_d - xi), eqs. 57 and 61 */
+        const am_real e = i == NXI - 1 ? wrap_angle(xi_d[i] - xi[i]) : xi_d[i] - xi[i];
+        r[i] = v_d[i] + gains->Gamma[i] / (gains->sigma[i] + AM_FABS(e)) * e;
+        zero[i] = AM_REAL(0.0);
+    }
+    for (i = 0; i < NQ; ++i) { /* mu_0 = K2 tanh([0 0 0 0, q_d - q_arm]), eq. 90 */
+        mu0[i] = i < 4 ? AM_REAL(0.0) : gains->K2[i] * AM_TANH(gains->q_d[i - 4] - q[i]);
+    }
+    /* mu_K = J^+ r + (I - J^+ J) mu_0 = mu_0 + J^+ (r - J mu_0), eq. 63 */
+    if ((status = project(J, gains->damping, r, mu0, out)) != AM_OK) {
+        return status;
+    }
+    if (mu_h != 0 && (status = project(J, gains->damping, zero, mu0, h)) != AM_OK) {
+        return status;
+    }
+    if (!am_all_finite(out, NQ) || (mu_h != 0 && !am_all_finite(h, NQ))) {
+        return AM_ERR_NONFINITE; /* finite inputs that overflow (|xi_d - xi| beyond ~1e150) */
+    }
+    for (i = 0; i < NQ; ++i) {
+        mu_K[i] = out[i];
+        if (mu_h != 0) {
+            mu_h[i] = h[i];
+        }
+    }
+    return AM_OK;
+}
+
+int am_borinot_dynamic_compensation(const am_borinot_prepared *pp, const am_borinot_compensation_gains *gains,
+    am_borinot_compensation_state *state, const am_real q[NQ], const am_real mu[NQ], const am_real mu_K[NQ],
+    am_real mu_D[NQ])
+{
+    am_real sc[2 * NQ];
+    if (q == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_borinot_angle_trig(q, sc);
+    return am_borinot_dynamic_compensation_sc(pp, gains, state, q, sc, mu, mu_K, mu_D);
+}
+
+int am_borinot_dynamic_compensation_sc(const am_borinot_prepared *pp, const am_borinot_compensation_gains *gains,
+    am_borinot_compensation_state *state, const am_real q[NQ], const am_real sc[2 * NQ], const am_real mu[NQ],
+    const am_real mu_K[NQ], am_real mu_D[NQ])
+{
+    am_real M[NQ * NQ], C_mu[NQ], g[NQ], a[NQ], out[NQ];
+    const am_real *mu_K_prev, *mu_prev;
+    int i, j;
+    if (pp == 0 || gains == 0 || state == 0 || q == 0 || sc == 0 || mu == 0 || mu_K == 0 || mu_D == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    if (!am_all_finite(q, NQ) || !am_all_finite(sc, 2 * NQ) || !am_all_finite(mu, NQ) || !am_all_finite(mu_K, NQ)) {
+        return AM_ERR_NONFINITE;
+    }
+    mu_K_prev = state->started ? state->mu_K_prev : mu_K; /* mu_K(-1) = mu_K(0), mu(-1) = mu(0) */
+    mu_prev = state->started ? state->mu_prev : mu;
+    sc_fused_terms(q, mu, sc, pp, M, C_mu, g);
+    for (i = 0; i < NQ; ++i) { /* the desired acceleration of eq. 78 */
+        const am_real e = mu_K_prev[i] - (gains->current_error ? mu[i] : mu_prev[i]);
+        a[i] = (mu_K[i] + gains->Omega[i] / (gains->sigma[i] + AM_FABS(e)) * e - mu_K_prev[i]) / gains->T0;
+    }
+    for (i = 0; i < NQ; ++i) {
+        am_real s = C_mu[i] + g[i];
+        for (j = 0; j < NQ; ++j) {
+            s += M[i * NQ + j] * a[j];
+        }
+        out[i] = s;
+    }
+    if (!am_all_finite(out, NQ)) {
+        return AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NQ; ++i) {
+        mu_D[i] = out[i];
+        state->mu_K_prev[i] = mu_K[i];
+        state->mu_prev[i] = mu[i];
+    }
+    state->started = 1;
+    return AM_OK;
+}
+
+int am_borinot_saturate(const am_real lower[NQ], const am_real upper[NQ], const am_real in[NQ], am_real out[NQ])
+{
+    int i, mask = 0;
+    if (!am_all_finite(in, NQ)) {
+        return -AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NQ; ++i) {
+        const am_real v = in[i] < lower[i] ? lower[i] : in[i] > upper[i] ? upper[i] : in[i];
+        mask |= (v != in[i]) << i;
+        out[i] = v;
+    }
+    return mask;
+}
+
 /* x = [q, mu]: dx = [q_dot = T(q) mu (eq. 4), mu_dot from eq. 49 under the command mu_ref + delta]
  * (the unrolled sparse LDL^T of Gp M = T^T Mbar T + Gd, which is symmetric positive definite),
  * with sc the sines and cosines at x; AM_ERR_NONFINITE for a non-finite acceleration. */
 static int plant_derivative(const am_borinot_prepared *pp, const am_real command[NQ], const am_real x[2 * NQ],
     const am_real sc[2 * NQ], am_real dx[2 * NQ])
 {
-    plant_coordinate_rates(x, x + NQ, sc, pp, dx);
-    plant_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
+    sc_coordinate_rates(x, x + NQ, sc, pp, dx);
+    sc_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
     return am_all_finite(dx + NQ, NQ) ? AM_OK : AM_ERR_NONFINITE;
-}
-
-/* The coordinates whose sine and cosine the plant's functions read (the angles). */
-#define NA 3
-static const int plant_angle[NA] = { 3, 4, 5 };
-
-/* sc at x: the sines and cosines of the angles, by libm (AM_SIN, AM_COS). */
-static void angle_trig(const am_real x[2 * NQ], am_real sc[2 * NQ])
-{
-    int a;
-    for (a = 0; a < NA; ++a) {
-        const int i = plant_angle[a];
-        sc[i] = AM_SIN(x[i]);
-        sc[NQ + i] = AM_COS(x[i]);
-    }
 }
 
 /* The largest angle increment d (rad) of an RK4 stage whose sine and cosine come from the step's
@@ -371,8 +566,8 @@ static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h,
         y[i] = x[i] + h * k[i];
     }
     for (a = 0; a < NA; ++a) {
-        const am_real d = h * k[plant_angle[a]];
-        i = plant_angle[a];
+        const am_real d = h * k[sc_angle[a]];
+        i = sc_angle[a];
         if (AM_FABS(d) <= AM_ANGLE_STEP) {
             const am_real s = sc0[i], c = sc0[NQ + i], z = d * d;
             const am_real sin_d = d + d * z * (s3 + z * (s5 + z * s7));
@@ -380,8 +575,9 @@ static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h,
             sc[i] = s + (c * sin_d - s * ver_d);
             sc[NQ + i] = c - (s * sin_d + c * ver_d);
         } else {
-            sc[i] = AM_SIN(y[i]);
-            sc[NQ + i] = AM_COS(y[i]);
+            const am_real angle = y[i]; /* read once: one sincos call (sc may alias y) */
+            sc[i] = AM_SIN(angle);
+            sc[NQ + i] = AM_COS(angle);
         }
     }
 }
@@ -432,8 +628,8 @@ static int plant_rk4(const am_borinot_prepared *pp, const am_real command[NQ], a
         x[i] = y[i];
     }
     for (i = 0; i < NA && carry; ++i) {
-        sc0[plant_angle[i]] = sc[plant_angle[i]];
-        sc0[NQ + plant_angle[i]] = sc[NQ + plant_angle[i]];
+        sc0[sc_angle[i]] = sc[sc_angle[i]];
+        sc0[NQ + sc_angle[i]] = sc[NQ + sc_angle[i]];
     }
     return AM_OK;
 }
@@ -454,7 +650,7 @@ int am_borinot_plant_step(const am_borinot_prepared *pp, const am_real mu_ref[NQ
         x[i] = q[i];
         x[NQ + i] = mu[i];
     }
-    angle_trig(x, sc); /* libm's, once per call: the substeps carry them on (plant_rk4) */
+    am_borinot_angle_trig(x, sc); /* libm's, once per call: the substeps carry them on (plant_rk4) */
     for (i = 0; i < substeps && status == AM_OK; ++i) {
         status = plant_rk4(pp, command, x, sc, T0 / (am_real)substeps, i + 1 < substeps);
     }

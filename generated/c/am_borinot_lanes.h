@@ -41,7 +41,7 @@ AM_LANES_INLINE void am_borinot_prepared_lanes_set(am_borinot_prepared_lanes *ou
 
 /* q_dot = T(q) mu
  * (paper eq. 4), lane by lane, sin and cos of q[3] read from sc (as
- * am_borinot_control.c's plant_coordinate_rates); 6 operations (2 add, 4 mul) per lane. */
+ * am_borinot_control.c's sc_coordinate_rates); 6 operations (2 add, 4 mul) per lane. */
 AM_LANES_INLINE void am_borinot_coordinate_rates_lanes(const am_lanes q[AM_BORINOT_NQ], const am_lanes mu[AM_BORINOT_NQ],
     const am_lanes sc[2 * AM_BORINOT_NQ], const am_borinot_prepared_lanes *pp,
     am_lanes q_dot[6])
@@ -60,7 +60,7 @@ AM_LANES_INLINE void am_borinot_coordinate_rates_lanes(const am_lanes q[AM_BORIN
 
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M
  * (paper eq. 49), lane by lane, sin and cos of q[4, 5] read from sc (as
- * am_borinot_control.c's plant_forward_dynamics); 270 operations (109 add, 158 mul, 3 div) per lane. */
+ * am_borinot_control.c's sc_forward_dynamics); 270 operations (109 add, 158 mul, 3 div) per lane. */
 AM_LANES_INLINE void am_borinot_forward_dynamics_lanes(const am_lanes q[AM_BORINOT_NQ], const am_lanes mu[AM_BORINOT_NQ], const am_lanes mu_ref[AM_BORINOT_NQ],
     const am_lanes sc[2 * AM_BORINOT_NQ], const am_borinot_prepared_lanes *pp,
     am_lanes mu_dot[6])
@@ -194,18 +194,21 @@ AM_LANES_INLINE am_lanes_mask am_borinot_plant_derivative_lanes(const am_borinot
     return am_borinot_all_finite_lanes(dx + AM_BORINOT_NQ, AM_BORINOT_NQ);
 }
 
-/* sc at x, lane by lane: libm's sines and cosines of the plant's angles (plant_angle in
+/* sc at x, lane by lane: libm's sines and cosines of the angles (sc_angle in
  * am_borinot_control.c: q[3, 4, 5]). */
 AM_LANES_INLINE void am_borinot_angle_trig_lanes(const am_lanes x[2 * AM_BORINOT_NQ], am_lanes sc[2 * AM_BORINOT_NQ])
 {
     int l;
-    for (l = 0; l < AM_LANES; ++l) {
-        sc[3][l] = sin(x[3][l]);
-        sc[9][l] = cos(x[3][l]);
-        sc[4][l] = sin(x[4][l]);
-        sc[10][l] = cos(x[4][l]);
-        sc[5][l] = sin(x[5][l]);
-        sc[11][l] = cos(x[5][l]);
+    for (l = 0; l < AM_LANES; ++l) { /* each angle read once: one sincos call (sc may alias x) */
+        const double a3 = x[3][l];
+        const double a4 = x[4][l];
+        const double a5 = x[5][l];
+        sc[3][l] = sin(a3);
+        sc[9][l] = cos(a3);
+        sc[4][l] = sin(a4);
+        sc[10][l] = cos(a4);
+        sc[5][l] = sin(a5);
+        sc[11][l] = cos(a5);
     }
 }
 
@@ -231,8 +234,9 @@ AM_LANES_INLINE void am_borinot_stage_lanes(const am_lanes x[2 * AM_BORINOT_NQ],
         sc[9] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[3][l] = sin(y[3][l]);
-                sc[9][l] = cos(y[3][l]);
+                const double angle = y[3][l]; /* read once: one sincos call */
+                sc[3][l] = sin(angle);
+                sc[9][l] = cos(angle);
             }
         }
     }
@@ -245,8 +249,9 @@ AM_LANES_INLINE void am_borinot_stage_lanes(const am_lanes x[2 * AM_BORINOT_NQ],
         sc[10] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[4][l] = sin(y[4][l]);
-                sc[10][l] = cos(y[4][l]);
+                const double angle = y[4][l]; /* read once: one sincos call */
+                sc[4][l] = sin(angle);
+                sc[10][l] = cos(angle);
             }
         }
     }
@@ -259,8 +264,9 @@ AM_LANES_INLINE void am_borinot_stage_lanes(const am_lanes x[2 * AM_BORINOT_NQ],
         sc[11] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[5][l] = sin(y[5][l]);
-                sc[11][l] = cos(y[5][l]);
+                const double angle = y[5][l]; /* read once: one sincos call */
+                sc[5][l] = sin(angle);
+                sc[11][l] = cos(angle);
             }
         }
     }

@@ -84,125 +84,95 @@ static int project(const am_real J[NXI * NQ], am_real damping, const am_real r[N
     return AM_OK;
 }
 
-int am_hexacopter_flight_kinematic_control(const am_hexacopter_flight_prepared *pp, const am_hexacopter_flight_kinematic_gains *gains,
-    const am_real q[NQ], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+/* The sc forms (manifest.SC_FORMS): the model's functions as the control step and the plant
+ * evaluate them. They read the sines and cosines of the coordinates from sc (sc[i] = sin q_i,
+ * sc[NQ + i] = cos q_i: am_hexacopter_flight_angle_trig) instead of computing them, and form those of sums
+ * of coordinates by the angle-addition identities; so a control step calls libm once per angle. */
+
+/* End-effector pose xi = [position; planar orientation] (paper eq. 5-8);
+ * sin and cos of q[3, 4, 5, 6] read from sc; 25 operations (11 add, 14 mul). */
+static void sc_task_pose(const am_real q[NQ],
+    const am_real sc[2 * NQ], const am_hexacopter_flight_prepared *pp, am_real xi[4])
 {
-    am_real xi[NXI];
-    if (pp == 0 || gains == 0 || q == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    am_hexacopter_flight_task_pose(q, pp, xi); /* eqs. 5-8; a non-finite q is rejected below */
-    return am_hexacopter_flight_kinematic_control_at(pp, gains, q, xi, xi_d, v_d, mu_K, mu_h);
+    const am_real *k = pp->k;
+    const am_real t0 = sc[5];
+    const am_real t1 = sc[12];
+    const am_real t9 = sc[3];
+    const am_real t10 = sc[10];
+    const am_real t11 = sc[4];
+    const am_real t12 = sc[11];
+    const am_real t13 = sc[6];
+    const am_real t14 = sc[13];
+    const am_real t2 = q[3] + q[4];
+    const am_real t15 = t10*t11 + t12*t9;
+    const am_real t16 = t0*t14 + t1*t13;
+    const am_real t17 = t10*t12 - t11*t9;
+    const am_real t18 = t1*t14 - t0*t13;
+    const am_real t8 = k[0]*t1 + k[1]*t18;
+    xi[0] = q[0] + t17*t8;
+    xi[1] = q[1] + t15*t8;
+    xi[2] = k[2]*t0 + k[3]*t16 + k[4] + q[2];
+    xi[3] = t2;
 }
 
-int am_hexacopter_flight_kinematic_control_at(const am_hexacopter_flight_prepared *pp, const am_hexacopter_flight_kinematic_gains *gains,
-    const am_real q[NQ], const am_real xi[NXI], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ],
-    am_real mu_h[NQ])
+/* Task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5);
+ * sin and cos of q[3, 4, 5, 6] read from sc; 27 operations (7 add, 20 mul). */
+static void sc_task_jacobian(const am_real q[NQ],
+    const am_real sc[2 * NQ], const am_hexacopter_flight_prepared *pp, am_real J[28])
 {
-    am_real J[NXI * NQ], r[NXI], zero[NXI], mu0[NQ], out[NQ], h[NQ];
-    int i, status;
-    if (pp == 0 || gains == 0 || q == 0 || xi == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    if (!am_all_finite(q, NQ) || !am_all_finite(xi, NXI) || !am_all_finite(xi_d, NXI) || !am_all_finite(v_d, NXI)
-        || !am_all_finite(gains->Gamma, NXI) || !am_all_finite(gains->sigma, NXI) || !am_all_finite(gains->K2, NQ)
-        || !am_all_finite(gains->q_d, NQ - 4) || !isfinite(gains->damping)) {
-        return AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NXI; ++i) { /* Gamma_i / (sigma_i + |e_i|) needs sigma_i > 0 */
-        if (!(gains->sigma[i] > 0) || !(gains->damping >= 0)) {
-            return AM_ERR_DOMAIN;
-        }
-    }
-    am_hexacopter_flight_task_jacobian(q, pp, J);
-    for (i = 0; i < NXI; ++i) { /* r = v_d + Gamma(k) (xi_d - xi), eqs. 57 and 61 */
-        const am_real e = i == NXI - 1 ? wrap_angle(xi_d[i] - xi[i]) : xi_d[i] - xi[i];
-        r[i] = v_d[i] + gains->Gamma[i] / (gains->sigma[i] + AM_FABS(e)) * e;
-        zero[i] = AM_REAL(0.0);
-    }
-    for (i = 0; i < NQ; ++i) { /* mu_0 = K2 tanh([0 0 0 0, q_d - q_arm]), eq. 90 */
-        mu0[i] = i < 4 ? AM_REAL(0.0) : gains->K2[i] * AM_TANH(gains->q_d[i - 4] - q[i]);
-    }
-    /* mu_K = J^+ r + (I - J^+ J) mu_0 = mu_0 + J^+ (r - J mu_0), eq. 63 */
-    if ((status = project(J, gains->damping, r, mu0, out)) != AM_OK) {
-        return status;
-    }
-    if (mu_h != 0 && (status = project(J, gains->damping, zero, mu0, h)) != AM_OK) {
-        return status;
-    }
-    if (!am_all_finite(out, NQ) || (mu_h != 0 && !am_all_finite(h, NQ))) {
-        return AM_ERR_NONFINITE; /* finite inputs that overflow (|xi_d - xi| beyond ~1e150) */
-    }
-    for (i = 0; i < NQ; ++i) {
-        mu_K[i] = out[i];
-        if (mu_h != 0) {
-            mu_h[i] = h[i];
-        }
-    }
-    return AM_OK;
+    const am_real *k = pp->k;
+    (void)q;
+    const am_real t0 = sc[3];
+    const am_real t1 = sc[5];
+    const am_real t2 = sc[10];
+    const am_real t3 = sc[12];
+    const am_real t16 = sc[4];
+    const am_real t17 = sc[11];
+    const am_real t18 = sc[6];
+    const am_real t19 = sc[13];
+    const am_real t20 = t0*t17 + t16*t2;
+    const am_real t21 = t1*t19 + t18*t3;
+    const am_real t22 = t17*t2 - t0*t16;
+    const am_real t23 = t19*t3 - t1*t18;
+    const am_real t10 = k[0]*t3 + k[1]*t23;
+    const am_real t11 = -t10*t20;
+    const am_real t12 = k[3]*t21;
+    const am_real t13 = k[2]*t1 + t12;
+    const am_real t14 = t10*t22;
+    const am_real t15 = k[3]*t23;
+    J[0] = t2;
+    J[1] = -t0;
+    J[2] = AM_REAL(0.0);
+    J[3] = t11;
+    J[4] = t11;
+    J[5] = t13*t22;
+    J[6] = t12*t22;
+    J[7] = t0;
+    J[8] = t2;
+    J[9] = AM_REAL(0.0);
+    J[10] = t14;
+    J[11] = t14;
+    J[12] = t13*t20;
+    J[13] = t12*t20;
+    J[14] = AM_REAL(0.0);
+    J[15] = AM_REAL(0.0);
+    J[16] = AM_REAL(1.0);
+    J[17] = AM_REAL(0.0);
+    J[18] = AM_REAL(0.0);
+    J[19] = k[2]*t3 + t15;
+    J[20] = t15;
+    J[21] = AM_REAL(0.0);
+    J[22] = AM_REAL(0.0);
+    J[23] = AM_REAL(0.0);
+    J[24] = AM_REAL(1.0);
+    J[25] = AM_REAL(1.0);
+    J[26] = AM_REAL(0.0);
+    J[27] = AM_REAL(0.0);
 }
-
-int am_hexacopter_flight_dynamic_compensation(const am_hexacopter_flight_prepared *pp, const am_hexacopter_flight_compensation_gains *gains,
-    am_hexacopter_flight_compensation_state *state, const am_real q[NQ], const am_real mu[NQ], const am_real mu_K[NQ],
-    am_real mu_D[NQ])
-{
-    am_real M[NQ * NQ], C_mu[NQ], g[NQ], a[NQ], out[NQ];
-    const am_real *mu_K_prev, *mu_prev;
-    int i, j;
-    if (pp == 0 || gains == 0 || state == 0 || q == 0 || mu == 0 || mu_K == 0 || mu_D == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    if (!am_all_finite(q, NQ) || !am_all_finite(mu, NQ) || !am_all_finite(mu_K, NQ)) {
-        return AM_ERR_NONFINITE;
-    }
-    mu_K_prev = state->started ? state->mu_K_prev : mu_K; /* mu_K(-1) = mu_K(0), mu(-1) = mu(0) */
-    mu_prev = state->started ? state->mu_prev : mu;
-    am_hexacopter_flight_fused_terms(q, mu, pp, 0, 0, M, C_mu, g, 0);
-    for (i = 0; i < NQ; ++i) { /* the desired acceleration of eq. 78 */
-        const am_real e = mu_K_prev[i] - (gains->current_error ? mu[i] : mu_prev[i]);
-        a[i] = (mu_K[i] + gains->Omega[i] / (gains->sigma[i] + AM_FABS(e)) * e - mu_K_prev[i]) / gains->T0;
-    }
-    for (i = 0; i < NQ; ++i) {
-        am_real s = C_mu[i] + g[i];
-        for (j = 0; j < NQ; ++j) {
-            s += M[i * NQ + j] * a[j];
-        }
-        out[i] = s;
-    }
-    if (!am_all_finite(out, NQ)) {
-        return AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NQ; ++i) {
-        mu_D[i] = out[i];
-        state->mu_K_prev[i] = mu_K[i];
-        state->mu_prev[i] = mu[i];
-    }
-    state->started = 1;
-    return AM_OK;
-}
-
-int am_hexacopter_flight_saturate(const am_real lower[NQ], const am_real upper[NQ], const am_real in[NQ], am_real out[NQ])
-{
-    int i, mask = 0;
-    if (!am_all_finite(in, NQ)) {
-        return -AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NQ; ++i) {
-        const am_real v = in[i] < lower[i] ? lower[i] : in[i] > upper[i] ? upper[i] : in[i];
-        mask |= (v != in[i]) << i;
-        out[i] = v;
-    }
-    return mask;
-}
-
-/* The plant's functions (manifest.PLANT_FUNCTIONS): am_hexacopter_flight_coordinate_rates and
- * am_hexacopter_flight_forward_dynamics, the same code but for the sines and cosines of the coordinates,
- * which they read from sc (sc[i] = sin q_i, sc[NQ + i] = cos q_i) instead of computing them, and
- * those of sums of coordinates, which they form from sc by the angle-addition identities. */
 
 /* q_dot = T(q) mu (paper eq. 4);
  * sin and cos of q[3] read from sc; 6 operations (2 add, 4 mul). */
-static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
+static void sc_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
     const am_real sc[2 * NQ], const am_hexacopter_flight_prepared *pp, am_real q_dot[7])
 {
     (void)pp;
@@ -218,9 +188,141 @@ static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
     q_dot[6] = mu[6];
 }
 
+/* Everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78): M, C_mu, g only;
+ * sin and cos of q[4, 5, 6] read from sc; 192 operations (54 add, 138 mul). */
+static void sc_fused_terms(const am_real q[NQ], const am_real mu[NQ],
+    const am_real sc[2 * NQ], const am_hexacopter_flight_prepared *pp, am_real M[49], am_real C_mu[7], am_real g[7])
+{
+    const am_real *k = pp->k;
+    (void)q;
+    const am_real t1 = sc[4];
+    const am_real t2 = sc[5];
+    const am_real t3 = sc[6];
+    const am_real t5 = sc[11];
+    const am_real t6 = sc[12];
+    const am_real t7 = sc[13];
+    const am_real t9 = t2*t7 + t3*t6;
+    const am_real t11 = t6*t7 - t2*t3;
+    const am_real t12 = k[0]*t6 + k[1]*t11;
+    const am_real t19 = k[7]*t11;
+    const am_real t20 = k[6]*t6 + t19;
+    const am_real t21 = t1*t20;
+    const am_real t22 = k[34]*t21;
+    const am_real t23 = k[7]*t9;
+    const am_real t24 = k[6]*t2 + t23;
+    const am_real t25 = t24*t5;
+    const am_real t26 = t5*t9;
+    const am_real t27 = t5*(k[8]*t6 + k[9]*t11);
+    const am_real t28 = k[37]*t27;
+    const am_real t29 = t1*t24;
+    const am_real t30 = t1*t9;
+    const am_real t31 = k[10]*(t12*t12) + k[11]*(t6*t6);
+    const am_real t32 = k[13] + t31;
+    const am_real t33 = k[16]*t7 + k[17];
+    const am_real t34 = (mu[3]*mu[3]);
+    const am_real t35 = t20*t5;
+    const am_real t36 = (mu[4]*mu[4]);
+    const am_real t37 = (mu[5]*mu[5]);
+    const am_real t38 = mu[1]*mu[3];
+    const am_real t39 = (mu[6]*mu[6]);
+    const am_real t40 = t19*t39;
+    const am_real t41 = AM_REAL(2.0)*mu[5];
+    const am_real t42 = mu[3]*t41;
+    const am_real t43 = k[9]*t9;
+    const am_real t44 = k[8]*t2 + t43;
+    const am_real t45 = t1*t44;
+    const am_real t46 = mu[4]*t41;
+    const am_real t47 = mu[3]*mu[4];
+    const am_real t48 = AM_REAL(2.0)*t47;
+    const am_real t49 = mu[3]*mu[6];
+    const am_real t50 = k[25]*t30;
+    const am_real t51 = mu[4]*mu[6];
+    const am_real t52 = mu[5]*mu[6];
+    const am_real t53 = k[24]*t11*t52;
+    const am_real t54 = mu[0]*mu[3];
+    const am_real t55 = k[24]*t26;
+    const am_real t56 = k[25]*t9;
+    const am_real t57 = t2*t6;
+    const am_real t58 = t12*(k[18]*t2 + k[19]*t9);
+    const am_real t59 = mu[5]*(k[10]*t58 + k[26]*t57);
+    const am_real t60 = k[24]*t12*t9;
+    const am_real t61 = t49 + t51;
+    const am_real t62 = t27*t54 - t21*t38 + t59*(mu[3] + mu[4]) + t60*t61;
+    const am_real t63 = k[11]*t57 + k[22]*t58;
+    const am_real t64 = t12*t43;
+    const am_real t65 = t34 + t36;
+    const am_real t66 = t37 + t48 + t65;
+    const am_real t67 = t42 + t46;
+    const am_real t68 = t40 + t53;
+    M[0] = k[33];
+    M[1] = AM_REAL(0.0);
+    M[2] = AM_REAL(0.0);
+    M[3] = t22;
+    M[4] = t22;
+    M[5] = k[34]*t25;
+    M[6] = k[35]*t26;
+    M[7] = AM_REAL(0.0);
+    M[8] = k[36];
+    M[9] = AM_REAL(0.0);
+    M[10] = t28;
+    M[11] = t28;
+    M[12] = k[37]*t29;
+    M[13] = k[38]*t30;
+    M[14] = AM_REAL(0.0);
+    M[15] = AM_REAL(0.0);
+    M[16] = k[39];
+    M[17] = AM_REAL(0.0);
+    M[18] = AM_REAL(0.0);
+    M[19] = k[40]*t20;
+    M[20] = k[41]*t11;
+    M[21] = k[42]*t21;
+    M[22] = k[42]*t27;
+    M[23] = AM_REAL(0.0);
+    M[24] = k[42]*(k[43] + t31);
+    M[25] = k[42]*t32;
+    M[26] = AM_REAL(0.0);
+    M[27] = AM_REAL(0.0);
+    M[28] = k[44]*t21;
+    M[29] = k[44]*t27;
+    M[30] = AM_REAL(0.0);
+    M[31] = k[44]*t32;
+    M[32] = k[44]*(k[45] + t31);
+    M[33] = AM_REAL(0.0);
+    M[34] = AM_REAL(0.0);
+    M[35] = k[46]*t25;
+    M[36] = k[46]*t29;
+    M[37] = k[46]*t20;
+    M[38] = AM_REAL(0.0);
+    M[39] = AM_REAL(0.0);
+    M[40] = k[46]*(k[14]*t7 + k[47]);
+    M[41] = k[46]*t33;
+    M[42] = k[48]*t26;
+    M[43] = k[48]*t30;
+    M[44] = k[48]*t11;
+    M[45] = AM_REAL(0.0);
+    M[46] = AM_REAL(0.0);
+    M[47] = k[49]*t33;
+    M[48] = k[50];
+    C_mu[0] = k[34]*(k[65]*mu[0] + k[66]*t38 + t35*t66 + t45*t67 + t5*t68 + t50*t61);
+    C_mu[1] = k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t68 + t21*t66 + t25*t67 + t55*t61);
+    C_mu[2] = k[40]*(k[68]*mu[2] + t37*t44 + t39*t43 + t52*t56);
+    C_mu[3] = k[42]*(k[57]*mu[3] + t62);
+    C_mu[4] = k[44]*(k[59]*mu[4] + t62);
+    C_mu[5] = k[46]*(k[61]*mu[5] - t25*t38 + t29*t54 + t3*(k[23]*t39 + k[29]*t52)
+        + t47*(k[27]*t58 + k[28]*t57) + t63*t65);
+    C_mu[6] = k[49]*(k[16]*t3*t37 + k[69]*mu[6] + t1*t23*t54 + t12*t47*t56 + t38*t43*t5 + t64*t65);
+    g[0] = AM_REAL(0.0);
+    g[1] = AM_REAL(0.0);
+    g[2] = k[70];
+    g[3] = AM_REAL(0.0);
+    g[4] = AM_REAL(0.0);
+    g[5] = k[46]*(k[31]*t6 + k[32]*t11);
+    g[6] = k[71]*t11;
+}
+
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49);
  * sin and cos of q[4, 5, 6] read from sc; 302 operations (111 add, 185 mul, 6 div). */
-static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], const am_real mu_ref[NQ],
+static void sc_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], const am_real mu_ref[NQ],
     const am_real sc[2 * NQ], const am_hexacopter_flight_prepared *pp, am_real mu_dot[7])
 {
     const am_real *k = pp->k;
@@ -371,30 +473,174 @@ static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], co
     mu_dot[6] = t129;
 }
 
+/* The coordinates whose sine and cosine the sc forms read (the angles). */
+#define NA 4
+static const int sc_angle[NA] = { 3, 4, 5, 6 };
+
+void am_hexacopter_flight_angle_trig(const am_real q[NQ], am_real sc[2 * NQ])
+{
+    int i, a;
+    for (i = 0; i < 2 * NQ; ++i) {
+        sc[i] = AM_REAL(0.0);
+    }
+    for (a = 0; a < NA; ++a) {
+        const am_real angle = q[sc_angle[a]]; /* read once: one sincos call (sc may alias q) */
+        sc[sc_angle[a]] = AM_SIN(angle);
+        sc[NQ + sc_angle[a]] = AM_COS(angle);
+    }
+}
+
+void am_hexacopter_flight_task_pose_sc(const am_real q[NQ], const am_real sc[2 * NQ], const am_hexacopter_flight_prepared *pp,
+    am_real xi[NXI])
+{
+    sc_task_pose(q, sc, pp, xi);
+}
+
+int am_hexacopter_flight_kinematic_control(const am_hexacopter_flight_prepared *pp, const am_hexacopter_flight_kinematic_gains *gains,
+    const am_real q[NQ], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+{
+    am_real sc[2 * NQ], xi[NXI];
+    if (pp == 0 || gains == 0 || q == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_hexacopter_flight_angle_trig(q, sc);
+    sc_task_pose(q, sc, pp, xi); /* eqs. 5-8; a non-finite q is rejected below */
+    return am_hexacopter_flight_kinematic_control_sc(pp, gains, q, sc, xi, xi_d, v_d, mu_K, mu_h);
+}
+
+int am_hexacopter_flight_kinematic_control_at(const am_hexacopter_flight_prepared *pp, const am_hexacopter_flight_kinematic_gains *gains,
+    const am_real q[NQ], const am_real xi[NXI], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ],
+    am_real mu_h[NQ])
+{
+    am_real sc[2 * NQ];
+    if (q == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_hexacopter_flight_angle_trig(q, sc);
+    return am_hexacopter_flight_kinematic_control_sc(pp, gains, q, sc, xi, xi_d, v_d, mu_K, mu_h);
+}
+
+int am_hexacopter_flight_kinematic_control_sc(const am_hexacopter_flight_prepared *pp, const am_hexacopter_flight_kinematic_gains *gains,
+    const am_real q[NQ], const am_real sc[2 * NQ], const am_real xi[NXI], const am_real xi_d[NXI],
+    const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+{
+    am_real J[NXI * NQ], r[NXI], zero[NXI], mu0[NQ], out[NQ], h[NQ];
+    int i, status;
+    if (pp == 0 || gains == 0 || q == 0 || sc == 0 || xi == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    if (!am_all_finite(q, NQ) || !am_all_finite(sc, 2 * NQ) || !am_all_finite(xi, NXI) || !am_all_finite(xi_d, NXI)
+        || !am_all_finite(v_d, NXI) || !am_all_finite(gains->Gamma, NXI) || !am_all_finite(gains->sigma, NXI)
+        || !am_all_finite(gains->K2, NQ) || !am_all_finite(gains->q_d, NQ - 4) || !isfinite(gains->damping)) {
+        return AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NXI; ++i) { /* Gamma_i / (sigma_i + |e_i|) needs sigma_i > 0 */
+        if (!(gains->sigma[i] > 0) || !(gains->damping >= 0)) {
+            return AM_ERR_DOMAIN;
+        }
+    }
+    sc_task_jacobian(q, sc, pp, J);
+    for (i = 0; i < NXI; ++i) { /* r = v_d + Gamma(k) (xi_d - xi), eqs. 57 and 61 */
+        const am_real e = i == NXI - 1 ? wrap_angle(xi_d[i] - xi[i]) : xi_d[i] - xi[i];
+        r[i] = v_d[i] + gains->Gamma[i] / (gains->sigma[i] + AM_FABS(e)) * e;
+        zero[i] = AM_REAL(0.0);
+    }
+    for (i = 0; i < NQ; ++i) { /* mu_0 = K2 tanh([0 0 0 0, q_d - q_arm]), eq. 90 */
+        mu0[i] = i < 4 ? AM_REAL(0.0) : gains->K2[i] * AM_TANH(gains->q_d[i - 4] - q[i]);
+    }
+    /* mu_K = J^+ r + (I - J^+ J) mu_0 = mu_0 + J^+ (r - J mu_0), eq. 63 */
+    if ((status = project(J, gains->damping, r, mu0, out)) != AM_OK) {
+        return status;
+    }
+    if (mu_h != 0 && (status = project(J, gains->damping, zero, mu0, h)) != AM_OK) {
+        return status;
+    }
+    if (!am_all_finite(out, NQ) || (mu_h != 0 && !am_all_finite(h, NQ))) {
+        return AM_ERR_NONFINITE; /* finite inputs that overflow (|xi_d - xi| beyond ~1e150) */
+    }
+    for (i = 0; i < NQ; ++i) {
+        mu_K[i] = out[i];
+        if (mu_h != 0) {
+            mu_h[i] = h[i];
+        }
+    }
+    return AM_OK;
+}
+
+int am_hexacopter_flight_dynamic_compensation(const am_hexacopter_flight_prepared *pp, const am_hexacopter_flight_compensation_gains *gains,
+    am_hexacopter_flight_compensation_state *state, const am_real q[NQ], const am_real mu[NQ], const am_real mu_K[NQ],
+    am_real mu_D[NQ])
+{
+    am_real sc[2 * NQ];
+    if (q == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_hexacopter_flight_angle_trig(q, sc);
+    return am_hexacopter_flight_dynamic_compensation_sc(pp, gains, state, q, sc, mu, mu_K, mu_D);
+}
+
+int am_hexacopter_flight_dynamic_compensation_sc(const am_hexacopter_flight_prepared *pp, const am_hexacopter_flight_compensation_gains *gains,
+    am_hexacopter_flight_compensation_state *state, const am_real q[NQ], const am_real sc[2 * NQ], const am_real mu[NQ],
+    const am_real mu_K[NQ], am_real mu_D[NQ])
+{
+    am_real M[NQ * NQ], C_mu[NQ], g[NQ], a[NQ], out[NQ];
+    const am_real *mu_K_prev, *mu_prev;
+    int i, j;
+    if (pp == 0 || gains == 0 || state == 0 || q == 0 || sc == 0 || mu == 0 || mu_K == 0 || mu_D == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    if (!am_all_finite(q, NQ) || !am_all_finite(sc, 2 * NQ) || !am_all_finite(mu, NQ) || !am_all_finite(mu_K, NQ)) {
+        return AM_ERR_NONFINITE;
+    }
+    mu_K_prev = state->started ? state->mu_K_prev : mu_K; /* mu_K(-1) = mu_K(0), mu(-1) = mu(0) */
+    mu_prev = state->started ? state->mu_prev : mu;
+    sc_fused_terms(q, mu, sc, pp, M, C_mu, g);
+    for (i = 0; i < NQ; ++i) { /* the desired acceleration of eq. 78 */
+        const am_real e = mu_K_prev[i] - (gains->current_error ? mu[i] : mu_prev[i]);
+        a[i] = (mu_K[i] + gains->Omega[i] / (gains->sigma[i] + AM_FABS(e)) * e - mu_K_prev[i]) / gains->T0;
+    }
+    for (i = 0; i < NQ; ++i) {
+        am_real s = C_mu[i] + g[i];
+        for (j = 0; j < NQ; ++j) {
+            s += M[i * NQ + j] * a[j];
+        }
+        out[i] = s;
+    }
+    if (!am_all_finite(out, NQ)) {
+        return AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NQ; ++i) {
+        mu_D[i] = out[i];
+        state->mu_K_prev[i] = mu_K[i];
+        state->mu_prev[i] = mu[i];
+    }
+    state->started = 1;
+    return AM_OK;
+}
+
+int am_hexacopter_flight_saturate(const am_real lower[NQ], const am_real upper[NQ], const am_real in[NQ], am_real out[NQ])
+{
+    int i, mask = 0;
+    if (!am_all_finite(in, NQ)) {
+        return -AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NQ; ++i) {
+        const am_real v = in[i] < lower[i] ? lower[i] : in[i] > upper[i] ? upper[i] : in[i];
+        mask |= (v != in[i]) << i;
+        out[i] = v;
+    }
+    return mask;
+}
+
 /* x = [q, mu]: dx = [q_dot = T(q) mu (eq. 4), mu_dot from eq. 49 under the command mu_ref + delta]
  * (the unrolled sparse LDL^T of Gp M = T^T Mbar T + Gd, which is symmetric positive definite),
  * with sc the sines and cosines at x; AM_ERR_NONFINITE for a non-finite acceleration. */
 static int plant_derivative(const am_hexacopter_flight_prepared *pp, const am_real command[NQ], const am_real x[2 * NQ],
     const am_real sc[2 * NQ], am_real dx[2 * NQ])
 {
-    plant_coordinate_rates(x, x + NQ, sc, pp, dx);
-    plant_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
+    sc_coordinate_rates(x, x + NQ, sc, pp, dx);
+    sc_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
     return am_all_finite(dx + NQ, NQ) ? AM_OK : AM_ERR_NONFINITE;
-}
-
-/* The coordinates whose sine and cosine the plant's functions read (the angles). */
-#define NA 4
-static const int plant_angle[NA] = { 3, 4, 5, 6 };
-
-/* sc at x: the sines and cosines of the angles, by libm (AM_SIN, AM_COS). */
-static void angle_trig(const am_real x[2 * NQ], am_real sc[2 * NQ])
-{
-    int a;
-    for (a = 0; a < NA; ++a) {
-        const int i = plant_angle[a];
-        sc[i] = AM_SIN(x[i]);
-        sc[NQ + i] = AM_COS(x[i]);
-    }
 }
 
 /* The largest angle increment d (rad) of an RK4 stage whose sine and cosine come from the step's
@@ -420,8 +666,8 @@ static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h,
         y[i] = x[i] + h * k[i];
     }
     for (a = 0; a < NA; ++a) {
-        const am_real d = h * k[plant_angle[a]];
-        i = plant_angle[a];
+        const am_real d = h * k[sc_angle[a]];
+        i = sc_angle[a];
         if (AM_FABS(d) <= AM_ANGLE_STEP) {
             const am_real s = sc0[i], c = sc0[NQ + i], z = d * d;
             const am_real sin_d = d + d * z * (s3 + z * (s5 + z * s7));
@@ -429,8 +675,9 @@ static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h,
             sc[i] = s + (c * sin_d - s * ver_d);
             sc[NQ + i] = c - (s * sin_d + c * ver_d);
         } else {
-            sc[i] = AM_SIN(y[i]);
-            sc[NQ + i] = AM_COS(y[i]);
+            const am_real angle = y[i]; /* read once: one sincos call (sc may alias y) */
+            sc[i] = AM_SIN(angle);
+            sc[NQ + i] = AM_COS(angle);
         }
     }
 }
@@ -481,8 +728,8 @@ static int plant_rk4(const am_hexacopter_flight_prepared *pp, const am_real comm
         x[i] = y[i];
     }
     for (i = 0; i < NA && carry; ++i) {
-        sc0[plant_angle[i]] = sc[plant_angle[i]];
-        sc0[NQ + plant_angle[i]] = sc[NQ + plant_angle[i]];
+        sc0[sc_angle[i]] = sc[sc_angle[i]];
+        sc0[NQ + sc_angle[i]] = sc[NQ + sc_angle[i]];
     }
     return AM_OK;
 }
@@ -503,7 +750,7 @@ int am_hexacopter_flight_plant_step(const am_hexacopter_flight_prepared *pp, con
         x[i] = q[i];
         x[NQ + i] = mu[i];
     }
-    angle_trig(x, sc); /* libm's, once per call: the substeps carry them on (plant_rk4) */
+    am_hexacopter_flight_angle_trig(x, sc); /* libm's, once per call: the substeps carry them on (plant_rk4) */
     for (i = 0; i < substeps && status == AM_OK; ++i) {
         status = plant_rk4(pp, command, x, sc, T0 / (am_real)substeps, i + 1 < substeps);
     }

@@ -41,7 +41,7 @@ AM_LANES_INLINE void am_hexacopter_flight_prepared_lanes_set(am_hexacopter_fligh
 
 /* q_dot = T(q) mu
  * (paper eq. 4), lane by lane, sin and cos of q[3] read from sc (as
- * am_hexacopter_flight_control.c's plant_coordinate_rates); 6 operations (2 add, 4 mul) per lane. */
+ * am_hexacopter_flight_control.c's sc_coordinate_rates); 6 operations (2 add, 4 mul) per lane. */
 AM_LANES_INLINE void am_hexacopter_flight_coordinate_rates_lanes(const am_lanes q[AM_HEXACOPTER_FLIGHT_NQ], const am_lanes mu[AM_HEXACOPTER_FLIGHT_NQ],
     const am_lanes sc[2 * AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared_lanes *pp,
     am_lanes q_dot[7])
@@ -61,7 +61,7 @@ AM_LANES_INLINE void am_hexacopter_flight_coordinate_rates_lanes(const am_lanes 
 
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M
  * (paper eq. 49), lane by lane, sin and cos of q[4, 5, 6] read from sc (as
- * am_hexacopter_flight_control.c's plant_forward_dynamics); 302 operations (111 add, 185 mul, 6 div) per lane. */
+ * am_hexacopter_flight_control.c's sc_forward_dynamics); 302 operations (111 add, 185 mul, 6 div) per lane. */
 AM_LANES_INLINE void am_hexacopter_flight_forward_dynamics_lanes(const am_lanes q[AM_HEXACOPTER_FLIGHT_NQ], const am_lanes mu[AM_HEXACOPTER_FLIGHT_NQ], const am_lanes mu_ref[AM_HEXACOPTER_FLIGHT_NQ],
     const am_lanes sc[2 * AM_HEXACOPTER_FLIGHT_NQ], const am_hexacopter_flight_prepared_lanes *pp,
     am_lanes mu_dot[7])
@@ -243,20 +243,24 @@ AM_LANES_INLINE am_lanes_mask am_hexacopter_flight_plant_derivative_lanes(const 
     return am_hexacopter_flight_all_finite_lanes(dx + AM_HEXACOPTER_FLIGHT_NQ, AM_HEXACOPTER_FLIGHT_NQ);
 }
 
-/* sc at x, lane by lane: libm's sines and cosines of the plant's angles (plant_angle in
+/* sc at x, lane by lane: libm's sines and cosines of the angles (sc_angle in
  * am_hexacopter_flight_control.c: q[3, 4, 5, 6]). */
 AM_LANES_INLINE void am_hexacopter_flight_angle_trig_lanes(const am_lanes x[2 * AM_HEXACOPTER_FLIGHT_NQ], am_lanes sc[2 * AM_HEXACOPTER_FLIGHT_NQ])
 {
     int l;
-    for (l = 0; l < AM_LANES; ++l) {
-        sc[3][l] = sin(x[3][l]);
-        sc[10][l] = cos(x[3][l]);
-        sc[4][l] = sin(x[4][l]);
-        sc[11][l] = cos(x[4][l]);
-        sc[5][l] = sin(x[5][l]);
-        sc[12][l] = cos(x[5][l]);
-        sc[6][l] = sin(x[6][l]);
-        sc[13][l] = cos(x[6][l]);
+    for (l = 0; l < AM_LANES; ++l) { /* each angle read once: one sincos call (sc may alias x) */
+        const double a3 = x[3][l];
+        const double a4 = x[4][l];
+        const double a5 = x[5][l];
+        const double a6 = x[6][l];
+        sc[3][l] = sin(a3);
+        sc[10][l] = cos(a3);
+        sc[4][l] = sin(a4);
+        sc[11][l] = cos(a4);
+        sc[5][l] = sin(a5);
+        sc[12][l] = cos(a5);
+        sc[6][l] = sin(a6);
+        sc[13][l] = cos(a6);
     }
 }
 
@@ -282,8 +286,9 @@ AM_LANES_INLINE void am_hexacopter_flight_stage_lanes(const am_lanes x[2 * AM_HE
         sc[10] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[3][l] = sin(y[3][l]);
-                sc[10][l] = cos(y[3][l]);
+                const double angle = y[3][l]; /* read once: one sincos call */
+                sc[3][l] = sin(angle);
+                sc[10][l] = cos(angle);
             }
         }
     }
@@ -296,8 +301,9 @@ AM_LANES_INLINE void am_hexacopter_flight_stage_lanes(const am_lanes x[2 * AM_HE
         sc[11] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[4][l] = sin(y[4][l]);
-                sc[11][l] = cos(y[4][l]);
+                const double angle = y[4][l]; /* read once: one sincos call */
+                sc[4][l] = sin(angle);
+                sc[11][l] = cos(angle);
             }
         }
     }
@@ -310,8 +316,9 @@ AM_LANES_INLINE void am_hexacopter_flight_stage_lanes(const am_lanes x[2 * AM_HE
         sc[12] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[5][l] = sin(y[5][l]);
-                sc[12][l] = cos(y[5][l]);
+                const double angle = y[5][l]; /* read once: one sincos call */
+                sc[5][l] = sin(angle);
+                sc[12][l] = cos(angle);
             }
         }
     }
@@ -324,8 +331,9 @@ AM_LANES_INLINE void am_hexacopter_flight_stage_lanes(const am_lanes x[2 * AM_HE
         sc[13] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[6][l] = sin(y[6][l]);
-                sc[13][l] = cos(y[6][l]);
+                const double angle = y[6][l]; /* read once: one sincos call */
+                sc[6][l] = sin(angle);
+                sc[13][l] = cos(angle);
             }
         }
     }

@@ -84,125 +84,115 @@ static int project(const am_real J[NXI * NQ], am_real damping, const am_real r[N
     return AM_OK;
 }
 
-int am_hextilt_kinematic_control(const am_hextilt_prepared *pp, const am_hextilt_kinematic_gains *gains,
-    const am_real q[NQ], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+/* The sc forms (manifest.SC_FORMS): the model's functions as the control step and the plant
+ * evaluate them. They read the sines and cosines of the coordinates from sc (sc[i] = sin q_i,
+ * sc[NQ + i] = cos q_i: am_hextilt_angle_trig) instead of computing them, and form those of sums
+ * of coordinates by the angle-addition identities; so a control step calls libm once per angle. */
+
+/* End-effector pose xi = [position; planar orientation] (paper eq. 5-8);
+ * sin and cos of q[3, 4, 5, 6, 7] read from sc; 40 operations (18 add, 22 mul). */
+static void sc_task_pose(const am_real q[NQ],
+    const am_real sc[2 * NQ], const am_hextilt_prepared *pp, am_real xi[4])
 {
-    am_real xi[NXI];
-    if (pp == 0 || gains == 0 || q == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    am_hextilt_task_pose(q, pp, xi); /* eqs. 5-8; a non-finite q is rejected below */
-    return am_hextilt_kinematic_control_at(pp, gains, q, xi, xi_d, v_d, mu_K, mu_h);
+    const am_real *k = pp->k;
+    const am_real t0 = sc[3];
+    const am_real t1 = sc[4];
+    const am_real t2 = sc[7];
+    const am_real t3 = sc[12];
+    const am_real t4 = sc[13];
+    const am_real t5 = sc[16];
+    const am_real t16 = sc[5];
+    const am_real t17 = sc[14];
+    const am_real t18 = sc[6];
+    const am_real t19 = sc[15];
+    const am_real t20 = t1*t17 + t16*t4;
+    const am_real t21 = t17*t4 - t1*t16;
+    const am_real t22 = t18*t21 + t19*t20;
+    const am_real t23 = t19*t21 - t18*t20;
+    const am_real t12 = k[0] + k[1];
+    const am_real t13 = k[2] + t12*t2;
+    const am_real t14 = t12*t5;
+    const am_real t15 = k[3]*t23 + k[4]*t1 + k[5]*t20 - t14*t22;
+    xi[0] = q[0] + t0*t13 - t15*t3;
+    xi[1] = q[1] - t0*t15 - t13*t3;
+    xi[2] = k[4]*t4 + k[5]*t21 + k[6]*t22 + k[7] + q[2] - t14*t23;
+    xi[3] = q[3];
 }
 
-int am_hextilt_kinematic_control_at(const am_hextilt_prepared *pp, const am_hextilt_kinematic_gains *gains,
-    const am_real q[NQ], const am_real xi[NXI], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ],
-    am_real mu_h[NQ])
+/* Task Jacobian J with xi_dot = J(q) mu (paper eq. 3-5);
+ * sin and cos of q[3, 4, 5, 6, 7] read from sc; 58 operations (20 add, 38 mul). */
+static void sc_task_jacobian(const am_real q[NQ],
+    const am_real sc[2 * NQ], const am_hextilt_prepared *pp, am_real J[36])
 {
-    am_real J[NXI * NQ], r[NXI], zero[NXI], mu0[NQ], out[NQ], h[NQ];
-    int i, status;
-    if (pp == 0 || gains == 0 || q == 0 || xi == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    if (!am_all_finite(q, NQ) || !am_all_finite(xi, NXI) || !am_all_finite(xi_d, NXI) || !am_all_finite(v_d, NXI)
-        || !am_all_finite(gains->Gamma, NXI) || !am_all_finite(gains->sigma, NXI) || !am_all_finite(gains->K2, NQ)
-        || !am_all_finite(gains->q_d, NQ - 4) || !isfinite(gains->damping)) {
-        return AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NXI; ++i) { /* Gamma_i / (sigma_i + |e_i|) needs sigma_i > 0 */
-        if (!(gains->sigma[i] > 0) || !(gains->damping >= 0)) {
-            return AM_ERR_DOMAIN;
-        }
-    }
-    am_hextilt_task_jacobian(q, pp, J);
-    for (i = 0; i < NXI; ++i) { /* r = v_d + Gamma(k) (xi_d - xi), eqs. 57 and 61 */
-        const am_real e = i == NXI - 1 ? wrap_angle(xi_d[i] - xi[i]) : xi_d[i] - xi[i];
-        r[i] = v_d[i] + gains->Gamma[i] / (gains->sigma[i] + AM_FABS(e)) * e;
-        zero[i] = AM_REAL(0.0);
-    }
-    for (i = 0; i < NQ; ++i) { /* mu_0 = K2 tanh([0 0 0 0, q_d - q_arm]), eq. 90 */
-        mu0[i] = i < 4 ? AM_REAL(0.0) : gains->K2[i] * AM_TANH(gains->q_d[i - 4] - q[i]);
-    }
-    /* mu_K = J^+ r + (I - J^+ J) mu_0 = mu_0 + J^+ (r - J mu_0), eq. 63 */
-    if ((status = project(J, gains->damping, r, mu0, out)) != AM_OK) {
-        return status;
-    }
-    if (mu_h != 0 && (status = project(J, gains->damping, zero, mu0, h)) != AM_OK) {
-        return status;
-    }
-    if (!am_all_finite(out, NQ) || (mu_h != 0 && !am_all_finite(h, NQ))) {
-        return AM_ERR_NONFINITE; /* finite inputs that overflow (|xi_d - xi| beyond ~1e150) */
-    }
-    for (i = 0; i < NQ; ++i) {
-        mu_K[i] = out[i];
-        if (mu_h != 0) {
-            mu_h[i] = h[i];
-        }
-    }
-    return AM_OK;
+    const am_real *k = pp->k;
+    (void)q;
+    const am_real t0 = sc[3];
+    const am_real t1 = sc[4];
+    const am_real t2 = sc[7];
+    const am_real t3 = sc[12];
+    const am_real t4 = sc[13];
+    const am_real t5 = sc[16];
+    const am_real t24 = sc[5];
+    const am_real t25 = sc[14];
+    const am_real t26 = sc[6];
+    const am_real t27 = sc[15];
+    const am_real t28 = t1*t25 + t24*t4;
+    const am_real t29 = t25*t4 - t1*t24;
+    const am_real t30 = t26*t29 + t27*t28;
+    const am_real t31 = t27*t29 - t26*t28;
+    const am_real t12 = k[0] + k[1];
+    const am_real t13 = t12*t5;
+    const am_real t14 = t13*t30;
+    const am_real t15 = k[3]*t31 + k[4]*t1 + k[5]*t28 - t14;
+    const am_real t16 = k[2] + t12*t2;
+    const am_real t17 = k[6]*t30 - t13*t31;
+    const am_real t18 = k[5]*t29 + t17;
+    const am_real t19 = k[4]*t4 + t18;
+    const am_real t20 = t2*(k[8] + k[9]);
+    const am_real t21 = t20*t30;
+    const am_real t22 = k[6]*t31 + t14;
+    const am_real t23 = k[11]*t28 + t22;
+    J[0] = t3;
+    J[1] = -t0;
+    J[2] = AM_REAL(0.0);
+    J[3] = t0*t15 + t16*t3;
+    J[4] = -t19*t3;
+    J[5] = -t18*t3;
+    J[6] = -t17*t3;
+    J[7] = t0*t13 + t21*t3;
+    J[8] = AM_REAL(0.0);
+    J[9] = t0;
+    J[10] = t3;
+    J[11] = AM_REAL(0.0);
+    J[12] = t0*t16 - t15*t3;
+    J[13] = -t0*t19;
+    J[14] = -t0*t18;
+    J[15] = -t0*t17;
+    J[16] = t0*t21 - t13*t3;
+    J[17] = AM_REAL(0.0);
+    J[18] = AM_REAL(0.0);
+    J[19] = AM_REAL(0.0);
+    J[20] = AM_REAL(1.0);
+    J[21] = AM_REAL(0.0);
+    J[22] = k[10]*t1 + t23;
+    J[23] = t23;
+    J[24] = t22;
+    J[25] = -t20*t31;
+    J[26] = AM_REAL(0.0);
+    J[27] = AM_REAL(0.0);
+    J[28] = AM_REAL(0.0);
+    J[29] = AM_REAL(0.0);
+    J[30] = AM_REAL(1.0);
+    J[31] = AM_REAL(0.0);
+    J[32] = AM_REAL(0.0);
+    J[33] = AM_REAL(0.0);
+    J[34] = AM_REAL(0.0);
+    J[35] = AM_REAL(0.0);
 }
-
-int am_hextilt_dynamic_compensation(const am_hextilt_prepared *pp, const am_hextilt_compensation_gains *gains,
-    am_hextilt_compensation_state *state, const am_real q[NQ], const am_real mu[NQ], const am_real mu_K[NQ],
-    am_real mu_D[NQ])
-{
-    am_real M[NQ * NQ], C_mu[NQ], g[NQ], a[NQ], out[NQ];
-    const am_real *mu_K_prev, *mu_prev;
-    int i, j;
-    if (pp == 0 || gains == 0 || state == 0 || q == 0 || mu == 0 || mu_K == 0 || mu_D == 0) {
-        return AM_ERR_ARGUMENT;
-    }
-    if (!am_all_finite(q, NQ) || !am_all_finite(mu, NQ) || !am_all_finite(mu_K, NQ)) {
-        return AM_ERR_NONFINITE;
-    }
-    mu_K_prev = state->started ? state->mu_K_prev : mu_K; /* mu_K(-1) = mu_K(0), mu(-1) = mu(0) */
-    mu_prev = state->started ? state->mu_prev : mu;
-    am_hextilt_fused_terms(q, mu, pp, 0, 0, M, C_mu, g, 0);
-    for (i = 0; i < NQ; ++i) { /* the desired acceleration of eq. 78 */
-        const am_real e = mu_K_prev[i] - (gains->current_error ? mu[i] : mu_prev[i]);
-        a[i] = (mu_K[i] + gains->Omega[i] / (gains->sigma[i] + AM_FABS(e)) * e - mu_K_prev[i]) / gains->T0;
-    }
-    for (i = 0; i < NQ; ++i) {
-        am_real s = C_mu[i] + g[i];
-        for (j = 0; j < NQ; ++j) {
-            s += M[i * NQ + j] * a[j];
-        }
-        out[i] = s;
-    }
-    if (!am_all_finite(out, NQ)) {
-        return AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NQ; ++i) {
-        mu_D[i] = out[i];
-        state->mu_K_prev[i] = mu_K[i];
-        state->mu_prev[i] = mu[i];
-    }
-    state->started = 1;
-    return AM_OK;
-}
-
-int am_hextilt_saturate(const am_real lower[NQ], const am_real upper[NQ], const am_real in[NQ], am_real out[NQ])
-{
-    int i, mask = 0;
-    if (!am_all_finite(in, NQ)) {
-        return -AM_ERR_NONFINITE;
-    }
-    for (i = 0; i < NQ; ++i) {
-        const am_real v = in[i] < lower[i] ? lower[i] : in[i] > upper[i] ? upper[i] : in[i];
-        mask |= (v != in[i]) << i;
-        out[i] = v;
-    }
-    return mask;
-}
-
-/* The plant's functions (manifest.PLANT_FUNCTIONS): am_hextilt_coordinate_rates and
- * am_hextilt_forward_dynamics, the same code but for the sines and cosines of the coordinates,
- * which they read from sc (sc[i] = sin q_i, sc[NQ + i] = cos q_i) instead of computing them, and
- * those of sums of coordinates, which they form from sc by the angle-addition identities. */
 
 /* q_dot = T(q) mu (paper eq. 4);
  * sin and cos of q[3] read from sc; 6 operations (2 add, 4 mul). */
-static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
+static void sc_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
     const am_real sc[2 * NQ], const am_hextilt_prepared *pp, am_real q_dot[9])
 {
     (void)pp;
@@ -220,9 +210,337 @@ static void plant_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
     q_dot[8] = mu[8];
 }
 
+/* Everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78): M, C_mu, g only;
+ * sin and cos of q[4, 5, 6, 7, 8] read from sc; 931 operations (372 add, 559 mul). */
+static void sc_fused_terms(const am_real q[NQ], const am_real mu[NQ],
+    const am_real sc[2 * NQ], const am_hextilt_prepared *pp, am_real M[81], am_real C_mu[9], am_real g[9])
+{
+    const am_real *k = pp->k;
+    (void)q;
+    const am_real t1 = sc[4];
+    const am_real t2 = sc[5];
+    const am_real t3 = sc[6];
+    const am_real t4 = sc[7];
+    const am_real t5 = sc[8];
+    const am_real t7 = sc[13];
+    const am_real t8 = sc[14];
+    const am_real t9 = sc[15];
+    const am_real t10 = sc[16];
+    const am_real t11 = sc[17];
+    const am_real t12 = t1*t8 + t2*t7;
+    const am_real t13 = t2*t9 + t3*t8;
+    const am_real t14 = t7*t8 - t1*t2;
+    const am_real t15 = t8*t9 - t2*t3;
+    const am_real t16 = t12*t9 + t14*t3;
+    const am_real t17 = t14*t9 - t12*t3;
+    const am_real t20 = k[4]*t1;
+    const am_real t33 = k[14]*t4;
+    const am_real t34 = k[13] + t33;
+    const am_real t35 = k[14]*t10;
+    const am_real t36 = k[25] + t35;
+    const am_real t37 = k[15]*t16 + t17*t36;
+    const am_real t38 = k[21]*t12 + k[23]*t14 + t37;
+    const am_real t39 = k[20]*t1 + k[24]*t7 + t38;
+    const am_real t40 = t16*t4;
+    const am_real t41 = k[27]*t17 + t16*t36;
+    const am_real t42 = k[23]*t12 + k[29]*t14 + t41;
+    const am_real t43 = k[24]*t1 + k[28]*t7 + t42;
+    const am_real t44 = k[26] + t43;
+    const am_real t45 = t17*t4;
+    const am_real t46 = (t11*t11);
+    const am_real t47 = k[31]*t46;
+    const am_real t48 = (t17*t17);
+    const am_real t49 = t1*t16;
+    const am_real t50 = t1*t7;
+    const am_real t51 = t12*t16;
+    const am_real t52 = t16*t17;
+    const am_real t53 = (t10*t10);
+    const am_real t54 = t48*t53;
+    const am_real t55 = t17*t40;
+    const am_real t56 = t11*t5;
+    const am_real t57 = t10*t16;
+    const am_real t58 = t10*t17;
+    const am_real t59 = t10*t45;
+    const am_real t60 = k[64]*t46;
+    const am_real t61 = k[62] + t60;
+    const am_real t62 = k[53]*t17 + k[54]*t16 + k[59]*t58 + k[60]*t40 + t57*(k[31]*t56 + k[61]) + t59*t61;
+    const am_real t63 = k[52]*t12 + t14*(k[55] + k[58]*t4) + t62;
+    const am_real t64 = k[63]*t1 + t63 + t7*(k[56] + k[57]*t4);
+    const am_real t65 = k[64]*t56;
+    const am_real t66 = k[66] + t65;
+    const am_real t67 = k[60]*t58 + k[69]*t40 + t10*(k[67]*t1 + k[68]*t12) + t16*(k[65] + t60) + t45*t66;
+    const am_real t68 = t10*t15;
+    const am_real t69 = t13*t3;
+    const am_real t70 = t13*t9;
+    const am_real t71 = t15*t3;
+    const am_real t72 = t15*t9;
+    const am_real t73 = t10*t9;
+    const am_real t74 = t53*t61;
+    const am_real t75 = k[43]*t73 + k[49]*t9 + k[72]*t3 + t74;
+    const am_real t76 = k[57]*t68 + k[75]*t13 + k[77]*t15;
+    const am_real t77 = t69 + t72;
+    const am_real t78 = k[76]*t77 + k[78]*t71 + k[79]*t70 + k[80] + t75 + t76;
+    const am_real t79 = k[58]*t73 + k[81]*t3 + k[82]*t9 + k[83] + t74;
+    const am_real t80 = t76 + t79;
+    const am_real t81 = k[84]*t4 + t10*t66;
+    const am_real t82 = k[68]*t3*t4 + t81;
+    const am_real t83 = k[67]*t13*t4 + t82;
+    const am_real t84 = k[232]*t4;
+    const am_real t85 = mu[3]*t1;
+    const am_real t86 = t8*t85;
+    const am_real t87 = mu[3]*t7;
+    const am_real t88 = t2*t87;
+    const am_real t89 = t86 + t88;
+    const am_real t90 = t89;
+    const am_real t91 = mu[4]*t89 + mu[5]*t90;
+    const am_real t92 = t2*t85;
+    const am_real t93 = t92 - t8*t87;
+    const am_real t94 = t3*t90 + t9*t93;
+    const am_real t95 = mu[4]*(mu[3]*t7*t8 - t92) - mu[5]*t93;
+    const am_real t96 = mu[6]*t94 + t3*t91 - t9*t95;
+    const am_real t97 = -t96;
+    const am_real t98 = t3*t93 - t9*t90;
+    const am_real t99 = -t98;
+    const am_real t100 = k[125]*t94 + k[126]*t99;
+    const am_real t101 = mu[4] + mu[5];
+    const am_real t102 = mu[6] + t101;
+    const am_real t103 = k[127]*t102 + k[128]*t94;
+    const am_real t104 = k[11]*t93;
+    const am_real t105 = (mu[3]*mu[3]);
+    const am_real t106 = k[4]*((mu[4]*mu[4]) + (t1*t1)*t105);
+    const am_real t107 = t105*t20*t7;
+    const am_real t108 = t107*t8 - t106*t2;
+    const am_real t109 = t104*t90 + t108;
+    const am_real t110 = t106*t8 + t107*t2;
+    const am_real t111 = k[5]*((t101*t101) + (t90*t90)) + t110;
+    const am_real t112 = t109*t3 + t111*t9;
+    const am_real t113 = k[124]*t97 + t100*t99 - t102*t103 + t112;
+    const am_real t114 = mu[6]*t99 + t3*t95 + t9*t91;
+    const am_real t115 = t10*t94 + t102*t4;
+    const am_real t116 = -mu[7]*t115 - t114*t4;
+    const am_real t117 = t10*t102 - t4*t94;
+    const am_real t118 = (t117*t117);
+    const am_real t119 = mu[7] + t98;
+    const am_real t120 = k[134]*t119 + k[135]*t115;
+    const am_real t121 = k[2]*(t102*t94 + t97) + t112;
+    const am_real t122 = mu[4]*t87;
+    const am_real t123 = k[132]*t122;
+    const am_real t124 = k[5]*t95 + t101*t104 + t123;
+    const am_real t125 = k[131]*((t94*t94) + (t99*t99)) + t124;
+    const am_real t126 = t10*t121 + t125*t4;
+    const am_real t127 = k[130]*t116 + k[133]*t118 - t119*t120 + t126;
+    const am_real t128 = t11*t117 + t119*t5;
+    const am_real t129 = t11*t119 - t117*t5;
+    const am_real t130 = k[0]*t119 + k[6]*t115;
+    const am_real t131 = k[137]*((t128*t128) + (t129*t129)) + k[3]*t116 + k[8]*t118 - t119*t130 + t126;
+    const am_real t132 = k[136]*t127 + k[138]*t131;
+    const am_real t133 = mu[7]*t117 + t10*t114;
+    const am_real t134 = t117*t119;
+    const am_real t135 = t115*t117;
+    const am_real t136 = t10*t125 - t121*t4;
+    const am_real t137 = t135 + t96;
+    const am_real t138 = k[130]*t134 + k[134]*t137 + k[135]*t133 + t136;
+    const am_real t139 = k[0]*t137 + k[3]*t134 + k[6]*t133 + t136;
+    const am_real t140 = t111*t3;
+    const am_real t141 = t109*t9;
+    const am_real t142 = k[131]*t102*t99 + k[2]*t114 + t140 - t141;
+    const am_real t143 = k[6]*t118 + k[8]*t116 + t115*t130 + t142;
+    const am_real t144 = t11*t96 - mu[8]*t128 - t116*t5;
+    const am_real t145 = mu[8] + t115;
+    const am_real t146 = k[139]*t145;
+    const am_real t147 = k[139]*t144 + t11*t139 + t128*t146 + t143*t5;
+    const am_real t148 = k[138]*t11;
+    const am_real t149 = mu[8]*t129 + t11*t116 + t5*t96;
+    const am_real t150 = k[137]*t149 + t11*t143 + t129*t146 - t139*t5;
+    const am_real t151 = k[140]*t150;
+    const am_real t152 = t147*t148 + t151*t5;
+    const am_real t153 = k[136]*t138 + t152;
+    const am_real t154 = t10*t132 - t153*t4;
+    const am_real t155 = k[129]*t113 + t154;
+    const am_real t156 = k[119]*t93 + k[120]*t90;
+    const am_real t157 = k[121]*t101 + k[122]*t93;
+    const am_real t158 = k[118]*t95 - t101*t157 + t110 + t156*t90;
+    const am_real t159 = k[124]*t99 + k[141]*t102;
+    const am_real t160 = k[128]*t114 - t100*t94 + t102*t159 - t140 + t141;
+    const am_real t161 = k[133]*t116 + k[135]*t118 + t115*t120 + t142;
+    const am_real t162 = t147*t5;
+    const am_real t163 = k[140]*t162 + k[142]*t161 + t11*t151;
+    const am_real t164 = k[129]*t160 + t163;
+    const am_real t165 = k[123]*t158 + t155*t9 - t164*t3;
+    const am_real t166 = k[114]*t87;
+    const am_real t167 = k[144]*mu[4] + t166;
+    const am_real t168 = k[113]*t87 + k[115]*t85;
+    const am_real t169 = mu[4]*(t166 - t167) + t168*t85;
+    const am_real t170 = k[118]*t90 + k[143]*t101;
+    const am_real t171 = k[122]*t91 + t101*t170 + t108 - t156*t93;
+    const am_real t172 = t155*t3 + t164*t9;
+    const am_real t173 = k[123]*t171 + t172;
+    const am_real t174 = k[117]*t169 + t165*t8 - t173*t2;
+    const am_real t175 = k[113]*mu[4] + k[114]*t85;
+    const am_real t176 = mu[4]*t85;
+    const am_real t177 = k[116]*t176 + mu[4]*t175 + t168*t87;
+    const am_real t178 = t165*t2 + t173*t8;
+    const am_real t179 = k[117]*t177 + t178;
+    const am_real t180 = mu[1]*mu[3];
+    const am_real t181 = k[115]*t122 + k[145]*t176 - t167*t87 - t175*t85;
+    const am_real t182 = k[119]*t91 + k[120]*t95 + t123 + t157*t93 - t170*t90;
+    const am_real t183 = k[125]*t114 + k[126]*t97 + t103*t94 + t124 - t159*t99;
+    const am_real t184 = t10*t153;
+    const am_real t185 = t132*t4;
+    const am_real t186 = mu[0]*mu[3];
+    const am_real t187 = k[163]*t115 + k[164]*t119 + k[66]*t117;
+    const am_real t188 = k[165]*t117 + k[66]*t119;
+    const am_real t189 = t128*t129;
+    const am_real t190 = k[85]*t133 + t189*(k[166] + k[167]);
+    const am_real t191 = k[162]*t133 + k[163]*t96 + k[168]*t138 + k[6]*t152 + t117*t187 - t119*t188 + t190;
+    const am_real t192 = k[159]*t94 + k[160]*t99 + k[161]*t102;
+    const am_real t193 = t129*t145;
+    const am_real t194 = k[170]*t149 + k[172]*t150 + t193*(k[171] + k[85]);
+    const am_real t195 = k[162]*t115 + k[163]*t119;
+    const am_real t196 = t128*t145;
+    const am_real t197 = k[166]*t144 + k[173]*t147 + t196*(k[170] + k[70]);
+    const am_real t198 = k[165]*t116 + k[174]*t127 + k[175]*t131 + k[176]*t161 + k[66]*t96
+        + k[8]*(k[138]*t162 + t148*t150) + t11*t194 - t115*t187 + t119*t195 - t197*t5;
+    const am_real t199 = k[158]*t94 + k[160]*t102 + k[169]*t99;
+    const am_real t200 = k[131]*t163 + k[157]*t114 + k[158]*t97 + k[177]*t183 + k[178]*t160 + t10*t191 - t102*t199
+        + t192*t99 - t198*t4;
+    const am_real t201 = k[154]*t93 + k[155]*t90 + k[156]*t101;
+    const am_real t202 = t117*t195;
+    const am_real t203 = k[157]*t94 + k[158]*t99 + k[159]*t102;
+    const am_real t204 = t11*t197;
+    const am_real t205 = t194*t5;
+    const am_real t206 = t115*t188;
+    const am_real t207 = k[158]*t114 + k[169]*t97 + k[176]*t138 + k[180]*t133 + k[181]*t96 + k[182]*t113 + k[22]*t183
+        + k[2]*t154 + k[61]*t116 + k[8]*t152 + t102*t203 - t192*t94 + t202 - t204 - t205 - t206;
+    const am_real t208 = k[153]*t93 + k[155]*t101 + k[179]*t90;
+    const am_real t209 = k[152]*t91 + k[153]*t95 + k[183]*t171 + k[29]*t182 - t101*t208 + t200*t9 + t201*t90
+        - t207*t3;
+    const am_real t210 = k[129]*t183 + t184 + t185;
+    const am_real t211 = k[152]*t93 + k[153]*t90 + k[154]*t101;
+    const am_real t212 = k[153]*t91 + k[179]*t95 + k[184]*t158 + k[185]*t182 + k[5]*t210 + t101*t211 + t200*t3
+        - t201*t93 + t207*t9;
+    const am_real t213 = k[150]*mu[4];
+    const am_real t214 = k[151]*t87 + t213;
+    const am_real t215 = k[187]*mu[4] + k[188]*t87;
+    const am_real t216 = k[159]*t114 + k[160]*t97 + k[196]*t113 + k[25]*t160 + t10*t198 + t191*t4 + t199*t94
+        - t203*t99;
+    const am_real t217 = k[11]*t172 + k[154]*t91 + k[155]*t95 + k[195]*t171 + k[21]*t158 + t208*t93 - t211*t90 + t216;
+    const am_real t218 = k[199]*t17 + k[202]*t57 + k[205]*t16;
+    const am_real t219 = k[200]*t12 + k[204]*t14 + t218;
+    M[0] = k[206];
+    M[1] = AM_REAL(0.0);
+    M[2] = AM_REAL(0.0);
+    M[3] = k[207]*t34;
+    M[4] = k[207]*t39;
+    M[5] = k[207]*t38;
+    M[6] = k[207]*t37;
+    M[7] = k[208]*t40;
+    M[8] = AM_REAL(0.0);
+    M[9] = AM_REAL(0.0);
+    M[10] = k[209];
+    M[11] = AM_REAL(0.0);
+    M[12] = k[210]*t44;
+    M[13] = AM_REAL(0.0);
+    M[14] = AM_REAL(0.0);
+    M[15] = AM_REAL(0.0);
+    M[16] = k[211]*t10;
+    M[17] = AM_REAL(0.0);
+    M[18] = AM_REAL(0.0);
+    M[19] = AM_REAL(0.0);
+    M[20] = k[212];
+    M[21] = AM_REAL(0.0);
+    M[22] = k[213]*t43;
+    M[23] = k[213]*t42;
+    M[24] = k[213]*t41;
+    M[25] = k[214]*t45;
+    M[26] = AM_REAL(0.0);
+    M[27] = k[215]*t34;
+    M[28] = k[215]*t44;
+    M[29] = AM_REAL(0.0);
+    M[30] = k[215]*(k[216] + k[30]*(t7*t7) + k[32]*(t14*t14) + k[34]*t4 + k[38]*t52 + k[46]*t50
+        + k[48]*t49 + k[49]*t51 + t1*(k[39]*t17 + k[41]*t12 + k[47]*t14)
+        + t10*(k[42]*t49 + k[43]*t51 + k[44]*t52) + t12*(k[37]*t14 + k[40]*t17) + t47
+        + t48*(k[33] + k[36]*t46) + t54*(k[35] + t47) + t55*(k[45] + k[50]*t56));
+    M[31] = k[215]*t64;
+    M[32] = k[215]*t63;
+    M[33] = k[215]*t62;
+    M[34] = k[215]*t67;
+    M[35] = k[217]*t58;
+    M[36] = k[218]*t39;
+    M[37] = AM_REAL(0.0);
+    M[38] = k[218]*t43;
+    M[39] = k[218]*t64;
+    M[40] = k[218]*(k[219] + k[41]*t77 + k[42]*t68 + k[47]*t71 + k[48]*t15 + k[71]*t13 + k[73]*t70
+        + t75);
+    M[41] = k[218]*t78;
+    M[42] = k[218]*t80;
+    M[43] = k[218]*t83;
+    M[44] = k[220]*t4;
+    M[45] = k[221]*t38;
+    M[46] = AM_REAL(0.0);
+    M[47] = k[221]*t42;
+    M[48] = k[221]*t63;
+    M[49] = k[221]*t78;
+    M[50] = k[221]*(k[222] + t75);
+    M[51] = k[221]*t79;
+    M[52] = k[221]*t82;
+    M[53] = k[223]*t4;
+    M[54] = k[224]*t37;
+    M[55] = AM_REAL(0.0);
+    M[56] = k[224]*t41;
+    M[57] = k[224]*t62;
+    M[58] = k[224]*t80;
+    M[59] = k[224]*t79;
+    M[60] = k[224]*(k[225] + t74);
+    M[61] = k[224]*t81;
+    M[62] = k[226]*t4;
+    M[63] = k[227]*t40;
+    M[64] = k[227]*t10;
+    M[65] = k[228]*t45;
+    M[66] = k[229]*t67;
+    M[67] = k[229]*t83;
+    M[68] = k[229]*t82;
+    M[69] = k[229]*t81;
+    M[70] = k[229]*(k[230] + t47);
+    M[71] = AM_REAL(0.0);
+    M[72] = AM_REAL(0.0);
+    M[73] = AM_REAL(0.0);
+    M[74] = AM_REAL(0.0);
+    M[75] = k[231]*t58;
+    M[76] = t84;
+    M[77] = t84;
+    M[78] = t84;
+    M[79] = AM_REAL(0.0);
+    M[80] = k[233];
+    C_mu[0] = k[207]*(k[18]*t105 + k[251]*mu[0] + k[252]*t180 + t1*t174 + t179*t7);
+    C_mu[1] = k[210]*(k[12]*t186 + k[146]*t181 + k[147]*t182 + k[148]*t183 + k[149]*t105 + k[253]*mu[1]
+        - t184 - t185);
+    C_mu[2] = k[213]*(k[254]*mu[2] + t1*t179 - t174*t7);
+    C_mu[3] = k[215]*(k[240]*mu[3] + t1*(k[186]*t169 + k[189]*t181 + k[190]*t122
+        + k[4]*(k[123]*t182 + t210) + mu[4]*t214 + t2*t209 + t212*t8 + t215*t87) - t180*t34
+        + t186*t44
+        - t7*(k[191]*t177 + k[28]*t181 + t176*(k[192] + k[193]) - t2*t212 + t209*t8 + t215*t85));
+    C_mu[4] = k[218]*(k[10]*t178 + k[193]*t105*t50 + k[194]*t177 + k[20]*t169 + k[242]*mu[4] - t180*t39
+        + t217 + t85*(t213 - t214));
+    C_mu[5] = k[221]*(k[244]*mu[5] - t180*t38 + t217);
+    C_mu[6] = k[224]*(k[246]*mu[6] - t180*t37 + t216);
+    C_mu[7] = k[229]*(k[0]*t152 + k[163]*t133 + k[164]*t96 + k[197]*t138 + k[19]*t10*t186 + k[248]*mu[7]
+        + k[66]*t116 + t16*t180*t33 - t202 + t204 + t205 + t206);
+    C_mu[8] = k[249]*(k[255]*mu[8] + t190);
+    g[0] = AM_REAL(0.0);
+    g[1] = AM_REAL(0.0);
+    g[2] = k[256];
+    g[3] = AM_REAL(0.0);
+    g[4] = k[218]*(k[201]*t1 + k[203]*t7 + t219);
+    g[5] = k[221]*t219;
+    g[6] = k[224]*t218;
+    g[7] = k[257]*t45;
+    g[8] = AM_REAL(0.0);
+}
+
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M (paper eq. 49);
  * sin and cos of q[4, 5, 6, 7, 8] read from sc; 1125 operations (484 add, 636 mul, 5 div). */
-static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], const am_real mu_ref[NQ],
+static void sc_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], const am_real mu_ref[NQ],
     const am_real sc[2 * NQ], const am_hextilt_prepared *pp, am_real mu_dot[9])
 {
     const am_real *k = pp->k;
@@ -591,30 +909,174 @@ static void plant_forward_dynamics(const am_real q[NQ], const am_real mu[NQ], co
     mu_dot[8] = t335;
 }
 
+/* The coordinates whose sine and cosine the sc forms read (the angles). */
+#define NA 6
+static const int sc_angle[NA] = { 3, 4, 5, 6, 7, 8 };
+
+void am_hextilt_angle_trig(const am_real q[NQ], am_real sc[2 * NQ])
+{
+    int i, a;
+    for (i = 0; i < 2 * NQ; ++i) {
+        sc[i] = AM_REAL(0.0);
+    }
+    for (a = 0; a < NA; ++a) {
+        const am_real angle = q[sc_angle[a]]; /* read once: one sincos call (sc may alias q) */
+        sc[sc_angle[a]] = AM_SIN(angle);
+        sc[NQ + sc_angle[a]] = AM_COS(angle);
+    }
+}
+
+void am_hextilt_task_pose_sc(const am_real q[NQ], const am_real sc[2 * NQ], const am_hextilt_prepared *pp,
+    am_real xi[NXI])
+{
+    sc_task_pose(q, sc, pp, xi);
+}
+
+int am_hextilt_kinematic_control(const am_hextilt_prepared *pp, const am_hextilt_kinematic_gains *gains,
+    const am_real q[NQ], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+{
+    am_real sc[2 * NQ], xi[NXI];
+    if (pp == 0 || gains == 0 || q == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_hextilt_angle_trig(q, sc);
+    sc_task_pose(q, sc, pp, xi); /* eqs. 5-8; a non-finite q is rejected below */
+    return am_hextilt_kinematic_control_sc(pp, gains, q, sc, xi, xi_d, v_d, mu_K, mu_h);
+}
+
+int am_hextilt_kinematic_control_at(const am_hextilt_prepared *pp, const am_hextilt_kinematic_gains *gains,
+    const am_real q[NQ], const am_real xi[NXI], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ],
+    am_real mu_h[NQ])
+{
+    am_real sc[2 * NQ];
+    if (q == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_hextilt_angle_trig(q, sc);
+    return am_hextilt_kinematic_control_sc(pp, gains, q, sc, xi, xi_d, v_d, mu_K, mu_h);
+}
+
+int am_hextilt_kinematic_control_sc(const am_hextilt_prepared *pp, const am_hextilt_kinematic_gains *gains,
+    const am_real q[NQ], const am_real sc[2 * NQ], const am_real xi[NXI], const am_real xi_d[NXI],
+    const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
+{
+    am_real J[NXI * NQ], r[NXI], zero[NXI], mu0[NQ], out[NQ], h[NQ];
+    int i, status;
+    if (pp == 0 || gains == 0 || q == 0 || sc == 0 || xi == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    if (!am_all_finite(q, NQ) || !am_all_finite(sc, 2 * NQ) || !am_all_finite(xi, NXI) || !am_all_finite(xi_d, NXI)
+        || !am_all_finite(v_d, NXI) || !am_all_finite(gains->Gamma, NXI) || !am_all_finite(gains->sigma, NXI)
+        || !am_all_finite(gains->K2, NQ) || !am_all_finite(gains->q_d, NQ - 4) || !isfinite(gains->damping)) {
+        return AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NXI; ++i) { /* Gamma_i / (sigma_i + |e_i|) needs sigma_i > 0 */
+        if (!(gains->sigma[i] > 0) || !(gains->damping >= 0)) {
+            return AM_ERR_DOMAIN;
+        }
+    }
+    sc_task_jacobian(q, sc, pp, J);
+    for (i = 0; i < NXI; ++i) { /* r = v_d + Gamma(k) (xi_d - xi), eqs. 57 and 61 */
+        const am_real e = i == NXI - 1 ? wrap_angle(xi_d[i] - xi[i]) : xi_d[i] - xi[i];
+        r[i] = v_d[i] + gains->Gamma[i] / (gains->sigma[i] + AM_FABS(e)) * e;
+        zero[i] = AM_REAL(0.0);
+    }
+    for (i = 0; i < NQ; ++i) { /* mu_0 = K2 tanh([0 0 0 0, q_d - q_arm]), eq. 90 */
+        mu0[i] = i < 4 ? AM_REAL(0.0) : gains->K2[i] * AM_TANH(gains->q_d[i - 4] - q[i]);
+    }
+    /* mu_K = J^+ r + (I - J^+ J) mu_0 = mu_0 + J^+ (r - J mu_0), eq. 63 */
+    if ((status = project(J, gains->damping, r, mu0, out)) != AM_OK) {
+        return status;
+    }
+    if (mu_h != 0 && (status = project(J, gains->damping, zero, mu0, h)) != AM_OK) {
+        return status;
+    }
+    if (!am_all_finite(out, NQ) || (mu_h != 0 && !am_all_finite(h, NQ))) {
+        return AM_ERR_NONFINITE; /* finite inputs that overflow (|xi_d - xi| beyond ~1e150) */
+    }
+    for (i = 0; i < NQ; ++i) {
+        mu_K[i] = out[i];
+        if (mu_h != 0) {
+            mu_h[i] = h[i];
+        }
+    }
+    return AM_OK;
+}
+
+int am_hextilt_dynamic_compensation(const am_hextilt_prepared *pp, const am_hextilt_compensation_gains *gains,
+    am_hextilt_compensation_state *state, const am_real q[NQ], const am_real mu[NQ], const am_real mu_K[NQ],
+    am_real mu_D[NQ])
+{
+    am_real sc[2 * NQ];
+    if (q == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    am_hextilt_angle_trig(q, sc);
+    return am_hextilt_dynamic_compensation_sc(pp, gains, state, q, sc, mu, mu_K, mu_D);
+}
+
+int am_hextilt_dynamic_compensation_sc(const am_hextilt_prepared *pp, const am_hextilt_compensation_gains *gains,
+    am_hextilt_compensation_state *state, const am_real q[NQ], const am_real sc[2 * NQ], const am_real mu[NQ],
+    const am_real mu_K[NQ], am_real mu_D[NQ])
+{
+    am_real M[NQ * NQ], C_mu[NQ], g[NQ], a[NQ], out[NQ];
+    const am_real *mu_K_prev, *mu_prev;
+    int i, j;
+    if (pp == 0 || gains == 0 || state == 0 || q == 0 || sc == 0 || mu == 0 || mu_K == 0 || mu_D == 0) {
+        return AM_ERR_ARGUMENT;
+    }
+    if (!am_all_finite(q, NQ) || !am_all_finite(sc, 2 * NQ) || !am_all_finite(mu, NQ) || !am_all_finite(mu_K, NQ)) {
+        return AM_ERR_NONFINITE;
+    }
+    mu_K_prev = state->started ? state->mu_K_prev : mu_K; /* mu_K(-1) = mu_K(0), mu(-1) = mu(0) */
+    mu_prev = state->started ? state->mu_prev : mu;
+    sc_fused_terms(q, mu, sc, pp, M, C_mu, g);
+    for (i = 0; i < NQ; ++i) { /* the desired acceleration of eq. 78 */
+        const am_real e = mu_K_prev[i] - (gains->current_error ? mu[i] : mu_prev[i]);
+        a[i] = (mu_K[i] + gains->Omega[i] / (gains->sigma[i] + AM_FABS(e)) * e - mu_K_prev[i]) / gains->T0;
+    }
+    for (i = 0; i < NQ; ++i) {
+        am_real s = C_mu[i] + g[i];
+        for (j = 0; j < NQ; ++j) {
+            s += M[i * NQ + j] * a[j];
+        }
+        out[i] = s;
+    }
+    if (!am_all_finite(out, NQ)) {
+        return AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NQ; ++i) {
+        mu_D[i] = out[i];
+        state->mu_K_prev[i] = mu_K[i];
+        state->mu_prev[i] = mu[i];
+    }
+    state->started = 1;
+    return AM_OK;
+}
+
+int am_hextilt_saturate(const am_real lower[NQ], const am_real upper[NQ], const am_real in[NQ], am_real out[NQ])
+{
+    int i, mask = 0;
+    if (!am_all_finite(in, NQ)) {
+        return -AM_ERR_NONFINITE;
+    }
+    for (i = 0; i < NQ; ++i) {
+        const am_real v = in[i] < lower[i] ? lower[i] : in[i] > upper[i] ? upper[i] : in[i];
+        mask |= (v != in[i]) << i;
+        out[i] = v;
+    }
+    return mask;
+}
+
 /* x = [q, mu]: dx = [q_dot = T(q) mu (eq. 4), mu_dot from eq. 49 under the command mu_ref + delta]
  * (the unrolled sparse LDL^T of Gp M = T^T Mbar T + Gd, which is symmetric positive definite),
  * with sc the sines and cosines at x; AM_ERR_NONFINITE for a non-finite acceleration. */
 static int plant_derivative(const am_hextilt_prepared *pp, const am_real command[NQ], const am_real x[2 * NQ],
     const am_real sc[2 * NQ], am_real dx[2 * NQ])
 {
-    plant_coordinate_rates(x, x + NQ, sc, pp, dx);
-    plant_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
+    sc_coordinate_rates(x, x + NQ, sc, pp, dx);
+    sc_forward_dynamics(x, x + NQ, command, sc, pp, dx + NQ);
     return am_all_finite(dx + NQ, NQ) ? AM_OK : AM_ERR_NONFINITE;
-}
-
-/* The coordinates whose sine and cosine the plant's functions read (the angles). */
-#define NA 6
-static const int plant_angle[NA] = { 3, 4, 5, 6, 7, 8 };
-
-/* sc at x: the sines and cosines of the angles, by libm (AM_SIN, AM_COS). */
-static void angle_trig(const am_real x[2 * NQ], am_real sc[2 * NQ])
-{
-    int a;
-    for (a = 0; a < NA; ++a) {
-        const int i = plant_angle[a];
-        sc[i] = AM_SIN(x[i]);
-        sc[NQ + i] = AM_COS(x[i]);
-    }
 }
 
 /* The largest angle increment d (rad) of an RK4 stage whose sine and cosine come from the step's
@@ -640,8 +1102,8 @@ static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h,
         y[i] = x[i] + h * k[i];
     }
     for (a = 0; a < NA; ++a) {
-        const am_real d = h * k[plant_angle[a]];
-        i = plant_angle[a];
+        const am_real d = h * k[sc_angle[a]];
+        i = sc_angle[a];
         if (AM_FABS(d) <= AM_ANGLE_STEP) {
             const am_real s = sc0[i], c = sc0[NQ + i], z = d * d;
             const am_real sin_d = d + d * z * (s3 + z * (s5 + z * s7));
@@ -649,8 +1111,9 @@ static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h,
             sc[i] = s + (c * sin_d - s * ver_d);
             sc[NQ + i] = c - (s * sin_d + c * ver_d);
         } else {
-            sc[i] = AM_SIN(y[i]);
-            sc[NQ + i] = AM_COS(y[i]);
+            const am_real angle = y[i]; /* read once: one sincos call (sc may alias y) */
+            sc[i] = AM_SIN(angle);
+            sc[NQ + i] = AM_COS(angle);
         }
     }
 }
@@ -701,8 +1164,8 @@ static int plant_rk4(const am_hextilt_prepared *pp, const am_real command[NQ], a
         x[i] = y[i];
     }
     for (i = 0; i < NA && carry; ++i) {
-        sc0[plant_angle[i]] = sc[plant_angle[i]];
-        sc0[NQ + plant_angle[i]] = sc[NQ + plant_angle[i]];
+        sc0[sc_angle[i]] = sc[sc_angle[i]];
+        sc0[NQ + sc_angle[i]] = sc[NQ + sc_angle[i]];
     }
     return AM_OK;
 }
@@ -723,7 +1186,7 @@ int am_hextilt_plant_step(const am_hextilt_prepared *pp, const am_real mu_ref[NQ
         x[i] = q[i];
         x[NQ + i] = mu[i];
     }
-    angle_trig(x, sc); /* libm's, once per call: the substeps carry them on (plant_rk4) */
+    am_hextilt_angle_trig(x, sc); /* libm's, once per call: the substeps carry them on (plant_rk4) */
     for (i = 0; i < substeps && status == AM_OK; ++i) {
         status = plant_rk4(pp, command, x, sc, T0 / (am_real)substeps, i + 1 < substeps);
     }

@@ -41,7 +41,7 @@ AM_LANES_INLINE void am_paper_prepared_lanes_set(am_paper_prepared_lanes *out, i
 
 /* q_dot = T(q) mu
  * (paper eq. 4), lane by lane, sin and cos of q[3] read from sc (as
- * am_paper_control.c's plant_coordinate_rates); 6 operations (2 add, 4 mul) per lane. */
+ * am_paper_control.c's sc_coordinate_rates); 6 operations (2 add, 4 mul) per lane. */
 AM_LANES_INLINE void am_paper_coordinate_rates_lanes(const am_lanes q[AM_PAPER_NQ], const am_lanes mu[AM_PAPER_NQ],
     const am_lanes sc[2 * AM_PAPER_NQ], const am_paper_prepared_lanes *pp,
     am_lanes q_dot[7])
@@ -61,7 +61,7 @@ AM_LANES_INLINE void am_paper_coordinate_rates_lanes(const am_lanes q[AM_PAPER_N
 
 /* mu_dot from mu_ref = M mu_dot + C mu + g, by an unrolled sparse LDL^T of Gp M
  * (paper eq. 49), lane by lane, sin and cos of q[4, 5, 6] read from sc (as
- * am_paper_control.c's plant_forward_dynamics); 299 operations (110 add, 183 mul, 6 div) per lane. */
+ * am_paper_control.c's sc_forward_dynamics); 299 operations (110 add, 183 mul, 6 div) per lane. */
 AM_LANES_INLINE void am_paper_forward_dynamics_lanes(const am_lanes q[AM_PAPER_NQ], const am_lanes mu[AM_PAPER_NQ], const am_lanes mu_ref[AM_PAPER_NQ],
     const am_lanes sc[2 * AM_PAPER_NQ], const am_paper_prepared_lanes *pp,
     am_lanes mu_dot[7])
@@ -242,20 +242,24 @@ AM_LANES_INLINE am_lanes_mask am_paper_plant_derivative_lanes(const am_paper_pre
     return am_paper_all_finite_lanes(dx + AM_PAPER_NQ, AM_PAPER_NQ);
 }
 
-/* sc at x, lane by lane: libm's sines and cosines of the plant's angles (plant_angle in
+/* sc at x, lane by lane: libm's sines and cosines of the angles (sc_angle in
  * am_paper_control.c: q[3, 4, 5, 6]). */
 AM_LANES_INLINE void am_paper_angle_trig_lanes(const am_lanes x[2 * AM_PAPER_NQ], am_lanes sc[2 * AM_PAPER_NQ])
 {
     int l;
-    for (l = 0; l < AM_LANES; ++l) {
-        sc[3][l] = sin(x[3][l]);
-        sc[10][l] = cos(x[3][l]);
-        sc[4][l] = sin(x[4][l]);
-        sc[11][l] = cos(x[4][l]);
-        sc[5][l] = sin(x[5][l]);
-        sc[12][l] = cos(x[5][l]);
-        sc[6][l] = sin(x[6][l]);
-        sc[13][l] = cos(x[6][l]);
+    for (l = 0; l < AM_LANES; ++l) { /* each angle read once: one sincos call (sc may alias x) */
+        const double a3 = x[3][l];
+        const double a4 = x[4][l];
+        const double a5 = x[5][l];
+        const double a6 = x[6][l];
+        sc[3][l] = sin(a3);
+        sc[10][l] = cos(a3);
+        sc[4][l] = sin(a4);
+        sc[11][l] = cos(a4);
+        sc[5][l] = sin(a5);
+        sc[12][l] = cos(a5);
+        sc[6][l] = sin(a6);
+        sc[13][l] = cos(a6);
     }
 }
 
@@ -281,8 +285,9 @@ AM_LANES_INLINE void am_paper_stage_lanes(const am_lanes x[2 * AM_PAPER_NQ], con
         sc[10] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[3][l] = sin(y[3][l]);
-                sc[10][l] = cos(y[3][l]);
+                const double angle = y[3][l]; /* read once: one sincos call */
+                sc[3][l] = sin(angle);
+                sc[10][l] = cos(angle);
             }
         }
     }
@@ -295,8 +300,9 @@ AM_LANES_INLINE void am_paper_stage_lanes(const am_lanes x[2 * AM_PAPER_NQ], con
         sc[11] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[4][l] = sin(y[4][l]);
-                sc[11][l] = cos(y[4][l]);
+                const double angle = y[4][l]; /* read once: one sincos call */
+                sc[4][l] = sin(angle);
+                sc[11][l] = cos(angle);
             }
         }
     }
@@ -309,8 +315,9 @@ AM_LANES_INLINE void am_paper_stage_lanes(const am_lanes x[2 * AM_PAPER_NQ], con
         sc[12] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[5][l] = sin(y[5][l]);
-                sc[12][l] = cos(y[5][l]);
+                const double angle = y[5][l]; /* read once: one sincos call */
+                sc[5][l] = sin(angle);
+                sc[12][l] = cos(angle);
             }
         }
     }
@@ -323,8 +330,9 @@ AM_LANES_INLINE void am_paper_stage_lanes(const am_lanes x[2 * AM_PAPER_NQ], con
         sc[13] = c - (s * sin_d + c * ver_d);
         for (l = 0; l < AM_LANES; ++l) {
             if (!near[l]) {
-                sc[6][l] = sin(y[6][l]);
-                sc[13][l] = cos(y[6][l]);
+                const double angle = y[6][l]; /* read once: one sincos call */
+                sc[6][l] = sin(angle);
+                sc[13][l] = cos(angle);
             }
         }
     }

@@ -857,21 +857,29 @@ def task_pose(q, pp):
     return xi
 
 
-def _task_pose(q, k):
-    """task_pose in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = sin(q[5])
-    t2 = cos(q[3])
-    t3 = cos(q[5])
+def _task_pose(q, sc, k):
+    """task_pose in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 8 + i, read for q[3, 4, 5, 6] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    29 operations (13 add, 16 mul).
+    """
+    t0 = sc[3]
+    t1 = sc[5]
+    t2 = sc[11]
+    t3 = sc[13]
+    t11 = sc[4]
+    t12 = sc[12]
+    t13 = sc[6]
+    t14 = sc[14]
     t4 = q[3] + q[4]
-    t5 = sin(t4)
-    t6 = q[5] + q[6]
-    t7 = sin(t6)
-    t8 = cos(t4)
-    t9 = cos(t6)
-    t10 = k[1]*t3 + k[2]*t9
-    xi = [k[0]*t2 + q[0] + t10*t8, k[0]*t0 + q[1] + t10*t5, k[3]*t7 + k[4]*t1 + k[5] + q[2], t4]
+    t15 = t0*t12 + t11*t2
+    t16 = t1*t14 + t13*t3
+    t17 = t12*t2 - t0*t11
+    t18 = t14*t3 - t1*t13
+    t10 = k[1]*t3 + k[2]*t18
+    xi = [k[0]*t2 + q[0] + t10*t17, k[0]*t0 + q[1] + t10*t15, k[3]*t16 + k[4]*t1 + k[5] + q[2], t4]
     return xi
 
 
@@ -967,28 +975,35 @@ def task_jacobian(q, pp):
     return J
 
 
-def _task_jacobian(q, k):
-    """task_jacobian in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = sin(q[5])
-    t2 = cos(q[3])
-    t3 = cos(q[5])
-    t4 = q[3] + q[4]
-    t5 = sin(t4)
-    t6 = q[5] + q[6]
-    t7 = sin(t6)
-    t8 = cos(t4)
-    t9 = cos(t6)
-    t10 = k[1]*t3 + k[2]*t9
-    t11 = -t10*t5
-    t12 = k[3]*t7
+def _task_jacobian(q, sc, k):
+    """task_jacobian in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 8 + i, read for q[3, 4, 5, 6] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    31 operations (9 add, 22 mul).
+    """
+    t0 = sc[3]
+    t1 = sc[5]
+    t2 = sc[11]
+    t3 = sc[13]
+    t16 = sc[4]
+    t17 = sc[12]
+    t18 = sc[6]
+    t19 = sc[14]
+    t20 = t0*t17 + t16*t2
+    t21 = t1*t19 + t18*t3
+    t22 = t17*t2 - t0*t16
+    t23 = t19*t3 - t1*t18
+    t10 = k[1]*t3 + k[2]*t23
+    t11 = -t10*t20
+    t12 = k[3]*t21
     t13 = k[4]*t1 + t12
-    t14 = t10*t8
-    t15 = k[3]*t9
+    t14 = t10*t22
+    t15 = k[3]*t23
     J = [
-        [t2, -t0, 0.0, k[6]*t0 + t11, t11, t13*t8, t12*t8, 0.0],
-        [t0, t2, 0.0, k[0]*t2 + t14, t14, t13*t5, t12*t5, 0.0],
+        [t2, -t0, 0.0, k[6]*t0 + t11, t11, t13*t22, t12*t22, 0.0],
+        [t0, t2, 0.0, k[0]*t2 + t14, t14, t13*t20, t12*t20, 0.0],
         [0.0, 0.0, 1.0, 0.0, 0.0, k[4]*t3 + t15, t15, 0.0],
         [0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0],
     ]
@@ -1162,10 +1177,11 @@ def coordinate_rates(q, mu, pp):
 
 
 def _coordinate_rates(q, mu, sc, k):
-    """coordinate_rates in floats, with no arrays, for the plant; each output a list.
+    """coordinate_rates in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
 
-    ``sc``: sin(q[i]) at i, cos(q[i]) at 8 + i, read for q[3] (the plant's RK4 has
-    them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 8 + i, read for q[3] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     6 operations (2 add, 4 mul).
     """
     t0 = sc[3]
@@ -4472,32 +4488,27 @@ def fused_terms(q, mu, pp):
     return xi, J, M, C_mu, g, q_dot
 
 
-def _fused_terms(q, mu, k):
-    """fused_terms in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = sin(q[4])
-    t2 = sin(q[5])
-    t3 = sin(q[6])
-    t4 = sin(q[7])
-    t5 = cos(q[3])
-    t6 = cos(q[4])
-    t7 = cos(q[5])
-    t8 = cos(q[6])
-    t9 = cos(q[7])
-    t10 = t0*t6 + t1*t5
+def _fused_terms(q, mu, sc, k):
+    """fused_terms (M, C_mu, g) in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 8 + i, read for q[4, 5, 6, 7] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    549 operations (194 add, 355 mul).
+    """
+    t1 = sc[4]
+    t2 = sc[5]
+    t3 = sc[6]
+    t4 = sc[7]
+    t6 = sc[12]
+    t7 = sc[13]
+    t8 = sc[14]
+    t9 = sc[15]
     t11 = t2*t8 + t3*t7
-    t12 = t5*t6 - t0*t1
     t13 = t7*t8 - t2*t3
-    t14 = k[1]*t7 + k[2]*t13
-    t15 = t12*t14
-    t16 = k[0]*t5 + t15
-    t17 = t10*t14
     t18 = k[3]*t11
     t19 = k[4]*t2
     t20 = t18 + t19
-    t21 = -t17
-    t22 = k[3]*t13
     t23 = k[9]*t13
     t24 = k[11]*t2
     t25 = k[10]*t7
@@ -4649,13 +4660,6 @@ def _fused_terms(q, mu, k):
     t167 = k[102]*t13*t163*t84 + k[104]*t124 + k[80]*t135 + k[94]*t132 + t153*t9
     t168 = k[106]*t13 + k[109]*t11*t9
     t169 = t165 - t166
-    xi = [q[0] + t16, k[0]*t0 + q[1] + t17, k[5] + q[2] + t20, q[3] + q[4]]
-    J = [
-        [t5, -t0, 0.0, k[6]*t0 + t21, t21, t12*t20, t12*t18, 0.0],
-        [t0, t5, 0.0, t16, t15, t10*t20, t10*t18, 0.0],
-        [0.0, 0.0, 1.0, 0.0, 0.0, k[4]*t7 + t22, t22, 0.0],
-        [0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0],
-    ]
     M = [
         [k[110], 0.0, 0.0, t32, t32, t35*t36, t34*t36, k[111]*t37],
         [0.0, k[112], 0.0, k[113]*t44, k[113]*t43, t35*t45, t34*t45, k[114]*t48],
@@ -4690,8 +4694,7 @@ def _fused_terms(q, mu, k):
         k[127]*(k[14]*t151*t48 + k[151]*mu[7] + k[89]*t162 - t150*t37 + t157),
     ]
     g = [0.0, 0.0, k[152], 0.0, 0.0, k[122]*(k[107]*t7 + k[108]*t2 + t168), k[124]*t168, k[153]*t51]
-    q_dot = [mu[0]*t5 - mu[1]*t0, mu[0]*t0 + mu[1]*t5, mu[2], mu[3], mu[4], mu[5], mu[6], mu[7]]
-    return xi, J, M, C_mu, g, q_dot
+    return M, C_mu, g
 
 
 def _fused_terms_batch(q, mu, pp):
@@ -5883,10 +5886,11 @@ def forward_dynamics(q, mu, mu_ref, pp):
 
 
 def _forward_dynamics(q, mu, mu_ref, sc, k):
-    """forward_dynamics in floats, with no arrays, for the plant; each output a list.
+    """forward_dynamics in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
 
-    ``sc``: sin(q[i]) at i, cos(q[i]) at 8 + i, read for q[4, 5, 6, 7] (the plant's RK4 has
-    them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 8 + i, read for q[4, 5, 6, 7] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     746 operations (307 add, 434 mul, 5 div).
     """
     t0 = sc[4]

@@ -602,21 +602,27 @@ def task_pose(q, pp):
     return xi
 
 
-def _task_pose(q, k):
-    """task_pose in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = sin(q[4])
-    t2 = cos(q[3])
-    t3 = cos(q[4])
-    t4 = q[4] + q[5]
-    t5 = sin(t4)
-    t6 = cos(t4)
-    t7 = k[3]*t1 + k[4]*t5
+def _task_pose(q, sc, k):
+    """task_pose in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 6 + i, read for q[3, 4, 5] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    25 operations (13 add, 12 mul).
+    """
+    t0 = sc[3]
+    t1 = sc[4]
+    t2 = sc[9]
+    t3 = sc[10]
+    t9 = sc[5]
+    t10 = sc[11]
+    t11 = t1*t10 + t3*t9
+    t12 = t10*t3 - t1*t9
+    t7 = k[3]*t1 + k[4]*t11
     t8 = k[0] - t7
     xi = [
         q[0] + t0*(k[1] + k[2]) + t2*t8, q[1] + t0*t8 + t2*(k[5] + k[6]),
-        k[3]*t3 + k[4]*t6 + k[7] + q[2], q[3],
+        k[3]*t3 + k[4]*t12 + k[7] + q[2], q[3],
     ]
     return xi
 
@@ -699,20 +705,26 @@ def task_jacobian(q, pp):
     return J
 
 
-def _task_jacobian(q, k):
-    """task_jacobian in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = sin(q[4])
-    t2 = cos(q[3])
-    t3 = cos(q[4])
-    t4 = q[4] + q[5]
-    t5 = sin(t4)
-    t6 = cos(t4)
-    t7 = k[3]*t1 + k[4]*t5
-    t8 = k[3]*t3 + k[4]*t6
-    t9 = k[9]*t6
-    t10 = k[9]*t5
+def _task_jacobian(q, sc, k):
+    """task_jacobian in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 6 + i, read for q[3, 4, 5] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    29 operations (10 add, 19 mul).
+    """
+    t0 = sc[3]
+    t1 = sc[4]
+    t2 = sc[9]
+    t3 = sc[10]
+    t12 = sc[5]
+    t13 = sc[11]
+    t14 = t1*t13 + t12*t3
+    t15 = t13*t3 - t1*t12
+    t7 = k[3]*t1 + k[4]*t14
+    t8 = k[3]*t3 + k[4]*t15
+    t9 = k[9]*t15
+    t10 = k[9]*t14
     t11 = k[1] + k[2]
     J = [
         [t2, -t0, 0.0, t0*(k[8] + t7) + t11*t2, -t2*t8, t2*t9],
@@ -877,10 +889,11 @@ def coordinate_rates(q, mu, pp):
 
 
 def _coordinate_rates(q, mu, sc, k):
-    """coordinate_rates in floats, with no arrays, for the plant; each output a list.
+    """coordinate_rates in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
 
-    ``sc``: sin(q[i]) at i, cos(q[i]) at 6 + i, read for q[3] (the plant's RK4 has
-    them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 6 + i, read for q[3] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     6 operations (2 add, 4 mul).
     """
     t0 = sc[3]
@@ -2313,24 +2326,20 @@ def fused_terms(q, mu, pp):
     return xi, J, M, C_mu, g, q_dot
 
 
-def _fused_terms(q, mu, k):
-    """fused_terms in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = sin(q[4])
-    t2 = sin(q[5])
-    t3 = cos(q[3])
-    t4 = cos(q[4])
-    t5 = cos(q[5])
+def _fused_terms(q, mu, sc, k):
+    """fused_terms (M, C_mu, g) in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 6 + i, read for q[4, 5] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    197 operations (68 add, 129 mul).
+    """
+    t1 = sc[4]
+    t2 = sc[5]
+    t4 = sc[10]
+    t5 = sc[11]
     t6 = t1*t5 + t2*t4
     t7 = t4*t5 - t1*t2
-    t8 = k[3]*t1 + k[4]*t6
-    t9 = k[1] + k[2]
-    t10 = t0*t9 + t3*(k[0] - t8)
-    t11 = t0*t8
-    t12 = k[3]*t4 + k[4]*t7
-    t13 = k[9]*t7
-    t14 = k[9]*t6
     t15 = k[18]*t7
     t16 = k[15]*t1 + k[17]*t4 + t15
     t17 = k[17]*t1 + k[18]*t6 + k[20]*t4
@@ -2359,13 +2368,6 @@ def _fused_terms(q, mu, k):
     t40 = k[22]*t6
     t41 = k[25] + t21
     t42 = k[46] + t39 + t40
-    xi = [q[0] + t10, k[0]*t0 + q[1] - t11 + t3*(k[5] + k[6]), k[7] + q[2] + t12, q[3]]
-    J = [
-        [t3, -t0, 0.0, k[8]*t0 + t11 + t3*t9, -t12*t3, t13*t3],
-        [t0, t3, 0.0, t10, -t0*t12, t0*t13],
-        [0.0, 0.0, 1.0, 0.0, k[10]*t1 + t14, t14],
-        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-    ]
     M = [
         [k[61], 0.0, 0.0, k[62], k[63]*t16, k[64]*t7],
         [0.0, k[65], 0.0, k[66]*t18, 0.0, 0.0],
@@ -2390,8 +2392,7 @@ def _fused_terms(q, mu, k):
         k[78]*(k[33]*t2*t27 + k[97]*mu[5] + t7*(k[16]*t29 + t24*t42)),
     ]
     g = [0.0, 0.0, k[98], 0.0, k[74]*(k[58]*t1 + k[59]*t4 + k[60]*t6), k[99]*t6]
-    q_dot = [mu[0]*t3 - mu[1]*t0, mu[0]*t0 + mu[1]*t3, mu[2], mu[3], mu[4], mu[5]]
-    return xi, J, M, C_mu, g, q_dot
+    return M, C_mu, g
 
 
 def _fused_terms_batch(q, mu, pp):
@@ -2917,10 +2918,11 @@ def forward_dynamics(q, mu, mu_ref, pp):
 
 
 def _forward_dynamics(q, mu, mu_ref, sc, k):
-    """forward_dynamics in floats, with no arrays, for the plant; each output a list.
+    """forward_dynamics in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
 
-    ``sc``: sin(q[i]) at i, cos(q[i]) at 6 + i, read for q[4, 5] (the plant's RK4 has
-    them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 6 + i, read for q[4, 5] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     270 operations (109 add, 158 mul, 3 div).
     """
     t0 = sc[4]

@@ -132,12 +132,29 @@ def _finite(*vectors):
     return all(map(math.isfinite, chain(*vectors)))
 
 
+def angle_trig(q):
+    """sc at q: sc[i] = sin(q[i]), sc[NQ + i] = cos(q[i]) for the angles the sc forms read, 0.0
+    elsewhere (the C code's am_hexacopter_flight_angle_trig)."""
+    s3, c3 = math.sin(q[3]), math.cos(q[3])
+    s4, c4 = math.sin(q[4]), math.cos(q[4])
+    s5, c5 = math.sin(q[5]), math.cos(q[5])
+    s6, c6 = math.sin(q[6]), math.cos(q[6])
+    return [0.0, 0.0, 0.0, s3, s4, s5, s6, 0.0, 0.0, 0.0, c3, c4, c5, c6]
+
+
+def task_pose_sc(q, sc, pp):
+    """xi (eqs. 5-8) from the sines and cosines sc = angle_trig(q): the pose the control step and
+    kinematic_control compute (task_pose agrees with it to rounding)."""
+    return np.array(_task_pose(_floats(q), sc, pp.k))
+
+
 def kinematic_control(pp, Gamma, sigma, K2, q_d, damping, q, xi_d, v_d):
     """mu_K = J^+ (v_d + Gamma(k) (xi_d - xi)) + (I - J^+ J) mu_0 (eq. 63); returns (mu_K, mu_h)."""
     q, xi_d, v_d = _floats(q), _floats(xi_d), _floats(v_d)
     if not _finite(q, xi_d, v_d):
         raise ValueError("kinematic_control: non-finite input")
-    xi, J = _task_pose(q, pp.k), _task_jacobian(q, pp.k)
+    sc = angle_trig(q)
+    xi, J = _task_pose(q, sc, pp.k), _task_jacobian(q, sc, pp.k)
     r = []
     for i in range(NXI):  # eqs. 57, 61
         e = wrap_angle(xi_d[i] - xi[i]) if i == NXI - 1 else xi_d[i] - xi[i]
@@ -168,7 +185,7 @@ def dynamic_compensation(pp, Omega, sigma, T0, state, q, mu, mu_K, current_error
         raise ValueError("dynamic_compensation: non-finite input")
     mu_K_prev = mu_K if state.mu_K_prev is None else state.mu_K_prev
     mu_prev = mu if state.mu_prev is None else state.mu_prev
-    _, _, M, C_mu, g, _ = _fused_terms(q, mu, pp.k)
+    M, C_mu, g = _fused_terms(q, mu, angle_trig(q), pp.k)
     a = []
     for i in range(NQ):
         e = mu_K_prev[i] - (mu[i] if current_error else mu_prev[i])
@@ -221,15 +238,6 @@ def _plant_derivative(k, command, x, sc):
     if not (math.isfinite(sum(mu_dot)) or all(map(math.isfinite, mu_dot))):
         raise ValueError("plant_step: non-finite acceleration")
     return _coordinate_rates(x, mu, sc, k) + mu_dot
-
-
-def _angle_trig(x):
-    """sc at x: sc[i] = sin(x[i]), sc[NQ + i] = cos(x[i]) for the plant's angles (angle_trig)."""
-    s3, c3 = math.sin(x[3]), math.cos(x[3])
-    s4, c4 = math.sin(x[4]), math.cos(x[4])
-    s5, c5 = math.sin(x[5]), math.cos(x[5])
-    s6, c6 = math.sin(x[6]), math.cos(x[6])
-    return [0.0, 0.0, 0.0, s3, s4, s5, s6, 0.0, 0.0, 0.0, c3, c4, c5, c6]
 
 
 def _stage(x, sc0, h, k):
@@ -321,7 +329,7 @@ def plant_step(pp, mu_ref, delta, T0, substeps, q, mu):
         raise ValueError("plant_step: non-finite input")
     command = [r + d for r, d in zip(mu_ref, delta)]
     x = q + mu
-    sc = _angle_trig(x)  # libm's, once per call: the substeps carry them on
+    sc = angle_trig(x)  # libm's, once per call: the substeps carry them on
     for i in range(substeps):
         x, sc = _rk4_step(pp.k, command, x, sc, T0 / substeps, i + 1 < substeps)
     return np.array(x[:NQ]), np.array(x[NQ:])

@@ -1381,28 +1381,35 @@ def task_pose(q, pp):
     return xi
 
 
-def _task_pose(q, k):
-    """task_pose in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = sin(q[4])
-    t2 = sin(q[7])
-    t3 = cos(q[3])
-    t4 = cos(q[4])
-    t5 = cos(q[7])
-    t6 = q[4] + q[5]
-    t7 = sin(t6)
-    t8 = cos(t6)
-    t9 = q[6] + t6
-    t10 = sin(t9)
-    t11 = cos(t9)
+def _task_pose(q, sc, k):
+    """task_pose in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 9 + i, read for q[3, 4, 5, 6, 7] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    40 operations (18 add, 22 mul).
+    """
+    t0 = sc[3]
+    t1 = sc[4]
+    t2 = sc[7]
+    t3 = sc[12]
+    t4 = sc[13]
+    t5 = sc[16]
+    t16 = sc[5]
+    t17 = sc[14]
+    t18 = sc[6]
+    t19 = sc[15]
+    t20 = t1*t17 + t16*t4
+    t21 = t17*t4 - t1*t16
+    t22 = t18*t21 + t19*t20
+    t23 = t19*t21 - t18*t20
     t12 = k[0] + k[1]
     t13 = k[2] + t12*t2
     t14 = t12*t5
-    t15 = k[3]*t11 + k[4]*t1 + k[5]*t7 - t10*t14
+    t15 = k[3]*t23 + k[4]*t1 + k[5]*t20 - t14*t22
     xi = [
         q[0] + t0*t13 - t15*t3, q[1] - t0*t15 - t13*t3,
-        k[4]*t4 + k[5]*t8 + k[6]*t10 + k[7] + q[2] - t11*t14, q[3],
+        k[4]*t4 + k[5]*t21 + k[6]*t22 + k[7] + q[2] - t14*t23, q[3],
     ]
     return xi
 
@@ -1516,37 +1523,44 @@ def task_jacobian(q, pp):
     return J
 
 
-def _task_jacobian(q, k):
-    """task_jacobian in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = sin(q[4])
-    t2 = sin(q[7])
-    t3 = cos(q[3])
-    t4 = cos(q[4])
-    t5 = cos(q[7])
-    t6 = q[4] + q[5]
-    t7 = sin(t6)
-    t8 = cos(t6)
-    t9 = q[6] + t6
-    t10 = sin(t9)
-    t11 = cos(t9)
+def _task_jacobian(q, sc, k):
+    """task_jacobian in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 9 + i, read for q[3, 4, 5, 6, 7] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    58 operations (20 add, 38 mul).
+    """
+    t0 = sc[3]
+    t1 = sc[4]
+    t2 = sc[7]
+    t3 = sc[12]
+    t4 = sc[13]
+    t5 = sc[16]
+    t24 = sc[5]
+    t25 = sc[14]
+    t26 = sc[6]
+    t27 = sc[15]
+    t28 = t1*t25 + t24*t4
+    t29 = t25*t4 - t1*t24
+    t30 = t26*t29 + t27*t28
+    t31 = t27*t29 - t26*t28
     t12 = k[0] + k[1]
     t13 = t12*t5
-    t14 = t10*t13
-    t15 = k[3]*t11 + k[4]*t1 + k[5]*t7 - t14
+    t14 = t13*t30
+    t15 = k[3]*t31 + k[4]*t1 + k[5]*t28 - t14
     t16 = k[2] + t12*t2
-    t17 = k[6]*t10 - t11*t13
-    t18 = k[5]*t8 + t17
+    t17 = k[6]*t30 - t13*t31
+    t18 = k[5]*t29 + t17
     t19 = k[4]*t4 + t18
     t20 = t2*(k[8] + k[9])
-    t21 = t10*t20
-    t22 = k[6]*t11 + t14
-    t23 = k[11]*t7 + t22
+    t21 = t20*t30
+    t22 = k[6]*t31 + t14
+    t23 = k[11]*t28 + t22
     J = [
         [t3, -t0, 0.0, t0*t15 + t16*t3, -t19*t3, -t18*t3, -t17*t3, t0*t13 + t21*t3, 0.0],
         [t0, t3, 0.0, t0*t16 - t15*t3, -t0*t19, -t0*t18, -t0*t17, t0*t21 - t13*t3, 0.0],
-        [0.0, 0.0, 1.0, 0.0, k[10]*t1 + t23, t23, t22, -t11*t20, 0.0],
+        [0.0, 0.0, 1.0, 0.0, k[10]*t1 + t23, t23, t22, -t20*t31, 0.0],
         [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
     ]
     return J
@@ -1733,10 +1747,11 @@ def coordinate_rates(q, mu, pp):
 
 
 def _coordinate_rates(q, mu, sc, k):
-    """coordinate_rates in floats, with no arrays, for the plant; each output a list.
+    """coordinate_rates in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
 
-    ``sc``: sin(q[i]) at i, cos(q[i]) at 9 + i, read for q[3] (the plant's RK4 has
-    them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 9 + i, read for q[3] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     6 operations (2 add, 4 mul).
     """
     t0 = sc[3]
@@ -6550,42 +6565,31 @@ def fused_terms(q, mu, pp):
     return xi, J, M, C_mu, g, q_dot
 
 
-def _fused_terms(q, mu, k):
-    """fused_terms in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = sin(q[4])
-    t2 = sin(q[5])
-    t3 = sin(q[6])
-    t4 = sin(q[7])
-    t5 = sin(q[8])
-    t6 = cos(q[3])
-    t7 = cos(q[4])
-    t8 = cos(q[5])
-    t9 = cos(q[6])
-    t10 = cos(q[7])
-    t11 = cos(q[8])
+def _fused_terms(q, mu, sc, k):
+    """fused_terms (M, C_mu, g) in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 9 + i, read for q[4, 5, 6, 7, 8] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    931 operations (372 add, 559 mul).
+    """
+    t1 = sc[4]
+    t2 = sc[5]
+    t3 = sc[6]
+    t4 = sc[7]
+    t5 = sc[8]
+    t7 = sc[13]
+    t8 = sc[14]
+    t9 = sc[15]
+    t10 = sc[16]
+    t11 = sc[17]
     t12 = t1*t8 + t2*t7
     t13 = t2*t9 + t3*t8
     t14 = t7*t8 - t1*t2
     t15 = t8*t9 - t2*t3
     t16 = t12*t9 + t14*t3
     t17 = t14*t9 - t12*t3
-    t18 = k[0] + k[1]
-    t19 = k[2] + t18*t4
     t20 = k[4]*t1
-    t21 = t10*t18
-    t22 = t16*t21
-    t23 = k[3]*t17 + k[5]*t12 + t20 - t22
-    t24 = t0*t19 - t23*t6
-    t25 = t0*t23 + t19*t6
-    t26 = k[6]*t16 - t17*t21
-    t27 = k[5]*t14 + t26
-    t28 = k[4]*t7 + t27
-    t29 = t4*(k[8] + k[9])
-    t30 = t16*t29
-    t31 = k[6]*t17 + t22
-    t32 = k[11]*t12 + t31
     t33 = k[14]*t4
     t34 = k[13] + t33
     t35 = k[14]*t10
@@ -6779,13 +6783,6 @@ def _fused_terms(q, mu, k):
     t217 = k[11]*t172 + k[154]*t91 + k[155]*t95 + k[195]*t171 + k[21]*t158 + t208*t93 - t211*t90 + t216
     t218 = k[199]*t17 + k[202]*t57 + k[205]*t16
     t219 = k[200]*t12 + k[204]*t14 + t218
-    xi = [q[0] + t24, q[1] - t25, k[7] + q[2] + t28, q[3]]
-    J = [
-        [t6, -t0, 0.0, t25, -t28*t6, -t27*t6, -t26*t6, t0*t21 + t30*t6, 0.0],
-        [t0, t6, 0.0, t24, -t0*t28, -t0*t27, -t0*t26, t0*t30 - t21*t6, 0.0],
-        [0.0, 0.0, 1.0, 0.0, k[10]*t1 + t32, t32, t31, -t17*t29, 0.0],
-        [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-    ]
     M = [
         [k[206], 0.0, 0.0, k[207]*t34, k[207]*t39, k[207]*t38, k[207]*t37, k[208]*t40, 0.0],
         [0.0, k[209], 0.0, k[210]*t44, 0.0, 0.0, 0.0, k[211]*t10, 0.0],
@@ -6838,10 +6835,7 @@ def _fused_terms(q, mu, k):
         0.0, 0.0, k[256], 0.0, k[218]*(k[201]*t1 + k[203]*t7 + t219), k[221]*t219, k[224]*t218,
         k[257]*t45, 0.0,
     ]
-    q_dot = [
-        mu[0]*t6 - mu[1]*t0, mu[0]*t0 + mu[1]*t6, mu[2], mu[3], mu[4], mu[5], mu[6], mu[7], mu[8],
-    ]
-    return xi, J, M, C_mu, g, q_dot
+    return M, C_mu, g
 
 
 def _fused_terms_batch(q, mu, pp):
@@ -8365,10 +8359,11 @@ def forward_dynamics(q, mu, mu_ref, pp):
 
 
 def _forward_dynamics(q, mu, mu_ref, sc, k):
-    """forward_dynamics in floats, with no arrays, for the plant; each output a list.
+    """forward_dynamics in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
 
-    ``sc``: sin(q[i]) at i, cos(q[i]) at 9 + i, read for q[4, 5, 6, 7, 8] (the plant's RK4 has
-    them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 9 + i, read for q[4, 5, 6, 7, 8] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     1125 operations (484 add, 636 mul, 5 div).
     """
     t0 = sc[4]

@@ -429,19 +429,29 @@ def task_pose(q, pp):
     return xi
 
 
-def _task_pose(q, k):
-    """task_pose in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[5])
-    t1 = cos(q[5])
+def _task_pose(q, sc, k):
+    """task_pose in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 7 + i, read for q[3, 4, 5, 6] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    25 operations (11 add, 14 mul).
+    """
+    t0 = sc[5]
+    t1 = sc[12]
+    t9 = sc[3]
+    t10 = sc[10]
+    t11 = sc[4]
+    t12 = sc[11]
+    t13 = sc[6]
+    t14 = sc[13]
     t2 = q[3] + q[4]
-    t3 = sin(t2)
-    t4 = q[5] + q[6]
-    t5 = sin(t4)
-    t6 = cos(t2)
-    t7 = cos(t4)
-    t8 = k[0]*t0 + k[1]*t5
-    xi = [q[0] + t6*t8, q[1] + t3*t8, k[2]*t1 + k[3]*t7 + k[4] + q[2], t2]
+    t15 = t10*t11 + t12*t9
+    t16 = t0*t14 + t1*t13
+    t17 = t10*t12 - t11*t9
+    t18 = t1*t14 - t0*t13
+    t8 = k[0]*t0 + k[1]*t16
+    xi = [q[0] + t17*t8, q[1] + t15*t8, k[2]*t1 + k[3]*t18 + k[4] + q[2], t2]
     return xi
 
 
@@ -531,28 +541,35 @@ def task_jacobian(q, pp):
     return J
 
 
-def _task_jacobian(q, k):
-    """task_jacobian in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = sin(q[5])
-    t2 = cos(q[3])
-    t3 = cos(q[5])
-    t4 = q[3] + q[4]
-    t5 = sin(t4)
-    t6 = q[5] + q[6]
-    t7 = sin(t6)
-    t8 = cos(t4)
-    t9 = cos(t6)
-    t10 = k[1]*t7
+def _task_jacobian(q, sc, k):
+    """task_jacobian in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 7 + i, read for q[3, 4, 5, 6] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    24 operations (6 add, 18 mul).
+    """
+    t0 = sc[3]
+    t1 = sc[5]
+    t2 = sc[10]
+    t3 = sc[12]
+    t16 = sc[4]
+    t17 = sc[11]
+    t18 = sc[6]
+    t19 = sc[13]
+    t20 = t0*t17 + t16*t2
+    t21 = t1*t19 + t18*t3
+    t22 = t17*t2 - t0*t16
+    t23 = t19*t3 - t1*t18
+    t10 = k[1]*t21
     t11 = k[0]*t1 + t10
-    t12 = -t11*t5
-    t13 = k[1]*t9
+    t12 = -t11*t20
+    t13 = k[1]*t23
     t14 = k[0]*t3 + t13
-    t15 = t11*t8
+    t15 = t11*t22
     J = [
-        [t2, -t0, 0.0, t12, t12, t14*t8, t13*t8],
-        [t0, t2, 0.0, t15, t15, t14*t5, t13*t5],
+        [t2, -t0, 0.0, t12, t12, t14*t22, t13*t22],
+        [t0, t2, 0.0, t15, t15, t14*t20, t13*t20],
         [0.0, 0.0, 1.0, 0.0, 0.0, t11, t10],
         [0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0],
     ]
@@ -723,10 +740,11 @@ def coordinate_rates(q, mu, pp):
 
 
 def _coordinate_rates(q, mu, sc, k):
-    """coordinate_rates in floats, with no arrays, for the plant; each output a list.
+    """coordinate_rates in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
 
-    ``sc``: sin(q[i]) at i, cos(q[i]) at 7 + i, read for q[3] (the plant's RK4 has
-    them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 7 + i, read for q[3] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     6 operations (2 add, 4 mul).
     """
     t0 = sc[3]
@@ -2359,28 +2377,24 @@ def fused_terms(q, mu, pp):
     return xi, J, M, C_mu, g, q_dot
 
 
-def _fused_terms(q, mu, k):
-    """fused_terms in floats, with no arrays (for the step-by-step controllers): each output a
-    list, a matrix as a list of its rows; ``k``: the prepared constants ``pp.k``."""
-    t0 = sin(q[3])
-    t1 = sin(q[4])
-    t2 = sin(q[5])
-    t3 = sin(q[6])
-    t4 = cos(q[3])
-    t5 = cos(q[4])
-    t6 = cos(q[5])
-    t7 = cos(q[6])
-    t8 = t0*t5 + t1*t4
+def _fused_terms(q, mu, sc, k):
+    """fused_terms (M, C_mu, g) in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
+
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 7 + i, read for q[4, 5, 6] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
+    192 operations (54 add, 138 mul).
+    """
+    t1 = sc[4]
+    t2 = sc[5]
+    t3 = sc[6]
+    t5 = sc[11]
+    t6 = sc[12]
+    t7 = sc[13]
     t9 = t2*t7 + t3*t6
-    t10 = t4*t5 - t0*t1
     t11 = t6*t7 - t2*t3
     t12 = k[1]*t9
     t13 = k[0]*t2 + t12
-    t14 = t10*t13
-    t15 = t13*t8
-    t16 = -t15
-    t17 = k[1]*t11
-    t18 = k[0]*t6 + t17
     t19 = k[7]*t9
     t20 = k[6]*t2 + t19
     t21 = t1*t20
@@ -2431,13 +2445,6 @@ def _fused_terms(q, mu, k):
     t66 = t38 + t48 + t65
     t67 = t43 + t46
     t68 = t41 + t53
-    xi = [q[0] + t14, q[1] + t15, k[2]*t6 + k[3]*t11 + k[4] + q[2], q[3] + q[4]]
-    J = [
-        [t4, -t0, 0.0, t16, t16, t10*t18, t10*t17],
-        [t0, t4, 0.0, t14, t14, t18*t8, t17*t8],
-        [0.0, 0.0, 1.0, 0.0, 0.0, t13, t12],
-        [0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0],
-    ]
     M = [
         [k[33], 0.0, 0.0, t22, t22, k[34]*t25, k[35]*t26],
         [0.0, k[36], 0.0, t29, t29, k[37]*t30, k[38]*t31],
@@ -2457,8 +2464,7 @@ def _fused_terms(q, mu, k):
         k[49]*(k[16]*t3*t38 + k[24]*t11*t13*t47 + k[69]*mu[6] + t1*t23*t54 + t39*t44*t5 + t64*t65),
     ]
     g = [0.0, 0.0, k[70], 0.0, 0.0, k[46]*(k[31]*t2 + k[32]*t9), k[71]*t9]
-    q_dot = [mu[0]*t4 - mu[1]*t0, mu[0]*t0 + mu[1]*t4, mu[2], mu[3], mu[4], mu[5], mu[6]]
-    return xi, J, M, C_mu, g, q_dot
+    return M, C_mu, g
 
 
 def _fused_terms_batch(q, mu, pp):
@@ -3095,10 +3101,11 @@ def forward_dynamics(q, mu, mu_ref, pp):
 
 
 def _forward_dynamics(q, mu, mu_ref, sc, k):
-    """forward_dynamics in floats, with no arrays, for the plant; each output a list.
+    """forward_dynamics in floats, with no arrays, for the step-by-step loop
+    (its sc form): each output a list, a matrix as a list of its rows.
 
-    ``sc``: sin(q[i]) at i, cos(q[i]) at 7 + i, read for q[4, 5, 6] (the plant's RK4 has
-    them; sums of coordinates by the angle-addition identities); ``k``: the prepared constants.
+    ``sc``: sin(q[i]) at i, cos(q[i]) at 7 + i, read for q[4, 5, 6] (sums of coordinates
+    by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     299 operations (110 add, 183 mul, 6 div).
     """
     t0 = sc[4]

@@ -342,7 +342,7 @@ static void check_kinematic(source *s)
     AMR(prepared) pp;
     AMR(kinematic_gains) gains;
     am_real q[NQ], xi_d[NXI], v_d[NXI], mu_K[NQ], mu_h[NQ], keep_K[NQ], keep_h[NQ];
-    am_real xi[NXI], at_K[NQ], at_h[NQ];
+    am_real xi[NXI], sc[2 * NQ], at_K[NQ], at_h[NQ], sc_K[NQ], sc_h[NQ];
     int status, use_h, finite;
     default_prepared(&pp);
     take_n(s, gains.Gamma, NXI);
@@ -360,11 +360,17 @@ static void check_kinematic(source *s)
     memcpy(keep_h, mu_h, sizeof mu_h);
     memcpy(at_K, mu_K, sizeof mu_K);
     memcpy(at_h, mu_h, sizeof mu_h);
+    memcpy(sc_K, mu_K, sizeof mu_K);
+    memcpy(sc_h, mu_h, sizeof mu_h);
     status = AMR(kinematic_control)(&pp, &gains, q, xi_d, v_d, mu_K, use_h ? mu_h : 0);
-    AMR(task_pose)(q, &pp, xi);
+    AMR(angle_trig)(q, sc);
+    AMR(task_pose_sc)(q, sc, &pp, xi);
     EXPECT(AMR(kinematic_control_at)(&pp, &gains, q, xi, xi_d, v_d, at_K, use_h ? at_h : 0) == status
                && memcmp(at_K, mu_K, sizeof mu_K) == 0 && memcmp(at_h, mu_h, sizeof mu_h) == 0,
-           "kinematic: _at at task_pose(q) is kinematic_control, status and bits");
+           "kinematic: _at at task_pose_sc(q, angle_trig(q)) is kinematic_control, status and bits");
+    EXPECT(AMR(kinematic_control_sc)(&pp, &gains, q, sc, xi, xi_d, v_d, sc_K, use_h ? sc_h : 0) == status
+               && memcmp(sc_K, mu_K, sizeof mu_K) == 0 && memcmp(sc_h, mu_h, sizeof mu_h) == 0,
+           "kinematic: _sc at angle_trig(q) is kinematic_control, status and bits");
     finite = finite_n(q, NQ) && finite_n(xi_d, NXI) && finite_n(v_d, NXI) &&
              finite_n((const am_real *)&gains, (int)(sizeof gains / sizeof(am_real)));
     EXPECT(status >= AM_OK && status <= AM_ERR_SINGULAR, "kinematic: a documented status");
@@ -381,6 +387,8 @@ static void check_kinematic(source *s)
     EXPECT(use_h || memcmp(mu_h, keep_h, sizeof mu_h) == 0, "kinematic: NULL mu_h not written");
     EXPECT(AMR(kinematic_control)(&pp, &gains, q, xi_d, v_d, 0, 0) == AM_ERR_ARGUMENT, "kinematic: NULL");
     EXPECT(AMR(kinematic_control_at)(&pp, &gains, q, 0, xi_d, v_d, at_K, 0) == AM_ERR_ARGUMENT, "kinematic: NULL xi");
+    EXPECT(AMR(kinematic_control_at)(&pp, &gains, 0, xi, xi_d, v_d, at_K, 0) == AM_ERR_ARGUMENT, "kinematic: NULL q");
+    EXPECT(AMR(kinematic_control_sc)(&pp, &gains, q, 0, xi, xi_d, v_d, at_K, 0) == AM_ERR_ARGUMENT, "kinematic: NULL sc");
     ++accepted;
 }
 
@@ -390,8 +398,8 @@ static void check_compensation(source *s)
 {
     AMR(prepared) pp;
     AMR(compensation_gains) gains;
-    AMR(compensation_state) state, before;
-    am_real q[NQ], mu[NQ], mu_K[NQ], mu_D[NQ], keep[NQ];
+    AMR(compensation_state) state, before, state_sc;
+    am_real q[NQ], mu[NQ], mu_K[NQ], mu_D[NQ], keep[NQ], sc[2 * NQ], sc_D[NQ];
     int status;
     default_prepared(&pp);
     take_n(s, gains.Omega, NQ);
@@ -408,7 +416,17 @@ static void check_compensation(source *s)
     take_n(s, mu_D, NQ);
     memcpy(keep, mu_D, sizeof keep);
     memcpy(&before, &state, sizeof state);
+    memcpy(&state_sc, &state, sizeof state);
+    memcpy(sc_D, mu_D, sizeof sc_D);
     status = AMR(dynamic_compensation)(&pp, &gains, &state, q, mu, mu_K, mu_D);
+    AMR(angle_trig)(q, sc);
+    EXPECT(AMR(dynamic_compensation_sc)(&pp, &gains, &state_sc, q, sc, mu, mu_K, sc_D) == status
+               && memcmp(sc_D, mu_D, sizeof sc_D) == 0 && memcmp(&state_sc, &state, sizeof state) == 0,
+           "compensation: _sc at angle_trig(q) is dynamic_compensation, status, bits and state");
+    EXPECT(AMR(dynamic_compensation)(&pp, &gains, &state_sc, 0, mu, mu_K, sc_D) == AM_ERR_ARGUMENT,
+           "compensation: NULL q");
+    EXPECT(AMR(dynamic_compensation_sc)(&pp, &gains, &state_sc, q, 0, mu, mu_K, sc_D) == AM_ERR_ARGUMENT,
+           "compensation: NULL sc");
     if (status != AM_OK) {
         EXPECT(memcmp(mu_D, keep, sizeof keep) == 0 && memcmp(&state, &before, sizeof state) == 0,
                "compensation: rejected input leaves mu_D and the state untouched");
