@@ -2,10 +2,12 @@
 
 import re
 
+import jinja2
 import pytest
 
 import amgen
 from amgen import resources
+from amgen.codegen import templating
 from amgen.codegen.manifest import FUNCTIONS
 from amgen.codegen.templating import LINE_WIDTH, environment, sentence_case, wrap_expression
 from amgen.model.description import bundled_robots
@@ -102,3 +104,20 @@ def test_the_environment_is_one_per_process_and_checks_its_templates_for_changes
     env = environment()
     assert environment() is env  # templates compiled once per process
     assert env.auto_reload  # jinja2 checks each template's file for changes when it is used
+
+
+def test_compiled_templates_are_cached_where_the_cache_can_be_written(tmp_path, monkeypatch):
+    """The next process loads a template's compiled code from the cache (0.19 s of compiling
+    the robot templates saved per process, 0.008 s to load them); an unwritable cache folder
+    means no cache, not an error."""
+    monkeypatch.setenv(resources.CACHE_VARIABLE, str(tmp_path / "cache"))
+    cache = templating._bytecode_cache()
+    assert cache is not None
+    env = jinja2.Environment(loader=jinja2.DictLoader({"t.j2": "{{ x }}!"}), bytecode_cache=cache)
+    assert env.get_template("t.j2").render(x=1) == "1!"
+    assert len(list((tmp_path / "cache" / "templates").glob("*.cache"))) == 1
+    fresh = jinja2.Environment(loader=jinja2.DictLoader({"t.j2": "{{ x }}?"}), bytecode_cache=cache)
+    assert fresh.get_template("t.j2").render(x=1) == "1?"  # an edited source is compiled again
+    (tmp_path / "a file").write_text("")  # a folder inside a file cannot be made, even by root
+    monkeypatch.setenv(resources.CACHE_VARIABLE, str(tmp_path / "a file" / "cache"))
+    assert templating._bytecode_cache() is None

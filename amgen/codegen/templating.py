@@ -5,6 +5,7 @@ runtime renders its build files with it too."""
 from __future__ import annotations
 
 import functools
+import os
 import re
 
 import jinja2
@@ -16,11 +17,13 @@ LINE_WIDTH = 100
 
 @functools.cache
 def environment() -> jinja2.Environment:
-    """The one environment of this process: jinja2 compiles each template once in it (about
-    0.2 s for a robot's eleven; a worker of ``amgen generate`` renders several robots). It
-    reloads a template whose file changed (jinja2's ``auto_reload``)."""
+    """The one environment of this process: jinja2 compiles each template once in it (0.4 s for
+    a robot's eleven; a worker of ``amgen generate`` renders several robots). It reloads a
+    template whose file changed (jinja2's ``auto_reload``), and keeps the compiled templates in
+    the cache (:func:`_bytecode_cache`), so that the next process loads them instead."""
     env = jinja2.Environment(
         loader=jinja2.FileSystemLoader(str(resources.templates())),
+        bytecode_cache=_bytecode_cache(),
         undefined=jinja2.StrictUndefined,
         trim_blocks=True,
         lstrip_blocks=True,
@@ -34,6 +37,21 @@ def environment() -> jinja2.Environment:
     env.filters["lane_value"] = lane_value
     env.globals["amgen_version"] = __version__  # named in every banner; no time stamps
     return env
+
+
+def _bytecode_cache() -> jinja2.BytecodeCache | None:
+    """jinja2's cache of compiled templates in ``<cache>/templates``, keyed by the template's
+    name and the checksum of its source (an edited template is compiled again; the files are
+    written atomically), or None where that folder cannot be written (then each process
+    compiles its templates)."""
+    folder = resources.cache_dir() / "templates"
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return None
+    return jinja2.FileSystemBytecodeCache(str(folder), "%s.cache")
 
 
 def wrap_expression(text: str, indent: int, parenthesize: bool = False) -> str:
