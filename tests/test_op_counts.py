@@ -219,7 +219,8 @@ def functions_c(robot: str, read=read):
     found.append(("c", "prepare", parse_ops(prepared[1]), c_body_ops(body[1])))
     control = read(f"c/am_{robot}_control.c")  # the sc forms of the functions
     pattern = (
-        r"\n \* sin and cos of q\[[\d, ]*\] read from sc; (?P<ops>\d+ operations \([^\n]*\))\. \*/"
+        r"\n \* (?:[\w, ]+ only; )?sin and cos of q\[[\d, ]*\] read from sc; "
+        r"(?P<ops>\d+ operations \([^\n]*\))\. \*/"
         r"\nstatic void (?P<name>sc_\w+)\([^{]*\)\n\{\n(?P<body>.*?)\n\}\n"
     )
     for m in re.finditer(pattern, control, re.DOTALL):

@@ -17,7 +17,7 @@ LINE_WIDTH = 100
 
 @functools.cache
 def environment() -> jinja2.Environment:
-    """The one environment of this process: jinja2 compiles each template once in it (0.4 s for
+    """The one environment of this process: jinja2 compiles each template once in it (0.2 s for
     a robot's eleven; a worker of ``amgen generate`` renders several robots). It reloads a
     template whose file changed (jinja2's ``auto_reload``), and keeps the compiled templates in
     the cache (:func:`_bytecode_cache`), so that the next process loads them instead."""

@@ -410,7 +410,7 @@ AM_LANES_INLINE am_lanes_mask am_arm4dof_plant_derivative_lanes(const am_arm4dof
 AM_LANES_INLINE void am_arm4dof_angle_trig_lanes(const am_lanes x[2 * AM_ARM4DOF_NQ], am_lanes sc[2 * AM_ARM4DOF_NQ])
 {
     int l;
-    for (l = 0; l < AM_LANES; ++l) { /* each angle read once: one sincos call (sc may alias x) */
+    for (l = 0; l < AM_LANES; ++l) { /* each angle read once: one sincos call (as in angle_trig) */
         const double a3 = x[3][l];
         const double a4 = x[4][l];
         const double a5 = x[5][l];

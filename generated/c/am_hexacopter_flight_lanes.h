@@ -248,7 +248,7 @@ AM_LANES_INLINE am_lanes_mask am_hexacopter_flight_plant_derivative_lanes(const 
 AM_LANES_INLINE void am_hexacopter_flight_angle_trig_lanes(const am_lanes x[2 * AM_HEXACOPTER_FLIGHT_NQ], am_lanes sc[2 * AM_HEXACOPTER_FLIGHT_NQ])
 {
     int l;
-    for (l = 0; l < AM_LANES; ++l) { /* each angle read once: one sincos call (sc may alias x) */
+    for (l = 0; l < AM_LANES; ++l) { /* each angle read once: one sincos call (as in angle_trig) */
         const double a3 = x[3][l];
         const double a4 = x[4][l];
         const double a5 = x[5][l];

@@ -210,8 +210,8 @@ static void sc_coordinate_rates(const am_real q[NQ], const am_real mu[NQ],
     q_dot[8] = mu[8];
 }
 
-/* Everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78): M, C_mu, g only;
- * sin and cos of q[4, 5, 6, 7, 8] read from sc; 931 operations (372 add, 559 mul). */
+/* Everything the controllers and the plant need at one state, sharing all subexpressions (paper eq. 4, 5, 49-50, 63, 78);
+ * M, C_mu, g only; sin and cos of q[4, 5, 6, 7, 8] read from sc; 931 operations (372 add, 559 mul). */
 static void sc_fused_terms(const am_real q[NQ], const am_real mu[NQ],
     const am_real sc[2 * NQ], const am_hextilt_prepared *pp, am_real M[81], am_real C_mu[9], am_real g[9])
 {
@@ -920,7 +920,8 @@ void am_hextilt_angle_trig(const am_real q[NQ], am_real sc[2 * NQ])
         sc[i] = AM_REAL(0.0);
     }
     for (a = 0; a < NA; ++a) {
-        const am_real angle = q[sc_angle[a]]; /* read once: one sincos call (sc may alias q) */
+        /* read once, so that gcc merges the two calls into one sincos (sc and q may overlap to it) */
+        const am_real angle = q[sc_angle[a]];
         sc[sc_angle[a]] = AM_SIN(angle);
         sc[NQ + sc_angle[a]] = AM_COS(angle);
     }
@@ -1111,7 +1112,7 @@ static void stage(const am_real x[2 * NQ], const am_real sc0[2 * NQ], am_real h,
             sc[i] = s + (c * sin_d - s * ver_d);
             sc[NQ + i] = c - (s * sin_d + c * ver_d);
         } else {
-            const am_real angle = y[i]; /* read once: one sincos call (sc may alias y) */
+            const am_real angle = y[i]; /* read once: one sincos call (as in angle_trig) */
             sc[i] = AM_SIN(angle);
             sc[NQ + i] = AM_COS(angle);
         }
