@@ -27,6 +27,10 @@ RUNS = {
     ),
     "c_timings.py": (["--robot", "paper", "--calls", "10", "--repeats", "1"], "| fused |"),
     "closed_loop.py": (["--steps", "20", "--repeats", "1"], "fixed cost of one call"),
+    "closed_loop.py, against a revision": (
+        ["--baseline", "HEAD", "--rounds", "1", "--steps", "20", "--repeats", "1"],
+        "| HEAD |",
+    ),
     "fd_revisions.py": (
         ["--against", "HEAD", "--robot", "paper", "--calls", "100", "--repeats", "1"],
         "| paper |",
@@ -39,9 +43,10 @@ RUNS = {
 }  # fmt: skip
 
 
-@pytest.mark.parametrize("script", sorted(RUNS))
-def test_benchmark_runs(script, tmp_path):
-    args, marker = RUNS[script]
+@pytest.mark.parametrize("run", sorted(RUNS))
+def test_benchmark_runs(run, tmp_path):
+    args, marker = RUNS[run]
+    script = run.split(",")[0]
     done = subprocess.run(
         [sys.executable, str(ROOT / "benchmarks" / script), *args],
         cwd=ROOT,
