@@ -401,7 +401,7 @@ int am_borinot_kinematic_control(const am_borinot_prepared *pp, const am_borinot
     const am_real q[NQ], const am_real xi_d[NXI], const am_real v_d[NXI], am_real mu_K[NQ], am_real mu_h[NQ])
 {
     am_real sc[2 * NQ], xi[NXI];
-    if (pp == 0 || gains == 0 || q == 0 || xi_d == 0 || v_d == 0 || mu_K == 0) {
+    if (pp == 0 || q == 0) { /* read for the pose; kinematic_control_sc checks the others */
         return AM_ERR_ARGUMENT;
     }
     am_borinot_angle_trig(q, sc);
