@@ -177,6 +177,71 @@ def test_controllers_sc_forms_are_the_model_functions_to_rounding(robot):
             assert np.max(np.abs(np.array(got) - want)) <= 1e-14 * scale
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_sc_controllers_are_the_wrappers_and_the_c_ones_to_the_last_bit(robot):
+    """The controllers that take the shared sines and cosines (``kinematic_control_sc``,
+    ``dynamic_compensation_sc``: what a control step calls once it has ``angle_trig``) against
+    the entry points that compute them, in Python, and against the C ones, at 200 random states
+    (the compensation's state carried through the calls; damping and a secondary task on): equal
+    bit for bit, outputs and state. The step loops call the sc ones: this keeps the others true."""
+    desc = load_description(robot)
+    n = desc.n
+    model, ctl = loader.python_module(desc), loader.python_module(desc, "control")
+    pp, cpp = model.prepare(), loader.CModel(desc).prepare(desc.defaults())
+    c = loader.CControl(desc)
+    gains = {"Gamma": [1.0, 1.2, 0.8, 0.5], "sigma": [0.5] * 4, "K2": [0.0] * 4 + [0.3] * (n - 4)}
+    gains.update(q_d=[0.2] * (n - 4), damping=0.01)
+    compensation = {"Omega": [2.0] * n, "sigma": [0.5] * n, "T0": 0.1}
+    c_kin = c.struct("KinematicGains", **gains)
+    c_comp = c.struct("CompensationGains", current_error=0, **compensation)
+    c_state = c.struct("CompensationState")
+    kin, comp = (pp, *gains.values()), (pp, *compensation.values())
+    wrapped, shared = ctl.CompensationState(), ctl.CompensationState()
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        q = np.concatenate([rng.uniform(-5, 5, 3), rng.uniform(-np.pi, np.pi, n - 3)])
+        mu, xi_d, v_d = rng.uniform(-2, 2, n), rng.uniform(-3, 3, 4), rng.uniform(-1, 1, 4)
+        sc = ctl.angle_trig(q)
+        xi = ctl.task_pose_sc(q, sc, pp)
+        assert np.array_equal(c.task_pose_sc(cpp, q, sc), xi)
+        mu_K, mu_h = ctl.kinematic_control_sc(*kin, q, sc, xi, xi_d, v_d)
+        for other in (
+            ctl.kinematic_control(*kin, q, xi_d, v_d),
+            c.kinematic_control_sc(cpp, c_kin, q, sc, xi, xi_d, v_d),
+            c.kinematic_control(cpp, c_kin, q, xi_d, v_d),
+        ):
+            assert np.array_equal(other[0], mu_K) and np.array_equal(other[1], mu_h)
+        mu_D = ctl.dynamic_compensation_sc(*comp, shared, q, sc, mu, mu_K)
+        assert np.array_equal(ctl.dynamic_compensation(*comp, wrapped, q, mu, mu_K), mu_D)
+        assert np.array_equal(
+            c.dynamic_compensation_sc(cpp, c_comp, c_state, q, sc, mu, mu_K), mu_D
+        )
+        assert (wrapped.mu_K_prev, wrapped.mu_prev) == (shared.mu_K_prev, shared.mu_prev)
+        assert (
+            list(c_state.mu_K_prev) == shared.mu_K_prev and list(c_state.mu_prev) == shared.mu_prev
+        )
+
+
+def test_python_controllers_name_a_vector_of_the_wrong_length(control):
+    """A vector of another length is a ValueError naming the function and the argument (not an
+    IndexError from the middle of the generated arithmetic)."""
+    model, ctl, pp = control
+    s = load_scenario("paper-position-1")
+    q = np.array(s.q0)
+    sc, kin = ctl.angle_trig(q), (pp, s.Gamma, s.sigma, s.K2, s.q_d, 0.0)
+    with pytest.raises(ValueError, match=r"kinematic_control: xi_d: needs 4 entries, got 3"):
+        ctl.kinematic_control(*kin, q, np.zeros(3), np.zeros(4))
+    with pytest.raises(ValueError, match=r"kinematic_control: sc: needs 14 entries, got 7"):
+        ctl.kinematic_control_sc(*kin, q, sc[:7], np.zeros(4), np.zeros(4), np.zeros(4))
+    with pytest.raises(ValueError, match=r"dynamic_compensation: mu: needs 7 entries, got 6"):
+        state = ctl.CompensationState()
+        ctl.dynamic_compensation(pp, s.Omega, s.sigma_mu, s.T0, state, q, np.zeros(6), q)
+    with pytest.raises(ValueError, match=r"plant_step: q: needs 7 entries, got 8"):
+        ctl.plant_step(pp, np.zeros(7), np.zeros(7), 0.1, 10, np.zeros(8), np.zeros(7))
+    with pytest.raises(ValueError, match=r"saturate: command: needs 7 entries, got 1"):
+        ctl.saturate(s.lower, s.upper, [0.0])
+
+
 def test_task_error_contracts_as_eq_66(control):
     """J mu_K = v_d + Gamma(k) xi~ exactly (J J^+ = I, J mu_h = 0), so the Euler kinematics (eq. 56)
     with v_d = (xi_d(k+1) - xi_d(k)) / T0 give xi~(k+1) = (I - T0 Gamma(k)) xi~(k) (eq. 66)."""

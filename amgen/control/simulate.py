@@ -158,6 +158,10 @@ class _StepLoop:
         zero = np.zeros(len(q))
         return self.control.plant_step(self.ctrl_pp, mu_ref, zero, duration, substeps, q, mu)
 
+    def task_pose(self, q):
+        """The pose the controller computes (its own model, as am_<sid>_control_step)."""
+        return self.task_pose_sc(q, self.trig(q))
+
 
 class PythonLoop(_StepLoop):
     """Controllers and plant from the generated Python modules."""
@@ -169,9 +173,12 @@ class PythonLoop(_StepLoop):
         self.plant_pp, self.ctrl_pp = model.prepare(plant), model.prepare(controller)
         self.state = self.control.CompensationState()
 
-    def task_pose(self, q):
-        """The pose the controller computes (its own model, as am_<sid>_control_step)."""
-        return self.control.task_pose_sc(q, self.control.angle_trig(q), self.ctrl_pp)
+    def trig(self, q):
+        """The sines and cosines at q that the controllers share (``angle_trig``)."""
+        return self.control.angle_trig(q)
+
+    def task_pose_sc(self, q, sc):
+        return self.control.task_pose_sc(q, sc, self.ctrl_pp)
 
     def plant_pose(self, q):
         return self.model.task_pose(q, self.plant_pp)
@@ -182,10 +189,22 @@ class PythonLoop(_StepLoop):
             self.ctrl_pp, s.Gamma, s.sigma, s.K2, s.q_d, s.damping, q, xi_d, v_d
         )
 
+    def kinematic_sc(self, q, sc, xi, xi_d, v_d):
+        s = self.s
+        return self.control.kinematic_control_sc(
+            self.ctrl_pp, s.Gamma, s.sigma, s.K2, s.q_d, s.damping, q, sc, xi, xi_d, v_d
+        )
+
     def compensation(self, q, mu, mu_K):
         s = self.s
         return self.control.dynamic_compensation(
             self.ctrl_pp, s.Omega, s.sigma_mu, s.T0, self.state, q, mu, mu_K, s.current_error
+        )
+
+    def compensation_sc(self, q, sc, mu, mu_K):
+        s = self.s
+        return self.control.dynamic_compensation_sc(
+            self.ctrl_pp, s.Omega, s.sigma_mu, s.T0, self.state, q, sc, mu, mu_K, s.current_error
         )
 
     def saturate(self, command):
@@ -213,9 +232,11 @@ class CLoop(_StepLoop):
         )
         self.state = self.control.struct("CompensationState")
 
-    def task_pose(self, q):
-        """The pose the controller computes (its own model, as am_<sid>_control_step)."""
-        return self.control.controller_pose(self.ctrl_pp, q)
+    def trig(self, q):
+        return self.control.angle_trig(q)
+
+    def task_pose_sc(self, q, sc):
+        return self.control.task_pose_sc(self.ctrl_pp, q, sc)
 
     def plant_pose(self, q):
         return self.model.call("task_pose", (q,), self.plant_pp)[0]
@@ -223,9 +244,17 @@ class CLoop(_StepLoop):
     def kinematic(self, q, xi_d, v_d):
         return self.control.kinematic_control(self.ctrl_pp, self.kin_gains, q, xi_d, v_d)
 
+    def kinematic_sc(self, q, sc, xi, xi_d, v_d):
+        return self.control.kinematic_control_sc(self.ctrl_pp, self.kin_gains, q, sc, xi, xi_d, v_d)
+
     def compensation(self, q, mu, mu_K):
         return self.control.dynamic_compensation(
             self.ctrl_pp, self.comp_gains, self.state, q, mu, mu_K
+        )
+
+    def compensation_sc(self, q, sc, mu, mu_K):
+        return self.control.dynamic_compensation_sc(
+            self.ctrl_pp, self.comp_gains, self.state, q, sc, mu, mu_K
         )
 
     def saturate(self, command):
@@ -631,11 +660,15 @@ def _step_loop(loop, scenario, desc, line, switch_on, predicting, sequences):
         q_c, mu_c = q_read, mu_read  # the state the controllers act on
         if predicting:
             q_c, mu_c = predict_over_delay(loop, line, q_read, mu_read, mu_ref)
-        xi = loop.task_pose(q_read)
-        xi_c = loop.task_pose(q_c) if q_c is not q_read else xi
+        # one set of sines and cosines per state, shared by its pose and both controllers
+        sc = loop.trig(q_read)
+        xi = xi_c = loop.task_pose_sc(q_read, sc)
+        if q_c is not q_read:
+            sc = loop.trig(q_c)
+            xi_c = loop.task_pose_sc(q_c, sc)
         xi_d, v_d = (np.array(v, float) for v in ref.reference(ref_state, t, list(xi_c)))
-        mu_K, _ = loop.kinematic(q_c, xi_d, v_d)
-        mu_D = loop.compensation(q_c, mu_c, mu_K)  # always: keeps mu_K(k-1), mu(k-1) current
+        mu_K, _ = loop.kinematic_sc(q_c, sc, xi_c, xi_d, v_d)
+        mu_D = loop.compensation_sc(q_c, sc, mu_c, mu_K)  # always: keeps mu_K(k-1), mu(k-1)
         mu_ref, mask = loop.saturate(mu_D if t >= switch_on else mu_K)
         masks.append(mask)
         rows.append(np.concatenate([[t], q_read, mu_read, mu_K, mu_ref, xi, xi_d]))

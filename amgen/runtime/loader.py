@@ -145,49 +145,51 @@ class CControl(CLibrary):
         if status != 0:
             raise RuntimeError(f"{self.prefix}_{what} returned status {status}")
 
-    def controller_pose(self, pp, q):
-        """The controllers' pose at q, as a control step computes it: ``task_pose_sc`` with the
-        sines and cosines of ``angle_trig``."""
-        q = self.array(q)
-        sc, xi = np.zeros(2 * self.n, self.dtype), np.zeros(4, self.dtype)
+    def angle_trig(self, q) -> np.ndarray:
+        """sc at q (``angle_trig``), in the library's precision, as a control step keeps it."""
+        q, sc = self.array(q), np.zeros(2 * self.n, self.dtype)
         self.function("angle_trig")(self.pointer(q), self.pointer(sc))
+        return sc
+
+    def task_pose_sc(self, pp, q, sc):
+        """The controllers' pose at q from sc = ``angle_trig(q)``, as a control step computes it."""
+        q, sc, xi = self.array(q), self.array(sc), np.zeros(4, self.dtype)
         self.function("task_pose_sc")(
             self.pointer(q), self.pointer(sc), ctypes.byref(pp), self.pointer(xi)
         )
         return xi.astype(float)
 
     def kinematic_control(self, pp, gains, q, xi_d, v_d):
-        q, xi_d, v_d = (self.array(v) for v in (q, xi_d, v_d))
+        """(mu_K, mu_h) of eq. 63."""
+        return self._kinematic("kinematic_control", pp, gains, q, xi_d, v_d)
+
+    def kinematic_control_sc(self, pp, gains, q, sc, xi, xi_d, v_d):
+        """(mu_K, mu_h) of eq. 63 with sc = ``angle_trig(q)`` and the pose xi given."""
+        return self._kinematic("kinematic_control_sc", pp, gains, q, sc, xi, xi_d, v_d)
+
+    def _kinematic(self, name: str, pp, gains, *vectors):
+        arrays = [self.array(v) for v in vectors]  # alive while C reads them
         mu_K, mu_h = np.zeros(self.n, self.dtype), np.zeros(self.n, self.dtype)
-        self._status(
-            self.function("kinematic_control")(
-                ctypes.byref(pp),
-                ctypes.byref(gains),
-                self.pointer(q),
-                self.pointer(xi_d),
-                self.pointer(v_d),
-                self.pointer(mu_K),
-                self.pointer(mu_h),
-            ),
-            "kinematic_control",
-        )
+        pointers = [self.pointer(a) for a in (*arrays, mu_K, mu_h)]
+        self._status(self.function(name)(ctypes.byref(pp), ctypes.byref(gains), *pointers), name)
         return mu_K.astype(float), mu_h.astype(float)
 
     def dynamic_compensation(self, pp, gains, state, q, mu, mu_K):
-        q, mu, mu_K = (self.array(v) for v in (q, mu, mu_K))
+        """mu_D of eq. 78; updates ``state``."""
+        return self._compensation("dynamic_compensation", pp, gains, state, q, mu, mu_K)
+
+    def dynamic_compensation_sc(self, pp, gains, state, q, sc, mu, mu_K):
+        """mu_D of eq. 78 with sc = ``angle_trig(q)`` given; updates ``state``."""
+        return self._compensation("dynamic_compensation_sc", pp, gains, state, q, sc, mu, mu_K)
+
+    def _compensation(self, name: str, pp, gains, state, *vectors):
+        arrays = [self.array(v) for v in vectors]
         mu_D = np.zeros(self.n, self.dtype)
-        self._status(
-            self.function("dynamic_compensation")(
-                ctypes.byref(pp),
-                ctypes.byref(gains),
-                ctypes.byref(state),
-                self.pointer(q),
-                self.pointer(mu),
-                self.pointer(mu_K),
-                self.pointer(mu_D),
-            ),
-            "dynamic_compensation",
+        pointers = [self.pointer(a) for a in (*arrays, mu_D)]
+        status = self.function(name)(
+            ctypes.byref(pp), ctypes.byref(gains), ctypes.byref(state), *pointers
         )
+        self._status(status, name)
         return mu_D.astype(float)
 
     def saturate(self, lower, upper, command):

@@ -120,11 +120,16 @@ def _project(J, L, r, v):
 _DOUBLE = np.dtype(np.float64)
 
 
-def _floats(v):
-    """v as a list of floats (a vector of doubles by tolist: the same numbers, 8x faster)."""
+def _floats(v, size, what):
+    """v as a list of ``size`` floats (a vector of doubles by tolist: the same numbers, 8x
+    faster); another length is a ValueError that names ``what``."""
     if type(v) is np.ndarray and v.dtype == _DOUBLE and v.ndim == 1:
-        return v.tolist()
-    return list(map(float, v))
+        v = v.tolist()
+    else:
+        v = list(map(float, v))
+    if len(v) != size:
+        raise ValueError(f"{what}: needs {size} entries, got {len(v)}")
+    return v
 
 
 def _finite(*vectors):
@@ -143,16 +148,34 @@ def angle_trig(q):
 def task_pose_sc(q, sc, pp):
     """xi (eqs. 5-8) from the sines and cosines sc = angle_trig(q): the pose the control step and
     kinematic_control compute (task_pose agrees with it to rounding)."""
-    return np.array(_task_pose(_floats(q), sc, pp.k))
+    q, sc = _floats(q, NQ, "task_pose_sc: q"), _floats(sc, 2 * NQ, "task_pose_sc: sc")
+    return np.array(_task_pose(q, sc, pp.k))
 
 
 def kinematic_control(pp, Gamma, sigma, K2, q_d, damping, q, xi_d, v_d):
-    """mu_K = J^+ (v_d + Gamma(k) (xi_d - xi)) + (I - J^+ J) mu_0 (eq. 63); returns (mu_K, mu_h)."""
-    q, xi_d, v_d = _floats(q), _floats(xi_d), _floats(v_d)
-    if not _finite(q, xi_d, v_d):
+    """mu_K = J^+ (v_d + Gamma(k) (xi_d - xi)) + (I - J^+ J) mu_0 (eq. 63); returns (mu_K, mu_h).
+    kinematic_control_sc at the pose and the sines and cosines of q."""
+    q = _floats(q, NQ, "kinematic_control: q")
+    if not _finite(q):  # read for the pose; kinematic_control_sc checks the others
         raise ValueError("kinematic_control: non-finite input")
     sc = angle_trig(q)
-    xi, J = _task_pose(q, sc, pp.k), _task_jacobian(q, sc, pp.k)
+    return kinematic_control_sc(
+        pp, Gamma, sigma, K2, q_d, damping, q, sc, _task_pose(q, sc, pp.k), xi_d, v_d
+    )
+
+
+def kinematic_control_sc(pp, Gamma, sigma, K2, q_d, damping, q, sc, xi, xi_d, v_d):
+    """kinematic_control with sc = angle_trig(q) and the pose xi = task_pose_sc(q, sc) given, as
+    a control step that shares them computes it (the C code's
+    am_borinot_kinematic_control_sc)."""
+    q = _floats(q, NQ, "kinematic_control: q")
+    sc = _floats(sc, 2 * NQ, "kinematic_control: sc")
+    xi = _floats(xi, NXI, "kinematic_control: xi")
+    xi_d = _floats(xi_d, NXI, "kinematic_control: xi_d")
+    v_d = _floats(v_d, NXI, "kinematic_control: v_d")
+    if not _finite(q, sc, xi, xi_d, v_d):
+        raise ValueError("kinematic_control: non-finite input")
+    J = _task_jacobian(q, sc, pp.k)
     r = []
     for i in range(NXI):  # eqs. 57, 61
         e = wrap_angle(xi_d[i] - xi[i]) if i == NXI - 1 else xi_d[i] - xi[i]
@@ -177,13 +200,28 @@ def dynamic_compensation(pp, Omega, sigma, T0, state, q, mu, mu_K, current_error
     """mu_D = M ((mu_K + Omega (mu_K' - mu') - mu_K') / T0) + C mu + g (eq. 78); updates state.
 
     current_error: use mu(k) instead of mu(k-1) in the Omega term (eq. 80 then holds with a
-    zero-order hold; see README)."""
-    q, mu, mu_K = _floats(q), _floats(mu), _floats(mu_K)
-    if not _finite(q, mu, mu_K):
+    zero-order hold; see README). dynamic_compensation_sc at the sines and cosines of q."""
+    q = _floats(q, NQ, "dynamic_compensation: q")
+    if not _finite(q):  # read for the sines and cosines; dynamic_compensation_sc checks the others
+        raise ValueError("dynamic_compensation: non-finite input")
+    return dynamic_compensation_sc(
+        pp, Omega, sigma, T0, state, q, angle_trig(q), mu, mu_K, current_error
+    )
+
+
+def dynamic_compensation_sc(pp, Omega, sigma, T0, state, q, sc, mu, mu_K, current_error=False):
+    """dynamic_compensation with sc = angle_trig(q) given, as a control step that shares them
+    computes it (the C code's
+    am_borinot_dynamic_compensation_sc)."""
+    q = _floats(q, NQ, "dynamic_compensation: q")
+    sc = _floats(sc, 2 * NQ, "dynamic_compensation: sc")
+    mu = _floats(mu, NQ, "dynamic_compensation: mu")
+    mu_K = _floats(mu_K, NQ, "dynamic_compensation: mu_K")
+    if not _finite(q, sc, mu, mu_K):
         raise ValueError("dynamic_compensation: non-finite input")
     mu_K_prev = mu_K if state.mu_K_prev is None else state.mu_K_prev
     mu_prev = mu if state.mu_prev is None else state.mu_prev
-    M, C_mu, g = _fused_terms(q, mu, angle_trig(q), pp.k)
+    M, C_mu, g = _fused_terms(q, mu, sc, pp.k)
     a = []
     for i in range(NQ):
         e = mu_K_prev[i] - (mu[i] if current_error else mu_prev[i])
@@ -212,7 +250,7 @@ def dynamic_compensation(pp, Omega, sigma, T0, state, q, mu, mu_K, current_error
 
 def saturate(lower, upper, command):
     """(clamped command, bit mask of the clamped channels)."""
-    command = _floats(command)
+    command = _floats(command, NQ, "saturate: command")
     if not _finite(command):
         raise ValueError("saturate: non-finite command")
     out, mask = [], 0
@@ -309,7 +347,9 @@ def plant_step(pp, mu_ref, delta, T0, substeps, q, mu):
     """Advance eq. 49 (q_dot = T mu) by T0 with mu_ref, delta held: `substeps` RK4 steps; (q, mu)."""
     if substeps < 1 or not T0 > 0:
         raise ValueError("plant_step: needs substeps >= 1 and T0 > 0")
-    mu_ref, delta, q, mu = _floats(mu_ref), _floats(delta), _floats(q), _floats(mu)
+    mu_ref = _floats(mu_ref, NQ, "plant_step: mu_ref")
+    delta = _floats(delta, NQ, "plant_step: delta")
+    q, mu = _floats(q, NQ, "plant_step: q"), _floats(mu, NQ, "plant_step: mu")
     if not _finite(mu_ref, delta, q, mu):
         raise ValueError("plant_step: non-finite input")
     command = [r + d for r, d in zip(mu_ref, delta)]
