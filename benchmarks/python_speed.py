@@ -17,12 +17,18 @@ time also counts the time other jobs hold the cores; median and best of ``--repe
    the speed-up, with the largest difference between the two (0: bit-identical). The batch call
    is timed twice: once right after the per-state calls (its first touch of fresh memory: the
    kernel zeroes the pages of its outputs and temporaries, e.g. 3.9 MB for a batch of 7 x 7
-   matrices), and repeated, as the median of the next 3 calls (the same pages reused, as in a
-   loop over batches and as the per-state calls are measured).
+   matrices), and repeated, as the median of the next 3 calls (as in a loop over batches; they
+   may reuse the pages that earlier calls freed, but glibc's malloc gives large blocks back to
+   the kernel, so some of them fault again). A second table counts the page
+   faults of those calls (``ru_minflt``), the pages of the outputs' non-zero entries (what any
+   first call must write into fresh memory) and what those cost at this host's price of a fresh
+   page, against the time per state that a 20x speed-up allows; with the cost of ``np.sin``
+   per element (numpy's float64 sine and cosine call libm element by element here).
 
 ``--baseline REF``: the same with the generated Python of git revision REF (its
 ``generated/python/am_<robot>*.py``, run by this checkout's loop), timed in the same run,
-interleaved repeat by repeat with this checkout's.
+interleaved repeat by repeat with this checkout's. The loop of a revision whose generated
+controllers lack an entry point that this checkout's loop calls is not timed (it says so).
 
 Timings are printed, never asserted; on a shared machine they vary by tens of percent.
 """
@@ -33,6 +39,7 @@ import argparse
 import dataclasses
 import importlib.util
 import mmap
+import resource
 import statistics
 import sys
 import tempfile
@@ -91,27 +98,65 @@ def loop_seconds(modules: dict, scenario, desc) -> float:
     return time.process_time() - c0
 
 
-def batch_seconds(model, name: str, inputs: list, count: int) -> tuple[float, float, float, float]:
-    """(CPU s per state calling per state, CPU s per state of one batch call right after the
-    per-state calls, of the batch call repeated: the median of the next 3, max abs diff)."""
+def _minor_faults() -> int:
+    """Page faults of this process so far that the kernel served without I/O (a fresh page
+    mapped and zeroed, or one already in memory mapped again)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+
+
+@dataclasses.dataclass
+class BatchTiming:
+    """CPU s per state: calling per state, one batch call right after the per-state calls, the
+    batch call repeated (the median of the next 3); the page faults of the first and of that
+    median call; the largest difference between the per-state and the batch outputs."""
+
+    single: float
+    first: float
+    repeated: float
+    first_faults: int
+    repeated_faults: int
+    diff: float
+
+
+def batch_seconds(model, name: str, inputs: list, count: int) -> BatchTiming:
     fn, pp = getattr(model, name), model.prepare()
     rows = [[x[s] for x in inputs] for s in range(count)]
     c0 = time.process_time()
     single = [fn(*r, pp) for r in rows]
     c1 = time.process_time()
+    f1 = _minor_faults()
+    c1 = time.process_time()
     batched = fn(*inputs, pp)
     c2 = time.process_time()
+    first_faults = _minor_faults() - f1
     again = []
     for _ in range(3):
-        c3 = time.process_time()
+        f3, c3 = _minor_faults(), time.process_time()
         fn(*inputs, pp)
-        again.append(time.process_time() - c3)
+        again.append((time.process_time() - c3, _minor_faults() - f3))
     if not isinstance(batched, tuple):
         single, batched = [(x,) for x in single], (batched,)
     diff = max(
         float(np.max(np.abs(np.stack([s[i] for s in single]) - b))) for i, b in enumerate(batched)
     )
-    return (c1 - c0) / count, (c2 - c1) / count, statistics.median(again) / count, diff
+    repeated, repeated_faults = sorted(again)[1]
+    return BatchTiming(
+        (c1 - c0) / count, (c2 - c1) / count, repeated / count, first_faults, repeated_faults, diff
+    )
+
+
+def written_pages(model, name: str, inputs: list) -> float:
+    """4 KiB pages of a batch's outputs that hold non-zero entries: the memory a first call
+    must write however it computes them (each entry is a contiguous row over the batch, and the
+    rows of entries that are zero everywhere stay untouched, see ``_batch_output``)."""
+    outputs = getattr(model, name)(*inputs, model.prepare())
+    if not isinstance(outputs, tuple):
+        outputs = (outputs,)
+    size = 0
+    for out in outputs:
+        rows = np.moveaxis(out, 0, -1).reshape(-1, out.shape[0])  # entry by entry
+        size += np.count_nonzero(np.any(rows != 0, axis=1)) * out.shape[0] * out.itemsize
+    return size / 4096
 
 
 def page_microseconds(megabytes: int = 1, repeats: int = 5) -> tuple[float, float]:
@@ -174,8 +219,12 @@ def main(argv=None) -> int:
         if not args.no_loop:
             seconds = {label: [] for label in trees}
             for _ in range(args.repeats):
-                for label, modules in trees.items():
-                    seconds[label].append(loop_seconds(modules, scenario, desc))
+                for label in list(seconds):
+                    try:
+                        seconds[label].append(loop_seconds(trees[label], scenario, desc))
+                    except AttributeError as error:  # a revision's older controllers
+                        print(f"{label}: its loop is not timed, this checkout's needs {error}\n")
+                        del seconds[label]
             print(
                 f"Closed loop, scenario `{args.scenario}`, {args.steps} control steps "
                 f"(RK4 x {scenario.substeps} per step), ideal, compensation on:\n"
@@ -204,30 +253,64 @@ def main(argv=None) -> int:
                 for lab in labels
             )
             print(head + " | max abs diff |\n|---|" + "---|---|---|---|---|" * len(labels) + "---|")
+            fresh, again = page_microseconds()
+            memory = []  # this checkout's: (function, faults first / repeated, pages, 20x budget)
             for f in FUNCTIONS:
                 if not f.inputs:
                     continue
                 inputs = [arrays[i] for i in f.inputs]
-                times = {label: ([], [], []) for label in labels}
-                diff = 0.0
+                timings = {label: [] for label in labels}
                 for _ in range(args.repeats):
                     for label in labels:
-                        *seconds, d = batch_seconds(
-                            trees[label]["model"], f.name, inputs, args.batch
-                        )
-                        for values, value in zip(times[label], seconds):
-                            values.append(value * 1e9)
-                        diff = max(diff, d)
+                        model = trees[label]["model"]
+                        timings[label].append(batch_seconds(model, f.name, inputs, args.batch))
                 cells = []
                 for label in labels:
-                    s, b, r = (statistics.median(values) for values in times[label])
+                    s, b, r = (
+                        statistics.median(getattr(t, key) for t in timings[label]) * 1e9
+                        for key in ("single", "first", "repeated")
+                    )
                     cells.append(f"{s:,.0f} | {b:,.0f} | {s / b:.1f}x | {r:,.0f} | {s / r:.1f}x")
+                diff = max(t.diff for ts in timings.values() for t in ts)
                 print(f"| {f.name} | " + " | ".join(cells) + f" | {diff:.1e} |")
-            fresh, again = page_microseconds()
+                ours = timings[labels[0]]
+                memory.append(
+                    (
+                        f.name,
+                        statistics.median(t.first_faults for t in ours),
+                        statistics.median(t.repeated_faults for t in ours),
+                        written_pages(trees[labels[0]]["model"], f.name, inputs),
+                        statistics.median(t.single for t in ours) * 1e9 / 20,
+                    )
+                )
             print(
                 f"\nMemory here: filling a fresh 1 MB array costs {fresh:.2f} us per 4 KiB page "
                 f"(the kernel maps and zeroes it on first touch), filling it again {again:.2f} us."
             )
+            x = np.random.default_rng(1).uniform(-np.pi, np.pi, args.batch)
+            sine = []
+            for _ in range(7):
+                c0 = time.process_time()
+                np.sin(x)
+                sine.append(time.process_time() - c0)
+            print(f"np.sin: {statistics.median(sine) * 1e9 / args.batch:.1f} ns per element.")
+            print(
+                f"\nFresh memory of the batch calls ({labels[0]}; medians over the repeats): the "
+                "page faults of the first and of the median repeated call, the pages that the "
+                "non-zero outputs need at least (written by any first call), what those cost at "
+                f"{fresh:.2f} us a page, and the time per state that a 20x speed-up allows:\n"
+            )
+            print(
+                "| function | faults, first call | faults, repeated | pages of the outputs "
+                "| their faults [ns per state] | 20x budget [ns per state] |\n"
+                "|---|---|---|---|---|---|"
+            )
+            for name, first, repeated, pages, budget in memory:
+                floor = pages * fresh * 1e3 / args.batch
+                print(
+                    f"| {name} | {first:,.0f} | {repeated:,.0f} | {pages:,.0f} | {floor:,.0f} "
+                    f"| {budget:,.0f} |"
+                )
     return 0
 
 
