@@ -124,8 +124,7 @@ def batch_seconds(model, name: str, inputs: list, count: int) -> BatchTiming:
     c0 = time.process_time()
     single = [fn(*r, pp) for r in rows]
     c1 = time.process_time()
-    f1 = _minor_faults()
-    c1 = time.process_time()
+    f1, b1 = _minor_faults(), time.process_time()
     batched = fn(*inputs, pp)
     c2 = time.process_time()
     first_faults = _minor_faults() - f1
@@ -141,7 +140,7 @@ def batch_seconds(model, name: str, inputs: list, count: int) -> BatchTiming:
     )
     repeated, repeated_faults = sorted(again)[1]
     return BatchTiming(
-        (c1 - c0) / count, (c2 - c1) / count, repeated / count, first_faults, repeated_faults, diff
+        (c1 - c0) / count, (c2 - b1) / count, repeated / count, first_faults, repeated_faults, diff
     )
 
 
@@ -179,6 +178,36 @@ def page_microseconds(megabytes: int = 1, repeats: int = 5) -> tuple[float, floa
         again.append(t2 - t1)
     pages = size / 4096
     return min(fresh) * 1e6 / pages, min(again) * 1e6 / pages
+
+
+def print_fresh_memory(label: str, memory: list, fresh: float, count: int) -> None:
+    """The second batch table (see the module's docstring): ``memory`` holds (function, faults of
+    the first call, of the repeated one, pages of the non-zero outputs, the 20x budget in ns per
+    state); ``fresh`` is the us per fresh page of :func:`page_microseconds`."""
+    x = np.random.default_rng(1).uniform(-np.pi, np.pi, count)
+    sine = []
+    for _ in range(7):
+        c0 = time.process_time()
+        np.sin(x)
+        sine.append(time.process_time() - c0)
+    print(f"np.sin: {statistics.median(sine) * 1e9 / count:.1f} ns per element.")
+    print(
+        f"\nFresh memory of the batch calls ({label}; medians over the repeats): the page faults "
+        "of the first and of the median repeated call, the pages that the non-zero outputs need "
+        f"at least (written by any first call), what those cost at {fresh:.2f} us a page, and "
+        "the time per state that a 20x speed-up allows:\n"
+    )
+    print(
+        "| function | faults, first call | faults, repeated | pages of the outputs "
+        "| their faults [ns per state] | 20x budget [ns per state] |\n"
+        "|---|---|---|---|---|---|"
+    )
+    for name, first, repeated, pages, budget in memory:
+        floor = pages * fresh * 1e3 / count
+        print(
+            f"| {name} | {first:,.0f} | {repeated:,.0f} | {pages:,.0f} | {floor:,.0f} "
+            f"| {budget:,.0f} |"
+        )
 
 
 def _stats(values) -> str:
@@ -287,30 +316,7 @@ def main(argv=None) -> int:
                 f"\nMemory here: filling a fresh 1 MB array costs {fresh:.2f} us per 4 KiB page "
                 f"(the kernel maps and zeroes it on first touch), filling it again {again:.2f} us."
             )
-            x = np.random.default_rng(1).uniform(-np.pi, np.pi, args.batch)
-            sine = []
-            for _ in range(7):
-                c0 = time.process_time()
-                np.sin(x)
-                sine.append(time.process_time() - c0)
-            print(f"np.sin: {statistics.median(sine) * 1e9 / args.batch:.1f} ns per element.")
-            print(
-                f"\nFresh memory of the batch calls ({labels[0]}; medians over the repeats): the "
-                "page faults of the first and of the median repeated call, the pages that the "
-                "non-zero outputs need at least (written by any first call), what those cost at "
-                f"{fresh:.2f} us a page, and the time per state that a 20x speed-up allows:\n"
-            )
-            print(
-                "| function | faults, first call | faults, repeated | pages of the outputs "
-                "| their faults [ns per state] | 20x budget [ns per state] |\n"
-                "|---|---|---|---|---|---|"
-            )
-            for name, first, repeated, pages, budget in memory:
-                floor = pages * fresh * 1e3 / args.batch
-                print(
-                    f"| {name} | {first:,.0f} | {repeated:,.0f} | {pages:,.0f} | {floor:,.0f} "
-                    f"| {budget:,.0f} |"
-                )
+            print_fresh_memory(labels[0], memory, fresh, args.batch)
     return 0
 
 
