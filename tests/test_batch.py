@@ -67,6 +67,26 @@ def test_batch_of_one_and_shape_errors():
         mod.mass_matrix(np.zeros((3, 6)), pp)
 
 
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_a_single_state_of_another_length_is_refused(robot):
+    """Every generated function of a state refuses a single state whose length is not the
+    robot's n, naming the input (a [q; mu] of 2n entries given as q would otherwise be read as q
+    silently)."""
+    mod = module(robot)
+    pp, n = mod.prepare(), mod.NQ
+    for f in FUNCTIONS:
+        for wrong, length in enumerate((n - 1, 2 * n)):
+            inputs = [np.zeros(n) for _ in f.inputs]
+            if not inputs:
+                continue
+            bad = -1 if wrong else 0  # the first input, then the last
+            inputs[bad] = np.zeros(length)
+            name = f.inputs[bad]
+            message = rf"^{name}: a state needs {n} entries, got shape \({length},\)$"
+            with pytest.raises(ValueError, match=message):
+                getattr(mod, f.name)(*inputs, pp)
+
+
 @pytest.mark.parametrize("name", ["fused_terms", "joint_space_terms"])
 def test_c_batch_entry_points_equal_the_single_calls(name):
     desc = load_description("paper")

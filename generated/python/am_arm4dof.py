@@ -361,6 +361,11 @@ def _batch_input(x, name, count=None):
     return x.T
 
 
+def _not_a_state(x, name):
+    """The error for a single-state input of another length (a batch is 2-D)."""
+    return ValueError(f"{name}: a state needs {NQ} entries, got shape {np.shape(x)}")
+
+
 def _batch_output(x):
     """An output computed entry by entry as contiguous rows over the batch (entry-major memory),
     returned with the batch axis first as a view, not a copy: the writes stay contiguous and a
@@ -837,6 +842,8 @@ def task_pose(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _task_pose_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[5])
@@ -922,6 +929,8 @@ def task_jacobian(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _task_jacobian_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[5])
@@ -1067,6 +1076,8 @@ def velocity_transform(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _velocity_transform_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     t0 = sin(q[3])
     t1 = cos(q[3])
     T = np.zeros((8, 8))
@@ -1118,6 +1129,10 @@ def velocity_transform_dot(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _velocity_transform_dot_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     t0 = sin(q[3])
     t1 = cos(q[3])
     t2 = -mu[3]*t0
@@ -1162,6 +1177,10 @@ def coordinate_rates(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coordinate_rates_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     t0 = sin(q[3])
     t1 = cos(q[3])
     q_dot = np.zeros(8)
@@ -1224,6 +1243,8 @@ def mass_matrix_bar(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _mass_matrix_bar_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -1511,6 +1532,10 @@ def coriolis_matrix_bar(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_matrix_bar_batch(q, qdot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(qdot) != NQ:
+        raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -1944,6 +1969,10 @@ def coriolis_bar_qdot(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_bar_qdot_batch(q, qdot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(qdot) != NQ:
+        raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -2192,6 +2221,8 @@ def gravity_bar(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _gravity_bar_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[5])
     t1 = sin(q[7])
@@ -2249,6 +2280,8 @@ def mass_matrix(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _mass_matrix_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[4])
     t1 = sin(q[5])
@@ -2522,6 +2555,10 @@ def coriolis_matrix(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_matrix_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[4])
     t1 = sin(q[5])
@@ -2979,6 +3016,10 @@ def coriolis_mu(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_mu_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[4])
     t1 = sin(q[5])
@@ -3247,6 +3288,8 @@ def gravity(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _gravity_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[5])
     t1 = sin(q[7])
@@ -3304,6 +3347,12 @@ def regressor(q, mu, mu_dot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _regressor_batch(q, mu, mu_dot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
+    if len(mu_dot) != NQ:
+        raise _not_a_state(mu_dot, "mu_dot")
     t0 = sin(q[4])
     t1 = sin(q[5])
     t2 = sin(q[6])
@@ -4179,6 +4228,10 @@ def fused_terms(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _fused_terms_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -5000,6 +5053,10 @@ def joint_space_terms(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _joint_space_terms_batch(q, qdot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(qdot) != NQ:
+        raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -5575,6 +5632,12 @@ def forward_dynamics(q, mu, mu_ref, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _forward_dynamics_batch(q, mu, mu_ref, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
+    if len(mu_ref) != NQ:
+        raise _not_a_state(mu_ref, "mu_ref")
     k = pp.k
     t0 = sin(q[4])
     t1 = sin(q[5])

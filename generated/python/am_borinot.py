@@ -259,6 +259,11 @@ def _batch_input(x, name, count=None):
     return x.T
 
 
+def _not_a_state(x, name):
+    """The error for a single-state input of another length (a batch is 2-D)."""
+    return ValueError(f"{name}: a state needs {NQ} entries, got shape {np.shape(x)}")
+
+
 def _batch_output(x):
     """An output computed entry by entry as contiguous rows over the batch (entry-major memory),
     returned with the batch axis first as a view, not a copy: the writes stay contiguous and a
@@ -584,6 +589,8 @@ def task_pose(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _task_pose_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -664,6 +671,8 @@ def task_jacobian(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _task_jacobian_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -785,6 +794,8 @@ def velocity_transform(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _velocity_transform_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     t0 = sin(q[3])
     t1 = cos(q[3])
     T = np.zeros((6, 6))
@@ -832,6 +843,10 @@ def velocity_transform_dot(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _velocity_transform_dot_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     t0 = sin(q[3])
     t1 = cos(q[3])
     t2 = -mu[3]*t0
@@ -876,6 +891,10 @@ def coordinate_rates(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coordinate_rates_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     t0 = sin(q[3])
     t1 = cos(q[3])
     q_dot = np.zeros(6)
@@ -934,6 +953,8 @@ def mass_matrix_bar(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _mass_matrix_bar_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -1077,6 +1098,10 @@ def coriolis_matrix_bar(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_matrix_bar_batch(q, qdot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(qdot) != NQ:
+        raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -1225,6 +1250,10 @@ def coriolis_bar_qdot(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_bar_qdot_batch(q, qdot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(qdot) != NQ:
+        raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -1349,6 +1378,8 @@ def gravity_bar(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _gravity_bar_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[4])
     t1 = cos(q[4])
@@ -1395,6 +1426,8 @@ def mass_matrix(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _mass_matrix_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[4])
     t1 = cos(q[4])
@@ -1508,6 +1541,10 @@ def coriolis_matrix(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_matrix_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[4])
     t1 = sin(q[5])
@@ -1662,6 +1699,10 @@ def coriolis_mu(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_mu_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[4])
     t1 = sin(q[5])
@@ -1768,6 +1809,8 @@ def gravity(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _gravity_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[4])
     t1 = cos(q[4])
@@ -1812,6 +1855,12 @@ def regressor(q, mu, mu_dot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _regressor_batch(q, mu, mu_dot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
+    if len(mu_dot) != NQ:
+        raise _not_a_state(mu_dot, "mu_dot")
     t0 = sin(q[4])
     t1 = sin(q[5])
     t2 = cos(q[4])
@@ -2188,6 +2237,10 @@ def fused_terms(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _fused_terms_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -2531,6 +2584,10 @@ def joint_space_terms(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _joint_space_terms_batch(q, qdot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(qdot) != NQ:
+        raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -2816,6 +2873,12 @@ def forward_dynamics(q, mu, mu_ref, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _forward_dynamics_batch(q, mu, mu_ref, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
+    if len(mu_ref) != NQ:
+        raise _not_a_state(mu_ref, "mu_ref")
     k = pp.k
     t0 = sin(q[4])
     t1 = sin(q[5])

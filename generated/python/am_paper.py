@@ -190,6 +190,11 @@ def _batch_input(x, name, count=None):
     return x.T
 
 
+def _not_a_state(x, name):
+    """The error for a single-state input of another length (a batch is 2-D)."""
+    return ValueError(f"{name}: a state needs {NQ} entries, got shape {np.shape(x)}")
+
+
 def _batch_output(x):
     """An output computed entry by entry as contiguous rows over the batch (entry-major memory),
     returned with the batch axis first as a view, not a copy: the writes stay contiguous and a
@@ -411,6 +416,8 @@ def task_pose(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _task_pose_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[5])
     t1 = cos(q[5])
@@ -492,6 +499,8 @@ def task_jacobian(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _task_jacobian_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[5])
@@ -633,6 +642,8 @@ def velocity_transform(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _velocity_transform_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     t0 = sin(q[3])
     t1 = cos(q[3])
     T = np.zeros((7, 7))
@@ -682,6 +693,10 @@ def velocity_transform_dot(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _velocity_transform_dot_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     t0 = sin(q[3])
     t1 = cos(q[3])
     t2 = -mu[3]*t0
@@ -726,6 +741,10 @@ def coordinate_rates(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coordinate_rates_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     t0 = sin(q[3])
     t1 = cos(q[3])
     q_dot = np.zeros(7)
@@ -786,6 +805,8 @@ def mass_matrix_bar(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _mass_matrix_bar_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[5])
     t1 = cos(q[5])
@@ -941,6 +962,10 @@ def coriolis_matrix_bar(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_matrix_bar_batch(q, qdot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(qdot) != NQ:
+        raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[5])
     t1 = sin(q[6])
@@ -1133,6 +1158,10 @@ def coriolis_bar_qdot(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_bar_qdot_batch(q, qdot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(qdot) != NQ:
+        raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[5])
     t1 = sin(q[6])
@@ -1277,6 +1306,8 @@ def gravity_bar(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _gravity_bar_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[5])
     t1 = sin(q[5] + q[6])
@@ -1318,6 +1349,8 @@ def mass_matrix(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _mass_matrix_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[4])
     t1 = sin(q[5])
@@ -1471,6 +1504,10 @@ def coriolis_matrix(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_matrix_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[4])
     t1 = sin(q[5])
@@ -1685,6 +1722,10 @@ def coriolis_mu(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_mu_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[4])
     t1 = sin(q[5])
@@ -1833,6 +1874,8 @@ def gravity(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _gravity_batch(q, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[5])
     t1 = sin(q[5] + q[6])
@@ -1872,6 +1915,12 @@ def regressor(q, mu, mu_dot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _regressor_batch(q, mu, mu_dot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
+    if len(mu_dot) != NQ:
+        raise _not_a_state(mu_dot, "mu_dot")
     t0 = sin(q[4])
     t1 = sin(q[5])
     t2 = sin(q[6])
@@ -2199,6 +2248,10 @@ def fused_terms(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _fused_terms_batch(q, mu, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[4])
@@ -2639,6 +2692,10 @@ def joint_space_terms(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _joint_space_terms_batch(q, qdot, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(qdot) != NQ:
+        raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[3])
     t1 = sin(q[5])
@@ -2952,6 +3009,12 @@ def forward_dynamics(q, mu, mu_ref, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _forward_dynamics_batch(q, mu, mu_ref, pp)
+    if len(q) != NQ:
+        raise _not_a_state(q, "q")
+    if len(mu) != NQ:
+        raise _not_a_state(mu, "mu")
+    if len(mu_ref) != NQ:
+        raise _not_a_state(mu_ref, "mu_ref")
     k = pp.k
     t0 = sin(q[4])
     t1 = sin(q[5])
