@@ -171,6 +171,7 @@ def python_function_ops(segment: _Source, fn: ast.FunctionDef, prepare: bool = F
         text = segment(statement)
         boilerplate = re.fullmatch(
             r"k = pp\.k|\w+ = np\.zeros\([(), \w]+\)|if getattr\(\w+, \"ndim\", 1\) == 2:.*"
+            r"|if len\(\w+\) != NQ:\s+raise _not_a_state\(\w+, \"\w+\"\)"
             r"|\w+ = _batch_input\(.*\)|count = \w+\.shape\[1\]"
             r"|sin, cos, sqrt = np\.sin, np\.cos, np\.sqrt.*",
             text,
@@ -256,6 +257,7 @@ def functions_python(robot: str, read=read):
         if not isinstance(fn, ast.FunctionDef) or fn.name in (
             "_check",
             "_batch_input",
+            "_not_a_state",
             "_batch_output",
         ):
             continue
