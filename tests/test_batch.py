@@ -71,7 +71,7 @@ def test_batch_of_one_and_shape_errors():
 def test_a_single_state_of_another_length_is_refused(robot):
     """Every generated function of a state refuses a single state whose length is not the
     robot's n, naming the input (a [q; mu] of 2n entries given as q would otherwise be read as q
-    silently)."""
+    silently), and a batch beside a single state (the first input decides which it is)."""
     mod = module(robot)
     pp, n = mod.prepare(), mod.NQ
     for f in FUNCTIONS:
@@ -83,6 +83,11 @@ def test_a_single_state_of_another_length_is_refused(robot):
             inputs[bad] = np.zeros(length)
             name = f.inputs[bad]
             message = rf"^{name}: a state needs {n} entries, got shape \({length},\)$"
+            with pytest.raises(ValueError, match=message):
+                getattr(mod, f.name)(*inputs, pp)
+        if len(f.inputs) > 1:  # one state and a batch of n states mixed: not read as a state
+            inputs = [np.zeros(n)] + [np.zeros((n, n)) for _ in f.inputs[1:]]
+            message = rf"^{f.inputs[1]}: a state needs {n} entries, got shape \({n}, {n}\)$"
             with pytest.raises(ValueError, match=message):
                 getattr(mod, f.name)(*inputs, pp)
 

@@ -171,7 +171,8 @@ def python_function_ops(segment: _Source, fn: ast.FunctionDef, prepare: bool = F
         text = segment(statement)
         boilerplate = re.fullmatch(
             r"k = pp\.k|\w+ = np\.zeros\([(), \w]+\)|if getattr\(\w+, \"ndim\", 1\) == 2:.*"
-            r"|if len\(\w+\) != NQ:\s+raise _not_a_state\(\w+, \"\w+\"\)"
+            r"|if len\(\w+\) != NQ or getattr\(\w+, \"ndim\", 1\) != 1:"
+            r"\s+raise _not_a_state\(\w+, \"\w+\"\)"
             r"|\w+ = _batch_input\(.*\)|count = \w+\.shape\[1\]"
             r"|sin, cos, sqrt = np\.sin, np\.cos, np\.sqrt.*",
             text,

@@ -260,7 +260,8 @@ def _batch_input(x, name, count=None):
 
 
 def _not_a_state(x, name):
-    """The error for a single-state input of another length (a batch is 2-D)."""
+    """The error for a single-state input that is not a vector of NQ entries (the first input
+    decides between one state and a batch: a batch is 2-D, and so must be the other inputs)."""
     return ValueError(f"{name}: a state needs {NQ} entries, got shape {np.shape(x)}")
 
 
@@ -589,7 +590,7 @@ def task_pose(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _task_pose_batch(q, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[3])
@@ -671,7 +672,7 @@ def task_jacobian(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _task_jacobian_batch(q, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[3])
@@ -794,7 +795,7 @@ def velocity_transform(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _velocity_transform_batch(q, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
     t0 = sin(q[3])
     t1 = cos(q[3])
@@ -843,9 +844,9 @@ def velocity_transform_dot(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _velocity_transform_dot_batch(q, mu, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
-    if len(mu) != NQ:
+    if len(mu) != NQ or getattr(mu, "ndim", 1) != 1:
         raise _not_a_state(mu, "mu")
     t0 = sin(q[3])
     t1 = cos(q[3])
@@ -891,9 +892,9 @@ def coordinate_rates(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coordinate_rates_batch(q, mu, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
-    if len(mu) != NQ:
+    if len(mu) != NQ or getattr(mu, "ndim", 1) != 1:
         raise _not_a_state(mu, "mu")
     t0 = sin(q[3])
     t1 = cos(q[3])
@@ -953,7 +954,7 @@ def mass_matrix_bar(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _mass_matrix_bar_batch(q, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[3])
@@ -1098,9 +1099,9 @@ def coriolis_matrix_bar(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_matrix_bar_batch(q, qdot, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
-    if len(qdot) != NQ:
+    if len(qdot) != NQ or getattr(qdot, "ndim", 1) != 1:
         raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[3])
@@ -1250,9 +1251,9 @@ def coriolis_bar_qdot(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_bar_qdot_batch(q, qdot, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
-    if len(qdot) != NQ:
+    if len(qdot) != NQ or getattr(qdot, "ndim", 1) != 1:
         raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[3])
@@ -1378,7 +1379,7 @@ def gravity_bar(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _gravity_bar_batch(q, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[4])
@@ -1426,7 +1427,7 @@ def mass_matrix(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _mass_matrix_batch(q, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[4])
@@ -1541,9 +1542,9 @@ def coriolis_matrix(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_matrix_batch(q, mu, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
-    if len(mu) != NQ:
+    if len(mu) != NQ or getattr(mu, "ndim", 1) != 1:
         raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[4])
@@ -1699,9 +1700,9 @@ def coriolis_mu(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _coriolis_mu_batch(q, mu, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
-    if len(mu) != NQ:
+    if len(mu) != NQ or getattr(mu, "ndim", 1) != 1:
         raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[4])
@@ -1809,7 +1810,7 @@ def gravity(q, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _gravity_batch(q, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
     k = pp.k
     t0 = sin(q[4])
@@ -1855,11 +1856,11 @@ def regressor(q, mu, mu_dot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _regressor_batch(q, mu, mu_dot, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
-    if len(mu) != NQ:
+    if len(mu) != NQ or getattr(mu, "ndim", 1) != 1:
         raise _not_a_state(mu, "mu")
-    if len(mu_dot) != NQ:
+    if len(mu_dot) != NQ or getattr(mu_dot, "ndim", 1) != 1:
         raise _not_a_state(mu_dot, "mu_dot")
     t0 = sin(q[4])
     t1 = sin(q[5])
@@ -2237,9 +2238,9 @@ def fused_terms(q, mu, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _fused_terms_batch(q, mu, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
-    if len(mu) != NQ:
+    if len(mu) != NQ or getattr(mu, "ndim", 1) != 1:
         raise _not_a_state(mu, "mu")
     k = pp.k
     t0 = sin(q[3])
@@ -2584,9 +2585,9 @@ def joint_space_terms(q, qdot, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _joint_space_terms_batch(q, qdot, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
-    if len(qdot) != NQ:
+    if len(qdot) != NQ or getattr(qdot, "ndim", 1) != 1:
         raise _not_a_state(qdot, "qdot")
     k = pp.k
     t0 = sin(q[3])
@@ -2873,11 +2874,11 @@ def forward_dynamics(q, mu, mu_ref, pp):
     """
     if getattr(q, "ndim", 1) == 2:
         return _forward_dynamics_batch(q, mu, mu_ref, pp)
-    if len(q) != NQ:
+    if len(q) != NQ or getattr(q, "ndim", 1) != 1:
         raise _not_a_state(q, "q")
-    if len(mu) != NQ:
+    if len(mu) != NQ or getattr(mu, "ndim", 1) != 1:
         raise _not_a_state(mu, "mu")
-    if len(mu_ref) != NQ:
+    if len(mu_ref) != NQ or getattr(mu_ref, "ndim", 1) != 1:
         raise _not_a_state(mu_ref, "mu_ref")
     k = pp.k
     t0 = sin(q[4])
