@@ -251,7 +251,10 @@ def main(argv=None) -> int:
                 for label in list(seconds):
                     try:
                         seconds[label].append(loop_seconds(trees[label], scenario, desc))
-                    except AttributeError as error:  # a revision's older controllers
+                    except AttributeError as error:
+                        if label == "this checkout":
+                            raise
+                        # a revision's controllers older than this checkout's loop
                         print(f"{label}: its loop is not timed, this checkout's needs {error}\n")
                         del seconds[label]
             print(
