@@ -17,6 +17,9 @@ import sympy as sp
 from amgen.derive import RobotModel
 from amgen.derive.calculus import matrix_derivative
 from amgen.derive.dynamics import inertia_rows
+from sympy.printing.str import StrPrinter
+
+from .order import ordered_terms
 
 TOLERANCE = 1e-9
 
@@ -315,6 +318,16 @@ def audit(model: RobotModel, seed: int = 0) -> list[Entry]:
     return entries
 
 
+class _Str(StrPrinter):
+    """``sympy.sstr``, with the terms of each sum put in SymPy's order by :func:`ordered_terms`
+    (the same text, in a third of the time of ``as_ordered_terms``)."""
+
+    def _as_ordered_terms(self, expr, order=None):
+        if (order or self.order) is None:
+            return ordered_terms(expr)
+        return super()._as_ordered_terms(expr, order)
+
+
 def audit_context(model: RobotModel) -> dict:
     entries = audit(model)
     groups = {}
@@ -324,7 +337,7 @@ def audit_context(model: RobotModel) -> dict:
         dict(equation=eq, quantity=qty, total=len(es), disagree=sum(not e.agrees for e in es))
         for (eq, qty), es in groups.items()
     ]
-    disagreements = []
+    disagreements, text = [], _Str().doprint
     for (equation, quantity), es in groups.items():
         wrong = [e for e in es if not e.agrees]
         for explanation in dict.fromkeys(e.explanation or "UNEXPLAINED" for e in wrong):
@@ -334,7 +347,7 @@ def audit_context(model: RobotModel) -> dict:
                     quantity=quantity,
                     explanation=explanation,
                     entries=[
-                        dict(index=e.index, printed=sp.sstr(e.printed), derived=sp.sstr(e.derived))
+                        dict(index=e.index, printed=text(e.printed), derived=text(e.derived))
                         for e in wrong
                         if (e.explanation or "UNEXPLAINED") == explanation
                     ],
