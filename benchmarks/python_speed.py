@@ -36,7 +36,9 @@ Timings are printed, never asserted; on a shared machine they vary by tens of pe
 from __future__ import annotations
 
 import argparse
+import collections
 import dataclasses
+import dis
 import importlib.util
 import mmap
 import resource
@@ -78,8 +80,10 @@ def baseline_directory(ref: str, robot: str, into: Path) -> Path:
     return into
 
 
-def loop_seconds(modules: dict, scenario, desc) -> float:
-    """CPU time of the Python closed loop over the scenario, with these generated modules."""
+def _step_loop(modules: dict, scenario, desc, steps: int):
+    """``() -> None``: the Python closed loop over ``steps`` control instants of the scenario (the
+    loop of ``amgen simulate --backend python``, steps - 1 plant steps) with these generated
+    modules, everything it needs (reference code, parameters, sequences) made beforehand."""
     from amgen.control import simulate as sim
     from amgen.model.parameters import resolve_parameters
     from amgen.runtime.delay import DelayLine
@@ -89,13 +93,82 @@ def loop_seconds(modules: dict, scenario, desc) -> float:
     loop.model, loop.control = modules["model"], modules["control"]
     loop.plant_pp = loop.ctrl_pp = loop.model.prepare(plant)
     loop.state = loop.control.CompensationState()
-    steps = int(round(scenario.duration / scenario.T0)) + 1
     sequences = sim._sequences(sim.Disturbances(), steps, desc.n, scenario.T0)
     line = DelayLine([0.0] * desc.n, scenario.T0, scenario.substeps)
     sim.reference_module(scenario, desc)  # rendered and imported before the clock starts
+    return lambda: sim._step_loop(loop, scenario, desc, line, 0.0, False, sequences)
+
+
+def loop_seconds(modules: dict, scenario, desc) -> float:
+    """CPU time of the Python closed loop over the scenario, with these generated modules."""
+    run = _step_loop(modules, scenario, desc, int(round(scenario.duration / scenario.T0)) + 1)
     c0 = time.process_time()
-    sim._step_loop(loop, scenario, desc, line, 0.0, False, sequences)
+    run()
     return time.process_time() - c0
+
+
+def _bytecodes(run, files: set) -> collections.Counter:
+    """(function, opcode name) -> how many times ``run()`` executes it in code of ``files``
+    (``sys.settrace`` with opcode events: exact and the same on every machine)."""
+    counts: collections.Counter = collections.Counter()
+
+    def local(frame, event, arg):
+        if event == "opcode":
+            code = frame.f_code
+            counts[code.co_name, dis.opname[code.co_code[frame.f_lasti]]] += 1
+        return local
+
+    def call(frame, event, arg):
+        if frame.f_code.co_filename in files:
+            frame.f_trace_opcodes = True
+            return local
+        return None
+
+    sys.settrace(call)
+    try:
+        run()
+    finally:
+        sys.settrace(None)
+    return counts
+
+
+def step_bytecodes(modules: dict, scenario, desc) -> collections.Counter:
+    """The bytecodes that the generated modules execute in one control step of the loop (the
+    controllers, the plant's RK4 substeps and the loop's calls into them), by (function, opcode):
+    a loop of three control instants less one of two. Adaptive integer specializations aside,
+    each float operation of the generated code is one ``BINARY_OP``."""
+    files = {modules["model"].__file__, modules["control"].__file__}
+    three = _bytecodes(_step_loop(modules, scenario, desc, 3), files)
+    two = _bytecodes(_step_loop(modules, scenario, desc, 2), files)
+    three.subtract(two)
+    return +three
+
+
+def print_bytecodes(counts: dict) -> None:
+    """The table of :func:`step_bytecodes` per tree: all bytecodes, the float operations, the
+    subscripts, the calls, and the functions that execute the most."""
+    print(
+        "Bytecodes executed in the generated modules per control step (exact: the same on any "
+        "machine with this Python):\n"
+    )
+    print(
+        "| generated Python | bytecodes | BINARY_OP (float arithmetic) | BINARY_SUBSCR | CALL "
+        "| the most, by function |\n|---|---|---|---|---|---|"
+    )
+    for label, c in counts.items():
+        by_function: collections.Counter = collections.Counter()
+        for (function, _), k in c.items():
+            by_function[function] += k
+        ops = {name: sum(k for (_, o), k in c.items() if o == name) for name in OPCODES}
+        top = ", ".join(f"`{f}` {k:,}" for f, k in by_function.most_common(4))
+        print(
+            f"| {label} | {sum(c.values()):,} | {ops['BINARY_OP']:,} | "
+            f"{ops['BINARY_SUBSCR']:,} | {ops['CALL']:,} | {top} |"
+        )
+    print()
+
+
+OPCODES = ("BINARY_OP", "BINARY_SUBSCR", "CALL")
 
 
 def _minor_faults() -> int:
@@ -266,6 +339,9 @@ def main(argv=None) -> int:
                 per_1000 = [v * 1e3 * 1000 / args.steps for v in values]
                 print(f"| {label} | {_stats(per_1000)} | <= 500 ms |")
             print()
+            print_bytecodes(
+                {label: step_bytecodes(trees[label], scenario, desc) for label in seconds}
+            )
 
         if not args.no_batch:
             rng = np.random.default_rng(0)

@@ -174,6 +174,7 @@ def python_function_ops(segment: _Source, fn: ast.FunctionDef, prepare: bool = F
             r"|if len\(\w+\) != NQ or getattr\(\w+, \"ndim\", 1\) != 1:"
             r"\s+raise _not_a_state\(\w+, \"\w+\"\)"
             r"|\w+ = _batch_input\(.*\)|count = \w+\.shape\[1\]"
+            r"|\[[\w,\s]+\] = (?:qdot|mu|mu_ref)"  # an sc form's inputs unpacked: no arithmetic
             r"|sin, cos, sqrt = np\.sin, np\.cos, np\.sqrt.*",
             text,
             re.DOTALL,

@@ -57,29 +57,54 @@ def _parameter_placeholders(backend: str, ir: ModelIR) -> tuple[dict, dict]:
     return placeholders, spelled
 
 
+def _expressions(fn: FunctionIR) -> list:
+    return [a.expr for a in fn.temporaries] + [e for o in fn.outputs for e in o.entries]
+
+
 def _uses_constants(fn: FunctionIR) -> bool:
-    exprs = [a.expr for a in fn.temporaries] + [e for o in fn.outputs for e in o.entries]
-    return any(s.name.startswith("k[") for e in exprs for s in e.free_symbols)
+    return _uses(fn, "k")
 
 
 def _uses(fn: FunctionIR, array: str) -> bool:
-    exprs = [a.expr for a in fn.temporaries] + [e for o in fn.outputs for e in o.entries]
-    return any(s.name.startswith(array + "[") for e in exprs for s in e.free_symbols)
+    return any(s.name.startswith(array + "[") for e in _expressions(fn) for s in e.free_symbols)
 
 
-def _sc_context(form: ScForm, backend: str, spellings: Spellings) -> dict:
+# The inputs of a Python sc form read as locals, one per entry (``mu3`` for ``mu[3]``, unpacked
+# once at the top): each later read is then a local's load, not a subscript (CPython spends
+# about as much on a subscript as on a float operation). ``q`` stays subscripted: the plant's
+# RK4 passes its whole state ``[q, mu]`` as ``q``.
+UNPACKED_INPUTS = ("qdot", "mu", "mu_ref")
+_UNPACKED_ENTRY = re.compile(r"\b(" + "|".join(UNPACKED_INPUTS) + r")\[(\d+)\]")
+
+
+def _unpacked(fn: FunctionIR, n: int) -> list[tuple[list[str], str]]:
+    """The Python sc form's unpackings ``(targets, input)``: each of its inputs in
+    :data:`UNPACKED_INPUTS` that it reads, ``_`` for the entries it does not."""
+    names = {s.name for e in _expressions(fn) for s in e.free_symbols}
+    return [
+        ([f"{array}{i}" if f"{array}[{i}]" in names else "_" for i in range(n)], array)
+        for array in UNPACKED_INPUTS
+        if array in fn.spec.inputs and _uses(fn, array)
+    ]
+
+
+def _sc_context(form: ScForm, backend: str, spellings: Spellings, n: int) -> dict:
     """A function's sc form (``manifest.SC_FORMS``, :func:`amgen.codegen.ir.sc_form`): its
-    temporaries and outputs as printed, the coordinates it reads from ``sc``, the inputs it
-    leaves unused, and its operation count."""
+    temporaries and outputs as printed (in Python, :data:`UNPACKED_INPUTS` read as locals), the
+    coordinates it reads from ``sc``, the inputs it leaves unused, and its operation count."""
     fn = form.function
+    python = backend == "python"
+
+    def text(e) -> str:
+        printed = spellings.text(e, backend)
+        return _UNPACKED_ENTRY.sub(r"\1\2", printed) if python else printed
+
     return dict(
-        temporaries=[(a.target, spellings.text(a.expr, backend)) for a in fn.temporaries],
+        unpacked=_unpacked(fn, n) if python else [],
+        temporaries=[(a.target, text(a.expr)) for a in fn.temporaries],
         outputs=[
             dict(
-                name=o.name,
-                size=o.rows * o.cols,
-                cols=o.cols,
-                entries=[spellings.text(e, backend) for e in o.entries],
+                name=o.name, size=o.rows * o.cols, cols=o.cols, entries=[text(e) for e in o.entries]
             )
             for o in fn.outputs
         ],
@@ -90,7 +115,7 @@ def _sc_context(form: ScForm, backend: str, spellings: Spellings) -> dict:
 
 
 def _function_context(
-    fn: FunctionIR, form: ScForm | None, backend: str, spellings: Spellings
+    fn: FunctionIR, form: ScForm | None, backend: str, spellings: Spellings, n: int
 ) -> dict:
     outputs = []
     for out in fn.outputs:
@@ -127,7 +152,7 @@ def _function_context(
         uses_k=_uses_constants(fn),
         batch=bool(fn.spec.inputs) and len(fn.spec.outputs) > 1,  # a C ..._batch entry point
         unused_inputs=[name for name in fn.spec.inputs if not _uses(fn, name)],
-        sc=_sc_context(form, backend, spellings) if form else None,
+        sc=_sc_context(form, backend, spellings, n) if form else None,
     )
 
 
@@ -180,7 +205,8 @@ def robot_context(
         for p in desc.parameters
     ]
     functions = [
-        _function_context(fn, forms.get(fn.spec.name), backend, spellings) for fn in ir.functions
+        _function_context(fn, forms.get(fn.spec.name), backend, spellings, desc.n)
+        for fn in ir.functions
     ]
     return dict(
         RULE_CODES={"finite": 0, ">= 0": 1, "> 0": 2},

@@ -916,9 +916,10 @@ def _coordinate_rates(q, mu, sc, k):
     by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     6 operations (2 add, 4 mul).
     """
+    [mu0, mu1, mu2, mu3, mu4, mu5] = mu
     t0 = sc[3]
     t1 = sc[9]
-    q_dot = [mu[0]*t1 - mu[1]*t0, mu[0]*t0 + mu[1]*t1, mu[2], mu[3], mu[4], mu[5]]
+    q_dot = [mu0*t1 - mu1*t0, mu0*t0 + mu1*t1, mu2, mu3, mu4, mu5]
     return q_dot
 
 
@@ -2388,6 +2389,7 @@ def _fused_terms(q, mu, sc, k):
     by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     197 operations (68 add, 129 mul).
     """
+    [mu0, mu1, mu2, mu3, mu4, mu5] = mu
     t1 = sc[4]
     t2 = sc[5]
     t4 = sc[10]
@@ -2403,18 +2405,18 @@ def _fused_terms(q, mu, sc, k):
     t21 = k[27]*t1
     t22 = k[29]*t1 + k[30]*t7 + k[31]*t4
     t23 = k[33]*t5 + k[34]
-    t24 = (mu[3]*mu[3])
+    t24 = (mu3*mu3)
     t25 = k[16]*t6
     t26 = k[14]*t1 + k[15]*t4 + t25
-    t27 = (mu[4]*mu[4])
-    t28 = (mu[5]*mu[5])
-    t29 = mu[1]*mu[3]
-    t30 = mu[4]*mu[5]
+    t27 = (mu4*mu4)
+    t28 = (mu5*mu5)
+    t29 = mu1*mu3
+    t30 = mu4*mu5
     t31 = t30*t6
-    t32 = mu[0]*mu[3]
-    t33 = mu[3]*mu[4]
+    t32 = mu0*mu3
+    t33 = mu3*mu4
     t34 = k[50]*t7
-    t35 = mu[3]*mu[5]
+    t35 = mu3*mu5
     t36 = k[43]*t6
     t37 = (t1*t1)
     t38 = t4*t6
@@ -2435,15 +2437,15 @@ def _fused_terms(q, mu, sc, k):
         [k[76]*t7, 0.0, k[76]*t6, k[77]*t7, k[78]*t23, k[79]],
     ]
     C_mu = [
-        k[63]*(k[49]*t31 + k[93]*mu[0] + k[94]*t29 + t24*(k[12] + t26) + t25*t28 + t26*t27),
-        k[66]*(k[11]*t32 + k[13]*t24 + k[95]*mu[1] + 2.0*t16*t33 + t34*t35),
-        k[68]*(k[96]*mu[2] + t15*t28 + t16*t27 + t30*t34),
-        k[71]*(k[35]*t29 + k[55]*t31 + k[87]*mu[3] + t18*t32 + t27*(k[29]*t4 + k[44]*t1 + t36)
+        k[63]*(k[49]*t31 + k[93]*mu0 + k[94]*t29 + t24*(k[12] + t26) + t25*t28 + t26*t27),
+        k[66]*(k[11]*t32 + k[13]*t24 + k[95]*mu1 + 2.0*t16*t33 + t34*t35),
+        k[68]*(k[96]*mu2 + t15*t28 + t16*t27 + t30*t34),
+        k[71]*(k[35]*t29 + k[55]*t31 + k[87]*mu3 + t18*t32 + t27*(k[29]*t4 + k[44]*t1 + t36)
         + t28*t36 + t33*(k[23]*t4 + k[26]*t19 + k[27]*t38 + k[52]*t20 + k[53]*t37 + k[54]*t1
         + t7*(k[51]*t6 + t41)) + 2.0*t35*t7*(k[33]*t1 + k[37]*t6 + k[42])),
-        k[74]*(k[89]*mu[4] - t16*t29 + t2*(k[48]*t28 + k[56]*t30)
+        k[74]*(k[89]*mu4 - t16*t29 + t2*(k[48]*t28 + k[56]*t30)
         + t24*(k[21]*t20 + k[39]*t37 + k[41]*t19 + k[45]*t4 + k[47]*t1 + k[48]*t38 + t42*t7)),
-        k[78]*(k[33]*t2*t27 + k[97]*mu[5] + t7*(k[16]*t29 + t24*t42)),
+        k[78]*(k[33]*t2*t27 + k[97]*mu5 + t7*(k[16]*t29 + t24*t42)),
     ]
     g = [0.0, 0.0, k[98], 0.0, k[74]*(k[58]*t1 + k[59]*t4 + k[60]*t6), k[99]*t6]
     return M, C_mu, g
@@ -2989,6 +2991,8 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     270 operations (109 add, 158 mul, 3 div).
     """
+    [mu0, mu1, mu2, mu3, mu4, mu5] = mu
+    [mu_ref0, mu_ref1, mu_ref2, mu_ref3, mu_ref4, mu_ref5] = mu_ref
     t0 = sc[4]
     t1 = sc[5]
     t2 = sc[10]
@@ -3004,17 +3008,17 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t12 = k[18]*t5
     t13 = k[15]*t0 + k[17]*t2 + t12
     t14 = k[30]*t5
-    t15 = (mu[3]*mu[3])
+    t15 = (mu3*mu3)
     t16 = k[14]*t0 + k[15]*t2 + k[16]*t4
-    t17 = (mu[4]*mu[4])
-    t18 = (mu[5]*mu[5])
-    t19 = mu[1]*mu[3]
-    t20 = mu[4]*mu[5]
+    t17 = (mu4*mu4)
+    t18 = (mu5*mu5)
+    t19 = mu1*mu3
+    t20 = mu4*mu5
     t21 = t20*t4
-    t22 = mu[0]*mu[3]
-    t23 = mu[3]*mu[4]
+    t22 = mu0*mu3
+    t23 = mu3*mu4
     t24 = k[49]*t5
-    t25 = mu[3]*mu[5]
+    t25 = mu3*mu5
     t26 = (t0*t0)
     t27 = t2*t4
     t28 = k[172]*t4
@@ -3026,18 +3030,16 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t34 = k[29]*t0 + k[31]*t2 + t14
     t35 = k[27]*t3 + k[75]
     t36 = k[33]*t3 + k[34]
-    t37 = (k[11]*t19 + k[158]*mu_ref[0] + k[159]*mu[0] + k[50]*t21 - t15*(k[12] + t16) - t16*t17
-         + t18*t6)
-    t38 = k[160]*mu_ref[1] + k[161]*mu[1] + k[35]*t15 + k[94]*t22 - 2.0*t13*t23 + t24*t25
-    t39 = k[162]*mu_ref[2] + k[163]*mu[2] + k[164] + k[16]*t18*t5 - t13*t17 + t20*t24
-    t40 = (k[13]*t19 + k[165]*mu_ref[3] + k[166]*mu[3] + k[167]*t21 + k[30]*t18*t4
+    t37 = k[11]*t19 + k[158]*mu_ref0 + k[159]*mu0 + k[50]*t21 - t15*(k[12] + t16) - t16*t17 + t18*t6
+    t38 = k[160]*mu_ref1 + k[161]*mu1 + k[35]*t15 + k[94]*t22 - 2.0*t13*t23 + t24*t25
+    t39 = k[162]*mu_ref2 + k[163]*mu2 + k[164] + k[16]*t18*t5 - t13*t17 + t20*t24
+    t40 = (k[13]*t19 + k[165]*mu_ref3 + k[166]*mu3 + k[167]*t21 + k[30]*t18*t4
          - t17*(k[29]*t2 + k[43]*t4 + k[44]*t0) - t22*t8 - t23*(k[23]*t2 + k[26]*t9 + k[27]*t27
          + k[52]*t10 + k[53]*t26 + k[54]*t0 + t5*(k[51]*t4 + t31))
          - 2.0*t25*t5*(k[33]*t0 + k[37]*t4 + k[42]))
-    t41 = (k[168]*mu_ref[4] + k[169]*mu[4] + k[170]*t0 + k[171]*t2 + t1*(k[27]*t20 + k[33]*t18)
-         + t13*t19 - t15*(k[21]*t10 + k[39]*t26 + k[41]*t9 + k[45]*t2 + k[47]*t0 + k[48]*t27 + t32)
-         + t28)
-    t42 = k[173]*mu_ref[5] + k[174]*mu[5] + k[48]*t1*t17 + t12*t19 - t15*t32 + t28
+    t41 = (k[168]*mu_ref4 + k[169]*mu4 + k[170]*t0 + k[171]*t2 + t1*(k[27]*t20 + k[33]*t18) + t13*t19
+         - t15*(k[21]*t10 + k[39]*t26 + k[41]*t9 + k[45]*t2 + k[47]*t0 + k[48]*t27 + t32) + t28)
+    t42 = k[173]*mu_ref5 + k[174]*mu5 + k[48]*t1*t17 + t12*t19 - t15*t32 + t28
     t43 = k[175]*t13
     t44 = k[175]*t12
     t45 = t33 - k[13]*k[176]

@@ -775,9 +775,10 @@ def _coordinate_rates(q, mu, sc, k):
     by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     6 operations (2 add, 4 mul).
     """
+    [mu0, mu1, mu2, mu3, mu4, mu5, mu6] = mu
     t0 = sc[3]
     t1 = sc[10]
-    q_dot = [mu[0]*t1 - mu[1]*t0, mu[0]*t0 + mu[1]*t1, mu[2], mu[3], mu[4], mu[5], mu[6]]
+    q_dot = [mu0*t1 - mu1*t0, mu0*t0 + mu1*t1, mu2, mu3, mu4, mu5, mu6]
     return q_dot
 
 
@@ -2429,6 +2430,7 @@ def _fused_terms(q, mu, sc, k):
     by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     192 operations (54 add, 138 mul).
     """
+    [mu0, mu1, mu2, mu3, mu4, mu5, mu6] = mu
     t1 = sc[4]
     t2 = sc[5]
     t3 = sc[6]
@@ -2453,35 +2455,35 @@ def _fused_terms(q, mu, sc, k):
     t31 = k[10]*(t12*t12) + k[11]*(t6*t6)
     t32 = k[13] + t31
     t33 = k[16]*t7 + k[17]
-    t34 = (mu[3]*mu[3])
+    t34 = (mu3*mu3)
     t35 = t20*t5
-    t36 = (mu[4]*mu[4])
-    t37 = (mu[5]*mu[5])
-    t38 = mu[1]*mu[3]
-    t39 = (mu[6]*mu[6])
+    t36 = (mu4*mu4)
+    t37 = (mu5*mu5)
+    t38 = mu1*mu3
+    t39 = (mu6*mu6)
     t40 = t19*t39
-    t41 = 2.0*mu[5]
-    t42 = mu[3]*t41
+    t41 = 2.0*mu5
+    t42 = mu3*t41
     t43 = k[9]*t9
     t44 = k[8]*t2 + t43
     t45 = t1*t44
-    t46 = mu[4]*t41
-    t47 = mu[3]*mu[4]
+    t46 = mu4*t41
+    t47 = mu3*mu4
     t48 = 2.0*t47
-    t49 = mu[3]*mu[6]
+    t49 = mu3*mu6
     t50 = k[25]*t30
-    t51 = mu[4]*mu[6]
-    t52 = mu[5]*mu[6]
+    t51 = mu4*mu6
+    t52 = mu5*mu6
     t53 = k[24]*t11*t52
-    t54 = mu[0]*mu[3]
+    t54 = mu0*mu3
     t55 = k[24]*t26
     t56 = k[25]*t9
     t57 = t2*t6
     t58 = t12*(k[18]*t2 + k[19]*t9)
-    t59 = mu[5]*(k[10]*t58 + k[26]*t57)
+    t59 = mu5*(k[10]*t58 + k[26]*t57)
     t60 = k[24]*t12*t9
     t61 = t49 + t51
-    t62 = t27*t54 - t21*t38 + t59*(mu[3] + mu[4]) + t60*t61
+    t62 = t27*t54 - t21*t38 + t59*(mu3 + mu4) + t60*t61
     t63 = k[11]*t57 + k[22]*t58
     t64 = t12*t43
     t65 = t34 + t36
@@ -2498,13 +2500,13 @@ def _fused_terms(q, mu, sc, k):
         [k[48]*t26, k[48]*t30, k[48]*t11, 0.0, 0.0, k[49]*t33, k[50]],
     ]
     C_mu = [
-        k[34]*(k[65]*mu[0] + k[66]*t38 + t35*t66 + t45*t67 + t5*t68 + t50*t61),
-        k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t68 + t21*t66 + t25*t67 + t55*t61),
-        k[40]*(k[68]*mu[2] + t37*t44 + t39*t43 + t52*t56), k[42]*(k[57]*mu[3] + t62),
-        k[44]*(k[59]*mu[4] + t62),
-        k[46]*(k[61]*mu[5] - t25*t38 + t29*t54 + t3*(k[23]*t39 + k[29]*t52)
+        k[34]*(k[65]*mu0 + k[66]*t38 + t35*t66 + t45*t67 + t5*t68 + t50*t61),
+        k[37]*(k[5]*t54 + k[67]*mu1 + t1*t68 + t21*t66 + t25*t67 + t55*t61),
+        k[40]*(k[68]*mu2 + t37*t44 + t39*t43 + t52*t56), k[42]*(k[57]*mu3 + t62),
+        k[44]*(k[59]*mu4 + t62),
+        k[46]*(k[61]*mu5 - t25*t38 + t29*t54 + t3*(k[23]*t39 + k[29]*t52)
         + t47*(k[27]*t58 + k[28]*t57) + t63*t65),
-        k[49]*(k[16]*t3*t37 + k[69]*mu[6] + t1*t23*t54 + t12*t47*t56 + t38*t43*t5 + t64*t65),
+        k[49]*(k[16]*t3*t37 + k[69]*mu6 + t1*t23*t54 + t12*t47*t56 + t38*t43*t5 + t64*t65),
     ]
     g = [0.0, 0.0, k[70], 0.0, 0.0, k[46]*(k[31]*t6 + k[32]*t11), k[71]*t11]
     return M, C_mu, g
@@ -3158,6 +3160,8 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     302 operations (111 add, 185 mul, 6 div).
     """
+    [mu0, mu1, mu2, mu3, mu4, mu5, mu6] = mu
+    [mu_ref0, mu_ref1, mu_ref2, mu_ref3, mu_ref4, mu_ref5, mu_ref6] = mu_ref
     t0 = sc[4]
     t1 = sc[5]
     t2 = sc[6]
@@ -3178,35 +3182,35 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t17 = t16*t3
     t18 = t0*t16
     t19 = t15*t3
-    t20 = mu[1]*mu[3]
-    t21 = (mu[3]*mu[3])
+    t20 = mu1*mu3
+    t21 = (mu3*mu3)
     t22 = t3*t9
-    t23 = (mu[4]*mu[4])
-    t24 = (mu[5]*mu[5])
-    t25 = (mu[6]*mu[6])
+    t23 = (mu4*mu4)
+    t24 = (mu5*mu5)
+    t25 = (mu6*mu6)
     t26 = t11*t25
-    t27 = mu[3]*t0
+    t27 = mu3*t0
     t28 = k[9]*t6
     t29 = k[8]*t1 + t28
-    t30 = 2.0*mu[5]
+    t30 = 2.0*mu5
     t31 = t29*t30
-    t32 = mu[4]*t0
-    t33 = mu[3]*mu[4]
+    t32 = mu4*t0
+    t33 = mu3*mu4
     t34 = 2.0*t33
     t35 = k[24]*t6
-    t36 = mu[6]*t35
+    t36 = mu6*t35
     t37 = k[25]*t3
-    t38 = mu[5]*mu[6]
+    t38 = mu5*mu6
     t39 = t38*t7
-    t40 = mu[0]*mu[3]
+    t40 = mu0*mu3
     t41 = t17*t30
-    t42 = mu[6]*t6
+    t42 = mu6*t6
     t43 = t37*t42
     t44 = t1*t4
     t45 = t13*(k[18]*t1 + k[19]*t6)
-    t46 = mu[5]*(k[10]*t45 + k[26]*t44)
+    t46 = mu5*(k[10]*t45 + k[26]*t44)
     t47 = k[25]*t13*t42
-    t48 = mu[3] + mu[4]
+    t48 = mu3 + mu4
     t49 = -t48
     t50 = t10*t20 - t12*t40 + t46*t49 + t47*t48
     t51 = k[127]*t7
@@ -3221,15 +3225,14 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t60 = k[14]*t5 + k[47]
     t61 = t0*t15
     t62 = k[16]*t5 + k[17]
-    t63 = k[113]*mu_ref[0] + k[114]*mu[0] + k[5]*t20 + t22*t55 + t26*t3 + t37*t39 + t56*(t27 + t32)
-    t64 = (k[115]*mu_ref[1] + k[116]*mu[1] + k[66]*t40 + t0*(k[25]*t39 + t26) + t10*t55 + t41*t49
-         + t43*t48)
-    t65 = k[117]*mu_ref[2] + k[118]*mu[2] + k[119] + t15*t25 - t24*t29 + t35*t38
-    t66 = k[120]*mu_ref[3] + k[121]*mu[3] + t50
-    t67 = k[122]*mu_ref[4] + k[123]*mu[4] + t50
-    t68 = (k[124]*mu_ref[5] + k[125]*mu[5] + k[126]*t4 + t17*t20 - t18*t40 + t2*(k[14]*t38 + k[16]*t25)
+    t63 = k[113]*mu_ref0 + k[114]*mu0 + k[5]*t20 + t22*t55 + t26*t3 + t37*t39 + t56*(t27 + t32)
+    t64 = k[115]*mu_ref1 + k[116]*mu1 + k[66]*t40 + t0*(k[25]*t39 + t26) + t10*t55 + t41*t49 + t43*t48
+    t65 = k[117]*mu_ref2 + k[118]*mu2 + k[119] + t15*t25 - t24*t29 + t35*t38
+    t66 = k[120]*mu_ref3 + k[121]*mu3 + t50
+    t67 = k[122]*mu_ref4 + k[123]*mu4 + t50
+    t68 = (k[124]*mu_ref5 + k[125]*mu5 + k[126]*t4 + t17*t20 - t18*t40 + t2*(k[14]*t38 + k[16]*t25)
          - t33*(k[27]*t45 + k[28]*t44) + t51 - t52*t54)
-    t69 = (k[128]*mu_ref[6] + k[129]*mu[6] + k[23]*t2*t24 + t0*t28*t40 + t13*t33*t35 + t19*t20 + t51
+    t69 = (k[128]*mu_ref6 + k[129]*mu6 + k[23]*t2*t24 + t0*t28*t40 + t13*t33*t35 + t19*t20 + t51
          + t53*t54)
     t70 = k[130]*t9
     t71 = k[130]*t8

@@ -767,9 +767,10 @@ def _coordinate_rates(q, mu, sc, k):
     by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     6 operations (2 add, 4 mul).
     """
+    [mu0, mu1, mu2, mu3, mu4, mu5, mu6] = mu
     t0 = sc[3]
     t1 = sc[10]
-    q_dot = [mu[0]*t1 - mu[1]*t0, mu[0]*t0 + mu[1]*t1, mu[2], mu[3], mu[4], mu[5], mu[6]]
+    q_dot = [mu0*t1 - mu1*t0, mu0*t0 + mu1*t1, mu2, mu3, mu4, mu5, mu6]
     return q_dot
 
 
@@ -2439,6 +2440,7 @@ def _fused_terms(q, mu, sc, k):
     by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     192 operations (54 add, 138 mul).
     """
+    [mu0, mu1, mu2, mu3, mu4, mu5, mu6] = mu
     t1 = sc[4]
     t2 = sc[5]
     t3 = sc[6]
@@ -2465,34 +2467,34 @@ def _fused_terms(q, mu, sc, k):
     t32 = k[10]*(t13*t13) + k[11]*(t2*t2)
     t33 = k[13] + t32
     t34 = k[16]*t7 + k[17]
-    t35 = (mu[3]*mu[3])
+    t35 = (mu3*mu3)
     t36 = t20*t5
-    t37 = (mu[4]*mu[4])
-    t38 = (mu[5]*mu[5])
-    t39 = mu[1]*mu[3]
-    t40 = (mu[6]*mu[6])
+    t37 = (mu4*mu4)
+    t38 = (mu5*mu5)
+    t39 = mu1*mu3
+    t40 = (mu6*mu6)
     t41 = t19*t40
-    t42 = 2.0*mu[5]
-    t43 = mu[3]*t42
+    t42 = 2.0*mu5
+    t43 = mu3*t42
     t44 = k[7]*t11
     t45 = t1*(k[6]*t6 + t44)
-    t46 = mu[4]*t42
-    t47 = mu[3]*mu[4]
+    t46 = mu4*t42
+    t47 = mu3*mu4
     t48 = 2.0*t47
-    t49 = mu[3]*mu[6]
+    t49 = mu3*mu6
     t50 = k[24]*t31
-    t51 = mu[4]*mu[6]
-    t52 = mu[5]*mu[6]
+    t51 = mu4*mu6
+    t52 = mu5*mu6
     t53 = k[24]*t52*t9
-    t54 = mu[0]*mu[3]
+    t54 = mu0*mu3
     t55 = k[25]*t26
     t56 = k[25]*t11
     t57 = t2*t6
     t58 = t13*(k[18]*t6 + k[19]*t11)
-    t59 = mu[5]*(k[10]*t58 + k[26]*t57)
+    t59 = mu5*(k[10]*t58 + k[26]*t57)
     t60 = t13*t56
     t61 = t49 + t51
-    t62 = t28*t54 - t21*t39 + t59*(mu[3] + mu[4]) + t60*t61
+    t62 = t28*t54 - t21*t39 + t59*(mu3 + mu4) + t60*t61
     t63 = k[21]*t58 + k[22]*t57
     t64 = t13*t44
     t65 = t35 + t37
@@ -2509,13 +2511,13 @@ def _fused_terms(q, mu, sc, k):
         [k[48]*t26, k[48]*t31, k[48]*t9, 0.0, 0.0, k[49]*t34, k[50]],
     ]
     C_mu = [
-        k[34]*(k[65]*mu[0] + k[66]*t39 + t36*t66 + t45*t67 + t5*t68 + t50*t61),
-        k[37]*(k[5]*t54 + k[67]*mu[1] + t1*t68 + t21*t66 + t25*t67 + t55*t61),
-        k[40]*(k[68]*mu[2] + t23*t40 + t24*t38 + t52*t56), k[42]*(k[57]*mu[3] + t62),
-        k[44]*(k[59]*mu[4] + t62),
-        k[46]*(k[61]*mu[5] - t25*t39 + t3*(k[23]*t40 + k[29]*t52) + t30*t54
+        k[34]*(k[65]*mu0 + k[66]*t39 + t36*t66 + t45*t67 + t5*t68 + t50*t61),
+        k[37]*(k[5]*t54 + k[67]*mu1 + t1*t68 + t21*t66 + t25*t67 + t55*t61),
+        k[40]*(k[68]*mu2 + t23*t40 + t24*t38 + t52*t56), k[42]*(k[57]*mu3 + t62),
+        k[44]*(k[59]*mu4 + t62),
+        k[46]*(k[61]*mu5 - t25*t39 + t3*(k[23]*t40 + k[29]*t52) + t30*t54
         + t47*(k[27]*t58 + k[28]*t57) + t63*t65),
-        k[49]*(k[16]*t3*t38 + k[24]*t11*t13*t47 + k[69]*mu[6] + t1*t23*t54 + t39*t44*t5 + t64*t65),
+        k[49]*(k[16]*t3*t38 + k[24]*t11*t13*t47 + k[69]*mu6 + t1*t23*t54 + t39*t44*t5 + t64*t65),
     ]
     g = [0.0, 0.0, k[70], 0.0, 0.0, k[46]*(k[31]*t2 + k[32]*t9), k[71]*t9]
     return M, C_mu, g
@@ -3172,6 +3174,8 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     by the angle-addition identities); ``k``: the prepared constants ``pp.k``.
     299 operations (110 add, 183 mul, 6 div).
     """
+    [mu0, mu1, mu2, mu3, mu4, mu5, mu6] = mu
+    [mu_ref0, mu_ref1, mu_ref2, mu_ref3, mu_ref4, mu_ref5, mu_ref6] = mu_ref
     t0 = sc[4]
     t1 = sc[5]
     t2 = sc[6]
@@ -3192,34 +3196,34 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t17 = t16*t3
     t18 = t0*t16
     t19 = t15*t3
-    t20 = mu[1]*mu[3]
-    t21 = (mu[3]*mu[3])
+    t20 = mu1*mu3
+    t21 = (mu3*mu3)
     t22 = t3*t8
-    t23 = (mu[4]*mu[4])
-    t24 = (mu[5]*mu[5])
-    t25 = (mu[6]*mu[6])
+    t23 = (mu4*mu4)
+    t24 = (mu5*mu5)
+    t25 = (mu6*mu6)
     t26 = t10*t25
-    t27 = mu[3]*t0
+    t27 = mu3*t0
     t28 = k[7]*t7
-    t29 = 2.0*mu[5]
+    t29 = 2.0*mu5
     t30 = t29*(k[6]*t4 + t28)
-    t31 = mu[4]*t0
-    t32 = mu[3]*mu[4]
+    t31 = mu4*t0
+    t32 = mu3*mu4
     t33 = 2.0*t32
     t34 = k[25]*t7
-    t35 = mu[6]*t34
-    t36 = mu[5]*mu[6]
+    t35 = mu6*t34
+    t36 = mu5*mu6
     t37 = k[25]*t36*t6
-    t38 = mu[0]*mu[3]
+    t38 = mu0*mu3
     t39 = t17*t29
     t40 = k[24]*t7
-    t41 = mu[6]*t40
+    t41 = mu6*t40
     t42 = t3*t41
     t43 = t1*t4
     t44 = t13*(k[18]*t4 + k[19]*t7)
-    t45 = mu[5]*(k[10]*t44 + k[26]*t43)
+    t45 = mu5*(k[10]*t44 + k[26]*t43)
     t46 = t13*t41
-    t47 = mu[3] + mu[4]
+    t47 = mu3 + mu4
     t48 = -t47
     t49 = t20*t9 - t12*t38 + t45*t48 + t46*t47
     t50 = k[123]*t6
@@ -3235,14 +3239,14 @@ def _forward_dynamics(q, mu, mu_ref, sc, k):
     t60 = k[14]*t5 + k[47]
     t61 = t0*t15
     t62 = k[16]*t5 + k[17]
-    t63 = k[109]*mu_ref[0] + k[110]*mu[0] + k[5]*t20 + t22*t54 + t3*t56 + t55*(t27 + t31)
-    t64 = k[111]*mu_ref[1] + k[112]*mu[1] + k[66]*t38 + t0*t56 + t39*t48 + t42*t47 + t54*t9
-    t65 = k[113]*mu_ref[2] + k[114]*mu[2] + k[115] - t16*t24 + t25*t28 + t36*t40
-    t66 = k[116]*mu_ref[3] + k[117]*mu[3] + t49
-    t67 = k[118]*mu_ref[4] + k[119]*mu[4] + t49
-    t68 = (k[120]*mu_ref[5] + k[121]*mu[5] + k[122]*t1 + t17*t20 - t18*t38 + t2*(k[14]*t36 + k[16]*t25)
+    t63 = k[109]*mu_ref0 + k[110]*mu0 + k[5]*t20 + t22*t54 + t3*t56 + t55*(t27 + t31)
+    t64 = k[111]*mu_ref1 + k[112]*mu1 + k[66]*t38 + t0*t56 + t39*t48 + t42*t47 + t54*t9
+    t65 = k[113]*mu_ref2 + k[114]*mu2 + k[115] - t16*t24 + t25*t28 + t36*t40
+    t66 = k[116]*mu_ref3 + k[117]*mu3 + t49
+    t67 = k[118]*mu_ref4 + k[119]*mu4 + t49
+    t68 = (k[120]*mu_ref5 + k[121]*mu5 + k[122]*t1 + t17*t20 - t18*t38 + t2*(k[14]*t36 + k[16]*t25)
          - t32*(k[27]*t44 + k[28]*t43) + t50 - t51*t53)
-    t69 = (k[124]*mu_ref[6] + k[125]*mu[6] + k[23]*t2*t24 + t0*t28*t38 + t13*t32*t34 + t19*t20 + t50
+    t69 = (k[124]*mu_ref6 + k[125]*mu6 + k[23]*t2*t24 + t0*t28*t38 + t13*t32*t34 + t19*t20 + t50
          + t52*t53)
     t70 = k[126]*t11
     t71 = k[126]*t10
