@@ -315,6 +315,40 @@ def test_plant_stage_trigonometry_is_that_of_the_exact_angle(paper):
     assert cosines[2:] == [math.cos(a) for a in stage[2:]]
 
 
+_STEP = 0.03125  # AM_ANGLE_STEP of the C plant
+_AROUND = [s * math.nextafter(_STEP, b) for s in (1, -1) for b in (0, 1)]  # 1 ulp either side
+
+
+@settings(max_examples=3000, deadline=None)
+@given(
+    st.floats(allow_nan=True, allow_infinity=True)
+    | st.sampled_from([_STEP, -_STEP, 0.0, -0.0, 5e-324, *_AROUND])
+    | st.floats(0.03, 0.0325).map(lambda d: d * (1 - 2 * (int(d * 1e18) % 2)))
+)
+def test_squaring_the_increment_decides_as_its_magnitude_does(d):
+    """The Python stage tests ``d * d <= 2^-10`` where the C stage tests ``|d| <= 2^-5``: the same
+    choice for every double (else the two plants' bits part), at and around the limit too."""
+    assert (d * d <= _STEP * _STEP) == (abs(d) <= _STEP)
+
+
+def test_the_python_stage_takes_the_series_up_to_the_c_stages_limit(paper):
+    """At |d| = 2^-5 the stage's sines and cosines come from the series, one ulp beyond it from
+    libm (so the Python stage's limit is the C stage's AM_ANGLE_STEP, not a neighbour of it)."""
+    loader.python_module(paper)
+    control = loader.python_module(paper, "control")
+    n, angles, x = paper.n, list(range(3, paper.n)), [0.5, -2.0, 3.0, 7.0]
+    for d in ([_STEP, -_STEP, _STEP, -_STEP], _AROUND):
+        sines, cosines = _stage_trig(control, n, angles, x, d)
+        for xi, di, s_, c_ in zip(x, d, sines, cosines):
+            z = di * di
+            sin_d = di + di * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
+            ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
+            s, c = math.sin(xi), math.cos(xi)
+            series = (s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d))
+            libm = (math.sin(xi + di), math.cos(xi + di))
+            assert (s_, c_) == (series if abs(di) <= _STEP else libm), (xi, di)
+
+
 def test_plant_substeps_carry_sines_and_cosines_close_to_libm(paper):
     """A plant step takes libm's sines and cosines at its start only; each RK4 substep hands its
     result's, from the identities of its final increment, to the next. After each of 10 substeps

@@ -301,50 +301,60 @@ def _stage(x, sc0, h, k):
 def _trig_at(y, sc0, h, k):
     """sc at y = x + h k from sc0 at x: the C code's stage, operation for operation, unrolled
     over the angles; for an increment d = h k_i up to 0.03125 (AM_ANGLE_STEP) the angle-addition
-    identities with the Taylor series of sin d and ver d = 1 - cos d, else libm at y_i."""
+    identities with the Taylor series of sin d and ver d = 1 - cos d, else libm at y_i. The test
+    is the C code's |d| <= 2^-5 as d * d <= 2^-10 (z, which the series need anyway; one comparison
+    where a chained one costs CPython eight bytecodes): the same for every double, the rounded
+    square being monotonic and 2^-10 (1 + 2 u) representable for d = 2^-5 (1 + u), so that a d just
+    above 2^-5 squares to just above 2^-10; NaN fails both."""
     d = h * k[3]
-    if -0.03125 <= d <= 0.03125:
-        s, c, z = sc0[3], sc0[12], d * d
+    z = d * d
+    if z <= 0.0009765625:
+        s, c = sc0[3], sc0[12]
         sin_d = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
         ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
         s3, c3 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
     else:
         s3, c3 = math.sin(y[3]), math.cos(y[3])
     d = h * k[4]
-    if -0.03125 <= d <= 0.03125:
-        s, c, z = sc0[4], sc0[13], d * d
+    z = d * d
+    if z <= 0.0009765625:
+        s, c = sc0[4], sc0[13]
         sin_d = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
         ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
         s4, c4 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
     else:
         s4, c4 = math.sin(y[4]), math.cos(y[4])
     d = h * k[5]
-    if -0.03125 <= d <= 0.03125:
-        s, c, z = sc0[5], sc0[14], d * d
+    z = d * d
+    if z <= 0.0009765625:
+        s, c = sc0[5], sc0[14]
         sin_d = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
         ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
         s5, c5 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
     else:
         s5, c5 = math.sin(y[5]), math.cos(y[5])
     d = h * k[6]
-    if -0.03125 <= d <= 0.03125:
-        s, c, z = sc0[6], sc0[15], d * d
+    z = d * d
+    if z <= 0.0009765625:
+        s, c = sc0[6], sc0[15]
         sin_d = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
         ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
         s6, c6 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
     else:
         s6, c6 = math.sin(y[6]), math.cos(y[6])
     d = h * k[7]
-    if -0.03125 <= d <= 0.03125:
-        s, c, z = sc0[7], sc0[16], d * d
+    z = d * d
+    if z <= 0.0009765625:
+        s, c = sc0[7], sc0[16]
         sin_d = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
         ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
         s7, c7 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
     else:
         s7, c7 = math.sin(y[7]), math.cos(y[7])
     d = h * k[8]
-    if -0.03125 <= d <= 0.03125:
-        s, c, z = sc0[8], sc0[17], d * d
+    z = d * d
+    if z <= 0.0009765625:
+        s, c = sc0[8], sc0[17]
         sin_d = d + d * z * (-1.0 / 6.0 + z * (1.0 / 120.0 + z * (-1.0 / 5040.0)))
         ver_d = z * (0.5 + z * (-1.0 / 24.0 + z * (1.0 / 720.0 + z * (-1.0 / 40320.0))))
         s8, c8 = s + (c * sin_d - s * ver_d), c - (s * sin_d + c * ver_d)
