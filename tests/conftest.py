@@ -10,6 +10,7 @@ import pty
 import select
 import struct
 import subprocess
+import sys
 import termios
 from pathlib import Path
 
@@ -87,10 +88,12 @@ def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
 
 
 def benchmark_script(name: str):
-    """``benchmarks/<name>.py`` as a module, loaded by path (``benchmarks/`` is not a package)."""
+    """``benchmarks/<name>.py`` as a module, loaded by path (``benchmarks/`` is not a package) and
+    registered under its name, as ``dataclasses`` needs of a module that defines one."""
     path = Path(__file__).resolve().parents[1] / "benchmarks" / f"{name}.py"
     spec = importlib.util.spec_from_file_location(f"amgen_benchmarks_{name}", path)
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
     spec.loader.exec_module(module)
     return module
 

@@ -100,3 +100,29 @@ def test_scaling_writes_the_cycle_of_axes_it_is_given(tmp_path):
         timeout=60,
     )
     assert done.returncode == 2 and "axes are letters x, y, z" in done.stderr
+
+
+def test_the_loops_bytecode_count_sees_each_float_operation_of_the_plant(monkeypatch):
+    """``python_speed.py``'s exact count of one control step: the plant's RK4 evaluates
+    ``_forward_dynamics`` 4 times per substep, and each evaluation executes one ``BINARY_OP`` per
+    operation that the function's docstring counts (by the op-count rule, read from the generated
+    file here, not from the counter); the same count twice (it is exact)."""
+    import re
+
+    from amgen.control.scenario import load_scenario
+    from amgen.model.description import load_description
+    from amgen.runtime import loader
+
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))  # python_speed imports revisions
+    speed = benchmark_script("python_speed")
+    scenario = load_scenario("paper-trajectory")
+    desc = load_description(scenario.robot)
+    tree = loader.generated_tree(desc) / "python"
+    text = (tree / f"am_{desc.name}.py").read_text()
+    form = text[text.index("\ndef _forward_dynamics(") :]
+    ops = int(re.search(r"\n    (\d+) operations \(", form).group(1))
+    counts = [
+        speed.step_bytecodes(speed.load_modules(tree, desc.name), scenario, desc) for _ in range(2)
+    ]
+    assert counts[0] == counts[1]
+    assert counts[0]["_forward_dynamics", "BINARY_OP"] == 4 * scenario.substeps * ops
