@@ -225,6 +225,14 @@ def leaves(expr: sp.Expr) -> list:
     return sorted(found, key=sp.default_sort_key)
 
 
+@functools.cache
+def _ring(gens: tuple, domain) -> PolyRing:
+    """The polynomial ring over ``gens``, made once per process: SymPy makes a new one at each
+    ``PolyRing(...)``, generating and compiling its monomial operations (50-200 us; the bundled
+    robots' generation asks for 1085 rings, 631 of them different)."""
+    return PolyRing(gens, domain)
+
+
 def ring_polynomial(expr: sp.Expr, gens):
     """``expr`` (a polynomial in ``gens``) in a sparse polynomial ring (``sympy.polys.rings``):
     expanding there is much faster than expanding the expression tree. Rational coefficients,
@@ -234,7 +242,7 @@ def ring_polynomial(expr: sp.Expr, gens):
     The polynomials of every subtree are kept (a subtree shared by several paths is converted
     once); more terms held than :func:`amgen.limits.polynomial_terms`, or more term pairs in one
     product or power, is :class:`~amgen.errors.DerivationTooLarge`, before the memory runs out."""
-    ring = PolyRing(gens, EXRAW if expr.has(sp.Float) else QQ)
+    ring = _ring(tuple(gens), EXRAW if expr.has(sp.Float) else QQ)
     generators = dict(zip(ring.symbols, ring.gens))
     memo: dict = {}  # ``ring.from_expr`` converts a shared subtree once per path to it
     limit, held = limits.polynomial_terms(), 0
