@@ -8,6 +8,7 @@ timings are never a pass/fail criterion. A script whose helpers changed under it
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -107,8 +108,6 @@ def test_the_loops_bytecode_count_sees_each_float_operation_of_the_plant(monkeyp
     ``_forward_dynamics`` 4 times per substep, and each evaluation executes one ``BINARY_OP`` per
     operation that the function's docstring counts (by the op-count rule, read from the generated
     file here, not from the counter); the same count twice (it is exact)."""
-    import re
-
     from amgen.control.scenario import load_scenario
     from amgen.model.description import load_description
     from amgen.runtime import loader
