@@ -284,12 +284,14 @@ def _plant_derivative(k, command, x, sc):
 
 def _stage(x, sc0, h, k):
     """(y = x + h k, sc at y) from sc0 at x: the C code's stage (y written out: a list display
-    costs CPython less than a comprehension over zip)."""
+    costs CPython less than a comprehension over zip; x and k unpacked: a local's read costs it
+    less than a subscript)."""
+    [x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14, x15] = x
+    [k0, k1, k2, k3, k4, k5, k6, k7, k8, k9, k10, k11, k12, k13, k14, k15] = k
     y = [
-        x[0] + h * k[0], x[1] + h * k[1], x[2] + h * k[2], x[3] + h * k[3], x[4] + h * k[4],
-        x[5] + h * k[5], x[6] + h * k[6], x[7] + h * k[7], x[8] + h * k[8], x[9] + h * k[9],
-        x[10] + h * k[10], x[11] + h * k[11], x[12] + h * k[12], x[13] + h * k[13],
-        x[14] + h * k[14], x[15] + h * k[15],
+        x0 + h * k0, x1 + h * k1, x2 + h * k2, x3 + h * k3, x4 + h * k4, x5 + h * k5, x6 + h * k6,
+        x7 + h * k7, x8 + h * k8, x9 + h * k9, x10 + h * k10, x11 + h * k11, x12 + h * k12,
+        x13 + h * k13, x14 + h * k14, x15 + h * k15,
     ]
     return y, _trig_at(y, sc0, h, k)
 
@@ -358,25 +360,39 @@ def _rk4_step(k, command, x, sc0, h, carry):
     k2 = _plant_derivative(k, command, *_stage(x, sc0, half, k1))
     k3 = _plant_derivative(k, command, *_stage(x, sc0, half, k2))
     k4 = _plant_derivative(k, command, *_stage(x, sc0, h, k3))
+    [
+        k1_0, k1_1, k1_2, k1_3, k1_4, k1_5, k1_6, k1_7, k1_8, k1_9, k1_10, k1_11, k1_12, k1_13,
+        k1_14, k1_15,
+    ] = k1
+    [
+        k2_0, k2_1, k2_2, k2_3, k2_4, k2_5, k2_6, k2_7, k2_8, k2_9, k2_10, k2_11, k2_12, k2_13,
+        k2_14, k2_15,
+    ] = k2
+    [
+        k3_0, k3_1, k3_2, k3_3, k3_4, k3_5, k3_6, k3_7, k3_8, k3_9, k3_10, k3_11, k3_12, k3_13,
+        k3_14, k3_15,
+    ] = k3
+    [
+        k4_0, k4_1, k4_2, k4_3, k4_4, k4_5, k4_6, k4_7, k4_8, k4_9, k4_10, k4_11, k4_12, k4_13,
+        k4_14, k4_15,
+    ] = k4
     kc = [
-        k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0], k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1],
-        k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2], k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3],
-        k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4], k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5],
-        k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6], k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7],
-        k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8], k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9],
-        k1[10] + 2.0 * k2[10] + 2.0 * k3[10] + k4[10],
-        k1[11] + 2.0 * k2[11] + 2.0 * k3[11] + k4[11],
-        k1[12] + 2.0 * k2[12] + 2.0 * k3[12] + k4[12],
-        k1[13] + 2.0 * k2[13] + 2.0 * k3[13] + k4[13],
-        k1[14] + 2.0 * k2[14] + 2.0 * k3[14] + k4[14],
-        k1[15] + 2.0 * k2[15] + 2.0 * k3[15] + k4[15],
+        k1_0 + 2.0 * k2_0 + 2.0 * k3_0 + k4_0, k1_1 + 2.0 * k2_1 + 2.0 * k3_1 + k4_1,
+        k1_2 + 2.0 * k2_2 + 2.0 * k3_2 + k4_2, k1_3 + 2.0 * k2_3 + 2.0 * k3_3 + k4_3,
+        k1_4 + 2.0 * k2_4 + 2.0 * k3_4 + k4_4, k1_5 + 2.0 * k2_5 + 2.0 * k3_5 + k4_5,
+        k1_6 + 2.0 * k2_6 + 2.0 * k3_6 + k4_6, k1_7 + 2.0 * k2_7 + 2.0 * k3_7 + k4_7,
+        k1_8 + 2.0 * k2_8 + 2.0 * k3_8 + k4_8, k1_9 + 2.0 * k2_9 + 2.0 * k3_9 + k4_9,
+        k1_10 + 2.0 * k2_10 + 2.0 * k3_10 + k4_10, k1_11 + 2.0 * k2_11 + 2.0 * k3_11 + k4_11,
+        k1_12 + 2.0 * k2_12 + 2.0 * k3_12 + k4_12, k1_13 + 2.0 * k2_13 + 2.0 * k3_13 + k4_13,
+        k1_14 + 2.0 * k2_14 + 2.0 * k3_14 + k4_14, k1_15 + 2.0 * k2_15 + 2.0 * k3_15 + k4_15,
     ]
+    [x0, x1, x2, x3, x4, x5, x6, x7, x8, x9, x10, x11, x12, x13, x14, x15] = x
+    [kc0, kc1, kc2, kc3, kc4, kc5, kc6, kc7, kc8, kc9, kc10, kc11, kc12, kc13, kc14, kc15] = kc
     y = [
-        x[0] + sixth * kc[0], x[1] + sixth * kc[1], x[2] + sixth * kc[2], x[3] + sixth * kc[3],
-        x[4] + sixth * kc[4], x[5] + sixth * kc[5], x[6] + sixth * kc[6], x[7] + sixth * kc[7],
-        x[8] + sixth * kc[8], x[9] + sixth * kc[9], x[10] + sixth * kc[10], x[11] + sixth * kc[11],
-        x[12] + sixth * kc[12], x[13] + sixth * kc[13], x[14] + sixth * kc[14],
-        x[15] + sixth * kc[15],
+        x0 + sixth * kc0, x1 + sixth * kc1, x2 + sixth * kc2, x3 + sixth * kc3, x4 + sixth * kc4,
+        x5 + sixth * kc5, x6 + sixth * kc6, x7 + sixth * kc7, x8 + sixth * kc8, x9 + sixth * kc9,
+        x10 + sixth * kc10, x11 + sixth * kc11, x12 + sixth * kc12, x13 + sixth * kc13,
+        x14 + sixth * kc14, x15 + sixth * kc15,
     ]
     if not (math.isfinite(sum(y)) or all(map(math.isfinite, y))):  # as in _plant_derivative
         raise ValueError("plant_step: non-finite state")
