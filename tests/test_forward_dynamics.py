@@ -323,7 +323,8 @@ _AROUND = [s * math.nextafter(_STEP, b) for s in (1, -1) for b in (0, 1)]  # 1 u
 @given(
     st.floats(allow_nan=True, allow_infinity=True)
     | st.sampled_from([_STEP, -_STEP, 0.0, -0.0, 5e-324, *_AROUND])
-    | st.floats(0.03, 0.0325).map(lambda d: d * (1 - 2 * (int(d * 1e18) % 2)))
+    | st.floats(0.03, 0.0325)
+    | st.floats(-0.0325, -0.03)
 )
 def test_squaring_the_increment_decides_as_its_magnitude_does(d):
     """The Python stage tests ``d * d <= 2^-10`` where the C stage tests ``|d| <= 2^-5``: the same
