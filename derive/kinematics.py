@@ -113,14 +113,15 @@ def offset_sum(frame: rot.Chain, terms) -> sp.Matrix:
 def fixed_rotation(rpy, syms: ModelSymbols) -> rot.Chain:
     """The chain ``Rz(yaw) Ry(pitch) Rx(roll)`` of a joint's fixed ``rpy`` (URDF's convention).
 
-    An angle that is not a multiple of pi is a floating-point number (its sine and cosine are
-    numbers, folded into the expressions); zero angles leave no factor at all.
+    Every angle is exact (a rational number of rad, or a rational multiple of pi), so that
+    the identities of its sine and cosine hold exactly (``sin^2 + cos^2 = 1``); zero angles leave
+    no factor at all.
     """
     chain = []
     for axis, term in ((Z_AXIS, rpy[2]), (Y_AXIS, rpy[1]), (X_AXIS, rpy[0])):
         angle = term_expr(term, syms)
         if angle != 0:
-            chain.append(rot.Factor(axis, angle if "pi" in term.factors else sp.Float(angle, 17)))
+            chain.append(rot.Factor(axis, angle))
     return rot.compose(tuple(chain))
 
 

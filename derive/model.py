@@ -61,7 +61,7 @@ def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -
             "close to but not exactly multiples of pi/2 and tiny products of inertia make every "
             "term after them a sum: import the URDF with snapping (without --no-snap) or round "
             "such values in the description. A larger robot may need more: raise the limit "
-            "(about 0.6 kB of memory a term, 1 kB with floating-point numbers)"
+            "(about 0.6 kB of memory a term)"
         ) from None
 
 
