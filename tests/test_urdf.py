@@ -118,6 +118,18 @@ def test_prismatic_joint_on_the_path_is_an_error(tmp_path):
         import_urdf(path, "base", "b")
 
 
+def test_a_urdf_name_that_is_no_robot_name_asks_for_one(tmp_path):
+    """double_pendulum.urdf of example-robot-data is ``<robot name="2dof_planar">``."""
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a"))
+    path.write_text(path.read_text().replace('<robot name="r">', '<robot name="2dof_planar">'))
+    with pytest.raises(
+        FileError,
+        match=r"--name: '2dof_planar' \(from the URDF's robot name\).*: give one with --name",
+    ):
+        import_urdf(path, "base", "a")
+    assert import_urdf(path, "base", "a", name="planar").text.count('name = "planar"') == 1
+
+
 def test_branch_is_dropped_with_a_warning(tmp_path):
     path = _write(
         tmp_path,

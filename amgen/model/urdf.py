@@ -435,10 +435,15 @@ def _subtree(link: str, children) -> list[str]:
 
 
 def _render(imp, path, robot, base, tip, name, movable, joint_frames, bodies, tip_frame, command):
+    given = name
     name = name or re.sub(r"[^a-z0-9_]", "_", (robot.robot.name or path.stem).lower())
     if not re.fullmatch(r"[a-z][a-z0-9_]*", name):
+        origin = "robot name" if robot.robot.name else "file name"
+        source = "" if given else f" (from the URDF's {origin})"
         imp.fail(
-            "--name", f"{name!r} is not usable as a robot name (lower case letters, digits, _)"
+            "--name",
+            f"{name!r}{source} is not usable as a robot name (a lower case letter, then lower "
+            "case letters, digits, _)" + ("" if given else ": give one with --name"),
         )
     params: list[tuple[str, float, str, str]] = []
 
