@@ -150,10 +150,10 @@ def timed_generate(description: Path, out: Path, timeout: float) -> tuple[float,
     return seconds, cpu, peak / 1024
 
 
-def fused_ops(out: Path, robot: str) -> int:
-    """The op count the generated C states for ``am_<robot>_fused_terms``."""
+def stated_ops(out: Path, robot: str, function: str = "fused_terms") -> int:
+    """The op count the generated C states for ``am_<robot>_<function>``."""
     text = (out / "c" / f"am_{robot}.c").read_text(encoding="utf-8")
-    m = re.search(rf"(\d+) operations[^\n]*\*/\nvoid am_{robot}_fused_terms\(", text)
+    m = re.search(rf"(\d+) operations[^\n]*\*/\nvoid am_{robot}_{function}\(", text)
     return int(m.group(1))
 
 
@@ -177,7 +177,7 @@ def scaling_rows(joints, workdir: Path, timeout: float, axes: str = AXES) -> lis
         out = workdir / f"chain{count}-generated"
         try:
             seconds, cpu, peak = timed_generate(description, out, timeout)
-            ops = fused_ops(out, f"chain{count}")
+            ops = stated_ops(out, f"chain{count}")
         except TimeoutError:
             seconds, cpu, peak, ops = None, None, None, None
         rows.append(

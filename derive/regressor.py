@@ -74,11 +74,10 @@ def _row_polynomial(
     (:func:`_times_gain`); otherwise each distinct coefficient is multiplied out. ``shift``
     (``{q_i: phi_i - c_i}``, :func:`_shifts`) rewrites the angles in shifted coordinates first.
     """
-    shift = shift or {}
-    row = substitute(
-        [row],
-        {f: sp.expand_trig(f.func(f.args[0].xreplace(shift))) for f in trigonometric_atoms([row])},
-    )[0]
+    shifted = {
+        f: f.func(f.args[0].xreplace(shift)) if shift else f for f in trigonometric_atoms([row])
+    }
+    row = substitute([row], {f: sp.expand_trig(g) for f, g in shifted.items()})[0]
     poly = pythagorean_polynomial(row)
     divided = _times_gain(poly, gain)
     if divided is not None:

@@ -125,3 +125,20 @@ def test_the_loops_bytecode_count_sees_each_float_operation_of_the_plant(monkeyp
     ]
     assert counts[0] == counts[1]
     assert counts[0]["_forward_dynamics", "BINARY_OP"] == 4 * scenario.substeps * ops
+
+
+def test_urdf_arms_counts_the_joints_whose_angle_carries_a_constant(tmp_path, monkeypatch):
+    """``urdf_arms.py``'s ``shifted angles`` column (the script itself needs example-robot-data,
+    which the tests do not install): a numeric zero_angle, and a numeric rpy angle about the
+    joint's own axis, count; a multiple of pi and a fixed rotation across the axis do not."""
+    joints = [
+        "axis = [1, 0, 0]\nrpy = [-1.8, 0, 0]",  # so100's shoulder: counts
+        "axis = [0, 0, 1]\nzero_angle = 0.3",  # counts
+        'axis = [0, 0, 1]\nrpy = ["pi/2", 0.0487, "pi"]',  # so101's: across the axis
+        'axis = [0, 1, 0]\nrpy = [0, "pi/2", 0]\nzero_angle = "-pi/2"',  # multiples of pi
+    ]
+    text = "".join(f'[[arm.joint]]\nname = "q{i}"\n{j}\n' for i, j in enumerate(joints))
+    path = tmp_path / "arm.toml"
+    path.write_text(text)
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))  # urdf_arms imports scaling
+    assert benchmark_script("urdf_arms").shifted_joints(path) == 2
