@@ -255,8 +255,8 @@ def identifiability(reg: Regressor, syms: ModelSymbols, values: list[float]) -> 
     params = syms.parameters
     jac = parameter_jacobian(reg.theta, params, values)
     scaled = jac * np.array([abs(v) if v else 1.0 for v in values])  # relative perturbations
-    _, singular, vt = np.linalg.svd(scaled)  # the rank as numpy's matrix_rank counts it
-    rank = int(np.count_nonzero(singular > 1e-9 * np.abs(scaled).max()))
+    _, singular, vt = np.linalg.svd(scaled)
+    rank = int(np.count_nonzero(singular > _rank_tolerance(scaled, singular)))
     present = set().union(*(t.free_symbols for t in reg.theta))
     absent = [p.name for p in params if p not in present]
     null = [
@@ -264,6 +264,15 @@ def identifiability(reg: Regressor, syms: ModelSymbols, values: list[float]) -> 
         for row in canonical_basis(vt[rank:])
     ]
     return {"parameters": len(params), "rank": rank, "absent": absent, "null_directions": null}
+
+
+def _rank_tolerance(matrix: np.ndarray, singular: np.ndarray) -> float:
+    """numpy's ``matrix_rank`` tolerance, ``sigma_max * max(shape) * eps``: the rounding of the
+    Jacobian's entries (each summed exactly rounded) leaves the structural null space at about
+    1e-16 of sigma_max, while a small robot's identifiable directions can lie far below any
+    fixed relative threshold (hextilt's weakest at 1.3e-11, so100's at 1.2e-10; a threshold of
+    1e-9 counted 7 of hextilt's among the combinations that cannot be identified)."""
+    return float(singular[0]) * max(matrix.shape) * np.finfo(float).eps if singular.size else 0.0
 
 
 def _rounded(value: float) -> float:
