@@ -12,27 +12,29 @@ import contextlib
 import json
 import math
 import os
-import tempfile
+import secrets
 from pathlib import Path
 
 from amgen.errors import AmgenInputError
 
 
-def _umask() -> int:
-    mask = os.umask(0o022)
-    os.umask(mask)
-    return mask
-
-
 @contextlib.contextmanager
 def open_atomic(path, mode: str = "w", **kwargs):
     """``with open_atomic(path) as f: ...``: f is a temporary file beside ``path``; on a normal
-    exit it replaces ``path``, on an exception (KeyboardInterrupt included) it is removed."""
+    exit it replaces ``path``, on an exception (KeyboardInterrupt included) it is removed.
+
+    The temporary file's name is chosen before the file exists, and the file is created inside the
+    ``try``, so an interruption at any moment leaves no temporary file behind: with
+    ``tempfile.mkstemp`` a SIGTERM between its creation of the file and its return left one
+    whose name nobody knew (``tests/test_interrupt.py`` interrupts at every line). ``O_EXCL``
+    with the mode ``0o666`` gives what ``open()`` gives, the umask applied by the kernel; 128
+    random bits make the name another writer's never in practice (mkstemp's has 41, and retries).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    tmp = path.parent / f".{path.name}.{secrets.token_hex(16)}.tmp"
     try:
-        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 -> the mode open() would give
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
         with os.fdopen(fd, mode, **kwargs) as f:
             yield f
             f.flush()

@@ -60,6 +60,57 @@ def temporaries(folder: Path):
     return sorted(p.name for p in folder.rglob(".*.tmp"))
 
 
+# Interrupts ``atomic.write_bytes`` at its 1st, 2nd, ... executed line (in any frame, the standard
+# library's included), as a signal's handler may between any two lines, until a write completes;
+# exit 1 at the first interruption that leaves a torn file or a temporary one.
+INTERRUPT_EVERY_LINE = """
+import sys
+from pathlib import Path
+from amgen import atomic
+
+path = Path(sys.argv[1]) / "log.csv"
+old, new = b"old\\n", b"new\\n" * 1000
+for n in range(1, 10_000):
+    path.write_bytes(old)
+    left = [n]
+    def trace(frame, event, arg):
+        if event == "line" and left[0] > 0:
+            left[0] -= 1
+            if left[0] == 0:
+                raise KeyboardInterrupt
+        return trace
+    sys.settrace(trace)
+    try:
+        atomic.write_bytes(path, new)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        sys.settrace(None)
+    leftovers = sorted(p.name for p in path.parent.glob(".*.tmp"))
+    if path.read_bytes() not in (old, new) or leftovers:
+        sys.exit(f"interrupted at line {n}: {leftovers or 'a torn file'}")
+    if left[0] > 0:  # it ran to the end: every line has been interrupted once
+        print(n)
+        break
+"""
+
+
+def test_an_interruption_at_any_line_of_a_write_leaves_old_or_new_and_no_temporary(tmp_path):
+    """Each interrupted write leaves the old file or the new one and no temporary file, and the
+    next write works. With ``tempfile.mkstemp`` an interruption between its creation of the file
+    and its return left a ``.log.csv.*.tmp`` (once in CI, from a SIGTERM), and one inside its
+    lock hung every later write (hence a process with a timeout)."""
+    done = subprocess.run(
+        [sys.executable, "-c", INTERRUPT_EVERY_LINE, str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert int(done.stdout) > 20  # the lines of a write, all interrupted once
+    assert (tmp_path / "log.csv").read_bytes() == b"new\n" * 1000
+
+
 @pytest.mark.parametrize("signum,status", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_mid_write_leaves_the_old_file(tmp_path, signum, status):
     out = tmp_path / "sim"
