@@ -270,7 +270,7 @@ def _rank_tolerance(matrix: np.ndarray, singular: np.ndarray) -> float:
     """numpy's ``matrix_rank`` tolerance, ``sigma_max * max(shape) * eps``: the rounding of the
     Jacobian's entries (each summed exactly rounded) leaves the structural null space at about
     1e-16 of sigma_max, while a small robot's identifiable directions can lie far below any
-    fixed relative threshold (hextilt's weakest at 1.3e-11, so100's at 1.2e-10; a threshold of
+    fixed relative threshold (hextilt's weakest at 1.3e-11, so101's at 1.2e-10; a threshold of
     1e-9 counted 7 of hextilt's among the combinations that cannot be identified)."""
     return float(singular[0]) * max(matrix.shape) * np.finfo(float).eps if singular.size else 0.0
 
