@@ -11,7 +11,8 @@ is not counted; nested stages are also counted in their parents):
 
 * derivation (``derive/``, all of ``derive_model``), of which kinematics, the mass matrix Mbar
   (eq. 24), the Christoffel symbols (eq. 32), gbar (eq. 33), the reference-velocity model (eqs.
-  46-50), the regressor (eqs. 51-53; of which the canonical row polynomials);
+  46-50), the regressor (eqs. 51-53; of which the conversion of Mbar and gbar to the
+  polynomial ring, and the grouping of the rows' terms into factored columns);
 * code generation (``amgen/codegen/``): the IR of all functions (of which the per-function CSE,
   its trigonometry and its second CSE passes), the rendering of the three backends, the
   identifiability report and the paper robot's derivation audit.
@@ -38,7 +39,8 @@ STAGES = (
     ("derive.dynamics", "gravity_vector", "  gbar"),
     ("derive.model", "reference_velocity_model", "  reference model"),
     ("derive.model", "regressor", "  regressor"),
-    ("derive.regressor", "_row_polynomial", "    of which row polynomials"),
+    ("derive.regressor", "_canonical_polynomials", "    of which Mbar, gbar in the ring"),
+    ("derive.regressor", "_row_columns", "    of which columns (grouped, factored)"),
     ("codegen.emit", "model_ir", "IR"),
     ("codegen.ir", "_function_ir", "  of which functions (CSE)"),
     ("codegen.ir", "reduce_trigonometry", "    of which trigonometry"),

@@ -37,7 +37,16 @@ from .calculus import derivative, matrix_derivative, product
 from .composite import composite_mass_matrix
 from .kinematics import Kinematics
 from .newton_euler import axial_inertia_forces, newton_euler_forces
-from .simplify import cheapest, shared_state_cost
+from .simplify import (
+    cheapest,
+    check_held,
+    cost_model,
+    leaves,
+    ring_derivative,
+    ring_partials,
+    ring_polynomial,
+    shared_state_cost,
+)
 from .symbols import ModelSymbols
 
 
@@ -45,11 +54,12 @@ from .symbols import ModelSymbols
 class JointSpaceDynamics:
     kinetic_energy: sp.Expr
     potential_energy: sp.Expr
-    Mbar: sp.Matrix
+    Mbar: sp.Matrix  # the cheaper of its two forms
+    Mbar_expanded: sp.Matrix  # its expanded form, always: the regressor's input
     Cbar: sp.Matrix  # the Christoffel matrix, in the cheaper of its two forms
     Cbar_qdot: sp.Matrix  # Cbar(q, q_dot) q_dot, simplified as a vector
     gbar: sp.Matrix
-    Cbar_expanded: sp.Matrix  # its Christoffel-symbol form, always: the regressor expands it
+    Cbar_expanded: sp.Matrix  # its Christoffel-symbol form, always
 
 
 def mass_matrix(
@@ -192,6 +202,8 @@ def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1) -
     n = len(syms.q)
     dM = [matrix_derivative(Mbar, qi) for qi in syms.q]
     state = frozenset(syms.state())
+    costs = cost_model(state)  # the symbols share the derivatives' subtrees
+    d = _ring_derivatives(Mbar, syms.q)
 
     def of(k: int) -> dict:
         symbols = {}
@@ -199,11 +211,44 @@ def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1) -
             for j in range(i, n):
                 c = (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) / 2
                 if c != 0:
-                    symbols[k, i, j] = cheapest(c, state)
+                    total = d(i, k, j) + d(j, k, i) - d(k, i, j)
+                    check_held([total], f"the Christoffel symbol {k}, {i}, {j}")
+                    polynomial = total * total.ring.domain.convert(sp.Rational(1, 2))
+                    symbols[k, i, j] = cheapest(c, state, costs=costs, polynomial=polynomial)
         return symbols
 
     rows, _ = forked_map(of, range(n), workers)
     return {key: value for row in rows for key, value in row.items()}
+
+
+def _ring_derivatives(Mbar: sp.Matrix, q):
+    """``d(i, a, b)``: ``dMbar_ab / dq_i`` in a polynomial ring over Mbar's leaves and the
+    sines and cosines they differentiate to (sorted as :func:`.simplify.leaves` sorts them),
+    each entry converted once and each derivative formed once, term by term
+    (:func:`.simplify.ring_derivative`). The Christoffel
+    symbols' collected forms come from these polynomials, where expanding each symbol's tree
+    (sums of derivatives of products) took 7.5 of xarm7's 24 s of Christoffel symbols
+    (CPU under the profiler, 2026-12-24)."""
+    entries = list(Mbar)
+    found = set().union(*(leaves(e) for e in entries))
+    angles = {f.args[0] for f in found if isinstance(f, (sp.sin, sp.cos))}
+    gens = sorted(found | {f(a) for a in angles for f in (sp.sin, sp.cos)}, key=sp.default_sort_key)
+    floats = any(e.has(sp.Float) for e in entries)
+    polys: dict = {}
+    partials = {}
+    memo: dict = {}
+
+    def d(i: int, a: int, b: int):
+        a, b = min(a, b), max(a, b)  # Mbar is symmetric
+        if (i, a, b) not in memo:
+            if (a, b) not in polys:
+                polys[a, b] = ring_polynomial(Mbar[a, b], gens, floats)
+            if i not in partials:
+                partials[i] = ring_partials(polys[a, b].ring, q[i])
+            memo[i, a, b] = ring_derivative(polys[a, b], partials[i])
+        return memo[i, a, b]
+
+    return d
 
 
 def _christoffel(c: dict, k: int, i: int, j: int):
@@ -304,6 +349,7 @@ def joint_space_dynamics(desc, syms, kin, workers: int = 1) -> JointSpaceDynamic
         kinetic_energy=kinetic_energy(Mbar, syms.qdot),
         potential_energy=U,
         Mbar=cheaper_nested(Mbar, structural_zeros(composite, Mbar), state),
+        Mbar_expanded=Mbar,
         Cbar=cheaper_nested(Cbar, nested_Cbar, state),
         Cbar_qdot=cheaper_nested(christoffel, recursive, state),
         gbar=gravity_vector(U, syms),

@@ -11,7 +11,6 @@ from amgen.collector import symbolic_work
 from amgen.errors import DerivationTooLarge
 from amgen.model.description import RobotDescription, load_description
 
-from .calculus import product
 from .dynamics import JointSpaceDynamics, joint_space_dynamics
 from .kinematics import (
     Kinematics,
@@ -86,9 +85,7 @@ def _derived(desc: RobotDescription, workers: int) -> RobotModel:
         J=task_jacobian(xi, T, syms),
         dynamics=dyn,
         reference=ref,
-        # its canonical form expands the rows: C mu from the Christoffel matrix C, expanded
-        # already, not ref.C_mu nor ref.C, which may be nested recursive forms
-        regressor=regressor(
-            syms, ref.M, product(ref.C_expanded, sp.Matrix(syms.mu)), ref.g, workers
-        ),
+        # its canonical form expands the rows: from the expanded Mbar, not dyn.Mbar, which may
+        # be the nested composite-rigid-body form
+        regressor=regressor(syms, dyn.Mbar_expanded, dyn.gbar, T_dot, workers),
     )

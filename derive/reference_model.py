@@ -33,7 +33,7 @@ class ReferenceVelocityModel:
     C: sp.Matrix
     C_mu: sp.Matrix  # C(q, mu) mu, simplified as a vector
     g: sp.Matrix
-    C_expanded: sp.Matrix  # C from the Christoffel-symbol form of Cbar: the regressor expands it
+    C_expanded: sp.Matrix  # C from the Christoffel-symbol form of Cbar
 
 
 def reference_velocity_model(

@@ -38,12 +38,15 @@ import sympy as sp
 
 from amgen.parallel import forked_map
 
-from .calculus import product
 from .simplify import (
+    at_zero_angle,
+    check_held,
     factored_products,
     leaves,
     monomial_terms,
-    pythagorean_polynomial,
+    reduce_sines,
+    ring_derivative,
+    ring_partials,
     ring_polynomial,
     substitute,
     trigonometric_atoms,
@@ -59,53 +62,88 @@ class Regressor:
     names: tuple[str, ...]  # theta_<row>_<k>
 
 
-def _row_polynomial(
-    row: sp.Expr, state: frozenset, gain: sp.Expr = sp.S.One, shift: dict | None = None
-) -> list:
-    """The canonical form of ``gain * row``: ``[(state monomial's factors, its coefficient)]``.
-
-    Each sine and cosine is expanded on its own into sines and cosines of single coordinates
-    (``expand_trig``), and the product out of all terms is formed in a sparse polynomial ring
-    over those, the state symbols and the parameters (``sympy.polys.rings``): the same result as
-    expanding the expression tree, without building the intermediate trees. Then
-    ``sin^2 = 1 - cos^2`` leaves at most one power of each sine per term
-    (:func:`.simplify.pythagorean_polynomial`). A row of eq. 49 divided by its gain has
-    ``1/gain`` once in every term: multiplying by the gain drops it there, in the ring
-    (:func:`_times_gain`); otherwise each distinct coefficient is multiplied out. ``shift``
-    (``{q_i: phi_i - c_i}``, :func:`_shifts`) rewrites the angles in shifted coordinates first.
-    """
-    shifted = {
-        f: f.func(f.args[0].xreplace(shift)) if shift else f for f in trigonometric_atoms([row])
-    }
-    row = substitute([row], {f: sp.expand_trig(g) for f, g in shifted.items()})[0]
-    poly = pythagorean_polynomial(row)
-    divided = _times_gain(poly, gain)
-    if divided is not None:
-        return monomial_terms(divided, state)
-    times: dict = {}  # many monomials share a coefficient: each multiplied out once
-
-    def times_gain(coefficient):
-        if coefficient not in times:
-            times[coefficient] = sp.expand(gain * coefficient)
-        return times[coefficient]
-
-    return [(m, times_gain(c)) for m, c in monomial_terms(poly, state)]
+def _canonical_polynomials(exprs, shift: dict, extra=()) -> tuple[list, int]:
+    """``(polynomials, k)``: ``exprs`` in one sparse polynomial ring (``sympy.polys.rings``),
+    each sine and cosine rewritten in the shifted angles (``shift``, ``{q_i: phi_i - c_i}``,
+    :func:`_shifts`) and expanded on its own into sines and cosines of single angles
+    (``expand_trig``), then with at most one power of each sine per term (``sin^2 = 1 -
+    cos^2``, :func:`.simplify.reduce_sines`): the canonical form, the same whatever tree an
+    expression came as. The ring's generators are the sines of the k angles, their cosines (both
+    sorted), then the other leaves and ``extra`` (sorted): a row's generators come in the order
+    of the ring of its own leaves, so its terms do too."""
+    atoms = trigonometric_atoms(exprs)
+    rewritten = {f: sp.expand_trig(f.func(f.args[0].xreplace(shift))) for f in atoms}
+    exprs = substitute(exprs, rewritten)
+    angles = sorted({f.args[0] for f in trigonometric_atoms(exprs)}, key=sp.default_sort_key)
+    pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
+    others = set(extra).union(*(leaves(e) for e in exprs)) - set(pairs)
+    gens = pairs + sorted(others, key=sp.default_sort_key)
+    floats = any(e.has(sp.Float) for e in exprs)  # one ring for all
+    polys = [ring_polynomial(e, gens, floats) for e in exprs]
+    return [reduce_sines(poly, len(angles)) for poly in polys], len(angles)
 
 
-def _times_gain(poly, gain: sp.Expr):
-    """``gain * poly`` in ``poly``'s ring if ``1/gain`` is one of its generators and every term
-    has it at the first power (that generator is then at power 0), else None."""
-    if gain == 1:
-        return poly
-    generators, inverse = poly.ring.symbols, 1 / gain
-    if inverse not in generators:
-        return None
-    j = generators.index(inverse)
-    if any(exponents[j] != 1 for exponents in poly.keys()):
-        return None
-    return poly.ring.from_dict(
-        {exponents[:j] + (0,) + exponents[j + 1 :]: c for exponents, c in poly.items()}
-    )
+def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict):
+    """``row(i)``: row i of eq. 49 times Gp_i at psi = 0 (where T = I and q_dot = mu), in the
+    canonical form of :func:`_canonical_polynomials`, formed in one ring from the expanded mass
+    matrix, gbar and T_dot (eq. 34):
+
+        Gp_i mu_ref_i = (Mbar mu_dot + Gd mu_dot + Cbar(q, mu) mu + Mbar T_dot mu + Gb mu + gbar)_i
+
+    Lagrange's velocity terms are derivatives of the momenta ``p = Mbar mu`` (eqs. 26-32):
+    ``(Cbar mu)_i = sum_j mu_j dp_i/dq_j - 1/2 d(mu . p)/dq_i``, the Christoffel form summed
+    (``c_ijk = 1/2 (dMbar_ij/dq_k + dMbar_ik/dq_j - dMbar_jk/dq_i)``), without the Christoffel
+    symbols' trees: derivatives and sums of ring elements. The derivatives are taken in the
+    shifted angles (``phi_i = q_i + c_i``: the same derivatives), and only then is psi set to 0."""
+    n = len(syms.q)
+    psi = syms.q[3]
+    shift = {q: phi - c for q, (phi, c) in shifted.items()}
+    at_zero_yaw = substitute(list(gbar) + list(T_dot), {psi: 0})
+    extra = (*syms.mu, *syms.mu_dot, *syms.gains["Gb"], *syms.gains["Gd"])
+    polys, k = _canonical_polynomials(list(Mbar) + at_zero_yaw, shift, extra)
+    ring = polys[0].ring
+    M = [polys[i * n : (i + 1) * n] for i in range(n)]
+    g, T_dot0 = polys[n * n : n * n + n], polys[n * n + n :]
+    velocities = [ring.symbols.index(v) for v in syms.mu]
+    mu_dot = [ring(v) for v in syms.mu_dot]
+    partials = [ring_partials(ring, shifted[q][0] if q in shifted else q) for q in syms.q]
+    at_zero = [[at_zero_angle(e, psi) for e in row] for row in M]
+    p = [_momentum(row, velocities, ring) for row in M]  # only for d/dpsi: psi stays
+    p0 = [_momentum(row, velocities, ring) for row in at_zero]
+    energy0 = _momentum(p0, velocities, ring)  # 2 K = mu . p
+    d_psi = [at_zero_angle(ring_derivative(e, partials[3]), psi) for e in p]  # dp_i/dpsi
+    T_dot_mu = [_momentum(T_dot0[i * n : (i + 1) * n], velocities, ring) for i in range(n)]
+    check_held([*polys, *p, *p0, energy0, *d_psi], "the momenta of eq. 49")
+
+    def row(i: int):
+        rates = [d_psi[i] if j == 3 else ring_derivative(p0[i], partials[j]) for j in range(n)]
+        velocity = _momentum(rates, velocities, ring)
+        if i == 3:  # d(mu . Mbar mu)/dpsi = mu . (dMbar/dpsi mu)
+            velocity -= _momentum(d_psi, velocities, ring) / 2
+        else:
+            velocity -= ring_derivative(energy0, partials[i]) / 2
+        inertial = _dot(at_zero[i], [a + b for a, b in zip(mu_dot, T_dot_mu)], ring)
+        gains = ring(syms.gains["Gd"][i]) * mu_dot[i] + ring(syms.gains["Gb"][i]) * ring(syms.mu[i])
+        total = velocity + inertial + g[i] + gains
+        check_held([total, *rates], f"row {i} of eq. 49")
+        return reduce_sines(total, k)
+
+    return row
+
+
+def _dot(a: list, b: list, ring):
+    return sum((x * y for x, y in zip(a, b) if x and y), ring.zero)
+
+
+def _momentum(polys: list, generators: list, ring):
+    """``sum_j polys[j] * gens[generators[j]]``, each product a shift of the exponents."""
+    result: dict = {}
+    zero = ring.domain.zero
+    for poly, j in zip(polys, generators):
+        for exponents, number in poly.items():
+            key = exponents[:j] + (exponents[j] + 1,) + exponents[j + 1 :]
+            result[key] = result.get(key, zero) + number
+    return ring.from_dict({e: c for e, c in result.items() if c})
 
 
 def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
@@ -118,25 +156,26 @@ def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
 
 
 def regressor(
-    syms: ModelSymbols, M: sp.Matrix, C_mu: sp.Matrix, g: sp.Matrix, workers: int = 1
+    syms: ModelSymbols, Mbar: sp.Matrix, gbar: sp.Matrix, T_dot: sp.Matrix, workers: int = 1
 ) -> Regressor:
-    """Y and theta from the reference-velocity model (M, C mu, g as derived, each row / Gp_i);
-    the rows' canonical forms in ``workers`` processes (:func:`amgen.parallel.forked_map`)."""
-    inertial = product(M, sp.Matrix(syms.mu_dot))
+    """Y and theta from the joint-space dynamics (Mbar in any form that expands, best the
+    expanded one; gbar) and T_dot (eq. 34): the rows of eq. 49 in one ring
+    (:func:`_rows_of_49`), their canonical forms in ``workers`` processes
+    (:func:`amgen.parallel.forked_map`)."""
     n = len(syms.q)
-    rows_of_49 = [inertial[i] + C_mu[i] + g[i] for i in range(n)]
-    shifted = _shifts(trigonometric_atoms(rows_of_49), syms.q)
-    shift = {q: phi - c for q, (phi, c) in shifted.items()}
+    zero_yaw = {syms.q[3]: 0}
+    shifted = _shifts(trigonometric_atoms(substitute(list(Mbar) + list(gbar), zero_yaw)), syms.q)
     back = {phi: q + c for q, (phi, c) in shifted.items()}
     state = frozenset(syms.state()) | frozenset(back)
+    row = _rows_of_49(syms, Mbar, gbar, T_dot, shifted)
 
     def of(i: int) -> list:
-        return _row_columns(rows_of_49[i], syms.gains["Gp"][i], state, shift)
+        return _row_columns(monomial_terms(row(i), state))
 
     groups, _ = forked_map(of, range(n), workers)
     columns, thetas, rows, names = [], [], [], []
-    for i, row in enumerate(groups):
-        for k, (primitive, entry) in enumerate(row):
+    for i, terms in enumerate(groups):
+        for k, (primitive, entry) in enumerate(terms):
             column = sp.zeros(n, 1)
             column[i] = substitute([entry], back)[0] if back else entry
             columns.append(column)
@@ -178,13 +217,14 @@ def _shifts(atoms, coordinates) -> dict:
     }
 
 
-def _row_columns(row: sp.Expr, Gp: sp.Symbol, state: frozenset, shift: dict) -> list:
+def _row_columns(terms: list) -> list:
     """``[(primitive coefficient, its regressor entry)]`` of one row of eq. 49 (times ``Gp``),
+    from its ``[(state monomial's factors, coefficient)]`` (:func:`.simplify.monomial_terms`),
     ordered by the coefficient: monomials whose coefficients are equal up to a rational factor
     share one entry, factored (:func:`.simplify.factored_products`)."""
     groups: dict = {}  # normalized coefficient -> the terms of its regressor column
     normalized: dict = {}  # many monomials share a coefficient: each normalized once
-    for monomial, coefficient in _row_polynomial(row, state, Gp, shift):
+    for monomial, coefficient in terms:
         if coefficient not in normalized:
             normalized[coefficient] = _normalized(coefficient) if coefficient != 0 else None
         if normalized[coefficient] is None:

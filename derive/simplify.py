@@ -22,6 +22,8 @@ from sympy.polys.rings import PolyRing
 from amgen import limits
 from amgen.errors import DerivationTooLarge
 
+from .calculus import derivative
+
 _ARGS_ORDER = functools.cmp_to_key(sp.Basic.compare)  # how Add and Mul sort their arguments
 # where SymPy's sums and products are not what their constructors make of their arguments
 # (``zoo*q + zoo*q`` is ``2*zoo*q``, which the constructor makes ``zoo*q``)
@@ -233,16 +235,18 @@ def _ring(gens: tuple, domain) -> PolyRing:
     return PolyRing(gens, domain)
 
 
-def ring_polynomial(expr: sp.Expr, gens):
+def ring_polynomial(expr: sp.Expr, gens, floats: bool | None = None):
     """``expr`` (a polynomial in ``gens``) in a sparse polynomial ring (``sympy.polys.rings``):
     expanding there is much faster than expanding the expression tree. Rational coefficients,
-    or SymPy's numbers as they are (``EXRAW``) when ``expr`` has floating-point ones: ``EX``
-    forms the same numbers but cancels, expands and asks the assumptions about each one.
+    or SymPy's numbers as they are (``EXRAW``) when ``expr`` has floating-point ones (or
+    ``floats`` says so: polynomials of several expressions in one ring): ``EX`` forms the same
+    numbers but cancels, expands and asks the assumptions about each one.
 
     The polynomials of every subtree are kept (a subtree shared by several paths is converted
     once); more terms held than :func:`amgen.limits.polynomial_terms`, or more term pairs in one
     product or power, is :class:`~amgen.errors.DerivationTooLarge`, before the memory runs out."""
-    ring = _ring(tuple(gens), EXRAW if expr.has(sp.Float) else QQ)
+    floats = expr.has(sp.Float) if floats is None else floats
+    ring = _ring(tuple(gens), EXRAW if floats else QQ)
     generators = dict(zip(ring.symbols, ring.gens))
     memo: dict = {}  # ``ring.from_expr`` converts a shared subtree once per path to it
     limit, held = limits.polynomial_terms(), 0
@@ -285,6 +289,15 @@ def ring_polynomial(expr: sp.Expr, gens):
         memo.clear()  # ``convert`` refers to itself: the garbage collector would free it later
 
 
+def check_held(polys, what: str) -> None:
+    """:class:`~amgen.errors.DerivationTooLarge` if ``polys`` (ring elements formed outside
+    :func:`ring_polynomial`, by derivatives and sums) hold more terms than
+    :func:`amgen.limits.polynomial_terms`, as an expansion would be refused."""
+    limit, held = limits.polynomial_terms(), sum(len(p) for p in polys)
+    if held > limit:
+        raise _too_large(f"{held} terms in {what}", limit)
+
+
 def _too_large(what: str, limit: int) -> DerivationTooLarge:
     return DerivationTooLarge(
         f"{what}, more than the limit of {limit} (${limits.POLYNOMIAL_TERMS_VARIABLE}, default "
@@ -299,10 +312,10 @@ def monomial_terms(poly, state: frozenset) -> list:
     gens = poly.ring.symbols
     on_state = [i for i, g in enumerate(gens) if depends_on(g, state)]
     on_parameters = [i for i, g in enumerate(gens) if not depends_on(g, state)]
+    state_part, parameter_part = _picker(on_state), _picker(on_parameters)
     parts: dict = {}  # exponents of the state generators -> the parameter terms
     for exponents, number in poly.terms():
-        key = tuple(exponents[i] for i in on_state)
-        parts.setdefault(key, []).append((tuple(exponents[i] for i in on_parameters), number))
+        parts.setdefault(state_part(exponents), []).append((parameter_part(exponents), number))
     powers: dict = {}  # (generator, exponent) -> its power
     coefficients: dict = {}  # a coefficient's parameter terms -> the coefficient
 
@@ -329,6 +342,13 @@ def monomial_terms(poly, state: frozenset) -> list:
         (tuple(power(i, e) for i, e in zip(on_state, key) if e), coefficient(terms))
         for key, terms in parts.items()
     ]
+
+
+def _picker(indices: list):
+    """``lambda t: tuple(t[i] for i in indices)``, in C (``operator.itemgetter``)."""
+    if len(indices) == 1:
+        return lambda t, i=indices[0]: (t[i],)
+    return operator.itemgetter(*indices) if indices else lambda t: ()
 
 
 def collect_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
@@ -484,19 +504,91 @@ def _sine_expansion(halves: tuple, domain) -> list:
     return terms
 
 
-def cheapest(expr: sp.Expr, state: frozenset, pythagorean: bool = False) -> sp.Expr:
+def ring_partials(ring, x: sp.Symbol) -> dict:
+    """``{i: (j, number)}``: ``d gens[i] / d x = number * gens[j]`` (j None: a number) for every
+    generator of ``ring`` that depends on ``x`` (a sine or cosine of ``x``, ``x`` itself)."""
+    index = {g: j for j, g in enumerate(ring.symbols)}
+    partials = {}
+    for i, generator in enumerate(ring.symbols):
+        if x not in generator.free_symbols:
+            continue
+        number, rest = derivative(generator, x).as_coeff_Mul()
+        if rest != 1 and rest not in index:
+            raise ValueError(f"d {generator} / d {x} = {number * rest}: not in the ring")
+        partials[i] = (None if rest == 1 else index[rest], ring.domain.convert(number))
+    return partials
+
+
+def ring_derivative(poly, partials: dict):
+    """``d poly / d x`` term by term (the product rule on each monomial), from the partials of
+    the generators (:func:`ring_partials`)."""
+    ring = poly.ring
+    if not partials:
+        return ring.zero
+    zero = ring.domain.zero
+    result: dict = {}
+    for exponents, number in poly.items():
+        for i, (j, factor) in partials.items():
+            power = exponents[i]
+            if not power:
+                continue
+            monomial = list(exponents)
+            monomial[i] -= 1
+            if j is not None:
+                monomial[j] += 1
+            key = tuple(monomial)
+            result[key] = result.get(key, zero) + number * factor * power
+    return ring.from_dict({e: c for e, c in result.items() if c})
+
+
+def at_zero_angle(poly, angle: sp.Expr):
+    """``poly`` at ``angle = 0``: its sine 0 and its cosine 1 (terms with the sine dropped, the
+    cosine's power removed); as it is if ``angle``'s sine and cosine are not generators."""
+    gens = poly.ring.symbols
+    if sp.sin(angle) not in gens:
+        return poly
+    s, c = gens.index(sp.sin(angle)), gens.index(sp.cos(angle))
+    result: dict = {}
+    for exponents, number in poly.items():
+        if exponents[s]:
+            continue
+        key = exponents[:c] + (0,) + exponents[c + 1 :]
+        result[key] = result[key] + number if key in result else number
+    return poly.ring.from_dict({e: v for e, v in result.items() if v})
+
+
+def cost_model(state: frozenset) -> tuple:
+    """``(depends on the state, cost on the state, cost in all)`` for :func:`cheapest`, each
+    remembering its subexpressions (:func:`dependence`, :func:`state_costs`): expressions
+    formed from the same trees (the Christoffel symbols of one mass matrix) cost their shared
+    subtrees once when they share one model."""
+    on_state = dependence(state)
+    return on_state, state_costs(on_state), state_costs(dependence(None))
+
+
+def cheapest(
+    expr: sp.Expr,
+    state: frozenset,
+    pythagorean: bool = False,
+    costs: tuple | None = None,
+    polynomial=None,
+) -> sp.Expr:
     """The cheapest of: the expression as built, its collected expansion (also with the factors
     common to all terms pulled out) and, if asked, its Pythagorean reduction. Ties in state
     cost go to the form with fewer operations in all (parameters included), then to the
-    canonical collected form, which gives the CSE pass the most to share."""
-    on_state = dependence(state)
+    canonical collected form, which gives the CSE pass the most to share. ``costs``: a
+    :func:`cost_model` of ``state`` shared between calls (a new one by default);
+    ``polynomial``: ``expr`` in a ring over its leaves (and maybe others) if known, else
+    :func:`ring_polynomial` expands it."""
+    on_state, cost, total = costs or cost_model(state)
     if not on_state(expr):
         return expr
-    collected = collect_monomials(expr, state)
+    if polynomial is None:
+        polynomial = ring_polynomial(expr, leaves(expr))
+    collected = monomial_sum(monomial_terms(polynomial, state))
     candidates = [collected, pull_common_factors(collected), expr]
     if pythagorean:
         candidates.append(pythagorean_monomials(expr, state))
     # the candidates share subtrees: each costs once, on the state and in all
-    cost, total = state_costs(on_state), state_costs(dependence(None))
     costs = [(cost(e), total(e)) for e in candidates]
     return candidates[costs.index(min(costs))]

@@ -8,7 +8,8 @@ that appears as ``1/G``.
 
 import numpy as np
 import sympy as sp
-from amgen.derive.regressor import _row_polynomial
+from amgen.derive.regressor import _canonical_polynomials
+from amgen.derive.simplify import monomial_terms
 from conftest import reduce_pythagorean
 
 x, y, v = sp.symbols("x y v", real=True)
@@ -23,8 +24,9 @@ def _as_expr(form: dict) -> sp.Expr:
 
 def canonical_form(row: sp.Expr) -> dict:
     """``{state monomial: coefficient}`` of a row's canonical form."""
-    form = {sp.Mul(*factors): c for factors, c in _row_polynomial(row, STATE)}
-    assert len(form) == len(_row_polynomial(row, STATE))  # each monomial once
+    terms = monomial_terms(_canonical_polynomials([row], {})[0][0], STATE)
+    form = {sp.Mul(*factors): c for factors, c in terms}
+    assert len(form) == len(terms)  # each monomial once
     return form
 
 
@@ -45,17 +47,31 @@ def test_inverse_gain_stays_in_the_coefficient():
     assert canonical_form(row) == {v * sp.cos(x): a / G, v: b / G}
 
 
-def test_times_the_gain_by_hand():
-    """``_row_polynomial(row, state, G)`` is the form of ``G * row``: in the ring when every
-    term has ``1/G`` once (a row of eq. 49 divided by its gain), multiplied out otherwise."""
-    divided = (a * v * sp.cos(x) + b * v) / G
-    assert _times_form(divided) == {v * sp.cos(x): a, v: b}
-    mixed = a * v * sp.cos(x) / G + b * v + a * b / G**2  # terms with 1/G at power 0 and 2
-    assert _times_form(mixed) == {v * sp.cos(x): a, v: b * G, 1: a * b / G}
+def test_shifted_angles_by_hand():
+    """``shift`` rewrites an angle in its shifted symbol before the expansion: with ``x = u -
+    1/3``, ``cos(x + 1/3)`` is ``cos(u)``. A constant that does not cancel stays exact in the
+    coefficients, as a sine and cosine reduced like the others: with ``x = u - 1``,
+    ``sin(x)^2 = (C sin u - S cos u)^2`` for ``C = cos 1``, ``S = sin 1``, is
+    ``C^2 + (1 - 2 C^2) cos(u)^2 - 2 S C sin(u) cos(u)`` (``S^2 = 1 - C^2``)."""
+    u = sp.Symbol("u", real=True)
+    form = canonical_form_shifted(a * sp.cos(x + sp.Rational(1, 3)), {x: u - sp.Rational(1, 3)})
+    assert form == {sp.cos(u): a}
+    form = canonical_form_shifted(a * sp.sin(x) ** 2, {x: u - 1})
+    C, S = sp.cos(1), sp.sin(1)
+    expected = {
+        1: a * C**2,
+        sp.cos(u) ** 2: a * (1 - 2 * C**2),
+        sp.sin(u) * sp.cos(u): -2 * a * S * C,
+    }
+    assert {m: sp.expand(c) for m, c in form.items()} == {
+        m: sp.expand(c) for m, c in expected.items()
+    }
 
 
-def _times_form(row: sp.Expr) -> dict:
-    return {sp.Mul(*factors): c for factors, c in _row_polynomial(row, STATE, G)}
+def canonical_form_shifted(row: sp.Expr, shift: dict) -> dict:
+    state = STATE | {s for v in shift.values() for s in v.free_symbols}
+    polys, _ = _canonical_polynomials([row], shift)
+    return {sp.Mul(*factors): c for factors, c in monomial_terms(polys[0], state)}
 
 
 def test_irrational_numbers_stay_exact():

@@ -1,0 +1,85 @@
+"""Derivatives in the polynomial ring (``derive/simplify.py``: ``ring_partials``,
+``ring_derivative``, ``at_zero_angle``) and the two derivations built on them: the rows of eq. 49
+formed from the mass matrix's momenta (``derive/regressor.py``) and the Christoffel symbols'
+collected forms (``derive/dynamics.py``), each against the expression-tree route it replaced."""
+
+import pytest
+import sympy as sp
+from amgen.derive import dynamics
+from amgen.derive.kinematics import kinematics
+from amgen.derive.model import derive_model
+from amgen.derive.regressor import _canonical_polynomials, _rows_of_49, _shifts
+from amgen.derive.simplify import (
+    at_zero_angle,
+    cheapest,
+    ring_derivative,
+    ring_partials,
+    ring_polynomial,
+    substitute,
+    trigonometric_atoms,
+)
+from amgen.derive.symbols import model_symbols
+
+from amgen.model.description import load_description
+
+x, y, a = sp.symbols("x y a", real=True)
+GENS = [sp.cos(x), sp.cos(x + y), sp.sin(x), sp.sin(x + y), a, x, y]
+
+
+def test_derivative_is_sympys_by_hand():
+    """Sines and cosines of one and two angles, the angle itself, a parameter, powers."""
+    expr = a * sp.sin(x) ** 3 * sp.cos(x + y) + 2 * x * y * sp.cos(x) ** 2 - sp.sin(x + y) / 3
+    poly = ring_polynomial(expr, GENS)
+    for v in (x, y, a):
+        derived = ring_derivative(poly, ring_partials(poly.ring, v)).as_expr()
+        assert sp.expand(derived - expr.diff(v)) == 0, v
+        assert derived != 0
+    assert ring_partials(poly.ring, sp.Symbol("z")) == {}
+
+
+def test_a_derivative_outside_the_ring_is_refused():
+    poly = ring_polynomial(sp.sin(x), [sp.sin(x), x])  # no cos(x) among the generators
+    with pytest.raises(ValueError, match="not in the ring"):
+        ring_partials(poly.ring, x)
+
+
+def test_zero_angle_is_substitution():
+    expr = a * sp.sin(x) * sp.cos(y) + sp.cos(x) ** 2 * sp.sin(y) + 3 * sp.cos(x) - a
+    gens = [sp.sin(x), sp.sin(y), sp.cos(x), sp.cos(y), a]
+    poly = ring_polynomial(expr, gens)
+    assert at_zero_angle(poly, x).as_expr() == sp.expand(expr.subs(x, 0))
+    assert at_zero_angle(poly, sp.Symbol("z")) == poly  # not an angle of the ring
+
+
+@pytest.mark.parametrize("name", ["paper", "arm4dof"])
+def test_rows_of_49_are_the_expanded_model(name):
+    """Row i of eq. 49 times Gp_i, formed in the ring from the momenta, against the same row
+    from the expression trees of the reference-velocity model (M mu_dot + C mu + g with C from
+    the Christoffel symbols), both in canonical form: the same polynomial, term by term."""
+    m = derive_model(name)
+    syms, ref, n = m.symbols, m.reference, len(m.symbols.q)
+    zero_yaw = {syms.q[3]: 0}
+    dyn = m.dynamics
+    atoms = trigonometric_atoms(substitute(list(dyn.Mbar_expanded) + list(dyn.gbar), zero_yaw))
+    row = _rows_of_49(syms, dyn.Mbar_expanded, dyn.gbar, m.T_dot, _shifts(atoms, syms.q))
+    mu, mu_dot = sp.Matrix(syms.mu), sp.Matrix(syms.mu_dot)
+    trees = ref.M * mu_dot + ref.C_expanded * mu + ref.g
+    for i in range(n):
+        expected = _canonical_polynomials([sp.expand(syms.gains["Gp"][i] * trees[i])], {})[0][0]
+        assert row(i).as_expr() == expected.as_expr(), (name, i)
+        assert row(i) != 0
+
+
+def test_christoffel_symbols_from_the_ring_are_the_expanded_trees():
+    """Each Christoffel symbol's cheapest form with its polynomial from the ring's derivatives
+    of Mbar, against the same with the symbol's tree expanded (the route it replaced)."""
+    desc = load_description("arm4dof")
+    syms = model_symbols(desc)
+    Mbar = dynamics.mass_matrix(desc, syms, kinematics(desc, syms))
+    state = frozenset(syms.state())
+    symbols = dynamics.christoffel_symbols(Mbar, syms)
+    assert sum(value != 0 for value in symbols.values()) > 50
+    dM = [Mbar.diff(q) for q in syms.q]
+    for (k, i, j), value in symbols.items():
+        tree = (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) / 2
+        assert value == cheapest(tree, state), (k, i, j)
