@@ -26,7 +26,8 @@ below it) gives arms with no such joint. Per arm, in one run:
   negation is free in amgen's rule too);
 * **peak memory [MB]**: the largest resident memory of that ``amgen generate`` process and its
   workers together, sampled every 50 ms (:func:`timed_generate`; pages shared after a fork
-  counted in each process, so an upper bound).
+  counted in each process, so an upper bound); **in use**: the same with each shared page
+  divided among the processes that share it (Pss), the memory the tree takes.
 
 Timings are of this machine at the time of the run (say how loaded it was when you quote them);
 nothing here is asserted.
@@ -103,26 +104,36 @@ def _amgen() -> list[str]:
     return [sys.executable, "-c", "import sys; from amgen.cli import main; sys.exit(main())"]
 
 
-def _tree_rss_kib(pid: int) -> int:
-    """The resident memory of ``pid`` and its descendants (``/proc``, Linux), KiB: each
-    process's VmRSS, so pages shared after a fork are counted once per process (an upper bound
-    of the memory in use). 0 for a process that has just exited."""
-    total, pending = 0, [pid]
+def _tree_memory_kib(pid: int) -> tuple[int, int]:
+    """The resident memory of ``pid`` and its descendants (``/proc``, Linux), KiB: the sum of
+    each process's VmRSS, which counts the pages shared after a fork once per process (an
+    upper bound of the memory in use), and the sum of their Pss (``smaps_rollup``: each shared
+    page divided among its sharers, so the memory in use). (0, 0) for a process that has just
+    exited."""
+    rss, pss, pending = 0, 0, [pid]
     while pending:
         p = pending.pop()
         try:
-            with open(f"/proc/{p}/status") as status:
-                total += next((int(x.split()[1]) for x in status if x.startswith("VmRSS:")), 0)
+            rss += _status_kib(f"/proc/{p}/status", "VmRSS:")
+            pss += _status_kib(f"/proc/{p}/smaps_rollup", "Pss:")
             with open(f"/proc/{p}/task/{p}/children") as children:
                 pending += [int(c) for c in children.read().split()]
         except (FileNotFoundError, ProcessLookupError):
             continue
-    return total
+    return rss, pss
 
 
-def timed_generate(description: Path, out: Path, timeout: float) -> tuple[float, float, float]:
+def _status_kib(path: str, field: str) -> int:
+    with open(path) as lines:
+        return next((int(x.split()[1]) for x in lines if x.startswith(field)), 0)
+
+
+def timed_generate(
+    description: Path, out: Path, timeout: float
+) -> tuple[float, float, float, float]:
     """``amgen generate --robot description --out out`` in a fresh process: (wall seconds, CPU
-    seconds of it and its workers, peak MB of its process tree, sampled every 50 ms).
+    seconds of it and its workers, peak MB of its process tree as the sum of the resident sizes
+    and as the sum of the proportional sizes, sampled every 50 ms: :func:`_tree_memory_kib`).
 
     Not ``ru_maxrss``: Linux carries a process's peak across ``exec`` from the process that
     started it, so a child of a large benchmark process would report that process's size."""
@@ -131,9 +142,10 @@ def timed_generate(description: Path, out: Path, timeout: float) -> tuple[float,
         [*_amgen(), "generate", "--robot", str(description), "--out", str(out)],
         stdout=subprocess.DEVNULL,
     )
-    deadline, peak = t0 + timeout, 0
+    deadline, peak, proportional = t0 + timeout, 0, 0
     while True:
-        peak = max(peak, _tree_rss_kib(proc.pid))
+        rss, pss = _tree_memory_kib(proc.pid)
+        peak, proportional = max(peak, rss), max(proportional, pss)
         pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
         if pid:
             break
@@ -147,7 +159,7 @@ def timed_generate(description: Path, out: Path, timeout: float) -> tuple[float,
     if proc.returncode != 0:
         raise RuntimeError(f"amgen generate failed for {description.name} ({proc.returncode})")
     cpu = usage.ru_utime + usage.ru_stime
-    return seconds, cpu, peak / 1024
+    return seconds, cpu, peak / 1024, proportional / 1024
 
 
 def stated_ops(out: Path, robot: str, function: str = "fused_terms") -> int:
@@ -176,10 +188,10 @@ def scaling_rows(joints, workdir: Path, timeout: float, axes: str = AXES) -> lis
         description.write_text(chain_description(count, axes), encoding="utf-8")
         out = workdir / f"chain{count}-generated"
         try:
-            seconds, cpu, peak = timed_generate(description, out, timeout)
+            seconds, cpu, peak, proportional = timed_generate(description, out, timeout)
             ops = stated_ops(out, f"chain{count}")
         except TimeoutError:
-            seconds, cpu, peak, ops = None, None, None, None
+            seconds, cpu, peak, proportional, ops = None, None, None, None, None
         rows.append(
             dict(
                 joints=count,
@@ -189,6 +201,7 @@ def scaling_rows(joints, workdir: Path, timeout: float, axes: str = AXES) -> lis
                 fused_ops=ops,
                 casadi_ops=casadi_ops(description),
                 peak_mb=peak,
+                peak_pss_mb=proportional,
             )
         )
         print(f"scaling: {rows[-1]}", file=sys.stderr, flush=True)
@@ -208,6 +221,7 @@ def markdown_table(rows) -> str:
         ("`fused_terms` ops", "fused_ops", "d"),
         ("CasADi from the energies (AD), same outputs, ops", "casadi_ops", "d"),
         ("peak memory [MB]", "peak_mb", ".0f"),
+        ("of which in use (proportional) [MB]", "peak_pss_mb", ".0f"),
     ):
         lines.append(f"| {label} | " + " | ".join(_cell(r[key], fmt) for r in rows) + " |")
     return "\n".join(lines)

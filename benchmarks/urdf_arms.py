@@ -9,11 +9,12 @@ Each arm of :data:`ARMS` is imported from its URDF with the default snapping (``
 URDF --base LINK --tip LINK``; the link that carries the arm becomes the platform) into a
 temporary directory (``--workdir`` keeps the descriptions and trees), and ``amgen generate
 --robot FILE --out DIR`` runs on it (:func:`scaling.timed_generate`: wall and CPU seconds, peak
-memory). Printed per arm: its joints, how many of them carry a constant angle that is not a
-multiple of pi (a ``zero_angle`` or an ``rpy`` rotation about the joint's own axis, which the
-regressor takes as a shifted angle), the times, the base parameters (``AM_<ROBOT>_NTHETA``) and
-the op counts the generated C states for the regressor and ``fused_terms``. Timings are of this
-machine at the time of the run; nothing here is asserted.
+memory, resident and in use). Printed per arm: its joints, how many of them carry a constant
+angle that is not a multiple of pi (a ``zero_angle`` or an ``rpy`` rotation about the joint's
+own axis, which the regressor takes as a shifted angle), the times, the memory, the base
+parameters (``AM_<ROBOT>_NTHETA``) and the op counts the generated C states for the regressor
+and ``fused_terms``. Timings are of this machine at the time of the run; nothing here is
+asserted.
 
 To compare with another revision, run this script with ``PYTHONPATH`` set to an overlay of that
 revision's tree (``revisions.overlay``): the ``amgen`` processes it starts inherit it.
@@ -38,6 +39,8 @@ ARMS = {
     "so100": ("so100.urdf", "base", "jaw"),
     "so101": ("so101.urdf", "base_link", "moving_jaw_so101_v1_link"),
     "z1": ("z1.urdf", "world", "gripperMover"),
+    "kinova": ("kinova.urdf", "base", "j2s6s200_end_effector"),
+    "xarm7": ("xarm7.urdf", "world", "link7"),
 }
 
 
@@ -88,20 +91,20 @@ def main(argv=None) -> int:
         work.mkdir(parents=True, exist_ok=True)
         print(
             "| arm | joints | shifted angles | derive + generate [s] | CPU [s] | peak [MB] "
-            "| base parameters | regressor ops | `fused_terms` ops |"
+            "| in use [MB] | base parameters | regressor ops | `fused_terms` ops |"
         )
-        print("|---|---|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for name in args.arm or list(ARMS):
             description = _import(name, work)
             joints = len(tomllib.loads(description.read_text())["arm"]["joint"])
             out = work / name
-            seconds, cpu, peak = timed_generate(description, out, args.timeout)
+            seconds, cpu, peak, proportional = timed_generate(description, out, args.timeout)
             header = (out / "c" / f"am_{name}.h").read_text()
             theta = int(re.search(rf"#define AM_{name.upper()}_NTHETA (\d+)", header).group(1))
             print(
                 f"| {name} | {joints} | {shifted_joints(description)} | {seconds:.1f} | {cpu:.1f} "
-                f"| {peak:.0f} | {theta} | {stated_ops(out, name, 'regressor')} "
-                f"| {stated_ops(out, name)} |",
+                f"| {peak:.0f} | {proportional:.0f} | {theta} "
+                f"| {stated_ops(out, name, 'regressor')} | {stated_ops(out, name)} |",
                 flush=True,
             )
     return 0

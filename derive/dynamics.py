@@ -206,12 +206,12 @@ def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1) -
     d = _ring_derivatives(Mbar, syms.q)
 
     def of(k: int) -> dict:
-        symbols = {}
+        symbols, memo = {}, {}
         for i in range(n):
             for j in range(i, n):
                 c = (dM[i][k, j] + dM[j][k, i] - dM[k][i, j]) / 2
                 if c != 0:
-                    total = d(i, k, j) + d(j, k, i) - d(k, i, j)
+                    total = d(i, k, j, memo) + d(j, k, i, memo) - d(k, i, j, memo)
                     check_held([total], f"the Christoffel symbol {k}, {i}, {j}")
                     polynomial = total * total.ring.domain.convert(sp.Rational(1, 2))
                     symbols[k, i, j] = cheapest(c, state, costs=costs, polynomial=polynomial)
@@ -222,23 +222,23 @@ def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1) -
 
 
 def _ring_derivatives(Mbar: sp.Matrix, q):
-    """``d(i, a, b)``: ``dMbar_ab / dq_i`` in a polynomial ring over Mbar's leaves and the
+    """``d(i, a, b, memo)``: ``dMbar_ab / dq_i`` in a polynomial ring over Mbar's leaves and the
     sines and cosines they differentiate to (sorted as :func:`.simplify.leaves` sorts them),
-    each entry converted once and each derivative formed once, term by term
-    (:func:`.simplify.ring_derivative`). The Christoffel
-    symbols' collected forms come from these polynomials, where expanding each symbol's tree
-    (sums of derivatives of products) took 7.5 of xarm7's 24 s of Christoffel symbols
-    (CPU under the profiler, 2026-12-24)."""
+    each entry converted once, each derivative formed term by term
+    (:func:`.simplify.ring_derivative`) once per ``memo`` (one per row of symbols: all the
+    derivatives at once held 200 MB more for xarm7). The Christoffel symbols' collected forms
+    come from these polynomials: expanding each symbol's tree (sums of derivatives of products)
+    took 7.5 of xarm7's 24 s of Christoffel symbols (CPU under the profiler, 2026-12-24)."""
     entries = list(Mbar)
     found = set().union(*(leaves(e) for e in entries))
     angles = {f.args[0] for f in found if isinstance(f, (sp.sin, sp.cos))}
-    gens = sorted(found | {f(a) for a in angles for f in (sp.sin, sp.cos)}, key=sp.default_sort_key)
+    pairs = {f(a) for a in angles for f in (sp.sin, sp.cos)}
+    gens = sorted(found | pairs, key=sp.default_sort_key)
     floats = any(e.has(sp.Float) for e in entries)
     polys: dict = {}
-    partials = {}
-    memo: dict = {}
+    partials: dict = {}
 
-    def d(i: int, a: int, b: int):
+    def d(i: int, a: int, b: int, memo: dict):
         a, b = min(a, b), max(a, b)  # Mbar is symmetric
         if (i, a, b) not in memo:
             if (a, b) not in polys:
