@@ -84,9 +84,10 @@ def _canonical_polynomials(exprs, shift: dict, extra=()) -> tuple[list, int]:
 
 
 def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict):
-    """``row(i)``: row i of eq. 49 times Gp_i at psi = 0 (where T = I and q_dot = mu), in the
-    canonical form of :func:`_canonical_polynomials`, formed in one ring from the expanded mass
-    matrix, gbar and T_dot (eq. 34):
+    """``(row, sizes)``: ``row(i)`` is row i of eq. 49 times Gp_i at psi = 0 (where T = I and
+    q_dot = mu), in the canonical form of :func:`_canonical_polynomials`, formed in one ring
+    from the expanded mass matrix, gbar and T_dot (eq. 34); ``sizes[i]`` the terms it starts
+    from, a measure of its work:
 
         Gp_i mu_ref_i = (Mbar mu_dot + Gd mu_dot + Cbar(q, mu) mu + Mbar T_dot mu + Gb mu + gbar)_i
 
@@ -111,24 +112,24 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict):
     p = [_momentum(row, velocities, ring) for row in M]  # only for d/dpsi: psi stays
     p0 = [_momentum(row, velocities, ring) for row in at_zero]
     energy0 = _momentum(p0, velocities, ring)  # 2 K = mu . p
-    d_psi = [at_zero_angle(ring_derivative(e, partials[3]), psi) for e in p]  # dp_i/dpsi
+    d_psi = [at_zero_angle(ring_derivative(e, partials[3], k), psi) for e in p]  # dp_i/dpsi
     T_dot_mu = [_momentum(T_dot0[i * n : (i + 1) * n], velocities, ring) for i in range(n)]
     check_held([*polys, *p, *p0, energy0, *d_psi], "the momenta of eq. 49")
 
     def row(i: int):
-        rates = [d_psi[i] if j == 3 else ring_derivative(p0[i], partials[j]) for j in range(n)]
+        rates = [d_psi[i] if j == 3 else ring_derivative(p0[i], partials[j], k) for j in range(n)]
         velocity = _momentum(rates, velocities, ring)
         if i == 3:  # d(mu . Mbar mu)/dpsi = mu . (dMbar/dpsi mu)
             velocity -= _momentum(d_psi, velocities, ring) / 2
         else:
-            velocity -= ring_derivative(energy0, partials[i]) / 2
+            velocity -= ring_derivative(energy0, partials[i], k) / 2
         inertial = _dot(at_zero[i], [a + b for a, b in zip(mu_dot, T_dot_mu)], ring)
         gains = ring(syms.gains["Gd"][i]) * mu_dot[i] + ring(syms.gains["Gb"][i]) * ring(syms.mu[i])
         total = velocity + inertial + g[i] + gains
         check_held([total, *rates], f"row {i} of eq. 49")
-        return reduce_sines(total, k)
+        return total  # each part has at most one power of each sine (T_dot at psi = 0: none)
 
-    return row
+    return row, [len(p0[i]) * n + sum(map(len, at_zero[i])) for i in range(n)]
 
 
 def _dot(a: list, b: list, ring):
@@ -167,12 +168,14 @@ def regressor(
     shifted = _shifts(trigonometric_atoms(substitute(list(Mbar) + list(gbar), zero_yaw)), syms.q)
     back = {phi: q + c for q, (phi, c) in shifted.items()}
     state = frozenset(syms.state()) | frozenset(back)
-    row = _rows_of_49(syms, Mbar, gbar, T_dot, shifted)
+    row, sizes = _rows_of_49(syms, Mbar, gbar, T_dot, shifted)
 
     def of(i: int) -> list:
         return _row_columns(monomial_terms(row(i), state))
 
-    groups, _ = forked_map(of, range(n), workers)
+    largest_first = sorted(range(n), key=lambda i: -sizes[i])
+    done, _ = forked_map(of, largest_first, workers)
+    groups = [done[largest_first.index(i)] for i in range(n)]
     columns, thetas, rows, names = [], [], [], []
     for i, terms in enumerate(groups):
         for k, (primitive, entry) in enumerate(terms):

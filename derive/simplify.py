@@ -519,14 +519,23 @@ def ring_partials(ring, x: sp.Symbol) -> dict:
     return partials
 
 
-def ring_derivative(poly, partials: dict):
+def ring_derivative(poly, partials: dict, sines: int = 0):
     """``d poly / d x`` term by term (the product rule on each monomial), from the partials of
-    the generators (:func:`ring_partials`)."""
+    the generators (:func:`ring_partials`). ``sines``: the ring's first ``sines`` generators
+    are sines whose cosines follow (as :func:`pythagorean_polynomial` orders them) and
+    ``poly`` has at most one power of each sine per term; so has the derivative then
+    (``sin^2 = 1 - cos^2`` where a cosine's derivative meets its sine), the same as
+    :func:`reduce_sines` of it."""
     ring = poly.ring
     if not partials:
         return ring.zero
     zero = ring.domain.zero
     result: dict = {}
+
+    def add(monomial, value):
+        key = tuple(monomial)
+        result[key] = result.get(key, zero) + value
+
     for exponents, number in poly.items():
         for i, (j, factor) in partials.items():
             power = exponents[i]
@@ -534,10 +543,18 @@ def ring_derivative(poly, partials: dict):
                 continue
             monomial = list(exponents)
             monomial[i] -= 1
-            if j is not None:
-                monomial[j] += 1
-            key = tuple(monomial)
-            result[key] = result.get(key, zero) + number * factor * power
+            value = number * factor * power
+            if j is None:
+                add(monomial, value)
+                continue
+            monomial[j] += 1
+            if j < sines and monomial[j] == 2:  # s^2 c^e = c^e - c^(e + 2)
+                monomial[j] = 0
+                add(monomial, value)
+                monomial[sines + j] += 2
+                add(monomial, -value)
+            else:
+                add(monomial, value)
     return ring.from_dict({e: c for e, c in result.items() if c})
 
 

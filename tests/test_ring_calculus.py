@@ -12,6 +12,7 @@ from amgen.derive.regressor import _canonical_polynomials, _rows_of_49, _shifts
 from amgen.derive.simplify import (
     at_zero_angle,
     cheapest,
+    reduce_sines,
     ring_derivative,
     ring_partials,
     ring_polynomial,
@@ -19,6 +20,7 @@ from amgen.derive.simplify import (
     trigonometric_atoms,
 )
 from amgen.derive.symbols import model_symbols
+from conftest import reduce_pythagorean
 
 from amgen.model.description import load_description
 
@@ -35,6 +37,21 @@ def test_derivative_is_sympys_by_hand():
         assert sp.expand(derived - expr.diff(v)) == 0, v
         assert derived != 0
     assert ring_partials(poly.ring, sp.Symbol("z")) == {}
+
+
+def test_derivative_of_a_reduced_polynomial_stays_reduced():
+    """With ``sines``, the derivative of a polynomial with at most one power of each sine is
+    formed reduced (``sin^2 = 1 - cos^2`` where a cosine's derivative meets its sine): the same
+    as reducing the plain derivative, and never a sine squared."""
+    gens = [sp.sin(x), sp.sin(y), sp.cos(x), sp.cos(y), a]
+    expr = a * sp.sin(x) * sp.cos(x) ** 3 * sp.sin(y) + sp.cos(x) * sp.cos(y) ** 2 - 2 * sp.sin(x)
+    poly = reduce_sines(ring_polynomial(expr, gens), 2)
+    for v in (x, y):
+        partials = ring_partials(poly.ring, v)
+        reduced = ring_derivative(poly, partials, sines=2)
+        assert reduced == reduce_sines(ring_derivative(poly, partials), 2), v
+        assert all(e[0] <= 1 and e[1] <= 1 for e in reduced.keys())
+        assert sp.expand(reduce_pythagorean(reduced.as_expr() - expr.diff(v))) == 0
 
 
 def test_a_derivative_outside_the_ring_is_refused():
@@ -61,7 +78,7 @@ def test_rows_of_49_are_the_expanded_model(name):
     zero_yaw = {syms.q[3]: 0}
     dyn = m.dynamics
     atoms = trigonometric_atoms(substitute(list(dyn.Mbar_expanded) + list(dyn.gbar), zero_yaw))
-    row = _rows_of_49(syms, dyn.Mbar_expanded, dyn.gbar, m.T_dot, _shifts(atoms, syms.q))
+    row, _ = _rows_of_49(syms, dyn.Mbar_expanded, dyn.gbar, m.T_dot, _shifts(atoms, syms.q))
     mu, mu_dot = sp.Matrix(syms.mu), sp.Matrix(syms.mu_dot)
     trees = ref.M * mu_dot + ref.C_expanded * mu + ref.g
     for i in range(n):
