@@ -20,6 +20,12 @@ out (a multivariate Horner form, :func:`.simplify.factored_sum`): the same funct
 in far fewer operations than the expanded sum (a 7-joint chain's regressor 17919 -> 7338
 operations after the CSE) and a far smaller tree for code generation to work on.
 
+The rows are formed in the canonical form directly (:func:`_rows_of_49`): the expanded mass
+matrix, gbar and T_dot in one polynomial ring, and Lagrange's velocity terms as derivatives of
+the momenta ``Mbar mu`` there, term by term. Expanding the rows' trees instead (C mu from the
+Christoffel symbols' trees, multiplied out) gave the same polynomials in about twice the time:
+so101's regressor 23.6 -> 11-15 s of CPU, xarm7's 19.9 -> 11.4 s (2026-12-24).
+
 The shifted angles matter for imported arms: so100 (example-robot-data, 6 joints, two of them
 turned by ``rpy`` rolls of -1.8 and -1.0 rad about their own axes) had 3753 base parameters with
 those angles as floating-point numbers (``sin^2 + cos^2 - 1`` of them about 1e-17, not 0, in
@@ -117,8 +123,8 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict):
     check_held([*polys, *p, *p0, energy0, *d_psi], "the momenta of eq. 49")
 
     def row(i: int):
-        rates = [d_psi[i] if j == 3 else ring_derivative(p0[i], partials[j], k) for j in range(n)]
-        velocity = _momentum(rates, velocities, ring)
+        rates = (d_psi[i] if j == 3 else ring_derivative(p0[i], partials[j], k) for j in range(n))
+        velocity = _momentum(rates, velocities, ring)  # each rate dropped once added
         if i == 3:  # d(mu . Mbar mu)/dpsi = mu . (dMbar/dpsi mu)
             velocity -= _momentum(d_psi, velocities, ring) / 2
         else:
@@ -126,7 +132,7 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict):
         inertial = _dot(at_zero[i], [a + b for a, b in zip(mu_dot, T_dot_mu)], ring)
         gains = ring(syms.gains["Gd"][i]) * mu_dot[i] + ring(syms.gains["Gb"][i]) * ring(syms.mu[i])
         total = velocity + inertial + g[i] + gains
-        check_held([total, *rates], f"row {i} of eq. 49")
+        check_held([total], f"row {i} of eq. 49")
         return total  # each part has at most one power of each sine (T_dot at psi = 0: none)
 
     return row, [len(p0[i]) * n + sum(map(len, at_zero[i])) for i in range(n)]
@@ -136,8 +142,9 @@ def _dot(a: list, b: list, ring):
     return sum((x * y for x, y in zip(a, b) if x and y), ring.zero)
 
 
-def _momentum(polys: list, generators: list, ring):
-    """``sum_j polys[j] * gens[generators[j]]``, each product a shift of the exponents."""
+def _momentum(polys, generators: list, ring):
+    """``sum_j polys[j] * gens[generators[j]]``, each product a shift of the exponents (``polys``
+    any iterable: each is dropped once added)."""
     result: dict = {}
     zero = ring.domain.zero
     for poly, j in zip(polys, generators):
