@@ -20,8 +20,9 @@ recursive one for arm4dof, hextilt and long chain arms. Cbar likewise: the Chris
 also half the velocity Jacobian of the recursive forces (:func:`coriolis_matrix_of_forces`),
 nested as they are, which long chain arms take (:func:`cheaper_nested`: from 4 joints when
 every joint moves mass). And Mbar: the expanded form (:func:`mass_matrix`) gives the
-Christoffel symbols and the energy; the code gets either it or the composite-rigid-body form
-(:mod:`derive.composite`), which only long chain arms (7 joints) take.
+Christoffel symbols, the energy and the regressor's rows (:mod:`derive.regressor`); the code gets
+either it or the composite-rigid-body form (:mod:`derive.composite`), which only long chain arms
+(7 joints) take.
 """
 
 from __future__ import annotations
@@ -228,7 +229,8 @@ def _ring_derivatives(Mbar: sp.Matrix, q):
     (:func:`.simplify.ring_derivative`) once per ``memo`` (one per row of symbols: all the
     derivatives at once held 200 MB more for xarm7). The Christoffel symbols' collected forms
     come from these polynomials: expanding each symbol's tree (sums of derivatives of products)
-    took 7.5 of xarm7's 24 s of Christoffel symbols (CPU under the profiler, 2026-12-24)."""
+    took 7.5 of xarm7's 24 s of Christoffel symbols (CPU under the profiler; 14.0 -> 9.7 s of
+    CPU with this and one :func:`.simplify.cost_model` for all the symbols, 2026-12-24)."""
     entries = list(Mbar)
     found = set().union(*(leaves(e) for e in entries))
     angles = {f.args[0] for f in found if isinstance(f, (sp.sin, sp.cos))}

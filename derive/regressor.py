@@ -23,8 +23,9 @@ operations after the CSE) and a far smaller tree for code generation to work on.
 The rows are formed in the canonical form directly (:func:`_rows_of_49`): the expanded mass
 matrix, gbar and T_dot in one polynomial ring, and Lagrange's velocity terms as derivatives of
 the momenta ``Mbar mu`` there, term by term. Expanding the rows' trees instead (C mu from the
-Christoffel symbols' trees, multiplied out) gave the same polynomials in about twice the time:
-so101's regressor 23.6 -> 11-15 s of CPU, xarm7's 19.9 -> 11.4 s (2026-12-24).
+Christoffel symbols' trees, multiplied out) gave the same polynomials in 1.3-1.9 times the
+time: so101's regressor took 29.4 s of CPU that way and takes 15.6 s, xarm7's 19.8 and 15.0 s
+(``benchmarks/stages.py``, one run after the other, 2026-12-24).
 
 The shifted angles matter for imported arms: so100 (example-robot-data, 6 joints, two of them
 turned by ``rpy`` rolls of -1.8 and -1.0 rad about their own axes) had 3753 base parameters with
