@@ -167,9 +167,9 @@ def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:
 def regressor(
     syms: ModelSymbols, Mbar: sp.Matrix, gbar: sp.Matrix, T_dot: sp.Matrix, workers: int = 1
 ) -> Regressor:
-    """Y and theta from the joint-space dynamics (Mbar in any form that expands, best the
-    expanded one; gbar) and T_dot (eq. 34): the rows of eq. 49 in one ring
-    (:func:`_rows_of_49`), their canonical forms in ``workers`` processes
+    """Y and theta from the joint-space dynamics (the expanded Mbar, which converts into the ring
+    fastest: any form gives the same rows; gbar) and T_dot (eq. 34): the rows of eq. 49 in one
+    ring (:func:`_rows_of_49`), their columns in ``workers`` processes, the largest rows first
     (:func:`amgen.parallel.forked_map`)."""
     n = len(syms.q)
     zero_yaw = {syms.q[3]: 0}
