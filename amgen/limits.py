@@ -22,10 +22,12 @@ MAX_SUBSTEPS = 1_000  # RK4 substeps per control period
 MAX_INTEGRATION_STEPS = 50_000_000  # instants x substeps of one run
 # terms of the polynomials one expansion of the derivation holds (its intermediate ones included),
 # and term pairs of one product or power: 4x what the largest chain arm measured needs (7 joints,
-# axes y, x: 509,804 terms held, 17,338 pairs, 310 MB peak); about 0.6 kB a term: hextilt imported
-# with --no-snap is refused at 1.3 GB peak (after 54 s; 2026-12-24). A
-# chain of 10 joints needs more (refused after 189 s at 1.2 GB; 447 s and 3.0 GB unlimited): the
-# environment variable raises the limit (polynomial_terms)
+# axes y, x: 509,804 terms held, 17,338 pairs, 310 MB peak); about 0.6 kB a term there, 1.3 kB
+# in a real arm's ring of 127 generators (so101). hextilt imported with --no-snap was refused at
+# 1.3 GB after 54 s while its Christoffel symbols' trees were expanded; formed in the ring, it
+# needs less and is generated (142 s, 2.4 GB in use; 2026-12-24). A chain of 10 joints needed
+# more before that (refused after 189 s at 1.2 GB; 447 s and 3.0 GB unlimited; not measured
+# since): the environment variable raises the limit (polynomial_terms)
 MAX_POLYNOMIAL_TERMS = 2_000_000
 POLYNOMIAL_TERMS_VARIABLE = "AMGEN_MAX_POLYNOMIAL_TERMS"
 # expressions in scenarios: amgen.control.references.MAX_EXPRESSION_LENGTH (500 characters),

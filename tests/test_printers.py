@@ -113,7 +113,7 @@ def test_sums_and_products_keep_their_brackets():
 
 def test_unsupported_forms_are_refused_not_printed_wrongly():
     with pytest.raises(ValueError):
-        c(x**5)  # above MAX_EXPANDED_POWER: the IR never produces it, and pow() is not wanted
+        c(x ** (MAX_EXPANDED_POWER + 1))  # the IR never produces it, and pow() is not wanted
     with pytest.raises(ValueError):
         py(x ** sp.Rational(1, 3))
     with pytest.raises(ValueError):
@@ -140,7 +140,7 @@ def test_spellings_print_each_backend_as_its_own_printer(expr):
 
 def test_spellings_refuse_what_the_printers_refuse():
     with pytest.raises(ValueError):
-        Spellings().text(x**5, "c")
+        Spellings().text(x ** (MAX_EXPANDED_POWER + 1), "c")
 
 
 _NAMES = ("t0", "t1", "t10", "t2", "k[3]", "k[12]", "q[1]", "mu[0]", "a", "_x")
@@ -291,7 +291,7 @@ def test_the_direct_neutral_text_prints_the_forms_of_generated_code_itself(expr)
         sp.sqrt(2) / 2,  # C's M_SQRT1_2
         sp.Dummy("d") * x,  # SymPy prints a Dummy with a leading underscore
         sp.exp(x),
-        x**5,
+        x ** (MAX_EXPANDED_POWER + 1),
         x ** sp.Rational(1, 3),
         sp.oo * x,
         sp.Symbol("A", commutative=False) * sp.Symbol("B", commutative=False),

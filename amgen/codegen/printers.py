@@ -27,7 +27,10 @@ from amgen.parallel import forked_map
 
 from .order import ordered_terms, sort_key
 
-MAX_EXPANDED_POWER = 4
+# integer powers are printed as products of the base (|n| - 1 multiplications, as the op count
+# counts them): the canonical forms keep powers of the cosines of constant angles, up to the
+# 6th in hextilt imported without snapping (its angles 3927/2500 for pi/2)
+MAX_EXPANDED_POWER = 32
 
 
 def printed_terms(expr: sp.Add) -> list:
