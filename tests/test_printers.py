@@ -329,3 +329,34 @@ def test_sort_key_is_sympys_on_other_forms(expr):
     from amgen.codegen.order import sort_key
 
     assert sort_key(expr) == sp.default_sort_key(expr)
+
+
+def test_a_robot_turned_by_near_right_angles_is_generated_and_verified(tmp_path):
+    """The paper robot with each joint pitched by 1.5708 rad (a URDF's rounded pi/2, kept by
+    ``--no-snap``): the canonical forms keep powers of cos(3927/2500) beyond the 4th, which the
+    printers refused (a traceback from ``amgen generate``) when they expanded 4 at most. Its
+    generated code must pass ``amgen verify`` (C, C++ and Python against SymPy and CasADi)."""
+    import subprocess
+    import sys
+
+    from amgen.model.description import load_description
+
+    text = load_description("paper").path.read_text(encoding="utf-8")
+    for joint in ("q1", "q2", "q3"):
+        text = text.replace(f'name = "{joint}"\n', f'name = "{joint}"\nrpy = [1.5708, 0, 0]\n')
+    path = tmp_path / "tilted.toml"
+    path.write_text(text.replace('name = "paper"', 'name = "tilted"'), encoding="utf-8")
+    out = tmp_path / "generated"
+    for command in (
+        ["generate", "--robot", str(path), "--out", str(out), "--quiet"],
+        ["verify", "--robot", str(path), "--states", "5"],
+    ):
+        done = subprocess.run(
+            [sys.executable, "-m", "amgen.cli", *command],
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
+    code = (out / "c" / "am_tilted.c").read_text(encoding="utf-8")
+    assert "AM_COS(AM_REAL(1.5708))" in code  # the angle is there, not snapped
