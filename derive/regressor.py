@@ -51,7 +51,7 @@ from .simplify import (
     factored_products,
     leaves,
     monomial_terms,
-    reduce_sines,
+    pythagorean_polynomials,
     ring_derivative,
     ring_partials,
     ring_polynomial,
@@ -74,20 +74,12 @@ def _canonical_polynomials(exprs, shift: dict, extra=()) -> tuple[list, int]:
     each sine and cosine rewritten in the shifted angles (``shift``, ``{q_i: phi_i - c_i}``,
     :func:`_shifts`) and expanded on its own into sines and cosines of single angles
     (``expand_trig``), then with at most one power of each sine per term (``sin^2 = 1 -
-    cos^2``, :func:`.simplify.reduce_sines`): the canonical form, the same whatever tree an
-    expression came as. The ring's generators are the sines of the k angles, their cosines (both
-    sorted), then the other leaves and ``extra`` (sorted): a row's generators come in the order
-    of the ring of its own leaves, so its terms do too."""
+    cos^2``): the canonical form, the same whatever tree an expression came as, over the sines of
+    the k angles, their cosines, the other leaves and ``extra``
+    (:func:`.simplify.pythagorean_polynomials`)."""
     atoms = trigonometric_atoms(exprs)
     rewritten = {f: sp.expand_trig(f.func(f.args[0].xreplace(shift))) for f in atoms}
-    exprs = substitute(exprs, rewritten)
-    angles = sorted({f.args[0] for f in trigonometric_atoms(exprs)}, key=sp.default_sort_key)
-    pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
-    others = set(extra).union(*(leaves(e) for e in exprs)) - set(pairs)
-    gens = pairs + sorted(others, key=sp.default_sort_key)
-    floats = any(e.has(sp.Float) for e in exprs)  # one ring for all
-    polys = [ring_polynomial(e, gens, floats) for e in exprs]
-    return [reduce_sines(poly, len(angles)) for poly in polys], len(angles)
+    return pythagorean_polynomials(substitute(exprs, rewritten), extra)
 
 
 def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict):

@@ -463,10 +463,21 @@ def pythagorean_polynomial(expr: sp.Expr):
     """``expr`` (a polynomial in sines, cosines and other leaves) in a ring over the sine and the
     cosine of each of its angles, then its other leaves, with at most one power of each sine per
     term (:func:`reduce_sines`)."""
-    angles = sorted({f.args[0] for f in trigonometric_atoms([expr])}, key=sp.default_sort_key)
+    return pythagorean_polynomials([expr])[0][0]
+
+
+def pythagorean_polynomials(exprs, extra=()) -> tuple[list, int]:
+    """``(polynomials, k)``: :func:`pythagorean_polynomial` of each of ``exprs``, all in one ring:
+    the sines of the k angles of all of them, their cosines (both sorted), then the other leaves
+    and ``extra`` (sorted). An expression's generators are in the order of its own ring's, so its
+    terms are too."""
+    angles = sorted({f.args[0] for f in trigonometric_atoms(exprs)}, key=sp.default_sort_key)
     pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
-    gens = pairs + [g for g in leaves(expr) if g not in frozenset(pairs)]
-    return reduce_sines(ring_polynomial(expr, gens), len(angles))
+    others = set(extra).union(*(leaves(e) for e in exprs)) - set(pairs)
+    gens = pairs + sorted(others, key=sp.default_sort_key)
+    floats = any(e.has(sp.Float) for e in exprs)  # one ring for all
+    polys = [ring_polynomial(e, gens, floats) for e in exprs]
+    return [reduce_sines(poly, len(angles)) for poly in polys], len(angles)
 
 
 def reduce_sines(poly, k: int):
