@@ -351,9 +351,12 @@ def _picker(indices: list):
     return operator.itemgetter(*indices) if indices else lambda t: ()
 
 
-def collect_monomials(expr: sp.Expr, state: frozenset) -> sp.Expr:
-    """An expanded expression as ``sum(coefficient(params) * monomial(state))``."""
-    return monomial_sum(monomial_terms(ring_polynomial(expr, leaves(expr)), state))
+def collect_monomials(expr: sp.Expr, state: frozenset, polynomial=None) -> sp.Expr:
+    """An expanded expression as ``sum(coefficient(params) * monomial(state))``; ``polynomial``:
+    ``expr`` in a ring over its leaves (and maybe others) if known, else it is expanded."""
+    if polynomial is None:
+        polynomial = ring_polynomial(expr, leaves(expr))
+    return monomial_sum(monomial_terms(polynomial, state))
 
 
 def monomial_sum(terms) -> sp.Expr:
@@ -606,14 +609,11 @@ def cheapest(
     cost go to the form with fewer operations in all (parameters included), then to the
     canonical collected form, which gives the CSE pass the most to share. ``costs``: a
     :func:`cost_model` of ``state`` shared between calls (a new one by default);
-    ``polynomial``: ``expr`` in a ring over its leaves (and maybe others) if known, else
-    :func:`ring_polynomial` expands it."""
+    ``polynomial``: as :func:`collect_monomials` takes it."""
     on_state, cost, total = costs or cost_model(state)
     if not on_state(expr):
         return expr
-    if polynomial is None:
-        polynomial = ring_polynomial(expr, leaves(expr))
-    collected = monomial_sum(monomial_terms(polynomial, state))
+    collected = collect_monomials(expr, state, polynomial)
     candidates = [collected, pull_common_factors(collected), expr]
     if pythagorean:
         candidates.append(pythagorean_monomials(expr, state))
