@@ -366,7 +366,28 @@ def monomial_sum(terms) -> sp.Expr:
     factors = {f for fs, c in terms for f in (*fs, *(c.args if c.is_Mul else (c,)))}
     order = sorted((f for f in factors if not f.is_Number), key=_ARGS_ORDER)
     rank = {f: i for i, f in enumerate(order)}
-    return sp.Add(*[_canonical_product(c, fs, rank) for fs, c in terms])
+    products = [_canonical_product(c, fs, rank) for fs, c in terms]
+    return assembled(sp.Add, products, terms_order(products))
+
+
+def terms_order(terms: list):
+    """A key that sorts ``terms`` as ``Add`` sorts its arguments (``Basic.compare``: by class,
+    then a product by its number of factors and its factors one by one, anything else as a
+    whole), made of integers: the ranks, in that order, of the classes, of the products'
+    factors and of the other terms, each distinct one sorted once. Sorting the terms themselves
+    compares their factors' trees at every comparison: 7.3 of a 7-joint arm's 43.6 s of
+    Christoffel symbols went to that sort (under the profiler, 2026-12-24)."""
+    elements = {a for t in terms for a in (t.args if t.is_Mul else (t,))}
+    rank = {e: i for i, e in enumerate(sorted(elements, key=_ARGS_ORDER))}
+    by_class = {type(t): t for t in terms}
+    place = {type(t): i for i, t in enumerate(sorted(by_class.values(), key=_ARGS_ORDER))}
+
+    def key(term) -> tuple:
+        if term.is_Mul:
+            return place[sp.Mul], len(term.args), tuple(map(rank.__getitem__, term.args))
+        return place[type(term)], 0, (rank[term],)
+
+    return key
 
 
 def _canonical_product(coefficient: sp.Expr, factors: tuple, rank: dict) -> sp.Expr:

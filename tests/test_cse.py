@@ -10,7 +10,7 @@ within and between expressions.
 """
 
 import sympy as sp
-from amgen.derive.simplify import assembled, substitute
+from amgen.derive.simplify import _ARGS_ORDER, assembled, substitute, terms_order
 from conftest import expression_trees
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
@@ -206,3 +206,15 @@ def test_assembled_by_hand():
         (sp.Mul, [q2, sp.sin(q1), k0, sp.Rational(-1, 2)]),
     ]:
         assert _tree(assembled(cls, args)) == _tree(cls(*args)), (cls, args)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.lists(_ANY_ARGUMENT, max_size=5), st.lists(_ANY_ARGUMENT, min_size=1, max_size=8))
+def test_terms_order_sorts_as_sympys_compare(factors, others):
+    """``simplify.terms_order`` (integer keys from ranks) sorts a sum's terms as ``Add`` sorts
+    them with ``Basic.compare``: products of any arguments (numbers, sums, other products'
+    factors) among themselves and among terms of other classes."""
+    terms = [t for t in {sp.Mul(*factors[i:]) for i in range(len(factors))} | set(others)]
+    terms = [t for t in terms if not t.is_Number]
+    assume(terms)
+    assert sorted(terms, key=terms_order(terms)) == sorted(terms, key=_ARGS_ORDER)
