@@ -9,7 +9,13 @@ import amgen
 from amgen import resources
 from amgen.codegen import templating
 from amgen.codegen.manifest import FUNCTIONS
-from amgen.codegen.templating import LINE_WIDTH, environment, sentence_case, wrap_expression
+from amgen.codegen.templating import (
+    LINE_WIDTH,
+    _split_terms,
+    environment,
+    sentence_case,
+    wrap_expression,
+)
 from amgen.model.description import bundled_robots
 
 GENERATED = resources.generated()
@@ -86,6 +92,16 @@ def test_an_expression_that_fits_stays_on_its_line():
         wrap_expression(text, LINE_WIDTH - len(text) + 1)
         == "t1*t5 + t2*t4\n" + " " * (LINE_WIDTH - len(text) + 1) + "- " + "x" * 70
     )
+
+
+def test_the_pieces_start_at_the_shallowest_signs():
+    assert _split_terms("a + b*(c - d) - e") == ["a", " + b*(c - d)", " - e"]
+    assert _split_terms("(a + b)*(c - d)") == ["(a", " + b)*(c", " - d)"]  # none at the top
+    assert _split_terms("f(a + g(b - c))") == ["f(a", " + g(b - c))"]
+    assert _split_terms("x[0] - y") == ["x[0]", " - y"]
+    assert _split_terms("a + - b") == ["a", " +", " - b"]  # overlapping signs: both
+    assert _split_terms(" - a") == [" - a"]  # a sign at the start is no cut
+    assert _split_terms("a*b") == ["a*b"]
 
 
 def test_a_long_sum_breaks_at_its_top_level_signs_within_the_width():

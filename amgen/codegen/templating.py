@@ -119,18 +119,26 @@ def _pieces(text: str, width: int) -> list[str]:
     return out
 
 
+_SIGNS = re.compile(r"(?= [+-] )")  # every " + " and " - ", overlapping ones too
+
+
 def _split_terms(text: str):
     """Pieces of ``text`` that each start at a `` + `` or `` - `` at the shallowest bracket depth
-    that has one (top level first, then inside the outermost parentheses, and so on)."""
-    depths, depth = [], 0
-    for ch in text:
-        depth += 1 if ch in "([" else -1 if ch in ")]" else 0
+    that has one (top level first, then inside the outermost parentheses, and so on). The
+    brackets are counted between one sign and the next (``str.count``), not character by
+    character: a 7-joint arm's generated files have some 12,000 long expressions."""
+    cuts, depths, depth, last = [], [], 0, 0
+    for match in _SIGNS.finditer(text, 1):
+        cut = match.start()
+        between = text[last:cut]
+        depth += between.count("(") + between.count("[") - between.count(")") - between.count("]")
+        cuts.append(cut)
         depths.append(depth)
-    cuts = [i for i in range(1, len(text)) if text.startswith((" + ", " - "), i)]
+        last = cut
     if not cuts:
         return [text]
-    level = min(depths[i] for i in cuts)
-    starts = [0] + [i for i in cuts if depths[i] == level]
+    level = min(depths)
+    starts = [0] + [cut for cut, d in zip(cuts, depths) if d == level]
     return [text[a:b] for a, b in zip(starts, starts[1:] + [len(text)])]
 
 
