@@ -398,14 +398,14 @@ def _canonical_product(coefficient: sp.Expr, factors: tuple, rank: dict) -> sp.E
     return assembled(sp.Mul, args, rank.__getitem__)
 
 
-def factored_sum(terms, shareable=lambda factor: True) -> sp.Expr:
+def factored_sum(terms, shareable=None) -> sp.Expr:
     """The sum of ``terms`` (products) with the factors they share pulled out, greedily:
     ``a*x + a*y + b*z -> a*(x + y) + b*z``, one product saved per term moved in but one. While a
-    factor (one for which ``shareable`` holds; a power counts as a factor of its own) is in
-    several products with two or more factors that are not numbers, the one in most (ties: the
-    first in SymPy's order) is pulled out of every term that has it, and their rest is factored
-    in turn. Exact; of a polynomial, a multivariate Horner form. One sum is built at the end
-    (building it level by level is quadratic in the terms)."""
+    factor (one for which ``shareable`` holds, any if it is None; a power counts as a factor of
+    its own) is in several products with two or more factors that are not numbers, the one in
+    most (ties: the first in SymPy's order) is pulled out of every term that has it, and their
+    rest is factored in turn. Exact; of a polynomial, a multivariate Horner form. One sum is
+    built at the end (building it level by level is quadratic in the terms)."""
     monomials = []
     for t in terms:
         number, factors = t.as_coeff_mul()
@@ -413,7 +413,7 @@ def factored_sum(terms, shareable=lambda factor: True) -> sp.Expr:
     return _factored(monomials, shareable)
 
 
-def factored_products(products, shareable=lambda factor: True) -> sp.Expr:
+def factored_products(products, shareable=None) -> sp.Expr:
     """:func:`factored_sum` of the products ``(number, (non-number factors))``, not multiplied
     out first."""
     return _factored([(None, n, frozenset(factors)) for n, factors in products], shareable)
@@ -423,11 +423,13 @@ def _factored(monomials, shareable) -> sp.Expr:
     """:func:`factored_sum` of ``(term or None, number, its other factors as a set)`` (a
     product's factors are distinct)."""
 
-    def eligible(factors) -> list:
-        return [f for f in factors if shareable(f)] if len(factors) >= 2 else []
+    def eligible(factors):
+        if len(factors) < 2:
+            return ()
+        return factors if shareable is None else [f for f in factors if shareable(f)]
 
     lists = [eligible(factors) for _, _, factors in monomials]
-    counts = Counter(f for factors in lists for f in factors)
+    counts = Counter(itertools.chain.from_iterable(lists))
     pieces = []
     while monomials:
         most = max((c for c in counts.values() if c >= 2), default=0)
@@ -439,7 +441,8 @@ def _factored(monomials, shareable) -> sp.Expr:
             _, number, all_factors = monomial
             if factor in all_factors:  # also a term it does not count in: -x gives -1
                 inside.append((None, number, all_factors - {factor}))
-                counts.subtract(factors)
+                for f in factors:  # Counter.subtract, without its Python-level dispatch
+                    counts[f] -= 1
             else:
                 outside.append(monomial)
                 rest.append(factors)
