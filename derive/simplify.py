@@ -641,6 +641,7 @@ def cheapest(
     candidates = [collected, pull_common_factors(collected), expr]
     if pythagorean:
         candidates.append(pythagorean_monomials(expr, state))
-    # the candidates share subtrees: each costs once, on the state and in all
-    costs = [(cost(e), total(e)) for e in candidates]
-    return candidates[costs.index(min(costs))]
+    # the candidates share subtrees: each costs once; the cost in all only decides a tie
+    costs = [cost(e) for e in candidates]
+    tied = [e for e, c in zip(candidates, costs) if c == min(costs)]
+    return tied[0] if len(tied) == 1 else min(tied, key=total)
