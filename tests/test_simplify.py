@@ -76,6 +76,17 @@ def test_cheapest_pulls_out_a_factor_common_to_all_terms():
     assert best == x * (a * y + b * y**2) and state_cost(best, STATE) == 5
 
 
+def test_cheapest_breaks_a_tie_on_the_state_by_the_operations_in_all():
+    # a*x*(b + c) as built and collected, (a*b + a*c)*x, both cost 1 on the state (k*x); in
+    # all, 3 operations against 4: the form as built, though the collected one comes first
+    c = sp.Symbol("c", real=True)
+    built, collected = a * x * (b + c), (a * b + a * c) * x
+    assert state_cost(built, STATE) == state_cost(collected, STATE) == 1
+    assert state_cost(built, None) == 3 and state_cost(collected, None) == 4
+    assert collect_monomials(built, STATE) == collected
+    assert cheapest(built, STATE) == built
+
+
 def test_cheapest_keeps_the_form_as_built_when_expanding_costs_more():
     # a*(x + y): 2 operations; expanded a*x + a*y: 3 (and pulling a out again gives back 2)
     assert state_cost(sp.expand(a * (x + y)), STATE) == 3
