@@ -2,7 +2,8 @@
 
 Run from the project root::
 
-    python benchmarks/stages.py [ROBOT ...]   # bundled names or description paths (default: all)
+    python benchmarks/stages.py [--calls] [ROBOT ...]   # bundled names or description paths
+                                                          # (default: all)
 
 Each robot is derived and rendered once, in a fresh process, exactly as one worker of ``amgen
 generate`` does (``amgen.codegen.emit._derive_and_render``), with the stage functions wrapped
@@ -19,6 +20,12 @@ is not counted; nested stages are also counted in their parents):
 
 The total includes the interpreter's imports of the derivation but not its start. Nothing here
 is asserted; quote the numbers with the machine's load.
+
+``--calls`` counts instead the Python function calls each stage makes (``sys.setprofile``'s
+``call`` events, in millions; the process runs with ``PYTHONHASHSEED=0``, since the order of
+sets and dictionaries changes how often a sort compares): a measure of the interpreted work that
+does not depend on the machine's speed or load, for comparing two trees on a host whose speed
+varies by tens of percent within the hour. The counting makes each call several times slower.
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import os
 import subprocess
 import sys
 import time
@@ -51,54 +59,73 @@ STAGES = (
 )
 
 
-def _timed(table: dict, label: str, f):
+_CALLS = [0]  # Python function calls so far, counted by _count
+
+
+def _count(frame, event, arg) -> None:
+    if event == "call":
+        _CALLS[0] += 1
+
+
+def _calls() -> float:
+    return _CALLS[0] / 1e6
+
+
+def _timed(table: dict, label: str, f, clock):
     @functools.wraps(f)
     def timed(*args, **kwargs):
-        t0 = time.process_time()
+        t0 = clock()
         try:
             return f(*args, **kwargs)
         finally:
-            table[label] += time.process_time() - t0
+            table[label] += clock() - t0
 
     return timed
 
 
-def stage_seconds(robot: str) -> dict[str, float]:
-    """CPU seconds per stage (and ``total``) of one robot's derive + render, in this process."""
+def stage_seconds(robot: str, calls: bool = False) -> dict[str, float]:
+    """CPU seconds per stage (and ``total``) of one robot's derive + render, in this process;
+    with ``calls``, millions of Python function calls instead."""
     import importlib
 
     from amgen.model.description import load_description
 
     path = str(load_description(robot).path)
+    clock = _calls if calls else time.process_time
     table: dict = defaultdict(float)
-    t0 = time.process_time()
+    if calls:
+        sys.setprofile(_count)
+    t0 = clock()
     for module, name, label in STAGES:
         mod = importlib.import_module(f"amgen.{module}")
-        setattr(mod, name, _timed(table, label, getattr(mod, name)))
+        setattr(mod, name, _timed(table, label, getattr(mod, name), clock))
     importlib.import_module("amgen.codegen.emit")._derive_and_render(path)
-    table["total"] = time.process_time() - t0
+    table["total"] = clock() - t0
+    sys.setprofile(None)
     return dict(table)
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("robots", nargs="*", help="bundled names or description paths")
+    ap.add_argument("--calls", action="store_true", help="Python calls, not CPU seconds")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # one robot, child
     args = ap.parse_args(argv)
     if args.json:
-        print(json.dumps(stage_seconds(args.robots[0])))
+        print(json.dumps(stage_seconds(args.robots[0], args.calls)))
         return 0
     from amgen.model.description import bundled_robots
 
     robots = args.robots or bundled_robots()
     columns = {}
+    command = [sys.executable, __file__, "--json", *(["--calls"] if args.calls else [])]
+    env = dict(os.environ, PYTHONHASHSEED="0") if args.calls else None
     for robot in robots:  # a fresh process each: no SymPy cache carried over
-        out = subprocess.run(
-            [sys.executable, __file__, "--json", robot], check=True, capture_output=True, text=True
-        )
+        out = subprocess.run([*command, robot], check=True, capture_output=True, text=True, env=env)
         columns[robot] = json.loads(out.stdout)
     labels = [label for _, _, label in STAGES] + ["total"]
-    print("| CPU [s] | " + " | ".join(columns) + " |")
+    unit = "Python calls [millions]" if args.calls else "CPU [s]"
+    print(f"| {unit} | " + " | ".join(columns) + " |")
     print("|" + "---|" * (len(columns) + 1))
     for label in labels:
         cells = " | ".join(f"{columns[r].get(label, 0.0):.2f}" for r in columns)

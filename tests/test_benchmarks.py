@@ -39,6 +39,7 @@ RUNS = {
     "generate_speed.py": (["--baseline", "HEAD", "--repeats", "1"], "| HEAD |"),
     "python_speed.py": (["--steps", "20", "--repeats", "1", "--batch", "50"], "| fused_terms |"),
     "stages.py": (["paper"], "| derivation |"),
+    "stages.py, counting calls": (["--calls", "paper"], "| Python calls [millions] | paper |"),
     "scaling.py": (["--joints", "2"], "`fused_terms` ops"),
     "snapping.py": (["--robot", "borinot"], "| borinot | fused_terms |"),
 }  # fmt: skip
@@ -85,6 +86,19 @@ def test_output_floor_stores_the_four_outputs_with_their_zeros():
     assert gbar == [True, True, False, True, True, False, False]
     assert all(mbar[7 * i + j] for i in range(3) for j in range(3) if i != j)
     assert not any(mbar[8 * i] for i in range(7))  # the diagonal
+
+
+def test_stage_call_counts_repeat_exactly():
+    """``stages.py --calls`` is the measure that a host's speed does not move: two runs count
+    the same calls in every stage (a fresh process each, the same hash seed)."""
+    command = [sys.executable, str(ROOT / "benchmarks" / "stages.py"), "--calls", "borinot"]
+    first, second = (
+        subprocess.run(command, capture_output=True, text=True, timeout=600, check=True).stdout
+        for _ in range(2)
+    )
+    assert first == second and "| total | " in first
+    counts = [float(line.split("|")[2]) for line in first.splitlines()[2:]]
+    assert counts[-1] > 1 and all(c <= counts[-1] for c in counts)  # millions; within the total
 
 
 def test_scaling_writes_the_cycle_of_axes_it_is_given(tmp_path):
