@@ -361,7 +361,8 @@ def collect_monomials(expr: sp.Expr, state: frozenset, polynomial=None) -> sp.Ex
 
 def monomial_sum(terms) -> sp.Expr:
     """The sum of :func:`monomial_terms`' ``(factors, coefficient)``, each term one product
-    (:func:`_canonical_product`, with the ranks of all their factors in SymPy's order)."""
+    (:func:`_canonical_product`, with the ranks of all their factors in SymPy's order), the
+    terms sorted by :func:`terms_order`."""
     terms = [(factors, c) for factors, c in terms if c != 0]
     factors = {f for fs, c in terms for f in (*fs, *(c.args if c.is_Mul else (c,)))}
     order = sorted((f for f in factors if not f.is_Number), key=_ARGS_ORDER)
@@ -643,5 +644,6 @@ def cheapest(
         candidates.append(pythagorean_monomials(expr, state))
     # the candidates share subtrees: each costs once; the cost in all only decides a tie
     costs = [cost(e) for e in candidates]
-    tied = [e for e, c in zip(candidates, costs) if c == min(costs)]
+    least = min(costs)
+    tied = [e for e, c in zip(candidates, costs) if c == least]
     return tied[0] if len(tied) == 1 else min(tied, key=total)
