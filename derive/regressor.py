@@ -53,6 +53,7 @@ from .simplify import (
     monomial_terms,
     pythagorean_polynomials,
     ring_derivative,
+    ring_element,
     ring_partials,
     ring_polynomial,
     substitute,
@@ -144,7 +145,7 @@ def _momentum(polys, generators: list, ring):
         for exponents, number in poly.items():
             key = exponents[:j] + (exponents[j] + 1,) + exponents[j + 1 :]
             result[key] = result.get(key, zero) + number
-    return ring.from_dict({e: c for e, c in result.items() if c})
+    return ring_element(ring, result)
 
 
 def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:

@@ -530,7 +530,7 @@ def reduce_sines(poly, k: int):
             key = tuple(base[:k]) + tuple(e + r for e, r in zip(base[k : 2 * k], raised))
             key += tuple(base[2 * k :])
             reduced[key] = reduced.get(key, ring.domain.zero) + number * weight
-    return ring.from_dict({e: c for e, c in reduced.items() if c})
+    return ring_element(ring, reduced)
 
 
 def _sine_expansion(halves: tuple, domain) -> list:
@@ -541,6 +541,14 @@ def _sine_expansion(halves: tuple, domain) -> list:
         weight = math.prod((-1) ** t * math.comb(h, t) for h, t in zip(halves, choice))
         terms.append((tuple(2 * t for t in choice), domain.convert(weight)))
     return terms
+
+
+def ring_element(ring, terms: dict):
+    """The element of ``ring`` with these ``{exponents: coefficient}`` terms, the zero ones
+    dropped: ``ring.from_dict`` for coefficients in the ring's domain already (the sums and
+    products of its own), without its conversion of each one (1.7 of the 39 million Python calls
+    of so101's regressor, 2026-12-24)."""
+    return ring.zero.new({e: c for e, c in terms.items() if c})
 
 
 def ring_partials(ring, x: sp.Symbol) -> dict:
@@ -594,7 +602,7 @@ def ring_derivative(poly, partials: dict, sines: int = 0):
                 add(monomial, -value)
             else:
                 add(monomial, value)
-    return ring.from_dict({e: c for e, c in result.items() if c})
+    return ring_element(ring, result)
 
 
 def at_zero_angle(poly, angle: sp.Expr):
@@ -610,7 +618,7 @@ def at_zero_angle(poly, angle: sp.Expr):
             continue
         key = exponents[:c] + (0,) + exponents[c + 1 :]
         result[key] = result[key] + number if key in result else number
-    return poly.ring.from_dict({e: v for e, v in result.items() if v})
+    return ring_element(poly.ring, result)
 
 
 def cost_model(state: frozenset) -> tuple:
