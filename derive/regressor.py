@@ -51,6 +51,7 @@ from .simplify import (
     factored_products,
     leaves,
     monomial_terms,
+    over_the_integers,
     pythagorean_polynomials,
     ring_derivative,
     ring_element,
@@ -84,10 +85,12 @@ def _canonical_polynomials(exprs, shift: dict, extra=()) -> tuple[list, int]:
 
 
 def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict):
-    """``(row, sizes)``: ``row(i)`` is row i of eq. 49 times Gp_i at psi = 0 (where T = I and
-    q_dot = mu), in the canonical form of :func:`_canonical_polynomials`, formed in one ring
-    from the expanded mass matrix, gbar and T_dot (eq. 34); ``sizes[i]`` the terms it starts
-    from, a measure of its work:
+    """``(row, sizes, denominator)``: ``row(i)`` is row i of eq. 49 times Gp_i at psi = 0 (where
+    T = I and q_dot = mu), times ``denominator``, in the canonical form of
+    :func:`_canonical_polynomials`, formed in one ring from the expanded mass matrix, gbar and
+    T_dot (eq. 34), over the integers where their coefficients are rational
+    (:func:`.simplify.over_the_integers`); ``sizes[i]`` the terms it starts from, a measure of
+    its work:
 
         Gp_i mu_ref_i = (Mbar mu_dot + Gd mu_dot + Cbar(q, mu) mu + Mbar T_dot mu + Gb mu + gbar)_i
 
@@ -101,7 +104,8 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict):
     shift = {q: phi - c for q, (phi, c) in shifted.items()}
     at_zero_yaw = substitute(list(gbar) + list(T_dot), {psi: 0})
     extra = (*syms.mu, *syms.mu_dot, *syms.gains["Gb"], *syms.gains["Gd"])
-    polys, k = _canonical_polynomials(list(Mbar) + at_zero_yaw, shift, extra)
+    rational, k = _canonical_polynomials(list(Mbar) + at_zero_yaw, shift, extra)
+    polys, d = over_the_integers(rational)  # each d times its own
     ring = polys[0].ring
     M = [polys[i * n : (i + 1) * n] for i in range(n)]
     g, T_dot0 = polys[n * n : n * n + n], polys[n * n + n :]
@@ -116,20 +120,20 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict):
     T_dot_mu = [_momentum(T_dot0[i * n : (i + 1) * n], velocities, ring) for i in range(n)]
     check_held([*polys, *p, *p0, energy0, *d_psi], "the momenta of eq. 49")
 
-    def row(i: int):
+    def row(i: int):  # the row times 2 d^2
         rates = (d_psi[i] if j == 3 else ring_derivative(p0[i], partials[j], k) for j in range(n))
-        velocity = _momentum(rates, velocities, ring)  # each rate dropped once added
+        velocity = 2 * _momentum(rates, velocities, ring)  # each rate dropped once added
         if i == 3:  # d(mu . Mbar mu)/dpsi = mu . (dMbar/dpsi mu)
-            velocity -= _momentum(d_psi, velocities, ring) / 2
+            velocity -= _momentum(d_psi, velocities, ring)
         else:
-            velocity -= ring_derivative(energy0, partials[i], k) / 2
-        inertial = _dot(at_zero[i], [a + b for a, b in zip(mu_dot, T_dot_mu)], ring)
+            velocity -= ring_derivative(energy0, partials[i], k)  # 2 d times Cbar mu
+        inertial = _dot(at_zero[i], [d * a + b for a, b in zip(mu_dot, T_dot_mu)], ring)  # d^2
         gains = ring(syms.gains["Gd"][i]) * mu_dot[i] + ring(syms.gains["Gb"][i]) * ring(syms.mu[i])
-        total = velocity + inertial + g[i] + gains
+        total = d * velocity + 2 * inertial + 2 * d * g[i] + 2 * d * d * gains
         check_held([total], f"row {i} of eq. 49")
         return total  # each part has at most one power of each sine (T_dot at psi = 0: none)
 
-    return row, [len(p0[i]) * n + sum(map(len, at_zero[i])) for i in range(n)]
+    return row, [len(p0[i]) * n + sum(map(len, at_zero[i])) for i in range(n)], 2 * d * d
 
 
 def _dot(a: list, b: list, ring):
@@ -169,10 +173,10 @@ def regressor(
     shifted = _shifts(trigonometric_atoms(substitute(list(Mbar) + list(gbar), zero_yaw)), syms.q)
     back = {phi: q + c for q, (phi, c) in shifted.items()}
     state = frozenset(syms.state()) | frozenset(back)
-    row, sizes = _rows_of_49(syms, Mbar, gbar, T_dot, shifted)
+    row, sizes, denominator = _rows_of_49(syms, Mbar, gbar, T_dot, shifted)
 
     def of(i: int) -> list:
-        return _row_columns(monomial_terms(row(i), state))
+        return _row_columns(monomial_terms(row(i), state, denominator))
 
     largest_first = sorted(range(n), key=lambda i: -sizes[i])
     done, _ = forked_map(of, largest_first, workers)

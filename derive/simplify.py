@@ -15,7 +15,7 @@ import operator
 from collections import Counter
 
 import sympy as sp
-from sympy.polys.domains import EXRAW, QQ
+from sympy.polys.domains import EXRAW, QQ, ZZ
 from sympy.polys.polyerrors import CoercionFailed
 from sympy.polys.rings import PolyRing
 
@@ -305,11 +305,13 @@ def _too_large(what: str, limit: int) -> DerivationTooLarge:
     )
 
 
-def monomial_terms(poly, state: frozenset) -> list:
+def monomial_terms(poly, state: frozenset, denominator: int = 1) -> list:
     """A ring polynomial's terms grouped by their state part: ``[(the state monomial's factors,
-    its coefficient (parameters))]``, the monomials not multiplied out. Many monomials share a
-    coefficient, and every one a few powers: each distinct one is built once."""
+    its coefficient (parameters))]``, the monomials not multiplied out, each number divided by
+    ``denominator``. Many monomials share a coefficient, and every one a few powers: each
+    distinct one is built once."""
     gens = poly.ring.symbols
+    to_sympy = poly.ring.domain.to_sympy
     on_state = [i for i, g in enumerate(gens) if depends_on(g, state)]
     on_parameters = [i for i, g in enumerate(gens) if not depends_on(g, state)]
     state_part, parameter_part = _picker(on_state), _picker(on_parameters)
@@ -330,7 +332,7 @@ def monomial_terms(poly, state: frozenset) -> list:
             coefficients[key] = sp.Add(
                 *[
                     sp.Mul(
-                        poly.ring.domain.to_sympy(number),
+                        to_sympy(number) / denominator if denominator != 1 else to_sympy(number),
                         *[power(i, e) for i, e in zip(on_parameters, exponents) if e],
                     )
                     for exponents, number in terms
@@ -549,6 +551,26 @@ def ring_element(ring, terms: dict):
     products of its own), without its conversion of each one (1.7 of the 39 million Python calls
     of so101's regressor, 2026-12-24)."""
     return ring.zero.new({e: c for e, c in terms.items() if c})
+
+
+def over_the_integers(polys) -> tuple[list, int]:
+    """``(polys times d, d)``: polynomials of one ring over the rationals as polynomials over the
+    integers, ``d`` the least common denominator of all their coefficients. Sums, products and
+    derivatives of Python's integers are C arithmetic; those of SymPy's rationals are Python's,
+    a gcd each (a fifth of the Python calls of so101's regressor, 2026-12-24). Over any other
+    domain (floating-point coefficients) they stay as they are, ``d`` 1."""
+    ring = polys[0].ring
+    if ring.domain != QQ:
+        return list(polys), 1
+    d = math.lcm(*(c.denominator for poly in polys for c in poly.values()))
+    integers = _ring(ring.symbols, ZZ)
+    integer = integers.domain.dtype
+    return [
+        ring_element(
+            integers, {e: integer(c.numerator * (d // c.denominator)) for e, c in poly.items()}
+        )
+        for poly in polys
+    ], d
 
 
 def ring_partials(ring, x: sp.Symbol) -> dict:

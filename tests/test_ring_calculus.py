@@ -12,6 +12,7 @@ from amgen.derive.regressor import _canonical_polynomials, _rows_of_49, _shifts
 from amgen.derive.simplify import (
     at_zero_angle,
     cheapest,
+    over_the_integers,
     reduce_sines,
     ring_derivative,
     ring_partials,
@@ -60,6 +61,17 @@ def test_a_derivative_outside_the_ring_is_refused():
         ring_partials(poly.ring, x)
 
 
+def test_rational_polynomials_over_the_integers():
+    gens = [sp.sin(x), sp.cos(x), a]
+    rational = [ring_polynomial(sp.Rational(1, 6) * a * sp.sin(x) - sp.Rational(3, 4), gens)]
+    rational.append(ring_polynomial(sp.Rational(2, 9) * sp.cos(x) ** 2, gens))
+    integral, d = over_the_integers(rational)
+    assert d == 36 and integral[0].ring.domain == sp.ZZ
+    assert [p.as_expr() for p in integral] == [6 * a * sp.sin(x) - 27, 8 * sp.cos(x) ** 2]
+    floats = [ring_polynomial(sp.Float(0.5) * a, gens, floats=True)]
+    assert over_the_integers(floats) == (floats, 1)  # another domain: as they are
+
+
 def test_zero_angle_is_substitution():
     expr = a * sp.sin(x) * sp.cos(y) + sp.cos(x) ** 2 * sp.sin(y) + 3 * sp.cos(x) - a
     gens = [sp.sin(x), sp.sin(y), sp.cos(x), sp.cos(y), a]
@@ -78,12 +90,14 @@ def test_rows_of_49_are_the_expanded_model(name):
     zero_yaw = {syms.q[3]: 0}
     dyn = m.dynamics
     atoms = trigonometric_atoms(substitute(list(dyn.Mbar_expanded) + list(dyn.gbar), zero_yaw))
-    row, _ = _rows_of_49(syms, dyn.Mbar_expanded, dyn.gbar, m.T_dot, _shifts(atoms, syms.q))
+    shifts = _shifts(atoms, syms.q)
+    row, _, denominator = _rows_of_49(syms, dyn.Mbar_expanded, dyn.gbar, m.T_dot, shifts)
+    assert row(0).ring.domain == sp.ZZ  # over the integers, times the rationals' denominator
     mu, mu_dot = sp.Matrix(syms.mu), sp.Matrix(syms.mu_dot)
     trees = ref.M * mu_dot + ref.C_expanded * mu + ref.g
     for i in range(n):
         expected = _canonical_polynomials([sp.expand(syms.gains["Gp"][i] * trees[i])], {})[0][0]
-        assert row(i).as_expr() == expected.as_expr(), (name, i)
+        assert sp.expand(row(i).as_expr() / denominator) == expected.as_expr(), (name, i)
         assert row(i) != 0
 
 
