@@ -25,7 +25,10 @@ matrix, gbar and T_dot in one polynomial ring, and Lagrange's velocity terms as 
 the momenta ``Mbar mu`` there, term by term. Expanding the rows' trees instead (C mu from the
 Christoffel symbols' trees, multiplied out) gave the same polynomials in 1.3-1.9 times the
 time: so101's regressor took 29.4 s of CPU that way and takes 15.6 s, xarm7's 19.8 and 15.0 s
-(``benchmarks/stages.py``, one run after the other, 2026-12-24).
+(``benchmarks/stages.py``, one run after the other, 2026-12-24). The ring's coefficients are
+integers (the rationals times their least common denominator, divided again where the
+coefficients become SymPy's numbers): so101's regressor 13.4-13.8 -> 11.1-11.8 s of CPU, 20.3 ->
+15.8 million Python calls (``stages.py --calls``), the same rows.
 
 The shifted angles matter for imported arms: so100 (example-robot-data, 6 joints, two of them
 turned by ``rpy`` rolls of -1.8 and -1.0 rad about their own axes) had 3753 base parameters with
