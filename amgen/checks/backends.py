@@ -77,7 +77,6 @@ class SympyBackend(Backend):
 
     @cached_property
     def _functions(self):
-        import sympy as sp
         from amgen.derive import derive_model
 
         from amgen.codegen.functions import command_symbols, expressions
@@ -89,7 +88,7 @@ class SympyBackend(Backend):
         exprs.update(A=system.A, b=system.b)
         args = (s.q, s.mu, s.qdot, command_symbols(self.n), s.parameters)
         names = {o.name for f in STATE_FUNCTIONS for o in f.outputs} - {"mu_dot"} | {"A", "b"}
-        return {k: sp.lambdify(args, exprs[k], modules="numpy", cse=True) for k in sorted(names)}
+        return {k: _lambdified(args, exprs[k]) for k in sorted(names)}
 
     def _evaluate(self, arrays):
         p = parameter_vector(self.desc, self.values)
@@ -101,6 +100,20 @@ class SympyBackend(Backend):
         # eq. 49 from the derived Gp M and Gp (mu_ref - C mu - g) by LAPACK's LU with pivoting
         values["mu_dot"] = np.linalg.solve(values.pop("A"), values.pop("b"))
         return _by_function({f.name: [values[o.name] for o in f.outputs] for f in STATE_FUNCTIONS})
+
+
+def _lambdified(args, matrix):
+    """``sympy.lambdify(args, matrix, cse=True)`` (numpy) from the matrix's entries as a list,
+    reshaped: given a matrix, lambdify first looks for its symbols with ``atoms()``, which walks
+    each entry's tree once per path through it, not once per shared subtree. That walk took most
+    of the 33 minutes of CPU after which an ``amgen verify`` of hextilt imported with
+    ``--no-snap`` was stopped (py-spy, 2026-12-24), and 1.5 of the bundled hextilt's 9.7 s. The
+    values are the same to the bit."""
+    import sympy as sp
+
+    entries = sp.lambdify(args, list(matrix), modules="numpy", cse=True)
+    shape = matrix.shape
+    return lambda *inputs: np.reshape(np.array(entries(*inputs), dtype=float), shape)
 
 
 class PythonBackend(Backend):
