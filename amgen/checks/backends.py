@@ -108,10 +108,19 @@ def _lambdified(args, matrix):
     each entry's tree once per path through it, not once per shared subtree. That walk took most
     of the 33 minutes of CPU after which an ``amgen verify`` of hextilt imported with
     ``--no-snap`` was stopped (py-spy, 2026-12-24), and 1.5 of the bundled hextilt's 9.7 s. The
-    values are the same to the bit."""
+    values are the same to the bit.
+
+    The CSE is SymPy's with ``order="none"``: its default, ``"canonical"``, sorts the arguments at
+    every node by their tree size counted without sharing, where the next such verify spent its
+    time (py-spy, 2026-12-24); ``amgen.codegen.cse`` avoids the same cost the same way. And
+    ``use_imps=False``: no ``implemented_function`` is in amgen's expressions, and looking for one
+    walks every tree once per path again (where the verify after that one spent its time)."""
     import sympy as sp
 
-    entries = sp.lambdify(args, list(matrix), modules="numpy", cse=True)
+    def shared(exprs):
+        return sp.cse(exprs, order="none")
+
+    entries = sp.lambdify(args, list(matrix), modules="numpy", cse=shared, use_imps=False)
     shape = matrix.shape
     return lambda *inputs: np.reshape(np.array(entries(*inputs), dtype=float), shape)
 
