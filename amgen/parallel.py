@@ -13,9 +13,16 @@ loop, in order, so what the callers build does not depend on ``workers``. Serial
 workers here (``codegen.emit.generate_tree``).
 
 The results come back pickled with SymPy's sums, products and powers rebuilt from their
-arguments as they are (:func:`_rebuilt`): the default unpickling calls their constructors, which
-canonicalize the arguments all over again (0.73 of a 6-joint chain's 2.5 s of functions' CSE
-wall time went to unpickling; 0.18 s this way). The rebuilt expressions are equal to the sent.
+arguments as they are (:class:`_ResultPickler`): the default unpickling calls their
+constructors, which canonicalize the arguments all over again (0.73 of a 6-joint chain's 2.5 s
+of functions' CSE wall time went to unpickling; 0.18 s this way). The rebuilt expressions are
+equal to the sent, and the sums and products are :func:`amgen.interning.interned`: one object
+for the equal subexpressions of different results (each result is a pickle of its own) and of
+this process. Without it, the caller's dictionaries over several results compared distinct
+equal trees level by level: in a 7-joint arm's ``amgen generate``, 1.46 million recursive
+``Basic.__eq__`` calls (0.06 million with it), and this process's Python calls 27.4 -> 21.3
+million (so101 21.3 -> 19.0, hextilt 4.6 -> 4.4; ``sys.setprofile``, ``PYTHONHASHSEED=0``,
+2026-12-24).
 """
 
 from __future__ import annotations
@@ -27,6 +34,8 @@ import pickle
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 
+from amgen.interning import interned
+
 _TASK: tuple = ()  # (function,) of the running map, read by the forked workers
 
 
@@ -34,11 +43,6 @@ def _run(item) -> bytes:
     buffer = io.BytesIO()
     _ResultPickler(buffer).dump(_TASK[0](item))
     return buffer.getvalue()
-
-
-def _rebuilt(cls, args):
-    """A SymPy sum or product with these arguments, already canonical: not canonicalized again."""
-    return cls._from_args(args)
 
 
 def _power(base, exponent):
@@ -56,8 +60,8 @@ class _ResultPickler(pickle.Pickler):
 
     def reducer_override(self, obj):
         kind = type(obj)
-        if kind in self._assoc:
-            return _rebuilt, (kind, obj.args)
+        if kind in self._assoc and obj.is_commutative:
+            return interned, (kind, obj.args)  # not canonicalized again
         if kind is self._pow:
             return _power, obj.args
         return NotImplemented

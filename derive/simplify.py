@@ -21,6 +21,7 @@ from sympy.polys.rings import PolyRing
 
 from amgen import limits
 from amgen.errors import DerivationTooLarge
+from amgen.interning import interned
 
 from .calculus import derivative
 
@@ -28,14 +29,6 @@ _ARGS_ORDER = functools.cmp_to_key(sp.Basic.compare)  # how Add and Mul sort the
 # where SymPy's sums and products are not what their constructors make of their arguments
 # (``zoo*q + zoo*q`` is ``2*zoo*q``, which the constructor makes ``zoo*q``)
 NOT_FINITE = frozenset({sp.zoo, sp.oo, -sp.oo, sp.nan})
-
-
-@functools.lru_cache(maxsize=100_000)  # the size amgen gives SymPy's own cache (amgen/__init__.py)
-def _assembled(cls, args: tuple) -> sp.Expr:
-    """The sum or product of ``args`` in the order given, one object for equal arguments, as
-    SymPy's cached constructors give: equal expressions built twice are then the same object,
-    which dictionaries and sets compare without walking the trees."""
-    return cls._from_args(args, is_commutative=True)
 
 
 def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
@@ -104,7 +97,7 @@ def assembled(cls, args, key=_ARGS_ORDER) -> sp.Expr:
     if len(keys) < len(args):
         return cls(*args)
     rest = sorted((a for a in args if not a.is_Number), key=key)
-    return _assembled(cls, (*numbers, *rest))
+    return interned(cls, (*numbers, *rest))
 
 
 def _like_key(term) -> tuple:

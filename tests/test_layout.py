@@ -13,6 +13,7 @@ from amgen import resources
 LAYERS = {
     "errors": 0,
     "resources": 0,
+    "interning": 0,
     "limits": 1,
     "atomic": 1,
     "progress": 1,
