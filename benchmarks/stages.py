@@ -2,8 +2,9 @@
 
 Run from the project root::
 
-    python benchmarks/stages.py [--calls] [ROBOT ...]   # bundled names or description paths
-                                                          # (default: all)
+    python benchmarks/stages.py [--calls] [--workers N] [ROBOT ...]  # bundled names or
+                                                                      # description paths
+                                                                      # (default: all)
 
 Each robot is derived and rendered once, in a fresh process, exactly as one worker of ``amgen
 generate`` does (``amgen.codegen.emit._derive_and_render``), with the stage functions wrapped
@@ -26,6 +27,10 @@ is asserted; quote the numbers with the machine's load.
 sets and dictionaries changes how often a sort compares): a measure of the interpreted work that
 does not depend on the machine's speed or load, for comparing two trees on a host whose speed
 varies by tens of percent within the hour. The counting makes each call several times slower.
+
+``--workers N`` (default 1) splits each robot's work between N processes as ``amgen generate
+--robot`` does (2): what is measured is then this process's share, the serial work and the
+unpickling of the workers' results, which is what the wall time waits for beside the workers.
 """
 
 from __future__ import annotations
@@ -83,9 +88,10 @@ def _timed(table: dict, label: str, f, clock):
     return timed
 
 
-def stage_seconds(robot: str, calls: bool = False) -> dict[str, float]:
-    """CPU seconds per stage (and ``total``) of one robot's derive + render, in this process;
-    with ``calls``, millions of Python function calls instead."""
+def stage_seconds(robot: str, calls: bool = False, workers: int = 1) -> dict[str, float]:
+    """CPU seconds per stage (and ``total``) of one robot's derive + render, in this process
+    (``workers`` processes sharing the work); with ``calls``, millions of Python function calls
+    instead."""
     import importlib
 
     from amgen.model.description import load_description
@@ -99,7 +105,7 @@ def stage_seconds(robot: str, calls: bool = False) -> dict[str, float]:
     for module, name, label in STAGES:
         mod = importlib.import_module(f"amgen.{module}")
         setattr(mod, name, _timed(table, label, getattr(mod, name), clock))
-    importlib.import_module("amgen.codegen.emit")._derive_and_render(path)
+    importlib.import_module("amgen.codegen.emit")._derive_and_render(path, workers)
     table["total"] = clock() - t0
     sys.setprofile(None)
     return dict(table)
@@ -109,16 +115,20 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("robots", nargs="*", help="bundled names or description paths")
     ap.add_argument("--calls", action="store_true", help="Python calls, not CPU seconds")
+    ap.add_argument(
+        "--workers", type=int, default=1, help="processes per robot; this one's share is measured"
+    )
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # one robot, child
     args = ap.parse_args(argv)
     if args.json:
-        print(json.dumps(stage_seconds(args.robots[0], args.calls)))
+        print(json.dumps(stage_seconds(args.robots[0], args.calls, args.workers)))
         return 0
     from amgen.model.description import bundled_robots
 
     robots = args.robots or bundled_robots()
     columns = {}
-    command = [sys.executable, __file__, "--json", *(["--calls"] if args.calls else [])]
+    command = [sys.executable, __file__, "--json", "--workers", str(args.workers)]
+    command += ["--calls"] if args.calls else []
     env = dict(os.environ, PYTHONHASHSEED="0") if args.calls else None
     for robot in robots:  # a fresh process each: no SymPy cache carried over
         out = subprocess.run([*command, robot], check=True, capture_output=True, text=True, env=env)

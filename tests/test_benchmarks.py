@@ -40,6 +40,7 @@ RUNS = {
     "python_speed.py": (["--steps", "20", "--repeats", "1", "--batch", "50"], "| fused_terms |"),
     "stages.py": (["paper"], "| derivation |"),
     "stages.py, counting calls": (["--calls", "paper"], "| Python calls [millions] | paper |"),
+    "stages.py, two workers": (["--workers", "2", "paper"], "| derivation |"),
     "scaling.py": (["--joints", "2"], "`fused_terms` ops"),
     "snapping.py": (["--robot", "borinot"], "| borinot | fused_terms |"),
 }  # fmt: skip
