@@ -50,6 +50,22 @@ def test_expressions_come_back_equal_and_usable():
     assert sp.expand(received[2][0] - sent[2][0]) == 0
 
 
+def test_equal_results_of_two_workers_come_back_as_one_object():
+    """Each result is a pickle of its own; their equal sums and products are unpickled through
+    ``amgen.interning.interned``, so the caller's dictionaries find them by identity (the
+    sums are built in the workers, after the fork: no object is inherited). Products of
+    non-commuting factors keep SymPy's own pickling."""
+    x, y = sp.symbols("x y", real=True)
+    a, b = sp.symbols("a b", commutative=False)
+
+    def build(i: int):
+        return [sp.Add(x * y, sp.sin(x) * (y + 7), sp.Rational(5, 3)), a * b * a]
+
+    (first, nc_first), (second, nc_second) = forked_map(build, [0, 1], 2)[0]
+    assert first is second and first.args[1] is second.args[1]
+    assert first == build(0)[0] and nc_first == nc_second == a * b * a
+
+
 def test_a_robot_in_two_processes_gives_the_serial_files():
     """borinot: rigid bodies, fixed rotations, the Christoffel form; its Christoffel symbols,
     regressor rows and functions' CSE are then split between processes."""
