@@ -404,7 +404,10 @@ def test_c_and_python_plants_agree_to_the_bit_on_both_sides_of_the_angle_step(ro
 T = sp.symbols("t0:4", real=True)
 _factors = st.one_of(
     st.tuples(st.sampled_from(T), st.sampled_from([1, 1, 2, 3, -1])).map(lambda p: p[0] ** p[1]),
-    st.sampled_from([sp.sin(T[0]), T[1] + T[2], 2 * T[3] + 2, sp.sqrt(2)]),
+    st.sampled_from(
+        [sp.sin(T[0]), T[1] + T[2], T[1] - T[2], -T[0] - T[3], 2 * T[3] + 2, T[0] * T[1] - 1]
+        + [sp.sqrt(2), T[0] * (T[2] + 3) + T[1]]
+    ),
 )
 _terms = st.tuples(
     st.sampled_from([1, 1, 1, -1, 2, -2, 3, 4, -6, sp.Rational(1, 2), sp.Float(0.25)]),
@@ -431,7 +434,12 @@ def test_common_factors_are_pulled_as_factor_terms_pulls_them(e):
         (2 * T[0] + 4 * T[1], False),  # a common integer
         (T[0] * T[1] + T[0] * T[2], False),  # a common symbol
         (T[0] / T[1] + T[2], False),  # a denominator (handed over; factor_terms keeps this one)
-        (T[0] * (T[1] + T[2]) + T[3], False),  # a nested sum
+        (T[0] * (T[1] + T[2]) + T[3], True),  # a nested sum with nothing in common
+        (T[0] * (T[1] - T[2]) ** 2 - T[3] * (T[1] * (T[2] + 1) + T[0]), True),
+        (T[0] * (2 * T[1] + 2 * T[2]) + T[3], False),  # a common integer in the nested sum
+        (T[0] * (-T[1] - T[2]) + T[3], False),  # a common sign in the nested sum
+        (T[0] * (T[1] + T[2]) + T[3] * (T[1] + T[2]), False),  # a common sum
+        (T[0] * (T[1] / T[2] + 1) + T[3], False),  # a denominator in the nested sum
     ],
 )
 def test_only_sums_with_provably_nothing_in_common_skip_factor_terms(e, alone):

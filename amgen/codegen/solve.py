@@ -126,7 +126,10 @@ def common_factors_pulled(e: sp.Expr) -> sp.Expr:
     temporaries after its CSE, seldom have any (one entry of all the robots measured, a common
     sign in the ``yx`` 4-joint chain arm), and ``factor_terms`` took about a millisecond for
     each, 3.6% of ``amgen generate``'s CPU: a sum that provably has none is returned as it is
-    (:func:`_nothing_in_common`)."""
+    (:func:`_nothing_in_common`). The sums that still went to ``factor_terms`` were those with
+    the factored sums of the CSE in their terms (``t3*(t5 + t7)``), and all came back unchanged:
+    such a sum is decided here too (the ``yx`` 7-joint arm: 16 sums, 1.9 s of the main process
+    under the profiler, 0.24 million Python calls)."""
     if not e.is_Add or _nothing_in_common(e.args):
         return e
     return sp.factor_terms(e)
@@ -134,8 +137,9 @@ def common_factors_pulled(e: sp.Expr) -> sp.Expr:
 
 def _nothing_in_common(terms) -> bool:
     """Whether ``factor_terms`` leaves a sum of these terms as it is: each an integer times
-    symbols at positive integer powers (no denominator, no nested sum or function for it to
-    factor), the integers coprime and not all negative, no symbol in every term."""
+    symbols and sums at positive integer powers (no denominator, no function for it to factor),
+    each of those sums with nothing in common itself (``factor_terms`` works inside them too),
+    the integers coprime and not all negative, no symbol or sum in every term."""
     coefficients, shared = [], None
     for term in terms:
         coefficient, rest = term.as_coeff_Mul()
@@ -144,12 +148,16 @@ def _nothing_in_common(terms) -> bool:
         bases = set()
         for factor in sp.Mul.make_args(rest) if rest is not sp.S.One else ():
             base, exponent = factor.as_base_exp()
-            if not (base.is_Symbol and exponent.is_Integer and exponent > 0):
+            if not (exponent.is_Integer and exponent > 0 and _left_as_it_is(base)):
                 return False
             bases.add(base)
         coefficients.append(int(coefficient))
         shared = bases if shared is None else shared & bases
     return not shared and math.gcd(*coefficients) == 1 and any(c > 0 for c in coefficients)
+
+
+def _left_as_it_is(base) -> bool:
+    return base.is_Symbol or (base.is_Add and _nothing_in_common(base.args))
 
 
 def _reciprocals(block, a: dict, atom) -> list[sp.Expr]:
