@@ -20,9 +20,9 @@ equal to the sent, and the sums and products are :func:`amgen.interning.interned
 for the equal subexpressions of different results (each result is a pickle of its own) and of
 this process. Without it, the caller's dictionaries over several results compared distinct
 equal trees level by level: in a 7-joint arm's ``amgen generate``, 1.46 million recursive
-``Basic.__eq__`` calls (0.06 million with it), and this process's Python calls 27.4 -> 21.3
-million (so101 21.3 -> 19.0, hextilt 4.6 -> 4.4; ``sys.setprofile``, ``PYTHONHASHSEED=0``,
-2026-12-24).
+``Basic.__eq__`` calls (0.06 million with it), and this process's Python calls 27.7 -> 21.4
+million (so101 21.5 -> 19.2, hextilt 4.9 -> 4.6; ``python benchmarks/stages.py --calls
+--workers 2``, 2026-12-24).
 """
 
 from __future__ import annotations
