@@ -53,8 +53,8 @@ from .simplify import (
     check_held,
     factored_products,
     leaves,
-    monomial_terms,
     over_the_integers,
+    proportional_terms,
     pythagorean_polynomials,
     ring_derivative,
     ring_element,
@@ -179,7 +179,7 @@ def regressor(
     row, sizes, denominator = _rows_of_49(syms, Mbar, gbar, T_dot, shifted)
 
     def of(i: int) -> list:
-        return _row_columns(monomial_terms(row(i), state, denominator))
+        return _row_columns(*proportional_terms(row(i), state, denominator))
 
     largest_first = sorted(range(n), key=lambda i: -sizes[i])
     done, _ = forked_map(of, largest_first, workers)
@@ -228,20 +228,22 @@ def _shifts(atoms, coordinates) -> dict:
     }
 
 
-def _row_columns(terms: list) -> list:
+def _row_columns(terms: list, coefficients: list) -> list:
     """``[(primitive coefficient, its regressor entry)]`` of one row of eq. 49 (times ``Gp``),
-    from its ``[(state monomial's factors, coefficient)]`` (:func:`.simplify.monomial_terms`),
-    ordered by the coefficient: monomials whose coefficients are equal up to a rational factor
-    share one entry, factored (:func:`.simplify.factored_products`)."""
+    from its ``[(state monomial's factors, k, ratio)]`` and ``coefficients`` (the coefficient of
+    a monomial ``ratio * coefficients[k]``, :func:`.simplify.proportional_terms`), ordered by the
+    coefficient: monomials whose coefficients are equal up to a rational factor share one entry,
+    factored (:func:`.simplify.factored_products`). Each class of proportional coefficients is
+    built and normalized once: so101's 41877 monomials have 4459 distinct coefficients in 1079
+    classes; normalizing each distinct one, its regressor took 15.8 million Python calls, 13.6
+    this way (``benchmarks/stages.py --calls``, 2026-12-24)."""
+    normalized = [_normalized(c) if c != 0 else None for c in coefficients]
     groups: dict = {}  # normalized coefficient -> the terms of its regressor column
-    normalized: dict = {}  # many monomials share a coefficient: each normalized once
-    for monomial, coefficient in terms:
-        if coefficient not in normalized:
-            normalized[coefficient] = _normalized(coefficient) if coefficient != 0 else None
-        if normalized[coefficient] is None:
+    for monomial, k, ratio in terms:
+        if normalized[k] is None:
             continue
-        scale, primitive = normalized[coefficient]
-        groups.setdefault(primitive, []).append((scale, monomial))
+        scale, primitive = normalized[k]
+        groups.setdefault(primitive, []).append((ratio * scale, monomial))
     return [(p, factored_products(groups[p])) for p in sorted(groups, key=sp.default_sort_key)]
 
 

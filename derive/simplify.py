@@ -303,6 +303,38 @@ def monomial_terms(poly, state: frozenset, denominator: int = 1) -> list:
     its coefficient (parameters))]``, the monomials not multiplied out, each number divided by
     ``denominator``. Many monomials share a coefficient, and every one a few powers: each
     distinct one is built once."""
+    terms, coefficients = _classified_terms(poly, state, denominator, _as_they_are)
+    return [(factors, coefficients[k]) for factors, k, _ in terms]
+
+
+def proportional_terms(poly, state: frozenset, denominator: int = 1) -> tuple[list, list]:
+    """``(terms, coefficients)``: :func:`monomial_terms` with the coefficients that are equal up
+    to a rational factor built once, ``terms`` as ``[(the state monomial's factors, k, ratio)]``
+    for the coefficient ``ratio * coefficients[k]`` (``ratio`` a SymPy rational). Over the
+    integers (``ZZ``), where that factor is the ratio of the two coefficients' contents (the gcd
+    of the numbers, with the sign of the number of the largest exponents), found on the numbers;
+    over any other domain only equal coefficients are one (``ratio`` 1)."""
+    classify = _up_to_content if poly.ring.domain == ZZ else _as_they_are
+    return _classified_terms(poly, state, denominator, classify)
+
+
+def _as_they_are(terms: list) -> tuple:
+    return frozenset(terms), 1
+
+
+def _up_to_content(terms: list) -> tuple:
+    """``(key, content)`` of integer ``[(exponents, number)]``: the numbers divided by their gcd
+    signed as the number of the largest exponents, the same key for proportional terms."""
+    content = math.gcd(*(number for _, number in terms))
+    if max(terms)[1] < 0:
+        content = -content
+    return frozenset((exponents, number // content) for exponents, number in terms), content
+
+
+def _classified_terms(poly, state: frozenset, denominator: int, classify) -> tuple[list, list]:
+    """``(terms, coefficients)`` of :func:`proportional_terms`, the classes of the coefficients'
+    ``[(exponents, number)]`` given by ``classify`` (``(key, scale)``: equal keys, coefficients
+    proportional as their scales)."""
     gens = poly.ring.symbols
     to_sympy = poly.ring.domain.to_sympy
     on_state = [i for i, g in enumerate(gens) if depends_on(g, state)]
@@ -312,7 +344,9 @@ def monomial_terms(poly, state: frozenset, denominator: int = 1) -> list:
     for exponents, number in poly.terms():
         parts.setdefault(state_part(exponents), []).append((parameter_part(exponents), number))
     powers: dict = {}  # (generator, exponent) -> its power
-    coefficients: dict = {}  # a coefficient's parameter terms -> the coefficient
+    classes: dict = {}  # a class's key -> (its index, the scale of its first coefficient)
+    coefficients: list = []  # of the classes, each its first coefficient
+    ratios: dict = {}  # (scale, first scale) -> their ratio: a few distinct ones
 
     def power(i: int, e: int) -> sp.Expr:
         if (i, e) not in powers:
@@ -320,23 +354,31 @@ def monomial_terms(poly, state: frozenset, denominator: int = 1) -> list:
         return powers[i, e]
 
     def coefficient(terms) -> sp.Expr:
-        key = frozenset(terms)
-        if key not in coefficients:
-            coefficients[key] = sp.Add(
-                *[
-                    sp.Mul(
-                        to_sympy(number) / denominator if denominator != 1 else to_sympy(number),
-                        *[power(i, e) for i, e in zip(on_parameters, exponents) if e],
-                    )
-                    for exponents, number in terms
-                ]
-            )
-        return coefficients[key]
+        return sp.Add(
+            *[
+                sp.Mul(
+                    to_sympy(number) / denominator if denominator != 1 else to_sympy(number),
+                    *[power(i, e) for i, e in zip(on_parameters, exponents) if e],
+                )
+                for exponents, number in terms
+            ]
+        )
 
-    return [
-        (tuple(power(i, e) for i, e in zip(on_state, key) if e), coefficient(terms))
+    def classified(terms) -> tuple:
+        key, scale = classify(terms)
+        if key not in classes:
+            classes[key] = len(coefficients), scale
+            coefficients.append(coefficient(terms))
+        k, first = classes[key]
+        if (scale, first) not in ratios:
+            ratios[scale, first] = sp.Rational(int(scale), int(first))
+        return k, ratios[scale, first]
+
+    terms = [
+        (tuple(power(i, e) for i, e in zip(on_state, key) if e), *classified(terms))
         for key, terms in parts.items()
     ]
+    return terms, coefficients
 
 
 def _picker(indices: list):

@@ -9,7 +9,12 @@ that appears as ``1/G``.
 import numpy as np
 import sympy as sp
 from amgen.derive.regressor import _canonical_polynomials
-from amgen.derive.simplify import monomial_terms
+from amgen.derive.simplify import (
+    monomial_terms,
+    over_the_integers,
+    proportional_terms,
+    ring_polynomial,
+)
 from conftest import reduce_pythagorean
 
 x, y, v = sp.symbols("x y v", real=True)
@@ -116,3 +121,60 @@ def test_canonical_basis_depends_on_the_subspace_only():
     np.testing.assert_allclose(canonical @ (np.eye(6) - basis.T @ basis), 0, atol=1e-12)
     pivots = [int(np.flatnonzero(np.isclose(row, 1))[0]) for row in canonical]
     np.testing.assert_allclose(canonical[:, pivots], np.eye(3), atol=1e-12)
+
+
+def _proportional(expr: sp.Expr, gens, integers: bool = True):
+    poly = ring_polynomial(expr, gens)
+    if integers:
+        (poly,), _ = over_the_integers([poly])
+    return poly, proportional_terms(poly, STATE, 3)
+
+
+def test_proportional_coefficients_are_one_by_hand():
+    """``2 a - 4 b`` and ``-a + 2 b`` are one coefficient up to the factor -1/2, ``a`` another;
+    each monomial's coefficient is its ratio times its class's (divided by the denominator 3)."""
+    expr = (2 * a - 4 * b) * x + (-a + 2 * b) * y * v + a * v + (6 * a - 12 * b) * x * y
+    poly, (terms, coefficients) = _proportional(expr, [x, y, v, a, b])
+    assert poly.ring.domain == sp.ZZ
+    found = {sp.Mul(*factors): (k, ratio) for factors, k, ratio in terms}
+    assert len(coefficients) == 2 and len(found) == 4
+    assert found[x][0] == found[y * v][0] == found[x * y][0] != found[v][0]
+    expected = {f: c / 3 for f, c in {x: 2 * a - 4 * b, y * v: 2 * b - a, v: a}.items()}
+    expected[x * y] = (6 * a - 12 * b) / 3
+    for monomial, (k, ratio) in found.items():
+        assert sp.expand(ratio * coefficients[k] - expected[monomial]) == 0, monomial
+
+
+def test_proportional_terms_are_the_monomial_terms():
+    """On random integer polynomials: the same monomials as :func:`monomial_terms`, each
+    coefficient ``ratio * coefficients[k]``; two monomials share k exactly when their
+    coefficients are proportional."""
+    rng = np.random.default_rng(7)
+    monomials = [x, y, v, x * v, y**2, sp.Integer(1)]
+    parameter_terms = [a, b, a * b, a**2, sp.Integer(1)]
+    for _ in range(30):
+        base = [sum(int(rng.integers(-3, 4)) * p for p in parameter_terms) for _ in range(3)]
+        expr = (
+            sum(int(rng.choice([-2, -1, 1, 3])) * base[int(rng.integers(3))] * m for m in monomials)
+            + int(rng.integers(-2, 3)) * a * b**2 * x
+        )
+        poly, (terms, coefficients) = _proportional(sp.expand(expr), [x, y, v, a, b])
+        exact = dict(monomial_terms(poly, STATE, 3))
+        assert {factors for factors, _, _ in terms} == set(exact)
+        for factors, k, ratio in terms:
+            assert ratio.is_Rational and sp.expand(ratio * coefficients[k] - exact[factors]) == 0
+        for f1, k1, _ in terms:
+            for f2, k2, _ in terms:
+                ratio = sp.cancel(exact[f1] / exact[f2])
+                assert (k1 == k2) == ratio.is_Rational, (exact[f1], exact[f2])
+
+
+def test_other_domains_share_only_equal_coefficients():
+    """Floating-point coefficients (``EXRAW``): only equal coefficients are one class, ratio 1."""
+    expr = sp.Float(0.5) * a * x + a * y + sp.Float(0.5) * a * v
+    poly, (terms, coefficients) = _proportional(expr, [x, y, v, a], integers=False)
+    assert poly.ring.domain != sp.ZZ
+    found = {sp.Mul(*factors): (k, ratio) for factors, k, ratio in terms}
+    assert found[x][0] == found[v][0] != found[y][0]
+    assert {ratio for _, ratio in found.values()} == {1}
+    assert len(coefficients) == 2
