@@ -9,7 +9,9 @@ Run from the project root::
 Each robot is derived and rendered once, in a fresh process, exactly as one worker of ``amgen
 generate`` does (``amgen.codegen.emit._derive_and_render``), with the stage functions wrapped
 by a timer (``time.process_time``, this process's CPU time, so the waiting on a loaded machine
-is not counted; nested stages are also counted in their parents):
+is not counted; a stage is counted in the stages the table puts it in, wherever it runs, and
+in no other: the identifiability report, computed inside the IR's call while its workers
+compute, is not counted in the IR):
 
 * derivation (``derive/``, all of ``derive_model``), of which kinematics, the mass matrix Mbar
   (eq. 24), the Christoffel symbols (eq. 32), gbar (eq. 33), the reference-velocity model (eqs.
@@ -54,11 +56,12 @@ STAGES = (
     ("derive.model", "regressor", "  regressor"),
     ("derive.regressor", "_canonical_polynomials", "    of which Mbar, gbar in the ring"),
     ("derive.regressor", "_row_columns", "    of which columns (grouped, factored)"),
-    ("codegen.emit", "model_ir", "IR"),
+    ("codegen.emit", "model_ir_and", "IR"),
     ("codegen.ir", "_function_ir", "  of which functions (CSE)"),
     ("codegen.ir", "reduce_trigonometry", "    of which trigonometry"),
     ("codegen.ir", "_recse", "    of which second CSE passes"),
     ("codegen.emit", "render_robot", "render (3 backends)"),
+    ("codegen.emit", "_identifiability_info", "identifiability report"),
     ("codegen.emit", "_identifiability", "identifiability report"),
     ("codegen.audit", "audit_context", "derivation audit (paper)"),
 )
@@ -76,14 +79,35 @@ def _calls() -> float:
     return _CALLS[0] / 1e6
 
 
-def _timed(table: dict, label: str, f, clock):
+def _parents() -> dict[str, set]:
+    """``{label: the labels of the stages it is part of}``, from the table's indentation."""
+    parents, open_ = {}, []  # open_: the enclosing labels of the current one
+    for _, _, label in STAGES:
+        depth = len(label) - len(label.lstrip())
+        open_ = [p for p in open_ if len(p) - len(p.lstrip()) < depth]
+        parents.setdefault(label, set()).update(open_)
+        open_.append(label)
+    return parents
+
+
+def _timed(table: dict, label: str, f, clock, running: list):
+    """``f`` counting its time to ``label`` and to the stages the table puts it in, and not to
+    a running stage it is not part of (work done while another stage's workers compute, the
+    identifiability report inside the IR's, runs inside that stage's call)."""
+    parents = _parents()[label]
+
     @functools.wraps(f)
     def timed(*args, **kwargs):
         t0 = clock()
+        running.append(label)
         try:
             return f(*args, **kwargs)
         finally:
-            table[label] += clock() - t0
+            running.pop()
+            spent = clock() - t0
+            table[label] += spent
+            for other in set(running) ^ parents:  # a stage in itself: counted once
+                table[other] += spent if other in parents else -spent
 
     return timed
 
@@ -99,12 +123,13 @@ def stage_seconds(robot: str, calls: bool = False, workers: int = 1) -> dict[str
     path = str(load_description(robot).path)
     clock = _calls if calls else time.process_time
     table: dict = defaultdict(float)
+    running: list = []  # the labels of the stages running, outermost first
     if calls:
         sys.setprofile(_count)
     t0 = clock()
     for module, name, label in STAGES:
         mod = importlib.import_module(f"amgen.{module}")
-        setattr(mod, name, _timed(table, label, getattr(mod, name), clock))
+        setattr(mod, name, _timed(table, label, getattr(mod, name), clock, running))
     importlib.import_module("amgen.codegen.emit")._derive_and_render(path, workers)
     table["total"] = clock() - t0
     sys.setprofile(None)
@@ -133,7 +158,7 @@ def main(argv=None) -> int:
     for robot in robots:  # a fresh process each: no SymPy cache carried over
         out = subprocess.run([*command, robot], check=True, capture_output=True, text=True, env=env)
         columns[robot] = json.loads(out.stdout)
-    labels = [label for _, _, label in STAGES] + ["total"]
+    labels = [*dict.fromkeys(label for _, _, label in STAGES), "total"]
     unit = "Python calls [millions]" if args.calls else "CPU [s]"
     print(f"| {unit} | " + " | ".join(columns) + " |")
     print("|" + "---|" * (len(columns) + 1))

@@ -74,24 +74,25 @@ class Regressor:
     names: tuple[str, ...]  # theta_<row>_<k>
 
 
-def _canonical_polynomials(exprs, shift: dict, extra=()) -> tuple[list, int]:
+def _canonical_polynomials(exprs, shift: dict, extra=(), workers: int = 1) -> tuple[list, int]:
     """``(polynomials, k)``: ``exprs`` in one sparse polynomial ring (``sympy.polys.rings``),
     each sine and cosine rewritten in the shifted angles (``shift``, ``{q_i: phi_i - c_i}``,
     :func:`_shifts`) and expanded on its own into sines and cosines of single angles
     (``expand_trig``), then with at most one power of each sine per term (``sin^2 = 1 -
     cos^2``): the canonical form, the same whatever tree an expression came as, over the sines of
     the k angles, their cosines, the other leaves and ``extra``
-    (:func:`.simplify.pythagorean_polynomials`)."""
+    (:func:`.simplify.pythagorean_polynomials`, in ``workers`` processes)."""
     atoms = trigonometric_atoms(exprs)
     rewritten = {f: sp.expand_trig(f.func(f.args[0].xreplace(shift))) for f in atoms}
-    return pythagorean_polynomials(substitute(exprs, rewritten), extra)
+    return pythagorean_polynomials(substitute(exprs, rewritten), extra, workers)
 
 
-def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict):
+def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: int = 1):
     """``(row, sizes, denominator)``: ``row(i)`` is row i of eq. 49 times Gp_i at psi = 0 (where
     T = I and q_dot = mu), times ``denominator``, in the canonical form of
     :func:`_canonical_polynomials`, formed in one ring from the expanded mass matrix, gbar and
-    T_dot (eq. 34), over the integers where their coefficients are rational
+    T_dot (eq. 34; converted in ``workers`` processes), over the integers where their
+    coefficients are rational
     (:func:`.simplify.over_the_integers`); ``sizes[i]`` the terms it starts from, a measure of
     its work:
 
@@ -107,7 +108,7 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict):
     shift = {q: phi - c for q, (phi, c) in shifted.items()}
     at_zero_yaw = substitute(list(gbar) + list(T_dot), {psi: 0})
     extra = (*syms.mu, *syms.mu_dot, *syms.gains["Gb"], *syms.gains["Gd"])
-    rational, k = _canonical_polynomials(list(Mbar) + at_zero_yaw, shift, extra)
+    rational, k = _canonical_polynomials(list(Mbar) + at_zero_yaw, shift, extra, workers)
     polys, d = over_the_integers(rational)  # each d times its own
     ring = polys[0].ring
     M = [polys[i * n : (i + 1) * n] for i in range(n)]
@@ -176,7 +177,7 @@ def regressor(
     shifted = _shifts(trigonometric_atoms(substitute(list(Mbar) + list(gbar), zero_yaw)), syms.q)
     back = {phi: q + c for q, (phi, c) in shifted.items()}
     state = frozenset(syms.state()) | frozenset(back)
-    row, sizes, denominator = _rows_of_49(syms, Mbar, gbar, T_dot, shifted)
+    row, sizes, denominator = _rows_of_49(syms, Mbar, gbar, T_dot, shifted, workers)
 
     def of(i: int) -> list:
         return _row_columns(*proportional_terms(row(i), state, denominator))

@@ -22,6 +22,7 @@ from sympy.polys.rings import PolyRing
 from amgen import limits
 from amgen.errors import DerivationTooLarge
 from amgen.interning import interned
+from amgen.parallel import forked_map
 
 from .calculus import derivative
 
@@ -531,18 +532,25 @@ def pythagorean_polynomial(expr: sp.Expr):
     return pythagorean_polynomials([expr])[0][0]
 
 
-def pythagorean_polynomials(exprs, extra=()) -> tuple[list, int]:
+def pythagorean_polynomials(exprs, extra=(), workers: int = 1) -> tuple[list, int]:
     """``(polynomials, k)``: :func:`pythagorean_polynomial` of each of ``exprs``, all in one ring:
     the sines of the k angles of all of them, their cosines (both sorted), then the other leaves
     and ``extra`` (sorted). An expression's generators are in the order of its own ring's, so its
-    terms are too."""
+    terms are too. Each expression is converted on its own (no subtree is shared between two
+    conversions), in ``workers`` processes (:func:`amgen.parallel.forked_map`; the same
+    polynomials, their terms in the same order)."""
     angles = sorted({f.args[0] for f in trigonometric_atoms(exprs)}, key=sp.default_sort_key)
     pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
     others = set(extra).union(*(leaves(e) for e in exprs)) - set(pairs)
     gens = pairs + sorted(others, key=sp.default_sort_key)
     floats = any(e.has(sp.Float) for e in exprs)  # one ring for all
-    polys = [ring_polynomial(e, gens, floats) for e in exprs]
-    return [reduce_sines(poly, len(angles)) for poly in polys], len(angles)
+    ring = _ring(tuple(gens), EXRAW if floats else QQ)
+
+    def terms_of(i: int) -> dict:  # a ring element would travel with a ring of its own
+        return dict(reduce_sines(ring_polynomial(exprs[i], gens, floats), len(angles)))
+
+    terms, _ = forked_map(terms_of, range(len(exprs)), workers)
+    return [ring_element(ring, t) for t in terms], len(angles)
 
 
 def reduce_sines(poly, k: int):

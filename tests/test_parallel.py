@@ -9,6 +9,7 @@ import time
 
 import pytest
 import sympy as sp
+from amgen.derive.simplify import pythagorean_polynomials
 
 from amgen.codegen.emit import _derive_and_render
 from amgen.parallel import forked_map, process_pool
@@ -64,6 +65,22 @@ def test_equal_results_of_two_workers_come_back_as_one_object():
     (first, nc_first), (second, nc_second) = forked_map(build, [0, 1], 2)[0]
     assert first is second and first.args[1] is second.args[1]
     assert first == build(0)[0] and nc_first == nc_second == a * b * a
+
+
+def test_polynomials_converted_in_two_processes_are_the_serial_ones():
+    """``pythagorean_polynomials`` in two processes: the same polynomials, in the serial ring,
+    their terms in the same order (the regressor's rows are summed in that order)."""
+    x, y, v = sp.symbols("x y v", real=True)
+    exprs = [
+        (sp.sin(x) ** 3 * v + sp.cos(y) / 3) * (sp.sin(y) + v**2) ** 2,
+        sp.Rational(2, 7) * sp.sin(x) ** 2 * sp.sin(y) ** 4 - v,
+        sp.cos(x) * sp.cos(y) * (v + 1) ** 3,
+    ]
+    serial, k = pythagorean_polynomials(exprs, (v,), 1)
+    forked, k_forked = pythagorean_polynomials(exprs, (v,), 2)
+    assert k == k_forked == 2
+    assert all(p.ring is serial[0].ring for p in forked)
+    assert [list(p.items()) for p in forked] == [list(p.items()) for p in serial]
 
 
 def test_a_robot_in_two_processes_gives_the_serial_files():

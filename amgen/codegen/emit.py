@@ -24,7 +24,7 @@ from amgen.model.description import GAIN_NAMES
 from amgen.model.parameters import parameter_rules
 from amgen.parallel import process_pool
 
-from .ir import FunctionIR, ModelIR, ScForm, model_ir, sc_form
+from .ir import FunctionIR, ModelIR, ScForm, model_ir_and, sc_form
 from .manifest import PLANT_FUNCTIONS, SC_FORMS
 from .printers import Spellings
 from .structs import CONTROL_STRUCTS
@@ -296,12 +296,13 @@ def robot_files(model, env: jinja2.Environment | None = None, workers: int = 1) 
     from amgen.codegen import audit
 
     env = env or environment()
-    ir = model_ir(model, workers)
+    # the identifiability's numbers while the functions' workers compute (this process waits)
+    ir, info = model_ir_and(model, workers, lambda: _identifiability_info(model))
     spellings = Spellings()  # theta is printed in the code and in the report
     if workers > 1:
         spellings.print_ahead(_printed(ir), workers)
     files = render_robot(ir, env, spellings)
-    files[f"docs/identifiability_{model.name}.md"] = _identifiability(model, env, spellings)
+    files[f"docs/identifiability_{model.name}.md"] = _identifiability(model, info, env, spellings)
     if audit.applies_to(model):
         files[f"docs/audit_{model.name}.md"] = env.get_template("docs/audit.md.j2").render(
             template="docs/audit.md.j2", **audit.audit_context(model)
@@ -309,16 +310,23 @@ def robot_files(model, env: jinja2.Environment | None = None, workers: int = 1) 
     return files
 
 
-def _identifiability(model, env, spellings: Spellings) -> str:
+def _identifiability_info(model) -> dict:
+    """The regressor's identifiability at the description's default parameters
+    (:func:`amgen.derive.regressor.identifiability`), each null direction without the
+    components that are zero at three decimals."""
     from amgen.derive.regressor import identifiability
 
     from amgen.model.parameters import parameter_vector
 
     desc = model.description
     info = identifiability(model.regressor, model.symbols, parameter_vector(desc, desc.defaults()))
-    info["null_directions"] = [  # every component that is not zero at three decimals
-        {k: v for k, v in d.items() if v} for d in info["null_directions"]
-    ]
+    info["null_directions"] = [{k: v for k, v in d.items() if v} for d in info["null_directions"]]
+    return info
+
+
+def _identifiability(model, info: dict, env, spellings: Spellings) -> str:
+    """The identifiability report: ``info`` (:func:`_identifiability_info`) and theta."""
+    desc = model.description
     theta = [
         dict(name=n, row=r, source=spellings.text(t, "python"))
         for n, r, t in zip(model.regressor.names, model.regressor.rows, model.regressor.theta)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import re
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import sympy as sp
@@ -593,6 +594,14 @@ def _prepared_ir(model: RobotModel, lifter: _Lifter) -> PreparedIR:
 def model_ir(model: RobotModel, workers: int = 1) -> ModelIR:
     """The IR of every generated function of ``model``; with ``workers`` > 1 the functions'
     CSE runs in that many processes (:func:`_functions_ir`), with the same result."""
+    return model_ir_and(model, workers)[0]
+
+
+def model_ir_and(
+    model: RobotModel, workers: int = 1, meanwhile: Callable | None = None
+) -> tuple[ModelIR, object]:
+    """``(model_ir(model, workers), meanwhile())``: ``meanwhile`` (if given) runs in this
+    process while the functions' workers compute, after this process's own functions."""
     specs = function_specs(model)
     rename = _code_symbols(model)
     lifter = _Lifter(frozenset(rename.values()))
@@ -602,16 +611,18 @@ def model_ir(model: RobotModel, workers: int = 1) -> ModelIR:
             system = isinstance(out.matrix, LinearSystem)
             entries = _system_entries(out.matrix) if system else out.matrix
             lifted[id(out)] = [lifter.lift(e) for e in substitute(entries, rename, memo)]
-    functions = _functions_ir(specs, lifted, lifter, workers)
-    return ModelIR(model, _prepared_ir(model, lifter), functions)
+    functions, alongside = _functions_ir(specs, lifted, lifter, workers, meanwhile)
+    return ModelIR(model, _prepared_ir(model, lifter), functions), alongside
 
 
-def _functions_ir(specs, lifted, lifter: _Lifter, workers: int) -> tuple[FunctionIR, ...]:
-    """``_function_ir`` of every spec, in order. With ``workers`` > 1 the functions without a
-    linear system go to forked processes (:func:`amgen.parallel.forked_map`), the largest
-    first, while this process does those with one: their solve may add prepared constants to
-    ``lifter``, which must stay this process's. Each function's IR depends only on its own
-    expressions, so the result is the serial one."""
+def _functions_ir(
+    specs, lifted, lifter: _Lifter, workers: int, meanwhile: Callable | None
+) -> tuple[tuple[FunctionIR, ...], object]:
+    """``(_function_ir of every spec, in order, meanwhile())``. With ``workers`` > 1 the
+    functions without a linear system go to forked processes (:func:`amgen.parallel.forked_map`),
+    the largest first, while this process does those with one (their solve may add prepared
+    constants to ``lifter``, which must stay this process's), then ``meanwhile``. Each
+    function's IR depends only on its own expressions, so the result is the serial one."""
     here = [i for i, s in enumerate(specs) if isinstance(s.outputs[0].matrix, LinearSystem)]
     away = sorted(
         (i for i in range(len(specs)) if i not in here),
@@ -622,8 +633,10 @@ def _functions_ir(specs, lifted, lifter: _Lifter, workers: int) -> tuple[Functio
         fn = _function_ir(specs[i], lifted, lifter)
         return fn.temporaries, fn.outputs, fn.ops
 
-    parts, done = forked_map(
-        forked, away, workers, lambda: {i: _function_ir(specs[i], lifted, lifter) for i in here}
-    )
+    def here_first():
+        done = {i: _function_ir(specs[i], lifted, lifter) for i in here}
+        return done, meanwhile() if meanwhile else None
+
+    parts, (done, alongside) = forked_map(forked, away, workers, here_first)
     done |= {i: FunctionIR(specs[i], *part) for i, part in zip(away, parts)}
-    return tuple(done[i] for i in range(len(specs)))
+    return tuple(done[i] for i in range(len(specs))), alongside
