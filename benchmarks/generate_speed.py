@@ -1,9 +1,13 @@
-"""Wall and CPU time of ``amgen generate`` (every bundled robot, a fresh process each run) for this
-tree and, alternating with it in the same run, for the tree of another git revision.
+"""Wall and CPU time of ``amgen generate`` (every bundled robot, or the ``--robot`` ones; a fresh
+process each run) for this tree and, alternating with it in the same run, for the tree of
+another git revision.
 
 Run from the project root::
 
-    python benchmarks/generate_speed.py [--baseline REV] [--repeats 10]
+    python benchmarks/generate_speed.py [--baseline REV] [--repeats 10] [--robot FILE ...]
+
+One robot alone is split between two processes (``amgen generate --robot``), several are one
+process each.
 
 Each tree runs from an overlay in a temporary directory (``PYTHONPATH`` set to it,
 ``revisions.overlay``), so that neither tree borrows a module of the other from the editable
@@ -32,10 +36,12 @@ from revisions import ROOT, overlay, tree_at
 COMMAND = "import sys; from amgen.cli import main; sys.exit(main(sys.argv[1:]))"
 
 
-def run(path: Path, out: Path) -> tuple[float, float, float]:
-    """(wall s, CPU s, peak MB of the largest process) of one ``amgen generate --out out``."""
+def run(path: Path, out: Path, robots=()) -> tuple[float, float, float]:
+    """(wall s, CPU s, peak MB of the largest process) of one ``amgen generate --out out``
+    (of ``robots``, description paths, if any)."""
     env = dict(os.environ, PYTHONPATH=str(path))
     command = [sys.executable, "-c", COMMAND, "generate", "--quiet", "--out", str(out)]
+    command += [arg for robot in robots for arg in ("--robot", robot)]
     clock = time.perf_counter()
     process = subprocess.Popen(command, env=env, cwd=path, stdout=subprocess.DEVNULL)
     _, status, usage = os.wait4(process.pid, 0)
@@ -56,7 +62,15 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--baseline", metavar="REV", help="a git revision, timed alongside")
     parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument(
+        "--robot",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="a bundled name or a description (repeatable)",
+    )
     args = parser.parse_args()
+    robots = [str(Path(r).resolve()) if Path(r).exists() else r for r in args.robot]
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         trees = {"this tree": overlay(ROOT, work / "this")}
@@ -66,11 +80,12 @@ def main() -> int:
         results: dict = {name: [] for name in trees}
         for k in range(args.repeats):
             for i, (name, path) in enumerate(trees.items()):
-                results[name].append(run(path, work / "out" / f"{i}-{k}"))
+                results[name].append(run(path, work / "out" / f"{i}-{k}", robots))
         if args.baseline and not same_files(work / "out" / "0-0", work / "out" / "1-0"):
             print(f"the generated trees of this tree and {args.baseline} differ: not comparable")
             return 1
-    print(f"`amgen generate` of every bundled robot, {args.repeats} runs per tree, alternating\n")
+    which = ", ".join(Path(r).name for r in robots) or "every bundled robot"
+    print(f"`amgen generate` of {which}, {args.repeats} runs per tree, alternating\n")
     print("| tree | wall min [s] | wall median [s] | CPU min [s] | CPU median [s] | peak [MB] |")
     print("|---|---|---|---|---|---|")
     for name, rows in results.items():

@@ -37,6 +37,10 @@ RUNS = {
         "| paper |",
     ),
     "generate_speed.py": (["--baseline", "HEAD", "--repeats", "1"], "| HEAD |"),
+    "generate_speed.py, one robot": (
+        ["--baseline", "HEAD", "--repeats", "1", "--robot", "paper"],
+        "`amgen generate` of paper,",
+    ),
     "python_speed.py": (["--steps", "20", "--repeats", "1", "--batch", "50"], "| fused_terms |"),
     "stages.py": (["paper"], "| derivation |"),
     "stages.py, counting calls": (["--calls", "paper"], "| Python calls [millions] | paper |"),

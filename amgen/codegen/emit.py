@@ -280,11 +280,17 @@ def render_robot(ir: ModelIR, env: jinja2.Environment, spellings: Spellings) -> 
 
 
 def _printed(ir: ModelIR) -> list:
-    """The expressions that every backend prints of the functions: temporaries and outputs."""
+    """The expressions that every backend prints of the functions (temporaries and outputs),
+    theta and the sources of the prepared constants (their comments)."""
     return [
-        e
-        for fn in ir.functions
-        for e in [a.expr for a in fn.temporaries] + [e for out in fn.outputs for e in out.entries]
+        *(
+            e
+            for fn in ir.functions
+            for e in [a.expr for a in fn.temporaries]
+            + [e for out in fn.outputs for e in out.entries]
+        ),
+        *ir.model.regressor.theta,
+        *ir.prepared.sources,
     ]
 
 
