@@ -47,8 +47,8 @@ class RobotModel:
 @symbolic_work()
 def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -> RobotModel:
     """Derive every quantity of a robot (a description, a bundled name or a path); Mbar's
-    entries, the Christoffel symbols and the regressor's rows in ``workers`` processes (the same
-    result)."""
+    entries, the Christoffel symbols, the conversion of Mbar and gbar into the regressor's ring
+    and the regressor's rows in ``workers`` processes (the same result)."""
     if not isinstance(desc, RobotDescription):
         desc = load_description(desc)
     limits.polynomial_terms()  # a bad $AMGEN_MAX_POLYNOMIAL_TERMS: an error before any work
