@@ -90,26 +90,36 @@ def _parents() -> dict[str, set]:
     return parents
 
 
-def _timed(table: dict, label: str, f, clock, running: list):
-    """``f`` counting its time to ``label`` and to the stages the table puts it in, and not to
-    a running stage it is not part of (work done while another stage's workers compute, the
-    identifiability report inside the IR's, runs inside that stage's call)."""
-    parents = _parents()[label]
+def _timed(own: dict, label: str, f, clock, running: list):
+    """``f`` adding to ``own[label]`` its time less that of the stages called inside it
+    (``running``: ``[label, time of the stages inside]`` of each stage running, innermost last);
+    :func:`rolled_up` then counts each stage in the stages the table puts it in, wherever it ran
+    (work done while another stage's workers compute runs inside that stage's call)."""
 
     @functools.wraps(f)
     def timed(*args, **kwargs):
         t0 = clock()
-        running.append(label)
+        running.append([label, 0.0])
         try:
             return f(*args, **kwargs)
         finally:
-            running.pop()
+            _, inside = running.pop()
             spent = clock() - t0
-            table[label] += spent
-            for other in set(running) ^ parents:  # a stage in itself: counted once
-                table[other] += spent if other in parents else -spent
+            own[label] += spent - inside
+            if running:
+                running[-1][1] += spent
 
     return timed
+
+
+def rolled_up(own: dict) -> dict:
+    """``{label: its own time and that of every stage the table puts in it}``."""
+    parents = _parents()
+    table = defaultdict(float)
+    for label, seconds in own.items():
+        for counted in {label} | parents.get(label, set()):
+            table[counted] += seconds
+    return table
 
 
 def stage_seconds(robot: str, calls: bool = False, workers: int = 1) -> dict[str, float]:
@@ -122,15 +132,16 @@ def stage_seconds(robot: str, calls: bool = False, workers: int = 1) -> dict[str
 
     path = str(load_description(robot).path)
     clock = _calls if calls else time.process_time
-    table: dict = defaultdict(float)
-    running: list = []  # the labels of the stages running, outermost first
+    own: dict = defaultdict(float)
+    running: list = []
     if calls:
         sys.setprofile(_count)
     t0 = clock()
     for module, name, label in STAGES:
         mod = importlib.import_module(f"amgen.{module}")
-        setattr(mod, name, _timed(table, label, getattr(mod, name), clock, running))
+        setattr(mod, name, _timed(own, label, getattr(mod, name), clock, running))
     importlib.import_module("amgen.codegen.emit")._derive_and_render(path, workers)
+    table = rolled_up(own)
     table["total"] = clock() - t0
     sys.setprofile(None)
     return dict(table)

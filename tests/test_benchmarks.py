@@ -106,6 +106,37 @@ def test_stage_call_counts_repeat_exactly():
     assert counts[-1] > 1 and all(c <= counts[-1] for c in counts)  # millions; within the total
 
 
+def test_a_stage_run_inside_another_counts_where_the_table_puts_it():
+    """``stages.py``'s accounting, on a clock advanced by hand: the regressor's rows formed
+    inside the Christoffel symbols' call (as work done while their workers compute would be)
+    count in the regressor and the derivation, not in the Christoffel symbols; a stage called
+    inside itself counts once, and inside the derivation or not."""
+    from collections import defaultdict
+
+    stages = benchmark_script("stages")
+    now, own, running = [0.0], defaultdict(float), []
+
+    def wrapped(label, body):
+        return stages._timed(own, label, body, lambda: now[0], running)
+
+    def advance(seconds):
+        now[0] += seconds
+
+    rows = wrapped("  regressor", lambda: advance(3.0))
+    inner = wrapped("  regressor", lambda: advance(1.0))
+    christoffel = wrapped("  Christoffel symbols", lambda: (advance(2.0), rows(), advance(0.5)))
+    derivation = wrapped("derivation", lambda: (christoffel(), inner(), advance(0.125)))
+    outer = wrapped("  regressor", lambda: (advance(0.25), inner()))
+    derivation()
+    table = stages.rolled_up(own)
+    assert table["  Christoffel symbols"] == 2.5
+    assert table["  regressor"] == 4.0 and table["derivation"] == 6.625
+    outer()  # outside the derivation's call: it counts there all the same
+    table = stages.rolled_up(own)
+    assert table["  regressor"] == 5.25 and table["derivation"] == 7.875
+    assert table["IR"] == 0.0 and not running
+
+
 def test_scaling_writes_the_cycle_of_axes_it_is_given(tmp_path):
     from amgen.model.description import load_description
 
