@@ -43,7 +43,7 @@ def test_the_derivation_and_code_generation_run_with_them(thresholds, monkeypatc
 
     seen = []
     monkeypatch.setattr(model, "_derived", lambda *a: seen.append(gc.get_threshold()))
-    monkeypatch.setattr(emit, "model_ir", lambda *a: seen.append(gc.get_threshold()) or 1 / 0)
+    monkeypatch.setattr(emit, "model_ir_and", lambda *a: seen.append(gc.get_threshold()) or 1 / 0)
     model.derive_model("paper")
     with pytest.raises(ZeroDivisionError):
         emit.robot_files(None)
