@@ -52,9 +52,13 @@ def simulate(
     disturbance: str | None = None,
     seed: int = 1,
     params: str | Path | None = None,
+    precision: str = "double",
+    delay_compensation: str = "ignore",
 ):
     """One closed-loop run (eqs. 63, 78, 90 on the plant of eq. 49) of a bundled scenario or a
-    scenario file; ``run.summary`` has the errors, ``run.log`` every control instant."""
+    scenario file, with the options of ``amgen simulate`` (``--precision``: ``double`` or
+    ``float``, the C loop's arithmetic; ``--delay-compensation``: ``ignore`` or ``predict``);
+    ``run.summary`` has the errors, ``run.log`` every control instant."""
     from amgen.control.simulate import run_scenario
 
     robot = str(robot.path) if hasattr(robot, "path") else robot
@@ -66,6 +70,8 @@ def simulate(
         disturbance,
         seed,
         None if params is None else str(params),
+        precision,
+        delay_compensation,
     )
 
 

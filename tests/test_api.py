@@ -37,3 +37,33 @@ def test_load_model_takes_parameters_over_the_defaults():
     q, mu = np.zeros(7), np.zeros(7)
     difference = heavy.evaluate(q, mu)["g"][2] - light.evaluate(q, mu)["g"][2]
     assert math.isclose(difference, 9.81 * 0.55 / 1e4, rel_tol=1e-9)  # 0.55 kg more, Gp_z = 1e4
+
+
+def test_simulate_takes_the_options_of_the_command(tmp_path):
+    """``amgen.simulate`` with ``amgen simulate``'s options gives the summary the command writes:
+    single precision, and the prediction over the plant's input delay (a parameter file's
+    ``[model] delay``). Each changes the run, so an option the API dropped would show."""
+    import json
+
+    from amgen.cli import main
+
+    params = tmp_path / "delayed.toml"
+    params.write_text("[parameters]\n\n[model]\ndelay = [0.1, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05]\n")
+    cases = [
+        ({"precision": "float"}, ["--precision", "float"], {}),
+        (
+            {"params": params, "delay_compensation": "predict"},
+            ["--params", str(params), "--delay-compensation", "predict"],
+            {"params": params},  # the same delay, ignored by the controller
+        ),
+    ]
+    for k, (options, flags, default) in enumerate(cases):
+        run = amgen.simulate("paper-position-1", backend="c", **options)
+        out = tmp_path / f"cli{k}"
+        argv = ["simulate", "paper-position-1", "--backend", "c", "--out", str(out), *flags]
+        assert main(argv) == 0
+        written = json.loads((out / "summary.json").read_text())
+        assert json.loads(json.dumps(run.summary)) == written, flags
+        other = amgen.simulate("paper-position-1", backend="c", **default)
+        assert other.summary["rmse_position"] != run.summary["rmse_position"], flags
+    assert written["settings"]["delay_compensation"] == "predict"

@@ -146,9 +146,9 @@ def test_half_the_velocity_jacobian_of_the_forces_is_the_christoffel_matrix(name
 
 def test_a_long_chain_gets_the_nested_coriolis_matrix(tmp_path):
     """A 4-joint chain whose every joint moves the masses below it (axes y, x, y, x): the nested
-    matrix is below the margin (0.54 of the Christoffel one's cost) and is the code's Cbar; the
-    regressor still starts from the Christoffel form. The bundled robots keep the Christoffel
-    matrix (1.4-2.0 times cheaper there)."""
+    matrix is below the margin (0.54 of the Christoffel one's cost) and is the code's Cbar (the
+    regressor starts from the expanded Mbar whatever the form). The bundled robots keep the
+    Christoffel matrix (1.4-2.0 times cheaper there)."""
     from conftest import benchmark_script
 
     path = tmp_path / "chain4.toml"
