@@ -23,8 +23,9 @@ def derivative(expr: sp.Expr, x: sp.Symbol, memo: dict | None = None) -> sp.Expr
     memo = {} if memo is None else memo
 
     def d(e):
-        if e in memo:
-            return memo[e]
+        found = memo.get(e)  # one hash of e (Basic.__hash__ is Python) where `in` and [] take two
+        if found is not None:
+            return found
         if e.is_Symbol:
             result = sp.Integer(e == x)
         elif e.is_Number:

@@ -41,17 +41,19 @@ def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
     renaming = all(isinstance(v, sp.Symbol) for v in rule.values())
 
     def walk(e):
-        if e not in memo:
-            args = tuple(walk(a) for a in e.args)
+        done = memo.get(e)  # one hash of e (Basic.__hash__ is Python) where `in` and [] take two
+        if done is None:
+            args = tuple([walk(a) for a in e.args])
             if renaming:
-                memo[e] = rebuilt(e, args)
+                done = rebuilt(e, args)
             elif not any(n is not a for n, a in zip(args, e.args)):
-                memo[e] = e
+                done = e
             elif e.is_Mul and any(a == 0 for a in args):
-                memo[e] = sp.Integer(0)  # exact for finite factors; SymPy asks each is_finite
+                done = sp.Integer(0)  # exact for finite factors; SymPy asks each is_finite
             else:
-                memo[e] = e.func(*args)
-        return memo[e]
+                done = e.func(*args)
+            memo[e] = done
+        return done
 
     return [walk(e) for e in exprs]
 
@@ -89,23 +91,21 @@ def assembled(cls, args, key=_ARGS_ORDER) -> sp.Expr:
         len(args) < 2
         or len(numbers) > 1
         or (numbers and (numbers[0] is neutral or numbers[0] is sp.S.Zero))
-        or any(type(a) is cls or a in NOT_FINITE or not a.is_commutative for a in args)
-        or any(a.is_Pow and a.base.is_number for a in args)
+        or (numbers and numbers[0] in NOT_FINITE)  # oo, -oo and nan are numbers, zoo is not
         or (cls is sp.Mul and numbers and len(args) == 2 and any(a.is_Add for a in args))
     ):
         return cls(*args)
-    keys = {_like_key(a) for a in args} if cls is sp.Add else {a.as_base_exp()[0] for a in args}
+    for a in args:  # a loop, not any() over a generator: every sum and product comes here
+        if type(a) is cls or a is sp.zoo or not a.is_commutative or (a.is_Pow and a.base.is_number):
+            return cls(*args)
+    if cls is sp.Add:  # what Add.flatten collects a term by: its factors but the number
+        keys = {(a.args[1:] if a.args[0].is_Number else a.args) if a.is_Mul else (a,) for a in args}
+    else:  # the base (as_base_exp's, which is the base of a power whose base is no number)
+        keys = {a.base if a.is_Pow else a if a.is_Symbol else a.as_base_exp()[0] for a in args}
     if len(keys) < len(args):
         return cls(*args)
     rest = sorted((a for a in args if not a.is_Number), key=key)
     return interned(cls, (*numbers, *rest))
-
-
-def _like_key(term) -> tuple:
-    """What ``Add.flatten`` collects a term by: its factors but the number."""
-    if not term.is_Mul:
-        return (term,)
-    return term.args[1:] if term.args[0].is_Number else term.args
 
 
 def trigonometric_atoms(exprs) -> set:
@@ -136,19 +136,20 @@ def dependence(state: frozenset | None):
         return bool(atom.free_symbols) if state is None else depends_on(atom, state)
 
     def depends(e) -> bool:
-        if e not in known:
-            known[e] = on(e) if e.is_Atom else any(depends(a) for a in e.args)
-        return known[e]
+        found = known.get(e)
+        if found is None:
+            found = known[e] = on(e) if e.is_Atom else any(depends(a) for a in e.args)
+        return found
 
     return depends
 
 
 def _node_cost(e: sp.Expr, depends) -> tuple[int, list]:
-    """The operations of node ``e`` itself, and its arguments whose cost comes on top, with
-    ``depends(a)`` telling whether ``a`` depends on the state: a sum or product costs one
-    operation per state-dependent argument beyond the first, plus one to combine them with a
-    prepared constant; an integer power its repeated products (one division if negative); a
-    function one call."""
+    """The operations of node ``e`` itself (which depends on the state), and its arguments whose
+    cost comes on top (each depends on the state too), with ``depends(a)`` telling whether ``a``
+    depends on the state: a sum or product costs one operation per state-dependent argument
+    beyond the first, plus one to combine them with a prepared constant; an integer power its
+    repeated products (one division if negative); a function one call."""
     if e.is_Pow and e.exp.is_Integer:
         exponent = int(e.exp)
         return abs(exponent) - 1 + (exponent < 0), [e.base]
@@ -174,10 +175,14 @@ def state_costs(depends):
     def cost(e) -> int:
         if e.is_Symbol or not depends(e):
             return 0
-        if e not in known:
+        return of_dependent(e)
+
+    def of_dependent(e) -> int:  # e depends on the state, and so does each of its ``below``
+        found = known.get(e)
+        if found is None:
             own, below = _node_cost(e, depends)
-            known[e] = own + sum(cost(a) for a in below)
-        return known[e]
+            found = known[e] = own + sum(0 if a.is_Symbol else of_dependent(a) for a in below)
+        return found
 
     return cost
 
@@ -257,23 +262,26 @@ def ring_polynomial(expr: sp.Expr, gens, floats: bool | None = None):
 
     def convert(e):
         nonlocal held
-        if e not in memo:
-            if e in generators:
-                memo[e] = generators[e]
-            elif e.is_Add:
-                memo[e] = functools.reduce(operator.add, map(convert, e.args))
-            elif e.is_Mul:
-                memo[e] = functools.reduce(times, map(convert, e.args))
-            else:
-                base, exponent = e.as_base_exp()
-                if exponent.is_Integer and exponent > 1:
-                    memo[e] = power(convert(base), int(exponent))
-                else:
-                    memo[e] = ring.ground_new(ring.domain.convert(e))
-            held += len(memo[e])
+        done = memo.get(e)
+        if done is None:
+            done = generators.get(e)
+            if done is None:
+                done = composed(e)
+            memo[e] = done
+            held += len(done)
             if held > limit:
                 raise _too_large(f"{held} terms in the polynomials of one expansion", limit)
-        return memo[e]
+        return done
+
+    def composed(e):
+        if e.is_Add:
+            return functools.reduce(operator.add, map(convert, e.args))
+        if e.is_Mul:
+            return functools.reduce(times, map(convert, e.args))
+        base, exponent = e.as_base_exp()
+        if exponent.is_Integer and exponent > 1:
+            return power(convert(base), int(exponent))
+        return ring.ground_new(ring.domain.convert(e))
 
     try:
         return convert(expr)
@@ -344,22 +352,17 @@ def _classified_terms(poly, state: frozenset, denominator: int, classify) -> tup
     parts: dict = {}  # exponents of the state generators -> the parameter terms
     for exponents, number in poly.terms():
         parts.setdefault(state_part(exponents), []).append((parameter_part(exponents), number))
-    powers: dict = {}  # (generator, exponent) -> its power
+    powers = _Powers(gens)  # (generator, exponent) -> its power
     classes: dict = {}  # a class's key -> (its index, the scale of its first coefficient)
     coefficients: list = []  # of the classes, each its first coefficient
     ratios: dict = {}  # (scale, first scale) -> their ratio: a few distinct ones
-
-    def power(i: int, e: int) -> sp.Expr:
-        if (i, e) not in powers:
-            powers[i, e] = gens[i] ** e
-        return powers[i, e]
 
     def coefficient(terms) -> sp.Expr:
         return sp.Add(
             *[
                 sp.Mul(
                     to_sympy(number) / denominator if denominator != 1 else to_sympy(number),
-                    *[power(i, e) for i, e in zip(on_parameters, exponents) if e],
+                    *[powers[i, e] for i, e in zip(on_parameters, exponents) if e],
                 )
                 for exponents, number in terms
             ]
@@ -376,10 +379,23 @@ def _classified_terms(poly, state: frozenset, denominator: int, classify) -> tup
         return k, ratios[scale, first]
 
     terms = [
-        (tuple(power(i, e) for i, e in zip(on_state, key) if e), *classified(terms))
+        (tuple([powers[i, e] for i, e in zip(on_state, key) if e]), *classified(terms))
         for key, terms in parts.items()
     ]
     return terms, coefficients
+
+
+class _Powers(dict):
+    """``powers[i, e]``: ``gens[i] ** e``, each built once (a lookup in C, Python only when new)."""
+
+    def __init__(self, gens):
+        super().__init__()
+        self._gens = gens
+
+    def __missing__(self, key):
+        i, e = key
+        self[key] = power = self._gens[i] ** e
+        return power
 
 
 def _picker(indices: list):

@@ -266,9 +266,10 @@ def _numeric(expr_matrix, symbols, points):
     memo: dict = {}
 
     def value(e):
-        if e not in memo:
-            memo[e] = _evaluated(e, values, value)
-        return memo[e]
+        found = memo.get(e)
+        if found is None:
+            found = memo[e] = _evaluated(e, values, value)
+        return found
 
     entries = np.array(
         [np.broadcast_to(value(e), len(points)) for e in expr_matrix], dtype=float

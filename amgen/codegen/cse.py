@@ -224,10 +224,11 @@ def _tree_cse(exprs, symbols, opt_subs: dict):
     def rebuild(expr):
         if not isinstance(expr, (sp.Basic, Unevaluated)) or not expr.args:
             return expr
-        if expr in subs:
-            return subs[expr]
+        symbol = subs.get(expr)
+        if symbol is not None:
+            return symbol
         node = opt_subs.get(expr, expr)
-        args = tuple(rebuild(a) for a in node.args)
+        args = tuple([rebuild(a) for a in node.args])
         if isinstance(node, Unevaluated):
             new = node.func(*args)
         else:

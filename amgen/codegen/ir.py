@@ -107,9 +107,10 @@ class _Lifter:
     def constant(self, e):
         if e.is_Number:
             return e
-        if e not in self.constants:
-            self.constants[e] = sp.Symbol(f"k[{len(self.constants)}]", real=True)
-        return self.constants[e]
+        symbol = self.constants.get(e)
+        if symbol is None:
+            symbol = self.constants[e] = sp.Symbol(f"k[{len(self.constants)}]", real=True)
+        return symbol
 
     def fold(self, e):
         """An expression of prepared constants as one prepared constant; others unchanged."""
@@ -119,9 +120,10 @@ class _Lifter:
         return self.constant(e.xreplace(sources))
 
     def lift(self, e):
-        if e not in self._lifted:
-            self._lifted[e] = self._lift(e)
-        return self._lifted[e]
+        lifted = self._lifted.get(e)
+        if lifted is None:
+            lifted = self._lifted[e] = self._lift(e)
+        return lifted
 
     def _lift(self, e):
         if not self.varies(e):
@@ -129,8 +131,9 @@ class _Lifter:
         if e.is_Symbol:
             return e
         if e.is_Add or e.is_Mul:
-            fixed = [a for a in e.args if not self.varies(a)]
-            varying = [self.lift(a) for a in e.args if self.varies(a)]
+            varies = [self.varies(a) for a in e.args]
+            fixed = [a for a, v in zip(e.args, varies) if not v]
+            varying = [self.lift(a) for a, v in zip(e.args, varies) if v]
             if fixed:
                 varying.insert(0, self.constant(assembled(e.func, fixed)))
             return assembled(e.func, varying)
@@ -483,11 +486,12 @@ def factor_sums(e, memo: dict | None = None):
     memo = {} if memo is None else memo
     if e.is_Atom:
         return e
-    if e not in memo:
-        args = tuple(factor_sums(a, memo) for a in e.args)
+    factored = memo.get(e)
+    if factored is None:
+        args = tuple([factor_sums(a, memo) for a in e.args])
         f = e.func(*args) if args != e.args else e
-        memo[e] = factored_sum(sp.Add.make_args(f), _symbol_or_sum) if f.is_Add else f
-    return memo[e]
+        factored = memo[e] = factored_sum(sp.Add.make_args(f), _symbol_or_sum) if f.is_Add else f
+    return factored
 
 
 def _symbol_or_sum(factor) -> bool:
