@@ -476,36 +476,53 @@ def factored_products(products, shareable=None) -> sp.Expr:
 
 def _factored(monomials, shareable) -> sp.Expr:
     """:func:`factored_sum` of ``(term or None, number, its other factors as a set)`` (a
-    product's factors are distinct)."""
+    product's factors are distinct). The factors are numbered first, so that the sets and
+    counts of the greedy search are of Python's integers (hashed in C: ``Basic.__hash__`` is a
+    Python call, 3.3 million of them here for a 7-joint arm), and whether each is ``shareable``
+    and its place in SymPy's order are asked once."""
+    numbers: dict = {}  # a factor -> its number, in the order met
+    numbered = [
+        (t, n, frozenset([numbers.setdefault(f, len(numbers)) for f in fs]))
+        for t, n, fs in monomials
+    ]
+    factors = list(numbers)  # its number -> the factor
+    allowed = None if shareable is None else [shareable(f) for f in factors]
+    order = functools.cache(lambda k: sp.default_sort_key(factors[k]))
+    return _pulled(numbered, factors, allowed, order)
 
-    def eligible(factors):
-        if len(factors) < 2:
+
+def _pulled(monomials, factors: list, allowed, order) -> sp.Expr:
+    """:func:`_factored` on numbered factors: ``factors[k]`` is factor k, ``allowed[k]`` whether
+    it may be pulled out (None: all), ``order(k)`` its sort key."""
+
+    def eligible(numbers):
+        if len(numbers) < 2:
             return ()
-        return factors if shareable is None else [f for f in factors if shareable(f)]
+        return numbers if allowed is None else [k for k in numbers if allowed[k]]
 
-    lists = [eligible(factors) for _, _, factors in monomials]
+    lists = [eligible(numbers) for _, _, numbers in monomials]
     counts = Counter(itertools.chain.from_iterable(lists))
     pieces = []
     while monomials:
         most = max((c for c in counts.values() if c >= 2), default=0)
         if not most:
             break
-        factor = min((f for f, c in counts.items() if c == most), key=sp.default_sort_key)
+        factor = min((k for k, c in counts.items() if c == most), key=order)
         inside, outside, rest = [], [], []
-        for monomial, factors in zip(monomials, lists):
-            _, number, all_factors = monomial
-            if factor in all_factors:  # also a term it does not count in: -x gives -1
-                inside.append((None, number, all_factors - {factor}))
-                for f in factors:  # Counter.subtract, without its Python-level dispatch
-                    counts[f] -= 1
+        for monomial, numbers in zip(monomials, lists):
+            _, number, all_numbers = monomial
+            if factor in all_numbers:  # also a term it does not count in: -x gives -1
+                inside.append((None, number, all_numbers - {factor}))
+                for k in numbers:  # Counter.subtract, without its Python-level dispatch
+                    counts[k] -= 1
             else:
                 outside.append(monomial)
-                rest.append(factors)
-        pieces.append(factor * _factored(inside, shareable))
+                rest.append(numbers)
+        pieces.append(factors[factor] * _pulled(inside, factors, allowed, order))
         monomials, lists = outside, rest
     leaves = (
-        term if term is not None else sp.Mul(number, *factors)
-        for term, number, factors in monomials
+        term if term is not None else sp.Mul(number, *[factors[k] for k in numbers])
+        for term, number, numbers in monomials
     )
     return sp.Add(*pieces, *leaves)
 
