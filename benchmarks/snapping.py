@@ -58,9 +58,18 @@ def main() -> None:
     ap.add_argument("--robot", action="append", choices=sorted(URDF))
     ap.add_argument("--workdir", help="keep the descriptions and trees here")
     args = ap.parse_args()
-    work = Path(args.workdir or tempfile.mkdtemp(prefix="amgen-snapping-"))
+    if args.workdir:
+        rows = measure(args.robot or sorted(URDF), Path(args.workdir))
+    else:  # a scratch directory that does not outlive the run
+        with tempfile.TemporaryDirectory(prefix="amgen-snapping-") as scratch:
+            rows = measure(args.robot or sorted(URDF), Path(scratch))
+    print_table(rows)
+
+
+def measure(robots: list[str], work: Path) -> list[tuple[str, dict]]:
+    """Import, generate and count each robot with and without snapping, under ``work``."""
     rows = []
-    for robot in args.robot or sorted(URDF):
+    for robot in robots:
         urdf, base, tip = URDF[robot]
         counts = {}
         for snap in (True, False):
@@ -85,6 +94,10 @@ def main() -> None:
                 len(result.snapped),
             )
         rows.append((robot, counts))
+    return rows
+
+
+def print_table(rows: list[tuple[str, dict]]) -> None:
     print("| robot | function | ops snapped | ops without snapping | ratio |")
     print("|---|---|---|---|---|")
     for robot, counts in rows:
