@@ -23,11 +23,19 @@ equal trees level by level: in a 7-joint arm's ``amgen generate``, 1.46 million 
 ``Basic.__eq__`` calls (0.06 million with it), and this process's Python calls 27.7 -> 21.4
 million (so101 21.5 -> 19.2, hextilt 4.9 -> 4.6; ``python benchmarks/stages.py --calls
 --workers 2``, 2026-12-24).
+
+The caller's objects are frozen (``gc.freeze``) while the workers are forked and run: a worker's
+full collections then skip the inherited heap instead of traversing it and writing to its
+objects' headers (which copies each page the fork shared). so101's ``amgen generate``: the
+workers' full collections 4 -> 0 (0.75 s of collection), the minor page faults of all its
+processes 398 -> 351 thousand; the ``yx`` 7-joint arm's collections 2.0 -> 0.4 s, its faults 330
+-> 284 thousand (``gc.callbacks``, ``/usr/bin/time``, 2026-12-24; the same files).
 """
 
 from __future__ import annotations
 
 import contextlib
+import gc
 import io
 import multiprocessing
 import pickle
@@ -82,12 +90,14 @@ def forked_map(
     ):
         return [function(x) for x in items], meanwhile() if meanwhile else None
     _TASK = (function,)
+    gc.freeze()
     try:
         with process_pool(workers, multiprocessing.get_context("fork")) as pool:
             futures = [pool.submit(_run, x) for x in items]
             here = meanwhile() if meanwhile else None
             return [pickle.loads(f.result()) for f in futures], here
     finally:
+        gc.unfreeze()
         _TASK = ()
 
 

@@ -3,6 +3,7 @@ files as the serial run, byte for byte."""
 
 from __future__ import annotations
 
+import gc
 import multiprocessing
 import os
 import time
@@ -32,6 +33,23 @@ def test_forked_map_keeps_the_order_and_runs_meanwhile_here():
 def test_forked_map_is_serial_with_one_worker():
     results, extra = forked_map(lambda x: os.getpid(), [1, 2], 1)
     assert results == [os.getpid()] * 2 and extra is None
+
+
+def test_the_workers_inherit_a_frozen_heap_and_the_caller_gets_it_back():
+    """The caller's objects are frozen for the workers (their full collections skip them) and
+    unfrozen after the map, also when it fails: left frozen, they would never be collected."""
+    before = gc.get_freeze_count()
+    inherited = [[i] for i in range(1000)]  # tracked by the collector, so frozen with the rest
+    results, _ = forked_map(lambda x: (gc.get_freeze_count(), len(inherited)), [1, 2], 2)
+    assert all(frozen >= len(inherited) for frozen, _ in results)
+    assert gc.get_freeze_count() == before
+
+    def fails(x):
+        raise ValueError(x)
+
+    with pytest.raises(ValueError):
+        forked_map(fails, [1, 2], 2)
+    assert gc.get_freeze_count() == before
 
 
 def test_expressions_come_back_equal_and_usable():
