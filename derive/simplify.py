@@ -569,9 +569,11 @@ def pythagorean_polynomials(exprs, extra=(), workers: int = 1) -> tuple[list, in
     """``(polynomials, k)``: :func:`pythagorean_polynomial` of each of ``exprs``, all in one ring:
     the sines of the k angles of all of them, their cosines (both sorted), then the other leaves
     and ``extra`` (sorted). An expression's generators are in the order of its own ring's, so its
-    terms are too. Each expression is converted on its own (no subtree is shared between two
-    conversions), in ``workers`` processes (:func:`amgen.parallel.forked_map`; the same
-    polynomials, their terms in the same order)."""
+    terms are too. Each distinct expression is converted once, on its own (no subtree is shared
+    between two conversions), in ``workers`` processes (:func:`amgen.parallel.forked_map`; the
+    same polynomials, their terms in the same order). Equal expressions are common: a symmetric
+    matrix's entries (so101's regressor converts 98 nonzero entries of Mbar, gbar and T_dot, 56
+    of them distinct)."""
     angles = sorted({f.args[0] for f in trigonometric_atoms(exprs)}, key=sp.default_sort_key)
     pairs = [sp.sin(a) for a in angles] + [sp.cos(a) for a in angles]
     others = set(extra).union(*(leaves(e) for e in exprs)) - set(pairs)
@@ -579,11 +581,14 @@ def pythagorean_polynomials(exprs, extra=(), workers: int = 1) -> tuple[list, in
     floats = any(e.has(sp.Float) for e in exprs)  # one ring for all
     ring = _ring(tuple(gens), EXRAW if floats else QQ)
 
-    def terms_of(i: int) -> dict:  # a ring element would travel with a ring of its own
-        return dict(reduce_sines(ring_polynomial(exprs[i], gens, floats), len(angles)))
+    distinct = {e: i for i, e in enumerate(dict.fromkeys(exprs))}  # in the order met
+    originals = list(distinct)
 
-    terms, _ = forked_map(terms_of, range(len(exprs)), workers)
-    return [ring_element(ring, t) for t in terms], len(angles)
+    def terms_of(i: int) -> dict:  # a ring element would travel with a ring of its own
+        return dict(reduce_sines(ring_polynomial(originals[i], gens, floats), len(angles)))
+
+    terms, _ = forked_map(terms_of, range(len(originals)), workers)
+    return [ring_element(ring, terms[distinct[e]]) for e in exprs], len(angles)
 
 
 def reduce_sines(poly, k: int):

@@ -247,3 +247,26 @@ def test_monomial_sum_builds_what_sympys_constructors_build(terms):
     assert [t.args for t in sp.Add.make_args(built)] == [
         t.args for t in sp.Add.make_args(reference)
     ]
+
+
+def test_equal_expressions_are_converted_once_each_result_its_own(monkeypatch):
+    """``pythagorean_polynomials`` converts each distinct expression once (a symmetric matrix's
+    entries come twice) and gives every position an element of its own, equal to the one
+    converted, in the ring of all of them."""
+    entry = (sp.sin(x) ** 3 * a + sp.cos(y) / 3) ** 2
+    other = sp.cos(x) * sp.sin(y) * b
+    converted = []
+    original = simplify.ring_polynomial
+
+    def counted(expr, *args):
+        converted.append(expr)
+        return original(expr, *args)
+
+    monkeypatch.setattr(simplify, "ring_polynomial", counted)
+    zero = sp.Integer(0)
+    polys, k = simplify.pythagorean_polynomials([entry, other, entry, zero, zero], (a,))
+    assert converted == [entry, other, 0] and k == 2
+    distinct, _ = simplify.pythagorean_polynomials([entry, other, zero], (a,))
+    assert [dict(p) for p in polys] == [dict(distinct[i]) for i in (0, 1, 0, 2, 2)]
+    assert polys[0] is not polys[2] and polys[0].ring is distinct[0].ring
+    assert dict(polys[0]) and dict(polys[1])  # not the zero polynomial
