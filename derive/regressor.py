@@ -49,6 +49,7 @@ import sympy as sp
 from amgen.parallel import forked_map
 
 from .simplify import (
+    added_derivative,
     at_zero_angle,
     check_held,
     factored_products,
@@ -102,7 +103,12 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
     ``(Cbar mu)_i = sum_j mu_j dp_i/dq_j - 1/2 d(mu . p)/dq_i``, the Christoffel form summed
     (``c_ijk = 1/2 (dMbar_ij/dq_k + dMbar_ik/dq_j - dMbar_jk/dq_i)``), without the Christoffel
     symbols' trees: derivatives and sums of ring elements. The derivatives are taken in the
-    shifted angles (``phi_i = q_i + c_i``: the same derivatives), and only then is psi set to 0."""
+    shifted angles (``phi_i = q_i + c_i``: the same derivatives), and only then is psi set to 0.
+    A row's velocity terms are summed in one dictionary as they are formed, the partials scaled
+    beforehand (by 2 d for the rates, -d for the energy) and each term raised by its velocity
+    (:func:`.simplify.added_derivative`), not as a polynomial per derivative multiplied and
+    added after: so101's ten rows 3.0-4.6 -> 2.0-3.3 s of CPU (medians 3.25 and 2.18 s; one
+    process each, alternating three times, 2026-12-24), the same rows."""
     n = len(syms.q)
     psi = syms.q[3]
     shift = {q: phi - c for q, (phi, c) in shifted.items()}
@@ -116,7 +122,9 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
     velocities = [ring.symbols.index(v) for v in syms.mu]
     mu_dot = [ring(v) for v in syms.mu_dot]
     partials = [ring_partials(ring, shifted[q][0] if q in shifted else q) for q in syms.q]
-    at_zero = [[at_zero_angle(e, psi) for e in row] for row in M]
+    at_zero = [[at_zero_angle(e, psi) for e in row[: i + 1]] for i, row in enumerate(M)]
+    for i, row in enumerate(at_zero):  # Mbar is symmetric: its upper triangle read, not copied
+        row += [at_zero[j][i] for j in range(i + 1, n)]
     p = [_momentum(row, velocities, ring) for row in M]  # only for d/dpsi: psi stays
     p0 = [_momentum(row, velocities, ring) for row in at_zero]
     energy0 = _momentum(p0, velocities, ring)  # 2 K = mu . p
@@ -124,16 +132,25 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
     T_dot_mu = [_momentum(T_dot0[i * n : (i + 1) * n], velocities, ring) for i in range(n)]
     check_held([*polys, *p, *p0, energy0, *d_psi], "the momenta of eq. 49")
 
+    twice = [_scaled(partials[j], 2 * d) for j in range(n)]  # the rates' partials times 2 d
+    minus = [_scaled(partials[j], -d) for j in range(n)]  # the energy's times -d
+    zero = ring.domain.zero
+
     def row(i: int):  # the row times 2 d^2
-        rates = (d_psi[i] if j == 3 else ring_derivative(p0[i], partials[j], k) for j in range(n))
-        velocity = 2 * _momentum(rates, velocities, ring)  # each rate dropped once added
-        if i == 3:  # d(mu . Mbar mu)/dpsi = mu . (dMbar/dpsi mu)
-            velocity -= _momentum(d_psi, velocities, ring)
-        else:
-            velocity -= ring_derivative(energy0, partials[i], k)  # 2 d times Cbar mu
+        velocity: dict = {}  # 2 d^2 Cbar mu, each term formed in place, from
+        for j, v in enumerate(velocities):  # 2 d sum_j mu_j dp_i/dq_j
+            if j == 3:
+                _added_times(velocity, d_psi[i], v, zero, 2 * d)
+            else:
+                added_derivative(velocity, p0[i], twice[j], k, times=v)
+        if i == 3:  # - d d(mu . Mbar mu)/dpsi = - d mu . (dMbar/dpsi mu)
+            for j, v in enumerate(velocities):
+                _added_times(velocity, d_psi[j], v, zero, -d)
+        else:  # - d d(mu . p)/dq_i
+            added_derivative(velocity, energy0, minus[i], k)
         inertial = _dot(at_zero[i], [d * a + b for a, b in zip(mu_dot, T_dot_mu)], ring)  # d^2
         gains = ring(syms.gains["Gd"][i]) * mu_dot[i] + ring(syms.gains["Gb"][i]) * ring(syms.mu[i])
-        total = d * velocity + 2 * inertial + 2 * d * g[i] + 2 * d * d * gains
+        total = ring_element(ring, velocity) + 2 * inertial + 2 * d * g[i] + 2 * d * d * gains
         check_held([total], f"row {i} of eq. 49")
         return total  # each part has at most one power of each sine (T_dot at psi = 0: none)
 
@@ -145,15 +162,23 @@ def _dot(a: list, b: list, ring):
 
 
 def _momentum(polys, generators: list, ring):
-    """``sum_j polys[j] * gens[generators[j]]``, each product a shift of the exponents (``polys``
-    any iterable: each is dropped once added)."""
+    """``sum_j polys[j] * gens[generators[j]]``, each product a shift of the exponents."""
     result: dict = {}
-    zero = ring.domain.zero
     for poly, j in zip(polys, generators):
-        for exponents, number in poly.items():
-            key = exponents[:j] + (exponents[j] + 1,) + exponents[j + 1 :]
-            result[key] = result.get(key, zero) + number
+        _added_times(result, poly, j, ring.domain.zero)
     return ring_element(ring, result)
+
+
+def _added_times(terms: dict, poly, j: int, zero, scale=1) -> None:
+    """``terms += scale * poly * gens[j]`` (``{exponents: coefficient}``, in place)."""
+    for exponents, number in poly.items():
+        key = exponents[:j] + (exponents[j] + 1,) + exponents[j + 1 :]
+        terms[key] = terms.get(key, zero) + scale * number
+
+
+def _scaled(partials: dict, factor) -> dict:
+    """:func:`.simplify.ring_partials` times ``factor``: derivatives taken with them are."""
+    return {i: (j, factor * number) for i, (j, number) in partials.items()}
 
 
 def _normalized(coefficient: sp.Expr) -> tuple[sp.Expr, sp.Expr]:

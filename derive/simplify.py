@@ -676,22 +676,33 @@ def ring_derivative(poly, partials: dict, sines: int = 0):
     ``poly`` has at most one power of each sine per term; so has the derivative then
     (``sin^2 = 1 - cos^2`` where a cosine's derivative meets its sine), the same as
     :func:`reduce_sines` of it."""
-    ring = poly.ring
     if not partials:
-        return ring.zero
-    zero = ring.domain.zero
-    result: dict = {}
+        return poly.ring.zero
+    return ring_element(poly.ring, added_derivative({}, poly, partials, sines))
+
+
+def added_derivative(terms: dict, poly, partials: dict, sines: int = 0, times=None) -> dict:
+    """``terms`` (``{exponents: coefficient}``, changed in place and returned) plus the terms of
+    :func:`ring_derivative` ``(poly, partials, sines)``, each times the generator of index
+    ``times`` if given (one that does not depend on ``x``: its exponent raised by one). A sum of
+    derivatives times velocities, ``sum_j mu_j dp/dq_j``, is formed in one dictionary this way,
+    without a polynomial for each derivative and another pass to multiply it."""
+    zero = poly.ring.domain.zero
 
     def add(monomial, value):
         key = tuple(monomial)
-        result[key] = result.get(key, zero) + value
+        terms[key] = terms.get(key, zero) + value
 
     for exponents, number in poly.items():
+        base = exponents
+        if times is not None:
+            base = list(exponents)
+            base[times] += 1
         for i, (j, factor) in partials.items():
             power = exponents[i]
             if not power:
                 continue
-            monomial = list(exponents)
+            monomial = list(base)
             monomial[i] -= 1
             value = number * factor * power
             if j is None:
@@ -705,7 +716,7 @@ def ring_derivative(poly, partials: dict, sines: int = 0):
                 add(monomial, -value)
             else:
                 add(monomial, value)
-    return ring_element(ring, result)
+    return terms
 
 
 def at_zero_angle(poly, angle: sp.Expr):

@@ -1,7 +1,8 @@
 """Derivatives in the polynomial ring (``derive/simplify.py``: ``ring_partials``,
-``ring_derivative``, ``at_zero_angle``) and the two derivations built on them: the rows of eq. 49
-formed from the mass matrix's momenta (``derive/regressor.py``) and the Christoffel symbols'
-collected forms (``derive/dynamics.py``), each against the expression-tree route it replaced."""
+``ring_derivative``, ``added_derivative``, ``at_zero_angle``) and the two derivations built on
+them: the rows of eq. 49 formed from the mass matrix's momenta (``derive/regressor.py``) and the
+Christoffel symbols' collected forms (``derive/dynamics.py``), each against the expression-tree
+route it replaced."""
 
 import pytest
 import sympy as sp
@@ -10,6 +11,7 @@ from amgen.derive.kinematics import kinematics
 from amgen.derive.model import derive_model
 from amgen.derive.regressor import _canonical_polynomials, _rows_of_49, _shifts
 from amgen.derive.simplify import (
+    added_derivative,
     at_zero_angle,
     cheapest,
     over_the_integers,
@@ -53,6 +55,27 @@ def test_derivative_of_a_reduced_polynomial_stays_reduced():
         assert reduced == reduce_sines(ring_derivative(poly, partials), 2), v
         assert all(e[0] <= 1 and e[1] <= 1 for e in reduced.keys())
         assert sp.expand(reduce_pythagorean(reduced.as_expr() - expr.diff(v))) == 0
+
+
+def test_derivatives_times_velocities_summed_in_place():
+    """``added_derivative`` adds ``d poly / d v`` times a generator (``times``) to the terms it
+    is given: a sum ``sum_v w_v dp/dv`` in one dictionary, the same as multiplying each
+    derivative by its velocity and adding (partials scaled beforehand scale the derivative)."""
+    u, w = sp.symbols("u w", real=True)
+    gens = [sp.sin(x), sp.sin(y), sp.cos(x), sp.cos(y), a, u, w, x, y]
+    expr = a * sp.sin(x) * sp.cos(y) ** 3 + sp.cos(x) ** 2 * sp.sin(y) - x * y / 5
+    poly = ring_polynomial(expr, gens)
+    ring = poly.ring
+    terms = {(0, 0, 0, 0, 1, 0, 0, 0, 0): ring.domain.convert(7)}  # 7 a: kept
+    for v, times in ((x, 5), (y, 6)):
+        added_derivative(terms, poly, ring_partials(ring, v), 2, times=times)
+    by_hand = 7 * a + u * expr.diff(x) + w * expr.diff(y)
+    summed = ring.zero.new({e: c for e, c in terms.items() if c})
+    assert sp.expand(summed.as_expr() - by_hand) == 0
+    derivatives = [ring_derivative(poly, ring_partials(ring, v), 2) for v in (x, y)]
+    assert summed == ring(7 * a) + ring(u) * derivatives[0] + ring(w) * derivatives[1]
+    twice = {i: (j, 2 * f) for i, (j, f) in ring_partials(ring, x).items()}
+    assert ring.zero.new(added_derivative({}, poly, twice, 2)) == 2 * derivatives[0]
 
 
 def test_a_derivative_outside_the_ring_is_refused():
