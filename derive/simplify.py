@@ -350,7 +350,7 @@ def _classified_terms(poly, state: frozenset, denominator: int, classify) -> tup
     on_parameters = [i for i, g in enumerate(gens) if not depends_on(g, state)]
     state_part, parameter_part = _picker(on_state), _picker(on_parameters)
     parts: dict = {}  # exponents of the state generators -> the parameter terms
-    for exponents, number in poly.terms():
+    for exponents, number in poly.items():  # unsorted: what is built of them is canonical
         parts.setdefault(state_part(exponents), []).append((parameter_part(exponents), number))
     powers = _Powers(gens)  # (generator, exponent) -> its power
     classes: dict = {}  # a class's key -> (its index, the scale of its first coefficient)
