@@ -135,6 +135,7 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
     twice = [_scaled(partials[j], 2 * d) for j in range(n)]  # the rates' partials times 2 d
     minus = [_scaled(partials[j], -d) for j in range(n)]  # the energy's times -d
     zero = ring.domain.zero
+    accelerations = [d * a + b for a, b in zip(mu_dot, T_dot_mu)]  # d mu_dot + T_dot mu, all rows'
 
     def row(i: int):  # the row times 2 d^2
         velocity: dict = {}  # 2 d^2 Cbar mu, each term formed in place, from
@@ -148,7 +149,7 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
                 _added_times(velocity, d_psi[j], v, zero, -d)
         else:  # - d d(mu . p)/dq_i
             added_derivative(velocity, energy0, minus[i], k)
-        inertial = _dot(at_zero[i], [d * a + b for a, b in zip(mu_dot, T_dot_mu)], ring)  # d^2
+        inertial = _dot(at_zero[i], accelerations, ring)  # d^2
         gains = ring(syms.gains["Gd"][i]) * mu_dot[i] + ring(syms.gains["Gb"][i]) * ring(syms.mu[i])
         total = ring_element(ring, velocity) + 2 * inertial + 2 * d * g[i] + 2 * d * d * gains
         check_held([total], f"row {i} of eq. 49")
