@@ -178,7 +178,8 @@ def _added_times(terms: dict, poly, j: int, zero, scale=1) -> None:
 
 
 def _scaled(partials: dict, factor) -> dict:
-    """:func:`.simplify.ring_partials` times ``factor``: derivatives taken with them are."""
+    """:func:`.simplify.ring_partials` times ``factor``: a derivative taken with them comes out
+    times ``factor``."""
     return {i: (j, factor * number) for i, (j, number) in partials.items()}
 
 
