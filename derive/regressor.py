@@ -280,21 +280,39 @@ def parameter_jacobian(theta: sp.Matrix, params, values) -> np.ndarray:
     expanded in a polynomial ring (:func:`amgen.derive.simplify.ring_polynomial`), each a number
     times powers of its leaves (the parameters, ``1/Gp_i`` among them): the derivative of
     ``c * prod p_j^k_j`` by ``p_j`` is ``c * k_j * p_j^(k_j - 1) * prod_{l != j} p_l^k_l``. Each
-    entry of the Jacobian is summed exactly rounded (``math.fsum``), whatever the terms' order."""
+    entry of the Jacobian is summed exactly rounded (``math.fsum``), whatever the terms' order.
+    Each coefficient's float and each power of a constant's (``sin(1/3)**2``) is worked out once
+    (the same floats; so101's 1079 entries have 8571 coefficients and 3254 such powers)."""
     value = dict(zip(params, (float(v) for v in values)))
     column = {p: j for j, p in enumerate(params)}
     jac = np.zeros((len(theta), len(params)))
+    numbers: dict = {}  # a coefficient -> its float
+    constants: dict = {}  # (a constant, an exponent) -> the float of the power
+
+    def number_value(number, to_sympy) -> float:
+        found = numbers.get(number)
+        if found is None:
+            found = numbers[number] = float(to_sympy(number))
+        return found
+
+    def constant_value(base, exponent) -> float:
+        found = constants.get((base, exponent))
+        if found is None:
+            found = constants[base, exponent] = float(base**exponent)
+        return found
+
     for i, entry in enumerate(theta):
         gens = leaves(entry)
         if not gens:
             continue  # a number: no derivative
         bases = [g.as_base_exp() for g in gens]
         poly = ring_polynomial(entry, gens)
+        to_sympy = poly.ring.domain.to_sympy
         parts: dict = {}  # column -> the terms of its derivative
         for exponents, number in poly.terms():
             powers = [(b, k * e) for (b, k), e in zip(bases, exponents) if e]
-            constant = float(poly.ring.domain.to_sympy(number)) * math.prod(
-                float(b**k) for b, k in powers if b not in column
+            constant = number_value(number, to_sympy) * math.prod(
+                constant_value(b, k) for b, k in powers if b not in column
             )
             powers = [(b, int(k)) for b, k in powers if b in column]
             for j, (base, k) in enumerate(powers):
