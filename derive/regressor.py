@@ -57,7 +57,7 @@ from .simplify import (
     over_the_integers,
     proportional_terms,
     pythagorean_polynomials,
-    ring_derivative,
+    rate_at_zero_angle,
     ring_element,
     ring_partials,
     ring_polynomial,
@@ -103,7 +103,10 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
     ``(Cbar mu)_i = sum_j mu_j dp_i/dq_j - 1/2 d(mu . p)/dq_i``, the Christoffel form summed
     (``c_ijk = 1/2 (dMbar_ij/dq_k + dMbar_ik/dq_j - dMbar_jk/dq_i)``), without the Christoffel
     symbols' trees: derivatives and sums of ring elements. The derivatives are taken in the
-    shifted angles (``phi_i = q_i + c_i``: the same derivatives), and only then is psi set to 0.
+    shifted angles (``phi_i = q_i + c_i``: the same derivatives), and only then is psi set to 0;
+    those by psi at psi = 0 are read off Mbar's entries (:func:`.simplify.rate_at_zero_angle`;
+    forming so101's momenta with psi, their derivatives and their values at 0 took 0.24 s of
+    CPU in this process before the rows are forked, 0.02 s this way).
     A row's velocity terms are summed in one dictionary as they are formed, the partials scaled
     beforehand (by 2 d for the rates, -d for the energy) and each term raised by its velocity
     (:func:`.simplify.added_derivative`), not as a polynomial per derivative multiplied and
@@ -125,12 +128,14 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
     at_zero = [[at_zero_angle(e, psi) for e in row[: i + 1]] for i, row in enumerate(M)]
     for i, row in enumerate(at_zero):  # Mbar is symmetric: its upper triangle read, not copied
         row += [at_zero[j][i] for j in range(i + 1, n)]
-    p = [_momentum(row, velocities, ring) for row in M]  # only for d/dpsi: psi stays
+    yaw_rates = [[rate_at_zero_angle(e, psi) for e in row[: i + 1]] for i, row in enumerate(M)]
+    for i, row in enumerate(yaw_rates):  # dMbar_ij/dpsi at psi = 0, symmetric too
+        row += [yaw_rates[j][i] for j in range(i + 1, n)]
     p0 = [_momentum(row, velocities, ring) for row in at_zero]
     energy0 = _momentum(p0, velocities, ring)  # 2 K = mu . p
-    d_psi = [at_zero_angle(ring_derivative(e, partials[3], k), psi) for e in p]  # dp_i/dpsi
+    d_psi = [_momentum(row, velocities, ring) for row in yaw_rates]  # dp_i/dpsi
     T_dot_mu = [_momentum(T_dot0[i * n : (i + 1) * n], velocities, ring) for i in range(n)]
-    check_held([*polys, *p, *p0, energy0, *d_psi], "the momenta of eq. 49")
+    check_held([*polys, *p0, energy0, *d_psi], "the momenta of eq. 49")
 
     twice = [_scaled(partials[j], 2 * d) for j in range(n)]  # the rates' partials times 2 d
     minus = [_scaled(partials[j], -d) for j in range(n)]  # the energy's times -d

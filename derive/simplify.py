@@ -735,6 +735,27 @@ def at_zero_angle(poly, angle: sp.Expr):
     return ring_element(poly.ring, result)
 
 
+def rate_at_zero_angle(poly, angle: sp.Expr):
+    """``d poly / d angle`` at ``angle = 0``, for ``poly`` with at most one power of
+    ``sin(angle)`` per term (the canonical form of :func:`pythagorean_polynomial`): there the
+    derivative of ``sin(angle) cos(angle)^m r`` is ``r`` and that of ``cos(angle)^m r`` is 0, so
+    it is the terms with the sine, without it and without the cosine's power; no derivative is
+    formed. Zero if ``angle``'s sine is not a generator."""
+    gens = poly.ring.symbols
+    if sp.sin(angle) not in gens:
+        return poly.ring.zero
+    s = gens.index(sp.sin(angle))
+    low, high = sorted((s, gens.index(sp.cos(angle))))
+    result: dict = {}
+    for exponents, number in poly.items():
+        if exponents[s] > 1:
+            raise ValueError(f"{sp.sin(angle)}**{exponents[s]} in a term: not the canonical form")
+        if exponents[s]:
+            key = exponents[:low] + (0,) + exponents[low + 1 : high] + (0,) + exponents[high + 1 :]
+            result[key] = result[key] + number if key in result else number
+    return ring_element(poly.ring, result)
+
+
 def cost_model(state: frozenset) -> tuple:
     """``(depends on the state, cost on the state, cost in all)`` for :func:`cheapest`, each
     remembering its subexpressions (:func:`dependence`, :func:`state_costs`): expressions

@@ -15,6 +15,7 @@ from amgen.derive.simplify import (
     at_zero_angle,
     cheapest,
     over_the_integers,
+    rate_at_zero_angle,
     reduce_sines,
     ring_derivative,
     ring_partials,
@@ -101,6 +102,18 @@ def test_zero_angle_is_substitution():
     poly = ring_polynomial(expr, gens)
     assert at_zero_angle(poly, x).as_expr() == sp.expand(expr.subs(x, 0))
     assert at_zero_angle(poly, sp.Symbol("z")) == poly  # not an angle of the ring
+
+
+def test_rate_at_zero_angle_is_the_derivative_there():
+    expr = a * sp.sin(x) * sp.cos(x) ** 2 * sp.cos(y) + sp.cos(x) ** 3 * sp.sin(y) - 2 * sp.sin(x)
+    expr += 3 * a * sp.sin(x) * sp.sin(y) + sp.cos(x) - a
+    gens = [sp.sin(x), sp.sin(y), sp.cos(x), sp.cos(y), a]
+    poly = ring_polynomial(expr, gens)
+    expected = sp.expand(sp.diff(expr, x).subs(x, 0))
+    assert expected != 0 and rate_at_zero_angle(poly, x).as_expr() == expected
+    assert rate_at_zero_angle(poly, sp.Symbol("z")) == poly.ring.zero  # no such angle: constant
+    with pytest.raises(ValueError, match="not the canonical form"):
+        rate_at_zero_angle(ring_polynomial(sp.sin(x) ** 2 * a, gens), x)
 
 
 @pytest.mark.parametrize("name", ["paper", "arm4dof"])
