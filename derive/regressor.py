@@ -131,11 +131,10 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
     yaw_rates = [[rate_at_zero_angle(e, psi) for e in row[: i + 1]] for i, row in enumerate(M)]
     for i, row in enumerate(yaw_rates):  # dMbar_ij/dpsi at psi = 0, symmetric too
         row += [yaw_rates[j][i] for j in range(i + 1, n)]
-    p0 = [_momentum(row, velocities, ring) for row in at_zero]
-    energy0 = _momentum(p0, velocities, ring)  # 2 K = mu . p
+    energy0 = _energy(at_zero, velocities, ring)  # 2 K = mu . p
     d_psi = [_momentum(row, velocities, ring) for row in yaw_rates]  # dp_i/dpsi
     T_dot_mu = [_momentum(T_dot0[i * n : (i + 1) * n], velocities, ring) for i in range(n)]
-    check_held([*polys, *p0, energy0, *d_psi], "the momenta of eq. 49")
+    check_held([*polys, energy0, *d_psi], "the momenta of eq. 49")
 
     twice = [_scaled(partials[j], 2 * d) for j in range(n)]  # the rates' partials times 2 d
     minus = [_scaled(partials[j], -d) for j in range(n)]  # the energy's times -d
@@ -143,12 +142,14 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
     accelerations = [d * a + b for a, b in zip(mu_dot, T_dot_mu)]  # d mu_dot + T_dot mu, all rows'
 
     def row(i: int):  # the row times 2 d^2
+        p0 = _momentum(at_zero[i], velocities, ring)  # row i's own momentum: formed where it runs
+        check_held([p0], f"the momentum of row {i} of eq. 49")
         velocity: dict = {}  # 2 d^2 Cbar mu, each term formed in place, from
         for j, v in enumerate(velocities):  # 2 d sum_j mu_j dp_i/dq_j
             if j == 3:
                 _added_times(velocity, d_psi[i], v, zero, 2 * d)
             else:
-                added_derivative(velocity, p0[i], twice[j], k, times=v)
+                added_derivative(velocity, p0, twice[j], k, times=v)
         if i == 3:  # - d d(mu . Mbar mu)/dpsi = - d mu . (dMbar/dpsi mu)
             for j, v in enumerate(velocities):
                 _added_times(velocity, d_psi[j], v, zero, -d)
@@ -160,7 +161,8 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
         check_held([total], f"row {i} of eq. 49")
         return total  # each part has at most one power of each sine (T_dot at psi = 0: none)
 
-    return row, [len(p0[i]) * n + sum(map(len, at_zero[i])) for i in range(n)], 2 * d * d
+    # row i's momentum has a term for each of its entries' (each times another velocity)
+    return row, [(n + 1) * sum(map(len, at_zero[i])) for i in range(n)], 2 * d * d
 
 
 def _dot(a: list, b: list, ring):
@@ -172,6 +174,32 @@ def _momentum(polys, generators: list, ring):
     result: dict = {}
     for poly, j in zip(polys, generators):
         _added_times(result, poly, j, ring.domain.zero)
+    return ring_element(ring, result)
+
+
+def _energy(M: list, generators: list, ring):
+    """``mu . M mu`` (``mu`` the generators of index ``generators``) of a symmetric ``M`` from its
+    upper triangle, each product formed in place: ``sum_i M_ii mu_i^2 + 2 sum_(i<j) M_ij mu_i
+    mu_j``, half the terms of ``mu . (M mu)``."""
+    result: dict = {}
+    zero = ring.domain.zero
+    for i, row in enumerate(M):
+        for j in range(i, len(row)):
+            a, b = generators[i], generators[j]
+            low, high = min(a, b), max(a, b)
+            scale = 1 if i == j else 2
+            for exponents, number in row[j].items():
+                if low == high:
+                    key = exponents[:low] + (exponents[low] + 2,) + exponents[low + 1 :]
+                else:
+                    key = (
+                        exponents[:low]
+                        + (exponents[low] + 1,)
+                        + exponents[low + 1 : high]
+                        + (exponents[high] + 1,)
+                        + exponents[high + 1 :]
+                    )
+                result[key] = result.get(key, zero) + scale * number
     return ring_element(ring, result)
 
 
