@@ -27,6 +27,7 @@ either it or the composite-rigid-body form (:mod:`derive.composite`), which only
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import sympy as sp
@@ -200,6 +201,14 @@ def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1) -
     Each k's symbols are simplified on their own, in ``workers`` processes
     (:func:`amgen.parallel.forked_map`; the same result).
     """
+    return christoffel_symbols_and(Mbar, syms, workers)[0]
+
+
+def christoffel_symbols_and(
+    Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1, meanwhile: Callable | None = None
+) -> tuple[dict, object]:
+    """``(christoffel_symbols(Mbar, syms, workers), meanwhile())``: ``meanwhile`` (if given)
+    runs in this process while the workers form the symbols."""
     n = len(syms.q)
     dM = [matrix_derivative(Mbar, qi) for qi in syms.q]
     state = frozenset(syms.state())
@@ -218,8 +227,8 @@ def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1) -
                     symbols[k, i, j] = cheapest(c, state, costs=costs, polynomial=polynomial)
         return symbols
 
-    rows, _ = forked_map(of, range(n), workers)
-    return {key: value for row in rows for key, value in row.items()}
+    rows, here = forked_map(of, range(n), workers, meanwhile)
+    return {key: value for row in rows for key, value in row.items()}, here
 
 
 def _ring_derivatives(Mbar: sp.Matrix, q):
@@ -337,23 +346,33 @@ def structural_zeros(nested: sp.Matrix, expanded: sp.Matrix) -> sp.Matrix:
 
 
 def joint_space_dynamics(desc, syms, kin, workers: int = 1) -> JointSpaceDynamics:
+    """Mbar, Cbar, gbar (eqs. 26-33) in their cheapest forms, the expanded ones beside them; what
+    does not need the Christoffel symbols (the recursive forces and their Cbar, the composite
+    mass matrix, gbar) is formed in this process while the workers form them."""
     Mbar = mass_matrix(desc, syms, kin, workers)
     U = potential_energy(desc, syms, kin)
-    c = christoffel_symbols(Mbar, syms, workers)
+    state = frozenset(syms.state())
+
+    def meanwhile() -> tuple:
+        composite = composite_mass_matrix(syms, kin, inertia_rows(desc, syms, kin))
+        nested_Mbar = cheaper_nested(Mbar, structural_zeros(composite, Mbar), state)
+        recursive = recursive_forces(desc, syms, kin)
+        of_forces = coriolis_matrix_of_forces(recursive, syms.qdot)
+        return recursive, of_forces, nested_Mbar, gravity_vector(U, syms)
+
+    c, here = christoffel_symbols_and(Mbar, syms, workers, meanwhile)
+    recursive, of_forces, nested_Mbar, gbar = here
     n = len(syms.q)
     christoffel = coriolis_forces(c, n, syms.qdot)
-    recursive = recursive_forces(desc, syms, kin)
-    state = frozenset(syms.state())
-    composite = composite_mass_matrix(syms, kin, inertia_rows(desc, syms, kin))
     Cbar = coriolis_matrix(c, n, syms.qdot)
-    nested_Cbar = structural_zeros(coriolis_matrix_of_forces(recursive, syms.qdot), Cbar)
+    nested_Cbar = structural_zeros(of_forces, Cbar)
     return JointSpaceDynamics(
         kinetic_energy=kinetic_energy(Mbar, syms.qdot),
         potential_energy=U,
-        Mbar=cheaper_nested(Mbar, structural_zeros(composite, Mbar), state),
+        Mbar=nested_Mbar,
         Mbar_expanded=Mbar,
         Cbar=cheaper_nested(Cbar, nested_Cbar, state),
         Cbar_qdot=cheaper_nested(christoffel, recursive, state),
-        gbar=gravity_vector(U, syms),
+        gbar=gbar,
         Cbar_expanded=Cbar,
     )
