@@ -14,7 +14,8 @@ in no other: the identifiability report, computed inside the IR's call while its
 compute, is not counted in the IR):
 
 * derivation (``derive/``, all of ``derive_model``), of which kinematics, the mass matrix Mbar
-  (eq. 24), the Christoffel symbols (eq. 32), gbar (eq. 33), the reference-velocity model (eqs.
+  (eq. 24), the Christoffel symbols (eq. 32; with the recursive forces and the composite mass
+  matrix, formed while its workers compute), gbar (eq. 33), the reference-velocity model (eqs.
   46-50), the regressor (eqs. 51-53; of which the conversion of Mbar and gbar to the
   polynomial ring, and the grouping of the rows' terms into factored columns);
 * code generation (``amgen/codegen/``): the IR of all functions (of which the per-function CSE,
@@ -50,10 +51,10 @@ STAGES = (
     ("derive", "derive_model", "derivation"),
     ("derive.model", "kinematics", "  kinematics"),
     ("derive.dynamics", "mass_matrix", "  Mbar"),
-    ("derive.dynamics", "christoffel_symbols", "  Christoffel symbols"),
+    ("derive.dynamics", "christoffel_symbols_and", "  Christoffel symbols"),
     ("derive.dynamics", "gravity_vector", "  gbar"),
     ("derive.model", "reference_velocity_model", "  reference model"),
-    ("derive.model", "regressor", "  regressor"),
+    ("derive.model", "regressor_and", "  regressor"),
     ("derive.regressor", "_canonical_polynomials", "    of which Mbar, gbar in the ring"),
     ("derive.regressor", "_row_columns", "    of which columns (grouped, factored)"),
     ("codegen.emit", "model_ir_and", "IR"),

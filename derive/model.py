@@ -21,7 +21,7 @@ from .kinematics import (
     velocity_transform,
 )
 from .reference_model import ReferenceVelocityModel, reference_velocity_model
-from .regressor import Regressor, regressor
+from .regressor import Regressor, regressor_and
 from .symbols import ModelSymbols, model_symbols
 
 
@@ -73,7 +73,16 @@ def _derived(desc: RobotDescription, workers: int) -> RobotModel:
     T = velocity_transform(syms)
     T_dot = time_derivative(T, syms, T * sp.Matrix(syms.mu))
     dyn = joint_space_dynamics(desc, syms, kin, workers)
-    ref = reference_velocity_model(syms, dyn, T, T_dot)
+    # its canonical form expands the rows: from the expanded Mbar, not dyn.Mbar, which may be the
+    # nested composite-rigid-body form; the reference model and J formed while its workers compute
+    reg, (ref, J) = regressor_and(
+        syms,
+        dyn.Mbar_expanded,
+        dyn.gbar,
+        T_dot,
+        workers,
+        lambda: (reference_velocity_model(syms, dyn, T, T_dot), task_jacobian(xi, T, syms)),
+    )
     return RobotModel(
         description=desc,
         symbols=syms,
@@ -82,10 +91,8 @@ def _derived(desc: RobotDescription, workers: int) -> RobotModel:
         xi=xi,
         T=T,
         T_dot=T_dot,
-        J=task_jacobian(xi, T, syms),
+        J=J,
         dynamics=dyn,
         reference=ref,
-        # its canonical form expands the rows: from the expanded Mbar, not dyn.Mbar, which may
-        # be the nested composite-rigid-body form
-        regressor=regressor(syms, dyn.Mbar_expanded, dyn.gbar, T_dot, workers),
+        regressor=reg,
     )

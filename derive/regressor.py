@@ -41,6 +41,7 @@ paper robot's 48 base parameters as they are.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -232,6 +233,19 @@ def regressor(
     fastest: any form gives the same rows; gbar) and T_dot (eq. 34): the rows of eq. 49 in one
     ring (:func:`_rows_of_49`), their columns in ``workers`` processes, the largest rows first
     (:func:`amgen.parallel.forked_map`)."""
+    return regressor_and(syms, Mbar, gbar, T_dot, workers)[0]
+
+
+def regressor_and(
+    syms: ModelSymbols,
+    Mbar: sp.Matrix,
+    gbar: sp.Matrix,
+    T_dot: sp.Matrix,
+    workers: int = 1,
+    meanwhile: Callable | None = None,
+) -> tuple[Regressor, object]:
+    """``(regressor(syms, Mbar, gbar, T_dot, workers), meanwhile())``: ``meanwhile`` (if given)
+    runs in this process while the workers form the rows' columns."""
     n = len(syms.q)
     zero_yaw = {syms.q[3]: 0}
     shifted = _shifts(trigonometric_atoms(substitute(list(Mbar) + list(gbar), zero_yaw)), syms.q)
@@ -243,7 +257,7 @@ def regressor(
         return _row_columns(*proportional_terms(row(i), state, denominator))
 
     largest_first = sorted(range(n), key=lambda i: -sizes[i])
-    done, _ = forked_map(of, largest_first, workers)
+    done, here = forked_map(of, largest_first, workers, meanwhile)
     groups = [done[largest_first.index(i)] for i in range(n)]
     columns, thetas, rows, names = [], [], [], []
     for i, terms in enumerate(groups):
@@ -254,7 +268,7 @@ def regressor(
             thetas.append(primitive / syms.gains["Gp"][i])
             rows.append(i)
             names.append(f"theta_{i}_{k}")
-    return Regressor(sp.Matrix.hstack(*columns), sp.Matrix(thetas), tuple(rows), tuple(names))
+    return Regressor(sp.Matrix.hstack(*columns), sp.Matrix(thetas), tuple(rows), tuple(names)), here
 
 
 def _shifts(atoms, coordinates) -> dict:
