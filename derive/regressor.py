@@ -162,7 +162,7 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
         check_held([total], f"row {i} of eq. 49")
         return total  # each part has at most one power of each sine (T_dot at psi = 0: none)
 
-    # row i's momentum has a term for each of its entries' (each times another velocity)
+    # a row's momentum has its entries' terms (each times its own velocity): n + 1 times them
     return row, [(n + 1) * sum(map(len, at_zero[i])) for i in range(n)], 2 * d * d
 
 
@@ -328,8 +328,8 @@ def parameter_jacobian(theta: sp.Matrix, params, values) -> np.ndarray:
     times powers of its leaves (the parameters, ``1/Gp_i`` among them): the derivative of
     ``c * prod p_j^k_j`` by ``p_j`` is ``c * k_j * p_j^(k_j - 1) * prod_{l != j} p_l^k_l``. Each
     entry of the Jacobian is summed exactly rounded (``math.fsum``), whatever the terms' order.
-    Each coefficient's float and each power of a constant's (``sin(1/3)**2``) is worked out once
-    (the same floats; so101's 1079 entries have 8571 coefficients and 3254 such powers)."""
+    The float of each coefficient and of each power of a constant (``sin(1/3)**2``) is worked out
+    once (the same floats; so101's 1079 entries have 8571 coefficients and 3254 such powers)."""
     value = dict(zip(params, (float(v) for v in values)))
     column = {p: j for j, p in enumerate(params)}
     jac = np.zeros((len(theta), len(params)))
