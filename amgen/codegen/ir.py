@@ -136,19 +136,10 @@ class _Lifter:
             varying = [self.lift(a) for a, v in zip(e.args, varies) if v]
             if fixed:
                 varying.insert(0, self.constant(assembled(e.func, fixed)))
-            elif _same(varying, e.args):
-                return e
             return assembled(e.func, varying)
         if e.is_Pow:
             return sp.Pow(self.lift(e.base), e.exp if not self.varies(e.exp) else self.lift(e.exp))
-        args = [self.lift(a) for a in e.args]
-        return e if _same(args, e.args) else e.func(*args)
-
-
-def _same(args, old) -> bool:
-    """Whether every argument is the one it replaces (the node needs no rebuilding: 81 % of
-    the sums and products a 7-joint arm's lifting meets)."""
-    return all(a is b for a, b in zip(args, old))
+        return e.func(*[self.lift(a) for a in e.args])
 
 
 OP_COUNT_RULE = (
