@@ -126,12 +126,10 @@ def _rows_of_49(syms: ModelSymbols, Mbar, gbar, T_dot, shifted: dict, workers: i
     velocities = [ring.symbols.index(v) for v in syms.mu]
     mu_dot = [ring(v) for v in syms.mu_dot]
     partials = [ring_partials(ring, shifted[q][0] if q in shifted else q) for q in syms.q]
-    at_zero = [[at_zero_angle(e, psi) for e in row[: i + 1]] for i, row in enumerate(M)]
-    for i, row in enumerate(at_zero):  # Mbar is symmetric: its upper triangle read, not copied
-        row += [at_zero[j][i] for j in range(i + 1, n)]
-    yaw_rates = [[rate_at_zero_angle(e, psi) for e in row[: i + 1]] for i, row in enumerate(M)]
-    for i, row in enumerate(yaw_rates):  # dMbar_ij/dpsi at psi = 0, symmetric too
-        row += [yaw_rates[j][i] for j in range(i + 1, n)]
+    at_zero = _symmetric([[at_zero_angle(e, psi) for e in row[: i + 1]] for i, row in enumerate(M)])
+    yaw_rates = _symmetric(  # dMbar_ij/dpsi at psi = 0
+        [[rate_at_zero_angle(e, psi) for e in row[: i + 1]] for i, row in enumerate(M)]
+    )
     energy0 = _energy(at_zero, velocities, ring)  # 2 K = mu . p
     d_psi = [_momentum(row, velocities, ring) for row in yaw_rates]  # dp_i/dpsi
     T_dot_mu = [_momentum(T_dot0[i * n : (i + 1) * n], velocities, ring) for i in range(n)]
@@ -178,34 +176,31 @@ def _momentum(polys, generators: list, ring):
     return ring_element(ring, result)
 
 
+def _symmetric(lower: list) -> list:
+    """The rows of a symmetric matrix from those of its lower triangle (row i: its entries 0..i),
+    each entry above the diagonal the one below it, not formed again."""
+    for i, row in enumerate(lower):
+        row += [lower[j][i] for j in range(i + 1, len(lower))]
+    return lower
+
+
 def _energy(M: list, generators: list, ring):
     """``mu . M mu`` (``mu`` the generators of index ``generators``) of a symmetric ``M`` from its
-    upper triangle, each product formed in place: ``sum_i M_ii mu_i^2 + 2 sum_(i<j) M_ij mu_i
-    mu_j``, half the terms of ``mu . (M mu)``."""
+    upper triangle: ``sum_i mu_i (M_ii mu_i + 2 sum_(j>i) M_ij mu_j)``, half the terms of
+    ``mu . (M mu)``."""
     result: dict = {}
     zero = ring.domain.zero
     for i, row in enumerate(M):
+        half: dict = {}
         for j in range(i, len(row)):
-            a, b = generators[i], generators[j]
-            low, high = min(a, b), max(a, b)
-            scale = 1 if i == j else 2
-            for exponents, number in row[j].items():
-                if low == high:
-                    key = exponents[:low] + (exponents[low] + 2,) + exponents[low + 1 :]
-                else:
-                    key = (
-                        exponents[:low]
-                        + (exponents[low] + 1,)
-                        + exponents[low + 1 : high]
-                        + (exponents[high] + 1,)
-                        + exponents[high + 1 :]
-                    )
-                result[key] = result.get(key, zero) + scale * number
+            _added_times(half, row[j], generators[j], zero, 1 if i == j else 2)
+        _added_times(result, half, generators[i], zero)
     return ring_element(ring, result)
 
 
 def _added_times(terms: dict, poly, j: int, zero, scale=1) -> None:
-    """``terms += scale * poly * gens[j]`` (``{exponents: coefficient}``, in place)."""
+    """``terms += scale * poly * gens[j]`` (``{exponents: coefficient}``, in place; ``poly`` a
+    ring element or such a dictionary)."""
     for exponents, number in poly.items():
         key = exponents[:j] + (exponents[j] + 1,) + exponents[j + 1 :]
         terms[key] = terms.get(key, zero) + scale * number
