@@ -288,7 +288,9 @@ def parser() -> argparse.ArgumentParser:
 
     imp = sub.add_parser("import-urdf", help="write a robot description from a URDF file")
     imp.add_argument("urdf", metavar="ROBOT.urdf")
-    imp.add_argument("--base", required=True, metavar="LINK", help="the root link: the platform")
+    imp.add_argument(
+        "--base", required=True, metavar="LINK", help="the platform's link (usually the root)"
+    )
     imp.add_argument("--tip", required=True, metavar="LINK", help="its origin is the end-effector")
     imp.add_argument("--name", help="robot name (default: the URDF's, lower case)")
     imp.add_argument("--out", metavar="robot.toml", help="output file (default: stdout)")

@@ -13,6 +13,7 @@ import importlib.util
 import math
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -139,6 +140,87 @@ def test_branch_is_dropped_with_a_warning(tmp_path):
     )
     result = import_urdf(path, "base", "b")
     assert result.warnings == ["links off the base-to-tip path dropped: c"]
+
+
+def _platform(text: str) -> tuple[float, np.ndarray, np.ndarray]:
+    """Mass, centre of mass and inertia tensor (about it) of a description's platform."""
+    values = {k: v["value"] for k, v in tomllib.loads(text)["parameters"].items()}
+    com = [values.get(f"c_u_{a}", 0.0) for a in "xyz"]
+    xx, yy, zz, xy, xz, yz = (
+        values.get(f"I_u_{e}", 0.0) for e in ("xx", "yy", "zz", "xy", "xz", "yz")
+    )
+    tensor = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    return values["m_u"], np.array(com), tensor
+
+
+def test_a_base_below_the_root_carries_its_rigid_ancestors(tmp_path):
+    """--base need not be the URDF's root (an arm on a larger robot): the links fixed above it are
+    part of the platform, in the base frame; a movable joint above ends it (dropped, warned).
+    Expected by hand: ``top`` (mass 2, inertia diag(1, 2, 3) mm^2 kg about its origin) sits, in
+    the base frame, at -Rz(pi/2)^T (0.1, 0.2, 0.3) = (-0.2, 0.1, -0.3), its x axis along the
+    base's -y: the tensor there is diag(2, 1, 3); ``base`` (mass 1) is at the origin."""
+    inertial = (
+        '<inertial><mass value="{0}"/><inertia ixx="{1}" iyy="{2}" izz="{3}" ixy="0" ixz="0"'
+        ' iyz="0"/></inertial>'
+    )
+    links = {
+        "ground": inertial.format(5, 1, 1, 1),
+        "top": inertial.format(2, 1e-3, 2e-3, 3e-3),
+        "base": inertial.format(1, 0, 0, 0),
+        "a": inertial.format(1, 1, 1, 1),
+    }
+    path = tmp_path / "r.urdf"
+    path.write_text(
+        '<?xml version="1.0"?><robot name="r">'
+        + "".join(f'<link name="{n}">{i}</link>' for n, i in links.items())
+        + _joint("lift", "revolute", "ground", "top")
+        + '<joint name="mount" type="fixed"><parent link="top"/><child link="base"/>'
+        '<origin xyz="0.1 0.2 0.3" rpy="0 0 1.5707963267948966"/></joint>'
+        + _joint("j1", "revolute", "base", "a")
+        + "</robot>"
+    )
+    result = import_urdf(path, "base", "a")
+    assert result.warnings == ["links off the base-to-tip path dropped: ground"]
+    assert "[base]  # links base, top\n" in result.text
+    mass, com, tensor = _platform(result.text)
+    top = np.array([-0.2, 0.1, -0.3])
+    assert mass == 3
+    np.testing.assert_allclose(com, 2 / 3 * top, rtol=1e-15, atol=1e-16)
+    arms = [(2.0, top - com), (1.0, -com)]  # parallel axes: m (|r|^2 E - r r^T) about the CoM
+    expected = np.diag([2e-3, 1e-3, 3e-3]) + sum(
+        m * (r @ r * np.eye(3) - np.outer(r, r)) for m, r in arms
+    )
+    np.testing.assert_allclose(tensor, expected, rtol=1e-14, atol=1e-18)
+
+
+def test_the_platform_from_a_link_below_the_root_is_the_same_body(tmp_path):
+    """hextilt imported with the arm's own base link (fixed below the root) as --base: the same
+    platform, moved into that link's frame by the placement Pinocchio's parser gives it, and
+    the same arm; the mount offset moves with it (tolerance: the importer's sums are exactly
+    rounded, so the two imports differ by a few ulps of the transformed values)."""
+    pin = _pinocchio()
+    urdf, base, tip = IMPORTED["hextilt"]
+    rebased = import_urdf(URDF / urdf, "flying_arm_5__base_link", tip, name="hextilt")
+    assert rebased.warnings == []
+    committed = (resources.robots() / "hextilt.toml").read_text(encoding="utf-8")
+    model = pin.buildModelFromUrdf(str(URDF / urdf))
+    frame = model.frames[model.getFrameId("flying_arm_5__base_link")]
+    assert frame.parentJoint == 0 and base == "hextilt__base_link"  # the root: the universe
+    R, p = frame.placement.rotation, frame.placement.translation
+    mass, com, tensor = _platform(committed)
+    new_mass, new_com, new_tensor = _platform(rebased.text)
+    assert new_mass == pytest.approx(mass, rel=1e-15)
+    np.testing.assert_allclose(new_com, R.T @ (com - p), rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(new_tensor, R.T @ tensor @ R, rtol=1e-13, atol=1e-18)
+
+    old, new = tomllib.loads(committed), tomllib.loads(rebased.text)
+    assert new["arm"]["joint"] == old["arm"]["joint"]
+    np.testing.assert_allclose(_mount(new), R.T @ (_mount(old) - p), rtol=1e-15, atol=1e-17)
+
+
+def _mount(description: dict) -> np.ndarray:
+    values = description["parameters"]
+    return np.array([values[v]["value"] if v else 0.0 for v in description["arm"]["mount"]])
 
 
 def test_closed_chain_is_an_error(tmp_path):

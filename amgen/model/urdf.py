@@ -1,11 +1,12 @@
 """``amgen import-urdf``: a robot description from a URDF file.
 
-The URDF is read by ``yourdfpy`` (no XML handling here). Between ``--base`` (the URDF's root
-link) and ``--tip``:
+The URDF is read by ``yourdfpy`` (no XML handling here). Between ``--base`` (usually the URDF's
+root link) and ``--tip``:
 
 * the base link, with every link fixed to it, is the platform: one rigid body (mass, centre of
   mass and inertia tensor about it, in the base link's frame), of which the platform's yaw-only
-  rotation (Remark 1) sees what it sees;
+  rotation (Remark 1) sees what it sees. A base below the root (an arm taken from a larger robot)
+  takes the links fixed above it too, up to the first movable joint above it;
 * each revolute or continuous joint on the path is an arm joint; its child link, with every link
   fixed to it, is one rigid body in that link's frame;
 * fixed joints are merged exactly: masses added, centres of mass averaged, tensors rotated into
@@ -308,8 +309,6 @@ def import_urdf(
     roots = [n for n in links if n not in parent_joint]
     if not roots:
         imp.fail("joints", "closed chain: every link has a parent joint")
-    if base in parent_joint:
-        imp.fail("--base", f"link {base!r} is not the URDF's root link ({', '.join(roots)})")
     # the path from the base to the tip
     path_joints, link_name, seen = [], tip, set()
     while link_name != base:
@@ -343,10 +342,15 @@ def import_urdf(
     order, dropped = [base], []
     # joint frames (before the axis rotation) in the body frame of their parent link
     joint_frames: dict[str, tuple[int, np.ndarray, np.ndarray, list[_Angle] | None]] = {}
-    stack = [base]
+    stack = [base] + _rigid_ancestors(base, parent_joint, pose, imp)
+    for link_name in stack[1:]:
+        group[link_name] = 0
+        order.append(link_name)
     while stack:
         parent = stack.pop()
         for j in sorted(children.get(parent, []), key=lambda j: j.name):
+            if j.child in pose:  # the way up from the base to a rigid ancestor
+                continue
             key = f"joints.{j.name}.origin"
             xyz, rpy = imp.origin(j.origin, key)
             R = _matmul(pose[parent].R, _rotation(rpy))
@@ -408,6 +412,20 @@ def import_urdf(
         imp.snapped,
         imp.warnings,
     )
+
+
+def _rigid_ancestors(base: str, parent_joint, pose, imp) -> list[str]:
+    """The links above ``base`` up to its first movable ancestor joint (or the root), fixed to it
+    and so part of the platform; their poses in the base frame go into ``pose``."""
+    out, link = [], base
+    while link in parent_joint and parent_joint[link].type == "fixed":
+        j = parent_joint[link]
+        xyz, rpy = imp.origin(j.origin, f"joints.{j.name}.origin")
+        R = _matmul(pose[link].R, _rotation(rpy).T)  # the inverse of the joint's transform
+        pose[j.parent] = _Frame(R, pose[link].p - _matmul(R, xyz))
+        link = j.parent
+        out.append(link)
+    return out
 
 
 class _Records(logging.Handler):
