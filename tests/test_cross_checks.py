@@ -51,6 +51,30 @@ def test_checks_detect_a_wrong_coriolis_matrix(verifiers, paper, monkeypatch):
     assert not v.energy_conservation("joint").passed
 
 
+def test_energy_check_halves_the_step_only_for_the_integrators_own_drift():
+    """A harmonic oscillator of 50 rad/s: RK4's amplification per step is |R(i w h)|^2 = 1 -
+    (wh)^6/72 + (wh)^8/576 exactly, so the drift over 1 s is 2.2e-7 at 1 ms, above the limit,
+    and 6.8e-9 at 0.5 ms, where the check stops (tolerance: the rounding of 2000 steps, about
+    1e-14 of an energy of 1, is 2e-6 of that drift). A damped one, x'' = -x - c x' from (1, 1),
+    loses c (1 + cos 2) / 2 = 2.9e-7 of its energy in 1 s (to first order in c = 1e-6) at any step:
+    it stops after one halving, failing."""
+    w = 50.0
+
+    def energy(x):
+        return 0.5 * (w**2 * x[0] ** 2 + x[1] ** 2)
+
+    x0 = np.array([1 / w, 1.0])
+    drift, dt = verify._energy_drift(lambda x: np.array([x[1], -(w**2) * x[0]]), energy, x0)
+    y = w * dt
+    assert dt == 5e-4 and drift < verify.LIMITS["energy"]
+    assert drift == pytest.approx(1 - (1 - y**6 / 72 + y**8 / 576) ** 2000, rel=1e-4)
+    w = 1.0
+    drift, dt = verify._energy_drift(
+        lambda x: np.array([x[1], -x[0] - 1e-6 * x[1]]), energy, np.array([1.0, 1.0])
+    )
+    assert dt == 5e-4 and drift == pytest.approx(1e-6 * (1 + np.cos(2)) / 2, rel=1e-5)
+
+
 def test_relative_error_sees_every_quantity():
     ref = {"M": np.eye(2), "g": np.zeros(2)}
     assert verify.relative_error({"M": np.eye(2), "g": np.array([0.0, 1e-3])}, ref) == (1e-3, "g")

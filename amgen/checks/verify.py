@@ -13,7 +13,11 @@ Every check returns a :class:`CheckResult` (a measured value against a limit). T
 * physics identities with central finite differences, step h = 1e-6: truncation O(h^2) = 1e-12
   and rounding O(eps/h) = 1e-10 relative, so 1e-6 is safe and still far below a wrong term.
 * energy of the passive dynamics over 1 s with RK4 at 1 ms: the integrator's drift is O(dt^4),
-  about 1e-12 relative here; 1e-8 flags a Coriolis matrix that does not conserve energy.
+  about 1e-12 relative on the bundled robots; 1e-8 flags a Coriolis matrix that does not
+  conserve energy. Real arms with light wrists spin them up faster (a 6-joint URDF arm: 9.7e-8,
+  6.1e-9, 3.8e-10, 2.4e-11 at 1, 1/2, 1/4, 1/8 ms): the step is halved, per state, up to four
+  times while the drift is above the limit and shrinks as RK4's does (16x a halving; at least
+  4x is asked). A wrong Coriolis matrix drifts as much at any step: it fails after one halving.
 """
 
 from __future__ import annotations
@@ -223,7 +227,7 @@ class Verifier:
         )
         mod = self.python.module
         pp = mod.prepare(passive)
-        worst = 0.0
+        worst, finest = 0.0, ENERGY_STEP
         for q0, mu0 in self.states[:5]:
             if space == "joint":
                 x = np.concatenate([q0, coordinate_rates(q0, mu0)])
@@ -256,10 +260,8 @@ class Verifier:
                         ]
                     )
 
-            e0 = energy(x)
-            for _ in range(1000):
-                x = _rk4(rate, x, 1e-3)
-            worst = max(worst, abs(energy(x) - e0) / e0)
+            drift, dt = _energy_drift(rate, energy, x)
+            worst, finest = max(worst, drift), min(finest, dt)
         label = (
             "energy conserved (Mbar, Cbar)" if space == "joint" else "energy conserved (M, C, Gp=1)"
         )
@@ -268,8 +270,29 @@ class Verifier:
             worst,
             LIMITS["energy"],
             worst <= LIMITS["energy"],
-            "relative drift over 1 s, RK4 at 1 ms",
+            "relative drift over 1 s, RK4 at 1 ms"
+            + (f" (down to {finest * 1e3:g} ms)" if finest < ENERGY_STEP else ""),
         )
+
+
+ENERGY_STEP = 1e-3  # s, RK4's first step in the energy check, halved up to ENERGY_HALVINGS times
+ENERGY_HALVINGS = 4
+
+
+def _energy_drift(rate, energy, x0) -> tuple[float, float]:
+    """Relative drift of ``energy`` over 1 s of RK4 from ``x0``, and the step it was measured at:
+    :data:`ENERGY_STEP`, halved while the drift is above the limit and shrinks at least 4x a
+    halving (RK4's own O(dt^4) drift shrinks 16x; a model's does not shrink)."""
+    e0, previous = energy(x0), np.inf
+    for halvings in range(ENERGY_HALVINGS + 1):
+        dt, x = ENERGY_STEP / 2**halvings, x0
+        for _ in range(1000 * 2**halvings):
+            x = _rk4(rate, x, dt)
+        drift = abs(energy(x) - e0) / e0
+        if drift <= LIMITS["energy"] or drift > previous / 4:
+            break
+        previous = drift
+    return drift, dt
 
 
 def _rk4(f, x, dt):
