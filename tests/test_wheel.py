@@ -119,25 +119,18 @@ def test_every_command_works_from_an_empty_directory(installed, tmp_path):
     run(["amgen", "validate", "params.toml", "log.csv", "--out", "val"], cwd, env)
     assert (cwd / "val" / "validation.json").is_file()
     assert "w = " in run(["amgen", "manipulability", "--starts", "2"], cwd, env).stdout
-    # a firmware tree from the installed package data, built with the user's commands
-    run(
+    # a firmware tree from the installed package data, built by the command amgen prints for it
+    # (with the relative --out a user types: CMake reads a relative toolchain path against the
+    # build and source directories: a printed `-DCMAKE_TOOLCHAIN_FILE=fw/toolchain.cmake` fails)
+    wrote = run(
         ["amgen", "firmware", "paper-position-1", "--target", "cortex-m4f", "--out", "fw"], cwd, env
-    )
+    ).stdout
     assert (cwd / "fw" / "board" / "mps2.ld").is_file() and (cwd / "fw" / "main.c").is_file()
-    if shutil.which("arm-none-eabi-gcc"):
-        run(
-            [
-                "cmake",
-                "-S",
-                "fw",
-                "-B",
-                "fw/build",
-                f"-DCMAKE_TOOLCHAIN_FILE={cwd / 'fw' / 'toolchain.cmake'}",
-            ],
-            cwd,
-            env,
+    if shutil.which("arm-none-eabi-gcc") or os.environ.get("CI", "").lower() == "true":
+        build = subprocess.run(
+            wrote.split("; build: ", 1)[1], shell=True, cwd=cwd, env=env, capture_output=True
         )
-        run(["cmake", "--build", "fw/build"], cwd, env)
+        assert build.returncode == 0, build.stderr.decode(errors="replace")[-2000:]
         assert (cwd / "fw" / "build" / "paper_position_1_cortex_m4f.elf").is_file()
     # a robot of the user's own, outside any repository: derived and built into the cache
     own = cwd / "mine.toml"

@@ -17,6 +17,7 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import re
+import shlex
 import shutil
 import subprocess
 from pathlib import Path
@@ -428,7 +429,10 @@ def firmware_command(spec: str, robot: str | None, target: str, out: Path) -> st
     scenario, desc = load_case(spec, robot)
     files = firmware_files(scenario, desc, target)
     write_tree(files, Path(out))
+    # CMake resolves a relative toolchain path against the build and source directories
+    toolchain = shlex.quote(str(Path(out).resolve() / "toolchain.cmake"))
+    out = shlex.quote(str(out))
     return (
         f"wrote {len(files)} files to {out}; build: cmake -S {out} -B {out}/build "
-        f"-DCMAKE_TOOLCHAIN_FILE={out}/toolchain.cmake && cmake --build {out}/build"
+        f"-DCMAKE_TOOLCHAIN_FILE={toolchain} && cmake --build {out}/build"
     )
