@@ -10,7 +10,6 @@ configuration and velocity vectors are amgen's ``q`` and ``q_dot``.
 from __future__ import annotations
 
 import importlib.util
-import math
 import subprocess
 import sys
 import tomllib
@@ -24,6 +23,7 @@ from amgen.errors import FileError
 from amgen.model.description import load_description
 from amgen.model.urdf import ANGLE_TOLERANCE, import_urdf
 from amgen.runtime import loader
+from tests import pinocchio_reference as reference
 from tests.conftest import require
 
 URDF = resources.robots() / "urdf"
@@ -223,6 +223,15 @@ def _mount(description: dict) -> np.ndarray:
     return np.array([values[v]["value"] if v else 0.0 for v in description["arm"]["mount"]])
 
 
+@pytest.mark.parametrize("end", ["parent", "child"])
+def test_a_joint_to_a_link_that_is_not_there_is_an_error(tmp_path, end):
+    """yourdfpy reads such a file; URDF (and Pinocchio's parser) refuse it."""
+    ends = {"parent": ("nowhere", "c"), "child": ("a", "nowhere")}[end]
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a") + _joint("j2", "fixed", *ends))
+    with pytest.raises(FileError, match=rf"joints\.j2\.{end}: no link 'nowhere' in the URDF"):
+        import_urdf(path, "base", "a")
+
+
 def test_closed_chain_is_an_error(tmp_path):
     path = _write(
         tmp_path,
@@ -265,80 +274,6 @@ def test_bad_urdf_exits_2_and_writes_nothing(tmp_path):
 # Against Pinocchio
 
 
-def _value(term, values):
-    v = float(term.coefficient)
-    for f in term.factors:
-        v *= math.pi if f == "pi" else values[f]
-    return v
-
-
-def _rpy_matrix(pin, rpy, values):
-    return pin.rpy.rpyToMatrix(*[_value(t, values) for t in rpy])
-
-
-def _pinocchio_model(pin, name):
-    urdf = URDF / IMPORTED[name][0]
-    root = pin.JointModelComposite()
-    for joint in (pin.JointModelPX(), pin.JointModelPY(), pin.JointModelPZ(), pin.JointModelRZ()):
-        root.addJoint(joint)
-    return pin.buildModelFromUrdf(str(urdf), root)
-
-
-def _set_parameters(pin, model, desc, values):
-    """Pinocchio's model with amgen's parameter values: each body's inertia (Pinocchio keeps one
-    per joint, fixed links merged into it, in the joint's frame: amgen's link frame) and each
-    joint placement (translation: amgen's mount / next; rotation: the description's rpy)."""
-    bodies = [desc.base_body] + [j.body for j in desc.joints]
-    for i, body in enumerate(bodies, start=1):
-        xx, yy, zz, xy, xz, yz = (_value(t, values) for t in body.inertia)
-        tensor = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
-        com = np.array([_value(t, values) for t in body.com])
-        model.inertias[i] = pin.Inertia(values[body.mass], com, tensor)
-    offsets = [desc.mount] + [j.next for j in desc.joints[:-1]]
-    for i, (joint, offset) in enumerate(zip(desc.joints, offsets), start=2):
-        placement = model.jointPlacements[i]
-        placement.translation = np.array([_value(t, values) for t in offset])
-        placement.rotation = _rpy_matrix(pin, joint.rpy, values)
-        model.jointPlacements[i] = placement
-    model.gravity.linear = np.array([0.0, 0.0, -values[desc.gravity]])
-    return model
-
-
-def _relative(a, b):
-    return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / max(np.max(np.abs(b)), 1e-300))
-
-
-def _compare(pin, model, desc, values, rng, states):
-    mod = loader.python_module(desc)
-    pp = mod.prepare(values)
-    data = model.createData()
-    ee = np.array([_value(t, values) for t in desc.end_effector])
-    worst = dict.fromkeys(("Mbar", "Cbar_qdot", "gbar", "ee"), 0.0)
-    n = desc.n
-    for _ in range(states):
-        q = np.concatenate([rng.uniform(-2, 2, 3), rng.uniform(-math.pi, math.pi, n - 3)])
-        qdot = rng.normal(0, 1, n)
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        g = pin.computeGeneralizedGravity(model, data, q)
-        # RNEA without gravity: C(q, q_dot) q_dot itself (not nle - g, which would cancel)
-        gravity = model.gravity.linear.copy()
-        model.gravity.linear = np.zeros(3)
-        c = pin.rnea(model, data, q, qdot, np.zeros(n))
-        model.gravity.linear = gravity
-        pin.forwardKinematics(model, data, q)
-        p_ee = data.oMi[model.njoints - 1].act(ee)
-        ours = {
-            "Mbar": np.asarray(mod.mass_matrix_bar(q, pp)).reshape(n, n),
-            "Cbar_qdot": mod.coriolis_bar_qdot(q, qdot, pp),
-            "gbar": mod.gravity_bar(q, pp),
-            "ee": mod.task_pose(q, pp)[:3],
-        }
-        for key, theirs in (("Mbar", M), ("Cbar_qdot", c), ("gbar", g), ("ee", p_ee)):
-            worst[key] = max(worst[key], _relative(ours[key], theirs))
-    return worst
-
-
 @pytest.mark.parametrize("name", sorted(IMPORTED))
 def test_matches_pinocchio_at_random_states_and_parameters(name):
     """1000 states (10 parameter sets x 100 states), every parameter scaled by U(0.5, 1.5).
@@ -348,16 +283,18 @@ def test_matches_pinocchio_at_random_states_and_parameters(name):
     the conditioning of the smallest entries (relative to each matrix's largest entry)."""
     pin = _pinocchio()
     desc = load_description(name)
+    mod = loader.python_module(desc)
     rng = np.random.default_rng(12)
-    worst = dict.fromkeys(("Mbar", "Cbar_qdot", "gbar", "ee"), 0.0)
+    worst = dict.fromkeys(reference.QUANTITIES, 0.0)
     for _ in range(10):
         values = {
             k: (v if isinstance(v, list) else v * rng.uniform(0.5, 1.5))
             for k, v in desc.defaults().items()
         }
-        model = _set_parameters(pin, _pinocchio_model(pin, name), desc, values)
+        model = reference.platform_model(pin, URDF / IMPORTED[name][0])
+        model = reference.set_parameters(pin, model, desc, values)
         assert model.nq == desc.n and model.nv == desc.n
-        for key, err in _compare(pin, model, desc, values, rng, 100).items():
+        for key, err in reference.compare(pin, model, desc, mod, values, rng, 100).items():
             worst[key] = max(worst[key], err)
     print(name, worst)
     assert max(worst.values()) <= 1e-10, worst
@@ -365,31 +302,44 @@ def test_matches_pinocchio_at_random_states_and_parameters(name):
 
 @pytest.mark.parametrize("name", sorted(IMPORTED))
 def test_defaults_match_the_urdf_in_pinocchio(name):
-    """The description at its defaults against Pinocchio's model of the unmodified URDF (its own
-    parsing and merging of fixed joints): the same to the snapping tolerance. Snapped angles
-    move by < ANGLE_TOLERANCE = 1e-4 rad (rotations by as much, relatively), snapped lengths and
-    products of inertia by < 1e-6 (relative to the link's trace): 1e-3 relative bounds both
-    with margin; any modelling error (a lost body, a wrong frame) is O(1)."""
+    """The description at its defaults against Pinocchio's model of the unmodified URDF, to the
+    snapping tolerance (``reference.DEFAULTS_LIMIT``; joint rotations within twice the angle
+    tolerance: a snapped angle moves by less than ``ANGLE_TOLERANCE``)."""
     pin = _pinocchio()
     desc = load_description(name)
-    model = _pinocchio_model(pin, name)
-    values = desc.defaults()
-    for i, joint in enumerate(desc.joints, start=2):
-        rotation = _rpy_matrix(pin, joint.rpy, values)
-        assert np.max(np.abs(rotation - model.jointPlacements[i].rotation)) <= 2 * ANGLE_TOLERANCE
-    model.gravity.linear = np.array([0.0, 0.0, -values[desc.gravity]])
-    worst = _compare(pin, model, desc, values, np.random.default_rng(3), 200)
-    # the end-effector: Pinocchio's frame of the tip link
-    mod = loader.python_module(desc)
-    pp = mod.prepare(values)
-    data = model.createData()
-    frame = model.getFrameId(IMPORTED[name][2])
-    for q in np.random.default_rng(4).uniform(-math.pi, math.pi, (50, desc.n)):
-        pin.framesForwardKinematics(model, data, q)
-        error = _relative(mod.task_pose(q, pp)[:3], data.oMf[frame].translation)
-        worst["ee"] = max(worst["ee"], error)
+    urdf, _, tip = IMPORTED[name]
+    worst = reference.defaults_difference(pin, desc, loader.python_module(desc), URDF / urdf, tip)
     print(name, worst)
-    assert max(worst.values()) <= 1e-3, worst
+    assert worst.pop("rpy") <= 2 * ANGLE_TOLERANCE
+    assert max(worst.values()) <= reference.DEFAULTS_LIMIT, worst
+
+
+def test_pinocchio_reference_leaves_out_the_dropped_links(tmp_path):
+    """The reference of an import that dropped a branch has no joint or mass of it: borinot
+    with a heavy branch added below its first arm link (a revolute joint, so the import drops
+    it) imports as the bundled borinot and matches Pinocchio's model of that URDF less the
+    branch to the snapping tolerance; with the branch (its 5 kg and its joint) kept in, the
+    reference refuses the comparison (a joint more than the description)."""
+    pin = _pinocchio()
+    urdf, base, tip = IMPORTED["borinot"]
+    branch = (
+        '<link name="extra"><inertial><mass value="5"/><inertia ixx="1" iyy="1" izz="1" '
+        'ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="to_extra" type="revolute">'
+        '<parent link="flying_arm_2__link1"/><child link="extra"/><origin xyz="0.1 0 0"/>'
+        '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+    )
+    path = tmp_path / urdf
+    path.write_text((URDF / urdf).read_text().replace("</robot>", branch + "</robot>"))
+    result = import_urdf(path, base, tip, name="borinot")
+    assert result.warnings == ["links off the base-to-tip path dropped: extra"]
+    assert result.text == (resources.robots() / "borinot.toml").read_text()
+    desc = load_description("borinot")
+    mod = loader.python_module(desc)
+    worst = reference.defaults_difference(pin, desc, mod, path, tip, frozenset({"extra"}))
+    assert worst.pop("rpy") <= 2 * ANGLE_TOLERANCE
+    assert max(worst.values()) <= reference.DEFAULTS_LIMIT, worst
+    with pytest.raises(ValueError, match="nq = 7, the description n = 6"):
+        reference.defaults_difference(pin, desc, mod, path, tip)
 
 
 def test_the_importers_products_do_not_depend_on_the_order_of_their_sums():

@@ -296,6 +296,9 @@ def import_urdf(
     joints = list(robot.robot.joints)
     parent_joint: dict[str, object] = {}
     for j in joints:
+        for end, link_name in (("parent", j.parent), ("child", j.child)):
+            if link_name not in links:
+                imp.fail(f"joints.{j.name}.{end}", f"no link {link_name!r} in the URDF")
         if j.child in parent_joint:
             imp.fail(
                 f"joints.{j.name}",
