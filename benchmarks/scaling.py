@@ -99,7 +99,7 @@ def chain_description(joints: int, axes: str = AXES) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _amgen() -> list[str]:
+def amgen_command() -> list[str]:
     """The ``amgen`` command of this interpreter's environment."""
     return [sys.executable, "-c", "import sys; from amgen.cli import main; sys.exit(main())"]
 
@@ -139,7 +139,7 @@ def timed_generate(
     started it, so a child of a large benchmark process would report that process's size."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(
-        [*_amgen(), "generate", "--robot", str(description), "--out", str(out)],
+        [*amgen_command(), "generate", "--robot", str(description), "--out", str(out)],
         stdout=subprocess.DEVNULL,
     )
     deadline, peak, proportional = t0 + timeout, 0, 0

@@ -16,6 +16,16 @@ parameters (``AM_<ROBOT>_NTHETA``) and the op counts the generated C states for 
 and ``fused_terms``. Timings are of this machine at the time of the run; nothing here is
 asserted.
 
+``--check`` also checks each arm as a user would who brings it: ``amgen verify --robot FILE
+--states 100`` (its 12 checks: backends against SymPy, the independent CasADi derivation,
+physics identities) and the description at its defaults against Pinocchio's model of the same
+URDF (``tests/pinocchio_reference.py``, less the links the import dropped; the worst relative
+difference of Mbar, Cbar q_dot, gbar and the end-effector at 200 states, within 1e-3 when the
+import is right to the snapping tolerance). Pinocchio roots its model at the URDF's root link:
+for an arm imported with ``--base`` below it, that comparison is "n/a". The arms after
+``xarm7`` in :data:`ARMS` were never used while amgen was written: held out, they show what a
+new user's arm meets.
+
 To compare with another revision, run this script with ``PYTHONPATH`` set to an overlay of that
 revision's tree (``revisions.overlay``): the ``amgen`` processes it starts inherit it.
 """
@@ -23,14 +33,16 @@ revision's tree (``revisions.overlay``): the ``amgen`` processes it starts inher
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import re
+import subprocess
 import sys
 import tempfile
 import tomllib
 from importlib import metadata
 from pathlib import Path
 
-from scaling import stated_ops, timed_generate
+from scaling import amgen_command, stated_ops, timed_generate
 
 # name: (URDF file name in example-robot-data, base link, tip link)
 ARMS = {
@@ -41,6 +53,15 @@ ARMS = {
     "z1": ("z1.urdf", "world", "gripperMover"),
     "kinova": ("kinova.urdf", "base", "j2s6s200_end_effector"),
     "xarm7": ("xarm7.urdf", "world", "link7"),
+    # held out (see the module's docstring); the last three with --base below the URDF's root
+    "ur3": ("ur3_robot.urdf", "world", "tool0"),
+    "ur10": ("ur10_robot.urdf", "world", "tool0"),
+    "panda": ("panda.urdf", "panda_link0", "panda_hand_tcp"),
+    "talos_arm": ("talos_left_arm.urdf", "arm_left_1_link", "wrist_left_ft_tool_link"),
+    "anymal_kinova": ("anymal-kinova.urdf", "base", "j2s6s200_end_effector"),
+    "tiago": ("tiago.urdf", "torso_lift_link", "arm_tool_link"),
+    "baxter": ("baxter.urdf", "left_arm_mount", "left_hand_link"),
+    "b1_z1": ("b1-z1.urdf", "trunk", "gripperMover"),
 }
 
 
@@ -71,13 +92,56 @@ def shifted_joints(description: Path) -> int:
     return count
 
 
-def _import(name: str, out: Path) -> Path:
+def _import(name: str, out: Path) -> tuple[Path, list[str]]:
+    """The arm's description written into ``out``, and the links the import dropped."""
     from amgen.model.urdf import import_urdf
 
     file_name, base, tip = ARMS[name]
     description = out / f"{name}.toml"
-    description.write_text(import_urdf(urdf_path(file_name), base, tip, name=name).text)
-    return description
+    result = import_urdf(urdf_path(file_name), base, tip, name=name)
+    description.write_text(result.text)
+    return description, result.dropped
+
+
+def _verify(description: Path, timeout: float) -> str:
+    """``amgen verify --states 100`` in a fresh process: "12/12", or the checks that failed."""
+    run = subprocess.run(
+        [*amgen_command(), "verify", "--robot", str(description), "--states", "100"],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    summary = re.search(r"(\d+) passed, (\d+) failed", run.stdout)
+    if summary is None:
+        return f"error (exit {run.returncode}): {run.stderr.strip().splitlines()[-1:]}"
+    passed, failed = (int(g) for g in summary.groups())
+    failing = [line.split("  ")[0] for line in run.stdout.splitlines() if " FAIL " in line]
+    return f"{passed}/{passed + failed}" + (f" (failed: {', '.join(failing)})" if failing else "")
+
+
+def _pinocchio(name: str, description: Path, tree: Path, dropped: list[str]) -> str:
+    """The worst relative difference against Pinocchio at the defaults, or why there is none."""
+    import yourdfpy
+
+    from amgen.model.description import load_description
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/ of this checkout
+    import pinocchio as pin
+
+    from tests import pinocchio_reference as reference
+
+    file_name, base, tip = ARMS[name]
+    urdf = urdf_path(file_name)
+    robot = yourdfpy.URDF.load(str(urdf), build_scene_graph=False, load_meshes=False).robot
+    if base in {j.child for j in robot.joints}:
+        return "n/a (base below the URDF's root)"
+    desc = load_description(description)
+    module_path = tree / "python" / f"am_{name}.py"
+    spec = importlib.util.spec_from_file_location(f"am_{name}", module_path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    worst = reference.defaults_difference(pin, desc, module, urdf, tip, frozenset(dropped))
+    return f"{max(worst.values()):.1e}"
 
 
 def main(argv=None) -> int:
@@ -85,28 +149,33 @@ def main(argv=None) -> int:
     ap.add_argument("--arm", action="append", choices=sorted(ARMS), help="default: all")
     ap.add_argument("--workdir", type=Path, help="keep the descriptions and trees here")
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per arm")
+    ap.add_argument("--check", action="store_true", help="amgen verify, and against Pinocchio")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         work = args.workdir or Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
+        checks = " amgen verify | Pinocchio, defaults |" if args.check else ""
         print(
             "| arm | joints | shifted angles | derive + generate [s] | CPU [s] | peak [MB] "
-            "| in use [MB] | base parameters | regressor ops | `fused_terms` ops |"
+            "| in use [MB] | base parameters | regressor ops | `fused_terms` ops |" + checks
         )
-        print("|---|---|---|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|---|" + "---|---|" * args.check)
         for name in args.arm or list(ARMS):
-            description = _import(name, work)
+            description, dropped = _import(name, work)
             joints = len(tomllib.loads(description.read_text())["arm"]["joint"])
             out = work / name
             seconds, cpu, peak, proportional = timed_generate(description, out, args.timeout)
             header = (out / "c" / f"am_{name}.h").read_text()
             theta = int(re.search(rf"#define AM_{name.upper()}_NTHETA (\d+)", header).group(1))
-            print(
+            row = (
                 f"| {name} | {joints} | {shifted_joints(description)} | {seconds:.1f} | {cpu:.1f} "
                 f"| {peak:.0f} | {proportional:.0f} | {theta} "
-                f"| {stated_ops(out, name, 'regressor')} | {stated_ops(out, name)} |",
-                flush=True,
+                f"| {stated_ops(out, name, 'regressor')} | {stated_ops(out, name)} |"
             )
+            if args.check:
+                verified = _verify(description, args.timeout)
+                row += f" {verified} | {_pinocchio(name, description, out, dropped)} |"
+            print(row, flush=True)
     return 0
 
 

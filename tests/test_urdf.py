@@ -140,6 +140,7 @@ def test_branch_is_dropped_with_a_warning(tmp_path):
     )
     result = import_urdf(path, "base", "b")
     assert result.warnings == ["links off the base-to-tip path dropped: c"]
+    assert result.dropped == ["c"]
 
 
 def _platform(text: str) -> tuple[float, np.ndarray, np.ndarray]:
@@ -181,6 +182,7 @@ def test_a_base_below_the_root_carries_its_rigid_ancestors(tmp_path):
     )
     result = import_urdf(path, "base", "a")
     assert result.warnings == ["links off the base-to-tip path dropped: ground"]
+    assert result.dropped == ["ground"]
     assert "[base]  # links base, top\n" in result.text
     mass, com, tensor = _platform(result.text)
     top = np.array([-0.2, 0.1, -0.3])
@@ -332,10 +334,11 @@ def test_pinocchio_reference_leaves_out_the_dropped_links(tmp_path):
     path.write_text((URDF / urdf).read_text().replace("</robot>", branch + "</robot>"))
     result = import_urdf(path, base, tip, name="borinot")
     assert result.warnings == ["links off the base-to-tip path dropped: extra"]
+    assert result.dropped == ["extra"]
     assert result.text == (resources.robots() / "borinot.toml").read_text()
     desc = load_description("borinot")
     mod = loader.python_module(desc)
-    worst = reference.defaults_difference(pin, desc, mod, path, tip, frozenset({"extra"}))
+    worst = reference.defaults_difference(pin, desc, mod, path, tip, frozenset(result.dropped))
     assert worst.pop("rpy") <= 2 * ANGLE_TOLERANCE
     assert max(worst.values()) <= reference.DEFAULTS_LIMIT, worst
     with pytest.raises(ValueError, match="nq = 7, the description n = 6"):

@@ -125,6 +125,7 @@ class ImportResult:
     text: str  # the description (TOML)
     snapped: list[str]  # "key: value -> value" for every snapped number
     warnings: list[str]
+    dropped: list[str]  # the links left out (off the base-to-tip path), sorted
 
 
 def _number(value: float) -> str:
@@ -414,6 +415,7 @@ def import_urdf(
         ),
         imp.snapped,
         imp.warnings,
+        sorted(set(links) - set(order)),
     )
 
 
