@@ -72,6 +72,16 @@ def set_parameters(pin, model, desc, values):
     return model
 
 
+def configuration(model, q) -> np.ndarray:
+    """Pinocchio's configuration vector at amgen's coordinates ``q``: a continuous joint's angle
+    becomes its (cos, sin) pair (Pinocchio's unbounded revolute joints have nq = 2, nv = 1)."""
+    out: list[float] = []
+    for joint in model.joints[1:]:
+        v = q[joint.idx_v : joint.idx_v + joint.nv]
+        out.extend(v if joint.nq == joint.nv else (math.cos(v[0]), math.sin(v[0])))
+    return np.array(out)
+
+
 def relative(a, b) -> float:
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / max(np.max(np.abs(b)), 1e-300))
 
@@ -87,15 +97,16 @@ def compare(pin, model, desc, mod, values, rng, states: int) -> dict[str, float]
     for _ in range(states):
         q = np.concatenate([rng.uniform(-2, 2, 3), rng.uniform(-math.pi, math.pi, n - 3)])
         qdot = rng.normal(0, 1, n)
-        M = pin.crba(model, data, q)
+        q_pin = configuration(model, q)
+        M = pin.crba(model, data, q_pin)
         M = np.triu(M) + np.triu(M, 1).T
-        g = pin.computeGeneralizedGravity(model, data, q)
+        g = pin.computeGeneralizedGravity(model, data, q_pin)
         # RNEA without gravity: C(q, q_dot) q_dot itself (not nle - g, which would cancel)
         gravity = model.gravity.linear.copy()
         model.gravity.linear = np.zeros(3)
-        c = pin.rnea(model, data, q, qdot, np.zeros(n))
+        c = pin.rnea(model, data, q_pin, qdot, np.zeros(n))
         model.gravity.linear = gravity
-        pin.forwardKinematics(model, data, q)
+        pin.forwardKinematics(model, data, q_pin)
         p_ee = data.oMi[model.njoints - 1].act(ee)
         ours = {
             "Mbar": np.asarray(mod.mass_matrix_bar(q, pp)).reshape(n, n),
@@ -120,8 +131,8 @@ def defaults_difference(pin, desc, mod, urdf: Path, tip: str, dropped=frozenset(
     Pinocchio's frame of the ``tip`` link at 50 more. Worst relative difference per quantity;
     "rpy" is the largest entry of a joint rotation's difference."""
     model = platform_model(pin, urdf, dropped)
-    if (model.nq, model.nv) != (desc.n, desc.n):
-        raise ValueError(f"Pinocchio's model has nq = {model.nq}, the description n = {desc.n}")
+    if model.nv != desc.n:
+        raise ValueError(f"Pinocchio's model has nv = {model.nv}, the description n = {desc.n}")
     values = desc.defaults()
     worst = {"rpy": 0.0}
     for i, joint in enumerate(desc.joints, start=2):
@@ -135,7 +146,7 @@ def defaults_difference(pin, desc, mod, urdf: Path, tip: str, dropped=frozenset(
     data = model.createData()
     frame = model.getFrameId(tip)
     for q in np.random.default_rng(4).uniform(-math.pi, math.pi, (50, desc.n)):
-        pin.framesForwardKinematics(model, data, q)
+        pin.framesForwardKinematics(model, data, configuration(model, q))
         error = relative(mod.task_pose(q, pp)[:3], data.oMf[frame].translation)
         worst["ee"] = max(worst["ee"], error)
     return worst

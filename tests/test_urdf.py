@@ -341,8 +341,31 @@ def test_pinocchio_reference_leaves_out_the_dropped_links(tmp_path):
     worst = reference.defaults_difference(pin, desc, mod, path, tip, frozenset(result.dropped))
     assert worst.pop("rpy") <= 2 * ANGLE_TOLERANCE
     assert max(worst.values()) <= reference.DEFAULTS_LIMIT, worst
-    with pytest.raises(ValueError, match="nq = 7, the description n = 6"):
+    with pytest.raises(ValueError, match="nv = 7, the description n = 6"):
         reference.defaults_difference(pin, desc, mod, path, tip)
+
+
+def test_pinocchio_reference_gives_a_continuous_joint_its_cos_sin_pair(tmp_path):
+    """borinot with its first arm joint continuous (kinova's kind: no limits) imports as the
+    bundled borinot; Pinocchio's model then has nq = nv + 1 (that joint's configuration is its
+    (cos, sin) pair), and the reference still matches it to the snapping tolerance."""
+    pin = _pinocchio()
+    urdf, base, tip = IMPORTED["borinot"]
+    text = (URDF / urdf).read_text()
+    joint = '<joint name="flying_arm_2__j_bl_link1" type="revolute"'
+    assert text.count(joint) == 1
+    path = tmp_path / urdf
+    path.write_text(text.replace(joint, joint.replace("revolute", "continuous")))
+    result = import_urdf(path, base, tip, name="borinot")
+    assert result.text == (resources.robots() / "borinot.toml").read_text().replace(
+        "flying_arm_2__j_bl_link1 (revolute)", "flying_arm_2__j_bl_link1 (continuous)"
+    )
+    model = reference.platform_model(pin, path)
+    assert (model.nq, model.nv) == (7, 6)
+    desc = load_description("borinot")
+    worst = reference.defaults_difference(pin, desc, loader.python_module(desc), path, tip)
+    assert worst.pop("rpy") <= 2 * ANGLE_TOLERANCE
+    assert max(worst.values()) <= reference.DEFAULTS_LIMIT, worst
 
 
 def test_the_importers_products_do_not_depend_on_the_order_of_their_sums():
