@@ -2,8 +2,11 @@
 message."""
 
 import dataclasses
+import json
 import math
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -407,6 +410,36 @@ def test_robot_file_relative_to_the_scenario(tmp_path):
         _write(tmp_path, BASE.replace('robot = "paper"', 'robot = "robots/mine.toml"'))
     )
     assert sc.robot == str(robot.resolve())
+
+
+def test_a_robot_given_with_the_scenario_replaces_the_one_it_names(tmp_path):
+    """``--robot FILE`` with a scenario whose robot file is elsewhere (shared without it): the
+    scenario's name is not resolved, only checked to be a string; without a robot it must
+    resolve. The CLI runs it on the robot given."""
+    path = _write(tmp_path, BASE.replace('robot = "paper"', 'robot = "robots/elsewhere.toml"'))
+    with pytest.raises(AmgenInputError, match="scenario.robot: 'robots/elsewhere.toml' is neither"):
+        load_scenario(path)
+    assert load_scenario(path, 7).robot == "robots/elsewhere.toml"
+    with pytest.raises(AmgenInputError, match="scenario.robot: must be a string"):
+        load_scenario(_write(tmp_path, BASE.replace('robot = "paper"', "robot = 7"), "7.toml"), 7)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "amgen.cli",
+            "simulate",
+            str(path),
+            "--robot",
+            "paper",
+            "--backend",
+            "python",
+        ]
+        + ["--out", str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stderr
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["robot"] == "paper"
 
 
 def test_other_number_of_joints(tmp_path):

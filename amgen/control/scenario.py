@@ -118,7 +118,8 @@ def resolve_scenario(spec: str | Path) -> Path:
 
 def load_scenario(spec: str | Path, n: int | None = None) -> Scenario:
     """Read and validate a scenario for a robot with n coordinates (4 platform + n - 4 joints;
-    default: those of the robot the scenario names).
+    default: those of the robot the scenario names). A given ``n`` is a robot given in place of
+    the scenario's (``--robot``): the scenario's ``robot`` is then kept as written, unresolved.
 
     Every user error is an :class:`AmgenInputError` naming the file and the key
     (``scenarios/x.toml: kinematic.Gamma: must have 4 entries, got 3``).
@@ -203,9 +204,11 @@ class _Parser(TomlChecker):
         if not name.strip():
             self.fail("scenario.name", "must not be empty")
         summary = self.string(head.get("summary", ""), "scenario.summary")
-        robot = self.robot(head.get("robot", "paper"), "scenario.robot")
-        if self.n is None:  # the size of the robot the scenario names
+        if self.n is None:  # the robot the scenario names, and its size
+            robot = self.robot(head.get("robot", "paper"), "scenario.robot")
             self.n = load_description(robot).n
+        else:  # a robot given with the scenario (--robot) replaces it: the name need not resolve
+            robot = self.string(head.get("robot", "paper"), "scenario.robot")
         n, m = self.n, M
         T0 = self.number(head.get("T0", 0.1), "scenario.T0")
         if T0 <= 0:
