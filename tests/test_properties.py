@@ -4,6 +4,7 @@ exception. Run time is bounded: a fixed number of examples per property, no dead
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import tomllib
@@ -19,7 +20,9 @@ from amgen.control.scenario import load_scenario
 from amgen.errors import AmgenInputError
 from amgen.logs import read_log
 from amgen.model.description import load_description
+from amgen.model.urdf import import_urdf
 from amgen.resources import robots, scenarios
+from tests.test_urdf import IMPORTED, URDF
 
 SETTINGS = settings(
     max_examples=120,
@@ -193,6 +196,60 @@ def test_scenario_parser_on_arbitrary_text(tmp_path_factory, text):
     path = tmp_path_factory.mktemp("s") / "scenario.toml"
     path.write_bytes(text.encode("utf-8", "replace"))
     _load_or_error(load_scenario, path, "scenario (text)")
+
+
+# -- URDF files: the bundled ones with their XML mutated (xml.etree of the standard library) ---
+
+URDF_TEXTS = {name: (URDF / file).read_text() for name, (file, _, _) in IMPORTED.items()}
+urdf_values = (
+    st.sampled_from(["", "nan", "inf", "-1", "0", "1e400", "1 2", "0 0 0", "0 0 1", "1 0 0 0"])
+    | st.sampled_from(["revolute", "continuous", "prismatic", "fixed", "floating", "planar"])
+    | st.floats(allow_nan=True, allow_infinity=True).map(repr)
+    | st.text(max_size=8)
+)
+
+
+@st.composite
+def mutated_urdf(draw):
+    """A bundled URDF with one to three mutations of its elements: an attribute set to another
+    value (or to another element's name: a link renamed, a joint pointed elsewhere), an element
+    removed, or duplicated."""
+    import xml.etree.ElementTree as ET
+
+    name = draw(st.sampled_from(sorted(URDF_TEXTS)))
+    root = ET.fromstring(URDF_TEXTS[name])
+    names = sorted({e.get("name") for e in root.iter() if e.get("name")})
+    for _ in range(draw(st.integers(1, 3))):
+        parents = {child: parent for parent in root.iter() for child in parent}
+        element = draw(st.sampled_from(sorted(parents, key=list(root.iter()).index)))
+        action = draw(st.sampled_from(["set", "remove", "duplicate"]))
+        if action == "set" and element.attrib:
+            key = draw(st.sampled_from(sorted(element.attrib)))
+            element.set(key, draw(urdf_values | st.sampled_from(names)))
+        elif action == "remove":
+            parents[element].remove(element)
+        else:
+            parents[element].append(copy.deepcopy(element))
+    return name, ET.tostring(root, encoding="unicode")
+
+
+@both_outcomes("URDF (mutated)")
+@SETTINGS
+@given(case=mutated_urdf())
+def test_urdf_importer_on_mutated_files(tmp_path_factory, case):
+    """A mutated URDF gives a description that loads, or an AmgenInputError naming the file."""
+    name, text = case
+    folder = tmp_path_factory.mktemp("u")
+    path = folder / IMPORTED[name][0]
+    path.write_text(text)
+
+    def imported(path):
+        _, base, tip = IMPORTED[name]
+        description = folder / "robot.toml"
+        description.write_text(import_urdf(path, base, tip, name=name).text)
+        load_description(description)
+
+    _load_or_error(imported, path, "URDF (mutated)")
 
 
 # -- expressions ------------------------------------------------------------------------------

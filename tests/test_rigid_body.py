@@ -10,6 +10,7 @@ import pytest
 import sympy as sp
 from amgen.derive import derive_model
 
+from amgen.errors import AmgenInputError
 from amgen.model.description import load_description
 
 ROBOT = """
@@ -150,3 +151,24 @@ def test_bad_rigid_body_keys(tmp_path, change, key, problem):
     assert run.returncode == 2
     assert run.stderr.startswith(f"amgen: error: {path}: {key}: ")
     assert problem in run.stderr
+
+
+@pytest.mark.parametrize("scale", [1e160, 1e-160])
+def test_the_inertia_check_takes_any_magnitude(tmp_path, scale):
+    """The tensor check's eigenvalues (closed form) square the entries: at 1e160 a float's
+    ``**`` raised OverflowError, a traceback instead of a load (found fuzzing the URDF import).
+    Scaled to entries of at most 1 first: the same verdict at any magnitude, the valid tensor
+    loads and the one with |Ixy| > sqrt(Ixx Iyy) is refused."""
+    for name in ("Jxx", "Jyy", "Jzz", "Jxy", "Jxz", "Jyz"):
+        assert f"\n{name} = " in ROBOT
+    scaled = ROBOT.replace("RPY", "")
+    for name, value in (("Jxx", 0.002), ("Jyy", 0.003), ("Jzz", 0.001), ("Jxy", 0.0001)):
+        scaled = scaled.replace(f"\n{name} = {value}\n", f"\n{name} = {value * scale!r}\n")
+    path = tmp_path / "onelink.toml"
+    path.write_text(scaled.replace("Jxz = -0.0002\nJyz = 0.0003", "Jxz = 0.0\nJyz = 0.0"))
+    load_description(path)
+    valid = path.read_text()
+    assert f"Jxy = {0.0001 * scale!r}" in valid
+    path.write_text(valid.replace(f"Jxy = {0.0001 * scale!r}", f"Jxy = {0.01 * scale!r}"))
+    with pytest.raises(AmgenInputError, match="not positive semi-definite"):
+        load_description(path)

@@ -234,6 +234,39 @@ def test_a_joint_to_a_link_that_is_not_there_is_an_error(tmp_path, end):
         import_urdf(path, "base", "a")
 
 
+@pytest.mark.parametrize(
+    "old,new,message",
+    [
+        (
+            '<axis xyz="0 1 0"/>',
+            '<axis xyz="0 1 0"/><origin xyz="nan 0 0"/>',
+            r"joints\.j1\.origin: ",
+        ),
+        (
+            '<axis xyz="0 1 0"/>',
+            '<axis xyz="0 1 0"/><origin rpy="0 inf 0"/>',
+            r"joints\.j1\.origin: ",
+        ),
+        (
+            '<axis xyz="0 1 0"/>',
+            '<axis xyz="-1"/>',
+            r"joints\.j1\.axis: not a usable rotation axis",
+        ),
+        ('ixx="1" iyy="1" izz="1" ixy="0"', 'ixx="1" iyy="1" izz="1" ixy="2"', "semi-definite"),
+        ('ixx="1" iyy="1"', 'ixx="nan" iyy="1"', "must be six finite numbers"),
+    ],
+)
+def test_unusable_numbers_are_errors_that_name_them(tmp_path, old, new, message):
+    """Found by the property test of tests/test_properties.py: each passed the importer and
+    made a description that did not load (or a ValueError)."""
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a"))
+    text = path.read_text()
+    assert old in text
+    path.write_text(text.replace(old, new, 1))
+    with pytest.raises(FileError, match=message):
+        import_urdf(path, "base", "a")
+
+
 def test_closed_chain_is_an_error(tmp_path):
     path = _write(
         tmp_path,

@@ -465,9 +465,8 @@ class _Parser(TomlChecker):
         """At the default values: a symmetric positive semi-definite tensor (its eigenvalues >= 0
         up to 1e-12 of its trace), i.e. a possible rotational inertia."""
         xx, yy, zz, xy, xz, yz = (self.default_value(t) for t in inertia)
-        tensor = [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
-        lowest = min(_symmetric_eigenvalues(tensor))
-        if lowest < -1e-12 * max(abs(xx) + abs(yy) + abs(zz), 1e-300):
+        lowest = indefinite_inertia([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        if lowest is not None:
             self.fail(
                 key,
                 f"is not positive semi-definite at the default values "
@@ -555,8 +554,26 @@ class _Parser(TomlChecker):
         )
 
 
+def indefinite_inertia(tensor) -> float | None:
+    """The smallest eigenvalue of a symmetric 3x3 ``tensor`` if it is no possible rotational
+    inertia (below -1e-12 of its trace: not positive semi-definite), else None."""
+    lowest = min(_symmetric_eigenvalues(tensor))
+    scale = abs(tensor[0][0]) + abs(tensor[1][1]) + abs(tensor[2][2])
+    return lowest if lowest < -1e-12 * max(scale, 1e-300) else None
+
+
 def _symmetric_eigenvalues(a) -> list[float]:
-    """Eigenvalues of a symmetric 3x3 matrix (closed form, no numpy import at load time)."""
+    """Eigenvalues of a symmetric 3x3 matrix (closed form, no numpy import at load time), of the
+    matrix scaled to entries of at most 1 (no square overflows: a float's ``**`` raises)."""
+    import math
+
+    scale = max(abs(v) for row in a for v in row)
+    if scale == 0 or not math.isfinite(scale):
+        return [a[0][0], a[1][1], a[2][2]]
+    return [scale * e for e in _unit_symmetric_eigenvalues([[v / scale for v in r] for r in a])]
+
+
+def _unit_symmetric_eigenvalues(a) -> list[float]:
     import math
 
     p1 = a[0][1] ** 2 + a[0][2] ** 2 + a[1][2] ** 2

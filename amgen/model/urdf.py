@@ -35,6 +35,7 @@ from __future__ import annotations
 import logging
 import math
 import re
+import warnings
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
@@ -173,7 +174,7 @@ class _Importer:
 
     def axis(self, values, key: str) -> np.ndarray:
         a = np.asarray(values, float)
-        if not np.all(np.isfinite(a)) or np.linalg.norm(a) == 0:
+        if a.shape != (3,) or not np.all(np.isfinite(a)) or np.linalg.norm(a) == 0:
             self.fail(key, f"not a usable rotation axis: {list(a)}")
         unit = a / np.linalg.norm(a)
         out = []
@@ -186,7 +187,14 @@ class _Importer:
         return np.array(out) if self.snap else a
 
     def inertia(self, tensor: np.ndarray, key: str) -> np.ndarray:
+        from amgen.model.description import indefinite_inertia
+
         tensor = np.array(tensor, float)
+        if tensor.shape != (3, 3) or not np.all(np.isfinite(tensor)):
+            self.fail(key, "must be six finite numbers (ixx, ixy, ixz, iyy, iyz, izz)")
+        lowest = indefinite_inertia(tensor.tolist())
+        if lowest is not None:
+            self.fail(key, f"is not positive semi-definite (smallest eigenvalue {lowest:.6g})")
         trace = float(np.trace(tensor))
         for i, j, name in ((0, 1, "ixy"), (0, 2, "ixz"), (1, 2, "iyz")):
             v = tensor[i, j]
@@ -200,6 +208,8 @@ class _Importer:
     def origin(self, matrix, key: str):
         """(xyz, [roll, pitch, yaw] as _Angle) of a yourdfpy 4x4 origin."""
         matrix = np.eye(4) if matrix is None else np.asarray(matrix, float)
+        if not np.all(np.isfinite(matrix)):
+            self.fail(key, "xyz and rpy must be finite numbers")
         xyz = [self.length(v, f"{key}.xyz[{i}]") for i, v in enumerate(matrix[:3, 3])]
         rpy = self.rotation(matrix[:3, :3], f"{key}.rpy")
         return np.array(xyz), rpy
@@ -277,13 +287,17 @@ def import_urdf(
     logger.addHandler(records)
     propagate, logger.propagate = logger.propagate, False
     try:
-        robot = yourdfpy.URDF.load(
-            str(path),
-            build_scene_graph=False,
-            load_meshes=False,
-            build_collision_scene_graph=False,
-            load_collision_meshes=False,
-        )
+        with (
+            warnings.catch_warnings()
+        ):  # sin(inf) in its rpy -> matrix: refused below as not finite
+            warnings.simplefilter("ignore", RuntimeWarning)
+            robot = yourdfpy.URDF.load(
+                str(path),
+                build_scene_graph=False,
+                load_meshes=False,
+                build_collision_scene_graph=False,
+                load_collision_meshes=False,
+            )
     except Exception as exc:  # noqa: BLE001 - the parser's own message, whatever its type
         raise UrdfError(path, "", f"cannot read URDF: {exc}") from None
     finally:
