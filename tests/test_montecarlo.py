@@ -75,6 +75,8 @@ BAD_VARY = [
     ("[noise]\nq = [0.1, 0.1]\n", "noise.q", "list of 7"),
     ("[initial]\nq = [0, 0, 0]\n", "initial.q", "list of 7"),
     ("[initial]\nmu = { uniform = [0, nan] }\n", "initial.mu.uniform", "finite"),
+    ("[initial]\nq = 0.1\nyaw = 0.1\n", "initial.yaw", "not both"),
+    ("[initial]\njoints = [0.1]\n", "initial.joints", "must be a number"),
     ("[weather]\nrain = 1\n", "weather", "unknown key"),
     ("[wind\n", "", "not valid TOML"),
 ]
@@ -109,6 +111,74 @@ def test_bundled_vary_covers_the_realistic_setting():
     assert vary["wind"]["gust_horizontal"][2] >= 0.1 and vary["wind"]["gust_vertical"][2] >= 0.04
     assert vary["noise"]["base_q"] == sensor_noise(7)[0]
     assert vary["noise"]["scale"][1] <= 1 <= vary["noise"]["scale"][2]
+
+
+PAPER_NAMES = """m_u = { relative = 0.15 }
+m1 = { relative = 0.15 }
+m2 = { relative = 0.15 }
+m3 = { relative = 0.15 }
+I_u = { relative = 0.25 }
+I1 = { relative = 0.25 }
+I2 = { relative = 0.25 }
+I3 = { relative = 0.25 }
+"""
+PAPER_INITIAL = """q = [
+    { uniform = [-0.5, 0.5] }, { uniform = [-0.5, 0.5] }, { uniform = [-0.5, 0.5] },
+    { uniform = [-0.2, 0.2] }, { uniform = [-0.1, 0.1] }, { uniform = [-0.1, 0.1] },
+    { uniform = [-0.1, 0.1] },
+]
+"""
+
+
+def test_classes_of_the_bundled_vary_are_the_paper_robots_names_and_fit_every_robot(tmp_path):
+    """``masses``, ``inertias`` and ``position``, ``yaw``, ``joints`` (the bundled default since
+    its paper-only names made it refuse every other robot): for the paper robot the file means
+    what it meant with the names (the file before, rebuilt here), so its draws are unchanged;
+    for every bundled robot every mass and inertia parameter is drawn, and a body's tensor
+    entries share one factor (they stay positive semi-definite)."""
+    from amgen.model.description import load_description
+    from amgen.resources import robots
+
+    bundled = mc.vary_mod.bundled_vary().read_text()
+    classes = "masses = { relative = 0.15 }\ninertias = { relative = 0.25 }\n"
+    initial = (
+        "position = { uniform = [-0.5, 0.5] }\nyaw = { uniform = [-0.2, 0.2] }\n"
+        "joints = { uniform = [-0.1, 0.1] }\n"
+    )
+    assert classes in bundled and bundled.endswith(initial)
+    before = tmp_path / "before.toml"
+    before.write_text(bundled.replace(classes, PAPER_NAMES).replace(initial, PAPER_INITIAL))
+    paper = load_description("paper")
+    old, new = (mc.vary_mod.load_vary(f, paper) for f in (before, mc.vary_mod.bundled_vary()))
+    assert {**old, "path": ""} == {**new, "path": ""} and new["tied"] == {}
+    rng = np.random.default_rng(0)
+    for path in sorted(robots().glob("*.toml")):
+        desc = load_description(path)
+        vary = mc.vary_mod.load_vary(mc.vary_mod.bundled_vary(), desc)
+        drawn = set(vary["mismatch"]) | set(vary["tied"])
+        assert set(desc.mass_parameters()) | set(desc.inertia_parameters()) <= drawn, path.stem
+        assert len(vary["initial"]["q"]) == desc.n
+        nominal = mc.vary_mod.resolve_parameters(desc, None)
+        factors = mc.vary_mod.sample(vary, rng, nominal, desc.n)["factors"]
+        for _, body in desc.bodies():
+            entries = {f for t in body.inertia for f in t.factors}
+            assert len({factors[f] for f in entries}) <= 1, (path.stem, entries)
+    borinot = load_description("borinot")
+    assert mc.vary_mod.load_vary(mc.vary_mod.bundled_vary(), borinot)["tied"]["I1_yz"] == "I1_xx"
+
+
+def test_a_parameter_named_on_its_own_keeps_its_entry_over_its_class(tmp_path):
+    from amgen.model.description import load_description
+
+    path = tmp_path / "v.toml"
+    path.write_text("[mismatch]\nmasses = { relative = 0.1 }\nm2 = { relative = 0.5 }\n")
+    vary = mc.vary_mod.load_vary(path, load_description("paper"))
+    assert vary["mismatch"] == {
+        "m_u": ("uniform", 0.1),
+        "m1": ("uniform", 0.1),
+        "m2": ("uniform", 0.5),
+        "m3": ("uniform", 0.1),
+    }
 
 
 def test_bad_options_exit_2(tmp_path, capsys):

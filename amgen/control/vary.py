@@ -6,15 +6,20 @@ Every number may be fixed (a number) or drawn per run: ``{ uniform = [lo, hi] }`
 * ``[mismatch]``: per plant parameter, ``name = { relative = r, distribution = "uniform" }``
   (default uniform: the plant's value is the description's times ``1 + U(-r, r)``; ``"normal"``:
   times ``1 + N(0, r)``, clipped to ``[0.05, 3]`` so a parameter stays valid). Vector parameters
-  (Gp, Gb, Gd) draw one factor per entry. The controller keeps the description's values: the
-  mismatch is between the model the compensation uses and the plant it drives.
+  (Gp, Gb, Gd) draw one factor per entry. Two names stand for classes of parameters, so that one
+  file fits every robot: ``masses`` (every mass parameter) and ``inertias`` (every inertia: one
+  factor per tensor, its entries scaled together so that it stays positive semi-definite, drawn
+  for the tensor's first parameter in name order); a parameter named on its own takes its own
+  entry instead. The controller keeps the description's values: the mismatch is between the
+  model the compensation uses and the plant it drives.
 * ``[wind]``: ``speed`` (steady horizontal speed, m/s, in a direction drawn uniformly in
   [0, 2 pi)), ``vertical`` (steady, m/s), ``gust_horizontal``, ``gust_vertical`` (standard
   deviations of the Gauss-Markov gusts, m/s) and ``gust_tau`` (s).
 * ``[noise]``: ``scale`` multiplies the standard deviations of
   :func:`amgen.model.hardware.sensor_noise` (or of the lists ``q``, ``mu`` given here).
 * ``[initial]``: offsets added to the scenario's ``q`` and ``mu``: one spec for every
-  coordinate, or a list of n specs.
+  coordinate, or a list of n specs; or, instead of ``q``, ``position`` (x, y, z), ``yaw`` and
+  ``joints`` (each joint), each one spec (absent: 0).
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ from amgen.model.parameters import resolve_parameters
 from amgen.model.tomlcheck import TomlChecker, show
 
 SECTIONS = ("mismatch", "wind", "noise", "initial")
+CLASSES = ("masses", "inertias")  # [mismatch] names that stand for classes of parameters
+COORDINATE_CLASSES = ("position", "yaw", "joints")  # [initial] keys for q's coordinates
 WIND_KEYS = ("speed", "vertical", "gust_horizontal", "gust_vertical", "gust_tau")
 FACTOR_CLIP = (0.05, 3.0)
 
@@ -98,10 +105,11 @@ def load_vary(path, desc) -> dict:
     }
     n, nominal = desc.n, resolve_parameters(desc, None)
     names = set(nominal)
-    for name, entry in c.table(data.get("mismatch", {}), "mismatch", closed=False).items():
+    mismatch = c.table(data.get("mismatch", {}), "mismatch", closed=False)
+    for name, entry in mismatch.items():
         key = f"mismatch.{name}"
-        if name not in names:
-            known = ", ".join(sorted(names))
+        if name not in names and name not in CLASSES:
+            known = ", ".join(sorted(names) + list(CLASSES))
             c.fail(key, f"unknown parameter of robot {desc.name!r} (known: {known})")
         c.table(entry, key, required=("relative",), optional=("distribution",))
         r = c.number(entry["relative"], f"{key}.relative")
@@ -113,6 +121,7 @@ def load_vary(path, desc) -> dict:
         vary["mismatch"][name] = (dist, r)
         if name == "g0":
             c.fail(key, "gravity is not a model error to sample")
+    vary["mismatch"], vary["tied"] = _expand_classes(vary["mismatch"], desc)
     wind = c.table(data.get("wind", {}), "wind", optional=WIND_KEYS)
     for k, v in wind.items():
         vary["wind"][k] = c.spec(v, f"wind.{k}", nonnegative=k != "vertical")
@@ -136,7 +145,15 @@ def load_vary(path, desc) -> dict:
         vary["noise"][f"base_{k}"] = tuple(base)
     if not noise:
         vary["noise"] = {}
-    initial = c.table(data.get("initial", {}), "initial", optional=("q", "mu"))
+    initial = c.table(data.get("initial", {}), "initial", optional=("q", "mu") + COORDINATE_CLASSES)
+    by_class = [k for k in COORDINATE_CLASSES if k in initial]
+    if by_class and "q" in initial:
+        c.fail(f"initial.{by_class[0]}", "give q, or position, yaw and joints, not both")
+    if by_class:
+        specs = {k: c.spec(initial.pop(k), f"initial.{k}") for k in by_class}
+        zero = ("fixed", 0.0, 0.0)
+        counts = (("position", 3), ("yaw", 1), ("joints", n - 4))
+        vary["initial"]["q"] = [specs.get(k, zero) for k, count in counts for _ in range(count)]
     for k, v in initial.items():
         if isinstance(v, list):
             if len(v) != n:
@@ -145,6 +162,39 @@ def load_vary(path, desc) -> dict:
         else:
             vary["initial"][k] = [c.spec(v, f"initial.{k}")] * n
     return vary
+
+
+def _expand_classes(mismatch: dict, desc) -> tuple[dict, dict]:
+    """``masses`` and ``inertias`` replaced by the parameters they stand for (those named on
+    their own keep their entries), and the tied parameters: {entry: the parameter whose factor
+    it takes} for the other entries of each inertia tensor."""
+    out = {k: v for k, v in mismatch.items() if k not in CLASSES}
+    tied = {}
+    if "masses" in mismatch:
+        for name in desc.mass_parameters():
+            out.setdefault(name, mismatch["masses"])
+    if "inertias" in mismatch:
+        for group in _inertia_groups(desc):
+            free = [name for name in group if name not in out]
+            if free:
+                out[free[0]] = mismatch["inertias"]
+                tied.update({name: free[0] for name in free[1:]})
+    return out, tied
+
+
+def _inertia_groups(desc) -> list[list[str]]:
+    """The inertia parameters in the groups that scale together, each sorted by name: an axial
+    inertia alone, a body's tensor entries together (and with any group sharing one of them)."""
+    groups: list[set[str]] = []
+    axial = [desc.base_yaw_inertia] + [j.inertia for j in desc.joints]
+    tensors = [{f for t in body.inertia for f in t.factors} for _, body in desc.bodies()]
+    for names in [{a} for a in axial if a is not None] + tensors:
+        for group in [g for g in groups if g & names]:
+            groups.remove(group)
+            names = names | group
+        if names:
+            groups.append(names)
+    return sorted(sorted(g) for g in groups)
 
 
 def _draw(rng, spec):
@@ -165,6 +215,9 @@ def sample(vary: dict, rng: np.random.Generator, nominal: dict, n: int) -> dict:
         e = rng.uniform(-r, r, size) if dist == "uniform" else rng.normal(0.0, r, size)
         f = np.clip(1.0 + e, *FACTOR_CLIP)
         factors[name] = [float(v) for v in f] if isinstance(nominal[name], list) else float(f[0])
+    for name, leader in vary["tied"].items():  # the other entries of a tensor
+        factors[name] = factors[leader]
+    factors = dict(sorted(factors.items()))
     w = vary["wind"]
     speed = _draw(rng, w.get("speed", ("fixed", 0.0, 0.0)))
     direction = float(rng.uniform(0.0, 2 * math.pi)) if "speed" in w else 0.0
