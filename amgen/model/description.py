@@ -12,6 +12,7 @@ declared parameter names (``"-l2"``, ``"0.5*l3"``), parsed by a small regular gr
 
 from __future__ import annotations
 
+import math
 import re
 from dataclasses import dataclass
 from fractions import Fraction
@@ -565,8 +566,6 @@ def indefinite_inertia(tensor) -> float | None:
 def _symmetric_eigenvalues(a) -> list[float]:
     """Eigenvalues of a symmetric 3x3 matrix (closed form, no numpy import at load time), of the
     matrix scaled to entries of at most 1 (no square overflows: a float's ``**`` raises)."""
-    import math
-
     scale = max(abs(v) for row in a for v in row)
     if scale == 0 or not math.isfinite(scale):
         return [a[0][0], a[1][1], a[2][2]]
@@ -574,8 +573,6 @@ def _symmetric_eigenvalues(a) -> list[float]:
 
 
 def _unit_symmetric_eigenvalues(a) -> list[float]:
-    import math
-
     p1 = a[0][1] ** 2 + a[0][2] ** 2 + a[1][2] ** 2
     trace = a[0][0] + a[1][1] + a[2][2]
     if p1 == 0:

@@ -287,9 +287,8 @@ def import_urdf(
     logger.addHandler(records)
     propagate, logger.propagate = logger.propagate, False
     try:
-        with (
-            warnings.catch_warnings()
-        ):  # sin(inf) in its rpy -> matrix: refused below as not finite
+        with warnings.catch_warnings():
+            # the parser's sin(inf) of an rpy: its origin is refused below, as not finite
             warnings.simplefilter("ignore", RuntimeWarning)
             robot = yourdfpy.URDF.load(
                 str(path),
