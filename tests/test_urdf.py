@@ -157,9 +157,9 @@ def _platform(text: str) -> tuple[float, np.ndarray, np.ndarray]:
 def test_a_base_below_the_root_carries_its_rigid_ancestors(tmp_path):
     """--base need not be the URDF's root (an arm on a larger robot): the links fixed above it are
     part of the platform, in the base frame; a movable joint above ends it (dropped, warned).
-    Expected by hand: ``top`` (mass 2, inertia diag(1, 2, 3) mm^2 kg about its origin) sits, in
+    Expected by hand: ``top`` (mass 2, inertia diag(1, 2, 3) g m^2 about its origin) sits, in
     the base frame, at -Rz(pi/2)^T (0.1, 0.2, 0.3) = (-0.2, 0.1, -0.3), its x axis along the
-    base's -y: the tensor there is diag(2, 1, 3); ``base`` (mass 1) is at the origin."""
+    base's -y: the tensor there is diag(2, 1, 3) g m^2; ``base`` (mass 1) is at the origin."""
     inertial = (
         '<inertial><mass value="{0}"/><inertia ixx="{1}" iyy="{2}" izz="{3}" ixy="0" ixz="0"'
         ' iyz="0"/></inertial>'
