@@ -77,11 +77,9 @@ class SympyBackend(Backend):
 
     @cached_property
     def _functions(self):
-        from amgen.derive import derive_model
-
         from amgen.codegen.functions import command_symbols, expressions
 
-        model = derive_model(self.desc)
+        model = loader.derived_model(self.desc)
         s = model.symbols
         exprs = expressions(model)
         system = exprs.pop("mu_dot")  # forward dynamics: solved numerically, see _evaluate

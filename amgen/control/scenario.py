@@ -21,12 +21,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from amgen import resources
-from amgen.control import inputs
 from amgen.errors import AmgenInputError
 from amgen.limits import MAX_SUBSTEPS, check_steps, read_toml
 from amgen.model.description import bundled_robots, load_description
 from amgen.model.hardware import default_limits
 from amgen.model.tomlcheck import ANGLE_HELP, TomlChecker, show
+from amgen.runtime import inputs
 
 M = 4  # task dimension: xi = [x_e, y_e, z_e, xi_o]
 
@@ -164,7 +164,7 @@ class _Parser(TomlChecker):
     def check_reference(self, reference, T0: float) -> None:
         """The [reference] table and its expressions, validated by building the reference
         (SymPy), unless the same table with the same T0 was validated before by the same amgen
-        sources (:mod:`amgen.control.inputs`: a simulation of a bundled scenario needs no SymPy)."""
+        sources (:mod:`amgen.runtime.inputs`: a simulation of a bundled scenario needs no SymPy)."""
         key = inputs.digest("reference table", repr(reference), repr(T0))
         if inputs.lookup("valid-references", key) is None:
             from amgen.control.references import make_reference

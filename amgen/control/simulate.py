@@ -32,7 +32,6 @@ from pathlib import Path
 import numpy as np
 
 from amgen import atomic, resources
-from amgen.control import inputs
 from amgen.control.scenario import Scenario, load_scenario, scenario_id
 from amgen.errors import AmgenInputError
 from amgen.logs import write_csv
@@ -40,7 +39,7 @@ from amgen.model.description import RobotDescription, load_description
 from amgen.model.hardware import sensor_noise
 from amgen.model.parameter_file import load_delay, load_parameter_file
 from amgen.model.parameters import resolve_parameters
-from amgen.runtime import loader
+from amgen.runtime import inputs, loader
 from amgen.runtime.delay import DelayLine
 
 COMPONENTS = ("wind", "noise", "mismatch")
@@ -267,7 +266,7 @@ class CLoop(_StepLoop):
 
 def _rendered(kind: str, scenario: Scenario, desc: RobotDescription, render, *variant) -> Path:
     """The cached file that ``render()`` makes for this scenario and robot, found through the
-    inputs index (:mod:`amgen.control.inputs`: no rendering, no SymPy) when rendered before."""
+    inputs index (:mod:`amgen.runtime.inputs`: no rendering, no SymPy) when rendered before."""
     key = inputs.digest(kind, repr(scenario), desc.path.read_bytes(), *variant)
     found = inputs.lookup(kind, key)
     if found is not None and Path(found).is_file():

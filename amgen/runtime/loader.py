@@ -1,7 +1,9 @@
 """Loading a robot's generated code: the generated Python modules and the compiled C.
 
 A bundled robot's code is the committed ``generated/`` tree; any other description is derived
-and rendered once per process into the cache (that is the only place the derivation is imported).
+and rendered into the cache once, and found again by a digest of its inputs
+(:mod:`amgen.runtime.inputs`: the description and amgen's sources) without deriving it in a later
+process. This is the only place the derivation is imported.
 The C structs are never restated here: their ctypes layouts come from the generated
 ``am_<robot>_ctypes.py`` (rendered from the same description as the headers), and the shapes of
 every function's outputs from the manifest.
@@ -13,7 +15,7 @@ import ctypes
 import hashlib
 import importlib.util
 import sys
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +23,7 @@ import numpy as np
 from amgen import resources
 from amgen.codegen.manifest import FUNCTIONS, shape_of
 from amgen.model.description import GAIN_NAMES, RobotDescription
-from amgen.runtime import build
+from amgen.runtime import build, inputs
 
 _TREES: dict[RobotDescription, Path] = {}  # descriptions derived in this process
 PRECISIONS = ("double", "float")
@@ -36,22 +38,36 @@ def _is_bundled(desc: RobotDescription) -> bool:
 
 def generated_tree(desc: RobotDescription) -> Path:
     """The generated tree holding this robot: ``generated/`` for a bundled robot, else a tree in
-    the cache (derived once per process and description)."""
+    the cache: the one recorded for the same inputs (the description and amgen's sources) if it
+    is still there, else derived and rendered now (a 7-joint arm: 20-40 s)."""
     if _is_bundled(desc):
         return resources.generated()
     if desc in _TREES and _TREES[desc].is_dir():
         return _TREES[desc]
+    key = inputs.digest("robot tree", repr(desc))
+    known = inputs.lookup("trees", key)
+    if known is None or not Path(known).is_dir():
+        from amgen.codegen.emit import render_tree, write_tree
+
+        files = render_tree([derived_model(desc)])
+        digest = hashlib.sha256("".join(k + v for k, v in files.items()).encode()).hexdigest()
+        tree = resources.cache_dir() / "trees" / f"{desc.name}-{digest[:16]}"
+        if not tree.is_dir():
+            write_tree(files, tree)
+        inputs.record("trees", key, str(tree))
+        known = str(tree)
+    _TREES[desc] = Path(known)
+    return _TREES[desc]
+
+
+@lru_cache(maxsize=1)
+def derived_model(desc: RobotDescription):
+    """``derive_model(desc)``, kept for the next call in this process (``amgen verify``'s tree and
+    its SymPy reference share it; one at a time, so that a process going through many robots
+    does not keep every model)."""
     from amgen.derive import derive_model
 
-    from amgen.codegen.emit import render_tree, write_tree
-
-    files = render_tree([derive_model(desc)])
-    digest = hashlib.sha256("".join(k + v for k, v in files.items()).encode()).hexdigest()[:16]
-    tree = resources.cache_dir() / "trees" / f"{desc.name}-{digest}"
-    if not tree.is_dir():
-        write_tree(files, tree)
-    _TREES[desc] = tree
-    return tree
+    return derive_model(desc)
 
 
 def python_module(desc: RobotDescription, part: str = ""):

@@ -1,14 +1,15 @@
-"""Digests of what a scenario's generated code depends on, known without rendering it (issue 11:
-import only what a command needs).
+"""Digests of what generated code depends on, known without rendering it (issue 11: import only
+what a command needs).
 
 A scenario's reference and closed loop are rendered from SymPy expressions
 (:mod:`amgen.control.refcode`, jinja2 templates) and built into the cache; rendering takes about a
-second and imports SymPy and jinja2. As acados skips regeneration when a hash of the problem
-matches, the cache is also indexed by a digest of the *inputs*: amgen's version and sources
-(``amgen/``, ``derive/``), the templates, the C runtime and the committed generated code, plus
-what the caller names (the scenario, the robot's description file, the precision). A command whose
-scenario code was rendered before finds it through this index without importing SymPy; any change
-of an input gives another digest, hence a fresh render, as before.
+second and imports SymPy and jinja2. A robot of the user's own is derived and rendered into the
+cache (:mod:`amgen.runtime.loader`; 20-40 s for a 7-joint arm). As acados skips regeneration when
+a hash of the problem matches, the cache is also indexed by a digest of the *inputs*: amgen's
+version and sources (``amgen/``, ``derive/``), the templates, the C runtime and the committed
+generated code, plus what the caller names (the scenario, the robot's description, the
+precision). A command whose code was rendered before finds it through this index without
+importing SymPy; any change of an input gives another digest, hence a fresh render, as before.
 """
 
 from __future__ import annotations
