@@ -221,7 +221,7 @@ def mutated_urdf(draw):
     names = sorted({e.get("name") for e in root.iter() if e.get("name")})
     for _ in range(draw(st.integers(1, 3))):
         parents = {child: parent for parent in root.iter() for child in parent}
-        element = draw(st.sampled_from(sorted(parents, key=list(root.iter()).index)))
+        element = draw(st.sampled_from([e for e in root.iter() if e in parents]))
         action = draw(st.sampled_from(["set", "remove", "duplicate"]))
         if action == "set" and element.attrib:
             key = draw(st.sampled_from(sorted(element.attrib)))

@@ -25,7 +25,7 @@ from amgen.codegen.manifest import FUNCTIONS, shape_of
 from amgen.model.description import GAIN_NAMES, RobotDescription
 from amgen.runtime import build, inputs
 
-_TREES: dict[RobotDescription, Path] = {}  # descriptions derived in this process
+_TREES: dict[RobotDescription, Path] = {}  # trees found or derived in this process
 PRECISIONS = ("double", "float")
 
 
