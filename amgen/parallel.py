@@ -30,6 +30,14 @@ objects' headers (which copies each page the fork shared). so101's ``amgen gener
 workers' full collections 4 -> 0 (0.75 s of collection), the minor page faults of all its
 processes 398 -> 351 thousand; the ``yx`` 7-joint arm's collections 2.0 -> 0.4 s, its faults 330
 -> 284 thousand (``gc.callbacks``, ``/usr/bin/time``, 2026-12-24; the same files).
+
+While a pool is open, BLAS (numpy's OpenBLAS) runs one thread in this process and in each
+worker (``threadpoolctl``): the processes already fill the cores, and OpenBLAS's threads wait
+for work by spinning, on the cores the workers need. so101's identifiability SVD, run here
+while the workers form the CSE, took 0.83 s with its default two threads and 0.12 s with one;
+the whole ``amgen generate`` of so101 12.8-14.7 s of wall time against 11.2-11.9 s, the
+workers' CPU time 15.3-18.2 s against 14.2-14.8 s (three runs each, alternating, with
+``OPENBLAS_NUM_THREADS=1``; 2026-12-25).
 """
 
 from __future__ import annotations
@@ -107,10 +115,12 @@ def process_pool(workers: int, context=None):
     block by an exception (an error, Ctrl-C, SIGTERM, a worker's error) kills the workers and
     drops the tasks not started. The executor's own exit would wait for every task submitted,
     minutes for a large robot: ``timeout 420 amgen generate`` of a 14-joint arm kept computing
-    after its SIGTERM until killed."""
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    after its SIGTERM until killed. While it is open, this process and the workers run BLAS on
+    one thread."""
+    pool = ProcessPoolExecutor(workers, context, initializer=_one_blas_thread)
     try:
-        yield pool
+        with _one_blas_thread():
+            yield pool
     except BaseException:
         # Python 3.14 has ``terminate_workers``; before it, the executor's processes. Their
         # deaths break the pool: its thread then reaps them and ends, which shutdown waits for
@@ -119,3 +129,12 @@ def process_pool(workers: int, context=None):
         pool.shutdown(cancel_futures=True)
         raise
     pool.shutdown()
+
+
+def _one_blas_thread():
+    """BLAS limited to one thread in this process (also a context manager: the limit is lifted
+    on leaving it). numpy is loaded first: only the libraries loaded are limited."""
+    import numpy  # noqa: F401
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")

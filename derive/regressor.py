@@ -396,7 +396,8 @@ def identifiability(reg: Regressor, syms: ModelSymbols, values: list[float]) -> 
     params = syms.parameters
     jac = parameter_jacobian(reg.theta, params, values)
     scaled = jac * np.array([abs(v) if v else 1.0 for v in values])  # relative perturbations
-    _, singular, vt = np.linalg.svd(scaled)
+    # the null space needs all of V's rows; U only its first columns (1079 x 115 for so101)
+    _, singular, vt = np.linalg.svd(scaled, full_matrices=scaled.shape[0] < scaled.shape[1])
     rank = int(np.count_nonzero(singular > _rank_tolerance(scaled, singular)))
     present = set().union(*(t.free_symbols for t in reg.theta))
     absent = [p.name for p in params if p not in present]

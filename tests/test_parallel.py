@@ -8,9 +8,11 @@ import multiprocessing
 import os
 import time
 
+import numpy as np
 import pytest
 import sympy as sp
 from amgen.derive.simplify import pythagorean_polynomials
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from amgen.codegen.emit import _derive_and_render
 from amgen.parallel import forked_map, process_pool
@@ -138,3 +140,22 @@ def test_a_pool_left_normally_waits_for_its_results():
     with process_pool(2) as pool:
         assert list(pool.map(abs, [-1, -2, 3])) == [1, 2, 3]
     assert multiprocessing.active_children() == []
+
+
+def _blas_threads() -> list[int]:
+    return [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+
+
+def test_blas_runs_one_thread_a_process_while_a_pool_is_open():
+    """The workers fill the cores: OpenBLAS's own threads would spin on them (so101's SVD 0.83
+    s against 0.12 s, ``amgen.parallel``). Limited here and in the workers, lifted after."""
+    np.linalg.svd(np.eye(3))  # BLAS loaded
+    libraries = len(_blas_threads())
+    assert libraries, "numpy's BLAS is not seen by threadpoolctl"
+    one, two = [1] * libraries, [2] * libraries
+    with threadpool_limits(limits=2, user_api="blas"):  # a default above one on any host
+        workers, here = forked_map(lambda x: _blas_threads(), [1, 2], 2, _blas_threads)
+        assert workers == [one, one] and here == one
+        with process_pool(2) as pool:
+            assert pool.submit(_blas_threads).result() == one
+        assert _blas_threads() == two
