@@ -267,6 +267,68 @@ def test_unusable_numbers_are_errors_that_name_them(tmp_path, old, new, message)
         import_urdf(path, "base", "a")
 
 
+def _with_inertia(tmp_path, link: str, tensor) -> Path:
+    """The two-link robot of :func:`_write` with ``link``'s tensor ``[[xx, xy, xz], ...]``."""
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a"))
+    (xx, xy, xz), (_, yy, yz), (_, _, zz) = tensor
+    old = f'<link name="{link}"><inertial><mass value="1"/><inertia ixx="1" iyy="1" izz="1" ixy="0"'
+    new = f'<link name="{link}"><inertial><mass value="1"/><inertia ixx="{xx!r}" iyy="{yy!r}" '
+    new += f'izz="{zz!r}" ixy="{xy!r}"'
+    text = path.read_text().replace(old, new, 1)
+    text = text.replace(f'{new} ixz="0" iyz="0"', f'{new} ixz="{xz!r}" iyz="{yz!r}"', 1)
+    assert f'ixz="{xz!r}"' in text or xz == 0
+    path.write_text(text)
+    return path
+
+
+def test_a_zero_tensor_with_a_rounding_product_is_snapped_not_refused(tmp_path):
+    """icub_reduced.urdf's head: ixx = iyy = izz = 0, ixz = 2.40741e-35. Relative to its trace
+    (0) no product was small, and the tensor, indefinite by 2.4e-35, was refused; a product
+    below the link's mass times LENGTH_TOLERANCE^2 (1e-12 kg m^2 here) is now snapped."""
+    tiny = [[0.0, 0.0, 2.40741e-35], [0.0, 0.0, 0.0], [2.40741e-35, 0.0, 0.0]]
+    path = _with_inertia(tmp_path, "a", tiny)
+    result = import_urdf(path, "base", "a")
+    assert any(
+        n.startswith("links.a.inertial.inertia.ixz: 2.40741e-35 -> 0") for n in result.snapped
+    )
+    joint = tomllib.loads(result.text)["arm"]["joint"][0]
+    assert joint["body"]["inertia"][3:] == [0, 0, 0]
+    with pytest.raises(
+        FileError,
+        match=r"links\.a\.inertial\.inertia: is not positive "
+        r"semi-definite .*without --no-snap its products of inertia would be",
+    ):
+        import_urdf(path, "base", "a", snap=False)
+    large = [[0.0, 0.0, 1e-11], [0.0, 0.0, 0.0], [1e-11, 0.0, 0.0]]  # above the floor: refused
+    with pytest.raises(FileError, match="is not positive semi-definite"):
+        import_urdf(_with_inertia(tmp_path, "a", large), "base", "a")
+
+
+def test_a_product_is_not_snapped_where_that_makes_the_tensor_indefinite(tmp_path):
+    """A singular tensor (rank 2) whose ixy, 3.9e-9, is within 1e-6 of the trace: set to 0,
+    the smallest eigenvalue would be -5.3e-10, and the description written would not load.
+    The tensor is kept as it is."""
+    singular = [
+        [0.033259783401407124, 3.8838212871339595e-09, -0.11511829401613416],
+        [3.8838212871339595e-09, 0.2875332318394924, -0.07439159144589659],
+        [-0.11511829401613416, -0.07439159144589659, 0.41769266107781083],
+    ]
+    result = import_urdf(_with_inertia(tmp_path, "a", singular), "base", "a")
+    assert not [n for n in result.snapped if "inertia" in n]
+    description = tmp_path / "a.toml"
+    description.write_text(result.text)
+    load_description(description)  # a possible inertia: it loads
+
+
+def test_snapped_axis_components_are_reported_as_numbers(tmp_path):
+    """icub's axes (``6.12323e-17``) were reported as ``np.float64(6.12323e-17) -> 0``."""
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a"))
+    path.write_text(
+        path.read_text().replace('<axis xyz="0 1 0"/>', '<axis xyz="6.12323e-17 1 0"/>')
+    )
+    assert import_urdf(path, "base", "a").snapped == ["joints.j1.axis[0]: 6.12323e-17 -> 0"]
+
+
 def test_closed_chain_is_an_error(tmp_path):
     path = _write(
         tmp_path,

@@ -27,7 +27,8 @@ replacement is reported:
 * angles (``rpy``) within ``ANGLE_TOLERANCE`` of a multiple of pi/2 -> that multiple;
 * axis components (of the unit axis) within ``AXIS_TOLERANCE`` of 0 or +-1 -> 0 or +-1;
 * lengths (joint ``xyz``, centres of mass) within ``LENGTH_TOLERANCE`` of 0 -> 0;
-* products of inertia within ``INERTIA_TOLERANCE`` times the link's trace of 0 -> 0.
+* products of inertia within ``INERTIA_TOLERANCE`` times the link's trace (at least its mass
+  times ``LENGTH_TOLERANCE`` squared) of 0 -> 0, where the tensor stays positive semi-definite.
 """
 
 from __future__ import annotations
@@ -181,27 +182,32 @@ class _Importer:
         for i, v in enumerate(unit):
             target = float(round(v))
             if self.snap and v != target and abs(v - target) <= AXIS_TOLERANCE:
-                self.snapped.append(f"{key}[{i}]: {v!r} -> {target:g}")
+                self.snapped.append(f"{key}[{i}]: {float(v)!r} -> {target:g}")
                 v = target
             out.append(float(v) + 0.0)
         return np.array(out) if self.snap else a
 
-    def inertia(self, tensor: np.ndarray, key: str) -> np.ndarray:
+    def inertia(self, tensor: np.ndarray, key: str, mass: float) -> np.ndarray:
+        """The link's tensor, its products of inertia snapped if that leaves it a possible
+        inertia (as it is if only the unsnapped one is); an error if neither is."""
         from amgen.model.description import indefinite_inertia
 
         tensor = np.array(tensor, float)
         if tensor.shape != (3, 3) or not np.all(np.isfinite(tensor)):
             self.fail(key, "must be six finite numbers (ixx, ixy, ixz, iyy, iyz, izz)")
+        snapped, notes = _snapped_products(tensor, key, mass)
+        if self.snap:
+            for candidate, replaced in ((snapped, notes), (tensor, [])):
+                if indefinite_inertia(candidate.tolist()) is None:
+                    self.snapped += replaced
+                    return candidate
         lowest = indefinite_inertia(tensor.tolist())
-        if lowest is not None:
-            self.fail(key, f"is not positive semi-definite (smallest eigenvalue {lowest:.6g})")
-        trace = float(np.trace(tensor))
-        for i, j, name in ((0, 1, "ixy"), (0, 2, "ixz"), (1, 2, "iyz")):
-            v = tensor[i, j]
-            if v != 0 and self.snap and abs(v) <= INERTIA_TOLERANCE * trace:
-                self.snapped.append(f"{key}.{name}: {float(v)!r} -> 0")
-                tensor[i, j] = tensor[j, i] = 0.0
-        return tensor
+        if lowest is None:
+            return tensor
+        hint = ""
+        if not self.snap and indefinite_inertia(snapped.tolist()) is None:
+            hint = "; without --no-snap its products of inertia would be snapped to 0"
+        self.fail(key, f"is not positive semi-definite (smallest eigenvalue {lowest:.6g}){hint}")
 
     # -- geometry ---------------------------------------------------------------------------
 
@@ -224,6 +230,21 @@ class _Importer:
             del self.snapped[before:]
             rpy = [_Angle(v) if v != 0 else _Angle(0.0, 0) for v in angles]
         return rpy
+
+
+def _snapped_products(tensor: np.ndarray, key: str, mass: float) -> tuple[np.ndarray, list]:
+    """``(tensor with its products of inertia within the tolerance of 0 set to 0, the notes of
+    each)``. The tolerance: ``INERTIA_TOLERANCE`` of the trace, and at least the inertia of the
+    link's mass at ``LENGTH_TOLERANCE`` (a link whose diagonal is 0: icub's head, ``ixz`` 2.4e-35
+    and nothing else)."""
+    tolerance = max(INERTIA_TOLERANCE * float(np.trace(tensor)), mass * LENGTH_TOLERANCE**2)
+    snapped, notes = tensor.copy(), []
+    for i, j, name in ((0, 1, "ixy"), (0, 2, "ixz"), (1, 2, "iyz")):
+        v = tensor[i, j]
+        if v != 0 and abs(v) <= tolerance:
+            notes.append(f"{key}.{name}: {float(v)!r} -> 0")
+            snapped[i, j] = snapped[j, i] = 0.0
+    return snapped, notes
 
 
 def _rpy(R) -> tuple[float, float, float]:
@@ -404,7 +425,9 @@ def import_urdf(
             imp.fail(f"{key}.mass", f"must be finite and >= 0, got {mass}")
         xyz, rpy = imp.origin(inertial.origin, f"{key}.origin")
         tensor = imp.inertia(
-            np.zeros((3, 3)) if inertial.inertia is None else inertial.inertia, f"{key}.inertia"
+            np.zeros((3, 3)) if inertial.inertia is None else inertial.inertia,
+            f"{key}.inertia",
+            mass,
         )
         frame = pose[link_name]
         R = _matmul(frame.R, _rotation(rpy))
@@ -497,7 +520,7 @@ def _render(imp, path, robot, base, tip, name, movable, joint_frames, bodies, ti
     def body_table(suffix, body, where):
         tensor = body.inertia
         if len(body.links) > 1:
-            tensor = imp.inertia(tensor, f"{where} (merged)")
+            tensor = imp.inertia(tensor, f"{where} (merged)", body.mass)
         mass = param(f"m{suffix}", body.mass, "kg", f"{where}: mass")
         com = vector(f"c{suffix}", body.com, "m", f"{where}: centre of mass")
         entries = []
