@@ -56,7 +56,14 @@ def cmd_generate(args) -> int:
 def cmd_import_urdf(args) -> int:
     from amgen.model.urdf import import_urdf, write_description
 
-    result = import_urdf(args.urdf, args.base, args.tip, name=args.name, snap=not args.no_snap)
+    result = import_urdf(
+        args.urdf,
+        args.base,
+        args.tip,
+        name=args.name,
+        snap=not args.no_snap,
+        **({} if args.angle_tolerance is None else {"angle_tolerance": args.angle_tolerance}),
+    )
     for line in result.warnings:
         print(f"amgen: warning: {line}", file=sys.stderr)
     for line in result.snapped:
@@ -296,6 +303,12 @@ def parser() -> argparse.ArgumentParser:
     imp.add_argument("--out", metavar="robot.toml", help="output file (default: stdout)")
     imp.add_argument(
         "--no-snap", action="store_true", help="keep rounded values (1.5708 for pi/2) as they are"
+    )
+    imp.add_argument(
+        "--angle-tolerance",
+        type=float,
+        metavar="RAD",
+        help="snap angles within RAD of a multiple of pi/2 (default 0.0001, urdf.ANGLE_TOLERANCE)",
     )
     imp.set_defaults(run=cmd_import_urdf)
 

@@ -329,6 +329,50 @@ def test_snapped_axis_components_are_reported_as_numbers(tmp_path):
     assert import_urdf(path, "base", "a").snapped == ["joints.j1.axis[0]: 6.12323e-17 -> 0"]
 
 
+def test_an_angle_near_a_right_angle_is_named_and_a_wider_tolerance_snaps_it(tmp_path):
+    """tiago_pro.urdf writes pi as 3.14 (1.6e-3 rad off): not snapped, every term after it is
+    a sum, and its derivation grew past 12 GB. The import names it and the tolerance to use."""
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a"))
+    path.write_text(
+        path.read_text().replace(
+            '<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><origin rpy="0 0 3.14"/>'
+        )
+    )
+    kept = import_urdf(path, "base", "a", name="r")
+    warning, dropped = kept.warnings
+    assert dropped == "links off the base-to-tip path dropped: b, c"
+    assert warning.startswith("joints.j1.origin.rpy[2]: 3.14 is 0.0016 rad from pi, beyond the")
+    assert warning.endswith("If it means pi, import with --angle-tolerance 0.0032")
+    assert "rpy = [0, 0, 3.14]" in kept.text
+    wider = import_urdf(path, "base", "a", name="r", angle_tolerance=0.0032)
+    assert wider.warnings == [dropped] and wider.snapped == ["joints.j1.origin.rpy[2]: 3.14 -> pi"]
+    assert 'rpy = [0, 0, "pi"]' in wider.text
+    assert "--angle-tolerance 0.0032`" in wider.text.splitlines()[0]  # the command to re-import
+    assert import_urdf(path, "base", "a", name="r", snap=False).warnings == [dropped]
+    for bad in (0.0, -1.0, float("nan"), 1.0):
+        with pytest.raises(FileError, match=r"--angle-tolerance: must be in \(0, pi/4\) rad"):
+            import_urdf(path, "base", "a", name="r", angle_tolerance=bad)
+
+
+def test_the_cli_takes_the_angle_tolerance(tmp_path):
+    path = _write(tmp_path, _joint("j1", "revolute", "base", "a"))
+    path.write_text(
+        path.read_text().replace(
+            '<axis xyz="0 1 0"/>', '<axis xyz="0 1 0"/><origin rpy="0 0 3.14"/>'
+        )
+    )
+    command = [sys.executable, "-m", "amgen.cli", "import-urdf", str(path), "--base", "base"]
+    command += ["--tip", "a", "--name", "r", "--angle-tolerance", "0.0032"]
+    run = subprocess.run(command, capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert 'rpy = [0, 0, "pi"]' in run.stdout
+    assert "amgen: snapped: joints.j1.origin.rpy[2]: 3.14 -> pi" in run.stderr
+    run = subprocess.run(command[:-1] + ["x"], capture_output=True, text=True)
+    assert run.returncode == 2 and "--angle-tolerance" in run.stderr
+    usage = subprocess.run(command[:4] + ["--help"], capture_output=True, text=True).stdout
+    assert f"(default {ANGLE_TOLERANCE:g}, urdf.ANGLE_TOLERANCE)" in " ".join(usage.split())
+
+
 def test_closed_chain_is_an_error(tmp_path):
     path = _write(
         tmp_path,

@@ -24,7 +24,8 @@ Snapping (on by default, ``--no-snap`` turns it off): URDF files round their num
 generated code. Within the tolerances below values are replaced by their exact intent, and each
 replacement is reported:
 
-* angles (``rpy``) within ``ANGLE_TOLERANCE`` of a multiple of pi/2 -> that multiple;
+* angles (``rpy``) within ``ANGLE_TOLERANCE`` (``--angle-tolerance``) of a multiple of pi/2 ->
+  that multiple (one within ``NEAR_RIGHT_ANGLE`` but not snapped is named in a warning);
 * axis components (of the unit axis) within ``AXIS_TOLERANCE`` of 0 or +-1 -> 0 or +-1;
 * lengths (joint ``xyz``, centres of mass) within ``LENGTH_TOLERANCE`` of 0 -> 0;
 * products of inertia within ``INERTIA_TOLERANCE`` times the link's trace (at least its mass
@@ -46,6 +47,9 @@ import numpy as np
 from amgen.errors import FileError
 
 ANGLE_TOLERANCE = 1e-4  # rad: covers 4-5 significant digits (1.5708 - pi/2 = 3.7e-6)
+# rad: an angle this close to a multiple of pi/2 but not snapped is named in a warning
+# (tiago_pro.urdf writes pi as 3.14, 1.6e-3 rad off; kept, it made a derivation of many GB)
+NEAR_RIGHT_ANGLE = 1e-2
 AXIS_TOLERANCE = 1e-6
 LENGTH_TOLERANCE = 1e-6  # m: a micrometre, below any CAD model's meaning
 INERTIA_TOLERANCE = 1e-6  # relative to the link's trace Ixx + Iyy + Izz
@@ -144,8 +148,8 @@ def _axis_number(value: float) -> str:
 
 
 class _Importer:
-    def __init__(self, path: Path, snap: bool):
-        self.path, self.snap = path, snap
+    def __init__(self, path: Path, snap: bool, angle_tolerance: float = ANGLE_TOLERANCE):
+        self.path, self.snap, self.angle_tolerance = path, snap, angle_tolerance
         self.snapped: list[str] = []
         self.warnings: list[str] = []
 
@@ -159,12 +163,24 @@ class _Importer:
         quarter = round(value / (math.pi / 2))
         if value == 0:
             return _Angle(0.0, 0)
-        if self.snap and abs(value - quarter * math.pi / 2) <= ANGLE_TOLERANCE:
-            exact = _Angle(quarter * math.pi / 2, quarter)
+        off = abs(value - quarter * math.pi / 2)
+        exact = _Angle(quarter * math.pi / 2, quarter)
+        if self.snap and off <= self.angle_tolerance:
             if value != exact.value:
                 self.snapped.append(f"{key}: {value!r} -> {exact.text().strip(chr(34))}")
             return exact
+        if self.snap and off <= NEAR_RIGHT_ANGLE:
+            self.warnings.append(self._near_miss(key, value, off, exact.text().strip(chr(34))))
         return _Angle(value)
+
+    def _near_miss(self, key: str, value: float, off: float, meant: str) -> str:
+        wide_enough = 2 * float(f"{off:.1e}")  # above off, two digits
+        return (
+            f"{key}: {value!r} is {off:.2g} rad from {meant}, beyond the snapping tolerance of "
+            f"{self.angle_tolerance:g} rad: kept as it is, every term after it is a sum (a much "
+            f"larger derivation). If it means {meant}, import with --angle-tolerance "
+            f"{wide_enough:.2g}"
+        )
 
     def length(self, value: float, key: str) -> float:
         value = float(value)
@@ -226,7 +242,7 @@ class _Importer:
         angles = _rpy(R)
         before = len(self.snapped)
         rpy = [self.angle(v, f"{key}[{i}]") for i, v in enumerate(angles)]
-        if np.max(np.abs(_rotation(rpy) - R)) > 2 * ANGLE_TOLERANCE:
+        if np.max(np.abs(_rotation(rpy) - R)) > 2 * self.angle_tolerance:
             del self.snapped[before:]
             rpy = [_Angle(v) if v != 0 else _Angle(0.0, 0) for v in angles]
         return rpy
@@ -288,9 +304,15 @@ class _Frame:
 
 
 def import_urdf(
-    path, base: str, tip: str, name: str | None = None, snap: bool = True
+    path,
+    base: str,
+    tip: str,
+    name: str | None = None,
+    snap: bool = True,
+    angle_tolerance: float = ANGLE_TOLERANCE,
 ) -> ImportResult:
     """Read ``path`` and return the description text; raise :class:`UrdfError` on bad input.
+    ``angle_tolerance``: how far (rad) from a multiple of pi/2 an angle is snapped to it.
 
     The text depends only on the file's content and name and on the options (deterministic), so
     a committed description can be checked by importing again.
@@ -300,7 +322,11 @@ def import_urdf(
     path = Path(path)
     command = f"amgen import-urdf {path.name} --base {base} --tip {tip}"
     command += (f" --name {name}" if name else "") + ("" if snap else " --no-snap")
-    imp = _Importer(path, snap)
+    imp = _Importer(path, snap, angle_tolerance)
+    if not (math.isfinite(angle_tolerance) and 0 < angle_tolerance < math.pi / 4):
+        imp.fail("--angle-tolerance", f"must be in (0, pi/4) rad, got {angle_tolerance}")
+    if angle_tolerance != ANGLE_TOLERANCE:
+        command += f" --angle-tolerance {angle_tolerance!r}"
     if not path.is_file():
         imp.fail("", "no such URDF file")
     logger = logging.getLogger("yourdfpy")
