@@ -62,7 +62,19 @@ ARMS = {
     "tiago": ("tiago.urdf", "torso_lift_link", "arm_tool_link"),
     "baxter": ("baxter.urdf", "left_arm_mount", "left_hand_link"),
     "b1_z1": ("b1-z1.urdf", "trunk", "gripperMover"),
+    # held out, a second set (2026-12-25, later): a finger, a pendulum, legs, a hand's finger,
+    # humanoid and mobile manipulators' arms (the last three with --base below the URDF's root)
+    "finger_edu": ("finger_edu.urdf", "base_link", "finger_tip_link"),
+    "double_pendulum": ("double_pendulum_continuous.urdf", "base_link", "link2"),
+    "solo12_leg": ("solo12.urdf", "base_link", "FL_FOOT"),
+    "go2_leg": ("go2.urdf", "base", "FL_foot"),
+    "allegro_index": ("allegro_right_hand.urdf", "palm_link", "link_3.0_tip"),
+    "icub_arm": ("icub_reduced.urdf", "chest", "l_hand_dh_frame"),
+    "pr2_arm": ("pr2.urdf", "torso_lift_link", "l_gripper_tool_frame"),
+    "g1_arm": ("g1_29dof_rev_1_0.urdf", "torso_link", "left_wrist_yaw_link"),
 }
+# not in ARMS: tiago_pro.urdf's left arm (torso_lift_link to arm_left_tool_link) writes pi as
+# 3.14; imported with the default snapping its derivation passed 12 GB (benchmarks/README.md)
 
 
 def urdf_path(file_name: str) -> Path:
@@ -105,12 +117,15 @@ def _import(name: str, out: Path) -> tuple[Path, list[str]]:
 
 def _verify(description: Path, timeout: float) -> str:
     """``amgen verify --states 100`` in a fresh process: "12/12", or the checks that failed."""
-    run = subprocess.run(
-        [*amgen_command(), "verify", "--robot", str(description), "--states", "100"],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
+    try:
+        run = subprocess.run(
+            [*amgen_command(), "verify", "--robot", str(description), "--states", "100"],
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
+    except subprocess.TimeoutExpired:  # the arm's row says so; the next arms still run
+        return f"timed out after {timeout:.0f} s"
     summary = re.search(r"(\d+) passed, (\d+) failed", run.stdout)
     if summary is None:
         return f"error (exit {run.returncode}): {run.stderr.strip().splitlines()[-1:]}"
