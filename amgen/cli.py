@@ -563,6 +563,13 @@ def parser() -> argparse.ArgumentParser:
     return top
 
 
+OUT_OF_MEMORY = (
+    "out of memory; files being written were left as they were. A robot's derivation grows with "
+    "angles close to but not exactly multiples of pi/2 (import the URDF with snapping, or with a "
+    "wider --angle-tolerance, as its warnings propose) and with its joints"
+)
+
+
 def main(argv=None) -> int:
     import os
     import signal
@@ -583,6 +590,9 @@ def main(argv=None) -> int:
         except KeyboardInterrupt:
             print("amgen: interrupted; files being written were left as they were", file=sys.stderr)
             status = 130
+        except MemoryError:  # what the limits did not foresee (tiago_pro's unsnapped 3.14s)
+            print(f"amgen: error: {OUT_OF_MEMORY}", file=sys.stderr)
+            status = 2
         except BrokenPipeError:  # `amgen eval ... | head`: the reader left
             os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
             status = 141

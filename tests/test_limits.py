@@ -322,3 +322,20 @@ def test_a_bad_polynomial_limit_is_an_error_before_any_work(tmp_path, capsys, mo
     assert code == 2 and not out.exists()
     problem = "must be a positive integer (a number of terms)"
     assert err == f"amgen: error: AMGEN_MAX_POLYNOMIAL_TERMS={value!r}: {problem}\n"
+
+
+def test_running_out_of_memory_is_one_line_not_a_traceback(tmp_path, capsys, monkeypatch):
+    """tiago_pro.urdf imported without snapping its 3.14s: a MemoryError in a Christoffel
+    worker (under ``ulimit -v``) came out as a traceback; no limit had refused it."""
+    import amgen.cli
+
+    def exhausted(args):
+        raise MemoryError
+
+    monkeypatch.setattr(amgen.cli, "cmd_generate", exhausted)
+    out = tmp_path / "tree"
+    assert main(["generate", "--robot", "paper", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("amgen: error: out of memory;") and "Traceback" not in err
+    assert "--angle-tolerance" in err and err.count("\n") == 1
+    assert not out.exists()
