@@ -34,10 +34,10 @@ processes 398 -> 351 thousand; the ``yx`` 7-joint arm's collections 2.0 -> 0.4 s
 While a pool is open, BLAS (numpy's OpenBLAS) runs one thread in this process and in each
 worker (``threadpoolctl``): the processes already fill the cores, and OpenBLAS's threads wait
 for work by spinning, on the cores the workers need. so101's identifiability SVD, run here
-while the workers form the CSE, took 0.83 s with its default two threads and 0.12 s with one;
-the whole ``amgen generate`` of so101 12.8-14.7 s of wall time against 11.2-11.9 s, the
-workers' CPU time 15.3-18.2 s against 14.2-14.8 s (three runs each, alternating, with
-``OPENBLAS_NUM_THREADS=1``; 2026-12-25).
+while the workers form the CSE, took 0.83 s with its default two threads and 0.12-0.15 s with
+one (2026-12-25). Whole runs of ``amgen generate`` alternating with and without the limit moved
+within the host's noise (``benchmarks/README.md``, "One BLAS thread while the workers
+compute").
 """
 
 from __future__ import annotations
