@@ -115,12 +115,17 @@ C_BOILERPLATE = [
         r"\w+\[i\] = AM_REAL\(0\.0\);",
         r"\w+\.setZero\(\);",
         r"return pp;",
+        r"am_real w\[\d+\];",  # the work array of a function in parts
+        r"std::array<Scalar, \d+> w;",
     )
 ]
+PART_CALL = re.compile(r"(?P<name>\w+_part\d+)\((?:[\w.()]+, )*[\w.()]+\)")
 
 
-def c_body_ops(body: str) -> Counter:
-    """Operations of a C or C++ function body (its text between the braces)."""
+def c_body_ops(body: str, parts: dict | None = None) -> Counter:
+    """Operations of a C or C++ function body (its text between the braces); a call of a part
+    of the function (``amgen/codegen/parts.py``) counts the operations of that part's body
+    (``parts``: by name)."""
     body = re.sub(r"/\*.*?\*/|//[^\n]*", "", body, flags=re.DOTALL)
     kept = [
         line
@@ -131,6 +136,10 @@ def c_body_ops(body: str) -> Counter:
     statements = "\n".join(kept).split(";")
     assert statements[-1].strip() == "", f"statement without ';': {statements[-1]!r}"
     for statement in statements[:-1]:
+        call = PART_CALL.fullmatch(statement.strip())
+        if call:
+            ops += parts[call["name"]]
+            continue
         m = C_ASSIGNMENT.fullmatch(statement.strip())
         assert m, f"unaccounted statement {statement.strip()!r}"
         ops += count_text(m.group("expr"))
@@ -200,14 +209,20 @@ def functions_c(robot: str, read=read):
     source = read(f"c/am_{robot}.c")
     header = read(f"c/am_{robot}.h")
     found = []
+    part = (
+        r"\n/\* am_\w+, part \d+ of \d+; (?P<ops>\d+ operations \([^\n]*\))\. \*/"
+        r"\nstatic AM_NOINLINE void (?P<name>am_\w+)\([^{]*\)\n\{\n(?P<body>.*?)\n\}\n"
+    )
+    parts = _parts(found, "c", part, source)
     pattern = (
-        r"\n/\* [^\n]*; (?P<ops>\d+ operations \([^\n]*\))\. \*/\nvoid (?P<name>am_\w+)\("
-        r"[^{]*\)\n\{\n(?P<body>.*?)\n\}\n"
+        r"\n/\* [^\n]*; (?P<ops>\d+ operations \([^\n]*\))\.(?:\n \* In \d+ parts [^\n]*)? \*/"
+        r"\nvoid (?P<name>am_\w+)\([^{]*\)\n\{\n(?P<body>.*?)\n\}\n"
     )
     for m in re.finditer(pattern, source, re.DOTALL):
-        found.append(("c", m["name"], parse_ops(m["ops"]), c_body_ops(m["body"])))
+        found.append(("c", m["name"], parse_ops(m["ops"]), c_body_ops(m["body"], parts)))
         declared = re.search(
-            r"\n \* (\d+ operations \([^\n]*\)), \d+ temporaries\. \*/\nvoid " + m["name"] + r"\(",
+            r"\n \* (\d+ operations \([^\n]*\)), \d+ temporaries(?:; in \d+ parts[^/]*)?\. \*/"
+            r"\nvoid " + m["name"] + r"\(",
             header,
         )
         assert declared, m["name"]
@@ -231,15 +246,31 @@ def functions_c(robot: str, read=read):
     return found
 
 
+def _parts(found: list, where: str, pattern: str, source: str) -> dict:
+    """The parts of the functions in parts (``amgen/codegen/parts.py``): each part's comment
+    and body in ``found``, its counted operations by name."""
+    parts = {}
+    for m in re.finditer(pattern, source, re.DOTALL):
+        parts[m["name"]] = c_body_ops(m["body"])
+        found.append((where, m["name"], parse_ops(m["ops"]), parts[m["name"]]))
+    return parts
+
+
 def functions_cpp(robot: str, read=read):
     source = read(f"cpp/am_{robot}.hpp")
     found = []
+    part = (
+        r"\n// \w+, part \d+ of \d+; (?P<ops>\d+ operations \([^\n]*\))\."
+        r"\ntemplate <typename Scalar>\nAM_NOINLINE void (?P<name>\w+)\([^{]*\) \{"
+        r"\n(?P<body>.*?)\n\}\n"
+    )
+    parts = _parts(found, "cpp", part, source)
     pattern = (
-        r"\n// [^\n]*; (?P<ops>\d+ operations \([^\n]*\))\.\ntemplate <typename Scalar>\n"
-        r"void (?P<name>\w+)\([^{]*\) \{\n(?P<body>.*?)\n\}\n"
+        r"\n// [^\n]*; (?P<ops>\d+ operations \([^\n]*\))\.(?:\n// In \d+ parts [^\n]*)?"
+        r"\ntemplate <typename Scalar>\nvoid (?P<name>\w+)\([^{]*\) \{\n(?P<body>.*?)\n\}\n"
     )
     for m in re.finditer(pattern, source, re.DOTALL):
-        found.append(("cpp", m["name"], parse_ops(m["ops"]), c_body_ops(m["body"])))
+        found.append(("cpp", m["name"], parse_ops(m["ops"]), c_body_ops(m["body"], parts)))
     prepared = re.search(
         r"\n// Validate the parameters and compute the prepared constants "
         r"\((?P<ops>\d+ operations \(.*?\))\)\..*?\n    pp\.params = p;\n"

@@ -26,6 +26,7 @@ from amgen.parallel import process_pool
 
 from .ir import FunctionIR, ModelIR, ScForm, model_ir_and, sc_form
 from .manifest import PLANT_FUNCTIONS, SC_FORMS
+from .parts import Layout, layout
 from .printers import Spellings
 from .structs import CONTROL_STRUCTS
 from .templating import environment
@@ -115,7 +116,12 @@ def _sc_context(form: ScForm, backend: str, spellings: Spellings, n: int) -> dic
 
 
 def _function_context(
-    fn: FunctionIR, form: ScForm | None, backend: str, spellings: Spellings, n: int
+    fn: FunctionIR,
+    form: ScForm | None,
+    cut: Layout | None,
+    backend: str,
+    spellings: Spellings,
+    n: int,
 ) -> dict:
     outputs = []
     for out in fn.outputs:
@@ -140,20 +146,74 @@ def _function_context(
                 doc=next(o.doc for o in fn.spec.outputs if o.name == out.name),
             )
         )
+    temporaries = [(a.target, spellings.text(a.expr, backend)) for a in fn.temporaries]
     return dict(
         name=fn.spec.name,
         summary=fn.spec.summary,
         equations=fn.spec.equations,
         inputs=fn.spec.inputs,
         ops=_ops_text(fn.ops),
-        temporaries=[(a.target, spellings.text(a.expr, backend)) for a in fn.temporaries],
+        temporaries=temporaries,
         n_temporaries=len(fn.temporaries),
         outputs=outputs,
         uses_k=_uses_constants(fn),
         batch=bool(fn.spec.inputs) and len(fn.spec.outputs) > 1,  # a C ..._batch entry point
         unused_inputs=[name for name in fn.spec.inputs if not _uses(fn, name)],
         sc=_sc_context(form, backend, spellings, n) if form else None,
+        parts=_parts_context(fn, cut, temporaries, outputs) if cut and backend != "python" else [],
+        work_slots=cut.slots if cut else 0,
     )
+
+
+_TEMPORARY = re.compile(r"\bt\d+\b")
+
+
+def _parts_context(fn: FunctionIR, cut: Layout, temporaries: list, outputs: list) -> list[dict]:
+    """The parts of a function cut by :func:`amgen.codegen.parts.layout`, as printed: blocks of
+    consecutive temporaries (``slot``: where a later part reads it, else None) and of
+    consecutive entries of one output (a sparse output's zeros left out, as in one function),
+    each temporary of an earlier part read as its slot ``w[...]`` of the work array."""
+    kept = [{i for i, _, _ in out["entries"]} for out in outputs]
+    contexts = []
+    for part in cut.parts:
+        blocks: list[dict] = []
+        texts = []
+        for kind, i in part.statements:
+            if kind >= 0 and i not in kept[kind]:
+                continue
+            output = outputs[kind] if kind >= 0 else dict(name=None, is_vector=True)
+            if not blocks or blocks[-1]["output"] != output["name"]:
+                blocks.append(
+                    dict(output=output["name"], is_vector=output["is_vector"], statements=[])
+                )
+            if kind < 0:
+                target, printed = temporaries[i]
+                texts.append(_from_work(printed, part.reads))
+                blocks[-1]["statements"].append((target, texts[-1], part.carried.get(target)))
+            else:
+                texts.append(_from_work(outputs[kind]["all_entries"][i], part.reads))
+                blocks[-1]["statements"].append((i, divmod(i, outputs[kind]["cols"]), texts[-1]))
+        arrays = {m[1] for t in texts for m in _ARRAY.finditer(t)}
+        written = {b["output"] for b in blocks}
+        contexts.append(
+            dict(
+                ops=_ops_text(part.ops),
+                blocks=blocks,
+                uses_k="k" in arrays,
+                uses_w="w" in arrays or bool(part.carried),
+                unused_inputs=[name for name in fn.spec.inputs if name not in arrays],
+                unused_outputs=[o["name"] for o in outputs if o["name"] not in written],
+            )
+        )
+    return contexts
+
+
+_ARRAY = re.compile(r"\b(\w+)\[")
+
+
+def _from_work(printed: str, reads: dict[str, int]) -> str:
+    """``printed`` with each temporary of ``reads`` read from its slot of the work array."""
+    return _TEMPORARY.sub(lambda m: f"w[{reads[m[0]]}]" if m[0] in reads else m[0], printed)
 
 
 ZERO = {"c": ("AM_REAL(0.0)",), "cpp": ("Scalar(0.0)",), "python": ("0.0",)}
@@ -187,10 +247,15 @@ def _source_name(path: Path) -> str:
 
 
 def robot_context(
-    ir: ModelIR, backend: str, spellings: Spellings, forms: dict[str, ScForm]
+    ir: ModelIR,
+    backend: str,
+    spellings: Spellings,
+    forms: dict[str, ScForm],
+    layouts: dict[str, Layout | None],
 ) -> dict:
     """The template context of one robot in one backend (``spellings``, shared between the
-    backends, prints each expression once; ``forms``: the sc forms, :func:`sc_forms`)."""
+    backends, prints each expression once; ``forms``: the sc forms, :func:`sc_forms`;
+    ``layouts``: the functions' parts, :func:`amgen.codegen.parts.layout`)."""
     desc = ir.model.description
     rules = parameter_rules(desc)
     params = [
@@ -205,7 +270,9 @@ def robot_context(
         for p in desc.parameters
     ]
     functions = [
-        _function_context(fn, forms.get(fn.spec.name), backend, spellings, desc.n)
+        _function_context(
+            fn, forms.get(fn.spec.name), layouts[fn.spec.name], backend, spellings, desc.n
+        )
         for fn in ir.functions
     ]
     return dict(
@@ -267,8 +334,9 @@ def sc_forms(ir: ModelIR) -> dict[str, ScForm]:
 
 def render_robot(ir: ModelIR, env: jinja2.Environment, spellings: Spellings) -> dict[str, str]:
     forms = sc_forms(ir)
+    layouts = {fn.spec.name: layout(fn) for fn in ir.functions}
     contexts = {
-        backend: robot_context(ir, backend, spellings, forms)
+        backend: robot_context(ir, backend, spellings, forms, layouts)
         for backend in {b for _, b, _ in ROBOT_FILES}
     }
     files = {}
