@@ -8,6 +8,8 @@ import subprocess
 
 import numpy as np
 import pytest
+from amgen.derive import derive_model
+from test_op_counts import functions_c, functions_cpp
 
 from amgen import resources
 from amgen.checks import verify
@@ -15,11 +17,8 @@ from amgen.checks.backends import backend
 from amgen.codegen import parts
 from amgen.codegen.emit import render_tree, write_tree
 from amgen.codegen.ir import count_ops, model_ir
-from amgen.derive import derive_model
 from amgen.model.description import load_description
 from amgen.runtime import loader
-
-from test_op_counts import functions_c, functions_cpp
 
 SPLIT_OPS, PART_OPS = 100, 60
 
@@ -114,20 +113,27 @@ def test_parts_change_no_bit(cut, paper):
                 )
 
 
-def test_cut_code_compiles_without_warnings(cut, tmp_path):
+def test_cut_code_is_clean_under_compilers_and_cppcheck(cut, tmp_path):
+    """The firmware's warning flags (``templates/firmware/CMakeLists.txt.j2``) with gcc and
+    clang, and cppcheck as ``test_c_code.py`` runs it, in double and float."""
     _, _, tree = cut
+    source, include = str(tree / "c" / "am_paper.c"), f"-I{resources.c_runtime()}"
     flags = ["-std=c99", "-O1", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wshadow"]
-    for compiler in ("gcc", "clang"):
-        if shutil.which(compiler) is None:
-            pytest.fail(f"{compiler} is not installed (.ci/run installs it)")
-        for defines in ([], ["-DAM_USE_FLOAT"]):
-            result = subprocess.run(
-                [compiler, *flags, "-Werror", *defines, f"-I{resources.c_runtime()}"]
-                + ["-c", str(tree / "c" / "am_paper.c"), "-o", str(tmp_path / "x.o")],
-                capture_output=True,
-                text=True,
-            )
+    flags += ["-Wdouble-promotion", "-Werror"]
+    cppcheck = ["cppcheck", "--enable=warning,style,portability,performance", "--std=c99"]
+    cppcheck += ["--quiet", "--error-exitcode=1", include]
+    for tool in ("gcc", "clang", "cppcheck"):
+        if shutil.which(tool) is None:
+            pytest.fail(f"{tool} is not installed (.ci/run installs it)")
+    for defines in (["-UAM_USE_FLOAT"], ["-DAM_USE_FLOAT"]):
+        for command in (
+            [compiler, *flags, *defines, include, "-c", source, "-o", str(tmp_path / "x.o")]
+            for compiler in ("gcc", "clang")
+        ):
+            result = subprocess.run(command, capture_output=True, text=True)
             assert result.returncode == 0, result.stderr
+        result = subprocess.run([*cppcheck, *defines, source], capture_output=True, text=True)
+        assert result.returncode == 0, result.stdout + result.stderr
 
 
 @pytest.mark.parametrize("functions", [functions_c, functions_cpp])
