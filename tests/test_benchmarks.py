@@ -28,6 +28,13 @@ RUNS = {
     ),
     "c_timings.py": (["--robot", "paper", "--calls", "10", "--repeats", "1"], "| fused |"),
     "closed_loop.py": (["--steps", "20", "--repeats", "1"], "fixed cost of one call"),
+    "compile_parts.py": (
+        [
+            "--robot", "robots/paper.toml", "--function", "forward_dynamics",
+            "--split-ops", "100", "--part-ops", "60", "--calls", "10",
+        ],
+        "last bit: yes",  # whole and in parts, the same outputs
+    ),
     "closed_loop.py, against a revision": (
         ["--baseline", "HEAD", "--rounds", "1", "--steps", "20", "--repeats", "1"],
         "| HEAD |",
