@@ -427,10 +427,11 @@ def _tree(parts, names, env) -> dict[str, str]:
     return dict(sorted(files.items()))
 
 
-def render_tree(models) -> dict[str, str]:
-    """Every generated file for these models (RobotModel objects), keyed by relative path."""
+def render_tree(models, workers: int = 1) -> dict[str, str]:
+    """Every generated file for these models (RobotModel objects), keyed by relative path (each
+    robot's CSE in ``workers`` processes, the same files)."""
     env = environment()
-    return _tree([robot_files(m, env) for m in models], [m.name for m in models], env)
+    return _tree([robot_files(m, env, workers) for m in models], [m.name for m in models], env)
 
 
 def _derive_and_render(path: str, workers: int = 1) -> dict[str, str]:

@@ -26,6 +26,9 @@ from amgen.model.description import GAIN_NAMES, RobotDescription
 from amgen.runtime import build, inputs
 
 _TREES: dict[RobotDescription, Path] = {}  # trees found or derived in this process
+# the processes that derive and CSE a robot of the user's, as `amgen generate --robot` does
+# (icub_arm's `amgen verify`: 217 s with one, 2026-12-25)
+WORKERS = 2
 PRECISIONS = ("double", "float")
 
 
@@ -49,7 +52,7 @@ def generated_tree(desc: RobotDescription) -> Path:
     if known is None or not Path(known).is_dir():
         from amgen.codegen.emit import render_tree, write_tree
 
-        files = render_tree([derived_model(desc)])
+        files = render_tree([derived_model(desc)], WORKERS)
         digest = hashlib.sha256("".join(k + v for k, v in files.items()).encode()).hexdigest()
         tree = resources.cache_dir() / "trees" / f"{desc.name}-{digest[:16]}"
         if not tree.is_dir():
@@ -62,12 +65,12 @@ def generated_tree(desc: RobotDescription) -> Path:
 
 @lru_cache(maxsize=1)
 def derived_model(desc: RobotDescription):
-    """``derive_model(desc)``, kept for the next call in this process (``amgen verify``'s tree and
-    its SymPy reference share it; one at a time, so that a process going through many robots
-    does not keep every model)."""
+    """``derive_model(desc)`` in :data:`WORKERS` processes, kept for the next call in this process
+    (``amgen verify``'s tree and its SymPy reference share it; one at a time, so that a process
+    going through many robots does not keep every model)."""
     from amgen.derive import derive_model
 
-    return derive_model(desc)
+    return derive_model(desc, WORKERS)
 
 
 def python_module(desc: RobotDescription, part: str = ""):
