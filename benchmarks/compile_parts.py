@@ -9,7 +9,8 @@ Run from the project root::
 Derives the robot once, renders its C twice from the same IR: every function whole (as amgen
 did before ``amgen/codegen/parts.py``) and as ``amgen generate`` writes it (the functions above
 ``parts.SPLIT_OPS`` operations in parts). Compiles each file alone (``-c``, the flags given plus
-``-std=c99 -ffp-contract=off``), reporting the compiler's wall time and peak memory, then links
+``-std=c99 -ffp-contract=off``), reporting the compiler's wall time and peak memory (its
+processes' resident sizes, sampled: ``scaling.measured_run``), then links
 each with a harness calling ``--function`` (default: the largest) on changing states, best of 5
 runs of ``--calls`` calls, and checks that they give the same outputs to the last bit.
 ``--part-ops`` (repeatable) renders one file per budget of a part instead of the default one,
@@ -20,7 +21,6 @@ A bundled robot is too small to be cut: use an imported arm (``benchmarks/urdf_a
 from __future__ import annotations
 
 import argparse
-import os
 import shutil
 import subprocess
 import sys
@@ -37,6 +37,10 @@ from amgen.codegen.ir import model_ir
 from amgen.codegen.printers import Spellings
 from amgen.codegen.templating import environment
 from amgen.model.description import load_description
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from scaling import measured_run  # noqa: E402
 
 HARNESS = r"""
 #define _POSIX_C_SOURCE 199309L /* clock_gettime under -std=c99 */
@@ -82,25 +86,6 @@ int main(void)
     return 0;
 }
 """
-
-
-def _timed(command: list[str], timeout: float) -> tuple[float, float] | None:
-    """(wall seconds, peak memory in MB) of one compiler run, None when it timed out."""
-    start = time.perf_counter()
-    process = subprocess.Popen(command)
-    deadline = start + timeout
-    while True:
-        pid, status, usage = os.wait4(process.pid, os.WNOHANG)
-        if pid:
-            break
-        if time.perf_counter() > deadline:
-            process.kill()
-            os.wait4(process.pid, 0)
-            return None
-        time.sleep(0.05)
-    if status != 0:
-        raise SystemExit(f"compile failed: {' '.join(command)}")
-    return time.perf_counter() - start, usage.ru_maxrss / 1024
 
 
 def _harness(prefix: str, fn, calls: int) -> str:
@@ -162,11 +147,10 @@ def main(argv=None) -> int:
                 (work / name).write_text(files[f"c/{name}"], encoding="utf-8")
             shutil.copy(resources.c_runtime() / "am_common.h", work)
             (work / "harness.c").write_text(_harness(prefix, fn, args.calls), encoding="utf-8")
-            compiled = _timed(
-                [args.compiler, *flags, "-c", str(work / f"{prefix}.c"), "-o", str(work / "m.o")],
-                args.timeout,
-            )
-            if compiled is None:
+            compile_c = [args.compiler, *flags, "-c", str(work / f"{prefix}.c")]
+            try:
+                compiled = measured_run([*compile_c, "-o", str(work / "m.o")], args.timeout)
+            except TimeoutError:
                 rows.append((label, f"> {args.timeout:.0f}", "-", "-"))
                 continue
             subprocess.run(
@@ -178,7 +162,7 @@ def main(argv=None) -> int:
                 [str(work / "harness")], capture_output=True, text=True, check=True
             ).stdout.split("\n", 1)
             dumps[label] = out[1]
-            rows.append((label, f"{compiled[0]:.1f}", f"{compiled[1]:.0f}", out[0].split()[0]))
+            rows.append((label, f"{compiled[0]:.1f}", f"{compiled[2]:.0f}", out[0].split()[0]))
     print(f"\n{args.compiler} {' '.join(flags)}, {desc.name}.c; {fn.spec.name}, {args.calls} calls")
     print("| C file | compile [s] | compiler peak [MB] | us per call (best of 5) |")
     print("|---|---|---|---|")

@@ -131,17 +131,27 @@ def _status_kib(path: str, field: str) -> int:
 def timed_generate(
     description: Path, out: Path, timeout: float
 ) -> tuple[float, float, float, float]:
-    """``amgen generate --robot description --out out`` in a fresh process: (wall seconds, CPU
-    seconds of it and its workers, peak MB of its process tree as the sum of the resident sizes
-    and as the sum of the proportional sizes, sampled every 50 ms: :func:`_tree_memory_kib`).
+    """``amgen generate --robot description --out out`` in a fresh process, measured by
+    :func:`measured_run`."""
+    command = [*amgen_command(), "generate", "--robot", str(description), "--out", str(out)]
+    try:
+        return measured_run(command, timeout)
+    except TimeoutError:
+        raise TimeoutError(f"{description.name}: more than {timeout:.0f} s") from None
+    except RuntimeError as error:
+        raise RuntimeError(f"amgen generate failed for {description.name} ({error})") from None
+
+
+def measured_run(command: list[str], timeout: float) -> tuple[float, float, float, float]:
+    """Run ``command`` (stdout discarded): (wall seconds, CPU seconds of it and its children,
+    peak MB of its process tree as the sum of the resident sizes and as the sum of the
+    proportional sizes, sampled every 50 ms: :func:`_tree_memory_kib`). TimeoutError after
+    ``timeout`` seconds (the process killed), RuntimeError with the exit code if it fails.
 
     Not ``ru_maxrss``: Linux carries a process's peak across ``exec`` from the process that
     started it, so a child of a large benchmark process would report that process's size."""
     t0 = time.perf_counter()
-    proc = subprocess.Popen(
-        [*amgen_command(), "generate", "--robot", str(description), "--out", str(out)],
-        stdout=subprocess.DEVNULL,
-    )
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL)
     deadline, peak, proportional = t0 + timeout, 0, 0
     while True:
         rss, pss = _tree_memory_kib(proc.pid)
@@ -152,12 +162,11 @@ def timed_generate(
         if time.perf_counter() > deadline:
             proc.kill()
             os.wait4(proc.pid, 0)
-            raise TimeoutError(f"{description.name}: more than {timeout:.0f} s")
+            raise TimeoutError(f"more than {timeout:.0f} s")
         time.sleep(0.05)
     seconds = time.perf_counter() - t0
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    if proc.returncode != 0:
-        raise RuntimeError(f"amgen generate failed for {description.name} ({proc.returncode})")
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise RuntimeError(f"exit code {os.waitstatus_to_exitcode(status)}")
     cpu = usage.ru_utime + usage.ru_stime
     return seconds, cpu, peak / 1024, proportional / 1024
 
