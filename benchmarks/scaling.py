@@ -174,7 +174,11 @@ def measured_run(command: list[str], timeout: float) -> tuple[float, float, floa
 def stated_ops(out: Path, robot: str, function: str = "fused_terms") -> int:
     """The op count the generated C states for ``am_<robot>_<function>``."""
     text = (out / "c" / f"am_{robot}.c").read_text(encoding="utf-8")
-    m = re.search(rf"(\d+) operations[^\n]*\*/\nvoid am_{robot}_{function}\(", text)
+    # a function in parts (amgen/codegen/parts.py) says so on a second line of its comment
+    m = re.search(
+        rf"(\d+) operations[^\n]*(?:\n \* In \d+ parts[^\n]*)?\*/\nvoid am_{robot}_{function}\(",
+        text,
+    )
     return int(m.group(1))
 
 

@@ -9,6 +9,7 @@ import subprocess
 import numpy as np
 import pytest
 from amgen.derive import derive_model
+from conftest import benchmark_script
 from test_op_counts import functions_c, functions_cpp
 
 from amgen import resources
@@ -147,3 +148,14 @@ def test_op_counts_of_the_parts_add_up(cut, functions):
     assert len(part_names) >= 20
     wrong = [(name, said, counted) for _, name, said, counted in found if said != counted]
     assert not wrong
+
+
+def test_the_benchmarks_read_a_cut_functions_op_count(cut):
+    """``scaling.stated_ops`` (the tables of ``urdf_arms.py`` and ``scaling.py``) once stopped
+    at the second line of a cut function's comment."""
+    _, _, tree = cut
+    stated_ops = benchmark_script("scaling").stated_ops
+    for function in ("regressor", "fused_terms"):
+        assert stated_ops(tree, "paper", function) == stated_ops(
+            resources.generated(), "paper", function
+        )
