@@ -3,9 +3,9 @@
 A C compiler's register allocation grows faster than linearly with the values live at once in a
 function. Printed as one function, the regressor of a 7-joint arm imported from a URDF (icub's,
 67,054 operations, 14,670 temporaries, every output stored after every temporary) kept up to
-10,613 values live and took GCC 12 350 s and 5 GB at ``-O2`` (276 s at ``-O1``); cut into
-parts of about 2,000 operations, 12 s and 0.4 GB, and it runs faster (29 us a call against
-47, 2026-12-25, ``benchmarks/README.md``).
+10,613 values live, and GCC 12 took 326 s and 5.0 GB for the robot's C file at ``-O2``; with
+the regressor in parts of at most 2,000 operations, 19-28 s and 0.4 GB, and the regressor runs
+faster (33 us a call against 49 in the same run; ``benchmarks/compile_parts.py``, 2026-12-25).
 
 :func:`layout` cuts a function whose printed code has more than :data:`SPLIT_OPS` operations;
 the others, every function of the bundled robots among them, stay one function. The order of
