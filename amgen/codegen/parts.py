@@ -55,7 +55,7 @@ def layout(fn: FunctionIR) -> Layout | None:
     reads = {(-1, i): _temporaries_read(a.expr, index) for i, a in enumerate(fn.temporaries)}
     for o, out in enumerate(fn.outputs):
         reads.update({(o, i): _temporaries_read(e, index) for i, e in enumerate(out.entries)})
-    runs = _runs(fn, _ordered(fn, reads), PART_OPS)
+    runs, ops = _runs(fn, _ordered(fn, reads), PART_OPS)
     part_of = {i: p for p, run in enumerate(runs) for kind, i in run if kind < 0}
     last_read = {t: p for p, run in enumerate(runs) for s in run for t in reads[s]}
     slots, count = _slots(runs, last_read)
@@ -70,7 +70,7 @@ def layout(fn: FunctionIR) -> Layout | None:
                     for t in sorted({t for s in run for t in reads[s]})
                     if part_of[t] < p
                 },
-                ops=count_ops(_assignments(fn, run)),
+                ops=ops[p],
             )
             for p, run in enumerate(runs)
         ),
@@ -96,24 +96,20 @@ def _ordered(fn: FunctionIR, reads: dict) -> list[tuple[int, int]]:
     return ordered
 
 
-def _assignments(fn: FunctionIR, statements) -> list[Assignment]:
-    return [
-        fn.temporaries[i] if kind < 0 else Assignment("", fn.outputs[kind].entries[i])
-        for kind, i in statements
-    ]
-
-
-def _runs(fn: FunctionIR, statements, part_ops: int) -> list[list]:
-    """``statements`` in consecutive runs of at most ``part_ops`` operations each."""
-    runs, run, ops = [], [], 0
-    for s in statements:
-        cost = sum(count_ops(_assignments(fn, [s])).values())
-        if run and ops + cost > part_ops:
-            runs.append(run)
-            run, ops = [], 0
-        run.append(s)
-        ops += cost
-    return runs + [run] if run else runs
+def _runs(fn: FunctionIR, statements, part_ops: int) -> tuple[list[list], list[Counter]]:
+    """``statements`` in consecutive runs of at most ``part_ops`` operations each, and the
+    operations of each run."""
+    runs: list[list] = []
+    ops: list[Counter] = []
+    for kind, i in statements:
+        e = fn.temporaries[i].expr if kind < 0 else fn.outputs[kind].entries[i]
+        cost = count_ops([Assignment("", e)])
+        if not runs or (runs[-1] and ops[-1].total() + cost.total() > part_ops):
+            runs.append([])
+            ops.append(Counter())
+        runs[-1].append((kind, i))
+        ops[-1] += cost
+    return runs, ops
 
 
 def _slots(runs, last_read: dict) -> tuple[dict[int, int], int]:
