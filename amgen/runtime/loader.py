@@ -27,7 +27,7 @@ from amgen.runtime import build, inputs
 
 _TREES: dict[RobotDescription, Path] = {}  # trees found or derived in this process
 # the processes that derive and CSE a robot of the user's, as `amgen generate --robot` does
-# (icub_arm's `amgen verify`: 217 s with one, 2026-12-25)
+# (icub_arm's `amgen verify`, builds cached: 132.6 s with one, 73.2 s with two; 2026-12-25)
 WORKERS = 2
 PRECISIONS = ("double", "float")
 
