@@ -30,19 +30,42 @@ MAX_INTEGRATION_STEPS = 50_000_000  # instants x substeps of one run
 # since): the environment variable raises the limit (polynomial_terms)
 MAX_POLYNOMIAL_TERMS = 2_000_000
 POLYNOMIAL_TERMS_VARIABLE = "AMGEN_MAX_POLYNOMIAL_TERMS"
+# bytes that the symbolic work (derivation and CSE, its workers included) may hold, sampled by
+# amgen.memory: this fraction of the memory available when it starts, or the environment's MiB
+MEMORY_FRACTION = 0.8
+MEMORY_VARIABLE = "AMGEN_MAX_MEMORY_MB"
 # expressions in scenarios: amgen.control.references.MAX_EXPRESSION_LENGTH (500 characters),
 # MAX_EXPRESSION_NODES (200 syntax nodes) and MAX_EXPRESSION_DEPTH (32 levels)
 
 
 def polynomial_terms() -> int:
     """:data:`MAX_POLYNOMIAL_TERMS`, or the positive integer in ``$AMGEN_MAX_POLYNOMIAL_TERMS``."""
-    text = os.environ.get(POLYNOMIAL_TERMS_VARIABLE)
+    terms = _positive_integer(POLYNOMIAL_TERMS_VARIABLE, "a number of terms")
+    return MAX_POLYNOMIAL_TERMS if terms is None else terms
+
+
+def memory_budget(available: int | None) -> tuple[int, str]:
+    """The bytes the symbolic work may hold and where that figure comes from: the positive integer
+    of MiB in ``$AMGEN_MAX_MEMORY_MB``, or :data:`MEMORY_FRACTION` of ``available`` (the bytes
+    the kernel can give without swapping, ``MemAvailable``; None: unknown, no budget)."""
+    mib = _positive_integer(MEMORY_VARIABLE, "a number of MiB")
+    if mib is not None:
+        return mib * 2**20, f"${MEMORY_VARIABLE}"
+    if available is None:
+        return 2**63, "the memory available is unknown"
+    return int(MEMORY_FRACTION * available), (
+        f"{MEMORY_FRACTION:.0%} of the {available / 2**20:.0f} MiB available when the work "
+        f"started; ${MEMORY_VARIABLE} sets it"
+    )
+
+
+def _positive_integer(variable: str, unit: str) -> int | None:
+    """The positive integer in the environment variable (None when it is not set)."""
+    text = os.environ.get(variable)
     if text is None:
-        return MAX_POLYNOMIAL_TERMS
+        return None
     if not text.strip().isdecimal() or int(text) < 1:
-        raise AmgenInputError(
-            f"{POLYNOMIAL_TERMS_VARIABLE}={text!r}: must be a positive integer (a number of terms)"
-        )
+        raise AmgenInputError(f"{variable}={text!r}: must be a positive integer ({unit})")
     return int(text)
 
 

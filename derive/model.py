@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from amgen import limits
+from amgen import limits, memory
 from amgen.collector import symbolic_work
 from amgen.errors import DerivationTooLarge
 from amgen.model.description import RobotDescription, load_description
@@ -44,6 +44,7 @@ class RobotModel:
         return self.description.name
 
 
+@memory.budget()
 @symbolic_work()
 def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -> RobotModel:
     """Derive every quantity of a robot (a description, a bundled name or a path); Mbar's
@@ -58,9 +59,10 @@ def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -
         raise DerivationTooLarge(
             f"{desc.path}: robot {desc.name!r}: its derivation is too large: {error}. Angles "
             "close to but not exactly multiples of pi/2 and tiny products of inertia make every "
-            "term after them a sum: import the URDF with snapping (without --no-snap) or round "
-            "such values in the description. A larger robot may need more: raise the limit "
-            "(about 0.6 kB of memory a term)"
+            "term after them a sum: import the URDF with snapping (without --no-snap, with a wider "
+            "--angle-tolerance where its warnings propose one) or round such values in the "
+            "description. A larger robot may need more: raise the limit "
+            "named (a polynomial term takes about 0.6-1.3 kB of memory)"
         ) from None
 
 

@@ -19,6 +19,7 @@ LAYERS = {
     "progress": 1,
     "parallel": 1,
     "collector": 1,
+    "memory": 2,
     "model": 2,
     "derive": 3,
     "codegen": 4,

@@ -18,7 +18,7 @@ from pathlib import Path
 import jinja2
 import sympy as sp
 
-from amgen import progress, resources
+from amgen import memory, progress, resources
 from amgen.collector import symbolic_work
 from amgen.model.description import GAIN_NAMES
 from amgen.model.parameters import parameter_rules
@@ -362,6 +362,7 @@ def _printed(ir: ModelIR) -> list:
     ]
 
 
+@memory.budget()
 @symbolic_work()
 def robot_files(model, env: jinja2.Environment | None = None, workers: int = 1) -> dict[str, str]:
     """The files of one robot, its identifiability report and, for the robot whose equations the
@@ -462,7 +463,7 @@ def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
     ordered = sorted(descriptions, key=_expected_cost, reverse=True)
     paths, names = [str(d.path) for d in ordered], [d.name for d in ordered]
     if workers > 1 and len(paths) > 1:
-        with process_pool(min(workers, len(paths))) as pool:
+        with memory.budget(), process_pool(min(workers, len(paths))) as pool:
             parts = _tracked(names, pool.map(_derive_and_render, paths))
     else:
         parts = _tracked(names, (_derive_and_render(path, workers) for path in paths))
