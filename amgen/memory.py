@@ -45,7 +45,7 @@ def _children(pid: int) -> list[int]:
     return found
 
 
-def _tree(pid: int) -> list[int]:
+def tree(pid: int) -> list[int]:
     """``pid`` and its descendants."""
     found, pending = [], [pid]
     while pending:
@@ -54,7 +54,7 @@ def _tree(pid: int) -> list[int]:
     return found
 
 
-def _resident(pid: int) -> int:
+def resident(pid: int) -> int:
     """Resident bytes of ``pid`` (0 if it has ended): the second field of ``statm``, in pages."""
     try:
         with open(f"/proc/{pid}/statm") as f:
@@ -75,20 +75,20 @@ def _kib(path: str, field: str) -> int | None:
     return None
 
 
-def _proportional(pid: int) -> int:
+def proportional(pid: int) -> int:
     """Proportional set size of ``pid`` in bytes (0 if it has ended)."""
     return _kib(f"/proc/{pid}/smaps_rollup", "Pss:") or 0
 
 
 def held() -> int:
     """Bytes held by this process and its descendants, each shared page counted once (PSS)."""
-    return sum(_proportional(pid) for pid in _tree(os.getpid()))
+    return sum(proportional(pid) for pid in tree(os.getpid()))
 
 
 def _above(limit: int) -> int:
     """:func:`held` if it is above ``limit``, else 0 (without reading the PSS when the resident
     sizes, which are never smaller, are within it)."""
-    if sum(_resident(pid) for pid in _tree(os.getpid())) <= limit:
+    if sum(resident(pid) for pid in tree(os.getpid())) <= limit:
         return 0
     used = held()
     return used if used > limit else 0

@@ -44,6 +44,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from amgen import memory
+
 JOINTS = (2, 3, 4, 5, 6, 7)
 AXES = "zyyxyzy"  # issue #11's cycle
 UNIT_AXES = {"x": [1, 0, 0], "y": [0, 1, 0], "z": [0, 0, 1]}
@@ -105,27 +107,12 @@ def amgen_command() -> list[str]:
 
 
 def _tree_memory_kib(pid: int) -> tuple[int, int]:
-    """The resident memory of ``pid`` and its descendants (``/proc``, Linux), KiB: the sum of
-    each process's VmRSS, which counts the pages shared after a fork once per process (an
-    upper bound of the memory in use), and the sum of their Pss (``smaps_rollup``: each shared
-    page divided among its sharers, so the memory in use). (0, 0) for a process that has just
-    exited."""
-    rss, pss, pending = 0, 0, [pid]
-    while pending:
-        p = pending.pop()
-        try:
-            rss += _status_kib(f"/proc/{p}/status", "VmRSS:")
-            pss += _status_kib(f"/proc/{p}/smaps_rollup", "Pss:")
-            with open(f"/proc/{p}/task/{p}/children") as children:
-                pending += [int(c) for c in children.read().split()]
-        except (FileNotFoundError, ProcessLookupError):
-            continue
-    return rss, pss
-
-
-def _status_kib(path: str, field: str) -> int:
-    with open(path) as lines:
-        return next((int(x.split()[1]) for x in lines if x.startswith(field)), 0)
+    """The resident memory of ``pid`` and its descendants, KiB: the sum of each process's
+    resident size, which counts the pages shared after a fork once per process (an upper bound
+    of the memory in use), and the sum of their PSS (each shared page divided among its sharers,
+    so the memory in use; :mod:`amgen.memory`, Linux). (0, 0) for a process that has exited."""
+    pids = memory.tree(pid)
+    return sum(map(memory.resident, pids)) // 1024, sum(map(memory.proportional, pids)) // 1024
 
 
 def timed_generate(

@@ -65,7 +65,7 @@ def test_a_forked_worker_counts_its_own_pages_and_its_inherited_ones_once():
     try:
         assert ready.wait(30)
         added = memory.held() - before
-        resident = sum(memory._resident(pid) for pid in memory._tree(os.getpid()))
+        resident = sum(memory.resident(pid) for pid in memory.tree(os.getpid()))
     finally:
         release.set()
         child.join(30)
