@@ -22,7 +22,11 @@ nested as they are, which long chain arms take (:func:`cheaper_nested`: from 4 j
 every joint moves mass). And Mbar: the expanded form (:func:`mass_matrix`) gives the
 Christoffel symbols, the energy and the regressor's rows (:mod:`derive.regressor`); the code gets
 either it or the composite-rigid-body form (:mod:`derive.composite`), which only long chain arms
-(7 joints) take.
+(7 joints) take. Simplifying the Christoffel symbols was most of a real 7-joint arm's
+derivation, for forms its code never took: the recursive ones are formed first, and where they
+would win against any Christoffel form of a size measured relative to Mbar
+(:func:`christoffel_form_loses`), the symbols stay unsimplified (icub's arm: 67.9 -> 14.9 s of
+CPU in them, 107 -> 52 s for its derivation, the same code).
 """
 
 from __future__ import annotations
@@ -61,7 +65,7 @@ class JointSpaceDynamics:
     Cbar: sp.Matrix  # the Christoffel matrix, in the cheaper of its two forms
     Cbar_qdot: sp.Matrix  # Cbar(q, q_dot) q_dot, simplified as a vector
     gbar: sp.Matrix
-    Cbar_expanded: sp.Matrix  # its Christoffel-symbol form, always
+    Cbar_expanded: sp.Matrix  # its Christoffel-symbol form, always (unsimplified where it loses)
 
 
 def mass_matrix(
@@ -205,10 +209,16 @@ def christoffel_symbols(Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1) -
 
 
 def christoffel_symbols_and(
-    Mbar: sp.Matrix, syms: ModelSymbols, workers: int = 1, meanwhile: Callable | None = None
+    Mbar: sp.Matrix,
+    syms: ModelSymbols,
+    workers: int = 1,
+    meanwhile: Callable | None = None,
+    simplified: bool = True,
 ) -> tuple[dict, object]:
     """``(christoffel_symbols(Mbar, syms, workers), meanwhile())``: ``meanwhile`` (if given)
-    runs in this process while the workers form the symbols."""
+    runs in this process while the workers form the symbols. ``simplified=False``: each symbol
+    as its tree of Mbar's derivatives, kept where its polynomial is not zero (the same symbols,
+    unsimplified: for a form that only tests evaluate)."""
     n = len(syms.q)
     dM = [matrix_derivative(Mbar, qi) for qi in syms.q]
     state = frozenset(syms.state())
@@ -223,6 +233,10 @@ def christoffel_symbols_and(
                 if c != 0:
                     total = d(i, k, j, memo) + d(j, k, i, memo) - d(k, i, j, memo)
                     check_held([total], f"the Christoffel symbol {k}, {i}, {j}")
+                    if not simplified:
+                        if total:
+                            symbols[k, i, j] = c
+                        continue
                     polynomial = total * total.ring.domain.convert(sp.Rational(1, 2))
                     symbols[k, i, j] = cheapest(c, state, costs=costs, polynomial=polynomial)
         return symbols
@@ -337,6 +351,26 @@ def cheaper_nested(expanded: sp.Matrix, nested: sp.Matrix, state: frozenset) -> 
     return nested if costs[1] < NESTED_MARGIN * costs[0] else expanded
 
 
+CHRISTOFFEL_OVER_MBAR = 2.0
+
+
+def christoffel_form_loses(Mbar: sp.Matrix, nested: tuple, state: frozenset) -> bool:
+    """Whether both nested forms (Cbar q_dot and Cbar, recursive) would be taken by
+    :func:`cheaper_nested` even against Christoffel forms of only ``CHRISTOFFEL_OVER_MBAR``
+    times Mbar's operations (its expanded form, :func:`shared_state_cost`): then simplifying the
+    symbols, most of their cost, is skipped.
+
+    The Christoffel forms of Cbar q_dot and Cbar are 2.49-7.56 times Mbar in the 16 robots
+    measured (2026-12-25): the bundled five 2.49-4.39, the ``yx`` 7-joint chain arm 7.1-7.2,
+    and real arms of 3-7 joints 2.61-7.56 (finger_edu, go2, allegro, kinova, so101, talos, panda,
+    xarm7, baxter, pr2). Where the test passes, each of them takes the nested forms with the
+    symbols simplified too: the same code (``tests/test_coriolis_forms.py``). A robot whose ratio
+    were below 2 could take a nested form where the Christoffel form would have had fewer
+    operations (the same values)."""
+    floor = NESTED_MARGIN * CHRISTOFFEL_OVER_MBAR * shared_state_cost(list(Mbar), state)
+    return all(shared_state_cost(list(m), state) < floor for m in nested)
+
+
 def structural_zeros(nested: sp.Matrix, expanded: sp.Matrix) -> sp.Matrix:
     """``nested`` with a zero wherever ``expanded``, the same function, is identically zero
     (the nested form may not show it: the forward dynamics' solve relies on the zeros)."""
@@ -347,32 +381,38 @@ def structural_zeros(nested: sp.Matrix, expanded: sp.Matrix) -> sp.Matrix:
 
 def joint_space_dynamics(desc, syms, kin, workers: int = 1) -> JointSpaceDynamics:
     """Mbar, Cbar, gbar (eqs. 26-33) in their cheapest forms, the expanded ones beside them; what
-    does not need the Christoffel symbols (the recursive forces and their Cbar, the composite
-    mass matrix, gbar) is formed in this process while the workers form them."""
+    does not need the Christoffel symbols (the composite mass matrix, gbar) is formed in this
+    process while the workers form them. The recursive forces and their Cbar come first: where
+    they win by the margin of :func:`christoffel_form_loses`, the symbols are not simplified."""
     Mbar = mass_matrix(desc, syms, kin, workers)
     U = potential_energy(desc, syms, kin)
     state = frozenset(syms.state())
+    recursive = recursive_forces(desc, syms, kin)
+    of_forces = coriolis_matrix_of_forces(recursive, syms.qdot)
+    simplified = not christoffel_form_loses(Mbar, (recursive, of_forces), state)
 
     def meanwhile() -> tuple:
         composite = composite_mass_matrix(syms, kin, inertia_rows(desc, syms, kin))
         nested_Mbar = cheaper_nested(Mbar, structural_zeros(composite, Mbar), state)
-        recursive = recursive_forces(desc, syms, kin)
-        of_forces = coriolis_matrix_of_forces(recursive, syms.qdot)
-        return recursive, of_forces, nested_Mbar, gravity_vector(U, syms)
+        return nested_Mbar, gravity_vector(U, syms)
 
-    c, here = christoffel_symbols_and(Mbar, syms, workers, meanwhile)
-    recursive, of_forces, nested_Mbar, gbar = here
+    c, (nested_Mbar, gbar) = christoffel_symbols_and(Mbar, syms, workers, meanwhile, simplified)
     n = len(syms.q)
     christoffel = coriolis_forces(c, n, syms.qdot)
     Cbar = coriolis_matrix(c, n, syms.qdot)
     nested_Cbar = structural_zeros(of_forces, Cbar)
+    if simplified:
+        Cbar_cheaper = cheaper_nested(Cbar, nested_Cbar, state)
+        Cbar_qdot = cheaper_nested(christoffel, recursive, state)
+    else:
+        Cbar_cheaper, Cbar_qdot = nested_Cbar, recursive
     return JointSpaceDynamics(
         kinetic_energy=kinetic_energy(Mbar, syms.qdot),
         potential_energy=U,
         Mbar=nested_Mbar,
         Mbar_expanded=Mbar,
-        Cbar=cheaper_nested(Cbar, nested_Cbar, state),
-        Cbar_qdot=cheaper_nested(christoffel, recursive, state),
+        Cbar=Cbar_cheaper,
+        Cbar_qdot=Cbar_qdot,
         gbar=gbar,
         Cbar_expanded=Cbar,
     )

@@ -176,3 +176,44 @@ def test_a_long_chain_gets_the_nested_coriolis_matrix(tmp_path):
     )
     assert done.returncode == 0, done.stdout + done.stderr[-2000:]
     assert re.search(r"Mbar_dot - 2 Cbar skew .* ok", done.stdout), done.stdout
+
+
+def test_symbols_left_unsimplified_where_the_nested_forms_win_change_no_form(tmp_path, monkeypatch):
+    """A 6-joint chain whose every joint moves mass (axes y, x): its recursive Cbar q_dot and Cbar
+    cost less than ``NESTED_MARGIN * CHRISTOFFEL_OVER_MBAR`` times Mbar, so the Christoffel
+    symbols are not simplified (icub's arm: 67.9 -> 14.9 s of CPU in them). The forms taken are
+    those taken with every symbol simplified, and the unsimplified Christoffel matrix (the
+    reference model's ``C_expanded``, for tests) has the same zeros and values."""
+    from amgen.derive import dynamics
+    from amgen.derive.kinematics import kinematics
+    from amgen.derive.symbols import model_symbols
+    from conftest import benchmark_script
+
+    from amgen.model.description import load_description
+
+    path = tmp_path / "chain6.toml"
+    path.write_text(benchmark_script("scaling").chain_description(6, "yx"), encoding="utf-8")
+    desc = load_description(path)
+    syms = model_symbols(desc)
+    kin = kinematics(desc, syms)
+    decided = []
+    rule = dynamics.christoffel_form_loses
+    monkeypatch.setattr(
+        dynamics, "christoffel_form_loses", lambda *a: decided.append(rule(*a)) or decided[-1]
+    )
+    fast = dynamics.joint_space_dynamics(desc, syms, kin)
+    monkeypatch.setattr(dynamics, "christoffel_form_loses", lambda *a: False)
+    full = dynamics.joint_space_dynamics(desc, syms, kin)
+    assert decided == [True]
+    assert fast.Cbar == full.Cbar and fast.Cbar_qdot == full.Cbar_qdot  # the same trees
+    assert full.Cbar is not full.Cbar_expanded  # the nested forms, taken on their costs
+    assert full.Cbar_qdot == dynamics.recursive_forces(desc, syms, kin)
+    zeros = [[e == 0 for e in m.Cbar_expanded] for m in (fast, full)]
+    assert zeros[0] == zeros[1] and any(zeros[0]) and not all(zeros[0])
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        point = {s: rng.uniform(-2.0, 2.0) for s in list(syms.q) + list(syms.qdot)}
+        point |= {p: rng.uniform(0.2, 1.5) for p in syms.parameters}
+        expected = evaluate(full.Cbar_expanded, point)
+        scale = max(1.0, float(np.abs(expected).max()))
+        assert np.abs(evaluate(fast.Cbar_expanded, point) - expected).max() <= 1e-12 * scale
