@@ -25,6 +25,7 @@ class DescriptionError(FileError):
 
 
 class DerivationTooLarge(AmgenInputError):
-    """A robot whose symbolic derivation outgrows :func:`amgen.limits.polynomial_terms`
-    (typically rotations that are almost, but not exactly, right angles): refused before it
-    exhausts the memory."""
+    """A robot whose symbolic derivation outgrows :func:`amgen.limits.polynomial_terms` or the
+    memory budget (:func:`amgen.limits.memory_budget`, :mod:`amgen.memory`), typically by
+    rotations that are almost, but not exactly, right angles: refused before it exhausts the
+    memory."""
