@@ -115,7 +115,10 @@ C_BOILERPLATE = [
         r"\w+\[i\] = AM_REAL\(0\.0\);",
         r"\w+\.setZero\(\);",
         r"return pp;",
-        r"am_real w\[\d+\];",  # the work array of a function in parts
+        r"(?:static )?am_real w\[\d+\];",  # the work array of a function in parts
+        r"#ifdef AM_STATIC_WORK",  # ... in static storage (-DAM_STATIC_WORK) or on the stack
+        r"#else",
+        r"#endif",
         r"std::array<Scalar, \d+> w;",
     )
 ]

@@ -116,7 +116,8 @@ def test_parts_change_no_bit(cut, paper):
 
 def test_cut_code_is_clean_under_compilers_and_cppcheck(cut, tmp_path):
     """The firmware's warning flags (``templates/firmware/CMakeLists.txt.j2``) with gcc and
-    clang, and cppcheck as ``test_c_code.py`` runs it, in double and float."""
+    clang, and cppcheck as ``test_c_code.py`` runs it, in double and float, and with the work
+    arrays in static storage."""
     _, _, tree = cut
     source, include = str(tree / "c" / "am_paper.c"), f"-I{resources.c_runtime()}"
     flags = ["-std=c99", "-O1", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wshadow"]
@@ -126,7 +127,7 @@ def test_cut_code_is_clean_under_compilers_and_cppcheck(cut, tmp_path):
     for tool in ("gcc", "clang", "cppcheck"):
         if shutil.which(tool) is None:
             pytest.fail(f"{tool} is not installed (.ci/run installs it)")
-    for defines in (["-UAM_USE_FLOAT"], ["-DAM_USE_FLOAT"]):
+    for defines in (["-UAM_USE_FLOAT"], ["-DAM_USE_FLOAT"], ["-DAM_USE_FLOAT", "-DAM_STATIC_WORK"]):
         for command in (
             [compiler, *flags, *defines, include, "-c", source, "-o", str(tmp_path / "x.o")]
             for compiler in ("gcc", "clang")
@@ -135,6 +136,37 @@ def test_cut_code_is_clean_under_compilers_and_cppcheck(cut, tmp_path):
             assert result.returncode == 0, result.stderr
         result = subprocess.run([*cppcheck, *defines, source], capture_output=True, text=True)
         assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_a_static_work_array_leaves_the_stack(cut, tmp_path):
+    """``-DAM_STATIC_WORK`` moves each cut function's work array off the stack (for a
+    microcontroller's small stack; icub's regressor carries 61 kB): GCC's ``-fstack-usage`` frame
+    of every function that has one is smaller by at least the array with it, and small."""
+    import re
+
+    _, _, tree = cut
+    source = (tree / "c" / "am_paper.c").read_text(encoding="utf-8")
+    carried = {
+        name: int(slots)
+        for slots, name in re.findall(
+            r"w carries (\d+) temporaries[^\n]*\*/\n[^\n]*?\b(am_paper_\w+)\(", source
+        )
+    }
+    assert len(carried) >= 3 and all(slots > 0 for slots in carried.values())
+    frames = {}
+    for defines in ([], ["-DAM_STATIC_WORK"]):
+        objects = tmp_path / ("static" if defines else "stack")
+        objects.mkdir()
+        command = ["gcc", "-std=c99", "-O2", "-fstack-usage", *defines]
+        command += [f"-I{resources.c_runtime()}", "-c", str(tree / "c" / "am_paper.c")]
+        subprocess.run(command, cwd=objects, check=True, capture_output=True)
+        usage = (objects / "am_paper.su").read_text(encoding="utf-8")
+        frames[bool(defines)] = {
+            name: int(size) for name, size in re.findall(r":(am_paper_\w+)\t(\d+)\t", usage)
+        }
+    for name, slots in carried.items():  # double: 8 bytes a slot
+        assert frames[False][name] - frames[True][name] >= 8 * slots, (name, slots, frames)
+        assert frames[True][name] <= 128, name  # saved registers and the parts' arguments
 
 
 @pytest.mark.parametrize("functions", [functions_c, functions_cpp])
