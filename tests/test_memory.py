@@ -122,7 +122,7 @@ def test_nested_blocks_and_forked_children_add_no_second_budget(budget_of):
 
 
 def test_sigalrm_taken_by_the_caller_is_left_alone(budget_of):
-    budget_of(0)  # would refuse at the first sample if it ran
+    budget_of(MIB - memory.held())  # 1 MiB: would refuse at the first sample if it ran
 
     def callers(signum, frame):
         pass
