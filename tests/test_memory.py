@@ -121,8 +121,8 @@ def test_nested_blocks_and_forked_children_add_no_second_budget(budget_of):
     assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
 
 
-def test_sigalrm_taken_by_the_caller_is_left_alone(budget_of):
-    budget_of(MIB - memory.held())  # 1 MiB: would refuse at the first sample if it ran
+def test_sigalrm_taken_by_the_caller_is_left_alone(monkeypatch):
+    monkeypatch.setenv(limits.MEMORY_VARIABLE, "1")  # 1 MiB: would refuse at the first sample
 
     def callers(signum, frame):
         pass
@@ -146,8 +146,10 @@ def test_the_default_budget_is_a_fraction_of_the_memory_available(monkeypatch):
     assert limits.memory_budget(None)[0] >= 2**62  # unknown: no budget
 
 
-def test_a_derivation_above_its_budget_is_one_line_and_writes_nothing(tmp_path, capsys, budget_of):
-    budget_of(-memory.held() + 30 * MIB)  # 30 MiB: less than this process holds already
+def test_a_derivation_above_its_budget_is_one_line_and_writes_nothing(
+    tmp_path, capsys, monkeypatch
+):
+    monkeypatch.setenv(limits.MEMORY_VARIABLE, "30")  # less than this process holds already
     out = tmp_path / "generated"
     assert main(["generate", "--robot", "paper", "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err
