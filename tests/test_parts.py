@@ -3,6 +3,7 @@ above 100 operations cut into parts of at most 60, so that every kind of functio
 outputs, sparse outputs, the unrolled solve of forward dynamics) is cut; the bundled robots'
 functions stay whole (``generated/`` is checked by ``amgen generate --check``)."""
 
+import re
 import shutil
 import subprocess
 
@@ -142,8 +143,6 @@ def test_a_static_work_array_leaves_the_stack(cut, tmp_path):
     """``-DAM_STATIC_WORK`` moves each cut function's work array off the stack (for a
     microcontroller's small stack; icub's regressor carries 61 kB): GCC's ``-fstack-usage`` frame
     of every function that has one is smaller by at least the array with it, and small."""
-    import re
-
     _, _, tree = cut
     source = (tree / "c" / "am_paper.c").read_text(encoding="utf-8")
     carried = {
