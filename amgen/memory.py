@@ -12,8 +12,13 @@ that forked workers inherit count once) of this process and its descendants, and
 :class:`~amgen.errors.DerivationTooLarge` in this process when the sum is above
 :func:`amgen.limits.memory_budget`; a pool open at that moment kills its workers
 (:func:`amgen.parallel.process_pool`). The resident sizes are summed first (cheap, and never
-less than the PSS); the PSS is read only when they are above the budget. A timer rather than a
-thread: a thread would make every fork of the workers a fork of a multi-threaded process.
+less than the PSS); the PSS is read only when they are above the budget.
+
+An exception raised by a signal handler lands wherever the interpreter is. The sample does not
+raise while a pool forks (the fork's callbacks would swallow it) or while an exception on its
+way out is handled, and raises again at each sample while the block goes on (code that caught
+it). A timer rather than a thread: a thread would make every fork of the workers a fork of a
+multi-threaded process.
 
 Where there is no ``/proc/self/smaps_rollup`` (not Linux), outside the main thread, when SIGALRM
 or the real-time timer is taken already, and in a process that a budgeted process forked (its
@@ -25,9 +30,10 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
+import sys
 import threading
 
-from amgen import limits
+from amgen import limits, parallel
 from amgen.errors import DerivationTooLarge
 
 INTERVAL = 0.25  # seconds between two samples
@@ -105,25 +111,28 @@ def _can_watch() -> bool:
 
 
 @contextlib.contextmanager
-def budget():
+def budget(work: str = ""):
     """The block's memory, with its workers', held within :func:`amgen.limits.memory_budget`
-    (a :class:`~amgen.errors.DerivationTooLarge` when above it); nested blocks are harmless.
-    A bad ``$AMGEN_MAX_MEMORY_MB`` is an error before the block runs."""
+    (a :class:`~amgen.errors.DerivationTooLarge` whose message starts with ``work``, when above
+    it); nested blocks are harmless. A bad ``$AMGEN_MAX_MEMORY_MB`` is an error before the
+    block runs."""
     limit, source = limits.memory_budget(_kib("/proc/meminfo", "MemAvailable:"))
     if not _can_watch():
         yield
         return
 
+    over: list[str] = []  # the message of a sample above the budget
+
     def sample(signum, frame):
-        if _OWNER != [os.getpid()]:  # a forked child that inherited the handler, or the end
-            return
+        if _OWNER != [os.getpid()] or parallel.forking() or _leaving():
+            return  # a forked child, the end, or a moment not to interrupt: the next sample
         used = _above(limit)
         if used:
-            _OWNER.clear()
-            raise DerivationTooLarge(
-                f"its processes held {used / 2**20:.0f} MiB, more than the memory budget of "
-                f"{limit / 2**20:.0f} MiB ({source})"
+            over.append(
+                f"{work}: " * bool(work) + f"its processes held {used / 2**20:.0f} MiB, more "
+                f"than the memory budget of {limit / 2**20:.0f} MiB ({source})"
             )
+            raise DerivationTooLarge(over[-1])
 
     _OWNER.append(os.getpid())
     previous = signal.signal(signal.SIGALRM, sample)
@@ -134,3 +143,14 @@ def budget():
         _OWNER.clear()  # first: a signal already on its way finds no budget
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
+    if over:  # the block went on: code it interrupted caught the exception (``except Exception``)
+        raise DerivationTooLarge(over[-1])
+
+
+def _leaving() -> bool:
+    """Whether an exception on its way out is being handled: this budget's, Ctrl-C's or an
+    exit's. A sample that raised in its handlers would cut short their cleaning up (a pool's kill
+    of its workers); an ordinary exception's handlers can be long computations (SymPy's
+    fallbacks), and are sampled."""
+    error = sys.exc_info()[1]
+    return isinstance(error, DerivationTooLarge) or not isinstance(error, (Exception, type(None)))

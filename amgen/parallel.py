@@ -53,6 +53,7 @@ from concurrent.futures import ProcessPoolExecutor
 from amgen.interning import interned
 
 _TASK: tuple = ()  # (function,) of the running map, read by the forked workers
+_SUBMITTING: list[bool] = []  # not empty while a pool's submit runs (the first one forks)
 
 
 def _run(item) -> bytes:
@@ -117,7 +118,7 @@ def process_pool(workers: int, context=None):
     minutes for a large robot: ``timeout 420 amgen generate`` of a 14-joint arm kept computing
     after its SIGTERM until killed. While it is open, this process and the workers run BLAS on
     one thread."""
-    pool = ProcessPoolExecutor(workers, context, initializer=_one_blas_thread)
+    pool = _Pool(workers, context, initializer=_one_blas_thread)
     try:
         with _one_blas_thread():
             yield pool
@@ -129,6 +130,25 @@ def process_pool(workers: int, context=None):
         pool.shutdown(cancel_futures=True)
         raise
     pool.shutdown()
+
+
+class _Pool(ProcessPoolExecutor):
+    """A pool that says when it submits (:func:`forking`): its first submit forks the workers."""
+
+    def submit(self, *args, **kwargs):
+        _SUBMITTING.append(True)
+        try:
+            return super().submit(*args, **kwargs)
+        finally:
+            _SUBMITTING.pop()
+
+
+def forking() -> bool:
+    """Whether a pool of :func:`process_pool` may be forking its workers. A signal handler's
+    exception raised now could be raised in the fork's callbacks (``os.register_at_fork``), which
+    swallow it: CI's ``amgen generate`` lost a memory budget's exception in logging's, which was
+    left holding its lock (2026-12-25)."""
+    return bool(_SUBMITTING)
 
 
 def _one_blas_thread():

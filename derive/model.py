@@ -44,7 +44,6 @@ class RobotModel:
         return self.description.name
 
 
-@memory.budget()
 @symbolic_work()
 def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -> RobotModel:
     """Derive every quantity of a robot (a description, a bundled name or a path); Mbar's
@@ -54,7 +53,8 @@ def derive_model(desc: RobotDescription | str | None = None, workers: int = 1) -
         desc = load_description(desc)
     limits.polynomial_terms()  # a bad $AMGEN_MAX_POLYNOMIAL_TERMS: an error before any work
     try:
-        return _derived(desc, workers)
+        with memory.budget():
+            return _derived(desc, workers)
     except DerivationTooLarge as error:
         raise DerivationTooLarge(
             f"{desc.path}: robot {desc.name!r}: its derivation is too large: {error}. Angles "

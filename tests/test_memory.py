@@ -102,6 +102,56 @@ def test_memory_growing_in_the_workers_is_refused_and_ends_them(budget_of):
     assert memory._children(os.getpid()) == []
 
 
+_SLOW_FORKS: list[float] = []  # seconds that this process's forks wait in their callbacks
+os.register_at_fork(before=lambda: time.sleep(sum(_SLOW_FORKS)))
+
+
+def test_a_sample_that_falls_in_a_fork_is_not_lost(monkeypatch):
+    """A signal handler's exception raised in a fork's callbacks (``os.register_at_fork``) is
+    swallowed: CI's ``amgen generate`` lost its budget's in logging's, and went on without one.
+    Two samples fall in this fork's callbacks; the error comes after them, and nothing is lost."""
+    monkeypatch.setenv(limits.MEMORY_VARIABLE, "1")  # 1 MiB: every sample is above it
+    lost = []
+    monkeypatch.setattr("sys.unraisablehook", lost.append)
+    _SLOW_FORKS.append(0.6)
+    try:
+        with pytest.raises(DerivationTooLarge, match="more than the memory budget of 1 MiB"):
+            with memory.budget():
+                forked_map(_growing_then_waiting, [0, 0], 2)
+    finally:
+        _SLOW_FORKS.clear()
+    assert lost == []
+
+
+def test_an_error_caught_by_the_work_is_raised_again(monkeypatch):
+    """Code that catches every exception (SymPy's fallbacks do) does not end the budget: the
+    next samples raise again, and a block that ends all the same raises at its end."""
+    monkeypatch.setenv(limits.MEMORY_VARIABLE, "1")
+    caught = 0
+    with pytest.raises(DerivationTooLarge), memory.budget():
+        for _ in range(20):  # 1 s: about 4 samples
+            try:
+                time.sleep(0.05)
+            except Exception:
+                caught += 1
+    assert caught >= 2
+
+
+def test_the_handlers_of_an_exit_are_not_interrupted(monkeypatch):
+    """While Ctrl-C's exception (or the budget's own) is handled, a pool kills its workers: a
+    sample does not raise there."""
+    monkeypatch.setenv(limits.MEMORY_VARIABLE, "1")
+    cleaned = False
+    with pytest.raises(KeyboardInterrupt), memory.budget():
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            time.sleep(0.6)  # two samples
+            cleaned = True
+            raise
+    assert cleaned
+
+
 def test_within_the_budget_the_work_runs_and_returns(budget_of):
     budget_of(400 * MIB)
     with memory.budget():

@@ -362,15 +362,19 @@ def _printed(ir: ModelIR) -> list:
     ]
 
 
-@memory.budget()
 @symbolic_work()
 def robot_files(model, env: jinja2.Environment | None = None, workers: int = 1) -> dict[str, str]:
     """The files of one robot, its identifiability report and, for the robot whose equations the
     paper prints, the derivation audit (the functions' CSE in ``workers`` processes, the same
     files)."""
+    desc = model.description
+    with memory.budget(f"{desc.path}: robot {desc.name!r}: its code is too large to generate"):
+        return _robot_files(model, env or environment(), workers)
+
+
+def _robot_files(model, env: jinja2.Environment, workers: int) -> dict[str, str]:
     from amgen.codegen import audit
 
-    env = env or environment()
     # the identifiability's numbers while the functions' workers compute (this process waits)
     ir, info = model_ir_and(model, workers, lambda: _identifiability_info(model))
     spellings = Spellings()  # theta is printed in the code and in the report
@@ -463,7 +467,8 @@ def generate_tree(descriptions, workers: int = 2) -> dict[str, str]:
     ordered = sorted(descriptions, key=_expected_cost, reverse=True)
     paths, names = [str(d.path) for d in ordered], [d.name for d in ordered]
     if workers > 1 and len(paths) > 1:
-        with memory.budget(), process_pool(min(workers, len(paths))) as pool:
+        together = "amgen generate of the robots " + ", ".join(map(repr, names))
+        with memory.budget(together), process_pool(min(workers, len(paths))) as pool:
             parts = _tracked(names, pool.map(_derive_and_render, paths))
     else:
         parts = _tracked(names, (_derive_and_render(path, workers) for path in paths))
