@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+from types import SimpleNamespace
 
 import pytest
 import sympy as sp
@@ -46,7 +47,7 @@ def test_the_derivation_and_code_generation_run_with_them(thresholds, monkeypatc
     monkeypatch.setattr(emit, "model_ir_and", lambda *a: seen.append(gc.get_threshold()) or 1 / 0)
     model.derive_model("paper")
     with pytest.raises(ZeroDivisionError):
-        emit.robot_files(None)
+        emit.robot_files(SimpleNamespace(description=SimpleNamespace(path="x.toml", name="x")))
     assert seen == [THRESHOLDS, THRESHOLDS] and gc.get_threshold() == (123, 4, 5)
 
 
