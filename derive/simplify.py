@@ -493,7 +493,11 @@ def _factored(monomials, shareable) -> sp.Expr:
 
 def _pulled(monomials, factors: list, allowed, order) -> sp.Expr:
     """:func:`_factored` on numbered factors: ``factors[k]`` is factor k, ``allowed[k]`` whether
-    it may be pulled out (None: all), ``order(k)`` its sort key."""
+    it may be pulled out (None: all), ``order(k)`` its sort key. The sums and products are built
+    as their constructors would build them (:func:`assembled`): through the constructors,
+    ``factored_products`` took 12.4-14.0 s of CPU for icub_arm's 2614 regressor columns,
+    5.1-8.1 s this way (three runs each, alternating; so101's 1079: 1.2-1.3 s both ways), the
+    same trees (2026-12-25)."""
 
     def eligible(numbers):
         if len(numbers) < 2:
@@ -518,13 +522,14 @@ def _pulled(monomials, factors: list, allowed, order) -> sp.Expr:
             else:
                 outside.append(monomial)
                 rest.append(numbers)
-        pieces.append(factors[factor] * _pulled(inside, factors, allowed, order))
+        inner = _pulled(inside, factors, allowed, order)
+        pieces.append(assembled(sp.Mul, (factors[factor], *sp.Mul.make_args(inner))))
         monomials, lists = outside, rest
-    leaves = (
-        term if term is not None else sp.Mul(number, *[factors[k] for k in numbers])
+    leaves = [
+        term if term is not None else assembled(sp.Mul, (number, *[factors[k] for k in numbers]))
         for term, number, numbers in monomials
-    )
-    return sp.Add(*pieces, *leaves)
+    ]
+    return assembled(sp.Add, pieces + leaves)
 
 
 def pull_common_factors(expr: sp.Expr) -> sp.Expr:

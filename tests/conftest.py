@@ -71,6 +71,12 @@ def spinner(tmp_path):
     return load_description(str(path))
 
 
+def structure(e):
+    """The tree of ``e`` with its arguments in their order (``srepr`` sorts them): equal for two
+    expressions built the same way, not only equal ones."""
+    return (type(e).__name__, tuple(map(structure, e.args))) if e.args else sp.srepr(e)
+
+
 def reduce_pythagorean(expr: sp.Expr) -> sp.Expr:
     """The expression-tree route of the Pythagorean reduction, the reference of the ring route
     (``simplify.pythagorean_monomials``, ``simplify.pythagorean_polynomial``): expand, replace

@@ -11,7 +11,7 @@ within and between expressions.
 
 import sympy as sp
 from amgen.derive.simplify import _ARGS_ORDER, assembled, substitute, terms_order
-from conftest import expression_trees
+from conftest import expression_trees, structure
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -52,15 +52,12 @@ def _ours(exprs):
     return cse(exprs, _temporaries())
 
 
-def _tree(e):
-    """The structure of ``e`` with its arguments in their order (``srepr`` sorts them)."""
-    return (type(e).__name__, tuple(map(_tree, e.args))) if e.args else sp.srepr(e)
-
-
 def _same(result, reference):
     (found, reduced), (found_ref, reduced_ref) = result, reference
-    assert [(str(s), _tree(e)) for s, e in found] == [(str(s), _tree(e)) for s, e in found_ref]
-    assert [_tree(e) for e in reduced] == [_tree(e) for e in reduced_ref]
+    assert [(str(s), structure(e)) for s, e in found] == [
+        (str(s), structure(e)) for s, e in found_ref
+    ]
+    assert [structure(e) for e in reduced] == [structure(e) for e in reduced_ref]
 
 
 @settings(max_examples=400, deadline=None)
@@ -139,7 +136,9 @@ def test_a_renaming_keeps_the_order_of_non_commuting_factors():
     q0 = _SYMBOLS[0]
     rule = {q0: sp.Symbol("_t", real=True), a: sp.Symbol("z", commutative=False)}
     exprs = [q0 * a * b, b * a * q0 + q0]
-    assert [_tree(e) for e in substitute(exprs, rule)] == [_tree(e.xreplace(rule)) for e in exprs]
+    assert [structure(e) for e in substitute(exprs, rule)] == [
+        structure(e.xreplace(rule)) for e in exprs
+    ]
 
 
 def test_what_it_leaves_to_sympy_gets_sympys_result():
@@ -170,7 +169,9 @@ def test_a_renaming_rebuilds_what_the_constructors_build(exprs, names):
     renamed to one (whose terms and powers then combine) included."""
     rule = {q: sp.Symbol(n, real=True) for q, n in zip(_SYMBOLS, names)}
     exprs += [sp.zoo * _SYMBOLS[0] + sp.zoo * _SYMBOLS[0]]  # 2*zoo*q0: see the CSE's test above
-    assert [_tree(e) for e in substitute(exprs, rule)] == [_tree(e.xreplace(rule)) for e in exprs]
+    assert [structure(e) for e in substitute(exprs, rule)] == [
+        structure(e.xreplace(rule)) for e in exprs
+    ]
 
 
 _ANY_ARGUMENT = st.one_of(
@@ -188,7 +189,7 @@ def test_assembled_is_the_constructors_sum_or_product(args, products):
     constructor builds: arguments that combine, repeat, nest, distribute or are numbers
     included."""
     cls = sp.Mul if products else sp.Add
-    assert _tree(assembled(cls, args)) == _tree(cls(*args))
+    assert structure(assembled(cls, args)) == structure(cls(*args))
 
 
 def test_assembled_by_hand():
@@ -205,7 +206,7 @@ def test_assembled_by_hand():
         (sp.Add, [q2 * q1, k0, -three]),  # only sorted
         (sp.Mul, [q2, sp.sin(q1), k0, sp.Rational(-1, 2)]),
     ]:
-        assert _tree(assembled(cls, args)) == _tree(cls(*args)), (cls, args)
+        assert structure(assembled(cls, args)) == structure(cls(*args)), (cls, args)
 
 
 @settings(max_examples=500, deadline=None)

@@ -18,7 +18,7 @@ from amgen.derive.simplify import (
     shared_state_cost,
     state_cost,
 )
-from conftest import expression_trees, reduce_pythagorean
+from conftest import expression_trees, reduce_pythagorean, structure
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from sympy.polys.domains import EX, QQ
@@ -186,6 +186,33 @@ def test_factored_sum_pulls_out_the_most_shared_factor_first_by_hand():
     assert first == y
     assert factored == y * (c**2 + s * (a + c)) + 3 * s * c**2 + x
     assert sp.expand(factored - sp.Add(*terms)) == 0
+
+
+_FACTORS = [x, y**3, a, b**2, sp.sin(x), sp.cos(x) ** 2]  # of distinct bases, as a monomial's
+
+
+def _rebuilt(e):
+    """``e`` with every sum and product built again by its constructor."""
+    return e.func(*map(_rebuilt, e.args)) if e.args else e
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(-3, 3).filter(bool),
+            st.sets(st.sampled_from(_FACTORS), max_size=len(_FACTORS)),
+        ),
+        max_size=12,
+    )
+)
+def test_factored_products_are_built_as_their_constructors_build_them(products):
+    """The factoring builds its sums and products without SymPy's constructors
+    (``simplify.assembled``); each is the tree its constructor makes of its arguments, and the
+    sum is the products' sum. Products may repeat, and their terms combine."""
+    factored = simplify.factored_products([(sp.Integer(n), tuple(fs)) for n, fs in products])
+    assert structure(factored) == structure(_rebuilt(factored))
+    assert sp.expand(factored - sum(n * sp.Mul(*fs) for n, fs in products)) == 0
 
 
 def test_factored_sum_keeps_products_with_a_single_factor_and_unshareable_factors():
