@@ -254,11 +254,13 @@ def regressor_and(
     largest_first = sorted(range(n), key=lambda i: -sizes[i])
     done, here = forked_map(of, largest_first, workers, meanwhile)
     groups = [done[largest_first.index(i)] for i in range(n)]
+    entries = [entry for terms in groups for _, entry in terms]
+    entries = iter(substitute(entries, back) if back else entries)  # sharing one memo
     columns, thetas, rows, names = [], [], [], []
     for i, terms in enumerate(groups):
-        for k, (primitive, entry) in enumerate(terms):
+        for k, (primitive, _) in enumerate(terms):
             column = sp.zeros(n, 1)
-            column[i] = substitute([entry], back)[0] if back else entry
+            column[i] = next(entries)
             columns.append(column)
             thetas.append(primitive / syms.gains["Gp"][i])
             rows.append(i)

@@ -36,22 +36,19 @@ def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
     """``[e.xreplace(rule) for e in exprs]``, rebuilding each distinct subexpression once:
     derived and CSE'd trees share many subtrees, which ``xreplace`` walks once per path.
     ``memo`` (starting as a copy of ``rule``) may be shared between calls with the same rule.
-    A renaming (every value of ``rule`` a symbol) rebuilds by sorting (:func:`rebuilt`)."""
-    memo = dict(rule) if memo is None else memo
+    Each node is :func:`rebuilt`: by sorting where nothing combines."""
+    if memo is None:  # SymPy's numbers for Python's (strict: never text), as nodes are rebuilt
+        memo = {k: sp.sympify(v, strict=True) for k, v in rule.items()}  # without sympify
     renaming = all(isinstance(v, sp.Symbol) for v in rule.values())
 
     def walk(e):
         done = memo.get(e)  # one hash of e (Basic.__hash__ is Python) where `in` and [] take two
         if done is None:
             args = tuple([walk(a) for a in e.args])
-            if renaming:
-                done = rebuilt(e, args)
-            elif not any(n is not a for n, a in zip(args, e.args)):
-                done = e
-            elif e.is_Mul and any(a == 0 for a in args):
+            if not renaming and e.is_Mul and any(a == 0 for a in args):
                 done = sp.Integer(0)  # exact for finite factors; SymPy asks each is_finite
             else:
-                done = e.func(*args)
+                done = rebuilt(e, args)
             memo[e] = done
         return done
 
@@ -59,11 +56,11 @@ def substitute(exprs, rule: dict, memo: dict | None = None) -> list:
 
 
 def rebuilt(node: sp.Expr, args: tuple) -> sp.Expr:
-    """``node.func(*args)`` for a canonical ``node`` and its arguments with symbols put in for
-    some subexpressions (a renaming, a CSE's temporaries), each in place of one only.
-    Unchanged arguments give ``node`` back; a sum or product whose changed arguments are
-    symbols or of the type they were is :func:`assembled`; anything else goes to the
-    constructor."""
+    """``node.func(*args)`` for a canonical ``node`` and its arguments, some of them replaced
+    (by a renaming, a CSE's temporaries, a substitution). Unchanged arguments give ``node``
+    back; a sum or product whose changed arguments are symbols or of the type they were is
+    :func:`assembled` (which goes to the constructor where they combine); anything else goes to
+    the constructor."""
     old = node.args
     if all(a is b for a, b in zip(args, old)):
         return node
