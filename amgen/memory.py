@@ -122,6 +122,7 @@ def budget(work: str = ""):
         return
 
     over: list[str] = []  # the message of a sample above the budget
+    prefix = f"{work}: " if work else ""
 
     def sample(signum, frame):
         if _OWNER != [os.getpid()] or parallel.forking() or _leaving():
@@ -129,8 +130,8 @@ def budget(work: str = ""):
         used = _above(limit)
         if used:
             over.append(
-                f"{work}: " * bool(work) + f"its processes held {used / 2**20:.0f} MiB, more "
-                f"than the memory budget of {limit / 2**20:.0f} MiB ({source})"
+                f"{prefix}its processes held {used / 2**20:.0f} MiB, more than the memory "
+                f"budget of {limit / 2**20:.0f} MiB ({source})"
             )
             raise DerivationTooLarge(over[-1])
 
