@@ -30,6 +30,11 @@ is asserted; quote the numbers with the machine's load.
 sets and dictionaries changes how often a sort compares): a measure of the interpreted work that
 does not depend on the machine's speed or load, for comparing two trees on a host whose speed
 varies by tens of percent within the hour. The counting makes each call several times slower.
+Two things that would make the count differ between runs are fixed while calls are counted:
+SymPy's assumption queries, which try their facts in an order drawn at random
+(``sympy.core.random.seed(0)``), and the memory budget's sampler (:mod:`amgen.memory`), whose
+calls depend on the wall time (off). Before, two runs of borinot differed by up to a thousand
+calls in 2.1 million, enough to round one stage differently (CI, 2026-12-25).
 
 ``--workers N`` (default 1) splits each robot's work between N processes as ``amgen generate
 --robot`` does (2): what is measured is then this process's share, the serial work and the
@@ -42,6 +47,7 @@ import argparse
 import functools
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -136,6 +142,14 @@ def stage_seconds(robot: str, calls: bool = False, workers: int = 1) -> dict[str
     own: dict = defaultdict(float)
     running: list = []
     if calls:
+        import sympy.core.random
+
+        # SymPy's assumption queries try their facts in a random order, seeded from the system
+        # at import: seeded here, each run takes the same path (the same answers either way)
+        sympy.core.random.seed(0)
+        # the memory budget's sampler (amgen.memory) runs 4 times a second: its calls depend on
+        # the wall time. With SIGALRM taken, there is no budget (and no sampler) to count
+        signal.signal(signal.SIGALRM, signal.SIG_IGN)
         sys.setprofile(_count)
     t0 = clock()
     for module, name, label in STAGES:

@@ -8,6 +8,8 @@ timings are never a pass/fail criterion. A script whose helpers changed under it
 
 from __future__ import annotations
 
+import json
+import os
 import re
 import subprocess
 import sys
@@ -100,17 +102,29 @@ def test_output_floor_stores_the_four_outputs_with_their_zeros():
     assert not any(mbar[8 * i] for i in range(7))  # the diagonal
 
 
-def test_stage_call_counts_repeat_exactly():
-    """``stages.py --calls`` is the measure that a host's speed does not move: two runs count
-    the same calls in every stage (a fresh process each, the same hash seed)."""
-    command = [sys.executable, str(ROOT / "benchmarks" / "stages.py"), "--calls", "borinot"]
-    first, second = (
-        subprocess.run(command, capture_output=True, text=True, timeout=600, check=True).stdout
-        for _ in range(2)
-    )
-    assert first == second and "| total | " in first
-    counts = [float(line.split("|")[2]) for line in first.splitlines()[2:]]
-    assert counts[-1] > 1 and all(c <= counts[-1] for c in counts)  # millions; within the total
+def test_stage_call_counts_repeat():
+    """``stages.py --calls`` is the measure that a host's speed does not move: two runs (a fresh
+    process each, the same hash seed) count the same calls in every stage to within 1,000. Not
+    exactly: SymPy's multiple dispatch orders the types it resolves by their addresses, which
+    differ between processes, and two runs of borinot differ by about a hundred calls in 1.9
+    million (2026-12-25). Work that depended on a run's shared objects once differed by 10,000
+    in one stage, and a count that read the clock would differ by more."""
+    script = str(ROOT / "benchmarks" / "stages.py")
+    env = dict(os.environ, PYTHONHASHSEED="0")
+
+    def run(*args) -> str:
+        command = [sys.executable, script, "--calls", *args, "borinot"]
+        return subprocess.run(
+            command, capture_output=True, text=True, timeout=600, check=True, env=env
+        ).stdout
+
+    first, second = (json.loads(run("--json")) for _ in range(2))
+    assert first.keys() == second.keys() and first["total"] > 1  # millions
+    for stage in first:
+        assert abs(first[stage] - second[stage]) <= 0.001, stage
+    assert all(count <= first["total"] for count in first.values())
+    table = run()  # what the table prints of such a run
+    assert "| Python calls [millions] | borinot |" in table and "| total | " in table
 
 
 def test_a_stage_run_inside_another_counts_where_the_table_puts_it():
