@@ -33,7 +33,7 @@ varies by tens of percent within the hour. The counting makes each call several 
 Two things that would make the count differ between runs are fixed while calls are counted:
 SymPy's assumption queries, which try their facts in an order drawn at random
 (``sympy.core.random.seed(0)``), and the memory budget's sampler (:mod:`amgen.memory`), whose
-calls depend on the wall time (off). Before, two runs of borinot differed by up to a thousand
+calls depend on the wall time (off). Before, four runs of borinot differed by up to 840
 calls in 2.1 million, enough to round one stage differently (CI, 2026-12-25).
 
 ``--workers N`` (default 1) splits each robot's work between N processes as ``amgen generate
